@@ -1,0 +1,86 @@
+"""Run every benchmark and print its figures: ``python benchmarks/run.py`` (add ``--quick`` for a short run).
+
+Single thread, as the issue's goals are stated: the BLAS/OpenMP thread counts are pinned to 1 before numpy loads.
+Each figure is the median of several repeats of a timed loop; the machine is printed first.
+"""
+
+from __future__ import annotations
+
+import os
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import timeit  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import origami_haptics as oh  # noqa: E402
+
+
+def machine() -> str:
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return (
+        f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}, "
+        f"numpy {np.__version__}"
+    )
+
+
+def per_call(fn, number: int, repeat: int) -> float:
+    """Median seconds per call."""
+    fn()  # warm up (caches, compiled kernels)
+    return statistics.median(t / number for t in timeit.repeat(fn, number=number, repeat=repeat))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke run)")
+    args = ap.parse_args()
+    rep = 3 if args.quick else 7
+    m = oh.default_model()
+    rng = np.random.default_rng(0)
+    pose = np.array([0.002, -0.0015, -0.021, np.radians(10)])
+    q = oh.ik(m, pose)
+    prev = pose + np.array([1e-5, -1e-5, 1e-5, 1e-4])  # a 1900 Hz step away
+    n_batch = 20000 if args.quick else 200000
+    poses = np.column_stack(
+        [rng.uniform(-3e-3, 3e-3, n_batch), rng.uniform(-4e-3, 4e-3, n_batch), rng.uniform(-0.028, -0.016, n_batch),
+         rng.uniform(-0.3, 0.3, n_batch)]
+    )
+    qs, ok = oh.ik(m, poses, return_mask=True)
+    qs = qs[ok]
+    n_fk = 2000 if args.quick else 20000
+    rows = [
+        ("ik, one pose", per_call(lambda: oh.ik(m, pose), 2000, rep), "µs", 10.0, "≤"),
+        ("fk_track (Newton), one q", per_call(lambda: oh.fk_track(m, q, prev), 1000, rep), "µs", 30.0, "≤"),
+        ("fk_all, one q", per_call(lambda: oh.fk_all(m, q), 200, rep), "µs", 50.0, "≤"),
+        ("fk (device mode), one q", per_call(lambda: oh.fk(m, q), 200, rep), "µs", None, ""),
+        ("jacobian, one pose", per_call(lambda: oh.jacobian(m, pose), 1000, rep), "µs", None, ""),
+        ("force_capability, one pose", per_call(lambda: oh.force_capability(m, pose), 100, rep), "µs", None, ""),
+    ]
+    t_ik = per_call(lambda: oh.ik(m, poses, return_mask=True), 1, rep)
+    t_fk = per_call(lambda: oh.fk_all_batch(m, qs[:n_fk]), 1, max(2, rep // 2))
+    print(f"machine: {machine()}")
+    print(f"{'benchmark':<34}{'measured':>16}   goal")
+    for name, t, unit, goal, rel in rows:
+        g = f"{rel} {goal:g} {unit}" if goal else ""
+        print(f"{name:<34}{t * 1e6:>13.2f} {unit}   {g}")
+    print(f"{'ik batched (' + str(n_batch) + ' poses)':<34}{n_batch / t_ik:>13.3g} /s    ≥ 2e+06 /s")
+    print(f"{'fk_all batched (' + str(n_fk) + ' q)':<34}{n_fk / t_fk:>13.3g} /s    ≥ 5e+04 /s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""origami-haptics: the software stack of the 4-DoF parallel origami fingertip haptic device.
+
+The public names that other code relies on (see DESIGN.md):
+
+>>> import origami_haptics as oh
+>>> model = oh.default_model()
+>>> q = oh.ik(model, [0.0, 0.0, -0.021, 0.0])        # leg angles [rad]
+>>> pose = oh.fk(model, q)                            # the device's assembly mode
+>>> J = oh.jacobian(model, pose)                      # dp/dq
+>>> tau = oh.joint_torques(model, pose, [0.0, 0.0, 1.0, 0.0])   # leg torques [N·m] holding 1 N normal force
+>>> psi = oh.motor_angles(model, q)                   # four-bar; oh.leg_angles is its inverse
+
+Units are SI everywhere (m, rad, N, N·m, s, A, V).
+"""
+
+from .errors import (
+    ForwardKinematicsError,
+    ModelError,
+    OrigamiHapticsError,
+    TransmissionError,
+    UnreachableError,
+)
+from .kinematics import (
+    FKSolutions,
+    FKTracker,
+    IKSolution,
+    LegStatus,
+    SingularityMeasures,
+    TrackStatus,
+    assembly_sign,
+    distance_to_singularity,
+    fk,
+    fk_all,
+    fk_all_batch,
+    fk_track,
+    ik,
+    jacobian,
+    jacobian_motor,
+    singularity_measures,
+    solve_ik,
+)
+from .model import DeviceModel, default_model, load_model, model_from_dict, save_model
+from .statics import (
+    ForceCapability,
+    force_capability,
+    joint_torques,
+    motor_currents,
+    motor_torques,
+    wrench_from_currents,
+)
+from .transmission import leg_angles, motor_angle_rate, motor_angles
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "OrigamiHapticsError",
+    "ModelError",
+    "UnreachableError",
+    "TransmissionError",
+    "ForwardKinematicsError",
+    "DeviceModel",
+    "default_model",
+    "load_model",
+    "save_model",
+    "model_from_dict",
+    "ik",
+    "solve_ik",
+    "IKSolution",
+    "LegStatus",
+    "fk",
+    "fk_all",
+    "fk_all_batch",
+    "FKSolutions",
+    "fk_track",
+    "FKTracker",
+    "TrackStatus",
+    "jacobian",
+    "jacobian_motor",
+    "singularity_measures",
+    "SingularityMeasures",
+    "distance_to_singularity",
+    "assembly_sign",
+    "motor_angles",
+    "leg_angles",
+    "motor_angle_rate",
+    "joint_torques",
+    "motor_torques",
+    "motor_currents",
+    "wrench_from_currents",
+    "force_capability",
+    "ForceCapability",
+]

@@ -1,0 +1,31 @@
+"""Argument checks shared by the public functions: shapes and finiteness, with messages that name the argument."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["as_vectors"]
+
+
+def as_vectors(value: object, name: str, width: int = 4) -> np.ndarray:
+    """Return ``value`` as a float array of shape ``(..., width)``, or raise ``ValueError`` naming ``name``.
+
+    Parameters
+    ----------
+    value : array_like
+        Input of shape ``(..., width)``.
+    name : str
+        Argument name used in the error message.
+    width : int
+        Required size of the last axis.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be an array of numbers with last axis {width}: {exc}") from None
+    if arr.ndim == 0 or arr.shape[-1] != width:
+        raise ValueError(f"{name} must have shape (..., {width}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(f"{name} must be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}")
+    return arr

@@ -1,0 +1,346 @@
+"""The ``ohd`` command line. It speaks the paper's units (mm, degrees, N, N·mm) and labels them; ``--json`` gives
+machine-readable output in the same units (keys say the unit)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import kinematics as kin
+from .errors import OrigamiHapticsError
+from .model import DeviceModel, default_model, describe, load_model, save_model
+from .statics import DIRECTIONS, force_capability
+
+__all__ = ["main"]
+
+_MM = 1e3
+
+
+def _pose_si(x: float, y: float, z: float, th: float) -> np.ndarray:
+    return np.array([x / _MM, y / _MM, z / _MM, math.radians(th)])
+
+
+def _pose_paper(p: np.ndarray) -> list[float]:
+    return [float(p[0] * _MM), float(p[1] * _MM), float(p[2] * _MM), float(np.degrees(p[3]))]
+
+
+def _load(args: argparse.Namespace) -> DeviceModel:
+    return load_model(args.model) if getattr(args, "model", None) else default_model()
+
+
+def _emit(args: argparse.Namespace, data: Any, text: str) -> None:
+    print(json.dumps(data, indent=2) if args.json else text)
+
+
+# ---------------------------------------------------------------------------------------------------------- model
+
+
+def _cmd_model_show(args: argparse.Namespace) -> int:
+    model = _load(args)
+    rows = describe(model)
+    if args.json:
+        print(json.dumps({"name": model.name, "fields": [dict(zip(("section", "field", "value", "unit", "source"), r)) for r in rows]}, indent=2))
+        return 0
+    print(f"device model: {model.name}" + (f"  (from {args.model})" if args.model else "  (the paper's device)"))
+    w = max(len(r[1]) for r in rows)
+    section = None
+    for sec, name, value, unit, source in rows:
+        if sec != section:
+            print(f"\n[{sec}]")
+            section = sec
+        print(f"  {name:<{w}}  {value:>28} {unit:<14} {source}")
+    print("\nderived:")
+    print(f"  encoder counts per motor turn      {model.encoder.counts_per_turn}")
+    print(f"  device assembly mode (sign det A)  {kin.assembly_sign(model):+.0f}")
+    return 0
+
+
+def _cmd_model_save(args: argparse.Namespace) -> int:
+    model = _load(args)
+    save_model(model, args.file)
+    print(f"wrote the complete model '{model.name}' to {args.file}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------------------- CSV
+
+
+def _read_csv(path: str, names: Sequence[str]) -> np.ndarray:
+    """Read rows of len(names) numbers; a first row that is not numeric is a header. Errors name the row."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise OrigamiHapticsError(f"cannot read {p}: {exc.strerror or exc}") from None
+    rows = []
+    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or all(not c.strip() for c in row):
+            continue
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            if not rows and lineno == 1:
+                continue  # header
+            raise OrigamiHapticsError(f"{p}, row {lineno}: expected {len(names)} numbers ({', '.join(names)}), got {row}") from None
+        if len(vals) != len(names):
+            raise OrigamiHapticsError(f"{p}, row {lineno}: expected {len(names)} values ({', '.join(names)}), got {len(vals)}")
+        if not all(math.isfinite(v) for v in vals):
+            raise OrigamiHapticsError(f"{p}, row {lineno}: values must be finite, got {row}")
+        rows.append(vals)
+    if not rows:
+        raise OrigamiHapticsError(f"{p}: no data rows (expected columns {', '.join(names)})")
+    return np.array(rows)
+
+
+def _write_csv(path: str, header: Sequence[str], rows: list[list[Any]]) -> None:
+    try:
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            w.writerows(rows)
+    except OSError as exc:
+        raise OrigamiHapticsError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+# ---------------------------------------------------------------------------------------------------------- ik / fk
+
+
+def _cmd_ik(args: argparse.Namespace) -> int:
+    model = _load(args)
+    if args.input:
+        data = _read_csv(args.input, ("x_mm", "y_mm", "z_mm", "theta_deg"))
+        poses = np.column_stack([data[:, :3] / _MM, np.radians(data[:, 3])])
+        sol = kin.solve_ik(model, poses, limits=not args.no_limits)
+        out = []
+        for i in range(poses.shape[0]):
+            if sol.reachable[i]:
+                out.append([f"{v:.9f}" for v in np.degrees(sol.q[i])] + ["1", ""])
+            else:
+                out.append(["", "", "", "", "0", sol.explain((i,))])
+        header = ["q1_deg", "q2_deg", "q3_deg", "q4_deg", "reachable", "reason"]
+        if args.output:
+            _write_csv(args.output, header, out)
+            print(f"{int(sol.reachable.sum())} of {poses.shape[0]} poses reachable; wrote {args.output}")
+        else:
+            w = csv.writer(sys.stdout)
+            w.writerow(header)
+            w.writerows(out)
+        return 0 if sol.reachable.all() else 1
+    if args.pose is None or len(args.pose) != 4:
+        raise OrigamiHapticsError("give a pose X Y Z THETA (mm, mm, mm, degrees) or --input FILE")
+    pose = _pose_si(*args.pose)
+    q = kin.ik(model, pose, limits=not args.no_limits)
+    from .transmission import motor_angles
+
+    psi = motor_angles(model, q)
+    data = {"pose_mm_deg": _pose_paper(pose), "q_deg": np.degrees(q).tolist(), "psi_deg": np.degrees(psi).tolist()}
+    text = (
+        f"pose  x={args.pose[0]:g} mm  y={args.pose[1]:g} mm  z={args.pose[2]:g} mm  θ={args.pose[3]:g}°\n"
+        + "leg angles q [deg]:   " + "  ".join(f"{v:10.6f}" for v in np.degrees(q)) + "\n"
+        + "motor angles ψ [deg]: " + "  ".join(f"{v:10.6f}" for v in np.degrees(psi))
+    )
+    _emit(args, data, text)
+    return 0
+
+
+def _cmd_fk(args: argparse.Namespace) -> int:
+    model = _load(args)
+    if args.input:
+        data = _read_csv(args.input, ("q1_deg", "q2_deg", "q3_deg", "q4_deg"))
+        q = np.radians(data)
+        sols = kin.fk_all_batch(model, q)
+        out = []
+        for i in range(q.shape[0]):
+            try:
+                p = kin.fk(model, q[i])
+                out.append([f"{v:.9f}" for v in _pose_paper(p)] + [str(int(sols.count[i]))])
+            except OrigamiHapticsError:
+                out.append(["", "", "", "", str(int(sols.count[i]))])
+        header = ["x_mm", "y_mm", "z_mm", "theta_deg", "n_solutions"]
+        if args.output:
+            _write_csv(args.output, header, out)
+            print(f"solved {q.shape[0]} leg-angle vectors; wrote {args.output}")
+        else:
+            w = csv.writer(sys.stdout)
+            w.writerow(header)
+            w.writerows(out)
+        return 0
+    if args.q is None or len(args.q) != 4:
+        raise OrigamiHapticsError("give leg angles Q1 Q2 Q3 Q4 (degrees) or --input FILE")
+    q = np.radians(args.q)
+    sols = kin.fk_all(model, q)
+    device = kin.fk(model, q) if sols.shape[0] else None
+    entries = []
+    lines = [f"leg angles q = ({', '.join(f'{v:g}' for v in args.q)})°: {sols.shape[0]} real solution(s)"]
+    lines.append(f"  {'':2} {'x [mm]':>12} {'y [mm]':>12} {'z [mm]':>12} {'θ [deg]':>12}")
+    for s in sols:
+        is_dev = device is not None and np.allclose(s, device, atol=1e-12)
+        entries.append({"pose_mm_deg": _pose_paper(s), "device_mode": bool(is_dev)})
+        mark = "*" if is_dev else " "
+        lines.append(f"  {mark:2} " + " ".join(f"{v:12.6f}" for v in _pose_paper(s)))
+    lines.append("  * = the device's assembly mode (sign of det A as at the home pose)")
+    _emit(args, {"q_deg": list(args.q), "solutions": entries}, "\n".join(lines))
+    return 0
+
+
+def _cmd_jacobian(args: argparse.Namespace) -> int:
+    model = _load(args)
+    pose = _pose_si(*args.pose)
+    q = kin.ik(model, pose, limits=not args.no_limits)
+    J = kin.jacobian(model, pose, q)
+    sm = kin.singularity_measures(model, pose, q)
+    sd = kin.distance_to_singularity(model, pose)
+    # Paper units: rows x, y, z in mm per degree of leg angle, row θ in degrees per degree.
+    Jp = J * np.array([_MM, _MM, _MM, 180 / math.pi])[:, None] * (math.pi / 180)
+    data = {
+        "pose_mm_deg": _pose_paper(pose),
+        "q_deg": np.degrees(q).tolist(),
+        "jacobian_rows_mm_per_deg_and_deg_per_deg": Jp.tolist(),
+        "det_A_normalised": float(sm.det_A),
+        "det_B_normalised": float(sm.det_B),
+        "condition_number": float(sm.condition),
+        "distance_to_parallel_singularity_mm": float(sd.distance * _MM),
+        "distance_converged": sd.converged,
+        "nearest_singular_pose_mm_deg": _pose_paper(sd.pose),
+    }
+    labels = ("dx [mm/°]", "dy [mm/°]", "dz [mm/°]", "dθ [°/°]")
+    lines = ["Jacobian dp/dq (columns: legs 1..4, per degree of leg angle)"]
+    lines += [f"  {lab:<10} " + " ".join(f"{v:10.5f}" for v in row) for lab, row in zip(labels, Jp)]
+    lines.append(f"det Â (rows / 2l, θ column / (h/2)) = {sm.det_A:.5g}    det B̂ = {sm.det_B:.5g}")
+    lines.append(f"condition number of diag(1,1,1,h/2)·J = {sm.condition:.4g}")
+    lines.append(
+        f"distance to the nearest parallel singularity = {sd.distance * _MM:.4g} mm"
+        + (f" (at {', '.join(f'{v:.3f}' for v in _pose_paper(sd.pose))})" if sd.converged else " (first-order estimate)")
+    )
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def _cmd_forces(args: argparse.Namespace) -> int:
+    model = _load(args)
+    pose = _pose_si(*args.pose) if args.pose else np.array(model.limits.home_pose)
+    cap = force_capability(model, pose)
+    names = list(cap.limit_names)
+    data = {"pose_mm_deg": _pose_paper(pose), "limits": {}}
+    head = f"{'limit':<30}" + "".join(f"{'F' + d + ' [N]':>10}" for d in DIRECTIONS) + f"{'Mz+ [N·mm]':>12}{'Mz- [N·mm]':>12}{'any dir [N]':>12}{'peak [N]':>10}"
+    lines = [f"force capability at pose ({', '.join(f'{v:g}' for v in _pose_paper(pose))}) (mm, deg)", head]
+    for k, n in enumerate(names):
+        r = cap.row(n)
+        data["limits"][n] = {
+            **{f"F{d}_N": r[f"F{d}"] for d in DIRECTIONS},
+            "Mz+_Nmm": r["Mz+"] * 1e3,
+            "Mz-_Nmm": r["Mz-"] * 1e3,
+            "isotropic_N": r["isotropic"],
+            "peak_N": r["peak"],
+            "leg_torque_limit_mNm": (cap.leg_torque_limit[k] * 1e3).tolist(),
+        }
+        lines.append(
+            f"{n:<30}" + "".join(f"{r['F' + d]:10.3f}" for d in DIRECTIONS)
+            + f"{r['Mz+'] * 1e3:12.3f}{r['Mz-'] * 1e3:12.3f}{r['isotropic']:12.3f}{r['peak']:10.3f}"
+        )
+    lines.append("combined = the tightest continuous limit per leg (amplifier, motor current, gearhead continuous)")
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from . import report
+
+    model = _load(args)
+    rep = report.reproduce(model)
+    try:
+        paths = report.save(rep, Path(args.out))
+    except OSError as exc:
+        raise OrigamiHapticsError(f"cannot write the report to {args.out}: {exc.strerror or exc}") from None
+    print(report.write_text_report(rep))
+    print("\nwrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="ohd",
+        description="origami-haptics: model, kinematics and statics of the 4-DoF origami fingertip haptic device. "
+        "Units on the command line: mm, degrees, N, N·mm.",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def common(sp: argparse.ArgumentParser, json_opt: bool = True) -> None:
+        sp.add_argument("--model", metavar="FILE", help="device model TOML (default: the paper's device)")
+        if json_opt:
+            sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    pm = sub.add_parser("model", help="show or save the device model")
+    msub = pm.add_subparsers(dest="model_command", required=True, metavar="ACTION")
+    ps = msub.add_parser("show", help="print every model value with its unit and source")
+    common(ps)
+    ps.set_defaults(func=_cmd_model_show)
+    pv = msub.add_parser("save", help="write the complete model as TOML (edit it to re-dimension the device)")
+    pv.add_argument("file", help="output TOML file")
+    common(pv, json_opt=False)
+    pv.set_defaults(func=_cmd_model_save)
+
+    pi = sub.add_parser("ik", help="inverse kinematics: pose (mm, deg) -> leg and motor angles (deg)")
+    pi.add_argument("pose", nargs="*", type=float, metavar="X Y Z THETA", help="pose in mm, mm, mm, degrees")
+    pi.add_argument("--input", metavar="CSV", help="poses, one per row: x_mm, y_mm, z_mm, theta_deg (header optional)")
+    pi.add_argument("--output", metavar="CSV", help="write leg angles here (with --input)")
+    pi.add_argument("--no-limits", action="store_true", help="ignore the leg-angle limits (geometric reach only)")
+    common(pi)
+    pi.set_defaults(func=_cmd_ik)
+
+    pf = sub.add_parser("fk", help="forward kinematics: leg angles (deg) -> every pose, the device's mode marked")
+    pf.add_argument("q", nargs="*", type=float, metavar="Q1 Q2 Q3 Q4", help="leg angles in degrees")
+    pf.add_argument("--input", metavar="CSV", help="leg angles, one vector per row (degrees, header optional)")
+    pf.add_argument("--output", metavar="CSV", help="write the device-mode pose of each row here (with --input)")
+    common(pf)
+    pf.set_defaults(func=_cmd_fk)
+
+    pj = sub.add_parser("jacobian", help="Jacobian dp/dq and singularity measures at a pose")
+    pj.add_argument("pose", nargs=4, type=float, metavar=("X", "Y", "Z", "THETA"), help="pose in mm, mm, mm, degrees")
+    pj.add_argument("--no-limits", action="store_true", help="ignore the leg-angle limits")
+    common(pj)
+    pj.set_defaults(func=_cmd_jacobian)
+
+    pc = sub.add_parser("forces", help="force and torque capability at a pose, per actuator limit")
+    pc.add_argument("pose", nargs="*", type=float, metavar="X Y Z THETA", help="pose in mm, mm, mm, degrees (default: home)")
+    common(pc)
+    pc.set_defaults(func=_cmd_forces)
+
+    pr = sub.add_parser(
+        "reproduce",
+        help="regenerate the paper's results from the model, next to the paper's numbers",
+        description="Regenerate the paper's results from the model (simulated device), each number next to the "
+        "paper's. Writes results.json and report.txt into --out. Sections not yet implemented are listed, "
+        "never filled with placeholder numbers.",
+    )
+    pr.add_argument("--out", default="ohd-out", metavar="DIR", help="output folder (default: ohd-out)")
+    common(pr, json_opt=False)
+    pr.set_defaults(func=_cmd_reproduce)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ohd``; returns the exit status (0 ok, 1 error in the request, 2 usage error)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "pose", None) and len(args.pose) not in (0, 4):
+        parser.error(f"a pose is 4 numbers X Y Z THETA (mm, mm, mm, degrees), got {len(args.pose)}")
+    try:
+        return int(args.func(args) or 0)
+    except OrigamiHapticsError as exc:
+        print(f"ohd: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,831 @@
+"""Inverse and forward kinematics, Jacobian and singularity measures of the 4-DoF parallel mechanism.
+
+Pose p = (x, y, z, θ) of the tactor centre D in the base frame [m, m, m, rad]; leg angles q (4,) [rad].
+Kinematic chain (paper eqs. 1-5, Appendix A; DEVICE_FACTS §1):
+
+    A_i = P_i + L (cos φ_i cos q_i, sin φ_i cos q_i, −sin q_i)
+    B_i = D + C_i + σy_i (h/2) (−sin θ, cos θ, 0)
+    f_i(p, q) = |B_i − A_i|² − l² = 0
+
+Everything is vectorised over any leading shape and over the four legs at once.
+
+Examples
+--------
+>>> import numpy as np, origami_haptics as oh
+>>> m = oh.default_model()
+>>> q = oh.ik(m, [0.0, 0.0, -0.021, 0.0])
+>>> np.round(np.degrees(q), 4)
+array([45.6976, 45.6976, 45.6976, 45.6976])
+>>> np.allclose(oh.fk(m, q), [0.0, 0.0, -0.021, 0.0], atol=1e-12)
+True
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ._checks import as_vectors
+from ._fk_coefficients import fk_coefficients
+from .errors import ForwardKinematicsError, UnreachableError
+
+if TYPE_CHECKING:
+    from .model import DeviceModel, Geometry
+
+__all__ = [
+    "LegStatus",
+    "IKSolution",
+    "FKSolutions",
+    "SingularityMeasures",
+    "ik",
+    "solve_ik",
+    "fk",
+    "fk_all",
+    "fk_all_batch",
+    "fk_track",
+    "FKTracker",
+    "jacobian",
+    "jacobian_motor",
+    "constraint_residuals",
+    "constraint_jacobians",
+    "singularity_measures",
+    "distance_to_singularity",
+    "assembly_sign",
+    "plate_points",
+    "arm_points",
+    "pose_distance",
+]
+
+
+class LegStatus(enum.IntEnum):
+    """Why a leg can or cannot take a pose."""
+
+    OK = 0
+    OUT_OF_REACH = 1  # discriminant I² + J² − K² < 0: the rod cannot span the gap
+    BELOW_LIMIT = 2
+    ABOVE_LIMIT = 3
+
+
+_REASONS = {
+    LegStatus.OUT_OF_REACH: "cannot reach it (discriminant I² + J² − K² < 0)",
+    LegStatus.BELOW_LIMIT: "would need an angle below the lower leg-angle limit",
+    LegStatus.ABOVE_LIMIT: "would need an angle above the upper leg-angle limit",
+}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Points of the chain
+
+
+def plate_points(geom: "Geometry", pose: np.ndarray) -> np.ndarray:
+    """B_i for poses (..., 4): shape (..., 4, 3) [m] (paper Appendix A)."""
+    th = pose[..., 3]
+    e = np.stack([-np.sin(th), np.cos(th), np.zeros_like(th)], axis=-1)  # (..., 3)
+    half_h = geom.plate_bar_length / 2
+    return pose[..., None, :3] + geom.C + (geom.sigma[:, 1, None] * half_h) * e[..., None, :]
+
+
+def arm_points(geom: "Geometry", q: np.ndarray) -> np.ndarray:
+    """A_i for leg angles (..., 4): shape (..., 4, 3) [m] (paper eq. 3)."""
+    cq, sq = np.cos(q), np.sin(q)
+    L = geom.arm_length
+    return geom.P + L * np.stack(
+        [geom.arm_unit[:, 0] * cq, geom.arm_unit[:, 1] * cq, -sq], axis=-1
+    )
+
+
+def pose_distance(geom: "Geometry", a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance [m] between poses, with θ turned into a length by the plate's rotation lever h/2."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    d = np.concatenate([d[..., :3], (geom.rotation_length * _wrap(d[..., 3]))[..., None]], axis=-1)
+    return np.linalg.norm(d, axis=-1)
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.pi - np.mod(np.pi - a, 2 * np.pi)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Inverse kinematics
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """Result of :func:`solve_ik` for a batch of poses.
+
+    Attributes
+    ----------
+    pose : numpy.ndarray, shape (..., 4)
+        The poses asked for [m, rad].
+    q : numpy.ndarray, shape (..., 4)
+        Leg angles on the working branch [rad]. Where a leg is OUT_OF_REACH its entry is NaN (there is no angle);
+        where it is only outside the limits the geometric angle is kept so that callers can see by how much.
+    status : numpy.ndarray of LegStatus values, shape (..., 4)
+    """
+
+    pose: np.ndarray
+    q: np.ndarray
+    status: np.ndarray
+    limits_checked: bool
+    mode_ok: np.ndarray
+
+    @property
+    def reachable(self) -> np.ndarray:
+        """True where all four legs are OK and the pose is in the device's assembly mode, shape (...)."""
+        return np.all(self.status == LegStatus.OK, axis=-1) & self.mode_ok
+
+    def reason(self, leg: int, index: tuple[int, ...] = ()) -> str:
+        """Human-readable reason for leg ``leg`` (0-based) of the pose at ``index``."""
+        st = LegStatus(int(self.status[index + (leg,)]))
+        if st == LegStatus.OK:
+            return "is fine"
+        text = _REASONS[st]
+        if st != LegStatus.OUT_OF_REACH:
+            text += f" (needs {np.degrees(self.q[index + (leg,)]):.4g}°)"
+        return text
+
+    def explain(self, index: tuple[int, ...] = ()) -> str:
+        """Why the pose at ``index`` is unreachable ("reachable" if it is not)."""
+        st = self.status[index]
+        if np.any(st != LegStatus.OK):
+            leg = int(np.argmax(st != LegStatus.OK))
+            return f"leg {leg + 1} {self.reason(leg, index)}"
+        if not self.mode_ok[index]:
+            return "beyond the parallel singularity (other assembly mode)"
+        return "reachable"
+
+    def raise_if_unreachable(self) -> None:
+        """Raise :class:`UnreachableError` for the first pose with a failing leg."""
+        bad = ~self.reachable
+        if not np.any(bad):
+            return
+        index = tuple(int(i) for i in np.argwhere(bad)[0]) if bad.ndim else ()
+        if np.all(self.status[index] == LegStatus.OK):
+            raise UnreachableError(
+                self.pose[index],
+                None,
+                "lies beyond the parallel singularity (det A has the opposite sign to the home pose): the device "
+                "cannot get there without passing through the singularity",
+                index,
+            )
+        leg = int(np.argmax(self.status[index] != LegStatus.OK))
+        raise UnreachableError(self.pose[index], leg + 1, self.reason(leg, index), index)
+
+
+def solve_ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: bool = True) -> IKSolution:
+    """Closed-form inverse kinematics for every pose and leg at once, with a status per leg.
+
+    Per leg, with v = B_i − P_i (DEVICE_FACTS §1, the paper's eq. 8 with its two typos corrected):
+    I sin q + J cos q + K = 0, I = 2 L v_z, J = −2 L (v_x cos φ_i + v_y sin φ_i), K = L² − l² + |v|².
+    Writing I sin q + J cos q = R cos(q − α) with R = √(I² + J²), α = atan2(I, J) gives
+    q = α ± arccos(−K/R); the working branch is the '+' root, which lies in (0°, 90°) over the working region
+    (the arm points outward), the other root being its mirror above 90°. No division by K − J as in the
+    published tan-half-angle form, so no special case where K = J.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    pose : array_like, shape (..., 4)
+        Poses (x, y, z, θ) [m, m, m, rad].
+    limits : bool
+        Check the model's leg-angle limits (default). With False only geometric reach is checked.
+    mode : bool
+        Check that the pose is in the device's assembly mode, i.e. det A has the sign it has at the home pose
+        (default). A pose beyond the parallel singularity can have valid leg angles, but the mechanism cannot get
+        there from its assembly without passing the singularity.
+
+    Returns
+    -------
+    IKSolution
+    """
+    pose = as_vectors(pose, "pose")
+    g = model.geometry
+    L, l = g.arm_length, g.rod_length
+    v = plate_points(g, pose) - g.P
+    I = 2 * L * v[..., 2]
+    J = -2 * L * (v[..., 0] * g.arm_unit[:, 0] + v[..., 1] * g.arm_unit[:, 1])
+    K = L**2 - l**2 + np.einsum("...k,...k->...", v, v)
+    R = np.hypot(I, J)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = -K / R
+    out = ~(np.abs(c) <= 1.0)  # also catches R = 0 (NaN)
+    q = np.arctan2(I, J) + np.arccos(np.clip(c, -1.0, 1.0))
+    q = _wrap(q)
+    status = np.zeros(q.shape, dtype=np.int8)
+    if limits:
+        status[q < model.limits.leg_angle_min] = LegStatus.BELOW_LIMIT
+        status[q > model.limits.leg_angle_max] = LegStatus.ABOVE_LIMIT
+    status[out] = LegStatus.OUT_OF_REACH
+    q = np.where(out, np.nan, q)
+    if mode:
+        A, _ = constraint_jacobians(model, pose, np.where(out, 0.0, q))
+        mode_ok = np.sign(np.linalg.det(A)) == assembly_sign(model)
+    else:
+        mode_ok = np.ones(pose.shape[:-1], dtype=bool)
+    return IKSolution(pose=pose, q=q, status=status, limits_checked=limits, mode_ok=mode_ok)
+
+
+def ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: bool = True, return_mask: bool = False):
+    """Leg angles [rad] that put the tactor at ``pose``.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    limits : bool
+        Enforce the model's leg-angle limits (default True).
+    mode : bool
+        Refuse poses beyond the parallel singularity, outside the device's assembly mode (default True).
+    return_mask : bool
+        If True, return ``(q, reachable)`` instead of raising: ``reachable`` (...) is False where any leg fails,
+        and ``q`` is NaN for legs that cannot reach (never a stale or made-up number).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Leg angles [rad] (or the tuple described above).
+
+    Raises
+    ------
+    UnreachableError
+        Naming the pose, the leg and the reason, when any pose is unreachable and ``return_mask`` is False.
+    ValueError
+        Wrong shape or non-finite input.
+    """
+    sol = solve_ik(model, pose, limits=limits, mode=mode)
+    if return_mask:
+        return sol.q, sol.reachable
+    sol.raise_if_unreachable()
+    return sol.q
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Constraints and Jacobians
+
+
+def constraint_residuals(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """|B_i − A_i| − l per leg [m], shape (..., 4): zero when pose and q are consistent (loop closure)."""
+    g = model.geometry
+    r = plate_points(g, pose) - arm_points(g, q)
+    return np.linalg.norm(r, axis=-1) - g.rod_length
+
+
+def constraint_jacobians(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The parallel-robot form A ṗ = B q̇ of the velocity constraint (derivative of f_i = |B_i − A_i|² − l²).
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (..., 4, 4)
+        ∂f/∂p: rows 2 (B_i − A_i)ᵀ [I₃, ∂B_i/∂θ] [m, m²/rad].
+    B : numpy.ndarray, shape (..., 4)
+        Diagonal of −∂f/∂q: 2 (B_i − A_i) · ∂A_i/∂q_i [m²/rad].
+    """
+    g = model.geometry
+    th = pose[..., 3]
+    r = plate_points(g, pose) - arm_points(g, q)  # (..., 4, 3)
+    half_h = g.plate_bar_length / 2
+    dbdth = (g.sigma[:, 1, None] * half_h) * np.stack(
+        [-np.cos(th), -np.sin(th), np.zeros_like(th)], axis=-1
+    )[..., None, :]
+    cq, sq = np.cos(q), np.sin(q)
+    dadq = g.arm_length * np.stack([-g.arm_unit[:, 0] * sq, -g.arm_unit[:, 1] * sq, -cq], axis=-1)
+    A = np.concatenate([2 * r, 2 * np.sum(r * dbdth, axis=-1, keepdims=True)], axis=-1)
+    B = 2 * np.sum(r * dadq, axis=-1)
+    return A, B
+
+
+def _q_for(model: "DeviceModel", pose: np.ndarray, q: object | None) -> np.ndarray:
+    if q is None:
+        return ik(model, pose, limits=False, mode=False)
+    q = as_vectors(q, "q")
+    return q
+
+
+def jacobian(model: "DeviceModel", pose: object, q: object | None = None) -> np.ndarray:
+    """dp/dq at ``pose`` [m/rad, rad/rad], shape (..., 4, 4): J = A⁻¹ B from A ṗ = B q̇ (analytic).
+
+    Parameters
+    ----------
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, rad].
+    q : array_like, optional
+        The leg angles at ``pose`` if already known (saves an IK); otherwise IK on the working branch.
+
+    Raises
+    ------
+    UnreachableError
+        A leg cannot reach ``pose``.
+    numpy.linalg.LinAlgError
+        Exactly at a parallel singularity (A singular), where dp/dq does not exist.
+    """
+    pose = as_vectors(pose, "pose")
+    q = _q_for(model, pose, q)
+    A, B = constraint_jacobians(model, pose, q)
+    return np.linalg.solve(A, B[..., None, :] * np.eye(4))
+
+
+def jacobian_motor(model: "DeviceModel", pose: object, q: object | None = None) -> np.ndarray:
+    """dp/dψ [m/rad], shape (..., 4, 4): dp/dq · diag(dq/dψ) through the four-bar."""
+    from .transmission import motor_angle_rate
+
+    pose = as_vectors(pose, "pose")
+    q = _q_for(model, pose, q)
+    return jacobian(model, pose, q) / motor_angle_rate(model, q)[..., None, :]
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Singularities
+
+
+@dataclass(frozen=True)
+class SingularityMeasures:
+    """Singularity measures at a batch of poses (all dimensionless, see :func:`singularity_measures`)."""
+
+    det_A: np.ndarray
+    det_B: np.ndarray
+    condition: np.ndarray
+
+
+def _normalised_A(model: "DeviceModel", A: np.ndarray) -> np.ndarray:
+    # Rows divided by 2l (unit rod directions), the θ column by h/2: det is then dimensionless, ±1 at best.
+    g = model.geometry
+    return A / (2 * g.rod_length) * np.array([1.0, 1.0, 1.0, 1.0 / g.rotation_length])
+
+
+def singularity_measures(model: "DeviceModel", pose: object, q: object | None = None) -> SingularityMeasures:
+    """Parallel and serial singularity measures.
+
+    Returns
+    -------
+    SingularityMeasures
+        ``det_A``: det of A with rows divided by 2l and the θ column by the characteristic length h/2
+        (zero at a parallel singularity: the plate gains a freedom). ``det_B``: product of B_ii/(2 l L)
+        (zero at a serial singularity: a leg at full stretch or fold). ``condition``: 2-norm condition number of
+        S·J with S = diag(1, 1, 1, h/2), i.e. the rotation row turned into the displacement of a plate corner;
+        ∞ at a singularity.
+    """
+    pose = as_vectors(pose, "pose")
+    q = _q_for(model, pose, q)
+    g = model.geometry
+    A, B = constraint_jacobians(model, pose, q)
+    det_a = np.linalg.det(_normalised_A(model, A))
+    det_b = np.prod(B / (2 * g.rod_length * g.arm_length), axis=-1)
+    S = np.array([1.0, 1.0, 1.0, g.rotation_length])
+    try:
+        J = np.linalg.solve(A, B[..., None, :] * np.eye(4))
+        cond = np.linalg.cond(S[:, None] * J)
+    except np.linalg.LinAlgError:
+        cond = np.full(det_a.shape, np.inf)
+    cond = np.where(np.isfinite(cond), cond, np.inf)
+    return SingularityMeasures(det_A=det_a, det_B=det_b, condition=cond)
+
+
+def assembly_sign(model: "DeviceModel") -> float:
+    """Sign of det A at the model's home pose: the device's assembly mode (+1 or −1).
+
+    Computed once when the model is validated (``DeviceModel`` stores it).
+    """
+    return model.assembly_sign
+
+
+def _home_assembly_sign(model: "DeviceModel") -> float:
+    home = np.array(model.limits.home_pose)
+    q = solve_ik(model, home, limits=False, mode=False).q
+    A, _ = constraint_jacobians(model, home, q)
+    return float(np.sign(np.linalg.det(A)))
+
+
+@dataclass(frozen=True)
+class SingularityDistance:
+    """Result of :func:`distance_to_singularity`.
+
+    Attributes
+    ----------
+    distance : float
+        Distance [m] in task space, θ weighted by h/2, to the singular pose found.
+    pose : numpy.ndarray
+        The singular pose (det A = 0) reached by the projection [m, rad].
+    converged : bool
+        True if the projection reached |det Â| < tol; otherwise ``distance`` is the first-order estimate
+        |det Â| / |∇ det Â| and ``pose`` the last iterate.
+    """
+
+    distance: float
+    pose: np.ndarray
+    converged: bool
+
+
+def distance_to_singularity(
+    model: "DeviceModel", pose: object, *, tol: float = 1e-9, max_iter: int = 100, max_step: float = 1e-3
+) -> SingularityDistance:
+    """Distance from ``pose`` to the nearest parallel singularity (det A = 0), locally.
+
+    Damped Newton projection onto the surface det Â(p) = 0 in the weighted coordinates (x, y, z, (h/2) θ):
+    each step p ← p − det Â ∇det Â / |∇det Â|², capped at ``max_step`` [m] and halved while it would leave the
+    reachable set, converges to a point of the surface near the foot of the perpendicular from ``pose``. The
+    gradient is taken by central differences (det Â passes through IK, so an analytic one would need the second
+    derivatives of the whole chain). Leg-angle limits are ignored: the singularity is a property of the geometry.
+
+    Parameters
+    ----------
+    pose : array_like, shape (4,)
+        (x, y, z, θ) [m, rad].
+    tol : float
+        |det Â| at which the projection stops.
+    """
+    p0 = as_vectors(pose, "pose").reshape(4)
+    lc = model.geometry.rotation_length
+    scale = np.array([1.0, 1.0, 1.0, lc])
+
+    def det_at(y: np.ndarray) -> np.ndarray:
+        p = y / scale
+        sol = solve_ik(model, p, limits=False, mode=False)
+        ok = np.all(sol.status == LegStatus.OK, axis=-1)
+        A, _ = constraint_jacobians(model, p, np.where(np.isnan(sol.q), 0.0, sol.q))
+        with np.errstate(invalid="ignore"):
+            d = np.linalg.det(_normalised_A(model, A))
+        return np.where(ok, d, np.nan)
+
+    y = p0 * scale
+    h = 1e-7
+    offsets = np.vstack([np.eye(4), -np.eye(4)]) * h
+    first = None
+    d = float(det_at(y))
+    for _ in range(max_iter):
+        vals = det_at(y + offsets)
+        grad = (vals[:4] - vals[4:]) / (2 * h)
+        if not (np.isfinite(d) and np.all(np.isfinite(grad))) or not np.any(grad):
+            break
+        if first is None:
+            first = abs(d) / np.linalg.norm(grad)
+        if abs(d) < tol:
+            return SingularityDistance(float(np.linalg.norm(y - p0 * scale)), y / scale, True)
+        step = d * grad / (grad @ grad)
+        n = np.linalg.norm(step)
+        if n > max_step:
+            step *= max_step / n
+        for _ in range(30):
+            d_new = float(det_at(y - step))
+            if np.isfinite(d_new) and abs(d_new) < abs(d) + tol:
+                break
+            step = step / 2
+        else:
+            break
+        y, d = y - step, d_new
+    est = first if first is not None else np.inf
+    return SingularityDistance(float(est), y / scale, False)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Forward kinematics: all solutions
+
+
+@dataclass(frozen=True)
+class FKSolutions:
+    """Every real forward-kinematics solution for a batch of leg-angle vectors.
+
+    Attributes
+    ----------
+    poses : numpy.ndarray, shape (..., 8, 4)
+        Solutions sorted by z (lowest first), padded with NaN after ``count`` entries.
+    count : numpy.ndarray of int, shape (...)
+        Number of real solutions.
+    residual : numpy.ndarray, shape (..., 8)
+        Largest leg-constraint residual | |B_i − A_i| − l | [m] of each solution (NaN in the padding).
+    """
+
+    poses: np.ndarray
+    count: np.ndarray
+    residual: np.ndarray
+
+    def solutions(self, index: tuple[int, ...] = ()) -> np.ndarray:
+        """The (n, 4) solutions of the q at ``index``."""
+        n = int(self.count[index])
+        return self.poses[index][:n]
+
+
+#: Residual [m] a forward-kinematics solution must meet on every leg constraint.
+FK_RESIDUAL_TOL = 1e-9
+_MAX_SOL = 8
+_IMAG_TOL = 1e-4
+
+
+def _polymul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Product of polynomials stored ascending on the last axis, batched."""
+    out = np.zeros(np.broadcast_shapes(a.shape[:-1], b.shape[:-1]) + (a.shape[-1] + b.shape[-1] - 1,))
+    for i in range(a.shape[-1]):
+        out[..., i : i + b.shape[-1]] += a[..., i : i + 1] * b
+    return out
+
+
+_W2 = np.array([1.0, 0.0, 2.0, 0.0, 1.0])  # (1 + t²)²
+
+
+def fk_polynomial(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients (ascending, t⁰..t⁸) of the degree-8 polynomial in t = tan(θ/2) (paper eq. 12).
+
+    Lengths are divided by L before the elimination so that the coefficients are of order one. Returns the
+    coefficients (..., 9) and G_i = A_i − C_i divided by L (..., 4, 3), which the back-substitution needs.
+    See ``tools/derive_fk_coefficients.py`` for the derivation.
+    """
+    g = model.geometry
+    Ls = g.arm_length
+    G = (arm_points(g, q) - g.C) / Ls
+    gk = G[..., 1:, :] - G[..., :1, :]
+    res = fk_coefficients(*(gk[..., k, j] for k in range(3) for j in range(3)), g.plate_bar_length / Ls)
+    d = np.stack(np.broadcast_arrays(*res[:3]), axis=-1)
+    n = np.stack(np.broadcast_arrays(*res[3:]), axis=-1).reshape(d.shape[:-1] + (3, 5))
+    lt = g.rod_length / Ls
+    nn = sum(_polymul(n[..., k, :], n[..., k, :]) for k in range(3))
+    dd = _polymul(_polymul(d, d), _W2)
+    return nn - lt**2 * dd, G
+
+
+def _roots_theta(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate θ (..., 16) and validity mask from the polynomial, well conditioned at every angle.
+
+    Roots with |t| ≤ 1.1 (|θ| ≲ 95°) come from the polynomial in t; the others from the reversed polynomial in
+    u = 1/t = cot(θ/2), so that θ near ±180° (t → ∞, leading coefficient → 0) is as accurate as θ near 0.
+    """
+    c = coef / np.max(np.abs(coef), axis=-1, keepdims=True)
+    batch = c.shape[:-1]
+    comp = np.zeros(batch + (2, 8, 8))
+    comp[..., :, 1:, :-1] = np.eye(7)
+    for k, poly in enumerate((c, c[..., ::-1])):
+        lead = poly[..., 8]
+        # A leading coefficient of exactly zero (a root at t = ∞) would make the companion matrix infinite;
+        # 1e-14 moves that root to |t| ~ 1e14, which the other companion (where it is u ≈ 0) picks up.
+        lead = np.where(np.abs(lead) < 1e-14, np.where(lead < 0, -1e-14, 1e-14), lead)
+        comp[..., k, :, -1] = -poly[..., :8] / lead[..., None]
+    ev = np.linalg.eigvals(comp)  # (..., 2, 8)
+    near_real = np.abs(ev.imag) <= _IMAG_TOL * (1 + np.abs(ev.real))
+    x = ev.real
+    th_t = 2 * np.arctan(x[..., 0, :])
+    th_u = _wrap(2 * np.arctan2(1.0, x[..., 1, :]))
+    ok_t = near_real[..., 0, :] & (np.abs(x[..., 0, :]) <= 1.1)
+    ok_u = near_real[..., 1, :] & (np.abs(x[..., 1, :]) <= 1.1)
+    return np.concatenate([th_t, th_u], axis=-1), np.concatenate([ok_t, ok_u], axis=-1)
+
+
+def _newton_polish(
+    model: "DeviceModel", pose: np.ndarray, q: np.ndarray, max_iter: int = 40, tol: float = 1e-15
+) -> tuple[np.ndarray, np.ndarray]:
+    """Newton on the four constraints f(p) = |B_i − A_i|² − l² for fixed q; returns (pose, residual [m])."""
+    g = model.geometry
+    l2 = g.rod_length**2
+    active = np.ones(pose.shape[:-1], dtype=bool)
+    pose = pose.copy()
+    for _ in range(max_iter):
+        if not active.any():
+            break
+        p, qq = pose[active], q[active]
+        r = plate_points(g, p) - arm_points(g, qq)
+        f = np.einsum("...k,...k->...", r, r) - l2
+        A, _ = constraint_jacobians(model, p, qq)
+        try:
+            step = np.linalg.solve(A, f[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = np.linalg.lstsq(A[0], f[0], rcond=None)[0][None] if A.shape[0] == 1 else _lstsq_batch(A, f)
+        step = np.where(np.isfinite(step), step, 0.0)
+        p = p - step
+        pose[active] = p
+        small = np.max(np.abs(step[..., :3]), axis=-1) + g.rotation_length * np.abs(step[..., 3]) < tol
+        idx = np.flatnonzero(active)
+        active[idx[small]] = False
+    resid = np.max(np.abs(constraint_residuals(model, pose, q)), axis=-1)
+    return pose, resid
+
+
+def _lstsq_batch(A: np.ndarray, f: np.ndarray) -> np.ndarray:
+    return np.einsum("...ij,...j->...i", np.linalg.pinv(A), f)
+
+
+def fk_all_batch(model: "DeviceModel", q: object) -> FKSolutions:
+    """Every real forward-kinematics solution for each leg-angle vector of a batch.
+
+    Method: the degree-8 polynomial in tan(θ/2) (paper eq. 12, derived without dividing by det U, see
+    :func:`fk_polynomial`); its real roots, found as companion-matrix eigenvalues in tan(θ/2) and in cot(θ/2);
+    for each root, D from the linear system U X = b solved along its well-determined directions plus the
+    two points of the sphere |X| = l along the least-determined one (which is how the mirror-image pair of
+    the symmetric pose q1 = q2 = q3 = q4, where det U ≡ 0, is recovered); each candidate polished by Newton on
+    the four leg constraints, kept if every residual is ≤ ``FK_RESIDUAL_TOL`` (1e-9 m), and de-duplicated.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Leg angles [rad].
+
+    Returns
+    -------
+    FKSolutions
+    """
+    q = as_vectors(q, "q")
+    g = model.geometry
+    Ls = g.arm_length
+    batch = q.shape[:-1]
+    qf = q.reshape(-1, 4)
+    m = qf.shape[0]
+    coef, G = fk_polynomial(model, qf)
+    th, ok = _roots_theta(coef)  # (m, 16)
+    rows, cols = np.nonzero(ok)
+    th_c = th[rows, cols]
+    Gc = G[rows]  # (k, 4, 3), lengths / L
+    # Back-substitution for D at each candidate θ (scaled by L): Q_i = G_i − σy_i (h/2) e(θ), X = D − Q_1.
+    e = np.stack([-np.sin(th_c), np.cos(th_c), np.zeros_like(th_c)], axis=-1)
+    Q = Gc - (g.sigma[:, 1, None] * (g.plate_bar_length / 2 / Ls)) * e[:, None, :]
+    U = Q[:, 1:, :] - Q[:, :1, :]
+    b = 0.5 * np.einsum("kij,kij->ki", U, U)
+    W, S, Vt = np.linalg.svd(U)
+    lt2 = (g.rod_length / Ls) ** 2
+    coefs = np.einsum("kji,kj->ki", W[:, :, :2], b) / S[:, :2]
+    Xp = np.einsum("ki,kij->kj", coefs, Vt[:, :2, :])
+    lam = np.sqrt(np.maximum(lt2 - np.einsum("kj,kj->k", Xp, Xp), 0.0))
+    n3 = Vt[:, 2, :]
+    cand = np.concatenate([Xp + lam[:, None] * n3, Xp - lam[:, None] * n3], axis=0) + np.tile(Q[:, 0, :], (2, 1))
+    cand_rows = np.concatenate([rows, rows])
+    cand_pose = np.concatenate([cand * Ls, np.tile(th_c, 2)[:, None]], axis=-1)
+    polished, resid = _newton_polish(model, cand_pose, qf[cand_rows])
+    polished[:, 3] = _wrap(polished[:, 3])
+    good = resid <= FK_RESIDUAL_TOL
+    polished, resid, cand_rows = polished[good], resid[good], cand_rows[good]
+
+    out = np.full((m, _MAX_SOL, 4), np.nan)
+    out_res = np.full((m, _MAX_SOL), np.nan)
+    count = np.zeros(m, dtype=int)
+    # Group candidates by row; de-duplicate within each row (two candidates closer than 1e-8 m are one solution).
+    order = np.lexsort((polished[:, 2], cand_rows))
+    polished, resid, cand_rows = polished[order], resid[order], cand_rows[order]
+    starts = np.searchsorted(cand_rows, np.arange(m))
+    ends = np.searchsorted(cand_rows, np.arange(m), side="right")
+    for r in np.flatnonzero(ends > starts):
+        sols = polished[starts[r] : ends[r]]
+        res = resid[starts[r] : ends[r]]
+        keep: list[int] = []
+        for i in range(sols.shape[0]):
+            if all(pose_distance(g, sols[i], sols[j]) > 1e-8 for j in keep):
+                keep.append(i)
+        keep = keep[:_MAX_SOL]
+        out[r, : len(keep)] = sols[keep]
+        out_res[r, : len(keep)] = res[keep]
+        count[r] = len(keep)
+    return FKSolutions(
+        poses=out.reshape(batch + (_MAX_SOL, 4)),
+        count=count.reshape(batch),
+        residual=out_res.reshape(batch + (_MAX_SOL,)),
+    )
+
+
+def fk_all(model: "DeviceModel", q: object) -> np.ndarray:
+    """Every real pose with leg angles ``q``: shape (n, 4), sorted by z, lowest first.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,)
+        Leg angles [rad]. For many q at once use :func:`fk_all_batch`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 4)
+        Poses (x, y, z, θ) [m, rad]; each meets every leg constraint to 1e-9 m. n may be 0.
+    """
+    qa = as_vectors(q, "q")
+    if qa.ndim != 1:
+        raise ValueError(f"fk_all takes one leg-angle vector of shape (4,), got {qa.shape}; use fk_all_batch")
+    return fk_all_batch(model, qa).solutions()
+
+
+def _device_mode_mask(model: "DeviceModel", poses: np.ndarray, q: np.ndarray) -> np.ndarray:
+    A, _ = constraint_jacobians(model, poses, q[..., None, :])
+    return np.sign(np.linalg.det(A)) == assembly_sign(model)
+
+
+def fk(model: "DeviceModel", q: object, guess: object | None = None) -> np.ndarray:
+    """The pose of the device for leg angles ``q``.
+
+    Without ``guess``: the solution in the device's assembly mode (the same sign of det A as at the home pose,
+    which puts the plate below the parallel singularity); if several share that sign, the one nearest the home
+    pose. With ``guess``: the solution nearest to ``guess`` (distance with θ weighted by h/2), in any mode.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Leg angles [rad].
+    guess : array_like, shape (..., 4), optional
+        Pose near the wanted solution [m, rad].
+
+    Raises
+    ------
+    ForwardKinematicsError
+        No real solution (or none in the device's assembly mode).
+    """
+    qa = as_vectors(q, "q")
+    sols = fk_all_batch(model, qa)
+    valid = np.arange(_MAX_SOL) < sols.count[..., None]
+    if guess is None:
+        ref = np.broadcast_to(np.array(model.limits.home_pose), qa.shape)
+        filled = np.where(valid[..., None], sols.poses, 0.0)
+        valid = valid & _device_mode_mask(model, filled, qa)
+    else:
+        ref = np.broadcast_to(as_vectors(guess, "guess"), qa.shape)
+    dist = np.where(valid, pose_distance(model.geometry, sols.poses, ref[..., None, :]), np.inf)
+    none = ~np.any(valid, axis=-1)
+    if np.any(none):
+        idx = tuple(int(i) for i in np.argwhere(none)[0]) if none.ndim else ()
+        mode = "" if guess is not None else " in the device's assembly mode"
+        raise ForwardKinematicsError(
+            f"no real pose{mode} for leg angles {np.round(np.degrees(qa[idx]), 6).tolist()}°"
+            + (f" (batch index {idx})" if idx else "")
+        )
+    best = np.argmin(dist, axis=-1)
+    return np.take_along_axis(sols.poses, best[..., None, None], axis=-2)[..., 0, :]
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Forward kinematics: tracking
+
+
+class TrackStatus(enum.IntEnum):
+    """How :func:`fk_track` obtained its answer."""
+
+    NEWTON = 0
+    FALLBACK = 1  # Newton failed or would have changed assembly mode: solved by the polynomial instead
+
+
+def fk_track(
+    model: "DeviceModel", q: object, previous: object, *, max_iter: int = 6, tol: float = 1e-13
+) -> tuple[np.ndarray, TrackStatus]:
+    """Pose for leg angles ``q`` by Newton from the previous pose: the real-time forward kinematics.
+
+    Newton on the four leg constraints with the analytic ∂f/∂p, warm-started at ``previous``. Accepted when the
+    step falls below ``tol`` [m] within ``max_iter`` iterations, every residual is ≤ 1e-9 m and det A keeps the
+    sign it had at ``previous`` (no jump to another assembly mode); otherwise falls back to the polynomial
+    (:func:`fk` with ``guess=previous``).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,)
+        Leg angles [rad].
+    previous : array_like, shape (4,)
+        Last known pose [m, rad].
+
+    Returns
+    -------
+    pose : numpy.ndarray, shape (4,)
+    status : TrackStatus
+    """
+    qa = as_vectors(q, "q").reshape(4)
+    p0 = as_vectors(previous, "previous").reshape(4)
+    g = model.geometry
+    l2 = g.rod_length**2
+    A0, _ = constraint_jacobians(model, p0, qa)
+    sign0 = np.sign(np.linalg.det(A0))
+    p = p0.copy()
+    for _ in range(max_iter):
+        r = plate_points(g, p) - arm_points(g, qa)
+        f = np.einsum("ik,ik->i", r, r) - l2
+        A, _ = constraint_jacobians(model, p, qa)
+        try:
+            step = np.linalg.solve(A, f)
+        except np.linalg.LinAlgError:
+            break
+        p = p - step
+        if np.max(np.abs(step[:3])) + g.rotation_length * abs(step[3]) < tol:
+            A, _ = constraint_jacobians(model, p, qa)
+            if (
+                np.sign(np.linalg.det(A)) == sign0
+                and np.max(np.abs(constraint_residuals(model, p, qa))) <= FK_RESIDUAL_TOL
+            ):
+                p[3] = _wrap(p[3])
+                return p, TrackStatus.NEWTON
+            break
+    return fk(model, qa, guess=p0), TrackStatus.FALLBACK
+
+
+class FKTracker:
+    """Stateful real-time forward kinematics: remembers the last pose and counts fallbacks.
+
+    Examples
+    --------
+    >>> import origami_haptics as oh
+    >>> m = oh.default_model()
+    >>> tr = oh.FKTracker(m, m.limits.home_pose)
+    >>> pose = tr.update(oh.ik(m, [0.001, 0.0, -0.030, 0.0]))
+    """
+
+    def __init__(self, model: "DeviceModel", pose: object) -> None:
+        self.model = model
+        self.pose = as_vectors(pose, "pose").reshape(4).copy()
+        self.fallbacks = 0
+        self.updates = 0
+
+    def update(self, q: object) -> np.ndarray:
+        """Pose [m, rad] for leg angles ``q`` [rad], tracked from the previous one."""
+        pose, status = fk_track(self.model, q, self.pose)
+        self.updates += 1
+        self.fallbacks += int(status == TrackStatus.FALLBACK)
+        self.pose = pose
+        return pose.copy()

@@ -1,0 +1,183 @@
+"""``ohd reproduce``: regenerate the paper's results from the model, next to the paper's numbers.
+
+Sections available now: the specification table (paper Table I) from the model, the kinematics checks
+(DEVICE_FACTS §6 reference poses through IK, FK and the four-bar), and the predicted force capability next to
+the paper's measured Table II. The workspace (Fig. 5), bandwidth (Fig. 4) and VR demos (Figs. 6-7) are listed
+as pending until their analyses exist; no number is shown for them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import kinematics as kin
+from .model import DeviceModel
+from .statics import force_capability
+from .transmission import motor_angle_rate, motor_angles
+
+__all__ = ["Reproduction", "reproduce", "PAPER_FORCES", "PENDING"]
+
+#: Paper Table II: measured maximum forces, mean and standard deviation of 4 repetitions (ATI Nano-17).
+PAPER_FORCES = {
+    "+x": (1.05, 0.09, "N"),
+    "-x": (1.06, 0.05, "N"),
+    "+y": (1.25, 0.08, "N"),
+    "-y": (1.61, 0.08, "N"),
+    "+z": (1.39, 0.13, "N"),
+    "theta+": (5.6, 1.4, "N·mm"),
+    "theta-": (-8.2, 0.8, "N·mm"),
+}
+
+#: Sections of the paper not yet regenerated, with the issue that adds each.
+PENDING = {
+    "workspace (Fig. 5, ±13/±12/±9 mm, ±30°, 8×10×8 mm cube)": "issue 3",
+    "bandwidth (Fig. 4, −3 dB at 9 Hz in z)": "issue 4",
+    "VR demos (Figs. 6 and 7)": "issue 5",
+}
+
+# DEVICE_FACTS §6, derived from §1.
+_REFERENCE = [
+    ((0.0, 0.0, -31.0, 0.0), (74.42547,) * 4),
+    ((0.0, 0.0, -21.0, 0.0), (45.697555,) * 4),
+    ((2.0, -1.5, -21.0, 10.0), (48.719949, 50.230104, 50.097394, 37.654279)),
+    ((-4.0, 5.0, -25.0, -20.0), (49.235231, 45.933010, 66.349650, 77.398790)),
+]
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """Every number of a reproduction run, with the paper's value beside it where the paper has one."""
+
+    model_name: str
+    specification: list[dict[str, Any]]
+    kinematics: list[dict[str, Any]]
+    forces: dict[str, Any]
+    pending: dict[str, str] = field(default_factory=dict)
+
+    def to_json(self) -> str:
+        return json.dumps(
+            {
+                "model": self.model_name,
+                "specification": self.specification,
+                "kinematics": self.kinematics,
+                "forces": self.forces,
+                "pending": self.pending,
+            },
+            indent=2,
+        )
+
+
+def _spec(model: DeviceModel) -> list[dict[str, Any]]:
+    g = model.geometry
+    return [
+        {"item": "L [mm]", "model": g.arm_length * 1e3, "paper": 17.5},
+        {"item": "l [mm]", "model": g.rod_length * 1e3, "paper": 15.0},
+        {"item": "d [mm]", "model": g.plate_length * 1e3, "paper": 7.5},
+        {"item": "h [mm]", "model": g.plate_bar_length * 1e3, "paper": 17.5},
+        {"item": "d1 [mm]", "model": g.plate_offset_x * 1e3, "paper": 12.15},
+        {"item": "h1 [mm]", "model": g.plate_offset_y * 1e3, "paper": 4.97},
+        {"item": "gear ratio", "model": model.gearhead.ratio, "paper": 57.0},
+        {"item": "encoder counts per motor turn", "model": model.encoder.counts_per_turn, "paper": 512},
+        {"item": "loop rate [Hz]", "model": model.controller.rate, "paper": 1900.0},
+    ]
+
+
+def _kinematics(model: DeviceModel) -> list[dict[str, Any]]:
+    rows = []
+    for pose_p, q_ref in _REFERENCE:
+        pose = np.array([pose_p[0] / 1e3, pose_p[1] / 1e3, pose_p[2] / 1e3, math.radians(pose_p[3])])
+        q = kin.ik(model, pose)
+        sols = kin.fk_all(model, q)
+        back = kin.fk(model, q)
+        rows.append(
+            {
+                "pose_mm_deg": list(pose_p),
+                "q_deg": np.degrees(q).tolist(),
+                "q_reference_deg": list(q_ref),
+                "max_q_error_deg": float(np.max(np.abs(np.degrees(q) - q_ref))),
+                "psi_deg": np.degrees(motor_angles(model, q)).tolist(),
+                "dpsi_dq": motor_angle_rate(model, q).tolist(),
+                "fk_real_solutions": int(sols.shape[0]),
+                "fk_round_trip_error_m": float(np.max(np.abs(back - pose))),
+                "condition_number": float(kin.singularity_measures(model, pose).condition),
+            }
+        )
+    return rows
+
+
+def _forces(model: DeviceModel) -> dict[str, Any]:
+    # The paper does not give the pose of its force measurements; report the home pose and the centre of the
+    # authors' task box (z from -31 to -18 mm), and say so.
+    out: dict[str, Any] = {"note": "paper Table II pose not stated; model at two poses, combined continuous limits"}
+    for label, pose_p in (("home (0, 0, -31, 0)", (0.0, 0.0, -31.0, 0.0)), ("box centre (0, 0, -24.5, 0)", (0.0, 0.0, -24.5, 0.0))):
+        pose = np.array([pose_p[0] / 1e3, pose_p[1] / 1e3, pose_p[2] / 1e3, math.radians(pose_p[3])])
+        cap = force_capability(model, pose)
+        r = cap.row("combined")
+        model_vals = {
+            "+x": r["F+x"], "-x": r["F-x"], "+y": r["F+y"], "-y": r["F-y"], "+z": r["F+z"],
+            "theta+": r["Mz+"] * 1e3, "theta-": -r["Mz-"] * 1e3,
+        }
+        out[label] = {
+            k: {"model": model_vals[k], "paper_mean": v[0], "paper_std": v[1], "unit": v[2],
+                "difference": model_vals[k] - v[0]}
+            for k, v in PAPER_FORCES.items()
+        }
+    return out
+
+
+def reproduce(model: DeviceModel) -> Reproduction:
+    """Compute every available section of the paper's results for ``model``."""
+    return Reproduction(
+        model_name=model.name,
+        specification=_spec(model),
+        kinematics=_kinematics(model),
+        forces=_forces(model),
+        pending=dict(PENDING),
+    )
+
+
+def write_text_report(rep: Reproduction) -> str:
+    """Plain-text rendering of a :class:`Reproduction` in the paper's units."""
+    lines = [f"origami-haptics reproduction of the paper's results — model '{rep.model_name}'", ""]
+    lines.append("Table I (specification) — model vs paper")
+    for r in rep.specification:
+        lines.append(f"  {r['item']:<32} model {r['model']:>10.4g}   paper {r['paper']:>10.4g}")
+    lines += ["", "Kinematics — DEVICE_FACTS §6 reference poses (mm, deg)"]
+    for r in rep.kinematics:
+        lines.append(
+            f"  pose {tuple(r['pose_mm_deg'])}: q error {r['max_q_error_deg']:.1e}°, {r['fk_real_solutions']} real FK "
+            f"solutions, FK∘IK error {r['fk_round_trip_error_m']:.1e} m, cond {r['condition_number']:.3g}"
+        )
+    lines += ["", "Table II (maximum forces) — model prediction (continuous actuator limits) vs paper measurement"]
+    lines.append(f"  {rep.forces['note']}")
+    for label, table in rep.forces.items():
+        if label == "note":
+            continue
+        lines.append(f"  at {label}:")
+        for k, v in table.items():
+            lines.append(
+                f"    {k:<7} model {v['model']:8.3f} {v['unit']:<5} paper {v['paper_mean']:6.2f} ± {v['paper_std']:.2f}"
+                f"   difference {v['difference']:+.3f}"
+            )
+    lines.append(
+        "    (the model is rigid and frictionless, and the paper does not state the pose of its measurement: the "
+        "prediction changes several-fold between the two poses, so only the pattern y > x is a firm comparison)"
+    )
+    lines += ["", "Not yet regenerated (no numbers shown until the analysis exists):"]
+    lines += [f"  - {k}: {v}" for k, v in rep.pending.items()]
+    return "\n".join(lines)
+
+
+def save(rep: Reproduction, out_dir: Path) -> list[Path]:
+    """Write ``results.json`` and ``report.txt`` into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / "results.json", out_dir / "report.txt"]
+    paths[0].write_text(rep.to_json(), encoding="utf-8")
+    paths[1].write_text(write_text_report(rep) + "\n", encoding="utf-8")
+    return paths

@@ -1,0 +1,25 @@
+"""ohd reproduce: every number it promises is computed, finite and stands next to the paper's."""
+
+import json
+import math
+
+from origami_haptics.cli import main
+
+
+def test_reproduce_writes_every_number(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "results.json").read_text())
+    for row in data["specification"]:
+        assert math.isfinite(row["model"]) and math.isfinite(row["paper"])
+    for row in data["kinematics"]:
+        assert row["max_q_error_deg"] < 1e-5 and row["fk_round_trip_error_m"] < 1e-12
+        assert row["fk_real_solutions"] >= 1
+    tables = [v for k, v in data["forces"].items() if k != "note"]
+    assert tables
+    for table in tables:
+        assert set(table) == {"+x", "-x", "+y", "-y", "+z", "theta+", "theta-"}
+        for v in table.values():
+            assert math.isfinite(v["model"]) and math.isfinite(v["paper_mean"])
+            assert math.isclose(v["difference"], v["model"] - v["paper_mean"])
+    assert data["pending"]  # sections not done are named, not filled in
+    assert (tmp_path / "report.txt").read_text().startswith("origami-haptics reproduction")
