@@ -9,7 +9,7 @@ import origami_haptics as oh
 from origami_haptics.kinematics import (
     FK_RESIDUAL_TOL,
     TrackStatus,
-    _newton_polish,
+    newton_polish,
     constraint_residuals,
     pose_distance,
 )
@@ -61,7 +61,7 @@ def _brute_force(model, q, n=2000, seed=0):
     p0 = np.column_stack(
         [rng.uniform(-0.04, 0.04, n), rng.uniform(-0.04, 0.04, n), rng.uniform(-0.06, 0.03, n), rng.uniform(-np.pi, np.pi, n)]
     )
-    p, r = _newton_polish(model, p0, np.tile(q, (n, 1)), max_iter=60)
+    p, r = newton_polish(model, p0, np.tile(q, (n, 1)), max_iter=60)
     p = p[r < 1e-10]
     p[:, 3] = (p[:, 3] + np.pi) % (2 * np.pi) - np.pi
     out = []

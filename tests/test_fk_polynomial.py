@@ -8,7 +8,7 @@ import pytest
 
 import origami_haptics as oh
 from origami_haptics import _fk_coefficients
-from origami_haptics.kinematics import arm_points, fk_polynomial
+from origami_haptics.kinematics import fk_polynomial
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,7 +31,9 @@ def _phi_direct(model, q, theta):
     """|adj(U) b|² − l² det(U)², straight from numpy at one θ (no polynomial), lengths / L."""
     g = model.geometry
     Ls = g.arm_length
-    G = (arm_points(g, q) - g.C) / Ls
+    # A_i written out here independently of the library (paper eq. 3)
+    A = g.P + g.arm_length * np.column_stack([g.arm_unit[:, 0] * np.cos(q), g.arm_unit[:, 1] * np.cos(q), -np.sin(q)])
+    G = (A - g.C) / Ls
     e = np.array([-np.sin(theta), np.cos(theta), 0.0])
     Q = G - (g.sigma[:, 1, None] * g.plate_bar_length / 2 / Ls) * e
     U = Q[1:] - Q[:1]
@@ -46,7 +48,7 @@ def _phi_direct(model, q, theta):
 def test_polynomial_equals_the_direct_elimination(model, seed):
     rng = np.random.default_rng(seed)
     q = rng.uniform(0.4, 1.5, 4)
-    coef, _ = fk_polynomial(model, q)
+    coef = fk_polynomial(model, q)
     for theta in rng.uniform(-3.0, 3.0, 7):
         t = np.tan(theta / 2)
         p = np.polynomial.polynomial.polyval(t, coef)
@@ -56,7 +58,7 @@ def test_polynomial_equals_the_direct_elimination(model, seed):
 
 def test_symmetric_pose_gives_a_perfect_square(model):
     # All A_i at one height: det U ≡ 0 and P = |w² N|², non-negative at every θ, with double roots.
-    coef, _ = fk_polynomial(model, np.radians([60.0] * 4))
+    coef = fk_polynomial(model, np.radians([60.0] * 4))
     t = np.linspace(-5, 5, 2001)
     vals = np.polynomial.polynomial.polyval(t, coef)
     assert np.all(vals >= -1e-12 * np.max(np.abs(coef)))

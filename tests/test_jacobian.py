@@ -5,14 +5,13 @@ import pytest
 from hypothesis import given
 
 import origami_haptics as oh
-from origami_haptics.kinematics import constraint_jacobians, plate_points, arm_points
+from origami_haptics.kinematics import constraint_jacobians, constraint_values
 
 from .conftest import mm_deg, working_poses
 
 
 def _f(model, pose, q):
-    r = plate_points(model.geometry, pose) - arm_points(model.geometry, q)
-    return np.sum(r * r, axis=-1) - model.geometry.rod_length**2
+    return constraint_values(model, pose, q)
 
 
 @given(working_poses)

@@ -7,7 +7,8 @@ Kinematic chain (paper eqs. 1-5, Appendix A; DEVICE_FACTS §1):
     B_i = D + C_i + σy_i (h/2) (−sin θ, cos θ, 0)
     f_i(p, q) = |B_i − A_i|² − l² = 0
 
-Everything is vectorised over any leading shape and over the four legs at once.
+Every function takes any leading batch shape; the formulas themselves live once, in the compiled kernels of
+:mod:`origami_haptics._kernels`, which these functions check arguments for and call.
 
 Examples
 --------
@@ -28,8 +29,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import _kernels as K
 from ._checks import as_vectors
-from ._fk_coefficients import fk_coefficients
 from .errors import ForwardKinematicsError, UnreachableError
 
 if TYPE_CHECKING:
@@ -50,12 +51,11 @@ __all__ = [
     "jacobian",
     "jacobian_motor",
     "constraint_residuals",
+    "constraint_values",
     "constraint_jacobians",
     "singularity_measures",
     "distance_to_singularity",
     "assembly_sign",
-    "plate_points",
-    "arm_points",
     "pose_distance",
 ]
 
@@ -80,21 +80,8 @@ _REASONS = {
 # Points of the chain
 
 
-def plate_points(geom: "Geometry", pose: np.ndarray) -> np.ndarray:
-    """B_i for poses (..., 4): shape (..., 4, 3) [m] (paper Appendix A)."""
-    th = pose[..., 3]
-    e = np.stack([-np.sin(th), np.cos(th), np.zeros_like(th)], axis=-1)  # (..., 3)
-    half_h = geom.plate_bar_length / 2
-    return pose[..., None, :3] + geom.C + (geom.sigma[:, 1, None] * half_h) * e[..., None, :]
-
-
-def arm_points(geom: "Geometry", q: np.ndarray) -> np.ndarray:
-    """A_i for leg angles (..., 4): shape (..., 4, 3) [m] (paper eq. 3)."""
-    cq, sq = np.cos(q), np.sin(q)
-    L = geom.arm_length
-    return geom.P + L * np.stack(
-        [geom.arm_unit[:, 0] * cq, geom.arm_unit[:, 1] * cq, -sq], axis=-1
-    )
+def _flat(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x.reshape(-1, 4), dtype=float)
 
 
 def pose_distance(geom: "Geometry", a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -202,29 +189,12 @@ def solve_ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: b
     IKSolution
     """
     pose = as_vectors(pose, "pose")
-    g = model.geometry
-    L, l = g.arm_length, g.rod_length
-    v = plate_points(g, pose) - g.P
-    I = 2 * L * v[..., 2]
-    J = -2 * L * (v[..., 0] * g.arm_unit[:, 0] + v[..., 1] * g.arm_unit[:, 1])
-    K = L**2 - l**2 + np.einsum("...k,...k->...", v, v)
-    R = np.hypot(I, J)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = -K / R
-    out = ~(np.abs(c) <= 1.0)  # also catches R = 0 (NaN)
-    q = np.arctan2(I, J) + np.arccos(np.clip(c, -1.0, 1.0))
-    q = _wrap(q)
-    status = np.zeros(q.shape, dtype=np.int8)
-    if limits:
-        status[q < model.limits.leg_angle_min] = LegStatus.BELOW_LIMIT
-        status[q > model.limits.leg_angle_max] = LegStatus.ABOVE_LIMIT
-    status[out] = LegStatus.OUT_OF_REACH
-    q = np.where(out, np.nan, q)
-    if mode:
-        A, _ = constraint_jacobians(model, pose, np.where(out, 0.0, q))
-        mode_ok = np.sign(np.linalg.det(A)) == assembly_sign(model)
-    else:
-        mode_ok = np.ones(pose.shape[:-1], dtype=bool)
+    sign = model.assembly_sign if mode else 1.0
+    q, status, mode_ok = K.ik_batch(
+        model.geometry.packed, _flat(pose), model.limits.leg_angle_min, model.limits.leg_angle_max, limits, mode, sign
+    )
+    shape = pose.shape[:-1]
+    q, status, mode_ok = q.reshape(pose.shape), status.reshape(pose.shape), mode_ok.reshape(shape)
     return IKSolution(pose=pose, q=q, status=status, limits_checked=limits, mode_ok=mode_ok)
 
 
@@ -267,14 +237,28 @@ def ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: bool = 
 # Constraints and Jacobians
 
 
-def constraint_residuals(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> np.ndarray:
+def constraint_residuals(model: "DeviceModel", pose: object, q: object) -> np.ndarray:
     """|B_i − A_i| − l per leg [m], shape (..., 4): zero when pose and q are consistent (loop closure)."""
-    g = model.geometry
-    r = plate_points(g, pose) - arm_points(g, q)
-    return np.linalg.norm(r, axis=-1) - g.rod_length
+    f = constraint_values(model, pose, q)
+    l = model.geometry.rod_length
+    return np.sqrt(f + l * l) - l
 
 
-def constraint_jacobians(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def constraint_values(model: "DeviceModel", pose: object, q: object) -> np.ndarray:
+    """f_i = |B_i − A_i|² − l² per leg [m²], shape (..., 4) (paper eq. 6)."""
+    return _system(model, pose, q)[0]
+
+
+def _system(model: "DeviceModel", pose: object, q: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    pose = as_vectors(pose, "pose")
+    q = as_vectors(q, "q")
+    shape = np.broadcast_shapes(pose.shape, q.shape)
+    pose, q = np.broadcast_to(pose, shape), np.broadcast_to(q, shape)
+    f, A, B = K.system_batch(model.geometry.packed, _flat(pose), _flat(q))
+    return f.reshape(shape), A.reshape(shape + (4,)), B.reshape(shape)
+
+
+def constraint_jacobians(model: "DeviceModel", pose: object, q: object) -> tuple[np.ndarray, np.ndarray]:
     """The parallel-robot form A ṗ = B q̇ of the velocity constraint (derivative of f_i = |B_i − A_i|² − l²).
 
     Returns
@@ -284,17 +268,7 @@ def constraint_jacobians(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) 
     B : numpy.ndarray, shape (..., 4)
         Diagonal of −∂f/∂q: 2 (B_i − A_i) · ∂A_i/∂q_i [m²/rad].
     """
-    g = model.geometry
-    th = pose[..., 3]
-    r = plate_points(g, pose) - arm_points(g, q)  # (..., 4, 3)
-    half_h = g.plate_bar_length / 2
-    dbdth = (g.sigma[:, 1, None] * half_h) * np.stack(
-        [-np.cos(th), -np.sin(th), np.zeros_like(th)], axis=-1
-    )[..., None, :]
-    cq, sq = np.cos(q), np.sin(q)
-    dadq = g.arm_length * np.stack([-g.arm_unit[:, 0] * sq, -g.arm_unit[:, 1] * sq, -cq], axis=-1)
-    A = np.concatenate([2 * r, 2 * np.sum(r * dbdth, axis=-1, keepdims=True)], axis=-1)
-    B = 2 * np.sum(r * dadq, axis=-1)
+    _, A, B = _system(model, pose, q)
     return A, B
 
 
@@ -323,9 +297,11 @@ def jacobian(model: "DeviceModel", pose: object, q: object | None = None) -> np.
         Exactly at a parallel singularity (A singular), where dp/dq does not exist.
     """
     pose = as_vectors(pose, "pose")
-    q = _q_for(model, pose, q)
-    A, B = constraint_jacobians(model, pose, q)
-    return np.linalg.solve(A, B[..., None, :] * np.eye(4))
+    q = np.broadcast_to(_q_for(model, pose, q), pose.shape)
+    J, dets = K.jacobian_batch(model.geometry.packed, _flat(pose), _flat(q))
+    if not np.all(dets != 0.0):
+        raise np.linalg.LinAlgError("dp/dq does not exist at a parallel singularity (det A = 0)")
+    return J.reshape(pose.shape + (4,))
 
 
 def jacobian_motor(model: "DeviceModel", pose: object, q: object | None = None) -> np.ndarray:
@@ -509,110 +485,44 @@ class FKSolutions:
 
 
 #: Residual [m] a forward-kinematics solution must meet on every leg constraint.
-FK_RESIDUAL_TOL = 1e-9
-_MAX_SOL = 8
-_IMAG_TOL = 1e-4
+FK_RESIDUAL_TOL = K.FK_RESIDUAL_TOL
+_MAX_SOL = K.MAX_SOL
 
 
-def _polymul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Product of polynomials stored ascending on the last axis, batched."""
-    out = np.zeros(np.broadcast_shapes(a.shape[:-1], b.shape[:-1]) + (a.shape[-1] + b.shape[-1] - 1,))
-    for i in range(a.shape[-1]):
-        out[..., i : i + b.shape[-1]] += a[..., i : i + 1] * b
-    return out
+def fk_polynomial(model: "DeviceModel", q: object) -> np.ndarray:
+    """Coefficients (ascending, t⁰..t⁸) of the degree-8 polynomial in t = tan(θ/2) (paper eq. 12), lengths / L.
 
-
-_W2 = np.array([1.0, 0.0, 2.0, 0.0, 1.0])  # (1 + t²)²
-
-
-def fk_polynomial(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Coefficients (ascending, t⁰..t⁸) of the degree-8 polynomial in t = tan(θ/2) (paper eq. 12).
-
-    Lengths are divided by L before the elimination so that the coefficients are of order one. Returns the
-    coefficients (..., 9) and G_i = A_i − C_i divided by L (..., 4, 3), which the back-substitution needs.
-    See ``tools/derive_fk_coefficients.py`` for the derivation.
+    See ``tools/derive_fk_coefficients.py`` for the derivation. Shape (..., 9).
     """
-    g = model.geometry
-    Ls = g.arm_length
-    G = (arm_points(g, q) - g.C) / Ls
-    gk = G[..., 1:, :] - G[..., :1, :]
-    res = fk_coefficients(*(gk[..., k, j] for k in range(3) for j in range(3)), g.plate_bar_length / Ls)
-    d = np.stack(np.broadcast_arrays(*res[:3]), axis=-1)
-    n = np.stack(np.broadcast_arrays(*res[3:]), axis=-1).reshape(d.shape[:-1] + (3, 5))
-    lt = g.rod_length / Ls
-    nn = sum(_polymul(n[..., k, :], n[..., k, :]) for k in range(3))
-    dd = _polymul(_polymul(d, d), _W2)
-    return nn - lt**2 * dd, G
+    qa = as_vectors(q, "q")
+    flat = _flat(qa)
+    out = np.empty((flat.shape[0], 9))
+    G = np.empty((4, 3))
+    for k in range(flat.shape[0]):
+        K.fk_polynomial(model.geometry.packed, flat[k], G, out[k])
+    return out.reshape(qa.shape[:-1] + (9,))
 
 
-def _roots_theta(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Candidate θ (..., 16) and validity mask from the polynomial, well conditioned at every angle.
-
-    Roots with |t| ≤ 1.1 (|θ| ≲ 95°) come from the polynomial in t; the others from the reversed polynomial in
-    u = 1/t = cot(θ/2), so that θ near ±180° (t → ∞, leading coefficient → 0) is as accurate as θ near 0.
-    """
-    c = coef / np.max(np.abs(coef), axis=-1, keepdims=True)
-    batch = c.shape[:-1]
-    comp = np.zeros(batch + (2, 8, 8))
-    comp[..., :, 1:, :-1] = np.eye(7)
-    for k, poly in enumerate((c, c[..., ::-1])):
-        lead = poly[..., 8]
-        # A leading coefficient of exactly zero (a root at t = ∞) would make the companion matrix infinite;
-        # 1e-14 moves that root to |t| ~ 1e14, which the other companion (where it is u ≈ 0) picks up.
-        lead = np.where(np.abs(lead) < 1e-14, np.where(lead < 0, -1e-14, 1e-14), lead)
-        comp[..., k, :, -1] = -poly[..., :8] / lead[..., None]
-    ev = np.linalg.eigvals(comp)  # (..., 2, 8)
-    near_real = np.abs(ev.imag) <= _IMAG_TOL * (1 + np.abs(ev.real))
-    x = ev.real
-    th_t = 2 * np.arctan(x[..., 0, :])
-    th_u = _wrap(2 * np.arctan2(1.0, x[..., 1, :]))
-    ok_t = near_real[..., 0, :] & (np.abs(x[..., 0, :]) <= 1.1)
-    ok_u = near_real[..., 1, :] & (np.abs(x[..., 1, :]) <= 1.1)
-    return np.concatenate([th_t, th_u], axis=-1), np.concatenate([ok_t, ok_u], axis=-1)
-
-
-def _newton_polish(
-    model: "DeviceModel", pose: np.ndarray, q: np.ndarray, max_iter: int = 40, tol: float = 1e-15
+def newton_polish(
+    model: "DeviceModel", pose: object, q: object, max_iter: int = 40, tol: float = 1e-15
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Newton on the four constraints f(p) = |B_i − A_i|² − l² for fixed q; returns (pose, residual [m])."""
-    g = model.geometry
-    l2 = g.rod_length**2
-    active = np.ones(pose.shape[:-1], dtype=bool)
-    pose = pose.copy()
-    for _ in range(max_iter):
-        if not active.any():
-            break
-        p, qq = pose[active], q[active]
-        r = plate_points(g, p) - arm_points(g, qq)
-        f = np.einsum("...k,...k->...", r, r) - l2
-        A, _ = constraint_jacobians(model, p, qq)
-        try:
-            step = np.linalg.solve(A, f[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.linalg.lstsq(A[0], f[0], rcond=None)[0][None] if A.shape[0] == 1 else _lstsq_batch(A, f)
-        step = np.where(np.isfinite(step), step, 0.0)
-        p = p - step
-        pose[active] = p
-        small = np.max(np.abs(step[..., :3]), axis=-1) + g.rotation_length * np.abs(step[..., 3]) < tol
-        idx = np.flatnonzero(active)
-        active[idx[small]] = False
-    resid = np.max(np.abs(constraint_residuals(model, pose, q)), axis=-1)
-    return pose, resid
-
-
-def _lstsq_batch(A: np.ndarray, f: np.ndarray) -> np.ndarray:
-    return np.einsum("...ij,...j->...i", np.linalg.pinv(A), f)
+    """Newton on the four constraints for fixed q from each starting pose; returns (poses, residual [m])."""
+    pose = as_vectors(pose, "pose")
+    q = np.broadcast_to(as_vectors(q, "q"), pose.shape)
+    out, res = K.newton_batch(model.geometry.packed, _flat(pose), _flat(q), int(max_iter), float(tol))
+    return out.reshape(pose.shape), res.reshape(pose.shape[:-1])
 
 
 def fk_all_batch(model: "DeviceModel", q: object) -> FKSolutions:
     """Every real forward-kinematics solution for each leg-angle vector of a batch.
 
     Method: the degree-8 polynomial in tan(θ/2) (paper eq. 12, derived without dividing by det U, see
-    :func:`fk_polynomial`); its real roots, found as companion-matrix eigenvalues in tan(θ/2) and in cot(θ/2);
-    for each root, D from the linear system U X = b solved along its well-determined directions plus the
-    two points of the sphere |X| = l along the least-determined one (which is how the mirror-image pair of
-    the symmetric pose q1 = q2 = q3 = q4, where det U ≡ 0, is recovered); each candidate polished by Newton on
-    the four leg constraints, kept if every residual is ≤ ``FK_RESIDUAL_TOL`` (1e-9 m), and de-duplicated.
+    ``tools/derive_fk_coefficients.py``); its real roots, as companion-matrix eigenvalues in tan(θ/2) and in
+    cot(θ/2) so that θ near ±180° is as accurate as θ near 0; for each root, D from the linear system U X = b
+    along its two well-determined directions plus the two points of the sphere |X| = l along the third (which is
+    how the mirror-image pair of the symmetric pose q1 = q2 = q3 = q4, where det U ≡ 0, is recovered); each
+    candidate polished by Newton on the four leg constraints, kept if every residual is ≤ ``FK_RESIDUAL_TOL``
+    (1e-9 m), and de-duplicated.
 
     Parameters
     ----------
@@ -623,59 +533,11 @@ def fk_all_batch(model: "DeviceModel", q: object) -> FKSolutions:
     -------
     FKSolutions
     """
-    q = as_vectors(q, "q")
-    g = model.geometry
-    Ls = g.arm_length
-    batch = q.shape[:-1]
-    qf = q.reshape(-1, 4)
-    m = qf.shape[0]
-    coef, G = fk_polynomial(model, qf)
-    th, ok = _roots_theta(coef)  # (m, 16)
-    rows, cols = np.nonzero(ok)
-    th_c = th[rows, cols]
-    Gc = G[rows]  # (k, 4, 3), lengths / L
-    # Back-substitution for D at each candidate θ (scaled by L): Q_i = G_i − σy_i (h/2) e(θ), X = D − Q_1.
-    e = np.stack([-np.sin(th_c), np.cos(th_c), np.zeros_like(th_c)], axis=-1)
-    Q = Gc - (g.sigma[:, 1, None] * (g.plate_bar_length / 2 / Ls)) * e[:, None, :]
-    U = Q[:, 1:, :] - Q[:, :1, :]
-    b = 0.5 * np.einsum("kij,kij->ki", U, U)
-    W, S, Vt = np.linalg.svd(U)
-    lt2 = (g.rod_length / Ls) ** 2
-    coefs = np.einsum("kji,kj->ki", W[:, :, :2], b) / S[:, :2]
-    Xp = np.einsum("ki,kij->kj", coefs, Vt[:, :2, :])
-    lam = np.sqrt(np.maximum(lt2 - np.einsum("kj,kj->k", Xp, Xp), 0.0))
-    n3 = Vt[:, 2, :]
-    cand = np.concatenate([Xp + lam[:, None] * n3, Xp - lam[:, None] * n3], axis=0) + np.tile(Q[:, 0, :], (2, 1))
-    cand_rows = np.concatenate([rows, rows])
-    cand_pose = np.concatenate([cand * Ls, np.tile(th_c, 2)[:, None]], axis=-1)
-    polished, resid = _newton_polish(model, cand_pose, qf[cand_rows])
-    polished[:, 3] = _wrap(polished[:, 3])
-    good = resid <= FK_RESIDUAL_TOL
-    polished, resid, cand_rows = polished[good], resid[good], cand_rows[good]
-
-    out = np.full((m, _MAX_SOL, 4), np.nan)
-    out_res = np.full((m, _MAX_SOL), np.nan)
-    count = np.zeros(m, dtype=int)
-    # Group candidates by row; de-duplicate within each row (two candidates closer than 1e-8 m are one solution).
-    order = np.lexsort((polished[:, 2], cand_rows))
-    polished, resid, cand_rows = polished[order], resid[order], cand_rows[order]
-    starts = np.searchsorted(cand_rows, np.arange(m))
-    ends = np.searchsorted(cand_rows, np.arange(m), side="right")
-    for r in np.flatnonzero(ends > starts):
-        sols = polished[starts[r] : ends[r]]
-        res = resid[starts[r] : ends[r]]
-        keep: list[int] = []
-        for i in range(sols.shape[0]):
-            if all(pose_distance(g, sols[i], sols[j]) > 1e-8 for j in keep):
-                keep.append(i)
-        keep = keep[:_MAX_SOL]
-        out[r, : len(keep)] = sols[keep]
-        out_res[r, : len(keep)] = res[keep]
-        count[r] = len(keep)
+    qa = as_vectors(q, "q")
+    out, res, _, count = K.fk_all_batch(model.geometry.packed, _flat(qa))
+    batch = qa.shape[:-1]
     return FKSolutions(
-        poses=out.reshape(batch + (_MAX_SOL, 4)),
-        count=count.reshape(batch),
-        residual=out_res.reshape(batch + (_MAX_SOL,)),
+        poses=out.reshape(batch + (_MAX_SOL, 4)), count=count.reshape(batch), residual=res.reshape(batch + (_MAX_SOL,))
     )
 
 
@@ -695,12 +557,9 @@ def fk_all(model: "DeviceModel", q: object) -> np.ndarray:
     qa = as_vectors(q, "q")
     if qa.ndim != 1:
         raise ValueError(f"fk_all takes one leg-angle vector of shape (4,), got {qa.shape}; use fk_all_batch")
-    return fk_all_batch(model, qa).solutions()
-
-
-def _device_mode_mask(model: "DeviceModel", poses: np.ndarray, q: np.ndarray) -> np.ndarray:
-    A, _ = constraint_jacobians(model, poses, q[..., None, :])
-    return np.sign(np.linalg.det(A)) == assembly_sign(model)
+    out = np.empty((_MAX_SOL, 4))
+    n = K.fk_all_one(model.geometry.packed, qa, out, np.empty(_MAX_SOL), np.empty(_MAX_SOL))
+    return out[:n].copy()
 
 
 def fk(model: "DeviceModel", q: object, guess: object | None = None) -> np.ndarray:
@@ -723,25 +582,19 @@ def fk(model: "DeviceModel", q: object, guess: object | None = None) -> np.ndarr
         No real solution (or none in the device's assembly mode).
     """
     qa = as_vectors(q, "q")
-    sols = fk_all_batch(model, qa)
-    valid = np.arange(_MAX_SOL) < sols.count[..., None]
     if guess is None:
         ref = np.broadcast_to(np.array(model.limits.home_pose), qa.shape)
-        filled = np.where(valid[..., None], sols.poses, 0.0)
-        valid = valid & _device_mode_mask(model, filled, qa)
     else:
         ref = np.broadcast_to(as_vectors(guess, "guess"), qa.shape)
-    dist = np.where(valid, pose_distance(model.geometry, sols.poses, ref[..., None, :]), np.inf)
-    none = ~np.any(valid, axis=-1)
-    if np.any(none):
-        idx = tuple(int(i) for i in np.argwhere(none)[0]) if none.ndim else ()
+    out, found = K.fk_pick_batch(model.geometry.packed, _flat(qa), _flat(ref), model.assembly_sign, guess is None)
+    if not np.all(found):
+        idx = tuple(int(i) for i in np.unravel_index(int(np.argmin(found)), qa.shape[:-1])) if qa.ndim > 1 else ()
         mode = "" if guess is not None else " in the device's assembly mode"
         raise ForwardKinematicsError(
             f"no real pose{mode} for leg angles {np.round(np.degrees(qa[idx]), 6).tolist()}°"
             + (f" (batch index {idx})" if idx else "")
         )
-    best = np.argmin(dist, axis=-1)
-    return np.take_along_axis(sols.poses, best[..., None, None], axis=-2)[..., 0, :]
+    return out.reshape(qa.shape)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -756,7 +609,7 @@ class TrackStatus(enum.IntEnum):
 
 
 def fk_track(
-    model: "DeviceModel", q: object, previous: object, *, max_iter: int = 6, tol: float = 1e-13
+    model: "DeviceModel", q: object, previous: object, *, max_iter: int = 8, tol: float = 1e-13
 ) -> tuple[np.ndarray, TrackStatus]:
     """Pose for leg angles ``q`` by Newton from the previous pose: the real-time forward kinematics.
 
@@ -779,29 +632,9 @@ def fk_track(
     """
     qa = as_vectors(q, "q").reshape(4)
     p0 = as_vectors(previous, "previous").reshape(4)
-    g = model.geometry
-    l2 = g.rod_length**2
-    A0, _ = constraint_jacobians(model, p0, qa)
-    sign0 = np.sign(np.linalg.det(A0))
-    p = p0.copy()
-    for _ in range(max_iter):
-        r = plate_points(g, p) - arm_points(g, qa)
-        f = np.einsum("ik,ik->i", r, r) - l2
-        A, _ = constraint_jacobians(model, p, qa)
-        try:
-            step = np.linalg.solve(A, f)
-        except np.linalg.LinAlgError:
-            break
-        p = p - step
-        if np.max(np.abs(step[:3])) + g.rotation_length * abs(step[3]) < tol:
-            A, _ = constraint_jacobians(model, p, qa)
-            if (
-                np.sign(np.linalg.det(A)) == sign0
-                and np.max(np.abs(constraint_residuals(model, p, qa))) <= FK_RESIDUAL_TOL
-            ):
-                p[3] = _wrap(p[3])
-                return p, TrackStatus.NEWTON
-            break
+    out = np.empty(4)
+    if K.track(model.geometry.packed, qa, p0, int(max_iter), float(tol), out):
+        return out, TrackStatus.NEWTON
     return fk(model, qa, guess=p0), TrackStatus.FALLBACK
 
 

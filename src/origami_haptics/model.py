@@ -174,6 +174,13 @@ class Geometry(_Validated):
         c[:, 1] = self.sigma[:, 1] * self.plate_offset_y
         return c
 
+    @cached_property
+    def packed(self) -> np.ndarray:
+        """The geometry packed for the compiled kernels (see ``_kernels.pack_geometry``)."""
+        from ._kernels import pack_geometry
+
+        return pack_geometry(self)
+
     @property
     def rotation_length(self) -> float:
         """Characteristic length [m] that turns θ [rad] into a length: h/2, the lever of θ on every B_i.
