@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["as_vectors"]
@@ -19,13 +21,18 @@ def as_vectors(value: object, name: str, width: int = 4) -> np.ndarray:
     width : int
         Required size of the last axis.
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be an array of numbers with last axis {width}: {exc}") from None
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr = value  # the common case, without a copy
+    else:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be an array of numbers with last axis {width}: {exc}") from None
     if arr.ndim == 0 or arr.shape[-1] != width:
         raise ValueError(f"{name} must have shape (..., {width}), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # For the small arrays of real-time calls a Python loop beats numpy's per-call overhead.
+    finite = all(map(math.isfinite, arr.ravel().tolist())) if arr.size <= 64 else bool(np.isfinite(arr).all())
+    if not finite:
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(f"{name} must be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}")
     return arr

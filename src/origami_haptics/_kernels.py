@@ -28,18 +28,20 @@ _L, _LR, _HH, _RL = 0, 1, 2, 3  # arm length, rod length, h/2, rotation length (
 _P, _AU, _C, _SY = 4, 16, 24, 36  # P (4×3), (cos φ, sin φ) (4×2), C (4×3), σy (4)
 _NPACK = 40
 
-# Leg status codes (kinematics.LegStatus)
-OK, OUT_OF_REACH, BELOW_LIMIT, ABOVE_LIMIT = 0, 1, 2, 3
+# Leg status codes (kinematics.LegStatus). BEYOND_SINGULARITY marks every leg of a pose whose legs are all fine
+# but whose det A has the wrong sign (the pose belongs to another assembly mode).
+OK, OUT_OF_REACH, BELOW_LIMIT, ABOVE_LIMIT, BEYOND_SINGULARITY = 0, 1, 2, 3, 4
 
 #: Residual [m] a forward-kinematics solution must meet on every leg constraint.
 FK_RESIDUAL_TOL = 1e-9
 #: Two FK solutions closer than this [m, θ weighted by h/2] are one.
 FK_DEDUP_TOL = 1e-8
 MAX_SOL = 8
-_IMAG_TOL = 1e-4
 
-_jit = nb.njit(cache=True, nogil=True)
-_fkc = nb.njit(cache=True, nogil=True)(_fk_coefficients_py)
+# error_model="numpy": a division by zero gives inf/NaN (which the kernels test for) instead of raising, and
+# saves the check on every division.
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+_fkc = nb.njit(cache=True, nogil=True, error_model="numpy")(_fk_coefficients_py)
 
 
 def pack_geometry(geom) -> np.ndarray:  # noqa: ANN001 - a model.Geometry
@@ -68,51 +70,54 @@ def wrap(a: float) -> float:
 
 
 @_jit
-def chain(gp, pose, q, r, dbdth, dadq):
-    """Fill r = B_i − A_i, ∂B_i/∂θ and ∂A_i/∂q_i (each 4×3) for one pose and its leg angles."""
+def system_cs(gp, pose, cq, sq, f, A, B):
+    """Constraints f_i = |B_i − A_i|² − l² [m²], A = ∂f/∂p (4×4) and B_ii = −∂f_i/∂q_i (so that A ṗ = B q̇),
+    from the cosines and sines of the leg angles. No allocation: this is the inner loop of IK, FK and tracking.
+
+    With r_i = B_i − A_i: ∂f_i/∂(x, y, z) = 2 r_i, ∂f_i/∂θ = 2 r_i · ∂B_i/∂θ with
+    ∂B_i/∂θ = σy_i (h/2) (−cos θ, −sin θ, 0), and B_ii = 2 r_i · ∂A_i/∂q_i with
+    ∂A_i/∂q_i = L (−cos φ_i sin q_i, −sin φ_i sin q_i, −cos q_i).
+    """
     L, hh = gp[_L], gp[_HH]
+    l2 = gp[_LR] * gp[_LR]
     st, ct = math.sin(pose[3]), math.cos(pose[3])
     for i in range(4):
-        cq, sq = math.cos(q[i]), math.sin(q[i])
         cphi, sphi, sy = gp[_AU + 2 * i], gp[_AU + 2 * i + 1], gp[_SY + i]
-        r[i, 0] = pose[0] + gp[_C + 3 * i] - sy * hh * st - (gp[_P + 3 * i] + L * cphi * cq)
-        r[i, 1] = pose[1] + gp[_C + 3 * i + 1] + sy * hh * ct - (gp[_P + 3 * i + 1] + L * sphi * cq)
-        r[i, 2] = pose[2] + gp[_C + 3 * i + 2] - (gp[_P + 3 * i + 2] - L * sq)
-        dbdth[i, 0] = -sy * hh * ct
-        dbdth[i, 1] = -sy * hh * st
-        dbdth[i, 2] = 0.0
-        dadq[i, 0] = -L * cphi * sq
-        dadq[i, 1] = -L * sphi * sq
-        dadq[i, 2] = -L * cq
+        rx = pose[0] + gp[_C + 3 * i] - sy * hh * st - (gp[_P + 3 * i] + L * cphi * cq[i])
+        ry = pose[1] + gp[_C + 3 * i + 1] + sy * hh * ct - (gp[_P + 3 * i + 1] + L * sphi * cq[i])
+        rz = pose[2] + gp[_C + 3 * i + 2] - (gp[_P + 3 * i + 2] - L * sq[i])
+        f[i] = rx * rx + ry * ry + rz * rz - l2
+        A[i, 0] = 2.0 * rx
+        A[i, 1] = 2.0 * ry
+        A[i, 2] = 2.0 * rz
+        A[i, 3] = -2.0 * sy * hh * (rx * ct + ry * st)
+        B[i] = -2.0 * L * ((rx * cphi + ry * sphi) * sq[i] + rz * cq[i])
 
 
 @_jit
 def system(gp, pose, q, f, A, B):
-    """Constraints f_i = |B_i − A_i|² − l² [m²], A = ∂f/∂p (4×4) and B_ii = −∂f_i/∂q_i, so that A ṗ = B q̇."""
-    r = np.empty((4, 3))
-    dbdth = np.empty((4, 3))
-    dadq = np.empty((4, 3))
-    chain(gp, pose, q, r, dbdth, dadq)
-    l2 = gp[_LR] * gp[_LR]
+    """:func:`system_cs` from the leg angles themselves."""
+    cq = np.empty(4)
+    sq = np.empty(4)
     for i in range(4):
-        f[i] = r[i, 0] ** 2 + r[i, 1] ** 2 + r[i, 2] ** 2 - l2
-        A[i, 0] = 2.0 * r[i, 0]
-        A[i, 1] = 2.0 * r[i, 1]
-        A[i, 2] = 2.0 * r[i, 2]
-        A[i, 3] = 2.0 * (r[i, 0] * dbdth[i, 0] + r[i, 1] * dbdth[i, 1])
-        B[i] = 2.0 * (r[i, 0] * dadq[i, 0] + r[i, 1] * dadq[i, 1] + r[i, 2] * dadq[i, 2])
+        cq[i], sq[i] = math.cos(q[i]), math.sin(q[i])
+    system_cs(gp, pose, cq, sq, f, A, B)
 
 
 @_jit
 def residual(gp, pose, q) -> float:
     """Largest | |B_i − A_i| − l | [m] over the legs."""
-    r = np.empty((4, 3))
-    d1 = np.empty((4, 3))
-    d2 = np.empty((4, 3))
-    chain(gp, pose, q, r, d1, d2)
+    f = np.empty(4)
+    A = np.empty((4, 4))
+    B = np.empty(4)
+    system(gp, pose, q, f, A, B)
+    l = gp[_LR]
     worst = 0.0
     for i in range(4):
-        e = abs(math.sqrt(r[i, 0] ** 2 + r[i, 1] ** 2 + r[i, 2] ** 2) - gp[_LR])
+        d2 = f[i] + l * l
+        if not (d2 >= 0.0):  # NaN anywhere in the pose must never pass as a small residual
+            return math.inf
+        e = abs(math.sqrt(d2) - l)
         if e > worst:
             worst = e
     return worst
@@ -122,54 +127,70 @@ def residual(gp, pose, q) -> float:
 
 
 @_jit
-def lu_solve(A, b, x) -> float:
-    """Solve A x = b (n×n, Gaussian elimination with partial pivoting); returns det A (0 when singular)."""
-    n = A.shape[0]
-    M = A.copy()
-    y = b.copy()
-    det = 1.0
-    for k in range(n):
-        p = k
-        for i in range(k + 1, n):
-            if abs(M[i, k]) > abs(M[p, k]):
-                p = i
-        if M[p, k] == 0.0:
-            return 0.0
-        if p != k:
-            det = -det
-            for j in range(n):
-                M[k, j], M[p, j] = M[p, j], M[k, j]
-            y[k], y[p] = y[p], y[k]
-        det *= M[k, k]
-        for i in range(k + 1, n):
-            m = M[i, k] / M[k, k]
-            for j in range(k, n):
-                M[i, j] -= m * M[k, j]
-            y[i] -= m * y[k]
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for j in range(i + 1, n):
-            s -= M[i, j] * x[j]
-        x[i] = s / M[i, i]
-    return det
+def det4(A) -> float:
+    """Determinant of a 4×4 matrix by cofactors (exact formula, no pivoting decisions, no allocation)."""
+    s0 = A[0, 0] * A[1, 1] - A[1, 0] * A[0, 1]
+    s1 = A[0, 0] * A[1, 2] - A[1, 0] * A[0, 2]
+    s2 = A[0, 0] * A[1, 3] - A[1, 0] * A[0, 3]
+    s3 = A[0, 1] * A[1, 2] - A[1, 1] * A[0, 2]
+    s4 = A[0, 1] * A[1, 3] - A[1, 1] * A[0, 3]
+    s5 = A[0, 2] * A[1, 3] - A[1, 2] * A[0, 3]
+    c5 = A[2, 2] * A[3, 3] - A[3, 2] * A[2, 3]
+    c4 = A[2, 1] * A[3, 3] - A[3, 1] * A[2, 3]
+    c3 = A[2, 1] * A[3, 2] - A[3, 1] * A[2, 2]
+    c2 = A[2, 0] * A[3, 3] - A[3, 0] * A[2, 3]
+    c1 = A[2, 0] * A[3, 2] - A[3, 0] * A[2, 2]
+    c0 = A[2, 0] * A[3, 1] - A[3, 0] * A[2, 1]
+    return s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
 
 
 @_jit
-def det(A) -> float:
-    x = np.empty(A.shape[0])
-    return lu_solve(A, np.zeros(A.shape[0]), x)
+def solve4(A, b, x, M) -> bool:
+    """Solve A x = b for 4×4 A by Gaussian elimination with partial pivoting; M (4×5) is scratch.
+    Returns False when A is singular."""
+    for i in range(4):
+        for j in range(4):
+            M[i, j] = A[i, j]
+        M[i, 4] = b[i]
+    for k in range(4):
+        p = k
+        for i in range(k + 1, 4):
+            if abs(M[i, k]) > abs(M[p, k]):
+                p = i
+        if M[p, k] == 0.0:
+            return False
+        if p != k:
+            for j in range(5):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+        for i in range(k + 1, 4):
+            m = M[i, k] / M[k, k]
+            for j in range(k, 5):
+                M[i, j] -= m * M[k, j]
+    for i in range(3, -1, -1):
+        s = M[i, 4]
+        for j in range(i + 1, 4):
+            s -= M[i, j] * x[j]
+        x[i] = s / M[i, i]
+    return True
+
+
+@_jit
+def same_sign(a: float, b: float) -> bool:
+    return (a > 0.0 and b > 0.0) or (a < 0.0 and b < 0.0)
 
 
 # ----------------------------------------------------------------------------------------------- IK
 
 
 @_jit
-def ik_one(gp, pose, qmin, qmax, check_limits, check_mode, mode_sign, q, status) -> bool:
+def ik_one(gp, pose, qmin, qmax, check_limits, check_mode, mode_sign, q, status, cq, sq, f, A, B) -> bool:
     """Closed-form IK of one pose (DEVICE_FACTS §1): fills q and status per leg, returns the assembly-mode flag.
 
     I sin q + J cos q + K = 0 with v = B_i − P_i, I = 2 L v_z, J = −2 L (v_x cos φ + v_y sin φ),
     K = L² − l² + |v|²; as R cos(q − α) = −K with R = √(I² + J²), α = atan2(I, J), the working (arm-outward)
-    branch is q = α + arccos(−K/R).
+    branch is q = α + β, β = arccos(−K/R) ∈ [0, π]. cos q and sin q follow from the angle-sum identities
+    (cos α = J/R, sin α = I/R, cos β = −K/R, sin β = √(1 − K²/R²)), which the mode check reuses.
+    cq, sq, f, A, B are scratch.
     """
     L, l, hh = gp[_L], gp[_LR], gp[_HH]
     st, ct = math.sin(pose[3]), math.cos(pose[3])
@@ -182,13 +203,18 @@ def ik_one(gp, pose, qmin, qmax, check_limits, check_mode, mode_sign, q, status)
         I = 2.0 * L * vz
         J = -2.0 * L * (vx * gp[_AU + 2 * i] + vy * gp[_AU + 2 * i + 1])
         K = L * L - l * l + vx * vx + vy * vy + vz * vz
-        R = math.hypot(I, J)
+        R = math.sqrt(I * I + J * J)
         if not (R > 0.0) or abs(K) > R:
             status[i] = OUT_OF_REACH
             q[i] = np.nan
             all_reach = False
             continue
-        qi = wrap(math.atan2(I, J) + math.acos(-K / R))
+        ca, sa = J / R, I / R
+        cb = -K / R
+        sb = math.sqrt(max(1.0 - cb * cb, 0.0))
+        cq[i] = ca * cb - sa * sb
+        sq[i] = sa * cb + ca * sb
+        qi = math.atan2(sq[i], cq[i])
         q[i] = qi
         status[i] = OK
         if check_limits:
@@ -198,61 +224,70 @@ def ik_one(gp, pose, qmin, qmax, check_limits, check_mode, mode_sign, q, status)
                 status[i] = ABOVE_LIMIT
     if not check_mode or not all_reach:
         return True
-    f = np.empty(4)
-    A = np.empty((4, 4))
-    B = np.empty(4)
-    system(gp, pose, q, f, A, B)
-    d = det(A)
-    return (d > 0.0 and mode_sign > 0.0) or (d < 0.0 and mode_sign < 0.0)
+    system_cs(gp, pose, cq, sq, f, A, B)
+    return same_sign(det4(A), mode_sign)
 
 
 @_jit
-def ik_batch(gp, poses, qmin, qmax, check_limits, check_mode, mode_sign):
+def ik_into(gp, poses, opts, q, status) -> int:
+    """IK of every pose into q (n, 4) and status (n, 4); returns the number of poses not reachable.
+
+    opts = (lowest leg angle, highest leg angle, check limits (0/1), check mode (0/1), sign of det A at home).
+    """
     n = poses.shape[0]
-    q = np.empty((n, 4))
-    status = np.empty((n, 4), dtype=np.int8)
-    mode_ok = np.empty(n, dtype=np.bool_)
+    cq = np.empty(4)
+    sq = np.empty(4)
+    f = np.empty(4)
+    A = np.empty((4, 4))
+    B = np.empty(4)
+    check_limits, check_mode = opts[2] != 0.0, opts[3] != 0.0
+    bad = 0
     for k in range(n):
-        mode_ok[k] = ik_one(gp, poses[k], qmin, qmax, check_limits, check_mode, mode_sign, q[k], status[k])
-    return q, status, mode_ok
+        ok_mode = ik_one(gp, poses[k], opts[0], opts[1], check_limits, check_mode, opts[4], q[k], status[k], cq, sq, f, A, B)
+        fine = ok_mode
+        for i in range(4):
+            if status[k, i] != OK:
+                fine = False
+        if not ok_mode:
+            for i in range(4):
+                status[k, i] = BEYOND_SINGULARITY
+        if not fine:
+            bad += 1
+    return bad
 
 
 # ----------------------------------------------------------------------------------------------- Jacobians
 
 
 @_jit
-def system_batch(gp, poses, qs):
+def system_into(gp, poses, qs, f, A, B):
     """f (n, 4), A (n, 4, 4), B (n, 4) for each pose and its leg angles."""
-    n = poses.shape[0]
-    f = np.empty((n, 4))
-    A = np.empty((n, 4, 4))
-    B = np.empty((n, 4))
-    for k in range(n):
+    for k in range(poses.shape[0]):
         system(gp, poses[k], qs[k], f[k], A[k], B[k])
-    return f, A, B
 
 
 @_jit
-def jacobian_batch(gp, poses, qs):
-    """J = A⁻¹ diag(B) (n, 4, 4) and det A (n); J is NaN where A is singular."""
-    n = poses.shape[0]
-    J = np.empty((n, 4, 4))
-    dets = np.empty(n)
+def jacobian_into(gp, poses, qs, J, dets) -> int:
+    """J = A⁻¹ diag(B) into J (n, 4, 4) and det A into dets (n); returns how many A are singular (J NaN)."""
     f = np.empty(4)
     A = np.empty((4, 4))
     B = np.empty(4)
     e = np.zeros(4)
     x = np.empty(4)
-    for k in range(n):
+    M = np.empty((4, 5))
+    singular = 0
+    for k in range(poses.shape[0]):
         system(gp, poses[k], qs[k], f, A, B)
+        dets[k] = det4(A)
         for j in range(4):
             e[:] = 0.0
             e[j] = B[j]
-            d = lu_solve(A, e, x)
+            ok = solve4(A, e, x, M)
             for i in range(4):
-                J[k, i, j] = x[i] if d != 0.0 else np.nan
-        dets[k] = det(A)
-    return J, dets
+                J[k, i, j] = x[i] if ok else np.nan
+        if dets[k] == 0.0:
+            singular += 1
+    return singular
 
 
 # ----------------------------------------------------------------------------------------------- Newton FK
@@ -265,10 +300,15 @@ def newton(gp, pose, q, max_iter, tol) -> bool:
     A = np.empty((4, 4))
     B = np.empty(4)
     step = np.empty(4)
+    M = np.empty((4, 5))
+    cq = np.empty(4)
+    sq = np.empty(4)
+    for i in range(4):
+        cq[i], sq[i] = math.cos(q[i]), math.sin(q[i])
     rl = gp[_RL]
     for _ in range(max_iter):
-        system(gp, pose, q, f, A, B)
-        if lu_solve(A, f, step) == 0.0:
+        system_cs(gp, pose, cq, sq, f, A, B)
+        if not solve4(A, f, step, M):
             return False
         for j in range(4):
             if not math.isfinite(step[j]):
@@ -299,12 +339,11 @@ def track(gp, q, previous, max_iter, tol, out) -> bool:
     B = np.empty(4)
     out[:] = previous
     system(gp, out, q, f, A, B)
-    d0 = det(A)
+    d0 = det4(A)
     if not newton(gp, out, q, max_iter, tol):
         return False
     system(gp, out, q, f, A, B)
-    d1 = det(A)
-    if not ((d0 > 0.0 and d1 > 0.0) or (d0 < 0.0 and d1 < 0.0)):
+    if not same_sign(d0, det4(A)):
         return False
     out[3] = wrap(out[3])
     return residual(gp, out, q) <= FK_RESIDUAL_TOL
@@ -350,21 +389,141 @@ def fk_polynomial(gp, q, G, coef):
                 coef[i + j] += c[3 + 5 * k + i] * c[3 + 5 * k + j]
 
 
+def _half_angle_to_circle() -> np.ndarray:
+    """The 9×9 complex matrix that maps a polynomial in t = tan(θ/2) to one in z = e^{iθ}.
+
+    t = −i (z − 1)/(z + 1) and 1 + t² = 4z/(z + 1)², so P(t)/(1 + t²)⁴ = Z(z)/(256 z⁴) with
+    Z(z) = Σ_k c_k (−i)^k (z − 1)^k (z + 1)^{8−k}: real θ are the roots of Z on the unit circle, and θ = ±π
+    (z = −1, t = ∞) is an ordinary root, as well conditioned as any other.
+    """
+    P = np.polynomial.polynomial
+    M = np.zeros((9, 9), dtype=np.complex128)
+    for k in range(9):
+        col = P.polymul(P.polypow([-1.0, 1.0], k), P.polypow([1.0, 1.0], 8 - k)) * (-1j) ** k
+        M[: col.size, k] = col
+    return M
+
+
+_T_TO_Z = _half_angle_to_circle()
+_T_TO_Z_RE = np.ascontiguousarray(_T_TO_Z.real)
+_T_TO_Z_IM = np.ascontiguousarray(_T_TO_Z.imag)
+
+
 @_jit
-def _companion_roots(c, reverse, lead_floor):
-    """Eigenvalues of the companion matrix of the degree-8 polynomial c (ascending) or of its reversal."""
-    comp = np.zeros((8, 8), dtype=np.complex128)
-    for i in range(1, 8):
-        comp[i, i - 1] = 1.0
-    lead = c[0] if reverse else c[8]
-    # A leading coefficient of exactly zero (a root at infinity) would make the matrix infinite; the floor moves
-    # that root far away, where the other companion (in which it is near zero) picks it up.
-    if abs(lead) < lead_floor:
-        lead = lead_floor if lead >= 0.0 else -lead_floor
-    for i in range(8):
-        ck = c[8 - i] if reverse else c[i]
-        comp[i, 7] = -ck / lead
-    return np.linalg.eigvals(comp)
+def circle_roots(coef, thetas) -> int:
+    """Real roots θ of the trigonometric polynomial whose half-angle form has coefficients ``coef`` (9,
+    ascending in tan(θ/2)); fills ``thetas`` (8) and returns how many were found.
+
+    The roots are those of Z(z) (see :func:`_half_angle_to_circle`) on the unit circle, found by the
+    Aberth–Ehrlich simultaneous iteration (all roots at once, cubic convergence for simple roots, linear for the
+    double roots of the symmetric pose); a root counts as real when | |z| − 1 | ≤ 1e-4. The roots need only be
+    good starting points: every candidate is polished on the full kinematics afterwards.
+    """
+    ar = np.zeros(9)
+    ai = np.zeros(9)
+    amax = 0.0
+    for j in range(9):
+        for k in range(9):
+            ar[j] += _T_TO_Z_RE[j, k] * coef[k]
+            ai[j] += _T_TO_Z_IM[j, k] * coef[k]
+        amax = max(amax, math.sqrt(ar[j] ** 2 + ai[j] ** 2))
+    if amax == 0.0:
+        return 0
+    hi = 8
+    while hi > 0 and math.sqrt(ar[hi] ** 2 + ai[hi] ** 2) < 1e-13 * amax:
+        hi -= 1
+    lo = 0
+    while lo < hi and math.sqrt(ar[lo] ** 2 + ai[lo] ** 2) < 1e-13 * amax:
+        lo += 1  # roots at z = 0 are not on the circle
+    deg = hi - lo
+    if deg == 0:
+        return 0
+    cr = np.empty(deg + 1)
+    ci = np.empty(deg + 1)
+    for k in range(deg + 1):
+        cr[k], ci[k] = ar[lo + k] / amax, ai[lo + k] / amax
+    zr = np.empty(deg)
+    zi = np.empty(deg)
+    _aberth_start(cr, ci, deg, zr, zi)
+    for _ in range(300):
+        worst = 0.0
+        for k in range(deg):
+            # Horner for p and p' at z_k, in real arithmetic (complex division is the costly operation)
+            pr, pi_ = cr[deg], ci[deg]
+            dr, di = 0.0, 0.0
+            xr, xi = zr[k], zi[k]
+            for j in range(deg - 1, -1, -1):
+                dr, di = dr * xr - di * xi + pr, dr * xi + di * xr + pi_
+                pr, pi_ = pr * xr - pi_ * xi + cr[j], pr * xi + pi_ * xr + ci[j]
+            if pr == 0.0 and pi_ == 0.0:
+                continue
+            den = dr * dr + di * di
+            if den == 0.0:
+                continue
+            rr = (pr * dr + pi_ * di) / den  # ratio = p / p'
+            ri = (pi_ * dr - pr * di) / den
+            sr, si = 0.0, 0.0
+            for j in range(deg):
+                if j != k:
+                    ur, ui = xr - zr[j], xi - zi[j]
+                    un = ur * ur + ui * ui
+                    if un > 0.0:
+                        sr += ur / un
+                        si -= ui / un
+            # w = ratio / (1 − ratio · s): the Aberth correction
+            er, ei = 1.0 - (rr * sr - ri * si), -(rr * si + ri * sr)
+            en = er * er + ei * ei
+            if en > 0.0:
+                wr, wi = (rr * er + ri * ei) / en, (ri * er - rr * ei) / en
+            else:
+                wr, wi = rr, ri
+            if not (math.isfinite(wr) and math.isfinite(wi)):
+                wr, wi = rr, ri
+            zr[k] -= wr
+            zi[k] -= wi
+            worst = max(worst, math.sqrt(wr * wr + wi * wi) / (1.0 + math.sqrt(zr[k] ** 2 + zi[k] ** 2)))
+        # 1e-7 is plenty for starting points (simple roots converge cubically, so they are exact by then), and
+        # double roots, which converge only linearly and jitter at √eps, stop in a few dozen iterations.
+        if worst < 1e-7:
+            break
+    n = 0
+    for k in range(deg):
+        if abs(math.sqrt(zr[k] ** 2 + zi[k] ** 2) - 1.0) <= 1e-4:
+            thetas[n] = math.atan2(zi[k], zr[k])
+            n += 1
+    return n
+
+
+@_jit
+def _aberth_start(cr, ci, deg, zr, zi):
+    """Starting points from the Newton polygon of |coefficients| (Bini 1996): roots are put on circles whose
+    radii follow the upper convex hull of (k, log|c_k|), which cuts the Aberth iterations several-fold."""
+    lg = np.empty(deg + 1)
+    for k in range(deg + 1):
+        m = math.sqrt(cr[k] ** 2 + ci[k] ** 2)
+        lg[k] = math.log(m) if m > 0.0 else -1e300
+    hull = np.empty(deg + 1, dtype=np.int64)
+    nh = 0
+    for k in range(deg + 1):
+        while nh >= 2:
+            i, j = hull[nh - 2], hull[nh - 1]
+            # drop j if it lies on or below the chord from i to k
+            if (lg[j] - lg[i]) * (k - i) <= (lg[k] - lg[i]) * (j - i):
+                nh -= 1
+            else:
+                break
+        hull[nh] = k
+        nh += 1
+    idx = 0
+    for h in range(nh - 1):
+        i, j = hull[h], hull[h + 1]
+        radius = math.exp((lg[i] - lg[j]) / (j - i))
+        cnt = j - i
+        for m in range(cnt):
+            ang = 2.0 * math.pi * m / cnt + 2.0 * math.pi * h / deg + 0.4
+            zr[idx] = radius * math.cos(ang)
+            zi[idx] = radius * math.sin(ang)
+            idx += 1
 
 
 @_jit
@@ -377,21 +536,18 @@ def _pose_dist(rl, a, b) -> float:
 def fk_all_one(gp, q, out, out_res, out_det) -> int:
     """Every real FK solution of one q into out (8, 4), sorted by z; returns their number.
 
-    Real roots of the polynomial in tan(θ/2) (|t| ≤ 1.1) and in cot(θ/2) (the rest: θ near ±180° is as well
-    conditioned as θ near 0); per root, D from U X = b along U's two well-determined directions plus the two
-    points of the sphere |X| = l along the third (this recovers both mirror poses where det U ≡ 0, the symmetric
-    pose); Newton polish; keep if every residual ≤ FK_RESIDUAL_TOL; de-duplicate.
+    Real roots θ of the degree-8 polynomial (:func:`circle_roots`); per root, D from U X = b: X in the plane of
+    the two rows of U whose cross product is largest (solved exactly there), plus ±√(l² − |X_p|²) along that
+    cross product, which is the third row's direction only in the degenerate case. One of the two signs is the
+    solution; where det U ≡ 0 (the symmetric pose) both are, the mirror-image pair. Each candidate is polished
+    by Newton on the four constraints, kept if every residual ≤ FK_RESIDUAL_TOL, and de-duplicated.
     """
     L, hh, rl = gp[_L], gp[_HH], gp[_RL]
     G = np.empty((4, 3))
     coef = np.empty(9)
     fk_polynomial(gp, q, G, coef)
-    cmax = 0.0
-    for k in range(9):
-        cmax = max(cmax, abs(coef[k]))
-    if cmax == 0.0:
-        return 0
-    c = coef / cmax
+    thetas = np.empty(8)
+    nroot = circle_roots(coef, thetas)
     lt2 = (gp[_LR] / L) ** 2
     count = 0
     cand = np.empty(4)
@@ -401,61 +557,83 @@ def fk_all_one(gp, q, out, out_res, out_det) -> int:
     U = np.empty((3, 3))
     b = np.empty(3)
     Q1 = np.empty(3)
-    for pass_ in range(2):
-        ev = _companion_roots(c, pass_ == 1, 1e-14)
-        for r in range(8):
-            x, y = ev[r].real, ev[r].imag
-            if abs(y) > _IMAG_TOL * (1.0 + abs(x)) or abs(x) > 1.1:
+    nrm = np.empty(3)
+    pair = np.empty((2, 4))
+    pres = np.empty(2)
+    for r in range(nroot):
+        th = thetas[r]
+        st, ct = math.sin(th), math.cos(th)
+        # Q_i = G_i − σy_i (h/2) e(θ), e = (−sin θ, cos θ, 0), lengths / L; X = D − Q_1; u_k = Q_k − Q_1
+        for i in range(4):
+            sy = gp[_SY + i] * hh / L
+            qx, qy, qz = G[i, 0] + sy * st, G[i, 1] - sy * ct, G[i, 2]
+            if i == 0:
+                Q1[0], Q1[1], Q1[2] = qx, qy, qz
+            else:
+                U[i - 1, 0], U[i - 1, 1], U[i - 1, 2] = qx - Q1[0], qy - Q1[1], qz - Q1[2]
+        for i in range(3):
+            b[i] = 0.5 * (U[i, 0] ** 2 + U[i, 1] ** 2 + U[i, 2] ** 2)
+        best, bi, bj = -1.0, 0, 1
+        for i in range(3):
+            for j in range(i + 1, 3):
+                cx = U[i, 1] * U[j, 2] - U[i, 2] * U[j, 1]
+                cy = U[i, 2] * U[j, 0] - U[i, 0] * U[j, 2]
+                cz = U[i, 0] * U[j, 1] - U[i, 1] * U[j, 0]
+                n2 = cx * cx + cy * cy + cz * cz
+                if n2 > best:
+                    best, bi, bj = n2, i, j
+                    nrm[0], nrm[1], nrm[2] = cx, cy, cz
+        if not best > 0.0:
+            continue
+        nn = math.sqrt(best)
+        gii = U[bi, 0] ** 2 + U[bi, 1] ** 2 + U[bi, 2] ** 2
+        gjj = U[bj, 0] ** 2 + U[bj, 1] ** 2 + U[bj, 2] ** 2
+        gij = U[bi, 0] * U[bj, 0] + U[bi, 1] * U[bj, 1] + U[bi, 2] * U[bj, 2]
+        gdet = gii * gjj - gij * gij  # = |u_i × u_j|² > 0
+        al = (gjj * b[bi] - gij * b[bj]) / gdet
+        be = (gii * b[bj] - gij * b[bi]) / gdet
+        xp0 = al * U[bi, 0] + be * U[bj, 0]
+        xp1 = al * U[bi, 1] + be * U[bj, 1]
+        xp2 = al * U[bi, 2] + be * U[bj, 2]
+        lam = math.sqrt(max(lt2 - (xp0 * xp0 + xp1 * xp1 + xp2 * xp2), 0.0)) / nn
+        # Of the two signs, the solution satisfies all four constraints at once; the other misses the third row
+        # of U unless U is (nearly) singular. Polish only the candidates within a factor of the better one, so
+        # that Newton does not wander from a start that is no solution at all.
+        for sgn_i in range(2):
+            sgn = 1.0 - 2.0 * sgn_i
+            pair[sgn_i, 0] = (Q1[0] + xp0 + sgn * lam * nrm[0]) * L
+            pair[sgn_i, 1] = (Q1[1] + xp1 + sgn * lam * nrm[1]) * L
+            pair[sgn_i, 2] = (Q1[2] + xp2 + sgn * lam * nrm[2]) * L
+            pair[sgn_i, 3] = th
+            pres[sgn_i] = residual(gp, pair[sgn_i], q)
+        floor = min(pres[0], pres[1])
+        for sgn_i in range(2):
+            if pres[sgn_i] > 10.0 * floor + 1e-6 * gp[_LR]:
                 continue
-            th = 2.0 * math.atan(x) if pass_ == 0 else wrap(2.0 * math.atan2(1.0, x))
-            st, ct = math.sin(th), math.cos(th)
-            # Q_i = G_i − σy_i (h/2) e(θ), e = (−sin θ, cos θ, 0), lengths / L; X = D − Q_1
-            for i in range(4):
-                sy = gp[_SY + i] * hh / L
-                qx = G[i, 0] + sy * st
-                qy = G[i, 1] - sy * ct
-                qz = G[i, 2]
-                if i == 0:
-                    Q1[0], Q1[1], Q1[2] = qx, qy, qz
-                else:
-                    U[i - 1, 0], U[i - 1, 1], U[i - 1, 2] = qx - Q1[0], qy - Q1[1], qz - Q1[2]
-            for i in range(3):
-                b[i] = 0.5 * (U[i, 0] ** 2 + U[i, 1] ** 2 + U[i, 2] ** 2)
-            W, S, Vt = np.linalg.svd(U)
-            Xp = np.zeros(3)
-            for k in range(2):
-                wb = W[0, k] * b[0] + W[1, k] * b[1] + W[2, k] * b[2]
-                for j in range(3):
-                    Xp[j] += wb / S[k] * Vt[k, j]
-            lam = math.sqrt(max(lt2 - (Xp[0] ** 2 + Xp[1] ** 2 + Xp[2] ** 2), 0.0))
-            for sgn in (1.0, -1.0):
-                for j in range(3):
-                    cand[j] = (Q1[j] + Xp[j] + sgn * lam * Vt[2, j]) * L
-                cand[3] = th
-                newton(gp, cand, q, 40, 1e-15)
-                res = residual(gp, cand, q)
-                if not res <= FK_RESIDUAL_TOL:
-                    continue
-                cand[3] = wrap(cand[3])
-                dup = False
-                for s in range(count):
-                    if _pose_dist(rl, cand, out[s]) <= FK_DEDUP_TOL:
-                        dup = True
-                        break
-                if dup or count >= MAX_SOL:
-                    continue
-                # insertion by z, lowest first
-                pos = count
-                while pos > 0 and out[pos - 1, 2] > cand[2]:
-                    out[pos] = out[pos - 1]
-                    out_res[pos] = out_res[pos - 1]
-                    out_det[pos] = out_det[pos - 1]
-                    pos -= 1
-                out[pos] = cand
-                out_res[pos] = res
-                system(gp, cand, q, f, A, B)
-                out_det[pos] = det(A)
-                count += 1
+            cand[:] = pair[sgn_i]
+            newton(gp, cand, q, 15, 1e-15)
+            res = residual(gp, cand, q)
+            if not res <= FK_RESIDUAL_TOL:
+                continue
+            cand[3] = wrap(cand[3])
+            dup = False
+            for s in range(count):
+                if _pose_dist(rl, cand, out[s]) <= FK_DEDUP_TOL:
+                    dup = True
+                    break
+            if dup or count >= MAX_SOL:
+                continue
+            pos = count  # insertion by z, lowest first
+            while pos > 0 and out[pos - 1, 2] > cand[2]:
+                out[pos] = out[pos - 1]
+                out_res[pos] = out_res[pos - 1]
+                out_det[pos] = out_det[pos - 1]
+                pos -= 1
+            out[pos] = cand
+            out_res[pos] = res
+            system(gp, cand, q, f, A, B)
+            out_det[pos] = det4(A)
+            count += 1
     return count
 
 
@@ -472,24 +650,26 @@ def fk_all_batch(gp, qs):
 
 
 @_jit
-def fk_pick_batch(gp, qs, refs, mode_sign, use_mode):
-    """For each q: the FK solution nearest refs[k]; with use_mode only those whose det A has mode_sign."""
-    n = qs.shape[0]
-    out = np.full((n, 4), np.nan)
-    found = np.zeros(n, dtype=np.bool_)
+def fk_pick_into(gp, qs, refs, mode_sign, use_mode, out) -> int:
+    """For each q, into out (n, 4): the FK solution nearest refs[k]; with use_mode only those whose det A has
+    mode_sign. Returns the index of the first q without such a solution, or −1."""
+    first_missing = -1
     sols = np.empty((MAX_SOL, 4))
     res = np.empty(MAX_SOL)
     dets = np.empty(MAX_SOL)
     rl = gp[_RL]
-    for k in range(n):
+    for k in range(qs.shape[0]):
         cnt = fk_all_one(gp, qs[k], sols, res, dets)
         best = np.inf
         for s in range(cnt):
-            if use_mode and not ((dets[s] > 0.0 and mode_sign > 0.0) or (dets[s] < 0.0 and mode_sign < 0.0)):
+            if use_mode and not same_sign(dets[s], mode_sign):
                 continue
             dist = _pose_dist(rl, sols[s], refs[k])
             if dist < best:
                 best = dist
                 out[k] = sols[s]
-                found[k] = True
-    return out, found
+        if best == np.inf:
+            out[k] = np.nan
+            if first_missing < 0:
+                first_missing = k
+    return first_missing

@@ -67,13 +67,19 @@ class LegStatus(enum.IntEnum):
     OUT_OF_REACH = 1  # discriminant I² + J² − K² < 0: the rod cannot span the gap
     BELOW_LIMIT = 2
     ABOVE_LIMIT = 3
+    BEYOND_SINGULARITY = 4  # set on every leg: each leg is fine, but det A has the other sign than at home
 
 
 _REASONS = {
     LegStatus.OUT_OF_REACH: "cannot reach it (discriminant I² + J² − K² < 0)",
     LegStatus.BELOW_LIMIT: "would need an angle below the lower leg-angle limit",
     LegStatus.ABOVE_LIMIT: "would need an angle above the upper leg-angle limit",
+    LegStatus.BEYOND_SINGULARITY: "is fine, but the pose lies beyond the parallel singularity",
 }
+_MECHANISM_REASON = (
+    "lies beyond the parallel singularity (det A has the opposite sign to the home pose): the device "
+    "cannot get there without passing through the singularity"
+)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -111,18 +117,23 @@ class IKSolution:
         Leg angles on the working branch [rad]. Where a leg is OUT_OF_REACH its entry is NaN (there is no angle);
         where it is only outside the limits the geometric angle is kept so that callers can see by how much.
     status : numpy.ndarray of LegStatus values, shape (..., 4)
+        BEYOND_SINGULARITY on all four legs means that each leg reaches, but the pose is in another assembly mode.
     """
 
     pose: np.ndarray
     q: np.ndarray
     status: np.ndarray
     limits_checked: bool
-    mode_ok: np.ndarray
 
     @property
     def reachable(self) -> np.ndarray:
         """True where all four legs are OK and the pose is in the device's assembly mode, shape (...)."""
-        return np.all(self.status == LegStatus.OK, axis=-1) & self.mode_ok
+        return np.all(self.status == LegStatus.OK, axis=-1)
+
+    @property
+    def mode_ok(self) -> np.ndarray:
+        """False where the pose lies beyond the parallel singularity, shape (...)."""
+        return ~np.any(self.status == LegStatus.BEYOND_SINGULARITY, axis=-1)
 
     def reason(self, leg: int, index: tuple[int, ...] = ()) -> str:
         """Human-readable reason for leg ``leg`` (0-based) of the pose at ``index``."""
@@ -137,11 +148,11 @@ class IKSolution:
     def explain(self, index: tuple[int, ...] = ()) -> str:
         """Why the pose at ``index`` is unreachable ("reachable" if it is not)."""
         st = self.status[index]
+        if np.all(st == LegStatus.BEYOND_SINGULARITY):
+            return "beyond the parallel singularity (other assembly mode)"
         if np.any(st != LegStatus.OK):
             leg = int(np.argmax(st != LegStatus.OK))
             return f"leg {leg + 1} {self.reason(leg, index)}"
-        if not self.mode_ok[index]:
-            return "beyond the parallel singularity (other assembly mode)"
         return "reachable"
 
     def raise_if_unreachable(self) -> None:
@@ -150,14 +161,8 @@ class IKSolution:
         if not np.any(bad):
             return
         index = tuple(int(i) for i in np.argwhere(bad)[0]) if bad.ndim else ()
-        if np.all(self.status[index] == LegStatus.OK):
-            raise UnreachableError(
-                self.pose[index],
-                None,
-                "lies beyond the parallel singularity (det A has the opposite sign to the home pose): the device "
-                "cannot get there without passing through the singularity",
-                index,
-            )
+        if np.all(self.status[index] == LegStatus.BEYOND_SINGULARITY):
+            raise UnreachableError(self.pose[index], None, _MECHANISM_REASON, index)
         leg = int(np.argmax(self.status[index] != LegStatus.OK))
         raise UnreachableError(self.pose[index], leg + 1, self.reason(leg, index), index)
 
@@ -189,13 +194,33 @@ def solve_ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: b
     IKSolution
     """
     pose = as_vectors(pose, "pose")
-    sign = model.assembly_sign if mode else 1.0
-    q, status, mode_ok = K.ik_batch(
-        model.geometry.packed, _flat(pose), model.limits.leg_angle_min, model.limits.leg_angle_max, limits, mode, sign
-    )
-    shape = pose.shape[:-1]
-    q, status, mode_ok = q.reshape(pose.shape), status.reshape(pose.shape), mode_ok.reshape(shape)
-    return IKSolution(pose=pose, q=q, status=status, limits_checked=limits, mode_ok=mode_ok)
+    q, status, _ = _ik_raw(model, pose, limits, mode)
+    return IKSolution(pose=pose, q=q, status=status, limits_checked=limits)
+
+
+def _ik_opts(model: "DeviceModel", limits: bool, mode: bool) -> np.ndarray:
+    # Built once per model and option pair: the kernel's options as one array (cheap to pass).
+    cache = model.__dict__.setdefault("_ik_opts_cache", {})
+    key = (limits, mode)
+    if key not in cache:
+        cache[key] = np.array(
+            [
+                model.limits.leg_angle_min,
+                model.limits.leg_angle_max,
+                float(limits),
+                float(mode),
+                model.assembly_sign if mode else 1.0,  # (not yet known while the model is being validated)
+            ]
+        )
+    return cache[key]
+
+
+def _ik_raw(model: "DeviceModel", pose: np.ndarray, limits: bool, mode: bool) -> tuple[np.ndarray, np.ndarray, int]:
+    flat = _flat(pose)
+    q = np.empty(flat.shape)
+    status = np.empty(flat.shape, dtype=np.int8)
+    bad = K.ik_into(model.geometry.packed, flat, _ik_opts(model, limits, mode), q, status)
+    return q.reshape(pose.shape), status.reshape(pose.shape), bad
 
 
 def ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: bool = True, return_mask: bool = False):
@@ -226,11 +251,13 @@ def ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: bool = 
     ValueError
         Wrong shape or non-finite input.
     """
-    sol = solve_ik(model, pose, limits=limits, mode=mode)
+    pose = as_vectors(pose, "pose")
+    q, status, bad = _ik_raw(model, pose, limits, mode)
     if return_mask:
-        return sol.q, sol.reachable
-    sol.raise_if_unreachable()
-    return sol.q
+        return q, np.all(status == LegStatus.OK, axis=-1)
+    if bad:
+        IKSolution(pose=pose, q=q, status=status, limits_checked=limits).raise_if_unreachable()
+    return q
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -254,7 +281,9 @@ def _system(model: "DeviceModel", pose: object, q: object) -> tuple[np.ndarray, 
     q = as_vectors(q, "q")
     shape = np.broadcast_shapes(pose.shape, q.shape)
     pose, q = np.broadcast_to(pose, shape), np.broadcast_to(q, shape)
-    f, A, B = K.system_batch(model.geometry.packed, _flat(pose), _flat(q))
+    n = int(np.prod(shape[:-1]))
+    f, A, B = np.empty((n, 4)), np.empty((n, 4, 4)), np.empty((n, 4))
+    K.system_into(model.geometry.packed, _flat(pose), _flat(q), f, A, B)
     return f.reshape(shape), A.reshape(shape + (4,)), B.reshape(shape)
 
 
@@ -275,8 +304,7 @@ def constraint_jacobians(model: "DeviceModel", pose: object, q: object) -> tuple
 def _q_for(model: "DeviceModel", pose: np.ndarray, q: object | None) -> np.ndarray:
     if q is None:
         return ik(model, pose, limits=False, mode=False)
-    q = as_vectors(q, "q")
-    return q
+    return as_vectors(q, "q")
 
 
 def jacobian(model: "DeviceModel", pose: object, q: object | None = None) -> np.ndarray:
@@ -298,8 +326,9 @@ def jacobian(model: "DeviceModel", pose: object, q: object | None = None) -> np.
     """
     pose = as_vectors(pose, "pose")
     q = np.broadcast_to(_q_for(model, pose, q), pose.shape)
-    J, dets = K.jacobian_batch(model.geometry.packed, _flat(pose), _flat(q))
-    if not np.all(dets != 0.0):
+    flat = _flat(pose)
+    J = np.empty((flat.shape[0], 4, 4))
+    if K.jacobian_into(model.geometry.packed, flat, _flat(q), J, np.empty(flat.shape[0])):
         raise np.linalg.LinAlgError("dp/dq does not exist at a parallel singularity (det A = 0)")
     return J.reshape(pose.shape + (4,))
 
@@ -586,9 +615,11 @@ def fk(model: "DeviceModel", q: object, guess: object | None = None) -> np.ndarr
         ref = np.broadcast_to(np.array(model.limits.home_pose), qa.shape)
     else:
         ref = np.broadcast_to(as_vectors(guess, "guess"), qa.shape)
-    out, found = K.fk_pick_batch(model.geometry.packed, _flat(qa), _flat(ref), model.assembly_sign, guess is None)
-    if not np.all(found):
-        idx = tuple(int(i) for i in np.unravel_index(int(np.argmin(found)), qa.shape[:-1])) if qa.ndim > 1 else ()
+    flat = _flat(qa)
+    out = np.empty(flat.shape)
+    missing = K.fk_pick_into(model.geometry.packed, flat, _flat(ref), model.assembly_sign, guess is None, out)
+    if missing >= 0:
+        idx = tuple(int(i) for i in np.unravel_index(missing, qa.shape[:-1])) if qa.ndim > 1 else ()
         mode = "" if guess is not None else " in the device's assembly mode"
         raise ForwardKinematicsError(
             f"no real pose{mode} for leg angles {np.round(np.degrees(qa[idx]), 6).tolist()}°"
