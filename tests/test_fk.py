@@ -177,3 +177,25 @@ def test_tracker_follows_a_trajectory_and_falls_back_on_a_jump(model):
     tr2 = oh.FKTracker(model, mm_deg(0, 0, -5.0, 0))  # a previous pose beyond the singularity
     p = tr2.update(far)
     assert np.max(np.abs(constraint_residuals(model, p, far))) < 1e-9
+
+
+def test_tracking_falls_back_when_newton_fails(model):
+    q = oh.ik(model, mm_deg(2, -1.5, -21, 10))
+    start = mm_deg(30, -30, 20, 150)  # nowhere near a solution: Newton does not converge in its few iterations
+    p, status = oh.fk_track(model, q, start)
+    assert status == TrackStatus.FALLBACK
+    assert np.allclose(p, oh.fk(model, q, guess=start))
+
+
+def test_tracking_refuses_to_cross_the_singularity(model):
+    # From just above the parallel singularity, the leg angles of a pose just below it: Newton could slide across,
+    # which would change det A's sign; the tracker must then answer from the polynomial instead.
+    z_sing = oh.distance_to_singularity(model, mm_deg(0, 0, -9.7, 0)).pose[2]
+    below = np.array([0.0, 0.0, z_sing - 2e-4, 0.0])
+    above = np.array([0.0, 0.0, z_sing + 2e-4, 0.0])
+    q = oh.ik(model, below)
+    p, status = oh.fk_track(model, q, above)
+    d_prev = np.linalg.det(oh.kinematics.constraint_jacobians(model, above, oh.ik(model, above, mode=False))[0])
+    d_new = np.linalg.det(oh.kinematics.constraint_jacobians(model, p, q)[0])
+    assert status == TrackStatus.FALLBACK or np.sign(d_prev) == np.sign(d_new)
+    assert np.max(np.abs(constraint_residuals(model, p, q))) < 1e-9

@@ -101,3 +101,11 @@ def test_jacobian_bad_input(model):
         oh.jacobian(model, [0, 0, np.inf, 0])
     with pytest.raises(oh.UnreachableError):
         oh.jacobian(model, mm_deg(0, 0, -50, 0))
+
+
+@given(working_poses)
+def test_builtin_jacobian_check(model, pose):
+    if not oh.ik(model, pose, return_mask=True)[1]:
+        return
+    err = oh.check_jacobians(model, pose)
+    assert err["A"] < 1e-7 and err["B"] < 1e-7 and err["J"] < 1e-6

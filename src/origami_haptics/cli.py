@@ -109,6 +109,17 @@ def _write_csv(path: str, header: Sequence[str], rows: list[list[Any]]) -> None:
         raise OrigamiHapticsError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
+def _emit_rows(args: argparse.Namespace, header: Sequence[str], rows: list[list[Any]], summary: str) -> None:
+    """Batch results to --output (with a one-line summary) or as CSV on standard output."""
+    if args.output:
+        _write_csv(args.output, header, rows)
+        print(f"{summary}; wrote {args.output}")
+    else:
+        w = csv.writer(sys.stdout)
+        w.writerow(header)
+        w.writerows(rows)
+
+
 # ---------------------------------------------------------------------------------------------------------- ik / fk
 
 
@@ -125,13 +136,7 @@ def _cmd_ik(args: argparse.Namespace) -> int:
             else:
                 out.append(["", "", "", "", "0", sol.explain((i,))])
         header = ["q1_deg", "q2_deg", "q3_deg", "q4_deg", "reachable", "reason"]
-        if args.output:
-            _write_csv(args.output, header, out)
-            print(f"{int(sol.reachable.sum())} of {poses.shape[0]} poses reachable; wrote {args.output}")
-        else:
-            w = csv.writer(sys.stdout)
-            w.writerow(header)
-            w.writerows(out)
+        _emit_rows(args, header, out, f"{int(sol.reachable.sum())} of {poses.shape[0]} poses reachable")
         return 0 if sol.reachable.all() else 1
     if args.pose is None or len(args.pose) != 4:
         raise OrigamiHapticsError("give a pose X Y Z THETA (mm, mm, mm, degrees) or --input FILE")
@@ -164,13 +169,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
             except OrigamiHapticsError:
                 out.append(["", "", "", "", str(int(sols.count[i]))])
         header = ["x_mm", "y_mm", "z_mm", "theta_deg", "n_solutions"]
-        if args.output:
-            _write_csv(args.output, header, out)
-            print(f"solved {q.shape[0]} leg-angle vectors; wrote {args.output}")
-        else:
-            w = csv.writer(sys.stdout)
-            w.writerow(header)
-            w.writerows(out)
+        _emit_rows(args, header, out, f"solved {q.shape[0]} leg-angle vectors")
         return 0
     if args.q is None or len(args.q) != 4:
         raise OrigamiHapticsError("give leg angles Q1 Q2 Q3 Q4 (degrees) or --input FILE")

@@ -55,6 +55,7 @@ __all__ = [
     "constraint_jacobians",
     "singularity_measures",
     "distance_to_singularity",
+    "check_jacobians",
     "assembly_sign",
     "pose_distance",
 ]
@@ -299,6 +300,36 @@ def constraint_jacobians(model: "DeviceModel", pose: object, q: object) -> tuple
     """
     _, A, B = _system(model, pose, q)
     return A, B
+
+
+def check_jacobians(model: "DeviceModel", pose: object, h: float = 1e-7) -> dict[str, float]:
+    """Compare the analytic Jacobians at ``pose`` with central finite differences (a self-check, as MuJoCo has).
+
+    Returns the largest relative errors of ∂f/∂p (A), ∂f/∂q (B) and dp/dq (J, differences of IK), each
+    relative to the largest entry of the analytic matrix. Values near 1e-8 or below mean the analytic forms agree.
+    """
+    pose = as_vectors(pose, "pose").reshape(4)
+    q = ik(model, pose, limits=False, mode=False)
+    A, B = constraint_jacobians(model, pose, q)
+    eye = np.eye(4)
+    fA = np.column_stack(
+        [(constraint_values(model, pose + h * e, q) - constraint_values(model, pose - h * e, q)) / (2 * h) for e in eye]
+    )
+    fB = -np.column_stack(
+        [(constraint_values(model, pose, q + h * e) - constraint_values(model, pose, q - h * e)) / (2 * h) for e in eye]
+    )
+    J = jacobian(model, pose, q)
+    # dq/dp by differences of IK, inverted: independent of A and B
+    dqdp = np.column_stack(
+        [(ik(model, pose + h * e, limits=False, mode=False) - ik(model, pose - h * e, limits=False, mode=False)) / (2 * h)
+         for e in eye]
+    )
+    J_fd = np.linalg.inv(dqdp)
+    return {
+        "A": float(np.max(np.abs(A - fA)) / np.max(np.abs(A))),
+        "B": float(np.max(np.abs(np.diag(B) - fB)) / np.max(np.abs(B))),
+        "J": float(np.max(np.abs(J - J_fd)) / np.max(np.abs(J))),
+    }
 
 
 def _q_for(model: "DeviceModel", pose: np.ndarray, q: object | None) -> np.ndarray:
