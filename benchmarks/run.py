@@ -79,6 +79,12 @@ def main() -> int:
         print(f"{name:<34}{t * 1e6:>13.2f} {unit}   {g}")
     print(f"{'ik batched (' + str(n_batch) + ' poses)':<34}{n_batch / t_ik:>13.3g} /s    ≥ 2e+06 /s")
     print(f"{'fk_all batched (' + str(n_fk) + ' q)':<34}{n_fk / t_fk:>13.3g} /s    ≥ 5e+04 /s")
+    from origami_haptics import workspace as ws
+
+    grid = ws.GridSpec.from_steps(2.0, 5.0) if args.quick else ws.GridSpec()
+    ws.analyse_workspace(m, ws.GridSpec.from_steps(4.0, 10.0))  # compile
+    t_ws = statistics.median(timeit.repeat(lambda: ws.analyse_workspace(m, grid), number=1, repeat=1 if args.quick else 3))
+    print(f"{'workspace analysis (' + format(grid.size, ',') + ' poses)':<34}{t_ws:>13.2f} s     ≤ 30 s (≥ 1e6 poses, with forces)")
     return 0
 
 

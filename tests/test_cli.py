@@ -71,6 +71,9 @@ def test_jacobian_and_forces(capsys):
     code, out, _ = run(capsys, "forces", "0", "0", "-21", "0", "--json")
     data = json.loads(out)
     assert data["limits"]["combined"]["F+z_N"] > 1.0
+    assert data["paper_table_II"]["+z"]["paper_mean"] == 1.39
+    code, out, _ = run(capsys, "forces")
+    assert "neutral pose" in out and "Table II" in out
 
 
 def test_csv_batches(capsys, tmp_path):

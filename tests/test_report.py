@@ -7,7 +7,7 @@ from origami_haptics.cli import main
 
 
 def test_reproduce_writes_every_number(tmp_path, capsys):
-    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "results.json").read_text())
     for row in data["specification"]:
         assert math.isfinite(row["model"]) and math.isfinite(row["paper"])
@@ -21,5 +21,12 @@ def test_reproduce_writes_every_number(tmp_path, capsys):
         for v in table.values():
             assert math.isfinite(v["model"]) and math.isfinite(v["paper_mean"])
             assert math.isclose(v["difference"], v["model"] - v["paper_mean"])
+    ws = data["workspace"]
+    assert ws["paper_comparison"]
+    for row in ws["paper_comparison"]:
+        assert math.isfinite(row["model"]) and math.isfinite(row["paper"])
+    assert ws["box"]["verified_off_grid"]
+    for fig in data["figures"]:
+        assert (tmp_path / "workspace").exists() and fig.endswith(".png")
     assert data["pending"]  # sections not done are named, not filled in
     assert (tmp_path / "report.txt").read_text().startswith("origami-haptics reproduction")

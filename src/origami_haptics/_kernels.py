@@ -673,3 +673,82 @@ def fk_pick_into(gp, qs, refs, mode_sign, use_mode, out) -> int:
             if first_missing < 0:
                 first_missing = k
     return first_missing
+
+
+# ----------------------------------------------------------------------------------------------- conditioning, statics
+
+
+@_jit
+def _sym_eig_extremes(N) -> tuple[float, float]:
+    """Smallest and largest eigenvalue of a symmetric 4×4 matrix (cyclic Jacobi rotations, in place)."""
+    for _ in range(30):
+        off = 0.0
+        for p in range(4):
+            for r in range(p + 1, 4):
+                off += N[p, r] * N[p, r]
+        if off < 1e-30 * (N[0, 0] ** 2 + N[1, 1] ** 2 + N[2, 2] ** 2 + N[3, 3] ** 2) or off == 0.0:
+            break
+        for p in range(4):
+            for r in range(p + 1, 4):
+                if N[p, r] == 0.0:
+                    continue
+                tau = (N[r, r] - N[p, p]) / (2.0 * N[p, r])
+                t = (1.0 if tau >= 0.0 else -1.0) / (abs(tau) + math.sqrt(1.0 + tau * tau))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = t * c
+                for k in range(4):
+                    nkp, nkr = N[k, p], N[k, r]
+                    N[k, p], N[k, r] = c * nkp - s * nkr, s * nkp + c * nkr
+                for k in range(4):
+                    npk, nrk = N[p, k], N[r, k]
+                    N[p, k], N[r, k] = c * npk - s * nrk, s * npk + c * nrk
+    lo, hi = N[0, 0], N[0, 0]
+    for k in range(1, 4):
+        lo, hi = min(lo, N[k, k]), max(hi, N[k, k])
+    return lo, hi
+
+
+@_jit
+def condition_into(J, scale, out):
+    """2-norm condition number of diag(scale)·J for each J (n, 4, 4) into out (n): √(λmax/λmin) of (SJ)ᵀ(SJ)."""
+    N = np.empty((4, 4))
+    for k in range(J.shape[0]):
+        for i in range(4):
+            for j in range(4):
+                s = 0.0
+                for m in range(4):
+                    s += scale[m] * J[k, m, i] * scale[m] * J[k, m, j]
+                N[i, j] = s
+        lo, hi = _sym_eig_extremes(N)
+        out[k] = math.sqrt(hi / lo) if lo > 0.0 and math.isfinite(hi) else np.inf
+
+
+@_jit
+def capability_into(J, tau, directional, torque, isotropic):
+    """Force capability from dp/dq and per-leg torque limits (statics.force_capability).
+
+    Leg torques are τ = Jᵀ w; along a unit force direction u (Mz = 0) the largest force is min_k τ_k/|J[:3,k]·u|,
+    about z min_k τ_k/|J[3,k]|, and in every direction min_k τ_k/|J[:3,k]| (the largest ball in the polytope).
+    directional (n, 6) gets ±x, ±y, ±z; torque (n, 2) +Mz, −Mz; isotropic (n).
+    """
+    for k in range(J.shape[0]):
+        iso = np.inf
+        tz = np.inf
+        for leg in range(4):
+            t = tau[k, leg]
+            nrm = math.sqrt(J[k, 0, leg] ** 2 + J[k, 1, leg] ** 2 + J[k, 2, leg] ** 2)
+            if nrm > 0.0:
+                iso = min(iso, t / nrm)
+            if J[k, 3, leg] != 0.0:
+                tz = min(tz, t / abs(J[k, 3, leg]))
+        isotropic[k] = iso
+        torque[k, 0] = tz
+        torque[k, 1] = tz
+        for ax in range(3):
+            f = np.inf
+            for leg in range(4):
+                a = abs(J[k, ax, leg])
+                if a > 0.0:
+                    f = min(f, tau[k, leg] / a)
+            directional[k, 2 * ax] = f
+            directional[k, 2 * ax + 1] = f

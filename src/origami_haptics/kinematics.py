@@ -54,6 +54,7 @@ __all__ = [
     "constraint_values",
     "constraint_jacobians",
     "singularity_measures",
+    "condition_number",
     "distance_to_singularity",
     "check_jacobians",
     "assembly_sign",
@@ -410,14 +411,20 @@ def singularity_measures(model: "DeviceModel", pose: object, q: object | None = 
     A, B = constraint_jacobians(model, pose, q)
     det_a = np.linalg.det(_normalised_A(model, A))
     det_b = np.prod(B / (2 * g.rod_length * g.arm_length), axis=-1)
-    S = np.array([1.0, 1.0, 1.0, g.rotation_length])
-    try:
-        J = np.linalg.solve(A, B[..., None, :] * np.eye(4))
-        cond = np.linalg.cond(S[:, None] * J)
-    except np.linalg.LinAlgError:
-        cond = np.full(det_a.shape, np.inf)
-    cond = np.where(np.isfinite(cond), cond, np.inf)
+    cond = condition_number(model, pose, q)
     return SingularityMeasures(det_A=det_a, det_B=det_b, condition=cond)
+
+
+def condition_number(model: "DeviceModel", pose: object, q: object | None = None) -> np.ndarray:
+    """2-norm condition number of diag(1, 1, 1, h/2)·J at each pose (∞ at a singularity), shape (...)."""
+    pose = as_vectors(pose, "pose")
+    q = np.broadcast_to(_q_for(model, pose, q), pose.shape)
+    flat = _flat(pose)
+    J = np.empty((flat.shape[0], 4, 4))
+    K.jacobian_into(model.geometry.packed, flat, _flat(q), J, np.empty(flat.shape[0]))
+    out = np.empty(flat.shape[0])
+    K.condition_into(J, np.array([1.0, 1.0, 1.0, model.geometry.rotation_length]), out)
+    return np.where(np.isfinite(out), out, np.inf).reshape(pose.shape[:-1])
 
 
 def assembly_sign(model: "DeviceModel") -> float:

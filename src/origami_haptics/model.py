@@ -205,9 +205,18 @@ class Limits(_Validated):
         "pose (x, y, z, θ) of the home (start) configuration",
         rule="none",
     )
+    neutral_pose: tuple = _f(
+        (0.0, 0.0, -0.0235, 0.0),
+        "m, m, m, rad",
+        "derived: centre of the largest box in the default workspace analysis (x, y ±4 mm, z −27 to −20 mm; "
+        "a test re-derives it)",
+        "pose (x, y, z, θ) about which rendering and force tables work",
+        rule="none",
+    )
 
     def _check(self) -> None:
         object.__setattr__(self, "home_pose", _check_float_tuple("Limits.home_pose", self.home_pose, (4,)))
+        object.__setattr__(self, "neutral_pose", _check_float_tuple("Limits.neutral_pose", self.neutral_pose, (4,)))
         for name in ("leg_angle_min", "leg_angle_max"):
             v = getattr(self, name)
             if not -math.pi < v < math.pi:
@@ -416,6 +425,10 @@ def _check_assembly(model: DeviceModel) -> None:
         raise ModelError(f"Limits.home_pose {tuple(home.tolist())} is exactly at a parallel singularity (det A = 0)")
     # Not a field: derived once here, read on every IK call to check the assembly mode.
     object.__setattr__(model, "assembly_sign", sign)
+    neutral = np.array(model.limits.neutral_pose)
+    nsol = kinematics.solve_ik(model, neutral)
+    if not nsol.reachable:
+        raise ModelError(f"Limits.neutral_pose {tuple(neutral.tolist())} is not reachable: {nsol.explain()}")
     # The four-bar must assemble over the whole leg-angle range, with no singularity inside it (dψ/dq finite and of
     # one sign): otherwise the motor cannot drive the leg through its range.
     q = np.linspace(model.limits.leg_angle_min, model.limits.leg_angle_max, 241)

@@ -36,7 +36,6 @@ PAPER_FORCES = {
 
 #: Sections of the paper not yet regenerated, with the issue that adds each.
 PENDING = {
-    "workspace (Fig. 5, ±13/±12/±9 mm, ±30°, 8×10×8 mm cube)": "issue 3",
     "bandwidth (Fig. 4, −3 dB at 9 Hz in z)": "issue 4",
     "VR demos (Figs. 6 and 7)": "issue 5",
 }
@@ -58,6 +57,8 @@ class Reproduction:
     specification: list[dict[str, Any]]
     kinematics: list[dict[str, Any]]
     forces: dict[str, Any]
+    workspace: dict[str, Any] = field(default_factory=dict)
+    figures: list[str] = field(default_factory=list)
     pending: dict[str, str] = field(default_factory=dict)
 
     def to_json(self) -> str:
@@ -67,6 +68,8 @@ class Reproduction:
                 "specification": self.specification,
                 "kinematics": self.kinematics,
                 "forces": self.forces,
+                "workspace": self.workspace,
+                "figures": self.figures,
                 "pending": self.pending,
             },
             indent=2,
@@ -111,33 +114,56 @@ def _kinematics(model: DeviceModel) -> list[dict[str, Any]]:
     return rows
 
 
+def force_table(model: DeviceModel, pose: np.ndarray) -> dict[str, Any]:
+    """The model's maximum forces at ``pose`` (combined continuous limits) next to the paper's Table II."""
+    r = force_capability(model, pose).row("combined")
+    model_vals = {
+        "+x": r["F+x"], "-x": r["F-x"], "+y": r["F+y"], "-y": r["F-y"], "+z": r["F+z"],
+        "theta+": r["Mz+"] * 1e3, "theta-": -r["Mz-"] * 1e3,
+    }
+    return {
+        k: {"model": model_vals[k], "paper_mean": v[0], "paper_std": v[1], "unit": v[2], "difference": model_vals[k] - v[0]}
+        for k, v in PAPER_FORCES.items()
+    }
+
+
 def _forces(model: DeviceModel) -> dict[str, Any]:
-    # The paper does not give the pose of its force measurements; report the home pose and the centre of the
-    # authors' task box (z from -31 to -18 mm), and say so.
-    out: dict[str, Any] = {"note": "paper Table II pose not stated; model at two poses, combined continuous limits"}
-    for label, pose_p in (("home (0, 0, -31, 0)", (0.0, 0.0, -31.0, 0.0)), ("box centre (0, 0, -24.5, 0)", (0.0, 0.0, -24.5, 0.0))):
-        pose = np.array([pose_p[0] / 1e3, pose_p[1] / 1e3, pose_p[2] / 1e3, math.radians(pose_p[3])])
-        cap = force_capability(model, pose)
-        r = cap.row("combined")
-        model_vals = {
-            "+x": r["F+x"], "-x": r["F-x"], "+y": r["F+y"], "-y": r["F-y"], "+z": r["F+z"],
-            "theta+": r["Mz+"] * 1e3, "theta-": -r["Mz-"] * 1e3,
-        }
-        out[label] = {
-            k: {"model": model_vals[k], "paper_mean": v[0], "paper_std": v[1], "unit": v[2],
-                "difference": model_vals[k] - v[0]}
-            for k, v in PAPER_FORCES.items()
-        }
+    # The paper does not give the pose of its force measurements: the model's neutral pose (centre of the
+    # inscribed workspace box) is the main comparison, the home pose shows how much the answer depends on pose.
+    out: dict[str, Any] = {"note": "paper Table II pose not stated; model at the neutral and home poses, combined continuous limits"}
+    for label, pose in (("neutral", model.limits.neutral_pose), ("home", model.limits.home_pose)):
+        p = np.array(pose)
+        key = f"{label} ({p[0] * 1e3:g}, {p[1] * 1e3:g}, {p[2] * 1e3:g}, {math.degrees(p[3]):g})"
+        out[key] = force_table(model, p)
     return out
 
 
-def reproduce(model: DeviceModel) -> Reproduction:
-    """Compute every available section of the paper's results for ``model``."""
+def reproduce(
+    model: DeviceModel, *, quick: bool = False, out_dir: Path | None = None, progress: Any = None
+) -> Reproduction:
+    """Compute every available section of the paper's results for ``model``.
+
+    ``quick`` uses a coarse workspace grid (2 mm, 5°) instead of the default (1 mm, 2.5°). With ``out_dir`` the
+    figures are written there. ``progress`` is a callable taking a count of poses (a progress bar's update).
+    """
+    from . import workspace as ws
+
+    grid = ws.GridSpec.from_steps(2.0, 5.0) if quick else ws.GridSpec()
+    result = ws.analyse_workspace(model, grid, progress=progress)
+    summary = result.summary()
+    summary["paper_comparison"] = ws.paper_comparison(result)
+    figures: list[str] = []
+    if out_dir is not None:
+        from .workspace_plots import save_figures
+
+        figures = [str(p) for p in save_figures(result, out_dir / "workspace")]
     return Reproduction(
         model_name=model.name,
         specification=_spec(model),
         kinematics=_kinematics(model),
         forces=_forces(model),
+        workspace=summary,
+        figures=figures,
         pending=dict(PENDING),
     )
 
@@ -169,12 +195,25 @@ def write_text_report(rep: Reproduction) -> str:
         "    (the model is rigid and frictionless, and the paper does not state the pose of its measurement: the "
         "prediction changes several-fold between the two poses, so only the pattern y > x is a firm comparison)"
     )
+    if rep.workspace:
+        w = rep.workspace
+        lines += ["", "Workspace (Fig. 5) — model vs paper", f"  constraints: {w['constraints']}",
+                  f"  constant orientation: {w['rotation_requirement']}; grid steps "
+                  + ", ".join(f"{k} {v:g}" for k, v in w["grid_steps_mm_deg"].items()) + " (mm, deg)"]
+        for r in w["paper_comparison"]:
+            lines.append(f"  {r['quantity']:<62} model {r['model']:7.2f}  paper {r['paper']:7.2f}  "
+                         f"diff {r['difference']:+6.2f} {r['unit']}" + (f"  ({r['note']})" if r["note"] else ""))
+        lines.append(
+            "  (gaps: the paper does not state its constraints or grid; its Fig. 5 caption gives other extents "
+            "(±24, ±26, ±18 mm) than its text; collisions of legs with finger and plate and the origami's "
+            "compliance are not in the model)"
+        )
     lines += ["", "Not yet regenerated (no numbers shown until the analysis exists):"]
     lines += [f"  - {k}: {v}" for k, v in rep.pending.items()]
     return "\n".join(lines)
 
 
-def save(rep: Reproduction, out_dir: Path) -> list[Path]:
+def save(rep: Reproduction, out_dir: Path) -> list[Path]:  # noqa: D103
     """Write ``results.json`` and ``report.txt`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / "results.json", out_dir / "report.txt"]

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from . import _kernels as K
 from ._checks import as_vectors
 from .kinematics import ik, jacobian
 from .transmission import motor_angle_rate
@@ -183,7 +184,13 @@ class ForceCapability:
 
 def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow = "motoring") -> np.ndarray:
     """Leg torque limits [N·m], shape (len(LIMIT_NAMES) + 1, ..., 4): each limit, then the combined one."""
-    rate = np.abs(motor_angle_rate(model, q))
+    return leg_torque_limits_from_rate(model, motor_angle_rate(model, q), power_flow)
+
+
+def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_flow: PowerFlow = "motoring") -> np.ndarray:
+    """:func:`leg_torque_limits` from the four-bar ratio dψ/dq (..., 4): τ_q,max = τ_ψ,max · |dψ/dq| where the
+    output torque limit τ_ψ,max is N η k_t i_max for a current limit and the gearhead's rating for a torque one."""
+    rate = np.abs(rate)
     gear = _gear_factor(model, power_flow) * model.motor.torque_constant
     out_limits = np.array(
         [
@@ -193,7 +200,7 @@ def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow
             model.gearhead.max_intermittent_torque,
         ]
     )
-    per = out_limits.reshape((-1,) + (1,) * q.ndim) * rate
+    per = out_limits.reshape((-1,) + (1,) * rate.ndim) * rate
     combined = np.min(per[list(CONTINUOUS)], axis=0)
     return np.concatenate([per, combined[None]], axis=0)
 
@@ -215,21 +222,15 @@ def force_capability(
     """
     pose = as_vectors(pose, "pose").reshape(4)
     pose, q, J = _setup(model, pose, q)
-    limits = leg_torque_limits(model, q, power_flow)  # (n, 4)
+    limits = leg_torque_limits(model, q, power_flow)  # (n_limits, 4)
+    n = limits.shape[0]
     a = J[:3, :].T  # a[k] = J[:3, k]: leg k's torque per unit force
-    tz = J[3, :]
+    directional, torque, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
+    K.capability_into(np.ascontiguousarray(np.broadcast_to(J, (n, 4, 4))), limits, directional, torque, iso)
     dirs = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
-    proj = np.abs(dirs @ a.T)  # (6, 4)
     with np.errstate(divide="ignore"):
-        ratio = limits[:, None, :] / proj[None, :, :]  # (n, 6, 4)
-        directional = np.min(ratio, axis=-1)
-        binding = np.argmin(ratio, axis=-1) + 1
-        torque_max = np.min(limits / np.abs(tz), axis=-1)
-    iso = np.min(limits / np.linalg.norm(a, axis=-1), axis=-1)
-    peak = np.zeros(limits.shape[0])
-    peak_dir = np.zeros((limits.shape[0], 3))
-    for n in range(limits.shape[0]):
-        peak[n], peak_dir[n] = _farthest_vertex(a, limits[n])
+        binding = np.argmin(limits[:, None, :] / np.abs(dirs @ a.T)[None, :, :], axis=-1) + 1
+    peak, peak_dir = _farthest_vertex(a, limits)
     return ForceCapability(
         pose=pose,
         limit_names=LIMIT_NAMES + ("combined",),
@@ -238,22 +239,32 @@ def force_capability(
         peak_force=peak,
         peak_direction=peak_dir,
         directional_force=directional,
-        torque=np.stack([torque_max, torque_max], axis=-1),
+        torque=torque,
         binding_leg=binding,
     )
 
 
-def _farthest_vertex(a: np.ndarray, tau: np.ndarray) -> tuple[float, np.ndarray]:
-    """Farthest vertex of {F ∈ R³ : |a_k · F| ≤ τ_k, k = 1..4} from the origin (enumerating the 32 candidates)."""
-    best, best_f = 0.0, np.zeros(3)
-    for rows in itertools.combinations(range(4), 3):
-        M = a[list(rows)]
-        if abs(np.linalg.det(M)) < 1e-12 * np.prod(np.linalg.norm(M, axis=1)):
-            continue
-        for signs in itertools.product((1.0, -1.0), repeat=3):
-            F = np.linalg.solve(M, np.array(signs) * tau[list(rows)])
-            if np.all(np.abs(a @ F) <= tau * (1 + 1e-9)):
-                nrm = float(np.linalg.norm(F))
-                if nrm > best:
-                    best, best_f = nrm, F / nrm
-    return best, best_f
+_TRIPLES = np.array(list(itertools.combinations(range(4), 3)))  # (4, 3): which legs' limits meet at a vertex
+_SIGNS = np.array(list(itertools.product((1.0, -1.0), repeat=3)))  # (8, 3)
+
+
+def _farthest_vertex(a: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Farthest vertex from the origin of {F ∈ R³ : |a_k · F| ≤ τ_k, k = 1..4}, for each row of τ (n, 4).
+
+    Every vertex lies where three slab faces meet: the 4 × 8 candidates a_i·F = ±τ_i (i in a triple) are solved
+    in one batched call and kept if they satisfy the fourth slab too.
+    """
+    M = a[_TRIPLES]  # (4, 3, 3)
+    det = np.linalg.det(M)
+    usable = np.abs(det) > 1e-12 * np.prod(np.linalg.norm(M, axis=2), axis=1)
+    M = M[usable]
+    rhs = _SIGNS[None, None, :, :] * tau[:, _TRIPLES[usable]][:, :, None, :]  # (n, t, 8, 3)
+    F = np.linalg.solve(M[None, :, None, :, :], rhs[..., None])[..., 0]  # (n, t, 8, 3)
+    feasible = np.all(np.abs(F @ a.T) <= tau[:, None, None, :] * (1 + 1e-9), axis=-1)
+    norm = np.where(feasible, np.linalg.norm(F, axis=-1), -1.0).reshape(tau.shape[0], -1)
+    best = np.argmax(norm, axis=1)
+    peak = np.maximum(norm[np.arange(tau.shape[0]), best], 0.0)
+    Fb = F.reshape(tau.shape[0], -1, 3)[np.arange(tau.shape[0]), best]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direction = np.where(peak[:, None] > 0, Fb / peak[:, None], 0.0)
+    return peak, direction

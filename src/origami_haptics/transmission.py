@@ -25,7 +25,7 @@ from .errors import TransmissionError
 if TYPE_CHECKING:
     from .model import DeviceModel
 
-__all__ = ["motor_angles", "leg_angles", "motor_angle_rate"]
+__all__ = ["motor_angles", "leg_angles", "motor_angle_rate", "fourbar_state"]
 
 
 def _terms(model: "DeviceModel", t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -86,11 +86,10 @@ def motor_angles(model: "DeviceModel", q: object) -> np.ndarray:
     83.2
     """
     q = as_vectors(q, "q")
-    t = q - model.fourbar.motor_offset + model.fourbar.leg_offset
-    psi_p, ok = _motor_from_t(model, t)
+    psi, _, ok = fourbar_state(model, q)
     if not np.all(ok):
         _raise_out_of_range(q, ~ok, "leg angle q")
-    return _wrap(psi_p + model.fourbar.motor_offset)
+    return psi
 
 
 def leg_angles(model: "DeviceModel", psi: object) -> np.ndarray:
@@ -137,24 +136,34 @@ def leg_angles(model: "DeviceModel", psi: object) -> np.ndarray:
     return _wrap(t + fb.motor_offset - fb.leg_offset)
 
 
+def fourbar_state(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ψ [rad], dψ/dq, closes) for leg angles q, without raising: where the four-bar cannot close, ψ and the
+    rate are NaN and ``closes`` is False. For batch analyses (workspace) that report instead of raising."""
+    fb = model.fourbar
+    af, cf, df = fb.leg_link, fb.motor_link, fb.ground
+    t = q - fb.motor_offset + fb.leg_offset
+    psi_p, ok = _motor_from_t(model, t)
+    st, ct = np.sin(t), np.cos(t)
+    cp, sp = np.cos(psi_p), np.sin(psi_p)
+    _, a2, a3 = _terms(model, t)
+    dfdt = 2 * af * df * st + 2 * af * cf * st * cp - 2 * af * cf * ct * sp
+    dfdpsi = -a2 * sp + a3 * cp
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = -dfdt / dfdpsi
+    ok = ok & np.isfinite(rate)
+    return np.where(ok, _wrap(psi_p + fb.motor_offset), np.nan), np.where(ok, rate, np.nan), ok
+
+
 def motor_angle_rate(model: "DeviceModel", q: object) -> np.ndarray:
     """dψ/dq, the transmission ratio of the four-bar (dimensionless), from implicit differentiation of f.
 
     dψ/dq = −(∂f/∂t)/(∂f/∂ψ'); about 1.8 to 2.4 over the working range of the paper's device.
     """
     q = as_vectors(q, "q")
-    fb = model.fourbar
-    af, cf, df = fb.leg_link, fb.motor_link, fb.ground
-    t = q - fb.motor_offset + fb.leg_offset
-    psi_p, ok = _motor_from_t(model, t)
+    _, rate, ok = fourbar_state(model, q)
     if not np.all(ok):
         _raise_out_of_range(q, ~ok, "leg angle q")
-    st, ct = np.sin(t), np.cos(t)
-    cp, sp = np.cos(psi_p), np.sin(psi_p)
-    _, a2, a3 = _terms(model, t)
-    dfdt = 2 * af * df * st + 2 * af * cf * st * cp - 2 * af * cf * ct * sp
-    dfdpsi = -a2 * sp + a3 * cp
-    return -dfdt / dfdpsi
+    return rate
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

@@ -1,0 +1,175 @@
+"""Workspace analysis: reported sets are really reachable, the box is inside, forces match brute force."""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+import origami_haptics as oh
+from origami_haptics import workspace as ws
+from origami_haptics.cli import main
+from origami_haptics.statics import leg_torque_limits
+
+D = math.pi / 180
+COARSE = ws.GridSpec.from_steps(2.0, 5.0)
+
+
+@pytest.fixture(scope="module")
+def coarse(model):
+    return ws.analyse_workspace(model, COARSE)
+
+
+def _grid_poses(grid):
+    return ws._grid_poses(grid).reshape(grid.shape + (4,))
+
+
+def test_every_reported_pose_passes_ik_within_limits(model, coarse):
+    poses = _grid_poses(COARSE)[coarse.ok]
+    assert poses.shape[0] > 1000
+    q = oh.ik(model, poses)  # raises if any is unreachable, outside the limits or beyond the singularity
+    assert np.all((q >= model.limits.leg_angle_min) & (q <= model.limits.leg_angle_max))
+    assert np.all(np.abs(poses[:, 3]) <= 30 * D + 1e-9)
+    oh.motor_angles(model, q)  # the four-bar closes at every one
+
+
+def test_grid_neighbours_just_outside_fail(model, coarse):
+    # Every failing grid neighbour of a passing pose, rejected for reach, mode or limits, is refused by IK.
+    ok = coarse.ok
+    poses = _grid_poses(COARSE)
+    bits = ws._BIT["reach"] | ws._BIT["mode"] | ws._BIT["leg_limits"]
+    checked = 0
+    for axis in range(4):
+        for shift in (1, -1):
+            nb_ok = np.roll(ok, shift, axis)
+            edge = ~ok & nb_ok & ((coarse.failed & bits) != 0)
+            # roll wraps around: drop the wrapped layer
+            sl = [slice(None)] * 4
+            sl[axis] = 0 if shift == 1 else -1
+            edge[tuple(sl)] = False
+            for p in poses[edge][:50]:
+                with pytest.raises(oh.UnreachableError):
+                    oh.ik(model, p)
+                checked += 1
+    assert checked > 100
+
+
+def test_box_is_inside_the_set_off_the_grid(model, coarse):
+    box = coarse.box
+    assert box is not None and box.verified
+    pts = np.vstack([box.corners(), box.face_points(15)])
+    # every point reaches a total rotation of 60°, checked at 1° steps (much finer than the grid)
+    th = np.arange(-30, 30.5, 1.0) * D
+    poses = np.concatenate([np.repeat(pts, th.size, 0), np.tile(th, pts.shape[0])[:, None]], axis=1)
+    ev = ws.evaluate_poses(model, poses, coarse.constraints)
+    assert np.all(ev.ok)
+
+
+def test_force_capability_matches_brute_force(model):
+    poses = np.array([[0, 0, -0.0235, 0], [0.003, -0.002, -0.025, 10 * D], [-0.004, 0.004, -0.02, -20 * D]])
+    ev = ws.evaluate_poses(model, poses)
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=(20000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    for p, f in zip(poses, ev.forces):
+        J = oh.jacobian(model, p)
+        tau = leg_torque_limits(model, oh.ik(model, p))[-1]  # combined
+        brute = np.min(tau / np.abs(u @ J[:3, :]), axis=1)
+        assert f[ws.FORCE_COLUMNS.index("F_any")] == pytest.approx(brute.min(), rel=2e-2)
+        assert f[ws.FORCE_COLUMNS.index("F_any")] <= brute.min() * (1 + 1e-6)
+        ez = np.min(tau / np.abs(J[2, :]))
+        assert f[ws.FORCE_COLUMNS.index("F+z")] == pytest.approx(ez, rel=1e-6)
+        # agrees with the statics module's capability at the same pose
+        cap = oh.force_capability(model, p)
+        assert f[ws.FORCE_COLUMNS.index("F+y")] == pytest.approx(cap.directional_force[-1, 2], rel=1e-6)
+
+
+def test_longer_legs_give_a_larger_workspace(model, coarse):
+    # Paper Section V: "the size of the workspace can be increased by increasing the length of the legs".
+    geom = dataclasses.replace(model.geometry, rod_length=0.017, arm_length=0.0195)
+    longer = dataclasses.replace(model, geometry=geom)
+    grid = ws.GridSpec.from_steps(2.0, 5.0, z=(-0.05, -0.004))
+    small, bigger = ws.analyse_workspace(model, grid), ws.analyse_workspace(longer, grid)
+    assert bigger.counts["passing"] > 1.2 * small.counts["passing"]
+    for a in ("x", "y", "z"):
+        assert np.ptp(bigger.extents[a]) >= np.ptp(small.extents[a])
+    assert bigger.box.volume > small.box.volume
+
+
+def test_each_constraint_is_reported(model):
+    c = ws.Constraints(max_condition=5.0, min_force=0.8, min_torque=0.004)
+    r = ws.analyse_workspace(model, COARSE, c)
+    rej = r.counts["rejected_by"]
+    assert rej["condition"] > 0 and rej["force"] > 0 and rej["theta"] > 0
+    # a stricter set is a subset of the default one
+    base = ws.analyse_workspace(model, COARSE)
+    assert np.all(base.ok[r.ok])
+    f = r.forces[r.ok]
+    assert np.all(f[:, ws.FORCE_COLUMNS.index("F_any")] >= 0.8)
+    assert np.all(f[:, ws.FORCE_COLUMNS.index("Mz+")] >= 0.004)
+
+
+def test_neutral_pose_is_the_centre_of_the_default_box(model):
+    # The model's neutral pose is derived from this analysis; this test fails if the two drift apart.
+    r = ws.analyse_workspace(model)
+    c = np.array(r.box.centre)
+    assert np.allclose(c, model.limits.neutral_pose[:3], atol=0.5 * r.grid.step("x") + 1e-12)
+
+
+def test_comparison_rows_name_the_paper_values(coarse):
+    rows = ws.paper_comparison(coarse)
+    assert {r["paper"] for r in rows} >= {13.0, 12.0, 9.0, 30.0, 8.0, 10.0, 0.64}
+    for r in rows:
+        assert math.isfinite(r["model"]) and r["difference"] == pytest.approx(r["model"] - r["paper"])
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        (dict(x=(-0.02, 0.02, 0)), "count must be at least 2"),
+        (dict(x=(-0.02, 0.02, 1.5)), "count must be an integer"),
+        (dict(y=(0.02, -0.02, 10)), "low (0.02) must be below high"),
+        (dict(z=(float("nan"), 0.0, 10)), "bounds must be finite"),
+    ],
+)
+def test_bad_grids(kwargs, fragment):
+    with pytest.raises(ValueError, match=fragment.replace("(", r"\(").replace(")", r"\)")):
+        ws.GridSpec(**kwargs)
+
+
+@pytest.mark.parametrize("step", [0.0, -1.0, float("inf"), float("nan")])
+def test_bad_steps(step):
+    with pytest.raises(ValueError, match="step must be a finite number > 0"):
+        ws.GridSpec.from_steps(step, 5.0)
+
+
+def test_memory_is_estimated_before_work(model):
+    with pytest.raises(ValueError, match="needs about .* GiB, more than"):
+        ws.analyse_workspace(model, ws.GridSpec.from_steps(0.1, 0.5), memory_limit=2**30)
+
+
+def test_contradictory_settings(model):
+    with pytest.raises(ValueError, match="contradictory"):
+        ws.analyse_workspace(model, COARSE, ws.Constraints(theta_limits=(-10 * D, 10 * D)))
+    with pytest.raises(ValueError, match="contradictory"):
+        ws.analyse_workspace(model, COARSE, ws.Constraints(theta_limits=(50 * D, 60 * D)))
+    with pytest.raises(ValueError, match="does not cover the rotation range"):
+        ws.analyse_workspace(model, ws.GridSpec.from_steps(2.0, 5.0, theta=(-20 * D, 20 * D)),
+                             ws.Constraints(theta_limits=None), ws.RotationRequirement(mode="range"))
+    with pytest.raises(ValueError, match="max_condition"):
+        ws.Constraints(max_condition=0.5)
+    with pytest.raises(ValueError, match="min_force"):
+        ws.Constraints(min_force=-1.0)
+    with pytest.raises(ValueError, match="empty"):
+        ws.Constraints(theta_limits=(0.2, 0.1))
+
+
+def test_cli_workspace(tmp_path, capsys):
+    code = main(["workspace", "--step", "2", "--theta-step", "5", "--out", str(tmp_path), "--quiet", "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["box"]["verified_off_grid"] and data["paper_comparison"]
+    assert (tmp_path / "workspace.json").exists() and (tmp_path / "workspace_3d.png").stat().st_size > 10000
+    code = main(["workspace", "--step", "0", "--out", str(tmp_path), "--quiet"])
+    assert code == 1 and "step must be a finite number > 0" in capsys.readouterr().err
