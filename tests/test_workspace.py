@@ -173,3 +173,21 @@ def test_cli_workspace(tmp_path, capsys):
     assert (tmp_path / "workspace.json").exists() and (tmp_path / "workspace_3d.png").stat().st_size > 10000
     code = main(["workspace", "--step", "0", "--out", str(tmp_path), "--quiet"])
     assert code == 1 and "step must be a finite number > 0" in capsys.readouterr().err
+
+
+def test_random_sampling_agrees_with_the_grid(model):
+    # Over a region the device mostly fills, the passing fraction of random poses estimates the grid's.
+    grid = ws.GridSpec.from_steps(1.0, 2.5, x=(-0.012, 0.012), y=(-0.012, 0.012), z=(-0.032, -0.012), theta=(-40 * D, 40 * D))
+    ev_grid = ws.evaluate_poses(model, ws._grid_poses(grid))
+    ev_rand = ws.evaluate_poses(model, ws.random_poses(grid, 100000, seed=1))
+    # trapezoid weights: a grid point on a face of the box stands for half a cell along that axis
+    w = np.ones(grid.shape)
+    for axis, n in enumerate(grid.shape):
+        edge = np.ones(n)
+        edge[[0, -1]] = 0.5
+        w = w * edge.reshape([-1 if i == axis else 1 for i in range(4)])
+    frac_grid = np.sum(w * ev_grid.ok.reshape(grid.shape)) / np.sum(w)
+    assert 0.1 < frac_grid < 0.9
+    assert ev_rand.ok.mean() == pytest.approx(frac_grid, rel=0.05)
+    with pytest.raises(ValueError, match="positive integer"):
+        ws.random_poses(grid, 0)

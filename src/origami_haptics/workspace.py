@@ -52,6 +52,7 @@ __all__ = [
     "Box",
     "WorkspaceResult",
     "evaluate_poses",
+    "random_poses",
     "analyse_workspace",
     "CONSTRAINT_NAMES",
     "PAPER",
@@ -366,6 +367,22 @@ def evaluate_poses(
     for name in constraints.enabled():
         mask |= _BIT[name]
     return PoseEvaluation(poses=poses, failed=failed, enabled_mask=mask, forces=forces, condition=cond)
+
+
+def random_poses(grid: GridSpec, n: int, seed: int | None = 0) -> np.ndarray:
+    """``n`` poses drawn uniformly inside the bounds of ``grid`` (its counts are ignored), shape (n, 4) [m, rad].
+
+    For Monte-Carlo estimates with :func:`evaluate_poses` (the fraction of a box that passes, extents); the box
+    and cube searches need the regular grid of :func:`analyse_workspace`.
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"number of random poses must be a positive integer, got {n!r}")
+    if n * _BYTES_PER_POSE > _available_memory() // 2:
+        raise ValueError(f"{n:,} random poses need about {n * _BYTES_PER_POSE / 2**30:.1f} GiB, more than half the free memory")
+    rng = np.random.default_rng(seed)
+    lo = np.array([grid.x[0], grid.y[0], grid.z[0], grid.theta[0]])
+    hi = np.array([grid.x[1], grid.y[1], grid.z[1], grid.theta[1]])
+    return lo + rng.random((n, 4)) * (hi - lo)
 
 
 # ----------------------------------------------------------------------------------------------- boxes
