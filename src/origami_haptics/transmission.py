@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import _kernels as K
 from ._checks import as_vectors
 from .errors import TransmissionError
 
@@ -28,36 +29,29 @@ if TYPE_CHECKING:
 __all__ = ["motor_angles", "leg_angles", "motor_angle_rate", "fourbar_state"]
 
 
-def _terms(model: "DeviceModel", t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    fb = model.fourbar
-    af, bf, cf, df = fb.leg_link, fb.coupler, fb.motor_link, fb.ground
-    ct, st = np.cos(t), np.sin(t)
-    a1 = af**2 - bf**2 + cf**2 + df**2 - 2 * af * df * ct
-    a2 = 2 * cf * df - 2 * af * cf * ct
-    a3 = -2 * af * cf * st
-    return a1, a2, a3
+def _packed(model: "DeviceModel") -> np.ndarray:
+    cache = model.__dict__.setdefault("_fourbar_packed", {})
+    if "p" not in cache:
+        cache["p"] = K.pack_fourbar(model.fourbar)
+    return cache["p"]
 
 
-def _raise_out_of_range(q_or_psi: np.ndarray, bad: np.ndarray, what: str) -> None:
+def _raise_out_of_range(values: np.ndarray, bad: np.ndarray, what: str) -> None:
     idx = tuple(int(i) for i in np.argwhere(bad)[0])
-    leg = idx[-1] + 1 if q_or_psi.ndim >= 1 else 1
+    leg = idx[-1] + 1 if values.ndim >= 1 else 1
     raise TransmissionError(
-        f"four-bar cannot be assembled at {what} = {np.degrees(q_or_psi[idx]):.4g}° (leg {leg}, index {idx})"
+        f"four-bar cannot be assembled at {what} = {np.degrees(values[idx]):.4g}° (leg {leg}, index {idx})"
     )
 
 
-def _motor_from_t(model: "DeviceModel", t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """ψ' and the discriminant-ok mask for t, on the model's assembly branch."""
-    a1, a2, a3 = _terms(model, t)
-    r = np.hypot(a2, a3)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = -a1 / r
-    ok = np.abs(c) <= 1.0
-    # f = a1 + r cos(ψ' − α) with α = atan2(a3, a2); ∂f/∂ψ' = −r sin(ψ' − α). The root α − s·acos(c) has
-    # sin(ψ' − α) = −s sin(acos c), so ∂f/∂ψ' has the sign s: s is the assembly sign.
-    s = model.fourbar.assembly
-    psi_p = np.arctan2(a3, a2) - s * np.arccos(np.clip(c, -1.0, 1.0))
-    return psi_p, ok
+def fourbar_state(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ψ [rad], dψ/dq, closes) for leg angles q, without raising: where the four-bar cannot close, ψ and the
+    rate are NaN and ``closes`` is False. For batch analyses (workspace) that report instead of raising."""
+    q = np.asarray(q, dtype=float)
+    flat = np.ascontiguousarray(q.ravel())
+    psi, rate, ok = np.empty(flat.size), np.empty(flat.size), np.empty(flat.size, dtype=bool)
+    K.fb_motor_into(_packed(model), flat, psi, rate, ok)
+    return psi.reshape(q.shape), rate.reshape(q.shape), ok.reshape(q.shape)
 
 
 def motor_angles(model: "DeviceModel", q: object) -> np.ndarray:
@@ -106,66 +100,20 @@ def leg_angles(model: "DeviceModel", psi: object) -> np.ndarray:
         A motor angle at which the four-bar cannot close in the model's assembly mode.
     """
     psi = as_vectors(psi, "psi")
-    fb = model.fourbar
-    af, bf, cf, df = fb.leg_link, fb.coupler, fb.motor_link, fb.ground
-    pp = psi - fb.motor_offset
-    cp, sp = np.cos(pp), np.sin(pp)
-    # The same loop closure, read as an equation in t: k + j cos t + i sin t = 0.
-    k = af**2 - bf**2 + cf**2 + df**2 + 2 * cf * df * cp
-    j = -2 * af * df - 2 * af * cf * cp
-    i = -2 * af * cf * sp
-    r = np.hypot(i, j)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = -k / r
-    ok = np.abs(c) <= 1.0
-    alpha = np.arctan2(i, j)
-    beta = np.arccos(np.clip(c, -1.0, 1.0))
-    # Of the two leg positions for this crank angle, keep the one in the model's assembly: the sign of ∂f/∂ψ'
-    # there must be the assembly sign.
-    cands = np.stack([alpha + beta, alpha - beta], axis=0)
-    a1, a2, a3 = _terms(model, cands)
-    dfdpsi = -a2 * sp + a3 * cp
-    good = np.sign(dfdpsi) == fb.assembly
-    # When both candidates share the sign, the one that maps back to ψ is chosen (numerically the closer).
-    back = np.abs(_wrap(_motor_from_t(model, cands)[0] - pp))
-    pick_second = (~good[0] & good[1]) | ((good[0] == good[1]) & (back[1] < back[0]))
-    t = np.where(pick_second, cands[1], cands[0])
-    ok &= good[0] | good[1]
+    flat = np.ascontiguousarray(psi.ravel())
+    q, ok = np.empty(flat.size), np.empty(flat.size, dtype=bool)
+    K.fb_leg_into(_packed(model), flat, q, ok)
+    q, ok = q.reshape(psi.shape), ok.reshape(psi.shape)
     if not np.all(ok):
         _raise_out_of_range(psi, ~ok, "motor angle ψ")
-    return _wrap(t + fb.motor_offset - fb.leg_offset)
-
-
-def fourbar_state(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(ψ [rad], dψ/dq, closes) for leg angles q, without raising: where the four-bar cannot close, ψ and the
-    rate are NaN and ``closes`` is False. For batch analyses (workspace) that report instead of raising."""
-    fb = model.fourbar
-    af, cf, df = fb.leg_link, fb.motor_link, fb.ground
-    t = q - fb.motor_offset + fb.leg_offset
-    psi_p, ok = _motor_from_t(model, t)
-    st, ct = np.sin(t), np.cos(t)
-    cp, sp = np.cos(psi_p), np.sin(psi_p)
-    _, a2, a3 = _terms(model, t)
-    dfdt = 2 * af * df * st + 2 * af * cf * st * cp - 2 * af * cf * ct * sp
-    dfdpsi = -a2 * sp + a3 * cp
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rate = -dfdt / dfdpsi
-    ok = ok & np.isfinite(rate)
-    return np.where(ok, _wrap(psi_p + fb.motor_offset), np.nan), np.where(ok, rate, np.nan), ok
+    return q
 
 
 def motor_angle_rate(model: "DeviceModel", q: object) -> np.ndarray:
-    """dψ/dq, the transmission ratio of the four-bar (dimensionless), from implicit differentiation of f.
-
-    dψ/dq = −(∂f/∂t)/(∂f/∂ψ'); about 1.8 to 2.4 over the working range of the paper's device.
-    """
+    """dψ/dq, the transmission ratio of the four-bar (dimensionless), from implicit differentiation of the loop
+    closure; about 1.7 to 2.6 over 40°..85° for the paper's device."""
     q = as_vectors(q, "q")
     _, rate, ok = fourbar_state(model, q)
     if not np.all(ok):
         _raise_out_of_range(q, ~ok, "leg angle q")
     return rate
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to (−π, π]."""
-    return np.pi - np.mod(np.pi - a, 2 * np.pi)
