@@ -26,7 +26,7 @@ def test_default_values_are_the_paper_device_in_si(model):
 
 
 def test_every_field_documents_unit_and_source(model):
-    for sec in ("geometry", "limits", "fourbar", "motor", "gearhead", "encoder", "amplifier", "daq", "controller"):
+    for sec in ("geometry", "limits", "fourbar", "motor", "gearhead", "encoder", "amplifier", "daq", "controller", "mechanism", "fingerpad"):
         for f in dataclasses.fields(getattr(model, sec)):
             assert f.metadata.get("unit") and f.metadata.get("source") and f.metadata.get("doc"), (sec, f.name)
     assert len(describe(model)) > 40

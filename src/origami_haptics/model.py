@@ -38,6 +38,8 @@ __all__ = [
     "Amplifier",
     "Daq",
     "Controller",
+    "Mechanism",
+    "Fingerpad",
     "DeviceModel",
     "default_model",
     "load_model",
@@ -271,6 +273,17 @@ class Motor(_Validated):
     nominal_voltage: float = _f(3.0, "V", "DEVICE_FACTS §3 (paper Table I)", "nominal voltage")
     thermal_resistance_housing_ambient: float = _f(105.0, "K/W", "DEVICE_FACTS §3 (maxon data)", "housing to ambient")
     thermal_resistance_winding_housing: float = _f(20.0, "K/W", "DEVICE_FACTS §3 (maxon data)", "winding to housing")
+    coulomb_friction: float = _f(
+        1.56e-3 * (3.0 - 1.56e-3 * 17500 * _RPM) / 8.92,
+        "N·m",
+        "derived from DEVICE_FACTS §3: no-load current × k_t = k_t (U − k_t ω0)/R at the motor shaft",
+        "dry friction of motor and gearhead, at the motor shaft",
+        "nonnegative",
+    )
+    viscous_friction: float = _f(
+        0.0, "N·m·s/rad", "assumption: not in the data sheet; all no-load loss is put in the dry term",
+        "viscous friction at the motor shaft", "nonnegative",
+    )
 
 
 @dataclass(frozen=True)
@@ -354,6 +367,50 @@ class Controller(_Validated):
     ki: float = _f(1e-4, "N·m/(rad·s)", "DEVICE_FACTS §3 (authors' C++)", "integral gain", "nonnegative")
     integral_clamp: float = _f(0.15, "rad·s", "DEVICE_FACTS §3 (authors' C++)", "anti-windup clamp of the integral")
     rate: float = _f(1900.0, "Hz", "DEVICE_FACTS §3 (paper Section II, measured loop rate)", "control loop rate")
+    derivative_cutoff: float = _f(
+        100.0, "Hz", "assumption: far above the 9 Hz bandwidth, below the 950 Hz Nyquist rate",
+        "cut-off of the first-order filter on the derivative term",
+    )
+
+
+@dataclass(frozen=True)
+class Mechanism(_Validated):
+    """Inertia and compliance of the origami mechanism (the paper gives only the 10 g total, Section II)."""
+
+    plate_mass: float = _f(
+        0.004, "kg", "assumption: 4 g of the origami's 10 g (paper Section II) in plate and tactor", "travelling plate mass"
+    )
+    plate_inertia: float = _f(
+        5.9e-7, "kg·m²", "derived: 4 g spread over the plate's 31.8 × 27.4 mm footprint, m (a² + b²)/3 with half-sides",
+        "plate inertia about z",
+    )
+    leg_inertia: float = _f(
+        3.1e-7, "kg·m²", "derived: 1.5 g per leg (the rest of the 10 g), half in the arm (m L²/3), half in the rods (m L²)",
+        "inertia of one leg about its actuated joint",
+    )
+    series_stiffness: float = _f(
+        0.0, "N·m/rad", "assumption: 0 = rigid; a finite value stands for the origami's flexibility (paper Section IV)",
+        "stiffness between gearhead output and four-bar, per leg", "nonnegative",
+    )
+    series_damping: float = _f(
+        0.0, "N·m·s/rad", "assumption", "damping in parallel with the series stiffness", "nonnegative"
+    )
+    gravity: float = _f(9.81, "m/s²", "standard gravity, along −z of the base frame", "gravity on the plate", "nonnegative")
+
+
+@dataclass(frozen=True)
+class Fingerpad(_Validated):
+    """The fingerpad as a spring-damper in task space (DEVICE_FACTS §4: skin stiffness 1.58 N/mm)."""
+
+    stiffness: float = _f(1580.0, "N/m", "DEVICE_FACTS §4 (authors' skin model, normal and shear)", "translational stiffness")
+    torsional_stiffness: float = _f(
+        1.975e-3, "N·m/rad", "derived: 1.58 N/mm shear over a 5 mm radius contact disc, k a²/2 (assumed radius)",
+        "torsional stiffness about z",
+    )
+    damping: float = _f(1.0, "N·s/m", "assumption: order of published fingerpad damping (1-2 N·s/m)", "translational damping",
+                        "nonnegative")
+    torsional_damping: float = _f(1.25e-6, "N·m·s/rad", "derived: damping × a²/2 with a = 5 mm", "torsional damping",
+                                  "nonnegative")
 
 
 _SECTIONS: dict[str, type] = {
@@ -366,6 +423,8 @@ _SECTIONS: dict[str, type] = {
     "amplifier": Amplifier,
     "daq": Daq,
     "controller": Controller,
+    "mechanism": Mechanism,
+    "fingerpad": Fingerpad,
 }
 
 
@@ -387,6 +446,8 @@ class DeviceModel:
     amplifier: Amplifier = field(default_factory=Amplifier)
     daq: Daq = field(default_factory=Daq)
     controller: Controller = field(default_factory=Controller)
+    mechanism: Mechanism = field(default_factory=Mechanism)
+    fingerpad: Fingerpad = field(default_factory=Fingerpad)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
