@@ -85,6 +85,21 @@ def main() -> int:
     ws.analyse_workspace(m, ws.GridSpec.from_steps(4.0, 10.0))  # compile
     t_ws = statistics.median(timeit.repeat(lambda: ws.analyse_workspace(m, grid), number=1, repeat=1 if args.quick else 3))
     print(f"{'workspace analysis (' + format(grid.size, ',') + ' poses)':<34}{t_ws:>13.2f} s     ≤ 30 s (≥ 1e6 poses, with forces)")
+    from origami_haptics.control import PoseCommander, closed_loop
+    from origami_haptics.experiments import BandwidthProtocol, run_bandwidth
+    from origami_haptics.plant import SimulatedPlant
+
+    neutral = np.array(m.limits.neutral_pose)
+    psi = PoseCommander(m).motor_targets(neutral)
+    seconds = 2.0 if args.quick else 10.0
+    ticks = np.tile(psi, (int(seconds * m.controller.rate), 1))
+    closed_loop(m, SimulatedPlant(m, neutral), ticks[:10])  # compile
+    t_sim = statistics.median(timeit.repeat(lambda: closed_loop(m, SimulatedPlant(m, neutral), ticks), number=1, repeat=3))
+    print(f"{'simulation, PID at 1900 Hz':<34}{seconds / t_sim:>13.1f} × real time   ≥ 20 ×")
+    proto = BandwidthProtocol(sweeps=1) if args.quick else BandwidthProtocol()
+    t_bw = timeit.timeit(lambda: run_bandwidth(m, proto), number=1)
+    runs = len(proto.dofs) * proto.sweeps * len(proto.frequencies)
+    print(f"{'bandwidth protocol (' + str(runs) + ' runs)':<34}{t_bw:>13.1f} s     ≤ 60 s (4 DoF × 18 f × 3 sweeps)")
     return 0
 
 

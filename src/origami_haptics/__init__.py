@@ -13,6 +13,33 @@ The public names that other code relies on (see DESIGN.md):
 Units are SI everywhere (m, rad, N, N·m, s, A, V).
 """
 
+import hashlib as _hashlib
+import os as _os
+from pathlib import Path as _Path
+
+
+def _numba_cache_dir() -> None:
+    # numba's on-disk cache is keyed on each function's own file only: a changed helper in another module would
+    # leave its callers' compiled code stale. Keying the cache folder on a hash of all the package's sources
+    # makes any change start from a fresh cache. Only if the user has not chosen a folder, and only effective when
+    # numba is imported after this package.
+    if "NUMBA_CACHE_DIR" in _os.environ:
+        return
+    h = _hashlib.sha256()
+    for p in sorted(_Path(__file__).parent.glob("*.py")):
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    base = _Path(_os.environ.get("XDG_CACHE_HOME", _Path.home() / ".cache")) / "origami-haptics"
+    folder = base / f"numba-{h.hexdigest()[:16]}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        _os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    except OSError:
+        pass  # unwritable home: numba falls back to its default cache next to the sources
+
+
+_numba_cache_dir()
+
 from .errors import (
     ForwardKinematicsError,
     ModelError,

@@ -125,13 +125,23 @@ class BandwidthResult:
         return control.frd(resp, 2 * np.pi * self.frequencies[ok])
 
     def to_dict(self) -> dict:
+        """Plain-JSON numbers: a cut-off above the measured range is null with ``above_range`` true."""
+
+        def num(v: float) -> float | None:
+            return float(v) if math.isfinite(v) else None
+
+        def clean(a: np.ndarray) -> list:
+            return [num(v) for v in a.tolist()]
+
         return {
             "frequencies_hz": self.frequencies.tolist(),
-            "magnitude_db": {n: self.magnitude_db[i].tolist() for i, n in enumerate(DOF_NAMES)},
-            "phase_deg": {n: self.phase_deg[i].tolist() for i, n in enumerate(DOF_NAMES)},
-            "cutoff_hz": {n: (None if math.isnan(c) else c) for n, c in zip(DOF_NAMES, self.cutoff_hz.tolist())},
-            "overall_cutoff_hz": self.overall_cutoff_hz,
+            "magnitude_db": {n: clean(self.magnitude_db[i]) for i, n in enumerate(DOF_NAMES)},
+            "phase_deg": {n: clean(self.phase_deg[i]) for i, n in enumerate(DOF_NAMES)},
+            "cutoff_hz": {n: num(c) for n, c in zip(DOF_NAMES, self.cutoff_hz.tolist())},
+            "cutoff_above_range": {n: bool(np.isinf(c)) for n, c in zip(DOF_NAMES, self.cutoff_hz.tolist())},
+            "overall_cutoff_hz": num(self.overall_cutoff_hz),
             "limiting_dof": self.limiting_dof,
+            "highest_frequency_hz": float(self.frequencies[-1]),
             "notes": list(self.notes),
         }
 

@@ -23,7 +23,7 @@ from .transmission import fourbar_state
 if TYPE_CHECKING:
     from .model import DeviceModel
 
-__all__ = ["BandwidthProtocol", "PAPER_FREQUENCIES", "run_bandwidth", "PAPER_BANDWIDTH"]
+__all__ = ["BandwidthProtocol", "PAPER_FREQUENCIES", "run_bandwidth", "PAPER_BANDWIDTH", "pd_poles"]
 
 PAPER_FREQUENCIES = (0.1, 0.25, 0.5) + tuple(float(f) for f in range(1, 16))
 #: Paper Section IV: all DoFs differ; the overall limit is z, −3 dB at 9 Hz.
@@ -78,6 +78,23 @@ class BandwidthProtocol:
     def segment_duration(self, f: float) -> tuple[float, float]:
         """(settle, fit) durations [s] at frequency f."""
         return max(self.settle / f, self.min_settle), max(self.cycles / f, self.min_fit)
+
+
+def pd_poles(model: "DeviceModel", gains: PIDGains | None = None) -> dict[str, float]:
+    """What sets the simulated bandwidth: the PD loop on the reflected rotor inertia J = N² J_rotor.
+
+    Characteristic equation J s² + Kd s + Kp = 0 (the torque command reaches the output as Kp e + Kd ė when the
+    motor drives the load; the integral gain is negligible at these frequencies); returns J, ζ, ω_n and the
+    slow pole in Hz.
+    """
+    g = gains or PIDGains.from_model(model)
+    J = model.gearhead.ratio**2 * model.motor.rotor_inertia
+    wn = math.sqrt(g.kp / J)
+    zeta = g.kd / (2 * math.sqrt(g.kp * J))
+    disc = complex(zeta * zeta - 1) ** 0.5
+    slow = abs((-zeta + disc.real) * wn) if zeta >= 1 else zeta * wn
+    return {"reflected_inertia": J, "damping_ratio": zeta, "natural_hz": wn / (2 * math.pi),
+            "slow_pole_hz": slow / (2 * math.pi)}
 
 
 def _check_against_model(model: "DeviceModel", proto: BandwidthProtocol) -> None:

@@ -11,9 +11,10 @@ origami's flexibility, which the paper blames for its resonance peaks).
 
 Integrator: semi-implicit (symplectic) Euler at ``substeps`` per control tick. It is first-order but keeps the
 energy of the undamped oscillator bounded (no spurious gain, which matters for the passivity test), and the step
-(131 µs at 1900 Hz × 4) is 30 times shorter than the fastest closed-loop time constant of the rigid model; with a
-series spring the caller must give enough substeps for it (checked: ω_n Δt ≤ 0.3). Dry friction is applied as an
-impulse that may stop a joint but never reverse it, which is passive. The velocity-product (Coriolis) terms of the
+(131 µs at 1900 Hz × 4) is about 10 times shorter than the fastest closed-loop pole of the rigid model (86 Hz
+with the paper's gains); with a series spring the caller must give enough substeps for it (checked:
+ω_n Δt ≤ 0.3). Dry friction is applied as an impulse through the mass matrix that may stop a joint but never
+reverse it, which removes kinetic energy. The velocity-product (Coriolis) terms of the
 plate are left out: the plate's mapped inertia is about 1 % of the rotors'.
 """
 
@@ -145,6 +146,9 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
     acc = np.empty(4)
     Msc = np.empty((4, 5))
     Mtot = np.empty((4, 4))
+    wfree = np.empty(4)
+    fr = np.empty(4)
+    dwf = np.empty(4)
     for _ in range(n_sub):
         if rigid:
             for i in range(4):
@@ -161,13 +165,18 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
                 Mtot[i, i] += jm
             if not K.solve4(Mtot, rhs, acc, Msc):
                 return False
+            # dry friction as an impulse through the same mass matrix, opposing each joint's motion; a joint it
+            # would reverse stops instead (first order, the impulse removes dt Σ τ_c |ω_i| of kinetic energy)
             for i in range(4):
                 w_free = st[_WM + i] + dt * acc[i]
-                dw = dt * tc_out / Mtot[i, i]  # dry friction: may stop the joint, never reverse it
-                if abs(w_free) <= dw:
+                wfree[i] = w_free
+                fr[i] = tc_out * (1.0 if w_free > 0.0 else (-1.0 if w_free < 0.0 else 0.0))
+            if not K.solve4(Mtot, fr, dwf, Msc):
+                return False
+            for i in range(4):
+                w_new = wfree[i] - dt * dwf[i]
+                if w_new * wfree[i] <= 0.0:
                     w_new = 0.0
-                else:
-                    w_new = w_free - dw * (1.0 if w_free > 0.0 else -1.0)
                 st[_WM + i] = w_new
                 st[_PM + i] += dt * w_new
         else:

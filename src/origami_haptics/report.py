@@ -36,7 +36,6 @@ PAPER_FORCES = {
 
 #: Sections of the paper not yet regenerated, with the issue that adds each.
 PENDING = {
-    "bandwidth (Fig. 4, −3 dB at 9 Hz in z)": "issue 4",
     "VR demos (Figs. 6 and 7)": "issue 5",
 }
 
@@ -58,6 +57,7 @@ class Reproduction:
     kinematics: list[dict[str, Any]]
     forces: dict[str, Any]
     workspace: dict[str, Any] = field(default_factory=dict)
+    bandwidth: dict[str, Any] = field(default_factory=dict)
     figures: list[str] = field(default_factory=list)
     pending: dict[str, str] = field(default_factory=dict)
 
@@ -69,6 +69,7 @@ class Reproduction:
                 "kinematics": self.kinematics,
                 "forces": self.forces,
                 "workspace": self.workspace,
+                "bandwidth": self.bandwidth,
                 "figures": self.figures,
                 "pending": self.pending,
             },
@@ -157,12 +158,29 @@ def reproduce(
         from .workspace_plots import save_figures
 
         figures = [str(p) for p in save_figures(result, out_dir / "workspace")]
+    from .experiments import PAPER_BANDWIDTH, BandwidthProtocol, run_bandwidth
+
+    proto = BandwidthProtocol(frequencies=(0.1, 1.0, 3.0, 6.0, 9.0, 12.0, 15.0), sweeps=1) if quick else BandwidthProtocol()
+    bw = run_bandwidth(model, proto)
+    from .experiments import pd_poles
+
+    bandwidth = {**bw.to_dict(), "paper": PAPER_BANDWIDTH, "pd_loop": pd_poles(model),
+                 "protocol": "quick (7 frequencies, 1 sweep)" if quick else "paper (18 frequencies, 3 sweeps)"}
+    if out_dir is not None:
+        import matplotlib.pyplot as plt
+
+        (out_dir / "bandwidth").mkdir(parents=True, exist_ok=True)
+        fig = bw.plot()
+        fig.savefig(out_dir / "bandwidth" / "bode.png", dpi=110)
+        plt.close(fig)
+        figures.append(str(out_dir / "bandwidth" / "bode.png"))
     return Reproduction(
         model_name=model.name,
         specification=_spec(model),
         kinematics=_kinematics(model),
         forces=_forces(model),
         workspace=summary,
+        bandwidth=bandwidth,
         figures=figures,
         pending=dict(PENDING),
     )
@@ -207,6 +225,25 @@ def write_text_report(rep: Reproduction) -> str:
             "  (gaps: the paper does not state its constraints or grid; its Fig. 5 caption gives other extents "
             "(±24, ±26, ±18 mm) than its text; collisions of legs with finger and plate and the origami's "
             "compliance are not in the model)"
+        )
+    if rep.bandwidth:
+        b = rep.bandwidth
+        lines += ["", f"Bandwidth (Fig. 4) — simulated device, {b['protocol']}"]
+        for name in ("x", "y", "z", "theta"):
+            c = b["cutoff_hz"][name]
+            txt = f"> {b['highest_frequency_hz']:g} Hz" if b["cutoff_above_range"][name] else f"{c:.2f} Hz"
+            lines.append(f"  {name:<6} −3 dB cut-off {txt}")
+        oc = b["overall_cutoff_hz"]
+        lines.append(
+            f"  overall {'> %g Hz' % b['highest_frequency_hz'] if oc is None else '%.2f Hz' % oc} ({b['limiting_dof']}); "
+            f"paper: {b['paper']['overall_cutoff_hz']:g} Hz ({b['paper']['limiting_dof']})"
+        )
+        pd = b["pd_loop"]
+        lines.append(
+            f"  (what sets the model's cut-off: the PD gains on the reflected rotor inertia N²J = "
+            f"{pd['reflected_inertia']:.3g} kg·m² give ζ = {pd['damping_ratio']:.2f}, so the slow closed-loop pole sits "
+            f"at {pd['slow_pole_hz']:.1f} Hz; the paper's lower cut-off and its resonance peaks point to pin-joint "
+            "friction and origami compliance, which the model leaves out by default)"
         )
     lines += ["", "Not yet regenerated (no numbers shown until the analysis exists):"]
     lines += [f"  - {k}: {v}" for k, v in rep.pending.items()]
