@@ -311,3 +311,45 @@ def test_bandwidth_on_the_simulated_device(model):
     # the cut-off lies near the PD loop's slow pole (what the model says sets it)
     assert 0.5 * pd_poles(model)["slow_pole_hz"] < res.cutoff_hz[2] < 1.5 * pd_poles(model)["slow_pole_hz"]
     assert np.isnan(res.cutoff_hz[0])  # x not measured
+
+
+def test_backlash_is_a_dead_zone_and_passive(model):
+    import dataclasses
+
+    # without gravity, so that nothing but the spring could move the light link side
+    soft = dataclasses.replace(model, mechanism=dataclasses.replace(model.mechanism, series_stiffness=0.5, gravity=0.0))
+    neutral = np.array(model.limits.neutral_pose)
+    with pytest.raises(ValueError, match="series stiffness"):
+        SimulatedPlant(model, neutral, backlash=True)
+    plant = SimulatedPlant(soft, neutral, substeps=64, backlash=True)
+    play = model.gearhead.backlash
+    plant.state[0] += 0.4 * play  # inside the play: no spring torque, the link side does not follow
+    link0 = plant.snapshot().link_angle[0]
+    e0 = plant.energy()
+    for _ in range(50):
+        plant.step(np.zeros(4))
+    assert abs(plant.snapshot().link_angle[0] - link0) < 1e-3 * play
+    assert plant.energy() <= e0 + 1e-12
+    plant.state[0] += 0.6 * play  # now past the play: the spring pulls the link side along
+    for _ in range(50):
+        plant.step(np.zeros(4))
+    assert plant.snapshot().link_angle[0] - link0 > 0.05 * play
+
+
+def test_feedforward_current_holds_the_wrench(model):
+    cmd = PoseCommander(model)
+    pose = np.array(model.limits.neutral_pose)
+    i = cmd.feedforward_current(pose, [0.0, 0.0, 0.5, 0.0])
+    assert np.allclose(oh.wrench_from_currents(model, pose, i), [0, 0, 0.5, 0], atol=1e-9)
+    assert np.all(np.abs(cmd.feedforward_current(pose, [0.0, 0.0, 50.0, 0.0])) <= model.amplifier.current_limit)
+
+
+def test_tracking_response_follows_a_slow_circle(model):
+    from origami_haptics.control import tracking_response
+
+    t = np.arange(0, 1.0, 1 / model.controller.rate)
+    neutral = np.array(model.limits.neutral_pose)
+    traj = neutral + np.column_stack([0.002 * np.sin(2 * np.pi * t), 0.002 * (np.cos(2 * np.pi * t) - 1), 0 * t, 0 * t])
+    run = tracking_response(model, traj)
+    assert run.completed
+    assert np.max(np.abs(run.pose[200:, :2] - traj[200:, :2])) < 2e-4  # within 0.2 mm at 1 Hz

@@ -36,7 +36,10 @@ from .plant import _PM, NSTATE, SimulatedPlant, plant_substeps
 if TYPE_CHECKING:
     from .model import DeviceModel
 
-__all__ = ["PIDGains", "PID", "pid_step", "TaskBox", "PoseCommander", "closed_loop", "ClosedLoopResult", "step_response"]
+__all__ = [
+    "PIDGains", "PID", "pid_step", "TaskBox", "PoseCommander", "closed_loop", "ClosedLoopResult", "step_response",
+    "tracking_response",
+]
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -214,6 +217,15 @@ class PoseCommander:
             self.projected += 1
         return motor_angles(self.model, ik(self.model, pp))
 
+    def feedforward_current(self, pose: object, wrench: object) -> np.ndarray:
+        """Jᵀ feed-forward [A]: the motor currents that hold ``wrench`` (on the finger) at ``pose``, through the
+        four-bar, the gearhead (motoring efficiency) and k_t; clipped to the amplifier's limit."""
+        from .statics import motor_currents
+
+        i = motor_currents(self.model, pose, wrench)
+        lim = self.model.amplifier.current_limit
+        return np.clip(i, -lim, lim)
+
     def pose_for_wrench(self, wrench: object) -> np.ndarray:
         """The authors' skin model: tactor displacement = wrench / skin stiffness, from the neutral pose.
 
@@ -305,6 +317,17 @@ def closed_loop(
     t = np.arange(n) / model.controller.rate
     return ClosedLoopResult(t=t, target=tg, measured=logs[1], current=logs[2], motor=logs[3], pose=logs[0],
                             completed=bool(done == n))
+
+
+def tracking_response(model: "DeviceModel", poses: object, *, gains: PIDGains | None = None,
+                      fingerpad_rest: object | None = None) -> ClosedLoopResult:
+    """Closed-loop response to a pose trajectory (n, 4) sampled at the control rate, from rest at its first pose;
+    targets outside the allowed set are projected (see :class:`PoseCommander`)."""
+    p = as_vectors(poses, "poses").reshape(-1, 4)
+    cmd = PoseCommander(model)
+    psi = np.array([cmd.motor_targets(x) for x in p])
+    plant = SimulatedPlant(model, cmd.project(p[0]), fingerpad_rest=fingerpad_rest)
+    return closed_loop(model, plant, psi, gains=gains)
 
 
 def step_response(model: "DeviceModel", step: object, duration: float = 0.5, *, start: object | None = None,

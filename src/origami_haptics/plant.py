@@ -40,16 +40,22 @@ _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 # packed plant parameters
 (_N, _ETA, _KT, _JROT, _TC, _BV, _MP, _IP, _JLEG, _KS, _CS, _G, _FON, _KF, _KFR, _CF, _CFR) = range(17)
 _REST = 17  # 4 entries: fingerpad rest pose (x, y, z, θ)
-_NPP = 21
+_BL = 21  # backlash (total play at the gearhead output) [rad]
+_NPP = 22
 
 # state layout: ψ_motor (4), ω_motor (4), ψ_link (4), ω_link (4), pose (4), q (4)
 _PM, _WM, _PL, _WL, _POSE, _Q = 0, 4, 8, 12, 16, 20
 NSTATE = 24
 
 
-def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None) -> np.ndarray:
-    """Plant parameters for the kernels; ``fingerpad_rest`` (pose where the pad is unloaded) switches the pad on."""
+def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, backlash: bool = False) -> np.ndarray:
+    """Plant parameters for the kernels; ``fingerpad_rest`` (pose where the pad is unloaded) switches the pad on;
+    ``backlash`` puts the gearhead's play (``gearhead.backlash``) into the series spring as a dead zone."""
     pp = np.zeros(_NPP)
+    if backlash:
+        if model.mechanism.series_stiffness == 0:
+            raise ValueError("backlash needs a series stiffness (mechanism.series_stiffness > 0) to act through")
+        pp[_BL] = model.gearhead.backlash
     pp[_N] = model.gearhead.ratio
     pp[_ETA] = model.gearhead.efficiency
     pp[_KT] = model.motor.torque_constant
@@ -180,9 +186,17 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
                 st[_WM + i] = w_new
                 st[_PM + i] += dt * w_new
         else:
-            ks, cs = pp[_KS], pp[_CS]
+            ks, cs, half_play = pp[_KS], pp[_CS], 0.5 * pp[_BL]
             for i in range(4):
-                spring = ks * (st[_PM + i] - st[_PL + i]) + cs * (st[_WM + i] - st[_WL + i])
+                d = st[_PM + i] - st[_PL + i]
+                # backlash: the spring only acts past half the play either way (a dead zone)
+                if d > half_play:
+                    d -= half_play
+                elif d < -half_play:
+                    d += half_play
+                else:
+                    d = 0.0
+                spring = ks * d + cs * (st[_WM + i] - st[_WL + i]) * (d != 0.0 or half_play == 0.0)
                 rhs[i] = spring + tau_load[i]
                 w = st[_WM + i]
                 tm = gear_output_torque(N, eta, kt * current[i], w) - bv_out * w - spring
@@ -222,7 +236,9 @@ def _energy(pp, fbp, gp, st) -> float:
         for j in range(4):
             e += 0.5 * st[_WL + i] * Ml[i, j] * st[_WL + j]
         if pp[_KS] != 0.0:
-            e += 0.5 * pp[_KS] * (st[_PM + i] - st[_PL + i]) ** 2
+            d = abs(st[_PM + i] - st[_PL + i])
+            d = max(d - 0.5 * pp[_BL], 0.0)
+            e += 0.5 * pp[_KS] * d * d
     pose = work[_POSE : _POSE + 4]
     e += pp[_MP] * pp[_G] * pose[2]
     if pp[_FON] != 0.0:
@@ -256,10 +272,12 @@ class SimulatedPlant:
         Pose at which the fingerpad is unloaded; None (default) = no finger in the device.
     substeps : int
         Integration steps per control tick.
+    backlash : bool
+        Model the gearhead's play as a dead zone in the series spring (needs ``mechanism.series_stiffness`` > 0).
     """
 
     def __init__(self, model: "DeviceModel", pose: object | None = None, *, fingerpad_rest: object | None = None,
-                 substeps: int = 4) -> None:
+                 substeps: int = 4, backlash: bool = False) -> None:
         from .kinematics import ik
         from .transmission import motor_angles
 
@@ -271,7 +289,7 @@ class SimulatedPlant:
         p0 = np.array(model.limits.home_pose if pose is None else pose, dtype=float)
         q0 = ik(model, p0)
         psi0 = motor_angles(model, q0)
-        self.pp = pack_plant(model, None if fingerpad_rest is None else np.asarray(fingerpad_rest, dtype=float))
+        self.pp = pack_plant(model, None if fingerpad_rest is None else np.asarray(fingerpad_rest, dtype=float), backlash)
         self.fbp = K.pack_fourbar(model.fourbar)
         self.gp = model.geometry.packed
         self._check_stiffness()
