@@ -267,24 +267,31 @@ def system_into(gp, poses, qs, f, A, B):
 
 
 @_jit
-def jacobian_into(gp, poses, qs, J, dets) -> int:
-    """J = A⁻¹ diag(B) into J (n, 4, 4) and det A into dets (n); returns how many A are singular (J NaN)."""
+def jacobian_one(gp, pose, q, J) -> float:
+    """J = dp/dq = A⁻¹ diag(B) for one pose into J (4×4); returns det A (0 at a parallel singularity, J NaN)."""
     f = np.empty(4)
     A = np.empty((4, 4))
     B = np.empty(4)
     e = np.zeros(4)
     x = np.empty(4)
     M = np.empty((4, 5))
+    system(gp, pose, q, f, A, B)
+    d = det4(A)
+    for j in range(4):
+        e[:] = 0.0
+        e[j] = B[j]
+        ok = solve4(A, e, x, M)
+        for i in range(4):
+            J[i, j] = x[i] if ok else np.nan
+    return d
+
+
+@_jit
+def jacobian_into(gp, poses, qs, J, dets) -> int:
+    """:func:`jacobian_one` for each pose into J (n, 4, 4) and dets (n); returns how many A are singular."""
     singular = 0
     for k in range(poses.shape[0]):
-        system(gp, poses[k], qs[k], f, A, B)
-        dets[k] = det4(A)
-        for j in range(4):
-            e[:] = 0.0
-            e[j] = B[j]
-            ok = solve4(A, e, x, M)
-            for i in range(4):
-                J[k, i, j] = x[i] if ok else np.nan
+        dets[k] = jacobian_one(gp, poses[k], qs[k], J[k])
         if dets[k] == 0.0:
             singular += 1
     return singular

@@ -382,10 +382,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from . import workspace as ws
 
+    from .experiments import BandwidthProtocol
+
     grid = ws.GridSpec.from_steps(2.0, 5.0) if args.quick else ws.GridSpec()
+    proto = report.quick_bandwidth_protocol() if args.quick else BandwidthProtocol()
+    runs = len(proto.dofs) * proto.sweeps * len(proto.frequencies)
     out = Path(args.out)
-    with tqdm(total=grid.size, unit="pose", unit_scale=True, desc="workspace", file=sys.stderr) as bar:
-        rep = report.reproduce(model, quick=args.quick, out_dir=out, progress=bar.update)
+    with tqdm(total=grid.size, unit="pose", unit_scale=True, desc="workspace", file=sys.stderr, position=0) as bar, \
+            tqdm(total=runs, unit="run", desc="bandwidth", file=sys.stderr, position=1) as bar2:
+        rep = report.reproduce(model, quick=args.quick, out_dir=out, progress=bar.update,
+                               bandwidth_progress=bar2.update)
     try:
         paths = report.save(rep, Path(args.out))
     except OSError as exc:

@@ -92,20 +92,11 @@ def _mechanism(pp, fbp, gp, st, Jpsi, Ml, tau_load, rate) -> bool:
     if not K.newton(gp, pose, qv, 6, 1e-13):
         if K.residual(gp, pose, qv) > 1e-9:
             return False
-    f = np.empty(4)
-    A = np.empty((4, 4))
-    B = np.empty(4)
-    M = np.empty((4, 5))
-    x = np.empty(4)
-    e = np.zeros(4)
-    K.system(gp, pose, qv, f, A, B)
+    if K.jacobian_one(gp, pose, qv, Jpsi) == 0.0:
+        return False
     for j in range(4):
-        e[:] = 0.0
-        e[j] = B[j] / rate[j]  # dp/dψ_j = (dp/dq_j) / (dψ_j/dq_j)
-        if not K.solve4(A, e, x, M):
-            return False
         for i in range(4):
-            Jpsi[i, j] = x[i]
+            Jpsi[i, j] /= rate[j]  # dp/dψ_j = (dp/dq_j) / (dψ_j/dq_j)
     # mass matrix: legs (diagonal) + plate Jψᵀ diag(m, m, m, I) Jψ
     mp, ip = pp[_MP], pp[_IP]
     for i in range(4):

@@ -139,8 +139,16 @@ def _forces(model: DeviceModel) -> dict[str, Any]:
     return out
 
 
+def quick_bandwidth_protocol():  # noqa: ANN201 - experiments.BandwidthProtocol
+    """The bandwidth protocol of ``--quick``: 7 of the paper's frequencies, one sweep."""
+    from .experiments import BandwidthProtocol
+
+    return BandwidthProtocol(frequencies=(0.1, 1.0, 3.0, 6.0, 9.0, 12.0, 15.0), sweeps=1)
+
+
 def reproduce(
-    model: DeviceModel, *, quick: bool = False, out_dir: Path | None = None, progress: Any = None
+    model: DeviceModel, *, quick: bool = False, out_dir: Path | None = None, progress: Any = None,
+    bandwidth_progress: Any = None,
 ) -> Reproduction:
     """Compute every available section of the paper's results for ``model``.
 
@@ -160,8 +168,8 @@ def reproduce(
         figures = [str(p) for p in save_figures(result, out_dir / "workspace")]
     from .experiments import PAPER_BANDWIDTH, BandwidthProtocol, run_bandwidth
 
-    proto = BandwidthProtocol(frequencies=(0.1, 1.0, 3.0, 6.0, 9.0, 12.0, 15.0), sweeps=1) if quick else BandwidthProtocol()
-    bw = run_bandwidth(model, proto)
+    proto = quick_bandwidth_protocol() if quick else BandwidthProtocol()
+    bw = run_bandwidth(model, proto, progress=bandwidth_progress)
     from .experiments import pd_poles
 
     bandwidth = {**bw.to_dict(), "paper": PAPER_BANDWIDTH, "pd_loop": pd_poles(model),
