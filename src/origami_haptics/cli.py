@@ -374,6 +374,37 @@ def _cmd_bandwidth(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo_plots import save_demo_figures
+    from .demos import run_pick_demo, run_surface_demo, write_log
+
+    model = _load(args)
+    run = {"surface": run_surface_demo, "pick": run_pick_demo}[args.which]
+    res = run(model, feedforward=args.feedforward)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = save_demo_figures(res, out)
+    log = write_log(res, out / f"demo_{res.name}.csv")
+    peak = np.max(np.abs(res.desired), axis=0)
+    ach = np.max(np.abs(res.achieved), axis=0)
+    data = {
+        "demo": res.name,
+        "peak_desired": {"Fx_N": peak[0], "Fy_N": peak[1], "Fz_N": peak[2], "Mz_Nmm": peak[3] * 1e3},
+        "peak_achieved": {"Fx_N": ach[0], "Fy_N": ach[1], "Fz_N": ach[2], "Mz_Nmm": ach[3] * 1e3},
+        "render_us_per_tick": res.render_seconds / res.t.size * 1e6,
+        "phases": [{"start_s": a, "end_s": b, "label": lab} for a, b, lab in res.phases],
+        "files": [str(p) for p in (*figs, log)],
+    }
+    (out / f"demo_{res.name}.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+    text = [f"demo '{res.name}': {res.t[-1]:.1f} s at {model.controller.rate:g} Hz through rendering, control and the simulated device",
+            "peak |desired| / |achieved|: " + ", ".join(f"{k} {peak[i] * (1e3 if i == 3 else 1):.2f}/{ach[i] * (1e3 if i == 3 else 1):.2f}"
+                                                     for i, k in enumerate(("Fx N", "Fy N", "Fz N", "Mz N·mm"))),
+            f"rendering: {data['render_us_per_tick']:.0f} µs per tick",
+            "wrote " + ", ".join(data["files"])]
+    _emit(args, data, "\n".join(text))
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from . import report
 
@@ -509,6 +540,13 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument("--quiet", action="store_true", help="no progress bar")
     common(pb)
     pb.set_defaults(func=_cmd_bandwidth)
+
+    pd = sub.add_parser("demo", help="the paper's VR demos (Figs. 6 and 7) through the whole stack on the simulated device")
+    pd.add_argument("which", choices=("surface", "pick"), help="surface: touch, shear, twist; pick: pick up and release a block")
+    pd.add_argument("--feedforward", action="store_true", help="add Jᵀ feed-forward currents to the position control")
+    pd.add_argument("--out", default="ohd-out/demos", metavar="DIR", help="output folder")
+    common(pd)
+    pd.set_defaults(func=_cmd_demo)
 
     pr = sub.add_parser(
         "reproduce",

@@ -191,30 +191,39 @@ class PoseCommander:
         self.projected = 0
 
     def project(self, pose: object) -> np.ndarray:
-        """The allowed pose nearest ``pose`` along the way from the neutral pose (consistent for all legs)."""
+        """The allowed pose nearest ``pose`` along the way from the neutral pose (consistent for all legs).
+
+        Works on one pose (4,) or a batch (..., 4): clip to the task box, then, where still unreachable, bisect on
+        the segment from the neutral pose (the reachable set is star-shaped about it) for the farthest reachable
+        point.
+        """
         from .kinematics import solve_ik
 
-        p = self.box.clip(as_vectors(pose, "pose").reshape(4))
-        if solve_ik(self.model, p).reachable:
+        p = self.box.clip(as_vectors(pose, "pose"))
+        ok = solve_ik(self.model, p).reachable
+        if np.all(ok):
             return p
-        lo, hi = 0.0, 1.0  # bisection on the segment neutral → p: the reachable set is star-shaped about neutral
+        bad = ~ok
+        seg = p[bad] - self.neutral
+        lo = np.zeros(seg.shape[0])
+        hi = np.ones(seg.shape[0])
         for _ in range(40):
             mid = (lo + hi) / 2
-            if solve_ik(self.model, self.neutral + mid * (p - self.neutral)).reachable:
-                lo = mid
-            else:
-                hi = mid
-        return self.neutral + lo * (p - self.neutral)
+            reach = solve_ik(self.model, self.neutral + mid[:, None] * seg).reachable
+            lo = np.where(reach, mid, lo)
+            hi = np.where(reach, hi, mid)
+        out = p.copy()
+        out[bad] = self.neutral + lo[:, None] * seg
+        return out
 
     def motor_targets(self, pose: object) -> np.ndarray:
         """Motor-angle targets [rad] for a pose target [m, rad] (projected first if needed)."""
         from .kinematics import ik
         from .transmission import motor_angles
 
-        p = as_vectors(pose, "pose").reshape(4)
+        p = as_vectors(pose, "pose")
         pp = self.project(p)
-        if not np.array_equal(pp, p):
-            self.projected += 1
+        self.projected += int(np.count_nonzero(np.any(pp != p, axis=-1)))
         return motor_angles(self.model, ik(self.model, pp))
 
     def feedforward_current(self, pose: object, wrench: object) -> np.ndarray:
@@ -325,7 +334,7 @@ def tracking_response(model: "DeviceModel", poses: object, *, gains: PIDGains | 
     targets outside the allowed set are projected (see :class:`PoseCommander`)."""
     p = as_vectors(poses, "poses").reshape(-1, 4)
     cmd = PoseCommander(model)
-    psi = np.array([cmd.motor_targets(x) for x in p])
+    psi = cmd.motor_targets(p)
     plant = SimulatedPlant(model, cmd.project(p[0]), fingerpad_rest=fingerpad_rest)
     return closed_loop(model, plant, psi, gains=gains)
 

@@ -1,0 +1,343 @@
+"""The paper's VR demonstrations, run through the whole stack on the simulated device.
+
+Pick and release (paper Fig. 7): index finger (fed back) and thumb (no feedback) pick a block up from the ground;
+gripped off its centre of mass it turns in the grasp, putting torsion on the fingertip, is held, lowered and let go.
+
+Surface (paper Fig. 6): a grounded block (500 N/m, static friction 2.0, dynamic 1.8, DEVICE_FACTS §5); a scripted
+finger touches it, slides back and forth mostly along y (1–4 s), lifts, touches again and twists clockwise then
+counter-clockwise (6–10 s).
+
+Every tick: rendering (god-object proxy, friction cone, torsion) gives the wrench ON the finger in world
+coordinates → the frames give it in the device frame → it is clipped to what the device can apply at the neutral
+pose (the model's force capability, never more) → the authors' skin model turns it into a tactor pose target →
+projection onto the allowed box, IK, four-bar → PID at the model's loop rate → simulated plant with the finger's pad
+resting against the tactor. The achieved wrench is the fingerpad's reaction to where the tactor really is.
+
+The finger in these scripts moves independently of the device (an open-loop user), so the rendering is computed
+for the whole script first and the controller and plant then run over it in the compiled loop; the result is the
+same as interleaving them tick by tick.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .control import PoseCommander, closed_loop
+from .frames import FingerFrames
+from .kinematics import ik
+from .plant import SimulatedPlant
+from .rendering import Box, FingerContact, Material, Plane, Scene
+from .statics import force_capability
+from .transmission import motor_angles
+
+if TYPE_CHECKING:
+    from .model import DeviceModel
+
+__all__ = ["DemoResult", "surface_script", "run_surface_demo", "pick_script", "run_pick_demo", "GraspedBlock",
+           "device_wrench_limits", "write_log"]
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """A demo run. Wrenches are ON the finger in the device frame (N, N, N, N·m), per control tick.
+
+    Attributes
+    ----------
+    t : (n,) [s]
+    finger : (n, 3) fingertip centre in the world [m]
+    desired : (n, 4) rendered wrench (after clipping to the device's limits)
+    rendered : (n, 4) rendered wrench before clipping
+    achieved : (n, 4) wrench the simulated tactor applies through the fingerpad
+    contact, sliding : (n,) bool
+    phases : list of (start, end, label)
+    snapshots : list of (time, label)
+    """
+
+    name: str
+    t: np.ndarray
+    finger: np.ndarray
+    proxy: np.ndarray
+    desired: np.ndarray
+    rendered: np.ndarray
+    achieved: np.ndarray
+    contact: np.ndarray
+    sliding: np.ndarray
+    phases: list
+    snapshots: list
+    scene: Scene
+    radius: float
+    render_seconds: float
+    block_pose: np.ndarray | None = None
+
+    def plot(self):  # noqa: ANN201 - matplotlib figure
+        from .demo_plots import plot_demo
+
+        return plot_demo(self)
+
+
+def device_wrench_limits(model: "DeviceModel") -> np.ndarray:
+    """Largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose (combined continuous
+    limits; each component alone), from the model's force capability."""
+    cap = force_capability(model, np.array(model.limits.neutral_pose)).row("combined")
+    return np.array([min(cap["F+x"], cap["F-x"]), min(cap["F+y"], cap["F-y"]), min(cap["F+z"], cap["F-z"]),
+                     min(cap["Mz+"], cap["Mz-"])])
+
+
+def _smooth(u: np.ndarray) -> np.ndarray:
+    """0 → 1 with zero slope at both ends (so the scripted finger has no velocity steps)."""
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3 - 2 * u)
+
+
+def surface_script(rate: float, depth: float = 0.002, shear: float = 0.008, twist: float = math.radians(40)):
+    """Finger trajectory of the surface demo: positions (n, 3) [m], rotations (n, 3, 3), phases, snapshots.
+
+    The block's top is at z = 0; the fingertip sphere (radius 8 mm) touches it with its centre at z = r.
+    """
+    r = 0.008
+    t = np.arange(0.0, 10.5, 1.0 / rate)
+    z_free, z_press = r + 0.006, r - depth
+    z = np.full(t.size, z_free)
+    z = np.where(t < 1.0, z_free + (z_press - z_free) * _smooth(t / 0.8), z)
+    z = np.where((t >= 1.0) & (t < 4.0), z_press, z)
+    z = np.where((t >= 4.0) & (t < 5.5), z_press + (z_free - z_press) * _smooth((t - 4.0) / 0.6)
+                 - (z_free - z_press) * _smooth((t - 4.9) / 0.6), z)
+    z = np.where((t >= 5.5) & (t < 10.0), z_press, z)
+    z = np.where(t >= 10.0, z_press + (z_free - z_press) * _smooth((t - 10.0) / 0.4), z)
+    y = np.where((t >= 1.0) & (t < 4.0), shear * np.sin(2 * math.pi * (t - 1.0) / 1.5), 0.0)
+    x = np.where((t >= 1.0) & (t < 4.0), 0.15 * shear * np.sin(2 * math.pi * (t - 1.0) / 3.0), 0.0)
+    # twist about world z: clockwise seen from above (negative) then counter-clockwise
+    ang = np.where((t >= 6.0) & (t < 10.0), -twist * np.sin(2 * math.pi * (t - 6.0) / 4.0), 0.0)
+    c, s = np.cos(ang), np.sin(ang)
+    R = np.zeros((t.size, 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    pos = np.column_stack([x, y, z])
+    phases = [(0.0, 1.0, "touch"), (1.0, 4.0, "shear along y"), (4.0, 5.5, "lift, touch again"),
+              (6.0, 10.0, "twist CW then CCW"), (10.0, 10.5, "release")]
+    snaps = [(0.5, "approach"), (1.4, "shear +y"), (2.1, "shear −y"), (4.6, "lifted"), (7.0, "twist CW"),
+             (9.0, "twist CCW"), (10.4, "released")]
+    return t, pos, R, phases, snaps
+
+
+def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None, substeps: int = 4,
+                     feedforward: bool = False) -> DemoResult:
+    """Run the surface demo through rendering, command mapping, control and the simulated plant.
+
+    ``feedforward`` adds the Jᵀ feed-forward currents of the desired wrench to the PID (the authors' system used
+    position control only: with it off, the proportional loop gives way under the pad's load).
+    """
+    import time
+
+    rate = model.controller.rate
+    t, pos, rot, phases, snaps = surface_script(rate)
+    material = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
+    scene = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=material, name="block"),))
+    frames = frames or FingerFrames()
+    contact = FingerContact(scene, pos[0], radius=0.008)
+    n = t.size
+    rendered = np.zeros((n, 4))
+    proxy = np.zeros((n, 3))
+    in_contact = np.zeros(n, dtype=bool)
+    sliding = np.zeros(n, dtype=bool)
+    t0 = time.perf_counter()
+    for k in range(n):
+        out = contact.update(pos[k], rot[k])
+        R_dev = frames.world_from_device(rot[k])
+        rendered[k, :3] = R_dev.T @ out.force
+        rendered[k, 3] = float((R_dev.T @ (out.torque_normal * out.normal))[2])
+        proxy[k], in_contact[k], sliding[k] = out.proxy, out.in_contact, out.sliding
+    render_seconds = time.perf_counter() - t0
+    return _through_device(model, "surface", t, pos, proxy, rendered, in_contact, sliding, phases, snaps, scene,
+                           render_seconds, feedforward, substeps)
+
+
+def write_log(result: DemoResult, path: Path) -> Path:
+    """Time-stamped CSV log of a demo (SI units, one row per control tick)."""
+    header = ["t_s", "finger_x_m", "finger_y_m", "finger_z_m", "Fx_desired_N", "Fy_desired_N", "Fz_desired_N",
+              "Mz_desired_Nm", "Fx_achieved_N", "Fy_achieved_N", "Fz_achieved_N", "Mz_achieved_Nm", "contact", "sliding"]
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for k in range(result.t.size):
+            w.writerow([f"{result.t[k]:.6f}", *(f"{v:.6e}" for v in result.finger[k]), *(f"{v:.6e}" for v in result.desired[k]),
+                        *(f"{v:.6e}" for v in result.achieved[k]), int(result.contact[k]), int(result.sliding[k])])
+    return path
+
+
+# ----------------------------------------------------------------------------------------------- pick and release
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+@dataclass
+class GraspedBlock:
+    """A block on the ground that two fingertips can pick up: translation in x, y, z and rotation φ about y (the
+    grasp axis: the fingers squeeze along y), integrated by semi-implicit Euler at the haptic rate.
+
+    Loads: gravity; each fingertip's reaction (minus the force and torsion the rendering puts on the finger, at
+    the contact point); the ground as a stiff penalty spring-damper with Coulomb friction at the four lowest
+    corners. The reduced rotation keeps what the paper's demo shows (the block turning in the grasp puts torsion on
+    the fingertip) without a full 6-DoF body.
+    """
+
+    half: np.ndarray
+    mass: float
+    centre: np.ndarray
+    phi: float = 0.0
+    vel: np.ndarray = None  # type: ignore[assignment]
+    omega: float = 0.0
+    ground_stiffness: float = 5000.0
+    ground_damping: float = 4.0
+    ground_friction: float = 0.8
+
+    def __post_init__(self) -> None:
+        self.vel = np.zeros(3) if self.vel is None else self.vel
+        if not (self.mass > 0 and np.all(self.half > 0)):
+            raise ValueError("block mass and half extents must be > 0")
+
+    @property
+    def inertia(self) -> float:
+        return self.mass * (self.half[0] ** 2 + self.half[2] ** 2) / 3.0
+
+    def box(self, material: Material) -> Box:
+        return Box(tuple(self.centre), tuple(self.half), material=material, name="block", rotation=tuple(map(tuple, _ry(self.phi))))
+
+    def moved_box(self, box: Box) -> Box:
+        return box.moved(self.centre, _ry(self.phi))
+
+    def step(self, dt: float, forces: list[tuple[np.ndarray, np.ndarray]], torque_y: float, g: float = 9.81) -> None:
+        """Advance by dt under point forces [(force on block, point)] and an extra torque about y [N·m]."""
+        F = np.array([0.0, 0.0, -self.mass * g])
+        tau = torque_y
+        R = _ry(self.phi)
+        for f, p in forces:
+            F += f
+            r = p - self.centre
+            tau += r[2] * f[0] - r[0] * f[2]  # (r × f)_y
+        for sx in (-1, 1):
+            for sz in (-1, 1):
+                for sy in (-1, 1):
+                    r = R @ (self.half * np.array([sx, sy, sz]))
+                    p = self.centre + r
+                    if p[2] < 0.0:
+                        v = self.vel + np.array([self.omega * r[2], 0.0, -self.omega * r[0]])  # v + ω ŷ × r
+                        fn = max(self.ground_stiffness * (-p[2]) - self.ground_damping * v[2], 0.0)
+                        vt = np.array([v[0], v[1], 0.0])
+                        speed = math.sqrt(float(vt @ vt))
+                        # Coulomb friction, capped at what would stop this corner's sliding within the step (the
+                        # explicit step would otherwise overshoot and chatter)
+                        cap = speed * self.mass / (4.0 * dt)
+                        ft = -min(self.ground_friction * fn, cap) * vt / speed if speed > 0 else np.zeros(3)
+                        f = np.array([ft[0], ft[1], fn]) / 2.0  # two corners share each edge of the 2-D body
+                        F += f
+                        tau += r[2] * f[0] - r[0] * f[2]
+        self.vel = self.vel + dt * F / self.mass
+        self.centre = self.centre + dt * self.vel
+        self.omega += dt * tau / self.inertia
+        self.omega *= 1.0 - min(dt * 2.0, 0.5)  # a little rotational damping (air, skin) keeps the grasp calm
+        self.phi += dt * self.omega
+
+
+def pick_script(rate: float, grasp_x: float = 0.008, squeeze: float = 0.003, lift: float = 0.03):
+    """Index (+y side) and thumb (−y side) fingertip centres (n, 3) [m], phases and snapshots of the pick demo."""
+    r = 0.008
+    hy = 0.015
+    t = np.arange(0.0, 9.5, 1.0 / rate)
+    y_touch = hy + r
+    y_open = y_touch + 0.025
+    y = y_open + (y_touch - squeeze - y_open) * _smooth((t - 0.5) / 1.5) - (y_touch - squeeze - y_open) * _smooth((t - 8.0) / 0.8)
+    z = 0.02 + lift * _smooth((t - 2.3) / 1.5) - lift * _smooth((t - 6.5) / 1.2)
+    index = np.column_stack([np.full(t.size, grasp_x), y, z])
+    thumb = np.column_stack([np.full(t.size, grasp_x), -y, z])
+    phases = [(0.5, 2.0, "contact"), (2.3, 3.8, "lift: block turns in the grasp"), (3.8, 6.5, "hold"),
+              (6.5, 7.7, "lower"), (8.0, 8.8, "release")]
+    snaps = [(0.3, "approach"), (2.1, "grasp"), (3.5, "lifting"), (5.5, "held"), (9.2, "released")]
+    return t, index, thumb, phases, snaps
+
+
+def run_pick_demo(model: "DeviceModel", *, feedforward: bool = False, friction: float = 2.0, substeps: int = 4) -> DemoResult:
+    """Pick up and release a block with index finger (fed back through the device) and thumb (no feedback)."""
+    import time
+
+    rate = model.controller.rate
+    dt = 1.0 / rate
+    t, index, thumb, phases, snaps = pick_script(rate)
+    mat = Material(stiffness=500.0, static_friction=friction, dynamic_friction=0.9 * friction)
+    ground = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), material=mat, name="ground")
+    block = GraspedBlock(half=np.array([0.02, 0.015, 0.02]), mass=0.05, centre=np.array([0.0, 0.0, 0.02]))
+    # The index finger's device: pad toward the block (−y), so the device's z axis is +y in the world; its y axis is
+    # +z, so the block's weight on the finger appears as −y shear in the device frame (as in the paper's Fig. 7).
+    R_index = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+    R_thumb = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    frames = FingerFrames()
+    box = block.box(mat)
+    scene = Scene((ground, box))
+    fi = FingerContact(scene, index[0], radius=0.008)
+    ft = FingerContact(scene, thumb[0], radius=0.008)
+    n = t.size
+    rendered = np.zeros((n, 4))
+    proxy = np.zeros((n, 3))
+    block_pose = np.zeros((n, 4))
+    in_contact = np.zeros(n, dtype=bool)
+    sliding = np.zeros(n, dtype=bool)
+    t0 = time.perf_counter()
+    for k in range(n):
+        scene = Scene((ground, block.moved_box(box)))
+        fi.scene = ft.scene = scene
+        oi = fi.update(index[k], R_index)
+        ot = ft.update(thumb[k], R_thumb)
+        forces, tq = [], 0.0
+        for out in (oi, ot):
+            if out.in_contact:
+                forces.append((-out.force, out.proxy - 0.008 * out.normal))
+                tq -= out.torque_normal * out.normal[1]
+        c_old, phi_old = block.centre.copy(), block.phi
+        block.step(dt, forces, tq)
+        R_delta = _ry(block.phi - phi_old)
+        for fc, sgn in ((fi, 1.0), (ft, -1.0)):
+            fc.carry(c_old, block.centre, R_delta, sgn * (block.phi - phi_old))
+        Rd = frames.world_from_device(R_index)
+        rendered[k, :3] = Rd.T @ oi.force
+        rendered[k, 3] = float((Rd.T @ (oi.torque_normal * oi.normal))[2])
+        proxy[k], in_contact[k], sliding[k] = oi.proxy, oi.in_contact, oi.sliding
+        block_pose[k] = [*block.centre, block.phi]
+    render_seconds = time.perf_counter() - t0
+    res = _through_device(model, "pick", t, index, proxy, rendered, in_contact, sliding, phases, snaps, scene,
+                          render_seconds, feedforward, substeps)
+    object.__setattr__(res, "block_pose", block_pose)
+    return res
+
+
+def _through_device(model, name, t, finger, proxy, rendered, in_contact, sliding, phases, snaps, scene, render_seconds,
+                    feedforward, substeps) -> DemoResult:
+    """Command mapping, control and plant for a rendered wrench sequence (shared by the demos)."""
+    limits = device_wrench_limits(model)
+    desired = np.clip(rendered, -limits, limits)
+    cmd = PoseCommander(model)
+    targets = cmd.project(np.array([cmd.pose_for_wrench(w) for w in desired]))
+    psi = motor_angles(model, ik(model, targets))
+    neutral = np.array(model.limits.neutral_pose)
+    plant = SimulatedPlant(model, neutral, fingerpad_rest=neutral, substeps=substeps)
+    ff = None
+    if feedforward:
+        from .statics import motor_currents
+
+        lim = model.amplifier.current_limit
+        ff = np.clip(motor_currents(model, targets, desired), -lim, lim)
+    run = closed_loop(model, plant, psi, feedforward=ff)
+    fp = model.fingerpad
+    k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
+    d = run.pose - neutral
+    d[:, 3] = np.remainder(d[:, 3] + np.pi, 2 * np.pi) - np.pi
+    achieved = k_pad * d  # the pad's reaction: what the tactor applies to the finger
+    return DemoResult(name, t, finger, proxy, desired, rendered, achieved, in_contact, sliding, phases, snaps, scene,
+                      0.008, render_seconds)

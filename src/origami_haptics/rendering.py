@@ -1,0 +1,514 @@
+"""Haptic rendering for a spherical fingertip: god-object proxy, friction cone, soft-finger torsion.
+
+Contact (god-object, Zilles & Salisbury 1995): the fingertip is a sphere of radius r, so contact is that of a point
+(its centre) with the objects grown by r. The proxy is the point nearest the finger that stays outside every grown
+object; it is found by moving it from where it was toward the finger, stopping at the first surface crossed
+(sphere tracing on signed distances, so nothing is popped through at any speed), adding that surface's tangent
+plane as a constraint and repeating with up to three planes (edges and corners).
+
+Friction (friction cone, Harwin & Melder 2002): the frictionless proxy is where the finger would be pushed without
+friction; the rendered proxy sticks while the tangential spring force stays inside the static cone
+(|F_t| ≤ μ_s F_n), and while sliding is dragged to the dynamic cone's edge (|F_t| = μ_d F_n), sticking again once
+the force falls inside the dynamic cone: |F_t| ≤ μ F_n at every tick.
+
+Torsion (soft-finger proxy, Barbagli, Frisoli, Salisbury & Bergamasco 2004): a torsional proxy angle about the
+contact normal; torque = k_θ (proxy twist − finger twist), bounded by torsional friction that grows with the
+normal force, τ_max = μ_t F_n. We take μ_t = (3π/16) μ a, the torsional friction of a Hertzian pressure
+distribution over a contact disc of radius a (Howe & Cutkosky 1996). Stick and slip as for the linear proxy; the
+paper did not model slip, and ``torsion_slip=False`` reproduces that.
+
+Units SI; the wrench returned is the one ON the finger, in world coordinates (see :mod:`frames` for the device frame).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Material", "Plane", "Sphere", "Box", "Scene", "ContactState", "FingerContact", "RenderOutput", "twist_about"]
+
+
+@dataclass(frozen=True)
+class Material:
+    """Contact properties: stiffness [N/m], static and dynamic friction coefficients, damping [N·s/m]."""
+
+    stiffness: float = 500.0
+    static_friction: float = 2.0
+    dynamic_friction: float = 1.8
+    damping: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("stiffness", "static_friction", "dynamic_friction", "damping"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"material {name} must be a finite number >= 0, got {v!r}")
+        if self.stiffness == 0:
+            raise ValueError("material stiffness must be > 0")
+        if self.dynamic_friction > self.static_friction:
+            raise ValueError(
+                f"dynamic friction {self.dynamic_friction} must not exceed static friction {self.static_friction}"
+            )
+
+
+def _vec(v: object, name: str, n: int = 3) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
+    return a
+
+
+@dataclass(frozen=True)
+class Plane:
+    """Half-space below a plane through ``point`` with outward ``normal``."""
+
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    material: Material = field(default_factory=Material)
+    name: str = "plane"
+
+    def __post_init__(self) -> None:
+        n = _vec(self.normal, "plane normal")
+        if np.linalg.norm(n) == 0:
+            raise ValueError("plane normal must not be zero")
+        object.__setattr__(self, "normal", tuple(n / np.linalg.norm(n)))
+        object.__setattr__(self, "point", tuple(_vec(self.point, "plane point")))
+        # arrays built once: the rendering tick must not rebuild them
+        object.__setattr__(self, "_n", np.array(self.normal))
+        object.__setattr__(self, "_d", float(np.array(self.point) @ self._n))
+
+    def sdf(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        return float(x @ self._n) - self._d, self._n
+
+    def enter(self, a: np.ndarray, u: np.ndarray, length: float, r: float) -> float | None:
+        """Where the segment a + t u (0 ≤ t ≤ length) first enters the plane grown by r, if it does."""
+        dn = float(u @ self._n)
+        if dn >= 0:
+            return None  # parallel or moving away
+        d0 = float(a @ self._n) - self._d - r
+        t = max(-d0 / dn, 0.0)
+        return t if t <= length else None
+
+
+@dataclass(frozen=True)
+class Sphere:
+    centre: tuple[float, float, float]
+    radius: float
+    material: Material = field(default_factory=Material)
+    name: str = "sphere"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "centre", tuple(_vec(self.centre, "sphere centre")))
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"sphere radius must be a finite number > 0, got {self.radius!r}")
+        object.__setattr__(self, "_c", np.array(self.centre))
+
+    def sdf(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        d = x - self._c
+        r = math.sqrt(float(d @ d))
+        n = d / r if r > 0 else np.array([0.0, 0.0, 1.0])
+        return r - self.radius, n
+
+    def enter(self, a: np.ndarray, u: np.ndarray, length: float, r: float) -> float | None:
+        w = a - self._c
+        rho = self.radius + r
+        b = float(w @ u)
+        c0 = float(w @ w) - rho * rho
+        disc = b * b - c0
+        if disc < 0:
+            return None
+        t = -b - math.sqrt(disc)
+        if t < 0:
+            if c0 <= 1e-12 * rho * rho and b < 0:
+                t = 0.0  # on the surface, moving in
+            else:
+                return None
+        return t if t <= length else None
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box of ``half_extents`` at ``centre``, turned by ``yaw`` [rad] about z, or by a full ``rotation`` matrix."""
+
+    centre: tuple[float, float, float]
+    half_extents: tuple[float, float, float]
+    yaw: float = 0.0
+    material: Material = field(default_factory=Material)
+    name: str = "box"
+    rotation: tuple | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "centre", tuple(_vec(self.centre, "box centre")))
+        h = _vec(self.half_extents, "box half extents")
+        if np.any(h <= 0):
+            raise ValueError(f"box half extents must be > 0, got {self.half_extents!r}")
+        object.__setattr__(self, "half_extents", tuple(h))
+        if not math.isfinite(self.yaw):
+            raise ValueError(f"box yaw must be finite, got {self.yaw!r}")
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        if self.rotation is not None:
+            R = np.asarray(self.rotation, dtype=float)
+            if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9):
+                raise ValueError("box rotation must be an orthonormal 3×3 matrix")
+        object.__setattr__(self, "_R", R)
+        object.__setattr__(self, "_c", np.array(self.centre))
+        object.__setattr__(self, "_h", np.array(self.half_extents))
+        # plain floats for the scalar distance function
+        object.__setattr__(self, "_Rf", tuple(R.ravel().tolist()))
+        object.__setattr__(self, "_cf", tuple(self._c.tolist()))
+        object.__setattr__(self, "_hf", tuple(self._h.tolist()))
+
+    def moved(self, centre: np.ndarray, rotation: np.ndarray) -> "Box":
+        """The same box at a new pose, without re-validating (a moving body updates its box every tick)."""
+        b = object.__new__(Box)
+        R = np.asarray(rotation, dtype=float)
+        c = np.asarray(centre, dtype=float)
+        for name, value in (("centre", tuple(c.tolist())), ("half_extents", self.half_extents), ("yaw", 0.0),
+                            ("material", self.material), ("name", self.name), ("rotation", None),
+                            ("_R", R), ("_c", c), ("_h", self._h), ("_Rf", tuple(R.ravel().tolist())),
+                            ("_cf", tuple(c.tolist())), ("_hf", self._hf)):
+            object.__setattr__(b, name, value)
+        return b
+
+    def sdf(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        # Scalar arithmetic on purpose: this is the innermost call of the rendering tick, and numpy's per-call
+        # overhead on 3-vectors costs more than the arithmetic.
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._Rf
+        c0, c1, c2 = self._cf
+        x0, x1, x2 = x.tolist()
+        dx, dy, dz = x0 - c0, x1 - c1, x2 - c2
+        p0 = r00 * dx + r10 * dy + r20 * dz
+        p1 = r01 * dx + r11 * dy + r21 * dz
+        p2 = r02 * dx + r12 * dy + r22 * dz
+        h0, h1, h2 = self._hf
+        q0, q1, q2 = abs(p0) - h0, abs(p1) - h1, abs(p2) - h2
+        o0, o1, o2 = max(q0, 0.0), max(q1, 0.0), max(q2, 0.0)
+        no = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+        if no > 0:
+            n0 = math.copysign(o0, p0) / no
+            n1 = math.copysign(o1, p1) / no
+            n2 = math.copysign(o2, p2) / no
+            d = no
+        else:
+            n0 = n1 = n2 = 0.0
+            if q0 >= q1 and q0 >= q2:
+                n0, d = math.copysign(1.0, p0), q0
+            elif q1 >= q2:
+                n1, d = math.copysign(1.0, p1), q1
+            else:
+                n2, d = math.copysign(1.0, p2), q2
+        return d, np.array([r00 * n0 + r01 * n1 + r02 * n2, r10 * n0 + r11 * n1 + r12 * n2, r20 * n0 + r21 * n1 + r22 * n2])
+
+    def enter(self, a: np.ndarray, u: np.ndarray, length: float, r: float) -> float | None:
+        """Slab test on the box grown by r along its axes, then, in an edge or corner region (where the grown box
+        is rounded), sphere tracing on the exact distance from there."""
+        R = self._R
+        pa = R.T @ (a - self._c)
+        pu = R.T @ u
+        h = self._h + r
+        t0, t1 = 0.0, length
+        for k in range(3):
+            if abs(pu[k]) < 1e-15:
+                if abs(pa[k]) > h[k]:
+                    return None
+                continue
+            ta, tb = (-h[k] - pa[k]) / pu[k], (h[k] - pa[k]) / pu[k]
+            if ta > tb:
+                ta, tb = tb, ta
+            t0, t1 = max(t0, ta), min(t1, tb)
+            if t0 > t1:
+                return None
+        x = pa + t0 * pu
+        if np.count_nonzero(np.abs(x) > self._h) <= 1:
+            d, n = self.sdf(a + t0 * u)
+            return t0 if float(n @ u) < 0 or d - r < -1e-12 else None
+        t = t0
+        for _ in range(40):
+            d, n = self.sdf(a + t * u)
+            gap = d - r
+            if gap <= 1e-10:
+                return t if float(n @ u) < 0 else None
+            t += gap
+            if t > t1:
+                return None
+        return None
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Grounded objects (planes, spheres, boxes) the fingertip touches."""
+
+    objects: tuple = ()
+
+    def nearest(self, x: np.ndarray) -> tuple[float, np.ndarray, int]:
+        """(signed distance, outward normal, object index) of the object nearest ``x``."""
+        best, bn, bi = math.inf, np.array([0.0, 0.0, 1.0]), -1
+        for i, o in enumerate(self.objects):
+            d, n = o.sdf(x)
+            if d < best:
+                best, bn, bi = d, n, i
+        return best, bn, bi
+
+
+def twist_about(R: np.ndarray, axis: np.ndarray) -> float:
+    """Twist angle [rad] of rotation matrix R about unit ``axis`` (swing-twist decomposition)."""
+    w, v = _quat_from_matrix(R)
+    proj = float(v @ axis)
+    return 2.0 * math.atan2(proj, w)
+
+
+def _quat_from_matrix(R: np.ndarray) -> tuple[float, np.ndarray]:
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        w = 0.25 * s
+        v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / s
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k]) * 2
+        v = np.zeros(3)
+        v[i] = 0.25 * s
+        v[j] = (R[j, i] + R[i, j]) / s
+        v[k] = (R[k, i] + R[i, k]) / s
+        w = (R[k, j] - R[j, k]) / s
+    if w < 0:
+        w, v = -w, -v
+    return w, v
+
+
+@dataclass
+class ContactState:
+    """What a fingertip contact remembers between ticks."""
+
+    proxy: np.ndarray
+    sliding: bool = False
+    in_contact: bool = False
+    twist_proxy: float = 0.0
+    twist_sliding: bool = False
+
+
+@dataclass(frozen=True)
+class RenderOutput:
+    """One rendering tick: the wrench ON the finger in world coordinates and what produced it."""
+
+    force: np.ndarray
+    torque_normal: float
+    normal: np.ndarray
+    proxy: np.ndarray
+    penetration: float
+    sliding: bool
+    twist_sliding: bool
+    in_contact: bool
+
+    @property
+    def normal_force(self) -> float:
+        return float(self.force @ self.normal) if self.in_contact else 0.0
+
+    @property
+    def tangential_force(self) -> float:
+        if not self.in_contact:
+            return 0.0
+        return float(np.linalg.norm(self.force - (self.force @ self.normal) * self.normal))
+
+
+class FingerContact:
+    """God-object proxy with friction cone and torsional proxy for one spherical fingertip.
+
+    Parameters
+    ----------
+    scene : Scene
+    radius : float
+        Fingertip radius [m] (default 8 mm, as the paper's CHAI3D tool).
+    contact_radius : float
+        Radius a of the contact disc for the torsional friction bound (3π/16) μ a [m].
+    torsional_stiffness : float
+        k_θ [N·m/rad]; default k a² with the object's stiffness.
+    torsion_slip : bool
+        Let the torsional proxy slip at the friction bound (False: as in the paper, no slip).
+    """
+
+    def __init__(self, scene: Scene, start: object, *, radius: float = 0.008, contact_radius: float = 0.005,
+                 torsional_stiffness: float | None = None, torsion_slip: bool = True) -> None:
+        if not (math.isfinite(radius) and radius > 0):
+            raise ValueError(f"fingertip radius must be > 0, got {radius}")
+        if not (math.isfinite(contact_radius) and contact_radius > 0):
+            raise ValueError(f"contact radius must be > 0, got {contact_radius}")
+        self.scene = scene
+        self.radius = radius
+        self.contact_radius = contact_radius
+        self.k_twist = torsional_stiffness
+        self.torsion_slip = torsion_slip
+        x0 = _vec(start, "finger start position")
+        d, _, i = scene.nearest(x0)
+        if d < radius:
+            name = scene.objects[i].name if i >= 0 else "?"
+            raise ValueError(f"the fingertip starts inside '{name}' ({(radius - d) * 1e3:.2f} mm deep): start it outside")
+        self.state = ContactState(proxy=x0.copy())
+
+    # -- geometry ------------------------------------------------------------------------------------------------
+
+    def _first_hit(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """First point on the segment a→b where a grown object is entered (exact per shape), and its normal."""
+        seg = b - a
+        length = math.sqrt(float(seg @ seg))
+        if length == 0:
+            return None
+        u = seg / length
+        best, hit = math.inf, None
+        for o in self.scene.objects:
+            t = o.enter(a, u, length, self.radius)
+            if t is not None and t < best:
+                best, hit = t, o
+        if hit is None:
+            return None
+        x = a + best * u
+        _, n = hit.sdf(x)
+        return x, n
+
+    @staticmethod
+    def _project(goal: np.ndarray, planes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """Nearest point to ``goal`` on the feasible side of every constraint plane (n·(x − p) ≥ 0)."""
+        if not planes:
+            return goal
+        if len(planes) == 1:
+            n, p = planes[0]
+            return goal + max(0.0, float(n @ (p - goal))) * n
+        best, best_d = None, math.inf
+        m = len(planes)
+        for mask in range(1, 1 << m):
+            act = [planes[i] for i in range(m) if mask >> i & 1]
+            N = np.array([n for n, _ in act])
+            c = np.array([n @ p for n, p in act])
+            # x = goal + Nᵀ λ with N x = c
+            G = N @ N.T
+            try:
+                lam = np.linalg.solve(G, c - N @ goal)
+            except np.linalg.LinAlgError:
+                continue
+            x = goal + N.T @ lam
+            if all(n @ (x - p) >= -1e-12 for n, p in planes):
+                d = float(np.linalg.norm(x - goal))
+                if d < best_d:
+                    best, best_d = x, d
+        if all(n @ (goal - p) >= 0 for n, p in planes):
+            return goal
+        return best if best is not None else goal
+
+    def _god_object(self, start: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, list]:
+        """Move the proxy from ``start`` toward ``goal`` without entering any grown object.
+
+        Each surface met adds its tangent plane as a constraint (up to three: edges and corners) and the proxy
+        heads for the nearest point to the goal on the allowed side of them. On a curved surface the tangent
+        plane leads away from the surface; when the proxy ends up off every constraining surface the planes
+        are dropped and the search starts again from there, which walks it onto the surface point nearest the
+        goal in a few rounds.
+        """
+        planes: list[tuple[np.ndarray, np.ndarray]] = []
+        p = start.copy()
+        for _ in range(12):
+            target = self._project(goal, planes)
+            hit = self._first_hit(p, target)
+            if hit is None:
+                if not planes:
+                    return target, planes
+                d, _, _ = self.scene.nearest(target)
+                if d - self.radius <= 1e-9 or np.allclose(target, p, atol=1e-12):
+                    return target, planes
+                p, planes = target, []  # left the curved surface: re-linearise from here
+                continue
+            x, n = hit
+            p = x
+            planes.append((n, x))
+            if len(planes) > 3:
+                planes.pop(0)
+        return p, planes
+
+    def _push_out(self, x: np.ndarray) -> np.ndarray:
+        """Safeguard: if ``x`` lies inside a grown object (where two surfaces meet at an angle the tangent-plane
+        steps can cut a corner), move it out along the deepest object's normal until it is outside everything."""
+        for _ in range(16):
+            d, n, _ = self.scene.nearest(x)
+            gap = d - self.radius
+            if gap >= -1e-12:
+                return x
+            x = x + (-gap + 1e-12) * n
+        return x
+
+    # -- one tick ------------------------------------------------------------------------------------------------
+
+    def carry(self, centre_old: np.ndarray, centre_new: np.ndarray, R_delta: np.ndarray, twist_delta: float) -> None:
+        """Move a stuck contact with the object it touches (a moving body): the proxy rides on the surface and the
+        torsional proxy turns with it."""
+        if self.state.in_contact:
+            self.state.proxy = R_delta @ (self.state.proxy - centre_old) + centre_new
+            self.state.twist_proxy += twist_delta
+
+    def update(self, finger: object, finger_rotation: np.ndarray | None = None) -> RenderOutput:
+        """Render one tick for the fingertip centre ``finger`` [m] (and its orientation, for torsion)."""
+        goal = _vec(finger, "finger position")
+        st = self.state
+        # frictionless proxy: from the previous proxy toward the finger
+        free, planes = self._god_object(st.proxy, goal)
+        free = self._push_out(free)
+        d, n, idx = self.scene.nearest(free)
+        held = free - goal
+        if float(held @ held) <= 1e-24:  # nothing holds the proxy back: free space
+            st.proxy, st.in_contact, st.sliding = free.copy(), False, False
+            return RenderOutput(np.zeros(3), 0.0, n, free.copy(), 0.0, False, False, False)
+        mat = self.scene.objects[idx].material
+        # The frictionless force k (free − goal) defines the contact normal for friction (at an edge or corner it
+        # is not any single face's normal), and its length the depth: then F_n = k·depth and F_t = k·|proxy − free|.
+        gap = free - goal
+        depth = math.sqrt(float(gap @ gap))
+        if depth > 1e-15:
+            n = gap / depth
+        if not st.in_contact:
+            st.proxy = free.copy()
+            st.sliding = False
+            if finger_rotation is not None:
+                st.twist_proxy = twist_about(finger_rotation, n)
+        # friction cone: the stuck proxy stays where it was, moved into the plane through the frictionless proxy
+        # perpendicular to the normal
+        stuck = st.proxy - float((st.proxy - free) @ n) * n
+        t_vec = stuck - free
+        t_len = math.sqrt(float(t_vec @ t_vec))
+        limit_s = mat.static_friction * depth
+        limit_d = mat.dynamic_friction * depth
+        if st.sliding:
+            if t_len <= limit_d:
+                st.sliding = False
+                target = stuck
+            else:
+                target = free + t_vec * (limit_d / t_len)
+        else:
+            if t_len <= limit_s:
+                target = stuck
+            else:
+                st.sliding = True
+                target = free + t_vec * (limit_d / t_len)
+        # move from the frictionless proxy toward the friction target without entering anything
+        hit = self._first_hit(free, target)
+        proxy = self._push_out(target if hit is None else hit[0])
+        st.proxy, st.in_contact = proxy, True
+        force = mat.stiffness * (proxy - goal)
+        # torsion about the contact normal
+        torque = 0.0
+        if finger_rotation is not None:
+            k_t = self.k_twist if self.k_twist is not None else mat.stiffness * self.contact_radius**2
+            phi_f = twist_about(finger_rotation, n)
+            fn = max(float(force @ n), 0.0)
+            mu = mat.dynamic_friction if st.twist_sliding else mat.static_friction
+            tmax = 3 * math.pi / 16 * mu * self.contact_radius * fn
+            diff = math.remainder(st.twist_proxy - phi_f, 2 * math.pi)
+            if self.torsion_slip and k_t * abs(diff) > tmax:
+                st.twist_sliding = True
+                tmax_d = 3 * math.pi / 16 * mat.dynamic_friction * self.contact_radius * fn
+                diff = math.copysign(tmax_d / k_t, diff)
+                st.twist_proxy = phi_f + diff
+            else:
+                st.twist_sliding = False
+            torque = k_t * diff
+        return RenderOutput(force, torque, n, proxy.copy(), depth, st.sliding, st.twist_sliding, True)

@@ -1,0 +1,223 @@
+"""Rendering: god-object proxy, friction cone, torsion; the surface demo through the whole stack."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from origami_haptics.demos import device_wrench_limits, run_surface_demo, write_log
+from origami_haptics.frames import FingerFrames, Transform
+from origami_haptics.rendering import Box, FingerContact, Material, Plane, Scene, Sphere, twist_about
+
+R8 = 0.008
+MAT = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+@pytest.mark.parametrize("shape", ["plane", "box", "sphere"])
+@pytest.mark.parametrize("depth", [0.0005, 0.002, 0.004])
+def test_penetration_force_is_stiffness_times_depth(shape, depth):
+    objs = {
+        "plane": Plane((0, 0, 0), (0, 0, 1), material=MAT),
+        "box": Box((0, 0, -0.02), (0.05, 0.05, 0.02), material=MAT),
+        "sphere": Sphere((0, 0, -0.05), 0.05, material=MAT),
+    }
+    fc = FingerContact(Scene((objs[shape],)), [0, 0, 0.03])
+    out = None
+    for z in np.linspace(0.03, R8 - depth, 50):
+        out = fc.update([0, 0, z])
+    assert out.in_contact
+    assert out.force == pytest.approx([0, 0, 500.0 * depth], abs=1e-9)
+
+
+def _fuzzed_path(seed, n=400):
+    rng = np.random.default_rng(seed)
+    steps = rng.normal(0, 0.002, (n, 3))  # up to several mm per tick: fast motion
+    steps[:, 2] -= 0.0004
+    return np.array([0, 0, 0.03]) + np.cumsum(steps, axis=0)
+
+
+@given(st.integers(0, 10_000))
+@settings(max_examples=30)
+def test_proxy_never_enters_an_object_and_friction_holds(seed):
+    scene = Scene((
+        Box((0, 0, -0.02), (0.03, 0.03, 0.02), material=MAT),
+        Box((0.02, 0.0, 0.005), (0.006, 0.02, 0.005), yaw=0.4, material=MAT),
+        Sphere((-0.02, 0.01, 0.0), 0.008, material=MAT),
+    ))
+    fc = FingerContact(scene, [0, 0, 0.03])
+    for x in _fuzzed_path(seed):
+        out = fc.update(x)
+        d, _, _ = scene.nearest(out.proxy)
+        assert d >= R8 - 1e-7  # the proxy's sphere is never inside anything
+        if out.in_contact and out.normal_force > 0:
+            mu = MAT.static_friction if not out.sliding else MAT.dynamic_friction
+            assert out.tangential_force <= mu * out.normal_force * (1 + 1e-6) + 1e-9
+
+
+def test_edges_and_corners_hold_the_proxy():
+    fc = FingerContact(Scene((Box((0, 0, -0.02), (0.02, 0.02, 0.02), material=MAT),)), [0.03, 0.03, 0.03])
+    # push diagonally into the top corner region: the proxy rests on the rounded corner, outside
+    for s in np.linspace(0, 1, 100):
+        out = fc.update(np.array([0.03, 0.03, 0.03]) * (1 - s) + np.array([0.018, 0.018, 0.004]) * s)
+    d, _, _ = fc.scene.nearest(out.proxy)
+    assert d >= R8 - 1e-7 and out.in_contact
+
+
+def test_stick_slip_switch_at_the_cone_angles():
+    fc = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02])
+    depth = 0.002
+    for z in np.linspace(0.02, R8 - depth, 20):
+        fc.update([0, 0, z])
+    ratios, slid = [], []
+    for y in np.linspace(0, 0.006, 601):
+        out = fc.update([0, y, R8 - depth])
+        ratios.append(out.tangential_force / out.normal_force)
+        slid.append(out.sliding)
+    ratios, slid = np.array(ratios), np.array(slid)
+    first = int(np.argmax(slid))
+    assert slid.any() and ratios[first - 1] <= 2.0 + 1e-9 and ratios[first - 1] > 1.98  # sticks up to μs
+    assert np.allclose(ratios[slid], 1.8)  # slides on the dynamic cone
+    # back inside the dynamic cone: sticks again (hysteresis)
+    out = fc.update([0, 0.006 - 0.0005, R8 - depth])
+    assert not out.sliding
+
+
+def test_torsion_sticks_below_its_bound_and_slips_above():
+    a = 0.005
+    fc = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a)
+    depth = 0.002
+    for z in np.linspace(0.02, R8 - depth, 20):
+        fc.update([0, 0, z], _rz(0.0))
+    fn = 500.0 * depth
+    k = 500.0 * a * a
+    bound = 3 * math.pi / 16 * 2.0 * a * fn
+    small = 0.5 * bound / k
+    out = fc.update([0, 0, R8 - depth], _rz(small))
+    assert not out.twist_sliding and out.torque_normal == pytest.approx(-k * small, rel=1e-9)
+    out = fc.update([0, 0, R8 - depth], _rz(3 * bound / k))
+    assert out.twist_sliding
+    assert abs(out.torque_normal) == pytest.approx(3 * math.pi / 16 * 1.8 * a * fn, rel=1e-9)
+    # without slip (as in the paper) the torque keeps growing
+    fc2 = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, torsion_slip=False)
+    for z in np.linspace(0.02, R8 - depth, 20):
+        fc2.update([0, 0, z], _rz(0.0))
+    out2 = fc2.update([0, 0, R8 - depth], _rz(3 * bound / k))
+    assert abs(out2.torque_normal) == pytest.approx(3 * bound, rel=1e-9)
+
+
+def test_twist_decomposition():
+    swing = np.array([[1, 0, 0], [0, math.cos(0.3), -math.sin(0.3)], [0, math.sin(0.3), math.cos(0.3)]])
+    R = _rz(0.7)
+    assert twist_about(R, np.array([0, 0, 1.0])) == pytest.approx(0.7)
+    # a swing about x applied after the twist leaves the twist about z unchanged... to first order in the swing
+    assert abs(twist_about(swing @ R, np.array([0, 0, 1.0])) - 0.7) < 0.05
+
+
+@pytest.mark.parametrize(
+    "make, fragment",
+    [
+        (lambda: Material(stiffness=-1.0), "stiffness must be a finite number >= 0"),
+        (lambda: Material(static_friction=float("nan")), "static_friction"),
+        (lambda: Material(static_friction=1.0, dynamic_friction=1.5), "must not exceed static friction"),
+        (lambda: Sphere((0, 0, 0), -1.0), "radius must be a finite number > 0"),
+        (lambda: Box((0, 0, 0), (0.01, 0, 0.01)), "half extents must be > 0"),
+        (lambda: Plane((0, 0, 0), (0, 0, 0)), "normal must not be zero"),
+        (lambda: FingerContact(Scene((Plane(),)), [0, 0, 0.001]), "starts inside"),
+        (lambda: Transform(np.diag([1.0, 1.0, -1.0])), "determinant"),
+    ],
+)
+def test_bad_input(make, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        make()
+
+
+def test_wrench_goes_to_the_device_frame():
+    # a device mounted turned 90° about z on the finger: a world +x force is −y in the device frame
+    frames = FingerFrames(fingertip_from_device=Transform(_rz(math.pi / 2)))
+    w = frames.wrench_to_device(np.array([1.0, 0, 0]), np.array([0, 0, 0.002]), np.eye(3))
+    assert w == pytest.approx([0.0, -1.0, 0.0, 0.002], abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def surface(model):
+    return run_surface_demo(model)
+
+
+def test_surface_demo_shows_the_phases(surface, model):
+    r = surface
+    t = r.t
+    fz = r.desired[:, 2]
+    assert np.all(fz[t < 0.4] == 0) and np.all(fz[(t > 1.2) & (t < 3.8)] > 0.8)  # touch
+    assert np.max(np.abs(r.desired[(t > 1) & (t < 4), 1])) > 1.0  # shear along y ...
+    assert np.max(np.abs(r.desired[(t > 1) & (t < 4), 1])) > 2 * np.max(np.abs(r.desired[(t > 1) & (t < 4), 0]))
+    assert np.all(fz[(t > 4.7) & (t < 5.0)] == 0)  # lifted
+    mz = r.desired[:, 3]
+    assert np.max(np.abs(mz[t < 5.5])) < 1e-6 and np.max(mz[(t > 6) & (t < 10)]) > 1e-3  # twist only at 6-10 s
+    assert np.min(mz[(t > 6) & (t < 10)]) < -1e-3  # both directions
+    assert np.all(np.abs(r.desired) <= device_wrench_limits(model) + 1e-12)  # never more than the device can do
+    assert np.any(np.abs(r.rendered[:, 1]) > device_wrench_limits(model)[1])  # (the rendering asked for more)
+    # the simulated device follows: achieved normal force during contact is of the desired order
+    sel = (t > 1.2) & (t < 3.8)
+    assert 0.3 < np.mean(r.achieved[sel, 2]) / np.mean(fz[sel]) <= 1.05
+
+
+def test_demo_log_and_figures(surface, tmp_path):
+    p = write_log(surface, tmp_path / "log.csv")
+    rows = p.read_text().splitlines()
+    assert rows[0].startswith("t_s,") and len(rows) == surface.t.size + 1
+    times = np.array([float(r.split(",")[0]) for r in rows[1:]])
+    assert np.all(np.diff(times) > 0)
+    from origami_haptics.demo_plots import save_demo_figures
+
+    for f in save_demo_figures(surface, tmp_path):
+        assert f.stat().st_size > 10000
+
+
+@pytest.fixture(scope="module")
+def pick(model):
+    from origami_haptics.demos import run_pick_demo
+
+    return run_pick_demo(model)
+
+
+def test_pick_demo_phases(pick, model):
+    r = pick
+    t = r.t
+    fz = r.desired[:, 2]
+    assert np.all(fz[t < 0.5] == 0)
+    first = t[np.argmax(fz > 0.05)]
+    assert 0.8 < first < 2.1  # contact begins around 1-2 s
+    hold = (t > 4.0) & (t < 6.4)
+    assert np.all(fz[hold] > 1.0)  # steady normal force while held
+    assert np.all(r.desired[hold, 1] < -0.1)  # −y shear: the block's weight on the finger
+    assert np.all(np.abs(r.desired[hold, 3]) > 5e-4)  # torsion: the block has turned in the grasp
+    turned = np.degrees(r.block_pose[hold, 3])
+    assert np.all(np.abs(turned) > 2) and np.ptp(turned) < 2  # turned, then at rest in the grasp
+    assert np.all(r.block_pose[hold, 2] > 0.04)  # lifted
+    assert np.all(fz[t > 9.0] == 0)  # released
+
+
+def test_block_held_with_enough_friction_slips_with_too_little(model):
+    from origami_haptics.demos import run_pick_demo
+
+    slippery = run_pick_demo(model, friction=0.05)
+    hold = (slippery.t > 4.0) & (slippery.t < 6.4)
+    assert np.all(slippery.block_pose[hold, 2] < 0.025)  # stayed on (or fell back to) the ground
+
+
+def test_dropped_block_comes_to_rest():
+    from origami_haptics.demos import GraspedBlock
+
+    b = GraspedBlock(half=np.array([0.02, 0.015, 0.02]), mass=0.05, centre=np.array([0.0, 0.0, 0.05]), phi=0.2)
+    dt = 1 / 1900
+    for _ in range(int(3 / dt)):
+        b.step(dt, [], 0.0)
+    assert abs(b.vel[2]) < 1e-3 and abs(b.omega) < 1e-2
+    assert abs(b.centre[2] - 0.02) < 2e-3 and abs(math.remainder(b.phi, math.pi / 2)) < 0.02  # flat on a face
