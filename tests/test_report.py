@@ -28,5 +28,10 @@ def test_reproduce_writes_every_number(tmp_path, capsys):
     assert ws["box"]["verified_off_grid"]
     for fig in data["figures"]:
         assert (tmp_path / "workspace").exists() and fig.endswith(".png")
-    assert data["pending"]  # sections not done are named, not filled in
+    for name in ("surface", "pick"):
+        d = data["demos"][name]
+        assert d["first_contact_s"] is not None
+        for v in (*d["peak_desired"].values(), *d["peak_achieved"].values()):
+            assert math.isfinite(v)
+    assert any(f.endswith("demo_pick.png") for f in data["figures"])
     assert (tmp_path / "report.txt").read_text().startswith("origami-haptics reproduction")

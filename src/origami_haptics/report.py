@@ -35,9 +35,7 @@ PAPER_FORCES = {
 }
 
 #: Sections of the paper not yet regenerated, with the issue that adds each.
-PENDING = {
-    "VR demos (Figs. 6 and 7)": "issue 5",
-}
+PENDING: dict[str, str] = {}
 
 # DEVICE_FACTS §6, derived from §1.
 _REFERENCE = [
@@ -58,6 +56,7 @@ class Reproduction:
     forces: dict[str, Any]
     workspace: dict[str, Any] = field(default_factory=dict)
     bandwidth: dict[str, Any] = field(default_factory=dict)
+    demos: dict[str, Any] = field(default_factory=dict)
     figures: list[str] = field(default_factory=list)
     pending: dict[str, str] = field(default_factory=dict)
 
@@ -70,6 +69,7 @@ class Reproduction:
                 "forces": self.forces,
                 "workspace": self.workspace,
                 "bandwidth": self.bandwidth,
+                "demos": self.demos,
                 "figures": self.figures,
                 "pending": self.pending,
             },
@@ -139,6 +139,31 @@ def _forces(model: DeviceModel) -> dict[str, Any]:
     return out
 
 
+def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> dict[str, Any]:
+    """Run both VR demos; per demo the peak desired and achieved wrench and the time of first contact."""
+    from .demos import run_pick_demo, run_surface_demo, write_log
+
+    out: dict[str, Any] = {}
+    for run in (run_surface_demo, run_pick_demo):
+        res = run(model)
+        peak_d = np.max(np.abs(res.desired), axis=0)
+        peak_a = np.max(np.abs(res.achieved), axis=0)
+        touch = res.t[np.argmax(res.desired[:, 2] > 0.05)] if np.any(res.desired[:, 2] > 0.05) else None
+        out[res.name] = {
+            "peak_desired": {"Fx_N": peak_d[0], "Fy_N": peak_d[1], "Fz_N": peak_d[2], "Mz_Nmm": peak_d[3] * 1e3},
+            "peak_achieved": {"Fx_N": peak_a[0], "Fy_N": peak_a[1], "Fz_N": peak_a[2], "Mz_Nmm": peak_a[3] * 1e3},
+            "first_contact_s": None if touch is None else float(touch),
+            "render_us_per_tick": res.render_seconds / res.t.size * 1e6,
+            "phases": [[a, b, lab] for a, b, lab in res.phases],
+        }
+        if out_dir is not None:
+            from .demo_plots import save_demo_figures
+
+            figures.extend(str(p) for p in save_demo_figures(res, out_dir / "demos"))
+            write_log(res, out_dir / "demos" / f"demo_{res.name}.csv")
+    return out
+
+
 def quick_bandwidth_protocol():  # noqa: ANN201 - experiments.BandwidthProtocol
     """The bandwidth protocol of ``--quick``: 7 of the paper's frequencies, one sweep."""
     from .experiments import BandwidthProtocol
@@ -182,6 +207,7 @@ def reproduce(
         fig.savefig(out_dir / "bandwidth" / "bode.png", dpi=110)
         plt.close(fig)
         figures.append(str(out_dir / "bandwidth" / "bode.png"))
+    demos = _demos(model, out_dir, figures)
     return Reproduction(
         model_name=model.name,
         specification=_spec(model),
@@ -189,6 +215,7 @@ def reproduce(
         forces=_forces(model),
         workspace=summary,
         bandwidth=bandwidth,
+        demos=demos,
         figures=figures,
         pending=dict(PENDING),
     )
@@ -253,8 +280,16 @@ def write_text_report(rep: Reproduction) -> str:
             f"at {pd['slow_pole_hz']:.1f} Hz; the paper's lower cut-off and its resonance peaks point to pin-joint "
             "friction and origami compliance, which the model leaves out by default)"
         )
-    lines += ["", "Not yet regenerated (no numbers shown until the analysis exists):"]
-    lines += [f"  - {k}: {v}" for k, v in rep.pending.items()]
+    for name, d in rep.demos.items():
+        fig = {"surface": "Fig. 6", "pick": "Fig. 7"}.get(name, "")
+        pd_, pa = d["peak_desired"], d["peak_achieved"]
+        lines += ["", f"VR demo '{name}' ({fig}) — through rendering, control and the simulated device"]
+        lines.append(f"  first contact at {d['first_contact_s']:.2f} s; phases: " + "; ".join(f"{a:g}-{b:g} s {lab}" for a, b, lab in d["phases"]))
+        lines.append("  peak |desired| / |achieved|: " + ", ".join(
+            f"{k} {pd_[k]:.2f}/{pa[k]:.2f}" for k in ("Fx_N", "Fy_N", "Fz_N", "Mz_Nmm")))
+    if rep.pending:
+        lines += ["", "Not yet regenerated (no numbers shown until the analysis exists):"]
+        lines += [f"  - {k}: {v}" for k, v in rep.pending.items()]
     return "\n".join(lines)
 
 
