@@ -221,3 +221,78 @@ def test_dropped_block_comes_to_rest():
         b.step(dt, [], 0.0)
     assert abs(b.vel[2]) < 1e-3 and abs(b.omega) < 1e-2
     assert abs(b.centre[2] - 0.02) < 2e-3 and abs(math.remainder(b.phi, math.pi / 2)) < 0.02  # flat on a face
+
+
+def test_scene_files(tmp_path):
+    from origami_haptics.rendering import load_scene
+
+    toml = tmp_path / "s.toml"
+    toml.write_text('[[objects]]\ntype = "box"\ncentre = [0, 0, -0.02]\nhalf_extents = [0.06, 0.06, 0.02]\n'
+                    'stiffness = 500.0\nstatic_friction = 2.0\ndynamic_friction = 1.8\n\n'
+                    '[[objects]]\ntype = "sphere"\ncentre = [0.03, 0, 0.01]\nradius = 0.01\n')
+    sc = load_scene(toml)
+    assert len(sc.objects) == 2 and sc.objects[0].material.static_friction == 2.0
+    js = tmp_path / "s.json"
+    js.write_text('{"objects": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]}]}')
+    assert isinstance(load_scene(js).objects[0], Plane)
+    for text, fragment in [
+        ('{"objects": [{"type": "cone"}]}', "unknown type 'cone'"),
+        ('{"objects": [{"type": "sphere", "centre": [0, 0, 0], "radius": 0.01, "stiffnes": 1}]}', "unknown key(s) ['stiffnes']"),
+        ('{"objects": [{"type": "sphere", "centre": [0, 0, 0], "radius": 0.01, "stiffness": -5}]}', "stiffness must be"),
+        ('{"objects": [{"type": "sphere", "centre": [0, 0, NaN], "radius": 0.01}]}', "finite"),
+        ('{"objects": []}', "non-empty list"),
+        ('{"objects": [', "not valid JSON"),
+    ]:
+        js.write_text(text)
+        with pytest.raises(ValueError) as info:
+            load_scene(js)
+        assert fragment in str(info.value) and str(js) in str(info.value)
+
+
+def test_recorded_tracker_file_drives_the_demo(model, tmp_path):
+    from origami_haptics.demos import load_finger_trajectory
+
+    t = np.arange(0, 2.0, 1 / 80)  # a trakSTAR-like 80 Hz recording: down onto the block, slide along y
+    z = 0.014 - 0.008 * np.clip(t / 0.8, 0, 1)
+    y = 0.005 * np.clip(t - 1.0, 0, 1)
+    rows = ["t,x,y,z,qw,qx,qy,qz"] + [f"{a},{0.0},{b},{c},1,0,0,0" for a, b, c in zip(t, y, z)]
+    f = tmp_path / "track.csv"
+    f.write_text("\n".join(rows) + "\n")
+    traj = load_finger_trajectory(f, model.controller.rate)
+    assert traj[1].shape[0] == pytest.approx(1.9875 * model.controller.rate, abs=2)
+    res = run_surface_demo(model, trajectory=traj)
+    assert res.desired[-1, 2] > 0.5 and np.all(np.isfinite(res.achieved))
+    # no spike: per tick the rendered force changes by at most stiffness × finger step, plus the drop from the
+    # static to the dynamic cone when the contact starts to slip, (μs − μd) F_n
+    step = np.max(np.linalg.norm(np.diff(traj[1], axis=0), axis=1))
+    slip_drop = (2.0 - 1.8) * np.max(res.rendered[:, 2])
+    assert np.max(np.abs(np.diff(res.rendered[:, :3], axis=0))) <= 500.0 * step * 3 + slip_drop * 1.01
+
+
+@pytest.mark.parametrize(
+    "rows, fragment",
+    [
+        (["0,0,0,0.02,1,0,0,0", "0,0,0,0.02,1,0,0,0"], "repeated time stamp"),
+        (["0.1,0,0,0.02,1,0,0,0", "0.05,0,0,0.02,1,0,0,0"], "goes backward"),
+        (["0,0,0,0.02,1,0,0,0", "0.5,0,0,0.02,1,0,0,0"], "gap of 0.500 s"),
+        (["0,0,0,0.02,0,0,0,0", "0.01,0,0,0.02,1,0,0,0"], "zero quaternion"),
+        (["0,0,0,nan,1,0,0,0", "0.01,0,0,0.02,1,0,0,0"], "finite"),
+        (["0,0,0,0.02,1,0,0"], "expected 8 values"),
+    ],
+)
+def test_bad_tracker_files(model, tmp_path, rows, fragment):
+    from origami_haptics.demos import load_finger_trajectory
+
+    f = tmp_path / "bad.csv"
+    f.write_text("\n".join(rows) + "\n")
+    with pytest.raises(ValueError, match=fragment):
+        load_finger_trajectory(f, model.controller.rate)
+
+
+def test_gaps_can_be_bridged(model, tmp_path):
+    from origami_haptics.demos import load_finger_trajectory
+
+    f = tmp_path / "gap.csv"
+    f.write_text("0,0,0,0.02,1,0,0,0\n0.5,0,0.01,0.02,1,0,0,0\n")
+    t, pos, R = load_finger_trajectory(f, 100.0, allow_gaps=True)
+    assert np.all(np.diff(pos[:, 1]) >= 0) and np.max(np.diff(pos[:, 1])) < 0.0003

@@ -379,8 +379,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from .demos import run_pick_demo, run_surface_demo, write_log
 
     model = _load(args)
-    run = {"surface": run_surface_demo, "pick": run_pick_demo}[args.which]
-    res = run(model, feedforward=args.feedforward)
+    if args.tracker:
+        if args.which != "surface":
+            raise OrigamiHapticsError("--tracker drives the surface demo (the pick demo needs two fingers)")
+        from .demos import load_finger_trajectory
+
+        try:
+            traj = load_finger_trajectory(args.tracker, model.controller.rate, allow_gaps=args.allow_gaps)
+        except ValueError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
+        res = run_surface_demo(model, feedforward=args.feedforward, trajectory=traj)
+    else:
+        run = {"surface": run_surface_demo, "pick": run_pick_demo}[args.which]
+        res = run(model, feedforward=args.feedforward)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figs = save_demo_figures(res, out)
@@ -544,6 +555,8 @@ def build_parser() -> argparse.ArgumentParser:
     pd = sub.add_parser("demo", help="the paper's VR demos (Figs. 6 and 7) through the whole stack on the simulated device")
     pd.add_argument("which", choices=("surface", "pick"), help="surface: touch, shear, twist; pick: pick up and release a block")
     pd.add_argument("--feedforward", action="store_true", help="add Jᵀ feed-forward currents to the position control")
+    pd.add_argument("--tracker", metavar="CSV", help="recorded fingertip: t, x, y, z [m], qw, qx, qy, qz (surface demo)")
+    pd.add_argument("--allow-gaps", action="store_true", help="bridge tracker gaps longer than 50 ms by interpolation")
     pd.add_argument("--out", default="ohd-out/demos", metavar="DIR", help="output folder")
     common(pd)
     pd.set_defaults(func=_cmd_demo)

@@ -40,7 +40,7 @@ if TYPE_CHECKING:
     from .model import DeviceModel
 
 __all__ = ["DemoResult", "surface_script", "run_surface_demo", "pick_script", "run_pick_demo", "GraspedBlock",
-           "device_wrench_limits", "write_log"]
+           "device_wrench_limits", "write_log", "load_finger_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -125,17 +125,76 @@ def surface_script(rate: float, depth: float = 0.002, shear: float = 0.008, twis
     return t, pos, R, phases, snaps
 
 
+def load_finger_trajectory(path, rate: float, *, max_gap: float = 0.05, allow_gaps: bool = False):  # noqa: ANN001, ANN201
+    """A recorded fingertip trajectory, resampled to ``rate`` [Hz]: (t, positions (n, 3) [m], rotations (n, 3, 3)).
+
+    CSV columns t [s], x, y, z [m], qw, qx, qy, qz (a header row is optional). Time stamps must increase strictly
+    (a repeated or backward stamp is an error naming its row); a gap longer than ``max_gap`` is an error unless
+    ``allow_gaps``, in which case it is bridged by linear interpolation of the position and slerp of the
+    orientation, so the rendered force changes continuously across it (no spike).
+    """
+    from pathlib import Path
+
+    from scipy.spatial.transform import Rotation, Slerp
+
+    p = Path(path)
+    try:
+        lines = p.read_text(encoding="utf-8-sig").splitlines()
+    except OSError as exc:
+        raise ValueError(f"cannot read tracker file {p}: {exc.strerror or exc}") from None
+    rows = []
+    for no, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        cells = [c.strip() for c in line.split(",")]
+        try:
+            vals = [float(c) for c in cells]
+        except ValueError:
+            if no == 1:
+                continue  # header
+            raise ValueError(f"{p}, row {no}: expected 8 numbers (t, x, y, z, qw, qx, qy, qz), got {cells}") from None
+        if len(vals) != 8:
+            raise ValueError(f"{p}, row {no}: expected 8 values (t, x, y, z, qw, qx, qy, qz), got {len(vals)}")
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"{p}, row {no}: values must be finite")
+        if rows:
+            dt = vals[0] - rows[-1][0]
+            if dt == 0:
+                raise ValueError(f"{p}, row {no}: repeated time stamp {vals[0]:g} s")
+            if dt < 0:
+                raise ValueError(f"{p}, row {no}: time stamp {vals[0]:g} s goes backward (previous {rows[-1][0]:g} s)")
+            if dt > max_gap and not allow_gaps:
+                raise ValueError(f"{p}, row {no}: gap of {dt:.3f} s (more than {max_gap:g} s); pass allow_gaps to bridge it")
+        q = np.array(vals[4:8])
+        if np.linalg.norm(q) < 1e-9:
+            raise ValueError(f"{p}, row {no}: zero quaternion")
+        rows.append(vals)
+    if len(rows) < 2:
+        raise ValueError(f"{p}: at least two samples are needed")
+    a = np.array(rows)
+    t = np.arange(a[0, 0], a[-1, 0], 1.0 / rate)
+    pos = np.column_stack([np.interp(t, a[:, 0], a[:, k]) for k in (1, 2, 3)])
+    rot = Rotation.from_quat(a[:, [5, 6, 7, 4]])  # scipy wants (x, y, z, w)
+    R = Slerp(a[:, 0], rot)(t).as_matrix()
+    return t - t[0], pos, R
+
+
 def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None, substeps: int = 4,
-                     feedforward: bool = False) -> DemoResult:
+                     feedforward: bool = False, trajectory=None) -> DemoResult:  # noqa: ANN001
     """Run the surface demo through rendering, command mapping, control and the simulated plant.
 
+    ``trajectory`` (t, positions, rotations) replaces the scripted finger, e.g. from :func:`load_finger_trajectory`.
     ``feedforward`` adds the Jᵀ feed-forward currents of the desired wrench to the PID (the authors' system used
     position control only: with it off, the proportional loop gives way under the pad's load).
     """
     import time
 
     rate = model.controller.rate
-    t, pos, rot, phases, snaps = surface_script(rate)
+    if trajectory is None:
+        t, pos, rot, phases, snaps = surface_script(rate)
+    else:
+        t, pos, rot = trajectory
+        phases, snaps = [], [(float(t[-1]) * f, f"{f:.0%}") for f in (0.25, 0.5, 0.75)]
     material = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
     scene = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=material, name="block"),))
     frames = frames or FingerFrames()

@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Material", "Plane", "Sphere", "Box", "Scene", "ContactState", "FingerContact", "RenderOutput", "twist_about"]
+__all__ = ["Material", "Plane", "Sphere", "Box", "Scene", "ContactState", "FingerContact", "RenderOutput", "twist_about",
+           "scene_from_dict", "load_scene"]
 
 
 @dataclass(frozen=True)
@@ -512,3 +513,69 @@ class FingerContact:
                 st.twist_sliding = False
             torque = k_t * diff
         return RenderOutput(force, torque, n, proxy.copy(), depth, st.sliding, st.twist_sliding, True)
+
+
+# ----------------------------------------------------------------------------------------------- scene files
+
+_SHAPES = {"plane": Plane, "sphere": Sphere, "box": Box}
+_MATERIAL_KEYS = {"stiffness", "static_friction", "dynamic_friction", "damping"}
+
+
+def scene_from_dict(data: dict, source: str = "scene") -> Scene:
+    """Build a scene from plain data (what a TOML or JSON scene file holds)::
+
+        [[objects]]
+        type = "box"            # plane | sphere | box
+        centre = [0.0, 0.0, -0.02]
+        half_extents = [0.06, 0.06, 0.02]
+        stiffness = 500.0       # N/m; static_friction, dynamic_friction, damping likewise
+        static_friction = 2.0
+        dynamic_friction = 1.8
+
+    SI units. Unknown types or keys, negative stiffness or friction, non-finite values: ValueError naming the
+    object and the key.
+    """
+    if not isinstance(data, dict) or not isinstance(data.get("objects"), list) or not data["objects"]:
+        raise ValueError(f"{source}: a scene needs a non-empty list 'objects'")
+    objs = []
+    for i, spec in enumerate(data["objects"]):
+        where = f"{source}: object {i}"
+        if not isinstance(spec, dict):
+            raise ValueError(f"{where} must be a table")
+        kind = spec.get("type")
+        if kind not in _SHAPES:
+            raise ValueError(f"{where}: unknown type {kind!r}; known: {sorted(_SHAPES)}")
+        cls = _SHAPES[kind]
+        geom_keys = {f for f in cls.__dataclass_fields__ if not f.startswith("_")} - {"material", "rotation"}
+        unknown = set(spec) - geom_keys - _MATERIAL_KEYS - {"type"}
+        if unknown:
+            raise ValueError(f"{where} ({kind}): unknown key(s) {sorted(unknown)}")
+        try:
+            mat = Material(**{k: spec[k] for k in _MATERIAL_KEYS if k in spec})
+            geom = {k: spec[k] for k in geom_keys if k in spec}
+            for k, v in geom.items():
+                if isinstance(v, list):
+                    geom[k] = tuple(v)
+            geom.setdefault("name", f"{kind}{i}")
+            objs.append(cls(material=mat, **geom))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where} ({kind}): {exc}") from None
+    return Scene(tuple(objs))
+
+
+def load_scene(path) -> Scene:  # noqa: ANN001 - str or Path
+    """Read a scene from a ``.toml`` or ``.json`` file (see :func:`scene_from_dict`)."""
+    import json
+    import tomllib
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"cannot read scene file {p}: {exc.strerror or exc}") from None
+    try:
+        data = json.loads(raw) if p.suffix.lower() == ".json" else tomllib.loads(raw.decode("utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"scene file {p} is not valid {'JSON' if p.suffix.lower() == '.json' else 'TOML'}: {exc}") from None
+    return scene_from_dict(data, str(p))
