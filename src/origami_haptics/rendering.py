@@ -204,25 +204,33 @@ class Box:
 
     def enter(self, a: np.ndarray, u: np.ndarray, length: float, r: float) -> float | None:
         """Slab test on the box grown by r along its axes, then, in an edge or corner region (where the grown box
-        is rounded), sphere tracing on the exact distance from there."""
-        R = self._R
-        pa = R.T @ (a - self._c)
-        pu = R.T @ u
-        h = self._h + r
+        is rounded), sphere tracing on the exact distance from there. Scalar arithmetic: this is the hot path."""
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._Rf
+        c0, c1, c2 = self._cf
+        a0, a1, a2 = a.tolist()
+        u0, u1, u2 = u.tolist()
+        d0, d1, d2 = a0 - c0, a1 - c1, a2 - c2
+        pa = (r00 * d0 + r10 * d1 + r20 * d2, r01 * d0 + r11 * d1 + r21 * d2, r02 * d0 + r12 * d1 + r22 * d2)
+        pu = (r00 * u0 + r10 * u1 + r20 * u2, r01 * u0 + r11 * u1 + r21 * u2, r02 * u0 + r12 * u1 + r22 * u2)
+        hf = self._hf
         t0, t1 = 0.0, length
         for k in range(3):
+            h = hf[k] + r
             if abs(pu[k]) < 1e-15:
-                if abs(pa[k]) > h[k]:
+                if abs(pa[k]) > h:
                     return None
                 continue
-            ta, tb = (-h[k] - pa[k]) / pu[k], (h[k] - pa[k]) / pu[k]
+            ta, tb = (-h - pa[k]) / pu[k], (h - pa[k]) / pu[k]
             if ta > tb:
                 ta, tb = tb, ta
-            t0, t1 = max(t0, ta), min(t1, tb)
+            if ta > t0:
+                t0 = ta
+            if tb < t1:
+                t1 = tb
             if t0 > t1:
                 return None
-        x = pa + t0 * pu
-        if np.count_nonzero(np.abs(x) > self._h) <= 1:
+        outside = sum(1 for k in range(3) if abs(pa[k] + t0 * pu[k]) > hf[k])
+        if outside <= 1:
             d, n = self.sdf(a + t0 * u)
             return t0 if float(n @ u) < 0 or d - r < -1e-12 else None
         t = t0
