@@ -207,9 +207,7 @@ def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None
     t0 = time.perf_counter()
     for k in range(n):
         out = contact.update(pos[k], rot[k])
-        R_dev = frames.world_from_device(rot[k])
-        rendered[k, :3] = R_dev.T @ out.force
-        rendered[k, 3] = float((R_dev.T @ (out.torque_normal * out.normal))[2])
+        rendered[k] = frames.wrench_to_device(out.force, out.torque_normal * out.normal, rot[k], validate=False)
         proxy[k], in_contact[k], sliding[k] = out.proxy, out.in_contact, out.sliding
     render_seconds = time.perf_counter() - t0
     return _through_device(model, "surface", t, pos, proxy, rendered, in_contact, sliding, phases, snaps, scene,
@@ -364,9 +362,7 @@ def run_pick_demo(model: "DeviceModel", *, feedforward: bool = False, friction: 
         R_delta = _ry(block.phi - phi_old)
         for fc, sgn in ((fi, 1.0), (ft, -1.0)):
             fc.carry(c_old, block.centre, R_delta, sgn * (block.phi - phi_old))
-        Rd = frames.world_from_device(R_index)
-        rendered[k, :3] = Rd.T @ oi.force
-        rendered[k, 3] = float((Rd.T @ (oi.torque_normal * oi.normal))[2])
+        rendered[k] = frames.wrench_to_device(oi.force, oi.torque_normal * oi.normal, R_index, validate=False)
         proxy[k], in_contact[k], sliding[k] = oi.proxy, oi.in_contact, oi.sliding
         block_pose[k] = [*block.centre, block.phi]
     render_seconds = time.perf_counter() - t0

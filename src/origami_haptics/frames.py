@@ -68,9 +68,13 @@ class FingerFrames:
         the caller has already validated: this runs every haptic tick)."""
         return world_R_fingertip @ self.fingertip_from_device.R
 
-    def wrench_to_device(self, force_world: np.ndarray, torque_world: np.ndarray, world_R_fingertip: np.ndarray) -> np.ndarray:
-        """(Fx, Fy, Fz, Mz) in the device frame from a force and torque on the finger in world coordinates."""
-        Rd = self.world_from_device(_rot(world_R_fingertip))
+    def wrench_to_device(self, force_world: np.ndarray, torque_world: np.ndarray, world_R_fingertip: np.ndarray,
+                         *, validate: bool = True) -> np.ndarray:
+        """(Fx, Fy, Fz, Mz) in the device frame from a force and torque on the finger in world coordinates.
+
+        ``validate=False`` skips the rotation check, for the haptic loop where the orientation is already checked.
+        """
+        Rd = self.world_from_device(_rot(world_R_fingertip) if validate else world_R_fingertip)
         f = Rd.T @ np.asarray(force_world, dtype=float)
         m = Rd.T @ np.asarray(torque_world, dtype=float)
         return np.array([f[0], f[1], f[2], m[2]])
