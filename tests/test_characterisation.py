@@ -156,3 +156,17 @@ def test_pipeline_on_the_simulated_device_with_a_misaligned_tracker(model):
     ours = frequency_response(t, traj, poses, seg)
     truth = frequency_response(t, traj, run.pose, seg)
     assert ours.magnitude_db[2, 0] == pytest.approx(truth.magnitude_db[2, 0], abs=0.05)
+
+
+def test_cli_force_table(tmp_path, capsys):
+    from origami_haptics.cli import main
+
+    peaks = [(0, [1.0, 1.1]), (0, [-1.0, -1.05]), (1, [1.2, 1.3]), (1, [-1.6, -1.7]), (2, [1.4, 1.3])]
+    f = _force_csv(tmp_path, peaks, [0.005, 0.006, -0.008, -0.0085])
+    assert main(["force-table", str(f), "--json"]) == 0
+    import json
+
+    data = json.loads(capsys.readouterr().out)
+    assert data["+x"]["mean"] == pytest.approx(1.05, abs=1e-6) and data["theta-"]["mean"] == pytest.approx(-8.25, abs=1e-3)
+    f.write_text("Time,Fx\n0,1\n")
+    assert main(["force-table", str(f)]) == 1

@@ -34,4 +34,15 @@ def test_reproduce_writes_every_number(tmp_path, capsys):
         for v in (*d["peak_desired"].values(), *d["peak_achieved"].values()):
             assert math.isfinite(v)
     assert any(f.endswith("demo_pick.png") for f in data["figures"])
+    # the flat list: every number the paper also has, each finite, with the paper's value, difference and a reason
+    rows = data["comparisons"]
+    sections = {r["section"] for r in rows}
+    assert {"Table I", "Table II", "Fig. 5 workspace", "Fig. 4 bandwidth"} <= sections
+    for r in rows:
+        assert math.isfinite(r["model"]) and math.isfinite(r["paper"])
+        assert math.isclose(r["difference"], r["model"] - r["paper"], abs_tol=1e-12)
+        assert r["explanation"]
+    page = (tmp_path / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 5
+    assert "http://" not in page and "https://" not in page  # opens offline: nothing fetched
     assert (tmp_path / "report.txt").read_text().startswith("origami-haptics reproduction")

@@ -1,9 +1,10 @@
 """``ohd reproduce``: regenerate the paper's results from the model, next to the paper's numbers.
 
-Sections available now: the specification table (paper Table I) from the model, the kinematics checks
-(DEVICE_FACTS §6 reference poses through IK, FK and the four-bar), and the predicted force capability next to
-the paper's measured Table II. The workspace (Fig. 5), bandwidth (Fig. 4) and VR demos (Figs. 6-7) are listed
-as pending until their analyses exist; no number is shown for them.
+Sections: the specification table (paper Table I) from the model; the kinematics checks (DEVICE_FACTS §6
+reference poses through IK, FK and the four-bar); the predicted force capability next to the measured Table II;
+the workspace (Fig. 5 and its numbers); the bandwidth experiment on the simulated device (Fig. 4); both VR demos
+(Figs. 6 and 7). Written as ``results.json`` (every number, and a flat ``comparisons`` list of model vs paper with
+the difference and what explains it), ``report.txt`` and an offline ``report.html`` with the figures embedded.
 """
 
 from __future__ import annotations
@@ -60,9 +61,41 @@ class Reproduction:
     figures: list[str] = field(default_factory=list)
     pending: dict[str, str] = field(default_factory=dict)
 
+    def comparisons(self) -> list[dict[str, Any]]:
+        """Every number that has a counterpart in the paper: model, paper, difference, unit, explanation."""
+        rows: list[dict[str, Any]] = []
+
+        def add(section, quantity, model, paper, unit, why):  # noqa: ANN001
+            rows.append({"section": section, "quantity": quantity, "model": float(model), "paper": float(paper),
+                         "difference": float(model) - float(paper), "unit": unit, "explanation": why})
+
+        for s in self.specification:
+            add("Table I", s["item"], s["model"], s["paper"], "",
+                "the model uses the exact gear ratio 57.385; the paper rounds to 57" if "ratio" in s["item"]
+                else "the model is built from these numbers")
+        for label, table in self.forces.items():
+            if label == "note":
+                continue
+            for k, v in table.items():
+                add("Table II", f"max force {k} at the {label} pose", v["model"], v["paper_mean"], v["unit"],
+                    "rigid, frictionless model at the amplifier's 0.1 A limit; the paper does not give its pose")
+        for c in self.workspace.get("paper_comparison", []):
+            why = c["note"] or "constraints and grid of the paper unstated; no leg-finger collisions or compliance in the model"
+            add("Fig. 5 workspace", c["quantity"], c["model"], c["paper"], c["unit"], why)
+        b = self.bandwidth
+        if b:
+            pd = b["pd_loop"]
+            oc = b["overall_cutoff_hz"] if b["overall_cutoff_hz"] is not None else b["highest_frequency_hz"]
+            add("Fig. 4 bandwidth", f"overall −3 dB cut-off ({b['limiting_dof']})" + (" (above the range)" if b["overall_cutoff_hz"] is None else ""),
+                oc, b["paper"]["overall_cutoff_hz"], "Hz",
+                f"PD on the reflected rotor inertia, ζ = {pd['damping_ratio']:.2f}, slow pole {pd['slow_pole_hz']:.1f} Hz; "
+                "no pin-joint friction or origami compliance in the model")
+        return rows
+
     def to_json(self) -> str:
         return json.dumps(
             {
+                "comparisons": self.comparisons(),
                 "model": self.model_name,
                 "specification": self.specification,
                 "kinematics": self.kinematics,
@@ -293,10 +326,13 @@ def write_text_report(rep: Reproduction) -> str:
     return "\n".join(lines)
 
 
-def save(rep: Reproduction, out_dir: Path) -> list[Path]:  # noqa: D103
-    """Write ``results.json`` and ``report.txt`` into ``out_dir``."""
+def save(rep: Reproduction, out_dir: Path) -> list[Path]:
+    """Write ``results.json``, ``report.txt`` and ``report.html`` into ``out_dir``."""
+    from .report_html import write_html
+
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = [out_dir / "results.json", out_dir / "report.txt"]
+    paths = [out_dir / "results.json", out_dir / "report.txt", out_dir / "report.html"]
     paths[0].write_text(rep.to_json(), encoding="utf-8")
     paths[1].write_text(write_text_report(rep) + "\n", encoding="utf-8")
+    write_html(rep, paths[2])
     return paths
