@@ -296,3 +296,38 @@ def test_gaps_can_be_bridged(model, tmp_path):
     f.write_text("0,0,0,0.02,1,0,0,0\n0.5,0,0.01,0.02,1,0,0,0\n")
     t, pos, R = load_finger_trajectory(f, 100.0, allow_gaps=True)
     assert np.all(np.diff(pos[:, 1]) >= 0) and np.max(np.diff(pos[:, 1])) < 0.0003
+
+
+def test_mesh_renders_like_the_analytic_box(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    from origami_haptics.rendering import Mesh
+
+    tm = trimesh.creation.box(extents=(0.06, 0.06, 0.04))
+    tm.apply_translation([0, 0, -0.02])
+    path = tmp_path / "block.stl"
+    tm.export(path)
+    mesh = Mesh.load(path, MAT)  # loaded by the mesh library, not parsed here
+    box = Box((0, 0, -0.02), (0.03, 0.03, 0.02), material=MAT)
+    fm = FingerContact(Scene((mesh,)), [0.0, 0.0, 0.02])
+    fb = FingerContact(Scene((box,)), [0.0, 0.0, 0.02])
+    path_pts = [[0.01, 0, z] for z in np.linspace(0.02, 0.005, 8)] + [[0.01, y, 0.005] for y in np.linspace(0, 0.01, 8)]
+    for x in path_pts:
+        a, b = fm.update(x), fb.update(x)
+        assert a.force == pytest.approx(b.force, abs=1e-6)
+    # over the edge of the top face: outside the mesh and inside the friction cone at every tick
+    for k in range(8):
+        a = fm.update([0.028 + 0.002 * k, 0.0, 0.004])
+        d, _, _ = fm.scene.nearest(a.proxy)
+        assert d >= R8 - 1e-7
+        if a.in_contact and a.normal_force > 0:
+            assert a.tangential_force <= MAT.static_friction * a.normal_force * (1 + 1e-6)
+    from origami_haptics.rendering import load_scene
+
+    scene_file = tmp_path / "scene.toml"
+    scene_file.write_text('[[objects]]\ntype = "mesh"\nfile = "block.stl"\nstiffness = 500.0\n')
+    assert isinstance(load_scene(scene_file).objects[0], Mesh)
+    open_mesh = trimesh.Trimesh(tm.vertices, tm.faces[:-1])
+    bad = tmp_path / "open.stl"
+    open_mesh.export(bad)
+    with pytest.raises(ValueError, match="not closed"):
+        Mesh.load(bad)

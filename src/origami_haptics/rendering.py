@@ -24,11 +24,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 __all__ = ["Material", "Plane", "Sphere", "Box", "Scene", "ContactState", "FingerContact", "RenderOutput", "twist_about",
-           "scene_from_dict", "load_scene"]
+           "scene_from_dict", "load_scene", "Mesh"]
 
 
 @dataclass(frozen=True)
@@ -529,7 +530,7 @@ _SHAPES = {"plane": Plane, "sphere": Sphere, "box": Box}
 _MATERIAL_KEYS = {"stiffness", "static_friction", "dynamic_friction", "damping"}
 
 
-def scene_from_dict(data: dict, source: str = "scene") -> Scene:
+def scene_from_dict(data: dict, source: str = "scene", base_dir: Path | None = None) -> Scene:
     """Build a scene from plain data (what a TOML or JSON scene file holds)::
 
         [[objects]]
@@ -540,8 +541,9 @@ def scene_from_dict(data: dict, source: str = "scene") -> Scene:
         static_friction = 2.0
         dynamic_friction = 1.8
 
-    SI units. Unknown types or keys, negative stiffness or friction, non-finite values: ValueError naming the
-    object and the key.
+    A ``type = "mesh"`` object names a closed mesh ``file`` (relative to the scene file) and an optional ``scale``
+    to metres. SI units. Unknown types or keys, negative stiffness or friction, non-finite values: ValueError
+    naming the object and the key.
     """
     if not isinstance(data, dict) or not isinstance(data.get("objects"), list) or not data["objects"]:
         raise ValueError(f"{source}: a scene needs a non-empty list 'objects'")
@@ -551,8 +553,21 @@ def scene_from_dict(data: dict, source: str = "scene") -> Scene:
         if not isinstance(spec, dict):
             raise ValueError(f"{where} must be a table")
         kind = spec.get("type")
+        if kind == "mesh":
+            bad = set(spec) - {"type", "file", "scale", "name"} - _MATERIAL_KEYS
+            if bad or "file" not in spec:
+                raise ValueError(f"{where} (mesh): needs 'file' (and optional scale, name, material keys); unknown {sorted(bad)}")
+            try:
+                mat = Material(**{k: spec[k] for k in _MATERIAL_KEYS if k in spec})
+                mfile = Path(spec["file"])
+                if not mfile.is_absolute() and base_dir is not None:
+                    mfile = base_dir / mfile
+                objs.append(Mesh.load(mfile, mat, float(spec.get("scale", 1.0))))
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{where} (mesh): {exc}") from None
+            continue
         if kind not in _SHAPES:
-            raise ValueError(f"{where}: unknown type {kind!r}; known: {sorted(_SHAPES)}")
+            raise ValueError(f"{where}: unknown type {kind!r}; known: {sorted(_SHAPES) + ['mesh']}")
         cls = _SHAPES[kind]
         geom_keys = {f for f in cls.__dataclass_fields__ if not f.startswith("_")} - {"material", "rotation"}
         unknown = set(spec) - geom_keys - _MATERIAL_KEYS - {"type"}
@@ -586,4 +601,138 @@ def load_scene(path) -> Scene:  # noqa: ANN001 - str or Path
         data = json.loads(raw) if p.suffix.lower() == ".json" else tomllib.loads(raw.decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"scene file {p} is not valid {'JSON' if p.suffix.lower() == '.json' else 'TOML'}: {exc}") from None
-    return scene_from_dict(data, str(p))
+    return scene_from_dict(data, str(p), p.parent)
+
+
+# ----------------------------------------------------------------------------------------------- triangle meshes
+
+
+def _closest_on_triangles(x: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """Closest point to each x (m, 3) on each triangle (A, B, C: (m, 3)) by the triangle's Voronoi regions
+    (Ericson, Real-Time Collision Detection, §5.1.5), vectorised over the triangles."""
+    ab, ac = B - A, C - A
+    ap, bp, cp = x - A, x - B, x - C
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        out = A + ab * (vb / denom)[:, None] + ac * (vc / denom)[:, None]  # inside the face
+        e = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        out = np.where(e[:, None], A + (d1 / (d1 - d3))[:, None] * ab, out)
+        e = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        out = np.where(e[:, None], A + (d2 / (d2 - d6))[:, None] * ac, out)
+        e = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
+        out = np.where(e[:, None], B + ((d4 - d3) / ((d4 - d3) + (d5 - d6)))[:, None] * (C - B), out)
+    out = np.where(((d1 <= 0) & (d2 <= 0))[:, None], A, out)
+    out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], B, out)
+    out = np.where(((d6 >= 0) & (d5 <= d6))[:, None], C, out)
+    return out
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A closed triangle mesh: vertices (n, 3) [m] and faces (m, 3) with outward winding; load files with
+    :meth:`load` (trimesh reads STL, OBJ, PLY…).
+
+    Distance: the closest point over all triangles (exact). Inside/outside: from the normal of the closest
+    triangle, exact for convex meshes including their edges and corners. Entry of a segment into the mesh grown by
+    r: the distance to one triangle along a line is a convex function of the line parameter, so per triangle a
+    golden-section search finds its minimum and a bisection the first point at distance r — vectorised over the
+    triangles, exact to 1e-9 of the segment. Brute force over all triangles: meant for the few hundred
+    triangles of a haptic scene, and slower than the analytic shapes.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    material: Material = field(default_factory=Material)
+    name: str = "mesh"
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.vertices, dtype=float)
+        f = np.asarray(self.faces)
+        if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
+            raise ValueError(f"mesh vertices must be finite (n, 3), got shape {v.shape}")
+        if f.ndim != 2 or f.shape[1] != 3 or f.size == 0 or f.min() < 0 or f.max() >= v.shape[0]:
+            raise ValueError("mesh faces must be (m, 3) indices into the vertices")
+        A, B, C = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+        n = np.cross(B - A, C - A)
+        area = np.linalg.norm(n, axis=1)
+        if np.any(area == 0):
+            raise ValueError("mesh has degenerate (zero-area) triangles")
+        for name, val in (("vertices", v), ("faces", f), ("_A", A), ("_B", B), ("_C", C), ("_N", n / area[:, None])):
+            object.__setattr__(self, name, val)
+
+    @classmethod
+    def load(cls, path, material: Material | None = None, scale: float = 1.0) -> "Mesh":  # noqa: ANN001
+        """Load a closed mesh file with trimesh; ``scale`` turns its units into metres."""
+        import trimesh
+
+        try:
+            m = trimesh.load(path, force="mesh")
+        except Exception as exc:  # noqa: BLE001 - trimesh raises many kinds
+            raise ValueError(f"cannot load mesh {path}: {exc}") from None
+        if not m.is_watertight:
+            raise ValueError(f"mesh {path} is not closed (watertight): inside and outside are undefined")
+        return cls(np.asarray(m.vertices) * scale, np.asarray(m.faces), material or Material(), Path(str(path)).stem)
+
+    def _dist(self, pts: np.ndarray) -> np.ndarray:
+        cp = _closest_on_triangles(pts, self._A, self._B, self._C)
+        d = pts - cp
+        return np.sqrt(np.einsum("ij,ij->i", d, d))
+
+    def sdf(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        x = np.asarray(x, dtype=float)
+        cp = _closest_on_triangles(np.broadcast_to(x, self._A.shape), self._A, self._B, self._C)
+        diff = x - cp
+        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        k = int(np.argmin(dist))
+        d = float(dist[k])
+        n = diff[k] / d if d > 0 else self._N[k]
+        if float(diff[k] @ self._N[k]) < 0:
+            return -d, -n
+        return d, n
+
+    def enter(self, a: np.ndarray, u: np.ndarray, length: float, r: float) -> float | None:
+        m = self._A.shape[0]
+        lo, hi = np.zeros(m), np.full(m, length)
+        g = (math.sqrt(5) - 1) / 2
+        # golden-section search for each triangle's closest approach along the segment (a convex function)
+        x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        f1 = self._dist(a + x1[:, None] * u)
+        f2 = self._dist(a + x2[:, None] * u)
+        for _ in range(60):
+            left = f1 < f2
+            f1_old = f2  # when the minimum is to the right, the old x2 becomes the new x1
+            hi = np.where(left, x2, hi)
+            lo = np.where(left, lo, x1)
+            x2n = np.where(left, x1, lo + g * (hi - lo))
+            x1n = np.where(left, hi - g * (hi - lo), x2)
+            f2 = np.where(left, f1, self._dist(a + x2n[:, None] * u))
+            f1 = np.where(left, self._dist(a + x1n[:, None] * u), f1_old)
+            x1, x2 = x1n, x2n
+            if float(np.max(hi - lo)) < 1e-9 * max(length, 1e-12):
+                break
+        tmin = (lo + hi) / 2
+        fmin = self._dist(a + tmin[:, None] * u)
+        f0 = self._dist(np.broadcast_to(a, self._A.shape))
+        cand = fmin <= r
+        if not np.any(cand):
+            return None
+        # already within r at the start (resting on the surface): a hit only if the segment heads closer
+        if np.any(cand & (f0 <= r + 1e-10)):
+            resting = cand & (f0 <= r + 1e-10)
+            if np.any(fmin[resting] < f0[resting] - 1e-10):
+                return 0.0
+            cand &= ~resting
+            if not np.any(cand):
+                return None
+        blo, bhi = np.zeros(m), tmin.copy()
+        for _ in range(60):
+            mid = (blo + bhi) / 2
+            inside = self._dist(a + mid[:, None] * u) <= r
+            bhi = np.where(inside, mid, bhi)
+            blo = np.where(inside, blo, mid)
+        t = float(np.min(np.where(cand, bhi, np.inf)))
+        return t if t <= length else None
