@@ -474,9 +474,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ohd",
-        description="origami-haptics: model, kinematics and statics of the 4-DoF origami fingertip haptic device. "
-        "Units on the command line: mm, degrees, N, N·mm.",
+        description="origami-haptics: model, kinematics, statics, workspace, simulated device and control, rendering "
+        "and the paper's experiments for the 4-DoF origami fingertip haptic device. Units on the command line: mm, "
+        "degrees, N, N·mm. Start with 'ohd reproduce'.",
     )
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"origami-haptics {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def common(sp: argparse.ArgumentParser, json_opt: bool = True) -> None:
