@@ -100,6 +100,22 @@ def main() -> int:
     t_bw = timeit.timeit(lambda: run_bandwidth(m, proto), number=1)
     runs = len(proto.dofs) * proto.sweeps * len(proto.frequencies)
     print(f"{'bandwidth protocol (' + str(runs) + ' runs)':<34}{t_bw:>13.1f} s     ≤ 60 s (4 DoF × 18 f × 3 sweeps)")
+    from origami_haptics.demos import run_surface_demo
+
+    run_surface_demo(m)
+    res = run_surface_demo(m)
+    print(f"{'rendering tick, surface demo':<34}{res.render_seconds / res.t.size * 1e6:>13.1f} µs    ≤ 100 µs")
+    from origami_haptics.hardware import Device, SimulatedBackend
+    from origami_haptics.runtime import RealTimeLoop
+
+    dev = Device(m, SimulatedBackend(m)).open()
+    dev.home()
+    dev.enable()
+    stats = RealTimeLoop(dev, lambda d, t: d.command_pose(neutral)).run(2.0 if args.quick else 10.0)
+    dev.close()
+    print(f"{'real-time loop, sim backend':<34}{stats.rate:>13.1f} Hz    1900 Hz; overruns {stats.overruns / stats.ticks:.2%} "
+          f"(≤ 0.1 %), jitter p50 {stats.jitter_p50 * 1e6:.0f} µs, p99 {stats.jitter_p99 * 1e6:.0f} µs (≤ 100 µs), "
+          f"max {stats.jitter_max * 1e6:.0f} µs, tick compute max {stats.max_compute * 1e6:.0f} µs")
     return 0
 
 
