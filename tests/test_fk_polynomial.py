@@ -6,7 +6,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import origami_haptics as oh
 from origami_haptics import _fk_coefficients
 from origami_haptics.kinematics import fk_polynomial
 

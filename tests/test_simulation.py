@@ -14,7 +14,6 @@ from origami_haptics.control import PID, PIDGains, PoseCommander, TaskBox, close
 from origami_haptics.experiments import BandwidthProtocol, pd_poles, run_bandwidth
 from origami_haptics.plant import SimulatedPlant
 
-from .conftest import mm_deg
 
 
 # ----------------------------------------------------------------------------------------------- actuators

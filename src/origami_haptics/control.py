@@ -28,10 +28,9 @@ from typing import TYPE_CHECKING
 import numba as nb
 import numpy as np
 
-from . import _kernels as K
 from ._checks import as_vectors
 from .actuators import dac_current
-from .plant import _PM, NSTATE, SimulatedPlant, plant_substeps
+from .plant import _PM, SimulatedPlant, plant_substeps
 
 if TYPE_CHECKING:
     from .model import DeviceModel

@@ -37,7 +37,7 @@ from scipy import ndimage
 
 from . import _kernels as K
 from ._checks import as_vectors
-from .kinematics import _flat, _ik_opts
+from .kinematics import _ik_opts
 from .statics import LIMIT_NAMES, leg_torque_limits_from_rate
 from .transmission import fourbar_state
 
