@@ -79,3 +79,62 @@ def test_bad_loop_settings(model):
     with pytest.raises(ValueError, match="duration"):
         RealTimeLoop(dev, _hold).run(float("nan"))
     dev.close()
+
+
+def test_loop_log_reads_back(model, tmp_path):
+    from origami_haptics.logging_ import RunLogger, read_log
+
+    dev, be = _device(model)
+    with RunLogger(tmp_path / "log", RealTimeLoop.LOG_COLUMNS) as log:
+        stats = RealTimeLoop(dev, _hold, logger=log).run(0.5)
+    dev.close()
+    table = read_log(tmp_path / "log")
+    assert table.num_rows == stats.ticks and log.dropped == 0
+    t = table.column("t_s").to_numpy()
+    assert np.all(np.diff(t) > 0)
+
+
+_WRITER = """
+import sys, time
+from origami_haptics.logging_ import RunLogger
+log = RunLogger(sys.argv[1], ["t_s", "value"], flush_interval=0.1)
+t0 = time.perf_counter()
+print("started", flush=True)
+while True:  # until killed
+    t = time.perf_counter() - t0
+    log.log((t, t * 2))
+    time.sleep(0.001)
+"""
+
+
+def test_a_killed_run_leaves_a_readable_log(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from origami_haptics.logging_ import read_log
+
+    folder = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(folder)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "started"
+    time.sleep(1.0)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    table = read_log(folder)  # every complete part reads; no half-written file is picked up
+    t = table.column("t_s").to_numpy()
+    assert table.num_rows > 100 and np.all(np.diff(t) > 0)
+    assert np.allclose(table.column("value").to_numpy(), 2 * t)
+    # a torn temporary file (killed mid-write) is never picked up by the reader
+    (folder / "part-999999.tmp").write_bytes(b"PAR1 torn")
+    assert read_log(folder).num_rows == table.num_rows
+
+
+def test_unwritable_log_folder(tmp_path):
+    from origami_haptics.logging_ import LogError, RunLogger
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(LogError, match="cannot be written"):
+        RunLogger(blocker / "sub", ["t_s"])

@@ -85,14 +85,19 @@ class RealTimeLoop:
     ----------
     device : Device
         Opened, homed and enabled.
+    logger : logging_.RunLogger, optional
+        Receives one record per tick (``LOG_COLUMNS``) without blocking the loop.
     tick : callable
         Called every period before the device steps; it commands a pose or a wrench.
     rate : float, optional
         Loop rate [Hz] (default: the model's, 1900 Hz).
     """
 
+    #: Columns of the per-tick log record (SI units).
+    LOG_COLUMNS = ["t_s", "x_m", "y_m", "z_m", "theta_rad", "i1_A", "i2_A", "i3_A", "i4_A", "compute_s"]
+
     def __init__(self, device: Device, tick: Callable[[Device, float], None], *, rate: float | None = None,
-                 supervisor: SafetySupervisor | None = None, spin: float = 2e-4) -> None:
+                 supervisor: SafetySupervisor | None = None, spin: float = 2e-4, logger=None) -> None:  # noqa: ANN001
         r = device.model.controller.rate if rate is None else rate
         if not (math.isfinite(r) and r > 0):
             raise ValueError(f"loop rate must be a finite number > 0 Hz, got {r}")
@@ -101,6 +106,7 @@ class RealTimeLoop:
         self.period = 1.0 / r
         self.supervisor = supervisor or SafetySupervisor(device)
         self.spin = spin
+        self.logger = logger  # a logging_.RunLogger with LOG_COLUMNS, or None
         self._stop = threading.Event()
         self._stop_reason = "emergency stop"
 
@@ -144,6 +150,9 @@ class RealTimeLoop:
                     problem = f"error in the tick: {type(exc).__name__}: {exc}"
                 t1 = time.perf_counter()
                 compute[k] = t1 - t0
+                if self.logger is not None and not problem:
+                    # one tuple into a bounded queue; the writer thread does the I/O
+                    self.logger.log((t0 - start, *pose, *currents, t1 - t0))
                 if problem:
                     reason = problem
                     self.supervisor.trip(problem)
