@@ -22,9 +22,17 @@ def _hold(dev, t):
     dev.command_pose(dev.model.limits.neutral_pose)
 
 
+def _loop(dev, tick, **kw):
+    """A loop whose missed-deadline watchdog cannot fire on a slow or loaded machine (tests must not depend on
+    timing); the watchdog itself is tested with a tick that is slow on purpose."""
+    loop = RealTimeLoop(dev, tick, **kw)
+    loop.supervisor.max_missed = 10**9
+    return loop
+
+
 def test_a_ten_second_run_at_1900_hz(model):
     dev, be = _device(model)
-    stats = RealTimeLoop(dev, _hold).run(10.0)
+    stats = _loop(dev, _hold).run(10.0)
     assert stats.stop_reason == "duration reached" and stats.ticks == 19000
     assert 0 <= stats.jitter_p50 <= stats.jitter_p99 <= stats.jitter_max
     assert 0 <= stats.overruns <= stats.ticks and stats.rate > 0 and stats.max_compute > 0
@@ -43,9 +51,9 @@ def test_safety_rules_end_in_zero_current(model, fault):
             d.command_wrench([0, 0, np.nan, 0])  # a NaN from the rendering
         d.command_wrench([0, 0, 1.0, 0])
         if state["k"] == 50 and fault == "jump":
-            be.plant.state[0] += 0.5  # an encoder jump no motor can make in 0.5 ms
+            be.plant.state[0] += 0.5  # an encoder jump (29°) no motor can make in 0.5 ms
 
-    stats = RealTimeLoop(dev, tick).run(1.0)
+    stats = _loop(dev, tick).run(1.0)
     assert ("finite" in stats.stop_reason) if fault == "nan" else ("encoder jump" in stats.stop_reason)
     assert np.all(be.currents == 0) and dev.state == "homed"
     dev.close()
@@ -53,7 +61,7 @@ def test_safety_rules_end_in_zero_current(model, fault):
 
 def test_emergency_stop_from_another_thread(model):
     dev, be = _device(model)
-    loop = RealTimeLoop(dev, lambda d, t: d.command_wrench([0, 0, 1.0, 0]))
+    loop = _loop(dev, lambda d, t: d.command_wrench([0, 0, 1.0, 0]))
     threading.Timer(0.2, loop.stop).start()
     stats = loop.run(5.0)
     assert stats.stop_reason == "emergency stop" and stats.ticks < 5 * 1900
@@ -86,7 +94,7 @@ def test_loop_log_reads_back(model, tmp_path):
 
     dev, be = _device(model)
     with RunLogger(tmp_path / "log", RealTimeLoop.LOG_COLUMNS) as log:
-        stats = RealTimeLoop(dev, _hold, logger=log).run(0.5)
+        stats = _loop(dev, _hold, logger=log).run(0.5)
     dev.close()
     table = read_log(tmp_path / "log")
     assert table.num_rows == stats.ticks and log.dropped == 0
@@ -138,3 +146,23 @@ def test_unwritable_log_folder(tmp_path):
     blocker.write_text("x")
     with pytest.raises(LogError, match="cannot be written"):
         RunLogger(blocker / "sub", ["t_s"])
+
+
+def test_cli_run_and_replay(tmp_path, capsys):
+    import json
+
+    from origami_haptics.cli import main
+
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[[objects]]\ntype = "plane"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\nstiffness = 500.0\n')
+    track = tmp_path / "track.csv"
+    ts = np.arange(0, 1.0, 1 / 80)
+    track.write_text("t,x,y,z,qw,qx,qy,qz\n" + "\n".join(f"{t},0,0,{0.012 - 0.006 * min(t, 0.8) / 0.8},1,0,0,0" for t in ts) + "\n")
+    code = main(["run", "--duration", "0.5", "--rate", "400", "--max-missed", "1000000000", "--scene", str(scene),
+                 "--tracker", str(track), "--out", str(tmp_path / "r"), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["ticks"] == 200 and data["stop_reason"] == "duration reached"
+    assert main(["replay", str(tmp_path / "r" / "log"), "--output", str(tmp_path / "r.png")]) == 0
+    assert (tmp_path / "r.png").stat().st_size > 10000
+    assert main(["run", "--scene", str(scene), "--out", str(tmp_path / "x")]) == 1  # a scene needs a finger
+    assert "needs a finger" in capsys.readouterr().err

@@ -441,6 +441,97 @@ def _cmd_force_table(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .hardware import Device, SimulatedBackend
+    from .logging_ import LogError, RunLogger
+    from .rendering import FingerContact, load_scene
+    from .runtime import RealTimeLoop
+
+    model = _load(args)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise OrigamiHapticsError(f"--duration must be a finite number > 0 s, got {args.duration}")
+    neutral = np.array(model.limits.neutral_pose)
+    tick = lambda d, t: d.command_pose(neutral)  # noqa: E731 - hold the neutral pose without a scene
+    if args.scene:
+        if not args.tracker:
+            raise OrigamiHapticsError("--scene needs a finger: give --tracker FILE (t, x, y, z, qw, qx, qy, qz)")
+        from .demos import load_finger_trajectory
+        from .frames import FingerFrames
+
+        try:
+            scene = load_scene(args.scene)
+            t_f, pos, rot = load_finger_trajectory(args.tracker, model.controller.rate, allow_gaps=args.allow_gaps)
+        except ValueError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
+        contact = FingerContact(scene, pos[0])
+        frames = FingerFrames()
+
+        def tick(d, t):  # noqa: ANN001, ANN202 - rendering at the loop rate, the finger from the recording
+            k = min(int(t * model.controller.rate), pos.shape[0] - 1)
+            out = contact.update(pos[k], rot[k])
+            d.command_wrench(frames.wrench_to_device(out.force, out.torque_normal * out.normal, rot[k], validate=False))
+
+    out = Path(args.out)
+    try:
+        logger = RunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
+    except LogError as exc:
+        raise OrigamiHapticsError(str(exc)) from None
+    dev = Device(model, SimulatedBackend(model, fingerpad_rest=neutral if args.scene else None))
+    with dev:
+        dev.home()
+        dev.enable()
+        tick(dev, 0.0)  # warm up every code path once (first calls compile) before the clock starts
+        loop = RealTimeLoop(dev, tick, logger=logger, rate=args.rate)
+        loop.supervisor.max_missed = args.max_missed
+        stats = loop.run(args.duration)
+    logger.close()
+    data = {"ticks": stats.ticks, "rate_hz": stats.rate, "overruns": stats.overruns,
+            "jitter_p50_us": stats.jitter_p50 * 1e6, "jitter_p99_us": stats.jitter_p99 * 1e6,
+            "jitter_max_us": stats.jitter_max * 1e6, "max_compute_us": stats.max_compute * 1e6,
+            "stop_reason": stats.stop_reason, "log": str(out / "log"), "dropped_log_records": logger.dropped}
+    text = (f"ran {stats.ticks} ticks in {stats.duration:.2f} s on the simulated device: {stats.rate:.1f} Hz, "
+            f"{stats.overruns} overruns, jitter p50 {data['jitter_p50_us']:.0f} µs / p99 {data['jitter_p99_us']:.0f} µs / "
+            f"max {data['jitter_max_us']:.0f} µs; stopped: {stats.stop_reason}\nlog: {out / 'log'} "
+            "(open with pandas.read_parquet; plot with ohd replay)")
+    _emit(args, data, text)
+    return 0 if stats.stop_reason == "duration reached" else 1
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .logging_ import LogError, read_log
+
+    try:
+        table = read_log(args.log)
+    except LogError as exc:
+        raise OrigamiHapticsError(str(exc)) from None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = {c: table.column(c).to_numpy() for c in table.column_names}
+    if "t_s" not in cols:
+        raise OrigamiHapticsError(f"{args.log}: not a run log (no t_s column); columns are {table.column_names}")
+    t = cols["t_s"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for c, scale, unit in (("x_m", 1e3, "mm"), ("y_m", 1e3, "mm"), ("z_m", 1e3, "mm"), ("theta_rad", 180 / math.pi, "deg")):
+        if c in cols:
+            axes[0].plot(t, cols[c] * scale, label=f"{c.split('_')[0]} [{unit}]")
+    for c in ("i1_A", "i2_A", "i3_A", "i4_A"):
+        if c in cols:
+            axes[1].plot(t, cols[c] * 1e3, label=c.split("_")[0])
+    axes[0].set_ylabel("pose")
+    axes[1].set_ylabel("current [mA]")
+    axes[1].set_xlabel("time [s]")
+    for a in axes:
+        a.legend(fontsize=8, ncol=4)
+        a.grid(alpha=0.3)
+    png = Path(args.output) if args.output else Path(args.log).with_suffix(".png")
+    fig.savefig(png, dpi=110)
+    print(f"{table.num_rows} records over {t[-1] - t[0]:.2f} s; wrote {png}")
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from . import report
 
@@ -597,6 +688,24 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--min-repetitions", type=int, default=2, help="fewer per direction is an error (default 2)")
     common(pt)
     pt.set_defaults(func=_cmd_force_table)
+
+    pn = sub.add_parser("run", help="run the real-time loop at the model's rate on the simulated device, with a log")
+    pn.add_argument("--backend", choices=("sim",), default="sim", help="sim: the simulated device (hardware drivers: not yet)")
+    pn.add_argument("--duration", type=float, default=5.0, metavar="S", help="seconds (default 5)")
+    pn.add_argument("--rate", type=float, metavar="HZ", help="loop rate (default: the model's, 1900 Hz)")
+    pn.add_argument("--max-missed", type=int, default=20, metavar="N",
+                    help="stop safely after N deadlines missed in a row (default 20)")
+    pn.add_argument("--scene", metavar="FILE", help="scene (TOML/JSON) to render; needs --tracker")
+    pn.add_argument("--tracker", metavar="CSV", help="recorded fingertip: t, x, y, z [m], qw, qx, qy, qz")
+    pn.add_argument("--allow-gaps", action="store_true", help="bridge tracker gaps longer than 50 ms")
+    pn.add_argument("--out", default="ohd-out/run", metavar="DIR", help="output folder (the log goes in DIR/log)")
+    common(pn)
+    pn.set_defaults(func=_cmd_run)
+
+    pl = sub.add_parser("replay", help="plot a run log (pose and currents against time)")
+    pl.add_argument("log", help="log folder written by ohd run")
+    pl.add_argument("--output", metavar="PNG", help="figure file (default: LOG.png)")
+    pl.set_defaults(func=_cmd_replay)
 
     pr = sub.add_parser(
         "reproduce",

@@ -10,7 +10,9 @@ disabled) and records why:
 
 * non-finite encoder angles, pose or commanded currents, and any error raised in the tick (a NaN command is
   refused by the pipeline: the loop stops safely instead of passing it on);
-* an encoder jump beyond what the motor can physically do in one period (no-load speed × 1.5 × T);
+* an encoder jump beyond what the motor can physically do in one period (three times the no-load speed × T: far
+  above any real motion, far below a counter glitch; the margin also covers the simulated plant, which has no
+  voltage limit and can overspeed);
 * too many consecutive missed deadlines (a watchdog on the loop itself);
 * an emergency stop from any thread (:meth:`RealTimeLoop.stop`), or Ctrl-C.
 Commands are projected onto the allowed task box by the device (never clamped per leg).
@@ -56,7 +58,7 @@ class SafetySupervisor:
         self.device = device
         self.max_missed = max_missed
         # the fastest the gearhead output can turn, with margin, per control period
-        self.max_step = 1.5 * m.motor.no_load_speed / m.gearhead.ratio / m.controller.rate
+        self.max_step = 3.0 * m.motor.no_load_speed / m.gearhead.ratio / m.controller.rate
         self._last = None
         self.missed_in_row = 0
         self.reason: str | None = None
