@@ -451,7 +451,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise OrigamiHapticsError(f"--duration must be a finite number > 0 s, got {args.duration}")
     neutral = np.array(model.limits.neutral_pose)
-    tick = lambda d, t: d.command_pose(neutral)  # noqa: E731 - hold the neutral pose without a scene
+
+    def hold(d, t):  # noqa: ANN001, ANN202 - without a scene: hold the neutral pose
+        d.command_pose(neutral)
+
+    tick = hold
     if args.scene:
         if not args.tracker:
             raise OrigamiHapticsError("--scene needs a finger: give --tracker FILE (t, x, y, z, qw, qx, qy, qz)")
@@ -466,10 +470,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         contact = FingerContact(scene, pos[0])
         frames = FingerFrames()
 
-        def tick(d, t):  # noqa: ANN001, ANN202 - rendering at the loop rate, the finger from the recording
+        def render(d, t):  # noqa: ANN001, ANN202 - rendering at the loop rate, the finger from the recording
             k = min(int(t * model.controller.rate), pos.shape[0] - 1)
             out = contact.update(pos[k], rot[k])
             d.command_wrench(frames.wrench_to_device(out.force, out.torque_normal * out.normal, rot[k], validate=False))
+
+        tick = render
 
     out = Path(args.out)
     try:
