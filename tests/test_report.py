@@ -14,7 +14,7 @@ def test_reproduce_writes_every_number(tmp_path, capsys):
     for row in data["kinematics"]:
         assert row["max_q_error_deg"] < 1e-5 and row["fk_round_trip_error_m"] < 1e-12
         assert row["fk_real_solutions"] >= 1
-    tables = [v for k, v in data["forces"].items() if k != "note"]
+    tables = [v for k, v in data["forces"].items() if k not in ("note", "current_limit_A")]
     assert tables
     for table in tables:
         assert set(table) == {"+x", "-x", "+y", "-y", "+z", "theta+", "theta-"}

@@ -510,28 +510,13 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         table = read_log(args.log)
     except LogError as exc:
         raise OrigamiHapticsError(str(exc)) from None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import plot_run_log
 
     cols = {c: table.column(c).to_numpy() for c in table.column_names}
     if "t_s" not in cols:
         raise OrigamiHapticsError(f"{args.log}: not a run log (no t_s column); columns are {table.column_names}")
     t = cols["t_s"]
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for c, scale, unit in (("x_m", 1e3, "mm"), ("y_m", 1e3, "mm"), ("z_m", 1e3, "mm"), ("theta_rad", 180 / math.pi, "deg")):
-        if c in cols:
-            axes[0].plot(t, cols[c] * scale, label=f"{c.split('_')[0]} [{unit}]")
-    for c in ("i1_A", "i2_A", "i3_A", "i4_A"):
-        if c in cols:
-            axes[1].plot(t, cols[c] * 1e3, label=c.split("_")[0])
-    axes[0].set_ylabel("pose")
-    axes[1].set_ylabel("current [mA]")
-    axes[1].set_xlabel("time [s]")
-    for a in axes:
-        a.legend(fontsize=8, ncol=4)
-        a.grid(alpha=0.3)
+    fig = plot_run_log(cols)
     png = Path(args.output) if args.output else Path(args.log).with_suffix(".png")
     fig.savefig(png, dpi=110)
     print(f"{table.num_rows} records over {t[-1] - t[0]:.2f} s; wrote {png}")

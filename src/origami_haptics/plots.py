@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from .analysis import BandwidthResult
     from .control import ClosedLoopResult
 
-__all__ = ["plot_bode", "plot_closed_loop"]
+__all__ = ["plot_bode", "plot_closed_loop", "plot_run_log"]
 
 _NAMES = ("x", "y", "z", "θ")
 
@@ -61,12 +61,29 @@ def plot_closed_loop(result: "ClosedLoopResult", pose_target: np.ndarray | None 
             axes[0].axhline(pose_target[d] * scale[d], color=ln.get_color(), ls="--", lw=1)
         axes[1].plot(t, np.degrees(result.target[:, d] - result.measured[:, d]), label=f"motor {d + 1}")
         axes[2].plot(t, result.current[:, d] * 1e3, label=f"motor {d + 1}")
-    axes[0].set_ylabel("pose")
-    axes[1].set_ylabel("tracking error [deg]")
-    axes[2].set_ylabel("current [mA]")
-    axes[2].set_xlabel("time [s]")
-    for a in axes:
+    _finish(fig, axes, ("pose", "tracking error [deg]", "current [mA]"))
+    return fig
+
+
+def _finish(fig: plt.Figure, axes, ylabels) -> None:  # noqa: ANN001
+    """Labels, legends and grids of a stack of time plots."""
+    for a, lab in zip(axes, ylabels):
+        a.set_ylabel(lab)
         a.legend(fontsize=8, ncol=4)
         a.grid(alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
+
+
+def plot_run_log(columns: dict) -> plt.Figure:
+    """A run log (``runtime.RealTimeLoop.LOG_COLUMNS``, SI): tactor pose (mm, deg) and currents (mA) against time."""
+    t = columns["t_s"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for c, scale, unit in (("x_m", 1e3, "mm"), ("y_m", 1e3, "mm"), ("z_m", 1e3, "mm"), ("theta_rad", 180 / math.pi, "deg")):
+        if c in columns:
+            axes[0].plot(t, columns[c] * scale, label=f"{c.split('_')[0]} [{unit}]")
+    for c in ("i1_A", "i2_A", "i3_A", "i4_A"):
+        if c in columns:
+            axes[1].plot(t, columns[c] * 1e3, label=c.split("_")[0])
+    _finish(fig, axes, ("pose", "current [mA]"))
     return fig

@@ -71,14 +71,15 @@ class Reproduction:
 
         for s in self.specification:
             add("Table I", s["item"], s["model"], s["paper"], "",
-                "the model uses the exact gear ratio 57.385; the paper rounds to 57" if "ratio" in s["item"]
+                f"the model uses the exact gear ratio {s['model']:g}; the paper rounds to {s['paper']:g}" if "ratio" in s["item"]
                 else "the model is built from these numbers")
+        limit = self.forces.get("current_limit_A")
         for label, table in self.forces.items():
-            if label == "note":
+            if label in ("note", "current_limit_A"):
                 continue
             for k, v in table.items():
                 add("Table II", f"max force {k} at the {label} pose", v["model"], v["paper_mean"], v["unit"],
-                    "rigid, frictionless model at the amplifier's 0.1 A limit; the paper does not give its pose")
+                    f"rigid, frictionless model at the amplifier's {limit:g} A limit; the paper does not give its pose")
         for c in self.workspace.get("paper_comparison", []):
             why = c["note"] or "constraints and grid of the paper unstated; no leg-finger collisions or compliance in the model"
             add("Fig. 5 workspace", c["quantity"], c["model"], c["paper"], c["unit"], why)
@@ -164,7 +165,8 @@ def force_table(model: DeviceModel, pose: np.ndarray) -> dict[str, Any]:
 def _forces(model: DeviceModel) -> dict[str, Any]:
     # The paper does not give the pose of its force measurements: the model's neutral pose (centre of the
     # inscribed workspace box) is the main comparison, the home pose shows how much the answer depends on pose.
-    out: dict[str, Any] = {"note": "paper Table II pose not stated; model at the neutral and home poses, combined continuous limits"}
+    out: dict[str, Any] = {"note": "paper Table II pose not stated; model at the neutral and home poses, combined continuous limits",
+                           "current_limit_A": model.amplifier.current_limit}
     for label, pose in (("neutral", model.limits.neutral_pose), ("home", model.limits.home_pose)):
         p = np.array(pose)
         key = f"{label} ({p[0] * 1e3:g}, {p[1] * 1e3:g}, {p[2] * 1e3:g}, {math.degrees(p[3]):g})"
@@ -269,7 +271,7 @@ def write_text_report(rep: Reproduction) -> str:
     lines += ["", "Table II (maximum forces) — model prediction (continuous actuator limits) vs paper measurement"]
     lines.append(f"  {rep.forces['note']}")
     for label, table in rep.forces.items():
-        if label == "note":
+        if label in ("note", "current_limit_A"):
             continue
         lines.append(f"  at {label}:")
         for k, v in table.items():
