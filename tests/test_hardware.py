@@ -73,3 +73,105 @@ def test_wrench_commands_are_clipped_to_the_specifications(model):
     dev.command_wrench([0, 0, 50.0, 0])  # far beyond the device: clipped, then projected
     assert np.all(np.isfinite(dev._target))
     dev.close()
+
+
+# --- homing, calibration files, soft start ------------------------------------------------------------------
+
+def test_homing_sets_the_zero_whatever_the_counters_read_at_power_up(model):
+    be = SimulatedBackend(model, power_up_counts=[123456, -98765, 17, -3])
+    with Device(model, be) as dev:
+        dev.home()
+        dev.enable()
+        for _ in range(400):
+            dev.command_pose(model.limits.neutral_pose)
+            pose = dev.step()
+        assert np.max(np.abs(pose[:3] - be.plant.pose[:3])) < 5e-5  # the pose comes from the encoders
+
+
+def test_homing_is_refused_when_the_device_moves(model):
+    from origami_haptics.calibration import HomingError
+
+    be = SimulatedBackend(model)
+    dev = Device(model, be).open()
+    be.plant.state[4:8] = 20.0  # someone is pushing the legs (rad/s at the gearhead output)
+    with pytest.raises(HomingError, match=r"leg \d's encoder changed by \d+ counts"):
+        dev.home()
+    assert dev.state == "open"
+    dev.close()
+
+
+def test_calibration_file_round_trip_and_use(model, tmp_path):
+    from origami_haptics.calibration import Calibration, load_calibration, save_calibration
+
+    cal = Calibration.for_model(model, "lab-01", leg_offsets=(0.001, -0.002, 0.0, 0.0005), notes="fixture v2")
+    p = save_calibration(cal, tmp_path / "cal.toml")
+    back = load_calibration(p, model=model, device_id="lab-01")
+    assert back == cal
+    be = SimulatedBackend(model)
+    with Device(model, be, calibration=back) as dev:
+        dev.home()  # the fixture pose of the file, plus its leg offsets
+        from origami_haptics.transmission import motor_angles
+
+        want = motor_angles(model, oh.ik(model, np.array(cal.fixture_pose)) + np.array(cal.leg_offsets))
+        assert np.allclose(dev.motor_angles_measured(), want, atol=1e-3)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda t: "not toml [[[", "not a valid TOML"),
+    (lambda t: t.replace('device_id = "lab-01"\n', ""), "missing key 'device_id'"),
+    (lambda t: t.replace("format = 1", "format = 7"), "format = 7"),
+    (lambda t: t.replace("[calibration]", "[calibration]\ncolour = 3"), "unknown key"),
+    (lambda t: t.replace("current_signs = [\n    1,", "current_signs = [\n    2,"), r"current_signs must be four values of \+1 or -1"),
+    (lambda t: t.replace("current_signs = [", "current_signs = [1, "), "current_signs must be a list of 4"),
+    (lambda t: t.replace("leg_offsets = [\n    0.0,", "leg_offsets = [\n    nan,"), "leg_offsets must be four finite numbers"),
+    (lambda t: t.replace("dac_offsets = [\n    0.0,", "dac_offsets = [\n    3.0,"), "dac_offsets .* exceeds"),
+    (lambda t: t.replace("fixture_pose = [\n    0.0,", 'fixture_pose = [\n    "a",'), "fixture_pose must be four finite"),
+    (lambda t: t.replace('device_id = "lab-01"', "device_id = 12"), "device_id must be a non-empty string"),
+])
+def test_malformed_calibration_files(model, tmp_path, edit, words):
+    from origami_haptics.calibration import Calibration, CalibrationError, load_calibration, save_calibration
+
+    p = save_calibration(Calibration.for_model(model, "lab-01"), tmp_path / "cal.toml")
+    p.write_text(edit(p.read_text()))
+    with pytest.raises(CalibrationError, match=words):
+        load_calibration(p, model=model)
+
+
+def test_calibration_of_another_device_or_model(model, tmp_path):
+    from origami_haptics.calibration import Calibration, CalibrationError, load_calibration, save_calibration
+
+    p = save_calibration(Calibration.for_model(model, "lab-01"), tmp_path / "cal.toml")
+    with pytest.raises(CalibrationError, match="device 'lab-01', not of 'lab-02'"):
+        load_calibration(p, device_id="lab-02")
+    other = oh.model_from_dict({"geometry": {"rod_length": 0.016}})
+    with pytest.raises(CalibrationError, match="another model"):
+        load_calibration(p, model=other)
+    with pytest.raises(CalibrationError, match="another model"):
+        Device(other, SimulatedBackend(other), calibration=load_calibration(p))
+    far = save_calibration(Calibration.for_model(model, "lab-01", fixture_pose=(0.0, 0.0, 0.2, 0.0)), tmp_path / "far.toml")
+    with pytest.raises(CalibrationError, match="fixture_pose is not reachable"):
+        load_calibration(far, model=model)
+
+
+def test_soft_start_ramps_the_currents_in(model):
+    n = int(round(0.2 * model.controller.rate))
+    runs = {}
+    for soft in (0.0, 0.2):
+        be = SimulatedBackend(model)
+        dev = Device(model, be, soft_start=soft).open()
+        dev.home()
+        dev.enable()
+        cur = []
+        for _ in range(n + 50):
+            dev.command_wrench([0, 0, 1.5, 0])  # a step in force
+            dev.step()
+            cur.append(np.max(np.abs(be.currents)))
+        runs[soft] = np.array(cur)
+        dev.close()
+    limit = model.amplifier.current_limit
+    ramp = np.arange(1, n + 1) / n
+    assert runs[0.0][0] > 0.5 * limit  # without a soft start the first tick is a step
+    assert np.all(runs[0.2][:n] <= ramp * limit + 1e-12)
+    assert runs[0.2][n + 49] > 0.1 * limit  # and then the full command
+    with pytest.raises(ValueError, match="soft_start"):
+        Device(model, SimulatedBackend(model), soft_start=-1.0)

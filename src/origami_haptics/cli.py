@@ -487,6 +487,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         dev.home()
         dev.enable()
         tick(dev, 0.0)  # warm up every code path once (first calls compile) before the clock starts
+        dev.step()
         loop = RealTimeLoop(dev, tick, logger=logger, rate=args.rate)
         loop.supervisor.max_missed = args.max_missed
         stats = loop.run(args.duration)

@@ -133,45 +133,11 @@ def load_finger_trajectory(path, rate: float, *, max_gap: float = 0.05, allow_ga
     ``allow_gaps``, in which case it is bridged by linear interpolation of the position and slerp of the
     orientation, so the rendered force changes continuously across it (no spike).
     """
-    from pathlib import Path
-
     from scipy.spatial.transform import Rotation, Slerp
 
-    p = Path(path)
-    try:
-        lines = p.read_text(encoding="utf-8-sig").splitlines()
-    except OSError as exc:
-        raise ValueError(f"cannot read tracker file {p}: {exc.strerror or exc}") from None
-    rows = []
-    for no, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        cells = [c.strip() for c in line.split(",")]
-        try:
-            vals = [float(c) for c in cells]
-        except ValueError:
-            if no == 1:
-                continue  # header
-            raise ValueError(f"{p}, row {no}: expected 8 numbers (t, x, y, z, qw, qx, qy, qz), got {cells}") from None
-        if len(vals) != 8:
-            raise ValueError(f"{p}, row {no}: expected 8 values (t, x, y, z, qw, qx, qy, qz), got {len(vals)}")
-        if not all(math.isfinite(v) for v in vals):
-            raise ValueError(f"{p}, row {no}: values must be finite")
-        if rows:
-            dt = vals[0] - rows[-1][0]
-            if dt == 0:
-                raise ValueError(f"{p}, row {no}: repeated time stamp {vals[0]:g} s")
-            if dt < 0:
-                raise ValueError(f"{p}, row {no}: time stamp {vals[0]:g} s goes backward (previous {rows[-1][0]:g} s)")
-            if dt > max_gap and not allow_gaps:
-                raise ValueError(f"{p}, row {no}: gap of {dt:.3f} s (more than {max_gap:g} s); pass allow_gaps to bridge it")
-        q = np.array(vals[4:8])
-        if np.linalg.norm(q) < 1e-9:
-            raise ValueError(f"{p}, row {no}: zero quaternion")
-        rows.append(vals)
-    if len(rows) < 2:
-        raise ValueError(f"{p}: at least two samples are needed")
-    a = np.array(rows)
+    from .trackers import read_finger_samples
+
+    a = read_finger_samples(path, max_gap=math.inf if allow_gaps else max_gap)
     t = np.arange(a[0, 0], a[-1, 0], 1.0 / rate)
     pos = np.column_stack([np.interp(t, a[:, 0], a[:, k]) for k in (1, 2, 3)])
     rot = Rotation.from_quat(a[:, [5, 6, 7, 4]])  # scipy wants (x, y, z, w)

@@ -7,7 +7,12 @@ in.
 
 Backends implement :class:`Backend`: write four motor currents, read four encoder counts, a watchdog that zeroes
 the outputs when the program stops feeding it. :class:`SimulatedBackend` drives :class:`plant.SimulatedPlant`;
-the Sensoray 826 and trakSTAR drivers are still to come (issue 6).
+:class:`s826.S826Backend` drives the real device through a Sensoray 826 board; finger trackers (trakSTAR, replay of
+a recorded file) are in :mod:`trackers`, homing and calibration files in :mod:`calibration`.
+
+Soft start: for ``soft_start`` seconds after :meth:`Device.enable` the currents are scaled by a ramp from 0 to 1,
+so whatever the first command is (a wall the finger already presses, a pose far from the present one), the force
+comes in over that time instead of as a step.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from .calibration import Calibration, HomingError, model_fingerprint
 from .control import PID, PoseCommander, TaskBox
 from .errors import OrigamiHapticsError
 from .kinematics import FKTracker
@@ -28,7 +34,8 @@ from .transmission import leg_angles
 if TYPE_CHECKING:
     from .model import DeviceModel
 
-__all__ = ["Backend", "SimulatedBackend", "Specifications", "Device", "DeviceStateError", "specifications"]
+__all__ = ["Backend", "SimulatedBackend", "Specifications", "Device", "DeviceStateError", "specifications",
+           "make_backend"]
 
 
 class DeviceStateError(OrigamiHapticsError, RuntimeError):
@@ -36,9 +43,18 @@ class DeviceStateError(OrigamiHapticsError, RuntimeError):
 
 
 class Backend(Protocol):
-    """What the device needs from hardware: currents out, encoder counts in, a watchdog, a safe stop."""
+    """What the device needs from hardware: currents out, encoder counts in, a watchdog, a safe stop.
+
+    ``fault`` is None or a description of a hardware fault the backend detected (a quadrature error, a watchdog
+    that tripped); the safety supervisor stops on it. ``identity`` describes the hardware for logs.
+    """
+
+    name: str
+    identity: str
+    fault: str | None
 
     def open(self) -> None: ...
+    def enable(self) -> None: ...
     def close(self) -> None: ...
     def write_currents(self, currents: np.ndarray) -> None: ...
     def read_counts(self) -> np.ndarray: ...
@@ -52,24 +68,53 @@ class SimulatedBackend:
     ``tick()`` advances the plant by one control period with the last currents written (hardware advances by
     itself; the simulation advances when the loop says a period has passed). The watchdog zeroes the currents if
     it is not fed within ``watchdog_ticks`` ticks.
+
+    Parameters
+    ----------
+    start_pose : array_like, optional
+        Where the device is at power-up [m, rad] (default: the home pose).
+    power_up_counts : array_like of int, optional
+        What the counters read there (default 0): incremental encoders start from an arbitrary value, which is
+        why the device must be homed.
+    fingerpad_rest : array_like, optional
+        Pose at which the finger's pad is unloaded [m, rad]; the finger goes in at :meth:`enable` (homing is
+        done with an empty device) and stays until :meth:`close`.
     """
 
+    name = "sim"
+
     def __init__(self, model: "DeviceModel", *, start_pose: object | None = None, fingerpad_rest: object | None = None,
-                 watchdog_ticks: int = 20) -> None:
+                 watchdog_ticks: int = 20, power_up_counts: object | None = None) -> None:
         self.model = model
         self._start = start_pose
         self._pad = fingerpad_rest
         self.watchdog_ticks = watchdog_ticks
         self.plant: SimulatedPlant | None = None
         self._cur = np.zeros(4)
+        self._offset = np.zeros(4, dtype=np.int64) if power_up_counts is None else np.asarray(power_up_counts, dtype=np.int64)
+        if self._offset.shape != (4,):
+            raise ValueError(f"power_up_counts must be four integers, got {power_up_counts!r}")
         self._since_feed = 0
         self.watchdog_trips = 0
+        self.fault: str | None = None
+        self.identity = f"simulated device ({model.name})"
         self.log: list[tuple[str, tuple]] = []  # calls, for tests and diagnostics
 
     def open(self) -> None:
         self.plant = SimulatedPlant(self.model, self._start, fingerpad_rest=self._pad)
+        if self._pad is not None:
+            self.plant.set_fingerpad(False)  # no finger in the device while it is homed
         self._cur[:] = 0.0
+        self.fault = None
         self.log.append(("open", ()))
+
+    def enable(self) -> None:
+        if self.plant is None:
+            raise DeviceStateError("backend is not open")
+        if self._pad is not None:
+            self.plant.set_fingerpad(True)
+        self._since_feed = 0
+        self.log.append(("enable", ()))
 
     def close(self) -> None:
         self._cur[:] = 0.0
@@ -86,7 +131,7 @@ class SimulatedBackend:
     def read_counts(self) -> np.ndarray:
         if self.plant is None:
             raise DeviceStateError("backend is not open")
-        return self.plant.encoder_counts()
+        return self.plant.encoder_counts() + self._offset
 
     def feed_watchdog(self) -> None:
         self._since_feed = 0
@@ -98,7 +143,8 @@ class SimulatedBackend:
         if self._since_feed > self.watchdog_ticks and np.any(self._cur != 0):
             self._cur[:] = 0.0  # what the 826's watchdog does to the DACs
             self.watchdog_trips += 1
-        self.plant.step(self._cur)
+        if not self.plant.step(self._cur):
+            self.fault = "the simulated mechanism left the set where it can be assembled"
 
     @property
     def currents(self) -> np.ndarray:
@@ -171,9 +217,19 @@ class Device:
     ...         pose = dev.step()
     """
 
-    def __init__(self, model: "DeviceModel", backend: Backend, *, box: TaskBox | None = None) -> None:
+    def __init__(self, model: "DeviceModel", backend: Backend, *, box: TaskBox | None = None,
+                 calibration: Calibration | None = None, soft_start: float = 0.5) -> None:
+        if not (math.isfinite(soft_start) and soft_start >= 0):
+            raise ValueError(f"soft_start must be a finite number ≥ 0 s, got {soft_start!r}")
+        if calibration is not None and calibration.model_fingerprint != model_fingerprint(model):
+            from .calibration import CalibrationError
+
+            raise CalibrationError(
+                f"the calibration of device {calibration.device_id!r} was made with another model "
+                f"({calibration.model_fingerprint}, this model {model_fingerprint(model)})")
         self.model = model
         self.backend = backend
+        self.calibration = calibration
         self.commander = PoseCommander(model, box)
         self.pid = PID(model)
         self.state = "closed"
@@ -184,6 +240,9 @@ class Device:
         self._tracker: FKTracker | None = None
         self.pose = np.array(model.limits.home_pose)
         self.specifications = specifications(model, self.commander.box)
+        self.soft_start_ticks = int(round(soft_start * model.controller.rate))
+        self._enabled_ticks = 0
+        self._rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
 
     # -- lifecycle ---------------------------------------------------------------------------------------------
 
@@ -193,8 +252,22 @@ class Device:
         self.state = "open"
         return self
 
-    def home(self, pose: object | None = None) -> None:
-        """Set the encoder zero: the device is at ``pose`` (default: the model's home pose, its hard stop / fixture).
+    def home(self, pose: object | None = None, *, settle: float = 0.1, tolerance: int = 2) -> None:
+        """Set the encoder zero with the device held in the homing fixture (:mod:`calibration` describes it).
+
+        Parameters
+        ----------
+        pose : array_like, optional
+            The fixture pose [m, rad]; default the calibration's fixture pose, else the model's home pose.
+        settle : float
+            Seconds over which the counts are read, with zero current, to check that the device is at rest.
+        tolerance : int
+            Largest change of any count over ``settle`` that still counts as at rest.
+
+        Raises
+        ------
+        HomingError
+            A count moved by more than ``tolerance``: the device is not seated in the fixture.
 
         From here on the pose reported comes from the encoders through the four-bar and FK.
         """
@@ -203,18 +276,40 @@ class Device:
         from .kinematics import ik
         from .transmission import motor_angles
 
-        p = np.array(self.model.limits.home_pose if pose is None else pose, dtype=float)
-        self._zero_counts = self.backend.read_counts().copy()
-        self._zero_angle = motor_angles(self.model, ik(self.model, p))
+        cal = self.calibration
+        if pose is None:
+            pose = cal.fixture_pose if cal is not None else self.model.limits.home_pose
+        p = np.array(pose, dtype=float)
+        q = ik(self.model, p) + (np.array(cal.leg_offsets) if cal is not None else 0.0)
+        n = max(1, int(round(settle * self.model.controller.rate)))
+        lo = hi = None
+        for _ in range(n):
+            self.backend.write_currents(np.zeros(4))
+            self.backend.feed_watchdog()
+            self.backend.tick()
+            c = self.backend.read_counts().copy()
+            lo = c if lo is None else np.minimum(lo, c)
+            hi = c if hi is None else np.maximum(hi, c)
+        spread = hi - lo
+        if np.any(spread > tolerance):
+            leg = int(np.argmax(spread))
+            raise HomingError(
+                f"the device moved while homing: leg {leg + 1}'s encoder changed by {int(spread[leg])} counts in "
+                f"{settle:g} s (tolerance {tolerance}); seat the tactor in the homing fixture and let go")
+        self._zero_counts = c
+        self._zero_angle = motor_angles(self.model, q)
         self._tracker = FKTracker(self.model, p)
         self.pose = p
         self._target = self._zero_angle.copy()
         self.state = "homed"
 
     def enable(self) -> None:
+        """Start commanding; the forces ramp in over the soft-start time."""
         if self.state != "homed":
             raise DeviceStateError(f"enable() needs a homed device, it is {self.state}")
+        self.backend.enable()
         self.pid.reset()
+        self._enabled_ticks = 0
         self.state = "enabled"
 
     def disable(self) -> None:
@@ -242,10 +337,8 @@ class Device:
         """Gearhead output angles [rad] from the encoders (since the homing zero)."""
         if self._zero_counts is None:
             raise DeviceStateError("the device is not homed")
-        n = self.model.gearhead.ratio
-        cpt = self.model.encoder.counts_per_turn
         counts = self.backend.read_counts() - self._zero_counts
-        return self._zero_angle + counts * 2 * math.pi / (cpt * n)
+        return self._zero_angle + counts * self._rad_per_count
 
     def read_pose(self) -> np.ndarray:
         """Tactor pose [m, rad] from the encoders: four-bar inverse, then FK tracked from the last pose."""
@@ -277,9 +370,28 @@ class Device:
         meas = self.motor_angles_measured()
         if self.state == "enabled":
             cur = self.pid.update(self._target, meas, self._ff)
+            if self._enabled_ticks < self.soft_start_ticks:  # soft start: currents ramp 0 → 1
+                self._enabled_ticks += 1
+                cur = cur * (self._enabled_ticks / self.soft_start_ticks)
         else:
             cur = np.zeros(4)
         self.backend.write_currents(cur)
         self.backend.feed_watchdog()
         self.backend.tick()
         return self.read_pose()
+
+
+def make_backend(name: str, model: "DeviceModel", *, calibration: Calibration | None = None, **kw: object) -> Backend:
+    """The backend called ``name`` ("sim" or "s826") for ``model``; the 826 takes its wiring signs and DAC trims
+    from ``calibration``. Extra keywords go to the backend's constructor."""
+    if name == "sim":
+        return SimulatedBackend(model, **kw)
+    if name == "s826":
+        from .s826 import S826Backend
+
+        if calibration is not None:
+            kw.setdefault("current_signs", calibration.current_signs)
+            kw.setdefault("encoder_signs", calibration.encoder_signs)
+            kw.setdefault("dac_offsets", calibration.dac_offsets)
+        return S826Backend(model, **kw)
+    raise ValueError(f"unknown backend {name!r}: choose 'sim' (the simulated device) or 's826' (Sensoray 826)")

@@ -312,6 +312,12 @@ class SimulatedPlant:
         self.faulted |= not ok
         return ok
 
+    def set_fingerpad(self, on: bool) -> None:
+        """Put the finger in (True) or take it out; needs a ``fingerpad_rest`` given at construction."""
+        if on and self.pp[_KF] == 0.0:
+            raise ValueError("this plant was made without a fingerpad (fingerpad_rest)")
+        self.pp[_FON] = 1.0 if on else 0.0
+
     def encoder_counts(self) -> np.ndarray:
         """Quadrature counts of the four motors since the zero."""
         n = self.model.gearhead.ratio

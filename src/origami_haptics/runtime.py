@@ -13,9 +13,15 @@ disabled) and records why:
 * an encoder jump beyond what the motor can physically do in one period (three times the no-load speed × T: far
   above any real motion, far below a counter glitch; the margin also covers the simulated plant, which has no
   voltage limit and can overspeed);
+* a fault the backend reports (``backend.fault``: a quadrature error on a counter, the board's watchdog having
+  switched the DACs to safe mode, a simulated mechanism that jammed);
+* a current beyond the amplifier's limit reaching the backend (the PID and the driver both saturate at the limit;
+  this rule catches a bug in either);
 * too many consecutive missed deadlines (a watchdog on the loop itself);
 * an emergency stop from any thread (:meth:`RealTimeLoop.stop`), or Ctrl-C.
-Commands are projected onto the allowed task box by the device (never clamped per leg).
+Commands are projected onto the allowed task box by the device (never clamped per leg), and forces ramp in over
+the device's soft start. Tracker dropouts are handled by :class:`trackers.FingerInput` in the tick (hold, then
+fade the force to zero), not by stopping the loop.
 """
 
 from __future__ import annotations
@@ -53,12 +59,14 @@ class LoopStats:
 class SafetySupervisor:
     """The rules of the module docstring; :meth:`check` returns None or the reason for a safe stop."""
 
-    def __init__(self, device: Device, *, max_missed: int = 20) -> None:
+    def __init__(self, device: Device, *, max_missed: int = 20, rate: float | None = None) -> None:
         m = device.model
+        rate = m.controller.rate if rate is None else rate
         self.device = device
         self.max_missed = max_missed
         # the fastest the gearhead output can turn, with margin, per control period
-        self.max_step = 3.0 * m.motor.no_load_speed / m.gearhead.ratio / m.controller.rate
+        self.max_step = 3.0 * m.motor.no_load_speed / m.gearhead.ratio / rate
+        self.max_current = m.amplifier.current_limit * (1 + 1e-9)
         self._last = None
         self.missed_in_row = 0
         self.reason: str | None = None
@@ -66,6 +74,11 @@ class SafetySupervisor:
     def check(self, angles: np.ndarray, pose: np.ndarray, currents: np.ndarray) -> str | None:
         if not (np.all(np.isfinite(angles)) and np.all(np.isfinite(pose)) and np.all(np.isfinite(currents))):
             return "non-finite value in encoder angles, pose or currents"
+        fault = getattr(self.device.backend, "fault", None)
+        if fault:
+            return f"hardware fault: {fault}"
+        if float(np.max(np.abs(currents))) > self.max_current:
+            return f"current {float(np.max(np.abs(currents))):.4g} A beyond the limit {self.max_current:.4g} A"
         if self._last is not None:
             jump = float(np.max(np.abs(angles - self._last)))
             if jump > self.max_step:
@@ -106,7 +119,7 @@ class RealTimeLoop:
         self.device = device
         self.tick = tick
         self.period = 1.0 / r
-        self.supervisor = supervisor or SafetySupervisor(device)
+        self.supervisor = supervisor or SafetySupervisor(device, rate=r)
         self.spin = spin
         self.logger = logger  # a logging_.RunLogger with LOG_COLUMNS, or None
         self._stop = threading.Event()
