@@ -15,6 +15,7 @@ import argparse  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
 import timeit  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -108,14 +109,58 @@ def main() -> int:
     from origami_haptics.hardware import Device, SimulatedBackend
     from origami_haptics.runtime import RealTimeLoop
 
+    def loop_figures(model, seconds, label):
+        dev = Device(model, SimulatedBackend(model)).open()
+        dev.home()
+        dev.enable()
+        neutral_m = np.array(model.limits.neutral_pose)
+        dev.command_pose(neutral_m)  # warm up (first calls compile) before the clock starts
+        dev.step()
+        stats = RealTimeLoop(dev, lambda d, t: d.command_pose(neutral_m)).run(seconds)
+        dev.close()
+        print(f"{label:<34}{stats.rate:>13.1f} Hz    {model.controller.rate:.0f} Hz; overruns "
+              f"{stats.overruns / stats.ticks:.2%} (≤ 0.1 %), jitter p50 {stats.jitter_p50 * 1e6:.0f} µs, "
+              f"p99 {stats.jitter_p99 * 1e6:.0f} µs (≤ 100 µs), max {stats.jitter_max * 1e6:.0f} µs, "
+              f"tick compute max {stats.max_compute * 1e6:.0f} µs")
+
+    loop_figures(m, 2.0 if args.quick else 10.0, "real-time loop, sim backend")
+    loop_figures(oh.model_from_dict({"controller": {"rate": 4000.0}}), 2.0 if args.quick else 10.0,
+                 "real-time loop at 4 kHz (stretch)")
+
+    # per-tick compute, part by part (median of many calls)
     dev = Device(m, SimulatedBackend(m)).open()
     dev.home()
     dev.enable()
-    stats = RealTimeLoop(dev, lambda d, t: d.command_pose(neutral)).run(2.0 if args.quick else 10.0)
+    n = 2000 if args.quick else 20000
+    meas = dev.motor_angles_measured()
+    parts = {
+        "command (projection + IK + four-bar)": lambda: dev.command_pose(neutral),
+        "control (PID)": lambda: dev.pid.update(dev._target, meas, dev._ff),
+        "encoders → pose (four-bar⁻¹ + FK)": dev.read_pose,
+        "simulated plant, one tick": lambda: dev.backend.tick(),
+    }
+    for name, fn in parts.items():
+        print(f"{'  tick: ' + name:<48}{per_call(fn, n, rep) * 1e6:>8.1f} µs")
     dev.close()
-    print(f"{'real-time loop, sim backend':<34}{stats.rate:>13.1f} Hz    1900 Hz; overruns {stats.overruns / stats.ticks:.2%} "
-          f"(≤ 0.1 %), jitter p50 {stats.jitter_p50 * 1e6:.0f} µs, p99 {stats.jitter_p99 * 1e6:.0f} µs (≤ 100 µs), "
-          f"max {stats.jitter_max * 1e6:.0f} µs, tick compute max {stats.max_compute * 1e6:.0f} µs")
+    try:
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+        import tempfile
+
+        from tests.standins import build
+
+        from origami_haptics.s826 import S826Backend
+
+        with tempfile.TemporaryDirectory() as tmp:
+            lib = build(Path(tmp))["s826"]
+            be = S826Backend(m, library=lib)
+            be.open()
+            cur = np.array([0.01, -0.02, 0.03, 0.0])
+            io = per_call(lambda: (be.write_currents(cur), be.read_counts(), be.feed_watchdog(), be.tick()), n, rep)
+            be.close()
+        print(f"{'  tick: 826 driver I/O (stand-in library)':<48}{io * 1e6:>8.1f} µs   (ctypes overhead; "
+              "the board's own PCIe access time comes on top)")
+    except (RuntimeError, OSError, ImportError) as exc:
+        print(f"  826 driver I/O: not measured ({exc})")
     return 0
 
 

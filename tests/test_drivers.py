@@ -365,3 +365,26 @@ def test_replay_tracker_reports_gaps_as_dropouts(tmp_path):
     bad.write_text("0,0,0,0,1,0,0,0\n0.1,0,0,0,1,0,0,0\n0.1,0,0,0,1,0,0,0\n")
     with pytest.raises(ValueError, match="row 3: repeated time stamp"):
         ReplayTracker(bad)
+
+
+def test_cli_calibrate_and_run_on_the_826(model, standin_paths, fake826, fakeatc, tmp_path, capsys):
+    import json
+
+    from origami_haptics.cli import main
+
+    cal = tmp_path / "cal.toml"
+    hw = ["--backend", "s826", "--s826-lib", str(standin_paths["s826"]), "--device-id", "lab-01", "--yes"]
+    assert main(["calibrate", *hw, "--out", str(cal), "--settle", "0.05"]) == 0
+    assert "s826 board 0" in cal.read_text()  # the hardware it was homed on is noted
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[[objects]]\ntype = "plane"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\nstiffness = 500.0\n')
+    capsys.readouterr()
+    code = main(["run", *hw, "--calibration", str(cal), "--duration", "0.3", "--max-missed", "1000000000",
+                 "--scene", str(scene), "--tracker", "trakstar", "--trakstar-lib", str(standin_paths["atc3dg"]),
+                 "--out", str(tmp_path / "r"), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["stop_reason"] == "duration reached" and data["identity"].startswith("s826 board 0")
+    assert fake826.calls()[-1] == "S826_SystemClose" and all(fake826.dac(ch) == ZERO for ch in range(4))
+    assert fakeatc.calls()[-1] == "CloseBIRDSystem"
+    assert main(["run", *hw[:-3], "--device-id", "lab-02", "--calibration", str(cal), "--duration", "0.1"]) == 1
+    assert "not of 'lab-02'" in capsys.readouterr().err

@@ -175,3 +175,38 @@ def test_soft_start_ramps_the_currents_in(model):
     assert runs[0.2][n + 49] > 0.1 * limit  # and then the full command
     with pytest.raises(ValueError, match="soft_start"):
         Device(model, SimulatedBackend(model), soft_start=-1.0)
+
+
+# --- the fused real-time kernels agree with the general path -------------------------------------------------
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@given(st.tuples(st.floats(-12, 12), st.floats(-12, 12), st.floats(-40, -5), st.floats(-60, 60)))
+def test_one_pose_motor_targets_match_the_batch_path(model, p):
+    """Inside and far outside the allowed set (projection by clipping and by bisection)."""
+    from origami_haptics.control import PoseCommander
+
+    pose = np.array([p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3, math.radians(p[3])])
+    pc = PoseCommander(model)
+    fast = pc.motor_targets(pose)
+    n_fast = pc.projected
+    batch = pc.motor_targets(pose[None, :])[0]
+    assert np.allclose(fast, batch, atol=1e-9)
+    assert n_fast == pc.projected - n_fast  # both counted the projection the same way
+
+
+def test_counts_to_pose_matches_fk(model):
+    be = SimulatedBackend(model, power_up_counts=[5, -5, 1000, 0])
+    dev = Device(model, be).open()
+    dev.home()
+    dev.enable()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        dev.command_pose(np.array(model.limits.neutral_pose) + rng.uniform(-1, 1, 4) * [3e-3, 3e-3, 3e-3, 0.3])
+        for _ in range(5):
+            pose = dev.step()
+        q = oh.leg_angles(model, dev.last_angles)
+        assert np.allclose(pose, oh.fk(model, q, guess=pose), atol=1e-9)
+    dev.close()

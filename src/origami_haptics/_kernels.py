@@ -844,3 +844,73 @@ def fb_leg_into(fbp, psi, q, ok):
     """:func:`fb_leg` for every entry of ψ (flat) into q, ok."""
     for k in range(psi.size):
         q[k], ok[k] = fb_leg(fbp, psi[k])
+
+
+# ----------------------------------------------------------------------------------------------- real-time hot path
+# The per-tick work of the device, fused so one call does it (the Python-level path costs ~170 µs per tick, this
+# a few µs): nothing here is a new formula, only the kernels above in the order the device needs them.
+
+
+@_jit
+def _reachable(gp, opts, pose, q, status, cq, sq, f, A, B) -> bool:
+    if not ik_one(gp, pose, opts[0], opts[1], opts[2] != 0.0, opts[3] != 0.0, opts[4], q, status, cq, sq, f, A, B):
+        return False
+    for i in range(4):
+        if status[i] != OK:
+            return False
+    return True
+
+
+@_jit
+def motor_targets_one(gp, fbp, opts, lo, hi, neutral, pose, psi) -> int:
+    """Pose target → motor-angle targets ψ (into ``psi``) on the allowed set: clip to the task box [lo, hi], and
+    where still unreachable bisect (40 halvings) on the segment from the neutral pose, which the reachable set is
+    star-shaped about. Returns 0 (as commanded), 1 (projected) or −1 (a four-bar cannot close)."""
+    q = np.empty(4)
+    status = np.empty(4, dtype=np.int64)
+    cq = np.empty(4)
+    sq = np.empty(4)
+    f = np.empty(4)
+    A = np.empty((4, 4))
+    B = np.empty(4)
+    p = np.empty(4)
+    projected = 0
+    for i in range(4):
+        p[i] = min(max(pose[i], lo[i]), hi[i])
+        if p[i] != pose[i]:
+            projected = 1
+    if not _reachable(gp, opts, p, q, status, cq, sq, f, A, B):
+        projected = 1
+        seg = p - neutral
+        a, b = 0.0, 1.0
+        for _ in range(40):
+            mid = 0.5 * (a + b)
+            for i in range(4):
+                p[i] = neutral[i] + mid * seg[i]
+            if _reachable(gp, opts, p, q, status, cq, sq, f, A, B):
+                a = mid
+            else:
+                b = mid
+        for i in range(4):
+            p[i] = neutral[i] + a * seg[i]
+        _reachable(gp, opts, p, q, status, cq, sq, f, A, B)
+    for i in range(4):
+        v, _, ok = fb_motor(fbp, q[i])
+        if not ok:
+            return -1
+        psi[i] = v
+    return projected
+
+
+@_jit
+def counts_to_pose(gp, fbp, zero_angle, zero_counts, rad_per_count, counts, previous, psi, q, out) -> int:
+    """Encoder counts → motor angles ψ → leg angles q (four-bar inverse) → pose by Newton from ``previous``.
+    Returns 1 (tracked), 0 (Newton did not converge: the caller falls back to the polynomial FK) or −1 (a
+    four-bar cannot be assembled at that motor angle)."""
+    for i in range(4):
+        psi[i] = zero_angle[i] + (counts[i] - zero_counts[i]) * rad_per_count
+        v, ok = fb_leg(fbp, psi[i])
+        if not ok:
+            return -1
+        q[i] = v
+    return 1 if track(gp, q, previous, 8, 1e-13, out) else 0

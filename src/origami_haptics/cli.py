@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import sys
@@ -441,8 +442,82 @@ def _cmd_force_table(args: argparse.Namespace) -> int:
     return 0
 
 
+def _open_backend(args: argparse.Namespace, model: DeviceModel, cal, **sim_kw):  # noqa: ANN001, ANN202
+    """The backend --backend names, with the calibration's wiring for the 826."""
+    from .hardware import make_backend
+
+    if args.backend == "s826":
+        return make_backend("s826", model, calibration=cal, board=args.board, library=args.s826_lib)
+    return make_backend("sim", model, **sim_kw)
+
+
+def _calibration(args: argparse.Namespace, model: DeviceModel):  # noqa: ANN202
+    from .calibration import CalibrationError, load_calibration
+
+    if not args.calibration:
+        if args.backend == "s826":
+            raise OrigamiHapticsError("--backend s826 needs --calibration FILE (make one with ohd calibrate)")
+        return None
+    try:
+        return load_calibration(args.calibration, model=model, device_id=args.device_id)
+    except CalibrationError as exc:
+        raise OrigamiHapticsError(str(exc)) from None
+
+
+def _confirm(args: argparse.Namespace, what: str) -> None:
+    """On real hardware, wait for the operator (skipped with --yes and on the simulated device)."""
+    if args.backend == "sim" or args.yes:
+        return
+    try:
+        input(f"{what} — then press Enter (Ctrl-C aborts) ")
+    except EOFError:
+        raise OrigamiHapticsError(f"no operator to confirm: {what!r} (pass --yes to skip the prompts)") from None
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from .calibration import Calibration, HomingError, load_calibration, save_calibration
+    from .hardware import Device
+
+    model = _load(args)
+    if not args.device_id:
+        raise OrigamiHapticsError("ohd calibrate needs --device-id ID (the label of the physical device)")
+    pose = tuple(float(v) * s for v, s in zip(args.fixture_pose, (1e-3, 1e-3, 1e-3, math.pi / 180))) \
+        if args.fixture_pose else tuple(model.limits.home_pose)
+    cal = Calibration.for_model(model, args.device_id, fixture_pose=pose, notes=args.notes or "")
+    dev = Device(model, _open_backend(args, model, cal), calibration=cal)
+    with dev:
+        _confirm(args, "Seat the tactor in the homing fixture and let go of the device")
+        try:
+            dev.home(settle=args.settle)
+        except HomingError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
+        identity = getattr(dev.backend, "identity", args.backend)
+    cal = dataclasses.replace(cal, notes=(cal.notes + "; " if cal.notes else "") + f"homed on {identity}")
+    path = save_calibration(cal, args.out)
+    load_calibration(path, model=model, device_id=args.device_id)  # what a later run will check
+    _emit(args, {"calibration": str(path), "device_id": cal.device_id, "model_fingerprint": cal.model_fingerprint,
+                 "fixture_pose": cal.fixture_pose},
+          f"homing at the fixture pose checked (device at rest); wrote {path} for device {cal.device_id!r}")
+    return 0
+
+
+def _finger_input(args: argparse.Namespace):  # noqa: ANN202
+    """--tracker: 'trakstar' (live) or a recorded CSV (replayed), wrapped in the dropout policy."""
+    from .trackers import FingerInput, ReplayTracker, TrakStarTracker
+
+    if args.tracker == "trakstar":
+        tracker = TrakStarTracker(sensor=args.sensor, library=args.trakstar_lib)
+    else:
+        try:
+            tracker = ReplayTracker(args.tracker)
+        except ValueError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
+    return FingerInput(tracker, hold=args.hold, fade=args.fade)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .hardware import Device, SimulatedBackend
+    from .calibration import HomingError
+    from .hardware import Device
     from .logging_ import LogError, RunLogger
     from .rendering import FingerContact, load_scene
     from .runtime import RealTimeLoop
@@ -450,30 +525,37 @@ def _cmd_run(args: argparse.Namespace) -> int:
     model = _load(args)
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise OrigamiHapticsError(f"--duration must be a finite number > 0 s, got {args.duration}")
+    cal = _calibration(args, model)
     neutral = np.array(model.limits.neutral_pose)
 
     def hold(d, t):  # noqa: ANN001, ANN202 - without a scene: hold the neutral pose
         d.command_pose(neutral)
 
-    tick = hold
+    tick, finger = hold, None
     if args.scene:
         if not args.tracker:
-            raise OrigamiHapticsError("--scene needs a finger: give --tracker FILE (t, x, y, z, qw, qx, qy, qz)")
-        from .demos import load_finger_trajectory
+            raise OrigamiHapticsError("--scene needs a finger: give --tracker FILE (t, x, y, z, qw, qx, qy, qz) "
+                                      "or --tracker trakstar")
         from .frames import FingerFrames
 
         try:
             scene = load_scene(args.scene)
-            t_f, pos, rot = load_finger_trajectory(args.tracker, model.controller.rate, allow_gaps=args.allow_gaps)
         except ValueError as exc:
             raise OrigamiHapticsError(str(exc)) from None
-        contact = FingerContact(scene, pos[0])
+        finger = _finger_input(args)
         frames = FingerFrames()
+        state: dict = {"contact": None}
 
-        def render(d, t):  # noqa: ANN001, ANN202 - rendering at the loop rate, the finger from the recording
-            k = min(int(t * model.controller.rate), pos.shape[0] - 1)
-            out = contact.update(pos[k], rot[k])
-            d.command_wrench(frames.wrench_to_device(out.force, out.torque_normal * out.normal, rot[k], validate=False))
+        def render(d, t):  # noqa: ANN001, ANN202 - rendering at the loop rate, the finger from the tracker
+            gain = finger.update(t)
+            if finger.position is None:  # no valid sample yet: no force
+                d.command_wrench(np.zeros(4))
+                return
+            if state["contact"] is None:
+                state["contact"] = FingerContact(scene, finger.position)
+            out = state["contact"].update(finger.position, finger.rotation)
+            w = frames.wrench_to_device(out.force, out.torque_normal * out.normal, finger.rotation, validate=False)
+            d.command_wrench(gain * w)  # the dropout policy's fade
 
         tick = render
 
@@ -482,24 +564,38 @@ def _cmd_run(args: argparse.Namespace) -> int:
         logger = RunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
     except LogError as exc:
         raise OrigamiHapticsError(str(exc)) from None
-    dev = Device(model, SimulatedBackend(model, fingerpad_rest=neutral if args.scene else None))
-    with dev:
-        dev.home()
-        dev.enable()
-        tick(dev, 0.0)  # warm up every code path once (first calls compile) before the clock starts
-        dev.step()
-        loop = RealTimeLoop(dev, tick, logger=logger, rate=args.rate)
-        loop.supervisor.max_missed = args.max_missed
-        stats = loop.run(args.duration)
-    logger.close()
-    data = {"ticks": stats.ticks, "rate_hz": stats.rate, "overruns": stats.overruns,
+    backend = _open_backend(args, model, cal, fingerpad_rest=neutral if args.scene else None)
+    dev = Device(model, backend, calibration=cal, soft_start=args.soft_start)
+    try:
+        with dev:
+            _confirm(args, "Seat the tactor in the homing fixture and let go of the device")
+            try:
+                dev.home()
+            except HomingError as exc:
+                raise OrigamiHapticsError(str(exc)) from None
+            _confirm(args, "Remove the fixture and put the finger in the device")
+            if finger is not None:
+                finger.tracker.open()
+            dev.enable()
+            tick(dev, 0.0)  # warm up every code path once (first calls compile) before the clock starts
+            dev.step()
+            loop = RealTimeLoop(dev, tick, logger=logger, rate=args.rate)
+            loop.supervisor.max_missed = args.max_missed
+            stats = loop.run(args.duration)
+    finally:
+        logger.close()
+        if finger is not None:
+            finger.tracker.close()
+    data = {"backend": args.backend, "identity": getattr(backend, "identity", args.backend),
+            "ticks": stats.ticks, "rate_hz": stats.rate, "overruns": stats.overruns,
             "jitter_p50_us": stats.jitter_p50 * 1e6, "jitter_p99_us": stats.jitter_p99 * 1e6,
             "jitter_max_us": stats.jitter_max * 1e6, "max_compute_us": stats.max_compute * 1e6,
-            "stop_reason": stats.stop_reason, "log": str(out / "log"), "dropped_log_records": logger.dropped}
-    text = (f"ran {stats.ticks} ticks in {stats.duration:.2f} s on the simulated device: {stats.rate:.1f} Hz, "
+            "stop_reason": stats.stop_reason, "log": str(out / "log"), "dropped_log_records": logger.dropped,
+            "tracker_dropouts": finger.dropouts if finger is not None else 0}
+    text = (f"ran {stats.ticks} ticks in {stats.duration:.2f} s on {data['identity']}: {stats.rate:.1f} Hz, "
             f"{stats.overruns} overruns, jitter p50 {data['jitter_p50_us']:.0f} µs / p99 {data['jitter_p99_us']:.0f} µs / "
-            f"max {data['jitter_max_us']:.0f} µs; stopped: {stats.stop_reason}\nlog: {out / 'log'} "
-            "(open with pandas.read_parquet; plot with ohd replay)")
+            f"max {data['jitter_max_us']:.0f} µs; tracker dropouts {data['tracker_dropouts']}; "
+            f"stopped: {stats.stop_reason}\nlog: {out / 'log'} (open with pandas.read_parquet; plot with ohd replay)")
     _emit(args, data, text)
     return 0 if stats.stop_reason == "duration reached" else 1
 
@@ -681,15 +777,46 @@ def build_parser() -> argparse.ArgumentParser:
     common(pt)
     pt.set_defaults(func=_cmd_force_table)
 
-    pn = sub.add_parser("run", help="run the real-time loop at the model's rate on the simulated device, with a log")
-    pn.add_argument("--backend", choices=("sim",), default="sim", help="sim: the simulated device (hardware drivers: not yet)")
+    def hardware_opts(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--backend", choices=("sim", "s826"), default="sim",
+                        help="sim: the simulated device (default); s826: the real device on a Sensoray 826 board")
+        sp.add_argument("--board", type=int, default=0, help="826 board number (its ID switches; default 0)")
+        sp.add_argument("--s826-lib", metavar="PATH", help="the 826 library (default $OHD_S826_LIB, then lib826_64.so)")
+        sp.add_argument("--device-id", metavar="ID", help="the physical device's label; must match the calibration")
+        sp.add_argument("--yes", action="store_true", help="do not wait for the operator at the fixture steps")
+
+    pc = sub.add_parser("calibrate", help="home the device in its fixture and write a calibration file",
+                        description="Seat the tactor in the homing fixture (it holds the fixture pose, by default "
+                                    "the model's home pose); the encoders are read with zero current and must not "
+                                    "move; the calibration file records the device's identity, the model's "
+                                    "fingerprint, the fixture pose, and (for editing) wiring signs and DAC trims.")
+    hardware_opts(pc)
+    pc.add_argument("--out", default="calibration.toml", metavar="FILE", help="calibration file to write")
+    pc.add_argument("--fixture-pose", type=float, nargs=4, metavar=("X", "Y", "Z", "THETA"),
+                    help="the fixture's pose in mm and degrees (default: the model's home pose)")
+    pc.add_argument("--settle", type=float, default=0.2, metavar="S", help="seconds the device must stay still")
+    pc.add_argument("--notes", help="free text kept in the file")
+    common(pc)
+    pc.set_defaults(func=_cmd_calibrate)
+
+    pn = sub.add_parser("run", help="run the real-time loop on a backend (a scene rendered for a tracked finger), with a log",
+                        description="Open the backend, home in the fixture, enable with a soft start, and run the "
+                                    "loop at the model's rate under the safety supervisor; the log is Parquet.")
+    hardware_opts(pn)
+    pn.add_argument("--calibration", metavar="FILE", help="calibration file (required with --backend s826)")
     pn.add_argument("--duration", type=float, default=5.0, metavar="S", help="seconds (default 5)")
     pn.add_argument("--rate", type=float, metavar="HZ", help="loop rate (default: the model's, 1900 Hz)")
     pn.add_argument("--max-missed", type=int, default=20, metavar="N",
                     help="stop safely after N deadlines missed in a row (default 20)")
+    pn.add_argument("--soft-start", type=float, default=0.5, metavar="S", help="seconds over which forces ramp in")
     pn.add_argument("--scene", metavar="FILE", help="scene (TOML/JSON) to render; needs --tracker")
-    pn.add_argument("--tracker", metavar="CSV", help="recorded fingertip: t, x, y, z [m], qw, qx, qy, qz")
-    pn.add_argument("--allow-gaps", action="store_true", help="bridge tracker gaps longer than 50 ms")
+    pn.add_argument("--tracker", metavar="CSV|trakstar",
+                    help="the finger: a recorded CSV (t, x, y, z [m], qw, qx, qy, qz) replayed, or 'trakstar'")
+    pn.add_argument("--sensor", type=int, default=0, help="trakSTAR sensor port (default 0)")
+    pn.add_argument("--trakstar-lib", metavar="PATH", help="the ATC3DG library (default $OHD_ATC3DG_LIB)")
+    pn.add_argument("--hold", type=float, default=0.05, metavar="S",
+                    help="tracker dropout: hold the last pose this long, then fade the force out (default 0.05)")
+    pn.add_argument("--fade", type=float, default=0.1, metavar="S", help="force fade-out/in time on dropouts")
     pn.add_argument("--out", default="ohd-out/run", metavar="DIR", help="output folder (the log goes in DIR/log)")
     common(pn)
     pn.set_defaults(func=_cmd_run)

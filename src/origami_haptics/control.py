@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numba as nb
 import numpy as np
 
+from . import _kernels as K
 from ._checks import as_vectors
 from .actuators import dac_current
 from .plant import _PM, SimulatedPlant, plant_substeps
@@ -188,6 +189,14 @@ class PoseCommander:
         self.neutral = np.array(model.limits.neutral_pose)
         self.box = box or TaskBox.around(self.neutral, [0.0035, 0.0045, 0.0035, math.radians(30)])
         self.projected = 0
+        from .kinematics import _ik_opts
+        from .transmission import _packed as _fourbar_packed
+
+        # what the one-pose fast path needs, packed once
+        self._lo, self._hi = np.array(self.box.low, dtype=float), np.array(self.box.high, dtype=float)
+        self._opts = _ik_opts(model, True, True)
+        self._fbp = _fourbar_packed(model)
+        self._psi = np.empty(4)
 
     def project(self, pose: object) -> np.ndarray:
         """The allowed pose nearest ``pose`` along the way from the neutral pose (consistent for all legs).
@@ -221,6 +230,12 @@ class PoseCommander:
         from .transmission import motor_angles
 
         p = as_vectors(pose, "pose")
+        if p.shape == (4,):  # the real-time case: one fused kernel, same result as the batch path below
+            r = K.motor_targets_one(self.model.geometry.packed, self._fbp, self._opts, self._lo, self._hi,
+                                    self.neutral, p, self._psi)
+            if r >= 0:
+                self.projected += r
+                return self._psi.copy()
         pp = self.project(p)
         self.projected += int(np.count_nonzero(np.any(pp != p, axis=-1)))
         return motor_angles(self.model, ik(self.model, pp))

@@ -25,11 +25,11 @@ import numpy as np
 
 from .calibration import Calibration, HomingError, model_fingerprint
 from .control import PID, PoseCommander, TaskBox
-from .errors import OrigamiHapticsError
+from . import _kernels as K
+from .errors import OrigamiHapticsError, TransmissionError
 from .kinematics import FKTracker
 from .plant import SimulatedPlant
 from .statics import force_capability
-from .transmission import leg_angles
 
 if TYPE_CHECKING:
     from .model import DeviceModel
@@ -243,6 +243,11 @@ class Device:
         self.soft_start_ticks = int(round(soft_start * model.controller.rate))
         self._enabled_ticks = 0
         self._rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
+        from .transmission import _packed
+
+        self._fbp = _packed(model)
+        self._psi, self._q, self._pose_buf = np.empty(4), np.empty(4), np.empty(4)
+        self.last_angles = np.full(4, np.nan)  # motor angles [rad] read at the last step
 
     # -- lifecycle ---------------------------------------------------------------------------------------------
 
@@ -296,7 +301,7 @@ class Device:
             raise HomingError(
                 f"the device moved while homing: leg {leg + 1}'s encoder changed by {int(spread[leg])} counts in "
                 f"{settle:g} s (tolerance {tolerance}); seat the tactor in the homing fixture and let go")
-        self._zero_counts = c
+        self._zero_counts = c.astype(np.float64)
         self._zero_angle = motor_angles(self.model, q)
         self._tracker = FKTracker(self.model, p)
         self.pose = p
@@ -342,9 +347,19 @@ class Device:
 
     def read_pose(self) -> np.ndarray:
         """Tactor pose [m, rad] from the encoders: four-bar inverse, then FK tracked from the last pose."""
-        psi = self.motor_angles_measured()
-        q = leg_angles(self.model, psi)
-        self.pose = self._tracker.update(q)
+        if self._zero_counts is None:
+            raise DeviceStateError("the device is not homed")
+        return self._pose_from(self.backend.read_counts())
+
+    def _pose_from(self, counts: np.ndarray) -> np.ndarray:
+        # one fused kernel (counts → ψ → q → Newton from the last pose); the polynomial FK if Newton fails
+        r = K.counts_to_pose(self.model.geometry.packed, self._fbp, self._zero_angle, self._zero_counts,
+                             self._rad_per_count, counts, self.pose, self._psi, self._q, self._pose_buf)
+        if r < 0:
+            raise TransmissionError(f"the encoders read motor angles {np.degrees(self._psi).round(2)}° at which a "
+                                    "four-bar cannot be assembled (encoder fault or wrong calibration)")
+        self.pose = self._pose_buf.copy() if r == 1 else self._tracker.update(self._q)
+        self.last_angles = self._psi.copy()
         return self.pose.copy()
 
     def command_pose(self, pose: object) -> None:
@@ -366,10 +381,13 @@ class Device:
         self._ff = self.commander.feedforward_current(self.commander.project(target), w) if feedforward else np.zeros(4)
 
     def step(self) -> np.ndarray:
-        """One control tick: PID on the encoder angles → currents → backend; returns the measured pose."""
-        meas = self.motor_angles_measured()
+        """One control tick: read the encoders once (pose through FK, and the PID's measurement), PID → currents
+        → backend, feed the watchdog, let the backend advance; returns the pose read at the start of the tick."""
+        if self._zero_counts is None:
+            raise DeviceStateError("the device is not homed")
+        pose = self._pose_from(self.backend.read_counts())
         if self.state == "enabled":
-            cur = self.pid.update(self._target, meas, self._ff)
+            cur = self.pid.update(self._target, self.last_angles, self._ff)
             if self._enabled_ticks < self.soft_start_ticks:  # soft start: currents ramp 0 → 1
                 self._enabled_ticks += 1
                 cur = cur * (self._enabled_ticks / self.soft_start_ticks)
@@ -378,7 +396,7 @@ class Device:
         self.backend.write_currents(cur)
         self.backend.feed_watchdog()
         self.backend.tick()
-        return self.read_pose()
+        return pose
 
 
 def make_backend(name: str, model: "DeviceModel", *, calibration: Calibration | None = None, **kw: object) -> Backend:

@@ -74,16 +74,16 @@ class SafetySupervisor:
     def check(self, angles: np.ndarray, pose: np.ndarray, currents: np.ndarray) -> str | None:
         if not (np.all(np.isfinite(angles)) and np.all(np.isfinite(pose)) and np.all(np.isfinite(currents))):
             return "non-finite value in encoder angles, pose or currents"
-        fault = getattr(self.device.backend, "fault", None)
-        if fault:
-            return f"hardware fault: {fault}"
-        if float(np.max(np.abs(currents))) > self.max_current:
-            return f"current {float(np.max(np.abs(currents))):.4g} A beyond the limit {self.max_current:.4g} A"
         if self._last is not None:
             jump = float(np.max(np.abs(angles - self._last)))
             if jump > self.max_step:
                 return f"encoder jump of {math.degrees(jump):.3g}° in one tick (limit {math.degrees(self.max_step):.3g}°)"
         self._last = angles.copy()
+        fault = getattr(self.device.backend, "fault", None)
+        if fault:
+            return f"hardware fault: {fault}"
+        if float(np.max(np.abs(currents))) > self.max_current:
+            return f"current {float(np.max(np.abs(currents))):.4g} A beyond the limit {self.max_current:.4g} A"
         if self.missed_in_row > self.max_missed:
             return f"{self.missed_in_row} deadlines missed in a row"
         return None
@@ -156,7 +156,7 @@ class RealTimeLoop:
                 try:
                     self.tick(self.device, t0 - start)
                     pose = self.device.step()
-                    angles = self.device.motor_angles_measured()
+                    angles = self.device.last_angles  # read once per tick, in step()
                     currents = getattr(self.device.backend, "currents", np.zeros(4))
                     problem = self.supervisor.check(angles, pose, currents)
                 except KeyboardInterrupt:

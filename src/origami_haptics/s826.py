@@ -207,12 +207,6 @@ class S826Backend:
     def _zero_code(self, ch: int) -> int:
         return int(round(self._half + self._offset_codes[self.dac.index(ch)]))
 
-    def code_for(self, leg: int, current: float) -> int:
-        """DAC code for ``current`` [A] on leg ``leg`` (0-based), after the current limit."""
-        c = min(max(current, -self.current_limit), self.current_limit)
-        code = int(round(self._half + self._offset_codes[leg] + c * self._code_per_amp[leg]))
-        return min(max(code, 0), self._top)
-
     # -- Backend protocol --------------------------------------------------------------------------------------
 
     def open(self) -> None:
@@ -253,6 +247,11 @@ class S826Backend:
             raise
         self._cur[:] = 0.0
         self.fault = None
+        # the per-tick functions, bound once (an attribute lookup per call costs as much as the call)
+        lib = self._lib
+        self._f_dac, self._f_read, self._f_snap = lib.S826_DacDataWrite, lib.S826_CounterRead, lib.S826_CounterSnapshotRead
+        self._f_kick, self._f_safe = lib.S826_WatchdogKick, lib.S826_SafeControlRead
+        self._ref_val, self._ref_ts, self._ref_why = ctypes.byref(self._val), ctypes.byref(self._ts), ctypes.byref(self._why)
 
     def _arm_watchdog(self) -> None:
         timers = (_U * 5)(int(round(self.watchdog_timeout * _WD_CLOCK)), 1, 1, 0, 0)
@@ -292,45 +291,60 @@ class S826Backend:
         if first is not None:
             raise first
 
+    def _failed(self, name: str, args: tuple, rc: int) -> None:
+        self._emergency_zero()
+        raise DaqError(name, args, rc)
+
     def write_currents(self, currents: np.ndarray) -> None:
-        c = np.asarray(currents, dtype=float)
-        if c.shape != (4,):
-            raise ValueError(f"four currents expected, got shape {c.shape}")
         if self._lib is None:
             raise OrigamiHapticsError("the 826 backend is not open")
+        c = currents.tolist() if isinstance(currents, np.ndarray) else list(currents)
+        if len(c) != 4:
+            raise ValueError(f"four currents expected, got {len(c)}")
+        lim, board, half, top = self.current_limit, self.board, self._half, self._top
         for i in range(4):
             ci = float(c[i])
             if not math.isfinite(ci):
                 ci = 0.0
                 self.fault = f"non-finite current command for leg {i + 1}"
-            if abs(ci) > self.current_limit:
+            elif ci > lim or ci < -lim:
                 self.saturations += 1
-                ci = math.copysign(self.current_limit, ci)
-            self._call("S826_DacDataWrite", self.board, self.dac[i], self.code_for(i, ci), 0)
+                ci = lim if ci > 0 else -lim
+            code = int(round(half + self._offset_codes[i] + ci * self._code_per_amp[i]))
+            code = 0 if code < 0 else (top if code > top else code)
+            rc = self._f_dac(board, self.dac[i], code, 0)
+            if rc < 0:
+                self._failed("S826_DacDataWrite", (board, self.dac[i], code, 0), rc)
             self._cur[i] = ci
 
     def read_counts(self) -> np.ndarray:
         if self._lib is None:
             raise OrigamiHapticsError("the 826 backend is not open")
+        board, val, why = self.board, self._val, self._why
         for i, ch in enumerate(self.counters):
-            self._call("S826_CounterRead", self.board, ch, ctypes.byref(self._val))
-            self._counts[i] = ctypes.c_int32(self._val.value).value  # 32-bit two's complement
+            rc = self._f_read(board, ch, self._ref_val)
+            if rc < 0:
+                self._failed("S826_CounterRead", (board, ch, "&counts"), rc)
+            v = val.value
+            self._counts[i] = v - (1 << 32) if v >= 1 << 31 else v  # 32-bit two's complement
             if self.check_quadrature:
-                rc = self._lib.S826_CounterSnapshotRead(self.board, ch, ctypes.byref(self._val),
-                                                        ctypes.byref(self._ts), ctypes.byref(self._why), 0)
-                if rc == 0 and self._why.value & _SSRMASK_QUADERR:
+                rc = self._f_snap(board, ch, self._ref_val, self._ref_ts, self._ref_why, 0)
+                if rc == 0 and why.value & _SSRMASK_QUADERR:
                     self.fault = f"quadrature error on counter {ch} (leg {i + 1}): encoder signal lost or noisy"
                 elif rc < 0 and rc != _NOTREADY:
-                    self._emergency_zero()
-                    raise DaqError("S826_CounterSnapshotRead", (self.board, ch, "&value", "&tstamp", "&reason", 0), rc)
+                    self._failed("S826_CounterSnapshotRead", (board, ch, "&value", "&tstamp", "&reason", 0), rc)
         return self._counts * self._enc_sign
 
     def feed_watchdog(self) -> None:
-        self._call("S826_WatchdogKick", self.board, _KICK)
+        rc = self._f_kick(self.board, _KICK)
+        if rc < 0:
+            self._failed("S826_WatchdogKick", (self.board, _KICK), rc)
 
     def tick(self) -> None:
         # hardware runs by itself; check that the watchdog has not put the outputs in safe mode behind our back
-        self._call("S826_SafeControlRead", self.board, ctypes.byref(self._val))
+        rc = self._f_safe(self.board, self._ref_val)
+        if rc < 0:
+            self._failed("S826_SafeControlRead", (self.board, "&settings"), rc)
         if self._val.value & _CONFIG_SAF:
             self.fault = "the 826 watchdog tripped: every DAC is in safe mode (0 A)"
 
