@@ -213,14 +213,22 @@ def test_block_held_with_enough_friction_slips_with_too_little(model):
 
 
 def test_dropped_block_comes_to_rest():
-    from origami_haptics.demos import GraspedBlock
+    from origami_haptics.bodies import RigidBody, World
+    from origami_haptics.rendering import twist_about
 
-    b = GraspedBlock(half=np.array([0.02, 0.015, 0.02]), mass=0.05, centre=np.array([0.0, 0.0, 0.05]), phi=0.2)
+    R0 = np.array([[math.cos(0.2), 0, math.sin(0.2)], [0, 1, 0], [-math.sin(0.2), 0, math.cos(0.2)]])
+    b = RigidBody(Box((0.0, 0.0, 0.05), (0.02, 0.015, 0.02), rotation=tuple(map(tuple, R0))), mass=0.05)
+    w = World([Plane()], [b])
     dt = 1 / 1900
+    e0 = b.energy()
+    energies = []
     for _ in range(int(3 / dt)):
-        b.step(dt, [], 0.0)
-    assert abs(b.vel[2]) < 1e-3 and abs(b.omega) < 1e-2
-    assert abs(b.centre[2] - 0.02) < 2e-3 and abs(math.remainder(b.phi, math.pi / 2)) < 0.02  # flat on a face
+        w.step(dt)
+        energies.append(b.energy())
+    assert max(energies) <= e0 + 1e-6  # the ground and friction only take energy out
+    assert np.linalg.norm(b.linear_velocity) < 1e-3 and np.linalg.norm(b.spin) < 1e-2
+    phi = twist_about(b.rotation, np.array([0.0, 1.0, 0.0]))
+    assert abs(b.centre[2] - 0.02) < 2e-3 and abs(math.remainder(phi, math.pi / 2)) < 0.02  # flat on a face
 
 
 def test_scene_files(tmp_path):

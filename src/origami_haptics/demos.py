@@ -32,14 +32,15 @@ from .control import PoseCommander, closed_loop
 from .frames import FingerFrames
 from .kinematics import ik
 from .plant import SimulatedPlant
-from .rendering import Box, FingerContact, Material, Plane, Scene
+from .bodies import RigidBody, World
+from .rendering import Box, FingerContact, Material, Plane, Scene, twist_about
 from .statics import force_capability
 from .transmission import motor_angles
 
 if TYPE_CHECKING:
     from .model import DeviceModel
 
-__all__ = ["DemoResult", "surface_script", "run_surface_demo", "pick_script", "run_pick_demo", "GraspedBlock",
+__all__ = ["DemoResult", "surface_script", "run_surface_demo", "pick_script", "run_pick_demo",
            "device_wrench_limits", "write_log", "load_finger_trajectory"]
 
 
@@ -196,80 +197,6 @@ def write_log(result: DemoResult, path: Path) -> Path:
 # ----------------------------------------------------------------------------------------------- pick and release
 
 
-def _ry(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-@dataclass
-class GraspedBlock:
-    """A block on the ground that two fingertips can pick up: translation in x, y, z and rotation φ about y (the
-    grasp axis: the fingers squeeze along y), integrated by semi-implicit Euler at the haptic rate.
-
-    Loads: gravity; each fingertip's reaction (minus the force and torsion the rendering puts on the finger, at
-    the contact point); the ground as a stiff penalty spring-damper with Coulomb friction at the four lowest
-    corners. The reduced rotation keeps what the paper's demo shows (the block turning in the grasp puts torsion on
-    the fingertip) without a full 6-DoF body.
-    """
-
-    half: np.ndarray
-    mass: float
-    centre: np.ndarray
-    phi: float = 0.0
-    vel: np.ndarray = None  # type: ignore[assignment]
-    omega: float = 0.0
-    ground_stiffness: float = 5000.0
-    ground_damping: float = 4.0
-    ground_friction: float = 0.8
-
-    def __post_init__(self) -> None:
-        self.vel = np.zeros(3) if self.vel is None else self.vel
-        if not (self.mass > 0 and np.all(self.half > 0)):
-            raise ValueError("block mass and half extents must be > 0")
-
-    @property
-    def inertia(self) -> float:
-        return self.mass * (self.half[0] ** 2 + self.half[2] ** 2) / 3.0
-
-    def box(self, material: Material) -> Box:
-        return Box(tuple(self.centre), tuple(self.half), material=material, name="block", rotation=tuple(map(tuple, _ry(self.phi))))
-
-    def moved_box(self, box: Box) -> Box:
-        return box.moved(self.centre, _ry(self.phi))
-
-    def step(self, dt: float, forces: list[tuple[np.ndarray, np.ndarray]], torque_y: float, g: float = 9.81) -> None:
-        """Advance by dt under point forces [(force on block, point)] and an extra torque about y [N·m]."""
-        F = np.array([0.0, 0.0, -self.mass * g])
-        tau = torque_y
-        R = _ry(self.phi)
-        for f, p in forces:
-            F += f
-            r = p - self.centre
-            tau += r[2] * f[0] - r[0] * f[2]  # (r × f)_y
-        for sx in (-1, 1):
-            for sz in (-1, 1):
-                for sy in (-1, 1):
-                    r = R @ (self.half * np.array([sx, sy, sz]))
-                    p = self.centre + r
-                    if p[2] < 0.0:
-                        v = self.vel + np.array([self.omega * r[2], 0.0, -self.omega * r[0]])  # v + ω ŷ × r
-                        fn = max(self.ground_stiffness * (-p[2]) - self.ground_damping * v[2], 0.0)
-                        vt = np.array([v[0], v[1], 0.0])
-                        speed = math.sqrt(float(vt @ vt))
-                        # Coulomb friction, capped at what would stop this corner's sliding within the step (the
-                        # explicit step would otherwise overshoot and chatter)
-                        cap = speed * self.mass / (4.0 * dt)
-                        ft = -min(self.ground_friction * fn, cap) * vt / speed if speed > 0 else np.zeros(3)
-                        f = np.array([ft[0], ft[1], fn]) / 2.0  # two corners share each edge of the 2-D body
-                        F += f
-                        tau += r[2] * f[0] - r[0] * f[2]
-        self.vel = self.vel + dt * F / self.mass
-        self.centre = self.centre + dt * self.vel
-        self.omega += dt * tau / self.inertia
-        self.omega *= 1.0 - min(dt * 2.0, 0.5)  # a little rotational damping (air, skin) keeps the grasp calm
-        self.phi += dt * self.omega
-
-
 def pick_script(rate: float, grasp_x: float = 0.008, squeeze: float = 0.003, lift: float = 0.03):
     """Index (+y side) and thumb (−y side) fingertip centres (n, 3) [m], phases and snapshots of the pick demo."""
     r = 0.008
@@ -296,41 +223,32 @@ def run_pick_demo(model: "DeviceModel", *, feedforward: bool = False, friction: 
     t, index, thumb, phases, snaps = pick_script(rate)
     mat = Material(stiffness=500.0, static_friction=friction, dynamic_friction=0.9 * friction)
     ground = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), material=mat, name="ground")
-    block = GraspedBlock(half=np.array([0.02, 0.015, 0.02]), mass=0.05, centre=np.array([0.0, 0.0, 0.02]))
+    block = RigidBody(Box((0.0, 0.0, 0.02), (0.02, 0.015, 0.02), material=mat, name="block"), mass=0.05)
+    world = World((ground,), (block,))
     # The index finger's device: pad toward the block (−y), so the device's z axis is +y in the world; its y axis is
     # +z, so the block's weight on the finger appears as −y shear in the device frame (as in the paper's Fig. 7).
     R_index = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
     R_thumb = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
     frames = FingerFrames()
-    box = block.box(mat)
-    scene = Scene((ground, box))
-    fi = FingerContact(scene, index[0], radius=0.008)
-    ft = FingerContact(scene, thumb[0], radius=0.008)
+    world.add_finger(index[0], radius=0.008)
+    world.add_finger(thumb[0], radius=0.008)
+    goals = np.stack([index, thumb], axis=1)
+    rotations = [R_index, R_thumb]
     n = t.size
     rendered = np.zeros((n, 4))
     proxy = np.zeros((n, 3))
     block_pose = np.zeros((n, 4))
     in_contact = np.zeros(n, dtype=bool)
     sliding = np.zeros(n, dtype=bool)
+    y_axis = np.array([0.0, 1.0, 0.0])
     t0 = time.perf_counter()
     for k in range(n):
-        scene = Scene((ground, block.moved_box(box)))
-        fi.scene = ft.scene = scene
-        oi = fi.update(index[k], R_index)
-        ot = ft.update(thumb[k], R_thumb)
-        forces, tq = [], 0.0
-        for out in (oi, ot):
-            if out.in_contact:
-                forces.append((-out.force, out.proxy - 0.008 * out.normal))
-                tq -= out.torque_normal * out.normal[1]
-        c_old, phi_old = block.centre.copy(), block.phi
-        block.step(dt, forces, tq)
-        R_delta = _ry(block.phi - phi_old)
-        for fc, sgn in ((fi, 1.0), (ft, -1.0)):
-            fc.carry(c_old, block.centre, R_delta, sgn * (block.phi - phi_old))
-        rendered[k] = frames.wrench_to_device(oi.force, oi.torque_normal * oi.normal, R_index, validate=False)
-        proxy[k], in_contact[k], sliding[k] = oi.proxy, oi.in_contact, oi.sliding
-        block_pose[k] = [*block.centre, block.phi]
+        o = world.tick(goals[k], rotations, dt=dt)[0]  # both fingers and the block, one compiled call
+        rendered[k] = frames.wrench_to_device(o[0:3], o[3] * o[4:7], R_index, validate=False)
+        proxy[k], in_contact[k], sliding[k] = o[7:10], o[13] != 0, o[11] != 0
+        block_pose[k, :3] = block.state[0:3]
+        block_pose[k, 3] = twist_about(block.rotation, y_axis)  # the turn about the grasp axis
+    scene = world.scene
     render_seconds = time.perf_counter() - t0
     res = _through_device(model, "pick", t, index, proxy, rendered, in_contact, sliding, phases, snaps, scene,
                           render_seconds, feedforward, substeps)

@@ -1,0 +1,84 @@
+"""Dynamic rigid bodies: free motion conserves momentum, contact only removes energy, fingers push bodies the
+right way, and the world's compiled tick renders exactly like a lone FingerContact."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from origami_haptics.bodies import RigidBody, World
+from origami_haptics.rendering import Box, FingerContact, Material, Plane, Scene, Sphere
+
+DT = 1 / 1900
+
+
+@given(st.lists(st.floats(-3, 3), min_size=3, max_size=3), st.lists(st.floats(-0.5, 0.5), min_size=3, max_size=3))
+@settings(max_examples=25)
+def test_free_body_conserves_momentum(spin, vel):
+    b = RigidBody(Box((0, 0, 1.0), (0.03, 0.02, 0.01)), mass=0.1, velocity=np.array(vel),
+                  angular_velocity=np.array(spin), angular_damping=0.0)
+    w = World([], [b], gravity=0.0)
+    I_body = b.par[1:4]
+
+    def L():
+        R = b.rotation
+        return R @ (I_body * (R.T @ b.spin))
+
+    L0, p0, e0 = L(), b.mass * b.linear_velocity, b.energy(0.0)
+    for _ in range(400):
+        w.step(DT)
+    assert np.allclose(b.mass * b.linear_velocity, p0, atol=1e-12)
+    assert np.linalg.norm(L() - L0) <= 2e-3 * max(np.linalg.norm(L0), 1e-9) + 1e-12  # first-order integrator
+    assert abs(b.energy(0.0) - e0) <= 5e-3 * max(e0, 1e-12) + 1e-15
+
+
+def test_sphere_dropped_on_the_ground_settles_at_its_radius():
+    b = RigidBody(Sphere((0.0, 0.0, 0.05), 0.01), mass=0.02)
+    w = World([Plane()], [b])
+    for _ in range(int(2 / DT)):
+        w.step(DT)
+    assert b.centre[2] == pytest.approx(0.01 - 0.02 * 9.81 / 5000, abs=2e-4)  # resting on the penalty spring
+
+
+def test_a_finger_pushes_a_block_along_the_ground():
+    mat = Material(500.0, 0.3, 0.3)
+    b = RigidBody(Box((0.0, 0.0, 0.01), (0.01, 0.01, 0.01), material=mat), mass=0.02, ground_friction=0.2)
+    w = World([Plane(material=mat)], [b])
+    w.add_finger([-0.03, 0.0, 0.01])
+    fx = []
+    for k in range(int(1.0 / DT)):
+        x = -0.03 + 0.04 * min(k * DT / 0.8, 1.0)  # the finger moves +x into the block's side
+        w.tick([[x, 0.0, 0.01]], dt=DT)
+        fx.append(w.output(0).force[0])
+    assert b.centre[0] > 0.005 and abs(b.centre[1]) < 1e-3  # pushed along +x, not sideways
+    assert min(fx) < -0.05 and max(fx) <= 0.0  # the block only ever pushes back on the finger
+
+
+def test_world_renders_like_a_lone_contact():
+    scene_objs = [Box((0, 0, -0.02), (0.06, 0.06, 0.02), material=Material(500, 2.0, 1.8))]
+    w = World(scene_objs)
+    w.add_finger([0.0, 0.0, 0.03])
+    fc = FingerContact(Scene(tuple(scene_objs)), [0.0, 0.0, 0.03])
+    rng = np.random.default_rng(1)
+    p = np.array([0.0, 0.0, 0.03])
+    for _ in range(2000):
+        p = p + rng.normal(0, 4e-4, 3) - np.array([0, 0, 2e-5])
+        R = np.eye(3)
+        a = fc.update(p, R)
+        w.tick([p], [R], dt=DT)
+        b = w.output(0)
+        assert np.array_equal(a.force, b.force) and a.torque_normal == b.torque_normal
+
+
+def test_bad_bodies():
+    with pytest.raises(ValueError, match="mass"):
+        RigidBody(Box((0, 0, 0.1), (0.01, 0.01, 0.01)), mass=0.0)
+    with pytest.raises(ValueError, match="Box or a Sphere"):
+        RigidBody(Plane(), mass=1.0)
+    with pytest.raises(ValueError, match="gravity"):
+        World([], [], gravity=math.nan)
+    w = World([Plane()], [RigidBody(Sphere((0, 0, 0.1), 0.01), mass=0.01)])
+    with pytest.raises(ValueError, match="dt"):
+        w.step(0.0)
