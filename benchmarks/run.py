@@ -103,9 +103,26 @@ def main() -> int:
     print(f"{'bandwidth protocol (' + str(runs) + ' runs)':<34}{t_bw:>13.1f} s     ≤ 60 s (4 DoF × 18 f × 3 sweeps)")
     from origami_haptics.demos import run_surface_demo
 
+    from origami_haptics.demos import run_pick_demo
+
     run_surface_demo(m)
     res = run_surface_demo(m)
-    print(f"{'rendering tick, surface demo':<34}{res.render_seconds / res.t.size * 1e6:>13.1f} µs    ≤ 100 µs")
+    print(f"{'rendering tick, surface demo':<34}{res.render_seconds / res.t.size * 1e6:>13.1f} µs    ≤ 100 µs "
+          "(one finger, friction, torsion, frames)")
+    run_pick_demo(m)
+    res = run_pick_demo(m)
+    print(f"{'rendering tick, pick demo':<34}{res.render_seconds / res.t.size * 1e6:>13.1f} µs    ≤ 100 µs "
+          "(two fingers + the dynamic block, frames)")
+    import trimesh
+
+    from origami_haptics.rendering import FingerContact, Material, Mesh, Scene
+
+    tm = trimesh.creation.box(extents=(0.12, 0.12, 0.04))
+    tm.apply_translation((0, 0, -0.02))
+    fc = FingerContact(Scene((Mesh(tm.vertices, tm.faces, Material()),)), [0.0, 0.0, 0.03])
+    p_in, R_f = np.array([0.001, 0.002, 0.006]), np.eye(3)
+    fc.update(p_in, R_f)
+    print(f"{'rendering tick, 12-triangle mesh':<34}{per_call(lambda: fc.update(p_in, R_f), 2000, rep) * 1e6:>13.1f} µs")
     from origami_haptics.hardware import Device, SimulatedBackend
     from origami_haptics.runtime import RealTimeLoop
 

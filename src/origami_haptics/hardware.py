@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from .calibration import Calibration, HomingError, model_fingerprint
+from ._checks import as_vectors
 from .control import PID, PoseCommander, TaskBox
 from . import _kernels as K
 from .errors import OrigamiHapticsError, TransmissionError
@@ -33,6 +34,9 @@ from .statics import force_capability
 
 if TYPE_CHECKING:
     from .model import DeviceModel
+
+_ZERO4 = np.zeros(4)
+_ZERO4.flags.writeable = False  # shared: no feed-forward
 
 __all__ = ["Backend", "SimulatedBackend", "Specifications", "Device", "DeviceStateError", "specifications",
            "make_backend"]
@@ -240,6 +244,8 @@ class Device:
         self._tracker: FKTracker | None = None
         self.pose = np.array(model.limits.home_pose)
         self.specifications = specifications(model, self.commander.box)
+        sp = self.specifications
+        self._wrench_limit = np.array([sp.max_shear_force, sp.max_shear_force, sp.max_normal_force, sp.max_torque])
         self.soft_start_ticks = int(round(soft_start * model.controller.rate))
         self._enabled_ticks = 0
         self._rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
@@ -373,12 +379,11 @@ class Device:
         """Wrench on the finger [N, N, N, N·m], clipped to the specifications, through the skin model."""
         if self.state != "enabled":
             raise DeviceStateError(f"commands need an enabled device, it is {self.state}")
-        s = self.specifications
-        lim = np.array([s.max_shear_force, s.max_shear_force, s.max_normal_force, s.max_torque])
-        w = np.clip(np.asarray(wrench, dtype=float), -lim, lim)
+        lim = self._wrench_limit
+        w = np.minimum(np.maximum(as_vectors(wrench, "wrench").reshape(4), -lim), lim)
         target = self.commander.pose_for_wrench(w)
         self._target = self.commander.motor_targets(target)
-        self._ff = self.commander.feedforward_current(self.commander.project(target), w) if feedforward else np.zeros(4)
+        self._ff = self.commander.feedforward_current(self.commander.project(target), w) if feedforward else _ZERO4
 
     def step(self) -> np.ndarray:
         """One control tick: read the encoders once (pose through FK, and the PID's measurement), PID → currents
