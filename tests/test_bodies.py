@@ -82,3 +82,48 @@ def test_bad_bodies():
     w = World([Plane()], [RigidBody(Sphere((0, 0, 0.1), 0.01), mass=0.01)])
     with pytest.raises(ValueError, match="dt"):
         w.step(0.0)
+
+
+def test_scene_files_with_bodies(tmp_path):
+    from origami_haptics.bodies import load_world
+    from origami_haptics.rendering import load_scene
+
+    f = tmp_path / "world.toml"
+    f.write_text('[[objects]]\ntype = "plane"\n\n[[objects]]\ntype = "box"\ncentre = [0, 0, 0.05]\n'
+                 'half_extents = [0.01, 0.01, 0.01]\nmass = 0.03\nvelocity = [0.1, 0, 0]\n'
+                 'rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n')
+    w = load_world(f)
+    assert len(w.grounded) == 1 and len(w.bodies) == 1 and w.bodies[0].mass == 0.03
+    assert np.allclose(w.bodies[0].linear_velocity, [0.1, 0, 0])
+    with pytest.raises(ValueError, match="dynamic body: load the file with bodies.load_world"):
+        load_scene(f)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[objects]]\ntype = "plane"\nmass = 1.0\n')
+    with pytest.raises(ValueError, match="a plane cannot be a dynamic body"):
+        load_world(bad)
+    bad.write_text('[[objects]]\ntype = "sphere"\ncentre = [0, 0, 0.1]\nradius = 0.01\nvelocity = [1, 0, 0]\n')
+    with pytest.raises(ValueError, match="needs a 'mass'"):
+        load_world(bad)
+    bad.write_text('[[objects]]\ntype = "sphere"\ncentre = [0, 0, 0.1]\nradius = 0.01\nmass = -2\n')
+    with pytest.raises(ValueError, match="mass"):
+        load_world(bad)
+
+
+def test_material_damping_pushes_back_and_never_pulls():
+    k, b = 500.0, 5.0
+    fc = FingerContact(Scene((Plane(material=Material(k, 0.0, 0.0, damping=b)),)), [0, 0, 0.02], rate=1000.0)
+    v = 0.05  # m/s into the plane, then out
+    zs = [0.008 - v * i / 1000.0 for i in range(40)]
+    for z in zs:
+        out = fc.update([0.0, 0.0, z])
+    depth = 0.008 - zs[-1]
+    assert out.force[2] == pytest.approx(k * depth + b * v, rel=1e-9)
+    for i in range(1, 200):
+        out = fc.update([0.0, 0.0, zs[-1] + 0.5 * i / 1000.0])  # pulled out fast: spring force < b v
+        assert out.force[2] >= 0.0
+    undamped = FingerContact(Scene((Plane(material=Material(k, 0.0, 0.0)),)), [0, 0, 0.02])
+    for z in zs:
+        o2 = undamped.update([0.0, 0.0, z])
+    assert o2.force[2] == pytest.approx(k * depth, rel=1e-9)
+    with pytest.raises(ValueError, match="rate"):
+        FingerContact(Scene((Plane(),)), [0, 0, 0.02], rate=0.0)

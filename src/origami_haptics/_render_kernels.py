@@ -24,9 +24,10 @@ _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 PLANE, SPHERE, BOX, MESH = 0, 1, 2, 3
 NO_HIT = -1.0
 
-# contact state: proxy (0:3), sliding, in contact, twist proxy, twist sliding
-S_PROXY, S_SLIDING, S_CONTACT, S_TWIST, S_TWIST_SLIDING = 0, 3, 4, 5, 6
-NSTATE = 7
+# contact state: proxy (0:3), sliding, in contact, twist proxy, twist sliding, previous finger position (7:10), and
+# whether there is one
+S_PROXY, S_SLIDING, S_CONTACT, S_TWIST, S_TWIST_SLIDING, S_PREV, S_HAS_PREV = 0, 3, 4, 5, 6, 7, 10
+NSTATE = 11
 # output: force (0:3), torque about the normal, normal (4:7), proxy (7:10), depth, sliding, twist sliding,
 # in contact, object index
 O_FORCE, O_TORQUE, O_NORMAL, O_PROXY, O_DEPTH, O_SLIDING, O_TWIST_SLIDING, O_CONTACT, O_OBJECT = 0, 3, 4, 7, 10, 11, 12, 13, 14
@@ -493,7 +494,7 @@ def _wrap(a):
 
 
 @_jit
-def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_radius, k_twist, torsion_slip, out):
+def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_radius, k_twist, torsion_slip, dt, out):
     """One rendering tick for a spherical fingertip at ``goal`` (rotation R if ``has_rotation``).
 
     Frictionless proxy by the god object, then the friction cone (Harwin & Melder 2002): the proxy sticks while
@@ -501,8 +502,16 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     breaks away, and sticks again when the pull falls within the dynamic cone (hysteresis). The torsional proxy
     about the contact normal is the soft-finger model (Barbagli et al. 2004) with the torsional friction bound of a
     Hertzian contact disc of radius a, (3π/16) μ a F_n (Howe & Cutkosky), with the same stick/slip rule and a switch
-    to disable slip. ``k_twist`` < 0 means the default k a². ``state`` (NSTATE) is updated, ``out`` (NOUT) filled.
+    to disable slip. ``k_twist`` < 0 means the default k a². The material's damping b adds −b v_n along the normal,
+    v_n the finger's velocity into the surface over the tick ``dt`` [s], limited so that the normal force never
+    pulls the finger in (friction bounds stay those of the spring force). ``state`` (NSTATE) is updated, ``out``
+    (NOUT) filled.
     """
+    v0 = v1 = v2 = 0.0
+    if state[S_HAS_PREV] != 0.0 and dt > 0.0:
+        v0, v1, v2 = (goal[0] - state[S_PREV]) / dt, (goal[1] - state[S_PREV + 1]) / dt, (goal[2] - state[S_PREV + 2]) / dt
+    state[S_PREV], state[S_PREV + 1], state[S_PREV + 2] = goal[0], goal[1], goal[2]
+    state[S_HAS_PREV] = 1.0
     free = np.empty(3)
     god_object(kinds, P, T, state[0:3], goal, radius, free)
     push_out(kinds, P, T, free, radius)
@@ -554,6 +563,13 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     state[S_CONTACT] = 1.0
     for i in range(3):
         out[O_FORCE + i] = k * (proxy[i] - goal[i])
+    b = M[idx, 3]
+    if b > 0.0:
+        fs = out[0] * n0 + out[1] * n1 + out[2] * n2
+        fd = max(-b * (v0 * n0 + v1 * n1 + v2 * n2), -fs)  # pushes back on a finger moving in, never pulls
+        out[0] += fd * n0
+        out[1] += fd * n1
+        out[2] += fd * n2
     torque = 0.0
     if has_rotation:
         kt = k_twist if k_twist >= 0.0 else k * contact_radius * contact_radius

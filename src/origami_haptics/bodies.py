@@ -32,7 +32,7 @@ import numpy as np
 from . import _render_kernels as RK
 from .rendering import Box, FingerContact, Plane, RenderOutput, Scene, Sphere, _output
 
-__all__ = ["RigidBody", "World", "quat_to_matrix"]
+__all__ = ["RigidBody", "World", "quat_to_matrix", "world_from_dict", "load_world"]
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -290,7 +290,7 @@ def world_tick(kinds, P, M, T, fstate, goals, Rs, has_r, fpar, out, bpar, bstate
     nf = fstate.shape[0]
     for f in range(nf):
         RK.render_tick(kinds, P, M, T, fstate[f], goals[f], Rs[f], has_r[f], fpar[f, 0], fpar[f, 1], fpar[f, 2],
-                       fpar[f, 3] != 0.0, out[f])
+                       fpar[f, 3] != 0.0, dt, out[f])
     F = np.empty(3)
     tau = np.empty(3)
     R_old = np.empty((3, 3))
@@ -438,3 +438,34 @@ class World:
     def output(self, finger: int) -> RenderOutput:
         """The last tick's result for finger ``finger`` (in the order they were added)."""
         return _output(self.out[finger])
+
+
+def world_from_dict(data: dict, source: str = "scene", base_dir=None, *, gravity: float = 9.81) -> World:  # noqa: ANN001
+    """A :class:`World` from a scene file's data: objects with a ``mass`` [kg] (and optional ``velocity``
+    [m/s], ``angular_velocity`` [rad/s]) are dynamic bodies, the others grounded (see
+    :func:`rendering.scene_from_dict` for the rest of the format)."""
+    from .rendering import objects_from_dict
+
+    grounded, bodies = [], []
+    for i, (obj, dyn) in enumerate(objects_from_dict(data, source, base_dir, bodies=True)):
+        if dyn is None:
+            grounded.append(obj)
+            continue
+        if "mass" not in dyn:
+            raise ValueError(f"{source}: object {i}: a dynamic body needs a 'mass' (kg); it has {sorted(dyn)}")
+        try:
+            bodies.append(RigidBody(obj, float(dyn["mass"]),
+                                    velocity=np.asarray(dyn.get("velocity", (0.0, 0.0, 0.0)), dtype=float).reshape(3),
+                                    angular_velocity=np.asarray(dyn.get("angular_velocity", (0.0, 0.0, 0.0)),
+                                                                dtype=float).reshape(3)))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{source}: object {i}: {exc}") from None
+    return World(grounded, bodies, gravity=gravity)
+
+
+def load_world(path, *, gravity: float = 9.81) -> World:  # noqa: ANN001 - str or Path
+    """Read a scene file (TOML or JSON) with grounded objects and dynamic bodies into a :class:`World`."""
+    from .rendering import _read_scene_file
+
+    data, p = _read_scene_file(path)
+    return world_from_dict(data, str(p), p.parent, gravity=gravity)

@@ -519,7 +519,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .calibration import HomingError
     from .hardware import Device
     from .logging_ import LogError, RunLogger
-    from .rendering import FingerContact, load_scene
     from .runtime import RealTimeLoop
 
     model = _load(args)
@@ -536,25 +535,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not args.tracker:
             raise OrigamiHapticsError("--scene needs a finger: give --tracker FILE (t, x, y, z, qw, qx, qy, qz) "
                                       "or --tracker trakstar")
+        from .bodies import load_world
         from .frames import FingerFrames
 
         try:
-            scene = load_scene(args.scene)
+            world = load_world(args.scene)  # grounded objects and dynamic bodies
         except ValueError as exc:
             raise OrigamiHapticsError(str(exc)) from None
         finger = _finger_input(args)
         frames = FingerFrames()
-        state: dict = {"contact": None}
+        dt = 1.0 / (args.rate or model.controller.rate)
 
         def render(d, t):  # noqa: ANN001, ANN202 - rendering at the loop rate, the finger from the tracker
             gain = finger.update(t)
             if finger.position is None:  # no valid sample yet: no force
                 d.command_wrench(np.zeros(4))
                 return
-            if state["contact"] is None:
-                state["contact"] = FingerContact(scene, finger.position)
-            out = state["contact"].update(finger.position, finger.rotation)
-            w = frames.wrench_to_device(out.force, out.torque_normal * out.normal, finger.rotation, validate=False)
+            if not world.fingers:
+                try:
+                    world.add_finger(finger.position, rate=1.0 / dt)
+                except ValueError as exc:  # the finger starts inside an object
+                    raise OrigamiHapticsError(f"{args.tracker}: {exc}") from None
+            o = world.tick([finger.position], [finger.rotation], dt=dt)[0]  # render, step the bodies
+            w = frames.wrench_to_device(o[0:3], o[3] * o[4:7], finger.rotation, validate=False)
             d.command_wrench(gain * w)  # the dropout policy's fade
 
         tick = render
@@ -581,7 +584,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
             dev.step()
             loop = RealTimeLoop(dev, tick, logger=logger, rate=args.rate)
             loop.supervisor.max_missed = args.max_missed
-            stats = loop.run(args.duration)
+            import signal
+
+            # `kill PID` from another terminal is an emergency stop too (Ctrl-C already is)
+            old = signal.signal(signal.SIGTERM, lambda *_: loop.stop("terminated (SIGTERM)"))
+            try:
+                stats = loop.run(args.duration)
+            finally:
+                signal.signal(signal.SIGTERM, old)
     finally:
         logger.close()
         if finger is not None:

@@ -1,8 +1,8 @@
 """Time-stamped, crash-safe run logs in Parquet, written off the real-time thread.
 
-The loop hands each record to a bounded queue (``put_nowait``: never blocks; when the writer falls behind, records
-are counted as dropped rather than stalling the loop). A writer thread collects them and every ``flush_interval``
-seconds writes one complete Parquet file ``part-NNNNNN.parquet`` into the log folder (written under a temporary
+The loop writes each record into a bounded ring of rows (never blocks, takes no lock; when the writer falls
+behind, records are counted as dropped rather than stalling the loop). A writer thread copies out what is new every
+``flush_interval`` seconds and writes one complete Parquet file ``part-NNNNNN.parquet`` into the log folder (written under a temporary
 name, then renamed, so a file is either whole or absent). A run killed at any moment therefore leaves every part
 written so far readable — at most ``flush_interval`` seconds (0.2 s by default) plus what was in the queue are lost.
 Open a log with ``pandas.read_parquet(folder)`` or :func:`read_log`.
@@ -11,7 +11,6 @@ Open a log with ``pandas.read_parquet(folder)`` or :func:`read_log`.
 from __future__ import annotations
 
 import os
-import queue
 import threading
 import time
 from pathlib import Path
@@ -41,6 +40,7 @@ class RunLogger:
 
     def __init__(self, folder: str | Path, columns: list[str], *, flush_interval: float = 0.2, capacity: int = 200_000) -> None:
         import pyarrow  # noqa: F401 - fail here, not in the writer thread, if it is missing
+        import pyarrow.parquet  # noqa: F401 - and import it now: an import in the writer holds the GIL for ~0.1 s
 
         self.folder = Path(folder)
         try:
@@ -54,7 +54,14 @@ class RunLogger:
             raise ValueError("a log needs at least one column")
         self.columns = list(columns)
         self.flush_interval = flush_interval
-        self._q: queue.Queue = queue.Queue(maxsize=capacity)
+        self.capacity = capacity
+        # Records go into a preallocated ring of rows: the loop writes a row and advances its count, the writer copies
+        # the rows between its count and the loop's (one memcpy, so it holds the GIL for microseconds, not the
+        # milliseconds a list of tuples takes to convert). No lock: each count has one writer, and a plain int
+        # store is atomic under the GIL.
+        self._ring = np.zeros((capacity, len(self.columns)))
+        self._n_in = 0
+        self._n_out = 0
         self.dropped = 0
         self.written = 0
         self._part = 0
@@ -64,43 +71,51 @@ class RunLogger:
         self._thread.start()
 
     def log(self, row: tuple | list | np.ndarray) -> None:
-        """Queue one record (called from the real-time loop: never blocks)."""
-        try:
-            self._q.put_nowait(row)
-        except queue.Full:
+        """Queue one record (called from the real-time loop: never blocks; beyond ``capacity`` waiting records
+        a record is dropped and counted)."""
+        k = self._n_in
+        if k - self._n_out >= self.capacity:
             self.dropped += 1
+            return
+        self._ring[k % self.capacity] = row
+        self._n_in = k + 1
 
-    def _flush(self, rows: list) -> None:
+    def _take(self) -> np.ndarray:
+        """The rows logged since the last take (a copy), oldest first."""
+        lo, hi = self._n_out, self._n_in
+        cap = self.capacity
+        i, j = lo % cap, hi % cap
+        if hi - lo == 0:
+            a = self._ring[:0].copy()
+        elif i < j:
+            a = self._ring[i:j].copy()
+        else:
+            a = np.concatenate([self._ring[i:], self._ring[:j]])
+        self._n_out = hi
+        return a
+
+    def _flush(self, a: np.ndarray) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        if not rows:
+        if a.shape[0] == 0:
             return
-        a = np.asarray(rows, dtype=float)
-        if a.ndim != 2 or a.shape[1] != len(self.columns):
-            raise ValueError(f"log rows must have {len(self.columns)} values, got shape {a.shape}")
         table = pa.table({c: a[:, k] for k, c in enumerate(self.columns)})
         self._part += 1
         final = self.folder / f"part-{self._part:06d}.parquet"
         tmp = final.with_suffix(".tmp")
         pq.write_table(table, tmp)
         os.replace(tmp, final)  # atomic: a part is whole or absent
-        self.written += len(rows)
+        self.written += a.shape[0]
 
     def _run(self) -> None:
-        rows: list = []
-        next_flush = time.monotonic() + self.flush_interval
         try:
-            while not (self._stop.is_set() and self._q.empty()):
-                try:
-                    rows.append(self._q.get(timeout=0.02))
-                except queue.Empty:
-                    pass
-                if time.monotonic() >= next_flush:
-                    self._flush(rows)
-                    rows = []
-                    next_flush = time.monotonic() + self.flush_interval
-            self._flush(rows)
+            while True:
+                stopping = self._stop.wait(self.flush_interval)
+                self._flush(self._take())
+                if stopping:
+                    self._flush(self._take())
+                    return
         except BaseException as exc:  # noqa: BLE001 - reported by close()
             self.error = exc
 

@@ -37,7 +37,7 @@ import numpy as np
 from . import _render_kernels as RK
 
 __all__ = ["Material", "Plane", "Sphere", "Box", "Scene", "ContactState", "FingerContact", "RenderOutput", "twist_about",
-           "scene_from_dict", "load_scene", "Mesh"]
+           "scene_from_dict", "load_scene", "objects_from_dict", "Mesh", "BODY_KEYS"]
 
 
 @dataclass(frozen=True)
@@ -322,14 +322,20 @@ class FingerContact:
         k_θ [N·m/rad]; default k a² with the object's stiffness.
     torsion_slip : bool
         Let the torsional proxy slip at the friction bound (False: as in the paper, no slip).
+    rate : float
+        Rendering rate [Hz]: the finger's velocity for the materials' damping is its displacement per tick times
+        this (default: 1900 Hz, the paper's loop).
     """
 
     def __init__(self, scene: Scene, start: object, *, radius: float = 0.008, contact_radius: float = 0.005,
-                 torsional_stiffness: float | None = None, torsion_slip: bool = True) -> None:
+                 torsional_stiffness: float | None = None, torsion_slip: bool = True, rate: float = 1900.0) -> None:
         if not (math.isfinite(radius) and radius > 0):
             raise ValueError(f"fingertip radius must be > 0, got {radius}")
         if not (math.isfinite(contact_radius) and contact_radius > 0):
             raise ValueError(f"contact radius must be > 0, got {contact_radius}")
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rendering rate must be a finite number > 0 Hz, got {rate}")
+        self.dt = 1.0 / float(rate)
         if torsional_stiffness is not None and not (math.isfinite(torsional_stiffness) and torsional_stiffness >= 0):
             raise ValueError(f"torsional stiffness must be a finite number >= 0, got {torsional_stiffness}")
         self.scene = scene
@@ -374,7 +380,7 @@ class FingerContact:
         kinds, P, M, T = self.scene.packed
         kt = -1.0 if self.k_twist is None else float(self.k_twist)
         RK.render_tick(kinds, P, M, T, self._state, g, R, has_r, self.radius, self.contact_radius, kt,
-                       bool(self.torsion_slip), self._out)
+                       bool(self.torsion_slip), self.dt, self._out)
         return _output(self._out)
 
     @property
@@ -397,24 +403,21 @@ _SHAPES = {"plane": Plane, "sphere": Sphere, "box": Box}
 _MATERIAL_KEYS = {"stiffness", "static_friction", "dynamic_friction", "damping"}
 
 
-def scene_from_dict(data: dict, source: str = "scene", base_dir: Path | None = None) -> Scene:
-    """Build a scene from plain data (what a TOML or JSON scene file holds)::
+#: Keys that make a box or sphere of a scene file a dynamic body (:func:`bodies.world_from_dict`).
+BODY_KEYS = {"mass", "velocity", "angular_velocity"}
 
-        [[objects]]
-        type = "box"            # plane | sphere | box
-        centre = [0.0, 0.0, -0.02]
-        half_extents = [0.06, 0.06, 0.02]
-        stiffness = 500.0       # N/m; static_friction, dynamic_friction, damping likewise
-        static_friction = 2.0
-        dynamic_friction = 1.8
 
-    A ``type = "mesh"`` object names a closed mesh ``file`` (relative to the scene file) and an optional ``scale``
-    to metres. SI units. Unknown types or keys, negative stiffness or friction, non-finite values: ValueError
-    naming the object and the key.
+def objects_from_dict(data: dict, source: str = "scene", base_dir: Path | None = None, *,
+                      bodies: bool = False) -> list[tuple[object, dict | None]]:
+    """The objects a scene file holds, each with its dynamic-body keys (None for a grounded object).
+
+    With ``bodies`` False a body key is an error (a :class:`Scene` is grounded objects only).
     """
     if not isinstance(data, dict) or not isinstance(data.get("objects"), list) or not data["objects"]:
         raise ValueError(f"{source}: a scene needs a non-empty list 'objects'")
-    objs = []
+    if set(data) - {"objects"}:
+        raise ValueError(f"{source}: unknown top-level key(s) {sorted(set(data) - {'objects'})}; expected 'objects'")
+    objs: list[tuple[object, dict | None]] = []
     for i, spec in enumerate(data["objects"]):
         where = f"{source}: object {i}"
         if not isinstance(spec, dict):
@@ -429,15 +432,21 @@ def scene_from_dict(data: dict, source: str = "scene", base_dir: Path | None = N
                 mfile = Path(spec["file"])
                 if not mfile.is_absolute() and base_dir is not None:
                     mfile = base_dir / mfile
-                objs.append(Mesh.load(mfile, mat, float(spec.get("scale", 1.0))))
+                objs.append((Mesh.load(mfile, mat, float(spec.get("scale", 1.0))), None))
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"{where} (mesh): {exc}") from None
             continue
         if kind not in _SHAPES:
             raise ValueError(f"{where}: unknown type {kind!r}; known: {sorted(_SHAPES) + ['mesh']}")
         cls = _SHAPES[kind]
-        geom_keys = {f for f in cls.__dataclass_fields__ if not f.startswith("_")} - {"material", "rotation"}
-        unknown = set(spec) - geom_keys - _MATERIAL_KEYS - {"type"}
+        geom_keys = {f for f in cls.__dataclass_fields__ if not f.startswith("_")} - {"material"}
+        dyn = {k: spec[k] for k in BODY_KEYS if k in spec}
+        if dyn and not bodies:
+            raise ValueError(f"{where} ({kind}): {sorted(dyn)} make a dynamic body: load the file with "
+                             "bodies.load_world (or ohd run), not as a grounded scene")
+        if dyn and kind == "plane":
+            raise ValueError(f"{where}: a plane cannot be a dynamic body")
+        unknown = set(spec) - geom_keys - _MATERIAL_KEYS - BODY_KEYS - {"type"}
         if unknown:
             raise ValueError(f"{where} ({kind}): unknown key(s) {sorted(unknown)}")
         try:
@@ -445,19 +454,36 @@ def scene_from_dict(data: dict, source: str = "scene", base_dir: Path | None = N
             geom = {k: spec[k] for k in geom_keys if k in spec}
             for k, v in geom.items():
                 if isinstance(v, list):
-                    geom[k] = tuple(v)
+                    geom[k] = tuple(tuple(r) if isinstance(r, list) else r for r in v)
             geom.setdefault("name", f"{kind}{i}")
-            objs.append(cls(material=mat, **geom))
+            objs.append((cls(material=mat, **geom), dyn or None))
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{where} ({kind}): {exc}") from None
-    return Scene(tuple(objs))
+    return objs
 
 
-def load_scene(path) -> Scene:  # noqa: ANN001 - str or Path
-    """Read a scene from a ``.toml`` or ``.json`` file (see :func:`scene_from_dict`)."""
+def scene_from_dict(data: dict, source: str = "scene", base_dir: Path | None = None) -> Scene:
+    """Build a scene of grounded objects from plain data (what a TOML or JSON scene file holds)::
+
+        [[objects]]
+        type = "box"            # plane | sphere | box | mesh
+        centre = [0.0, 0.0, -0.02]
+        half_extents = [0.06, 0.06, 0.02]
+        stiffness = 500.0       # N/m; static_friction, dynamic_friction, damping [N·s/m] likewise
+        static_friction = 2.0
+        dynamic_friction = 1.8
+
+    A ``type = "mesh"`` object names a closed mesh ``file`` (relative to the scene file) and an optional ``scale``
+    to metres; a box may have a ``rotation`` (3 × 3) or a ``yaw``. A box or sphere with a ``mass`` [kg] is a
+    dynamic body: such files load with :func:`bodies.load_world`. SI units. Unknown types or keys, negative
+    stiffness or friction, non-finite values: ValueError naming the object and the key.
+    """
+    return Scene(tuple(o for o, _ in objects_from_dict(data, source, base_dir)))
+
+
+def _read_scene_file(path) -> tuple[dict, Path]:  # noqa: ANN001 - str or Path
     import json
     import tomllib
-    from pathlib import Path
 
     p = Path(path)
     try:
@@ -468,6 +494,12 @@ def load_scene(path) -> Scene:  # noqa: ANN001 - str or Path
         data = json.loads(raw) if p.suffix.lower() == ".json" else tomllib.loads(raw.decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"scene file {p} is not valid {'JSON' if p.suffix.lower() == '.json' else 'TOML'}: {exc}") from None
+    return data, p
+
+
+def load_scene(path) -> Scene:  # noqa: ANN001 - str or Path
+    """Read a scene of grounded objects from a ``.toml`` or ``.json`` file (see :func:`scene_from_dict`)."""
+    data, p = _read_scene_file(path)
     return scene_from_dict(data, str(p), p.parent)
 
 
