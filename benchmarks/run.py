@@ -144,6 +144,45 @@ def main() -> int:
     loop_figures(oh.model_from_dict({"controller": {"rate": 4000.0}}), 2.0 if args.quick else 10.0,
                  "real-time loop at 4 kHz (stretch)")
 
+    # the whole haptic tick in the loop: a scene rendered for a replayed finger, wrench command, control, log
+    import tempfile
+
+    from origami_haptics.bodies import World
+    from origami_haptics.frames import FingerFrames
+    from origami_haptics.logging_ import RunLogger
+    from origami_haptics.rendering import Plane
+    from origami_haptics.trackers import FingerInput, ReplayTracker
+
+    secs = 2.0 if args.quick else 10.0
+    with tempfile.TemporaryDirectory() as tmp:
+        tt = np.arange(0.0, secs + 0.5, 0.01)
+        zf = 0.012 - 0.006 * np.minimum(tt, 1.0) + 0.001 * np.sin(2 * np.pi * tt)
+        csv_path = Path(tmp) / "finger.csv"
+        csv_path.write_text("\n".join(f"{a:.4f},{0.003 * np.sin(a):.6f},0,{b:.6f},1,0,0,0" for a, b in zip(tt, zf)))
+        finger = FingerInput(ReplayTracker(csv_path))
+        world = World([Plane()])
+        frames = FingerFrames()
+        dt_r = 1.0 / m.controller.rate
+        dev = Device(m, SimulatedBackend(m, fingerpad_rest=neutral)).open()
+        dev.home()
+        dev.enable()
+
+        def haptic_tick(d, t):
+            gain = finger.update(t)
+            if not world.fingers:
+                world.add_finger(finger.position)
+            o = world.tick([finger.position], [finger.rotation], dt=dt_r)[0]
+            d.command_wrench(gain * frames.wrench_to_device(o[0:3], o[3] * o[4:7], finger.rotation, validate=False))
+
+        haptic_tick(dev, 0.0)
+        dev.step()
+        with RunLogger(Path(tmp) / "log", RealTimeLoop.LOG_COLUMNS) as log:
+            st = RealTimeLoop(dev, haptic_tick, logger=log).run(secs)
+        dev.close()
+    print(f"{'loop with rendering + log, 1900 Hz':<34}{st.rate:>13.1f} Hz    overruns {st.overruns / st.ticks:.2%} "
+          f"(≤ 0.1 %), jitter p99 {st.jitter_p99 * 1e6:.0f} µs, max {st.jitter_max * 1e6:.0f} µs, "
+          f"tick compute max {st.max_compute * 1e6:.0f} µs")
+
     # per-tick compute, part by part (median of many calls)
     dev = Device(m, SimulatedBackend(m)).open()
     dev.home()
@@ -161,8 +200,6 @@ def main() -> int:
     dev.close()
     try:
         sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-        import tempfile
-
         from tests.standins import build
 
         from origami_haptics.s826 import S826Backend
