@@ -210,3 +210,28 @@ def test_counts_to_pose_matches_fk(model):
         q = oh.leg_angles(model, dev.last_angles)
         assert np.allclose(pose, oh.fk(model, q, guess=pose), atol=1e-9)
     dev.close()
+
+
+def test_pose_fallback_starts_from_the_last_good_pose(model, monkeypatch):
+    """When Newton fails, the fallback (polynomial FK nearest the last good pose) still reports the right pose."""
+    import origami_haptics.hardware as hw
+
+    be = SimulatedBackend(model)
+    dev = Device(model, be).open()
+    dev.home()
+    dev.enable()
+    target = np.array([0.003, -0.003, -0.022, 0.3])
+    for _ in range(1500):
+        dev.command_pose(target)
+        dev.step()
+    good = dev.pose.copy()
+    real = hw.K.counts_to_pose
+
+    def newton_fails(*args):
+        real(*args)
+        return 0
+
+    monkeypatch.setattr(hw.K, "counts_to_pose", newton_fails)
+    pose = dev.read_pose()
+    assert np.allclose(pose, good, atol=1e-6)
+    dev.close()

@@ -364,7 +364,11 @@ class Device:
         if r < 0:
             raise TransmissionError(f"the encoders read motor angles {np.degrees(self._psi).round(2)}° at which a "
                                     "four-bar cannot be assembled (encoder fault or wrong calibration)")
-        self.pose = self._pose_buf.copy() if r == 1 else self._tracker.update(self._q)
+        if r == 1:
+            self.pose = self._pose_buf.copy()
+        else:  # Newton failed: the tracker's fallback (polynomial FK nearest the last good pose)
+            self._tracker.pose = self.pose
+            self.pose = self._tracker.update(self._q)
         self.last_angles = self._psi.copy()
         return self.pose.copy()
 
