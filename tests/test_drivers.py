@@ -107,7 +107,7 @@ def test_826_call_sequence_open_arm_zero_run_zero_close(model, standin_paths, fa
         assert any(fake826.dac(ch) != ZERO for ch in range(4))  # it did command current
     calls = fake826.calls()
     i_open = _first(calls, lambda c: c[0] == "S826_SystemOpen")
-    i_safe = _zeroes_safe = _first(calls, lambda c: c[0] == "S826_DacDataWrite" and c[-1] == "1")
+    i_safe = _first(calls, lambda c: c[0] == "S826_DacDataWrite" and c[-1] == "1")
     i_arm = _first(calls, lambda c: c[0] == "S826_WatchdogEnableWrite" and c[2] == "1")
     i_zero = _zeroes_all(calls, i_arm)
     i_run = _first(calls, lambda c: c[0] == "S826_CounterRead")
@@ -169,7 +169,6 @@ def test_826_drives_the_simulated_mechanism(model, standin_paths, fake826):
     device holds the neutral pose only if channels, scaling and signs are all right."""
     be = _backend(model, standin_paths, current_signs=(1, 1, -1, 1), encoder_signs=(1, 1, -1, 1))
     plant = SimulatedPlant(model)
-    n, cpt = model.gearhead.ratio, model.encoder.counts_per_turn
     with Device(model, be) as dev:
         dev.home()
         dev.enable()
@@ -184,7 +183,6 @@ def test_826_drives_the_simulated_mechanism(model, standin_paths, fake826):
                 fake826.set_counts(ch, counts[ch])
     assert np.max(np.abs(plant.pose[:3] - target[:3])) < 2e-4
     assert np.max(np.abs(pose[:3] - plant.pose[:3])) < 1e-4
-    assert 2 * math.pi / (cpt * n) > 0
 
 
 def test_826_error_code_ends_in_zero_current(model, standin_paths, fake826):
