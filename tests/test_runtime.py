@@ -166,3 +166,15 @@ def test_cli_run_and_replay(tmp_path, capsys):
     assert (tmp_path / "r.png").stat().st_size > 10000
     assert main(["run", "--scene", str(scene), "--out", str(tmp_path / "x")]) == 1  # a scene needs a finger
     assert "needs a finger" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run", "--soft-start", "-1", "--duration", "0.1"], "soft_start must be a finite number"),
+    (["run", "--rate", "0", "--duration", "0.1"], "loop rate must be a finite number > 0"),
+    (["run", "--duration", "nan"], "--duration must be a finite number"),
+])
+def test_cli_run_bad_settings_are_messages_not_tracebacks(tmp_path, capsys, argv, words):
+    from origami_haptics.cli import main
+
+    assert main([*argv, "--out", str(tmp_path / "r")]) == 1
+    assert words in capsys.readouterr().err

@@ -8,6 +8,7 @@ import csv
 import dataclasses
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -858,7 +859,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"a pose is 4 numbers X Y Z THETA (mm, mm, mm, degrees), got {len(args.pose)}")
     try:
         return int(args.func(args) or 0)
-    except OrigamiHapticsError as exc:
+    except (OrigamiHapticsError, ValueError) as exc:
+        # the library's ValueErrors name the bad value and its limit: a message, not a traceback (set OHD_DEBUG=1
+        # to see where it came from)
+        if os.environ.get("OHD_DEBUG"):
+            raise
         print(f"ohd: error: {exc}", file=sys.stderr)
         return 1
 
