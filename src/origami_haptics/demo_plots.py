@@ -43,27 +43,64 @@ def plot_demo(result: "DemoResult") -> plt.Figure:
     return fig
 
 
+def _outline(centre: np.ndarray, R: np.ndarray, half: np.ndarray, axes: tuple[int, int]) -> np.ndarray:
+    """The outline (convex hull of the projected corners) of a box in the view plane spanned by ``axes``."""
+    from scipy.spatial import ConvexHull
+
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    pts = (centre + (signs * half) @ R.T)[:, list(axes)]
+    return pts[ConvexHull(pts).vertices]
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
 def plot_snapshots(result: "DemoResult") -> plt.Figure:
-    """The scene at the marked instants: objects (side view y–z), the fingertip sphere and its proxy."""
+    """The scene at the marked instants, in side view: grounded objects, a dynamic block where it was at that
+    instant (the pick demo: front view x–z, where its turn in the grasp shows), the fingertip and its proxy."""
+    from .rendering import Box, Plane
+
+    dynamic = result.block_pose is not None
+    axes = (0, 2) if dynamic else (1, 2)  # x–z for the turning block, y–z for sliding along y
+    names = "xyz"
     m = len(result.snapshots)
-    fig, axes = plt.subplots(1, m, figsize=(2.4 * m, 2.8), sharey=True)
-    for ax, (ts, label) in zip(np.atleast_1d(axes), result.snapshots):
+    fig, axs = plt.subplots(1, m, figsize=(2.4 * m, 2.8), sharey=True)
+    objs = list(result.scene.objects)
+    block = objs.pop() if dynamic else None  # the world's scene lists the bodies after the grounded objects
+    pts = [result.finger[:, list(axes)] * 1e3]
+    for ax, (ts, label) in zip(np.atleast_1d(axs), result.snapshots):
         k = int(np.argmin(np.abs(result.t - ts)))
-        for o in result.scene.objects:
-            if hasattr(o, "half_extents"):
-                c, h = np.array(o.centre) * 1e3, np.array(o.half_extents) * 1e3
-                ax.add_patch(plt.Rectangle((c[1] - h[1], c[2] - h[2]), 2 * h[1], 2 * h[2], color="tab:blue", alpha=0.5))
-        f = result.finger[k] * 1e3
-        p = result.proxy[k] * 1e3
-        ax.add_patch(plt.Circle((f[1], f[2]), result.radius * 1e3, fill=False, color="tab:orange", lw=1.5))
-        ax.add_patch(plt.Circle((p[1], p[2]), result.radius * 1e3, fill=False, color="black", ls="--", lw=1))
-        ax.set_xlim(-25, 25)
-        ax.set_ylim(-10, 30)
+        for o in objs:
+            if isinstance(o, Box):
+                poly = _outline(np.array(o.centre), o.R, np.array(o.half_extents), axes) * 1e3
+                ax.add_patch(plt.Polygon(poly, color="tab:blue", alpha=0.5))
+                pts.append(poly)
+            elif isinstance(o, Plane):
+                ax.axhline(float(np.dot(o.point, o.normal)) * 1e3, color="0.4", lw=1.5)
+        if block is not None:
+            c, phi = result.block_pose[k, :3], result.block_pose[k, 3]
+            poly = _outline(c, _rot_y(phi), np.array(block.half_extents), axes) * 1e3
+            ax.add_patch(plt.Polygon(poly, color="tab:green", alpha=0.6))
+            pts.append(poly)
+        f = result.finger[k, list(axes)] * 1e3
+        p = result.proxy[k, list(axes)] * 1e3
+        ax.add_patch(plt.Circle(tuple(f), result.radius * 1e3, fill=False, color="tab:orange", lw=1.5))
+        ax.add_patch(plt.Circle(tuple(p), result.radius * 1e3, fill=False, color="black", ls="--", lw=1))
         ax.set_aspect("equal")
         ax.set_title(f"{ts:.1f} s: {label}", fontsize=8)
-        ax.set_xlabel("y [mm]")
-    np.atleast_1d(axes)[0].set_ylabel("z [mm]")
-    fig.suptitle("finger (orange) and god-object proxy (dashed)", fontsize=9)
+        ax.set_xlabel(f"{names[axes[0]]} [mm]")
+    allp = np.vstack(pts)
+    r = result.radius * 1e3
+    lo, hi = allp.min(axis=0) - r - 2, allp.max(axis=0) + r + 2
+    lo[1] = max(lo[1], -10.0)  # the ground, not the depth of a grounded block far below
+    for ax in np.atleast_1d(axs):
+        ax.set_xlim(max(lo[0], -40.0), min(hi[0], 40.0))
+        ax.set_ylim(lo[1], hi[1])
+    np.atleast_1d(axs)[0].set_ylabel(f"{names[axes[1]]} [mm]")
+    what = "block (green), index finger on its +y face (orange)" if dynamic else "index finger (orange)"
+    fig.suptitle(f"{what} and god-object proxy (dashed)", fontsize=9)
     fig.tight_layout()
     return fig
 
