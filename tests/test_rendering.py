@@ -339,3 +339,24 @@ def test_mesh_renders_like_the_analytic_box(tmp_path):
     open_mesh.export(bad)
     with pytest.raises(ValueError, match="not closed"):
         Mesh.load(bad)
+
+
+def test_frames_files_and_the_tracker_to_world_chain(tmp_path):
+    from origami_haptics.frames import FingerFrames, Transform, load_frames
+
+    f = tmp_path / "frames.toml"
+    f.write_text("[world_from_tracker]\nrotation = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]\ntranslation = [0.1, 0, 0]\n"
+                 "[sensor_from_fingertip]\ntranslation = [0, 0, -0.01]\n")
+    fr = load_frames(f)
+    R_s = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    p, R = fr.fingertip_in_world(np.array([0.02, 0.0, 0.0]), R_s)
+    ref = fr.world_from_fingertip(Transform(R_s, np.array([0.02, 0.0, 0.0])))  # the validated chain
+    assert np.allclose(p, ref.t) and np.allclose(R, ref.R)
+    assert isinstance(FingerFrames(), FingerFrames)
+    for text, words in (("[world_from_trackr]\n", "unknown table"),
+                        ("[world_from_tracker]\nrotation = [[1, 0, 0], [0, 1, 0], [0, 0, -1]]\n", "determinant"),
+                        ("[world_from_tracker]\ntranslation = [0, 0]\n", "translation must be 3"),
+                        ("[world_from_tracker\n", "not a valid TOML")):
+        f.write_text(text)
+        with pytest.raises(ValueError, match=words):
+            load_frames(f)

@@ -537,14 +537,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise OrigamiHapticsError("--scene needs a finger: give --tracker FILE (t, x, y, z, qw, qx, qy, qz) "
                                       "or --tracker trakstar")
         from .bodies import load_world
-        from .frames import FingerFrames
+        from .frames import FingerFrames, load_frames
 
         try:
             world = load_world(args.scene)  # grounded objects and dynamic bodies
         except ValueError as exc:
             raise OrigamiHapticsError(str(exc)) from None
         finger = _finger_input(args)
-        frames = FingerFrames()
+        try:
+            frames = load_frames(args.frames) if args.frames else FingerFrames()
+        except ValueError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
         dt = 1.0 / (args.rate or model.controller.rate)
 
         def render(d, t):  # noqa: ANN001, ANN202 - rendering at the loop rate, the finger from the tracker
@@ -552,13 +555,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
             if finger.position is None:  # no valid sample yet: no force
                 d.command_wrench(np.zeros(4))
                 return
+            p_w, R_w = frames.fingertip_in_world(finger.position, finger.rotation)  # tracker → world
             if not world.fingers:
                 try:
-                    world.add_finger(finger.position, rate=1.0 / dt)
+                    world.add_finger(p_w, rate=1.0 / dt)
                 except ValueError as exc:  # the finger starts inside an object
                     raise OrigamiHapticsError(f"{args.tracker}: {exc}") from None
-            o = world.tick([finger.position], [finger.rotation], dt=dt)[0]  # render, step the bodies
-            w = frames.wrench_to_device(o[0:3], o[3] * o[4:7], finger.rotation, validate=False)
+            o = world.tick([p_w], [R_w], dt=dt)[0]  # render, step the bodies
+            w = frames.wrench_to_device(o[0:3], o[3] * o[4:7], R_w, validate=False)
             d.command_wrench(gain * w)  # the dropout policy's fade
 
         tick = render
@@ -823,6 +827,8 @@ def build_parser() -> argparse.ArgumentParser:
     pn.add_argument("--scene", metavar="FILE", help="scene (TOML/JSON) to render; needs --tracker")
     pn.add_argument("--tracker", metavar="CSV|trakstar",
                     help="the finger: a recorded CSV (t, x, y, z [m], qw, qx, qy, qz) replayed, or 'trakstar'")
+    pn.add_argument("--frames", metavar="TOML", help="frames calibration: world_from_tracker, sensor_from_fingertip, "
+                    "fingertip_from_device (rotation, translation); default identity")
     pn.add_argument("--sensor", type=int, default=0, help="trakSTAR sensor port (default 0)")
     pn.add_argument("--trakstar-lib", metavar="PATH", help="the ATC3DG library (default $OHD_ATC3DG_LIB)")
     pn.add_argument("--hold", type=float, default=0.05, metavar="S",

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Transform", "FingerFrames"]
+__all__ = ["Transform", "FingerFrames", "frames_from_dict", "load_frames"]
 
 
 def _rot(R: object) -> np.ndarray:
@@ -63,6 +63,14 @@ class FingerFrames:
         """Pose of the fingertip centre in the world for a tracker reading."""
         return self.world_from_tracker @ tracker_from_sensor @ self.sensor_from_fingertip
 
+    def fingertip_in_world(self, p_sensor: np.ndarray, R_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position [m], rotation) of the fingertip centre in the world for a tracker reading (sensor position
+        and rotation in the tracker frame), without re-validating the reading (the haptic tick's path)."""
+        wt, sf = self.world_from_tracker, self.sensor_from_fingertip
+        R_ts = np.asarray(R_sensor, dtype=float)
+        p = wt.R @ (R_ts @ sf.t + np.asarray(p_sensor, dtype=float)) + wt.t
+        return p, wt.R @ R_ts @ sf.R
+
     def world_from_device(self, world_R_fingertip: np.ndarray) -> np.ndarray:
         """Rotation of the device frame in the world, given the fingertip's orientation in the world (a rotation
         the caller has already validated: this runs every haptic tick)."""
@@ -78,3 +86,39 @@ class FingerFrames:
         f = Rd.T @ np.asarray(force_world, dtype=float)
         m = Rd.T @ np.asarray(torque_world, dtype=float)
         return np.array([f[0], f[1], f[2], m[2]])
+
+
+def _transform(where: str, spec: object) -> Transform:
+    if not isinstance(spec, dict) or set(spec) - {"rotation", "translation"}:
+        raise ValueError(f"{where}: expected a table with 'rotation' (3 × 3) and/or 'translation' (3, m)")
+    try:
+        return Transform(np.asarray(spec.get("rotation", np.eye(3)), dtype=float),
+                         np.asarray(spec.get("translation", np.zeros(3)), dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def frames_from_dict(data: dict, source: str = "frames") -> FingerFrames:
+    """Frames from plain data: tables ``world_from_tracker``, ``sensor_from_fingertip`` and
+    ``fingertip_from_device``, each with an optional ``rotation`` (3 × 3, orthonormal, det +1) and ``translation``
+    [m]; a missing table is the identity. Unknown tables and bad values are errors naming them."""
+    names = ("world_from_tracker", "sensor_from_fingertip", "fingertip_from_device")
+    if not isinstance(data, dict) or set(data) - set(names):
+        bad = sorted(set(data) - set(names)) if isinstance(data, dict) else data
+        raise ValueError(f"{source}: unknown table(s) {bad}; expected {list(names)}")
+    return FingerFrames(**{n: _transform(f"{source}: {n}", data[n]) for n in names if n in data})
+
+
+def load_frames(path) -> FingerFrames:  # noqa: ANN001 - str or Path
+    """Read the frames calibration from a TOML file (see :func:`frames_from_dict`)."""
+    import tomllib
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"cannot read frames file {p}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{p} is not a valid TOML file: {exc}") from None
+    return frames_from_dict(data, str(p))
