@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-__all__ = ["as_vectors"]
+__all__ = ["as_vectors", "read_toml"]
 
 
 def as_vectors(value: object, name: str, width: int = 4) -> np.ndarray:
@@ -36,3 +36,18 @@ def as_vectors(value: object, name: str, width: int = 4) -> np.ndarray:
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(f"{name} must be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}")
     return arr
+
+
+def read_toml(path: object, what: str) -> dict:
+    """The TOML file at ``path`` as a dict; ValueError naming the file if it cannot be read or parsed (``what``
+    says which kind of file, for the message)."""
+    import tomllib
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"cannot read {what} file {p}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{p} is not a valid TOML file: {exc}") from None

@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -32,6 +31,7 @@ from typing import TYPE_CHECKING
 
 import tomli_w
 
+from ._checks import read_toml
 from .errors import OrigamiHapticsError
 
 if TYPE_CHECKING:
@@ -167,11 +167,9 @@ def load_calibration(path: str | Path, *, model: "DeviceModel | None" = None,
     """
     p = Path(path)
     try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CalibrationError(f"cannot read calibration file {p}: {exc.strerror or exc}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CalibrationError(f"{p} is not a valid TOML file: {exc}") from None
+        raw = read_toml(p, "calibration")
+    except ValueError as exc:
+        raise CalibrationError(str(exc)) from None
     if set(raw) != {"calibration"} or not isinstance(raw["calibration"], dict):
         raise CalibrationError(f"{p}: expected a single [calibration] table, found {sorted(raw)}")
     cal = Calibration(**_check(str(p), raw["calibration"]))

@@ -111,14 +111,6 @@ def frames_from_dict(data: dict, source: str = "frames") -> FingerFrames:
 
 def load_frames(path) -> FingerFrames:  # noqa: ANN001 - str or Path
     """Read the frames calibration from a TOML file (see :func:`frames_from_dict`)."""
-    import tomllib
-    from pathlib import Path
+    from ._checks import read_toml
 
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ValueError(f"cannot read frames file {p}: {exc.strerror or exc}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{p} is not a valid TOML file: {exc}") from None
-    return frames_from_dict(data, str(p))
+    return frames_from_dict(read_toml(path, "frames"), str(path))
