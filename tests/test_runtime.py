@@ -178,3 +178,31 @@ def test_cli_run_bad_settings_are_messages_not_tracebacks(tmp_path, capsys, argv
 
     assert main([*argv, "--out", str(tmp_path / "r")]) == 1
     assert words in capsys.readouterr().err
+
+
+def test_ohd_stop_from_another_terminal_ends_the_run_at_zero_current(tmp_path):
+    import json
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "r"
+    run = subprocess.Popen([sys.executable, "-m", "origami_haptics.cli", "run", "--duration", "60", "--max-missed",
+                            "1000000000", "--out", str(out), "--json"], stdout=subprocess.PIPE, text=True)
+    try:
+        for _ in range(600):  # wait (up to a minute, a slow machine compiles first) for the loop to start
+            if (out / "run.pid").exists():
+                break
+            time.sleep(0.1)
+        stop = subprocess.run([sys.executable, "-m", "origami_haptics.cli", "stop", "--out", str(out)],
+                              capture_output=True, text=True)
+        assert stop.returncode == 0, stop.stderr
+        stdout, _ = run.communicate(timeout=120)
+    finally:
+        run.kill()
+    data = json.loads(stdout)
+    assert "SIGTERM" in data["stop_reason"] and run.returncode == 1
+    assert not (out / "run.pid").exists()
+    from origami_haptics.cli import main
+
+    assert main(["stop", "--out", str(out)]) == 1  # nothing running there any more

@@ -591,12 +591,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
             loop.supervisor.max_missed = args.max_missed
             import signal
 
-            # `kill PID` from another terminal is an emergency stop too (Ctrl-C already is)
-            old = signal.signal(signal.SIGTERM, lambda *_: loop.stop("terminated (SIGTERM)"))
+            # `ohd stop DIR` (or `kill PID`) from another terminal is an emergency stop too (Ctrl-C already is)
+            old = signal.signal(signal.SIGTERM, lambda *_: loop.stop("terminated (SIGTERM: ohd stop or kill)"))
+            pid_file = out / "run.pid"
+            pid_file.write_text(f"{os.getpid()}\n")
             try:
                 stats = loop.run(args.duration)
             finally:
                 signal.signal(signal.SIGTERM, old)
+                pid_file.unlink(missing_ok=True)
     finally:
         logger.close()
         if finger is not None:
@@ -613,6 +616,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"stopped: {stats.stop_reason}\nlog: {out / 'log'} (open with pandas.read_parquet; plot with ohd replay)")
     _emit(args, data, text)
     return 0 if stats.stop_reason == "duration reached" else 1
+
+
+def _cmd_stop(args: argparse.Namespace) -> int:
+    import signal
+
+    pid_file = Path(args.out) / "run.pid"
+    try:
+        pid = int(pid_file.read_text().strip())
+    except (OSError, ValueError):
+        raise OrigamiHapticsError(f"no running ohd run writes into {args.out} (no readable {pid_file})") from None
+    try:
+        os.kill(pid, signal.SIGTERM)
+    except ProcessLookupError:
+        pid_file.unlink(missing_ok=True)
+        raise OrigamiHapticsError(f"the run with process id {pid} is no longer running (stale {pid_file} removed)") from None
+    print(f"emergency stop sent to ohd run (process {pid}); it ends at its next tick with zero current")
+    return 0
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -837,6 +857,10 @@ def build_parser() -> argparse.ArgumentParser:
     pn.add_argument("--out", default="ohd-out/run", metavar="DIR", help="output folder (the log goes in DIR/log)")
     common(pn)
     pn.set_defaults(func=_cmd_run)
+
+    ps_ = sub.add_parser("stop", help="emergency stop of an ohd run from another terminal (zero current)")
+    ps_.add_argument("--out", default="ohd-out/run", metavar="DIR", help="the run's output folder (default ohd-out/run)")
+    ps_.set_defaults(func=_cmd_stop)
 
     pl = sub.add_parser("replay", help="plot a run log (pose and currents against time)")
     pl.add_argument("log", help="log folder written by ohd run")
