@@ -344,7 +344,8 @@ def test_a_tracker_that_stops_answering_fades_the_force_out_and_back_in(standin_
     assert np.all(g[(t > 0.15) & (t < 0.3)] == 1.0)
     assert np.all(g[(t > 0.3) & (t < 0.3 + 0.035)] == 1.0)  # held through a short gap (last sample ≥ 0.29 s)
     assert np.all(g[(t > 0.3 + 0.05 + 0.1 + 0.02) & (t < 0.6)] == 0.0)  # lost: faded to zero
-    assert np.all(g[t > 0.6 + 0.1 + 0.02] == 1.0) and finger.dropouts >= 1
+    assert np.all(g[t > 0.6 + 0.1 + 0.02] == 1.0)
+    assert finger.dropouts == 1  # one loss; the 10 ms between samples are not dropouts
     tr.close()
 
 

@@ -306,6 +306,11 @@ class FingerInput:
         Seconds the last valid pose is held through missing samples before the finger counts as lost.
     fade : float
         Seconds over which the wrench fades out when the finger is lost, and back in when it returns.
+
+    Attributes
+    ----------
+    dropouts : int
+        How many times the finger was lost (no valid sample for longer than ``hold``).
     """
 
     tracker: Tracker
@@ -348,9 +353,10 @@ class FingerInput:
             if self.missing_since is None:
                 # the hold time runs from the last valid sample (a 100 Hz tracker is "stale" between samples)
                 self.missing_since = self._last_valid if self._last_valid is not None else now
-                self.dropouts += 1
-            if now - self.missing_since > self.hold or self.position is None:
+            if (now - self.missing_since > self.hold or self.position is None) and not self.lost:
                 self.lost = True
+                # counted when a finger seen before is lost, not for every gap between samples
+                self.dropouts += self.position is not None
             target = 0.0 if self.lost else 1.0
         step = 1.0 if self.fade == 0 else dt / self.fade
         if self.position is None:
