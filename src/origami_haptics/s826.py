@@ -188,9 +188,13 @@ class S826Backend:
     def _call(self, name: str, *args: object) -> int:
         rc = getattr(self._lib, name)(*args)
         if rc < 0:
-            self._emergency_zero()
-            raise DaqError(name, tuple(_plain(a) for a in args), rc)
+            self._failed(name, tuple(_plain(a) for a in args), rc)
         return rc
+
+    def _failed(self, name: str, args: tuple, rc: int) -> None:
+        """0 A on every DAC, then the error (called for any call that returned an error code)."""
+        self._emergency_zero()
+        raise DaqError(name, args, rc)
 
     def _emergency_zero(self) -> None:
         """Best effort: 0 A on every DAC after a failed call (errors here are ignored; the watchdog backs it up)."""
@@ -290,10 +294,6 @@ class S826Backend:
             self._lib = None
         if first is not None:
             raise first
-
-    def _failed(self, name: str, args: tuple, rc: int) -> None:
-        self._emergency_zero()
-        raise DaqError(name, args, rc)
 
     def write_currents(self, currents: np.ndarray) -> None:
         if self._lib is None:
