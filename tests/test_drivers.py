@@ -4,7 +4,6 @@ records and failures. The stand-ins have the vendors' function signatures, recor
 encoder values and tracker samples."""
 
 import ctypes
-import math
 import re
 
 import numpy as np
