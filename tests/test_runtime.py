@@ -187,17 +187,17 @@ def test_ohd_stop_from_another_terminal_ends_the_run_at_zero_current(tmp_path):
     import time
 
     out = tmp_path / "r"
-    run = subprocess.Popen([sys.executable, "-m", "origami_haptics.cli", "run", "--duration", "60", "--max-missed",
+    run = subprocess.Popen([sys.executable, "-m", "origami_haptics.cli", "run", "--duration", "300", "--max-missed",
                             "1000000000", "--out", str(out), "--json"], stdout=subprocess.PIPE, text=True)
     try:
-        for _ in range(600):  # wait (up to a minute, a slow machine compiles first) for the loop to start
+        for _ in range(1800):  # wait (up to 3 minutes: with a cold cache the run compiles first) for the loop
             if (out / "run.pid").exists():
                 break
             time.sleep(0.1)
         stop = subprocess.run([sys.executable, "-m", "origami_haptics.cli", "stop", "--out", str(out)],
                               capture_output=True, text=True)
         assert stop.returncode == 0, stop.stderr
-        stdout, _ = run.communicate(timeout=120)
+        stdout, _ = run.communicate(timeout=240)
     finally:
         run.kill()
     data = json.loads(stdout)
