@@ -238,7 +238,7 @@ class S826Backend:
             for ch in self.dac:  # run-mode DACs to 0 A, then leave safe mode
                 self._call("S826_DacRangeWrite", self.board, ch, self._span, 0)
                 self._call("S826_DacDataWrite", self.board, ch, self._zero_code(ch), 0)
-            self._call("S826_SafeControlWrite", self.board, _CONFIG_SAF, _BITCLR)
+            self._leave_safe_mode()
             for ch in self.counters:
                 self._call("S826_CounterModeWrite", self.board, ch, _CM_K_QUADX4 | _CM_PX_START)
                 self._call("S826_CounterPreloadWrite", self.board, ch, 0, 0)
@@ -267,9 +267,15 @@ class S826Backend:
         self._call("S826_WatchdogEnableWrite", self.board, 1)
         self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWD)
 
+    def _leave_safe_mode(self) -> None:
+        # inside a write-enable window, in case the board protects the SAF bit like the other safe-mode registers
+        self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWE)
+        self._call("S826_SafeControlWrite", self.board, _CONFIG_SAF, _BITCLR)
+        self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWD)
+
     def enable(self) -> None:
         """Leave safe mode (if the watchdog tripped while the device sat idle) and kick the watchdog."""
-        self._call("S826_SafeControlWrite", self.board, _CONFIG_SAF, _BITCLR)
+        self._leave_safe_mode()
         self._call("S826_WatchdogKick", self.board, _KICK)
         self.fault = None
 

@@ -67,6 +67,7 @@ int S826_SafeControlRead(unsigned board, unsigned *settings) {
 int S826_SafeControlWrite(unsigned board, unsigned settings, unsigned m) {
     record("S826_SafeControlWrite %u %u %u", board, settings, m);
     CHECK("S826_SafeControlWrite", board);
+    if (!wren) return -2; /* treated as write-protected like the other safe-mode registers (the stricter case) */
     if (settings & 2u) { if (m == 1) saf = 0; else if (m == 2 || m == 0) saf = 1; }
     return 0;
 }
