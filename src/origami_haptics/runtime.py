@@ -87,8 +87,9 @@ class SafetySupervisor:
         fault = getattr(self.device.backend, "fault", None)
         if fault:
             return f"hardware fault: {fault}"
-        if float(np.max(np.abs(currents))) > self.max_current:
-            return f"current {float(np.max(np.abs(currents))):.4g} A beyond the limit {self.max_current:.4g} A"
+        peak = float(np.max(np.abs(currents)))
+        if peak > self.max_current:
+            return f"current {peak:.4g} A beyond the limit {self.max_current:.4g} A"
         if self.missed_in_row > self.max_missed:
             return f"{self.missed_in_row} deadlines missed in a row"
         return None
