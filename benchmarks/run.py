@@ -80,15 +80,15 @@ def main() -> int:
         print(f"{name:<34}{t * 1e6:>13.2f} {unit}   {g}")
     print(f"{'ik batched (' + str(n_batch) + ' poses)':<34}{n_batch / t_ik:>13.3g} /s    ≥ 2e+06 /s")
     print(f"{'fk_all batched (' + str(n_fk) + ' q)':<34}{n_fk / t_fk:>13.3g} /s    ≥ 5e+04 /s")
-    from origami_haptics import workspace as ws
+    from origami_haptics.workspace import analysis as ws
 
     grid = ws.GridSpec.from_steps(2.0, 5.0) if args.quick else ws.GridSpec()
     ws.analyse_workspace(m, ws.GridSpec.from_steps(4.0, 10.0))  # compile
     t_ws = statistics.median(timeit.repeat(lambda: ws.analyse_workspace(m, grid), number=1, repeat=1 if args.quick else 3))
     print(f"{'workspace analysis (' + format(grid.size, ',') + ' poses)':<34}{t_ws:>13.2f} s     ≤ 30 s (≥ 1e6 poses, with forces)")
-    from origami_haptics.control import PoseCommander, closed_loop
-    from origami_haptics.experiments import BandwidthProtocol, run_bandwidth
-    from origami_haptics.plant import SimulatedPlant
+    from origami_haptics.control.pid import PoseCommander, closed_loop
+    from origami_haptics.experiments.bandwidth import BandwidthProtocol, run_bandwidth
+    from origami_haptics.sim.plant import SimulatedPlant
 
     neutral = np.array(m.limits.neutral_pose)
     psi = PoseCommander(m).motor_targets(neutral)
@@ -101,9 +101,9 @@ def main() -> int:
     t_bw = timeit.timeit(lambda: run_bandwidth(m, proto), number=1)
     runs = len(proto.dofs) * proto.sweeps * len(proto.frequencies)
     print(f"{'bandwidth protocol (' + str(runs) + ' runs)':<34}{t_bw:>13.1f} s     ≤ 60 s (4 DoF × 18 f × 3 sweeps)")
-    from origami_haptics.demos import run_surface_demo
+    from origami_haptics.experiments.demos import run_surface_demo
 
-    from origami_haptics.demos import run_pick_demo
+    from origami_haptics.experiments.demos import run_pick_demo
 
     run_surface_demo(m)
     res = run_surface_demo(m)
@@ -115,7 +115,7 @@ def main() -> int:
           "(two fingers + the dynamic block, frames)")
     import trimesh
 
-    from origami_haptics.rendering import FingerContact, Material, Mesh, Scene
+    from origami_haptics.haptics.rendering import FingerContact, Material, Mesh, Scene
 
     tm = trimesh.creation.box(extents=(0.12, 0.12, 0.04))
     tm.apply_translation((0, 0, -0.02))
@@ -123,8 +123,8 @@ def main() -> int:
     p_in, R_f = np.array([0.001, 0.002, 0.006]), np.eye(3)
     fc.update(p_in, R_f)
     print(f"{'rendering tick, 12-triangle mesh':<34}{per_call(lambda: fc.update(p_in, R_f), 2000, rep) * 1e6:>13.1f} µs")
-    from origami_haptics.hardware import Device, SimulatedBackend
-    from origami_haptics.runtime import RealTimeLoop
+    from origami_haptics.device.device import Device, SimulatedBackend
+    from origami_haptics.device.loop import RealTimeLoop
 
     def loop_figures(model, seconds, label):
         dev = Device(model, SimulatedBackend(model)).open()
@@ -147,11 +147,11 @@ def main() -> int:
     # the whole haptic tick in the loop: a scene rendered for a replayed finger, wrench command, control, log
     import tempfile
 
-    from origami_haptics.bodies import World
-    from origami_haptics.frames import FingerFrames
-    from origami_haptics.logging_ import RunLogger
-    from origami_haptics.rendering import Plane
-    from origami_haptics.trackers import FingerInput, ReplayTracker
+    from origami_haptics.haptics.bodies import World
+    from origami_haptics.haptics.frames import FingerFrames
+    from origami_haptics.device.runlog import RunLogger
+    from origami_haptics.haptics.rendering import Plane
+    from origami_haptics.device.trackers import FingerInput, ReplayTracker
 
     secs = 2.0 if args.quick else 10.0
     with tempfile.TemporaryDirectory() as tmp:
@@ -202,7 +202,7 @@ def main() -> int:
         sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
         from tests.standins import build
 
-        from origami_haptics.s826 import S826Backend
+        from origami_haptics.device.s826 import S826Backend
 
         with tempfile.TemporaryDirectory() as tmp:
             lib = build(Path(tmp))["s826"]

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from origami_haptics.bodies import RigidBody, World
-from origami_haptics.rendering import Box, FingerContact, Material, Plane, Scene, Sphere
+from origami_haptics.haptics.bodies import RigidBody, World
+from origami_haptics.haptics.rendering import Box, FingerContact, Material, Plane, Scene, Sphere
 
 DT = 1 / 1900
 
@@ -85,8 +85,8 @@ def test_bad_bodies():
 
 
 def test_scene_files_with_bodies(tmp_path):
-    from origami_haptics.bodies import load_world
-    from origami_haptics.rendering import load_scene
+    from origami_haptics.haptics.bodies import load_world
+    from origami_haptics.haptics.rendering import load_scene
 
     f = tmp_path / "world.toml"
     f.write_text('[[objects]]\ntype = "plane"\n\n[[objects]]\ntype = "box"\ncentre = [0, 0, 0.05]\n'

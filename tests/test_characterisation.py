@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from origami_haptics.characterisation import (
+from origami_haptics.experiments.characterisation import (
     fit_base_frame, force_table, poses_in_base, read_force_log, read_pose_log, swing_twist, PoseLog,
 )
 
@@ -48,7 +48,7 @@ def test_poses_in_base_give_the_twist(tmp_path):
     th = np.radians(14) * np.sin(2 * np.pi * t)
     rot = np.array([R_true @ Rotation.from_rotvec([0, 0, a]).as_matrix() for a in th])
     log = PoseLog(t=t, position=np.tile([0, 0, -0.02], (100, 1)), rotation=rot)
-    from origami_haptics.characterisation import BaseFrame
+    from origami_haptics.experiments.characterisation import BaseFrame
 
     poses = poses_in_base(log, BaseFrame(R=R_true, origin=np.zeros(3)))
     assert np.allclose(poses[:, 3], th - th[0], atol=1e-9)
@@ -130,8 +130,8 @@ def test_too_few_repetitions(tmp_path):
 def test_pipeline_on_the_simulated_device_with_a_misaligned_tracker(model):
     # The simulated device moves in x then z; a tracker turned and shifted by a known transform records it with
     # noise. The pipeline must recover the frame and give the same gain as the true poses.
-    from origami_haptics.analysis import Segment, frequency_response
-    from origami_haptics.control import tracking_response
+    from origami_haptics.experiments.frequency import Segment, frequency_response
+    from origami_haptics.control.pid import tracking_response
 
     rate = model.controller.rate
     t = np.arange(0, 3.0, 1 / rate)
@@ -159,7 +159,7 @@ def test_pipeline_on_the_simulated_device_with_a_misaligned_tracker(model):
 
 
 def test_cli_force_table(tmp_path, capsys):
-    from origami_haptics.cli import main
+    from origami_haptics.cli.main import main
 
     peaks = [(0, [1.0, 1.1]), (0, [-1.0, -1.05]), (1, [1.2, 1.3]), (1, [-1.6, -1.7]), (2, [1.4, 1.3])]
     f = _force_csv(tmp_path, peaks, [0.005, 0.006, -0.008, -0.0085])

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from origami_haptics.cli import main
+from origami_haptics.cli.main import main
 
 
 def run(capsys, *argv):

@@ -12,12 +12,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import origami_haptics as oh
-from origami_haptics.hardware import Device, make_backend
-from origami_haptics.plant import SimulatedPlant
-from origami_haptics.runtime import RealTimeLoop
-from origami_haptics.s826 import DaqError, S826Backend
-from origami_haptics.trackers import FingerInput, TrackerError, TrakStarTracker
-from origami_haptics._vendor import VendorLibraryError
+from origami_haptics.device.device import Device, make_backend
+from origami_haptics.sim.plant import SimulatedPlant
+from origami_haptics.device.loop import RealTimeLoop
+from origami_haptics.device.s826 import DaqError, S826Backend
+from origami_haptics.device.trackers import FingerInput, TrackerError, TrakStarTracker
+from origami_haptics._util.vendor import VendorLibraryError
 
 from .standins import Control, build
 
@@ -349,7 +349,7 @@ def test_a_tracker_that_stops_answering_fades_the_force_out_and_back_in(standin_
 
 
 def test_replay_tracker_reports_gaps_as_dropouts(tmp_path):
-    from origami_haptics.trackers import ReplayTracker
+    from origami_haptics.device.trackers import ReplayTracker
 
     p = tmp_path / "rec.csv"
     ts = [*np.arange(0, 0.5, 0.01), *np.arange(0.8, 1.0, 0.01)]
@@ -368,7 +368,7 @@ def test_replay_tracker_reports_gaps_as_dropouts(tmp_path):
 def test_cli_calibrate_and_run_on_the_826(model, standin_paths, fake826, fakeatc, tmp_path, capsys):
     import json
 
-    from origami_haptics.cli import main
+    from origami_haptics.cli.main import main
 
     cal = tmp_path / "cal.toml"
     hw = ["--backend", "s826", "--s826-lib", str(standin_paths["s826"]), "--device-id", "lab-01", "--yes"]

@@ -6,7 +6,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import origami_haptics as oh
-from origami_haptics.kinematics import (
+from origami_haptics.mechanism.kinematics import (
+    constraint_jacobians,
     FK_RESIDUAL_TOL,
     TrackStatus,
     newton_polish,
@@ -195,7 +196,7 @@ def test_tracking_refuses_to_cross_the_singularity(model):
     above = np.array([0.0, 0.0, z_sing + 2e-4, 0.0])
     q = oh.ik(model, below)
     p, status = oh.fk_track(model, q, above)
-    d_prev = np.linalg.det(oh.kinematics.constraint_jacobians(model, above, oh.ik(model, above, mode=False))[0])
-    d_new = np.linalg.det(oh.kinematics.constraint_jacobians(model, p, q)[0])
+    d_prev = np.linalg.det(constraint_jacobians(model, above, oh.ik(model, above, mode=False))[0])
+    d_new = np.linalg.det(constraint_jacobians(model, p, q)[0])
     assert status == TrackStatus.FALLBACK or np.sign(d_prev) == np.sign(d_new)
     assert np.max(np.abs(constraint_residuals(model, p, q))) < 1e-9

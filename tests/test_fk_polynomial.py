@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from origami_haptics import _fk_coefficients
-from origami_haptics.kinematics import fk_polynomial
+from origami_haptics.mechanism import _fk_coefficients as _fk_coefficients
+from origami_haptics.mechanism.kinematics import fk_polynomial
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import origami_haptics as oh
-from origami_haptics.hardware import Device, DeviceStateError, SimulatedBackend, specifications
+from origami_haptics.device.device import Device, DeviceStateError, SimulatedBackend, specifications
 
 
 def test_lifecycle_and_pose_from_the_encoders(model):
@@ -89,7 +89,7 @@ def test_homing_sets_the_zero_whatever_the_counters_read_at_power_up(model):
 
 
 def test_homing_is_refused_when_the_device_moves(model):
-    from origami_haptics.calibration import HomingError
+    from origami_haptics.device.calibration import HomingError
 
     be = SimulatedBackend(model)
     dev = Device(model, be).open()
@@ -101,7 +101,7 @@ def test_homing_is_refused_when_the_device_moves(model):
 
 
 def test_calibration_file_round_trip_and_use(model, tmp_path):
-    from origami_haptics.calibration import Calibration, load_calibration, save_calibration
+    from origami_haptics.device.calibration import Calibration, load_calibration, save_calibration
 
     cal = Calibration.for_model(model, "lab-01", leg_offsets=(0.001, -0.002, 0.0, 0.0005), notes="fixture v2")
     p = save_calibration(cal, tmp_path / "cal.toml")
@@ -110,7 +110,7 @@ def test_calibration_file_round_trip_and_use(model, tmp_path):
     be = SimulatedBackend(model)
     with Device(model, be, calibration=back) as dev:
         dev.home()  # the fixture pose of the file, plus its leg offsets
-        from origami_haptics.transmission import motor_angles
+        from origami_haptics.mechanism.fourbar import motor_angles
 
         want = motor_angles(model, oh.ik(model, np.array(cal.fixture_pose)) + np.array(cal.leg_offsets))
         assert np.allclose(dev.motor_angles_measured(), want, atol=1e-3)
@@ -129,7 +129,7 @@ def test_calibration_file_round_trip_and_use(model, tmp_path):
     (lambda t: t.replace('device_id = "lab-01"', "device_id = 12"), "device_id must be a non-empty string"),
 ])
 def test_malformed_calibration_files(model, tmp_path, edit, words):
-    from origami_haptics.calibration import Calibration, CalibrationError, load_calibration, save_calibration
+    from origami_haptics.device.calibration import Calibration, CalibrationError, load_calibration, save_calibration
 
     p = save_calibration(Calibration.for_model(model, "lab-01"), tmp_path / "cal.toml")
     p.write_text(edit(p.read_text()))
@@ -138,7 +138,7 @@ def test_malformed_calibration_files(model, tmp_path, edit, words):
 
 
 def test_calibration_of_another_device_or_model(model, tmp_path):
-    from origami_haptics.calibration import Calibration, CalibrationError, load_calibration, save_calibration
+    from origami_haptics.device.calibration import Calibration, CalibrationError, load_calibration, save_calibration
 
     p = save_calibration(Calibration.for_model(model, "lab-01"), tmp_path / "cal.toml")
     with pytest.raises(CalibrationError, match="device 'lab-01', not of 'lab-02'"):
@@ -186,7 +186,7 @@ from hypothesis import strategies as st  # noqa: E402
 @given(st.tuples(st.floats(-12, 12), st.floats(-12, 12), st.floats(-40, -5), st.floats(-60, 60)))
 def test_one_pose_motor_targets_match_the_batch_path(model, p):
     """Inside and far outside the allowed set (projection by clipping and by bisection)."""
-    from origami_haptics.control import PoseCommander
+    from origami_haptics.control.pid import PoseCommander
 
     pose = np.array([p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3, math.radians(p[3])])
     pc = PoseCommander(model)
@@ -214,7 +214,7 @@ def test_counts_to_pose_matches_fk(model):
 
 def test_pose_fallback_starts_from_the_last_good_pose(model, monkeypatch):
     """When Newton fails, the fallback (polynomial FK nearest the last good pose) still reports the right pose."""
-    import origami_haptics.hardware as hw
+    import origami_haptics.device.device as hw
 
     be = SimulatedBackend(model)
     dev = Device(model, be).open()

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 
 import origami_haptics as oh
-from origami_haptics.kinematics import constraint_jacobians, constraint_values
+from origami_haptics.mechanism.kinematics import constraint_jacobians, constraint_values
 
 from .conftest import mm_deg, working_poses
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import origami_haptics as oh
-from origami_haptics.model import describe, model_to_dict
+from origami_haptics.model.params import describe, model_to_dict
 
 
 def test_default_values_are_the_paper_device_in_si(model):

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from origami_haptics.demos import device_wrench_limits, run_surface_demo, write_log
-from origami_haptics.frames import FingerFrames, Transform
-from origami_haptics.rendering import Box, FingerContact, Material, Plane, Scene, Sphere, twist_about
+from origami_haptics.experiments.demos import device_wrench_limits, run_surface_demo, write_log
+from origami_haptics.haptics.frames import FingerFrames, Transform
+from origami_haptics.haptics.rendering import Box, FingerContact, Material, Plane, Scene, Sphere, twist_about
 
 R8 = 0.008
 MAT = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
@@ -174,7 +174,7 @@ def test_demo_log_and_figures(surface, tmp_path):
     assert rows[0].startswith("t_s,") and len(rows) == surface.t.size + 1
     times = np.array([float(r.split(",")[0]) for r in rows[1:]])
     assert np.all(np.diff(times) > 0)
-    from origami_haptics.demo_plots import save_demo_figures
+    from origami_haptics.experiments.demo_plots import save_demo_figures
 
     for f in save_demo_figures(surface, tmp_path):
         assert f.stat().st_size > 10000
@@ -182,7 +182,7 @@ def test_demo_log_and_figures(surface, tmp_path):
 
 @pytest.fixture(scope="module")
 def pick(model):
-    from origami_haptics.demos import run_pick_demo
+    from origami_haptics.experiments.demos import run_pick_demo
 
     return run_pick_demo(model)
 
@@ -205,7 +205,7 @@ def test_pick_demo_phases(pick, model):
 
 
 def test_block_held_with_enough_friction_slips_with_too_little(model):
-    from origami_haptics.demos import run_pick_demo
+    from origami_haptics.experiments.demos import run_pick_demo
 
     slippery = run_pick_demo(model, friction=0.05)
     hold = (slippery.t > 4.0) & (slippery.t < 6.4)
@@ -213,8 +213,8 @@ def test_block_held_with_enough_friction_slips_with_too_little(model):
 
 
 def test_dropped_block_comes_to_rest():
-    from origami_haptics.bodies import RigidBody, World
-    from origami_haptics.rendering import twist_about
+    from origami_haptics.haptics.bodies import RigidBody, World
+    from origami_haptics.haptics.rendering import twist_about
 
     R0 = np.array([[math.cos(0.2), 0, math.sin(0.2)], [0, 1, 0], [-math.sin(0.2), 0, math.cos(0.2)]])
     b = RigidBody(Box((0.0, 0.0, 0.05), (0.02, 0.015, 0.02), rotation=tuple(map(tuple, R0))), mass=0.05)
@@ -232,7 +232,7 @@ def test_dropped_block_comes_to_rest():
 
 
 def test_scene_files(tmp_path):
-    from origami_haptics.rendering import load_scene
+    from origami_haptics.haptics.rendering import load_scene
 
     toml = tmp_path / "s.toml"
     toml.write_text('[[objects]]\ntype = "box"\ncentre = [0, 0, -0.02]\nhalf_extents = [0.06, 0.06, 0.02]\n'
@@ -258,7 +258,7 @@ def test_scene_files(tmp_path):
 
 
 def test_recorded_tracker_file_drives_the_demo(model, tmp_path):
-    from origami_haptics.demos import load_finger_trajectory
+    from origami_haptics.experiments.demos import load_finger_trajectory
 
     t = np.arange(0, 2.0, 1 / 80)  # a trakSTAR-like 80 Hz recording: down onto the block, slide along y
     z = 0.014 - 0.008 * np.clip(t / 0.8, 0, 1)
@@ -289,7 +289,7 @@ def test_recorded_tracker_file_drives_the_demo(model, tmp_path):
     ],
 )
 def test_bad_tracker_files(model, tmp_path, rows, fragment):
-    from origami_haptics.demos import load_finger_trajectory
+    from origami_haptics.experiments.demos import load_finger_trajectory
 
     f = tmp_path / "bad.csv"
     f.write_text("\n".join(rows) + "\n")
@@ -298,7 +298,7 @@ def test_bad_tracker_files(model, tmp_path, rows, fragment):
 
 
 def test_gaps_can_be_bridged(model, tmp_path):
-    from origami_haptics.demos import load_finger_trajectory
+    from origami_haptics.experiments.demos import load_finger_trajectory
 
     f = tmp_path / "gap.csv"
     f.write_text("0,0,0,0.02,1,0,0,0\n0.5,0,0.01,0.02,1,0,0,0\n")
@@ -308,7 +308,7 @@ def test_gaps_can_be_bridged(model, tmp_path):
 
 def test_mesh_renders_like_the_analytic_box(tmp_path):
     trimesh = pytest.importorskip("trimesh")
-    from origami_haptics.rendering import Mesh
+    from origami_haptics.haptics.rendering import Mesh
 
     tm = trimesh.creation.box(extents=(0.06, 0.06, 0.04))
     tm.apply_translation([0, 0, -0.02])
@@ -329,7 +329,7 @@ def test_mesh_renders_like_the_analytic_box(tmp_path):
         assert d >= R8 - 1e-7
         if a.in_contact and a.normal_force > 0:
             assert a.tangential_force <= MAT.static_friction * a.normal_force * (1 + 1e-6)
-    from origami_haptics.rendering import load_scene
+    from origami_haptics.haptics.rendering import load_scene
 
     scene_file = tmp_path / "scene.toml"
     scene_file.write_text('[[objects]]\ntype = "mesh"\nfile = "block.stl"\nstiffness = 500.0\n')
@@ -342,7 +342,7 @@ def test_mesh_renders_like_the_analytic_box(tmp_path):
 
 
 def test_frames_files_and_the_tracker_to_world_chain(tmp_path):
-    from origami_haptics.frames import FingerFrames, Transform, load_frames
+    from origami_haptics.haptics.frames import FingerFrames, Transform, load_frames
 
     f = tmp_path / "frames.toml"
     f.write_text("[world_from_tracker]\nrotation = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]\ntranslation = [0.1, 0, 0]\n"

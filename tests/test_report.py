@@ -3,7 +3,7 @@
 import json
 import math
 
-from origami_haptics.cli import main
+from origami_haptics.cli.main import main
 
 
 def test_reproduce_writes_every_number(tmp_path, capsys):

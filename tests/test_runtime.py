@@ -6,8 +6,8 @@ import threading
 import numpy as np
 import pytest
 
-from origami_haptics.hardware import Device, SimulatedBackend
-from origami_haptics.runtime import RealTimeLoop
+from origami_haptics.device.device import Device, SimulatedBackend
+from origami_haptics.device.loop import RealTimeLoop
 
 
 def _device(model):
@@ -90,7 +90,7 @@ def test_bad_loop_settings(model):
 
 
 def test_loop_log_reads_back(model, tmp_path):
-    from origami_haptics.logging_ import RunLogger, read_log
+    from origami_haptics.device.runlog import RunLogger, read_log
 
     dev, be = _device(model)
     with RunLogger(tmp_path / "log", RealTimeLoop.LOG_COLUMNS) as log:
@@ -104,7 +104,7 @@ def test_loop_log_reads_back(model, tmp_path):
 
 _WRITER = """
 import sys, time
-from origami_haptics.logging_ import RunLogger
+from origami_haptics.device.runlog import RunLogger
 log = RunLogger(sys.argv[1], ["t_s", "value"], flush_interval=0.1)
 t0 = time.perf_counter()
 print("started", flush=True)
@@ -122,7 +122,7 @@ def test_a_killed_run_leaves_a_readable_log(tmp_path):
     import sys
     import time
 
-    from origami_haptics.logging_ import read_log
+    from origami_haptics.device.runlog import read_log
 
     folder = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(folder)], stdout=subprocess.PIPE, text=True)
@@ -140,7 +140,7 @@ def test_a_killed_run_leaves_a_readable_log(tmp_path):
 
 
 def test_unwritable_log_folder(tmp_path):
-    from origami_haptics.logging_ import LogError, RunLogger
+    from origami_haptics.device.runlog import LogError, RunLogger
 
     blocker = tmp_path / "file"
     blocker.write_text("x")
@@ -151,7 +151,7 @@ def test_unwritable_log_folder(tmp_path):
 def test_cli_run_and_replay(tmp_path, capsys):
     import json
 
-    from origami_haptics.cli import main
+    from origami_haptics.cli.main import main
 
     scene = tmp_path / "scene.toml"
     scene.write_text('[[objects]]\ntype = "plane"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\nstiffness = 500.0\n')
@@ -174,7 +174,7 @@ def test_cli_run_and_replay(tmp_path, capsys):
     (["run", "--duration", "nan"], "--duration must be a finite number"),
 ])
 def test_cli_run_bad_settings_are_messages_not_tracebacks(tmp_path, capsys, argv, words):
-    from origami_haptics.cli import main
+    from origami_haptics.cli.main import main
 
     assert main([*argv, "--out", str(tmp_path / "r")]) == 1
     assert words in capsys.readouterr().err
@@ -187,14 +187,14 @@ def test_ohd_stop_from_another_terminal_ends_the_run_at_zero_current(tmp_path):
     import time
 
     out = tmp_path / "r"
-    run = subprocess.Popen([sys.executable, "-m", "origami_haptics.cli", "run", "--duration", "300", "--max-missed",
+    run = subprocess.Popen([sys.executable, "-m", "origami_haptics.cli.main", "run", "--duration", "300", "--max-missed",
                             "1000000000", "--out", str(out), "--json"], stdout=subprocess.PIPE, text=True)
     try:
         for _ in range(1800):  # wait (up to 3 minutes: with a cold cache the run compiles first) for the loop
             if (out / "run.pid").exists():
                 break
             time.sleep(0.1)
-        stop = subprocess.run([sys.executable, "-m", "origami_haptics.cli", "stop", "--out", str(out)],
+        stop = subprocess.run([sys.executable, "-m", "origami_haptics.cli.main", "stop", "--out", str(out)],
                               capture_output=True, text=True)
         assert stop.returncode == 0, stop.stderr
         stdout, _ = run.communicate(timeout=240)
@@ -203,6 +203,6 @@ def test_ohd_stop_from_another_terminal_ends_the_run_at_zero_current(tmp_path):
     data = json.loads(stdout)
     assert "SIGTERM" in data["stop_reason"] and run.returncode == 1
     assert not (out / "run.pid").exists()
-    from origami_haptics.cli import main
+    from origami_haptics.cli.main import main
 
     assert main(["stop", "--out", str(out)]) == 1  # nothing running there any more

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 
 import origami_haptics as oh
-from origami_haptics.statics import DIRECTIONS, LIMIT_NAMES, leg_torque_limits
+from origami_haptics.mechanism.statics import DIRECTIONS, LIMIT_NAMES, leg_torque_limits
 
 from .conftest import mm_deg, working_poses
 

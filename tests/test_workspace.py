@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import origami_haptics as oh
-from origami_haptics import workspace as ws
-from origami_haptics.cli import main
-from origami_haptics.statics import leg_torque_limits
+from origami_haptics.workspace import analysis as ws
+from origami_haptics.cli.main import main
+from origami_haptics.mechanism.statics import leg_torque_limits
 
 D = math.pi / 180
 COARSE = ws.GridSpec.from_steps(2.0, 5.0)

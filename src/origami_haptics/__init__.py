@@ -26,8 +26,8 @@ def _numba_cache_dir() -> None:
     if "NUMBA_CACHE_DIR" in _os.environ:
         return
     h = _hashlib.sha256()
-    for p in sorted(_Path(__file__).parent.glob("*.py")):
-        h.update(p.name.encode())
+    for p in sorted(_Path(__file__).parent.rglob("*.py")):
+        h.update(str(p.relative_to(_Path(__file__).parent)).encode())
         h.update(p.read_bytes())
     base = _Path(_os.environ.get("XDG_CACHE_HOME", _Path.home() / ".cache")) / "origami-haptics"
     folder = base / f"numba-{h.hexdigest()[:16]}"
@@ -40,14 +40,14 @@ def _numba_cache_dir() -> None:
 
 _numba_cache_dir()
 
-from .errors import (
+from origami_haptics.errors import (
     ForwardKinematicsError,
     ModelError,
     OrigamiHapticsError,
     TransmissionError,
     UnreachableError,
 )
-from .kinematics import (
+from origami_haptics.mechanism.kinematics import (
     FKSolutions,
     FKTracker,
     IKSolution,
@@ -67,8 +67,8 @@ from .kinematics import (
     singularity_measures,
     solve_ik,
 )
-from .model import DeviceModel, default_model, load_model, model_from_dict, save_model
-from .statics import (
+from origami_haptics.model.params import DeviceModel, default_model, load_model, model_from_dict, save_model
+from origami_haptics.mechanism.statics import (
     ForceCapability,
     force_capability,
     joint_torques,
@@ -76,7 +76,7 @@ from .statics import (
     motor_torques,
     wrench_from_currents,
 )
-from .transmission import leg_angles, motor_angle_rate, motor_angles
+from origami_haptics.mechanism.fourbar import leg_angles, motor_angle_rate, motor_angles
 
 __version__ = "0.1.0"
 

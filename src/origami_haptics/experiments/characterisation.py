@@ -1,0 +1,311 @@
+"""Characterisation of real measurements: tracker pose logs into the paper's base frame, and force tables.
+
+Base frame (paper Section IV): z normal to the motor-base plane (a plane fitted by SVD to points on the base, or a
+normal given directly); x the first principal direction (SVD) of the tactor positions recorded while x was
+commanded, projected into that plane; y = z × x. The rotation θ is the twist of the tactor's orientation about
+base z (swing-twist decomposition). The results feed :func:`origami_haptics.experiments.frequency.frequency_response`.
+
+Force tables (paper Table II): a force/torque log is split into repetitions per direction (excursions of the
+commanded axis beyond a threshold, separated by returns toward zero); per direction the mean and standard deviation
+of the repetitions' maxima.
+
+Files a user gives are untrusted: every reader names the file, the row and the problem.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "PoseLog", "read_pose_log", "BaseFrame", "fit_base_frame", "swing_twist", "poses_in_base",
+    "ForceLog", "read_force_log", "ForceTable", "force_table",
+]
+
+_TIME = ("t", "time", "time_s", "timestamp", "t_s")
+_POS = (("x", "y", "z"), ("x_m", "y_m", "z_m"), ("x_mm", "y_mm", "z_mm"))
+_QUAT = (("qw", "qx", "qy", "qz"), ("q0", "q1", "q2", "q3"))
+_MAT = tuple(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
+
+
+def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from None
+    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    if len(rows) < 2:
+        raise ValueError(f"{path}: needs a header row and at least one data row")
+    header = [h.strip().lower() for h in rows[0]]
+    data = []
+    for no, r in enumerate(rows[1:], start=2):
+        if len(r) != len(header):
+            raise ValueError(f"{path}, row {no}: {len(r)} values for {len(header)} columns")
+        try:
+            vals = [float(c) for c in r]
+        except ValueError:
+            raise ValueError(f"{path}, row {no}: not a number in {r}") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"{path}, row {no}: NaN or infinite value")
+        data.append(vals)
+    return header, np.array(data)
+
+
+def _col(header: list[str], names: tuple[str, ...]) -> int | None:
+    for n in names:
+        if n in header:
+            return header.index(n)
+    return None
+
+
+def _check_time(path: Path, t: np.ndarray) -> None:
+    d = np.diff(t)
+    if np.any(d == 0):
+        raise ValueError(f"{path}, row {int(np.argmax(d == 0)) + 3}: duplicate time stamp {t[np.argmax(d == 0) + 1]:g}")
+    if np.any(d < 0):
+        k = int(np.argmax(d < 0))
+        raise ValueError(f"{path}, row {k + 3}: time stamp {t[k + 1]:g} goes backward (previous {t[k]:g})")
+
+
+@dataclass(frozen=True)
+class PoseLog:
+    """Tracker samples: time [s], position [m] (n, 3), orientation as rotation matrices (n, 3, 3)."""
+
+    t: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+
+
+def read_pose_log(path: str | Path, *, units: str = "auto") -> PoseLog:
+    """Read a pose CSV: a time column (t, time, timestamp…), x, y, z (or x_mm…), and either a quaternion
+    (qw, qx, qy, qz) or a rotation matrix (r11 … r33).
+
+    ``units``: "m", "mm" or "auto" (column names ending in _mm mean mm; otherwise positions larger than 1 in
+    magnitude are refused as implausible for metres, with a hint to say ``units="mm"``).
+    """
+    p = Path(path)
+    header, a = _read_table(p)
+    it = _col(header, _TIME)
+    if it is None:
+        raise ValueError(f"{p}: no time column (one of {', '.join(_TIME)}); columns are {header}")
+    pos_cols = next((c for c in _POS if all(n in header for n in c)), None)
+    if pos_cols is None:
+        raise ValueError(f"{p}: missing position columns x, y, z (or x_mm, y_mm, z_mm); columns are {header}")
+    t = a[:, it]
+    _check_time(p, t)
+    pos = a[:, [header.index(n) for n in pos_cols]]
+    mm = units == "mm" or (units == "auto" and pos_cols[0].endswith("_mm"))
+    if units not in ("auto", "m", "mm"):
+        raise ValueError(f"units must be 'auto', 'm' or 'mm', got {units!r}")
+    if mm:
+        pos = pos * 1e-3
+    elif units == "auto" and np.max(np.abs(pos)) > 1.0:
+        raise ValueError(f"{p}: positions up to {np.max(np.abs(pos)):g} are implausible in metres for this device; "
+                         "if the file is in millimetres, say units='mm'")
+    qc = next((c for c in _QUAT if all(n in header for n in c)), None)
+    if qc is not None:
+        q = a[:, [header.index(n) for n in qc]]
+        nrm = np.linalg.norm(q, axis=1)
+        if np.any(nrm < 1e-9):
+            raise ValueError(f"{p}, row {int(np.argmax(nrm < 1e-9)) + 2}: zero quaternion")
+        R = _quat_to_matrix(q / nrm[:, None])
+    elif all(n in header for n in _MAT):
+        R = a[:, [header.index(n) for n in _MAT]].reshape(-1, 3, 3)
+        err = np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2))
+        if np.any(err > 1e-3):
+            raise ValueError(f"{p}, row {int(np.argmax(err > 1e-3)) + 2}: rotation matrix is not orthonormal")
+    else:
+        raise ValueError(f"{p}: missing orientation: a quaternion (qw, qx, qy, qz) or a matrix (r11 … r33)")
+    return PoseLog(t=t, position=pos, rotation=R)
+
+
+def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+@dataclass(frozen=True)
+class BaseFrame:
+    """The paper's base frame in tracker coordinates: columns of ``R`` are base x, y, z; ``origin`` [m]."""
+
+    R: np.ndarray
+    origin: np.ndarray
+
+    def to_base(self, points: np.ndarray) -> np.ndarray:
+        return (np.asarray(points) - self.origin) @ self.R
+
+
+def fit_base_frame(x_motion: np.ndarray, *, base_points: np.ndarray | None = None, normal: np.ndarray | None = None,
+                   origin: np.ndarray | None = None, commanded_x: np.ndarray | None = None) -> BaseFrame:
+    """Base frame from tactor positions recorded during commanded-x motion and the motor-base plane.
+
+    Parameters
+    ----------
+    x_motion : (n, 3)
+        Tactor positions [m] while only x was commanded.
+    base_points : (m ≥ 3, 3), optional
+        Points on the motor-base plane; the plane's normal (smallest singular direction) is base z, oriented
+        toward the side away from the tactor.
+    normal : (3,), optional
+        Base z given directly instead.
+    commanded_x : (n,), optional
+        The commanded x at each sample: fixes the sign of x (the SVD leaves it free) so that motion follows the
+        command. Without it x points along the displacement from the first sample to the farthest one.
+    """
+    x_motion = np.asarray(x_motion, dtype=float)
+    if x_motion.ndim != 2 or x_motion.shape[1] != 3 or x_motion.shape[0] < 3:
+        raise ValueError(f"x_motion must be at least 3 positions (n, 3), got shape {x_motion.shape}")
+    if (base_points is None) == (normal is None):
+        raise ValueError("give exactly one of base_points (to fit the plane) or normal")
+    if base_points is not None:
+        bp = np.asarray(base_points, dtype=float)
+        if bp.ndim != 2 or bp.shape[1] != 3 or bp.shape[0] < 3:
+            raise ValueError(f"base_points must be at least 3 points (m, 3), got shape {bp.shape}")
+        c = bp.mean(axis=0)
+        _, s, vt = np.linalg.svd(bp - c)
+        if s[1] < 1e-9 * max(s[0], 1e-300):
+            raise ValueError("base_points are collinear: they do not define a plane")
+        z = vt[2]
+        # orient z away from the tactor (the tactor hangs below the base)
+        if (x_motion.mean(axis=0) - c) @ z > 0:
+            z = -z
+        o = c if origin is None else np.asarray(origin, dtype=float)
+    else:
+        z = np.asarray(normal, dtype=float)
+        if z.shape != (3,) or np.linalg.norm(z) == 0:
+            raise ValueError("normal must be a non-zero 3-vector")
+        z = z / np.linalg.norm(z)
+        o = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
+    m = x_motion - x_motion.mean(axis=0)
+    _, s, vt = np.linalg.svd(m, full_matrices=False)
+    d = vt[0]
+    d = d - (d @ z) * z  # projected into the base plane
+    if np.linalg.norm(d) < 1e-6:
+        raise ValueError("the commanded-x motion is along the base normal: it cannot define x")
+    x = d / np.linalg.norm(d)
+    # the SVD leaves the sign free
+    if commanded_x is not None:
+        c_x = np.asarray(commanded_x, dtype=float)
+        if c_x.shape != (x_motion.shape[0],):
+            raise ValueError(f"commanded_x must have one value per sample ({x_motion.shape[0]}), got {c_x.shape}")
+        if (m @ x) @ (c_x - c_x.mean()) < 0:
+            x = -x
+    else:
+        far = int(np.argmax(np.abs(m @ x)))
+        if (x_motion[far] - x_motion[0]) @ x < 0:
+            x = -x
+    y = np.cross(z, x)
+    return BaseFrame(R=np.column_stack([x, y, z]), origin=o)
+
+
+def swing_twist(R: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Twist angle [rad] about unit ``axis`` of rotation matrices R (…, 3, 3): with R = swing · twist and the
+    quaternion (w, v) of R, the twist is 2 atan2(v · axis, w) (Dobrowolski 2015, as the paper uses)."""
+    from scipy.spatial.transform import Rotation
+
+    R = np.asarray(R, dtype=float)
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()  # (x, y, z, w)
+    ang = 2 * np.arctan2(q[:, :3] @ axis, q[:, 3])
+    ang = np.remainder(ang + np.pi, 2 * np.pi) - np.pi
+    return ang.reshape(R.shape[:-2])
+
+
+def poses_in_base(log: PoseLog, frame: BaseFrame) -> np.ndarray:
+    """Poses (x, y, z, θ) [m, rad] of the tactor in the base frame, θ the twist about base z, unwrapped."""
+    pos = frame.to_base(log.position)
+    Rb = np.einsum("ji,njk->nik", frame.R, log.rotation)  # orientation in base coordinates
+    th = np.unwrap(swing_twist(Rb, np.array([0.0, 0.0, 1.0])))
+    return np.column_stack([pos, th - th[0]])
+
+
+# ----------------------------------------------------------------------------------------------- forces
+
+
+@dataclass(frozen=True)
+class ForceLog:
+    t: np.ndarray
+    force: np.ndarray  # (n, 3) [N]
+    torque: np.ndarray  # (n, 3) [N·m]
+
+
+def read_force_log(path: str | Path, *, torque_units: str = "auto") -> ForceLog:
+    """Read a force/torque CSV: time, Fx, Fy, Fz [N], Tx, Ty, Tz (the ATI export names; N·m, or N·mm when the
+    column names end in _nmm or ``torque_units="Nmm"``)."""
+    p = Path(path)
+    header, a = _read_table(p)
+    it = _col(header, _TIME)
+    if it is None:
+        raise ValueError(f"{p}: no time column (one of {', '.join(_TIME)}); columns are {header}")
+    names_f = [next((h for h in header if h in (f"f{c}", f"f{c}_n")), None) for c in "xyz"]
+    names_t = [next((h for h in header if h in (f"t{c}", f"t{c}_nm", f"t{c}_nmm", f"m{c}")), None) for c in "xyz"]
+    if None in names_f or None in names_t:
+        raise ValueError(f"{p}: needs columns Fx, Fy, Fz, Tx, Ty, Tz; columns are {header}")
+    t = a[:, it]
+    _check_time(p, t)
+    F = a[:, [header.index(n) for n in names_f]]
+    T = a[:, [header.index(n) for n in names_t]]
+    if torque_units == "Nmm" or (torque_units == "auto" and names_t[0].endswith("_nmm")):
+        T = T * 1e-3
+    if np.max(np.abs(F)) > 100:
+        raise ValueError(f"{p}: forces up to {np.max(np.abs(F)):g} N are implausible for this device (units?)")
+    return ForceLog(t=t, force=F, torque=T)
+
+
+@dataclass(frozen=True)
+class ForceTable:
+    """Per direction ("+x", "-x", … "theta-"): the maxima of the repetitions, their mean and standard deviation."""
+
+    maxima: dict
+    mean: dict
+    std: dict
+
+
+def _repetitions(signal: np.ndarray, threshold: float) -> list[float]:
+    """Peak of each excursion above ``threshold`` that returns below threshold/2 (hysteresis)."""
+    peaks, inside, peak = [], False, 0.0
+    for v in signal:
+        if not inside and v > threshold:
+            inside, peak = True, v
+        elif inside:
+            peak = max(peak, v)
+            if v < threshold / 2:
+                peaks.append(peak)
+                inside = False
+    if inside:
+        peaks.append(peak)
+    return peaks
+
+
+def force_table(log: ForceLog, *, threshold: float = 0.3, torque_threshold: float = 1.5e-3,
+                min_repetitions: int = 2) -> ForceTable:
+    """Table II from a log in which each direction was pushed several times (paper: 4 repetitions each).
+
+    Repetitions are excursions beyond ``threshold`` [N] (``torque_threshold`` [N·m] for θ) on one axis;
+    directions with fewer than ``min_repetitions`` are an error naming the direction.
+    """
+    signals = {
+        "+x": log.force[:, 0], "-x": -log.force[:, 0], "+y": log.force[:, 1], "-y": -log.force[:, 1],
+        "+z": log.force[:, 2], "theta+": log.torque[:, 2], "theta-": -log.torque[:, 2],
+    }
+    maxima, mean, std = {}, {}, {}
+    for name, s in signals.items():
+        thr = torque_threshold if name.startswith("theta") else threshold
+        peaks = _repetitions(s, thr)
+        if len(peaks) < min_repetitions:
+            raise ValueError(f"direction {name}: {len(peaks)} repetition(s) found above {thr:g}, need {min_repetitions}")
+        sign = -1.0 if name == "theta-" else 1.0  # the paper reports θ− as a negative torque
+        vals = np.array(peaks) * sign
+        maxima[name] = vals.tolist()
+        mean[name] = float(vals.mean())
+        std[name] = float(vals.std(ddof=1)) if vals.size > 1 else 0.0
+    return ForceTable(maxima=maxima, mean=mean, std=std)

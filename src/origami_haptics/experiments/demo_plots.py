@@ -1,0 +1,116 @@
+"""Figures of the VR demos (paper Figs. 6 and 7): wrench against time with the phases marked, and scene snapshots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:
+    from origami_haptics.experiments.demos import DemoResult
+
+__all__ = ["plot_demo", "plot_snapshots", "save_demo_figures"]
+
+
+def plot_demo(result: "DemoResult") -> plt.Figure:
+    """Desired Fx, Fy, Fz [N] and torque [N·mm] against time, achieved dashed, phases shaded."""
+    fig, (af, at) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    t = result.t
+    for j, name in enumerate(("Fx", "Fy", "Fz")):
+        (ln,) = af.plot(t, result.desired[:, j], label=f"{name} desired")
+        af.plot(t, result.achieved[:, j], "--", color=ln.get_color(), lw=1, label=f"{name} achieved")
+    at.plot(t, result.desired[:, 3] * 1e3, color="tab:red", label="Mz desired")
+    at.plot(t, result.achieved[:, 3] * 1e3, "--", color="tab:red", lw=1, label="Mz achieved")
+    for ax in (af, at):
+        for k, (a, b, label) in enumerate(result.phases):
+            ax.axvspan(a, b, color="grey", alpha=0.08 if k % 2 else 0.16)
+            if ax is af:
+                ax.text((a + b) / 2, 1.02, label, transform=ax.get_xaxis_transform(), ha="center", fontsize=8)
+        for ts, _ in result.snapshots:
+            ax.axvline(ts, color="grey", ls=":", lw=1)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=3, loc="upper right")
+    af.set_ylabel("force on finger [N]")
+    at.set_ylabel("torque on finger [N·mm]")
+    at.set_xlabel("time [s]")
+    fig.suptitle(f"demo '{result.name}': rendered wrench (device frame) and what the simulated device achieves", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _outline(centre: np.ndarray, R: np.ndarray, half: np.ndarray, axes: tuple[int, int]) -> np.ndarray:
+    """The outline (convex hull of the projected corners) of a box in the view plane spanned by ``axes``."""
+    from scipy.spatial import ConvexHull
+
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    pts = (centre + (signs * half) @ R.T)[:, list(axes)]
+    return pts[ConvexHull(pts).vertices]
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def plot_snapshots(result: "DemoResult") -> plt.Figure:
+    """The scene at the marked instants, in side view: grounded objects, a dynamic block where it was at that
+    instant (the pick demo: front view x–z, where its turn in the grasp shows), the fingertip and its proxy."""
+    from origami_haptics.haptics.rendering import Box, Plane
+
+    dynamic = result.block_pose is not None
+    axes = (0, 2) if dynamic else (1, 2)  # x–z for the turning block, y–z for sliding along y
+    names = "xyz"
+    m = len(result.snapshots)
+    fig, axs = plt.subplots(1, m, figsize=(2.4 * m, 2.8), sharey=True)
+    objs = list(result.scene.objects)
+    block = objs.pop() if dynamic else None  # the world's scene lists the bodies after the grounded objects
+    pts = [result.finger[:, list(axes)] * 1e3]
+    for ax, (ts, label) in zip(np.atleast_1d(axs), result.snapshots):
+        k = int(np.argmin(np.abs(result.t - ts)))
+        for o in objs:
+            if isinstance(o, Box):
+                poly = _outline(np.array(o.centre), o.R, np.array(o.half_extents), axes) * 1e3
+                ax.add_patch(plt.Polygon(poly, color="tab:blue", alpha=0.5))
+                pts.append(poly)
+            elif isinstance(o, Plane):
+                ax.axhline(float(np.dot(o.point, o.normal)) * 1e3, color="0.4", lw=1.5)
+        if block is not None:
+            c, phi = result.block_pose[k, :3], result.block_pose[k, 3]
+            poly = _outline(c, _rot_y(phi), np.array(block.half_extents), axes) * 1e3
+            ax.add_patch(plt.Polygon(poly, color="tab:green", alpha=0.6))
+            pts.append(poly)
+        f = result.finger[k, list(axes)] * 1e3
+        p = result.proxy[k, list(axes)] * 1e3
+        ax.add_patch(plt.Circle(tuple(f), result.radius * 1e3, fill=False, color="tab:orange", lw=1.5))
+        ax.add_patch(plt.Circle(tuple(p), result.radius * 1e3, fill=False, color="black", ls="--", lw=1))
+        ax.set_aspect("equal")
+        ax.set_title(f"{ts:.1f} s: {label}", fontsize=8)
+        ax.set_xlabel(f"{names[axes[0]]} [mm]")
+    allp = np.vstack(pts)
+    r = result.radius * 1e3
+    lo, hi = allp.min(axis=0) - r - 2, allp.max(axis=0) + r + 2
+    lo[1] = max(lo[1], -10.0)  # the ground, not the depth of a grounded block far below
+    for ax in np.atleast_1d(axs):
+        ax.set_xlim(max(lo[0], -40.0), min(hi[0], 40.0))
+        ax.set_ylim(lo[1], hi[1])
+    np.atleast_1d(axs)[0].set_ylabel(f"{names[axes[1]]} [mm]")
+    what = "block (green), index finger on its +y face (orange)" if dynamic else "index finger (orange)"
+    fig.suptitle(f"{what} and god-object proxy (dashed)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def save_demo_figures(result: "DemoResult", out_dir: Path) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in ((f"demo_{result.name}.png", plot_demo(result)), (f"demo_{result.name}_snapshots.png", plot_snapshots(result))):
+        p = out_dir / name
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths

@@ -1,0 +1,471 @@
+"""Dynamic rigid bodies for haptic scenes: boxes and spheres with mass, inertia and gravity, pushed by the
+fingertips' reaction forces and torsion, resting on the grounded planes of the scene.
+
+A :class:`World` holds the grounded objects (any shape of :mod:`rendering`) and the bodies, and gives the
+:class:`rendering.Scene` of both at the present instant (grounded objects first, then one shape per body). Each
+:meth:`World.step`:
+
+0. renders every fingertip against the scene (:func:`_render_kernels.render_tick`);
+1. takes every fingertip contact that touches a body and applies its reaction to that body: minus the force the
+   rendering puts on the finger, at the contact point (proxy − r n), and minus its torsion about the normal;
+2. adds gravity and the ground: at each of a box's eight corners (a sphere's lowest point) below a grounded plane,
+   a penalty spring-damper along the plane's normal and Coulomb friction opposing the point's sliding, capped at
+   what would stop that sliding within the step, with the point's effective mass (the explicit step would
+   otherwise overshoot and chatter);
+3. integrates by semi-implicit Euler — v, then x; ω from the Euler equations with the world inertia R I Rᵀ
+   (gyroscopic term included), then the quaternion, renormalised — with a little angular damping (air, skin);
+4. carries each finger that sticks to a body along with it (proxy and torsional proxy), so a held object does not
+   slide out of a grasp because it moved.
+
+All of it is one compiled call per tick (:meth:`World.tick`). Bodies touch grounded planes and fingers; body-body
+contact and bodies resting on grounded boxes or meshes are not modelled.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
+
+from origami_haptics.haptics import _kernels as RK
+from origami_haptics.haptics.rendering import Box, FingerContact, Plane, RenderOutput, Scene, Sphere, _output
+
+__all__ = ["RigidBody", "World", "quat_to_matrix", "world_from_dict", "load_world"]
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+# body state: position (0:3), quaternion w x y z (3:7), velocity (7:10), angular velocity, world (10:13)
+NB_STATE = 13
+# parameters: mass, principal inertia (1:4), kind (0 box, 1 sphere), half extents / radius (5:8),
+# ground stiffness, damping, friction, angular damping
+_MASS, _I, _KIND, _SIZE, _KG, _CG, _MUG, _DANG = 0, 1, 4, 5, 8, 9, 10, 11
+NB_PAR = 12
+
+
+@_jit
+def _quat_matrix(q, R):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R[0, 0], R[0, 1], R[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    R[1, 0], R[1, 1], R[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    R[2, 0], R[2, 1], R[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
+@_jit
+def _ground(par, planes, st, R, dt, F, tau):
+    """Penalty contact with every grounded plane (rows n0 n1 n2 d: n·x = d on the surface), added into F, tau.
+
+    The Coulomb friction at a contact point is capped at what would stop that point's sliding within the step,
+    shared among the points in contact: the impulse that stops a point is its speed times its effective mass
+    1 / (1/m + (r × t)·I⁻¹(r × t)) along the sliding direction t (the lever arm makes a corner lighter than the
+    body). Without the cap the explicit step overshoots into a two-step limit cycle instead of sticking.
+    """
+    m = par[_MASS]
+    pts = np.empty((8, 3))
+    npts = 0
+    if par[_KIND] == 0.0:
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                for sz in (-1.0, 1.0):
+                    lx, ly, lz = sx * par[_SIZE], sy * par[_SIZE + 1], sz * par[_SIZE + 2]
+                    for k in range(3):
+                        pts[npts, k] = st[k] + R[k, 0] * lx + R[k, 1] * ly + R[k, 2] * lz
+                    npts += 1
+    n_in = 0
+    for j in range(planes.shape[0]):
+        for i in range(npts if par[_KIND] == 0.0 else 1):
+            if par[_KIND] == 0.0:
+                h = pts[i, 0] * planes[j, 0] + pts[i, 1] * planes[j, 1] + pts[i, 2] * planes[j, 2]
+            else:
+                h = st[0] * planes[j, 0] + st[1] * planes[j, 1] + st[2] * planes[j, 2] - par[_SIZE]
+            if h < planes[j, 3]:
+                n_in += 1
+    if n_in == 0:
+        return
+    for j in range(planes.shape[0]):
+        n0, n1, n2, d = planes[j, 0], planes[j, 1], planes[j, 2], planes[j, 3]
+        if par[_KIND] != 0.0:  # sphere: its point nearest the plane
+            npts = 1
+            rad = par[_SIZE]
+            pts[0, 0], pts[0, 1], pts[0, 2] = st[0] - rad * n0, st[1] - rad * n1, st[2] - rad * n2
+        for i in range(npts):
+            pen = d - (pts[i, 0] * n0 + pts[i, 1] * n1 + pts[i, 2] * n2)
+            if pen <= 0.0:
+                continue
+            r0, r1, r2 = pts[i, 0] - st[0], pts[i, 1] - st[1], pts[i, 2] - st[2]
+            w0, w1, w2 = st[10], st[11], st[12]
+            v0 = st[7] + w1 * r2 - w2 * r1
+            v1 = st[8] + w2 * r0 - w0 * r2
+            v2 = st[9] + w0 * r1 - w1 * r0
+            vn = v0 * n0 + v1 * n1 + v2 * n2
+            fn = max(par[_KG] * pen - par[_CG] * vn, 0.0)
+            t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
+            speed = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            f0, f1, f2 = fn * n0, fn * n1, fn * n2
+            if speed > 0.0:
+                u0, u1, u2 = t0 / speed, t1 / speed, t2 / speed
+                c0, c1, c2 = r1 * u2 - r2 * u1, r2 * u0 - r0 * u2, r0 * u1 - r1 * u0  # r × t
+                k_inv = 1.0 / m
+                for a in range(3):  # (r × t)·I⁻¹(r × t) through the body axes
+                    cb = R[0, a] * c0 + R[1, a] * c1 + R[2, a] * c2
+                    k_inv += cb * cb / par[_I + a]
+                ft = min(par[_MUG] * fn, speed / (k_inv * n_in * dt))
+                f0 -= ft * u0
+                f1 -= ft * u1
+                f2 -= ft * u2
+            F[0] += f0
+            F[1] += f1
+            F[2] += f2
+            tau[0] += r1 * f2 - r2 * f1
+            tau[1] += r2 * f0 - r0 * f2
+            tau[2] += r0 * f1 - r1 * f0
+
+
+@_jit
+def body_step(par, planes, st, force, torque, gravity, dt):
+    """Advance body state ``st`` by dt [s] under an external force [N] (at the centre) and torque [N·m]."""
+    R = np.empty((3, 3))
+    _quat_matrix(st[3:7], R)
+    m = par[_MASS]
+    F = np.empty(3)
+    tau = np.empty(3)
+    for k in range(3):
+        F[k] = force[k]
+        tau[k] = torque[k]
+    F[2] -= m * gravity
+    _ground(par, planes, st, R, dt, F, tau)
+    for k in range(3):
+        st[7 + k] += dt * F[k] / m
+        st[k] += dt * st[7 + k]
+    # Euler's equations in the world frame: I ω̇ = τ − ω × (I ω), I = R diag(I_b) Rᵀ
+    w = st[10:13]
+    wb = np.empty(3)  # ω in body axes
+    for k in range(3):
+        wb[k] = R[0, k] * w[0] + R[1, k] * w[1] + R[2, k] * w[2]
+    Iw = np.empty(3)
+    for k in range(3):
+        Iw[k] = R[k, 0] * par[_I] * wb[0] + R[k, 1] * par[_I + 1] * wb[1] + R[k, 2] * par[_I + 2] * wb[2]
+    rhs0 = tau[0] - (w[1] * Iw[2] - w[2] * Iw[1])
+    rhs1 = tau[1] - (w[2] * Iw[0] - w[0] * Iw[2])
+    rhs2 = tau[2] - (w[0] * Iw[1] - w[1] * Iw[0])
+    ab = np.empty(3)  # I⁻¹ rhs, through the body axes
+    for k in range(3):
+        ab[k] = (R[0, k] * rhs0 + R[1, k] * rhs1 + R[2, k] * rhs2) / par[_I + k]
+    damp = 1.0 - min(dt * par[_DANG], 0.5)
+    for k in range(3):
+        st[10 + k] = (w[k] + dt * (R[k, 0] * ab[0] + R[k, 1] * ab[1] + R[k, 2] * ab[2])) * damp
+    # q̇ = ½ (0, ω) ⊗ q
+    qw, qx, qy, qz = st[3], st[4], st[5], st[6]
+    w0, w1, w2 = st[10], st[11], st[12]
+    nw = qw + 0.5 * dt * (-w0 * qx - w1 * qy - w2 * qz)
+    nx = qx + 0.5 * dt * (w0 * qw + w1 * qz - w2 * qy)
+    ny = qy + 0.5 * dt * (w1 * qw + w2 * qx - w0 * qz)
+    nz = qz + 0.5 * dt * (w2 * qw + w0 * qy - w1 * qx)
+    s = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    st[3], st[4], st[5], st[6] = nw * s, nx * s, ny * s, nz * s
+
+
+@_jit
+def add_reaction(centre, proxy, normal, radius, force, torque_normal, F, tau):
+    """Add a fingertip's reaction on a body into F, tau: −force at the contact point proxy − r n, and −torsion
+    about the normal."""
+    r0 = proxy[0] - radius * normal[0] - centre[0]
+    r1 = proxy[1] - radius * normal[1] - centre[1]
+    r2 = proxy[2] - radius * normal[2] - centre[2]
+    f0, f1, f2 = -force[0], -force[1], -force[2]
+    F[0] += f0
+    F[1] += f1
+    F[2] += f2
+    tau[0] += r1 * f2 - r2 * f1 - torque_normal * normal[0]
+    tau[1] += r2 * f0 - r0 * f2 - torque_normal * normal[1]
+    tau[2] += r0 * f1 - r1 * f0 - torque_normal * normal[2]
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of the unit quaternion (w, x, y, z)."""
+    R = np.empty((3, 3))
+    _quat_matrix(np.asarray(q, dtype=float), R)
+    return R
+
+
+def _matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    return np.array([w, x, y, z])
+
+
+@dataclass
+class RigidBody:
+    """A dynamic box or sphere of uniform density.
+
+    Parameters
+    ----------
+    shape : Box or Sphere
+        Its geometry, material and starting pose (centre, rotation).
+    mass : float [kg]
+    velocity, angular_velocity : array_like (3,) [m/s, rad/s], world frame
+    ground_stiffness [N/m], ground_damping [N·s/m], ground_friction : per contact point with a grounded plane
+    angular_damping : float [1/s]
+    """
+
+    shape: Box | Sphere
+    mass: float
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    angular_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ground_stiffness: float = 5000.0
+    ground_damping: float = 4.0
+    ground_friction: float = 0.8
+    angular_damping: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.shape, (Box, Sphere)):
+            raise ValueError(f"a rigid body is a Box or a Sphere, got {type(self.shape).__name__}")
+        for name in ("mass", "ground_stiffness", "ground_damping", "ground_friction", "angular_damping"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"body {name} must be a finite number >= 0, got {v!r}")
+        if self.mass <= 0 or self.ground_stiffness <= 0:
+            raise ValueError("body mass and ground stiffness must be > 0")
+        m = float(self.mass)
+        par = np.zeros(NB_PAR)
+        par[_MASS] = m
+        if isinstance(self.shape, Box):
+            a, b, c = self.shape.half_extents
+            par[_I: _I + 3] = (m * (b * b + c * c) / 3.0, m * (a * a + c * c) / 3.0, m * (a * a + b * b) / 3.0)
+            par[_KIND] = 0.0
+            par[_SIZE: _SIZE + 3] = (a, b, c)
+            R0 = self.shape.R
+        else:
+            r = self.shape.radius
+            par[_I: _I + 3] = 0.4 * m * r * r
+            par[_KIND] = 1.0
+            par[_SIZE] = r
+            R0 = np.eye(3)
+        par[_KG], par[_CG], par[_MUG], par[_DANG] = (self.ground_stiffness, self.ground_damping,
+                                                     self.ground_friction, self.angular_damping)
+        self.par = par
+        self.state = np.zeros(NB_STATE)
+        self.state[0:3] = self.shape.centre
+        self.state[3:7] = _matrix_to_quat(R0)
+        self.state[7:10] = np.asarray(self.velocity, dtype=float)
+        self.state[10:13] = np.asarray(self.angular_velocity, dtype=float)
+        if not np.all(np.isfinite(self.state)):
+            raise ValueError("body velocity and angular velocity must be finite")
+
+    @property
+    def centre(self) -> np.ndarray:
+        return self.state[0:3].copy()
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return quat_to_matrix(self.state[3:7])
+
+    @property
+    def linear_velocity(self) -> np.ndarray:
+        return self.state[7:10].copy()
+
+    @property
+    def spin(self) -> np.ndarray:
+        """Angular velocity [rad/s], world frame."""
+        return self.state[10:13].copy()
+
+    def shape_now(self) -> Box | Sphere:
+        """The body's shape at its present pose."""
+        return self.shape.moved(self.state[0:3], self.rotation)
+
+    def energy(self, gravity: float = 9.81) -> float:
+        """Kinetic + potential energy [J] (height along world z)."""
+        R = self.rotation
+        wb = R.T @ self.state[10:13]
+        return float(0.5 * self.mass * self.state[7:10] @ self.state[7:10] + 0.5 * wb @ (self.par[_I:_I + 3] * wb)
+                     + self.mass * gravity * self.state[2])
+
+
+@_jit
+def world_tick(kinds, P, M, T, fstate, goals, Rs, has_r, fpar, out, bpar, bstate, planes, first_body, gravity, dt):
+    """One tick of a world: render every fingertip, then step every body under the fingers' reactions, carry the
+    fingers stuck to it, and write its new pose into the packed scene (P rows first_body + b)."""
+    nf = fstate.shape[0]
+    for f in range(nf):
+        RK.render_tick(kinds, P, M, T, fstate[f], goals[f], Rs[f], has_r[f], fpar[f, 0], fpar[f, 1], fpar[f, 2],
+                       fpar[f, 3] != 0.0, dt, out[f])
+    F = np.empty(3)
+    tau = np.empty(3)
+    R_old = np.empty((3, 3))
+    R_new = np.empty((3, 3))
+    R_delta = np.empty((3, 3))
+    c_old = np.empty(3)
+    for b in range(bstate.shape[0]):
+        st = bstate[b]
+        F[:] = 0.0
+        tau[:] = 0.0
+        for f in range(nf):
+            if out[f, RK.O_CONTACT] != 0.0 and int(out[f, RK.O_OBJECT]) == first_body + b:
+                add_reaction(st, out[f, RK.O_PROXY:RK.O_PROXY + 3], out[f, RK.O_NORMAL:RK.O_NORMAL + 3], fpar[f, 0],
+                             out[f, RK.O_FORCE:RK.O_FORCE + 3], out[f, RK.O_TORQUE], F, tau)
+        c_old[:] = st[0:3]
+        _quat_matrix(st[3:7], R_old)
+        body_step(bpar[b], planes, st, F, tau, gravity, dt)
+        _quat_matrix(st[3:7], R_new)
+        for i in range(3):
+            for j in range(3):
+                R_delta[i, j] = R_new[i, 0] * R_old[j, 0] + R_new[i, 1] * R_old[j, 1] + R_new[i, 2] * R_old[j, 2]
+        for f in range(nf):
+            if out[f, RK.O_CONTACT] != 0.0 and int(out[f, RK.O_OBJECT]) == first_body + b:
+                n = out[f, RK.O_NORMAL:RK.O_NORMAL + 3]
+                RK.carry_state(fstate[f], c_old, st[0:3], R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
+        row = P[first_body + b]
+        row[0:3] = st[0:3]
+        if bpar[b, _KIND] == 0.0:  # a box: its rotation too (a sphere's row is centre and radius)
+            for i in range(3):
+                for j in range(3):
+                    row[6 + 3 * i + j] = R_new[i, j]
+
+
+class World:
+    """Grounded objects, dynamic bodies and the fingertips that touch them (see the module docstring).
+
+    Parameters
+    ----------
+    grounded : sequence of shapes
+        Planes, boxes, spheres, meshes that do not move; the planes are also the ground the bodies rest on.
+    bodies : sequence of RigidBody
+    gravity : float [m/s²], along −z
+
+    Examples
+    --------
+    >>> from origami_haptics.haptics.rendering import Box, Plane
+    >>> w = World([Plane()], [RigidBody(Box((0, 0, 0.05), (0.01, 0.01, 0.01)), mass=0.02)])
+    >>> finger = w.add_finger([0.0, 0.0, 0.1])
+    >>> outs = w.tick([[0.0, 0.0, 0.1]], dt=1 / 1900)      # render the finger, step the block
+    """
+
+    def __init__(self, grounded: tuple | list, bodies: tuple | list = (), *, gravity: float = 9.81) -> None:
+        if not (math.isfinite(gravity) and gravity >= 0):
+            raise ValueError(f"gravity must be a finite number >= 0, got {gravity!r}")
+        self.grounded = tuple(grounded)
+        self.bodies = list(bodies)
+        for b in self.bodies:
+            if not isinstance(b, RigidBody):
+                raise ValueError(f"bodies must be RigidBody objects, got {type(b).__name__}")
+        self.gravity = float(gravity)
+        planes = [o for o in self.grounded if isinstance(o, Plane)]
+        self._planes = np.array([[*p.normal, float(np.dot(p.point, p.normal))] for p in planes]).reshape(-1, 4)
+        self._kinds, P, M, self._T = Scene(self.grounded + tuple(b.shape for b in self.bodies)).packed
+        self._P, self._M = P.copy(), M.copy()  # the world's own: body rows change every tick
+        self._bpar = np.array([b.par for b in self.bodies]).reshape(-1, NB_PAR)
+        self._bstate = np.array([b.state for b in self.bodies]).reshape(-1, NB_STATE)
+        for i, b in enumerate(self.bodies):
+            b.state = self._bstate[i]  # each body's state is a view of the world's array
+        self.fingers: list[FingerContact] = []
+        self._fstate = np.zeros((0, RK.NSTATE))
+        self._fpar = np.zeros((0, 4))
+        self._has_r = np.zeros(0, dtype=np.bool_)
+        self._Rs = np.zeros((0, 3, 3))
+        self._goals = np.zeros((0, 3))
+        self.out = np.zeros((0, RK.NOUT))
+        self._sync_rows()
+
+    def _sync_rows(self) -> None:
+        first = len(self.grounded)
+        for b, st in enumerate(self._bstate):
+            row = self._P[first + b]
+            row[0:3] = st[0:3]
+            if self._bpar[b, _KIND] == 0.0:
+                row[6:15] = quat_to_matrix(st[3:7]).ravel()
+
+    @property
+    def scene(self) -> Scene:
+        """The scene at this instant: grounded objects, then each body's shape at its pose (index
+        ``len(grounded) + b``)."""
+        sc = object.__new__(Scene)
+        objs = self.grounded + tuple(b.shape_now() for b in self.bodies)
+        object.__setattr__(sc, "objects", objs)
+        object.__setattr__(sc, "_packed", (self._kinds, self._P.copy(), self._M, self._T))
+        return sc
+
+    def body_index(self, scene_index: int) -> int | None:
+        """The body whose shape is scene object ``scene_index``, or None for a grounded object."""
+        b = scene_index - len(self.grounded)
+        return b if 0 <= b < len(self.bodies) else None
+
+    def add_finger(self, start: object, **kw: object) -> FingerContact:
+        """A fingertip contact in this world (keywords as :class:`rendering.FingerContact`), rendered by
+        :meth:`tick`; its state lives in the world's arrays."""
+        fc = FingerContact(self.scene, start, **kw)
+        self.fingers.append(fc)
+        self._fstate = np.vstack([self._fstate, fc._state[None, :]])
+        for i, f in enumerate(self.fingers):
+            f._state = self._fstate[i]
+        r, a, kt, slip = fc.params
+        self._fpar = np.vstack([self._fpar, [[r, a, kt, float(slip)]]])
+        self._has_r = np.append(self._has_r, False)
+        self._Rs = np.concatenate([self._Rs, np.eye(3)[None]])
+        self._goals = np.vstack([self._goals, fc._state[None, 0:3]])
+        self.out = np.zeros((len(self.fingers), RK.NOUT))
+        return fc
+
+    def tick(self, goals: object, rotations: list | None = None, *, dt: float) -> np.ndarray:
+        """Render every finger at ``goals`` (n, 3) [m] (orientations ``rotations``, each 3 × 3 or None), then step
+        the bodies by ``dt`` [s]; one compiled call. Returns the output rows (see :mod:`_render_kernels`;
+        :meth:`output` turns one into a :class:`rendering.RenderOutput`)."""
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
+        g = np.asarray(goals, dtype=float).reshape(len(self.fingers), 3)
+        if not np.all(np.isfinite(g)):
+            raise ValueError("finger positions must be finite")
+        self._goals[:] = g
+        for i in range(len(self.fingers)):
+            R = None if rotations is None else rotations[i]
+            self._has_r[i] = R is not None
+            if R is not None:
+                self._Rs[i] = R
+        world_tick(self._kinds, self._P, self._M, self._T, self._fstate, self._goals, self._Rs, self._has_r,
+                   self._fpar, self.out, self._bpar, self._bstate, self._planes, len(self.grounded), self.gravity, dt)
+        return self.out
+
+    def step(self, dt: float) -> None:
+        """Advance the bodies by ``dt`` [s] with no fingers rendered (they keep their state)."""
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
+        z = np.zeros((0, RK.NOUT))
+        world_tick(self._kinds, self._P, self._M, self._T, self._fstate[:0], self._goals[:0], self._Rs[:0],
+                   self._has_r[:0], self._fpar[:0], z, self._bpar, self._bstate, self._planes, len(self.grounded),
+                   self.gravity, dt)
+
+    def output(self, finger: int) -> RenderOutput:
+        """The last tick's result for finger ``finger`` (in the order they were added)."""
+        return _output(self.out[finger])
+
+
+def world_from_dict(data: dict, source: str = "scene", base_dir=None, *, gravity: float = 9.81) -> World:  # noqa: ANN001
+    """A :class:`World` from a scene file's data: objects with a ``mass`` [kg] (and optional ``velocity``
+    [m/s], ``angular_velocity`` [rad/s]) are dynamic bodies, the others grounded (see
+    :func:`rendering.scene_from_dict` for the rest of the format)."""
+    from origami_haptics.haptics.rendering import objects_from_dict
+
+    grounded, bodies = [], []
+    for i, (obj, dyn) in enumerate(objects_from_dict(data, source, base_dir, bodies=True)):
+        if dyn is None:
+            grounded.append(obj)
+            continue
+        if "mass" not in dyn:
+            raise ValueError(f"{source}: object {i}: a dynamic body needs a 'mass' (kg); it has {sorted(dyn)}")
+        try:
+            bodies.append(RigidBody(obj, float(dyn["mass"]),
+                                    velocity=np.asarray(dyn.get("velocity", (0.0, 0.0, 0.0)), dtype=float).reshape(3),
+                                    angular_velocity=np.asarray(dyn.get("angular_velocity", (0.0, 0.0, 0.0)),
+                                                                dtype=float).reshape(3)))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{source}: object {i}: {exc}") from None
+    return World(grounded, bodies, gravity=gravity)
+
+
+def load_world(path, *, gravity: float = 9.81) -> World:  # noqa: ANN001 - str or Path
+    """Read a scene file (TOML or JSON) with grounded objects and dynamic bodies into a :class:`World`."""
+    from origami_haptics.haptics.rendering import _read_scene_file
+
+    data, p = _read_scene_file(path)
+    return world_from_dict(data, str(p), p.parent, gravity=gravity)

@@ -1,0 +1,270 @@
+"""Statics: wrench on the finger ↔ leg torques ↔ gearhead output torques ↔ motor torques ↔ currents, and the
+force capability of the device at a pose.
+
+Wrench w = (Fx, Fy, Fz, Mz) is applied BY the device ON the finger, in the base frame [N, N, N, N·m].
+By virtual work the leg torques that hold it are τ = Jᵀ w with J = dp/dq (power τ·q̇ = w·ṗ).
+
+Gearhead efficiency η depends on the direction of power flow:
+
+* ``"motoring"`` (motor drives the load, the case of pushing on a finger): τ_out = η N τ_motor, so a wanted output
+  torque needs τ_motor = τ_out / (η N) -- losses cost current;
+* ``"backdriving"`` (the finger drives the motor): τ_out = N τ_motor / η -- losses help hold the load.
+
+A static hold does no work, so neither is exact; ``motoring`` is the default because it is the conservative
+choice both for the current a wrench needs and for the wrench a current limit allows.
+The four-bar is treated as lossless: τ_q = τ_ψ dψ/dq (DEVICE_FACTS §2).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from origami_haptics.mechanism import _kernels as K
+from origami_haptics._util.checks import as_vectors
+from origami_haptics.mechanism.kinematics import ik, jacobian
+from origami_haptics.mechanism.fourbar import motor_angle_rate
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = [
+    "joint_torques",
+    "output_torques",
+    "motor_torques",
+    "motor_currents",
+    "wrench_from_currents",
+    "ForceCapability",
+    "force_capability",
+    "LIMIT_NAMES",
+]
+
+PowerFlow = Literal["motoring", "backdriving"]
+
+
+def _setup(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    pose = as_vectors(pose, "pose")
+    q = ik(model, pose, limits=False, mode=False) if q is None else as_vectors(q, "q")
+    return pose, q, jacobian(model, pose, q)
+
+
+def _gear_factor(model: "DeviceModel", power_flow: PowerFlow) -> float:
+    """τ_out / τ_motor of the gearhead for the given direction of power flow."""
+    n, eta = model.gearhead.ratio, model.gearhead.efficiency
+    if power_flow == "motoring":
+        return n * eta
+    if power_flow == "backdriving":
+        return n / eta
+    raise ValueError(f"power_flow must be 'motoring' or 'backdriving', got {power_flow!r}")
+
+
+def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object | None = None) -> np.ndarray:
+    """Leg torques τ = Jᵀ w [N·m] that hold ``wrench`` at ``pose`` (virtual work).
+
+    Parameters
+    ----------
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    q : array_like, optional
+        Leg angles at ``pose`` [rad] if known.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Leg torques [N·m], positive in the direction of increasing q.
+    """
+    pose, q, J = _setup(model, pose, q)
+    w = as_vectors(wrench, "wrench")
+    return np.einsum("...ji,...j->...i", J, w)
+
+
+def output_torques(model: "DeviceModel", pose: object, wrench: object, q: object | None = None) -> np.ndarray:
+    """Gearhead output torques τ_ψ = τ_q / (dψ/dq) [N·m] that hold ``wrench`` at ``pose``."""
+    pose, q, _ = _setup(model, pose, q)
+    return joint_torques(model, pose, wrench, q) / motor_angle_rate(model, q)
+
+
+def motor_torques(
+    model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
+) -> np.ndarray:
+    """Motor shaft torques [N·m] that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
+    backdriving (module docstring)."""
+    pose, q, _ = _setup(model, pose, q)
+    return output_torques(model, pose, wrench, q) / _gear_factor(model, power_flow)
+
+
+def motor_currents(
+    model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
+) -> np.ndarray:
+    """Motor currents [A] that hold ``wrench`` at ``pose``: motor torque / torque constant."""
+    return motor_torques(model, pose, wrench, power_flow=power_flow, q=q) / model.motor.torque_constant
+
+
+def wrench_from_currents(
+    model: "DeviceModel", pose: object, currents: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
+) -> np.ndarray:
+    """Wrench on the finger [N, N, N, N·m] produced by motor ``currents`` [A] at ``pose``: w = J⁻ᵀ τ_q, the
+    inverse of :func:`motor_currents` for the same ``power_flow``."""
+    pose, q, J = _setup(model, pose, q)
+    i = as_vectors(currents, "currents")
+    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * motor_angle_rate(model, q)
+    return np.linalg.solve(np.swapaxes(J, -1, -2), tau_q[..., None])[..., 0]
+
+
+#: The actuator limits of a force-capability analysis, in the order of :attr:`ForceCapability.limit_names`.
+LIMIT_NAMES = (
+    "amplifier current limit",
+    "motor continuous current",
+    "gearhead continuous torque",
+    "gearhead intermittent torque",
+)
+#: The limits that hold in continuous operation; ``combined`` is the tightest of these per leg.
+CONTINUOUS = (0, 1, 2)
+DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+
+@dataclass(frozen=True)
+class ForceCapability:
+    """What the device can apply on the finger at one pose, per actuator limit.
+
+    Every array has a first axis over ``limit_names`` (see :data:`LIMIT_NAMES`) plus, last, ``"combined"``: the
+    tightest of the continuous limits leg by leg (amplifier current, motor continuous current, gearhead continuous
+    torque), i.e. what the device can sustain.
+
+    Attributes
+    ----------
+    pose : numpy.ndarray, shape (4,)
+    limit_names : tuple of str
+    leg_torque_limit : numpy.ndarray, shape (n_limits, 4)
+        Largest leg torque [N·m] each limit allows.
+    isotropic_force : numpy.ndarray, shape (n_limits,)
+        Largest force [N] the device can apply in every direction (with Mz = 0): the radius of the largest ball
+        inside the feasible force polytope, min_k τ_k / |J[:3, k]|.
+    peak_force : numpy.ndarray, shape (n_limits,)
+        Largest force [N] in the best direction (farthest vertex of the polytope).
+    peak_direction : numpy.ndarray, shape (n_limits, 3)
+        Unit vector of that direction.
+    directional_force : numpy.ndarray, shape (n_limits, 6)
+        Largest force [N] along +x, −x, +y, −y, +z, −z (``DIRECTIONS``), with the other components and Mz zero.
+    torque : numpy.ndarray, shape (n_limits, 2)
+        Largest torque [N·m] about +z and −z with zero force.
+    binding_leg : numpy.ndarray of int, shape (n_limits, 6)
+        For each direction, the leg (1-based) whose limit is reached first.
+    """
+
+    pose: np.ndarray
+    limit_names: tuple[str, ...]
+    leg_torque_limit: np.ndarray
+    isotropic_force: np.ndarray
+    peak_force: np.ndarray
+    peak_direction: np.ndarray
+    directional_force: np.ndarray
+    torque: np.ndarray
+    binding_leg: np.ndarray
+
+    def row(self, limit: str) -> dict[str, float]:
+        """Capability under one limit as a dict in SI units."""
+        k = self.limit_names.index(limit)
+        d = {f"F{n}": float(self.directional_force[k, j]) for j, n in enumerate(DIRECTIONS)}
+        d.update(
+            {
+                "Mz+": float(self.torque[k, 0]),
+                "Mz-": float(self.torque[k, 1]),
+                "isotropic": float(self.isotropic_force[k]),
+                "peak": float(self.peak_force[k]),
+            }
+        )
+        return d
+
+
+def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow = "motoring") -> np.ndarray:
+    """Leg torque limits [N·m], shape (len(LIMIT_NAMES) + 1, ..., 4): each limit, then the combined one."""
+    return leg_torque_limits_from_rate(model, motor_angle_rate(model, q), power_flow)
+
+
+def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_flow: PowerFlow = "motoring") -> np.ndarray:
+    """:func:`leg_torque_limits` from the four-bar ratio dψ/dq (..., 4): τ_q,max = τ_ψ,max · |dψ/dq| where the
+    output torque limit τ_ψ,max is N η k_t i_max for a current limit and the gearhead's rating for a torque one."""
+    rate = np.abs(rate)
+    gear = _gear_factor(model, power_flow) * model.motor.torque_constant
+    out_limits = np.array(
+        [
+            gear * model.amplifier.current_limit,
+            gear * model.motor.max_continuous_current,
+            model.gearhead.max_continuous_torque,
+            model.gearhead.max_intermittent_torque,
+        ]
+    )
+    per = out_limits.reshape((-1,) + (1,) * rate.ndim) * rate
+    combined = np.min(per[list(CONTINUOUS)], axis=0)
+    return np.concatenate([per, combined[None]], axis=0)
+
+
+def force_capability(
+    model: "DeviceModel", pose: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
+) -> ForceCapability:
+    """Force and torque capability at one pose, within each actuator limit separately and combined.
+
+    The feasible wrenches are {w : |(Jᵀ w)_k| ≤ τ_k for every leg k}; along a direction u the largest force is
+    min_k τ_k / |J[:3, k] · u| (with Mz = 0), about z it is min_k τ_k / |J[3, k]|.
+
+    Parameters
+    ----------
+    pose : array_like, shape (4,)
+        (x, y, z, θ) [m, rad].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    """
+    pose = as_vectors(pose, "pose").reshape(4)
+    pose, q, J = _setup(model, pose, q)
+    limits = leg_torque_limits(model, q, power_flow)  # (n_limits, 4)
+    n = limits.shape[0]
+    a = J[:3, :].T  # a[k] = J[:3, k]: leg k's torque per unit force
+    directional, torque, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
+    K.capability_into(np.ascontiguousarray(np.broadcast_to(J, (n, 4, 4))), limits, directional, torque, iso)
+    dirs = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+    with np.errstate(divide="ignore"):
+        binding = np.argmin(limits[:, None, :] / np.abs(dirs @ a.T)[None, :, :], axis=-1) + 1
+    peak, peak_dir = _farthest_vertex(a, limits)
+    return ForceCapability(
+        pose=pose,
+        limit_names=LIMIT_NAMES + ("combined",),
+        leg_torque_limit=limits,
+        isotropic_force=iso,
+        peak_force=peak,
+        peak_direction=peak_dir,
+        directional_force=directional,
+        torque=torque,
+        binding_leg=binding,
+    )
+
+
+_TRIPLES = np.array(list(itertools.combinations(range(4), 3)))  # (4, 3): which legs' limits meet at a vertex
+_SIGNS = np.array(list(itertools.product((1.0, -1.0), repeat=3)))  # (8, 3)
+
+
+def _farthest_vertex(a: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Farthest vertex from the origin of {F ∈ R³ : |a_k · F| ≤ τ_k, k = 1..4}, for each row of τ (n, 4).
+
+    Every vertex lies where three slab faces meet: the 4 × 8 candidates a_i·F = ±τ_i (i in a triple) are solved
+    in one batched call and kept if they satisfy the fourth slab too.
+    """
+    M = a[_TRIPLES]  # (4, 3, 3)
+    det = np.linalg.det(M)
+    usable = np.abs(det) > 1e-12 * np.prod(np.linalg.norm(M, axis=2), axis=1)
+    M = M[usable]
+    rhs = _SIGNS[None, None, :, :] * tau[:, _TRIPLES[usable]][:, :, None, :]  # (n, t, 8, 3)
+    F = np.linalg.solve(M[None, :, None, :, :], rhs[..., None])[..., 0]  # (n, t, 8, 3)
+    feasible = np.all(np.abs(F @ a.T) <= tau[:, None, None, :] * (1 + 1e-9), axis=-1)
+    norm = np.where(feasible, np.linalg.norm(F, axis=-1), -1.0).reshape(tau.shape[0], -1)
+    best = np.argmax(norm, axis=1)
+    peak = np.maximum(norm[np.arange(tau.shape[0]), best], 0.0)
+    Fb = F.reshape(tau.shape[0], -1, 3)[np.arange(tau.shape[0]), best]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direction = np.where(peak[:, None] > 0, Fb / peak[:, None], 0.0)
+    return peak, direction

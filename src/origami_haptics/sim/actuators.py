@@ -1,0 +1,124 @@
+"""Actuator models: DC motor, gearhead, encoder, current amplifier with its DAC (DEVICE_FACTS §3).
+
+The kernels here (numba) are what the simulated plant and the controller call every tick; the Python functions
+around them are for analysis and tests.
+
+* DC motor: L di/dt = U − R i − k_e ω, J ω̇ = k_t i − τ_friction − τ_load, with k_e = k_t in SI units.
+* Gearhead: ratio N, efficiency η by direction of power flow: τ_out = η N τ_m when the motor drives the load
+  (τ_m ω ≥ 0), N τ_m / η when the load drives the motor (statics module docstring).
+* Encoder: 128 lines × 4 edges = 512 counts per motor turn; the controller sees floor-quantised angles.
+* Amplifier: a voltage-controlled current source (0.1 A/V) fed by a ±5 V 16-bit DAC; the software limit clips the
+  command (0.1 A). The winding's electrical time constant L/R = 3.6 µs is 145 times shorter than the 526 µs
+  control period and the amplifier regulates the current, so the winding current is the amplifier's output.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numba as nb
+import numpy as np
+from scipy.linalg import expm
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel, Motor
+
+__all__ = [
+    "gear_output_torque",
+    "dac_current",
+    "encoder_counts",
+    "counts_to_output_angle",
+    "MotorStepResponse",
+    "motor_voltage_step",
+]
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit
+def gear_output_torque(ratio: float, efficiency: float, tau_motor: float, omega: float) -> float:
+    """Torque [N·m] the gearhead puts on its output for motor torque ``tau_motor`` at output speed ``omega``."""
+    if tau_motor * omega >= 0.0:  # motoring (or at rest): losses reduce the output
+        return efficiency * ratio * tau_motor
+    return ratio * tau_motor / efficiency  # backdriven: the load must overcome the losses too
+
+
+@_jit
+def dac_current(command: float, limit: float, transconductance: float, dac_range: float, dac_bits: int) -> float:
+    """Current [A] the amplifier delivers for a commanded current: clipped to ±limit, turned into a DAC voltage,
+    quantised to the DAC's 2^bits levels over ±range, and back through the transconductance. NaN gives 0."""
+    if not math.isfinite(command):
+        return 0.0
+    c = min(max(command, -limit), limit)
+    lsb = 2.0 * dac_range / (2.0**dac_bits)
+    volts = min(max(round(c / transconductance / lsb) * lsb, -dac_range), dac_range - lsb)
+    # rounding may land one level past the limit: step back toward zero so |current| never exceeds it
+    if volts * transconductance > limit:
+        volts -= lsb
+    elif volts * transconductance < -limit:
+        volts += lsb
+    return volts * transconductance
+
+
+@_jit
+def encoder_counts(motor_angle: float, counts_per_turn: int) -> int:
+    """Quadrature counts for a motor-shaft angle [rad] measured from the zero (floor: a count changes on an edge)."""
+    return int(math.floor(motor_angle / (2.0 * math.pi) * counts_per_turn))
+
+
+@_jit
+def counts_to_output_angle(counts: int, counts_per_turn: int, ratio: float) -> float:
+    """Gearhead output angle [rad] for encoder counts."""
+    return counts * 2.0 * math.pi / (counts_per_turn * ratio)
+
+
+@dataclass(frozen=True)
+class MotorStepResponse:
+    """Voltage-step response of the bare motor (no gearhead, no load): time [s], current [A], speed [rad/s]."""
+
+    t: np.ndarray
+    current: np.ndarray
+    speed: np.ndarray
+
+
+def _motor_matrices(motor: "Motor", inertia: float) -> tuple[np.ndarray, np.ndarray]:
+    R, L, k = motor.resistance, motor.inductance, motor.torque_constant
+    b = motor.viscous_friction
+    A = np.array([[-R / L, -k / L], [k / inertia, -b / inertia]])
+    B = np.array([1.0 / L, 0.0])
+    return A, B
+
+
+def motor_voltage_step(model: "DeviceModel", voltage: float, t: np.ndarray, *, load_inertia: float = 0.0,
+                       locked: bool = False) -> MotorStepResponse:
+    """Exact response of the linear motor (i, ω) to a voltage step, by the matrix exponential.
+
+    Dry friction is left out (it makes the model nonlinear). With ``locked`` the rotor is held: the current
+    rises to the stall current U/R with time constant L/R.
+
+    Parameters
+    ----------
+    voltage : float
+        Step height [V].
+    t : numpy.ndarray
+        Times [s] (≥ 0).
+    load_inertia : float
+        Extra inertia on the motor shaft [kg·m²].
+    """
+    if not math.isfinite(voltage):
+        raise ValueError(f"voltage must be finite, got {voltage}")
+    t = np.asarray(t, dtype=float)
+    if np.any(t < 0) or not np.all(np.isfinite(t)):
+        raise ValueError("times must be finite and >= 0")
+    m = model.motor
+    if locked:
+        tau = m.inductance / m.resistance
+        i = voltage / m.resistance * (1 - np.exp(-t / tau))
+        return MotorStepResponse(t=t, current=i, speed=np.zeros_like(t))
+    A, B = _motor_matrices(m, m.rotor_inertia + load_inertia)
+    # x(t) = A⁻¹ (e^{At} − I) B U for a step from rest
+    Ainv = np.linalg.inv(A)
+    xs = np.array([Ainv @ (expm(A * tk) - np.eye(2)) @ B * voltage for tk in t])
+    return MotorStepResponse(t=t, current=xs[:, 0], speed=xs[:, 1])

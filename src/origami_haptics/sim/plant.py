@@ -1,0 +1,342 @@
+"""The simulated device: four motors with gearheads and encoders driving the origami mechanism, loaded by a
+fingerpad, integrated at a fine fixed step.
+
+Coordinates are the gearhead output angles. Per leg, the motor side carries the reflected rotor inertia N² J_rotor,
+the motor torque through the gearhead (efficiency by power flow, :func:`actuators.gear_output_torque`) and the
+motor's dry and viscous friction reflected through the gear (N τ_c, N² b). The mechanism side carries the legs'
+inertia (J_leg / (dψ/dq)²) and the plate's mass and inertia mapped through dp/dψ (Jψᵀ M_plate Jψ), gravity on the
+plate and the fingerpad, a spring-damper in task space whose wrench reaches the legs as Jψᵀ w. With
+``series_stiffness`` = 0 the two sides are one rigid body per leg; otherwise a spring-damper joins them (the
+origami's flexibility, which the paper blames for its resonance peaks).
+
+Integrator: semi-implicit (symplectic) Euler at ``substeps`` per control tick. It is first-order but keeps the
+energy of the undamped oscillator bounded (no spurious gain, which matters for the passivity test), and the step
+(131 µs at 1900 Hz × 4) is about 10 times shorter than the fastest closed-loop pole of the rigid model (86 Hz
+with the paper's gains); with a series spring the caller must give enough substeps for it (checked:
+ω_n Δt ≤ 0.3). Dry friction is applied as an impulse through the mass matrix that may stop a joint but never
+reverse it, which removes kinetic energy. The velocity-product (Coriolis) terms of the
+plate are left out: the plate's mapped inertia is about 1 % of the rotors'.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numba as nb
+import numpy as np
+
+from origami_haptics.mechanism import _kernels as K
+from origami_haptics.sim.actuators import gear_output_torque
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps"]
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+# packed plant parameters
+(_N, _ETA, _KT, _JROT, _TC, _BV, _MP, _IP, _JLEG, _KS, _CS, _G, _FON, _KF, _KFR, _CF, _CFR) = range(17)
+_REST = 17  # 4 entries: fingerpad rest pose (x, y, z, θ)
+_BL = 21  # backlash (total play at the gearhead output) [rad]
+_NPP = 22
+
+# state layout: ψ_motor (4), ω_motor (4), ψ_link (4), ω_link (4), pose (4), q (4)
+_PM, _WM, _PL, _WL, _POSE, _Q = 0, 4, 8, 12, 16, 20
+NSTATE = 24
+
+
+def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, backlash: bool = False) -> np.ndarray:
+    """Plant parameters for the kernels; ``fingerpad_rest`` (pose where the pad is unloaded) switches the pad on;
+    ``backlash`` puts the gearhead's play (``gearhead.backlash``) into the series spring as a dead zone."""
+    pp = np.zeros(_NPP)
+    if backlash:
+        if model.mechanism.series_stiffness == 0:
+            raise ValueError("backlash needs a series stiffness (mechanism.series_stiffness > 0) to act through")
+        pp[_BL] = model.gearhead.backlash
+    pp[_N] = model.gearhead.ratio
+    pp[_ETA] = model.gearhead.efficiency
+    pp[_KT] = model.motor.torque_constant
+    pp[_JROT] = model.motor.rotor_inertia
+    pp[_TC] = model.motor.coulomb_friction
+    pp[_BV] = model.motor.viscous_friction
+    mech = model.mechanism
+    pp[_MP], pp[_IP], pp[_JLEG] = mech.plate_mass, mech.plate_inertia, mech.leg_inertia
+    pp[_KS], pp[_CS], pp[_G] = mech.series_stiffness, mech.series_damping, mech.gravity
+    if fingerpad_rest is not None:
+        fp = model.fingerpad
+        pp[_FON] = 1.0
+        pp[_KF], pp[_KFR], pp[_CF], pp[_CFR] = fp.stiffness, fp.torsional_stiffness, fp.damping, fp.torsional_damping
+        pp[_REST : _REST + 4] = np.asarray(fingerpad_rest, dtype=float)
+    return pp
+
+
+@_jit
+def _mechanism(pp, fbp, gp, st, Jpsi, Ml, tau_load, rate) -> bool:
+    """Leg angles and pose from the link-side motor angles (tracked by Newton), dp/dψ, the mechanism's mass
+    matrix on the ψ coordinates and the load torques (fingerpad, gravity). False if the mechanism cannot be
+    assembled there (a four-bar or the FK fails)."""
+    for i in range(4):
+        q, ok = K.fb_leg(fbp, st[_PL + i])
+        if not ok:
+            return False
+        st[_Q + i] = q
+        _, r, ok2 = K.fb_motor(fbp, q)
+        if not ok2:
+            return False
+        rate[i] = r
+    pose = st[_POSE : _POSE + 4]
+    qv = st[_Q : _Q + 4]
+    if not K.newton(gp, pose, qv, 6, 1e-13):
+        if K.residual(gp, pose, qv) > 1e-9:
+            return False
+    if K.jacobian_one(gp, pose, qv, Jpsi) == 0.0:
+        return False
+    for j in range(4):
+        for i in range(4):
+            Jpsi[i, j] /= rate[j]  # dp/dψ_j = (dp/dq_j) / (dψ_j/dq_j)
+    # mass matrix: legs (diagonal) + plate Jψᵀ diag(m, m, m, I) Jψ
+    mp, ip = pp[_MP], pp[_IP]
+    for i in range(4):
+        for j in range(4):
+            s = mp * (Jpsi[0, i] * Jpsi[0, j] + Jpsi[1, i] * Jpsi[1, j] + Jpsi[2, i] * Jpsi[2, j]) + ip * Jpsi[3, i] * Jpsi[3, j]
+            Ml[i, j] = s
+        Ml[i, i] += pp[_JLEG] / (rate[i] * rate[i])
+    # wrench on the device: gravity on the plate, and the fingerpad pushing back on the tactor
+    w = np.zeros(4)
+    w[2] = -mp * pp[_G]
+    if pp[_FON] != 0.0:
+        pdot = np.zeros(4)
+        for i in range(4):
+            for j in range(4):
+                pdot[i] += Jpsi[i, j] * st[_WL + j]
+        for i in range(3):
+            w[i] -= pp[_KF] * (pose[i] - pp[_REST + i]) + pp[_CF] * pdot[i]
+        w[3] -= pp[_KFR] * K.wrap(pose[3] - pp[_REST + 3]) + pp[_CFR] * pdot[3]
+    for j in range(4):
+        s = 0.0
+        for i in range(4):
+            s += Jpsi[i, j] * w[i]
+        tau_load[j] = s
+    return True
+
+
+@_jit
+def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
+    """Advance the plant state ``st`` by ``n_sub`` steps of ``dt`` [s] with motor currents ``current`` [A] held.
+
+    Returns False (and leaves the state at the last good step) if the mechanism leaves the set where it can be
+    assembled.
+    """
+    N, eta, kt = pp[_N], pp[_ETA], pp[_KT]
+    jm = N * N * pp[_JROT]
+    tc_out = N * pp[_TC]  # dry friction at the output
+    bv_out = N * N * pp[_BV]
+    rigid = pp[_KS] == 0.0
+    Jpsi = np.empty((4, 4))
+    Ml = np.empty((4, 4))
+    tau_load = np.empty(4)
+    rate = np.empty(4)
+    rhs = np.empty(4)
+    acc = np.empty(4)
+    Msc = np.empty((4, 5))
+    Mtot = np.empty((4, 4))
+    wfree = np.empty(4)
+    fr = np.empty(4)
+    dwf = np.empty(4)
+    for _ in range(n_sub):
+        if rigid:
+            for i in range(4):
+                st[_PL + i] = st[_PM + i]
+                st[_WL + i] = st[_WM + i]
+        if not _mechanism(pp, fbp, gp, st, Jpsi, Ml, tau_load, rate):
+            return False
+        if rigid:
+            for i in range(4):
+                w = st[_WM + i]
+                rhs[i] = gear_output_torque(N, eta, kt * current[i], w) - bv_out * w + tau_load[i]
+                for j in range(4):
+                    Mtot[i, j] = Ml[i, j]
+                Mtot[i, i] += jm
+            if not K.solve4(Mtot, rhs, acc, Msc):
+                return False
+            # dry friction as an impulse through the same mass matrix, opposing each joint's motion; a joint it
+            # would reverse stops instead (first order, the impulse removes dt Σ τ_c |ω_i| of kinetic energy)
+            for i in range(4):
+                w_free = st[_WM + i] + dt * acc[i]
+                wfree[i] = w_free
+                fr[i] = tc_out * (1.0 if w_free > 0.0 else (-1.0 if w_free < 0.0 else 0.0))
+            if not K.solve4(Mtot, fr, dwf, Msc):
+                return False
+            for i in range(4):
+                w_new = wfree[i] - dt * dwf[i]
+                if w_new * wfree[i] <= 0.0:
+                    w_new = 0.0
+                st[_WM + i] = w_new
+                st[_PM + i] += dt * w_new
+        else:
+            ks, cs, half_play = pp[_KS], pp[_CS], 0.5 * pp[_BL]
+            for i in range(4):
+                d = st[_PM + i] - st[_PL + i]
+                # backlash: the spring only acts past half the play either way (a dead zone)
+                if d > half_play:
+                    d -= half_play
+                elif d < -half_play:
+                    d += half_play
+                else:
+                    d = 0.0
+                spring = ks * d + cs * (st[_WM + i] - st[_WL + i]) * (d != 0.0 or half_play == 0.0)
+                rhs[i] = spring + tau_load[i]
+                w = st[_WM + i]
+                tm = gear_output_torque(N, eta, kt * current[i], w) - bv_out * w - spring
+                w_free = w + dt * tm / jm
+                dw = dt * tc_out / jm
+                if abs(w_free) <= dw:
+                    w_new = 0.0
+                else:
+                    w_new = w_free - dw * (1.0 if w_free > 0.0 else -1.0)
+                st[_WM + i] = w_new
+                st[_PM + i] += dt * w_new
+            if not K.solve4(Ml, rhs, acc, Msc):
+                return False
+            for i in range(4):
+                st[_WL + i] += dt * acc[i]
+                st[_PL + i] += dt * st[_WL + i]
+    if rigid:
+        for i in range(4):
+            st[_PL + i] = st[_PM + i]
+            st[_WL + i] = st[_WM + i]
+    return True
+
+
+@_jit
+def _energy(pp, fbp, gp, st) -> float:
+    Jpsi = np.empty((4, 4))
+    Ml = np.empty((4, 4))
+    tau_load = np.empty(4)
+    rate = np.empty(4)
+    work = st.copy()
+    if not _mechanism(pp, fbp, gp, work, Jpsi, Ml, tau_load, rate):
+        return np.nan
+    jm = pp[_N] ** 2 * pp[_JROT]
+    e = 0.0
+    for i in range(4):
+        e += 0.5 * jm * st[_WM + i] ** 2
+        for j in range(4):
+            e += 0.5 * st[_WL + i] * Ml[i, j] * st[_WL + j]
+        if pp[_KS] != 0.0:
+            d = abs(st[_PM + i] - st[_PL + i])
+            d = max(d - 0.5 * pp[_BL], 0.0)
+            e += 0.5 * pp[_KS] * d * d
+    pose = work[_POSE : _POSE + 4]
+    e += pp[_MP] * pp[_G] * pose[2]
+    if pp[_FON] != 0.0:
+        for i in range(3):
+            e += 0.5 * pp[_KF] * (pose[i] - pp[_REST + i]) ** 2
+        e += 0.5 * pp[_KFR] * K.wrap(pose[3] - pp[_REST + 3]) ** 2
+    return e
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """A snapshot of the plant: motor and link-side angles and speeds [rad, rad/s], leg angles [rad], pose [m, rad]."""
+
+    motor_angle: np.ndarray
+    motor_speed: np.ndarray
+    link_angle: np.ndarray
+    link_speed: np.ndarray
+    leg_angles: np.ndarray
+    pose: np.ndarray
+
+
+class SimulatedPlant:
+    """The device's mechanics and actuators, stepped by a controller.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    pose : array_like, shape (4,)
+        Initial pose at rest [m, rad] (default: the home pose, where the encoders are zeroed).
+    fingerpad_rest : array_like, optional
+        Pose at which the fingerpad is unloaded; None (default) = no finger in the device.
+    substeps : int
+        Integration steps per control tick.
+    backlash : bool
+        Model the gearhead's play as a dead zone in the series spring (needs ``mechanism.series_stiffness`` > 0).
+    """
+
+    def __init__(self, model: "DeviceModel", pose: object | None = None, *, fingerpad_rest: object | None = None,
+                 substeps: int = 4, backlash: bool = False) -> None:
+        from origami_haptics.mechanism.kinematics import ik
+        from origami_haptics.mechanism.fourbar import motor_angles
+
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.model = model
+        self.substeps = substeps
+        self.dt = 1.0 / model.controller.rate / substeps
+        p0 = np.array(model.limits.home_pose if pose is None else pose, dtype=float)
+        q0 = ik(model, p0)
+        psi0 = motor_angles(model, q0)
+        self.pp = pack_plant(model, None if fingerpad_rest is None else np.asarray(fingerpad_rest, dtype=float), backlash)
+        self.fbp = K.pack_fourbar(model.fourbar)
+        self.gp = model.geometry.packed
+        self._check_stiffness()
+        self.state = np.zeros(NSTATE)
+        self.state[_PM : _PM + 4] = psi0
+        self.state[_PL : _PL + 4] = psi0
+        self.state[_POSE : _POSE + 4] = p0
+        self.state[_Q : _Q + 4] = q0
+        # encoders are zeroed at the start pose (the authors' convention); zero_angle is what they read as 0
+        self.zero_angle = psi0.copy()
+        self.faulted = False
+
+    def _check_stiffness(self) -> None:
+        ks = self.model.mechanism.series_stiffness
+        if ks > 0:
+            # the link side is light: its natural frequency sets the step
+            jl = self.model.mechanism.leg_inertia / 4.0 + 1e-9
+            wn = math.sqrt(ks / jl)
+            if wn * self.dt > 0.3:
+                need = int(math.ceil(wn / self.model.controller.rate / 0.3))
+                raise ValueError(
+                    f"series stiffness {ks:g} N·m/rad needs at least {need} substeps per tick for a stable "
+                    f"integration (ω_n Δt ≤ 0.3), got {self.substeps}"
+                )
+
+    def step(self, current: np.ndarray) -> bool:
+        """One control tick with motor currents ``current`` [A] held; False if the mechanism jammed."""
+        ok = plant_substeps(self.pp, self.fbp, self.gp, self.state, np.asarray(current, dtype=float), self.substeps, self.dt)
+        self.faulted |= not ok
+        return ok
+
+    def set_fingerpad(self, on: bool) -> None:
+        """Put the finger in (True) or take it out; needs a ``fingerpad_rest`` given at construction."""
+        if on and self.pp[_KF] == 0.0:
+            raise ValueError("this plant was made without a fingerpad (fingerpad_rest)")
+        self.pp[_FON] = 1.0 if on else 0.0
+
+    def encoder_counts(self) -> np.ndarray:
+        """Quadrature counts of the four motors since the zero."""
+        n = self.model.gearhead.ratio
+        cpt = self.model.encoder.counts_per_turn
+        return np.floor((self.state[_PM : _PM + 4] - self.zero_angle) * n / (2 * math.pi) * cpt).astype(np.int64)
+
+    def snapshot(self) -> PlantState:
+        s = self.state
+        return PlantState(
+            motor_angle=s[_PM : _PM + 4].copy(), motor_speed=s[_WM : _WM + 4].copy(),
+            link_angle=s[_PL : _PL + 4].copy(), link_speed=s[_WL : _WL + 4].copy(),
+            leg_angles=s[_Q : _Q + 4].copy(), pose=s[_POSE : _POSE + 4].copy(),
+        )
+
+    @property
+    def pose(self) -> np.ndarray:
+        """True tactor pose [m, rad] (what an ideal external tracker sees)."""
+        return self.state[_POSE : _POSE + 4].copy()
+
+    def energy(self) -> float:
+        """Mechanical energy [J]: kinetic + series springs + fingerpad + gravity (for passivity checks)."""
+        return float(_energy(self.pp, self.fbp, self.gp, self.state))
