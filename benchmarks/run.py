@@ -86,7 +86,8 @@ def main() -> int:
     ws.analyse_workspace(m, ws.GridSpec.from_steps(4.0, 10.0))  # compile
     t_ws = statistics.median(timeit.repeat(lambda: ws.analyse_workspace(m, grid), number=1, repeat=1 if args.quick else 3))
     print(f"{'workspace analysis (' + format(grid.size, ',') + ' poses)':<34}{t_ws:>13.2f} s     ≤ 30 s (≥ 1e6 poses, with forces)")
-    from origami_haptics.control.pid import PoseCommander, closed_loop
+    from origami_haptics.control.pipeline import PoseCommander
+    from origami_haptics.sim.closed_loop import closed_loop
     from origami_haptics.experiments.bandwidth import BandwidthProtocol, run_bandwidth
     from origami_haptics.sim.plant import SimulatedPlant
 

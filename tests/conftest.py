@@ -26,7 +26,7 @@ def mm_deg(x, y, z, th):
     return np.array([x * 1e-3, y * 1e-3, z * 1e-3, np.radians(th)])
 
 
-# Working region of the paper's device (DEVICE_FACTS §1: z roughly -31 to -12 mm; the authors' task box).
+# Working region of the paper's device (docs/device-facts.md §1: z roughly -31 to -12 mm; the authors' task box).
 working_poses = st.tuples(
     st.floats(-4.0, 4.0), st.floats(-5.0, 5.0), st.floats(-29.0, -14.0), st.floats(-20.0, 20.0)
 ).map(lambda t: mm_deg(*t))

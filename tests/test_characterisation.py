@@ -131,7 +131,7 @@ def test_pipeline_on_the_simulated_device_with_a_misaligned_tracker(model):
     # The simulated device moves in x then z; a tracker turned and shifted by a known transform records it with
     # noise. The pipeline must recover the frame and give the same gain as the true poses.
     from origami_haptics.experiments.frequency import Segment, frequency_response
-    from origami_haptics.control.pid import tracking_response
+    from origami_haptics.sim.closed_loop import tracking_response
 
     rate = model.controller.rate
     t = np.arange(0, 3.0, 1 / rate)

@@ -16,7 +16,7 @@ def run(capsys, *argv):
 
 def test_model_show(capsys):
     code, out, _ = run(capsys, "model", "show")
-    assert code == 0 and "arm_length" in out and "17.5 mm" in out and "DEVICE_FACTS" in out
+    assert code == 0 and "arm_length" in out and "17.5 mm" in out and "docs/device-facts.md" in out
     code, out, _ = run(capsys, "model", "show", "--json")
     data = json.loads(out)
     assert any(f["field"] == "ratio" and f["value"] == "57.385" for f in data["fields"])

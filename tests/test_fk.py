@@ -104,7 +104,7 @@ def test_symmetric_home_pose_has_the_mirror_solution(model):
 
 
 def test_reference_second_solution(model):
-    # DEVICE_FACTS §6: for (2, -1.5, -21, 10) the other real root is near (0.38, -0.24, -3.95, 1.9)
+    # docs/device-facts.md §7: for (2, -1.5, -21, 10) the other real root is near (0.38, -0.24, -3.95, 1.9)
     q = oh.ik(model, mm_deg(2, -1.5, -21, 10))
     sols = oh.fk_all(model, q)
     assert sols.shape[0] == 2

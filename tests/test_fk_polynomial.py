@@ -30,11 +30,15 @@ def _phi_direct(model, q, theta):
     """|adj(U) b|² − l² det(U)², straight from numpy at one θ (no polynomial), lengths / L."""
     g = model.geometry
     Ls = g.arm_length
-    # A_i written out here independently of the library (paper eq. 3)
-    A = g.P + g.arm_length * np.column_stack([g.arm_unit[:, 0] * np.cos(q), g.arm_unit[:, 1] * np.cos(q), -np.sin(q)])
-    G = (A - g.C) / Ls
+    # A_i and DB_i written out here independently of the library (docs/device-facts.md §1.2)
+    P = np.array(g.joint_centres)
+    phi = np.array(g.arm_directions)
+    A = P + g.arm_length * np.column_stack([np.cos(phi) * np.cos(q), np.sin(phi) * np.cos(q), -np.sin(q)])
+    sigma = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+    C = np.column_stack([sigma[:, 0] * (g.plate_length / 2 + g.plate_offset_x), sigma[:, 1] * g.plate_offset_y, np.zeros(4)])
+    G = (A - C) / Ls
     e = np.array([-np.sin(theta), np.cos(theta), 0.0])
-    Q = G - (g.sigma[:, 1, None] * g.plate_bar_length / 2 / Ls) * e
+    Q = G - (sigma[:, 1, None] * g.plate_bar_length / 2 / Ls) * e
     U = Q[1:] - Q[:1]
     b = 0.5 * np.sum(U * U, axis=1)
     det = np.linalg.det(U)

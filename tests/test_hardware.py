@@ -186,7 +186,7 @@ from hypothesis import strategies as st  # noqa: E402
 @given(st.tuples(st.floats(-12, 12), st.floats(-12, 12), st.floats(-40, -5), st.floats(-60, 60)))
 def test_one_pose_motor_targets_match_the_batch_path(model, p):
     """Inside and far outside the allowed set (projection by clipping and by bisection)."""
-    from origami_haptics.control.pid import PoseCommander
+    from origami_haptics.control.pipeline import PoseCommander
 
     pose = np.array([p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3, math.radians(p[3])])
     pc = PoseCommander(model)

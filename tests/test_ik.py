@@ -5,11 +5,12 @@ import pytest
 from hypothesis import given
 
 import origami_haptics as oh
-from origami_haptics.mechanism.kinematics import LegStatus, constraint_residuals
+from origami_haptics.mechanism._status import LegStatus
+from origami_haptics.mechanism.kinematics import constraint_residuals
 
 from .conftest import mm_deg, working_poses
 
-# DEVICE_FACTS §6 (derived from §1, 6 decimals of a degree)
+# docs/device-facts.md §7 (derived from §1, 6 decimals of a degree)
 REFERENCE = [
     ((0, 0, -31, 0), [74.42547] * 4),
     ((0, 0, -21, 0), [45.697555] * 4),

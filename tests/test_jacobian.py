@@ -68,7 +68,7 @@ def test_motor_jacobian_uses_the_four_bar(model):
 
 
 def test_parallel_singularity_near_minus_9_5_mm(model):
-    # DEVICE_FACTS §1: at x = y = θ = 0 a parallel singularity near z ≈ -9.5 mm, condition number > 100 there.
+    # docs/device-facts.md §1: at x = y = θ = 0 a parallel singularity near z ≈ -9.5 mm, condition number > 100 there.
     zs = np.linspace(-0.0120, -0.0085, 351)
     poses = np.column_stack([np.zeros_like(zs), np.zeros_like(zs), zs, np.zeros_like(zs)])
     sm = oh.singularity_measures(model, poses)

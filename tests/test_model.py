@@ -7,14 +7,15 @@ import numpy as np
 import pytest
 
 import origami_haptics as oh
-from origami_haptics.model.params import describe, model_to_dict
+from origami_haptics.model import describe, model_to_dict
 
 
 def test_default_values_are_the_paper_device_in_si(model):
     g = model.geometry
     assert (g.arm_length, g.rod_length, g.plate_length, g.plate_bar_length) == (0.0175, 0.015, 0.0075, 0.0175)
     assert (g.plate_offset_x, g.plate_offset_y) == (0.01215, 0.00497)
-    assert g.P.shape == (4, 3) and np.allclose(np.abs(g.P[:, :2]), 0.01485)
+    P = np.array(g.joint_centres)
+    assert P.shape == (4, 3) and np.allclose(np.abs(P[:, :2]), 0.01485)
     assert np.allclose(np.degrees(g.arm_directions), [45, 135, 225, 315])
     assert math.isclose(math.degrees(model.limits.leg_angle_min), 27)
     assert math.isclose(math.degrees(model.limits.leg_angle_max), 87)

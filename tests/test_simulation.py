@@ -10,7 +10,9 @@ from hypothesis import strategies as st
 import origami_haptics as oh
 from origami_haptics.sim import actuators as act
 from origami_haptics.experiments.frequency import Segment, cutoff_frequency, frequency_response, sine_fit
-from origami_haptics.control.pid import PID, PIDGains, PoseCommander, TaskBox, closed_loop, step_response
+from origami_haptics.control.pid import PID, PIDGains
+from origami_haptics.control.pipeline import PoseCommander, TaskBox
+from origami_haptics.sim.closed_loop import closed_loop, step_response
 from origami_haptics.experiments.bandwidth import BandwidthProtocol, pd_poles, run_bandwidth
 from origami_haptics.sim.plant import SimulatedPlant
 
@@ -344,7 +346,7 @@ def test_feedforward_current_holds_the_wrench(model):
 
 
 def test_tracking_response_follows_a_slow_circle(model):
-    from origami_haptics.control.pid import tracking_response
+    from origami_haptics.sim.closed_loop import tracking_response
 
     t = np.arange(0, 1.0, 1 / model.controller.rate)
     neutral = np.array(model.limits.neutral_pose)

@@ -12,7 +12,7 @@ legs = st.lists(st.floats(np.radians(27), np.radians(87)), min_size=4, max_size=
 
 @pytest.mark.parametrize("q_deg, psi_deg", [(74.43, 83.2), (27.0, -27.9), (87.0, 105.6)])
 def test_reference_angles(model, q_deg, psi_deg):
-    # DEVICE_FACTS §2 derived checks (one decimal)
+    # docs/device-facts.md §2 derived checks (one decimal)
     psi = oh.motor_angles(model, np.radians([q_deg] * 4))
     assert np.allclose(np.degrees(psi), psi_deg, atol=0.05)
 
@@ -42,7 +42,7 @@ def test_rate_matches_central_differences(model, q):
 
 
 def test_rate_range_in_the_working_range(model):
-    # DEVICE_FACTS §2: dψ/dq ≈ 1.8 to 2.4 in the working range. From the same loop closure we get 2.56 at 40°,
+    # docs/device-facts.md §2: dψ/dq ≈ 1.8 to 2.4 in the working range. From the same loop closure we get 2.56 at 40°,
     # 2.23 at 45°, a minimum of 1.72 near 70° and 1.84 at 85° (the rate is checked against differences above).
     q = np.radians(np.linspace(40, 85, 46))
     r = oh.motor_angle_rate(model, np.repeat(q[:, None], 4, 1))[:, 0]

@@ -8,7 +8,7 @@ The elimination (paper eqs. 6-12, re-derived so that it never divides by a quant
 
 Leg i's constraint |B_i − A_i| = l with B_i = D + DB_i(θ) says that D lies at distance l from
 Q_i(θ) = A_i − DB_i(θ) = G_i − σy_i (h/2) e(θ), where G_i = A_i − C_i and e(θ) = (−sin θ, cos θ, 0)
-(DEVICE_FACTS §1). With X = D − Q_1 and u_k = Q_k − Q_1 (k = 2, 3, 4), subtracting leg 1's equation from the
+(docs/device-facts.md §1). With X = D − Q_1 and u_k = Q_k − Q_1 (k = 2, 3, 4), subtracting leg 1's equation from the
 others gives the linear system U X = b, U = [u_2; u_3; u_4], b_k = |u_k|²/2, and leg 1's equation is |X|² = l².
 For the paper's sign pattern σy = (+, +, −, −): u_2 = g_2, u_3 = g_3 + h e, u_4 = g_4 + h e with g_k = G_k − G_1.
 

@@ -1,6 +1,6 @@
 """origami-haptics: the software stack of the 4-DoF parallel origami fingertip haptic device.
 
-The public names that other code relies on (see DESIGN.md):
+The public names that other code relies on (README, "Using it"):
 
 >>> import origami_haptics as oh
 >>> model = oh.default_model()
@@ -18,19 +18,24 @@ import os as _os
 from pathlib import Path as _Path
 
 
+def _source_key(folder: _Path) -> str:
+    """A hash of every Python source file below ``folder`` (names and contents), 16 hex digits."""
+    h = _hashlib.sha256()
+    for p in sorted(folder.rglob("*.py")):
+        h.update(p.relative_to(folder).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _numba_cache_dir() -> None:
     # numba's on-disk cache is keyed on each function's own file only: a changed helper in another module would
-    # leave its callers' compiled code stale. Keying the cache folder on a hash of all the package's sources
-    # makes any change start from a fresh cache. Only if the user has not chosen a folder, and only effective when
-    # numba is imported after this package.
+    # leave its callers' compiled code stale. Keying the cache folder on a hash of all the package's sources, in
+    # every subpackage, makes any change start from a fresh cache. Only if the user has not chosen a folder, and
+    # only effective when numba is imported after this package.
     if "NUMBA_CACHE_DIR" in _os.environ:
         return
-    h = _hashlib.sha256()
-    for p in sorted(_Path(__file__).parent.rglob("*.py")):
-        h.update(str(p.relative_to(_Path(__file__).parent)).encode())
-        h.update(p.read_bytes())
     base = _Path(_os.environ.get("XDG_CACHE_HOME", _Path.home() / ".cache")) / "origami-haptics"
-    folder = base / f"numba-{h.hexdigest()[:16]}"
+    folder = base / f"numba-{_source_key(_Path(__file__).parent)}"
     try:
         folder.mkdir(parents=True, exist_ok=True)
         _os.environ["NUMBA_CACHE_DIR"] = str(folder)
@@ -40,43 +45,64 @@ def _numba_cache_dir() -> None:
 
 _numba_cache_dir()
 
-from origami_haptics.errors import (
-    ForwardKinematicsError,
-    ModelError,
-    OrigamiHapticsError,
-    TransmissionError,
-    UnreachableError,
-)
-from origami_haptics.mechanism.kinematics import (
-    FKSolutions,
-    FKTracker,
-    IKSolution,
-    LegStatus,
-    SingularityMeasures,
-    TrackStatus,
-    assembly_sign,
-    check_jacobians,
-    distance_to_singularity,
-    fk,
-    fk_all,
-    fk_all_batch,
-    fk_track,
-    ik,
-    jacobian,
-    jacobian_motor,
-    singularity_measures,
-    solve_ik,
-)
-from origami_haptics.model.params import DeviceModel, default_model, load_model, model_from_dict, save_model
-from origami_haptics.mechanism.statics import (
-    ForceCapability,
-    force_capability,
-    joint_torques,
-    motor_currents,
-    motor_torques,
-    wrench_from_currents,
-)
-from origami_haptics.mechanism.fourbar import leg_angles, motor_angle_rate, motor_angles
+# The public API is loaded lazily (PEP 562): `import origami_haptics` costs almost nothing, so that `ohd --help` and
+# the emergency `ohd stop` answer at once, and a name's module (with numpy and numba) is imported on first use.
+_LAZY = {
+    "ForwardKinematicsError": "origami_haptics.errors",
+    "ModelError": "origami_haptics.errors",
+    "OrigamiHapticsError": "origami_haptics.errors",
+    "TransmissionError": "origami_haptics.errors",
+    "UnreachableError": "origami_haptics.errors",
+    "FKSolutions": "origami_haptics.mechanism.kinematics",
+    "FKTracker": "origami_haptics.mechanism.kinematics",
+    "IKSolution": "origami_haptics.mechanism.kinematics",
+    "LegStatus": "origami_haptics.mechanism.kinematics",
+    "SingularityMeasures": "origami_haptics.mechanism.kinematics",
+    "TrackStatus": "origami_haptics.mechanism.kinematics",
+    "assembly_sign": "origami_haptics.mechanism.kinematics",
+    "check_jacobians": "origami_haptics.mechanism.kinematics",
+    "distance_to_singularity": "origami_haptics.mechanism.kinematics",
+    "fk": "origami_haptics.mechanism.kinematics",
+    "fk_all": "origami_haptics.mechanism.kinematics",
+    "fk_all_batch": "origami_haptics.mechanism.kinematics",
+    "fk_track": "origami_haptics.mechanism.kinematics",
+    "ik": "origami_haptics.mechanism.kinematics",
+    "jacobian": "origami_haptics.mechanism.kinematics",
+    "jacobian_motor": "origami_haptics.mechanism.kinematics",
+    "singularity_measures": "origami_haptics.mechanism.kinematics",
+    "solve_ik": "origami_haptics.mechanism.kinematics",
+    "DeviceModel": "origami_haptics.model.params",
+    "default_model": "origami_haptics.model.params",
+    "load_model": "origami_haptics.mechanism.compiled",
+    "model_from_dict": "origami_haptics.mechanism.compiled",
+    "save_model": "origami_haptics.model.io",
+    "ForceCapability": "origami_haptics.mechanism.statics",
+    "force_capability": "origami_haptics.mechanism.statics",
+    "joint_torques": "origami_haptics.mechanism.statics",
+    "motor_currents": "origami_haptics.mechanism.statics",
+    "motor_torques": "origami_haptics.mechanism.statics",
+    "wrench_from_currents": "origami_haptics.mechanism.statics",
+    "leg_angles": "origami_haptics.mechanism.fourbar",
+    "motor_angle_rate": "origami_haptics.mechanism.fourbar",
+    "motor_angles": "origami_haptics.mechanism.fourbar",
+    "check_model": "origami_haptics.mechanism.compiled",
+}
+
+
+def __getattr__(name: str):  # noqa: ANN202 - returns whatever the public name is
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'origami_haptics' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
 
 __version__ = "0.1.0"
 
@@ -91,6 +117,7 @@ __all__ = [
     "load_model",
     "save_model",
     "model_from_dict",
+    "check_model",
     "ik",
     "solve_ik",
     "IKSolution",

@@ -8,8 +8,10 @@ you passed is wrong".
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = [
     "OrigamiHapticsError",
@@ -34,6 +36,8 @@ class ModelError(OrigamiHapticsError, ValueError):
 
 def format_pose(pose: np.ndarray) -> str:
     """Format a pose (x, y, z, θ) [m, rad] in the paper's units (mm, degrees) for messages."""
+    import numpy as np  # here, not at import: the command line loads this module without numpy
+
     x, y, z, th = (float(v) for v in np.asarray(pose, dtype=float).reshape(4))
     return f"(x={x * 1e3:.4g} mm, y={y * 1e3:.4g} mm, z={z * 1e3:.4g} mm, θ={math.degrees(th):.4g}°)"
 
@@ -55,6 +59,8 @@ class UnreachableError(OrigamiHapticsError, ValueError):
     """
 
     def __init__(self, pose: np.ndarray, leg: int | None, reason: str, index: tuple[int, ...] = ()) -> None:
+        import numpy as np
+
         self.pose = np.asarray(pose, dtype=float).copy()
         self.leg = None if leg is None else int(leg)
         self.reason = reason

@@ -4,7 +4,7 @@ Incremental encoders know nothing at power-up: the counters start at 0 wherever 
 encoder zero is therefore set by a **homing procedure at a known pose**, every session:
 
 1. Place the tactor in the homing fixture, which holds it at the fixture pose (by default the model's home pose,
-   (0, 0, −31 mm, 0), where every leg is at 74.4°: DEVICE_FACTS §2). The motors carry no current.
+   (0, 0, −31 mm, 0), where every leg is at 74.4°: docs/device-facts.md §2). The motors carry no current.
 2. :meth:`hardware.Device.home` reads the encoders for ``settle`` seconds and refuses to home if any count moves
    by more than ``tolerance`` counts (the device is not seated, or someone is holding it).
 3. The counts read are taken to be the motor angles of the fixture pose (through IK and the four-bar), plus the

@@ -23,9 +23,11 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.device.calibration import Calibration, HomingError, model_fingerprint
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.control.pid import PID, PoseCommander, TaskBox
+from origami_haptics.control.pid import PID
+from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics.errors import OrigamiHapticsError, TransmissionError
 from origami_haptics.mechanism.kinematics import FKTracker
@@ -249,9 +251,8 @@ class Device:
         self.soft_start_ticks = int(round(soft_start * model.controller.rate))
         self._enabled_ticks = 0
         self._rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
-        from origami_haptics.mechanism.fourbar import _packed
 
-        self._fbp = _packed(model)
+        self._fbp = compiled(model).fourbar
         self._psi, self._q, self._pose_buf = np.empty(4), np.empty(4), np.empty(4)
         self.last_angles = np.full(4, np.nan)  # motor angles [rad] read at the last step
 
@@ -359,7 +360,7 @@ class Device:
 
     def _pose_from(self, counts: np.ndarray) -> np.ndarray:
         # one fused kernel (counts → ψ → q → Newton from the last pose); the polynomial FK if Newton fails
-        r = K.counts_to_pose(self.model.geometry.packed, self._fbp, self._zero_angle, self._zero_counts,
+        r = K.counts_to_pose(compiled(self.model).geometry, self._fbp, self._zero_angle, self._zero_counts,
                              self._rad_per_count, counts, self.pose, self._psi, self._q, self._pose_buf)
         if r < 0:
             raise TransmissionError(f"the encoders read motor angles {np.degrees(self._psi).round(2)}° at which a "

@@ -1,6 +1,6 @@
 """Sensoray 826 backend: motor currents out through the DACs, encoder counts in through the counters.
 
-Channels and scaling follow DEVICE_FACTS §3 (from the model's ``daq`` and ``amplifier``): DAC channels 0-3 drive
+Channels and scaling follow docs/device-facts.md §3 (from the model's ``daq`` and ``amplifier``): DAC channels 0-3 drive
 legs 1-4 through the ±5 V range at 16 bits into a voltage-controlled current source of 0.1 A/V, so 1 LSB is
 10 V / 65536 = 153 µV = 15.3 µA and code 0x8000 is 0 A; counters 0-3 count the encoders in quadrature ×4 mode.
 

@@ -27,6 +27,7 @@ import numpy as np
 
 from origami_haptics._util.vendor import VendorLibraryError, load_vendor_library
 from origami_haptics.errors import OrigamiHapticsError
+from origami_haptics.haptics.recording import read_finger_samples
 
 __all__ = ["TrackerSample", "Tracker", "TrackerError", "ReplayTracker", "TrakStarTracker", "FingerInput",
            "read_finger_samples", "VendorLibraryError"]
@@ -55,49 +56,6 @@ class Tracker(Protocol):
     def open(self) -> None: ...
     def read(self, now: float) -> TrackerSample: ...
     def close(self) -> None: ...
-
-
-def read_finger_samples(path: str | Path, *, max_gap: float = math.inf) -> np.ndarray:
-    """Rows (t [s], x, y, z [m], qw, qx, qy, qz) of a recorded fingertip CSV, validated.
-
-    A header row is optional. Time stamps must increase strictly (a repeated or backward stamp is an error naming
-    its row); a gap longer than ``max_gap`` [s] is an error. Quaternions are normalised; a zero one is an error.
-    """
-    p = Path(path)
-    try:
-        lines = p.read_text(encoding="utf-8-sig").splitlines()
-    except OSError as exc:
-        raise ValueError(f"cannot read tracker file {p}: {exc.strerror or exc}") from None
-    rows: list[list[float]] = []
-    for no, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        cells = [c.strip() for c in line.split(",")]
-        try:
-            vals = [float(c) for c in cells]
-        except ValueError:
-            if no == 1:
-                continue  # header
-            raise ValueError(f"{p}, row {no}: expected 8 numbers (t, x, y, z, qw, qx, qy, qz), got {cells}") from None
-        if len(vals) != 8:
-            raise ValueError(f"{p}, row {no}: expected 8 values (t, x, y, z, qw, qx, qy, qz), got {len(vals)}")
-        if not all(math.isfinite(v) for v in vals):
-            raise ValueError(f"{p}, row {no}: values must be finite")
-        if rows:
-            dt = vals[0] - rows[-1][0]
-            if dt == 0:
-                raise ValueError(f"{p}, row {no}: repeated time stamp {vals[0]:g} s")
-            if dt < 0:
-                raise ValueError(f"{p}, row {no}: time stamp {vals[0]:g} s goes backward (previous {rows[-1][0]:g} s)")
-            if dt > max_gap:
-                raise ValueError(f"{p}, row {no}: gap of {dt:.3f} s (more than {max_gap:g} s); pass allow_gaps to bridge it")
-        n = math.sqrt(sum(v * v for v in vals[4:8]))
-        if n < 1e-9:
-            raise ValueError(f"{p}, row {no}: zero quaternion")
-        rows.append(vals[:4] + [v / n for v in vals[4:8]])
-    if len(rows) < 2:
-        raise ValueError(f"{p}: at least two samples are needed")
-    return np.array(rows)
 
 
 class ReplayTracker:

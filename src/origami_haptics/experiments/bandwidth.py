@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from origami_haptics.experiments.frequency import BandwidthResult, Segment, frequency_response
-from origami_haptics.control.pid import PIDGains, closed_loop
+from origami_haptics.control.pid import PIDGains
+from origami_haptics.sim.closed_loop import closed_loop
 from origami_haptics.mechanism.kinematics import solve_ik
 from origami_haptics.sim.plant import SimulatedPlant
 from origami_haptics.mechanism.fourbar import fourbar_state

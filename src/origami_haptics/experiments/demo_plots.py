@@ -3,23 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
-import matplotlib
+from matplotlib.patches import Circle, Polygon
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-if TYPE_CHECKING:
-    from origami_haptics.experiments.demos import DemoResult
+from origami_haptics._util import figures as _fig
 
 __all__ = ["plot_demo", "plot_snapshots", "save_demo_figures"]
 
 
-def plot_demo(result: "DemoResult") -> plt.Figure:
+def plot_demo(result: Any) -> _fig.Figure:
     """Desired Fx, Fy, Fz [N] and torque [N·mm] against time, achieved dashed, phases shaded."""
-    fig, (af, at) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    fig, (af, at) = _fig.subplots(2, 1, figsize=(10, 6), sharex=True)
     t = result.t
     for j, name in enumerate(("Fx", "Fy", "Fz")):
         (ln,) = af.plot(t, result.desired[:, j], label=f"{name} desired")
@@ -57,7 +53,7 @@ def _rot_y(a: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def plot_snapshots(result: "DemoResult") -> plt.Figure:
+def plot_snapshots(result: Any) -> _fig.Figure:
     """The scene at the marked instants, in side view: grounded objects, a dynamic block where it was at that
     instant (the pick demo: front view x–z, where its turn in the grasp shows), the fingertip and its proxy."""
     from origami_haptics.haptics.rendering import Box, Plane
@@ -66,7 +62,7 @@ def plot_snapshots(result: "DemoResult") -> plt.Figure:
     axes = (0, 2) if dynamic else (1, 2)  # x–z for the turning block, y–z for sliding along y
     names = "xyz"
     m = len(result.snapshots)
-    fig, axs = plt.subplots(1, m, figsize=(2.4 * m, 2.8), sharey=True)
+    fig, axs = _fig.subplots(1, m, figsize=(2.4 * m, 2.8), sharey=True)
     objs = list(result.scene.objects)
     block = objs.pop() if dynamic else None  # the world's scene lists the bodies after the grounded objects
     pts = [result.finger[:, list(axes)] * 1e3]
@@ -75,19 +71,19 @@ def plot_snapshots(result: "DemoResult") -> plt.Figure:
         for o in objs:
             if isinstance(o, Box):
                 poly = _outline(np.array(o.centre), o.R, np.array(o.half_extents), axes) * 1e3
-                ax.add_patch(plt.Polygon(poly, color="tab:blue", alpha=0.5))
+                ax.add_patch(Polygon(poly, color="tab:blue", alpha=0.5))
                 pts.append(poly)
             elif isinstance(o, Plane):
                 ax.axhline(float(np.dot(o.point, o.normal)) * 1e3, color="0.4", lw=1.5)
         if block is not None:
             c, phi = result.block_pose[k, :3], result.block_pose[k, 3]
             poly = _outline(c, _rot_y(phi), np.array(block.half_extents), axes) * 1e3
-            ax.add_patch(plt.Polygon(poly, color="tab:green", alpha=0.6))
+            ax.add_patch(Polygon(poly, color="tab:green", alpha=0.6))
             pts.append(poly)
         f = result.finger[k, list(axes)] * 1e3
         p = result.proxy[k, list(axes)] * 1e3
-        ax.add_patch(plt.Circle(tuple(f), result.radius * 1e3, fill=False, color="tab:orange", lw=1.5))
-        ax.add_patch(plt.Circle(tuple(p), result.radius * 1e3, fill=False, color="black", ls="--", lw=1))
+        ax.add_patch(Circle(tuple(f), result.radius * 1e3, fill=False, color="tab:orange", lw=1.5))
+        ax.add_patch(Circle(tuple(p), result.radius * 1e3, fill=False, color="black", ls="--", lw=1))
         ax.set_aspect("equal")
         ax.set_title(f"{ts:.1f} s: {label}", fontsize=8)
         ax.set_xlabel(f"{names[axes[0]]} [mm]")
@@ -105,12 +101,11 @@ def plot_snapshots(result: "DemoResult") -> plt.Figure:
     return fig
 
 
-def save_demo_figures(result: "DemoResult", out_dir: Path) -> list[Path]:
+def save_demo_figures(result: Any, out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, fig in ((f"demo_{result.name}.png", plot_demo(result)), (f"demo_{result.name}_snapshots.png", plot_snapshots(result))):
         p = out_dir / name
         fig.savefig(p, dpi=110)
-        plt.close(fig)
         paths.append(p)
     return paths

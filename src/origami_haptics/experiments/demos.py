@@ -3,7 +3,7 @@
 Pick and release (paper Fig. 7): index finger (fed back) and thumb (no feedback) pick a block up from the ground;
 gripped off its centre of mass it turns in the grasp, putting torsion on the fingertip, is held, lowered and let go.
 
-Surface (paper Fig. 6): a grounded block (500 N/m, static friction 2.0, dynamic 1.8, DEVICE_FACTS §5); a scripted
+Surface (paper Fig. 6): a grounded block (500 N/m, static friction 2.0, dynamic 1.8, docs/device-facts.md §6); a scripted
 finger touches it, slides back and forth mostly along y (1–4 s), lifts, touches again and twists clockwise then
 counter-clockwise (6–10 s).
 
@@ -28,7 +28,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from origami_haptics.control.pid import PoseCommander, closed_loop
+from origami_haptics.control.pipeline import PoseCommander
+from origami_haptics.sim.closed_loop import closed_loop
 from origami_haptics.haptics.frames import FingerFrames
 from origami_haptics.mechanism.kinematics import ik
 from origami_haptics.sim.plant import SimulatedPlant
@@ -136,7 +137,7 @@ def load_finger_trajectory(path, rate: float, *, max_gap: float = 0.05, allow_ga
     """
     from scipy.spatial.transform import Rotation, Slerp
 
-    from origami_haptics.device.trackers import read_finger_samples
+    from origami_haptics.haptics.recording import read_finger_samples
 
     a = read_finger_samples(path, max_gap=math.inf if allow_gaps else max_gap)
     t = np.arange(a[0, 0], a[-1, 0], 1.0 / rate)

@@ -16,10 +16,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
 PLANE, SPHERE, BOX, MESH = 0, 1, 2, 3
 NO_HIT = -1.0

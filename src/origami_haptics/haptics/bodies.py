@@ -26,7 +26,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numba as nb
 import numpy as np
 
 from origami_haptics.haptics import _kernels as RK
@@ -34,7 +33,7 @@ from origami_haptics.haptics.rendering import Box, FingerContact, Plane, RenderO
 
 __all__ = ["RigidBody", "World", "quat_to_matrix", "world_from_dict", "load_world"]
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
 # body state: position (0:3), quaternion w x y z (3:7), velocity (7:10), angular velocity, world (10:13)
 NB_STATE = 13

@@ -6,7 +6,7 @@ poses go through the same code at compiled speed.
 
 Geometry is passed packed in one float array (see :func:`pack_geometry`) so that kernels take no Python objects.
 
-Chain (paper eqs. 1-5, Appendix A; DEVICE_FACTS §1):
+Chain (paper eqs. 1-5, Appendix A; docs/device-facts.md §1):
     A_i = P_i + L (cos φ_i cos q_i, sin φ_i cos q_i, −sin q_i)
     B_i = D + C_i + σy_i (h/2) (−sin θ, cos θ, 0)
     f_i = |B_i − A_i|² − l²
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 from origami_haptics.mechanism._fk_coefficients import fk_coefficients as _fk_coefficients_py
@@ -40,8 +39,8 @@ MAX_SOL = 8
 
 # error_model="numpy": a division by zero gives inf/NaN (which the kernels test for) instead of raising, and
 # saves the check on every division.
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
-_fkc = nb.njit(cache=True, nogil=True, error_model="numpy")(_fk_coefficients_py)
+from origami_haptics._util.jit import jit as _jit  # noqa: E402
+_fkc = _jit(_fk_coefficients_py)
 
 
 def pack_geometry(geom) -> np.ndarray:  # noqa: ANN001 - a model.Geometry
@@ -51,10 +50,16 @@ def pack_geometry(geom) -> np.ndarray:  # noqa: ANN001 - a model.Geometry
     gp[_LR] = geom.rod_length
     gp[_HH] = geom.plate_bar_length / 2
     gp[_RL] = geom.rotation_length
-    gp[_P : _P + 12] = geom.P.ravel()
-    gp[_AU : _AU + 8] = geom.arm_unit.ravel()
-    gp[_C : _C + 12] = geom.C.ravel()
-    gp[_SY : _SY + 4] = geom.sigma[:, 1]
+    # Attachment signs (σx, σy) of B_i on the plate, legs 1..4 (docs/device-facts.md §1, DB_i).
+    sigma = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+    phi = np.array(geom.arm_directions, dtype=float)
+    c = np.zeros((4, 3))  # θ-independent part of DB_i: (σx (d/2 + d1), σy h1, 0)
+    c[:, 0] = sigma[:, 0] * (geom.plate_length / 2 + geom.plate_offset_x)
+    c[:, 1] = sigma[:, 1] * geom.plate_offset_y
+    gp[_P : _P + 12] = np.array(geom.joint_centres, dtype=float).ravel()
+    gp[_AU : _AU + 8] = np.stack([np.cos(phi), np.sin(phi)], axis=-1).ravel()
+    gp[_C : _C + 12] = c.ravel()
+    gp[_SY : _SY + 4] = sigma[:, 1]
     return gp
 
 
@@ -184,7 +189,7 @@ def same_sign(a: float, b: float) -> bool:
 
 @_jit
 def ik_one(gp, pose, qmin, qmax, check_limits, check_mode, mode_sign, q, status, cq, sq, f, A, B) -> bool:
-    """Closed-form IK of one pose (DEVICE_FACTS §1): fills q and status per leg, returns the assembly-mode flag.
+    """Closed-form IK of one pose (docs/device-facts.md §1): fills q and status per leg, returns the assembly-mode flag.
 
     I sin q + J cos q + K = 0 with v = B_i − P_i, I = 2 L v_z, J = −2 L (v_x cos φ + v_y sin φ),
     K = L² − l² + |v|²; as R cos(q − α) = −K with R = √(I² + J²), α = atan2(I, J), the working (arm-outward)
@@ -761,7 +766,7 @@ def capability_into(J, tau, directional, torque, isotropic):
             directional[k, 2 * ax + 1] = f
 
 
-# ----------------------------------------------------------------------------------------------- four-bar (DEVICE_FACTS §2)
+# ----------------------------------------------------------------------------------------------- four-bar (docs/device-facts.md §2)
 
 
 def pack_fourbar(fb) -> np.ndarray:  # noqa: ANN001 - a model.FourBar

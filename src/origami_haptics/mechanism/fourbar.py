@@ -1,4 +1,4 @@
-"""Four-bar transmission between the gearhead output (motor angle ψ) and the leg (angle q), DEVICE_FACTS §2.
+"""Four-bar transmission between the gearhead output (motor angle ψ) and the leg (angle q), docs/device-facts.md §2.
 
 With t = q − motor_offset + leg_offset and ψ' = ψ − motor_offset the loop closure is
 
@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics._util.checks import as_vectors
 from origami_haptics.errors import TransmissionError
@@ -27,13 +28,6 @@ if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
 __all__ = ["motor_angles", "leg_angles", "motor_angle_rate", "fourbar_state"]
-
-
-def _packed(model: "DeviceModel") -> np.ndarray:
-    cache = model.__dict__.setdefault("_fourbar_packed", {})
-    if "p" not in cache:
-        cache["p"] = K.pack_fourbar(model.fourbar)
-    return cache["p"]
 
 
 def _raise_out_of_range(values: np.ndarray, bad: np.ndarray, what: str) -> None:
@@ -50,12 +44,12 @@ def fourbar_state(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.n
     q = np.asarray(q, dtype=float)
     flat = np.ascontiguousarray(q.ravel())
     psi, rate, ok = np.empty(flat.size), np.empty(flat.size), np.empty(flat.size, dtype=bool)
-    K.fb_motor_into(_packed(model), flat, psi, rate, ok)
+    K.fb_motor_into(compiled(model).fourbar, flat, psi, rate, ok)
     return psi.reshape(q.shape), rate.reshape(q.shape), ok.reshape(q.shape)
 
 
 def motor_angles(model: "DeviceModel", q: object) -> np.ndarray:
-    """Motor (gearhead output) angles ψ [rad] for leg angles q [rad] (DEVICE_FACTS §2).
+    """Motor (gearhead output) angles ψ [rad] for leg angles q [rad] (docs/device-facts.md §2).
 
     Parameters
     ----------
@@ -102,7 +96,7 @@ def leg_angles(model: "DeviceModel", psi: object) -> np.ndarray:
     psi = as_vectors(psi, "psi")
     flat = np.ascontiguousarray(psi.ravel())
     q, ok = np.empty(flat.size), np.empty(flat.size, dtype=bool)
-    K.fb_leg_into(_packed(model), flat, q, ok)
+    K.fb_leg_into(compiled(model).fourbar, flat, q, ok)
     q, ok = q.reshape(psi.shape), ok.reshape(psi.shape)
     if not np.all(ok):
         _raise_out_of_range(psi, ~ok, "motor angle ψ")

@@ -1,7 +1,7 @@
 """Inverse and forward kinematics, Jacobian and singularity measures of the 4-DoF parallel mechanism.
 
 Pose p = (x, y, z, θ) of the tactor centre D in the base frame [m, m, m, rad]; leg angles q (4,) [rad].
-Kinematic chain (paper eqs. 1-5, Appendix A; DEVICE_FACTS §1):
+Kinematic chain (paper eqs. 1-5, Appendix A; docs/device-facts.md §1):
 
     A_i = P_i + L (cos φ_i cos q_i, sin φ_i cos q_i, −sin q_i)
     B_i = D + C_i + σy_i (h/2) (−sin θ, cos θ, 0)
@@ -29,9 +29,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from origami_haptics.mechanism.compiled import compiled
+from origami_haptics.mechanism._status import IKSolution, LegStatus
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.errors import ForwardKinematicsError, UnreachableError
+from origami_haptics.errors import ForwardKinematicsError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel, Geometry
@@ -62,28 +64,6 @@ __all__ = [
 ]
 
 
-class LegStatus(enum.IntEnum):
-    """Why a leg can or cannot take a pose."""
-
-    OK = 0
-    OUT_OF_REACH = 1  # discriminant I² + J² − K² < 0: the rod cannot span the gap
-    BELOW_LIMIT = 2
-    ABOVE_LIMIT = 3
-    BEYOND_SINGULARITY = 4  # set on every leg: each leg is fine, but det A has the other sign than at home
-
-
-_REASONS = {
-    LegStatus.OUT_OF_REACH: "cannot reach it (discriminant I² + J² − K² < 0)",
-    LegStatus.BELOW_LIMIT: "would need an angle below the lower leg-angle limit",
-    LegStatus.ABOVE_LIMIT: "would need an angle above the upper leg-angle limit",
-    LegStatus.BEYOND_SINGULARITY: "is fine, but the pose lies beyond the parallel singularity",
-}
-_MECHANISM_REASON = (
-    "lies beyond the parallel singularity (det A has the opposite sign to the home pose): the device "
-    "cannot get there without passing through the singularity"
-)
-
-
 # --------------------------------------------------------------------------------------------------------------
 # Points of the chain
 
@@ -107,72 +87,10 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 # Inverse kinematics
 
 
-@dataclass(frozen=True)
-class IKSolution:
-    """Result of :func:`solve_ik` for a batch of poses.
-
-    Attributes
-    ----------
-    pose : numpy.ndarray, shape (..., 4)
-        The poses asked for [m, rad].
-    q : numpy.ndarray, shape (..., 4)
-        Leg angles on the working branch [rad]. Where a leg is OUT_OF_REACH its entry is NaN (there is no angle);
-        where it is only outside the limits the geometric angle is kept so that callers can see by how much.
-    status : numpy.ndarray of LegStatus values, shape (..., 4)
-        BEYOND_SINGULARITY on all four legs means that each leg reaches, but the pose is in another assembly mode.
-    """
-
-    pose: np.ndarray
-    q: np.ndarray
-    status: np.ndarray
-    limits_checked: bool
-
-    @property
-    def reachable(self) -> np.ndarray:
-        """True where all four legs are OK and the pose is in the device's assembly mode, shape (...)."""
-        return np.all(self.status == LegStatus.OK, axis=-1)
-
-    @property
-    def mode_ok(self) -> np.ndarray:
-        """False where the pose lies beyond the parallel singularity, shape (...)."""
-        return ~np.any(self.status == LegStatus.BEYOND_SINGULARITY, axis=-1)
-
-    def reason(self, leg: int, index: tuple[int, ...] = ()) -> str:
-        """Human-readable reason for leg ``leg`` (0-based) of the pose at ``index``."""
-        st = LegStatus(int(self.status[index + (leg,)]))
-        if st == LegStatus.OK:
-            return "is fine"
-        text = _REASONS[st]
-        if st != LegStatus.OUT_OF_REACH:
-            text += f" (needs {np.degrees(self.q[index + (leg,)]):.4g}°)"
-        return text
-
-    def explain(self, index: tuple[int, ...] = ()) -> str:
-        """Why the pose at ``index`` is unreachable ("reachable" if it is not)."""
-        st = self.status[index]
-        if np.all(st == LegStatus.BEYOND_SINGULARITY):
-            return "beyond the parallel singularity (other assembly mode)"
-        if np.any(st != LegStatus.OK):
-            leg = int(np.argmax(st != LegStatus.OK))
-            return f"leg {leg + 1} {self.reason(leg, index)}"
-        return "reachable"
-
-    def raise_if_unreachable(self) -> None:
-        """Raise :class:`UnreachableError` for the first pose with a failing leg."""
-        bad = ~self.reachable
-        if not np.any(bad):
-            return
-        index = tuple(int(i) for i in np.argwhere(bad)[0]) if bad.ndim else ()
-        if np.all(self.status[index] == LegStatus.BEYOND_SINGULARITY):
-            raise UnreachableError(self.pose[index], None, _MECHANISM_REASON, index)
-        leg = int(np.argmax(self.status[index] != LegStatus.OK))
-        raise UnreachableError(self.pose[index], leg + 1, self.reason(leg, index), index)
-
-
 def solve_ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: bool = True) -> IKSolution:
     """Closed-form inverse kinematics for every pose and leg at once, with a status per leg.
 
-    Per leg, with v = B_i − P_i (DEVICE_FACTS §1, the paper's eq. 8 with its two typos corrected):
+    Per leg, with v = B_i − P_i (docs/device-facts.md §1, the paper's eq. 8 with its two typos corrected):
     I sin q + J cos q + K = 0, I = 2 L v_z, J = −2 L (v_x cos φ_i + v_y sin φ_i), K = L² − l² + |v|².
     Writing I sin q + J cos q = R cos(q − α) with R = √(I² + J²), α = atan2(I, J) gives
     q = α ± arccos(−K/R); the working branch is the '+' root, which lies in (0°, 90°) over the working region
@@ -200,28 +118,11 @@ def solve_ik(model: "DeviceModel", pose: object, *, limits: bool = True, mode: b
     return IKSolution(pose=pose, q=q, status=status, limits_checked=limits)
 
 
-def _ik_opts(model: "DeviceModel", limits: bool, mode: bool) -> np.ndarray:
-    # Built once per model and option pair: the kernel's options as one array (cheap to pass).
-    cache = model.__dict__.setdefault("_ik_opts_cache", {})
-    key = (limits, mode)
-    if key not in cache:
-        cache[key] = np.array(
-            [
-                model.limits.leg_angle_min,
-                model.limits.leg_angle_max,
-                float(limits),
-                float(mode),
-                model.assembly_sign if mode else 1.0,  # (not yet known while the model is being validated)
-            ]
-        )
-    return cache[key]
-
-
 def _ik_raw(model: "DeviceModel", pose: np.ndarray, limits: bool, mode: bool) -> tuple[np.ndarray, np.ndarray, int]:
     flat = _flat(pose)
     q = np.empty(flat.shape)
     status = np.empty(flat.shape, dtype=np.int8)
-    bad = K.ik_into(model.geometry.packed, flat, _ik_opts(model, limits, mode), q, status)
+    bad = K.ik_into(compiled(model).geometry, flat, compiled(model).ik_opts(limits, mode), q, status)
     return q.reshape(pose.shape), status.reshape(pose.shape), bad
 
 
@@ -285,7 +186,7 @@ def _system(model: "DeviceModel", pose: object, q: object) -> tuple[np.ndarray, 
     pose, q = np.broadcast_to(pose, shape), np.broadcast_to(q, shape)
     n = int(np.prod(shape[:-1]))
     f, A, B = np.empty((n, 4)), np.empty((n, 4, 4)), np.empty((n, 4))
-    K.system_into(model.geometry.packed, _flat(pose), _flat(q), f, A, B)
+    K.system_into(compiled(model).geometry, _flat(pose), _flat(q), f, A, B)
     return f.reshape(shape), A.reshape(shape + (4,)), B.reshape(shape)
 
 
@@ -360,7 +261,7 @@ def jacobian(model: "DeviceModel", pose: object, q: object | None = None) -> np.
     q = np.broadcast_to(_q_for(model, pose, q), pose.shape)
     flat = _flat(pose)
     J = np.empty((flat.shape[0], 4, 4))
-    if K.jacobian_into(model.geometry.packed, flat, _flat(q), J, np.empty(flat.shape[0])):
+    if K.jacobian_into(compiled(model).geometry, flat, _flat(q), J, np.empty(flat.shape[0])):
         raise np.linalg.LinAlgError("dp/dq does not exist at a parallel singularity (det A = 0)")
     return J.reshape(pose.shape + (4,))
 
@@ -421,7 +322,7 @@ def condition_number(model: "DeviceModel", pose: object, q: object | None = None
     q = np.broadcast_to(_q_for(model, pose, q), pose.shape)
     flat = _flat(pose)
     J = np.empty((flat.shape[0], 4, 4))
-    K.jacobian_into(model.geometry.packed, flat, _flat(q), J, np.empty(flat.shape[0]))
+    K.jacobian_into(compiled(model).geometry, flat, _flat(q), J, np.empty(flat.shape[0]))
     out = np.empty(flat.shape[0])
     K.condition_into(J, np.array([1.0, 1.0, 1.0, model.geometry.rotation_length]), out)
     return np.where(np.isfinite(out), out, np.inf).reshape(pose.shape[:-1])
@@ -430,16 +331,9 @@ def condition_number(model: "DeviceModel", pose: object, q: object | None = None
 def assembly_sign(model: "DeviceModel") -> float:
     """Sign of det A at the model's home pose: the device's assembly mode (+1 or −1).
 
-    Computed once when the model is validated (``DeviceModel`` stores it).
+    Derived once per model by :func:`origami_haptics.mechanism.compiled.compiled` (the model itself stores nothing).
     """
-    return model.assembly_sign
-
-
-def _home_assembly_sign(model: "DeviceModel") -> float:
-    home = np.array(model.limits.home_pose)
-    q = solve_ik(model, home, limits=False, mode=False).q
-    A, _ = constraint_jacobians(model, home, q)
-    return float(np.sign(np.linalg.det(A)))
+    return compiled(model).assembly_sign
 
 
 @dataclass(frozen=True)
@@ -566,7 +460,7 @@ def fk_polynomial(model: "DeviceModel", q: object) -> np.ndarray:
     out = np.empty((flat.shape[0], 9))
     G = np.empty((4, 3))
     for k in range(flat.shape[0]):
-        K.fk_polynomial(model.geometry.packed, flat[k], G, out[k])
+        K.fk_polynomial(compiled(model).geometry, flat[k], G, out[k])
     return out.reshape(qa.shape[:-1] + (9,))
 
 
@@ -576,7 +470,7 @@ def newton_polish(
     """Newton on the four constraints for fixed q from each starting pose; returns (poses, residual [m])."""
     pose = as_vectors(pose, "pose")
     q = np.broadcast_to(as_vectors(q, "q"), pose.shape)
-    out, res = K.newton_batch(model.geometry.packed, _flat(pose), _flat(q), int(max_iter), float(tol))
+    out, res = K.newton_batch(compiled(model).geometry, _flat(pose), _flat(q), int(max_iter), float(tol))
     return out.reshape(pose.shape), res.reshape(pose.shape[:-1])
 
 
@@ -601,7 +495,7 @@ def fk_all_batch(model: "DeviceModel", q: object) -> FKSolutions:
     FKSolutions
     """
     qa = as_vectors(q, "q")
-    out, res, _, count = K.fk_all_batch(model.geometry.packed, _flat(qa))
+    out, res, _, count = K.fk_all_batch(compiled(model).geometry, _flat(qa))
     batch = qa.shape[:-1]
     return FKSolutions(
         poses=out.reshape(batch + (_MAX_SOL, 4)), count=count.reshape(batch), residual=res.reshape(batch + (_MAX_SOL,))
@@ -625,7 +519,7 @@ def fk_all(model: "DeviceModel", q: object) -> np.ndarray:
     if qa.ndim != 1:
         raise ValueError(f"fk_all takes one leg-angle vector of shape (4,), got {qa.shape}; use fk_all_batch")
     out = np.empty((_MAX_SOL, 4))
-    n = K.fk_all_one(model.geometry.packed, qa, out, np.empty(_MAX_SOL), np.empty(_MAX_SOL))
+    n = K.fk_all_one(compiled(model).geometry, qa, out, np.empty(_MAX_SOL), np.empty(_MAX_SOL))
     return out[:n].copy()
 
 
@@ -655,7 +549,7 @@ def fk(model: "DeviceModel", q: object, guess: object | None = None) -> np.ndarr
         ref = np.broadcast_to(as_vectors(guess, "guess"), qa.shape)
     flat = _flat(qa)
     out = np.empty(flat.shape)
-    missing = K.fk_pick_into(model.geometry.packed, flat, _flat(ref), model.assembly_sign, guess is None, out)
+    missing = K.fk_pick_into(compiled(model).geometry, flat, _flat(ref), compiled(model).assembly_sign, guess is None, out)
     if missing >= 0:
         idx = tuple(int(i) for i in np.unravel_index(missing, qa.shape[:-1])) if qa.ndim > 1 else ()
         mode = "" if guess is not None else " in the device's assembly mode"
@@ -702,7 +596,7 @@ def fk_track(
     qa = as_vectors(q, "q").reshape(4)
     p0 = as_vectors(previous, "previous").reshape(4)
     out = np.empty(4)
-    if K.track(model.geometry.packed, qa, p0, int(max_iter), float(tol), out):
+    if K.track(compiled(model).geometry, qa, p0, int(max_iter), float(tol), out):
         return out, TrackStatus.NEWTON
     return fk(model, qa, guess=p0), TrackStatus.FALLBACK
 

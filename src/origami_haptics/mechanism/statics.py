@@ -12,7 +12,7 @@ Gearhead efficiency η depends on the direction of power flow:
 
 A static hold does no work, so neither is exact; ``motoring`` is the default because it is the conservative
 choice both for the current a wrench needs and for the wrench a current limit allows.
-The four-bar is treated as lossless: τ_q = τ_ψ dψ/dq (DEVICE_FACTS §2).
+The four-bar is treated as lossless: τ_q = τ_ψ dψ/dq (docs/device-facts.md §2).
 """
 
 from __future__ import annotations

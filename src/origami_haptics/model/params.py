@@ -1,6 +1,6 @@
 """The device model: geometry, four-bar, motor, gearhead, encoder, electronics, controller defaults.
 
-Every number comes from ``DEVICE_FACTS.md`` (the project's fact sheet; the section is named in each field's
+Every number comes from ``docs/device-facts.md`` (the project's fact sheet; the section is named in each field's
 ``source``) and is stored in SI units (m, rad, N, N·m, s, A, V). :func:`default_model` is the paper's device;
 :func:`load_model` reads a TOML file in which a user overrides only what changes (a re-dimensioned device), and
 :func:`save_model` writes a complete file that loads back identical.
@@ -17,14 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
-from functools import cached_property
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomli_w
 
 from origami_haptics.errors import ModelError
 
@@ -42,10 +38,6 @@ __all__ = [
     "Fingerpad",
     "DeviceModel",
     "default_model",
-    "load_model",
-    "save_model",
-    "model_from_dict",
-    "model_to_dict",
 ]
 
 _DEG = math.pi / 180.0
@@ -113,32 +105,32 @@ def _check_float_tuple(where: str, value: Any, shape: tuple[int, ...]) -> tuple:
 
 @dataclass(frozen=True)
 class Geometry(_Validated):
-    """Mechanism geometry (paper Table I and Section III, DEVICE_FACTS §1). Lengths in m, angles in rad.
+    """Mechanism geometry (paper Table I and Section III, docs/device-facts.md §1). Lengths in m, angles in rad.
 
     The plate attachment pattern is fixed by the design: leg i's point B_i sits at
     ``(σx_i (d/2 + d1) ∓ σy_i (h/2) sin θ, σy_i (h1 + (h/2) cos θ), 0)`` from D with σx = (+, −, −, +) and
     σy = (+, +, −, −) for legs 1..4 (paper Appendix A).
     """
 
-    arm_length: float = _f(0.0175, "m", "DEVICE_FACTS §1 (paper Table I, L)", "arm length, actuated joint P_i to A_i")
-    rod_length: float = _f(0.015, "m", "DEVICE_FACTS §1 (paper Table I, l)", "rod length of the leg parallelogram")
-    plate_length: float = _f(0.0075, "m", "DEVICE_FACTS §1 (paper Table I, d)", "travelling-plate length along x")
+    arm_length: float = _f(0.0175, "m", "docs/device-facts.md §1 (paper Table I, L)", "arm length, actuated joint P_i to A_i")
+    rod_length: float = _f(0.015, "m", "docs/device-facts.md §1 (paper Table I, l)", "rod length of the leg parallelogram")
+    plate_length: float = _f(0.0075, "m", "docs/device-facts.md §1 (paper Table I, d)", "travelling-plate length along x")
     plate_bar_length: float = _f(
-        0.0175, "m", "DEVICE_FACTS §1 (paper Table I, h)", "length of the travelling plate's parallelogram bars"
+        0.0175, "m", "docs/device-facts.md §1 (paper Table I, h)", "length of the travelling plate's parallelogram bars"
     )
-    plate_offset_x: float = _f(0.01215, "m", "DEVICE_FACTS §1 (paper Table I, d1)", "x offset from C_i to B_i")
-    plate_offset_y: float = _f(0.00497, "m", "DEVICE_FACTS §1 (paper Table I, h1)", "y offset from C_i to B_i")
+    plate_offset_x: float = _f(0.01215, "m", "docs/device-facts.md §1 (paper Table I, d1)", "x offset from C_i to B_i")
+    plate_offset_y: float = _f(0.00497, "m", "docs/device-facts.md §1 (paper Table I, h1)", "y offset from C_i to B_i")
     joint_centres: tuple = _f(
         ((0.01485, 0.01485, 0.0), (-0.01485, 0.01485, 0.0), (-0.01485, -0.01485, 0.0), (0.01485, -0.01485, 0.0)),
         "m",
-        "DEVICE_FACTS §1 (authors' code)",
+        "docs/device-facts.md §1 (authors' code)",
         "actuated joint centres P_1..P_4 in the base frame",
         rule="none",
     )
     arm_directions: tuple = _f(
         (45 * _DEG, 135 * _DEG, 225 * _DEG, 315 * _DEG),
         "rad",
-        "DEVICE_FACTS §1 (paper Section III, φ_i)",
+        "docs/device-facts.md §1 (paper Section III, φ_i)",
         "horizontal direction of arm i, pointing outward",
         rule="none",
     )
@@ -150,38 +142,6 @@ class Geometry(_Validated):
         object.__setattr__(
             self, "arm_directions", _check_float_tuple("Geometry.arm_directions", self.arm_directions, (4,))
         )
-
-    # Derived arrays, built once per model: the kinematics vectorise over legs with them.
-    @cached_property
-    def P(self) -> np.ndarray:
-        """Actuated joint centres, shape (4, 3) [m]."""
-        return np.array(self.joint_centres, dtype=float)
-
-    @cached_property
-    def arm_unit(self) -> np.ndarray:
-        """(cos φ_i, sin φ_i) per leg, shape (4, 2)."""
-        phi = np.array(self.arm_directions)
-        return np.stack([np.cos(phi), np.sin(phi)], axis=-1)
-
-    @cached_property
-    def sigma(self) -> np.ndarray:
-        """Attachment signs (σx, σy) per leg, shape (4, 2) (paper Appendix A)."""
-        return np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-
-    @cached_property
-    def C(self) -> np.ndarray:
-        """θ-independent part of DB_i, shape (4, 3) [m]: (σx (d/2 + d1), σy h1, 0)."""
-        c = np.zeros((4, 3))
-        c[:, 0] = self.sigma[:, 0] * (self.plate_length / 2 + self.plate_offset_x)
-        c[:, 1] = self.sigma[:, 1] * self.plate_offset_y
-        return c
-
-    @cached_property
-    def packed(self) -> np.ndarray:
-        """The geometry packed for the compiled kernels (see ``_kernels.pack_geometry``)."""
-        from origami_haptics.mechanism._kernels import pack_geometry
-
-        return pack_geometry(self)
 
     @property
     def rotation_length(self) -> float:
@@ -196,14 +156,14 @@ class Geometry(_Validated):
 class Limits(_Validated):
     """Joint limits and the home pose."""
 
-    leg_angle_min: float = _f(27 * _DEG, "rad", "DEVICE_FACTS §1 (authors' MATLAB jt_cap_low)", "lowest leg angle", "finite")
+    leg_angle_min: float = _f(27 * _DEG, "rad", "docs/device-facts.md §1 (authors' MATLAB jt_cap_low)", "lowest leg angle", "finite")
     leg_angle_max: float = _f(
-        87 * _DEG, "rad", "DEVICE_FACTS §1 (authors' MATLAB jt_cap_high)", "highest leg angle", "finite"
+        87 * _DEG, "rad", "docs/device-facts.md §1 (authors' MATLAB jt_cap_high)", "highest leg angle", "finite"
     )
     home_pose: tuple = _f(
         (0.0, 0.0, -0.031, 0.0),
         "m, m, m, rad",
-        "DEVICE_FACTS §1 (authors' C++ start pose, encoders zeroed there)",
+        "docs/device-facts.md §1 (authors' C++ start pose, encoders zeroed there)",
         "pose (x, y, z, θ) of the home (start) configuration",
         rule="none",
     )
@@ -232,19 +192,19 @@ class Limits(_Validated):
 
 @dataclass(frozen=True)
 class FourBar(_Validated):
-    """Four-bar between the gearhead output (motor angle ψ) and the leg (angle q), DEVICE_FACTS §2.
+    """Four-bar between the gearhead output (motor angle ψ) and the leg (angle q), docs/device-facts.md §2.
 
     Loop closure: with t = q − motor_offset + leg_offset and ψ' = ψ − motor_offset,
     A1 + A2 cos ψ' + A3 sin ψ' = 0 where A1 = af² − bf² + cf² + df² − 2 af df cos t, A2 = 2 cf df − 2 af cf cos t,
     A3 = −2 af cf sin t.
     """
 
-    leg_link: float = _f(0.01205, "m", "DEVICE_FACTS §2 (authors' code, af)", "link on the leg")
-    coupler: float = _f(0.008, "m", "DEVICE_FACTS §2 (authors' code, bf)", "coupler")
-    motor_link: float = _f(0.007, "m", "DEVICE_FACTS §2 (authors' code, cf)", "link on the motor (crank)")
-    ground: float = _f(0.010, "m", "DEVICE_FACTS §2 (authors' code, df)", "ground link between the two pivots")
-    motor_offset: float = _f(21.1 * _DEG, "rad", "DEVICE_FACTS §2", "ψ = ψ' + motor_offset", "finite")
-    leg_offset: float = _f(4.76 * _DEG, "rad", "DEVICE_FACTS §2", "t = q − motor_offset + leg_offset", "finite")
+    leg_link: float = _f(0.01205, "m", "docs/device-facts.md §2 (authors' code, af)", "link on the leg")
+    coupler: float = _f(0.008, "m", "docs/device-facts.md §2 (authors' code, bf)", "coupler")
+    motor_link: float = _f(0.007, "m", "docs/device-facts.md §2 (authors' code, cf)", "link on the motor (crank)")
+    ground: float = _f(0.010, "m", "docs/device-facts.md §2 (authors' code, df)", "ground link between the two pivots")
+    motor_offset: float = _f(21.1 * _DEG, "rad", "docs/device-facts.md §2", "ψ = ψ' + motor_offset", "finite")
+    leg_offset: float = _f(4.76 * _DEG, "rad", "docs/device-facts.md §2", "t = q − motor_offset + leg_offset", "finite")
     assembly: int = _f(
         -1,
         "-",
@@ -260,23 +220,23 @@ class FourBar(_Validated):
 
 @dataclass(frozen=True)
 class Motor(_Validated):
-    """Maxon DCX06M EB SL 3 V (paper Table I; maxon data, DEVICE_FACTS §3)."""
+    """Maxon DCX06M EB SL 3 V (paper Table I; maxon data, docs/device-facts.md §3)."""
 
-    resistance: float = _f(8.92, "Ω", "DEVICE_FACTS §3 (maxon data)", "terminal resistance")
-    torque_constant: float = _f(1.56e-3, "N·m/A", "DEVICE_FACTS §3 (maxon data)", "torque constant = back-EMF constant")
-    rotor_inertia: float = _f(1.83e-9, "kg·m²", "DEVICE_FACTS §3 (maxon data, 0.0183 g·cm²)", "rotor inertia")
-    inductance: float = _f(32e-6, "H", "DEVICE_FACTS §3 (maxon data)", "terminal inductance")
-    max_continuous_current: float = _f(0.228, "A", "DEVICE_FACTS §3 (maxon data)", "max continuous current")
-    no_load_speed: float = _f(17500 * _RPM, "rad/s", "DEVICE_FACTS §3 (maxon catalogue)", "no-load speed at nominal voltage")
-    stall_torque: float = _f(0.524e-3, "N·m", "DEVICE_FACTS §3 (maxon catalogue)", "stall torque at nominal voltage")
-    stall_current: float = _f(0.336, "A", "DEVICE_FACTS §3 (maxon catalogue)", "stall current at nominal voltage")
-    nominal_voltage: float = _f(3.0, "V", "DEVICE_FACTS §3 (paper Table I)", "nominal voltage")
-    thermal_resistance_housing_ambient: float = _f(105.0, "K/W", "DEVICE_FACTS §3 (maxon data)", "housing to ambient")
-    thermal_resistance_winding_housing: float = _f(20.0, "K/W", "DEVICE_FACTS §3 (maxon data)", "winding to housing")
+    resistance: float = _f(8.92, "Ω", "docs/device-facts.md §3 (maxon data)", "terminal resistance")
+    torque_constant: float = _f(1.56e-3, "N·m/A", "docs/device-facts.md §3 (maxon data)", "torque constant = back-EMF constant")
+    rotor_inertia: float = _f(1.83e-9, "kg·m²", "docs/device-facts.md §3 (maxon data, 0.0183 g·cm²)", "rotor inertia")
+    inductance: float = _f(32e-6, "H", "docs/device-facts.md §3 (maxon data)", "terminal inductance")
+    max_continuous_current: float = _f(0.228, "A", "docs/device-facts.md §3 (maxon data)", "max continuous current")
+    no_load_speed: float = _f(17500 * _RPM, "rad/s", "docs/device-facts.md §3 (maxon catalogue)", "no-load speed at nominal voltage")
+    stall_torque: float = _f(0.524e-3, "N·m", "docs/device-facts.md §3 (maxon catalogue)", "stall torque at nominal voltage")
+    stall_current: float = _f(0.336, "A", "docs/device-facts.md §3 (maxon catalogue)", "stall current at nominal voltage")
+    nominal_voltage: float = _f(3.0, "V", "docs/device-facts.md §3 (paper Table I)", "nominal voltage")
+    thermal_resistance_housing_ambient: float = _f(105.0, "K/W", "docs/device-facts.md §3 (maxon data)", "housing to ambient")
+    thermal_resistance_winding_housing: float = _f(20.0, "K/W", "docs/device-facts.md §3 (maxon data)", "winding to housing")
     coulomb_friction: float = _f(
         1.56e-3 * (3.0 - 1.56e-3 * 17500 * _RPM) / 8.92,
         "N·m",
-        "derived from DEVICE_FACTS §3: no-load current × k_t = k_t (U − k_t ω0)/R at the motor shaft",
+        "derived from docs/device-facts.md §3: no-load current × k_t = k_t (U − k_t ω0)/R at the motor shaft",
         "dry friction of motor and gearhead, at the motor shaft",
         "nonnegative",
     )
@@ -288,14 +248,14 @@ class Motor(_Validated):
 
 @dataclass(frozen=True)
 class Gearhead(_Validated):
-    """Maxon GPX06 A 57:1, three stages (paper Table I; maxon data, DEVICE_FACTS §3)."""
+    """Maxon GPX06 A 57:1, three stages (paper Table I; maxon data, docs/device-facts.md §3)."""
 
-    ratio: float = _f(57.385, "-", "DEVICE_FACTS §3 (maxon data, exact ratio)", "reduction ratio motor/output")
-    efficiency: float = _f(0.68, "-", "DEVICE_FACTS §3 (maxon data)", "efficiency (motor driving the load)", "fraction")
-    max_continuous_torque: float = _f(0.010, "N·m", "DEVICE_FACTS §3 (maxon data)", "output torque, continuous")
-    max_intermittent_torque: float = _f(0.020, "N·m", "DEVICE_FACTS §3 (maxon data)", "output torque, intermittent")
+    ratio: float = _f(57.385, "-", "docs/device-facts.md §3 (maxon data, exact ratio)", "reduction ratio motor/output")
+    efficiency: float = _f(0.68, "-", "docs/device-facts.md §3 (maxon data)", "efficiency (motor driving the load)", "fraction")
+    max_continuous_torque: float = _f(0.010, "N·m", "docs/device-facts.md §3 (maxon data)", "output torque, continuous")
+    max_intermittent_torque: float = _f(0.020, "N·m", "docs/device-facts.md §3 (maxon data)", "output torque, intermittent")
     backlash: float = _f(
-        2.2 * _DEG, "rad", "DEVICE_FACTS §3 (third-party figure, unconfirmed)", "backlash at the output", "nonnegative"
+        2.2 * _DEG, "rad", "docs/device-facts.md §3 (third-party figure, unconfirmed)", "backlash at the output", "nonnegative"
     )
 
     def _check(self) -> None:
@@ -308,10 +268,10 @@ class Gearhead(_Validated):
 
 @dataclass(frozen=True)
 class Encoder(_Validated):
-    """Maxon ENX 6 OPT (paper Table I, DEVICE_FACTS §3)."""
+    """Maxon ENX 6 OPT (paper Table I, docs/device-facts.md §3)."""
 
-    lines_per_turn: int = _f(128, "1/turn", "DEVICE_FACTS §3 (paper Table I)", "counts per channel per motor turn", "none")
-    quadrature: int = _f(4, "-", "DEVICE_FACTS §3 (826 counters in ×4 mode)", "edges counted per line", "none")
+    lines_per_turn: int = _f(128, "1/turn", "docs/device-facts.md §3 (paper Table I)", "counts per channel per motor turn", "none")
+    quadrature: int = _f(4, "-", "docs/device-facts.md §3 (826 counters in ×4 mode)", "edges counted per line", "none")
 
     def _check(self) -> None:
         for name in ("lines_per_turn", "quadrature"):
@@ -327,20 +287,20 @@ class Encoder(_Validated):
 
 @dataclass(frozen=True)
 class Amplifier(_Validated):
-    """Voltage-controlled current source (authors' C++, DEVICE_FACTS §3)."""
+    """Voltage-controlled current source (authors' C++, docs/device-facts.md §3)."""
 
-    transconductance: float = _f(0.1, "A/V", "DEVICE_FACTS §3 (authors' C++)", "output current per input volt")
-    current_limit: float = _f(0.1, "A", "DEVICE_FACTS §3 (authors' C++, software limit)", "commanded current limit")
+    transconductance: float = _f(0.1, "A/V", "docs/device-facts.md §3 (authors' C++)", "output current per input volt")
+    current_limit: float = _f(0.1, "A", "docs/device-facts.md §3 (authors' C++, software limit)", "commanded current limit")
 
 
 @dataclass(frozen=True)
 class Daq(_Validated):
-    """Sensoray 826 channels and DAC range (authors' C++, DEVICE_FACTS §3)."""
+    """Sensoray 826 channels and DAC range (authors' C++, docs/device-facts.md §3)."""
 
-    dac_range: float = _f(5.0, "V", "DEVICE_FACTS §3", "DAC output range ±dac_range")
-    dac_bits: int = _f(16, "bit", "DEVICE_FACTS §3", "DAC resolution", "none")
-    dac_channels: tuple = _f((0, 1, 2, 3), "-", "DEVICE_FACTS §3", "DAC channel of legs 1..4", "none")
-    counter_channels: tuple = _f((0, 1, 2, 3), "-", "DEVICE_FACTS §3", "counter channel of legs 1..4", "none")
+    dac_range: float = _f(5.0, "V", "docs/device-facts.md §3", "DAC output range ±dac_range")
+    dac_bits: int = _f(16, "bit", "docs/device-facts.md §3", "DAC resolution", "none")
+    dac_channels: tuple = _f((0, 1, 2, 3), "-", "docs/device-facts.md §3", "DAC channel of legs 1..4", "none")
+    counter_channels: tuple = _f((0, 1, 2, 3), "-", "docs/device-facts.md §3", "counter channel of legs 1..4", "none")
 
     def _check(self) -> None:
         if isinstance(self.dac_bits, bool) or not isinstance(self.dac_bits, int) or not 1 <= self.dac_bits <= 32:
@@ -360,13 +320,13 @@ class Daq(_Validated):
 
 @dataclass(frozen=True)
 class Controller(_Validated):
-    """PID per motor on the gearhead output angle (authors' C++, DEVICE_FACTS §3)."""
+    """PID per motor on the gearhead output angle (authors' C++, docs/device-facts.md §3)."""
 
-    kp: float = _f(0.4, "N·m/rad", "DEVICE_FACTS §3 (authors' C++)", "proportional gain")
-    kd: float = _f(0.004, "N·m·s/rad", "DEVICE_FACTS §3 (authors' C++)", "derivative gain", "nonnegative")
-    ki: float = _f(1e-4, "N·m/(rad·s)", "DEVICE_FACTS §3 (authors' C++)", "integral gain", "nonnegative")
-    integral_clamp: float = _f(0.15, "rad·s", "DEVICE_FACTS §3 (authors' C++)", "anti-windup clamp of the integral")
-    rate: float = _f(1900.0, "Hz", "DEVICE_FACTS §3 (paper Section II, measured loop rate)", "control loop rate")
+    kp: float = _f(0.4, "N·m/rad", "docs/device-facts.md §3 (authors' C++)", "proportional gain")
+    kd: float = _f(0.004, "N·m·s/rad", "docs/device-facts.md §3 (authors' C++)", "derivative gain", "nonnegative")
+    ki: float = _f(1e-4, "N·m/(rad·s)", "docs/device-facts.md §3 (authors' C++)", "integral gain", "nonnegative")
+    integral_clamp: float = _f(0.15, "rad·s", "docs/device-facts.md §3 (authors' C++)", "anti-windup clamp of the integral")
+    rate: float = _f(1900.0, "Hz", "docs/device-facts.md §3 (paper Section II, measured loop rate)", "control loop rate")
     derivative_cutoff: float = _f(
         100.0, "Hz", "assumption: far above the 9 Hz bandwidth, below the 950 Hz Nyquist rate",
         "cut-off of the first-order filter on the derivative term",
@@ -400,9 +360,9 @@ class Mechanism(_Validated):
 
 @dataclass(frozen=True)
 class Fingerpad(_Validated):
-    """The fingerpad as a spring-damper in task space (DEVICE_FACTS §4: skin stiffness 1.58 N/mm)."""
+    """The fingerpad as a spring-damper in task space (docs/device-facts.md §4: skin stiffness 1.58 N/mm)."""
 
-    stiffness: float = _f(1580.0, "N/m", "DEVICE_FACTS §4 (authors' skin model, normal and shear)", "translational stiffness")
+    stiffness: float = _f(1580.0, "N/m", "docs/device-facts.md §4 (authors' skin model, normal and shear)", "translational stiffness")
     torsional_stiffness: float = _f(
         1.975e-3, "N·m/rad", "derived: 1.58 N/mm shear over a 5 mm radius contact disc, k a²/2 (assumed radius)",
         "torsional stiffness about z",
@@ -455,181 +415,11 @@ class DeviceModel:
         for key, cls in _SECTIONS.items():
             if not isinstance(getattr(self, key), cls):
                 raise ModelError(f"DeviceModel.{key} must be a {cls.__name__}, got {type(getattr(self, key)).__name__}")
-        _check_assembly(self)
-
-
-def _check_assembly(model: DeviceModel) -> None:
-    """Cross-section rules: the geometry assembles, the home pose is reachable, the four-bar works over the limits."""
-    # Imported here because kinematics and transmission import this module.
-    from origami_haptics.mechanism import kinematics as kinematics
-    from origami_haptics.mechanism import fourbar as transmission
-
-    home = np.array(model.limits.home_pose)
-    sol = kinematics.solve_ik(model, home, mode=False)
-    if not sol.reachable:
-        # Say whether the geometry assembles anywhere, to tell a bad home pose from a bad geometry.
-        zs = np.linspace(-(model.geometry.arm_length + model.geometry.rod_length) * 2, 0.0, 2001)
-        scan = np.zeros((zs.size, 4))
-        scan[:, 2] = zs
-        ok = kinematics.solve_ik(model, scan, limits=False, mode=False).reachable
-        if not ok.any():
-            raise ModelError(
-                "geometry cannot assemble at any pose: at x = y = θ = 0 no z in "
-                f"[{zs[0] * 1e3:.1f}, 0] mm lets all four legs reach (check arm_length, rod_length, joint_centres "
-                "and the plate dimensions)"
-            )
-        leg = int(np.argmax(sol.status != 0)) + 1
-        raise ModelError(
-            f"Limits.home_pose {tuple(home.tolist())} is not reachable: leg {leg} {sol.reason(leg - 1)}"
-        )
-    sign = kinematics._home_assembly_sign(model)
-    if sign == 0:
-        raise ModelError(f"Limits.home_pose {tuple(home.tolist())} is exactly at a parallel singularity (det A = 0)")
-    # Not a field: derived once here, read on every IK call to check the assembly mode.
-    object.__setattr__(model, "assembly_sign", sign)
-    neutral = np.array(model.limits.neutral_pose)
-    nsol = kinematics.solve_ik(model, neutral)
-    if not nsol.reachable:
-        raise ModelError(f"Limits.neutral_pose {tuple(neutral.tolist())} is not reachable: {nsol.explain()}")
-    # The four-bar must assemble over the whole leg-angle range, with no singularity inside it (dψ/dq finite and of
-    # one sign): otherwise the motor cannot drive the leg through its range.
-    q = np.linspace(model.limits.leg_angle_min, model.limits.leg_angle_max, 241)
-    try:
-        rate = transmission.motor_angle_rate(model, np.repeat(q[:, None], 4, axis=1))[:, 0]
-    except Exception as exc:  # noqa: BLE001 - re-raised as a model error with context
-        raise ModelError(f"four-bar cannot be assembled over the leg-angle limits: {exc}") from None
-    if not (np.all(rate > 0) or np.all(rate < 0)):
-        raise ModelError("four-bar passes a singularity (dψ/dq changes sign) inside the leg-angle limits")
 
 
 def default_model() -> DeviceModel:
-    """The paper's device, with every number from DEVICE_FACTS.md."""
+    """The paper's device, with every number from docs/device-facts.md."""
     return _DEFAULT
-
-
-def model_to_dict(model: DeviceModel) -> dict[str, Any]:
-    """The model as a plain nested dict (SI units), the content of a complete TOML file."""
-    out: dict[str, Any] = {"name": model.name}
-    for key in _SECTIONS:
-        sec = getattr(model, key)
-        d: dict[str, Any] = {}
-        for f in dataclasses.fields(sec):
-            v = getattr(sec, f.name)
-            d[f.name] = [list(r) if isinstance(r, tuple) else r for r in v] if isinstance(v, tuple) else v
-        out[key] = d
-    return out
-
-
-def model_from_dict(data: dict[str, Any], base: DeviceModel | None = None, source: str = "model data") -> DeviceModel:
-    """Build a model from a (partial) nested dict: keys not given keep the values of ``base`` (default model).
-
-    Unknown sections or keys and values of the wrong type raise :class:`ModelError` naming them.
-    """
-    base = base or default_model()
-    if not isinstance(data, dict):
-        raise ModelError(f"{source}: expected a table of sections, got {type(data).__name__}")
-    unknown = set(data) - set(_SECTIONS) - {"name"}
-    if unknown:
-        raise ModelError(f"{source}: unknown section(s) {sorted(unknown)}; known: ['name', {', '.join(map(repr, _SECTIONS))}]")
-    kwargs: dict[str, Any] = {"name": data.get("name", base.name)}
-    for key, cls in _SECTIONS.items():
-        current = getattr(base, key)
-        given = data.get(key, {})
-        if not isinstance(given, dict):
-            raise ModelError(f"{source}: section [{key}] must be a table, got {type(given).__name__}")
-        names = {f.name: f for f in dataclasses.fields(cls)}
-        bad = set(given) - set(names)
-        if bad:
-            raise ModelError(f"{source}: unknown key(s) {sorted(bad)} in [{key}]; known: {sorted(names)}")
-        for k, v in given.items():
-            if isinstance(getattr(current, k), tuple):
-                if not isinstance(v, (list, tuple)):
-                    raise ModelError(f"{source}: [{key}] {k} must be an array, got {v!r}")
-            elif isinstance(v, (list, tuple, dict, str)) or isinstance(v, bool):
-                raise ModelError(f"{source}: [{key}] {k} must be a number, got {v!r} ({type(v).__name__})")
-        try:
-            kwargs[key] = dataclasses.replace(current, **given)
-        except ModelError as exc:
-            raise ModelError(f"{source}: {exc}") from None
-    try:
-        return DeviceModel(**kwargs)
-    except ModelError as exc:
-        raise ModelError(f"{source}: {exc}") from None
-
-
-def load_model(path: str | Path) -> DeviceModel:
-    """Read a device model from TOML (SI units); keys not in the file keep the paper's values.
-
-    Parameters
-    ----------
-    path : str or Path
-        TOML file with any of the sections ``geometry``, ``limits``, ``fourbar``, ``motor``, ``gearhead``,
-        ``encoder``, ``amplifier``, ``daq``, ``controller`` and a top-level ``name``.
-
-    Raises
-    ------
-    ModelError
-        Unreadable or malformed TOML, unknown sections or keys, wrong types, or any validation rule broken.
-    """
-    p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except OSError as exc:
-        raise ModelError(f"cannot read model file {p}: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"model file {p} is not valid TOML: {exc}") from None
-    return model_from_dict(data, source=str(p))
-
-
-def save_model(model: DeviceModel, path: str | Path) -> None:
-    """Write the complete model as TOML, every value annotated with its unit and source."""
-    lines = [
-        "# origami-haptics device model. SI units (m, rad, N, N·m, s, A, V).",
-        "# Load with origami_haptics.load_model(); any key left out keeps the paper's value.",
-        tomli_w.dumps({"name": model.name}).rstrip(),
-    ]
-    for key in _SECTIONS:
-        sec = getattr(model, key)
-        lines += ["", f"[{key}]"]
-        for f in dataclasses.fields(sec):
-            v = getattr(sec, f.name)
-            value = [list(r) if isinstance(r, tuple) else r for r in v] if isinstance(v, tuple) else v
-            text = tomli_w.dumps({f.name: value}).strip().replace("\n", " ")
-            text = " ".join(text.split())
-            lines.append(f"{text}  # [{f.metadata['unit']}] {f.metadata['doc']}; {f.metadata['source']}")
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
-
-
-def describe(model: DeviceModel) -> list[tuple[str, str, str, str, str]]:
-    """Rows (section, field, value in display units, unit, source) for printing the model."""
-    rows = []
-    for key in _SECTIONS:
-        sec = getattr(model, key)
-        for f in dataclasses.fields(sec):
-            v = getattr(sec, f.name)
-            unit = f.metadata["unit"]
-            shown, shown_unit = _display(v, unit)
-            rows.append((key, f.name, shown, shown_unit, f.metadata["source"]))
-    return rows
-
-
-def _display(v: Any, unit: str) -> tuple[str, str]:
-    """Convert an SI value to the paper's units for display (mm, degrees)."""
-    scale, shown_unit = {"m": (1e3, "mm"), "rad": (1 / _DEG, "deg"), "rad/s": (1 / _RPM, "rpm"), "kg·m²": (1e7, "g·cm²"),
-                         "N·m": (1e3, "mN·m"), "m, m, m, rad": (None, "mm, mm, mm, deg")}.get(unit, (1.0, unit))
-    if unit == "m, m, m, rad":
-        x, y, z, th = v
-        return f"({x * 1e3:g}, {y * 1e3:g}, {z * 1e3:g}, {th / _DEG:g})", shown_unit
-    if isinstance(v, tuple):
-        if v and isinstance(v[0], tuple):
-            return "; ".join("(" + ", ".join(f"{c * scale:g}" for c in r) + ")" for r in v), shown_unit
-        if all(isinstance(c, int) for c in v):
-            return ", ".join(str(c) for c in v), shown_unit
-        return ", ".join(f"{c * scale:g}" for c in v), shown_unit
-    if isinstance(v, int):
-        return str(v), shown_unit
-    return f"{v * scale:.6g}", shown_unit
 
 
 _DEFAULT = DeviceModel()

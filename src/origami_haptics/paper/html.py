@@ -5,10 +5,7 @@ from __future__ import annotations
 import base64
 import html
 from pathlib import Path
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from origami_haptics.paper.reproduce import Reproduction
+from typing import Any
 
 __all__ = ["write_html"]
 
@@ -34,7 +31,7 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
-def write_html(rep: "Reproduction", path: Path) -> Path:
+def write_html(rep: Any, path: Path) -> Path:
     """Write the report; every comparison row shows model, paper, difference and what explains it."""
     e = html.escape
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>origami-haptics: {e(rep.model_name)}</title>",
@@ -55,7 +52,7 @@ def write_html(rep: "Reproduction", path: Path) -> Path:
         parts.append("</table>")
         for f in figs.get(name, []):
             parts.append(_img(f))
-    parts.append("<h2>Kinematics checks (DEVICE_FACTS §6)</h2><table><tr><th class='l'>pose (mm, deg)</th>"
+    parts.append("<h2>Kinematics checks (docs/device-facts.md §7)</h2><table><tr><th class='l'>pose (mm, deg)</th>"
                  "<th>max q error [deg]</th><th>real FK solutions</th><th>FK∘IK error [m]</th><th>condition</th></tr>")
     for k in rep.kinematics:
         parts.append(f"<tr><td class='l'>{e(str(tuple(k['pose_mm_deg'])))}</td><td>{k['max_q_error_deg']:.2e}</td>"

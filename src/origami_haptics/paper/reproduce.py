@@ -1,6 +1,6 @@
 """``ohd reproduce``: regenerate the paper's results from the model, next to the paper's numbers.
 
-Sections: the specification table (paper Table I) from the model; the kinematics checks (DEVICE_FACTS §6
+Sections: the specification table (paper Table I) from the model; the kinematics checks (docs/device-facts.md §7
 reference poses through IK, FK and the four-bar); the predicted force capability next to the measured Table II;
 the workspace (Fig. 5 and its numbers); the bandwidth experiment on the simulated device (Fig. 4); both VR demos
 (Figs. 6 and 7). Written as ``results.json`` (every number, and a flat ``comparisons`` list of model vs paper with
@@ -38,7 +38,7 @@ PAPER_FORCES = {
 #: Sections of the paper not yet regenerated, with the issue that adds each.
 PENDING: dict[str, str] = {}
 
-# DEVICE_FACTS §6, derived from §1.
+# docs/device-facts.md §7, derived from §1.
 _REFERENCE = [
     ((0.0, 0.0, -31.0, 0.0), (74.42547,) * 4),
     ((0.0, 0.0, -21.0, 0.0), (45.697555,) * 4),
@@ -235,12 +235,9 @@ def reproduce(
     bandwidth = {**bw.to_dict(), "paper": PAPER_BANDWIDTH, "pd_loop": pd_poles(model),
                  "protocol": "quick (7 frequencies, 1 sweep)" if quick else "paper (18 frequencies, 3 sweeps)"}
     if out_dir is not None:
-        import matplotlib.pyplot as plt
-
         (out_dir / "bandwidth").mkdir(parents=True, exist_ok=True)
         fig = bw.plot()
         fig.savefig(out_dir / "bandwidth" / "bode.png", dpi=110)
-        plt.close(fig)
         figures.append(str(out_dir / "bandwidth" / "bode.png"))
     demos = _demos(model, out_dir, figures)
     return Reproduction(
@@ -262,7 +259,7 @@ def write_text_report(rep: Reproduction) -> str:
     lines.append("Table I (specification) — model vs paper")
     for r in rep.specification:
         lines.append(f"  {r['item']:<32} model {r['model']:>10.4g}   paper {r['paper']:>10.4g}")
-    lines += ["", "Kinematics — DEVICE_FACTS §6 reference poses (mm, deg)"]
+    lines += ["", "Kinematics — docs/device-facts.md §7 reference poses (mm, deg)"]
     for r in rep.kinematics:
         lines.append(
             f"  pose {tuple(r['pose_mm_deg'])}: q error {r['max_q_error_deg']:.1e}°, {r['fk_real_solutions']} real FK "

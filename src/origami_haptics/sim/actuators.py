@@ -1,4 +1,4 @@
-"""Actuator models: DC motor, gearhead, encoder, current amplifier with its DAC (DEVICE_FACTS §3).
+"""Actuator models: DC motor, gearhead, encoder, current amplifier with its DAC (docs/device-facts.md §3).
 
 The kernels here (numba) are what the simulated plant and the controller call every tick; the Python functions
 around them are for analysis and tests.
@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numba as nb
 import numpy as np
 from scipy.linalg import expm
 
@@ -34,7 +33,7 @@ __all__ = [
     "motor_voltage_step",
 ]
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
 
 @_jit

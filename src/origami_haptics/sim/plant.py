@@ -24,9 +24,9 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numba as nb
 import numpy as np
 
+from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics.sim.actuators import gear_output_torque
 
@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps"]
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
 # packed plant parameters
 (_N, _ETA, _KT, _JROT, _TC, _BV, _MP, _IP, _JLEG, _KS, _CS, _G, _FON, _KF, _KFR, _CF, _CFR) = range(17)
@@ -282,7 +282,7 @@ class SimulatedPlant:
         psi0 = motor_angles(model, q0)
         self.pp = pack_plant(model, None if fingerpad_rest is None else np.asarray(fingerpad_rest, dtype=float), backlash)
         self.fbp = K.pack_fourbar(model.fourbar)
-        self.gp = model.geometry.packed
+        self.gp = compiled(model).geometry
         self._check_stiffness()
         self.state = np.zeros(NSTATE)
         self.state[_PM : _PM + 4] = psi0

@@ -31,13 +31,13 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Callable
 
-import numba as nb
+from origami_haptics.mechanism.compiled import compiled
+from origami_haptics._util.jit import jit as _jit
 import numpy as np
 from scipy import ndimage
 
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.mechanism.kinematics import _ik_opts
 from origami_haptics.mechanism.statics import LIMIT_NAMES, leg_torque_limits_from_rate
 from origami_haptics.mechanism.fourbar import fourbar_state
 
@@ -64,7 +64,7 @@ CONSTRAINT_NAMES = ("reach", "mode", "leg_limits", "fourbar", "condition", "thet
 _BIT = {name: 1 << i for i, name in enumerate(CONSTRAINT_NAMES)}
 FORCE_COLUMNS = ("F+x", "F-x", "F+y", "F-y", "F+z", "F-z", "Mz+", "Mz-", "F_any")
 
-#: The paper's workspace and force figures (DEVICE_FACTS §5).
+#: The paper's workspace and force figures (docs/device-facts.md §6).
 PAPER = {
     "half_range_mm_deg": {"x": 13.0, "y": 12.0, "z": 9.0, "theta": 30.0},
     "fig5_caption_half_range_mm": {"x": 24.0, "y": 26.0, "z": 18.0},
@@ -307,8 +307,8 @@ def evaluate_poses(
     failed = np.zeros(n, dtype=np.uint8)
     forces = np.full((n, len(FORCE_COLUMNS)), np.nan, dtype=np.float32)
     cond = np.full(n, np.inf, dtype=np.float32)
-    gp = model.geometry.packed
-    opts = _ik_opts(model, False, True)
+    gp = compiled(model).geometry
+    opts = compiled(model).ik_opts(False, True)
     lim_k = _limit_index(constraints.force_limit)
     scale = np.array([1.0, 1.0, 1.0, model.geometry.rotation_length])
     for start in range(0, n, chunk):
@@ -442,7 +442,7 @@ class Box:
         }
 
 
-@nb.njit(cache=True)
+@_jit
 def _largest_boxes(mask, dx, dy, dz):  # pragma: no cover - compiled
     """Largest-volume box and largest cube of True cells in a 3-D mask (index bounds, inclusive).
 

@@ -9,9 +9,9 @@ import math
 from pathlib import Path
 
 import matplotlib
+from matplotlib.patches import Rectangle
 
-matplotlib.use("Agg")  # files only; no display is needed or assumed
-import matplotlib.pyplot as plt  # noqa: E402
+from origami_haptics._util import figures as _fig
 import numpy as np  # noqa: E402
 
 from origami_haptics.workspace.analysis import CONSTRAINT_NAMES, FORCE_COLUMNS, Box, WorkspaceResult  # noqa: E402
@@ -37,13 +37,13 @@ def _draw_box(ax, box: Box, color: str, label: str) -> None:  # noqa: ANN001
                 ax.plot(*zip(p0, p1), color=color, lw=1.5, label=label if (a, b, c) == (0, 0, 0) else None)
 
 
-def plot_workspace_3d(result: WorkspaceResult) -> plt.Figure:
+def plot_workspace_3d(result: WorkspaceResult) -> _fig.Figure:
     """Fig. 5-like view: positions reachable at some θ, the constant-orientation workspace, and the inscribed box."""
     g = result.grid
     x, y, z = (_mm(g.axis(a)) for a in ("x", "y", "z"))
     X, Y, Z = np.meshgrid(x, y, z, indexing="ij")
     anyth = np.any(result.ok, axis=-1)
-    fig = plt.figure(figsize=(9, 7))
+    fig = _fig.figure(figsize=(9, 7))
     ax = fig.add_subplot(111, projection="3d")
     # Only the boundary voxels of the reachable set, so that the cloud stays readable.
     inner = anyth.copy()
@@ -64,7 +64,7 @@ def plot_workspace_3d(result: WorkspaceResult) -> plt.Figure:
     return fig
 
 
-def plot_slice(result: WorkspaceResult, z: float, theta: float = 0.0) -> plt.Figure:
+def plot_slice(result: WorkspaceResult, z: float, theta: float = 0.0) -> _fig.Figure:
     """x–y slice at height ``z`` [m] and rotation ``theta`` [rad]: which constraint rejects each pose."""
     g = result.grid
     iz = int(np.argmin(np.abs(g.axis("z") - z)))
@@ -76,15 +76,15 @@ def plot_slice(result: WorkspaceResult, z: float, theta: float = 0.0) -> plt.Fig
     for k in range(len(CONSTRAINT_NAMES) - 1, -1, -1):
         code[(failed >> k) & 1 == 1] = k + 1
     code[ok] = 0
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = _fig.subplots(figsize=(7, 6))
     x, y = _mm(g.axis("x")), _mm(g.axis("y"))
-    cmap = plt.get_cmap("tab10", len(CONSTRAINT_NAMES) + 1)
+    cmap = matplotlib.colormaps["tab10"].resampled(len(CONSTRAINT_NAMES) + 1)
     im = ax.pcolormesh(x, y, code.T, cmap=cmap, vmin=-0.5, vmax=len(CONSTRAINT_NAMES) + 0.5, shading="nearest")
     cb = fig.colorbar(im, ax=ax, ticks=range(len(CONSTRAINT_NAMES) + 1))
     cb.ax.set_yticklabels(["passes"] + [f"fails: {n}" for n in CONSTRAINT_NAMES], fontsize=8)
     if result.box is not None and result.box.low[2] <= g.axis("z")[iz] <= result.box.high[2]:
         lo, hi = _mm(np.array(result.box.low)), _mm(np.array(result.box.high))
-        ax.add_patch(plt.Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fill=False, lw=2, color="black",
+        ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fill=False, lw=2, color="black",
                                    label="largest box"))
         ax.legend(loc="upper right", fontsize=8)
     ax.set_xlabel("x [mm]")
@@ -94,14 +94,14 @@ def plot_slice(result: WorkspaceResult, z: float, theta: float = 0.0) -> plt.Fig
     return fig
 
 
-def plot_force_maps(result: WorkspaceResult, z: float, theta: float = 0.0) -> plt.Figure:
+def plot_force_maps(result: WorkspaceResult, z: float, theta: float = 0.0) -> _fig.Figure:
     """Force-capability maps over x–y at height ``z``: max force along +x, +y, +z, in every direction, and max Mz."""
     g = result.grid
     iz = int(np.argmin(np.abs(g.axis("z") - z)))
     it = int(np.argmin(np.abs(g.axis("theta") - theta)))
     x, y = _mm(g.axis("x")), _mm(g.axis("y"))
     panels = [("F+x", "N"), ("F+y", "N"), ("F+z", "N"), ("F_any", "N"), ("Mz+", "N·mm")]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.8), constrained_layout=True)
+    fig, axes = _fig.subplots(1, len(panels), figsize=(4 * len(panels), 3.8), constrained_layout=True)
     for ax, (name, unit) in zip(axes, panels):
         j = FORCE_COLUMNS.index(name)
         data = np.where(result.ok[:, :, iz, it], result.forces[:, :, iz, it, j], np.nan)
@@ -134,6 +134,5 @@ def save_figures(result: WorkspaceResult, out_dir: Path, z: float | None = None,
     for name, fig in figs.items():
         p = out_dir / name
         fig.savefig(p, dpi=110)
-        plt.close(fig)
         paths.append(p)
     return paths

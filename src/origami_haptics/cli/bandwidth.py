@@ -1,0 +1,86 @@
+"""``ohd bandwidth``: the paper's bandwidth experiment (Fig. 4) on the simulated device.
+
+Heavy modules are imported inside the handlers, so that building the parser (``ohd --help``) stays fast."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
+from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.errors import OrigamiHapticsError
+
+if TYPE_CHECKING:
+    pass
+
+
+def _cmd_bandwidth(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from origami_haptics.experiments.bandwidth import PAPER_BANDWIDTH, BandwidthProtocol, run_bandwidth
+
+    model = _load(args)
+    D = math.pi / 180
+    dofs = tuple("xyz".index(d) if d in "xyz" else 3 for d in args.dof)
+    try:
+        proto = BandwidthProtocol(
+            frequencies=tuple(args.frequencies) if args.frequencies else BandwidthProtocol().frequencies,
+            amplitudes=(args.amplitude / _MM,) * 3 + (args.theta_amplitude * D,),
+            dofs=dofs,
+            sweeps=args.sweeps,
+            tracker_rate=args.tracker_rate,
+            tracker_noise=(args.noise[0] / _MM, args.noise[1] * D),
+        )
+        total = len(proto.dofs) * proto.sweeps * len(proto.frequencies)
+        with tqdm(total=total, unit="run", desc="bandwidth", file=sys.stderr, disable=args.quiet) as bar:
+            res = run_bandwidth(model, proto, progress=bar.update)
+    except ValueError as exc:
+        raise OrigamiHapticsError(str(exc)) from None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = {**res.to_dict(), "paper": PAPER_BANDWIDTH}
+    (out / "bandwidth.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+    fig = res.plot()
+    fig.savefig(out / "bode.png", dpi=110)
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    lines = [f"bandwidth of '{model.name}' (simulated, PID at {model.controller.rate:g} Hz, {proto.sweeps} sweeps)",
+             f"{'DoF':<6}{'-3 dB cut-off':>16}   (paper: overall {PAPER_BANDWIDTH['overall_cutoff_hz']:g} Hz, limited by z)"]
+    for name, cut in zip(("x", "y", "z", "theta"), res.cutoff_hz):
+        text = "not measured" if math.isnan(cut) else (f"> {res.frequencies[-1]:g} Hz" if math.isinf(cut) else f"{cut:.2f} Hz")
+        lines.append(f"{name:<6}{text:>16}")
+    oc = res.overall_cutoff_hz
+    lines.append(f"overall: {oc:.2f} Hz ({res.limiting_dof})" if math.isfinite(oc) else f"overall: > {res.frequencies[-1]:g} Hz")
+    lines += [f"note: {n}" for n in res.notes]
+    lines.append(f"wrote {out / 'bandwidth.json'}, {out / 'bode.png'}")
+    print("\n".join(lines))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this module's commands to the ``ohd`` parser."""
+    pb = sub.add_parser(
+        "bandwidth",
+        help="the paper's bandwidth experiment (Fig. 4) on the simulated device: Bode plots, -3 dB cut-offs",
+        description="Sinusoids of 2 mm (x, y, z) and 14° (θ) about the neutral pose at 0.1, 0.25, 0.5 and 1..15 Hz, "
+        "three sweeps, on the simulated device with the PID at the model's loop rate; gain and phase by sine fits. "
+        "Writes bandwidth.json and bode.png into --out.",
+    )
+    pb.add_argument("--dof", nargs="+", choices=("x", "y", "z", "theta"), default=["x", "y", "z", "theta"])
+    pb.add_argument("--frequencies", type=float, nargs="+", metavar="HZ", help="frequencies (default: the paper's 18)")
+    pb.add_argument("--amplitude", type=float, default=2.0, metavar="MM", help="x, y, z amplitude (default 2 mm)")
+    pb.add_argument("--theta-amplitude", type=float, default=14.0, metavar="DEG", help="θ amplitude (default 14°)")
+    pb.add_argument("--sweeps", type=int, default=3, help="sweeps averaged (default 3)")
+    pb.add_argument("--tracker-rate", type=float, metavar="HZ", help="tracker sample rate (default: every tick)")
+    pb.add_argument("--noise", type=float, nargs=2, default=(0.02, 0.1), metavar=("MM", "DEG"),
+                    help="tracker noise, standard deviation (default 0.02 mm, 0.1°)")
+    pb.add_argument("--out", default="ohd-out/bandwidth", metavar="DIR", help="output folder")
+    pb.add_argument("--quiet", action="store_true", help="no progress bar")
+    common(pb)
+    pb.set_defaults(func=_cmd_bandwidth)

@@ -1,0 +1,73 @@
+"""``ohd demo``: the paper's VR demos (Figs. 6 and 7).
+
+Heavy modules are imported inside the handlers, so that building the parser (``ohd --help``) stays fast."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
+from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.errors import OrigamiHapticsError
+
+if TYPE_CHECKING:
+    pass
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from origami_haptics.experiments.demo_plots import save_demo_figures
+    from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
+
+    model = _load(args)
+    if args.tracker:
+        if args.which != "surface":
+            raise OrigamiHapticsError("--tracker drives the surface demo (the pick demo needs two fingers)")
+        from origami_haptics.experiments.demos import load_finger_trajectory
+
+        try:
+            traj = load_finger_trajectory(args.tracker, model.controller.rate, allow_gaps=args.allow_gaps)
+        except ValueError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
+        res = run_surface_demo(model, feedforward=args.feedforward, trajectory=traj)
+    else:
+        run = {"surface": run_surface_demo, "pick": run_pick_demo}[args.which]
+        res = run(model, feedforward=args.feedforward)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = save_demo_figures(res, out)
+    log = write_log(res, out / f"demo_{res.name}.csv")
+    peak = np.max(np.abs(res.desired), axis=0)
+    ach = np.max(np.abs(res.achieved), axis=0)
+    data = {
+        "demo": res.name,
+        "peak_desired": {"Fx_N": peak[0], "Fy_N": peak[1], "Fz_N": peak[2], "Mz_Nmm": peak[3] * 1e3},
+        "peak_achieved": {"Fx_N": ach[0], "Fy_N": ach[1], "Fz_N": ach[2], "Mz_Nmm": ach[3] * 1e3},
+        "render_us_per_tick": res.render_seconds / res.t.size * 1e6,
+        "phases": [{"start_s": a, "end_s": b, "label": lab} for a, b, lab in res.phases],
+        "files": [str(p) for p in (*figs, log)],
+    }
+    (out / f"demo_{res.name}.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+    text = [f"demo '{res.name}': {res.t[-1]:.1f} s at {model.controller.rate:g} Hz through rendering, control and the simulated device",
+            "peak |desired| / |achieved|: " + ", ".join(f"{k} {peak[i] * (1e3 if i == 3 else 1):.2f}/{ach[i] * (1e3 if i == 3 else 1):.2f}"
+                                                     for i, k in enumerate(("Fx N", "Fy N", "Fz N", "Mz N·mm"))),
+            f"rendering: {data['render_us_per_tick']:.0f} µs per tick",
+            "wrote " + ", ".join(data["files"])]
+    _emit(args, data, "\n".join(text))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this module's commands to the ``ohd`` parser."""
+    pd = sub.add_parser("demo", help="the paper's VR demos (Figs. 6 and 7) through the whole stack on the simulated device")
+    pd.add_argument("which", choices=("surface", "pick"), help="surface: touch, shear, twist; pick: pick up and release a block")
+    pd.add_argument("--feedforward", action="store_true", help="add Jᵀ feed-forward currents to the position control")
+    pd.add_argument("--tracker", metavar="CSV", help="recorded fingertip: t, x, y, z [m], qw, qx, qy, qz (surface demo)")
+    pd.add_argument("--allow-gaps", action="store_true", help="bridge tracker gaps longer than 50 ms by interpolation")
+    pd.add_argument("--out", default="ohd-out/demos", metavar="DIR", help="output folder")
+    common(pd)
+    pd.set_defaults(func=_cmd_demo)

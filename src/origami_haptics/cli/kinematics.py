@@ -1,0 +1,193 @@
+"""``ohd ik``, ``ohd fk``, ``ohd jacobian`` and ``ohd forces``.
+
+Heavy modules are imported inside the handlers, so that building the parser (``ohd --help``) stays fast."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import TYPE_CHECKING, Any
+
+from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
+from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.errors import OrigamiHapticsError
+
+if TYPE_CHECKING:
+    pass
+
+
+def _cmd_ik(args: argparse.Namespace) -> int:
+    from origami_haptics.mechanism import kinematics as kin
+    import numpy as np
+
+    model = _load(args)
+    if args.input:
+        data = _read_csv(args.input, ("x_mm", "y_mm", "z_mm", "theta_deg"))
+        poses = np.column_stack([data[:, :3] / _MM, np.radians(data[:, 3])])
+        sol = kin.solve_ik(model, poses, limits=not args.no_limits)
+        out = []
+        for i in range(poses.shape[0]):
+            if sol.reachable[i]:
+                out.append([f"{v:.9f}" for v in np.degrees(sol.q[i])] + ["1", ""])
+            else:
+                out.append(["", "", "", "", "0", sol.explain((i,))])
+        header = ["q1_deg", "q2_deg", "q3_deg", "q4_deg", "reachable", "reason"]
+        _emit_rows(args, header, out, f"{int(sol.reachable.sum())} of {poses.shape[0]} poses reachable")
+        return 0 if sol.reachable.all() else 1
+    if args.pose is None or len(args.pose) != 4:
+        raise OrigamiHapticsError("give a pose X Y Z THETA (mm, mm, mm, degrees) or --input FILE")
+    pose = _pose_si(*args.pose)
+    q = kin.ik(model, pose, limits=not args.no_limits)
+    from origami_haptics.mechanism.fourbar import motor_angles
+
+    psi = motor_angles(model, q)
+    data = {"pose_mm_deg": _pose_paper(pose), "q_deg": np.degrees(q).tolist(), "psi_deg": np.degrees(psi).tolist()}
+    text = (
+        f"pose  x={args.pose[0]:g} mm  y={args.pose[1]:g} mm  z={args.pose[2]:g} mm  θ={args.pose[3]:g}°\n"
+        + "leg angles q [deg]:   " + "  ".join(f"{v:10.6f}" for v in np.degrees(q)) + "\n"
+        + "motor angles ψ [deg]: " + "  ".join(f"{v:10.6f}" for v in np.degrees(psi))
+    )
+    _emit(args, data, text)
+    return 0
+
+
+def _cmd_fk(args: argparse.Namespace) -> int:
+    from origami_haptics.mechanism import kinematics as kin
+    import numpy as np
+
+    model = _load(args)
+    if args.input:
+        data = _read_csv(args.input, ("q1_deg", "q2_deg", "q3_deg", "q4_deg"))
+        q = np.radians(data)
+        sols = kin.fk_all_batch(model, q)
+        out = []
+        for i in range(q.shape[0]):
+            try:
+                p = kin.fk(model, q[i])
+                out.append([f"{v:.9f}" for v in _pose_paper(p)] + [str(int(sols.count[i]))])
+            except OrigamiHapticsError:
+                out.append(["", "", "", "", str(int(sols.count[i]))])
+        header = ["x_mm", "y_mm", "z_mm", "theta_deg", "n_solutions"]
+        _emit_rows(args, header, out, f"solved {q.shape[0]} leg-angle vectors")
+        return 0
+    if args.q is None or len(args.q) != 4:
+        raise OrigamiHapticsError("give leg angles Q1 Q2 Q3 Q4 (degrees) or --input FILE")
+    q = np.radians(args.q)
+    sols = kin.fk_all(model, q)
+    device = kin.fk(model, q) if sols.shape[0] else None
+    entries = []
+    lines = [f"leg angles q = ({', '.join(f'{v:g}' for v in args.q)})°: {sols.shape[0]} real solution(s)"]
+    lines.append(f"  {'':2} {'x [mm]':>12} {'y [mm]':>12} {'z [mm]':>12} {'θ [deg]':>12}")
+    for s in sols:
+        is_dev = device is not None and np.allclose(s, device, atol=1e-12)
+        entries.append({"pose_mm_deg": _pose_paper(s), "device_mode": bool(is_dev)})
+        mark = "*" if is_dev else " "
+        lines.append(f"  {mark:2} " + " ".join(f"{v:12.6f}" for v in _pose_paper(s)))
+    lines.append("  * = the device's assembly mode (sign of det A as at the home pose)")
+    _emit(args, {"q_deg": list(args.q), "solutions": entries}, "\n".join(lines))
+    return 0
+
+
+def _cmd_jacobian(args: argparse.Namespace) -> int:
+    from origami_haptics.mechanism import kinematics as kin
+    import numpy as np
+
+    model = _load(args)
+    pose = _pose_si(*args.pose)
+    q = kin.ik(model, pose, limits=not args.no_limits)
+    J = kin.jacobian(model, pose, q)
+    sm = kin.singularity_measures(model, pose, q)
+    sd = kin.distance_to_singularity(model, pose)
+    # Paper units: rows x, y, z in mm per degree of leg angle, row θ in degrees per degree.
+    Jp = J * np.array([_MM, _MM, _MM, 180 / math.pi])[:, None] * (math.pi / 180)
+    data = {
+        "pose_mm_deg": _pose_paper(pose),
+        "q_deg": np.degrees(q).tolist(),
+        "jacobian_rows_mm_per_deg_and_deg_per_deg": Jp.tolist(),
+        "det_A_normalised": float(sm.det_A),
+        "det_B_normalised": float(sm.det_B),
+        "condition_number": float(sm.condition),
+        "distance_to_parallel_singularity_mm": float(sd.distance * _MM),
+        "distance_converged": sd.converged,
+        "nearest_singular_pose_mm_deg": _pose_paper(sd.pose),
+    }
+    labels = ("dx [mm/°]", "dy [mm/°]", "dz [mm/°]", "dθ [°/°]")
+    lines = ["Jacobian dp/dq (columns: legs 1..4, per degree of leg angle)"]
+    lines += [f"  {lab:<10} " + " ".join(f"{v:10.5f}" for v in row) for lab, row in zip(labels, Jp)]
+    lines.append(f"det Â (rows / 2l, θ column / (h/2)) = {sm.det_A:.5g}    det B̂ = {sm.det_B:.5g}")
+    lines.append(f"condition number of diag(1,1,1,h/2)·J = {sm.condition:.4g}")
+    lines.append(
+        f"distance to the nearest parallel singularity = {sd.distance * _MM:.4g} mm"
+        + (f" (at {', '.join(f'{v:.3f}' for v in _pose_paper(sd.pose))})" if sd.converged else " (first-order estimate)")
+    )
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def _cmd_forces(args: argparse.Namespace) -> int:
+    from origami_haptics.mechanism.statics import DIRECTIONS
+    from origami_haptics.mechanism.statics import force_capability
+    import numpy as np
+
+    from origami_haptics.paper.reproduce import force_table
+
+    model = _load(args)
+    pose = _pose_si(*args.pose) if args.pose else np.array(model.limits.neutral_pose)
+    cap = force_capability(model, pose)
+    names = list(cap.limit_names)
+    data: dict[str, Any] = {"pose_mm_deg": _pose_paper(pose), "limits": {}}
+    head = f"{'limit':<30}" + "".join(f"{'F' + d + ' [N]':>10}" for d in DIRECTIONS) + f"{'Mz+ [N·mm]':>12}{'Mz- [N·mm]':>12}{'any dir [N]':>12}{'peak [N]':>10}"
+    where = "" if args.pose else " (the model's neutral pose)"
+    lines = [f"force capability at pose ({', '.join(f'{v:g}' for v in _pose_paper(pose))}) (mm, deg){where}", head]
+    for k, n in enumerate(names):
+        r = cap.row(n)
+        data["limits"][n] = {
+            **{f"F{d}_N": r[f"F{d}"] for d in DIRECTIONS},
+            "Mz+_Nmm": r["Mz+"] * 1e3,
+            "Mz-_Nmm": r["Mz-"] * 1e3,
+            "isotropic_N": r["isotropic"],
+            "peak_N": r["peak"],
+            "leg_torque_limit_mNm": (cap.leg_torque_limit[k] * 1e3).tolist(),
+        }
+        lines.append(
+            f"{n:<30}" + "".join(f"{r['F' + d]:10.3f}" for d in DIRECTIONS)
+            + f"{r['Mz+'] * 1e3:12.3f}{r['Mz-'] * 1e3:12.3f}{r['isotropic']:12.3f}{r['peak']:10.3f}"
+        )
+    lines.append("combined = the tightest continuous limit per leg (amplifier, motor current, gearhead continuous)")
+    table = force_table(model, pose)
+    data["paper_table_II"] = table
+    lines += ["", "paper Table II (measured, ATI Nano-17) next to the model (combined limits):",
+              f"  {'direction':<10}{'model':>10}{'paper':>16}{'diff':>10}"]
+    for k, v in table.items():
+        lines.append(f"  {k:<10}{v['model']:>10.3f}{v['paper_mean']:>9.2f} ± {v['paper_std']:<4.2f}{v['difference']:>+10.3f} {v['unit']}")
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this module's commands to the ``ohd`` parser."""
+    pi = sub.add_parser("ik", help="inverse kinematics: pose (mm, deg) -> leg and motor angles (deg)")
+    pi.add_argument("pose", nargs="*", type=float, metavar="X Y Z THETA", help="pose in mm, mm, mm, degrees")
+    pi.add_argument("--input", metavar="CSV", help="poses, one per row: x_mm, y_mm, z_mm, theta_deg (header optional)")
+    pi.add_argument("--output", metavar="CSV", help="write leg angles here (with --input)")
+    pi.add_argument("--no-limits", action="store_true", help="ignore the leg-angle limits (geometric reach only)")
+    common(pi)
+    pi.set_defaults(func=_cmd_ik)
+
+    pf = sub.add_parser("fk", help="forward kinematics: leg angles (deg) -> every pose, the device's mode marked")
+    pf.add_argument("q", nargs="*", type=float, metavar="Q1 Q2 Q3 Q4", help="leg angles in degrees")
+    pf.add_argument("--input", metavar="CSV", help="leg angles, one vector per row (degrees, header optional)")
+    pf.add_argument("--output", metavar="CSV", help="write the device-mode pose of each row here (with --input)")
+    common(pf)
+    pf.set_defaults(func=_cmd_fk)
+
+    pj = sub.add_parser("jacobian", help="Jacobian dp/dq and singularity measures at a pose")
+    pj.add_argument("pose", nargs=4, type=float, metavar=("X", "Y", "Z", "THETA"), help="pose in mm, mm, mm, degrees")
+    pj.add_argument("--no-limits", action="store_true", help="ignore the leg-angle limits")
+    common(pj)
+    pj.set_defaults(func=_cmd_jacobian)
+
+    pc = sub.add_parser("forces", help="force and torque capability at a pose, per actuator limit")
+    pc.add_argument("pose", nargs="*", type=float, metavar="X Y Z THETA", help="pose in mm, mm, mm, degrees (default: the neutral pose)")
+    common(pc)
+    pc.set_defaults(func=_cmd_forces)

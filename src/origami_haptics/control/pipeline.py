@@ -1,0 +1,124 @@
+"""The command pipeline: a pose target outside the allowed set is projected onto it in task space (clip to the task
+box, then, if still unreachable, the farthest reachable point on the segment from the neutral pose), never clamped
+leg by leg; then IK and the four-bar give motor-angle targets. A wrench target becomes a pose target through the
+skin model (the authors' method: displacement = wrench / skin stiffness from the neutral pose), optionally with a
+Jᵀ feed-forward current.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from origami_haptics.mechanism.compiled import compiled
+from origami_haptics._util.checks import as_vectors
+from origami_haptics.mechanism import _kernels as K
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["TaskBox", "PoseCommander"]
+
+
+@dataclass(frozen=True)
+class TaskBox:
+    """An axis-aligned allowed set in task space [m, rad], centred on a pose."""
+
+    low: tuple[float, float, float, float]
+    high: tuple[float, float, float, float]
+
+    @classmethod
+    def around(cls, centre: object, half: object) -> "TaskBox":
+        c = np.asarray(centre, dtype=float)
+        h = np.asarray(half, dtype=float)
+        return cls(tuple(c - h), tuple(c + h))
+
+    def clip(self, pose: np.ndarray) -> np.ndarray:
+        return np.minimum(np.maximum(pose, self.low), self.high)
+
+
+class PoseCommander:
+    """Pose (or wrench) targets → motor-angle targets, projected onto the allowed set in task space.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    box : TaskBox, optional
+        Allowed set; default: the paper's 7 × 9 × 7 mm software box (paper Section VI) and ±30° about the neutral pose.
+    """
+
+    def __init__(self, model: "DeviceModel", box: TaskBox | None = None) -> None:
+        self.model = model
+        self.neutral = np.array(model.limits.neutral_pose)
+        self.box = box or TaskBox.around(self.neutral, [0.0035, 0.0045, 0.0035, math.radians(30)])
+        self.projected = 0
+
+        # what the one-pose fast path needs, packed once
+        self._lo, self._hi = np.array(self.box.low, dtype=float), np.array(self.box.high, dtype=float)
+        self._opts = compiled(model).ik_opts(True, True)
+        self._fbp = compiled(model).fourbar
+        self._psi = np.empty(4)
+
+    def project(self, pose: object) -> np.ndarray:
+        """The allowed pose nearest ``pose`` along the way from the neutral pose (consistent for all legs).
+
+        Works on one pose (4,) or a batch (..., 4): clip to the task box, then, where still unreachable, bisect on
+        the segment from the neutral pose (the reachable set is star-shaped about it) for the farthest reachable
+        point.
+        """
+        from origami_haptics.mechanism.kinematics import solve_ik
+
+        p = self.box.clip(as_vectors(pose, "pose"))
+        ok = solve_ik(self.model, p).reachable
+        if np.all(ok):
+            return p
+        bad = ~ok
+        seg = p[bad] - self.neutral
+        lo = np.zeros(seg.shape[0])
+        hi = np.ones(seg.shape[0])
+        for _ in range(40):
+            mid = (lo + hi) / 2
+            reach = solve_ik(self.model, self.neutral + mid[:, None] * seg).reachable
+            lo = np.where(reach, mid, lo)
+            hi = np.where(reach, hi, mid)
+        out = p.copy()
+        out[bad] = self.neutral + lo[:, None] * seg
+        return out
+
+    def motor_targets(self, pose: object) -> np.ndarray:
+        """Motor-angle targets [rad] for a pose target [m, rad] (projected first if needed)."""
+        from origami_haptics.mechanism.kinematics import ik
+        from origami_haptics.mechanism.fourbar import motor_angles
+
+        p = as_vectors(pose, "pose")
+        if p.shape == (4,):  # the real-time case: one fused kernel, same result as the batch path below
+            r = K.motor_targets_one(compiled(self.model).geometry, self._fbp, self._opts, self._lo, self._hi,
+                                    self.neutral, p, self._psi)
+            if r >= 0:
+                self.projected += r
+                return self._psi.copy()
+        pp = self.project(p)
+        self.projected += int(np.count_nonzero(np.any(pp != p, axis=-1)))
+        return motor_angles(self.model, ik(self.model, pp))
+
+    def feedforward_current(self, pose: object, wrench: object) -> np.ndarray:
+        """Jᵀ feed-forward [A]: the motor currents that hold ``wrench`` (on the finger) at ``pose``, through the
+        four-bar, the gearhead (motoring efficiency) and k_t; clipped to the amplifier's limit."""
+        from origami_haptics.mechanism.statics import motor_currents
+
+        i = motor_currents(self.model, pose, wrench)
+        lim = self.model.amplifier.current_limit
+        return np.clip(i, -lim, lim)
+
+    def pose_for_wrench(self, wrench: object) -> np.ndarray:
+        """The authors' skin model: tactor displacement = wrench / skin stiffness, from the neutral pose.
+
+        The wrench is the one ON the finger (docs/device-facts.md §0, wrench): to push the finger along +z the tactor moves +z into it.
+        """
+        w = as_vectors(wrench, "wrench").reshape(4)
+        fp = self.model.fingerpad
+        d = np.array([w[0] / fp.stiffness, w[1] / fp.stiffness, w[2] / fp.stiffness, w[3] / fp.torsional_stiffness])
+        return self.neutral + d

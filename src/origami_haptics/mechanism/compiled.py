@@ -1,0 +1,187 @@
+"""The derived, compiled form of a device model, and the model rules that need the kinematics.
+
+A :class:`~origami_haptics.model.params.DeviceModel` is pure, immutable data. What the kernels need from it — the
+packed geometry and four-bar, the IK options, the assembly mode (sign of det A at the home pose) — is derived once
+into a :class:`CompiledModel` (as pinocchio separates ``Model`` from ``Data``) and cached per model object; nothing
+is ever written into the model. Building it also checks the rules that only the kinematics can check: the geometry
+assembles, the home and neutral poses are reachable, the four-bar closes over the leg-angle limits without a
+singularity. :func:`load_model`, :func:`model_from_dict` and :func:`check_model` run those checks at once, so that a
+bad file is refused when it is read.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from origami_haptics.errors import ModelError
+from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism._status import IKSolution
+from origami_haptics.model import io as _io
+from origami_haptics.model.params import DeviceModel
+
+__all__ = ["CompiledModel", "compiled", "check_model", "load_model", "model_from_dict"]
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledModel:
+    """What the kernels need from one model, derived once.
+
+    Attributes
+    ----------
+    model : DeviceModel
+        The model it was derived from.
+    geometry : numpy.ndarray
+        Packed geometry (``_kernels.pack_geometry``), lengths in m.
+    fourbar : numpy.ndarray
+        Packed four-bar (``_kernels.pack_fourbar``), lengths in m, angles in rad.
+    assembly_sign : float
+        Sign of det A at the home pose (+1 or −1): the device's assembly mode.
+    """
+
+    model: DeviceModel
+    geometry: np.ndarray
+    fourbar: np.ndarray
+    assembly_sign: float
+    _opts: dict[tuple[bool, bool], np.ndarray]
+
+    def ik_opts(self, limits: bool, mode: bool) -> np.ndarray:
+        """The IK kernel's options (leg limits [rad], flags, assembly sign) as one array."""
+        return self._opts[(bool(limits), bool(mode))]
+
+
+# Keyed on the model object's identity: hashing a model's fields on every call would cost more than the kernels.
+_CACHE: dict[int, CompiledModel] = {}
+
+
+def compiled(model: DeviceModel) -> CompiledModel:
+    """The compiled form of ``model`` (built and checked on first use, then cached while the model lives).
+
+    Raises
+    ------
+    ModelError
+        The geometry does not assemble, the home or neutral pose is unreachable, or the four-bar fails.
+    """
+    c = _CACHE.get(id(model))
+    if c is not None and c.model is model:
+        return c
+    if not isinstance(model, DeviceModel):
+        raise TypeError(f"model must be a DeviceModel, got {type(model).__name__}")
+    c = _build(model)
+    _CACHE[id(model)] = c
+    weakref.finalize(model, _CACHE.pop, id(model), None)
+    return c
+
+
+def _opts(model: DeviceModel, sign: float) -> dict[tuple[bool, bool], np.ndarray]:
+    lim = model.limits
+    return {
+        (limits, mode): np.array(
+            [lim.leg_angle_min, lim.leg_angle_max, float(limits), float(mode), sign if mode else 1.0]
+        )
+        for limits in (False, True)
+        for mode in (False, True)
+    }
+
+
+def _ik(gp: np.ndarray, opts: np.ndarray, pose: np.ndarray) -> IKSolution:
+    flat = np.ascontiguousarray(np.asarray(pose, dtype=float).reshape(-1, 4))
+    q = np.empty(flat.shape)
+    status = np.empty(flat.shape, dtype=np.int8)
+    K.ik_into(gp, flat, opts, q, status)
+    shape = np.shape(pose)
+    return IKSolution(pose=np.asarray(pose, dtype=float), q=q.reshape(shape), status=status.reshape(shape),
+                      limits_checked=bool(opts[2]))
+
+
+def _build(model: DeviceModel) -> CompiledModel:
+    """Pack the model and check the cross-section rules (docs/device-facts.md §1, §2)."""
+    gp = K.pack_geometry(model.geometry)
+    fbp = K.pack_fourbar(model.fourbar)
+    no_sign = _opts(model, 1.0)
+    home = np.array(model.limits.home_pose, dtype=float)
+    sol = _ik(gp, no_sign[(True, False)], home)
+    if not sol.reachable:
+        # Say whether the geometry assembles anywhere, to tell a bad home pose from a bad geometry.
+        zs = np.linspace(-(model.geometry.arm_length + model.geometry.rod_length) * 2, 0.0, 2001)
+        scan = np.zeros((zs.size, 4))
+        scan[:, 2] = zs
+        if not _ik(gp, no_sign[(False, False)], scan).reachable.any():
+            raise ModelError(
+                "geometry cannot assemble at any pose: at x = y = θ = 0 no z in "
+                f"[{zs[0] * 1e3:.1f}, 0] mm lets all four legs reach (check arm_length, rod_length, joint_centres "
+                "and the plate dimensions; lengths are in metres)"
+            )
+        leg = int(np.argmax(sol.status != 0)) + 1
+        raise ModelError(f"Limits.home_pose {tuple(home.tolist())} is not reachable: leg {leg} {sol.reason(leg - 1)}")
+    f, A, B = np.empty((1, 4)), np.empty((1, 4, 4)), np.empty((1, 4, 4))
+    K.system_into(gp, home.reshape(1, 4), np.ascontiguousarray(sol.q.reshape(1, 4)), f, A, B)
+    sign = float(np.sign(np.linalg.det(A[0])))
+    if sign == 0:
+        raise ModelError(f"Limits.home_pose {tuple(home.tolist())} is exactly at a parallel singularity (det A = 0)")
+    opts = _opts(model, sign)
+    neutral = np.array(model.limits.neutral_pose, dtype=float)
+    nsol = _ik(gp, opts[(True, True)], neutral)
+    if not nsol.reachable:
+        raise ModelError(f"Limits.neutral_pose {tuple(neutral.tolist())} is not reachable: {nsol.explain()}")
+    # The four-bar must close over the whole leg-angle range with no singularity inside it (dψ/dq finite and of one
+    # sign): otherwise the motor cannot drive the leg through its range.
+    q = np.linspace(model.limits.leg_angle_min, model.limits.leg_angle_max, 241)
+    psi, rate, ok = np.empty(q.size), np.empty(q.size), np.empty(q.size, dtype=bool)
+    K.fb_motor_into(fbp, q, psi, rate, ok)
+    if not np.all(ok):
+        bad = float(np.degrees(q[np.argmin(ok)]))
+        raise ModelError(f"four-bar cannot be assembled over the leg-angle limits: it does not close at q = {bad:.4g}°")
+    if not (np.all(rate > 0) or np.all(rate < 0)):
+        raise ModelError("four-bar passes a singularity (dψ/dq changes sign) inside the leg-angle limits")
+    return CompiledModel(model=model, geometry=gp, fourbar=fbp, assembly_sign=sign, _opts=opts)
+
+
+def check_model(model: DeviceModel, source: str | None = None) -> DeviceModel:
+    """Check every rule of ``model``, including those that need the kinematics; return it.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    source : str, optional
+        Where the model came from (a file name), put in front of the error message.
+
+    Raises
+    ------
+    ModelError
+        Naming the rule, the value and (with ``source``) the file.
+    """
+    try:
+        compiled(model)
+    except ModelError as exc:
+        raise ModelError(f"{source}: {exc}" if source else str(exc)) from None
+    return model
+
+
+def model_from_dict(data: dict[str, Any], base: DeviceModel | None = None, source: str = "model data") -> DeviceModel:
+    """Build and fully check a model from a (partial) nested dict in SI units; keys not given keep ``base``'s.
+
+    See :func:`origami_haptics.model.io.parse_model` for the format; raises :class:`ModelError`.
+    """
+    return check_model(_io.parse_model(data, base, source), source)
+
+
+def load_model(path: str | Path) -> DeviceModel:
+    """Read and fully check a device model from TOML (SI units); keys not in the file keep the paper's values.
+
+    Parameters
+    ----------
+    path : str or Path
+        TOML file with any of the model's sections and a top-level ``name``.
+
+    Raises
+    ------
+    ModelError
+        Unreadable or malformed TOML, unknown sections or keys, wrong types, or any validation rule broken; the
+        message names the file.
+    """
+    return check_model(_io.read_model(path), str(path))

@@ -1,0 +1,128 @@
+"""Closed-loop runs of the PID (:mod:`origami_haptics.control.pid`) and the simulated plant, in one compiled loop."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from origami_haptics._util.checks import as_vectors
+from origami_haptics._util.jit import jit as _jit
+from origami_haptics.control.pid import _ILIM, PIDGains, pid_step
+from origami_haptics.control.pipeline import PoseCommander
+from origami_haptics.sim.actuators import dac_current
+from origami_haptics.sim.plant import _PM, SimulatedPlant, plant_substeps
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["closed_loop", "ClosedLoopResult", "step_response", "tracking_response"]
+
+
+@_jit
+def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, ratio, transc, drange, dbits,
+                 pose_log, meas_log, cur_log, motor_log):
+    n = targets.shape[0]
+    pst = np.zeros(13)
+    meas = np.empty(4)
+    cmd = np.empty(4)
+    cur = np.empty(4)
+    for k in range(n):
+        for i in range(4):
+            counts = math.floor((state[_PM + i] - zero[i]) * ratio / (2.0 * math.pi) * cpt)
+            meas[i] = counts * 2.0 * math.pi / (cpt * ratio) + zero[i]
+        pid_step(par, pst, targets[k], meas, ff[k], cmd)
+        for i in range(4):
+            cur[i] = dac_current(cmd[i], par[_ILIM], transc, drange, dbits)
+        if not plant_substeps(pp, fbp, gp, state, cur, n_sub, dt):
+            return k
+        for i in range(4):
+            pose_log[k, i] = state[16 + i]
+            meas_log[k, i] = meas[i]
+            cur_log[k, i] = cur[i]
+            motor_log[k, i] = state[_PM + i]
+    return n
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """A closed-loop run: per control tick, time [s], motor-angle targets and encoder readings [rad], currents [A],
+    true motor angles [rad] and tactor poses [m, rad]."""
+
+    t: np.ndarray
+    target: np.ndarray
+    measured: np.ndarray
+    current: np.ndarray
+    motor: np.ndarray
+    pose: np.ndarray
+    completed: bool
+
+    def plot(self, pose_target: np.ndarray | None = None):  # noqa: ANN201 - matplotlib figure
+        from origami_haptics.sim.plots import plot_closed_loop
+
+        return plot_closed_loop(self, pose_target)
+
+
+def closed_loop(
+    model: "DeviceModel",
+    plant: SimulatedPlant,
+    motor_targets: np.ndarray,
+    *,
+    gains: PIDGains | None = None,
+    feedforward: np.ndarray | None = None,
+) -> ClosedLoopResult:
+    """Run PID + plant for ``len(motor_targets)`` control ticks (compiled loop) and return the logs.
+
+    Parameters
+    ----------
+    motor_targets : numpy.ndarray, shape (n, 4)
+        Motor-angle targets per tick [rad].
+    feedforward : numpy.ndarray, shape (n, 4), optional
+        Feed-forward currents [A] (e.g. Jᵀ-mapped wrench).
+    """
+    tg = np.ascontiguousarray(as_vectors(motor_targets, "motor_targets").reshape(-1, 4))
+    n = tg.shape[0]
+    ff = np.zeros((n, 4)) if feedforward is None else np.ascontiguousarray(as_vectors(feedforward, "feedforward").reshape(n, 4))
+    gains = gains or PIDGains.from_model(model)
+    if abs(gains.rate - model.controller.rate) > 1e-9 * model.controller.rate:
+        raise ValueError(f"gains.rate {gains.rate} Hz must match the plant's control rate {model.controller.rate} Hz")
+    logs = [np.full((n, 4), np.nan) for _ in range(4)]
+    done = _closed_loop(
+        plant.pp, plant.fbp, plant.gp, gains.packed(model), plant.state, plant.zero_angle, tg, ff,
+        plant.substeps, plant.dt, model.encoder.counts_per_turn, model.gearhead.ratio,
+        model.amplifier.transconductance, model.daq.dac_range, model.daq.dac_bits, *logs,
+    )
+    plant.faulted |= done < n
+    t = np.arange(n) / model.controller.rate
+    return ClosedLoopResult(t=t, target=tg, measured=logs[1], current=logs[2], motor=logs[3], pose=logs[0],
+                            completed=bool(done == n))
+
+
+def tracking_response(model: "DeviceModel", poses: object, *, gains: PIDGains | None = None,
+                      fingerpad_rest: object | None = None) -> ClosedLoopResult:
+    """Closed-loop response to a pose trajectory (n, 4) sampled at the control rate, from rest at its first pose;
+    targets outside the allowed set are projected (see :class:`PoseCommander`)."""
+    p = as_vectors(poses, "poses").reshape(-1, 4)
+    cmd = PoseCommander(model)
+    psi = cmd.motor_targets(p)
+    plant = SimulatedPlant(model, cmd.project(p[0]), fingerpad_rest=fingerpad_rest)
+    return closed_loop(model, plant, psi, gains=gains)
+
+
+def step_response(model: "DeviceModel", step: object, duration: float = 0.5, *, start: object | None = None,
+                  gains: PIDGains | None = None, fingerpad: bool = False) -> tuple[ClosedLoopResult, np.ndarray]:
+    """Closed-loop response to a pose step [m, rad] from ``start`` (default: the neutral pose).
+
+    Returns the run and the pose target.
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a finite number > 0 s, got {duration}")
+    p0 = np.array(model.limits.neutral_pose if start is None else start, dtype=float)
+    target = p0 + as_vectors(step, "step").reshape(4)
+    cmd = PoseCommander(model)
+    psi = cmd.motor_targets(target)
+    plant = SimulatedPlant(model, p0, fingerpad_rest=p0 if fingerpad else None)
+    n = int(round(duration * model.controller.rate))
+    return closed_loop(model, plant, np.tile(psi, (n, 1)), gains=gains), target

@@ -1,0 +1,126 @@
+"""The package's layout rules (README "Layout"): layers, no import cycles, module size, fast start."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import grimp
+import pytest
+
+import origami_haptics
+
+PKG = Path(origami_haptics.__file__).parent
+ROOT = PKG.parent.parent
+
+
+def test_import_contracts_are_kept():
+    # the contracts live in pyproject.toml; lint-imports is import-linter's command
+    exe = shutil.which("lint-imports")
+    assert exe, "import-linter is a test dependency"
+    r = subprocess.run([exe, "--config", str(ROOT / "pyproject.toml"), "--no-cache"], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def _cycles(graph: grimp.ImportGraph) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan, iterative)."""
+    adj = {m: sorted(graph.find_modules_directly_imported_by(m)) for m in graph.modules}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+    counter = 0
+    for root in sorted(adj):
+        if root in index:
+            continue
+        work = [(root, iter(adj[root]))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        x = stack.pop()
+                        on.discard(x)
+                        comp.append(x)
+                        if x == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(sorted(comp))
+            elif w not in index:
+                index[w] = low[w] = counter
+                counter += 1
+                stack.append(w)
+                on.add(w)
+                work.append((w, iter(adj[w])))
+            elif w in on:
+                low[v] = min(low[v], index[w])
+    return out
+
+
+def test_import_graph_has_no_cycles():
+    # every import counts, TYPE_CHECKING and function-level ones included: a cycle hidden in a function is a cycle
+    graph = grimp.build_graph("origami_haptics", cache_dir=None)
+    assert _cycles(graph) == []
+
+
+def test_cycle_finder_finds_a_cycle():
+    # the check above must be able to fail
+    g = grimp.ImportGraph()
+    for m in ("a", "b", "c"):
+        g.add_module(m)
+    g.add_import(importer="a", imported="b")
+    g.add_import(importer="b", imported="c")
+    g.add_import(importer="c", imported="a")
+    assert _cycles(g) == [["a", "b", "c"]]
+
+
+@pytest.mark.parametrize("path", sorted(p for p in PKG.rglob("*.py") if p.name != "_fk_coefficients.py"),
+                         ids=lambda p: p.relative_to(PKG).as_posix())
+def test_no_module_over_500_lines(path):
+    n = len(path.read_text(encoding="utf-8").splitlines())
+    assert n <= 500, f"{path.relative_to(PKG)} has {n} lines; split it by what it owns"
+
+
+def test_no_backend_switching():
+    # plotting modules use matplotlib's object API; a library must not switch the user's backend
+    hits = [p.relative_to(PKG).as_posix() for p in PKG.rglob("*.py") if "matplotlib.use(" in p.read_text()]
+    assert hits == []
+
+
+def test_cli_imports_neither_numpy_nor_the_model():
+    code = ("import sys, origami_haptics.cli.main as m; m.build_parser(); "
+            "print(sorted(k for k in ('numpy', 'numba', 'origami_haptics.model', 'origami_haptics.mechanism') "
+            "if k in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "[]"
+
+
+def test_numba_cache_key_covers_every_subpackage(tmp_path):
+    # a changed kernel in any subpackage must give a new cache folder, or stale compiled code would run
+    copy = tmp_path / "pkg"
+    shutil.copytree(PKG, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    before = origami_haptics._source_key(copy)
+    assert before == origami_haptics._source_key(PKG)
+    kernel = copy / "haptics" / "_kernels.py"
+    kernel.write_text(kernel.read_text() + "\n# edited\n")
+    assert origami_haptics._source_key(copy) != before
+    (copy / "mechanism" / "new_module.py").write_text("x = 1\n")
+    assert len({before, origami_haptics._source_key(copy)}) == 2
+
+
+def test_public_api_is_unchanged():
+    for name in origami_haptics.__all__:
+        assert getattr(origami_haptics, name) is not None, name
