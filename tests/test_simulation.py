@@ -76,7 +76,9 @@ def test_encoder_quantisation(model):
 
 def test_plant_without_control_cannot_gain_energy(model):
     neutral = np.array(model.limits.neutral_pose)
-    plant = SimulatedPlant(model, neutral, fingerpad_rest=neutral + np.array([0, 0, 0.001, 0.05]))
+    # the pad's rest 1 mm above the tactor: pressed 1 mm (a unilateral pad below its rest would carry nothing)
+    plant = SimulatedPlant(model, neutral, fingerpad_rest=neutral + np.array([0, 0, -0.001, 0.05]))
+    assert plant.fingerpad_wrench()[2] > 1.5
     plant.state[4:8] = [3.0, -2.0, 1.0, 2.5]  # initial motor speeds [rad/s]
     e = [plant.energy()]
     for _ in range(2000):

@@ -58,6 +58,9 @@ def parse_model(data: dict[str, Any], base: DeviceModel | None = None, source: s
             if isinstance(getattr(current, k), tuple):
                 if not isinstance(v, (list, tuple)):
                     raise ModelError(f"{source}: [{key}] {k} must be an array, got {v!r}")
+            elif isinstance(getattr(current, k), str):
+                if not isinstance(v, str):
+                    raise ModelError(f"{source}: [{key}] {k} must be a string, got {v!r} ({type(v).__name__})")
             elif isinstance(v, (list, tuple, dict, str)) or isinstance(v, bool):
                 raise ModelError(f"{source}: [{key}] {k} must be a number, got {v!r} ({type(v).__name__})")
         try:
@@ -141,6 +144,8 @@ def _display(v: Any, unit: str) -> tuple[str, str]:
         if all(isinstance(c, int) for c in v):
             return ", ".join(str(c) for c in v), shown_unit
         return ", ".join(f"{c * scale:g}" for c in v), shown_unit
+    if isinstance(v, str):
+        return v, shown_unit
     if isinstance(v, int):
         return str(v), shown_unit
     return f"{v * scale:.6g}", shown_unit

@@ -360,17 +360,46 @@ class Mechanism(_Validated):
 
 @dataclass(frozen=True)
 class Fingerpad(_Validated):
-    """The fingerpad as a spring-damper in task space (docs/device-facts.md §4: skin stiffness 1.58 N/mm)."""
+    """The fingerpad against the tactor: a unilateral, friction-limited spring-damper in task space.
 
-    stiffness: float = _f(1580.0, "N/m", "docs/device-facts.md §4 (authors' skin model, normal and shear)", "translational stiffness")
+    docs/device-facts.md §4 (skin.k, skin.a, skin.kt, skin.unilateral, soft.hertz, soft.limit). Assumptions of this
+    project, stated because the paper gives none of them:
+
+    * **Unilateral normal contact** (skin.unilateral): the pad can only push. The normal force on the finger is
+      F_n = max(0, k δ + c δ̇) with δ the tactor's travel into the pad past ``fingerpad_rest`` (zero preload at
+      rest); the device never pulls the finger.
+    * **Shear and torsion need normal load.** With ``contact = "frictional"`` (default) the tactor sticks to the
+      skin at an anchor point set where it touched down; the tangential spring k (p − anchor) and the torsional
+      spring k_θ (θ − anchor_θ) are bounded by the elliptical limit surface of a soft finger (Howe & Cutkosky):
+      (|F_t| / (μ F_n))² + (|M_z| / M_max)² ≤ 1 with M_max = (3π/16) μ a F_n (Hertzian pressure, soft.hertz). On
+      the boundary the anchor slides (the contact slips). With ``contact = "bonded"`` the pad is glued at the rest
+      pose: no slip, but still no shear or torsion once it has lifted off (F_n = 0).
+    * Torsional stiffness and damping of a uniform contact disc of radius a: k a²/2 and c a²/2 (docs §4 derivation).
+    """
+
+    stiffness: float = _f(1580.0, "N/m", "docs/device-facts.md §4 (skin.k: authors' skin model, normal and shear)",
+                          "translational stiffness")
+    contact_radius: float = _f(0.005, "m", "docs/device-facts.md §4 (skin.a: assumption of this project)",
+                               "radius a of the contact disc between tactor and fingerpad")
     torsional_stiffness: float = _f(
-        1.975e-3, "N·m/rad", "derived: 1.58 N/mm shear over a 5 mm radius contact disc, k a²/2 (assumed radius)",
+        1.975e-2, "N·m/rad", "docs/device-facts.md §4 (skin.kt, derived): k a²/2 = 1580 N/m × (5 mm)²/2",
         "torsional stiffness about z",
     )
     damping: float = _f(1.0, "N·s/m", "assumption: order of published fingerpad damping (1-2 N·s/m)", "translational damping",
                         "nonnegative")
-    torsional_damping: float = _f(1.25e-6, "N·m·s/rad", "derived: damping × a²/2 with a = 5 mm", "torsional damping",
-                                  "nonnegative")
+    torsional_damping: float = _f(1.25e-5, "N·m·s/rad", "derived: damping × a²/2 = 1.0 N·s/m × (5 mm)²/2",
+                                  "torsional damping", "nonnegative")
+    friction: float = _f(
+        2.0, "-", "assumption: tactor-skin friction coefficient (not measured for this tactor; order of skin on rubber)",
+        "friction coefficient μ between tactor and skin (contact = 'frictional')",
+    )
+    contact: str = _f("frictional", "-", "assumption of this project (docs/device-facts.md §4 skin.unilateral)",
+                      "tactor-skin contact: 'frictional' (sticks, slips on the limit surface) or 'bonded' (never slips)",
+                      rule="none")
+
+    def _check(self) -> None:
+        if self.contact not in ("frictional", "bonded"):
+            raise ModelError(f"Fingerpad.contact must be 'frictional' or 'bonded', got {self.contact!r}")
 
 
 _SECTIONS: dict[str, type] = {

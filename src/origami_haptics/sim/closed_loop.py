@@ -13,7 +13,7 @@ from origami_haptics._util.jit import jit as _jit
 from origami_haptics.control.pid import _ILIM, PIDGains, pid_step
 from origami_haptics.control.pipeline import PoseCommander
 from origami_haptics.sim.actuators import dac_current
-from origami_haptics.sim.plant import _PM, SimulatedPlant, plant_substeps
+from origami_haptics.sim.plant import _ANC, _FON, _PM, SimulatedPlant, jacobian_rate, pad_wrench, plant_substeps
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -23,8 +23,9 @@ __all__ = ["closed_loop", "ClosedLoopResult", "step_response", "tracking_respons
 
 @_jit
 def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, ratio, transc, drange, dbits,
-                 pose_log, meas_log, cur_log, motor_log):
+                 pose_log, meas_log, cur_log, motor_log, pad_log):
     n = targets.shape[0]
+    wpad = np.zeros(4)
     pst = np.zeros(13)
     meas = np.empty(4)
     cmd = np.empty(4)
@@ -43,13 +44,22 @@ def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, rat
             meas_log[k, i] = meas[i]
             cur_log[k, i] = cur[i]
             motor_log[k, i] = state[_PM + i]
+        if pp[_FON] != 0.0:
+            # the wrench the finger feels (a copy of the anchor: logging must not make the contact slip)
+            pad_wrench(pp, state[16:20].copy(), jacobian_rate(pp, fbp, gp, state), state[_ANC : _ANC + 3].copy(), wpad)
+            for i in range(4):
+                pad_log[k, i] = wpad[i]
+        else:
+            for i in range(4):
+                pad_log[k, i] = 0.0
     return n
 
 
 @dataclass(frozen=True)
 class ClosedLoopResult:
     """A closed-loop run: per control tick, time [s], motor-angle targets and encoder readings [rad], currents [A],
-    true motor angles [rad] and tactor poses [m, rad]."""
+    true motor angles [rad], tactor poses [m, rad] and the wrench the fingerpad receives (``fingerpad_wrench``,
+    (n, 4) [N, N, N, N·m], on the finger in the base frame; zero without a finger)."""
 
     t: np.ndarray
     target: np.ndarray
@@ -58,6 +68,7 @@ class ClosedLoopResult:
     motor: np.ndarray
     pose: np.ndarray
     completed: bool
+    fingerpad_wrench: np.ndarray | None = None
 
     def plot(self, pose_target: np.ndarray | None = None):  # noqa: ANN201 - matplotlib figure
         from origami_haptics.sim.plots import plot_closed_loop
@@ -88,7 +99,7 @@ def closed_loop(
     gains = gains or PIDGains.from_model(model)
     if abs(gains.rate - model.controller.rate) > 1e-9 * model.controller.rate:
         raise ValueError(f"gains.rate {gains.rate} Hz must match the plant's control rate {model.controller.rate} Hz")
-    logs = [np.full((n, 4), np.nan) for _ in range(4)]
+    logs = [np.full((n, 4), np.nan) for _ in range(5)]
     done = _closed_loop(
         plant.pp, plant.fbp, plant.gp, gains.packed(model), plant.state, plant.zero_angle, tg, ff,
         plant.substeps, plant.dt, model.encoder.counts_per_turn, model.gearhead.ratio,
@@ -97,7 +108,7 @@ def closed_loop(
     plant.faulted |= done < n
     t = np.arange(n) / model.controller.rate
     return ClosedLoopResult(t=t, target=tg, measured=logs[1], current=logs[2], motor=logs[3], pose=logs[0],
-                            completed=bool(done == n))
+                            completed=bool(done == n), fingerpad_wrench=logs[4])
 
 
 def tracking_response(model: "DeviceModel", poses: object, *, gains: PIDGains | None = None,

@@ -5,7 +5,9 @@ Coordinates are the gearhead output angles. Per leg, the motor side carries the 
 the motor torque through the gearhead (efficiency by power flow, :func:`actuators.gear_output_torque`) and the
 motor's dry and viscous friction reflected through the gear (N τ_c, N² b). The mechanism side carries the legs'
 inertia (J_leg / (dψ/dq)²) and the plate's mass and inertia mapped through dp/dψ (Jψᵀ M_plate Jψ), gravity on the
-plate and the fingerpad, a spring-damper in task space whose wrench reaches the legs as Jψᵀ w. With
+plate and the fingerpad, whose wrench reaches the legs as Jψᵀ w. The fingerpad is unilateral and friction-limited
+(:func:`pad_wrench`; assumptions in :class:`origami_haptics.model.params.Fingerpad`): it pushes but never pulls,
+and shear and torsion exist only under normal load, inside the soft-finger limit surface. With
 ``series_stiffness`` = 0 the two sides are one rigid body per leg; otherwise a spring-damper joins them (the
 origami's flexibility, which the paper blames for its resonance peaks).
 
@@ -33,7 +35,7 @@ from origami_haptics.sim.actuators import gear_output_torque
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps"]
+__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps", "pad_wrench", "HERTZ_TORQUE"]
 
 from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
@@ -41,11 +43,16 @@ from origami_haptics._util.jit import jit as _jit  # noqa: E402
 (_N, _ETA, _KT, _JROT, _TC, _BV, _MP, _IP, _JLEG, _KS, _CS, _G, _FON, _KF, _KFR, _CF, _CFR) = range(17)
 _REST = 17  # 4 entries: fingerpad rest pose (x, y, z, θ)
 _BL = 21  # backlash (total play at the gearhead output) [rad]
-_NPP = 22
+_MU = 22  # tactor-skin friction coefficient
+_RAD = 23  # contact radius a [m]
+_BOND = 24  # 1 = bonded pad (never slips), 0 = frictional
+_NPP = 25
 
-# state layout: ψ_motor (4), ω_motor (4), ψ_link (4), ω_link (4), pose (4), q (4)
-_PM, _WM, _PL, _WL, _POSE, _Q = 0, 4, 8, 12, 16, 20
-NSTATE = 24
+# state layout: ψ_motor (4), ω_motor (4), ψ_link (4), ω_link (4), pose (4), q (4), pad anchor (x, y, θ) (3)
+_PM, _WM, _PL, _WL, _POSE, _Q, _ANC = 0, 4, 8, 12, 16, 20, 24
+NSTATE = 27
+#: 3π/16: largest friction torque of a Hertzian contact disc per μ a F_n (docs/device-facts.md §4 soft.hertz)
+HERTZ_TORQUE = 3.0 * math.pi / 16.0
 
 
 def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, backlash: bool = False) -> np.ndarray:
@@ -70,7 +77,48 @@ def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, b
         pp[_FON] = 1.0
         pp[_KF], pp[_KFR], pp[_CF], pp[_CFR] = fp.stiffness, fp.torsional_stiffness, fp.damping, fp.torsional_damping
         pp[_REST : _REST + 4] = np.asarray(fingerpad_rest, dtype=float)
+        pp[_MU], pp[_RAD], pp[_BOND] = fp.friction, fp.contact_radius, 1.0 if fp.contact == "bonded" else 0.0
     return pp
+
+
+@_jit
+def pad_wrench(pp, pose, pdot, anchor, out) -> bool:
+    """Wrench ON the finger [N, N, N, N·m] from the fingerpad (model docs: :class:`model.params.Fingerpad`).
+
+    Unilateral normal force F_n = max(0, k δ + c δ̇), δ = z − z_rest the tactor's travel into the pad. Tangential
+    springs k (p − anchor) (+ damping) and k_θ (θ − anchor_θ) act only while F_n > 0 and, for a frictional pad,
+    stay inside the elliptical limit surface (|F_t|/(μ F_n))² + (M_z/M_max)² ≤ 1, M_max = (3π/16) μ a F_n; on the
+    boundary ``anchor`` slides (updated in place). Out of contact the anchor of a frictional pad follows the tactor
+    (a new touch-down sticks where it lands); a bonded pad's anchor stays at the rest pose. Returns True in
+    contact.
+    """
+    for i in range(4):
+        out[i] = 0.0
+    bonded = pp[_BOND] != 0.0
+    delta = pose[2] - pp[_REST + 2]
+    fn = pp[_KF] * delta + pp[_CF] * pdot[2]
+    if delta <= 0.0 or fn <= 0.0:
+        if not bonded:
+            anchor[0], anchor[1], anchor[2] = pose[0], pose[1], pose[3]
+        return False
+    out[2] = fn
+    fx = pp[_KF] * (pose[0] - anchor[0]) + pp[_CF] * pdot[0]
+    fy = pp[_KF] * (pose[1] - anchor[1]) + pp[_CF] * pdot[1]
+    mz = pp[_KFR] * K.wrap(pose[3] - anchor[2]) + pp[_CFR] * pdot[3]
+    if not bonded:
+        ft_max = pp[_MU] * fn
+        m_max = HERTZ_TORQUE * pp[_MU] * pp[_RAD] * fn
+        s2 = (fx * fx + fy * fy) / (ft_max * ft_max) + mz * mz / (m_max * m_max)
+        if s2 > 1.0:
+            # slip: scale onto the limit surface (same direction in (F_t, M_z)) and move the anchor so the springs
+            # carry exactly that; the work of the slip is dissipated (no energy is stored in a sliding contact)
+            sc = 1.0 / math.sqrt(s2)
+            fx, fy, mz = fx * sc, fy * sc, mz * sc
+            anchor[0] = pose[0] - fx / pp[_KF]
+            anchor[1] = pose[1] - fy / pp[_KF]
+            anchor[2] = pose[3] - mz / pp[_KFR]
+    out[0], out[1], out[3] = fx, fy, mz
+    return True
 
 
 @_jit
@@ -112,9 +160,10 @@ def _mechanism(pp, fbp, gp, st, Jpsi, Ml, tau_load, rate) -> bool:
         for i in range(4):
             for j in range(4):
                 pdot[i] += Jpsi[i, j] * st[_WL + j]
-        for i in range(3):
-            w[i] -= pp[_KF] * (pose[i] - pp[_REST + i]) + pp[_CF] * pdot[i]
-        w[3] -= pp[_KFR] * K.wrap(pose[3] - pp[_REST + 3]) + pp[_CFR] * pdot[3]
+        wf = np.empty(4)
+        pad_wrench(pp, pose, pdot, st[_ANC : _ANC + 3], wf)
+        for i in range(4):
+            w[i] -= wf[i]  # the pad pushes back on the tactor
     for j in range(4):
         s = 0.0
         for i in range(4):
@@ -212,6 +261,24 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
 
 
 @_jit
+def jacobian_rate(pp, fbp, gp, st) -> np.ndarray:
+    """Tactor velocity ṗ = (dp/dψ) ω_link [m/s, rad/s] at the state ``st`` (NaN if it cannot be assembled)."""
+    Jpsi = np.empty((4, 4))
+    Ml = np.empty((4, 4))
+    tau_load = np.empty(4)
+    rate = np.empty(4)
+    work = st.copy()
+    pdot = np.full(4, np.nan)
+    if not _mechanism(pp, fbp, gp, work, Jpsi, Ml, tau_load, rate):
+        return pdot
+    for i in range(4):
+        pdot[i] = 0.0
+        for j in range(4):
+            pdot[i] += Jpsi[i, j] * work[_WL + j]
+    return pdot
+
+
+@_jit
 def _energy(pp, fbp, gp, st) -> float:
     Jpsi = np.empty((4, 4))
     Ml = np.empty((4, 4))
@@ -233,9 +300,11 @@ def _energy(pp, fbp, gp, st) -> float:
     pose = work[_POSE : _POSE + 4]
     e += pp[_MP] * pp[_G] * pose[2]
     if pp[_FON] != 0.0:
-        for i in range(3):
-            e += 0.5 * pp[_KF] * (pose[i] - pp[_REST + i]) ** 2
-        e += 0.5 * pp[_KFR] * K.wrap(pose[3] - pp[_REST + 3]) ** 2
+        delta = pose[2] - pp[_REST + 2]
+        if delta > 0.0:  # only a compressed pad stores energy; its tangential springs hang on the anchor
+            e += 0.5 * pp[_KF] * delta * delta
+            e += 0.5 * pp[_KF] * ((pose[0] - work[_ANC]) ** 2 + (pose[1] - work[_ANC + 1]) ** 2)
+            e += 0.5 * pp[_KFR] * K.wrap(pose[3] - work[_ANC + 2]) ** 2
     return e
 
 
@@ -289,6 +358,8 @@ class SimulatedPlant:
         self.state[_PL : _PL + 4] = psi0
         self.state[_POSE : _POSE + 4] = p0
         self.state[_Q : _Q + 4] = q0
+        rest = p0 if fingerpad_rest is None else np.asarray(fingerpad_rest, dtype=float)
+        self.state[_ANC : _ANC + 3] = (rest[0], rest[1], rest[3])  # the pad's anchor starts at its rest pose
         # encoders are zeroed at the start pose (the authors' convention); zero_angle is what they read as 0
         self.zero_angle = psi0.copy()
         self.faulted = False
@@ -336,6 +407,16 @@ class SimulatedPlant:
     def pose(self) -> np.ndarray:
         """True tactor pose [m, rad] (what an ideal external tracker sees)."""
         return self.state[_POSE : _POSE + 4].copy()
+
+    def fingerpad_wrench(self) -> np.ndarray:
+        """Wrench the fingerpad receives now [N, N, N, N·m] (zero without a finger); does not move the anchor."""
+        out = np.zeros(4)
+        if self.pp[_FON] == 0.0:
+            return out
+        pose = self.state[_POSE : _POSE + 4].copy()
+        pdot = jacobian_rate(self.pp, self.fbp, self.gp, self.state)
+        pad_wrench(self.pp, pose, pdot, self.state[_ANC : _ANC + 3].copy(), out)
+        return out
 
     def energy(self) -> float:
         """Mechanical energy [J]: kinetic + series springs + fingerpad + gravity (for passivity checks)."""
