@@ -11,8 +11,16 @@ Gearhead efficiency η depends on the direction of power flow:
 * ``"backdriving"`` (the finger drives the motor): τ_out = N τ_motor / η -- losses help hold the load.
 
 A static hold does no work, so neither is exact; ``motoring`` is the default because it is the conservative
-choice both for the current a wrench needs and for the wrench a current limit allows.
+choice both for the current a wrench needs and for the wrench a current limit allows. The backdriving efficiency is
+an **assumption**: maxon states η = 0.68 for the motor driving the load only; using the same η backwards is this
+project's choice, not a data-sheet figure.
 The four-bar is treated as lossless: τ_q = τ_ψ dψ/dq (docs/device-facts.md §2).
+
+Dry friction (``friction=True``): the simulated plant applies the motor's dry friction τ_c (the no-load loss,
+:attr:`Motor.coulomb_friction`) reflected through the gear, N τ_c = 1.41 mN·m at the output, 23 % of the
+6.09 mN·m that 0.1 A gives. A device pushing into a sensor arrives there moving, so the friction opposes the push:
+a friction-aware current limit allows N η k_t i_max − N τ_c at the output (motoring). When backdriven the friction
+resists the load too (+ N τ_c). The torque ratings of the gearhead are output torques and do not change.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ __all__ = [
     "ForceCapability",
     "force_capability",
     "LIMIT_NAMES",
+    "friction_output_torque",
 ]
 
 PowerFlow = Literal["motoring", "backdriving"]
@@ -182,20 +191,32 @@ class ForceCapability:
         return d
 
 
-def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow = "motoring") -> np.ndarray:
+def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow = "motoring", *,
+                      friction: bool = False) -> np.ndarray:
     """Leg torque limits [N·m], shape (len(LIMIT_NAMES) + 1, ..., 4): each limit, then the combined one."""
-    return leg_torque_limits_from_rate(model, motor_angle_rate(model, q), power_flow)
+    return leg_torque_limits_from_rate(model, motor_angle_rate(model, q), power_flow, friction=friction)
 
 
-def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_flow: PowerFlow = "motoring") -> np.ndarray:
+def friction_output_torque(model: "DeviceModel") -> float:
+    """Dry friction of motor and gearhead at the gearhead output [N·m]: N τ_c, as the simulated plant applies it."""
+    return model.gearhead.ratio * model.motor.coulomb_friction
+
+
+def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_flow: PowerFlow = "motoring", *,
+                                friction: bool = False) -> np.ndarray:
     """:func:`leg_torque_limits` from the four-bar ratio dψ/dq (..., 4): τ_q,max = τ_ψ,max · |dψ/dq| where the
-    output torque limit τ_ψ,max is N η k_t i_max for a current limit and the gearhead's rating for a torque one."""
+    output torque limit τ_ψ,max is N η k_t i_max for a current limit and the gearhead's rating for a torque one.
+    With ``friction`` the current limits lose (motoring) or gain (backdriving) the dry friction N τ_c (module
+    docstring), never below zero."""
     rate = np.abs(rate)
     gear = _gear_factor(model, power_flow) * model.motor.torque_constant
+    fr = 0.0
+    if friction:
+        fr = friction_output_torque(model) * (-1.0 if power_flow == "motoring" else 1.0)
     out_limits = np.array(
         [
-            gear * model.amplifier.current_limit,
-            gear * model.motor.max_continuous_current,
+            max(gear * model.amplifier.current_limit + fr, 0.0),
+            max(gear * model.motor.max_continuous_current + fr, 0.0),
             model.gearhead.max_continuous_torque,
             model.gearhead.max_intermittent_torque,
         ]
@@ -206,7 +227,8 @@ def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_fl
 
 
 def force_capability(
-    model: "DeviceModel", pose: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
+    model: "DeviceModel", pose: object, *, power_flow: PowerFlow = "motoring", q: object | None = None,
+    friction: bool = False,
 ) -> ForceCapability:
     """Force and torque capability at one pose, within each actuator limit separately and combined.
 
@@ -219,10 +241,13 @@ def force_capability(
         (x, y, z, θ) [m, rad].
     power_flow : {"motoring", "backdriving"}
         Gearhead efficiency convention (module docstring).
+    friction : bool
+        Take the dry friction the plant applies off (motoring) the current limits: the friction-aware capability.
+        Default False: the frictionless figure.
     """
     pose = as_vectors(pose, "pose").reshape(4)
     pose, q, J = _setup(model, pose, q)
-    limits = leg_torque_limits(model, q, power_flow)  # (n_limits, 4)
+    limits = leg_torque_limits(model, q, power_flow, friction=friction)  # (n_limits, 4)
     n = limits.shape[0]
     a = J[:3, :].T  # a[k] = J[:3, k]: leg k's torque per unit force
     directional, torque, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
