@@ -24,11 +24,79 @@ from origami_haptics.mechanism.fourbar import fourbar_state
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["BandwidthProtocol", "PAPER_FREQUENCIES", "run_bandwidth", "PAPER_BANDWIDTH", "pd_poles"]
+__all__ = ["BandwidthProtocol", "PAPER_FREQUENCIES", "EXTENDED_FREQUENCIES", "run_bandwidth", "PAPER_BANDWIDTH",
+           "pd_poles", "LoopSettings", "authors_torque_to_current", "SensitivityStudy", "sensitivity_study",
+           "STUDY_FREQUENCIES"]
 
+#: Paper Section IV (paper.numbers holds the same values; a test keeps them equal).
 PAPER_FREQUENCIES = (0.1, 0.25, 0.5) + tuple(float(f) for f in range(1, 16))
+#: The paper's frequencies and more past 15 Hz, so a cut-off above the paper's range is measured, not assumed.
+EXTENDED_FREQUENCIES = PAPER_FREQUENCIES + (17.5, 20.0, 25.0, 30.0, 40.0, 50.0)
 #: Paper Section IV: all DoFs differ; the overall limit is z, −3 dB at 9 Hz.
 PAPER_BANDWIDTH = {"overall_cutoff_hz": 9.0, "limiting_dof": "z"}
+#: The −3 dB reference: the magnitude at the lowest frequency of the protocol (0.1 Hz in the paper's protocol).
+REFERENCE_LEVEL = "magnitude at the lowest measured frequency"
+
+
+def authors_torque_to_current(model: "DeviceModel") -> float:
+    """The authors' torque → current conversion 1/(57 k_t) [A/(N·m)]: rounded ratio, no gearhead efficiency
+    (docs/device-facts.md §3 tq.authors_eta). The project's is 1/(N η k_t), 1/0.685 times larger."""
+    return 1.0 / (57.0 * model.motor.torque_constant)
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """How the simulated loop runs in a bandwidth experiment.
+
+    ``conversion``: "project" (1/(N η k_t)) or "authors" (1/(57 k_t), :func:`authors_torque_to_current`).
+    ``derivative_cutoff_hz``: cut-off of the derivative low-pass [Hz]; None keeps the model's (an assumption,
+    100 Hz); 0 means no filter (raw backward difference: the velocity estimate of a program that does not filter,
+    which is what the authors' preset uses -- docs/device-facts.md records no velocity filter of theirs).
+    ``command_filter_hz``: a first-order low-pass on the commanded pose [Hz] (None: none), standing for any
+    smoothing between the command and the motor targets.
+    """
+
+    conversion: str = "project"
+    derivative_cutoff_hz: float | None = None
+    command_filter_hz: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.conversion not in ("project", "authors"):
+            raise ValueError(f"conversion must be 'project' or 'authors', got {self.conversion!r}")
+        for name in ("derivative_cutoff_hz", "command_filter_hz"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be None or a finite number >= 0 Hz, got {v!r}")
+        if self.command_filter_hz == 0:
+            raise ValueError("command_filter_hz must be > 0 Hz (None for no filter)")
+
+    @classmethod
+    def authors(cls) -> "LoopSettings":
+        """The authors' conversion and an unfiltered derivative."""
+        return cls(conversion="authors", derivative_cutoff_hz=0.0)
+
+    def loop_arguments(self, model: "DeviceModel") -> dict:
+        """Keyword arguments of :func:`closed_loop` (gains, torque_to_current, unfiltered_derivative)."""
+        kw: dict = {}
+        if self.conversion == "authors":
+            kw["torque_to_current"] = authors_torque_to_current(model)
+        if self.derivative_cutoff_hz == 0:
+            kw["unfiltered_derivative"] = True
+        elif self.derivative_cutoff_hz is not None:
+            kw["gains"] = PIDGains.from_model(model, derivative_cutoff=self.derivative_cutoff_hz)
+        return kw
+
+    def filter_command(self, poses: np.ndarray, rate: float) -> np.ndarray:
+        """The commanded poses through the command low-pass (exact discretisation of the pole), from rest."""
+        if self.command_filter_hz is None:
+            return poses
+        a = math.exp(-2 * math.pi * self.command_filter_hz / rate)
+        out = np.empty_like(poses)
+        y = poses[0].copy()
+        for k in range(poses.shape[0]):
+            y = a * y + (1 - a) * poses[k]
+            out[k] = y
+        return out
 
 
 @dataclass(frozen=True)
@@ -86,7 +154,9 @@ def pd_poles(model: "DeviceModel", gains: PIDGains | None = None) -> dict[str, f
 
     Characteristic equation J s² + Kd s + Kp = 0 (the torque command reaches the output as Kp e + Kd ė when the
     motor drives the load; the integral gain is negligible at these frequencies); returns J, ζ, ω_n and the
-    slow pole in Hz.
+    slow pole in Hz, and the −3 dB cut-offs of that linear loop without (``pd_cutoff_hz``) and with
+    (``pd_filtered_cutoff_hz``) the first-order derivative filter. Dry friction, the gearhead's braking efficiency,
+    the current limit and quantisation are not in these numbers; the simulation has them.
     """
     g = gains or PIDGains.from_model(model)
     J = model.gearhead.ratio**2 * model.motor.rotor_inertia
@@ -94,8 +164,19 @@ def pd_poles(model: "DeviceModel", gains: PIDGains | None = None) -> dict[str, f
     zeta = g.kd / (2 * math.sqrt(g.kp * J))
     disc = complex(zeta * zeta - 1) ** 0.5
     slow = abs((-zeta + disc.real) * wn) if zeta >= 1 else zeta * wn
+    w = 2 * math.pi * np.geomspace(0.1, 500.0, 20001)
+    s = 1j * w
+    wf = 2 * math.pi * g.derivative_cutoff
+    # derivative on the measurement: the closed loop is Kp / (J s² + D(s) s + Kp), D = Kd or Kd/(1 + s/ω_f)
+    plain = np.abs(g.kp / (J * s * s + g.kd * s + g.kp))
+    filt = np.abs(g.kp / (J * s * s + g.kd * s / (1 + s / wf) + g.kp))
+
+    def cut(mag: np.ndarray) -> float:
+        k = int(np.argmax(mag <= mag[0] / math.sqrt(2)))
+        return float(w[k] / (2 * math.pi))
+
     return {"reflected_inertia": J, "damping_ratio": zeta, "natural_hz": wn / (2 * math.pi),
-            "slow_pole_hz": slow / (2 * math.pi)}
+            "slow_pole_hz": slow / (2 * math.pi), "pd_cutoff_hz": cut(plain), "pd_filtered_cutoff_hz": cut(filt)}
 
 
 def _check_against_model(model: "DeviceModel", proto: BandwidthProtocol) -> None:
@@ -127,13 +208,20 @@ def run_bandwidth(
     gains: PIDGains | None = None,
     substeps: int = 4,
     progress: Callable[[int], None] | None = None,
+    settings: LoopSettings | None = None,
 ) -> BandwidthResult:
     """The paper's bandwidth protocol on the simulated device (PID at the model's loop rate, no finger).
 
     Each (DoF, sweep, frequency) runs from rest at the neutral pose: a settling part is discarded, the rest is
-    fitted. ``progress`` is called with 1 after each run.
+    fitted. ``progress`` is called with 1 after each run. ``settings`` chooses the torque → current conversion,
+    the derivative filter and a command filter (:class:`LoopSettings`); ``gains`` given here win over the
+    settings' derivative cut-off.
     """
     _check_against_model(model, protocol)
+    settings = settings or LoopSettings()
+    loop_kw = settings.loop_arguments(model)
+    if gains is not None:
+        loop_kw["gains"] = gains
     rate = model.controller.rate
     neutral = np.array(model.limits.neutral_pose)
     rng = np.random.default_rng(protocol.seed)
@@ -147,12 +235,12 @@ def run_bandwidth(
                 t = np.arange(n) / rate
                 poses = np.tile(neutral, (n, 1))
                 poses[:, d] += protocol.amplitudes[d] * np.sin(2 * math.pi * f * t)
-                sol = solve_ik(model, poses)
+                sol = solve_ik(model, settings.filter_command(poses, rate))
                 psi, _, ok = fourbar_state(model, sol.q)
                 if not (sol.reachable.all() and ok.all()):
                     raise ValueError(f"the {f:g} Hz command on {'xyzθ'[d]} leaves the workspace")
                 plant = SimulatedPlant(model, neutral, substeps=substeps)
-                run = closed_loop(model, plant, psi, gains=gains)
+                run = closed_loop(model, plant, psi, **loop_kw)
                 if not run.completed:
                     raise RuntimeError(f"the simulated mechanism jammed at {f:g} Hz on {'xyzθ'[d]}")
                 measured = run.pose.copy()
@@ -175,3 +263,116 @@ def run_bandwidth(
                 if progress is not None:
                     progress(1)
     return frequency_response(np.concatenate(ts), np.vstack(cmds), np.vstack(meas), segs)
+
+
+# ----------------------------------------------------------------------------------------------- sensitivity
+
+#: Frequencies of the sensitivity study [Hz]: dense around the paper's 9 Hz and past the model's cut-off.
+STUDY_FREQUENCIES = (0.5, 2.0, 4.0, 6.0, 8.0, 9.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 23.0, 26.0, 30.0, 35.0, 40.0)
+
+
+@dataclass(frozen=True)
+class SensitivityStudy:
+    """What moves the simulated z cut-off: one row per variant of the loop or the model.
+
+    ``rows``: dicts with ``group``, ``variant``, ``cutoff_hz`` (None above the range), ``peak_db`` (largest
+    magnitude over the range, > 0 = a resonance peak), ``magnitude_db`` (per frequency). ``reference`` says what
+    the −3 dB is measured from.
+    """
+
+    dof: str
+    frequencies: tuple[float, ...]
+    rows: tuple[dict, ...]
+    baseline_cutoff_hz: float
+    paper_cutoff_hz: float
+    reference: str
+
+    def to_dict(self) -> dict:
+        return {"dof": self.dof, "frequencies_hz": list(self.frequencies), "rows": [dict(r) for r in self.rows],
+                "baseline_cutoff_hz": self.baseline_cutoff_hz, "paper_cutoff_hz": self.paper_cutoff_hz,
+                "reference": self.reference, "reaches_paper": [r["variant"] for r in self.rows
+                                                              if r["cutoff_hz"] is not None and r["cutoff_hz"] <= 10.0]}
+
+    def table(self) -> str:
+        """The rows as aligned text (Hz, dB)."""
+        lines = [f"{'group':<18}{'variant':<34}{'cut-off [Hz]':>13}{'peak [dB]':>11}"]
+        for r in self.rows:
+            c = "> %g" % self.frequencies[-1] if r["cutoff_hz"] is None else f"{r['cutoff_hz']:.2f}"
+            lines.append(f"{r['group']:<18}{r['variant']:<34}{c:>13}{r['peak_db']:>11.2f}")
+        return "\n".join(lines)
+
+    def plot(self):  # noqa: ANN201 - matplotlib figure
+        from origami_haptics.experiments.plots import plot_sensitivity
+
+        return plot_sensitivity(self)
+
+
+def _variants(model: "DeviceModel", amplitude: float) -> list[tuple[str, str, "DeviceModel", LoopSettings, float, float | None, int]]:
+    """(group, label, model, settings, z amplitude [m], tracker rate [Hz], substeps) of the study."""
+    import dataclasses
+
+    base = LoopSettings()
+
+    def with_friction(k: float) -> "DeviceModel":
+        return dataclasses.replace(model, motor=dataclasses.replace(model.motor, coulomb_friction=k * model.motor.coulomb_friction))
+
+    def with_series(ks: float) -> "DeviceModel":
+        return dataclasses.replace(model, mechanism=dataclasses.replace(model.mechanism, series_stiffness=ks,
+                                                                         series_damping=1e-4))
+
+    v = [("baseline", "project defaults", model, base, amplitude, None, 4),
+         ("conversion", "authors' 1/(57 k_t), raw derivative", model, LoopSettings.authors(), amplitude, None, 4),
+         ("conversion", "authors' 1/(57 k_t), 100 Hz filter", model, LoopSettings(conversion="authors"), amplitude, None, 4)]
+    v += [("dry friction", f"× {k:g}", with_friction(k), base, amplitude, None, 4) for k in (2.0, 3.0)]
+    v += [("derivative filter", "none (raw difference)", model, LoopSettings(derivative_cutoff_hz=0.0), amplitude, None, 4)]
+    v += [("derivative filter", f"{f:g} Hz", model, LoopSettings(derivative_cutoff_hz=f), amplitude, None, 4) for f in (30.0, 50.0, 300.0)]
+    v += [("command filter", f"{f:g} Hz", model, LoopSettings(command_filter_hz=f), amplitude, None, 4) for f in (30.0, 15.0, 10.0)]
+    for ks, sub in ((0.5, 6), (0.05, 4), (0.01, 4)):
+        v.append(("series compliance", f"{ks:g} N·m/rad per leg", with_series(ks), base, amplitude, None, sub))
+    v += [("tracker rate", f"{r:g} Hz", model, base, amplitude, r, 4) for r in (200.0, 100.0)]
+    v += [("amplitude", f"{a * 1e3:g} mm", model, base, a, None, 4) for a in (0.0005, 0.001, 0.003)]
+    v += [("combined", "authors' conversion, friction × 3", with_friction(3.0), LoopSettings.authors(), amplitude, None, 4),
+          ("combined", "friction × 3, 30 Hz command filter", with_friction(3.0), LoopSettings(command_filter_hz=30.0),
+           amplitude, None, 4),
+          ("combined", "friction × 2, 15 Hz command filter", with_friction(2.0), LoopSettings(command_filter_hz=15.0),
+           amplitude, None, 4)]
+    return v
+
+
+def sensitivity_study(
+    model: "DeviceModel", *, frequencies: tuple[float, ...] = STUDY_FREQUENCIES, amplitude: float = 0.002,
+    groups: tuple[str, ...] | None = None, progress: Callable[[int], None] | None = None,
+) -> SensitivityStudy:
+    """Cut-off of z (the paper's limiting DoF) for each variant: torque → current conversion, dry friction × 1..3,
+    derivative filter, command filter, series compliance, tracker rate and amplitude (one sweep, no tracker
+    noise, from rest at the neutral pose). None of these is tuned into the default model; the study shows which
+    of them would move the cut-off to the paper's 9 Hz. ``groups`` restricts the study (e.g. for tests);
+    ``progress`` is called with 1 per frequency run.
+    """
+    from origami_haptics.experiments.frequency import cutoff_frequency
+
+    rows = []
+    base_cut = math.nan
+    for group, label, m, settings, amp, tracker, sub in _variants(model, amplitude):
+        if groups is not None and group not in groups and group != "baseline":
+            continue
+        proto = BandwidthProtocol(frequencies=tuple(frequencies), dofs=(2,), sweeps=1,
+                                  amplitudes=(0.002, 0.002, amp, math.radians(14)), tracker_rate=tracker,
+                                  tracker_noise=(0.0, 0.0))
+        res = run_bandwidth(m, proto, substeps=sub, progress=progress, settings=settings)
+        mag = res.magnitude_db[2]
+        c = cutoff_frequency(res.frequencies, mag)
+        if group == "baseline":
+            base_cut = c
+        rows.append({"group": group, "variant": label, "cutoff_hz": c if math.isfinite(c) else None,
+                     "peak_db": float(np.nanmax(mag - mag[0])), "magnitude_db": [float(x) for x in mag]})
+    return SensitivityStudy("z", tuple(float(f) for f in frequencies), tuple(rows), float(base_cut),
+                            PAPER_BANDWIDTH["overall_cutoff_hz"], REFERENCE_LEVEL)
+
+
+def study_runs(frequencies: tuple[float, ...] = STUDY_FREQUENCIES, groups: tuple[str, ...] | None = None) -> int:
+    """Number of frequency runs of :func:`sensitivity_study` (the length of its progress bar)."""
+    from origami_haptics.model.params import default_model
+
+    n = sum(1 for g, *_ in _variants(default_model(), 0.002) if groups is None or g in groups or g == "baseline")
+    return n * len(frequencies)

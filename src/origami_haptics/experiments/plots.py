@@ -42,3 +42,38 @@ def plot_bode(result: Any, paper_cutoff_hz: float | None = 9.0) -> _fig.Figure:
     am.set_title(f"bandwidth on the simulated device: overall {result.overall_cutoff_hz:.1f} Hz ({result.limiting_dof})")
     fig.tight_layout()
     return fig
+
+
+def plot_sensitivity(study: Any) -> _fig.Figure:
+    """The sensitivity study: z cut-off per variant (bars, paper's 9 Hz and the baseline marked) and the
+    magnitude curves per group."""
+    rows = list(study.rows)
+    fig, (ab, am) = _fig.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.1, 1]})
+    top = study.frequencies[-1]
+    vals = [r["cutoff_hz"] if r["cutoff_hz"] is not None else top for r in rows]
+    labels = [f"{r['group']}: {r['variant']}" for r in rows]
+    colours = ["tab:green" if r["cutoff_hz"] is not None and r["cutoff_hz"] <= 10 else "tab:blue" for r in rows]
+    y = np.arange(len(rows))
+    ab.barh(y, vals, color=colours)
+    ab.set_yticks(y, labels, fontsize=7)
+    ab.invert_yaxis()
+    ab.axvline(study.paper_cutoff_hz, color="black", ls="-.", lw=1, label=f"paper {study.paper_cutoff_hz:g} Hz")
+    if math.isfinite(study.baseline_cutoff_hz):
+        ab.axvline(study.baseline_cutoff_hz, color="tab:red", ls=":", lw=1, label=f"baseline {study.baseline_cutoff_hz:.1f} Hz")
+    ab.set_xlabel(f"−3 dB cut-off of {study.dof} [Hz] (reference: {study.reference})")
+    ab.legend(fontsize=8)
+    ab.grid(axis="x", alpha=0.3)
+    f = np.array(study.frequencies)
+    for r in rows:
+        mag = np.array(r["magnitude_db"])
+        am.semilogx(f, mag - mag[0], lw=1.8 if r["group"] == "baseline" else 0.9,
+                    color="black" if r["group"] == "baseline" else None, label=f"{r['group']}: {r['variant']}")
+    am.axhline(-3, color="grey", ls="--", lw=1)
+    am.axvline(study.paper_cutoff_hz, color="black", ls="-.", lw=1)
+    am.set_xlabel("frequency [Hz]")
+    am.set_ylabel("magnitude re. lowest frequency [dB]")
+    am.grid(True, which="both", alpha=0.3)
+    am.legend(fontsize=5.5, ncol=1, loc="lower left")
+    fig.suptitle("bandwidth sensitivity on the simulated device (z, one sweep, no tracker noise)", fontsize=10)
+    fig.tight_layout()
+    return fig

@@ -10,7 +10,7 @@ import numpy as np
 
 from origami_haptics._util.checks import as_vectors
 from origami_haptics._util.jit import jit as _jit
-from origami_haptics.control.pid import _ILIM, PIDGains, pid_step
+from origami_haptics.control.pid import _A, _ILIM, _TORQUE_TO_CURRENT, PIDGains, pid_step
 from origami_haptics.control.pipeline import PoseCommander
 from origami_haptics.sim.actuators import dac_current
 from origami_haptics.sim.plant import _ANC, _FON, _PM, SimulatedPlant, jacobian_rate, pad_wrench, plant_substeps
@@ -83,6 +83,8 @@ def closed_loop(
     *,
     gains: PIDGains | None = None,
     feedforward: np.ndarray | None = None,
+    torque_to_current: float | None = None,
+    unfiltered_derivative: bool = False,
 ) -> ClosedLoopResult:
     """Run PID + plant for ``len(motor_targets)`` control ticks (compiled loop) and return the logs.
 
@@ -92,6 +94,12 @@ def closed_loop(
         Motor-angle targets per tick [rad].
     feedforward : numpy.ndarray, shape (n, 4), optional
         Feed-forward currents [A] (e.g. Jᵀ-mapped wrench).
+    torque_to_current : float, optional
+        Override of the PID's torque → current factor [A/(N·m)]; default the project's 1/(N η k_t). The authors'
+        program uses 1/(57 k_t) (docs/device-facts.md §3 tq.authors_eta), see
+        :func:`origami_haptics.experiments.bandwidth.authors_torque_to_current`.
+    unfiltered_derivative : bool
+        Use the raw backward difference of the measured angle as the derivative (no low-pass).
     """
     tg = np.ascontiguousarray(as_vectors(motor_targets, "motor_targets").reshape(-1, 4))
     n = tg.shape[0]
@@ -100,8 +108,15 @@ def closed_loop(
     if abs(gains.rate - model.controller.rate) > 1e-9 * model.controller.rate:
         raise ValueError(f"gains.rate {gains.rate} Hz must match the plant's control rate {model.controller.rate} Hz")
     logs = [np.full((n, 4), np.nan) for _ in range(5)]
+    par = gains.packed(model)
+    if torque_to_current is not None:
+        if not (math.isfinite(torque_to_current) and torque_to_current > 0):
+            raise ValueError(f"torque_to_current must be a finite number > 0 A/(N·m), got {torque_to_current!r}")
+        par[_TORQUE_TO_CURRENT] = torque_to_current
+    if unfiltered_derivative:
+        par[_A] = 0.0
     done = _closed_loop(
-        plant.pp, plant.fbp, plant.gp, gains.packed(model), plant.state, plant.zero_angle, tg, ff,
+        plant.pp, plant.fbp, plant.gp, par, plant.state, plant.zero_angle, tg, ff,
         plant.substeps, plant.dt, model.encoder.counts_per_turn, model.gearhead.ratio,
         model.amplifier.transconductance, model.daq.dac_range, model.daq.dac_bits, *logs,
     )
