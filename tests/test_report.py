@@ -14,7 +14,15 @@ def test_reproduce_writes_every_number(tmp_path, capsys):
     for row in data["kinematics"]:
         assert row["max_q_error_deg"] < 1e-5 and row["fk_round_trip_error_m"] < 1e-12
         assert row["fk_real_solutions"] >= 1
-    tables = [v for k, v in data["forces"].items() if k not in ("note", "current_limit_A")]
+    meta = ("note", "current_limit_A", "friction_output_torque_mNm", "backdrive_efficiency")
+    tables = {k: v for k, v in data["forces"].items() if k not in meta}
+    assert any("friction-aware" in k for k in tables) and any("frictionless" in k for k in tables)
+    assert "assumption" in data["forces"]["backdrive_efficiency"]
+    for k, table in tables.items():
+        if "friction-aware" in k:  # the plant's dry friction comes off: every figure below the frictionless one
+            free = tables[k.replace("friction-aware", "frictionless")]
+            assert all(table[d]["model"] < free[d]["model"] for d in ("+x", "+y", "+z"))
+    tables = list(tables.values())
     assert tables
     for table in tables:
         assert set(table) == {"+x", "-x", "+y", "-y", "+z", "theta+", "theta-"}
@@ -37,12 +45,38 @@ def test_reproduce_writes_every_number(tmp_path, capsys):
     # the flat list: every number the paper also has, each finite, with the paper's value, difference and a reason
     rows = data["comparisons"]
     sections = {r["section"] for r in rows}
-    assert {"Table I", "Table II", "Fig. 5 workspace", "Fig. 4 bandwidth"} <= sections
+    assert {"Table I", "Table II", "Fig. 5 workspace", "Fig. 4 bandwidth", "Fig. 6", "Fig. 7"} <= sections
+    assert all(r["unit"] for r in rows if r["section"] == "Table I")  # Table I's unit column is filled
+    t2 = [r["quantity"] for r in rows if r["section"] == "Table II"]
+    assert any(q.startswith("max torque θ+") for q in t2) and not any("force theta" in q for q in t2)
+    # Figs. 6 and 7: phases with desired vs achieved and a reason for every gap
+    for name in ("surface", "pick"):
+        comp = data["demo_comparisons"][name]
+        assert comp["phases"]
+        for ph in comp["phases"]:
+            ratio = ph["achieved_over_desired"]
+            if ratio is not None and abs(ratio - 1) > 0.05:
+                assert ph["reasons"], ph
+    assert data["demo_comparisons"]["surface"]["signs"]["torsion_Mz_desired"][:2] in ([1, -1], [-1, 1])
+    for name in ("surface", "pick"):
+        assert "measured while" in data["demos"][name]["render_timing"]
+    b = data["bandwidth"]
+    assert b["highest_frequency_hz"] > 15 and b["reference_level"]
+    assert all(v is not None for v in b["cutoff_hz"].values())  # the extended range measures every cut-off
+    assert data["bandwidth_sensitivity"]["rows"]
     for r in rows:
         assert math.isfinite(r["model"]) and math.isfinite(r["paper"])
         assert math.isclose(r["difference"], r["model"] - r["paper"], abs_tol=1e-12)
         assert r["explanation"]
     page = (tmp_path / "report.html").read_text()
+    table1 = page[page.index("<h2>Table I</h2>"):]
+    table1 = table1[: table1.index("<h2>", 5)]
+    assert "e-1" not in table1  # no float noise (−1.78e-15) in the difference column
+    from origami_haptics.paper.html import _diff
+
+    assert _diff(57.385, 57.385 + 1e-14) == "0" and _diff(1.25, 1.0) == "+0.25"
+    assert any(f.endswith("force_maps_neutral.png") for f in data["figures"])
+    assert all(f.startswith("/") for f in data["figures"])
     assert page.count("data:image/png;base64,") >= 5
     assert "http://" not in page and "https://" not in page  # opens offline: nothing fetched
     assert (tmp_path / "report.txt").read_text().startswith("origami-haptics reproduction")

@@ -291,7 +291,7 @@ class SensitivityStudy:
         return {"dof": self.dof, "frequencies_hz": list(self.frequencies), "rows": [dict(r) for r in self.rows],
                 "baseline_cutoff_hz": self.baseline_cutoff_hz, "paper_cutoff_hz": self.paper_cutoff_hz,
                 "reference": self.reference, "reaches_paper": [r["variant"] for r in self.rows
-                                                              if r["cutoff_hz"] is not None and r["cutoff_hz"] <= 10.0]}
+                                                              if r["cutoff_hz"] is not None and abs(r["cutoff_hz"] - self.paper_cutoff_hz) <= 1.0]}
 
     def table(self) -> str:
         """The rows as aligned text (Hz, dB)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -53,50 +54,93 @@ def _rot_y(a: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def plot_snapshots(result: Any) -> _fig.Figure:
-    """The scene at the marked instants, in side view: grounded objects, a dynamic block where it was at that
-    instant (the pick demo: front view x–z, where its turn in the grasp shows), the fingertip and its proxy."""
+def _thumb_positions(result: Any) -> np.ndarray | None:
+    """The thumb's centre per tick for the pick demo (the script's, held outside the block's −y face, where its
+    god-object proxy sits), or None for other demos."""
+    if result.block_pose is None or result.name != "pick":
+        return None
+    from origami_haptics.experiments.demos import pick_script
+
+    rate = 1.0 / float(result.t[1] - result.t[0])
+    _, _, thumb, _, _ = pick_script(rate)
+    thumb = thumb[: result.t.size].copy()
+    block = result.scene.objects[-1]
+    face = result.block_pose[:, 1] - float(block.half_extents[1]) - result.radius
+    thumb[:, 1] = np.minimum(thumb[:, 1], face)
+    return thumb
+
+
+def _draw_scene(ax: Any, result: Any, k: int, axes: tuple[int, int], objs: list, block: Any, thumb: np.ndarray | None,
+                pts: list) -> None:
     from origami_haptics.haptics.rendering import Box, Plane
 
+    for o in objs:
+        if isinstance(o, Box):
+            poly = _outline(np.array(o.centre), o.R, np.array(o.half_extents), axes) * 1e3
+            ax.add_patch(Polygon(poly, color="tab:blue", alpha=0.5))
+            pts.append(poly)
+        elif isinstance(o, Plane):
+            ax.axhline(float(np.dot(o.point, o.normal)) * 1e3, color="0.4", lw=1.5)
+    if block is not None:
+        c, phi = result.block_pose[k, :3], result.block_pose[k, 3]
+        poly = _outline(c, _rot_y(phi), np.array(block.half_extents), axes) * 1e3
+        ax.add_patch(Polygon(poly, color="tab:green", alpha=0.6))
+        pts.append(poly)
+    r = result.radius * 1e3
+    p = result.proxy[k, list(axes)] * 1e3
+    f = result.finger[k, list(axes)] * 1e3
+    # the finger is drawn where the user sees it (the god-object proxy, on the surface); the tracked position,
+    # which sinks into the virtual object by the rendered depth, is the thin dashed circle
+    ax.add_patch(Circle(tuple(p), r, color="tab:orange", alpha=0.85, lw=0))
+    ax.add_patch(Circle(tuple(f), r, fill=False, color="black", ls="--", lw=0.8))
+    if thumb is not None:
+        ax.add_patch(Circle(tuple(thumb[k, list(axes)] * 1e3), r, color="tab:purple", alpha=0.85, lw=0))
+
+
+def plot_snapshots(result: Any) -> _fig.Figure:
+    """The scene at the marked instants. Surface demo: side view y–z. Pick demo: two rows, front view x–z (the
+    block's turn in the grasp shows) and side view y–z (index finger on +y, thumb on −y, both outside the block).
+    The fingertips are drawn at their god-object proxies (solid); the tracked fingertip is dashed."""
     dynamic = result.block_pose is not None
-    axes = (0, 2) if dynamic else (1, 2)  # x–z for the turning block, y–z for sliding along y
+    views = [(0, 2), (1, 2)] if dynamic else [(1, 2)]
     names = "xyz"
     m = len(result.snapshots)
-    fig, axs = _fig.subplots(1, m, figsize=(2.4 * m, 2.8), sharey=True)
+    ncol = min(m, 5)
+    nrow_per_view = int(math.ceil(m / ncol))
+    nrows = nrow_per_view * len(views)
+    fig, axs = _fig.subplots(nrows, ncol, figsize=(3.4 * ncol, 3.3 * nrows), squeeze=False)
     objs = list(result.scene.objects)
     block = objs.pop() if dynamic else None  # the world's scene lists the bodies after the grounded objects
-    pts = [result.finger[:, list(axes)] * 1e3]
-    for ax, (ts, label) in zip(np.atleast_1d(axs), result.snapshots):
-        k = int(np.argmin(np.abs(result.t - ts)))
-        for o in objs:
-            if isinstance(o, Box):
-                poly = _outline(np.array(o.centre), o.R, np.array(o.half_extents), axes) * 1e3
-                ax.add_patch(Polygon(poly, color="tab:blue", alpha=0.5))
-                pts.append(poly)
-            elif isinstance(o, Plane):
-                ax.axhline(float(np.dot(o.point, o.normal)) * 1e3, color="0.4", lw=1.5)
-        if block is not None:
-            c, phi = result.block_pose[k, :3], result.block_pose[k, 3]
-            poly = _outline(c, _rot_y(phi), np.array(block.half_extents), axes) * 1e3
-            ax.add_patch(Polygon(poly, color="tab:green", alpha=0.6))
-            pts.append(poly)
-        f = result.finger[k, list(axes)] * 1e3
-        p = result.proxy[k, list(axes)] * 1e3
-        ax.add_patch(Circle(tuple(f), result.radius * 1e3, fill=False, color="tab:orange", lw=1.5))
-        ax.add_patch(Circle(tuple(p), result.radius * 1e3, fill=False, color="black", ls="--", lw=1))
-        ax.set_aspect("equal")
-        ax.set_title(f"{ts:.1f} s: {label}", fontsize=8)
-        ax.set_xlabel(f"{names[axes[0]]} [mm]")
-    allp = np.vstack(pts)
-    r = result.radius * 1e3
-    lo, hi = allp.min(axis=0) - r - 2, allp.max(axis=0) + r + 2
-    lo[1] = max(lo[1], -10.0)  # the ground, not the depth of a grounded block far below
-    for ax in np.atleast_1d(axs):
-        ax.set_xlim(max(lo[0], -40.0), min(hi[0], 40.0))
-        ax.set_ylim(lo[1], hi[1])
-    np.atleast_1d(axs)[0].set_ylabel(f"{names[axes[1]]} [mm]")
-    what = "block (green), index finger on its +y face (orange)" if dynamic else "index finger (orange)"
-    fig.suptitle(f"{what} and god-object proxy (dashed)", fontsize=9)
+    thumb = _thumb_positions(result)
+    for v, axes in enumerate(views):
+        pts = [result.proxy[:, list(axes)] * 1e3]
+        if thumb is not None and axes[0] == 1:
+            pts.append(thumb[:, list(axes)] * 1e3)
+        used = []
+        for n, (ts, label) in enumerate(result.snapshots):
+            ax = axs[v * nrow_per_view + n // ncol, n % ncol]
+            k = int(np.argmin(np.abs(result.t - ts)))
+            _draw_scene(ax, result, k, axes, objs, block, thumb if axes[0] == 1 else None, pts)
+            ax.set_aspect("equal")
+            ax.set_title(f"{ts:.1f} s: {label}", fontsize=9)
+            ax.set_xlabel(f"{names[axes[0]]} [mm]", fontsize=8)
+            ax.set_ylabel(f"{names[axes[1]]} [mm]", fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.locator_params(nbins=4)
+            used.append(ax)
+        allp = np.vstack(pts)
+        r = result.radius * 1e3
+        lo, hi = allp.min(axis=0) - r - 2, allp.max(axis=0) + r + 2
+        lo[1] = max(lo[1], -10.0)  # the ground, not the depth of a grounded block far below
+        for ax in used:
+            ax.set_xlim(max(lo[0], -60.0), min(hi[0], 60.0))
+            ax.set_ylim(lo[1], hi[1])
+    for n in range(m, nrow_per_view * ncol):
+        for v in range(len(views)):
+            axs[v * nrow_per_view + n // ncol, n % ncol].set_visible(False)
+    what = ("block (green); index finger (orange, on +y) and thumb (purple, on −y) at their proxies; top row front "
+            "view x–z, bottom row side view y–z" if dynamic else "index finger (orange) at its proxy")
+    fig.suptitle(f"{what}; tracked fingertip dashed", fontsize=9)
     fig.tight_layout()
     return fig
 

@@ -15,20 +15,32 @@ table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 3px 8px; text-align: right; }
 th { background: #f0f0f0; } td.l { text-align: left; }
 img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
+img.wide { width: 100%; }
 .why { color: #555; font-size: 0.85em; text-align: left; }
 """
 
 
-def _img(path: str) -> str:
+def _img(path: str, wide: bool = False) -> str:
     p = Path(path)
     if not p.exists():
         return ""
     data = base64.b64encode(p.read_bytes()).decode("ascii")
-    return f'<img alt="{html.escape(p.name)}" src="data:image/png;base64,{data}">'
+    cls = ' class="wide"' if wide else ""
+    return f'<img{cls} alt="{html.escape(p.name)}" src="data:image/png;base64,{data}">'
 
 
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
+
+
+def _diff(model: float, paper: float) -> str:
+    """model − paper to the significance the two numbers carry: zero when they agree to 1e-9 relative (no float
+    noise like −1.78e-15), otherwise 3 significant digits but never finer than the inputs' own resolution."""
+    d = model - paper
+    scale = max(abs(model), abs(paper), 1e-300)
+    if abs(d) <= 1e-9 * scale:
+        return "0"
+    return f"{d:+.3g}"
 
 
 def write_html(rep: Any, path: Path) -> Path:
@@ -42,13 +54,13 @@ def write_html(rep: Any, path: Path) -> Path:
     for row in rep.comparisons():
         sections.setdefault(row["section"], []).append(row)
     figs = {"Fig. 5 workspace": [f for f in rep.figures if "/workspace/" in f or "\\workspace\\" in f],
-            "Fig. 4 bandwidth": [f for f in rep.figures if "bode" in f]}
+            "Fig. 4 bandwidth": [f for f in rep.figures if "bode" in f or "sensitivity" in f]}
     for name, rows in sections.items():
         parts.append(f"<h2>{e(name)}</h2><table><tr><th class='l'>quantity</th><th>model</th><th>paper</th>"
                      "<th>difference</th><th>unit</th><th class='l'>what explains it</th></tr>")
         for r in rows:
             parts.append(f"<tr><td class='l'>{e(r['quantity'])}</td><td>{_fmt(r['model'])}</td><td>{_fmt(r['paper'])}</td>"
-                         f"<td>{r['difference']:+.3g}</td><td>{e(r['unit'])}</td><td class='why'>{e(r['explanation'])}</td></tr>")
+                         f"<td>{_diff(r['model'], r['paper'])}</td><td>{e(r['unit'])}</td><td class='why'>{e(r['explanation'])}</td></tr>")
         parts.append("</table>")
         for f in figs.get(name, []):
             parts.append(_img(f))
@@ -64,9 +76,20 @@ def write_html(rep: Any, path: Path) -> Path:
                      f"first contact here at {d['first_contact_s']:.2f} s. Peak desired / achieved: "
                      + ", ".join(f"{e(k)} {d['peak_desired'][k]:.2f} / {d['peak_achieved'][k]:.2f}" for k in d["peak_desired"])
                      + "</p>")
+        comp = getattr(rep, "demo_comparisons", {}).get(name)
+        if comp:
+            parts.append(f"<h3>{e(comp['figure'])}: desired vs achieved per phase</h3><table><tr><th class='l'>phase</th>"
+                         "<th class='l'>component</th><th>desired peak</th><th>achieved peak</th><th>achieved/desired</th>"
+                         "<th>unit</th><th class='l'>reasons for the gap</th></tr>")
+            for r in comp["phases"]:
+                ratio = "—" if r["achieved_over_desired"] is None else f"{r['achieved_over_desired']:.2f}"
+                parts.append(f"<tr><td class='l'>{e(r['phase'])}</td><td class='l'>{e(r['component'])}</td>"
+                             f"<td>{r['desired_peak']:.3g}</td><td>{r['achieved_peak']:.3g}</td><td>{ratio}</td>"
+                             f"<td>{e(r['unit'])}</td><td class='why'>{e('; '.join(r['reasons']))}</td></tr>")
+            parts.append("</table>")
         for f in rep.figures:
             if f"demo_{name}" in f:
-                parts.append(_img(f))
+                parts.append(_img(f, wide="snapshots" in f))
     parts.append("</body></html>")
     path.write_text("\n".join(parts), encoding="utf-8")
     return path

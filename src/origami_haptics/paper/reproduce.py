@@ -21,19 +21,15 @@ from origami_haptics.mechanism import kinematics as kin
 from origami_haptics.model.params import DeviceModel
 from origami_haptics.mechanism.statics import force_capability
 from origami_haptics.mechanism.fourbar import motor_angle_rate, motor_angles
+from origami_haptics.mechanism.statics import friction_output_torque
+from origami_haptics.paper.numbers import BANDWIDTH, TABLE_I, TABLE_II
 
 __all__ = ["Reproduction", "reproduce", "PAPER_FORCES", "PENDING"]
 
-#: Paper Table II: measured maximum forces, mean and standard deviation of 4 repetitions (ATI Nano-17).
-PAPER_FORCES = {
-    "+x": (1.05, 0.09, "N"),
-    "-x": (1.06, 0.05, "N"),
-    "+y": (1.25, 0.08, "N"),
-    "-y": (1.61, 0.08, "N"),
-    "+z": (1.39, 0.13, "N"),
-    "theta+": (5.6, 1.4, "N·mm"),
-    "theta-": (-8.2, 0.8, "N·mm"),
-}
+#: Paper Table II (kept under this name for the callers; the values live in paper/numbers.py).
+PAPER_FORCES = TABLE_II
+_ROW_NAME = {"+x": "max force +x", "-x": "max force −x", "+y": "max force +y", "-y": "max force −y",
+             "+z": "max force +z", "theta+": "max torque θ+", "theta-": "max torque θ−"}
 
 #: Sections of the paper not yet regenerated, with the issue that adds each.
 PENDING: dict[str, str] = {}
@@ -58,6 +54,8 @@ class Reproduction:
     workspace: dict[str, Any] = field(default_factory=dict)
     bandwidth: dict[str, Any] = field(default_factory=dict)
     demos: dict[str, Any] = field(default_factory=dict)
+    demo_comparisons: dict[str, Any] = field(default_factory=dict)
+    sensitivity: dict[str, Any] = field(default_factory=dict)
     figures: list[str] = field(default_factory=list)
     pending: dict[str, str] = field(default_factory=dict)
 
@@ -70,16 +68,20 @@ class Reproduction:
                          "difference": float(model) - float(paper), "unit": unit, "explanation": why})
 
         for s in self.specification:
-            add("Table I", s["item"], s["model"], s["paper"], "",
+            add("Table I", s["item"], s["model"], s["paper"], s["unit"],
                 f"the model uses the exact gear ratio {s['model']:g}; the paper rounds to {s['paper']:g}" if "ratio" in s["item"]
                 else "the model is built from these numbers")
         limit = self.forces.get("current_limit_A")
         for label, table in self.forces.items():
-            if label in ("note", "current_limit_A"):
+            if label in _FORCE_META:
                 continue
+            aware = "friction-aware" in label
             for k, v in table.items():
-                add("Table II", f"max force {k} at the {label} pose", v["model"], v["paper_mean"], v["unit"],
-                    f"rigid, frictionless model at the amplifier's {limit:g} A limit; the paper does not give its pose")
+                why = (f"rigid model at the amplifier's {limit:g} A limit less the plant's dry friction "
+                       f"({self.forces['friction_output_torque_mNm']:.2f} mN·m at each gearhead output); the paper does "
+                       "not give its pose" if aware else
+                       "upper bound: the same without the dry friction the simulated plant applies (not the comparison)")
+                add("Table II", f"{_ROW_NAME[k]} at the {label}", v["model"], v["paper_mean"], v["unit"], why)
         for c in self.workspace.get("paper_comparison", []):
             why = c["note"] or "constraints and grid of the paper unstated; no leg-finger collisions or compliance in the model"
             add("Fig. 5 workspace", c["quantity"], c["model"], c["paper"], c["unit"], why)
@@ -89,8 +91,13 @@ class Reproduction:
             oc = b["overall_cutoff_hz"] if b["overall_cutoff_hz"] is not None else b["highest_frequency_hz"]
             add("Fig. 4 bandwidth", f"overall −3 dB cut-off ({b['limiting_dof']})" + (" (above the range)" if b["overall_cutoff_hz"] is None else ""),
                 oc, b["paper"]["overall_cutoff_hz"], "Hz",
-                f"PD on the reflected rotor inertia, ζ = {pd['damping_ratio']:.2f}, slow pole {pd['slow_pole_hz']:.1f} Hz; "
-                "no pin-joint friction or origami compliance in the model")
+                f"linear PD on the reflected rotor inertia: ζ = {pd['damping_ratio']:.2f}, −3 dB at {pd['pd_cutoff_hz']:.1f} Hz, "
+                f"{pd['pd_filtered_cutoff_hz']:.1f} Hz with the assumed {b['derivative_cutoff_hz']:g} Hz derivative filter; "
+                "dry friction and the gearhead's braking efficiency bring it to the simulated value. Reference level: "
+                f"{b['reference_level']}. See the sensitivity study for what would reach 9 Hz")
+        for name, c in self.demo_comparisons.items():
+            for r in c["paper_rows"]:
+                add(c["figure"], r["quantity"], r["model"], r["paper"], r["unit"], r["explanation"])
         return rows
 
     def to_json(self) -> str:
@@ -104,6 +111,8 @@ class Reproduction:
                 "workspace": self.workspace,
                 "bandwidth": self.bandwidth,
                 "demos": self.demos,
+                "demo_comparisons": self.demo_comparisons,
+                "bandwidth_sensitivity": self.sensitivity,
                 "figures": self.figures,
                 "pending": self.pending,
             },
@@ -113,17 +122,10 @@ class Reproduction:
 
 def _spec(model: DeviceModel) -> list[dict[str, Any]]:
     g = model.geometry
-    return [
-        {"item": "L [mm]", "model": g.arm_length * 1e3, "paper": 17.5},
-        {"item": "l [mm]", "model": g.rod_length * 1e3, "paper": 15.0},
-        {"item": "d [mm]", "model": g.plate_length * 1e3, "paper": 7.5},
-        {"item": "h [mm]", "model": g.plate_bar_length * 1e3, "paper": 17.5},
-        {"item": "d1 [mm]", "model": g.plate_offset_x * 1e3, "paper": 12.15},
-        {"item": "h1 [mm]", "model": g.plate_offset_y * 1e3, "paper": 4.97},
-        {"item": "gear ratio", "model": model.gearhead.ratio, "paper": 57.0},
-        {"item": "encoder counts per motor turn", "model": model.encoder.counts_per_turn, "paper": 512},
-        {"item": "loop rate [Hz]", "model": model.controller.rate, "paper": 1900.0},
-    ]
+    values = {"L": g.arm_length * 1e3, "l": g.rod_length * 1e3, "d": g.plate_length * 1e3, "h": g.plate_bar_length * 1e3,
+              "d1": g.plate_offset_x * 1e3, "h1": g.plate_offset_y * 1e3, "gear ratio": model.gearhead.ratio,
+              "encoder counts per motor turn": float(model.encoder.counts_per_turn), "loop rate": model.controller.rate}
+    return [{"item": k, "model": v, "paper": TABLE_I[k][0], "unit": TABLE_I[k][1]} for k, v in values.items()]
 
 
 def _kinematics(model: DeviceModel) -> list[dict[str, Any]]:
@@ -149,9 +151,13 @@ def _kinematics(model: DeviceModel) -> list[dict[str, Any]]:
     return rows
 
 
-def force_table(model: DeviceModel, pose: np.ndarray) -> dict[str, Any]:
-    """The model's maximum forces at ``pose`` (combined continuous limits) next to the paper's Table II."""
-    r = force_capability(model, pose).row("combined")
+_FORCE_META = ("note", "current_limit_A", "friction_output_torque_mNm", "backdrive_efficiency")
+
+
+def force_table(model: DeviceModel, pose: np.ndarray, *, friction: bool = False) -> dict[str, Any]:
+    """The model's maximum forces at ``pose`` (combined continuous limits; with ``friction`` less the plant's dry
+    friction) next to the paper's Table II."""
+    r = force_capability(model, pose, friction=friction).row("combined")
     model_vals = {
         "+x": r["F+x"], "-x": r["F-x"], "+y": r["F+y"], "-y": r["F-y"], "+z": r["F+z"],
         "theta+": r["Mz+"] * 1e3, "theta-": -r["Mz-"] * 1e3,
@@ -165,22 +171,31 @@ def force_table(model: DeviceModel, pose: np.ndarray) -> dict[str, Any]:
 def _forces(model: DeviceModel) -> dict[str, Any]:
     # The paper does not give the pose of its force measurements: the model's neutral pose (centre of the
     # inscribed workspace box) is the main comparison, the home pose shows how much the answer depends on pose.
-    out: dict[str, Any] = {"note": "paper Table II pose not stated; model at the neutral and home poses, combined continuous limits",
-                           "current_limit_A": model.amplifier.current_limit}
+    out: dict[str, Any] = {"note": "paper Table II pose not stated; model at the neutral and home poses, combined continuous "
+                                   "limits, friction-aware (the comparison) and frictionless (an upper bound)",
+                           "current_limit_A": model.amplifier.current_limit,
+                           "friction_output_torque_mNm": friction_output_torque(model) * 1e3,
+                           "backdrive_efficiency": "assumption: maxon states η = 0.68 for driving only; the statics use "
+                                                   "the same η backwards (not a data-sheet figure)"}
     for label, pose in (("neutral", model.limits.neutral_pose), ("home", model.limits.home_pose)):
         p = np.array(pose)
-        key = f"{label} ({p[0] * 1e3:g}, {p[1] * 1e3:g}, {p[2] * 1e3:g}, {math.degrees(p[3]):g})"
-        out[key] = force_table(model, p)
+        key = f"{label} pose ({p[0] * 1e3:g}, {p[1] * 1e3:g}, {p[2] * 1e3:g}, {math.degrees(p[3]):g})"
+        out[f"{key}, friction-aware"] = force_table(model, p, friction=True)
+        out[f"{key}, frictionless"] = force_table(model, p)
     return out
 
 
-def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> dict[str, Any]:
-    """Run both VR demos; per demo the peak desired and achieved wrench and the time of first contact."""
+def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Run both VR demos; per demo the peak desired and achieved wrench and the time of first contact, and the
+    measured comparison with Figs. 6 and 7 (:mod:`origami_haptics.paper.demo_compare`)."""
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
+    from origami_haptics.paper.demo_compare import compare_demo
 
     out: dict[str, Any] = {}
+    comparisons: dict[str, Any] = {}
     for run in (run_surface_demo, run_pick_demo):
         res = run(model)
+        comparisons[res.name] = compare_demo(model, res)
         peak_d = np.max(np.abs(res.desired), axis=0)
         peak_a = np.max(np.abs(res.achieved), axis=0)
         touch = res.t[np.argmax(res.desired[:, 2] > 0.05)] if np.any(res.desired[:, 2] > 0.05) else None
@@ -189,21 +204,90 @@ def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> dict
             "peak_achieved": {"Fx_N": peak_a[0], "Fy_N": peak_a[1], "Fz_N": peak_a[2], "Mz_Nmm": peak_a[3] * 1e3},
             "first_contact_s": None if touch is None else float(touch),
             "render_us_per_tick": res.render_seconds / res.t.size * 1e6,
+            "render_timing": "wall clock of the rendering loop inside this run, measured while the rest of the "
+                             "reproduction and any other processes shared the machine; not an isolated benchmark "
+                             "(see benchmarks/)",
             "phases": [[a, b, lab] for a, b, lab in res.phases],
         }
         if out_dir is not None:
             from origami_haptics.experiments.demo_plots import save_demo_figures
 
-            figures.extend(str(p) for p in save_demo_figures(res, out_dir / "demos"))
+            figures.extend(str(p.resolve()) for p in save_demo_figures(res, out_dir / "demos"))
             write_log(res, out_dir / "demos" / f"demo_{res.name}.csv")
-    return out
+    return out, comparisons
 
 
 def quick_bandwidth_protocol():  # noqa: ANN201 - experiments.BandwidthProtocol
-    """The bandwidth protocol of ``--quick``: 7 of the paper's frequencies, one sweep."""
+    """The bandwidth protocol of ``--quick``: 7 of the paper's frequencies and 3 past them, one sweep."""
     from origami_haptics.experiments.bandwidth import BandwidthProtocol
 
-    return BandwidthProtocol(frequencies=(0.1, 1.0, 3.0, 6.0, 9.0, 12.0, 15.0), sweeps=1)
+    return BandwidthProtocol(frequencies=(0.1, 1.0, 3.0, 6.0, 9.0, 12.0, 15.0, 20.0, 30.0, 50.0), sweeps=1)
+
+
+def full_bandwidth_protocol():  # noqa: ANN201 - experiments.BandwidthProtocol
+    """The paper's protocol (3 sweeps) on the paper's frequencies and past them up to 50 Hz."""
+    from origami_haptics.experiments.bandwidth import EXTENDED_FREQUENCIES, BandwidthProtocol
+
+    return BandwidthProtocol(frequencies=EXTENDED_FREQUENCIES)
+
+
+#: The sensitivity study of ``--quick``: two groups on 6 frequencies (the full study runs every group).
+_QUICK_STUDY = {"frequencies": (0.5, 6.0, 10.0, 14.0, 20.0, 30.0), "groups": ("conversion", "dry friction")}
+
+
+def bandwidth_runs(quick: bool) -> int:
+    """Number of closed-loop runs the bandwidth part of :func:`reproduce` makes (for one progress bar)."""
+    from origami_haptics.experiments.bandwidth import STUDY_FREQUENCIES, study_runs
+
+    proto = quick_bandwidth_protocol() if quick else full_bandwidth_protocol()
+    study = study_runs(**_QUICK_STUDY) if quick else study_runs(STUDY_FREQUENCIES)
+    return len(proto.dofs) * proto.sweeps * len(proto.frequencies) + study
+
+
+def force_map(model: DeviceModel, z: float, *, theta: float = 0.0, half_extent: float = 0.006, n: int = 25,
+              friction: bool = True) -> dict[str, Any]:
+    """Force capability over an x–y grid at height ``z`` [m] (the neutral pose's, exactly): F+x, F+y, F+z [N] and
+    Mz+ [N·m], NaN where a pose is unreachable. Combined continuous limits, friction-aware by default."""
+    xs = np.linspace(-half_extent, half_extent, n)
+    maps = {k: np.full((n, n), np.nan) for k in ("F+x", "F+y", "F+z", "Mz+")}
+    for i, x in enumerate(xs):
+        for j, y in enumerate(xs):
+            p = np.array([x, y, z, theta])
+            if not kin.solve_ik(model, p).reachable:
+                continue
+            r = force_capability(model, p, friction=friction).row("combined")
+            for k in maps:
+                maps[k][i, j] = r[k]
+    return {"x": xs, "y": xs, "z": z, "theta": theta, "friction": friction, "maps": maps}
+
+
+def _bandwidth(model: DeviceModel, quick: bool, out_dir: Path | None, figures: list[str], progress: Any
+               ) -> tuple[dict[str, Any], dict[str, Any]]:
+    from origami_haptics.experiments.bandwidth import (PAPER_BANDWIDTH, REFERENCE_LEVEL, pd_poles, run_bandwidth,
+                                                       sensitivity_study)
+    from origami_haptics.experiments.frequency import DOF_NAMES, cutoff_frequency
+
+    proto = quick_bandwidth_protocol() if quick else full_bandwidth_protocol()
+    bw = run_bandwidth(model, proto, progress=progress)
+    in_paper = bw.frequencies <= max(BANDWIDTH["frequencies_hz"]) + 1e-9
+    paper_range = {}
+    for d, name in enumerate(DOF_NAMES):
+        c = cutoff_frequency(bw.frequencies[in_paper], bw.magnitude_db[d, in_paper])
+        paper_range[name] = c if math.isfinite(c) else None
+    bandwidth = {**bw.to_dict(), "paper": PAPER_BANDWIDTH, "pd_loop": pd_poles(model),
+                 "cutoff_within_paper_range_hz": paper_range, "reference_level": REFERENCE_LEVEL,
+                 "derivative_cutoff_hz": model.controller.derivative_cutoff,
+                 "protocol": (f"quick ({len(proto.frequencies)} frequencies to {proto.frequencies[-1]:g} Hz, 1 sweep)" if quick
+                              else f"paper's, 3 sweeps, on its 18 frequencies and {len(proto.frequencies) - 18} more up to "
+                                   f"{proto.frequencies[-1]:g} Hz")}
+    study = sensitivity_study(model, progress=progress, **(_QUICK_STUDY if quick else {}))
+    sens = {**study.to_dict(), "scope": "quick: two groups" if quick else "full"}
+    if out_dir is not None:
+        (out_dir / "bandwidth").mkdir(parents=True, exist_ok=True)
+        for name, fig in (("bode.png", bw.plot()), ("sensitivity.png", study.plot())):
+            fig.savefig(out_dir / "bandwidth" / name, dpi=110)
+            figures.append(str((out_dir / "bandwidth" / name).resolve()))
+    return bandwidth, sens
 
 
 def reproduce(
@@ -212,8 +296,10 @@ def reproduce(
 ) -> Reproduction:
     """Compute every available section of the paper's results for ``model``.
 
-    ``quick`` uses a coarse workspace grid (2 mm, 5°) instead of the default (1 mm, 2.5°). With ``out_dir`` the
-    figures are written there. ``progress`` is a callable taking a count of poses (a progress bar's update).
+    ``quick`` uses a coarse workspace grid (2 mm, 5°) instead of the default (1 mm, 2.5°), a short bandwidth
+    protocol and a reduced sensitivity study. With ``out_dir`` the figures are written there. ``progress`` is a
+    callable taking a count of poses (a progress bar's update); ``bandwidth_progress`` one taking a count of
+    closed-loop runs (:func:`bandwidth_runs` of them: the bandwidth protocol and the sensitivity study).
     """
     from origami_haptics.workspace import analysis as ws
 
@@ -223,23 +309,17 @@ def reproduce(
     summary["paper_comparison"] = ws.paper_comparison(result)
     figures: list[str] = []
     if out_dir is not None:
+        from origami_haptics.experiments.plots import plot_force_map
         from origami_haptics.workspace.plots import save_figures
 
-        figures = [str(p) for p in save_figures(result, out_dir / "workspace")]
-    from origami_haptics.experiments.bandwidth import PAPER_BANDWIDTH, BandwidthProtocol, run_bandwidth
-
-    proto = quick_bandwidth_protocol() if quick else BandwidthProtocol()
-    bw = run_bandwidth(model, proto, progress=bandwidth_progress)
-    from origami_haptics.experiments.bandwidth import pd_poles
-
-    bandwidth = {**bw.to_dict(), "paper": PAPER_BANDWIDTH, "pd_loop": pd_poles(model),
-                 "protocol": "quick (7 frequencies, 1 sweep)" if quick else "paper (18 frequencies, 3 sweeps)"}
-    if out_dir is not None:
-        (out_dir / "bandwidth").mkdir(parents=True, exist_ok=True)
-        fig = bw.plot()
-        fig.savefig(out_dir / "bandwidth" / "bode.png", dpi=110)
-        figures.append(str(out_dir / "bandwidth" / "bode.png"))
-    demos = _demos(model, out_dir, figures)
+        # the workspace's own force maps sit on its grid's nearest z; the report draws them at the neutral pose
+        figures = [str(p.resolve()) for p in save_figures(result, out_dir / "workspace") if p.name != "force_maps.png"]
+        fm = force_map(model, model.limits.neutral_pose[2], n=13 if quick else 25)
+        path = out_dir / "workspace" / "force_maps_neutral.png"
+        plot_force_map(fm).savefig(path, dpi=110)
+        figures.append(str(path.resolve()))
+    bandwidth, sens = _bandwidth(model, quick, out_dir, figures, bandwidth_progress)
+    demos, comparisons = _demos(model, out_dir, figures)
     return Reproduction(
         model_name=model.name,
         specification=_spec(model),
@@ -248,6 +328,8 @@ def reproduce(
         workspace=summary,
         bandwidth=bandwidth,
         demos=demos,
+        demo_comparisons=comparisons,
+        sensitivity=sens,
         figures=figures,
         pending=dict(PENDING),
     )
@@ -258,7 +340,7 @@ def write_text_report(rep: Reproduction) -> str:
     lines = [f"origami-haptics reproduction of the paper's results — model '{rep.model_name}'", ""]
     lines.append("Table I (specification) — model vs paper")
     for r in rep.specification:
-        lines.append(f"  {r['item']:<32} model {r['model']:>10.4g}   paper {r['paper']:>10.4g}")
+        lines.append(f"  {r['item']:<32} model {r['model']:>10.6g}   paper {r['paper']:>10.6g} {r['unit']}")
     lines += ["", "Kinematics — docs/device-facts.md §7 reference poses (mm, deg)"]
     for r in rep.kinematics:
         lines.append(
@@ -267,18 +349,20 @@ def write_text_report(rep: Reproduction) -> str:
         )
     lines += ["", "Table II (maximum forces) — model prediction (continuous actuator limits) vs paper measurement"]
     lines.append(f"  {rep.forces['note']}")
+    lines.append(f"  dry friction at each gearhead output {rep.forces['friction_output_torque_mNm']:.2f} mN·m; "
+                 f"backdrive efficiency: {rep.forces['backdrive_efficiency']}")
     for label, table in rep.forces.items():
-        if label in ("note", "current_limit_A"):
+        if label in _FORCE_META:
             continue
-        lines.append(f"  at {label}:")
+        lines.append(f"  at the {label}:")
         for k, v in table.items():
             lines.append(
-                f"    {k:<7} model {v['model']:8.3f} {v['unit']:<5} paper {v['paper_mean']:6.2f} ± {v['paper_std']:.2f}"
+                f"    {_ROW_NAME[k]:<14} model {v['model']:8.3f} {v['unit']:<5} paper {v['paper_mean']:6.2f} ± {v['paper_std']:.2f}"
                 f"   difference {v['difference']:+.3f}"
             )
     lines.append(
-        "    (the model is rigid and frictionless, and the paper does not state the pose of its measurement: the "
-        "prediction changes several-fold between the two poses, so only the pattern y > x is a firm comparison)"
+        "    (the model is rigid, and the paper does not state the pose of its measurement: the prediction changes "
+        "several-fold between the two poses; the friction-aware neutral-pose figures are the comparison)"
     )
     if rep.workspace:
         w = rep.workspace
@@ -296,10 +380,13 @@ def write_text_report(rep: Reproduction) -> str:
     if rep.bandwidth:
         b = rep.bandwidth
         lines += ["", f"Bandwidth (Fig. 4) — simulated device, {b['protocol']}"]
+        lines.append(f"  −3 dB reference: {b['reference_level']}")
         for name in ("x", "y", "z", "theta"):
             c = b["cutoff_hz"][name]
             txt = f"> {b['highest_frequency_hz']:g} Hz" if b["cutoff_above_range"][name] else f"{c:.2f} Hz"
-            lines.append(f"  {name:<6} −3 dB cut-off {txt}")
+            cp = b["cutoff_within_paper_range_hz"][name]
+            lines.append(f"  {name:<6} −3 dB cut-off {txt}  (within the paper's 0.1–15 Hz: "
+                         + ("above 15 Hz" if cp is None else f"{cp:.2f} Hz") + ")")
         oc = b["overall_cutoff_hz"]
         lines.append(
             f"  overall {'> %g Hz' % b['highest_frequency_hz'] if oc is None else '%.2f Hz' % oc} ({b['limiting_dof']}); "
@@ -308,10 +395,21 @@ def write_text_report(rep: Reproduction) -> str:
         pd = b["pd_loop"]
         lines.append(
             f"  (what sets the model's cut-off: the PD gains on the reflected rotor inertia N²J = "
-            f"{pd['reflected_inertia']:.3g} kg·m² give ζ = {pd['damping_ratio']:.2f}, so the slow closed-loop pole sits "
-            f"at {pd['slow_pole_hz']:.1f} Hz; the paper's lower cut-off and its resonance peaks point to pin-joint "
-            "friction and origami compliance, which the model leaves out by default)"
+            f"{pd['reflected_inertia']:.3g} kg·m² give ζ = {pd['damping_ratio']:.2f} and a slow pole at "
+            f"{pd['slow_pole_hz']:.1f} Hz; that linear loop alone is −3 dB at {pd['pd_cutoff_hz']:.1f} Hz, with the "
+            f"assumed {b['derivative_cutoff_hz']:g} Hz derivative filter at {pd['pd_filtered_cutoff_hz']:.1f} Hz; dry "
+            "friction and the gearhead's braking efficiency take the simulation the rest of the way)"
         )
+    if rep.sensitivity:
+        from origami_haptics.experiments.bandwidth import SensitivityStudy
+
+        sd = rep.sensitivity
+        st = SensitivityStudy(sd["dof"], tuple(sd["frequencies_hz"]), tuple(sd["rows"]), sd["baseline_cutoff_hz"],
+                              sd["paper_cutoff_hz"], sd["reference"])
+        lines += ["", f"Bandwidth sensitivity ({sd['scope']}; z, one sweep, no tracker noise; none of it is in the "
+                      "default model)"]
+        lines += ["  " + ln for ln in st.table().splitlines()]
+        lines.append("  within 1 Hz of the paper's 9 Hz: " + (", ".join(sd["reaches_paper"]) or "none of these variants"))
     for name, d in rep.demos.items():
         fig = {"surface": "Fig. 6", "pick": "Fig. 7"}.get(name, "")
         pd_, pa = d["peak_desired"], d["peak_achieved"]
@@ -319,6 +417,10 @@ def write_text_report(rep: Reproduction) -> str:
         lines.append(f"  first contact at {d['first_contact_s']:.2f} s; phases: " + "; ".join(f"{a:g}-{b:g} s {lab}" for a, b, lab in d["phases"]))
         lines.append("  peak |desired| / |achieved|: " + ", ".join(
             f"{k} {pd_[k]:.2f}/{pa[k]:.2f}" for k in ("Fx_N", "Fy_N", "Fz_N", "Mz_Nmm")))
+        if name in rep.demo_comparisons:
+            from origami_haptics.paper.demo_compare import text_lines
+
+            lines += text_lines(name, rep.demo_comparisons[name])
     if rep.pending:
         lines += ["", "Not yet regenerated (no numbers shown until the analysis exists):"]
         lines += [f"  - {k}: {v}" for k, v in rep.pending.items()]
