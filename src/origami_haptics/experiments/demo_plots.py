@@ -55,18 +55,13 @@ def _rot_y(a: float) -> np.ndarray:
 
 
 def _thumb_positions(result: Any) -> np.ndarray | None:
-    """The thumb's centre per tick for the pick demo (the script's, held outside the block's −y face, where its
-    god-object proxy sits), or None for other demos."""
+    """The thumb's centre per tick for the pick demo, or None for other demos. The result does not record the
+    thumb; the script moves it as the index finger's mirror image about the block's mid-plane (y = block y), so
+    the index finger's proxy mirrored there is where the thumb's proxy sits, outside the block's −y face."""
     if result.block_pose is None or result.name != "pick":
         return None
-    from origami_haptics.experiments.demos import pick_script
-
-    rate = 1.0 / float(result.t[1] - result.t[0])
-    _, _, thumb, _, _ = pick_script(rate)
-    thumb = thumb[: result.t.size].copy()
-    block = result.scene.objects[-1]
-    face = result.block_pose[:, 1] - float(block.half_extents[1]) - result.radius
-    thumb[:, 1] = np.minimum(thumb[:, 1], face)
+    thumb = result.proxy.copy()
+    thumb[:, 1] = 2 * result.block_pose[:, 1] - result.proxy[:, 1]
     return thumb
 
 
