@@ -42,3 +42,56 @@ def plot_bode(result: Any, paper_cutoff_hz: float | None = 9.0) -> _fig.Figure:
     am.set_title(f"bandwidth on the simulated device: overall {result.overall_cutoff_hz:.1f} Hz ({result.limiting_dof})")
     fig.tight_layout()
     return fig
+
+
+def plot_sensitivity(study: Any) -> _fig.Figure:
+    """The sensitivity study: z cut-off per variant (bars, paper's 9 Hz and the baseline marked) and the
+    magnitude curves per group."""
+    rows = list(study.rows)
+    fig, (ab, am) = _fig.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.1, 1]})
+    top = study.frequencies[-1]
+    vals = [r["cutoff_hz"] if r["cutoff_hz"] is not None else top for r in rows]
+    labels = [f"{r['group']}: {r['variant']}" for r in rows]
+    colours = ["tab:green" if r["cutoff_hz"] is not None and r["cutoff_hz"] <= 10 else "tab:blue" for r in rows]
+    y = np.arange(len(rows))
+    ab.barh(y, vals, color=colours)
+    ab.set_yticks(y, labels, fontsize=7)
+    ab.invert_yaxis()
+    ab.axvline(study.paper_cutoff_hz, color="black", ls="-.", lw=1, label=f"paper {study.paper_cutoff_hz:g} Hz")
+    if math.isfinite(study.baseline_cutoff_hz):
+        ab.axvline(study.baseline_cutoff_hz, color="tab:red", ls=":", lw=1, label=f"baseline {study.baseline_cutoff_hz:.1f} Hz")
+    ab.set_xlabel(f"−3 dB cut-off of {study.dof} [Hz] (reference: {study.reference})")
+    ab.legend(fontsize=8)
+    ab.grid(axis="x", alpha=0.3)
+    f = np.array(study.frequencies)
+    for r in rows:
+        mag = np.array(r["magnitude_db"])
+        am.semilogx(f, mag - mag[0], lw=1.8 if r["group"] == "baseline" else 0.9,
+                    color="black" if r["group"] == "baseline" else None, label=f"{r['group']}: {r['variant']}")
+    am.axhline(-3, color="grey", ls="--", lw=1)
+    am.axvline(study.paper_cutoff_hz, color="black", ls="-.", lw=1)
+    am.set_xlabel("frequency [Hz]")
+    am.set_ylabel("magnitude re. lowest frequency [dB]")
+    am.grid(True, which="both", alpha=0.3)
+    am.legend(fontsize=5.5, ncol=1, loc="lower left")
+    fig.suptitle("bandwidth sensitivity on the simulated device (z, one sweep, no tracker noise)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_force_map(fm: dict) -> _fig.Figure:
+    """Force-capability maps over x–y at one height (``paper.reproduce.force_map``): F+x, F+y, F+z [N], Mz+ [N·mm]."""
+    x, y = np.asarray(fm["x"]) * 1e3, np.asarray(fm["y"]) * 1e3
+    panels = (("F+x", "N", 1.0), ("F+y", "N", 1.0), ("F+z", "N", 1.0), ("Mz+", "N·mm", 1e3))
+    fig, axes = _fig.subplots(1, 4, figsize=(16, 3.9), constrained_layout=True)
+    for ax, (name, unit, scale) in zip(axes, panels):
+        im = ax.pcolormesh(x, y, np.asarray(fm["maps"][name]).T * scale, shading="nearest", cmap="viridis")
+        fig.colorbar(im, ax=ax, label=f"{name} [{unit}]")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        ax.set_title(name, fontsize=10)
+    kind = "friction-aware" if fm["friction"] else "frictionless"
+    fig.suptitle(f"force capability ({kind}, combined continuous limits) at z = {fm['z'] * 1e3:.1f} mm, "
+                 f"θ = {math.degrees(fm['theta']):.0f}° (the neutral pose's height)", fontsize=10)
+    return fig
