@@ -76,3 +76,7 @@ class TransmissionError(OrigamiHapticsError, ValueError):
 
 class ForwardKinematicsError(OrigamiHapticsError, ValueError):
     """Leg angles for which no pose in the requested assembly mode exists."""
+
+
+class TableError(OrigamiHapticsError, ValueError):
+    """A CSV file that cannot be read as the table asked for; the message names the file, the row and the column."""

@@ -1,5 +1,16 @@
-"""Helpers shared by the ``ohd`` command modules: unit conversion, model loading, output, CSV batches, and the
-options every command shares. Only the standard library is imported here at import time."""
+"""Helpers shared by the ``ohd`` command modules: the parser class, numbers, unit conversion, model loading, output
+locations, output, CSV batches, progress, and the options every command shares. Only the standard library is
+imported here at import time.
+
+The rules every command follows (so a careless user cannot get a wrong answer with exit 0):
+
+* numbers: ``-2.1e1``, ``-21.`` and ``-21`` are numbers, not options; NaN and infinities are refused by name;
+* output locations (``--out`` folders, ``--output`` and ``model save`` files) are checked before any work
+  (:func:`check_out_dir`, :func:`check_out_file`), with a one-line error;
+* batches (:func:`emit_batch`): every input row gives one output row, marked ``ok`` = 1 or 0 with the reason;
+  the count of failed rows is printed and the exit status is 1 if any row failed (:data:`BATCH_RULE`);
+* progress (:class:`Progress`): one bar at a time on a terminal; plain lines when the output is not a terminal.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +18,11 @@ import argparse
 import csv
 import json
 import math
+import os
+import re
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence, TextIO
 
 from origami_haptics.errors import OrigamiHapticsError
 
@@ -18,7 +31,72 @@ if TYPE_CHECKING:
 
     from origami_haptics.model import DeviceModel
 
-__all__ = ["common", "hardware_opts"]
+__all__ = ["common", "hardware_opts", "Parser", "number", "count", "PoseArgs", "check_out_dir", "check_out_file",
+           "emit_batch", "BATCH_RULE", "Progress", "read_batch", "load_model_arg"]
+
+# ------------------------------------------------------------------------------------------------ the parser
+
+#: Every spelling of a negative number: -21, -21., -.5, -2.1e1, -2.1E+1, -inf, -infinity, -nan. argparse's own
+#: pattern (``-\d+$|-\d*\.\d+$``) takes -21. and -2.1e1 for options.
+_NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
+class Parser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` that reads every spelling of a negative number as a value.
+
+    Sub-parsers are made of the same class (argparse uses the parent's class), so the rule holds for every
+    command; and a sub-command's usage error prints that sub-command's usage line (argparse's own behaviour,
+    kept by checking argument counts inside the sub-parser, see :class:`PoseArgs`).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE
+
+
+def number(text: str) -> float:
+    """argparse type: a finite float (``-2.1e1``, ``-21.`` accepted; ``nan``, ``inf`` refused by name)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number (NaN and infinities are refused)")
+    return v
+
+
+def count(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    return v
+
+
+class PoseArgs(argparse.Action):
+    """A positional of ``nargs="*"`` numbers whose count must be one of ``counts``; a wrong count is a usage error
+    of the sub-command (its own usage line), naming the values expected.
+
+    Used instead of ``nargs=4, metavar=(...)``, whose tuple metavar breaks argparse's help and error messages for
+    positionals.
+    """
+
+    def __init__(self, option_strings: Sequence[str], dest: str, counts: tuple[int, ...] = (0, 4),
+                 names: str = "X Y Z THETA", units: str = "mm, mm, mm, degrees", **kwargs: Any) -> None:
+        self.counts, self.names, self.units = counts, names, units
+        kwargs.setdefault("metavar", names)
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        values = list(values or [])
+        if len(values) not in self.counts:
+            n = len(self.names.split())
+            parser.error(f"expected {n} numbers {self.names} ({self.units}), got {len(values)}")
+        setattr(namespace, self.dest, values if values else None)
 
 
 def common(sp: argparse.ArgumentParser, json_opt: bool = True) -> None:
@@ -36,6 +114,9 @@ def hardware_opts(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--device-id", metavar="ID", help="the physical device's label; must match the calibration")
     sp.add_argument("--yes", action="store_true", help="do not wait for the operator at the fixture steps")
 
+
+# --------------------------------------------------------------------------------------------------- units
+
 _MM = 1e3
 
 
@@ -51,44 +132,142 @@ def _pose_paper(p: np.ndarray) -> list[float]:
     return [float(p[0] * _MM), float(p[1] * _MM), float(p[2] * _MM), float(np.degrees(p[3]))]
 
 
-def _load(args: argparse.Namespace) -> DeviceModel:
-    from origami_haptics.mechanism.compiled import load_model
+# ---------------------------------------------------------------------------------------------------- model
+
+#: A length or angle in a model file beyond these is a unit slip (mm for m, degrees for rad), not a device.
+_MAX_LENGTH_M = 0.2
+_MAX_ANGLE_RAD = 2 * math.pi
+
+
+def _unit_hints(path: str) -> list[str]:
+    """Fields of the model file at ``path`` whose values look like a unit slip (lengths in mm, angles in degrees)."""
+    import dataclasses
+
+    from origami_haptics.model import io as mio
+
+    try:
+        model = mio.read_model(path)  # field rules only: a file with rod_length = 18 parses
+    except Exception:  # noqa: BLE001 - the hint is a courtesy; the original error is reported anyway
+        return []
+    hints = []
+    for key in mio._SECTIONS:
+        sec = getattr(model, key)
+        for f in dataclasses.fields(sec):
+            unit = f.metadata.get("unit", "")
+            if unit not in ("m", "rad", "m, m, m, rad"):
+                continue
+            flat: list[tuple[float, str]] = []
+            v = getattr(sec, f.name)
+            items = v if isinstance(v, tuple) else (v,)
+            for k, it in enumerate(items):
+                for c in (it if isinstance(it, tuple) else (it,)):
+                    if isinstance(c, (int, float)):
+                        u = unit if unit != "m, m, m, rad" else ("rad" if k == 3 else "m")
+                        flat.append((float(c), u))
+            for c, u in flat:
+                if u == "m" and abs(c) > _MAX_LENGTH_M:
+                    hints.append(f"{key}.{f.name} = {c:g} m is longer than any device of this kind; lengths in a "
+                                 f"model file are in metres (did you mean {c / 1e3:g} for {c:g} mm?)")
+                    break
+                if u == "rad" and abs(c) > _MAX_ANGLE_RAD:
+                    hints.append(f"{key}.{f.name} = {c:g} rad is more than a turn; angles in a model file are in "
+                                 f"radians (did you mean {math.radians(c):.6g} for {c:g}°?)")
+                    break
+    return hints
+
+
+def load_model_arg(path: str | None) -> DeviceModel:
+    """The model of ``--model PATH`` (the paper's device without it). Errors name the file; a not-UTF-8 file and
+    values that look like millimetres or degrees get a hint."""
     from origami_haptics.model import default_model
 
-    return load_model(args.model) if getattr(args, "model", None) else default_model()
+    if not path:
+        return default_model()
+    from origami_haptics.mechanism.compiled import load_model
+
+    try:
+        return load_model(path)
+    except UnicodeDecodeError as exc:
+        raise OrigamiHapticsError(f"model file {path} is not UTF-8 text (byte {exc.start}): a model is a TOML "
+                                  "text file (write one with: ohd model save FILE)") from None
+    except OrigamiHapticsError as exc:
+        hints = _unit_hints(path)
+        if not hints:
+            raise
+        raise OrigamiHapticsError(f"{exc}\nhint: " + "\nhint: ".join(hints)) from None
+
+
+def _load(args: argparse.Namespace) -> DeviceModel:
+    return load_model_arg(getattr(args, "model", None))
+
+
+# ------------------------------------------------------------------------------------------ output locations
+
+
+def _why(exc: OSError) -> str:
+    return exc.strerror or str(exc)
+
+
+def check_out_dir(path: str | os.PathLike[str], option: str = "--out") -> Path:
+    """Make sure the folder ``path`` exists (created with its parents) and can be written; return it.
+
+    Called before any work, so that a bad location costs nothing. Raises :class:`OrigamiHapticsError` with one line
+    naming the option, the path and the reason (an existing file where a folder is needed, no permission, a
+    read-only or virtual file system).
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OrigamiHapticsError(f"{option} {p}: exists and is not a folder")
+    for parent in p.parents:
+        if parent.exists() and not parent.is_dir():
+            raise OrigamiHapticsError(f"{option} {p}: {parent} is a file, not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OrigamiHapticsError(f"{option} {p}: cannot create the folder: {_why(exc)}") from None
+    _probe(p, option, p)
+    return p
+
+
+def check_out_file(path: str | os.PathLike[str], option: str = "--output") -> Path:
+    """Make sure the file ``path`` can be written (its folder exists and is writable; it is not a folder; an
+    existing file is writable); return it. Nothing is created. One-line :class:`OrigamiHapticsError` otherwise."""
+    p = Path(path)
+    if p.is_dir():
+        raise OrigamiHapticsError(f"{option} {p}: is a folder; give a file name")
+    parent = p.parent
+    if not parent.exists():
+        raise OrigamiHapticsError(f"{option} {p}: the folder {parent} does not exist")
+    if not parent.is_dir():
+        raise OrigamiHapticsError(f"{option} {p}: {parent} is a file, not a folder")
+    if p.exists():
+        try:
+            with open(p, "a", encoding="utf-8"):
+                pass
+        except OSError as exc:
+            raise OrigamiHapticsError(f"{option} {p}: cannot write it: {_why(exc)}") from None
+    else:
+        _probe(parent, option, p)
+    return p
+
+
+def _probe(folder: Path, option: str, shown: Path) -> None:
+    """Create and remove a file in ``folder`` (permissions alone do not tell: root, read-only mounts, /proc)."""
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(prefix=".ohd-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        raise OrigamiHapticsError(f"{option} {shown}: cannot write into {folder}: {_why(exc)}") from None
+
+
+# ---------------------------------------------------------------------------------------------------- output
 
 
 def _emit(args: argparse.Namespace, data: Any, text: str) -> None:
-    print(json.dumps(data, indent=2) if args.json else text)
-
-
-def _read_csv(path: str, names: Sequence[str]) -> np.ndarray:
-    """Read rows of len(names) numbers; a first row that is not numeric is a header. Errors name the row."""
-    import numpy as np
-
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise OrigamiHapticsError(f"cannot read {p}: {exc.strerror or exc}") from None
-    rows = []
-    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
-        if not row or all(not c.strip() for c in row):
-            continue
-        try:
-            vals = [float(c) for c in row]
-        except ValueError:
-            if not rows and lineno == 1:
-                continue  # header
-            raise OrigamiHapticsError(f"{p}, row {lineno}: expected {len(names)} numbers ({', '.join(names)}), got {row}") from None
-        if len(vals) != len(names):
-            raise OrigamiHapticsError(f"{p}, row {lineno}: expected {len(names)} values ({', '.join(names)}), got {len(vals)}")
-        if not all(math.isfinite(v) for v in vals):
-            raise OrigamiHapticsError(f"{p}, row {lineno}: values must be finite, got {row}")
-        rows.append(vals)
-    if not rows:
-        raise OrigamiHapticsError(f"{p}: no data rows (expected columns {', '.join(names)})")
-    return np.array(rows)
+    print(json.dumps(data, indent=2) if getattr(args, "json", False) else text)
 
 
 def _write_csv(path: str, header: Sequence[str], rows: list[list[Any]]) -> None:
@@ -101,9 +280,59 @@ def _write_csv(path: str, header: Sequence[str], rows: list[list[Any]]) -> None:
         raise OrigamiHapticsError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
+#: The exit-code rule of every batch, for the commands' --help.
+BATCH_RULE = ("Batches: every input row gives one output row, marked ok = 1 or 0 with the reason; the number of "
+              "failed rows is printed and the exit status is 1 if any row failed (0 if all succeeded).")
+
+
+def emit_batch(args: argparse.Namespace, header: Sequence[str], rows: list[list[Any]], ok: Sequence[bool],
+               what: str) -> int:
+    """Write a batch's rows (CSV to ``--output`` or standard output; with ``--json`` a JSON object) and return the
+    exit status of :data:`BATCH_RULE`.
+
+    ``header``/``rows`` are the result columns; ``ok`` says per row whether it succeeded. ``what`` names the rows
+    (e.g. "poses"). The count line goes to standard error when the table itself goes to standard output, so that
+    the output stays a clean CSV or JSON document.
+    """
+    n, failed = len(rows), sum(1 for v in ok if not v)
+    line = f"{n - failed} of {n} {what} ok, {failed} failed"
+    out_path = getattr(args, "output", None)
+    if getattr(args, "json", False):
+        doc = {"rows": [dict(zip(header, r)) for r in rows], "count": n, "failed": failed}
+        if out_path:
+            _write_csv(out_path, header, rows)
+            doc = {"output": str(Path(out_path).resolve()), "count": n, "failed": failed,
+                   "failed_rows": [i + 1 for i, v in enumerate(ok) if not v]}
+        print(json.dumps(doc, indent=2))
+    elif out_path:
+        _write_csv(out_path, header, rows)
+        print(f"{line}; wrote {out_path}")
+    else:
+        w = csv.writer(sys.stdout)
+        w.writerow(header)
+        w.writerows(rows)
+    if not out_path or getattr(args, "json", False):
+        print(f"ohd: {line}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def read_batch(path: str, columns: Sequence[str | tuple[str, ...]]) -> np.ndarray:
+    """The numbers of a batch CSV: columns by name when it has a header (any order; unknown, missing or repeated
+    names are errors), by position without one. Errors name the file, the row and the column."""
+    from origami_haptics._util.tables import read_table
+
+    return read_table(path, columns, what="input").data
+
+
+def _read_csv(path: str, names: Sequence[str]) -> np.ndarray:
+    """Kept for the command modules that import it: :func:`read_batch`."""
+    return read_batch(path, names)
+
+
 def _emit_rows(args: argparse.Namespace, header: Sequence[str], rows: list[list[Any]], summary: str) -> None:
-    """Batch results to --output (with a one-line summary) or as CSV on standard output."""
-    if args.output:
+    """Rows to --output (with a one-line summary) or as CSV on standard output (kept for older modules; batches
+    use :func:`emit_batch`)."""
+    if getattr(args, "output", None):
         _write_csv(args.output, header, rows)
         print(f"{summary}; wrote {args.output}")
     else:
@@ -112,3 +341,73 @@ def _emit_rows(args: argparse.Namespace, header: Sequence[str], rows: list[list[
         w.writerows(rows)
 
 
+# -------------------------------------------------------------------------------------------------- progress
+
+
+class Progress:
+    """Progress of a command's stages on standard error, one display at a time.
+
+    On a terminal each stage gets a tqdm bar, opened when the stage reports its first step and closed when the
+    next stage starts (so bars never overwrite each other). When standard error is not a terminal (a log file, a
+    pipe, CI) there are no bars and no escape codes: one plain line per quarter of each stage.
+
+    Parameters
+    ----------
+    enabled : bool
+        False: nothing at all (``--quiet``).
+    stream : file, optional
+        Where to write (default: standard error).
+    """
+
+    def __init__(self, enabled: bool = True, stream: TextIO | None = None) -> None:
+        self.enabled = enabled
+        self.stream = stream if stream is not None else sys.stderr
+        isatty = getattr(self.stream, "isatty", None)
+        self.terminal = bool(isatty and isatty())
+        self._bar: Any = None
+        self._active: str | None = None
+
+    def stage(self, desc: str, total: int, unit: str) -> Callable[[int], None]:
+        """A callable ``update(n)`` for one stage of ``total`` steps; the stage's display opens at its first call."""
+        state = {"done": 0, "quarter": 0}
+
+        def update(n: int = 1) -> None:
+            if not self.enabled:
+                return
+            if self._active != desc:
+                self._switch(desc, total, unit)
+            state["done"] += int(n)
+            if self._bar is not None:
+                self._bar.update(n)
+            elif total > 0:
+                q = min(4, state["done"] * 4 // total)
+                if q > state["quarter"]:
+                    state["quarter"] = q
+                    print(f"{desc}: {q * 25}% ({state['done']:,} of {total:,} {unit}s)", file=self.stream,
+                          flush=True)
+
+        return update
+
+    def _switch(self, desc: str, total: int, unit: str) -> None:
+        self.close()
+        self._active = desc
+        if self.terminal:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, unit=unit, unit_scale=total > 10_000, desc=desc, file=self.stream,
+                             leave=True, dynamic_ncols=True)
+        else:
+            print(f"{desc}: {total:,} {unit}s", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        """Close the open bar (if any)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        self._active = None
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

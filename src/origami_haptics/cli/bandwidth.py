@@ -7,21 +7,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
-from pathlib import Path
-from typing import TYPE_CHECKING
 
-from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
-from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.cli._common import Progress, check_out_dir, common, count, number
+from origami_haptics.cli._common import _MM, _load
 from origami_haptics.errors import OrigamiHapticsError
 
-if TYPE_CHECKING:
-    pass
 
 
 def _cmd_bandwidth(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    out = check_out_dir(args.out)  # before any work
     from origami_haptics.experiments.bandwidth import PAPER_BANDWIDTH, BandwidthProtocol, run_bandwidth
 
     model = _load(args)
@@ -37,12 +31,10 @@ def _cmd_bandwidth(args: argparse.Namespace) -> int:
             tracker_noise=(args.noise[0] / _MM, args.noise[1] * D),
         )
         total = len(proto.dofs) * proto.sweeps * len(proto.frequencies)
-        with tqdm(total=total, unit="run", desc="bandwidth", file=sys.stderr, disable=args.quiet) as bar:
-            res = run_bandwidth(model, proto, progress=bar.update)
+        with Progress(enabled=not args.quiet) as progress:
+            res = run_bandwidth(model, proto, progress=progress.stage("bandwidth", total, "run"))
     except ValueError as exc:
         raise OrigamiHapticsError(str(exc)) from None
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     data = {**res.to_dict(), "paper": PAPER_BANDWIDTH}
     (out / "bandwidth.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
     fig = res.plot()
@@ -73,12 +65,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "Writes bandwidth.json and bode.png into --out.",
     )
     pb.add_argument("--dof", nargs="+", choices=("x", "y", "z", "theta"), default=["x", "y", "z", "theta"])
-    pb.add_argument("--frequencies", type=float, nargs="+", metavar="HZ", help="frequencies (default: the paper's 18)")
-    pb.add_argument("--amplitude", type=float, default=2.0, metavar="MM", help="x, y, z amplitude (default 2 mm)")
-    pb.add_argument("--theta-amplitude", type=float, default=14.0, metavar="DEG", help="θ amplitude (default 14°)")
-    pb.add_argument("--sweeps", type=int, default=3, help="sweeps averaged (default 3)")
-    pb.add_argument("--tracker-rate", type=float, metavar="HZ", help="tracker sample rate (default: every tick)")
-    pb.add_argument("--noise", type=float, nargs=2, default=(0.02, 0.1), metavar=("MM", "DEG"),
+    pb.add_argument("--frequencies", type=number, nargs="+", metavar="HZ", help="frequencies (default: the paper's 18)")
+    pb.add_argument("--amplitude", type=number, default=2.0, metavar="MM", help="x, y, z amplitude (default 2 mm)")
+    pb.add_argument("--theta-amplitude", type=number, default=14.0, metavar="DEG", help="θ amplitude (default 14°)")
+    pb.add_argument("--sweeps", type=count, default=3, help="sweeps averaged (default 3)")
+    pb.add_argument("--tracker-rate", type=number, metavar="HZ", help="tracker sample rate (default: every tick)")
+    pb.add_argument("--noise", type=number, nargs=2, default=(0.02, 0.1), metavar=("MM", "DEG"),
                     help="tracker noise, standard deviation (default 0.02 mm, 0.1°)")
     pb.add_argument("--out", default="ohd-out/bandwidth", metavar="DIR", help="output folder")
     pb.add_argument("--quiet", action="store_true", help="no progress bar")

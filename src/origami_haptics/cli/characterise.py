@@ -5,14 +5,11 @@ Heavy modules are imported inside the handlers, so that building the parser (``o
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING
 
-from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
-from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.cli._common import common, count, number
+from origami_haptics.cli._common import _MM, _emit, _load
 from origami_haptics.errors import OrigamiHapticsError
 
-if TYPE_CHECKING:
-    pass
 
 
 def _cmd_force_table(args: argparse.Namespace) -> int:
@@ -46,8 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's commands to the ``ohd`` parser."""
     pt = sub.add_parser("force-table", help="the paper's Table II from a force/torque sensor log (CSV: time, Fx..Tz)")
     pt.add_argument("log", help="CSV with time, Fx, Fy, Fz [N], Tx, Ty, Tz [N·m] (ATI export names)")
-    pt.add_argument("--threshold", type=float, default=0.3, metavar="N", help="force that starts a repetition")
-    pt.add_argument("--torque-threshold", type=float, default=1.5, metavar="NMM", help="torque that starts one")
-    pt.add_argument("--min-repetitions", type=int, default=2, help="fewer per direction is an error (default 2)")
+    pt.add_argument("--threshold", type=number, default=0.3, metavar="N", help="force that starts a repetition")
+    pt.add_argument("--torque-threshold", type=number, default=1.5, metavar="NMM", help="torque that starts one")
+    pt.add_argument("--min-repetitions", type=count, default=2, help="fewer per direction is an error (default 2)")
     common(pt)
     pt.set_defaults(func=_cmd_force_table)

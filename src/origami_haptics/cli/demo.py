@@ -6,39 +6,57 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
-from typing import TYPE_CHECKING
 
-from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
-from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.cli._common import check_out_dir, common
+from origami_haptics.cli._common import _emit, _load
 from origami_haptics.errors import OrigamiHapticsError
 
-if TYPE_CHECKING:
-    pass
+
+
+#: A recorded fingertip in metres stays within reach of a tracker (a trakSTAR's range is under 1 m); anything
+#: beyond this is a file in millimetres read as metres (z = 20 mm would be 20 m).
+_MAX_TRACKER_M = 2.0
+
+
+def _load_tracker(path: str, rate: float, allow_gaps: bool):  # noqa: ANN202
+    """The recorded finger of ``--tracker``, with the CLI's checks: positions must be plausible in metres, and a
+    gap error names the flag (``--allow-gaps``)."""
+    import numpy as np
+
+    from origami_haptics.experiments.demos import load_finger_trajectory
+    from origami_haptics.haptics.recording import read_finger_samples
+
+    try:
+        rows = read_finger_samples(path)
+        big = float(np.max(np.abs(rows[:, 1:4])))
+        if big > _MAX_TRACKER_M:
+            k = int(np.argmax(np.max(np.abs(rows[:, 1:4]), axis=1)))
+            raise OrigamiHapticsError(
+                f"{path}: positions up to {big:g} (sample {k + 1}) are implausible in metres: tracker files are in "
+                "metres (t [s], x, y, z [m], qw, qx, qy, qz); if this file is in millimetres, divide x, y, z by 1000")
+        return load_finger_trajectory(path, rate, allow_gaps=allow_gaps)
+    except OrigamiHapticsError:
+        raise
+    except ValueError as exc:
+        raise OrigamiHapticsError(str(exc).replace("pass allow_gaps", "pass --allow-gaps")) from None
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    out = check_out_dir(args.out)  # before any work
+    model = _load(args)
+    if args.tracker and args.which != "surface":
+        raise OrigamiHapticsError("--tracker drives the surface demo (the pick demo needs two fingers)")
+    traj = _load_tracker(args.tracker, model.controller.rate, args.allow_gaps) if args.tracker else None
     import numpy as np
 
     from origami_haptics.experiments.demo_plots import save_demo_figures
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
 
-    model = _load(args)
-    if args.tracker:
-        if args.which != "surface":
-            raise OrigamiHapticsError("--tracker drives the surface demo (the pick demo needs two fingers)")
-        from origami_haptics.experiments.demos import load_finger_trajectory
-
-        try:
-            traj = load_finger_trajectory(args.tracker, model.controller.rate, allow_gaps=args.allow_gaps)
-        except ValueError as exc:
-            raise OrigamiHapticsError(str(exc)) from None
+    if traj is not None:
         res = run_surface_demo(model, feedforward=args.feedforward, trajectory=traj)
     else:
         run = {"surface": run_surface_demo, "pick": run_pick_demo}[args.which]
         res = run(model, feedforward=args.feedforward)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     figs = save_demo_figures(res, out)
     log = write_log(res, out / f"demo_{res.name}.csv")
     peak = np.max(np.abs(res.desired), axis=0)

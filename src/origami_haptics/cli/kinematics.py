@@ -6,35 +6,49 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
-from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.cli._common import BATCH_RULE, PoseArgs, check_out_file, common, emit_batch, number, read_batch
+from origami_haptics.cli._common import _MM, _emit, _load, _pose_paper, _pose_si
 from origami_haptics.errors import OrigamiHapticsError
 
-if TYPE_CHECKING:
-    pass
+
+
+_POSE_COLUMNS = (("x_mm", "x"), ("y_mm", "y"), ("z_mm", "z"), ("theta_deg", "theta"))
+_Q_COLUMNS = (("q1_deg", "q1"), ("q2_deg", "q2"), ("q3_deg", "q3"), ("q4_deg", "q4"))
+
+
+def _outside_limits(model: Any, q_deg: Any) -> str:
+    """Which legs of ``q_deg`` (degrees, shape (4,)) lie outside the model's leg-angle limits ("" if none)."""
+    lo, hi = math.degrees(model.limits.leg_angle_min), math.degrees(model.limits.leg_angle_max)
+    bad = [f"leg {k + 1} at {v:g}°" for k, v in enumerate(q_deg) if not lo <= v <= hi]
+    return f"{', '.join(bad)} outside the leg-angle limits {lo:g}..{hi:g}°" if bad else ""
 
 
 def _cmd_ik(args: argparse.Namespace) -> int:
     from origami_haptics.mechanism import kinematics as kin
     import numpy as np
 
+    if args.input and args.pose:
+        raise OrigamiHapticsError("give either a pose X Y Z THETA or --input FILE, not both")
+    if args.output:
+        check_out_file(args.output)
     model = _load(args)
     if args.input:
-        data = _read_csv(args.input, ("x_mm", "y_mm", "z_mm", "theta_deg"))
+        data = read_batch(args.input, _POSE_COLUMNS)
         poses = np.column_stack([data[:, :3] / _MM, np.radians(data[:, 3])])
         sol = kin.solve_ik(model, poses, limits=not args.no_limits)
         out = []
         for i in range(poses.shape[0]):
             if sol.reachable[i]:
-                out.append([f"{v:.9f}" for v in np.degrees(sol.q[i])] + ["1", ""])
+                out.append([f"{v:.9f}" for v in np.degrees(sol.q[i])] + [1, ""])
             else:
-                out.append(["", "", "", "", "0", sol.explain((i,))])
-        header = ["q1_deg", "q2_deg", "q3_deg", "q4_deg", "reachable", "reason"]
-        _emit_rows(args, header, out, f"{int(sol.reachable.sum())} of {poses.shape[0]} poses reachable")
-        return 0 if sol.reachable.all() else 1
-    if args.pose is None or len(args.pose) != 4:
+                out.append(["", "", "", "", 0, sol.explain((i,))])
+        header = ["q1_deg", "q2_deg", "q3_deg", "q4_deg", "ok", "reason"]
+        return emit_batch(args, header, out, sol.reachable.tolist(), "poses")
+    if args.output:
+        raise OrigamiHapticsError("--output writes a batch: use it with --input FILE")
+    if args.pose is None:
         raise OrigamiHapticsError("give a pose X Y Z THETA (mm, mm, mm, degrees) or --input FILE")
     pose = _pose_si(*args.pose)
     q = kin.ik(model, pose, limits=not args.no_limits)
@@ -55,36 +69,60 @@ def _cmd_fk(args: argparse.Namespace) -> int:
     from origami_haptics.mechanism import kinematics as kin
     import numpy as np
 
+    if args.input and args.q:
+        raise OrigamiHapticsError("give either leg angles Q1 Q2 Q3 Q4 or --input FILE, not both")
+    if args.output:
+        check_out_file(args.output)
     model = _load(args)
     if args.input:
-        data = _read_csv(args.input, ("q1_deg", "q2_deg", "q3_deg", "q4_deg"))
+        data = read_batch(args.input, _Q_COLUMNS)
         q = np.radians(data)
         sols = kin.fk_all_batch(model, q)
-        out = []
+        out, ok = [], []
         for i in range(q.shape[0]):
-            try:
-                p = kin.fk(model, q[i])
-                out.append([f"{v:.9f}" for v in _pose_paper(p)] + [str(int(sols.count[i]))])
-            except OrigamiHapticsError:
-                out.append(["", "", "", "", str(int(sols.count[i]))])
-        header = ["x_mm", "y_mm", "z_mm", "theta_deg", "n_solutions"]
-        _emit_rows(args, header, out, f"solved {q.shape[0]} leg-angle vectors")
-        return 0
-    if args.q is None or len(args.q) != 4:
+            n = int(sols.count[i])
+            why = "" if args.no_limits else _outside_limits(model, data[i])
+            if not why:
+                try:
+                    p = kin.fk(model, q[i])
+                    out.append([f"{v:.9f}" for v in _pose_paper(p)] + [n, 1, ""])
+                    ok.append(True)
+                    continue
+                except OrigamiHapticsError as exc:
+                    why = str(exc)
+            out.append(["", "", "", "", n, 0, why])
+            ok.append(False)
+        header = ["x_mm", "y_mm", "z_mm", "theta_deg", "n_solutions", "ok", "reason"]
+        return emit_batch(args, header, out, ok, "leg-angle vectors")
+    if args.output:
+        raise OrigamiHapticsError("--output writes a batch: use it with --input FILE")
+    if args.q is None:
         raise OrigamiHapticsError("give leg angles Q1 Q2 Q3 Q4 (degrees) or --input FILE")
+    outside = _outside_limits(model, args.q)
+    if outside and not args.no_limits:
+        raise OrigamiHapticsError(f"leg angles ({', '.join(f'{v:g}' for v in args.q)})°: {outside}; the device "
+                                  "cannot be there (pass --no-limits to solve the geometry anyway)")
     q = np.radians(args.q)
     sols = kin.fk_all(model, q)
-    device = kin.fk(model, q) if sols.shape[0] else None
+    device = None
+    if sols.shape[0]:
+        try:
+            device = kin.fk(model, q)
+        except OrigamiHapticsError:
+            device = None  # every solution is in the other assembly mode
     entries = []
     lines = [f"leg angles q = ({', '.join(f'{v:g}' for v in args.q)})°: {sols.shape[0]} real solution(s)"]
+    if outside:
+        lines.append(f"note: {outside} (solved anyway: --no-limits)")
     lines.append(f"  {'':2} {'x [mm]':>12} {'y [mm]':>12} {'z [mm]':>12} {'θ [deg]':>12}")
-    for s in sols:
-        is_dev = device is not None and np.allclose(s, device, atol=1e-12)
-        entries.append({"pose_mm_deg": _pose_paper(s), "device_mode": bool(is_dev)})
+    for s_ in sols:
+        is_dev = device is not None and np.allclose(s_, device, atol=1e-12)
+        entries.append({"pose_mm_deg": _pose_paper(s_), "device_mode": bool(is_dev)})
         mark = "*" if is_dev else " "
-        lines.append(f"  {mark:2} " + " ".join(f"{v:12.6f}" for v in _pose_paper(s)))
-    lines.append("  * = the device's assembly mode (sign of det A as at the home pose)")
-    _emit(args, {"q_deg": list(args.q), "solutions": entries}, "\n".join(lines))
+        lines.append(f"  {mark:2} " + " ".join(f"{v:12.6f}" for v in _pose_paper(s_)))
+    lines.append("  * = the device's assembly mode (sign of det A as at the home pose)" if device is not None
+                 else "  none of them is in the device's assembly mode")
+    _emit(args, {"q_deg": list(args.q), "solutions": entries, "outside_limits": outside}, "\n".join(lines))
     return 0
 
 
@@ -166,28 +204,39 @@ def _cmd_forces(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's commands to the ``ohd`` parser."""
-    pi = sub.add_parser("ik", help="inverse kinematics: pose (mm, deg) -> leg and motor angles (deg)")
-    pi.add_argument("pose", nargs="*", type=float, metavar="X Y Z THETA", help="pose in mm, mm, mm, degrees")
+    pi = sub.add_parser("ik", help="inverse kinematics: pose (mm, deg) -> leg and motor angles (deg)",
+                        description="Leg and motor angles for a pose, or for every row of --input. " + BATCH_RULE,
+                        epilog="Input columns (header optional; with a header, by name in any order): "
+                        "x_mm, y_mm, z_mm, theta_deg (or x, y, z, theta).")
+    pi.add_argument("pose", nargs="*", type=number, action=PoseArgs, help="pose in mm, mm, mm, degrees")
     pi.add_argument("--input", metavar="CSV", help="poses, one per row: x_mm, y_mm, z_mm, theta_deg (header optional)")
     pi.add_argument("--output", metavar="CSV", help="write leg angles here (with --input)")
     pi.add_argument("--no-limits", action="store_true", help="ignore the leg-angle limits (geometric reach only)")
     common(pi)
     pi.set_defaults(func=_cmd_ik)
 
-    pf = sub.add_parser("fk", help="forward kinematics: leg angles (deg) -> every pose, the device's mode marked")
-    pf.add_argument("q", nargs="*", type=float, metavar="Q1 Q2 Q3 Q4", help="leg angles in degrees")
+    pf = sub.add_parser("fk", help="forward kinematics: leg angles (deg) -> every pose, the device's mode marked",
+                        description="Every real pose for leg angles, the device's assembly mode marked; leg angles "
+                        "outside the model's limits are refused, naming the legs (--no-limits solves anyway). "
+                        + BATCH_RULE,
+                        epilog="Input columns (header optional; with a header, by name in any order): "
+                        "q1_deg, q2_deg, q3_deg, q4_deg (or q1..q4).")
+    pf.add_argument("q", nargs="*", type=number, action=PoseArgs, names="Q1 Q2 Q3 Q4", units="degrees",
+                    help="leg angles in degrees")
     pf.add_argument("--input", metavar="CSV", help="leg angles, one vector per row (degrees, header optional)")
     pf.add_argument("--output", metavar="CSV", help="write the device-mode pose of each row here (with --input)")
+    pf.add_argument("--no-limits", action="store_true", help="solve leg angles outside the limits too")
     common(pf)
     pf.set_defaults(func=_cmd_fk)
 
     pj = sub.add_parser("jacobian", help="Jacobian dp/dq and singularity measures at a pose")
-    pj.add_argument("pose", nargs=4, type=float, metavar=("X", "Y", "Z", "THETA"), help="pose in mm, mm, mm, degrees")
+    pj.add_argument("pose", nargs="*", type=number, action=PoseArgs, counts=(4,), help="pose in mm, mm, mm, degrees")
     pj.add_argument("--no-limits", action="store_true", help="ignore the leg-angle limits")
     common(pj)
     pj.set_defaults(func=_cmd_jacobian)
 
     pc = sub.add_parser("forces", help="force and torque capability at a pose, per actuator limit")
-    pc.add_argument("pose", nargs="*", type=float, metavar="X Y Z THETA", help="pose in mm, mm, mm, degrees (default: the neutral pose)")
+    pc.add_argument("pose", nargs="*", type=number, action=PoseArgs,
+                    help="pose in mm, mm, mm, degrees (default: the neutral pose)")
     common(pc)
     pc.set_defaults(func=_cmd_forces)

@@ -7,12 +7,13 @@ Nothing heavy is imported to build the parser: ``ohd --help`` and the emergency 
 
 from __future__ import annotations
 
-import argparse
+import argparse  # noqa: F401 - the parser's class derives from it
 import os
 import sys
 from typing import Sequence
 
 from origami_haptics.cli import bandwidth, characterise, demo, device, kinematics, model, reproduce, workspace
+from origami_haptics.cli._common import Parser
 from origami_haptics.errors import OrigamiHapticsError
 
 __all__ = ["main", "build_parser"]
@@ -22,7 +23,7 @@ _GROUPS = (model, kinematics, workspace, bandwidth, demo, characterise, device, 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``ohd`` parser with every command group's subcommands."""
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="ohd",
         description="origami-haptics: model, kinematics, statics, workspace, simulated device and control, rendering "
         "and the paper's experiments for the 4-DoF origami fingertip haptic device. Units on the command line: mm, "
@@ -37,21 +38,31 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _oserror_text(exc: OSError) -> str:
+    """One line for an OSError (a LogError, a full disk, a vanished folder): what failed and where."""
+    if exc.strerror and exc.filename:
+        return f"{exc.strerror}: {exc.filename}"
+    return str(exc) or type(exc).__name__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``ohd``; returns the exit status (0 ok, 1 error in the request, 2 usage error)."""
+    """Entry point of ``ohd``; returns the exit status (0 ok, 1 error in the request or a failed batch row, 2 usage
+    error, 130 interrupted). Errors of the package, ValueErrors (they name the bad value and its limit) and
+    OSErrors (files, folders, logs) are one line on standard error, not a traceback (set OHD_DEBUG=1 to see
+    where one came from)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "pose", None) and len(args.pose) not in (0, 4):
-        parser.error(f"a pose is 4 numbers X Y Z THETA (mm, mm, mm, degrees), got {len(args.pose)}")
     try:
         return int(args.func(args) or 0)
-    except (OrigamiHapticsError, ValueError) as exc:
-        # the library's ValueErrors name the bad value and its limit: a message, not a traceback (set OHD_DEBUG=1
-        # to see where it came from)
+    except (OrigamiHapticsError, ValueError, OSError) as exc:
         if os.environ.get("OHD_DEBUG"):
             raise
-        print(f"ohd: error: {exc}", file=sys.stderr)
+        text = _oserror_text(exc) if isinstance(exc, OSError) else str(exc)
+        print(f"ohd: error: {text}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("ohd: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -6,13 +6,10 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import TYPE_CHECKING
 
-from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
-from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.cli._common import check_out_file, common
+from origami_haptics.cli._common import _load
 
-if TYPE_CHECKING:
-    pass
 
 
 def _cmd_model_show(args: argparse.Namespace) -> int:
@@ -41,13 +38,11 @@ def _cmd_model_show(args: argparse.Namespace) -> int:
 def _cmd_model_save(args: argparse.Namespace) -> int:
     from origami_haptics.model import save_model
 
+    check_out_file(args.file, "model save")
     model = _load(args)
     save_model(model, args.file)
     print(f"wrote the complete model '{model.name}' to {args.file}")
     return 0
-
-
-# ---------------------------------------------------------------------------------------------------------- CSV
 
 
 def register(sub: argparse._SubParsersAction) -> None:

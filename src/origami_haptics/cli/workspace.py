@@ -7,19 +7,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
-from pathlib import Path
-from typing import TYPE_CHECKING
 
-from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
-from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.cli._common import Progress, check_out_dir, common, number
+from origami_haptics.cli._common import _MM, _load
 from origami_haptics.errors import OrigamiHapticsError
 
-if TYPE_CHECKING:
-    pass
 
 
 def _cmd_workspace(args: argparse.Namespace) -> int:
+    out = check_out_dir(args.out)  # before any work
     from origami_haptics.workspace import analysis as ws
 
     model = _load(args)
@@ -50,18 +46,13 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
             rot = ws.RotationRequirement(mode="total", total=args.total_rotation * D)
     except ValueError as exc:
         raise OrigamiHapticsError(str(exc)) from None
-    from tqdm import tqdm
-
-    with tqdm(total=grid.size, unit="pose", unit_scale=True, desc="workspace", file=sys.stderr,
-              disable=args.quiet) as bar:
+    with Progress(enabled=not args.quiet) as progress:
         try:
-            result = ws.analyse_workspace(model, grid, cons, rot, progress=bar.update)
+            result = ws.analyse_workspace(model, grid, cons, rot, progress=progress.stage("workspace", grid.size, "pose"))
         except ValueError as exc:
             raise OrigamiHapticsError(str(exc)) from None
     summary = result.summary()
     summary["paper_comparison"] = ws.paper_comparison(result)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     (out / "workspace.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     figures = []
     if not args.no_plots:
@@ -101,29 +92,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         "to the paper's figures. Writes workspace.json and PNG figures into --out. Defaults: the setting closest "
         "to the paper (leg limits 27..87°, four-bar, θ within ±30°, 60° total rotation).",
     )
-    pw.add_argument("--step", type=float, default=1.0, metavar="MM", help="position step (default 1 mm)")
-    pw.add_argument("--theta-step", type=float, default=2.5, metavar="DEG", help="rotation step (default 2.5°)")
+    pw.add_argument("--step", type=number, default=1.0, metavar="MM", help="position step (default 1 mm)")
+    pw.add_argument("--theta-step", type=number, default=2.5, metavar="DEG", help="rotation step (default 2.5°)")
     for a, d in (("x", "-20 20"), ("y", "-20 20"), ("z", "-40 -4")):
-        pw.add_argument(f"--{a}", type=float, nargs=2, metavar=("LO", "HI"), help=f"{a} range in mm (default {d})")
-    pw.add_argument("--theta", type=float, nargs=2, metavar=("LO", "HI"), help="θ range in degrees (default -45 45)")
+        pw.add_argument(f"--{a}", type=number, nargs=2, metavar=("LO", "HI"), help=f"{a} range in mm (default {d})")
+    pw.add_argument("--theta", type=number, nargs=2, metavar=("LO", "HI"), help="θ range in degrees (default -45 45)")
     pw.add_argument("--no-leg-limits", action="store_true", help="ignore leg-angle limits")
-    pw.add_argument("--leg-range", type=float, nargs=2, metavar=("LO", "HI"), help="leg-angle range in degrees instead of the model's")
+    pw.add_argument("--leg-range", type=number, nargs=2, metavar=("LO", "HI"), help="leg-angle range in degrees instead of the model's")
     pw.add_argument("--no-fourbar", action="store_true", help="do not require the four-bar to close")
-    pw.add_argument("--motor-window", type=float, nargs=2, metavar=("LO", "HI"), help="allowed motor angles ψ in degrees")
-    pw.add_argument("--max-condition", type=float, metavar="C", help="reject poses with condition number above C")
-    pw.add_argument("--theta-limits", type=float, nargs=2, default=(-30.0, 30.0), metavar=("LO", "HI"),
+    pw.add_argument("--motor-window", type=number, nargs=2, metavar=("LO", "HI"), help="allowed motor angles ψ in degrees")
+    pw.add_argument("--max-condition", type=number, metavar="C", help="reject poses with condition number above C")
+    pw.add_argument("--theta-limits", type=number, nargs=2, default=(-30.0, 30.0), metavar=("LO", "HI"),
                     help="rotation range of the travelling plate in degrees (default -30 30)")
     pw.add_argument("--no-theta-limits", action="store_true", help="no rotation range constraint")
-    pw.add_argument("--min-force", type=float, metavar="N", help="require this force in every direction [N]")
-    pw.add_argument("--min-torque", type=float, metavar="NMM", help="require this torque about z both ways [N·mm]")
+    pw.add_argument("--min-force", type=number, metavar="N", help="require this force in every direction [N]")
+    pw.add_argument("--min-torque", type=number, metavar="NMM", help="require this torque about z both ways [N·mm]")
     pw.add_argument("--force-limit", default="combined", help="actuator limit for forces (default: combined)")
     pw.add_argument("--rotation", choices=("total", "range"), default="total",
                     help="constant-orientation requirement: a total rotation (default) or a full θ range")
-    pw.add_argument("--total-rotation", type=float, default=60.0, metavar="DEG", help="total rotation (default 60°)")
-    pw.add_argument("--rotation-range", type=float, nargs=2, default=(-30.0, 30.0), metavar=("LO", "HI"),
+    pw.add_argument("--total-rotation", type=number, default=60.0, metavar="DEG", help="total rotation (default 60°)")
+    pw.add_argument("--rotation-range", type=number, nargs=2, default=(-30.0, 30.0), metavar=("LO", "HI"),
                     help="θ range for --rotation range (default -30 30)")
-    pw.add_argument("--slice-z", type=float, metavar="MM", help="z of the slice and force-map figures (default: neutral)")
-    pw.add_argument("--slice-theta", type=float, default=0.0, metavar="DEG", help="θ of the slice figures (default 0)")
+    pw.add_argument("--slice-z", type=number, metavar="MM", help="z of the slice and force-map figures (default: neutral)")
+    pw.add_argument("--slice-theta", type=number, default=0.0, metavar="DEG", help="θ of the slice figures (default 0)")
     pw.add_argument("--out", default="ohd-out/workspace", metavar="DIR", help="output folder")
     pw.add_argument("--no-plots", action="store_true", help="skip the figures")
     pw.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -14,8 +14,6 @@ Files a user gives are untrusted: every reader names the file, the row and the p
 
 from __future__ import annotations
 
-import csv
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,26 +31,10 @@ _MAT = tuple(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
 
 
 def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
-    if len(rows) < 2:
-        raise ValueError(f"{path}: needs a header row and at least one data row")
-    header = [h.strip().lower() for h in rows[0]]
-    data = []
-    for no, r in enumerate(rows[1:], start=2):
-        if len(r) != len(header):
-            raise ValueError(f"{path}, row {no}: {len(r)} values for {len(header)} columns")
-        try:
-            vals = [float(c) for c in r]
-        except ValueError:
-            raise ValueError(f"{path}, row {no}: not a number in {r}") from None
-        if not all(math.isfinite(v) for v in vals):
-            raise ValueError(f"{path}, row {no}: NaN or infinite value")
-        data.append(vals)
-    return header, np.array(data)
+    from origami_haptics._util.tables import read_table
+
+    table = read_table(path, header="required")  # the package's one CSV reader (names lower-case)
+    return list(table.names), table.data
 
 
 def _col(header: list[str], names: tuple[str, ...]) -> int | None:

@@ -19,26 +19,14 @@ def read_finger_samples(path: str | Path, *, max_gap: float = math.inf) -> np.nd
     A header row is optional. Time stamps must increase strictly (a repeated or backward stamp is an error naming
     its row); a gap longer than ``max_gap`` [s] is an error. Quaternions are normalised; a zero one is an error.
     """
+    from origami_haptics._util.tables import read_table
+
     p = Path(path)
-    try:
-        lines = p.read_text(encoding="utf-8-sig").splitlines()
-    except OSError as exc:
-        raise ValueError(f"cannot read tracker file {p}: {exc.strerror or exc}") from None
+    # the package's one CSV reader: columns by name when there is a header, by position without one
+    table = read_table(p, (("t", "time", "time_s", "t_s", "timestamp"), ("x", "x_m"), ("y", "y_m"), ("z", "z_m"),
+                           "qw", "qx", "qy", "qz"), what="tracker file")
     rows: list[list[float]] = []
-    for no, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        cells = [c.strip() for c in line.split(",")]
-        try:
-            vals = [float(c) for c in cells]
-        except ValueError:
-            if no == 1:
-                continue  # header
-            raise ValueError(f"{p}, row {no}: expected 8 numbers (t, x, y, z, qw, qx, qy, qz), got {cells}") from None
-        if len(vals) != 8:
-            raise ValueError(f"{p}, row {no}: expected 8 values (t, x, y, z, qw, qx, qy, qz), got {len(vals)}")
-        if not all(math.isfinite(v) for v in vals):
-            raise ValueError(f"{p}, row {no}: values must be finite")
+    for no, vals in zip(table.rows.tolist(), table.data.tolist()):
         if rows:
             dt = vals[0] - rows[-1][0]
             if dt == 0:
