@@ -81,14 +81,16 @@ def test_csv_batches(capsys, tmp_path):
     poses.write_text("x_mm,y_mm,z_mm,theta_deg\n2,-1.5,-21,10\n0,0,-40,0\n-4,5,-25,-20\n")
     q = tmp_path / "q.csv"
     code, out, _ = run(capsys, "ik", "--input", str(poses), "--output", str(q))
-    assert code == 1 and "2 of 3 poses reachable" in out  # exit 1: not every pose was reachable
+    assert code == 1 and "2 of 3 poses ok, 1 failed" in out  # exit 1: not every pose was reachable
     rows = q.read_text().splitlines()
-    assert rows[0].startswith("q1_deg") and rows[2].endswith("cannot reach it (discriminant I² + J² − K² < 0)")
+    assert rows[0] == "q1_deg,q2_deg,q3_deg,q4_deg,ok,reason"
+    assert rows[2].endswith(",0,leg 1 cannot reach it (discriminant I² + J² − K² < 0)")
     # feed the reachable rows back through fk
     qin = tmp_path / "qin.csv"
     qin.write_text("\n".join(",".join(r.split(",")[:4]) for r in (rows[1], rows[3])) + "\n")
     back = tmp_path / "back.csv"
     code, out, _ = run(capsys, "fk", "--input", str(qin), "--output", str(back))
+    assert code == 0
     vals = np.array([[float(v) for v in r.split(",")[:4]] for r in back.read_text().splitlines()[1:]])
     assert np.allclose(vals, [[2, -1.5, -21, 10], [-4, 5, -25, -20]], atol=1e-6)
 
@@ -97,9 +99,10 @@ def test_csv_batches(capsys, tmp_path):
     "content, fragment",
     [
         ("1,2,3\n", "row 1: expected 4 values"),
-        ("x,y,z,t\n1,2,three,4\n", "row 2: expected 4 numbers"),
-        ("1,2,nan,4\n", "row 1: values must be finite"),
-        ("x,y,z,t\n", "no data rows"),
+        ("x,y,z,theta\n1,2,three,4\n", "row 2, column 'z': 'three' is not a number"),
+        ("x,y,z,t\n1,2,3,4\n", "unknown column(s) ['t']"),
+        ("1,2,nan,4\n", "row 1: NaN or infinite value"),
+        ("x,y,z,theta\n", "0 data row(s)"),
     ],
 )
 def test_csv_bad_rows(capsys, tmp_path, content, fragment):

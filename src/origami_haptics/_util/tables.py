@@ -154,23 +154,26 @@ def read_table(
                 raise TableError(f"{label}, row {first_line}: column {n!r} appears twice "
                                  f"(columns {names.index(n) + 1} and {k + 1})")
         if wanted:
-            index = []
+            index, missing = [], []
             known: set[str] = set()
             for aliases in wanted:
                 folded = [fold(a) for a in aliases]
                 known.update(folded)
                 hits = [n for n in names if n in folded]
-                if not hits:
-                    alt = f" (or {', '.join(repr(a) for a in aliases[1:])})" if len(aliases) > 1 else ""
-                    raise TableError(f"{label}, row {first_line}: missing column {aliases[0]!r}{alt}; "
-                                     f"the header has {names}, expected {_show(wanted)}")
                 if len(hits) > 1:
                     raise TableError(f"{label}, row {first_line}: columns {hits} are the same column "
                                      f"{aliases[0]!r}; keep one")
+                if not hits:
+                    alt = f" (or {', '.join(repr(a) for a in aliases[1:])})" if len(aliases) > 1 else ""
+                    missing.append(f"{aliases[0]!r}{alt}")
+                    continue
                 index.append(names.index(hits[0]))
-            unknown = [n for n in names if n not in known]
-            if unknown and extra == "error":
-                raise TableError(f"{label}, row {first_line}: unknown column(s) {unknown}; expected {_show(wanted)}")
+            unknown = [n for n in names if n not in known] if extra == "error" else []
+            if missing or unknown:
+                parts = ([f"missing column(s) {', '.join(missing)}"] if missing else []) + (
+                    [f"unknown column(s) {unknown}"] if unknown else [])
+                raise TableError(f"{label}, row {first_line}: {'; '.join(parts)}; the header has {names}, "
+                                 f"expected {_show(wanted)}")
             out_names = tuple(a[0] for a in wanted)
         else:
             index = list(range(len(names)))

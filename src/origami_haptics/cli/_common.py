@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from origami_haptics.model import DeviceModel
 
 __all__ = ["common", "hardware_opts", "Parser", "number", "count", "PoseArgs", "check_out_dir", "check_out_file",
-           "emit_batch", "BATCH_RULE", "Progress", "read_batch", "load_model_arg"]
+           "emit_batch", "BATCH_RULE", "RUN_LOG_HINT", "Progress", "read_batch", "load_model_arg"]
 
 # ------------------------------------------------------------------------------------------------ the parser
 
@@ -290,30 +290,41 @@ def emit_batch(args: argparse.Namespace, header: Sequence[str], rows: list[list[
     """Write a batch's rows (CSV to ``--output`` or standard output; with ``--json`` a JSON object) and return the
     exit status of :data:`BATCH_RULE`.
 
-    ``header``/``rows`` are the result columns; ``ok`` says per row whether it succeeded. ``what`` names the rows
+    ``header``/``rows`` are the result columns (floats, ints, strings; None for a value a failed row lacks: empty in
+    CSV, null in JSON); ``ok`` says per row whether it succeeded. ``what`` names the rows
     (e.g. "poses"). The count line goes to standard error when the table itself goes to standard output, so that
     the output stays a clean CSV or JSON document.
     """
     n, failed = len(rows), sum(1 for v in ok if not v)
+    csv_rows = [[_cell(c) for c in r] for r in rows]
     line = f"{n - failed} of {n} {what} ok, {failed} failed"
     out_path = getattr(args, "output", None)
     if getattr(args, "json", False):
         doc = {"rows": [dict(zip(header, r)) for r in rows], "count": n, "failed": failed}
         if out_path:
-            _write_csv(out_path, header, rows)
+            _write_csv(out_path, header, csv_rows)
             doc = {"output": str(Path(out_path).resolve()), "count": n, "failed": failed,
                    "failed_rows": [i + 1 for i, v in enumerate(ok) if not v]}
         print(json.dumps(doc, indent=2))
     elif out_path:
-        _write_csv(out_path, header, rows)
+        _write_csv(out_path, header, csv_rows)
         print(f"{line}; wrote {out_path}")
     else:
         w = csv.writer(sys.stdout)
         w.writerow(header)
-        w.writerows(rows)
+        w.writerows(csv_rows)
     if not out_path or getattr(args, "json", False):
         print(f"ohd: {line}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _cell(value: Any) -> Any:
+    """A batch value as a CSV cell: floats with 9 decimals (nm, µ°), None empty."""
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.9f}"
+    return value
 
 
 def read_batch(path: str, columns: Sequence[str | tuple[str, ...]]) -> np.ndarray:
@@ -339,6 +350,12 @@ def _emit_rows(args: argparse.Namespace, header: Sequence[str], rows: list[list[
         w = csv.writer(sys.stdout)
         w.writerow(header)
         w.writerows(rows)
+
+
+#: How to open a run log with what the package installs (pyarrow; pandas is not a dependency), for ``ohd run``.
+#: ``pyarrow.parquet.read_table`` alone trips over the temporary part a killed run can leave; read_log skips it.
+RUN_LOG_HINT = ("read it with origami_haptics.device.runlog.read_log(folder), a pyarrow Table (complete parts "
+                "only), or pyarrow.parquet.read_table(folder) after a clean end; plot with ohd replay")
 
 
 # -------------------------------------------------------------------------------------------------- progress

@@ -41,9 +41,9 @@ def _cmd_ik(args: argparse.Namespace) -> int:
         out = []
         for i in range(poses.shape[0]):
             if sol.reachable[i]:
-                out.append([f"{v:.9f}" for v in np.degrees(sol.q[i])] + [1, ""])
+                out.append([float(v) for v in np.degrees(sol.q[i])] + [1, ""])
             else:
-                out.append(["", "", "", "", 0, sol.explain((i,))])
+                out.append([None, None, None, None, 0, sol.explain((i,))])
         header = ["q1_deg", "q2_deg", "q3_deg", "q4_deg", "ok", "reason"]
         return emit_batch(args, header, out, sol.reachable.tolist(), "poses")
     if args.output:
@@ -85,12 +85,12 @@ def _cmd_fk(args: argparse.Namespace) -> int:
             if not why:
                 try:
                     p = kin.fk(model, q[i])
-                    out.append([f"{v:.9f}" for v in _pose_paper(p)] + [n, 1, ""])
+                    out.append(_pose_paper(p) + [n, 1, ""])
                     ok.append(True)
                     continue
                 except OrigamiHapticsError as exc:
                     why = str(exc)
-            out.append(["", "", "", "", n, 0, why])
+            out.append([None, None, None, None, n, 0, why])
             ok.append(False)
         header = ["x_mm", "y_mm", "z_mm", "theta_deg", "n_solutions", "ok", "reason"]
         return emit_batch(args, header, out, ok, "leg-angle vectors")

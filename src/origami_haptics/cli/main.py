@@ -42,6 +42,8 @@ def _oserror_text(exc: OSError) -> str:
     """One line for an OSError (a LogError, a full disk, a vanished folder): what failed and where."""
     if exc.strerror and exc.filename:
         return f"{exc.strerror}: {exc.filename}"
+    if exc.strerror:
+        return exc.strerror
     return str(exc) or type(exc).__name__
 
 
@@ -54,6 +56,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:
+        # the reader went away (ohd ... | head): stop quietly, as Unix tools do; silence the final flush too
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):  # stdout without a file descriptor (captured in tests)
+            pass
+        return 1
     except (OrigamiHapticsError, ValueError, OSError) as exc:
         if os.environ.get("OHD_DEBUG"):
             raise
