@@ -41,6 +41,15 @@ __all__ = ["common", "hardware_opts", "Parser", "number", "count", "PoseArgs", "
 _NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Usage lines that show a pose as ``X Y Z THETA`` (or ``[X Y Z THETA]`` when it may be left out)."""
+
+    def _format_args(self, action: argparse.Action, default_metavar: str) -> str:
+        if isinstance(action, PoseArgs):
+            return f"[{action.names}]" if 0 in action.counts else action.names
+        return super()._format_args(action, default_metavar)
+
+
 class Parser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` that reads every spelling of a negative number as a value.
 
@@ -50,6 +59,7 @@ class Parser(argparse.ArgumentParser):
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE
 
