@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import os
 import re
 from pathlib import Path
 
@@ -95,8 +94,8 @@ def test_non_finite_numbers_are_refused_by_name(capsys, value):
     assert code == 2 and f"{value!r} is not a finite number" in err and "unrecognized" not in err
 
 
-def test_negative_numbers_in_options(capsys, tmp_path):
-    # an option taking numbers: -2.1e1 is its value, not an unknown option (the work itself is stubbed out)
+def test_negative_numbers_in_options():
+    # an option taking numbers: -3.2e1 is its value, not an unknown option
     parser = build_parser()
     args = parser.parse_args(["workspace", "--z", "-3.2e1", "-1.e1", "--theta", "-45.", "45"])
     assert args.z == [-32.0, -10.0] and args.theta == [-45.0, 45.0]

@@ -11,8 +11,6 @@ from origami_haptics.cli._common import check_out_dir, common
 from origami_haptics.cli._common import _emit, _load
 from origami_haptics.errors import OrigamiHapticsError
 
-
-
 #: A recorded fingertip in metres stays within reach of a tracker (a trakSTAR's range is under 1 m); anything
 #: beyond this is a file in millimetres read as metres (z = 20 mm would be 20 m).
 _MAX_TRACKER_M = 2.0

@@ -11,7 +11,6 @@ from origami_haptics.cli._common import check_out_file, common
 from origami_haptics.cli._common import _load
 
 
-
 def _cmd_model_show(args: argparse.Namespace) -> int:
     from origami_haptics.mechanism import kinematics as kin
     from origami_haptics.model import describe
