@@ -244,7 +244,7 @@ def test_fk_batch_json_and_exit_code(capsys, tmp_path):
     assert code == 1  # the old code exited 0 with an unsolvable row
     assert [r["ok"] for r in rows] == [1, 0, 0]
     assert "no real pose in the device's assembly mode" in rows[1]["reason"]
-    assert "leg 4 at 100° outside the leg-angle limits" in rows[2]["reason"]
+    assert "leg 4 at 100° outside the leg-angle limits" in rows[2]["reason"] and rows[2]["n_solutions"] is None
     assert "1 of 3 leg-angle vectors ok, 2 failed" in err
 
 
@@ -254,7 +254,7 @@ def test_batch_csv_to_stdout_marks_rows_and_counts_on_stderr(capsys, tmp_path):
     code, out, err = run(capsys, "fk", "--input", str(f))
     lines = out.splitlines()
     assert code == 1 and lines[0] == "x_mm,y_mm,z_mm,theta_deg,n_solutions,ok,reason"
-    assert lines[1].split(",")[5] == "1" and lines[2].startswith(",,,,0,0,")
+    assert lines[1].split(",")[5] == "1" and lines[2].startswith(",,,,0,0,")  # 0 real solutions, failed
     assert err.strip() == "ohd: 1 of 2 leg-angle vectors ok, 1 failed"
 
 

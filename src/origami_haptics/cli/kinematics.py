@@ -77,11 +77,16 @@ def _cmd_fk(args: argparse.Namespace) -> int:
     if args.input:
         data = read_batch(args.input, _Q_COLUMNS)
         q = np.radians(data)
-        sols = kin.fk_all_batch(model, q)
+        whys = ["" if args.no_limits else _outside_limits(model, row) for row in data]
+        # only rows inside the limits go to the solver: one bad row must not fail the batch
+        inside = np.array([not w for w in whys])
+        counts: list[int | None] = [None] * q.shape[0]  # not solved: empty
+        if inside.any():
+            for i, c in zip(np.flatnonzero(inside), kin.fk_all_batch(model, q[inside]).count):
+                counts[i] = int(c)
         out, ok = [], []
         for i in range(q.shape[0]):
-            n = int(sols.count[i])
-            why = "" if args.no_limits else _outside_limits(model, data[i])
+            n, why = counts[i], whys[i]
             if not why:
                 try:
                     p = kin.fk(model, q[i])
