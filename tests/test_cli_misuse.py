@@ -462,3 +462,33 @@ def test_reproduce_progress_in_a_log_has_no_escape_codes(capsys, tmp_path, monke
     assert main(["reproduce", "--quick", "--out", str(tmp_path / "o")]) == 0
     err = capsys.readouterr().err
     assert "\r" not in err and "\x1b" not in err and re.search(r"^workspace: ", err, re.M)
+
+
+def test_a_row_the_api_refuses_fails_alone(capsys, tmp_path, monkeypatch):
+    """If the API refuses a whole batch because of one row (a unit-slip check), only that row is marked failed."""
+    from origami_haptics.mechanism import kinematics as kin
+
+    real_ik, real_fk = kin.solve_ik, kin.fk_all_batch
+
+    def strict_ik(model, pose, **kw):
+        if np.any(np.abs(np.asarray(pose)[..., :3]) > 0.2):
+            raise ValueError("pose beyond 0.2 m: a length in mm?")
+        return real_ik(model, pose, **kw)
+
+    def strict_fk(model, q):
+        if np.any(np.abs(np.asarray(q)) > 2 * np.pi):
+            raise ValueError("leg angle beyond 2π: degrees?")
+        return real_fk(model, q)
+
+    monkeypatch.setattr(kin, "solve_ik", strict_ik)
+    monkeypatch.setattr(kin, "fk_all_batch", strict_fk)
+    f = tmp_path / "p.csv"
+    f.write_text("2,-1.5,-21,10\n500,0,-21,0\n")
+    code, out, err = run(capsys, "ik", "--input", str(f), "--json")
+    rows = json.loads(out)["rows"]
+    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "0.2 m" in rows[1]["reason"]
+    g = tmp_path / "q.csv"
+    g.write_text("45.7,45.7,45.7,45.7\n400,45,45,45\n")
+    code, out, err = run(capsys, "fk", "--input", str(g), "--no-limits", "--json")
+    rows = json.loads(out)["rows"]
+    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "2π" in rows[1]["reason"]

@@ -37,15 +37,27 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     if args.input:
         data = read_batch(args.input, _POSE_COLUMNS)
         poses = np.column_stack([data[:, :3] / _MM, np.radians(data[:, 3])])
-        sol = kin.solve_ik(model, poses, limits=not args.no_limits)
-        out = []
-        for i in range(poses.shape[0]):
-            if sol.reachable[i]:
-                out.append([float(v) for v in np.degrees(sol.q[i])] + [1, ""])
-            else:
-                out.append([None, None, None, None, 0, sol.explain((i,))])
+        n, lim = poses.shape[0], not args.no_limits
+        try:
+            whole = kin.solve_ik(model, poses, limits=lim)
+            rows = [(whole, i, "") for i in range(n)]
+        except ValueError:
+            # the batch as a whole was refused (a row the API rejects outright, e.g. an implausible value):
+            # solve row by row so that only the offending rows fail
+            rows = []
+            for i in range(n):
+                try:
+                    rows.append((kin.solve_ik(model, poses[i:i + 1], limits=lim), 0, ""))
+                except ValueError as exc:
+                    rows.append((None, 0, str(exc)))
+        out, ok = [], []
+        for sol, k, err in rows:
+            good = sol is not None and bool(sol.reachable[k])
+            out.append([float(v) for v in np.degrees(sol.q[k])] + [1, ""] if good
+                       else [None, None, None, None, 0, err or sol.explain((k,))])
+            ok.append(good)
         header = ["q1_deg", "q2_deg", "q3_deg", "q4_deg", "ok", "reason"]
-        return emit_batch(args, header, out, sol.reachable.tolist(), "poses")
+        return emit_batch(args, header, out, ok, "poses")
     if args.output:
         raise OrigamiHapticsError("--output writes a batch: use it with --input FILE")
     if args.pose is None:
@@ -82,8 +94,15 @@ def _cmd_fk(args: argparse.Namespace) -> int:
         inside = np.array([not w for w in whys])
         counts: list[int | None] = [None] * q.shape[0]  # not solved: empty
         if inside.any():
-            for i, c in zip(np.flatnonzero(inside), kin.fk_all_batch(model, q[inside]).count):
-                counts[i] = int(c)
+            try:
+                for i, c in zip(np.flatnonzero(inside), kin.fk_all_batch(model, q[inside]).count):
+                    counts[i] = int(c)
+            except ValueError:  # refused as a whole: row by row, so that only the offending rows fail
+                for i in np.flatnonzero(inside):
+                    try:
+                        counts[i] = int(kin.fk_all_batch(model, q[i:i + 1]).count[0])
+                    except ValueError as exc:
+                        whys[i] = str(exc)
         out, ok = [], []
         for i in range(q.shape[0]):
             n, why = counts[i], whys[i]
@@ -93,7 +112,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
                     out.append(_pose_paper(p) + [n, 1, ""])
                     ok.append(True)
                     continue
-                except OrigamiHapticsError as exc:
+                except ValueError as exc:  # OrigamiHapticsError's kinematic errors are ValueErrors too
                     why = str(exc)
             out.append([None, None, None, None, n, 0, why])
             ok.append(False)
