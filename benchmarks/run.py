@@ -45,30 +45,34 @@ def per_call(fn, number: int, repeat: int) -> float:
     return statistics.median(t / number for t in timeit.repeat(fn, number=number, repeat=repeat))
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke run)")
-    args = ap.parse_args()
-    rep = 3 if args.quick else 7
-    m = oh.default_model()
+def kinematics(m, rep: int, quick: bool) -> None:
+    """The kinematics figures (µs per call, batched rates); motor_currents is compared with 2 × jacobian, the
+    bound of issue 11 (internal code passes q and J instead of re-solving)."""
     rng = np.random.default_rng(0)
     pose = np.array([0.002, -0.0015, -0.021, np.radians(10)])
     q = oh.ik(m, pose)
+    wrench = np.array([0.1, -0.2, 1.0, 0.001])
     prev = pose + np.array([1e-5, -1e-5, 1e-5, 1e-4])  # a 1900 Hz step away
-    n_batch = 20000 if args.quick else 200000
+    n_batch = 20000 if quick else 200000
     poses = np.column_stack(
         [rng.uniform(-3e-3, 3e-3, n_batch), rng.uniform(-4e-3, 4e-3, n_batch), rng.uniform(-0.028, -0.016, n_batch),
          rng.uniform(-0.3, 0.3, n_batch)]
     )
     qs, ok = oh.ik(m, poses, return_mask=True)
     qs = qs[ok]
-    n_fk = 2000 if args.quick else 20000
+    n_fk = 2000 if quick else 20000
+    tracker = oh.FKTracker(m, pose)
+    t_jac = per_call(lambda: oh.jacobian(m, pose), 1000, rep)
+    t_cur = per_call(lambda: oh.motor_currents(m, pose, wrench), 1000, rep)
     rows = [
         ("ik, one pose", per_call(lambda: oh.ik(m, pose), 2000, rep), "µs", 10.0, "≤"),
         ("fk_track (Newton), one q", per_call(lambda: oh.fk_track(m, q, prev), 1000, rep), "µs", 30.0, "≤"),
+        ("FKTracker.update, one q", per_call(lambda: tracker.update(q), 1000, rep), "µs", None, ""),
         ("fk_all, one q", per_call(lambda: oh.fk_all(m, q), 200, rep), "µs", 50.0, "≤"),
         ("fk (device mode), one q", per_call(lambda: oh.fk(m, q), 200, rep), "µs", None, ""),
-        ("jacobian, one pose", per_call(lambda: oh.jacobian(m, pose), 1000, rep), "µs", None, ""),
+        ("jacobian, one pose", t_jac, "µs", None, ""),
+        ("motor_currents, one pose", t_cur, "µs", 2e6 * t_jac, "≤ 2 × jacobian ="),
+        ("motor_angles, one q", per_call(lambda: oh.motor_angles(m, q), 1000, rep), "µs", None, ""),
         ("force_capability, one pose", per_call(lambda: oh.force_capability(m, pose), 100, rep), "µs", None, ""),
     ]
     t_ik = per_call(lambda: oh.ik(m, poses, return_mask=True), 1, rep)
@@ -76,10 +80,22 @@ def main() -> int:
     print(f"machine: {machine()}")
     print(f"{'benchmark':<34}{'measured':>16}   goal")
     for name, t, unit, goal, rel in rows:
-        g = f"{rel} {goal:g} {unit}" if goal else ""
+        g = f"{rel} {goal:.3g} {unit}" if goal else ""
         print(f"{name:<34}{t * 1e6:>13.2f} {unit}   {g}")
     print(f"{'ik batched (' + str(n_batch) + ' poses)':<34}{n_batch / t_ik:>13.3g} /s    ≥ 2e+06 /s")
     print(f"{'fk_all batched (' + str(n_fk) + ' q)':<34}{n_fk / t_fk:>13.3g} /s    ≥ 5e+04 /s")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke run)")
+    ap.add_argument("--kinematics", action="store_true", help="only the kinematics figures")
+    args = ap.parse_args()
+    rep = 3 if args.quick else 7
+    m = oh.default_model()
+    kinematics(m, rep, args.quick)
+    if args.kinematics:
+        return 0
     from origami_haptics.workspace import analysis as ws
 
     grid = ws.GridSpec.from_steps(2.0, 5.0) if args.quick else ws.GridSpec()

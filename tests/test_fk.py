@@ -15,6 +15,9 @@ from origami_haptics.mechanism.kinematics import (
     pose_distance,
 )
 
+from origami_haptics.mechanism import _fk_kernels as FK
+from origami_haptics.mechanism.compiled import compiled
+
 from .conftest import mm_deg, working_poses
 
 
@@ -116,11 +119,21 @@ def test_reference_second_solution(model):
 def test_rotation_near_half_turn(model, theta_deg):
     # t = tan(θ/2) goes to infinity at ±180°: the reversed polynomial must take over.
     pose = mm_deg(0.0, 0.0, -18.0, theta_deg)
+    # Such rotations need leg angles beyond the range in which this device's four-bar closes, which the public
+    # functions refuse (a real device cannot be there): the algorithm itself is tested through its kernels.
     q, ok = oh.ik(model, pose, limits=False, mode=False, return_mask=True)
     assert ok
-    sols = oh.fk_all(model, q)
-    assert np.min(pose_distance(model.geometry, sols, pose)) < 1e-10
-    assert pose_distance(model.geometry, oh.fk(model, q, guess=pose), pose) < 1e-10
+    gp = compiled(model).geometry
+    out = np.empty((8, 4))
+    n = FK.fk_all_one(gp, q, out, np.empty(8), np.empty(8))
+    assert np.min(pose_distance(model.geometry, out[:n], pose)) < 1e-10
+    pick = np.empty((1, 4))
+    assert FK.fk_pick_into(gp, q.reshape(1, 4), pose.reshape(1, 4), 1.0, False, pick) == -1
+    assert pose_distance(model.geometry, pick[0], pose) < 1e-10
+    lo, hi = compiled(model).leg_range
+    if np.any((q < lo) | (q > hi)):
+        with pytest.raises(oh.InputError, match="geometric range of a leg angle"):
+            oh.fk_all(model, q)
 
 
 def test_fk_guess_picks_the_nearest(model):
@@ -140,9 +153,11 @@ def test_fk_batch(model):
 
 
 def test_no_solution_raises(model):
+    # opposite legs at the two ends of the limits: each four-bar closes, but the plate cannot span the arms
+    q = np.radians([27.0, 87.0, 27.0, 87.0])
     with pytest.raises(oh.ForwardKinematicsError, match="no real pose"):
-        oh.fk(model, np.radians([10.0, 170.0, 10.0, 170.0]))
-    assert oh.fk_all(model, np.radians([10.0, 170.0, 10.0, 170.0])).shape == (0, 4)
+        oh.fk(model, q)
+    assert oh.fk_all(model, q).shape == (0, 4)
 
 
 def test_fk_bad_input(model):

@@ -1,8 +1,13 @@
-"""Exceptions of the package.
+"""Every exception class of the package, in one module.
 
 Every error the package raises on purpose derives from :class:`OrigamiHapticsError`, so a caller can catch all of
-them at once. Errors about bad arguments also derive from :class:`ValueError`, the Python convention for "the value
-you passed is wrong".
+them at once. Errors about bad arguments also derive from :class:`ValueError` (the Python convention for "the value
+you passed is wrong"): :class:`InputError` for a malformed or implausible argument (wrong shape, NaN, a unit slip),
+the others for values that are well-formed but impossible for the device (an unreachable pose, a model that breaks a
+rule). Errors of the hardware and its state derive from :class:`RuntimeError`, file errors from :class:`OSError`.
+
+The classes are re-exported by the modules that raise them (``device.calibration``, ``device.s826`` ...), so either
+import works.
 """
 
 from __future__ import annotations
@@ -19,6 +24,15 @@ __all__ = [
     "UnreachableError",
     "TransmissionError",
     "ForwardKinematicsError",
+    "CalibrationError",
+    "HomingError",
+    "DeviceStateError",
+    "DaqError",
+    "S826_ERRORS",
+    "TrackerError",
+    "VendorLibraryError",
+    "LogError",
+    "InputError",
     "format_pose",
 ]
 
@@ -35,7 +49,18 @@ class ModelError(OrigamiHapticsError, ValueError):
 
 
 def format_pose(pose: np.ndarray) -> str:
-    """Format a pose (x, y, z, θ) [m, rad] in the paper's units (mm, degrees) for messages."""
+    """Format a pose in the paper's units (mm, degrees) for messages.
+
+    Parameters
+    ----------
+    pose : array_like, shape (4,)
+        (x, y, z, θ) [m, m, m, rad].
+
+    Returns
+    -------
+    str
+        For example ``"(x=0 mm, y=0 mm, z=-21 mm, θ=0°)"``.
+    """
     import numpy as np  # here, not at import: the command line loads this module without numpy
 
     x, y, z, th = (float(v) for v in np.asarray(pose, dtype=float).reshape(4))
@@ -76,3 +101,81 @@ class TransmissionError(OrigamiHapticsError, ValueError):
 
 class ForwardKinematicsError(OrigamiHapticsError, ValueError):
     """Leg angles for which no pose in the requested assembly mode exists."""
+
+
+class CalibrationError(OrigamiHapticsError, ValueError):
+    """A calibration file that is malformed or belongs to another device or model."""
+
+
+class HomingError(OrigamiHapticsError, RuntimeError):
+    """Homing refused: the device moved while the encoder zero was being taken."""
+
+
+class DeviceStateError(OrigamiHapticsError, RuntimeError):
+    """A call in the wrong state (e.g. a command before ``enable``)."""
+
+
+#: Error codes of the Sensoray 826 API (826api.h): code → (name, meaning). Used by :class:`DaqError`'s message.
+S826_ERRORS = {
+    0: ("S826_ERR_OK", "no error"),
+    -1: ("S826_ERR_BOARD", "illegal board number"),
+    -2: ("S826_ERR_VALUE", "illegal argument value"),
+    -3: ("S826_ERR_NOTREADY", "device not ready or timeout waiting for device"),
+    -4: ("S826_ERR_CANCELLED", "wait cancelled"),
+    -5: ("S826_ERR_DRIVER", "driver call failed"),
+    -6: ("S826_ERR_MISSEDTRIG", "missed ADC trigger"),
+    -9: ("S826_ERR_DUPADDR", "two boards set to the same board number"),
+    -10: ("S826_ERR_BOARDCLOSED", "board is not open"),
+    -11: ("S826_ERR_CREATEMUTEX", "cannot create mutex"),
+    -12: ("S826_ERR_MEMORYMAP", "cannot map the board to memory"),
+    -13: ("S826_ERR_MALLOC", "cannot allocate memory"),
+    -15: ("S826_ERR_FIFOOVERFLOW", "counter snapshot FIFO overflowed"),
+    -16: ("S826_ERR_LOCALBUS", "cannot read the local bus"),
+}
+
+
+class DaqError(OrigamiHapticsError, RuntimeError):
+    """A Sensoray 826 call returned an error code.
+
+    Parameters
+    ----------
+    function : str
+        The 826 API function called.
+    args : tuple
+        Its arguments, for the message.
+    code : int
+        The code it returned (negative; see :data:`S826_ERRORS`).
+    detail : str, optional
+        A message to use instead of the one built from the code.
+
+    Attributes
+    ----------
+    function : str
+    code : int
+    """
+
+    def __init__(self, function: str, args: tuple, code: int, *, detail: str | None = None) -> None:
+        self.function = function
+        self.code = code
+        name, meaning = S826_ERRORS.get(code, ("unknown error", "not in 826api.h"))
+        super().__init__(detail or f"{function}{tuple(args)} returned {code} ({name}: {meaning})")
+
+
+class TrackerError(OrigamiHapticsError, RuntimeError):
+    """A tracker failed to open or configure (an error code from its library, or a bad file)."""
+
+
+class VendorLibraryError(OrigamiHapticsError, OSError):
+    """The vendor's C library is missing, cannot be loaded, or lacks a function the driver needs."""
+
+
+class LogError(OrigamiHapticsError, OSError):
+    """The log folder cannot be created or written."""
+
+
+class InputError(OrigamiHapticsError, ValueError):
+    """A malformed or implausible argument: wrong shape or type, NaN or infinity, or a value no device of this kind
+    can have (a unit slip such as millimetres for metres or degrees for radians).
+
+    The message names the argument, the value and the limit, and suggests the unit slip where one is likely.
+    """

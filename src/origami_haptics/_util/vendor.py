@@ -13,13 +13,9 @@ import ctypes.util
 import os
 from pathlib import Path
 
-from origami_haptics.errors import OrigamiHapticsError
+from origami_haptics.errors import OrigamiHapticsError, VendorLibraryError  # noqa: F401 - re-exported
 
 __all__ = ["VendorLibraryError", "load_vendor_library"]
-
-
-class VendorLibraryError(OrigamiHapticsError, OSError):
-    """The vendor's C library is missing, cannot be loaded, or lacks a function the driver needs."""
 
 
 def load_vendor_library(

@@ -29,7 +29,7 @@ from origami_haptics._util.checks import as_vectors
 from origami_haptics.control.pid import PID
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.mechanism import _kernels as K
-from origami_haptics.errors import OrigamiHapticsError, TransmissionError
+from origami_haptics.errors import DeviceStateError, OrigamiHapticsError, TransmissionError  # noqa: F401
 from origami_haptics.mechanism.kinematics import FKTracker
 from origami_haptics.sim.plant import SimulatedPlant
 from origami_haptics.mechanism.statics import force_capability
@@ -42,10 +42,6 @@ _ZERO4.flags.writeable = False  # shared: no feed-forward
 
 __all__ = ["Backend", "SimulatedBackend", "Specifications", "Device", "DeviceStateError", "specifications",
            "make_backend"]
-
-
-class DeviceStateError(OrigamiHapticsError, RuntimeError):
-    """A call in the wrong state (e.g. a command before ``enable``)."""
 
 
 class Backend(Protocol):

@@ -16,11 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from origami_haptics.errors import LogError  # re-exported: every exception class lives in errors
+
 __all__ = ["RunLogger", "read_log", "LogError"]
-
-
-class LogError(OSError):
-    """The log folder cannot be created or written."""
 
 
 class RunLogger:

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics._util.vendor import VendorLibraryError, load_vendor_library
-from origami_haptics.errors import OrigamiHapticsError
+from origami_haptics.errors import S826_ERRORS, DaqError, OrigamiHapticsError  # noqa: F401 - re-exported
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -44,23 +44,6 @@ _U = ctypes.c_uint
 _PU = ctypes.POINTER(ctypes.c_uint)
 _I = ctypes.c_int
 
-# error codes of 826api.h
-S826_ERRORS = {
-    0: ("S826_ERR_OK", "no error"),
-    -1: ("S826_ERR_BOARD", "illegal board number"),
-    -2: ("S826_ERR_VALUE", "illegal argument value"),
-    -3: ("S826_ERR_NOTREADY", "device not ready or timeout waiting for device"),
-    -4: ("S826_ERR_CANCELLED", "wait cancelled"),
-    -5: ("S826_ERR_DRIVER", "driver call failed"),
-    -6: ("S826_ERR_MISSEDTRIG", "missed ADC trigger"),
-    -9: ("S826_ERR_DUPADDR", "two boards set to the same board number"),
-    -10: ("S826_ERR_BOARDCLOSED", "board is not open"),
-    -11: ("S826_ERR_CREATEMUTEX", "cannot create mutex"),
-    -12: ("S826_ERR_MEMORYMAP", "cannot map the board to memory"),
-    -13: ("S826_ERR_MALLOC", "cannot allocate memory"),
-    -15: ("S826_ERR_FIFOOVERFLOW", "counter snapshot FIFO overflowed"),
-    -16: ("S826_ERR_LOCALBUS", "cannot read the local bus"),
-}
 _NOTREADY = -3
 _DAC_SPAN = {5.0: 2, 10.0: 3}  # S826_DAC_SPAN_5_5, S826_DAC_SPAN_10_10 (bipolar spans)
 _CM_K_QUADX4 = 7 << 4
@@ -94,23 +77,6 @@ _PROTOTYPES = {
 }
 _INSTALL = ("Install Sensoray's Model 826 Linux SDK (driver module and lib826_64.so, from sensoray.com) or, on "
             "Windows, its s826.dll.")
-
-
-class DaqError(OrigamiHapticsError, RuntimeError):
-    """A Sensoray 826 call returned an error code.
-
-    Attributes
-    ----------
-    function : str
-    code : int
-        The code returned (negative; see :data:`S826_ERRORS`).
-    """
-
-    def __init__(self, function: str, args: tuple, code: int, *, detail: str | None = None) -> None:
-        self.function = function
-        self.code = code
-        name, meaning = S826_ERRORS.get(code, ("unknown error", "not in 826api.h"))
-        super().__init__(detail or f"{function}{tuple(args)} returned {code} ({name}: {meaning})")
 
 
 class S826Backend:

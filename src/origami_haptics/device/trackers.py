@@ -26,15 +26,11 @@ from typing import Protocol
 import numpy as np
 
 from origami_haptics._util.vendor import VendorLibraryError, load_vendor_library
-from origami_haptics.errors import OrigamiHapticsError
+from origami_haptics.errors import OrigamiHapticsError, TrackerError  # noqa: F401 - re-exported
 from origami_haptics.haptics.recording import read_finger_samples
 
 __all__ = ["TrackerSample", "Tracker", "TrackerError", "ReplayTracker", "TrakStarTracker", "FingerInput",
            "read_finger_samples", "VendorLibraryError"]
-
-
-class TrackerError(OrigamiHapticsError, RuntimeError):
-    """A tracker failed to open or configure (an error code from its library, or a bad file)."""
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from origami_haptics.errors import ModelError
-from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism import _fourbar_kernels as FB
+from origami_haptics.mechanism import _kin_kernels as K
 from origami_haptics.mechanism._status import IKSolution
 from origami_haptics.model import io as _io
 from origami_haptics.model.params import DeviceModel
@@ -41,16 +42,34 @@ class CompiledModel:
         Packed four-bar (``_kernels.pack_fourbar``), lengths in m, angles in rad.
     assembly_sign : float
         Sign of det A at the home pose (+1 or −1): the device's assembly mode.
+    leg_range : tuple of float
+        The mechanism's geometric range of a leg angle [rad]: the interval around the leg-angle limits in which
+        the four-bar can be assembled (a leg cannot be driven outside it). Leg angles passed in by callers are
+        checked against it.
     """
 
     model: DeviceModel
     geometry: np.ndarray
     fourbar: np.ndarray
     assembly_sign: float
+    leg_range: tuple[float, float]
     _opts: dict[tuple[bool, bool], np.ndarray]
 
     def ik_opts(self, limits: bool, mode: bool) -> np.ndarray:
-        """The IK kernel's options (leg limits [rad], flags, assembly sign) as one array."""
+        """The IK kernel's options as one array.
+
+        Parameters
+        ----------
+        limits : bool
+            Check the leg-angle limits.
+        mode : bool
+            Check the assembly mode (sign of det A).
+
+        Returns
+        -------
+        numpy.ndarray, shape (5,)
+            (lowest leg angle [rad], highest leg angle [rad], limits flag, mode flag, sign of det A at home).
+        """
         return self._opts[(bool(limits), bool(mode))]
 
 
@@ -101,7 +120,7 @@ def _ik(gp: np.ndarray, opts: np.ndarray, pose: np.ndarray) -> IKSolution:
 def _build(model: DeviceModel) -> CompiledModel:
     """Pack the model and check the cross-section rules (docs/device-facts.md §1, §2)."""
     gp = K.pack_geometry(model.geometry)
-    fbp = K.pack_fourbar(model.fourbar)
+    fbp = FB.pack_fourbar(model.fourbar)
     no_sign = _opts(model, 1.0)
     home = np.array(model.limits.home_pose, dtype=float)
     sol = _ik(gp, no_sign[(True, False)], home)
@@ -132,13 +151,47 @@ def _build(model: DeviceModel) -> CompiledModel:
     # sign): otherwise the motor cannot drive the leg through its range.
     q = np.linspace(model.limits.leg_angle_min, model.limits.leg_angle_max, 241)
     psi, rate, ok = np.empty(q.size), np.empty(q.size), np.empty(q.size, dtype=bool)
-    K.fb_motor_into(fbp, q, psi, rate, ok)
+    FB.fb_motor_into(fbp, q, psi, rate, ok)
     if not np.all(ok):
         bad = float(np.degrees(q[np.argmin(ok)]))
         raise ModelError(f"four-bar cannot be assembled over the leg-angle limits: it does not close at q = {bad:.4g}°")
     if not (np.all(rate > 0) or np.all(rate < 0)):
         raise ModelError("four-bar passes a singularity (dψ/dq changes sign) inside the leg-angle limits")
-    return CompiledModel(model=model, geometry=gp, fourbar=fbp, assembly_sign=sign, _opts=opts)
+    return CompiledModel(model=model, geometry=gp, fourbar=fbp, assembly_sign=sign,
+                         leg_range=_leg_range(fbp, model.limits.leg_angle_min, model.limits.leg_angle_max), _opts=opts)
+
+
+def _leg_range(fbp: np.ndarray, q_lo: float, q_hi: float) -> tuple[float, float]:
+    """The interval of leg angles [rad] around [q_lo, q_hi] in which the four-bar closes (q_lo..q_hi must close).
+
+    Scanned on a 0.5° grid over one turn either side, each end then bisected to 1e-12 rad; where the four-bar
+    closes for every angle (a crank that turns fully) the range is one turn either way.
+    """
+    grid = np.linspace(q_lo - 2 * np.pi, q_hi + 2 * np.pi, 1441)
+    psi, rate, ok = np.empty(grid.size), np.empty(grid.size), np.empty(grid.size, dtype=bool)
+    FB.fb_motor_into(fbp, grid, psi, rate, ok)
+    inside = (grid >= q_lo) & (grid <= q_hi)
+    if not inside.any():  # limits narrower than the grid step: the limits themselves close (checked before)
+        return q_lo, q_hi
+    lo_i, hi_i = int(np.argmax(inside)), int(grid.size - 1 - np.argmax(inside[::-1]))
+    while lo_i > 0 and ok[lo_i - 1]:
+        lo_i -= 1
+    while hi_i < grid.size - 1 and ok[hi_i + 1]:
+        hi_i += 1
+    full = 2 * np.pi
+
+    def edge(good: float, bad: float) -> float:
+        for _ in range(60):
+            mid = 0.5 * (good + bad)
+            if FB.fb_motor(fbp, mid)[2]:
+                good = mid
+            else:
+                bad = mid
+        return good
+
+    lo = -full if lo_i == 0 else edge(float(grid[lo_i]), float(grid[lo_i - 1]))
+    hi = full if hi_i == grid.size - 1 else edge(float(grid[hi_i]), float(grid[hi_i + 1]))
+    return max(lo, -full), min(hi, full)
 
 
 def check_model(model: DeviceModel, source: str | None = None) -> DeviceModel:

@@ -19,10 +19,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from origami_haptics._util.checks import MAX_ANGLE, as_angles
+from origami_haptics.mechanism import _args
+from origami_haptics.mechanism import _fourbar_kernels as FB
+from origami_haptics.mechanism._core import fourbar_raw, raise_fourbar_open
 from origami_haptics.mechanism.compiled import compiled
-from origami_haptics.mechanism import _kernels as K
-from origami_haptics._util.checks import as_vectors
-from origami_haptics.errors import TransmissionError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -30,30 +31,41 @@ if TYPE_CHECKING:
 __all__ = ["motor_angles", "leg_angles", "motor_angle_rate", "fourbar_state"]
 
 
-def _raise_out_of_range(values: np.ndarray, bad: np.ndarray, what: str) -> None:
-    idx = tuple(int(i) for i in np.argwhere(bad)[0])
-    leg = idx[-1] + 1 if values.ndim >= 1 else 1
-    raise TransmissionError(
-        f"four-bar cannot be assembled at {what} = {np.degrees(values[idx]):.4g}° (leg {leg}, index {idx})"
-    )
+def fourbar_state(model: "DeviceModel", q: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ψ, dψ/dq and whether the four-bar closes, for leg angles q, without raising where it does not close.
 
-
-def fourbar_state(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(ψ [rad], dψ/dq, closes) for leg angles q, without raising: where the four-bar cannot close, ψ and the
-    rate are NaN and ``closes`` is False. For batch analyses (workspace) that report instead of raising."""
-    q = np.asarray(q, dtype=float)
-    flat = np.ascontiguousarray(q.ravel())
-    psi, rate, ok = np.empty(flat.size), np.empty(flat.size), np.empty(flat.size, dtype=bool)
-    K.fb_motor_into(compiled(model).fourbar, flat, psi, rate, ok)
-    return psi.reshape(q.shape), rate.reshape(q.shape), ok.reshape(q.shape)
-
-
-def motor_angles(model: "DeviceModel", q: object) -> np.ndarray:
-    """Motor (gearhead output) angles ψ [rad] for leg angles q [rad] (docs/device-facts.md §2).
+    For batch analyses (workspace) that report instead of raising.
 
     Parameters
     ----------
     model : DeviceModel
+        The device.
+    q : array_like, any shape
+        Leg angles [rad], within ±2π (NaN allowed: reported as not closing).
+
+    Returns
+    -------
+    psi : numpy.ndarray
+        Motor angles [rad] (NaN where the four-bar cannot close).
+    rate : numpy.ndarray
+        dψ/dq (dimensionless; NaN there too).
+    closes : numpy.ndarray of bool
+        False where the four-bar cannot be assembled.
+    """
+    q = np.asarray(q, dtype=float)
+    # NaN passes (a leg that IK could not place: reported as not closing); beyond a turn is a unit slip.
+    if np.any(np.abs(q) > MAX_ANGLE):
+        as_angles(q[np.abs(q) > MAX_ANGLE].reshape(-1, 1), "q", width=1)  # raises, naming value and unit slip
+    return fourbar_raw(model, q)
+
+
+def motor_angles(model: "DeviceModel", q: object) -> np.ndarray:
+    """Motor (gearhead output) angles ψ for leg angles q (docs/device-facts.md §2).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
     q : array_like, shape (..., 4)
         Leg angles [rad].
 
@@ -64,6 +76,8 @@ def motor_angles(model: "DeviceModel", q: object) -> np.ndarray:
 
     Raises
     ------
+    InputError
+        Bad shape, non-finite, or beyond ±2π (degrees passed as radians?).
     TransmissionError
         A leg angle at which the four-bar cannot close.
 
@@ -73,41 +87,71 @@ def motor_angles(model: "DeviceModel", q: object) -> np.ndarray:
     >>> round(float(np.degrees(oh.motor_angles(oh.default_model(), np.radians([74.43] * 4))[0])), 1)
     83.2
     """
-    q = as_vectors(q, "q")
-    psi, _, ok = fourbar_state(model, q)
-    if not np.all(ok):
-        _raise_out_of_range(q, ~ok, "leg angle q")
+    q = as_angles(q, "q")
+    psi, _, ok = fourbar_raw(model, q)
+    if not ok.all():
+        raise_fourbar_open(q, ~ok, "leg angle q")
     return psi
 
 
 def leg_angles(model: "DeviceModel", psi: object) -> np.ndarray:
-    """Leg angles q [rad] for motor angles ψ [rad]: the inverse of :func:`motor_angles` on the same assembly.
+    """Leg angles q for motor angles ψ: the inverse of :func:`motor_angles` on the same assembly.
 
     Parameters
     ----------
+    model : DeviceModel
+        The device.
     psi : array_like, shape (..., 4)
         Motor (gearhead output) angles [rad].
 
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Leg angles q [rad], within the mechanism's geometric leg range.
+
     Raises
     ------
+    InputError
+        Bad shape, non-finite, or beyond ±2π (degrees passed as radians?).
     TransmissionError
         A motor angle at which the four-bar cannot close in the model's assembly mode.
     """
-    psi = as_vectors(psi, "psi")
+    psi = _args.motor_angles(psi)
     flat = np.ascontiguousarray(psi.ravel())
     q, ok = np.empty(flat.size), np.empty(flat.size, dtype=bool)
-    K.fb_leg_into(compiled(model).fourbar, flat, q, ok)
+    FB.fb_leg_into(compiled(model).fourbar, flat, q, ok)
     q, ok = q.reshape(psi.shape), ok.reshape(psi.shape)
-    if not np.all(ok):
-        _raise_out_of_range(psi, ~ok, "motor angle ψ")
+    if not ok.all():
+        raise_fourbar_open(psi, ~ok, "motor angle ψ")
     return q
 
 
 def motor_angle_rate(model: "DeviceModel", q: object) -> np.ndarray:
-    """dψ/dq, the transmission ratio of the four-bar (dimensionless), from implicit differentiation of the loop
-    closure; about 1.7 to 2.6 over 40°..85° for the paper's device."""
-    q = as_vectors(q, "q")
-    _, rate, ok = fourbar_state(model, q)
-    if not np.all(ok):
-        _raise_out_of_range(q, ~ok, "leg angle q")
+    """dψ/dq, the transmission ratio of the four-bar, by implicit differentiation of the loop closure.
+
+    About 1.7 to 2.6 over 40°..85° for the paper's device.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    q : array_like, shape (..., 4)
+        Leg angles [rad].
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        dψ/dq [rad/rad].
+
+    Raises
+    ------
+    InputError
+        Bad shape, non-finite, or beyond ±2π.
+    TransmissionError
+        A leg angle at which the four-bar cannot close.
+    """
+    q = as_angles(q, "q")
+    _, rate, ok = fourbar_raw(model, q)
+    if not ok.all():
+        raise_fourbar_open(q, ~ok, "leg angle q")
     return rate

@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism import _kin_kernels as K
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.mechanism.kinematics import ik, jacobian
+from origami_haptics.mechanism._core import fourbar_raw, jacobian_raw, pose_q, raise_fourbar_open
 from origami_haptics.mechanism.fourbar import motor_angle_rate
 
 if TYPE_CHECKING:
@@ -45,10 +45,35 @@ __all__ = [
 PowerFlow = Literal["motoring", "backdriving"]
 
 
+# ---- q and J are found once per public call and passed on (issue 11: no public function calls another) -------
+
+
 def _setup(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    pose = as_vectors(pose, "pose")
-    q = ik(model, pose, limits=False, mode=False) if q is None else as_vectors(q, "q")
-    return pose, q, jacobian(model, pose, q)
+    """Checked pose, its leg angles (IK only when not given) and J = dp/dq, each computed once."""
+    pose, q = pose_q(model, pose, q)
+    J, singular = jacobian_raw(model, pose, q)
+    if singular:
+        raise np.linalg.LinAlgError("dp/dq does not exist at a parallel singularity (det A = 0)")
+    return pose, q, J
+
+
+def _rate(model: "DeviceModel", q: np.ndarray) -> np.ndarray:
+    """dψ/dq at the (already checked) leg angles q."""
+    _, rate, ok = fourbar_raw(model, q)
+    if not ok.all():
+        raise_fourbar_open(q, ~ok, "leg angle q")
+    return rate
+
+
+def _leg_torques(J: np.ndarray, w: np.ndarray) -> np.ndarray:
+    return np.einsum("...ji,...j->...i", J, w)
+
+
+def _motor_torques(model: "DeviceModel", q: np.ndarray, J: np.ndarray, w: np.ndarray, power_flow: PowerFlow) -> np.ndarray:
+    return _leg_torques(J, w) / _rate(model, q) / _gear_factor(model, power_flow)
+
+
+# ---------------------------------------------------------------------------------------------------------------
 
 
 def _gear_factor(model: "DeviceModel", power_flow: PowerFlow) -> float:
@@ -80,13 +105,13 @@ def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object 
     """
     pose, q, J = _setup(model, pose, q)
     w = as_vectors(wrench, "wrench")
-    return np.einsum("...ji,...j->...i", J, w)
+    return _leg_torques(J, w)
 
 
 def output_torques(model: "DeviceModel", pose: object, wrench: object, q: object | None = None) -> np.ndarray:
     """Gearhead output torques τ_ψ = τ_q / (dψ/dq) [N·m] that hold ``wrench`` at ``pose``."""
-    pose, q, _ = _setup(model, pose, q)
-    return joint_torques(model, pose, wrench, q) / motor_angle_rate(model, q)
+    pose, q, J = _setup(model, pose, q)
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / _rate(model, q)
 
 
 def motor_torques(
@@ -94,15 +119,16 @@ def motor_torques(
 ) -> np.ndarray:
     """Motor shaft torques [N·m] that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
     backdriving (module docstring)."""
-    pose, q, _ = _setup(model, pose, q)
-    return output_torques(model, pose, wrench, q) / _gear_factor(model, power_flow)
+    pose, q, J = _setup(model, pose, q)
+    return _motor_torques(model, q, J, as_vectors(wrench, "wrench"), power_flow)
 
 
 def motor_currents(
     model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
     """Motor currents [A] that hold ``wrench`` at ``pose``: motor torque / torque constant."""
-    return motor_torques(model, pose, wrench, power_flow=power_flow, q=q) / model.motor.torque_constant
+    pose, q, J = _setup(model, pose, q)
+    return _motor_torques(model, q, J, as_vectors(wrench, "wrench"), power_flow) / model.motor.torque_constant
 
 
 def wrench_from_currents(
@@ -112,7 +138,7 @@ def wrench_from_currents(
     inverse of :func:`motor_currents` for the same ``power_flow``."""
     pose, q, J = _setup(model, pose, q)
     i = as_vectors(currents, "currents")
-    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * motor_angle_rate(model, q)
+    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * _rate(model, q)
     return np.linalg.solve(np.swapaxes(J, -1, -2), tau_q[..., None])[..., 0]
 
 

@@ -1,0 +1,113 @@
+"""The unchecked helpers of the mechanism: kernels called on arrays the public functions have already checked.
+
+Internal code passes what it already knows (the leg angles q of a pose, its Jacobian J) from one helper to the
+next instead of calling public functions, which would check the arguments again and re-solve the IK
+(issue 11: ``motor_currents`` used to compute 3 Jacobians, 1 IK and 6 argument checks per call).
+Private to the ``mechanism`` subpackage.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from origami_haptics.mechanism import _fk_kernels as FK
+from origami_haptics.mechanism import _fourbar_kernels as FB
+from origami_haptics.mechanism import _kin_kernels as K
+from origami_haptics.mechanism import _args
+from origami_haptics.mechanism._args import flat
+from origami_haptics.mechanism._status import IKSolution
+from origami_haptics.errors import ForwardKinematicsError, TransmissionError
+from origami_haptics.mechanism.compiled import compiled
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["ik_raw", "ik_q", "pose_q", "jacobian_raw", "system_raw", "fourbar_raw", "raise_fourbar_open", "fk_pick", "wrap"]
+
+
+def ik_raw(model: "DeviceModel", pose: np.ndarray, limits: bool, mode: bool) -> tuple[np.ndarray, np.ndarray, int]:
+    """(q [rad], status, number of unreachable poses) for checked poses (..., 4)."""
+    c = compiled(model)
+    fp = flat(pose)
+    q = np.empty(fp.shape)
+    status = np.empty(fp.shape, dtype=np.int8)
+    bad = K.ik_into(c.geometry, fp, c.ik_opts(limits, mode), q, status)
+    return q.reshape(pose.shape), status.reshape(pose.shape), bad
+
+
+def ik_q(model: "DeviceModel", pose: np.ndarray) -> np.ndarray:
+    """Leg angles [rad] on the working branch at checked poses, without limits or mode (as the Jacobian and the
+    statics need them); raises :class:`~origami_haptics.errors.UnreachableError` if a leg cannot reach."""
+    q, status, bad = ik_raw(model, pose, False, False)
+    if bad:
+        IKSolution(pose=pose, q=q, status=status, limits_checked=False).raise_if_unreachable()
+    return q
+
+
+def pose_q(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.ndarray, np.ndarray]:
+    """Checked poses and leg angles of one shape, from a caller's arguments: q as given (checked against the
+    mechanism's leg range) or, when None, by IK on the working branch."""
+    pose = _args.poses(pose)
+    if q is None:
+        return pose, ik_q(model, pose)
+    q = _args.leg_angles(model, q)
+    shape = np.broadcast_shapes(pose.shape, q.shape)
+    return np.broadcast_to(pose, shape), np.broadcast_to(q, shape)
+
+
+def jacobian_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, int]:
+    """(J = dp/dq (..., 4, 4), number of singular A) for checked poses and leg angles of one shape."""
+    fp = flat(pose)
+    J = np.empty((fp.shape[0], 4, 4))
+    singular = K.jacobian_into(compiled(model).geometry, fp, flat(q), J, np.empty(fp.shape[0]))
+    return J.reshape(pose.shape + (4,)), singular
+
+
+def system_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(f [m²], A = ∂f/∂p, diag B = −∂f/∂q) for checked poses and leg angles of one shape (paper eq. 6)."""
+    shape = pose.shape
+    n = int(np.prod(shape[:-1]))
+    f, A, B = np.empty((n, 4)), np.empty((n, 4, 4)), np.empty((n, 4))
+    K.system_into(compiled(model).geometry, flat(pose), flat(q), f, A, B)
+    return f.reshape(shape), A.reshape(shape + (4,)), B.reshape(shape)
+
+
+def fourbar_raw(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ψ [rad], dψ/dq, closes) for leg angles q of any shape, without raising (NaN where it does not close)."""
+    fq = np.ascontiguousarray(q.ravel(), dtype=float)
+    psi, rate, ok = np.empty(fq.size), np.empty(fq.size), np.empty(fq.size, dtype=bool)
+    FB.fb_motor_into(compiled(model).fourbar, fq, psi, rate, ok)
+    return psi.reshape(q.shape), rate.reshape(q.shape), ok.reshape(q.shape)
+
+
+def raise_fourbar_open(values: np.ndarray, bad: np.ndarray, what: str) -> None:
+    """Raise :class:`TransmissionError` for the first entry of ``values`` [rad] where ``bad`` (the four-bar cannot
+    be assembled), naming the angle, the leg and the index."""
+    idx = tuple(int(i) for i in np.argwhere(bad)[0])
+    leg = idx[-1] + 1 if values.ndim >= 1 else 1
+    raise TransmissionError(
+        f"four-bar cannot be assembled at {what} = {np.degrees(values[idx]):.4g}° (leg {leg}, index {idx})"
+    )
+
+
+def fk_pick(model: "DeviceModel", qa: np.ndarray, ref: np.ndarray, use_mode: bool) -> np.ndarray:
+    """The FK solution nearest each reference pose (with ``use_mode``, only in the device's assembly mode), for
+    checked leg angles and reference poses of one shape; :class:`ForwardKinematicsError` if one has none."""
+    c = compiled(model)
+    out = np.empty((int(np.prod(qa.shape[:-1])), 4))
+    missing = FK.fk_pick_into(c.geometry, flat(qa), flat(ref), c.assembly_sign, use_mode, out)
+    if missing >= 0:
+        idx = tuple(int(i) for i in np.unravel_index(missing, qa.shape[:-1])) if qa.ndim > 1 else ()
+        mode = " in the device's assembly mode" if use_mode else ""
+        raise ForwardKinematicsError(
+            f"no real pose{mode} for leg angles {np.round(np.degrees(qa[idx]), 6).tolist()}°"
+            + (f" (batch index {idx})" if idx else "")
+        )
+    return out.reshape(qa.shape)
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    """Angles [rad] wrapped to (−π, π]."""
+    return np.pi - np.mod(np.pi - a, 2 * np.pi)
