@@ -81,7 +81,11 @@ def as_poses(value: object, name: str = "pose") -> np.ndarray:
         passed as metres?) or θ beyond ±2π (degrees passed as radians?).
     """
     arr = _as_array(value, name, 4)
-    if arr.size <= _SMALL:
+    if arr.size == 4:  # one pose, the real-time case: four comparisons (a NaN fails them too)
+        x, y, z, t = arr.ravel().tolist()
+        P, A = MAX_POSITION, MAX_ANGLE
+        ok = -P <= x <= P and -P <= y <= P and -P <= z <= P and -A <= t <= A
+    elif arr.size <= _SMALL:
         v = arr.ravel().tolist()
         ok = all(-MAX_POSITION <= x <= MAX_POSITION for x in (v[0::4] + v[1::4] + v[2::4])) and all(
             -MAX_ANGLE <= t <= MAX_ANGLE for t in v[3::4]

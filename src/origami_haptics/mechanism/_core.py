@@ -24,7 +24,7 @@ from origami_haptics.mechanism.compiled import compiled
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["ik_raw", "ik_q", "pose_q", "jacobian_raw", "system_raw", "fourbar_raw", "raise_fourbar_open", "fk_pick", "wrap"]
+__all__ = ["ik_raw", "ik_q", "pose_q", "jacobian_raw", "jacobian_rate_raw", "system_raw", "fourbar_raw", "raise_fourbar_open", "fk_pick", "wrap"]
 
 
 def ik_raw(model: "DeviceModel", pose: np.ndarray, limits: bool, mode: bool) -> tuple[np.ndarray, np.ndarray, int]:
@@ -63,6 +63,17 @@ def jacobian_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple
     J = np.empty((fp.shape[0], 4, 4))
     singular = K.jacobian_into(compiled(model).geometry, fp, flat(q), J, np.empty(fp.shape[0]))
     return J.reshape(pose.shape + (4,)), singular
+
+
+def jacobian_rate_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """(J = dp/dq (..., 4, 4), dψ/dq (..., 4), flags) for checked poses and leg angles of one shape, in one kernel
+    call; flags: 1 if some A is singular, + 2 if some four-bar does not close (its rate is then NaN)."""
+    c = compiled(model)
+    fp = flat(pose)
+    J = np.empty((fp.shape[0], 4, 4))
+    rate = np.empty(fp.shape)
+    flags = FB.jacobian_rate_into(c.geometry, c.fourbar, fp, flat(q), J, rate)
+    return J.reshape(pose.shape + (4,)), rate.reshape(pose.shape), flags
 
 
 def system_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from origami_haptics._util.jit import jit as _jit
-from origami_haptics.mechanism._kin_kernels import OK, ik_one, same_sign, track, wrap
+from origami_haptics.mechanism._kin_kernels import OK, ik_one, jacobian_one, same_sign, track, wrap
 
 __all__ = ["pack_fourbar"]
 
@@ -166,3 +166,20 @@ def counts_to_pose(gp, fbp, zero_angle, zero_counts, rad_per_count, counts, prev
             return -1
         q[i] = v
     return 1 if track(gp, q, previous, 8, 1e-13, out) else 0
+
+
+@_jit
+def jacobian_rate_into(gp, fbp, poses, qs, J, rate) -> int:
+    """J = dp/dq (:func:`jacobian_one`) into J (n, 4, 4) and dψ/dq (:func:`fb_motor`) into rate (n, 4) for each pose
+    and its leg angles: what the statics need, in one call. Returns 1 if some A is singular, plus 2 if some
+    four-bar does not close there."""
+    flags = 0
+    for k in range(poses.shape[0]):
+        if jacobian_one(gp, poses[k], qs[k], J[k]) == 0.0:
+            flags |= 1
+        for i in range(4):
+            _, r, ok = fb_motor(fbp, qs[k, i])
+            rate[k, i] = r
+            if not ok:
+                flags |= 2
+    return flags

@@ -32,6 +32,7 @@ from origami_haptics.mechanism._fourbar_kernels import (  # noqa: F401
     fb_leg_into,
     fb_motor,
     fb_motor_into,
+    jacobian_rate_into,
     motor_targets_one,
     pack_fourbar,
 )

@@ -25,7 +25,7 @@ import numpy as np
 
 from origami_haptics.mechanism import _kin_kernels as K
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.mechanism._core import fourbar_raw, jacobian_raw, pose_q, raise_fourbar_open
+from origami_haptics.mechanism._core import jacobian_rate_raw, pose_q, raise_fourbar_open
 from origami_haptics.mechanism.fourbar import motor_angle_rate
 
 if TYPE_CHECKING:
@@ -45,32 +45,26 @@ __all__ = [
 PowerFlow = Literal["motoring", "backdriving"]
 
 
-# ---- q and J are found once per public call and passed on (issue 11: no public function calls another) -------
+# ---- q, J and dψ/dq are found once per public call and passed on (issue 11: no public function calls another) -
 
 
-def _setup(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Checked pose, its leg angles (IK only when not given) and J = dp/dq, each computed once."""
+def _setup(model: "DeviceModel", pose: object, q: object | None, *, rate: bool = False):  # noqa: ANN202
+    """Checked pose, its leg angles (IK only when not given) and J = dp/dq, each computed once; with ``rate`` also
+    dψ/dq of the four-bar (J and the rate come from one kernel call)."""
     pose, q = pose_q(model, pose, q)
-    J, singular = jacobian_raw(model, pose, q)
-    if singular:
+    J, r, flags = jacobian_rate_raw(model, pose, q)
+    if flags & 1:
         raise np.linalg.LinAlgError("dp/dq does not exist at a parallel singularity (det A = 0)")
-    return pose, q, J
-
-
-def _rate(model: "DeviceModel", q: np.ndarray) -> np.ndarray:
-    """dψ/dq at the (already checked) leg angles q."""
-    _, rate, ok = fourbar_raw(model, q)
-    if not ok.all():
-        raise_fourbar_open(q, ~ok, "leg angle q")
-    return rate
+    if not rate:
+        return pose, q, J
+    if flags & 2:
+        raise_fourbar_open(q, np.isnan(r), "leg angle q")
+    return pose, q, J, r
 
 
 def _leg_torques(J: np.ndarray, w: np.ndarray) -> np.ndarray:
-    return np.einsum("...ji,...j->...i", J, w)
-
-
-def _motor_torques(model: "DeviceModel", q: np.ndarray, J: np.ndarray, w: np.ndarray, power_flow: PowerFlow) -> np.ndarray:
-    return _leg_torques(J, w) / _rate(model, q) / _gear_factor(model, power_flow)
+    # τ = Jᵀ w as the row vector wᵀ J: matmul broadcasts over any batch and costs a third of einsum on one pose
+    return np.matmul(w[..., None, :], J)[..., 0, :]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -110,8 +104,8 @@ def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object 
 
 def output_torques(model: "DeviceModel", pose: object, wrench: object, q: object | None = None) -> np.ndarray:
     """Gearhead output torques τ_ψ = τ_q / (dψ/dq) [N·m] that hold ``wrench`` at ``pose``."""
-    pose, q, J = _setup(model, pose, q)
-    return _leg_torques(J, as_vectors(wrench, "wrench")) / _rate(model, q)
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / rate
 
 
 def motor_torques(
@@ -119,16 +113,17 @@ def motor_torques(
 ) -> np.ndarray:
     """Motor shaft torques [N·m] that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
     backdriving (module docstring)."""
-    pose, q, J = _setup(model, pose, q)
-    return _motor_torques(model, q, J, as_vectors(wrench, "wrench"), power_flow)
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / (rate * _gear_factor(model, power_flow))
 
 
 def motor_currents(
     model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
     """Motor currents [A] that hold ``wrench`` at ``pose``: motor torque / torque constant."""
-    pose, q, J = _setup(model, pose, q)
-    return _motor_torques(model, q, J, as_vectors(wrench, "wrench"), power_flow) / model.motor.torque_constant
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    scale = _gear_factor(model, power_flow) * model.motor.torque_constant
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / (rate * scale)
 
 
 def wrench_from_currents(
@@ -136,9 +131,9 @@ def wrench_from_currents(
 ) -> np.ndarray:
     """Wrench on the finger [N, N, N, N·m] produced by motor ``currents`` [A] at ``pose``: w = J⁻ᵀ τ_q, the
     inverse of :func:`motor_currents` for the same ``power_flow``."""
-    pose, q, J = _setup(model, pose, q)
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
     i = as_vectors(currents, "currents")
-    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * _rate(model, q)
+    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * rate
     return np.linalg.solve(np.swapaxes(J, -1, -2), tau_q[..., None])[..., 0]
 
 
