@@ -27,11 +27,35 @@ def load_vendor_library(
     install_hint: str,
     prototypes: dict[str, tuple[object, list]],
 ) -> ctypes.CDLL:
-    """Load ``what``'s shared library and bind ``prototypes`` ({function: (restype, argtypes)}).
+    """Load ``what``'s shared library and bind ``prototypes``.
 
     The search order is ``explicit``, the environment variable ``env_var``, then ``names`` through the system's
-    library search (``ctypes.util.find_library`` and the loader's path). Raises :class:`VendorLibraryError` naming
-    what was tried and ``install_hint`` when nothing loads, or the first missing function.
+    library search (``ctypes.util.find_library`` and the loader's path).
+
+    Parameters
+    ----------
+    what : str
+        The library's name for messages ("Sensoray 826").
+    explicit : str or os.PathLike or None
+        A path given by the user; when set, nothing else is tried.
+    env_var : str
+        Environment variable that may hold the path.
+    names : tuple of str
+        Library names the vendor installs.
+    install_hint : str
+        What to install, for the message.
+    prototypes : dict
+        {function name: (restype, argtypes)} for every function the driver calls.
+
+    Returns
+    -------
+    ctypes.CDLL
+        The loaded library with every prototype bound.
+
+    Raises
+    ------
+    VendorLibraryError
+        Naming what was tried and ``install_hint`` when nothing loads, or the first missing function.
     """
     tried: list[str] = []
     candidates: list[str] = []

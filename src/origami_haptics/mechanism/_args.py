@@ -22,21 +22,73 @@ LEG_RANGE_TEXT = "the mechanism's geometric range of a leg angle (where its four
 
 
 def poses(value: object, name: str = "pose") -> np.ndarray:
-    """Checked poses (x, y, z, θ) [m, m, m, rad], shape (..., 4) (see :func:`~origami_haptics._util.checks.as_poses`)."""
+    """Checked poses (see :func:`~origami_haptics._util.checks.as_poses`).
+
+    Parameters
+    ----------
+    value : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    name : str
+        Argument name for the message.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        The poses as float64 [m, m, m, rad].
+    """
     return as_poses(value, name)
 
 
 def leg_angles(model: "DeviceModel", value: object, name: str = "q") -> np.ndarray:
-    """Checked leg angles [rad], shape (..., 4): within the model's geometric leg range (and so within ±2π)."""
+    """Checked leg angles: within the model's geometric leg range (where the four-bar closes), so within ±2π.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device (its compiled form holds the range).
+    value : array_like, shape (..., 4)
+        Leg angles [rad].
+    name : str
+        Argument name for the message.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        The leg angles as float64 [rad].
+    """
     lo, hi = compiled(model).leg_range
     return as_angles(value, name, lo, hi, what=LEG_RANGE_TEXT)
 
 
 def motor_angles(value: object, name: str = "psi") -> np.ndarray:
-    """Checked motor angles [rad], shape (..., 4): within ±2π (the four-bar then says whether it closes)."""
+    """Checked motor angles: within ±2π (the four-bar then says whether it closes).
+
+    Parameters
+    ----------
+    value : array_like, shape (..., 4)
+        Motor (gearhead output) angles [rad].
+    name : str
+        Argument name for the message.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        The angles as float64 [rad].
+    """
     return as_angles(value, name)
 
 
 def flat(x: np.ndarray) -> np.ndarray:
-    """``x`` as a C-contiguous float (n, 4) array, the layout the kernels take."""
+    """``x`` in the layout the kernels take.
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (..., 4)
+        Poses or leg angles.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 4)
+        C-contiguous float64 (a view when ``x`` already is).
+    """
     return np.ascontiguousarray(x.reshape(-1, 4), dtype=float)

@@ -24,11 +24,41 @@ from origami_haptics.mechanism.compiled import compiled
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["ik_raw", "ik_q", "pose_q", "jacobian_raw", "jacobian_rate_raw", "system_raw", "fourbar_raw", "raise_fourbar_open", "fk_pick", "wrap"]
+__all__ = [
+    "ik_raw",
+    "ik_q",
+    "pose_q",
+    "jacobian_raw",
+    "jacobian_rate_raw",
+    "system_raw",
+    "fourbar_raw",
+    "raise_fourbar_open",
+    "fk_pick",
+    "wrap",
+]
 
 
 def ik_raw(model: "DeviceModel", pose: np.ndarray, limits: bool, mode: bool) -> tuple[np.ndarray, np.ndarray, int]:
-    """(q [rad], status, number of unreachable poses) for checked poses (..., 4)."""
+    """IK of checked poses, with a status per leg.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : numpy.ndarray, shape (..., 4)
+        Checked poses [m, m, m, rad].
+    limits, mode : bool
+        Check the leg-angle limits, and the assembly mode.
+
+    Returns
+    -------
+    q : numpy.ndarray, shape (..., 4)
+        Leg angles [rad] (NaN where out of reach).
+    status : numpy.ndarray of int8, shape (..., 4)
+        :class:`~origami_haptics.mechanism.ik.LegStatus` codes.
+    bad : int
+        Number of poses not reachable.
+    """
     c = compiled(model)
     fp = flat(pose)
     q = np.empty(fp.shape)
@@ -38,8 +68,26 @@ def ik_raw(model: "DeviceModel", pose: np.ndarray, limits: bool, mode: bool) -> 
 
 
 def ik_q(model: "DeviceModel", pose: np.ndarray) -> np.ndarray:
-    """Leg angles [rad] on the working branch at checked poses, without limits or mode (as the Jacobian and the
-    statics need them); raises :class:`~origami_haptics.errors.UnreachableError` if a leg cannot reach."""
+    """Leg angles on the working branch at checked poses, without limits or mode (as the Jacobian and the statics
+    need them).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : numpy.ndarray, shape (..., 4)
+        Checked poses [m, m, m, rad].
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Leg angles [rad].
+
+    Raises
+    ------
+    UnreachableError
+        A leg cannot reach a pose.
+    """
     q, status, bad = ik_raw(model, pose, False, False)
     if bad:
         IKSolution(pose=pose, q=q, status=status, limits_checked=False).raise_if_unreachable()
@@ -47,8 +95,22 @@ def ik_q(model: "DeviceModel", pose: np.ndarray) -> np.ndarray:
 
 
 def pose_q(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.ndarray, np.ndarray]:
-    """Checked poses and leg angles of one shape, from a caller's arguments: q as given (checked against the
-    mechanism's leg range) or, when None, by IK on the working branch."""
+    """Checked poses and leg angles of one shape, from a caller's arguments.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        Poses [m, m, m, rad] as the caller gave them.
+    q : array_like, shape (..., 4), or None
+        Leg angles [rad] as given (checked against the mechanism's leg range) or None for IK on the working branch.
+
+    Returns
+    -------
+    pose, q : numpy.ndarray, shape (..., 4)
+        Broadcast to one shape [m, m, m, rad] and [rad].
+    """
     pose = _args.poses(pose)
     if q is None:
         return pose, ik_q(model, pose)
@@ -58,7 +120,24 @@ def pose_q(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.nda
 
 
 def jacobian_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, int]:
-    """(J = dp/dq (..., 4, 4), number of singular A) for checked poses and leg angles of one shape."""
+    """The Jacobian dp/dq for checked poses and leg angles of one shape.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : numpy.ndarray, shape (..., 4)
+        Checked poses [m, m, m, rad].
+    q : numpy.ndarray, shape (..., 4)
+        Their leg angles [rad].
+
+    Returns
+    -------
+    J : numpy.ndarray, shape (..., 4, 4)
+        dp/dq [m/rad, rad/rad] (NaN where A is singular).
+    singular : int
+        Number of poses with a singular A.
+    """
     fp = flat(pose)
     J = np.empty((fp.shape[0], 4, 4))
     singular = K.jacobian_into(compiled(model).geometry, fp, flat(q), J, np.empty(fp.shape[0]))
@@ -66,8 +145,26 @@ def jacobian_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple
 
 
 def jacobian_rate_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """(J = dp/dq (..., 4, 4), dψ/dq (..., 4), flags) for checked poses and leg angles of one shape, in one kernel
-    call; flags: 1 if some A is singular, + 2 if some four-bar does not close (its rate is then NaN)."""
+    """The Jacobian dp/dq and the four-bar ratio dψ/dq for checked poses and leg angles, in one kernel call.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : numpy.ndarray, shape (..., 4)
+        Checked poses [m, m, m, rad].
+    q : numpy.ndarray, shape (..., 4)
+        Their leg angles [rad].
+
+    Returns
+    -------
+    J : numpy.ndarray, shape (..., 4, 4)
+        dp/dq [m/rad, rad/rad].
+    rate : numpy.ndarray, shape (..., 4)
+        dψ/dq [rad/rad] (NaN where the four-bar does not close).
+    flags : int
+        1 if some A is singular, plus 2 if some four-bar does not close.
+    """
     c = compiled(model)
     fp = flat(pose)
     J = np.empty((fp.shape[0], 4, 4))
@@ -77,7 +174,26 @@ def jacobian_rate_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> 
 
 
 def system_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(f [m²], A = ∂f/∂p, diag B = −∂f/∂q) for checked poses and leg angles of one shape (paper eq. 6)."""
+    """Constraint values and their Jacobians for checked poses and leg angles of one shape (paper eq. 6).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : numpy.ndarray, shape (..., 4)
+        Checked poses [m, m, m, rad].
+    q : numpy.ndarray, shape (..., 4)
+        Leg angles [rad].
+
+    Returns
+    -------
+    f : numpy.ndarray, shape (..., 4)
+        |B_i − A_i|² − l² [m²].
+    A : numpy.ndarray, shape (..., 4, 4)
+        ∂f/∂p [m, m²/rad].
+    B : numpy.ndarray, shape (..., 4)
+        Diagonal of −∂f/∂q [m²/rad].
+    """
     shape = pose.shape
     n = int(np.prod(shape[:-1]))
     f, A, B = np.empty((n, 4)), np.empty((n, 4, 4)), np.empty((n, 4))
@@ -86,7 +202,23 @@ def system_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[n
 
 
 def fourbar_raw(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(ψ [rad], dψ/dq, closes) for leg angles q of any shape, without raising (NaN where it does not close)."""
+    """The four-bar at leg angles of any shape, without raising.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    q : numpy.ndarray
+        Leg angles [rad].
+
+    Returns
+    -------
+    psi : numpy.ndarray
+        Motor angles [rad] (NaN where the four-bar does not close).
+    rate : numpy.ndarray
+        dψ/dq [rad/rad] (NaN there too).
+    closes : numpy.ndarray of bool
+    """
     fq = np.ascontiguousarray(q.ravel(), dtype=float)
     psi, rate, ok = np.empty(fq.size), np.empty(fq.size), np.empty(fq.size, dtype=bool)
     FB.fb_motor_into(compiled(model).fourbar, fq, psi, rate, ok)
@@ -94,8 +226,18 @@ def fourbar_raw(model: "DeviceModel", q: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def raise_fourbar_open(values: np.ndarray, bad: np.ndarray, what: str) -> None:
-    """Raise :class:`TransmissionError` for the first entry of ``values`` [rad] where ``bad`` (the four-bar cannot
-    be assembled), naming the angle, the leg and the index."""
+    """Raise :class:`~origami_haptics.errors.TransmissionError` for the first entry where the four-bar cannot be
+    assembled, naming the angle, the leg and the index.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The angles [rad] (leg or motor).
+    bad : numpy.ndarray of bool
+        Where the four-bar does not close.
+    what : str
+        Which angle, for the message ("leg angle q").
+    """
     idx = tuple(int(i) for i in np.argwhere(bad)[0])
     leg = idx[-1] + 1 if values.ndim >= 1 else 1
     raise TransmissionError(
@@ -104,8 +246,29 @@ def raise_fourbar_open(values: np.ndarray, bad: np.ndarray, what: str) -> None:
 
 
 def fk_pick(model: "DeviceModel", qa: np.ndarray, ref: np.ndarray, use_mode: bool) -> np.ndarray:
-    """The FK solution nearest each reference pose (with ``use_mode``, only in the device's assembly mode), for
-    checked leg angles and reference poses of one shape; :class:`ForwardKinematicsError` if one has none."""
+    """The FK solution nearest each reference pose, for checked leg angles and reference poses of one shape.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    qa : numpy.ndarray, shape (..., 4)
+        Checked leg angles [rad].
+    ref : numpy.ndarray, shape (..., 4)
+        Reference poses [m, m, m, rad].
+    use_mode : bool
+        Only solutions in the device's assembly mode (sign of det A as at home).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Poses [m, m, m, rad].
+
+    Raises
+    ------
+    ForwardKinematicsError
+        A leg-angle vector without such a solution.
+    """
     c = compiled(model)
     out = np.empty((int(np.prod(qa.shape[:-1])), 4))
     missing = FK.fk_pick_into(c.geometry, flat(qa), flat(ref), c.assembly_sign, use_mode, out)
@@ -120,5 +283,16 @@ def fk_pick(model: "DeviceModel", qa: np.ndarray, ref: np.ndarray, use_mode: boo
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
-    """Angles [rad] wrapped to (−π, π]."""
+    """Angles wrapped to (−π, π].
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        Angles [rad].
+
+    Returns
+    -------
+    numpy.ndarray
+        The same angles in (−π, π] [rad].
+    """
     return np.pi - np.mod(np.pi - a, 2 * np.pi)

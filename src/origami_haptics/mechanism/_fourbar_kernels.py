@@ -19,7 +19,18 @@ __all__ = ["pack_fourbar"]
 
 
 def pack_fourbar(fb) -> np.ndarray:  # noqa: ANN001 - a model.FourBar
-    """Pack a :class:`~origami_haptics.model.params.FourBar` for the kernels."""
+    """Pack a four-bar for the kernels.
+
+    Parameters
+    ----------
+    fb : FourBar
+        The model's :class:`~origami_haptics.model.params.FourBar`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (7,)
+        af, bf, cf, df [m], motor_offset, leg_offset [rad], assembly sign (±1).
+    """
     return np.array([fb.leg_link, fb.coupler, fb.motor_link, fb.ground, fb.motor_offset, fb.leg_offset, float(fb.assembly)])
 
 

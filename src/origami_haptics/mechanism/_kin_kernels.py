@@ -38,7 +38,18 @@ FK_RESIDUAL_TOL = 1e-9
 
 
 def pack_geometry(geom) -> np.ndarray:  # noqa: ANN001 - a model.Geometry
-    """Pack a :class:`~origami_haptics.model.params.Geometry` into the float array the kernels take."""
+    """Pack a geometry into the float array the kernels take.
+
+    Parameters
+    ----------
+    geom : Geometry
+        The model's :class:`~origami_haptics.model.params.Geometry` (lengths [m], directions [rad]).
+
+    Returns
+    -------
+    numpy.ndarray, shape (40,)
+        L, l, h/2, h/2 [m], then P (4×3) [m], (cos φ, sin φ) (4×2), C (4×3) [m], σy (4).
+    """
     gp = np.zeros(_NPACK)
     gp[_L] = geom.arm_length
     gp[_LR] = geom.rod_length

@@ -47,6 +47,8 @@ class IKSolution:
         where it is only outside the limits the geometric angle is kept so that callers can see by how much.
     status : numpy.ndarray of LegStatus values, shape (..., 4)
         BEYOND_SINGULARITY on all four legs means that each leg reaches, but the pose is in another assembly mode.
+    limits_checked : bool
+        Whether the leg-angle limits were checked (else only geometric reach).
     """
 
     pose: np.ndarray
@@ -59,13 +61,21 @@ class IKSolution:
         """True where all four legs are OK and the pose is in the device's assembly mode, shape (...)."""
         return np.all(self.status == LegStatus.OK, axis=-1)
 
-    @property
-    def mode_ok(self) -> np.ndarray:
-        """False where the pose lies beyond the parallel singularity, shape (...)."""
-        return ~np.any(self.status == LegStatus.BEYOND_SINGULARITY, axis=-1)
-
     def reason(self, leg: int, index: tuple[int, ...] = ()) -> str:
-        """Human-readable reason for leg ``leg`` (0-based) of the pose at ``index``."""
+        """Human-readable reason for one leg of one pose.
+
+        Parameters
+        ----------
+        leg : int
+            The leg, 0-based.
+        index : tuple of int
+            Index of the pose in the batch (empty for one pose).
+
+        Returns
+        -------
+        str
+            "is fine", or why the leg cannot take the pose (with the angle it would need, in degrees).
+        """
         st = LegStatus(int(self.status[index + (leg,)]))
         if st == LegStatus.OK:
             return "is fine"
@@ -75,7 +85,18 @@ class IKSolution:
         return text
 
     def explain(self, index: tuple[int, ...] = ()) -> str:
-        """Why the pose at ``index`` is unreachable ("reachable" if it is not)."""
+        """Why one pose is unreachable.
+
+        Parameters
+        ----------
+        index : tuple of int
+            Index of the pose in the batch (empty for one pose).
+
+        Returns
+        -------
+        str
+            The first failing leg and its reason, or "reachable".
+        """
         st = self.status[index]
         if np.all(st == LegStatus.BEYOND_SINGULARITY):
             return "beyond the parallel singularity (other assembly mode)"

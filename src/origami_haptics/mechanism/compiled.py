@@ -80,6 +80,16 @@ _CACHE: dict[int, CompiledModel] = {}
 def compiled(model: DeviceModel) -> CompiledModel:
     """The compiled form of ``model`` (built and checked on first use, then cached while the model lives).
 
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+
+    Returns
+    -------
+    CompiledModel
+        Packed geometry and four-bar, IK options, assembly sign and leg range.
+
     Raises
     ------
     ModelError
@@ -203,6 +213,11 @@ def check_model(model: DeviceModel, source: str | None = None) -> DeviceModel:
     source : str, optional
         Where the model came from (a file name), put in front of the error message.
 
+    Returns
+    -------
+    DeviceModel
+        ``model`` itself.
+
     Raises
     ------
     ModelError
@@ -218,7 +233,24 @@ def check_model(model: DeviceModel, source: str | None = None) -> DeviceModel:
 def model_from_dict(data: dict[str, Any], base: DeviceModel | None = None, source: str = "model data") -> DeviceModel:
     """Build and fully check a model from a (partial) nested dict in SI units; keys not given keep ``base``'s.
 
-    See :func:`origami_haptics.model.io.parse_model` for the format; raises :class:`ModelError`.
+    Parameters
+    ----------
+    data : dict
+        Sections and keys as in a model TOML file (see :func:`origami_haptics.model.io.parse_model`), SI units.
+    base : DeviceModel, optional
+        Values for what ``data`` leaves out (default: the paper's device).
+    source : str
+        Where the data came from, for messages.
+
+    Returns
+    -------
+    DeviceModel
+        The checked model.
+
+    Raises
+    ------
+    ModelError
+        Naming the rule, the value and ``source``.
     """
     return check_model(_io.parse_model(data, base, source), source)
 
@@ -230,6 +262,11 @@ def load_model(path: str | Path) -> DeviceModel:
     ----------
     path : str or Path
         TOML file with any of the model's sections and a top-level ``name``.
+
+    Returns
+    -------
+    DeviceModel
+        The checked model.
 
     Raises
     ------

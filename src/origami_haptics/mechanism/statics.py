@@ -85,12 +85,14 @@ def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object 
 
     Parameters
     ----------
+    model : DeviceModel
+        The device.
     pose : array_like, shape (..., 4)
-        (x, y, z, θ) [m, rad].
+        (x, y, z, θ) [m, m, m, rad].
     wrench : array_like, shape (..., 4)
         (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
-    q : array_like, optional
-        Leg angles at ``pose`` [rad] if known.
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
 
     Returns
     -------
@@ -103,7 +105,24 @@ def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object 
 
 
 def output_torques(model: "DeviceModel", pose: object, wrench: object, q: object | None = None) -> np.ndarray:
-    """Gearhead output torques τ_ψ = τ_q / (dψ/dq) [N·m] that hold ``wrench`` at ``pose``."""
+    """Gearhead output torques τ_ψ = τ_q / (dψ/dq) that hold ``wrench`` at ``pose``.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Output torques [N·m].
+    """
     pose, q, J, rate = _setup(model, pose, q, rate=True)
     return _leg_torques(J, as_vectors(wrench, "wrench")) / rate
 
@@ -111,8 +130,27 @@ def output_torques(model: "DeviceModel", pose: object, wrench: object, q: object
 def motor_torques(
     model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Motor shaft torques [N·m] that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
-    backdriving (module docstring)."""
+    """Motor shaft torques that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
+    backdriving (module docstring).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Motor torques [N·m].
+    """
     pose, q, J, rate = _setup(model, pose, q, rate=True)
     return _leg_torques(J, as_vectors(wrench, "wrench")) / (rate * _gear_factor(model, power_flow))
 
@@ -120,7 +158,30 @@ def motor_torques(
 def motor_currents(
     model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Motor currents [A] that hold ``wrench`` at ``pose``: motor torque / torque constant."""
+    """Motor currents that hold ``wrench`` at ``pose``: motor torque / torque constant.
+
+    The currents are not clipped: a wrench the amplifier cannot produce gives currents beyond its limit
+    (``model.amplifier.current_limit``, 0.1 A for the paper's device). Use
+    :func:`origami_haptics.mechanism.currents.current_demand` for the same currents flagged against that limit.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Motor currents [A].
+    """
     pose, q, J, rate = _setup(model, pose, q, rate=True)
     scale = _gear_factor(model, power_flow) * model.motor.torque_constant
     return _leg_torques(J, as_vectors(wrench, "wrench")) / (rate * scale)
@@ -129,8 +190,27 @@ def motor_currents(
 def wrench_from_currents(
     model: "DeviceModel", pose: object, currents: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Wrench on the finger [N, N, N, N·m] produced by motor ``currents`` [A] at ``pose``: w = J⁻ᵀ τ_q, the
-    inverse of :func:`motor_currents` for the same ``power_flow``."""
+    """Wrench on the finger produced by motor ``currents`` at ``pose``: w = J⁻ᵀ τ_q, the inverse of
+    :func:`motor_currents` for the same ``power_flow``.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    currents : array_like, shape (..., 4)
+        Motor currents [A].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        (Fx, Fy, Fz, Mz) [N, N, N, N·m].
+    """
     pose, q, J, rate = _setup(model, pose, q, rate=True)
     i = as_vectors(currents, "currents")
     tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * rate

@@ -21,7 +21,18 @@ __all__ = ["model_to_dict", "parse_model", "read_model", "save_model", "describe
 
 
 def model_to_dict(model: DeviceModel) -> dict[str, Any]:
-    """The model as a plain nested dict (SI units), the content of a complete TOML file."""
+    """The model as a plain nested dict (SI units), the content of a complete TOML file.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+
+    Returns
+    -------
+    dict
+        {"name": ..., section: {field: value}} in SI units (tuples as lists).
+    """
     out: dict[str, Any] = {"name": model.name}
     for key in _SECTIONS:
         sec = getattr(model, key)
@@ -36,7 +47,25 @@ def model_to_dict(model: DeviceModel) -> dict[str, Any]:
 def parse_model(data: dict[str, Any], base: DeviceModel | None = None, source: str = "model data") -> DeviceModel:
     """Build a model from a (partial) nested dict: keys not given keep the values of ``base`` (default model).
 
-    Unknown sections or keys and values of the wrong type raise :class:`ModelError` naming them.
+    Parameters
+    ----------
+    data : dict
+        {section: {field: value}} and an optional top-level ``name``, SI units.
+    base : DeviceModel, optional
+        Values for what ``data`` leaves out (default: the paper's device).
+    source : str
+        Where the data came from, for messages.
+
+    Returns
+    -------
+    DeviceModel
+        The model (field rules checked; the rules that need the kinematics are checked by
+        :func:`origami_haptics.mechanism.compiled.check_model`).
+
+    Raises
+    ------
+    ModelError
+        Unknown sections or keys, or values of the wrong type, named with ``source``.
     """
     base = base or default_model()
     if not isinstance(data, dict):
@@ -79,6 +108,11 @@ def read_model(path: str | Path) -> DeviceModel:
         TOML file with any of the sections ``geometry``, ``limits``, ``fourbar``, ``motor``, ``gearhead``,
         ``encoder``, ``amplifier``, ``daq``, ``controller`` and a top-level ``name``.
 
+    Returns
+    -------
+    DeviceModel
+        The model (field rules checked).
+
     Raises
     ------
     ModelError
@@ -97,7 +131,15 @@ def read_model(path: str | Path) -> DeviceModel:
 
 
 def save_model(model: DeviceModel, path: str | Path) -> None:
-    """Write the complete model as TOML, every value annotated with its unit and source."""
+    """Write the complete model as TOML, every value annotated with its unit and source.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    path : str or Path
+        The TOML file to write (it loads back identical).
+    """
     lines = [
         "# origami-haptics device model. SI units (m, rad, N, N·m, s, A, V).",
         "# Load with origami_haptics.load_model(); any key left out keeps the paper's value.",
@@ -116,7 +158,18 @@ def save_model(model: DeviceModel, path: str | Path) -> None:
 
 
 def describe(model: DeviceModel) -> list[tuple[str, str, str, str, str]]:
-    """Rows (section, field, value in display units, unit, source) for printing the model."""
+    """Rows for printing the model.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+
+    Returns
+    -------
+    list of tuple of str
+        (section, field, value in display units (mm, degrees, rpm ...), unit, source) per field.
+    """
     rows = []
     for key in _SECTIONS:
         sec = getattr(model, key)

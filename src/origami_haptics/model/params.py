@@ -394,6 +394,22 @@ class DeviceModel:
 
     Construct with :func:`default_model`, :func:`load_model` or :func:`model_from_dict`; ``dataclasses.replace``
     gives a modified copy and re-runs every validation rule.
+
+    Attributes
+    ----------
+    name : str
+        Identifies the device (calibration files are tied to it).
+    geometry : Geometry
+    limits : Limits
+    fourbar : FourBar
+    motor : Motor
+    gearhead : Gearhead
+    encoder : Encoder
+    amplifier : Amplifier
+    daq : Daq
+    controller : Controller
+    mechanism : Mechanism
+    fingerpad : Fingerpad
     """
 
     name: str = "paper-device"
@@ -418,8 +434,34 @@ class DeviceModel:
 
 
 def default_model() -> DeviceModel:
-    """The paper's device, with every number from docs/device-facts.md."""
+    """The paper's device, with every number from docs/device-facts.md.
+
+    Returns
+    -------
+    DeviceModel
+        One shared, immutable instance.
+    """
     return _DEFAULT
 
 
 _DEFAULT = DeviceModel()
+
+
+def _attributes_section(cls: type) -> str:
+    """A numpydoc Attributes section built from the fields' metadata (description, unit, source), so that the
+    documented unit of every field is the one its validation and TOML file use."""
+    lines = ["", "", "    Attributes", "    ----------"]
+    for f in dataclasses.fields(cls):
+        md = f.metadata
+        kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+        lines.append(f"    {f.name} : {kind}")
+        unit = md.get("unit", "")
+        text = md.get("doc", "") + (f" [{unit}]" if unit and unit != "-" else "")
+        lines.append(f"        {text[:1].upper() + text[1:]}. Source: {md.get('source', '')}.")
+    return "\n".join(lines) + "\n    "
+
+
+# Every section documents its fields from their metadata (one source for description, unit and origin).
+for _cls in _SECTIONS.values():
+    _cls.__doc__ = (_cls.__doc__ or "").rstrip() + _attributes_section(_cls)
+del _cls
