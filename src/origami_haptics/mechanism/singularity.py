@@ -63,7 +63,8 @@ class SingularityMeasures:
 
 
 def _normalised_A(model: "DeviceModel", A: np.ndarray) -> np.ndarray:
-    # Rows divided by 2l (unit rod directions), the θ column by h/2: det is then dimensionless, ±1 at best.
+    # Rows divided by 2l (unit rod directions), the θ column by h/2: det is then dimensionless and of order one
+    # (|det| ≤ 4 by Hadamard: each row is a unit vector plus a θ entry of magnitude ≤ 1).
     g = model.geometry
     return A / (2 * g.rod_length) * np.array([1.0, 1.0, 1.0, 1.0 / g.rotation_length])
 

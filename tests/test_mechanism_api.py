@@ -1,0 +1,135 @@
+"""The mechanism's public API after the split, the kernel shim, the exception module, and the statics chain that
+passes q and J on instead of re-solving."""
+
+import importlib
+import inspect
+import pkgutil
+
+import numpy as np
+import pytest
+from hypothesis import given
+
+import origami_haptics as oh
+import origami_haptics.errors as errors
+import origami_haptics.mechanism as mech
+from origami_haptics.mechanism import _fk_kernels, _fourbar_kernels, _kernels, _kin_kernels, kinematics
+
+from .conftest import mm_deg, working_poses
+
+
+def test_every_top_level_name_resolves():
+    for name in oh.__all__:
+        assert getattr(oh, name) is not None, name
+
+
+def test_mechanism_exports_its_api_and_kinematics_reexports_the_same_objects():
+    for name in mech.__all__:
+        assert getattr(mech, name) is not None, name
+    for name in kinematics.__all__:
+        assert getattr(kinematics, name) is getattr(mech, name), name
+    for name in ("ik", "fk", "fk_all", "jacobian", "FKTracker", "motor_currents", "current_demand"):
+        assert getattr(oh, name) is getattr(mech, name)
+
+
+# every kernel name that other subpackages import from mechanism._kernels today (control, sim, workspace, device)
+USED_ELSEWHERE = [
+    "ik_into", "OUT_OF_REACH", "BEYOND_SINGULARITY", "jacobian_into", "condition_into", "capability_into",
+    "motor_targets_one", "counts_to_pose", "fb_leg", "fb_motor", "newton", "residual", "jacobian_one", "wrap",
+    "solve4", "pack_fourbar", "pack_geometry",
+]
+
+
+@pytest.mark.parametrize("name", USED_ELSEWHERE)
+def test_kernel_shim_keeps_the_old_names(name):
+    homes = [m for m in (_kin_kernels, _fk_kernels, _fourbar_kernels) if hasattr(m, name)]
+    assert homes, f"{name} is defined nowhere"
+    assert getattr(_kernels, name) is getattr(homes[0], name)
+
+
+def _package_classes():
+    for info in pkgutil.walk_packages(oh.__path__, "origami_haptics."):
+        mod = importlib.import_module(info.name)
+        for _, obj in inspect.getmembers(mod, inspect.isclass):
+            if issubclass(obj, BaseException) and obj.__module__.startswith("origami_haptics"):
+                yield info.name, obj
+
+
+def test_every_exception_class_lives_in_errors_and_derives_from_the_root():
+    for where, cls in _package_classes():
+        assert cls.__module__ == "origami_haptics.errors", f"{cls.__name__} defined in {cls.__module__}"
+        assert issubclass(cls, errors.OrigamiHapticsError), cls.__name__
+        assert cls.__name__ in errors.__all__, cls.__name__
+
+
+def test_old_exception_imports_keep_working():
+    from origami_haptics._util.vendor import VendorLibraryError
+    from origami_haptics.device.calibration import CalibrationError, HomingError
+    from origami_haptics.device.device import DeviceStateError
+    from origami_haptics.device.runlog import LogError
+    from origami_haptics.device.s826 import S826_ERRORS, DaqError
+    from origami_haptics.device.trackers import TrackerError
+
+    assert issubclass(LogError, OSError) and issubclass(LogError, errors.OrigamiHapticsError)
+    assert CalibrationError is errors.CalibrationError and HomingError is errors.HomingError
+    assert DeviceStateError is errors.DeviceStateError and TrackerError is errors.TrackerError
+    assert VendorLibraryError is errors.VendorLibraryError and DaqError is errors.DaqError
+    assert "S826_ERR_BOARD" in str(DaqError("S826_SystemOpen", (), -1)) and S826_ERRORS is errors.S826_ERRORS
+
+
+@given(working_poses)
+def test_motor_currents_equal_the_chain_of_public_functions(model, pose):
+    # motor_currents now finds q, J and dψ/dq once; the result must equal the textbook chain built from the public
+    # pieces: i = (Jᵀ w) / (dψ/dq) / (N η k_t) when motoring.
+    q, ok = oh.ik(model, pose, limits=False, mode=False, return_mask=True)
+    if not ok:
+        return
+    w = np.array([0.3, -0.2, 1.0, 0.002])
+    J = oh.jacobian(model, pose)
+    rate = oh.motor_angle_rate(model, q)
+    g = model.gearhead
+    expect = (J.T @ w) / rate / (g.ratio * g.efficiency * model.motor.torque_constant)
+    assert np.allclose(oh.motor_currents(model, pose, w), expect, rtol=1e-12, atol=0)
+    back = (J.T @ w) / rate / (g.ratio / g.efficiency * model.motor.torque_constant)
+    assert np.allclose(oh.motor_currents(model, pose, w, power_flow="backdriving"), back, rtol=1e-12, atol=0)
+    assert np.allclose(oh.motor_torques(model, pose, w, q=q), expect * model.motor.torque_constant, rtol=1e-12)
+    assert np.allclose(mech.output_torques(model, pose, w), (J.T @ w) / rate, rtol=1e-12)
+    assert np.allclose(oh.joint_torques(model, pose, w), J.T @ w, rtol=1e-12)
+
+
+def test_statics_broadcast_over_batches(model):
+    poses = np.array([mm_deg(0, 0, -23.5, 0), mm_deg(2, -1, -21, 10), mm_deg(-3, 2, -26, -15)])
+    w = np.array([[0.0, 0.0, 1.0, 0.0], [0.5, 0.0, 0.2, 0.0], [0.0, -0.4, 1.5, 0.001]])
+    batch = oh.motor_currents(model, poses, w)
+    one = np.array([oh.motor_currents(model, p, ww) for p, ww in zip(poses, w)])
+    assert batch.shape == (3, 4) and np.allclose(batch, one, rtol=1e-13)
+    # one pose, many wrenches
+    many = oh.motor_currents(model, poses[0], w)
+    assert np.allclose(many, [oh.motor_currents(model, poses[0], ww) for ww in w], rtol=1e-13)
+    back = oh.wrench_from_currents(model, poses, batch)
+    assert np.allclose(back, w, atol=1e-12)
+
+
+def test_current_demand_flags_the_amplifier_limit(model):
+    neutral = model.limits.neutral_pose
+    big = oh.current_demand(model, neutral, [0.0, 0.0, 100.0, 0.0])
+    assert big.any_saturated and big.saturated.all() and big.limit == model.amplifier.current_limit
+    assert np.all(np.abs(big.currents) > 1.0)  # several ampere asked of a 0.1 A amplifier: flagged, not hidden
+    small = oh.current_demand(model, neutral, [0.0, 0.0, 0.05, 0.0])
+    assert not small.any_saturated and np.all(small.utilisation < 1)
+    assert np.array_equal(small.currents, oh.motor_currents(model, neutral, [0.0, 0.0, 0.05, 0.0]))
+    # the flag is per leg, exactly where |i| passes the limit
+    w = np.array([[0.0, 0.0, s, 0.0] for s in np.linspace(0.1, 3.0, 30)])
+    d = oh.current_demand(model, np.broadcast_to(neutral, w.shape), w)
+    assert np.array_equal(d.saturated, np.abs(d.currents) > model.amplifier.current_limit)
+    assert d.saturated.any() and not d.saturated.all()
+    assert d.to_dict()["any_saturated"] is True and d.to_dict()["limit_A"] == model.amplifier.current_limit
+
+
+def test_result_objects_have_to_dict(model):
+    q = oh.ik(model, mm_deg(2, -1.5, -21, 10))
+    sols = oh.fk_all_batch(model, q)
+    dd = sols.to_dict()
+    assert dd["count"] == 2 and len(dd["solutions"]) == 2 and abs(dd["solutions"][1]["z_mm"] + 3.95) < 0.01
+    sm = oh.singularity_measures(model, mm_deg(0, 0, -23.5, 0)).to_dict()
+    # Hadamard: each normalised row is a unit rod direction plus a θ entry of at most 1, so |det| ≤ (√2)⁴ = 4
+    assert sm["condition"] > 1 and 0 < abs(sm["det_A"]) <= 4
