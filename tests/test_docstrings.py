@@ -22,6 +22,7 @@ import inspect
 import pkgutil
 import re
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -199,6 +200,26 @@ def test_public_names_have_numpydoc_docstrings(group):
         pytest.xfail(f"{len(found)} docstring problems in {group} (owned by another room):\n" + "\n".join(found))
 
 
+ROOT = Path(origami_haptics.__file__).resolve().parents[2]
+CITED = re.compile(r"(?<![\w/.-])((?:tests|tools|docs|examples|benchmarks)/[\w./-]+\.(?:py|md|toml|csv))")
+
+
+def cited_files_missing(module_name: str) -> list[str]:
+    """Repository files a module's text cites (``tests/...py``, ``docs/...md`` ...) that the repository lacks."""
+    path = Path(importlib.import_module(module_name).__file__)
+    return [f"{module_name}: cites {c}, which the repository does not contain"
+            for c in sorted(set(CITED.findall(path.read_text(encoding="utf-8")))) if not (ROOT / c).exists()]
+
+
+@pytest.mark.parametrize("group", GROUPS)
+def test_cited_files_exist(group):
+    found = [p for m in _modules() if _group(m) == group for p in cited_files_missing(m)]
+    if group in STRICT:
+        assert not found, "\n".join(found)
+    elif found:
+        pytest.xfail("owned by another room:\n" + "\n".join(found))
+
+
 def test_the_checker_can_fail():
     # a function with an undocumented argument and a missing Returns section must be reported
     def bad(x: float, y: float) -> float:
@@ -226,6 +247,9 @@ def test_the_checker_can_fail():
         """
         return x + y
 
+    assert CITED.findall("tested in ``tests/test_nope.py``; see docs/device-facts.md §2.") == [
+        "tests/test_nope.py", "docs/device-facts.md"]
+    assert not (ROOT / "tests/test_nope.py").exists() and (ROOT / "docs/device-facts.md").exists()
     msgs = _check_function(bad, "bad")
     assert any("does not name y" in m for m in msgs) and any("Returns" in m for m in msgs)
     assert _check_function(good, "good") == []

@@ -129,7 +129,8 @@ def leg_angles(model: "DeviceModel", psi: object) -> np.ndarray:
 def motor_angle_rate(model: "DeviceModel", q: object) -> np.ndarray:
     """dψ/dq, the transmission ratio of the four-bar, by implicit differentiation of the loop closure.
 
-    About 1.7 to 2.6 over 40°..85° for the paper's device.
+    About 1.7 to 2.6 over 40°..85° for the paper's device, rising to 4.8 at the 27° limit (docs/device-facts.md §2,
+    ``fb.ratio``).
 
     Parameters
     ----------
