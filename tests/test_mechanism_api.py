@@ -133,3 +133,37 @@ def test_result_objects_have_to_dict(model):
     sm = oh.singularity_measures(model, mm_deg(0, 0, -23.5, 0)).to_dict()
     # Hadamard: each normalised row is a unit rod direction plus a θ entry of at most 1, so |det| ≤ (√2)⁴ = 4
     assert sm["condition"] > 1 and 0 < abs(sm["det_A"]) <= 4
+
+
+def test_motor_targets_match_ik_and_project_onto_the_allowed_set(model):
+    neutral = np.array(model.limits.neutral_pose)
+    half = np.array([0.0035, 0.0045, 0.0035, np.radians(30)])
+    mt = mech.MotorTargets(model, neutral - half, neutral + half)
+    inside = mm_deg(1, -1, -22, 5)
+    assert np.allclose(mt(inside), oh.motor_angles(model, oh.ik(model, inside)), atol=1e-12) and mt.projected == 0
+    outside = mm_deg(9, 0, -23.5, 0)  # beyond the box in x: clipped to its face, then still reachable
+    psi = mt(outside)
+    got = oh.fk(model, oh.leg_angles(model, psi))
+    assert mt.projected == 1 and np.all(got <= neutral + half + 1e-9) and np.all(got >= neutral - half - 1e-9)
+    assert abs(got[0] - (neutral[0] + half[0])) < 1e-9 and np.allclose(got[1:], neutral[1:], atol=1e-9)
+    with pytest.raises(oh.InputError, match="millimetres"):
+        mt([0.0, 0.0, -23.5, 0.0])
+    with pytest.raises(oh.InputError, match="exceeds"):
+        mech.MotorTargets(model, neutral + half, neutral - half)
+
+
+def test_encoder_pose_round_trip(model):
+    home = np.array(model.limits.home_pose)
+    zero = oh.motor_angles(model, oh.ik(model, home))
+    zc = np.array([100.0, -50.0, 0.0, 7.0])
+    enc = mech.EncoderPose(model, zero, zc, home)
+    per = 2 * np.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
+    for target in (mm_deg(0.5, 0, -30, 1), mm_deg(1, -1, -27, 4), mm_deg(2, -1.5, -21, 10)):
+        counts = zc + (oh.motor_angles(model, oh.ik(model, target)) - zero) / per
+        assert np.allclose(enc.update(counts), target, atol=1e-10)
+    # a jump Newton cannot follow from the last pose falls back to the polynomial and still lands on the pose
+    far = mm_deg(-4, 5, -25, -20)
+    counts = zc + (oh.motor_angles(model, oh.ik(model, far)) - zero) / per
+    assert np.allclose(enc.update(counts), far, atol=1e-10)
+    with pytest.raises(oh.TransmissionError):
+        enc.update(zc + 1.7 / per)  # ψ ≈ 180°, outside the four-bars' motor range (about −140° to 146°)

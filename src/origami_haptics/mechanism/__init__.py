@@ -3,7 +3,7 @@
 
 Modules: :mod:`.ik`, :mod:`.fk`, :mod:`.tracking` (real-time FK), :mod:`.jacobian`, :mod:`.singularity`,
 :mod:`.fourbar`, :mod:`.statics`, :mod:`.currents` (currents flagged against the amplifier limit),
-:mod:`.compiled`; :mod:`.kinematics` gathers the kinematic names. The compiled kernels (``_kin_kernels``,
+:mod:`.realtime` (checked entry points to the fused per-tick kernels), :mod:`.compiled`; :mod:`.kinematics` gathers the kinematic names. The compiled kernels (``_kin_kernels``,
 ``_fk_kernels``, ``_fourbar_kernels``) are private: code in other subpackages calls the checked functions below.
 
 Every function checks its arguments up front: poses (x, y, z, θ) [m, m, m, rad] with a position beyond 0.2 m or
@@ -45,6 +45,7 @@ from origami_haptics.mechanism.kinematics import (
     singularity_measures,
     solve_ik,
 )
+from origami_haptics.mechanism.realtime import EncoderPose, MotorTargets
 from origami_haptics.mechanism.statics import (
     LIMIT_NAMES,
     ForceCapability,
@@ -103,4 +104,6 @@ __all__ = [
     "LIMIT_NAMES",
     "CurrentDemand",
     "current_demand",
+    "MotorTargets",
+    "EncoderPose",
 ]
