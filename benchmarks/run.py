@@ -62,6 +62,14 @@ def kinematics(m, rep: int, quick: bool) -> None:
     qs = qs[ok]
     n_fk = 2000 if quick else 20000
     tracker = oh.FKTracker(m, pose)
+    from origami_haptics.mechanism import EncoderPose, MotorTargets
+
+    neutral = np.array(m.limits.neutral_pose)
+    half = np.array([0.0035, 0.0045, 0.0035, np.radians(30)])
+    targets = MotorTargets(m, neutral - half, neutral + half)
+    zero = oh.motor_angles(m, q)
+    encoder = EncoderPose(m, zero, np.zeros(4), pose)
+    counts = (oh.motor_angles(m, oh.ik(m, prev)) - zero) / (2 * np.pi / (m.encoder.counts_per_turn * m.gearhead.ratio))
     t_jac = per_call(lambda: oh.jacobian(m, pose), 1000, rep)
     t_cur = per_call(lambda: oh.motor_currents(m, pose, wrench), 1000, rep)
     rows = [
@@ -74,6 +82,8 @@ def kinematics(m, rep: int, quick: bool) -> None:
         ("motor_currents, one pose", t_cur, "µs", 2e6 * t_jac, "≤ 2 × jacobian ="),
         ("motor_angles, one q", per_call(lambda: oh.motor_angles(m, q), 1000, rep), "µs", None, ""),
         ("force_capability, one pose", per_call(lambda: oh.force_capability(m, pose), 100, rep), "µs", None, ""),
+        ("MotorTargets (command), one pose", per_call(lambda: targets(pose), 2000, rep), "µs", None, ""),
+        ("EncoderPose.update, one reading", per_call(lambda: encoder.update(counts), 2000, rep), "µs", None, ""),
     ]
     t_ik = per_call(lambda: oh.ik(m, poses, return_mask=True), 1, rep)
     t_fk = per_call(lambda: oh.fk_all_batch(m, qs[:n_fk]), 1, max(2, rep // 2))
