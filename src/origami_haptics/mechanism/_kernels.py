@@ -3,7 +3,19 @@
 The kernels live in :mod:`._kin_kernels` (chain, IK, Jacobians, tracking, conditioning, capability),
 :mod:`._fk_kernels` (the FK polynomial and all its solutions) and :mod:`._fourbar_kernels` (four-bar and the fused
 real-time paths). Kernels are private to ``mechanism``: code in other subpackages should call the checked public
-functions instead (see the mechanism package docstring); this module only keeps their old imports working.
+functions instead; this module only keeps their old imports working. The replacements:
+
+* ``motor_targets_one`` → :class:`origami_haptics.mechanism.realtime.MotorTargets`;
+* ``counts_to_pose`` → :class:`origami_haptics.mechanism.realtime.EncoderPose` (with the polynomial fallback);
+* ``ik_into`` and the status codes → :func:`~origami_haptics.mechanism.ik.solve_ik` and
+  :class:`~origami_haptics.mechanism.ik.LegStatus`;
+* ``jacobian_into`` / ``condition_into`` → :func:`~origami_haptics.mechanism.jacobian.jacobian` /
+  :func:`~origami_haptics.mechanism.singularity.condition_number` (both take a known ``q``);
+* ``fb_motor_into`` → :func:`~origami_haptics.mechanism.fourbar.fourbar_state`; ``pack_*`` →
+  :func:`~origami_haptics.mechanism.compiled.compiled` (``.geometry``, ``.fourbar``).
+
+Compiled code outside ``mechanism`` (the simulated plant) can only call kernels; ``capability_into`` has no batched
+checked equivalent yet.
 """
 
 from __future__ import annotations
