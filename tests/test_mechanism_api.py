@@ -130,6 +130,11 @@ def test_result_objects_have_to_dict(model):
     sols = oh.fk_all_batch(model, q)
     dd = sols.to_dict()
     assert dd["count"] == 2 and len(dd["solutions"]) == 2 and abs(dd["solutions"][1]["z_mm"] + 3.95) < 0.01
+    import json
+
+    d = oh.solve_ik(model, [mm_deg(0, 0, -40, 0), mm_deg(0, 0, -21, 0)]).to_dict()
+    assert d["reachable"] == [False, True] and d["status"][0][0] == "OUT_OF_REACH" and d["q_deg"][0][0] is None
+    assert abs(d["q_deg"][1][0] - 45.697555) < 1e-5 and json.dumps(d)
     sm = oh.singularity_measures(model, mm_deg(0, 0, -23.5, 0)).to_dict()
     # Hadamard: each normalised row is a unit rod direction plus a θ entry of at most 1, so |det| ≤ (√2)⁴ = 4
     assert sm["condition"] > 1 and 0 < abs(sm["det_A"]) <= 4

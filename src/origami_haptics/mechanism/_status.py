@@ -61,6 +61,29 @@ class IKSolution:
         """True where all four legs are OK and the pose is in the device's assembly mode, shape (...)."""
         return np.all(self.status == LegStatus.OK, axis=-1)
 
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form in the paper's units.
+
+        Returns
+        -------
+        dict
+            ``pose_mm_deg`` (x, y, z [mm], θ [deg]), ``q_deg`` (NaN as None), ``status`` (LegStatus names),
+            ``reachable`` and ``limits_checked``; batches as nested lists.
+        """
+        scale = np.array([1e3, 1e3, 1e3, 180.0 / np.pi])
+
+        def clean(a: np.ndarray) -> object:
+            return np.where(np.isnan(a), None, a).tolist()
+
+        names = np.vectorize(lambda v: LegStatus(int(v)).name, otypes=[object])(self.status)
+        return {
+            "pose_mm_deg": clean(self.pose * scale),
+            "q_deg": clean(np.degrees(self.q)),
+            "status": names.tolist(),
+            "reachable": np.asarray(self.reachable).tolist(),
+            "limits_checked": bool(self.limits_checked),
+        }
+
     def reason(self, leg: int, index: tuple[int, ...] = ()) -> str:
         """Human-readable reason for one leg of one pose.
 
