@@ -134,7 +134,10 @@ def as_angles(
         degrees passed as radians.
     """
     arr = _as_array(value, name, width)
-    if arr.size <= _SMALL:
+    if arr.size == 4:  # one leg-angle vector, the real-time case
+        a, b, c, d = arr.ravel().tolist()
+        ok = lo <= a <= hi and lo <= b <= hi and lo <= c <= hi and lo <= d <= hi
+    elif arr.size <= _SMALL:
         v = arr.ravel().tolist()
         ok = all(lo <= a <= hi for a in v)
     else:

@@ -115,6 +115,8 @@ def pose_q(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.nda
     if q is None:
         return pose, ik_q(model, pose)
     q = _args.leg_angles(model, q)
+    if q.shape == pose.shape:  # the common case; broadcasting costs a few µs even when there is nothing to do
+        return pose, q
     shape = np.broadcast_shapes(pose.shape, q.shape)
     return np.broadcast_to(pose, shape), np.broadcast_to(q, shape)
 
@@ -195,7 +197,7 @@ def system_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[n
         Diagonal of −∂f/∂q [m²/rad].
     """
     shape = pose.shape
-    n = int(np.prod(shape[:-1]))
+    n = pose.size // 4
     f, A, B = np.empty((n, 4)), np.empty((n, 4, 4)), np.empty((n, 4))
     K.system_into(compiled(model).geometry, flat(pose), flat(q), f, A, B)
     return f.reshape(shape), A.reshape(shape + (4,)), B.reshape(shape)
@@ -270,7 +272,7 @@ def fk_pick(model: "DeviceModel", qa: np.ndarray, ref: np.ndarray, use_mode: boo
         A leg-angle vector without such a solution.
     """
     c = compiled(model)
-    out = np.empty((int(np.prod(qa.shape[:-1])), 4))
+    out = np.empty((qa.size // 4, 4))
     missing = FK.fk_pick_into(c.geometry, flat(qa), flat(ref), c.assembly_sign, use_mode, out)
     if missing >= 0:
         idx = tuple(int(i) for i in np.unravel_index(missing, qa.shape[:-1])) if qa.ndim > 1 else ()

@@ -42,6 +42,8 @@ class CompiledModel:
         Packed four-bar (``_kernels.pack_fourbar``), lengths in m, angles in rad.
     assembly_sign : float
         Sign of det A at the home pose (+1 or −1): the device's assembly mode.
+    home_pose : numpy.ndarray, shape (4,)
+        ``model.limits.home_pose`` as an array [m, m, m, rad] (read-only).
     leg_range : tuple of float
         The mechanism's geometric range of a leg angle [rad]: the interval around the leg-angle limits in which
         the four-bar can be assembled (a leg cannot be driven outside it). Leg angles passed in by callers are
@@ -52,6 +54,7 @@ class CompiledModel:
     geometry: np.ndarray
     fourbar: np.ndarray
     assembly_sign: float
+    home_pose: np.ndarray
     leg_range: tuple[float, float]
     _opts: dict[tuple[bool, bool], np.ndarray]
 
@@ -167,7 +170,8 @@ def _build(model: DeviceModel) -> CompiledModel:
         raise ModelError(f"four-bar cannot be assembled over the leg-angle limits: it does not close at q = {bad:.4g}°")
     if not (np.all(rate > 0) or np.all(rate < 0)):
         raise ModelError("four-bar passes a singularity (dψ/dq changes sign) inside the leg-angle limits")
-    return CompiledModel(model=model, geometry=gp, fourbar=fbp, assembly_sign=sign,
+    home.flags.writeable = False
+    return CompiledModel(model=model, geometry=gp, fourbar=fbp, assembly_sign=sign, home_pose=home,
                          leg_range=_leg_range(fbp, model.limits.leg_angle_min, model.limits.leg_angle_max), _opts=opts)
 
 

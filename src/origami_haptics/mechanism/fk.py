@@ -238,9 +238,8 @@ def fk(model: "DeviceModel", q: object, guess: object | None = None) -> np.ndarr
         degrees passed as radians), or an implausible ``guess``.
     """
     qa = _args.leg_angles(model, q)
-    if guess is None:
-        ref = np.broadcast_to(np.array(model.limits.home_pose), qa.shape)
-    else:
-        ref = np.broadcast_to(_args.poses(guess, "guess"), qa.shape)
+    ref = compiled(model).home_pose if guess is None else _args.poses(guess, "guess")
+    if ref.shape != qa.shape:
+        ref = np.broadcast_to(ref, qa.shape)
     return fk_pick(model, qa, ref, guess is None)
 
