@@ -31,9 +31,9 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism import _kin_kernels as K
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.mechanism.kinematics import ik, jacobian
+from origami_haptics.mechanism._core import jacobian_rate_raw, pose_q, raise_fourbar_open
 from origami_haptics.mechanism.fourbar import motor_angle_rate
 
 if TYPE_CHECKING:
@@ -54,10 +54,29 @@ __all__ = [
 PowerFlow = Literal["motoring", "backdriving"]
 
 
-def _setup(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    pose = as_vectors(pose, "pose")
-    q = ik(model, pose, limits=False, mode=False) if q is None else as_vectors(q, "q")
-    return pose, q, jacobian(model, pose, q)
+# ---- q, J and dψ/dq are found once per public call and passed on (issue 11: no public function calls another) -
+
+
+def _setup(model: "DeviceModel", pose: object, q: object | None, *, rate: bool = False):  # noqa: ANN202
+    """Checked pose, its leg angles (IK only when not given) and J = dp/dq, each computed once; with ``rate`` also
+    dψ/dq of the four-bar (J and the rate come from one kernel call)."""
+    pose, q = pose_q(model, pose, q)
+    J, r, flags = jacobian_rate_raw(model, pose, q)
+    if flags & 1:
+        raise np.linalg.LinAlgError("dp/dq does not exist at a parallel singularity (det A = 0)")
+    if not rate:
+        return pose, q, J
+    if flags & 2:
+        raise_fourbar_open(q, np.isnan(r), "leg angle q")
+    return pose, q, J, r
+
+
+def _leg_torques(J: np.ndarray, w: np.ndarray) -> np.ndarray:
+    # τ = Jᵀ w as the row vector wᵀ J: matmul broadcasts over any batch and costs a third of einsum on one pose
+    return np.matmul(w[..., None, :], J)[..., 0, :]
+
+
+# ---------------------------------------------------------------------------------------------------------------
 
 
 def _gear_factor(model: "DeviceModel", power_flow: PowerFlow) -> float:
@@ -75,12 +94,14 @@ def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object 
 
     Parameters
     ----------
+    model : DeviceModel
+        The device.
     pose : array_like, shape (..., 4)
-        (x, y, z, θ) [m, rad].
+        (x, y, z, θ) [m, m, m, rad].
     wrench : array_like, shape (..., 4)
         (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
-    q : array_like, optional
-        Leg angles at ``pose`` [rad] if known.
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
 
     Returns
     -------
@@ -89,39 +110,119 @@ def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object 
     """
     pose, q, J = _setup(model, pose, q)
     w = as_vectors(wrench, "wrench")
-    return np.einsum("...ji,...j->...i", J, w)
+    return _leg_torques(J, w)
 
 
 def output_torques(model: "DeviceModel", pose: object, wrench: object, q: object | None = None) -> np.ndarray:
-    """Gearhead output torques τ_ψ = τ_q / (dψ/dq) [N·m] that hold ``wrench`` at ``pose``."""
-    pose, q, _ = _setup(model, pose, q)
-    return joint_torques(model, pose, wrench, q) / motor_angle_rate(model, q)
+    """Gearhead output torques τ_ψ = τ_q / (dψ/dq) that hold ``wrench`` at ``pose``.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Output torques [N·m].
+    """
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / rate
 
 
 def motor_torques(
     model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Motor shaft torques [N·m] that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
-    backdriving (module docstring)."""
-    pose, q, _ = _setup(model, pose, q)
-    return output_torques(model, pose, wrench, q) / _gear_factor(model, power_flow)
+    """Motor shaft torques that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
+    backdriving (module docstring).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Motor torques [N·m].
+    """
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / (rate * _gear_factor(model, power_flow))
 
 
 def motor_currents(
     model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Motor currents [A] that hold ``wrench`` at ``pose``: motor torque / torque constant."""
-    return motor_torques(model, pose, wrench, power_flow=power_flow, q=q) / model.motor.torque_constant
+    """Motor currents that hold ``wrench`` at ``pose``: motor torque / torque constant.
+
+    The currents are not clipped: a wrench the amplifier cannot produce gives currents beyond its limit
+    (``model.amplifier.current_limit``, 0.1 A for the paper's device). Use
+    :func:`origami_haptics.mechanism.currents.current_demand` for the same currents flagged against that limit.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Motor currents [A].
+    """
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    scale = _gear_factor(model, power_flow) * model.motor.torque_constant
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / (rate * scale)
 
 
 def wrench_from_currents(
     model: "DeviceModel", pose: object, currents: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Wrench on the finger [N, N, N, N·m] produced by motor ``currents`` [A] at ``pose``: w = J⁻ᵀ τ_q, the
-    inverse of :func:`motor_currents` for the same ``power_flow``."""
-    pose, q, J = _setup(model, pose, q)
+    """Wrench on the finger produced by motor ``currents`` at ``pose``: w = J⁻ᵀ τ_q, the inverse of
+    :func:`motor_currents` for the same ``power_flow``.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    currents : array_like, shape (..., 4)
+        Motor currents [A].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        (Fx, Fy, Fz, Mz) [N, N, N, N·m].
+    """
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
     i = as_vectors(currents, "currents")
-    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * motor_angle_rate(model, q)
+    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * rate
     return np.linalg.solve(np.swapaxes(J, -1, -2), tau_q[..., None])[..., 0]
 
 
