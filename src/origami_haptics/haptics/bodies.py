@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from origami_haptics.haptics import _kernels as RK
-from origami_haptics.haptics.rendering import Box, FingerContact, Plane, RenderOutput, Scene, Sphere, _output
+from origami_haptics.haptics.rendering import FingerContact, RenderOutput, _output
+from origami_haptics.haptics.shapes import Box, Plane, Scene, Sphere
 
 __all__ = ["RigidBody", "World", "quat_to_matrix", "world_from_dict", "load_world"]
 
@@ -443,7 +444,7 @@ def world_from_dict(data: dict, source: str = "scene", base_dir=None, *, gravity
     """A :class:`World` from a scene file's data: objects with a ``mass`` [kg] (and optional ``velocity``
     [m/s], ``angular_velocity`` [rad/s]) are dynamic bodies, the others grounded (see
     :func:`rendering.scene_from_dict` for the rest of the format)."""
-    from origami_haptics.haptics.rendering import objects_from_dict
+    from origami_haptics.haptics.scenefile import objects_from_dict
 
     grounded, bodies = [], []
     for i, (obj, dyn) in enumerate(objects_from_dict(data, source, base_dir, bodies=True)):
@@ -464,7 +465,7 @@ def world_from_dict(data: dict, source: str = "scene", base_dir=None, *, gravity
 
 def load_world(path, *, gravity: float = 9.81) -> World:  # noqa: ANN001 - str or Path
     """Read a scene file (TOML or JSON) with grounded objects and dynamic bodies into a :class:`World`."""
-    from origami_haptics.haptics.rendering import _read_scene_file
+    from origami_haptics.haptics.scenefile import _read_scene_file
 
     data, p = _read_scene_file(path)
     return world_from_dict(data, str(p), p.parent, gravity=gravity)
