@@ -21,6 +21,10 @@ from origami_haptics._util.jit import jit as _jit
 
 PLANE, SPHERE, BOX, MESH = 0, 1, 2, 3
 NO_HIT = -1.0
+#: A segment starting this close to a grown surface [m] (or inside it) counts as starting on it.
+ON_SURFACE = 1e-9
+#: ... and enters at its start only if n·u is below −HEADING_IN (a tangent move has |n·u| at rounding level).
+HEADING_IN = 1e-9
 
 
 # ----------------------------------------------------------------------------------------------- triangles
@@ -113,8 +117,8 @@ def _triangle_enter(T, k, a0, a1, a2, u0, u1, u2, length, r):
     c0, c1, c2 = closest_on_triangle(T, k, a0, a1, a2)
     g0, g1, g2 = a0 - c0, a1 - c1, a2 - c2
     dist2 = g0 * g0 + g1 * g1 + g2 * g2
-    if dist2 <= (r + 1e-10) * (r + 1e-10):
-        return 0.0 if g0 * u0 + g1 * u1 + g2 * u2 < -1e-10 * math.sqrt(dist2) else NO_HIT
+    if dist2 <= (r + ON_SURFACE) * (r + ON_SURFACE):
+        return 0.0 if g0 * u0 + g1 * u1 + g2 * u2 < -HEADING_IN * math.sqrt(dist2) else NO_HIT
     best = NO_HIT
     n0, n1, n2 = T[k, 3, 0], T[k, 3, 1], T[k, 3, 2]
     h = (a0 - T[k, 0, 0]) * n0 + (a1 - T[k, 0, 1]) * n1 + (a2 - T[k, 0, 2]) * n2
@@ -209,15 +213,25 @@ def nearest(kinds, P, T, x0, x1, x2):
 
 @_jit
 def enter(kinds, P, T, i, a0, a1, a2, u0, u1, u2, length, r):
-    """Where the segment a + t u (0 ≤ t ≤ length, |u| = 1) first enters object i grown by r, or NO_HIT."""
+    """Where the segment a + t u (0 ≤ t ≤ length, |u| = 1) first enters object i grown by r, or NO_HIT.
+
+    A start on the grown surface or inside it (within ``ON_SURFACE``) is a hit at t = 0 only if the segment heads
+    deeper, n·u < −``HEADING_IN``: every grown shape here is convex (a mesh is tested triangle by triangle, each
+    grown triangle convex), so its signed distance is convex along the segment and a segment that does not head
+    in at its start never gets deeper. A proxy resting on a surface then slides along its tangent plane (which lies
+    outside a convex shape) instead of stalling at t = 0, and a proxy a rounding error inside can leave.
+    """
     kind = kinds[i]
     p = P[i]
+    if kind != MESH:
+        d, n0, n1, n2 = sdf(kinds, P, T, i, a0, a1, a2)
+        if d - r <= ON_SURFACE:
+            return 0.0 if n0 * u0 + n1 * u1 + n2 * u2 < -HEADING_IN else NO_HIT
     if kind == PLANE:
         dn = u0 * p[0] + u1 * p[1] + u2 * p[2]
         if dn >= 0.0:
             return NO_HIT  # parallel or moving away
-        d0 = a0 * p[0] + a1 * p[1] + a2 * p[2] - p[3] - r
-        t = max(-d0 / dn, 0.0)
+        t = -(a0 * p[0] + a1 * p[1] + a2 * p[2] - p[3] - r) / dn
         return t if t <= length else NO_HIT
     if kind == SPHERE:
         w0, w1, w2 = a0 - p[0], a1 - p[1], a2 - p[2]
@@ -228,12 +242,7 @@ def enter(kinds, P, T, i, a0, a1, a2, u0, u1, u2, length, r):
         if disc < 0.0:
             return NO_HIT
         t = -b - math.sqrt(disc)
-        if t < 0.0:
-            if c <= 1e-12 * rho * rho and b < 0.0:
-                t = 0.0  # on the surface, moving in
-            else:
-                return NO_HIT
-        return t if t <= length else NO_HIT
+        return t if 0.0 <= t <= length else NO_HIT  # (the start is outside: t < 0 means moving away)
     if kind == BOX:
         # slab test on the box grown by r along its axes; in an edge or corner region (where the grown box is
         # rounded) sphere tracing on the exact distance from there
@@ -275,13 +284,18 @@ def enter(kinds, P, T, i, a0, a1, a2, u0, u1, u2, length, r):
             if t > t1:
                 return NO_HIT
         return NO_HIT
-    first, count = int(p[0]), int(p[1])
-    best = NO_HIT
+    return _mesh_enter(T, int(p[0]), int(p[1]), a0, a1, a2, u0, u1, u2, length, r)[0]
+
+
+@_jit
+def _mesh_enter(T, first, count, a0, a1, a2, u0, u1, u2, length, r):
+    """(t, triangle) of the first grown triangle of a mesh the segment enters; (NO_HIT, −1) if none."""
+    best, bk = NO_HIT, -1
     for k in range(first, first + count):
         t = _triangle_enter(T, k, a0, a1, a2, u0, u1, u2, length, r)
         if t != NO_HIT and (best == NO_HIT or t < best):
-            best = t
-    return best
+            best, bk = t, k
+    return best, bk
 
 
 @_jit
@@ -292,15 +306,29 @@ def first_hit(kinds, P, T, a, b, r, x, n):
     if length == 0.0:
         return False
     u0, u1, u2 = s0 / length, s1 / length, s2 / length
-    best, hit = np.inf, -1
+    best, hit, tri = np.inf, -1, -1
     for i in range(kinds.shape[0]):
-        t = enter(kinds, P, T, i, a[0], a[1], a[2], u0, u1, u2, length, r)
+        if kinds[i] == MESH:
+            t, k = _mesh_enter(T, int(P[i, 0]), int(P[i, 1]), a[0], a[1], a[2], u0, u1, u2, length, r)
+        else:
+            t, k = enter(kinds, P, T, i, a[0], a[1], a[2], u0, u1, u2, length, r), -1
         if t != NO_HIT and t < best:
-            best, hit = t, i
+            best, hit, tri = t, i, k
     if hit < 0:
         return False
     x[0], x[1], x[2] = a[0] + best * u0, a[1] + best * u1, a[2] + best * u2
-    _, n[0], n[1], n[2] = sdf(kinds, P, T, hit, x[0], x[1], x[2])
+    if tri < 0:
+        _, n[0], n[1], n[2] = sdf(kinds, P, T, hit, x[0], x[1], x[2])
+        return True
+    # a mesh: the normal of the grown triangle that was entered, not of the mesh's nearest triangle (at an edge
+    # the two tie, and the other one's plane would not constrain the move: the proxy would stall)
+    c0, c1, c2 = closest_on_triangle(T, tri, x[0], x[1], x[2])
+    g0, g1, g2 = x[0] - c0, x[1] - c1, x[2] - c2
+    gl = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+    if gl > 0.0:
+        n[0], n[1], n[2] = g0 / gl, g1 / gl, g2 / gl
+    else:
+        n[0], n[1], n[2] = T[tri, 3, 0], T[tri, 3, 1], T[tri, 3, 2]
     return True
 
 

@@ -8,6 +8,12 @@ import numpy as np
 from origami_haptics._util.jit import jit as _jit
 from origami_haptics.haptics._geometry import first_hit, nearest
 
+#: Rounds of the proxy search: on a flat face it settles in 4, on a sphere each round shrinks the angle to the
+#: nearest point by about depth / (radius + r).
+MAX_ROUNDS = 40
+#: A round that moves the proxy less than this [m] ends the search.
+CONVERGED = 1e-10
+
 @_jit
 def _solve_small(G, rhs, m, lam) -> bool:
     """G lam = rhs for m ≤ 3 by Gaussian elimination with partial pivoting; False if singular."""
@@ -108,21 +114,20 @@ def god_object(kinds, P, T, start, goal, r, out):
     target = np.empty(3)
     x = np.empty(3)
     n = np.empty(3)
-    for _ in range(12):
+    for _ in range(MAX_ROUNDS):
         project(goal, PN, PP, m, target)
         if not first_hit(kinds, P, T, p, target, r, x, n):
             if m == 0:
                 out[:] = target
                 return
-            d, _, _, _, _ = nearest(kinds, P, T, target[0], target[1], target[2])
-            still = True  # (numpy.allclose's rule with atol 1e-12, rtol 1e-5)
-            for k in range(3):
-                if abs(target[k] - p[k]) > 1e-12 + 1e-5 * abs(p[k]):
-                    still = False
-            if d - r <= 1e-9 or still:
+            step2 = (target[0] - p[0]) ** 2 + (target[1] - p[1]) ** 2 + (target[2] - p[2]) ** 2
+            if step2 <= CONVERGED * CONVERGED:
                 out[:] = target
                 return
-            p[:] = target  # left the curved surface: re-linearise from here
+            # Re-linearise from here: on a curved surface the tangent plane has led off it, and only a round that
+            # no longer moves the proxy shows it rests where the goal is nearest (stopping as soon as the target
+            # is within a tolerance of the surface would leave it short by sqrt(2 ρ tol), micrometres)
+            p[:] = target
             m = 0
             continue
         p[:] = x
