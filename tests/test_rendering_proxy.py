@@ -52,12 +52,12 @@ def test_regression_sphere_from_above_does_not_stall():
     # the reproduction: 56 of 100 such approaches stalled at 14.2 N instead of 1.0 N
     sc = Scene((Sphere((0, 0, -0.03), 0.03, SLIPPERY),))
     c = np.array([0, 0, -0.03])
-    fc = FingerContact(sc, [0, 0, 0.01])
+    fc = FingerContact(sc, [0, 0, 0.01], passivity=False)
     for a in np.radians(np.linspace(0, 45, 300)):
         o = fc.update(c + 0.036 * np.array([np.sin(a), 0, np.cos(a)]))
         assert np.linalg.norm(o.force) == pytest.approx(K * (0.03 + R8 - 0.036), rel=1e-5)
     for a in np.radians(np.linspace(0, 45, 100)):  # each approach from exactly above the centre, a fresh contact
-        fc = FingerContact(sc, [0, 0, 0.01])
+        fc = FingerContact(sc, [0, 0, 0.01], passivity=False)
         fc.update([0, 0, 0.036 - 0.03 + 1e-12])
         o = fc.update(c + 0.036 * np.array([np.sin(a), 0, np.cos(a)]))
         assert np.linalg.norm(o.force) == pytest.approx(1.0, rel=1e-5)
@@ -66,7 +66,7 @@ def test_regression_sphere_from_above_does_not_stall():
 def test_regression_proxy_nanometres_inside_an_edge_lets_go():
     # a proxy a rounding error inside a box's edge cylinder must not hold a finger that is outside the box
     box = Box((0, 0, -0.02), (0.02, 0.02, 0.02), material=GRIPPY)
-    fc = FingerContact(Scene((box,)), [0.03, 0, 0.03])
+    fc = FingerContact(Scene((box,)), [0.03, 0, 0.03], passivity=False)
     edge = np.array([0.02, 0.0, 0.0])
     inside = edge + (R8 - 2e-9) * np.array([math.sqrt(0.5), 0.0, math.sqrt(0.5)])
     fc._state[0:3] = inside
@@ -143,7 +143,7 @@ def test_frictionless_sphere_proxy_is_the_nearest_surface_point(seed, radius):
     scene = Scene((Sphere(tuple(c), radius, SLIPPERY),))
     rho = radius + R8
     start = c + np.array([0.0, 0.0, rho + 0.01])
-    fc = FingerContact(scene, start)
+    fc = FingerContact(scene, start, passivity=False)  # the contact law itself (the controller only scales it)
     x = start.copy()
     for _ in range(500):
         step = rng.normal(0, 0.001, 3)

@@ -17,14 +17,23 @@ from origami_haptics.haptics._geometry import BOX, MESH, NO_HIT, PLANE, SPHERE, 
 from origami_haptics.haptics._godobject import god_object, push_out
 
 
-# contact state: proxy (0:3), sliding, in contact, twist proxy, twist sliding, previous finger position (7:10), and
-# whether there is one
+# contact state: proxy (0:3), sliding, in contact, twist proxy, twist sliding, previous finger position (7:10) and
+# whether there is one; for the passivity observer: the wrench displayed over the last tick (force 11:14, torque
+# about the normal 14, that normal 15:18), the previous finger rotation (18:27) and whether there is one, the energy
+# the port has taken in from the finger [J], the finger's last twist increment about the normal [rad], and the
+# finger's displacement (30:33) and twist increment (33) over the tick before
 S_PROXY, S_SLIDING, S_CONTACT, S_TWIST, S_TWIST_SLIDING, S_PREV, S_HAS_PREV = 0, 3, 4, 5, 6, 7, 10
-NSTATE = 11
+S_PREV_F, S_PREV_TAU, S_PREV_N, S_PREV_R, S_HAS_PREV_R, S_ENERGY, S_DPHI = 11, 14, 15, 18, 27, 28, 29
+S_PREV_D, S_PREV_DPHI = 30, 33
+NSTATE = 34
 # output: force (0:3), torque about the normal, normal (4:7), proxy (7:10), depth, sliding, twist sliding,
-# in contact, object index
+# in contact, object index; the virtual environment's side of the contact before the passivity controller (force
+# 15:18, torque 18: what a dynamic body feels), the controller's scale factor (19) and the port energy (20) [J]
 O_FORCE, O_TORQUE, O_NORMAL, O_PROXY, O_DEPTH, O_SLIDING, O_TWIST_SLIDING, O_CONTACT, O_OBJECT = 0, 3, 4, 7, 10, 11, 12, 13, 14
-NOUT = 15
+O_VE_FORCE, O_VE_TORQUE, O_PC_SCALE, O_ENERGY = 15, 18, 19, 20
+NOUT = 21
+#: (3π/16): torsional friction of a Hertzian pressure over a disc, τ_max = (3π/16) μ a F_n (device-facts §4 soft.hertz)
+HERTZ_TORSION = 3.0 * math.pi / 16.0
 
 
 @_jit
@@ -59,24 +68,69 @@ def _wrap(a):
 
 
 @_jit
-def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_radius, k_twist, torsion_slip, dt, out):
+def _observe(state, goal, R, has_rotation):
+    """Passivity observer (Hannaford & Ryu 2002), exact for a zero-order hold: the energy the finger put into the
+    port over the tick that just ended, −(F·Δx + τ Δφ) with the wrench held over it and the finger's real motion,
+    is added to ``state[S_ENERGY]``. Returns the finger's displacement over that tick (for the prediction)."""
+    d0, d1, d2 = goal[0] - state[S_PREV], goal[1] - state[S_PREV + 1], goal[2] - state[S_PREV + 2]
+    dphi = 0.0
+    if has_rotation and state[S_HAS_PREV_R] != 0.0:
+        # the finger's twist over the tick about the normal the torque was displayed about: R_k R_{k−1}ᵀ
+        Rp = state[S_PREV_R:S_PREV_R + 9]
+        D = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                D[i, j] = R[i, 0] * Rp[3 * j] + R[i, 1] * Rp[3 * j + 1] + R[i, 2] * Rp[3 * j + 2]
+        dphi = twist_about(D, state[S_PREV_N], state[S_PREV_N + 1], state[S_PREV_N + 2])
+    work = (state[S_PREV_F] * d0 + state[S_PREV_F + 1] * d1 + state[S_PREV_F + 2] * d2 + state[S_PREV_TAU] * dphi)
+    state[S_ENERGY] -= work
+    state[S_PREV_DPHI] = state[S_DPHI]
+    state[S_DPHI] = dphi
+    return d0, d1, d2
+
+
+@_jit
+def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_radius, k_twist, torsion_slip, dt,
+                passivity, out):
     """One rendering tick for a spherical fingertip at ``goal`` (rotation R if ``has_rotation``).
 
-    Frictionless proxy by the god object, then the friction cone (Harwin & Melder 2002): the proxy sticks while
-    the tangential pull k·|stuck − free| stays within μ_s k·depth, slides at the dynamic cone's edge μ_d once it
-    breaks away, and sticks again when the pull falls within the dynamic cone (hysteresis). The torsional proxy
-    about the contact normal is the soft-finger model (Barbagli et al. 2004) with the torsional friction bound of a
-    Hertzian contact disc of radius a, (3π/16) μ a F_n (Howe & Cutkosky), with the same stick/slip rule and a switch
-    to disable slip. ``k_twist`` < 0 means the default k a². The material's damping b adds −b v_n along the normal,
-    v_n the finger's velocity into the surface over the tick ``dt`` [s], limited so that the normal force never
-    pulls the finger in (friction bounds stay those of the spring force). ``state`` (NSTATE) is updated, ``out``
-    (NOUT) filled.
+    Frictionless proxy by the god object, then friction. Without torsion (no rotation given, or ``torsion_slip``
+    off, as in the paper) it is the friction cone (Harwin & Melder 2002): the proxy sticks while the tangential
+    pull k·|stuck − free| stays within μ_s k·depth, slides at the dynamic cone's edge μ_d once it breaks away, and
+    sticks again when the pull falls within the dynamic cone (hysteresis). With torsion the linear and torsional
+    proxies slip together on the elliptical limit surface of a soft finger (Howe & Cutkosky 1996; device-facts §4
+    soft.limit): (F_t/(μF_n))² + (τ/τ_max)² ≤ 1 with τ_max = (3π/16) μ a F_n (soft.hertz); a trial wrench outside
+    the static ellipse starts the slip, and while sliding both proxies are pulled back radially onto the dynamic
+    ellipse (the return keeps the ratio of shear to torsion: the sliding direction follows the trial's). The
+    torsional proxy is the soft-finger model (Barbagli et al. 2004). ``k_twist`` < 0 means the default k a².
+
+    The material's damping b adds −b v_n along the normal, v_n the finger's velocity into the surface over the tick
+    ``dt`` [s], limited so that the normal force never pulls the finger in. F_n for the friction bounds is the
+    spring's, k·depth.
+
+    ``passivity``: the passivity observer and controller on the port to the finger. The observer sums the exact
+    zero-order-hold energy of past ticks; the controller scales the wrench to be displayed by α ∈ [0, 1] so that,
+    with the finger moving on as in the last tick, the port will not have put out more energy than it took in.
+    Scaling (rather than Hannaford & Ryu's added damper) keeps the wrench inside the friction cone and limit
+    surface and never pulls the finger. Energy taken in during a contact that has ended is dropped (a debt is
+    kept). The virtual environment's side (O_VE_*) is the wrench before scaling. ``state`` (NSTATE) is updated,
+    ``out`` (NOUT) filled.
     """
     v0 = v1 = v2 = 0.0
-    if state[S_HAS_PREV] != 0.0 and dt > 0.0:
-        v0, v1, v2 = (goal[0] - state[S_PREV]) / dt, (goal[1] - state[S_PREV + 1]) / dt, (goal[2] - state[S_PREV + 2]) / dt
+    d0 = d1 = d2 = 0.0
+    if state[S_HAS_PREV] != 0.0:
+        d0, d1, d2 = _observe(state, goal, R, has_rotation)
+        if dt > 0.0:
+            v0, v1, v2 = d0 / dt, d1 / dt, d2 / dt
     state[S_PREV], state[S_PREV + 1], state[S_PREV + 2] = goal[0], goal[1], goal[2]
     state[S_HAS_PREV] = 1.0
+    p0, p1, p2 = state[S_PREV_D], state[S_PREV_D + 1], state[S_PREV_D + 2]  # the step before (for the controller)
+    state[S_PREV_D], state[S_PREV_D + 1], state[S_PREV_D + 2] = d0, d1, d2
+    if has_rotation:
+        for i in range(3):
+            for j in range(3):
+                state[S_PREV_R + 3 * i + j] = R[i, j]
+    state[S_HAS_PREV_R] = 1.0 if has_rotation else 0.0
     free = np.empty(3)
     god_object(kinds, P, T, state[0:3], goal, radius, free)
     push_out(kinds, P, T, free, radius)
@@ -85,12 +139,17 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     depth2 = g0 * g0 + g1 * g1 + g2 * g2
     out[:] = 0.0
     out[O_OBJECT] = idx
+    out[O_PC_SCALE] = 1.0
     if depth2 <= 1e-24:  # nothing holds the proxy back: free space
         state[0:3] = free
         state[S_CONTACT] = 0.0
         state[S_SLIDING] = 0.0
+        state[S_TWIST_SLIDING] = 0.0
+        state[S_ENERGY] = min(state[S_ENERGY], 0.0)
+        state[S_PREV_F], state[S_PREV_F + 1], state[S_PREV_F + 2], state[S_PREV_TAU] = 0.0, 0.0, 0.0, 0.0
         out[O_NORMAL], out[O_NORMAL + 1], out[O_NORMAL + 2] = n0, n1, n2
         out[O_PROXY : O_PROXY + 3] = free
+        out[O_ENERGY] = state[S_ENERGY]
         return
     k, mus, mud = M[idx, 0], M[idx, 1], M[idx, 2]
     # The frictionless force k (free − goal) defines the contact normal for friction (at an edge or corner it is
@@ -98,27 +157,38 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     depth = math.sqrt(depth2)
     if depth > 1e-15:
         n0, n1, n2 = g0 / depth, g1 / depth, g2 / depth
+    phi_f = twist_about(R, n0, n1, n2) if has_rotation else 0.0
     if state[S_CONTACT] == 0.0:
         state[0:3] = free
         state[S_SLIDING] = 0.0
-        if has_rotation:
-            state[S_TWIST] = twist_about(R, n0, n1, n2)
+        state[S_TWIST_SLIDING] = 0.0
+        state[S_TWIST] = phi_f
     # the stuck proxy stays where it was, moved into the plane through the frictionless proxy normal to n
     s = (state[0] - free[0]) * n0 + (state[1] - free[1]) * n1 + (state[2] - free[2]) * n2
     st0, st1, st2 = state[0] - s * n0, state[1] - s * n1, state[2] - s * n2
     t0, t1, t2 = st0 - free[0], st1 - free[1], st2 - free[2]
     t_len = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-    limit_s, limit_d = mus * depth, mud * depth
-    target = np.empty(3)
-    if state[S_SLIDING] != 0.0 and t_len <= limit_d:
+    kt = k_twist if k_twist >= 0.0 else k * contact_radius * contact_radius
+    diff = _wrap(state[S_TWIST] - phi_f) if has_rotation else 0.0
+    fn = k * depth
+    coupled = has_rotation and torsion_slip
+    # squared size of the trial wrench in units of the friction limit for μ = 1: the cone alone, or the ellipse
+    ca = HERTZ_TORSION * contact_radius
+    size2 = (k * t_len) ** 2 + ((kt * diff / ca) ** 2 if coupled else 0.0)
+    lim2 = fn * fn
+    if state[S_SLIDING] != 0.0 and size2 <= mud * mud * lim2:
         state[S_SLIDING] = 0.0
-    elif state[S_SLIDING] == 0.0 and t_len > limit_s:
+    elif state[S_SLIDING] == 0.0 and size2 > mus * mus * lim2:
         state[S_SLIDING] = 1.0
+    target = np.empty(3)
     if state[S_SLIDING] == 0.0:
         target[0], target[1], target[2] = st0, st1, st2
     else:
-        f = limit_d / t_len
+        f = mud * fn / math.sqrt(size2)  # back onto the dynamic cone or ellipse, radially
         target[0], target[1], target[2] = free[0] + f * t0, free[1] + f * t1, free[2] + f * t2
+        if coupled:
+            diff *= f
+            state[S_TWIST] = phi_f + diff
     # move from the frictionless proxy toward the friction target without entering anything
     x = np.empty(3)
     nn = np.empty(3)
@@ -137,20 +207,29 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
         out[2] += fd * n2
     torque = 0.0
     if has_rotation:
-        kt = k_twist if k_twist >= 0.0 else k * contact_radius * contact_radius
-        phi_f = twist_about(R, n0, n1, n2)
-        fn = max(out[0] * n0 + out[1] * n1 + out[2] * n2, 0.0)
-        mu = mud if state[S_TWIST_SLIDING] != 0.0 else mus
-        tmax = 3.0 * math.pi / 16.0 * mu * contact_radius * fn
-        diff = _wrap(state[S_TWIST] - phi_f)
-        if torsion_slip and kt * abs(diff) > tmax:
-            state[S_TWIST_SLIDING] = 1.0
-            tmax_d = 3.0 * math.pi / 16.0 * mud * contact_radius * fn
-            diff = math.copysign(tmax_d / kt, diff) if kt > 0.0 else 0.0
-            state[S_TWIST] = phi_f + diff
+        if coupled:
+            state[S_TWIST_SLIDING] = state[S_SLIDING]
         else:
             state[S_TWIST_SLIDING] = 0.0
         torque = kt * diff
+    out[O_VE_FORCE], out[O_VE_FORCE + 1], out[O_VE_FORCE + 2], out[O_VE_TORQUE] = out[0], out[1], out[2], torque
+    if passivity:
+        # the work the port would do on the finger over the next tick if the finger moved on with the same
+        # acceleration, plus a margin for the change of its step (so a smooth reversal is not underestimated)
+        e0, e1, e2 = d0 - p0, d1 - p1, d2 - p2
+        ephi = state[S_DPHI] - state[S_PREV_DPHI]
+        predicted = (out[0] * (d0 + e0) + out[1] * (d1 + e1) + out[2] * (d2 + e2) + torque * (state[S_DPHI] + ephi)
+                     + math.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
+                     * math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) + abs(torque * ephi))
+        if predicted > 0.0 and predicted > state[S_ENERGY]:
+            alpha = max(state[S_ENERGY], 0.0) / predicted
+            out[0] *= alpha
+            out[1] *= alpha
+            out[2] *= alpha
+            torque *= alpha
+            out[O_PC_SCALE] = alpha
+    state[S_PREV_F], state[S_PREV_F + 1], state[S_PREV_F + 2], state[S_PREV_TAU] = out[0], out[1], out[2], torque
+    state[S_PREV_N], state[S_PREV_N + 1], state[S_PREV_N + 2] = n0, n1, n2
     out[O_TORQUE] = torque
     out[O_NORMAL], out[O_NORMAL + 1], out[O_NORMAL + 2] = n0, n1, n2
     out[O_PROXY : O_PROXY + 3] = proxy
@@ -158,6 +237,7 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     out[O_SLIDING] = state[S_SLIDING]
     out[O_TWIST_SLIDING] = state[S_TWIST_SLIDING]
     out[O_CONTACT] = 1.0
+    out[O_ENERGY] = state[S_ENERGY]
 
 
 @_jit

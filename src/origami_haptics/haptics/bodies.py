@@ -290,7 +290,7 @@ def world_tick(kinds, P, M, T, fstate, goals, Rs, has_r, fpar, out, bpar, bstate
     nf = fstate.shape[0]
     for f in range(nf):
         RK.render_tick(kinds, P, M, T, fstate[f], goals[f], Rs[f], has_r[f], fpar[f, 0], fpar[f, 1], fpar[f, 2],
-                       fpar[f, 3] != 0.0, dt, out[f])
+                       fpar[f, 3] != 0.0, dt, fpar[f, 4] != 0.0, out[f])
     F = np.empty(3)
     tau = np.empty(3)
     R_old = np.empty((3, 3))
@@ -303,8 +303,9 @@ def world_tick(kinds, P, M, T, fstate, goals, Rs, has_r, fpar, out, bpar, bstate
         tau[:] = 0.0
         for f in range(nf):
             if out[f, RK.O_CONTACT] != 0.0 and int(out[f, RK.O_OBJECT]) == first_body + b:
+                # the body feels the contact's own wrench: the passivity controller acts on the device's port only
                 add_reaction(st, out[f, RK.O_PROXY:RK.O_PROXY + 3], out[f, RK.O_NORMAL:RK.O_NORMAL + 3], fpar[f, 0],
-                             out[f, RK.O_FORCE:RK.O_FORCE + 3], out[f, RK.O_TORQUE], F, tau)
+                             out[f, RK.O_VE_FORCE:RK.O_VE_FORCE + 3], out[f, RK.O_VE_TORQUE], F, tau)
         c_old[:] = st[0:3]
         _quat_matrix(st[3:7], R_old)
         body_step(bpar[b], planes, st, F, tau, gravity, dt)
@@ -361,7 +362,7 @@ class World:
             b.state = self._bstate[i]  # each body's state is a view of the world's array
         self.fingers: list[FingerContact] = []
         self._fstate = np.zeros((0, RK.NSTATE))
-        self._fpar = np.zeros((0, 4))
+        self._fpar = np.zeros((0, 5))
         self._has_r = np.zeros(0, dtype=np.bool_)
         self._Rs = np.zeros((0, 3, 3))
         self._goals = np.zeros((0, 3))
@@ -399,8 +400,8 @@ class World:
         self._fstate = np.vstack([self._fstate, fc._state[None, :]])
         for i, f in enumerate(self.fingers):
             f._state = self._fstate[i]
-        r, a, kt, slip = fc.params
-        self._fpar = np.vstack([self._fpar, [[r, a, kt, float(slip)]]])
+        r, a, kt, slip, passive = fc.params
+        self._fpar = np.vstack([self._fpar, [[r, a, kt, float(slip), float(passive)]]])
         self._has_r = np.append(self._has_r, False)
         self._Rs = np.concatenate([self._Rs, np.eye(3)[None]])
         self._goals = np.vstack([self._goals, fc._state[None, 0:3]])

@@ -72,6 +72,8 @@ class RenderOutput:
     twist_sliding: bool
     in_contact: bool
     object_index: int = -1  # the scene object touched (−1: none)
+    passivity_scale: float = 1.0  # the passivity controller's factor α ∈ [0, 1] on the displayed wrench
+    port_energy: float = 0.0  # energy [J] the finger has put into the rendering port in this contact (observer)
 
     @property
     def normal_force(self) -> float:
@@ -105,10 +107,15 @@ class FingerContact:
     rate : float
         Rendering rate [Hz]: the finger's velocity for the materials' damping is its displacement per tick times
         this (default: 1900 Hz, the paper's loop).
+    passivity : bool
+        The passivity observer and controller on the port to the finger (default on; see :mod:`_kernels`): the
+        wrench is scaled down whenever, with the finger moving on as in the last tick, the port would put out more
+        energy than it has taken in (zero-order hold included).
     """
 
     def __init__(self, scene: Scene, start: object, *, radius: float = 0.008, contact_radius: float = 0.005,
-                 torsional_stiffness: float | None = None, torsion_slip: bool = True, rate: float = 1900.0) -> None:
+                 torsional_stiffness: float | None = None, torsion_slip: bool = True, rate: float = 1900.0,
+                 passivity: bool = True) -> None:
         if not (math.isfinite(radius) and radius > 0):
             raise ValueError(f"fingertip radius must be > 0, got {radius}")
         if not (math.isfinite(contact_radius) and contact_radius > 0):
@@ -123,6 +130,7 @@ class FingerContact:
         self.contact_radius = float(contact_radius)
         self.k_twist = torsional_stiffness
         self.torsion_slip = torsion_slip
+        self.passivity = bool(passivity)
         x0 = _vec(start, "finger start position")
         d, _, i = scene.nearest(x0)
         if d < radius:
@@ -160,19 +168,20 @@ class FingerContact:
         kinds, P, M, T = self.scene.packed
         kt = -1.0 if self.k_twist is None else float(self.k_twist)
         RK.render_tick(kinds, P, M, T, self._state, g, R, has_r, self.radius, self.contact_radius, kt,
-                       bool(self.torsion_slip), self.dt, self._out)
+                       bool(self.torsion_slip), self.dt, self.passivity, self._out)
         return _output(self._out)
 
     @property
-    def params(self) -> tuple[float, float, float, bool]:
-        """(radius, contact radius, torsional stiffness or −1 for the default, torsion slip) for the kernels."""
+    def params(self) -> tuple[float, float, float, bool, bool]:
+        """(radius, contact radius, torsional stiffness or −1 for the default, torsion slip, passivity) for the
+        kernels."""
         return (self.radius, self.contact_radius, -1.0 if self.k_twist is None else float(self.k_twist),
-                bool(self.torsion_slip))
+                bool(self.torsion_slip), self.passivity)
 
 
 def _output(o: np.ndarray) -> RenderOutput:
     """A kernel's output row as a :class:`RenderOutput`."""
     return RenderOutput(o[0:3].copy(), float(o[RK.O_TORQUE]), o[4:7].copy(), o[7:10].copy(), float(o[RK.O_DEPTH]),
                         bool(o[RK.O_SLIDING]), bool(o[RK.O_TWIST_SLIDING]), bool(o[RK.O_CONTACT]),
-                        int(o[RK.O_OBJECT]))
+                        int(o[RK.O_OBJECT]), float(o[RK.O_PC_SCALE]), float(o[RK.O_ENERGY]))
 
