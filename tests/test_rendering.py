@@ -91,7 +91,8 @@ def test_stick_slip_switch_at_the_cone_angles():
 
 def test_torsion_sticks_below_its_bound_and_slips_above():
     a = 0.005
-    fc = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a)
+    # (twist steps of one tick: the friction law alone, without the passivity controller that would scale them)
+    fc = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, passivity=False)
     depth = 0.002
     for z in np.linspace(0.02, R8 - depth, 20):
         fc.update([0, 0, z], _rz(0.0))
@@ -105,7 +106,8 @@ def test_torsion_sticks_below_its_bound_and_slips_above():
     assert out.twist_sliding
     assert abs(out.torque_normal) == pytest.approx(3 * math.pi / 16 * 1.8 * a * fn, rel=1e-9)
     # without slip (as in the paper) the torque keeps growing
-    fc2 = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, torsion_slip=False)
+    fc2 = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, torsion_slip=False,
+                        passivity=False)
     for z in np.linspace(0.02, R8 - depth, 20):
         fc2.update([0, 0, z], _rz(0.0))
     out2 = fc2.update([0, 0, R8 - depth], _rz(3 * bound / k))
