@@ -51,9 +51,12 @@ def test_a_finger_pushes_a_block_along_the_ground():
     for k in range(int(1.0 / DT)):
         x = -0.03 + 0.04 * min(k * DT / 0.8, 1.0)  # the finger moves +x into the block's side
         w.tick([[x, 0.0, 0.01]], dt=DT)
-        fx.append(w.output(0).force[0])
+        o = w.output(0)
+        fx.append(o.force[0])
+        assert o.normal_force >= -1e-12  # the block only ever pushes back on the finger
     assert b.centre[0] > 0.005 and abs(b.centre[1]) < 1e-3  # pushed along +x, not sideways
-    assert min(fx) < -0.05 and max(fx) <= 0.0  # the block only ever pushes back on the finger
+    # (along x, up to the contact damping's part along the face of a block that tilts a little as it is pushed)
+    assert min(fx) < -0.05 and max(fx) <= 1e-5
 
 
 def test_world_renders_like_a_lone_contact():
@@ -127,3 +130,44 @@ def test_material_damping_pushes_back_and_never_pulls():
     assert o2.force[2] == pytest.approx(k * depth, rel=1e-9)
     with pytest.raises(ValueError, match="rate"):
         FingerContact(Scene((Plane(),)), [0, 0, 0.02], rate=0.0)
+
+
+def _held_block(contact_damping):
+    """A 50 g block held between two fingertips pressing 3 mm into its ±y faces (no gravity), then kicked along x."""
+    mat = Material(500.0, 2.0, 1.8)
+    b = RigidBody(Box((0.0, 0.0, 0.0), (0.02, 0.015, 0.02), material=mat), mass=0.05, angular_damping=0.0,
+                  contact_damping=contact_damping)
+    w = World([], [b], gravity=0.0)
+    y0 = 0.015 + 0.008
+    w.add_finger([0.0, y0 + 0.005, 0.0])
+    w.add_finger([0.0, -y0 - 0.005, 0.0])
+    for k in range(400):
+        s = min(k / 300, 1.0)
+        y = y0 + 0.005 - 0.008 * s
+        w.tick([[0.0, y, 0.0], [0.0, -y, 0.0]], dt=DT)
+    b.state[7:13] = 0.0
+    b.state[7] = 0.01  # a kick along x, the contacts' tangential direction
+    xs = []
+    for _ in range(int(0.4 / DT)):
+        w.tick([[0.0, y, 0.0], [0.0, -y, 0.0]], dt=DT)
+        xs.append(b.centre[0])
+        assert not w.output(0).sliding and not w.output(1).sliding  # stuck: no stick-slip
+    return np.array(xs)
+
+
+def test_block_held_by_stuck_fingertips_rings_without_contact_damping_and_settles_with_it():
+    # issue 13, finding 10: the pick demo's hold chatter is this mode. Two stuck friction proxies are tangential
+    # springs k each, so the block oscillates at f = √(2k/m) / 2π (22.5 Hz), losslessly without contact damping
+    k, m, c = 500.0, 0.05, 3.0
+    x = _held_block(0.0)
+    x = x - x.mean()
+    crossings = np.flatnonzero(np.diff(np.sign(x)) != 0)
+    f = (len(crossings) - 1) / 2 / ((crossings[-1] - crossings[0]) * DT)
+    assert f == pytest.approx(math.sqrt(2 * k / m) / (2 * math.pi), rel=0.03)
+    n = len(x) // 4
+    assert np.ptp(x[-n:]) > 0.9 * np.ptp(x[:n])  # no decay: it rings for as long as it is held
+    # with the default contact damping c per finger the envelope decays as exp(−(2c / 2m) t) = exp(−(c/m) t)
+    xd = _held_block(c)
+    a1, a2 = np.abs(xd[:80]).max(), np.abs(xd[190:270]).max()
+    assert a2 / a1 == pytest.approx(math.exp(-(c / m) * 190 * DT), rel=0.35)
+    assert np.abs(xd[-100:]).max() < 1e-3 * np.abs(xd[:100]).max()

@@ -206,6 +206,16 @@ def test_pick_demo_phases(pick, model):
     assert np.all(fz[t > 9.0] == 0)  # released
 
 
+def test_regression_pick_demo_hold_does_not_chatter(pick):
+    # issue 13, finding 10: desired Fx rang ±0.025 N at 22.5 Hz = √(2k/m)/2π through the hold (the block on the two
+    # stuck fingertips' tangential springs, with nothing to dissipate), and Mz rang at ≈ 6 Hz after the lift
+    t, d = pick.t, pick.desired
+    hold = (t > 4.0) & (t < 6.4)
+    assert np.ptp(d[hold, 0]) < 0.002 and np.ptp(d[hold, 1]) < 0.002  # N
+    assert np.ptp(d[(t > 4.3) & (t < 6.4), 3]) < 1e-5  # N·m, once the turn in the grasp has settled
+    assert not pick.sliding[hold].any()  # not a stick-slip cycle: the contact stays stuck
+
+
 def test_block_held_with_enough_friction_slips_with_too_little(model):
     from origami_haptics.experiments.demos import run_pick_demo
 

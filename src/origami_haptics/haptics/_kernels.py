@@ -90,8 +90,42 @@ def _observe(state, goal, R, has_rotation):
 
 
 @_jit
+def _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, spin_f, sv, sw, c, a, limit, coupled):
+    """Damping of a stuck contact's relative motion (finger against the object it touches): −c v_rel, and
+    −c a² (ω_f − ω_o)·n about the normal (the torsional counterpart, as k_θ = k a²), added into ``out``'s force;
+    returns the torque. The normal part never pulls the finger in, and the tangential and torsional parts are
+    scaled back (by β ≤ 1) so the wrench stays inside the static cone or limit surface ``limit`` = μ_s F_n.
+
+    Without it a body held between stuck fingertips rings on their tangential springs: nothing else dissipates
+    (the friction proxy is lossless while stuck and the body integrator nearly conserves energy)."""
+    r0, r1, r2 = v0 - sv[0], v1 - sv[1], v2 - sv[2]
+    rn = r0 * n0 + r1 * n1 + r2 * n2
+    fs = out[0] * n0 + out[1] * n1 + out[2] * n2
+    fdn = max(-c * rn, -fs)
+    b0, b1, b2 = -c * (r0 - rn * n0), -c * (r1 - rn * n1), -c * (r2 - rn * n2)
+    tau_d = -c * a * a * (spin_f - (sw[0] * n0 + sw[1] * n1 + sw[2] * n2))
+    # β: the largest step along the damping that stays inside |(F_t, τ/ca)| ≤ limit (quadratic in β)
+    ca = HERTZ_TORSION * a
+    t0, t1, t2 = out[0] - fs * n0, out[1] - fs * n1, out[2] - fs * n2
+    wa = torque / ca if coupled else 0.0
+    wb = tau_d / ca if coupled else 0.0
+    AA = t0 * t0 + t1 * t1 + t2 * t2 + wa * wa
+    AB = t0 * b0 + t1 * b1 + t2 * b2 + wa * wb
+    BB = b0 * b0 + b1 * b1 + b2 * b2 + wb * wb
+    beta = 1.0
+    if BB > 0.0 and AA + 2.0 * AB + BB > limit * limit:
+        disc = AB * AB - BB * (AA - limit * limit)
+        beta = max(0.0, (-AB + math.sqrt(max(disc, 0.0))) / BB)
+        beta = min(beta, 1.0)
+    out[0] += beta * b0 + fdn * n0
+    out[1] += beta * b1 + fdn * n1
+    out[2] += beta * b2 + fdn * n2
+    return torque + beta * tau_d
+
+
+@_jit
 def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_radius, k_twist, torsion_slip, dt,
-                passivity, out):
+                passivity, surface_v, surface_w, coupling_damping, out):
     """One rendering tick for a spherical fingertip at ``goal`` (rotation R if ``has_rotation``).
 
     Frictionless proxy by the god object, then friction. Without torsion (no rotation given, or ``torsion_slip``
@@ -113,8 +147,11 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     with the finger moving on as in the last tick, the port will not have put out more energy than it took in.
     Scaling (rather than Hannaford & Ryu's added damper) keeps the wrench inside the friction cone and limit
     surface and never pulls the finger. Energy taken in during a contact that has ended is dropped (a debt is
-    kept). The virtual environment's side (O_VE_*) is the wrench before scaling. ``state`` (NSTATE) is updated,
-    ``out`` (NOUT) filled.
+    kept). The virtual environment's side (O_VE_*) is the wrench before scaling.
+
+    ``coupling_damping`` c [N·s/m] > 0 (a dynamic body's contact, see :func:`_damp_stuck`) damps a stuck contact's
+    relative motion; ``surface_v``, ``surface_w`` are the touched object's velocity at the contact and its angular
+    velocity (zero for grounded objects). ``state`` (NSTATE) is updated, ``out`` (NOUT) filled.
     """
     v0 = v1 = v2 = 0.0
     d0 = d1 = d2 = 0.0
@@ -212,6 +249,9 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
         else:
             state[S_TWIST_SLIDING] = 0.0
         torque = kt * diff
+    if coupling_damping > 0.0 and state[S_SLIDING] == 0.0 and dt > 0.0:
+        torque = _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, state[S_DPHI] / dt if has_rotation else 0.0,
+                             surface_v, surface_w, coupling_damping, contact_radius, mus * fn, coupled)
     out[O_VE_FORCE], out[O_VE_FORCE + 1], out[O_VE_FORCE + 2], out[O_VE_TORQUE] = out[0], out[1], out[2], torque
     if passivity:
         # the work the port would do on the finger over the next tick if the finger moved on with the same

@@ -39,9 +39,9 @@ from origami_haptics._util.jit import jit as _jit  # noqa: E402
 # body state: position (0:3), quaternion w x y z (3:7), velocity (7:10), angular velocity, world (10:13)
 NB_STATE = 13
 # parameters: mass, principal inertia (1:4), kind (0 box, 1 sphere), half extents / radius (5:8),
-# ground stiffness, damping, friction, angular damping
-_MASS, _I, _KIND, _SIZE, _KG, _CG, _MUG, _DANG = 0, 1, 4, 5, 8, 9, 10, 11
-NB_PAR = 12
+# ground stiffness, damping, friction, angular damping, damping of the fingertips' stuck contacts
+_MASS, _I, _KIND, _SIZE, _KG, _CG, _MUG, _DANG, _CD = 0, 1, 4, 5, 8, 9, 10, 11, 12
+NB_PAR = 13
 
 
 @_jit
@@ -208,6 +208,12 @@ class RigidBody:
     velocity, angular_velocity : array_like (3,) [m/s, rad/s], world frame
     ground_stiffness [N/m], ground_damping [N·s/m], ground_friction : per contact point with a grounded plane
     angular_damping : float [1/s]
+    contact_damping : float [N·s/m]
+        Damping c of a fingertip's stuck contact with this body, on their relative velocity (c a² on the relative
+        spin about the normal). Default 3 N·s/m: a damping ratio of about 0.4 for a 50 g block held between two
+        fingertips on 500 N/m contacts (c / (2 √(k_total m)) = 6 / (2 √(1000 × 0.05))); fingertip pulp is
+        strongly damped, of the order of 1–5 N·s/m. 0 restores the lossless stuck contact, which rings at
+        √(2k/m) / 2π (22.5 Hz for the pick demo's block).
     """
 
     shape: Box | Sphere
@@ -218,11 +224,13 @@ class RigidBody:
     ground_damping: float = 4.0
     ground_friction: float = 0.8
     angular_damping: float = 2.0
+    contact_damping: float = 3.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, (Box, Sphere)):
             raise ValueError(f"a rigid body is a Box or a Sphere, got {type(self.shape).__name__}")
-        for name in ("mass", "ground_stiffness", "ground_damping", "ground_friction", "angular_damping"):
+        for name in ("mass", "ground_stiffness", "ground_damping", "ground_friction", "angular_damping",
+                     "contact_damping"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"body {name} must be a finite number >= 0, got {v!r}")
@@ -243,8 +251,9 @@ class RigidBody:
             par[_KIND] = 1.0
             par[_SIZE] = r
             R0 = np.eye(3)
-        par[_KG], par[_CG], par[_MUG], par[_DANG] = (self.ground_stiffness, self.ground_damping,
-                                                     self.ground_friction, self.angular_damping)
+        par[_KG], par[_CG], par[_MUG], par[_DANG], par[_CD] = (self.ground_stiffness, self.ground_damping,
+                                                               self.ground_friction, self.angular_damping,
+                                                               self.contact_damping)
         self.par = par
         self.state = np.zeros(NB_STATE)
         self.state[0:3] = self.shape.centre
@@ -288,9 +297,26 @@ def world_tick(kinds, P, M, T, fstate, goals, Rs, has_r, fpar, out, bpar, bstate
     """One tick of a world: render every fingertip, then step every body under the fingers' reactions, carry the
     fingers stuck to it, and write its new pose into the packed scene (P rows first_body + b)."""
     nf = fstate.shape[0]
+    sv = np.empty(3)
+    sw = np.empty(3)
     for f in range(nf):
+        # the body this finger touched last tick: its velocity at the contact point damps a stuck contact
+        sv[:] = 0.0
+        sw[:] = 0.0
+        c = 0.0
+        b = int(out[f, RK.O_OBJECT]) - first_body
+        if out[f, RK.O_CONTACT] != 0.0 and 0 <= b < bstate.shape[0]:
+            st = bstate[b]
+            rr = np.empty(3)
+            for i in range(3):
+                rr[i] = out[f, RK.O_PROXY + i] - fpar[f, 0] * out[f, RK.O_NORMAL + i] - st[i]
+            sv[0] = st[7] + st[11] * rr[2] - st[12] * rr[1]
+            sv[1] = st[8] + st[12] * rr[0] - st[10] * rr[2]
+            sv[2] = st[9] + st[10] * rr[1] - st[11] * rr[0]
+            sw[:] = st[10:13]
+            c = bpar[b, _CD]
         RK.render_tick(kinds, P, M, T, fstate[f], goals[f], Rs[f], has_r[f], fpar[f, 0], fpar[f, 1], fpar[f, 2],
-                       fpar[f, 3] != 0.0, dt, fpar[f, 4] != 0.0, out[f])
+                       fpar[f, 3] != 0.0, dt, fpar[f, 4] != 0.0, sv, sw, c, out[f])
     F = np.empty(3)
     tau = np.empty(3)
     R_old = np.empty((3, 3))

@@ -87,6 +87,7 @@ class RenderOutput:
 
 
 _IDENTITY = np.eye(3)
+_ZERO3 = np.zeros(3)
 
 
 class FingerContact:
@@ -168,7 +169,7 @@ class FingerContact:
         kinds, P, M, T = self.scene.packed
         kt = -1.0 if self.k_twist is None else float(self.k_twist)
         RK.render_tick(kinds, P, M, T, self._state, g, R, has_r, self.radius, self.contact_radius, kt,
-                       bool(self.torsion_slip), self.dt, self.passivity, self._out)
+                       bool(self.torsion_slip), self.dt, self.passivity, _ZERO3, _ZERO3, 0.0, self._out)
         return _output(self._out)
 
     @property
