@@ -99,3 +99,21 @@ def test_without_torsional_slip_the_cone_alone_applies():
     assert out.sliding and not out.twist_sliding
     assert out.tangential_force == pytest.approx(MU_D * out.normal_force, rel=1e-9)
     assert _limit_measure(out, MU_D) > 1.0
+
+
+def test_hertz_contact_radius_grows_with_the_cube_root_of_the_load():
+    # with hertz_load F0, the torsional slip torque is (3π/16) μ_d a0 (F_n/F0)^⅓ F_n: ∝ F_n^(4/3)
+    f0 = 1.0
+    torques = {}
+    for depth in (0.001, 0.004):
+        fc = _pressed(depth, hertz_load=f0)
+        for i in range(1, 300):
+            out = fc.update([0.0, 0.0, R8 - depth], _rz(0.006 * i))
+        fn = 500.0 * depth
+        assert out.twist_sliding
+        assert abs(out.torque_normal) == pytest.approx(3 * math.pi / 16 * MU_D * A * (fn / f0) ** (1 / 3) * fn,
+                                                       rel=1e-9)
+        torques[depth] = abs(out.torque_normal)
+    assert torques[0.004] / torques[0.001] == pytest.approx(4 ** (4 / 3), rel=1e-9)
+    with pytest.raises(ValueError, match="Hertz reference load"):
+        FingerContact(Scene((Plane(),)), [0, 0, 0.02], hertz_load=0.0)

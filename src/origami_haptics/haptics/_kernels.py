@@ -90,11 +90,12 @@ def _observe(state, goal, R, has_rotation):
 
 
 @_jit
-def _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, spin_f, sv, sw, c, a, limit, coupled):
+def _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, spin_f, sv, sw, c, a, a_fric, limit, coupled):
     """Damping of a stuck contact's relative motion (finger against the object it touches): −c v_rel, and
     −c a² (ω_f − ω_o)·n about the normal (the torsional counterpart, as k_θ = k a²), added into ``out``'s force;
     returns the torque. The normal part never pulls the finger in, and the tangential and torsional parts are
-    scaled back (by β ≤ 1) so the wrench stays inside the static cone or limit surface ``limit`` = μ_s F_n.
+    scaled back (by β ≤ 1) so the wrench stays inside the static cone or limit surface ``limit`` = μ_s F_n (with
+    the torsional bound of a contact disc of radius ``a_fric``).
 
     Without it a body held between stuck fingertips rings on their tangential springs: nothing else dissipates
     (the friction proxy is lossless while stuck and the body integrator nearly conserves energy)."""
@@ -105,7 +106,7 @@ def _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, spin_f, sv, sw, c, a, limit
     b0, b1, b2 = -c * (r0 - rn * n0), -c * (r1 - rn * n1), -c * (r2 - rn * n2)
     tau_d = -c * a * a * (spin_f - (sw[0] * n0 + sw[1] * n1 + sw[2] * n2))
     # β: the largest step along the damping that stays inside |(F_t, τ/ca)| ≤ limit (quadratic in β)
-    ca = HERTZ_TORSION * a
+    ca = HERTZ_TORSION * a_fric
     t0, t1, t2 = out[0] - fs * n0, out[1] - fs * n1, out[2] - fs * n2
     wa = torque / ca if coupled else 0.0
     wb = tau_d / ca if coupled else 0.0
@@ -125,7 +126,7 @@ def _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, spin_f, sv, sw, c, a, limit
 
 @_jit
 def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_radius, k_twist, torsion_slip, dt,
-                passivity, surface_v, surface_w, coupling_damping, out):
+                passivity, surface_v, surface_w, coupling_damping, hertz_load, out):
     """One rendering tick for a spherical fingertip at ``goal`` (rotation R if ``has_rotation``).
 
     Frictionless proxy by the god object, then friction. Without torsion (no rotation given, or ``torsion_slip``
@@ -148,6 +149,11 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     Scaling (rather than Hannaford & Ryu's added damper) keeps the wrench inside the friction cone and limit
     surface and never pulls the finger. Energy taken in during a contact that has ended is dropped (a debt is
     kept). The virtual environment's side (O_VE_*) is the wrench before scaling.
+
+    ``hertz_load`` [N] > 0 lets the contact radius for the friction bounds grow with the load as Hertz contact of
+    a sphere does, a = ``contact_radius`` (F_n / ``hertz_load``)^⅓ (so τ_max ∝ F_n^(4/3)); ≤ 0 keeps it constant.
+    k_θ stays k a² at the nominal radius (a load-dependent stiffness would make the torsional spring
+    non-conservative).
 
     ``coupling_damping`` c [N·s/m] > 0 (a dynamic body's contact, see :func:`_damp_stuck`) damps a stuck contact's
     relative motion; ``surface_v``, ``surface_w`` are the touched object's velocity at the contact and its angular
@@ -210,7 +216,8 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     fn = k * depth
     coupled = has_rotation and torsion_slip
     # squared size of the trial wrench in units of the friction limit for μ = 1: the cone alone, or the ellipse
-    ca = HERTZ_TORSION * contact_radius
+    a_fric = contact_radius * (fn / hertz_load) ** (1.0 / 3.0) if hertz_load > 0.0 else contact_radius
+    ca = HERTZ_TORSION * a_fric
     size2 = (k * t_len) ** 2 + ((kt * diff / ca) ** 2 if coupled else 0.0)
     lim2 = fn * fn
     if state[S_SLIDING] != 0.0 and size2 <= mud * mud * lim2:
@@ -251,7 +258,7 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
         torque = kt * diff
     if coupling_damping > 0.0 and state[S_SLIDING] == 0.0 and dt > 0.0:
         torque = _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, state[S_DPHI] / dt if has_rotation else 0.0,
-                             surface_v, surface_w, coupling_damping, contact_radius, mus * fn, coupled)
+                             surface_v, surface_w, coupling_damping, contact_radius, a_fric, mus * fn, coupled)
     out[O_VE_FORCE], out[O_VE_FORCE + 1], out[O_VE_FORCE + 2], out[O_VE_TORQUE] = out[0], out[1], out[2], torque
     if passivity:
         # the work the port would do on the finger over the next tick if the finger moved on with the same

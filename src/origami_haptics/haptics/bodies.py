@@ -5,7 +5,7 @@ A :class:`World` holds the grounded objects (any shape of :mod:`rendering`) and 
 :class:`rendering.Scene` of both at the present instant (grounded objects first, then one shape per body). Each
 :meth:`World.step`:
 
-0. renders every fingertip against the scene (:func:`_render_kernels.render_tick`);
+0. renders every fingertip against the scene (:func:`_kernels.render_tick`);
 1. takes every fingertip contact that touches a body and applies its reaction to that body: minus the force the
    rendering puts on the finger, at the contact point (proxy − r n), and minus its torsion about the normal;
 2. adds gravity and the ground: at each of a box's eight corners (a sphere's lowest point) below a grounded plane,
@@ -15,7 +15,10 @@ A :class:`World` holds the grounded objects (any shape of :mod:`rendering`) and 
 3. integrates by semi-implicit Euler — v, then x; ω from the Euler equations with the world inertia R I Rᵀ
    (gyroscopic term included), then the quaternion, renormalised — with a little angular damping (air, skin);
 4. carries each finger that sticks to a body along with it (proxy and torsional proxy), so a held object does not
-   slide out of a grasp because it moved.
+   slide out of a grasp because it moved; a stuck contact is damped on the relative motion of finger and body
+   (:attr:`RigidBody.contact_damping`), or a held body would ring on the contacts' tangential springs.
+
+The compiled parts are in :mod:`_body_kernels`.
 
 All of it is one compiled call per tick (:meth:`World.tick`). Bodies touch grounded planes and fingers; body-body
 contact and bodies resting on grounded boxes or meshes are not modelled.
@@ -29,157 +32,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from origami_haptics.haptics import _kernels as RK
+from origami_haptics.haptics._body_kernels import (_CD, _CG, _DANG, _I, _KG, _KIND, _MASS, _MUG, _SIZE,  # noqa: F401
+                                                  NB_PAR, NB_STATE, _quat_matrix, body_step, world_tick)
 from origami_haptics.haptics.rendering import FingerContact, RenderOutput, _output
 from origami_haptics.haptics.shapes import Box, Plane, Scene, Sphere
 
 __all__ = ["RigidBody", "World", "quat_to_matrix", "world_from_dict", "load_world"]
-
-from origami_haptics._util.jit import jit as _jit  # noqa: E402
-
-# body state: position (0:3), quaternion w x y z (3:7), velocity (7:10), angular velocity, world (10:13)
-NB_STATE = 13
-# parameters: mass, principal inertia (1:4), kind (0 box, 1 sphere), half extents / radius (5:8),
-# ground stiffness, damping, friction, angular damping, damping of the fingertips' stuck contacts
-_MASS, _I, _KIND, _SIZE, _KG, _CG, _MUG, _DANG, _CD = 0, 1, 4, 5, 8, 9, 10, 11, 12
-NB_PAR = 13
-
-
-@_jit
-def _quat_matrix(q, R):
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    R[0, 0], R[0, 1], R[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-    R[1, 0], R[1, 1], R[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-    R[2, 0], R[2, 1], R[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-
-
-@_jit
-def _ground(par, planes, st, R, dt, F, tau):
-    """Penalty contact with every grounded plane (rows n0 n1 n2 d: n·x = d on the surface), added into F, tau.
-
-    The Coulomb friction at a contact point is capped at what would stop that point's sliding within the step,
-    shared among the points in contact: the impulse that stops a point is its speed times its effective mass
-    1 / (1/m + (r × t)·I⁻¹(r × t)) along the sliding direction t (the lever arm makes a corner lighter than the
-    body). Without the cap the explicit step overshoots into a two-step limit cycle instead of sticking.
-    """
-    m = par[_MASS]
-    pts = np.empty((8, 3))
-    npts = 0
-    if par[_KIND] == 0.0:
-        for sx in (-1.0, 1.0):
-            for sy in (-1.0, 1.0):
-                for sz in (-1.0, 1.0):
-                    lx, ly, lz = sx * par[_SIZE], sy * par[_SIZE + 1], sz * par[_SIZE + 2]
-                    for k in range(3):
-                        pts[npts, k] = st[k] + R[k, 0] * lx + R[k, 1] * ly + R[k, 2] * lz
-                    npts += 1
-    n_in = 0
-    for j in range(planes.shape[0]):
-        for i in range(npts if par[_KIND] == 0.0 else 1):
-            if par[_KIND] == 0.0:
-                h = pts[i, 0] * planes[j, 0] + pts[i, 1] * planes[j, 1] + pts[i, 2] * planes[j, 2]
-            else:
-                h = st[0] * planes[j, 0] + st[1] * planes[j, 1] + st[2] * planes[j, 2] - par[_SIZE]
-            if h < planes[j, 3]:
-                n_in += 1
-    if n_in == 0:
-        return
-    for j in range(planes.shape[0]):
-        n0, n1, n2, d = planes[j, 0], planes[j, 1], planes[j, 2], planes[j, 3]
-        if par[_KIND] != 0.0:  # sphere: its point nearest the plane
-            npts = 1
-            rad = par[_SIZE]
-            pts[0, 0], pts[0, 1], pts[0, 2] = st[0] - rad * n0, st[1] - rad * n1, st[2] - rad * n2
-        for i in range(npts):
-            pen = d - (pts[i, 0] * n0 + pts[i, 1] * n1 + pts[i, 2] * n2)
-            if pen <= 0.0:
-                continue
-            r0, r1, r2 = pts[i, 0] - st[0], pts[i, 1] - st[1], pts[i, 2] - st[2]
-            w0, w1, w2 = st[10], st[11], st[12]
-            v0 = st[7] + w1 * r2 - w2 * r1
-            v1 = st[8] + w2 * r0 - w0 * r2
-            v2 = st[9] + w0 * r1 - w1 * r0
-            vn = v0 * n0 + v1 * n1 + v2 * n2
-            fn = max(par[_KG] * pen - par[_CG] * vn, 0.0)
-            t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
-            speed = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-            f0, f1, f2 = fn * n0, fn * n1, fn * n2
-            if speed > 0.0:
-                u0, u1, u2 = t0 / speed, t1 / speed, t2 / speed
-                c0, c1, c2 = r1 * u2 - r2 * u1, r2 * u0 - r0 * u2, r0 * u1 - r1 * u0  # r × t
-                k_inv = 1.0 / m
-                for a in range(3):  # (r × t)·I⁻¹(r × t) through the body axes
-                    cb = R[0, a] * c0 + R[1, a] * c1 + R[2, a] * c2
-                    k_inv += cb * cb / par[_I + a]
-                ft = min(par[_MUG] * fn, speed / (k_inv * n_in * dt))
-                f0 -= ft * u0
-                f1 -= ft * u1
-                f2 -= ft * u2
-            F[0] += f0
-            F[1] += f1
-            F[2] += f2
-            tau[0] += r1 * f2 - r2 * f1
-            tau[1] += r2 * f0 - r0 * f2
-            tau[2] += r0 * f1 - r1 * f0
-
-
-@_jit
-def body_step(par, planes, st, force, torque, gravity, dt):
-    """Advance body state ``st`` by dt [s] under an external force [N] (at the centre) and torque [N·m]."""
-    R = np.empty((3, 3))
-    _quat_matrix(st[3:7], R)
-    m = par[_MASS]
-    F = np.empty(3)
-    tau = np.empty(3)
-    for k in range(3):
-        F[k] = force[k]
-        tau[k] = torque[k]
-    F[2] -= m * gravity
-    _ground(par, planes, st, R, dt, F, tau)
-    for k in range(3):
-        st[7 + k] += dt * F[k] / m
-        st[k] += dt * st[7 + k]
-    # Euler's equations in the world frame: I ω̇ = τ − ω × (I ω), I = R diag(I_b) Rᵀ
-    w = st[10:13]
-    wb = np.empty(3)  # ω in body axes
-    for k in range(3):
-        wb[k] = R[0, k] * w[0] + R[1, k] * w[1] + R[2, k] * w[2]
-    Iw = np.empty(3)
-    for k in range(3):
-        Iw[k] = R[k, 0] * par[_I] * wb[0] + R[k, 1] * par[_I + 1] * wb[1] + R[k, 2] * par[_I + 2] * wb[2]
-    rhs0 = tau[0] - (w[1] * Iw[2] - w[2] * Iw[1])
-    rhs1 = tau[1] - (w[2] * Iw[0] - w[0] * Iw[2])
-    rhs2 = tau[2] - (w[0] * Iw[1] - w[1] * Iw[0])
-    ab = np.empty(3)  # I⁻¹ rhs, through the body axes
-    for k in range(3):
-        ab[k] = (R[0, k] * rhs0 + R[1, k] * rhs1 + R[2, k] * rhs2) / par[_I + k]
-    damp = 1.0 - min(dt * par[_DANG], 0.5)
-    for k in range(3):
-        st[10 + k] = (w[k] + dt * (R[k, 0] * ab[0] + R[k, 1] * ab[1] + R[k, 2] * ab[2])) * damp
-    # q̇ = ½ (0, ω) ⊗ q
-    qw, qx, qy, qz = st[3], st[4], st[5], st[6]
-    w0, w1, w2 = st[10], st[11], st[12]
-    nw = qw + 0.5 * dt * (-w0 * qx - w1 * qy - w2 * qz)
-    nx = qx + 0.5 * dt * (w0 * qw + w1 * qz - w2 * qy)
-    ny = qy + 0.5 * dt * (w1 * qw + w2 * qx - w0 * qz)
-    nz = qz + 0.5 * dt * (w2 * qw + w0 * qy - w1 * qx)
-    s = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-    st[3], st[4], st[5], st[6] = nw * s, nx * s, ny * s, nz * s
-
-
-@_jit
-def add_reaction(centre, proxy, normal, radius, force, torque_normal, F, tau):
-    """Add a fingertip's reaction on a body into F, tau: −force at the contact point proxy − r n, and −torsion
-    about the normal."""
-    r0 = proxy[0] - radius * normal[0] - centre[0]
-    r1 = proxy[1] - radius * normal[1] - centre[1]
-    r2 = proxy[2] - radius * normal[2] - centre[2]
-    f0, f1, f2 = -force[0], -force[1], -force[2]
-    F[0] += f0
-    F[1] += f1
-    F[2] += f2
-    tau[0] += r1 * f2 - r2 * f1 - torque_normal * normal[0]
-    tau[1] += r2 * f0 - r0 * f2 - torque_normal * normal[1]
-    tau[2] += r0 * f1 - r1 * f0 - torque_normal * normal[2]
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -292,65 +150,6 @@ class RigidBody:
                      + self.mass * gravity * self.state[2])
 
 
-@_jit
-def world_tick(kinds, P, M, T, fstate, goals, Rs, has_r, fpar, out, bpar, bstate, planes, first_body, gravity, dt):
-    """One tick of a world: render every fingertip, then step every body under the fingers' reactions, carry the
-    fingers stuck to it, and write its new pose into the packed scene (P rows first_body + b)."""
-    nf = fstate.shape[0]
-    sv = np.empty(3)
-    sw = np.empty(3)
-    for f in range(nf):
-        # the body this finger touched last tick: its velocity at the contact point damps a stuck contact
-        sv[:] = 0.0
-        sw[:] = 0.0
-        c = 0.0
-        b = int(out[f, RK.O_OBJECT]) - first_body
-        if out[f, RK.O_CONTACT] != 0.0 and 0 <= b < bstate.shape[0]:
-            st = bstate[b]
-            rr = np.empty(3)
-            for i in range(3):
-                rr[i] = out[f, RK.O_PROXY + i] - fpar[f, 0] * out[f, RK.O_NORMAL + i] - st[i]
-            sv[0] = st[7] + st[11] * rr[2] - st[12] * rr[1]
-            sv[1] = st[8] + st[12] * rr[0] - st[10] * rr[2]
-            sv[2] = st[9] + st[10] * rr[1] - st[11] * rr[0]
-            sw[:] = st[10:13]
-            c = bpar[b, _CD]
-        RK.render_tick(kinds, P, M, T, fstate[f], goals[f], Rs[f], has_r[f], fpar[f, 0], fpar[f, 1], fpar[f, 2],
-                       fpar[f, 3] != 0.0, dt, fpar[f, 4] != 0.0, sv, sw, c, out[f])
-    F = np.empty(3)
-    tau = np.empty(3)
-    R_old = np.empty((3, 3))
-    R_new = np.empty((3, 3))
-    R_delta = np.empty((3, 3))
-    c_old = np.empty(3)
-    for b in range(bstate.shape[0]):
-        st = bstate[b]
-        F[:] = 0.0
-        tau[:] = 0.0
-        for f in range(nf):
-            if out[f, RK.O_CONTACT] != 0.0 and int(out[f, RK.O_OBJECT]) == first_body + b:
-                # the body feels the contact's own wrench: the passivity controller acts on the device's port only
-                add_reaction(st, out[f, RK.O_PROXY:RK.O_PROXY + 3], out[f, RK.O_NORMAL:RK.O_NORMAL + 3], fpar[f, 0],
-                             out[f, RK.O_VE_FORCE:RK.O_VE_FORCE + 3], out[f, RK.O_VE_TORQUE], F, tau)
-        c_old[:] = st[0:3]
-        _quat_matrix(st[3:7], R_old)
-        body_step(bpar[b], planes, st, F, tau, gravity, dt)
-        _quat_matrix(st[3:7], R_new)
-        for i in range(3):
-            for j in range(3):
-                R_delta[i, j] = R_new[i, 0] * R_old[j, 0] + R_new[i, 1] * R_old[j, 1] + R_new[i, 2] * R_old[j, 2]
-        for f in range(nf):
-            if out[f, RK.O_CONTACT] != 0.0 and int(out[f, RK.O_OBJECT]) == first_body + b:
-                n = out[f, RK.O_NORMAL:RK.O_NORMAL + 3]
-                RK.carry_state(fstate[f], c_old, st[0:3], R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
-        row = P[first_body + b]
-        row[0:3] = st[0:3]
-        if bpar[b, _KIND] == 0.0:  # a box: its rotation too (a sphere's row is centre and radius)
-            for i in range(3):
-                for j in range(3):
-                    row[6 + 3 * i + j] = R_new[i, j]
-
-
 class World:
     """Grounded objects, dynamic bodies and the fingertips that touch them (see the module docstring).
 
@@ -388,7 +187,7 @@ class World:
             b.state = self._bstate[i]  # each body's state is a view of the world's array
         self.fingers: list[FingerContact] = []
         self._fstate = np.zeros((0, RK.NSTATE))
-        self._fpar = np.zeros((0, 5))
+        self._fpar = np.zeros((0, 6))
         self._has_r = np.zeros(0, dtype=np.bool_)
         self._Rs = np.zeros((0, 3, 3))
         self._goals = np.zeros((0, 3))
@@ -426,8 +225,8 @@ class World:
         self._fstate = np.vstack([self._fstate, fc._state[None, :]])
         for i, f in enumerate(self.fingers):
             f._state = self._fstate[i]
-        r, a, kt, slip, passive = fc.params
-        self._fpar = np.vstack([self._fpar, [[r, a, kt, float(slip), float(passive)]]])
+        r, a, kt, slip, passive, hertz = fc.params
+        self._fpar = np.vstack([self._fpar, [[r, a, kt, float(slip), float(passive), hertz]]])
         self._has_r = np.append(self._has_r, False)
         self._Rs = np.concatenate([self._Rs, np.eye(3)[None]])
         self._goals = np.vstack([self._goals, fc._state[None, 0:3]])

@@ -1,10 +1,15 @@
-"""Haptic rendering for a spherical fingertip: god-object proxy, friction cone, soft-finger torsion.
+"""Haptic rendering for a spherical fingertip: god-object proxy, friction cone and limit surface, soft-finger
+torsion, and a passivity controller on the port to the finger.
 
 Contact (god-object, Zilles & Salisbury 1995): the fingertip is a sphere of radius r, so contact is that of a point
 (its centre) with the objects grown by r. The proxy is the point nearest the finger that stays outside every grown
 object; it is found by moving it from where it was toward the finger, stopping at the first surface crossed
 (exact segment entry tests per shape, so nothing is popped through at any speed), adding that surface's tangent
-plane as a constraint and repeating with up to three planes (edges and corners).
+plane as a constraint and repeating with up to three planes (edges and corners). A segment that starts on (or a
+rounding error inside) a grown surface enters it only if it heads deeper: every grown shape is convex, so one that
+does not head in never gets deeper, and a proxy resting on a sphere or an edge slides instead of stalling. On a
+curved surface the search re-linearises until a round no longer moves the proxy (then on a frictionless sphere
+the proxy is the nearest surface point to 1e-10 m, |F| = k·depth).
 
 Friction (friction cone, Harwin & Melder 2002): the frictionless proxy is where the finger would be pushed without
 friction; the rendered proxy sticks while the tangential spring force stays inside the static cone
@@ -12,14 +17,23 @@ friction; the rendered proxy sticks while the tangential spring force stays insi
 the force falls inside the dynamic cone: |F_t| ≤ μ F_n at every tick.
 
 Torsion (soft-finger proxy, Barbagli, Frisoli, Salisbury & Bergamasco 2004): a torsional proxy angle about the
-contact normal; torque = k_θ (proxy twist − finger twist), bounded by torsional friction that grows with the
-normal force, τ_max = μ_t F_n. We take μ_t = (3π/16) μ a, the torsional friction of a Hertzian pressure
-distribution over a contact disc of radius a (Howe & Cutkosky 1996). Stick and slip as for the linear proxy; the
-paper did not model slip, and ``torsion_slip=False`` reproduces that.
+contact normal; torque = k_θ (proxy twist − finger twist). Its friction bound for a Hertzian pressure over a
+contact disc of radius a is τ_max = (3π/16) μ a F_n (docs/device-facts.md §4 soft.hertz). Shear and torsion share
+one contact, so they slip together on the elliptical limit surface of Howe & Cutkosky (§4 soft.limit):
+(F_t/(μF_n))² + (τ/τ_max)² ≤ 1, static μ_s to start slipping, dynamic μ_d while sliding, the trial wrench pulled
+back radially onto the ellipse. The paper did not model torsional slip; ``torsion_slip=False`` reproduces that
+(the linear cone alone then applies). The contact radius is a constant, or with ``hertz_load`` grows with the
+load as Hertz's a ∝ F_n^⅓ (then τ_max ∝ F_n^(4/3)).
+
+Passivity (Hannaford & Ryu 2002): the wrench is held over each tick (zero-order hold), and a sampled spring then
+puts out about k·D·v·T more energy than it took in over an in/out cycle. An observer sums the exact held-wrench
+energy of past ticks; a controller scales the next wrench by α ∈ [0, 1] so that, for the finger moving on as it
+did (with a margin for the change of its step), the port never puts out more than it has taken in. See
+:func:`_kernels.render_tick`.
 
 All of it is computed by the compiled kernels of :mod:`_kernels` on a packed copy of the scene (built once
-per :class:`Scene`); the classes here validate, pack and unpack. One rendering tick of the demo scenes takes a few
-microseconds, meshes included (their entry test is the exact ray against the triangle grown by the fingertip).
+per :class:`Scene`); the classes here validate, pack and unpack. One rendering tick of the demo scenes takes
+about 10 µs, meshes included (their entry test is the exact ray against the triangle grown by the fingertip).
 Moving objects: :meth:`Scene.replace` gives the scene with one object at a new pose, repacking only that object;
 :mod:`bodies` integrates dynamic rigid bodies.
 
@@ -108,6 +122,9 @@ class FingerContact:
     rate : float
         Rendering rate [Hz]: the finger's velocity for the materials' damping is its displacement per tick times
         this (default: 1900 Hz, the paper's loop).
+    hertz_load : float, optional
+        Load [N] at which the contact radius is ``contact_radius``; given, the radius for the friction bounds grows
+        as Hertz contact does, a = contact_radius (F_n / hertz_load)^⅓ (default: constant radius).
     passivity : bool
         The passivity observer and controller on the port to the finger (default on; see :mod:`_kernels`): the
         wrench is scaled down whenever, with the finger moving on as in the last tick, the port would put out more
@@ -116,7 +133,7 @@ class FingerContact:
 
     def __init__(self, scene: Scene, start: object, *, radius: float = 0.008, contact_radius: float = 0.005,
                  torsional_stiffness: float | None = None, torsion_slip: bool = True, rate: float = 1900.0,
-                 passivity: bool = True) -> None:
+                 passivity: bool = True, hertz_load: float | None = None) -> None:
         if not (math.isfinite(radius) and radius > 0):
             raise ValueError(f"fingertip radius must be > 0, got {radius}")
         if not (math.isfinite(contact_radius) and contact_radius > 0):
@@ -132,6 +149,9 @@ class FingerContact:
         self.k_twist = torsional_stiffness
         self.torsion_slip = torsion_slip
         self.passivity = bool(passivity)
+        if hertz_load is not None and not (math.isfinite(hertz_load) and hertz_load > 0):
+            raise ValueError(f"Hertz reference load must be a finite number > 0 N, got {hertz_load}")
+        self.hertz_load = -1.0 if hertz_load is None else float(hertz_load)
         x0 = _vec(start, "finger start position")
         d, _, i = scene.nearest(x0)
         if d < radius:
@@ -169,15 +189,16 @@ class FingerContact:
         kinds, P, M, T = self.scene.packed
         kt = -1.0 if self.k_twist is None else float(self.k_twist)
         RK.render_tick(kinds, P, M, T, self._state, g, R, has_r, self.radius, self.contact_radius, kt,
-                       bool(self.torsion_slip), self.dt, self.passivity, _ZERO3, _ZERO3, 0.0, self._out)
+                       bool(self.torsion_slip), self.dt, self.passivity, _ZERO3, _ZERO3, 0.0,
+                       self.hertz_load, self._out)
         return _output(self._out)
 
     @property
-    def params(self) -> tuple[float, float, float, bool, bool]:
-        """(radius, contact radius, torsional stiffness or −1 for the default, torsion slip, passivity) for the
-        kernels."""
+    def params(self) -> tuple[float, float, float, bool, bool, float]:
+        """(radius, contact radius, torsional stiffness or −1 for the default, torsion slip, passivity, Hertz
+        reference load or −1) for the kernels."""
         return (self.radius, self.contact_radius, -1.0 if self.k_twist is None else float(self.k_twist),
-                bool(self.torsion_slip), self.passivity)
+                bool(self.torsion_slip), self.passivity, self.hertz_load)
 
 
 def _output(o: np.ndarray) -> RenderOutput:
