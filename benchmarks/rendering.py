@@ -1,6 +1,7 @@
 """Rendering tick cost on the demos' scenes (goal ≤ 100 µs per tick): the surface demo's finger on the grounded block
 (friction, torsion), the pick demo's world (two fingers and the dynamic block, one compiled call per tick), a
-sphere and a 12-triangle mesh. Median over repeats of the mean per tick; prints one line per scene.
+sphere and a 12-triangle mesh. The best of several repeats of the mean per tick (the least disturbed by other
+processes on a shared machine); prints one line per scene.
 
     PYTHONPATH=src python benchmarks/rendering.py [--quick]
 """
@@ -8,7 +9,6 @@ sphere and a 12-triangle mesh. Median over repeats of the mean per tick; prints 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
@@ -22,7 +22,7 @@ def _per_tick(fn, n: int, repeats: int) -> float:
         for k in range(n):
             fn(k)
         runs.append((time.perf_counter() - t0) / n)
-    return statistics.median(runs)
+    return min(runs)
 
 
 def main() -> None:

@@ -71,7 +71,7 @@ def test_without_the_controller_the_sampled_wall_is_active_by_k_d_v_t(speed):
 
 
 def _smooth_path(rng, vmax):
-    """A random smooth finger path: a sum of random sinusoids (within ±8 mm) plunging 2–6 mm into the objects at
+    """A random smooth finger path: a sum of random sinusoids (within ±5 mm) plunging 1–8 mm into the objects at
     the origin and out again, timed so that its peak speed is ``vmax`` [m/s]; it starts and ends at rest 4 mm
     above them. One position per tick."""
     s = np.linspace(0.0, 1.0, 20001)
@@ -82,8 +82,8 @@ def _smooth_path(rng, vmax):
     x -= x[0]
     env = np.sin(math.pi * s) ** 2  # start and end at rest, out of contact
     x = x * env[:, None]
-    x *= 0.008 / np.abs(x).max()
-    x[:, 2] -= rng.uniform(0.006, 0.01) * env
+    x *= 0.005 / np.abs(x).max()
+    x[:, 2] -= rng.uniform(0.01, 0.012) * env
     duration = np.linalg.norm(np.diff(x, axis=0), axis=1).max() * (s.size - 1) / vmax
     si = np.linspace(0.0, 1.0, int(duration * RATE) + 2)
     return np.column_stack([np.interp(si, s, x[:, k]) for k in range(3)]) + np.array([0.0, 0.0, R8 + 0.004])

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from origami_haptics._util.jit import jit as _jit
-from origami_haptics.haptics._geometry import first_hit, nearest
+from origami_haptics.haptics._geometry import ON_SURFACE, first_hit, nearest
 
-#: Rounds of the proxy search: on a flat face it settles in 4, on a sphere each round shrinks the angle to the
+#: Rounds of the proxy search: on a flat face it settles in 2, on a sphere each round shrinks the angle to the
 #: nearest point by about depth / (radius + r).
 MAX_ROUNDS = 40
 #: A round that moves the proxy less than this [m] ends the search.
@@ -121,6 +121,12 @@ def god_object(kinds, P, T, start, goal, r, out):
                 out[:] = target
                 return
             step2 = (target[0] - p[0]) ** 2 + (target[1] - p[1]) ** 2 + (target[2] - p[2]) ** 2
+            if m == 1:
+                # on a flat face the target, on the surface with the plane's own normal, is the answer
+                d, e0, e1, e2, _ = nearest(kinds, P, T, target[0], target[1], target[2])
+                if d - r <= ON_SURFACE and e0 * PN[0, 0] + e1 * PN[0, 1] + e2 * PN[0, 2] >= 1.0 - 1e-15:
+                    out[:] = target
+                    return
             if step2 <= CONVERGED * CONVERGED:
                 out[:] = target
                 return
