@@ -148,7 +148,10 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     with the finger moving on as in the last tick, the port will not have put out more energy than it took in.
     Scaling (rather than Hannaford & Ryu's added damper) keeps the wrench inside the friction cone and limit
     surface and never pulls the finger. Energy taken in during a contact that has ended is dropped (a debt is
-    kept). The virtual environment's side (O_VE_*) is the wrench before scaling.
+    kept). The virtual environment's side (O_VE_*) is the wrench before scaling. Why not virtual damping: Colgate
+    & Schenkel's condition for a sampled wall, b > K T/2 + |B|, asks for physical damping b of the device (0.13
+    N·s/m at the fingertip for K = 500 N/m at 1900 Hz) and counts virtual damping B against it; the model has no
+    viscous term to rely on, so the guarantee here is the energy bookkeeping of the port itself.
 
     ``hertz_load`` [N] > 0 lets the contact radius for the friction bounds grow with the load as Hertz contact of
     a sphere does, a = ``contact_radius`` (F_n / ``hertz_load``)^⅓ (so τ_max ∝ F_n^(4/3)); ≤ 0 keeps it constant.
