@@ -91,7 +91,8 @@ def test_stick_slip_switch_at_the_cone_angles():
 
 def test_torsion_sticks_below_its_bound_and_slips_above():
     a = 0.005
-    fc = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a)
+    # (twist steps of one tick: the friction law alone, without the passivity controller that would scale them)
+    fc = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, passivity=False)
     depth = 0.002
     for z in np.linspace(0.02, R8 - depth, 20):
         fc.update([0, 0, z], _rz(0.0))
@@ -105,7 +106,8 @@ def test_torsion_sticks_below_its_bound_and_slips_above():
     assert out.twist_sliding
     assert abs(out.torque_normal) == pytest.approx(3 * math.pi / 16 * 1.8 * a * fn, rel=1e-9)
     # without slip (as in the paper) the torque keeps growing
-    fc2 = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, torsion_slip=False)
+    fc2 = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, torsion_slip=False,
+                        passivity=False)
     for z in np.linspace(0.02, R8 - depth, 20):
         fc2.update([0, 0, z], _rz(0.0))
     out2 = fc2.update([0, 0, R8 - depth], _rz(3 * bound / k))
@@ -202,6 +204,16 @@ def test_pick_demo_phases(pick, model):
     assert np.all(np.abs(turned) > 2) and np.ptp(turned) < 2  # turned, then at rest in the grasp
     assert np.all(r.block_pose[hold, 2] > 0.04)  # lifted
     assert np.all(fz[t > 9.0] == 0)  # released
+
+
+def test_regression_pick_demo_hold_does_not_chatter(pick):
+    # issue 13, finding 10: desired Fx rang ±0.025 N at 22.5 Hz = √(2k/m)/2π through the hold (the block on the two
+    # stuck fingertips' tangential springs, with nothing to dissipate), and Mz rang at ≈ 6 Hz after the lift
+    t, d = pick.t, pick.desired
+    hold = (t > 4.0) & (t < 6.4)
+    assert np.ptp(d[hold, 0]) < 0.002 and np.ptp(d[hold, 1]) < 0.002  # N
+    assert np.ptp(d[(t > 4.3) & (t < 6.4), 3]) < 1e-5  # N·m, once the turn in the grasp has settled
+    assert not pick.sliding[hold].any()  # not a stick-slip cycle: the contact stays stuck
 
 
 def test_block_held_with_enough_friction_slips_with_too_little(model):
