@@ -67,6 +67,13 @@ def fakeatc(standin_paths):
     return f
 
 
+from origami_haptics.control.safety import SafetyLimits  # noqa: E402
+
+# the stand-in 826 has no mechanism behind it: its encoders stand still at full current, which the stall and
+# tracking rules rightly stop; tests of the driver's call sequence relax those two (and the wall-clock gap rule)
+STILL = SafetyLimits(stall_window=100.0, tracking_window=100.0, max_gap=float("inf"))
+
+
 def _backend(model, standin_paths, **kw):
     return S826Backend(model, library=standin_paths["s826"], **kw)
 
@@ -97,7 +104,7 @@ def _zeroes_all(calls, start):
 
 def test_826_call_sequence_open_arm_zero_run_zero_close(model, standin_paths, fake826):
     be = _backend(model, standin_paths)
-    with Device(model, be, soft_start=0.0) as dev:
+    with Device(model, be, soft_start=0.0, safety=STILL) as dev:
         dev.home()
         dev.enable()
         for _ in range(30):
@@ -168,7 +175,7 @@ def test_826_drives_the_simulated_mechanism(model, standin_paths, fake826):
     device holds the neutral pose only if channels, scaling and signs are all right."""
     be = _backend(model, standin_paths, current_signs=(1, 1, -1, 1), encoder_signs=(1, 1, -1, 1))
     plant = SimulatedPlant(model)
-    with Device(model, be) as dev:
+    with Device(model, be, safety=SafetyLimits(max_gap=float("inf"))) as dev:
         dev.home()
         dev.enable()
         target = np.array(model.limits.neutral_pose)
@@ -186,12 +193,11 @@ def test_826_drives_the_simulated_mechanism(model, standin_paths, fake826):
 
 def test_826_error_code_ends_in_zero_current(model, standin_paths, fake826):
     be = _backend(model, standin_paths)
-    dev = Device(model, be, soft_start=0.0).open()
+    dev = Device(model, be, soft_start=0.0, safety=STILL).open()
     dev.home()
     dev.enable()
     fake826.fail("S826_DacDataWrite", -2, after=50)  # the 51st DAC write from now fails
-    loop = RealTimeLoop(dev, lambda d, t: d.command_wrench([0, 0, 1.0, 0]))
-    loop.supervisor.max_missed = 10**9
+    loop = RealTimeLoop(dev, lambda d, t: d.command_wrench([0, 0, 1.0, 0]), max_missed=10**9)
     stats = loop.run(1.0)
     assert "S826_DacDataWrite" in stats.stop_reason and "S826_ERR_VALUE" in stats.stop_reason
     assert all(fake826.dac(ch) == ZERO for ch in range(4))
@@ -201,7 +207,7 @@ def test_826_error_code_ends_in_zero_current(model, standin_paths, fake826):
 
 def test_826_when_nothing_can_be_written_the_watchdog_is_the_backstop(model, standin_paths, fake826):
     be = _backend(model, standin_paths)
-    dev = Device(model, be, soft_start=0.0).open()
+    dev = Device(model, be, soft_start=0.0, safety=STILL).open()
     dev.home()
     dev.enable()
     for _ in range(5):
@@ -223,7 +229,7 @@ def test_826_faults_stop_the_loop(model, standin_paths, fake826):
                           (lambda: fake826.fn("trip")(), "watchdog tripped")):
         fake826.reset()
         be = _backend(model, standin_paths)
-        dev = Device(model, be).open()
+        dev = Device(model, be, safety=STILL).open()
         dev.home()
         dev.enable()
         k = {"n": 0}
@@ -234,8 +240,7 @@ def test_826_faults_stop_the_loop(model, standin_paths, fake826):
                 inject()
             d.command_pose(model.limits.neutral_pose)
 
-        loop = RealTimeLoop(dev, tick)
-        loop.supervisor.max_missed = 10**9
+        loop = RealTimeLoop(dev, tick, max_missed=10**9)
         stats = loop.run(1.0)
         assert words in stats.stop_reason and np.all(be.currents == 0) and dev.state == "homed"
         assert all(fake826.dac(ch) == ZERO for ch in range(4))
@@ -377,7 +382,7 @@ def test_cli_calibrate_and_run_on_the_826(model, standin_paths, fake826, fakeatc
     scene = tmp_path / "scene.toml"
     scene.write_text('[[objects]]\ntype = "plane"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\nstiffness = 500.0\n')
     capsys.readouterr()
-    code = main(["run", *hw, "--calibration", str(cal), "--duration", "0.3", "--max-missed", "1000000000",
+    code = main(["run", *hw, "--calibration", str(cal), "--duration", "0.3", "--max-missed", "1000000000", "--max-gap", "1000",
                  "--scene", str(scene), "--tracker", "trakstar", "--trakstar-lib", str(standin_paths["atc3dg"]),
                  "--out", str(tmp_path / "r"), "--json"])
     data = json.loads(capsys.readouterr().out)

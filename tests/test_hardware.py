@@ -170,8 +170,11 @@ def test_soft_start_ramps_the_currents_in(model):
         dev.close()
     limit = model.amplifier.current_limit
     ramp = np.arange(1, n + 1) / n
-    assert runs[0.0][0] > 0.5 * limit  # without a soft start the first tick is a step
-    assert np.all(runs[0.2][:n] <= ramp * limit + 1e-12)
+    # even without a soft start the first tick is no step: the target starts at the measured pose and is
+    # rate-limited in task space (it used to be a step of more than half the current limit)
+    assert runs[0.0][0] < 0.4 * limit and runs[0.0][n + 49] > 0.1 * limit
+    lsb = 2 * model.daq.dac_range / 2**model.daq.dac_bits * model.amplifier.transconductance  # DAC quantisation
+    assert np.all(runs[0.2][:n] <= ramp * limit + lsb)
     assert runs[0.2][n + 49] > 0.1 * limit  # and then the full command
     with pytest.raises(ValueError, match="soft_start"):
         Device(model, SimulatedBackend(model), soft_start=-1.0)
@@ -214,7 +217,7 @@ def test_counts_to_pose_matches_fk(model):
 
 def test_pose_fallback_starts_from_the_last_good_pose(model, monkeypatch):
     """When Newton fails, the fallback (polynomial FK nearest the last good pose) still reports the right pose."""
-    import origami_haptics.device.device as hw
+    import origami_haptics.control.haptic as hw
 
     be = SimulatedBackend(model)
     dev = Device(model, be).open()

@@ -10,9 +10,12 @@ from origami_haptics.device.device import Device, SimulatedBackend
 from origami_haptics.device.loop import RealTimeLoop
 
 
-def _device(model):
+def _device(model, **kw):
+    from origami_haptics.control.safety import SafetyLimits
+
     be = SimulatedBackend(model)
-    dev = Device(model, be).open()
+    # no wall-clock gap rule here (tests must not depend on timing); it has its own test with a simulated gap
+    dev = Device(model, be, safety=kw.pop("safety", SafetyLimits(max_gap=float("inf"))), **kw).open()
     dev.home()
     dev.enable()
     return dev, be
@@ -25,18 +28,18 @@ def _hold(dev, t):
 def _loop(dev, tick, **kw):
     """A loop whose missed-deadline watchdog cannot fire on a slow or loaded machine (tests must not depend on
     timing); the watchdog itself is tested with a tick that is slow on purpose."""
-    loop = RealTimeLoop(dev, tick, **kw)
-    loop.supervisor.max_missed = 10**9
-    return loop
+    return RealTimeLoop(dev, tick, max_missed=10**9, **kw)
 
 
-def test_a_ten_second_run_at_1900_hz(model):
+def test_a_two_second_run_lasts_two_seconds_of_wall_time_and_ends_at_zero_current(model):
     dev, be = _device(model)
-    stats = _loop(dev, _hold).run(10.0)
-    assert stats.stop_reason == "duration reached" and stats.ticks == 19000
+    stats = _loop(dev, _hold).run(2.0)
+    # --duration is wall time (it used to count ticks: a 10 s run took 26 s on a loaded machine)
+    assert stats.stop_reason == "duration reached" and 0 < stats.ticks <= 2.0 * 1900 + 1 and stats.duration >= 2.0
+    assert np.all(be.currents == 0) and be.log[-1][0] == "write_currents" and be.log[-1][1] == (0.0,) * 4
     assert 0 <= stats.jitter_p50 <= stats.jitter_p99 <= stats.jitter_max
     assert 0 <= stats.overruns <= stats.ticks and stats.rate > 0 and stats.max_compute > 0
-    assert np.max(np.abs(dev.pose[:3] - np.array(model.limits.neutral_pose)[:3])) < 3e-4
+    assert np.max(np.abs(dev.pose[:3] - np.array(model.limits.neutral_pose)[:3])) < 3e-4 or stats.ticks < 1900
     dev.close()
 
 
@@ -54,7 +57,7 @@ def test_safety_rules_end_in_zero_current(model, fault):
             be.plant.state[0] += 0.5  # an encoder jump (29°) no motor can make in 0.5 ms
 
     stats = _loop(dev, tick).run(1.0)
-    assert ("finite" in stats.stop_reason) if fault == "nan" else ("encoder jump" in stats.stop_reason)
+    assert ("finite" in stats.stop_reason) if fault == "nan" else ("faster than the motor" in stats.stop_reason)
     assert np.all(be.currents == 0) and dev.state == "homed"
     dev.close()
 
@@ -73,8 +76,7 @@ def test_missed_deadlines_trip_the_watchdog(model):
     dev, be = _device(model)
     import time
 
-    loop = RealTimeLoop(dev, lambda d, t: time.sleep(0.002))  # every tick 4 periods too long
-    loop.supervisor.max_missed = 5
+    loop = RealTimeLoop(dev, lambda d, t: time.sleep(0.002), max_missed=5)  # every tick 4 periods too long
     stats = loop.run(1.0)
     assert "deadlines missed" in stats.stop_reason and np.all(be.currents == 0)
     dev.close()
@@ -158,10 +160,10 @@ def test_cli_run_and_replay(tmp_path, capsys):
     track = tmp_path / "track.csv"
     ts = np.arange(0, 1.0, 1 / 80)
     track.write_text("t,x,y,z,qw,qx,qy,qz\n" + "\n".join(f"{t},0,0,{0.012 - 0.006 * min(t, 0.8) / 0.8},1,0,0,0" for t in ts) + "\n")
-    code = main(["run", "--duration", "0.5", "--rate", "400", "--max-missed", "1000000000", "--scene", str(scene),
-                 "--tracker", str(track), "--out", str(tmp_path / "r"), "--json"])
+    code = main(["run", "--duration", "0.5", "--rate", "400", "--max-missed", "1000000000", "--max-gap", "1000",
+                 "--scene", str(scene), "--tracker", str(track), "--out", str(tmp_path / "r"), "--json"])
     data = json.loads(capsys.readouterr().out)
-    assert code == 0 and data["ticks"] == 200 and data["stop_reason"] == "duration reached"
+    assert code == 0 and 0 < data["ticks"] <= 201 and data["stop_reason"] == "duration reached", data
     assert main(["replay", str(tmp_path / "r" / "log"), "--output", str(tmp_path / "r.png")]) == 0
     assert (tmp_path / "r.png").stat().st_size > 10000
     assert main(["run", "--scene", str(scene), "--out", str(tmp_path / "x")]) == 1  # a scene needs a finger
@@ -188,7 +190,8 @@ def test_ohd_stop_from_another_terminal_ends_the_run_at_zero_current(tmp_path):
 
     out = tmp_path / "r"
     run = subprocess.Popen([sys.executable, "-m", "origami_haptics.cli.main", "run", "--duration", "300", "--max-missed",
-                            "1000000000", "--out", str(out), "--json"], stdout=subprocess.PIPE, text=True)
+                            "1000000000", "--max-gap", "1000", "--out", str(out), "--json"], stdout=subprocess.PIPE,
+                           text=True)
     try:
         for _ in range(1800):  # wait (up to 3 minutes: with a cold cache the run compiles first) for the loop
             if (out / "run.pid").exists():

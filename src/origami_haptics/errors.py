@@ -76,3 +76,15 @@ class TransmissionError(OrigamiHapticsError, ValueError):
 
 class ForwardKinematicsError(OrigamiHapticsError, ValueError):
     """Leg angles for which no pose in the requested assembly mode exists."""
+
+
+class DeviceStateError(OrigamiHapticsError, RuntimeError):
+    """A call in the wrong state of the device's lifecycle (e.g. a command before ``enable``)."""
+
+
+class HomingError(OrigamiHapticsError, RuntimeError):
+    """Homing refused: the device moved while the encoder zero was being taken."""
+
+
+class WatchdogError(OrigamiHapticsError, RuntimeError):
+    """The hardware watchdog tripped (or could not be armed / disarmed safely): the outputs are in safe mode."""

@@ -78,132 +78,185 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _finger_input(args: argparse.Namespace):  # noqa: ANN202
-    """--tracker: 'trakstar' (live) or a recorded CSV (replayed), wrapped in the dropout policy."""
-    from origami_haptics.device.trackers import FingerInput, ReplayTracker, TrakStarTracker
+def _proc_identity(pid: int) -> tuple[str, list[str]] | None:
+    """(start time in clock ticks since boot, command line) of process ``pid`` from /proc, or None if it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2:].split()
+    return fields[19], [c.decode(errors="replace") for c in cmd if c]
 
-    if args.tracker == "trakstar":
-        tracker = TrakStarTracker(sensor=args.sensor, library=args.trakstar_lib)
-    else:
-        try:
-            tracker = ReplayTracker(args.tracker)
-        except ValueError as exc:
-            raise OrigamiHapticsError(str(exc)) from None
-    return FingerInput(tracker, hold=args.hold, fade=args.fade)
+
+class _Terminated(BaseException):
+    """SIGTERM before the loop runs (at a prompt, while homing): ends the run at zero current."""
+
+
+def _write_pid_file(path: Path) -> None:
+    import json
+
+    ident = _proc_identity(os.getpid())
+    start, cmd = ident if ident is not None else ("", [])
+    tmp = path.with_name("." + path.name + ".tmp")
+    tmp.write_text(json.dumps({"pid": os.getpid(), "start": start, "cmdline": cmd}) + "\n")
+    os.replace(tmp, path)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    import numpy as np
+    import signal
 
-    from origami_haptics.device.calibration import HomingError
-    from origami_haptics.device.device import Device
-    from origami_haptics.device.runlog import LogError, RunLogger
-    from origami_haptics.device.loop import RealTimeLoop
-
-    model = _load(args)
+    out = Path(args.out)
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise OrigamiHapticsError(f"--duration must be a finite number > 0 s, got {args.duration}")
+    if args.clock == "sim" and args.backend != "sim":
+        raise OrigamiHapticsError("--clock sim runs in simulated time: only with --backend sim")
+    if not (math.isfinite(args.max_gap) and args.max_gap > 0):
+        raise OrigamiHapticsError(f"--max-gap must be a finite number > 0 ms, got {args.max_gap}")
+    # `ohd stop` works from here on: the pid file is written before the first prompt, and SIGTERM ends the run
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OrigamiHapticsError(f"cannot create {out}: {exc.strerror}") from None
+    pid_file = out / "run.pid"
+
+    def _term(*_: object) -> None:
+        raise _Terminated()
+
+    old = signal.signal(signal.SIGTERM, _term)
+    _write_pid_file(pid_file)
+    try:
+        return _run(args, out)
+    except _Terminated:
+        _emit(args, {"stop_reason": "terminated (SIGTERM: ohd stop or kill) before the loop ran"},
+              "stopped by SIGTERM (ohd stop or kill) before the loop ran; zero current")
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        pid_file.unlink(missing_ok=True)
+
+
+def _run(args: argparse.Namespace, out: Path) -> int:
+    import threading
+
+    import numpy as np
+
+    from origami_haptics.control.safety import SafetyLimits
+    from origami_haptics.device.device import Device
+    from origami_haptics.device.loop import RealTimeLoop, realtime
+    from origami_haptics.device.runlog import LogError, RunLogger
+
+    model = _load(args)
     cal = _calibration(args, model)
     neutral = np.array(model.limits.neutral_pose)
-
-    def hold(d, t):  # noqa: ANN001, ANN202 - without a scene: hold the neutral pose
-        d.command_pose(neutral)
-
-    tick, finger = hold, None
+    world = frames = source = None
     if args.scene:
         if not args.tracker:
             raise OrigamiHapticsError("--scene needs a finger: give --tracker FILE (t, x, y, z, qw, qx, qy, qz) "
                                       "or --tracker trakstar")
+        from origami_haptics.device.trackers import ReplayTracker, TrackedFinger, TrakStarTracker
         from origami_haptics.haptics.bodies import load_world
         from origami_haptics.haptics.frames import FingerFrames, load_frames
 
         try:
-            world = load_world(args.scene)  # grounded objects and dynamic bodies
-        except ValueError as exc:
-            raise OrigamiHapticsError(str(exc)) from None
-        finger = _finger_input(args)
-        try:
+            world = load_world(args.scene)
             frames = load_frames(args.frames) if args.frames else FingerFrames()
+            tracker = (TrakStarTracker(sensor=args.sensor, library=args.trakstar_lib) if args.tracker == "trakstar"
+                       else ReplayTracker(args.tracker))
         except ValueError as exc:
             raise OrigamiHapticsError(str(exc)) from None
-        dt = 1.0 / (args.rate or model.controller.rate)
-
-        def render(d, t):  # noqa: ANN001, ANN202 - rendering at the loop rate, the finger from the tracker
-            gain = finger.update(t)
-            if finger.position is None:  # no valid sample yet: no force
-                d.command_wrench(np.zeros(4))
-                return
-            p_w, R_w = frames.fingertip_in_world(finger.position, finger.rotation)  # tracker → world
-            if not world.fingers:
-                try:
-                    world.add_finger(p_w, rate=1.0 / dt)
-                except ValueError as exc:  # the finger starts inside an object
-                    raise OrigamiHapticsError(f"{args.tracker}: {exc}") from None
-            o = world.tick([p_w], [R_w], dt=dt)[0]  # render, step the bodies
-            w = frames.wrench_to_device(o[0:3], o[3] * o[4:7], R_w, validate=False)
-            d.command_wrench(gain * w)  # the dropout policy's fade
-
-        tick = render
-
-    out = Path(args.out)
+        source = TrackedFinger(tracker, frames)
+    start = neutral if args.sim_start == "neutral" else np.array(model.limits.home_pose)
+    sim_kw = {"fingerpad_rest": neutral if args.scene else None, "start_pose": start}
     try:
         logger = RunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
     except LogError as exc:
         raise OrigamiHapticsError(str(exc)) from None
-    backend = _open_backend(args, model, cal, fingerpad_rest=neutral if args.scene else None)
-    dev = Device(model, backend, calibration=cal, soft_start=args.soft_start)
+    backend = _open_backend(args, model, cal, **sim_kw)
+    try:
+        dev = Device(model, backend, calibration=cal, soft_start=args.soft_start, world=world, frames=frames,
+                     hold=args.hold, fade=args.fade,
+                     rate=args.rate, safety=SafetyLimits(max_gap=math.inf if args.clock == "sim" else args.max_gap * 1e-3))
+    except ValueError as exc:
+        logger.close()
+        raise OrigamiHapticsError(str(exc)) from None
+    rt = None
+    stats = None
     try:
         with dev:
             _confirm(args, "Seat the tactor in the homing fixture and let go of the device")
             try:
-                dev.home()
-            except HomingError as exc:
+                dev.home(start if args.backend == "sim" else None)
+            except OrigamiHapticsError as exc:
                 raise OrigamiHapticsError(str(exc)) from None
-            _confirm(args, "Remove the fixture and put the finger in the device")
-            if finger is not None:
-                finger.tracker.open()
-            dev.enable()
-            tick(dev, 0.0)  # warm up every code path once (first calls compile) before the clock starts
-            dev.step()
-            loop = RealTimeLoop(dev, tick, logger=logger, rate=args.rate)
-            loop.supervisor.max_missed = args.max_missed
-            import signal
+            # from homing on the watchdog is armed: keep kicking it (at zero current) while the operator reads
+            alive = threading.Event()
 
-            # `ohd stop DIR` (or `kill PID`) from another terminal is an emergency stop too (Ctrl-C already is)
-            old = signal.signal(signal.SIGTERM, lambda *_: loop.stop("terminated (SIGTERM: ohd stop or kill)"))
-            pid_file = out / "run.pid"
-            pid_file.write_text(f"{os.getpid()}\n")
+            def keepalive() -> None:
+                while not alive.wait(0.004):
+                    dev.backend.write_currents(np.zeros(4))
+                    dev.backend.feed_watchdog()
+
+            kicker = threading.Thread(target=keepalive, name="ohd-watchdog-keepalive", daemon=True)
+            kicker.start()
             try:
-                stats = loop.run(args.duration)
+                _confirm(args, "Remove the fixture and put the finger in the device")
+                if source is not None:
+                    source.tracker.open()
             finally:
-                signal.signal(signal.SIGTERM, old)
-                pid_file.unlink(missing_ok=True)
+                alive.set()
+                kicker.join()
+            dev.enable()
+            if source is None:
+                dev.command_pose(neutral)  # without a scene: hold the neutral pose
+            if args.clock == "wall" and args.realtime:
+                rt = realtime(args.priority, args.cpu)
+            loop = RealTimeLoop(dev, source, logger=logger, rate=args.rate, clock=args.clock,
+                                max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True)
+            stats = loop.run(args.duration)
     finally:
-        logger.close()
-        if finger is not None:
-            finger.tracker.close()
-    data = {"backend": args.backend, "identity": getattr(backend, "identity", args.backend),
-            "ticks": stats.ticks, "rate_hz": stats.rate, "overruns": stats.overruns,
+        try:
+            logger.close()
+        except LogError as exc:
+            if stats is None:
+                raise OrigamiHapticsError(str(exc)) from None
+            print(f"warning: {exc}", file=__import__("sys").stderr)
+        if source is not None:
+            source.tracker.close()
+    data = {"backend": args.backend, "identity": getattr(backend, "identity", args.backend), "clock": args.clock,
+            "ticks": stats.ticks, "duration_s": stats.duration, "rate_hz": stats.rate, "overruns": stats.overruns,
             "jitter_p50_us": stats.jitter_p50 * 1e6, "jitter_p99_us": stats.jitter_p99 * 1e6,
-            "jitter_max_us": stats.jitter_max * 1e6, "max_compute_us": stats.max_compute * 1e6,
-            "stop_reason": stats.stop_reason, "log": str(out / "log"), "dropped_log_records": logger.dropped,
-            "tracker_dropouts": finger.dropouts if finger is not None else 0}
+            "jitter_max_us": stats.jitter_max * 1e6, "max_gap_us": stats.max_gap * 1e6,
+            "max_compute_us": stats.max_compute * 1e6, "stop_reason": stats.stop_reason, "log": str(out / "log"),
+            "dropped_log_records": logger.dropped, "written_log_records": logger.written,
+            "tracker_dropouts": source.dropouts if source is not None else 0,
+            "realtime": rt.to_dict() if rt is not None else None}
+    rt_text = "" if rt is None else (f"; real time: {'SCHED_FIFO ' + str(rt.priority) if rt.fifo else 'normal scheduler'}"
+                                     f", cpu {rt.cpu}, memory {'locked' if rt.memory_locked else 'not locked'}"
+                                     + (f" ({'; '.join(rt.notes)})" if rt.notes else ""))
     text = (f"ran {stats.ticks} ticks in {stats.duration:.2f} s on {data['identity']}: {stats.rate:.1f} Hz, "
             f"{stats.overruns} overruns, jitter p50 {data['jitter_p50_us']:.0f} µs / p99 {data['jitter_p99_us']:.0f} µs / "
-            f"max {data['jitter_max_us']:.0f} µs; tracker dropouts {data['tracker_dropouts']}; "
+            f"max {data['jitter_max_us']:.0f} µs; tracker dropouts {data['tracker_dropouts']}{rt_text}; "
             f"stopped: {stats.stop_reason}\nlog: {out / 'log'} (open with pandas.read_parquet; plot with ohd replay)")
     _emit(args, data, text)
     return 0 if stats.stop_reason == "duration reached" else 1
 
 
 def _cmd_stop(args: argparse.Namespace) -> int:
+    import json
     import signal
 
     pid_file = Path(args.out) / "run.pid"
     try:
-        pid = int(pid_file.read_text().strip())
-    except (OSError, ValueError):
+        info = json.loads(pid_file.read_text())
+        pid = int(info["pid"])
+    except (OSError, ValueError, KeyError, TypeError):
         raise OrigamiHapticsError(f"no running ohd run writes into {args.out} (no readable {pid_file})") from None
+    ident = _proc_identity(pid)
+    if ident is None or ident[0] != info.get("start") or ident[1] != info.get("cmdline"):
+        pid_file.unlink(missing_ok=True)
+        why = "is no longer running" if ident is None else "is another program now (its process id was reused)"
+        raise OrigamiHapticsError(f"the ohd run with process id {pid} {why}; stale {pid_file} removed, no signal sent")
     try:
         os.kill(pid, signal.SIGTERM)
     except ProcessLookupError:
@@ -259,6 +312,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     pn.add_argument("--max-missed", type=int, default=20, metavar="N",
                     help="stop safely after N deadlines missed in a row (default 20)")
     pn.add_argument("--soft-start", type=float, default=0.5, metavar="S", help="seconds over which forces ramp in")
+    pn.add_argument("--max-gap", type=float, default=5.0, metavar="MS",
+                    help="stop safely when two writes are more than MS milliseconds apart (default 5)")
+    pn.add_argument("--clock", choices=("wall", "sim"), default="wall",
+                    help="wall: real time (default); sim: simulated time, no sleeping (--backend sim only; "
+                         "reproduces a demo bit for bit)")
+    pn.add_argument("--sim-start", choices=("home", "neutral"), default="home",
+                    help="where the simulated device sits at power-up and is homed (default: the fixture, home)")
+    pn.add_argument("--realtime", action="store_true",
+                    help="ask for SCHED_FIFO, pin to a CPU and lock memory (reports what was granted)")
+    pn.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority with --realtime (default 80)")
+    pn.add_argument("--cpu", type=int, default=-1, help="CPU to pin to with --realtime (default the last)")
     pn.add_argument("--scene", metavar="FILE", help="scene (TOML/JSON) to render; needs --tracker")
     pn.add_argument("--tracker", metavar="CSV|trakstar",
                     help="the finger: a recorded CSV (t, x, y, z [m], qw, qx, qy, qz) replayed, or 'trakstar'")

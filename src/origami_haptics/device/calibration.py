@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import tomli_w
 
 from origami_haptics._util.checks import read_toml
-from origami_haptics.errors import OrigamiHapticsError
+from origami_haptics.errors import HomingError, OrigamiHapticsError  # noqa: F401 - HomingError re-exported
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -46,10 +46,6 @@ FORMAT = 1
 
 class CalibrationError(OrigamiHapticsError, ValueError):
     """A calibration file that is malformed or belongs to another device or model."""
-
-
-class HomingError(OrigamiHapticsError, RuntimeError):
-    """Homing refused: the device moved while the encoder zero was being taken."""
 
 
 def model_fingerprint(model: "DeviceModel") -> str:

@@ -1,37 +1,33 @@
-"""The real-time loop: fixed period with deadline scheduling, live statistics, and a safety supervisor.
+"""The real-time loop around the one haptic pipeline: fixed period, absolute deadlines, statistics, and every way out
+ending at zero current.
 
-Scheduling: each tick has an absolute deadline (start + k T); the loop sleeps until ``spin`` (1 ms) before it and
-spins for the rest, so the period does not drift and sleep's coarse wake-up does not become jitter. At 1900 Hz and
-above that means the loop spins all the time: measured on a 2-core machine, sleeping for even part of a 0.5 ms
-period let the log writer's work delay the wake-up by up to 2 ms (30 overruns in 5 s), spinning gave none. Garbage collection
-is switched off while the loop runs (a collection pause is a missed deadline) and back on after, and the
-interpreter's thread switch interval is shortened to 0.5 ms (so the log writer thread cannot keep the loop waiting
-for the GIL for the default 5 ms). A tick that ends
-after its deadline is an overrun; the loop then re-anchors to the next deadline instead of bursting to catch up.
+Each tick: ``source(pipeline, t)`` (the finger poses, or None after commanding the pipeline directly), then
+:meth:`control.haptic.HapticPipeline.step` at pipeline time t, which checks every safety rule on the candidate
+currents before it writes (:mod:`control.safety`), then a log record. ``clock="wall"``: t is wall time since the
+start and the run lasts ``duration`` seconds of wall time; the pipeline's gap rule (``SafetyLimits.max_gap``) then
+trips when the loop is starved or blocked, on the first tick after the gap, before anything is written, and the
+board's watchdog (20 ms) zeroes the outputs during the gap itself. ``clock="sim"``: t = k T, no sleeping (the
+simulated device advances one period per tick): the demos' time base, for reproducible runs.
 
-Safety supervisor, checked every tick; any rule that fires puts the device in the safe state (zero current,
-disabled) and records why:
+Scheduling (wall clock): under SCHED_FIFO (:func:`realtime`) the loop sleeps to each absolute deadline with
+``clock_nanosleep(TIMER_ABSTIME)`` (spinning would use up the kernel's real-time budget); without it, it sleeps to
+``spin`` before the deadline and spins the rest (sleep's wake-up latency under the normal scheduler is the jitter).
+Garbage collection is off while the loop runs and the interpreter's switch interval is shortened to 0.5 ms, so a
+normal-priority thread holding the GIL keeps the loop waiting at most that long.
 
-* non-finite encoder angles, pose or commanded currents, and any error raised in the tick (a NaN command is
-  refused by the pipeline: the loop stops safely instead of passing it on);
-* an encoder jump beyond what the motor can physically do in one period (three times the no-load speed × T: far
-  above any real motion, far below a counter glitch; the margin also covers the simulated plant, which has no
-  voltage limit and can overspeed);
-* a fault the backend reports (``backend.fault``: a quadrature error on a counter, the board's watchdog having
-  switched the DACs to safe mode, a simulated mechanism that jammed);
-* a current beyond the amplifier's limit reaching the backend (the PID and the driver both saturate at the limit;
-  this rule catches a bug in either);
-* too many consecutive missed deadlines (a watchdog on the loop itself);
-* an emergency stop from any thread (:meth:`RealTimeLoop.stop`), or Ctrl-C.
-Commands are projected onto the allowed task box by the device (never clamped per leg), and forces ramp in over
-the device's soft start. Tracker dropouts are handled by :class:`trackers.FingerInput` in the tick (hold, then
-fade the force to zero), not by stopping the loop.
+Every exit of :meth:`RealTimeLoop.run` — duration reached, a safety trip, :meth:`RealTimeLoop.stop` from any thread,
+SIGTERM (with ``handle_signals``), Ctrl-C, an exception anywhere, a failing log writer — writes zero current before
+it returns or raises.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import gc
 import math
+import os
+import signal
 import sys
 import threading
 import time
@@ -40,15 +36,15 @@ from typing import Callable
 
 import numpy as np
 
-from origami_haptics.device.device import Device
+__all__ = ["LoopStats", "RealTimeLoop", "RealtimeReport", "realtime"]
 
-__all__ = ["LoopStats", "SafetySupervisor", "RealTimeLoop"]
+DURATION = "duration reached"
 
 
 @dataclass(frozen=True)
 class LoopStats:
-    """What a run achieved: ticks, wall time [s], achieved rate [Hz], period jitter |period − T| percentiles [s],
-    overruns, the longest tick compute [s], and why it stopped."""
+    """What a run achieved: ticks, duration [s] (wall time), achieved rate [Hz], period jitter |period − T|
+    percentiles [s], overruns, the longest gap between two ticks [s], the longest tick compute [s], why it stopped."""
 
     ticks: int
     duration: float
@@ -59,144 +55,233 @@ class LoopStats:
     overruns: int
     max_compute: float
     stop_reason: str
+    max_gap: float = 0.0
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
 
 
-class SafetySupervisor:
-    """The rules of the module docstring; :meth:`check` returns None or the reason for a safe stop."""
+@dataclass(frozen=True)
+class RealtimeReport:
+    """What :func:`realtime` obtained: SCHED_FIFO and its priority (0 if refused), the CPU the process is pinned
+    to (None if not), whether memory is locked, and the reasons for anything refused."""
 
-    def __init__(self, device: Device, *, max_missed: int = 20, rate: float | None = None) -> None:
-        m = device.model
-        rate = m.controller.rate if rate is None else rate
-        self.device = device
-        self.max_missed = max_missed
-        # the fastest the gearhead output can turn, with margin, per control period
-        self.max_step = 3.0 * m.motor.no_load_speed / m.gearhead.ratio / rate
-        self.max_current = m.amplifier.current_limit * (1 + 1e-9)
-        self._last = None
-        self.missed_in_row = 0
-        self.reason: str | None = None
+    fifo: bool
+    priority: int
+    cpu: int | None
+    memory_locked: bool
+    notes: tuple
 
-    def check(self, angles: np.ndarray, pose: np.ndarray, currents: np.ndarray) -> str | None:
-        if not (np.all(np.isfinite(angles)) and np.all(np.isfinite(pose)) and np.all(np.isfinite(currents))):
-            return "non-finite value in encoder angles, pose or currents"
-        if self._last is not None:
-            jump = float(np.max(np.abs(angles - self._last)))
-            if jump > self.max_step:
-                return f"encoder jump of {math.degrees(jump):.3g}° in one tick (limit {math.degrees(self.max_step):.3g}°)"
-        self._last = angles.copy()
-        fault = getattr(self.device.backend, "fault", None)
-        if fault:
-            return f"hardware fault: {fault}"
-        peak = float(np.max(np.abs(currents)))
-        if peak > self.max_current:
-            return f"current {peak:.4g} A beyond the limit {self.max_current:.4g} A"
-        if self.missed_in_row > self.max_missed:
-            return f"{self.missed_in_row} deadlines missed in a row"
-        return None
-
-    def trip(self, reason: str) -> None:
-        self.reason = reason
-        self.device.disable()
+    def to_dict(self) -> dict:
+        return {"fifo": self.fifo, "priority": self.priority, "cpu": self.cpu, "memory_locked": self.memory_locked,
+                "notes": list(self.notes)}
 
 
-class RealTimeLoop:
-    """Run ``tick(device, t)`` (set the device's command for time t [s]) and ``device.step()`` at a fixed rate.
+def realtime(priority: int | None = 80, cpu: int | None = -1, lock_memory: bool = True) -> RealtimeReport:
+    """Ask Linux for real-time service for this process and say what was granted.
 
     Parameters
     ----------
-    device : Device
-        Opened, homed and enabled.
-    logger : logging_.RunLogger, optional
-        Receives one record per tick (``LOG_COLUMNS``) without blocking the loop.
-    tick : callable
-        Called every period before the device steps; it commands a pose or a wrench.
+    priority : int or None
+        SCHED_FIFO priority 1-99 (None: stay on the normal scheduler).
+    cpu : int or None
+        Pin the process to this CPU (−1: the last one; None: do not pin).
+    lock_memory : bool
+        ``mlockall(MCL_CURRENT | MCL_FUTURE)``: no page fault in the loop.
+    """
+    notes = []
+    fifo, prio, pinned, locked = False, 0, None, False
+    if priority is not None:
+        if isinstance(priority, bool) or not isinstance(priority, int) or not 1 <= priority <= 99:
+            raise ValueError(f"SCHED_FIFO priority must be an integer 1..99, got {priority!r}")
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            fifo, prio = True, priority
+        except (OSError, AttributeError) as exc:
+            notes.append(f"SCHED_FIFO refused ({getattr(exc, 'strerror', None) or exc}; needs CAP_SYS_NICE or an "
+                         "rtprio limit, e.g. in /etc/security/limits.conf)")
+    if cpu is not None and hasattr(os, "sched_setaffinity"):
+        cpus = sorted(os.sched_getaffinity(0))
+        c = cpus[-1] if cpu == -1 else cpu
+        try:
+            os.sched_setaffinity(0, {c})
+            pinned = c
+        except OSError as exc:
+            notes.append(f"pinning to CPU {c} refused ({exc.strerror})")
+    if lock_memory:
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+            if libc.mlockall(3) == 0:  # MCL_CURRENT | MCL_FUTURE
+                locked = True
+            else:
+                notes.append(f"mlockall refused ({os.strerror(ctypes.get_errno())}; raise the memlock limit)")
+        except (OSError, AttributeError) as exc:
+            notes.append(f"mlockall unavailable ({exc})")
+    return RealtimeReport(fifo, prio, pinned, locked, tuple(notes))
+
+
+class _Timespec(ctypes.Structure):
+    _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
+
+
+def _abs_sleeper() -> Callable[[float], None] | None:
+    """``sleep_until(t)`` on CLOCK_MONOTONIC (the clock of time.perf_counter on Linux) with TIMER_ABSTIME, or None."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+        fn = libc.clock_nanosleep
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(_Timespec), ctypes.c_void_p]
+    ts = _Timespec()
+    ref = ctypes.byref(ts)
+
+    def sleep_until(t: float) -> None:
+        sec = int(t)
+        ts.tv_sec, ts.tv_nsec = sec, int((t - sec) * 1e9)
+        fn(1, 1, ref, None)  # CLOCK_MONOTONIC, TIMER_ABSTIME (the GIL is released during the call)
+
+    return sleep_until
+
+
+class RealTimeLoop:
+    """Run ``source(pipeline, t)`` and ``pipeline.step`` at a fixed rate (see the module docstring).
+
+    Parameters
+    ----------
+    pipeline : control.haptic.HapticPipeline
+        Opened, homed and enabled (a :class:`device.Device` is one).
+    source : callable
+        ``source(pipeline, t)`` → finger poses (n, 7) or None (it may command the pipeline directly).
     rate : float, optional
-        Loop rate [Hz] (default: the model's, 1900 Hz).
-    spin : float
-        The last ``spin`` seconds before each deadline are busy-waited instead of slept (default 1 ms).
+        Loop rate [Hz] (default: the pipeline's).
+    spin : float [s]
+        Without FIFO, the last ``spin`` seconds before each deadline are busy-waited.
+    logger : runlog.RunLogger, optional
+        One record per tick (:attr:`LOG_COLUMNS`), written by another thread; a writer failure stops the run.
+    clock : "wall" or "sim"
+    max_missed : int
+        Consecutive missed deadlines that stop the run (the gap rule usually trips first).
+    fifo : bool
+        Sleep to absolute deadlines instead of spinning (set it when :func:`realtime` granted SCHED_FIFO).
+    handle_signals : bool
+        Turn SIGTERM into :meth:`stop` while :meth:`run` runs (main thread only).
     """
 
     #: Columns of the per-tick log record (SI units).
     LOG_COLUMNS = ["t_s", "x_m", "y_m", "z_m", "theta_rad", "i1_A", "i2_A", "i3_A", "i4_A", "compute_s"]
 
-    def __init__(self, device: Device, tick: Callable[[Device, float], None], *, rate: float | None = None,
-                 supervisor: SafetySupervisor | None = None, spin: float = 1e-3, logger=None) -> None:  # noqa: ANN001
-        r = device.model.controller.rate if rate is None else rate
-        if not (math.isfinite(r) and r > 0):
+    def __init__(self, pipeline, source: Callable | None = None, *, rate: float | None = None, spin: float = 1e-3,  # noqa: ANN001
+                 logger=None, clock: str = "wall", max_missed: int = 20, fifo: bool = False,  # noqa: ANN001
+                 handle_signals: bool = False) -> None:
+        r = pipeline.rate if rate is None else rate
+        if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
             raise ValueError(f"loop rate must be a finite number > 0 Hz, got {r}")
-        self.device = device
-        self.tick = tick
+        if clock not in ("wall", "sim"):
+            raise ValueError(f"clock must be 'wall' or 'sim', got {clock!r}")
+        self.pipeline = pipeline
+        self.device = pipeline
+        self.source = source or (lambda p, t: None)
         self.period = 1.0 / r
-        self.supervisor = supervisor or SafetySupervisor(device, rate=r)
         self.spin = spin
-        self.logger = logger  # a logging_.RunLogger with LOG_COLUMNS, or None
+        self.logger = logger
+        self.clock = clock
+        self.max_missed = max_missed
+        self.fifo = fifo
+        self.handle_signals = handle_signals
         self._stop = threading.Event()
         self._stop_reason = "emergency stop"
+        self._row = np.zeros(len(self.LOG_COLUMNS))
 
     def stop(self, reason: str = "emergency stop") -> None:
-        """Emergency stop, callable from any thread: the loop ends at the next tick in the safe state."""
+        """Emergency stop, callable from any thread (or a signal handler): the loop ends at its next tick at zero
+        current."""
         self._stop_reason = reason
         self._stop.set()
 
     def run(self, duration: float) -> LoopStats:
-        """Run for ``duration`` seconds (or until stopped or tripped) and return the statistics."""
-        if not (math.isfinite(duration) and duration > 0):
+        """Run for ``duration`` seconds (wall time, or simulated time with ``clock="sim"``), until stopped or tripped;
+        always ends at zero current. Returns the statistics."""
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a finite number > 0 s, got {duration}")
-        n_max = int(round(duration / self.period))
-        periods = np.empty(n_max)
-        compute = np.empty(n_max)
         T = self.period
-        overruns = 0
-        reason = "duration reached"
+        n_cap = int(math.ceil(duration / T)) + (1 if self.clock == "sim" else int(0.1 * duration / T) + 16)
+        periods, compute = np.zeros(n_cap), np.zeros(n_cap)
+        pipe, log, row = self.pipeline, self.logger, self._row
+        sim = self.clock == "sim"
+        sleep_until = _abs_sleeper() if self.fifo else None
+        reason = DURATION
+        overruns = missed = k = 0
         gc_was = gc.isenabled()
-        gc.disable()
-        # Other Python threads (the log writer) hold the GIL for up to the switch interval (5 ms by default) before
-        # the loop gets it back: a missed deadline. A short interval bounds that wait.
         switch_was = sys.getswitchinterval()
-        sys.setswitchinterval(switch_was)
-        k = 0
+        old_term = None
+        if self.handle_signals and threading.current_thread() is threading.main_thread():
+            old_term = signal.signal(signal.SIGTERM, lambda *_: self.stop("terminated (SIGTERM: ohd stop or kill)"))
+        start = time.perf_counter()
         try:
-            start = time.perf_counter()
+            gc.disable()
+            # a normal-priority thread (the log writer) holding the GIL keeps the loop waiting up to this long
+            sys.setswitchinterval(5e-4)
             deadline = start + T
             last = start
-            while k < n_max:
+            end = start + duration
+            while k < n_cap:
                 if self._stop.is_set():
                     reason = self._stop_reason
-                    self.supervisor.trip(reason)
                     break
                 t0 = time.perf_counter()
+                if not sim and t0 >= end:
+                    break
+                t = k * T if sim else t0 - start
                 try:
-                    self.tick(self.device, t0 - start)
-                    pose = self.device.step()
-                    angles = self.device.last_angles  # read once per tick, in step()
-                    currents = getattr(self.device.backend, "currents", np.zeros(4))
-                    problem = self.supervisor.check(angles, pose, currents)
-                except KeyboardInterrupt:
-                    raise
+                    fingers = self.source(pipe, t)
+                    pipe.step(fingers, t, record=False)
                 except Exception as exc:  # noqa: BLE001 - any failure in the tick ends in the safe state
-                    problem = f"error in the tick: {type(exc).__name__}: {exc}"
+                    pipe.stop(f"error in the tick: {type(exc).__name__}: {exc}")
                 t1 = time.perf_counter()
                 compute[k] = t1 - t0
-                if self.logger is not None and not problem:
-                    # one tuple into a bounded queue; the writer thread does the I/O
-                    self.logger.log((t0 - start, *pose, *currents, t1 - t0))
-                if problem:
-                    reason = problem
-                    self.supervisor.trip(problem)
+                if pipe.fault is not None:
+                    reason = pipe.fault
+                    periods[k] = t1 - last
                     k += 1
-                    periods[k - 1] = t1 - last
                     break
+                if log is not None:
+                    if log.error is not None:
+                        reason = f"the log writer failed: {log.error}"
+                        periods[k] = t1 - last
+                        k += 1
+                        break
+                    row[0] = t
+                    row[1:5] = pipe.pose
+                    row[5:9] = pipe.backend.currents
+                    row[9] = t1 - t0
+                    log.log(row)
+                if sim:
+                    periods[k] = T
+                    k += 1
+                    if k * T >= duration - 1e-12:
+                        break
+                    continue
                 if t1 > deadline:
                     overruns += 1
-                    self.supervisor.missed_in_row += 1
+                    missed += 1
                     deadline = t1 + T  # re-anchor: no burst of catch-up ticks
+                    if missed > self.max_missed:
+                        reason = f"{missed} deadlines missed in a row"
+                        periods[k] = t1 - last
+                        k += 1
+                        break
                 else:
-                    self.supervisor.missed_in_row = 0
-                    slack = deadline - time.perf_counter() - self.spin
-                    if slack > 0:
-                        time.sleep(slack)
-                    while time.perf_counter() < deadline:
-                        pass
+                    missed = 0
+                    if sleep_until is not None:
+                        sleep_until(deadline)
+                    else:
+                        slack = deadline - time.perf_counter() - self.spin
+                        if slack > 0:
+                            time.sleep(slack)
+                        while time.perf_counter() < deadline:
+                            pass
                     deadline += T
                 now = time.perf_counter()
                 periods[k] = now - last
@@ -204,18 +289,22 @@ class RealTimeLoop:
                 k += 1
         except KeyboardInterrupt:
             reason = "interrupted (Ctrl-C)"
-            self.supervisor.trip(reason)
+        except BaseException as exc:
+            pipe.stop(f"error in the loop: {type(exc).__name__}: {exc}")
+            raise
         finally:
+            # every way out: zero current (a duration that ends is no exception: nothing keeps kicking after this)
+            pipe.stop(None if reason == DURATION or reason == pipe.fault else reason)
             sys.setswitchinterval(switch_was)
             if gc_was:
                 gc.enable()
-            if self.device.state == "enabled" and reason != "duration reached":
-                self.device.disable()
+            if old_term is not None:
+                signal.signal(signal.SIGTERM, old_term)
         wall = time.perf_counter() - start
         jit = np.abs(periods[:k] - T) if k else np.zeros(1)
         return LoopStats(
             ticks=k, duration=wall, rate=k / wall if wall > 0 else 0.0,
             jitter_p50=float(np.percentile(jit, 50)), jitter_p99=float(np.percentile(jit, 99)),
             jitter_max=float(np.max(jit)), overruns=overruns, max_compute=float(np.max(compute[:k])) if k else 0.0,
-            stop_reason=reason,
+            stop_reason=reason, max_gap=float(np.max(periods[:k])) if k else 0.0,
         )

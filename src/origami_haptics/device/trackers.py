@@ -29,7 +29,7 @@ from origami_haptics._util.vendor import VendorLibraryError, load_vendor_library
 from origami_haptics.errors import OrigamiHapticsError
 from origami_haptics.haptics.recording import read_finger_samples
 
-__all__ = ["TrackerSample", "Tracker", "TrackerError", "ReplayTracker", "TrakStarTracker", "FingerInput",
+__all__ = ["TrackerSample", "Tracker", "TrackerError", "ReplayTracker", "TrakStarTracker", "FingerInput", "TrackedFinger",
            "read_finger_samples", "VendorLibraryError"]
 
 
@@ -324,3 +324,47 @@ class FingerInput:
         else:
             self.gain = max(target, self.gain - step)
         return self.gain
+
+
+class TrackedFinger:
+    """A tracker as the pipeline's finger source: ``source(pipeline, t)`` → (1, 7) world-frame pose (x, y, z [m], qw,
+    qx, qy, qz), or a NaN row when the sample is invalid (the pipeline's heartbeat then holds and fades).
+
+    The sample goes through ``frames`` (tracker → world, sensor → fingertip); with identity frames it is passed on
+    unchanged, bit for bit (a replayed file drives the pipeline exactly as the demo that wrote it).
+    """
+
+    def __init__(self, tracker: Tracker, frames: object | None = None) -> None:
+        self.tracker = tracker
+        self.frames = frames
+        self.dropouts = 0
+        self._out = np.full((1, 7), np.nan)
+        self._valid = False
+        ident = frames is None
+        if frames is not None:
+            wt, sf = frames.world_from_tracker, frames.sensor_from_fingertip
+            ident = bool(np.array_equal(wt.R, np.eye(3)) and not np.any(wt.t) and np.array_equal(sf.R, np.eye(3))
+                         and not np.any(sf.t))
+        self._identity = ident
+
+    def __call__(self, pipeline: object, t: float) -> np.ndarray:
+        s = self.tracker.read(t)
+        out = self._out
+        if not s.valid:
+            if self._valid:
+                self.dropouts += 1
+            self._valid = False
+            out[:] = np.nan
+            return out
+        self._valid = True
+        if self._identity:
+            out[0, 0:3] = s.position
+            out[0, 3:7] = s.quaternion
+            return out
+        from scipy.spatial.transform import Rotation
+
+        p, R = self.frames.fingertip_in_world(s.position, _quat_matrix(s.quaternion))
+        q = Rotation.from_matrix(R).as_quat()
+        out[0, 0:3] = p
+        out[0, 3:7] = (q[3], q[0], q[1], q[2])
+        return out

@@ -7,15 +7,14 @@ Surface (paper Fig. 6): a grounded block (500 N/m, static friction 2.0, dynamic 
 finger touches it, slides back and forth mostly along y (1–4 s), lifts, touches again and twists clockwise then
 counter-clockwise (6–10 s).
 
-Every tick: rendering (god-object proxy, friction cone, torsion) gives the wrench ON the finger in world
-coordinates → the frames give it in the device frame → it is clipped to what the device can apply at the neutral
-pose (the model's force capability, never more) → the authors' skin model turns it into a tactor pose target →
-projection onto the allowed box, IK, four-bar → PID at the model's loop rate → simulated plant with the finger's pad
-resting against the tactor. The achieved wrench is the fingerpad's reaction to where the tactor really is.
-
-The finger in these scripts moves independently of the device (an open-loop user), so the rendering is computed
-for the whole script first and the controller and plant then run over it in the compiled loop; the result is the
-same as interleaving them tick by tick.
+Every tick goes through the one haptic pipeline (:class:`control.haptic.HapticPipeline`, the same object ``ohd run``
+drives) on the simulated backend in simulated time (:func:`sim.backend.simulated_pipeline`; no wall clock):
+rendering (god-object proxy, friction cone, torsion) gives the wrench ON the finger in world coordinates → the
+frames give it in the device frame → the one clip rule (what the device can apply at the neutral pose) → the
+authors' skin model turns it into a tactor pose target → rate limit, projection onto the allowed box, IK, four-bar →
+PID at the model's loop rate → safety → simulated plant (DAC-quantised currents) with the finger's pad resting
+against the tactor. The achieved wrench is the fingerpad's reaction to where the tactor really is (from the
+encoders).
 """
 
 from __future__ import annotations
@@ -28,15 +27,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from origami_haptics.control.pipeline import PoseCommander
-from origami_haptics.sim.closed_loop import closed_loop
+from origami_haptics.control.haptic import wrench_limits
+from origami_haptics.haptics.bodies import RigidBody, World, quat_to_matrix
 from origami_haptics.haptics.frames import FingerFrames
-from origami_haptics.mechanism.kinematics import ik
-from origami_haptics.sim.plant import SimulatedPlant
-from origami_haptics.haptics.bodies import RigidBody, World
-from origami_haptics.haptics.rendering import Box, FingerContact, Material, Plane, Scene, twist_about
-from origami_haptics.mechanism.statics import force_capability
-from origami_haptics.mechanism.fourbar import motor_angles
+from origami_haptics.haptics.rendering import Box, Material, Plane, Scene, twist_about
+from origami_haptics.sim.backend import simulated_pipeline
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -76,6 +71,8 @@ class DemoResult:
     radius: float
     render_seconds: float
     block_pose: np.ndarray | None = None
+    currents: np.ndarray | None = None  # (n, 4) [A] written to the simulated device per tick
+    finger_poses: np.ndarray | None = None  # (n, n_fingers, 7) the pipeline's input (x, y, z [m], qw, qx, qy, qz)
 
     def plot(self):  # noqa: ANN201 - matplotlib figure
         from origami_haptics.experiments.demo_plots import plot_demo
@@ -84,11 +81,42 @@ class DemoResult:
 
 
 def device_wrench_limits(model: "DeviceModel") -> np.ndarray:
-    """Largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose (combined continuous
-    limits; each component alone), from the model's force capability."""
-    cap = force_capability(model, np.array(model.limits.neutral_pose)).row("combined")
-    return np.array([min(cap["F+x"], cap["F-x"]), min(cap["F+y"], cap["F-y"]), min(cap["F+z"], cap["F-z"]),
-                     min(cap["Mz+"], cap["Mz-"])])
+    """Largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose: the pipeline's one clip
+    rule (:func:`control.haptic.wrench_limits`)."""
+    return wrench_limits(model)
+
+
+def _quaternions(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w, x, y, z) of rotation matrices (n, 3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(R).as_quat()  # (x, y, z, w)
+    return np.ascontiguousarray(q[:, [3, 0, 1, 2]])
+
+
+def _run(model, name, world, fingers, t, phases, snaps, scene, feedforward, substeps, frames=None,
+         block=None) -> DemoResult:  # noqa: ANN001
+    """Drive ``fingers`` (n, n_fingers, 7) through the haptic pipeline on the simulated device, tick by tick."""
+    pipe = simulated_pipeline(model, world, frames=frames, feedforward=feedforward, substeps=substeps)
+    n = t.size
+    cols = {k: np.zeros((n, 4)) for k in ("desired", "rendered", "achieved", "currents")}
+    proxy = np.zeros((n, 3))
+    contact = np.zeros(n, dtype=np.int64)
+    block_pose = np.zeros((n, 4)) if block is not None else None
+    y_axis = np.array([0.0, 1.0, 0.0])
+    for k in range(n):
+        r = pipe.step(fingers[k], float(t[k]))
+        cols["rendered"][k], cols["desired"][k] = r.wrench_desired, r.wrench_command
+        cols["achieved"][k], cols["currents"][k] = r.wrench_achieved, r.currents
+        proxy[k], contact[k] = r.proxy[0], r.contact[0]
+        if block is not None:
+            block_pose[k, :3] = block.state[0:3]
+            block_pose[k, 3] = twist_about(block.rotation, y_axis)  # the turn about the grasp axis
+        if r.fault is not None:
+            raise RuntimeError(f"the {name} demo stopped at t = {t[k]:.4f} s: {r.fault}")
+    return DemoResult(name, t, fingers[:, 0, :3].copy(), proxy, cols["desired"], cols["rendered"], cols["achieved"],
+                      contact != 0, contact == 2, phases, snaps, scene if scene is not None else world.scene, 0.008,
+                      pipe.render_seconds, block_pose, cols["currents"], fingers)
 
 
 def _smooth(u: np.ndarray) -> np.ndarray:
@@ -155,8 +183,6 @@ def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None
     ``feedforward`` adds the Jᵀ feed-forward currents of the desired wrench to the PID (the authors' system used
     position control only: with it off, the proportional loop gives way under the pad's load).
     """
-    import time
-
     rate = model.controller.rate
     if trajectory is None:
         t, pos, rot, phases, snaps = surface_script(rate)
@@ -165,21 +191,8 @@ def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None
         phases, snaps = [], [(float(t[-1]) * f, f"{f:.0%}") for f in (0.25, 0.5, 0.75)]
     material = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
     scene = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=material, name="block"),))
-    frames = frames or FingerFrames()
-    contact = FingerContact(scene, pos[0], radius=0.008)
-    n = t.size
-    rendered = np.zeros((n, 4))
-    proxy = np.zeros((n, 3))
-    in_contact = np.zeros(n, dtype=bool)
-    sliding = np.zeros(n, dtype=bool)
-    t0 = time.perf_counter()
-    for k in range(n):
-        out = contact.update(pos[k], rot[k])
-        rendered[k] = frames.wrench_to_device(out.force, out.torque_normal * out.normal, rot[k], validate=False)
-        proxy[k], in_contact[k], sliding[k] = out.proxy, out.in_contact, out.sliding
-    render_seconds = time.perf_counter() - t0
-    return _through_device(model, "surface", t, pos, proxy, rendered, in_contact, sliding, phases, snaps, scene,
-                           render_seconds, feedforward, substeps)
+    fingers = np.concatenate([pos, _quaternions(rot)], axis=1)[:, None, :]
+    return _run(model, "surface", scene, fingers, t, phases, snaps, scene, feedforward, substeps, frames=frames)
 
 
 def write_log(result: DemoResult, path: Path) -> Path:
@@ -217,10 +230,7 @@ def pick_script(rate: float, grasp_x: float = 0.008, squeeze: float = 0.003, lif
 
 def run_pick_demo(model: "DeviceModel", *, feedforward: bool = False, friction: float = 2.0, substeps: int = 4) -> DemoResult:
     """Pick up and release a block with index finger (fed back through the device) and thumb (no feedback)."""
-    import time
-
     rate = model.controller.rate
-    dt = 1.0 / rate
     t, index, thumb, phases, snaps = pick_script(rate)
     mat = Material(stiffness=500.0, static_friction=friction, dynamic_friction=0.9 * friction)
     ground = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), material=mat, name="ground")
@@ -230,54 +240,10 @@ def run_pick_demo(model: "DeviceModel", *, feedforward: bool = False, friction: 
     # +z, so the block's weight on the finger appears as −y shear in the device frame (as in the paper's Fig. 7).
     R_index = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
     R_thumb = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-    frames = FingerFrames()
-    world.add_finger(index[0], radius=0.008)
-    world.add_finger(thumb[0], radius=0.008)
-    goals = np.stack([index, thumb], axis=1)
-    rotations = [R_index, R_thumb]
     n = t.size
-    rendered = np.zeros((n, 4))
-    proxy = np.zeros((n, 3))
-    block_pose = np.zeros((n, 4))
-    in_contact = np.zeros(n, dtype=bool)
-    sliding = np.zeros(n, dtype=bool)
-    y_axis = np.array([0.0, 1.0, 0.0])
-    t0 = time.perf_counter()
-    for k in range(n):
-        o = world.tick(goals[k], rotations, dt=dt)[0]  # both fingers and the block, one compiled call
-        rendered[k] = frames.wrench_to_device(o[0:3], o[3] * o[4:7], R_index, validate=False)
-        proxy[k], in_contact[k], sliding[k] = o[7:10], o[13] != 0, o[11] != 0
-        block_pose[k, :3] = block.state[0:3]
-        block_pose[k, 3] = twist_about(block.rotation, y_axis)  # the turn about the grasp axis
-    scene = world.scene
-    render_seconds = time.perf_counter() - t0
-    res = _through_device(model, "pick", t, index, proxy, rendered, in_contact, sliding, phases, snaps, scene,
-                          render_seconds, feedforward, substeps)
-    object.__setattr__(res, "block_pose", block_pose)
-    return res
-
-
-def _through_device(model, name, t, finger, proxy, rendered, in_contact, sliding, phases, snaps, scene, render_seconds,
-                    feedforward, substeps) -> DemoResult:
-    """Command mapping, control and plant for a rendered wrench sequence (shared by the demos)."""
-    limits = device_wrench_limits(model)
-    desired = np.clip(rendered, -limits, limits)
-    cmd = PoseCommander(model)
-    targets = cmd.project(np.array([cmd.pose_for_wrench(w) for w in desired]))
-    psi = motor_angles(model, ik(model, targets))
-    neutral = np.array(model.limits.neutral_pose)
-    plant = SimulatedPlant(model, neutral, fingerpad_rest=neutral, substeps=substeps)
-    ff = None
-    if feedforward:
-        from origami_haptics.mechanism.statics import motor_currents
-
-        lim = model.amplifier.current_limit
-        ff = np.clip(motor_currents(model, targets, desired), -lim, lim)
-    run = closed_loop(model, plant, psi, feedforward=ff)
-    fp = model.fingerpad
-    k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
-    d = run.pose - neutral
-    d[:, 3] = np.remainder(d[:, 3] + np.pi, 2 * np.pi) - np.pi
-    achieved = k_pad * d  # the pad's reaction: what the tactor applies to the finger
-    return DemoResult(name, t, finger, proxy, desired, rendered, achieved, in_contact, sliding, phases, snaps, scene,
-                      0.008, render_seconds)
+    q_index, q_thumb = _quaternions(np.stack([R_index, R_thumb]))
+    fingers = np.zeros((n, 2, 7))
+    fingers[:, 0, :3], fingers[:, 0, 3:] = index, q_index
+    fingers[:, 1, :3], fingers[:, 1, 3:] = thumb, q_thumb
+    return _run(model, "pick", world, fingers, t, phases, snaps, None, feedforward, substeps, frames=FingerFrames(),
+                block=block)

@@ -1,0 +1,492 @@
+"""The one haptic pipeline: the single owner of a control tick, used by the demos, ``ohd run``, the bridge, the live
+view and the benchmarks.
+
+One :meth:`HapticPipeline.step`:
+
+1. sense: encoder counts → motor angles → four-bar⁻¹ → leg angles → FK tracked from the last pose;
+2. fingers: world-frame finger poses (x, y, z, qw, qx, qy, qz) [m]; a NaN row is a finger not seen, whose last pose
+   is held for ``hold`` seconds, after which the force fades to zero over ``fade`` seconds (and back in when it
+   returns): the command heartbeat — a finger sample, or a direct command, lives ``hold`` seconds;
+3. rendering of the world (god-object proxies, friction cones, torsion, dynamic bodies) → wrench ON finger 0 (the
+   finger in the device; other fingers are rendered without feedback) → device frame through the frames;
+4. ONE clip rule: each component to what the device can apply at its neutral pose (:func:`wrench_limits`);
+5. the skin model turns the wrench into a tactor pose target (displacement = wrench / pad stiffness from the
+   neutral pose; docs/device-facts.md §5), optionally with the Jᵀ feed-forward current of the same wrench;
+6. task-space rate limit (from the MEASURED pose at enable, so the first target is where the device is), then
+   projection onto the allowed set, IK and four-bar → motor-angle targets;
+7. PID → candidate currents, scaled by the soft start;
+8. the safety supervisor (:mod:`origami_haptics.control.safety`) checks the candidate BEFORE it is written; on a trip
+   zero is written on this tick and on every later one;
+9. backend: write the currents, kick its watchdog, let it advance one period (the simulated plant).
+
+Moving objects (:meth:`HapticPipeline.set_object_pose`) are the pipeline's to interpolate: between updates a moved
+object is extrapolated with its twist for at most ``object_lifetime`` seconds, then held.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from origami_haptics.control.pid import PID
+from origami_haptics.control.pipeline import PoseCommander, TaskBox
+from origami_haptics.control.safety import Rule, SafetyLimits, SafetySupervisor
+from origami_haptics.errors import DeviceStateError, HomingError
+from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism.compiled import compiled
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["Backend", "TickRecord", "HapticPipeline", "PipelineState", "wrench_limits", "CONTACT_FREE",
+           "CONTACT_STICK", "CONTACT_SLIP"]
+
+from origami_haptics.control.tick import (  # noqa: E402 - the contract's types, re-exported here
+    CONTACT_FREE,
+    CONTACT_SLIP,
+    CONTACT_STICK,
+    Backend,
+    PipelineState,
+    TickRecord,
+    _as_world,
+    _gains,
+    wrench_limits,
+)
+
+
+class HapticPipeline:
+    """The haptic pipeline on one backend (see the module docstring for the tick).
+
+    Parameters
+    ----------
+    model : DeviceModel
+    world : haptics.bodies.World or haptics.rendering.Scene or None
+        What is rendered; None: direct pose / wrench commands (:meth:`command_pose`, :meth:`command_wrench`).
+    backend : Backend
+    frames : haptics.frames.FingerFrames, optional
+        Only ``fingertip_from_device`` is used here: finger poses come in world coordinates.
+    box : TaskBox, optional
+        Allowed set (default: the paper's software box about the neutral pose).
+    safety : SafetyLimits, optional
+    feedforward : bool
+        Add the Jᵀ feed-forward current of the commanded wrench to the PID's.
+    rate : float, optional
+        Control rate [Hz] (default the model's).
+    soft_start : float [s]
+        Currents ramp from 0 to 1 over this time after :meth:`enable`.
+    hold, fade : float [s]
+        Command heartbeat: a finger sample (or direct command) lives ``hold``; then the force fades out over ``fade``.
+    max_speed : sequence of 4 floats [m/s, m/s, m/s, rad/s]
+        Task-space rate limit of the pose target.
+    radius : float [m]
+        Fingertip radius for the rendering.
+    """
+
+    def __init__(self, model: "DeviceModel", world: object, backend: Backend, *, frames: object | None = None,
+                 box: TaskBox | None = None, safety: SafetyLimits | None = None, feedforward: bool = False,
+                 rate: float | None = None, soft_start: float = 0.5, hold: float = 0.05, fade: float = 0.1,
+                 max_speed: object = (0.05, 0.05, 0.05, 2.0), radius: float = 0.008,
+                 object_lifetime: float = 0.1) -> None:
+        r = model.controller.rate if rate is None else rate
+        for name, v in (("loop rate", r), ("radius", radius)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        for name, v in (("soft_start", soft_start), ("hold", hold), ("fade", fade), ("object_lifetime", object_lifetime)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number ≥ 0 s, got {v!r}")
+        vmax = np.asarray(max_speed, dtype=float)
+        if vmax.shape != (4,) or not np.all(vmax > 0) or not np.all(np.isfinite(vmax)):
+            raise ValueError(f"max_speed must be four finite numbers > 0 (m/s, m/s, m/s, rad/s), got {max_speed!r}")
+        self.model = model
+        self.backend = backend
+        self.rate = float(r)
+        self.period = 1.0 / self.rate
+        self.commander = PoseCommander(model, box)
+        self.box = self.commander.box
+        # the way in from the fixture (outside the box) to the box: reachability only, no box
+        self._approach = PoseCommander(model, TaskBox((-math.inf,) * 4, (math.inf,) * 4))
+        self._lo, self._hi = np.array(self.box.low), np.array(self.box.high)
+        self.pid = PID(model) if rate is None or r == model.controller.rate else PID(model, _gains(model, r))
+        self.supervisor = SafetySupervisor(model, self.box.low, self.box.high, safety, rate=r)
+        self.supervisor.load = self._load_current
+        self.feedforward = bool(feedforward)
+        self.soft_start_ticks = int(round(soft_start * self.rate))
+        self.hold, self.fade, self.radius, self.object_lifetime = float(hold), float(fade), float(radius), float(object_lifetime)
+        self._dmax = vmax * self.period
+        self.limits = wrench_limits(model)
+        fp = model.fingerpad
+        self._k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
+        self.neutral = np.array(model.limits.neutral_pose)
+        if frames is None:
+            from origami_haptics.haptics.frames import FingerFrames
+
+            frames = FingerFrames()
+        self.frames = frames
+        self._R_fd = np.ascontiguousarray(frames.fingertip_from_device.R, dtype=float)
+        self.world = _as_world(world)
+        self.state = PipelineState.CLOSED
+        self.t = 0.0
+        self.ticks = 0
+        self.render_seconds = 0.0
+        # sensing
+        self._cm = compiled(model)
+        self._rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
+        self._zero_counts: np.ndarray | None = None
+        self._zero_angle = np.zeros(4)
+        self._psi, self._q, self._pose_buf = np.empty(4), np.empty(4), np.empty(4)
+        self.pose = np.array(model.limits.home_pose, dtype=float)
+        self.last_angles = np.full(4, np.nan)
+        # command path, preallocated (the hot path allocates nothing it keeps)
+        self._target = self.neutral.copy()
+        self._motor_target = np.zeros(4)
+        self._ff = np.zeros(4)
+        self._w_des = np.zeros(4)
+        self._w_cmd = np.zeros(4)
+        self._zero = np.zeros(4)
+        self._enabled_ticks = 0
+        self._cmd_pose: np.ndarray | None = None
+        self._cmd_wrench = np.zeros(4)
+        self._cmd_until = math.inf
+        self.gain = 0.0
+        # fingers
+        self._seen_at: list[float] = []
+        self._finger_map: list[int] = []  # world finger index of each input finger (−1: not yet seen)
+        self._goals = np.zeros((0, 3))
+        self._Rs: list[np.ndarray] = []
+        self._objects: dict[int, tuple] = {}
+        self.fault: str | None = None
+
+    # -- lifecycle ---------------------------------------------------------------------------------------------
+
+    def open(self) -> "HapticPipeline":
+        """Open the backend with zero current."""
+        self.backend.open()
+        self.backend.write_currents(self._zero)
+        self.state = PipelineState.OPEN
+        return self
+
+    def home(self, pose: object | None = None, *, leg_offsets: object | None = None, settle: float = 0.1,
+             tolerance: int = 2) -> None:
+        """Take the encoder zero with the device at rest in its fixture at ``pose`` [m, rad] (default the model's
+        home pose), then arm the backend's watchdog (it is kicked every tick from here on).
+
+        Raises
+        ------
+        HomingError
+            A count changed by more than ``tolerance`` during ``settle`` seconds with zero current.
+        """
+        from origami_haptics.mechanism.fourbar import motor_angles
+        from origami_haptics.mechanism.kinematics import ik
+
+        if self.state not in (PipelineState.OPEN, PipelineState.HOMED):
+            raise DeviceStateError(f"home() needs an open device, it is {self.state.value}")
+        p = np.array(self.model.limits.home_pose if pose is None else pose, dtype=float)
+        q = ik(self.model, p) + (0.0 if leg_offsets is None else np.asarray(leg_offsets, dtype=float))
+        n = max(1, int(round(settle * self.rate)))
+        lo = hi = c = None
+        for _ in range(n):
+            self.backend.write_currents(self._zero)
+            self.backend.feed_watchdog()
+            self.backend.tick()
+            c = np.asarray(self.backend.read_counts()).copy()
+            lo = c if lo is None else np.minimum(lo, c)
+            hi = c if hi is None else np.maximum(hi, c)
+        spread = hi - lo
+        if np.any(spread > tolerance):
+            leg = int(np.argmax(spread))
+            raise HomingError(
+                f"the device moved while homing: leg {leg + 1}'s encoder changed by {int(spread[leg])} counts in "
+                f"{settle:g} s (tolerance {tolerance}); seat the tactor in the homing fixture and let go")
+        self._zero_counts = c.astype(np.float64)
+        self._zero_angle = motor_angles(self.model, q)
+        self.pose = p
+        arm = getattr(self.backend, "arm", None)
+        if arm is not None:
+            arm()
+        self.backend.feed_watchdog()
+        self.state = PipelineState.HOMED
+
+    def enable(self) -> None:
+        """Start commanding: the backend checks its watchdog, the target starts at the measured pose, the currents
+        ramp in over the soft start."""
+        if self.state != PipelineState.HOMED:
+            raise DeviceStateError(f"enable() needs a homed device, it is {self.state.value}")
+        self.backend.enable()
+        self.read_pose()
+        self.pid.reset()
+        self.supervisor.reset()
+        self.fault = None
+        self._target[:] = self.pose  # rate limit from where the device IS (no start-up jump)
+        self._enabled_ticks = 0
+        self.state = PipelineState.ENABLED
+
+    def stop(self, reason: str | None = None) -> None:
+        """Zero current now (callable in any state); with ``reason`` the stop is recorded as a fault."""
+        if reason is not None:
+            self.fault = self.supervisor.trip(Rule.STOP, reason)
+        if self.state == PipelineState.CLOSED:
+            return
+        self.backend.write_currents(self._zero)
+        if self.state == PipelineState.ENABLED:
+            self.state = PipelineState.HOMED
+
+    disable = stop
+
+    def close(self) -> None:
+        """Zero current and close the backend."""
+        try:
+            if self.state != PipelineState.CLOSED:
+                self.backend.write_currents(self._zero)
+        finally:
+            self.backend.close()
+            self.state = PipelineState.CLOSED
+
+    def __enter__(self) -> "HapticPipeline":
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            self.stop()
+        finally:
+            self.close()
+
+    # -- commands ----------------------------------------------------------------------------------------------
+
+    def command_pose(self, pose: object, lifetime: float = math.inf) -> None:
+        """Direct pose target [m, rad] (no world): projected and rate-limited; after ``lifetime`` seconds without a
+        new command the target fades back to the neutral pose (zero force)."""
+        self._require_enabled()
+        p = np.asarray(pose, dtype=float).reshape(4)
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"pose command must be finite, got {p}")
+        self._cmd_pose = p.copy()
+        self._cmd_until = self.t + lifetime
+        self.gain = 1.0
+
+    def command_wrench(self, wrench: object, lifetime: float = math.inf) -> None:
+        """Direct wrench on the finger [N, N, N, N·m] (no world): clipped by the one rule, through the skin model;
+        after ``lifetime`` seconds without a new command it fades to zero."""
+        self._require_enabled()
+        w = np.asarray(wrench, dtype=float).reshape(4)
+        if not np.all(np.isfinite(w)):
+            raise ValueError(f"wrench command must be finite, got {w}")
+        self._cmd_wrench[:] = w
+        self._cmd_pose = None
+        self._cmd_until = self.t + lifetime
+        self.gain = 1.0
+
+    def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Move grounded (kinematic) object ``index`` of the world to ``pose`` (x, y, z [m], qw, qx, qy, qz), with an
+        optional twist (vx, vy, vz [m/s], wx, wy, wz [rad/s]) used to extrapolate it for up to ``object_lifetime``."""
+        w = self.world
+        if w is None:
+            raise DeviceStateError("this pipeline renders no world")
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(w.grounded):
+            raise ValueError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
+        from origami_haptics.haptics.rendering import Box, Sphere
+
+        if not isinstance(w.grounded[index], (Box, Sphere)):
+            raise ValueError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
+        p = np.asarray(pose, dtype=float).reshape(7)
+        v = np.zeros(6) if velocity is None else np.asarray(velocity, dtype=float).reshape(6)
+        n = float(np.linalg.norm(p[3:]))
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and n > 1e-9):
+            raise ValueError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
+        p[3:] /= n
+        self._objects[index] = (p, v, self.t, isinstance(w.grounded[index], Box))
+        self._place(index, self.t)
+
+    # -- the tick ----------------------------------------------------------------------------------------------
+
+    def read_pose(self) -> np.ndarray:
+        """Tactor pose [m, rad] from the encoders (also sets ``last_angles``)."""
+        self._sense()
+        return self.pose.copy()
+
+    def _sense(self) -> bool:
+        if self._zero_counts is None:
+            raise DeviceStateError("the device is not homed")
+        counts = self.backend.read_counts()
+        r = K.counts_to_pose(self._cm.geometry, self._cm.fourbar, self._zero_angle, self._zero_counts,
+                             self._rad_per_count, counts, self.pose, self._psi, self._q, self._pose_buf)
+        self.last_angles[:] = self._psi
+        if r == 1:
+            self.pose[:] = self._pose_buf
+            return True
+        if r == 0:  # Newton failed: the polynomial FK nearest the last good pose
+            from origami_haptics.mechanism.kinematics import FKTracker
+
+            try:
+                self.pose[:] = FKTracker(self.model, self.pose.copy()).update(self._q.copy())
+                return True
+            except Exception:  # noqa: BLE001 - no assembly there: the supervisor stops
+                return False
+        return False
+
+    def step(self, fingers: object | None = None, t: float | None = None, *, record: bool = True) -> TickRecord | None:
+        """One tick (module docstring) at pipeline time ``t`` [s] (default: the last plus one period).
+
+        ``fingers`` (n_fingers, 7) world-frame poses (NaN rows: not seen), needed when the pipeline renders a world.
+        Returns the :class:`TickRecord` (None with ``record=False``, the allocation-free hot path).
+        """
+        if self._zero_counts is None:
+            raise DeviceStateError("the device is not homed")
+        self.t = t = self.t + self.period if t is None else float(t)
+        self.ticks += 1
+        assembled = self._sense()
+        enabled = self.state == PipelineState.ENABLED
+        try:
+            if self.world is not None:
+                t0 = time.perf_counter()
+                self._render(fingers, t)
+                self.render_seconds += time.perf_counter() - t0
+            else:
+                self._direct(t)
+            cur = self._command(t) if enabled else self._zero
+        except (ValueError, FloatingPointError, ArithmeticError) as exc:
+            self.supervisor.trip(Rule.ERROR, f"error in the tick: {type(exc).__name__}: {exc}")
+            cur = self._zero
+        if enabled:
+            reason = self.supervisor.check(t, self.last_angles, self.pose, self._target, cur,
+                                           getattr(self.backend, "fault", None), assembled,
+                                           ramping=self._enabled_ticks < self.soft_start_ticks)
+            if reason is not None:  # checked BEFORE the write: the candidate never reaches the backend
+                cur = self._zero
+                self.fault = reason
+                self.state = PipelineState.HOMED
+        self.backend.write_currents(cur)
+        self.backend.feed_watchdog()
+        self.backend.tick()
+        return self._record(t) if record else None
+
+    def _load_current(self) -> np.ndarray:
+        """Motor currents [A] that hold the finger's load at the measured pose (skin model, through Jᵀ)."""
+        from origami_haptics.mechanism.statics import motor_currents
+
+        d = self.pose - self.neutral
+        return motor_currents(self.model, self.pose, self._k_pad * d)
+
+    def _require_enabled(self) -> None:
+        if self.state != PipelineState.ENABLED:
+            raise DeviceStateError(f"commands need an enabled device, it is {self.state.value}")
+
+    def _direct(self, t: float) -> None:
+        g = 1.0 if t <= self._cmd_until else max(0.0, 1.0 - (t - self._cmd_until) / self.fade) if self.fade > 0 else 0.0
+        self.gain = g
+        if self._cmd_pose is not None:
+            self._w_des[:] = 0.0
+            return
+        self._w_des[:] = self._cmd_wrench
+
+    def _command(self, t: float) -> np.ndarray:
+        """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start."""
+        lim = self.limits
+        np.minimum(np.maximum(self._w_des, -lim), lim, out=self._w_cmd)
+        self._w_cmd *= self.gain
+        if self.world is None and self._cmd_pose is not None:
+            goal = self.neutral + self.gain * (self._cmd_pose - self.neutral)
+        else:
+            goal = self.commander.pose_for_wrench(self._w_cmd)
+        goal = self.box.clip(goal)
+        step = np.minimum(np.maximum(goal - self._target, -self._dmax), self._dmax)
+        self._target += step
+        inside = bool(np.all(self._target >= self._lo) and np.all(self._target <= self._hi))
+        self._motor_target[:] = (self.commander if inside else self._approach).motor_targets(self._target)
+        if self.feedforward:
+            self._ff[:] = self.commander.feedforward_current(self._target, self._w_cmd)
+        cur = self.pid.update(self._motor_target, self.last_angles, self._ff)
+        if self._enabled_ticks < self.soft_start_ticks:
+            self._enabled_ticks += 1
+            cur *= self._enabled_ticks / self.soft_start_ticks
+        return cur
+
+    def _render(self, fingers: object, t: float) -> None:
+        from origami_haptics.haptics.bodies import quat_to_matrix
+
+        w = self.world
+        f = np.asarray(fingers, dtype=float).reshape(-1, 7)
+        n = f.shape[0]
+        while len(self._finger_map) < n:
+            self._finger_map.append(-1)
+            self._seen_at.append(-math.inf)
+        for i in self._objects:
+            self._place(i, t)
+        for i in range(n):
+            row = f[i]
+            if not np.all(np.isfinite(row)):
+                continue
+            k = self._finger_map[i]
+            if k < 0:
+                try:
+                    w.add_finger(row[:3], radius=self.radius, rate=self.rate)
+                except ValueError:  # it starts inside an object: no proxy yet, no force, until it comes out
+                    continue
+                k = self._finger_map[i] = len(w.fingers) - 1
+                self._goals = np.vstack([self._goals, row[None, :3]])
+                self._Rs.append(np.eye(3))
+            self._goals[k] = row[:3]
+            self._Rs[k] = quat_to_matrix(row[3:] / math.sqrt(float(row[3:] @ row[3:])))
+            self._seen_at[i] = t
+        # heartbeat of finger 0 (the one in the device): hold, then fade
+        age = t - self._seen_at[0] if n else math.inf
+        target = 1.0 if age <= self.hold else 0.0
+        step = 1.0 if self.fade == 0 else self.period / self.fade
+        self.gain = min(target, self.gain + step) if target > self.gain else max(target, self.gain - step)
+        if not w.fingers:
+            self._w_des[:] = 0.0
+            return
+        out = w.tick(self._goals, self._Rs, dt=self.period)
+        k0 = self._finger_map[0] if n else -1
+        if k0 < 0:
+            self._w_des[:] = 0.0
+            return
+        o = out[k0]
+        Rd = self._Rs[k0] @ self._R_fd  # world_R_device
+        fw = Rd.T @ o[0:3]
+        mw = Rd.T @ (o[3] * o[4:7])
+        self._w_des[0:3] = fw
+        self._w_des[3] = mw[2]
+
+    def _place(self, index: int, t: float) -> None:
+        """Write moved object ``index``'s pose at time ``t`` (extrapolated with its twist) into the world."""
+        from origami_haptics.haptics.bodies import quat_to_matrix
+
+        p, v, t0, is_box = self._objects[index]
+        dt = min(max(t - t0, 0.0), self.object_lifetime)
+        row = self.world._P[index]
+        row[0:3] = p[0:3] + v[0:3] * dt
+        if is_box:
+            R = quat_to_matrix(p[3:])
+            wdt = v[3:] * dt
+            a = float(np.linalg.norm(wdt))
+            if a > 0:  # Rodrigues: the rotation by the twist over dt
+                k = wdt / a
+                Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+                R = (np.eye(3) + math.sin(a) * Kx + (1 - math.cos(a)) * Kx @ Kx) @ R
+            row[6:15] = R.ravel()
+
+    def _record(self, t: float) -> TickRecord:
+        w = self.world
+        n = len(self._finger_map)
+        finger = np.full((n, 3), np.nan)
+        proxy = np.full((n, 3), np.nan)
+        contact = np.zeros(n, dtype=np.int64)
+        bodies = np.zeros((0, 7))
+        if w is not None:
+            for i, k in enumerate(self._finger_map):
+                if k >= 0:
+                    o = w.out[k]
+                    finger[i] = self._goals[k]
+                    proxy[i] = o[7:10]
+                    contact[i] = CONTACT_FREE if o[13] == 0 else (CONTACT_SLIP if o[11] != 0 else CONTACT_STICK)
+            bodies = np.array([b.state[0:7] for b in w.bodies]).reshape(-1, 7)
+        d = self.pose - self.neutral
+        d[3] = math.remainder(d[3], 2 * math.pi)
+        return TickRecord(t=t, finger=finger, proxy=proxy, wrench_desired=self._w_des.copy(),
+                          wrench_command=self._w_cmd.copy(), pose_target=self._target.copy(),
+                          pose_measured=self.pose.copy(), wrench_achieved=self._k_pad * d,
+                          currents=np.asarray(self.backend.currents, dtype=float).copy(), contact=contact,
+                          bodies=bodies, fault=self.fault)

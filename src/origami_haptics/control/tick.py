@@ -1,0 +1,104 @@
+"""The types of the haptic pipeline's contract (:mod:`origami_haptics.control.haptic` re-exports them): the backend
+protocol, the lifecycle states, the per-tick record, and the one clip rule."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["Backend", "TickRecord", "PipelineState", "wrench_limits", "CONTACT_FREE", "CONTACT_STICK", "CONTACT_SLIP"]
+
+CONTACT_FREE, CONTACT_STICK, CONTACT_SLIP = 0, 1, 2
+
+
+class Backend(Protocol):
+    """What the pipeline writes to and reads from (``sim.SimulatedBackend``, ``device.s826.S826Backend``).
+
+    ``read_counts`` gives the four encoder counts (int64); ``write_currents`` takes four currents [A] and the backend
+    applies them (quantised by its DAC); ``currents`` are the ones applied. ``feed_watchdog`` kicks the hardware
+    watchdog, ``arm`` arms it (after homing), ``tick`` lets the backend advance one period (the simulation) or checks
+    the hardware's status. ``fault`` is None or a description of a fault the backend detected.
+    """
+
+    name: str
+    identity: str
+    fault: str | None
+
+    def open(self) -> None: ...
+    def arm(self) -> None: ...
+    def enable(self) -> None: ...
+    def close(self) -> None: ...
+    def write_currents(self, currents: np.ndarray) -> None: ...
+    def read_counts(self) -> np.ndarray: ...
+    def feed_watchdog(self) -> None: ...
+    def tick(self) -> None: ...
+    @property
+    def currents(self) -> np.ndarray: ...
+
+
+class PipelineState(str, Enum):
+    """Lifecycle: closed → open → homed (watchdog armed) → enabled; a safety trip or :meth:`stop` → homed."""
+
+    CLOSED = "closed"
+    OPEN = "open"
+    HOMED = "homed"
+    ENABLED = "enabled"
+
+
+@dataclass(frozen=True)
+class TickRecord:
+    """One tick, SI units, all arrays copies (safe to hand to another thread); see the contract in the module doc."""
+
+    t: float
+    finger: np.ndarray
+    proxy: np.ndarray
+    wrench_desired: np.ndarray
+    wrench_command: np.ndarray
+    pose_target: np.ndarray
+    pose_measured: np.ndarray
+    wrench_achieved: np.ndarray
+    currents: np.ndarray
+    contact: np.ndarray
+    bodies: np.ndarray
+    fault: str | None
+
+    def to_dict(self) -> dict:
+        """Plain lists and numbers (for JSON)."""
+        return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()}
+
+
+def wrench_limits(model: "DeviceModel") -> np.ndarray:
+    """The one clip rule: largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose (combined
+    continuous limits, each component alone, the smaller of the two directions), from the model's force capability."""
+    from origami_haptics.mechanism.statics import force_capability
+
+    cap = force_capability(model, np.array(model.limits.neutral_pose)).row("combined")
+    return np.array([min(cap["F+x"], cap["F-x"]), min(cap["F+y"], cap["F-y"]), min(cap["F+z"], cap["F-z"]),
+                     min(cap["Mz+"], cap["Mz-"])])
+
+
+
+def _gains(model: "DeviceModel", rate: float):  # noqa: ANN202
+    from origami_haptics.control.pid import PIDGains
+
+    return PIDGains.from_model(model, rate=rate)
+
+
+def _as_world(world: object):  # noqa: ANN202
+    """A haptics World for a Scene (its objects grounded), the World itself, or None."""
+    if world is None:
+        return None
+    from origami_haptics.haptics.bodies import World
+    from origami_haptics.haptics.rendering import Scene
+
+    if isinstance(world, World):
+        return world
+    if isinstance(world, Scene):
+        return World(world.objects)
+    raise ValueError(f"world must be a haptics Scene or bodies.World (or None), got {type(world).__name__}")

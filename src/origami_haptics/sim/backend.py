@@ -1,0 +1,157 @@
+"""The simulated device as a pipeline backend, and the factory of a pipeline on it in simulated time.
+
+:class:`SimulatedBackend` turns currents into motion of :class:`sim.plant.SimulatedPlant` and gives its encoder
+counts. The currents pass through the same DAC model as the closed-loop runs (:func:`sim.actuators.dac_current`:
+clipped to the amplifier's limit, quantised to the DAC's 16 bits), so the simulated device and the 826 apply the same
+current for the same command. The simulated watchdog counts ticks: after :meth:`SimulatedBackend.arm`, a tick
+without a kick in the last ``watchdog_ticks`` zeroes the outputs (what the 826's safe mode does) and reports a fault.
+"""
+
+from __future__ import annotations
+
+import collections
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from origami_haptics.errors import DeviceStateError
+from origami_haptics.sim.actuators import dac_current
+from origami_haptics.sim.plant import SimulatedPlant
+
+if TYPE_CHECKING:
+    from origami_haptics.control.haptic import HapticPipeline
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["SimulatedBackend", "simulated_pipeline"]
+
+#: Calls kept in :attr:`SimulatedBackend.log` (a ring: the newest ones; it used to grow 228 B per tick).
+LOG_CAPACITY = 4096
+
+
+class SimulatedBackend:
+    """The simulated device as a backend: currents go to the plant, counts come from its encoders.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    start_pose : array_like, optional
+        Where the device is at power-up [m, rad] (default: the home pose).
+    fingerpad_rest : array_like, optional
+        Pose at which the finger's pad is unloaded [m, rad]; the finger goes in at :meth:`enable` (homing is done
+        with an empty device) and stays until :meth:`close`.
+    watchdog_ticks : int
+        Ticks without a kick after which the armed watchdog zeroes the outputs.
+    power_up_counts : array_like of int, optional
+        What the counters read at power-up (default 0).
+    substeps : int
+        Plant integration steps per tick.
+    """
+
+    name = "sim"
+
+    def __init__(self, model: "DeviceModel", *, start_pose: object | None = None, fingerpad_rest: object | None = None,
+                 watchdog_ticks: int = 20, power_up_counts: object | None = None, substeps: int = 4) -> None:
+        self.model = model
+        self._start = start_pose
+        self._pad = fingerpad_rest
+        self._substeps = substeps
+        self.watchdog_ticks = watchdog_ticks
+        self.plant: SimulatedPlant | None = None
+        self._cur = np.zeros(4)
+        self._offset = np.zeros(4, dtype=np.int64) if power_up_counts is None else np.asarray(power_up_counts, dtype=np.int64)
+        if self._offset.shape != (4,):
+            raise ValueError(f"power_up_counts must be four integers, got {power_up_counts!r}")
+        self._since_feed = 0
+        self.armed = False
+        self.watchdog_trips = 0
+        self.fault: str | None = None
+        self.identity = f"simulated device ({model.name})"
+        self.log: collections.deque = collections.deque(maxlen=LOG_CAPACITY)  # recent calls, for tests
+        amp, daq = model.amplifier, model.daq
+        self._dac = (amp.current_limit, amp.transconductance, daq.dac_range, daq.dac_bits)
+        self.count_fault = None  # tests: a callable(counts) -> counts that injects encoder faults
+
+    def open(self) -> None:
+        self.plant = SimulatedPlant(self.model, self._start, fingerpad_rest=self._pad, substeps=self._substeps)
+        if self._pad is not None:
+            self.plant.set_fingerpad(False)  # no finger in the device while it is homed
+        self._cur[:] = 0.0
+        self.fault = None
+        self.armed = False
+        self.log.append(("open", ()))
+
+    def arm(self) -> None:
+        """Arm the watchdog (after homing)."""
+        self.armed = True
+        self._since_feed = 0
+        self.log.append(("arm", ()))
+
+    def enable(self) -> None:
+        if self.plant is None:
+            raise DeviceStateError("backend is not open")
+        if self._pad is not None:
+            self.plant.set_fingerpad(True)
+        self._since_feed = 0
+        self.log.append(("enable", ()))
+
+    def close(self) -> None:
+        self._cur[:] = 0.0
+        self.log.append(("close", ()))
+        self.plant = None
+        self.armed = False
+
+    def write_currents(self, currents: np.ndarray) -> None:
+        if len(currents) != 4:
+            raise ValueError(f"four currents expected, got {len(currents)}")
+        lim, tc, rng, bits = self._dac
+        for i in range(4):
+            self._cur[i] = dac_current(float(currents[i]), lim, tc, rng, bits)
+        self.log.append(("write_currents", (self._cur[0], self._cur[1], self._cur[2], self._cur[3])))
+
+    def read_counts(self) -> np.ndarray:
+        if self.plant is None:
+            raise DeviceStateError("backend is not open")
+        c = self.plant.encoder_counts() + self._offset
+        return c if self.count_fault is None else self.count_fault(c)
+
+    def feed_watchdog(self) -> None:
+        self._since_feed = 0
+
+    def tick(self) -> None:
+        if self.plant is None:
+            raise DeviceStateError("backend is not open")
+        self._since_feed += 1
+        if self.armed and self._since_feed > self.watchdog_ticks and np.any(self._cur != 0):
+            self._cur[:] = 0.0  # what the 826's watchdog does to the DACs
+            self.watchdog_trips += 1
+            self.fault = "the simulated watchdog tripped (outputs zeroed)"
+        if not self.plant.step(self._cur):
+            self.fault = "the simulated mechanism left the set where it can be assembled"
+
+    @property
+    def currents(self) -> np.ndarray:
+        return self._cur.copy()
+
+
+def simulated_pipeline(model: "DeviceModel", world: object = None, *, start_pose: object | None = None,
+                       fingerpad: bool = True, substeps: int = 4, **kw: object) -> "HapticPipeline":
+    """A :class:`control.haptic.HapticPipeline` on a :class:`SimulatedBackend`, homed and enabled at ``start_pose``
+    (default the neutral pose) with the finger's pad resting there (``fingerpad``), in simulated time: each
+    :meth:`~control.haptic.HapticPipeline.step` advances the plant by one period, no wall clock involved.
+
+    Keywords go to the pipeline (frames, box, safety, feedforward, soft_start, hold, fade, max_speed, ...).
+    """
+    from origami_haptics.control.haptic import HapticPipeline
+
+    p0 = np.array(model.limits.neutral_pose if start_pose is None else start_pose, dtype=float)
+    if p0.shape != (4,) or not np.all(np.isfinite(p0)):
+        raise ValueError(f"start_pose must be four finite numbers [m, rad], got {start_pose!r}")
+    be = SimulatedBackend(model, start_pose=p0, fingerpad_rest=p0 if fingerpad else None, substeps=substeps)
+    pipe = HapticPipeline(model, world, be, **kw)
+    pipe.open()
+    pipe.home(p0, settle=1.0 / pipe.rate)
+    pipe.enable()
+    return pipe
+
+

@@ -1,0 +1,66 @@
+"""The one haptic pipeline: the demos and `ohd run --backend sim` are the same object and give the same currents."""
+
+import json
+
+import numpy as np
+import pytest
+
+
+def test_demo_and_ohd_run_give_bit_identical_currents(model, tmp_path, capsys):
+    """Same finger input, same scene, same start → the very same currents, tick by tick (float64 in the log)."""
+    import pyarrow.parquet as pq
+
+    from origami_haptics.cli.main import main
+    from origami_haptics.experiments.demos import run_surface_demo, surface_script
+
+    rate = model.controller.rate
+    t, pos, rot, *_ = surface_script(rate)
+    n = int(1.5 * rate)  # touch and the start of the shear
+    res = run_surface_demo(model, trajectory=(t[:n], pos[:n], rot[:n]))
+    f = res.finger_poses[:, 0, :]
+    track = tmp_path / "finger.csv"
+    track.write_text("t,x,y,z,qw,qx,qy,qz\n" + "\n".join(",".join(repr(float(v)) for v in (tk, *row))
+                                                         for tk, row in zip(res.t, f)) + "\n")
+    scene = tmp_path / "block.toml"
+    scene.write_text('[[objects]]\ntype = "box"\ncentre = [0.0, 0.0, -0.02]\nhalf_extents = [0.06, 0.06, 0.02]\n'
+                     'stiffness = 500.0\nstatic_friction = 2.0\ndynamic_friction = 1.8\nname = "block"\n')
+    out = tmp_path / "run"
+    code = main(["run", "--backend", "sim", "--clock", "sim", "--sim-start", "neutral", "--scene", str(scene),
+                 "--tracker", str(track), "--duration", str(n / rate), "--out", str(out), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0, data
+    log = pq.read_table(out / "log").to_pandas().sort_values("t_s")
+    cur = log[["i1_A", "i2_A", "i3_A", "i4_A"]].to_numpy()
+    assert cur.shape == res.currents.shape == (n, 4)
+    assert np.max(np.abs(res.currents)) > 0.01  # something was rendered and driven
+    assert np.array_equal(cur, res.currents)  # bit for bit
+    assert np.array_equal(log["t_s"].to_numpy(), res.t)
+
+
+def test_pipeline_contract_names_and_record(model):
+    from origami_haptics.control.haptic import TickRecord
+    from origami_haptics.haptics.rendering import Box, Material, Scene
+    from origami_haptics.sim import simulated_pipeline
+
+    scene = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=Material(stiffness=500.0)),))
+    pipe = simulated_pipeline(model, scene)
+    inside = np.array([[0.0, 0.0, 0.006, 1.0, 0.0, 0.0, 0.0]])  # 2 mm into the block (radius 8 mm)
+    r = pipe.step(inside)  # a finger that appears inside an object gets no force until it has come out
+    assert np.all(r.wrench_desired == 0) and r.fault is None
+    for z in np.linspace(0.010, 0.006, 200):  # from above, down into the block
+        r = pipe.step(np.array([[0.0, 0.0, z, 1.0, 0.0, 0.0, 0.0]]))
+    for _ in range(200):
+        r = pipe.step(inside)
+    assert isinstance(r, TickRecord) and r.fault is None
+    assert r.wrench_desired[2] == pytest.approx(500.0 * 0.002, rel=1e-6)  # k × depth, on the finger, +z
+    assert r.contact[0] == 1 and r.bodies.shape == (0, 7) and r.finger.shape == (1, 3)
+    assert np.all(np.abs(r.wrench_command) <= pipe.limits)
+    r.currents[:] = 99.0  # a copy: the pipeline's state is not touched
+    assert np.all(np.abs(pipe.backend.currents) <= model.amplifier.current_limit)
+    # the finger disappears: the heartbeat holds, then fades the force to zero
+    lost = np.full((1, 7), np.nan)
+    for _ in range(int((pipe.hold + pipe.fade) * pipe.rate) + 2):
+        r = pipe.step(lost)
+    assert np.all(r.wrench_command == 0) and r.fault is None
+    pipe.stop()
+    assert np.all(pipe.backend.currents == 0)
