@@ -114,14 +114,17 @@ def test_826_call_sequence_open_arm_zero_run_zero_close(model, standin_paths, fa
     calls = fake826.calls()
     i_open = _first(calls, lambda c: c[0] == "S826_SystemOpen")
     i_safe = _first(calls, lambda c: c[0] == "S826_DacDataWrite" and c[-1] == "1")
+    i_zero = _zeroes_all(calls, i_safe)
+    i_home = _first(calls, lambda c: c[0] == "S826_CounterRead")
     i_arm = _first(calls, lambda c: c[0] == "S826_WatchdogEnableWrite" and c[2] == "1")
-    i_zero = _zeroes_all(calls, i_arm)
-    i_run = _first(calls, lambda c: c[0] == "S826_CounterRead")
+    i_status = _first(calls, lambda c: c[0] == "S826_SafeControlRead", i_arm)  # enable reads the watchdog status
     i_last_run = max(i for i, c in enumerate(calls) if c.startswith("S826_CounterRead"))
     i_zero2 = _zeroes_all(calls, i_last_run)
     i_disarm = _first(calls, lambda c: c[0] == "S826_WatchdogEnableWrite" and c[2] == "0")
-    # open, arm the watchdog (its safe-mode values first), zero the DACs, run, zero the DACs, close
-    assert i_open < i_safe < i_arm < i_zero < i_run < i_last_run < i_zero2 < i_disarm < len(calls) - 1
+    # open, safe-mode values 0 A, zero the DACs, home, arm the watchdog, check it, run, zero the DACs, disarm, close
+    assert i_open < i_safe < i_zero < i_home < i_arm < i_status < i_last_run < i_zero2 < i_disarm < len(calls) - 1
+    # kicked from arming on: no stretch of more than one tick's calls without a kick
+    assert all(c.startswith("S826_WatchdogKick") for c in calls[i_arm + 2:i_arm + 3])
     assert calls[0] == "S826_SystemOpen" and not any(c.startswith("S826_DacDataWrite") for c in calls[:i_safe])
     # watchdog: safe mode on timer 0 (S826_WD_SEN), 20 ms at 50 MHz; the safe-mode DAC values are 0 A
     assert "S826_WatchdogConfigWrite 0 16 1000000 1 1 0 0" in calls
@@ -256,10 +259,50 @@ def test_826_open_failures(model, standin_paths, fake826):
     with pytest.raises(DaqError, match="S826_ERR_DUPADDR"):
         _backend(model, standin_paths).open()
     fake826.reset()
-    fake826.fail("S826_WatchdogConfigWrite", -3)
+    fake826.fail("S826_WatchdogConfigWrite", -3)  # arming (after homing) fails: the error, at 0 A
+    be = _backend(model, standin_paths)
+    be.open()
     with pytest.raises(DaqError, match="S826_WatchdogConfigWrite.*S826_ERR_NOTREADY"):
-        _backend(model, standin_paths).open()
+        be.arm()
+    assert all(fake826.dac(ch) == ZERO for ch in range(4))
+    be.close()
     assert fake826.calls()[-1] == "S826_SystemClose"  # the board is released
+
+
+def test_826_close_never_disarms_when_zeroing_failed(model, standin_paths, fake826):
+    """Rule 1: a DAC that could not be zeroed at close leaves the watchdog armed and the board in safe mode (0 A)."""
+    be = _backend(model, standin_paths)
+    with Device(model, be, soft_start=0.0, safety=STILL) as dev:
+        dev.home()
+        dev.enable()
+        for _ in range(5):
+            dev.command_wrench([0, 0, 1.0, 0])
+            dev.step()
+        assert any(fake826.output(ch) != ZERO for ch in range(4))
+        fake826.fail("S826_DacDataWrite", -5, sticky=True)
+        with pytest.raises(DaqError):
+            dev.close()
+    fake826.fail("S826_DacDataWrite", 0)
+    calls = fake826.calls()
+    assert not any(c.startswith("S826_WatchdogEnableWrite 0 0") for c in calls)  # never disarmed
+    config, timer = ctypes.c_uint(), ctypes.c_uint()
+    assert fake826.fn("watchdog")(ctypes.byref(config), ctypes.byref(timer)) == 1  # still armed
+    assert all(fake826.output(ch) == ZERO for ch in range(4))  # safe mode forced: the outputs are at 0 A
+
+
+def test_826_enable_reads_the_watchdog_status(model, standin_paths, fake826):
+    """Rule 2: armed after homing; a watchdog that tripped before enable (a stalled prompt) refuses enable."""
+    from origami_haptics.errors import WatchdogError
+
+    be = _backend(model, standin_paths)
+    dev = Device(model, be, safety=STILL).open()
+    dev.home()
+    assert be.armed and any(c.startswith("S826_WatchdogEnableWrite 0 1") for c in fake826.calls())
+    fake826.fn("trip")()
+    with pytest.raises(WatchdogError, match="tripped between homing and enable"):
+        dev.enable()
+    assert all(fake826.output(ch) == ZERO for ch in range(4))
+    dev.close()
 
 
 def test_826_bad_settings(model):

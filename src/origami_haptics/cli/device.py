@@ -269,10 +269,16 @@ def _cmd_stop(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from origami_haptics.device.runlog import LogError, read_log
 
-    try:
-        table = read_log(args.log)
-    except LogError as exc:
-        raise OrigamiHapticsError(str(exc)) from None
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            table = read_log(args.log, skip_damaged=args.skip_damaged)
+        except LogError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
+    for w in caught:
+        print(f"warning: {w.message}", file=__import__("sys").stderr)
     from origami_haptics.device.plots import plot_run_log
 
     cols = {c: table.column(c).to_numpy() for c in table.column_names}
@@ -283,7 +289,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     png = Path(args.output) if args.output else Path(args.log).with_suffix(".png")
     fig.savefig(png, dpi=110)
     print(f"{table.num_rows} records over {t[-1] - t[0]:.2f} s; wrote {png}")
-    return 0
+    return 1 if caught else 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -344,4 +350,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     pl = sub.add_parser("replay", help="plot a run log (pose and currents against time)")
     pl.add_argument("log", help="log folder written by ohd run")
     pl.add_argument("--output", metavar="PNG", help="figure file (default: LOG.png)")
+    pl.add_argument("--skip-damaged", action="store_true",
+                    help="leave out damaged parts (named in a warning; the exit code is then 1)")
     pl.set_defaults(func=_cmd_replay)

@@ -241,8 +241,10 @@ class HapticPipeline:
             if self.state != PipelineState.CLOSED:
                 self.backend.write_currents(self._zero)
         finally:
-            self.backend.close()
-            self.state = PipelineState.CLOSED
+            try:
+                self.backend.close()
+            finally:
+                self.state = PipelineState.CLOSED
 
     def __enter__(self) -> "HapticPipeline":
         return self.open()

@@ -3,7 +3,8 @@
 The loop writes each record into a bounded ring of rows (never blocks, takes no lock; when the writer falls
 behind, records are counted as dropped rather than stalling the loop). A writer thread copies out what is new every
 ``flush_interval`` seconds and writes one complete Parquet file ``part-NNNNNN.parquet`` into the log folder (written under a temporary
-name, then renamed, so a file is either whole or absent). A run killed at any moment therefore leaves every part
+name, then renamed, so a file is either whole or absent). The temporary carries a leading dot, which pyarrow's dataset reader skips, so
+``pandas.read_parquet(folder)`` never trips over a torn one. A run killed at any moment therefore leaves every part
 written so far readable — at most ``flush_interval`` seconds (0.2 s by default) plus what was in the queue are lost.
 Open a log with ``pandas.read_parquet(folder)`` or :func:`read_log`.
 """
@@ -102,7 +103,7 @@ class RunLogger:
         table = pa.table({c: a[:, k] for k, c in enumerate(self.columns)})
         self._part += 1
         final = self.folder / f"part-{self._part:06d}.parquet"
-        tmp = final.with_suffix(".tmp")
+        tmp = self.folder / f".part-{self._part:06d}.parquet.tmp"  # a leading dot: pyarrow's dataset reader skips it
         pq.write_table(table, tmp)
         os.replace(tmp, final)  # atomic: a part is whole or absent
         self.written += a.shape[0]
@@ -132,12 +133,40 @@ class RunLogger:
         self.close()
 
 
-def read_log(folder: str | Path):  # noqa: ANN201 - pyarrow.Table
-    """All complete parts of a log, in order, as one pyarrow Table (``.to_pandas()`` for a DataFrame)."""
+def read_log(folder: str | Path, *, skip_damaged: bool = False):  # noqa: ANN201 - pyarrow.Table
+    """All complete parts of a log, in order, as one pyarrow Table (``.to_pandas()`` for a DataFrame).
+
+    Each part must be readable Parquet with the same columns as the first and, if it has a ``t_s`` column, time
+    stamps that increase strictly within it and from the part before. A part that is not is an error naming it, or,
+    with ``skip_damaged``, left out with a :class:`UserWarning` naming it (``read_log.skipped`` lists them)."""
+    import warnings
+
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     parts = sorted(Path(folder).glob("part-*.parquet"))
     if not parts:
         raise LogError(f"no log parts in {folder}")
-    return pa.concat_tables([pq.read_table(p) for p in parts])
+    tables, last, cols = [], -np.inf, None
+    for p in parts:
+        try:
+            tb = pq.read_table(p)
+            if cols is None:
+                cols = tb.column_names
+            if tb.column_names != cols:
+                raise ValueError(f"columns {tb.column_names} differ from the first part's {cols}")
+            if "t_s" in cols and tb.num_rows:
+                t = tb.column("t_s").to_numpy()
+                if not (t[0] > last and np.all(np.diff(t) > 0)):
+                    raise ValueError("time does not increase (within it or from the part before)")
+                last = float(t[-1])
+        except (OSError, ValueError, pa.ArrowException) as exc:
+            msg = f"damaged log part {p}: {exc}"
+            if not skip_damaged:
+                raise LogError(msg + " (pass skip_damaged / ohd replay --skip-damaged to leave it out)") from None
+            warnings.warn(msg + "; skipped", UserWarning, stacklevel=2)
+            continue
+        tables.append(tb)
+    if not tables:
+        raise LogError(f"no readable log parts in {folder}")
+    return pa.concat_tables(tables)

@@ -7,10 +7,11 @@ legs 1-4 through the ±5 V range at 16 bits into a voltage-controlled current so
 Safety, in the order :meth:`S826Backend.open` does it (the tests check this order against a stand-in library):
 
 1. ``S826_SystemOpen``; the board must be among those it reports.
-2. Arm the board's watchdog: the safe-mode DAC values are set to 0 A, then timer 0 is set to ``watchdog_timeout``
-   with "activate safe mode upon timer 0 timeout" (``S826_WD_SEN``). If the program stops kicking it — it hangs,
-   crashes or is killed — the board itself switches every DAC to 0 A within the timeout. The safe-mode registers
-   are write-protected again afterwards.
+2. The safe-mode DAC values are set to 0 A. The watchdog is armed by :meth:`S826Backend.arm` after homing (timer 0
+   = ``watchdog_timeout`` with "activate safe mode upon timer 0 timeout", ``S826_WD_SEN``) and kicked from then on
+   (the CLI kicks it while the operator reads a prompt); :meth:`enable` reads its status and refuses if it tripped.
+   If the program stops kicking it — it hangs, crashes or is killed — the board itself switches every DAC to 0 A
+   within the timeout.
 3. The run-mode DACs are set to 0 A, then safe mode is left.
 4. The counters are put in quadrature ×4 mode with a preload of 0 applied at start, and started.
 
@@ -18,7 +19,8 @@ Every tick: ``write_currents`` (four ``S826_DacDataWrite``), ``read_counts`` (fo
 ``check_quadrature``, a non-blocking ``S826_CounterSnapshotRead`` each, whose ``S826_SSRMASK_QUADERR`` reason bit
 reports a quadrature error: no other snapshot source is enabled), ``feed_watchdog`` (``S826_WatchdogKick``) and
 ``tick`` (``S826_SafeControlRead``: a watchdog that tripped anyway is reported as a fault).
-:meth:`close` writes 0 A to every DAC, disarms the watchdog and calls ``S826_SystemClose``. Any call that returns
+:meth:`close` writes 0 A to every DAC and disarms the watchdog only if every one of those writes succeeded;
+otherwise it forces safe mode and leaves the watchdog armed as the backstop, then calls ``S826_SystemClose``. Any call that returns
 an error code raises :class:`DaqError` (function, arguments, code and its meaning) after trying to write 0 A.
 
 The driver was written against Sensoray's published ``826api.h``; it has not been run on a real board here.
@@ -182,6 +184,7 @@ class S826Backend:
         self.saturations = 0
         self.identity = "s826 (not open)"
         self._zeroing = False
+        self.armed = False
 
     # -- helpers -----------------------------------------------------------------------------------------------
 
@@ -234,7 +237,7 @@ class S826Backend:
             self._call("S826_VersionRead", self.board, *[ctypes.byref(x) for x in v])
             self.identity = (f"s826 board {self.board} (API {v[0].value:#x}, driver {v[1].value:#x}, "
                              f"board rev {v[2].value:#x}, FPGA {v[3].value:#x})")
-            self._arm_watchdog()
+            self._set_safe_values()
             for ch in self.dac:  # run-mode DACs to 0 A, then leave safe mode
                 self._call("S826_DacRangeWrite", self.board, ch, self._span, 0)
                 self._call("S826_DacDataWrite", self.board, ch, self._zero_code(ch), 0)
@@ -257,15 +260,25 @@ class S826Backend:
         self._f_kick, self._f_safe = lib.S826_WatchdogKick, lib.S826_SafeControlRead
         self._ref_val, self._ref_ts, self._ref_why = ctypes.byref(self._val), ctypes.byref(self._ts), ctypes.byref(self._why)
 
-    def _arm_watchdog(self) -> None:
-        timers = (_U * 5)(int(round(self.watchdog_timeout * _WD_CLOCK)), 1, 1, 0, 0)
+    def _set_safe_values(self) -> None:
         self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWE)
         for ch in self.dac:  # what the DACs output once the watchdog fires: 0 A
             self._call("S826_DacRangeWrite", self.board, ch, self._span, 1)
             self._call("S826_DacDataWrite", self.board, ch, self._zero_code(ch), 1)
+        self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWD)
+
+    def arm(self) -> None:
+        """Arm the board's watchdog (after homing; kicked every tick from then on): timer 0 = ``watchdog_timeout``,
+        safe mode (every DAC at 0 A) when it runs out."""
+        timers = (_U * 5)(int(round(self.watchdog_timeout * _WD_CLOCK)), 1, 1, 0, 0)
+        self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWE)
         self._call("S826_WatchdogConfigWrite", self.board, _WD_SEN, timers)
         self._call("S826_WatchdogEnableWrite", self.board, 1)
         self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWD)
+        self._call("S826_WatchdogKick", self.board, _KICK)
+        self.armed = True
+
+    _arm_watchdog = arm
 
     def _leave_safe_mode(self) -> None:
         # inside a write-enable window, in case the board protects the SAF bit like the other safe-mode registers
@@ -274,8 +287,15 @@ class S826Backend:
         self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWD)
 
     def enable(self) -> None:
-        """Leave safe mode (if the watchdog tripped while the device sat idle) and kick the watchdog."""
-        self._leave_safe_mode()
+        """Read the watchdog's status (it must not have tripped since it was armed: the program stalled at a prompt
+        or while homing) and kick it. Raises :class:`WatchdogError` if it tripped (the outputs are at 0 A)."""
+        from origami_haptics.errors import WatchdogError
+
+        self._call("S826_SafeControlRead", self.board, self._ref_val)
+        if self._val.value & _CONFIG_SAF:
+            self.fault = "the 826 watchdog tripped before enable"
+            raise WatchdogError("the 826 watchdog tripped between homing and enable (the program was not kicking "
+                                "it): the outputs are in safe mode at 0 A; restart the run")
         self._call("S826_WatchdogKick", self.board, _KICK)
         self.fault = None
 
@@ -283,16 +303,22 @@ class S826Backend:
         if self._lib is None:
             return
         first: BaseException | None = None
+        zeroed = True
         for ch in self.dac:
-            try:
-                self._call("S826_DacDataWrite", self.board, ch, self._zero_code(ch), 0)
-            except DaqError as exc:
-                first = first or exc
+            rc = self._lib.S826_DacDataWrite(self.board, ch, self._zero_code(ch), 0)
+            if rc < 0:
+                zeroed = False
+                first = first or DaqError("S826_DacDataWrite", (self.board, ch, self._zero_code(ch), 0), rc)
         self._cur[:] = 0.0
-        try:  # disarm, so the next open starts from a known state
-            self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWE)
-            self._call("S826_WatchdogEnableWrite", self.board, 0)
-            self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWD)
+        try:
+            if zeroed:  # disarm only when every channel is known to be at 0 A
+                self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWE)
+                self._call("S826_WatchdogEnableWrite", self.board, 0)
+                self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWD)
+            else:  # otherwise force safe mode (0 A) and leave the watchdog armed as the backstop
+                self._lib.S826_SafeWrenWrite(self.board, _SAFEN_SWE)
+                self._lib.S826_SafeControlWrite(self.board, _CONFIG_SAF, 2)  # S826_BITSET
+                self._lib.S826_SafeWrenWrite(self.board, _SAFEN_SWD)
         except DaqError as exc:
             first = first or exc
         finally:
