@@ -236,7 +236,8 @@ class RealTimeLoop:
                 t = k * T if sim else t0 - start
                 try:
                     fingers = self.source(pipe, t)
-                    pipe.step(fingers, t, record=False)
+                    # the step's time is read after the source: a source that blocked shows as a gap right here
+                    pipe.step(fingers, t if sim else time.perf_counter() - start, record=False)
                 except Exception as exc:  # noqa: BLE001 - any failure in the tick ends in the safe state
                     pipe.stop(f"error in the tick: {type(exc).__name__}: {exc}")
                 t1 = time.perf_counter()
