@@ -129,16 +129,22 @@ def test_a_killed_run_leaves_a_readable_log(tmp_path):
     folder = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(folder)], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "started"
-    time.sleep(1.0)
+    for _ in range(600):  # until a few parts are written (a loaded machine is slow; no timing is asserted)
+        if len(list(folder.glob("part-*.parquet"))) >= 4:
+            break
+        time.sleep(0.05)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     table = read_log(folder)  # every complete part reads; no half-written file is picked up
     t = table.column("t_s").to_numpy()
     assert table.num_rows > 100 and np.all(np.diff(t) > 0)
     assert np.allclose(table.column("value").to_numpy(), 2 * t)
-    # a torn temporary file (killed mid-write) is never picked up by the reader
-    (folder / "part-999999.tmp").write_bytes(b"PAR1 torn")
+    # a torn temporary file (killed mid-write) is never picked up by the reader, nor by pandas
+    (folder / ".part-999999.parquet.tmp").write_bytes(b"PAR1 torn")
     assert read_log(folder).num_rows == table.num_rows
+    import pandas as pd
+
+    assert len(pd.read_parquet(folder)) == table.num_rows
 
 
 def test_unwritable_log_folder(tmp_path):
