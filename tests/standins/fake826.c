@@ -3,15 +3,105 @@
  * safe-mode write protection, the watchdog's safe mode and quadrature-error snapshots. */
 #include "standin.h"
 
+#include <fcntl.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <sys/mman.h>
+#include <time.h>
+#include <unistd.h>
+
 #define NB 16
-static int boards_present = 1; /* bit mask returned by S826_SystemOpen */
-static int is_open = 0;
-static unsigned dac_run[8], dac_safe[8], range_run[8], range_safe[8];
-static int counts[6];
-static unsigned mode[6], running[6];
-static int quaderr[6];
-static unsigned wren = 0, wd_enabled = 0, wd_config = 0, wd_timer0 = 0, saf = 0;
-static unsigned kicks = 0;
+/* The board's state lives in shared memory, as a real board's registers live outside the process: anonymous
+ * (shared with the watchdog timer process) or, with $OHD_FAKE826_STATE, a file that another process (the test) maps
+ * too, so the outputs can be read after the program that drove them was killed. */
+struct board {
+    int boards_present, is_open;
+    unsigned dac_run[8], dac_safe[8], range_run[8], range_safe[8];
+    int counts[6];
+    unsigned mode[6], running[6];
+    int quaderr[6];
+    unsigned wren, wd_enabled, wd_config, wd_timer0, saf, kicks;
+    long long last_kick_ns, trip_ns, deadline_ns;
+    int timer_pid, timer_on;
+};
+static struct board local_board = {.boards_present = 1};
+static struct board *st = &local_board;
+#define boards_present (st->boards_present)
+#define is_open (st->is_open)
+#define dac_run (st->dac_run)
+#define dac_safe (st->dac_safe)
+#define range_run (st->range_run)
+#define range_safe (st->range_safe)
+#define counts (st->counts)
+#define mode (st->mode)
+#define running (st->running)
+#define quaderr (st->quaderr)
+#define wren (st->wren)
+#define wd_enabled (st->wd_enabled)
+#define wd_config (st->wd_config)
+#define wd_timer0 (st->wd_timer0)
+#define saf (st->saf)
+#define kicks (st->kicks)
+
+static long long now_ns(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+/* map the state: the file $OHD_FAKE826_STATE (or `path`) if given, else anonymous shared memory */
+static void map_state(const char *path) {
+    void *m;
+    if (path && *path) {
+        int fd = open(path, O_RDWR | O_CREAT, 0600);
+        if (fd < 0) return;
+        off_t size = lseek(fd, 0, SEEK_END);
+        int fresh = size < (off_t)sizeof(struct board);
+        if (fresh && ftruncate(fd, sizeof(struct board)) != 0) { close(fd); return; }
+        m = mmap(NULL, sizeof(struct board), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+        close(fd);
+        if (m == MAP_FAILED) return;
+        if (fresh) memcpy(m, &local_board, sizeof local_board);
+    } else {
+        m = mmap(NULL, sizeof(struct board), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+        if (m == MAP_FAILED) return;
+        memcpy(m, &local_board, sizeof(struct board));
+    }
+    st = (struct board *)m;
+}
+__attribute__((constructor)) static void init_state(void) {
+    map_state(getenv("OHD_FAKE826_STATE"));
+    const char *t = getenv("OHD_FAKE826_TIMER");
+    if (t && *t == '1') st->timer_on = 1;
+}
+
+/* The watchdog's timer 0, as a process of its own (the board's counter keeps running whatever the program does):
+ * it polls every 100 µs and, once the armed watchdog has not been kicked for timer0 × 20 ns, switches the board
+ * to safe mode (every DAC to its safe-mode value). It ends when the watchdog is disarmed, or a while after the
+ * program that armed it is gone and it has fired. Only async-signal-safe calls after fork(). */
+static void start_timer(void) {
+    if (!st->timer_on) return;
+    if (st->timer_pid > 0 && kill(st->timer_pid, 0) == 0) return;
+    pid_t parent = getpid();
+    pid_t pid = fork();
+    if (pid != 0) { if (pid > 0) st->timer_pid = pid; return; }
+    struct timespec tick = {0, 100000};
+    long long born = now_ns(), gone_since = 0;
+    for (;;) {
+        nanosleep(&tick, NULL);
+        long long t = now_ns();
+        if (!wd_enabled) _exit(0);
+        long long timeout = (long long)wd_timer0 * 20LL;
+        if (!saf && t - st->last_kick_ns > timeout) {
+            st->deadline_ns = st->last_kick_ns + timeout;
+            st->trip_ns = t;
+            saf = 1;
+        }
+        if (getppid() != parent) { if (!gone_since) gone_since = t; }
+        if (gone_since && saf && t - gone_since > 2000000000LL) _exit(0);
+        if (t - born > 600000000000LL) _exit(0);
+    }
+}
 
 STANDIN_CONTROL(fake826)
 void fake826_reset(int boards) {
@@ -19,8 +109,17 @@ void fake826_reset(int boards) {
     memset(dac_run, 0, sizeof dac_run); memset(dac_safe, 0, sizeof dac_safe);
     memset(counts, 0, sizeof counts); memset(mode, 0, sizeof mode); memset(running, 0, sizeof running);
     memset(quaderr, 0, sizeof quaderr);
+    st->last_kick_ns = st->trip_ns = st->deadline_ns = 0;
     fail_countdown = -1; log_len = 0; log_buf[0] = 0;
 }
+/* the test process: map the same state file as the program under test */
+void fake826_attach(const char *path) { map_state(path); }
+void fake826_timer(int on) { st->timer_on = on; }
+/* (time the timer fired, time it should have: last kick + timeout, last kick) [ns, CLOCK_MONOTONIC] */
+void fake826_trip_times(long long *fired, long long *due, long long *last_kick) {
+    *fired = st->trip_ns; *due = st->deadline_ns; *last_kick = st->last_kick_ns;
+}
+unsigned fake826_safe_mode(void) { return saf; }
 void fake826_set_counts(unsigned chan, int value) { if (chan < 6) counts[chan] = value; }
 void fake826_quaderr(unsigned chan) { if (chan < 6) quaderr[chan] = 1; }
 void fake826_trip(void) { if (wd_enabled) saf = 1; }
@@ -139,6 +238,7 @@ int S826_WatchdogEnableWrite(unsigned board, unsigned enable) {
     CHECK("S826_WatchdogEnableWrite", board);
     if (!wren) return -2;
     wd_enabled = enable ? 1 : 0;
+    if (wd_enabled) { st->last_kick_ns = now_ns(); start_timer(); }
     return 0;
 }
 int S826_WatchdogKick(unsigned board, unsigned data) {
@@ -146,5 +246,6 @@ int S826_WatchdogKick(unsigned board, unsigned data) {
     CHECK("S826_WatchdogKick", board);
     if (data != 0x5A55AA5Au) return -2;
     kicks++;
+    st->last_kick_ns = now_ns();
     return 0;
 }

@@ -162,11 +162,28 @@ class HapticPipeline:
     # -- lifecycle ---------------------------------------------------------------------------------------------
 
     def open(self) -> "HapticPipeline":
-        """Open the backend with zero current."""
+        """Open the backend with zero current, then run every kernel of the tick once (the first call compiles or
+        loads it, which takes far longer than the watchdog's timeout; it must happen before the watchdog is armed)."""
         self.backend.open()
         self.backend.write_currents(self._zero)
         self.state = PipelineState.OPEN
+        self._warm_up()
         return self
+
+    def _warm_up(self) -> None:
+        from origami_haptics.mechanism.fourbar import motor_angles
+        from origami_haptics.mechanism.kinematics import ik
+
+        n = self.neutral
+        psi = motor_angles(self.model, ik(self.model, n))
+        for c in (self.commander, self._approach):
+            c.motor_targets(n)
+            c.projected = 0
+        self.commander.feedforward_current(n, self._zero)
+        PID(self.model, self.pid.gains).update(psi, psi)
+        K.counts_to_pose(self._cm.geometry, self._cm.fourbar, psi, np.zeros(4), self._rad_per_count,
+                         np.zeros(4, dtype=np.int64), n.copy(), np.empty(4), np.empty(4), np.empty(4))
+        self._load_current_at(n)
 
     def home(self, pose: object | None = None, *, leg_offsets: object | None = None, settle: float = 0.1,
              tolerance: int = 2) -> None:
@@ -366,10 +383,12 @@ class HapticPipeline:
 
     def _load_current(self) -> np.ndarray:
         """Motor currents [A] that hold the finger's load at the measured pose (skin model, through Jᵀ)."""
+        return self._load_current_at(self.pose)
+
+    def _load_current_at(self, pose: np.ndarray) -> np.ndarray:
         from origami_haptics.mechanism.statics import motor_currents
 
-        d = self.pose - self.neutral
-        return motor_currents(self.model, self.pose, self._k_pad * d)
+        return motor_currents(self.model, pose, self._k_pad * (pose - self.neutral))
 
     def _require_enabled(self) -> None:
         if self.state != PipelineState.ENABLED:
