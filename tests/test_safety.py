@@ -189,7 +189,7 @@ def test_a_blocking_callback_trips_the_wall_clock_gap_rule_before_the_next_write
 
     from origami_haptics.device.loop import RealTimeLoop
 
-    dev, be = _device(model, safety=SafetyLimits(max_gap=0.040))  # generous: a loaded test machine is slow
+    dev, be = _device(model, safety=SafetyLimits(max_gap=0.25))  # generous: a loaded test machine stalls
     state = {"k": 0, "writes_before": None}
 
     def source(p, t):
@@ -197,13 +197,13 @@ def test_a_blocking_callback_trips_the_wall_clock_gap_rule_before_the_next_write
         p.command_wrench([0.0, 0.0, 1.0, 0.0])
         if state["k"] == 200:
             state["writes_before"] = sum(1 for c in be.log if c[0] == "write_currents")
-            time.sleep(0.2)  # the application blocks
+            time.sleep(0.6)  # the application blocks
         return None
 
     stats = RealTimeLoop(dev, source, max_missed=10**9).run(5.0)
     assert dev.supervisor.rule == Rule.GAP and "since the last write" in stats.stop_reason
     # the write right after the block is already zero (the check runs on the candidate), and no tick follows
-    assert stats.max_gap >= 0.2 and state["k"] == 200
+    assert stats.max_gap >= 0.6 and state["k"] == 200
     assert np.all(be.currents == 0) and be.log[-1] == ("write_currents", (0.0,) * 4)
     dev.close()
 

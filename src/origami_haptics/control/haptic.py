@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from origami_haptics.control.pid import PID
+from origami_haptics.control.pid import PID, pid_step
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.control.safety import Rule, SafetyLimits, SafetySupervisor
 from origami_haptics.errors import DeviceStateError, HomingError
@@ -116,6 +116,8 @@ class HapticPipeline:
         self.soft_start_ticks = int(round(soft_start * self.rate))
         self.hold, self.fade, self.radius, self.object_lifetime = float(hold), float(fade), float(radius), float(object_lifetime)
         self._dmax = vmax * self.period
+        self._dmin = -self._dmax
+        self._goal, self._step, self._cur = np.zeros(4), np.zeros(4), np.zeros(4)
         self.limits = wrench_limits(model)
         fp = model.fingerpad
         self._k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
@@ -403,22 +405,39 @@ class HapticPipeline:
         self._w_des[:] = self._cmd_wrench
 
     def _command(self, t: float) -> np.ndarray:
-        """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start."""
-        lim = self.limits
-        np.minimum(np.maximum(self._w_des, -lim), lim, out=self._w_cmd)
+        """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start.
+
+        In place on preallocated arrays and straight into the compiled kernels: the hot path keeps nothing per tick."""
+        lim, goal, step = self.limits, self._goal, self._step
+        np.negative(lim, out=step)
+        np.maximum(self._w_des, step, out=self._w_cmd)
+        np.minimum(self._w_cmd, lim, out=self._w_cmd)
         self._w_cmd *= self.gain
         if self.world is None and self._cmd_pose is not None:
-            goal = self.neutral + self.gain * (self._cmd_pose - self.neutral)
-        else:
-            goal = self.commander.pose_for_wrench(self._w_cmd)
-        goal = self.box.clip(goal)
-        step = np.minimum(np.maximum(goal - self._target, -self._dmax), self._dmax)
+            np.subtract(self._cmd_pose, self.neutral, out=goal)
+            goal *= self.gain
+        else:  # the authors' skin model (PoseCommander.pose_for_wrench): displacement = wrench / pad stiffness
+            np.divide(self._w_cmd, self._k_pad, out=goal)
+        goal += self.neutral
+        np.maximum(goal, self._lo, out=goal)
+        np.minimum(goal, self._hi, out=goal)
+        np.subtract(goal, self._target, out=step)
+        np.maximum(step, self._dmin, out=step)
+        np.minimum(step, self._dmax, out=step)
         self._target += step
-        inside = bool(np.all(self._target >= self._lo) and np.all(self._target <= self._hi))
-        self._motor_target[:] = (self.commander if inside else self._approach).motor_targets(self._target)
+        tg, lo, hi = self._target, self._lo, self._hi
+        inside = lo[0] <= tg[0] <= hi[0] and lo[1] <= tg[1] <= hi[1] and lo[2] <= tg[2] <= hi[2] and lo[3] <= tg[3] <= hi[3]
+        c = self.commander if inside else self._approach
+        r = K.motor_targets_one(self._cm.geometry, c._fbp, c._opts, c._lo, c._hi, c.neutral, tg, self._motor_target)
+        if r < 0:  # a four-bar cannot close on the fast path: the general one (projection by bisection)
+            self._motor_target[:] = c.motor_targets(tg)
+        else:
+            c.projected += r
         if self.feedforward:
-            self._ff[:] = self.commander.feedforward_current(self._target, self._w_cmd)
-        cur = self.pid.update(self._motor_target, self.last_angles, self._ff)
+            self._ff[:] = self.commander.feedforward_current(tg, self._w_cmd)
+        cur = self._cur
+        if not pid_step(self.pid._par, self.pid._st, self._motor_target, self.last_angles, self._ff, cur):
+            self.pid.faults += 1
         if self._enabled_ticks < self.soft_start_ticks:
             self._enabled_ticks += 1
             cur *= self._enabled_ticks / self.soft_start_ticks

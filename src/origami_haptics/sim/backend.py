@@ -67,10 +67,29 @@ class SimulatedBackend:
         self.watchdog_trips = 0
         self.fault: str | None = None
         self.identity = f"simulated device ({model.name})"
-        self.log: collections.deque = collections.deque(maxlen=LOG_CAPACITY)  # recent calls, for tests
+        # recent calls, for tests and diagnostics: lifecycle events in a small deque, the per-tick writes in a
+        # preallocated ring (the hot path keeps nothing per tick); :attr:`log` merges them when read
+        self._events: collections.deque = collections.deque(maxlen=LOG_CAPACITY)
+        self._wring = np.zeros((LOG_CAPACITY, 4))
+        self._wseq = np.full(LOG_CAPACITY, -1, dtype=np.int64)
+        self._seq = 0
         amp, daq = model.amplifier, model.daq
         self._dac = (amp.current_limit, amp.transconductance, daq.dac_range, daq.dac_bits)
         self.count_fault = None  # tests: a callable(counts) -> counts that injects encoder faults
+
+    def _event(self, entry: tuple) -> None:
+        self._events.append((self._seq, entry))
+        self._seq += 1
+
+    @property
+    def log(self) -> list:
+        """The last :data:`LOG_CAPACITY` calls, oldest first: ("open", ()), ("write_currents", (i1, i2, i3, i4)), ..."""
+        ev = [(q, e) for q, e in self._events]
+        ok = self._wseq >= 0
+        ev += [(int(q), ("write_currents", tuple(float(v) for v in self._wring[j])))
+               for j, q in zip(np.nonzero(ok)[0], self._wseq[ok])]
+        ev.sort(key=lambda x: x[0])
+        return [e for _, e in ev[-LOG_CAPACITY:]]
 
     def open(self) -> None:
         self.plant = SimulatedPlant(self.model, self._start, fingerpad_rest=self._pad, substeps=self._substeps)
@@ -79,13 +98,13 @@ class SimulatedBackend:
         self._cur[:] = 0.0
         self.fault = None
         self.armed = False
-        self.log.append(("open", ()))
+        self._event(("open", ()))
 
     def arm(self) -> None:
         """Arm the watchdog (after homing)."""
         self.armed = True
         self._since_feed = 0
-        self.log.append(("arm", ()))
+        self._event(("arm", ()))
 
     def enable(self) -> None:
         if self.plant is None:
@@ -93,11 +112,11 @@ class SimulatedBackend:
         if self._pad is not None:
             self.plant.set_fingerpad(True)
         self._since_feed = 0
-        self.log.append(("enable", ()))
+        self._event(("enable", ()))
 
     def close(self) -> None:
         self._cur[:] = 0.0
-        self.log.append(("close", ()))
+        self._event(("close", ()))
         self.plant = None
         self.armed = False
 
@@ -107,7 +126,10 @@ class SimulatedBackend:
         lim, tc, rng, bits = self._dac
         for i in range(4):
             self._cur[i] = dac_current(float(currents[i]), lim, tc, rng, bits)
-        self.log.append(("write_currents", (self._cur[0], self._cur[1], self._cur[2], self._cur[3])))
+        j = self._seq % LOG_CAPACITY
+        self._wring[j] = self._cur
+        self._wseq[j] = self._seq
+        self._seq += 1
 
     def read_counts(self) -> np.ndarray:
         if self.plant is None:
