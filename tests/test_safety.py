@@ -298,3 +298,33 @@ def test_torn_temporaries_are_skipped_and_damaged_parts_named(tmp_path):
         read_log(folder)
     with pytest.warns(UserWarning, match="part-000098.*skipped"):
         assert read_log(folder, skip_damaged=True).num_rows == 50
+
+
+def test_process_log_writer_reports_a_deleted_folder_and_the_loop_stops(model, tmp_path):
+    """The default writer of ohd run (a child process fed through shared memory) reports its failure too."""
+    import shutil
+
+    from origami_haptics.device.loop import RealTimeLoop
+    from origami_haptics.device.runlog import LogError, read_log
+    from origami_haptics.device.runlog_process import ProcessRunLogger
+
+    with ProcessRunLogger(tmp_path / "ok", ["t_s", "v"], flush_interval=0.01) as log:
+        for i in range(500):
+            log.log((i * 1e-3, float(i)))
+    assert read_log(tmp_path / "ok").num_rows == 500 == log.written
+
+    dev, be = _device(model, safety=SafetyLimits(max_gap=math.inf))
+    log = ProcessRunLogger(tmp_path / "log", RealTimeLoop.LOG_COLUMNS, flush_interval=0.01)
+    k = {"n": 0}
+
+    def source(p, t):
+        k["n"] += 1
+        if k["n"] == 50:
+            shutil.rmtree(tmp_path / "log")
+        p.command_wrench([0.0, 0.0, 1.0, 0.0])
+
+    stats = RealTimeLoop(dev, source, logger=log, max_missed=10**9).run(60.0)
+    assert "log writer failed" in stats.stop_reason and np.all(be.currents == 0)
+    with pytest.raises(LogError, match="failed"):
+        log.close()
+    dev.close()

@@ -169,7 +169,12 @@ def _run(args: argparse.Namespace, out: Path) -> int:
     start = neutral if args.sim_start == "neutral" else np.array(model.limits.home_pose)
     sim_kw = {"fingerpad_rest": neutral if args.scene else None, "start_pose": start}
     try:
-        logger = RunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
+        if args.log_writer == "process":
+            from origami_haptics.device.runlog_process import ProcessRunLogger
+
+            logger = ProcessRunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
+        else:
+            logger = RunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
     except LogError as exc:
         raise OrigamiHapticsError(str(exc)) from None
     backend = _open_backend(args, model, cal, **sim_kw)
@@ -327,6 +332,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="where the simulated device sits at power-up and is homed (default: the fixture, home)")
     pn.add_argument("--realtime", action="store_true",
                     help="ask for SCHED_FIFO, pin to a CPU and lock memory (reports what was granted)")
+    pn.add_argument("--log-writer", choices=("process", "thread"), default="process",
+                    help="process: the log is written by a child process fed through shared memory, so it never "
+                         "holds the loop's GIL (default); thread: in the loop's process")
     pn.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority with --realtime (default 80)")
     pn.add_argument("--cpu", type=int, default=-1, help="CPU to pin to with --realtime (default the last)")
     pn.add_argument("--scene", metavar="FILE", help="scene (TOML/JSON) to render; needs --tracker")
