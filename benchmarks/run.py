@@ -128,13 +128,16 @@ def main() -> int:
     from origami_haptics.device.loop import RealTimeLoop
 
     def loop_figures(model, seconds, label):
-        dev = Device(model, SimulatedBackend(model)).open()
+        from origami_haptics.control.safety import SafetyLimits
+
+        # the wall-clock gap rule off: this measures the rate the normal scheduler gives (it would trip otherwise)
+        dev = Device(model, SimulatedBackend(model), safety=SafetyLimits(max_gap=float("inf"))).open()
         dev.home()
         dev.enable()
         neutral_m = np.array(model.limits.neutral_pose)
         dev.command_pose(neutral_m)  # warm up (first calls compile) before the clock starts
         dev.step()
-        stats = RealTimeLoop(dev, lambda d, t: d.command_pose(neutral_m)).run(seconds)
+        stats = RealTimeLoop(dev, lambda d, t: d.command_pose(neutral_m), max_missed=10**9).run(seconds)
         dev.close()
         print(f"{label:<34}{stats.rate:>13.1f} Hz    {model.controller.rate:.0f} Hz; overruns "
               f"{stats.overruns / stats.ticks:.2%} (≤ 0.1 %), jitter p50 {stats.jitter_p50 * 1e6:.0f} µs, "
@@ -145,14 +148,15 @@ def main() -> int:
     loop_figures(oh.model_from_dict({"controller": {"rate": 4000.0}}), 2.0 if args.quick else 10.0,
                  "real-time loop at 4 kHz (stretch)")
 
-    # the whole haptic tick in the loop: a scene rendered for a replayed finger, wrench command, control, log
+    # the whole haptic tick in the loop, through the one pipeline: a scene rendered for a replayed finger, the
+    # pipeline (clip, skin model, rate limit, projection, IK, PID, safety), the simulated device, the log
     import tempfile
 
+    from origami_haptics.control.safety import SafetyLimits
+    from origami_haptics.device.runlog_process import ProcessRunLogger
+    from origami_haptics.device.trackers import ReplayTracker, TrackedFinger
     from origami_haptics.haptics.bodies import World
-    from origami_haptics.haptics.frames import FingerFrames
-    from origami_haptics.device.runlog import RunLogger
     from origami_haptics.haptics.rendering import Plane
-    from origami_haptics.device.trackers import FingerInput, ReplayTracker
 
     secs = 2.0 if args.quick else 10.0
     with tempfile.TemporaryDirectory() as tmp:
@@ -160,29 +164,18 @@ def main() -> int:
         zf = 0.012 - 0.006 * np.minimum(tt, 1.0) + 0.001 * np.sin(2 * np.pi * tt)
         csv_path = Path(tmp) / "finger.csv"
         csv_path.write_text("\n".join(f"{a:.4f},{0.003 * np.sin(a):.6f},0,{b:.6f},1,0,0,0" for a, b in zip(tt, zf)))
-        finger = FingerInput(ReplayTracker(csv_path))
-        world = World([Plane()])
-        frames = FingerFrames()
-        dt_r = 1.0 / m.controller.rate
-        dev = Device(m, SimulatedBackend(m, fingerpad_rest=neutral)).open()
-        dev.home()
+        src = TrackedFinger(ReplayTracker(csv_path))
+        dev = Device(m, SimulatedBackend(m, start_pose=neutral, fingerpad_rest=neutral), world=World([Plane()]),
+                     safety=SafetyLimits(max_gap=float("inf"))).open()
+        dev.home(neutral)
         dev.enable()
-
-        def haptic_tick(d, t):
-            gain = finger.update(t)
-            if not world.fingers:
-                world.add_finger(finger.position)
-            o = world.tick([finger.position], [finger.rotation], dt=dt_r)[0]
-            d.command_wrench(gain * frames.wrench_to_device(o[0:3], o[3] * o[4:7], finger.rotation, validate=False))
-
-        haptic_tick(dev, 0.0)
-        dev.step()
-        with RunLogger(Path(tmp) / "log", RealTimeLoop.LOG_COLUMNS) as log:
-            st = RealTimeLoop(dev, haptic_tick, logger=log).run(secs)
+        dev.step(src(dev, 0.0), 0.0)
+        with ProcessRunLogger(Path(tmp) / "log", RealTimeLoop.LOG_COLUMNS) as log:
+            st = RealTimeLoop(dev, src, logger=log, max_missed=10**9).run(secs)
         dev.close()
     print(f"{'loop with rendering + log, 1900 Hz':<34}{st.rate:>13.1f} Hz    overruns {st.overruns / st.ticks:.2%} "
-          f"(≤ 0.1 %), jitter p99 {st.jitter_p99 * 1e6:.0f} µs, max {st.jitter_max * 1e6:.0f} µs, "
-          f"tick compute max {st.max_compute * 1e6:.0f} µs")
+          f"(≤ 0.1 %), jitter p99 {st.jitter_p99 * 1e6:.0f} µs, max gap {st.max_gap * 1e3:.2f} ms, "
+          f"tick compute max {st.max_compute * 1e6:.0f} µs (normal scheduler; SCHED_FIFO: benchmarks/realtime.py)")
 
     # per-tick compute, part by part (median of many calls)
     dev = Device(m, SimulatedBackend(m)).open()
@@ -190,9 +183,11 @@ def main() -> int:
     dev.enable()
     n = 2000 if args.quick else 20000
     meas = dev.motor_angles_measured()
+    dev.command_pose(neutral)
     parts = {
-        "command (projection + IK + four-bar)": lambda: dev.command_pose(neutral),
-        "control (PID)": lambda: dev.pid.update(dev._target, meas, dev._ff),
+        "pipeline tick (sense, command, PID, safety, write)": lambda: dev.step(record=False),
+        "command (rate limit, projection, IK, four-bar, PID)": lambda: dev._command(0.0),
+        "control (PID)": lambda: dev.pid.update(dev._motor_target, meas, dev._ff),
         "encoders → pose (four-bar⁻¹ + FK)": dev.read_pose,
         "simulated plant, one tick": lambda: dev.backend.tick(),
     }
