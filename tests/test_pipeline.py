@@ -64,3 +64,26 @@ def test_pipeline_contract_names_and_record(model):
     assert np.all(r.wrench_command == 0) and r.fault is None
     pipe.stop()
     assert np.all(pipe.backend.currents == 0)
+
+
+def test_set_object_pose_moves_a_kinematic_object_and_extrapolates_it(model):
+    """The bridge's call: a grounded box moved up into a resting finger pushes on it; its twist carries it on for
+    object_lifetime, then it holds."""
+    from origami_haptics.haptics.rendering import Box, Material, Scene
+    from origami_haptics.sim import simulated_pipeline
+
+    scene = Scene((Box((0.0, 0.0, -0.03), (0.02, 0.02, 0.02), material=Material(stiffness=400.0)),))
+    pipe = simulated_pipeline(model, scene, object_lifetime=0.01)
+    finger = np.array([[0.0, 0.0, -0.0015, 1.0, 0.0, 0.0, 0.0]])  # 0.5 mm above the top (z = −0.01), r = 8 mm
+    r = pipe.step(finger)
+    assert r.wrench_desired[2] == 0
+    pipe.set_object_pose(0, [0.0, 0.0, -0.0275, 1.0, 0.0, 0.0, 0.0])  # top up to z = −7.5 mm: 2 mm deep
+    for _ in range(50):
+        r = pipe.step(finger)
+    assert r.wrench_desired[2] == pytest.approx(400.0 * 0.002, rel=1e-3)
+    pipe.set_object_pose(0, [0.0, 0.0, -0.0275, 1.0, 0.0, 0.0, 0.0], velocity=[0, 0, 0.1, 0, 0, 0])
+    for _ in range(100):  # 0.1 m/s for at most 10 ms: 1 mm more, then held
+        r = pipe.step(finger)
+    assert r.wrench_desired[2] == pytest.approx(400.0 * 0.003, rel=1e-2)
+    with pytest.raises(ValueError, match="object index"):
+        pipe.set_object_pose(3, [0, 0, 0, 1, 0, 0, 0])

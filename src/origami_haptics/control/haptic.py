@@ -33,6 +33,7 @@ import numpy as np
 
 from origami_haptics.control.pid import PID, pid_step
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
+from origami_haptics.control.fingers import FingerScene
 from origami_haptics.control.safety import Rule, SafetyLimits, SafetySupervisor
 from origami_haptics.errors import DeviceStateError, HomingError
 from origami_haptics.mechanism import _kernels as K
@@ -45,9 +46,9 @@ __all__ = ["Backend", "TickRecord", "HapticPipeline", "PipelineState", "wrench_l
            "CONTACT_STICK", "CONTACT_SLIP"]
 
 from origami_haptics.control.tick import (  # noqa: E402 - the contract's types, re-exported here
-    CONTACT_FREE,
-    CONTACT_SLIP,
-    CONTACT_STICK,
+    CONTACT_FREE,  # noqa: F401 - re-exported
+    CONTACT_SLIP,  # noqa: F401
+    CONTACT_STICK,  # noqa: F401
     Backend,
     PipelineState,
     TickRecord,
@@ -127,8 +128,11 @@ class HapticPipeline:
 
             frames = FingerFrames()
         self.frames = frames
-        self._R_fd = np.ascontiguousarray(frames.fingertip_from_device.R, dtype=float)
-        self.world = _as_world(world)
+        world = _as_world(world)
+        self._scene = None if world is None else FingerScene(world, radius=radius, rate=self.rate,
+                                                             device_rotation=frames.fingertip_from_device.R,
+                                                             object_lifetime=object_lifetime)
+        self.world = world
         self.state = PipelineState.CLOSED
         self.t = 0.0
         self.ticks = 0
@@ -154,11 +158,6 @@ class HapticPipeline:
         self._cmd_until = math.inf
         self.gain = 0.0
         # fingers
-        self._seen_at: list[float] = []
-        self._finger_map: list[int] = []  # world finger index of each input finger (−1: not yet seen)
-        self._goals = np.zeros((0, 3))
-        self._Rs: list[np.ndarray] = []
-        self._objects: dict[int, tuple] = {}
         self.fault: str | None = None
 
     # -- lifecycle ---------------------------------------------------------------------------------------------
@@ -301,24 +300,11 @@ class HapticPipeline:
 
     def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
         """Move grounded (kinematic) object ``index`` of the world to ``pose`` (x, y, z [m], qw, qx, qy, qz), with an
-        optional twist (vx, vy, vz [m/s], wx, wy, wz [rad/s]) used to extrapolate it for up to ``object_lifetime``."""
-        w = self.world
-        if w is None:
+        optional twist (vx, vy, vz [m/s], wx, wy, wz [rad/s]) used to extrapolate it for up to ``object_lifetime``
+        (:meth:`control.fingers.FingerScene.set_object_pose`)."""
+        if self._scene is None:
             raise DeviceStateError("this pipeline renders no world")
-        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(w.grounded):
-            raise ValueError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
-        from origami_haptics.haptics.rendering import Box, Sphere
-
-        if not isinstance(w.grounded[index], (Box, Sphere)):
-            raise ValueError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
-        p = np.asarray(pose, dtype=float).reshape(7)
-        v = np.zeros(6) if velocity is None else np.asarray(velocity, dtype=float).reshape(6)
-        n = float(np.linalg.norm(p[3:]))
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and n > 1e-9):
-            raise ValueError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
-        p[3:] /= n
-        self._objects[index] = (p, v, self.t, isinstance(w.grounded[index], Box))
-        self._place(index, self.t)
+        self._scene.set_object_pose(index, pose, velocity, self.t)
 
     # -- the tick ----------------------------------------------------------------------------------------------
 
@@ -444,85 +430,18 @@ class HapticPipeline:
         return cur
 
     def _render(self, fingers: object, t: float) -> None:
-        from origami_haptics.haptics.bodies import quat_to_matrix
-
-        w = self.world
-        f = np.asarray(fingers, dtype=float).reshape(-1, 7)
-        n = f.shape[0]
-        while len(self._finger_map) < n:
-            self._finger_map.append(-1)
-            self._seen_at.append(-math.inf)
-        for i in self._objects:
-            self._place(i, t)
-        for i in range(n):
-            row = f[i]
-            if not np.all(np.isfinite(row)):
-                continue
-            k = self._finger_map[i]
-            if k < 0:
-                try:
-                    w.add_finger(row[:3], radius=self.radius, rate=self.rate)
-                except ValueError:  # it starts inside an object: no proxy yet, no force, until it comes out
-                    continue
-                k = self._finger_map[i] = len(w.fingers) - 1
-                self._goals = np.vstack([self._goals, row[None, :3]])
-                self._Rs.append(np.eye(3))
-            self._goals[k] = row[:3]
-            self._Rs[k] = quat_to_matrix(row[3:] / math.sqrt(float(row[3:] @ row[3:])))
-            self._seen_at[i] = t
+        age = self._scene.render(fingers, t, self._w_des)
         # heartbeat of finger 0 (the one in the device): hold, then fade
-        age = t - self._seen_at[0] if n else math.inf
         target = 1.0 if age <= self.hold else 0.0
         step = 1.0 if self.fade == 0 else self.period / self.fade
         self.gain = min(target, self.gain + step) if target > self.gain else max(target, self.gain - step)
-        if not w.fingers:
-            self._w_des[:] = 0.0
-            return
-        out = w.tick(self._goals, self._Rs, dt=self.period)
-        k0 = self._finger_map[0] if n else -1
-        if k0 < 0:
-            self._w_des[:] = 0.0
-            return
-        o = out[k0]
-        Rd = self._Rs[k0] @ self._R_fd  # world_R_device
-        fw = Rd.T @ o[0:3]
-        mw = Rd.T @ (o[3] * o[4:7])
-        self._w_des[0:3] = fw
-        self._w_des[3] = mw[2]
-
-    def _place(self, index: int, t: float) -> None:
-        """Write moved object ``index``'s pose at time ``t`` (extrapolated with its twist) into the world."""
-        from origami_haptics.haptics.bodies import quat_to_matrix
-
-        p, v, t0, is_box = self._objects[index]
-        dt = min(max(t - t0, 0.0), self.object_lifetime)
-        row = self.world._P[index]
-        row[0:3] = p[0:3] + v[0:3] * dt
-        if is_box:
-            R = quat_to_matrix(p[3:])
-            wdt = v[3:] * dt
-            a = float(np.linalg.norm(wdt))
-            if a > 0:  # Rodrigues: the rotation by the twist over dt
-                k = wdt / a
-                Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-                R = (np.eye(3) + math.sin(a) * Kx + (1 - math.cos(a)) * Kx @ Kx) @ R
-            row[6:15] = R.ravel()
 
     def _record(self, t: float) -> TickRecord:
-        w = self.world
-        n = len(self._finger_map)
-        finger = np.full((n, 3), np.nan)
-        proxy = np.full((n, 3), np.nan)
-        contact = np.zeros(n, dtype=np.int64)
-        bodies = np.zeros((0, 7))
-        if w is not None:
-            for i, k in enumerate(self._finger_map):
-                if k >= 0:
-                    o = w.out[k]
-                    finger[i] = self._goals[k]
-                    proxy[i] = o[7:10]
-                    contact[i] = CONTACT_FREE if o[13] == 0 else (CONTACT_SLIP if o[11] != 0 else CONTACT_STICK)
-            bodies = np.array([b.state[0:7] for b in w.bodies]).reshape(-1, 7)
+        if self._scene is not None:
+            finger, proxy, contact, bodies = self._scene.record()
+        else:
+            finger = proxy = np.zeros((0, 3))
+            contact, bodies = np.zeros(0, dtype=np.int64), np.zeros((0, 7))
         d = self.pose - self.neutral
         d[3] = math.remainder(d[3], 2 * math.pi)
         return TickRecord(t=t, finger=finger, proxy=proxy, wrench_desired=self._w_des.copy(),

@@ -1,0 +1,142 @@
+"""The rendered side of the haptic pipeline: finger poses in, the wrench on the device's finger out, and the
+kinematic objects an application moves (:class:`FingerScene`).
+
+Input finger ``i`` (a row of world-frame poses x, y, z [m], qw, qx, qy, qz) becomes a fingertip contact of the world
+the first time it is seen outside every object (a finger that appears inside one gets no proxy and no force until it
+has come out); a NaN row keeps its last pose. Finger 0 is the one in the device: its wrench goes to the device frame
+through the frames' ``fingertip_from_device`` rotation. Moved grounded objects (boxes, spheres) are extrapolated with
+their twist for up to ``object_lifetime`` seconds after each update, then held.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
+
+__all__ = ["FingerScene"]
+
+
+class FingerScene:
+    """A haptics ``bodies.World`` driven by finger poses (see the module docstring).
+
+    Parameters
+    ----------
+    world : haptics.bodies.World
+    radius : float [m]
+        Fingertip radius.
+    rate : float [Hz]
+        Rendering rate (one world step per tick).
+    device_rotation : array_like (3, 3)
+        ``fingertip_from_device`` rotation.
+    object_lifetime : float [s]
+    """
+
+    def __init__(self, world: object, *, radius: float, rate: float, device_rotation: object,
+                 object_lifetime: float) -> None:
+        self.world = world
+        self.radius, self.rate, self.period = float(radius), float(rate), 1.0 / float(rate)
+        self.object_lifetime = float(object_lifetime)
+        self._R_fd = np.ascontiguousarray(device_rotation, dtype=float)
+        self._seen_at: list[float] = []
+        self._finger_map: list[int] = []  # world finger index of each input finger (−1: not yet seen)
+        self._goals = np.zeros((0, 3))
+        self._Rs: list[np.ndarray] = []
+        self._objects: dict[int, tuple] = {}
+
+    def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None, t: float) -> None:
+        """Grounded object ``index`` to ``pose`` (x, y, z [m], qw, qx, qy, qz) at time ``t`` [s], with an optional
+        twist (vx, vy, vz [m/s], wx, wy, wz [rad/s])."""
+        from origami_haptics.haptics.rendering import Box, Sphere
+
+        w = self.world
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(w.grounded):
+            raise ValueError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
+        if not isinstance(w.grounded[index], (Box, Sphere)):
+            raise ValueError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
+        p = np.asarray(pose, dtype=float).reshape(7)
+        v = np.zeros(6) if velocity is None else np.asarray(velocity, dtype=float).reshape(6)
+        n = float(np.linalg.norm(p[3:]))
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and n > 1e-9):
+            raise ValueError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
+        p[3:] /= n
+        self._objects[index] = (p, v, t, isinstance(w.grounded[index], Box))
+        self._place(index, t)
+
+    def render(self, fingers: object, t: float, wrench: np.ndarray) -> float:
+        """Render the fingers at time ``t`` [s] and step the world; write finger 0's wrench ON the finger in the
+        device frame [N, N, N, N·m] into ``wrench``; return how long ago finger 0 was last seen [s]."""
+        from origami_haptics.haptics.bodies import quat_to_matrix
+
+        w = self.world
+        f = np.asarray(fingers, dtype=float).reshape(-1, 7)
+        n = f.shape[0]
+        while len(self._finger_map) < n:
+            self._finger_map.append(-1)
+            self._seen_at.append(-math.inf)
+        for i in self._objects:
+            self._place(i, t)
+        for i in range(n):
+            row = f[i]
+            if not np.all(np.isfinite(row)):
+                continue
+            k = self._finger_map[i]
+            if k < 0:
+                try:
+                    w.add_finger(row[:3], radius=self.radius, rate=self.rate)
+                except ValueError:  # it starts inside an object: no proxy yet, no force, until it comes out
+                    continue
+                k = self._finger_map[i] = len(w.fingers) - 1
+                self._goals = np.vstack([self._goals, row[None, :3]])
+                self._Rs.append(np.eye(3))
+            self._goals[k] = row[:3]
+            self._Rs[k] = quat_to_matrix(row[3:] / math.sqrt(float(row[3:] @ row[3:])))
+            self._seen_at[i] = t
+        age = t - self._seen_at[0] if n else math.inf
+        wrench[:] = 0.0
+        if not w.fingers:
+            return age
+        out = w.tick(self._goals, self._Rs, dt=self.period)
+        k0 = self._finger_map[0] if n else -1
+        if k0 >= 0:
+            o = out[k0]
+            Rd = self._Rs[k0] @ self._R_fd  # world_R_device
+            wrench[0:3] = Rd.T @ o[0:3]
+            wrench[3] = (Rd.T @ (o[3] * o[4:7]))[2]
+        return age
+
+    def _place(self, index: int, t: float) -> None:
+        """Write moved object ``index``'s pose at time ``t`` (extrapolated with its twist) into the world."""
+        from origami_haptics.haptics.bodies import quat_to_matrix
+
+        p, v, t0, is_box = self._objects[index]
+        dt = min(max(t - t0, 0.0), self.object_lifetime)
+        row = self.world._P[index]
+        row[0:3] = p[0:3] + v[0:3] * dt
+        if is_box:
+            R = quat_to_matrix(p[3:])
+            wdt = v[3:] * dt
+            a = float(np.linalg.norm(wdt))
+            if a > 0:  # Rodrigues: the rotation by the twist over dt
+                k = wdt / a
+                Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+                R = (np.eye(3) + math.sin(a) * Kx + (1 - math.cos(a)) * Kx @ Kx) @ R
+            row[6:15] = R.ravel()
+
+    def record(self) -> tuple:
+        """(finger centres (n, 3) [m], proxies (n, 3) [m], contact (n,) int, body poses (n_bodies, 7)), copies."""
+        w = self.world
+        n = len(self._finger_map)
+        finger = np.full((n, 3), np.nan)
+        proxy = np.full((n, 3), np.nan)
+        contact = np.zeros(n, dtype=np.int64)
+        for i, k in enumerate(self._finger_map):
+            if k >= 0:
+                o = w.out[k]
+                finger[i] = self._goals[k]
+                proxy[i] = o[7:10]
+                contact[i] = CONTACT_FREE if o[13] == 0 else (CONTACT_SLIP if o[11] != 0 else CONTACT_STICK)
+        bodies = np.array([b.state[0:7] for b in w.bodies]).reshape(-1, 7)
+        return finger, proxy, contact, bodies
