@@ -265,8 +265,9 @@ def test_a_failing_log_stops_the_run_safely_with_statistics(model, tmp_path, fau
 
     def source(p, t):
         k["n"] += 1
-        if k["n"] == 100 and fault == "folder deleted":
-            shutil.rmtree(tmp_path / "log")
+        if k["n"] == 100 and fault == "folder deleted":  # moved away first: atomic, whatever the writer is doing
+            (tmp_path / "log").rename(tmp_path / "gone")
+            shutil.rmtree(tmp_path / "gone", ignore_errors=True)
         p.command_wrench([0.0, 0.0, 1.0, 0.0])
 
     try:
@@ -320,7 +321,8 @@ def test_process_log_writer_reports_a_deleted_folder_and_the_loop_stops(model, t
     def source(p, t):
         k["n"] += 1
         if k["n"] == 50:
-            shutil.rmtree(tmp_path / "log")
+            (tmp_path / "log").rename(tmp_path / "gone")
+            shutil.rmtree(tmp_path / "gone", ignore_errors=True)
         p.command_wrench([0.0, 0.0, 1.0, 0.0])
 
     stats = RealTimeLoop(dev, source, logger=log, max_missed=10**9).run(60.0)
