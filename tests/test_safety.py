@@ -330,3 +330,44 @@ def test_process_log_writer_reports_a_deleted_folder_and_the_loop_stops(model, t
     with pytest.raises(LogError, match="failed"):
         log.close()
     dev.close()
+
+
+def test_start_up_moves_from_the_measured_pose_at_the_task_space_rate_limit(model):
+    """Rule 8: from the fixture (−31 mm) to the neutral pose the tactor used to jump 13.5 mm in 36 ms and ring."""
+    from origami_haptics.device.device import Device
+    from origami_haptics.sim.backend import SimulatedBackend
+
+    neutral = np.array(model.limits.neutral_pose)
+    be = SimulatedBackend(model, fingerpad_rest=neutral)  # powered up in the fixture, at the home pose
+    dev = Device(model, be, soft_start=0.0).open()
+    dev.home()
+    dev.enable()
+    dev.command_wrench([0.0, 0.0, 0.0, 0.0])
+    first = dev.step(record=True)
+    vmax = 0.05  # [m/s] the default translation limit
+    assert abs(first.pose_target[2] - first.pose_measured[2]) <= vmax * dev.period + 1e-12  # starts where it IS
+    z = [be.plant.pose[2]]
+    for _ in range(int(0.8 * dev.rate)):
+        r = dev.step(record=True)
+        assert r.fault is None, r.fault
+        z.append(be.plant.pose[2])
+    z = np.array(z)
+    n10 = 10
+    speed = np.max(np.abs(z[n10:] - z[:-n10])) / (n10 * dev.period)
+    assert speed < 1.5 * vmax  # (the old start: 0.375 m/s)
+    assert np.max(z) - neutral[2] < 0.3e-3 and abs(z[-1] - neutral[2]) < 0.2e-3  # no overshoot, no ringing
+    dev.close()
+
+
+def test_the_loop_really_shortens_the_switch_interval(model):
+    """The interval used to be 'set' to its own old value (a no-op)."""
+    import sys
+
+    from origami_haptics.device.loop import RealTimeLoop
+
+    dev, be = _device(model, safety=SafetyLimits(max_gap=math.inf))
+    seen = []
+    before = sys.getswitchinterval()
+    RealTimeLoop(dev, lambda p, t: seen.append(sys.getswitchinterval()), clock="sim").run(0.01)
+    assert seen and max(seen) <= 5e-4 < before and sys.getswitchinterval() == before
+    dev.close()

@@ -38,8 +38,8 @@ class SimulatedBackend:
     start_pose : array_like, optional
         Where the device is at power-up [m, rad] (default: the home pose).
     fingerpad_rest : array_like, optional
-        Pose at which the finger's pad is unloaded [m, rad]; the finger goes in at :meth:`enable` (homing is done
-        with an empty device) and stays until :meth:`close`.
+        Pose at which the finger's pad is unloaded [m, rad]; after :meth:`enable` the finger goes in as soon as the
+        tactor is within 0.2 mm of it (homing is done with an empty device) and stays until :meth:`close`.
     watchdog_ticks : int
         Ticks without a kick after which the armed watchdog zeroes the outputs.
     power_up_counts : array_like of int, optional
@@ -55,6 +55,8 @@ class SimulatedBackend:
         self.model = model
         self._start = start_pose
         self._pad = fingerpad_rest
+        self._pad_rest = None if fingerpad_rest is None else np.asarray(fingerpad_rest, dtype=float)
+        self._pad_pending = False
         self._substeps = substeps
         self.watchdog_ticks = watchdog_ticks
         self.plant: SimulatedPlant | None = None
@@ -109,8 +111,9 @@ class SimulatedBackend:
     def enable(self) -> None:
         if self.plant is None:
             raise DeviceStateError("backend is not open")
-        if self._pad is not None:
-            self.plant.set_fingerpad(True)
+        # the finger goes on the tactor once the tactor is where the pad rests (the operator puts it there): a
+        # pad engaged 7.5 mm away would pull with 12 N, far beyond what the motors hold
+        self._pad_pending = self._pad is not None
         self._since_feed = 0
         self._event(("enable", ()))
 
@@ -148,6 +151,9 @@ class SimulatedBackend:
             self._cur[:] = 0.0  # what the 826's watchdog does to the DACs
             self.watchdog_trips += 1
             self.fault = "the simulated watchdog tripped (outputs zeroed)"
+        if self._pad_pending and np.max(np.abs(self.plant.pose[:3] - self._pad_rest[:3])) < 2e-4:
+            self.plant.set_fingerpad(True)
+            self._pad_pending = False
         if not self.plant.step(self._cur):
             self.fault = "the simulated mechanism left the set where it can be assembled"
 
