@@ -185,6 +185,15 @@ class HapticPipeline:
         K.counts_to_pose(self._cm.geometry, self._cm.fourbar, psi, np.zeros(4), self._rad_per_count,
                          np.zeros(4, dtype=np.int64), n.copy(), np.empty(4), np.empty(4), np.empty(4))
         self._load_current_at(n)
+        if self.world is not None:  # the rendering kernels too, on a throwaway copy of the scene's grounded part
+            from origami_haptics.haptics.bodies import World
+
+            try:
+                w = World(self.world.grounded)
+                w.add_finger([0.0, 0.0, 1e3], radius=self.radius, rate=self.rate)
+                w.tick(np.array([[0.0, 0.0, 1e3]]), [np.eye(3)], dt=self.period)
+            except ValueError:  # a scene that fills the space: nothing to warm up with
+                pass
 
     def home(self, pose: object | None = None, *, leg_offsets: object | None = None, settle: float = 0.1,
              tolerance: int = 2) -> None:
