@@ -87,3 +87,20 @@ def test_set_object_pose_moves_a_kinematic_object_and_extrapolates_it(model):
     assert r.wrench_desired[2] == pytest.approx(400.0 * 0.003, rel=1e-2)
     with pytest.raises(ValueError, match="object index"):
         pipe.set_object_pose(3, [0, 0, 0, 1, 0, 0, 0])
+
+
+def test_the_loop_hands_records_to_a_view(model):
+    import queue
+
+    from origami_haptics.control.haptic import TickRecord
+    from origami_haptics.control.safety import SafetyLimits
+    from origami_haptics.device.loop import RealTimeLoop
+    from origami_haptics.sim import simulated_pipeline
+
+    pipe = simulated_pipeline(model, None, safety=SafetyLimits(max_gap=float("inf")))
+    pipe.command_wrench([0.0, 0.0, 0.5, 0.0])
+    q = queue.Queue()
+    stats = RealTimeLoop(pipe, clock="sim", on_record=q.put_nowait, record_every=10).run(0.1)
+    recs = [q.get_nowait() for _ in range(q.qsize())]
+    assert len(recs) == (stats.ticks + 9) // 10 and all(isinstance(r, TickRecord) for r in recs)
+    assert np.all(np.diff([r.t for r in recs]) > 0)

@@ -167,6 +167,10 @@ class RealTimeLoop:
         Sleep to absolute deadlines instead of spinning (set it when :func:`realtime` granted SCHED_FIFO).
     handle_signals : bool
         Turn SIGTERM into :meth:`stop` while :meth:`run` runs (main thread only).
+    on_record : callable, optional
+        ``on_record(record)`` gets a :class:`control.haptic.TickRecord` every ``record_every`` ticks (a live view,
+        a bridge): it runs in the loop, so it must only hand the record on (e.g. ``queue.put_nowait``).
+    record_every : int
     """
 
     #: Columns of the per-tick log record (SI units).
@@ -174,7 +178,7 @@ class RealTimeLoop:
 
     def __init__(self, pipeline, source: Callable | None = None, *, rate: float | None = None, spin: float = 1e-3,  # noqa: ANN001
                  logger=None, clock: str = "wall", max_missed: int = 20, fifo: bool = False,  # noqa: ANN001
-                 handle_signals: bool = False) -> None:
+                 handle_signals: bool = False, on_record: Callable | None = None, record_every: int = 1) -> None:
         r = pipeline.rate if rate is None else rate
         if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
             raise ValueError(f"loop rate must be a finite number > 0 Hz, got {r}")
@@ -193,6 +197,9 @@ class RealTimeLoop:
         self._stop = threading.Event()
         self._stop_reason = "emergency stop"
         self._row = np.zeros(len(self.LOG_COLUMNS))
+        if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
+            raise ValueError(f"record_every must be an integer ≥ 1, got {record_every!r}")
+        self.on_record, self.record_every = on_record, record_every
 
     def stop(self, reason: str = "emergency stop") -> None:
         """Emergency stop, callable from any thread (or a signal handler): the loop ends at its next tick at zero
@@ -237,7 +244,10 @@ class RealTimeLoop:
                 try:
                     fingers = self.source(pipe, t)
                     # the step's time is read after the source: a source that blocked shows as a gap right here
-                    pipe.step(fingers, t if sim else time.perf_counter() - start, record=False)
+                    want = self.on_record is not None and k % self.record_every == 0
+                    rec = pipe.step(fingers, t if sim else time.perf_counter() - start, record=want)
+                    if want:
+                        self.on_record(rec)
                 except Exception as exc:  # noqa: BLE001 - any failure in the tick ends in the safe state
                     pipe.stop(f"error in the tick: {type(exc).__name__}: {exc}")
                 t1 = time.perf_counter()
