@@ -67,6 +67,13 @@ def fakeatc(standin_paths):
     return f
 
 
+from origami_haptics.control.safety import SafetyLimits  # noqa: E402
+
+# the stand-in 826 has no mechanism behind it: its encoders stand still at full current, which the stall and
+# tracking rules rightly stop; tests of the driver's call sequence relax those two (and the wall-clock gap rule)
+STILL = SafetyLimits(stall_window=100.0, tracking_window=100.0, max_gap=float("inf"))
+
+
 def _backend(model, standin_paths, **kw):
     return S826Backend(model, library=standin_paths["s826"], **kw)
 
@@ -97,7 +104,7 @@ def _zeroes_all(calls, start):
 
 def test_826_call_sequence_open_arm_zero_run_zero_close(model, standin_paths, fake826):
     be = _backend(model, standin_paths)
-    with Device(model, be, soft_start=0.0) as dev:
+    with Device(model, be, soft_start=0.0, safety=STILL) as dev:
         dev.home()
         dev.enable()
         for _ in range(30):
@@ -107,14 +114,17 @@ def test_826_call_sequence_open_arm_zero_run_zero_close(model, standin_paths, fa
     calls = fake826.calls()
     i_open = _first(calls, lambda c: c[0] == "S826_SystemOpen")
     i_safe = _first(calls, lambda c: c[0] == "S826_DacDataWrite" and c[-1] == "1")
+    i_zero = _zeroes_all(calls, i_safe)
+    i_home = _first(calls, lambda c: c[0] == "S826_CounterRead")
     i_arm = _first(calls, lambda c: c[0] == "S826_WatchdogEnableWrite" and c[2] == "1")
-    i_zero = _zeroes_all(calls, i_arm)
-    i_run = _first(calls, lambda c: c[0] == "S826_CounterRead")
+    i_status = _first(calls, lambda c: c[0] == "S826_SafeControlRead", i_arm)  # enable reads the watchdog status
     i_last_run = max(i for i, c in enumerate(calls) if c.startswith("S826_CounterRead"))
     i_zero2 = _zeroes_all(calls, i_last_run)
     i_disarm = _first(calls, lambda c: c[0] == "S826_WatchdogEnableWrite" and c[2] == "0")
-    # open, arm the watchdog (its safe-mode values first), zero the DACs, run, zero the DACs, close
-    assert i_open < i_safe < i_arm < i_zero < i_run < i_last_run < i_zero2 < i_disarm < len(calls) - 1
+    # open, safe-mode values 0 A, zero the DACs, home, arm the watchdog, check it, run, zero the DACs, disarm, close
+    assert i_open < i_safe < i_zero < i_home < i_arm < i_status < i_last_run < i_zero2 < i_disarm < len(calls) - 1
+    # kicked from arming on: no stretch of more than one tick's calls without a kick
+    assert all(c.startswith("S826_WatchdogKick") for c in calls[i_arm + 2:i_arm + 3])
     assert calls[0] == "S826_SystemOpen" and not any(c.startswith("S826_DacDataWrite") for c in calls[:i_safe])
     # watchdog: safe mode on timer 0 (S826_WD_SEN), 20 ms at 50 MHz; the safe-mode DAC values are 0 A
     assert "S826_WatchdogConfigWrite 0 16 1000000 1 1 0 0" in calls
@@ -168,7 +178,7 @@ def test_826_drives_the_simulated_mechanism(model, standin_paths, fake826):
     device holds the neutral pose only if channels, scaling and signs are all right."""
     be = _backend(model, standin_paths, current_signs=(1, 1, -1, 1), encoder_signs=(1, 1, -1, 1))
     plant = SimulatedPlant(model)
-    with Device(model, be) as dev:
+    with Device(model, be, safety=SafetyLimits(max_gap=float("inf"))) as dev:
         dev.home()
         dev.enable()
         target = np.array(model.limits.neutral_pose)
@@ -186,12 +196,11 @@ def test_826_drives_the_simulated_mechanism(model, standin_paths, fake826):
 
 def test_826_error_code_ends_in_zero_current(model, standin_paths, fake826):
     be = _backend(model, standin_paths)
-    dev = Device(model, be, soft_start=0.0).open()
+    dev = Device(model, be, soft_start=0.0, safety=STILL).open()
     dev.home()
     dev.enable()
     fake826.fail("S826_DacDataWrite", -2, after=50)  # the 51st DAC write from now fails
-    loop = RealTimeLoop(dev, lambda d, t: d.command_wrench([0, 0, 1.0, 0]))
-    loop.supervisor.max_missed = 10**9
+    loop = RealTimeLoop(dev, lambda d, t: d.command_wrench([0, 0, 1.0, 0]), max_missed=10**9)
     stats = loop.run(1.0)
     assert "S826_DacDataWrite" in stats.stop_reason and "S826_ERR_VALUE" in stats.stop_reason
     assert all(fake826.dac(ch) == ZERO for ch in range(4))
@@ -201,7 +210,7 @@ def test_826_error_code_ends_in_zero_current(model, standin_paths, fake826):
 
 def test_826_when_nothing_can_be_written_the_watchdog_is_the_backstop(model, standin_paths, fake826):
     be = _backend(model, standin_paths)
-    dev = Device(model, be, soft_start=0.0).open()
+    dev = Device(model, be, soft_start=0.0, safety=STILL).open()
     dev.home()
     dev.enable()
     for _ in range(5):
@@ -223,7 +232,7 @@ def test_826_faults_stop_the_loop(model, standin_paths, fake826):
                           (lambda: fake826.fn("trip")(), "watchdog tripped")):
         fake826.reset()
         be = _backend(model, standin_paths)
-        dev = Device(model, be).open()
+        dev = Device(model, be, safety=STILL).open()
         dev.home()
         dev.enable()
         k = {"n": 0}
@@ -234,8 +243,7 @@ def test_826_faults_stop_the_loop(model, standin_paths, fake826):
                 inject()
             d.command_pose(model.limits.neutral_pose)
 
-        loop = RealTimeLoop(dev, tick)
-        loop.supervisor.max_missed = 10**9
+        loop = RealTimeLoop(dev, tick, max_missed=10**9)
         stats = loop.run(1.0)
         assert words in stats.stop_reason and np.all(be.currents == 0) and dev.state == "homed"
         assert all(fake826.dac(ch) == ZERO for ch in range(4))
@@ -251,10 +259,50 @@ def test_826_open_failures(model, standin_paths, fake826):
     with pytest.raises(DaqError, match="S826_ERR_DUPADDR"):
         _backend(model, standin_paths).open()
     fake826.reset()
-    fake826.fail("S826_WatchdogConfigWrite", -3)
+    fake826.fail("S826_WatchdogConfigWrite", -3)  # arming (after homing) fails: the error, at 0 A
+    be = _backend(model, standin_paths)
+    be.open()
     with pytest.raises(DaqError, match="S826_WatchdogConfigWrite.*S826_ERR_NOTREADY"):
-        _backend(model, standin_paths).open()
+        be.arm()
+    assert all(fake826.dac(ch) == ZERO for ch in range(4))
+    be.close()
     assert fake826.calls()[-1] == "S826_SystemClose"  # the board is released
+
+
+def test_826_close_never_disarms_when_zeroing_failed(model, standin_paths, fake826):
+    """Rule 1: a DAC that could not be zeroed at close leaves the watchdog armed and the board in safe mode (0 A)."""
+    be = _backend(model, standin_paths)
+    with Device(model, be, soft_start=0.0, safety=STILL) as dev:
+        dev.home()
+        dev.enable()
+        for _ in range(5):
+            dev.command_wrench([0, 0, 1.0, 0])
+            dev.step()
+        assert any(fake826.output(ch) != ZERO for ch in range(4))
+        fake826.fail("S826_DacDataWrite", -5, sticky=True)
+        with pytest.raises(DaqError):
+            dev.close()
+    fake826.fail("S826_DacDataWrite", 0)
+    calls = fake826.calls()
+    assert not any(c.startswith("S826_WatchdogEnableWrite 0 0") for c in calls)  # never disarmed
+    config, timer = ctypes.c_uint(), ctypes.c_uint()
+    assert fake826.fn("watchdog")(ctypes.byref(config), ctypes.byref(timer)) == 1  # still armed
+    assert all(fake826.output(ch) == ZERO for ch in range(4))  # safe mode forced: the outputs are at 0 A
+
+
+def test_826_enable_reads_the_watchdog_status(model, standin_paths, fake826):
+    """Rule 2: armed after homing; a watchdog that tripped before enable (a stalled prompt) refuses enable."""
+    from origami_haptics.errors import WatchdogError
+
+    be = _backend(model, standin_paths)
+    dev = Device(model, be, safety=STILL).open()
+    dev.home()
+    assert be.armed and any(c.startswith("S826_WatchdogEnableWrite 0 1") for c in fake826.calls())
+    fake826.fn("trip")()
+    with pytest.raises(WatchdogError, match="tripped between homing and enable"):
+        dev.enable()
+    assert all(fake826.output(ch) == ZERO for ch in range(4))
+    dev.close()
 
 
 def test_826_bad_settings(model):
@@ -377,7 +425,7 @@ def test_cli_calibrate_and_run_on_the_826(model, standin_paths, fake826, fakeatc
     scene = tmp_path / "scene.toml"
     scene.write_text('[[objects]]\ntype = "plane"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\nstiffness = 500.0\n')
     capsys.readouterr()
-    code = main(["run", *hw, "--calibration", str(cal), "--duration", "0.3", "--max-missed", "1000000000",
+    code = main(["run", *hw, "--calibration", str(cal), "--duration", "0.3", "--max-missed", "1000000000", "--max-gap", "1000",
                  "--scene", str(scene), "--tracker", "trakstar", "--trakstar-lib", str(standin_paths["atc3dg"]),
                  "--out", str(tmp_path / "r"), "--json"])
     data = json.loads(capsys.readouterr().out)

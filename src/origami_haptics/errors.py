@@ -34,6 +34,7 @@ __all__ = [
     "LogError",
     "InputError",
     "TableError",
+    "WatchdogError",
     "format_pose",
 ]
 
@@ -184,3 +185,7 @@ class InputError(OrigamiHapticsError, ValueError):
 
 class TableError(OrigamiHapticsError, ValueError):
     """A CSV file that cannot be read as the table asked for; the message names the file, the row and the column."""
+
+
+class WatchdogError(OrigamiHapticsError, RuntimeError):
+    """The hardware watchdog tripped (or could not be armed / disarmed safely): the outputs are in safe mode."""
