@@ -20,6 +20,7 @@ __all__ = [
     "TransmissionError",
     "ForwardKinematicsError",
     "format_pose",
+    "ViewError",
 ]
 
 
@@ -76,3 +77,7 @@ class TransmissionError(OrigamiHapticsError, ValueError):
 
 class ForwardKinematicsError(OrigamiHapticsError, ValueError):
     """Leg angles for which no pose in the requested assembly mode exists."""
+
+
+class ViewError(OrigamiHapticsError, RuntimeError):
+    """The live view could not start or serve (port, browser library, view process)."""

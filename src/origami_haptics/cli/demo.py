@@ -24,6 +24,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
 
     model = _load(args)
+    if args.interactive:
+        from origami_haptics.cli.view import run_interactive_demo
+
+        return run_interactive_demo(args, model)
     if args.tracker:
         if args.which != "surface":
             raise OrigamiHapticsError("--tracker drives the surface demo (the pick demo needs two fingers)")
@@ -69,5 +73,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     pd.add_argument("--tracker", metavar="CSV", help="recorded fingertip: t, x, y, z [m], qw, qx, qy, qz (surface demo)")
     pd.add_argument("--allow-gaps", action="store_true", help="bridge tracker gaps longer than 50 ms by interpolation")
     pd.add_argument("--out", default="ohd-out/demos", metavar="DIR", help="output folder")
+    pd.add_argument("--interactive", action="store_true",
+                    help="move the finger yourself in a live browser view (runs until Ctrl-C)")
+    from origami_haptics.cli.view import view_opts
+
+    view_opts(pd)
     common(pd)
     pd.set_defaults(func=_cmd_demo)

@@ -225,6 +225,10 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     cols = {c: table.column(c).to_numpy() for c in table.column_names}
     if "t_s" not in cols:
         raise OrigamiHapticsError(f"{args.log}: not a run log (no t_s column); columns are {table.column_names}")
+    if args.view:
+        from origami_haptics.cli.view import replay_in_view
+
+        return replay_in_view(args, cols)
     t = cols["t_s"]
     fig = plot_run_log(cols)
     png = Path(args.output) if args.output else Path(args.log).with_suffix(".png")
@@ -280,4 +284,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     pl = sub.add_parser("replay", help="plot a run log (pose and currents against time)")
     pl.add_argument("log", help="log folder written by ohd run")
     pl.add_argument("--output", metavar="PNG", help="figure file (default: LOG.png)")
+    pl.add_argument("--view", action="store_true", help="play the log in the live browser view with a time slider")
+    pl.add_argument("--scene", metavar="FILE", help="with --view: the scene the run rendered")
+    from origami_haptics.cli.view import view_opts
+
+    view_opts(pl)
     pl.set_defaults(func=_cmd_replay)

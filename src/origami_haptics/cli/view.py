@@ -1,0 +1,102 @@
+"""Helpers the other command modules call for the live view: ``--host/--port`` options, the interactive demos
+(``ohd demo surface|pick --interactive``) and ``ohd replay LOG --view``. Heavy imports stay inside the functions."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from origami_haptics.errors import OrigamiHapticsError
+
+__all__ = ["view_opts", "check_host", "run_interactive_demo", "replay_in_view"]
+
+_LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+
+def view_opts(sp: argparse.ArgumentParser, *, duration: bool = True) -> None:
+    """The options of every command that serves the view (``duration``: add ``--duration``, for commands that
+    have none of their own)."""
+    sp.add_argument("--host", default="127.0.0.1",
+                    help="address the view binds (default 127.0.0.1, this machine only). Another address exposes "
+                         "the page to the network WITHOUT authentication (viser has none)")
+    sp.add_argument("--port", type=int, default=8080, help="view port (default 8080; the next free one is taken if "
+                                                           "busy; 0: any free port)")
+    if duration:
+        sp.add_argument("--duration", type=float, metavar="S", help="serve this long, then end (default: until Ctrl-C)")
+
+
+def check_host(args: argparse.Namespace) -> str:
+    """The bind address, warning loudly on stderr when it is not loopback."""
+    host = args.host
+    if host not in _LOOPBACK:
+        print(f"ohd: WARNING: the view binds {host}: anyone who can reach port {args.port} on that network can watch "
+              "the run and, in the interactive demos, move the virtual finger. viser has no authentication or "
+              "token; use this only on a trusted lab network (or an SSH tunnel to 127.0.0.1 instead).",
+              file=sys.stderr)
+    if not (0 <= args.port <= 65535):
+        raise OrigamiHapticsError(f"--port must be in [0, 65535], got {args.port}")
+    return host
+
+
+def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
+    """``ohd demo surface|pick --interactive``: the virtual finger on a transform handle, through the haptic
+    pipeline on the simulated device, until Ctrl-C (or ``--duration``)."""
+    from origami_haptics.sim import simulated_pipeline
+    from origami_haptics.view.process import ViewProcess
+    from origami_haptics.view.session import InteractiveSession, pick_spec, pick_world, surface_spec, surface_world
+
+    host = check_host(args)
+    world = surface_world() if args.which == "surface" else pick_world()
+    spec = surface_spec(world) if args.which == "surface" else pick_spec(world)
+    pipe = simulated_pipeline(model, world, feedforward=args.feedforward)
+    session = InteractiveSession(pipe, spec, None, rate=pipe.rate)
+    pipe.step(session.fingers)  # the first calls compile: before the clock starts
+    view = ViewProcess(spec, host=host, port=args.port)
+    session.view = view
+    print(f"ohd demo {args.which} --interactive: open {view.url} in a browser\n"
+          "  drag the handle (arrows move the finger, the blue ring twists it"
+          + (", the slider opens the grip" if spec.grip else "") +
+          "); keys W/S/A/D/R/F move 1 mm, Q/E twist 5°. Ctrl-C ends.", flush=True)
+    try:
+        stats = session.run(getattr(args, "duration", None))
+    except KeyboardInterrupt:
+        stats = session.clock.stats()
+    finally:
+        pipe.stop()
+        view.close()
+    c = view.inputs.counters
+    print(f"{stats.ticks} ticks at {stats.rate:.0f} Hz: {stats.overruns} overruns, p99 jitter "
+          f"{stats.jitter_p99 * 1e6:.0f} µs; view frames {view.frames.sent}; page input {c.get('accepted', 0)} "
+          f"accepted, {c.get('nonfinite', 0)} non-finite refused, {c.get('clipped', 0)} clipped, "
+          f"{c.get('flooded', 0)} dropped as flood")
+    return 0
+
+
+def replay_in_view(args: argparse.Namespace, columns: dict) -> int:
+    """``ohd replay LOG --view``: the log in the view with a time slider, until Ctrl-C."""
+    from origami_haptics.view.replay import ReplayView, replay_columns
+    from origami_haptics.view.spec import SceneSpec
+
+    host = check_host(args)
+    spec = SceneSpec((), title=f"ohd replay {args.log}")
+    if getattr(args, "scene", None):
+        from origami_haptics.haptics.bodies import load_world
+        from origami_haptics.view.spec import spec_from_world
+
+        spec = spec_from_world(load_world(args.scene), title=f"ohd replay {args.log}")
+    try:
+        rv = ReplayView(columns, spec, host=host, port=args.port)
+    except ValueError as exc:
+        raise OrigamiHapticsError(f"{args.log}: {exc}") from None
+    have = replay_columns(columns)
+    missing = [g for g, ok in have.items() if not ok]
+    print(f"ohd replay --view: open {rv.url} (time slider, tick 'play'); "
+          + (f"the log has no {', '.join(missing)}: shown as not seen / zero. " if missing else "") + "Ctrl-C ends.",
+          flush=True)
+    try:
+        rv.serve(getattr(args, "duration", None))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rv.close()
+    return 0

@@ -1,0 +1,8 @@
+"""The live 3-D view in the browser (row 4, beside ``experiments`` and ``device``): the scene, the finger and its
+proxy, the rendered and achieved wrench, the device, loop statistics; the interactive demos on the simulated device.
+
+Submodules: ``channel`` (the bounded loop → view channel), ``guard`` (sanitising page input), ``spec`` (what to
+draw), ``server`` (the viser scene graph), ``process`` (the view in its own process), ``session`` (the
+interactive haptic loop), ``replay`` (a run log with a time slider). Import them directly; this package imports
+nothing heavy.
+"""

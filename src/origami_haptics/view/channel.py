@@ -1,0 +1,338 @@
+"""The bounded channel between the haptic loop and the view: one shared-memory slot per direction, newest wins.
+
+The haptic loop must never wait for the view. So the view does not run in the loop's thread, nor in its process
+(a Python thread would share the GIL with the loop, and the GIL's 5 ms switch interval alone is ten 1900 Hz
+periods): it runs in a child process, and the two sides share two small blocks of memory.
+
+- :class:`FrameChannel` (loop → view): :meth:`FrameChannel.offer` is called every tick and costs one clock read
+  unless a frame is due (30–60 Hz); a due frame is packed into a fixed-size float64 vector and written under a
+  sequence lock. The slot holds one frame: a frame the view has not read when the next one is written is dropped
+  (the channel's capacity is one, and old frames are the ones that go). The writer never blocks or allocates more
+  than the packed vector; the reader retries on a torn read.
+- :class:`InputChannel` (view → loop): the finger target the page asks for, already sanitised by
+  :class:`origami_haptics.view.guard.HandleGuard`, with the guard's counters; the loop reads it each tick.
+
+Both work in-process too (``create=True`` and no second process), which the tests use.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+from multiprocessing import shared_memory
+
+import numpy as np
+
+__all__ = ["SeqSlot", "FrameLayout", "ViewFrame", "LoopStats", "FrameChannel", "InputChannel", "ContactState",
+           "FAULT_CHARS"]
+
+FAULT_CHARS = 64  # the fault text travels as up to 64 character codes (the safety rules' names are short)
+
+
+class ContactState(enum.IntEnum):
+    """Contact of one finger as the pipeline reports it (``TickRecord.contact``)."""
+
+    FREE = 0
+    STICK = 1
+    SLIP = 2
+
+
+class SeqSlot:
+    """A float64 vector in shared memory written by one writer under a sequence lock (seqlock).
+
+    Parameters
+    ----------
+    size : int
+        Number of payload values.
+    name : str or None
+        Attach to an existing block of that name (the reader side in another process); None creates one.
+    """
+
+    def __init__(self, size: int, name: str | None = None) -> None:
+        if not (isinstance(size, int) and size > 0):
+            raise ValueError(f"slot size must be a positive int, got {size!r}")
+        self.size = size
+        nbytes = 8 * (size + 1)
+        self._owner = name is None
+        self._shm = shared_memory.SharedMemory(name=name, create=name is None, size=nbytes)
+        self._buf = np.ndarray((size + 1,), dtype=np.float64, buffer=self._shm.buf)
+        if self._owner:
+            self._buf[:] = 0.0
+        self._last_seq = 0.0
+
+    @property
+    def name(self) -> str:
+        """Name of the shared block (pass it to the other process)."""
+        return self._shm.name
+
+    def write(self, values: np.ndarray) -> None:
+        """Publish ``values`` (size,) [any unit]; never blocks."""
+        seq = self._buf[0]
+        self._buf[0] = seq + 1.0  # odd: a write is in progress
+        self._buf[1:] = values
+        self._buf[0] = seq + 2.0
+
+    def read(self, *, only_new: bool = True, tries: int = 20) -> tuple[int, np.ndarray] | None:
+        """(number of writes so far, copy of the values), or None if nothing (new) was written or every try tore."""
+        for _ in range(tries):
+            s1 = self._buf[0]
+            if s1 % 2.0:
+                continue
+            if s1 == 0.0 or (only_new and s1 == self._last_seq):
+                return None
+            data = self._buf[1:].copy()
+            if self._buf[0] == s1:
+                self._last_seq = s1
+                return int(s1 // 2), data
+        return None
+
+    def close(self) -> None:
+        """Detach; the creating side also frees the block."""
+        self._buf = None  # type: ignore[assignment]  # drop the view before closing the mapping
+        try:
+            self._shm.close()
+            if self._owner:
+                self._shm.unlink()
+        except (FileNotFoundError, BufferError):
+            pass
+
+
+@dataclass(frozen=True)
+class LoopStats:
+    """Statistics of the haptic loop shown in the view.
+
+    Attributes
+    ----------
+    rate : float [Hz] nominal loop rate
+    ticks : int
+    overruns : int — ticks whose work ended after the next tick was due
+    jitter_p99 : float [s] 99th percentile of the lateness of tick starts over the recent window
+    compute_mean : float [s] mean work per tick over the recent window
+    """
+
+    rate: float = 0.0
+    ticks: int = 0
+    overruns: int = 0
+    jitter_p99: float = 0.0
+    compute_mean: float = 0.0
+
+    def as_array(self) -> np.ndarray:
+        """(5,) in the order of the attributes."""
+        return np.array([self.rate, self.ticks, self.overruns, self.jitter_p99, self.compute_mean])
+
+
+@dataclass(frozen=True)
+class ViewFrame:
+    """One picture of the loop, as the view draws it. Wrenches ON the finger in the device frame [N, N, N, N·m].
+
+    Attributes
+    ----------
+    t : float [s] pipeline time
+    finger, proxy : (n_fingers, 3) [m] world; NaN where no finger
+    finger_quat : (n_fingers, 4) finger orientation (qw, qx, qy, qz) in the world
+    contact : (n_fingers,) int, :class:`ContactState` values
+    wrench_desired, wrench_command, wrench_achieved : (4,)
+    pose_target, pose_measured : (4,) [m, m, m, rad] tactor pose in the device base frame
+    currents : (4,) [A]
+    bodies : (n_bodies, 7) dynamic body poses (x, y, z, qw, qx, qy, qz)
+    fault : str or None
+    stats : LoopStats
+    seq : int — frames written into the channel so far (gaps in it are frames the view dropped)
+    """
+
+    t: float
+    finger: np.ndarray
+    finger_quat: np.ndarray
+    proxy: np.ndarray
+    contact: np.ndarray
+    wrench_desired: np.ndarray
+    wrench_command: np.ndarray
+    wrench_achieved: np.ndarray
+    pose_target: np.ndarray
+    pose_measured: np.ndarray
+    currents: np.ndarray
+    bodies: np.ndarray
+    fault: str | None = None
+    stats: LoopStats = field(default_factory=LoopStats)
+    seq: int = 0
+
+
+@dataclass(frozen=True)
+class FrameLayout:
+    """Where each field of a :class:`ViewFrame` sits in the packed vector (sizes fixed by the scene)."""
+
+    n_fingers: int
+    n_bodies: int
+
+    def __post_init__(self) -> None:
+        for k in ("n_fingers", "n_bodies"):
+            v = getattr(self, k)
+            if not (isinstance(v, int) and 0 <= v <= 16):
+                raise ValueError(f"{k} must be an int in [0, 16], got {v!r}")
+
+    @property
+    def size(self) -> int:
+        """Length of the packed vector."""
+        return 1 + 6 * 4 + 11 * self.n_fingers + 7 * self.n_bodies + 5 + FAULT_CHARS
+
+    def pack(self, record: object, finger_quat: np.ndarray | None, stats: LoopStats, out: np.ndarray) -> np.ndarray:
+        """Pack a TickRecord-like object (attributes of :class:`ViewFrame`; ``finger_quat`` given apart because
+        the pipeline's record carries finger centres only) into ``out`` (size,)."""
+        nf, nb = self.n_fingers, self.n_bodies
+        out[0] = record.t
+        i = 1
+        for name in ("wrench_desired", "wrench_command", "wrench_achieved", "pose_target", "pose_measured", "currents"):
+            out[i:i + 4] = getattr(record, name)
+            i += 4
+        # the pipeline's record grows its finger rows as fingers are first seen: rows it lacks are NaN (not seen)
+        for name, width in (("finger", 3), ("proxy", 3)):
+            a = np.asarray(getattr(record, name), dtype=float).reshape(-1, width)[:nf]
+            blk = out[i:i + width * nf].reshape(nf, width)
+            blk[:] = np.nan
+            blk[:a.shape[0]] = a
+            i += width * nf
+        q = out[i:i + 4 * nf].reshape(nf, 4)
+        q[:] = (1.0, 0.0, 0.0, 0.0)
+        if finger_quat is not None:
+            fq = np.asarray(finger_quat, dtype=float).reshape(-1, 4)[:nf]
+            q[:fq.shape[0]] = fq
+        i += 4 * nf
+        c = np.asarray(record.contact).reshape(-1)[:nf]
+        out[i:i + nf] = 0.0
+        out[i:i + c.size] = c
+        i += nf
+        b = np.asarray(record.bodies, dtype=float).reshape(-1, 7)[:nb]
+        out[i:i + 7 * nb] = np.nan
+        out[i:i + b.size] = b.ravel()
+        i += 7 * nb
+        out[i:i + 5] = stats.as_array()
+        i += 5
+        fault = record.fault
+        codes = out[i:i + FAULT_CHARS]
+        codes[:] = 0.0
+        if fault:
+            b = str(fault).encode("utf-8", "replace")[:FAULT_CHARS]
+            codes[:len(b)] = np.frombuffer(b, dtype=np.uint8)
+        return out
+
+    def unpack(self, vec: np.ndarray, seq: int = 0) -> ViewFrame:
+        """The :class:`ViewFrame` packed in ``vec``."""
+        nf, nb = self.n_fingers, self.n_bodies
+        w = [vec[1 + 4 * k:5 + 4 * k].copy() for k in range(6)]
+        i = 25
+        finger = vec[i:i + 3 * nf].reshape(nf, 3).copy()
+        i += 3 * nf
+        proxy = vec[i:i + 3 * nf].reshape(nf, 3).copy()
+        i += 3 * nf
+        quat = vec[i:i + 4 * nf].reshape(nf, 4).copy()
+        i += 4 * nf
+        contact = vec[i:i + nf].astype(int)
+        i += nf
+        bodies = vec[i:i + 7 * nb].reshape(nb, 7).copy()
+        i += 7 * nb
+        s = vec[i:i + 5]
+        stats = LoopStats(float(s[0]), int(s[1]), int(s[2]), float(s[3]), float(s[4]))
+        i += 5
+        codes = vec[i:i + FAULT_CHARS].astype(np.uint8)
+        text = bytes(codes[codes > 0]).decode("utf-8", "replace") or None
+        return ViewFrame(float(vec[0]), finger, quat, proxy, contact, w[0], w[1], w[2], w[3], w[4], w[5], bodies,
+                         text, stats, seq)
+
+
+class FrameChannel:
+    """Loop → view frames at ``rate`` Hz through one :class:`SeqSlot` (see the module docstring).
+
+    Parameters
+    ----------
+    layout : FrameLayout
+    rate : float [Hz] frames per second offered to the view, in [1, 120] (30–60 is the useful range)
+    name : str or None — attach to an existing slot (the view's side)
+    """
+
+    def __init__(self, layout: FrameLayout, rate: float = 60.0, name: str | None = None) -> None:
+        if not (np.isfinite(rate) and 1.0 <= rate <= 120.0):
+            raise ValueError(f"view frame rate must be in [1, 120] Hz, got {rate!r}")
+        self.layout = layout
+        self.period = 1.0 / float(rate)
+        self.slot = SeqSlot(layout.size, name)
+        self._vec = np.zeros(layout.size)
+        self._next = 0.0
+        self.offered = 0  # ticks offered (loop side)
+        self.sent = 0     # frames written (loop side)
+        self.received = 0  # frames read (view side)
+        self.last_seq = 0
+
+    def offer(self, record: object, finger_quat: np.ndarray | None = None, stats: LoopStats | None = None,
+              now: float | None = None) -> bool:
+        """Called by the loop every tick; writes a frame only when one is due. Returns True if it wrote."""
+        self.offered += 1
+        now = time.perf_counter() if now is None else now
+        if now < self._next:
+            return False
+        # the next frame is due one period after this one, not after the missed schedule: no bursts after a stall
+        self._next = now + self.period
+        self.slot.write(self.layout.pack(record, finger_quat, stats or LoopStats(), self._vec))
+        self.sent += 1
+        return True
+
+    def poll(self) -> ViewFrame | None:
+        """The newest frame not read before (view side), or None."""
+        got = self.slot.read()
+        if got is None:
+            return None
+        seq, vec = got
+        self.received += 1
+        self.last_seq = seq
+        return self.layout.unpack(vec, seq)
+
+    @property
+    def dropped(self) -> int:
+        """Frames written that the reader never saw (reader side: from the gaps in the sequence numbers)."""
+        return max(0, self.last_seq - self.received)
+
+    def close(self) -> None:
+        """Release the shared memory."""
+        self.slot.close()
+
+
+# finger target (x, y, z, qw, qx, qy, qz), grip aperture [m], then the guard's counters
+INPUT_FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz", "grip", "events", "accepted", "nonfinite", "clipped",
+                "flooded")
+
+
+class InputChannel:
+    """View → loop: the sanitised finger target and the guard's counters, newest wins (see the module docstring)."""
+
+    size = len(INPUT_FIELDS)
+
+    def __init__(self, name: str | None = None) -> None:
+        self.slot = SeqSlot(self.size, name)
+        self.counters = dict.fromkeys(INPUT_FIELDS[8:], 0)
+
+    def publish(self, pose: np.ndarray, grip: float, counters: dict) -> None:
+        """Write a target pose (7,) [m, quaternion] and grip [m] with the guard's counters (view side)."""
+        v = np.zeros(self.size)
+        v[0:7] = pose
+        v[7] = grip
+        for k, name in enumerate(INPUT_FIELDS[8:]):
+            v[8 + k] = counters.get(name, 0)
+        self.slot.write(v)
+
+    def latest(self) -> tuple[np.ndarray, float] | None:
+        """(pose (7,), grip) if the page sent a new target since the last call (loop side), else None.
+
+        A non-finite value here would mean the guard was bypassed: it is refused again, so nothing the page sends
+        reaches the pipeline unchecked."""
+        got = self.slot.read()
+        if got is None:
+            return None
+        v = got[1]
+        self.counters = {name: int(v[8 + k]) for k, name in enumerate(INPUT_FIELDS[8:])}
+        if not np.all(np.isfinite(v[:8])):
+            return None
+        return v[0:7], float(v[7])
+
+    def close(self) -> None:
+        """Release the shared memory."""
+        self.slot.close()

@@ -1,0 +1,308 @@
+"""The 3-D view in the browser, built on viser (which serves its own prebuilt client from the wheel: no CDN, works
+offline).
+
+:class:`ViewServer` builds the scene graph once from a :class:`~origami_haptics.view.spec.SceneSpec` and redraws the
+moving parts from each :class:`~origami_haptics.view.channel.ViewFrame`: dynamic bodies, the finger avatar and its
+god-object proxy, the desired and achieved force and torque as scaled arrows with their values, the contact state,
+the tactor in a small device view (measured pose solid, target ghosted), the loop statistics and strip charts of
+desired and achieved wrench. With ``spec.interactive`` it adds the finger's transform handle, hotkeys and (pick) a
+grip slider; what they send goes through a :class:`~origami_haptics.view.guard.HandleGuard` to ``on_target``.
+
+Node names (the scene graph the tests check): ``/objects/<i>_<name>``, ``/bodies/<i>``, ``/finger/<i>``,
+``/proxy/<i>``, ``/wrench/desired``, ``/wrench/achieved``, ``/wrench/torque_desired``, ``/wrench/torque_achieved``,
+``/wrench/label``, ``/contact/<i>``, ``/device/base``, ``/device/tactor``, ``/device/target``, ``/device/label``,
+``/handle`` (interactive).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+from typing import Callable
+
+import numpy as np
+
+from origami_haptics.view.channel import ContactState, ViewFrame
+from origami_haptics.view.guard import HandleGuard
+from origami_haptics.view.spec import SceneSpec
+
+__all__ = ["ViewServer", "LOOPBACK", "quat_rotate"]
+
+LOOPBACK = "127.0.0.1"
+_DESIRED = (220, 60, 50)
+_ACHIEVED = (40, 170, 80)
+_CONTACT_COLOURS = {ContactState.FREE: (150, 150, 150), ContactState.STICK: (40, 170, 80),
+                    ContactState.SLIP: (230, 140, 20)}
+_HISTORY_S = 6.0
+
+
+def quat_rotate(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion (qw, qx, qy, qz)."""
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _z_to(n: np.ndarray) -> np.ndarray:
+    """A quaternion turning +z onto the unit vector n."""
+    n = n / np.linalg.norm(n)
+    c = float(n[2])
+    if c < -0.999999:
+        return np.array([0.0, 1.0, 0.0, 0.0])
+    ax = np.cross([0.0, 0.0, 1.0], n)
+    q = np.array([1.0 + c, *ax])
+    return q / np.linalg.norm(q)
+
+
+class ViewServer:
+    """A viser server showing one haptic scene (see the module docstring).
+
+    Parameters
+    ----------
+    spec : SceneSpec
+    host : str — address to bind; loopback by default. Anything else exposes the page (and, with
+        ``spec.interactive``, control of the virtual finger) to the network: viser has no authentication.
+    port : int — 0 picks a free port
+    on_target : callable(pose (7,), grip [m], counters dict) or None — receives sanitised finger targets
+    """
+
+    def __init__(self, spec: SceneSpec, *, host: str = LOOPBACK, port: int = 0,
+                 on_target: Callable[[np.ndarray, float, dict], None] | None = None) -> None:
+        import viser
+
+        if not (isinstance(port, int) and 0 <= port <= 65535):
+            raise ValueError(f"port must be an int in [0, 65535], got {port!r}")
+        self.spec = spec
+        self.host = host
+        self.server = viser.ViserServer(host=host, port=port, label=spec.title, verbose=False)
+        self.on_target = on_target
+        self.guard = HandleGuard(spec.lower, spec.upper, axis=spec.twist_axis, start=spec.start,
+                                 grip_range=tuple(spec.grip_range))
+        self.guard.grip = float(spec.grip_start)
+        self.nodes: dict[str, object] = {}
+        self._hist: deque = deque(maxlen=int(_HISTORY_S * 60) + 1)
+        self._last_chart = 0.0
+        self._lock = threading.Lock()
+        self.frames_shown = 0
+        self._build()
+
+    # ------------------------------------------------------------------------------------------------ set-up
+    @property
+    def port(self) -> int:
+        """The bound port."""
+        return int(self.server.get_port())
+
+    @property
+    def url(self) -> str:
+        """Address to open in a browser."""
+        host = "localhost" if self.host in (LOOPBACK, "localhost") else self.host
+        return f"http://{host}:{self.port}"
+
+    def _add(self, name: str, handle: object) -> None:
+        self.nodes[name] = handle
+
+    def _build(self) -> None:
+        sc, sp = self.server.scene, self.spec
+        sc.set_up_direction("+z")
+        cam = self.server.initial_camera
+        cam.near, cam.far = 0.001, 10.0
+        cam.position = (0.12, -0.16, 0.12)
+        cam.look_at = (0.0, 0.03, 0.0)
+        for i, s in enumerate(sp.shapes):
+            self._add(f"/objects/{i}_{s['name']}", self._shape(f"/objects/{i}_{s['name']}", s, (170, 180, 200)))
+        for i, s in enumerate(sp.bodies):
+            self._add(f"/bodies/{i}", self._shape(f"/bodies/{i}", s, (200, 150, 90)))
+        r = sp.finger_radius
+        for i in range(sp.n_fingers):
+            self._add(f"/finger/{i}", sc.add_icosphere(f"/finger/{i}", radius=r, color=(235, 190, 160), opacity=0.55,
+                                                       position=sp.start))
+            self._add(f"/proxy/{i}", sc.add_icosphere(f"/proxy/{i}", radius=r, color=(70, 120, 230),
+                                                      position=sp.start))
+            self._add(f"/contact/{i}", sc.add_label(f"/contact/{i}", "free", position=sp.start + [0, 0, 1.6 * r]))
+        zero = np.zeros((1, 2, 3), dtype=np.float32)
+        for name, col in (("desired", _DESIRED), ("achieved", _ACHIEVED)):
+            for kind in ("", "torque_"):
+                n = f"/wrench/{kind}{name}"
+                self._add(n, sc.add_arrows(n, zero, col, shaft_radius=0.0012 if kind else 0.0008,
+                                           head_radius=0.0025, head_length=0.004))
+        self._add("/wrench/label", sc.add_label("/wrench/label", "", position=sp.start + [0.0, 0.0, -2.5 * r]))
+        self._build_device()
+        self._build_gui()
+        if sp.interactive:
+            self._build_controls()
+
+    def _shape(self, name: str, s: dict, colour: tuple) -> object:
+        sc = self.server.scene
+        if s["kind"] == "box":
+            return sc.add_box(name, dimensions=tuple(2 * s["half"]), color=colour, position=s["centre"], wxyz=s["wxyz"])
+        if s["kind"] == "sphere":
+            return sc.add_icosphere(name, radius=s["radius"], color=colour, position=s["centre"])
+        if s["kind"] == "plane":
+            # a thin square slab whose top face is the plane (the renderer's half space has no edge)
+            n = s["normal"] / np.linalg.norm(s["normal"])
+            return sc.add_box(name, dimensions=(0.3, 0.3, 0.001), color=(205, 205, 210),
+                              position=s["point"] - 0.0005 * n, wxyz=_z_to(n))
+        return sc.add_mesh_simple(name, s["vertices"].astype(np.float32), s["faces"], color=colour)
+
+    def _build_device(self) -> None:
+        """The small device view: the actuator plane and the tactor (measured, and the target ghosted)."""
+        sc, o = self.server.scene, self.spec.device_offset
+        self._add("/device/base", sc.add_box("/device/base", dimensions=(0.05, 0.05, 0.003), color=(90, 90, 100),
+                                             position=o))
+        for name, col, op in (("tactor", (240, 200, 60), None), ("target", (220, 60, 50), 0.35)):
+            # a flat disc with a notch bar so the twist θ is visible
+            self._add(f"/device/{name}", sc.add_cylinder(f"/device/{name}", radius=0.007, height=0.003, color=col,
+                                                         opacity=op, position=o + [0, 0, -0.02], wxyz=(1, 0, 0, 0)))
+        self._add("/device/notch", sc.add_box("/device/notch", dimensions=(0.012, 0.0015, 0.0015), color=(40, 40, 40),
+                                              position=o + [0.006, 0, -0.02]))
+        self._add("/device/label", sc.add_label("/device/label", "device", position=o + [0.0, 0.0, 0.008]))
+
+    def _build_gui(self) -> None:
+        import viser.uplot as up
+
+        gui = self.server.gui
+        self.status = gui.add_markdown("**loop**: waiting for frames")
+        self.counters_md = gui.add_markdown("")
+        self.charts = []
+        t = np.zeros(2)
+        for k, lab in enumerate(("Fx [N]", "Fy [N]", "Fz [N]", "Mz [N·mm]")):
+            self.charts.append(gui.add_uplot(
+                (t, t.copy(), t.copy()),
+                (up.Series(label="t [s]"), up.Series(label="desired", stroke="#dc3c32", width=2),
+                 up.Series(label="achieved", stroke="#28aa50", width=2)),
+                title=lab, aspect=2.5))
+
+    def _build_controls(self) -> None:
+        sc, gui, sp = self.server.scene, self.server.gui, self.spec
+        h = sc.add_transform_controls("/handle", scale=0.03, position=sp.start, depth_test=False,
+                                      disable_rotations=sp.grip)
+        self._add("/handle", h)
+
+        @h.on_update
+        def _(_event: object) -> None:
+            pose = self.guard.handle(h.position, h.wxyz, time.monotonic())
+            self._publish(pose)
+
+        step, turn = 0.001, math.radians(5)
+        keys = {"W": ((0, step, 0), 0.0), "S": ((0, -step, 0), 0.0), "A": ((-step, 0, 0), 0.0),
+                "D": ((step, 0, 0), 0.0), "R": ((0, 0, step), 0.0), "F": ((0, 0, -step), 0.0),
+                "Q": ((0, 0, 0), turn), "E": ((0, 0, 0), -turn)}
+        for key, (d, tw) in keys.items():
+            cmd = gui.add_command(f"finger {key}", description=f"move {d} m, twist {math.degrees(tw):.0f}°",
+                                  hotkey=key)  # type: ignore[arg-type]
+            cmd.on_trigger(lambda _e, d=d, tw=tw: self._publish(self.guard.nudge(d, tw, time.monotonic()), True))
+        if sp.grip:
+            g = gui.add_slider("grip [mm]", min=sp.grip_range[0] * 1e3, max=sp.grip_range[1] * 1e3, step=0.5,
+                               initial_value=self.guard.grip * 1e3)
+
+            @g.on_update
+            def _(_event: object) -> None:
+                self.guard.set_grip(g.value * 1e-3)
+                self._publish(self.guard.pose())
+
+    def _publish(self, pose: np.ndarray | None, move_handle: bool = False) -> None:
+        h = self.nodes.get("/handle")
+        if pose is None:
+            return
+        if h is not None and move_handle:
+            h.position, h.wxyz = pose[:3], pose[3:7]
+        if self.on_target is not None:
+            self.on_target(pose, self.guard.grip, dict(self.guard.counters))
+
+    # ------------------------------------------------------------------------------------------------ frames
+    def show(self, f: ViewFrame) -> None:
+        """Redraw the moving parts from one frame (call at 30–60 Hz from the view's own thread)."""
+        sp, n = self.spec, self.nodes
+        with self._lock, self.server.atomic():
+            for b in range(min(len(sp.bodies), f.bodies.shape[0])):
+                n[f"/bodies/{b}"].position, n[f"/bodies/{b}"].wxyz = f.bodies[b, :3], f.bodies[b, 3:7]
+            for i in range(sp.n_fingers):
+                seen = bool(np.all(np.isfinite(f.finger[i])))
+                n[f"/finger/{i}"].visible = n[f"/proxy/{i}"].visible = seen
+                if seen:
+                    n[f"/finger/{i}"].position = f.finger[i]
+                    n[f"/finger/{i}"].wxyz = f.finger_quat[i]
+                    if np.all(np.isfinite(f.proxy[i])):
+                        n[f"/proxy/{i}"].position = f.proxy[i]
+                    st = ContactState(int(f.contact[i])) if int(f.contact[i]) in (0, 1, 2) else ContactState.FREE
+                    n[f"/contact/{i}"].text = st.name.lower()
+                    n[f"/contact/{i}"].position = f.finger[i] + [0, 0, 1.6 * sp.finger_radius]
+            self._show_wrench(f)
+            self._show_device(f)
+            self._show_status(f)
+            self.frames_shown += 1
+        self._hist.append((f.t, f.wrench_desired.copy(), f.wrench_achieved.copy()))
+        now = time.monotonic()
+        if now - self._last_chart > 0.1:  # the charts at 10 Hz: each redraw sends the whole window
+            self._last_chart = now
+            self._show_charts()
+
+    def arrow_vectors(self, f: ViewFrame) -> dict[str, np.ndarray]:
+        """World-frame vectors the arrows draw for frame ``f``: force [N] and torque [N·m] of finger 0, desired and
+        achieved (the device-frame wrench rotated by the finger's orientation and the fingertip-to-device frame)."""
+        Rd = quat_rotate(f.finger_quat[0]) @ self.spec.fingertip_from_device
+        out = {}
+        for name, w in (("desired", f.wrench_desired), ("achieved", f.wrench_achieved)):
+            out[name] = Rd @ w[:3]
+            out["torque_" + name] = Rd[:, 2] * w[3]
+        return out
+
+    def _show_wrench(self, f: ViewFrame) -> None:
+        sp, n = self.spec, self.nodes
+        base = f.proxy[0] if np.all(np.isfinite(f.proxy[0])) else f.finger[0]
+        if not np.all(np.isfinite(base)):
+            return
+        vec = self.arrow_vectors(f)
+        for name, v in vec.items():
+            scale = sp.torque_scale if name.startswith("torque") else sp.force_scale
+            pts = np.array([[base, base + scale * v]], dtype=np.float32)
+            n["/wrench/" + name].points = pts
+        wd, wa = f.wrench_desired, f.wrench_achieved
+        n["/wrench/label"].text = (f"F des ({wd[0]:+.2f}, {wd[1]:+.2f}, {wd[2]:+.2f}) N  Mz {wd[3] * 1e3:+.1f} N·mm\n"
+                                   f"F ach ({wa[0]:+.2f}, {wa[1]:+.2f}, {wa[2]:+.2f}) N  Mz {wa[3] * 1e3:+.1f} N·mm")
+        n["/wrench/label"].position = base + [0.0, 0.0, -2.5 * sp.finger_radius]
+
+    def _show_device(self, f: ViewFrame) -> None:
+        n, o = self.nodes, self.spec.device_offset
+        for name, p in (("tactor", f.pose_measured), ("target", f.pose_target)):
+            if np.all(np.isfinite(p)):
+                n[f"/device/{name}"].position = o + p[:3]
+                n[f"/device/{name}"].wxyz = (math.cos(p[3] / 2), 0.0, 0.0, math.sin(p[3] / 2))
+        p = f.pose_measured
+        if np.all(np.isfinite(p)):
+            c, s = math.cos(p[3]), math.sin(p[3])
+            n["/device/notch"].position = o + p[:3] + [0.006 * c, 0.006 * s, -0.002]
+            n["/device/notch"].wxyz = (math.cos(p[3] / 2), 0.0, 0.0, math.sin(p[3] / 2))
+            i = f.currents
+            n["/device/label"].text = (f"tactor ({p[0] * 1e3:+.1f}, {p[1] * 1e3:+.1f}, {p[2] * 1e3:+.1f}) mm "
+                                       f"θ {math.degrees(p[3]):+.1f}°\ncurrents " +
+                                       ", ".join(f"{x * 1e3:+.0f}" for x in i) + " mA")
+
+    def _show_status(self, f: ViewFrame) -> None:
+        s = f.stats
+        fault = f"**FAULT: {f.fault}** (currents zero)" if f.fault else "no fault"
+        contact = ", ".join(ContactState(int(c)).name.lower() if int(c) in (0, 1, 2) else "?" for c in f.contact)
+        self.status.content = (f"**t** {f.t:.2f} s · **contact** {contact} · {fault}  \n"
+                               f"**loop** {s.rate:.0f} Hz · {s.ticks} ticks · {s.overruns} overruns · "
+                               f"p99 jitter {s.jitter_p99 * 1e6:.0f} µs · work {s.compute_mean * 1e6:.0f} µs/tick")
+        c = self.guard.counters
+        self.counters_md.content = (f"view frames {f.seq} sent · {self.frames_shown + 1} shown  \n"
+                                    f"page input: {c['accepted']} accepted · {c['nonfinite']} non-finite refused · "
+                                    f"{c['clipped']} clipped · {c['flooded']} dropped (flood)")
+
+    def _show_charts(self) -> None:
+        if len(self._hist) < 2:
+            return
+        t = np.array([h[0] for h in self._hist])
+        d = np.array([h[1] for h in self._hist])
+        a = np.array([h[2] for h in self._hist])
+        for k, ch in enumerate(self.charts):
+            s = 1e3 if k == 3 else 1.0
+            ch.data = (t, d[:, k] * s, a[:, k] * s)
+
+    def close(self) -> None:
+        """Stop the server."""
+        self.server.stop()

@@ -1,0 +1,192 @@
+"""The interactive demos: a paced haptic loop that moves the virtual finger where the page asks, through the one
+haptic pipeline, and feeds the view.
+
+The loop runs in the caller's thread (the main thread for ``ohd demo --interactive``) at the pipeline's rate, in
+real time: each tick reads the newest sanitised target from the view (a shared-memory read), steps the pipeline,
+offers the record to the view's channel (a clock read, and at 30–60 Hz a pack into shared memory) and sleeps until
+the next tick. Nothing in it waits for the view. The view process can die or hang without the loop noticing more
+than stale targets (the pipeline's own heartbeat then fades the force out, since the finger is still sent).
+
+Scenes: :func:`surface_spec` (the surface demo's block, docs/device-facts.md §6: 500 N/m, static friction 2.0,
+dynamic 1.8) and :func:`pick_spec` (the pick demo's block on the ground, gripped by index finger and thumb).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+from typing import Callable
+
+import numpy as np
+
+from origami_haptics.view.channel import LoopStats
+from origami_haptics.view.spec import SceneSpec, quat_from_matrix, spec_from_world
+
+__all__ = ["LoopClock", "InteractiveSession", "surface_world", "surface_spec", "pick_world", "pick_spec",
+           "finger_rows"]
+
+# the pick demo's finger orientations (pads toward the block; as experiments.demos.run_pick_demo)
+_R_INDEX = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+_R_THUMB = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def surface_world() -> object:
+    """The surface demo's scene: a grounded block, top face at z = 0 (as experiments.demos.run_surface_demo)."""
+    from origami_haptics.haptics.rendering import Box, Material, Scene
+
+    m = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
+    return Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=m, name="block"),))
+
+
+def surface_spec(world: object | None = None, **kw: object) -> SceneSpec:
+    """The view of the surface demo with the finger handle (keywords override :class:`SceneSpec` fields)."""
+    args = dict(interactive=True, title="ohd demo surface", lower=np.array([-0.055, -0.055, -0.004]),
+                upper=np.array([0.055, 0.055, 0.05]), start=np.array([0.0, 0.0, 0.014]))
+    args.update(kw)
+    return spec_from_world(surface_world() if world is None else world, **args)  # type: ignore[arg-type]
+
+
+def pick_world() -> object:
+    """The pick demo's world: ground plane and a 50 g block (as experiments.demos.run_pick_demo)."""
+    from origami_haptics.haptics.bodies import RigidBody, World
+    from origami_haptics.haptics.rendering import Box, Material, Plane
+
+    mat = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
+    block = RigidBody(Box((0.0, 0.0, 0.02), (0.02, 0.015, 0.02), material=mat, name="block"), mass=0.05)
+    return World((Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), material=mat, name="ground"),), (block,))
+
+
+def pick_spec(world: object | None = None, **kw: object) -> SceneSpec:
+    """The view of the pick demo: the handle moves the grip centre, the slider opens and closes the grip."""
+    q = np.stack([quat_from_matrix(_R_INDEX), quat_from_matrix(_R_THUMB)])
+    args = dict(interactive=True, title="ohd demo pick", n_fingers=2, grip=True, finger_quat=q,
+                lower=np.array([-0.06, -0.06, 0.005]), upper=np.array([0.06, 0.06, 0.09]),
+                start=np.array([0.008, 0.0, 0.02]), grip_range=(0.02, 0.1), grip_start=0.09)
+    args.update(kw)
+    return spec_from_world(pick_world() if world is None else world, **args)  # type: ignore[arg-type]
+
+
+def finger_rows(spec: SceneSpec, pose: np.ndarray, grip: float) -> np.ndarray:
+    """Finger poses (n_fingers, 7) for the pipeline from the handle's target (7,) and the grip [m].
+
+    One finger: the target itself. Grip (two fingers): index at +y, thumb at −y of the target by half the grip,
+    each with its fixed orientation (the handle's rotation is disabled in the pick demo)."""
+    if not spec.grip:
+        return np.asarray(pose, dtype=float).reshape(1, 7)
+    c = np.asarray(pose[:3], dtype=float)
+    off = np.array([0.0, grip / 2, 0.0])
+    return np.stack([np.concatenate([c + off, spec.finger_quat[0]]), np.concatenate([c - off, spec.finger_quat[1]])])
+
+
+class LoopClock:
+    """Pacing and statistics of a loop at ``rate`` Hz: lateness of each tick start (jitter) and overruns (work that
+    ended after the next tick was due). Keeps the last ``window`` jitter samples for the p99."""
+
+    def __init__(self, rate: float, window: int = 4096) -> None:
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+        self.jitter = np.zeros(window)
+        self.work = np.zeros(window)
+        self.ticks = 0
+        self.overruns = 0
+        self._next = None
+
+    def start(self) -> float:
+        """Wait for this tick's slot; returns the tick's start time [s, perf_counter]."""
+        now = time.perf_counter()
+        if self._next is None:
+            self._next = now
+        wait = self._next - now
+        if wait > 0:
+            time.sleep(wait)
+            now = time.perf_counter()
+        k = self.ticks % self.jitter.size
+        self.jitter[k] = max(0.0, now - self._next)
+        return now
+
+    def end(self, started: float) -> None:
+        """Close the tick begun at ``started``: count an overrun if it ended after the next tick was due."""
+        now = time.perf_counter()
+        self.work[self.ticks % self.work.size] = now - started
+        self.ticks += 1
+        self._next += self.period
+        if now > self._next:
+            self.overruns += 1
+            if now > self._next + 10 * self.period:
+                self._next = now  # after a long stall start afresh rather than racing to catch up
+
+    def stats(self) -> LoopStats:
+        """Statistics over the recent window."""
+        n = min(self.ticks, self.jitter.size)
+        if n == 0:
+            return LoopStats(self.rate)
+        j = self.jitter[:n]
+        return LoopStats(self.rate, self.ticks, self.overruns, float(np.percentile(j, 99)), float(self.work[:n].mean()))
+
+
+class InteractiveSession:
+    """The haptic loop of an interactive demo (see the module docstring).
+
+    Parameters
+    ----------
+    pipeline : HapticPipeline-like — ``step(fingers (n, 7)) -> TickRecord``
+    spec : SceneSpec — the scene shown (its ``start``, ``grip_start`` give the first target)
+    view : object with ``frames`` (FrameChannel) and ``inputs`` (InputChannel), e.g. a ViewProcess; or None
+    rate : float [Hz] — loop rate (the pipeline's)
+    keep : int — how many recent TickRecords to keep in :attr:`records` (the session's log)
+    """
+
+    def __init__(self, pipeline: object, spec: SceneSpec, view: object | None, *, rate: float, keep: int = 20000) -> None:
+        self.pipeline = pipeline
+        self.spec = spec
+        self.view = view
+        self.clock = LoopClock(rate)
+        self.records: deque = deque(maxlen=keep)
+        self.target = np.concatenate([spec.start, [1.0, 0.0, 0.0, 0.0]])  # no twist yet
+        self.grip = float(spec.grip_start)
+        self.fingers = finger_rows(spec, self.target, self.grip)
+        self._stop = threading.Event()
+        self._stats_every = max(1, int(rate / 30))
+
+    def stop(self) -> None:
+        """Ask :meth:`run` to end after the current tick."""
+        self._stop.set()
+
+    def _fingers_from_view(self) -> None:
+        got = self.view.inputs.latest()
+        if got is None:
+            return
+        pose, grip = got
+        self.target, self.grip = pose, grip
+        self.fingers = finger_rows(self.spec, pose, grip)
+
+    def run(self, duration: float | None = None, on_tick: Callable[[object], None] | None = None) -> LoopStats:
+        """Run the loop until :meth:`stop`, ``duration`` [s] of wall time, or a pipeline fault; returns the stats."""
+        if duration is not None and not (math.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
+        end = math.inf if duration is None else time.perf_counter() + duration
+        stats = self.clock.stats()
+        quats = self.fingers[:, 3:7]
+        while not self._stop.is_set():
+            started = self.clock.start()
+            if started >= end:
+                break
+            if self.view is not None:
+                self._fingers_from_view()
+                quats = self.fingers[:, 3:7]
+            rec = self.pipeline.step(self.fingers)
+            self.records.append(rec)
+            if self.view is not None:
+                if self.clock.ticks % self._stats_every == 0:
+                    stats = self.clock.stats()
+                self.view.frames.offer(rec, quats, stats)
+            if on_tick is not None:
+                on_tick(rec)
+            self.clock.end(started)
+            if rec is not None and rec.fault is not None:
+                break
+        return self.clock.stats()
