@@ -109,8 +109,8 @@ class ViewServer:
         sc.set_up_direction("+z")
         cam = self.server.initial_camera
         cam.near, cam.far = 0.001, 10.0
-        cam.position = (0.12, -0.16, 0.12)
-        cam.look_at = (0.0, 0.03, 0.0)
+        cam.position = (0.07, -0.10, 0.075)
+        cam.look_at = (0.0, 0.035, -0.005)
         for i, s in enumerate(sp.shapes):
             self._add(f"/objects/{i}_{s['name']}", self._shape(f"/objects/{i}_{s['name']}", s, (170, 180, 200)))
         for i, s in enumerate(sp.bodies):
@@ -173,7 +173,7 @@ class ViewServer:
                 (t, t.copy(), t.copy()),
                 (up.Series(label="t [s]"), up.Series(label="desired", stroke="#dc3c32", width=2),
                  up.Series(label="achieved", stroke="#28aa50", width=2)),
-                title=lab, aspect=2.5))
+                scales={"x": {"time": False}}, title=lab, aspect=2.5))
 
     def _build_controls(self) -> None:
         sc, gui, sp = self.server.scene, self.server.gui, self.spec
@@ -258,7 +258,9 @@ class ViewServer:
         vec = self.arrow_vectors(f)
         for name, v in vec.items():
             scale = sp.torque_scale if name.startswith("torque") else sp.force_scale
-            pts = np.array([[base, base + scale * v]], dtype=np.float32)
+            nv = float(np.linalg.norm(v))
+            start = base + (1.05 * sp.finger_radius / nv) * v if nv > 0 else base
+            pts = np.array([[start, start + scale * v]], dtype=np.float32)
             n["/wrench/" + name].points = pts
         wd, wa = f.wrench_desired, f.wrench_achieved
         n["/wrench/label"].text = (f"F des ({wd[0]:+.2f}, {wd[1]:+.2f}, {wd[2]:+.2f}) N  Mz {wd[3] * 1e3:+.1f} N·mm\n"

@@ -72,7 +72,7 @@ class SceneSpec:
     grip_range: tuple = (0.0, 0.1)
     grip_start: float = 0.05
     finger_quat: np.ndarray | None = None
-    force_scale: float = 0.01
+    force_scale: float = 0.02
     torque_scale: float = 0.5
     device_offset: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.11, 0.03]))
     interactive: bool = False

@@ -1,0 +1,188 @@
+"""The live view: channel, input guard, scene graph, and a scripted drag through viser's client protocol into the
+simulated pipeline (no browser needed; the browser test is tests/test_view_browser.py)."""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+import urllib.request
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from origami_haptics.view.channel import FrameChannel, FrameLayout, InputChannel, LoopStats, SeqSlot
+from origami_haptics.view.guard import HandleGuard, twist_quaternion
+
+viser = pytest.importorskip("viser", reason="viser (a dependency of the view) is not installed")
+
+
+class _Rec:
+    def __init__(self, rng: np.random.Generator, nf: int, nb: int, fault: str | None = None) -> None:
+        self.t = float(rng.uniform(0, 100))
+        self.finger, self.proxy = rng.normal(size=(nf, 3)), rng.normal(size=(nf, 3))
+        for k in ("wrench_desired", "wrench_command", "wrench_achieved", "pose_target", "pose_measured", "currents"):
+            setattr(self, k, rng.normal(size=4))
+        self.contact = rng.integers(0, 3, nf)
+        self.bodies = rng.normal(size=(nb, 7))
+        self.fault = fault
+
+
+# ------------------------------------------------------------------------------------------------------ channel
+@settings(max_examples=30, deadline=None)
+@given(nf=st.integers(1, 3), nb=st.integers(0, 3), seed=st.integers(0, 2**31), fault=st.sampled_from([None, "overcurrent leg 2"]))
+def test_frame_pack_unpack_round_trip(nf: int, nb: int, seed: int, fault: str | None) -> None:
+    rng = np.random.default_rng(seed)
+    lay = FrameLayout(nf, nb)
+    rec = _Rec(rng, nf, nb, fault)
+    q = rng.normal(size=(nf, 4))
+    stats = LoopStats(1900.0, 12, 3, 1e-5, 2e-4)
+    f = lay.unpack(lay.pack(rec, q, stats, np.zeros(lay.size)), 7)
+    for k in ("finger", "proxy", "wrench_desired", "wrench_command", "wrench_achieved", "pose_target",
+              "pose_measured", "currents", "bodies"):
+        np.testing.assert_array_equal(getattr(f, k), getattr(rec, k))
+    np.testing.assert_array_equal(f.finger_quat, q)
+    np.testing.assert_array_equal(f.contact, rec.contact)
+    assert f.t == rec.t and f.fault == fault and f.stats == stats and f.seq == 7
+
+
+def test_pack_fills_fingers_the_pipeline_has_not_seen_yet_with_nan() -> None:
+    lay = FrameLayout(2, 0)
+    rec = _Rec(np.random.default_rng(0), 1, 0)
+    f = lay.unpack(lay.pack(rec, None, LoopStats(), np.zeros(lay.size)))
+    np.testing.assert_array_equal(f.finger[0], rec.finger[0])
+    assert np.all(np.isnan(f.finger[1])) and f.contact[1] == 0
+
+
+def test_channel_keeps_the_newest_frame_and_counts_dropped_ones() -> None:
+    lay = FrameLayout(1, 0)
+    ch = FrameChannel(lay, rate=60.0)
+    reader = FrameChannel(lay, rate=60.0, name=ch.slot.name)  # the view's side, attached by name
+    try:
+        rng = np.random.default_rng(1)
+        recs = [_Rec(rng, 1, 0) for _ in range(4)]
+        assert reader.poll() is None  # nothing written yet
+        for k, r in enumerate(recs[:3]):
+            assert ch.offer(r, now=10.0 + k)  # a second apart: each is due
+        f = reader.poll()
+        assert f is not None and f.t == recs[2].t and f.seq == 3
+        assert reader.dropped == 2 and reader.poll() is None
+        # offers faster than the frame rate are not written (the loop's tick stays one clock read)
+        assert not ch.offer(recs[3], now=12.0 + 0.5 / 60)
+        assert ch.offered == 4 and ch.sent == 3
+    finally:
+        reader.close()
+        ch.close()
+
+
+def test_seqslot_refuses_bad_size_and_input_channel_refuses_non_finite_targets() -> None:
+    with pytest.raises(ValueError, match="positive int"):
+        SeqSlot(0)
+    with pytest.raises(ValueError, match=r"\[1, 120\] Hz"):
+        FrameChannel(FrameLayout(1, 0), rate=1000.0)
+    ic = InputChannel()
+    try:
+        ic.publish(np.array([np.nan, 0, 0, 1, 0, 0, 0]), 0.01, {"accepted": 5})
+        assert ic.latest() is None and ic.counters["accepted"] == 5
+        ic.publish(np.array([0.01, 0, 0, 1, 0, 0, 0]), 0.01, {})
+        pose, grip = ic.latest()
+        assert pose[0] == 0.01 and grip == 0.01
+    finally:
+        ic.close()
+
+
+# ------------------------------------------------------------------------------------------------------ guard
+@given(a=st.floats(-3.1, 3.1), sx=st.floats(-0.5, 0.5), sy=st.floats(-0.5, 0.5))
+def test_twist_of_twist_times_swing_is_the_twist(a: float, sx: float, sy: float) -> None:
+    from scipy.spatial.transform import Rotation
+
+    z = np.array([0.0, 0.0, 1.0])
+    # swing about an axis perpendicular to z, applied after the twist (q = swing ⊗ twist): its twist about z is a
+    R = Rotation.from_rotvec([sx, sy, 0.0]) * Rotation.from_rotvec(a * z)
+    x, y, zq, w = R.as_quat()
+    assert math.isclose(twist_quaternion(np.array([w, x, y, zq]), z), a, abs_tol=1e-9)
+    assert math.isclose(twist_quaternion(-np.array([w, x, y, zq]), z), a, abs_tol=1e-9)  # q and −q: one rotation
+
+
+def test_guard_refuses_nan_clips_far_positions_limits_steps_and_drops_floods() -> None:
+    g = HandleGuard(lower=[-0.05, -0.05, 0.0], upper=[0.05, 0.05, 0.05], max_step=0.01, max_rate=100.0,
+                    start=[0.0, 0.0, 0.02])
+    assert g.handle([np.nan, 0, 0], [1, 0, 0, 0], now=0.0) is None
+    assert g.handle([0, 0, 0.02], [0, 0, 0, 0], now=0.0) is None  # zero quaternion
+    assert g.handle("junk", [1, 0, 0, 0], now=0.0) is None
+    assert g.counters["nonfinite"] == 3
+    p = g.handle([5.0, 0.0, 0.02], [1, 0, 0, 0], now=1.0)  # 5 m away: clipped onto the box, then one max step
+    np.testing.assert_allclose(p[:3], [0.01, 0.0, 0.02])
+    for k in range(10):
+        p = g.handle([5.0, 0.0, 0.02], [1, 0, 0, 0], now=2.0 + k)
+    np.testing.assert_allclose(p[:3], [0.05, 0.0, 0.02])  # never outside the box
+    assert g.counters["clipped"] == 11
+    n = g.counters["flooded"]
+    for k in range(50):  # 50 events within 5 ms: only the first is taken
+        g.handle([0.04, 0.0, 0.02], [1, 0, 0, 0], now=20.0 + k * 1e-4)
+    assert g.counters["flooded"] - n == 49
+    big = g.handle([0.04, 0.0, 0.02], [math.cos(1.2), 0, 0, math.sin(1.2)], now=30.0)  # 137° twist > 90°
+    assert math.isclose(2 * math.atan2(big[6], big[3]), math.radians(90.0))
+    assert g.set_grip(float("nan")) == g.grip and g.set_grip(1.0) == g.grip_range[1]
+
+
+# ------------------------------------------------------------------------------------------------------ server
+def _surface_spec(**kw: object):  # noqa: ANN202
+    from origami_haptics.view.session import surface_spec
+
+    return surface_spec(**kw)
+
+
+def test_server_binds_loopback_on_a_free_port_and_holds_the_scene_graph() -> None:
+    from origami_haptics.view.server import ViewServer
+
+    v = ViewServer(_surface_spec(), port=0)
+    try:
+        assert v.server._websock_server._host == "127.0.0.1"  # noqa: SLF001 - what viser actually bound
+        with socket.create_connection(("127.0.0.1", v.port), timeout=5):
+            pass
+        page = urllib.request.urlopen(f"http://127.0.0.1:{v.port}/", timeout=10).read()
+        assert b"<html" in page.lower() and len(page) > 100_000  # the client is served from the wheel
+        expected = {"/objects/0_block", "/finger/0", "/proxy/0", "/contact/0", "/wrench/desired", "/wrench/achieved",
+                    "/wrench/torque_desired", "/wrench/torque_achieved", "/wrench/label", "/device/base",
+                    "/device/tactor", "/device/target", "/device/label", "/handle"}
+        assert expected <= set(v.nodes)
+        assert len(v.charts) == 4
+    finally:
+        v.close()
+
+
+def test_arrows_are_the_device_wrench_rotated_into_the_world() -> None:
+    from origami_haptics.view.server import ViewServer
+    from origami_haptics.view.spec import quat_from_matrix
+
+    v = ViewServer(_surface_spec(interactive=False), port=0)
+    try:
+        lay = FrameLayout(1, 0)
+        rec = _Rec(np.random.default_rng(3), 1, 0)
+        rec.wrench_desired = np.array([1.0, 0.0, 0.0, 0.002])
+        R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # finger turned 90° about z
+        f = lay.unpack(lay.pack(rec, quat_from_matrix(R)[None], LoopStats(), np.zeros(lay.size)))
+        vec = v.arrow_vectors(f)
+        np.testing.assert_allclose(vec["desired"], [0.0, 1.0, 0.0], atol=1e-12)  # device x is world y
+        np.testing.assert_allclose(vec["torque_desired"], [0.0, 0.0, 0.002], atol=1e-12)
+        v.show(f)
+        pts = v.nodes["/wrench/desired"].points
+        np.testing.assert_allclose(pts[0, 1] - pts[0, 0], v.spec.force_scale * vec["desired"], atol=1e-6)
+    finally:
+        v.close()
+
+
+def test_bad_ports_and_scenes_are_refused() -> None:
+    from origami_haptics.view.server import ViewServer
+    from origami_haptics.view.spec import SceneSpec, spec_from_world
+
+    with pytest.raises(ValueError, match="port"):
+        ViewServer(SceneSpec(()), port=70000)
+    with pytest.raises(ValueError, match="Scene or a bodies World"):
+        spec_from_world(object())
+    with pytest.raises(ValueError, match="n_fingers"):
+        SceneSpec((), n_fingers=0)

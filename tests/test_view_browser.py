@@ -1,0 +1,117 @@
+"""Headless Chromium (software WebGL) opens the live view: the screenshot is not blank and shows the scene.
+
+Skipped only when no Chromium is installed (CI installs Debian's ``chromium``; see .ci/run). With
+``OHD_WRITE_VIEW_PNG=1`` the screenshot is also written to docs/view.png (the README's picture)."""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import shutil
+import subprocess
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+viser = pytest.importorskip("viser", reason="viser (a dependency of the view) is not installed")
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (apt-get install -y chromium; .ci/run does)")
+
+
+def chromium(url: str, user_dir: Path, *, debug: bool = True) -> subprocess.Popen:
+    """Headless Chromium on ``url`` with software WebGL, no network but loopback, a fresh profile."""
+    args = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",
+            "--no-first-run", "--disable-default-apps", "--disable-sync", f"--user-data-dir={user_dir}",
+            "--window-size=1280,800"]
+    if debug:
+        args.append("--remote-debugging-port=0")
+    return subprocess.Popen([*args, url], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def screenshot(user_dir: Path, timeout: float = 30.0) -> bytes:
+    """A PNG of the page through the DevTools protocol (Page.captureScreenshot)."""
+    from websockets.sync.client import connect
+
+    port_file = user_dir / "DevToolsActivePort"
+    end = time.monotonic() + timeout
+    while not port_file.exists() and time.monotonic() < end:
+        time.sleep(0.1)
+    port = int(port_file.read_text().split()[0])
+    pages = [p for p in json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=10).read())
+             if p.get("type") == "page"]
+    with connect(pages[0]["webSocketDebuggerUrl"], max_size=2**26, open_timeout=10) as ws:
+        ws.send(json.dumps({"id": 1, "method": "Page.captureScreenshot", "params": {"format": "png"}}))
+        while True:
+            m = json.loads(ws.recv(timeout=timeout))
+            if m.get("id") == 1:
+                return base64.b64decode(m["result"]["data"])
+
+
+def _feed(view: object, stop: threading.Event) -> None:
+    """Frames of a finger pressed 2 mm into the block and twisted (drawn as the pipeline would report them)."""
+    from origami_haptics.view.channel import FrameLayout, LoopStats
+
+    lay = FrameLayout(1, 0)
+    out = np.zeros(lay.size)
+    k = 0
+    while not stop.is_set():
+        t = k / 30
+        rec = type("R", (), dict(
+            t=t, finger=np.array([[0.0, 0.002, 0.006]]), proxy=np.array([[0.0, 0.0, 0.008]]),
+            wrench_desired=np.array([0.0, -0.9, 1.0, -0.0015 * np.sin(t)]), wrench_command=np.zeros(4),
+            wrench_achieved=np.array([0.0, -0.7, 0.8, -0.0011 * np.sin(t - 0.2)]),
+            pose_target=np.array([0.0, -0.002, -0.022, 0.3]), pose_measured=np.array([0.0, -0.0018, -0.0218, 0.27]),
+            currents=np.array([0.05, -0.03, 0.06, 0.02]), contact=np.array([1]), bodies=np.zeros((0, 7)),
+            fault=None))()
+        view.show(lay.unpack(lay.pack(rec, np.array([[np.cos(0.15), 0, 0, np.sin(0.15)]]),
+                                      LoopStats(1900.0, k * 63, 0, 4e-5, 1.1e-4), out), k))
+        k += 1
+        time.sleep(1 / 30)
+
+
+def test_headless_chromium_renders_the_view(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from origami_haptics.view.server import ViewServer
+    from origami_haptics.view.session import surface_spec
+
+    view = ViewServer(surface_spec(), port=0)
+    stop = threading.Event()
+    feeder = threading.Thread(target=_feed, args=(view, stop), daemon=True)
+    feeder.start()
+    proc = chromium(f"http://127.0.0.1:{view.port}/", tmp_path / "profile")
+    try:
+        # wait until the page is connected and has drawn for a while (software WebGL is slow)
+        end = time.monotonic() + 30
+        while not view.server.get_clients() and time.monotonic() < end:
+            time.sleep(0.2)
+        assert view.server.get_clients(), "the page never connected to the view"
+        time.sleep(8.0)  # the canvas fades in after the scene arrives
+        png = screenshot(tmp_path / "profile")
+    finally:
+        proc.terminate()
+        proc.wait(10)
+        stop.set()
+        feeder.join(2)
+        view.close()
+    path = tmp_path / "view.png"
+    path.write_bytes(png)
+    img = np.asarray(Image.open(path).convert("RGB"), dtype=float)
+    h, w = img.shape[:2]
+    assert h > 400 and w > 800
+    # not blank: many colours and real contrast (a blank or failed WebGL page is one flat colour)
+    assert img.std() > 20.0
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 500
+    # the 3-D canvas (left of the panel) is drawn, not just the GUI: its centre region is not uniform
+    centre = img[int(0.3 * h):int(0.8 * h), int(0.25 * w):int(0.6 * w)]
+    assert centre.std() > 10.0
+    if os.environ.get("OHD_WRITE_VIEW_PNG"):
+        docs = Path(__file__).resolve().parents[1] / "docs"
+        docs.mkdir(exist_ok=True)
+        (docs / "view.png").write_bytes(png)

@@ -1,0 +1,176 @@
+"""A scripted drag of the finger handle through viser's client protocol (what the browser sends), into the
+surface demo's block, through the haptic pipeline on the simulated device: the pipeline's records show the contact
+force of the penetration, and the arrow the page receives matches it."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+viser = pytest.importorskip("viser", reason="viser (a dependency of the view) is not installed")
+sim = pytest.importorskip("origami_haptics.sim")
+if not hasattr(sim, "simulated_pipeline"):
+    pytest.skip("origami_haptics.sim.simulated_pipeline (the pipeline branch) is not merged yet", allow_module_level=True)
+
+import msgspec.msgpack  # noqa: E402 - viser's own dependencies
+import zstandard  # noqa: E402
+from websockets.sync.client import connect  # noqa: E402
+
+
+class ProtocolClient:
+    """A minimal viser client: decodes the server's frames (zstd msgpack + aligned binary buffers) and sends
+    client messages as the browser does."""
+
+    def __init__(self, port: int) -> None:
+        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=2**26,
+                          open_timeout=10)
+        self.names: set[str] = set()
+        self.props: dict[str, dict] = {}
+        self._lock = threading.Lock()
+        self._run = True
+        self._thread = threading.Thread(target=self._recv, daemon=True)
+        self._thread.start()
+        cam = viser._messages.ViewerCameraMessage((1.0, 0.0, 0.0, 0.0), (0.1, -0.1, 0.1), 1.0, 0.001, 10.0, 600, 800,
+                                                  (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+        self.send(cam)
+
+    def send(self, msg: object) -> None:
+        self.ws.send(msgspec.msgpack.encode(msg.as_serializable_dict()))
+
+    def _recv(self) -> None:
+        dz = zstandard.ZstdDecompressor()
+        while self._run:
+            try:
+                raw = self.ws.recv(timeout=0.2)
+            except TimeoutError:
+                continue
+            except Exception:  # noqa: BLE001 - closed
+                return
+            n_inner, n_comp = int.from_bytes(raw[0:8], "little"), int.from_bytes(raw[8:16], "little")
+            d = msgspec.msgpack.decode(dz.decompress(raw[16:16 + n_comp], max_output_size=n_inner))
+            bufs, off = [], 16 + n_comp
+            for n in d["binaryBufferLengths"]:
+                off += (8 - off % 8) % 8
+                bufs.append(raw[off:off + n])
+                off += n
+
+            def fix(v: object) -> object:
+                if isinstance(v, dict) and "__binary_index" in v:
+                    return np.frombuffer(bufs[v["__binary_index"]], dtype=np.dtype(v["dtype"]))
+                if isinstance(v, dict):
+                    return {k: fix(x) for k, x in v.items()}
+                return v
+
+            with self._lock:
+                for m in d["messages"]:
+                    name = m.get("name")
+                    if not isinstance(name, str):
+                        continue
+                    self.names.add(name)
+                    p = self.props.setdefault(name, {})
+                    if isinstance(m.get("props"), dict):
+                        p.update(fix(m["props"]))
+                    if isinstance(m.get("updates"), dict):
+                        p.update(fix(m["updates"]))
+
+    def prop(self, name: str, key: str) -> object:
+        with self._lock:
+            return self.props.get(name, {}).get(key)
+
+    def drag(self, position: object, wxyz: object = (1.0, 0.0, 0.0, 0.0)) -> None:
+        self.send(viser._messages.TransformControlsUpdateMessage("/handle", tuple(map(float, wxyz)),
+                                                                 tuple(map(float, position)), ""))
+
+    def close(self) -> None:
+        self._run = False
+        self.ws.close()
+        self._thread.join(2)
+
+
+@pytest.fixture(scope="module")
+def live():  # noqa: ANN201 - (session, view, client)
+    import origami_haptics as oh
+    from origami_haptics.view.process import ViewProcess
+    from origami_haptics.view.session import InteractiveSession, surface_spec, surface_world
+
+    model = oh.default_model()
+    world = surface_world()
+    spec = surface_spec(world)
+    pipe = sim.simulated_pipeline(model, world)
+    session = InteractiveSession(pipe, spec, None, rate=pipe.rate)
+    pipe.step(session.fingers)  # compile before the clock starts
+    view = ViewProcess(spec, port=0)
+    session.view = view
+    th = threading.Thread(target=session.run, kwargs={"duration": 60.0}, daemon=True)
+    th.start()
+    client = ProtocolClient(view.port)
+    yield session, view, client
+    client.close()
+    session.stop()
+    th.join(5)
+    view.close()
+
+
+def _wait(cond, timeout: float = 10.0) -> bool:  # noqa: ANN001
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_page_receives_the_scene_graph(live) -> None:  # noqa: ANN001
+    _, _, client = live
+    expected = {"/objects/0_block", "/finger/0", "/proxy/0", "/wrench/desired", "/wrench/achieved", "/device/tactor",
+                "/device/target", "/handle"}
+    assert _wait(lambda: expected <= client.names), expected - client.names
+
+
+def test_drag_into_the_surface_renders_the_contact_force_and_the_arrow_matches(live) -> None:  # noqa: ANN001
+    session, view, client = live
+    depth, k = 0.003, 500.0  # the block: 500 N/m (docs/device-facts.md §6); the fingertip sphere r = 8 mm
+    r = session.spec.finger_radius
+    for z in np.linspace(0.014, r - depth, 12):  # down onto the top face (z = 0), 50 ms apart like a mouse drag
+        client.drag((0.0, 0.0, z))
+        time.sleep(0.05)
+    assert _wait(lambda: abs(session.records[-1].finger[0, 2] - (r - depth)) < 1e-9), "the target never arrived"
+    time.sleep(0.6)  # the pipeline's rate limit and the plant settle
+    rec = session.records[-1]
+    # independent: a frictionless press straight down into a 500 N/m half space by 3 mm pushes the finger up with
+    # k·depth, and the god-object proxy stays on the surface
+    assert rec.contact[0] != 0
+    np.testing.assert_allclose(rec.wrench_desired, [0.0, 0.0, k * depth, 0.0], atol=1e-6)
+    np.testing.assert_allclose(rec.proxy[0], [0.0, 0.0, r], atol=1e-6)
+    assert rec.wrench_achieved[2] > 0.3 * k * depth  # the simulated tactor pushes back through the pad
+
+    def arrow_ok() -> bool:
+        pts = client.prop("/wrench/desired", "points")
+        if pts is None or len(pts) != 6:
+            return False
+        v = (pts[3:6] - pts[0:3]) / session.spec.force_scale
+        return bool(np.allclose(v, rec.wrench_desired[:3], atol=0.01))
+
+    assert _wait(arrow_ok), f"arrow shown {client.prop('/wrench/desired', 'points')} vs force {rec.wrench_desired}"
+    label = client.prop("/wrench/label", "text")
+    assert f"{k * depth:+.2f}" in label
+
+
+def test_bad_input_from_the_page_is_clipped_and_counted_never_passed_on(live) -> None:  # noqa: ANN001
+    session, view, client = live
+    before = dict(view.inputs.counters)
+    client.drag((float("nan"), 0.0, 0.01))
+    time.sleep(0.05)
+    client.drag((0.0, 0.0, 5.0))  # 5 m above: clipped to the box and to one step
+    for _ in range(300):  # a flood
+        client.drag((0.0, 0.0, 0.02))
+    assert _wait(lambda: view.inputs.counters["flooded"] - before.get("flooded", 0) > 100)
+    c = view.inputs.counters
+    assert c["nonfinite"] - before.get("nonfinite", 0) == 1
+    assert c["clipped"] - before.get("clipped", 0) >= 1
+    fingers = np.array([rec.finger[0] for rec in list(session.records)[-2000:]])
+    assert np.all(np.isfinite(fingers))
+    assert np.all(fingers[:, 2] <= session.spec.upper[2] + 1e-12)
