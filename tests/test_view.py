@@ -186,3 +186,28 @@ def test_bad_ports_and_scenes_are_refused() -> None:
         spec_from_world(object())
     with pytest.raises(ValueError, match="n_fingers"):
         SceneSpec((), n_fingers=0)
+
+
+def test_replay_shows_the_row_at_the_slider_time_and_says_what_the_log_lacks() -> None:
+    from origami_haptics.view.replay import ReplayView, replay_columns
+    from origami_haptics.view.spec import SceneSpec
+
+    t = np.arange(0.0, 1.0, 0.001)
+    cols = {"t_s": t, "x_m": 1e-3 * t, "y_m": 0 * t, "z_m": -0.02 + 0 * t, "theta_rad": 0.1 * t,
+            "i1_A": t, "i2_A": t, "i3_A": t, "i4_A": t}
+    have = replay_columns(cols)
+    assert have["pose_measured"] and have["currents"] and not have["finger"] and not have["wrench_desired"]
+    rv = ReplayView(cols, SceneSpec(()), port=0)
+    try:
+        f = rv.show_time(0.5004)  # the last row at or before the time
+        assert f.t == t[500] and f.pose_measured[0] == cols["x_m"][500] and np.all(np.isnan(f.finger))
+        rv.show_time(0.25)
+        x0 = rv.view.spec.device_offset[0]
+        assert rv.view.nodes["/device/tactor"].position[0] == pytest.approx(x0 + cols["x_m"][250])
+        assert rv.show_time(-5.0).t == 0.0 and rv.show_time(99.0).t == t[-1]  # clipped to the log
+    finally:
+        rv.close()
+    with pytest.raises(ValueError, match="t_s"):
+        ReplayView({"x_m": t}, SceneSpec(()), port=0)
+    with pytest.raises(ValueError, match="non-decreasing"):
+        ReplayView({"t_s": t[::-1]}, SceneSpec(()), port=0)

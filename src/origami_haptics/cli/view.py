@@ -54,9 +54,10 @@ def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
     view = ViewProcess(spec, host=host, port=args.port)
     session.view = view
     print(f"ohd demo {args.which} --interactive: open {view.url} in a browser\n"
-          "  drag the handle (arrows move the finger, the blue ring twists it"
-          + (", the slider opens the grip" if spec.grip else "") +
-          "); keys W/S/A/D/R/F move 1 mm, Q/E twist 5°. Ctrl-C ends.", flush=True)
+          "  drag the handle: its arrows and squares move the finger, "
+          + ("the grip slider opens and closes index finger and thumb" if spec.grip else
+             "its rings twist it (only the turn about the finger axis counts)") +
+          "; keys W/S/A/D/R/F move 1 mm" + ("" if spec.grip else ", Q/E twist 5°") + ". Ctrl-C ends.", flush=True)
     try:
         stats = session.run(getattr(args, "duration", None))
     except KeyboardInterrupt:

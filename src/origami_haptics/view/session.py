@@ -13,6 +13,7 @@ dynamic 1.8) and :func:`pick_spec` (the pick demo's block on the ground, gripped
 
 from __future__ import annotations
 
+import gc
 import math
 import threading
 import time
@@ -81,51 +82,60 @@ def finger_rows(spec: SceneSpec, pose: np.ndarray, grip: float) -> np.ndarray:
 
 
 class LoopClock:
-    """Pacing and statistics of a loop at ``rate`` Hz: lateness of each tick start (jitter) and overruns (work that
-    ended after the next tick was due). Keeps the last ``window`` jitter samples for the p99."""
+    """Pacing and statistics of a loop at ``rate`` Hz, with the scheduling of ``device.loop.RealTimeLoop`` (which
+    this row may not import): absolute deadlines, sleep until ``spin`` before each and busy-wait the rest (sleep's
+    wake-up on a loaded 2-core machine is late by milliseconds), re-anchor after an overrun instead of bursting.
 
-    def __init__(self, rate: float, window: int = 4096) -> None:
+    Jitter is |period − T| of each tick (as RealTimeLoop reports it); an overrun is a tick whose work ended after
+    its deadline. The last ``window`` periods are kept for the p99.
+    """
+
+    def __init__(self, rate: float, window: int = 4096, spin: float = 1e-3) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
         self.rate = float(rate)
         self.period = 1.0 / self.rate
+        self.spin = spin
         self.jitter = np.zeros(window)
         self.work = np.zeros(window)
         self.ticks = 0
         self.overruns = 0
-        self._next = None
+        self._deadline: float | None = None
+        self._last: float | None = None
 
     def start(self) -> float:
-        """Wait for this tick's slot; returns the tick's start time [s, perf_counter]."""
+        """Wait for this tick's deadline; returns the tick's start time [s, perf_counter]."""
+        if self._deadline is None:
+            self._deadline = time.perf_counter()
+        slack = self._deadline - time.perf_counter() - self.spin
+        if slack > 0:
+            time.sleep(slack)
+        while time.perf_counter() < self._deadline:
+            pass
         now = time.perf_counter()
-        if self._next is None:
-            self._next = now
-        wait = self._next - now
-        if wait > 0:
-            time.sleep(wait)
-            now = time.perf_counter()
-        k = self.ticks % self.jitter.size
-        self.jitter[k] = max(0.0, now - self._next)
+        if self._last is not None:
+            self.jitter[(self.ticks - 1) % self.jitter.size] = abs(now - self._last - self.period)
+        self._last = now
         return now
 
     def end(self, started: float) -> None:
-        """Close the tick begun at ``started``: count an overrun if it ended after the next tick was due."""
+        """Close the tick begun at ``started``: an overrun if its work ended after the next deadline."""
         now = time.perf_counter()
         self.work[self.ticks % self.work.size] = now - started
         self.ticks += 1
-        self._next += self.period
-        if now > self._next:
+        self._deadline += self.period
+        if now > self._deadline:
             self.overruns += 1
-            if now > self._next + 10 * self.period:
-                self._next = now  # after a long stall start afresh rather than racing to catch up
+            self._deadline = now + self.period  # re-anchor: no burst of catch-up ticks
 
     def stats(self) -> LoopStats:
         """Statistics over the recent window."""
-        n = min(self.ticks, self.jitter.size)
+        n = min(max(self.ticks - 1, 0), self.jitter.size)
         if n == 0:
-            return LoopStats(self.rate)
-        j = self.jitter[:n]
-        return LoopStats(self.rate, self.ticks, self.overruns, float(np.percentile(j, 99)), float(self.work[:n].mean()))
+            return LoopStats(self.rate, self.ticks, self.overruns)
+        k = int(0.99 * (n - 1))  # a partition, not np.percentile: this runs inside the loop (~30 µs, not ~150)
+        return LoopStats(self.rate, self.ticks, self.overruns, float(np.partition(self.jitter[:n], k)[k]),
+                         float(self.work[:min(self.ticks, self.work.size)].mean()))
 
 
 class InteractiveSession:
@@ -150,7 +160,7 @@ class InteractiveSession:
         self.grip = float(spec.grip_start)
         self.fingers = finger_rows(spec, self.target, self.grip)
         self._stop = threading.Event()
-        self._stats_every = max(1, int(rate / 30))
+        self._stats_every = max(1, int(rate / 10))  # the statistics at 10 Hz, not every frame
 
     def stop(self) -> None:
         """Ask :meth:`run` to end after the current tick."""
@@ -170,6 +180,16 @@ class InteractiveSession:
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
         end = math.inf if duration is None else time.perf_counter() + duration
         stats = self.clock.stats()
+        # as RealTimeLoop: no collection pauses inside the loop
+        gc_was = gc.isenabled()
+        gc.disable()
+        try:
+            return self._run(end, on_tick, stats)
+        finally:
+            if gc_was:
+                gc.enable()
+
+    def _run(self, end: float, on_tick: Callable[[object], None] | None, stats: LoopStats) -> LoopStats:
         quats = self.fingers[:, 3:7]
         while not self._stop.is_set():
             started = self.clock.start()
