@@ -211,3 +211,32 @@ def test_replay_shows_the_row_at_the_slider_time_and_says_what_the_log_lacks() -
         ReplayView({"x_m": t}, SceneSpec(()), port=0)
     with pytest.raises(ValueError, match="non-decreasing"):
         ReplayView({"t_s": t[::-1]}, SceneSpec(()), port=0)
+
+
+def test_cli_run_view_replay_view_and_interactive_demo_end_cleanly(tmp_path, capsys) -> None:  # noqa: ANN001
+    from origami_haptics.cli.main import main
+
+    out = tmp_path / "run"
+    assert main(["run", "--backend", "sim", "--clock", "sim", "--duration", "0.3", "--view", "--port", "0", "--yes",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "ohd run --view: open http://localhost:" in text and "duration reached" in text
+    assert main(["replay", str(out / "log"), "--view", "--port", "0", "--duration", "0.3"]) == 0
+    assert "time slider" in capsys.readouterr().out
+    assert main(["demo", "surface", "--interactive", "--port", "0", "--duration", "0.5"]) == 0
+    text = capsys.readouterr().out
+    assert "--interactive: open http://localhost:" in text and "ticks at 1900 Hz" in text
+
+
+def test_cli_warns_when_the_view_leaves_loopback(capsys) -> None:  # noqa: ANN001
+    import argparse
+
+    from origami_haptics.cli.view import check_host
+    from origami_haptics.errors import OrigamiHapticsError
+
+    assert check_host(argparse.Namespace(host="127.0.0.1", port=8080)) == "127.0.0.1"
+    assert capsys.readouterr().err == ""
+    assert check_host(argparse.Namespace(host="0.0.0.0", port=8080)) == "0.0.0.0"
+    assert "WARNING" in capsys.readouterr().err
+    with pytest.raises(OrigamiHapticsError, match="--port"):
+        check_host(argparse.Namespace(host="127.0.0.1", port=-1))

@@ -137,9 +137,11 @@ def test_drag_into_the_surface_renders_the_contact_force_and_the_arrow_matches(l
     for z in np.linspace(0.014, r - depth, 12):  # down onto the top face (z = 0), 50 ms apart like a mouse drag
         client.drag((0.0, 0.0, z))
         time.sleep(0.05)
-    assert _wait(lambda: abs(session.records[-1].finger[0, 2] - (r - depth)) < 1e-9), "the target never arrived"
-    time.sleep(0.6)  # the pipeline's rate limit and the plant settle
+    assert _wait(lambda: abs(session.records[-1].finger[0, 2] - (r - depth)) < 1e-9, 20), "the target never arrived"
+    # the plant settles in simulated time, which lags wall time on a loaded machine: wait on the state, not a clock
+    _wait(lambda: session.records[-1].wrench_achieved[2] > 0.3 * k * depth, 20)
     rec = session.records[-1]
+    assert rec.fault is None, rec.fault
     # independent: a frictionless press straight down into a 500 N/m half space by 3 mm pushes the finger up with
     # k·depth, and the god-object proxy stays on the surface
     assert rec.contact[0] != 0
@@ -154,7 +156,7 @@ def test_drag_into_the_surface_renders_the_contact_force_and_the_arrow_matches(l
         v = (pts[3:6] - pts[0:3]) / session.spec.force_scale
         return bool(np.allclose(v, rec.wrench_desired[:3], atol=0.01))
 
-    assert _wait(arrow_ok), f"arrow shown {client.prop('/wrench/desired', 'points')} vs force {rec.wrench_desired}"
+    assert _wait(arrow_ok, 20), f"arrow shown {client.prop('/wrench/desired', 'points')} vs force {rec.wrench_desired}"
     label = client.prop("/wrench/label", "text")
     assert f"{k * depth:+.2f}" in label
 

@@ -182,7 +182,12 @@ def _run(args: argparse.Namespace, out: Path) -> int:
         raise OrigamiHapticsError(str(exc)) from None
     rt = None
     stats = None
+    view, loop_source = None, source
     try:
+        if args.view:
+            from origami_haptics.cli.view import attach_run_view
+
+            view, loop_source = attach_run_view(args, world, frames, source)
         with dev:
             _confirm(args, "Seat the tactor in the homing fixture and let go of the device")
             try:
@@ -211,7 +216,7 @@ def _run(args: argparse.Namespace, out: Path) -> int:
                 dev.command_pose(neutral)  # without a scene: hold the neutral pose
             if args.clock == "wall" and args.realtime:
                 rt = realtime(args.priority, args.cpu)
-            loop = RealTimeLoop(dev, source, logger=logger, rate=args.rate, clock=args.clock,
+            loop = RealTimeLoop(dev, loop_source, logger=logger, rate=args.rate, clock=args.clock,
                                 max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True)
             stats = loop.run(args.duration)
     finally:
@@ -221,6 +226,8 @@ def _run(args: argparse.Namespace, out: Path) -> int:
             if stats is None:
                 raise OrigamiHapticsError(str(exc)) from None
             print(f"warning: {exc}", file=__import__("sys").stderr)
+        if view is not None:
+            view.close()
         if source is not None:
             source.tracker.close()
     data = {"backend": args.backend, "identity": getattr(backend, "identity", args.backend), "clock": args.clock,
@@ -344,6 +351,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="tracker dropout: hold the last pose this long, then fade the force out (default 0.05)")
     pn.add_argument("--fade", type=float, default=0.1, metavar="S", help="force fade-out/in time on dropouts")
     pn.add_argument("--out", default="ohd-out/run", metavar="DIR", help="output folder (the log goes in DIR/log)")
+    pn.add_argument("--view", action="store_true", help="watch the run in the live browser view")
+    from origami_haptics.cli.view import view_opts
+
+    view_opts(pn, duration=False)
     common(pn)
     pn.set_defaults(func=_cmd_run)
 

@@ -8,7 +8,7 @@ import sys
 
 from origami_haptics.errors import OrigamiHapticsError
 
-__all__ = ["view_opts", "check_host", "run_interactive_demo", "replay_in_view"]
+__all__ = ["view_opts", "check_host", "run_interactive_demo", "replay_in_view", "attach_run_view"]
 
 _LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
@@ -101,3 +101,39 @@ def replay_in_view(args: argparse.Namespace, columns: dict) -> int:
     finally:
         rv.close()
     return 0
+
+
+def attach_run_view(args: argparse.Namespace, world: object, frames: object, source: object):  # noqa: ANN201
+    """``ohd run --view``: start the view of the run's world (or of the device alone) in its own process and wrap
+    the loop's finger source so that, at the view's frame rate, it offers the pipeline's state to the view.
+
+    Returns (view, source): call ``view.close()`` after the run. The wrapper costs one clock read per tick; a due
+    frame (60 Hz) costs one record of the pipeline's state and a pack into shared memory (~25 µs). The loop's
+    statistics are not shown (RealTimeLoop reports them at the end)."""
+    import numpy as np
+
+    from origami_haptics.view.process import ViewProcess
+    from origami_haptics.view.spec import SceneSpec, spec_from_world
+
+    host = check_host(args)
+    kw = {"title": "ohd run", "interactive": False}
+    if frames is not None:
+        kw["fingertip_from_device"] = np.asarray(frames.fingertip_from_device.R, dtype=float)
+    spec = spec_from_world(world, **kw) if world is not None else SceneSpec((), **kw)
+    view = ViewProcess(spec, host=host, port=args.port)
+    print(f"ohd run --view: open {view.url}", flush=True)
+    ch = view.frames
+    ident = np.array([[1.0, 0.0, 0.0, 0.0]])
+    last = {"q": ident}
+
+    def with_view(pipe, t):  # noqa: ANN001, ANN202 - RealTimeLoop's source signature
+        fingers = source(pipe, t) if source is not None else None
+        if fingers is not None:
+            last["q"] = np.asarray(fingers, dtype=float).reshape(-1, 7)[:, 3:7]
+        if ch.due():
+            # the previous tick's state (the pipeline steps without records in the loop); _record is the
+            # pipeline's own snapshot of it — a public snapshot() is asked of the pipeline's owner
+            ch.offer(pipe._record(pipe.t), last["q"])  # noqa: SLF001
+        return fingers
+
+    return view, with_view

@@ -263,6 +263,10 @@ class FrameChannel:
         self.received = 0  # frames read (view side)
         self.last_seq = 0
 
+    def due(self, now: float | None = None) -> bool:
+        """Whether a frame is due (one clock read): lets a caller build the record only when it will be sent."""
+        return (time.perf_counter() if now is None else now) >= self._next
+
     def offer(self, record: object, finger_quat: np.ndarray | None = None, stats: LoopStats | None = None,
               now: float | None = None) -> bool:
         """Called by the loop every tick; writes a frame only when one is due. Returns True if it wrote."""
