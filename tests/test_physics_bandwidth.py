@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from scipy import signal
 
-import origami_haptics as oh
 from origami_haptics.control.pipeline import PoseCommander
 from origami_haptics.experiments.bandwidth import (
     EXTENDED_FREQUENCIES, PAPER_FREQUENCIES, BandwidthProtocol, LoopSettings, authors_torque_to_current, pd_poles,

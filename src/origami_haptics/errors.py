@@ -36,6 +36,7 @@ __all__ = [
     "TableError",
     "WatchdogError",
     "format_pose",
+    "ViewError",
 ]
 
 
@@ -189,3 +190,7 @@ class TableError(OrigamiHapticsError, ValueError):
 
 class WatchdogError(OrigamiHapticsError, RuntimeError):
     """The hardware watchdog tripped (or could not be armed / disarmed safely): the outputs are in safe mode."""
+
+
+class ViewError(OrigamiHapticsError, RuntimeError):
+    """The live view could not start or serve (port, browser library, view process)."""

@@ -40,8 +40,12 @@ def _load_tracker(path: str, rate: float, allow_gaps: bool):  # noqa: ANN202
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    out = check_out_dir(args.out)  # before any work
     model = _load(args)
+    if args.interactive:
+        from origami_haptics.cli.view import run_interactive_demo
+
+        return run_interactive_demo(args, model)
+    out = check_out_dir(args.out)  # before any work
     if args.tracker and args.which != "surface":
         raise OrigamiHapticsError("--tracker drives the surface demo (the pick demo needs two fingers)")
     traj = _load_tracker(args.tracker, model.controller.rate, args.allow_gaps) if args.tracker else None
@@ -85,5 +89,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     pd.add_argument("--tracker", metavar="CSV", help="recorded fingertip: t, x, y, z [m], qw, qx, qy, qz (surface demo)")
     pd.add_argument("--allow-gaps", action="store_true", help="bridge tracker gaps longer than 50 ms by interpolation")
     pd.add_argument("--out", default="ohd-out/demos", metavar="DIR", help="output folder")
+    pd.add_argument("--interactive", action="store_true",
+                    help="move the finger yourself in a live browser view (runs until Ctrl-C)")
+    from origami_haptics.cli.view import view_opts
+
+    view_opts(pd)
     common(pd)
     pd.set_defaults(func=_cmd_demo)
