@@ -345,12 +345,16 @@ def test_run_log_hint_points_at_what_is_installed():
     assert "pyarrow.parquet.read_table(folder)" in _common.RUN_LOG_HINT
 
 
-@pytest.mark.xfail(strict=True, reason="cli/device.py (the pipeline room) still prints 'open with "
-                   "pandas.read_parquet'; it is to print _common.RUN_LOG_HINT. Remove this mark when it does.")
 def test_ohd_run_prints_a_hint_that_works(capsys, tmp_path):
-    code, out, err = run(capsys, "run", "--duration", "0.05", "--rate", "400", "--max-missed", "1000000000",
-                         "--out", str(tmp_path / "r"))
+    code, out, err = run(capsys, "run", "--duration", "0.05", "--clock", "sim", "--yes", "--out", str(tmp_path / "r"))
+    assert code == 0, err
     assert "pandas" not in out and "pyarrow" in out
+
+
+def test_ohd_run_checks_its_folder_before_homing(capsys, tmp_path):
+    (tmp_path / "f").write_text("a file")
+    code, out, err = run(capsys, "run", "--duration", "0.05", "--clock", "sim", "--yes", "--out", str(tmp_path / "f"))
+    assert code == 1 and "exists and is not a folder" in err and "Traceback" not in err
 
 
 # ----------------------------------------------------------------------------------------------- reproduce

@@ -50,7 +50,9 @@ def _package_classes():
     for info in pkgutil.walk_packages(oh.__path__, "origami_haptics."):
         mod = importlib.import_module(info.name)
         for _, obj in inspect.getmembers(mod, inspect.isclass):
-            if issubclass(obj, BaseException) and obj.__module__.startswith("origami_haptics"):
+            # errors are Exceptions; a BaseException that is not one is a control-flow signal like KeyboardInterrupt
+            # (the CLI's SIGTERM before the loop runs), which must not be caught by `except Exception` on its way out
+            if issubclass(obj, Exception) and obj.__module__.startswith("origami_haptics"):
                 yield info.name, obj
 
 

@@ -56,7 +56,18 @@ class Table:
     has_header: bool
 
     def column(self, name: str) -> np.ndarray:
-        """The values of column ``name`` (one of :attr:`names`)."""
+        """The values of one column.
+
+        Parameters
+        ----------
+        name : str
+            A column name (one of :attr:`names`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Its values, in the file's unit.
+        """
         try:
             return self.data[:, self.names.index(name)]
         except ValueError:

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from origami_haptics.cli._common import common, hardware_opts  # noqa: F401
+from origami_haptics.cli._common import RUN_LOG_HINT, check_out_dir, check_out_file, common, hardware_opts  # noqa: F401
 from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
 from origami_haptics.errors import OrigamiHapticsError
 
@@ -55,6 +55,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     from origami_haptics.device.calibration import Calibration, HomingError, load_calibration, save_calibration
     from origami_haptics.device.device import Device
 
+    check_out_file(args.out, "--out")  # before homing: a bad location costs nothing
     model = _load(args)
     if not args.device_id:
         raise OrigamiHapticsError("ohd calibrate needs --device-id ID (the label of the physical device)")
@@ -114,10 +115,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.max_gap) and args.max_gap > 0):
         raise OrigamiHapticsError(f"--max-gap must be a finite number > 0 ms, got {args.max_gap}")
     # `ohd stop` works from here on: the pid file is written before the first prompt, and SIGTERM ends the run
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OrigamiHapticsError(f"cannot create {out}: {exc.strerror}") from None
+    out = check_out_dir(args.out)  # before any work: a bad location is one line, not a traceback after homing
     pid_file = out / "run.pid"
 
     def _term(*_: object) -> None:
@@ -249,7 +247,13 @@ def _run(args: argparse.Namespace, out: Path) -> int:
     text = (f"ran {stats.ticks} ticks in {stats.duration:.2f} s on {data['identity']}: {stats.rate:.1f} Hz, "
             f"{stats.overruns} overruns, jitter p50 {data['jitter_p50_us']:.0f} µs / p99 {data['jitter_p99_us']:.0f} µs / "
             f"max {data['jitter_max_us']:.0f} µs; tracker dropouts {data['tracker_dropouts']}{rt_text}; "
-            f"stopped: {stats.stop_reason}\nlog: {out / 'log'} (open with pandas.read_parquet; plot with ohd replay)")
+            f"stopped: {stats.stop_reason}\nlog: {out / 'log'} ({RUN_LOG_HINT})")
+    if stats.stop_reason != "duration reached" and "since the last write" in stats.stop_reason and rt is None:
+        # the wall-clock gap rule is right for a real device; on a desktop without real-time scheduling the
+        # simulated device trips it as soon as the machine is busy: say what to do instead of only that it stopped
+        text += ("\nhint: without real-time scheduling the loop was preempted; use --realtime (needs root or "
+                 "CAP_SYS_NICE)" + (", or --clock sim to run the simulated device in simulated time"
+                                     if args.backend == "sim" else "") + ", or a larger --max-gap on a test rig")
     _emit(args, data, text)
     return 0 if stats.stop_reason == "duration reached" else 1
 
@@ -283,6 +287,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
     import warnings
 
+    if args.output:
+        check_out_file(args.output)  # before reading the log
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

@@ -107,7 +107,9 @@ def _run(model, name, world, fingers, t, phases, snaps, scene, feedforward, subs
     for k in range(n):
         r = pipe.step(fingers[k], float(t[k]))
         cols["rendered"][k], cols["desired"][k] = r.wrench_desired, r.wrench_command
-        cols["achieved"][k], cols["currents"][k] = r.wrench_achieved, r.currents
+        # what the simulated fingerpad really receives (unilateral, friction-limited pad of the plant), not the
+        # pipeline's estimate from the measured pose (a two-way spring, which can pull)
+        cols["achieved"][k], cols["currents"][k] = pipe.backend.plant.fingerpad_wrench(), r.currents
         proxy[k], contact[k] = r.proxy[0], r.contact[0]
         if block is not None:
             block_pose[k, :3] = block.state[0:3]

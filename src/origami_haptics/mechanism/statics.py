@@ -299,7 +299,17 @@ def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow
 
 
 def friction_output_torque(model: "DeviceModel") -> float:
-    """Dry friction of motor and gearhead at the gearhead output [N·m]: N τ_c, as the simulated plant applies it."""
+    """Dry friction of motor and gearhead at the gearhead output: N τ_c, as the simulated plant applies it.
+
+    Parameters
+    ----------
+    model : DeviceModel
+
+    Returns
+    -------
+    float
+        The friction torque at the gearhead output [N·m].
+    """
     return model.gearhead.ratio * model.motor.coulomb_friction
 
 
