@@ -191,3 +191,65 @@ def test_random_sampling_agrees_with_the_grid(model):
     assert ev_rand.ok.mean() == pytest.approx(frac_grid, rel=0.05)
     with pytest.raises(ValueError, match="positive integer"):
         ws.random_poses(grid, 0)
+
+
+# ------------------------------------------------------------------ coarse-to-fine box search and convergence (issue 13 §8)
+
+from origami_haptics.workspace import convergence as cv  # noqa: E402
+
+
+def test_fast_path_passes_the_same_poses(model):
+    # forces=False skips the Jacobian where no constraint needs it: the pass/fail bits must not change
+    poses = ws.random_poses(COARSE, 20000, seed=5)
+    for c in (ws.Constraints(), ws.Constraints(max_condition=6.0, min_force=0.5)):
+        a, b = ws.evaluate_poses(model, poses, c), ws.evaluate_poses(model, poses, c, forces=False)
+        assert np.array_equal(a.ok, b.ok)
+    assert np.isnan(ws.evaluate_poses(model, poses[:10], forces=False).forces).all()
+
+
+def test_coarse_to_fine_box_equals_the_full_grid(model):
+    # 4 mm -> 2 mm -> 1 mm on the default bounds finds the box of the full 1 mm analysis
+    full = ws.analyse_workspace(model, ws.GridSpec.from_steps(1.0, 2.5))
+    levels = list(cv.coarse_to_fine(model, 0.001, coarse_step=0.004))
+    assert [lv.step for lv in levels] == pytest.approx([0.004, 0.002, 0.001])
+    fine = levels[-1]
+    assert np.allclose(fine.box.low, full.box.low, atol=1e-9) and np.allclose(fine.box.high, full.box.high, atol=1e-9)
+    assert fine.poses_evaluated < fine.grid_poses / 3
+    # the kept set is the full analysis's constant-orientation set, cell by cell
+    ax = [full.grid.axis(a) for a in ("x", "y", "z")]
+    i0 = [int(round((fine.origin[k] - ax[k][0]) / 0.001)) for k in range(3)]
+    sub = full.oriented[i0[0]:i0[0] + fine.mask.shape[0], i0[1]:i0[1] + fine.mask.shape[1], i0[2]:i0[2] + fine.mask.shape[2]]
+    assert np.array_equal(sub, fine.mask) and sub.sum() == full.oriented.sum()
+
+
+def test_coarse_to_fine_at_half_a_millimetre_equals_the_full_grid(model):
+    bounds = ((-0.008, 0.008), (-0.008, 0.008), (-0.032, -0.016))
+    grid = ws.GridSpec.from_steps(0.5, 2.5, x=bounds[0], y=bounds[1], z=bounds[2])
+    full = ws.analyse_workspace(model, grid)
+    fine = list(cv.coarse_to_fine(model, 0.0005, coarse_step=0.001, bounds=bounds))[-1]
+    assert np.allclose(fine.box.dims, full.box.dims, atol=1e-9)
+    assert np.allclose(fine.box.centre, full.box.centre, atol=1e-9)
+
+
+def test_convergence_stops_at_the_first_small_change(model):
+    study = cv.convergence_study(model, tolerance=0.15, min_step=0.00025)
+    vols = [lv.box.volume for lv in study.levels]
+    assert study.converged and len(vols) >= 2
+    changes = [abs(b - a) / a for a, b in zip(vols, vols[1:])]
+    assert changes[-1] < 0.15 and all(c >= 0.15 for c in changes[:-1])
+    assert study.volume_uncertainty == pytest.approx(abs(vols[-1] - vols[-2]))
+    assert study.box == study.levels[-1].box and study.box.verified
+    assert "converged" in study.lines()[-1]
+    json.dumps(study.to_dict())
+    with pytest.raises(ValueError, match="tolerance must lie in"):
+        cv.convergence_study(model, tolerance=0.0)
+    with pytest.raises(ValueError, match="must not exceed coarse_step"):
+        next(cv.coarse_to_fine(model, 0.002, coarse_step=0.001))
+
+
+def test_cli_box_step(tmp_path, capsys):
+    code = main(["workspace", "--step", "2", "--theta-step", "5", "--box-step", "1", "--out", str(tmp_path),
+                 "--quiet", "--no-plots", "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [lv["step_mm"] for lv in data["fine_box"]["coarse_to_fine"]] == pytest.approx([2.0, 1.0])

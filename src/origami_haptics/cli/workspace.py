@@ -60,6 +60,30 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
             raise OrigamiHapticsError(str(exc)) from None
     summary = result.summary()
     summary["paper_comparison"] = ws.paper_comparison(result)
+    extra = []
+    if args.converge or args.box_step is not None:
+        from origami_haptics.workspace import convergence as cv
+
+        lo_xyz = tuple((getattr(grid, a)[0], getattr(grid, a)[1]) for a in ("x", "y", "z"))
+        kw = dict(theta_step=grid.step("theta"), bounds=lo_xyz, constraints=cons, rotation=rot)
+        try:
+            if args.converge:
+                study = cv.convergence_study(model, start_step=grid.step("x"), tolerance=args.tolerance / 100,
+                                             min_step=args.min_step / _MM, **kw)
+                summary["convergence"] = study.to_dict()
+                extra = ["", f"grid convergence of the largest box (step halved until the volume changes < "
+                         f"{args.tolerance:g} %):"] + study.lines()
+            else:
+                levels = list(cv.coarse_to_fine(model, args.box_step / _MM, coarse_step=grid.step("x"),
+                                                verify_all=False, **kw))
+                summary["fine_box"] = {"coarse_to_fine": [lv.to_dict() for lv in levels]}
+                b = levels[-1].box
+                extra = ["", f"largest box at {levels[-1].step * _MM:g} mm (coarse-to-fine from {args.step:g} mm, "
+                         f"{sum(lv.poses_evaluated for lv in levels):,} poses instead of {levels[-1].grid_poses:,}): "
+                         + ("none" if b is None else
+                            "×".join(f"{v * _MM:.2f}" for v in b.dims) + f" mm, {b.volume * 1e6:.4f} cm³")]
+        except ValueError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "workspace.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
@@ -85,6 +109,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     if summary["cube"]:
         lines.append(f"largest cube: {summary['cube']['dims_mm'][0]:.2f} mm side, centre "
                      f"({', '.join(f'{v:.1f}' for v in summary['cube']['centre_mm'])}) mm")
+    lines += extra
     lines += [f"note: {n}" for n in summary["notes"]]
     lines.append(f"wrote {out / 'workspace.json'}" + "".join(f", {p}" for p in figures))
     print("\n".join(lines))
@@ -124,6 +149,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="θ range for --rotation range (default -30 30)")
     pw.add_argument("--slice-z", type=float, metavar="MM", help="z of the slice and force-map figures (default: neutral)")
     pw.add_argument("--slice-theta", type=float, default=0.0, metavar="DEG", help="θ of the slice figures (default 0)")
+    pw.add_argument("--converge", action="store_true",
+                    help="grid-convergence study of the largest box: halve the step from --step (coarse-to-fine "
+                    "search) until the volume changes less than --tolerance; report the box with its uncertainty")
+    pw.add_argument("--tolerance", type=float, default=2.0, metavar="PCT", help="convergence tolerance (default 2 %%)")
+    pw.add_argument("--min-step", type=float, default=0.125, metavar="MM",
+                    help="finest step of the convergence study (default 0.125 mm)")
+    pw.add_argument("--box-step", type=float, metavar="MM",
+                    help="also find the largest box at this finer step (--step / 2^k) by a coarse-to-fine search")
     pw.add_argument("--out", default="ohd-out/workspace", metavar="DIR", help="output folder")
     pw.add_argument("--no-plots", action="store_true", help="skip the figures")
     pw.add_argument("--quiet", action="store_true", help="no progress bar")

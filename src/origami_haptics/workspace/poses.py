@@ -63,6 +63,8 @@ def evaluate_poses(
     *,
     chunk: int = 65536,
     progress: Callable[[int], None] | None = None,
+    forces: bool = True,
+    rotation_scale: float = 1.0,
 ) -> PoseEvaluation:
     """Test every pose against every constraint and compute its force capability.
 
@@ -71,6 +73,14 @@ def evaluate_poses(
     poses : array_like, shape (n, 4)
         Poses [m, rad].
     constraints : Constraints
+    forces : bool
+        Compute the Jacobian, condition number and force capability. With False they are computed only where an
+        enabled constraint needs them (``max_condition``, ``min_force``, ``min_torque``); elsewhere ``forces`` stays
+        NaN and ``condition`` inf. The pass/fail result is the same either way (the fast path of the box search).
+    rotation_scale : float
+        Factor on the θ row of the Jacobian in the condition number: the condition number is that of
+        diag(1, 1, 1, rotation_scale·h/2)·J. 1 for the travelling plate; r for a tactor driven through a rotation
+        amplification of ratio r (θ_tactor = r θ_plate).
     chunk : int
         Poses per batch (bounds the temporary memory).
     progress : callable, optional
@@ -79,12 +89,16 @@ def evaluate_poses(
     poses = np.ascontiguousarray(as_vectors(poses, "poses").reshape(-1, 4))
     n = poses.shape[0]
     failed = np.zeros(n, dtype=np.uint8)
-    forces = np.full((n, len(FORCE_COLUMNS)), np.nan, dtype=np.float32)
+    force_out = np.full((n, len(FORCE_COLUMNS)), np.nan, dtype=np.float32)
     cond = np.full(n, np.inf, dtype=np.float32)
     gp = compiled(model).geometry
     opts = compiled(model).ik_opts(False, True)
     lim_k = _limit_index(constraints.force_limit)
-    scale = np.array([1.0, 1.0, 1.0, model.geometry.rotation_length])
+    if not (np.isfinite(rotation_scale) and rotation_scale > 0):
+        raise ValueError(f"rotation_scale must be a finite number > 0, got {rotation_scale}")
+    scale = np.array([1.0, 1.0, 1.0, rotation_scale * model.geometry.rotation_length])
+    need_j = forces or constraints.max_condition is not None or constraints.min_force is not None or (
+        constraints.min_torque is not None)
     for start in range(0, n, chunk):
         p = poses[start : start + chunk]
         m = p.shape[0]
@@ -112,7 +126,7 @@ def evaluate_poses(
         # Jacobian, conditioning and forces where the legs reach and the four-bar closes (rate defined).
         good = reach & ~fb_bad if constraints.fourbar else reach & np.all(closes, axis=1)
         idx = np.flatnonzero(good)
-        if idx.size:
+        if idx.size and need_j:
             J = np.empty((idx.size, 4, 4))
             K.jacobian_into(gp, np.ascontiguousarray(p[idx]), np.ascontiguousarray(qz[idx]), J, np.empty(idx.size))
             c = np.empty(idx.size)
@@ -121,7 +135,7 @@ def evaluate_poses(
             tau = np.ascontiguousarray(leg_torque_limits_from_rate(model, rate[idx])[lim_k])
             dirs, tq, iso = np.empty((idx.size, 6)), np.empty((idx.size, 2)), np.empty(idx.size)
             K.capability_into(J, tau, dirs, tq, iso)
-            forces[start + idx] = np.column_stack([dirs, tq, iso])
+            force_out[start + idx] = np.column_stack([dirs, tq, iso])
             if constraints.max_condition is not None:
                 fl[idx[~(c <= constraints.max_condition)]] |= _BIT["condition"]
             else:
@@ -140,7 +154,7 @@ def evaluate_poses(
     mask = 0
     for name in constraints.enabled():
         mask |= _BIT[name]
-    return PoseEvaluation(poses=poses, failed=failed, enabled_mask=mask, forces=forces, condition=cond)
+    return PoseEvaluation(poses=poses, failed=failed, enabled_mask=mask, forces=force_out, condition=cond)
 
 
 def random_poses(grid: GridSpec, n: int, seed: int | None = 0) -> np.ndarray:
