@@ -175,7 +175,7 @@ def _verify_box(model, box: Box, constraints: Constraints, rot: RotationRequirem
         poses = np.concatenate(
             [np.repeat(pts, ths.size, axis=0), np.tile(ths, pts.shape[0])[:, None]], axis=1
         )
-        ev = evaluate_poses(model, poses, constraints)
+        ev = evaluate_poses(model, poses, constraints, forces=False)
         okp = ev.ok.reshape(pts.shape[0], ths.size)
         if rot.mode == "range":
             good = np.all(okp)

@@ -112,7 +112,11 @@ def evaluate_poses(
         qz = np.where(reach[:, None], q, 0.0)
         lo, hi = constraints.leg_angle_range or (model.limits.leg_angle_min, model.limits.leg_angle_max)
         fl[reach & np.any((qz < lo) | (qz > hi), axis=1)] |= _BIT["leg_limits"]
-        psi, rate, closes = fourbar_state(model, qz)
+        # the four-bar only where the legs reach (most poses of a coarse grid do not): same result, less work
+        psi, rate = np.full((m, 4), np.nan), np.full((m, 4), np.nan)
+        closes = np.zeros((m, 4), dtype=bool)
+        if reach.any():
+            psi[reach], rate[reach], closes[reach] = fourbar_state(model, qz[reach])
         fb_bad = ~np.all(closes, axis=1)
         if constraints.motor_angle_window is not None:
             w0, w1 = constraints.motor_angle_window

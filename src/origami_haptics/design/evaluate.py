@@ -1,0 +1,202 @@
+"""Evaluation of one design: its model, the largest constant-orientation box at the required tactor rotation, and
+the objectives over that box. An infeasible design is returned with its status and the reason, never dropped.
+
+The box is searched coarse-to-fine (:func:`origami_haptics.workspace.convergence.coarse_to_fine`: the full grid at
+``coarse_step_mm``, then only the positions near the boundary at each halving), so that one design at the 1 mm
+grid costs about 0.3 million poses instead of 1.5 million (and the full analysis's 2.3 million). The objectives are
+computed from every grid pose inside the box at every θ sample of the requirement, with the same kernels and
+settings as :func:`origami_haptics.workspace.analysis.analyse_workspace` (a test checks the paper's design against
+it on the same grid).
+
+Rotation amplification r (``transmission.rotation_amplification``, see :mod:`origami_haptics.design.space`):
+the tactor turns r θ when the plate turns θ. The requirement ±R at the tactor is ±R/r at the plate, sampled so
+that the tactor samples are ``theta_step_deg`` apart; the torque at the tactor is Mz/r (a lossless stage); the
+condition number uses diag(1, 1, 1, r h/2)·J; the rotational inertia the tactor sees is Λ_θθ / r².
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from origami_haptics.design.objectives import OBJECTIVES, DesignStatus
+from origami_haptics.errors import ModelError
+
+if TYPE_CHECKING:
+    from origami_haptics.design.space import DesignSpace
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["DesignStatus", "OBJECTIVES", "evaluate_design", "evaluate_chunk", "design_analysis_settings"]
+
+_DEG = math.pi / 180
+
+
+def design_analysis_settings(space: "DesignSpace", extra: dict[str, float]) -> dict[str, Any]:
+    """The workspace settings a design is analysed with: constraints, rotation requirement, θ grid, bounds."""
+    from origami_haptics.workspace.grid import Constraints, RotationRequirement
+
+    req = space.requirement
+    r = extra["transmission.rotation_amplification"]
+    tl = extra["constraints.theta_limit"]
+    half = req.rotation_deg * _DEG / r
+    cons = Constraints(theta_limits=(-tl, tl), force_limit=req.force_limit)
+    rot = RotationRequirement(mode="range", low=-half, high=half)
+    return {
+        "constraints": cons,
+        "rotation": rot,
+        "theta_step": req.theta_step_deg * _DEG / r,
+        "bounds": tuple((lo * 1e-3, hi * 1e-3) for lo, hi in req.bounds_mm),
+        "step": req.step_mm * 1e-3,
+        "coarse_step": req.coarse_step_mm * 1e-3,
+        "amplification": r,
+        "theta_limit": tl,
+    }
+
+
+def _classify(exc: ModelError) -> DesignStatus:
+    msg = str(exc)
+    if "cannot assemble" in msg:
+        return DesignStatus.NO_ASSEMBLY
+    if "four-bar" in msg:
+        return DesignStatus.FOURBAR
+    if "home_pose" in msg or "neutral_pose" in msg:
+        return DesignStatus.HOME
+    return DesignStatus.INVALID
+
+
+def _place_home(model: "DeviceModel") -> "DeviceModel":
+    """Keep a reachable home pose; else put it at x = y = θ = 0 where the legs are nearest the paper's home angle."""
+    import dataclasses
+
+    from origami_haptics.design.space import PAPER_HOME_LEG_ANGLE
+    from origami_haptics.mechanism import _kernels as K
+
+    gp = K.pack_geometry(model.geometry)
+    lim = model.limits
+    opts = np.array([lim.leg_angle_min, lim.leg_angle_max, 1.0, 0.0, 1.0])
+
+    def reach(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q, st = np.empty(poses.shape), np.empty(poses.shape, dtype=np.int8)
+        K.ik_into(gp, np.ascontiguousarray(poses), opts, q, st)
+        return q, np.all(st == 0, axis=1)
+
+    home = np.array(lim.home_pose, dtype=float)
+    _, ok = reach(home.reshape(1, 4))
+    if not ok[0]:
+        zs = np.linspace(-2.0 * (model.geometry.arm_length + model.geometry.rod_length), 0.0, 801)
+        scan = np.zeros((zs.size, 4))
+        scan[:, 2] = zs
+        q, ok = reach(scan)
+        if ok.any():
+            err = np.where(ok, np.max(np.abs(q - PAPER_HOME_LEG_ANGLE), axis=1), np.inf)
+            home = scan[int(np.argmin(err))]
+            lim = dataclasses.replace(lim, home_pose=tuple(home.tolist()))
+    _, nok = reach(np.array(lim.neutral_pose, dtype=float).reshape(1, 4))
+    if not nok[0]:
+        lim = dataclasses.replace(lim, neutral_pose=tuple(home.tolist()))
+    return model if lim is model.limits else dataclasses.replace(model, limits=lim)
+
+
+def _box_poses(box, step: float, thetas: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    axes = [np.arange(lo, hi + step * 1e-6, step) for lo, hi in zip(box.low, box.high)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    pts = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+    return np.concatenate([np.repeat(pts, thetas.size, axis=0), np.tile(thetas, pts.shape[0])[:, None]], axis=1)
+
+
+def _reflected(model: "DeviceModel", pose: np.ndarray, r: float) -> tuple[float, float]:
+    """Task-space inertia at ``pose`` with the mass model of :mod:`origami_haptics.sim.plant` (legs, rotor through
+    the gearhead, plate): Λ = Jψ⁻ᵀ diag(J_leg/(dψ/dq)² + N² J_rotor) Jψ⁻¹ + diag(m, m, m, I)."""
+    from origami_haptics.mechanism.fourbar import motor_angle_rate
+    from origami_haptics.mechanism.kinematics import ik, jacobian_motor
+
+    q = ik(model, pose)
+    Jpsi = jacobian_motor(model, pose, q)
+    rate = motor_angle_rate(model, q)
+    m_psi = np.diag(model.mechanism.leg_inertia / rate**2 + model.gearhead.ratio**2 * model.motor.rotor_inertia)
+    Jinv = np.linalg.inv(Jpsi)
+    lam = Jinv.T @ m_psi @ Jinv
+    lam += np.diag([model.mechanism.plate_mass] * 3 + [model.mechanism.plate_inertia])
+    return float(np.linalg.eigvalsh(lam[:3, :3])[-1]), float(lam[3, 3] / r**2)
+
+
+def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str, Any]:
+    """Evaluate one design of ``space`` (free-parameter ``values`` in SI units).
+
+    Returns
+    -------
+    dict
+        ``design_id``, ``status`` (a :class:`DesignStatus` value), ``reason`` (empty when ok), the parameter values
+        (prefixed ``p:``), every objective of :data:`OBJECTIVES` (NaN when infeasible), the box corners
+        ``box_low_x`` … ``box_high_z`` [m], the home pose z [m] and ``seconds`` (wall-clock of the evaluation).
+    """
+    from origami_haptics.design.space import apply_design, design_id
+    from origami_haptics.mechanism.compiled import compiled
+    from origami_haptics.workspace.convergence import coarse_to_fine, theta_axis_for
+    from origami_haptics.workspace.poses import evaluate_poses
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"design_id": design_id(values), "status": DesignStatus.OK.value, "reason": ""}
+    row.update({f"p:{k}": float(v) for k, v in values.items()})
+    row.update({k: math.nan for k in OBJECTIVES})
+    row.update({f"box_{s}_{a}": math.nan for s in ("low", "high") for a in "xyz"})
+    row["home_z"] = math.nan
+
+    def done(status: DesignStatus, reason: str) -> dict[str, Any]:
+        row["status"], row["reason"], row["seconds"] = status.value, reason, time.perf_counter() - t0
+        return row
+
+    try:
+        model, extra = apply_design(space, values)
+    except ModelError as exc:
+        return done(DesignStatus.INVALID, str(exc))
+    try:
+        if space.home == "auto":
+            model = _place_home(model)
+        compiled(model)
+    except ModelError as exc:
+        return done(_classify(exc), str(exc))
+    row["home_z"] = float(model.limits.home_pose[2])
+    cfg = design_analysis_settings(space, extra)
+    r = cfg["amplification"]
+    if cfg["rotation"].high > cfg["theta_limit"] + 1e-12:
+        return done(DesignStatus.ROTATION,
+                    f"±{space.requirement.rotation_deg:g}° at the tactor needs ±{math.degrees(cfg['rotation'].high):.4g}° "
+                    f"at the plate with amplification {r:g}, beyond the plate's θ limit ±{math.degrees(cfg['theta_limit']):.4g}°")
+    level = None
+    for level in coarse_to_fine(model, cfg["step"], coarse_step=cfg["coarse_step"], theta_step=cfg["theta_step"],
+                                bounds=cfg["bounds"], constraints=cfg["constraints"], rotation=cfg["rotation"],
+                                verify_all=False, verify_faces=space.requirement.verify_faces):
+        pass
+    box = None if level is None else level.box
+    if box is None:
+        return done(DesignStatus.NO_BOX, f"no position reaches every tactor θ in ±{space.requirement.rotation_deg:g}°")
+    tgrid = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"])
+    ev = evaluate_poses(model, _box_poses(box, level.step, tgrid.axis("theta")), cfg["constraints"], rotation_scale=r)
+    f = ev.forces[ev.ok].astype(float)
+    if f.shape[0] == 0:
+        return done(DesignStatus.NO_BOX, "the box's grid poses do not pass (box shrunk off the grid)")
+    d = box.dims
+    row.update({
+        "box_volume": box.volume, "box_x": d[0], "box_y": d[1], "box_z": d[2],
+        "min_shear": float(np.min(f[:, 0:4])), "min_normal": float(np.min(f[:, 4:6])),
+        "min_force_any": float(np.min(f[:, 8])), "min_torque": float(np.min(f[:, 6:8])) / r,
+        "worst_condition": float(np.max(ev.condition[ev.ok])),
+    })
+    row.update({f"box_{s}_{a}": float(v) for s, c in (("low", box.low), ("high", box.high)) for a, v in zip("xyz", c)})
+    jc = np.abs(np.array(model.geometry.joint_centres)[:, :2])
+    row["base_size"] = 2.0 * (float(jc.max()) + model.geometry.arm_length)
+    row["height"] = -float(box.low[2])
+    try:
+        row["reflected_mass"], row["reflected_inertia"] = _reflected(model, np.array([*box.centre, 0.0]), r)
+    except Exception as exc:  # noqa: BLE001 - a singular Jacobian at the centre is a result, not a crash
+        row["reason"] = f"reflected inertia not available at the box centre: {exc}"
+    return done(DesignStatus.OK, row["reason"])
+
+
+def evaluate_chunk(space: "DesignSpace", designs: list[dict[str, float]]) -> list[dict[str, Any]]:
+    """Evaluate a list of designs in order (one task of a sweep)."""
+    return [evaluate_design(space, v) for v in designs]

@@ -1,0 +1,38 @@
+"""Names of the objectives a design evaluation computes, and the status of an evaluation (no imports: the space,
+the evaluation and the results all use them)."""
+
+from __future__ import annotations
+
+import enum
+
+__all__ = ["DesignStatus", "OBJECTIVES"]
+
+
+class DesignStatus(str, enum.Enum):
+    """Outcome of a design evaluation."""
+
+    OK = "ok"
+    INVALID = "invalid_model"  # a field rule of the model is broken
+    NO_ASSEMBLY = "no_assembly"  # the legs cannot reach any pose
+    FOURBAR = "fourbar"  # the four-bar cannot close over the leg-angle limits
+    HOME = "home_unreachable"  # the home (or neutral) pose cannot be reached
+    ROTATION = "rotation"  # the required rotation exceeds the plate's θ limit times the amplification
+    NO_BOX = "no_box"  # no position reaches every required tactor θ
+
+
+#: Objective name → (unit, meaning). Prefix "-" in a space's objective list to maximise.
+OBJECTIVES = {
+    "box_volume": ("m³", "volume of the largest constant-orientation box at the required tactor rotation"),
+    "box_x": ("m", "box side along x"),
+    "box_y": ("m", "box side along y"),
+    "box_z": ("m", "box side along z"),
+    "min_shear": ("N", "smallest of F±x, F±y over the box (every pose, every required θ)"),
+    "min_normal": ("N", "smallest of F±z over the box"),
+    "min_force_any": ("N", "smallest force available in every direction over the box"),
+    "min_torque": ("N·m", "smallest of Mz± at the tactor over the box (plate torque / r)"),
+    "worst_condition": ("-", "largest condition number of diag(1, 1, 1, r h/2)·J over the box"),
+    "base_size": ("m", "side of the square footprint: 2 (a + L), joints at (±a, ±a), arms of length L"),
+    "height": ("m", "depth of the box's lowest face below the base plane"),
+    "reflected_mass": ("kg", "largest translational effective mass at the box centre (task-space inertia)"),
+    "reflected_inertia": ("kg·m²", "rotational inertia the tactor sees at the box centre (Λ_θθ / r²)"),
+}

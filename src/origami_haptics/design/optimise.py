@@ -1,0 +1,104 @@
+"""Multi-objective optimisation of a design space with pymoo's NSGA-II, each generation evaluated on Dask.
+
+pymoo's ask-and-tell interface hands out a population; :class:`~origami_haptics.design.sweep.DesignRunner`
+evaluates it (designs already in the results folder are read back, so an interrupted optimisation re-runs the
+finished generations from the store at no cost and resumes where it stopped, given the same seed) and the
+objectives and constraints are told back. Objectives are the space's ``objectives`` (a "-" prefix maximises);
+constraints are the requirement's thresholds (shear, normal force, torque over the box). An infeasible design
+(no assembly, no box, ...) gets a constraint violation of 1e3 and objectives of 1e30, so NSGA-II ranks it
+behind every design that evaluated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from origami_haptics.design.evaluate import DesignStatus
+from origami_haptics.design.sweep import DesignRunner, ResultStore, SweepSummary
+
+if TYPE_CHECKING:
+    from origami_haptics.design.space import DesignSpace
+
+__all__ = ["OptimiseSummary", "run_optimise", "objectives_and_constraints"]
+
+_BIG = 1e30
+
+
+def objectives_and_constraints(space: "DesignSpace", rows: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    """(F, G) for pymoo: F to minimise, G ≤ 0 where a threshold is met."""
+    req = space.requirement
+    F = np.full((len(rows), len(space.objectives)), _BIG)
+    G = np.full((len(rows), 3), 1e3)
+    for i, r in enumerate(rows):
+        if r["status"] != DesignStatus.OK.value:
+            continue
+        F[i] = [(-r[o[1:]] if o.startswith("-") else r[o]) for o in space.objectives]
+        G[i] = [req.min_shear_N - r["min_shear"], req.min_normal_N - r["min_normal"],
+                req.min_torque_Nmm - r["min_torque"] * 1e3]
+    F[~np.isfinite(F)] = _BIG
+    G[~np.isfinite(G)] = 1e3
+    return F, G
+
+
+@dataclass(frozen=True)
+class OptimiseSummary:
+    """Generations run, designs evaluated (new) and skipped (found in the store), wall-clock [s]."""
+
+    generations: int
+    evaluated: int
+    skipped: int
+    seconds: float
+    front_size: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"generations": self.generations, "evaluated": self.evaluated, "skipped": self.skipped,
+                "seconds": self.seconds, "front_size": self.front_size}
+
+
+def run_optimise(space: "DesignSpace", out: str | Path, *, generations: int = 20, population: int = 40,
+                 seed: int = 0, **runner_kw: Any) -> OptimiseSummary:
+    """NSGA-II over ``space`` for ``generations`` generations of ``population`` designs; rows go to ``out``.
+
+    The paper's design is evaluated first (so that every results folder holds it). Keyword arguments go to
+    :class:`~origami_haptics.design.sweep.DesignRunner`.
+    """
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.evaluator import Evaluator
+    from pymoo.core.problem import Problem
+    from pymoo.problems.static import StaticProblem
+
+    for name, v, lo in (("generations", generations, 1), ("population", population, 4)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    lo, hi = space.bounds()
+    problem = Problem(n_var=lo.size, n_obj=len(space.objectives), n_ieq_constr=3, xl=lo, xu=hi)
+    algorithm = NSGA2(pop_size=population)
+    algorithm.setup(problem, termination=("n_gen", generations), seed=seed, verbose=False)
+    store = ResultStore(out, space)
+    evaluated = skipped = gens = 0
+    import time
+
+    t0 = time.perf_counter()
+    with DesignRunner(space, store, **runner_kw) as runner:
+        _, s0 = runner.evaluate([space.paper_values()], desc="paper design")
+        evaluated += s0.evaluated
+        skipped += s0.skipped
+        while algorithm.has_next():
+            pop = algorithm.ask()
+            X = pop.get("X")
+            rows, s = runner.evaluate([space.values(x) for x in X], desc=f"generation {gens + 1}/{generations}")
+            summary: SweepSummary = s
+            evaluated += summary.evaluated
+            skipped += summary.skipped
+            F, G = objectives_and_constraints(space, rows)
+            Evaluator().eval(StaticProblem(problem, F=F, G=G), pop)
+            algorithm.tell(infills=pop)
+            gens += 1
+    res = algorithm.result()
+    front = 0 if res.F is None else int(np.atleast_2d(res.F).shape[0])
+    return OptimiseSummary(generations=gens, evaluated=evaluated, skipped=skipped,
+                           seconds=time.perf_counter() - t0, front_size=front)

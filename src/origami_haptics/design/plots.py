@@ -1,0 +1,137 @@
+"""Figures of a design results folder: the Pareto front, parallel coordinates, and the best designs' workspaces.
+
+Compute stays in :mod:`origami_haptics.design.results`; these functions read a :class:`Results` and return
+matplotlib figures (paper units: mm, cm³, N, N·mm).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from origami_haptics._util import figures as _fig
+from origami_haptics.design.results import Results, best_model
+
+__all__ = ["plot_pareto", "plot_parallel", "best_workspace_result", "save_design_figures"]
+
+#: Display scale and unit of each objective.
+_SHOW = {
+    "box_volume": (1e6, "cm³"), "box_x": (1e3, "mm"), "box_y": (1e3, "mm"), "box_z": (1e3, "mm"),
+    "min_shear": (1.0, "N"), "min_normal": (1.0, "N"), "min_force_any": (1.0, "N"), "min_torque": (1e3, "N·mm"),
+    "worst_condition": (1.0, "-"), "base_size": (1e3, "mm"), "height": (1e3, "mm"), "reflected_mass": (1e3, "g"),
+    "reflected_inertia": (1e7, "g·cm²"),
+}
+
+
+def _label(name: str) -> str:
+    return f"{name} [{_SHOW[name][1]}]"
+
+
+def _col(df: Any, name: str) -> np.ndarray:
+    return df[name].to_numpy(dtype=float) * _SHOW[name][0]
+
+
+def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colour: str = "min_torque") -> _fig.Figure:
+    """Feasible designs and the Pareto front (of all the space's objectives) in the ``x``–``y`` plane; the paper's
+    design is marked (or named as infeasible, with its reason)."""
+    df = res.table
+    fig, ax = _fig.subplots(figsize=(8, 6))
+    ok = (df["status"] == "ok").to_numpy()
+    ax.scatter(_col(df[ok & ~res.feasible], x), _col(df[ok & ~res.feasible], y), s=6, color="0.8",
+               label="below the force/torque thresholds")
+    sc = ax.scatter(_col(df[res.feasible], x), _col(df[res.feasible], y), s=10, c=_col(df[res.feasible], colour),
+                    cmap="viridis", label="feasible")
+    if res.feasible.any():
+        fig.colorbar(sc, ax=ax, label=_label(colour))
+    f = df[res.front]
+    order = np.argsort(_col(f, x))
+    ax.plot(_col(f, x)[order], _col(f, y)[order], "o", mfc="none", mec="crimson", ms=8, label="Pareto front")
+    paper = res.paper_row()
+    if paper is not None:
+        if paper["status"] == "ok":
+            ax.plot(paper[x] * _SHOW[x][0], paper[y] * _SHOW[y][0], "r*", ms=16, label="paper's design")
+        else:
+            ax.annotate(f"paper's design: {paper['status']}\n({paper['reason'][:70]}…)", xy=(0.02, 0.02),
+                        xycoords="axes fraction", fontsize=8, color="crimson")
+    ax.set_xlabel(_label(x))
+    ax.set_ylabel(_label(y))
+    r = res.space.requirement
+    ax.set_title(f"space '{res.space.name}': ±{r.rotation_deg:g}° at the tactor, ≥ {r.min_shear_N:g} N shear, "
+                 f"≥ {r.min_normal_N:g} N normal ({len(df):,} designs)", fontsize=9)
+    ax.legend(fontsize=8, loc="upper right")
+    return fig
+
+
+def plot_parallel(res: Results, max_lines: int = 2000) -> _fig.Figure:
+    """Parallel coordinates of the free parameters and the objectives: evaluated designs grey, the front coloured,
+    the paper's design red (each axis scaled to its range over the shown designs)."""
+    df = res.table
+    names = [f"p:{p.name}" for p in res.space.free] + [o.lstrip("-") for o in res.space.objectives]
+    ok = (df["status"] == "ok").to_numpy()
+    sub = df[ok]
+    if len(sub) > max_lines:
+        sub = sub.sample(max_lines, random_state=0)
+    fig, ax = _fig.subplots(figsize=(max(8, 1.6 * len(names)), 5))
+    data = sub[names].to_numpy(dtype=float)
+    lo, hi = np.nanmin(data, axis=0) if len(sub) else np.zeros(len(names)), np.nanmax(data, axis=0) if len(sub) else np.ones(len(names))
+    span = np.where(hi > lo, hi - lo, 1.0)
+
+    def norm(v: np.ndarray) -> np.ndarray:
+        return (v - lo) / span
+
+    xs = np.arange(len(names))
+    for row in norm(data):
+        ax.plot(xs, row, color="0.75", lw=0.4, alpha=0.5)
+    front = df[res.front]
+    for row in norm(front[names].to_numpy(dtype=float)):
+        ax.plot(xs, row, color="tab:blue", lw=1.2, alpha=0.8)
+    paper = res.paper_row()
+    if paper is not None:
+        pv = np.array([paper.get(n, math.nan) for n in names], dtype=float)
+        ax.plot(xs, norm(pv), color="crimson", lw=2.5, label="paper's design")
+        ax.legend(fontsize=8)
+    ax.set_xticks(xs)
+    ax.set_xticklabels([n.replace("p:", "").replace("geometry.", "").replace("transmission.", "") for n in names],
+                       rotation=30, ha="right", fontsize=8)
+    for k in xs:
+        ax.axvline(k, color="k", lw=0.5)
+        ax.text(k, -0.06, f"{lo[k]:.3g}", ha="center", va="top", fontsize=6)
+        ax.text(k, 1.03, f"{hi[k]:.3g}", ha="center", va="bottom", fontsize=6)
+    ax.set_ylim(-0.12, 1.1)
+    ax.set_yticks([])
+    ax.set_title("parallel coordinates (SI units; grey: evaluated, blue: Pareto front)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def best_workspace_result(res: Results, row: dict[str, Any]):  # noqa: ANN201 - a WorkspaceResult
+    """Full workspace analysis of one design on its requirement's grid (the figures of ``ohd workspace``)."""
+    from origami_haptics.design.evaluate import design_analysis_settings
+    from origami_haptics.workspace.analysis import analyse_workspace
+    from origami_haptics.workspace.convergence import theta_axis_for
+    from origami_haptics.workspace.grid import GridSpec
+
+    model, extra = best_model(res.space, row)
+    cfg = design_analysis_settings(res.space, extra)
+    tg = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"])
+    s = cfg["step"]
+    axes = {a: (lo, lo + int(round((hi - lo) / s)) * s, int(round((hi - lo) / s)) + 1)
+            for a, (lo, hi) in zip("xyz", cfg["bounds"])}
+    grid = GridSpec(theta=tg.theta, **axes)
+    return analyse_workspace(model, grid, cfg["constraints"], cfg["rotation"])
+
+
+def save_design_figures(res: Results, out: str | Path, k: int = 3, workspaces: bool = True) -> list[Path]:
+    """Write pareto.png, parallel.png and, for the ``k`` best designs, their workspace figures into ``out``."""
+    from origami_haptics.workspace.plots import save_figures
+
+    o = Path(out)
+    o.mkdir(parents=True, exist_ok=True)
+    paths = [_fig.save(plot_pareto(res), o / "pareto.png"), _fig.save(plot_parallel(res), o / "parallel.png")]
+    if workspaces:
+        for row in res.best(k):
+            paths += save_figures(best_workspace_result(res, row), o / f"best-{row['design_id']}")
+    return paths

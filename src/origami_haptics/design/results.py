@@ -1,0 +1,184 @@
+"""Reading a results folder: feasibility against the requirement, the Pareto front, the best designs, and each best
+design written as a device model TOML that ``ohd run --model`` and ``ohd reproduce --model`` accept.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from origami_haptics.design.evaluate import OBJECTIVES, DesignStatus
+from origami_haptics.design.space import (
+    DesignSpace,
+    Parameter,
+    Requirement,
+    Sampling,
+)
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["Results", "load_results", "space_from_dict", "pareto_mask", "objective_matrix", "feasible_mask", "best_model",
+           "write_best_models"]
+
+
+def space_from_dict(data: dict[str, Any], base: "DeviceModel | None" = None) -> DesignSpace:
+    """Inverse of :meth:`DesignSpace.to_dict` (the base model given separately)."""
+    from origami_haptics.model.params import default_model
+
+    req = dict(data["requirement"])
+    req["bounds_mm"] = tuple(tuple(b) for b in req["bounds_mm"])
+    params = tuple(Parameter(k, **{kk: vv for kk, vv in v.items() if vv is not None})
+                   for k, v in data["parameters"].items())
+    return DesignSpace(name=data["name"], parameters=params, requirement=Requirement(**req),
+                       sampling=Sampling(**data["sampling"]), home=data["home"], objectives=tuple(data["objectives"]),
+                       base=base or default_model())
+
+
+def objective_matrix(df: "pd.DataFrame", objectives: tuple[str, ...]) -> np.ndarray:
+    """Objectives as a matrix to minimise (a "-" prefix flips the sign), shape (rows, objectives)."""
+    cols = []
+    for o in objectives:
+        v = df[o.lstrip("-")].to_numpy(dtype=float)
+        cols.append(-v if o.startswith("-") else v)
+    return np.column_stack(cols) if cols else np.zeros((len(df), 0))
+
+
+def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
+    """Designs that evaluated and meet the requirement's force and torque thresholds."""
+    ok = (df["status"] == DesignStatus.OK.value).to_numpy().copy()
+    with np.errstate(invalid="ignore"):
+        ok &= df["min_shear"].to_numpy(dtype=float) >= req.min_shear_N
+        ok &= df["min_normal"].to_numpy(dtype=float) >= req.min_normal_N
+        ok &= df["min_torque"].to_numpy(dtype=float) * 1e3 >= req.min_torque_Nmm
+    return ok
+
+
+def pareto_mask(F: np.ndarray) -> np.ndarray:
+    """Rows of ``F`` (to minimise) that no other row dominates (pymoo's non-dominated sorting)."""
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    mask = np.zeros(F.shape[0], dtype=bool)
+    if F.shape[0]:
+        mask[NonDominatedSorting().do(F, only_non_dominated_front=True)] = True
+    return mask
+
+
+@dataclass(frozen=True)
+class Results:
+    """A results folder read back: every row, the space, which rows are feasible and on the Pareto front."""
+
+    path: Path
+    space: DesignSpace
+    table: "pd.DataFrame"
+    feasible: np.ndarray
+    front: np.ndarray
+    paper_id: str
+
+    def best(self, k: int = 3) -> list[dict[str, Any]]:
+        """Up to ``k`` front designs: the best of each objective in turn (no repeats), then the rest of the front."""
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ValueError(f"number of best designs must be a positive integer, got {k!r}")
+        idx = np.flatnonzero(self.front)
+        if idx.size == 0:
+            return []
+        F = objective_matrix(self.table.iloc[idx], self.space.objectives)
+        order: list[int] = []
+        for j in range(F.shape[1]):
+            for i in np.argsort(F[:, j], kind="stable"):
+                if int(idx[i]) not in order:
+                    order.append(int(idx[i]))
+                    break
+        order += [int(i) for i in idx if int(i) not in order]
+        return [self.table.iloc[i].to_dict() for i in order[:k]]
+
+    def paper_row(self) -> dict[str, Any] | None:
+        sel = self.table[self.table["design_id"] == self.paper_id]
+        return None if sel.empty else sel.iloc[0].to_dict()
+
+    def summary(self) -> dict[str, Any]:
+        st = self.table["status"].value_counts().to_dict() if len(self.table) else {}
+        return {"designs": int(len(self.table)), "status": {str(k): int(v) for k, v in st.items()},
+                "feasible": int(self.feasible.sum()), "pareto_front": int(self.front.sum()),
+                "objectives": list(self.space.objectives)}
+
+
+def load_results(path: str | Path) -> Results:
+    """Read a results folder written by ``ohd design sweep`` or ``optimise``.
+
+    Raises
+    ------
+    ValueError
+        Not a results folder (no ``space.json``) or no rows.
+    """
+    from origami_haptics.design.space import design_id
+    from origami_haptics.design.sweep import ResultStore
+    from origami_haptics.mechanism.compiled import load_model
+
+    p = Path(path)
+    meta = p / "space.json"
+    if not meta.is_file():
+        raise ValueError(f"{p} is not a design results folder (no space.json)")
+    base_file = p / "base_model.toml"
+    space = space_from_dict(json.loads(meta.read_text(encoding="utf-8")),
+                            load_model(base_file) if base_file.is_file() else None)
+    df = ResultStore(p).load()
+    if df.empty:
+        raise ValueError(f"{p} holds no results yet")
+    feas = feasible_mask(df, space.requirement)
+    front = np.zeros(len(df), dtype=bool)
+    if feas.any():
+        front[np.flatnonzero(feas)[pareto_mask(objective_matrix(df[feas], space.objectives))]] = True
+    return Results(path=p, space=space, table=df, feasible=feas, front=front, paper_id=design_id(space.paper_values()))
+
+
+def best_model(space: DesignSpace, row: dict[str, Any]) -> tuple["DeviceModel", dict[str, float]]:
+    """The device model of a result row, with the home pose placed as in the evaluation and the neutral pose at
+    the centre of its box (θ = 0); and the design-only values (amplification, θ limit)."""
+    import dataclasses
+
+    from origami_haptics.design.evaluate import _place_home
+    from origami_haptics.design.space import apply_design
+    from origami_haptics.mechanism.compiled import check_model
+
+    values = {k[2:]: float(v) for k, v in row.items() if k.startswith("p:") and not (isinstance(v, float) and math.isnan(v))}
+    model, extra = apply_design(space, values)
+    if space.home == "auto":
+        model = _place_home(model)
+    if row.get("status") == DesignStatus.OK.value:
+        centre = tuple((row[f"box_low_{a}"] + row[f"box_high_{a}"]) / 2 for a in "xyz")
+        model = dataclasses.replace(model, limits=dataclasses.replace(model.limits, neutral_pose=(*centre, 0.0)))
+    return check_model(model), extra
+
+
+def write_best_models(results: Results, out: str | Path, k: int = 3) -> list[Path]:
+    """Write the ``k`` best designs as model TOML files (``<design_id>.toml``) into ``out``; returns the paths.
+
+    The rotation amplification is not a model field (module :mod:`origami_haptics.design.space`): it is written as
+    a comment at the end of the file and in ``<design_id>.design.json`` with the objectives.
+    """
+    from origami_haptics.model.io import save_model
+
+    o = Path(out)
+    o.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for row in results.best(k):
+        model, extra = best_model(results.space, row)
+        f = o / f"{row['design_id']}.toml"
+        save_model(model, f)
+        with f.open("a", encoding="utf-8") as fh:
+            fh.write(f"# design {row['design_id']} of space '{results.space.name}': rotation amplification "
+                     f"r = {extra['transmission.rotation_amplification']:.6g} (θ_tactor = r θ_plate; not a model field), "
+                     f"plate θ limit ±{math.degrees(extra['constraints.theta_limit']):.6g}°\n")
+        info = {"design_id": row["design_id"], **{k2: extra[k2] for k2 in extra},
+                "objectives": {name: row[name] for name in OBJECTIVES}}
+        (o / f"{row['design_id']}.design.json").write_text(json.dumps(info, indent=2, default=float), encoding="utf-8")
+        paths.append(f)
+    return paths

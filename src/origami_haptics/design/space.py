@@ -1,0 +1,355 @@
+"""The design space: which model parameters vary, within which bounds, and what every design is asked to do.
+
+A space is read from TOML (:func:`load_space`). Parameters are named ``section.field`` after the device model
+(SI units, as in a model TOML: m, rad) plus three design-only names:
+
+=====================================  ========================================================================
+name                                   meaning
+=====================================  ========================================================================
+``transmission.rotation_amplification``  r = θ_tactor / θ_plate of a belt-and-pulley stage between the travelling
+                                       plate and the tactor (issue 17; Pierrot's Par4). Default 1 (the paper's
+                                       device). It is kept here and applied by the evaluation, not stored in the
+                                       model: ``model/`` belongs to the physics room, and the kinematics of the
+                                       plate are unchanged by the stage; only the rotation the tactor sees (×r),
+                                       the torque it receives (÷r, lossless) and the θ row of the condition
+                                       number (×r) change.
+``constraints.theta_limit``            half-range of the plate's own rotation [rad] (the ±30° the paper reports
+                                       for the origami plate; an input of the workspace analysis, default 30°).
+``geometry.joint_offset``              half-side a of the square of actuated joints: P_i = (±a, ±a, 0) [m]
+                                       (the paper's 14.85 mm).
+=====================================  ========================================================================
+
+Each parameter is ``{low = .., high = ..}`` (free) or ``{value = ..}`` (fixed). The home pose of a re-dimensioned
+device is placed automatically (``home = "auto"``, the default) when the base model's home pose is out of its
+reach: at x = y = θ = 0, at the height where the legs sit closest to the paper's home leg angle (74.43°,
+docs/device-facts.md §2), so that a longer or shorter leg keeps the same home configuration (a design that
+reaches the base home pose keeps it, so the paper's design is evaluated unchanged). An unreachable neutral pose
+is moved to the home pose; a best design's neutral pose is set to its box centre when it is written out. With ``home = "model"`` the base model's home pose is kept (a design that cannot reach it is
+infeasible, with that reason).
+
+The ``[requirement]`` table sets the analysis every design gets (the constant-orientation box at a tactor
+rotation of ±``rotation_deg``, on a ``step_mm`` grid searched coarse-to-fine from ``coarse_step_mm``) and the
+thresholds a design must meet to count as feasible in ``optimise`` and ``show`` (``min_shear_N``,
+``min_normal_N``, ``min_torque_Nmm``).
+
+Example
+-------
+>>> space = DesignSpace.default()
+>>> [p.name for p in space.free][:2]
+['geometry.rod_length', 'geometry.arm_length']
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from origami_haptics.design.objectives import OBJECTIVES
+from origami_haptics.errors import ModelError
+from origami_haptics.model.params import DeviceModel, default_model
+
+__all__ = ["Parameter", "Requirement", "Sampling", "DesignSpace", "load_space", "space_toml", "design_id", "apply_design",
+           "PSEUDO_PARAMETERS", "PAPER_HOME_LEG_ANGLE"]
+
+_DEG = math.pi / 180
+#: Leg angle at the paper's home pose [rad] (docs/device-facts.md §2: ψ = 83.2° at q = 74.43°).
+PAPER_HOME_LEG_ANGLE = 74.43 * _DEG
+#: Design-only parameters and their defaults (module docstring).
+PSEUDO_PARAMETERS = {
+    "transmission.rotation_amplification": 1.0,
+    "constraints.theta_limit": 30 * _DEG,
+    "geometry.joint_offset": 0.01485,
+}
+
+
+def _model_scalars(model: DeviceModel) -> dict[str, float]:
+    out = {}
+    for sec in ("geometry", "limits", "fourbar", "motor", "gearhead", "amplifier", "mechanism"):
+        obj = getattr(model, sec)
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if isinstance(v, float):
+                out[f"{sec}.{f.name}"] = v
+    return out
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One design parameter: ``name`` (``section.field``), bounds [SI] when free, or a fixed ``value``."""
+
+    name: str
+    low: float | None = None
+    high: float | None = None
+    value: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.value is None:
+            if self.low is None or self.high is None:
+                raise ValueError(f"parameter {self.name}: give low and high (free) or value (fixed)")
+            if not (math.isfinite(self.low) and math.isfinite(self.high)):
+                raise ValueError(f"parameter {self.name}: bounds must be finite, got ({self.low}, {self.high})")
+            if not self.low < self.high:
+                raise ValueError(f"parameter {self.name}: low ({self.low}) must be below high ({self.high})")
+        elif not math.isfinite(self.value):
+            raise ValueError(f"parameter {self.name}: value must be finite, got {self.value}")
+
+    @property
+    def free(self) -> bool:
+        return self.value is None
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """What each design is analysed for and must meet (paper units where the name says so).
+
+    ``verify_faces``: n of the n × n sample of each box face checked off the grid (as in the full analysis).
+    """
+
+    rotation_deg: float = 45.0
+    step_mm: float = 1.0
+    coarse_step_mm: float = 4.0
+    theta_step_deg: float = 2.5
+    bounds_mm: tuple = ((-25.0, 25.0), (-25.0, 25.0), (-55.0, -2.0))
+    force_limit: str = "combined"
+    min_shear_N: float = 1.0
+    min_normal_N: float = 1.5
+    min_torque_Nmm: float = 0.0
+    verify_faces: int = 12
+
+    def __post_init__(self) -> None:
+        if isinstance(self.verify_faces, bool) or not isinstance(self.verify_faces, int) or self.verify_faces < 2:
+            raise ValueError(f"requirement verify_faces must be an integer >= 2, got {self.verify_faces!r}")
+        for name in ("rotation_deg", "step_mm", "coarse_step_mm", "theta_step_deg"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"requirement {name} must be a finite number > 0, got {v}")
+        for name in ("min_shear_N", "min_normal_N", "min_torque_Nmm"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"requirement {name} must be a finite number >= 0, got {v}")
+        if self.coarse_step_mm < self.step_mm:
+            raise ValueError(f"requirement coarse_step_mm ({self.coarse_step_mm}) must be >= step_mm ({self.step_mm})")
+        k = math.log2(self.coarse_step_mm / self.step_mm)
+        if abs(k - round(k)) > 1e-9:
+            raise ValueError(f"requirement coarse_step_mm ({self.coarse_step_mm}) must be step_mm ({self.step_mm}) × 2^k")
+        b = tuple(tuple(float(v) for v in ax) for ax in self.bounds_mm)
+        if len(b) != 3 or any(len(ax) != 2 or not ax[0] < ax[1] for ax in b):
+            raise ValueError(f"requirement bounds_mm must be three (low, high) pairs with low < high, got {self.bounds_mm!r}")
+        object.__setattr__(self, "bounds_mm", b)
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """How ``sweep`` draws designs: ``method`` "lhs" (Latin hypercube, ``n`` designs) or "grid" (``levels`` per
+    free parameter)."""
+
+    method: str = "lhs"
+    n: int = 2000
+    levels: int = 4
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in ("lhs", "grid"):
+            raise ValueError(f"sampling method must be 'lhs' or 'grid', got {self.method!r}")
+        for name, lo in (("n", 1), ("levels", 2)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ValueError(f"sampling {name} must be an integer >= {lo}, got {v!r}")
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    """Parameters, requirement, sampling and the base model the designs modify."""
+
+    name: str
+    parameters: tuple[Parameter, ...]
+    requirement: Requirement = field(default_factory=Requirement)
+    sampling: Sampling = field(default_factory=Sampling)
+    home: str = "auto"
+    objectives: tuple[str, ...] = ("-box_volume", "base_size", "-min_torque")
+    base: DeviceModel = field(default_factory=default_model)
+
+    def __post_init__(self) -> None:
+        known = set(_model_scalars(self.base)) | set(PSEUDO_PARAMETERS)
+        seen = set()
+        for p in self.parameters:
+            if p.name not in known:
+                raise ValueError(f"unknown design parameter {p.name!r}; known: {sorted(known)}")
+            if p.name in seen:
+                raise ValueError(f"design parameter {p.name!r} given twice")
+            seen.add(p.name)
+        if self.home not in ("auto", "model"):
+            raise ValueError(f"home must be 'auto' or 'model', got {self.home!r}")
+        for o in self.objectives:
+            if o.lstrip("-") not in OBJECTIVES:
+                raise ValueError(f"unknown objective {o!r}; known: {sorted(OBJECTIVES)} (prefix '-' to maximise)")
+        if not self.free:
+            raise ValueError("the design space has no free parameter")
+
+    @property
+    def free(self) -> tuple[Parameter, ...]:
+        return tuple(p for p in self.parameters if p.free)
+
+    @property
+    def fixed(self) -> dict[str, float]:
+        return {p.name: float(p.value) for p in self.parameters if not p.free}  # type: ignore[arg-type]
+
+    def paper_values(self) -> dict[str, float]:
+        """The base (paper's) design in this space's free parameters."""
+        scal = {**_model_scalars(self.base), **PSEUDO_PARAMETERS}
+        scal["geometry.joint_offset"] = float(abs(self.base.geometry.joint_centres[0][0]))
+        return {p.name: float(scal[p.name]) for p in self.free}
+
+    def values(self, x: np.ndarray) -> dict[str, float]:
+        """Free-parameter vector → {name: value}."""
+        return {p.name: float(v) for p, v in zip(self.free, np.asarray(x, dtype=float))}
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.array([p.low for p in self.free], dtype=float), np.array([p.high for p in self.free], dtype=float))
+
+    def sample(self, sampling: Sampling | None = None, include_paper: bool = True) -> list[dict[str, float]]:
+        """Designs to sweep: the paper's design first (always, unless ``include_paper`` is False), then the samples."""
+        s = sampling or self.sampling
+        lo, hi = self.bounds()
+        if s.method == "grid":
+            axes = [np.linspace(a, b, s.levels) for a, b in zip(lo, hi)]
+            pts = np.array(list(itertools.product(*axes)))
+        else:
+            from scipy.stats import qmc
+
+            pts = lo + qmc.LatinHypercube(d=lo.size, seed=s.seed).random(s.n) * (hi - lo)
+        out = [self.paper_values()] if include_paper else []
+        out += [self.values(p) for p in pts]
+        return out
+
+    @classmethod
+    def default(cls) -> "DesignSpace":
+        """The default space: leg, plate and base dimensions and the amplification ratio free, ±45° required."""
+        m = default_model().geometry
+        return cls(
+            name="default",
+            parameters=(
+                Parameter("geometry.rod_length", 0.010, 0.024),
+                Parameter("geometry.arm_length", 0.012, 0.026),
+                Parameter("geometry.joint_offset", 0.010, 0.020),
+                Parameter("geometry.plate_offset_x", 0.008, 0.016),
+                Parameter("geometry.plate_offset_y", 0.003, 0.008),
+                Parameter("transmission.rotation_amplification", 1.5, 2.5),
+                Parameter("geometry.plate_length", value=m.plate_length),
+            ),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "home": self.home,
+            "objectives": list(self.objectives),
+            "requirement": dataclasses.asdict(self.requirement),
+            "sampling": dataclasses.asdict(self.sampling),
+            "parameters": {p.name: ({"value": p.value} if not p.free else {"low": p.low, "high": p.high})
+                           for p in self.parameters},
+        }
+
+
+def space_toml(space: DesignSpace) -> str:
+    """A design space as the TOML text :func:`load_space` reads (a template to edit; the base model is not
+    written: a ``model = "FILE"`` key names one)."""
+    import tomli_w
+
+    d = space.to_dict()
+    d["requirement"]["bounds_mm"] = {a: list(b) for a, b in zip("xyz", d["requirement"]["bounds_mm"])}
+    d["parameters"] = {k: {kk: vv for kk, vv in v.items() if vv is not None} for k, v in d["parameters"].items()}
+    head = ("# origami-haptics design space (ohd design sweep|optimise FILE). Parameters in the model's SI units\n"
+            "# (m, rad): {low, high} is free, {value} is fixed. Requirement keys carry their unit in the name.\n")
+    return head + tomli_w.dumps(d)
+
+
+def load_space(path: str | Path) -> DesignSpace:
+    """Read a design space from TOML (module docstring); errors name the file and the key.
+
+    Raises
+    ------
+    ValueError
+        Unreadable file, unknown tables, keys or parameters, or a value out of its range.
+    """
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise ValueError(f"cannot read design space {p}: {exc.strerror or exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"design space {p} is not valid TOML: {exc}") from None
+    unknown = set(data) - {"name", "home", "objectives", "requirement", "sampling", "parameters", "model"}
+    if unknown:
+        raise ValueError(f"{p}: unknown key(s) {sorted(unknown)}")
+    try:
+        base = default_model()
+        if "model" in data:
+            from origami_haptics.mechanism.compiled import load_model
+
+            base = load_model((p.parent / data["model"]) if not Path(data["model"]).is_absolute() else data["model"])
+        params = []
+        for name, spec in data.get("parameters", {}).items():
+            if not isinstance(spec, dict) or set(spec) - {"low", "high", "value"}:
+                raise ValueError(f"parameter {name} must be a table with low/high or value, got {spec!r}")
+            params.append(Parameter(name, **{k: float(v) for k, v in spec.items()}))
+        req = data.get("requirement", {})
+        if "bounds_mm" in req:
+            b = req["bounds_mm"]
+            req = {**req, "bounds_mm": tuple(tuple(b[a]) for a in ("x", "y", "z")) if isinstance(b, dict) else tuple(map(tuple, b))}
+        return DesignSpace(
+            name=str(data.get("name", p.stem)),
+            parameters=tuple(params),
+            requirement=Requirement(**req),
+            sampling=Sampling(**data.get("sampling", {})),
+            home=data.get("home", "auto"),
+            objectives=tuple(data.get("objectives", DesignSpace.__dataclass_fields__["objectives"].default)),
+            base=base,
+        )
+    except (TypeError, ValueError, KeyError, ModelError) as exc:
+        raise ValueError(f"{p}: {exc}") from None
+
+
+def design_id(values: dict[str, float]) -> str:
+    """A stable identifier of a design: a hash of its parameter values at 12 significant digits."""
+    canon = json.dumps({k: float(f"{v:.12g}") for k, v in sorted(values.items())}, sort_keys=True)
+    return hashlib.sha1(canon.encode()).hexdigest()[:16]
+
+
+def apply_design(space: DesignSpace, values: dict[str, float]) -> tuple[DeviceModel, dict[str, float]]:
+    """The device model of a design and its design-only values (amplification, θ limit).
+
+    Raises
+    ------
+    ModelError
+        A field rule of the model is broken (a negative length, crossed leg limits, ...). The rules that need the
+        kinematics are checked when the model is compiled (:func:`origami_haptics.mechanism.compiled.compiled`).
+    """
+    allv = {**space.fixed, **values}
+    extra = {k: float(allv.get(k, d)) for k, d in PSEUDO_PARAMETERS.items()}
+    sections: dict[str, dict[str, float]] = {}
+    for name, v in allv.items():
+        if name in PSEUDO_PARAMETERS:
+            continue
+        sec, key = name.split(".", 1)
+        sections.setdefault(sec, {})[key] = float(v)
+    m = space.base
+    kw: dict[str, Any] = {}
+    for sec, upd in sections.items():
+        kw[sec] = dataclasses.replace(getattr(m, sec), **upd)
+    if "geometry.joint_offset" in allv:
+        a = extra["geometry.joint_offset"]
+        g = kw.get("geometry", m.geometry)
+        kw["geometry"] = dataclasses.replace(g, joint_centres=((a, a, 0.0), (-a, a, 0.0), (-a, -a, 0.0), (a, -a, 0.0)))
+    model = dataclasses.replace(m, name=f"{space.name}-{design_id(values)}", **kw)
+    return model, extra

@@ -1,0 +1,272 @@
+"""Running many design evaluations on Dask, with results streamed to Parquet.
+
+:class:`ResultStore` is a folder of Parquet part files, one per finished chunk, each written to a temporary name
+and renamed into place (a reader never sees half a part). The client writes a part when the chunk's future
+completes, so a worker that dies mid-chunk loses nothing: the scheduler re-runs the chunk elsewhere and its rows
+are written once. Re-running a sweep reads the design ids already in the store and submits only the others, so an
+interrupted sweep resumes where it stopped.
+
+:class:`DesignRunner` owns the Dask client: a ``dask.distributed.LocalCluster`` on this machine (one
+single-threaded worker process per core, bound to 127.0.0.1, no dashboard) unless a scheduler address is given.
+Chunks are sized to about ``chunk_seconds`` of work from the time of the first design, which is evaluated on the
+client (it warms the compiled kernels there too, and its row is kept).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable
+
+from origami_haptics.design.evaluate import evaluate_chunk, evaluate_design
+from origami_haptics.design.space import design_id
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from origami_haptics.design.space import DesignSpace
+
+__all__ = ["ResultStore", "DesignRunner", "SweepSummary", "run_sweep"]
+
+
+class ResultStore:
+    """A results folder: ``space.json`` (the space it belongs to) and ``part-*.parquet`` (rows of finished chunks).
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder (created if missing).
+    space : DesignSpace, optional
+        When given, the folder must be new or belong to the same space (same parameters, requirement, home).
+
+    Raises
+    ------
+    ValueError
+        The folder holds the results of a different space.
+    """
+
+    def __init__(self, path: str | Path, space: "DesignSpace | None" = None) -> None:
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=True)
+        if space is not None:
+            meta = self.path / "space.json"
+            mine = {k: v for k, v in space.to_dict().items() if k in ("parameters", "requirement", "home")}
+            if meta.exists():
+                theirs = json.loads(meta.read_text(encoding="utf-8"))
+                theirs = {k: v for k, v in theirs.items() if k in ("parameters", "requirement", "home")}
+                if json.loads(json.dumps(mine)) != theirs:
+                    raise ValueError(f"{self.path} holds results of a different design space (parameters, requirement "
+                                     "or home differ): use another --out folder")
+            else:
+                from origami_haptics.model.io import save_model
+
+                save_model(space.base, self.path / "base_model.toml")
+                meta.write_text(json.dumps(space.to_dict(), indent=2), encoding="utf-8")
+        self._ids: set[str] | None = None
+
+    def parts(self) -> list[Path]:
+        return sorted(self.path.glob("part-*.parquet"))
+
+    def done_ids(self) -> set[str]:
+        """Ids of the designs already in the store."""
+        if self._ids is None:
+            import pyarrow.parquet as pq
+
+            ids: set[str] = set()
+            for p in self.parts():
+                ids.update(pq.read_table(p, columns=["design_id"]).column("design_id").to_pylist())
+            self._ids = ids
+        return self._ids
+
+    def write(self, rows: list[dict[str, Any]], tag: str = "") -> Path | None:
+        """Write rows as one part (atomically); rows whose design is already stored are left out."""
+        import pandas as pd
+
+        done = self.done_ids()
+        rows = [r for r in rows if r["design_id"] not in done]
+        if not rows:
+            return None
+        name = f"part-{time.time_ns():020d}-{tag or uuid.uuid4().hex[:8]}.parquet"
+        tmp = self.path / f".{name}.tmp"
+        pd.DataFrame(rows).to_parquet(tmp, index=False)
+        os.replace(tmp, self.path / name)
+        done.update(r["design_id"] for r in rows)
+        return self.path / name
+
+    def load(self) -> "pd.DataFrame":
+        """Every stored row (one per design; a part re-written by a crash between write and rename is dropped)."""
+        import pandas as pd
+
+        parts = self.parts()
+        if not parts:
+            return pd.DataFrame()
+        df = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+        return df.drop_duplicates("design_id", keep="first").reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    """What a run did: designs asked for, skipped (already stored), evaluated now, wall-clock [s], rate [1/s]."""
+
+    requested: int
+    skipped: int
+    evaluated: int
+    seconds: float
+    workers: int
+    chunk_size: int
+
+    @property
+    def designs_per_second(self) -> float:
+        return self.evaluated / self.seconds if self.seconds > 0 else math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"requested": self.requested, "skipped": self.skipped, "evaluated": self.evaluated,
+                "seconds": self.seconds, "workers": self.workers, "chunk_size": self.chunk_size,
+                "designs_per_second": self.designs_per_second}
+
+
+class DesignRunner:
+    """Evaluates designs of one space on a Dask cluster and streams the rows into a :class:`ResultStore`.
+
+    Parameters
+    ----------
+    space : DesignSpace
+    store : ResultStore
+    scheduler : str, optional
+        Address of a running scheduler (``tcp://host:port``); default: start a LocalCluster.
+    n_workers : int, optional
+        Workers of the LocalCluster (default: the machine's cores).
+    processes : bool
+        LocalCluster workers as processes (default) or threads (the kernels release the GIL).
+    chunk_seconds : float
+        Target duration of one task [s].
+    chunk_size : int, optional
+        Designs per task (overrides ``chunk_seconds``).
+    progress : bool
+        Show a progress bar (designs and designs/s) on standard error.
+    """
+
+    def __init__(self, space: "DesignSpace", store: ResultStore, *, scheduler: str | None = None,
+                 n_workers: int | None = None, processes: bool = True, chunk_seconds: float = 3.0,
+                 chunk_size: int | None = None, progress: bool = True) -> None:
+        if not (math.isfinite(chunk_seconds) and chunk_seconds > 0):
+            raise ValueError(f"chunk_seconds must be a finite number > 0 s, got {chunk_seconds}")
+        if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1):
+            raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+        if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
+            raise ValueError(f"n_workers must be a positive integer, got {n_workers!r}")
+        self.space, self.store = space, store
+        self.scheduler, self.n_workers, self.processes = scheduler, n_workers, processes
+        self.chunk_seconds, self.chunk_size, self.progress = chunk_seconds, chunk_size, progress
+        self._client = self._cluster = None
+        self._space_future = None
+
+    # -- cluster
+    def __enter__(self) -> "DesignRunner":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def client(self):  # noqa: ANN201 - a distributed.Client
+        if self._client is None:
+            from distributed import Client, LocalCluster
+
+            if self.scheduler:
+                self._client = Client(self.scheduler, timeout="30s")
+            else:
+                n = self.n_workers or os.cpu_count() or 1
+                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=self.processes,
+                                             host="127.0.0.1", dashboard_address=None, silence_logs=40)
+                self._client = Client(self._cluster)
+            self._space_future = self._client.scatter(self.space, broadcast=True)
+        return self._client
+
+    def workers(self) -> int:
+        return len(self.client.scheduler_info()["workers"])
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self._client = self._cluster = None
+
+    # -- work
+    def evaluate(self, designs: Iterable[dict[str, float]], *, desc: str = "designs") -> tuple[list[dict[str, Any]], SweepSummary]:
+        """Rows for ``designs`` (in their order): stored ones read back, the others evaluated and stored."""
+        from distributed import as_completed
+        from tqdm import tqdm
+
+        t0 = time.perf_counter()
+        designs = list(designs)
+        ids = [design_id(v) for v in designs]
+        todo, seen = [], set(self.store.done_ids())
+        for i, v in zip(ids, designs):
+            if i not in seen:
+                todo.append(v)
+                seen.add(i)
+        skipped = len(designs) - len(todo)
+        size = self.chunk_size or 1
+        bar = tqdm(total=len(designs), initial=skipped, unit="design", desc=desc, file=sys.stderr,
+                   disable=not self.progress, smoothing=0.1)
+        evaluated = 0
+        try:
+            if todo and self.chunk_size is None:
+                # the first designs on the client time a design for the chunk size (the first one also loads the
+                # compiled kernels, so the second is timed when there is one); their rows are kept
+                per = 1.0
+                for _ in range(min(2, len(todo))):
+                    t1 = time.perf_counter()
+                    first = evaluate_design(self.space, todo[0])
+                    per = max(time.perf_counter() - t1, 1e-3)
+                    self.store.write([first], "client")
+                    todo = todo[1:]
+                    evaluated += 1
+                    bar.update(1)
+                size = max(1, min(500, int(round(self.chunk_seconds / per))))
+            if todo:
+                client = self.client
+                chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
+                futures = []
+                for c in chunks:
+                    key = "design-chunk-" + hashlib.sha1("".join(design_id(v) for v in c).encode()).hexdigest()[:16]
+                    futures.append(client.submit(evaluate_chunk, self._space_future, c, key=key, retries=3, pure=False))
+                for fut in as_completed(futures):
+                    rows = fut.result()
+                    self.store.write(rows, fut.key.split("-")[-1])
+                    evaluated += len(rows)
+                    bar.update(len(rows))
+                    fut.release()
+        finally:
+            bar.close()
+        df = self.store.load()
+        by_id = {r["design_id"]: r for r in df.to_dict("records")} if len(df) else {}
+        workers = self.workers() if self._client is not None else 0
+        summary = SweepSummary(requested=len(designs), skipped=skipped, evaluated=evaluated,
+                               seconds=time.perf_counter() - t0, workers=workers, chunk_size=size)
+        missing = [i for i in ids if i not in by_id]
+        if missing:
+            raise RuntimeError(f"{len(missing)} design(s) have no stored row after the run (first: {missing[0]})")
+        return [by_id[i] for i in ids], summary
+
+
+def run_sweep(space: "DesignSpace", out: str | Path, *, designs: list[dict[str, float]] | None = None,
+              **runner_kw: Any) -> SweepSummary:
+    """Sweep ``space`` (its sampling, the paper's design first, or the given ``designs``) into the store ``out``.
+
+    Keyword arguments go to :class:`DesignRunner` (``scheduler``, ``n_workers``, ``processes``, ``chunk_seconds``,
+    ``chunk_size``, ``progress``). Designs already in ``out`` are skipped (resume).
+    """
+    store = ResultStore(out, space)
+    with DesignRunner(space, store, **runner_kw) as runner:
+        _, summary = runner.evaluate(space.sample() if designs is None else designs, desc="sweep")
+    return summary
