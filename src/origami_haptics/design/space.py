@@ -233,7 +233,9 @@ class DesignSpace:
 
     @classmethod
     def default(cls) -> "DesignSpace":
-        """The default space: leg, plate and base dimensions and the amplification ratio free, ±45° required."""
+        """The default space: leg, plate and base dimensions, the amplification ratio (1.5 to 2.5, the least that
+        reaches ±45° with the plate's ±30° and more) and the gearhead ratio (30 to 100; the gearhead's torque
+        ratings are kept) free; ±45° required at the tactor."""
         m = default_model().geometry
         return cls(
             name="default",
@@ -244,6 +246,7 @@ class DesignSpace:
                 Parameter("geometry.plate_offset_x", 0.008, 0.016),
                 Parameter("geometry.plate_offset_y", 0.003, 0.008),
                 Parameter("transmission.rotation_amplification", 1.5, 2.5),
+                Parameter("gearhead.ratio", 30.0, 100.0),
                 Parameter("geometry.plate_length", value=m.plate_length),
             ),
         )

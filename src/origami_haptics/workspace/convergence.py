@@ -114,11 +114,30 @@ def _positions(axes: list[np.ndarray]) -> np.ndarray:
 
 
 def _oriented_at(model: "DeviceModel", pts: np.ndarray, tgrid: GridSpec, constraints: Constraints,
-                 rotation: RotationRequirement) -> tuple[np.ndarray, int]:
+                 rotation: RotationRequirement, stride: int = 4) -> tuple[np.ndarray, int]:
+    """Constant-orientation test at positions ``pts``; returns it and the number of poses evaluated.
+
+    With ``mode="range"`` every θ sample must pass, so a θ subset (every ``stride``-th sample and the last) is
+    tested first and the other samples only where the subset passes: the result is the same, the work smaller.
+    """
     th = tgrid.axis("theta")
-    poses = np.concatenate([np.repeat(pts, th.size, axis=0), np.tile(th, pts.shape[0])[:, None]], axis=1)
-    ok = evaluate_poses(model, poses, constraints, forces=False).ok.reshape(pts.shape[0], th.size)
-    return _oriented(ok, tgrid, rotation), poses.shape[0]
+
+    def ok_at(p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        poses = np.concatenate([np.repeat(p, t.size, axis=0), np.tile(t, p.shape[0])[:, None]], axis=1)
+        return evaluate_poses(model, poses, constraints, forces=False).ok.reshape(p.shape[0], t.size)
+
+    if rotation.mode != "range" or th.size <= 2 * stride:
+        return _oriented(ok_at(pts, th), tgrid, rotation), pts.shape[0] * th.size
+    first = np.zeros(th.size, dtype=bool)
+    first[::stride] = True
+    first[-1] = True
+    out = np.all(ok_at(pts, th[first]), axis=1)
+    n = pts.shape[0] * int(first.sum())
+    if out.any():
+        rest = ok_at(pts[out], th[~first])
+        n += rest.size
+        out[out] = np.all(rest, axis=1)
+    return out, n
 
 
 def _box_of(mask: np.ndarray, origin: np.ndarray, step: float) -> Box | None:
@@ -212,9 +231,14 @@ def coarse_to_fine(
             change = ndimage.maximum_filter(raw, size=3) != ndimage.minimum_filter(raw, size=3)
             if margin:
                 change = ndimage.binary_dilation(change, iterations=margin)
-            change = ndimage.binary_dilation(change)  # a fine point lies between two coarse ones
             idx = np.ix_(*(np.arange(n) // 2 for n in fshape))
-            unsure = change[idx]
+            # a fine point is unsure when any of the (up to 8) coarse points around it is near a change
+            lo_hi = [(np.arange(n) // 2, (np.arange(n) + 1) // 2) for n in fshape]
+            unsure = np.zeros(fshape, dtype=bool)
+            for a in lo_hi[0]:
+                for b in lo_hi[1]:
+                    for c in lo_hi[2]:
+                        unsure |= change[np.ix_(a, b, c)]
             fine = raw[idx].copy()
             s = s / 2
             faxes = _axes(origin, fshape, s)

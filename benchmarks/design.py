@@ -1,0 +1,178 @@
+"""Design-exploration benchmark (issue 17), one command: ``python benchmarks/design.py`` (``--quick`` for a smoke run).
+
+1. designs/s per core at the 1 mm grid: designs of the default space (±45° at the tactor) evaluated serially in one
+   process, all of them and the feasible ones separately (an infeasible design is refused in microseconds).
+2. the speed-up of 2 Dask workers over 1 in the same run: the same designs swept on a LocalCluster of 1 and of 2
+   single-threaded worker processes (clusters started and warmed before the clock starts, fixed chunks).
+3. a sweep of ``--designs`` designs (default 2,000) per requirement (±45° and ±60° at the tactor) on a 2-worker
+   LocalCluster at ``--sweep-step`` mm, then the best designs re-evaluated at 1 mm, beside the paper's design (whose
+   own box is at ±30°, the rotation it was built for). "Best" = the largest box among the designs that meet the
+   thresholds; when none does, the largest box overall (said so).
+
+The machine is shared: the wall-clock figures and the speed-up depend on what else runs (the script prints the
+load average before and after).
+"""
+
+from __future__ import annotations
+
+import os
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from origami_haptics.design import space as ds  # noqa: E402
+from origami_haptics.design.evaluate import evaluate_design  # noqa: E402
+from origami_haptics.design.results import feasible_mask, load_results  # noqa: E402
+from origami_haptics.design.sweep import DesignRunner, ResultStore  # noqa: E402
+
+
+def machine() -> str:
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def load() -> str:
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def serial_rate(space: ds.DesignSpace, designs: list[dict]) -> dict:
+    evaluate_design(space, designs[0])  # warm-up (compiled kernels)
+    t = []
+    ok = []
+    for d in designs:
+        t0 = time.perf_counter()
+        row = evaluate_design(space, d)
+        t.append(time.perf_counter() - t0)
+        ok.append(row["status"] == "ok")
+    t, ok = np.array(t), np.array(ok)
+    return {"designs": len(designs), "all_per_s": len(t) / t.sum(),
+            "feasible": int(ok.sum()), "feasible_per_s": (ok.sum() / t[ok].sum()) if ok.any() else math.nan,
+            "feasible_s_per_design": float(np.mean(t[ok])) if ok.any() else math.nan}
+
+
+def cluster_rate(space: ds.DesignSpace, designs: list[dict], workers: int, chunk: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        store = ResultStore(Path(tmp) / "r", space)
+        with DesignRunner(space, store, n_workers=workers, chunk_size=chunk, progress=False) as run:
+            client = run.client
+            client.wait_for_workers(workers)
+            # warm every worker (numba cache load) on a design that is not timed
+            client.run(evaluate_design, space, designs[0])
+            t0 = time.perf_counter()
+            _, s = run.evaluate(designs[1:])
+            dt = time.perf_counter() - t0
+    return s.evaluated / dt
+
+
+def best_of(space: ds.DesignSpace, out: Path) -> dict:
+    res = load_results(out)
+    df = res.table
+    ok = (df["status"] == "ok").to_numpy()
+    feas = feasible_mask(df, space.requirement)
+    pick = feas if feas.any() else ok
+    if not pick.any():
+        return {"note": "no design evaluated ok"}
+    i = int(np.flatnonzero(pick)[np.argmax(df["box_volume"].to_numpy()[pick])])
+    row = df.iloc[i].to_dict()
+    return {"meets_thresholds": bool(feas.any()), "row": row, "counts": res.summary()}
+
+
+def fmt(row: dict) -> str:
+    if row.get("status") != "ok":
+        return f"{row.get('status')}: {row.get('reason')}"
+    p = {k[2:].split(".")[-1]: v for k, v in row.items() if k.startswith("p:")}
+    return (f"box {row['box_x'] * 1e3:.1f}×{row['box_y'] * 1e3:.1f}×{row['box_z'] * 1e3:.1f} mm "
+            f"({row['box_volume'] * 1e6:.3f} cm³), min shear {row['min_shear']:.2f} N, min normal "
+            f"{row['min_normal']:.2f} N, min torque {row['min_torque'] * 1e3:.2f} N·mm, worst cond "
+            f"{row['worst_condition']:.1f}, base {row['base_size'] * 1e3:.1f} mm, height {row['height'] * 1e3:.1f} mm, "
+            f"reflected mass {row['reflected_mass'] * 1e3:.0f} g; "
+            + ", ".join(f"{k} {v * 1e3:.2f} mm" if k not in ("rotation_amplification", "ratio") else f"{k} {v:.3g}"
+                        for k, v in p.items()))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="a smoke run (few designs)")
+    ap.add_argument("--designs", type=int, default=2000, help="designs per requirement in part 3 (default 2000)")
+    ap.add_argument("--sweep-step", type=float, default=2.0, help="grid step of the part-3 sweeps [mm] (default 2)")
+    ap.add_argument("--out", default="ohd-out/design-bench", help="results folders of part 3")
+    ap.add_argument("--skip-sweeps", action="store_true", help="parts 1 and 2 only")
+    args = ap.parse_args()
+    print(f"machine: {machine()}; load average {load()}")
+    space = ds.DesignSpace.default()
+    n_rate = 6 if args.quick else 24
+    # part 1 and 2: designs that evaluate (the paper's design is infeasible at ±45°); LHS of the default space
+    sample = space.sample(ds.Sampling(n=n_rate * 3, seed=7), include_paper=False)
+    ser = serial_rate(space, sample[:n_rate])
+    print(f"1. serial, 1 mm grid (from 4 mm), ±45°: {ser['all_per_s']:.2f} designs/s over {ser['designs']} designs; "
+          f"{ser['feasible_per_s']:.2f} designs/s over the {ser['feasible']} that evaluate "
+          f"({ser['feasible_s_per_design']:.2f} s each; the full default analysis is about 3 s)")
+    feas_designs = [d for d in sample if evaluate_design(space, d)["status"] == "ok"][: max(n_rate, 8)]
+    chunk = 2
+    r1 = cluster_rate(space, feas_designs, 1, chunk)
+    r2 = cluster_rate(space, feas_designs, 2, chunk)
+    print(f"2. LocalCluster, {len(feas_designs) - 1} evaluating designs, {chunk} per task: 1 worker {r1:.2f} designs/s, "
+          f"2 workers {r2:.2f} designs/s, speed-up {r2 / r1:.2f}× (load average now {load()})")
+    summary = {"machine": machine(), "serial": ser, "one_worker_per_s": r1, "two_workers_per_s": r2,
+               "speedup": r2 / r1}
+    if not args.skip_sweeps:
+        n = 40 if args.quick else args.designs
+        out = Path(args.out)
+        for rot in (45.0, 60.0):
+            req = dataclasses.replace(space.requirement, rotation_deg=rot, step_mm=args.sweep_step,
+                                      coarse_step_mm=max(4.0, args.sweep_step))
+            lo_amp = rot / 30.0  # the smallest amplification that reaches ±rot with the plate's ±30°
+            params = tuple(dataclasses.replace(p, low=lo_amp, high=lo_amp + 1.0)
+                           if p.name == "transmission.rotation_amplification" else p for p in space.parameters)
+            sp = dataclasses.replace(space, name=f"pm{rot:g}", requirement=req, parameters=params,
+                                     sampling=ds.Sampling(n=n, seed=11))
+            t0 = time.perf_counter()
+            store = ResultStore(out / sp.name, sp)
+            with DesignRunner(sp, store, n_workers=2, progress=sys.stderr.isatty()) as run:
+                _, s = run.evaluate(sp.sample(), desc=f"±{rot:g}°")
+            b = best_of(sp, out / sp.name)
+            print(f"3. ±{rot:g}°: {s.requested:,} designs at {args.sweep_step:g} mm in {time.perf_counter() - t0:.0f} s "
+                  f"({s.evaluated:,} evaluated now, {s.designs_per_second:.2f} designs/s); status {b['counts']['status']}")
+            paper = load_results(out / sp.name).paper_row()
+            print(f"   paper's design: {fmt(paper)}")
+            if "row" in b:
+                row = b["row"]
+                print(f"   best ({'meets' if b['meets_thresholds'] else 'NO design meets'} ≥ {req.min_shear_N:g} N shear and "
+                      f"≥ {req.min_normal_N:g} N normal over the box), at {args.sweep_step:g} mm: {fmt(row)}")
+                values = {k[2:]: v for k, v in row.items() if k.startswith("p:")}
+                fine = dataclasses.replace(sp, requirement=dataclasses.replace(req, step_mm=1.0, coarse_step_mm=4.0))
+                r = evaluate_design(fine, values)
+                print(f"   the same design at 1 mm: {fmt(r)}")
+                summary[f"best_pm{rot:g}"] = {"sweep_row": {k: v for k, v in row.items()}, "at_1mm": r}
+        ref = dataclasses.replace(space, requirement=dataclasses.replace(space.requirement, rotation_deg=30.0))
+        pr = evaluate_design(ref, ref.paper_values())
+        print(f"   paper's design at its own ±30°, 1 mm: {fmt(pr)}")
+        summary["paper_pm30_1mm"] = pr
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "benchmark.json").write_text(json.dumps(summary, indent=2, default=float), encoding="utf-8")
+    print(f"load average at the end {load()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
