@@ -253,3 +253,17 @@ def test_cli_box_step(tmp_path, capsys):
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     assert [lv["step_mm"] for lv in data["fine_box"]["coarse_to_fine"]] == pytest.approx([2.0, 1.0])
+
+
+def test_cli_converge(tmp_path, capsys):
+    code = main(["workspace", "--step", "2", "--theta-step", "5", "--converge", "--tolerance", "50", "--min-step", "1",
+                 "--out", str(tmp_path), "--quiet", "--no-plots"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "grid convergence of the largest box" in out and "cm³" in out
+    data = json.loads((tmp_path / "workspace.json").read_text(encoding="utf-8"))
+    steps = [lv["step_mm"] for lv in data["convergence"]["levels"]]
+    assert steps[0] == pytest.approx(2.0) and steps[-1] >= 1.0 - 1e-9
+    assert main(["workspace", "--step", "2", "--converge", "--tolerance", "0", "--out", str(tmp_path), "--quiet",
+                 "--no-plots"]) == 1
+    assert "tolerance must lie in (0, 1)" in capsys.readouterr().err

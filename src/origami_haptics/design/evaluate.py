@@ -174,6 +174,9 @@ def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str,
     box = None if level is None else level.box
     if box is None:
         return done(DesignStatus.NO_BOX, f"no position reaches every tactor θ in ±{space.requirement.rotation_deg:g}°")
+    if min(box.dims) <= 0:
+        return done(DesignStatus.NO_BOX, f"the constant-orientation set is thinner than one {level.step * 1e3:g} mm "
+                    "grid step along some axis (a box of zero volume)")
     tgrid = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"])
     ev = evaluate_poses(model, _box_poses(box, level.step, tgrid.axis("theta")), cfg["constraints"], rotation_scale=r)
     f = ev.forces[ev.ok].astype(float)
