@@ -57,16 +57,17 @@ def load() -> str:
 
 def serial_rate(space: ds.DesignSpace, designs: list[dict]) -> dict:
     evaluate_design(space, designs[0])  # warm-up (compiled kernels)
-    t = []
-    ok = []
+    t, cpu, ok = [], [], []
     for d in designs:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         row = evaluate_design(space, d)
         t.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         ok.append(row["status"] == "ok")
-    t, ok = np.array(t), np.array(ok)
-    return {"designs": len(designs), "all_per_s": len(t) / t.sum(),
+    t, cpu, ok = np.array(t), np.array(cpu), np.array(ok)
+    return {"designs": len(designs), "all_per_s": len(t) / t.sum(), "all_per_cpu_s": len(t) / cpu.sum(),
             "feasible": int(ok.sum()), "feasible_per_s": (ok.sum() / t[ok].sum()) if ok.any() else math.nan,
+            "feasible_per_cpu_s": (ok.sum() / cpu[ok].sum()) if ok.any() else math.nan,
             "feasible_s_per_design": float(np.mean(t[ok])) if ok.any() else math.nan}
 
 
@@ -124,17 +125,26 @@ def main() -> int:
     # part 1 and 2: designs that evaluate (the paper's design is infeasible at ±45°); LHS of the default space
     sample = space.sample(ds.Sampling(n=n_rate * 3, seed=7), include_paper=False)
     ser = serial_rate(space, sample[:n_rate])
-    print(f"1. serial, 1 mm grid (from 4 mm), ±45°: {ser['all_per_s']:.2f} designs/s over {ser['designs']} designs; "
-          f"{ser['feasible_per_s']:.2f} designs/s over the {ser['feasible']} that evaluate "
+    print(f"1. serial, 1 mm grid (from 4 mm), ±45°: {ser['all_per_s']:.2f} designs/s wall-clock "
+          f"({ser['all_per_cpu_s']:.2f} per CPU-second) over {ser['designs']} designs; {ser['feasible_per_s']:.2f} "
+          f"designs/s ({ser['feasible_per_cpu_s']:.2f} per CPU-second) over the {ser['feasible']} that evaluate "
           f"({ser['feasible_s_per_design']:.2f} s each; the full default analysis is about 3 s)")
     feas_designs = [d for d in sample if evaluate_design(space, d)["status"] == "ok"][: max(n_rate, 8)]
     chunk = 2
-    r1 = cluster_rate(space, feas_designs, 1, chunk)
-    r2 = cluster_rate(space, feas_designs, 2, chunk)
+    # alternate 1 and 2 workers so that a change of the machine's load hits both alike; median of the pairs
+    pairs = []
+    for _ in range(1 if args.quick else 3):
+        a = cluster_rate(space, feas_designs, 1, chunk)
+        b = cluster_rate(space, feas_designs, 2, chunk)
+        pairs.append((a, b))
+        print(f"   1 worker {a:.2f} designs/s, 2 workers {b:.2f} designs/s: {b / a:.2f}× (load average {load()})")
+    r1 = float(np.median([p[0] for p in pairs]))
+    r2 = float(np.median([p[1] for p in pairs]))
+    sp_med = float(np.median([p[1] / p[0] for p in pairs]))
     print(f"2. LocalCluster, {len(feas_designs) - 1} evaluating designs, {chunk} per task: 1 worker {r1:.2f} designs/s, "
-          f"2 workers {r2:.2f} designs/s, speed-up {r2 / r1:.2f}× (load average now {load()})")
+          f"2 workers {r2:.2f} designs/s (medians), speed-up {sp_med:.2f}× (median of {len(pairs)} alternated pairs)")
     summary = {"machine": machine(), "serial": ser, "one_worker_per_s": r1, "two_workers_per_s": r2,
-               "speedup": r2 / r1}
+               "speedup": sp_med, "pairs": pairs}
     if not args.skip_sweeps:
         n = 40 if args.quick else args.designs
         out = Path(args.out)

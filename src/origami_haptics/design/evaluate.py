@@ -100,6 +100,30 @@ def _place_home(model: "DeviceModel") -> "DeviceModel":
     return model if lim is model.limits else dataclasses.replace(model, limits=lim)
 
 
+def compile_design(model: "DeviceModel") -> "DeviceModel":
+    """Compile (check) a design's model; a neutral pose the device cannot reach in its assembly mode (which only
+    the compiled model knows) is moved to the home pose. Returns the model that compiled.
+
+    Raises
+    ------
+    ModelError
+        Any other rule broken (no assembly, home pose unreachable, four-bar).
+    """
+    import dataclasses
+
+    from origami_haptics.mechanism.compiled import compiled
+
+    try:
+        compiled(model)
+        return model
+    except ModelError as exc:
+        if "neutral_pose" not in str(exc) or model.limits.neutral_pose == model.limits.home_pose:
+            raise
+    model = dataclasses.replace(model, limits=dataclasses.replace(model.limits, neutral_pose=model.limits.home_pose))
+    compiled(model)
+    return model
+
+
 def _box_poses(box, step: float, thetas: np.ndarray) -> np.ndarray:  # noqa: ANN001
     axes = [np.arange(lo, hi + step * 1e-6, step) for lo, hi in zip(box.low, box.high)]
     X, Y, Z = np.meshgrid(*axes, indexing="ij")
@@ -134,7 +158,6 @@ def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str,
         ``box_low_x`` … ``box_high_z`` [m], the home pose z [m] and ``seconds`` (wall-clock of the evaluation).
     """
     from origami_haptics.design.space import apply_design, design_id
-    from origami_haptics.mechanism.compiled import compiled
     from origami_haptics.workspace.convergence import coarse_to_fine, theta_axis_for
     from origami_haptics.workspace.poses import evaluate_poses
 
@@ -156,7 +179,7 @@ def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str,
     try:
         if space.home == "auto":
             model = _place_home(model)
-        compiled(model)
+        model = compile_design(model)
     except ModelError as exc:
         return done(_classify(exc), str(exc))
     row["home_z"] = float(model.limits.home_pose[2])

@@ -48,7 +48,8 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
         fig.colorbar(sc, ax=ax, label=_label(colour))
     f = df[res.front]
     order = np.argsort(_col(f, x))
-    ax.plot(_col(f, x)[order], _col(f, y)[order], "o", mfc="none", mec="crimson", ms=8, label="Pareto front")
+    ax.plot(_col(f, x)[order], _col(f, y)[order], "o", mfc="none", mec="crimson", ms=8,
+            label=f"Pareto front of {len(res.space.objectives)} objectives")
     paper = res.paper_row()
     if paper is not None:
         if paper["status"] == "ok":
@@ -61,7 +62,7 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
     r = res.space.requirement
     ax.set_title(f"space '{res.space.name}': ±{r.rotation_deg:g}° at the tactor, ≥ {r.min_shear_N:g} N shear, "
                  f"≥ {r.min_normal_N:g} N normal ({len(df):,} designs)", fontsize=9)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="best", framealpha=0.6)
     return fig
 
 

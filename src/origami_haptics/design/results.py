@@ -144,7 +144,7 @@ def best_model(space: DesignSpace, row: dict[str, Any]) -> tuple["DeviceModel", 
     the centre of its box (θ = 0); and the design-only values (amplification, θ limit)."""
     import dataclasses
 
-    from origami_haptics.design.evaluate import _place_home
+    from origami_haptics.design.evaluate import _place_home, compile_design
     from origami_haptics.design.space import apply_design
     from origami_haptics.mechanism.compiled import check_model
 
@@ -152,6 +152,7 @@ def best_model(space: DesignSpace, row: dict[str, Any]) -> tuple["DeviceModel", 
     model, extra = apply_design(space, values)
     if space.home == "auto":
         model = _place_home(model)
+    model = compile_design(model)
     if row.get("status") == DesignStatus.OK.value:
         centre = tuple((row[f"box_low_{a}"] + row[f"box_high_{a}"]) / 2 for a in "xyz")
         model = dataclasses.replace(model, limits=dataclasses.replace(model.limits, neutral_pose=(*centre, 0.0)))

@@ -167,6 +167,7 @@ class DesignRunner:
         self.chunk_seconds, self.chunk_size, self.progress = chunk_seconds, chunk_size, progress
         self._client = self._cluster = None
         self._space_future = None
+        self._auto_size: int | None = None  # designs per task, from the first timed design (then kept)
 
     # -- cluster
     def __enter__(self) -> "DesignRunner":
@@ -215,12 +216,12 @@ class DesignRunner:
                 todo.append(v)
                 seen.add(i)
         skipped = len(designs) - len(todo)
-        size = self.chunk_size or 1
+        size = self.chunk_size or self._auto_size or 1
         bar = tqdm(total=len(designs), initial=skipped, unit="design", desc=desc, file=sys.stderr,
                    disable=not self.progress, smoothing=0.1)
         evaluated = 0
         try:
-            if todo and self.chunk_size is None:
+            if todo and self.chunk_size is None and self._auto_size is None:
                 # the first designs on the client time a design for the chunk size (the first one also loads the
                 # compiled kernels, so the second is timed when there is one); their rows are kept
                 per = 1.0
@@ -232,7 +233,7 @@ class DesignRunner:
                     todo = todo[1:]
                     evaluated += 1
                     bar.update(1)
-                size = max(1, min(500, int(round(self.chunk_seconds / per))))
+                size = self._auto_size = max(1, min(500, int(round(self.chunk_seconds / per))))
             if todo:
                 client = self.client
                 chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
