@@ -218,3 +218,20 @@ def test_best_design_models_load(tmp_path, paper_row):
         info = json.loads(p.with_suffix(".design.json").read_text(encoding="utf-8"))
         assert info["objectives"]["box_volume"] == pytest.approx(row["box_volume"])
         assert main(["forces", "--model", str(p), "--json"]) == 0
+
+
+def test_neutral_pose_beyond_the_singularity_moves_to_home():
+    # a design (from a ±45° sweep) whose default neutral pose (0, 0, -23.5 mm) lies in the other assembly mode
+    sp = ds.DesignSpace.default()
+    v = {"geometry.rod_length": 0.013874864886225349, "geometry.arm_length": 0.025807039448715357,
+         "geometry.joint_offset": 0.016064687181088038, "geometry.plate_offset_x": 0.008277779725143446,
+         "geometry.plate_offset_y": 0.006355463491000206, "transmission.rotation_amplification": 2.0186472272381404,
+         "gearhead.ratio": 78.16688967316348}
+    model, _ = ds.apply_design(sp, v)
+    with pytest.raises(oh.ModelError, match="neutral_pose"):
+        from origami_haptics.mechanism.compiled import check_model
+
+        check_model(de._place_home(model))
+    fixed = de.compile_design(de._place_home(model))
+    assert fixed.limits.neutral_pose == fixed.limits.home_pose
+    assert de.evaluate_design(sp, v)["status"] != "home_unreachable"
