@@ -88,15 +88,28 @@ def _cmd_show(args: argparse.Namespace) -> int:
     out = Path(args.out or Path(args.results) / "show")
     models = write_best_models(res, out / "models", args.top)
     figures = []
+    paper = res.paper_row()
+    ref, ref_label = None, ""
+    if paper is not None and paper["status"] != "ok":
+        # the paper's design cannot meet this space's requirement: show it at the rotation it was built for
+        import dataclasses
+
+        from origami_haptics.design.evaluate import evaluate_design
+        from origami_haptics.workspace.grid import PAPER
+
+        own = PAPER["rotation_requirement_deg"] / 2
+        sp = dataclasses.replace(res.space, requirement=dataclasses.replace(res.space.requirement, rotation_deg=own))
+        ref = evaluate_design(sp, sp.paper_values())
+        ref_label = f"paper's design at its own ±{own:g}°"
     if not args.no_plots:
         from origami_haptics.design.plots import save_design_figures
 
-        figures = save_design_figures(res, out, args.top, workspaces=not args.no_workspaces)
+        figures = save_design_figures(res, out, args.top, workspaces=not args.no_workspaces, reference=ref,
+                                      reference_label=ref_label)
     shown = ["box_volume", "box_x", "box_y", "box_z", "min_shear", "min_normal", "min_torque", "worst_condition",
              "base_size", "height", "reflected_mass"]
     best = res.best(args.top)
-    paper = res.paper_row()
-    data = {**res.summary(), "best": best, "paper": paper, "models": [str(p) for p in models],
+    data = {**res.summary(), "best": best, "paper": paper, "paper_own_rotation": ref, "models": [str(p) for p in models],
             "figures": [str(p) for p in figures]}
     if args.json:
         print(json.dumps(data, indent=2, default=str))
@@ -112,7 +125,8 @@ def _cmd_show(args: argparse.Namespace) -> int:
              f"(objectives {', '.join(res.space.objectives)})", ""]
     head = f"{'design':<18}{'amp r':>7}" + "".join(f"{n + ' [' + _SHOW[n][1] + ']':>20}" for n in shown)
     lines.append(head)
-    for label, row in [("paper", paper)] + [(b["design_id"], b) for b in best]:
+    rows = [("paper", paper)] + ([(ref_label.replace("paper's design at its own", "paper, own"), ref)] if ref else [])
+    for label, row in rows + [(b["design_id"], b) for b in best]:
         if row is None:
             continue
         amp = row.get("p:transmission.rotation_amplification", 1.0)

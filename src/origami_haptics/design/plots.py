@@ -34,9 +34,11 @@ def _col(df: Any, name: str) -> np.ndarray:
     return df[name].to_numpy(dtype=float) * _SHOW[name][0]
 
 
-def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colour: str = "min_torque") -> _fig.Figure:
+def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colour: str = "min_torque",
+                reference: dict | None = None, reference_label: str = "") -> _fig.Figure:
     """Feasible designs and the Pareto front (of all the space's objectives) in the ``x``–``y`` plane; the paper's
-    design is marked (or named as infeasible, with its reason)."""
+    design is marked (or named as infeasible, with its reason). ``reference``: a further result row drawn as a
+    hollow star (e.g. the paper's design at its own ±30° when it cannot reach the space's rotation)."""
     df = res.table
     fig, ax = _fig.subplots(figsize=(8, 6))
     ok = (df["status"] == "ok").to_numpy()
@@ -57,6 +59,9 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
         else:
             ax.annotate(f"paper's design: {paper['status']}\n({paper['reason'][:70]}…)", xy=(0.02, 0.02),
                         xycoords="axes fraction", fontsize=8, color="crimson")
+    if reference is not None and reference.get("status") == "ok":
+        ax.plot(reference[x] * _SHOW[x][0], reference[y] * _SHOW[y][0], "*", mfc="none", mec="red", ms=16,
+                label=reference_label or "reference")
     ax.set_xlabel(_label(x))
     ax.set_ylabel(_label(y))
     r = res.space.requirement
@@ -125,13 +130,15 @@ def best_workspace_result(res: Results, row: dict[str, Any]):  # noqa: ANN201 - 
     return analyse_workspace(model, grid, cfg["constraints"], cfg["rotation"])
 
 
-def save_design_figures(res: Results, out: str | Path, k: int = 3, workspaces: bool = True) -> list[Path]:
+def save_design_figures(res: Results, out: str | Path, k: int = 3, workspaces: bool = True,
+                        reference: dict | None = None, reference_label: str = "") -> list[Path]:
     """Write pareto.png, parallel.png and, for the ``k`` best designs, their workspace figures into ``out``."""
     from origami_haptics.workspace.plots import save_figures
 
     o = Path(out)
     o.mkdir(parents=True, exist_ok=True)
-    paths = [_fig.save(plot_pareto(res), o / "pareto.png"), _fig.save(plot_parallel(res), o / "parallel.png")]
+    paths = [_fig.save(plot_pareto(res, reference=reference, reference_label=reference_label), o / "pareto.png"),
+             _fig.save(plot_parallel(res), o / "parallel.png")]
     if workspaces:
         for row in res.best(k):
             paths += save_figures(best_workspace_result(res, row), o / f"best-{row['design_id']}")

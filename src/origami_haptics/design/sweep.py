@@ -222,17 +222,23 @@ class DesignRunner:
         evaluated = 0
         try:
             if todo and self.chunk_size is None and self._auto_size is None:
-                # the first designs on the client time a design for the chunk size (the first one also loads the
-                # compiled kernels, so the second is timed when there is one); their rows are kept
-                per = 1.0
-                for _ in range(min(2, len(todo))):
+                # designs on the client time one for the chunk size: the first also loads the compiled kernels
+                # and an infeasible one is refused in microseconds, so the time kept is that of the first feasible
+                # design after the first (up to 5 designs); their rows are kept
+                per = None
+                for k in range(min(5, len(todo))):
                     t1 = time.perf_counter()
                     first = evaluate_design(self.space, todo[0])
-                    per = max(time.perf_counter() - t1, 1e-3)
+                    dt = max(time.perf_counter() - t1, 1e-3)
                     self.store.write([first], "client")
                     todo = todo[1:]
                     evaluated += 1
                     bar.update(1)
+                    if first["status"] == "ok" and (k > 0 or per is None):
+                        per = dt
+                        if k > 0:
+                            break
+                per = per or 1.0
                 size = self._auto_size = max(1, min(500, int(round(self.chunk_seconds / per))))
             if todo:
                 client = self.client
