@@ -2,8 +2,9 @@
 the objectives over that box. An infeasible design is returned with its status and the reason, never dropped.
 
 The box is searched coarse-to-fine (:func:`origami_haptics.workspace.convergence.coarse_to_fine`: the full grid at
-``coarse_step_mm``, then only the positions near the boundary at each halving), so that one design at the 1 mm
-grid costs about 0.3 million poses instead of 1.5 million (and the full analysis's 2.3 million). The objectives are
+``coarse_step_mm``, then only the positions near the boundary at each halving; a θ subset first), so that one design at
+the 1 mm grid over the default bounds costs about half a million poses instead of the full grid's 5.2 million
+(0.4 s per design on one core of the 2-core AMD/Xeon test machine, benchmarks/design.py). The objectives are
 computed from every grid pose inside the box at every θ sample of the requirement, with the same kernels and
 settings as :func:`origami_haptics.workspace.analysis.analyse_workspace` (a test checks the paper's design against
 it on the same grid).
