@@ -4,7 +4,7 @@ the objectives over that box. An infeasible design is returned with its status a
 The box is searched coarse-to-fine (:func:`origami_haptics.workspace.convergence.coarse_to_fine`: the full grid at
 ``coarse_step_mm``, then only the positions near the boundary at each halving; a θ subset first), so that one design at
 the 1 mm grid over the default bounds costs about half a million poses instead of the full grid's 5.2 million
-(0.4 s per design on one core of the 2-core AMD/Xeon test machine, benchmarks/design.py). The objectives are
+(0.4 s per design on one core of the 2-core test machine, benchmarks/design.py). The objectives are
 computed from every grid pose inside the box at every θ sample of the requirement, with the same kernels and
 settings as :func:`origami_haptics.workspace.analysis.analyse_workspace` (a test checks the paper's design against
 it on the same grid).
