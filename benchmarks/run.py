@@ -100,6 +100,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke run)")
     ap.add_argument("--kinematics", action="store_true", help="only the kinematics figures")
+    ap.add_argument("--all", action="store_true",
+                    help="then every other benchmark of this folder, in turn: rendering, real-time loop (idle and "
+                         "with two CPU hogs), live view, bridge, design exploration")
     args = ap.parse_args()
     rep = 3 if args.quick else 7
     m = oh.default_model()
@@ -237,7 +240,35 @@ def main() -> int:
               "the board's own PCIe access time comes on top)")
     except (RuntimeError, OSError, ImportError) as exc:
         print(f"  826 driver I/O: not measured ({exc})")
+    if args.all:
+        return run_others(args.quick)
     return 0
+
+
+#: The other benchmark scripts and their arguments (quick, full): each prints its own figures and machine.
+OTHERS = {
+    "rendering.py": (["--quick"], []),
+    "realtime.py": (["--seconds", "2"], ["--seconds", "5"]),
+    "view.py": (["--seconds", "2", "--rounds", "1", "--fifo"], ["--fifo"]),
+    "bridge.py": (["--quick"], []),
+    "design.py": (["--quick"], []),
+}
+
+
+def run_others(quick: bool) -> int:
+    """Run every other benchmark script of this folder in its own process (they start clusters, servers and
+    real-time threads of their own); return the number of scripts that failed."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    failed = 0
+    for name, (q, full) in OTHERS.items():
+        if not (here / name).exists():
+            continue
+        print(f"\n=== benchmarks/{name} {' '.join(q if quick else full)}", flush=True)
+        r = subprocess.run([sys.executable, str(here / name), *(q if quick else full)])
+        failed += r.returncode != 0
+    return failed
 
 
 if __name__ == "__main__":

@@ -157,3 +157,22 @@ def test_every_example_loads():
     assert all(len(v) == 3 for v in table.maxima.values())
     log = read_pose_log(EXAMPLES / "pose_log.csv")
     assert np.allclose(log.position[:, 2], -0.0235)
+
+
+# ----------------------------------------------------------------------------------- README python blocks
+
+PYTHON_BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), re.S)
+
+
+def test_the_readme_has_python_examples():
+    assert len(PYTHON_BLOCKS) >= 3
+
+
+@pytest.mark.parametrize("code", PYTHON_BLOCKS, ids=lambda c: c.strip().splitlines()[-1][:40])
+def test_readme_python_block(tmp_path, code):
+    # each block runs on its own in a fresh interpreter, as a reader would paste it
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
