@@ -76,3 +76,13 @@ class TransmissionError(OrigamiHapticsError, ValueError):
 
 class ForwardKinematicsError(OrigamiHapticsError, ValueError):
     """Leg angles for which no pose in the requested assembly mode exists."""
+
+
+class BridgeProtocolError(OrigamiHapticsError, ValueError):
+    """A bridge message that breaks the schema (docs/bridge-schema.json): malformed, truncated, of an unknown
+    version or type, oversized, or with a bad value. ``code`` is the machine-readable reason sent back in the
+    error reply (one of ``origami_haptics.bridge.schema.ErrorCode``)."""
+
+    def __init__(self, code: str, message: str) -> None:
+        self.code = str(code)
+        super().__init__(message)

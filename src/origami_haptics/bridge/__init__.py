@@ -1,0 +1,24 @@
+"""The bridge: a VR application (Unity, Unreal, Godot, C++, Python) owns the virtual world and sends it here over a
+local WebSocket; the haptic loop renders the touch at the device's rate and streams fingers, proxies, wrenches and
+the device's state back (docs/bridge.md; schema docs/bridge-schema.json).
+
+Modules: :mod:`schema` (messages, checks, limits), :mod:`scene` (scene messages → haptics Scene / World),
+:mod:`interp` (kinematic objects between updates), :mod:`core` (the loop side), :mod:`server` (threads and
+transport), :mod:`client` (the Python client), :mod:`selftest` (conformance test), :mod:`lsl` (lab streams).
+Names are imported lazily so that ``import origami_haptics.bridge`` costs nothing.
+"""
+
+from __future__ import annotations
+
+__all__ = ["Client", "BridgeServer", "BridgeCore", "Limits", "SCHEMA_VERSION", "serve_simulated", "selftest"]
+
+_WHERE = {"Client": "client", "BridgeServer": "server", "BridgeCore": "core", "Limits": "schema",
+          "SCHEMA_VERSION": "schema", "serve_simulated": "simulated", "selftest": "selftest"}
+
+
+def __getattr__(name: str) -> object:
+    if name in _WHERE:
+        import importlib
+
+        return getattr(importlib.import_module(f"origami_haptics.bridge.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'origami_haptics.bridge' has no attribute {name!r}")

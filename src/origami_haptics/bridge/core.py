@@ -1,0 +1,382 @@
+"""The haptic side of the bridge: what the loop thread does with the application's messages, tick by tick.
+
+:class:`BridgeCore` owns the :class:`~origami_haptics.control.haptic.HapticPipeline` (made by a factory for each
+scene, e.g. :func:`origami_haptics.sim.simulated_pipeline`) and is driven by two kinds of calls:
+
+* :meth:`prepare` (network thread): checks a message against the present scene and builds what is heavy (a new
+  scene and its pipeline, a frame transform), so the loop only swaps references;
+* :meth:`apply` and :meth:`tick` (loop thread): apply the prepared messages, then run one pipeline step and
+  publish a :class:`Snapshot`.
+
+Both take the time explicitly (seconds on the loop's clock), so tests drive the core tick by tick with no threads
+and no wall clock.
+
+Safety: the application's heartbeat is a command lifetime. Any accepted message refreshes it; when none came
+within ``heartbeat`` seconds, or the application disconnects, the fingers are handed to the pipeline as not seen, and
+the pipeline's own rule (hold, then fade: :class:`HapticPipeline` ``hold`` and ``fade``) brings the force to zero
+without a step; after that fade the pipeline is stopped (zero current). In direct wrench mode each wrench lives one
+heartbeat lifetime (then the pipeline fades it). Kinematic objects are moved every tick to the pose their
+:class:`~origami_haptics.bridge.interp.KinematicTrack` shows, so the rendered force follows a continuous motion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from origami_haptics.bridge.interp import KinematicTrack, quat_multiply
+from origami_haptics.bridge.scene import BuiltScene, build_scene
+from origami_haptics.bridge.schema import (ErrorCode, FingersMsg, FrameMsg, Heartbeat, Hello, ModeMsg, Ping, PoseMsg,
+                                           SceneMsg, WrenchMsg)
+from origami_haptics.errors import BridgeProtocolError
+
+__all__ = ["BridgeCore", "Snapshot", "LoopStats", "DeviceState"]
+
+
+class DeviceState:
+    """What the device is doing (the ``device.state`` of a state message)."""
+
+    IDLE = "idle"            # no application in control, zero current
+    RUNNING = "running"      # rendering / commanding for a live application
+    FADING = "fading"        # the heartbeat lapsed or the application left: force fading to zero
+    FAULT = "fault"          # a safety rule tripped: zero current until a new hello
+
+
+@dataclass
+class LoopStats:
+    """Timing of the haptic loop: ticks, overruns (a tick that ended after the next one's deadline), the longest
+    gap between tick starts [s] and how late ticks started (exponential average and the worst) [s]."""
+
+    ticks: int = 0
+    overruns: int = 0
+    worst_overrun: float = 0.0
+    max_gap: float = 0.0
+    late_mean: float = 0.0
+    late_max: float = 0.0
+    _last: float = field(default=-math.inf, repr=False)
+
+    def tick(self, now: float, late: float) -> None:
+        self.ticks += 1
+        if self._last > -math.inf:
+            self.max_gap = max(self.max_gap, now - self._last)
+        self._last = now
+        self.late_mean += 0.01 * (late - self.late_mean)
+        self.late_max = max(self.late_max, late)
+
+    def overrun(self, by: float) -> None:
+        self.overruns += 1
+        self.worst_overrun = max(self.worst_overrun, by)
+
+    def to_dict(self) -> dict:
+        return {"ticks": self.ticks, "overruns": self.overruns, "worst_overrun_ms": self.worst_overrun * 1e3,
+                "max_gap_ms": self.max_gap * 1e3, "late_mean_ms": self.late_mean * 1e3,
+                "late_max_ms": self.late_max * 1e3}
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """One tick as the network side sees it (immutable; the loop publishes a new one each tick)."""
+
+    tick: int
+    t: float
+    record: object | None          # the pipeline's TickRecord (None before the first scene)
+    fingers: np.ndarray            # (n, 7) finger poses in the world handed to the pipeline (NaN: not seen)
+    state: str
+    mode: str
+    gain: float
+    pings: tuple                   # (client id, ping id) seen this tick
+    bodies: tuple                  # ids of the dynamic bodies, in the order of record.bodies
+    loop: dict
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A scene with its pipeline, or a switch to direct wrench mode, built off the loop thread."""
+
+    built: BuiltScene | None
+    pipeline: object
+    mode: str
+
+
+class BridgeCore:
+    """See the module docstring.
+
+    Parameters
+    ----------
+    make_pipeline : callable
+        ``make_pipeline(world)`` → an enabled HapticPipeline rendering ``world`` (a haptics Scene or World), or
+        commanded directly when ``world`` is None.
+    rate : float
+        Loop rate [Hz] (the pipeline's).
+    n_fingers : int
+        Fingers the application reports (finger 0 wears the device).
+    fade : float
+        Longest time [s] from a lapsed heartbeat or a disconnect to zero current: the pipeline's own fade (its
+        ``hold`` + ``fade``) brings the force to zero without a step, and the pipeline is stopped when that is
+        done or after this bound, whichever comes first.
+    """
+
+    def __init__(self, make_pipeline: Callable[[object], object], *, rate: float, n_fingers: int = 1,
+                 fade: float = 0.2) -> None:
+        if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+            raise ValueError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
+        if isinstance(n_fingers, bool) or not isinstance(n_fingers, int) or not 1 <= n_fingers <= 8:
+            raise ValueError(f"n_fingers must be an integer in [1, 8], got {n_fingers!r}")
+        if not (isinstance(fade, (int, float)) and math.isfinite(fade) and fade >= 0):
+            raise ValueError(f"fade must be a finite number >= 0 s, got {fade!r}")
+        self.make_pipeline = make_pipeline
+        self.rate = float(rate)
+        self.n_fingers = n_fingers
+        self.fade = float(fade)
+        self.pipeline: object | None = None
+        self.built: BuiltScene | None = None
+        self._latest: BuiltScene | None = None  # the last scene prepared (what the next messages refer to)
+        self._next_mode = "render"              # the mode once the messages prepared so far are applied
+        self._fade_total = self.fade
+        self.mode = "render"
+        self.tracks: dict[str, KinematicTrack] = {}
+        self.heartbeat = 0.25
+        self.last_seen = -math.inf
+        self.controller: int | None = None
+        self._left_at: float | None = -math.inf  # when the controller left (or None while one is connected)
+        self._tracker_q = np.array([1.0, 0.0, 0.0, 0.0])
+        self._tracker_R = np.eye(3)
+        self._tracker_t = np.zeros(3)
+        self._fingers_tracker = np.full((n_fingers, 7), np.nan)
+        self._fingers = np.full((n_fingers, 7), np.nan)
+        self._nan = np.full((n_fingers, 7), np.nan)
+        self._wrench = np.zeros(4)
+        self._pings: list = []
+        self._fault: str | None = None
+        self._stopped = True
+        self.stats = LoopStats()
+        self.ticks = 0
+        self.snapshot: Snapshot | None = None
+
+    # ------------------------------------------------------------------------------------------- network thread
+
+    def prepare(self, msg: object) -> object:
+        """Check ``msg`` against the present scene and build what is heavy; what :meth:`apply` then takes.
+
+        Raises
+        ------
+        BridgeProtocolError
+            An unknown or non-kinematic object id, a bad frame rotation, a scene the renderer refuses.
+        """
+        if isinstance(msg, SceneMsg):
+            return self.prepare_scene(msg)
+        if isinstance(msg, ModeMsg):
+            if msg.mode == self._next_mode:
+                return Heartbeat()  # nothing to switch
+            if msg.mode == "render" and self._latest is None:
+                raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, "mode render needs a scene first")
+            self._next_mode = msg.mode
+            if msg.mode == "wrench":
+                return _Prepared(None, self.make_pipeline(None), "wrench")
+            built = build_scene(self._latest.source)  # a fresh world: the last one was rendered (and moved) before
+            self._latest = built
+            return _Prepared(built, self.make_pipeline(built.world), "render")
+        if isinstance(msg, WrenchMsg) and self._next_mode != "wrench":
+            raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, "a wrench needs direct mode: send "
+                                                                 "{\"type\": \"mode\", \"mode\": \"wrench\"} first")
+        if isinstance(msg, PoseMsg):
+            b = self._latest
+            for u in msg.updates:
+                if b is None or u.id not in b.index:
+                    raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"pose update for unknown object id {u.id!r}")
+                if u.id not in b.kinematic:
+                    raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"object {u.id!r} is not kinematic: "
+                                                                         "only kinematic objects take pose updates")
+        if isinstance(msg, FrameMsg):
+            from origami_haptics.haptics.frames import Transform
+
+            try:
+                Transform(np.array(msg.rotation), np.array(msg.translation))
+            except ValueError as exc:
+                raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"frame: {exc}") from None
+        return msg
+
+    def prepare_scene(self, msg: SceneMsg) -> _Prepared:
+        """Build a scene and the pipeline that renders it (network thread)."""
+        built = build_scene(msg)
+        try:
+            pipe = self.make_pipeline(built.world)
+        except ValueError as exc:
+            raise BridgeProtocolError(ErrorCode.SCENE.value, f"the renderer refuses the scene: {exc}") from None
+        self._latest = built
+        self._next_mode = "render"
+        return _Prepared(built, pipe, "render")
+
+    # ------------------------------------------------------------------------------------------- loop thread
+
+    def apply(self, cid: int, msg: object, now: float) -> None:  # noqa: C901 - one branch per message
+        """Apply one prepared message from client ``cid`` at time ``now`` [s]; ``msg`` None: the client left."""
+        if msg is None:
+            if cid == self.controller:
+                self.controller = None
+                self._left_at = now
+            return
+        if isinstance(msg, Ping):
+            self._pings.append((cid, msg.id))
+            return
+        self.last_seen = now
+        if isinstance(msg, Hello):
+            self.controller, self.heartbeat, self._left_at = cid, msg.heartbeat, None
+            self._fault = None
+            self._enable()
+        elif isinstance(msg, _Prepared):
+            self._swap(msg, now)
+        elif isinstance(msg, PoseMsg):
+            for u in msg.updates:
+                tr = self.tracks.get(u.id)
+                if tr is not None:
+                    tr.update(u.pose, u.velocity, now, msg.t)
+        elif isinstance(msg, FingersMsg):
+            for i in range(self.n_fingers):
+                p = msg.fingers[i] if i < len(msg.fingers) else None
+                self._fingers_tracker[i] = np.nan if p is None else p
+        elif isinstance(msg, FrameMsg):
+            from origami_haptics.haptics.bodies import _matrix_to_quat
+
+            self._tracker_R = np.array(msg.rotation, dtype=float)
+            self._tracker_q = _matrix_to_quat(self._tracker_R)
+            self._tracker_t = np.array(msg.translation, dtype=float)
+        elif isinstance(msg, WrenchMsg):
+            self._wrench[:] = msg.wrench
+            if self.mode == "wrench" and self.pipeline is not None and not self._stopped:
+                self.pipeline.command_wrench(self._wrench, lifetime=self.heartbeat)
+        elif not isinstance(msg, Heartbeat):
+            raise TypeError(f"the bridge core cannot apply a {type(msg).__name__}")
+
+    def _swap(self, prepared: _Prepared, now: float) -> None:
+        old = self.pipeline
+        if old is not None:
+            old.stop()
+            old.close()
+        self.pipeline = prepared.pipeline
+        self.mode = prepared.mode
+        self._stopped = False
+        self._fade_total = float(getattr(self.pipeline, "hold", 0.0)) + float(getattr(self.pipeline, "fade", 0.0)) \
+            + 2.0 / self.rate
+        if prepared.built is not None:
+            self.built = prepared.built
+            self.tracks = {oid: KinematicTrack(pose, now, horizon=max(self.heartbeat, 0.05))
+                           for oid, pose in prepared.built.initial.items()}
+        if self.controller is None or self._fault is not None:
+            self._halt()
+
+    def _enable(self) -> None:
+        p = self.pipeline
+        if p is not None and self._stopped and getattr(p, "state", None) is not None and p.state.value == "homed":
+            p.enable()
+        self._stopped = p is None
+
+    def _halt(self) -> None:
+        if self.pipeline is not None and not self._stopped:
+            self.pipeline.stop()
+        self._stopped = True
+
+    def _world_fingers(self) -> np.ndarray:
+        """The application's tracker-frame finger poses in the world (world_from_tracker applied)."""
+        f = self._fingers
+        src = self._fingers_tracker
+        for i in range(self.n_fingers):
+            if np.isnan(src[i, 0]):
+                f[i] = np.nan
+                continue
+            f[i, 0:3] = self._tracker_R @ src[i, 0:3] + self._tracker_t
+            f[i, 3:7] = quat_multiply(self._tracker_q, src[i, 3:7])
+        return f
+
+    def tick(self, now: float, late: float = 0.0) -> Snapshot:
+        """One haptic tick at ``now`` [s] (``late``: how late it started [s], for the statistics)."""
+        self.ticks += 1
+        self.stats.tick(now, late)
+        p = self.pipeline
+        alive = self.controller is not None and now - self.last_seen <= self.heartbeat
+        state = DeviceState.IDLE
+        rec = None
+        if p is not None:
+            if not alive and not self._stopped:
+                gone_since = self._left_at if self._left_at is not None else self.last_seen + self.heartbeat
+                if now - gone_since > min(self.fade, self._fade_total) or getattr(p, "gain", 1.0) <= 0.0:
+                    self._halt()  # faded: zero current, until the next hello
+                elif self.mode == "wrench" and self._left_at is not None:
+                    p.command_wrench(self._wrench, lifetime=0.0)  # a disconnect: fade from now
+            if self.mode == "render" and self.built is not None:
+                for oid, tr in self.tracks.items():
+                    pose, _ = tr.sample(now)
+                    # the track owns the motion between updates: the pipeline gets the pose of this instant
+                    p.set_object_pose(self.built.index[oid], pose, None)
+                fingers = self._world_fingers() if alive else self._nan
+            else:
+                fingers = self._nan
+            rec = p.step(fingers)  # the pipeline keeps its own time (simulated time on the sim backend)
+            if rec.fault is not None and self._fault is None:
+                self._fault = rec.fault
+                self._halt()
+            if self._fault is not None:
+                state = DeviceState.FAULT
+            elif self._stopped:
+                state = DeviceState.IDLE
+            else:
+                state = DeviceState.RUNNING if alive else DeviceState.FADING
+            gain = float(getattr(p, "gain", 1.0))
+        else:
+            fingers, gain = self._nan, 0.0
+        pings, self._pings = tuple(self._pings), []
+        snap = Snapshot(self.ticks, now, rec, fingers.copy(), state, self.mode, gain, pings,
+                        self.built.dynamic if self.built is not None else (), self.stats.to_dict())
+        self.snapshot = snap
+        return snap
+
+    def fault(self, text: str) -> None:
+        """Record a fault of the bridge itself and stop the device (zero current)."""
+        self._fault = text
+        self._halt()
+
+    def close(self) -> None:
+        """Zero current and close the pipeline (idempotent)."""
+        p, self.pipeline = self.pipeline, None
+        if p is not None:
+            try:
+                p.stop()
+            finally:
+                p.close()
+        self._stopped = True
+
+    # ------------------------------------------------------------------------------------------- messages out
+
+    def state_message(self, snap: Snapshot, seq: int, errors: dict) -> dict:
+        """The ``state`` message of a snapshot (schema: docs/bridge-schema.json)."""
+        rec = snap.record
+        msg = {"type": "state", "seq": seq, "t": snap.t, "tick": snap.tick, "mode": snap.mode,
+               "fingers": _rows(snap.fingers), "loop": snap.loop, "errors": errors,
+               "device": {"state": snap.state, "gain": snap.gain}}
+        if rec is not None:
+            msg["proxy"] = _rows(rec.proxy)
+            msg["contact"] = [int(c) for c in rec.contact]
+            msg["wrench"] = _row(rec.wrench_command)
+            msg["wrench_desired"] = _row(rec.wrench_desired)
+            msg["wrench_achieved"] = _row(rec.wrench_achieved)
+            msg["device"].update({"pose": _row(rec.pose_measured), "target": _row(rec.pose_target),
+                                  "currents": _row(rec.currents)})
+            msg["bodies"] = [{"id": oid, "pose": _row(rec.bodies[i])} for i, oid in enumerate(snap.bodies)
+                             if i < len(rec.bodies)]
+            msg["fault"] = rec.fault
+        else:
+            msg["fault"] = None
+        if self._fault is not None:
+            msg["fault"] = self._fault
+        return msg
+
+
+def _row(a: np.ndarray) -> list:
+    return [float(x) if math.isfinite(x) else None for x in np.asarray(a, dtype=float).ravel()]
+
+
+def _rows(a: np.ndarray) -> list:
+    return [None if not np.all(np.isfinite(r)) else [float(x) for x in r] for r in np.asarray(a, dtype=float)]
