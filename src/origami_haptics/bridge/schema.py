@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 from enum import Enum
 
@@ -34,7 +35,7 @@ class ErrorCode(str, Enum):
     """Why a message was refused (the ``code`` of an ``error`` reply)."""
 
     MALFORMED = "malformed"              # not JSON, not an object, or a value of the wrong kind
-    TRUNCATED = "truncated"              # JSON that ends early (a cut-off frame)
+    TRUNCATED = "truncated"              # invalid JSON ending inside an unclosed string, array or object
     UNKNOWN_VERSION = "unknown_version"  # hello with a schema version this server does not speak
     UNKNOWN_TYPE = "unknown_type"        # a "type" the schema does not define
     OVERSIZED = "oversized"              # a frame larger than the size limit
@@ -364,6 +365,16 @@ def _check(d: dict, limits: Limits) -> object:  # noqa: C901 - one branch per me
                                         "heartbeat, hello, mode, ping, pose, scene, wrench")
 
 
+_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
+
+
+def _unclosed(text: str) -> bool:
+    """Whether invalid JSON text ends inside a string, array or object (what a cut-off frame looks like): strings
+    are removed first (a regular expression, at C speed), then what is left is counted."""
+    rest = _STRING.sub("", text)
+    return '"' in rest or rest.count("{") + rest.count("[") > rest.count("}") + rest.count("]")
+
+
 def decode(frame: str | bytes, limits: Limits = Limits()) -> object:
     """A checked message from one frame's text (or UTF-8 bytes); :class:`BridgeProtocolError` if it breaks the
     schema (its ``code`` says how, its message names the key, value and limit)."""
@@ -378,9 +389,9 @@ def decode(frame: str | bytes, limits: Limits = Limits()) -> object:
     try:
         d = json.loads(frame)
     except json.JSONDecodeError as exc:
-        # an error at the very end of the text is JSON cut short (a truncated frame), anywhere else it is malformed
-        if exc.pos >= len(frame.rstrip()):
-            raise _fail(ErrorCode.TRUNCATED, f"message ends early ({len(frame)} bytes): {exc.msg}") from None
+        if _unclosed(frame):
+            raise _fail(ErrorCode.TRUNCATED, f"message ends inside an unclosed string, array or object "
+                                             f"({len(frame)} characters): a cut-off frame") from None
         raise _fail(ErrorCode.MALFORMED, f"message is not JSON: {exc.msg} at character {exc.pos}") from None
     except RecursionError:
         raise _fail(ErrorCode.MALFORMED, "message nests too deeply") from None
