@@ -257,14 +257,16 @@ class Client:
                     raise BridgeClientError(f"no '{code}' error reply from the bridge")
                 self._cv.wait(left)
 
-    def ping(self) -> float:
-        """Round trip [s]: ping → the haptic loop sees it on its next tick → pong."""
+    def ping(self, timeout: float | None = None) -> float:
+        """Round trip [s]: ping → the haptic loop sees it on its next tick → pong (BridgeClientError if none comes
+        within ``timeout``, e.g. because the ping was over the rate limit and dropped)."""
         pid = self._next_ping
         self._next_ping += 1
         t0 = time.perf_counter()
         self.send({"type": "ping", "id": pid})
         with self._cv:
-            if not self._cv.wait_for(lambda: pid in self._pongs or self._closed.is_set(), self.timeout) or \
+            if not self._cv.wait_for(lambda: pid in self._pongs or self._closed.is_set(),
+                                     self.timeout if timeout is None else timeout) or \
                     pid not in self._pongs:
                 raise BridgeClientError("no pong from the bridge")
             return self._pongs.pop(pid) - t0

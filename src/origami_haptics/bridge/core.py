@@ -131,6 +131,8 @@ class BridgeCore:
         self.rate = float(rate)
         self.n_fingers = n_fingers
         self.fade = float(fade)
+        #: where finger poses come from: the application's ``fingers`` messages (the simulated device) or a tracker
+        self.finger_source = "application"
         self.pipeline: object | None = None
         self.built: BuiltScene | None = None
         self._latest: BuiltScene | None = None  # the last scene prepared (what the next messages refer to)

@@ -348,7 +348,7 @@ class BridgeServer:
         return {"type": "welcome", "version": SCHEMA_VERSION, "server": "origami-haptics bridge",
                 "client_id": c.cid, "controls": controls, "rate": c.rate, "loop_rate": core.rate,
                 "heartbeat": c.hello.heartbeat if c.hello else None, "fade": core.fade,
-                "n_fingers": core.n_fingers, "limits": self.limits.to_dict()}
+                "n_fingers": core.n_fingers, "finger_source": core.finger_source, "limits": self.limits.to_dict()}
 
     async def _stream(self, ws: object, c: _Conn) -> None:
         """State messages at the connection's rate, and pongs as soon as the loop has answered a ping."""
