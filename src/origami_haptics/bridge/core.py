@@ -14,7 +14,8 @@ and no wall clock.
 Safety: the application's heartbeat is a command lifetime. Any accepted message refreshes it; when none came
 within ``heartbeat`` seconds, or the application disconnects, the fingers are handed to the pipeline as not seen, and
 the pipeline's own rule (hold, then fade: :class:`HapticPipeline` ``hold`` and ``fade``) brings the force to zero
-without a step; after that fade the pipeline is stopped (zero current). In direct wrench mode each wrench lives one
+without a step; after that fade the pipeline is stopped (zero current). The controlling application's next message
+enables it again (soft start and finger fade-in: no step either); after a disconnect, a new hello. In direct wrench mode each wrench lives one
 heartbeat lifetime (then the pipeline fades it). Kinematic objects are moved every tick to the pose their
 :class:`~origami_haptics.bridge.interp.KinematicTrack` shows, so the rendered force follows a continuous motion.
 """
@@ -225,6 +226,8 @@ class BridgeCore:
             self._pings.append((cid, msg.id))
             return
         self.last_seen = now
+        if cid == self.controller and self._stopped and self._fault is None and self.pipeline is not None:
+            self._enable()  # back after a lapsed heartbeat: the pipeline's soft start and finger fade bring it in
         if isinstance(msg, Hello):
             self.controller, self.heartbeat, self._left_at = cid, msg.heartbeat, None
             self._fault = None
@@ -361,7 +364,9 @@ class BridgeCore:
         if rec is not None:
             msg["proxy"] = _rows(rec.proxy)
             msg["contact"] = [int(c) for c in rec.contact]
-            msg["wrench"] = _row(rec.wrench_command)
+            # stopped (idle or fault) the device applies no current, whatever the pipeline's last command was
+            msg["wrench"] = [0.0, 0.0, 0.0, 0.0] if snap.state in (DeviceState.IDLE, DeviceState.FAULT) \
+                else _row(rec.wrench_command)
             msg["wrench_desired"] = _row(rec.wrench_desired)
             msg["wrench_achieved"] = _row(rec.wrench_achieved)
             msg["device"].update({"pose": _row(rec.pose_measured), "target": _row(rec.pose_target),

@@ -12,12 +12,12 @@ import os
 import sys
 from typing import Sequence
 
-from origami_haptics.cli import bandwidth, characterise, demo, device, kinematics, model, reproduce, workspace
+from origami_haptics.cli import bandwidth, bridge, characterise, demo, device, kinematics, model, reproduce, workspace
 from origami_haptics.errors import OrigamiHapticsError
 
 __all__ = ["main", "build_parser"]
 
-_GROUPS = (model, kinematics, workspace, bandwidth, demo, characterise, device, reproduce)
+_GROUPS = (model, kinematics, workspace, bandwidth, demo, characterise, device, reproduce, bridge)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,95 @@
+"""``ohd bridge``: serve the bridge on the simulated device (a VR application owns the world, this renders the touch),
+and ``ohd bridge selftest ADDRESS``: the conformance test of a bridge server (docs/bridge.md).
+
+Heavy modules are imported inside the handlers, so that building the parser (``ohd --help``) stays fast."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from origami_haptics.cli._common import _emit, _load, common
+from origami_haptics.errors import OrigamiHapticsError
+
+_LOOPBACK = ("127.0.0.1", "::1", "localhost")
+
+
+def _host_port(text: str, default_port: int = 8765) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = text, str(default_port)
+    host = host.strip("[]")
+    try:
+        p = int(port)
+    except ValueError:
+        raise OrigamiHapticsError(f"--listen wants HOST:PORT, got {text!r}") from None
+    if not 0 <= p <= 65535:
+        raise OrigamiHapticsError(f"port must be in [0, 65535], got {p}")
+    return host, p
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from origami_haptics.bridge.schema import Limits
+    from origami_haptics.bridge.simulated import serve_simulated
+
+    host, port = _host_port(args.listen) if args.listen else ("127.0.0.1", args.port)
+    token = args.token or os.environ.get("OHD_BRIDGE_TOKEN") or None
+    if host not in _LOOPBACK and not token:
+        raise OrigamiHapticsError(f"--listen {host} serves on a network: give a shared token with --token or "
+                                  "$OHD_BRIDGE_TOKEN (at least 16 characters)")
+    limits = Limits(max_message_bytes=args.max_message_kib * 1024, max_rate=args.max_rate)
+    if args.lsl:
+        try:
+            import pylsl  # noqa: F401
+        except (ImportError, RuntimeError) as exc:
+            raise OrigamiHapticsError(f"--lsl needs pylsl with its liblsl (pip install 'origami-haptics[lab]'): "
+                                      f"{exc}") from None
+    server = serve_simulated(_load(args), host=host, port=port, token=token, limits=limits,
+                             n_fingers=args.fingers, lsl=args.lsl)
+    print(f"ohd bridge: serving the simulated device on {server.address} (loop {server.core.rate:g} Hz"
+          f"{', token required' if token else ''}{', LSL outlets on' if args.lsl else ''}); Ctrl-C to stop",
+          file=sys.stderr, flush=True)
+    try:
+        server.serve_forever()
+    finally:
+        server.stop()
+        st = server.core.stats.to_dict()
+        print(f"ohd bridge: stopped at zero current after {st['ticks']} ticks, {st['overruns']} overruns; refused "
+              f"messages {dict(server.counts) or 'none'}", file=sys.stderr)
+    return 0
+
+
+def _cmd_selftest(args: argparse.Namespace) -> int:
+    from origami_haptics.bridge.selftest import selftest
+
+    address = args.address if "://" in args.address else f"ws://{args.address}"
+    res = selftest(address, token=args.token or os.environ.get("OHD_BRIDGE_TOKEN") or None, timeout=args.timeout)
+    lines = [f"{'PASS' if c.passed else 'FAIL'}  {c.name}: {c.detail}" for c in res.checks]
+    lines.append(f"{sum(c.passed for c in res.checks)} passed, {sum(not c.passed for c in res.checks)} failed "
+                 f"against {res.address}")
+    _emit(args, res.to_dict(), "\n".join(lines))
+    return 0 if res.passed else 1
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this module's commands to the ``ohd`` parser."""
+    pb = sub.add_parser("bridge", help="serve the bridge for VR applications on the simulated device "
+                                       "(WebSocket + JSON; docs/bridge.md), or test a bridge: 'ohd bridge selftest'")
+    pb.add_argument("--port", type=int, default=8765, help="loopback port (default 8765)")
+    pb.add_argument("--listen", metavar="HOST:PORT", help="serve on a network address instead (needs --token)")
+    pb.add_argument("--token", metavar="SECRET", help="shared token the application's hello must carry "
+                                                      "(default $OHD_BRIDGE_TOKEN)")
+    pb.add_argument("--fingers", type=int, default=1, help="fingers the application reports (finger 0 wears the device)")
+    pb.add_argument("--max-message-kib", type=int, default=1024, help="largest message [KiB] (default 1024)")
+    pb.add_argument("--max-rate", type=float, default=2000.0, help="messages per second per client (default 2000)")
+    pb.add_argument("--lsl", action="store_true", help="Lab Streaming Layer outlets (needs the [lab] extra)")
+    common(pb, json_opt=False)
+    pb.set_defaults(func=_cmd_serve)
+    bsub = pb.add_subparsers(dest="bridge_command", metavar="SUBCOMMAND")
+    ps = bsub.add_parser("selftest", help="conformance test of the bridge at ADDRESS")
+    ps.add_argument("address", metavar="ADDRESS", help="ws://host:port (or host:port)")
+    ps.add_argument("--token", metavar="SECRET", help="shared token (default $OHD_BRIDGE_TOKEN)")
+    ps.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for each answer")
+    ps.add_argument("--json", action="store_true", help="machine-readable output")
+    ps.set_defaults(func=_cmd_selftest)
