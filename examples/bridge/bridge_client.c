@@ -1,0 +1,225 @@
+/* A minimal C client of the origami-haptics bridge (docs/bridge.md): plain POSIX sockets, no libraries.
+ *
+ * It speaks the bridge's transport, WebSocket text frames holding JSON (RFC 6455), as a client must: it sends the
+ * opening handshake, masks every frame it sends and answers the server's pings. It sends a hello, a scene (a ground
+ * plane and a kinematic box), a finger above the box, then moves the box up into the finger at 90 Hz for 1.5 s
+ * with its velocity, printing the wrench of every 10th state message.
+ *
+ *   cc -std=c99 -Wall -Wextra -o bridge_client bridge_client.c
+ *   ohd bridge &            # the simulated device on ws://127.0.0.1:8765
+ *   ./bridge_client 127.0.0.1 8765
+ *
+ * For brevity it does not verify the server's Sec-WebSocket-Accept (it connects to loopback, or to a host that
+ * checks the token it sends from $OHD_BRIDGE_TOKEN), does not reassemble fragmented frames (the bridge sends each
+ * message in one frame), and finds values in the JSON by key instead of parsing it: a real client should use a
+ * JSON library. Exit status: 0 if a normal force was rendered, 1 otherwise.
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <netdb.h>
+#include <poll.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+static int send_all(int fd, const unsigned char *p, size_t n) {
+    while (n > 0) {
+        ssize_t k = send(fd, p, n, 0);
+        if (k <= 0) return -1;
+        p += k;
+        n -= (size_t)k;
+    }
+    return 0;
+}
+
+static int recv_all(int fd, unsigned char *p, size_t n) {
+    while (n > 0) {
+        ssize_t k = recv(fd, p, n, 0);
+        if (k <= 0) return -1;
+        p += k;
+        n -= (size_t)k;
+    }
+    return 0;
+}
+
+/* One client frame: FIN + opcode, the MASK bit and length, a masking key, the masked payload (RFC 6455 §5.2). */
+static int ws_send(int fd, int opcode, const char *data, size_t n) {
+    unsigned char head[14];
+    size_t h = 0;
+    head[h++] = (unsigned char)(0x80 | opcode);
+    if (n < 126) {
+        head[h++] = (unsigned char)(0x80 | n);
+    } else if (n < 65536) {
+        head[h++] = 0x80 | 126;
+        head[h++] = (unsigned char)(n >> 8);
+        head[h++] = (unsigned char)n;
+    } else {
+        head[h++] = 0x80 | 127;
+        for (int i = 7; i >= 0; i--) head[h++] = (unsigned char)((uint64_t)n >> (8 * i));
+    }
+    unsigned char mask[4];
+    for (int i = 0; i < 4; i++) mask[i] = (unsigned char)(rand() & 0xff);
+    memcpy(head + h, mask, 4);
+    h += 4;
+    unsigned char *buf = malloc(h + n);
+    if (!buf) return -1;
+    memcpy(buf, head, h);
+    for (size_t i = 0; i < n; i++) buf[h + i] = (unsigned char)data[i] ^ mask[i % 4];
+    int r = send_all(fd, buf, h + n);
+    free(buf);
+    return r;
+}
+
+static int ws_text(int fd, const char *text) { return ws_send(fd, 1, text, strlen(text)); }
+
+/* Read one frame; returns its opcode and a malloc'd, NUL-terminated payload in *out (server frames are unmasked). */
+static int ws_recv(int fd, char **out, size_t *len) {
+    unsigned char h[2];
+    if (recv_all(fd, h, 2)) return -1;
+    uint64_t n = h[1] & 0x7f;
+    if (n == 126) {
+        unsigned char e[2];
+        if (recv_all(fd, e, 2)) return -1;
+        n = ((uint64_t)e[0] << 8) | e[1];
+    } else if (n == 127) {
+        unsigned char e[8];
+        if (recv_all(fd, e, 8)) return -1;
+        n = 0;
+        for (int i = 0; i < 8; i++) n = (n << 8) | e[i];
+    }
+    if (n > (1u << 24)) return -1; /* refuse absurd sizes */
+    *out = malloc((size_t)n + 1);
+    if (!*out) return -1;
+    if (n && recv_all(fd, (unsigned char *)*out, (size_t)n)) return -1;
+    (*out)[n] = 0;
+    *len = (size_t)n;
+    return h[0] & 0x0f;
+}
+
+static int ws_connect(const char *host, const char *port) {
+    struct addrinfo hints = {0}, *res;
+    hints.ai_socktype = SOCK_STREAM;
+    if (getaddrinfo(host, port, &hints, &res)) return -1;
+    int fd = socket(res->ai_family, res->ai_socktype, res->ai_protocol);
+    if (fd < 0 || connect(fd, res->ai_addr, res->ai_addrlen)) {
+        freeaddrinfo(res);
+        return -1;
+    }
+    freeaddrinfo(res);
+    /* the key is any 16 bytes in base64; a fixed one is allowed for a client that does not check the accept */
+    char req[512];
+    snprintf(req, sizeof req,
+             "GET / HTTP/1.1\r\nHost: %s:%s\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+             "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
+             host, port);
+    if (send_all(fd, (const unsigned char *)req, strlen(req))) return -1;
+    char resp[2048];
+    size_t got = 0;
+    while (got < sizeof resp - 1) { /* byte by byte up to the blank line: nothing of the first frame is eaten */
+        if (recv(fd, resp + got, 1, 0) != 1) return -1;
+        got++;
+        if (got >= 4 && memcmp(resp + got - 4, "\r\n\r\n", 4) == 0) break;
+    }
+    resp[got] = 0;
+    if (strncmp(resp, "HTTP/1.1 101", 12) != 0) {
+        fprintf(stderr, "bridge refused the WebSocket upgrade: %.60s\n", resp);
+        return -1;
+    }
+    return fd;
+}
+
+/* The numbers of the JSON array after "key": up to n of them; returns how many were read (null counts as 0). */
+static int json_numbers(const char *json, const char *key, double *v, int n) {
+    char pat[64];
+    snprintf(pat, sizeof pat, "\"%s\":[", key);
+    const char *p = strstr(json, pat);
+    if (!p) return 0;
+    p += strlen(pat);
+    int k = 0;
+    while (k < n && *p && *p != ']') {
+        char *end;
+        v[k] = strtod(p, &end);
+        if (end == p) { /* null */
+            v[k] = 0.0;
+            end = (char *)p + 4;
+        }
+        k++;
+        p = end;
+        if (*p == ',') p++;
+    }
+    return k;
+}
+
+static double now_s(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+int main(int argc, char **argv) {
+    const char *host = argc > 1 ? argv[1] : "127.0.0.1";
+    const char *port = argc > 2 ? argv[2] : "8765";
+    const char *token = getenv("OHD_BRIDGE_TOKEN");
+    int fd = ws_connect(host, port);
+    if (fd < 0) {
+        fprintf(stderr, "cannot connect to the bridge at %s:%s\n", host, port);
+        return 1;
+    }
+    char msg[1024];
+    snprintf(msg, sizeof msg, "{\"type\":\"hello\",\"version\":1,\"client\":\"c-example\",\"rate\":90,"
+             "\"heartbeat\":0.25%s%s%s}", token ? ",\"token\":\"" : "", token ? token : "", token ? "\"" : "");
+    ws_text(fd, msg);
+    /* a ground plane and a 40 mm box whose top starts at z = 0.03 m, moved by this application */
+    ws_text(fd, "{\"type\":\"scene\",\"objects\":["
+                "{\"id\":\"ground\",\"type\":\"plane\"},"
+                "{\"id\":\"box\",\"type\":\"box\",\"motion\":\"kinematic\",\"centre\":[0,0,0.01],"
+                "\"half_extents\":[0.02,0.02,0.02],\"stiffness\":500}]}");
+    /* the fingertip centre (radius 8 mm) 4 cm up, level: the box rises 5 mm into it */
+    ws_text(fd, "{\"type\":\"fingers\",\"fingers\":[[0,0,0.043,1,0,0,0]]}");
+    double t0 = now_s(), next = t0, fz_max = 0.0;
+    int states = 0;
+    while (now_s() - t0 < 1.5) {
+        double t = now_s() - t0;
+        if (now_s() >= next) {
+            double v = 0.01, z = 0.01 + (t < 1.0 ? v * t : v); /* 10 mm/s for 1 s, then held */
+            snprintf(msg, sizeof msg, "{\"type\":\"pose\",\"t\":%.6f,\"objects\":[{\"id\":\"box\","
+                     "\"pose\":[0,0,%.6f,1,0,0,0],\"velocity\":[0,0,%.6f,0,0,0]}]}", t, z, t < 1.0 ? v : 0.0);
+            ws_text(fd, msg);
+            next += 1.0 / 90.0;
+        }
+        struct pollfd pfd = {fd, POLLIN, 0};
+        int wait_ms = (int)((next - now_s()) * 1e3);
+        if (poll(&pfd, 1, wait_ms > 0 ? wait_ms : 0) <= 0) continue;
+        char *data = NULL;
+        size_t n = 0;
+        int op = ws_recv(fd, &data, &n);
+        if (op < 0) {
+            fprintf(stderr, "connection lost\n");
+            return 1;
+        }
+        if (op == 9) ws_send(fd, 10, data, n); /* ping → pong */
+        if (op == 8) {
+            fprintf(stderr, "the bridge closed the connection\n");
+            free(data);
+            return 1;
+        }
+        if (op == 1 && strstr(data, "\"type\":\"error\"")) fprintf(stderr, "error reply: %s\n", data);
+        if (op == 1 && strstr(data, "\"type\":\"state\"")) {
+            double w[4] = {0, 0, 0, 0};
+            if (json_numbers(data, "wrench", w, 4) == 4) {
+                if (w[2] > fz_max) fz_max = w[2];
+                if (states++ % 10 == 0)
+                    printf("wrench Fx %.4f N  Fy %.4f N  Fz %.4f N  Mz %.5f N m\n", w[0], w[1], w[2], w[3]);
+            }
+        }
+        free(data);
+    }
+    printf("max Fz %.4f N over %d state messages\n", fz_max, states);
+    ws_text(fd, "{\"type\":\"bye\"}");
+    ws_send(fd, 8, "\x03\xe8", 2); /* close, 1000 normal */
+    close(fd);
+    return fz_max > 0.0 ? 0 : 1;
+}

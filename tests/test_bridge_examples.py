@@ -1,0 +1,53 @@
+"""The example clients in examples/bridge/: the C one compiles with gcc (strict warnings) and, run against the
+simulated device, sends a scene and prints the rendered wrench; the C# one compiles where a C# compiler is present."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from origami_haptics.bridge.simulated import serve_simulated
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "bridge"
+
+
+@pytest.fixture(scope="module")
+def c_client(tmp_path_factory):
+    gcc = shutil.which("gcc") or shutil.which("cc")
+    if gcc is None:
+        pytest.skip("no C compiler on this machine")
+    exe = tmp_path_factory.mktemp("c") / "bridge_client"
+    r = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-o", str(exe),
+                        str(EXAMPLES / "bridge_client.c")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+def test_the_c_client_sends_a_scene_and_prints_the_rendered_wrench(c_client, model):
+    srv = serve_simulated(model, port=0)
+    try:
+        host, port = srv.address.removeprefix("ws://").rsplit(":", 1)
+        r = subprocess.run([str(c_client), host, port], capture_output=True, text=True, timeout=120)
+    finally:
+        srv.stop()
+    assert r.returncode == 0, r.stdout + r.stderr
+    fz = [float(m) for m in re.findall(r"Fz (-?\d+\.\d+) N", r.stdout)]
+    assert len(fz) >= 3 and fz[0] == 0.0  # the box starts 5 mm below the fingertip: no force
+    # the box rises 5 mm into the fingertip: 500 N/m × 5 mm = 2.5 N rendered, less only by the device's clip
+    from origami_haptics.control.haptic import wrench_limits
+
+    assert max(fz) == pytest.approx(min(2.5, wrench_limits(model)[2]), rel=1e-3)
+    assert "error reply" not in r.stderr
+
+
+def test_the_csharp_client_compiles(tmp_path):
+    csc = shutil.which("mcs") or shutil.which("csc")
+    if csc is None:
+        pytest.skip("no C# compiler (mcs or csc) on this machine")
+    r = subprocess.run([csc, "-langversion:latest", f"-out:{tmp_path / 'client.exe'}",
+                        str(EXAMPLES / "OrigamiBridgeClient.cs")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
