@@ -44,10 +44,24 @@ def test_the_c_client_sends_a_scene_and_prints_the_rendered_wrench(c_client, mod
     assert "error reply" not in r.stderr
 
 
-def test_the_csharp_client_compiles(tmp_path):
+def test_the_csharp_client_compiles_and_runs(tmp_path, model):
     csc = shutil.which("mcs") or shutil.which("csc")
     if csc is None:
-        pytest.skip("no C# compiler (mcs or csc) on this machine")
-    r = subprocess.run([csc, "-langversion:latest", f"-out:{tmp_path / 'client.exe'}",
-                        str(EXAMPLES / "OrigamiBridgeClient.cs")], capture_output=True, text=True)
+        pytest.skip("no C# compiler (mcs or csc) on this machine (Debian: apt-get install mono-mcs)")
+    exe = tmp_path / "client.exe"
+    r = subprocess.run([csc, "-langversion:latest", f"-out:{exe}", str(EXAMPLES / "OrigamiBridgeClient.cs")],
+                       capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+    mono = shutil.which("mono")
+    if mono is None:
+        return  # compiled; no runtime here to run it
+    srv = serve_simulated(model, port=0)
+    try:
+        r = subprocess.run([mono, str(exe), srv.address], capture_output=True, text=True, timeout=120)
+    finally:
+        srv.stop()
+    assert r.returncode == 0, r.stdout + r.stderr
+    from origami_haptics.control.haptic import wrench_limits
+
+    fz = [float(m) for m in re.findall(r"Fz (-?\d+\.\d+) N", r.stdout)]
+    assert max(fz) == pytest.approx(min(2.5, wrench_limits(model)[2]), rel=1e-3)

@@ -143,7 +143,9 @@ namespace OrigamiHaptics
     static class Program
     {
         // console example: the same sequence as examples/bridge/bridge_client.c
-        static async Task<int> Main(string[] args)
+        static int Main(string[] args) => Run(args).GetAwaiter().GetResult();
+
+        static async Task<int> Run(string[] args)
         {
             var address = args.Length > 0 ? args[0] : "ws://127.0.0.1:8765";
             using (var c = await BridgeClient.Connect(address, token: Environment.GetEnvironmentVariable("OHD_BRIDGE_TOKEN")))

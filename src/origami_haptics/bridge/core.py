@@ -58,6 +58,22 @@ class LoopStats:
     late_mean: float = 0.0
     late_max: float = 0.0
     _last: float = field(default=-math.inf, repr=False)
+    _compute: np.ndarray = field(default_factory=lambda: np.full(8192, np.nan), repr=False)  # ring of tick times [s]
+    _n_compute: int = field(default=0, repr=False)
+
+    def compute(self, seconds: float) -> None:
+        """Record one tick's compute time [s] (kept for the last 8192 ticks)."""
+        self._compute[self._n_compute % self._compute.size] = seconds
+        self._n_compute += 1
+
+    def reset_compute(self) -> None:
+        self._compute[:] = np.nan
+        self._n_compute = 0
+
+    def compute_percentiles(self) -> tuple[float, float]:
+        """(p50, p99) of the recorded tick compute times [s] (NaN before any)."""
+        a = self._compute[np.isfinite(self._compute)]
+        return (float(np.percentile(a, 50)), float(np.percentile(a, 99))) if a.size else (math.nan, math.nan)
 
     def tick(self, now: float, late: float) -> None:
         self.ticks += 1

@@ -177,6 +177,7 @@ class BridgeServer:
                     self._answer(snap)
                 deadline += period
                 done = time.perf_counter()
+                core.stats.compute(done - now)
                 if done > deadline:  # this tick ran into the next one's slot: an overrun; do not try to catch up
                     core.stats.overrun(done - deadline)
                     deadline = done

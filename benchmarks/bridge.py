@@ -1,0 +1,208 @@
+"""Bridge benchmark (short): round trip app → haptic loop → app on loopback, and the 1900 Hz loop's overruns idle,
+with a 90 Hz client and with a client flooding at 10 kHz, in one run, on the simulated device.
+
+    PYTHONPATH=src python benchmarks/bridge.py [--seconds 5] [--json]
+
+The server (loop thread + network thread) runs in this process; every client runs in its own process, as an
+application would, so that the clients' Python does not compete for the server's GIL.
+
+Round trip: a ``ping`` that the network thread hands to the loop, the loop sees on its next tick and answers
+through the network thread (``pong``), timed by the client: what an application waits between sending a command and
+knowing the loop has it. Overruns: ticks that ended after the next tick's deadline (the loop then starts late, it
+does not catch up); also the ticks per second achieved, the longest gap between tick starts, and the tick's own
+compute time (so that a machine busy with other work can be told from a slow tick). Every phase renders the same
+scene: a finger pressing 1 mm into a kinematic box.
+
+Phases: idle = the loop rendering, the network all but silent (a 1 Hz state stream, a heartbeat every 0.67 s);
+client_90hz = an application streaming the box's pose at 90 Hz and receiving states at 90 Hz; + flood = and a
+second connection sending heartbeats at the flood rate (the rate limit drops most of them unparsed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+
+def _scene(c) -> None:  # noqa: ANN001 - a Client
+    c.send_scene([{"id": "ground", "type": "plane"},
+                  {"id": "box", "type": "box", "motion": "kinematic", "centre": [0, 0, 0.0],
+                   "half_extents": [0.02, 0.02, 0.02], "stiffness": 500.0}])
+    c.send_fingers([[0.0, 0.0, 0.04, 1, 0, 0, 0]])
+    time.sleep(0.05)
+    c.send_fingers([[0.0, 0.0, 0.027, 1, 0, 0, 0]])  # 1 mm into the box
+
+
+def _quiet_app(address: str, stop, ready) -> None:  # noqa: ANN001 - multiprocessing events
+    from origami_haptics.bridge.client import Client
+
+    with Client(address, rate=1.0, heartbeat=2.0) as c:
+        _scene(c)
+        ready.set()
+        stop.wait(600)
+
+
+def _app_90hz(address: str, stop, ready, pings: int, out) -> None:  # noqa: ANN001
+    import threading
+
+    from origami_haptics.bridge.client import Client
+
+    with Client(address, rate=90.0, heartbeat=0.25) as c:
+        _scene(c)
+        halt = threading.Event()
+
+        def frames() -> None:  # the application's frame loop: the box bobbing 0.5 mm under the finger
+            t0 = time.perf_counter()
+            while not halt.is_set():
+                t = time.perf_counter() - t0
+                w = 2 * np.pi * 0.5
+                c.send_pose("box", [0, 0, 0.0005 * np.sin(w * t), 1, 0, 0, 0],
+                            velocity=[0, 0, 0.0005 * w * np.cos(w * t), 0, 0, 0], t=t)
+                time.sleep(1 / 90)
+
+        th = threading.Thread(target=frames, daemon=True)
+        th.start()
+        time.sleep(0.7)
+        ready.set()
+        rtt = []
+        for _ in range(pings):
+            rtt.append(c.ping())
+            time.sleep(0.003)
+        out.put(("rtt", rtt))
+        stop.wait(600)
+        rtt = []
+        for _ in range(min(pings, 200)):  # again, while the flood runs
+            try:
+                rtt.append(c.ping(timeout=1.0))
+            except Exception:  # noqa: BLE001 - a lost pong: counted by its absence
+                pass
+            time.sleep(0.003)
+        out.put(("rtt_flood", rtt))
+        halt.set()
+        th.join(1.0)
+
+
+def _flooder(address: str, stop, rate: float, out) -> None:  # noqa: ANN001
+    from origami_haptics.bridge.client import Client
+
+    c = Client(address, rate=1.0, auto_heartbeat=False).connect()
+    frame = json.dumps({"type": "heartbeat"})
+    sent, t0 = 0, time.perf_counter()
+    nxt = t0
+    while not stop.is_set():
+        try:
+            c.send_raw(frame)
+        except Exception:  # noqa: BLE001 - dropped by the server: stop flooding
+            break
+        sent += 1
+        nxt += 1.0 / rate
+        d = nxt - time.perf_counter()
+        if d > 0:
+            time.sleep(d)
+    out.put(("flood", sent / (time.perf_counter() - t0)))
+    c.close()
+
+
+def _phase(server, seconds: float) -> dict:  # noqa: ANN001
+    st = server.core.stats
+    t0, o0 = st.ticks, st.overruns
+    st.max_gap = 0.0
+    st.reset_compute()
+    start = time.perf_counter()
+    time.sleep(seconds)
+    dt = time.perf_counter() - start
+    ticks, over = st.ticks - t0, st.overruns - o0
+    c = st.compute_percentiles()
+    return {"seconds": dt, "ticks_per_s": ticks / dt, "overruns": over, "overrun_percent": 100.0 * over / max(ticks, 1),
+            "max_gap_ms": st.max_gap * 1e3, "tick_compute_p50_us": c[0] * 1e6, "tick_compute_p99_us": c[1] * 1e6}
+
+
+def _pcts(v: list) -> dict:
+    a = np.array(v) * 1e3
+    return {"n": int(a.size), "p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+            "max": float(a.max())} if a.size else {"n": 0}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=5.0, help="length of each phase [s]")
+    ap.add_argument("--pings", type=int, default=500, help="round trips to time")
+    ap.add_argument("--flood-rate", type=float, default=10_000.0, help="messages/s of the flooding client")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+
+    from origami_haptics.bridge.simulated import serve_simulated
+
+    ctx = mp.get_context("spawn")  # no fork of a process whose threads hold locks
+    server = serve_simulated(port=0)
+    out: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+                 "loop_rate_hz": server.core.rate}
+    q = ctx.Queue()
+    procs = []
+    try:
+        stop, ready = ctx.Event(), ctx.Event()
+        p = ctx.Process(target=_quiet_app, args=(server.address, stop, ready), daemon=True)
+        p.start()
+        ready.wait(120)
+        time.sleep(0.7)  # past the soft start
+        out["idle"] = _phase(server, args.seconds)
+        stop.set()
+        p.join(10)
+        time.sleep(0.3)
+
+        stop, ready = ctx.Event(), ctx.Event()
+        app = ctx.Process(target=_app_90hz, args=(server.address, stop, ready, args.pings, q), daemon=True)
+        app.start()
+        procs.append(app)
+        ready.wait(120)
+        out["client_90hz"] = _phase(server, args.seconds)
+        kind, rtt = q.get(timeout=600)
+        out["round_trip_ms"] = _pcts(rtt)
+
+        fstop = ctx.Event()
+        fl = ctx.Process(target=_flooder, args=(server.address, fstop, args.flood_rate, q), daemon=True)
+        fl.start()
+        procs.append(fl)
+        n_lim = server.counts["rate_limited"]
+        time.sleep(0.5)
+        out["client_90hz_plus_flood"] = _phase(server, args.seconds)
+        stop.set()  # the app pings again while the flood goes on
+        res = dict([q.get(timeout=600)])
+        fstop.set()
+        res.update(dict([q.get(timeout=600)]))
+        out["round_trip_during_flood_ms"] = _pcts(res.get("rtt_flood", []))
+        out["client_90hz_plus_flood"]["flood_sent_per_s"] = res.get("flood", float("nan"))
+        out["client_90hz_plus_flood"]["flood_dropped"] = server.counts["rate_limited"] - n_lim
+    finally:
+        for p in procs:
+            p.join(10)
+        server.stop()
+    out["load_average_1min"] = os.getloadavg()[0]
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    rt, rf = out["round_trip_ms"], out["round_trip_during_flood_ms"]
+    print(f"machine: {out['machine']}; load average {out['load_average_1min']:.1f} (1 min)")
+    print(f"round trip app → loop → app on loopback ({rt['n']} pings): p50 {rt['p50']:.2f} ms, p99 {rt['p99']:.2f} ms, "
+          f"max {rt['max']:.2f} ms")
+    if rf["n"]:
+        print(f"  during the flood ({rf['n']} pongs): p50 {rf['p50']:.2f} ms, p99 {rf['p99']:.2f} ms")
+    print(f"{'phase':<24}{'ticks/s':>9}{'overruns':>10}{'%':>7}{'max gap ms':>12}{'tick p50 µs':>13}{'p99 µs':>9}")
+    for k in ("idle", "client_90hz", "client_90hz_plus_flood"):
+        p = out[k]
+        print(f"{k:<24}{p['ticks_per_s']:>9.0f}{p['overruns']:>10d}{p['overrun_percent']:>7.2f}{p['max_gap_ms']:>12.2f}"
+              f"{p['tick_compute_p50_us']:>13.0f}{p['tick_compute_p99_us']:>9.0f}")
+    f = out["client_90hz_plus_flood"]
+    print(f"flood: {f['flood_sent_per_s']:.0f} messages/s sent, {f['flood_dropped']} dropped unparsed by the rate limit")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
