@@ -199,6 +199,22 @@ def test_direct_wrench_mode_applies_the_wrench_for_one_lifetime(model):
     assert d.records[-1].record.wrench_command[2] == 0.0 and not np.any(d.records[-1].record.currents)
 
 
+def test_a_disconnect_in_wrench_mode_fades_at_once_without_a_step(model):
+    d = Driver(model, heartbeat=2.0)
+    d.send({"type": "mode", "mode": "wrench"})
+    for _ in range(40):
+        d.send({"type": "wrench", "wrench": [0.0, 0.0, 0.5, 0.0]})
+        d.tick(19)
+    start = len(d.records)
+    d.core.apply(CID, None, d.now)  # long before the 2 s lifetime runs out
+    d.tick(int(0.3 * d.rate))
+    fz = np.array([s.record.wrench_command[2] for s in d.records[start - 1:]])
+    fade = d.core.pipeline.fade if d.core.pipeline is not None else 0.1
+    assert fz[0] == pytest.approx(0.5)
+    assert max_step(fz) <= 0.5 / (fade * d.rate) * 1.01
+    assert fz[-1] == 0.0 and d.records[-1].state == "idle" and not np.any(d.records[-1].record.currents)
+
+
 def test_pose_updates_for_unknown_or_static_objects_are_refused(model):
     d = Driver(model)
     d.send({"type": "scene", "objects": [{"id": "ground", "type": "plane"},

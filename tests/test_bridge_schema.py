@@ -71,6 +71,7 @@ def test_schema_file_names_the_version_and_every_message_type():
     ('{"type": "wrench", "wrench": [0, 0, NaN, 0]}', "bad_value"),
     ('{"type": "wrench", "wrench": [0, 0, 1e999, 0]}', "bad_value"),
     ('{"type": "wrench", "wrench": [0, 0, 1]}', "bad_value"),
+    ('{"type": "fingers", "fingers": [[1e200, 0, 0, 1, 0, 0, 0]]}', "bad_value"),  # no overflow downstream
     ('{"type": "heartbeat", "extra": 1}', "bad_value"),
     ('{"type": "hello", "version": 1, "rate": 5000}', "bad_value"),
     ('{"type": "hello", "version": 1, "heartbeat": 0}', "bad_value"),

@@ -148,6 +148,12 @@ def test_a_second_application_may_watch_but_not_command(server):
         second.state()  # it does get the state stream
 
 
+def test_a_web_page_cannot_reach_the_device_through_loopback(server):
+    # browsers send an Origin header; the server admits none unless told to (allow_origins)
+    with pytest.raises(BridgeClientError, match="403"):
+        Client(server.address, origin="http://evil.example", timeout=WAIT).connect()
+
+
 def test_network_exposure_needs_a_token_and_the_token_is_checked(model):
     from origami_haptics.bridge.server import BridgeServer
 

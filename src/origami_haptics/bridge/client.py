@@ -56,9 +56,10 @@ class Client:
 
     def __init__(self, address: str = "ws://127.0.0.1:8765", *, token: str | None = None, rate: float = 90.0,
                  heartbeat: float = 0.25, name: str = "python", timeout: float = 5.0,
-                 auto_heartbeat: bool = True, version: int = SCHEMA_VERSION) -> None:
+                 auto_heartbeat: bool = True, version: int = SCHEMA_VERSION, origin: str | None = None) -> None:
         self.address, self.token, self.rate, self.heartbeat_s = address, token, float(rate), float(heartbeat)
         self.name, self.timeout, self.auto_heartbeat, self.version = name, float(timeout), auto_heartbeat, version
+        self.origin = origin
         self.welcome: dict | None = None
         self.errors: collections.deque = collections.deque(maxlen=1000)
         self.states = 0
@@ -77,12 +78,13 @@ class Client:
 
     def connect(self) -> "Client":
         """Connect, say hello, and wait for the welcome (BridgeClientError if the server refuses)."""
+        from websockets.exceptions import InvalidHandshake
         from websockets.sync.client import connect
 
         try:
             self._ws = connect(self.address, open_timeout=self.timeout, compression=None, max_size=None,
-                               close_timeout=1.0)
-        except (OSError, TimeoutError) as exc:
+                               close_timeout=1.0, origin=self.origin)
+        except (OSError, TimeoutError, InvalidHandshake) as exc:
             raise BridgeClientError(f"cannot connect to the bridge at {self.address}: {exc}") from None
         hello = {"type": "hello", "version": self.version, "client": self.name, "rate": self.rate,
                  "heartbeat": self.heartbeat_s}

@@ -237,6 +237,11 @@ class BridgeCore:
             if cid == self.controller:
                 self.controller = None
                 self._left_at = now
+                p = self.pipeline
+                if self.mode == "wrench" and p is not None and not self._stopped:
+                    # fade from the present level at once (re-commanding the wrench scaled by the present gain is
+                    # continuous: no step up, whatever part of its lifetime the last command had left)
+                    p.command_wrench(self._wrench * float(p.gain), lifetime=0.0)
             return
         if isinstance(msg, Ping):
             self._pings.append((cid, msg.id))
@@ -246,8 +251,8 @@ class BridgeCore:
             self._enable()  # back after a lapsed heartbeat: the pipeline's soft start and finger fade bring it in
         if isinstance(msg, Hello):
             self.controller, self.heartbeat, self._left_at = cid, msg.heartbeat, None
-            self._fault = None
-            self._enable()
+            if self._fault is None:  # a safety trip is cleared only by a new scene (a fresh pipeline)
+                self._enable()
         elif isinstance(msg, _Prepared):
             self._swap(msg, now)
         elif isinstance(msg, PoseMsg):
@@ -280,6 +285,7 @@ class BridgeCore:
         self.pipeline = prepared.pipeline
         self.mode = prepared.mode
         self._stopped = False
+        self._fault = None
         self._fade_total = float(getattr(self.pipeline, "hold", 0.0)) + float(getattr(self.pipeline, "fade", 0.0)) \
             + 2.0 / self.rate
         if prepared.built is not None:
@@ -324,9 +330,7 @@ class BridgeCore:
             if not alive and not self._stopped:
                 gone_since = self._left_at if self._left_at is not None else self.last_seen + self.heartbeat
                 if now - gone_since > min(self.fade, self._fade_total) or getattr(p, "gain", 1.0) <= 0.0:
-                    self._halt()  # faded: zero current, until the next hello
-                elif self.mode == "wrench" and self._left_at is not None:
-                    p.command_wrench(self._wrench, lifetime=0.0)  # a disconnect: fade from now
+                    self._halt()  # faded: zero current, until the application's next message
             if self.mode == "render" and self.built is not None:
                 for oid, tr in self.tracks.items():
                     pose, _ = tr.sample(now)

@@ -186,10 +186,15 @@ def _number(v: object, where: str, lo: float = -math.inf, hi: float = math.inf) 
     return float(v)
 
 
+#: Largest magnitude of any coordinate, size, velocity or wrench component (m, m/s, rad/s, N): far beyond any haptic
+#: scene, small enough that no product of two overflows in the rendering.
+BIG = 1000.0
+
+
 def _numbers(v: object, where: str, n: int) -> tuple:
     if not isinstance(v, list) or len(v) != n:
         raise _fail(ErrorCode.BAD_VALUE, f"{where} must be a list of {n} numbers, got {_short(v)}")
-    return tuple(_number(x, f"{where}[{i}]") for i, x in enumerate(v))
+    return tuple(_number(x, f"{where}[{i}]", -BIG, BIG) for i, x in enumerate(v))
 
 
 def _quat(v: object, where: str) -> tuple:
@@ -252,13 +257,13 @@ def _object(spec: object, i: int, limits: Limits, triangles: list) -> dict:
         raise _fail(ErrorCode.BAD_VALUE, f"{where}: only boxes and spheres can be {motion} (a {kind} is static)")
     out = {"id": _string(spec["id"], f"{where} id"), "type": kind, "motion": motion}
     for k in _MATERIAL & set(spec):
-        out[k] = _number(spec[k], f"{where} {k}", 0.0)
+        out[k] = _number(spec[k], f"{where} {k}", 0.0, 1e6)
     for k in ("centre", "point", "normal", "half_extents", "velocity", "angular_velocity"):
         if k in spec:
             out[k] = list(_numbers(spec[k], f"{where} {k}", 3))
     for k in ("radius", "yaw", "mass"):
         if k in spec:
-            out[k] = _number(spec[k], f"{where} {k}")
+            out[k] = _number(spec[k], f"{where} {k}", -BIG, BIG)
     if "rotation" in spec:
         rows = spec["rotation"]
         if not isinstance(rows, list) or len(rows) != 3:

@@ -75,11 +75,15 @@ class BridgeServer:
         Lab Streaming Layer outlets (:class:`origami_haptics.bridge.lsl.LabStreams`), fed at ``lsl_rate``.
     inbox_per_tick : int
         Most messages the loop applies in one tick (the rest wait for the next ticks).
+    allow_origins : sequence of str
+        Web origins (``"https://lab.example"``) whose pages may connect. By default none: a connection that carries
+        an ``Origin`` header (every browser sends one, native clients do not) is refused with HTTP 403, so that a
+        web page open in the user's browser cannot reach the device through loopback.
     """
 
     def __init__(self, core: object, *, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
                  limits: Limits = Limits(), lsl: object | None = None, lsl_rate: float = 250.0,
-                 inbox_per_tick: int = 16) -> None:
+                 inbox_per_tick: int = 16, allow_origins: tuple = ()) -> None:
         if host not in LOOPBACK and not token:
             raise OrigamiHapticsError(f"serving on {host!r} (not loopback) needs a shared token (--token)")
         if token is not None and len(token) < 16:
@@ -92,6 +96,7 @@ class BridgeServer:
         self.host, self.port, self.token, self.limits = host, port, token, limits
         self.lsl, self.lsl_rate = lsl, float(lsl_rate)
         self.inbox_per_tick = inbox_per_tick
+        self.allow_origins = tuple(str(o) for o in allow_origins)
         self._inbox: collections.deque = collections.deque()
         self._conns: dict[int, _Conn] = {}
         self._next_cid = 1
@@ -219,7 +224,9 @@ class BridgeServer:
         self._aloop = asyncio.get_running_loop()
         cap = _HARD_CAP * self.limits.max_message_bytes
         # no compression: it costs time on every frame and a compressed frame can expand far past the size limit
+        origins = [None, *self.allow_origins]  # None: no Origin header (a native client)
         async with serve(self._handle, self.host, self.port, max_size=cap, compression=None, max_queue=64,
+                         origins=origins,
                          ping_interval=5.0, ping_timeout=5.0, close_timeout=1.0, server_header=None) as server:
             self.port = server.sockets[0].getsockname()[1]
             self._ready.set()

@@ -76,7 +76,7 @@ def warm_up(core: BridgeCore) -> None:
 
 def serve_simulated(model: "DeviceModel | None" = None, *, host: str = "127.0.0.1", port: int = 8765,
                     token: str | None = None, limits: Limits = Limits(), n_fingers: int = 1, lsl: bool = False,
-                    warm: bool = True, **pipeline_kw: object) -> "BridgeServer":
+                    warm: bool = True, allow_origins: tuple = (), **pipeline_kw: object) -> "BridgeServer":
     """A started bridge server on the simulated device (see :class:`~origami_haptics.bridge.server.BridgeServer`
     for host, token and limits; ``lsl`` adds Lab Streaming Layer outlets, which need the ``[lab]`` extra)."""
     from origami_haptics.bridge.server import BridgeServer
@@ -89,6 +89,7 @@ def serve_simulated(model: "DeviceModel | None" = None, *, host: str = "127.0.0.
         from origami_haptics.bridge.lsl import LabStreams
 
         outlets = LabStreams(n_fingers=n_fingers)
-    server = BridgeServer(core, host=host, port=port, token=token, limits=limits, lsl=outlets)
+    server = BridgeServer(core, host=host, port=port, token=token, limits=limits, lsl=outlets,
+                          allow_origins=allow_origins)
     server.start()
     return server

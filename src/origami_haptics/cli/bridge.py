@@ -46,7 +46,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             raise OrigamiHapticsError(f"--lsl needs pylsl with its liblsl (pip install 'origami-haptics[lab]'): "
                                       f"{exc}") from None
     server = serve_simulated(_load(args), host=host, port=port, token=token, limits=limits,
-                             n_fingers=args.fingers, lsl=args.lsl)
+                             n_fingers=args.fingers, lsl=args.lsl, allow_origins=tuple(args.allow_origin or ()))
     print(f"ohd bridge: serving the simulated device on {server.address} (loop {server.core.rate:g} Hz"
           f"{', token required' if token else ''}{', LSL outlets on' if args.lsl else ''}); Ctrl-C to stop",
           file=sys.stderr, flush=True)
@@ -83,6 +83,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     pb.add_argument("--fingers", type=int, default=1, help="fingers the application reports (finger 0 wears the device)")
     pb.add_argument("--max-message-kib", type=int, default=1024, help="largest message [KiB] (default 1024)")
     pb.add_argument("--max-rate", type=float, default=2000.0, help="messages per second per client (default 2000)")
+    pb.add_argument("--allow-origin", action="append", metavar="ORIGIN",
+                    help="a web origin whose pages may connect (browsers send one; default: none may)")
     pb.add_argument("--lsl", action="store_true", help="Lab Streaming Layer outlets (needs the [lab] extra)")
     common(pb, json_opt=False)
     pb.set_defaults(func=_cmd_serve)
