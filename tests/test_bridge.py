@@ -249,3 +249,23 @@ def test_dynamic_bodies_come_back_in_the_state(model):
     (body,) = m["bodies"]
     assert body["id"] == "cube" and body["pose"][2] < 0.05 - 0.5 * 9.81 * 0.05 ** 2  # it has fallen
     json.dumps(m, allow_nan=False)  # and the whole state is valid JSON
+
+
+def test_state_and_welcome_messages_follow_the_schema_file(model):
+    jsonschema = pytest.importorskip("jsonschema")
+    from pathlib import Path
+
+    from origami_haptics.bridge.server import BridgeServer, _Conn
+
+    doc = json.loads((Path(__file__).resolve().parent.parent / "docs" / "bridge-schema.json").read_text())
+    out = {**doc, "oneOf": [{"$ref": "#/$defs/device_to_app"}]}
+    d = press_plane(model, heartbeat=0.25)
+    state = json.loads(schema.encode(d.core.state_message(d.records[-1], 7, {"malformed": 1})))
+    jsonschema.validate(state, out)
+    assert state["device"]["state"] == "running" and state["contact"] == [1]
+    srv = BridgeServer(d.core)
+    c = _Conn(1, hello=schema.Hello(1))
+    jsonschema.validate(json.loads(schema.encode(srv._welcome(c, True))), out)
+    jsonschema.validate(schema.error_message("malformed", "x", 1), out)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({**state, "device": {"state": "exploded"}}, out)
