@@ -169,7 +169,12 @@ def _run(args: argparse.Namespace, out: Path) -> int:
     start = neutral if args.sim_start == "neutral" else np.array(model.limits.home_pose)
     sim_kw = {"fingerpad_rest": neutral if args.scene else None, "start_pose": start}
     try:
-        logger = RunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
+        if args.log_writer == "process":
+            from origami_haptics.device.runlog_process import ProcessRunLogger
+
+            logger = ProcessRunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
+        else:
+            logger = RunLogger(out / "log", RealTimeLoop.LOG_COLUMNS)
     except LogError as exc:
         raise OrigamiHapticsError(str(exc)) from None
     backend = _open_backend(args, model, cal, **sim_kw)
@@ -269,10 +274,16 @@ def _cmd_stop(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from origami_haptics.device.runlog import LogError, read_log
 
-    try:
-        table = read_log(args.log)
-    except LogError as exc:
-        raise OrigamiHapticsError(str(exc)) from None
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            table = read_log(args.log, skip_damaged=args.skip_damaged)
+        except LogError as exc:
+            raise OrigamiHapticsError(str(exc)) from None
+    for w in caught:
+        print(f"warning: {w.message}", file=__import__("sys").stderr)
     from origami_haptics.device.plots import plot_run_log
 
     cols = {c: table.column(c).to_numpy() for c in table.column_names}
@@ -283,7 +294,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     png = Path(args.output) if args.output else Path(args.log).with_suffix(".png")
     fig.savefig(png, dpi=110)
     print(f"{table.num_rows} records over {t[-1] - t[0]:.2f} s; wrote {png}")
-    return 0
+    return 1 if caught else 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -321,6 +332,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="where the simulated device sits at power-up and is homed (default: the fixture, home)")
     pn.add_argument("--realtime", action="store_true",
                     help="ask for SCHED_FIFO, pin to a CPU and lock memory (reports what was granted)")
+    pn.add_argument("--log-writer", choices=("process", "thread"), default="process",
+                    help="process: the log is written by a child process fed through shared memory, so it never "
+                         "holds the loop's GIL (default); thread: in the loop's process")
     pn.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority with --realtime (default 80)")
     pn.add_argument("--cpu", type=int, default=-1, help="CPU to pin to with --realtime (default the last)")
     pn.add_argument("--scene", metavar="FILE", help="scene (TOML/JSON) to render; needs --tracker")
@@ -344,4 +358,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     pl = sub.add_parser("replay", help="plot a run log (pose and currents against time)")
     pl.add_argument("log", help="log folder written by ohd run")
     pl.add_argument("--output", metavar="PNG", help="figure file (default: LOG.png)")
+    pl.add_argument("--skip-damaged", action="store_true",
+                    help="leave out damaged parts (named in a warning; the exit code is then 1)")
     pl.set_defaults(func=_cmd_replay)

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from origami_haptics.control.pid import PID
+from origami_haptics.control.pid import PID, pid_step
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.control.safety import Rule, SafetyLimits, SafetySupervisor
 from origami_haptics.errors import DeviceStateError, HomingError
@@ -116,6 +116,8 @@ class HapticPipeline:
         self.soft_start_ticks = int(round(soft_start * self.rate))
         self.hold, self.fade, self.radius, self.object_lifetime = float(hold), float(fade), float(radius), float(object_lifetime)
         self._dmax = vmax * self.period
+        self._dmin = -self._dmax
+        self._goal, self._step, self._cur = np.zeros(4), np.zeros(4), np.zeros(4)
         self.limits = wrench_limits(model)
         fp = model.fingerpad
         self._k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
@@ -162,11 +164,28 @@ class HapticPipeline:
     # -- lifecycle ---------------------------------------------------------------------------------------------
 
     def open(self) -> "HapticPipeline":
-        """Open the backend with zero current."""
+        """Open the backend with zero current, then run every kernel of the tick once (the first call compiles or
+        loads it, which takes far longer than the watchdog's timeout; it must happen before the watchdog is armed)."""
         self.backend.open()
         self.backend.write_currents(self._zero)
         self.state = PipelineState.OPEN
+        self._warm_up()
         return self
+
+    def _warm_up(self) -> None:
+        from origami_haptics.mechanism.fourbar import motor_angles
+        from origami_haptics.mechanism.kinematics import ik
+
+        n = self.neutral
+        psi = motor_angles(self.model, ik(self.model, n))
+        for c in (self.commander, self._approach):
+            c.motor_targets(n)
+            c.projected = 0
+        self.commander.feedforward_current(n, self._zero)
+        PID(self.model, self.pid.gains).update(psi, psi)
+        K.counts_to_pose(self._cm.geometry, self._cm.fourbar, psi, np.zeros(4), self._rad_per_count,
+                         np.zeros(4, dtype=np.int64), n.copy(), np.empty(4), np.empty(4), np.empty(4))
+        self._load_current_at(n)
 
     def home(self, pose: object | None = None, *, leg_offsets: object | None = None, settle: float = 0.1,
              tolerance: int = 2) -> None:
@@ -241,8 +260,10 @@ class HapticPipeline:
             if self.state != PipelineState.CLOSED:
                 self.backend.write_currents(self._zero)
         finally:
-            self.backend.close()
-            self.state = PipelineState.CLOSED
+            try:
+                self.backend.close()
+            finally:
+                self.state = PipelineState.CLOSED
 
     def __enter__(self) -> "HapticPipeline":
         return self.open()
@@ -364,10 +385,12 @@ class HapticPipeline:
 
     def _load_current(self) -> np.ndarray:
         """Motor currents [A] that hold the finger's load at the measured pose (skin model, through Jᵀ)."""
+        return self._load_current_at(self.pose)
+
+    def _load_current_at(self, pose: np.ndarray) -> np.ndarray:
         from origami_haptics.mechanism.statics import motor_currents
 
-        d = self.pose - self.neutral
-        return motor_currents(self.model, self.pose, self._k_pad * d)
+        return motor_currents(self.model, pose, self._k_pad * (pose - self.neutral))
 
     def _require_enabled(self) -> None:
         if self.state != PipelineState.ENABLED:
@@ -382,22 +405,39 @@ class HapticPipeline:
         self._w_des[:] = self._cmd_wrench
 
     def _command(self, t: float) -> np.ndarray:
-        """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start."""
-        lim = self.limits
-        np.minimum(np.maximum(self._w_des, -lim), lim, out=self._w_cmd)
+        """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start.
+
+        In place on preallocated arrays and straight into the compiled kernels: the hot path keeps nothing per tick."""
+        lim, goal, step = self.limits, self._goal, self._step
+        np.negative(lim, out=step)
+        np.maximum(self._w_des, step, out=self._w_cmd)
+        np.minimum(self._w_cmd, lim, out=self._w_cmd)
         self._w_cmd *= self.gain
         if self.world is None and self._cmd_pose is not None:
-            goal = self.neutral + self.gain * (self._cmd_pose - self.neutral)
-        else:
-            goal = self.commander.pose_for_wrench(self._w_cmd)
-        goal = self.box.clip(goal)
-        step = np.minimum(np.maximum(goal - self._target, -self._dmax), self._dmax)
+            np.subtract(self._cmd_pose, self.neutral, out=goal)
+            goal *= self.gain
+        else:  # the authors' skin model (PoseCommander.pose_for_wrench): displacement = wrench / pad stiffness
+            np.divide(self._w_cmd, self._k_pad, out=goal)
+        goal += self.neutral
+        np.maximum(goal, self._lo, out=goal)
+        np.minimum(goal, self._hi, out=goal)
+        np.subtract(goal, self._target, out=step)
+        np.maximum(step, self._dmin, out=step)
+        np.minimum(step, self._dmax, out=step)
         self._target += step
-        inside = bool(np.all(self._target >= self._lo) and np.all(self._target <= self._hi))
-        self._motor_target[:] = (self.commander if inside else self._approach).motor_targets(self._target)
+        tg, lo, hi = self._target, self._lo, self._hi
+        inside = lo[0] <= tg[0] <= hi[0] and lo[1] <= tg[1] <= hi[1] and lo[2] <= tg[2] <= hi[2] and lo[3] <= tg[3] <= hi[3]
+        c = self.commander if inside else self._approach
+        r = K.motor_targets_one(self._cm.geometry, c._fbp, c._opts, c._lo, c._hi, c.neutral, tg, self._motor_target)
+        if r < 0:  # a four-bar cannot close on the fast path: the general one (projection by bisection)
+            self._motor_target[:] = c.motor_targets(tg)
+        else:
+            c.projected += r
         if self.feedforward:
-            self._ff[:] = self.commander.feedforward_current(self._target, self._w_cmd)
-        cur = self.pid.update(self._motor_target, self.last_angles, self._ff)
+            self._ff[:] = self.commander.feedforward_current(tg, self._w_cmd)
+        cur = self._cur
+        if not pid_step(self.pid._par, self.pid._st, self._motor_target, self.last_angles, self._ff, cur):
+            self.pid.faults += 1
         if self._enabled_ticks < self.soft_start_ticks:
             self._enabled_ticks += 1
             cur *= self._enabled_ticks / self.soft_start_ticks
