@@ -106,7 +106,7 @@ class Snapshot:
     gain: float
     pings: tuple                   # (client id, ping id) seen this tick
     bodies: tuple                  # ids of the dynamic bodies, in the order of record.bodies
-    loop: dict
+    loop: LoopStats                # the loop's statistics (live: read them with .to_dict())
 
 
 @dataclass(frozen=True)
@@ -168,6 +168,7 @@ class BridgeCore:
         self._fingers = np.full((n_fingers, 7), np.nan)
         self._nan = np.full((n_fingers, 7), np.nan)
         self._wrench = np.zeros(4)
+        self._placed: dict[str, int] = {}  # kinematic id → track update count when last placed at rest (−1: moving)
         self._pings: list = []
         self._fault: str | None = None
         self._stopped = True
@@ -264,12 +265,14 @@ class BridgeCore:
             for i in range(self.n_fingers):
                 p = msg.fingers[i] if i < len(msg.fingers) else None
                 self._fingers_tracker[i] = np.nan if p is None else p
+            self._fingers = self._world_fingers()
         elif isinstance(msg, FrameMsg):
             from origami_haptics.haptics.bodies import _matrix_to_quat
 
             self._tracker_R = np.array(msg.rotation, dtype=float)
             self._tracker_q = _matrix_to_quat(self._tracker_R)
             self._tracker_t = np.array(msg.translation, dtype=float)
+            self._fingers = self._world_fingers()
         elif isinstance(msg, WrenchMsg):
             self._wrench[:] = msg.wrench
             if self.mode == "wrench" and self.pipeline is not None and not self._stopped:
@@ -292,6 +295,7 @@ class BridgeCore:
             self.built = prepared.built
             self.tracks = {oid: KinematicTrack(pose, now, horizon=max(self.heartbeat, 0.05))
                            for oid, pose in prepared.built.initial.items()}
+            self._placed = {}
         if self.controller is None or self._fault is not None:
             self._halt()
 
@@ -307,8 +311,9 @@ class BridgeCore:
         self._stopped = True
 
     def _world_fingers(self) -> np.ndarray:
-        """The application's tracker-frame finger poses in the world (world_from_tracker applied)."""
-        f = self._fingers
+        """The application's tracker-frame finger poses in the world (world_from_tracker applied), as a new array
+        (computed when they or the frame change, not every tick; never written afterwards, so snapshots share it)."""
+        f = np.empty((self.n_fingers, 7))
         src = self._fingers_tracker
         for i in range(self.n_fingers):
             if np.isnan(src[i, 0]):
@@ -333,10 +338,13 @@ class BridgeCore:
                     self._halt()  # faded: zero current, until the application's next message
             if self.mode == "render" and self.built is not None:
                 for oid, tr in self.tracks.items():
+                    if self._placed.get(oid) == tr.updates and tr.resting(now):
+                        continue  # at rest where it was last placed: nothing to move
                     pose, _ = tr.sample(now)
                     # the track owns the motion between updates: the pipeline gets the pose of this instant
                     p.set_object_pose(self.built.index[oid], pose, None)
-                fingers = self._world_fingers() if alive else self._nan
+                    self._placed[oid] = tr.updates if tr.resting(now) else -1
+                fingers = self._fingers if alive else self._nan
             else:
                 fingers = self._nan
             rec = p.step(fingers)  # the pipeline keeps its own time (simulated time on the sim backend)
@@ -353,8 +361,8 @@ class BridgeCore:
         else:
             fingers, gain = self._nan, 0.0
         pings, self._pings = tuple(self._pings), []
-        snap = Snapshot(self.ticks, now, rec, fingers.copy(), state, self.mode, gain, pings,
-                        self.built.dynamic if self.built is not None else (), self.stats.to_dict())
+        snap = Snapshot(self.ticks, now, rec, fingers, state, self.mode, gain, pings,
+                        self.built.dynamic if self.built is not None else (), self.stats)
         self.snapshot = snap
         return snap
 
@@ -379,7 +387,7 @@ class BridgeCore:
         """The ``state`` message of a snapshot (schema: docs/bridge-schema.json)."""
         rec = snap.record
         msg = {"type": "state", "seq": seq, "t": snap.t, "tick": snap.tick, "mode": snap.mode,
-               "fingers": _rows(snap.fingers), "loop": snap.loop, "errors": errors,
+               "fingers": _rows(snap.fingers), "loop": snap.loop.to_dict(), "errors": errors,
                "device": {"state": snap.state, "gain": snap.gain}}
         if rec is not None:
             msg["proxy"] = _rows(rec.proxy)

@@ -23,21 +23,30 @@ import numpy as np
 __all__ = ["KinematicTrack", "quat_multiply", "quat_from_rotvec", "rotvec_from_quat"]
 
 
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a ⊗ b of two quaternions (w, x, y, z): rotation b, then a."""
+def _qmul(a: tuple, b: tuple) -> tuple:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _qexp(rx: float, ry: float, rz: float) -> tuple:
+    a = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if a < 1e-12:
+        n = math.sqrt(1.0 + 0.25 * a * a)
+        return (1.0 / n, 0.5 * rx / n, 0.5 * ry / n, 0.5 * rz / n)
+    k = math.sin(0.5 * a) / a
+    return (math.cos(0.5 * a), k * rx, k * ry, k * rz)
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b of two quaternions (w, x, y, z): rotation b, then a."""
+    return np.array(_qmul(tuple(map(float, a)), tuple(map(float, b))))
 
 
 def quat_from_rotvec(r: np.ndarray) -> np.ndarray:
     """The unit quaternion of a rotation vector [rad] (axis × angle)."""
-    a = math.sqrt(float(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]))
-    if a < 1e-12:
-        return np.array([1.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2]]) / math.sqrt(1.0 + 0.25 * a * a)
-    s = math.sin(0.5 * a) / a
-    return np.array([math.cos(0.5 * a), s * r[0], s * r[1], s * r[2]])
+    return np.array(_qexp(float(r[0]), float(r[1]), float(r[2])))
 
 
 def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
@@ -86,21 +95,46 @@ class KinematicTrack:
         self._dr = np.zeros(3)  # rotation correction (rotation vector, world frame)
         self._last_update: tuple[float, np.ndarray, np.ndarray] | None = None
         self.updates = 0
+        self._cache()
 
     def _extrapolated(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        dt = min(max(t - self._t, 0.0), self.horizon)
-        return self._p + self._v * dt, quat_multiply(quat_from_rotvec(self._w * dt), self._q)
+        pose, _ = self.sample(t, correction=False)
+        return pose[:3], pose[3:]
 
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def resting(self, t: float) -> bool:
+        """Whether the shown pose no longer changes (no velocity, the last correction done): from then until the
+        next update, :meth:`sample` gives the same pose."""
+        return (t - self._t >= self.interval and not (self._v.any() or self._w.any())) or t - self._t >= max(
+            self.horizon, self.interval)
+
+    def sample(self, t: float, correction: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """The shown pose at time t [s]: (pose (7,), twist (6,) the object's own velocity and angular velocity)."""
-        p, q = self._extrapolated(t)
-        s = max(0.0, 1.0 - (t - self._t) / self.interval)  # what is left of the correction
+        # plain floats: this runs every haptic tick for every kinematic object (numpy's per-call cost would dominate)
+        dt = min(max(t - self._t, 0.0), self.horizon)
+        px, py, pz = self._pf
+        vx, vy, vz = self._vf
+        wx, wy, wz = self._wf
+        px, py, pz = px + vx * dt, py + vy * dt, pz + vz * dt
+        q = _qmul(_qexp(wx * dt, wy * dt, wz * dt), self._qf)
+        s = max(0.0, 1.0 - (t - self._t) / self.interval) if correction else 0.0  # what is left of the correction
         if s > 0.0:
-            p = p + s * self._dp
-            q = quat_multiply(quat_from_rotvec(s * self._dr), q)
-        moving = (t - self._t) < self.horizon
-        twist = np.concatenate([self._v, self._w]) if moving else np.zeros(6)
-        return np.concatenate([p, q]), twist
+            dx, dy, dz = self._dpf
+            px, py, pz = px + s * dx, py + s * dy, pz + s * dz
+            rx, ry, rz = self._drf
+            q = _qmul(_qexp(s * rx, s * ry, s * rz), q)
+        if (t - self._t) < self.horizon:
+            twist = np.array([vx, vy, vz, wx, wy, wz])
+        else:
+            twist = np.zeros(6)
+        return np.array([px, py, pz, *q]), twist
+
+    def _cache(self) -> None:
+        self._pf = tuple(map(float, self._p))
+        self._qf = tuple(map(float, self._q))
+        self._vf = tuple(map(float, self._v))
+        self._wf = tuple(map(float, self._w))
+        self._dpf = tuple(map(float, self._dp))
+        self._drf = tuple(map(float, self._dr))
 
     def update(self, pose: object, velocity: object | None, t: float, t_app: float | None = None) -> None:
         """A new pose (7,) from the application at time t [s] (its arrival on the shown clock), with its twist (6,)
@@ -128,3 +162,4 @@ class KinematicTrack:
         self._dp = shown[:3] - self._p
         self._dr = rotvec_from_quat(quat_multiply(shown[3:], self._q * np.array([1.0, -1.0, -1.0, -1.0])))
         self.updates += 1
+        self._cache()
