@@ -12,8 +12,10 @@ Two threads, and the loop never waits for the network:
 Both are Python threads of one process, so they share the GIL: the server shortens the interpreter's switch
 interval to 0.1 ms while it runs so that the loop thread gets the GIL back within that much of asking for it, and
 every piece of network-side work is bounded (frames by size, messages by rate, scenes by objects and triangles).
-A flood of messages is dropped unparsed by the rate limiter once over the limit (benchmarks/bridge.py measures
-the loop's overruns idle, with a 90 Hz client and with a flooding client).
+A flood of messages is dropped unparsed by the rate limiter once over the limit, and while over it the connection
+is read no faster than the limit, so that the rest of the flood waits in the sender's socket (TCP backpressure)
+instead of costing the process CPU per message (benchmarks/bridge.py measures the loop's overruns idle, with a
+90 Hz client and with a flooding client).
 
 Security: binds 127.0.0.1 unless given another host, which needs a token (:class:`BridgeServer`); the token is
 compared in constant time; only the first authenticated application controls the device, later ones may watch.
@@ -292,6 +294,9 @@ class BridgeServer:
                                          f"over the rate limit of {self.limits.max_rate:g} messages/s: dropped")
                     if reply:
                         await ws.send(reply)
+                    # read no faster than the limit while over it: the flood then waits in the sender's socket
+                    # (TCP backpressure) instead of costing this process (and the loop's share of the CPU) per message
+                    await asyncio.sleep(1.0 / self.limits.max_rate)
                     continue
                 try:
                     msg = decode(frame, self.limits)
