@@ -44,6 +44,15 @@ def test_the_c_client_sends_a_scene_and_prints_the_rendered_wrench(c_client, mod
     assert "error reply" not in r.stderr
 
 
+def test_the_c_client_also_compiles_as_cpp(tmp_path):
+    gxx = shutil.which("g++") or shutil.which("c++")
+    if gxx is None:
+        pytest.skip("no C++ compiler on this machine")
+    r = subprocess.run([gxx, "-x", "c++", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-o", str(tmp_path / "client"),
+                        str(EXAMPLES / "bridge_client.c")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
 def test_the_csharp_client_compiles_and_runs(tmp_path, model):
     csc = shutil.which("mcs") or shutil.which("csc")
     if csc is None:

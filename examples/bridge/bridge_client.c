@@ -1,4 +1,5 @@
-/* A minimal C client of the origami-haptics bridge (docs/bridge.md): plain POSIX sockets, no libraries.
+/* A minimal C client of the origami-haptics bridge (docs/bridge.md): plain POSIX sockets, no libraries. The same
+ * file compiles as C++ (g++ -x c++), the start of a C++ client.
  *
  * It speaks the bridge's transport, WebSocket text frames holding JSON (RFC 6455), as a client must: it sends the
  * opening handshake, masks every frame it sends and answers the server's pings. It sends a hello, a scene (a ground
@@ -64,7 +65,7 @@ static int ws_send(int fd, int opcode, const char *data, size_t n) {
     for (int i = 0; i < 4; i++) mask[i] = (unsigned char)(rand() & 0xff);
     memcpy(head + h, mask, 4);
     h += 4;
-    unsigned char *buf = malloc(h + n);
+    unsigned char *buf = (unsigned char *)malloc(h + n);
     if (!buf) return -1;
     memcpy(buf, head, h);
     for (size_t i = 0; i < n; i++) buf[h + i] = (unsigned char)data[i] ^ mask[i % 4];
@@ -91,7 +92,7 @@ static int ws_recv(int fd, char **out, size_t *len) {
         for (int i = 0; i < 8; i++) n = (n << 8) | e[i];
     }
     if (n > (1u << 24)) return -1; /* refuse absurd sizes */
-    *out = malloc((size_t)n + 1);
+    *out = (char *)malloc((size_t)n + 1);
     if (!*out) return -1;
     if (n && recv_all(fd, (unsigned char *)*out, (size_t)n)) return -1;
     (*out)[n] = 0;
@@ -100,7 +101,8 @@ static int ws_recv(int fd, char **out, size_t *len) {
 }
 
 static int ws_connect(const char *host, const char *port) {
-    struct addrinfo hints = {0}, *res;
+    struct addrinfo hints, *res;
+    memset(&hints, 0, sizeof hints);
     hints.ai_socktype = SOCK_STREAM;
     if (getaddrinfo(host, port, &hints, &res)) return -1;
     int fd = socket(res->ai_family, res->ai_socktype, res->ai_protocol);
