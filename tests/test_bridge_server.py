@@ -135,6 +135,23 @@ def test_a_flood_is_rate_limited_and_the_loop_runs_on(server):
         assert server.core.ticks > t0
 
 
+def test_scenes_are_limited_to_a_few_per_second(server):
+    with Client(server.address, timeout=WAIT) as app:
+        for _ in range(3):  # back to back: the second and third come within 0.2 s of the first
+            app.send_scene([{"id": "ground", "type": "plane"}])
+        assert "scenes per second" in app.wait_error("rate_limited", WAIT)["message"]
+
+
+def test_a_connection_that_never_says_hello_is_closed(server):
+    from websockets.sync.client import connect
+
+    ws = connect(server.address)
+    with pytest.raises(Exception) as e:  # closed by the server after its hello timeout
+        ws.recv(timeout=WAIT)
+    assert getattr(getattr(e.value, "rcvd", None), "code", None) == 1008
+    ws.close()
+
+
 def test_an_unknown_version_hello_is_refused(server):
     with pytest.raises(BridgeClientError, match="version 2 is not spoken"):
         Client(server.address, version=2, timeout=WAIT).connect()

@@ -31,7 +31,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from origami_haptics.bridge.schema import (SCHEMA_VERSION, Bye, ErrorCode, Heartbeat, Hello, Limits, Ping,
+from origami_haptics.bridge.schema import (SCHEMA_VERSION, Bye, ErrorCode, Heartbeat, Hello, Limits, Ping, SceneMsg,
                                            decode, encode, error_message)
 from origami_haptics.errors import BridgeProtocolError, OrigamiHapticsError
 
@@ -40,6 +40,8 @@ __all__ = ["BridgeServer", "LOOPBACK"]
 LOOPBACK = ("127.0.0.1", "::1", "localhost")
 _HARD_CAP = 4  # frames over this × the size limit close the connection (1009) instead of being buffered
 _ERROR_REPLIES_PER_S = 50.0  # error replies are themselves limited: a flood must not make the server flood back
+_SCENES_PER_S = 5.0          # a scene builds a pipeline (milliseconds of work): far fewer of them than messages
+_HELLO_TIMEOUT = 5.0         # s: a connection that says nothing holds no client slot for longer
 
 
 @dataclass
@@ -56,6 +58,7 @@ class _Conn:
     refused: int = 0
     received: int = 0
     pongs: collections.deque = field(default_factory=collections.deque)
+    last_scene: float = -1e9
     wake: asyncio.Event | None = None
 
 
@@ -285,6 +288,13 @@ class BridgeServer:
         c.wake = asyncio.Event()
         self._conns[c.cid] = c
         sender = None
+
+        async def hello_deadline() -> None:
+            await asyncio.sleep(_HELLO_TIMEOUT)
+            if c.hello is None:
+                await ws.close(1008, f"no hello within {_HELLO_TIMEOUT:g} s")
+
+        deadline = asyncio.create_task(hello_deadline())
         try:
             async for frame in ws:
                 now = time.perf_counter()
@@ -336,6 +346,14 @@ class BridgeServer:
                         if reply:
                             await ws.send(reply)
                     continue
+                if isinstance(msg, SceneMsg):
+                    if now - c.last_scene < 1.0 / _SCENES_PER_S:
+                        reply = self._refuse(c, ErrorCode.RATE_LIMITED.value,
+                                             f"at most {_SCENES_PER_S:g} scenes per second: dropped")
+                        if reply:
+                            await ws.send(reply)
+                        continue
+                    c.last_scene = now
                 try:
                     msg = self.core.prepare(msg)  # checked and built here, in the network thread, not in the loop
                 except BridgeProtocolError as exc:
@@ -348,6 +366,7 @@ class BridgeServer:
             if exc.rcvd is None and exc.sent is not None and exc.sent.code == 1009:
                 self._refuse(c, ErrorCode.OVERSIZED.value, "frame over the hard size cap: connection closed")
         finally:
+            deadline.cancel()
             if sender is not None:
                 sender.cancel()
             self._conns.pop(c.cid, None)
