@@ -8,6 +8,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from origami_haptics.bridge import schema
 from origami_haptics.bridge.simulated import simulated_core
@@ -269,3 +271,37 @@ def test_state_and_welcome_messages_follow_the_schema_file(model):
     jsonschema.validate(schema.error_message("malformed", "x", 1), out)
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({**state, "device": {"state": "exploded"}}, out)
+
+
+finite = st.floats(-0.05, 0.05)
+app_messages = st.one_of(
+    st.builds(lambda x, y, z: {"type": "fingers", "fingers": [[x, y, z + 0.03, 1, 0, 0, 0]]}, finite, finite, finite),
+    st.builds(lambda z, v: {"type": "pose", "objects": [{"id": "box", "pose": box_pose(z),
+                                                        "velocity": [0, 0, v, 0, 0, 0]}]}, finite, st.floats(-1, 1)),
+    st.just({"type": "heartbeat"}),
+    st.just({"type": "mode", "mode": "wrench"}),
+    st.just({"type": "mode", "mode": "render"}),
+    st.builds(lambda f: {"type": "wrench", "wrench": [0, 0, f, 0]}, st.floats(-5, 5)),
+    st.builds(lambda a: {"type": "frame", "rotation": [[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]],
+                         "translation": [0, 0, 0]}, st.floats(-3, 3)),
+)
+
+
+@settings(max_examples=12)
+@given(st.lists(st.tuples(app_messages, st.integers(1, 400)), min_size=1, max_size=12))
+def test_whatever_the_application_sends_a_disconnect_ends_at_zero_current(model, session):
+    d = Driver(model, heartbeat=0.5)
+    d.send(box_scene(0.0))
+    for m, ticks in session:
+        try:
+            d.send(m)
+        except schema.BridgeProtocolError:
+            pass  # refused (e.g. a wrench outside direct mode): no effect
+        d.tick(ticks)
+        rec = d.records[-1].record
+        assert np.all(np.isfinite(rec.currents))
+        assert np.all(np.abs(rec.currents) <= model.amplifier.current_limit + 1e-12)
+    d.core.apply(CID, None, d.now)
+    d.tick(int(0.25 * d.rate))
+    last = d.records[-1]
+    assert last.state in ("idle", "fault") and not np.any(last.record.currents)
