@@ -188,3 +188,51 @@ def test_network_exposure_needs_a_token_and_the_token_is_checked(model):
             assert ok.welcome["controls"]
     finally:
         srv.stop()
+
+
+def test_selftest_passes_against_the_simulated_device(server, capsys):
+    from origami_haptics.cli.main import main
+
+    rc = main(["bridge", "selftest", server.address, "--json", "--timeout", str(WAIT)])
+    res = json.loads(capsys.readouterr().out)
+    timing = {"state stream at the asked rate", "round trip through the haptic loop"}  # judged on wall time
+    failed = [c for c in res["checks"] if not c["passed"] and c["name"] not in timing]
+    assert not failed, failed
+    names = {c["name"] for c in res["checks"]}
+    assert {"finger in the scene: rendered normal force", "kinematic pose update moves the contact",
+            "heartbeat lapse fades the force to zero", "unknown version is refused",
+            "truncated message gets an error reply"} <= names
+    assert rc == (0 if res["passed"] else 1)
+
+
+def test_selftest_fails_against_a_server_that_renders_wrong(model):
+    # the conformance test must be able to fail: a bridge whose device renders half the stiffness
+    from origami_haptics.bridge import selftest as st
+
+    srv = serve_simulated(model, port=0, warm=False)
+    orig = srv.core.make_pipeline
+
+    def soft(world):  # noqa: ANN001, ANN202
+        import dataclasses
+
+        from origami_haptics.haptics.rendering import Scene
+
+        if isinstance(world, Scene):
+            world = Scene(tuple(dataclasses.replace(o, material=dataclasses.replace(
+                o.material, stiffness=o.material.stiffness / 2)) for o in world.objects))
+        return orig(world)
+
+    srv.core.make_pipeline = soft
+    try:
+        res = st.selftest(srv.address, timeout=5.0)
+    finally:
+        srv.stop()
+    bad = {c.name for c in res.checks if not c.passed}
+    assert "finger in the scene: rendered normal force" in bad and not res.passed
+
+
+def test_bridge_command_refuses_a_network_address_without_a_token(capsys):
+    from origami_haptics.cli.main import main
+
+    assert main(["bridge", "--listen", "0.0.0.0:8765"]) == 1
+    assert "serves on a network: give a shared token" in capsys.readouterr().err

@@ -156,6 +156,10 @@ class BridgeServer:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    def request_stop(self) -> None:
+        """Ask :meth:`serve_forever` to return (safe from a signal handler); the caller then calls :meth:`stop`."""
+        self._stop.set()
+
     def serve_forever(self) -> None:
         """Run until interrupted (Ctrl-C) or :meth:`stop`."""
         try:

@@ -50,6 +50,10 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     print(f"ohd bridge: serving the simulated device on {server.address} (loop {server.core.rate:g} Hz"
           f"{', token required' if token else ''}{', LSL outlets on' if args.lsl else ''}); Ctrl-C to stop",
           file=sys.stderr, flush=True)
+    import signal
+
+    # SIGTERM (a service manager, `kill`) stops like Ctrl-C: through stop(), which ends at zero current
+    signal.signal(signal.SIGTERM, lambda *_: server.request_stop())
     try:
         server.serve_forever()
     finally:
