@@ -15,8 +15,8 @@ Safety: the application's heartbeat is a command lifetime. Any accepted message 
 within ``heartbeat`` seconds, or the application disconnects, the fingers are handed to the pipeline as not seen, and
 the pipeline's own rule (hold, then fade: :class:`HapticPipeline` ``hold`` and ``fade``) brings the force to zero
 without a step; after that fade the pipeline is stopped (zero current). The controlling application's next message
-enables it again (soft start and finger fade-in: no step either); after a disconnect, a new hello. In direct wrench mode each wrench lives one
-heartbeat lifetime (then the pipeline fades it). Kinematic objects are moved every tick to the pose their
+enables it again (soft start and finger fade-in: no step either); after a disconnect, a new hello. In direct
+wrench mode each wrench lives one heartbeat lifetime (then the pipeline fades it). Kinematic objects are moved every tick to the pose their
 :class:`~origami_haptics.bridge.interp.KinematicTrack` shows, so the rendered force follows a continuous motion.
 """
 
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Callable
 
 import numpy as np
@@ -37,8 +38,8 @@ from origami_haptics.errors import BridgeProtocolError
 __all__ = ["BridgeCore", "Snapshot", "LoopStats", "DeviceState"]
 
 
-class DeviceState:
-    """What the device is doing (the ``device.state`` of a state message)."""
+class DeviceState(str, Enum):
+    """What the device is doing (the ``device.state`` of a state message; snapshots carry the ``.value``)."""
 
     IDLE = "idle"            # no application in control, zero current
     RUNNING = "running"      # rendering / commanding for a live application
@@ -361,7 +362,7 @@ class BridgeCore:
         else:
             fingers, gain = self._nan, 0.0
         pings, self._pings = tuple(self._pings), []
-        snap = Snapshot(self.ticks, now, rec, fingers, state, self.mode, gain, pings,
+        snap = Snapshot(self.ticks, now, rec, fingers, state.value, self.mode, gain, pings,
                         self.built.dynamic if self.built is not None else (), self.stats)
         self.snapshot = snap
         return snap
@@ -393,7 +394,7 @@ class BridgeCore:
             msg["proxy"] = _rows(rec.proxy)
             msg["contact"] = [int(c) for c in rec.contact]
             # stopped (idle or fault) the device applies no current, whatever the pipeline's last command was
-            msg["wrench"] = [0.0, 0.0, 0.0, 0.0] if snap.state in (DeviceState.IDLE, DeviceState.FAULT) \
+            msg["wrench"] = [0.0, 0.0, 0.0, 0.0] if snap.state in (DeviceState.IDLE.value, DeviceState.FAULT.value) \
                 else _row(rec.wrench_command)
             msg["wrench_desired"] = _row(rec.wrench_desired)
             msg["wrench_achieved"] = _row(rec.wrench_achieved)
