@@ -9,8 +9,9 @@ application would, so that the clients' Python does not compete for the server's
 Round trip: a ``ping`` that the network thread hands to the loop, the loop sees on its next tick and answers
 through the network thread (``pong``), timed by the client: what an application waits between sending a command and
 knowing the loop has it. Overruns: ticks that ended after the next tick's deadline (the loop then starts late, it
-does not catch up); also the ticks per second achieved, the longest gap between tick starts, and the tick's own
-compute time (so that a machine busy with other work can be told from a slow tick). Every phase renders the same
+does not catch up); also the ticks per second achieved, the longest gap between tick starts, the tick's own
+compute time (wall time from its start to its end, so it includes preemption by other processes) and the server
+process's CPU use (loop + network threads), so that a machine busy with other work can be told from a slow tick. Every phase renders the same
 scene: a finger pressing 1 mm into a kinematic box.
 
 Phases: idle = the loop rendering, the network all but silent (a 1 Hz state stream, a heartbeat every 0.67 s);
@@ -115,13 +116,15 @@ def _phase(server, seconds: float) -> dict:  # noqa: ANN001
     t0, o0 = st.ticks, st.overruns
     st.max_gap = 0.0
     st.reset_compute()
-    start = time.perf_counter()
+    start, cpu0 = time.perf_counter(), time.process_time()
     time.sleep(seconds)
     dt = time.perf_counter() - start
+    cpu = (time.process_time() - cpu0) / dt
     ticks, over = st.ticks - t0, st.overruns - o0
     c = st.compute_percentiles()
     return {"seconds": dt, "ticks_per_s": ticks / dt, "overruns": over, "overrun_percent": 100.0 * over / max(ticks, 1),
-            "max_gap_ms": st.max_gap * 1e3, "tick_compute_p50_us": c[0] * 1e6, "tick_compute_p99_us": c[1] * 1e6}
+            "max_gap_ms": st.max_gap * 1e3, "tick_compute_p50_us": c[0] * 1e6, "tick_compute_p99_us": c[1] * 1e6,
+            "server_cpu_percent": 100.0 * cpu}
 
 
 def _pcts(v: list) -> dict:
@@ -194,11 +197,12 @@ def main(argv: list[str] | None = None) -> int:
           f"max {rt['max']:.2f} ms")
     if rf["n"]:
         print(f"  during the flood ({rf['n']} pongs): p50 {rf['p50']:.2f} ms, p99 {rf['p99']:.2f} ms")
-    print(f"{'phase':<24}{'ticks/s':>9}{'overruns':>10}{'%':>7}{'max gap ms':>12}{'tick p50 µs':>13}{'p99 µs':>9}")
+    print(f"{'phase':<24}{'ticks/s':>9}{'overruns':>10}{'%':>7}{'max gap ms':>12}{'tick p50 µs':>13}{'p99 µs':>9}"
+          f"{'server CPU %':>14}")
     for k in ("idle", "client_90hz", "client_90hz_plus_flood"):
         p = out[k]
         print(f"{k:<24}{p['ticks_per_s']:>9.0f}{p['overruns']:>10d}{p['overrun_percent']:>7.2f}{p['max_gap_ms']:>12.2f}"
-              f"{p['tick_compute_p50_us']:>13.0f}{p['tick_compute_p99_us']:>9.0f}")
+              f"{p['tick_compute_p50_us']:>13.0f}{p['tick_compute_p99_us']:>9.0f}{p['server_cpu_percent']:>14.0f}")
     f = out["client_90hz_plus_flood"]
     print(f"flood: {f['flood_sent_per_s']:.0f} messages/s sent, {f['flood_dropped']} dropped unparsed by the rate limit")
     return 0

@@ -67,8 +67,8 @@ class Limits:
     """
 
     max_message_bytes: int = 1 << 20
-    max_rate: float = 2000.0
-    burst: int = 200
+    max_rate: float = 1000.0
+    burst: int = 100
     max_objects: int = 64
     max_triangles: int = 2000
     max_clients: int = 4

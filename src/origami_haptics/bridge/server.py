@@ -9,9 +9,11 @@ Two threads, and the loop never waits for the network:
   parses and checks every frame (:func:`schema.decode`), builds scenes (:func:`scene.build_scene`), and streams
   ``state`` messages at each application's rate from the latest snapshot.
 
-Both are Python threads of one process, so they share the GIL: the server shortens the interpreter's switch
-interval to 0.1 ms while it runs so that the loop thread gets the GIL back within that much of asking for it, and
-every piece of network-side work is bounded (frames by size, messages by rate, scenes by objects and triangles).
+Both are Python threads of one process, so they share the GIL. The loop thread sets the interpreter's switch
+interval to 0.1 ms before it sleeps, so that when it wakes it gets the GIL back from a busy network thread within
+0.1 ms, and to 5 ms while it ticks, so that the network thread cannot force it out mid-tick (a tick takes ~0.2 ms,
+then the loop sleeps and releases the GIL). Every piece of network-side work is bounded (frames by size, messages
+by rate, scenes by objects and triangles and per second).
 A flood of messages is dropped unparsed by the rate limiter once over the limit, and while over it the connection
 is read no faster than the limit, so that the rest of the flood waits in the sender's socket (TCP backpressure)
 instead of costing the process CPU per message (benchmarks/bridge.py measures the loop's overruns idle, with a
@@ -42,6 +44,8 @@ _HARD_CAP = 4  # frames over this × the size limit close the connection (1009) 
 _ERROR_REPLIES_PER_S = 50.0  # error replies are themselves limited: a flood must not make the server flood back
 _SCENES_PER_S = 5.0          # a scene builds a pipeline (milliseconds of work): far fewer of them than messages
 _HELLO_TIMEOUT = 5.0         # s: a connection that says nothing holds no client slot for longer
+_WAKE_SWITCH = 1e-4          # s: the interpreter's switch interval while the loop sleeps ...
+_TICK_SWITCH = 5e-3          # s: ... and while it ticks (see BridgeServer._run_loop)
 
 
 @dataclass
@@ -125,7 +129,7 @@ class BridgeServer:
     def start(self) -> str:
         """Start the loop and network threads; returns :attr:`address`."""
         self._switch = sys.getswitchinterval()
-        sys.setswitchinterval(1e-4)
+        sys.setswitchinterval(_WAKE_SWITCH)
         loop_t = threading.Thread(target=self._run_loop, name="ohd-bridge-haptic-loop", daemon=True)
         net_t = threading.Thread(target=self._run_network, name="ohd-bridge-network", daemon=True)
         self._threads = [loop_t, net_t]
@@ -175,12 +179,18 @@ class BridgeServer:
         period = 1.0 / core.rate
         t0 = time.perf_counter()
         deadline = t0
+        setsw = sys.setswitchinterval
         try:
             while not self._stop.is_set():
                 now = time.perf_counter()
                 if now < deadline:
+                    # short while it waits: woken, it gets the GIL back within 0.1 ms of asking for it
+                    setsw(_WAKE_SWITCH)
                     time.sleep(deadline - now)
                     now = time.perf_counter()
+                # long while it ticks: a busy network thread cannot force it out mid-tick (the network thread waits
+                # at most one tick, ~0.2 ms, since the loop releases the GIL when it sleeps again)
+                setsw(_TICK_SWITCH)
                 for _ in range(most):
                     if not inbox:
                         break
@@ -308,9 +318,9 @@ class BridgeServer:
                                          f"over the rate limit of {self.limits.max_rate:g} messages/s: dropped")
                     if reply:
                         await ws.send(reply)
-                    # read no faster than the limit while over it: the flood then waits in the sender's socket
-                    # (TCP backpressure) instead of costing this process (and the loop's share of the CPU) per message
-                    await asyncio.sleep(1.0 / self.limits.max_rate)
+                    # stop reading until half the bucket has refilled: the flood waits in the sender's socket (TCP
+                    # backpressure) instead of costing this process, and the loop's share of the GIL, per message
+                    await asyncio.sleep(0.5 * self.limits.burst / self.limits.max_rate)
                     continue
                 try:
                     msg = decode(frame, self.limits)

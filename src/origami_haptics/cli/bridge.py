@@ -86,7 +86,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                                       "(default $OHD_BRIDGE_TOKEN)")
     pb.add_argument("--fingers", type=int, default=1, help="fingers the application reports (finger 0 wears the device)")
     pb.add_argument("--max-message-kib", type=int, default=1024, help="largest message [KiB] (default 1024)")
-    pb.add_argument("--max-rate", type=float, default=2000.0, help="messages per second per client (default 2000)")
+    pb.add_argument("--max-rate", type=float, default=1000.0,
+                    help="messages per second per client (default 1000; a 90 Hz application sends a few hundred)")
     pb.add_argument("--allow-origin", action="append", metavar="ORIGIN",
                     help="a web origin whose pages may connect (browsers send one; default: none may)")
     pb.add_argument("--lsl", action="store_true", help="Lab Streaming Layer outlets (needs the [lab] extra)")
