@@ -131,8 +131,22 @@ def test_a_flood_is_rate_limited_and_the_loop_runs_on(server):
         limited = server.counts["rate_limited"] - n0
         assert limited > 0
         replies = sum(e["code"] == "rate_limited" for e in app.errors)
-        assert replies < limited  # error replies are limited too: a flood does not get a flood back
+        assert replies <= limited
         assert server.core.ticks > t0
+
+
+def test_token_buckets_limit_messages_and_error_replies():
+    # the limiter on a clock of its own: 1000 messages at one instant, then a second later
+    from origami_haptics.bridge.server import BridgeServer, _Conn
+
+    srv = BridgeServer(object(), limits=Limits(max_rate=100.0, burst=20))
+    c = _Conn(1, tokens=20.0, refill_t=0.0)
+    admitted = sum(srv._admit(c, 0.0) for _ in range(1000))
+    assert admitted == 20  # the burst
+    replies = sum(srv._refuse(c, "rate_limited", "x") is not None for _ in range(980))
+    assert replies == 10 and c.refused == 980  # every refusal counted, only the error bucket's worth answered
+    assert sum(srv._admit(c, 1.0) for _ in range(1000)) == 20  # a second later: refilled up to the burst again
+    assert sum(srv._admit(c, 1.05) for _ in range(1000)) == 5  # 50 ms at 100/s
 
 
 def test_scenes_are_limited_to_a_few_per_second(server):
