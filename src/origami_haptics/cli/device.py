@@ -187,7 +187,12 @@ def _run(args: argparse.Namespace, out: Path) -> int:
         raise OrigamiHapticsError(str(exc)) from None
     rt = None
     stats = None
+    view, loop_source = None, source
     try:
+        if args.view:
+            from origami_haptics.cli.view import attach_run_view
+
+            view, loop_source = attach_run_view(args, world, frames, source)
         with dev:
             _confirm(args, "Seat the tactor in the homing fixture and let go of the device")
             try:
@@ -216,7 +221,7 @@ def _run(args: argparse.Namespace, out: Path) -> int:
                 dev.command_pose(neutral)  # without a scene: hold the neutral pose
             if args.clock == "wall" and args.realtime:
                 rt = realtime(args.priority, args.cpu)
-            loop = RealTimeLoop(dev, source, logger=logger, rate=args.rate, clock=args.clock,
+            loop = RealTimeLoop(dev, loop_source, logger=logger, rate=args.rate, clock=args.clock,
                                 max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True)
             stats = loop.run(args.duration)
     finally:
@@ -226,6 +231,8 @@ def _run(args: argparse.Namespace, out: Path) -> int:
             if stats is None:
                 raise OrigamiHapticsError(str(exc)) from None
             print(f"warning: {exc}", file=__import__("sys").stderr)
+        if view is not None:
+            view.close()
         if source is not None:
             source.tracker.close()
     data = {"backend": args.backend, "identity": getattr(backend, "identity", args.backend), "clock": args.clock,
@@ -289,6 +296,10 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     cols = {c: table.column(c).to_numpy() for c in table.column_names}
     if "t_s" not in cols:
         raise OrigamiHapticsError(f"{args.log}: not a run log (no t_s column); columns are {table.column_names}")
+    if args.view:
+        from origami_haptics.cli.view import replay_in_view
+
+        return replay_in_view(args, cols)
     t = cols["t_s"]
     fig = plot_run_log(cols)
     png = Path(args.output) if args.output else Path(args.log).with_suffix(".png")
@@ -348,6 +359,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="tracker dropout: hold the last pose this long, then fade the force out (default 0.05)")
     pn.add_argument("--fade", type=float, default=0.1, metavar="S", help="force fade-out/in time on dropouts")
     pn.add_argument("--out", default="ohd-out/run", metavar="DIR", help="output folder (the log goes in DIR/log)")
+    pn.add_argument("--view", action="store_true", help="watch the run in the live browser view")
+    from origami_haptics.cli.view import view_opts
+
+    view_opts(pn, duration=False)
     common(pn)
     pn.set_defaults(func=_cmd_run)
 
@@ -360,4 +375,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     pl.add_argument("--output", metavar="PNG", help="figure file (default: LOG.png)")
     pl.add_argument("--skip-damaged", action="store_true",
                     help="leave out damaged parts (named in a warning; the exit code is then 1)")
+    pl.add_argument("--view", action="store_true", help="play the log in the live browser view with a time slider")
+    pl.add_argument("--scene", metavar="FILE", help="with --view: the scene the run rendered")
+    from origami_haptics.cli.view import view_opts
+
+    view_opts(pl)
     pl.set_defaults(func=_cmd_replay)

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.control.haptic import wrench_limits
-from origami_haptics.haptics.bodies import RigidBody, World, quat_to_matrix
+from origami_haptics.haptics.bodies import RigidBody, World
 from origami_haptics.haptics.frames import FingerFrames
 from origami_haptics.haptics.rendering import Box, Material, Plane, Scene, twist_about
 from origami_haptics.sim.backend import simulated_pipeline

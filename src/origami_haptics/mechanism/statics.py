@@ -11,8 +11,16 @@ Gearhead efficiency η depends on the direction of power flow:
 * ``"backdriving"`` (the finger drives the motor): τ_out = N τ_motor / η -- losses help hold the load.
 
 A static hold does no work, so neither is exact; ``motoring`` is the default because it is the conservative
-choice both for the current a wrench needs and for the wrench a current limit allows.
+choice both for the current a wrench needs and for the wrench a current limit allows. The backdriving efficiency is
+an **assumption**: maxon states η = 0.68 for the motor driving the load only; using the same η backwards is this
+project's choice, not a data-sheet figure.
 The four-bar is treated as lossless: τ_q = τ_ψ dψ/dq (docs/device-facts.md §2).
+
+Dry friction (``friction=True``): the simulated plant applies the motor's dry friction τ_c (the no-load loss,
+:attr:`Motor.coulomb_friction`) reflected through the gear, N τ_c = 1.41 mN·m at the output, 23 % of the
+6.09 mN·m that 0.1 A gives. A device pushing into a sensor arrives there moving, so the friction opposes the push:
+a friction-aware current limit allows N η k_t i_max − N τ_c at the output (motoring). When backdriven the friction
+resists the load too (+ N τ_c). The torque ratings of the gearhead are output torques and do not change.
 """
 
 from __future__ import annotations
@@ -23,9 +31,9 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism import _kin_kernels as K
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.mechanism.kinematics import ik, jacobian
+from origami_haptics.mechanism._core import jacobian_rate_raw, pose_q, raise_fourbar_open
 from origami_haptics.mechanism.fourbar import motor_angle_rate
 
 if TYPE_CHECKING:
@@ -40,15 +48,35 @@ __all__ = [
     "ForceCapability",
     "force_capability",
     "LIMIT_NAMES",
+    "friction_output_torque",
 ]
 
 PowerFlow = Literal["motoring", "backdriving"]
 
 
-def _setup(model: "DeviceModel", pose: object, q: object | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    pose = as_vectors(pose, "pose")
-    q = ik(model, pose, limits=False, mode=False) if q is None else as_vectors(q, "q")
-    return pose, q, jacobian(model, pose, q)
+# ---- q, J and dψ/dq are found once per public call and passed on (issue 11: no public function calls another) -
+
+
+def _setup(model: "DeviceModel", pose: object, q: object | None, *, rate: bool = False):  # noqa: ANN202
+    """Checked pose, its leg angles (IK only when not given) and J = dp/dq, each computed once; with ``rate`` also
+    dψ/dq of the four-bar (J and the rate come from one kernel call)."""
+    pose, q = pose_q(model, pose, q)
+    J, r, flags = jacobian_rate_raw(model, pose, q)
+    if flags & 1:
+        raise np.linalg.LinAlgError("dp/dq does not exist at a parallel singularity (det A = 0)")
+    if not rate:
+        return pose, q, J
+    if flags & 2:
+        raise_fourbar_open(q, np.isnan(r), "leg angle q")
+    return pose, q, J, r
+
+
+def _leg_torques(J: np.ndarray, w: np.ndarray) -> np.ndarray:
+    # τ = Jᵀ w as the row vector wᵀ J: matmul broadcasts over any batch and costs a third of einsum on one pose
+    return np.matmul(w[..., None, :], J)[..., 0, :]
+
+
+# ---------------------------------------------------------------------------------------------------------------
 
 
 def _gear_factor(model: "DeviceModel", power_flow: PowerFlow) -> float:
@@ -66,12 +94,14 @@ def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object 
 
     Parameters
     ----------
+    model : DeviceModel
+        The device.
     pose : array_like, shape (..., 4)
-        (x, y, z, θ) [m, rad].
+        (x, y, z, θ) [m, m, m, rad].
     wrench : array_like, shape (..., 4)
         (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
-    q : array_like, optional
-        Leg angles at ``pose`` [rad] if known.
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
 
     Returns
     -------
@@ -80,39 +110,119 @@ def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object 
     """
     pose, q, J = _setup(model, pose, q)
     w = as_vectors(wrench, "wrench")
-    return np.einsum("...ji,...j->...i", J, w)
+    return _leg_torques(J, w)
 
 
 def output_torques(model: "DeviceModel", pose: object, wrench: object, q: object | None = None) -> np.ndarray:
-    """Gearhead output torques τ_ψ = τ_q / (dψ/dq) [N·m] that hold ``wrench`` at ``pose``."""
-    pose, q, _ = _setup(model, pose, q)
-    return joint_torques(model, pose, wrench, q) / motor_angle_rate(model, q)
+    """Gearhead output torques τ_ψ = τ_q / (dψ/dq) that hold ``wrench`` at ``pose``.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Output torques [N·m].
+    """
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / rate
 
 
 def motor_torques(
     model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Motor shaft torques [N·m] that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
-    backdriving (module docstring)."""
-    pose, q, _ = _setup(model, pose, q)
-    return output_torques(model, pose, wrench, q) / _gear_factor(model, power_flow)
+    """Motor shaft torques that hold ``wrench`` at ``pose``: τ_ψ / (N η) when motoring, τ_ψ η / N when
+    backdriving (module docstring).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Motor torques [N·m].
+    """
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / (rate * _gear_factor(model, power_flow))
 
 
 def motor_currents(
     model: "DeviceModel", pose: object, wrench: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Motor currents [A] that hold ``wrench`` at ``pose``: motor torque / torque constant."""
-    return motor_torques(model, pose, wrench, power_flow=power_flow, q=q) / model.motor.torque_constant
+    """Motor currents that hold ``wrench`` at ``pose``: motor torque / torque constant.
+
+    The currents are not clipped: a wrench the amplifier cannot produce gives currents beyond its limit
+    (``model.amplifier.current_limit``, 0.1 A for the paper's device). Use
+    :func:`origami_haptics.mechanism.currents.current_demand` for the same currents flagged against that limit.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    wrench : array_like, shape (..., 4)
+        (Fx, Fy, Fz, Mz) on the finger [N, N, N, N·m].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Motor currents [A].
+    """
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
+    scale = _gear_factor(model, power_flow) * model.motor.torque_constant
+    return _leg_torques(J, as_vectors(wrench, "wrench")) / (rate * scale)
 
 
 def wrench_from_currents(
     model: "DeviceModel", pose: object, currents: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
 ) -> np.ndarray:
-    """Wrench on the finger [N, N, N, N·m] produced by motor ``currents`` [A] at ``pose``: w = J⁻ᵀ τ_q, the
-    inverse of :func:`motor_currents` for the same ``power_flow``."""
-    pose, q, J = _setup(model, pose, q)
+    """Wrench on the finger produced by motor ``currents`` at ``pose``: w = J⁻ᵀ τ_q, the inverse of
+    :func:`motor_currents` for the same ``power_flow``.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    pose : array_like, shape (..., 4)
+        (x, y, z, θ) [m, m, m, rad].
+    currents : array_like, shape (..., 4)
+        Motor currents [A].
+    power_flow : {"motoring", "backdriving"}
+        Gearhead efficiency convention (module docstring).
+    q : array_like, shape (..., 4), optional
+        Leg angles at ``pose`` [rad] if known (saves an IK).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        (Fx, Fy, Fz, Mz) [N, N, N, N·m].
+    """
+    pose, q, J, rate = _setup(model, pose, q, rate=True)
     i = as_vectors(currents, "currents")
-    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * motor_angle_rate(model, q)
+    tau_q = i * model.motor.torque_constant * _gear_factor(model, power_flow) * rate
     return np.linalg.solve(np.swapaxes(J, -1, -2), tau_q[..., None])[..., 0]
 
 
@@ -182,20 +292,32 @@ class ForceCapability:
         return d
 
 
-def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow = "motoring") -> np.ndarray:
+def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow = "motoring", *,
+                      friction: bool = False) -> np.ndarray:
     """Leg torque limits [N·m], shape (len(LIMIT_NAMES) + 1, ..., 4): each limit, then the combined one."""
-    return leg_torque_limits_from_rate(model, motor_angle_rate(model, q), power_flow)
+    return leg_torque_limits_from_rate(model, motor_angle_rate(model, q), power_flow, friction=friction)
 
 
-def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_flow: PowerFlow = "motoring") -> np.ndarray:
+def friction_output_torque(model: "DeviceModel") -> float:
+    """Dry friction of motor and gearhead at the gearhead output [N·m]: N τ_c, as the simulated plant applies it."""
+    return model.gearhead.ratio * model.motor.coulomb_friction
+
+
+def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_flow: PowerFlow = "motoring", *,
+                                friction: bool = False) -> np.ndarray:
     """:func:`leg_torque_limits` from the four-bar ratio dψ/dq (..., 4): τ_q,max = τ_ψ,max · |dψ/dq| where the
-    output torque limit τ_ψ,max is N η k_t i_max for a current limit and the gearhead's rating for a torque one."""
+    output torque limit τ_ψ,max is N η k_t i_max for a current limit and the gearhead's rating for a torque one.
+    With ``friction`` the current limits lose (motoring) or gain (backdriving) the dry friction N τ_c (module
+    docstring), never below zero."""
     rate = np.abs(rate)
     gear = _gear_factor(model, power_flow) * model.motor.torque_constant
+    fr = 0.0
+    if friction:
+        fr = friction_output_torque(model) * (-1.0 if power_flow == "motoring" else 1.0)
     out_limits = np.array(
         [
-            gear * model.amplifier.current_limit,
-            gear * model.motor.max_continuous_current,
+            max(gear * model.amplifier.current_limit + fr, 0.0),
+            max(gear * model.motor.max_continuous_current + fr, 0.0),
             model.gearhead.max_continuous_torque,
             model.gearhead.max_intermittent_torque,
         ]
@@ -206,7 +328,8 @@ def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_fl
 
 
 def force_capability(
-    model: "DeviceModel", pose: object, *, power_flow: PowerFlow = "motoring", q: object | None = None
+    model: "DeviceModel", pose: object, *, power_flow: PowerFlow = "motoring", q: object | None = None,
+    friction: bool = False,
 ) -> ForceCapability:
     """Force and torque capability at one pose, within each actuator limit separately and combined.
 
@@ -219,10 +342,13 @@ def force_capability(
         (x, y, z, θ) [m, rad].
     power_flow : {"motoring", "backdriving"}
         Gearhead efficiency convention (module docstring).
+    friction : bool
+        Take the dry friction the plant applies off (motoring) the current limits: the friction-aware capability.
+        Default False: the frictionless figure.
     """
     pose = as_vectors(pose, "pose").reshape(4)
     pose, q, J = _setup(model, pose, q)
-    limits = leg_torque_limits(model, q, power_flow)  # (n_limits, 4)
+    limits = leg_torque_limits(model, q, power_flow, friction=friction)  # (n_limits, 4)
     n = limits.shape[0]
     a = J[:3, :].T  # a[k] = J[:3, k]: leg k's torque per unit force
     directional, torque, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
