@@ -37,6 +37,8 @@ __all__ = [
     "WatchdogError",
     "format_pose",
     "ViewError",
+    "BridgeProtocolError",
+    "BridgeClientError",
 ]
 
 
@@ -204,3 +206,8 @@ class BridgeProtocolError(OrigamiHapticsError, ValueError):
     def __init__(self, code: str, message: str) -> None:
         self.code = str(code)
         super().__init__(message)
+
+
+class BridgeClientError(OrigamiHapticsError, RuntimeError):
+    """A bridge client could not connect, was refused (wrong version or token), got no answer in time, or found the
+    connection closed."""

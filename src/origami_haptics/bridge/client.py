@@ -24,13 +24,9 @@ import threading
 import time
 
 from origami_haptics.bridge.schema import SCHEMA_VERSION
-from origami_haptics.errors import OrigamiHapticsError
+from origami_haptics.errors import BridgeClientError
 
 __all__ = ["Client", "BridgeClientError"]
-
-
-class BridgeClientError(OrigamiHapticsError, RuntimeError):
-    """The bridge refused the connection, did not answer in time, or closed it."""
 
 
 class Client:
@@ -52,6 +48,10 @@ class Client:
         Seconds to wait for the welcome, a pong or a state.
     auto_heartbeat : bool
         Send heartbeats from a background thread while nothing else is sent.
+    version : int
+        Schema version the hello announces (another than the server's is refused: for conformance tests).
+    origin : str, optional
+        An ``Origin`` header to send, as a browser would (servers refuse it unless allowed: for tests).
     """
 
     def __init__(self, address: str = "ws://127.0.0.1:8765", *, token: str | None = None, rate: float = 90.0,
@@ -77,7 +77,18 @@ class Client:
     # ------------------------------------------------------------------------------------------- connection
 
     def connect(self) -> "Client":
-        """Connect, say hello, and wait for the welcome (BridgeClientError if the server refuses)."""
+        """Connect, say hello, and wait for the welcome (kept in :attr:`welcome`).
+
+        Returns
+        -------
+        Client
+            This client, connected.
+
+        Raises
+        ------
+        BridgeClientError
+            No connection, or the server refused the hello (its error message is quoted).
+        """
         from websockets.exceptions import InvalidHandshake
         from websockets.sync.client import connect
 
@@ -170,11 +181,23 @@ class Client:
     # ------------------------------------------------------------------------------------------- sending
 
     def send(self, msg: dict) -> None:
-        """Send one message (a dict in the schema)."""
+        """Send one message.
+
+        Parameters
+        ----------
+        msg : dict
+            A message of the schema (docs/bridge-schema.json).
+        """
         self.send_raw(json.dumps(msg, separators=(",", ":")))
 
     def send_raw(self, frame: str | bytes) -> None:
-        """Send one frame as it is (for conformance tests of bad input)."""
+        """Send one frame as it is (for conformance tests of bad input).
+
+        Parameters
+        ----------
+        frame : str or bytes
+            Sent as a text frame (str) or a binary frame (bytes).
+        """
         if self._ws is None or self._closed.is_set():
             raise BridgeClientError("the connection to the bridge is closed")
         from websockets.exceptions import ConnectionClosed
@@ -187,12 +210,31 @@ class Client:
             raise BridgeClientError("the bridge closed the connection") from None
 
     def send_scene(self, objects: list, gravity: float = 9.81) -> None:
-        """The whole scene (a list of object dicts: see docs/bridge.md), replacing the one before."""
+        """Send the whole scene, replacing the one before.
+
+        Parameters
+        ----------
+        objects : list of dict
+            Object specs (docs/bridge.md: id, type, motion, geometry [m], materials).
+        gravity : float
+            Along −z [m/s²], for dynamic bodies.
+        """
         self.send({"type": "scene", "objects": list(objects), "gravity": gravity})
 
     def send_pose(self, oid: str, pose: object, velocity: object | None = None, t: float | None = None) -> None:
-        """Move kinematic object ``oid`` to ``pose`` (x, y, z [m], qw, qx, qy, qz) with an optional twist (vx, vy, vz
-        [m/s], wx, wy, wz [rad/s]); ``t`` the application's time stamp [s]."""
+        """Move a kinematic object.
+
+        Parameters
+        ----------
+        oid : str
+            The object's id.
+        pose : array_like (7,)
+            x, y, z [m], qw, qx, qy, qz, world frame.
+        velocity : array_like (6,), optional
+            vx, vy, vz [m/s], wx, wy, wz [rad/s] (send it when you have it: the bridge moves the object on with it).
+        t : float, optional
+            The application's time stamp [s].
+        """
         u = {"id": oid, "pose": [float(v) for v in pose]}
         if velocity is not None:
             u["velocity"] = [float(v) for v in velocity]
@@ -202,31 +244,66 @@ class Client:
         self.send(msg)
 
     def send_fingers(self, poses: list) -> None:
-        """Finger poses in the tracker frame (x, y, z [m], qw, qx, qy, qz), None for a finger not seen; the
-        simulated device's tracker (a real device reads its own)."""
+        """Send finger poses (the simulated device's tracker; a real device reads its own).
+
+        Parameters
+        ----------
+        poses : list
+            Per finger (finger 0 wears the device): x, y, z [m], qw, qx, qy, qz in the tracker frame, or None.
+        """
         self.send({"type": "fingers", "fingers": [None if p is None else [float(v) for v in p] for p in poses]})
 
     def send_frame(self, rotation: object, translation: object) -> None:
-        """The world-from-tracker frame: rotation (3 × 3) and translation [m]."""
+        """Send the world-from-tracker frame: p_world = R p_tracker + t.
+
+        Parameters
+        ----------
+        rotation : array_like (3, 3)
+            R, orthonormal with determinant +1.
+        translation : array_like (3,)
+            t [m].
+        """
         self.send({"type": "frame", "rotation": [[float(v) for v in r] for r in rotation],
                    "translation": [float(v) for v in translation]})
 
     def set_mode(self, mode: str) -> None:
-        """``"render"`` (the bridge renders the scene) or ``"wrench"`` (direct wrench mode)."""
+        """Switch the mode.
+
+        Parameters
+        ----------
+        mode : str
+            ``"render"`` (the bridge renders the scene) or ``"wrench"`` (direct wrench mode).
+        """
         self.send({"type": "mode", "mode": mode})
 
     def send_wrench(self, wrench: object) -> None:
-        """Direct wrench mode: the wrench ON the finger, device frame (Fx, Fy, Fz [N], Mz [N·m]); it lives one
-        heartbeat lifetime."""
+        """Direct wrench mode: the wrench to apply; it lives one heartbeat lifetime.
+
+        Parameters
+        ----------
+        wrench : array_like (4,)
+            Fx, Fy, Fz [N], Mz [N·m], ON the finger in the device frame.
+        """
         self.send({"type": "wrench", "wrench": [float(v) for v in wrench]})
 
     def heartbeat(self) -> None:
+        """Send a heartbeat (keeps the command alive when nothing else is sent)."""
         self.send({"type": "heartbeat"})
 
     # ------------------------------------------------------------------------------------------- receiving
 
     def state(self, timeout: float | None = None) -> dict:
-        """The latest state message (waits for the first one)."""
+        """The latest state message (waits for the first one).
+
+        Parameters
+        ----------
+        timeout : float, optional
+            Seconds to wait (default the client's timeout).
+
+        Returns
+        -------
+        dict
+        """
         with self._cv:
             if not self._cv.wait_for(lambda: self._state is not None or self._closed.is_set(),
                                      self.timeout if timeout is None else timeout) or self._state is None:
@@ -234,7 +311,25 @@ class Client:
             return self._state
 
     def wait_state(self, predicate, timeout: float | None = None) -> dict:  # noqa: ANN001 - callable(dict) -> bool
-        """Wait until a state message satisfies ``predicate`` and return it (BridgeClientError on timeout)."""
+        """Wait for a state message that satisfies a condition.
+
+        Parameters
+        ----------
+        predicate : callable
+            ``predicate(state) -> bool``.
+        timeout : float, optional
+            Seconds to wait (default the client's timeout).
+
+        Returns
+        -------
+        dict
+            The first state message (as seen by this client) that satisfies it.
+
+        Raises
+        ------
+        BridgeClientError
+            None did within the timeout.
+        """
         end = time.perf_counter() + (self.timeout if timeout is None else timeout)
         with self._cv:
             while True:
@@ -247,7 +342,22 @@ class Client:
                 self._cv.wait(left)
 
     def wait_error(self, code: str, timeout: float | None = None, after: int = 0) -> dict:
-        """Wait for an error reply with ``code`` among those after the first ``after`` received."""
+        """Wait for an error reply.
+
+        Parameters
+        ----------
+        code : str
+            Its error code.
+        timeout : float, optional
+            Seconds to wait (default the client's timeout).
+        after : int
+            Look only at the replies after the first ``after`` received.
+
+        Returns
+        -------
+        dict
+            The error reply.
+        """
         end = time.perf_counter() + (self.timeout if timeout is None else timeout)
         with self._cv:
             while True:
@@ -260,8 +370,23 @@ class Client:
                 self._cv.wait(left)
 
     def ping(self, timeout: float | None = None) -> float:
-        """Round trip [s]: ping → the haptic loop sees it on its next tick → pong (BridgeClientError if none comes
-        within ``timeout``, e.g. because the ping was over the rate limit and dropped)."""
+        """Time a round trip: ping → the haptic loop sees it on its next tick → pong.
+
+        Parameters
+        ----------
+        timeout : float, optional
+            Seconds to wait for the pong (default the client's timeout).
+
+        Returns
+        -------
+        float
+            The round trip [s].
+
+        Raises
+        ------
+        BridgeClientError
+            No pong in time (e.g. the ping was over the rate limit and dropped).
+        """
         pid = self._next_ping
         self._next_ping += 1
         t0 = time.perf_counter()

@@ -49,8 +49,20 @@ class DeviceState(str, Enum):
 
 @dataclass
 class LoopStats:
-    """Timing of the haptic loop: ticks, overruns (a tick that ended after the next one's deadline), the longest
-    gap between tick starts [s] and how late ticks started (exponential average and the worst) [s]."""
+    """Timing of the haptic loop (written by the loop thread; read by the network thread for the state stream).
+
+    Attributes
+    ----------
+    ticks : int
+    overruns : int
+        Ticks that ended after the next tick's deadline.
+    worst_overrun : float
+        By how much the worst one did [s].
+    max_gap : float
+        Longest time between two tick starts [s].
+    late_mean, late_max : float
+        How late ticks started: exponential average and the worst [s].
+    """
 
     ticks: int = 0
     overruns: int = 0
@@ -63,20 +75,42 @@ class LoopStats:
     _n_compute: int = field(default=0, repr=False)
 
     def compute(self, seconds: float) -> None:
-        """Record one tick's compute time [s] (kept for the last 8192 ticks)."""
+        """Record one tick's compute time (the last 8192 are kept).
+
+        Parameters
+        ----------
+        seconds : float
+            From the tick's start to its end [s].
+        """
         self._compute[self._n_compute % self._compute.size] = seconds
         self._n_compute += 1
 
     def reset_compute(self) -> None:
+        """Forget the recorded compute times."""
         self._compute[:] = np.nan
         self._n_compute = 0
 
     def compute_percentiles(self) -> tuple[float, float]:
-        """(p50, p99) of the recorded tick compute times [s] (NaN before any)."""
+        """The median and 99th percentile of the recorded tick compute times.
+
+        Returns
+        -------
+        p50, p99 : float
+            [s]; NaN before any tick.
+        """
         a = self._compute[np.isfinite(self._compute)]
         return (float(np.percentile(a, 50)), float(np.percentile(a, 99))) if a.size else (math.nan, math.nan)
 
     def tick(self, now: float, late: float) -> None:
+        """Count one tick.
+
+        Parameters
+        ----------
+        now : float
+            Its start [s].
+        late : float
+            How late it started against its deadline [s].
+        """
         self.ticks += 1
         if self._last > -math.inf:
             self.max_gap = max(self.max_gap, now - self._last)
@@ -85,10 +119,23 @@ class LoopStats:
         self.late_max = max(self.late_max, late)
 
     def overrun(self, by: float) -> None:
+        """Count one overrun.
+
+        Parameters
+        ----------
+        by : float
+            How far past the next deadline the tick ended [s].
+        """
         self.overruns += 1
         self.worst_overrun = max(self.worst_overrun, by)
 
     def to_dict(self) -> dict:
+        """The statistics in milliseconds (the ``loop`` of a state message).
+
+        Returns
+        -------
+        dict
+        """
         return {"ticks": self.ticks, "overruns": self.overruns, "worst_overrun_ms": self.worst_overrun * 1e3,
                 "max_gap_ms": self.max_gap * 1e3, "late_mean_ms": self.late_mean * 1e3,
                 "late_max_ms": self.late_max * 1e3}
@@ -96,7 +143,31 @@ class LoopStats:
 
 @dataclass(frozen=True)
 class Snapshot:
-    """One tick as the network side sees it (immutable; the loop publishes a new one each tick)."""
+    """One tick as the network side sees it (immutable; the loop publishes a new one each tick).
+
+    Attributes
+    ----------
+    tick : int
+        The bridge's tick count.
+    t : float
+        The loop's clock at the tick [s].
+    record : TickRecord or None
+        The pipeline's record of the tick (None before the first scene).
+    fingers : numpy.ndarray (n, 7)
+        Finger poses in the world handed to the pipeline (NaN: not seen).
+    state : str
+        A :class:`DeviceState` value.
+    mode : str
+        ``"render"`` or ``"wrench"``.
+    gain : float
+        The pipeline's fade gain, 0 to 1.
+    pings : tuple
+        (client id, ping id) seen this tick.
+    bodies : tuple of str
+        Ids of the dynamic bodies, in the order of ``record.bodies``.
+    loop : LoopStats
+        The loop's statistics (live: read them with ``to_dict()``).
+    """
 
     tick: int
     t: float
@@ -180,7 +251,17 @@ class BridgeCore:
     # ------------------------------------------------------------------------------------------- network thread
 
     def prepare(self, msg: object) -> object:
-        """Check ``msg`` against the present scene and build what is heavy; what :meth:`apply` then takes.
+        """Check a message against the present scene and build what is heavy (network thread).
+
+        Parameters
+        ----------
+        msg : object
+            A message from :func:`schema.decode`.
+
+        Returns
+        -------
+        object
+            What :meth:`apply` takes: the message, or a prepared scene or mode switch with its pipeline.
 
         Raises
         ------
@@ -221,7 +302,22 @@ class BridgeCore:
         return msg
 
     def prepare_scene(self, msg: SceneMsg) -> _Prepared:
-        """Build a scene and the pipeline that renders it (network thread)."""
+        """Build a scene and the pipeline that renders it (network thread).
+
+        Parameters
+        ----------
+        msg : SceneMsg
+
+        Returns
+        -------
+        object
+            The prepared scene, for :meth:`apply`.
+
+        Raises
+        ------
+        BridgeProtocolError
+            ``bad_value`` (the haptics loaders refuse an object) or ``scene`` (the pipeline refuses the scene).
+        """
         built = build_scene(msg)
         try:
             pipe = self.make_pipeline(built.world)
@@ -234,7 +330,17 @@ class BridgeCore:
     # ------------------------------------------------------------------------------------------- loop thread
 
     def apply(self, cid: int, msg: object, now: float) -> None:  # noqa: C901 - one branch per message
-        """Apply one prepared message from client ``cid`` at time ``now`` [s]; ``msg`` None: the client left."""
+        """Apply one prepared message (loop thread).
+
+        Parameters
+        ----------
+        cid : int
+            The client it came from.
+        msg : object or None
+            From :meth:`prepare`; None: the client left.
+        now : float
+            Its arrival [s] on the loop's clock.
+        """
         if msg is None:
             if cid == self.controller:
                 self.controller = None
@@ -325,7 +431,20 @@ class BridgeCore:
         return f
 
     def tick(self, now: float, late: float = 0.0) -> Snapshot:
-        """One haptic tick at ``now`` [s] (``late``: how late it started [s], for the statistics)."""
+        """One haptic tick (loop thread): move the kinematic objects, step the pipeline, publish the snapshot.
+
+        Parameters
+        ----------
+        now : float
+            The loop's clock [s].
+        late : float
+            How late the tick started [s] (for the statistics).
+
+        Returns
+        -------
+        Snapshot
+            Also published as :attr:`snapshot`.
+        """
         self.ticks += 1
         self.stats.tick(now, late)
         p = self.pipeline
@@ -368,7 +487,13 @@ class BridgeCore:
         return snap
 
     def fault(self, text: str) -> None:
-        """Record a fault of the bridge itself and stop the device (zero current)."""
+        """Record a fault of the bridge itself and stop the device (zero current).
+
+        Parameters
+        ----------
+        text : str
+            What failed (shown as the state's ``fault``).
+        """
         self._fault = text
         self._halt()
 
@@ -385,7 +510,21 @@ class BridgeCore:
     # ------------------------------------------------------------------------------------------- messages out
 
     def state_message(self, snap: Snapshot, seq: int, errors: dict) -> dict:
-        """The ``state`` message of a snapshot (schema: docs/bridge-schema.json)."""
+        """The ``state`` message of a snapshot (schema: docs/bridge-schema.json).
+
+        Parameters
+        ----------
+        snap : Snapshot
+        seq : int
+            The message's number on its connection.
+        errors : dict
+            That connection's refused messages by error code.
+
+        Returns
+        -------
+        dict
+            Plain data, non-finite numbers as None.
+        """
         rec = snap.record
         msg = {"type": "state", "seq": seq, "t": snap.t, "tick": snap.tick, "mode": snap.mode,
                "fingers": _rows(snap.fingers), "loop": snap.loop.to_dict(), "errors": errors,

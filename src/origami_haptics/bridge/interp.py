@@ -40,17 +40,48 @@ def _qexp(rx: float, ry: float, rz: float) -> tuple:
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a ⊗ b of two quaternions (w, x, y, z): rotation b, then a."""
+    """Hamilton product a ⊗ b of two quaternions (w, x, y, z): rotation b, then a.
+
+    Parameters
+    ----------
+    a, b : array_like (4,)
+
+    Returns
+    -------
+    numpy.ndarray (4,)
+    """
     return np.array(_qmul(tuple(map(float, a)), tuple(map(float, b))))
 
 
 def quat_from_rotvec(r: np.ndarray) -> np.ndarray:
-    """The unit quaternion of a rotation vector [rad] (axis × angle)."""
+    """The unit quaternion of a rotation vector.
+
+    Parameters
+    ----------
+    r : array_like (3,)
+        Axis × angle [rad].
+
+    Returns
+    -------
+    numpy.ndarray (4,)
+        (w, x, y, z).
+    """
     return np.array(_qexp(float(r[0]), float(r[1]), float(r[2])))
 
 
 def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
-    """The rotation vector [rad] of a unit quaternion (the shorter way round)."""
+    """The rotation vector of a unit quaternion, the shorter way round.
+
+    Parameters
+    ----------
+    q : array_like (4,)
+        (w, x, y, z).
+
+    Returns
+    -------
+    numpy.ndarray (3,)
+        Axis × angle [rad], angle in [0, π].
+    """
     w = float(q[0])
     v = np.asarray(q[1:4], dtype=float)
     if w < 0:
@@ -102,13 +133,39 @@ class KinematicTrack:
         return pose[:3], pose[3:]
 
     def resting(self, t: float) -> bool:
-        """Whether the shown pose no longer changes (no velocity, the last correction done): from then until the
-        next update, :meth:`sample` gives the same pose."""
+        """Whether the shown pose no longer changes at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] on the track's clock.
+
+        Returns
+        -------
+        bool
+            True when the object has no velocity and its last correction is done, or extrapolation has stopped:
+            from then until the next update :meth:`sample` gives the same pose.
+        """
         return (t - self._t >= self.interval and not (self._v.any() or self._w.any())) or t - self._t >= max(
             self.horizon, self.interval)
 
     def sample(self, t: float, correction: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """The shown pose at time t [s]: (pose (7,), twist (6,) the object's own velocity and angular velocity)."""
+        """The shown pose at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] on the track's clock.
+        correction : bool
+            Include what is left of the last update's correction (False: the plain extrapolation).
+
+        Returns
+        -------
+        pose : numpy.ndarray (7,)
+            x, y, z [m], qw, qx, qy, qz.
+        twist : numpy.ndarray (6,)
+            The object's own velocity [m/s] and angular velocity [rad/s] (zero once extrapolation has stopped).
+        """
         # plain floats: this runs every haptic tick for every kinematic object (numpy's per-call cost would dominate)
         dt = min(max(t - self._t, 0.0), self.horizon)
         px, py, pz = self._pf
@@ -137,9 +194,19 @@ class KinematicTrack:
         self._drf = tuple(map(float, self._dr))
 
     def update(self, pose: object, velocity: object | None, t: float, t_app: float | None = None) -> None:
-        """A new pose (7,) from the application at time t [s] (its arrival on the shown clock), with its twist (6,)
-        or None to estimate it from the previous update; ``t_app`` is the application's own stamp [s], used for
-        the estimate when given (arrival times jitter)."""
+        """Take a new pose from the application.
+
+        Parameters
+        ----------
+        pose : array_like (7,)
+            x, y, z [m], qw, qx, qy, qz (unit quaternion).
+        velocity : array_like (6,) or None
+            vx, vy, vz [m/s], wx, wy, wz [rad/s]; None: estimated from this pose and the previous update's.
+        t : float
+            Its arrival [s] on the track's clock.
+        t_app : float, optional
+            The application's own stamp [s], used for the estimate when given (arrival times jitter).
+        """
         p = np.asarray(pose, dtype=float)
         shown, _ = self.sample(t)
         stamp = float(t if t_app is None else t_app)

@@ -61,7 +61,12 @@ class LabStreams:
         self._last_state: str | None = None
 
     def push(self, snap: object) -> None:
-        """Push one :class:`~origami_haptics.bridge.core.Snapshot` to the outlets."""
+        """Push one snapshot to the outlets (the events outlet only when the device's state changed).
+
+        Parameters
+        ----------
+        snap : origami_haptics.bridge.core.Snapshot
+        """
         now = self._lsl.local_clock()
         f = np.full((self.n_fingers, 7), np.nan)
         n = min(self.n_fingers, len(snap.fingers))

@@ -51,7 +51,17 @@ class BuiltScene:
 
 
 def object_pose(shape: object) -> np.ndarray:
-    """(x, y, z, qw, qx, qy, qz) of a box or sphere (a sphere's orientation is the identity)."""
+    """The pose of a box or sphere.
+
+    Parameters
+    ----------
+    shape : haptics.rendering.Box or haptics.rendering.Sphere
+
+    Returns
+    -------
+    numpy.ndarray (7,)
+        x, y, z [m], qw, qx, qy, qz (a sphere's orientation is the identity).
+    """
     from origami_haptics.haptics.rendering import Box
 
     q = _matrix_to_quat(shape.R) if isinstance(shape, Box) else np.array([1.0, 0.0, 0.0, 0.0])
@@ -59,9 +69,23 @@ def object_pose(shape: object) -> np.ndarray:
 
 
 def build_scene(msg: SceneMsg) -> BuiltScene:
-    """Build the rendered scene of a checked scene message (:func:`schema.decode` has checked every value's kind
-    and range; the haptics loaders check the geometry and the materials). A spec they refuse raises
-    :class:`BridgeProtocolError` (``bad_value``) naming the object."""
+    """Build the rendered scene of a checked scene message.
+
+    Parameters
+    ----------
+    msg : SceneMsg
+        Checked by :func:`schema.decode` (every value's kind and range); the haptics loaders check the geometry
+        and the materials.
+
+    Returns
+    -------
+    BuiltScene
+
+    Raises
+    ------
+    BridgeProtocolError
+        ``bad_value``, naming the object, for a spec the haptics loaders refuse.
+    """
     grounded_specs, body_specs, meshes = [], [], {}
     for i, o in enumerate(msg.objects):
         if o["type"] == "mesh":

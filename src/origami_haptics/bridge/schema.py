@@ -82,6 +82,12 @@ class Limits:
             raise ValueError(f"bridge limit max_rate must be a finite number > 0 per second, got {self.max_rate!r}")
 
     def to_dict(self) -> dict:
+        """The limits as plain data (the ``limits`` of a welcome message).
+
+        Returns
+        -------
+        dict
+        """
         return {"max_message_bytes": self.max_message_bytes, "max_rate_per_s": self.max_rate, "burst": self.burst,
                 "max_objects": self.max_objects, "max_triangles": self.max_triangles, "max_clients": self.max_clients}
 
@@ -91,8 +97,21 @@ class Limits:
 
 @dataclass(frozen=True)
 class Hello:
-    """First message of a connection: schema version, token (when the server has one), the state stream's rate
-    [Hz] and the heartbeat lifetime [s] (no message within it and the force fades to zero)."""
+    """First message of a connection.
+
+    Attributes
+    ----------
+    version : int
+        Schema version the client speaks (must be :data:`SCHEMA_VERSION`).
+    token : str
+        Shared token (required when the server has one).
+    client : str
+        The application's name, for logs.
+    rate : float
+        State messages per second the server should send [Hz].
+    heartbeat : float
+        Command lifetime [s]: no message within it and the force fades to zero.
+    """
 
     version: int
     token: str = ""
@@ -103,8 +122,16 @@ class Hello:
 
 @dataclass(frozen=True)
 class SceneMsg:
-    """The whole scene, replacing the one before: checked object specs (dicts in the scene-file format of
-    :func:`origami_haptics.haptics.rendering.objects_from_dict`, plus ``id`` and ``motion``) and gravity [m/s²]."""
+    """The whole scene, replacing the one before.
+
+    Attributes
+    ----------
+    objects : tuple of dict
+        Checked object specs in the scene-file format of :func:`origami_haptics.haptics.rendering.objects_from_dict`,
+        plus ``id`` and ``motion`` (meshes with their ``vertices`` [m] and ``faces``).
+    gravity : float
+        Gravity along −z for the dynamic bodies [m/s²].
+    """
 
     objects: tuple
     gravity: float = 9.81
@@ -112,8 +139,17 @@ class SceneMsg:
 
 @dataclass(frozen=True)
 class PoseUpdate:
-    """A kinematic object's pose (x, y, z [m], qw, qx, qy, qz) and, optionally, twist (vx, vy, vz [m/s], wx, wy,
-    wz [rad/s]), world frame."""
+    """A kinematic object's new pose.
+
+    Attributes
+    ----------
+    id : str
+        The object's id in the scene.
+    pose : tuple of 7 float
+        x, y, z [m], qw, qx, qy, qz (unit quaternion), world frame.
+    velocity : tuple of 6 float or None
+        vx, vy, vz [m/s], wx, wy, wz [rad/s], world frame; None: estimated from successive poses.
+    """
 
     id: str
     pose: tuple
@@ -122,13 +158,30 @@ class PoseUpdate:
 
 @dataclass(frozen=True)
 class PoseMsg:
+    """Pose updates of kinematic objects.
+
+    Attributes
+    ----------
+    updates : tuple of PoseUpdate
+    t : float or None
+        The application's time stamp of the poses [s] (its own clock).
+    """
+
     updates: tuple
     t: float | None = None
 
 
 @dataclass(frozen=True)
 class FrameMsg:
-    """The world-from-tracker frame: rotation (3 × 3, row-major) and translation [m]."""
+    """The world-from-tracker frame: p_world = R p_tracker + t.
+
+    Attributes
+    ----------
+    rotation : tuple of 3 rows of 3 float
+        R (orthonormal, det +1; checked when prepared).
+    translation : tuple of 3 float
+        t [m].
+    """
 
     rotation: tuple
     translation: tuple
@@ -136,39 +189,64 @@ class FrameMsg:
 
 @dataclass(frozen=True)
 class WrenchMsg:
-    """Direct wrench mode: the wrench ON the finger in the device frame (Fx, Fy, Fz [N], Mz [N·m]); replaces the
-    rendered one until a ``mode`` message with ``render`` or a new scene."""
+    """Direct wrench mode: the wrench to apply, instead of a rendered one (after a ``mode`` message ``wrench``).
+
+    Attributes
+    ----------
+    wrench : tuple of 4 float
+        Fx, Fy, Fz [N], Mz [N·m], ON the finger in the device frame.
+    """
 
     wrench: tuple
 
 
 @dataclass(frozen=True)
 class ModeMsg:
-    mode: str  # "render" or "wrench"
+    """Switch between rendering the scene and direct wrench mode.
+
+    Attributes
+    ----------
+    mode : str
+        ``"render"`` or ``"wrench"``.
+    """
+
+    mode: str
 
 
 @dataclass(frozen=True)
 class FingersMsg:
-    """Finger poses in the tracker frame, one per finger (None: not seen); the simulated device's tracker."""
+    """Finger poses from the application (the simulated device's tracker).
+
+    Attributes
+    ----------
+    fingers : tuple
+        One pose (x, y, z [m], qw, qx, qy, qz) per finger in the tracker frame, or None for a finger not seen.
+    """
 
     fingers: tuple
 
 
 @dataclass(frozen=True)
 class Heartbeat:
-    pass
+    """Keeps the command alive when the application has nothing else to send."""
 
 
 @dataclass(frozen=True)
 class Ping:
-    """Round-trip probe: answered with ``pong`` (same ``id``) after the haptic loop has seen it."""
+    """Round-trip probe: answered with ``pong`` (same ``id``) after the haptic loop has seen it.
+
+    Attributes
+    ----------
+    id : int
+        The client's number for the probe, echoed in the pong.
+    """
 
     id: int
 
 
 @dataclass(frozen=True)
 class Bye:
-    pass
+    """Ends the session (the force fades to zero)."""
 
 
 # ----------------------------------------------------------------------------------------------- checks
@@ -381,8 +459,24 @@ def _unclosed(text: str) -> bool:
 
 
 def decode(frame: str | bytes, limits: Limits = Limits()) -> object:
-    """A checked message from one frame's text (or UTF-8 bytes); :class:`BridgeProtocolError` if it breaks the
-    schema (its ``code`` says how, its message names the key, value and limit)."""
+    """A checked message from one frame.
+
+    Parameters
+    ----------
+    frame : str or bytes
+        The frame's text (or its UTF-8 bytes).
+    limits : Limits
+        Size and count limits to check against.
+
+    Returns
+    -------
+    Hello, SceneMsg, PoseMsg, FingersMsg, FrameMsg, ModeMsg, WrenchMsg, Heartbeat, Ping or Bye
+
+    Raises
+    ------
+    BridgeProtocolError
+        The frame breaks the schema: its ``code`` says how, its message names the key, the value and the limit.
+    """
     if len(frame) > limits.max_message_bytes:
         raise _fail(ErrorCode.OVERSIZED, f"message of {len(frame)} bytes is over the limit of "
                                          f"{limits.max_message_bytes} bytes")
@@ -406,12 +500,39 @@ def decode(frame: str | bytes, limits: Limits = Limits()) -> object:
 
 
 def encode(msg: dict) -> str:
-    """One frame's text for an outgoing message (compact JSON; NaN is not JSON, so non-finite numbers are null)."""
+    """One frame's text for an outgoing message.
+
+    Parameters
+    ----------
+    msg : dict
+        The message (plain data; non-finite numbers must already be None: NaN is not JSON).
+
+    Returns
+    -------
+    str
+        Compact JSON.
+    """
     return json.dumps(msg, separators=(",", ":"), allow_nan=False)
 
 
 def error_message(code: str, text: str, count: int, seq: object = None) -> dict:
-    """The ``error`` reply: its code, what was wrong, and how many refused messages this connection has sent."""
+    """The ``error`` reply to a refused message.
+
+    Parameters
+    ----------
+    code : str
+        An :class:`ErrorCode` value.
+    text : str
+        What was wrong (names the key, the value and the limit).
+    count : int
+        Messages this connection has had refused so far.
+    seq : int, optional
+        The refused message's ``seq``, echoed when it is an integer.
+
+    Returns
+    -------
+    dict
+    """
     out = {"type": "error", "code": str(code), "message": text, "count": int(count)}
     if isinstance(seq, int) and not isinstance(seq, bool):
         out["seq"] = seq

@@ -28,7 +28,15 @@ __all__ = ["Check", "SelftestResult", "selftest"]
 
 @dataclass(frozen=True)
 class Check:
-    """One conformance check: its name, whether it passed, and what was seen."""
+    """One conformance check.
+
+    Attributes
+    ----------
+    name : str
+    passed : bool
+    detail : str
+        What was seen (and, for forces, what Hooke's law gives).
+    """
 
     name: str
     passed: bool
@@ -37,16 +45,29 @@ class Check:
 
 @dataclass(frozen=True)
 class SelftestResult:
-    """All checks against one server."""
+    """All checks against one server.
+
+    Attributes
+    ----------
+    address : str
+    checks : tuple of Check
+    """
 
     address: str
     checks: tuple
 
     @property
     def passed(self) -> bool:
+        """Whether every check passed."""
         return all(c.passed for c in self.checks)
 
     def to_dict(self) -> dict:
+        """Plain data (for ``--json``).
+
+        Returns
+        -------
+        dict
+        """
         return {"address": self.address, "passed": self.passed,
                 "checks": [{"name": c.name, "passed": c.passed, "detail": c.detail} for c in self.checks]}
 
@@ -57,7 +78,21 @@ _HB = 0.2         # s, the heartbeat this test asks for
 
 
 def selftest(address: str, *, token: str | None = None, timeout: float = 10.0) -> SelftestResult:
-    """Run the conformance checks against the bridge at ``address`` (``ws://host:port``)."""
+    """Run the conformance checks against a bridge server.
+
+    Parameters
+    ----------
+    address : str
+        ``ws://host:port``.
+    token : str, optional
+        Shared token, if the server has one.
+    timeout : float
+        Seconds to wait for each answer.
+
+    Returns
+    -------
+    SelftestResult
+    """
     checks: list[Check] = []
 
     def check(name: str, ok: bool, detail: str) -> bool:

@@ -82,6 +82,8 @@ class BridgeServer:
     limits : Limits
     lsl : object, optional
         Lab Streaming Layer outlets (:class:`origami_haptics.bridge.lsl.LabStreams`), fed at ``lsl_rate``.
+    lsl_rate : float
+        Samples per second pushed to the outlets [Hz].
     inbox_per_tick : int
         Most messages the loop applies in one tick (the rest wait for the next ticks).
     allow_origins : sequence of str
@@ -127,7 +129,18 @@ class BridgeServer:
         return f"ws://{host}:{self.port}"
 
     def start(self) -> str:
-        """Start the loop and network threads; returns :attr:`address`."""
+        """Start the network thread, then (once it listens) the loop thread.
+
+        Returns
+        -------
+        str
+            :attr:`address`.
+
+        Raises
+        ------
+        OrigamiHapticsError
+            It could not listen (port in use, bad host).
+        """
         self._switch = sys.getswitchinterval()
         sys.setswitchinterval(_WAKE_SWITCH)
         loop_t = threading.Thread(target=self._run_loop, name="ohd-bridge-haptic-loop", daemon=True)

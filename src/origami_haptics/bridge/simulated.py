@@ -21,9 +21,23 @@ __all__ = ["simulated_core", "serve_simulated", "warm_up"]
 
 
 def simulated_core(model: "DeviceModel | None" = None, *, n_fingers: int = 1, **pipeline_kw: object) -> BridgeCore:
-    """A bridge core on the simulated device: each scene gets a fresh simulated pipeline (homed, enabled, at the
-    neutral pose, pad resting on the tactor). ``pipeline_kw`` go to :func:`origami_haptics.sim.simulated_pipeline`
-    (hold, fade, feedforward, ...)."""
+    """A bridge core on the simulated device.
+
+    Parameters
+    ----------
+    model : DeviceModel, optional
+        Default: the paper's device.
+    n_fingers : int
+        Fingers the application reports.
+    **pipeline_kw
+        To :func:`origami_haptics.sim.simulated_pipeline` (hold, fade, feedforward, ...).
+
+    Returns
+    -------
+    BridgeCore
+        Each scene gets a fresh simulated pipeline (homed, enabled, at the neutral pose, pad resting on the tactor);
+        its ``fade`` bound is the pipeline's hold + fade + 50 ms.
+    """
     from origami_haptics.model.params import default_model
     from origami_haptics.sim import simulated_pipeline
 
@@ -41,7 +55,13 @@ def simulated_core(model: "DeviceModel | None" = None, *, n_fingers: int = 1, **
 
 def warm_up(core: BridgeCore) -> None:
     """Compile the rendering and control kernels before serving (numba compiles on first use: seconds that would
-    otherwise stall the first scene's ticks and, holding the GIL, the network thread too)."""
+    otherwise stall the first scene's ticks and, holding the GIL, the network thread too).
+
+    Parameters
+    ----------
+    core : BridgeCore
+        Its pipeline factory is run on small scenes of each kind (grounded only; with a dynamic body; direct).
+    """
     import numpy as np
 
     from origami_haptics.haptics.bodies import RigidBody, World
@@ -77,8 +97,28 @@ def warm_up(core: BridgeCore) -> None:
 def serve_simulated(model: "DeviceModel | None" = None, *, host: str = "127.0.0.1", port: int = 8765,
                     token: str | None = None, limits: Limits = Limits(), n_fingers: int = 1, lsl: bool = False,
                     warm: bool = True, allow_origins: tuple = (), **pipeline_kw: object) -> "BridgeServer":
-    """A started bridge server on the simulated device (see :class:`~origami_haptics.bridge.server.BridgeServer`
-    for host, token and limits; ``lsl`` adds Lab Streaming Layer outlets, which need the ``[lab]`` extra)."""
+    """A started bridge server on the simulated device.
+
+    Parameters
+    ----------
+    model : DeviceModel, optional
+        Default: the paper's device.
+    host, port, token, limits, allow_origins
+        As :class:`~origami_haptics.bridge.server.BridgeServer` (loopback, port 8765, no token by default).
+    n_fingers : int
+        Fingers the application reports.
+    lsl : bool
+        Lab Streaming Layer outlets (need the ``[lab]`` extra).
+    warm : bool
+        Compile the kernels before listening (:func:`warm_up`).
+    **pipeline_kw
+        To :func:`origami_haptics.sim.simulated_pipeline`.
+
+    Returns
+    -------
+    BridgeServer
+        Started; its :attr:`~BridgeServer.address` is where to connect.
+    """
     from origami_haptics.bridge.server import BridgeServer
 
     core = simulated_core(model, n_fingers=n_fingers, **pipeline_kw)

@@ -12,6 +12,8 @@ import sys
 from origami_haptics.cli._common import _emit, _load, common
 from origami_haptics.errors import OrigamiHapticsError
 
+__all__ = ["register"]
+
 _LOOPBACK = ("127.0.0.1", "::1", "localhost")
 
 
@@ -77,7 +79,13 @@ def _cmd_selftest(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pb = sub.add_parser("bridge", help="serve the bridge for VR applications on the simulated device "
                                        "(WebSocket + JSON; docs/bridge.md), or test a bridge: 'ohd bridge selftest'")
     pb.add_argument("--port", type=int, default=8765, help="loopback port (default 8765)")
