@@ -2,18 +2,19 @@
 local WebSocket; the haptic loop renders the touch at the device's rate and streams fingers, proxies, wrenches and
 the device's state back (docs/bridge.md; schema docs/bridge-schema.json).
 
-Modules: :mod:`schema` (messages, checks, limits), :mod:`scene` (scene messages → haptics Scene / World),
-:mod:`interp` (kinematic objects between updates), :mod:`core` (the loop side), :mod:`server` (threads and
-transport), :mod:`client` (the Python client), :mod:`selftest` (conformance test), :mod:`lsl` (lab streams).
+Modules: :mod:`messages` (the checked messages, error codes, limits), :mod:`schema` (the checks), :mod:`scene`
+(scene messages → haptics Scene / World), :mod:`interp` (kinematic objects between updates), :mod:`snapshot` and
+:mod:`core` (the loop side), :mod:`server` (threads and transport), :mod:`simulated` (on the simulated device),
+:mod:`client` (the Python client), :mod:`selftest` (conformance test), :mod:`lsl` (lab streams).
 Names are imported lazily so that ``import origami_haptics.bridge`` costs nothing.
 """
 
 from __future__ import annotations
 
-__all__ = ["Client", "BridgeServer", "BridgeCore", "Limits", "SCHEMA_VERSION", "serve_simulated", "selftest"]
+__all__ = ["Client", "BridgeServer", "BridgeCore", "Limits", "SCHEMA_VERSION", "serve_simulated"]
 
-_WHERE = {"Client": "client", "BridgeServer": "server", "BridgeCore": "core", "Limits": "schema",
-          "SCHEMA_VERSION": "schema", "serve_simulated": "simulated", "selftest": "selftest"}
+_WHERE = {"Client": "client", "BridgeServer": "server", "BridgeCore": "core", "Limits": "messages",
+          "SCHEMA_VERSION": "messages", "serve_simulated": "simulated"}
 
 
 def __getattr__(name: str) -> object:
