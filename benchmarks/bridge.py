@@ -16,7 +16,9 @@ scene: a finger pressing 1 mm into a kinematic box.
 
 Phases: idle = the loop rendering, the network all but silent (a 1 Hz state stream, a heartbeat every 0.67 s);
 client_90hz = an application streaming the box's pose at 90 Hz and receiving states at 90 Hz; + flood = and a
-second connection sending heartbeats at the flood rate (the rate limit drops most of them unparsed).
+second connection sending heartbeats at the flood rate (the rate limit drops most of them unparsed), from a
+process at the lowest CPU priority (nice 19), so that the flood reaches the server as it would from another machine
+instead of by taking one of the two cores.
 """
 
 from __future__ import annotations
@@ -92,6 +94,9 @@ def _app_90hz(address: str, stop, ready, pings: int, out) -> None:  # noqa: ANN0
 
 def _flooder(address: str, stop, rate: float, out) -> None:  # noqa: ANN001
     from origami_haptics.bridge.client import Client
+
+    # lowest CPU priority: the flood should reach the server as from another machine, not by taking its cores
+    os.nice(19)
 
     c = Client(address, rate=1.0, auto_heartbeat=False).connect()
     frame = json.dumps({"type": "heartbeat"})
