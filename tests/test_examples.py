@@ -60,7 +60,8 @@ def scratch(tmp_path_factory):
     d = tmp_path_factory.mktemp("readme")
     shutil.copytree(EXAMPLES, d / "examples")
     for f in EXAMPLES.iterdir():
-        shutil.copy(f, d / f.name)
+        if f.is_file():
+            shutil.copy(f, d / f.name)
     old = Path.cwd()
     os.chdir(d)
     yield d
@@ -98,7 +99,11 @@ def _doc_blocks() -> list[tuple[str, str, str]]:
 
 def test_every_example_is_documented():
     documented = {t for k, t, _ in _doc_blocks() if k in ("example", "head")}
-    assert documented == {f"examples/{f.name}" for f in EXAMPLES.iterdir()}
+    assert documented == {f"examples/{f.name}" for f in EXAMPLES.iterdir() if f.is_file()}
+    # the bridge's client examples are explained for client writers in docs/bridge.md
+    bridge_doc = (ROOT / "docs" / "bridge.md").read_text(encoding="utf-8")
+    for f in (EXAMPLES / "bridge").iterdir():
+        assert f"examples/bridge/{f.name}" in bridge_doc, f.name
 
 
 @pytest.mark.parametrize("kind, target, content", [b for b in _doc_blocks() if b[0] in ("example", "head")],

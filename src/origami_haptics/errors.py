@@ -37,6 +37,8 @@ __all__ = [
     "WatchdogError",
     "format_pose",
     "ViewError",
+    "BridgeProtocolError",
+    "BridgeClientError",
 ]
 
 
@@ -194,3 +196,18 @@ class WatchdogError(OrigamiHapticsError, RuntimeError):
 
 class ViewError(OrigamiHapticsError, RuntimeError):
     """The live view could not start or serve (port, browser library, view process)."""
+
+
+class BridgeProtocolError(OrigamiHapticsError, ValueError):
+    """A bridge message that breaks the schema (docs/bridge-schema.json): malformed, truncated, of an unknown
+    version or type, oversized, or with a bad value. ``code`` is the machine-readable reason sent back in the
+    error reply (one of ``origami_haptics.bridge.schema.ErrorCode``)."""
+
+    def __init__(self, code: str, message: str) -> None:
+        self.code = str(code)
+        super().__init__(message)
+
+
+class BridgeClientError(OrigamiHapticsError, RuntimeError):
+    """A bridge client could not connect, was refused (wrong version or token), got no answer in time, or found the
+    connection closed."""
