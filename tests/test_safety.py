@@ -371,3 +371,35 @@ def test_the_loop_really_shortens_the_switch_interval(model):
     RealTimeLoop(dev, lambda p, t: seen.append(sys.getswitchinterval()), clock="sim").run(0.01)
     assert seen and max(seen) <= 5e-4 < before and sys.getswitchinterval() == before
     dev.close()
+
+
+def _stall_trace(model, speeds):
+    """Feed the supervisor one leg at full negative current whose motor turns at ``speeds`` [rad/s] tick by tick;
+    return the reason it gives (None when it lets the currents through)."""
+    from origami_haptics.control.safety import SafetySupervisor
+
+    sup = SafetySupervisor(model, [-1.0] * 4, [1.0] * 4, SafetyLimits(max_gap=math.inf))
+    pose = np.array(model.limits.neutral_pose)
+    cand = np.array([-model.amplifier.current_limit, 0.0, 0.0, 0.0])
+    angles = np.full(4, 1.0)
+    for k, w in enumerate(speeds):
+        angles[0] += w * sup.period
+        r = sup.check(k * sup.period, angles.copy(), pose, pose, cand, None)
+        if r is not None:
+            return r
+    return None
+
+
+def test_braking_at_full_current_is_not_a_flipped_sign(model):
+    # regression: a motor braking a fast move has full current against its speed while it slows down; the old rule
+    # called that a flipped sign (ohd run at 400 Hz tripped on it). It slows down, so it must pass.
+    n = int(0.03 * model.controller.rate)
+    w0 = 3.0  # rad/s at the gearhead output, toward +, braked by −0.1 A
+    assert _stall_trace(model, np.linspace(w0, 0.0, n)) is None
+
+
+def test_accelerating_against_the_current_is_a_flipped_sign(model):
+    # the same current, but the motor speeds up the wrong way (what a flipped encoder or motor sign gives)
+    n = int(0.03 * model.controller.rate)
+    r = _stall_trace(model, np.linspace(0.2, 3.0, n))
+    assert r is not None and "against" in r

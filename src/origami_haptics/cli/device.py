@@ -145,6 +145,14 @@ def _run(args: argparse.Namespace, out: Path) -> int:
     from origami_haptics.device.runlog import LogError, RunLogger
 
     model = _load(args)
+    if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
+        raise OrigamiHapticsError(f"--rate: loop rate must be a finite number > 0 Hz, got {args.rate}")
+    if args.rate is not None and args.rate != model.controller.rate:
+        # one rate for everything: the PID's discretisation, the pipeline's clock and the simulated plant's step
+        # (a loop at 400 Hz driving a plant that steps 1/1900 s per tick would simulate a different device)
+        import dataclasses
+
+        model = dataclasses.replace(model, controller=dataclasses.replace(model.controller, rate=float(args.rate)))
     cal = _calibration(args, model)
     neutral = np.array(model.limits.neutral_pose)
     world = frames = source = None

@@ -135,6 +135,7 @@ class SafetySupervisor:
         self._i_sat = lim.stall_fraction * self.current_limit
         rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
         self._stall_move = lim.stall_counts * rad_per_count
+        self._count = rad_per_count
         self._stall_ticks = max(1, int(math.ceil(lim.stall_window * rate)))
         self._track_ticks = max(1, int(math.ceil(lim.tracking_window * rate)))
         self._track = np.asarray(lim.tracking_error, dtype=float)
@@ -143,6 +144,7 @@ class SafetySupervisor:
         self._hi = np.asarray(box_high, dtype=float) + m
         self._last = np.zeros(4)
         self._sat_start = np.zeros(4)
+        self._sat_mid = np.zeros(4)
         self._sat_sign = np.zeros(4)
         self._sat_n = np.zeros(4, dtype=np.int64)
         #: callable () -> (4,) currents [A] that hold the load the finger puts on the tactor at the measured pose
@@ -245,11 +247,16 @@ class SafetySupervisor:
                 if s == 0.0:
                     continue
             self._sat_n[i] += 1
+            if self._sat_n[i] == (self._stall_ticks + 1) // 2:
+                self._sat_mid[i] = angles[i]
             if self._sat_n[i] >= self._stall_ticks:
                 moved = s * (angles[i] - self._sat_start[i])
-                wrong_way = moved <= -self._stall_move
+                # against the current AND not slowing down: a flipped sign accelerates the wrong way, while a motor
+                # braking a fast move (full current against its speed, legitimately) slows down over the window
+                first, second = s * (self._sat_mid[i] - self._sat_start[i]), s * (angles[i] - self._sat_mid[i])
+                wrong_way = moved <= -self._stall_move and second <= first + self._count
                 frozen = False
-                if not wrong_way and moved < self._stall_move:
+                if not wrong_way and abs(moved) < self._stall_move:  # still: braking moves, a frozen one does not
                     # still at full current: only a load that needs that current explains it
                     hold = 0.0 if self.load is None else float(self.load()[i])
                     frozen = s * hold < self.limits.load_fraction * abs(c)
@@ -262,4 +269,5 @@ class SafetySupervisor:
                         f"and its encoder moved {counts:+.0f} counts along it: it {why}"))
                 self._sat_n[i] = 0  # judge the next window from here
                 self._sat_start[i] = angles[i]
+                self._sat_mid[i] = angles[i]
         return None
