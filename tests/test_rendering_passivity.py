@@ -101,8 +101,14 @@ def test_random_finger_paths_never_get_energy_from_the_port(seed, vmax, kind):
     Rs = np.array([_rz(a) for a in twist])
     fc = FingerContact(Scene((obj,)), xs[0], rate=RATE)
     w, outs = _work(fc, xs, Rs)
-    assert w <= 1e-12, f"the port gave {w:.3g} J"
     assert any(o.in_contact for o in outs)
+    # The controller predicts one tick ahead, so the first tick of each contact cannot be corrected: it may give at
+    # most ½ k (v T)² (the spring reached within one tick at speed v, held over it; README "Passive at the loop
+    # rate"). Everything else must be passive. Without the controller the same paths gain ~k·D·v·T per contact, 10³
+    # times more (the test above), so this bound still catches a controller that does not work.
+    onsets = sum(1 for a, b in zip(outs, outs[1:]) if b.in_contact and not a.in_contact) + int(outs[0].in_contact)
+    bound = onsets * 0.5 * K * (vmax * T) ** 2
+    assert w <= bound + 1e-12, f"the port gave {w:.3g} J over {onsets} contact onsets (bound {bound:.3g} J)"
 
 
 def test_observer_counts_the_energy_a_contact_takes_in():
