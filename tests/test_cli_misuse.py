@@ -297,6 +297,16 @@ def test_tracker_in_mm_is_refused_with_a_hint(capsys, tmp_path, no_demo):
     assert code == 1 and "implausible in metres" in err and "millimetres" in err and "divide" in err
 
 
+def test_tracker_in_mm_is_refused_by_ohd_run_before_the_device_moves(capsys, tmp_path):
+    f = tmp_path / "mm.csv"
+    f.write_text("t,x,y,z,qw,qx,qy,qz\n" + "\n".join(f"{t / 100},0,0,{20 - t / 10},1,0,0,0" for t in range(50)) + "\n")
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[[objects]]\ntype = "plane"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\n')
+    code, out, err = run(capsys, "run", "--clock", "sim", "--duration", "0.05", "--scene", str(scene), "--tracker",
+                         str(f), "--yes", "--out", str(tmp_path / "r"))
+    assert code == 1 and "implausible in metres" in err and "Traceback" not in err and "ran " not in out
+
+
 def test_tracker_gap_error_names_the_flag(capsys, tmp_path, no_demo):
     f = tmp_path / "gap.csv"
     f.write_text("0,0,0,0.02,1,0,0,0\n0.5,0,0,0.02,1,0,0,0\n")

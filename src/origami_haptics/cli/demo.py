@@ -11,30 +11,13 @@ from origami_haptics.cli._common import check_out_dir, common
 from origami_haptics.cli._common import _emit, _load
 from origami_haptics.errors import OrigamiHapticsError
 
-#: A recorded fingertip in metres stays within reach of a tracker (a trakSTAR's range is under 1 m); anything
-#: beyond this is a file in millimetres read as metres (z = 20 mm would be 20 m).
-_MAX_TRACKER_M = 2.0
-
-
 def _load_tracker(path: str, rate: float, allow_gaps: bool):  # noqa: ANN202
-    """The recorded finger of ``--tracker``, with the CLI's checks: positions must be plausible in metres, and a
-    gap error names the flag (``--allow-gaps``)."""
-    import numpy as np
-
+    """The recorded finger of ``--tracker``; a gap error names the flag (``--allow-gaps``). The reader itself
+    refuses positions implausible in metres (a file in millimetres)."""
     from origami_haptics.experiments.demos import load_finger_trajectory
-    from origami_haptics.haptics.recording import read_finger_samples
 
     try:
-        rows = read_finger_samples(path)
-        big = float(np.max(np.abs(rows[:, 1:4])))
-        if big > _MAX_TRACKER_M:
-            k = int(np.argmax(np.max(np.abs(rows[:, 1:4]), axis=1)))
-            raise OrigamiHapticsError(
-                f"{path}: positions up to {big:g} (sample {k + 1}) are implausible in metres: tracker files are in "
-                "metres (t [s], x, y, z [m], qw, qx, qy, qz); if this file is in millimetres, divide x, y, z by 1000")
         return load_finger_trajectory(path, rate, allow_gaps=allow_gaps)
-    except OrigamiHapticsError:
-        raise
     except ValueError as exc:
         raise OrigamiHapticsError(str(exc).replace("pass allow_gaps", "pass --allow-gaps")) from None
 

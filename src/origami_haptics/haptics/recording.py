@@ -10,7 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_finger_samples"]
+__all__ = ["read_finger_samples", "MAX_TRACKER_RANGE"]
+
+#: [m] A recorded fingertip stays within reach of a tracker (a trakSTAR's range is under 1 m); a position beyond
+#: this is a file in millimetres read as metres (z = 20 mm would be 20 m).
+MAX_TRACKER_RANGE = 2.0
 
 
 def read_finger_samples(path: str | Path, *, max_gap: float = math.inf) -> np.ndarray:
@@ -18,6 +22,24 @@ def read_finger_samples(path: str | Path, *, max_gap: float = math.inf) -> np.nd
 
     A header row is optional. Time stamps must increase strictly (a repeated or backward stamp is an error naming
     its row); a gap longer than ``max_gap`` [s] is an error. Quaternions are normalised; a zero one is an error.
+    Positions beyond :data:`MAX_TRACKER_RANGE` are refused as a unit slip (a file in millimetres).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    max_gap : float, optional
+        The longest allowed time between samples [s] (default: any).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 8)
+        t [s], x, y, z [m], qw, qx, qy, qz (unit quaternions), n ≥ 2.
+
+    Raises
+    ------
+    ValueError
+        Naming the file, the row and the rule.
     """
     from origami_haptics._util.tables import read_table
 
@@ -35,6 +57,11 @@ def read_finger_samples(path: str | Path, *, max_gap: float = math.inf) -> np.nd
                 raise ValueError(f"{p}, row {no}: time stamp {vals[0]:g} s goes backward (previous {rows[-1][0]:g} s)")
             if dt > max_gap:
                 raise ValueError(f"{p}, row {no}: gap of {dt:.3f} s (more than {max_gap:g} s); pass allow_gaps to bridge it")
+        big = max(abs(v) for v in vals[1:4])
+        if big > MAX_TRACKER_RANGE:
+            raise ValueError(
+                f"{p}, row {no}: position {big:g} is implausible in metres: tracker files are in metres (t [s], x, y, "
+                "z [m], qw, qx, qy, qz); if this file is in millimetres, divide x, y, z by 1000")
         n = math.sqrt(sum(v * v for v in vals[4:8]))
         if n < 1e-9:
             raise ValueError(f"{p}, row {no}: zero quaternion")
