@@ -22,7 +22,7 @@ from origami_haptics.model.params import DeviceModel
 from origami_haptics.mechanism.statics import force_capability
 from origami_haptics.mechanism.fourbar import motor_angle_rate, motor_angles
 from origami_haptics.mechanism.statics import friction_output_torque
-from origami_haptics.paper.numbers import BANDWIDTH, TABLE_I, TABLE_II
+from origami_haptics.paper.numbers import BANDWIDTH, TABLE_I, TABLE_II, WORKSPACE
 
 __all__ = ["Reproduction", "reproduce", "PAPER_FORCES", "PENDING"]
 
@@ -85,6 +85,16 @@ class Reproduction:
         for c in self.workspace.get("paper_comparison", []):
             why = c["note"] or "constraints and grid of the paper unstated; no leg-finger collisions or compliance in the model"
             add("Fig. 5 workspace", c["quantity"], c["model"], c["paper"], c["unit"], why)
+        conv = self.workspace.get("convergence")
+        if conv and conv.get("box"):
+            cb = conv["box"]
+            for k, a in enumerate("xyz"):
+                add("Fig. 5 workspace", f"largest box, {a} side, converged grid (± {conv['dims_uncertainty_mm'][k]:.2g} mm)",
+                    cb["dims_mm"][k], WORKSPACE["rotation_cube_mm"][k], "mm",
+                    "grid halved until the volume changes < 2 % (coarse-to-fine search); the paper's grid is unstated")
+            add("Fig. 5 workspace", f"largest box, volume, converged grid (± {conv['volume_uncertainty_cm3']:.2g} cm³)",
+                cb["volume_cm3"], WORKSPACE["rotation_cube_cm3"], "cm³",
+                "grid halved until the volume changes < 2 % (coarse-to-fine search); the paper's grid is unstated")
         b = self.bandwidth
         if b:
             pd = b["pd_loop"]
@@ -290,6 +300,28 @@ def _bandwidth(model: DeviceModel, quick: bool, out_dir: Path | None, figures: l
     return bandwidth, sens
 
 
+def _box_convergence(model: DeviceModel, quick: bool) -> dict[str, Any]:
+    """The largest constant-orientation box against the grid step (issue: the box depended on the grid): the step
+    is halved from 1 mm (quick: from 4 to 2 mm) until the volume changes less than 2 %.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    quick : bool
+        Coarse steps only (for a fast check).
+
+    Returns
+    -------
+    dict
+        :meth:`workspace.convergence.Convergence.to_dict` plus its text ``lines`` (mm, cm³).
+    """
+    from origami_haptics.workspace import convergence as cv
+
+    study = (cv.convergence_study(model, start_step=0.004, min_step=0.002) if quick
+             else cv.convergence_study(model, start_step=0.001, min_step=0.000125))
+    return {**study.to_dict(), "lines": study.lines()}
+
+
 def reproduce(
     model: DeviceModel, *, quick: bool = False, out_dir: Path | None = None, progress: Any = None,
     bandwidth_progress: Any = None,
@@ -307,6 +339,7 @@ def reproduce(
     result = ws.analyse_workspace(model, grid, progress=progress)
     summary = result.summary()
     summary["paper_comparison"] = ws.paper_comparison(result)
+    summary["convergence"] = _box_convergence(model, quick)
     figures: list[str] = []
     if out_dir is not None:
         from origami_haptics.experiments.plots import plot_force_map
@@ -372,6 +405,11 @@ def write_text_report(rep: Reproduction) -> str:
         for r in w["paper_comparison"]:
             lines.append(f"  {r['quantity']:<62} model {r['model']:7.2f}  paper {r['paper']:7.2f}  "
                          f"diff {r['difference']:+6.2f} {r['unit']}" + (f"  ({r['note']})" if r["note"] else ""))
+        conv = w.get("convergence")
+        if conv:
+            lines.append(f"  largest box against the grid step (halved until the volume changes < {conv['tolerance']:.0%};"
+                         f" {'converged' if conv['converged'] else 'NOT converged at the finest step'}):")
+            lines += ["    " + s for s in conv["lines"]]
         lines.append(
             "  (gaps: the paper does not state its constraints or grid; its Fig. 5 caption gives other extents "
             "(±24, ±26, ±18 mm) than its text; collisions of legs with finger and plate and the origami's "
