@@ -38,7 +38,24 @@ from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
 @_jit
 def gear_output_torque(ratio: float, efficiency: float, tau_motor: float, omega: float) -> float:
-    """Torque [N·m] the gearhead puts on its output for motor torque ``tau_motor`` at output speed ``omega``."""
+    """Torque [N·m] the gearhead puts on its output for motor torque ``tau_motor`` at output speed ``omega``.
+
+    Parameters
+    ----------
+    ratio : float
+        Gear ratio N (dimensionless).
+    efficiency : float
+        Gearhead efficiency η (dimensionless, 0 < η ≤ 1).
+    tau_motor : float
+        Motor torque [N·m].
+    omega : float
+        Speed [rad/s]; only its sign (with that of ``tau_motor``) matters: it picks the direction of power flow.
+
+    Returns
+    -------
+    float
+        Output torque [N·m]: η N τ_m when motoring, N τ_m / η when backdriven.
+    """
     if tau_motor * omega >= 0.0:  # motoring (or at rest): losses reduce the output
         return efficiency * ratio * tau_motor
     return ratio * tau_motor / efficiency  # backdriven: the load must overcome the losses too
@@ -47,7 +64,26 @@ def gear_output_torque(ratio: float, efficiency: float, tau_motor: float, omega:
 @_jit
 def dac_current(command: float, limit: float, transconductance: float, dac_range: float, dac_bits: int) -> float:
     """Current [A] the amplifier delivers for a commanded current: clipped to ±limit, turned into a DAC voltage,
-    quantised to the DAC's 2^bits levels over ±range, and back through the transconductance. NaN gives 0."""
+    quantised to the DAC's 2^bits levels over ±range, and back through the transconductance. NaN gives 0.
+
+    Parameters
+    ----------
+    command : float
+        Commanded current [A].
+    limit : float
+        Software current limit [A].
+    transconductance : float
+        Amplifier gain [A/V].
+    dac_range : float
+        DAC output range ±``dac_range`` [V].
+    dac_bits : int
+        DAC resolution [bits].
+
+    Returns
+    -------
+    float
+        Delivered current [A], |current| ≤ ``limit``.
+    """
     if not math.isfinite(command):
         return 0.0
     c = min(max(command, -limit), limit)
@@ -63,19 +99,57 @@ def dac_current(command: float, limit: float, transconductance: float, dac_range
 
 @_jit
 def encoder_counts(motor_angle: float, counts_per_turn: int) -> int:
-    """Quadrature counts for a motor-shaft angle [rad] measured from the zero (floor: a count changes on an edge)."""
+    """Quadrature counts for a motor-shaft angle [rad] measured from the zero (floor: a count changes on an edge).
+
+    Parameters
+    ----------
+    motor_angle : float
+        Motor-shaft angle from the zero [rad].
+    counts_per_turn : int
+        Encoder counts per motor turn (dimensionless; 512 for 128 lines × 4 edges).
+
+    Returns
+    -------
+    int
+        Encoder counts (dimensionless).
+    """
     return int(math.floor(motor_angle / (2.0 * math.pi) * counts_per_turn))
 
 
 @_jit
 def counts_to_output_angle(counts: int, counts_per_turn: int, ratio: float) -> float:
-    """Gearhead output angle [rad] for encoder counts."""
+    """Gearhead output angle [rad] for encoder counts.
+
+    Parameters
+    ----------
+    counts : int
+        Encoder counts (dimensionless).
+    counts_per_turn : int
+        Encoder counts per motor turn (dimensionless).
+    ratio : float
+        Gear ratio N (dimensionless).
+
+    Returns
+    -------
+    float
+        Gearhead output angle [rad].
+    """
     return counts * 2.0 * math.pi / (counts_per_turn * ratio)
 
 
 @dataclass(frozen=True)
 class MotorStepResponse:
-    """Voltage-step response of the bare motor (no gearhead, no load): time [s], current [A], speed [rad/s]."""
+    """Voltage-step response of the bare motor (no gearhead, no load).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Times [s].
+    current : numpy.ndarray, shape (n,)
+        Winding current [A].
+    speed : numpy.ndarray, shape (n,)
+        Rotor speed [rad/s].
+    """
 
     t: np.ndarray
     current: np.ndarray
@@ -99,12 +173,22 @@ def motor_voltage_step(model: "DeviceModel", voltage: float, t: np.ndarray, *, l
 
     Parameters
     ----------
+    model : DeviceModel
+        Device model; its ``motor`` (resistance [Ω], inductance [H], torque constant [N·m/A], rotor inertia
+        [kg·m²], viscous friction [N·m·s/rad]) is used.
     voltage : float
         Step height [V].
     t : numpy.ndarray
         Times [s] (≥ 0).
     load_inertia : float
         Extra inertia on the motor shaft [kg·m²].
+    locked : bool
+        Hold the rotor (speed stays 0).
+
+    Returns
+    -------
+    MotorStepResponse
+        Current [A] and speed [rad/s] at the times ``t`` [s].
     """
     if not math.isfinite(voltage):
         raise ValueError(f"voltage must be finite, got {voltage}")

@@ -35,17 +35,18 @@ class SimulatedBackend:
     Parameters
     ----------
     model : DeviceModel
+        Device model the plant is built from.
     start_pose : array_like, optional
         Where the device is at power-up [m, rad] (default: the home pose).
     fingerpad_rest : array_like, optional
         Pose at which the finger's pad is unloaded [m, rad]; after :meth:`enable` the finger goes in as soon as the
         tactor is within 0.2 mm of it (homing is done with an empty device) and stays until :meth:`close`.
     watchdog_ticks : int
-        Ticks without a kick after which the armed watchdog zeroes the outputs.
+        Ticks without a kick after which the armed watchdog zeroes the outputs (dimensionless count).
     power_up_counts : array_like of int, optional
-        What the counters read at power-up (default 0).
+        What the counters read at power-up [encoder counts] (default 0).
     substeps : int
-        Plant integration steps per tick.
+        Plant integration steps per tick (dimensionless).
     """
 
     name = "sim"
@@ -94,6 +95,7 @@ class SimulatedBackend:
         return [e for _, e in ev[-LOG_CAPACITY:]]
 
     def open(self) -> None:
+        """Power up: a new plant at the start pose (the finger out), currents zero, watchdog disarmed."""
         self.plant = SimulatedPlant(self.model, self._start, fingerpad_rest=self._pad, substeps=self._substeps)
         if self._pad is not None:
             self.plant.set_fingerpad(False)  # no finger in the device while it is homed
@@ -109,6 +111,7 @@ class SimulatedBackend:
         self._event(("arm", ()))
 
     def enable(self) -> None:
+        """Enable the outputs; the finger goes in once the tactor reaches its rest pose. Raises if not open."""
         if self.plant is None:
             raise DeviceStateError("backend is not open")
         # the finger goes on the tactor once the tactor is where the pad rests (the operator puts it there): a
@@ -118,12 +121,20 @@ class SimulatedBackend:
         self._event(("enable", ()))
 
     def close(self) -> None:
+        """Zero the currents, drop the plant and disarm the watchdog."""
         self._cur[:] = 0.0
         self._event(("close", ()))
         self.plant = None
         self.armed = False
 
     def write_currents(self, currents: np.ndarray) -> None:
+        """Set the four motor currents through the DAC model (clipped and quantised as the 826 would).
+
+        Parameters
+        ----------
+        currents : array_like, shape (4,)
+            Commanded motor currents [A].
+        """
         if len(currents) != 4:
             raise ValueError(f"four currents expected, got {len(currents)}")
         lim, tc, rng, bits = self._dac
@@ -135,15 +146,25 @@ class SimulatedBackend:
         self._seq += 1
 
     def read_counts(self) -> np.ndarray:
+        """The four encoder counters (plant counts plus the power-up offset).
+
+        Returns
+        -------
+        numpy.ndarray of int64, shape (4,)
+            Encoder counts (dimensionless).
+        """
         if self.plant is None:
             raise DeviceStateError("backend is not open")
         c = self.plant.encoder_counts() + self._offset
         return c if self.count_fault is None else self.count_fault(c)
 
     def feed_watchdog(self) -> None:
+        """Kick the watchdog (restart its tick count)."""
         self._since_feed = 0
 
     def tick(self) -> None:
+        """Advance the plant by one control period with the held currents; trip the armed watchdog if it starved,
+        put the finger in when the tactor reaches its rest pose, and set :attr:`fault` on a failure."""
         if self.plant is None:
             raise DeviceStateError("backend is not open")
         self._since_feed += 1
@@ -159,6 +180,7 @@ class SimulatedBackend:
 
     @property
     def currents(self) -> np.ndarray:
+        """The currents applied now (after the DAC model, zero after a watchdog trip), shape (4,) [A]."""
         return self._cur.copy()
 
 
@@ -168,7 +190,26 @@ def simulated_pipeline(model: "DeviceModel", world: object = None, *, start_pose
     (default the neutral pose) with the finger's pad resting there (``fingerpad``), in simulated time: each
     :meth:`~control.haptic.HapticPipeline.step` advances the plant by one period, no wall clock involved.
 
-    Keywords go to the pipeline (frames, box, safety, feedforward, soft_start, hold, fade, max_speed, ...).
+    Parameters
+    ----------
+    model : DeviceModel
+        Device model.
+    world : haptics.bodies.World or haptics.rendering.Scene or None
+        What is rendered; None: direct pose / wrench commands.
+    start_pose : array_like, shape (4,), optional
+        Power-up and homing pose (x, y, z [m], θ [rad]); default the model's neutral pose.
+    fingerpad : bool
+        Put the finger's pad on the tactor, resting at ``start_pose``.
+    substeps : int
+        Plant integration steps per tick (dimensionless).
+    **kw
+        Keywords of :class:`control.haptic.HapticPipeline` (frames, box, safety, feedforward, soft_start, hold,
+        fade, max_speed, rate, ...).
+
+    Returns
+    -------
+    control.haptic.HapticPipeline
+        The pipeline, opened, homed and enabled.
     """
     from origami_haptics.control.haptic import HapticPipeline
 

@@ -57,9 +57,26 @@ def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, rat
 
 @dataclass(frozen=True)
 class ClosedLoopResult:
-    """A closed-loop run: per control tick, time [s], motor-angle targets and encoder readings [rad], currents [A],
-    true motor angles [rad], tactor poses [m, rad] and the wrench the fingerpad receives (``fingerpad_wrench``,
-    (n, 4) [N, N, N, N·m], on the finger in the base frame; zero without a finger)."""
+    """A closed-loop run, one row per control tick (motor angles are at the gearhead output).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Time [s].
+    target, measured : numpy.ndarray, shape (n, 4)
+        Motor-angle targets and encoder readings [rad].
+    current : numpy.ndarray, shape (n, 4)
+        Applied motor currents [A].
+    motor : numpy.ndarray, shape (n, 4)
+        True motor angles [rad].
+    pose : numpy.ndarray, shape (n, 4)
+        Tactor poses (x, y, z [m], θ [rad]); NaN after a fault.
+    completed : bool
+        All ticks ran (no fault of the plant).
+    fingerpad_wrench : numpy.ndarray, shape (n, 4), optional
+        Wrench the fingerpad receives (fx, fy, fz [N], τz [N·m]), on the finger in the base frame; zero without a
+        finger.
+    """
 
     t: np.ndarray
     target: np.ndarray
@@ -71,6 +88,18 @@ class ClosedLoopResult:
     fingerpad_wrench: np.ndarray | None = None
 
     def plot(self, pose_target: np.ndarray | None = None):  # noqa: ANN201 - matplotlib figure
+        """Figure of the run (see :func:`sim.plots.plot_closed_loop`).
+
+        Parameters
+        ----------
+        pose_target : numpy.ndarray, shape (4,), optional
+            Pose target drawn as dashed lines (x, y, z [m], θ [rad]).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Pose, tracking error and currents against time.
+        """
         from origami_haptics.sim.plots import plot_closed_loop
 
         return plot_closed_loop(self, pose_target)
@@ -90,8 +119,14 @@ def closed_loop(
 
     Parameters
     ----------
+    model : DeviceModel
+        Device model (controller rate [Hz], encoder, gearhead, amplifier and DAC).
+    plant : SimulatedPlant
+        Plant to run, from its present state (advanced in place).
     motor_targets : numpy.ndarray, shape (n, 4)
         Motor-angle targets per tick [rad].
+    gains : PIDGains, optional
+        PID gains (default the model's); their rate [Hz] must be the model's control rate.
     feedforward : numpy.ndarray, shape (n, 4), optional
         Feed-forward currents [A] (e.g. Jᵀ-mapped wrench).
     torque_to_current : float, optional
@@ -100,6 +135,11 @@ def closed_loop(
         :func:`origami_haptics.experiments.bandwidth.authors_torque_to_current`.
     unfiltered_derivative : bool
         Use the raw backward difference of the measured angle as the derivative (no low-pass).
+
+    Returns
+    -------
+    ClosedLoopResult
+        The logs; rows after a plant fault are NaN and ``completed`` is False.
     """
     tg = np.ascontiguousarray(as_vectors(motor_targets, "motor_targets").reshape(-1, 4))
     n = tg.shape[0]
@@ -129,7 +169,24 @@ def closed_loop(
 def tracking_response(model: "DeviceModel", poses: object, *, gains: PIDGains | None = None,
                       fingerpad_rest: object | None = None) -> ClosedLoopResult:
     """Closed-loop response to a pose trajectory (n, 4) sampled at the control rate, from rest at its first pose;
-    targets outside the allowed set are projected (see :class:`PoseCommander`)."""
+    targets outside the allowed set are projected (see :class:`PoseCommander`).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        Device model.
+    poses : array_like, shape (n, 4)
+        Pose trajectory (x, y, z [m], θ [rad]), one row per control tick.
+    gains : PIDGains, optional
+        PID gains (default the model's).
+    fingerpad_rest : array_like, shape (4,), optional
+        Pose at which the finger's pad is unloaded [m, rad]; None: no finger.
+
+    Returns
+    -------
+    ClosedLoopResult
+        The run.
+    """
     p = as_vectors(poses, "poses").reshape(-1, 4)
     cmd = PoseCommander(model)
     psi = cmd.motor_targets(p)
@@ -141,7 +198,27 @@ def step_response(model: "DeviceModel", step: object, duration: float = 0.5, *, 
                   gains: PIDGains | None = None, fingerpad: bool = False) -> tuple[ClosedLoopResult, np.ndarray]:
     """Closed-loop response to a pose step [m, rad] from ``start`` (default: the neutral pose).
 
-    Returns the run and the pose target.
+    Parameters
+    ----------
+    model : DeviceModel
+        Device model.
+    step : array_like, shape (4,)
+        Pose step (dx, dy, dz [m], dθ [rad]).
+    duration : float
+        Length of the run [s].
+    start : array_like, shape (4,), optional
+        Start pose (x, y, z [m], θ [rad]).
+    gains : PIDGains, optional
+        PID gains (default the model's).
+    fingerpad : bool
+        Put the finger's pad on the tactor, resting at ``start``.
+
+    Returns
+    -------
+    ClosedLoopResult
+        The run.
+    numpy.ndarray, shape (4,)
+        The pose target (x, y, z [m], θ [rad]).
     """
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a finite number > 0 s, got {duration}")

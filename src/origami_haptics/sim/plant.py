@@ -13,11 +13,11 @@ origami's flexibility, which the paper blames for its resonance peaks).
 
 Integrator: semi-implicit (symplectic) Euler at ``substeps`` per control tick. It is first-order but keeps the
 energy of the undamped oscillator bounded (no spurious gain, which matters for the passivity test), and the step
-(131 µs at 1900 Hz × 4) is about 10 times shorter than the fastest closed-loop pole of the rigid model (86 Hz
-with the paper's gains); with a series spring the caller must give enough substeps for it (checked:
-ω_n Δt ≤ 0.3). Dry friction is applied as an impulse through the mass matrix that may stop a joint but never
-reverse it, which removes kinetic energy. The velocity-product (Coriolis) terms of the
-plate are left out: the plate's mapped inertia is about 1 % of the rotors'.
+(131 µs at 1900 Hz × 4) is about 10 times shorter than the fastest closed-loop pole of the rigid model (86 Hz with
+the paper's gains); with a series spring the caller must give enough substeps for it (checked: ω_n Δt ≤ 0.3). Dry
+friction is applied as an impulse through the mass matrix that may stop a joint but never reverse it, which removes
+kinetic energy. The velocity-product (Coriolis) terms of the plate are left out: the plate's mapped inertia is about
+1 % of the rotors'.
 """
 
 from __future__ import annotations
@@ -56,8 +56,20 @@ HERTZ_TORQUE = 3.0 * math.pi / 16.0
 
 
 def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, backlash: bool = False) -> np.ndarray:
-    """Plant parameters for the kernels; ``fingerpad_rest`` (pose where the pad is unloaded) switches the pad on;
-    ``backlash`` puts the gearhead's play (``gearhead.backlash``) into the series spring as a dead zone."""
+    """Plant parameters for the kernels.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    fingerpad_rest : numpy.ndarray, shape (4,), optional
+        Pose where the pad is unloaded (x, y, z [m], θ [rad]); given, it switches the pad on.
+    backlash : bool
+        Put the gearhead's play (``gearhead.backlash`` [rad]) into the series spring as a dead zone.
+
+    Returns
+    -------
+    numpy.ndarray, shape (25,)
+        Packed parameters, each in its SI unit (layout: the ``_N`` ... ``_BOND`` indices of this module)."""
     pp = np.zeros(_NPP)
     if backlash:
         if model.mechanism.series_stiffness == 0:
@@ -89,9 +101,21 @@ def pad_wrench(pp, pose, pdot, anchor, out) -> bool:
     springs k (p − anchor) (+ damping) and k_θ (θ − anchor_θ) act only while F_n > 0 and, for a frictional pad,
     stay inside the elliptical limit surface (|F_t|/(μ F_n))² + (M_z/M_max)² ≤ 1, M_max = (3π/16) μ a F_n; on the
     boundary ``anchor`` slides (updated in place). Out of contact the anchor of a frictional pad follows the tactor
-    (a new touch-down sticks where it lands); a bonded pad's anchor stays at the rest pose. Returns True in
-    contact.
-    """
+    (a new touch-down sticks where it lands); a bonded pad's anchor stays at the rest pose.
+
+    Parameters
+    ----------
+    pp : numpy.ndarray
+        Packed plant parameters (:func:`pack_plant`).
+    pose, pdot : numpy.ndarray, shape (4,)
+        Tactor pose (x, y, z [m], θ [rad]) and velocity [m/s, rad/s].
+    anchor, out : numpy.ndarray, shape (3,) and (4,)
+        The pad's anchor (x, y [m], θ [rad]), updated in place; receives the wrench (fx, fy, fz [N], τz [N·m]).
+
+    Returns
+    -------
+    bool
+        True in contact."""
     for i in range(4):
         out[i] = 0.0
     bonded = pp[_BOND] != 0.0
@@ -176,9 +200,21 @@ def _mechanism(pp, fbp, gp, st, Jpsi, Ml, tau_load, rate) -> bool:
 def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
     """Advance the plant state ``st`` by ``n_sub`` steps of ``dt`` [s] with motor currents ``current`` [A] held.
 
-    Returns False (and leaves the state at the last good step) if the mechanism leaves the set where it can be
-    assembled.
-    """
+    Parameters
+    ----------
+    pp, fbp, gp : numpy.ndarray
+        Packed plant (:func:`pack_plant`), four-bar and geometry parameters (SI units).
+    st : numpy.ndarray, shape (27,)
+        Plant state [rad, rad/s, m] (layout in this module's ``_PM`` ... ``_ANC``); advanced in place.
+    current : numpy.ndarray, shape (4,)
+        Motor currents [A].
+    n_sub, dt : int, float
+        Number of steps (dimensionless) and step length [s].
+
+    Returns
+    -------
+    bool
+        False (the state left at the last good step) if the mechanism leaves the set where it can be assembled."""
     N, eta, kt = pp[_N], pp[_ETA], pp[_KT]
     jm = N * N * pp[_JROT]
     tc_out = N * pp[_TC]  # dry friction at the output
@@ -310,7 +346,14 @@ def _energy(pp, fbp, gp, st) -> float:
 
 @dataclass(frozen=True)
 class PlantState:
-    """A snapshot of the plant: motor and link-side angles and speeds [rad, rad/s], leg angles [rad], pose [m, rad]."""
+    """A snapshot of the plant (angles at the gearhead output).
+
+    Attributes
+    ----------
+    motor_angle, motor_speed, link_angle, link_speed : numpy.ndarray, shape (4,)
+        Motor- and link-side angles [rad] and speeds [rad/s] (the two sides equal without a series spring).
+    leg_angles, pose : numpy.ndarray, shape (4,)
+        Leg angles [rad]; tactor pose (x, y, z [m], θ [rad])."""
 
     motor_angle: np.ndarray
     motor_speed: np.ndarray
@@ -329,9 +372,9 @@ class SimulatedPlant:
     pose : array_like, shape (4,)
         Initial pose at rest [m, rad] (default: the home pose, where the encoders are zeroed).
     fingerpad_rest : array_like, optional
-        Pose at which the fingerpad is unloaded; None (default) = no finger in the device.
+        Pose at which the fingerpad is unloaded [m, rad]; None (default) = no finger in the device.
     substeps : int
-        Integration steps per control tick.
+        Integration steps per control tick (dimensionless).
     backlash : bool
         Model the gearhead's play as a dead zone in the series spring (needs ``mechanism.series_stiffness`` > 0).
     """
@@ -378,24 +421,48 @@ class SimulatedPlant:
                 )
 
     def step(self, current: np.ndarray) -> bool:
-        """One control tick with motor currents ``current`` [A] held; False if the mechanism jammed."""
+        """One control tick with motor currents held.
+
+        Parameters
+        ----------
+        current : array_like, shape (4,)
+            Motor currents [A].
+
+        Returns
+        -------
+        bool
+            False if the mechanism jammed (left the set where it can be assembled)."""
         ok = plant_substeps(self.pp, self.fbp, self.gp, self.state, np.asarray(current, dtype=float), self.substeps, self.dt)
         self.faulted |= not ok
         return ok
 
     def set_fingerpad(self, on: bool) -> None:
-        """Put the finger in (True) or take it out; needs a ``fingerpad_rest`` given at construction."""
+        """Put the finger in (``on`` True) or take it out; needs a ``fingerpad_rest`` given at construction.
+
+        Parameters
+        ----------
+        on : bool"""
         if on and self.pp[_KF] == 0.0:
             raise ValueError("this plant was made without a fingerpad (fingerpad_rest)")
         self.pp[_FON] = 1.0 if on else 0.0
 
     def encoder_counts(self) -> np.ndarray:
-        """Quadrature counts of the four motors since the zero."""
+        """Quadrature counts of the four motors since the zero.
+
+        Returns
+        -------
+        numpy.ndarray of int64, shape (4,)
+            Encoder counts (dimensionless)."""
         n = self.model.gearhead.ratio
         cpt = self.model.encoder.counts_per_turn
         return np.floor((self.state[_PM : _PM + 4] - self.zero_angle) * n / (2 * math.pi) * cpt).astype(np.int64)
 
     def snapshot(self) -> PlantState:
+        """A copy of the present state.
+
+        Returns
+        -------
+        PlantState"""
         s = self.state
         return PlantState(
             motor_angle=s[_PM : _PM + 4].copy(), motor_speed=s[_WM : _WM + 4].copy(),
@@ -409,7 +476,12 @@ class SimulatedPlant:
         return self.state[_POSE : _POSE + 4].copy()
 
     def fingerpad_wrench(self) -> np.ndarray:
-        """Wrench the fingerpad receives now [N, N, N, N·m] (zero without a finger); does not move the anchor."""
+        """Wrench the fingerpad receives now; does not move the anchor.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            (fx, fy, fz [N], τz [N·m]); zero without a finger."""
         out = np.zeros(4)
         if self.pp[_FON] == 0.0:
             return out
@@ -419,5 +491,10 @@ class SimulatedPlant:
         return out
 
     def energy(self) -> float:
-        """Mechanical energy [J]: kinetic + series springs + fingerpad + gravity (for passivity checks)."""
+        """Mechanical energy: kinetic + series springs + fingerpad + gravity (for passivity checks).
+
+        Returns
+        -------
+        float
+            Energy [J] (NaN if the mechanism cannot be assembled)."""
         return float(_energy(self.pp, self.fbp, self.gp, self.state))

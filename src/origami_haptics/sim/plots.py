@@ -15,7 +15,20 @@ _NAMES = ("x", "y", "z", "θ")
 
 
 def plot_closed_loop(result: Any, pose_target: np.ndarray | None = None) -> _fig.Figure:
-    """Tactor pose (mm, deg), motor-angle tracking (deg) and currents (mA) against time."""
+    """Tactor pose (mm, deg), motor-angle tracking (deg) and currents (mA) against time.
+
+    Parameters
+    ----------
+    result : ClosedLoopResult
+        The run (SI units: s, m, rad, A).
+    pose_target : numpy.ndarray, shape (4,), optional
+        Pose target drawn as dashed lines (x, y, z [m], θ [rad]).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Three axes: pose, tracking error, currents.
+    """
     fig, axes = _fig.subplots(3, 1, figsize=(8, 8), sharex=True)
     t = result.t
     scale = np.array([1e3, 1e3, 1e3, 180 / math.pi])
