@@ -15,7 +15,18 @@ __all__ = ["plot_demo", "plot_snapshots", "save_demo_figures"]
 
 
 def plot_demo(result: Any) -> _fig.Figure:
-    """Desired Fx, Fy, Fz [N] and torque [N·mm] against time, achieved dashed, phases shaded."""
+    """Desired Fx, Fy, Fz [N] and torque [N·mm] against time, achieved dashed, phases shaded.
+
+    Parameters
+    ----------
+    result : DemoResult
+        The demo run (SI units).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Force and torque axes.
+    """
     fig, (af, at) = _fig.subplots(2, 1, figsize=(10, 6), sharex=True)
     t = result.t
     for j, name in enumerate(("Fx", "Fy", "Fz")):
@@ -95,7 +106,18 @@ def _draw_scene(ax: Any, result: Any, k: int, axes: tuple[int, int], objs: list,
 def plot_snapshots(result: Any) -> _fig.Figure:
     """The scene at the marked instants. Surface demo: side view y–z. Pick demo: two rows, front view x–z (the
     block's turn in the grasp shows) and side view y–z (index finger on +y, thumb on −y, both outside the block).
-    The fingertips are drawn at their god-object proxies (solid); the tracked fingertip is dashed."""
+    The fingertips are drawn at their god-object proxies (solid); the tracked fingertip is dashed.
+
+    Parameters
+    ----------
+    result : DemoResult
+        The demo run (SI units; drawn in mm).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per snapshot and view.
+    """
     dynamic = result.block_pose is not None
     views = [(0, 2), (1, 2)] if dynamic else [(1, 2)]
     names = "xyz"
@@ -141,6 +163,20 @@ def plot_snapshots(result: Any) -> _fig.Figure:
 
 
 def save_demo_figures(result: Any, out_dir: Path) -> list[Path]:
+    """Save the wrench figure and the snapshots of a demo as PNG files (``demo_<name>.png``, ``..._snapshots.png``).
+
+    Parameters
+    ----------
+    result : DemoResult
+        The demo run.
+    out_dir : pathlib.Path
+        Directory (created if missing).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, fig in ((f"demo_{result.name}.png", plot_demo(result)), (f"demo_{result.name}_snapshots.png", plot_snapshots(result))):

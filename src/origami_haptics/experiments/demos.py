@@ -46,14 +46,38 @@ class DemoResult:
 
     Attributes
     ----------
-    t : (n,) [s]
-    finger : (n, 3) fingertip centre in the world [m]
-    desired : (n, 4) rendered wrench (after clipping to the device's limits)
-    rendered : (n, 4) rendered wrench before clipping
-    achieved : (n, 4) wrench the simulated tactor applies through the fingerpad
-    contact, sliding : (n,) bool
-    phases : list of (start, end, label)
-    snapshots : list of (time, label)
+    name : str
+        The demo ("surface" or "pick").
+    t : numpy.ndarray, shape (n,)
+        Time [s].
+    finger : numpy.ndarray, shape (n, 3)
+        Tracked (index) fingertip centre in the world [m].
+    proxy : numpy.ndarray, shape (n, 3)
+        The finger's god-object proxy in the world [m].
+    desired : numpy.ndarray, shape (n, 4)
+        Rendered wrench after clipping to the device's limits [N, N, N, N·m].
+    rendered : numpy.ndarray, shape (n, 4)
+        Rendered wrench before clipping [N, N, N, N·m].
+    achieved : numpy.ndarray, shape (n, 4)
+        Wrench the simulated tactor applies through the fingerpad [N, N, N, N·m].
+    contact, sliding : numpy.ndarray of bool, shape (n,)
+        In contact; sliding (dynamic friction).
+    phases : list of (float, float, str)
+        Phases of the script: start [s], end [s], label.
+    snapshots : list of (float, str)
+        Marked instants: time [s], label.
+    scene : Scene
+        The rendered scene (for the pick demo the world's, the block last).
+    radius : float
+        Fingertip radius [m].
+    render_seconds : float
+        Wall-clock time the pipeline spent rendering [s].
+    block_pose : numpy.ndarray, shape (n, 4), optional
+        Pick demo: block centre (x, y, z [m]) and its turn about the grasp axis (world y) [rad]; None otherwise.
+    currents : numpy.ndarray, shape (n, 4), optional
+        Motor currents written to the simulated device [A].
+    finger_poses : numpy.ndarray, shape (n, n_fingers, 7), optional
+        The pipeline's input per finger: x, y, z [m], qw, qx, qy, qz (unit quaternion, dimensionless).
     """
 
     name: str
@@ -75,6 +99,13 @@ class DemoResult:
     finger_poses: np.ndarray | None = None  # (n, n_fingers, 7) the pipeline's input (x, y, z [m], qw, qx, qy, qz)
 
     def plot(self):  # noqa: ANN201 - matplotlib figure
+        """Wrench against time (:func:`experiments.demo_plots.plot_demo`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Forces [N] and torque [N·mm] against time [s].
+        """
         from origami_haptics.experiments.demo_plots import plot_demo
 
         return plot_demo(self)
@@ -82,7 +113,18 @@ class DemoResult:
 
 def device_wrench_limits(model: "DeviceModel") -> np.ndarray:
     """Largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose: the pipeline's one clip
-    rule (:func:`control.haptic.wrench_limits`)."""
+    rule (:func:`control.haptic.wrench_limits`).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        Device model.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4,)
+        Limits of |Fx|, |Fy|, |Fz| [N] and |Mz| [N·m].
+    """
     return wrench_limits(model)
 
 
@@ -131,6 +173,30 @@ def surface_script(rate: float, depth: float = 0.002, shear: float = 0.008, twis
     """Finger trajectory of the surface demo: positions (n, 3) [m], rotations (n, 3, 3), phases, snapshots.
 
     The block's top is at z = 0; the fingertip sphere (radius 8 mm) touches it with its centre at z = r.
+
+    Parameters
+    ----------
+    rate : float
+        Sample rate [Hz].
+    depth : float
+        How far the fingertip presses into the block [m].
+    shear : float
+        Amplitude of the sliding along y [m].
+    twist : float
+        Amplitude of the twist about z [rad].
+
+    Returns
+    -------
+    t : numpy.ndarray, shape (n,)
+        Time [s].
+    positions : numpy.ndarray, shape (n, 3)
+        Fingertip centre [m].
+    rotations : numpy.ndarray, shape (n, 3, 3)
+        Fingertip orientation (rotation matrices, dimensionless).
+    phases : list of (float, float, str)
+        Start [s], end [s], label.
+    snapshots : list of (float, str)
+        Time [s], label.
     """
     r = 0.008
     t = np.arange(0.0, 10.5, 1.0 / rate)
@@ -164,6 +230,26 @@ def load_finger_trajectory(path, rate: float, *, max_gap: float = 0.05, allow_ga
     (a repeated or backward stamp is an error naming its row); a gap longer than ``max_gap`` is an error unless
     ``allow_gaps``, in which case it is bridged by linear interpolation of the position and slerp of the
     orientation, so the rendered force changes continuously across it (no spike).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.
+    rate : float
+        Resampling rate [Hz].
+    max_gap : float
+        Longest gap between samples allowed [s].
+    allow_gaps : bool
+        Bridge longer gaps instead of raising.
+
+    Returns
+    -------
+    t : numpy.ndarray, shape (n,)
+        Time from the first sample [s].
+    positions : numpy.ndarray, shape (n, 3)
+        Fingertip centre [m].
+    rotations : numpy.ndarray, shape (n, 3, 3)
+        Fingertip orientation (rotation matrices, dimensionless).
     """
     from scipy.spatial.transform import Rotation, Slerp
 
@@ -184,6 +270,24 @@ def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None
     ``trajectory`` (t, positions, rotations) replaces the scripted finger, e.g. from :func:`load_finger_trajectory`.
     ``feedforward`` adds the Jᵀ feed-forward currents of the desired wrench to the PID (the authors' system used
     position control only: with it off, the proportional loop gives way under the pad's load).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        Device model.
+    frames : FingerFrames, optional
+        World ↔ device frames of the finger (default the pipeline's).
+    substeps : int
+        Plant integration steps per control tick (dimensionless).
+    feedforward : bool
+        Add the Jᵀ feed-forward currents.
+    trajectory : tuple of numpy.ndarray, optional
+        (t [s], positions (n, 3) [m], rotations (n, 3, 3)) sampled at the model's control rate.
+
+    Returns
+    -------
+    DemoResult
+        The run, per control tick.
     """
     rate = model.controller.rate
     if trajectory is None:
@@ -198,7 +302,20 @@ def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None
 
 
 def write_log(result: DemoResult, path: Path) -> Path:
-    """Time-stamped CSV log of a demo (SI units, one row per control tick)."""
+    """Time-stamped CSV log of a demo (SI units, one row per control tick).
+
+    Parameters
+    ----------
+    result : DemoResult
+        The run.
+    path : pathlib.Path
+        File to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     header = ["t_s", "finger_x_m", "finger_y_m", "finger_z_m", "Fx_desired_N", "Fy_desired_N", "Fz_desired_N",
               "Mz_desired_Nm", "Fx_achieved_N", "Fy_achieved_N", "Fz_achieved_N", "Mz_achieved_Nm", "contact", "sliding"]
     with open(path, "w", newline="", encoding="utf-8") as fh:
@@ -214,7 +331,30 @@ def write_log(result: DemoResult, path: Path) -> Path:
 
 
 def pick_script(rate: float, grasp_x: float = 0.008, squeeze: float = 0.003, lift: float = 0.03):
-    """Index (+y side) and thumb (−y side) fingertip centres (n, 3) [m], phases and snapshots of the pick demo."""
+    """Index (+y side) and thumb (−y side) fingertip centres (n, 3) [m], phases and snapshots of the pick demo.
+
+    Parameters
+    ----------
+    rate : float
+        Sample rate [Hz].
+    grasp_x : float
+        x of the grasp, off the block's centre of mass [m].
+    squeeze : float
+        How far each fingertip presses into the block's face [m].
+    lift : float
+        Lift height [m].
+
+    Returns
+    -------
+    t : numpy.ndarray, shape (n,)
+        Time [s].
+    index, thumb : numpy.ndarray, shape (n, 3)
+        Fingertip centres [m].
+    phases : list of (float, float, str)
+        Start [s], end [s], label.
+    snapshots : list of (float, str)
+        Time [s], label.
+    """
     r = 0.008
     hy = 0.015
     t = np.arange(0.0, 9.5, 1.0 / rate)
@@ -231,7 +371,24 @@ def pick_script(rate: float, grasp_x: float = 0.008, squeeze: float = 0.003, lif
 
 
 def run_pick_demo(model: "DeviceModel", *, feedforward: bool = False, friction: float = 2.0, substeps: int = 4) -> DemoResult:
-    """Pick up and release a block with index finger (fed back through the device) and thumb (no feedback)."""
+    """Pick up and release a block with index finger (fed back through the device) and thumb (no feedback).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        Device model.
+    feedforward : bool
+        Add the Jᵀ feed-forward currents of the desired wrench to the PID.
+    friction : float
+        Static friction coefficient of block and ground (dimensionless; the dynamic one is 0.9 times it).
+    substeps : int
+        Plant integration steps per control tick (dimensionless).
+
+    Returns
+    -------
+    DemoResult
+        The run, per control tick.
+    """
     rate = model.controller.rate
     t, index, thumb, phases, snaps = pick_script(rate)
     mat = Material(stiffness=500.0, static_friction=friction, dynamic_friction=0.9 * friction)

@@ -25,7 +25,21 @@ DOF_NAMES = ("x", "y", "z", "theta")
 
 @dataclass(frozen=True)
 class SineFit:
-    """y ≈ amplitude · sin(ω t + phase) + offset + drift · t (phase [rad])."""
+    """y ≈ amplitude · sin(ω t + phase) + offset + drift · t, with t the absolute time [s].
+
+    Attributes
+    ----------
+    amplitude : float
+        Amplitude (≥ 0) [unit of y].
+    phase : float
+        Phase at t = 0, wrapped to (−π, π] [rad].
+    offset : float
+        Offset at t = 0 [unit of y].
+    drift : float
+        Linear drift [unit of y per s].
+    rms_residual : float
+        RMS of the fit's residual [unit of y].
+    """
 
     amplitude: float
     phase: float
@@ -36,6 +50,20 @@ class SineFit:
 
 def sine_fit(t: np.ndarray, y: np.ndarray, frequency: float) -> SineFit:
     """Least-squares fit of a sinusoid of known ``frequency`` [Hz] (with offset and drift) to y(t).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Sample times [s] (any spacing), covering at least one period.
+    y : numpy.ndarray, shape (n,)
+        Samples, in any unit (the fit's amplitude, offset and residual are in it).
+    frequency : float
+        Frequency of the sinusoid [Hz].
+
+    Returns
+    -------
+    SineFit
+        Amplitude, phase [rad], offset, drift and RMS residual.
 
     Raises
     ------
@@ -73,7 +101,19 @@ def _wrap(a: float) -> float:
 
 @dataclass(frozen=True)
 class Segment:
-    """A window of a log in which DoF ``dof`` (0..3 = x, y, z, θ) was driven at ``frequency`` [Hz]."""
+    """A window of a log in which DoF ``dof`` (0..3 = x, y, z, θ) was driven at ``frequency`` [Hz].
+
+    Attributes
+    ----------
+    dof : int
+        Driven DoF, 0..3 = x, y, z, θ (dimensionless index).
+    frequency : float
+        Drive frequency [Hz].
+    t_start, t_end : float
+        Window of the log that is fitted [s].
+    sweep : int
+        Index of the sweep this window belongs to (dimensionless; sweeps are averaged).
+    """
 
     dof: int
     frequency: float
@@ -89,13 +129,18 @@ class BandwidthResult:
     Attributes
     ----------
     frequencies : numpy.ndarray, shape (F,)
+        Measured frequencies, increasing [Hz].
     magnitude_db : numpy.ndarray, shape (4, F)
         20 log10(gain) averaged over sweeps (NaN where a DoF was not measured at that frequency).
     phase_deg : numpy.ndarray, shape (4, F)
+        Phase of measured re. commanded [deg], unwrapped along frequency and averaged over sweeps.
     gain_sweeps, phase_sweeps : numpy.ndarray, shape (4, S, F)
-        Per sweep (gain as a ratio, phase in degrees).
+        Per sweep (gain as a dimensionless ratio, phase in degrees).
     cutoff_hz : numpy.ndarray, shape (4,)
-        −3 dB cut-off per DoF relative to its lowest-frequency magnitude; +inf if it stays above within the range.
+        −3 dB cut-off per DoF relative to its lowest-frequency magnitude [Hz]; +inf if it stays above within the
+        range, NaN for a DoF not measured.
+    notes : list of str
+        Remarks on the result (e.g. a cut-off above the measured range).
     """
 
     frequencies: np.ndarray
@@ -114,10 +159,22 @@ class BandwidthResult:
 
     @property
     def limiting_dof(self) -> str:
+        """Name of the DoF with the lowest cut-off ("x", "y", "z" or "theta")."""
         return DOF_NAMES[int(np.argmin(np.where(np.isnan(self.cutoff_hz), np.inf, self.cutoff_hz)))]
 
     def as_frd(self, dof: int):  # noqa: ANN201 - control.FrequencyResponseData
-        """The averaged response of one DoF as a python-control ``FrequencyResponseData``."""
+        """The averaged response of one DoF as a python-control ``FrequencyResponseData``.
+
+        Parameters
+        ----------
+        dof : int
+            DoF index, 0..3 = x, y, z, θ (dimensionless).
+
+        Returns
+        -------
+        control.FrequencyResponseData
+            Complex gain (dimensionless) at the measured frequencies, given in rad/s as python-control expects.
+        """
         import control
 
         ok = np.isfinite(self.magnitude_db[dof])
@@ -125,7 +182,14 @@ class BandwidthResult:
         return control.frd(resp, 2 * np.pi * self.frequencies[ok])
 
     def to_dict(self) -> dict:
-        """Plain-JSON numbers: a cut-off above the measured range is null with ``above_range`` true."""
+        """Plain-JSON numbers: a cut-off above the measured range is null with ``cutoff_above_range`` true.
+
+        Returns
+        -------
+        dict
+            Frequencies and cut-offs [Hz], magnitudes [dB] and phases [deg] per DoF name, the limiting DoF and the
+            notes.
+        """
 
         def num(v: float) -> float | None:
             return float(v) if math.isfinite(v) else None
@@ -146,14 +210,35 @@ class BandwidthResult:
         }
 
     def plot(self):  # noqa: ANN201 - matplotlib figure
+        """Bode plot of the result (:func:`experiments.plots.plot_bode`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Magnitude [dB] and phase [deg] against frequency [Hz].
+        """
         from origami_haptics.experiments.plots import plot_bode
 
         return plot_bode(self)
 
 
 def cutoff_frequency(frequencies: np.ndarray, magnitude_db: np.ndarray, drop_db: float = 3.0) -> float:
-    """First frequency where ``magnitude_db`` falls ``drop_db`` below its first value (log-linear interpolation);
-    +inf if it never does, NaN if there is no data."""
+    """First frequency where ``magnitude_db`` falls ``drop_db`` below its first value (log-linear interpolation).
+
+    Parameters
+    ----------
+    frequencies : numpy.ndarray, shape (F,)
+        Frequencies, increasing [Hz].
+    magnitude_db : numpy.ndarray, shape (F,)
+        Magnitude [dB]; NaN entries are skipped.
+    drop_db : float
+        Drop below the first finite value [dB].
+
+    Returns
+    -------
+    float
+        Cut-off [Hz]; +inf if the magnitude never drops that far, NaN if there is no data.
+    """
     f = np.asarray(frequencies, dtype=float)
     m = np.asarray(magnitude_db, dtype=float)
     ok = np.isfinite(m)
@@ -179,6 +264,20 @@ def frequency_response(
 
     Each segment's window is fitted at its frequency on its DoF (θ in the pose's own unit); sweeps (the
     ``sweep`` index) are averaged per DoF and frequency.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Time stamps, strictly increasing [s].
+    commanded, measured : numpy.ndarray, shape (n, 4)
+        Commanded and measured poses (x, y, z [m], θ [rad]; any one unit per DoF serves, the gain is a ratio).
+    segments : list of Segment
+        Windows to analyse, each with its DoF, frequency [Hz] and sweep.
+
+    Returns
+    -------
+    BandwidthResult
+        Bode data (magnitude [dB], phase [deg]) and −3 dB cut-offs [Hz] per DoF.
     """
     t = np.asarray(t, dtype=float)
     commanded = np.asarray(commanded, dtype=float)

@@ -18,7 +18,20 @@ _NAMES = ("x", "y", "z", "θ")
 
 
 def plot_bode(result: Any, paper_cutoff_hz: float | None = 9.0) -> _fig.Figure:
-    """Bode plot per DoF (paper Fig. 4): magnitude [dB] and phase [deg] against frequency, −3 dB cut-offs marked."""
+    """Bode plot per DoF (paper Fig. 4): magnitude [dB] and phase [deg] against frequency, −3 dB cut-offs marked.
+
+    Parameters
+    ----------
+    result : BandwidthResult
+        Bode data (frequencies [Hz], magnitude [dB], phase [deg], cut-offs [Hz]).
+    paper_cutoff_hz : float or None
+        The paper's cut-off to mark [Hz]; None or 0: not marked.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Magnitude and phase axes.
+    """
     fig, (am, ap) = _fig.subplots(2, 1, figsize=(8, 7), sharex=True)
     f = result.frequencies
     for d in range(4):
