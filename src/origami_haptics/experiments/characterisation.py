@@ -55,7 +55,17 @@ def _check_time(path: Path, t: np.ndarray) -> None:
 
 @dataclass(frozen=True)
 class PoseLog:
-    """Tracker samples: time [s], position [m] (n, 3), orientation as rotation matrices (n, 3, 3)."""
+    """Tracker samples in tracker coordinates.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Time stamps, strictly increasing [s].
+    position : numpy.ndarray, shape (n, 3)
+        Tactor position [m].
+    rotation : numpy.ndarray, shape (n, 3, 3)
+        Tactor orientation as rotation matrices (dimensionless).
+    """
 
     t: np.ndarray
     position: np.ndarray
@@ -68,6 +78,18 @@ def read_pose_log(path: str | Path, *, units: str = "auto") -> PoseLog:
 
     ``units``: "m", "mm" or "auto" (column names ending in _mm mean mm; otherwise positions larger than 1 in
     magnitude are refused as implausible for metres, with a hint to say ``units="mm"``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file (header row required).
+    units : str
+        Unit of the position columns: "m", "mm" or "auto".
+
+    Returns
+    -------
+    PoseLog
+        Time [s], positions converted to m, rotation matrices.
     """
     p = Path(path)
     header, a = _read_table(p)
@@ -116,12 +138,32 @@ def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class BaseFrame:
-    """The paper's base frame in tracker coordinates: columns of ``R`` are base x, y, z; ``origin`` [m]."""
+    """The paper's base frame in tracker coordinates.
+
+    Attributes
+    ----------
+    R : numpy.ndarray, shape (3, 3)
+        Rotation whose columns are base x, y, z in tracker coordinates (dimensionless).
+    origin : numpy.ndarray, shape (3,)
+        Origin of the base frame in tracker coordinates [m].
+    """
 
     R: np.ndarray
     origin: np.ndarray
 
     def to_base(self, points: np.ndarray) -> np.ndarray:
+        """Points from tracker into base coordinates.
+
+        Parameters
+        ----------
+        points : array_like, shape (..., 3)
+            Points in tracker coordinates [m].
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 3)
+            The points in base coordinates [m].
+        """
         return (np.asarray(points) - self.origin) @ self.R
 
 
@@ -134,13 +176,22 @@ def fit_base_frame(x_motion: np.ndarray, *, base_points: np.ndarray | None = Non
     x_motion : (n, 3)
         Tactor positions [m] while only x was commanded.
     base_points : (m ≥ 3, 3), optional
-        Points on the motor-base plane; the plane's normal (smallest singular direction) is base z, oriented
+        Points on the motor-base plane [m]; the plane's normal (smallest singular direction) is base z, oriented
         toward the side away from the tactor.
     normal : (3,), optional
-        Base z given directly instead.
+        Base z given directly instead (any length, dimensionless direction).
+    origin : (3,), optional
+        Origin of the base frame in tracker coordinates [m]; default the centroid of ``base_points``, or the
+        tracker's origin when ``normal`` is given.
     commanded_x : (n,), optional
-        The commanded x at each sample: fixes the sign of x (the SVD leaves it free) so that motion follows the
-        command. Without it x points along the displacement from the first sample to the farthest one.
+        The commanded x at each sample [m] (only its variation matters): fixes the sign of x (the SVD leaves it
+        free) so that motion follows the command. Without it x points along the displacement from the first sample
+        to the farthest one.
+
+    Returns
+    -------
+    BaseFrame
+        Rotation and origin [m] of the base frame in tracker coordinates.
     """
     x_motion = np.asarray(x_motion, dtype=float)
     if x_motion.ndim != 2 or x_motion.shape[1] != 3 or x_motion.shape[0] < 3:
@@ -190,7 +241,20 @@ def fit_base_frame(x_motion: np.ndarray, *, base_points: np.ndarray | None = Non
 
 def swing_twist(R: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Twist angle [rad] about unit ``axis`` of rotation matrices R (…, 3, 3): with R = swing · twist and the
-    quaternion (w, v) of R, the twist is 2 atan2(v · axis, w) (Dobrowolski 2015, as the paper uses)."""
+    quaternion (w, v) of R, the twist is 2 atan2(v · axis, w) (Dobrowolski 2015, as the paper uses).
+
+    Parameters
+    ----------
+    R : array_like, shape (..., 3, 3)
+        Rotation matrices (dimensionless).
+    axis : array_like, shape (3,)
+        Twist axis (normalised here; dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        Twist angles in [−π, π) [rad].
+    """
     from scipy.spatial.transform import Rotation
 
     R = np.asarray(R, dtype=float)
@@ -203,7 +267,20 @@ def swing_twist(R: np.ndarray, axis: np.ndarray) -> np.ndarray:
 
 
 def poses_in_base(log: PoseLog, frame: BaseFrame) -> np.ndarray:
-    """Poses (x, y, z, θ) [m, rad] of the tactor in the base frame, θ the twist about base z, unwrapped."""
+    """Poses (x, y, z, θ) [m, rad] of the tactor in the base frame, θ the twist about base z, unwrapped.
+
+    Parameters
+    ----------
+    log : PoseLog
+        Tracker samples (positions [m]).
+    frame : BaseFrame
+        The base frame (:func:`fit_base_frame`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 4)
+        x, y, z [m] in the base frame and θ [rad], unwrapped and relative to the first sample.
+    """
     pos = frame.to_base(log.position)
     Rb = np.einsum("ji,njk->nik", frame.R, log.rotation)  # orientation in base coordinates
     th = np.unwrap(swing_twist(Rb, np.array([0.0, 0.0, 1.0])))
@@ -215,6 +292,18 @@ def poses_in_base(log: PoseLog, frame: BaseFrame) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ForceLog:
+    """Force/torque sensor samples.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Time stamps, strictly increasing [s].
+    force : numpy.ndarray, shape (n, 3)
+        Fx, Fy, Fz [N].
+    torque : numpy.ndarray, shape (n, 3)
+        Tx, Ty, Tz [N·m].
+    """
+
     t: np.ndarray
     force: np.ndarray  # (n, 3) [N]
     torque: np.ndarray  # (n, 3) [N·m]
@@ -222,7 +311,20 @@ class ForceLog:
 
 def read_force_log(path: str | Path, *, torque_units: str = "auto") -> ForceLog:
     """Read a force/torque CSV: time, Fx, Fy, Fz [N], Tx, Ty, Tz (the ATI export names; N·m, or N·mm when the
-    column names end in _nmm or ``torque_units="Nmm"``)."""
+    column names end in _nmm or ``torque_units="Nmm"``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file (header row required).
+    torque_units : str
+        Unit of the torque columns: "Nmm", "auto" (N·mm for names ending in _nmm) or anything else for N·m.
+
+    Returns
+    -------
+    ForceLog
+        Time [s], forces [N], torques converted to N·m.
+    """
     p = Path(path)
     header, a = _read_table(p)
     it = _col(header, _TIME)
@@ -245,7 +347,19 @@ def read_force_log(path: str | Path, *, torque_units: str = "auto") -> ForceLog:
 
 @dataclass(frozen=True)
 class ForceTable:
-    """Per direction ("+x", "-x", … "theta-"): the maxima of the repetitions, their mean and standard deviation."""
+    """Per direction ("+x", "-x", "+y", "-y", "+z", "theta+", "theta-"): the repetitions' maxima and statistics.
+
+    Forces are in N, torques (the theta directions) in N·m; θ− is reported as a negative torque.
+
+    Attributes
+    ----------
+    maxima : dict of str to list of float
+        Maximum of each repetition [N or N·m].
+    mean : dict of str to float
+        Mean of the maxima [N or N·m].
+    std : dict of str to float
+        Sample standard deviation of the maxima (ddof 1; 0 for a single repetition) [N or N·m].
+    """
 
     maxima: dict
     mean: dict
@@ -274,6 +388,22 @@ def force_table(log: ForceLog, *, threshold: float = 0.3, torque_threshold: floa
 
     Repetitions are excursions beyond ``threshold`` [N] (``torque_threshold`` [N·m] for θ) on one axis;
     directions with fewer than ``min_repetitions`` are an error naming the direction.
+
+    Parameters
+    ----------
+    log : ForceLog
+        Forces [N] and torques [N·m].
+    threshold : float
+        Force threshold of a repetition [N].
+    torque_threshold : float
+        Torque threshold of a repetition [N·m].
+    min_repetitions : int
+        Fewest repetitions accepted per direction (dimensionless).
+
+    Returns
+    -------
+    ForceTable
+        Maxima, mean and standard deviation per direction [N, N·m].
     """
     signals = {
         "+x": log.force[:, 0], "-x": -log.force[:, 0], "+y": log.force[:, 1], "-y": -log.force[:, 1],
