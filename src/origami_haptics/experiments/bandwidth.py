@@ -40,7 +40,15 @@ REFERENCE_LEVEL = "magnitude at the lowest measured frequency"
 
 def authors_torque_to_current(model: "DeviceModel") -> float:
     """The authors' torque → current conversion 1/(57 k_t) [A/(N·m)]: rounded ratio, no gearhead efficiency
-    (docs/device-facts.md §3 tq.authors_eta). The project's is 1/(N η k_t), 1/0.685 times larger."""
+    (docs/device-facts.md §3 tq.authors_eta). The project's is 1/(N η k_t), 1/0.685 times larger.
+
+    Parameters
+    ----------
+    model : DeviceModel
+
+    Returns
+    -------
+    float [A/(N·m)]"""
     return 1.0 / (57.0 * model.motor.torque_constant)
 
 
@@ -48,13 +56,17 @@ def authors_torque_to_current(model: "DeviceModel") -> float:
 class LoopSettings:
     """How the simulated loop runs in a bandwidth experiment.
 
-    ``conversion``: "project" (1/(N η k_t)) or "authors" (1/(57 k_t), :func:`authors_torque_to_current`).
-    ``derivative_cutoff_hz``: cut-off of the derivative low-pass [Hz]; None keeps the model's (an assumption,
-    100 Hz); 0 means no filter (raw backward difference: the velocity estimate of a program that does not filter,
-    which is what the authors' preset uses -- docs/device-facts.md records no velocity filter of theirs).
-    ``command_filter_hz``: a first-order low-pass on the commanded pose [Hz] (None: none), standing for any
-    smoothing between the command and the motor targets.
-    """
+    Attributes
+    ----------
+    conversion : str
+        Torque → current: "project" (1/(N η k_t)) or "authors" (1/(57 k_t), :func:`authors_torque_to_current`).
+    derivative_cutoff_hz : float or None [Hz]
+        Cut-off of the derivative low-pass; None keeps the model's (an assumption, 100 Hz); 0 means no filter (raw
+        backward difference: the velocity estimate of a program that does not filter, which is what the authors'
+        preset uses -- docs/device-facts.md records no velocity filter of theirs).
+    command_filter_hz : float or None [Hz]
+        A first-order low-pass on the commanded pose (None: none), standing for any smoothing between the command
+        and the motor targets."""
 
     conversion: str = "project"
     derivative_cutoff_hz: float | None = None
@@ -72,11 +84,24 @@ class LoopSettings:
 
     @classmethod
     def authors(cls) -> "LoopSettings":
-        """The authors' conversion and an unfiltered derivative."""
+        """The authors' conversion and an unfiltered derivative.
+
+        Returns
+        -------
+        LoopSettings"""
         return cls(conversion="authors", derivative_cutoff_hz=0.0)
 
     def loop_arguments(self, model: "DeviceModel") -> dict:
-        """Keyword arguments of :func:`closed_loop` (gains, torque_to_current, unfiltered_derivative)."""
+        """Keyword arguments of :func:`closed_loop` (gains, torque_to_current, unfiltered_derivative).
+
+        Parameters
+        ----------
+        model : DeviceModel
+
+        Returns
+        -------
+        dict
+            Only the arguments these settings change (``torque_to_current`` in A/(N·m))."""
         kw: dict = {}
         if self.conversion == "authors":
             kw["torque_to_current"] = authors_torque_to_current(model)
@@ -87,7 +112,18 @@ class LoopSettings:
         return kw
 
     def filter_command(self, poses: np.ndarray, rate: float) -> np.ndarray:
-        """The commanded poses through the command low-pass (exact discretisation of the pole), from rest."""
+        """The commanded poses through the command low-pass (exact discretisation of the pole), from rest.
+
+        Parameters
+        ----------
+        poses : numpy.ndarray, shape (n, 4)
+            Commanded poses (x, y, z [m], θ [rad]), one per control tick.
+        rate : float [Hz]
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, 4)
+            Filtered poses [m, rad] (``poses`` itself without a command filter)."""
         if self.command_filter_hz is None:
             return poses
         a = math.exp(-2 * math.pi * self.command_filter_hz / rate)
@@ -103,10 +139,23 @@ class LoopSettings:
 class BandwidthProtocol:
     """Settings of the bandwidth experiment (SI units).
 
-    ``amplitudes`` per DoF (x, y, z [m], θ [rad]); ``cycles``: periods fitted per frequency (at least ``min_fit``
-    seconds); ``settle``: periods discarded first (at least ``min_settle`` seconds); tracker noise is the standard
-    deviation per sample; ``tracker_rate`` None = every control tick.
-    """
+    Attributes
+    ----------
+    frequencies : tuple of float [Hz]
+    amplitudes : tuple of 4 floats
+        Amplitude per DoF (x, y, z [m], θ [rad]).
+    dofs, sweeps : tuple of int, int
+        DoFs driven (0..3 = x, y, z, θ); sweeps per DoF (dimensionless, averaged).
+    cycles, min_fit : float
+        Periods fitted per frequency (dimensionless), lasting at least ``min_fit`` [s].
+    settle, min_settle : float
+        Periods discarded first (dimensionless), lasting at least ``min_settle`` [s].
+    tracker_rate : float or None [Hz]
+        Tracker sample rate; None = every control tick.
+    tracker_noise : tuple of 2 floats
+        Standard deviation of the tracker noise per sample: position [m], θ [rad].
+    seed : int
+        Seed of the noise generator."""
 
     frequencies: tuple[float, ...] = PAPER_FREQUENCIES
     amplitudes: tuple[float, float, float, float] = (0.002, 0.002, 0.002, math.radians(14))
@@ -145,7 +194,15 @@ class BandwidthProtocol:
             raise ValueError(f"tracker_noise must be finite and >= 0, got {self.tracker_noise}")
 
     def segment_duration(self, f: float) -> tuple[float, float]:
-        """(settle, fit) durations [s] at frequency f."""
+        """(settle, fit) durations [s] at frequency f.
+
+        Parameters
+        ----------
+        f : float [Hz]
+
+        Returns
+        -------
+        tuple of 2 floats [s]"""
         return max(self.settle / f, self.min_settle), max(self.cycles / f, self.min_fit)
 
 
@@ -157,7 +214,18 @@ def pd_poles(model: "DeviceModel", gains: PIDGains | None = None) -> dict[str, f
     slow pole in Hz, and the −3 dB cut-offs of that linear loop without (``pd_cutoff_hz``) and with
     (``pd_filtered_cutoff_hz``) the first-order derivative filter. Dry friction, the gearhead's braking efficiency,
     the current limit and quantisation are not in these numbers; the simulation has them.
-    """
+
+    Parameters
+    ----------
+    model : DeviceModel
+    gains : PIDGains, optional
+        Gains (Kp [N·m/rad], Kd [N·m·s/rad], derivative cut-off [Hz]); default the model's.
+
+    Returns
+    -------
+    dict of str to float
+        ``reflected_inertia`` [kg·m²], ``damping_ratio`` (dimensionless), ``natural_hz``, ``slow_pole_hz``,
+        ``pd_cutoff_hz``, ``pd_filtered_cutoff_hz`` [Hz]."""
     g = gains or PIDGains.from_model(model)
     J = model.gearhead.ratio**2 * model.motor.rotor_inertia
     wn = math.sqrt(g.kp / J)
@@ -216,7 +284,22 @@ def run_bandwidth(
     fitted. ``progress`` is called with 1 after each run. ``settings`` chooses the torque → current conversion,
     the derivative filter and a command filter (:class:`LoopSettings`); ``gains`` given here win over the
     settings' derivative cut-off.
-    """
+
+    Parameters
+    ----------
+    model : DeviceModel
+    protocol : BandwidthProtocol
+        Frequencies [Hz], amplitudes [m, rad], sweeps and tracker.
+    gains : PIDGains, optional
+    substeps : int
+        Plant integration steps per control tick (dimensionless).
+    progress : callable, optional
+    settings : LoopSettings, optional
+
+    Returns
+    -------
+    BandwidthResult
+        Bode data (magnitude [dB], phase [deg]) and −3 dB cut-offs [Hz] per DoF."""
     _check_against_model(model, protocol)
     settings = settings or LoopSettings()
     loop_kw = settings.loop_arguments(model)
@@ -275,10 +358,19 @@ STUDY_FREQUENCIES = (0.5, 2.0, 4.0, 6.0, 8.0, 9.0, 10.0, 12.0, 14.0, 16.0, 18.0,
 class SensitivityStudy:
     """What moves the simulated z cut-off: one row per variant of the loop or the model.
 
-    ``rows``: dicts with ``group``, ``variant``, ``cutoff_hz`` (None above the range), ``peak_db`` (largest
-    magnitude over the range, > 0 = a resonance peak), ``magnitude_db`` (per frequency). ``reference`` says what
-    the −3 dB is measured from.
-    """
+    Attributes
+    ----------
+    dof : str
+        The DoF studied ("z").
+    frequencies : tuple of float [Hz]
+    rows : tuple of dict
+        Per variant: ``group``, ``variant``, ``cutoff_hz`` [Hz] (None above the range), ``peak_db`` [dB] (largest
+        magnitude over the range re. the lowest frequency, > 0 = a resonance peak), ``magnitude_db`` [dB] (per
+        frequency).
+    baseline_cutoff_hz, paper_cutoff_hz : float [Hz]
+        Cut-off of the baseline (project defaults) and the paper's.
+    reference : str
+        What the −3 dB is measured from."""
 
     dof: str
     frequencies: tuple[float, ...]
@@ -288,13 +380,24 @@ class SensitivityStudy:
     reference: str
 
     def to_dict(self) -> dict:
+        """Plain-JSON form.
+
+        Returns
+        -------
+        dict
+            The fields, and ``reaches_paper``: the variants with a cut-off within 1 Hz of the paper's."""
         return {"dof": self.dof, "frequencies_hz": list(self.frequencies), "rows": [dict(r) for r in self.rows],
                 "baseline_cutoff_hz": self.baseline_cutoff_hz, "paper_cutoff_hz": self.paper_cutoff_hz,
                 "reference": self.reference, "reaches_paper": [r["variant"] for r in self.rows
                                                               if r["cutoff_hz"] is not None and abs(r["cutoff_hz"] - self.paper_cutoff_hz) <= 1.0]}
 
     def table(self) -> str:
-        """The rows as aligned text (Hz, dB)."""
+        """The rows as aligned text (Hz, dB).
+
+        Returns
+        -------
+        str
+            One line per variant: group, variant, cut-off [Hz], peak [dB]."""
         lines = [f"{'group':<18}{'variant':<34}{'cut-off [Hz]':>13}{'peak [dB]':>11}"]
         for r in self.rows:
             c = "> %g" % self.frequencies[-1] if r["cutoff_hz"] is None else f"{r['cutoff_hz']:.2f}"
@@ -302,6 +405,11 @@ class SensitivityStudy:
         return "\n".join(lines)
 
     def plot(self):  # noqa: ANN201 - matplotlib figure
+        """Figure of the study (:func:`experiments.plots.plot_sensitivity`): cut-offs [Hz], magnitudes [dB].
+
+        Returns
+        -------
+        matplotlib.figure.Figure"""
         from origami_haptics.experiments.plots import plot_sensitivity
 
         return plot_sensitivity(self)
@@ -346,9 +454,22 @@ def sensitivity_study(
     """Cut-off of z (the paper's limiting DoF) for each variant: torque → current conversion, dry friction × 1..3,
     derivative filter, command filter, series compliance, tracker rate and amplitude (one sweep, no tracker
     noise, from rest at the neutral pose). None of these is tuned into the default model; the study shows which
-    of them would move the cut-off to the paper's 9 Hz. ``groups`` restricts the study (e.g. for tests);
-    ``progress`` is called with 1 per frequency run.
-    """
+    of them would move the cut-off to the paper's 9 Hz.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    frequencies : tuple of float [Hz]
+    amplitude : float [m]
+        z amplitude.
+    groups : tuple of str, optional
+        Restricts the study to these groups besides the baseline (e.g. for tests).
+    progress : callable, optional
+        Called with 1 per frequency run.
+
+    Returns
+    -------
+    SensitivityStudy"""
     from origami_haptics.experiments.frequency import cutoff_frequency
 
     rows = []

@@ -318,7 +318,8 @@ def read_force_log(path: str | Path, *, torque_units: str = "auto") -> ForceLog:
     path : str or pathlib.Path
         The CSV file (header row required).
     torque_units : str
-        Unit of the torque columns: "Nmm", "auto" (N·mm for names ending in _nmm) or anything else for N·m.
+        Unit of the torque columns: "Nmm" (N·mm), or "auto" (N·mm when the names end in _nmm, else N·m); any
+        other value means N·m.
 
     Returns
     -------

@@ -111,7 +111,9 @@ class SimulatedBackend:
         self._event(("arm", ()))
 
     def enable(self) -> None:
-        """Enable the outputs; the finger goes in once the tactor reaches its rest pose. Raises if not open."""
+        """Enable: with a ``fingerpad_rest``, the finger goes in once the tactor is within 0.2 mm of that pose.
+
+        Raises :class:`DeviceStateError` if the backend is not open."""
         if self.plant is None:
             raise DeviceStateError("backend is not open")
         # the finger goes on the tactor once the tactor is where the pad rests (the operator puts it there): a
@@ -163,8 +165,9 @@ class SimulatedBackend:
         self._since_feed = 0
 
     def tick(self) -> None:
-        """Advance the plant by one control period with the held currents; trip the armed watchdog if it starved,
-        put the finger in when the tactor reaches its rest pose, and set :attr:`fault` on a failure."""
+        """Advance the plant by one control tick with the held currents; trip the armed watchdog if it starved
+        (more than ``watchdog_ticks`` ticks without a kick), put the finger in when the tactor reaches its rest pose,
+        and set :attr:`fault` on a failure."""
         if self.plant is None:
             raise DeviceStateError("backend is not open")
         self._since_feed += 1
