@@ -36,7 +36,23 @@ _DEG = math.pi / 180
 
 
 def design_analysis_settings(space: "DesignSpace", extra: dict[str, float]) -> dict[str, Any]:
-    """The workspace settings a design is analysed with: constraints, rotation requirement, θ grid, bounds."""
+    """The workspace settings a design is analysed with: constraints, rotation requirement, θ grid, bounds.
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space (its ``requirement`` is used).
+    extra : dict of str to float
+        Design-only values from :func:`~origami_haptics.design.space.apply_design`: rotation amplification r
+        (dimensionless) and ``constraints.theta_limit`` [rad].
+
+    Returns
+    -------
+    dict
+        ``constraints`` (Constraints, θ within ±theta_limit), ``rotation`` (RotationRequirement ±R/r at the plate
+        [rad]), ``theta_step`` (plate θ step [rad]), ``bounds`` ((low, high) per axis [m]), ``step`` and
+        ``coarse_step`` [m], ``amplification`` (r, dimensionless) and ``theta_limit`` [rad].
+    """
     from origami_haptics.workspace.grid import Constraints, RotationRequirement
 
     req = space.requirement
@@ -151,6 +167,13 @@ def _reflected(model: "DeviceModel", pose: np.ndarray, r: float) -> tuple[float,
 def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str, Any]:
     """Evaluate one design of ``space`` (free-parameter ``values`` in SI units).
 
+    Parameters
+    ----------
+    space : DesignSpace
+        The space the design belongs to.
+    values : dict of str to float
+        {name: value} of the free parameters, in their SI units.
+
     Returns
     -------
     dict
@@ -225,5 +248,18 @@ def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str,
 
 
 def evaluate_chunk(space: "DesignSpace", designs: list[dict[str, float]]) -> list[dict[str, Any]]:
-    """Evaluate a list of designs in order (one task of a sweep)."""
+    """Evaluate a list of designs in order (one task of a sweep).
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space the designs belong to.
+    designs : list of dict of str to float
+        {name: value} of each design's free parameters, in their SI units.
+
+    Returns
+    -------
+    list of dict
+        One row of :func:`evaluate_design` per design, in order.
+    """
     return [evaluate_design(space, v) for v in designs]

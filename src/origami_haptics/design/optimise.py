@@ -29,7 +29,23 @@ _BIG = 1e30
 
 
 def objectives_and_constraints(space: "DesignSpace", rows: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
-    """(F, G) for pymoo: F to minimise, G ≤ 0 where a threshold is met."""
+    """(F, G) for pymoo: F to minimise, G ≤ 0 where a threshold is met.
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space (its ``objectives`` and requirement thresholds).
+    rows : list of dict
+        Result rows of :func:`~origami_haptics.design.evaluate.evaluate_design`.
+
+    Returns
+    -------
+    F : numpy.ndarray, shape (n, len(space.objectives))
+        Objectives in the units of ``OBJECTIVES`` (SI), negated for a "-" objective; 1e30 where the design did not
+        evaluate or the value is not finite.
+    G : numpy.ndarray, shape (n, 3)
+        Threshold minus value for shear [N], normal force [N] and torque [N·mm]; 1e3 where not evaluated.
+    """
     req = space.requirement
     F = np.full((len(rows), len(space.objectives)), _BIG)
     G = np.full((len(rows), 3), 1e3)
@@ -46,7 +62,19 @@ def objectives_and_constraints(space: "DesignSpace", rows: list[dict[str, Any]])
 
 @dataclass(frozen=True)
 class OptimiseSummary:
-    """Generations run, designs evaluated (new) and skipped (found in the store), wall-clock [s]."""
+    """Generations run, designs evaluated (new) and skipped (found in the store), wall-clock [s].
+
+    Attributes
+    ----------
+    generations : int
+        Generations run.
+    evaluated, skipped : int
+        Designs evaluated in this run, and designs read back from the store (the paper's design included).
+    seconds : float
+        Wall-clock time of the run [s].
+    front_size : int
+        Designs in pymoo's final result (its non-dominated set).
+    """
 
     generations: int
     evaluated: int
@@ -55,6 +83,13 @@ class OptimiseSummary:
     front_size: int
 
     def to_dict(self) -> dict[str, Any]:
+        """The summary as plain data.
+
+        Returns
+        -------
+        dict
+            The five fields by name (``seconds`` [s], the others counts).
+        """
         return {"generations": self.generations, "evaluated": self.evaluated, "skipped": self.skipped,
                 "seconds": self.seconds, "front_size": self.front_size}
 
@@ -65,6 +100,31 @@ def run_optimise(space: "DesignSpace", out: str | Path, *, generations: int = 20
 
     The paper's design is evaluated first (so that every results folder holds it). Keyword arguments go to
     :class:`~origami_haptics.design.sweep.DesignRunner`.
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space to optimise (bounds, objectives, thresholds).
+    out : str or Path
+        Results folder (a :class:`~origami_haptics.design.sweep.ResultStore`; reused rows are not re-evaluated).
+    generations : int
+        Number of generations (≥ 1).
+    population : int
+        Designs per generation (≥ 4).
+    seed : int
+        Seed of NSGA-II (the same seed resumes an interrupted run).
+    **runner_kw
+        Keyword arguments of :class:`~origami_haptics.design.sweep.DesignRunner`.
+
+    Returns
+    -------
+    OptimiseSummary
+        What the run did.
+
+    Raises
+    ------
+    ValueError
+        ``generations`` or ``population`` not an integer in range.
     """
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.evaluator import Evaluator

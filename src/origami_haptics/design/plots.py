@@ -38,7 +38,24 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
                 reference: dict | None = None, reference_label: str = "") -> _fig.Figure:
     """Feasible designs and the Pareto front (of all the space's objectives) in the ``x``–``y`` plane; the paper's
     design is marked (or named as infeasible, with its reason). ``reference``: a further result row drawn as a
-    hollow star (e.g. the paper's design at its own ±30° when it cannot reach the space's rotation)."""
+    hollow star (e.g. the paper's design at its own ±30° when it cannot reach the space's rotation).
+
+    Parameters
+    ----------
+    res : Results
+        The results folder read back.
+    x, y, colour : str
+        Objective names of the axes and the colour scale (shown in mm, cm³, N, N·mm, ...).
+    reference : dict, optional
+        A further result row (SI units).
+    reference_label : str
+        Legend label of ``reference`` (default "reference").
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     df = res.table
     fig, ax = _fig.subplots(figsize=(8, 6))
     ok = (df["status"] == "ok").to_numpy()
@@ -73,7 +90,20 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
 
 def plot_parallel(res: Results, max_lines: int = 2000) -> _fig.Figure:
     """Parallel coordinates of the free parameters and the objectives: evaluated designs grey, the front coloured,
-    the paper's design red (each axis scaled to its range over the shown designs)."""
+    the paper's design red (each axis scaled to its range over the shown designs).
+
+    Parameters
+    ----------
+    res : Results
+        The results folder read back.
+    max_lines : int
+        Most evaluated designs drawn (a random sample beyond).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (values in SI units).
+    """
     df = res.table
     names = [f"p:{p.name}" for p in res.space.free] + [o.lstrip("-") for o in res.space.objectives]
     ok = (df["status"] == "ok").to_numpy()
@@ -114,7 +144,20 @@ def plot_parallel(res: Results, max_lines: int = 2000) -> _fig.Figure:
 
 
 def best_workspace_result(res: Results, row: dict[str, Any]):  # noqa: ANN201 - a WorkspaceResult
-    """Full workspace analysis of one design on its requirement's grid (the figures of ``ohd workspace``)."""
+    """Full workspace analysis of one design on its requirement's grid (the figures of ``ohd workspace``).
+
+    Parameters
+    ----------
+    res : Results
+        The results folder read back.
+    row : dict
+        The design's result row.
+
+    Returns
+    -------
+    WorkspaceResult
+        The analysis at the plate's θ range of the requirement.
+    """
     from origami_haptics.design.evaluate import design_analysis_settings
     from origami_haptics.workspace.analysis import analyse_workspace
     from origami_haptics.workspace.convergence import theta_axis_for
@@ -132,7 +175,26 @@ def best_workspace_result(res: Results, row: dict[str, Any]):  # noqa: ANN201 - 
 
 def save_design_figures(res: Results, out: str | Path, k: int = 3, workspaces: bool = True,
                         reference: dict | None = None, reference_label: str = "") -> list[Path]:
-    """Write pareto.png, parallel.png and, for the ``k`` best designs, their workspace figures into ``out``."""
+    """Write pareto.png, parallel.png and, for the ``k`` best designs, their workspace figures into ``out``.
+
+    Parameters
+    ----------
+    res : Results
+        The results folder read back.
+    out : str or Path
+        Output folder (created if missing).
+    k : int
+        Number of best designs.
+    workspaces : bool
+        Also run each best design's full workspace analysis and save its figures.
+    reference, reference_label
+        As in :func:`plot_pareto`.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     from origami_haptics.workspace.plots import save_figures
 
     o = Path(out)

@@ -30,7 +30,20 @@ __all__ = ["Results", "load_results", "space_from_dict", "pareto_mask", "objecti
 
 
 def space_from_dict(data: dict[str, Any], base: "DeviceModel | None" = None) -> DesignSpace:
-    """Inverse of :meth:`DesignSpace.to_dict` (the base model given separately)."""
+    """Inverse of :meth:`DesignSpace.to_dict` (the base model given separately).
+
+    Parameters
+    ----------
+    data : dict
+        A space as :meth:`DesignSpace.to_dict` writes it (``space.json`` of a results folder; SI units).
+    base : DeviceModel, optional
+        The base model (default: the default model).
+
+    Returns
+    -------
+    DesignSpace
+        The space.
+    """
     from origami_haptics.model.params import default_model
 
     req = dict(data["requirement"])
@@ -43,7 +56,20 @@ def space_from_dict(data: dict[str, Any], base: "DeviceModel | None" = None) -> 
 
 
 def objective_matrix(df: "pd.DataFrame", objectives: tuple[str, ...]) -> np.ndarray:
-    """Objectives as a matrix to minimise (a "-" prefix flips the sign), shape (rows, objectives)."""
+    """Objectives as a matrix to minimise (a "-" prefix flips the sign), shape (rows, objectives).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Result rows (columns of :func:`~origami_haptics.design.evaluate.evaluate_design`).
+    objectives : tuple of str
+        Objective names, "-" prefixed to maximise.
+
+    Returns
+    -------
+    numpy.ndarray, shape (len(df), len(objectives))
+        Values in the units of ``OBJECTIVES`` (SI), negated for a "-" objective.
+    """
     cols = []
     for o in objectives:
         v = df[o.lstrip("-")].to_numpy(dtype=float)
@@ -52,7 +78,20 @@ def objective_matrix(df: "pd.DataFrame", objectives: tuple[str, ...]) -> np.ndar
 
 
 def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
-    """Designs that evaluated and meet the requirement's force and torque thresholds."""
+    """Designs that evaluated and meet the requirement's force and torque thresholds.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Result rows (``min_shear``, ``min_normal`` [N] and ``min_torque`` [N·m] columns).
+    req : Requirement
+        The thresholds (``min_shear_N``, ``min_normal_N`` [N], ``min_torque_Nmm`` [N·mm]).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (len(df),)
+        True where the status is ok and every threshold is met.
+    """
     ok = (df["status"] == DesignStatus.OK.value).to_numpy().copy()
     with np.errstate(invalid="ignore"):
         ok &= df["min_shear"].to_numpy(dtype=float) >= req.min_shear_N
@@ -62,7 +101,18 @@ def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
 
 
 def pareto_mask(F: np.ndarray) -> np.ndarray:
-    """Rows of ``F`` (to minimise) that no other row dominates (pymoo's non-dominated sorting)."""
+    """Rows of ``F`` (to minimise) that no other row dominates (pymoo's non-dominated sorting).
+
+    Parameters
+    ----------
+    F : numpy.ndarray, shape (n, m)
+        Objectives to minimise (any unit per column).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n,)
+        True on the first non-dominated front.
+    """
     from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
     mask = np.zeros(F.shape[0], dtype=bool)
@@ -73,7 +123,23 @@ def pareto_mask(F: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Results:
-    """A results folder read back: every row, the space, which rows are feasible and on the Pareto front."""
+    """A results folder read back: every row, the space, which rows are feasible and on the Pareto front.
+
+    Attributes
+    ----------
+    path : Path
+        The results folder.
+    space : DesignSpace
+        The space of the folder (``space.json``, on ``base_model.toml`` when present).
+    table : pandas.DataFrame
+        One row per design (columns of :func:`~origami_haptics.design.evaluate.evaluate_design`, SI units).
+    feasible : numpy.ndarray of bool, shape (len(table),)
+        Evaluated and meeting the requirement's thresholds (:func:`feasible_mask`).
+    front : numpy.ndarray of bool, shape (len(table),)
+        On the Pareto front of the feasible designs in the space's objectives.
+    paper_id : str
+        ``design_id`` of the paper's design in this space.
+    """
 
     path: Path
     space: DesignSpace
@@ -83,7 +149,18 @@ class Results:
     paper_id: str
 
     def best(self, k: int = 3) -> list[dict[str, Any]]:
-        """Up to ``k`` front designs: the best of each objective in turn (no repeats), then the rest of the front."""
+        """Up to ``k`` front designs: the best of each objective in turn (no repeats), then the rest of the front.
+
+        Parameters
+        ----------
+        k : int
+            Most designs returned (≥ 1).
+
+        Returns
+        -------
+        list of dict
+            Result rows (SI units); empty when the front is.
+        """
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
             raise ValueError(f"number of best designs must be a positive integer, got {k!r}")
         idx = np.flatnonzero(self.front)
@@ -100,10 +177,25 @@ class Results:
         return [self.table.iloc[i].to_dict() for i in order[:k]]
 
     def paper_row(self) -> dict[str, Any] | None:
+        """The row of the paper's design.
+
+        Returns
+        -------
+        dict or None
+            Its result row (SI units), or None when the table lacks it.
+        """
         sel = self.table[self.table["design_id"] == self.paper_id]
         return None if sel.empty else sel.iloc[0].to_dict()
 
     def summary(self) -> dict[str, Any]:
+        """Counts of the folder.
+
+        Returns
+        -------
+        dict
+            ``designs``, ``status`` ({status: count}), ``feasible`` and ``pareto_front`` (counts), ``objectives``
+            (names).
+        """
         st = self.table["status"].value_counts().to_dict() if len(self.table) else {}
         return {"designs": int(len(self.table)), "status": {str(k): int(v) for k, v in st.items()},
                 "feasible": int(self.feasible.sum()), "pareto_front": int(self.front.sum()),
@@ -112,6 +204,16 @@ class Results:
 
 def load_results(path: str | Path) -> Results:
     """Read a results folder written by ``ohd design sweep`` or ``optimise``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The results folder.
+
+    Returns
+    -------
+    Results
+        Its rows, space, feasible designs and Pareto front.
 
     Raises
     ------
@@ -141,7 +243,22 @@ def load_results(path: str | Path) -> Results:
 
 def best_model(space: DesignSpace, row: dict[str, Any]) -> tuple["DeviceModel", dict[str, float]]:
     """The device model of a result row, with the home pose placed as in the evaluation and the neutral pose at
-    the centre of its box (θ = 0); and the design-only values (amplification, θ limit)."""
+    the centre of its box (θ = 0); and the design-only values (amplification, θ limit).
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space of the row.
+    row : dict
+        A result row: ``p:`` parameter columns [SI], ``status`` and the box corners ``box_low_x`` … [m].
+
+    Returns
+    -------
+    model : DeviceModel
+        The checked model.
+    extra : dict of str to float
+        Design-only values: rotation amplification (dimensionless), θ limit [rad], joint offset [m].
+    """
     import dataclasses
 
     from origami_haptics.design.evaluate import _place_home, compile_design
@@ -164,6 +281,20 @@ def write_best_models(results: Results, out: str | Path, k: int = 3) -> list[Pat
 
     The rotation amplification is not a model field (module :mod:`origami_haptics.design.space`): it is written as
     a comment at the end of the file and in ``<design_id>.design.json`` with the objectives.
+
+    Parameters
+    ----------
+    results : Results
+        The results folder read back.
+    out : str or Path
+        Output folder (created if missing).
+    k : int
+        Number of best designs (:meth:`Results.best`).
+
+    Returns
+    -------
+    list of Path
+        The model TOML files written.
     """
     from origami_haptics.model.io import save_model
 

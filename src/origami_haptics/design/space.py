@@ -84,7 +84,18 @@ def _model_scalars(model: DeviceModel) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class Parameter:
-    """One design parameter: ``name`` (``section.field``), bounds [SI] when free, or a fixed ``value``."""
+    """One design parameter: ``name`` (``section.field``), bounds [SI] when free, or a fixed ``value``.
+
+    Attributes
+    ----------
+    name : str
+        ``section.field`` of the device model, or a design-only name of :data:`PSEUDO_PARAMETERS`.
+    low, high : float or None
+        Bounds of a free parameter, in the field's SI unit (m, rad, kg, ...; dimensionless for a ratio such as
+        ``gearhead.ratio``); None when fixed.
+    value : float or None
+        Value of a fixed parameter, in the field's SI unit; None when free.
+    """
 
     name: str
     low: float | None = None
@@ -104,6 +115,7 @@ class Parameter:
 
     @property
     def free(self) -> bool:
+        """True when the parameter varies (bounds given, no ``value``)."""
         return self.value is None
 
 
@@ -111,7 +123,25 @@ class Parameter:
 class Requirement:
     """What each design is analysed for and must meet (paper units where the name says so).
 
-    ``verify_faces``: n of the n × n sample of each box face checked off the grid (as in the full analysis).
+    Attributes
+    ----------
+    rotation_deg : float
+        Half-range R: every box position must reach every tactor θ in ±R [degrees].
+    step_mm, coarse_step_mm : float
+        Finest position step of the box search, and the first (full-grid) step, ``step_mm`` × 2^k [mm].
+    theta_step_deg : float
+        Spacing of the θ samples at the tactor [degrees].
+    bounds_mm : tuple of three (low, high) pairs
+        Position bounds of the search along x, y, z [mm].
+    force_limit : str
+        Actuator limit of the force capability (``Constraints.force_limit``: a name of
+        ``mechanism.statics.LIMIT_NAMES`` or "combined").
+    min_shear_N, min_normal_N : float
+        Least shear (F±x, F±y) and normal (F±z) force over the box for a feasible design [N].
+    min_torque_Nmm : float
+        Least torque Mz± at the tactor over the box [N·mm].
+    verify_faces : int
+        n of the n × n sample of each box face checked off the grid (as in the full analysis); a count ≥ 2.
     """
 
     rotation_deg: float = 45.0
@@ -150,7 +180,19 @@ class Requirement:
 @dataclass(frozen=True)
 class Sampling:
     """How ``sweep`` draws designs: ``method`` "lhs" (Latin hypercube, ``n`` designs) or "grid" (``levels`` per
-    free parameter)."""
+    free parameter).
+
+    Attributes
+    ----------
+    method : str
+        "lhs" or "grid".
+    n : int
+        Number of designs of a Latin hypercube (≥ 1).
+    levels : int
+        Values per free parameter of a grid (≥ 2; levels^d designs for d free parameters).
+    seed : int
+        Seed of the Latin hypercube.
+    """
 
     method: str = "lhs"
     n: int = 2000
@@ -168,7 +210,25 @@ class Sampling:
 
 @dataclass(frozen=True)
 class DesignSpace:
-    """Parameters, requirement, sampling and the base model the designs modify."""
+    """Parameters, requirement, sampling and the base model the designs modify.
+
+    Attributes
+    ----------
+    name : str
+        Name of the space (a design's model is named ``<name>-<design_id>``).
+    parameters : tuple of Parameter
+        Free and fixed parameters (at least one free).
+    requirement : Requirement
+        The analysis each design gets and its feasibility thresholds.
+    sampling : Sampling
+        How ``sweep`` draws designs.
+    home : str
+        "auto" (place an unreachable home pose, module docstring) or "model" (keep the base model's).
+    objectives : tuple of str
+        Names of :data:`~origami_haptics.design.objectives.OBJECTIVES` to minimise; a "-" prefix maximises.
+    base : DeviceModel
+        The model the designs modify.
+    """
 
     name: str
     parameters: tuple[Parameter, ...]
@@ -197,27 +257,66 @@ class DesignSpace:
 
     @property
     def free(self) -> tuple[Parameter, ...]:
+        """The free parameters, in the order of a design vector."""
         return tuple(p for p in self.parameters if p.free)
 
     @property
     def fixed(self) -> dict[str, float]:
+        """The fixed parameters, {name: value} in each field's SI unit."""
         return {p.name: float(p.value) for p in self.parameters if not p.free}  # type: ignore[arg-type]
 
     def paper_values(self) -> dict[str, float]:
-        """The base (paper's) design in this space's free parameters."""
+        """The base (paper's) design in this space's free parameters.
+
+        Returns
+        -------
+        dict of str to float
+            {name: value} of every free parameter, in its SI unit.
+        """
         scal = {**_model_scalars(self.base), **PSEUDO_PARAMETERS}
         scal["geometry.joint_offset"] = float(abs(self.base.geometry.joint_centres[0][0]))
         return {p.name: float(scal[p.name]) for p in self.free}
 
     def values(self, x: np.ndarray) -> dict[str, float]:
-        """Free-parameter vector → {name: value}."""
+        """Free-parameter vector → {name: value}.
+
+        Parameters
+        ----------
+        x : array_like, shape (d,)
+            Values of the free parameters in the order of :attr:`free`, each in its SI unit.
+
+        Returns
+        -------
+        dict of str to float
+            {name: value}, same units.
+        """
         return {p.name: float(v) for p, v in zip(self.free, np.asarray(x, dtype=float))}
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the free parameters.
+
+        Returns
+        -------
+        tuple of numpy.ndarray, shape (d,) each
+            (low, high) in the order of :attr:`free`, each in its parameter's SI unit.
+        """
         return (np.array([p.low for p in self.free], dtype=float), np.array([p.high for p in self.free], dtype=float))
 
     def sample(self, sampling: Sampling | None = None, include_paper: bool = True) -> list[dict[str, float]]:
-        """Designs to sweep: the paper's design first (always, unless ``include_paper`` is False), then the samples."""
+        """Designs to sweep: the paper's design first (always, unless ``include_paper`` is False), then the samples.
+
+        Parameters
+        ----------
+        sampling : Sampling, optional
+            How to draw (default: the space's ``sampling``).
+        include_paper : bool
+            Put the paper's design (:meth:`paper_values`) first.
+
+        Returns
+        -------
+        list of dict of str to float
+            One {name: value} per design, free parameters in their SI units.
+        """
         s = sampling or self.sampling
         lo, hi = self.bounds()
         if s.method == "grid":
@@ -235,7 +334,13 @@ class DesignSpace:
     def default(cls) -> "DesignSpace":
         """The default space: leg, plate and base dimensions, the amplification ratio (1.5 to 2.5, the least that
         reaches ±45° with the plate's ±30° and more) and the gearhead ratio (30 to 100; the gearhead's torque
-        ratings are kept) free; ±45° required at the tactor."""
+        ratings are kept) free; ±45° required at the tactor.
+
+        Returns
+        -------
+        DesignSpace
+            On the default model, with the default requirement and sampling.
+        """
         m = default_model().geometry
         return cls(
             name="default",
@@ -252,6 +357,14 @@ class DesignSpace:
         )
 
     def to_dict(self) -> dict[str, Any]:
+        """The space as plain (JSON-ready) data, without the base model.
+
+        Returns
+        -------
+        dict
+            ``name``, ``home``, ``objectives``, ``requirement`` and ``sampling`` (their fields, units as named), and
+            ``parameters`` ({name: {"value": v} or {"low": lo, "high": hi}}, SI units).
+        """
         return {
             "name": self.name,
             "home": self.home,
@@ -265,7 +378,18 @@ class DesignSpace:
 
 def space_toml(space: DesignSpace) -> str:
     """A design space as the TOML text :func:`load_space` reads (a template to edit; the base model is not
-    written: a ``model = "FILE"`` key names one)."""
+    written: a ``model = "FILE"`` key names one).
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space to write.
+
+    Returns
+    -------
+    str
+        TOML text (parameters in SI units; requirement keys carry their unit in the name).
+    """
     import tomli_w
 
     d = space.to_dict()
@@ -278,6 +402,16 @@ def space_toml(space: DesignSpace) -> str:
 
 def load_space(path: str | Path) -> DesignSpace:
     """Read a design space from TOML (module docstring); errors name the file and the key.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file; a ``model = "FILE"`` in it is read relative to its folder.
+
+    Returns
+    -------
+    DesignSpace
+        The space (on the default model unless ``model`` names one).
 
     Raises
     ------
@@ -324,13 +458,39 @@ def load_space(path: str | Path) -> DesignSpace:
 
 
 def design_id(values: dict[str, float]) -> str:
-    """A stable identifier of a design: a hash of its parameter values at 12 significant digits."""
+    """A stable identifier of a design: a hash of its parameter values at 12 significant digits.
+
+    Parameters
+    ----------
+    values : dict of str to float
+        {name: value} of the design's parameters, in their SI units.
+
+    Returns
+    -------
+    str
+        16 hexadecimal digits (of a SHA-1 of the sorted values).
+    """
     canon = json.dumps({k: float(f"{v:.12g}") for k, v in sorted(values.items())}, sort_keys=True)
     return hashlib.sha1(canon.encode()).hexdigest()[:16]
 
 
 def apply_design(space: DesignSpace, values: dict[str, float]) -> tuple[DeviceModel, dict[str, float]]:
     """The device model of a design and its design-only values (amplification, θ limit).
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space (its fixed parameters and base model apply).
+    values : dict of str to float
+        {name: value} of the free parameters, in their SI units.
+
+    Returns
+    -------
+    model : DeviceModel
+        The base model with the values set, named ``<space name>-<design_id>`` (not compiled).
+    extra : dict of str to float
+        Every name of :data:`PSEUDO_PARAMETERS` → its value: rotation amplification (dimensionless), θ limit
+        [rad], joint offset [m].
 
     Raises
     ------

@@ -72,10 +72,23 @@ class ResultStore:
         self._ids: set[str] | None = None
 
     def parts(self) -> list[Path]:
+        """The part files, in the order they were written.
+
+        Returns
+        -------
+        list of Path
+            ``part-*.parquet`` files of the folder, sorted by name (the name starts with the time written).
+        """
         return sorted(self.path.glob("part-*.parquet"))
 
     def done_ids(self) -> set[str]:
-        """Ids of the designs already in the store."""
+        """Ids of the designs already in the store.
+
+        Returns
+        -------
+        set of str
+            The ``design_id`` of every stored row (read once, then kept up to date by :meth:`write`).
+        """
         if self._ids is None:
             import pyarrow.parquet as pq
 
@@ -86,7 +99,20 @@ class ResultStore:
         return self._ids
 
     def write(self, rows: list[dict[str, Any]], tag: str = "") -> Path | None:
-        """Write rows as one part (atomically); rows whose design is already stored are left out."""
+        """Write rows as one part (atomically); rows whose design is already stored are left out.
+
+        Parameters
+        ----------
+        rows : list of dict
+            Result rows (each with a ``design_id``).
+        tag : str
+            End of the part's file name (default: random hexadecimal digits).
+
+        Returns
+        -------
+        Path or None
+            The part written, or None when every row was already stored.
+        """
         import pandas as pd
 
         done = self.done_ids()
@@ -101,7 +127,13 @@ class ResultStore:
         return self.path / name
 
     def load(self) -> "pd.DataFrame":
-        """Every stored row (one per design; a part re-written by a crash between write and rename is dropped)."""
+        """Every stored row (one per design; a part re-written by a crash between write and rename is dropped).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per design (empty when the store has no part).
+        """
         import pandas as pd
 
         parts = self.parts()
@@ -113,7 +145,19 @@ class ResultStore:
 
 @dataclass(frozen=True)
 class SweepSummary:
-    """What a run did: designs asked for, skipped (already stored), evaluated now, wall-clock [s], rate [1/s]."""
+    """What a run did: designs asked for, skipped (already stored), evaluated now, wall-clock [s], rate [1/s].
+
+    Attributes
+    ----------
+    requested, skipped, evaluated : int
+        Designs asked for, found in the store, and evaluated now.
+    seconds : float
+        Wall-clock time of the run [s].
+    workers : int
+        Dask workers (0 when every design ran on the client).
+    chunk_size : int
+        Designs per task.
+    """
 
     requested: int
     skipped: int
@@ -124,9 +168,17 @@ class SweepSummary:
 
     @property
     def designs_per_second(self) -> float:
+        """Designs evaluated per second of wall-clock [1/s]; NaN when no time elapsed."""
         return self.evaluated / self.seconds if self.seconds > 0 else math.nan
 
     def to_dict(self) -> dict[str, Any]:
+        """The summary as plain data.
+
+        Returns
+        -------
+        dict
+            The fields by name (``seconds`` [s], the others counts) and ``designs_per_second`` [1/s].
+        """
         return {"requested": self.requested, "skipped": self.skipped, "evaluated": self.evaluated,
                 "seconds": self.seconds, "workers": self.workers, "chunk_size": self.chunk_size,
                 "designs_per_second": self.designs_per_second}
@@ -138,7 +190,9 @@ class DesignRunner:
     Parameters
     ----------
     space : DesignSpace
+        The space of the designs (scattered to every worker).
     store : ResultStore
+        Where the rows go (and are read back from).
     scheduler : str, optional
         Address of a running scheduler (``tcp://host:port``); default: start a LocalCluster.
     n_workers : int, optional
@@ -178,6 +232,7 @@ class DesignRunner:
 
     @property
     def client(self):  # noqa: ANN201 - a distributed.Client
+        """The Dask client, started on first use (a LocalCluster unless ``scheduler`` is given)."""
         if self._client is None:
             from distributed import Client, LocalCluster
 
@@ -192,9 +247,17 @@ class DesignRunner:
         return self._client
 
     def workers(self) -> int:
+        """Number of workers of the cluster (starts the client if needed).
+
+        Returns
+        -------
+        int
+            Workers the scheduler knows.
+        """
         return len(self.client.scheduler_info()["workers"])
 
     def close(self) -> None:
+        """Close the client and the LocalCluster this runner started (a later use starts them again)."""
         if self._client is not None:
             self._client.close()
         if self._cluster is not None:
@@ -203,7 +266,27 @@ class DesignRunner:
 
     # -- work
     def evaluate(self, designs: Iterable[dict[str, float]], *, desc: str = "designs") -> tuple[list[dict[str, Any]], SweepSummary]:
-        """Rows for ``designs`` (in their order): stored ones read back, the others evaluated and stored."""
+        """Rows for ``designs`` (in their order): stored ones read back, the others evaluated and stored.
+
+        Parameters
+        ----------
+        designs : iterable of dict of str to float
+            {name: value} of each design's free parameters, in their SI units.
+        desc : str
+            Label of the progress bar.
+
+        Returns
+        -------
+        rows : list of dict
+            One result row per design, in order.
+        summary : SweepSummary
+            What the call did.
+
+        Raises
+        ------
+        RuntimeError
+            A design has no stored row after the run.
+        """
         from distributed import as_completed
         from tqdm import tqdm
 
@@ -272,6 +355,22 @@ def run_sweep(space: "DesignSpace", out: str | Path, *, designs: list[dict[str, 
 
     Keyword arguments go to :class:`DesignRunner` (``scheduler``, ``n_workers``, ``processes``, ``chunk_seconds``,
     ``chunk_size``, ``progress``). Designs already in ``out`` are skipped (resume).
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space to sweep.
+    out : str or Path
+        Results folder (a :class:`ResultStore`).
+    designs : list of dict of str to float, optional
+        {name: value} of each design [SI units] (default: :meth:`DesignSpace.sample`).
+    **runner_kw
+        Keyword arguments of :class:`DesignRunner`.
+
+    Returns
+    -------
+    SweepSummary
+        What the sweep did.
     """
     store = ResultStore(out, space)
     with DesignRunner(space, store, **runner_kw) as runner:
