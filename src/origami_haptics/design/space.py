@@ -90,11 +90,9 @@ class Parameter:
     ----------
     name : str
         ``section.field`` of the device model, or a design-only name of :data:`PSEUDO_PARAMETERS`.
-    low, high : float or None
-        Bounds of a free parameter, in the field's SI unit (m, rad, kg, ...; dimensionless for a ratio such as
-        ``gearhead.ratio``); None when fixed.
-    value : float or None
-        Value of a fixed parameter, in the field's SI unit; None when free.
+    low, high, value : float or None
+        Bounds of a free parameter or value of a fixed one (None where unused), in the field's SI unit (m, rad,
+        kg, ...; dimensionless for a ratio such as ``gearhead.ratio``).
     """
 
     name: str
@@ -125,21 +123,17 @@ class Requirement:
 
     Attributes
     ----------
-    rotation_deg : float
-        Half-range R: every box position must reach every tactor θ in ±R [degrees].
+    rotation_deg, theta_step_deg : float
+        Half-range R (every box position must reach every tactor θ in ±R), spacing of the tactor θ samples [deg].
     step_mm, coarse_step_mm : float
         Finest position step of the box search, and the first (full-grid) step, ``step_mm`` × 2^k [mm].
-    theta_step_deg : float
-        Spacing of the θ samples at the tactor [degrees].
     bounds_mm : tuple of three (low, high) pairs
         Position bounds of the search along x, y, z [mm].
     force_limit : str
-        Actuator limit of the force capability (``Constraints.force_limit``: a name of
-        ``mechanism.statics.LIMIT_NAMES`` or "combined").
-    min_shear_N, min_normal_N : float
-        Least shear (F±x, F±y) and normal (F±z) force over the box for a feasible design [N].
-    min_torque_Nmm : float
-        Least torque Mz± at the tactor over the box [N·mm].
+        Actuator limit of the forces: a name of ``mechanism.statics.LIMIT_NAMES`` or "combined".
+    min_shear_N, min_normal_N, min_torque_Nmm : float
+        Least shear (F±x, F±y) [N], normal force (F±z) [N] and tactor torque (Mz±) [N·mm] over the box of a
+        feasible design.
     verify_faces : int
         n of the n × n sample of each box face checked off the grid (as in the full analysis); a count ≥ 2.
     """
@@ -185,11 +179,8 @@ class Sampling:
     Attributes
     ----------
     method : str
-        "lhs" or "grid".
-    n : int
-        Number of designs of a Latin hypercube (≥ 1).
-    levels : int
-        Values per free parameter of a grid (≥ 2; levels^d designs for d free parameters).
+    n, levels : int
+        Designs of a Latin hypercube (≥ 1); values per free parameter of a grid (≥ 2: levels^d designs).
     seed : int
         Seed of the Latin hypercube.
     """
@@ -218,16 +209,13 @@ class DesignSpace:
         Name of the space (a design's model is named ``<name>-<design_id>``).
     parameters : tuple of Parameter
         Free and fixed parameters (at least one free).
-    requirement : Requirement
-        The analysis each design gets and its feasibility thresholds.
-    sampling : Sampling
-        How ``sweep`` draws designs.
+    requirement, sampling : Requirement, Sampling
+        The analysis each design gets (and its thresholds); how ``sweep`` draws designs.
     home : str
         "auto" (place an unreachable home pose, module docstring) or "model" (keep the base model's).
     objectives : tuple of str
         Names of :data:`~origami_haptics.design.objectives.OBJECTIVES` to minimise; a "-" prefix maximises.
     base : DeviceModel
-        The model the designs modify.
     """
 
     name: str
@@ -266,19 +254,18 @@ class DesignSpace:
         return {p.name: float(p.value) for p in self.parameters if not p.free}  # type: ignore[arg-type]
 
     def paper_values(self) -> dict[str, float]:
-        """The base (paper's) design in this space's free parameters.
+        """The base (paper's) design in this space's free parameters: {name: value}, each in its SI unit.
 
         Returns
         -------
         dict of str to float
-            {name: value} of every free parameter, in its SI unit.
         """
         scal = {**_model_scalars(self.base), **PSEUDO_PARAMETERS}
         scal["geometry.joint_offset"] = float(abs(self.base.geometry.joint_centres[0][0]))
         return {p.name: float(scal[p.name]) for p in self.free}
 
     def values(self, x: np.ndarray) -> dict[str, float]:
-        """Free-parameter vector → {name: value}.
+        """Free-parameter vector → {name: value} (same units).
 
         Parameters
         ----------
@@ -288,7 +275,6 @@ class DesignSpace:
         Returns
         -------
         dict of str to float
-            {name: value}, same units.
         """
         return {p.name: float(v) for p, v in zip(self.free, np.asarray(x, dtype=float))}
 
@@ -339,7 +325,6 @@ class DesignSpace:
         Returns
         -------
         DesignSpace
-            On the default model, with the default requirement and sampling.
         """
         m = default_model().geometry
         return cls(
@@ -362,8 +347,7 @@ class DesignSpace:
         Returns
         -------
         dict
-            ``name``, ``home``, ``objectives``, ``requirement`` and ``sampling`` (their fields, units as named), and
-            ``parameters`` ({name: {"value": v} or {"low": lo, "high": hi}}, SI units).
+            ``name``, ``home``, ``objectives``, ``requirement``, ``sampling`` and ``parameters`` (SI units).
         """
         return {
             "name": self.name,
@@ -383,7 +367,6 @@ def space_toml(space: DesignSpace) -> str:
     Parameters
     ----------
     space : DesignSpace
-        The space to write.
 
     Returns
     -------
@@ -406,12 +389,11 @@ def load_space(path: str | Path) -> DesignSpace:
     Parameters
     ----------
     path : str or Path
-        The TOML file; a ``model = "FILE"`` in it is read relative to its folder.
+        The TOML file; its ``model = "FILE"`` (relative to its folder) names the base model, else the default one.
 
     Returns
     -------
     DesignSpace
-        The space (on the default model unless ``model`` names one).
 
     Raises
     ------
@@ -489,8 +471,7 @@ def apply_design(space: DesignSpace, values: dict[str, float]) -> tuple[DeviceMo
     model : DeviceModel
         The base model with the values set, named ``<space name>-<design_id>`` (not compiled).
     extra : dict of str to float
-        Every name of :data:`PSEUDO_PARAMETERS` → its value: rotation amplification (dimensionless), θ limit
-        [rad], joint offset [m].
+        :data:`PSEUDO_PARAMETERS` → value: amplification (dimensionless), θ limit [rad], joint offset [m].
 
     Raises
     ------

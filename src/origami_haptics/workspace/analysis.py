@@ -80,18 +80,20 @@ class WorkspaceResult:
     Attributes
     ----------
     grid, constraints, rotation : the inputs
+        The grid (poses [m, rad]), the constraints and the rotation requirement analysed.
     failed : numpy.ndarray of uint8
         Per pose, a bit per constraint that fails (``CONSTRAINT_NAMES``).
     ok : numpy.ndarray of bool
         Every enabled constraint holds.
     counts : dict
-        Number of poses, number passing, and for each constraint the number of poses it rejects (alone).
+        ``poses``, ``passing``, ``rejected_by`` ({constraint: poses it rejects, with or without others}) and
+        ``enabled`` (constraint names).
     extents : dict
         Per axis, (min, max) over the poses that pass [m, rad].
     neutral_extents : dict
-        Per axis, the passing interval on the grid line through the neutral pose.
-    neutral_pose : numpy.ndarray
-        Grid pose nearest the model's neutral pose.
+        Per axis, the passing interval on the grid line through the neutral pose [m, rad] (NaN if it fails).
+    neutral_pose : numpy.ndarray, shape (4,)
+        Grid pose nearest the model's neutral pose (x, y, z [m], θ [rad]).
     oriented : numpy.ndarray of bool, shape (nx, ny, nz)
         Constant-orientation workspace: positions meeting ``rotation``.
     box, cube : Box or None
@@ -99,6 +101,10 @@ class WorkspaceResult:
         faces (and shrunk if needed).
     forces : numpy.ndarray of float32, shape (nx, ny, nz, nθ, 9)
         ``FORCE_COLUMNS`` [N, N·m]; NaN where unreachable.
+    model_name : str
+        Name of the analysed model.
+    notes : list of str
+        Warnings of the analysis (home pose outside the passing set, set touching a grid bound, unverified box).
     """
 
     grid: GridSpec
@@ -118,7 +124,13 @@ class WorkspaceResult:
     notes: list = field(default_factory=list)
 
     def summary(self) -> dict:
-        """Every number of the result, in the paper's units, next to the paper's where it has one."""
+        """Every number of the result, in the paper's units, next to the paper's where it has one.
+
+        Returns
+        -------
+        dict
+            JSON-ready: extents, box and cube in mm, cm³ and degrees, forces in N and N·mm, counts, notes.
+        """
         ext = {
             k: {"min": v[0] * (1e3 if k != "theta" else 1 / _DEG), "max": v[1] * (1e3 if k != "theta" else 1 / _DEG)}
             for k, v in self.extents.items()
@@ -160,7 +172,19 @@ class WorkspaceResult:
 
 
 def paper_comparison(result: "WorkspaceResult") -> list[dict]:
-    """Rows (quantity, model, paper, difference, unit, note) comparing a result with the paper's figures."""
+    """Rows (quantity, model, paper, difference, unit, note) comparing a result with the paper's figures.
+
+    Parameters
+    ----------
+    result : WorkspaceResult
+        A grid analysis.
+
+    Returns
+    -------
+    list of dict
+        One per quantity: ``quantity``, ``model``, ``paper``, ``difference`` (model − paper), ``unit`` ("mm", "deg"
+        or "cm³") and ``note``.
+    """
     s = result.summary()
     rows = []
     for a, unit in (("x", "mm"), ("y", "mm"), ("z", "mm"), ("theta", "deg")):
@@ -197,14 +221,25 @@ def analyse_workspace(
 
     Parameters
     ----------
+    model : DeviceModel
+        The device.
     grid : GridSpec
+        The pose grid (x, y, z [m], θ [rad]).
     constraints : Constraints
+        The constraints and their settings.
     rotation : RotationRequirement
         What the constant-orientation workspace (and so the inscribed box and cube) requires of a position.
     memory_limit : int, optional
         Bytes the analysis may use (default: half the machine's available memory); checked before work starts.
     progress : callable, optional
         Called with the number of poses done after each batch.
+    verify_faces : int
+        n of the n × n sample of each face of the box and cube checked off the grid.
+
+    Returns
+    -------
+    WorkspaceResult
+        Everything the analysis finds.
 
     Raises
     ------

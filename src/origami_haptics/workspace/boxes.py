@@ -20,7 +20,17 @@ __all__ = ["Box"]
 
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned box in position space [m]."""
+    """An axis-aligned box in position space [m].
+
+    Attributes
+    ----------
+    low, high : tuple of float
+        Corners (x, y, z) [m].
+    verified : bool
+        The box passed the off-grid check.
+    shrink : float
+        Fraction by which it was shrunk about its centre to pass (dimensionless, 0 to 0.39).
+    """
 
     low: tuple[float, float, float]
     high: tuple[float, float, float]
@@ -29,23 +39,44 @@ class Box:
 
     @property
     def dims(self) -> tuple[float, float, float]:
+        """Side lengths (x, y, z) [m]."""
         return tuple(h - l for l, h in zip(self.low, self.high))  # type: ignore[return-value]
 
     @property
     def centre(self) -> tuple[float, float, float]:
+        """Centre (x, y, z) [m]."""
         return tuple((h + l) / 2 for l, h in zip(self.low, self.high))  # type: ignore[return-value]
 
     @property
     def volume(self) -> float:
+        """Volume [m³]."""
         d = self.dims
         return d[0] * d[1] * d[2]
 
     def corners(self) -> np.ndarray:
+        """The eight corners.
+
+        Returns
+        -------
+        numpy.ndarray, shape (8, 3)
+            Corner k takes ``high`` on axis a where bit a of k is set [m].
+        """
         lo, hi = np.array(self.low), np.array(self.high)
         return np.array([[(hi if (k >> a) & 1 else lo)[a] for a in range(3)] for k in range(8)])
 
     def face_points(self, n: int = 12) -> np.ndarray:
-        """A dense n×n sample of each of the six faces, shape (6 n², 3)."""
+        """A dense n×n sample of each of the six faces, shape (6 n², 3).
+
+        Parameters
+        ----------
+        n : int
+            Samples along each edge of a face.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6 n², 3)
+            Positions [m].
+        """
         lo, hi = np.array(self.low), np.array(self.high)
         u = np.linspace(0.0, 1.0, n)
         a, b = np.meshgrid(u, u, indexing="ij")
@@ -61,6 +92,14 @@ class Box:
         return np.vstack(pts)
 
     def to_dict(self) -> dict:
+        """The box in paper units.
+
+        Returns
+        -------
+        dict
+            ``low_mm``, ``high_mm``, ``dims_mm``, ``centre_mm`` [mm], ``volume_cm3`` [cm³], ``verified_off_grid``
+            and ``shrink_fraction`` (dimensionless).
+        """
         return {
             "low_mm": [v * 1e3 for v in self.low],
             "high_mm": [v * 1e3 for v in self.high],

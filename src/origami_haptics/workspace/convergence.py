@@ -71,6 +71,14 @@ class BoxLevel:
     mask: np.ndarray
 
     def to_dict(self) -> dict:
+        """The level in paper units, without ``mask`` and ``origin``.
+
+        Returns
+        -------
+        dict
+            ``step_mm`` [mm], ``box`` (:meth:`Box.to_dict`), ``oriented_positions``, ``poses_evaluated``,
+            ``full_grid_poses`` (counts) and ``seconds`` [s].
+        """
         return {
             "step_mm": self.step * 1e3,
             "box": None if self.box is None else self.box.to_dict(),
@@ -88,6 +96,22 @@ def theta_axis_for(rotation: RotationRequirement, constraints: Constraints, thet
     For ``mode="range"`` the θ axis is the range itself; for ``mode="total"`` it is ``theta_range`` clipped to the θ
     limits (samples outside the limits fail anyway), on the ``theta_step`` [rad] lattice through ``theta_range[0]``
     so that the samples equal those of the full grid.
+
+    Parameters
+    ----------
+    rotation : RotationRequirement
+        The requirement the θ axis must resolve.
+    constraints : Constraints
+        Its ``theta_limits`` [rad] clip the axis for ``mode="total"``.
+    theta_step : float
+        θ step [rad].
+    theta_range : (float, float)
+        θ bounds of a ``mode="total"`` axis [rad].
+
+    Returns
+    -------
+    GridSpec
+        Its ``theta`` axis (low, high [rad], count); x, y, z are the defaults.
     """
     if not (math.isfinite(theta_step) and theta_step > 0):
         raise ValueError(f"θ step must be a finite number > 0 rad, got {theta_step}")
@@ -170,6 +194,8 @@ def coarse_to_fine(
 
     Parameters
     ----------
+    model : DeviceModel
+        The device.
     step : float
         Finest position step [m]; ``coarse_step`` / 2^k for some k ≥ 0 (else rounded to the nearest such step).
     coarse_step : float
@@ -180,6 +206,12 @@ def coarse_to_fine(
         Position bounds [m], the first level's grid starting at each ``lo``.
     margin : int
         Extra coarse cells around a change of the coarse set that are re-evaluated at the finer level.
+    constraints : Constraints
+        The constraints and their settings.
+    rotation : RotationRequirement
+        What a position of the constant-orientation set must reach.
+    verify_faces : int
+        n of the n × n sample of each box face checked off the grid.
     verify : bool
         Check the boxes off the grid (as the full analysis does).
     verify_all : bool
@@ -306,6 +338,14 @@ class Convergence:
     dims_uncertainty: tuple[float, float, float]
 
     def to_dict(self) -> dict:
+        """The study in paper units.
+
+        Returns
+        -------
+        dict
+            ``tolerance``, ``converged``, ``box`` (:meth:`Box.to_dict`), ``volume_uncertainty_cm3`` [cm³],
+            ``dims_uncertainty_mm`` [mm] and ``levels`` (:meth:`BoxLevel.to_dict` each).
+        """
         return {
             "tolerance": self.tolerance,
             "converged": self.converged,
@@ -316,7 +356,13 @@ class Convergence:
         }
 
     def lines(self) -> list[str]:
-        """The study as text lines in mm and cm³."""
+        """The study as text lines in mm and cm³.
+
+        Returns
+        -------
+        list of str
+            A header, one line per level (step, box, volume, change, poses, seconds) and the conclusion.
+        """
         out = [f"{'step mm':>8}{'box x×y×z mm':>22}{'volume cm³':>12}{'change':>9}{'poses':>13}{'full grid':>14}{'s':>7}"]
         prev = None
         for lv in self.levels:
@@ -365,6 +411,15 @@ def convergence_study(
         Stop here even if not converged [m] (then ``converged`` is False).
     tolerance : float
         Relative change of the volume between two successive steps that counts as converged (0 < tolerance < 1).
+    model : DeviceModel
+        The device.
+    theta_step, bounds, constraints, rotation, margin
+        As in :func:`coarse_to_fine` (θ step [rad], position bounds [m]).
+
+    Returns
+    -------
+    Convergence
+        The levels from ``start_step`` on, and the last box with its uncertainty.
     """
     if not (math.isfinite(tolerance) and 0 < tolerance < 1):
         raise ValueError(f"tolerance must lie in (0, 1), got {tolerance}")

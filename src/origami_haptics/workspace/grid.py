@@ -40,6 +40,13 @@ class GridSpec:
 
     The default covers more than the device can reach: x, y ±20 mm, z from −40 to −4 mm, θ ±45°, about
     2.3 million poses (41 × 41 × 37 × 37) at 1 mm and 2.5° steps.
+
+    Attributes
+    ----------
+    x, y, z : tuple (low, high, count)
+        Position axes: bounds [m] and number of samples (≥ 2).
+    theta : tuple (low, high, count)
+        Rotation axis: bounds [rad] and number of samples (≥ 2).
     """
 
     x: tuple[float, float, int] = (-0.020, 0.020, 41)
@@ -65,7 +72,22 @@ class GridSpec:
 
     @classmethod
     def from_steps(cls, step_mm: float, step_deg: float, **bounds: tuple[float, float]) -> "GridSpec":
-        """Grid with the given step [mm, deg] over bounds given in SI (default: the default bounds)."""
+        """Grid with the given step [mm, deg] over bounds given in SI (default: the default bounds).
+
+        Parameters
+        ----------
+        step_mm : float
+            Position step [mm].
+        step_deg : float
+            Rotation step [degrees].
+        **bounds : (float, float)
+            (low, high) per axis by name: ``x``, ``y``, ``z`` [m], ``theta`` [rad].
+
+        Returns
+        -------
+        GridSpec
+            Samples from each low at the step; high is rounded to a whole number of steps.
+        """
         if not (math.isfinite(step_mm) and step_mm > 0):
             raise ValueError(f"position step must be a finite number > 0 mm, got {step_mm}")
         if not (math.isfinite(step_deg) and step_deg > 0):
@@ -81,22 +103,54 @@ class GridSpec:
 
     @property
     def shape(self) -> tuple[int, int, int, int]:
+        """Sample counts (nx, ny, nz, nθ)."""
         return (self.x[2], self.y[2], self.z[2], self.theta[2])
 
     @property
     def size(self) -> int:
+        """Number of poses of the grid."""
         return int(np.prod(self.shape))
 
     def axis(self, name: str) -> np.ndarray:
+        """The samples of one axis.
+
+        Parameters
+        ----------
+        name : str
+            "x", "y", "z" or "theta".
+
+        Returns
+        -------
+        numpy.ndarray, shape (count,)
+            Sample values [m; rad for theta].
+        """
         lo, hi, n = getattr(self, name)
         return np.linspace(lo, hi, n)
 
     def step(self, name: str) -> float:
+        """The spacing of one axis.
+
+        Parameters
+        ----------
+        name : str
+            "x", "y", "z" or "theta".
+
+        Returns
+        -------
+        float
+            Step [m; rad for theta].
+        """
         lo, hi, n = getattr(self, name)
         return (hi - lo) / (n - 1)
 
     def memory_estimate(self) -> int:
-        """Bytes the analysis needs for this grid."""
+        """Bytes the analysis needs for this grid.
+
+        Returns
+        -------
+        int
+            Estimated working memory [bytes].
+        """
         return self.size * _BYTES_PER_POSE
 
 
@@ -106,6 +160,15 @@ class RotationRequirement:
 
     ``mode="range"``: every θ in [low, high] reachable. ``mode="total"``: some contiguous θ interval of width at
     least ``total`` reachable (the paper's "minimum 60° total rotation").
+
+    Attributes
+    ----------
+    mode : str
+        "range" or "total".
+    low, high : float
+        The θ range of ``mode="range"`` [rad].
+    total : float
+        Least width of the reachable θ interval of ``mode="total"`` [rad].
     """
 
     mode: str = "total"
@@ -125,6 +188,13 @@ class RotationRequirement:
             raise ValueError(f"total rotation must be > 0 rad, got {self.total}")
 
     def describe(self) -> str:
+        """The requirement in words.
+
+        Returns
+        -------
+        str
+            Angles in degrees.
+        """
         if self.mode == "range":
             return f"every θ in [{math.degrees(self.low):g}°, {math.degrees(self.high):g}°]"
         return f"a total rotation of at least {math.degrees(self.total):g}°"
@@ -139,6 +209,28 @@ class Constraints:
     mode, the model's leg-angle limits (the authors' MATLAB 27°..87°), the four-bar, and θ within ±30°, the
     rotation range the paper reports for the travelling plate. That last one is an input, not a prediction: the
     kinematics alone allow about ±60°. Every failure is still counted per constraint in the result.
+
+    Attributes
+    ----------
+    leg_limits : bool
+        Apply the leg-angle limits.
+    leg_angle_range : (float, float) or None
+        Leg-angle limits [rad] instead of the model's (``leg_angle_min``, ``leg_angle_max``).
+    fourbar : bool
+        Require the four-bar to close.
+    motor_angle_window : (float, float) or None
+        Allowed motor angle ψ [rad] (with ``fourbar``).
+    max_condition : float or None
+        Largest condition number of diag(1, 1, 1, h/2)·J (dimensionless, ≥ 1).
+    theta_limits : (float, float) or None
+        Allowed rotation θ of the travelling plate [rad].
+    min_force : float or None
+        Least force in every direction [N].
+    min_torque : float or None
+        Least torque about z, both ways [N·m].
+    force_limit : str
+        Actuator limit of the force capability: a name of ``mechanism.statics.LIMIT_NAMES`` or "combined" (per
+        leg the tightest of the continuous limits).
     """
 
     leg_limits: bool = True
@@ -170,6 +262,13 @@ class Constraints:
             raise ValueError(f"force_limit must be one of {names}, got {self.force_limit!r}")
 
     def enabled(self) -> tuple[str, ...]:
+        """The constraints switched on.
+
+        Returns
+        -------
+        tuple of str
+            Names of ``CONSTRAINT_NAMES`` ("reach" and "mode" always; a grid analysis adds "connected").
+        """
         on = ["reach", "mode"]
         if self.leg_limits:
             on.append("leg_limits")
@@ -184,6 +283,13 @@ class Constraints:
         return tuple(on)
 
     def describe(self) -> str:
+        """The constraints in words.
+
+        Returns
+        -------
+        str
+            Angles in degrees, forces in N, torques in N·mm.
+        """
         parts = ["IK reach", "device assembly mode"]
         if self.leg_limits:
             r = self.leg_angle_range

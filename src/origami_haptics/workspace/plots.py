@@ -38,7 +38,18 @@ def _draw_box(ax, box: Box, color: str, label: str) -> None:  # noqa: ANN001
 
 
 def plot_workspace_3d(result: WorkspaceResult) -> _fig.Figure:
-    """Fig. 5-like view: positions reachable at some θ, the constant-orientation workspace, and the inscribed box."""
+    """Fig. 5-like view: positions reachable at some θ, the constant-orientation workspace, and the inscribed box.
+
+    Parameters
+    ----------
+    result : WorkspaceResult
+        A grid analysis.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The 3-D figure (axes in mm).
+    """
     g = result.grid
     x, y, z = (_mm(g.axis(a)) for a in ("x", "y", "z"))
     X, Y, Z = np.meshgrid(x, y, z, indexing="ij")
@@ -65,7 +76,22 @@ def plot_workspace_3d(result: WorkspaceResult) -> _fig.Figure:
 
 
 def plot_slice(result: WorkspaceResult, z: float, theta: float = 0.0) -> _fig.Figure:
-    """x–y slice at height ``z`` [m] and rotation ``theta`` [rad]: which constraint rejects each pose."""
+    """x–y slice at height ``z`` [m] and rotation ``theta`` [rad]: which constraint rejects each pose.
+
+    Parameters
+    ----------
+    result : WorkspaceResult
+        A grid analysis.
+    z : float
+        Height [m] (the nearest grid value is shown).
+    theta : float
+        Rotation [rad] (the nearest grid value is shown).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (axes in mm).
+    """
     g = result.grid
     iz = int(np.argmin(np.abs(g.axis("z") - z)))
     it = int(np.argmin(np.abs(g.axis("theta") - theta)))
@@ -95,7 +121,22 @@ def plot_slice(result: WorkspaceResult, z: float, theta: float = 0.0) -> _fig.Fi
 
 
 def plot_force_maps(result: WorkspaceResult, z: float, theta: float = 0.0) -> _fig.Figure:
-    """Force-capability maps over x–y at height ``z``: max force along +x, +y, +z, in every direction, and max Mz."""
+    """Force-capability maps over x–y at height ``z``: max force along +x, +y, +z, in every direction, and max Mz.
+
+    Parameters
+    ----------
+    result : WorkspaceResult
+        A grid analysis.
+    z : float
+        Height [m] (the nearest grid value is shown).
+    theta : float
+        Rotation [rad] (the nearest grid value is shown).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Five maps (axes in mm; forces in N, torque in N·mm).
+    """
     g = result.grid
     iz = int(np.argmin(np.abs(g.axis("z") - z)))
     it = int(np.argmin(np.abs(g.axis("theta") - theta)))
@@ -122,7 +163,24 @@ def plot_force_maps(result: WorkspaceResult, z: float, theta: float = 0.0) -> _f
 
 
 def save_figures(result: WorkspaceResult, out_dir: Path, z: float | None = None, theta: float = 0.0) -> list[Path]:
-    """Write the 3-D view, a slice and the force maps as PNG into ``out_dir``; returns the paths."""
+    """Write the 3-D view, a slice and the force maps as PNG into ``out_dir``; returns the paths.
+
+    Parameters
+    ----------
+    result : WorkspaceResult
+        A grid analysis.
+    out_dir : Path
+        Output folder (created if missing).
+    z : float, optional
+        Height of the slice and maps [m] (default: the neutral pose's).
+    theta : float
+        Rotation of the slice and maps [rad].
+
+    Returns
+    -------
+    list of Path
+        ``workspace_3d.png``, ``workspace_slice.png`` and ``force_maps.png`` in ``out_dir``.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     zc = z if z is not None else float(result.neutral_pose[2])
     figs = {

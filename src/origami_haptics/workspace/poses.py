@@ -30,6 +30,7 @@ class PoseEvaluation:
     Attributes
     ----------
     poses : numpy.ndarray, shape (n, 4)
+        The poses (x, y, z [m], θ [rad]).
     failed : numpy.ndarray of uint8, shape (n,)
         Bit i set when constraint ``CONSTRAINT_NAMES[i]`` fails (every constraint is tested, enabled or not, as
         far as the pose allows: a pose a leg cannot reach has no angles to test limits on).
@@ -38,6 +39,7 @@ class PoseEvaluation:
     forces : numpy.ndarray of float32, shape (n, 9)
         ``FORCE_COLUMNS`` [N, N·m] under the constraint's actuator limit; NaN where the pose is unreachable.
     condition : numpy.ndarray of float32, shape (n,)
+        Condition number of diag(1, 1, 1, rotation_scale·h/2)·J (dimensionless); inf where not computed.
     """
 
     poses: np.ndarray
@@ -70,9 +72,12 @@ def evaluate_poses(
 
     Parameters
     ----------
+    model : DeviceModel
+        The device (compiled on first use).
     poses : array_like, shape (n, 4)
-        Poses [m, rad].
+        Poses (x, y, z [m], θ [rad]).
     constraints : Constraints
+        The constraints and their settings.
     forces : bool
         Compute the Jacobian, condition number and force capability. With False they are computed only where an
         enabled constraint needs them (``max_condition``, ``min_force``, ``min_torque``); elsewhere ``forces`` stays
@@ -85,6 +90,11 @@ def evaluate_poses(
         Poses per batch (bounds the temporary memory).
     progress : callable, optional
         Called with the number of poses finished after each batch.
+
+    Returns
+    -------
+    PoseEvaluation
+        Per-pose flags, forces [N, N·m] and condition numbers.
     """
     poses = np.ascontiguousarray(as_vectors(poses, "poses").reshape(-1, 4))
     n = poses.shape[0]
@@ -166,6 +176,20 @@ def random_poses(grid: GridSpec, n: int, seed: int | None = 0) -> np.ndarray:
 
     For Monte-Carlo estimates with :func:`evaluate_poses` (the fraction of a box that passes, extents); the box
     and cube searches need the regular grid of :func:`analyse_workspace`.
+
+    Parameters
+    ----------
+    grid : GridSpec
+        Its bounds (x, y, z [m], θ [rad]) are used.
+    n : int
+        Number of poses (≥ 1).
+    seed : int or None
+        Seed of numpy's ``default_rng`` (None: fresh entropy).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 4)
+        Poses (x, y, z [m], θ [rad]).
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"number of random poses must be a positive integer, got {n!r}")
