@@ -73,7 +73,7 @@ def evaluate_poses(
     Parameters
     ----------
     model : DeviceModel
-        The device (compiled on first use).
+        The device.
     poses : array_like, shape (n, 4)
         Poses (x, y, z [m], θ [rad]).
     constraints : Constraints
