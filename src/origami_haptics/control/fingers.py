@@ -47,8 +47,19 @@ class FingerScene:
         self._objects: dict[int, tuple] = {}
 
     def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None, t: float) -> None:
-        """Grounded object ``index`` to ``pose`` (x, y, z [m], qw, qx, qy, qz) at time ``t`` [s], with an optional
-        twist (vx, vy, vz [m/s], wx, wy, wz [rad/s])."""
+        """Grounded object ``index`` to ``pose`` at time ``t``, with an optional twist.
+
+        Parameters
+        ----------
+        index : int
+            Index of a grounded box or sphere of the world.
+        pose : array_like, shape (7,)
+            x, y, z [m], qw, qx, qy, qz (dimensionless; normalised here).
+        velocity : array_like, shape (6,) or None
+            Twist vx, vy, vz [m/s], wx, wy, wz [rad/s]; None: at rest.
+        t : float
+            Time of the pose [s] (pipeline time).
+        """
         from origami_haptics.haptics.rendering import Box, Sphere
 
         w = self.world
@@ -66,8 +77,22 @@ class FingerScene:
         self._place(index, t)
 
     def render(self, fingers: object, t: float, wrench: np.ndarray) -> float:
-        """Render the fingers at time ``t`` [s] and step the world; write finger 0's wrench ON the finger in the
-        device frame [N, N, N, N·m] into ``wrench``; return how long ago finger 0 was last seen [s]."""
+        """Render the fingers at time ``t`` and step the world; write finger 0's wrench into ``wrench``.
+
+        Parameters
+        ----------
+        fingers : array_like, shape (n_fingers, 7)
+            World-frame finger poses x, y, z [m], qw, qx, qy, qz (dimensionless); a NaN row: not seen.
+        t : float
+            Pipeline time [s].
+        wrench : numpy.ndarray, shape (4,)
+            Receives the wrench ON finger 0 in the device frame (Fx, Fy, Fz [N], Mz [N·m]).
+
+        Returns
+        -------
+        float
+            How long ago finger 0 was last seen [s] (inf if never).
+        """
         from origami_haptics.haptics.bodies import quat_to_matrix
 
         w = self.world
@@ -126,7 +151,15 @@ class FingerScene:
             row[6:15] = R.ravel()
 
     def record(self) -> tuple:
-        """(finger centres (n, 3) [m], proxies (n, 3) [m], contact (n,) int, body poses (n_bodies, 7)), copies."""
+        """The fingers, proxies, contacts and bodies of the last tick, copies.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            Finger centres (n, 3) [m], proxies (n, 3) [m] (NaN for fingers not yet in the world), contact states
+            (n,) int (``CONTACT_FREE``, ``CONTACT_STICK``, ``CONTACT_SLIP``), body poses (n_bodies, 7)
+            (x, y, z [m], qw, qx, qy, qz).
+        """
         w = self.world
         n = len(self._finger_map)
         finger = np.full((n, 3), np.nan)

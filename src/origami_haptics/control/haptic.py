@@ -84,6 +84,7 @@ class HapticPipeline:
         Task-space rate limit of the pose target.
     radius : float [m]
         Fingertip radius for the rendering.
+    object_lifetime : float [s] (how long a moved object is extrapolated with its twist, module docstring)
     """
 
     def __init__(self, model: "DeviceModel", world: object, backend: Backend, *, frames: object | None = None,
@@ -137,16 +138,14 @@ class HapticPipeline:
         self.t = 0.0
         self.ticks = 0
         self.render_seconds = 0.0
-        # sensing
-        self._cm = compiled(model)
+        self._cm = compiled(model)  # sensing
         self._rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
         self._zero_counts: np.ndarray | None = None
         self._zero_angle = np.zeros(4)
         self._psi, self._q, self._pose_buf = np.empty(4), np.empty(4), np.empty(4)
         self.pose = np.array(model.limits.home_pose, dtype=float)
         self.last_angles = np.full(4, np.nan)
-        # command path, preallocated (the hot path allocates nothing it keeps)
-        self._target = self.neutral.copy()
+        self._target = self.neutral.copy()  # command path, preallocated (the hot path allocates nothing it keeps)
         self._motor_target = np.zeros(4)
         self._ff = np.zeros(4)
         self._w_des = np.zeros(4)
@@ -157,14 +156,18 @@ class HapticPipeline:
         self._cmd_wrench = np.zeros(4)
         self._cmd_until = math.inf
         self.gain = 0.0
-        # fingers
         self.fault: str | None = None
 
     # -- lifecycle ---------------------------------------------------------------------------------------------
 
     def open(self) -> "HapticPipeline":
         """Open the backend with zero current, then run every kernel of the tick once (the first call compiles or
-        loads it, which takes far longer than the watchdog's timeout; it must happen before the watchdog is armed)."""
+        loads it, which takes far longer than the watchdog's timeout; it must happen before the watchdog is armed).
+
+        Returns
+        -------
+        HapticPipeline
+        """
         self.backend.open()
         self.backend.write_currents(self._zero)
         self.state = PipelineState.OPEN
@@ -197,8 +200,14 @@ class HapticPipeline:
 
     def home(self, pose: object | None = None, *, leg_offsets: object | None = None, settle: float = 0.1,
              tolerance: int = 2) -> None:
-        """Take the encoder zero with the device at rest in its fixture at ``pose`` [m, rad] (default the model's
-        home pose), then arm the backend's watchdog (it is kicked every tick from here on).
+        """Take the encoder zero at rest in the fixture, then arm the backend's watchdog (kicked every tick from then).
+
+        Parameters
+        ----------
+        pose : array_like (4,) [m, rad], optional (the fixture's pose; default the model's home pose)
+        leg_offsets : array_like (4,) [rad], optional
+        settle : float [s]
+        tolerance : int [encoder counts]
 
         Raises
         ------
@@ -237,8 +246,7 @@ class HapticPipeline:
         self.state = PipelineState.HOMED
 
     def enable(self) -> None:
-        """Start commanding: the backend checks its watchdog, the target starts at the measured pose, the currents
-        ramp in over the soft start."""
+        """Start commanding: the backend checks its watchdog, the target starts at the measured pose, soft start."""
         if self.state != PipelineState.HOMED:
             raise DeviceStateError(f"enable() needs a homed device, it is {self.state.value}")
         self.backend.enable()
@@ -251,7 +259,12 @@ class HapticPipeline:
         self.state = PipelineState.ENABLED
 
     def stop(self, reason: str | None = None) -> None:
-        """Zero current now (callable in any state); with ``reason`` the stop is recorded as a fault."""
+        """Zero current now (callable in any state); with ``reason`` the stop is recorded as a fault.
+
+        Parameters
+        ----------
+        reason : str, optional
+        """
         if reason is not None:
             self.fault = self.supervisor.trip(Rule.STOP, reason)
         if self.state == PipelineState.CLOSED:
@@ -286,7 +299,13 @@ class HapticPipeline:
 
     def command_pose(self, pose: object, lifetime: float = math.inf) -> None:
         """Direct pose target [m, rad] (no world): projected and rate-limited; after ``lifetime`` seconds without a
-        new command the target fades back to the neutral pose (zero force)."""
+        new command the target fades back to the neutral pose (zero force).
+
+        Parameters
+        ----------
+        pose : array_like (4,) [m, rad]
+        lifetime : float [s]
+        """
         self._require_enabled()
         p = np.asarray(pose, dtype=float).reshape(4)
         if not np.all(np.isfinite(p)):
@@ -297,7 +316,13 @@ class HapticPipeline:
 
     def command_wrench(self, wrench: object, lifetime: float = math.inf) -> None:
         """Direct wrench on the finger [N, N, N, N·m] (no world): clipped by the one rule, through the skin model;
-        after ``lifetime`` seconds without a new command it fades to zero."""
+        after ``lifetime`` seconds without a new command it fades to zero.
+
+        Parameters
+        ----------
+        wrench : array_like (4,) [N, N, N, N·m]
+        lifetime : float [s]
+        """
         self._require_enabled()
         w = np.asarray(wrench, dtype=float).reshape(4)
         if not np.all(np.isfinite(w)):
@@ -308,9 +333,14 @@ class HapticPipeline:
         self.gain = 1.0
 
     def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
-        """Move grounded (kinematic) object ``index`` of the world to ``pose`` (x, y, z [m], qw, qx, qy, qz), with an
-        optional twist (vx, vy, vz [m/s], wx, wy, wz [rad/s]) used to extrapolate it for up to ``object_lifetime``
-        (:meth:`control.fingers.FingerScene.set_object_pose`)."""
+        """Move grounded object ``index`` (:meth:`control.fingers.FingerScene.set_object_pose`).
+
+        Parameters
+        ----------
+        index : int
+        pose : array_like (7,) (x, y, z [m], qw, qx, qy, qz dimensionless)
+        velocity : array_like (6,) (vx, vy, vz [m/s], wx, wy, wz [rad/s]), optional; extrapolated ≤ object_lifetime
+        """
         if self._scene is None:
             raise DeviceStateError("this pipeline renders no world")
         self._scene.set_object_pose(index, pose, velocity, self.t)
@@ -318,7 +348,12 @@ class HapticPipeline:
     # -- the tick ----------------------------------------------------------------------------------------------
 
     def read_pose(self) -> np.ndarray:
-        """Tactor pose [m, rad] from the encoders (also sets ``last_angles``)."""
+        """Tactor pose from the encoders (also sets ``last_angles``).
+
+        Returns
+        -------
+        numpy.ndarray (4,) [m, rad]
+        """
         self._sense()
         return self.pose.copy()
 
@@ -343,10 +378,17 @@ class HapticPipeline:
         return False
 
     def step(self, fingers: object | None = None, t: float | None = None, *, record: bool = True) -> TickRecord | None:
-        """One tick (module docstring) at pipeline time ``t`` [s] (default: the last plus one period).
+        """One tick (module docstring); a NaN row of ``fingers`` is a finger not seen.
 
-        ``fingers`` (n_fingers, 7) world-frame poses (NaN rows: not seen), needed when the pipeline renders a world.
-        Returns the :class:`TickRecord` (None with ``record=False``, the allocation-free hot path).
+        Parameters
+        ----------
+        fingers : array_like (n_fingers, 7) (world-frame x, y, z [m], quaternion), needed when rendering a world
+        t : float [s], optional (default: the last plus one period)
+        record : bool
+
+        Returns
+        -------
+        TickRecord or None (with ``record=False``, the allocation-free hot path)
         """
         if self._zero_counts is None:
             raise DeviceStateError("the device is not homed")
@@ -400,9 +442,8 @@ class HapticPipeline:
         self._w_des[:] = self._cmd_wrench
 
     def _command(self, t: float) -> np.ndarray:
-        """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start.
-
-        In place on preallocated arrays and straight into the compiled kernels: the hot path keeps nothing per tick."""
+        """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start;
+        in place on preallocated arrays, straight into the compiled kernels: the hot path keeps nothing per tick."""
         lim, goal, step = self.limits, self._goal, self._step
         np.negative(lim, out=step)
         np.maximum(self._w_des, step, out=self._w_cmd)
@@ -440,8 +481,7 @@ class HapticPipeline:
 
     def _render(self, fingers: object, t: float) -> None:
         age = self._scene.render(fingers, t, self._w_des)
-        # heartbeat of finger 0 (the one in the device): hold, then fade
-        target = 1.0 if age <= self.hold else 0.0
+        target = 1.0 if age <= self.hold else 0.0  # heartbeat of finger 0 (the one in the device): hold, then fade
         step = 1.0 if self.fade == 0 else self.period / self.fade
         self.gain = min(target, self.gain + step) if target > self.gain else max(target, self.gain - step)
 

@@ -31,7 +31,23 @@ _KP, _KI, _KD, _ICLAMP, _A, _T, _TORQUE_TO_CURRENT, _ILIM = range(8)
 
 @dataclass(frozen=True)
 class PIDGains:
-    """PID settings in SI units; :meth:`from_model` takes the model's controller section."""
+    """PID settings in SI units; :meth:`from_model` takes the model's controller section.
+
+    Attributes
+    ----------
+    kp : float
+        Proportional gain [N·m/rad] (torque at the gearhead output per rad of error).
+    ki : float
+        Integral gain [N·m/(rad·s)].
+    kd : float
+        Derivative gain [N·m·s/rad].
+    integral_clamp : float
+        Anti-windup clamp of the error integral [rad·s].
+    derivative_cutoff : float
+        Cut-off of the first-order low-pass on the derivative [Hz]; below rate / 2.
+    rate : float
+        Control rate [Hz] (period T = 1 / rate [s]).
+    """
 
     kp: float
     ki: float
@@ -54,6 +70,19 @@ class PIDGains:
 
     @classmethod
     def from_model(cls, model: "DeviceModel", **changes: float) -> "PIDGains":
+        """The gains of ``model.controller``, with any field replaced.
+
+        Parameters
+        ----------
+        model : DeviceModel
+            The device model (its ``controller`` section).
+        **changes : float
+            Fields to override, in the units of the attributes (e.g. ``rate=400.0`` [Hz]).
+
+        Returns
+        -------
+        PIDGains
+        """
         c = model.controller
         base = dict(kp=c.kp, ki=c.ki, kd=c.kd, integral_clamp=c.integral_clamp, derivative_cutoff=c.derivative_cutoff,
                     rate=c.rate)
@@ -61,6 +90,19 @@ class PIDGains:
         return cls(**base)
 
     def packed(self, model: "DeviceModel") -> np.ndarray:
+        """The parameter vector :func:`pid_step` reads.
+
+        Parameters
+        ----------
+        model : DeviceModel
+            Gives the gearhead ratio and efficiency, the torque constant and the amplifier's current limit.
+
+        Returns
+        -------
+        numpy.ndarray, shape (8,)
+            kp, ki, kd, integral_clamp (units as the attributes), filter coefficient a = exp(−2π f_c T)
+            (dimensionless), T [s], torque-to-current factor 1 / (N η k_t) [A/(N·m)], current limit [A].
+        """
         g = model.gearhead
         return np.array([
             self.kp, self.ki, self.kd, self.integral_clamp,
@@ -71,9 +113,27 @@ class PIDGains:
 
 @_jit
 def pid_step(par, st, target, measured, feedforward, out) -> bool:
-    """One PID tick for the four motors. ``st`` = (integral (4), previous measurement (4), filtered derivative (4),
-    initialised flag); writes the current command [A] into ``out``; returns False (and zero current) on any
-    non-finite input."""
+    """One PID tick for the four motors; writes the current command [A] into ``out``.
+
+    Parameters
+    ----------
+    par : numpy.ndarray, shape (8,)
+        Packed parameters (:meth:`PIDGains.packed`).
+    st : numpy.ndarray, shape (13,)
+        State, updated in place: integral (4) [rad·s], previous measurement (4) [rad], filtered derivative (4)
+        [rad/s], initialised flag (0 or 1).
+    target, measured : numpy.ndarray, shape (4,)
+        Target and measured gearhead output angles [rad].
+    feedforward : numpy.ndarray, shape (4,)
+        Feed-forward current added to the PID output [A].
+    out : numpy.ndarray, shape (4,)
+        Receives the current command [A], saturated at the current limit.
+
+    Returns
+    -------
+    bool
+        False (and zero current in ``out``) on any non-finite input, else True.
+    """
     for i in range(4):
         if not (math.isfinite(target[i]) and math.isfinite(measured[i]) and math.isfinite(feedforward[i])):
             for j in range(4):
@@ -109,6 +169,13 @@ class PID:
     >>> m = oh.default_model()
     >>> pid = PID(m)
     >>> i = pid.update(np.full(4, 0.01), np.zeros(4))    # current command [A], saturated at 0.1 A
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device model (gearhead, motor, amplifier; the controller section for the default gains).
+    gains : PIDGains, optional
+        Default: :meth:`PIDGains.from_model`.
     """
 
     def __init__(self, model: "DeviceModel", gains: PIDGains | None = None) -> None:
@@ -119,10 +186,24 @@ class PID:
         self.faults = 0
 
     def reset(self) -> None:
+        """Zero the integral, the derivative filter and the previous measurement."""
         self._st[:] = 0.0
 
     def update(self, target: object, measured: object, feedforward: object | None = None) -> np.ndarray:
-        """Current command [A] for motor-angle ``target`` and ``measured`` [rad] (and a feed-forward current [A])."""
+        """Current command [A] for motor-angle ``target`` and ``measured`` [rad] (and a feed-forward current [A]).
+
+        Parameters
+        ----------
+        target, measured : array_like, shape (4,)
+            Target and measured gearhead output angles [rad].
+        feedforward : array_like, shape (4,), optional
+            Feed-forward current [A]; default zero.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            Current command [A], saturated at the amplifier's limit; zero (and ``faults`` counted) on non-finite input.
+        """
         out = np.empty(4)
         t = np.asarray(target, dtype=float).reshape(4)
         mm = np.asarray(measured, dtype=float).reshape(4)
@@ -133,4 +214,5 @@ class PID:
 
     @property
     def integral(self) -> np.ndarray:
+        """Copy of the four error integrals [rad·s]."""
         return self._st[:4].copy()

@@ -25,18 +25,47 @@ __all__ = ["TaskBox", "PoseCommander"]
 
 @dataclass(frozen=True)
 class TaskBox:
-    """An axis-aligned allowed set in task space [m, rad], centred on a pose."""
+    """An axis-aligned allowed set in task space [m, rad], centred on a pose.
+
+    Attributes
+    ----------
+    low, high : tuple of 4 floats
+        Lower and upper corners (x, y, z [m], θ [rad]).
+    """
 
     low: tuple[float, float, float, float]
     high: tuple[float, float, float, float]
 
     @classmethod
     def around(cls, centre: object, half: object) -> "TaskBox":
+        """The box ``centre ± half``.
+
+        Parameters
+        ----------
+        centre, half : array_like, shape (4,)
+            Centre pose and half-widths (x, y, z [m], θ [rad]).
+
+        Returns
+        -------
+        TaskBox
+        """
         c = np.asarray(centre, dtype=float)
         h = np.asarray(half, dtype=float)
         return cls(tuple(c - h), tuple(c + h))
 
     def clip(self, pose: np.ndarray) -> np.ndarray:
+        """Clip ``pose`` component-wise into the box.
+
+        Parameters
+        ----------
+        pose : numpy.ndarray, shape (..., 4)
+            Poses (x, y, z [m], θ [rad]).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 4)
+            The clipped poses [m, rad].
+        """
         return np.minimum(np.maximum(pose, self.low), self.high)
 
 
@@ -46,6 +75,7 @@ class PoseCommander:
     Parameters
     ----------
     model : DeviceModel
+        The device model.
     box : TaskBox, optional
         Allowed set; default: the paper's 7 × 9 × 7 mm software box (paper Section VI) and ±30° about the neutral pose.
     """
@@ -68,6 +98,16 @@ class PoseCommander:
         Works on one pose (4,) or a batch (..., 4): clip to the task box, then, where still unreachable, bisect on
         the segment from the neutral pose (the reachable set is star-shaped about it) for the farthest reachable
         point.
+
+        Parameters
+        ----------
+        pose : array_like, shape (4,) or (..., 4)
+            Pose targets (x, y, z [m], θ [rad]).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 4)
+            The allowed poses [m, rad].
         """
         from origami_haptics.mechanism.kinematics import solve_ik
 
@@ -89,7 +129,18 @@ class PoseCommander:
         return out
 
     def motor_targets(self, pose: object) -> np.ndarray:
-        """Motor-angle targets [rad] for a pose target [m, rad] (projected first if needed)."""
+        """Motor-angle targets [rad] for a pose target [m, rad] (projected first if needed).
+
+        Parameters
+        ----------
+        pose : array_like, shape (4,) or (..., 4)
+            Pose targets (x, y, z [m], θ [rad]).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 4)
+            Gearhead output (motor) angles [rad].
+        """
         from origami_haptics.mechanism.kinematics import ik
         from origami_haptics.mechanism.fourbar import motor_angles
 
@@ -106,7 +157,20 @@ class PoseCommander:
 
     def feedforward_current(self, pose: object, wrench: object) -> np.ndarray:
         """Jᵀ feed-forward [A]: the motor currents that hold ``wrench`` (on the finger) at ``pose``, through the
-        four-bar, the gearhead (motoring efficiency) and k_t; clipped to the amplifier's limit."""
+        four-bar, the gearhead (motoring efficiency) and k_t; clipped to the amplifier's limit.
+
+        Parameters
+        ----------
+        pose : array_like, shape (4,)
+            Tactor pose (x, y, z [m], θ [rad]).
+        wrench : array_like, shape (4,)
+            Wrench on the finger (Fx, Fy, Fz [N], Mz [N·m]).
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            Motor currents [A].
+        """
         from origami_haptics.mechanism.statics import motor_currents
 
         i = motor_currents(self.model, pose, wrench)
@@ -117,6 +181,16 @@ class PoseCommander:
         """The authors' skin model: tactor displacement = wrench / skin stiffness, from the neutral pose.
 
         The wrench is the one ON the finger (docs/device-facts.md §0, wrench): to push the finger along +z the tactor moves +z into it.
+
+        Parameters
+        ----------
+        wrench : array_like, shape (4,)
+            Wrench on the finger (Fx, Fy, Fz [N], Mz [N·m]).
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            Tactor pose target (x, y, z [m], θ [rad]).
         """
         w = as_vectors(wrench, "wrench").reshape(4)
         fp = self.model.fingerpad

@@ -164,7 +164,20 @@ class SafetySupervisor:
         self.reason: str | None = None
 
     def trip(self, rule: Rule, reason: str) -> str:
-        """Latch ``reason`` (the first one wins) and return it."""
+        """Latch ``reason`` (the first one wins) and return it.
+
+        Parameters
+        ----------
+        rule : Rule
+            The rule that tripped.
+        reason : str
+            Human-readable reason.
+
+        Returns
+        -------
+        str
+            The latched reason (the first trip's, if one was already latched).
+        """
         if self.reason is None:
             self.rule, self.reason = rule, reason
         return self.reason
@@ -176,6 +189,28 @@ class SafetySupervisor:
         ``angles`` [rad] are the motor angles read this tick, ``pose`` [m, rad] the pose from them, ``target`` the
         pose target [m, rad] after projection and rate limit; while ``ramping`` (the soft start scales the currents
         down) the tracking rule waits.
+
+        Parameters
+        ----------
+        t : float
+            Pipeline time [s].
+        angles : numpy.ndarray, shape (4,)
+            Motor (gearhead output) angles read this tick [rad].
+        pose, target : numpy.ndarray, shape (4,)
+            Measured pose and pose target (x, y, z [m], θ [rad]).
+        candidate : numpy.ndarray, shape (4,)
+            Candidate motor currents [A].
+        backend_fault : str or None
+            The backend's fault, if any.
+        assembled : bool
+            False if the mechanism cannot be assembled at ``angles``.
+        ramping : bool
+            True during the soft start (the tracking rule waits).
+
+        Returns
+        -------
+        str or None
+            None if the candidate may be written, else the (latched) reason to stop.
         """
         if self.reason is not None:
             return self.reason

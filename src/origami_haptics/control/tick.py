@@ -24,22 +24,66 @@ class Backend(Protocol):
     applies them (quantised by its DAC); ``currents`` are the ones applied. ``feed_watchdog`` kicks the hardware
     watchdog, ``arm`` arms it (after homing), ``tick`` lets the backend advance one period (the simulation) or checks
     the hardware's status. ``fault`` is None or a description of a fault the backend detected.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        A protocol is not instantiated; each backend documents its own constructor.
     """
 
     name: str
     identity: str
     fault: str | None
 
-    def open(self) -> None: ...
-    def arm(self) -> None: ...
-    def enable(self) -> None: ...
-    def close(self) -> None: ...
-    def write_currents(self, currents: np.ndarray) -> None: ...
-    def read_counts(self) -> np.ndarray: ...
-    def feed_watchdog(self) -> None: ...
-    def tick(self) -> None: ...
+    def open(self) -> None:
+        """Open the hardware (or the simulation) with zero current."""
+        ...
+
+    def arm(self) -> None:
+        """Arm the watchdog (after homing)."""
+        ...
+
+    def enable(self) -> None:
+        """Check the watchdog before the pipeline starts commanding."""
+        ...
+
+    def close(self) -> None:
+        """Zero current and release the hardware."""
+        ...
+
+    def write_currents(self, currents: np.ndarray) -> None:
+        """Apply four motor currents (quantised by the DAC).
+
+        Parameters
+        ----------
+        currents : numpy.ndarray, shape (4,)
+            Motor currents [A].
+        """
+        ...
+
+    def read_counts(self) -> np.ndarray:
+        """The four encoder counts.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,), int64
+            Encoder counts (dimensionless).
+        """
+        ...
+
+    def feed_watchdog(self) -> None:
+        """Kick the hardware watchdog."""
+        ...
+
+    def tick(self) -> None:
+        """Advance one period (the simulation) or check the hardware's status."""
+        ...
+
     @property
-    def currents(self) -> np.ndarray: ...
+    def currents(self) -> np.ndarray:
+        """The four currents applied [A]."""
+        ...
+        ...
 
 
 class PipelineState(str, Enum):
@@ -53,7 +97,30 @@ class PipelineState(str, Enum):
 
 @dataclass(frozen=True)
 class TickRecord:
-    """One tick, SI units, all arrays copies (safe to hand to another thread); see the contract in the module doc."""
+    """One tick, SI units, all arrays copies (safe to hand to another thread); see the contract in the module doc.
+
+    Attributes
+    ----------
+    t : float
+        Pipeline time [s].
+    finger, proxy : numpy.ndarray, shape (n_fingers, 3)
+        World-frame finger centres and their god-object proxies [m] (NaN: not in the world; (0, 3) with no world).
+    wrench_desired, wrench_command : numpy.ndarray, shape (4,)
+        Rendered wrench on the finger and the one commanded after the clip and heartbeat gain (Fx, Fy, Fz [N],
+        Mz [N·m]), device frame.
+    pose_target, pose_measured : numpy.ndarray, shape (4,)
+        Rate-limited pose target and pose from the encoders (x, y, z [m], θ [rad]).
+    wrench_achieved : numpy.ndarray, shape (4,)
+        Skin-model wrench of the measured displacement from neutral [N, N, N, N·m].
+    currents : numpy.ndarray, shape (4,)
+        Currents the backend applied [A].
+    contact : numpy.ndarray, shape (n_fingers,), int
+        ``CONTACT_FREE``, ``CONTACT_STICK`` or ``CONTACT_SLIP`` per finger.
+    bodies : numpy.ndarray, shape (n_bodies, 7)
+        Dynamic body poses (x, y, z [m], qw, qx, qy, qz).
+    fault : str or None
+        The latched fault, if any.
+    """
 
     t: float
     finger: np.ndarray
@@ -69,13 +136,30 @@ class TickRecord:
     fault: str | None
 
     def to_dict(self) -> dict:
-        """Plain lists and numbers (for JSON)."""
+        """Plain lists and numbers (for JSON).
+
+        Returns
+        -------
+        dict
+            Field name → list, float or str (units as the attributes).
+        """
         return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()}
 
 
 def wrench_limits(model: "DeviceModel") -> np.ndarray:
     """The one clip rule: largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose (combined
-    continuous limits, each component alone, the smaller of the two directions), from the model's force capability."""
+    continuous limits, each component alone, the smaller of the two directions), from the model's force capability.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device model.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4,)
+        Limits of |Fx|, |Fy|, |Fz| [N] and |Mz| [N·m].
+    """
     from origami_haptics.mechanism.statics import force_capability
 
     cap = force_capability(model, np.array(model.limits.neutral_pose)).row("combined")
