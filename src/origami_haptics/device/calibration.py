@@ -49,6 +49,16 @@ def model_fingerprint(model: "DeviceModel") -> str:
 
     Two models with the same fingerprint turn the same counts into the same pose; a calibration made with one
     is valid for the other.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device model.
+
+    Returns
+    -------
+    str
+        ``"sha256:"`` and the first 16 hex digits of the hash.
     """
     parts = {k: asdict(getattr(model, k)) for k in ("geometry", "fourbar", "encoder")}
     parts["gear_ratio"] = model.gearhead.ratio
@@ -88,7 +98,21 @@ class Calibration:
 
     @classmethod
     def for_model(cls, model: "DeviceModel", device_id: str, **kw: object) -> "Calibration":
-        """A calibration for ``model`` with the model's home pose as fixture pose (override any field by name)."""
+        """A calibration for ``model`` with the model's home pose as fixture pose (override any field by name).
+
+        Parameters
+        ----------
+        model : DeviceModel
+            Gives the fingerprint and the default fixture pose.
+        device_id : str
+            The physical device's identity.
+        **kw : object
+            Other fields of :class:`Calibration` (units as there).
+
+        Returns
+        -------
+        Calibration
+        """
         kw.setdefault("fixture_pose", tuple(model.limits.home_pose))
         return cls(device_id=device_id, model_fingerprint=model_fingerprint(model), **kw)
 
@@ -135,7 +159,24 @@ def _check(where: str, data: dict) -> dict:
 
 
 def save_calibration(cal: Calibration, path: str | Path) -> Path:
-    """Write ``cal`` to ``path`` (TOML, with the format version); returns the path."""
+    """Write ``cal`` to ``path`` (TOML, with the format version); creates the folder if needed.
+
+    Parameters
+    ----------
+    cal : Calibration
+    path : str or pathlib.Path
+        The file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    CalibrationError
+        The file cannot be written.
+    """
     p = Path(path)
     data = {"format": FORMAT, **{k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cal).items()}}
     text = "# origami-haptics calibration file: see origami_haptics.device.calibration\n" + tomli_w.dumps({"calibration": data})
@@ -150,6 +191,19 @@ def save_calibration(cal: Calibration, path: str | Path) -> Path:
 def load_calibration(path: str | Path, *, model: "DeviceModel | None" = None,
                      device_id: str | None = None) -> Calibration:
     """Read and check a calibration file; with ``model`` / ``device_id``, also that it belongs to them.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file.
+    model : DeviceModel, optional
+        If given, the file's fingerprint must match it and its fixture pose be reachable.
+    device_id : str, optional
+        If given, the file's device identity must be this one.
+
+    Returns
+    -------
+    Calibration
 
     Raises
     ------

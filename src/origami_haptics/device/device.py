@@ -66,7 +66,20 @@ class Specifications:
 
 
 def specifications(model: "DeviceModel", box: TaskBox | None = None) -> Specifications:
-    """:class:`Specifications` for ``model`` (see there for how each is computed)."""
+    """:class:`Specifications` for ``model`` (see there for how each is computed).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device model.
+    box : TaskBox, optional
+        The task box reported as workspace (default: :class:`PoseCommander`'s).
+
+    Returns
+    -------
+    Specifications
+        Forces [N], torque [N·m], workspace [m, rad], stiffness [N/m], loop rate [Hz].
+    """
     from origami_haptics.mechanism.kinematics import jacobian_motor
 
     neutral = np.array(model.limits.neutral_pose)
@@ -106,6 +119,21 @@ class Device(HapticPipeline):
     ...     for _ in range(100):
     ...         dev.command_pose(m.limits.neutral_pose)
     ...         pose = dev.step()
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device model.
+    backend : Backend
+        E.g. :class:`SimulatedBackend` or ``s826.S826Backend`` (:func:`make_backend`).
+    box : TaskBox, optional
+        Allowed set (default: the paper's software box about the neutral pose).
+    calibration : Calibration, optional
+        Fixture pose and leg offsets for homing; must have been made with ``model``.
+    soft_start : float
+        Ramp-in time of the currents after :meth:`enable` [s].
+    **kw : object
+        Other keywords of :class:`control.haptic.HapticPipeline` (``world`` too, default None).
     """
 
     def __init__(self, model: "DeviceModel", backend: Backend, *, box: TaskBox | None = None,
@@ -123,27 +151,73 @@ class Device(HapticPipeline):
         self.specifications = specifications(model, self.box)
 
     def home(self, pose: object | None = None, *, settle: float = 0.1, tolerance: int = 2) -> None:
-        """Take the encoder zero in the homing fixture (default pose: the calibration's fixture pose, else the
-        model's home pose); see :meth:`control.haptic.HapticPipeline.home`."""
+        """Take the encoder zero in the homing fixture; see :meth:`control.haptic.HapticPipeline.home`.
+
+        Parameters
+        ----------
+        pose : array_like, shape (4,), optional
+            Fixture pose (x, y, z [m], θ [rad]); default the calibration's fixture pose, else the model's home pose.
+        settle : float
+            Time the encoders must stay still with zero current [s].
+        tolerance : int
+            Largest count change allowed while settling [encoder counts].
+        """
         cal = self.calibration
         if pose is None and cal is not None:
             pose = cal.fixture_pose
         super().home(pose, leg_offsets=None if cal is None else cal.leg_offsets, settle=settle, tolerance=tolerance)
 
     def motor_angles_measured(self) -> np.ndarray:
-        """Gearhead output angles [rad] from the encoders (since the homing zero)."""
+        """Gearhead output angles from the encoders (since the homing zero).
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            Motor (gearhead output) angles [rad].
+        """
         self.read_pose()
         return self.last_angles.copy()
 
     def step(self, fingers: object | None = None, t: float | None = None, *, record: bool = False):  # noqa: ANN201
-        """One tick; returns the pose [m, rad] read at its start (or the :class:`TickRecord` with ``record``)."""
+        """One tick (:meth:`control.haptic.HapticPipeline.step`).
+
+        Parameters
+        ----------
+        fingers : array_like, shape (n_fingers, 7), optional
+            World-frame finger poses (x, y, z [m], qw, qx, qy, qz), when a world is rendered.
+        t : float, optional
+            Pipeline time [s] (default: the last plus one period).
+        record : bool
+            Return the :class:`TickRecord` instead of the pose.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,) or TickRecord
+            The pose read at the tick's start (x, y, z [m], θ [rad]), or the record with ``record``.
+        """
         rec = super().step(fingers, t, record=record)
         return rec if record else self.pose.copy()
 
 
 def make_backend(name: str, model: "DeviceModel", *, calibration: Calibration | None = None, **kw: object) -> Backend:
     """The backend called ``name`` ("sim" or "s826") for ``model``; the 826 takes its wiring signs and DAC trims
-    from ``calibration``. Extra keywords go to the backend's constructor."""
+    from ``calibration``.
+
+    Parameters
+    ----------
+    name : str
+        ``"sim"`` (the simulated device) or ``"s826"`` (Sensoray 826).
+    model : DeviceModel
+        The device model.
+    calibration : Calibration, optional
+        For ``"s826"``: current and encoder signs (±1) and DAC offsets [V].
+    **kw : object
+        Passed to the backend's constructor.
+
+    Returns
+    -------
+    Backend
+    """
     if name == "sim":
         return SimulatedBackend(model, **kw)
     if name == "s826":

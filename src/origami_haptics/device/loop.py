@@ -44,7 +44,27 @@ DURATION = "duration reached"
 @dataclass(frozen=True)
 class LoopStats:
     """What a run achieved: ticks, duration [s] (wall time), achieved rate [Hz], period jitter |period − T|
-    percentiles [s], overruns, the longest gap between two ticks [s], the longest tick compute [s], why it stopped."""
+    percentiles [s], overruns, the longest gap between two ticks [s], the longest tick compute [s], why it stopped.
+
+    Attributes
+    ----------
+    ticks : int
+        Ticks run.
+    duration : float
+        Wall time of the run [s].
+    rate : float
+        Achieved rate [Hz].
+    jitter_p50, jitter_p99, jitter_max : float
+        Median, 99th percentile and largest period jitter |period − T| [s].
+    overruns : int
+        Ticks that ended after their deadline.
+    max_compute : float
+        Longest tick compute (source, step, log) [s].
+    stop_reason : str
+        Why the run ended (``"duration reached"``, a safety trip, a stop...).
+    max_gap : float
+        Longest time between two ticks [s].
+    """
 
     ticks: int
     duration: float
@@ -58,13 +78,34 @@ class LoopStats:
     max_gap: float = 0.0
 
     def to_dict(self) -> dict:
+        """The fields as a plain dict (for JSON).
+
+        Returns
+        -------
+        dict
+            Field name → value (units as the attributes).
+        """
         return dict(self.__dict__)
 
 
 @dataclass(frozen=True)
 class RealtimeReport:
     """What :func:`realtime` obtained: SCHED_FIFO and its priority (0 if refused), the CPU the process is pinned
-    to (None if not), whether memory is locked, and the reasons for anything refused."""
+    to (None if not), whether memory is locked, and the reasons for anything refused.
+
+    Attributes
+    ----------
+    fifo : bool
+        SCHED_FIFO granted.
+    priority : int
+        Its priority (1-99; 0 if refused).
+    cpu : int or None
+        The CPU the process is pinned to.
+    memory_locked : bool
+        ``mlockall`` succeeded.
+    notes : tuple of str
+        The reasons for anything refused.
+    """
 
     fifo: bool
     priority: int
@@ -73,6 +114,12 @@ class RealtimeReport:
     notes: tuple
 
     def to_dict(self) -> dict:
+        """The fields as a plain dict (for JSON).
+
+        Returns
+        -------
+        dict
+        """
         return {"fifo": self.fifo, "priority": self.priority, "cpu": self.cpu, "memory_locked": self.memory_locked,
                 "notes": list(self.notes)}
 
@@ -88,6 +135,11 @@ def realtime(priority: int | None = 80, cpu: int | None = -1, lock_memory: bool 
         Pin the process to this CPU (−1: the last one; None: do not pin).
     lock_memory : bool
         ``mlockall(MCL_CURRENT | MCL_FUTURE)``: no page fault in the loop.
+
+    Returns
+    -------
+    RealtimeReport
+        What was granted, and why anything was refused.
     """
     notes = []
     fifo, prio, pinned, locked = False, 0, None, False
@@ -203,13 +255,29 @@ class RealTimeLoop:
 
     def stop(self, reason: str = "emergency stop") -> None:
         """Emergency stop, callable from any thread (or a signal handler): the loop ends at its next tick at zero
-        current."""
+        current.
+
+        Parameters
+        ----------
+        reason : str
+            The run's stop reason.
+        """
         self._stop_reason = reason
         self._stop.set()
 
     def run(self, duration: float) -> LoopStats:
         """Run for ``duration`` seconds (wall time, or simulated time with ``clock="sim"``), until stopped or tripped;
-        always ends at zero current. Returns the statistics."""
+        always ends at zero current.
+
+        Parameters
+        ----------
+        duration : float
+            Run time [s].
+
+        Returns
+        -------
+        LoopStats
+        """
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a finite number > 0 s, got {duration}")
         T = self.period

@@ -10,7 +10,18 @@ __all__ = ["plot_run_log"]
 
 
 def plot_run_log(columns: dict) -> _fig.Figure:
-    """A run log (``device.loop.RealTimeLoop.LOG_COLUMNS``, SI): tactor pose (mm, deg) and currents (mA) against time."""
+    """A run log (``device.loop.RealTimeLoop.LOG_COLUMNS``, SI): tactor pose (mm, deg) and currents (mA) against time.
+
+    Parameters
+    ----------
+    columns : dict of str to numpy.ndarray
+        Log columns in SI units (``t_s`` [s], ``x_m`` … [m], ``theta_rad`` [rad], ``i1_A`` … [A]).
+
+    Returns
+    -------
+    Figure
+        Two panels: pose [mm, deg] and currents [mA] against time [s].
+    """
     t = columns["t_s"]
     fig, axes = _fig.subplots(2, 1, figsize=(9, 6), sharex=True)
     for c, scale, unit in (("x_m", 1e3, "mm"), ("y_m", 1e3, "mm"), ("z_m", 1e3, "mm"), ("theta_rad", 180 / math.pi, "deg")):

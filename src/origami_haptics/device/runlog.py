@@ -70,7 +70,13 @@ class RunLogger:
 
     def log(self, row: tuple | list | np.ndarray) -> None:
         """Queue one record (called from the real-time loop: never blocks; beyond ``capacity`` waiting records
-        a record is dropped and counted)."""
+        a record is dropped and counted).
+
+        Parameters
+        ----------
+        row : sequence of float
+            One value per column, in the columns' units (SI: ``t_s`` [s] first).
+        """
         k = self._n_in
         if k - self._n_out >= self.capacity:
             self.dropped += 1
@@ -136,7 +142,20 @@ def read_log(folder: str | Path, *, skip_damaged: bool = False):  # noqa: ANN201
 
     Each part must be readable Parquet with the same columns as the first and, if it has a ``t_s`` column, time
     stamps that increase strictly within it and from the part before. A part that is not is an error naming it, or,
-    with ``skip_damaged``, left out with a :class:`UserWarning` naming it (``read_log.skipped`` lists them)."""
+    with ``skip_damaged``, left out with a :class:`UserWarning` naming it (``read_log.skipped`` lists them).
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path
+        The log's folder (``part-*.parquet``).
+    skip_damaged : bool
+        Leave damaged parts out with a warning instead of raising.
+
+    Returns
+    -------
+    pyarrow.Table
+        The columns as logged (SI units).
+    """
     import warnings
 
     import pyarrow as pa

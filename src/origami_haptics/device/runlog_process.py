@@ -119,7 +119,13 @@ class ProcessRunLogger:
         self._closed = False
 
     def log(self, row: tuple | list | np.ndarray) -> None:
-        """Queue one record (never blocks: beyond ``capacity`` waiting records it is dropped and counted)."""
+        """Queue one record (never blocks: beyond ``capacity`` waiting records it is dropped and counted).
+
+        Parameters
+        ----------
+        row : sequence of float
+            One value per column, in the columns' units (SI: ``t_s`` [s] first).
+        """
         k = self._n_in
         if k - self._hdr[_OUT] >= self.capacity:
             self.dropped += 1

@@ -183,6 +183,8 @@ class S826Backend:
     # -- Backend protocol --------------------------------------------------------------------------------------
 
     def open(self) -> None:
+        """Open the board and bring it to a safe state with 0 A (steps 1, 2 without arming, 3 and 4 of the module
+        docstring); raises :class:`DaqError` on a failed call, or if the board is missing."""
         self._lib = load_vendor_library("Sensoray 826", explicit=self.library, env_var="OHD_S826_LIB",
                                         names=("826_64", "826", "s826"), install_hint=_INSTALL,
                                         prototypes=_PROTOTYPES)
@@ -266,6 +268,7 @@ class S826Backend:
         self.fault = None
 
     def close(self) -> None:
+        """0 A on every DAC; disarm the watchdog if all writes succeeded (else force safe mode); close the system."""
         if self._lib is None:
             return
         first: BaseException | None = None
@@ -294,6 +297,13 @@ class S826Backend:
             raise first
 
     def write_currents(self, currents: np.ndarray) -> None:
+        """Write four currents to the DACs, clipped to the current limit (a non-finite one becomes 0 A and a fault).
+
+        Parameters
+        ----------
+        currents : array_like, shape (4,)
+            Motor currents [A], legs 1-4.
+        """
         if self._lib is None:
             raise OrigamiHapticsError("the 826 backend is not open")
         c = currents.tolist() if isinstance(currents, np.ndarray) else list(currents)
@@ -316,6 +326,13 @@ class S826Backend:
             self._cur[i] = ci
 
     def read_counts(self) -> np.ndarray:
+        """Read the four encoder counters (and, with ``check_quadrature``, their quadrature-error flags).
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,), int64
+            Encoder counts (dimensionless), times the encoder signs.
+        """
         if self._lib is None:
             raise OrigamiHapticsError("the 826 backend is not open")
         board, val, why = self.board, self._val, self._why
@@ -334,11 +351,13 @@ class S826Backend:
         return self._counts * self._enc_sign
 
     def feed_watchdog(self) -> None:
+        """Kick the board's watchdog (``S826_WatchdogKick``)."""
         rc = self._f_kick(self.board, _KICK)
         if rc < 0:
             self._failed("S826_WatchdogKick", (self.board, _KICK), rc)
 
     def tick(self) -> None:
+        """Check the safe-mode status (``S826_SafeControlRead``): a watchdog that tripped is reported as ``fault``."""
         # hardware runs by itself; check that the watchdog has not put the outputs in safe mode behind our back
         rc = self._f_safe(self.board, self._ref_val)
         if rc < 0:

@@ -4,7 +4,7 @@ A tracker gives :class:`TrackerSample` s: the tracker's own time stamp, a positi
 (w, x, y, z) in the tracker's frame, and whether the sample is valid (with the reason when not).
 
 :class:`FingerInput` is what the real-time loop uses, whatever the tracker. Its dropout policy (documented here,
-tested in ``tests/test_trackers.py``):
+tested in ``tests/test_drivers.py``):
 
 * a sample that is invalid, or whose time stamp has not advanced (the tracker stopped answering), counts as
   missing; for up to ``hold`` seconds after the last valid sample that pose is held and the force goes on as rendered (short gaps
@@ -35,8 +35,23 @@ __all__ = ["TrackerSample", "Tracker", "TrackerError", "ReplayTracker", "TrakSta
 
 @dataclass(frozen=True)
 class TrackerSample:
-    """One tracker reading: time stamp t [s] (the tracker's clock), position (3,) [m], quaternion (4,) (w, x, y,
-    z), valid, and why not when invalid."""
+    """One tracker reading.
+
+    Attributes
+    ----------
+    t : float
+        Time stamp [s] (the tracker's clock).
+    position : numpy.ndarray, shape (3,)
+        Position in the tracker's frame [m].
+    quaternion : numpy.ndarray, shape (4,)
+        Unit quaternion (w, x, y, z), dimensionless.
+    valid : bool
+        Whether the sample may be used.
+    reason : str
+        Why not, when invalid.
+    quality : int
+        The tracker's quality figure (trakSTAR; dimensionless, 0 when not given).
+    """
 
     t: float
     position: np.ndarray
@@ -47,11 +62,35 @@ class TrackerSample:
 
 
 class Tracker(Protocol):
-    """What the loop needs from a finger tracker."""
+    """What the loop needs from a finger tracker.
 
-    def open(self) -> None: ...
-    def read(self, now: float) -> TrackerSample: ...
-    def close(self) -> None: ...
+    Parameters
+    ----------
+    *args, **kwargs
+        A protocol is not instantiated; each tracker documents its own constructor.
+    """
+
+    def open(self) -> None:
+        """Start the tracker."""
+        ...
+
+    def read(self, now: float) -> TrackerSample:
+        """The latest sample.
+
+        Parameters
+        ----------
+        now : float
+            Loop time [s] (a live tracker may ignore it: it has its own clock).
+
+        Returns
+        -------
+        TrackerSample
+        """
+        ...
+
+    def close(self) -> None:
+        """Stop the tracker."""
+        ...
 
 
 class ReplayTracker:
@@ -61,6 +100,13 @@ class ReplayTracker:
     stamp. Where the recording has a gap longer than ``max_gap`` the samples are reported invalid ("dropout"), as
     a live tracker would, so the loop's dropout policy is exercised by real files; after the last sample the
     tracker reports "end of recording".
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The recorded fingertip file (:func:`read_finger_samples`).
+    max_gap : float
+        Longest gap between samples still reported valid [s].
     """
 
     name = "replay"
@@ -80,12 +126,26 @@ class ReplayTracker:
         return float(self.t[-1])
 
     def open(self) -> None:
+        """Rewind (nothing to open)."""
         self._last = 0
 
     def close(self) -> None:
+        """Nothing to close."""
         pass
 
     def read(self, now: float) -> TrackerSample:
+        """The latest recorded sample at or before ``now``.
+
+        Parameters
+        ----------
+        now : float
+            Time since the recording's first stamp [s].
+
+        Returns
+        -------
+        TrackerSample
+            Invalid ("dropout", "end of recording") where the recording has no sample within ``max_gap``.
+        """
         k = int(np.searchsorted(self.t, now, side="right")) - 1
         k = max(k, 0)
         r = self.rows[k]
@@ -155,6 +215,17 @@ class TrakStarTracker:
     The quaternion is passed on as the API gives it (q0 the scalar part); its frame convention is one of the
     things the characterisation's base-frame fit (:func:`characterisation.fit_base_frame`) absorbs. Written against
     the published ATC3DG.h; not run on a real trakSTAR here.
+
+    Parameters
+    ----------
+    sensor : int
+        Sensor port (0-7).
+    transmitter : int
+        Transmitter (0-7).
+    rate : float, optional
+        Measurement rate [Hz] (20-255); default the system's.
+    library : path, optional
+        The ATC3DG library; default ``$OHD_ATC3DG_LIB``, then ``ATC3DG64`` / ``ATC3DG`` on the loader's path.
     """
 
     name = "trakstar"
@@ -182,6 +253,8 @@ class TrakStarTracker:
             raise TrackerError(f"trakSTAR {what} failed: {self._text(code)} (code {code & 0xFFFFFFFF:#x})")
 
     def open(self) -> None:
+        """Initialise the system and configure transmitter, units, rate and record format; raises
+        :class:`TrackerError` on a failed call."""
         lib = load_vendor_library("trakSTAR ATC3DG", explicit=self.library, env_var="OHD_ATC3DG_LIB",
                                   names=("ATC3DG64", "ATC3DG"), install_hint=_ATC_INSTALL, prototypes=_ATC_PROTOTYPES)
         self._lib = lib
@@ -212,6 +285,18 @@ class TrakStarTracker:
         self._last_t = -math.inf
 
     def read(self, now: float) -> TrackerSample:  # noqa: ARG002 - the tracker has its own clock
+        """The sensor's latest record; an error, a bad status or a stale time stamp gives an invalid sample.
+
+        Parameters
+        ----------
+        now : float
+            Loop time [s]; unused (the tracker has its own clock).
+
+        Returns
+        -------
+        TrackerSample
+            Position [m] (the API's mm converted), unit quaternion (q0 the scalar part), the tracker's time stamp [s].
+        """
         if self._lib is None:
             raise TrackerError("the trakSTAR is not open")
         r = self._rec
@@ -232,6 +317,7 @@ class TrakStarTracker:
         return TrackerSample(r.time, pos, q / n, True, "", r.quality)
 
     def close(self) -> None:
+        """Switch the transmitter off and close the system (if open)."""
         if self._lib is None:
             return
         try:
@@ -253,18 +339,27 @@ def _quat_matrix(q: np.ndarray) -> np.ndarray:
 class FingerInput:
     """A tracker with the dropout policy of the module docstring.
 
-    Parameters
+    Attributes
     ----------
     tracker : Tracker
     hold : float
-        Seconds the last valid pose is held through missing samples before the finger counts as lost.
+        Seconds the last valid pose is held through missing samples before the finger counts as lost [s].
     fade : float
-        Seconds over which the wrench fades out when the finger is lost, and back in when it returns.
-
-    Attributes
-    ----------
+        Seconds over which the wrench fades out when the finger is lost, and back in when it returns [s].
+    position : numpy.ndarray, shape (3,) or None
+        Position to render with [m] (the last valid one); None until the first valid sample.
+    rotation : numpy.ndarray, shape (3, 3) or None
+        Rotation matrix to render with (dimensionless); None until the first valid sample.
+    gain : float
+        Gain of the rendered wrench, 0 to 1 (dimensionless).
     dropouts : int
         How many times the finger was lost (no valid sample for longer than ``hold``).
+    missing_since : float or None
+        Loop time [s] of the last valid sample while samples are missing; None otherwise.
+    lost : bool
+        Whether the finger is lost.
+    reason : str
+        Why the last sample was invalid ("" when valid).
     """
 
     tracker: Tracker
@@ -291,6 +386,16 @@ class FingerInput:
 
         ``position`` [m] and ``rotation`` (3 × 3) hold the pose to render with (the last valid one while held or
         lost); they are None until the first valid sample, and the gain is 0 until then.
+
+        Parameters
+        ----------
+        now : float
+            Loop time [s].
+
+        Returns
+        -------
+        float
+            Gain of the rendered wrench, 0 to 1 (dimensionless).
         """
         s = self.tracker.read(now)
         dt = 0.0 if self._last_now == -math.inf else max(now - self._last_now, 0.0)
@@ -328,6 +433,12 @@ class TrackedFinger:
 
     The sample goes through ``frames`` (tracker → world, sensor → fingertip); with identity frames it is passed on
     unchanged, bit for bit (a replayed file drives the pipeline exactly as the demo that wrote it).
+
+    Parameters
+    ----------
+    tracker : Tracker
+    frames : haptics.frames.FingerFrames, optional
+        ``world_from_tracker`` and ``sensor_from_fingertip`` transforms; None: identity.
     """
 
     def __init__(self, tracker: Tracker, frames: object | None = None) -> None:
