@@ -67,14 +67,33 @@ class SeqSlot:
         return self._shm.name
 
     def write(self, values: np.ndarray) -> None:
-        """Publish ``values`` (size,) [any unit]; never blocks."""
+        """Publish ``values``; never blocks.
+
+        Parameters
+        ----------
+        values : numpy.ndarray, shape (size,)
+            The payload (any unit: the channel does not interpret it).
+        """
         seq = self._buf[0]
         self._buf[0] = seq + 1.0  # odd: a write is in progress
         self._buf[1:] = values
         self._buf[0] = seq + 2.0
 
     def read(self, *, only_new: bool = True, tries: int = 20) -> tuple[int, np.ndarray] | None:
-        """(number of writes so far, copy of the values), or None if nothing (new) was written or every try tore."""
+        """The latest values, if any.
+
+        Parameters
+        ----------
+        only_new : bool
+            Return None when nothing was written since the last successful read.
+        tries : int
+            Reads attempted before giving up on torn reads.
+
+        Returns
+        -------
+        tuple of (int, numpy.ndarray) or None
+            (number of writes so far, copy of the values), or None if nothing (new) was written or every try tore.
+        """
         for _ in range(tries):
             s1 = self._buf[0]
             if s1 % 2.0:
@@ -118,7 +137,13 @@ class LoopStats:
     compute_mean: float = 0.0
 
     def as_array(self) -> np.ndarray:
-        """(5,) in the order of the attributes."""
+        """The statistics as a vector.
+
+        Returns
+        -------
+        numpy.ndarray, shape (5,)
+            rate [Hz], ticks, overruns, jitter_p99 [s], compute_mean [s].
+        """
         return np.array([self.rate, self.ticks, self.overruns, self.jitter_p99, self.compute_mean])
 
 
@@ -160,7 +185,15 @@ class ViewFrame:
 
 @dataclass(frozen=True)
 class FrameLayout:
-    """Where each field of a :class:`ViewFrame` sits in the packed vector (sizes fixed by the scene)."""
+    """Where each field of a :class:`ViewFrame` sits in the packed vector (sizes fixed by the scene).
+
+    Attributes
+    ----------
+    n_fingers : int
+        Fingers in a frame (0-16).
+    n_bodies : int
+        Dynamic bodies in a frame (0-16).
+    """
 
     n_fingers: int
     n_bodies: int
@@ -178,7 +211,24 @@ class FrameLayout:
 
     def pack(self, record: object, finger_quat: np.ndarray | None, stats: LoopStats, out: np.ndarray) -> np.ndarray:
         """Pack a TickRecord-like object (attributes of :class:`ViewFrame`; ``finger_quat`` given apart because
-        the pipeline's record carries finger centres only) into ``out`` (size,)."""
+        the pipeline's record carries finger centres only) into ``out``.
+
+        Parameters
+        ----------
+        record : TickRecord or similar
+            ``t`` [s], wrenches [N, N, N, N·m], poses [m, m, m, rad], currents [A], finger and proxy centres [m],
+            contact states, body poses (x, y, z [m], quaternion), fault.
+        finger_quat : numpy.ndarray, shape (n, 4), or None
+            Finger orientations (qw, qx, qy, qz), dimensionless; None: identity.
+        stats : LoopStats
+        out : numpy.ndarray, shape (size,)
+            Receives the packed frame.
+
+        Returns
+        -------
+        numpy.ndarray, shape (size,)
+            ``out``.
+        """
         nf, nb = self.n_fingers, self.n_bodies
         out[0] = record.t
         i = 1
@@ -217,7 +267,19 @@ class FrameLayout:
         return out
 
     def unpack(self, vec: np.ndarray, seq: int = 0) -> ViewFrame:
-        """The :class:`ViewFrame` packed in ``vec``."""
+        """The :class:`ViewFrame` packed in ``vec``.
+
+        Parameters
+        ----------
+        vec : numpy.ndarray, shape (size,)
+            A vector written by :meth:`pack`.
+        seq : int
+            Sequence number to put in the frame.
+
+        Returns
+        -------
+        ViewFrame
+        """
         nf, nb = self.n_fingers, self.n_bodies
         w = [vec[1 + 4 * k:5 + 4 * k].copy() for k in range(6)]
         i = 25
@@ -264,12 +326,38 @@ class FrameChannel:
         self.last_seq = 0
 
     def due(self, now: float | None = None) -> bool:
-        """Whether a frame is due (one clock read): lets a caller build the record only when it will be sent."""
+        """Whether a frame is due (one clock read): lets a caller build the record only when it will be sent.
+
+        Parameters
+        ----------
+        now : float, optional
+            ``time.perf_counter()`` time [s]; default: read the clock.
+
+        Returns
+        -------
+        bool
+        """
         return (time.perf_counter() if now is None else now) >= self._next
 
     def offer(self, record: object, finger_quat: np.ndarray | None = None, stats: LoopStats | None = None,
               now: float | None = None) -> bool:
-        """Called by the loop every tick; writes a frame only when one is due. Returns True if it wrote."""
+        """Called by the loop every tick; writes a frame only when one is due.
+
+        Parameters
+        ----------
+        record : TickRecord or similar
+            See :meth:`FrameLayout.pack`.
+        finger_quat : numpy.ndarray, shape (n, 4), optional
+            Finger orientations (qw, qx, qy, qz), dimensionless.
+        stats : LoopStats, optional
+        now : float, optional
+            ``time.perf_counter()`` time [s]; default: read the clock.
+
+        Returns
+        -------
+        bool
+            True if a frame was written.
+        """
         self.offered += 1
         now = time.perf_counter() if now is None else now
         if now < self._next:
@@ -281,7 +369,12 @@ class FrameChannel:
         return True
 
     def poll(self) -> ViewFrame | None:
-        """The newest frame not read before (view side), or None."""
+        """The newest frame not read before (view side).
+
+        Returns
+        -------
+        ViewFrame or None
+        """
         got = self.slot.read()
         if got is None:
             return None
@@ -306,7 +399,13 @@ INPUT_FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz", "grip", "events", "accept
 
 
 class InputChannel:
-    """View → loop: the sanitised finger target and the guard's counters, newest wins (see the module docstring)."""
+    """View → loop: the sanitised finger target and the guard's counters, newest wins (see the module docstring).
+
+    Parameters
+    ----------
+    name : str or None
+        Attach to an existing slot (the other side); None creates one.
+    """
 
     size = len(INPUT_FIELDS)
 
@@ -315,7 +414,17 @@ class InputChannel:
         self.counters = dict.fromkeys(INPUT_FIELDS[8:], 0)
 
     def publish(self, pose: np.ndarray, grip: float, counters: dict) -> None:
-        """Write a target pose (7,) [m, quaternion] and grip [m] with the guard's counters (view side)."""
+        """Write a target pose and grip with the guard's counters (view side).
+
+        Parameters
+        ----------
+        pose : numpy.ndarray, shape (7,)
+            Finger target x, y, z [m], qw, qx, qy, qz (dimensionless).
+        grip : float
+            Grip aperture [m].
+        counters : dict of str to int
+            The guard's counters (``events``, ``accepted``, ``nonfinite``, ``clipped``, ``flooded``).
+        """
         v = np.zeros(self.size)
         v[0:7] = pose
         v[7] = grip
@@ -327,7 +436,13 @@ class InputChannel:
         """(pose (7,), grip) if the page sent a new target since the last call (loop side), else None.
 
         A non-finite value here would mean the guard was bypassed: it is refused again, so nothing the page sends
-        reaches the pipeline unchecked."""
+        reaches the pipeline unchecked.
+
+        Returns
+        -------
+        tuple of (numpy.ndarray, float) or None
+            Pose (7,) (x, y, z [m], quaternion) and grip [m], or None.
+        """
         got = self.slot.read()
         if got is None:
             return None

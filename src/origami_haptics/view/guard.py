@@ -24,7 +24,20 @@ __all__ = ["HandleGuard", "twist_quaternion"]
 
 
 def twist_quaternion(wxyz: np.ndarray, axis: np.ndarray) -> float:
-    """Twist angle [rad] of the rotation ``wxyz`` about the unit ``axis`` (swing–twist decomposition), in (−π, π]."""
+    """Twist angle of the rotation ``wxyz`` about the unit ``axis`` (swing–twist decomposition).
+
+    Parameters
+    ----------
+    wxyz : numpy.ndarray, shape (4,)
+        Unit quaternion (w, x, y, z), dimensionless.
+    axis : numpy.ndarray, shape (3,)
+        Unit axis (dimensionless).
+
+    Returns
+    -------
+    float
+        Twist angle [rad] in (−π, π]; 0 for a half-turn swing (no defined twist).
+    """
     w = float(wxyz[0])
     v = np.asarray(wxyz[1:4], dtype=float)
     p = float(v @ axis)
@@ -46,6 +59,7 @@ class HandleGuard:
     max_step : float [m] largest move per accepted event
     max_rate : float [Hz] most events accepted per second (more are dropped)
     grip_range : (2,) [m] allowed grip aperture (pick demo)
+    start : (3,) [m] or None — initial finger target (clipped into the box); None: the box centre
     """
 
     lower: np.ndarray
@@ -81,7 +95,13 @@ class HandleGuard:
         self.counters = {"events": 0, "accepted": 0, "nonfinite": 0, "clipped": 0, "flooded": 0}
 
     def pose(self) -> np.ndarray:
-        """Current target (x, y, z [m], qw, qx, qy, qz): the twist about the finger axis."""
+        """Current target: the position and the twist about the finger axis.
+
+        Returns
+        -------
+        numpy.ndarray, shape (7,)
+            x, y, z [m], qw, qx, qy, qz (dimensionless).
+        """
         h = self.twist / 2
         return np.concatenate([self.position, [math.cos(h)], math.sin(h) * self.axis])
 
@@ -93,7 +113,22 @@ class HandleGuard:
         return False
 
     def handle(self, position: object, wxyz: object, now: float) -> np.ndarray | None:
-        """One handle event (position [m], orientation quaternion) at time ``now`` [s]; the new target or None."""
+        """One handle event: checked, rate-limited, clipped.
+
+        Parameters
+        ----------
+        position : array_like, shape (3,)
+            Handle position [m] (world frame).
+        wxyz : array_like, shape (4,)
+            Handle orientation quaternion (w, x, y, z), dimensionless; normalised here.
+        now : float
+            Event time [s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (7,) or None
+            The new target (x, y, z [m], qw, qx, qy, qz), or None if refused or dropped.
+        """
         self.counters["events"] += 1
         try:
             p = np.asarray(position, dtype=float).reshape(3)
@@ -110,7 +145,22 @@ class HandleGuard:
         return self._apply(p, twist_quaternion(q, self.axis))
 
     def nudge(self, delta: object, dtwist: float, now: float) -> np.ndarray | None:
-        """A keyboard step: move by ``delta`` (3,) [m] and twist by ``dtwist`` [rad] from the current target."""
+        """A keyboard step from the current target.
+
+        Parameters
+        ----------
+        delta : array_like, shape (3,)
+            Move [m].
+        dtwist : float
+            Twist increment [rad].
+        now : float
+            Event time [s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (7,) or None
+            The new target (x, y, z [m], qw, qx, qy, qz), or None if refused or dropped.
+        """
         self.counters["events"] += 1
         d = np.asarray(delta, dtype=float).reshape(3)
         if not (np.all(np.isfinite(d)) and math.isfinite(dtwist)):
@@ -121,7 +171,18 @@ class HandleGuard:
         return self._apply(self.position + d, self.twist + dtwist)
 
     def set_grip(self, value: object) -> float:
-        """Grip aperture [m] from the slider, clipped to ``grip_range`` (non-finite values are refused)."""
+        """Grip aperture from the slider, clipped to ``grip_range`` (non-finite values are refused).
+
+        Parameters
+        ----------
+        value : object
+            The slider's value [m] (anything ``float()`` accepts).
+
+        Returns
+        -------
+        float
+            The grip aperture now in force [m].
+        """
         self.counters["events"] += 1
         try:
             g = float(value)  # type: ignore[arg-type]

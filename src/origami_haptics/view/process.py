@@ -94,7 +94,13 @@ class ViewProcess:
         return self._proc.is_alive()
 
     def close(self, timeout: float = 5.0) -> None:
-        """Stop the view process and free the channels."""
+        """Stop the view process and free the channels.
+
+        Parameters
+        ----------
+        timeout : float
+            How long to wait for the process at each step (join, then after terminate) [s].
+        """
         self._stop.set()
         self._proc.join(timeout)
         if self._proc.is_alive():

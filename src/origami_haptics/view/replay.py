@@ -31,14 +31,38 @@ GROUPS = {
 
 
 def replay_columns(columns: dict) -> dict[str, bool]:
-    """Which groups of :data:`GROUPS` (and ``contact``) the log has in full."""
+    """Which groups of :data:`GROUPS` (and ``contact``) the log has in full.
+
+    Parameters
+    ----------
+    columns : dict of str to numpy.ndarray
+        A run log, column name → array (SI units).
+
+    Returns
+    -------
+    dict of str to bool
+        Group name → whether all its columns are present.
+    """
     have = {g: all(c in columns for c in cs) for g, cs in GROUPS.items()}
     have["contact"] = "contact" in columns
     return have
 
 
 def frame_at(columns: dict, k: int) -> ViewFrame:
-    """The view frame of row ``k`` of a run log (column name → array)."""
+    """The view frame of row ``k`` of a run log.
+
+    Parameters
+    ----------
+    columns : dict of str to numpy.ndarray
+        A run log, column name → array (SI units; ``t_s`` [s] required).
+    k : int
+        Row index.
+
+    Returns
+    -------
+    ViewFrame
+        Missing groups are NaN (poses, finger, proxy) or zero (wrenches, currents).
+    """
     def group(g: str, fill: float) -> np.ndarray:
         cs = GROUPS[g]
         if all(c in columns for c in cs):
@@ -89,14 +113,33 @@ class ReplayView:
         return self.view.url
 
     def show_time(self, when: float) -> ViewFrame:
-        """Show the last row at or before ``when`` [s]; returns its frame."""
+        """Show the last row at or before ``when``.
+
+        Parameters
+        ----------
+        when : float
+            Log time [s].
+
+        Returns
+        -------
+        ViewFrame
+            The frame shown.
+        """
         k = int(np.clip(np.searchsorted(self.t, when, side="right") - 1, 0, self.t.size - 1))
         f = frame_at(self.columns, k)
         self.view.show(f)
         return f
 
     def serve(self, duration: float | None = None, rate: float = 30.0) -> None:
-        """Serve until Ctrl-C (or ``duration`` [s]); advances the slider in real time while "play" is ticked."""
+        """Serve until Ctrl-C (or ``duration``); advances the slider in real time while "play" is ticked.
+
+        Parameters
+        ----------
+        duration : float, optional
+            How long to serve [s]; None: until stopped.
+        rate : float
+            Redraw rate [Hz].
+        """
         end = np.inf if duration is None else time.monotonic() + duration
         last = time.monotonic()
         while not self._stop.is_set() and time.monotonic() < end:

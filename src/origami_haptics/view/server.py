@@ -39,7 +39,18 @@ _HISTORY_S = 6.0
 
 
 def quat_rotate(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion (qw, qx, qy, qz)."""
+    """Rotation matrix of a unit quaternion.
+
+    Parameters
+    ----------
+    q : numpy.ndarray, shape (4,)
+        Unit quaternion (qw, qx, qy, qz), dimensionless.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        Rotation matrix (dimensionless).
+    """
     w, x, y, z = q / np.linalg.norm(q)
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
@@ -214,7 +225,13 @@ class ViewServer:
 
     # ------------------------------------------------------------------------------------------------ frames
     def show(self, f: ViewFrame) -> None:
-        """Redraw the moving parts from one frame (call at 30–60 Hz from the view's own thread)."""
+        """Redraw the moving parts from one frame (call at 30–60 Hz from the view's own thread).
+
+        Parameters
+        ----------
+        f : ViewFrame
+            The frame to draw (SI units).
+        """
         sp, n = self.spec, self.nodes
         with self._lock, self.server.atomic():
             for b in range(min(len(sp.bodies), f.bodies.shape[0])):
@@ -242,7 +259,17 @@ class ViewServer:
 
     def arrow_vectors(self, f: ViewFrame) -> dict[str, np.ndarray]:
         """World-frame vectors the arrows draw for frame ``f``: force [N] and torque [N·m] of finger 0, desired and
-        achieved (the device-frame wrench rotated by the finger's orientation and the fingertip-to-device frame)."""
+        achieved (the device-frame wrench rotated by the finger's orientation and the fingertip-to-device frame).
+
+        Parameters
+        ----------
+        f : ViewFrame
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``desired``, ``achieved``: force (3,) [N]; ``torque_desired``, ``torque_achieved``: torque (3,) [N·m].
+        """
         Rd = quat_rotate(f.finger_quat[0]) @ self.spec.fingertip_from_device
         out = {}
         for name, w in (("desired", f.wrench_desired), ("achieved", f.wrench_achieved)):

@@ -34,7 +34,13 @@ _R_THUMB = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def surface_world() -> object:
-    """The surface demo's scene: a grounded block, top face at z = 0 (as experiments.demos.run_surface_demo)."""
+    """The surface demo's scene: a grounded block, top face at z = 0 (as experiments.demos.run_surface_demo).
+
+    Returns
+    -------
+    haptics.rendering.Scene
+        A 120 × 120 × 40 mm block (stiffness 500 N/m, friction coefficients 2.0 / 1.8).
+    """
     from origami_haptics.haptics.rendering import Box, Material, Scene
 
     m = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
@@ -42,7 +48,19 @@ def surface_world() -> object:
 
 
 def surface_spec(world: object | None = None, **kw: object) -> SceneSpec:
-    """The view of the surface demo with the finger handle (keywords override :class:`SceneSpec` fields)."""
+    """The view of the surface demo with the finger handle.
+
+    Parameters
+    ----------
+    world : haptics.rendering.Scene or haptics.bodies.World, optional
+        Default: :func:`surface_world`.
+    **kw : object
+        Override :class:`SceneSpec` fields (units as there).
+
+    Returns
+    -------
+    SceneSpec
+    """
     args = dict(interactive=True, title="ohd demo surface", lower=np.array([-0.055, -0.055, -0.004]),
                 upper=np.array([0.055, 0.055, 0.05]), start=np.array([0.0, 0.0, 0.014]))
     args.update(kw)
@@ -50,7 +68,12 @@ def surface_spec(world: object | None = None, **kw: object) -> SceneSpec:
 
 
 def pick_world() -> object:
-    """The pick demo's world: ground plane and a 50 g block (as experiments.demos.run_pick_demo)."""
+    """The pick demo's world: ground plane and a 50 g block (as experiments.demos.run_pick_demo).
+
+    Returns
+    -------
+    haptics.bodies.World
+    """
     from origami_haptics.haptics.bodies import RigidBody, World
     from origami_haptics.haptics.rendering import Box, Material, Plane
 
@@ -60,7 +83,19 @@ def pick_world() -> object:
 
 
 def pick_spec(world: object | None = None, **kw: object) -> SceneSpec:
-    """The view of the pick demo: the handle moves the grip centre, the slider opens and closes the grip."""
+    """The view of the pick demo: the handle moves the grip centre, the slider opens and closes the grip.
+
+    Parameters
+    ----------
+    world : haptics.bodies.World, optional
+        Default: :func:`pick_world`.
+    **kw : object
+        Override :class:`SceneSpec` fields (units as there).
+
+    Returns
+    -------
+    SceneSpec
+    """
     q = np.stack([quat_from_matrix(_R_INDEX), quat_from_matrix(_R_THUMB)])
     args = dict(interactive=True, title="ohd demo pick", n_fingers=2, grip=True, finger_quat=q,
                 lower=np.array([-0.06, -0.06, 0.005]), upper=np.array([0.06, 0.06, 0.09]),
@@ -73,7 +108,22 @@ def finger_rows(spec: SceneSpec, pose: np.ndarray, grip: float) -> np.ndarray:
     """Finger poses (n_fingers, 7) for the pipeline from the handle's target (7,) and the grip [m].
 
     One finger: the target itself. Grip (two fingers): index at +y, thumb at −y of the target by half the grip,
-    each with its fixed orientation (the handle's rotation is disabled in the pick demo)."""
+    each with its fixed orientation (the handle's rotation is disabled in the pick demo).
+
+    Parameters
+    ----------
+    spec : SceneSpec
+        Gives ``grip`` and the fingers' fixed orientations.
+    pose : numpy.ndarray, shape (7,)
+        Handle target x, y, z [m], qw, qx, qy, qz (dimensionless).
+    grip : float
+        Grip aperture [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_fingers, 7)
+        Finger poses x, y, z [m], qw, qx, qy, qz.
+    """
     if not spec.grip:
         return np.asarray(pose, dtype=float).reshape(1, 7)
     c = np.asarray(pose[:3], dtype=float)
@@ -88,6 +138,15 @@ class LoopClock:
 
     Jitter is |period − T| of each tick (as RealTimeLoop reports it); an overrun is a tick whose work ended after
     its deadline. The last ``window`` periods are kept for the p99.
+
+    Parameters
+    ----------
+    rate : float
+        Loop rate [Hz].
+    window : int
+        Periods kept for the statistics.
+    spin : float
+        Busy-wait time before each deadline [s].
     """
 
     def __init__(self, rate: float, window: int = 4096, spin: float = 1e-3) -> None:
@@ -104,7 +163,13 @@ class LoopClock:
         self._last: float | None = None
 
     def start(self) -> float:
-        """Wait for this tick's deadline; returns the tick's start time [s, perf_counter]."""
+        """Wait for this tick's deadline.
+
+        Returns
+        -------
+        float
+            The tick's start time [s] (``time.perf_counter``).
+        """
         if self._deadline is None:
             self._deadline = time.perf_counter()
         slack = self._deadline - time.perf_counter() - self.spin
@@ -119,7 +184,13 @@ class LoopClock:
         return now
 
     def end(self, started: float) -> None:
-        """Close the tick begun at ``started``: an overrun if its work ended after the next deadline."""
+        """Close the tick begun at ``started``: an overrun if its work ended after the next deadline.
+
+        Parameters
+        ----------
+        started : float
+            What :meth:`start` returned [s].
+        """
         now = time.perf_counter()
         self.work[self.ticks % self.work.size] = now - started
         self.ticks += 1
@@ -129,7 +200,12 @@ class LoopClock:
             self._deadline = now + self.period  # re-anchor: no burst of catch-up ticks
 
     def stats(self) -> LoopStats:
-        """Statistics over the recent window."""
+        """Statistics over the recent window.
+
+        Returns
+        -------
+        LoopStats
+        """
         n = min(max(self.ticks - 1, 0), self.jitter.size)
         if n == 0:
             return LoopStats(self.rate, self.ticks, self.overruns)
@@ -175,7 +251,19 @@ class InteractiveSession:
         self.fingers = finger_rows(self.spec, pose, grip)
 
     def run(self, duration: float | None = None, on_tick: Callable[[object], None] | None = None) -> LoopStats:
-        """Run the loop until :meth:`stop`, ``duration`` [s] of wall time, or a pipeline fault; returns the stats."""
+        """Run the loop until :meth:`stop`, ``duration`` of wall time, or a pipeline fault.
+
+        Parameters
+        ----------
+        duration : float, optional
+            Wall time [s]; None: until stopped or faulted.
+        on_tick : callable, optional
+            ``on_tick(record)`` with each tick's TickRecord, in the loop.
+
+        Returns
+        -------
+        LoopStats
+        """
         if duration is not None and not (math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
         end = math.inf if duration is None else time.perf_counter() + duration

@@ -15,7 +15,18 @@ __all__ = ["SceneSpec", "shape_spec", "spec_from_world", "quat_from_matrix"]
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """(qw, qx, qy, qz) of a rotation matrix (scipy's conversion, reordered to viser's w-first convention)."""
+    """(qw, qx, qy, qz) of a rotation matrix (scipy's conversion, reordered to viser's w-first convention).
+
+    Parameters
+    ----------
+    R : array_like, shape (3, 3)
+        Rotation matrix (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray, shape (4,)
+        Unit quaternion (qw, qx, qy, qz), dimensionless.
+    """
     from scipy.spatial.transform import Rotation
 
     x, y, z, w = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
@@ -23,7 +34,19 @@ def quat_from_matrix(R: np.ndarray) -> np.ndarray:
 
 
 def shape_spec(obj: object) -> dict:
-    """A drawing description of one scene object: kind, name, pose and size [m]."""
+    """A drawing description of one scene object: kind, name, pose and size [m].
+
+    Parameters
+    ----------
+    obj : Plane, Box, Sphere or Mesh
+        A haptics scene object.
+
+    Returns
+    -------
+    dict
+        ``kind``, ``name`` and, by kind: ``point``, ``normal`` (plane); ``centre`` [m], ``half`` [m], ``wxyz``
+        (box); ``centre`` [m], ``radius`` [m] (sphere); ``vertices`` [m], ``faces`` (mesh).
+    """
     if isinstance(obj, Plane):
         return {"kind": "plane", "name": obj.name, "point": np.asarray(obj.point, float),
                 "normal": np.asarray(obj.normal, float)}
@@ -46,14 +69,19 @@ class SceneSpec:
     ----------
     shapes : tuple of dict — grounded objects (see :func:`shape_spec`)
     bodies : tuple of dict — dynamic bodies' shapes; their poses come with every frame
-    n_fingers : int ; finger_radius : float [m]
+    n_fingers : int — 1 to 4
+    finger_radius : float [m]
     fingertip_from_device : (3, 3) rotation of the device frame in the fingertip frame (to draw device-frame
         wrenches in the world)
-    lower, upper : (3,) [m] box the virtual finger may move in ; start : (3,) [m] its first position
-    twist_axis : (3,) finger axis for the handle's twist ; grip : bool — the pick demo's two-finger grip
-    grip_range : (2,) [m] allowed grip aperture ; grip_start : float [m]
+    lower, upper : (3,) [m] box the virtual finger may move in
+    start : (3,) [m] its first position
+    twist_axis : (3,) finger axis for the handle's twist (dimensionless)
+    grip : bool — the pick demo's two-finger grip
+    grip_range : (2,) [m] allowed grip aperture
+    grip_start : float [m] initial grip aperture
     finger_quat : (n_fingers, 4) orientation of each finger at zero twist (qw, qx, qy, qz)
-    force_scale : float [m/N] arrow length per newton ; torque_scale : float [m/(N·m)]
+    force_scale : float [m/N] arrow length per newton
+    torque_scale : float [m/(N·m)] arrow length per newton metre
     device_offset : (3,) [m] where the small device view sits in the world
     interactive : bool — add the transform handle, keys and grip slider
     title : str
@@ -91,7 +119,19 @@ class SceneSpec:
 
 def spec_from_world(world: Scene | World, **kw: object) -> SceneSpec:
     """A :class:`SceneSpec` for a haptics ``Scene`` (static) or a bodies ``World`` (grounded objects and bodies);
-    keyword arguments set the other fields of :class:`SceneSpec`."""
+    keyword arguments set the other fields of :class:`SceneSpec`.
+
+    Parameters
+    ----------
+    world : haptics.rendering.Scene or haptics.bodies.World
+        What is drawn.
+    **kw : object
+        Other fields of :class:`SceneSpec` (units as there).
+
+    Returns
+    -------
+    SceneSpec
+    """
     if isinstance(world, World):
         shapes = tuple(shape_spec(o) for o in world.grounded)
         bodies = []
