@@ -3,3 +3,5 @@ workspace and statics analyses, sweeps and multi-objective optimisation on Dask,
 
 Row 4 of the layers (beside ``experiments`` and ``device``): imports ``workspace``, ``mechanism`` and ``model``.
 """
+
+__all__: list[str] = []  # the public names live in the submodules listed above; nothing is imported here

@@ -3,3 +3,5 @@
 (:mod:`runlog`, :mod:`runlog_process`, figures in :mod:`plots`) and finger trackers (:mod:`trackers`). Import the
 modules directly.
 """
+
+__all__: list[str] = []  # the public names live in the submodules listed above; nothing is imported here

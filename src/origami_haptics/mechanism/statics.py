@@ -278,7 +278,18 @@ class ForceCapability:
     binding_leg: np.ndarray
 
     def row(self, limit: str) -> dict[str, float]:
-        """Capability under one limit as a dict in SI units."""
+        """Capability under one limit.
+
+        Parameters
+        ----------
+        limit : str
+            One of :attr:`limit_names`.
+
+        Returns
+        -------
+        dict
+            Forces ``F+x`` … [N] and torques ``Mz+``, ``Mz-`` [N·m] (SI).
+        """
         k = self.limit_names.index(limit)
         d = {f"F{n}": float(self.directional_force[k, j]) for j, n in enumerate(DIRECTIONS)}
         d.update(
@@ -348,13 +359,21 @@ def force_capability(
 
     Parameters
     ----------
+    model : DeviceModel
     pose : array_like, shape (4,)
         (x, y, z, θ) [m, rad].
     power_flow : {"motoring", "backdriving"}
         Gearhead efficiency convention (module docstring).
+    q : array_like, shape (4,), optional
+        Leg angles at ``pose`` [rad], if the caller has them (saves the IK).
     friction : bool
         Take the dry friction the plant applies off (motoring) the current limits: the friction-aware capability.
         Default False: the frictionless figure.
+
+    Returns
+    -------
+    ForceCapability
+        Directional forces [N], torques [N·m], the isotropic force [N] and the binding leg, per actuator limit.
     """
     pose = as_vectors(pose, "pose").reshape(4)
     pose, q, J = _setup(model, pose, q)

@@ -6,3 +6,5 @@ draw), ``server`` (the viser scene graph), ``process`` (the view in its own proc
 interactive haptic loop), ``replay`` (a run log with a time slider). Import them directly; this package imports
 nothing heavy.
 """
+
+__all__: list[str] = []  # the public names live in the submodules listed above; nothing is imported here

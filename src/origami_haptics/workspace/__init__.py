@@ -5,3 +5,5 @@ pose grid, constraints, rotation requirement), :mod:`.poses` (per-pose tests and
 boxes and their off-grid check), :mod:`.analysis` (the grid analysis; re-exports every public name),
 :mod:`.convergence` (coarse-to-fine box search, grid convergence) and :mod:`.plots` (figures). Import them directly.
 """
+
+__all__: list[str] = []  # the public names live in the submodules listed above; nothing is imported here
