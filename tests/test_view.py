@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import math
 import socket
-import threading
-import time
 import urllib.request
 
 import numpy as np
