@@ -19,7 +19,40 @@ import numpy as np
 
 from origami_haptics.errors import LogError  # re-exported: every exception class lives in errors
 
-__all__ = ["RunLogger", "read_log", "LogError"]
+__all__ = ["RunLogger", "read_log", "LogError", "prepare_log_folder"]
+
+
+def prepare_log_folder(folder: str | Path, columns: object) -> Path:
+    """Create the log folder and prove it can be written, before the run starts (both log writers use it).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The log folder.
+    columns : sequence of str
+        The log's column names; at least one.
+
+    Returns
+    -------
+    Path
+        The folder.
+
+    Raises
+    ------
+    LogError
+        The folder cannot be created or written (names it and the reason).
+    """
+    path = Path(folder)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise LogError(f"log folder {path} cannot be written: {exc.strerror or exc}") from None
+    if not columns:
+        raise ValueError("a log needs at least one column")
+    return path
 
 
 class RunLogger:
@@ -40,16 +73,7 @@ class RunLogger:
         import pyarrow  # noqa: F401 - fail here, not in the writer thread, if it is missing
         import pyarrow.parquet  # noqa: F401 - and import it now: an import in the writer holds the GIL for ~0.1 s
 
-        self.folder = Path(folder)
-        try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            probe = self.folder / ".write-test"
-            probe.write_bytes(b"")
-            probe.unlink()
-        except OSError as exc:
-            raise LogError(f"log folder {self.folder} cannot be written: {exc.strerror or exc}") from None
-        if not columns:
-            raise ValueError("a log needs at least one column")
+        self.folder = prepare_log_folder(folder, columns)
         self.columns = list(columns)
         self.flush_interval = flush_interval
         self.capacity = capacity

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from origami_haptics.device.runlog import LogError
+from origami_haptics.device.runlog import LogError, prepare_log_folder
 
 __all__ = ["ProcessRunLogger"]
 
@@ -92,16 +92,7 @@ class ProcessRunLogger:
 
     def __init__(self, folder: str | Path, columns: list[str], *, flush_interval: float = 0.2,
                  capacity: int = 200_000) -> None:
-        self.folder = Path(folder)
-        try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            probe = self.folder / ".write-test"
-            probe.write_bytes(b"")
-            probe.unlink()
-        except OSError as exc:
-            raise LogError(f"log folder {self.folder} cannot be written: {exc.strerror or exc}") from None
-        if not columns:
-            raise ValueError("a log needs at least one column")
+        self.folder = prepare_log_folder(folder, columns)
         self.columns = list(columns)
         self.capacity = int(capacity)
         self.dropped = 0
