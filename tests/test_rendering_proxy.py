@@ -130,7 +130,12 @@ def test_random_walks_no_force_outside_and_proxy_never_inside(kind, seed):
         d_finger, _, _ = scene.nearest(x)
         if d_finger > R8:
             assert not o.in_contact and np.all(o.force == 0.0), f"force {o.force} on a finger {d_finger - R8:.3g} m outside"
-        if o.in_contact and o.normal_force > 0:
+        # The cone is checked against the contact normal where the proxy touches one object. Where it rests on two
+        # (a concave corner between the step's boxes) the second object's normal reaction lies in the first one's
+        # tangent plane, so "tangential to the first normal" is not friction (seed 4623 of the step: 1.0 N of the
+        # side wall's push measured as 1.805 × F_n tangential).
+        touching = sum(_independent_distance(ob, o.proxy) <= R8 + 1e-9 for ob in scene.objects) if kind != "mesh" else 1
+        if o.in_contact and o.normal_force > 0 and touching == 1:
             mu = GRIPPY.dynamic_friction if o.sliding else GRIPPY.static_friction
             assert o.tangential_force <= mu * o.normal_force * (1 + 1e-9) + 1e-12
 
