@@ -12,6 +12,8 @@ from origami_haptics.cli._common import Progress, check_out_dir, common, count, 
 from origami_haptics.cli._common import _MM, _load
 from origami_haptics.errors import OrigamiHapticsError
 
+__all__ = ["register"]
+
 
 
 def _cmd_bandwidth(args: argparse.Namespace) -> int:
@@ -56,7 +58,13 @@ def _cmd_bandwidth(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pb = sub.add_parser(
         "bandwidth",
         help="the paper's bandwidth experiment (Fig. 4) on the simulated device: Bode plots, -3 dB cut-offs",

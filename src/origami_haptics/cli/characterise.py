@@ -10,6 +10,8 @@ from origami_haptics.cli._common import common, count, number
 from origami_haptics.cli._common import _MM, _emit, _load
 from origami_haptics.errors import OrigamiHapticsError
 
+__all__ = ["register"]
+
 
 
 def _cmd_force_table(args: argparse.Namespace) -> int:
@@ -40,7 +42,13 @@ def _cmd_force_table(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pt = sub.add_parser("force-table", help="the paper's Table II from a force/torque sensor log (CSV: time, Fx..Tz)")
     pt.add_argument("log", help="CSV with time, Fx, Fy, Fz [N], Tx, Ty, Tz [N·m] (ATI export names)")
     pt.add_argument("--threshold", type=number, default=0.3, metavar="N", help="force that starts a repetition")

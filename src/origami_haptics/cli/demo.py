@@ -11,6 +11,8 @@ from origami_haptics.cli._common import check_out_dir, common
 from origami_haptics.cli._common import _emit, _load
 from origami_haptics.errors import OrigamiHapticsError
 
+__all__ = ["register"]
+
 #: A recorded fingertip in metres stays within reach of a tracker (a trakSTAR's range is under 1 m); anything
 #: beyond this is a file in millimetres read as metres (z = 20 mm would be 20 m).
 _MAX_TRACKER_M = 2.0
@@ -82,7 +84,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pd = sub.add_parser("demo", help="the paper's VR demos (Figs. 6 and 7) through the whole stack on the simulated device")
     pd.add_argument("which", choices=("surface", "pick"), help="surface: touch, shear, twist; pick: pick up and release a block")
     pd.add_argument("--feedforward", action="store_true", help="add Jᵀ feed-forward currents to the position control")

@@ -11,6 +11,8 @@ from pathlib import Path
 
 from origami_haptics.errors import OrigamiHapticsError
 
+__all__ = ["register"]
+
 
 def _space(arg: str):  # noqa: ANN202 - a DesignSpace
     from origami_haptics.design.space import DesignSpace, load_space
@@ -165,7 +167,13 @@ def _cluster_opts(sp: argparse.ArgumentParser) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pd = sub.add_parser("design", help="design-space exploration: sweep, optimise (NSGA-II), show the Pareto front",
                         description="Explore re-dimensioned devices: a design space (TOML: parameters with bounds, "
                         "a required tactor rotation, force thresholds) is swept or optimised on Dask; results "

@@ -18,6 +18,8 @@ from origami_haptics.errors import OrigamiHapticsError
 if TYPE_CHECKING:
     from origami_haptics.model import DeviceModel
 
+__all__ = ["register"]
+
 
 def _open_backend(args: argparse.Namespace, model: DeviceModel, cal, **sim_kw):  # noqa: ANN001, ANN202
     """The backend --backend names, with the calibration's wiring for the 826."""
@@ -323,7 +325,13 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pc = sub.add_parser("calibrate", help="home the device in its fixture and write a calibration file",
                         description="Seat the tactor in the homing fixture (it holds the fixture pose, by default "
                                     "the model's home pose); the encoders are read with zero current and must not "

@@ -12,6 +12,8 @@ from origami_haptics.cli._common import BATCH_RULE, PoseArgs, check_out_file, co
 from origami_haptics.cli._common import _MM, _emit, _load, _pose_paper, _pose_si
 from origami_haptics.errors import OrigamiHapticsError
 
+__all__ = ["register"]
+
 
 
 _POSE_COLUMNS = (("x_mm", "x"), ("y_mm", "y"), ("z_mm", "z"), ("theta_deg", "theta"))
@@ -227,7 +229,13 @@ def _cmd_forces(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pi = sub.add_parser("ik", help="inverse kinematics: pose (mm, deg) -> leg and motor angles (deg)",
                         description="Leg and motor angles for a pose, or for every row of --input. " + BATCH_RULE,
                         epilog="Input columns (header optional; with a header, by name in any order): "

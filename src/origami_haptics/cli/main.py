@@ -24,7 +24,13 @@ _GROUPS = (model, kinematics, workspace, bandwidth, demo, characterise, device, 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``ohd`` parser with every command group's subcommands."""
+    """The ``ohd`` parser with every command group's subcommands.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser (a :class:`~origami_haptics.cli._common.Parser`).
+    """
     p = Parser(
         prog="ohd",
         description="origami-haptics: model, kinematics, statics, workspace, simulated device and control, rendering "
@@ -53,7 +59,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ohd``; returns the exit status (0 ok, 1 error in the request or a failed batch row, 2 usage
     error, 130 interrupted). Errors of the package, ValueErrors (they name the bad value and its limit) and
     OSErrors (files, folders, logs) are one line on standard error, not a traceback (set OHD_DEBUG=1 to see
-    where one came from)."""
+    where one came from).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``); numbers in the CLI units (mm, degrees, N, N·mm).
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -10,6 +10,8 @@ import json
 from origami_haptics.cli._common import check_out_file, common
 from origami_haptics.cli._common import _load
 
+__all__ = ["register"]
+
 
 def _cmd_model_show(args: argparse.Namespace) -> int:
     from origami_haptics.mechanism import kinematics as kin
@@ -45,7 +47,13 @@ def _cmd_model_save(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pm = sub.add_parser("model", help="show or save the device model")
     msub = pm.add_subparsers(dest="model_command", required=True, metavar="ACTION")
     ps = msub.add_parser("show", help="print every model value with its unit and source")

@@ -10,6 +10,8 @@ from pathlib import Path
 from origami_haptics.cli._common import Progress, check_out_dir, common
 from origami_haptics.cli._common import _load
 
+__all__ = ["register"]
+
 
 def _files(folder: Path) -> dict[Path, int]:
     """Every file below ``folder`` with its modification time [ns]."""
@@ -40,7 +42,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pr = sub.add_parser(
         "reproduce",
         help="regenerate the paper's results from the model, next to the paper's numbers",

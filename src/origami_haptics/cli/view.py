@@ -15,7 +15,15 @@ _LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 def view_opts(sp: argparse.ArgumentParser, *, duration: bool = True) -> None:
     """The options of every command that serves the view (``duration``: add ``--duration``, for commands that
-    have none of their own)."""
+    have none of their own).
+
+    Parameters
+    ----------
+    sp : argparse.ArgumentParser
+        The command's parser.
+    duration : bool
+        Add ``--duration`` [s].
+    """
     sp.add_argument("--host", default="127.0.0.1",
                     help="address the view binds (default 127.0.0.1, this machine only). Another address exposes "
                          "the page to the network WITHOUT authentication (viser has none)")
@@ -26,7 +34,18 @@ def view_opts(sp: argparse.ArgumentParser, *, duration: bool = True) -> None:
 
 
 def check_host(args: argparse.Namespace) -> str:
-    """The bind address, warning loudly on stderr when it is not loopback."""
+    """The bind address, warning loudly on stderr when it is not loopback.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's arguments (``host`` and ``port`` are read).
+
+    Returns
+    -------
+    str
+        The address to bind.
+    """
     host = args.host
     if host not in _LOOPBACK:
         print(f"ohd: WARNING: the view binds {host}: anyone who can reach port {args.port} on that network can watch "
@@ -40,7 +59,20 @@ def check_host(args: argparse.Namespace) -> str:
 
 def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
     """``ohd demo surface|pick --interactive``: the virtual finger on a transform handle, through the haptic
-    pipeline on the simulated device, until Ctrl-C (or ``--duration``)."""
+    pipeline on the simulated device, until Ctrl-C (or ``--duration``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's arguments (``which``, ``feedforward``, ``host``, ``port``, ``duration`` [s]).
+    model : DeviceModel
+        The device.
+
+    Returns
+    -------
+    int
+        Exit status (0).
+    """
     from origami_haptics.sim import simulated_pipeline
     from origami_haptics.view.process import ViewProcess
     from origami_haptics.view.session import InteractiveSession, pick_spec, pick_world, surface_spec, surface_world
@@ -74,7 +106,20 @@ def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
 
 
 def replay_in_view(args: argparse.Namespace, columns: dict) -> int:
-    """``ohd replay LOG --view``: the log in the view with a time slider, until Ctrl-C."""
+    """``ohd replay LOG --view``: the log in the view with a time slider, until Ctrl-C.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's arguments (``log``, ``scene``, ``host``, ``port``, ``duration`` [s]).
+    columns : dict
+        The run log's columns by name, in the log's SI units.
+
+    Returns
+    -------
+    int
+        Exit status (0).
+    """
     from origami_haptics.view.replay import ReplayView, replay_columns
     from origami_haptics.view.spec import SceneSpec
 
@@ -109,7 +154,27 @@ def attach_run_view(args: argparse.Namespace, world: object, frames: object, sou
 
     Returns (view, source): call ``view.close()`` after the run. The wrapper costs one clock read per tick; a due
     frame (60 Hz) costs one record of the pipeline's state and a pack into shared memory (~25 µs). The loop's
-    statistics are not shown (RealTimeLoop reports them at the end)."""
+    statistics are not shown (RealTimeLoop reports them at the end).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's arguments (``host``, ``port``).
+    world : World or None
+        The run's world (:class:`~origami_haptics.haptics.bodies.World`), or None for the device alone.
+    frames : FingerFrames or None
+        The run's frames (their ``fingertip_from_device`` rotation orients the device), or None.
+    source : callable or None
+        The loop's finger source ``source(pipe, t)`` (``t`` [s]) returning finger poses, rows of position [m] and
+        quaternion w, x, y, z (dimensionless), or None.
+
+    Returns
+    -------
+    view : ViewProcess
+        The view; close it after the run.
+    source : callable
+        The wrapped finger source, of the same signature.
+    """
     import numpy as np
 
     from origami_haptics.view.process import ViewProcess

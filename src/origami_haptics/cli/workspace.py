@@ -12,6 +12,8 @@ from origami_haptics.cli._common import Progress, check_out_dir, common, number
 from origami_haptics.cli._common import _MM, _load
 from origami_haptics.errors import OrigamiHapticsError
 
+__all__ = ["register"]
+
 
 
 def _cmd_workspace(args: argparse.Namespace) -> int:
@@ -108,7 +110,13 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add this module's commands to the ``ohd`` parser."""
+    """Add this module's commands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``ohd`` parser's subcommands.
+    """
     pw = sub.add_parser(
         "workspace",
         help="workspace analysis (the paper's Fig. 5): extents, constant-orientation box and cube, force maps",

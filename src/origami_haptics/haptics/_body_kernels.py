@@ -10,6 +10,8 @@ import numpy as np
 from origami_haptics._util.jit import jit as _jit
 from origami_haptics.haptics import _kernels as RK
 
+__all__: list[str] = []  # private kernels, imported by name
+
 # body state: position (0:3), quaternion w x y z (3:7), velocity (7:10), angular velocity, world (10:13)
 NB_STATE = 13
 # parameters: mass, principal inertia (1:4), kind (0 box, 1 sphere), half extents / radius (5:8),

@@ -19,6 +19,8 @@ import numpy as np
 
 from origami_haptics._util.jit import jit as _jit
 
+__all__: list[str] = []  # private kernels, imported by name
+
 PLANE, SPHERE, BOX, MESH = 0, 1, 2, 3
 NO_HIT = -1.0
 #: A segment starting this close to a grown surface [m] (or inside it) counts as starting on it.

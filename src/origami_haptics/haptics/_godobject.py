@@ -8,6 +8,8 @@ import numpy as np
 from origami_haptics._util.jit import jit as _jit
 from origami_haptics.haptics._geometry import ON_SURFACE, first_hit, nearest
 
+__all__: list[str] = []  # private kernels, imported by name
+
 #: Rounds of the proxy search: on a flat face it settles in 2, on a sphere each round shrinks the angle to the
 #: nearest point by about depth / (radius + r).
 MAX_ROUNDS = 40

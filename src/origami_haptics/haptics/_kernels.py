@@ -16,6 +16,8 @@ from origami_haptics._util.jit import jit as _jit
 from origami_haptics.haptics._geometry import BOX, MESH, NO_HIT, PLANE, SPHERE, enter, first_hit, nearest, sdf  # noqa: F401
 from origami_haptics.haptics._godobject import god_object, push_out
 
+__all__: list[str] = []  # private kernels, imported by name
+
 
 # contact state: proxy (0:3), sliding, in contact, twist proxy, twist sliding, previous finger position (7:10) and
 # whether there is one; for the passivity observer: the wrench displayed over the last tick (force 11:14, torque
