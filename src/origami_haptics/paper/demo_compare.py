@@ -37,7 +37,18 @@ _FLOOR = np.array([0.02, 0.02, 0.02, 0.2e-3])  # below this a component counts a
 def loop_skin_ratio(model: "DeviceModel") -> np.ndarray:
     """Static achieved/desired per component (Fx, Fy, Fz, Mz) of a position loop in series with the skin, at the
     neutral pose: diag(k (K_loop + k)⁻¹ K_loop / k) with K_loop = Jψ⁻ᵀ diag(Kp) Jψ⁻¹ (torque reaches the output as
-    commanded when motoring) and k = diag(k, k, k, k_θ) of the fingerpad."""
+    commanded when motoring) and k = diag(k, k, k, k_θ) of the fingerpad.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device (its PID gains and fingerpad stiffness).
+
+    Returns
+    -------
+    numpy.ndarray, shape (4,)
+        Achieved over desired for Fx, Fy, Fz, Mz (dimensionless).
+    """
     from origami_haptics.mechanism.kinematics import jacobian_motor
 
     p = np.array(model.limits.neutral_pose)
@@ -127,6 +138,20 @@ def compare_demo(model: "DeviceModel", res: Any) -> dict[str, Any]:
 
     Levels are in N and N·mm, times in s; ``phases`` lists desired vs achieved per phase and component with the
     diagnosed reasons (module docstring).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    res : DemoResult
+        The run (:class:`~origami_haptics.experiments.demos.DemoResult`, SI units: N, N·m, s).
+
+    Returns
+    -------
+    dict
+        ``figure``, ``phases`` (desired vs achieved peaks per phase and component, with reasons),
+        ``loop_skin_ratio`` (dimensionless), ``paper_rows`` (model vs paper, with unit) and the figure's checks
+        (``signs``, or ``hold``, ``turn_in_grasp``, ``after_release``); N, N·mm, s, keys say which.
     """
     from origami_haptics.control.pipeline import PoseCommander
 

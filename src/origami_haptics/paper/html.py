@@ -44,7 +44,20 @@ def _diff(model: float, paper: float) -> str:
 
 
 def write_html(rep: Any, path: Path) -> Path:
-    """Write the report; every comparison row shows model, paper, difference and what explains it."""
+    """Write the report; every comparison row shows model, paper, difference and what explains it.
+
+    Parameters
+    ----------
+    rep : Reproduction
+        The run (:class:`~origami_haptics.paper.reproduce.Reproduction`).
+    path : pathlib.Path
+        The HTML file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     e = html.escape
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>origami-haptics: {e(rep.model_name)}</title>",
              f"<style>{_STYLE}</style></head><body>",

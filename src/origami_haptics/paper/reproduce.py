@@ -45,7 +45,25 @@ _REFERENCE = [
 
 @dataclass(frozen=True)
 class Reproduction:
-    """Every number of a reproduction run, with the paper's value beside it where the paper has one."""
+    """Every number of a reproduction run, with the paper's value beside it where the paper has one.
+
+    Values are in the paper's units (mm, °, N, N·mm, Hz, s); rows carry their ``unit`` and keys say theirs.
+
+    Attributes
+    ----------
+    model_name : str
+        The model's name.
+    specification, kinematics : list of dict
+        Table I rows (item, model, paper, unit); the reference poses through IK, FK and the four-bar [mm, °].
+    forces : dict
+        Table II per pose (model vs paper mean and std, with unit), and the current limit [A] and friction [mN·m].
+    workspace, bandwidth, demos, demo_comparisons, sensitivity : dict
+        Fig. 5 summary, Fig. 4 cut-offs [Hz], the VR demos, Figs. 6 and 7 compared, the bandwidth sensitivity.
+    figures : list of str
+        Absolute paths of the figures written.
+    pending : dict of str to str
+        Sections not yet regenerated, with their issue.
+    """
 
     model_name: str
     specification: list[dict[str, Any]]
@@ -60,7 +78,13 @@ class Reproduction:
     pending: dict[str, str] = field(default_factory=dict)
 
     def comparisons(self) -> list[dict[str, Any]]:
-        """Every number that has a counterpart in the paper: model, paper, difference, unit, explanation."""
+        """Every number that has a counterpart in the paper: model, paper, difference, unit, explanation.
+
+        Returns
+        -------
+        list of dict
+            One row per number: section, quantity, model, paper, difference (in ``unit``), unit, explanation.
+        """
         rows: list[dict[str, Any]] = []
 
         def add(section, quantity, model, paper, unit, why):  # noqa: ANN001
@@ -101,6 +125,13 @@ class Reproduction:
         return rows
 
     def to_json(self) -> str:
+        """The run as ``results.json`` text.
+
+        Returns
+        -------
+        str
+            JSON: :meth:`comparisons` and every section, in the paper's units.
+        """
         return json.dumps(
             {
                 "comparisons": self.comparisons(),
@@ -300,6 +331,22 @@ def reproduce(
     protocol and a reduced sensitivity study. With ``out_dir`` the figures are written there. ``progress`` is a
     callable taking a count of poses (a progress bar's update); ``bandwidth_progress`` one taking a count of
     closed-loop runs (:func:`bandwidth_runs` of them: the bandwidth protocol and the sensitivity study).
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device.
+    quick : bool
+        Coarse grid and short protocols.
+    out_dir : pathlib.Path, optional
+        Folder for the figures (none written without it).
+    progress, bandwidth_progress : callable, optional
+        ``update(n)`` for workspace poses and for closed-loop runs (dimensionless counts).
+
+    Returns
+    -------
+    Reproduction
+        Every number, in the paper's units.
     """
     from origami_haptics.workspace import analysis as ws
 
