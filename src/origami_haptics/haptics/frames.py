@@ -29,7 +29,15 @@ def _rot(R: object) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Transform:
-    """A rigid transform x_parent = R x_child + t [m]."""
+    """A rigid transform x_parent = R x_child + t [m].
+
+    Attributes
+    ----------
+    R : numpy.ndarray, shape (3, 3)
+        Rotation, child to parent (dimensionless, orthonormal, det +1; default identity).
+    t : numpy.ndarray, shape (3,)
+        Translation: the child's origin in the parent [m] (default zero).
+    """
 
     R: np.ndarray = field(default_factory=lambda: np.eye(3))
     t: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -45,27 +53,82 @@ class Transform:
         return Transform(self.R @ other.R, self.R @ other.t + self.t)
 
     def inverse(self) -> "Transform":
+        """The inverse transform.
+
+        Returns
+        -------
+        Transform
+            x_child = Rᵀ x_parent − Rᵀ t [m].
+        """
         return Transform(self.R.T, -self.R.T @ self.t)
 
     def apply(self, x: np.ndarray) -> np.ndarray:
+        """Map a point from the child frame to the parent frame.
+
+        Parameters
+        ----------
+        x : array_like, shape (3,)
+            Point in the child frame [m].
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            R x + t [m].
+        """
         return self.R @ np.asarray(x, dtype=float) + self.t
 
 
 @dataclass(frozen=True)
 class FingerFrames:
-    """The transform chain from tracker readings to the device frame (see the module docstring)."""
+    """The transform chain from tracker readings to the device frame (see the module docstring).
+
+    Attributes
+    ----------
+    world_from_tracker : Transform
+        The tracker frame in the virtual world [m].
+    sensor_from_fingertip : Transform
+        The fingertip centre relative to the sensor on the finger [m].
+    fingertip_from_device : Transform
+        The device's base frame on the fingertip (fixed: the device is strapped to the finger) [m].
+    """
 
     world_from_tracker: Transform = field(default_factory=Transform)
     sensor_from_fingertip: Transform = field(default_factory=Transform)
     fingertip_from_device: Transform = field(default_factory=Transform)
 
     def world_from_fingertip(self, tracker_from_sensor: Transform) -> Transform:
-        """Pose of the fingertip centre in the world for a tracker reading."""
+        """Pose of the fingertip centre in the world for a tracker reading.
+
+        Parameters
+        ----------
+        tracker_from_sensor : Transform
+            The sensor's pose in the tracker frame [m].
+
+        Returns
+        -------
+        Transform
+            world_from_fingertip [m].
+        """
         return self.world_from_tracker @ tracker_from_sensor @ self.sensor_from_fingertip
 
     def fingertip_in_world(self, p_sensor: np.ndarray, R_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(position [m], rotation) of the fingertip centre in the world for a tracker reading (sensor position
-        and rotation in the tracker frame), without re-validating the reading (the haptic tick's path)."""
+        and rotation in the tracker frame), without re-validating the reading (the haptic tick's path).
+
+        Parameters
+        ----------
+        p_sensor : array_like, shape (3,)
+            Sensor position in the tracker frame [m].
+        R_sensor : array_like, shape (3, 3)
+            Sensor rotation in the tracker frame (dimensionless).
+
+        Returns
+        -------
+        p : numpy.ndarray, shape (3,)
+            Fingertip centre in the world [m].
+        R : numpy.ndarray, shape (3, 3)
+            Fingertip orientation in the world (dimensionless).
+        """
         wt, sf = self.world_from_tracker, self.sensor_from_fingertip
         R_ts = np.asarray(R_sensor, dtype=float)
         p = wt.R @ (R_ts @ sf.t + np.asarray(p_sensor, dtype=float)) + wt.t
@@ -73,7 +136,18 @@ class FingerFrames:
 
     def world_from_device(self, world_R_fingertip: np.ndarray) -> np.ndarray:
         """Rotation of the device frame in the world, given the fingertip's orientation in the world (a rotation
-        the caller has already validated: this runs every haptic tick)."""
+        the caller has already validated: this runs every haptic tick).
+
+        Parameters
+        ----------
+        world_R_fingertip : numpy.ndarray, shape (3, 3)
+            Fingertip orientation in the world (dimensionless).
+
+        Returns
+        -------
+        numpy.ndarray, shape (3, 3)
+            world_R_device (dimensionless).
+        """
         return world_R_fingertip @ self.fingertip_from_device.R
 
     def wrench_to_device(self, force_world: np.ndarray, torque_world: np.ndarray, world_R_fingertip: np.ndarray,
@@ -81,6 +155,22 @@ class FingerFrames:
         """(Fx, Fy, Fz, Mz) in the device frame from a force and torque on the finger in world coordinates.
 
         ``validate=False`` skips the rotation check, for the haptic loop where the orientation is already checked.
+
+        Parameters
+        ----------
+        force_world : array_like, shape (3,)
+            Force on the finger, world coordinates [N].
+        torque_world : array_like, shape (3,)
+            Torque on the finger, world coordinates [N·m].
+        world_R_fingertip : array_like, shape (3, 3)
+            Fingertip orientation in the world (dimensionless).
+        validate : bool
+            Check that ``world_R_fingertip`` is a rotation.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            Fx, Fy, Fz [N] and Mz [N·m] in the device frame.
         """
         Rd = self.world_from_device(_rot(world_R_fingertip) if validate else world_R_fingertip)
         f = Rd.T @ np.asarray(force_world, dtype=float)
@@ -101,7 +191,20 @@ def _transform(where: str, spec: object) -> Transform:
 def frames_from_dict(data: dict, source: str = "frames") -> FingerFrames:
     """Frames from plain data: tables ``world_from_tracker``, ``sensor_from_fingertip`` and
     ``fingertip_from_device``, each with an optional ``rotation`` (3 × 3, orthonormal, det +1) and ``translation``
-    [m]; a missing table is the identity. Unknown tables and bad values are errors naming them."""
+    [m]; a missing table is the identity. Unknown tables and bad values are errors naming them.
+
+    Parameters
+    ----------
+    data : dict
+        The tables.
+    source : str
+        Name of the data's origin, for error messages.
+
+    Returns
+    -------
+    FingerFrames
+        The frames.
+    """
     names = ("world_from_tracker", "sensor_from_fingertip", "fingertip_from_device")
     if not isinstance(data, dict) or set(data) - set(names):
         bad = sorted(set(data) - set(names)) if isinstance(data, dict) else data
@@ -110,7 +213,18 @@ def frames_from_dict(data: dict, source: str = "frames") -> FingerFrames:
 
 
 def load_frames(path) -> FingerFrames:  # noqa: ANN001 - str or Path
-    """Read the frames calibration from a TOML file (see :func:`frames_from_dict`)."""
+    """Read the frames calibration from a TOML file (see :func:`frames_from_dict`).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file (translations in m).
+
+    Returns
+    -------
+    FingerFrames
+        The frames.
+    """
     from origami_haptics._util.checks import read_toml
 
     return frames_from_dict(read_toml(path, "frames"), str(path))

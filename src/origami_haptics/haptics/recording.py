@@ -18,6 +18,18 @@ def read_finger_samples(path: str | Path, *, max_gap: float = math.inf) -> np.nd
 
     A header row is optional. Time stamps must increase strictly (a repeated or backward stamp is an error naming
     its row); a gap longer than ``max_gap`` [s] is an error. Quaternions are normalised; a zero one is an error.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.
+    max_gap : float
+        Longest gap allowed between time stamps [s] (default: any).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 8)
+        t [s], x, y, z [m], qw, qx, qy, qz (unit quaternion, dimensionless); n >= 2.
     """
     from origami_haptics._util.tables import read_table
 

@@ -21,6 +21,22 @@ def objects_from_dict(data: dict, source: str = "scene", base_dir: Path | None =
     """The objects a scene file holds, each with its dynamic-body keys (None for a grounded object).
 
     With ``bodies`` False a body key is an error (a :class:`Scene` is grounded objects only).
+
+    Parameters
+    ----------
+    data : dict
+        The file's data (``objects``: a list of tables, SI units).
+    source : str
+        Name of the data's origin, for error messages.
+    base_dir : pathlib.Path, optional
+        Folder that relative mesh ``file`` paths are resolved against.
+    bodies : bool
+        Allow the dynamic-body keys of :data:`BODY_KEYS`.
+
+    Returns
+    -------
+    list of (object, dict or None)
+        Each shape with its body keys (mass [kg], velocity [m/s], angular_velocity [rad/s]), None if grounded.
     """
     if not isinstance(data, dict) or not isinstance(data.get("objects"), list) or not data["objects"]:
         raise ValueError(f"{source}: a scene needs a non-empty list 'objects'")
@@ -86,6 +102,20 @@ def scene_from_dict(data: dict, source: str = "scene", base_dir: Path | None = N
     to metres; a box may have a ``rotation`` (3 × 3) or a ``yaw``. A box or sphere with a ``mass`` [kg] is a
     dynamic body: such files load with :func:`bodies.load_world`. SI units. Unknown types or keys, negative
     stiffness or friction, non-finite values: ValueError naming the object and the key.
+
+    Parameters
+    ----------
+    data : dict
+        The file's data.
+    source : str
+        Name of the data's origin, for error messages.
+    base_dir : pathlib.Path, optional
+        Folder that relative mesh ``file`` paths are resolved against.
+
+    Returns
+    -------
+    Scene
+        The grounded objects.
     """
     return Scene(tuple(o for o, _ in objects_from_dict(data, source, base_dir)))
 
@@ -107,7 +137,18 @@ def _read_scene_file(path) -> tuple[dict, Path]:  # noqa: ANN001 - str or Path
 
 
 def load_scene(path) -> Scene:  # noqa: ANN001 - str or Path
-    """Read a scene of grounded objects from a ``.toml`` or ``.json`` file (see :func:`scene_from_dict`)."""
+    """Read a scene of grounded objects from a ``.toml`` or ``.json`` file (see :func:`scene_from_dict`).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The scene file (SI units).
+
+    Returns
+    -------
+    Scene
+        The grounded objects.
+    """
     data, p = _read_scene_file(path)
     return scene_from_dict(data, str(p), p.parent)
 

@@ -20,7 +20,17 @@ __all__ = ["Material", "Plane", "Sphere", "Box", "Mesh", "Scene"]
 
 @dataclass(frozen=True)
 class Material:
-    """Contact properties: stiffness [N/m], static and dynamic friction coefficients, damping [N·s/m]."""
+    """Contact properties: stiffness [N/m], static and dynamic friction coefficients, damping [N·s/m].
+
+    Attributes
+    ----------
+    stiffness : float
+        Contact stiffness [N/m], > 0.
+    static_friction, dynamic_friction : float
+        Coulomb friction coefficients (dimensionless), dynamic <= static.
+    damping : float
+        Contact damping [N·s/m], >= 0.
+    """
 
     stiffness: float = 500.0
     static_friction: float = 2.0
@@ -41,6 +51,7 @@ class Material:
 
     @property
     def packed(self) -> tuple[float, float, float, float]:
+        """(stiffness [N/m], static friction, dynamic friction, damping [N·s/m]): the kernels' material row."""
         return (self.stiffness, self.static_friction, self.dynamic_friction, self.damping)
 
 
@@ -84,7 +95,19 @@ class _Shape:
 
 @dataclass(frozen=True)
 class Plane(_Shape):
-    """Half-space below a plane through ``point`` with outward ``normal``."""
+    """Half-space below a plane through ``point`` with outward ``normal``.
+
+    Attributes
+    ----------
+    point : tuple of 3 float
+        A point of the plane [m].
+    normal : tuple of 3 float
+        Outward normal (normalised on construction; dimensionless).
+    material : Material
+        Its contact properties.
+    name : str
+        Label (for scenes, logs and the view).
+    """
 
     point: tuple[float, float, float] = (0.0, 0.0, 0.0)
     normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
@@ -107,6 +130,20 @@ class Plane(_Shape):
 
 @dataclass(frozen=True)
 class Sphere(_Shape):
+    """A solid sphere.
+
+    Attributes
+    ----------
+    centre : tuple of 3 float
+        Centre [m].
+    radius : float
+        Radius [m], > 0.
+    material : Material
+        Its contact properties.
+    name : str
+        Label (for scenes, logs and the view).
+    """
+
     centre: tuple[float, float, float]
     radius: float
     material: Material = field(default_factory=Material)
@@ -125,13 +162,42 @@ class Sphere(_Shape):
         return G.SPHERE
 
     def moved(self, centre: np.ndarray, rotation: np.ndarray | None = None) -> "Sphere":  # noqa: ARG002
-        """The same sphere at a new centre (a moving body updates its shape every tick)."""
+        """The same sphere at a new centre (a moving body updates its shape every tick).
+
+        Parameters
+        ----------
+        centre : array_like, shape (3,)
+            The new centre [m].
+        rotation : array_like, shape (3, 3), optional
+            Ignored (a sphere looks the same turned); accepted so that every body shape moves alike.
+
+        Returns
+        -------
+        Sphere
+            The moved sphere.
+        """
         return Sphere(tuple(float(v) for v in centre), self.radius, self.material, self.name)
 
 
 @dataclass(frozen=True)
 class Box(_Shape):
-    """A box of ``half_extents`` at ``centre``, turned by ``yaw`` [rad] about z, or by a full ``rotation`` matrix."""
+    """A box of ``half_extents`` at ``centre``, turned by ``yaw`` [rad] about z, or by a full ``rotation`` matrix.
+
+    Attributes
+    ----------
+    centre : tuple of 3 float
+        Centre [m].
+    half_extents : tuple of 3 float
+        Half the side lengths along the box axes [m], > 0.
+    yaw : float
+        Turn about z [rad] (used when ``rotation`` is None).
+    material : Material
+        Its contact properties.
+    name : str
+        Label (for scenes, logs and the view).
+    rotation : tuple of tuples, shape (3, 3), or None
+        World from box axes (orthonormal, dimensionless); overrides ``yaw``.
+    """
 
     centre: tuple[float, float, float]
     half_extents: tuple[float, float, float]
@@ -170,7 +236,20 @@ class Box(_Shape):
 
     def moved(self, centre: np.ndarray, rotation: np.ndarray) -> "Box":
         """The same box at a new pose, given by a rotation known to be orthonormal (a moving body updates its
-        shape every tick, so this skips the checks of the constructor)."""
+        shape every tick, so this skips the checks of the constructor).
+
+        Parameters
+        ----------
+        centre : array_like, shape (3,)
+            The new centre [m].
+        rotation : array_like, shape (3, 3)
+            The new rotation, world from box axes (orthonormal, dimensionless).
+
+        Returns
+        -------
+        Box
+            The moved box.
+        """
         R = np.array(rotation, dtype=float)
         b = object.__new__(Box)
         for name, value in (("centre", tuple(float(v) for v in centre)), ("half_extents", self.half_extents),
@@ -203,7 +282,13 @@ def _pack(objects: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
 
 @dataclass(frozen=True)
 class Scene:
-    """The objects (planes, spheres, boxes, meshes) the fingertip touches, packed once for the kernels."""
+    """The objects (planes, spheres, boxes, meshes) the fingertip touches, packed once for the kernels.
+
+    Attributes
+    ----------
+    objects : tuple of Plane, Sphere, Box or Mesh
+        The objects; an object's index here is its index in the rendering's outputs.
+    """
 
     objects: tuple = ()
 
@@ -220,7 +305,20 @@ class Scene:
         return self._packed
 
     def replace(self, index: int, obj: object) -> "Scene":
-        """The scene with object ``index`` replaced by ``obj`` (same kind), repacking only that object."""
+        """The scene with object ``index`` replaced by ``obj`` (same kind), repacking only that object.
+
+        Parameters
+        ----------
+        index : int
+            Which object.
+        obj : Plane, Sphere, Box or Mesh
+            The new object (another kind, or a mesh, repacks the whole scene).
+
+        Returns
+        -------
+        Scene
+            The new scene (this one is unchanged).
+        """
         old = self.objects[index]
         if type(obj) is not type(old) or isinstance(obj, Mesh):
             return Scene(self.objects[:index] + (obj,) + self.objects[index + 1:])
@@ -234,7 +332,22 @@ class Scene:
         return new
 
     def nearest(self, x: np.ndarray) -> tuple[float, np.ndarray, int]:
-        """(signed distance, outward normal, object index) of the object nearest ``x``."""
+        """(signed distance, outward normal, object index) of the object nearest ``x``.
+
+        Parameters
+        ----------
+        x : array_like, shape (3,)
+            A point [m].
+
+        Returns
+        -------
+        d : float
+            Signed distance [m] (negative inside).
+        normal : numpy.ndarray, shape (3,)
+            Outward unit normal (dimensionless).
+        index : int
+            The nearest object's index in :attr:`objects`.
+        """
         kinds, P, M, T = self._packed
         d, n0, n1, n2, i = G.nearest(kinds, P, T, float(x[0]), float(x[1]), float(x[2]))
         return d, np.array([n0, n1, n2]), int(i)
@@ -251,6 +364,17 @@ class Mesh(_Shape):
     r: per triangle, the exact first contact of the segment with the triangle grown by a ball of radius r (two
     offset faces, three edge cylinders, three vertex spheres). Brute force over the triangles: meant for the few
     hundred triangles of a haptic scene.
+
+    Attributes
+    ----------
+    vertices : numpy.ndarray, shape (n, 3)
+        Vertex positions [m].
+    faces : numpy.ndarray of int, shape (m, 3)
+        Vertex indices per triangle, outward (counter-clockwise) winding.
+    material : Material
+        Its contact properties.
+    name : str
+        Label (for scenes, logs and the view).
     """
 
     vertices: np.ndarray
@@ -277,7 +401,22 @@ class Mesh(_Shape):
 
     @classmethod
     def load(cls, path, material: Material | None = None, scale: float = 1.0) -> "Mesh":  # noqa: ANN001
-        """Load a closed mesh file with trimesh; ``scale`` turns its units into metres."""
+        """Load a closed mesh file with trimesh; ``scale`` turns its units into metres.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The mesh file (STL, OBJ, PLY…); it must be closed (watertight).
+        material : Material, optional
+            Contact properties (default :class:`Material`).
+        scale : float
+            Metres per file unit (e.g. 1e-3 for a file in mm), > 0.
+
+        Returns
+        -------
+        Mesh
+            The mesh, named after the file's stem.
+        """
         import trimesh
 
         if not (math.isfinite(scale) and scale > 0):
