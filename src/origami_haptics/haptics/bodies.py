@@ -41,7 +41,18 @@ __all__ = ["RigidBody", "World", "quat_to_matrix", "world_from_dict", "load_worl
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of the unit quaternion (w, x, y, z)."""
+    """Rotation matrix of the unit quaternion (w, x, y, z).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,)
+        Unit quaternion w, x, y, z (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        The rotation matrix (dimensionless).
+    """
     R = np.empty((3, 3))
     _quat_matrix(np.asarray(q, dtype=float), R)
     return R
@@ -62,11 +73,15 @@ class RigidBody:
     ----------
     shape : Box or Sphere
         Its geometry, material and starting pose (centre, rotation).
-    mass : float [kg]
-    velocity, angular_velocity : array_like (3,) [m/s, rad/s], world frame
-    ground_stiffness [N/m], ground_damping [N·s/m], ground_friction : per contact point with a grounded plane
-    angular_damping : float [1/s]
-    contact_damping : float [N·s/m]
+    mass : float
+        Mass [kg], > 0.
+    velocity, angular_velocity : array_like, shape (3,)
+        Initial velocity [m/s] and angular velocity [rad/s], world frame.
+    ground_stiffness, ground_damping, ground_friction : float
+        Per contact point with a grounded plane: stiffness [N/m], damping [N·s/m], friction (dimensionless).
+    angular_damping : float
+        Damping of the spin [1/s].
+    contact_damping : float
         Damping c of a fingertip's stuck contact with this body, on their relative velocity (c a² on the relative
         spin about the normal). Default 3 N·s/m: a damping ratio of about 0.4 for a 50 g block held between two
         fingertips on 500 N/m contacts (c / (2 √(k_total m)) = 6 / (2 √(1000 × 0.05))); fingertip pulp is
@@ -123,14 +138,17 @@ class RigidBody:
 
     @property
     def centre(self) -> np.ndarray:
+        """Centre of mass [m], world frame."""
         return self.state[0:3].copy()
 
     @property
     def rotation(self) -> np.ndarray:
+        """Rotation matrix, world from body axes (dimensionless)."""
         return quat_to_matrix(self.state[3:7])
 
     @property
     def linear_velocity(self) -> np.ndarray:
+        """Velocity of the centre [m/s], world frame."""
         return self.state[7:10].copy()
 
     @property
@@ -139,11 +157,28 @@ class RigidBody:
         return self.state[10:13].copy()
 
     def shape_now(self) -> Box | Sphere:
-        """The body's shape at its present pose."""
+        """The body's shape at its present pose.
+
+        Returns
+        -------
+        Box or Sphere
+            The shape at the body's centre [m] and rotation.
+        """
         return self.shape.moved(self.state[0:3], self.rotation)
 
     def energy(self, gravity: float = 9.81) -> float:
-        """Kinetic + potential energy [J] (height along world z)."""
+        """Kinetic + potential energy [J] (height along world z).
+
+        Parameters
+        ----------
+        gravity : float
+            Gravitational acceleration [m/s²].
+
+        Returns
+        -------
+        float
+            The energy [J], potential from z = 0.
+        """
         R = self.rotation
         wb = R.T @ self.state[10:13]
         return float(0.5 * self.mass * self.state[7:10] @ self.state[7:10] + 0.5 * wb @ (self.par[_I:_I + 3] * wb)
@@ -158,7 +193,9 @@ class World:
     grounded : sequence of shapes
         Planes, boxes, spheres, meshes that do not move; the planes are also the ground the bodies rest on.
     bodies : sequence of RigidBody
-    gravity : float [m/s²], along −z
+        The dynamic bodies (their shapes follow the grounded objects in :attr:`scene`).
+    gravity : float
+        Gravitational acceleration [m/s²], along −z.
 
     Examples
     --------
@@ -213,13 +250,37 @@ class World:
         return sc
 
     def body_index(self, scene_index: int) -> int | None:
-        """The body whose shape is scene object ``scene_index``, or None for a grounded object."""
+        """The body whose shape is scene object ``scene_index``, or None for a grounded object.
+
+        Parameters
+        ----------
+        scene_index : int
+            Index in :attr:`scene`'s objects.
+
+        Returns
+        -------
+        int or None
+            Index in :attr:`bodies`, or None.
+        """
         b = scene_index - len(self.grounded)
         return b if 0 <= b < len(self.bodies) else None
 
     def add_finger(self, start: object, **kw: object) -> FingerContact:
         """A fingertip contact in this world (keywords as :class:`rendering.FingerContact`), rendered by
-        :meth:`tick`; its state lives in the world's arrays."""
+        :meth:`tick`; its state lives in the world's arrays.
+
+        Parameters
+        ----------
+        start : array_like, shape (3,)
+            The fingertip centre's starting position [m], outside every object.
+        **kw
+            Keywords of :class:`~origami_haptics.haptics.rendering.FingerContact` (radius [m], rate [Hz], ...).
+
+        Returns
+        -------
+        FingerContact
+            The new contact.
+        """
         fc = FingerContact(self.scene, start, **kw)
         self.fingers.append(fc)
         self._fstate = np.vstack([self._fstate, fc._state[None, :]])
@@ -235,8 +296,24 @@ class World:
 
     def tick(self, goals: object, rotations: list | None = None, *, dt: float) -> np.ndarray:
         """Render every finger at ``goals`` (n, 3) [m] (orientations ``rotations``, each 3 × 3 or None), then step
-        the bodies by ``dt`` [s]; one compiled call. Returns the output rows (see :mod:`_render_kernels`;
-        :meth:`output` turns one into a :class:`rendering.RenderOutput`)."""
+        the bodies by ``dt`` [s]; one compiled call. Returns the output rows (see :mod:`_kernels`;
+        :meth:`output` turns one into a :class:`rendering.RenderOutput`).
+
+        Parameters
+        ----------
+        goals : array_like, shape (n, 3)
+            Fingertip centres, one per finger in the order added [m].
+        rotations : list of (array_like, shape (3, 3), or None), optional
+            Their orientations (dimensionless); None: no torsion from twisting.
+        dt : float
+            Time step [s], > 0.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, 21)
+            The kernels' output rows (force [N], torque about the normal [N·m], normal, proxy [m], depth [m],
+            flags, object index, passivity scale, port energy [J]); the world's own array, overwritten next tick.
+        """
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
         g = np.asarray(goals, dtype=float).reshape(len(self.fingers), 3)
@@ -253,7 +330,13 @@ class World:
         return self.out
 
     def step(self, dt: float) -> None:
-        """Advance the bodies by ``dt`` [s] with no fingers rendered (they keep their state)."""
+        """Advance the bodies by ``dt`` [s] with no fingers rendered (they keep their state).
+
+        Parameters
+        ----------
+        dt : float
+            Time step [s], > 0.
+        """
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
         z = np.zeros((0, RK.NOUT))
@@ -262,14 +345,42 @@ class World:
                    self.gravity, dt)
 
     def output(self, finger: int) -> RenderOutput:
-        """The last tick's result for finger ``finger`` (in the order they were added)."""
+        """The last tick's result for finger ``finger`` (in the order they were added).
+
+        Parameters
+        ----------
+        finger : int
+            The finger's index.
+
+        Returns
+        -------
+        RenderOutput
+            Its wrench [N, N·m] and contact state.
+        """
         return _output(self.out[finger])
 
 
 def world_from_dict(data: dict, source: str = "scene", base_dir=None, *, gravity: float = 9.81) -> World:  # noqa: ANN001
     """A :class:`World` from a scene file's data: objects with a ``mass`` [kg] (and optional ``velocity``
     [m/s], ``angular_velocity`` [rad/s]) are dynamic bodies, the others grounded (see
-    :func:`rendering.scene_from_dict` for the rest of the format)."""
+    :func:`rendering.scene_from_dict` for the rest of the format).
+
+    Parameters
+    ----------
+    data : dict
+        The file's data (SI units).
+    source : str
+        Name of the data's origin, for error messages.
+    base_dir : pathlib.Path, optional
+        Folder that relative mesh ``file`` paths are resolved against.
+    gravity : float
+        Gravitational acceleration [m/s²], along −z.
+
+    Returns
+    -------
+    World
+        The world.
+    """
     from origami_haptics.haptics.scenefile import objects_from_dict
 
     grounded, bodies = [], []
@@ -290,7 +401,20 @@ def world_from_dict(data: dict, source: str = "scene", base_dir=None, *, gravity
 
 
 def load_world(path, *, gravity: float = 9.81) -> World:  # noqa: ANN001 - str or Path
-    """Read a scene file (TOML or JSON) with grounded objects and dynamic bodies into a :class:`World`."""
+    """Read a scene file (TOML or JSON) with grounded objects and dynamic bodies into a :class:`World`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The scene file (SI units).
+    gravity : float
+        Gravitational acceleration [m/s²], along −z.
+
+    Returns
+    -------
+    World
+        The world.
+    """
     from origami_haptics.haptics.scenefile import _read_scene_file
 
     data, p = _read_scene_file(path)

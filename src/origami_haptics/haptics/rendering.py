@@ -57,14 +57,39 @@ __all__ = ["Material", "Plane", "Sphere", "Box", "Scene", "ContactState", "Finge
 
 
 def twist_about(R: np.ndarray, axis: np.ndarray) -> float:
-    """Twist angle [rad] of rotation matrix R about unit ``axis`` (swing-twist decomposition)."""
+    """Twist angle [rad] of rotation matrix R about unit ``axis`` (swing-twist decomposition).
+
+    Parameters
+    ----------
+    R : array_like, shape (3, 3)
+        A rotation matrix (dimensionless).
+    axis : array_like, shape (3,)
+        Unit axis (dimensionless).
+
+    Returns
+    -------
+    float
+        The twist [rad].
+    """
     a = np.asarray(axis, dtype=float)
     return float(RK.twist_about(np.ascontiguousarray(R, dtype=float), float(a[0]), float(a[1]), float(a[2])))
 
 
 @dataclass
 class ContactState:
-    """What a fingertip contact remembers between ticks (a view of the kernel's state array)."""
+    """What a fingertip contact remembers between ticks (a view of the kernel's state array).
+
+    Attributes
+    ----------
+    proxy : numpy.ndarray, shape (3,)
+        The god-object proxy, world frame [m].
+    sliding, twist_sliding : bool
+        The contact slips in shear; the torsional proxy slips.
+    in_contact : bool
+        The proxy is held on a surface.
+    twist_proxy : float
+        The torsional proxy's angle about the contact normal [rad].
+    """
 
     proxy: np.ndarray
     sliding: bool = False
@@ -75,7 +100,29 @@ class ContactState:
 
 @dataclass(frozen=True)
 class RenderOutput:
-    """One rendering tick: the wrench ON the finger in world coordinates and what produced it."""
+    """One rendering tick: the wrench ON the finger in world coordinates and what produced it.
+
+    Attributes
+    ----------
+    force : numpy.ndarray, shape (3,)
+        Force on the finger, world frame [N].
+    torque_normal : float
+        Torque on the finger about the contact normal [N·m].
+    normal : numpy.ndarray, shape (3,)
+        Contact normal, outward unit vector (dimensionless).
+    proxy : numpy.ndarray, shape (3,)
+        The god-object proxy, world frame [m].
+    penetration : float
+        Depth of the fingertip centre behind the proxy [m].
+    sliding, twist_sliding, in_contact : bool
+        Shear slip, torsional slip, contact.
+    object_index : int
+        The scene object touched (−1: none).
+    passivity_scale : float
+        The passivity controller's factor α ∈ [0, 1] on the displayed wrench (dimensionless).
+    port_energy : float
+        Energy the finger has put into the rendering port in this contact (observer) [J].
+    """
 
     force: np.ndarray
     torque_normal: float
@@ -91,10 +138,12 @@ class RenderOutput:
 
     @property
     def normal_force(self) -> float:
+        """Force along the contact normal [N] (0 out of contact)."""
         return float(self.force @ self.normal) if self.in_contact else 0.0
 
     @property
     def tangential_force(self) -> float:
+        """Magnitude of the force across the contact normal [N] (0 out of contact)."""
         if not self.in_contact:
             return 0.0
         return float(np.linalg.norm(self.force - (self.force @ self.normal) * self.normal))
@@ -111,6 +160,8 @@ class FingerContact:
     ----------
     scene : Scene
         May be replaced between ticks (``contact.scene = scene.replace(...)``) for moving objects.
+    start : array_like, shape (3,)
+        The fingertip centre's starting position [m], outside every object (grown by ``radius``).
     radius : float
         Fingertip radius [m] (default 8 mm, as the paper's CHAI3D tool).
     contact_radius : float
@@ -171,12 +222,35 @@ class FingerContact:
 
     def carry(self, centre_old: np.ndarray, centre_new: np.ndarray, R_delta: np.ndarray, twist_delta: float) -> None:
         """Move a stuck contact with the object it touches (a moving body): the proxy rides on the surface and the
-        torsional proxy turns with it."""
+        torsional proxy turns with it.
+
+        Parameters
+        ----------
+        centre_old, centre_new : array_like, shape (3,)
+            The object's centre before and after the move [m].
+        R_delta : array_like, shape (3, 3)
+            The object's rotation over the move (dimensionless).
+        twist_delta : float
+            Its turn about the contact normal over the move [rad].
+        """
         RK.carry_state(self._state, np.asarray(centre_old, dtype=float), np.asarray(centre_new, dtype=float),
                        np.ascontiguousarray(R_delta, dtype=float), float(twist_delta))
 
     def update(self, finger: object, finger_rotation: np.ndarray | None = None) -> RenderOutput:
-        """Render one tick for the fingertip centre ``finger`` [m] (and its orientation, for torsion)."""
+        """Render one tick for the fingertip centre ``finger`` [m] (and its orientation, for torsion).
+
+        Parameters
+        ----------
+        finger : array_like, shape (3,)
+            The fingertip centre, world frame [m].
+        finger_rotation : array_like, shape (3, 3), optional
+            The fingertip's orientation in the world (dimensionless); None: no torsion from twisting.
+
+        Returns
+        -------
+        RenderOutput
+            The wrench on the finger [N, N·m] and the contact's state.
+        """
         g = self._goal
         try:
             g[0], g[1], g[2] = finger
