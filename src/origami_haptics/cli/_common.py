@@ -60,7 +60,7 @@ class Parser(argparse.ArgumentParser):
     Parameters
     ----------
     *args, **kwargs
-        Those of ``argparse.ArgumentParser``; ``formatter_class`` defaults to the pose-aware formatter.
+        Those of ``argparse.ArgumentParser`` (``formatter_class`` defaults to the pose-aware one).
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -70,17 +70,16 @@ class Parser(argparse.ArgumentParser):
 
 
 def number(text: str) -> float:
-    """argparse type: a finite float (``-2.1e1``, ``-21.`` accepted; ``nan``, ``inf`` refused by name).
+    """argparse type: a finite float, in its option's unit (mm, degrees, N, N·mm...: not converted); ``-2.1e1`` and
+    ``-21.`` are accepted, ``nan`` and ``inf`` refused by name.
 
     Parameters
     ----------
     text : str
-        The command-line value.
 
     Returns
     -------
     float
-        The number, in the unit its option names (the CLI's mm, degrees, N, N·mm, Hz, s; not converted here).
     """
     try:
         v = float(text)
@@ -92,17 +91,15 @@ def number(text: str) -> float:
 
 
 def count(text: str) -> int:
-    """argparse type: a whole number >= 1.
+    """argparse type: a whole number >= 1 (a count, dimensionless).
 
     Parameters
     ----------
     text : str
-        The command-line value.
 
     Returns
     -------
     int
-        The count (dimensionless, >= 1).
     """
     try:
         v = int(text)
@@ -115,23 +112,16 @@ def count(text: str) -> int:
 
 class PoseArgs(argparse.Action):
     """A positional of ``nargs="*"`` numbers whose count must be one of ``counts``; a wrong count is a usage error
-    of the sub-command (its own usage line), naming the values expected.
-
-    Used instead of ``nargs=4, metavar=(...)``, whose tuple metavar breaks argparse's help and error messages for
-    positionals.
+    of the sub-command (its own usage line), naming the values expected. Used instead of ``nargs=4, metavar=(...)``,
+    whose tuple metavar breaks argparse's help and error messages for positionals.
 
     Parameters
     ----------
-    option_strings, dest
-        As for every ``argparse.Action``.
+    option_strings, dest, **kwargs
+        As for ``argparse.Action`` (``metavar`` defaults to ``names``).
     counts : tuple of int
-        The numbers of values accepted (default 0 or 4).
-    names : str
-        The values' names for usage and errors (default ``X Y Z THETA``).
-    units : str
-        Their units for the error message (default mm, mm, mm, degrees: the CLI's pose units).
-    **kwargs
-        Further ``argparse.Action`` arguments; ``metavar`` defaults to ``names``.
+    names, units : str
+        The values' names and units, for usage and errors (default ``X Y Z THETA``; mm, mm, mm, degrees).
     """
 
     def __init__(self, option_strings: Sequence[str], dest: str, counts: tuple[int, ...] = (0, 4),
@@ -155,9 +145,7 @@ def common(sp: argparse.ArgumentParser, json_opt: bool = True) -> None:
     Parameters
     ----------
     sp : argparse.ArgumentParser
-        The command's parser.
     json_opt : bool
-        Add ``--json`` too.
     """
     sp.add_argument("--model", metavar="FILE", help="device model TOML (default: the paper's device)")
     if json_opt:
@@ -165,12 +153,11 @@ def common(sp: argparse.ArgumentParser, json_opt: bool = True) -> None:
 
 
 def hardware_opts(sp: argparse.ArgumentParser) -> None:
-    """The options of every command that drives the device: --backend, --board, --s826-lib, --device-id, --yes.
+    """The options of the commands that drive the device: --backend, --board, --s826-lib, --device-id, --yes.
 
     Parameters
     ----------
     sp : argparse.ArgumentParser
-        The command's parser.
     """
     sp.add_argument("--backend", choices=("sim", "s826"), default="sim",
                     help="sim: the simulated device (default); s826: the real device on a Sensoray 826 board")
@@ -243,18 +230,7 @@ def _unit_hints(path: str) -> list[str]:
 
 def load_model_arg(path: str | None) -> DeviceModel:
     """The model of ``--model PATH`` (the paper's device without it). Errors name the file; a not-UTF-8 file and
-    values that look like millimetres or degrees get a hint.
-
-    Parameters
-    ----------
-    path : str or None
-        The model TOML file (SI units: m, rad), or None / "" for the paper's device.
-
-    Returns
-    -------
-    DeviceModel
-        The checked model.
-    """
+    values that look like millimetres or degrees get a hint."""
     from origami_haptics.model import default_model
 
     if not path:
@@ -287,21 +263,17 @@ def _why(exc: OSError) -> str:
 def check_out_dir(path: str | os.PathLike[str], option: str = "--out") -> Path:
     """Make sure the folder ``path`` exists (created with its parents) and can be written; return it.
 
-    Called before any work, so that a bad location costs nothing. Raises :class:`OrigamiHapticsError` with one line
-    naming the option, the path and the reason (an existing file where a folder is needed, no permission, a
-    read-only or virtual file system).
+    Called before any work, so that a bad location costs nothing. A one-line :class:`OrigamiHapticsError` names the
+    option, the path and the reason (a file where a folder is needed, no permission, a read-only or virtual FS).
 
     Parameters
     ----------
     path : str or os.PathLike
-        The output folder.
     option : str
-        The option's name, for the error message.
 
     Returns
     -------
     pathlib.Path
-        The folder, which now exists.
     """
     p = Path(path)
     if p.exists() and not p.is_dir():
@@ -319,20 +291,7 @@ def check_out_dir(path: str | os.PathLike[str], option: str = "--out") -> Path:
 
 def check_out_file(path: str | os.PathLike[str], option: str = "--output") -> Path:
     """Make sure the file ``path`` can be written (its folder exists and is writable; it is not a folder; an
-    existing file is writable); return it. Nothing is created. One-line :class:`OrigamiHapticsError` otherwise.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The output file.
-    option : str
-        The option's name, for the error message.
-
-    Returns
-    -------
-    pathlib.Path
-        The file's path.
-    """
+    existing file is writable); return it. Nothing is created. One-line :class:`OrigamiHapticsError` otherwise."""
     p = Path(path)
     if p.is_dir():
         raise OrigamiHapticsError(f"{option} {p}: is a folder; give a file name")
@@ -395,24 +354,6 @@ def emit_batch(args: argparse.Namespace, header: Sequence[str], rows: list[list[
     CSV, null in JSON); ``ok`` says per row whether it succeeded. ``what`` names the rows
     (e.g. "poses"). The count line goes to standard error when the table itself goes to standard output, so that
     the output stays a clean CSV or JSON document.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The command's arguments (``output`` and ``json`` are read).
-    header : sequence of str
-        Column names (they carry the CLI units, e.g. ``x_mm``).
-    rows : list of list
-        One result row per input row, in the units of ``header``.
-    ok : sequence of bool
-        Whether each row succeeded.
-    what : str
-        What the rows are, for the count line.
-
-    Returns
-    -------
-    int
-        Exit status: 1 if any row failed, else 0.
     """
     n, failed = len(rows), sum(1 for v in ok if not v)
     csv_rows = [[_cell(c) for c in r] for r in rows]
@@ -448,20 +389,7 @@ def _cell(value: Any) -> Any:
 
 def read_batch(path: str, columns: Sequence[str | tuple[str, ...]]) -> np.ndarray:
     """The numbers of a batch CSV: columns by name when it has a header (any order; unknown, missing or repeated
-    names are errors), by position without one. Errors name the file, the row and the column.
-
-    Parameters
-    ----------
-    path : str
-        The CSV file.
-    columns : sequence of str or tuple of str
-        The columns wanted, in order; a tuple gives accepted spellings of one column.
-
-    Returns
-    -------
-    numpy.ndarray, shape (rows, len(columns))
-        The numbers as written in the file (the CLI units its header names; not converted).
-    """
+    names are errors), by position without one. Errors name the file, the row and the column."""
     from origami_haptics._util.tables import read_table
 
     return read_table(path, columns, what="input").data
@@ -521,17 +449,12 @@ class Progress:
 
         Parameters
         ----------
-        desc : str
-            The stage's label.
-        total : int
-            Its number of steps.
-        unit : str
-            What a step is (e.g. "pose"), for the display.
+        desc, total, unit : str, int, str
+            The stage's label, its number of steps, what a step is (e.g. "pose").
 
         Returns
         -------
         callable
-            ``update(n=1)``: report ``n`` more steps done.
         """
         state = {"done": 0, "quarter": 0}
 
