@@ -56,6 +56,11 @@ class Parser(argparse.ArgumentParser):
     Sub-parsers are made of the same class (argparse uses the parent's class), so the rule holds for every
     command; and a sub-command's usage error prints that sub-command's usage line (argparse's own behaviour,
     kept by checking argument counts inside the sub-parser, see :class:`PoseArgs`).
+
+    Parameters
+    ----------
+    *args, **kwargs
+        Those of ``argparse.ArgumentParser`` (``formatter_class`` defaults to the pose-aware one).
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -65,7 +70,17 @@ class Parser(argparse.ArgumentParser):
 
 
 def number(text: str) -> float:
-    """argparse type: a finite float (``-2.1e1``, ``-21.`` accepted; ``nan``, ``inf`` refused by name)."""
+    """argparse type: a finite float, in its option's unit (mm, degrees, N, N·mm...: not converted); ``-2.1e1`` and
+    ``-21.`` are accepted, ``nan`` and ``inf`` refused by name.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    float
+    """
     try:
         v = float(text)
     except ValueError:
@@ -76,7 +91,16 @@ def number(text: str) -> float:
 
 
 def count(text: str) -> int:
-    """argparse type: a whole number >= 1."""
+    """argparse type: a whole number >= 1 (a count, dimensionless).
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    int
+    """
     try:
         v = int(text)
     except ValueError:
@@ -88,10 +112,16 @@ def count(text: str) -> int:
 
 class PoseArgs(argparse.Action):
     """A positional of ``nargs="*"`` numbers whose count must be one of ``counts``; a wrong count is a usage error
-    of the sub-command (its own usage line), naming the values expected.
+    of the sub-command (its own usage line), naming the values expected. Used instead of ``nargs=4, metavar=(...)``,
+    whose tuple metavar breaks argparse's help and error messages for positionals.
 
-    Used instead of ``nargs=4, metavar=(...)``, whose tuple metavar breaks argparse's help and error messages for
-    positionals.
+    Parameters
+    ----------
+    option_strings, dest, **kwargs
+        As for ``argparse.Action`` (``metavar`` defaults to ``names``).
+    counts : tuple of int
+    names, units : str
+        The values' names and units, for usage and errors (default ``X Y Z THETA``; mm, mm, mm, degrees).
     """
 
     def __init__(self, option_strings: Sequence[str], dest: str, counts: tuple[int, ...] = (0, 4),
@@ -110,13 +140,25 @@ class PoseArgs(argparse.Action):
 
 
 def common(sp: argparse.ArgumentParser, json_opt: bool = True) -> None:
-    """The options every command shares: --model and (optionally) --json."""
+    """The options every command shares: --model and (optionally) --json.
+
+    Parameters
+    ----------
+    sp : argparse.ArgumentParser
+    json_opt : bool
+    """
     sp.add_argument("--model", metavar="FILE", help="device model TOML (default: the paper's device)")
     if json_opt:
         sp.add_argument("--json", action="store_true", help="machine-readable output")
 
 
 def hardware_opts(sp: argparse.ArgumentParser) -> None:
+    """The options of the commands that drive the device: --backend, --board, --s826-lib, --device-id, --yes.
+
+    Parameters
+    ----------
+    sp : argparse.ArgumentParser
+    """
     sp.add_argument("--backend", choices=("sim", "s826"), default="sim",
                     help="sim: the simulated device (default); s826: the real device on a Sensoray 826 board")
     sp.add_argument("--board", type=int, default=0, help="826 board number (its ID switches; default 0)")
@@ -221,9 +263,17 @@ def _why(exc: OSError) -> str:
 def check_out_dir(path: str | os.PathLike[str], option: str = "--out") -> Path:
     """Make sure the folder ``path`` exists (created with its parents) and can be written; return it.
 
-    Called before any work, so that a bad location costs nothing. Raises :class:`OrigamiHapticsError` with one line
-    naming the option, the path and the reason (an existing file where a folder is needed, no permission, a
-    read-only or virtual file system).
+    Called before any work, so that a bad location costs nothing. A one-line :class:`OrigamiHapticsError` names the
+    option, the path and the reason (a file where a folder is needed, no permission, a read-only or virtual FS).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    option : str
+
+    Returns
+    -------
+    pathlib.Path
     """
     p = Path(path)
     if p.exists() and not p.is_dir():
@@ -395,7 +445,17 @@ class Progress:
         self._active: str | None = None
 
     def stage(self, desc: str, total: int, unit: str) -> Callable[[int], None]:
-        """A callable ``update(n)`` for one stage of ``total`` steps; the stage's display opens at its first call."""
+        """A callable ``update(n)`` for one stage of ``total`` steps; the stage's display opens at its first call.
+
+        Parameters
+        ----------
+        desc, total, unit : str, int, str
+            The stage's label, its number of steps, what a step is (e.g. "pose").
+
+        Returns
+        -------
+        callable
+        """
         state = {"done": 0, "quarter": 0}
 
         def update(n: int = 1) -> None:
