@@ -15,8 +15,6 @@ The rules every command follows (so a careless user cannot get a wrong answer wi
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
 import os
 import re
@@ -24,6 +22,9 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence, TextIO
 
+from origami_haptics.cli._batch import (  # noqa: F401 - re-exported for the command modules
+    BATCH_RULE, _emit, _emit_rows, _read_csv, _write_csv, emit_batch, read_batch,
+)
 from origami_haptics.errors import OrigamiHapticsError
 
 if TYPE_CHECKING:
@@ -230,7 +231,18 @@ def _unit_hints(path: str) -> list[str]:
 
 def load_model_arg(path: str | None) -> DeviceModel:
     """The model of ``--model PATH`` (the paper's device without it). Errors name the file; a not-UTF-8 file and
-    values that look like millimetres or degrees get a hint."""
+    values that look like millimetres or degrees get a hint.
+
+    Parameters
+    ----------
+    path : str or None
+        A model TOML file (SI units), or None for the paper's device.
+
+    Returns
+    -------
+    DeviceModel
+        The fully checked model.
+    """
     from origami_haptics.model import default_model
 
     if not path:
@@ -291,7 +303,20 @@ def check_out_dir(path: str | os.PathLike[str], option: str = "--out") -> Path:
 
 def check_out_file(path: str | os.PathLike[str], option: str = "--output") -> Path:
     """Make sure the file ``path`` can be written (its folder exists and is writable; it is not a folder; an
-    existing file is writable); return it. Nothing is created. One-line :class:`OrigamiHapticsError` otherwise."""
+    existing file is writable). Nothing is created. One-line :class:`OrigamiHapticsError` otherwise.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output file.
+    option : str
+        The option that named it, for the message.
+
+    Returns
+    -------
+    Path
+        The file's path.
+    """
     p = Path(path)
     if p.is_dir():
         raise OrigamiHapticsError(f"{option} {p}: is a folder; give a file name")
@@ -324,92 +349,6 @@ def _probe(folder: Path, option: str, shown: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------- output
-
-
-def _emit(args: argparse.Namespace, data: Any, text: str) -> None:
-    print(json.dumps(data, indent=2) if getattr(args, "json", False) else text)
-
-
-def _write_csv(path: str, header: Sequence[str], rows: list[list[Any]]) -> None:
-    try:
-        with open(path, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(header)
-            w.writerows(rows)
-    except OSError as exc:
-        raise OrigamiHapticsError(f"cannot write {path}: {exc.strerror or exc}") from None
-
-
-#: The exit-code rule of every batch, for the commands' --help.
-BATCH_RULE = ("Batches: every input row gives one output row, marked ok = 1 or 0 with the reason; the number of "
-              "failed rows is printed and the exit status is 1 if any row failed (0 if all succeeded).")
-
-
-def emit_batch(args: argparse.Namespace, header: Sequence[str], rows: list[list[Any]], ok: Sequence[bool],
-               what: str) -> int:
-    """Write a batch's rows (CSV to ``--output`` or standard output; with ``--json`` a JSON object) and return the
-    exit status of :data:`BATCH_RULE`.
-
-    ``header``/``rows`` are the result columns (floats, ints, strings; None for a value a failed row lacks: empty in
-    CSV, null in JSON); ``ok`` says per row whether it succeeded. ``what`` names the rows
-    (e.g. "poses"). The count line goes to standard error when the table itself goes to standard output, so that
-    the output stays a clean CSV or JSON document.
-    """
-    n, failed = len(rows), sum(1 for v in ok if not v)
-    csv_rows = [[_cell(c) for c in r] for r in rows]
-    line = f"{n - failed} of {n} {what} ok, {failed} failed"
-    out_path = getattr(args, "output", None)
-    if getattr(args, "json", False):
-        doc = {"rows": [dict(zip(header, r)) for r in rows], "count": n, "failed": failed}
-        if out_path:
-            _write_csv(out_path, header, csv_rows)
-            doc = {"output": str(Path(out_path).resolve()), "count": n, "failed": failed,
-                   "failed_rows": [i + 1 for i, v in enumerate(ok) if not v]}
-        print(json.dumps(doc, indent=2))
-    elif out_path:
-        _write_csv(out_path, header, csv_rows)
-        print(f"{line}; wrote {out_path}")
-    else:
-        w = csv.writer(sys.stdout)
-        w.writerow(header)
-        w.writerows(csv_rows)
-    if not out_path or getattr(args, "json", False):
-        print(f"ohd: {line}", file=sys.stderr)
-    return 1 if failed else 0
-
-
-def _cell(value: Any) -> Any:
-    """A batch value as a CSV cell: floats with 9 decimals (nm, µ°), None empty."""
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return f"{value:.9f}"
-    return value
-
-
-def read_batch(path: str, columns: Sequence[str | tuple[str, ...]]) -> np.ndarray:
-    """The numbers of a batch CSV: columns by name when it has a header (any order; unknown, missing or repeated
-    names are errors), by position without one. Errors name the file, the row and the column."""
-    from origami_haptics._util.tables import read_table
-
-    return read_table(path, columns, what="input").data
-
-
-def _read_csv(path: str, names: Sequence[str]) -> np.ndarray:
-    """Kept for the command modules that import it: :func:`read_batch`."""
-    return read_batch(path, names)
-
-
-def _emit_rows(args: argparse.Namespace, header: Sequence[str], rows: list[list[Any]], summary: str) -> None:
-    """Rows to --output (with a one-line summary) or as CSV on standard output (kept for older modules; batches
-    use :func:`emit_batch`)."""
-    if getattr(args, "output", None):
-        _write_csv(args.output, header, rows)
-        print(f"{summary}; wrote {args.output}")
-    else:
-        w = csv.writer(sys.stdout)
-        w.writerow(header)
-        w.writerows(rows)
 
 
 #: How to open a run log with what the package installs (pyarrow; pandas is not a dependency), for ``ohd run``.
