@@ -21,13 +21,11 @@ def _files(folder: Path) -> dict[Path, int]:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     out = check_out_dir(args.out).resolve()  # before any work: a bad --out costs nothing
     model = _load(args)
-    from origami_haptics.experiments.bandwidth import BandwidthProtocol
     from origami_haptics.paper import reproduce as report
     from origami_haptics.workspace import analysis as ws
 
     grid = ws.GridSpec.from_steps(2.0, 5.0) if args.quick else ws.GridSpec()
-    proto = report.quick_bandwidth_protocol() if args.quick else BandwidthProtocol()
-    runs = len(proto.dofs) * proto.sweeps * len(proto.frequencies)
+    runs = report.bandwidth_runs(args.quick)  # the protocol and the sensitivity study: one bar that ends at 100 %
     before = _files(out)
     with Progress(enabled=not args.quiet) as progress:  # one bar at a time; plain lines when not a terminal
         rep = report.reproduce(model, quick=args.quick, out_dir=out,
