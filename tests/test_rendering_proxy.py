@@ -133,7 +133,9 @@ def test_random_walks_no_force_outside_and_proxy_never_inside(kind, seed):
         # The cone is checked against the contact normal where the proxy touches one object. Where it rests on two
         # (a concave corner between the step's boxes) the second object's normal reaction lies in the first one's
         # tangent plane, so "tangential to the first normal" is not friction (seed 4623 of the step: 1.0 N of the
-        # side wall's push measured as 1.805 × F_n tangential).
+        # side wall's push measured as 1.805 × F_n tangential). That force does decompose into one force inside each
+        # object's cone (a feasible split was found for that tick); a sum of two cones 90° apart with μ = 1.8 admits
+        # any such force through internal squeeze, so it would be a check that cannot fail and is not made here.
         touching = sum(_independent_distance(ob, o.proxy) <= R8 + 1e-9 for ob in scene.objects) if kind != "mesh" else 1
         if o.in_contact and o.normal_force > 0 and touching == 1:
             mu = GRIPPY.dynamic_friction if o.sliding else GRIPPY.static_friction
