@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from origami_haptics.errors import TableError
+from origami_haptics.errors import InputError, TableError
 
 __all__ = ["Table", "read_table", "TableError"]
 
@@ -126,11 +126,11 @@ def read_table(
         a (finite) number, too few rows; the message names the file, the row and the column.
     """
     if header not in ("auto", "required", "none"):
-        raise ValueError(f"header must be 'auto', 'required' or 'none', got {header!r}")
+        raise InputError(f"header must be 'auto', 'required' or 'none', got {header!r}")
     if extra not in ("error", "ignore"):
-        raise ValueError(f"extra must be 'error' or 'ignore', got {extra!r}")
+        raise InputError(f"extra must be 'error' or 'ignore', got {extra!r}")
     if columns is None and header == "none":
-        raise ValueError("columns are needed when the file has no header")
+        raise InputError("columns are needed when the file has no header")
     p = Path(path)
     label = f"{what} {p}" if what else str(p)
     try:

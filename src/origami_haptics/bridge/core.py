@@ -33,7 +33,7 @@ from origami_haptics.bridge.snapshot import DeviceState, LoopStats, Snapshot
 from origami_haptics.bridge.scene import BuiltScene, build_scene
 from origami_haptics.bridge.schema import (ErrorCode, FingersMsg, FrameMsg, Heartbeat, Hello, ModeMsg, Ping, PoseMsg,
                                            SceneMsg, WrenchMsg)
-from origami_haptics.errors import BridgeProtocolError
+from origami_haptics.errors import BridgeProtocolError, InputError
 
 __all__ = ["BridgeCore", "Snapshot", "LoopStats", "DeviceState"]
 
@@ -68,11 +68,11 @@ class BridgeCore:
     def __init__(self, make_pipeline: Callable[[object], object], *, rate: float, n_fingers: int = 1,
                  fade: float = 0.2) -> None:
         if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
-            raise ValueError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
+            raise InputError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
         if isinstance(n_fingers, bool) or not isinstance(n_fingers, int) or not 1 <= n_fingers <= 8:
-            raise ValueError(f"n_fingers must be an integer in [1, 8], got {n_fingers!r}")
+            raise InputError(f"n_fingers must be an integer in [1, 8], got {n_fingers!r}")
         if not (isinstance(fade, (int, float)) and math.isfinite(fade) and fade >= 0):
-            raise ValueError(f"fade must be a finite number >= 0 s, got {fade!r}")
+            raise InputError(f"fade must be a finite number >= 0 s, got {fade!r}")
         self.make_pipeline = make_pipeline
         self.rate = float(rate)
         self.n_fingers = n_fingers

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = ["KinematicTrack", "quat_multiply", "quat_from_rotvec", "rotvec_from_quat"]
 
@@ -110,11 +111,11 @@ class KinematicTrack:
     def __init__(self, pose: object, t: float, *, horizon: float = 0.25, interval: float = 1.0 / 60.0) -> None:
         p = np.asarray(pose, dtype=float)
         if p.shape != (7,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"a pose is 7 finite numbers (x, y, z, qw, qx, qy, qz), got {pose!r}")
+            raise InputError(f"a pose is 7 finite numbers (x, y, z, qw, qx, qy, qz), got {pose!r}")
         if not (math.isfinite(horizon) and horizon > 0):
-            raise ValueError(f"extrapolation horizon must be > 0 s, got {horizon!r}")
+            raise InputError(f"extrapolation horizon must be > 0 s, got {horizon!r}")
         if not (math.isfinite(interval) and interval > 0):
-            raise ValueError(f"update interval must be > 0 s, got {interval!r}")
+            raise InputError(f"update interval must be > 0 s, got {interval!r}")
         self.horizon = float(horizon)
         self.interval = float(interval)
         self._p = p[:3].copy()

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = ["LabStreams"]
 
@@ -37,9 +38,9 @@ class LabStreams:
         import pylsl
 
         if isinstance(n_fingers, bool) or not isinstance(n_fingers, int) or not 1 <= n_fingers <= 8:
-            raise ValueError(f"n_fingers must be an integer in [1, 8], got {n_fingers!r}")
+            raise InputError(f"n_fingers must be an integer in [1, 8], got {n_fingers!r}")
         if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"LSL rate must be a finite number > 0 Hz, got {rate!r}")
+            raise InputError(f"LSL rate must be a finite number > 0 Hz, got {rate!r}")
         self._lsl = pylsl
         self.n_fingers = n_fingers
 

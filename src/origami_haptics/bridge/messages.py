@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
+from origami_haptics.errors import InputError
 
 __all__ = ["SCHEMA_VERSION", "ErrorCode", "Limits", "Hello", "SceneMsg", "PoseUpdate", "PoseMsg", "FrameMsg",
            "WrenchMsg", "ModeMsg", "FingersMsg", "Heartbeat", "Ping", "Bye", "MOTIONS"]
@@ -64,9 +65,9 @@ class Limits:
         for name in ("max_message_bytes", "burst", "max_objects", "max_triangles", "max_clients"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"bridge limit {name} must be an integer >= 1, got {v!r}")
+                raise InputError(f"bridge limit {name} must be an integer >= 1, got {v!r}")
         if not (isinstance(self.max_rate, (int, float)) and math.isfinite(self.max_rate) and self.max_rate > 0):
-            raise ValueError(f"bridge limit max_rate must be a finite number > 0 per second, got {self.max_rate!r}")
+            raise InputError(f"bridge limit max_rate must be a finite number > 0 per second, got {self.max_rate!r}")
 
     def to_dict(self) -> dict:
         """The limits as plain data (the ``limits`` of a welcome message).

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 from origami_haptics.bridge.schema import (SCHEMA_VERSION, Bye, ErrorCode, Heartbeat, Hello, Limits, Ping, SceneMsg,
                                            decode, encode, error_message)
-from origami_haptics.errors import BridgeProtocolError, OrigamiHapticsError
+from origami_haptics.errors import BridgeProtocolError, InputError, OrigamiHapticsError
 
 __all__ = ["BridgeServer", "LOOPBACK"]
 
@@ -100,9 +100,9 @@ class BridgeServer:
         if token is not None and len(token) < 16:
             raise OrigamiHapticsError(f"the bridge token must have at least 16 characters, it has {len(token)}")
         if not (isinstance(port, int) and 0 <= port <= 65535):
-            raise ValueError(f"port must be an integer in [0, 65535], got {port!r}")
+            raise InputError(f"port must be an integer in [0, 65535], got {port!r}")
         if not (isinstance(inbox_per_tick, int) and inbox_per_tick >= 1):
-            raise ValueError(f"inbox_per_tick must be an integer >= 1, got {inbox_per_tick!r}")
+            raise InputError(f"inbox_per_tick must be an integer >= 1, got {inbox_per_tick!r}")
         self.core = core
         self.host, self.port, self.token, self.limits = host, port, token, limits
         self.lsl, self.lsl_rate = lsl, float(lsl_rate)

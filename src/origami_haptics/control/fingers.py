@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
+from origami_haptics.errors import InputError
 
 __all__ = ["FingerScene"]
 
@@ -64,14 +65,14 @@ class FingerScene:
 
         w = self.world
         if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(w.grounded):
-            raise ValueError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
+            raise InputError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
         if not isinstance(w.grounded[index], (Box, Sphere)):
-            raise ValueError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
+            raise InputError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
         p = np.asarray(pose, dtype=float).reshape(7)
         v = np.zeros(6) if velocity is None else np.asarray(velocity, dtype=float).reshape(6)
         n = float(np.linalg.norm(p[3:]))
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and n > 1e-9):
-            raise ValueError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
+            raise InputError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
         p[3:] /= n
         self._objects[index] = (p, v, t, isinstance(w.grounded[index], Box))
         self._place(index, t)

@@ -35,7 +35,7 @@ from origami_haptics.control.pid import PID, pid_step
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.control.fingers import FingerScene
 from origami_haptics.control.safety import Rule, SafetyLimits, SafetySupervisor
-from origami_haptics.errors import DeviceStateError, HomingError
+from origami_haptics.errors import DeviceStateError, HomingError, InputError
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics.mechanism.compiled import compiled
 
@@ -95,13 +95,13 @@ class HapticPipeline:
         r = model.controller.rate if rate is None else rate
         for name, v in (("loop rate", r), ("radius", radius)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+                raise InputError(f"{name} must be a finite number > 0, got {v!r}")
         for name, v in (("soft_start", soft_start), ("hold", hold), ("fade", fade), ("object_lifetime", object_lifetime)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a finite number ≥ 0 s, got {v!r}")
+                raise InputError(f"{name} must be a finite number ≥ 0 s, got {v!r}")
         vmax = np.asarray(max_speed, dtype=float)
         if vmax.shape != (4,) or not np.all(vmax > 0) or not np.all(np.isfinite(vmax)):
-            raise ValueError(f"max_speed must be four finite numbers > 0 (m/s, m/s, m/s, rad/s), got {max_speed!r}")
+            raise InputError(f"max_speed must be four finite numbers > 0 (m/s, m/s, m/s, rad/s), got {max_speed!r}")
         self.model = model
         self.backend = backend
         self.rate = float(r)
@@ -309,7 +309,7 @@ class HapticPipeline:
         self._require_enabled()
         p = np.asarray(pose, dtype=float).reshape(4)
         if not np.all(np.isfinite(p)):
-            raise ValueError(f"pose command must be finite, got {p}")
+            raise InputError(f"pose command must be finite, got {p}")
         self._cmd_pose = p.copy()
         self._cmd_until = self.t + lifetime
         self.gain = 1.0
@@ -326,7 +326,7 @@ class HapticPipeline:
         self._require_enabled()
         w = np.asarray(wrench, dtype=float).reshape(4)
         if not np.all(np.isfinite(w)):
-            raise ValueError(f"wrench command must be finite, got {w}")
+            raise InputError(f"wrench command must be finite, got {w}")
         self._cmd_wrench[:] = w
         self._cmd_pose = None
         self._cmd_until = self.t + lifetime

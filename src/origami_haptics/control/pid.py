@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics._util.jit import jit as _jit
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -60,11 +61,11 @@ class PIDGains:
         for name in ("kp", "ki", "kd", "integral_clamp", "derivative_cutoff", "rate"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
-                raise ValueError(f"PID {name} must be finite, got {v!r}")
+                raise InputError(f"PID {name} must be finite, got {v!r}")
             if v < 0 or (name in ("rate", "derivative_cutoff") and v == 0):
-                raise ValueError(f"PID {name} must be {'> 0' if name in ('rate', 'derivative_cutoff') else '>= 0'}, got {v!r}")
+                raise InputError(f"PID {name} must be {'> 0' if name in ('rate', 'derivative_cutoff') else '>= 0'}, got {v!r}")
         if self.derivative_cutoff >= self.rate / 2:
-            raise ValueError(
+            raise InputError(
                 f"derivative cut-off {self.derivative_cutoff:g} Hz must be below the Nyquist rate {self.rate / 2:g} Hz"
             )
 

@@ -38,6 +38,7 @@ from enum import Enum
 from typing import TYPE_CHECKING
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -98,15 +99,15 @@ class SafetyLimits:
         for name in ("max_gap", "speed_margin", "stall_window", "stall_fraction", "tracking_window"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and not math.isnan(v)):
-                raise ValueError(f"SafetyLimits.{name} must be a number > 0, got {v!r}")
+                raise InputError(f"SafetyLimits.{name} must be a number > 0, got {v!r}")
         if not self.stall_fraction <= 1.0:
-            raise ValueError(f"SafetyLimits.stall_fraction must be within (0, 1], got {self.stall_fraction!r}")
+            raise InputError(f"SafetyLimits.stall_fraction must be within (0, 1], got {self.stall_fraction!r}")
         if isinstance(self.stall_counts, bool) or not isinstance(self.stall_counts, int) or self.stall_counts < 1:
-            raise ValueError(f"SafetyLimits.stall_counts must be an integer ≥ 1, got {self.stall_counts!r}")
+            raise InputError(f"SafetyLimits.stall_counts must be an integer ≥ 1, got {self.stall_counts!r}")
         for name in ("tracking_error", "box_margin"):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (4,) or not np.all(v > 0):
-                raise ValueError(f"SafetyLimits.{name} must be four numbers > 0 (m, m, m, rad), got {getattr(self, name)!r}")
+                raise InputError(f"SafetyLimits.{name} must be four numbers > 0 (m, m, m, rad), got {getattr(self, name)!r}")
 
 
 class SafetySupervisor:

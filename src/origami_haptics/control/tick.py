@@ -8,6 +8,7 @@ from enum import Enum
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -185,4 +186,4 @@ def _as_world(world: object):  # noqa: ANN202
         return world
     if isinstance(world, Scene):
         return World(world.objects)
-    raise ValueError(f"world must be a haptics Scene or bodies.World (or None), got {type(world).__name__}")
+    raise InputError(f"world must be a haptics Scene or bodies.World (or None), got {type(world).__name__}")

@@ -19,6 +19,7 @@ import numpy as np
 
 from origami_haptics.design.evaluate import DesignStatus
 from origami_haptics.design.sweep import DesignRunner, ResultStore, SweepSummary
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.design.space import DesignSpace
@@ -133,7 +134,7 @@ def run_optimise(space: "DesignSpace", out: str | Path, *, generations: int = 20
 
     for name, v, lo in (("generations", generations, 1), ("population", population, 4)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+            raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
     lo, hi = space.bounds()
     problem = Problem(n_var=lo.size, n_obj=len(space.objectives), n_ieq_constr=3, xl=lo, xu=hi)
     algorithm = NSGA2(pop_size=population)

@@ -19,6 +19,7 @@ from origami_haptics.design.space import (
     Requirement,
     Sampling,
 )
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -162,7 +163,7 @@ class Results:
             Result rows (SI units); empty when the front is.
         """
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-            raise ValueError(f"number of best designs must be a positive integer, got {k!r}")
+            raise InputError(f"number of best designs must be a positive integer, got {k!r}")
         idx = np.flatnonzero(self.front)
         if idx.size == 0:
             return []
@@ -227,13 +228,13 @@ def load_results(path: str | Path) -> Results:
     p = Path(path)
     meta = p / "space.json"
     if not meta.is_file():
-        raise ValueError(f"{p} is not a design results folder (no space.json)")
+        raise InputError(f"{p} is not a design results folder (no space.json)")
     base_file = p / "base_model.toml"
     space = space_from_dict(json.loads(meta.read_text(encoding="utf-8")),
                             load_model(base_file) if base_file.is_file() else None)
     df = ResultStore(p).load()
     if df.empty:
-        raise ValueError(f"{p} holds no results yet")
+        raise InputError(f"{p} holds no results yet")
     feas = feasible_mask(df, space.requirement)
     front = np.zeros(len(df), dtype=bool)
     if feas.any():

@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from origami_haptics.design.objectives import OBJECTIVES
-from origami_haptics.errors import ModelError
+from origami_haptics.errors import InputError, ModelError
 from origami_haptics.model.params import DeviceModel, default_model
 
 __all__ = ["Parameter", "Requirement", "Sampling", "DesignSpace", "load_space", "space_toml", "design_id", "apply_design",
@@ -103,13 +103,13 @@ class Parameter:
     def __post_init__(self) -> None:
         if self.value is None:
             if self.low is None or self.high is None:
-                raise ValueError(f"parameter {self.name}: give low and high (free) or value (fixed)")
+                raise InputError(f"parameter {self.name}: give low and high (free) or value (fixed)")
             if not (math.isfinite(self.low) and math.isfinite(self.high)):
-                raise ValueError(f"parameter {self.name}: bounds must be finite, got ({self.low}, {self.high})")
+                raise InputError(f"parameter {self.name}: bounds must be finite, got ({self.low}, {self.high})")
             if not self.low < self.high:
-                raise ValueError(f"parameter {self.name}: low ({self.low}) must be below high ({self.high})")
+                raise InputError(f"parameter {self.name}: low ({self.low}) must be below high ({self.high})")
         elif not math.isfinite(self.value):
-            raise ValueError(f"parameter {self.name}: value must be finite, got {self.value}")
+            raise InputError(f"parameter {self.name}: value must be finite, got {self.value}")
 
     @property
     def free(self) -> bool:
@@ -151,23 +151,23 @@ class Requirement:
 
     def __post_init__(self) -> None:
         if isinstance(self.verify_faces, bool) or not isinstance(self.verify_faces, int) or self.verify_faces < 2:
-            raise ValueError(f"requirement verify_faces must be an integer >= 2, got {self.verify_faces!r}")
+            raise InputError(f"requirement verify_faces must be an integer >= 2, got {self.verify_faces!r}")
         for name in ("rotation_deg", "step_mm", "coarse_step_mm", "theta_step_deg"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"requirement {name} must be a finite number > 0, got {v}")
+                raise InputError(f"requirement {name} must be a finite number > 0, got {v}")
         for name in ("min_shear_N", "min_normal_N", "min_torque_Nmm"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"requirement {name} must be a finite number >= 0, got {v}")
+                raise InputError(f"requirement {name} must be a finite number >= 0, got {v}")
         if self.coarse_step_mm < self.step_mm:
-            raise ValueError(f"requirement coarse_step_mm ({self.coarse_step_mm}) must be >= step_mm ({self.step_mm})")
+            raise InputError(f"requirement coarse_step_mm ({self.coarse_step_mm}) must be >= step_mm ({self.step_mm})")
         k = math.log2(self.coarse_step_mm / self.step_mm)
         if abs(k - round(k)) > 1e-9:
-            raise ValueError(f"requirement coarse_step_mm ({self.coarse_step_mm}) must be step_mm ({self.step_mm}) × 2^k")
+            raise InputError(f"requirement coarse_step_mm ({self.coarse_step_mm}) must be step_mm ({self.step_mm}) × 2^k")
         b = tuple(tuple(float(v) for v in ax) for ax in self.bounds_mm)
         if len(b) != 3 or any(len(ax) != 2 or not ax[0] < ax[1] for ax in b):
-            raise ValueError(f"requirement bounds_mm must be three (low, high) pairs with low < high, got {self.bounds_mm!r}")
+            raise InputError(f"requirement bounds_mm must be three (low, high) pairs with low < high, got {self.bounds_mm!r}")
         object.__setattr__(self, "bounds_mm", b)
 
 
@@ -192,11 +192,11 @@ class Sampling:
 
     def __post_init__(self) -> None:
         if self.method not in ("lhs", "grid"):
-            raise ValueError(f"sampling method must be 'lhs' or 'grid', got {self.method!r}")
+            raise InputError(f"sampling method must be 'lhs' or 'grid', got {self.method!r}")
         for name, lo in (("n", 1), ("levels", 2)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise ValueError(f"sampling {name} must be an integer >= {lo}, got {v!r}")
+                raise InputError(f"sampling {name} must be an integer >= {lo}, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -231,17 +231,17 @@ class DesignSpace:
         seen = set()
         for p in self.parameters:
             if p.name not in known:
-                raise ValueError(f"unknown design parameter {p.name!r}; known: {sorted(known)}")
+                raise InputError(f"unknown design parameter {p.name!r}; known: {sorted(known)}")
             if p.name in seen:
-                raise ValueError(f"design parameter {p.name!r} given twice")
+                raise InputError(f"design parameter {p.name!r} given twice")
             seen.add(p.name)
         if self.home not in ("auto", "model"):
-            raise ValueError(f"home must be 'auto' or 'model', got {self.home!r}")
+            raise InputError(f"home must be 'auto' or 'model', got {self.home!r}")
         for o in self.objectives:
             if o.lstrip("-") not in OBJECTIVES:
-                raise ValueError(f"unknown objective {o!r}; known: {sorted(OBJECTIVES)} (prefix '-' to maximise)")
+                raise InputError(f"unknown objective {o!r}; known: {sorted(OBJECTIVES)} (prefix '-' to maximise)")
         if not self.free:
-            raise ValueError("the design space has no free parameter")
+            raise InputError("the design space has no free parameter")
 
     @property
     def free(self) -> tuple[Parameter, ...]:
@@ -405,12 +405,12 @@ def load_space(path: str | Path) -> DesignSpace:
         with p.open("rb") as fh:
             data = tomllib.load(fh)
     except OSError as exc:
-        raise ValueError(f"cannot read design space {p}: {exc.strerror or exc}") from None
+        raise InputError(f"cannot read design space {p}: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"design space {p} is not valid TOML: {exc}") from None
+        raise InputError(f"design space {p} is not valid TOML: {exc}") from None
     unknown = set(data) - {"name", "home", "objectives", "requirement", "sampling", "parameters", "model"}
     if unknown:
-        raise ValueError(f"{p}: unknown key(s) {sorted(unknown)}")
+        raise InputError(f"{p}: unknown key(s) {sorted(unknown)}")
     try:
         base = default_model()
         if "model" in data:
@@ -420,7 +420,7 @@ def load_space(path: str | Path) -> DesignSpace:
         params = []
         for name, spec in data.get("parameters", {}).items():
             if not isinstance(spec, dict) or set(spec) - {"low", "high", "value"}:
-                raise ValueError(f"parameter {name} must be a table with low/high or value, got {spec!r}")
+                raise InputError(f"parameter {name} must be a table with low/high or value, got {spec!r}")
             params.append(Parameter(name, **{k: float(v) for k, v in spec.items()}))
         req = data.get("requirement", {})
         if "bounds_mm" in req:
@@ -436,7 +436,7 @@ def load_space(path: str | Path) -> DesignSpace:
             base=base,
         )
     except (TypeError, ValueError, KeyError, ModelError) as exc:
-        raise ValueError(f"{p}: {exc}") from None
+        raise InputError(f"{p}: {exc}") from None
 
 
 def design_id(values: dict[str, float]) -> str:

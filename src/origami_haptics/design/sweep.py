@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Iterable
 
 from origami_haptics.design.evaluate import evaluate_chunk, evaluate_design
 from origami_haptics.design.space import design_id
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -62,7 +63,7 @@ class ResultStore:
                 theirs = json.loads(meta.read_text(encoding="utf-8"))
                 theirs = {k: v for k, v in theirs.items() if k in ("parameters", "requirement", "home")}
                 if json.loads(json.dumps(mine)) != theirs:
-                    raise ValueError(f"{self.path} holds results of a different design space (parameters, requirement "
+                    raise InputError(f"{self.path} holds results of a different design space (parameters, requirement "
                                      "or home differ): use another --out folder")
             else:
                 from origami_haptics.model.io import save_model
@@ -211,11 +212,11 @@ class DesignRunner:
                  n_workers: int | None = None, processes: bool = True, chunk_seconds: float = 3.0,
                  chunk_size: int | None = None, progress: bool = True) -> None:
         if not (math.isfinite(chunk_seconds) and chunk_seconds > 0):
-            raise ValueError(f"chunk_seconds must be a finite number > 0 s, got {chunk_seconds}")
+            raise InputError(f"chunk_seconds must be a finite number > 0 s, got {chunk_seconds}")
         if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1):
-            raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+            raise InputError(f"chunk_size must be a positive integer, got {chunk_size!r}")
         if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
-            raise ValueError(f"n_workers must be a positive integer, got {n_workers!r}")
+            raise InputError(f"n_workers must be a positive integer, got {n_workers!r}")
         self.space, self.store = space, store
         self.scheduler, self.n_workers, self.processes = scheduler, n_workers, processes
         self.chunk_seconds, self.chunk_size, self.progress = chunk_seconds, chunk_size, progress

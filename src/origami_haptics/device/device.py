@@ -27,7 +27,7 @@ import numpy as np
 from origami_haptics.control.haptic import Backend, HapticPipeline
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.device.calibration import Calibration, model_fingerprint
-from origami_haptics.errors import DeviceStateError
+from origami_haptics.errors import DeviceStateError, InputError
 from origami_haptics.mechanism.statics import force_capability
 from origami_haptics.sim.backend import SimulatedBackend
 
@@ -139,7 +139,7 @@ class Device(HapticPipeline):
     def __init__(self, model: "DeviceModel", backend: Backend, *, box: TaskBox | None = None,
                  calibration: Calibration | None = None, soft_start: float = 0.5, **kw: object) -> None:
         if not (isinstance(soft_start, (int, float)) and math.isfinite(soft_start) and soft_start >= 0):
-            raise ValueError(f"soft_start must be a finite number ≥ 0 s, got {soft_start!r}")
+            raise InputError(f"soft_start must be a finite number ≥ 0 s, got {soft_start!r}")
         if calibration is not None and calibration.model_fingerprint != model_fingerprint(model):
             from origami_haptics.device.calibration import CalibrationError
 
@@ -228,4 +228,4 @@ def make_backend(name: str, model: "DeviceModel", *, calibration: Calibration | 
             kw.setdefault("encoder_signs", calibration.encoder_signs)
             kw.setdefault("dac_offsets", calibration.dac_offsets)
         return S826Backend(model, **kw)
-    raise ValueError(f"unknown backend {name!r}: choose 'sim' (the simulated device) or 's826' (Sensoray 826)")
+    raise InputError(f"unknown backend {name!r}: choose 'sim' (the simulated device) or 's826' (Sensoray 826)")

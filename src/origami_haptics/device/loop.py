@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = ["LoopStats", "RealTimeLoop", "RealtimeReport", "realtime"]
 
@@ -145,7 +146,7 @@ def realtime(priority: int | None = 80, cpu: int | None = -1, lock_memory: bool 
     fifo, prio, pinned, locked = False, 0, None, False
     if priority is not None:
         if isinstance(priority, bool) or not isinstance(priority, int) or not 1 <= priority <= 99:
-            raise ValueError(f"SCHED_FIFO priority must be an integer 1..99, got {priority!r}")
+            raise InputError(f"SCHED_FIFO priority must be an integer 1..99, got {priority!r}")
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
             fifo, prio = True, priority
@@ -233,9 +234,9 @@ class RealTimeLoop:
                  handle_signals: bool = False, on_record: Callable | None = None, record_every: int = 1) -> None:
         r = pipeline.rate if rate is None else rate
         if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
-            raise ValueError(f"loop rate must be a finite number > 0 Hz, got {r}")
+            raise InputError(f"loop rate must be a finite number > 0 Hz, got {r}")
         if clock not in ("wall", "sim"):
-            raise ValueError(f"clock must be 'wall' or 'sim', got {clock!r}")
+            raise InputError(f"clock must be 'wall' or 'sim', got {clock!r}")
         self.pipeline = pipeline
         self.device = pipeline
         self.source = source or (lambda p, t: None)
@@ -250,7 +251,7 @@ class RealTimeLoop:
         self._stop_reason = "emergency stop"
         self._row = np.zeros(len(self.LOG_COLUMNS))
         if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
-            raise ValueError(f"record_every must be an integer ≥ 1, got {record_every!r}")
+            raise InputError(f"record_every must be an integer ≥ 1, got {record_every!r}")
         self.on_record, self.record_every = on_record, record_every
 
     def stop(self, reason: str = "emergency stop") -> None:
@@ -279,7 +280,7 @@ class RealTimeLoop:
         LoopStats
         """
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be a finite number > 0 s, got {duration}")
+            raise InputError(f"duration must be a finite number > 0 s, got {duration}")
         T = self.period
         n_cap = int(math.ceil(duration / T)) + (1 if self.clock == "sim" else int(0.1 * duration / T) + 16)
         periods, compute = np.zeros(n_cap), np.zeros(n_cap)

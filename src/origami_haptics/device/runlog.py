@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from origami_haptics.errors import LogError  # re-exported: every exception class lives in errors
+from origami_haptics.errors import InputError, LogError  # re-exported: every exception class lives in errors
 
 __all__ = ["RunLogger", "read_log", "LogError", "prepare_log_folder"]
 
@@ -51,7 +51,7 @@ def prepare_log_folder(folder: str | Path, columns: object) -> Path:
     except OSError as exc:
         raise LogError(f"log folder {path} cannot be written: {exc.strerror or exc}") from None
     if not columns:
-        raise ValueError("a log needs at least one column")
+        raise InputError("a log needs at least one column")
     return path
 
 
@@ -195,11 +195,11 @@ def read_log(folder: str | Path, *, skip_damaged: bool = False):  # noqa: ANN201
             if cols is None:
                 cols = tb.column_names
             if tb.column_names != cols:
-                raise ValueError(f"columns {tb.column_names} differ from the first part's {cols}")
+                raise InputError(f"columns {tb.column_names} differ from the first part's {cols}")
             if "t_s" in cols and tb.num_rows:
                 t = tb.column("t_s").to_numpy()
                 if not (t[0] > last and np.all(np.diff(t) > 0)):
-                    raise ValueError("time does not increase (within it or from the part before)")
+                    raise InputError("time does not increase (within it or from the part before)")
                 last = float(t[-1])
         except (OSError, ValueError, pa.ArrowException) as exc:
             msg = f"damaged log part {p}: {exc}"

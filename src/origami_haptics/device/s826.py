@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics._util.vendor import VendorLibraryError, load_vendor_library
-from origami_haptics.errors import S826_ERRORS, DaqError, OrigamiHapticsError  # noqa: F401 - re-exported
+from origami_haptics.errors import DaqError, InputError, OrigamiHapticsError, S826_ERRORS  # noqa: F401 - re-exported
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -110,23 +110,23 @@ class S826Backend:
                  dac_offsets=(0.0, 0.0, 0.0, 0.0), check_quadrature: bool = True) -> None:  # noqa: ANN001
         daq, amp = model.daq, model.amplifier
         if isinstance(board, bool) or not isinstance(board, int) or not 0 <= board <= 15:
-            raise ValueError(f"board must be an integer 0..15 (the board's switch setting), got {board!r}")
+            raise InputError(f"board must be an integer 0..15 (the board's switch setting), got {board!r}")
         if float(daq.dac_range) not in _DAC_SPAN:
-            raise ValueError(f"daq.dac_range = {daq.dac_range} V: the 826 offers only ±5 V and ±10 V")
+            raise InputError(f"daq.dac_range = {daq.dac_range} V: the 826 offers only ±5 V and ±10 V")
         if daq.dac_bits != 16:
-            raise ValueError(f"daq.dac_bits = {daq.dac_bits}: the 826's DACs have 16 bits")
+            raise InputError(f"daq.dac_bits = {daq.dac_bits}: the 826's DACs have 16 bits")
         for name, ch, hi in (("dac_channels", daq.dac_channels, 7), ("counter_channels", daq.counter_channels, 5)):
             if len(ch) != 4 or len(set(ch)) != 4 or not all(isinstance(c, int) and 0 <= c <= hi for c in ch):
-                raise ValueError(f"daq.{name} must be four different channels 0..{hi}, got {ch!r}")
+                raise InputError(f"daq.{name} must be four different channels 0..{hi}, got {ch!r}")
         if not (math.isfinite(watchdog_timeout) and 1e-3 <= watchdog_timeout <= 10.0):
-            raise ValueError(f"watchdog_timeout must be within 1 ms .. 10 s, got {watchdog_timeout!r}")
+            raise InputError(f"watchdog_timeout must be within 1 ms .. 10 s, got {watchdog_timeout!r}")
         signs = {"current_signs": current_signs, "encoder_signs": encoder_signs}
         for name, s in signs.items():
             if len(s) != 4 or any(v not in (1, -1) for v in s):
-                raise ValueError(f"{name} must be four values of +1 or -1, got {s!r}")
+                raise InputError(f"{name} must be four values of +1 or -1, got {s!r}")
         off = np.asarray(dac_offsets, dtype=float)
         if off.shape != (4,) or not np.all(np.isfinite(off)) or np.any(np.abs(off) > 0.1 * daq.dac_range):
-            raise ValueError(f"dac_offsets must be four finite voltages within ±{0.1 * daq.dac_range:g} V, got {dac_offsets!r}")
+            raise InputError(f"dac_offsets must be four finite voltages within ±{0.1 * daq.dac_range:g} V, got {dac_offsets!r}")
         self.model = model
         self.board = board
         self.library = library
@@ -308,7 +308,7 @@ class S826Backend:
             raise OrigamiHapticsError("the 826 backend is not open")
         c = currents.tolist() if isinstance(currents, np.ndarray) else list(currents)
         if len(c) != 4:
-            raise ValueError(f"four currents expected, got {len(c)}")
+            raise InputError(f"four currents expected, got {len(c)}")
         lim, board, half, top = self.current_limit, self.board, self._half, self._top
         for i in range(4):
             ci = float(c[i])

@@ -26,7 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from origami_haptics._util.vendor import VendorLibraryError, load_vendor_library
-from origami_haptics.errors import OrigamiHapticsError, TrackerError  # noqa: F401 - re-exported
+from origami_haptics.errors import InputError, OrigamiHapticsError, TrackerError  # noqa: F401 - re-exported
 from origami_haptics.haptics.recording import read_finger_samples
 
 __all__ = ["TrackerSample", "Tracker", "TrackerError", "ReplayTracker", "TrakStarTracker", "FingerInput", "TrackedFinger",
@@ -113,7 +113,7 @@ class ReplayTracker:
 
     def __init__(self, path: str | Path, *, max_gap: float = 0.05) -> None:
         if not (math.isfinite(max_gap) and max_gap > 0):
-            raise ValueError(f"max_gap must be a finite number > 0 s, got {max_gap!r}")
+            raise InputError(f"max_gap must be a finite number > 0 s, got {max_gap!r}")
         self.path = Path(path)
         self.max_gap = max_gap
         self.rows = read_finger_samples(self.path)
@@ -234,9 +234,9 @@ class TrakStarTracker:
                  library: object | None = None) -> None:
         for nm, v in (("sensor", sensor), ("transmitter", transmitter)):
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 7:
-                raise ValueError(f"{nm} must be an integer 0..7, got {v!r}")
+                raise InputError(f"{nm} must be an integer 0..7, got {v!r}")
         if rate is not None and not (math.isfinite(rate) and 20.0 <= rate <= 255.0):
-            raise ValueError(f"trakSTAR measurement rate must be within 20..255 Hz, got {rate!r}")
+            raise InputError(f"trakSTAR measurement rate must be within 20..255 Hz, got {rate!r}")
         self.sensor, self.transmitter, self.rate, self.library = sensor, transmitter, rate, library
         self._lib: ctypes.CDLL | None = None
         self._rec = _PositionQuaternionTimeQ()
@@ -379,7 +379,7 @@ class FingerInput:
         for nm in ("hold", "fade"):
             v = getattr(self, nm)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{nm} must be a finite number ≥ 0 s, got {v!r}")
+                raise InputError(f"{nm} must be a finite number ≥ 0 s, got {v!r}")
 
     def update(self, now: float) -> float:
         """Read the tracker at loop time ``now`` [s]; return the gain [0, 1] for the rendered wrench.

@@ -20,6 +20,7 @@ from origami_haptics.sim.closed_loop import closed_loop
 from origami_haptics.mechanism.kinematics import solve_ik
 from origami_haptics.sim.plant import SimulatedPlant
 from origami_haptics.mechanism.fourbar import fourbar_state
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -74,13 +75,13 @@ class LoopSettings:
 
     def __post_init__(self) -> None:
         if self.conversion not in ("project", "authors"):
-            raise ValueError(f"conversion must be 'project' or 'authors', got {self.conversion!r}")
+            raise InputError(f"conversion must be 'project' or 'authors', got {self.conversion!r}")
         for name in ("derivative_cutoff_hz", "command_filter_hz"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be None or a finite number >= 0 Hz, got {v!r}")
+                raise InputError(f"{name} must be None or a finite number >= 0 Hz, got {v!r}")
         if self.command_filter_hz == 0:
-            raise ValueError("command_filter_hz must be > 0 Hz (None for no filter)")
+            raise InputError("command_filter_hz must be > 0 Hz (None for no filter)")
 
     @classmethod
     def authors(cls) -> "LoopSettings":
@@ -171,27 +172,27 @@ class BandwidthProtocol:
 
     def __post_init__(self) -> None:
         if not self.frequencies:
-            raise ValueError("the protocol needs at least one frequency")
+            raise InputError("the protocol needs at least one frequency")
         for f in self.frequencies:
             if not (math.isfinite(f) and f > 0):
-                raise ValueError(f"frequencies must be finite and > 0 Hz, got {f}")
+                raise InputError(f"frequencies must be finite and > 0 Hz, got {f}")
         for a in self.amplitudes:
             if not (math.isfinite(a) and a > 0):
-                raise ValueError(f"amplitudes must be finite and > 0, got {a}")
+                raise InputError(f"amplitudes must be finite and > 0, got {a}")
         if not self.dofs or any(d not in (0, 1, 2, 3) for d in self.dofs):
-            raise ValueError(f"dofs must be a subset of 0..3 (x, y, z, θ), got {self.dofs}")
+            raise InputError(f"dofs must be a subset of 0..3 (x, y, z, θ), got {self.dofs}")
         if isinstance(self.sweeps, bool) or not isinstance(self.sweeps, int) or self.sweeps < 1:
-            raise ValueError(f"sweeps must be a positive integer, got {self.sweeps!r}")
+            raise InputError(f"sweeps must be a positive integer, got {self.sweeps!r}")
         for name in ("cycles", "min_fit", "settle", "min_settle"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v}")
+                raise InputError(f"{name} must be finite and >= 0, got {v}")
         if self.cycles < 1:
-            raise ValueError(f"cycles must be at least 1 (a sine fit needs a full period), got {self.cycles}")
+            raise InputError(f"cycles must be at least 1 (a sine fit needs a full period), got {self.cycles}")
         if self.tracker_rate is not None and not (math.isfinite(self.tracker_rate) and self.tracker_rate > 0):
-            raise ValueError(f"tracker_rate must be finite and > 0 Hz, got {self.tracker_rate}")
+            raise InputError(f"tracker_rate must be finite and > 0 Hz, got {self.tracker_rate}")
         if any(not (math.isfinite(s) and s >= 0) for s in self.tracker_noise):
-            raise ValueError(f"tracker_noise must be finite and >= 0, got {self.tracker_noise}")
+            raise InputError(f"tracker_noise must be finite and >= 0, got {self.tracker_noise}")
 
     def segment_duration(self, f: float) -> tuple[float, float]:
         """(settle, fit) durations [s] at frequency f.
@@ -252,9 +253,9 @@ def _check_against_model(model: "DeviceModel", proto: BandwidthProtocol) -> None
     sample = proto.tracker_rate or rate
     for f in proto.frequencies:
         if f >= rate / 2:
-            raise ValueError(f"{f:g} Hz is at or above the Nyquist rate of the {rate:g} Hz control loop")
+            raise InputError(f"{f:g} Hz is at or above the Nyquist rate of the {rate:g} Hz control loop")
         if f >= sample / 2:
-            raise ValueError(f"{f:g} Hz is at or above the Nyquist rate of the {sample:g} Hz tracker")
+            raise InputError(f"{f:g} Hz is at or above the Nyquist rate of the {sample:g} Hz tracker")
     neutral = np.array(model.limits.neutral_pose)
     for d in proto.dofs:
         for sgn in (1, -1):
@@ -263,7 +264,7 @@ def _check_against_model(model: "DeviceModel", proto: BandwidthProtocol) -> None
             sol = solve_ik(model, p)
             if not sol.reachable:
                 unit, scale = ("°", 180 / math.pi) if d == 3 else ("mm", 1e3)
-                raise ValueError(
+                raise InputError(
                     f"amplitude {proto.amplitudes[d] * scale:g} {unit} on {'xyzθ'[d]} leaves the workspace at the "
                     f"neutral pose: {sol.explain()}"
                 )
@@ -321,7 +322,7 @@ def run_bandwidth(
                 sol = solve_ik(model, settings.filter_command(poses, rate))
                 psi, _, ok = fourbar_state(model, sol.q)
                 if not (sol.reachable.all() and ok.all()):
-                    raise ValueError(f"the {f:g} Hz command on {'xyzθ'[d]} leaves the workspace")
+                    raise InputError(f"the {f:g} Hz command on {'xyzθ'[d]} leaves the workspace")
                 plant = SimulatedPlant(model, neutral, substeps=substeps)
                 run = closed_loop(model, plant, psi, **loop_kw)
                 if not run.completed:

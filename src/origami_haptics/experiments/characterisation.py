@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = [
     "PoseLog", "read_pose_log", "BaseFrame", "fit_base_frame", "swing_twist", "poses_in_base",
@@ -47,10 +48,10 @@ def _col(header: list[str], names: tuple[str, ...]) -> int | None:
 def _check_time(path: Path, t: np.ndarray) -> None:
     d = np.diff(t)
     if np.any(d == 0):
-        raise ValueError(f"{path}, row {int(np.argmax(d == 0)) + 3}: duplicate time stamp {t[np.argmax(d == 0) + 1]:g}")
+        raise InputError(f"{path}, row {int(np.argmax(d == 0)) + 3}: duplicate time stamp {t[np.argmax(d == 0) + 1]:g}")
     if np.any(d < 0):
         k = int(np.argmax(d < 0))
-        raise ValueError(f"{path}, row {k + 3}: time stamp {t[k + 1]:g} goes backward (previous {t[k]:g})")
+        raise InputError(f"{path}, row {k + 3}: time stamp {t[k + 1]:g} goes backward (previous {t[k]:g})")
 
 
 @dataclass(frozen=True)
@@ -95,35 +96,35 @@ def read_pose_log(path: str | Path, *, units: str = "auto") -> PoseLog:
     header, a = _read_table(p)
     it = _col(header, _TIME)
     if it is None:
-        raise ValueError(f"{p}: no time column (one of {', '.join(_TIME)}); columns are {header}")
+        raise InputError(f"{p}: no time column (one of {', '.join(_TIME)}); columns are {header}")
     pos_cols = next((c for c in _POS if all(n in header for n in c)), None)
     if pos_cols is None:
-        raise ValueError(f"{p}: missing position columns x, y, z (or x_mm, y_mm, z_mm); columns are {header}")
+        raise InputError(f"{p}: missing position columns x, y, z (or x_mm, y_mm, z_mm); columns are {header}")
     t = a[:, it]
     _check_time(p, t)
     pos = a[:, [header.index(n) for n in pos_cols]]
     mm = units == "mm" or (units == "auto" and pos_cols[0].endswith("_mm"))
     if units not in ("auto", "m", "mm"):
-        raise ValueError(f"units must be 'auto', 'm' or 'mm', got {units!r}")
+        raise InputError(f"units must be 'auto', 'm' or 'mm', got {units!r}")
     if mm:
         pos = pos * 1e-3
     elif units == "auto" and np.max(np.abs(pos)) > 1.0:
-        raise ValueError(f"{p}: positions up to {np.max(np.abs(pos)):g} are implausible in metres for this device; "
+        raise InputError(f"{p}: positions up to {np.max(np.abs(pos)):g} are implausible in metres for this device; "
                          "if the file is in millimetres, say units='mm'")
     qc = next((c for c in _QUAT if all(n in header for n in c)), None)
     if qc is not None:
         q = a[:, [header.index(n) for n in qc]]
         nrm = np.linalg.norm(q, axis=1)
         if np.any(nrm < 1e-9):
-            raise ValueError(f"{p}, row {int(np.argmax(nrm < 1e-9)) + 2}: zero quaternion")
+            raise InputError(f"{p}, row {int(np.argmax(nrm < 1e-9)) + 2}: zero quaternion")
         R = _quat_to_matrix(q / nrm[:, None])
     elif all(n in header for n in _MAT):
         R = a[:, [header.index(n) for n in _MAT]].reshape(-1, 3, 3)
         err = np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2))
         if np.any(err > 1e-3):
-            raise ValueError(f"{p}, row {int(np.argmax(err > 1e-3)) + 2}: rotation matrix is not orthonormal")
+            raise InputError(f"{p}, row {int(np.argmax(err > 1e-3)) + 2}: rotation matrix is not orthonormal")
     else:
-        raise ValueError(f"{p}: missing orientation: a quaternion (qw, qx, qy, qz) or a matrix (r11 … r33)")
+        raise InputError(f"{p}: missing orientation: a quaternion (qw, qx, qy, qz) or a matrix (r11 … r33)")
     return PoseLog(t=t, position=pos, rotation=R)
 
 
@@ -195,17 +196,17 @@ def fit_base_frame(x_motion: np.ndarray, *, base_points: np.ndarray | None = Non
     """
     x_motion = np.asarray(x_motion, dtype=float)
     if x_motion.ndim != 2 or x_motion.shape[1] != 3 or x_motion.shape[0] < 3:
-        raise ValueError(f"x_motion must be at least 3 positions (n, 3), got shape {x_motion.shape}")
+        raise InputError(f"x_motion must be at least 3 positions (n, 3), got shape {x_motion.shape}")
     if (base_points is None) == (normal is None):
-        raise ValueError("give exactly one of base_points (to fit the plane) or normal")
+        raise InputError("give exactly one of base_points (to fit the plane) or normal")
     if base_points is not None:
         bp = np.asarray(base_points, dtype=float)
         if bp.ndim != 2 or bp.shape[1] != 3 or bp.shape[0] < 3:
-            raise ValueError(f"base_points must be at least 3 points (m, 3), got shape {bp.shape}")
+            raise InputError(f"base_points must be at least 3 points (m, 3), got shape {bp.shape}")
         c = bp.mean(axis=0)
         _, s, vt = np.linalg.svd(bp - c)
         if s[1] < 1e-9 * max(s[0], 1e-300):
-            raise ValueError("base_points are collinear: they do not define a plane")
+            raise InputError("base_points are collinear: they do not define a plane")
         z = vt[2]
         # orient z away from the tactor (the tactor hangs below the base)
         if (x_motion.mean(axis=0) - c) @ z > 0:
@@ -214,7 +215,7 @@ def fit_base_frame(x_motion: np.ndarray, *, base_points: np.ndarray | None = Non
     else:
         z = np.asarray(normal, dtype=float)
         if z.shape != (3,) or np.linalg.norm(z) == 0:
-            raise ValueError("normal must be a non-zero 3-vector")
+            raise InputError("normal must be a non-zero 3-vector")
         z = z / np.linalg.norm(z)
         o = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
     m = x_motion - x_motion.mean(axis=0)
@@ -222,13 +223,13 @@ def fit_base_frame(x_motion: np.ndarray, *, base_points: np.ndarray | None = Non
     d = vt[0]
     d = d - (d @ z) * z  # projected into the base plane
     if np.linalg.norm(d) < 1e-6:
-        raise ValueError("the commanded-x motion is along the base normal: it cannot define x")
+        raise InputError("the commanded-x motion is along the base normal: it cannot define x")
     x = d / np.linalg.norm(d)
     # the SVD leaves the sign free
     if commanded_x is not None:
         c_x = np.asarray(commanded_x, dtype=float)
         if c_x.shape != (x_motion.shape[0],):
-            raise ValueError(f"commanded_x must have one value per sample ({x_motion.shape[0]}), got {c_x.shape}")
+            raise InputError(f"commanded_x must have one value per sample ({x_motion.shape[0]}), got {c_x.shape}")
         if (m @ x) @ (c_x - c_x.mean()) < 0:
             x = -x
     else:
@@ -330,11 +331,11 @@ def read_force_log(path: str | Path, *, torque_units: str = "auto") -> ForceLog:
     header, a = _read_table(p)
     it = _col(header, _TIME)
     if it is None:
-        raise ValueError(f"{p}: no time column (one of {', '.join(_TIME)}); columns are {header}")
+        raise InputError(f"{p}: no time column (one of {', '.join(_TIME)}); columns are {header}")
     names_f = [next((h for h in header if h in (f"f{c}", f"f{c}_n")), None) for c in "xyz"]
     names_t = [next((h for h in header if h in (f"t{c}", f"t{c}_nm", f"t{c}_nmm", f"m{c}")), None) for c in "xyz"]
     if None in names_f or None in names_t:
-        raise ValueError(f"{p}: needs columns Fx, Fy, Fz, Tx, Ty, Tz; columns are {header}")
+        raise InputError(f"{p}: needs columns Fx, Fy, Fz, Tx, Ty, Tz; columns are {header}")
     t = a[:, it]
     _check_time(p, t)
     F = a[:, [header.index(n) for n in names_f]]
@@ -342,7 +343,7 @@ def read_force_log(path: str | Path, *, torque_units: str = "auto") -> ForceLog:
     if torque_units == "Nmm" or (torque_units == "auto" and names_t[0].endswith("_nmm")):
         T = T * 1e-3
     if np.max(np.abs(F)) > 100:
-        raise ValueError(f"{p}: forces up to {np.max(np.abs(F)):g} N are implausible for this device (units?)")
+        raise InputError(f"{p}: forces up to {np.max(np.abs(F)):g} N are implausible for this device (units?)")
     return ForceLog(t=t, force=F, torque=T)
 
 
@@ -415,7 +416,7 @@ def force_table(log: ForceLog, *, threshold: float = 0.3, torque_threshold: floa
         thr = torque_threshold if name.startswith("theta") else threshold
         peaks = _repetitions(s, thr)
         if len(peaks) < min_repetitions:
-            raise ValueError(f"direction {name}: {len(peaks)} repetition(s) found above {thr:g}, need {min_repetitions}")
+            raise InputError(f"direction {name}: {len(peaks)} repetition(s) found above {thr:g}, need {min_repetitions}")
         sign = -1.0 if name == "theta-" else 1.0  # the paper reports θ− as a negative torque
         vals = np.array(peaks) * sign
         maxima[name] = vals.tolist()

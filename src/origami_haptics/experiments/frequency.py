@@ -17,6 +17,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = ["SineFit", "sine_fit", "Segment", "BandwidthResult", "frequency_response", "cutoff_frequency", "DOF_NAMES"]
 
@@ -73,16 +74,16 @@ def sine_fit(t: np.ndarray, y: np.ndarray, frequency: float) -> SineFit:
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
     if t.shape != y.shape or t.ndim != 1:
-        raise ValueError(f"t and y must be 1-D of one length, got {t.shape} and {y.shape}")
+        raise InputError(f"t and y must be 1-D of one length, got {t.shape} and {y.shape}")
     if t.size < 5:
-        raise ValueError(f"a sine fit needs at least 5 samples, got {t.size}")
+        raise InputError(f"a sine fit needs at least 5 samples, got {t.size}")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
-        raise ValueError("t and y must be finite")
+        raise InputError("t and y must be finite")
     if not (math.isfinite(frequency) and frequency > 0):
-        raise ValueError(f"frequency must be a finite number > 0 Hz, got {frequency}")
+        raise InputError(f"frequency must be a finite number > 0 Hz, got {frequency}")
     span = t[-1] - t[0]
     if span * frequency < 1 - 1e-9:
-        raise ValueError(f"the window ({span:.3g} s) must cover at least one period of {frequency:g} Hz")
+        raise InputError(f"the window ({span:.3g} s) must cover at least one period of {frequency:g} Hz")
     w = 2 * math.pi * frequency
     tc = t - t[0]
     X = np.column_stack([np.sin(w * tc), np.cos(w * tc), np.ones_like(tc), tc])
@@ -283,11 +284,11 @@ def frequency_response(
     commanded = np.asarray(commanded, dtype=float)
     measured = np.asarray(measured, dtype=float)
     if commanded.shape != measured.shape or commanded.shape[0] != t.size or commanded.shape[-1] != 4:
-        raise ValueError(f"commanded {commanded.shape} and measured {measured.shape} must be (n, 4) with n = {t.size}")
+        raise InputError(f"commanded {commanded.shape} and measured {measured.shape} must be (n, 4) with n = {t.size}")
     if not segments:
-        raise ValueError("no segments to analyse")
+        raise InputError("no segments to analyse")
     if np.any(np.diff(t) <= 0):
-        raise ValueError("time stamps must increase strictly")
+        raise InputError("time stamps must increase strictly")
     freqs = np.array(sorted({s.frequency for s in segments}))
     nsw = max(s.sweep for s in segments) + 1
     gain = np.full((4, nsw, freqs.size), np.nan)
@@ -298,7 +299,7 @@ def frequency_response(
         fc = sine_fit(tt, commanded[sel, s.dof], s.frequency)
         fm = sine_fit(tt, measured[sel, s.dof], s.frequency)
         if fc.amplitude <= 0:
-            raise ValueError(f"segment at {s.frequency:g} Hz on DoF {DOF_NAMES[s.dof]} has no commanded motion")
+            raise InputError(f"segment at {s.frequency:g} Hz on DoF {DOF_NAMES[s.dof]} has no commanded motion")
         j = int(np.searchsorted(freqs, s.frequency))
         gain[s.dof, s.sweep, j] = fm.amplitude / fc.amplitude
         phase[s.dof, s.sweep, j] = math.degrees(_wrap(fm.phase - fc.phase))

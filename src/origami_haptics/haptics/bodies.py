@@ -36,6 +36,7 @@ from origami_haptics.haptics._body_kernels import (_CD, _CG, _DANG, _I, _KG, _KI
                                                   NB_PAR, NB_STATE, _quat_matrix, body_step, world_tick)
 from origami_haptics.haptics.rendering import FingerContact, RenderOutput, _output
 from origami_haptics.haptics.shapes import Box, Plane, Scene, Sphere
+from origami_haptics.errors import InputError
 
 __all__ = ["RigidBody", "World", "quat_to_matrix", "world_from_dict", "load_world"]
 
@@ -101,14 +102,14 @@ class RigidBody:
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, (Box, Sphere)):
-            raise ValueError(f"a rigid body is a Box or a Sphere, got {type(self.shape).__name__}")
+            raise InputError(f"a rigid body is a Box or a Sphere, got {type(self.shape).__name__}")
         for name in ("mass", "ground_stiffness", "ground_damping", "ground_friction", "angular_damping",
                      "contact_damping"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"body {name} must be a finite number >= 0, got {v!r}")
+                raise InputError(f"body {name} must be a finite number >= 0, got {v!r}")
         if self.mass <= 0 or self.ground_stiffness <= 0:
-            raise ValueError("body mass and ground stiffness must be > 0")
+            raise InputError("body mass and ground stiffness must be > 0")
         m = float(self.mass)
         par = np.zeros(NB_PAR)
         par[_MASS] = m
@@ -134,7 +135,7 @@ class RigidBody:
         self.state[7:10] = np.asarray(self.velocity, dtype=float)
         self.state[10:13] = np.asarray(self.angular_velocity, dtype=float)
         if not np.all(np.isfinite(self.state)):
-            raise ValueError("body velocity and angular velocity must be finite")
+            raise InputError("body velocity and angular velocity must be finite")
 
     @property
     def centre(self) -> np.ndarray:
@@ -207,12 +208,12 @@ class World:
 
     def __init__(self, grounded: tuple | list, bodies: tuple | list = (), *, gravity: float = 9.81) -> None:
         if not (math.isfinite(gravity) and gravity >= 0):
-            raise ValueError(f"gravity must be a finite number >= 0, got {gravity!r}")
+            raise InputError(f"gravity must be a finite number >= 0, got {gravity!r}")
         self.grounded = tuple(grounded)
         self.bodies = list(bodies)
         for b in self.bodies:
             if not isinstance(b, RigidBody):
-                raise ValueError(f"bodies must be RigidBody objects, got {type(b).__name__}")
+                raise InputError(f"bodies must be RigidBody objects, got {type(b).__name__}")
         self.gravity = float(gravity)
         planes = [o for o in self.grounded if isinstance(o, Plane)]
         self._planes = np.array([[*p.normal, float(np.dot(p.point, p.normal))] for p in planes]).reshape(-1, 4)
@@ -315,10 +316,10 @@ class World:
             flags, object index, passivity scale, port energy [J]); the world's own array, overwritten next tick.
         """
         if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
+            raise InputError(f"dt must be a finite number > 0 s, got {dt!r}")
         g = np.asarray(goals, dtype=float).reshape(len(self.fingers), 3)
         if not np.all(np.isfinite(g)):
-            raise ValueError("finger positions must be finite")
+            raise InputError("finger positions must be finite")
         self._goals[:] = g
         for i in range(len(self.fingers)):
             R = None if rotations is None else rotations[i]
@@ -338,7 +339,7 @@ class World:
             Time step [s], > 0.
         """
         if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
+            raise InputError(f"dt must be a finite number > 0 s, got {dt!r}")
         z = np.zeros((0, RK.NOUT))
         world_tick(self._kinds, self._P, self._M, self._T, self._fstate[:0], self._goals[:0], self._Rs[:0],
                    self._has_r[:0], self._fpar[:0], z, self._bpar, self._bstate, self._planes, len(self.grounded),
@@ -389,14 +390,14 @@ def world_from_dict(data: dict, source: str = "scene", base_dir=None, *, gravity
             grounded.append(obj)
             continue
         if "mass" not in dyn:
-            raise ValueError(f"{source}: object {i}: a dynamic body needs a 'mass' (kg); it has {sorted(dyn)}")
+            raise InputError(f"{source}: object {i}: a dynamic body needs a 'mass' (kg); it has {sorted(dyn)}")
         try:
             bodies.append(RigidBody(obj, float(dyn["mass"]),
                                     velocity=np.asarray(dyn.get("velocity", (0.0, 0.0, 0.0)), dtype=float).reshape(3),
                                     angular_velocity=np.asarray(dyn.get("angular_velocity", (0.0, 0.0, 0.0)),
                                                                 dtype=float).reshape(3)))
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{source}: object {i}: {exc}") from None
+            raise InputError(f"{source}: object {i}: {exc}") from None
     return World(grounded, bodies, gravity=gravity)
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = ["Transform", "FingerFrames", "frames_from_dict", "load_frames"]
 
@@ -21,9 +22,9 @@ __all__ = ["Transform", "FingerFrames", "frames_from_dict", "load_frames"]
 def _rot(R: object) -> np.ndarray:
     a = np.asarray(R, dtype=float)
     if a.shape != (3, 3) or not np.all(np.isfinite(a)):
-        raise ValueError(f"a rotation must be a finite 3×3 matrix, got shape {a.shape}")
+        raise InputError(f"a rotation must be a finite 3×3 matrix, got shape {a.shape}")
     if not np.allclose(a @ a.T, np.eye(3), atol=1e-6) or np.linalg.det(a) < 0:
-        raise ValueError("a rotation matrix must be orthonormal with determinant +1")
+        raise InputError("a rotation matrix must be orthonormal with determinant +1")
     return a
 
 
@@ -46,7 +47,7 @@ class Transform:
         object.__setattr__(self, "R", _rot(self.R))
         t = np.asarray(self.t, dtype=float)
         if t.shape != (3,) or not np.all(np.isfinite(t)):
-            raise ValueError(f"a translation must be 3 finite numbers, got {self.t!r}")
+            raise InputError(f"a translation must be 3 finite numbers, got {self.t!r}")
         object.__setattr__(self, "t", t)
 
     def __matmul__(self, other: "Transform") -> "Transform":
@@ -180,12 +181,12 @@ class FingerFrames:
 
 def _transform(where: str, spec: object) -> Transform:
     if not isinstance(spec, dict) or set(spec) - {"rotation", "translation"}:
-        raise ValueError(f"{where}: expected a table with 'rotation' (3 × 3) and/or 'translation' (3, m)")
+        raise InputError(f"{where}: expected a table with 'rotation' (3 × 3) and/or 'translation' (3, m)")
     try:
         return Transform(np.asarray(spec.get("rotation", np.eye(3)), dtype=float),
                          np.asarray(spec.get("translation", np.zeros(3)), dtype=float))
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: {exc}") from None
+        raise InputError(f"{where}: {exc}") from None
 
 
 def frames_from_dict(data: dict, source: str = "frames") -> FingerFrames:
@@ -208,7 +209,7 @@ def frames_from_dict(data: dict, source: str = "frames") -> FingerFrames:
     names = ("world_from_tracker", "sensor_from_fingertip", "fingertip_from_device")
     if not isinstance(data, dict) or set(data) - set(names):
         bad = sorted(set(data) - set(names)) if isinstance(data, dict) else data
-        raise ValueError(f"{source}: unknown table(s) {bad}; expected {list(names)}")
+        raise InputError(f"{source}: unknown table(s) {bad}; expected {list(names)}")
     return FingerFrames(**{n: _transform(f"{source}: {n}", data[n]) for n in names if n in data})
 
 

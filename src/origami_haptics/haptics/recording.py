@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = ["read_finger_samples", "MAX_TRACKER_RANGE"]
 
@@ -52,20 +53,20 @@ def read_finger_samples(path: str | Path, *, max_gap: float = math.inf) -> np.nd
         if rows:
             dt = vals[0] - rows[-1][0]
             if dt == 0:
-                raise ValueError(f"{p}, row {no}: repeated time stamp {vals[0]:g} s")
+                raise InputError(f"{p}, row {no}: repeated time stamp {vals[0]:g} s")
             if dt < 0:
-                raise ValueError(f"{p}, row {no}: time stamp {vals[0]:g} s goes backward (previous {rows[-1][0]:g} s)")
+                raise InputError(f"{p}, row {no}: time stamp {vals[0]:g} s goes backward (previous {rows[-1][0]:g} s)")
             if dt > max_gap:
-                raise ValueError(f"{p}, row {no}: gap of {dt:.3f} s (more than {max_gap:g} s); pass allow_gaps to bridge it")
+                raise InputError(f"{p}, row {no}: gap of {dt:.3f} s (more than {max_gap:g} s); pass allow_gaps to bridge it")
         big = max(abs(v) for v in vals[1:4])
         if big > MAX_TRACKER_RANGE:
-            raise ValueError(
+            raise InputError(
                 f"{p}, row {no}: position {big:g} is implausible in metres: tracker files are in metres (t [s], x, y, "
                 "z [m], qw, qx, qy, qz); if this file is in millimetres, divide x, y, z by 1000")
         n = math.sqrt(sum(v * v for v in vals[4:8]))
         if n < 1e-9:
-            raise ValueError(f"{p}, row {no}: zero quaternion")
+            raise InputError(f"{p}, row {no}: zero quaternion")
         rows.append(vals[:4] + [v / n for v in vals[4:8]])
     if len(rows) < 2:
-        raise ValueError(f"{p}: at least two samples are needed")
+        raise InputError(f"{p}: at least two samples are needed")
     return np.array(rows)

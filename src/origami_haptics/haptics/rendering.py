@@ -51,6 +51,7 @@ from origami_haptics.haptics import _kernels as RK
 from origami_haptics.haptics.scenefile import BODY_KEYS, load_scene, objects_from_dict, scene_from_dict  # noqa: F401
 from origami_haptics.haptics.scenefile import _read_scene_file  # noqa: F401
 from origami_haptics.haptics.shapes import Box, Material, Mesh, Plane, Scene, Sphere, _vec  # noqa: F401
+from origami_haptics.errors import InputError
 
 __all__ = ["Material", "Plane", "Sphere", "Box", "Scene", "ContactState", "FingerContact", "RenderOutput", "twist_about",
            "scene_from_dict", "load_scene", "objects_from_dict", "Mesh", "BODY_KEYS"]
@@ -186,14 +187,14 @@ class FingerContact:
                  torsional_stiffness: float | None = None, torsion_slip: bool = True, rate: float = 1900.0,
                  passivity: bool = True, hertz_load: float | None = None) -> None:
         if not (math.isfinite(radius) and radius > 0):
-            raise ValueError(f"fingertip radius must be > 0, got {radius}")
+            raise InputError(f"fingertip radius must be > 0, got {radius}")
         if not (math.isfinite(contact_radius) and contact_radius > 0):
-            raise ValueError(f"contact radius must be > 0, got {contact_radius}")
+            raise InputError(f"contact radius must be > 0, got {contact_radius}")
         if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"rendering rate must be a finite number > 0 Hz, got {rate}")
+            raise InputError(f"rendering rate must be a finite number > 0 Hz, got {rate}")
         self.dt = 1.0 / float(rate)
         if torsional_stiffness is not None and not (math.isfinite(torsional_stiffness) and torsional_stiffness >= 0):
-            raise ValueError(f"torsional stiffness must be a finite number >= 0, got {torsional_stiffness}")
+            raise InputError(f"torsional stiffness must be a finite number >= 0, got {torsional_stiffness}")
         self.scene = scene
         self.radius = float(radius)
         self.contact_radius = float(contact_radius)
@@ -201,13 +202,13 @@ class FingerContact:
         self.torsion_slip = torsion_slip
         self.passivity = bool(passivity)
         if hertz_load is not None and not (math.isfinite(hertz_load) and hertz_load > 0):
-            raise ValueError(f"Hertz reference load must be a finite number > 0 N, got {hertz_load}")
+            raise InputError(f"Hertz reference load must be a finite number > 0 N, got {hertz_load}")
         self.hertz_load = -1.0 if hertz_load is None else float(hertz_load)
         x0 = _vec(start, "finger start position")
         d, _, i = scene.nearest(x0)
         if d < radius:
             name = scene.objects[i].name if i >= 0 else "?"
-            raise ValueError(f"the fingertip starts inside '{name}' ({(radius - d) * 1e3:.2f} mm deep): start it outside")
+            raise InputError(f"the fingertip starts inside '{name}' ({(radius - d) * 1e3:.2f} mm deep): start it outside")
         self._state = np.zeros(RK.NSTATE)
         self._state[0:3] = x0
         self._out = np.zeros(RK.NOUT)
@@ -255,9 +256,9 @@ class FingerContact:
         try:
             g[0], g[1], g[2] = finger
         except (TypeError, ValueError):
-            raise ValueError(f"finger position must be 3 finite numbers, got {finger!r}") from None
+            raise InputError(f"finger position must be 3 finite numbers, got {finger!r}") from None
         if not (math.isfinite(g[0]) and math.isfinite(g[1]) and math.isfinite(g[2])):
-            raise ValueError(f"finger position must be 3 finite numbers, got {finger!r}")
+            raise InputError(f"finger position must be 3 finite numbers, got {finger!r}")
         has_r = finger_rotation is not None
         R = np.ascontiguousarray(finger_rotation, dtype=float) if has_r else _IDENTITY
         kinds, P, M, T = self.scene.packed

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from origami_haptics.haptics.shapes import Box, Material, Mesh, Plane, Scene, Sphere
+from origami_haptics.errors import InputError
 
 __all__ = ["objects_from_dict", "scene_from_dict", "load_scene", "BODY_KEYS"]
 
@@ -39,19 +40,19 @@ def objects_from_dict(data: dict, source: str = "scene", base_dir: Path | None =
         Each shape with its body keys (mass [kg], velocity [m/s], angular_velocity [rad/s]), None if grounded.
     """
     if not isinstance(data, dict) or not isinstance(data.get("objects"), list) or not data["objects"]:
-        raise ValueError(f"{source}: a scene needs a non-empty list 'objects'")
+        raise InputError(f"{source}: a scene needs a non-empty list 'objects'")
     if set(data) - {"objects"}:
-        raise ValueError(f"{source}: unknown top-level key(s) {sorted(set(data) - {'objects'})}; expected 'objects'")
+        raise InputError(f"{source}: unknown top-level key(s) {sorted(set(data) - {'objects'})}; expected 'objects'")
     objs: list[tuple[object, dict | None]] = []
     for i, spec in enumerate(data["objects"]):
         where = f"{source}: object {i}"
         if not isinstance(spec, dict):
-            raise ValueError(f"{where} must be a table")
+            raise InputError(f"{where} must be a table")
         kind = spec.get("type")
         if kind == "mesh":
             bad = set(spec) - {"type", "file", "scale", "name"} - _MATERIAL_KEYS
             if bad or "file" not in spec:
-                raise ValueError(f"{where} (mesh): needs 'file' (and optional scale, name, material keys); unknown {sorted(bad)}")
+                raise InputError(f"{where} (mesh): needs 'file' (and optional scale, name, material keys); unknown {sorted(bad)}")
             try:
                 mat = Material(**{k: spec[k] for k in _MATERIAL_KEYS if k in spec})
                 mfile = Path(spec["file"])
@@ -59,21 +60,21 @@ def objects_from_dict(data: dict, source: str = "scene", base_dir: Path | None =
                     mfile = base_dir / mfile
                 objs.append((Mesh.load(mfile, mat, float(spec.get("scale", 1.0))), None))
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"{where} (mesh): {exc}") from None
+                raise InputError(f"{where} (mesh): {exc}") from None
             continue
         if kind not in _SHAPES:
-            raise ValueError(f"{where}: unknown type {kind!r}; known: {sorted(_SHAPES) + ['mesh']}")
+            raise InputError(f"{where}: unknown type {kind!r}; known: {sorted(_SHAPES) + ['mesh']}")
         cls = _SHAPES[kind]
         geom_keys = {f for f in cls.__dataclass_fields__ if not f.startswith("_")} - {"material"}
         dyn = {k: spec[k] for k in BODY_KEYS if k in spec}
         if dyn and not bodies:
-            raise ValueError(f"{where} ({kind}): {sorted(dyn)} make a dynamic body: load the file with "
+            raise InputError(f"{where} ({kind}): {sorted(dyn)} make a dynamic body: load the file with "
                              "bodies.load_world (or ohd run), not as a grounded scene")
         if dyn and kind == "plane":
-            raise ValueError(f"{where}: a plane cannot be a dynamic body")
+            raise InputError(f"{where}: a plane cannot be a dynamic body")
         unknown = set(spec) - geom_keys - _MATERIAL_KEYS - BODY_KEYS - {"type"}
         if unknown:
-            raise ValueError(f"{where} ({kind}): unknown key(s) {sorted(unknown)}")
+            raise InputError(f"{where} ({kind}): unknown key(s) {sorted(unknown)}")
         try:
             mat = Material(**{k: spec[k] for k in _MATERIAL_KEYS if k in spec})
             geom = {k: spec[k] for k in geom_keys if k in spec}
@@ -83,7 +84,7 @@ def objects_from_dict(data: dict, source: str = "scene", base_dir: Path | None =
             geom.setdefault("name", f"{kind}{i}")
             objs.append((cls(material=mat, **geom), dyn or None))
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{where} ({kind}): {exc}") from None
+            raise InputError(f"{where} ({kind}): {exc}") from None
     return objs
 
 
@@ -128,11 +129,11 @@ def _read_scene_file(path) -> tuple[dict, Path]:  # noqa: ANN001 - str or Path
     try:
         raw = p.read_bytes()
     except OSError as exc:
-        raise ValueError(f"cannot read scene file {p}: {exc.strerror or exc}") from None
+        raise InputError(f"cannot read scene file {p}: {exc.strerror or exc}") from None
     try:
         data = json.loads(raw) if p.suffix.lower() == ".json" else tomllib.loads(raw.decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as exc:
-        raise ValueError(f"scene file {p} is not valid {'JSON' if p.suffix.lower() == '.json' else 'TOML'}: {exc}") from None
+        raise InputError(f"scene file {p} is not valid {'JSON' if p.suffix.lower() == '.json' else 'TOML'}: {exc}") from None
     return data, p
 
 

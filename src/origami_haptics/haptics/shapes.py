@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from origami_haptics.haptics import _geometry as G
+from origami_haptics.errors import InputError
 
 __all__ = ["Material", "Plane", "Sphere", "Box", "Mesh", "Scene"]
 
@@ -41,11 +42,11 @@ class Material:
         for name in ("stiffness", "static_friction", "dynamic_friction", "damping"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"material {name} must be a finite number >= 0, got {v!r}")
+                raise InputError(f"material {name} must be a finite number >= 0, got {v!r}")
         if self.stiffness == 0:
-            raise ValueError("material stiffness must be > 0")
+            raise InputError("material stiffness must be > 0")
         if self.dynamic_friction > self.static_friction:
-            raise ValueError(
+            raise InputError(
                 f"dynamic friction {self.dynamic_friction} must not exceed static friction {self.static_friction}"
             )
 
@@ -58,7 +59,7 @@ class Material:
 def _vec(v: object, name: str, n: int = 3) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
+        raise InputError(f"{name} must be {n} finite numbers, got {v!r}")
     return a
 
 
@@ -117,7 +118,7 @@ class Plane(_Shape):
     def __post_init__(self) -> None:
         n = _vec(self.normal, "plane normal")
         if np.linalg.norm(n) == 0:
-            raise ValueError("plane normal must not be zero")
+            raise InputError("plane normal must not be zero")
         object.__setattr__(self, "normal", tuple(n / np.linalg.norm(n)))
         object.__setattr__(self, "point", tuple(_vec(self.point, "plane point")))
         self._pack_self()
@@ -153,7 +154,7 @@ class Sphere(_Shape):
         object.__setattr__(self, "centre", tuple(_vec(self.centre, "sphere centre")))
         if isinstance(self.radius, bool) or not isinstance(self.radius, (int, float)) or not (
                 math.isfinite(self.radius) and self.radius > 0):
-            raise ValueError(f"sphere radius must be a finite number > 0, got {self.radius!r}")
+            raise InputError(f"sphere radius must be a finite number > 0, got {self.radius!r}")
         self._pack_self()
 
     def _row(self, row: np.ndarray) -> int:
@@ -210,16 +211,16 @@ class Box(_Shape):
         object.__setattr__(self, "centre", tuple(_vec(self.centre, "box centre")))
         h = _vec(self.half_extents, "box half extents")
         if np.any(h <= 0):
-            raise ValueError(f"box half extents must be > 0, got {self.half_extents!r}")
+            raise InputError(f"box half extents must be > 0, got {self.half_extents!r}")
         object.__setattr__(self, "half_extents", tuple(h))
         if not math.isfinite(self.yaw):
-            raise ValueError(f"box yaw must be finite, got {self.yaw!r}")
+            raise InputError(f"box yaw must be finite, got {self.yaw!r}")
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         if self.rotation is not None:
             R = np.asarray(self.rotation, dtype=float)
             if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9):
-                raise ValueError("box rotation must be an orthonormal 3×3 matrix")
+                raise InputError("box rotation must be an orthonormal 3×3 matrix")
         object.__setattr__(self, "_R", R)
         self._pack_self()
 
@@ -296,7 +297,7 @@ class Scene:
         object.__setattr__(self, "objects", tuple(self.objects))
         for i, o in enumerate(self.objects):
             if not isinstance(o, (Plane, Sphere, Box, Mesh)):
-                raise ValueError(f"scene object {i} is a {type(o).__name__}, not a Plane, Sphere, Box or Mesh")
+                raise InputError(f"scene object {i} is a {type(o).__name__}, not a Plane, Sphere, Box or Mesh")
         object.__setattr__(self, "_packed", _pack(self.objects))
 
     @property
@@ -386,14 +387,14 @@ class Mesh(_Shape):
         v = np.asarray(self.vertices, dtype=float)
         f = np.asarray(self.faces)
         if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
-            raise ValueError(f"mesh vertices must be finite (n, 3), got shape {v.shape}")
+            raise InputError(f"mesh vertices must be finite (n, 3), got shape {v.shape}")
         if f.ndim != 2 or f.shape[1] != 3 or f.size == 0 or f.min() < 0 or f.max() >= v.shape[0]:
-            raise ValueError("mesh faces must be (m, 3) indices into the vertices")
+            raise InputError("mesh faces must be (m, 3) indices into the vertices")
         A, B, C = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
         n = np.cross(B - A, C - A)
         area = np.linalg.norm(n, axis=1)
         if np.any(area == 0):
-            raise ValueError("mesh has degenerate (zero-area) triangles")
+            raise InputError("mesh has degenerate (zero-area) triangles")
         tri = np.ascontiguousarray(np.stack([A, B, C, n / area[:, None]], axis=1))
         for name, val in (("vertices", v), ("faces", f), ("triangles", tri)):
             object.__setattr__(self, name, val)
@@ -420,11 +421,11 @@ class Mesh(_Shape):
         import trimesh
 
         if not (math.isfinite(scale) and scale > 0):
-            raise ValueError(f"mesh scale must be a finite number > 0, got {scale!r}")
+            raise InputError(f"mesh scale must be a finite number > 0, got {scale!r}")
         try:
             m = trimesh.load(path, force="mesh")
         except Exception as exc:  # noqa: BLE001 - trimesh raises many kinds
-            raise ValueError(f"cannot load mesh {path}: {exc}") from None
+            raise InputError(f"cannot load mesh {path}: {exc}") from None
         if not m.is_watertight:
-            raise ValueError(f"mesh {path} is not closed (watertight): inside and outside are undefined")
+            raise InputError(f"mesh {path} is not closed (watertight): inside and outside are undefined")
         return cls(np.asarray(m.vertices) * scale, np.asarray(m.faces), material or Material(), Path(str(path)).stem)

@@ -35,6 +35,7 @@ from origami_haptics.mechanism import _kin_kernels as K
 from origami_haptics._util.checks import as_vectors
 from origami_haptics.mechanism._core import jacobian_rate_raw, pose_q, raise_fourbar_open
 from origami_haptics.mechanism.fourbar import motor_angle_rate
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -86,7 +87,7 @@ def _gear_factor(model: "DeviceModel", power_flow: PowerFlow) -> float:
         return n * eta
     if power_flow == "backdriving":
         return n / eta
-    raise ValueError(f"power_flow must be 'motoring' or 'backdriving', got {power_flow!r}")
+    raise InputError(f"power_flow must be 'motoring' or 'backdriving', got {power_flow!r}")
 
 
 def joint_torques(model: "DeviceModel", pose: object, wrench: object, q: object | None = None) -> np.ndarray:

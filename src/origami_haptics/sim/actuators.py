@@ -34,6 +34,7 @@ __all__ = [
 ]
 
 from origami_haptics._util.jit import jit as _jit  # noqa: E402
+from origami_haptics.errors import InputError
 
 
 @_jit
@@ -191,10 +192,10 @@ def motor_voltage_step(model: "DeviceModel", voltage: float, t: np.ndarray, *, l
         Current [A] and speed [rad/s] at the times ``t`` [s].
     """
     if not math.isfinite(voltage):
-        raise ValueError(f"voltage must be finite, got {voltage}")
+        raise InputError(f"voltage must be finite, got {voltage}")
     t = np.asarray(t, dtype=float)
     if np.any(t < 0) or not np.all(np.isfinite(t)):
-        raise ValueError("times must be finite and >= 0")
+        raise InputError("times must be finite and >= 0")
     m = model.motor
     if locked:
         tau = m.inductance / m.resistance

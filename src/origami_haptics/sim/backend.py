@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from origami_haptics.errors import DeviceStateError
+from origami_haptics.errors import DeviceStateError, InputError
 from origami_haptics.sim.actuators import dac_current
 from origami_haptics.sim.plant import SimulatedPlant
 
@@ -64,7 +64,7 @@ class SimulatedBackend:
         self._cur = np.zeros(4)
         self._offset = np.zeros(4, dtype=np.int64) if power_up_counts is None else np.asarray(power_up_counts, dtype=np.int64)
         if self._offset.shape != (4,):
-            raise ValueError(f"power_up_counts must be four integers, got {power_up_counts!r}")
+            raise InputError(f"power_up_counts must be four integers, got {power_up_counts!r}")
         self._since_feed = 0
         self.armed = False
         self.watchdog_trips = 0
@@ -138,7 +138,7 @@ class SimulatedBackend:
             Commanded motor currents [A].
         """
         if len(currents) != 4:
-            raise ValueError(f"four currents expected, got {len(currents)}")
+            raise InputError(f"four currents expected, got {len(currents)}")
         lim, tc, rng, bits = self._dac
         for i in range(4):
             self._cur[i] = dac_current(float(currents[i]), lim, tc, rng, bits)
@@ -218,7 +218,7 @@ def simulated_pipeline(model: "DeviceModel", world: object = None, *, start_pose
 
     p0 = np.array(model.limits.neutral_pose if start_pose is None else start_pose, dtype=float)
     if p0.shape != (4,) or not np.all(np.isfinite(p0)):
-        raise ValueError(f"start_pose must be four finite numbers [m, rad], got {start_pose!r}")
+        raise InputError(f"start_pose must be four finite numbers [m, rad], got {start_pose!r}")
     be = SimulatedBackend(model, start_pose=p0, fingerpad_rest=p0 if fingerpad else None, substeps=substeps)
     pipe = HapticPipeline(model, world, be, **kw)
     pipe.open()

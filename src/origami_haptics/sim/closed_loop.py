@@ -14,6 +14,7 @@ from origami_haptics.control.pid import _A, _ILIM, _TORQUE_TO_CURRENT, PIDGains,
 from origami_haptics.control.pipeline import PoseCommander
 from origami_haptics.sim.actuators import dac_current
 from origami_haptics.sim.plant import _ANC, _FON, _PM, SimulatedPlant, jacobian_rate, pad_wrench, plant_substeps
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -146,12 +147,12 @@ def closed_loop(
     ff = np.zeros((n, 4)) if feedforward is None else np.ascontiguousarray(as_vectors(feedforward, "feedforward").reshape(n, 4))
     gains = gains or PIDGains.from_model(model)
     if abs(gains.rate - model.controller.rate) > 1e-9 * model.controller.rate:
-        raise ValueError(f"gains.rate {gains.rate} Hz must match the plant's control rate {model.controller.rate} Hz")
+        raise InputError(f"gains.rate {gains.rate} Hz must match the plant's control rate {model.controller.rate} Hz")
     logs = [np.full((n, 4), np.nan) for _ in range(5)]
     par = gains.packed(model)
     if torque_to_current is not None:
         if not (math.isfinite(torque_to_current) and torque_to_current > 0):
-            raise ValueError(f"torque_to_current must be a finite number > 0 A/(N·m), got {torque_to_current!r}")
+            raise InputError(f"torque_to_current must be a finite number > 0 A/(N·m), got {torque_to_current!r}")
         par[_TORQUE_TO_CURRENT] = torque_to_current
     if unfiltered_derivative:
         par[_A] = 0.0
@@ -221,7 +222,7 @@ def step_response(model: "DeviceModel", step: object, duration: float = 0.5, *, 
         The pose target (x, y, z [m], θ [rad]).
     """
     if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a finite number > 0 s, got {duration}")
+        raise InputError(f"duration must be a finite number > 0 s, got {duration}")
     p0 = np.array(model.limits.neutral_pose if start is None else start, dtype=float)
     target = p0 + as_vectors(step, "step").reshape(4)
     cmd = PoseCommander(model)

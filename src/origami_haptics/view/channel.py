@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from multiprocessing import shared_memory
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = ["SeqSlot", "FrameLayout", "ViewFrame", "LoopStats", "FrameChannel", "InputChannel", "ContactState",
            "FAULT_CHARS"]
@@ -51,7 +52,7 @@ class SeqSlot:
 
     def __init__(self, size: int, name: str | None = None) -> None:
         if not (isinstance(size, int) and size > 0):
-            raise ValueError(f"slot size must be a positive int, got {size!r}")
+            raise InputError(f"slot size must be a positive int, got {size!r}")
         self.size = size
         nbytes = 8 * (size + 1)
         self._owner = name is None
@@ -202,7 +203,7 @@ class FrameLayout:
         for k in ("n_fingers", "n_bodies"):
             v = getattr(self, k)
             if not (isinstance(v, int) and 0 <= v <= 16):
-                raise ValueError(f"{k} must be an int in [0, 16], got {v!r}")
+                raise InputError(f"{k} must be an int in [0, 16], got {v!r}")
 
     @property
     def size(self) -> int:
@@ -314,7 +315,7 @@ class FrameChannel:
 
     def __init__(self, layout: FrameLayout, rate: float = 60.0, name: str | None = None) -> None:
         if not (np.isfinite(rate) and 1.0 <= rate <= 120.0):
-            raise ValueError(f"view frame rate must be in [1, 120] Hz, got {rate!r}")
+            raise InputError(f"view frame rate must be in [1, 120] Hz, got {rate!r}")
         self.layout = layout
         self.period = 1.0 / float(rate)
         self.slot = SeqSlot(layout.size, name)

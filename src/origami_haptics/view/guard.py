@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from origami_haptics.errors import InputError
 
 __all__ = ["HandleGuard", "twist_quaternion"]
 
@@ -75,18 +76,18 @@ class HandleGuard:
         self.lower = np.asarray(self.lower, dtype=float)
         self.upper = np.asarray(self.upper, dtype=float)
         if self.lower.shape != (3,) or self.upper.shape != (3,) or not np.all(np.isfinite([self.lower, self.upper])):
-            raise ValueError("guard box corners must be finite (3,) vectors [m]")
+            raise InputError("guard box corners must be finite (3,) vectors [m]")
         if np.any(self.upper <= self.lower):
-            raise ValueError(f"guard box upper {self.upper} must exceed lower {self.lower} on every axis")
+            raise InputError(f"guard box upper {self.upper} must exceed lower {self.lower} on every axis")
         a = np.asarray(self.axis, dtype=float)
         n = float(np.linalg.norm(a))
         if not (np.all(np.isfinite(a)) and n > 0):
-            raise ValueError(f"finger axis must be a finite non-zero vector, got {self.axis!r}")
+            raise InputError(f"finger axis must be a finite non-zero vector, got {self.axis!r}")
         self.axis = a / n
         for k in ("max_twist", "max_step", "max_rate"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{k} must be a finite number > 0, got {v!r}")
+                raise InputError(f"{k} must be a finite number > 0, got {v!r}")
         start = (self.lower + self.upper) / 2 if self.start is None else np.asarray(self.start, dtype=float)
         self.position = np.clip(start, self.lower, self.upper)
         self.twist = 0.0

@@ -16,6 +16,7 @@ import numpy as np
 
 from origami_haptics.view.channel import LoopStats, ViewFrame
 from origami_haptics.view.spec import SceneSpec
+from origami_haptics.errors import InputError
 
 __all__ = ["replay_columns", "frame_at", "ReplayView", "GROUPS"]
 
@@ -93,10 +94,10 @@ class ReplayView:
         from origami_haptics.view.server import ViewServer
 
         if "t_s" not in columns:
-            raise ValueError(f"a run log needs a t_s column; columns are {sorted(columns)}")
+            raise InputError(f"a run log needs a t_s column; columns are {sorted(columns)}")
         t = np.asarray(columns["t_s"], dtype=float)
         if t.size == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
-            raise ValueError("the log's t_s must be finite and non-decreasing, with at least one row")
+            raise InputError("the log's t_s must be finite and non-decreasing, with at least one row")
         self.columns, self.t = columns, t
         self.view = ViewServer(spec, host=host, port=port)
         gui = self.view.server.gui

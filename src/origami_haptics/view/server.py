@@ -27,6 +27,7 @@ import numpy as np
 from origami_haptics.view.channel import ContactState, ViewFrame
 from origami_haptics.view.guard import HandleGuard
 from origami_haptics.view.spec import SceneSpec
+from origami_haptics.errors import InputError
 
 __all__ = ["ViewServer", "LOOPBACK", "quat_rotate"]
 
@@ -85,7 +86,7 @@ class ViewServer:
         import viser
 
         if not (isinstance(port, int) and 0 <= port <= 65535):
-            raise ValueError(f"port must be an int in [0, 65535], got {port!r}")
+            raise InputError(f"port must be an int in [0, 65535], got {port!r}")
         self.spec = spec
         self.host = host
         self.server = viser.ViserServer(host=host, port=port, label=spec.title, verbose=False)

@@ -24,6 +24,7 @@ import numpy as np
 
 from origami_haptics.view.channel import LoopStats
 from origami_haptics.view.spec import SceneSpec, quat_from_matrix, spec_from_world
+from origami_haptics.errors import InputError
 
 __all__ = ["LoopClock", "InteractiveSession", "surface_world", "surface_spec", "pick_world", "pick_spec",
            "finger_rows"]
@@ -151,7 +152,7 @@ class LoopClock:
 
     def __init__(self, rate: float, window: int = 4096, spin: float = 1e-3) -> None:
         if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
+            raise InputError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
         self.rate = float(rate)
         self.period = 1.0 / self.rate
         self.spin = spin
@@ -265,7 +266,7 @@ class InteractiveSession:
         LoopStats
         """
         if duration is not None and not (math.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
+            raise InputError(f"duration must be a finite number > 0 s, got {duration!r}")
         end = math.inf if duration is None else time.perf_counter() + duration
         stats = self.clock.stats()
         # as RealTimeLoop: no collection pauses inside the loop

@@ -10,6 +10,7 @@ import numpy as np
 
 from origami_haptics.haptics.bodies import World
 from origami_haptics.haptics.rendering import Box, Mesh, Plane, Scene, Sphere
+from origami_haptics.errors import InputError
 
 __all__ = ["SceneSpec", "shape_spec", "spec_from_world", "quat_from_matrix"]
 
@@ -58,7 +59,7 @@ def shape_spec(obj: object) -> dict:
     if isinstance(obj, Mesh):
         return {"kind": "mesh", "name": obj.name, "vertices": np.asarray(obj.vertices, float),
                 "faces": np.asarray(obj.faces, np.int32)}
-    raise ValueError(f"the view cannot draw a {type(obj).__name__}")
+    raise InputError(f"the view cannot draw a {type(obj).__name__}")
 
 
 @dataclass(frozen=True)
@@ -108,11 +109,11 @@ class SceneSpec:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_fingers, int) and 1 <= self.n_fingers <= 4):
-            raise ValueError(f"n_fingers must be 1..4, got {self.n_fingers!r}")
+            raise InputError(f"n_fingers must be 1..4, got {self.n_fingers!r}")
         for k in ("finger_radius", "force_scale", "torque_scale"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{k} must be a finite number > 0, got {v!r}")
+                raise InputError(f"{k} must be a finite number > 0, got {v!r}")
         if self.finger_quat is None:
             object.__setattr__(self, "finger_quat", np.tile([1.0, 0.0, 0.0, 0.0], (self.n_fingers, 1)))
 
@@ -143,4 +144,4 @@ def spec_from_world(world: Scene | World, **kw: object) -> SceneSpec:
         return SceneSpec(shapes, tuple(bodies), **kw)  # type: ignore[arg-type]
     if isinstance(world, Scene):
         return SceneSpec(tuple(shape_spec(o) for o in world.objects), (), **kw)  # type: ignore[arg-type]
-    raise ValueError(f"the view draws a haptics Scene or a bodies World, got {type(world).__name__}")
+    raise InputError(f"the view draws a haptics Scene or a bodies World, got {type(world).__name__}")

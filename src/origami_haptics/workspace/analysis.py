@@ -51,6 +51,7 @@ from origami_haptics.workspace.grid import (  # noqa: F401
     _grid_poses,
 )
 from origami_haptics.workspace.poses import PoseEvaluation, evaluate_poses, random_poses  # noqa: F401
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -249,7 +250,7 @@ def analyse_workspace(
     need = grid.memory_estimate()
     limit = memory_limit if memory_limit is not None else _available_memory() // 2
     if need > limit:
-        raise ValueError(
+        raise InputError(
             f"the grid has {grid.size:,} poses and needs about {need / 2**30:.2f} GiB, more than the "
             f"{limit / 2**30:.2f} GiB allowed: use a coarser resolution"
         )
@@ -257,14 +258,14 @@ def analyse_workspace(
     if constraints.theta_limits is not None:
         t0, t1 = constraints.theta_limits
         if t1 < grid.theta[0] or t0 > grid.theta[1]:
-            raise ValueError(
+            raise InputError(
                 f"contradictory settings: θ limits [{math.degrees(t0):g}°, {math.degrees(t1):g}°] lie outside the grid's "
                 f"θ range [{math.degrees(grid.theta[0]):g}°, {math.degrees(grid.theta[1]):g}°]"
             )
         width = t1 - t0
         need = rotation.total if rotation.mode == "total" else rotation.high - rotation.low
         if need > width + 1e-9:
-            raise ValueError(
+            raise InputError(
                 f"contradictory settings: the rotation requirement ({rotation.describe()}) exceeds the θ limits "
                 f"[{math.degrees(t0):g}°, {math.degrees(t1):g}°]: no position could meet it"
             )

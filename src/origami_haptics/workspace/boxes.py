@@ -14,6 +14,7 @@ import numpy as np
 from origami_haptics._util.jit import jit as _jit
 from origami_haptics.workspace.grid import Constraints, GridSpec, RotationRequirement
 from origami_haptics.workspace.poses import evaluate_poses
+from origami_haptics.errors import InputError
 
 __all__ = ["Box"]
 
@@ -181,14 +182,14 @@ def _oriented(ok: np.ndarray, grid: GridSpec, rot: RotationRequirement) -> np.nd
     if rot.mode == "range":
         sel = (th >= rot.low - 1e-12) & (th <= rot.high + 1e-12)
         if th[sel].size == 0 or th[sel][0] - rot.low > dth / 2 + 1e-12 or rot.high - th[sel][-1] > dth / 2 + 1e-12:
-            raise ValueError(
+            raise InputError(
                 f"the grid's θ axis [{math.degrees(th[0]):g}°, {math.degrees(th[-1]):g}°] does not cover the rotation "
                 f"range [{math.degrees(rot.low):g}°, {math.degrees(rot.high):g}°]"
             )
         return np.all(ok[..., sel], axis=-1)
     need = int(math.ceil(rot.total / dth - 1e-9)) + 1  # samples spanning at least `total`
     if need > th.size:
-        raise ValueError(
+        raise InputError(
             f"the grid's θ axis spans {math.degrees(th[-1] - th[0]):g}°, less than the required total rotation "
             f"{math.degrees(rot.total):g}°"
         )

@@ -28,6 +28,7 @@ from scipy import ndimage
 from origami_haptics.workspace.boxes import Box, _largest_boxes, _oriented, _verify_box
 from origami_haptics.workspace.grid import _DEG, Constraints, GridSpec, RotationRequirement
 from origami_haptics.workspace.poses import evaluate_poses
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -114,7 +115,7 @@ def theta_axis_for(rotation: RotationRequirement, constraints: Constraints, thet
         Its ``theta`` axis (low, high [rad], count); x, y, z are the defaults.
     """
     if not (math.isfinite(theta_step) and theta_step > 0):
-        raise ValueError(f"θ step must be a finite number > 0 rad, got {theta_step}")
+        raise InputError(f"θ step must be a finite number > 0 rad, got {theta_step}")
     if rotation.mode == "range":
         n = max(int(math.ceil((rotation.high - rotation.low) / theta_step - 1e-9)) + 1, 2)
         return GridSpec(theta=(rotation.low, rotation.high, n))
@@ -224,11 +225,11 @@ def coarse_to_fine(
     """
     for name, v in (("step", step), ("coarse_step", coarse_step)):
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0 m, got {v}")
+            raise InputError(f"{name} must be a finite number > 0 m, got {v}")
     if step > coarse_step * (1 + 1e-9):
-        raise ValueError(f"step ({step * 1e3:g} mm) must not exceed coarse_step ({coarse_step * 1e3:g} mm)")
+        raise InputError(f"step ({step * 1e3:g} mm) must not exceed coarse_step ({coarse_step * 1e3:g} mm)")
     if isinstance(margin, bool) or not isinstance(margin, int) or margin < 0:
-        raise ValueError(f"margin must be a non-negative integer, got {margin!r}")
+        raise InputError(f"margin must be a non-negative integer, got {margin!r}")
     levels = max(int(round(math.log2(coarse_step / step))), 0)
     tgrid = theta_axis_for(rotation, constraints, theta_step)
     nth = tgrid.theta[2]
@@ -236,7 +237,7 @@ def coarse_to_fine(
     lo = np.array([b[0] for b in bounds], dtype=float)
     hi = np.array([b[1] for b in bounds], dtype=float)
     if not np.all(hi > lo):
-        raise ValueError(f"bounds must have low < high on every axis, got {bounds!r}")
+        raise InputError(f"bounds must have low < high on every axis, got {bounds!r}")
     s = coarse_step
     shape = tuple(int(round((hi[k] - lo[k]) / s)) + 1 for k in range(3))
     axes = _axes(lo, shape, s)
@@ -422,9 +423,9 @@ def convergence_study(
         The levels from ``start_step`` on, and the last box with its uncertainty.
     """
     if not (math.isfinite(tolerance) and 0 < tolerance < 1):
-        raise ValueError(f"tolerance must lie in (0, 1), got {tolerance}")
+        raise InputError(f"tolerance must lie in (0, 1), got {tolerance}")
     if not (math.isfinite(min_step) and 0 < min_step <= start_step):
-        raise ValueError(f"min_step must lie in (0, start_step = {start_step}] m, got {min_step}")
+        raise InputError(f"min_step must lie in (0, start_step = {start_step}] m, got {min_step}")
     coarse = start_step if coarse_step is None else coarse_step
     report: list[BoxLevel] = []
     converged = False

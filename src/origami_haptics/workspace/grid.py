@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from origami_haptics.mechanism.statics import LIMIT_NAMES
+from origami_haptics.errors import InputError
 
 __all__ = ["GridSpec", "RotationRequirement", "Constraints", "CONSTRAINT_NAMES", "FORCE_COLUMNS", "PAPER"]
 
@@ -58,16 +59,16 @@ class GridSpec:
         for name in ("x", "y", "z", "theta"):
             spec = getattr(self, name)
             if not isinstance(spec, (tuple, list)) or len(spec) != 3:
-                raise ValueError(f"grid axis {name} must be (low, high, count), got {spec!r}")
+                raise InputError(f"grid axis {name} must be (low, high, count), got {spec!r}")
             lo, hi, n = spec
             if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool)):
-                raise ValueError(f"grid axis {name}: count must be an integer, got {n!r}")
+                raise InputError(f"grid axis {name}: count must be an integer, got {n!r}")
             if n < 2:
-                raise ValueError(f"grid axis {name}: count must be at least 2, got {n}")
+                raise InputError(f"grid axis {name}: count must be at least 2, got {n}")
             if not (math.isfinite(lo) and math.isfinite(hi)):
-                raise ValueError(f"grid axis {name}: bounds must be finite, got ({lo}, {hi})")
+                raise InputError(f"grid axis {name}: bounds must be finite, got ({lo}, {hi})")
             if not lo < hi:
-                raise ValueError(f"grid axis {name}: low ({lo}) must be below high ({hi})")
+                raise InputError(f"grid axis {name}: low ({lo}) must be below high ({hi})")
             object.__setattr__(self, name, (float(lo), float(hi), int(n)))
 
     @classmethod
@@ -89,9 +90,9 @@ class GridSpec:
             Samples from each low at the step; high is rounded to a whole number of steps.
         """
         if not (math.isfinite(step_mm) and step_mm > 0):
-            raise ValueError(f"position step must be a finite number > 0 mm, got {step_mm}")
+            raise InputError(f"position step must be a finite number > 0 mm, got {step_mm}")
         if not (math.isfinite(step_deg) and step_deg > 0):
-            raise ValueError(f"rotation step must be a finite number > 0 degrees, got {step_deg}")
+            raise InputError(f"rotation step must be a finite number > 0 degrees, got {step_deg}")
         base = cls()
         axes = {}
         for name in ("x", "y", "z", "theta"):
@@ -178,14 +179,14 @@ class RotationRequirement:
 
     def __post_init__(self) -> None:
         if self.mode not in ("range", "total"):
-            raise ValueError(f"rotation requirement mode must be 'range' or 'total', got {self.mode!r}")
+            raise InputError(f"rotation requirement mode must be 'range' or 'total', got {self.mode!r}")
         for name in ("low", "high", "total"):
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"rotation requirement {name} must be finite, got {getattr(self, name)}")
+                raise InputError(f"rotation requirement {name} must be finite, got {getattr(self, name)}")
         if self.mode == "range" and not self.low < self.high:
-            raise ValueError(f"rotation range is empty: low {self.low} rad must be below high {self.high} rad")
+            raise InputError(f"rotation range is empty: low {self.low} rad must be below high {self.high} rad")
         if self.mode == "total" and not self.total > 0:
-            raise ValueError(f"total rotation must be > 0 rad, got {self.total}")
+            raise InputError(f"total rotation must be > 0 rad, got {self.total}")
 
     def describe(self) -> str:
         """The requirement in words.
@@ -245,21 +246,21 @@ class Constraints:
 
     def __post_init__(self) -> None:
         if self.max_condition is not None and not (math.isfinite(self.max_condition) and self.max_condition >= 1):
-            raise ValueError(f"max_condition must be a finite number >= 1, got {self.max_condition}")
+            raise InputError(f"max_condition must be a finite number >= 1, got {self.max_condition}")
         for name in ("min_force", "min_torque"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {v}")
+                raise InputError(f"{name} must be a finite number >= 0, got {v}")
         for name in ("theta_limits", "motor_angle_window", "leg_angle_range"):
             v = getattr(self, name)
             if v is not None:
                 if len(v) != 2 or not all(math.isfinite(x) for x in v):
-                    raise ValueError(f"{name} must be two finite angles [rad], got {v!r}")
+                    raise InputError(f"{name} must be two finite angles [rad], got {v!r}")
                 if not v[0] < v[1]:
-                    raise ValueError(f"{name} is empty: {v[0]} rad is not below {v[1]} rad")
+                    raise InputError(f"{name} is empty: {v[0]} rad is not below {v[1]} rad")
         names = LIMIT_NAMES + ("combined",)
         if self.force_limit not in names:
-            raise ValueError(f"force_limit must be one of {names}, got {self.force_limit!r}")
+            raise InputError(f"force_limit must be one of {names}, got {self.force_limit!r}")
 
     def enabled(self) -> tuple[str, ...]:
         """The constraints switched on.

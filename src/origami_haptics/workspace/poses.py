@@ -16,6 +16,7 @@ from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.fourbar import fourbar_state
 from origami_haptics.mechanism.statics import LIMIT_NAMES, leg_torque_limits_from_rate
 from origami_haptics.workspace.grid import _BIT, _BYTES_PER_POSE, FORCE_COLUMNS, Constraints, GridSpec, _available_memory
+from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -105,7 +106,7 @@ def evaluate_poses(
     opts = compiled(model).ik_opts(False, True)
     lim_k = _limit_index(constraints.force_limit)
     if not (np.isfinite(rotation_scale) and rotation_scale > 0):
-        raise ValueError(f"rotation_scale must be a finite number > 0, got {rotation_scale}")
+        raise InputError(f"rotation_scale must be a finite number > 0, got {rotation_scale}")
     scale = np.array([1.0, 1.0, 1.0, rotation_scale * model.geometry.rotation_length])
     need_j = forces or constraints.max_condition is not None or constraints.min_force is not None or (
         constraints.min_torque is not None)
@@ -192,9 +193,9 @@ def random_poses(grid: GridSpec, n: int, seed: int | None = 0) -> np.ndarray:
         Poses (x, y, z [m], θ [rad]).
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"number of random poses must be a positive integer, got {n!r}")
+        raise InputError(f"number of random poses must be a positive integer, got {n!r}")
     if n * _BYTES_PER_POSE > _available_memory() // 2:
-        raise ValueError(f"{n:,} random poses need about {n * _BYTES_PER_POSE / 2**30:.1f} GiB, more than half the free memory")
+        raise InputError(f"{n:,} random poses need about {n * _BYTES_PER_POSE / 2**30:.1f} GiB, more than half the free memory")
     rng = np.random.default_rng(seed)
     lo = np.array([grid.x[0], grid.y[0], grid.z[0], grid.theta[0]])
     hi = np.array([grid.x[1], grid.y[1], grid.z[1], grid.theta[1]])
