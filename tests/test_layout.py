@@ -124,3 +124,16 @@ def test_numba_cache_key_covers_every_subpackage(tmp_path):
 def test_public_api_is_unchanged():
     for name in origami_haptics.__all__:
         assert getattr(origami_haptics, name) is not None, name
+
+
+@pytest.mark.parametrize("where, name", [
+    ("origami_haptics.experiments.frequency", "BandwidthResult"), ("origami_haptics.experiments.demos", "DemoResult"),
+    ("origami_haptics.mechanism.fk", "FKSolutions"), ("origami_haptics.mechanism.statics", "ForceCapability"),
+    ("origami_haptics.paper.reproduce", "Reproduction"), ("origami_haptics.sim.closed_loop", "ClosedLoopResult"),
+    ("origami_haptics.workspace.analysis", "WorkspaceResult"), ("origami_haptics.workspace.convergence", "Convergence"),
+])
+def test_result_objects_have_to_dict(where, name):
+    import importlib
+
+    cls = getattr(importlib.import_module(where), name)
+    assert callable(getattr(cls, "to_dict", None)), f"{name} has no to_dict()"

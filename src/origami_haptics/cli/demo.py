@@ -35,7 +35,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if args.tracker and args.which != "surface":
         raise OrigamiHapticsError("--tracker drives the surface demo (the pick demo needs two fingers)")
     traj = _load_tracker(args.tracker, model.controller.rate, args.allow_gaps) if args.tracker else None
-    import numpy as np
 
     from origami_haptics.experiments.demo_plots import save_demo_figures
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
@@ -47,20 +46,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         res = run(model, feedforward=args.feedforward)
     figs = save_demo_figures(res, out)
     log = write_log(res, out / f"demo_{res.name}.csv")
-    peak = np.max(np.abs(res.desired), axis=0)
-    ach = np.max(np.abs(res.achieved), axis=0)
-    data = {
-        "demo": res.name,
-        "peak_desired": {"Fx_N": peak[0], "Fy_N": peak[1], "Fz_N": peak[2], "Mz_Nmm": peak[3] * 1e3},
-        "peak_achieved": {"Fx_N": ach[0], "Fy_N": ach[1], "Fz_N": ach[2], "Mz_Nmm": ach[3] * 1e3},
-        "render_us_per_tick": res.render_seconds / res.t.size * 1e6,
-        "phases": [{"start_s": a, "end_s": b, "label": lab} for a, b, lab in res.phases],
-        "files": [str(p) for p in (*figs, log)],
-    }
+    data = {**res.to_dict(), "files": [str(p) for p in (*figs, log)]}
     (out / f"demo_{res.name}.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+    pd_, pa = data["peak_desired"], data["peak_achieved"]
     text = [f"demo '{res.name}': {res.t[-1]:.1f} s at {model.controller.rate:g} Hz through rendering, control and the simulated device",
-            "peak |desired| / |achieved|: " + ", ".join(f"{k} {peak[i] * (1e3 if i == 3 else 1):.2f}/{ach[i] * (1e3 if i == 3 else 1):.2f}"
-                                                     for i, k in enumerate(("Fx N", "Fy N", "Fz N", "Mz N·mm"))),
+            "peak |desired| / |achieved|: " + ", ".join(f"{k.replace('_Nmm', ' N·mm').replace('_N', ' N')} "
+                                                     f"{pd_[k]:.2f}/{pa[k]:.2f}" for k in pd_),
             f"rendering: {data['render_us_per_tick']:.0f} µs per tick",
             "wrote " + ", ".join(data["files"])]
     _emit(args, data, "\n".join(text))

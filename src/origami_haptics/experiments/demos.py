@@ -110,6 +110,30 @@ class DemoResult:
 
         return plot_demo(self)
 
+    def to_dict(self) -> dict:
+        """The run's summary, JSON-ready, in the paper's units (the one summary ``ohd demo`` and ``ohd reproduce``
+        print).
+
+        Returns
+        -------
+        dict
+            ``demo``; ``duration_s``; ``peak_desired`` and ``peak_achieved`` (|Fx|, |Fy|, |Fz| [N], |Mz| [N·mm]);
+            ``first_contact_s`` (desired Fz first above 0.05 N, or None); ``render_us_per_tick`` [µs] (wall clock of
+            the rendering inside this run, measured while anything else shared the machine — not a benchmark);
+            ``phases`` as [start_s, end_s, label].
+        """
+        peak_d = np.max(np.abs(self.desired), axis=0)
+        peak_a = np.max(np.abs(self.achieved), axis=0)
+        on = self.desired[:, 2] > 0.05
+
+        def wrench(v: np.ndarray) -> dict:
+            return {"Fx_N": float(v[0]), "Fy_N": float(v[1]), "Fz_N": float(v[2]), "Mz_Nmm": float(v[3] * 1e3)}
+
+        return {"demo": self.name, "duration_s": float(self.t[-1]), "peak_desired": wrench(peak_d),
+                "peak_achieved": wrench(peak_a), "first_contact_s": float(self.t[np.argmax(on)]) if on.any() else None,
+                "render_us_per_tick": self.render_seconds / self.t.size * 1e6,
+                "phases": [[float(a), float(b), lab] for a, b, lab in self.phases]}
+
 
 def device_wrench_limits(model: "DeviceModel") -> np.ndarray:
     """Largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose: the pipeline's one clip

@@ -278,6 +278,19 @@ class ForceCapability:
     torque: np.ndarray
     binding_leg: np.ndarray
 
+    def to_dict(self) -> dict:
+        """Every limit's capability in the paper's units, JSON-ready.
+
+        Returns
+        -------
+        dict
+            ``pose`` (mm, mm, mm, deg) and, per limit name, forces ``F+x`` … [N] and torques ``Mz+``, ``Mz-``
+            [N·mm].
+        """
+        pose = [float(v * 1e3) for v in self.pose[:3]] + [float(np.degrees(self.pose[3]))]
+        return {"pose_mm_deg": pose, **{name: {k: (v * 1e3 if k.startswith("Mz") else v)
+                                               for k, v in self.row(name).items()} for name in self.limit_names}}
+
     def row(self, limit: str) -> dict[str, float]:
         """Capability under one limit.
 

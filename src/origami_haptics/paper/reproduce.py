@@ -133,31 +133,26 @@ class Reproduction:
                 add(c["figure"], r["quantity"], r["model"], r["paper"], r["unit"], r["explanation"])
         return rows
 
+    def to_dict(self) -> dict[str, Any]:
+        """The run as a JSON-ready dict: :meth:`comparisons` and every section, in the paper's units.
+
+        Returns
+        -------
+        dict
+        """
+        return {"comparisons": self.comparisons(), "model": self.model_name, "specification": self.specification,
+                "kinematics": self.kinematics, "forces": self.forces, "workspace": self.workspace,
+                "bandwidth": self.bandwidth, "demos": self.demos, "demo_comparisons": self.demo_comparisons,
+                "bandwidth_sensitivity": self.sensitivity, "figures": self.figures, "pending": self.pending}
+
     def to_json(self) -> str:
-        """The run as ``results.json`` text.
+        """The run as ``results.json`` text (:meth:`to_dict`).
 
         Returns
         -------
         str
-            JSON: :meth:`comparisons` and every section, in the paper's units.
         """
-        return json.dumps(
-            {
-                "comparisons": self.comparisons(),
-                "model": self.model_name,
-                "specification": self.specification,
-                "kinematics": self.kinematics,
-                "forces": self.forces,
-                "workspace": self.workspace,
-                "bandwidth": self.bandwidth,
-                "demos": self.demos,
-                "demo_comparisons": self.demo_comparisons,
-                "bandwidth_sensitivity": self.sensitivity,
-                "figures": self.figures,
-                "pending": self.pending,
-            },
-            indent=2,
-        )
+        return json.dumps(self.to_dict(), indent=2)
 
 
 def _spec(model: DeviceModel) -> list[dict[str, Any]]:
@@ -235,19 +230,10 @@ def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> tupl
     for run in (run_surface_demo, run_pick_demo):
         res = run(model)
         comparisons[res.name] = compare_demo(model, res)
-        peak_d = np.max(np.abs(res.desired), axis=0)
-        peak_a = np.max(np.abs(res.achieved), axis=0)
-        touch = res.t[np.argmax(res.desired[:, 2] > 0.05)] if np.any(res.desired[:, 2] > 0.05) else None
-        out[res.name] = {
-            "peak_desired": {"Fx_N": peak_d[0], "Fy_N": peak_d[1], "Fz_N": peak_d[2], "Mz_Nmm": peak_d[3] * 1e3},
-            "peak_achieved": {"Fx_N": peak_a[0], "Fy_N": peak_a[1], "Fz_N": peak_a[2], "Mz_Nmm": peak_a[3] * 1e3},
-            "first_contact_s": None if touch is None else float(touch),
-            "render_us_per_tick": res.render_seconds / res.t.size * 1e6,
-            "render_timing": "wall clock of the rendering loop inside this run, measured while the rest of the "
-                             "reproduction and any other processes shared the machine; not an isolated benchmark "
-                             "(see benchmarks/)",
-            "phases": [[a, b, lab] for a, b, lab in res.phases],
-        }
+        out[res.name] = {**res.to_dict(),
+                         "render_timing": "wall clock of the rendering loop inside this run, measured while the rest "
+                                          "of the reproduction and any other processes shared the machine; not an "
+                                          "isolated benchmark (see benchmarks/)"}
         if out_dir is not None:
             from origami_haptics.experiments.demo_plots import save_demo_figures
 

@@ -105,6 +105,22 @@ class ClosedLoopResult:
 
         return plot_closed_loop(self, pose_target)
 
+    def to_dict(self) -> dict:
+        """The run's summary in the paper's units, JSON-ready (the time series stay in the arrays).
+
+        Returns
+        -------
+        dict
+            ``ticks``, ``duration_s``, ``completed``, the final tactor pose (mm, mm, mm, deg), the largest tracking
+            error of any motor [deg] and the largest current magnitude [mA].
+        """
+        final = self.pose[-1]
+        return {"ticks": int(self.t.size), "duration_s": float(self.t[-1]) if self.t.size else 0.0,
+                "completed": bool(self.completed),
+                "final_pose_mm_deg": [float(v * 1e3) for v in final[:3]] + [float(np.degrees(final[3]))],
+                "max_tracking_error_deg": float(np.degrees(np.nanmax(np.abs(self.target - self.measured)))),
+                "max_current_mA": float(np.nanmax(np.abs(self.current)) * 1e3)}
+
 
 def closed_loop(
     model: "DeviceModel",

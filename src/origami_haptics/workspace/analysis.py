@@ -124,6 +124,15 @@ class WorkspaceResult:
     model_name: str = ""
     notes: list = field(default_factory=list)
 
+    def to_dict(self) -> dict:
+        """The same as :meth:`summary` (every number in the paper's units, JSON-ready).
+
+        Returns
+        -------
+        dict
+        """
+        return self.summary()
+
     def summary(self) -> dict:
         """Every number of the result, in the paper's units, next to the paper's where it has one.
 

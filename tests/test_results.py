@@ -1,0 +1,32 @@
+"""Result objects give their numbers as JSON-ready dicts in the paper's units (compute apart from display)."""
+
+import json
+
+import numpy as np
+
+import origami_haptics as oh
+from origami_haptics.sim.closed_loop import step_response
+
+
+def test_force_capability_to_dict_is_the_rows_in_paper_units(model):
+    cap = oh.force_capability(model, model.limits.neutral_pose)
+    d = json.loads(json.dumps(cap.to_dict()))
+    row = cap.row("combined")
+    assert d["combined"]["F+x"] == row["F+x"]
+    assert d["combined"]["Mz+"] == row["Mz+"] * 1e3  # N·m → N·mm
+    assert d["pose_mm_deg"][2] == model.limits.neutral_pose[2] * 1e3
+
+
+def test_closed_loop_to_dict_summarises_the_run(model):
+    run, target = step_response(model, [0, 0, 0.001, 0], duration=0.05)
+    d = json.loads(json.dumps(run.to_dict()))
+    assert d["ticks"] == run.t.size and d["completed"]
+    assert np.isclose(d["max_current_mA"], np.max(np.abs(run.current)) * 1e3)
+    assert np.allclose(d["final_pose_mm_deg"][:3], run.pose[-1, :3] * 1e3)
+
+
+def test_workspace_to_dict_is_its_summary(model):
+    from origami_haptics.workspace import analysis as ws
+
+    res = ws.analyse_workspace(model, ws.GridSpec.from_steps(4.0, 10.0))
+    assert json.loads(json.dumps(res.to_dict())) == json.loads(json.dumps(res.summary()))
