@@ -290,6 +290,30 @@ def test_826_close_never_disarms_when_zeroing_failed(model, standin_paths, fake8
     assert all(fake826.output(ch) == ZERO for ch in range(4))  # safe mode forced: the outputs are at 0 A
 
 
+def test_826_close_never_disarms_when_a_dac_reads_back_nonzero(model, standin_paths, fake826):
+    """Rule 1, read back: every zero-write "succeeds" but one DAC's output stage is stuck at its last current; the
+    read-back finds it, the watchdog stays armed and safe mode is forced (0 A)."""
+    be = _backend(model, standin_paths)
+    with Device(model, be, soft_start=0.0, safety=STILL) as dev:
+        dev.home()
+        dev.enable()
+        for _ in range(5):
+            dev.command_wrench([0, 0, 1.0, 0])
+            dev.step()
+        stuck = next(ch for ch in range(4) if fake826.dac(ch) != ZERO)
+        fake826.fn("stick_dac")(stuck)
+        with pytest.raises(DaqError, match="reads back"):
+            dev.close()
+    fake826.fn("stick_dac")(-1)
+    calls = fake826.calls()
+    assert any(c.startswith(f"S826_DacRead 0 {stuck}") for c in calls)
+    assert not any(c.startswith("S826_WatchdogEnableWrite 0 0") for c in calls)  # never disarmed
+    config, timer = ctypes.c_uint(), ctypes.c_uint()
+    assert fake826.fn("watchdog")(ctypes.byref(config), ctypes.byref(timer)) == 1  # still armed
+    assert fake826.dac(stuck) != ZERO  # the stuck run-mode setpoint ...
+    assert all(fake826.output(ch) == ZERO for ch in range(4))  # ... but safe mode is forced: the outputs are at 0 A
+
+
 def test_826_enable_reads_the_watchdog_status(model, standin_paths, fake826):
     """Rule 2: armed after homing; a watchdog that tripped before enable (a stalled prompt) refuses enable."""
     from origami_haptics.errors import WatchdogError

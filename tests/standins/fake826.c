@@ -11,6 +11,9 @@
 #include <unistd.h>
 
 #define NB 16
+/* a run-mode DAC channel whose output no longer follows its writes (a stuck output stage): the write "succeeds",
+ * the setpoint stays; -1: none. Only S826_DacRead can tell. */
+static int dac_stuck = -1;
 /* The board's state lives in shared memory, as a real board's registers live outside the process: anonymous
  * (shared with the watchdog timer process) or, with $OHD_FAKE826_STATE, a file that another process (the test) maps
  * too, so the outputs can be read after the program that drove them was killed. */
@@ -111,6 +114,7 @@ void fake826_reset(int boards) {
     memset(quaderr, 0, sizeof quaderr);
     st->last_kick_ns = st->trip_ns = st->deadline_ns = 0;
     fail_countdown = -1; log_len = 0; log_buf[0] = 0;
+    dac_stuck = -1;
 }
 /* the test process: map the same state file as the program under test */
 void fake826_attach(const char *path) { map_state(path); }
@@ -127,6 +131,7 @@ unsigned fake826_dac(unsigned chan, unsigned safemode) { return chan < 8 ? (safe
 unsigned fake826_output(unsigned chan) { return chan < 8 ? (saf ? dac_safe[chan] : dac_run[chan]) : 0; }
 unsigned fake826_watchdog(unsigned *config, unsigned *timer0) { *config = wd_config; *timer0 = wd_timer0; return wd_enabled; }
 unsigned fake826_kicks(void) { return kicks; }
+void fake826_stick_dac(int chan) { dac_stuck = chan; }
 unsigned fake826_counter_mode(unsigned chan) { return chan < 6 ? mode[chan] : 0; }
 
 #define CHECK(name, board)                                                   \
@@ -181,7 +186,15 @@ int S826_DacDataWrite(unsigned board, unsigned chan, unsigned setpoint, unsigned
     record("S826_DacDataWrite %u %u %u %u", board, chan, setpoint, safemode);
     CHECK("S826_DacDataWrite", board);
     if (chan >= 8 || setpoint > 0xFFFF) return -2;
-    if (safemode) { if (!wren) return -2; dac_safe[chan] = setpoint; } else dac_run[chan] = setpoint;
+    if (safemode) { if (!wren) return -2; dac_safe[chan] = setpoint; } else if ((int)chan != dac_stuck) dac_run[chan] = setpoint;
+    return 0;
+}
+int S826_DacRead(unsigned board, unsigned chan, unsigned *range, unsigned *setpoint, unsigned safemode) {
+    record("S826_DacRead %u %u %u", board, chan, safemode);
+    CHECK("S826_DacRead", board);
+    if (chan >= 8) return -2;
+    *range = safemode ? range_safe[chan] : range_run[chan];
+    *setpoint = safemode ? dac_safe[chan] : dac_run[chan];
     return 0;
 }
 int S826_CounterModeWrite(unsigned board, unsigned chan, unsigned m) {

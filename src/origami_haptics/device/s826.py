@@ -67,6 +67,7 @@ _PROTOTYPES = {
     "S826_SafeControlWrite": (_I, [_U, _U, _U]),
     "S826_DacRangeWrite": (_I, [_U, _U, _U, _U]),
     "S826_DacDataWrite": (_I, [_U, _U, _U, _U]),
+    "S826_DacRead": (_I, [_U, _U, _PU, _PU, _U]),
     "S826_CounterModeWrite": (_I, [_U, _U, _U]),
     "S826_CounterPreloadWrite": (_I, [_U, _U, _U, _U]),
     "S826_CounterSnapshotConfigWrite": (_I, [_U, _U, _U, _U]),
@@ -268,7 +269,8 @@ class S826Backend:
         self.fault = None
 
     def close(self) -> None:
-        """0 A on every DAC; disarm the watchdog if all writes succeeded (else force safe mode); close the system."""
+        """0 A on every DAC; disarm the watchdog only if every channel reads back 0 A (else force safe mode and leave
+        the watchdog armed); close the system."""
         if self._lib is None:
             return
         first: BaseException | None = None
@@ -279,8 +281,17 @@ class S826Backend:
                 zeroed = False
                 first = first or DaqError("S826_DacDataWrite", (self.board, ch, self._zero_code(ch), 0), rc)
         self._cur[:] = 0.0
+        if zeroed:  # a write that returned OK is not proof: read every channel back (a stuck output stage)
+            rng, sp = ctypes.c_uint(), ctypes.c_uint()
+            for ch in self.dac:
+                rc = self._lib.S826_DacRead(self.board, ch, ctypes.byref(rng), ctypes.byref(sp), 0)
+                if rc < 0 or sp.value != self._zero_code(ch):
+                    zeroed = False
+                    first = first or DaqError("S826_DacRead", (self.board, ch), rc, detail=None if rc < 0 else (
+                        f"DAC {ch} reads back code {sp.value}, not the 0 A code {self._zero_code(ch)}: outputs left "
+                        "in safe mode with the watchdog armed"))
         try:
-            if zeroed:  # disarm only when every channel is known to be at 0 A
+            if zeroed:  # disarm only when every channel reads back 0 A
                 self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWE)
                 self._call("S826_WatchdogEnableWrite", self.board, 0)
                 self._call("S826_SafeWrenWrite", self.board, _SAFEN_SWD)
