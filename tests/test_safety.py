@@ -403,3 +403,32 @@ def test_accelerating_against_the_current_is_a_flipped_sign(model):
     n = int(0.03 * model.controller.rate)
     r = _stall_trace(model, np.linspace(0.2, 3.0, n))
     assert r is not None and "against" in r
+
+
+def _tracking_trace(model, offsets, ramping=False):
+    """Feed the supervisor a still device (no saturation, no speed) whose measured pose is ``offsets`` [m, rad]
+    away from its target tick by tick; return the tick (1-based) it trips at and its reason, or (None, None)."""
+    from origami_haptics.control.safety import SafetySupervisor
+
+    lim = SafetyLimits(max_gap=math.inf)
+    sup = SafetySupervisor(model, [-1.0] * 4, [1.0] * 4, lim)
+    target = np.array(model.limits.neutral_pose)
+    angles, cand = np.full(4, 1.0), np.zeros(4)
+    for k, off in enumerate(offsets, start=1):
+        r = sup.check(k * sup.period, angles, target + off, target, cand, None, ramping=ramping)
+        if r is not None:
+            return k, r
+    return None, None
+
+
+def test_tracking_error_rule_alone_trips_after_its_window(model):
+    # the tracking rule in isolation: 4 mm off in y (limit 3 mm) for longer than the 10 ms window, nothing else wrong
+    n_win = int(math.ceil(SafetyLimits().tracking_window * model.controller.rate))
+    k, r = _tracking_trace(model, [np.array([0.0, 0.004, 0.0, 0.0])] * (3 * n_win))
+    assert k == n_win and "off its target" in r and "along y" in r, (k, r)
+    # just inside the bound, or off for less than the window (then back), it lets the currents through
+    assert _tracking_trace(model, [np.array([0.0, 0.0029, 0.0, 0.0])] * (3 * n_win)) == (None, None)
+    brief = [np.array([0.0, 0.004, 0.0, 0.0])] * (n_win - 1) + [np.zeros(4)] * n_win
+    assert _tracking_trace(model, brief * 3) == (None, None)
+    # and it waits during the soft start
+    assert _tracking_trace(model, [np.array([0.0, 0.004, 0.0, 0.0])] * (3 * n_win), ramping=True) == (None, None)
