@@ -174,3 +174,10 @@ def test_encoder_pose_round_trip(model):
     assert np.allclose(enc.update(counts), far, atol=1e-10)
     with pytest.raises(oh.TransmissionError):
         enc.update(zc + 1.7 / per)  # ψ ≈ 180°, outside the four-bars' motor range (about −140° to 146°)
+
+
+def test_rad_per_count_is_derived_from_the_encoder_and_gearhead(model):
+    # docs/device-facts.md §3: 128 counts per turn × 4 (quadrature) per motor turn, through the 57.385:1 gearhead
+    from origami_haptics.mechanism.compiled import compiled
+
+    assert compiled(model).rad_per_count == pytest.approx(2 * np.pi / (128 * 4 * 57.385), rel=1e-12)

@@ -139,7 +139,7 @@ class HapticPipeline:
         self.ticks = 0
         self.render_seconds = 0.0
         self._cm = compiled(model)  # sensing
-        self._rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
+        self._rad_per_count = compiled(model).rad_per_count
         self._zero_counts: np.ndarray | None = None
         self._zero_angle = np.zeros(4)
         self._psi, self._q, self._pose_buf = np.empty(4), np.empty(4), np.empty(4)

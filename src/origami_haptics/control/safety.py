@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from origami_haptics.errors import InputError
+from origami_haptics.mechanism.compiled import compiled
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -134,7 +135,7 @@ class SafetySupervisor:
         self.current_limit = model.amplifier.current_limit
         self._i_max = self.current_limit * (1 + 1e-9)
         self._i_sat = lim.stall_fraction * self.current_limit
-        rad_per_count = 2 * math.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
+        rad_per_count = compiled(model).rad_per_count
         self._stall_move = lim.stall_counts * rad_per_count
         self._count = rad_per_count
         self._stall_ticks = max(1, int(math.ceil(lim.stall_window * rate)))

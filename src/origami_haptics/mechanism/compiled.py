@@ -48,6 +48,9 @@ class CompiledModel:
         The mechanism's geometric range of a leg angle [rad]: the interval around the leg-angle limits in which
         the four-bar can be assembled (a leg cannot be driven outside it). Leg angles passed in by callers are
         checked against it.
+    rad_per_count : float
+        Gearhead output angle per quadrature encoder count [rad]: 2π / (counts per motor turn × gear ratio)
+        (docs/device-facts.md §3); the one owner of that formula in Python code.
     """
 
     model: DeviceModel
@@ -56,6 +59,7 @@ class CompiledModel:
     assembly_sign: float
     home_pose: np.ndarray
     leg_range: tuple[float, float]
+    rad_per_count: float
     _opts: dict[tuple[bool, bool], np.ndarray]
 
     def ik_opts(self, limits: bool, mode: bool) -> np.ndarray:
@@ -172,7 +176,8 @@ def _build(model: DeviceModel) -> CompiledModel:
         raise ModelError("four-bar passes a singularity (dψ/dq changes sign) inside the leg-angle limits")
     home.flags.writeable = False
     return CompiledModel(model=model, geometry=gp, fourbar=fbp, assembly_sign=sign, home_pose=home,
-                         leg_range=_leg_range(fbp, model.limits.leg_angle_min, model.limits.leg_angle_max), _opts=opts)
+                         leg_range=_leg_range(fbp, model.limits.leg_angle_min, model.limits.leg_angle_max),
+                         rad_per_count=2 * np.pi / (model.encoder.counts_per_turn * model.gearhead.ratio), _opts=opts)
 
 
 def _leg_range(fbp: np.ndarray, q_lo: float, q_hi: float) -> tuple[float, float]:

@@ -120,7 +120,7 @@ class EncoderPose:
         self._c = compiled(model)
         self._zero_angle = _args.motor_angles(zero_angle, "zero_angle").reshape(4).copy()
         self._zero_counts = as_vectors(zero_counts, "zero_counts").reshape(4).copy()
-        self._rad_per_count = 2 * np.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
+        self._rad_per_count = compiled(model).rad_per_count
         self.pose = _args.poses(pose).reshape(4).copy()
         self.psi, self.q, self._buf = np.empty(4), np.empty(4), np.empty(4)
         self.fallbacks = 0
