@@ -12,7 +12,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from origami_haptics.bridge import schema
-from origami_haptics.bridge.interp import KinematicTrack, quat_from_rotvec, quat_multiply, rotvec_from_quat
+from origami_haptics._util.rotations import quat_from_rotvec, quat_multiply, rotvec_from_quat
+from origami_haptics.bridge.interp import KinematicTrack
 from origami_haptics.bridge.scene import build_scene
 from origami_haptics.errors import BridgeProtocolError
 

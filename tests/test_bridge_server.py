@@ -43,7 +43,7 @@ GRASP = [0.008, 0.015 + 0.008 - 0.003, 0.02]      # the pick script's index fing
 
 
 def test_quaternion_of_the_index_device():
-    from origami_haptics.haptics.bodies import quat_to_matrix
+    from origami_haptics._util.rotations import quat_to_matrix
 
     np.testing.assert_allclose(quat_to_matrix(np.array(Q_INDEX)), R_INDEX, atol=1e-12)
 

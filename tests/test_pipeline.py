@@ -104,3 +104,58 @@ def test_the_loop_hands_records_to_a_view(model):
     recs = [q.get_nowait() for _ in range(q.qsize())]
     assert len(recs) == (stats.ticks + 9) // 10 and all(isinstance(r, TickRecord) for r in recs)
     assert np.all(np.diff([r.t for r in recs]) > 0)
+
+
+def test_set_world_swaps_the_scene_without_rehoming_and_fades_the_force_in(model):
+    """An application's new scene: rendered from the next tick, the encoder zero kept, no fault, the commanded
+    force never stepping by more than the fade ramp allows, and the new material's k × depth once settled."""
+    from origami_haptics.errors import DeviceStateError, InputError
+    from origami_haptics.haptics.rendering import Box, Material, Scene
+    from origami_haptics.sim import simulated_pipeline
+
+    old = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=Material(stiffness=500.0)),))
+    new = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=Material(stiffness=300.0)),))
+    pipe = simulated_pipeline(model, old)
+    zero = pipe._zero_counts.copy()  # noqa: SLF001 - the homing result must survive the swap
+    finger = lambda z: np.array([[0.0, 0.0, z, 1.0, 0.0, 0.0, 0.0]])  # noqa: E731
+    for z in np.linspace(0.010, 0.006, 200):
+        pipe.step(finger(z))
+    r = pipe.step(finger(0.006))
+    assert r.wrench_desired[2] == pytest.approx(500.0 * 0.002, rel=1e-6)
+    pipe.set_world(new)
+    ramp = pipe.limits * pipe.period / pipe.fade  # the most the fade-in adds per tick
+    prev = r.wrench_command.copy()
+    records = []
+    for z in np.concatenate([np.linspace(0.006, 0.010, 100), np.linspace(0.010, 0.006, 200), np.full(300, 0.006)]):
+        r = pipe.step(finger(z))
+        records.append(r)
+        # down: the fade-in ramp, and the finger's own motion (at most 4 mm / 200 ticks of a 500 N/m pad)
+        assert np.all(r.wrench_command - prev <= ramp + 500.0 * 0.004 / 200 + 1e-9)
+        prev = r.wrench_command.copy()
+    assert all(x.fault is None for x in records) and pipe.state.value == "enabled"
+    assert np.array_equal(pipe._zero_counts, zero)  # noqa: SLF001
+    assert r.wrench_desired[2] == pytest.approx(300.0 * 0.002, rel=1e-6)  # the new scene's stiffness
+    assert pipe.world.grounded[0].material.stiffness == 300.0
+    with pytest.raises(InputError, match="None"):
+        pipe.set_world(None)
+    direct = simulated_pipeline(model, None)
+    with pytest.raises(DeviceStateError, match="no world"):
+        direct.set_world(new)
+
+
+def test_snapshot_is_the_record_step_would_return(model):
+    from dataclasses import fields
+
+    from origami_haptics.haptics.rendering import Box, Material, Scene
+    from origami_haptics.sim import simulated_pipeline
+
+    scene = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=Material(stiffness=500.0)),))
+    pipe = simulated_pipeline(model, scene)
+    for z in np.linspace(0.010, 0.006, 100):
+        r = pipe.step(np.array([[0.001, 0.0, z, 1.0, 0.0, 0.0, 0.0]]))
+    s = pipe.snapshot()
+    for f in fields(r):
+        a, b = getattr(r, f.name), getattr(s, f.name)
+        assert (a == b if not isinstance(a, np.ndarray) else np.array_equal(a, b, equal_nan=True)), f.name
+    assert pipe.step(np.array([[0.001, 0.0, 0.006, 1.0, 0.0, 0.0, 0.0]]), record=False) is None
+    assert pipe.snapshot().t == pytest.approx(r.t + pipe.period)

@@ -155,7 +155,7 @@ def test_server_binds_loopback_on_a_free_port_and_holds_the_scene_graph() -> Non
 
 def test_arrows_are_the_device_wrench_rotated_into_the_world() -> None:
     from origami_haptics.view.server import ViewServer
-    from origami_haptics.view.spec import quat_from_matrix
+    from origami_haptics._util.rotations import matrix_to_quat as quat_from_matrix
 
     v = ViewServer(_surface_spec(interactive=False), port=0)
     try:

@@ -28,7 +28,8 @@ from typing import Callable
 
 import numpy as np
 
-from origami_haptics.bridge.interp import KinematicTrack, quat_multiply
+from origami_haptics._util.rotations import matrix_to_quat, quat_multiply
+from origami_haptics.bridge.interp import KinematicTrack
 from origami_haptics.bridge.snapshot import DeviceState, LoopStats, Snapshot
 from origami_haptics.bridge.scene import BuiltScene, build_scene
 from origami_haptics.bridge.schema import (ErrorCode, FingersMsg, FrameMsg, Heartbeat, Hello, ModeMsg, Ping, PoseMsg,
@@ -231,10 +232,8 @@ class BridgeCore:
                 self._fingers_tracker[i] = np.nan if p is None else p
             self._fingers = self._world_fingers()
         elif isinstance(msg, FrameMsg):
-            from origami_haptics.haptics.bodies import _matrix_to_quat
-
             self._tracker_R = np.array(msg.rotation, dtype=float)
-            self._tracker_q = _matrix_to_quat(self._tracker_R)
+            self._tracker_q = matrix_to_quat(self._tracker_R)
             self._tracker_t = np.array(msg.translation, dtype=float)
             self._fingers = self._world_fingers()
         elif isinstance(msg, WrenchMsg):

@@ -19,78 +19,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from origami_haptics._util.rotations import qexp as _qexp, qmul as _qmul, quat_conjugate, quat_multiply, rotvec_from_quat
 from origami_haptics.errors import InputError
 
-__all__ = ["KinematicTrack", "quat_multiply", "quat_from_rotvec", "rotvec_from_quat"]
-
-
-def _qmul(a: tuple, b: tuple) -> tuple:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
-
-
-def _qexp(rx: float, ry: float, rz: float) -> tuple:
-    a = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if a < 1e-12:
-        n = math.sqrt(1.0 + 0.25 * a * a)
-        return (1.0 / n, 0.5 * rx / n, 0.5 * ry / n, 0.5 * rz / n)
-    k = math.sin(0.5 * a) / a
-    return (math.cos(0.5 * a), k * rx, k * ry, k * rz)
-
-
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a ⊗ b of two quaternions (w, x, y, z): rotation b, then a.
-
-    Parameters
-    ----------
-    a, b : array_like (4,)
-
-    Returns
-    -------
-    numpy.ndarray (4,)
-    """
-    return np.array(_qmul(tuple(map(float, a)), tuple(map(float, b))))
-
-
-def quat_from_rotvec(r: np.ndarray) -> np.ndarray:
-    """The unit quaternion of a rotation vector.
-
-    Parameters
-    ----------
-    r : array_like (3,)
-        Axis × angle [rad].
-
-    Returns
-    -------
-    numpy.ndarray (4,)
-        (w, x, y, z).
-    """
-    return np.array(_qexp(float(r[0]), float(r[1]), float(r[2])))
-
-
-def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
-    """The rotation vector of a unit quaternion, the shorter way round.
-
-    Parameters
-    ----------
-    q : array_like (4,)
-        (w, x, y, z).
-
-    Returns
-    -------
-    numpy.ndarray (3,)
-        Axis × angle [rad], angle in [0, π].
-    """
-    w = float(q[0])
-    v = np.asarray(q[1:4], dtype=float)
-    if w < 0:
-        w, v = -w, -v
-    s = float(np.linalg.norm(v))
-    if s < 1e-12:
-        return 2.0 * v
-    return 2.0 * math.atan2(s, w) / s * v
+__all__ = ["KinematicTrack"]
 
 
 class KinematicTrack:
@@ -217,7 +150,7 @@ class KinematicTrack:
         elif self._last_update is not None and stamp > self._last_update[0]:
             t0, p0, q0 = self._last_update
             v = (p[:3] - p0) / (stamp - t0)
-            w = rotvec_from_quat(quat_multiply(p[3:], q0 * np.array([1.0, -1.0, -1.0, -1.0]))) / (stamp - t0)
+            w = rotvec_from_quat(quat_multiply(p[3:], quat_conjugate(q0))) / (stamp - t0)
         else:
             v, w = np.zeros(3), np.zeros(3)
         if self._last_update is not None:
@@ -228,6 +161,6 @@ class KinematicTrack:
         self._last_update = (stamp, p[:3].copy(), p[3:].copy())
         self._p, self._q, self._v, self._w, self._t = p[:3].copy(), p[3:].copy(), v, w, float(t)
         self._dp = shown[:3] - self._p
-        self._dr = rotvec_from_quat(quat_multiply(shown[3:], self._q * np.array([1.0, -1.0, -1.0, -1.0])))
+        self._dr = rotvec_from_quat(quat_multiply(shown[3:], quat_conjugate(self._q)))
         self.updates += 1
         self._cache()

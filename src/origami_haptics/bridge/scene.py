@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from origami_haptics._util.rotations import matrix_to_quat
 from origami_haptics.bridge.schema import ErrorCode, SceneMsg
 from origami_haptics.errors import BridgeProtocolError
-from origami_haptics.haptics.bodies import World, _matrix_to_quat
+from origami_haptics.haptics.bodies import World
 from origami_haptics.haptics.rendering import Material, Mesh, Scene, objects_from_dict
 
 __all__ = ["BuiltScene", "build_scene", "object_pose"]
@@ -64,7 +65,7 @@ def object_pose(shape: object) -> np.ndarray:
     """
     from origami_haptics.haptics.rendering import Box
 
-    q = _matrix_to_quat(shape.R) if isinstance(shape, Box) else np.array([1.0, 0.0, 0.0, 0.0])
+    q = matrix_to_quat(shape.R) if isinstance(shape, Box) else np.array([1.0, 0.0, 0.0, 0.0])
     return np.concatenate([np.asarray(shape.centre, dtype=float), q])
 
 

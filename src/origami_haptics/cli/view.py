@@ -196,9 +196,8 @@ def attach_run_view(args: argparse.Namespace, world: object, frames: object, sou
         if fingers is not None:
             last["q"] = np.asarray(fingers, dtype=float).reshape(-1, 7)[:, 3:7]
         if ch.due():
-            # the previous tick's state (the pipeline steps without records in the loop); _record is the
-            # pipeline's own snapshot of it — a public snapshot() is asked of the pipeline's owner
-            ch.offer(pipe._record(pipe.t), last["q"])  # noqa: SLF001
+            # the previous tick's state: the loop steps without records, so ask for one now and then
+            ch.offer(pipe.snapshot(), last["q"])
         return fingers
 
     return view, with_view

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from origami_haptics._util.rotations import quat_to_matrix
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
 from origami_haptics.errors import InputError
 
@@ -46,6 +47,18 @@ class FingerScene:
         self._goals = np.zeros((0, 3))
         self._Rs: list[np.ndarray] = []
         self._objects: dict[int, tuple] = {}
+
+    def warm_up(self) -> None:
+        """Run the rendering kernels once on a throwaway world of the same grounded objects (the first call
+        compiles or loads them, far longer than a tick: it must not happen inside the real-time loop)."""
+        from origami_haptics.haptics.bodies import World
+
+        try:
+            w = World(self.world.grounded)
+            w.add_finger([0.0, 0.0, 1e3], radius=self.radius, rate=self.rate)
+            w.tick(np.array([[0.0, 0.0, 1e3]]), [np.eye(3)], dt=self.period)
+        except ValueError:  # a scene that fills the space: nothing to warm up with
+            pass
 
     def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None, t: float) -> None:
         """Grounded object ``index`` to ``pose`` at time ``t``, with an optional twist.
@@ -94,8 +107,6 @@ class FingerScene:
         float
             How long ago finger 0 was last seen [s] (inf if never).
         """
-        from origami_haptics.haptics.bodies import quat_to_matrix
-
         w = self.world
         f = np.asarray(fingers, dtype=float).reshape(-1, 7)
         n = f.shape[0]
@@ -118,7 +129,7 @@ class FingerScene:
                 self._goals = np.vstack([self._goals, row[None, :3]])
                 self._Rs.append(np.eye(3))
             self._goals[k] = row[:3]
-            self._Rs[k] = quat_to_matrix(row[3:] / math.sqrt(float(row[3:] @ row[3:])))
+            self._Rs[k] = quat_to_matrix(row[3:])
             self._seen_at[i] = t
         age = t - self._seen_at[0] if n else math.inf
         wrench[:] = 0.0
@@ -135,8 +146,6 @@ class FingerScene:
 
     def _place(self, index: int, t: float) -> None:
         """Write moved object ``index``'s pose at time ``t`` (extrapolated with its twist) into the world."""
-        from origami_haptics.haptics.bodies import quat_to_matrix
-
         p, v, t0, is_box = self._objects[index]
         dt = min(max(t - t0, 0.0), self.object_lifetime)
         row = self.world._P[index]

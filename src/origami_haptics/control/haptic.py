@@ -34,8 +34,9 @@ import numpy as np
 from origami_haptics.control.pid import PID, pid_step
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.control.fingers import FingerScene
+from origami_haptics.control.lifecycle import _Lifecycle
 from origami_haptics.control.safety import Rule, SafetyLimits, SafetySupervisor
-from origami_haptics.errors import DeviceStateError, HomingError, InputError
+from origami_haptics.errors import DeviceStateError, InputError
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics.mechanism.compiled import compiled
 
@@ -58,7 +59,7 @@ from origami_haptics.control.tick import (  # noqa: E402 - the contract's types,
 )
 
 
-class HapticPipeline:
+class HapticPipeline(_Lifecycle):
     """The haptic pipeline on one backend (see the module docstring for the tick).
 
     Parameters
@@ -134,6 +135,7 @@ class HapticPipeline:
                                                              device_rotation=frames.fingertip_from_device.R,
                                                              object_lifetime=object_lifetime)
         self.world = world
+        self._frames_R = frames.fingertip_from_device.R
         self.state = PipelineState.CLOSED
         self.t = 0.0
         self.ticks = 0
@@ -157,143 +159,6 @@ class HapticPipeline:
         self._cmd_until = math.inf
         self.gain = 0.0
         self.fault: str | None = None
-
-    # -- lifecycle ---------------------------------------------------------------------------------------------
-
-    def open(self) -> "HapticPipeline":
-        """Open the backend with zero current, then run every kernel of the tick once (the first call compiles or
-        loads it, which takes far longer than the watchdog's timeout; it must happen before the watchdog is armed).
-
-        Returns
-        -------
-        HapticPipeline
-        """
-        self.backend.open()
-        self.backend.write_currents(self._zero)
-        self.state = PipelineState.OPEN
-        self._warm_up()
-        return self
-
-    def _warm_up(self) -> None:
-        from origami_haptics.mechanism.fourbar import motor_angles
-        from origami_haptics.mechanism.kinematics import ik
-
-        n = self.neutral
-        psi = motor_angles(self.model, ik(self.model, n))
-        for c in (self.commander, self._approach):
-            c.motor_targets(n)
-            c.projected = 0
-        self.commander.feedforward_current(n, self._zero)
-        PID(self.model, self.pid.gains).update(psi, psi)
-        K.counts_to_pose(self._cm.geometry, self._cm.fourbar, psi, np.zeros(4), self._rad_per_count,
-                         np.zeros(4, dtype=np.int64), n.copy(), np.empty(4), np.empty(4), np.empty(4))
-        self._load_current_at(n)
-        if self.world is not None:  # the rendering kernels too, on a throwaway copy of the scene's grounded part
-            from origami_haptics.haptics.bodies import World
-
-            try:
-                w = World(self.world.grounded)
-                w.add_finger([0.0, 0.0, 1e3], radius=self.radius, rate=self.rate)
-                w.tick(np.array([[0.0, 0.0, 1e3]]), [np.eye(3)], dt=self.period)
-            except ValueError:  # a scene that fills the space: nothing to warm up with
-                pass
-
-    def home(self, pose: object | None = None, *, leg_offsets: object | None = None, settle: float = 0.1,
-             tolerance: int = 2) -> None:
-        """Take the encoder zero at rest in the fixture, then arm the backend's watchdog (kicked every tick from then).
-
-        Parameters
-        ----------
-        pose : array_like (4,) [m, rad], optional (the fixture's pose; default the model's home pose)
-        leg_offsets : array_like (4,) [rad], optional
-        settle : float [s]
-        tolerance : int [encoder counts]
-
-        Raises
-        ------
-        HomingError
-            A count changed by more than ``tolerance`` during ``settle`` seconds with zero current.
-        """
-        from origami_haptics.mechanism.fourbar import motor_angles
-        from origami_haptics.mechanism.kinematics import ik
-
-        if self.state not in (PipelineState.OPEN, PipelineState.HOMED):
-            raise DeviceStateError(f"home() needs an open device, it is {self.state.value}")
-        p = np.array(self.model.limits.home_pose if pose is None else pose, dtype=float)
-        q = ik(self.model, p) + (0.0 if leg_offsets is None else np.asarray(leg_offsets, dtype=float))
-        n = max(1, int(round(settle * self.rate)))
-        lo = hi = c = None
-        for _ in range(n):
-            self.backend.write_currents(self._zero)
-            self.backend.feed_watchdog()
-            self.backend.tick()
-            c = np.asarray(self.backend.read_counts()).copy()
-            lo = c if lo is None else np.minimum(lo, c)
-            hi = c if hi is None else np.maximum(hi, c)
-        spread = hi - lo
-        if np.any(spread > tolerance):
-            leg = int(np.argmax(spread))
-            raise HomingError(
-                f"the device moved while homing: leg {leg + 1}'s encoder changed by {int(spread[leg])} counts in "
-                f"{settle:g} s (tolerance {tolerance}); seat the tactor in the homing fixture and let go")
-        self._zero_counts = c.astype(np.float64)
-        self._zero_angle = motor_angles(self.model, q)
-        self.pose = p
-        arm = getattr(self.backend, "arm", None)
-        if arm is not None:
-            arm()
-        self.backend.feed_watchdog()
-        self.state = PipelineState.HOMED
-
-    def enable(self) -> None:
-        """Start commanding: the backend checks its watchdog, the target starts at the measured pose, soft start."""
-        if self.state != PipelineState.HOMED:
-            raise DeviceStateError(f"enable() needs a homed device, it is {self.state.value}")
-        self.backend.enable()
-        self.read_pose()
-        self.pid.reset()
-        self.supervisor.reset()
-        self.fault = None
-        self._target[:] = self.pose  # rate limit from where the device IS (no start-up jump)
-        self._enabled_ticks = 0
-        self.state = PipelineState.ENABLED
-
-    def stop(self, reason: str | None = None) -> None:
-        """Zero current now (callable in any state); with ``reason`` the stop is recorded as a fault.
-
-        Parameters
-        ----------
-        reason : str, optional
-        """
-        if reason is not None:
-            self.fault = self.supervisor.trip(Rule.STOP, reason)
-        if self.state == PipelineState.CLOSED:
-            return
-        self.backend.write_currents(self._zero)
-        if self.state == PipelineState.ENABLED:
-            self.state = PipelineState.HOMED
-
-    disable = stop
-
-    def close(self) -> None:
-        """Zero current and close the backend."""
-        try:
-            if self.state != PipelineState.CLOSED:
-                self.backend.write_currents(self._zero)
-        finally:
-            try:
-                self.backend.close()
-            finally:
-                self.state = PipelineState.CLOSED
-
-    def __enter__(self) -> "HapticPipeline":
-        return self.open()
-
-    def __exit__(self, *exc: object) -> None:
-        try:
-            self.stop()
-        finally:
-            self.close()
 
     # -- commands ----------------------------------------------------------------------------------------------
 
@@ -344,6 +209,35 @@ class HapticPipeline:
         if self._scene is None:
             raise DeviceStateError("this pipeline renders no world")
         self._scene.set_object_pose(index, pose, velocity, self.t)
+
+    def set_world(self, world: object) -> None:
+        """Render ``world`` from the next tick on, without re-homing (an application sending a new scene).
+
+        The new scene is built and its rendering kernels run once before it is swapped in (one reference, so a
+        loop thread sees the old scene or the new one, never a mix). Fingers get new proxies when first seen
+        outside every object (a finger inside a new object feels nothing until it has come out), and the force
+        fades back in from zero over ``fade`` seconds: at a scene change the force may drop, it never jumps up.
+
+        Parameters
+        ----------
+        world : haptics.bodies.World or haptics.rendering.Scene
+            The world to render (not None: a pipeline built for direct commands stays one).
+
+        Raises
+        ------
+        DeviceStateError
+            If this pipeline was built without a world (direct pose / wrench commands).
+        """
+        if self._scene is None:
+            raise DeviceStateError("this pipeline renders no world (it was built for direct commands)")
+        w = _as_world(world)
+        if w is None:
+            raise InputError("set_world needs a World or a Scene, got None")
+        scene = FingerScene(w, radius=self.radius, rate=self.rate, device_rotation=self._frames_R,
+                            object_lifetime=self.object_lifetime)
+        scene.warm_up()
+        self.gain = 0.0
+        self._scene, self.world = scene, w
 
     # -- the tick ----------------------------------------------------------------------------------------------
 
@@ -397,9 +291,10 @@ class HapticPipeline:
         assembled = self._sense()
         enabled = self.state == PipelineState.ENABLED
         try:
-            if self.world is not None:
+            scene = self._scene  # one read: set_world may swap it from another thread
+            if scene is not None:
                 t0 = time.perf_counter()
-                self._render(fingers, t)
+                self._render(scene, fingers, t)
                 self.render_seconds += time.perf_counter() - t0
             else:
                 self._direct(t)
@@ -418,7 +313,7 @@ class HapticPipeline:
         self.backend.write_currents(cur)
         self.backend.feed_watchdog()
         self.backend.tick()
-        return self._record(t) if record else None
+        return self.snapshot() if record else None
 
     def _load_current(self) -> np.ndarray:
         """Motor currents [A] that hold the finger's load at the measured pose (skin model, through Jᵀ)."""
@@ -479,15 +374,27 @@ class HapticPipeline:
             cur *= self._enabled_ticks / self.soft_start_ticks
         return cur
 
-    def _render(self, fingers: object, t: float) -> None:
-        age = self._scene.render(fingers, t, self._w_des)
+    def _render(self, scene: FingerScene, fingers: object, t: float) -> None:
+        age = scene.render(fingers, t, self._w_des)
         target = 1.0 if age <= self.hold else 0.0  # heartbeat of finger 0 (the one in the device): hold, then fade
         step = 1.0 if self.fade == 0 else self.period / self.fade
         self.gain = min(target, self.gain + step) if target > self.gain else max(target, self.gain - step)
 
-    def _record(self, t: float) -> TickRecord:
-        if self._scene is not None:
-            finger, proxy, contact, bodies = self._scene.record()
+    def snapshot(self) -> TickRecord:
+        """The record of the last tick (what :meth:`step` returns with ``record=True``), made now.
+
+        For a caller that steps with ``record=False`` (the real-time loop) and wants a picture now and then (a live
+        view): call it from the thread that steps, between ticks.
+
+        Returns
+        -------
+        TickRecord
+            Copies of the last tick's fingers, proxies, contacts, bodies, wrenches, poses and currents.
+        """
+        t = self.t
+        scene = self._scene
+        if scene is not None:
+            finger, proxy, contact, bodies = scene.record()
         else:
             finger = proxy = np.zeros((0, 3))
             contact, bodies = np.zeros(0, dtype=np.int64), np.zeros((0, 7))

@@ -25,6 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
+from origami_haptics._util.rotations import quat_to_matrix
 from origami_haptics._util.vendor import VendorLibraryError, load_vendor_library
 from origami_haptics.errors import InputError, OrigamiHapticsError, TrackerError  # noqa: F401 - re-exported
 from origami_haptics.haptics.recording import read_finger_samples
@@ -328,13 +329,6 @@ class TrakStarTracker:
             self._lib = None
 
 
-def _quat_matrix(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 @dataclass
 class FingerInput:
     """A tracker with the dropout policy of the module docstring.
@@ -402,7 +396,7 @@ class FingerInput:
         self._last_now = now
         if s.valid:
             self._last_valid = now
-            self.position, self.rotation = s.position, _quat_matrix(s.quaternion)
+            self.position, self.rotation = s.position, quat_to_matrix(s.quaternion)
             self.missing_since = None
             self.lost = False
             self.reason = ""
@@ -470,7 +464,7 @@ class TrackedFinger:
             return out
         from scipy.spatial.transform import Rotation
 
-        p, R = self.frames.fingertip_in_world(s.position, _quat_matrix(s.quaternion))
+        p, R = self.frames.fingertip_in_world(s.position, quat_to_matrix(s.quaternion))
         q = Rotation.from_matrix(R).as_quat()
         out[0, 0:3] = p
         out[0, 3:7] = (q[3], q[0], q[1], q[2])

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from origami_haptics._util.rotations import quat_to_matrix
 from origami_haptics.errors import InputError
 
 __all__ = [
@@ -117,7 +118,7 @@ def read_pose_log(path: str | Path, *, units: str = "auto") -> PoseLog:
         nrm = np.linalg.norm(q, axis=1)
         if np.any(nrm < 1e-9):
             raise InputError(f"{p}, row {int(np.argmax(nrm < 1e-9)) + 2}: zero quaternion")
-        R = _quat_to_matrix(q / nrm[:, None])
+        R = quat_to_matrix(q / nrm[:, None])
     elif all(n in header for n in _MAT):
         R = a[:, [header.index(n) for n in _MAT]].reshape(-1, 3, 3)
         err = np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2))
@@ -126,15 +127,6 @@ def read_pose_log(path: str | Path, *, units: str = "auto") -> PoseLog:
     else:
         raise InputError(f"{p}: missing orientation: a quaternion (qw, qx, qy, qz) or a matrix (r11 … r33)")
     return PoseLog(t=t, position=pos, rotation=R)
-
-
-def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
 
 
 @dataclass(frozen=True)

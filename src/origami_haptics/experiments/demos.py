@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from origami_haptics._util.rotations import matrix_to_quat
 from origami_haptics.control.haptic import wrench_limits
 from origami_haptics.haptics.bodies import RigidBody, World
 from origami_haptics.haptics.frames import FingerFrames
@@ -150,14 +151,6 @@ def device_wrench_limits(model: "DeviceModel") -> np.ndarray:
         Limits of |Fx|, |Fy|, |Fz| [N] and |Mz| [N·m].
     """
     return wrench_limits(model)
-
-
-def _quaternions(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w, x, y, z) of rotation matrices (n, 3, 3)."""
-    from scipy.spatial.transform import Rotation
-
-    q = Rotation.from_matrix(R).as_quat()  # (x, y, z, w)
-    return np.ascontiguousarray(q[:, [3, 0, 1, 2]])
 
 
 def _run(model, name, world, fingers, t, phases, snaps, scene, feedforward, substeps, frames=None,
@@ -321,7 +314,7 @@ def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None
         phases, snaps = [], [(float(t[-1]) * f, f"{f:.0%}") for f in (0.25, 0.5, 0.75)]
     material = Material(stiffness=500.0, static_friction=2.0, dynamic_friction=1.8)
     scene = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=material, name="block"),))
-    fingers = np.concatenate([pos, _quaternions(rot)], axis=1)[:, None, :]
+    fingers = np.concatenate([pos, matrix_to_quat(rot)], axis=1)[:, None, :]
     return _run(model, "surface", scene, fingers, t, phases, snaps, scene, feedforward, substeps, frames=frames)
 
 
@@ -424,7 +417,7 @@ def run_pick_demo(model: "DeviceModel", *, feedforward: bool = False, friction: 
     R_index = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
     R_thumb = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
     n = t.size
-    q_index, q_thumb = _quaternions(np.stack([R_index, R_thumb]))
+    q_index, q_thumb = matrix_to_quat(np.stack([R_index, R_thumb]))
     fingers = np.zeros((n, 2, 7))
     fingers[:, 0, :3], fingers[:, 0, 3:] = index, q_index
     fingers[:, 1, :3], fingers[:, 1, 3:] = thumb, q_thumb

@@ -17,7 +17,7 @@ _LAZY = {
     "BODY_KEYS": "scenefile",
     "ContactState": "rendering", "FingerContact": "rendering", "RenderOutput": "rendering",
     "twist_about": "rendering",
-    "RigidBody": "bodies", "World": "bodies", "quat_to_matrix": "bodies", "world_from_dict": "bodies",
+    "RigidBody": "bodies", "World": "bodies", "world_from_dict": "bodies",
     "load_world": "bodies",
     "Transform": "frames", "FingerFrames": "frames", "frames_from_dict": "frames", "load_frames": "frames",
     "read_finger_samples": "recording",

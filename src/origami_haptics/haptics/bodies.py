@@ -33,37 +33,13 @@ import numpy as np
 
 from origami_haptics.haptics import _kernels as RK
 from origami_haptics.haptics._body_kernels import (_CD, _CG, _DANG, _I, _KG, _KIND, _MASS, _MUG, _SIZE,  # noqa: F401
-                                                  NB_PAR, NB_STATE, _quat_matrix, body_step, world_tick)
+                                                  NB_PAR, NB_STATE, body_step, world_tick)
 from origami_haptics.haptics.rendering import FingerContact, RenderOutput, _output
 from origami_haptics.haptics.shapes import Box, Plane, Scene, Sphere
 from origami_haptics.errors import InputError
+from origami_haptics._util.rotations import matrix_to_quat, quat_to_matrix
 
-__all__ = ["RigidBody", "World", "quat_to_matrix", "world_from_dict", "load_world"]
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of the unit quaternion (w, x, y, z).
-
-    Parameters
-    ----------
-    q : array_like, shape (4,)
-        Unit quaternion w, x, y, z (dimensionless).
-
-    Returns
-    -------
-    numpy.ndarray, shape (3, 3)
-        The rotation matrix (dimensionless).
-    """
-    R = np.empty((3, 3))
-    _quat_matrix(np.asarray(q, dtype=float), R)
-    return R
-
-
-def _matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(R).as_quat()
-    return np.array([w, x, y, z])
+__all__ = ["RigidBody", "World", "world_from_dict", "load_world"]
 
 
 @dataclass
@@ -131,7 +107,7 @@ class RigidBody:
         self.par = par
         self.state = np.zeros(NB_STATE)
         self.state[0:3] = self.shape.centre
-        self.state[3:7] = _matrix_to_quat(R0)
+        self.state[3:7] = matrix_to_quat(R0)
         self.state[7:10] = np.asarray(self.velocity, dtype=float)
         self.state[10:13] = np.asarray(self.angular_velocity, dtype=float)
         if not np.all(np.isfinite(self.state)):

@@ -24,12 +24,13 @@ from typing import Callable
 
 import numpy as np
 
+from origami_haptics._util.rotations import quat_to_matrix
 from origami_haptics.view.channel import ContactState, ViewFrame
 from origami_haptics.view.guard import HandleGuard
 from origami_haptics.view.spec import SceneSpec
 from origami_haptics.errors import InputError
 
-__all__ = ["ViewServer", "LOOPBACK", "quat_rotate"]
+__all__ = ["ViewServer", "LOOPBACK"]
 
 LOOPBACK = "127.0.0.1"
 _DESIRED = (220, 60, 50)
@@ -38,24 +39,6 @@ _CONTACT_COLOURS = {ContactState.FREE: (150, 150, 150), ContactState.STICK: (40,
                     ContactState.SLIP: (230, 140, 20)}
 _HISTORY_S = 6.0
 
-
-def quat_rotate(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion.
-
-    Parameters
-    ----------
-    q : numpy.ndarray, shape (4,)
-        Unit quaternion (qw, qx, qy, qz), dimensionless.
-
-    Returns
-    -------
-    numpy.ndarray, shape (3, 3)
-        Rotation matrix (dimensionless).
-    """
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _z_to(n: np.ndarray) -> np.ndarray:
@@ -271,7 +254,7 @@ class ViewServer:
         dict of str to numpy.ndarray
             ``desired``, ``achieved``: force (3,) [N]; ``torque_desired``, ``torque_achieved``: torque (3,) [N·m].
         """
-        Rd = quat_rotate(f.finger_quat[0]) @ self.spec.fingertip_from_device
+        Rd = quat_to_matrix(f.finger_quat[0]) @ self.spec.fingertip_from_device
         out = {}
         for name, w in (("desired", f.wrench_desired), ("achieved", f.wrench_achieved)):
             out[name] = Rd @ w[:3]

@@ -22,8 +22,9 @@ from typing import Callable
 
 import numpy as np
 
+from origami_haptics._util.rotations import matrix_to_quat
 from origami_haptics.view.channel import LoopStats
-from origami_haptics.view.spec import SceneSpec, quat_from_matrix, spec_from_world
+from origami_haptics.view.spec import SceneSpec, spec_from_world
 from origami_haptics.errors import InputError
 
 __all__ = ["LoopClock", "InteractiveSession", "surface_world", "surface_spec", "pick_world", "pick_spec",
@@ -97,7 +98,7 @@ def pick_spec(world: object | None = None, **kw: object) -> SceneSpec:
     -------
     SceneSpec
     """
-    q = np.stack([quat_from_matrix(_R_INDEX), quat_from_matrix(_R_THUMB)])
+    q = matrix_to_quat(np.stack([_R_INDEX, _R_THUMB]))
     args = dict(interactive=True, title="ohd demo pick", n_fingers=2, grip=True, finger_quat=q,
                 lower=np.array([-0.06, -0.06, 0.005]), upper=np.array([0.06, 0.06, 0.09]),
                 start=np.array([0.008, 0.0, 0.02]), grip_range=(0.02, 0.1), grip_start=0.09)

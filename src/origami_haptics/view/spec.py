@@ -8,30 +8,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from origami_haptics._util.rotations import matrix_to_quat
 from origami_haptics.haptics.bodies import World
 from origami_haptics.haptics.rendering import Box, Mesh, Plane, Scene, Sphere
 from origami_haptics.errors import InputError
 
-__all__ = ["SceneSpec", "shape_spec", "spec_from_world", "quat_from_matrix"]
-
-
-def quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """(qw, qx, qy, qz) of a rotation matrix (scipy's conversion, reordered to viser's w-first convention).
-
-    Parameters
-    ----------
-    R : array_like, shape (3, 3)
-        Rotation matrix (dimensionless).
-
-    Returns
-    -------
-    numpy.ndarray, shape (4,)
-        Unit quaternion (qw, qx, qy, qz), dimensionless.
-    """
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
-    return np.array([w, x, y, z])
+__all__ = ["SceneSpec", "shape_spec", "spec_from_world"]
 
 
 def shape_spec(obj: object) -> dict:
@@ -53,7 +35,7 @@ def shape_spec(obj: object) -> dict:
                 "normal": np.asarray(obj.normal, float)}
     if isinstance(obj, Box):
         return {"kind": "box", "name": obj.name, "centre": np.asarray(obj.centre, float),
-                "half": np.asarray(obj.half_extents, float), "wxyz": quat_from_matrix(obj.R)}
+                "half": np.asarray(obj.half_extents, float), "wxyz": matrix_to_quat(obj.R)}
     if isinstance(obj, Sphere):
         return {"kind": "sphere", "name": obj.name, "centre": np.asarray(obj.centre, float), "radius": float(obj.radius)}
     if isinstance(obj, Mesh):
