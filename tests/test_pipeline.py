@@ -159,3 +159,32 @@ def test_snapshot_is_the_record_step_would_return(model):
         assert (a == b if not isinstance(a, np.ndarray) else np.array_equal(a, b, equal_nan=True)), f.name
     assert pipe.step(np.array([[0.001, 0.0, 0.006, 1.0, 0.0, 0.0, 0.0]]), record=False) is None
     assert pipe.snapshot().t == pytest.approx(r.t + pipe.period)
+
+
+def test_record_has_every_fingers_wrench_and_torsional_slip(model):
+    """Two fingers on a block: each finger's world-frame wrench is in the record; finger 0's, turned into the device
+    frame, is what drives the device; a twist past the torsional friction bound shows as torsional slip."""
+    from origami_haptics._util.rotations import quat_from_rotvec, quat_to_matrix
+    from origami_haptics.haptics.rendering import Box, Material, Scene
+    from origami_haptics.sim import simulated_pipeline
+
+    scene = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=Material(stiffness=500.0)),))
+    pipe = simulated_pipeline(model, scene)
+
+    def fingers(z: float, twist: float) -> np.ndarray:
+        q = quat_from_rotvec(np.array([0.0, 0.0, twist]))
+        return np.array([[0.0, 0.0, z, *q], [0.03, 0.0, z + 0.001, 1.0, 0.0, 0.0, 0.0]])
+
+    for z in np.linspace(0.010, 0.006, 200):
+        r = pipe.step(fingers(z, 0.0))
+    assert r.finger_wrench.shape == (2, 6) and r.torsion_slip.shape == (2,)
+    np.testing.assert_allclose(r.finger_wrench[:, 2], [500.0 * 0.002, 500.0 * 0.001], rtol=1e-6)
+    assert not r.torsion_slip.any()
+    Rd = quat_to_matrix(fingers(0.006, 0.0)[0, 3:]) @ pipe.frames.fingertip_from_device.R
+    np.testing.assert_allclose(Rd.T @ r.finger_wrench[0, :3], r.wrench_desired[:3], atol=1e-12)
+    slipped = False
+    for a in np.linspace(0.0, 1.5, 400):  # twist finger 0 by 1.5 rad: far past (3π/16) μ a F_n / k_twist
+        r = pipe.step(fingers(0.006, a))
+        slipped |= bool(r.torsion_slip[0])
+    assert slipped and not r.torsion_slip[1]
+    assert abs(r.finger_wrench[0, 5]) > 0 and r.finger_wrench[1, 5] == 0  # torque about +z on the twisted finger

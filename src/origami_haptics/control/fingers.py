@@ -161,13 +161,15 @@ class FingerScene:
             row[6:15] = R.ravel()
 
     def record(self) -> tuple:
-        """The fingers, proxies, contacts and bodies of the last tick, copies.
+        """The fingers, proxies, contacts, wrenches and bodies of the last tick, copies.
 
         Returns
         -------
         tuple of numpy.ndarray
             Finger centres (n, 3) [m], proxies (n, 3) [m] (NaN for fingers not yet in the world), contact states
-            (n,) int (``CONTACT_FREE``, ``CONTACT_STICK``, ``CONTACT_SLIP``), body poses (n_bodies, 7)
+            (n,) int (``CONTACT_FREE``, ``CONTACT_STICK``, ``CONTACT_SLIP``: shear), torsional slip (n,) bool,
+            the wrench ON each finger in the world frame (n, 6): force [N] and torque [N·m] (the torque about the
+            contact normal, as a vector; zeros for a finger not in the world), body poses (n_bodies, 7)
             (x, y, z [m], qw, qx, qy, qz).
         """
         w = self.world
@@ -175,11 +177,15 @@ class FingerScene:
         finger = np.full((n, 3), np.nan)
         proxy = np.full((n, 3), np.nan)
         contact = np.zeros(n, dtype=np.int64)
+        twist = np.zeros(n, dtype=bool)
+        wrench = np.zeros((n, 6))
         for i, k in enumerate(self._finger_map):
             if k >= 0:
-                o = w.out[k]
+                o = w.output(k)
                 finger[i] = self._goals[k]
-                proxy[i] = o[7:10]
-                contact[i] = CONTACT_FREE if o[13] == 0 else (CONTACT_SLIP if o[11] != 0 else CONTACT_STICK)
+                proxy[i] = o.proxy
+                contact[i] = CONTACT_FREE if not o.in_contact else (CONTACT_SLIP if o.sliding else CONTACT_STICK)
+                twist[i] = o.in_contact and o.twist_sliding
+                wrench[i, 0:3], wrench[i, 3:6] = o.force, o.torque_normal * o.normal
         bodies = np.array([b.state[0:7] for b in w.bodies]).reshape(-1, 7)
-        return finger, proxy, contact, bodies
+        return finger, proxy, contact, twist, wrench, bodies

@@ -394,14 +394,14 @@ class HapticPipeline(_Lifecycle):
         t = self.t
         scene = self._scene
         if scene is not None:
-            finger, proxy, contact, bodies = scene.record()
+            finger, proxy, contact, twist, wrench, bodies = scene.record()
         else:
             finger = proxy = np.zeros((0, 3))
-            contact, bodies = np.zeros(0, dtype=np.int64), np.zeros((0, 7))
+            contact, twist, wrench, bodies = np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, 6)), np.zeros((0, 7))
         d = self.pose - self.neutral
         d[3] = math.remainder(d[3], 2 * math.pi)
         return TickRecord(t=t, finger=finger, proxy=proxy, wrench_desired=self._w_des.copy(),
                           wrench_command=self._w_cmd.copy(), pose_target=self._target.copy(),
                           pose_measured=self.pose.copy(), wrench_achieved=self._k_pad * d,
                           currents=np.asarray(self.backend.currents, dtype=float).copy(), contact=contact,
-                          bodies=bodies, fault=self.fault)
+                          bodies=bodies, fault=self.fault, torsion_slip=twist, finger_wrench=wrench)

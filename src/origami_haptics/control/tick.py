@@ -3,7 +3,7 @@ protocol, the lifecycle states, the per-tick record, and the one clip rule."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import TYPE_CHECKING, Protocol
 
@@ -121,6 +121,10 @@ class TickRecord:
         Dynamic body poses (x, y, z [m], qw, qx, qy, qz).
     fault : str or None
         The latched fault, if any.
+    torsion_slip : numpy.ndarray, shape (n_fingers,), bool
+        Whether each finger's torsional proxy slips (the shear state is in ``contact``).
+    finger_wrench : numpy.ndarray, shape (n_fingers, 6)
+        Wrench ON each finger, world frame: force [N], torque [N·m] (about the contact normal, as a vector).
     """
 
     t: float
@@ -135,6 +139,8 @@ class TickRecord:
     contact: np.ndarray
     bodies: np.ndarray
     fault: str | None
+    torsion_slip: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    finger_wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
 
     def to_dict(self) -> dict:
         """Plain lists and numbers (for JSON).
