@@ -30,3 +30,18 @@ def test_workspace_to_dict_is_its_summary(model):
 
     res = ws.analyse_workspace(model, ws.GridSpec.from_steps(4.0, 10.0))
     assert json.loads(json.dumps(res.to_dict())) == json.loads(json.dumps(res.summary()))
+
+
+def test_workspace_result_plots_and_saves_its_figures(model, tmp_path):
+    """The result's own .plot() / .save_figures(): figures, not pyplot state; the PNGs are real images."""
+    from matplotlib.figure import Figure
+
+    from origami_haptics.workspace import analysis as ws
+
+    res = ws.analyse_workspace(model, ws.GridSpec.from_steps(4.0, 10.0))
+    figs = res.plot()
+    assert set(figs) == {"workspace_3d", "workspace_slice", "force_maps"}
+    assert all(isinstance(f, Figure) and f.axes for f in figs.values())
+    paths = res.save_figures(tmp_path / "ws")
+    assert sorted(p.name for p in paths) == ["force_maps.png", "workspace_3d.png", "workspace_slice.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000 for p in paths)

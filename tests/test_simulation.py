@@ -356,3 +356,21 @@ def test_tracking_response_follows_a_slow_circle(model):
     run = tracking_response(model, traj)
     assert run.completed
     assert np.max(np.abs(run.pose[200:, :2] - traj[200:, :2])) < 2e-4  # within 0.2 mm at 1 Hz
+
+
+def test_plant_misuse_raises_the_package_errors(model):
+    """Bad arguments are InputError, a model that cannot carry backlash a ModelError, a fingerpad switched on in a
+    plant built without one a DeviceStateError: all OrigamiHapticsError, naming the value."""
+    import dataclasses
+
+    from origami_haptics.errors import DeviceStateError, InputError, ModelError
+
+    neutral = np.array(model.limits.neutral_pose)
+    for bad in (0, -2, 2.5, True):
+        with pytest.raises(InputError, match="substeps"):
+            SimulatedPlant(model, neutral, substeps=bad)
+    stiff0 = dataclasses.replace(model, mechanism=dataclasses.replace(model.mechanism, series_stiffness=0.0))
+    with pytest.raises(ModelError, match="series stiffness"):
+        SimulatedPlant(stiff0, neutral, backlash=True)
+    with pytest.raises(DeviceStateError, match="without a fingerpad"):
+        SimulatedPlant(model, neutral).set_fingerpad(True)

@@ -118,7 +118,9 @@ def test_neutral_pose_is_the_centre_of_the_default_box(model):
 
 
 def test_comparison_rows_name_the_paper_values(coarse):
-    rows = ws.paper_comparison(coarse)
+    from origami_haptics.paper.workspace_compare import paper_comparison
+
+    rows = paper_comparison(coarse)
     assert {r["paper"] for r in rows} >= {13.0, 12.0, 9.0, 30.0, 8.0, 10.0, 0.64}
     for r in rows:
         assert math.isfinite(r["model"]) and r["difference"] == pytest.approx(r["model"] - r["paper"])

@@ -18,7 +18,8 @@ __all__ = ["register"]
 
 def _cmd_bandwidth(args: argparse.Namespace) -> int:
     out = check_out_dir(args.out)  # before any work
-    from origami_haptics.experiments.bandwidth import PAPER_BANDWIDTH, BandwidthProtocol, run_bandwidth
+    from origami_haptics.experiments.bandwidth import BandwidthProtocol, run_bandwidth
+    from origami_haptics.paper.numbers import BANDWIDTH
 
     model = _load(args)
     D = math.pi / 180
@@ -37,15 +38,16 @@ def _cmd_bandwidth(args: argparse.Namespace) -> int:
             res = run_bandwidth(model, proto, progress=progress.stage("bandwidth", total, "run"))
     except ValueError as exc:
         raise OrigamiHapticsError(str(exc)) from None
-    data = {**res.to_dict(), "paper": PAPER_BANDWIDTH}
+    paper = {"overall_cutoff_hz": BANDWIDTH["overall_cutoff_hz"], "limiting_dof": BANDWIDTH["limiting_dof"]}
+    data = {**res.to_dict(), "paper": paper}
     (out / "bandwidth.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
-    fig = res.plot()
+    fig = res.plot(paper["overall_cutoff_hz"])
     fig.savefig(out / "bode.png", dpi=110)
     if args.json:
         print(json.dumps(data, indent=2))
         return 0
     lines = [f"bandwidth of '{model.name}' (simulated, PID at {model.controller.rate:g} Hz, {proto.sweeps} sweeps)",
-             f"{'DoF':<6}{'-3 dB cut-off':>16}   (paper: overall {PAPER_BANDWIDTH['overall_cutoff_hz']:g} Hz, limited by z)"]
+             f"{'DoF':<6}{'-3 dB cut-off':>16}   (paper: overall {paper['overall_cutoff_hz']:g} Hz, limited by {paper['limiting_dof']})"]
     for name, cut in zip(("x", "y", "z", "theta"), res.cutoff_hz):
         text = "not measured" if math.isnan(cut) else (f"> {res.frequencies[-1]:g} Hz" if math.isinf(cut) else f"{cut:.2f} Hz")
         lines.append(f"{name:<6}{text:>16}")

@@ -97,9 +97,9 @@ def _cmd_show(args: argparse.Namespace) -> int:
         import dataclasses
 
         from origami_haptics.design.evaluate import evaluate_design
-        from origami_haptics.workspace.grid import PAPER
+        from origami_haptics.paper.numbers import WORKSPACE
 
-        own = PAPER["rotation_requirement_deg"] / 2
+        own = WORKSPACE["rotation_total_deg"] / 2
         sp = dataclasses.replace(res.space, requirement=dataclasses.replace(res.space.requirement, rotation_deg=own))
         ref = evaluate_design(sp, sp.paper_values())
         ref_label = f"paper's design at its own ±{own:g}°"

@@ -54,7 +54,9 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise OrigamiHapticsError(str(exc)) from None
     summary = result.summary()
-    summary["paper_comparison"] = ws.paper_comparison(result)
+    from origami_haptics.paper.workspace_compare import paper_comparison
+
+    summary["paper_comparison"] = paper_comparison(result)
     extra = []
     if args.converge or args.box_step is not None:
         from origami_haptics.workspace import convergence as cv
@@ -82,9 +84,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     (out / "workspace.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     figures = []
     if not args.no_plots:
-        from origami_haptics.workspace.plots import save_figures
-
-        figures = save_figures(result, out, None if args.slice_z is None else args.slice_z / _MM, args.slice_theta * D)
+        figures = result.save_figures(out, None if args.slice_z is None else args.slice_z / _MM, args.slice_theta * D)
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0

@@ -25,16 +25,14 @@ from origami_haptics.errors import InputError
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["BandwidthProtocol", "PAPER_FREQUENCIES", "EXTENDED_FREQUENCIES", "run_bandwidth", "PAPER_BANDWIDTH",
+__all__ = ["BandwidthProtocol", "PAPER_FREQUENCIES", "EXTENDED_FREQUENCIES", "run_bandwidth",
            "pd_poles", "LoopSettings", "authors_torque_to_current", "SensitivityStudy", "sensitivity_study",
            "STUDY_FREQUENCIES"]
 
-#: Paper Section IV (paper.numbers holds the same values; a test keeps them equal).
+#: The paper's protocol frequencies [Hz] (§IV-A), an input owned here; its result (9 Hz on z) is in paper.numbers.
 PAPER_FREQUENCIES = (0.1, 0.25, 0.5) + tuple(float(f) for f in range(1, 16))
 #: The paper's frequencies and more past 15 Hz, so a cut-off above the paper's range is measured, not assumed.
 EXTENDED_FREQUENCIES = PAPER_FREQUENCIES + (17.5, 20.0, 25.0, 30.0, 40.0, 50.0)
-#: Paper Section IV: all DoFs differ; the overall limit is z, −3 dB at 9 Hz.
-PAPER_BANDWIDTH = {"overall_cutoff_hz": 9.0, "limiting_dof": "z"}
 #: The −3 dB reference: the magnitude at the lowest frequency of the protocol (0.1 Hz in the paper's protocol).
 REFERENCE_LEVEL = "magnitude at the lowest measured frequency"
 
@@ -369,7 +367,7 @@ class SensitivityStudy:
         magnitude over the range re. the lowest frequency, > 0 = a resonance peak), ``magnitude_db`` [dB] (per
         frequency).
     baseline_cutoff_hz, paper_cutoff_hz : float [Hz]
-        Cut-off of the baseline (project defaults) and the paper's.
+        Cut-off of the baseline (project defaults) and the paper's as the caller gave it (NaN: none).
     reference : str
         What the −3 dB is measured from."""
 
@@ -450,12 +448,12 @@ def _variants(model: "DeviceModel", amplitude: float) -> list[tuple[str, str, "D
 
 def sensitivity_study(
     model: "DeviceModel", *, frequencies: tuple[float, ...] = STUDY_FREQUENCIES, amplitude: float = 0.002,
-    groups: tuple[str, ...] | None = None, progress: Callable[[int], None] | None = None,
+    groups: tuple[str, ...] | None = None, progress: Callable[[int], None] | None = None, paper_cutoff_hz: float = math.nan,
 ) -> SensitivityStudy:
     """Cut-off of z (the paper's limiting DoF) for each variant: torque → current conversion, dry friction × 1..3,
     derivative filter, command filter, series compliance, tracker rate and amplitude (one sweep, no tracker
     noise, from rest at the neutral pose). None of these is tuned into the default model; the study shows which
-    of them would move the cut-off to the paper's 9 Hz.
+    of them would move the cut-off to the paper's (given as ``paper_cutoff_hz``).
 
     Parameters
     ----------
@@ -467,6 +465,8 @@ def sensitivity_study(
         Restricts the study to these groups besides the baseline (e.g. for tests).
     progress : callable, optional
         Called with 1 per frequency run.
+    paper_cutoff_hz : float [Hz]
+        The cut-off to compare with (the paper layer passes the paper's); NaN: none.
 
     Returns
     -------
@@ -489,7 +489,7 @@ def sensitivity_study(
         rows.append({"group": group, "variant": label, "cutoff_hz": c if math.isfinite(c) else None,
                      "peak_db": float(np.nanmax(mag - mag[0])), "magnitude_db": [float(x) for x in mag]})
     return SensitivityStudy("z", tuple(float(f) for f in frequencies), tuple(rows), float(base_cut),
-                            PAPER_BANDWIDTH["overall_cutoff_hz"], REFERENCE_LEVEL)
+                            float(paper_cutoff_hz), REFERENCE_LEVEL)
 
 
 def study_runs(frequencies: tuple[float, ...] = STUDY_FREQUENCIES, groups: tuple[str, ...] | None = None) -> int:

@@ -210,8 +210,13 @@ class BandwidthResult:
             "notes": list(self.notes),
         }
 
-    def plot(self):  # noqa: ANN201 - matplotlib figure
+    def plot(self, paper_cutoff_hz: float | None = None):  # noqa: ANN201 - matplotlib figure
         """Bode plot of the result (:func:`experiments.plots.plot_bode`).
+
+        Parameters
+        ----------
+        paper_cutoff_hz : float, optional
+            A reference cut-off drawn as a line [Hz] (the paper layer passes the paper's 9 Hz); None: no line.
 
         Returns
         -------
@@ -220,7 +225,7 @@ class BandwidthResult:
         """
         from origami_haptics.experiments.plots import plot_bode
 
-        return plot_bode(self)
+        return plot_bode(self, paper_cutoff_hz)
 
 
 def cutoff_frequency(frequencies: np.ndarray, magnitude_db: np.ndarray, drop_db: float = 3.0) -> float:

@@ -17,7 +17,7 @@ __all__ = ["plot_bode"]
 _NAMES = ("x", "y", "z", "θ")
 
 
-def plot_bode(result: Any, paper_cutoff_hz: float | None = 9.0) -> _fig.Figure:
+def plot_bode(result: Any, paper_cutoff_hz: float | None = None) -> _fig.Figure:
     """Bode plot per DoF (paper Fig. 4): magnitude [dB] and phase [deg] against frequency, −3 dB cut-offs marked.
 
     Parameters
@@ -58,7 +58,7 @@ def plot_bode(result: Any, paper_cutoff_hz: float | None = 9.0) -> _fig.Figure:
 
 
 def plot_sensitivity(study: Any) -> _fig.Figure:
-    """The sensitivity study: z cut-off per variant (bars, paper's 9 Hz and the baseline marked) and the
+    """The sensitivity study: z cut-off per variant (bars, the paper's cut-off if the study has one and the baseline marked) and the
     magnitude curves per group."""
     rows = list(study.rows)
     fig, (ab, am) = _fig.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.1, 1]})
@@ -70,7 +70,9 @@ def plot_sensitivity(study: Any) -> _fig.Figure:
     ab.barh(y, vals, color=colours)
     ab.set_yticks(y, labels, fontsize=7)
     ab.invert_yaxis()
-    ab.axvline(study.paper_cutoff_hz, color="black", ls="-.", lw=1, label=f"paper {study.paper_cutoff_hz:g} Hz")
+    paper = study.paper_cutoff_hz if math.isfinite(study.paper_cutoff_hz) else None
+    if paper is not None:
+        ab.axvline(paper, color="black", ls="-.", lw=1, label=f"paper {paper:g} Hz")
     if math.isfinite(study.baseline_cutoff_hz):
         ab.axvline(study.baseline_cutoff_hz, color="tab:red", ls=":", lw=1, label=f"baseline {study.baseline_cutoff_hz:.1f} Hz")
     ab.set_xlabel(f"−3 dB cut-off of {study.dof} [Hz] (reference: {study.reference})")
@@ -82,7 +84,8 @@ def plot_sensitivity(study: Any) -> _fig.Figure:
         am.semilogx(f, mag - mag[0], lw=1.8 if r["group"] == "baseline" else 0.9,
                     color="black" if r["group"] == "baseline" else None, label=f"{r['group']}: {r['variant']}")
     am.axhline(-3, color="grey", ls="--", lw=1)
-    am.axvline(study.paper_cutoff_hz, color="black", ls="-.", lw=1)
+    if paper is not None:
+        am.axvline(paper, color="black", ls="-.", lw=1)
     am.set_xlabel("frequency [Hz]")
     am.set_ylabel("magnitude re. lowest frequency [dB]")
     am.grid(True, which="both", alpha=0.3)

@@ -1,14 +1,19 @@
 """Every number of the paper that the reproduction compares against, in one place (paper units: mm, °, N, N·mm,
 Hz, s). Sources are the paper's sections, tables and figure captions (docs/device-facts.md §5 and §6 list them).
 
-Lower layers that need one of these as a default (the bandwidth protocol in :mod:`experiments.bandwidth`, the
-workspace comparison in :mod:`workspace.analysis`) cannot import this module (it sits above them); a test keeps
-their copies equal to the values here.
+Only this module holds the paper's figures. Lower layers cannot import it (it sits above them): where they draw a
+reference they take it as an argument (``BandwidthResult.plot(paper_cutoff_hz)``,
+``sensitivity_study(paper_cutoff_hz=...)``), and the comparisons are made in this package. The paper's experimental
+INPUTS are the defaults of the code that runs them and are not copied here: the bandwidth protocol
+(``experiments.bandwidth.PAPER_FREQUENCIES``, :class:`~origami_haptics.experiments.bandwidth.BandwidthProtocol`'s
+2 mm / 14° amplitudes and 3 sweeps) and the VR demos' block (500 N/m, friction 2.0 / 1.8, in
+:mod:`experiments.demos`). Table I stays here although the default model holds the same dimensions: the
+reproduction shows the loaded model's values beside the paper's.
 """
 
 from __future__ import annotations
 
-__all__ = ["TABLE_I", "SPECIFICATION", "TABLE_II", "BANDWIDTH", "WORKSPACE", "VR", "FIG6", "FIG7"]
+__all__ = ["TABLE_I", "SPECIFICATION", "TABLE_II", "BANDWIDTH", "WORKSPACE", "FIG6", "FIG7"]
 
 #: Paper Table I: dimensions and components, (value, unit).
 TABLE_I = {
@@ -32,12 +37,8 @@ TABLE_II = {
     "theta-": (-8.2, 0.8, "N·mm"),
 }
 
-#: Paper §IV-A and Fig. 4: bandwidth protocol and result.
-BANDWIDTH = {
-    "frequencies_hz": (0.1, 0.25, 0.5) + tuple(float(f) for f in range(1, 16)),
-    "amplitude_mm": 2.0, "amplitude_deg": 14.0, "sweeps": 3,
-    "overall_cutoff_hz": 9.0, "limiting_dof": "z",
-}
+#: Paper §IV-A and Fig. 4: the bandwidth result (the protocol is experiments.bandwidth's default).
+BANDWIDTH = {"overall_cutoff_hz": 9.0, "limiting_dof": "z"}
 
 #: Paper §IV-B, Fig. 5 and abstract: workspace.
 WORKSPACE = {
@@ -45,9 +46,6 @@ WORKSPACE = {
     "free_caption_mm_deg": {"x": 24.0, "y": 26.0, "z": 18.0, "theta": 30.0},  # ± extents, Fig. 5 caption
     "rotation_cube_mm": (8.0, 10.0, 8.0), "rotation_cube_cm3": 0.64, "rotation_total_deg": 60.0,
 }
-
-#: Paper §VI: the VR demonstrations.
-VR = {"stiffness_N_per_m": 500.0, "static_friction": 2.0, "dynamic_friction": 1.8, "software_box_mm": (7.0, 9.0, 7.0)}
 
 #: Paper Fig. 6 caption (surface demo): phases [s] and what each shows.
 FIG6 = {

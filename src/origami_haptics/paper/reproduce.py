@@ -23,6 +23,7 @@ from origami_haptics.mechanism.statics import force_capability
 from origami_haptics.mechanism.fourbar import motor_angle_rate, motor_angles
 from origami_haptics.mechanism.statics import friction_output_torque
 from origami_haptics.paper.numbers import BANDWIDTH, TABLE_I, TABLE_II, WORKSPACE
+from origami_haptics.paper.workspace_compare import paper_comparison
 from origami_haptics.paper.text_report import _FORCE_META, _ROW_NAME, write_text_report
 
 __all__ = ["Reproduction", "reproduce", "PAPER_FORCES", "PENDING"]
@@ -288,28 +289,30 @@ def force_map(model: DeviceModel, z: float, *, theta: float = 0.0, half_extent: 
 
 def _bandwidth(model: DeviceModel, quick: bool, out_dir: Path | None, figures: list[str], progress: Any
                ) -> tuple[dict[str, Any], dict[str, Any]]:
-    from origami_haptics.experiments.bandwidth import (PAPER_BANDWIDTH, REFERENCE_LEVEL, pd_poles, run_bandwidth,
+    from origami_haptics.experiments.bandwidth import (PAPER_FREQUENCIES, REFERENCE_LEVEL, pd_poles, run_bandwidth,
                                                        sensitivity_study)
     from origami_haptics.experiments.frequency import DOF_NAMES, cutoff_frequency
 
     proto = quick_bandwidth_protocol() if quick else full_bandwidth_protocol()
     bw = run_bandwidth(model, proto, progress=progress)
-    in_paper = bw.frequencies <= max(BANDWIDTH["frequencies_hz"]) + 1e-9
+    in_paper = bw.frequencies <= max(PAPER_FREQUENCIES) + 1e-9
     paper_range = {}
     for d, name in enumerate(DOF_NAMES):
         c = cutoff_frequency(bw.frequencies[in_paper], bw.magnitude_db[d, in_paper])
         paper_range[name] = c if math.isfinite(c) else None
-    bandwidth = {**bw.to_dict(), "paper": PAPER_BANDWIDTH, "pd_loop": pd_poles(model),
+    paper = {"overall_cutoff_hz": BANDWIDTH["overall_cutoff_hz"], "limiting_dof": BANDWIDTH["limiting_dof"]}
+    bandwidth = {**bw.to_dict(), "paper": paper, "pd_loop": pd_poles(model),
                  "cutoff_within_paper_range_hz": paper_range, "reference_level": REFERENCE_LEVEL,
                  "derivative_cutoff_hz": model.controller.derivative_cutoff,
                  "protocol": (f"quick ({len(proto.frequencies)} frequencies to {proto.frequencies[-1]:g} Hz, 1 sweep)" if quick
                               else f"paper's, 3 sweeps, on its 18 frequencies and {len(proto.frequencies) - 18} more up to "
                                    f"{proto.frequencies[-1]:g} Hz")}
-    study = sensitivity_study(model, progress=progress, **(_QUICK_STUDY if quick else {}))
+    study = sensitivity_study(model, progress=progress, paper_cutoff_hz=BANDWIDTH["overall_cutoff_hz"],
+                              **(_QUICK_STUDY if quick else {}))
     sens = {**study.to_dict(), "scope": "quick: two groups" if quick else "full"}
     if out_dir is not None:
         (out_dir / "bandwidth").mkdir(parents=True, exist_ok=True)
-        for name, fig in (("bode.png", bw.plot()), ("sensitivity.png", study.plot())):
+        for name, fig in (("bode.png", bw.plot(BANDWIDTH["overall_cutoff_hz"])), ("sensitivity.png", study.plot())):
             fig.savefig(out_dir / "bandwidth" / name, dpi=110)
             figures.append(str((out_dir / "bandwidth" / name).resolve()))
     return bandwidth, sens
@@ -369,15 +372,13 @@ def reproduce(
     grid = ws.GridSpec.from_steps(2.0, 5.0) if quick else ws.GridSpec()
     result = ws.analyse_workspace(model, grid, progress=progress)
     summary = result.summary()
-    summary["paper_comparison"] = ws.paper_comparison(result)
+    summary["paper_comparison"] = paper_comparison(result)
     summary["convergence"] = _box_convergence(model, quick)
     figures: list[str] = []
     if out_dir is not None:
         from origami_haptics.experiments.plots import plot_force_map
-        from origami_haptics.workspace.plots import save_figures
-
         # the workspace's own force maps sit on its grid's nearest z; the report draws them at the neutral pose
-        figures = [str(p.resolve()) for p in save_figures(result, out_dir / "workspace") if p.name != "force_maps.png"]
+        figures = [str(p.resolve()) for p in result.save_figures(out_dir / "workspace") if p.name != "force_maps.png"]
         fm = force_map(model, model.limits.neutral_pose[2], n=13 if quick else 25)
         path = out_dir / "workspace" / "force_maps_neutral.png"
         plot_force_map(fm).savefig(path, dpi=110)

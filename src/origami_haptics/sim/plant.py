@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from origami_haptics.errors import DeviceStateError, InputError, ModelError
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics.sim.actuators import gear_output_torque
@@ -73,7 +74,7 @@ def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, b
     pp = np.zeros(_NPP)
     if backlash:
         if model.mechanism.series_stiffness == 0:
-            raise ValueError("backlash needs a series stiffness (mechanism.series_stiffness > 0) to act through")
+            raise ModelError("backlash needs a series stiffness (mechanism.series_stiffness > 0) to act through")
         pp[_BL] = model.gearhead.backlash
     pp[_N] = model.gearhead.ratio
     pp[_ETA] = model.gearhead.efficiency
@@ -385,7 +386,7 @@ class SimulatedPlant:
         from origami_haptics.mechanism.fourbar import motor_angles
 
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+            raise InputError(f"substeps must be a positive integer, got {substeps!r}")
         self.model = model
         self.substeps = substeps
         self.dt = 1.0 / model.controller.rate / substeps
@@ -415,10 +416,8 @@ class SimulatedPlant:
             wn = math.sqrt(ks / jl)
             if wn * self.dt > 0.3:
                 need = int(math.ceil(wn / self.model.controller.rate / 0.3))
-                raise ValueError(
-                    f"series stiffness {ks:g} N·m/rad needs at least {need} substeps per tick for a stable "
-                    f"integration (ω_n Δt ≤ 0.3), got {self.substeps}"
-                )
+                raise InputError(f"series stiffness {ks:g} N·m/rad needs at least {need} substeps per tick for a "
+                                 f"stable integration (ω_n Δt ≤ 0.3), got {self.substeps}")
 
     def step(self, current: np.ndarray) -> bool:
         """One control tick with motor currents held.
@@ -443,7 +442,7 @@ class SimulatedPlant:
         ----------
         on : bool"""
         if on and self.pp[_KF] == 0.0:
-            raise ValueError("this plant was made without a fingerpad (fingerpad_rest)")
+            raise DeviceStateError("this plant was made without a fingerpad (fingerpad_rest)")
         self.pp[_FON] = 1.0 if on else 0.0
 
     def encoder_counts(self) -> np.ndarray:

@@ -43,7 +43,6 @@ from origami_haptics.workspace.grid import (  # noqa: F401
     _DEG,
     CONSTRAINT_NAMES,
     FORCE_COLUMNS,
-    PAPER,
     Constraints,
     GridSpec,
     RotationRequirement,
@@ -67,8 +66,6 @@ __all__ = [
     "random_poses",
     "analyse_workspace",
     "CONSTRAINT_NAMES",
-    "PAPER",
-    "paper_comparison",
 ]
 
 # ----------------------------------------------------------------------------------------------- analysis
@@ -124,6 +121,48 @@ class WorkspaceResult:
     model_name: str = ""
     notes: list = field(default_factory=list)
 
+    def plot(self, z: float | None = None, theta: float = 0.0) -> dict:
+        """The result's figures (see :mod:`workspace.plots`): the 3-D view, a slice and the force maps.
+
+        Parameters
+        ----------
+        z : float, optional
+            Height of the slice and maps [m] (default: the neutral pose's).
+        theta : float
+            Rotation of the slice and maps [rad].
+
+        Returns
+        -------
+        dict of str to matplotlib.figure.Figure
+            ``"workspace_3d"``, ``"workspace_slice"`` and ``"force_maps"``.
+        """
+        from origami_haptics.workspace.plots import figures
+
+        return figures(self, z, theta)
+
+    def save_figures(self, out_dir: object, z: float | None = None, theta: float = 0.0) -> list:
+        """Write :meth:`plot`'s figures as PNG files into ``out_dir`` (created if missing).
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            Output folder.
+        z : float, optional
+            Height of the slice and maps [m] (default: the neutral pose's).
+        theta : float
+            Rotation of the slice and maps [rad].
+
+        Returns
+        -------
+        list of pathlib.Path
+            ``workspace_3d.png``, ``workspace_slice.png`` and ``force_maps.png``.
+        """
+        from pathlib import Path
+
+        from origami_haptics.workspace.plots import save_figures
+
+        return save_figures(self, Path(out_dir), z, theta)
+
     def to_dict(self) -> dict:
         """The same as :meth:`summary` (every number in the paper's units, JSON-ready).
 
@@ -134,7 +173,7 @@ class WorkspaceResult:
         return self.summary()
 
     def summary(self) -> dict:
-        """Every number of the result, in the paper's units, next to the paper's where it has one.
+        """Every number of the result, in the paper's units (the paper's own figures beside them: :mod:`paper.workspace_compare`).
 
         Returns
         -------
@@ -147,7 +186,6 @@ class WorkspaceResult:
         }
         for k in ext:
             ext[k]["half_range"] = (ext[k]["max"] - ext[k]["min"]) / 2
-            ext[k]["paper_half_range"] = PAPER["half_range_mm_deg"][k]
         neu = {
             k: {"min": v[0] * (1e3 if k != "theta" else 1 / _DEG), "max": v[1] * (1e3 if k != "theta" else 1 / _DEG)}
             for k, v in self.neutral_extents.items()
@@ -165,7 +203,7 @@ class WorkspaceResult:
             "neutral_pose_mm_deg": [*(self.neutral_pose[:3] * 1e3).tolist(), math.degrees(self.neutral_pose[3])],
             "neutral_axis_extents_mm_deg": neu,
             "oriented_positions": int(self.oriented.sum()),
-            "box": None if self.box is None else {**self.box.to_dict(), "paper_dims_mm": list(PAPER["cube_mm"].values()), "paper_volume_cm3": PAPER["cube_volume_cm3"]},
+            "box": None if self.box is None else self.box.to_dict(),
             "cube": None if self.cube is None else self.cube.to_dict(),
             "notes": list(self.notes),
         }
@@ -179,42 +217,6 @@ class WorkspaceResult:
                 for j, name in enumerate(FORCE_COLUMNS)
             }
         return out
-
-
-def paper_comparison(result: "WorkspaceResult") -> list[dict]:
-    """Rows (quantity, model, paper, difference, unit, note) comparing a result with the paper's figures.
-
-    Parameters
-    ----------
-    result : WorkspaceResult
-        A grid analysis.
-
-    Returns
-    -------
-    list of dict
-        One per quantity: ``quantity``, ``model``, ``paper``, ``difference`` (model − paper), ``unit`` ("mm", "deg"
-        or "cm³") and ``note``.
-    """
-    s = result.summary()
-    rows = []
-    for a, unit in (("x", "mm"), ("y", "mm"), ("z", "mm"), ("theta", "deg")):
-        e = s["extents_mm_deg"][a]
-        ne = s["neutral_axis_extents_mm_deg"][a]
-        paper = PAPER["half_range_mm_deg"][a]
-        note = "input: the θ limit is a constraint" if a == "theta" and result.constraints.theta_limits else ""
-        rows.append({"quantity": f"{a} half-range, whole workspace", "model": e["half_range"], "paper": paper,
-                     "unit": unit, "note": note})
-        rows.append({"quantity": f"{a} half-range, along {a} through the neutral pose",
-                     "model": (ne["max"] - ne["min"]) / 2, "paper": paper, "unit": unit, "note": note})
-    if s["box"] is not None:
-        for k, a in enumerate(("x", "y", "z")):
-            rows.append({"quantity": f"largest box, {a} side ({result.rotation.describe()})",
-                         "model": s["box"]["dims_mm"][k], "paper": PAPER["cube_mm"][a], "unit": "mm", "note": ""})
-        rows.append({"quantity": "largest box, volume", "model": s["box"]["volume_cm3"],
-                     "paper": PAPER["cube_volume_cm3"], "unit": "cm³", "note": ""})
-    for r in rows:
-        r["difference"] = r["model"] - r["paper"]
-    return rows
 
 
 def analyse_workspace(

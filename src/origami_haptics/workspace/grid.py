@@ -14,22 +14,12 @@ import numpy as np
 from origami_haptics.mechanism.statics import LIMIT_NAMES
 from origami_haptics.errors import InputError
 
-__all__ = ["GridSpec", "RotationRequirement", "Constraints", "CONSTRAINT_NAMES", "FORCE_COLUMNS", "PAPER"]
+__all__ = ["GridSpec", "RotationRequirement", "Constraints", "CONSTRAINT_NAMES", "FORCE_COLUMNS"]
 
 _DEG = math.pi / 180
 CONSTRAINT_NAMES = ("reach", "mode", "leg_limits", "fourbar", "condition", "theta", "force", "connected")
 _BIT = {name: 1 << i for i, name in enumerate(CONSTRAINT_NAMES)}
 FORCE_COLUMNS = ("F+x", "F-x", "F+y", "F-y", "F+z", "F-z", "Mz+", "Mz-", "F_any")
-
-#: The paper's workspace and force figures (docs/device-facts.md §6).
-PAPER = {
-    "half_range_mm_deg": {"x": 13.0, "y": 12.0, "z": 9.0, "theta": 30.0},
-    "fig5_caption_half_range_mm": {"x": 24.0, "y": 26.0, "z": 18.0},
-    "cube_mm": {"x": 8.0, "y": 10.0, "z": 8.0},
-    "cube_volume_cm3": 0.64,
-    "rotation_requirement_deg": 60.0,
-    "spec_forces": {"shear_N": 1.5, "normal_N": 2.0, "torque_Nmm": 5.0},
-}
 
 #: Bytes of working memory per pose of a grid analysis (flags, leg angles, Jacobian, force maps, temporaries).
 _BYTES_PER_POSE = 200

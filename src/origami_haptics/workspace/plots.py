@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 from matplotlib.patches import Rectangle
@@ -14,9 +15,13 @@ from matplotlib.patches import Rectangle
 from origami_haptics._util import figures as _fig
 import numpy as np  # noqa: E402
 
-from origami_haptics.workspace.analysis import CONSTRAINT_NAMES, FORCE_COLUMNS, Box, WorkspaceResult  # noqa: E402
+from origami_haptics.workspace.boxes import Box
+from origami_haptics.workspace.grid import CONSTRAINT_NAMES, FORCE_COLUMNS
 
-__all__ = ["plot_workspace_3d", "plot_slice", "plot_force_maps", "save_figures"]
+# the result's class is named in docstrings only: the result imports this module in .plot(), so importing it
+# here would close a circle
+
+__all__ = ["plot_workspace_3d", "plot_slice", "plot_force_maps", "figures", "save_figures"]
 
 
 def _mm(a: np.ndarray) -> np.ndarray:
@@ -37,7 +42,7 @@ def _draw_box(ax, box: Box, color: str, label: str) -> None:  # noqa: ANN001
                 ax.plot(*zip(p0, p1), color=color, lw=1.5, label=label if (a, b, c) == (0, 0, 0) else None)
 
 
-def plot_workspace_3d(result: WorkspaceResult) -> _fig.Figure:
+def plot_workspace_3d(result: Any) -> _fig.Figure:
     """Fig. 5-like view: positions reachable at some θ, the constant-orientation workspace, and the inscribed box.
 
     Parameters
@@ -75,7 +80,7 @@ def plot_workspace_3d(result: WorkspaceResult) -> _fig.Figure:
     return fig
 
 
-def plot_slice(result: WorkspaceResult, z: float, theta: float = 0.0) -> _fig.Figure:
+def plot_slice(result: Any, z: float, theta: float = 0.0) -> _fig.Figure:
     """x–y slice at height ``z`` [m] and rotation ``theta`` [rad]: which constraint rejects each pose.
 
     Parameters
@@ -120,7 +125,7 @@ def plot_slice(result: WorkspaceResult, z: float, theta: float = 0.0) -> _fig.Fi
     return fig
 
 
-def plot_force_maps(result: WorkspaceResult, z: float, theta: float = 0.0) -> _fig.Figure:
+def plot_force_maps(result: Any, z: float, theta: float = 0.0) -> _fig.Figure:
     """Force-capability maps over x–y at height ``z``: max force along +x, +y, +z, in every direction, and max Mz.
 
     Parameters
@@ -162,7 +167,7 @@ def plot_force_maps(result: WorkspaceResult, z: float, theta: float = 0.0) -> _f
     return fig
 
 
-def save_figures(result: WorkspaceResult, out_dir: Path, z: float | None = None, theta: float = 0.0) -> list[Path]:
+def save_figures(result: Any, out_dir: Path, z: float | None = None, theta: float = 0.0) -> list[Path]:
     """Write the 3-D view, a slice and the force maps as PNG into ``out_dir``; returns the paths.
 
     Parameters
@@ -182,15 +187,31 @@ def save_figures(result: WorkspaceResult, out_dir: Path, z: float | None = None,
         ``workspace_3d.png``, ``workspace_slice.png`` and ``force_maps.png`` in ``out_dir``.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    zc = z if z is not None else float(result.neutral_pose[2])
-    figs = {
-        "workspace_3d.png": plot_workspace_3d(result),
-        "workspace_slice.png": plot_slice(result, zc, theta),
-        "force_maps.png": plot_force_maps(result, zc, theta),
-    }
     paths = []
-    for name, fig in figs.items():
-        p = out_dir / name
+    for name, fig in figures(result, z, theta).items():
+        p = out_dir / f"{name}.png"
         fig.savefig(p, dpi=110)
         paths.append(p)
     return paths
+
+
+def figures(result: Any, z: float | None = None, theta: float = 0.0) -> dict:
+    """The 3-D view, a slice and the force maps of ``result`` (what :func:`save_figures` writes).
+
+    Parameters
+    ----------
+    result : WorkspaceResult
+        A grid analysis.
+    z : float, optional
+        Height of the slice and maps [m] (default: the neutral pose's).
+    theta : float
+        Rotation of the slice and maps [rad].
+
+    Returns
+    -------
+    dict of str to matplotlib.figure.Figure
+        ``"workspace_3d"``, ``"workspace_slice"`` and ``"force_maps"``.
+    """
+    zc = z if z is not None else float(result.neutral_pose[2])
+    return {"workspace_3d": plot_workspace_3d(result), "workspace_slice": plot_slice(result, zc, theta),
+            "force_maps": plot_force_maps(result, zc, theta)}
