@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import origami_haptics as oh
 from origami_haptics.sim.closed_loop import step_response
@@ -45,3 +46,30 @@ def test_workspace_result_plots_and_saves_its_figures(model, tmp_path):
     paths = res.save_figures(tmp_path / "ws")
     assert sorted(p.name for p in paths) == ["force_maps.png", "workspace_3d.png", "workspace_slice.png"]
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000 for p in paths)
+
+
+def test_force_map_result_indexes_x_then_y_and_converts_to_paper_units(model):
+    """ForceMap: entry [i, j] is the capability at (x_i, y_j) (checked at an off-axis point, where x and y differ),
+    unreachable poses are NaN (None in JSON), Mz+ is N·mm in to_dict, bad arguments are refused by name."""
+    from origami_haptics.errors import InputError
+    from origami_haptics.mechanism.statics import force_capability
+    from origami_haptics.workspace.force_map import ForceMap, force_map
+
+    z = model.limits.neutral_pose[2]
+    fm = force_map(model, z, half_extent=0.02, n=5)
+    assert isinstance(fm, ForceMap)
+    i, j = 3, 2  # x = +10 mm, y = 0 (F+x there differs from F+x at x = 0, y = +10 mm)
+    assert np.isfinite(fm.maps["F+x"][i, j])
+    want = force_capability(model, np.array([fm.x[i], fm.y[j], z, 0.0]), friction=True).row("combined")
+    assert fm.maps["F+x"][i, j] == want["F+x"] and fm.maps["Mz+"][i, j] == want["Mz+"]
+    assert abs(fm.maps["F+x"][i, j] - fm.maps["F+x"][j, i]) > 0.1  # so [i, j] vs [j, i] is told apart
+    assert np.isnan(fm.maps["F+z"][0, 0])  # (−20, −20) mm is out of reach
+    d = json.loads(json.dumps(fm.to_dict()))
+    assert d["maps"]["F+z"][0][0] is None and d["units"]["Mz+"] == "N·mm"
+    ok = np.isfinite(fm.maps["Mz+"])
+    assert d["range"]["Mz+"]["max"] == pytest.approx(np.max(fm.maps["Mz+"][ok]) * 1e3)
+    fig = fm.plot()
+    assert len(fig.axes) == 8  # four panels, four colour bars
+    for bad in ({"n": 1}, {"half_extent": 0.0}, {"theta": float("nan")}):
+        with pytest.raises(InputError):
+            force_map(model, z, **bad)

@@ -1,6 +1,7 @@
 """The real-time loop on the simulated backend: it runs, its statistics are consistent, every safety rule trips
 into zero current. No assertion on timing: a loaded machine is slow, not wrong (figures are in benchmarks/)."""
 
+import math
 import threading
 
 import numpy as np
@@ -215,3 +216,26 @@ def test_ohd_stop_from_another_terminal_ends_the_run_at_zero_current(tmp_path):
     from origami_haptics.cli.main import main
 
     assert main(["stop", "--out", str(out)]) == 1  # nothing running there any more
+
+
+def test_run_log_result_reads_summarises_and_plots(tmp_path):
+    """RunLog: the columns as logged, a summary in paper units computed from them, a figure; a table without t_s
+    is refused by name."""
+    from origami_haptics.device.runlog import LogError, RunLog, RunLogger
+
+    cols = ["t_s", "x_m", "y_m", "z_m", "theta_rad", "i1_A", "i2_A", "i3_A", "i4_A", "compute_s"]
+    rows = [(k / 1900, 1e-3 * k, 0.0, -0.02, 0.01, 0.05 * math.sin(k), -0.2 * (k == 7), 0.0, 0.0, 1e-4)
+            for k in range(50)]
+    with RunLogger(tmp_path / "log", cols) as log:
+        for r in rows:
+            log.log(r)
+    run = RunLog.read(tmp_path / "log")
+    assert run.records == 50 and list(run.columns) == cols
+    d = run.to_dict()
+    assert d["duration_s"] == pytest.approx(49 / 1900)
+    assert d["max_abs_current_mA"] == pytest.approx(200.0)
+    assert run.plot().axes[1].get_ylabel().startswith("current")
+    with RunLogger(tmp_path / "other", ["time", "v"]) as log:
+        log.log((0.0, 1.0))
+    with pytest.raises(LogError, match="no t_s column"):
+        RunLog.read(tmp_path / "other")

@@ -293,7 +293,7 @@ def _cmd_stop(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from origami_haptics.device.runlog import LogError, read_log
+    from origami_haptics.device.runlog import LogError, RunLog
 
     import warnings
 
@@ -302,25 +302,18 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            table = read_log(args.log, skip_damaged=args.skip_damaged)
+            log = RunLog.read(args.log, skip_damaged=args.skip_damaged)
         except LogError as exc:
             raise OrigamiHapticsError(str(exc)) from None
     for w in caught:
         print(f"warning: {w.message}", file=__import__("sys").stderr)
-    from origami_haptics.device.plots import plot_run_log
-
-    cols = {c: table.column(c).to_numpy() for c in table.column_names}
-    if "t_s" not in cols:
-        raise OrigamiHapticsError(f"{args.log}: not a run log (no t_s column); columns are {table.column_names}")
     if args.view:
         from origami_haptics.cli.view import replay_in_view
 
-        return replay_in_view(args, cols)
-    t = cols["t_s"]
-    fig = plot_run_log(cols)
+        return replay_in_view(args, log.columns)
     png = Path(args.output) if args.output else Path(args.log).with_suffix(".png")
-    fig.savefig(png, dpi=110)
-    print(f"{table.num_rows} records over {t[-1] - t[0]:.2f} s; wrote {png}")
+    log.plot().savefig(png, dpi=110)
+    print(f"{log.records} records over {log.to_dict()['duration_s']:.2f} s; wrote {png}")
     return 1 if caught else 0
 
 

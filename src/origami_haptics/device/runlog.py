@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import os
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from origami_haptics.errors import InputError, LogError  # re-exported: every exception class lives in errors
 
-__all__ = ["RunLogger", "read_log", "LogError", "prepare_log_folder"]
+__all__ = ["RunLog", "RunLogger", "read_log", "LogError", "prepare_log_folder"]
 
 
 def prepare_log_folder(folder: str | Path, columns: object) -> Path:
@@ -211,3 +212,79 @@ def read_log(folder: str | Path, *, skip_damaged: bool = False):  # noqa: ANN201
     if not tables:
         raise LogError(f"no readable log parts in {folder}")
     return pa.concat_tables(tables)
+
+
+@dataclass(frozen=True)
+class RunLog:
+    """A run log read back as columns (SI units, as logged), with its summary and figure.
+
+    Attributes
+    ----------
+    columns : dict of str to numpy.ndarray
+        Column name → values (``t_s`` [s], ``x_m`` … [m], ``theta_rad`` [rad], ``i1_A`` … [A], ...).
+    source : str
+        The log folder it was read from.
+    """
+
+    columns: dict
+    source: str = ""
+
+    @classmethod
+    def read(cls, folder: str | Path, *, skip_damaged: bool = False) -> "RunLog":
+        """Read a log folder (:func:`read_log`) into columns; it must have the time column ``t_s``.
+
+        Parameters
+        ----------
+        folder : str or pathlib.Path
+            The log's folder.
+        skip_damaged : bool
+            Leave damaged parts out with a warning instead of raising.
+
+        Returns
+        -------
+        RunLog
+            The columns.
+
+        Raises
+        ------
+        LogError
+            No readable part, a damaged part (without ``skip_damaged``), or no ``t_s`` column.
+        """
+        table = read_log(folder, skip_damaged=skip_damaged)
+        if "t_s" not in table.column_names:
+            raise LogError(f"{folder}: not a run log (no t_s column); columns are {table.column_names}")
+        return cls({c: table.column(c).to_numpy() for c in table.column_names}, str(folder))
+
+    @property
+    def records(self) -> int:
+        """Number of records (rows)."""
+        return int(len(self.columns["t_s"]))
+
+    def to_dict(self) -> dict:
+        """Summary in the paper's units: records, duration [s], columns, largest |current| [mA], faults logged.
+
+        Returns
+        -------
+        dict
+            ``source``, ``records``, ``duration_s``, ``columns``, ``max_abs_current_mA`` (None without currents)
+            and ``fault_records`` (None without a fault column).
+        """
+        t = self.columns["t_s"]
+        cur = [self.columns[c] for c in ("i1_A", "i2_A", "i3_A", "i4_A") if c in self.columns]
+        fault = self.columns.get("fault")
+        return {"source": self.source, "records": self.records,
+                "duration_s": float(t[-1] - t[0]) if len(t) else 0.0, "columns": list(self.columns),
+                "max_abs_current_mA": float(np.max(np.abs(cur)) * 1e3) if cur and len(t) else None,
+                "fault_records": None if fault is None else int(sum(1 for f in fault if f))}
+
+    def plot(self):  # noqa: ANN201 - matplotlib figure
+        """Pose and currents against time (:func:`device.plots.plot_run_log`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Two panels: pose [mm, deg] and currents [mA] against time [s].
+        """
+        from origami_haptics.device.plots import plot_run_log
+
+        return plot_run_log(self.columns)

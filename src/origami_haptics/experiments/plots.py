@@ -93,21 +93,3 @@ def plot_sensitivity(study: Any) -> _fig.Figure:
     fig.suptitle("bandwidth sensitivity on the simulated device (z, one sweep, no tracker noise)", fontsize=10)
     fig.tight_layout()
     return fig
-
-
-def plot_force_map(fm: dict) -> _fig.Figure:
-    """Force-capability maps over x–y at one height (``paper.reproduce.force_map``): F+x, F+y, F+z [N], Mz+ [N·mm]."""
-    x, y = np.asarray(fm["x"]) * 1e3, np.asarray(fm["y"]) * 1e3
-    panels = (("F+x", "N", 1.0), ("F+y", "N", 1.0), ("F+z", "N", 1.0), ("Mz+", "N·mm", 1e3))
-    fig, axes = _fig.subplots(1, 4, figsize=(16, 3.9), constrained_layout=True)
-    for ax, (name, unit, scale) in zip(axes, panels):
-        im = ax.pcolormesh(x, y, np.asarray(fm["maps"][name]).T * scale, shading="nearest", cmap="viridis")
-        fig.colorbar(im, ax=ax, label=f"{name} [{unit}]")
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [mm]")
-        ax.set_ylabel("y [mm]")
-        ax.set_title(name, fontsize=10)
-    kind = "friction-aware" if fm["friction"] else "frictionless"
-    fig.suptitle(f"force capability ({kind}, combined continuous limits) at z = {fm['z'] * 1e3:.1f} mm, "
-                 f"θ = {math.degrees(fm['theta']):.0f}° (the neutral pose's height)", fontsize=10)
-    return fig

@@ -270,23 +270,6 @@ def bandwidth_runs(quick: bool) -> int:
     return len(proto.dofs) * proto.sweeps * len(proto.frequencies) + study
 
 
-def force_map(model: DeviceModel, z: float, *, theta: float = 0.0, half_extent: float = 0.006, n: int = 25,
-              friction: bool = True) -> dict[str, Any]:
-    """Force capability over an x–y grid at height ``z`` [m] (the neutral pose's, exactly): F+x, F+y, F+z [N] and
-    Mz+ [N·m], NaN where a pose is unreachable. Combined continuous limits, friction-aware by default."""
-    xs = np.linspace(-half_extent, half_extent, n)
-    maps = {k: np.full((n, n), np.nan) for k in ("F+x", "F+y", "F+z", "Mz+")}
-    for i, x in enumerate(xs):
-        for j, y in enumerate(xs):
-            p = np.array([x, y, z, theta])
-            if not kin.solve_ik(model, p).reachable:
-                continue
-            r = force_capability(model, p, friction=friction).row("combined")
-            for k in maps:
-                maps[k][i, j] = r[k]
-    return {"x": xs, "y": xs, "z": z, "theta": theta, "friction": friction, "maps": maps}
-
-
 def _bandwidth(model: DeviceModel, quick: bool, out_dir: Path | None, figures: list[str], progress: Any
                ) -> tuple[dict[str, Any], dict[str, Any]]:
     from origami_haptics.experiments.bandwidth import (PAPER_FREQUENCIES, REFERENCE_LEVEL, pd_poles, run_bandwidth,
@@ -376,12 +359,12 @@ def reproduce(
     summary["convergence"] = _box_convergence(model, quick)
     figures: list[str] = []
     if out_dir is not None:
-        from origami_haptics.experiments.plots import plot_force_map
+        from origami_haptics.workspace.force_map import force_map
         # the workspace's own force maps sit on its grid's nearest z; the report draws them at the neutral pose
         figures = [str(p.resolve()) for p in result.save_figures(out_dir / "workspace") if p.name != "force_maps.png"]
         fm = force_map(model, model.limits.neutral_pose[2], n=13 if quick else 25)
         path = out_dir / "workspace" / "force_maps_neutral.png"
-        plot_force_map(fm).savefig(path, dpi=110)
+        fm.plot().savefig(path, dpi=110)
         figures.append(str(path.resolve()))
     bandwidth, sens = _bandwidth(model, quick, out_dir, figures, bandwidth_progress)
     demos, comparisons = _demos(model, out_dir, figures)

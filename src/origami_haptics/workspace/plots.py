@@ -21,7 +21,7 @@ from origami_haptics.workspace.grid import CONSTRAINT_NAMES, FORCE_COLUMNS
 # the result's class is named in docstrings only: the result imports this module in .plot(), so importing it
 # here would close a circle
 
-__all__ = ["plot_workspace_3d", "plot_slice", "plot_force_maps", "figures", "save_figures"]
+__all__ = ["plot_workspace_3d", "plot_slice", "plot_force_maps", "figures", "save_figures", "plot_force_map"]
 
 
 def _mm(a: np.ndarray) -> np.ndarray:
@@ -215,3 +215,33 @@ def figures(result: Any, z: float | None = None, theta: float = 0.0) -> dict:
     zc = z if z is not None else float(result.neutral_pose[2])
     return {"workspace_3d": plot_workspace_3d(result), "workspace_slice": plot_slice(result, zc, theta),
             "force_maps": plot_force_maps(result, zc, theta)}
+
+
+def plot_force_map(fm: Any) -> _fig.Figure:
+    """Force-capability maps over x–y at one height (a :class:`~origami_haptics.workspace.force_map.ForceMap`): F+x,
+    F+y, F+z [N], Mz+ [N·mm].
+
+    Parameters
+    ----------
+    fm : ForceMap
+        The maps.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Four panels over x–y [mm].
+    """
+    x, y = np.asarray(fm.x) * 1e3, np.asarray(fm.y) * 1e3
+    panels = (("F+x", "N", 1.0), ("F+y", "N", 1.0), ("F+z", "N", 1.0), ("Mz+", "N·mm", 1e3))
+    fig, axes = _fig.subplots(1, 4, figsize=(16, 3.9), constrained_layout=True)
+    for ax, (name, unit, scale) in zip(axes, panels):
+        im = ax.pcolormesh(x, y, np.asarray(fm.maps[name]).T * scale, shading="nearest", cmap="viridis")
+        fig.colorbar(im, ax=ax, label=f"{name} [{unit}]")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        ax.set_title(name, fontsize=10)
+    kind = "friction-aware" if fm.friction else "frictionless"
+    fig.suptitle(f"force capability ({kind}, combined continuous limits) at z = {fm.z * 1e3:.1f} mm, "
+                 f"θ = {math.degrees(fm.theta):.0f}° (the neutral pose's height)", fontsize=10)
+    return fig
