@@ -21,6 +21,7 @@ import numpy as np
 from origami_haptics.errors import ModelError
 from origami_haptics.mechanism import _fourbar_kernels as FB
 from origami_haptics.mechanism import _kin_kernels as K
+from origami_haptics.mechanism.encoder import counts_to_output_angle
 from origami_haptics.mechanism._status import IKSolution
 from origami_haptics.model import io as _io
 from origami_haptics.model.params import DeviceModel
@@ -177,7 +178,8 @@ def _build(model: DeviceModel) -> CompiledModel:
     home.flags.writeable = False
     return CompiledModel(model=model, geometry=gp, fourbar=fbp, assembly_sign=sign, home_pose=home,
                          leg_range=_leg_range(fbp, model.limits.leg_angle_min, model.limits.leg_angle_max),
-                         rad_per_count=2 * np.pi / (model.encoder.counts_per_turn * model.gearhead.ratio), _opts=opts)
+                         rad_per_count=counts_to_output_angle(1, model.encoder.counts_per_turn, model.gearhead.ratio),
+                         _opts=opts)
 
 
 def _leg_range(fbp: np.ndarray, q_lo: float, q_hi: float) -> tuple[float, float]:

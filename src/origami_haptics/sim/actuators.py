@@ -35,6 +35,7 @@ __all__ = [
 
 from origami_haptics._util.jit import jit as _jit  # noqa: E402
 from origami_haptics.errors import InputError
+from origami_haptics.mechanism.encoder import counts_to_output_angle, encoder_counts  # noqa: F401 - the encoder, re-exported
 
 
 @_jit
@@ -96,46 +97,6 @@ def dac_current(command: float, limit: float, transconductance: float, dac_range
     elif volts * transconductance < -limit:
         volts += lsb
     return volts * transconductance
-
-
-@_jit
-def encoder_counts(motor_angle: float, counts_per_turn: int) -> int:
-    """Quadrature counts for a motor-shaft angle [rad] measured from the zero (floor: a count changes on an edge).
-
-    Parameters
-    ----------
-    motor_angle : float
-        Motor-shaft angle from the zero [rad].
-    counts_per_turn : int
-        Encoder counts per motor turn (dimensionless; 512 for 128 lines × 4 edges).
-
-    Returns
-    -------
-    int
-        Encoder counts (dimensionless).
-    """
-    return int(math.floor(motor_angle / (2.0 * math.pi) * counts_per_turn))
-
-
-@_jit
-def counts_to_output_angle(counts: int, counts_per_turn: int, ratio: float) -> float:
-    """Gearhead output angle [rad] for encoder counts.
-
-    Parameters
-    ----------
-    counts : int
-        Encoder counts (dimensionless).
-    counts_per_turn : int
-        Encoder counts per motor turn (dimensionless).
-    ratio : float
-        Gear ratio N (dimensionless).
-
-    Returns
-    -------
-    float
-        Gearhead output angle [rad].
-    """
-    return counts * 2.0 * math.pi / (counts_per_turn * ratio)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from origami_haptics._util.checks import as_vectors
 from origami_haptics._util.jit import jit as _jit
 from origami_haptics.control.pid import _A, _ILIM, _TORQUE_TO_CURRENT, PIDGains, pid_step
 from origami_haptics.control.pipeline import PoseCommander
+from origami_haptics.mechanism.encoder import counts_to_output_angle, encoder_counts
 from origami_haptics.sim.actuators import dac_current
 from origami_haptics.sim.plant import _ANC, _FON, _PM, SimulatedPlant, jacobian_rate, pad_wrench, plant_substeps
 from origami_haptics.errors import InputError
@@ -33,8 +34,7 @@ def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, rat
     cur = np.empty(4)
     for k in range(n):
         for i in range(4):
-            counts = math.floor((state[_PM + i] - zero[i]) * ratio / (2.0 * math.pi) * cpt)
-            meas[i] = counts * 2.0 * math.pi / (cpt * ratio) + zero[i]
+            meas[i] = counts_to_output_angle(encoder_counts((state[_PM + i] - zero[i]) * ratio, cpt), cpt, ratio) + zero[i]
         pid_step(par, pst, targets[k], meas, ff[k], cmd)
         for i in range(4):
             cur[i] = dac_current(cmd[i], par[_ILIM], transc, drange, dbits)
