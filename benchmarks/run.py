@@ -111,7 +111,9 @@ def main() -> int:
         return 0
     from origami_haptics.workspace import analysis as ws
 
-    grid = ws.GridSpec.from_steps(2.0, 5.0) if args.quick else ws.GridSpec()
+    from origami_haptics.paper.reproduce import workspace_grid
+
+    grid = workspace_grid(args.quick)
     ws.analyse_workspace(m, ws.GridSpec.from_steps(4.0, 10.0))  # compile
     t_ws = statistics.median(timeit.repeat(lambda: ws.analyse_workspace(m, grid), number=1, repeat=1 if args.quick else 3))
     print(f"{'workspace analysis (' + format(grid.size, ',') + ' poses)':<34}{t_ws:>13.2f} s     ≤ 30 s (≥ 1e6 poses, with forces)")

@@ -22,9 +22,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     out = check_out_dir(args.out).resolve()  # before any work: a bad --out costs nothing
     model = _load(args)
     from origami_haptics.paper import reproduce as report
-    from origami_haptics.workspace import analysis as ws
 
-    grid = ws.GridSpec.from_steps(2.0, 5.0) if args.quick else ws.GridSpec()
+    grid = report.workspace_grid(args.quick)
     runs = report.bandwidth_runs(args.quick)  # the protocol and the sensitivity study: one bar that ends at 100 %
     before = _files(out)
     with Progress(enabled=not args.quiet) as progress:  # one bar at a time; plain lines when not a terminal

@@ -26,7 +26,7 @@ from origami_haptics.paper.numbers import BANDWIDTH, TABLE_I, TABLE_II, WORKSPAC
 from origami_haptics.paper.workspace_compare import paper_comparison
 from origami_haptics.paper.text_report import _FORCE_META, _ROW_NAME, write_text_report
 
-__all__ = ["Reproduction", "reproduce", "PAPER_FORCES", "PENDING"]
+__all__ = ["Reproduction", "reproduce", "PAPER_FORCES", "PENDING", "workspace_grid", "bandwidth_runs"]
 
 #: Paper Table II (kept under this name for the callers; the values live in paper/numbers.py).
 PAPER_FORCES = TABLE_II
@@ -261,8 +261,37 @@ def full_bandwidth_protocol():  # noqa: ANN201 - experiments.BandwidthProtocol
 _QUICK_STUDY = {"frequencies": (0.5, 6.0, 10.0, 14.0, 20.0, 30.0), "groups": ("conversion", "dry friction")}
 
 
+def workspace_grid(quick: bool):  # noqa: ANN201 - workspace.grid.GridSpec
+    """The grid :func:`reproduce` analyses the workspace on: 2 mm / 5° when ``quick``, else the default 1 mm / 2.5°.
+
+    Parameters
+    ----------
+    quick : bool
+        The quick run's coarser grid.
+
+    Returns
+    -------
+    workspace.grid.GridSpec
+        The grid (its ``size`` is the length of the workspace progress bar).
+    """
+    from origami_haptics.workspace.grid import GridSpec
+
+    return GridSpec.from_steps(2.0, 5.0) if quick else GridSpec()
+
+
 def bandwidth_runs(quick: bool) -> int:
-    """Number of closed-loop runs the bandwidth part of :func:`reproduce` makes (for one progress bar)."""
+    """Number of closed-loop runs the bandwidth part of :func:`reproduce` makes (for one progress bar).
+
+    Parameters
+    ----------
+    quick : bool
+        The quick run's shorter protocol and study.
+
+    Returns
+    -------
+    int
+        Runs of the protocol plus runs of the sensitivity study (dimensionless).
+    """
     from origami_haptics.experiments.bandwidth import STUDY_FREQUENCIES, study_runs
 
     proto = quick_bandwidth_protocol() if quick else full_bandwidth_protocol()
@@ -352,8 +381,7 @@ def reproduce(
     """
     from origami_haptics.workspace import analysis as ws
 
-    grid = ws.GridSpec.from_steps(2.0, 5.0) if quick else ws.GridSpec()
-    result = ws.analyse_workspace(model, grid, progress=progress)
+    result = ws.analyse_workspace(model, workspace_grid(quick), progress=progress)
     summary = result.summary()
     summary["paper_comparison"] = paper_comparison(result)
     summary["convergence"] = _box_convergence(model, quick)
