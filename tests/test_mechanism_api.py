@@ -181,3 +181,41 @@ def test_rad_per_count_is_derived_from_the_encoder_and_gearhead(model):
     from origami_haptics.mechanism.compiled import compiled
 
     assert compiled(model).rad_per_count == pytest.approx(2 * np.pi / (128 * 4 * 57.385), rel=1e-12)
+
+
+def test_real_time_forms_give_the_checked_results_and_status_codes(model):
+    """MotorTargets.into / EncoderPose.step (what the haptic pipeline calls every tick) agree with the checked
+    __call__ / update, report a projection, a fallback and a fault as codes, and never move the pose on a fault."""
+    neutral = np.array(model.limits.neutral_pose)
+    half = np.array([0.0035, 0.0045, 0.0035, np.radians(30)])
+    mt = mech.MotorTargets(model, neutral - half, neutral + half)
+    out = np.empty(4)
+    for pose, code in ((mm_deg(1, -1, -22, 5), 0), (mm_deg(9, 0, -23.5, 0), 1)):
+        assert mt.into(pose, out) == code
+        np.testing.assert_array_equal(out, mt(pose))
+    # ±inf corners: reachability alone (the pipeline's way in from the fixture, outside the software box)
+    free = mech.MotorTargets(model, [-np.inf] * 4, [np.inf] * 4)
+    far = mm_deg(9, 0, -23.5, 0)
+    assert free.into(far, out) == 0
+    np.testing.assert_allclose(out, oh.motor_angles(model, oh.ik(model, far)), atol=1e-12)
+    with pytest.raises(oh.InputError, match="four numbers"):
+        mech.MotorTargets(model, [np.nan, 0, 0, 0], [np.inf] * 4)
+
+    home = np.array(model.limits.home_pose)
+    zero = oh.motor_angles(model, oh.ik(model, home))
+    zc = np.array([10.0, 0.0, -3.0, 0.0])
+    per = 2 * np.pi / (model.encoder.counts_per_turn * model.gearhead.ratio)
+    enc = mech.EncoderPose(model, zero, zc, home)
+    ref = mech.EncoderPose(model, zero, zc, home)
+
+    def counts(p):
+        return np.round(zc + (oh.motor_angles(model, oh.ik(model, p)) - zero) / per).astype(np.int64)
+
+    near, jump = mm_deg(0.5, 0, -30, 1), mm_deg(-4, 5, -25, -20)
+    assert enc.step(counts(near)) == 1
+    np.testing.assert_array_equal(enc.pose, ref.update(counts(near)))
+    assert enc.step(counts(jump)) == 0 and enc.fallbacks == 1  # Newton cannot follow: the polynomial
+    np.testing.assert_allclose(enc.pose, jump, atol=2 * per * 0.02)  # within the encoder resolution's reach
+    last = enc.pose.copy()
+    assert enc.step((zc + 1.7 / per).astype(np.int64)) == -1  # ψ ≈ 180°: no four-bar there
+    np.testing.assert_array_equal(enc.pose, last)

@@ -37,8 +37,7 @@ from origami_haptics.control.fingers import FingerScene
 from origami_haptics.control.lifecycle import _Lifecycle
 from origami_haptics.control.safety import Rule, SafetyLimits, SafetySupervisor
 from origami_haptics.errors import DeviceStateError, InputError
-from origami_haptics.mechanism import _kernels as K
-from origami_haptics.mechanism.compiled import compiled
+from origami_haptics.mechanism.realtime import EncoderPose
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -140,11 +139,8 @@ class HapticPipeline(_Lifecycle):
         self.t = 0.0
         self.ticks = 0
         self.render_seconds = 0.0
-        self._cm = compiled(model)  # sensing
-        self._rad_per_count = compiled(model).rad_per_count
+        self._encoder: EncoderPose | None = None  # sensing, made at homing (it holds the encoder zero)
         self._zero_counts: np.ndarray | None = None
-        self._zero_angle = np.zeros(4)
-        self._psi, self._q, self._pose_buf = np.empty(4), np.empty(4), np.empty(4)
         self.pose = np.array(model.limits.home_pose, dtype=float)
         self.last_angles = np.full(4, np.nan)
         self._target = self.neutral.copy()  # command path, preallocated (the hot path allocates nothing it keeps)
@@ -252,24 +248,13 @@ class HapticPipeline(_Lifecycle):
         return self.pose.copy()
 
     def _sense(self) -> bool:
-        if self._zero_counts is None:
+        enc = self._encoder
+        if enc is None:
             raise DeviceStateError("the device is not homed")
-        counts = self.backend.read_counts()
-        r = K.counts_to_pose(self._cm.geometry, self._cm.fourbar, self._zero_angle, self._zero_counts,
-                             self._rad_per_count, counts, self.pose, self._psi, self._q, self._pose_buf)
-        self.last_angles[:] = self._psi
-        if r == 1:
-            self.pose[:] = self._pose_buf
-            return True
-        if r == 0:  # Newton failed: the polynomial FK nearest the last good pose
-            from origami_haptics.mechanism.kinematics import FKTracker
-
-            try:
-                self.pose[:] = FKTracker(self.model, self.pose.copy()).update(self._q.copy())
-                return True
-            except Exception:  # noqa: BLE001 - no assembly there: the supervisor stops
-                return False
-        return False
+        r = enc.step(self.backend.read_counts())  # Newton from the last pose; the polynomial FK if it fails
+        self.last_angles[:] = enc.psi
+        self.pose[:] = enc.pose
+        return r >= 0  # −1, −2: no assembly at the angles read (the supervisor stops; the pose keeps its last value)
 
     def step(self, fingers: object | None = None, t: float | None = None, *, record: bool = True) -> TickRecord | None:
         """One tick (module docstring); a NaN row of ``fingers`` is a finger not seen.
@@ -359,7 +344,7 @@ class HapticPipeline(_Lifecycle):
         tg, lo, hi = self._target, self._lo, self._hi
         inside = lo[0] <= tg[0] <= hi[0] and lo[1] <= tg[1] <= hi[1] and lo[2] <= tg[2] <= hi[2] and lo[3] <= tg[3] <= hi[3]
         c = self.commander if inside else self._approach
-        r = K.motor_targets_one(self._cm.geometry, c._fbp, c._opts, c._lo, c._hi, c.neutral, tg, self._motor_target)
+        r = c.fast.into(tg, self._motor_target)
         if r < 0:  # a four-bar cannot close on the fast path: the general one (projection by bisection)
             self._motor_target[:] = c.motor_targets(tg)
         else:

@@ -15,7 +15,7 @@ from origami_haptics.control.pid import PID
 from origami_haptics.control.safety import Rule
 from origami_haptics.control.tick import PipelineState
 from origami_haptics.errors import DeviceStateError, HomingError
-from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism.realtime import EncoderPose
 
 __all__: list[str] = []  # a mixin of HapticPipeline; its methods are documented there
 
@@ -50,8 +50,7 @@ class _Lifecycle:
             c.projected = 0
         self.commander.feedforward_current(n, self._zero)
         PID(self.model, self.pid.gains).update(psi, psi)
-        K.counts_to_pose(self._cm.geometry, self._cm.fourbar, psi, np.zeros(4), self._rad_per_count,
-                         np.zeros(4, dtype=np.int64), n.copy(), np.empty(4), np.empty(4), np.empty(4))
+        EncoderPose(self.model, psi, np.zeros(4), n).step(np.zeros(4, dtype=np.int64))
         self._load_current_at(n)
         if self._scene is not None:
             self._scene.warm_up()
@@ -95,8 +94,8 @@ class _Lifecycle:
                 f"the device moved while homing: leg {leg + 1}'s encoder changed by {int(spread[leg])} counts in "
                 f"{settle:g} s (tolerance {tolerance}); seat the tactor in the homing fixture and let go")
         self._zero_counts = c.astype(np.float64)
-        self._zero_angle = motor_angles(self.model, q)
-        self.pose = p
+        self._encoder = EncoderPose(self.model, motor_angles(self.model, q), self._zero_counts, p)
+        self.pose = p.copy()
         arm = getattr(self.backend, "arm", None)
         if arm is not None:
             arm()

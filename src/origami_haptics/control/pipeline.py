@@ -13,9 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from origami_haptics.mechanism.compiled import compiled
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism.realtime import MotorTargets
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -86,10 +85,8 @@ class PoseCommander:
         self.box = box or TaskBox.around(self.neutral, [0.0035, 0.0045, 0.0035, math.radians(30)])
         self.projected = 0
 
-        # what the one-pose fast path needs, packed once
-        self._lo, self._hi = np.array(self.box.low, dtype=float), np.array(self.box.high, dtype=float)
-        self._opts = compiled(model).ik_opts(True, True)
-        self._fbp = compiled(model).fourbar
+        # the one-pose fast path: one fused kernel, through mechanism's checked real-time entry point
+        self.fast = MotorTargets(model, self.box.low, self.box.high, self.neutral)
         self._psi = np.empty(4)
 
     def project(self, pose: object) -> np.ndarray:
@@ -146,8 +143,7 @@ class PoseCommander:
 
         p = as_vectors(pose, "pose")
         if p.shape == (4,):  # the real-time case: one fused kernel, same result as the batch path below
-            r = K.motor_targets_one(compiled(self.model).geometry, self._fbp, self._opts, self._lo, self._hi,
-                                    self.neutral, p, self._psi)
+            r = self.fast.into(p, self._psi)
             if r >= 0:
                 self.projected += r
                 return self._psi.copy()

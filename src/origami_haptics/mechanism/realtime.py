@@ -3,7 +3,9 @@
 The per-tick work of the device is fused into single compiled kernels (a few µs instead of ~170 µs through the
 Python-level functions). These two classes check their set-up once and each call's input cheaply (one pose, four
 comparisons), keep the scratch arrays, and return results or raise the package's errors, so that code outside
-``mechanism`` need not call the private kernels (``control.pipeline`` and ``device.device`` do today).
+``mechanism`` need not call the private kernels. Each also has an unchecked in-place form for the real-time loop
+(:meth:`MotorTargets.into`, :meth:`EncoderPose.step`), which returns a status code instead of raising: the haptic
+pipeline uses those, and its safety supervisor turns a bad status into zero current.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.errors import InputError, TransmissionError
+from origami_haptics.errors import ForwardKinematicsError, InputError, TransmissionError
 from origami_haptics.mechanism import _args
 from origami_haptics.mechanism import _fourbar_kernels as FB
 from origami_haptics.mechanism._core import fk_pick
@@ -23,6 +25,17 @@ if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
 __all__ = ["MotorTargets", "EncoderPose"]
+
+
+def _bound(v: object, name: str) -> np.ndarray:
+    """A task-box corner: four numbers, each a plausible pose coordinate or ±inf (no bound), never NaN."""
+    a = np.array(v, dtype=float).reshape(-1)
+    if a.shape != (4,) or np.any(np.isnan(a)):
+        raise InputError(f"{name} must be four numbers (x, y, z [m], θ [rad]; ±inf for no bound), got {v!r}")
+    fin = np.isfinite(a)
+    if np.any(fin):
+        _args.poses(np.where(fin, a, 0.0), name)  # the finite ones: the plausibility (unit-slip) check
+    return a
 
 
 class MotorTargets:
@@ -37,7 +50,7 @@ class MotorTargets:
     model : DeviceModel
         The device.
     low, high : array_like, shape (4,)
-        The task box (x, y, z, θ) [m, m, m, rad].
+        The task box (x, y, z, θ) [m, m, m, rad]; ±inf: no bound on that axis (reachability alone).
     neutral : array_like, shape (4,), optional
         The pose the projection moves towards [m, m, m, rad] (default ``model.limits.neutral_pose``); it must be
         reachable.
@@ -51,8 +64,7 @@ class MotorTargets:
     def __init__(self, model: "DeviceModel", low: object, high: object, neutral: object | None = None) -> None:
         self.model = model
         self._c = compiled(model)
-        self._lo = _args.poses(low, "low").reshape(4).copy()
-        self._hi = _args.poses(high, "high").reshape(4).copy()
+        self._lo, self._hi = _bound(low, "low"), _bound(high, "high")
         if np.any(self._lo > self._hi):
             raise InputError(f"task box low {self._lo.tolist()} exceeds high {self._hi.tolist()} somewhere")
         ref = model.limits.neutral_pose if neutral is None else neutral
@@ -82,12 +94,31 @@ class MotorTargets:
             A four-bar cannot close at the leg angles of the projected pose.
         """
         p = _args.poses(pose).reshape(4)
-        r = FB.motor_targets_one(self._c.geometry, self._c.fourbar, self._opts, self._lo, self._hi, self._neutral, p,
-                                 self._psi)
-        if r < 0:
+        if self.into(p, self._psi) < 0:
             raise TransmissionError(f"a four-bar cannot be assembled at the leg angles of the target {p.tolist()}")
-        self.projected += r
         return self._psi.copy()
+
+    def into(self, pose: np.ndarray, out: np.ndarray) -> int:
+        """The unchecked real-time form: ψ for ``pose`` written into ``out``, no allocation, no argument check.
+
+        Parameters
+        ----------
+        pose : numpy.ndarray, shape (4,), float64
+            A finite target (x, y, z, θ) [m, m, m, rad]; the caller guarantees it.
+        out : numpy.ndarray, shape (4,), float64
+            Receives ψ [rad].
+
+        Returns
+        -------
+        int
+            0: the target was allowed as it is; 1: it was moved (clipped or projected); −1: a four-bar cannot close
+            there (``out`` is then not valid; the caller falls back or stops).
+        """
+        r = FB.motor_targets_one(self._c.geometry, self._c.fourbar, self._opts, self._lo, self._hi, self._neutral,
+                                 pose, out)
+        if r > 0:
+            self.projected += r
+        return r
 
 
 class EncoderPose:
@@ -152,8 +183,37 @@ class EncoderPose:
             raise TransmissionError(f"the encoders read motor angles {np.degrees(self.psi).round(2).tolist()}° at "
                                     "which a four-bar cannot be assembled (encoder fault or wrong calibration)")
         if r == 1:
-            self.pose = self._buf.copy()
+            self.pose[:] = self._buf
         else:
             self.fallbacks += 1
-            self.pose = fk_pick(self.model, self.q, self.pose, False)
+            self.pose[:] = fk_pick(self.model, self.q, self.pose, False)
         return self.pose.copy()
+
+    def step(self, counts: np.ndarray) -> int:
+        """The unchecked real-time form of :meth:`update`: ``pose``, ``psi`` and ``q`` updated in place.
+
+        Parameters
+        ----------
+        counts : numpy.ndarray, shape (4,), int64
+            Encoder counts (the same counter as ``zero_counts``); the caller guarantees the shape and type.
+
+        Returns
+        -------
+        int
+            1: Newton from the last pose converged; 0: it did not and the polynomial FK nearest the last pose was
+            taken; −1: a four-bar cannot be assembled at the motor angles read; −2: no pose for the leg angles.
+            On −1 or −2 ``pose`` keeps the last good value (``psi`` holds the angles read).
+        """
+        r = FB.counts_to_pose(self._c.geometry, self._c.fourbar, self._zero_angle, self._zero_counts,
+                              self._rad_per_count, counts, self.pose, self.psi, self.q, self._buf)
+        if r == 1:
+            self.pose[:] = self._buf
+            return 1
+        if r < 0:
+            return -1
+        try:
+            self.pose[:] = fk_pick(self.model, self.q, self.pose, False)
+        except ForwardKinematicsError:
+            return -2
+        self.fallbacks += 1
+        return 0
