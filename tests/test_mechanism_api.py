@@ -211,11 +211,12 @@ def test_real_time_forms_give_the_checked_results_and_status_codes(model):
     def counts(p):
         return np.round(zc + (oh.motor_angles(model, oh.ik(model, p)) - zero) / per).astype(np.int64)
 
-    near, jump = mm_deg(0.5, 0, -30, 1), mm_deg(-4, 5, -25, -20)
+    near, target = mm_deg(0.5, 0, -30, 1), mm_deg(2, -1.5, -21, 10)
     assert enc.step(counts(near)) == 1
     np.testing.assert_array_equal(enc.pose, ref.update(counts(near)))
-    assert enc.step(counts(jump)) == 0 and enc.fallbacks == 1  # Newton cannot follow: the polynomial
-    np.testing.assert_allclose(enc.pose, jump, atol=2 * per * 0.02)  # within the encoder resolution's reach
+    enc.pose[:] = mm_deg(8, 8, -14, 40)  # a stale last pose Newton cannot start from: the polynomial nearest it
+    assert enc.step(counts(target)) == 0 and enc.fallbacks == 1
+    np.testing.assert_allclose(enc.pose, target, atol=2e-4)  # the counts are rounded: µm in x, y, z, 0.1 mrad in θ
     last = enc.pose.copy()
     assert enc.step((zc + 1.7 / per).astype(np.int64)) == -1  # ψ ≈ 180°: no four-bar there
     np.testing.assert_array_equal(enc.pose, last)

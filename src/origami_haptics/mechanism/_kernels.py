@@ -14,8 +14,11 @@ functions instead; this module only keeps their old imports working. The replace
 * ``fb_motor_into`` → :func:`~origami_haptics.mechanism.fourbar.fourbar_state`; ``pack_*`` →
   :func:`~origami_haptics.mechanism.compiled.compiled` (``.geometry``, ``.fourbar``).
 
-Compiled code outside ``mechanism`` (the simulated plant) can only call kernels; ``capability_into`` has no batched
-checked equivalent yet.
+The haptic pipeline (``control``) calls the real-time classes, not these. Three callers outside ``mechanism`` import
+kernels by design, and ``tests/test_layout.py`` lists them so no other creeps in: the simulated plant
+(``sim.plant``: compiled code can only call compiled code), the workspace analysis (``workspace.poses``: millions of
+poses through the batched kernels, and ``capability_into`` has no batched checked equivalent) and the design
+evaluation (``design.evaluate``).
 """
 
 from __future__ import annotations
