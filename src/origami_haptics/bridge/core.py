@@ -46,6 +46,7 @@ class _Prepared:
     built: BuiltScene | None
     pipeline: object
     mode: str
+    rendered: object = None  # the world the pipeline renders for this scene (a core that swaps worlds in one pipeline)
 
 
 class BridgeCore:
@@ -304,43 +305,128 @@ class BridgeCore:
         self.ticks += 1
         self.stats.tick(now, late)
         p = self.pipeline
-        alive = self.controller is not None and now - self.last_seen <= self.heartbeat
+        if p is None:
+            return self.publish(now, None, self._nan)
+        fingers = self.inputs(p, now, self._fingers)
+        rec = p.step(fingers)  # the pipeline keeps its own time (simulated time on the sim backend)
+        return self.publish(now, rec, fingers)
+
+    def alive(self, now: float) -> bool:
+        """Whether the controlling application's heartbeat is live.
+
+        Parameters
+        ----------
+        now : float
+            The loop's clock [s].
+
+        Returns
+        -------
+        bool
+            An application controls the device and its last message came within its heartbeat.
+        """
+        return self.controller is not None and now - self.last_seen <= self.heartbeat
+
+    def inputs(self, p: object, now: float, fingers: np.ndarray) -> np.ndarray:
+        """Before a pipeline step (loop thread): stop a faded pipeline, move the kinematic objects to the pose
+        their tracks show now, and choose the fingers the step gets.
+
+        Parameters
+        ----------
+        p : HapticPipeline
+            The pipeline about to step.
+        now : float
+            The loop's clock [s].
+        fingers : numpy.ndarray (n, 7)
+            World-frame finger poses from the finger source (the application's or a tracker's).
+
+        Returns
+        -------
+        numpy.ndarray (n, 7)
+            ``fingers`` while the application's heartbeat is live and the bridge renders, else all NaN (not seen:
+            the pipeline's hold and fade bring the force to zero).
+        """
+        alive = self.alive(now)
+        if not alive and not self._stopped:
+            gone_since = self._left_at if self._left_at is not None else self.last_seen + self.heartbeat
+            if now - gone_since > min(self.fade, self._fade_total) or getattr(p, "gain", 1.0) <= 0.0:
+                self._halt()  # faded: zero current, until the application's next message
+        if self.mode != "render" or self.built is None:
+            return self._nan
+        if self.placeable(p):
+            for oid, tr in self.tracks.items():
+                if self._placed.get(oid) == tr.updates and tr.resting(now):
+                    continue  # at rest where it was last placed: nothing to move
+                pose, _ = tr.sample(now)
+                # the track owns the motion between updates: the pipeline gets the pose of this instant
+                p.set_object_pose(self.built.index[oid], pose, None)
+                self._placed[oid] = tr.updates if tr.resting(now) else -1
+        return fingers if alive else self._nan
+
+    def placeable(self, p: object) -> bool:
+        """Whether the objects of :attr:`built` may be placed in ``p`` now (always here: each scene has its own
+        pipeline; a core that swaps scenes inside one pipeline says whether that pipeline renders this scene).
+
+        Parameters
+        ----------
+        p : HapticPipeline
+
+        Returns
+        -------
+        bool
+        """
+        return True
+
+    def publish(self, now: float, rec: object | None, fingers: np.ndarray) -> Snapshot:
+        """After a pipeline step (loop thread): latch a fault, work out the device's state, publish the snapshot.
+
+        Parameters
+        ----------
+        now : float
+            The loop's clock [s].
+        rec : TickRecord or None
+            The step's record (None: no pipeline).
+        fingers : numpy.ndarray (n, 7)
+            The fingers the step got.
+
+        Returns
+        -------
+        Snapshot
+            Also published as :attr:`snapshot` (one reference assignment: the network thread reads it whole).
+        """
+        p = self.pipeline
         state = DeviceState.IDLE
-        rec = None
-        if p is not None:
-            if not alive and not self._stopped:
-                gone_since = self._left_at if self._left_at is not None else self.last_seen + self.heartbeat
-                if now - gone_since > min(self.fade, self._fade_total) or getattr(p, "gain", 1.0) <= 0.0:
-                    self._halt()  # faded: zero current, until the application's next message
-            if self.mode == "render" and self.built is not None:
-                for oid, tr in self.tracks.items():
-                    if self._placed.get(oid) == tr.updates and tr.resting(now):
-                        continue  # at rest where it was last placed: nothing to move
-                    pose, _ = tr.sample(now)
-                    # the track owns the motion between updates: the pipeline gets the pose of this instant
-                    p.set_object_pose(self.built.index[oid], pose, None)
-                    self._placed[oid] = tr.updates if tr.resting(now) else -1
-                fingers = self._fingers if alive else self._nan
-            else:
-                fingers = self._nan
-            rec = p.step(fingers)  # the pipeline keeps its own time (simulated time on the sim backend)
+        gain = 0.0
+        if p is not None and rec is not None:
             if rec.fault is not None and self._fault is None:
                 self._fault = rec.fault
                 self._halt()
-            if self._fault is not None:
-                state = DeviceState.FAULT
-            elif self._stopped:
-                state = DeviceState.IDLE
-            else:
-                state = DeviceState.RUNNING if alive else DeviceState.FADING
             gain = float(getattr(p, "gain", 1.0))
-        else:
-            fingers, gain = self._nan, 0.0
+            state = self.device_state(now, gain)
         pings, self._pings = tuple(self._pings), []
         snap = Snapshot(self.ticks, now, rec, fingers, state.value, self.mode, gain, pings,
                         self.built.dynamic if self.built is not None else (), self.stats)
         self.snapshot = snap
         return snap
+
+    def device_state(self, now: float, gain: float) -> DeviceState:
+        """What the device is doing (the ``device.state`` of a state message).
+
+        Parameters
+        ----------
+        now : float
+            The loop's clock [s].
+        gain : float
+            The pipeline's fade gain, 0 to 1.
+
+        Returns
+        -------
+        DeviceState
+        """
+        if self._fault is not None:
+            return DeviceState.FAULT
+        if self._stopped:
+            return DeviceState.IDLE
+        return DeviceState.RUNNING if self.alive(now) else DeviceState.FADING
 
     def fault(self, text: str) -> None:
         """Record a fault of the bridge itself and stop the device (zero current).
@@ -388,6 +474,11 @@ class BridgeCore:
         if rec is not None:
             msg["proxy"] = _rows(rec.proxy)
             msg["contact"] = [int(c) for c in rec.contact]
+            # every finger's wrench (world frame), null for a finger not yet in the world (its proxy is NaN)
+            fw = np.asarray(rec.finger_wrench, dtype=float).reshape(-1, 6)
+            msg["finger_wrench"] = [None if not np.all(np.isfinite(rec.proxy[i])) else _row(fw[i])
+                                    for i in range(fw.shape[0])]
+            msg["torsion_slip"] = [bool(x) for x in rec.torsion_slip]
             # stopped (idle or fault) the device applies no current, whatever the pipeline's last command was
             msg["wrench"] = [0.0, 0.0, 0.0, 0.0] if snap.state in (DeviceState.IDLE.value, DeviceState.FAULT.value) \
                 else _row(rec.wrench_command)

@@ -86,6 +86,10 @@ class BridgeServer:
         Samples per second pushed to the outlets [Hz].
     inbox_per_tick : int
         Most messages the loop applies in one tick (the rest wait for the next ticks).
+    loop : bool
+        Run the haptic loop in a thread of this server (default). False: the caller's real-time loop ticks the core
+        and drains the inbox between its ticks (:meth:`take`, :meth:`answer`; ``ohd run --bridge``,
+        :mod:`origami_haptics.bridge.run`).
     allow_origins : sequence of str
         Web origins (``"https://lab.example"``) whose pages may connect. By default none: a connection that carries
         an ``Origin`` header (every browser sends one, native clients do not) is refused with HTTP 403, so that a
@@ -94,7 +98,7 @@ class BridgeServer:
 
     def __init__(self, core: object, *, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
                  limits: Limits = Limits(), lsl: object | None = None, lsl_rate: float = 250.0,
-                 inbox_per_tick: int = 16, allow_origins: tuple = ()) -> None:
+                 inbox_per_tick: int = 16, allow_origins: tuple = (), loop: bool = True) -> None:
         if host not in LOOPBACK and not token:
             raise OrigamiHapticsError(f"serving on {host!r} (not loopback) needs a shared token (--token)")
         if token is not None and len(token) < 16:
@@ -108,6 +112,7 @@ class BridgeServer:
         self.lsl, self.lsl_rate = lsl, float(lsl_rate)
         self.inbox_per_tick = inbox_per_tick
         self.allow_origins = tuple(str(o) for o in allow_origins)
+        self.loop = bool(loop)
         self._inbox: collections.deque = collections.deque()
         self._conns: dict[int, _Conn] = {}
         self._next_cid = 1
@@ -141,17 +146,44 @@ class BridgeServer:
         OrigamiHapticsError
             It could not listen (port in use, bad host).
         """
-        self._switch = sys.getswitchinterval()
-        sys.setswitchinterval(_WAKE_SWITCH)
-        loop_t = threading.Thread(target=self._run_loop, name="ohd-bridge-haptic-loop", daemon=True)
         net_t = threading.Thread(target=self._run_network, name="ohd-bridge-network", daemon=True)
-        self._threads = [loop_t, net_t]
+        self._threads = [net_t]
+        if self.loop:  # the caller's loop sets its own switch interval (device.loop.RealTimeLoop does)
+            self._switch = sys.getswitchinterval()
+            sys.setswitchinterval(_WAKE_SWITCH)
         net_t.start()
         if not self._ready.wait(10.0) or self._error is not None:
             self.stop()
             raise OrigamiHapticsError(f"the bridge could not listen on {self.host}:{self.port}: {self._error}")
-        loop_t.start()
+        if self.loop:
+            loop_t = threading.Thread(target=self._run_loop, name="ohd-bridge-haptic-loop", daemon=True)
+            self._threads.append(loop_t)
+            loop_t.start()
         return self.address
+
+    def take(self) -> tuple | None:
+        """The oldest message waiting for the loop (with ``loop=False``: the caller's loop thread, between ticks).
+
+        Returns
+        -------
+        tuple or None
+            (client id, prepared message or None for a departure, arrival [s, time.perf_counter]); None: none waits.
+        """
+        try:
+            return self._inbox.popleft()
+        except IndexError:
+            return None
+
+    def answer(self, snap: object) -> None:
+        """Hand the pings a published snapshot has seen back to the network thread (from the loop thread).
+
+        Parameters
+        ----------
+        snap : Snapshot
+            Its ``pings`` get their pongs.
+        """
+        if snap.pings:
+            self._answer(snap)
 
     def stop(self) -> None:
         """Stop both threads; the loop ends at zero current (:meth:`BridgeCore.close`)."""

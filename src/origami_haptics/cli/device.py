@@ -116,6 +116,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise OrigamiHapticsError("--clock sim runs in simulated time: only with --backend sim")
     if not (math.isfinite(args.max_gap) and args.max_gap > 0):
         raise OrigamiHapticsError(f"--max-gap must be a finite number > 0 ms, got {args.max_gap}")
+    _check_bridge_args(args)
     # `ohd stop` works from here on: the pid file is written before the first prompt, and SIGTERM ends the run
     out = check_out_dir(args.out)  # before any work: a bad location is one line, not a traceback after homing
     pid_file = out / "run.pid"
@@ -158,24 +159,33 @@ def _run(args: argparse.Namespace, out: Path) -> int:
     cal = _calibration(args, model)
     neutral = np.array(model.limits.neutral_pose)
     world = frames = source = None
-    if args.scene:
-        if not args.tracker:
+    if args.scene or args.bridge:
+        if not args.tracker and not args.bridge:
             raise OrigamiHapticsError("--scene needs a finger: give --tracker FILE (t, x, y, z, qw, qx, qy, qz) "
                                       "or --tracker trakstar")
         from origami_haptics.device.trackers import ReplayTracker, TrackedFinger, TrakStarTracker
         from origami_haptics.haptics.bodies import load_world
         from origami_haptics.haptics.frames import FingerFrames, load_frames
+        from origami_haptics.haptics.rendering import Scene
 
         try:
-            world = load_world(args.scene)
+            # with --bridge and no --scene: an empty world until the application sends its scene
+            world = load_world(args.scene) if args.scene else Scene(())
             frames = load_frames(args.frames) if args.frames else FingerFrames()
-            tracker = (TrakStarTracker(sensor=args.sensor, library=args.trakstar_lib) if args.tracker == "trakstar"
-                       else ReplayTracker(args.tracker))
+            # --bridge without --tracker: the application's fingers messages are the tracker
+            tracker = None if not args.tracker else (
+                TrakStarTracker(sensor=args.sensor, library=args.trakstar_lib) if args.tracker == "trakstar"
+                else ReplayTracker(args.tracker))
         except ValueError as exc:
             raise OrigamiHapticsError(str(exc)) from None
-        source = TrackedFinger(tracker, frames)
+        source = TrackedFinger(tracker, frames) if tracker is not None else None
+    if args.bridge:
+        from origami_haptics.bridge.simulated import simulated_core, warm_up
+
+        # compile (or load) the rendering kernels before the loop: the first dynamic scene must not stall a tick
+        warm_up(simulated_core(model, n_fingers=args.fingers))
     start = neutral if args.sim_start == "neutral" else np.array(model.limits.home_pose)
-    sim_kw = {"fingerpad_rest": neutral if args.scene else None, "start_pose": start}
+    sim_kw = {"fingerpad_rest": neutral if (args.scene or args.bridge) else None, "start_pose": start}
     try:
         if args.log_writer == "process":
             from origami_haptics.device.runlog_process import ProcessRunLogger
@@ -195,6 +205,7 @@ def _run(args: argparse.Namespace, out: Path) -> int:
         raise OrigamiHapticsError(str(exc)) from None
     rt = None
     stats = None
+    bridge = None
     view, loop_source = None, source
     try:
         if args.view:
@@ -225,14 +236,19 @@ def _run(args: argparse.Namespace, out: Path) -> int:
                 alive.set()
                 kicker.join()
             dev.enable()
-            if source is None:
+            if source is None and world is None:
                 dev.command_pose(neutral)  # without a scene: hold the neutral pose
+            if args.bridge:
+                bridge = _start_bridge(args, dev, tracked=source is not None)
+                loop_source = bridge.wrap(loop_source)
             if args.clock == "wall" and args.realtime:
                 rt = realtime(args.priority, args.cpu)
             loop = RealTimeLoop(dev, loop_source, logger=logger, rate=args.rate, clock=args.clock,
                                 max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True)
             stats = loop.run(args.duration)
     finally:
+        if bridge is not None:
+            bridge.close()  # every connection closed; the loop has already ended at zero current
         try:
             logger.close()
         except LogError as exc:
@@ -250,7 +266,9 @@ def _run(args: argparse.Namespace, out: Path) -> int:
             "max_compute_us": stats.max_compute * 1e6, "stop_reason": stats.stop_reason, "log": str(out / "log"),
             "dropped_log_records": logger.dropped, "written_log_records": logger.written,
             "tracker_dropouts": source.dropouts if source is not None else 0,
-            "realtime": rt.to_dict() if rt is not None else None}
+            "realtime": rt.to_dict() if rt is not None else None,
+            "bridge": None if bridge is None else {"address": bridge.address,
+                                                   "refused": dict(bridge.server.counts)}}
     rt_text = "" if rt is None else (f"; real time: {'SCHED_FIFO ' + str(rt.priority) if rt.fifo else 'normal scheduler'}"
                                      f", cpu {rt.cpu}, memory {'locked' if rt.memory_locked else 'not locked'}"
                                      + (f" ({'; '.join(rt.notes)})" if rt.notes else ""))
@@ -264,8 +282,46 @@ def _run(args: argparse.Namespace, out: Path) -> int:
         text += ("\nhint: without real-time scheduling the loop was preempted; use --realtime (needs root or "
                  "CAP_SYS_NICE)" + (", or --clock sim to run the simulated device in simulated time"
                                      if args.backend == "sim" else "") + ", or a larger --max-gap on a test rig")
+    if bridge is not None:
+        text += f"\nbridge {bridge.address}: refused messages {dict(bridge.server.counts) or 'none'}"
     _emit(args, data, text)
     return 0 if stats.stop_reason == "duration reached" else 1
+
+
+def _check_bridge_args(args: argparse.Namespace) -> None:
+    """The --bridge options, checked before any work."""
+    if not args.bridge:
+        for opt in ("listen", "token"):
+            if getattr(args, opt):
+                raise OrigamiHapticsError(f"--{opt} is an option of the bridge: add --bridge")
+        return
+    if args.clock == "sim":
+        raise OrigamiHapticsError("--bridge needs --clock wall: an application's messages arrive in real time")
+    if not 1 <= args.fingers <= 8:
+        raise OrigamiHapticsError(f"--fingers must be in [1, 8], got {args.fingers}")
+    from origami_haptics.cli.bridge import _LOOPBACK, _host_port
+
+    host, _ = _host_port(args.listen) if args.listen else ("127.0.0.1", 8765)
+    args.bridge_token = args.token or os.environ.get("OHD_BRIDGE_TOKEN") or None
+    if host not in _LOOPBACK and not args.bridge_token:
+        raise OrigamiHapticsError(f"--listen {host} serves on a network: give a shared token with --token or "
+                                  "$OHD_BRIDGE_TOKEN (at least 16 characters)")
+
+
+def _start_bridge(args: argparse.Namespace, dev: object, tracked: bool):  # noqa: ANN202
+    """``ohd run --bridge``: the bridge on the run's device, listening (docs/bridge.md, bridge.run)."""
+    import sys
+
+    from origami_haptics.bridge.run import RunBridge
+    from origami_haptics.cli.bridge import _host_port
+
+    host, port = _host_port(args.listen) if args.listen else ("127.0.0.1", 8765)
+    bridge = RunBridge(dev, host=host, port=port, token=args.bridge_token, n_fingers=args.fingers, tracked=tracked)
+    bridge.start()
+    print(f"ohd run --bridge: serving {bridge.address} (fingers from "
+          f"{'the tracker' if tracked else 'the application'}{', token required' if args.bridge_token else ''})",
+          file=sys.stderr, flush=True)
+    return bridge
 
 
 def _cmd_stop(args: argparse.Namespace) -> int:
@@ -382,6 +438,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     pn.add_argument("--fade", type=float, default=0.1, metavar="S", help="force fade-out/in time on dropouts")
     pn.add_argument("--out", default="ohd-out/run", metavar="DIR", help="output folder (the log goes in DIR/log)")
     pn.add_argument("--view", action="store_true", help="watch the run in the live browser view")
+    pn.add_argument("--bridge", action="store_true",
+                    help="serve the bridge: a VR application sends the scene (replacing --scene, without re-homing), "
+                         "moves its objects and gets fingers and wrenches back (docs/bridge.md); the fingers come "
+                         "from --tracker, or else from the application")
+    pn.add_argument("--listen", metavar="HOST:PORT", help="with --bridge: the address to serve (default "
+                    "127.0.0.1:8765; a network address needs --token)")
+    pn.add_argument("--token", metavar="SECRET", help="with --bridge: shared token the application's hello must "
+                    "carry (default $OHD_BRIDGE_TOKEN)")
+    pn.add_argument("--fingers", type=int, default=1, help="with --bridge: fingers the application reports "
+                                                           "(finger 0 wears the device; default 1)")
     from origami_haptics.cli.view import view_opts
 
     view_opts(pn, duration=False)
