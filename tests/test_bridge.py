@@ -305,3 +305,44 @@ def test_whatever_the_application_sends_a_disconnect_ends_at_zero_current(model,
     d.tick(int(0.25 * d.rate))
     last = d.records[-1]
     assert last.state in ("idle", "fault") and not np.any(last.record.currents)
+
+
+def test_every_fingers_world_wrench_and_torsional_slip_are_in_the_state(model):
+    jsonschema = pytest.importorskip("jsonschema")
+    from pathlib import Path
+
+    # two fingers on one box (k = 500 N/m): finger 0 pressing 1 mm on its top, finger 1 pressing 2 mm on its +x
+    # face, with a frame that turns the tracker 90° about z (the wrenches come back in the world frame)
+    d = Driver(model, n_fingers=2)
+    d.send({"type": "scene", "objects": [{"id": "box", "type": "box", "centre": [0.0, 0.0, 0.0],
+                                          "half_extents": [0.02, 0.02, 0.02], "stiffness": 500.0}]})
+    d.send({"type": "frame", "rotation": [[0, -1, 0], [1, 0, 0], [0, 0, 1]], "translation": [0, 0, 0]})
+    r = 0.008
+    # in the tracker frame: world (x, y, z) = (−y_t, x_t, z_t)
+    start = [[0.0, 0.0, 0.02 + r + 0.005, 1, 0, 0, 0], [0.0, -(0.02 + r + 0.005), 0.0, 1, 0, 0, 0]]
+    d.send({"type": "fingers", "fingers": start})
+    d.tick(5)
+    end = [[0.0, 0.0, 0.02 + r - 0.001, 1, 0, 0, 0], [0.0, -(0.02 + r - 0.002), 0.0, 1, 0, 0, 0]]
+    for k in range(1, 41):  # in slowly (a proxy follows a finger that comes from outside)
+        d.send({"type": "fingers", "fingers": [list(np.array(a) + (np.array(b) - np.array(a)) * k / 40)
+                                               for a, b in zip(start, end)]})
+        d.tick(2)
+    d.tick(10)
+    m = json.loads(schema.encode(d.core.state_message(d.records[-1], 1, {})))
+    np.testing.assert_allclose(m["finger_wrench"][0], [0, 0, 500.0 * 0.001, 0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(m["finger_wrench"][1], [500.0 * 0.002, 0, 0, 0, 0, 0], atol=1e-9)
+    assert m["contact"] == [1, 1] and m["torsion_slip"] == [False, False]
+    # finger 0 wears the device: its wrench is the rendered one (identity fingertip frames: world z = device z)
+    assert m["wrench_desired"][2] == pytest.approx(m["finger_wrench"][0][2], rel=1e-9)
+    doc = json.loads((Path(__file__).resolve().parent.parent / "docs" / "bridge-schema.json").read_text())
+    out = {**doc, "oneOf": [{"$ref": "#/$defs/device_to_app"}]}
+    jsonschema.validate(m, out)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({**m, "finger_wrench": [[0.0] * 4]}, out)
+    # a finger that is not yet in the world has no wrench row: null, not zeros
+    d2 = Driver(model, n_fingers=2)
+    d2.send({"type": "scene", "objects": [{"id": "ground", "type": "plane"}]})
+    d2.send({"type": "fingers", "fingers": [FINGER_UP, None]})
+    d2.tick(3)
+    m2 = d2.core.state_message(d2.records[-1], 1, {})
+    assert m2["finger_wrench"][0] == [0.0] * 6 and m2["finger_wrench"][1:] in ([], [None])

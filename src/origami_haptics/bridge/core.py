@@ -30,7 +30,7 @@ import numpy as np
 
 from origami_haptics._util.rotations import matrix_to_quat, quat_multiply
 from origami_haptics.bridge.interp import KinematicTrack
-from origami_haptics.bridge.snapshot import DeviceState, LoopStats, Snapshot
+from origami_haptics.bridge.snapshot import DeviceState, LoopStats, Snapshot, state_message
 from origami_haptics.bridge.scene import BuiltScene, build_scene
 from origami_haptics.bridge.schema import (ErrorCode, FingersMsg, FrameMsg, Heartbeat, Hello, ModeMsg, Ping, PoseMsg,
                                            SceneMsg, WrenchMsg)
@@ -467,38 +467,4 @@ class BridgeCore:
         dict
             Plain data, non-finite numbers as None.
         """
-        rec = snap.record
-        msg = {"type": "state", "seq": seq, "t": snap.t, "tick": snap.tick, "mode": snap.mode,
-               "fingers": _rows(snap.fingers), "loop": snap.loop.to_dict(), "errors": errors,
-               "device": {"state": snap.state, "gain": snap.gain}}
-        if rec is not None:
-            msg["proxy"] = _rows(rec.proxy)
-            msg["contact"] = [int(c) for c in rec.contact]
-            # every finger's wrench (world frame), null for a finger not yet in the world (its proxy is NaN)
-            fw = np.asarray(rec.finger_wrench, dtype=float).reshape(-1, 6)
-            msg["finger_wrench"] = [None if not np.all(np.isfinite(rec.proxy[i])) else _row(fw[i])
-                                    for i in range(fw.shape[0])]
-            msg["torsion_slip"] = [bool(x) for x in rec.torsion_slip]
-            # stopped (idle or fault) the device applies no current, whatever the pipeline's last command was
-            msg["wrench"] = [0.0, 0.0, 0.0, 0.0] if snap.state in (DeviceState.IDLE.value, DeviceState.FAULT.value) \
-                else _row(rec.wrench_command)
-            msg["wrench_desired"] = _row(rec.wrench_desired)
-            msg["wrench_achieved"] = _row(rec.wrench_achieved)
-            msg["device"].update({"pose": _row(rec.pose_measured), "target": _row(rec.pose_target),
-                                  "currents": _row(rec.currents)})
-            msg["bodies"] = [{"id": oid, "pose": _row(rec.bodies[i])} for i, oid in enumerate(snap.bodies)
-                             if i < len(rec.bodies)]
-            msg["fault"] = rec.fault
-        else:
-            msg["fault"] = None
-        if self._fault is not None:
-            msg["fault"] = self._fault
-        return msg
-
-
-def _row(a: np.ndarray) -> list:
-    return [float(x) if math.isfinite(x) else None for x in np.asarray(a, dtype=float).ravel()]
-
-
-def _rows(a: np.ndarray) -> list:
-    return [None if not np.all(np.isfinite(r)) else [float(x) for x in r] for r in np.asarray(a, dtype=float)]
+        return state_message(snap, seq, errors, self._fault)

@@ -10,7 +10,7 @@ from enum import Enum
 
 import numpy as np
 
-__all__ = ["DeviceState", "LoopStats", "Snapshot"]
+__all__ = ["DeviceState", "LoopStats", "Snapshot", "state_message"]
 
 
 class DeviceState(str, Enum):
@@ -154,3 +154,58 @@ class Snapshot:
     pings: tuple                   # (client id, ping id) seen this tick
     bodies: tuple                  # ids of the dynamic bodies, in the order of record.bodies
     loop: LoopStats                # the loop's statistics (live: read them with .to_dict())
+
+
+def state_message(snap: Snapshot, seq: int, errors: dict, fault: str | None = None) -> dict:
+    """The ``state`` message of a snapshot (schema: docs/bridge-schema.json).
+
+    Parameters
+    ----------
+    snap : Snapshot
+    seq : int
+        The message's number on its connection.
+    errors : dict
+        That connection's refused messages by error code.
+    fault : str, optional
+        A fault of the bridge itself (it wins over the pipeline's).
+
+    Returns
+    -------
+    dict
+        Plain data, non-finite numbers as None.
+    """
+    rec = snap.record
+    msg = {"type": "state", "seq": seq, "t": snap.t, "tick": snap.tick, "mode": snap.mode,
+           "fingers": _rows(snap.fingers), "loop": snap.loop.to_dict(), "errors": errors,
+           "device": {"state": snap.state, "gain": snap.gain}}
+    if rec is not None:
+        msg["proxy"] = _rows(rec.proxy)
+        msg["contact"] = [int(c) for c in rec.contact]
+        # every finger's wrench (world frame), null for a finger not yet in the world (its proxy is NaN)
+        fw = np.asarray(rec.finger_wrench, dtype=float).reshape(-1, 6)
+        msg["finger_wrench"] = [None if not np.all(np.isfinite(rec.proxy[i])) else _row(fw[i])
+                                for i in range(fw.shape[0])]
+        msg["torsion_slip"] = [bool(x) for x in rec.torsion_slip]
+        # stopped (idle or fault) the device applies no current, whatever the pipeline's last command was
+        msg["wrench"] = [0.0, 0.0, 0.0, 0.0] if snap.state in (DeviceState.IDLE.value, DeviceState.FAULT.value) \
+            else _row(rec.wrench_command)
+        msg["wrench_desired"] = _row(rec.wrench_desired)
+        msg["wrench_achieved"] = _row(rec.wrench_achieved)
+        msg["device"].update({"pose": _row(rec.pose_measured), "target": _row(rec.pose_target),
+                              "currents": _row(rec.currents)})
+        msg["bodies"] = [{"id": oid, "pose": _row(rec.bodies[i])} for i, oid in enumerate(snap.bodies)
+                         if i < len(rec.bodies)]
+        msg["fault"] = rec.fault
+    else:
+        msg["fault"] = None
+    if fault is not None:
+        msg["fault"] = fault
+    return msg
+
+
+def _row(a: np.ndarray) -> list:
+    return [float(x) if math.isfinite(x) else None for x in np.asarray(a, dtype=float).ravel()]
+
+
+def _rows(a: np.ndarray) -> list:
+    return [None if not np.all(np.isfinite(r)) else [float(x) for x in r] for r in np.asarray(a, dtype=float)]
