@@ -74,11 +74,14 @@ def _app_90hz(address: str, stop, ready, pings: int, out) -> None:  # noqa: ANN0
         th.start()
         time.sleep(0.7)
         ready.set()
-        rtt = []
+        rtt, stamps = [], []
         for _ in range(pings):
+            pid, t0 = c._next_ping, time.perf_counter()  # the id the next ping gets, and when it leaves
             rtt.append(c.ping())
+            stamps.append((pid, t0, t0 + rtt[-1]))
             time.sleep(0.003)
         out.put(("rtt", rtt))
+        out.put(("stamps", stamps))
         stop.wait(600)
         rtt = []
         for _ in range(min(pings, 200)):  # again, while the flood runs
@@ -138,6 +141,22 @@ def _pcts(v: list) -> dict:
             "max": float(a.max())} if a.size else {"n": 0}
 
 
+def _parts(stamps: list, trace: list) -> dict:
+    """Where a round trip's time goes: client stamps (id, sent, pong received) against the server's trace (id,
+    received, seen by the loop, pong task started, pong written); time.perf_counter is CLOCK_MONOTONIC, one clock
+    for every process on Linux."""
+    srv = {row[0]: row[1:] for row in trace}
+    parts: dict = {k: [] for k in ("client_to_server", "waiting_for_the_loop", "loop_to_network_thread",
+                                   "writing_the_pong", "server_to_client")}
+    for pid, sent, back in stamps:
+        if pid not in srv:
+            continue
+        recv, seen, started, written = srv[pid]
+        for k, v in zip(parts, (recv - sent, seen - recv, started - seen, written - started, back - written)):
+            parts[k].append(v)
+    return {k: _pcts(v) for k, v in parts.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="length of each phase [s]")
@@ -169,10 +188,14 @@ def main(argv: list[str] | None = None) -> int:
         app = ctx.Process(target=_app_90hz, args=(server.address, stop, ready, args.pings, q), daemon=True)
         app.start()
         procs.append(app)
+        server.trace = []  # stamps of every ping through the server (perf_counter: one clock for all processes)
         ready.wait(120)
         out["client_90hz"] = _phase(server, args.seconds)
         kind, rtt = q.get(timeout=600)
         out["round_trip_ms"] = _pcts(rtt)
+        kind, stamps = q.get(timeout=600)
+        out["round_trip_parts_ms"] = _parts(stamps, server.trace)
+        server.trace = None
 
         fstop = ctx.Event()
         fl = ctx.Process(target=_flooder, args=(server.address, fstop, args.flood_rate, q), daemon=True)
@@ -202,6 +225,9 @@ def main(argv: list[str] | None = None) -> int:
           f"max {rt['max']:.2f} ms")
     if rf["n"]:
         print(f"  during the flood ({rf['n']} pongs): p50 {rf['p50']:.2f} ms, p99 {rf['p99']:.2f} ms")
+    for k, v in out["round_trip_parts_ms"].items():
+        if v["n"]:
+            print(f"  {k.replace('_', ' '):<26} p50 {v['p50']:.3f} ms, p99 {v['p99']:.3f} ms, max {v['max']:.3f} ms")
     print(f"{'phase':<24}{'ticks/s':>9}{'overruns':>10}{'%':>7}{'max gap ms':>12}{'tick p50 µs':>13}{'p99 µs':>9}"
           f"{'server CPU %':>14}")
     for k in ("idle", "client_90hz", "client_90hz_plus_flood"):

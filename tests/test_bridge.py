@@ -346,3 +346,35 @@ def test_every_fingers_world_wrench_and_torsional_slip_are_in_the_state(model):
     d2.tick(3)
     m2 = d2.core.state_message(d2.records[-1], 1, {})
     assert m2["finger_wrench"][0] == [0.0] * 6 and m2["finger_wrench"][1:] in ([], [None])
+
+
+def test_a_kinematic_box_moved_under_a_sticking_finger_drags_it(model):
+    # a finger pressing 1 mm into the top of a kinematic box (k = 500 N/m, high friction: it sticks), held still;
+    # the application slides the box 0.5 mm along +x under it, with its velocity, at 90 Hz
+    d = Driver(model)
+    k, top, dx = 500.0, 0.0, 0.0005
+    d.send({"type": "scene", "objects": [{"id": "box", "type": "box", "motion": "kinematic",
+                                          "centre": [0.0, 0.0, top - 0.02], "half_extents": [0.04, 0.04, 0.02],
+                                          "stiffness": k, "static_friction": 2.0, "dynamic_friction": 1.8}]})
+    r = 0.008
+    for z in np.linspace(top + r + 0.004, top + r - 0.001, 40):  # down from above, straight (no shear)
+        d.send({"type": "fingers", "fingers": [[0.0, 0.0, float(z), 1, 0, 0, 0]]})
+        d.tick(2)
+    d.tick(20)
+    before = d.core.state_message(d.records[-1], 1, {})
+    assert before["contact"] == [1] and abs(before["finger_wrench"][0][0]) < 1e-9
+    v, frames = 0.01, 5  # 10 mm/s for 5 frames of 1/90 s: 0.56 mm ... stop at dx
+    x = 0.0
+    for _ in range(frames):
+        x = min(dx, x + v / 90.0)
+        d.send({"type": "pose", "objects": [{"id": "box", "pose": [x, 0.0, top - 0.02, 1, 0, 0, 0],
+                                             "velocity": [v if x < dx else 0.0, 0, 0, 0, 0, 0]}]})
+        d.tick(int(round(d.rate / 90.0)))
+    d.tick(int(0.1 * d.rate))  # the box at rest at dx (the interpolation's correction done)
+    after = d.core.state_message(d.records[-1], 1, {})
+    fx, fy, fz = after["finger_wrench"][0][:3]
+    # the proxy rode with the surface: the finger is pulled along +x by the spring k · dx, inside the friction cone
+    assert after["contact"] == [1]  # still sticking
+    assert after["proxy"][0][0] == pytest.approx(dx, rel=0.02)
+    assert fx == pytest.approx(k * dx, rel=0.02) and abs(fy) < 1e-9
+    assert fz == pytest.approx(k * 0.001, rel=0.02)

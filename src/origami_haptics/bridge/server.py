@@ -61,9 +61,8 @@ class _Conn:
     errors: collections.Counter = field(default_factory=collections.Counter)
     refused: int = 0
     received: int = 0
-    pongs: collections.deque = field(default_factory=collections.deque)
     last_scene: float = -1e9
-    wake: asyncio.Event | None = None
+    ws: object | None = None
 
 
 class BridgeServer:
@@ -124,6 +123,10 @@ class BridgeServer:
         self._threads: list[threading.Thread] = []
         self._switch: float | None = None
         self._error: BaseException | None = None
+        #: set to a list to time every ping through the server: (ping id, received, seen by the loop, pong task
+        #: started, pong written) [s, time.perf_counter] (benchmarks/bridge.py); None: no timing (the default)
+        self.trace: list | None = None
+        self._ping_recv: dict = {}
 
     # ------------------------------------------------------------------------------------------- lifecycle
 
@@ -257,21 +260,33 @@ class BridgeServer:
             core.close()
 
     def _answer(self, snap: object) -> None:
-        """Hand the pings this tick has seen back to the network thread (one thread-safe wake-up)."""
+        """Hand the pings this tick has seen back to the network thread (one thread-safe wake-up); each pong is
+        written at once by a task of its own, not by the state stream (which would add its own wake-up)."""
         loop = self._aloop
         if loop is None:
             return
         pings = list(snap.pings)
+        seen = time.perf_counter()
 
         def deliver() -> None:
             for cid, pid in pings:
                 c = self._conns.get(cid)
-                if c is not None:
-                    c.pongs.append((pid, snap.t, snap.tick))
-                    if c.wake is not None:
-                        c.wake.set()
+                if c is not None and c.ws is not None:
+                    loop.create_task(self._pong(c, pid, snap.t, snap.tick, seen))
 
         loop.call_soon_threadsafe(deliver)
+
+    async def _pong(self, c: _Conn, pid: int, t: float, tick: int, seen: float) -> None:
+        from websockets.exceptions import ConnectionClosed
+
+        started = time.perf_counter()
+        try:
+            await c.ws.send(encode({"type": "pong", "id": pid, "t": t, "tick": tick}))
+        except ConnectionClosed:
+            return
+        if self.trace is not None:
+            self.trace.append((pid, self._ping_recv.pop((c.cid, pid), float("nan")), seen, started,
+                               time.perf_counter()))
 
     # ------------------------------------------------------------------------------------------- the network thread
 
@@ -344,7 +359,7 @@ class BridgeServer:
             return
         c = _Conn(self._next_cid, tokens=float(self.limits.burst), refill_t=time.perf_counter())
         self._next_cid += 1
-        c.wake = asyncio.Event()
+        c.ws = ws
         self._conns[c.cid] = c
         sender = None
 
@@ -396,6 +411,8 @@ class BridgeServer:
                 if isinstance(msg, Bye):
                     break
                 if isinstance(msg, Ping):
+                    if self.trace is not None:
+                        self._ping_recv[(c.cid, msg.id)] = now
                     self._inbox.append((c.cid, msg, now))  # answered once the loop has seen it: a true round trip
                     continue
                 if c.cid != self._controller:
@@ -442,7 +459,7 @@ class BridgeServer:
                 "n_fingers": core.n_fingers, "finger_source": core.finger_source, "limits": self.limits.to_dict()}
 
     async def _stream(self, ws: object, c: _Conn) -> None:
-        """State messages at the connection's rate, and pongs as soon as the loop has answered a ping."""
+        """State messages at the connection's rate (pongs go out on their own: :meth:`_answer`)."""
         from websockets.exceptions import ConnectionClosed
 
         try:
@@ -458,20 +475,11 @@ class BridgeServer:
         nxt = time.perf_counter()
         seq = 0
         while True:
-            timeout = max(0.0, nxt - time.perf_counter())
-            try:
-                await asyncio.wait_for(c.wake.wait(), timeout)
-            except asyncio.TimeoutError:
-                pass
-            c.wake.clear()
-            while c.pongs:
-                pid, t, tick = c.pongs.popleft()
-                await ws.send(encode({"type": "pong", "id": pid, "t": t, "tick": tick}))
-            if time.perf_counter() >= nxt:
-                snap = self.core.snapshot
-                if snap is not None:
-                    seq += 1
-                    await ws.send(encode(self.core.state_message(snap, seq, dict(c.errors))))
-                nxt += period
-                if nxt < time.perf_counter():
-                    nxt = time.perf_counter() + period
+            await asyncio.sleep(max(0.0, nxt - time.perf_counter()))
+            snap = self.core.snapshot
+            if snap is not None:
+                seq += 1
+                await ws.send(encode(self.core.state_message(snap, seq, dict(c.errors))))
+            nxt += period
+            if nxt < time.perf_counter():
+                nxt = time.perf_counter() + period
