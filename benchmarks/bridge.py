@@ -1,7 +1,7 @@
 """Bridge benchmark (short): round trip app → haptic loop → app on loopback, and the 1900 Hz loop's overruns idle,
 with a 90 Hz client and with a client flooding at 10 kHz, in one run, on the simulated device.
 
-    PYTHONPATH=src python benchmarks/bridge.py [--seconds 5] [--json]
+    PYTHONPATH=src python benchmarks/bridge.py [--seconds 5] [--ohd-run] [--json]
 
 The server (loop thread + network thread) runs in this process; every client runs in its own process, as an
 application would, so that the clients' Python does not compete for the server's GIL.
@@ -13,6 +13,17 @@ does not catch up); also the ticks per second achieved, the longest gap between 
 compute time (wall time from its start to its end, so it includes preemption by other processes) and the server
 process's CPU use (loop + network threads), so that a machine busy with other work can be told from a slow tick. Every phase renders the same
 scene: a finger pressing 1 mm into a kinematic box.
+
+Where the time goes: the server stamps every ping (received by the network thread, seen by the loop, pong task
+started, pong written) and the client its send and its pong's arrival, all on time.perf_counter (CLOCK_MONOTONIC,
+one clock for every process on Linux); the parts are printed. The round trip is also timed first with no scene, when
+the loop ticks without stepping a pipeline (~20 µs a tick instead of ~0.3 ms holding the GIL): the difference is
+what sharing the GIL with the 1900 Hz tick costs the network thread.
+
+``--ohd-run``: also ``ohd run --bridge``'s loop (device.loop.RealTimeLoop driving the run's device with the bridge's
+tick hook, no log), with the same 90 Hz application, alternately with RealTimeLoop's default spin (the last 1 ms
+before each deadline busy-waited, holding the GIL) and with the loop sleeping to each deadline (what ``ohd run
+--bridge`` does), twice each.
 
 Phases: idle = the loop rendering, the network all but silent (a 1 Hz state stream, a heartbeat every 0.67 s);
 client_90hz = an application streaming the box's pose at 90 Hz and receiving states at 90 Hz; + flood = and a
@@ -41,6 +52,23 @@ def _scene(c) -> None:  # noqa: ANN001 - a Client
     c.send_fingers([[0.0, 0.0, 0.04, 1, 0, 0, 0]])
     time.sleep(0.05)
     c.send_fingers([[0.0, 0.0, 0.027, 1, 0, 0, 0]])  # 1 mm into the box
+
+
+def _pings(c, n: int) -> tuple[list, list]:  # noqa: ANN001 - a Client
+    rtt, stamps = [], []
+    for _ in range(n):
+        pid, t0 = c._next_ping, time.perf_counter()  # the id the next ping gets, and when it leaves
+        rtt.append(c.ping())
+        stamps.append((pid, t0, t0 + rtt[-1]))
+        time.sleep(0.003)
+    return rtt, stamps
+
+
+def _pinger(address: str, pings: int, out) -> None:  # noqa: ANN001
+    from origami_haptics.bridge.client import Client
+
+    with Client(address, rate=1.0, heartbeat=2.0) as c:  # no scene: the loop ticks without a pipeline to step
+        out.put(_pings(c, pings))
 
 
 def _quiet_app(address: str, stop, ready) -> None:  # noqa: ANN001 - multiprocessing events
@@ -74,12 +102,7 @@ def _app_90hz(address: str, stop, ready, pings: int, out) -> None:  # noqa: ANN0
         th.start()
         time.sleep(0.7)
         ready.set()
-        rtt, stamps = [], []
-        for _ in range(pings):
-            pid, t0 = c._next_ping, time.perf_counter()  # the id the next ping gets, and when it leaves
-            rtt.append(c.ping())
-            stamps.append((pid, t0, t0 + rtt[-1]))
-            time.sleep(0.003)
+        rtt, stamps = _pings(c, pings)
         out.put(("rtt", rtt))
         out.put(("stamps", stamps))
         stop.wait(600)
@@ -117,6 +140,72 @@ def _flooder(address: str, stop, rate: float, out) -> None:  # noqa: ANN001
             time.sleep(d)
     out.put(("flood", sent / (time.perf_counter() - t0)))
     c.close()
+
+
+def _run_app(address: str, q, seconds: float) -> None:  # noqa: ANN001
+    """A 90 Hz application against ``ohd run --bridge``'s loop: the bobbing box, then pings for ``seconds``."""
+    import threading
+
+    from origami_haptics.bridge.client import Client
+
+    with Client(address, rate=90.0, heartbeat=0.25) as c:
+        _scene(c)
+        halt = threading.Event()
+
+        def frames() -> None:
+            t0 = time.perf_counter()
+            while not halt.is_set():
+                t = time.perf_counter() - t0
+                w = 2 * np.pi * 0.5
+                c.send_pose("box", [0, 0, 0.0005 * np.sin(w * t), 1, 0, 0, 0],
+                            velocity=[0, 0, 0.0005 * w * np.cos(w * t), 0, 0, 0], t=t)
+                time.sleep(1 / 90)
+
+        th = threading.Thread(target=frames, daemon=True)
+        th.start()
+        time.sleep(0.5)
+        rtt, end = [], time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            rtt.append(c.ping())
+            time.sleep(0.003)
+        halt.set()
+        q.put(rtt)
+
+
+def _ohd_run(ctx, spin: float, seconds: float) -> dict:  # noqa: ANN001
+    """``ohd run --bridge``'s loop (device.loop.RealTimeLoop + bridge.run.RunBridge on the simulated device, as the
+    command wires them, without the log) with a 90 Hz application, its last ``spin`` seconds before each deadline
+    spun (RealTimeLoop's default 1 ms) or slept (0: what ohd run --bridge uses)."""
+    import math
+
+    from origami_haptics.bridge.run import RunBridge
+    from origami_haptics.control.safety import SafetyLimits
+    from origami_haptics.device.device import Device, make_backend
+    from origami_haptics.device.loop import RealTimeLoop
+    from origami_haptics.haptics.rendering import Scene
+    from origami_haptics.model.params import default_model
+
+    m = default_model()
+    n = np.array(m.limits.neutral_pose)
+    dev = Device(m, make_backend("sim", m, fingerpad_rest=n, start_pose=n), world=Scene(()),
+                 safety=SafetyLimits(max_gap=math.inf))  # a loaded desktop would trip the 5 ms gap rule
+    q = ctx.Queue()
+    with dev:
+        dev.home(n)
+        dev.enable()
+        br = RunBridge(dev, port=0)
+        br.start()
+        try:
+            app = ctx.Process(target=_run_app, args=(br.address, q, seconds), daemon=True)
+            app.start()
+            st = RealTimeLoop(dev, br.wrap(None), spin=spin, max_missed=10 ** 9).run(seconds + 3.0)
+            rtt = q.get(timeout=600)
+            app.join(10)
+        finally:
+            br.close()
+    return {"spin_ms": spin * 1e3, "ticks_per_s": st.rate, "overruns": st.overruns,
+            "overrun_percent": 100.0 * st.overruns / max(st.ticks, 1), "max_gap_ms": st.max_gap * 1e3,
+            "round_trip_ms": _pcts(rtt)}
 
 
 def _phase(server, seconds: float) -> dict:  # noqa: ANN001
@@ -162,6 +251,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0, help="length of each phase [s]")
     ap.add_argument("--pings", type=int, default=500, help="round trips to time")
     ap.add_argument("--flood-rate", type=float, default=10_000.0, help="messages/s of the flooding client")
+    ap.add_argument("--ohd-run", action="store_true",
+                    help="also ohd run --bridge's loop with a 90 Hz client, spinning (1 ms) vs sleeping to deadlines")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
@@ -174,6 +265,18 @@ def main(argv: list[str] | None = None) -> int:
     q = ctx.Queue()
     procs = []
     try:
+        # first, before any scene: the loop ticks without stepping a pipeline, so it holds the GIL ~20 µs a tick
+        # instead of ~0.3 ms: the round trip's difference to the one below is what the loop's tick costs it
+        server.trace = []
+        p = ctx.Process(target=_pinger, args=(server.address, args.pings, q), daemon=True)
+        p.start()
+        rtt0, stamps0 = q.get(timeout=600)
+        p.join(10)
+        out["round_trip_no_pipeline_ms"] = _pcts(rtt0)
+        out["round_trip_no_pipeline_parts_ms"] = _parts(stamps0, server.trace)
+        server.trace = None
+        time.sleep(0.3)
+
         stop, ready = ctx.Event(), ctx.Event()
         p = ctx.Process(target=_quiet_app, args=(server.address, stop, ready), daemon=True)
         p.start()
@@ -215,17 +318,27 @@ def main(argv: list[str] | None = None) -> int:
         for p in procs:
             p.join(10)
         server.stop()
+    if args.ohd_run:
+        from origami_haptics.bridge.simulated import simulated_core, warm_up
+
+        warm_up(simulated_core())
+        out["ohd_run_bridge"] = [_ohd_run(ctx, spin, args.seconds) for spin in (1e-3, 0.0, 1e-3, 0.0)]
     out["load_average_1min"] = os.getloadavg()[0]
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    rt, rf = out["round_trip_ms"], out["round_trip_during_flood_ms"]
+    rt, rf, r0 = out["round_trip_ms"], out["round_trip_during_flood_ms"], out["round_trip_no_pipeline_ms"]
     print(f"machine: {out['machine']}; load average {out['load_average_1min']:.1f} (1 min)")
     print(f"round trip app → loop → app on loopback ({rt['n']} pings): p50 {rt['p50']:.2f} ms, p99 {rt['p99']:.2f} ms, "
           f"max {rt['max']:.2f} ms")
     if rf["n"]:
         print(f"  during the flood ({rf['n']} pongs): p50 {rf['p50']:.2f} ms, p99 {rf['p99']:.2f} ms")
     for k, v in out["round_trip_parts_ms"].items():
+        if v["n"]:
+            print(f"  {k.replace('_', ' '):<26} p50 {v['p50']:.3f} ms, p99 {v['p99']:.3f} ms, max {v['max']:.3f} ms")
+    print(f"the same with the loop not stepping a pipeline (no scene yet; {r0['n']} pings): p50 {r0['p50']:.2f} ms, "
+          f"p99 {r0['p99']:.2f} ms, max {r0['max']:.2f} ms")
+    for k, v in out["round_trip_no_pipeline_parts_ms"].items():
         if v["n"]:
             print(f"  {k.replace('_', ' '):<26} p50 {v['p50']:.3f} ms, p99 {v['p99']:.3f} ms, max {v['max']:.3f} ms")
     print(f"{'phase':<24}{'ticks/s':>9}{'overruns':>10}{'%':>7}{'max gap ms':>12}{'tick p50 µs':>13}{'p99 µs':>9}"
@@ -236,6 +349,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{p['tick_compute_p50_us']:>13.0f}{p['tick_compute_p99_us']:>9.0f}{p['server_cpu_percent']:>14.0f}")
     f = out["client_90hz_plus_flood"]
     print(f"flood: {f['flood_sent_per_s']:.0f} messages/s sent, {f['flood_dropped']} dropped unparsed by the rate limit")
+    for r in out.get("ohd_run_bridge", []):
+        rt = r["round_trip_ms"]
+        print(f"ohd run --bridge, 90 Hz client, spin {r['spin_ms']:.0f} ms: {r['ticks_per_s']:.0f} ticks/s, "
+              f"{r['overrun_percent']:.1f} % overruns, max gap {r['max_gap_ms']:.1f} ms; round trip p50 "
+              f"{rt['p50']:.2f} ms, p99 {rt['p99']:.2f} ms ({rt['n']} pings)")
     return 0
 
 

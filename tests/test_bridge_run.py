@@ -181,3 +181,17 @@ def test_the_application_scene_replaces_the_runs_own_with_the_finger_from_the_tr
     seen = _run_with(tmp_path, app, ["--scene", str(scene), "--tracker", str(track)])
     assert seen["own"]["tick"] < seen["replaced"]["tick"] < seen["pressed"]["tick"]
     assert seen["silent"]["fingers"] == [None]  # handed to the pipeline as not seen
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--listen", "127.0.0.1:0"], "add --bridge"),
+    (["--token", "x" * 16], "add --bridge"),
+    (["--bridge", "--clock", "sim"], "--clock wall"),
+    (["--bridge", "--listen", "0.0.0.0:8765"], "shared token"),
+    (["--bridge", "--fingers", "9"], "--fingers"),
+])
+def test_bridge_options_of_ohd_run_are_checked_before_any_work(tmp_path, capsys, monkeypatch, argv, says):
+    monkeypatch.delenv("OHD_BRIDGE_TOKEN", raising=False)
+    assert main(["run", "--backend", "sim", "--out", str(tmp_path / "run"), *argv]) != 0
+    assert says in capsys.readouterr().err
+    assert not (tmp_path / "run" / "log").exists()  # refused before the log, the homing and the loop

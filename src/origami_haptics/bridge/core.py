@@ -424,9 +424,10 @@ class BridgeCore:
         """
         if self._fault is not None:
             return DeviceState.FAULT
-        if self._stopped:
+        alive = self.alive(now)
+        if self._stopped or (not alive and gain <= 0.0):  # stopped, or faded out (a run's device stays enabled)
             return DeviceState.IDLE
-        return DeviceState.RUNNING if self.alive(now) else DeviceState.FADING
+        return DeviceState.RUNNING if alive else DeviceState.FADING
 
     def fault(self, text: str) -> None:
         """Record a fault of the bridge itself and stop the device (zero current).

@@ -42,7 +42,6 @@ import numpy as np
 from origami_haptics.bridge.core import BridgeCore, _Prepared
 from origami_haptics.bridge.scene import build_scene
 from origami_haptics.bridge.schema import ErrorCode, FingersMsg, FrameMsg, Heartbeat, Limits, ModeMsg, SceneMsg
-from origami_haptics.bridge.snapshot import DeviceState
 from origami_haptics.errors import BridgeProtocolError, InputError
 
 __all__ = ["LoopCore", "RunBridge"]
@@ -186,26 +185,6 @@ class LoopCore(BridgeCore):
             return super().inputs(p, now, fingers)
         finally:
             self.swap_lock.release()
-
-    def device_state(self, now: float, gain: float) -> DeviceState:
-        """As :meth:`BridgeCore.device_state`; ``idle`` once the force has faded out with no live application.
-
-        Parameters
-        ----------
-        now : float
-            The bridge's clock [s].
-        gain : float
-            The pipeline's fade gain, 0 to 1.
-
-        Returns
-        -------
-        DeviceState
-        """
-        if self._fault is not None:
-            return DeviceState.FAULT
-        if self.alive(now):
-            return DeviceState.RUNNING
-        return DeviceState.IDLE if gain <= 0.0 else DeviceState.FADING
 
     def close(self) -> None:
         """Forget the pipeline (the run closes its device, at zero current)."""

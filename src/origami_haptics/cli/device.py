@@ -243,8 +243,12 @@ def _run(args: argparse.Namespace, out: Path) -> int:
                 loop_source = bridge.wrap(loop_source)
             if args.clock == "wall" and args.realtime:
                 rt = realtime(args.priority, args.cpu)
+            # with the bridge the loop sleeps to each deadline instead of spinning its last millisecond: spinning
+            # holds the GIL, so the network thread would get it only by forced switches, delaying both
+            # (benchmarks/bridge.py --ohd-run: a higher achieved rate and a shorter round trip with spin 0)
             loop = RealTimeLoop(dev, loop_source, logger=logger, rate=args.rate, clock=args.clock,
-                                max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True)
+                                max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True,
+                                spin=0.0 if bridge is not None else 1e-3)
             stats = loop.run(args.duration)
     finally:
         if bridge is not None:
