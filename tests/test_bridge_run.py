@@ -29,12 +29,15 @@ def _free_port() -> int:
 
 
 def _wait_for_server(address: str) -> None:
-    end = time.monotonic() + 120.0  # the run warms its kernels and homes before it listens
+    """Until the run listens (it warms its kernels and homes first). A bare TCP connection, not a client: a client's
+    hello would make it the controlling application until the server has seen it leave."""
+    host, port = address.removeprefix("ws://").rsplit(":", 1)
+    end = time.monotonic() + 120.0
     while True:
         try:
-            Client(address, timeout=WAIT).connect().close()
+            socket.create_connection((host, int(port)), timeout=1.0).close()
             return
-        except BridgeClientError:
+        except OSError:
             if time.monotonic() > end:
                 raise
             time.sleep(0.1)
@@ -189,6 +192,7 @@ def test_the_application_scene_replaces_the_runs_own_with_the_finger_from_the_tr
     (["--bridge", "--clock", "sim"], "--clock wall"),
     (["--bridge", "--listen", "0.0.0.0:8765"], "shared token"),
     (["--bridge", "--fingers", "9"], "--fingers"),
+    (["--bridge", "--token", "short"], "at least 16 characters"),
 ])
 def test_bridge_options_of_ohd_run_are_checked_before_any_work(tmp_path, capsys, monkeypatch, argv, says):
     monkeypatch.delenv("OHD_BRIDGE_TOKEN", raising=False)

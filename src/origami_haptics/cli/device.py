@@ -243,9 +243,9 @@ def _run(args: argparse.Namespace, out: Path) -> int:
                 loop_source = bridge.wrap(loop_source)
             if args.clock == "wall" and args.realtime:
                 rt = realtime(args.priority, args.cpu)
-            # with the bridge the loop sleeps to each deadline instead of spinning its last millisecond: spinning
-            # holds the GIL, so the network thread would get it only by forced switches, delaying both
-            # (benchmarks/bridge.py --ohd-run: a higher achieved rate and a shorter round trip with spin 0)
+            # with the bridge the loop sleeps to each deadline instead of spinning its last millisecond (at 1900 Hz
+            # that is every moment between ticks): a spinning loop holds the GIL, so the network thread would get
+            # it only by forced switches, each delaying the loop (benchmarks/bridge.py --ohd-run compares the two)
             loop = RealTimeLoop(dev, loop_source, logger=logger, rate=args.rate, clock=args.clock,
                                 max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True,
                                 spin=0.0 if bridge is not None else 1e-3)
@@ -310,6 +310,8 @@ def _check_bridge_args(args: argparse.Namespace) -> None:
     if host not in _LOOPBACK and not args.bridge_token:
         raise OrigamiHapticsError(f"--listen {host} serves on a network: give a shared token with --token or "
                                   "$OHD_BRIDGE_TOKEN (at least 16 characters)")
+    if args.bridge_token is not None and len(args.bridge_token) < 16:
+        raise OrigamiHapticsError(f"the bridge token must have at least 16 characters, it has {len(args.bridge_token)}")
 
 
 def _start_bridge(args: argparse.Namespace, dev: object, tracked: bool):  # noqa: ANN202
