@@ -71,6 +71,26 @@ def _pinger(address: str, pings: int, out) -> None:  # noqa: ANN001
         out.put(_pings(c, pings))
 
 
+def _bobbing(c):  # noqa: ANN001, ANN202 - a Client; (halt event, thread)
+    """The application's frame loop, in a thread: the box bobbing 0.5 mm under the finger, at 90 Hz."""
+    import threading
+
+    halt = threading.Event()
+
+    def frames() -> None:
+        t0 = time.perf_counter()
+        w = 2 * np.pi * 0.5
+        while not halt.is_set():
+            t = time.perf_counter() - t0
+            c.send_pose("box", [0, 0, 0.0005 * np.sin(w * t), 1, 0, 0, 0],
+                        velocity=[0, 0, 0.0005 * w * np.cos(w * t), 0, 0, 0], t=t)
+            time.sleep(1 / 90)
+
+    th = threading.Thread(target=frames, daemon=True)
+    th.start()
+    return halt, th
+
+
 def _quiet_app(address: str, stop, ready) -> None:  # noqa: ANN001 - multiprocessing events
     from origami_haptics.bridge.client import Client
 
@@ -81,25 +101,11 @@ def _quiet_app(address: str, stop, ready) -> None:  # noqa: ANN001 - multiproces
 
 
 def _app_90hz(address: str, stop, ready, pings: int, out) -> None:  # noqa: ANN001
-    import threading
-
     from origami_haptics.bridge.client import Client
 
     with Client(address, rate=90.0, heartbeat=0.25) as c:
         _scene(c)
-        halt = threading.Event()
-
-        def frames() -> None:  # the application's frame loop: the box bobbing 0.5 mm under the finger
-            t0 = time.perf_counter()
-            while not halt.is_set():
-                t = time.perf_counter() - t0
-                w = 2 * np.pi * 0.5
-                c.send_pose("box", [0, 0, 0.0005 * np.sin(w * t), 1, 0, 0, 0],
-                            velocity=[0, 0, 0.0005 * w * np.cos(w * t), 0, 0, 0], t=t)
-                time.sleep(1 / 90)
-
-        th = threading.Thread(target=frames, daemon=True)
-        th.start()
+        halt, th = _bobbing(c)
         time.sleep(0.7)
         ready.set()
         rtt, stamps = _pings(c, pings)
@@ -144,25 +150,11 @@ def _flooder(address: str, stop, rate: float, out) -> None:  # noqa: ANN001
 
 def _run_app(address: str, q, seconds: float) -> None:  # noqa: ANN001
     """A 90 Hz application against ``ohd run --bridge``'s loop: the bobbing box, then pings for ``seconds``."""
-    import threading
-
     from origami_haptics.bridge.client import Client
 
     with Client(address, rate=90.0, heartbeat=0.25) as c:
         _scene(c)
-        halt = threading.Event()
-
-        def frames() -> None:
-            t0 = time.perf_counter()
-            while not halt.is_set():
-                t = time.perf_counter() - t0
-                w = 2 * np.pi * 0.5
-                c.send_pose("box", [0, 0, 0.0005 * np.sin(w * t), 1, 0, 0, 0],
-                            velocity=[0, 0, 0.0005 * w * np.cos(w * t), 0, 0, 0], t=t)
-                time.sleep(1 / 90)
-
-        th = threading.Thread(target=frames, daemon=True)
-        th.start()
+        halt, th = _bobbing(c)
         time.sleep(0.5)
         rtt, end = [], time.perf_counter() + seconds
         while time.perf_counter() < end:
