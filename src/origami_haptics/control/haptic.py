@@ -154,6 +154,7 @@ class HapticPipeline(_Lifecycle):
         self._cmd_wrench = np.zeros(4)
         self._cmd_until = math.inf
         self.gain = 0.0
+        self._refade = False
         self.fault: str | None = None
 
     # -- commands ----------------------------------------------------------------------------------------------
@@ -232,7 +233,7 @@ class HapticPipeline(_Lifecycle):
         scene = FingerScene(w, radius=self.radius, rate=self.rate, device_rotation=self._frames_R,
                             object_lifetime=self.object_lifetime)
         scene.warm_up()
-        self.gain = 0.0
+        self._refade = True  # the loop thread zeroes the gain (it alone writes it: no lost update), then swaps in
         self._scene, self.world = scene, w
 
     # -- the tick ----------------------------------------------------------------------------------------------
@@ -361,6 +362,8 @@ class HapticPipeline(_Lifecycle):
 
     def _render(self, scene: FingerScene, fingers: object, t: float) -> None:
         age = scene.render(fingers, t, self._w_des)
+        if self._refade:  # a new scene (set_world): fade in from zero
+            self._refade, self.gain = False, 0.0
         target = 1.0 if age <= self.hold else 0.0  # heartbeat of finger 0 (the one in the device): hold, then fade
         step = 1.0 if self.fade == 0 else self.period / self.fade
         self.gain = min(target, self.gain + step) if target > self.gain else max(target, self.gain - step)
