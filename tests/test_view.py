@@ -25,6 +25,8 @@ class _Rec:
         for k in ("wrench_desired", "wrench_command", "wrench_achieved", "pose_target", "pose_measured", "currents"):
             setattr(self, k, rng.normal(size=4))
         self.contact = rng.integers(0, 3, nf)
+        self.torsion_slip = rng.random(nf) < 0.5
+        self.finger_wrench = rng.normal(size=(nf, 6))
         self.bodies = rng.normal(size=(nb, 7))
         self.fault = fault
 
@@ -44,15 +46,25 @@ def test_frame_pack_unpack_round_trip(nf: int, nb: int, seed: int, fault: str | 
         np.testing.assert_array_equal(getattr(f, k), getattr(rec, k))
     np.testing.assert_array_equal(f.finger_quat, q)
     np.testing.assert_array_equal(f.contact, rec.contact)
+    np.testing.assert_array_equal(f.torsion_slip, rec.torsion_slip)
+    np.testing.assert_array_equal(f.finger_wrench, rec.finger_wrench)
+    assert f.torsion_slip.dtype == bool
     assert f.t == rec.t and f.fault == fault and f.stats == stats and f.seq == 7
 
 
 def test_pack_fills_fingers_the_pipeline_has_not_seen_yet_with_nan() -> None:
     lay = FrameLayout(2, 0)
     rec = _Rec(np.random.default_rng(0), 1, 0)
-    f = lay.unpack(lay.pack(rec, None, LoopStats(), np.zeros(lay.size)))
+    rec.torsion_slip = np.array([True])
+    out = np.full(lay.size, 7.0)  # stale values in the vector must not survive
+    f = lay.unpack(lay.pack(rec, None, LoopStats(), out))
     np.testing.assert_array_equal(f.finger[0], rec.finger[0])
     assert np.all(np.isnan(f.finger[1])) and f.contact[1] == 0
+    assert f.torsion_slip.tolist() == [True, False] and np.all(f.finger_wrench[1] == 0)
+    # a record without the torsional fields (an older pipeline's, a replayed log's) packs as no slip, no wrench
+    del rec.torsion_slip, rec.finger_wrench
+    f = lay.unpack(lay.pack(rec, None, LoopStats(), out))
+    assert not f.torsion_slip.any() and not f.finger_wrench.any()
 
 
 def test_channel_keeps_the_newest_frame_and_counts_dropped_ones() -> None:
@@ -211,14 +223,56 @@ def test_replay_shows_the_row_at_the_slider_time_and_says_what_the_log_lacks() -
         ReplayView({"t_s": t[::-1]}, SceneSpec(()), port=0)
 
 
-def test_cli_run_view_replay_view_and_interactive_demo_end_cleanly(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_cli_run_view_replay_view_and_interactive_demo_end_cleanly(tmp_path, capsys, monkeypatch) -> None:  # noqa: ANN001
+    import threading
+
+    import origami_haptics.cli.view as cli_view
     from origami_haptics.cli.main import main
 
+    # watch the hook ``ohd run --view`` puts in the loop: what it sends, from which thread, how often
+    seen = {"ticks": 0, "snapshots": 0, "threads": set(), "records": [], "pipe": None}
+    real_attach = cli_view.attach_run_view
+
+    def attach(*a: object):  # noqa: ANN202
+        view, hook = real_attach(*a)
+        seen["view"] = view
+        offer = view.frames.offer
+
+        def spy_offer(rec: object, *rest: object, **kw: object) -> bool:
+            seen["records"].append(rec)
+            return offer(rec, *rest, **kw)
+
+        view.frames.offer = spy_offer
+
+        def counted(pipe, t):  # noqa: ANN001, ANN202
+            if seen["pipe"] is None:
+                seen["pipe"] = pipe
+                snap = pipe.snapshot
+
+                def spy_snapshot():  # noqa: ANN202
+                    seen["snapshots"] += 1
+                    return snap()
+
+                pipe.snapshot = spy_snapshot
+            seen["ticks"] += 1
+            seen["threads"].add(threading.get_ident())
+            return hook(pipe, t)
+
+        return view, counted
+
+    monkeypatch.setattr(cli_view, "attach_run_view", attach)
     out = tmp_path / "run"
-    assert main(["run", "--backend", "sim", "--clock", "sim", "--duration", "0.3", "--view", "--port", "0", "--yes",
-                 "--out", str(out)]) == 0
+    assert main(["run", "--backend", "sim", "--clock", "wall", "--duration", "0.3", "--view", "--port", "0", "--yes",
+                 "--max-gap", "1000", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "ohd run --view: open http://localhost:" in text and "duration reached" in text
+    # frames were fed through the channel, each one a fresh public snapshot, made only for a frame being sent
+    view = seen["view"]
+    assert view.frames.sent >= 2 and seen["snapshots"] == view.frames.sent == len(seen["records"])
+    assert seen["ticks"] > 5 * view.frames.sent  # not every tick: 60 Hz against the loop's 1900 Hz
+    assert len(seen["threads"]) == 1  # all from the loop's one thread
+    ts = [r.t for r in seen["records"]]
+    assert all(b > a for a, b in zip(ts, ts[1:])) and ts[-1] > 0.1  # the pipeline's time moves on in the frames
     assert main(["replay", str(out / "log"), "--view", "--port", "0", "--duration", "0.3"]) == 0
     assert "time slider" in capsys.readouterr().out
     assert main(["demo", "surface", "--interactive", "--port", "0", "--duration", "0.5"]) == 0
@@ -226,15 +280,36 @@ def test_cli_run_view_replay_view_and_interactive_demo_end_cleanly(tmp_path, cap
     assert "--interactive: open http://localhost:" in text and "ticks at 1900 Hz" in text
 
 
-def test_cli_warns_when_the_view_leaves_loopback(capsys) -> None:  # noqa: ANN001
+def test_cli_network_exposure_needs_a_token_and_says_which_option(capsys, monkeypatch) -> None:  # noqa: ANN001
     import argparse
 
-    from origami_haptics.cli.view import check_host
+    from origami_haptics.cli.view import TOKEN_ENV, view_access
     from origami_haptics.errors import OrigamiHapticsError
 
-    assert check_host(argparse.Namespace(host="127.0.0.1", port=8080)) == "127.0.0.1"
+    def ns(**kw: object) -> argparse.Namespace:
+        return argparse.Namespace(**{"host": "127.0.0.1", "port": 8080, "token": None, "new_token": False, **kw})
+
+    monkeypatch.delenv(TOKEN_ENV, raising=False)
+    assert view_access(ns()) == ("127.0.0.1", None)
     assert capsys.readouterr().err == ""
-    assert check_host(argparse.Namespace(host="0.0.0.0", port=8080)) == "0.0.0.0"
+    with pytest.raises(OrigamiHapticsError, match="--token"):
+        view_access(ns(host="0.0.0.0"))
+    with pytest.raises(OrigamiHapticsError, match="16 to 256 characters"):
+        view_access(ns(host="0.0.0.0", token="short"))
+    good = "x" * 20
+    assert view_access(ns(host="0.0.0.0", token=good)) == ("0.0.0.0", good)
     assert "WARNING" in capsys.readouterr().err
+    monkeypatch.setenv(TOKEN_ENV, good + "y")
+    assert view_access(ns(host="0.0.0.0")) == ("0.0.0.0", good + "y")
+    with pytest.raises(OrigamiHapticsError, match="not both"):
+        view_access(ns(new_token=True))
+    monkeypatch.delenv(TOKEN_ENV)
+    a, b = view_access(ns(new_token=True))[1], view_access(ns(new_token=True))[1]
+    assert a != b and len(a) >= 40  # fresh random tokens
     with pytest.raises(OrigamiHapticsError, match="--port"):
-        check_host(argparse.Namespace(host="127.0.0.1", port=-1))
+        view_access(ns(port=-1))
+    # below the CLI: viser itself never binds another address
+    from origami_haptics.view.server import ViewServer
+
+    with pytest.raises(ValueError, match="loopback only"):
+        ViewServer(_surface_spec(), host="0.0.0.0", port=0)

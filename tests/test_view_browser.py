@@ -68,30 +68,33 @@ def _feed(view: object, stop: threading.Event) -> None:
             wrench_achieved=np.array([0.0, -0.7, 0.8, -0.0011 * np.sin(t - 0.2)]),
             pose_target=np.array([0.0, -0.002, -0.022, 0.3]), pose_measured=np.array([0.0, -0.0018, -0.0218, 0.27]),
             currents=np.array([0.05, -0.03, 0.06, 0.02]), contact=np.array([1]), bodies=np.zeros((0, 7)),
-            fault=None))()
+            fault=None, torsion_slip=np.array([k % 60 >= 30])))()
         view.show(lay.unpack(lay.pack(rec, np.array([[np.cos(0.15), 0, 0, np.sin(0.15)]]),
                                       LoopStats(1900.0, k * 63, 0, 4e-5, 1.1e-4), out), k))
         k += 1
         time.sleep(1 / 30)
 
 
-def test_headless_chromium_renders_the_view(tmp_path: Path) -> None:
+def test_headless_chromium_renders_the_view_through_the_token_proxy(tmp_path: Path) -> None:
     from PIL import Image
 
-    from origami_haptics.view.server import ViewServer
+    from origami_haptics.view.proxy import new_token, serve_view
     from origami_haptics.view.session import surface_spec
 
-    view = ViewServer(surface_spec(), port=0)
+    # through the token proxy on another loopback address, as a lab network would see it: the browser opens the
+    # address with ?token=, and its assets and WebSocket must get through on the cookie the proxy sets
+    view, proxy, url, _ = serve_view(surface_spec(), host="127.0.0.2", port=0, token=new_token())
     stop = threading.Event()
     feeder = threading.Thread(target=_feed, args=(view, stop), daemon=True)
     feeder.start()
-    proc = chromium(f"http://127.0.0.1:{view.port}/", tmp_path / "profile")
+    proc = chromium(url, tmp_path / "profile")
     try:
         # wait until the page is connected and has drawn for a while (software WebGL is slow)
         end = time.monotonic() + 30
         while not view.server.get_clients() and time.monotonic() < end:
             time.sleep(0.2)
-        assert view.server.get_clients(), "the page never connected to the view"
+        assert view.server.get_clients(), "the page never connected to the view (through the token proxy)"
+        assert proxy.sockets >= 1 and proxy.refused == 0
         time.sleep(8.0)  # the canvas fades in after the scene arrives
         png = screenshot(tmp_path / "profile")
     finally:
@@ -99,6 +102,7 @@ def test_headless_chromium_renders_the_view(tmp_path: Path) -> None:
         proc.wait(10)
         stop.set()
         feeder.join(2)
+        proxy.close()
         view.close()
     path = tmp_path / "view.png"
     path.write_bytes(png)

@@ -24,9 +24,9 @@ class ProtocolClient:
     """A minimal viser client: decodes the server's frames (zstd msgpack + aligned binary buffers) and sends
     client messages as the browser does."""
 
-    def __init__(self, port: int) -> None:
-        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=2**26,
-                          open_timeout=10)
+    def __init__(self, port: int, host: str = "127.0.0.1", headers: dict | None = None) -> None:
+        self.ws = connect(f"ws://{host}:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=2**26,
+                          open_timeout=10, additional_headers=headers)
         self.names: set[str] = set()
         self.props: dict[str, dict] = {}
         self._lock = threading.Lock()
@@ -161,6 +161,68 @@ def test_drag_into_the_surface_renders_the_contact_force_and_the_arrow_matches(l
     assert f"{k * depth:+.2f}" in label
 
 
+def test_twist_past_the_torsional_bound_shows_torsional_slip_on_the_page(live) -> None:  # noqa: ANN001
+    from origami_haptics.view.server import state_colour
+
+    session, view, client = live
+    r = session.spec.finger_radius
+    z = r - 0.003  # pressed 3 mm (1.5 N), as the drag test left it
+    for z_k in np.linspace(0.014, z, 12):
+        client.drag((0.0, 0.0, z_k))
+        time.sleep(0.05)
+    assert _wait(lambda: session.records[-1].contact[0] != 0, 20)
+
+    def twist(deg: float) -> None:
+        a = np.radians(deg)
+        client.drag((0.0, 0.0, z), (np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)))
+
+    twist(10.0)  # a small twist: the torsional proxy holds (torque k a² θ, well below (3π/16) μ a F_n)
+    assert _wait(lambda: abs(session.records[-1].wrench_desired[3]) > 0 and not session.records[-1].torsion_slip[0], 20)
+    assert _wait(lambda: client.prop("/contact/0", "text") == "stick", 20), client.prop("/contact/0", "text")
+    small = abs(session.records[-1].wrench_desired[3])
+    # torsional slip lasts while the twist goes on past the bound (the proxy sticks again where it stopped): keep
+    # twisting back and forth between ±85°, 5° per mouse event, while the page is watched
+    stop = threading.Event()
+
+    def sweep() -> None:
+        path = np.concatenate([np.arange(10.0, 85.0, 5.0), np.arange(85.0, -85.0, -5.0), np.arange(-85.0, 10.0, 5.0)])
+        while not stop.is_set():
+            for deg in path:
+                if stop.is_set():
+                    return
+                twist(float(deg))
+                time.sleep(0.04)
+
+    def shown() -> tuple:
+        with client._lock:  # label and marker of the same frame  # noqa: SLF001
+            return (client.props.get("/contact/0", {}).get("text"),
+                    tuple(client.props.get("/state/0", {}).get("color", ())))
+
+    th = threading.Thread(target=sweep, daemon=True)
+    th.start()
+    try:
+        got = [None]
+
+        def page_shows_torsional_slip() -> bool:
+            got[0] = shown()
+            return "torsion slip" in (got[0][0] or "")
+
+        on_page = _wait(page_shows_torsional_slip, 30)
+    finally:
+        stop.set()
+        th.join(5)
+    recs = list(session.records)[-20000:]
+    assert any(bool(r.torsion_slip[0]) for r in recs), "the pipeline never reported torsional slip"
+    # slipping caps the torque: 85° would pull 8.5 times the 10° torque through an unbroken torsional spring
+    assert max(abs(r.wrench_desired[3]) for r in recs) < 6 * small
+    # the page shows it: the label says so and the marker takes torsional slip's own colour, not a shear state's
+    assert on_page, f"the page showed {got[0]}"
+    label, colour = got[0]
+    shear = next(c for c in (1, 2) if label.startswith(("stick", "slip")[c - 1]))
+    assert colour == state_colour(shear, True)
+    assert colour not in {state_colour(c, False) for c in (0, 1, 2)}
+
+
 def test_bad_input_from_the_page_is_clipped_and_counted_never_passed_on(live) -> None:  # noqa: ANN001
     session, view, client = live
     before = dict(view.inputs.counters)
@@ -176,3 +238,56 @@ def test_bad_input_from_the_page_is_clipped_and_counted_never_passed_on(live) ->
     fingers = np.array([rec.finger[0] for rec in list(session.records)[-2000:]])
     assert np.all(np.isfinite(fingers))
     assert np.all(fingers[:, 2] <= session.spec.upper[2] + 1e-12)
+
+
+# ------------------------------------------------------------------------------------------------------ token proxy
+def test_the_token_proxy_refuses_requests_without_the_token_and_forwards_the_page_and_socket_with_it() -> None:
+    import urllib.error
+    import urllib.request
+
+    from websockets.exceptions import InvalidStatus
+
+    from origami_haptics.view.proxy import COOKIE, new_token, serve_view
+    from origami_haptics.view.session import surface_spec
+
+    token = new_token()
+    # 127.0.0.2 is loopback too (Linux routes 127/8 to lo) but not 127.0.0.1: the path a lab address takes
+    server, proxy, url, port = serve_view(surface_spec(), host="127.0.0.2", port=0, token=token)
+    base = f"http://127.0.0.2:{port}/"
+    try:
+        assert server.server._websock_server._host == "127.0.0.1" and server.port != port  # noqa: SLF001
+        for bad in (base, base + "?token=" + token[:-1], base + "?token=" + token + "x"):
+            with pytest.raises(urllib.error.HTTPError) as e:
+                urllib.request.urlopen(bad, timeout=10)
+            assert e.value.code == 401
+        req = urllib.request.Request(base, headers={"Cookie": f"{COOKIE}=wrong-token-of-twenty"})
+        with pytest.raises(urllib.error.HTTPError) as e:
+            urllib.request.urlopen(req, timeout=10)
+        assert e.value.code == 401
+        assert url == base + "?token=" + token
+        page = urllib.request.urlopen(url, timeout=10)
+        body = page.read()
+        assert b"<html" in body.lower() and len(body) > 100_000  # viser's client, through the proxy
+        cookie = page.headers["Set-Cookie"]
+        assert cookie.startswith(f"{COOKIE}={token};") and "HttpOnly" in cookie and "SameSite=Strict" in cookie
+        # an asset with the cookie alone (as the page's own requests carry it)
+        assert urllib.request.urlopen(urllib.request.Request(base, headers={"Cookie": f"{COOKIE}={token}"}),
+                                      timeout=10).status == 200
+        # the WebSocket: refused without the token or from another site's page, working with the cookie
+        for headers, code in (({}, 401), ({"Cookie": f"{COOKIE}={token}", "Origin": "http://evil.example"}, 403)):
+            with pytest.raises(InvalidStatus) as e:
+                ProtocolClient(port, "127.0.0.2", headers)
+            assert e.value.response.status_code == code
+        refused = proxy.refused
+        assert refused == 6
+        client = ProtocolClient(port, "127.0.0.2", {"Cookie": f"{COOKIE}={token}", "Origin": f"http://127.0.0.2:{port}"})
+        try:
+            assert _wait(lambda: {"/finger/0", "/handle", "/contact/0"} <= client.names, 20)
+            client.drag((0.0, 0.0, 0.01))  # and the page's input reaches the view through it
+            assert _wait(lambda: server.guard.counters["accepted"] >= 1, 20)
+        finally:
+            client.close()
+        assert proxy.refused == refused and proxy.sockets == 1
+    finally:
+        proxy.close()
+        server.close()

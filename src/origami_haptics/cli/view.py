@@ -8,9 +8,10 @@ import sys
 
 from origami_haptics.errors import OrigamiHapticsError
 
-__all__ = ["view_opts", "check_host", "run_interactive_demo", "replay_in_view", "attach_run_view"]
+__all__ = ["view_opts", "view_access", "run_interactive_demo", "replay_in_view", "attach_run_view", "TOKEN_ENV"]
 
 _LOOPBACK = ("127.0.0.1", "localhost", "::1")
+TOKEN_ENV = "OHD_VIEW_TOKEN"
 
 
 def view_opts(sp: argparse.ArgumentParser, *, duration: bool = True) -> None:
@@ -25,36 +26,61 @@ def view_opts(sp: argparse.ArgumentParser, *, duration: bool = True) -> None:
         Add ``--duration`` [s].
     """
     sp.add_argument("--host", default="127.0.0.1",
-                    help="address the view binds (default 127.0.0.1, this machine only). Another address exposes "
-                         "the page to the network WITHOUT authentication (viser has none)")
+                    help="address the view binds (default 127.0.0.1, this machine only). Another address needs "
+                         f"--token (or ${TOKEN_ENV}, or --new-token): the page is then served through a proxy that "
+                         "refuses every request without the token (viser itself has no authentication)")
+    sp.add_argument("--token", metavar="TOKEN",
+                    help=f"shared token the page must carry (16-256 URL-safe characters; default ${TOKEN_ENV}); "
+                         "also on loopback, to keep other users of this machine out")
+    sp.add_argument("--new-token", action="store_true", help="make a random token (printed once, in the address)")
     sp.add_argument("--port", type=int, default=8080, help="view port (default 8080; the next free one is taken if "
                                                            "busy; 0: any free port)")
     if duration:
         sp.add_argument("--duration", type=float, metavar="S", help="serve this long, then end (default: until Ctrl-C)")
 
 
-def check_host(args: argparse.Namespace) -> str:
-    """The bind address, warning loudly on stderr when it is not loopback.
+def view_access(args: argparse.Namespace) -> tuple[str, str | None]:
+    """The bind address and the token: a non-loopback ``--host`` needs a token (``--token``, ``$OHD_VIEW_TOKEN`` or
+    ``--new-token``), and gets a warning on stderr that the token travels in clear text.
 
     Parameters
     ----------
     args : argparse.Namespace
-        The command's arguments (``host`` and ``port`` are read).
+        The command's arguments (``host``, ``port``, ``token``, ``new_token`` are read).
 
     Returns
     -------
-    str
+    host : str
         The address to bind.
+    token : str or None
+        The shared token, or None (loopback without a token).
     """
+    import os
+
+    from origami_haptics.view.proxy import check_token, new_token
+
     host = args.host
-    if host not in _LOOPBACK:
-        print(f"ohd: WARNING: the view binds {host}: anyone who can reach port {args.port} on that network can watch "
-              "the run and, in the interactive demos, move the virtual finger. viser has no authentication or "
-              "token; use this only on a trusted lab network (or an SSH tunnel to 127.0.0.1 instead).",
-              file=sys.stderr)
     if not (0 <= args.port <= 65535):
         raise OrigamiHapticsError(f"--port must be in [0, 65535], got {args.port}")
-    return host
+    token = getattr(args, "token", None) or os.environ.get(TOKEN_ENV) or None
+    if getattr(args, "new_token", False):
+        if token is not None:
+            raise OrigamiHapticsError(f"give --token (or ${TOKEN_ENV}) or --new-token, not both")
+        token = new_token()
+    if token is None and host not in _LOOPBACK:
+        raise OrigamiHapticsError(f"--host {host} exposes the view to the network and needs --token TOKEN (or "
+                                  f"${TOKEN_ENV}, or --new-token to make one): viser has no authentication")
+    if token is not None:
+        try:
+            check_token(token)
+        except ValueError as exc:
+            raise OrigamiHapticsError(f"--token: {exc}") from None
+    if host not in _LOOPBACK:
+        print(f"ohd: WARNING: the view binds {host}:{args.port}: whoever has the token can watch the run and, in the "
+              "interactive demos, move the virtual finger. The page is plain HTTP, so the token can be read by anyone "
+              "who can watch the network: use a trusted lab network (or an SSH tunnel to 127.0.0.1 instead).",
+              file=sys.stderr)
+    return host, token
 
 
 def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
@@ -77,13 +103,13 @@ def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
     from origami_haptics.view.process import ViewProcess
     from origami_haptics.view.session import InteractiveSession, pick_spec, pick_world, surface_spec, surface_world
 
-    host = check_host(args)
+    host, token = view_access(args)
     world = surface_world() if args.which == "surface" else pick_world()
     spec = surface_spec(world) if args.which == "surface" else pick_spec(world)
     pipe = simulated_pipeline(model, world, feedforward=args.feedforward)
     session = InteractiveSession(pipe, spec, None, rate=pipe.rate)
     pipe.step(session.fingers)  # the first calls compile: before the clock starts
-    view = ViewProcess(spec, host=host, port=args.port)
+    view = ViewProcess(spec, host=host, port=args.port, token=token)
     session.view = view
     print(f"ohd demo {args.which} --interactive: open {view.url} in a browser\n"
           "  drag the handle: its arrows and squares move the finger, "
@@ -123,7 +149,7 @@ def replay_in_view(args: argparse.Namespace, columns: dict) -> int:
     from origami_haptics.view.replay import ReplayView, replay_columns
     from origami_haptics.view.spec import SceneSpec
 
-    host = check_host(args)
+    host, token = view_access(args)
     spec = SceneSpec((), title=f"ohd replay {args.log}")
     if getattr(args, "scene", None):
         from origami_haptics.haptics.bodies import load_world
@@ -131,7 +157,7 @@ def replay_in_view(args: argparse.Namespace, columns: dict) -> int:
 
         spec = spec_from_world(load_world(args.scene), title=f"ohd replay {args.log}")
     try:
-        rv = ReplayView(columns, spec, host=host, port=args.port)
+        rv = ReplayView(columns, spec, host=host, port=args.port, token=token)
     except ValueError as exc:
         raise OrigamiHapticsError(f"{args.log}: {exc}") from None
     have = replay_columns(columns)
@@ -180,12 +206,12 @@ def attach_run_view(args: argparse.Namespace, world: object, frames: object, sou
     from origami_haptics.view.process import ViewProcess
     from origami_haptics.view.spec import SceneSpec, spec_from_world
 
-    host = check_host(args)
+    host, token = view_access(args)
     kw = {"title": "ohd run", "interactive": False}
     if frames is not None:
         kw["fingertip_from_device"] = np.asarray(frames.fingertip_from_device.R, dtype=float)
     spec = spec_from_world(world, **kw) if world is not None else SceneSpec((), **kw)
-    view = ViewProcess(spec, host=host, port=args.port)
+    view = ViewProcess(spec, host=host, port=args.port, token=token)
     print(f"ohd run --view: open {view.url}", flush=True)
     ch = view.frames
     ident = np.array([[1.0, 0.0, 0.0, 0.0]])
@@ -193,10 +219,11 @@ def attach_run_view(args: argparse.Namespace, world: object, frames: object, sou
 
     def with_view(pipe, t):  # noqa: ANN001, ANN202 - RealTimeLoop's source signature
         fingers = source(pipe, t) if source is not None else None
-        if fingers is not None:
-            last["q"] = np.asarray(fingers, dtype=float).reshape(-1, 7)[:, 3:7]
         if ch.due():
-            # the previous tick's state: the loop steps without records, so ask for one now and then
+            # in the loop's thread, before this tick's step: the previous tick's state. The loop steps without
+            # records, so one is made only for a frame that will be sent (60 Hz), never on the other ticks
+            if fingers is not None:
+                last["q"] = np.asarray(fingers, dtype=float).reshape(-1, 7)[:, 3:7]
             ch.offer(pipe.snapshot(), last["q"])
         return fingers
 

@@ -157,7 +157,9 @@ class ViewFrame:
     t : float [s] pipeline time
     finger, proxy : (n_fingers, 3) [m] world; NaN where no finger
     finger_quat : (n_fingers, 4) finger orientation (qw, qx, qy, qz) in the world
-    contact : (n_fingers,) int, :class:`ContactState` values
+    contact : (n_fingers,) int, :class:`ContactState` values (shear)
+    torsion_slip : (n_fingers,) bool — the finger's torsional proxy slips (twist past the torsional friction bound)
+    finger_wrench : (n_fingers, 6) wrench ON each finger, world frame: force [N], torque [N·m] (zeros: not seen)
     wrench_desired, wrench_command, wrench_achieved : (4,)
     pose_target, pose_measured : (4,) [m, m, m, rad] tactor pose in the device base frame
     currents : (4,) [A]
@@ -182,6 +184,8 @@ class ViewFrame:
     fault: str | None = None
     stats: LoopStats = field(default_factory=LoopStats)
     seq: int = 0
+    torsion_slip: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    finger_wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
 
 
 @dataclass(frozen=True)
@@ -208,7 +212,7 @@ class FrameLayout:
     @property
     def size(self) -> int:
         """Length of the packed vector."""
-        return 1 + 6 * 4 + 11 * self.n_fingers + 7 * self.n_bodies + 5 + FAULT_CHARS
+        return 1 + 6 * 4 + 18 * self.n_fingers + 7 * self.n_bodies + 5 + FAULT_CHARS
 
     def pack(self, record: object, finger_quat: np.ndarray | None, stats: LoopStats, out: np.ndarray) -> np.ndarray:
         """Pack a TickRecord-like object (attributes of :class:`ViewFrame`; ``finger_quat`` given apart because
@@ -218,7 +222,8 @@ class FrameLayout:
         ----------
         record : TickRecord or similar
             ``t`` [s], wrenches [N, N, N, N·m], poses [m, m, m, rad], currents [A], finger and proxy centres [m],
-            contact states, body poses (x, y, z [m], quaternion), fault.
+            contact states, body poses (x, y, z [m], quaternion), fault; ``torsion_slip`` and ``finger_wrench``
+            (world frame [N, N·m]) when it has them (a record without them packs no slip and zero wrench).
         finger_quat : numpy.ndarray, shape (n, 4), or None
             Finger orientations (qw, qx, qy, qz), dimensionless; None: identity.
         stats : LoopStats
@@ -253,6 +258,16 @@ class FrameLayout:
         out[i:i + nf] = 0.0
         out[i:i + c.size] = c
         i += nf
+        # records of older pipelines (and the replayed logs) have no torsional state: none slips, no wrench
+        ts = np.asarray(getattr(record, "torsion_slip", ()), dtype=float).reshape(-1)[:nf]
+        out[i:i + nf] = 0.0
+        out[i:i + ts.size] = ts
+        i += nf
+        fw = np.asarray(getattr(record, "finger_wrench", np.zeros((0, 6))), dtype=float).reshape(-1, 6)[:nf]
+        blk = out[i:i + 6 * nf].reshape(nf, 6)
+        blk[:] = 0.0
+        blk[:fw.shape[0]] = fw
+        i += 6 * nf
         b = np.asarray(record.bodies, dtype=float).reshape(-1, 7)[:nb]
         out[i:i + 7 * nb] = np.nan
         out[i:i + b.size] = b.ravel()
@@ -292,6 +307,10 @@ class FrameLayout:
         i += 4 * nf
         contact = vec[i:i + nf].astype(int)
         i += nf
+        twist = vec[i:i + nf] != 0.0
+        i += nf
+        fw = vec[i:i + 6 * nf].reshape(nf, 6).copy()
+        i += 6 * nf
         bodies = vec[i:i + 7 * nb].reshape(nb, 7).copy()
         i += 7 * nb
         s = vec[i:i + 5]
@@ -300,7 +319,7 @@ class FrameLayout:
         codes = vec[i:i + FAULT_CHARS].astype(np.uint8)
         text = bytes(codes[codes > 0]).decode("utf-8", "replace") or None
         return ViewFrame(float(vec[0]), finger, quat, proxy, contact, w[0], w[1], w[2], w[3], w[4], w[5], bodies,
-                         text, stats, seq)
+                         text, stats, seq, twist, fw)
 
 
 class FrameChannel:

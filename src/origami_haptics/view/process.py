@@ -15,21 +15,23 @@ from origami_haptics.view.spec import SceneSpec
 __all__ = ["ViewProcess"]
 
 
-def _serve(spec: SceneSpec, frame_name: str, input_name: str, host: str, port: int, rate: float, conn: object,
-           stop: object) -> None:
-    """Body of the view process: build the server, then redraw the newest frame at ``rate`` until told to stop."""
-    from origami_haptics.view.server import ViewServer
+def _serve(spec: SceneSpec, frame_name: str, input_name: str, host: str, port: int, token: str | None, rate: float,
+           conn: object, stop: object) -> None:
+    """Body of the view process: build the server (and the token's proxy), then redraw the newest frame at ``rate``
+    until told to stop."""
+    from origami_haptics.view.proxy import serve_view
 
     layout = FrameLayout(spec.n_fingers, len(spec.bodies))
     frames = FrameChannel(layout, rate, name=frame_name)
     inputs = InputChannel(input_name)
     try:
-        server = ViewServer(spec, host=host, port=port,
-                            on_target=lambda pose, grip, counters: inputs.publish(pose, grip, counters))
+        server, proxy, url, page_port = serve_view(
+            spec, host=host, port=port, token=token,
+            on_target=lambda pose, grip, counters: inputs.publish(pose, grip, counters))
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which raises it
         conn.send(("error", f"{type(exc).__name__}: {exc}"))  # type: ignore[attr-defined]
         return
-    conn.send(("ok", server.url, server.port))  # type: ignore[attr-defined]
+    conn.send(("ok", url, page_port))  # type: ignore[attr-defined]
     parent = os.getppid()
     period = 1.0 / rate
     try:
@@ -39,6 +41,8 @@ def _serve(spec: SceneSpec, frame_name: str, input_name: str, host: str, port: i
                 server.show(f)
             time.sleep(period)
     finally:
+        if proxy is not None:
+            proxy.close()
         server.close()
         frames.close()
         inputs.close()
@@ -50,8 +54,10 @@ class ViewProcess:
     Parameters
     ----------
     spec : SceneSpec
-    host : str — bind address (loopback by default; see :class:`~origami_haptics.view.server.ViewServer`)
+    host : str — bind address: loopback without a token; with one, the address of the authenticating proxy
+        (:mod:`origami_haptics.view.proxy`)
     port : int — 0 picks a free port
+    token : str or None — the shared token the page must carry (None: loopback only, no token)
     rate : float [Hz] — frames per second, 30–60
     timeout : float [s] — how long the child may take to come up
 
@@ -59,11 +65,11 @@ class ViewProcess:
     ----------
     frames : FrameChannel — call ``frames.offer(record, finger_quat, stats)`` every tick
     inputs : InputChannel — ``inputs.latest()`` gives the page's sanitised target, if new
-    url : str
+    url : str — with a token, the token is in it: print it once
     """
 
-    def __init__(self, spec: SceneSpec, *, host: str = "127.0.0.1", port: int = 0, rate: float = 60.0,
-                 timeout: float = 30.0) -> None:
+    def __init__(self, spec: SceneSpec, *, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
+                 rate: float = 60.0, timeout: float = 30.0) -> None:
         self.spec = spec
         self.frames = FrameChannel(FrameLayout(spec.n_fingers, len(spec.bodies)), rate)
         self.inputs = InputChannel()
@@ -71,8 +77,8 @@ class ViewProcess:
         parent_conn, child_conn = ctx.Pipe(duplex=False)
         self._stop = ctx.Event()
         self._proc = ctx.Process(target=_serve, name="ohd-view", daemon=True,
-                                 args=(spec, self.frames.slot.name, self.inputs.slot.name, host, port, rate,
-                                       child_conn, self._stop))
+                                 args=(spec, self.frames.slot.name, self.inputs.slot.name, host, port, token,
+                                       rate, child_conn, self._stop))
         self._proc.start()
         deadline = time.monotonic() + timeout
         while not parent_conn.poll(0.05):

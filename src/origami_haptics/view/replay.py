@@ -88,10 +88,12 @@ class ReplayView:
     columns : dict — column name → 1-D array (``t_s`` required, increasing)
     spec : SceneSpec — the scene (an empty one when the run had no scene)
     host, port : bind address and port (loopback and a free port by default)
+    token : str or None — the shared token (needed for a non-loopback host; see :mod:`origami_haptics.view.proxy`)
     """
 
-    def __init__(self, columns: dict, spec: SceneSpec, *, host: str = "127.0.0.1", port: int = 0) -> None:
-        from origami_haptics.view.server import ViewServer
+    def __init__(self, columns: dict, spec: SceneSpec, *, host: str = "127.0.0.1", port: int = 0,
+                 token: str | None = None) -> None:
+        from origami_haptics.view.proxy import serve_view
 
         if "t_s" not in columns:
             raise InputError(f"a run log needs a t_s column; columns are {sorted(columns)}")
@@ -99,7 +101,7 @@ class ReplayView:
         if t.size == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
             raise InputError("the log's t_s must be finite and non-decreasing, with at least one row")
         self.columns, self.t = columns, t
-        self.view = ViewServer(spec, host=host, port=port)
+        self.view, self._proxy, self._url, _ = serve_view(spec, host=host, port=port, token=token)
         gui = self.view.server.gui
         self.slider = gui.add_slider("time [s]", min=float(t[0]), max=float(max(t[-1], t[0] + 1e-3)),
                                      step=float(max((t[-1] - t[0]) / 1000, 1e-4)), initial_value=float(t[0]))
@@ -110,8 +112,8 @@ class ReplayView:
 
     @property
     def url(self) -> str:
-        """Address to open."""
-        return self.view.url
+        """Address to open (with the token, if any)."""
+        return self._url
 
     def show_time(self, when: float) -> ViewFrame:
         """Show the last row at or before ``when``.
@@ -155,4 +157,6 @@ class ReplayView:
     def close(self) -> None:
         """Stop serving."""
         self._stop.set()
+        if self._proxy is not None:
+            self._proxy.close()
         self.view.close()

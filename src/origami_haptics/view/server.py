@@ -10,12 +10,17 @@ grip slider; what they send goes through a :class:`~origami_haptics.view.guard.H
 
 Node names (the scene graph the tests check): ``/objects/<i>_<name>``, ``/bodies/<i>``, ``/finger/<i>``,
 ``/proxy/<i>``, ``/wrench/desired``, ``/wrench/achieved``, ``/wrench/torque_desired``, ``/wrench/torque_achieved``,
-``/wrench/label``, ``/contact/<i>``, ``/device/base``, ``/device/tactor``, ``/device/target``, ``/device/label``,
+``/wrench/label``, ``/contact/<i>`` (label: ``free``, ``stick``, ``slip``, with `` · torsion slip`` when the
+torsional proxy slips), ``/state/<i>`` (a marker coloured by :func:`state_colour`), ``/finger_wrench/<i>`` (the
+force on each finger other than finger 0, world frame, e.g. the thumb in the pick demo; finger 0's is
+``/wrench/desired``), ``/device/base``, ``/device/tactor``, ``/device/target``, ``/device/label``,
 ``/handle`` (interactive).
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import threading
 import time
@@ -30,14 +35,68 @@ from origami_haptics.view.guard import HandleGuard
 from origami_haptics.view.spec import SceneSpec
 from origami_haptics.errors import InputError
 
-__all__ = ["ViewServer", "LOOPBACK"]
+__all__ = ["ViewServer", "LOOPBACK", "LOOPBACK_NAMES", "state_colour", "state_text"]
 
 LOOPBACK = "127.0.0.1"
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
 _DESIRED = (220, 60, 50)
 _ACHIEVED = (40, 170, 80)
 _CONTACT_COLOURS = {ContactState.FREE: (150, 150, 150), ContactState.STICK: (40, 170, 80),
                     ContactState.SLIP: (230, 140, 20)}
+_TORSION_SLIP = (200, 40, 200)  # magenta: neither a shear state's colour nor an arrow's
+_FINGER_FORCE = (235, 120, 110)
 _HISTORY_S = 6.0
+
+
+def _shear(code: object) -> ContactState:
+    c = int(code)
+    return ContactState(c) if c in (0, 1, 2) else ContactState.FREE
+
+
+def state_text(contact: object, torsion_slip: bool) -> str:
+    """What the contact label says: the shear state and whether the torsional proxy slips.
+
+    Parameters
+    ----------
+    contact : int
+        A :class:`~origami_haptics.view.channel.ContactState` value (anything else reads as free).
+    torsion_slip : bool
+        Whether the torsional proxy slips.
+
+    Returns
+    -------
+    str
+        ``free``, ``stick`` or ``slip``, followed by `` · torsion slip`` when it slips in torsion.
+    """
+    st = _shear(contact)
+    return st.name.lower() + (" · torsion slip" if torsion_slip and st != ContactState.FREE else "")
+
+
+def state_colour(contact: object, torsion_slip: bool) -> tuple[int, int, int]:
+    """The colour of a finger's state marker: grey free, green stick, orange shear slip, magenta torsional slip
+    (which wins: it is the state a twist past the torsional bound produces, whatever the shear does).
+
+    Parameters
+    ----------
+    contact : int
+        A :class:`~origami_haptics.view.channel.ContactState` value.
+    torsion_slip : bool
+        Whether the torsional proxy slips.
+
+    Returns
+    -------
+    tuple of int
+        RGB, 0-255.
+    """
+    st = _shear(contact)
+    if torsion_slip and st != ContactState.FREE:
+        return _TORSION_SLIP
+    return _CONTACT_COLOURS[st]
+
+
+def _twist(f: ViewFrame, i: int) -> bool:
+    """Finger i's torsional slip (frames of replayed logs carry none)."""
+    return bool(f.torsion_slip[i]) if i < f.torsion_slip.shape[0] else False
 
 
 
@@ -58,8 +117,9 @@ class ViewServer:
     Parameters
     ----------
     spec : SceneSpec
-    host : str — address to bind; loopback by default. Anything else exposes the page (and, with
-        ``spec.interactive``, control of the virtual finger) to the network: viser has no authentication.
+    host : str — a loopback address to bind (127.0.0.1, localhost or ::1). viser has no authentication and
+        its page (with ``spec.interactive``) moves the virtual finger, so it never binds anything else: a page on
+        the network goes through :class:`~origami_haptics.view.proxy.AuthProxy` and its token.
     port : int — 0 picks a free port
     on_target : callable(pose (7,), grip [m], counters dict) or None — receives sanitised finger targets
     """
@@ -70,9 +130,15 @@ class ViewServer:
 
         if not (isinstance(port, int) and 0 <= port <= 65535):
             raise InputError(f"port must be an int in [0, 65535], got {port!r}")
+        if host not in LOOPBACK_NAMES:
+            raise InputError(f"the view's server binds loopback only ({', '.join(LOOPBACK_NAMES)}), got {host!r}: "
+                             "a page on the network needs a token (view.proxy.serve_view)")
         self.spec = spec
         self.host = host
-        self.server = viser.ViserServer(host=host, port=port, label=spec.title, verbose=False)
+        # viser prints its own address panel even with verbose=False: the caller prints the one to open (with the
+        # proxy, viser's loopback address is not it)
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server = viser.ViserServer(host=host, port=port, label=spec.title, verbose=False)
         self.on_target = on_target
         self.guard = HandleGuard(spec.lower, spec.upper, axis=spec.twist_axis, start=spec.start,
                                  grip_range=tuple(spec.grip_range))
@@ -93,8 +159,7 @@ class ViewServer:
     @property
     def url(self) -> str:
         """Address to open in a browser."""
-        host = "localhost" if self.host in (LOOPBACK, "localhost") else self.host
-        return f"http://{host}:{self.port}"
+        return f"http://[::1]:{self.port}" if self.host == "::1" else f"http://localhost:{self.port}"
 
     def _add(self, name: str, handle: object) -> None:
         self.nodes[name] = handle
@@ -117,6 +182,12 @@ class ViewServer:
             self._add(f"/proxy/{i}", sc.add_icosphere(f"/proxy/{i}", radius=r, color=(70, 120, 230),
                                                       position=sp.start))
             self._add(f"/contact/{i}", sc.add_label(f"/contact/{i}", "free", position=sp.start + [0, 0, 1.6 * r]))
+            self._add(f"/state/{i}", sc.add_icosphere(f"/state/{i}", radius=0.25 * r, color=_CONTACT_COLOURS[0],
+                                                      position=sp.start + [0, 0, 1.3 * r]))
+            if i > 0:
+                self._add(f"/finger_wrench/{i}", sc.add_arrows(f"/finger_wrench/{i}", np.zeros((1, 2, 3), np.float32),
+                                                               _FINGER_FORCE, shaft_radius=0.0008, head_radius=0.0025,
+                                                               head_length=0.004))
         zero = np.zeros((1, 2, 3), dtype=np.float32)
         for name, col in (("desired", _DESIRED), ("achieved", _ACHIEVED)):
             for kind in ("", "torque_"):
@@ -228,9 +299,14 @@ class ViewServer:
                     n[f"/finger/{i}"].wxyz = f.finger_quat[i]
                     if np.all(np.isfinite(f.proxy[i])):
                         n[f"/proxy/{i}"].position = f.proxy[i]
-                    st = ContactState(int(f.contact[i])) if int(f.contact[i]) in (0, 1, 2) else ContactState.FREE
-                    n[f"/contact/{i}"].text = st.name.lower()
+                    tw = _twist(f, i)
+                    n[f"/contact/{i}"].text = state_text(f.contact[i], tw)
                     n[f"/contact/{i}"].position = f.finger[i] + [0, 0, 1.6 * sp.finger_radius]
+                    n[f"/state/{i}"].color = state_colour(f.contact[i], tw)
+                    n[f"/state/{i}"].position = f.finger[i] + [0, 0, 1.3 * sp.finger_radius]
+                n[f"/state/{i}"].visible = seen
+                if i > 0:
+                    self._show_finger_force(f, i, seen)
             self._show_wrench(f)
             self._show_device(f)
             self._show_status(f)
@@ -269,14 +345,27 @@ class ViewServer:
         vec = self.arrow_vectors(f)
         for name, v in vec.items():
             scale = sp.torque_scale if name.startswith("torque") else sp.force_scale
-            nv = float(np.linalg.norm(v))
-            start = base + (1.05 * sp.finger_radius / nv) * v if nv > 0 else base
-            pts = np.array([[start, start + scale * v]], dtype=np.float32)
-            n["/wrench/" + name].points = pts
+            n["/wrench/" + name].points = self._arrow(base, v, scale)
         wd, wa = f.wrench_desired, f.wrench_achieved
         n["/wrench/label"].text = (f"F des ({wd[0]:+.2f}, {wd[1]:+.2f}, {wd[2]:+.2f}) N  Mz {wd[3] * 1e3:+.1f} N·mm\n"
                                    f"F ach ({wa[0]:+.2f}, {wa[1]:+.2f}, {wa[2]:+.2f}) N  Mz {wa[3] * 1e3:+.1f} N·mm")
         n["/wrench/label"].position = base + [0.0, 0.0, -2.5 * sp.finger_radius]
+
+    def _show_finger_force(self, f: ViewFrame, i: int, seen: bool) -> None:
+        """The force on finger ``i`` (> 0) from its world-frame wrench, drawn from its proxy like finger 0's."""
+        sp, node = self.spec, self.nodes[f"/finger_wrench/{i}"]
+        base = f.proxy[i] if np.all(np.isfinite(f.proxy[i])) else f.finger[i]
+        v = f.finger_wrench[i, :3] if i < f.finger_wrench.shape[0] else np.zeros(3)
+        node.visible = seen and bool(np.all(np.isfinite(base)))
+        if node.visible:
+            node.points = self._arrow(base, v, sp.force_scale)
+
+    def _arrow(self, base: np.ndarray, v: np.ndarray, scale: float) -> np.ndarray:
+        """Arrow points (1, 2, 3) for vector ``v`` drawn ``scale`` long per unit, starting on the fingertip's
+        surface (not inside the sphere) on the side it points to."""
+        nv = float(np.linalg.norm(v))
+        start = base + (1.05 * self.spec.finger_radius / nv) * v if nv > 0 else base
+        return np.array([[start, start + scale * v]], dtype=np.float32)
 
     def _show_device(self, f: ViewFrame) -> None:
         n, o = self.nodes, self.spec.device_offset
@@ -297,7 +386,7 @@ class ViewServer:
     def _show_status(self, f: ViewFrame) -> None:
         s = f.stats
         fault = f"**FAULT: {f.fault}** (currents zero)" if f.fault else "no fault"
-        contact = ", ".join(ContactState(int(c)).name.lower() if int(c) in (0, 1, 2) else "?" for c in f.contact)
+        contact = ", ".join(state_text(c, _twist(f, i)) for i, c in enumerate(f.contact))
         self.status.content = (f"**t** {f.t:.2f} s · **contact** {contact} · {fault}  \n"
                                f"**loop** {s.rate:.0f} Hz · {s.ticks} ticks · {s.overruns} overruns · "
                                f"p99 jitter {s.jitter_p99 * 1e6:.0f} µs · work {s.compute_mean * 1e6:.0f} µs/tick")

@@ -226,6 +226,11 @@ class InteractiveSession:
     view : object with ``frames`` (FrameChannel) and ``inputs`` (InputChannel), e.g. a ViewProcess; or None
     rate : float [Hz] — loop rate (the pipeline's)
     keep : int — how many recent TickRecords to keep in :attr:`records` (the session's log)
+
+    Attributes
+    ----------
+    view_cost : numpy.ndarray [s] — time the view's part of each tick took, for the last ticks (a ring indexed by
+        tick number modulo its size; zero where no view was attached)
     """
 
     def __init__(self, pipeline: object, spec: SceneSpec, view: object | None, *, rate: float, keep: int = 20000) -> None:
@@ -239,6 +244,9 @@ class InteractiveSession:
         self.fingers = finger_rows(spec, self.target, self.grip)
         self._stop = threading.Event()
         self._stats_every = max(1, int(rate / 10))  # the statistics at 10 Hz, not every frame
+        # what the view costs the loop's thread, per tick [s] (reading the page's target, the statistics, offering
+        # the frame): the direct part of the view's interference, apart from the scheduler's
+        self.view_cost = np.zeros(self.clock.jitter.size)
 
     def stop(self) -> None:
         """Ask :meth:`run` to end after the current tick."""
@@ -281,19 +289,25 @@ class InteractiveSession:
 
     def _run(self, end: float, on_tick: Callable[[object], None] | None, stats: LoopStats) -> LoopStats:
         quats = self.fingers[:, 3:7]
+        clock = time.perf_counter
+        cost = self.view_cost
         while not self._stop.is_set():
             started = self.clock.start()
             if started >= end:
                 break
             if self.view is not None:
+                v0 = clock()
                 self._fingers_from_view()
                 quats = self.fingers[:, 3:7]
+                v1 = clock()
             rec = self.pipeline.step(self.fingers)
             self.records.append(rec)
             if self.view is not None:
+                v2 = clock()
                 if self.clock.ticks % self._stats_every == 0:
                     stats = self.clock.stats()
                 self.view.frames.offer(rec, quats, stats)
+                cost[self.clock.ticks % cost.size] = (v1 - v0) + (clock() - v2)
             if on_tick is not None:
                 on_tick(rec)
             self.clock.end(started)
