@@ -4,6 +4,7 @@ simulated pipeline (no browser needed; the browser test is tests/test_view_brows
 from __future__ import annotations
 
 import math
+import re
 import socket
 import urllib.request
 
@@ -278,6 +279,15 @@ def test_cli_run_view_replay_view_and_interactive_demo_end_cleanly(tmp_path, cap
     assert main(["demo", "surface", "--interactive", "--port", "0", "--duration", "0.5"]) == 0
     text = capsys.readouterr().out
     assert "--interactive: open http://localhost:" in text and "ticks at 1900 Hz" in text
+    # another address: refused without a token, naming the option; with one, the address printed carries it
+    monkeypatch.delenv("OHD_VIEW_TOKEN", raising=False)
+    assert main(["demo", "pick", "--interactive", "--host", "127.0.0.2", "--port", "0", "--duration", "0.3"]) != 0
+    assert "needs --token" in capsys.readouterr().err
+    assert main(["demo", "pick", "--interactive", "--host", "127.0.0.2", "--new-token", "--port", "0",
+                 "--duration", "0.3"]) == 0
+    text, err = capsys.readouterr()
+    assert re.search(r"open http://127\.0\.0\.2:\d+/\?token=[\w-]{43} ", text), text
+    assert "WARNING" in err
 
 
 def test_cli_network_exposure_needs_a_token_and_says_which_option(capsys, monkeypatch) -> None:  # noqa: ANN001

@@ -54,7 +54,8 @@ def screenshot(user_dir: Path, timeout: float = 30.0) -> bytes:
 
 
 def _feed(view: object, stop: threading.Event) -> None:
-    """Frames of a finger pressed 2 mm into the block and twisted (drawn as the pipeline would report them)."""
+    """Frames of a finger pressed 2 mm into the block, sliding and twisted past the torsional friction bound (drawn as
+    the pipeline would report them)."""
     from origami_haptics.view.channel import FrameLayout, LoopStats
 
     lay = FrameLayout(1, 0)
@@ -67,8 +68,8 @@ def _feed(view: object, stop: threading.Event) -> None:
             wrench_desired=np.array([0.0, -0.9, 1.0, -0.0015 * np.sin(t)]), wrench_command=np.zeros(4),
             wrench_achieved=np.array([0.0, -0.7, 0.8, -0.0011 * np.sin(t - 0.2)]),
             pose_target=np.array([0.0, -0.002, -0.022, 0.3]), pose_measured=np.array([0.0, -0.0018, -0.0218, 0.27]),
-            currents=np.array([0.05, -0.03, 0.06, 0.02]), contact=np.array([1]), bodies=np.zeros((0, 7)),
-            fault=None, torsion_slip=np.array([k % 60 >= 30])))()
+            currents=np.array([0.05, -0.03, 0.06, 0.02]), contact=np.array([2]), bodies=np.zeros((0, 7)),
+            fault=None, torsion_slip=np.array([True])))()  # twisted past the torsional bound: the picture shows it
         view.show(lay.unpack(lay.pack(rec, np.array([[np.cos(0.15), 0, 0, np.sin(0.15)]]),
                                       LoopStats(1900.0, k * 63, 0, 4e-5, 1.1e-4), out), k))
         k += 1

@@ -166,7 +166,9 @@ def test_twist_past_the_torsional_bound_shows_torsional_slip_on_the_page(live) -
 
     session, view, client = live
     r = session.spec.finger_radius
-    z = r - 0.003  # pressed 3 mm (1.5 N), as the drag test left it
+    # pressed 1 mm (0.5 N): the torsional bound (3π/16) μ a F_n is then about 2.7 mN·m, which the device can render
+    # (pressed deeper, the torque past the bound asks for more twist than the tactor's range)
+    z = r - 0.001
     for z_k in np.linspace(0.014, z, 12):
         client.drag((0.0, 0.0, z_k))
         time.sleep(0.05)
@@ -176,22 +178,22 @@ def test_twist_past_the_torsional_bound_shows_torsional_slip_on_the_page(live) -
         a = np.radians(deg)
         client.drag((0.0, 0.0, z), (np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)))
 
-    twist(10.0)  # a small twist: the torsional proxy holds (torque k a² θ, well below (3π/16) μ a F_n)
+    twist(5.0)  # a small twist: the torsional proxy holds (torque k a² θ, well below (3π/16) μ a F_n)
     assert _wait(lambda: abs(session.records[-1].wrench_desired[3]) > 0 and not session.records[-1].torsion_slip[0], 20)
     assert _wait(lambda: client.prop("/contact/0", "text") == "stick", 20), client.prop("/contact/0", "text")
     small = abs(session.records[-1].wrench_desired[3])
     # torsional slip lasts while the twist goes on past the bound (the proxy sticks again where it stopped): keep
-    # twisting back and forth between ±85°, 5° per mouse event, while the page is watched
+    # twisting back and forth between ±40°, 2° per mouse event, while the page is watched
     stop = threading.Event()
 
     def sweep() -> None:
-        path = np.concatenate([np.arange(10.0, 85.0, 5.0), np.arange(85.0, -85.0, -5.0), np.arange(-85.0, 10.0, 5.0)])
+        path = np.concatenate([np.arange(5.0, 40.0, 2.0), np.arange(40.0, -40.0, -2.0), np.arange(-40.0, 5.0, 2.0)])
         while not stop.is_set():
             for deg in path:
                 if stop.is_set():
                     return
                 twist(float(deg))
-                time.sleep(0.04)
+                time.sleep(0.02)
 
     def shown() -> tuple:
         with client._lock:  # label and marker of the same frame  # noqa: SLF001
@@ -213,10 +215,12 @@ def test_twist_past_the_torsional_bound_shows_torsional_slip_on_the_page(live) -
         th.join(5)
     recs = list(session.records)[-20000:]
     assert any(bool(r.torsion_slip[0]) for r in recs), "the pipeline never reported torsional slip"
-    # slipping caps the torque: 85° would pull 8.5 times the 10° torque through an unbroken torsional spring
+    assert recs[-1].fault is None, recs[-1].fault
+    # slipping caps the torque: 40° would pull 8 times the 5° torque through an unbroken torsional spring
     assert max(abs(r.wrench_desired[3]) for r in recs) < 6 * small
     # the page shows it: the label says so and the marker takes torsional slip's own colour, not a shear state's
-    assert on_page, f"the page showed {got[0]}"
+    assert on_page, (f"the page showed {got[0]}; the loop at t {recs[-1].t:.2f} s, fault {recs[-1].fault}, "
+                     f"{sum(bool(r.torsion_slip[0]) for r in recs)} of {len(recs)} records slipping")
     label, colour = got[0]
     shear = next(c for c in (1, 2) if label.startswith(("stick", "slip")[c - 1]))
     assert colour == state_colour(shear, True)

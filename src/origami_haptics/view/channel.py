@@ -31,6 +31,24 @@ __all__ = ["SeqSlot", "FrameLayout", "ViewFrame", "LoopStats", "FrameChannel", "
 FAULT_CHARS = 64  # the fault text travels as up to 64 character codes (the safety rules' names are short)
 
 
+_NO_FAULT = np.zeros(FAULT_CHARS)
+_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _rows(a: object, n: int, width: int, fill: float | None) -> np.ndarray:
+    """``a`` as n rows of ``width`` values, flattened: the rows it has, then ``fill`` (None: the identity
+    quaternion). A record of the right shape passes through without a copy."""
+    if a is not None:
+        a = np.asarray(a)
+        if a.size == n * width:
+            return a.reshape(-1)
+        a = a.reshape(-1, width)[:n]
+    blk = np.tile(_IDENTITY, (n, 1)) if fill is None else np.full((n, width), fill)
+    if a is not None:
+        blk[:a.shape[0]] = a
+    return blk.reshape(-1)
+
+
 class ContactState(enum.IntEnum):
     """Contact of one finger as the pipeline reports it (``TickRecord.contact``)."""
 
@@ -58,6 +76,9 @@ class SeqSlot:
         self._owner = name is None
         self._shm = shared_memory.SharedMemory(name=name, create=name is None, size=nbytes)
         self._buf = np.ndarray((size + 1,), dtype=np.float64, buffer=self._shm.buf)
+        # the sequence number read as a Python float (a memoryview item): the loop polls it every tick, and a numpy
+        # scalar read and compare costs several times more
+        self._seq = self._shm.buf.cast("d")
         if self._owner:
             self._buf[:] = 0.0
         self._last_seq = 0.0
@@ -95,21 +116,25 @@ class SeqSlot:
         tuple of (int, numpy.ndarray) or None
             (number of writes so far, copy of the values), or None if nothing (new) was written or every try tore.
         """
+        seq = self._seq
         for _ in range(tries):
-            s1 = self._buf[0]
+            s1 = seq[0]
             if s1 % 2.0:
                 continue
             if s1 == 0.0 or (only_new and s1 == self._last_seq):
                 return None
             data = self._buf[1:].copy()
-            if self._buf[0] == s1:
+            if seq[0] == s1:
                 self._last_seq = s1
                 return int(s1 // 2), data
         return None
 
     def close(self) -> None:
         """Detach; the creating side also frees the block."""
-        self._buf = None  # type: ignore[assignment]  # drop the view before closing the mapping
+        self._buf = None  # type: ignore[assignment]  # drop the views before closing the mapping
+        if self._seq is not None:
+            self._seq.release()
+            self._seq = None
         try:
             self._shm.close()
             if self._owner:
@@ -236,50 +261,24 @@ class FrameLayout:
             ``out``.
         """
         nf, nb = self.n_fingers, self.n_bodies
-        out[0] = record.t
-        i = 1
-        for name in ("wrench_desired", "wrench_command", "wrench_achieved", "pose_target", "pose_measured", "currents"):
-            out[i:i + 4] = getattr(record, name)
-            i += 4
-        # the pipeline's record grows its finger rows as fingers are first seen: rows it lacks are NaN (not seen)
-        for name, width in (("finger", 3), ("proxy", 3)):
-            a = np.asarray(getattr(record, name), dtype=float).reshape(-1, width)[:nf]
-            blk = out[i:i + width * nf].reshape(nf, width)
-            blk[:] = np.nan
-            blk[:a.shape[0]] = a
-            i += width * nf
-        q = out[i:i + 4 * nf].reshape(nf, 4)
-        q[:] = (1.0, 0.0, 0.0, 0.0)
-        if finger_quat is not None:
-            fq = np.asarray(finger_quat, dtype=float).reshape(-1, 4)[:nf]
-            q[:fq.shape[0]] = fq
-        i += 4 * nf
-        c = np.asarray(record.contact).reshape(-1)[:nf]
-        out[i:i + nf] = 0.0
-        out[i:i + c.size] = c
-        i += nf
-        # records of older pipelines (and the replayed logs) have no torsional state: none slips, no wrench
-        ts = np.asarray(getattr(record, "torsion_slip", ()), dtype=float).reshape(-1)[:nf]
-        out[i:i + nf] = 0.0
-        out[i:i + ts.size] = ts
-        i += nf
-        fw = np.asarray(getattr(record, "finger_wrench", np.zeros((0, 6))), dtype=float).reshape(-1, 6)[:nf]
-        blk = out[i:i + 6 * nf].reshape(nf, 6)
-        blk[:] = 0.0
-        blk[:fw.shape[0]] = fw
-        i += 6 * nf
-        b = np.asarray(record.bodies, dtype=float).reshape(-1, 7)[:nb]
-        out[i:i + 7 * nb] = np.nan
-        out[i:i + b.size] = b.ravel()
-        i += 7 * nb
-        out[i:i + 5] = stats.as_array()
-        i += 5
         fault = record.fault
-        codes = out[i:i + FAULT_CHARS]
-        codes[:] = 0.0
+        codes = _NO_FAULT
         if fault:
-            b = str(fault).encode("utf-8", "replace")[:FAULT_CHARS]
-            codes[:len(b)] = np.frombuffer(b, dtype=np.uint8)
+            raw = str(fault).encode("utf-8", "replace")[:FAULT_CHARS]
+            codes = np.zeros(FAULT_CHARS)
+            codes[:len(raw)] = np.frombuffer(raw, dtype=np.uint8)
+        # one concatenate into ``out``: this runs in the haptic loop's thread, where each small numpy call costs
+        # about a microsecond (a field-by-field copy took ~40 µs on the loaded 2-core machine)
+        np.concatenate((
+            (record.t,), record.wrench_desired, record.wrench_command, record.wrench_achieved, record.pose_target,
+            record.pose_measured, record.currents,
+            # the pipeline's record grows its finger rows as fingers are first seen: rows it lacks are NaN / zero
+            _rows(record.finger, nf, 3, np.nan), _rows(record.proxy, nf, 3, np.nan),
+            _rows(finger_quat, nf, 4, None), _rows(record.contact, nf, 1, 0.0),
+            # records of older pipelines (and the replayed logs) have no torsional state: none slips, no wrench
+            _rows(getattr(record, "torsion_slip", None), nf, 1, 0.0),
+            _rows(getattr(record, "finger_wrench", None), nf, 6, 0.0),
+            _rows(record.bodies, nb, 7, np.nan), stats.as_array(), codes), out=out, casting="unsafe")
         return out
 
     def unpack(self, vec: np.ndarray, seq: int = 0) -> ViewFrame:

@@ -31,7 +31,7 @@ from urllib.parse import parse_qs, urlsplit
 
 from origami_haptics.errors import InputError, ViewError
 
-__all__ = ["AuthProxy", "check_token", "new_token", "COOKIE", "TOKEN_MIN"]
+__all__ = ["AuthProxy", "serve_view", "check_token", "new_token", "COOKIE", "TOKEN_MIN"]
 
 COOKIE = "ohd_view_token"
 TOKEN_MIN = 16  # characters: secrets.token_urlsafe(32) gives 43

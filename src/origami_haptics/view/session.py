@@ -243,7 +243,8 @@ class InteractiveSession:
         self.grip = float(spec.grip_start)
         self.fingers = finger_rows(spec, self.target, self.grip)
         self._stop = threading.Event()
-        self._stats_every = max(1, int(rate / 10))  # the statistics at 10 Hz, not every frame
+        # the statistics (a partition of the jitter window, ~25 µs) at 2 Hz: often enough to read, rare in the loop
+        self._stats_every = max(1, int(rate / 2))
         # what the view costs the loop's thread, per tick [s] (reading the page's target, the statistics, offering
         # the frame): the direct part of the view's interference, apart from the scheduler's
         self.view_cost = np.zeros(self.clock.jitter.size)
@@ -252,13 +253,14 @@ class InteractiveSession:
         """Ask :meth:`run` to end after the current tick."""
         self._stop.set()
 
-    def _fingers_from_view(self) -> None:
+    def _fingers_from_view(self) -> bool:
         got = self.view.inputs.latest()
         if got is None:
-            return
+            return False
         pose, grip = got
         self.target, self.grip = pose, grip
         self.fingers = finger_rows(self.spec, pose, grip)
+        return True
 
     def run(self, duration: float | None = None, on_tick: Callable[[object], None] | None = None) -> LoopStats:
         """Run the loop until :meth:`stop`, ``duration`` of wall time, or a pipeline fault.
@@ -297,8 +299,8 @@ class InteractiveSession:
                 break
             if self.view is not None:
                 v0 = clock()
-                self._fingers_from_view()
-                quats = self.fingers[:, 3:7]
+                if self._fingers_from_view():
+                    quats = self.fingers[:, 3:7]
                 v1 = clock()
             rec = self.pipeline.step(self.fingers)
             self.records.append(rec)
