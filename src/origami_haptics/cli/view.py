@@ -30,8 +30,8 @@ def view_opts(sp: argparse.ArgumentParser, *, duration: bool = True) -> None:
                          f"--token (or ${TOKEN_ENV}, or --new-token): the page is then served through a proxy that "
                          "refuses every request without the token (viser itself has no authentication)")
     sp.add_argument("--token", metavar="TOKEN",
-                    help=f"shared token the page must carry (16-256 URL-safe characters; default ${TOKEN_ENV}); "
-                         "also on loopback, to keep other users of this machine out")
+                    help=f"shared token the page must carry (16-256 URL-safe characters; default ${TOKEN_ENV}). "
+                         "viser's own port stays on 127.0.0.1 without one: it does not keep out users of this machine")
     sp.add_argument("--new-token", action="store_true", help="make a random token (printed once, in the address)")
     sp.add_argument("--port", type=int, default=8080, help="view port (default 8080; the next free one is taken if "
                                                            "busy; 0: any free port)")
