@@ -48,7 +48,7 @@ def test_quaternion_of_the_index_device():
     np.testing.assert_allclose(quat_to_matrix(np.array(Q_INDEX)), R_INDEX, atol=1e-12)
 
 
-def test_a_python_client_drives_the_pick_block_and_the_device_renders_it(server):
+def test_a_python_client_drives_the_pick_block_and_the_device_renders_it(server, model):
     with Client(server.address, rate=90.0, heartbeat=0.5, timeout=WAIT) as app:
         assert app.welcome["controls"] and app.welcome["version"] == 1
         app.send_scene([{"id": "ground", "type": "plane", **PICK_MATERIAL},
@@ -69,7 +69,11 @@ def test_a_python_client_drives_the_pick_block_and_the_device_renders_it(server)
         np.testing.assert_allclose(s["proxy"][0], [GRASP[0], 0.015 + 0.008, GRASP[2]], atol=1e-9)
         # the simulated tactor really pushes: the pad's reaction approaches the desired normal force
         s = app.wait_state(lambda s: s["device"]["state"] == "running" and s["wrench_achieved"][2] > 0.75, WAIT)
-        assert s["wrench"][2] == pytest.approx(1.5, rel=1e-6)
+        # commanded: 1.5 N, or the most the motors hold along +z against their own friction if that is less
+        import origami_haptics as oh
+
+        cap = oh.force_capability(model, model.limits.neutral_pose, friction=True).row("combined")["F+z"]
+        assert s["wrench"][2] == pytest.approx(min(1.5, cap), rel=1e-6)
         # the app lifts the block 10 mm (the face still covers the finger: the same normal force) ...
         for k in range(1, 19):
             app.send_pose("block", [0.0, 0.0, 0.02 + 0.01 * k / 18, 1, 0, 0, 0])

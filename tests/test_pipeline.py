@@ -4,6 +4,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 
 def test_demo_and_ohd_run_give_bit_identical_currents(model, tmp_path, capsys):
@@ -188,3 +190,38 @@ def test_record_has_every_fingers_wrench_and_torsional_slip(model):
         slipped |= bool(r.torsion_slip[0])
     assert slipped and not r.torsion_slip[1]
     assert abs(r.finger_wrench[0, 5]) > 0 and r.finger_wrench[1, 5] == 0  # torque about +z on the twisted finger
+
+
+_w = st.floats(-3.0, 3.0, allow_nan=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.tuples(_w, _w, _w, st.floats(-0.03, 0.03, allow_nan=False)))
+def test_the_clip_rule_keeps_every_command_holdable_by_the_four_motors(clip_pipe, wrench):
+    """Wrenches of any size: what is commanded never exceeds a component limit, lies inside the
+    friction-aware capability polytope at the neutral pose (leg torques from statics, not the pipeline's matrix),
+    points the same way as the clipped request, and a wrench already inside is passed unchanged."""
+    import origami_haptics as oh
+
+    pipe, cap = clip_pipe
+    w = np.array(wrench)
+    c = pipe.clip_wrench(w)
+    assert np.all(np.abs(c) <= pipe.limits * (1 + 1e-12))
+    tau = oh.joint_torques(pipe.model, pipe.model.limits.neutral_pose, c)
+    assert np.all(np.abs(tau) <= cap * (1 + 1e-9))
+    clipped = np.clip(w, -pipe.limits, pipe.limits)
+    if np.linalg.norm(clipped) > 1e-9:
+        cos = c @ clipped / (np.linalg.norm(c) * np.linalg.norm(clipped))
+        assert cos == pytest.approx(1.0, abs=1e-12)  # scaled along its own direction, not bent
+    if np.all(np.abs(oh.joint_torques(pipe.model, pipe.model.limits.neutral_pose, clipped)) <= cap):
+        np.testing.assert_allclose(c, clipped, rtol=1e-12, atol=1e-15)
+
+
+@pytest.fixture(scope="module")
+def clip_pipe(model):
+    import origami_haptics as oh
+    from origami_haptics.sim import simulated_pipeline
+
+    pipe = simulated_pipeline(model, None)
+    cap = oh.force_capability(model, model.limits.neutral_pose, friction=True).leg_torque_limit[-1]
+    return pipe, cap

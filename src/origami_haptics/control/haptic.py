@@ -9,7 +9,9 @@ One :meth:`HapticPipeline.step`:
    returns): the command heartbeat — a finger sample, or a direct command, lives ``hold`` seconds;
 3. rendering of the world (god-object proxies, friction cones, torsion, dynamic bodies) → wrench ON finger 0 (the
    finger in the device; other fingers are rendered without feedback) → device frame through the frames;
-4. ONE clip rule: each component to what the device can apply at its neutral pose (:func:`wrench_limits`);
+4. ONE clip rule: each component to what the device can apply at its neutral pose (:func:`wrench_limits`), then
+   the whole wrench scaled back along its direction into what the four motors can hold together there
+   (:func:`~origami_haptics.control.tick.holding_torques`);
 5. the skin model turns the wrench into a tactor pose target (displacement = wrench / pad stiffness from the
    neutral pose; docs/device-facts.md §5), optionally with the Jᵀ feed-forward current of the same wrench;
 6. task-space rate limit (from the MEASURED pose at enable, so the first target is where the device is), then
@@ -54,6 +56,7 @@ from origami_haptics.control.tick import (  # noqa: E402 - the contract's types,
     TickRecord,
     _as_world,
     _gains,
+    holding_torques,
     wrench_limits,
 )
 
@@ -121,6 +124,8 @@ class HapticPipeline(_Lifecycle):
         self._dmin = -self._dmax
         self._goal, self._step, self._cur = np.zeros(4), np.zeros(4), np.zeros(4)
         self.limits = wrench_limits(model)
+        self._JT, self._tau_max = holding_torques(model)
+        self._tau = np.zeros(4)
         fp = model.fingerpad
         self._k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
         self.neutral = np.array(model.limits.neutral_pose)
@@ -325,10 +330,8 @@ class HapticPipeline(_Lifecycle):
     def _command(self, t: float) -> np.ndarray:
         """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start;
         in place on preallocated arrays, straight into the compiled kernels: the hot path keeps nothing per tick."""
-        lim, goal, step = self.limits, self._goal, self._step
-        np.negative(lim, out=step)
-        np.maximum(self._w_des, step, out=self._w_cmd)
-        np.minimum(self._w_cmd, lim, out=self._w_cmd)
+        goal, step = self._goal, self._step
+        self._clip_into(self._w_des, self._w_cmd)
         self._w_cmd *= self.gain
         if self.world is None and self._cmd_pose is not None:
             np.subtract(self._cmd_pose, self.neutral, out=goal)
@@ -359,6 +362,40 @@ class HapticPipeline(_Lifecycle):
             self._enabled_ticks += 1
             cur *= self._enabled_ticks / self.soft_start_ticks
         return cur
+
+    def clip_wrench(self, wrench: object) -> np.ndarray:
+        """The one clip rule on a desired wrench (what :meth:`step` commands at full heartbeat gain).
+
+        Parameters
+        ----------
+        wrench : array_like, shape (4,)
+            Desired wrench on the finger (Fx, Fy, Fz [N], Mz [N·m]), device frame.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            Each component clipped to :attr:`limits`, then the whole scaled back along its direction until the
+            leg torques that hold it at the neutral pose are within the motors' friction-aware limits
+            (:func:`~origami_haptics.control.tick.holding_torques`).
+        """
+        w = np.asarray(wrench, dtype=float).reshape(4)
+        if not np.all(np.isfinite(w)):
+            raise InputError(f"wrench must be finite, got {w}")
+        out = np.empty(4)
+        self._clip_into(w, out)
+        return out
+
+    def _clip_into(self, w: np.ndarray, out: np.ndarray) -> None:
+        np.negative(self.limits, out=out)
+        np.maximum(w, out, out=out)
+        np.minimum(out, self.limits, out=out)
+        # the components together: a wrench the four motors cannot hold at once is scaled back along its direction
+        # (else the PID saturates against the finger and the jam rule cannot tell it from a fault)
+        tau, tmax = self._tau, self._tau_max
+        np.dot(self._JT, out, out=tau)
+        over = max(abs(tau[0]) / tmax[0], abs(tau[1]) / tmax[1], abs(tau[2]) / tmax[2], abs(tau[3]) / tmax[3])
+        if over > 1.0:
+            out /= over
 
     def _render(self, scene: FingerScene, fingers: object, t: float) -> None:
         age = scene.render(fingers, t, self._w_des)

@@ -13,7 +13,7 @@ from origami_haptics.errors import InputError
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["Backend", "TickRecord", "PipelineState", "wrench_limits", "CONTACT_FREE", "CONTACT_STICK", "CONTACT_SLIP"]
+__all__ = ["Backend", "TickRecord", "PipelineState", "wrench_limits", "holding_torques", "CONTACT_FREE", "CONTACT_STICK", "CONTACT_SLIP"]
 
 CONTACT_FREE, CONTACT_STICK, CONTACT_SLIP = 0, 1, 2
 
@@ -173,6 +173,34 @@ def wrench_limits(model: "DeviceModel") -> np.ndarray:
     return np.array([min(cap["F+x"], cap["F-x"]), min(cap["F+y"], cap["F-y"]), min(cap["F+z"], cap["F-z"]),
                      min(cap["Mz+"], cap["Mz-"])])
 
+
+
+def holding_torques(model: "DeviceModel") -> tuple[np.ndarray, np.ndarray]:
+    """The second half of the clip rule: the linear map from a wrench to the leg torques that hold it at the neutral
+    pose (τ = Jᵀ w, virtual work) and the legs' combined continuous torque limits there.
+
+    The per-component limits of :func:`wrench_limits` are the axis intercepts of the capability polytope
+    {w : |(Jᵀ w)_k| ≤ τ_k}; a wrench inside every intercept can still be outside it (1.5 N of normal force takes
+    90 % of every motor's current on the paper's device, so little torsion is left). The pipeline scales such a
+    wrench back onto the polytope along its own direction.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device model.
+
+    Returns
+    -------
+    JT : numpy.ndarray, shape (4, 4)
+        Leg torques [N·m] per unit wrench component (N, N, N, N·m) at the neutral pose.
+    tau_max : numpy.ndarray, shape (4,)
+        Combined continuous leg-torque limits [N·m] at the neutral pose.
+    """
+    from origami_haptics.mechanism.statics import force_capability, joint_torques
+
+    n = np.array(model.limits.neutral_pose)
+    JT = np.stack([joint_torques(model, n, e) for e in np.eye(4)], axis=1)
+    return np.ascontiguousarray(JT), force_capability(model, n, friction=True).leg_torque_limit[-1].copy()
 
 
 def _gains(model: "DeviceModel", rate: float):  # noqa: ANN202
