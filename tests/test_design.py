@@ -22,11 +22,12 @@ D = math.pi / 180
 
 # the paper's setting on the `ohd workspace --step 2` grid: ±30° is the paper's 60° total within the ±30° θ limits
 PAPER_GRID_REQ = ds.Requirement(rotation_deg=30.0, step_mm=2.0, coarse_step_mm=4.0, theta_step_deg=2.5,
-                                bounds_mm=((-20, 20), (-20, 20), (-40, -4)), min_shear_N=0.0, min_normal_N=0.0)
+                                bounds_mm=((-20, 20), (-20, 20), (-40, -4)), min_shear_N=0.0, min_normal_N=0.0,
+                                friction=False)  # `ohd workspace` reports frictionless forces
 
 
 def paper_space(**kw):
-    return dataclasses.replace(ds.DesignSpace.default(), requirement=PAPER_GRID_REQ, **kw)
+    return dataclasses.replace(ds.DesignSpace.default(), **{"requirement": PAPER_GRID_REQ, **kw})
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +59,31 @@ def test_paper_design_equals_the_workspace_analysis(model, paper_row):
     # condition number through the kinematics module's own function
     poses = ws._grid_poses(g).reshape(g.shape + (4,))[inside]
     assert paper_row["worst_condition"] == pytest.approx(float(np.max(condition_number(model, poses))), rel=1e-5)
+
+
+def test_friction_aware_forces_equal_statics_on_the_same_grid(model, paper_row):
+    # the design objectives with friction (the default) against force_capability(friction=True) called pose by
+    # pose on the grid points of the same box: another path (per-pose IK, Jacobian and limits of mechanism.statics)
+    sp = paper_space(requirement=dataclasses.replace(PAPER_GRID_REQ, friction=True))
+    assert ds.Requirement().friction  # friction-aware by default
+    row = de.evaluate_design(sp, sp.paper_values())
+    assert row["status"] == "ok"
+    for s, a in ((s, a) for s in ("low", "high") for a in "xyz"):
+        assert row[f"box_{s}_{a}"] == paper_row[f"box_{s}_{a}"]  # friction changes forces, not the box
+    axes = [np.arange(round(row[f"box_low_{a}"] * 1e3), round(row[f"box_high_{a}"] * 1e3) + 1, 2) * 1e-3 for a in "xyz"]
+    ths = np.radians(np.arange(-30.0, 30.0 + 1e-9, 2.5))
+    rows = [oh.force_capability(model, np.array([x, y, z, t]), friction=True).row("combined")
+            for x in axes[0] for y in axes[1] for z in axes[2] for t in ths]
+    assert row["min_shear"] == pytest.approx(min(min(r[k] for k in ("F+x", "F-x", "F+y", "F-y")) for r in rows), rel=1e-5)
+    assert row["min_normal"] == pytest.approx(min(min(r["F+z"], r["F-z"]) for r in rows), rel=1e-5)
+    assert row["min_torque"] == pytest.approx(min(min(r["Mz+"], r["Mz-"]) for r in rows), rel=1e-5)
+    assert row["min_force_any"] == pytest.approx(min(r["isotropic"] for r in rows), rel=1e-5)
+    # the 0.1 A current limit binds on every leg (6.09 mN·m < 10 mN·m rating, docs/device-facts.md tq.at_Ilim), so
+    # friction scales every limit, and so every minimum, by (N η k_t i − N τ_c) / (N η k_t i)
+    amp = model.gearhead.ratio * model.gearhead.efficiency * model.motor.torque_constant * model.amplifier.current_limit
+    ratio = (amp - model.gearhead.ratio * model.motor.coulomb_friction) / amp
+    for k in ("min_shear", "min_normal", "min_torque", "min_force_any"):
+        assert row[k] == pytest.approx(paper_row[k] * ratio, rel=1e-5)
 
 
 def test_amplification_divides_torque_and_keeps_the_box(paper_row):

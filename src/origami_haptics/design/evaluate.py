@@ -225,7 +225,8 @@ def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str,
         return done(DesignStatus.NO_BOX, f"the constant-orientation set is thinner than one {level.step * 1e3:g} mm "
                     "grid step along some axis (a box of zero volume)")
     tgrid = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"])
-    ev = evaluate_poses(model, _box_poses(box, level.step, tgrid.axis("theta")), cfg["constraints"], rotation_scale=r)
+    ev = evaluate_poses(model, _box_poses(box, level.step, tgrid.axis("theta")), cfg["constraints"], rotation_scale=r,
+                        friction=space.requirement.friction)
     f = ev.forces[ev.ok].astype(float)
     if f.shape[0] == 0:
         return done(DesignStatus.NO_BOX, "the box's grid poses do not pass (box shrunk off the grid)")

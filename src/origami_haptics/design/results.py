@@ -49,6 +49,8 @@ def space_from_dict(data: dict[str, Any], base: "DeviceModel | None" = None) -> 
 
     req = dict(data["requirement"])
     req["bounds_mm"] = tuple(tuple(b) for b in req["bounds_mm"])
+    # folders written before the objectives were friction-aware hold frictionless figures
+    req.setdefault("friction", False)
     params = tuple(Parameter(k, **{kk: vv for kk, vv in v.items() if vv is not None})
                    for k, v in data["parameters"].items())
     return DesignSpace(name=data["name"], parameters=params, requirement=Requirement(**req),

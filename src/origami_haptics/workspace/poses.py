@@ -68,6 +68,7 @@ def evaluate_poses(
     progress: Callable[[int], None] | None = None,
     forces: bool = True,
     rotation_scale: float = 1.0,
+    friction: bool = False,
 ) -> PoseEvaluation:
     """Test every pose against every constraint and compute its force capability.
 
@@ -87,6 +88,9 @@ def evaluate_poses(
         Factor on the θ row of the Jacobian in the condition number: the condition number is that of
         diag(1, 1, 1, rotation_scale·h/2)·J. 1 for the travelling plate; r for a tactor driven through a rotation
         amplification of ratio r (θ_tactor = r θ_plate).
+    friction : bool
+        Friction-aware forces: the current limits lose the dry friction N τ_c the plant applies
+        (:func:`origami_haptics.mechanism.statics.force_capability` with ``friction=True``). Default False.
     chunk : int
         Poses per batch (bounds the temporary memory).
     progress : callable, optional
@@ -147,7 +151,7 @@ def evaluate_poses(
             c = np.empty(idx.size)
             K.condition_into(J, scale, c)
             cond[start + idx] = c
-            tau = np.ascontiguousarray(leg_torque_limits_from_rate(model, rate[idx])[lim_k])
+            tau = np.ascontiguousarray(leg_torque_limits_from_rate(model, rate[idx], friction=friction)[lim_k])
             dirs, tq, iso = np.empty((idx.size, 6)), np.empty((idx.size, 2)), np.empty(idx.size)
             K.capability_into(J, tau, dirs, tq, iso)
             force_out[start + idx] = np.column_stack([dirs, tq, iso])
