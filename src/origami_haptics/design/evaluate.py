@@ -164,72 +164,100 @@ def _reflected(model: "DeviceModel", pose: np.ndarray, r: float) -> tuple[float,
     return float(np.linalg.eigvalsh(lam[:3, :3])[-1]), float(lam[3, 3] / r**2)
 
 
-def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str, Any]:
-    """Evaluate one design of ``space`` (free-parameter ``values`` in SI units).
+def _blank_row(values: dict[str, float]) -> dict[str, Any]:
+    from origami_haptics.design.space import design_id
 
-    Parameters
-    ----------
-    space : DesignSpace
-        The space the design belongs to.
-    values : dict of str to float
-        {name: value} of the free parameters, in their SI units.
-
-    Returns
-    -------
-    dict
-        ``design_id``, ``status`` (a :class:`DesignStatus` value), ``reason`` (empty when ok), the parameter values
-        (prefixed ``p:``), every objective of :data:`OBJECTIVES` (NaN when infeasible), the box corners
-        ``box_low_x`` … ``box_high_z`` [m], the home pose z [m] and ``seconds`` (wall-clock of the evaluation).
-    """
-    from origami_haptics.design.space import apply_design, design_id
-    from origami_haptics.workspace.convergence import coarse_to_fine, theta_axis_for
-    from origami_haptics.workspace.poses import evaluate_poses
-
-    t0 = time.perf_counter()
     row: dict[str, Any] = {"design_id": design_id(values), "status": DesignStatus.OK.value, "reason": ""}
     row.update({f"p:{k}": float(v) for k, v in values.items()})
     row.update({k: math.nan for k in OBJECTIVES})
     row.update({f"box_{s}_{a}": math.nan for s in ("low", "high") for a in "xyz"})
     row["home_z"] = math.nan
+    return row
 
-    def done(status: DesignStatus, reason: str) -> dict[str, Any]:
-        row["status"], row["reason"], row["seconds"] = status.value, reason, time.perf_counter() - t0
-        return row
 
+def _prepare(space: "DesignSpace", values: dict[str, float]) -> tuple[dict[str, Any], Any]:
+    """The design's row and (model, settings), or its row marked infeasible and None."""
+    from origami_haptics.design.space import apply_design
+
+    row = _blank_row(values)
     try:
         model, extra = apply_design(space, values)
     except ModelError as exc:
-        return done(DesignStatus.INVALID, str(exc))
+        row["status"], row["reason"] = DesignStatus.INVALID.value, str(exc)
+        return row, None
     try:
         if space.home == "auto":
             model = _place_home(model)
         model = compile_design(model)
     except ModelError as exc:
-        return done(_classify(exc), str(exc))
+        row["status"], row["reason"] = _classify(exc).value, str(exc)
+        return row, None
     row["home_z"] = float(model.limits.home_pose[2])
     cfg = design_analysis_settings(space, extra)
-    r = cfg["amplification"]
     if cfg["rotation"].high > cfg["theta_limit"] + 1e-12:
-        return done(DesignStatus.ROTATION,
-                    f"±{space.requirement.rotation_deg:g}° at the tactor needs ±{math.degrees(cfg['rotation'].high):.4g}° "
-                    f"at the plate with amplification {r:g}, beyond the plate's θ limit ±{math.degrees(cfg['theta_limit']):.4g}°")
+        row["status"] = DesignStatus.ROTATION.value
+        row["reason"] = (f"±{space.requirement.rotation_deg:g}° at the tactor needs ±{math.degrees(cfg['rotation'].high):.4g}° "
+                         f"at the plate with amplification {cfg['amplification']:g}, beyond the plate's θ limit "
+                         f"±{math.degrees(cfg['theta_limit']):.4g}°")
+        return row, None
+    return row, (model, cfg)
+
+
+def _fused_ok(cfg: dict[str, Any]) -> bool:
+    """The fused reach kernel tests reach, mode, leg limits, four-bar and θ limits: usable when these are the
+    enabled constraints and the leg limits are the model's (the design settings are)."""
+    c = cfg["constraints"]
+    return (c.leg_limits and c.fourbar and c.leg_angle_range is None and c.motor_angle_window is None
+            and c.max_condition is None and c.min_force is None and c.min_torque is None)
+
+
+def _coarse_axes(cfg: dict[str, Any]) -> tuple[np.ndarray, tuple[int, ...]]:
+    """Positions of the first (full-grid) level of :func:`coarse_to_fine` (same arithmetic as there) [m]."""
+    lo = np.array([b[0] for b in cfg["bounds"]])
+    hi = np.array([b[1] for b in cfg["bounds"]])
+    s = cfg["coarse_step"]
+    axes = [lo[k] + s * np.arange(int(round((hi[k] - lo[k]) / s)) + 1) for k in range(3)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    return np.stack([X, Y, Z], axis=-1).reshape(-1, 3), tuple(a.size for a in axes)
+
+
+def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg: dict[str, Any],
+            coarse_ok: np.ndarray | None, fused: bool) -> dict[str, Any]:
+    """Box search from the coarse level on, then the objectives over the box (fills ``row``)."""
+    from origami_haptics.mechanism._batch_ik import reach_many
+    from origami_haptics.workspace.convergence import coarse_to_fine, theta_axis_for
+    from origami_haptics.workspace.poses import evaluate_poses
+
+    r = cfg["amplification"]
+    tl = cfg["constraints"].theta_limits
+
+    def pose_test(pts: np.ndarray, th: np.ndarray) -> np.ndarray:
+        return reach_many([model], pts, [th], [tl])[0, :, : th.size]
+
     level = None
     for level in coarse_to_fine(model, cfg["step"], coarse_step=cfg["coarse_step"], theta_step=cfg["theta_step"],
                                 bounds=cfg["bounds"], constraints=cfg["constraints"], rotation=cfg["rotation"],
-                                verify_all=False, verify_faces=space.requirement.verify_faces):
+                                verify_all=False, verify_faces=space.requirement.verify_faces,
+                                pose_test=pose_test if fused else None, coarse_ok=coarse_ok):
         pass
     box = None if level is None else level.box
     if box is None:
-        return done(DesignStatus.NO_BOX, f"no position reaches every tactor θ in ±{space.requirement.rotation_deg:g}°")
+        row["status"] = DesignStatus.NO_BOX.value
+        row["reason"] = f"no position reaches every tactor θ in ±{space.requirement.rotation_deg:g}°"
+        return row
     if min(box.dims) <= 0:
-        return done(DesignStatus.NO_BOX, f"the constant-orientation set is thinner than one {level.step * 1e3:g} mm "
-                    "grid step along some axis (a box of zero volume)")
+        row["status"] = DesignStatus.NO_BOX.value
+        row["reason"] = (f"the constant-orientation set is thinner than one {level.step * 1e3:g} mm grid step along "
+                         "some axis (a box of zero volume)")
+        return row
     tgrid = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"])
     ev = evaluate_poses(model, _box_poses(box, level.step, tgrid.axis("theta")), cfg["constraints"], rotation_scale=r,
                         friction=space.requirement.friction)
     f = ev.forces[ev.ok].astype(float)
     if f.shape[0] == 0:
-        return done(DesignStatus.NO_BOX, "the box's grid poses do not pass (box shrunk off the grid)")
+        row["status"] = DesignStatus.NO_BOX.value
+        row["reason"] = "the box's grid poses do not pass (box shrunk off the grid)"
+        return row
     d = box.dims
     row.update({
         "box_volume": box.volume, "box_x": d[0], "box_y": d[1], "box_z": d[2],
@@ -245,11 +273,32 @@ def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str,
         row["reflected_mass"], row["reflected_inertia"] = _reflected(model, np.array([*box.centre, 0.0]), r)
     except Exception as exc:  # noqa: BLE001 - a singular Jacobian at the centre is a result, not a crash
         row["reason"] = f"reflected inertia not available at the box centre: {exc}"
-    return done(DesignStatus.OK, row["reason"])
+    return row
 
 
-def evaluate_chunk(space: "DesignSpace", designs: list[dict[str, float]]) -> list[dict[str, Any]]:
-    """Evaluate a list of designs in order (one task of a sweep).
+def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str, Any]:
+    """Evaluate one design of ``space`` (free-parameter ``values`` in SI units): :func:`evaluate_chunk` of one.
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space the design belongs to.
+    values : dict of str to float
+        {name: value} of the free parameters, in their SI units.
+
+    Returns
+    -------
+    dict
+        ``design_id``, ``status`` (a :class:`DesignStatus` value), ``reason`` (empty when ok), the parameter values
+        (prefixed ``p:``), every objective of :data:`OBJECTIVES` (NaN when infeasible), the box corners
+        ``box_low_x`` … ``box_high_z`` [m], the home pose z [m] and ``seconds`` (wall-clock of the evaluation).
+    """
+    return evaluate_chunk(space, [values])[0]
+
+
+def evaluate_chunk(space: "DesignSpace", designs: list[dict[str, float]], *, batched: bool = True) -> list[dict[str, Any]]:
+    """Evaluate a list of designs (one task of a sweep); the first, full-grid level of every design's box search
+    is one compiled call over all the chunk's designs (:func:`origami_haptics.mechanism._batch_ik.reach_many`).
 
     Parameters
     ----------
@@ -257,10 +306,41 @@ def evaluate_chunk(space: "DesignSpace", designs: list[dict[str, float]]) -> lis
         The space the designs belong to.
     designs : list of dict of str to float
         {name: value} of each design's free parameters, in their SI units.
+    batched : bool
+        Use the batched, fused reach kernel for the box search (default). False runs the reference path, design by
+        design through :func:`~origami_haptics.workspace.poses.evaluate_poses` (same rows; for tests and the
+        benchmark's "before").
 
     Returns
     -------
     list of dict
-        One row of :func:`evaluate_design` per design, in order.
+        One row of :func:`evaluate_design` per design, in order (``seconds``: the design's own wall-clock plus its
+        share of the batched call).
     """
-    return [evaluate_design(space, v) for v in designs]
+    from origami_haptics.mechanism._batch_ik import reach_many
+    from origami_haptics.workspace.convergence import theta_axis_for
+
+    rows, live = [], []
+    for v in designs:
+        t0 = time.perf_counter()
+        row, prep = _prepare(space, v)
+        row["seconds"] = time.perf_counter() - t0
+        rows.append(row)
+        if prep is not None:
+            live.append((row, *prep, _fused_ok(prep[1]) and batched))
+    fused = [x for x in live if x[3]]
+    coarse: dict[int, np.ndarray] = {}
+    if fused:
+        t0 = time.perf_counter()
+        pts, shape = _coarse_axes(fused[0][2])  # the requirement (bounds, coarse step) is the space's: one grid
+        ths = [theta_axis_for(c["rotation"], c["constraints"], c["theta_step"]).axis("theta") for _, _, c, _ in fused]
+        ok = reach_many([m for _, m, _, _ in fused], pts, ths, [c["constraints"].theta_limits for _, _, c, _ in fused])
+        share = (time.perf_counter() - t0) / len(fused)
+        for (row, _, _, _), o, th in zip(fused, ok, ths):
+            coarse[id(row)] = o[:, : th.size].reshape(shape + (th.size,))
+            row["seconds"] += share
+    for row, model, cfg, fast in live:
+        t0 = time.perf_counter()
+        _finish(space, row, model, cfg, coarse.get(id(row)), fast)
+        row["seconds"] += time.perf_counter() - t0
+    return rows

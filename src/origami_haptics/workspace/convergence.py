@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
 from scipy import ndimage
@@ -139,7 +139,8 @@ def _positions(axes: list[np.ndarray]) -> np.ndarray:
 
 
 def _oriented_at(model: "DeviceModel", pts: np.ndarray, tgrid: GridSpec, constraints: Constraints,
-                 rotation: RotationRequirement, stride: int = 4) -> tuple[np.ndarray, int]:
+                 rotation: RotationRequirement, stride: int = 4,
+                 pose_test: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, int]:
     """Constant-orientation test at positions ``pts``; returns it and the number of poses evaluated.
 
     With ``mode="range"`` every θ sample must pass, so a θ subset (every ``stride``-th sample and the last) is
@@ -148,6 +149,8 @@ def _oriented_at(model: "DeviceModel", pts: np.ndarray, tgrid: GridSpec, constra
     th = tgrid.axis("theta")
 
     def ok_at(p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        if pose_test is not None:
+            return pose_test(p, t)
         poses = np.concatenate([np.repeat(p, t.size, axis=0), np.tile(t, p.shape[0])[:, None]], axis=1)
         return evaluate_poses(model, poses, constraints, forces=False).ok.reshape(p.shape[0], t.size)
 
@@ -190,6 +193,8 @@ def coarse_to_fine(
     verify_faces: int = 12,
     verify: bool = True,
     verify_all: bool = True,
+    pose_test: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    coarse_ok: np.ndarray | None = None,
 ) -> Iterator[BoxLevel]:
     """Largest constant-orientation box at each level from ``coarse_step`` down to ``step`` (halving), lazily.
 
@@ -217,6 +222,14 @@ def coarse_to_fine(
         Check the boxes off the grid (as the full analysis does).
     verify_all : bool
         Check every level's box (else only the last level's; the coarser boxes are then unverified).
+    pose_test : callable, optional
+        ``pose_test(positions (n, 3) [m], thetas (m,) [rad])`` → bool (n, m): a faster path for the pass/fail test
+        of ``constraints`` at every position × θ (it must equal
+        ``evaluate_poses(model, poses, constraints, forces=False).ok``; the design sweep's fused kernel). Default:
+        :func:`~origami_haptics.workspace.poses.evaluate_poses`. The off-grid box check keeps evaluate_poses.
+    coarse_ok : numpy.ndarray of bool, shape (nx, ny, nz, nθ), optional
+        That test already done on the first level's full grid (the ``coarse_step`` grid from each low bound, the θ
+        axis of :func:`theta_axis_for`), e.g. for many designs in one call.
 
     Yields
     ------
@@ -245,7 +258,14 @@ def coarse_to_fine(
     # Level 0: the full grid, connectivity in 4-D as analyse_workspace keeps it.
     pts = _positions(axes)
     poses = np.concatenate([np.repeat(pts, nth, axis=0), np.tile(th, pts.shape[0])[:, None]], axis=1)
-    ok = evaluate_poses(model, poses, constraints, forces=False).ok.reshape(shape + (nth,))
+    if coarse_ok is not None:
+        ok = np.asarray(coarse_ok, dtype=bool)
+        if ok.shape != shape + (nth,):
+            raise InputError(f"coarse_ok must have the first level's shape {shape + (nth,)}, got {ok.shape}")
+    elif pose_test is not None:
+        ok = pose_test(pts, th).reshape(shape + (nth,))
+    else:
+        ok = evaluate_poses(model, poses, constraints, forces=False).ok.reshape(shape + (nth,))
     labels, nlab = ndimage.label(ok, structure=ndimage.generate_binary_structure(4, 1))
     if nlab:
         home = np.array(model.limits.home_pose)
@@ -278,7 +298,7 @@ def coarse_to_fine(
             sel = np.argwhere(unsure)
             if sel.size:
                 fpts = np.column_stack([faxes[k][sel[:, k]] for k in range(3)])
-                o, n_ev = _oriented_at(model, fpts, tgrid, constraints, rotation)
+                o, n_ev = _oriented_at(model, fpts, tgrid, constraints, rotation, pose_test=pose_test)
                 fine[unsure] = o
                 evaluated = n_ev
             else:
