@@ -1,9 +1,12 @@
 """Design-exploration benchmark (issue 17), one command: ``python benchmarks/design.py`` (``--quick`` for a smoke run).
 
-1. designs/s per core at the 1 mm grid: designs of the default space (±45° at the tactor) evaluated serially in one
-   process, all of them and the feasible ones separately (an infeasible design is refused in microseconds).
+1. designs/s per core at the 1 mm grid: designs of the default space (±45° at the tactor) that evaluate (an
+   infeasible design is refused in microseconds) evaluated in one process, before (design by design through
+   ``workspace.poses.evaluate_poses``, ``evaluate_chunk(batched=False)``) and after (the coarse level of 8 designs
+   per call and the fine levels through the fused kernel of ``mechanism/_batch_ik.py``), in the same run.
 2. the speed-up of 2 Dask workers over 1 in the same run: the same designs swept on a LocalCluster of 1 and of 2
-   single-threaded worker processes (clusters started and warmed before the clock starts, fixed chunks).
+   single-threaded worker processes (clusters started and warmed before the clock starts; at most 8 designs per
+   task, the last tasks smaller), three alternated pairs, medians.
 3. a sweep of ``--designs`` designs (default 2,000) per requirement (±45° and ±60° at the tactor) on a 2-worker
    LocalCluster at ``--sweep-step`` mm, then the best designs re-evaluated at 1 mm, beside the paper's design (whose
    own box is at ±30°, the rotation it was built for). "Best" = the largest box among the designs that meet the
@@ -33,7 +36,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from origami_haptics.design import space as ds  # noqa: E402
-from origami_haptics.design.evaluate import evaluate_design  # noqa: E402
+from origami_haptics.design.evaluate import evaluate_chunk, evaluate_design  # noqa: E402
 from origami_haptics.design.results import feasible_mask, load_results  # noqa: E402
 from origami_haptics.design.sweep import DesignRunner, ResultStore  # noqa: E402
 
@@ -55,20 +58,17 @@ def load() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
-def serial_rate(space: ds.DesignSpace, designs: list[dict]) -> dict:
-    evaluate_design(space, designs[0])  # warm-up (compiled kernels)
-    t, cpu, ok = [], [], []
-    for d in designs:
-        t0, c0 = time.perf_counter(), time.process_time()
-        row = evaluate_design(space, d)
-        t.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-        ok.append(row["status"] == "ok")
-    t, cpu, ok = np.array(t), np.array(cpu), np.array(ok)
-    return {"designs": len(designs), "all_per_s": len(t) / t.sum(), "all_per_cpu_s": len(t) / cpu.sum(),
-            "feasible": int(ok.sum()), "feasible_per_s": (ok.sum() / t[ok].sum()) if ok.any() else math.nan,
-            "feasible_per_cpu_s": (ok.sum() / cpu[ok].sum()) if ok.any() else math.nan,
-            "feasible_s_per_design": float(np.mean(t[ok])) if ok.any() else math.nan}
+def serial_rate(space: ds.DesignSpace, designs: list[dict], *, batched: bool, chunk: int) -> dict:
+    """Designs per second (wall-clock and per CPU-second) of one process evaluating ``designs`` in chunks."""
+    evaluate_chunk(space, designs[:2], batched=batched)  # warm-up (compiled kernels)
+    t0, c0 = time.perf_counter(), time.process_time()
+    rows = []
+    for k in range(0, len(designs), chunk):
+        rows += evaluate_chunk(space, designs[k:k + chunk], batched=batched)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    ok = sum(r["status"] == "ok" for r in rows)
+    return {"designs": len(designs), "feasible": ok, "per_s": len(designs) / wall, "per_cpu_s": len(designs) / cpu,
+            "s_per_design": wall / len(designs), "batched": batched, "chunk": chunk}
 
 
 def cluster_rate(space: ds.DesignSpace, designs: list[dict], workers: int, chunk: int) -> float:
@@ -121,16 +121,21 @@ def main() -> int:
     args = ap.parse_args()
     print(f"machine: {machine()}; load average {load()}")
     space = ds.DesignSpace.default()
-    n_rate = 6 if args.quick else 24
-    # part 1 and 2: designs that evaluate (the paper's design is infeasible at ±45°); LHS of the default space
-    sample = space.sample(ds.Sampling(n=n_rate * 3, seed=7), include_paper=False)
-    ser = serial_rate(space, sample[:n_rate])
-    print(f"1. serial, 1 mm grid (from 4 mm), ±45°: {ser['all_per_s']:.2f} designs/s wall-clock "
-          f"({ser['all_per_cpu_s']:.2f} per CPU-second) over {ser['designs']} designs; {ser['feasible_per_s']:.2f} "
-          f"designs/s ({ser['feasible_per_cpu_s']:.2f} per CPU-second) over the {ser['feasible']} that evaluate "
-          f"({ser['feasible_s_per_design']:.2f} s each; the full default analysis is about 3 s)")
-    feas_designs = [d for d in sample if evaluate_design(space, d)["status"] == "ok"][: max(n_rate, 8)]
-    chunk = 2
+    n_rate = 8 if args.quick else 48
+    # designs that evaluate (the paper's design is infeasible at ±45°): an LHS of the default space, infeasible
+    # ones (refused in microseconds) left out so that the rates are those of real evaluations
+    sample = space.sample(ds.Sampling(n=n_rate * 2, seed=7), include_paper=False)
+    feas_designs = [d for d in sample if evaluate_design(space, d)["status"] == "ok"][:n_rate]
+    chunk = 8
+    before = serial_rate(space, feas_designs, batched=False, chunk=1)
+    after = serial_rate(space, feas_designs, batched=True, chunk=chunk)
+    print(f"1. one process, 1 mm grid (searched from 4 mm), ±45°, {len(feas_designs)} designs that evaluate (load "
+          f"average {load()}):\n   before (design by design through evaluate_poses): {before['per_s']:.2f} designs/s "
+          f"wall-clock, {before['per_cpu_s']:.2f} per CPU-second ({before['s_per_design']:.3f} s each)\n   after "
+          f"(batched coarse level over {chunk} designs per call, fused reach kernel): {after['per_s']:.2f} designs/s "
+          f"wall-clock, {after['per_cpu_s']:.2f} per CPU-second ({after['s_per_design']:.3f} s each): "
+          f"{after['per_cpu_s'] / before['per_cpu_s']:.2f}× per CPU-second")
+    ser = {"before": before, "after": after}
     # alternate 1 and 2 workers so that a change of the machine's load hits both alike; median of the pairs
     pairs = []
     for _ in range(1 if args.quick else 3):
@@ -141,8 +146,9 @@ def main() -> int:
     r1 = float(np.median([p[0] for p in pairs]))
     r2 = float(np.median([p[1] for p in pairs]))
     sp_med = float(np.median([p[1] / p[0] for p in pairs]))
-    print(f"2. LocalCluster, {len(feas_designs) - 1} evaluating designs, {chunk} per task: 1 worker {r1:.2f} designs/s, "
-          f"2 workers {r2:.2f} designs/s (medians), speed-up {sp_med:.2f}× (median of {len(pairs)} alternated pairs)")
+    print(f"2. LocalCluster, {len(feas_designs) - 1} evaluating designs, at most {chunk} per task (guided, shrinking "
+          f"at the end): 1 worker {r1:.2f} designs/s, 2 workers {r2:.2f} designs/s (medians), speed-up {sp_med:.2f}× "
+          f"(median of {len(pairs)} alternated pairs)")
     summary = {"machine": machine(), "serial": ser, "one_worker_per_s": r1, "two_workers_per_s": r2,
                "speedup": sp_med, "pairs": pairs}
     if not args.skip_sweeps:

@@ -261,3 +261,51 @@ def test_neutral_pose_beyond_the_singularity_moves_to_home():
     fixed = de.compile_design(de._place_home(model))
     assert fixed.limits.neutral_pose == fixed.limits.home_pose
     assert de.evaluate_design(sp, v)["status"] != "home_unreachable"
+
+
+def test_min_speed_from_finite_differences_and_its_gear_ratio_trade(model, paper_row):
+    # independent of Jψ: the gradient of every motor angle ψ_k(p) by central differences of IK and the four-bar;
+    # with |ψ̇_k| ≤ ω0/N the speed in every direction is ω0/N / max_k ‖∇ψ_k‖, minimised over the box poses
+    axes = [np.arange(round(paper_row[f"box_low_{a}"] * 1e3), round(paper_row[f"box_high_{a}"] * 1e3) + 1, 2) * 1e-3
+            for a in "xyz"]
+    ths = np.radians(np.arange(-30.0, 30.0 + 1e-9, 2.5))
+    P = np.stack(np.meshgrid(*axes, ths, indexing="ij"), axis=-1).reshape(-1, 4)
+    h = 1e-7
+    grad = np.stack([(oh.motor_angles(model, oh.ik(model, P + h * e)) - oh.motor_angles(model, oh.ik(model, P - h * e)))
+                     / (2 * h) for e in np.eye(4)[:3]], axis=-1)  # (n, leg, xyz)
+    w_out = model.motor.no_load_speed / model.gearhead.ratio
+    assert paper_row["min_speed"] == pytest.approx(w_out / np.max(np.linalg.norm(grad, axis=-1)), rel=1e-5)
+    # a larger gear ratio buys force (∝ N, the current limit binds) and costs speed (∝ 1/N): the trade is explicit
+    sp = paper_space()
+    faster = de.evaluate_design(sp, {**sp.paper_values(), "gearhead.ratio": 40.0})
+    scale = 40.0 / model.gearhead.ratio
+    assert faster["min_speed"] == pytest.approx(paper_row["min_speed"] / scale, rel=1e-9)
+    assert faster["min_shear"] == pytest.approx(paper_row["min_shear"] * scale, rel=1e-5)
+    assert "-min_speed" in ds.DesignSpace.default().objectives
+
+
+def test_speed_threshold_makes_designs_infeasible():
+    import pandas as pd
+
+    from origami_haptics.design.results import feasible_mask
+
+    df = pd.DataFrame({"status": ["ok"] * 3, "min_shear": [2.0] * 3, "min_normal": [2.0] * 3, "min_torque": [1.0] * 3,
+                       "min_speed": [0.05, 0.1, np.nan]})
+    req = ds.Requirement(min_speed_mm_s=80.0)
+    assert feasible_mask(df, req).tolist() == [False, True, False]
+    assert feasible_mask(df, ds.Requirement()).tolist() == [True, True, True]
+    assert not feasible_mask(df.drop(columns="min_speed"), req).any()  # an old folder cannot prove the speed
+
+
+@pytest.mark.parametrize("n, size, workers", [(0, 4, 2), (1, 4, 2), (47, 8, 2), (47, 8, 1), (100, 3, 4), (9, 100, 2)])
+def test_guided_chunks_cover_every_design_once_and_shrink(n, size, workers):
+    from origami_haptics.design.sweep import guided_chunks
+
+    items = list(range(n))
+    chunks = guided_chunks(items, size, workers)
+    assert [i for c in chunks for i in c] == items
+    sizes = [len(c) for c in chunks]
+    assert all(1 <= s <= size for s in sizes)
+    assert sizes == sorted(sizes, reverse=True)
+    if n >= 2 * workers:
+        assert sizes[-1] == 1  # the last task is one design: the workers finish together

@@ -264,6 +264,7 @@ def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg
         "min_shear": float(np.min(f[:, 0:4])), "min_normal": float(np.min(f[:, 4:6])),
         "min_force_any": float(np.min(f[:, 8])), "min_torque": float(np.min(f[:, 6:8])) / r,
         "worst_condition": float(np.max(ev.condition[ev.ok])),
+        "min_speed": _min_speed(model, ev.poses[ev.ok]),
     })
     row.update({f"box_{s}_{a}": float(v) for s, c in (("low", box.low), ("high", box.high)) for a, v in zip("xyz", c)})
     jc = np.abs(np.array(model.geometry.joint_centres)[:, :2])
@@ -274,6 +275,18 @@ def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg
     except Exception as exc:  # noqa: BLE001 - a singular Jacobian at the centre is a result, not a crash
         row["reason"] = f"reflected inertia not available at the box centre: {exc}"
     return row
+
+
+def _min_speed(model: "DeviceModel", poses: np.ndarray) -> float:
+    """Smallest over ``poses`` of the translational tactor speed reachable in every direction [m/s] with each
+    gearhead output at most ω0/N (the motor's no-load speed through the gear, docs/device-facts.md ``mot.n0``,
+    ``gh.N``): ψ̇ = Jψ⁻¹ ṗ, so along a unit u with θ̇ = 0 the speed is ω0/N / max_k |Jψ⁻¹[k, :3]·u|, and in every
+    direction ω0/N / max_k ‖Jψ⁻¹[k, :3]‖ (the kinematic dual of the isotropic force min_k τ_k / ‖J[:3, k]‖)."""
+    from origami_haptics.mechanism.kinematics import jacobian_motor
+
+    inv = np.linalg.inv(jacobian_motor(model, poses))
+    w_out = model.motor.no_load_speed / model.gearhead.ratio
+    return float(w_out / np.max(np.linalg.norm(inv[:, :, :3], axis=2)))
 
 
 def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str, Any]:

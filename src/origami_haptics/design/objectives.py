@@ -30,6 +30,8 @@ OBJECTIVES = {
     "min_normal": ("N", "smallest of F±z over the box"),
     "min_force_any": ("N", "smallest force available in every direction over the box"),
     "min_torque": ("N·m", "smallest of Mz± at the tactor over the box (plate torque / r)"),
+    "min_speed": ("m/s", "smallest over the box of the tactor speed reachable in every direction (θ fixed) with each "
+                  "gearhead output at the motor's no-load speed / N (docs/device-facts.md mot.n0)"),
     "worst_condition": ("-", "largest condition number of diag(1, 1, 1, r h/2)·J over the box"),
     "base_size": ("m", "side of the square footprint: 2 (a + L), joints at (±a, ±a), arms of length L"),
     "height": ("m", "depth of the box's lowest face below the base plane"),

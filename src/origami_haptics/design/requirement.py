@@ -28,6 +28,10 @@ class Requirement:
     min_shear_N, min_normal_N, min_torque_Nmm : float
         Least shear (F±x, F±y) [N], normal force (F±z) [N] and tactor torque (Mz±) [N·mm] over the box of a
         feasible design.
+    min_speed_mm_s : float
+        Least tactor speed over the box reachable in every direction with the motors at their no-load speed
+        (objective ``min_speed``) [mm/s] of a feasible design; 0 (default) sets no threshold. It is what a higher
+        gear ratio costs: the speed falls as 1/N while the current-limited forces grow as N.
     verify_faces : int
         n of the n × n sample of each box face checked off the grid (as in the full analysis); a count ≥ 2.
     friction : bool
@@ -46,6 +50,7 @@ class Requirement:
     min_shear_N: float = 1.0
     min_normal_N: float = 1.5
     min_torque_Nmm: float = 0.0
+    min_speed_mm_s: float = 0.0
     verify_faces: int = 12
     friction: bool = True
 
@@ -58,7 +63,7 @@ class Requirement:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"requirement {name} must be a finite number > 0, got {v}")
-        for name in ("min_shear_N", "min_normal_N", "min_torque_Nmm"):
+        for name in ("min_shear_N", "min_normal_N", "min_torque_Nmm", "min_speed_mm_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"requirement {name} must be a finite number >= 0, got {v}")

@@ -88,7 +88,8 @@ def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
     df : pandas.DataFrame
         Result rows (``min_shear``, ``min_normal`` [N] and ``min_torque`` [N·m] columns).
     req : Requirement
-        The thresholds (``min_shear_N``, ``min_normal_N`` [N], ``min_torque_Nmm`` [N·mm]).
+        The thresholds (``min_shear_N``, ``min_normal_N`` [N], ``min_torque_Nmm`` [N·mm], ``min_speed_mm_s``
+        [mm/s]).
 
     Returns
     -------
@@ -100,6 +101,9 @@ def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
         ok &= df["min_shear"].to_numpy(dtype=float) >= req.min_shear_N
         ok &= df["min_normal"].to_numpy(dtype=float) >= req.min_normal_N
         ok &= df["min_torque"].to_numpy(dtype=float) * 1e3 >= req.min_torque_Nmm
+        if req.min_speed_mm_s > 0:  # folders written before the speed objective have no such column: none passes
+            speed = df["min_speed"].to_numpy(dtype=float) if "min_speed" in df else np.full(len(df), np.nan)
+            ok &= speed * 1e3 >= req.min_speed_mm_s
     return ok
 
 

@@ -27,10 +27,22 @@ reaches the base home pose keeps it, so the paper's design is evaluated unchange
 is moved to the home pose; a best design's neutral pose is set to its box centre when it is written out. With ``home = "model"`` the base model's home pose is kept (a design that cannot reach it is
 infeasible, with that reason).
 
+Gear ratio (``gearhead.ratio``, free in the default space): N is treated as continuous and the rest of the gearhead
+is kept for every N -- efficiency 0.68 and the output torque ratings 10 / 20 mN·m of the paper's three-stage 57:1
+GPX06 A (docs/device-facts.md ``gh.eta``, ``gh.tau``), and the dry friction at the motor shaft, reflected as N τ_c.
+That is an assumption (the fact sheet has no ratings for other ratios), but within the default bounds (30 to 100)
+it does not move the forces: the friction-aware limit is the 0.1 A current limit, N (η k_t · 0.1 A − τ_c) =
+N × 0.0814 mN·m (``amp.Ilim``, ``mot.kt``, ``gh.eta``; τ_c from ``mot.n0`` and ``mot.R``), which reaches the
+10 mN·m continuous rating only at N ≈ 123. What a larger N costs is speed and inertia: a gearhead output turns at
+most at ω0/N (``mot.n0``: 1833 rad/s at the motor), so the objective ``min_speed`` falls as 1/N while forces and
+torques grow as N, and the rotor's reflected inertia (``reflected_mass``, ``reflected_inertia``) grows as N². The
+default objectives include ``-min_speed`` (and a space may require ``min_speed_mm_s``), so the Pareto front shows
+that trade instead of every best design sitting at the upper bound of N.
+
 The ``[requirement]`` table sets the analysis every design gets (the constant-orientation box at a tactor
 rotation of ±``rotation_deg``, on a ``step_mm`` grid searched coarse-to-fine from ``coarse_step_mm``) and the
 thresholds a design must meet to count as feasible in ``optimise`` and ``show`` (``min_shear_N``,
-``min_normal_N``, ``min_torque_Nmm``). Forces are friction-aware unless ``friction = false`` (the dry friction of
+``min_normal_N``, ``min_torque_Nmm``, ``min_speed_mm_s``). Forces are friction-aware unless ``friction = false`` (the dry friction of
 motor and gearhead comes off the current limits, as in ``ohd forces`` with friction; see
 :class:`~origami_haptics.design.requirement.Requirement`).
 
@@ -144,7 +156,7 @@ class DesignSpace:
     requirement: Requirement = field(default_factory=Requirement)
     sampling: Sampling = field(default_factory=Sampling)
     home: str = "auto"
-    objectives: tuple[str, ...] = ("-box_volume", "base_size", "-min_torque")
+    objectives: tuple[str, ...] = ("-box_volume", "base_size", "-min_torque", "-min_speed")
     base: DeviceModel = field(default_factory=default_model)
 
     def __post_init__(self) -> None:
@@ -241,7 +253,8 @@ class DesignSpace:
     def default(cls) -> "DesignSpace":
         """The default space: leg, plate and base dimensions, the amplification ratio (1.5 to 2.5, the least that
         reaches ±45° with the plate's ±30° and more) and the gearhead ratio (30 to 100; the gearhead's torque
-        ratings are kept) free; ±45° required at the tactor.
+        ratings are kept, module docstring) free; ±45° required at the tactor; objectives box volume (max), base
+        size (min), tactor torque (max) and tactor speed at the motors' no-load speed (max).
 
         Returns
         -------

@@ -9,7 +9,10 @@ interrupted sweep resumes where it stopped.
 :class:`DesignRunner` owns the Dask client: a ``dask.distributed.LocalCluster`` on this machine (one
 single-threaded worker process per core, bound to 127.0.0.1, no dashboard) unless a scheduler address is given.
 Chunks are sized to about ``chunk_seconds`` of work from the time of the first design, which is evaluated on the
-client (it warms the compiled kernels there too, and its row is kept).
+client (it warms the compiled kernels there too, and its row is kept), and shrink towards the end of a run
+(:func:`guided_chunks`) so that the workers finish together. LocalCluster workers run with one thread per numeric
+library (``_WORKER_ENV``) and load the compiled kernels when the runner starts (``_warm_worker``), not in their
+first task.
 """
 
 from __future__ import annotations
@@ -34,7 +37,54 @@ if TYPE_CHECKING:
 
     from origami_haptics.design.space import DesignSpace
 
-__all__ = ["ResultStore", "DesignRunner", "SweepSummary", "run_sweep"]
+__all__ = ["ResultStore", "DesignRunner", "SweepSummary", "run_sweep", "guided_chunks"]
+
+#: Environment of LocalCluster worker processes: one thread per library in each (single-threaded) worker, so that
+#: n workers on n cores never oversubscribe them (the kernels are serial; BLAS or numba thread pools would only
+#: compete with the other workers).
+_WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _warm_worker() -> bool:
+    """Load every compiled kernel a design evaluation uses (from numba's cache) by evaluating the paper's design
+    on a tiny grid; run once per worker when the runner starts."""
+    import dataclasses
+
+    from origami_haptics.design.requirement import Requirement
+    from origami_haptics.design.space import DesignSpace
+
+    req = Requirement(rotation_deg=30.0, step_mm=4.0, coarse_step_mm=8.0, theta_step_deg=15.0, verify_faces=2,
+                      bounds_mm=((-16.0, 16.0), (-16.0, 16.0), (-40.0, -8.0)))
+    sp = dataclasses.replace(DesignSpace.default(), requirement=req)
+    evaluate_chunk(sp, [sp.paper_values()])
+    return True
+
+
+def guided_chunks(items: list[Any], size: int, workers: int) -> list[list[Any]]:
+    """Split ``items`` into tasks of at most ``size``, shrinking towards the end (guided self-scheduling: each task
+    takes 1/(2 workers) of what is left, capped at ``size``), so that the last tasks are short and no worker idles
+    long while another finishes a big one.
+
+    Parameters
+    ----------
+    items : list
+        The work, in order.
+    size : int
+        Largest task (≥ 1).
+    workers : int
+        Workers that share the tasks (≥ 1).
+
+    Returns
+    -------
+    list of list
+        The tasks, in order; their concatenation is ``items``.
+    """
+    out, k, n = [], 0, len(items)
+    while k < n:
+        m = max(1, min(size, math.ceil((n - k) / (2 * max(workers, 1)))))
+        out.append(items[k:k + m])
+        k += m
+    return out
 
 
 class ResultStore:
@@ -203,7 +253,8 @@ class DesignRunner:
     chunk_seconds : float
         Target duration of one task [s].
     chunk_size : int, optional
-        Designs per task (overrides ``chunk_seconds``).
+        Designs per task (overrides ``chunk_seconds``); the last tasks of a run are smaller
+        (:func:`guided_chunks`).
     progress : bool
         Show a progress bar (designs and designs/s) on standard error.
     """
@@ -241,10 +292,13 @@ class DesignRunner:
                 self._client = Client(self.scheduler, timeout="30s")
             else:
                 n = self.n_workers or os.cpu_count() or 1
+                kw = {"env": dict(_WORKER_ENV)} if self.processes else {}
                 self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=self.processes,
-                                             host="127.0.0.1", dashboard_address=None, silence_logs=40)
+                                             host="127.0.0.1", dashboard_address=None, silence_logs=40, **kw)
                 self._client = Client(self._cluster)
             self._space_future = self._client.scatter(self.space, broadcast=True)
+            # every worker loads the compiled kernels (numba's disk cache) now, in parallel, not in its first task
+            self._client.run(_warm_worker)
         return self._client
 
     def workers(self) -> int:
@@ -326,7 +380,7 @@ class DesignRunner:
                 size = self._auto_size = max(1, min(500, int(round(self.chunk_seconds / per))))
             if todo:
                 client = self.client
-                chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
+                chunks = guided_chunks(todo, size, self.workers())
                 futures = []
                 for c in chunks:
                     key = "design-chunk-" + hashlib.sha1("".join(design_id(v) for v in c).encode()).hexdigest()[:16]
