@@ -10,7 +10,8 @@
 3. a sweep of ``--designs`` designs (default 2,000) per requirement (±45° and ±60° at the tactor) on a 2-worker
    LocalCluster at ``--sweep-step`` mm, then the best designs re-evaluated at 1 mm, beside the paper's design (whose
    own box is at ±30°, the rotation it was built for). "Best" = the largest box among the designs that meet the
-   thresholds; when none does, the largest box overall (said so).
+   thresholds (≥ 1 N shear, ≥ 1.5 N normal, friction-aware, and no slower than the paper's device: its worst tactor
+   speed over its own box at the motors' no-load speed); when none does, the largest box overall (said so).
 
 The machine is shared: the wall-clock figures and the speed-up depend on what else runs (the script prints the
 load average before and after).
@@ -71,7 +72,11 @@ def serial_rate(space: ds.DesignSpace, designs: list[dict], *, batched: bool, ch
             "s_per_design": wall / len(designs), "batched": batched, "chunk": chunk}
 
 
-def cluster_rate(space: ds.DesignSpace, designs: list[dict], workers: int, chunk: int) -> float:
+def cluster_rate(space: ds.DesignSpace, designs: list[dict], workers: int, chunk: int) -> tuple[float, dict]:
+    """Designs/s of a LocalCluster of ``workers`` on ``designs[1:]``, and where the wall-clock went (from Dask's
+    task stream): the workers' busy fraction, the wait before the first task starts and the idle tail at the end."""
+    from distributed import get_task_stream
+
     with tempfile.TemporaryDirectory() as tmp:
         store = ResultStore(Path(tmp) / "r", space)
         with DesignRunner(space, store, n_workers=workers, chunk_size=chunk, progress=False) as run:
@@ -79,10 +84,22 @@ def cluster_rate(space: ds.DesignSpace, designs: list[dict], workers: int, chunk
             client.wait_for_workers(workers)
             # warm every worker (numba cache load) on a design that is not timed
             client.run(evaluate_design, space, designs[0])
-            t0 = time.perf_counter()
-            _, s = run.evaluate(designs[1:])
-            dt = time.perf_counter() - t0
-    return s.evaluated / dt
+            with get_task_stream(client) as ts:
+                t0, w0 = time.perf_counter(), time.time()
+                _, s = run.evaluate(designs[1:])
+                dt, w1 = time.perf_counter() - t0, time.time()
+    spans: dict[str, list[tuple[float, float]]] = {}
+    for task in ts.data:
+        for ss in task.get("startstops", ()):
+            if ss["action"] == "compute":
+                spans.setdefault(task["worker"], []).append((ss["start"], ss["stop"]))
+    busy = sum(b - a for v in spans.values() for a, b in v)
+    first = min((a for v in spans.values() for a, _ in v), default=w0) - w0
+    ends = sorted(max(b for _, b in v) for v in spans.values())
+    diag = {"busy_fraction": busy / (workers * (w1 - w0)), "first_task_s": first,
+            "tail_s": (ends[-1] - ends[0]) if len(ends) > 1 else 0.0, "after_last_task_s": w1 - max(ends, default=w1),
+            "tasks": sum(len(v) for v in spans.values())}
+    return s.evaluated / dt, diag
 
 
 def best_of(space: ds.DesignSpace, out: Path) -> dict:
@@ -106,7 +123,7 @@ def fmt(row: dict) -> str:
             f"({row['box_volume'] * 1e6:.3f} cm³), min shear {row['min_shear']:.2f} N, min normal "
             f"{row['min_normal']:.2f} N, min torque {row['min_torque'] * 1e3:.2f} N·mm, worst cond "
             f"{row['worst_condition']:.1f}, base {row['base_size'] * 1e3:.1f} mm, height {row['height'] * 1e3:.1f} mm, "
-            f"reflected mass {row['reflected_mass'] * 1e3:.0f} g; "
+            f"min speed {row['min_speed'] * 1e3:.0f} mm/s, reflected mass {row['reflected_mass'] * 1e3:.0f} g; "
             + ", ".join(f"{k} {v * 1e3:.2f} mm" if k not in ("rotation_amplification", "ratio") else f"{k} {v:.3g}"
                         for k, v in p.items()))
 
@@ -118,45 +135,56 @@ def main() -> int:
     ap.add_argument("--sweep-step", type=float, default=2.0, help="grid step of the part-3 sweeps [mm] (default 2)")
     ap.add_argument("--out", default="ohd-out/design-bench", help="results folders of part 3")
     ap.add_argument("--skip-sweeps", action="store_true", help="parts 1 and 2 only")
+    ap.add_argument("--skip-rates", action="store_true", help="part 3 only")
     args = ap.parse_args()
     print(f"machine: {machine()}; load average {load()}")
     space = ds.DesignSpace.default()
-    n_rate = 8 if args.quick else 48
-    # designs that evaluate (the paper's design is infeasible at ±45°): an LHS of the default space, infeasible
-    # ones (refused in microseconds) left out so that the rates are those of real evaluations
-    sample = space.sample(ds.Sampling(n=n_rate * 2, seed=7), include_paper=False)
-    feas_designs = [d for d in sample if evaluate_design(space, d)["status"] == "ok"][:n_rate]
-    chunk = 8
-    before = serial_rate(space, feas_designs, batched=False, chunk=1)
-    after = serial_rate(space, feas_designs, batched=True, chunk=chunk)
-    print(f"1. one process, 1 mm grid (searched from 4 mm), ±45°, {len(feas_designs)} designs that evaluate (load "
-          f"average {load()}):\n   before (design by design through evaluate_poses): {before['per_s']:.2f} designs/s "
-          f"wall-clock, {before['per_cpu_s']:.2f} per CPU-second ({before['s_per_design']:.3f} s each)\n   after "
-          f"(batched coarse level over {chunk} designs per call, fused reach kernel): {after['per_s']:.2f} designs/s "
-          f"wall-clock, {after['per_cpu_s']:.2f} per CPU-second ({after['s_per_design']:.3f} s each): "
-          f"{after['per_cpu_s'] / before['per_cpu_s']:.2f}× per CPU-second")
-    ser = {"before": before, "after": after}
-    # alternate 1 and 2 workers so that a change of the machine's load hits both alike; median of the pairs
-    pairs = []
-    for _ in range(1 if args.quick else 3):
-        a = cluster_rate(space, feas_designs, 1, chunk)
-        b = cluster_rate(space, feas_designs, 2, chunk)
-        pairs.append((a, b))
-        print(f"   1 worker {a:.2f} designs/s, 2 workers {b:.2f} designs/s: {b / a:.2f}× (load average {load()})")
-    r1 = float(np.median([p[0] for p in pairs]))
-    r2 = float(np.median([p[1] for p in pairs]))
-    sp_med = float(np.median([p[1] / p[0] for p in pairs]))
-    print(f"2. LocalCluster, {len(feas_designs) - 1} evaluating designs, at most {chunk} per task (guided, shrinking "
-          f"at the end): 1 worker {r1:.2f} designs/s, 2 workers {r2:.2f} designs/s (medians), speed-up {sp_med:.2f}× "
-          f"(median of {len(pairs)} alternated pairs)")
-    summary = {"machine": machine(), "serial": ser, "one_worker_per_s": r1, "two_workers_per_s": r2,
-               "speedup": sp_med, "pairs": pairs}
+    summary: dict = {"machine": machine()}
+    if not args.skip_rates:
+        n_rate = 8 if args.quick else 48
+        # designs that evaluate (the paper's design is infeasible at ±45°): an LHS of the default space, infeasible
+        # ones (refused in microseconds) left out so that the rates are those of real evaluations
+        sample = space.sample(ds.Sampling(n=n_rate * 2, seed=7), include_paper=False)
+        feas_designs = [d for d in sample if evaluate_design(space, d)["status"] == "ok"][:n_rate]
+        chunk = 8
+        before = serial_rate(space, feas_designs, batched=False, chunk=1)
+        after = serial_rate(space, feas_designs, batched=True, chunk=chunk)
+        print(f"1. one process, 1 mm grid (searched from 4 mm), ±45°, {len(feas_designs)} designs that evaluate (load "
+              f"average {load()}):\n   before (design by design through evaluate_poses): {before['per_s']:.2f} designs/s "
+              f"wall-clock, {before['per_cpu_s']:.2f} per CPU-second ({before['s_per_design']:.3f} s each)\n   after "
+              f"(batched coarse level over {chunk} designs per call, fused reach kernel): {after['per_s']:.2f} designs/s "
+              f"wall-clock, {after['per_cpu_s']:.2f} per CPU-second ({after['s_per_design']:.3f} s each): "
+              f"{after['per_cpu_s'] / before['per_cpu_s']:.2f}× per CPU-second")
+        ser = {"before": before, "after": after}
+        # alternate 1 and 2 workers so that a change of the machine's load hits both alike; median of the pairs
+        pairs = []
+        for _ in range(1 if args.quick else 3):
+            a, da = cluster_rate(space, feas_designs, 1, chunk)
+            b, db = cluster_rate(space, feas_designs, 2, chunk)
+            pairs.append((a, b))
+            print(f"   1 worker {a:.2f} designs/s, 2 workers {b:.2f} designs/s: {b / a:.2f}× (load average {load()})")
+            for n, d in ((1, da), (2, db)):
+                print(f"     {n} worker(s): busy {d['busy_fraction']:.1%} of worker-time over {d['tasks']} tasks, first task "
+                      f"after {d['first_task_s']:.2f} s, workers end {d['tail_s']:.2f} s apart, "
+                      f"{d['after_last_task_s']:.2f} s from the last task's end to the rows read back")
+        r1 = float(np.median([p[0] for p in pairs]))
+        r2 = float(np.median([p[1] for p in pairs]))
+        sp_med = float(np.median([p[1] / p[0] for p in pairs]))
+        print(f"2. LocalCluster, {len(feas_designs) - 1} evaluating designs, at most {chunk} per task (guided, shrinking "
+              f"at the end): 1 worker {r1:.2f} designs/s, 2 workers {r2:.2f} designs/s (medians), speed-up {sp_med:.2f}× "
+              f"(median of {len(pairs)} alternated pairs)")
+        summary.update({"serial": ser, "one_worker_per_s": r1, "two_workers_per_s": r2, "speedup": sp_med, "pairs": pairs})
     if not args.skip_sweeps:
         n = 40 if args.quick else args.designs
         out = Path(args.out)
+        ref = dataclasses.replace(space, requirement=dataclasses.replace(space.requirement, rotation_deg=30.0))
+        pr = evaluate_design(ref, ref.paper_values())
+        # the gear ratio buys force with speed: a best design must be no slower than the paper's device (its worst
+        # speed over its own ±30° box at 1 mm), else the largest box would come with the largest ratio for free
+        speed_mm_s = math.floor(pr["min_speed"] * 1e3)
         for rot in (45.0, 60.0):
             req = dataclasses.replace(space.requirement, rotation_deg=rot, step_mm=args.sweep_step,
-                                      coarse_step_mm=max(4.0, args.sweep_step))
+                                      coarse_step_mm=max(4.0, args.sweep_step), min_speed_mm_s=speed_mm_s)
             lo_amp = rot / 30.0  # the smallest amplification that reaches ±rot with the plate's ±30°
             params = tuple(dataclasses.replace(p, low=lo_amp, high=lo_amp + 1.0)
                            if p.name == "transmission.rotation_amplification" else p for p in space.parameters)
@@ -174,19 +202,19 @@ def main() -> int:
             if "row" in b:
                 row = b["row"]
                 print(f"   best ({'meets' if b['meets_thresholds'] else 'NO design meets'} ≥ {req.min_shear_N:g} N shear and "
-                      f"≥ {req.min_normal_N:g} N normal over the box), at {args.sweep_step:g} mm: {fmt(row)}")
+                      f"≥ {req.min_normal_N:g} N normal and ≥ {req.min_speed_mm_s:g} mm/s over the box, friction-aware), at {args.sweep_step:g} mm: {fmt(row)}")
                 values = {k[2:]: v for k, v in row.items() if k.startswith("p:")}
                 fine = dataclasses.replace(sp, requirement=dataclasses.replace(req, step_mm=1.0, coarse_step_mm=4.0))
                 r = evaluate_design(fine, values)
                 print(f"   the same design at 1 mm: {fmt(r)}")
                 summary[f"best_pm{rot:g}"] = {"sweep_row": {k: v for k, v in row.items()}, "at_1mm": r}
-        ref = dataclasses.replace(space, requirement=dataclasses.replace(space.requirement, rotation_deg=30.0))
-        pr = evaluate_design(ref, ref.paper_values())
         print(f"   paper's design at its own ±30°, 1 mm: {fmt(pr)}")
         summary["paper_pm30_1mm"] = pr
-        Path(out).mkdir(parents=True, exist_ok=True)
-        (Path(out) / "benchmark.json").write_text(json.dumps(summary, indent=2, default=float), encoding="utf-8")
     print(f"load average at the end {load()}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = "benchmark" + ("-rates" if args.skip_sweeps else "") + ("-sweeps" if args.skip_rates else "") + ".json"
+    (out / name).write_text(json.dumps(summary, indent=2, default=float), encoding="utf-8")
     return 0
 
 

@@ -108,8 +108,8 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
         figures = save_design_figures(res, out, args.top, workspaces=not args.no_workspaces, reference=ref,
                                       reference_label=ref_label)
-    shown = ["box_volume", "box_x", "box_y", "box_z", "min_shear", "min_normal", "min_torque", "worst_condition",
-             "base_size", "height", "reflected_mass"]
+    shown = ["box_volume", "box_x", "box_y", "box_z", "min_shear", "min_normal", "min_torque", "min_speed",
+             "worst_condition", "base_size", "height", "reflected_mass"]
     best = res.best(args.top)
     data = {**res.summary(), "best": best, "paper": paper, "paper_own_rotation": ref, "models": [str(p) for p in models],
             "figures": [str(p) for p in figures]}
@@ -123,7 +123,8 @@ def _cmd_show(args: argparse.Namespace) -> int:
     lines = [f"results of '{res.space.name}' ({args.results}): {s['designs']:,} designs; "
              + ", ".join(f"{k} {v:,}" for k, v in s["status"].items()),
              f"requirement: ±{r.rotation_deg:g}° at the tactor, ≥ {r.min_shear_N:g} N shear, ≥ {r.min_normal_N:g} N "
-             f"normal, ≥ {r.min_torque_Nmm:g} N·mm; feasible {s['feasible']:,}, Pareto front {s['pareto_front']:,} "
+             f"normal, ≥ {r.min_torque_Nmm:g} N·mm, ≥ {r.min_speed_mm_s:g} mm/s, "
+             f"{'friction-aware' if r.friction else 'frictionless'} forces; feasible {s['feasible']:,}, Pareto front {s['pareto_front']:,} "
              f"(objectives {', '.join(res.space.objectives)})", ""]
     head = f"{'design':<18}{'amp r':>7}" + "".join(f"{n + ' [' + _SHOW[n][1] + ']':>20}" for n in shown)
     lines.append(head)

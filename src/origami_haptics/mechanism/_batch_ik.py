@@ -4,7 +4,7 @@ A design sweep evaluates the same coarse grid of positions for every design of a
 per design costs a Python round trip, packing and a few numpy temporaries per design and per constraint. Here the
 designs' packed geometries, four-bars and IK options are stacked ((n_designs, ...) arrays, :func:`pack_many`) and
 one kernel runs over designs × poses. No new formula: the loops call the one IK (:func:`._kin_kernels.ik_into`,
-:func:`._kin_kernels.ik_one`) and the one four-bar (:func:`._fourbar_kernels.fb_motor`).
+:func:`._fourbar_kernels._reachable`) and the one four-bar (:func:`._fourbar_kernels.fb_motor`).
 
 :func:`reach_many` is the pass/fail test of a workspace grid (reach, assembly mode, leg-angle limits, four-bar
 closes, θ limits: the ``forces=False`` path of :func:`origami_haptics.workspace.poses.evaluate_poses` with those
@@ -20,8 +20,8 @@ import numpy as np
 
 from origami_haptics._util.jit import jit as _jit
 from origami_haptics.errors import InputError
-from origami_haptics.mechanism._fourbar_kernels import fb_motor
-from origami_haptics.mechanism._kin_kernels import OK, ik_into, ik_one
+from origami_haptics.mechanism._fourbar_kernels import _reachable, fb_motor
+from origami_haptics.mechanism._kin_kernels import ik_into
 from origami_haptics.mechanism.compiled import compiled
 
 if TYPE_CHECKING:
@@ -46,7 +46,8 @@ def ik_many_into(gps, opts, poses, q, status) -> int:
 @_jit
 def reach_many_into(gps, fbps, opts, theta_limits, positions, thetas, n_theta, ok):
     """ok[d, p, t] = pose (positions[p], thetas[d, t]) of design d passes reach, mode, leg limits, four-bar and θ
-    limits (t < n_theta[d]; the rest is left False). opts[d] = IK options with limits and mode checked."""
+    limits (t < n_theta[d]; the rest is left False). opts[d] = IK options with limits and mode checked (opts[d, 2]
+    and opts[d, 3] = 1, as :func:`pack_many` gives them)."""
     pose = np.empty(4)
     q = np.empty(4)
     status = np.empty(4, dtype=np.int8)
@@ -68,15 +69,9 @@ def reach_many_into(gps, fbps, opts, theta_limits, positions, thetas, n_theta, o
                 if th < t_lo or th > t_hi:
                     continue
                 pose[3] = th
-                if not ik_one(gp, pose, o[0], o[1], True, True, o[4], q, status, cq, sq, f, A, B):
+                if not _reachable(gp, o, pose, q, status, cq, sq, f, A, B):  # o checks limits and mode
                     continue
                 fine = True
-                for i in range(4):
-                    if status[i] != OK:
-                        fine = False
-                        break
-                if not fine:
-                    continue
                 for i in range(4):
                     _, _, closes = fb_motor(fbp, q[i])
                     if not closes:
