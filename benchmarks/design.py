@@ -39,7 +39,7 @@ import numpy as np  # noqa: E402
 from origami_haptics.design import space as ds  # noqa: E402
 from origami_haptics.design.evaluate import evaluate_chunk, evaluate_design  # noqa: E402
 from origami_haptics.design.results import feasible_mask, load_results  # noqa: E402
-from origami_haptics.design.sweep import DesignRunner, ResultStore  # noqa: E402
+from origami_haptics.design.sweep import DesignRunner, ResultStore, SweepSummary  # noqa: E402
 
 
 def machine() -> str:
@@ -103,16 +103,30 @@ def cluster_rate(space: ds.DesignSpace, designs: list[dict], workers: int, chunk
 
 
 def best_of(space: ds.DesignSpace, out: Path) -> dict:
+    """The designs worth showing: the largest box that meets every threshold (forces and speed); the largest that
+    meets the force thresholds with the speed left free (what the speed requirement costs); and, when no design meets
+    every threshold, the one closest to the force thresholds among those fast enough (largest least ratio of
+    min shear / threshold and min normal / threshold)."""
     res = load_results(out)
     df = res.table
+    req = space.requirement
     ok = (df["status"] == "ok").to_numpy()
-    feas = feasible_mask(df, space.requirement)
-    pick = feas if feas.any() else ok
-    if not pick.any():
-        return {"note": "no design evaluated ok"}
-    i = int(np.flatnonzero(pick)[np.argmax(df["box_volume"].to_numpy()[pick])])
-    row = df.iloc[i].to_dict()
-    return {"meets_thresholds": bool(feas.any()), "row": row, "counts": res.summary()}
+    vol = df["box_volume"].to_numpy(dtype=float)
+    feas = feasible_mask(df, req)
+    forces_only = feasible_mask(df, dataclasses.replace(req, min_speed_mm_s=0.0))
+    fast = ok & (df["min_speed"].to_numpy(dtype=float) * 1e3 >= req.min_speed_mm_s)
+    picks = []
+    for label, mask in (("meets every threshold (forces and speed)", feas),
+                        ("meets the force thresholds, speed left free", forces_only)):
+        if mask.any():
+            picks.append((label, int(np.flatnonzero(mask)[np.argmax(vol[mask])])))
+    if not feas.any() and fast.any():
+        frac = np.minimum(df["min_shear"].to_numpy(dtype=float) / max(req.min_shear_N, 1e-12),
+                          df["min_normal"].to_numpy(dtype=float) / max(req.min_normal_N, 1e-12))
+        i = int(np.flatnonzero(fast)[np.argmax(frac[fast])])
+        picks.append((f"closest to the force thresholds at ≥ {req.min_speed_mm_s:g} mm/s ({frac[i]:.0%} of them)", i))
+    return {"counts": res.summary(), "feasible": int(feas.sum()), "feasible_forces_only": int(forces_only.sum()),
+            "picks": [(label, df.iloc[i].to_dict()) for label, i in picks]}
 
 
 def fmt(row: dict) -> str:
@@ -136,6 +150,10 @@ def main() -> int:
     ap.add_argument("--out", default="ohd-out/design-bench", help="results folders of part 3")
     ap.add_argument("--skip-sweeps", action="store_true", help="parts 1 and 2 only")
     ap.add_argument("--skip-rates", action="store_true", help="part 3 only")
+    ap.add_argument("--rotations", default="45,60", help="tactor rotations of part 3 [deg] (default 45,60)")
+    ap.add_argument("--sweep-seconds", type=float, default=600.0,
+                    help="time budget of each part-3 sweep [s] (default 600; re-running resumes; 0: only report "
+                         "what the results folders hold)")
     args = ap.parse_args()
     print(f"machine: {machine()}; load average {load()}")
     space = ds.DesignSpace.default()
@@ -182,7 +200,7 @@ def main() -> int:
         # the gear ratio buys force with speed: a best design must be no slower than the paper's device (its worst
         # speed over its own ±30° box at 1 mm), else the largest box would come with the largest ratio for free
         speed_mm_s = math.floor(pr["min_speed"] * 1e3)
-        for rot in (45.0, 60.0):
+        for rot in (float(r) for r in args.rotations.split(",")):
             req = dataclasses.replace(space.requirement, rotation_deg=rot, step_mm=args.sweep_step,
                                       coarse_step_mm=max(4.0, args.sweep_step), min_speed_mm_s=speed_mm_s)
             lo_amp = rot / 30.0  # the smallest amplification that reaches ±rot with the plate's ±30°
@@ -192,22 +210,29 @@ def main() -> int:
                                      sampling=ds.Sampling(n=n, seed=11))
             t0 = time.perf_counter()
             store = ResultStore(out / sp.name, sp)
-            with DesignRunner(sp, store, n_workers=2, progress=sys.stderr.isatty()) as run:
-                _, s = run.evaluate(sp.sample(), desc=f"±{rot:g}°")
+            if args.sweep_seconds > 0:
+                with DesignRunner(sp, store, n_workers=2, progress=sys.stderr.isatty()) as run:
+                    _, s = run.evaluate(sp.sample(), desc=f"±{rot:g}°", max_seconds=args.sweep_seconds)
+            else:  # report what the store holds
+                done = store.done_ids()
+                left = sum(ds.design_id(v) not in done for v in sp.sample())
+                s = SweepSummary(requested=n + 1, skipped=n + 1 - left, evaluated=0, seconds=0.0, workers=0,
+                                 chunk_size=0, unfinished=left)
             b = best_of(sp, out / sp.name)
             print(f"3. ±{rot:g}°: {s.requested:,} designs at {args.sweep_step:g} mm in {time.perf_counter() - t0:.0f} s "
-                  f"({s.evaluated:,} evaluated now, {s.designs_per_second:.2f} designs/s); status {b['counts']['status']}")
+                  f"({s.evaluated:,} evaluated now, {s.designs_per_second:.2f} designs/s, {s.unfinished:,} left unevaluated "
+                  f"by the {args.sweep_seconds:g} s budget; load average {load()}); status {b['counts']['status']}")
             paper = load_results(out / sp.name).paper_row()
             print(f"   paper's design: {fmt(paper)}")
-            if "row" in b:
-                row = b["row"]
-                print(f"   best ({'meets' if b['meets_thresholds'] else 'NO design meets'} ≥ {req.min_shear_N:g} N shear and "
-                      f"≥ {req.min_normal_N:g} N normal and ≥ {req.min_speed_mm_s:g} mm/s over the box, friction-aware), at {args.sweep_step:g} mm: {fmt(row)}")
+            print(f"   {b['feasible']:,} designs meet every threshold (≥ {req.min_shear_N:g} N shear, ≥ {req.min_normal_N:g} N "
+                  f"normal over the box, friction-aware, ≥ {req.min_speed_mm_s:g} mm/s); {b['feasible_forces_only']:,} meet "
+                  "the force thresholds with the speed left free")
+            fine = dataclasses.replace(sp, requirement=dataclasses.replace(req, step_mm=1.0, coarse_step_mm=4.0))
+            for label, row in b["picks"]:
                 values = {k[2:]: v for k, v in row.items() if k.startswith("p:")}
-                fine = dataclasses.replace(sp, requirement=dataclasses.replace(req, step_mm=1.0, coarse_step_mm=4.0))
                 r = evaluate_design(fine, values)
-                print(f"   the same design at 1 mm: {fmt(r)}")
-                summary[f"best_pm{rot:g}"] = {"sweep_row": {k: v for k, v in row.items()}, "at_1mm": r}
+                print(f"   {label}, at {args.sweep_step:g} mm: {fmt(row)}\n     the same design at 1 mm: {fmt(r)}")
+                summary.setdefault(f"pm{rot:g}", []).append({"label": label, "sweep_row": row, "at_1mm": r})
         print(f"   paper's design at its own ±30°, 1 mm: {fmt(pr)}")
         summary["paper_pm30_1mm"] = pr
     print(f"load average at the end {load()}")

@@ -150,3 +150,19 @@ def test_cli_sweep_show_and_the_paper_design(cluster, tmp_path, capsys):
     other = dataclasses.replace(sp, parameters=sp.parameters[:2])
     with pytest.raises(ValueError, match="different design space"):
         ResultStore(out, other)
+
+
+def test_time_budget_stops_and_the_rerun_resumes(cluster, tmp_path):
+    from origami_haptics.design.sweep import DesignRunner
+
+    sp = tiny_space(300)
+    out = tmp_path / "budget"
+    with DesignRunner(sp, ResultStore(out, sp), scheduler=cluster.scheduler_address, chunk_size=4,
+                      progress=False) as run:
+        rows, s = run.evaluate(sp.sample(), max_seconds=0.2)
+    assert s.unfinished > 0 and s.evaluated + s.unfinished == 301 and len(rows) == s.evaluated
+    assert len(raw_ids(out)) == s.evaluated
+    rest = run_sweep(sp, out, scheduler=cluster.scheduler_address, progress=False)
+    assert rest.skipped == s.evaluated and rest.unfinished == 0
+    ids = raw_ids(out)
+    assert len(ids) == len(set(ids)) == 301

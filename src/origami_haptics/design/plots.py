@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from origami_haptics._util import figures as _fig
-from origami_haptics.design.results import Results, best_model
+from origami_haptics.design.results import Results, best_model, objective_matrix, pareto_mask
 
 __all__ = ["plot_pareto", "plot_parallel", "best_workspace_result", "save_design_figures"]
 
@@ -34,7 +34,7 @@ def _col(df: Any, name: str) -> np.ndarray:
     return df[name].to_numpy(dtype=float) * _SHOW[name][0]
 
 
-def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colour: str = "min_torque",
+def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colour: str = "min_shear",
                 reference: dict | None = None, reference_label: str = "") -> _fig.Figure:
     """Feasible designs and the Pareto front (of all the space's objectives) in the ``x``–``y`` plane; the paper's
     design is marked (or named as infeasible, with its reason). ``reference``: a further result row drawn as a
@@ -59,32 +59,45 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
     df = res.table
     fig, ax = _fig.subplots(figsize=(8, 6))
     ok = (df["status"] == "ok").to_numpy()
-    ax.scatter(_col(df[ok & ~res.feasible], x), _col(df[ok & ~res.feasible], y), s=6, color="0.8",
-               label="below the force/torque thresholds")
-    sc = ax.scatter(_col(df[res.feasible], x), _col(df[res.feasible], y), s=10, c=_col(df[res.feasible], colour),
-                    cmap="viridis", label="feasible")
-    if res.feasible.any():
+    feas, front = res.feasible, res.front
+    front_label = f"Pareto front of {len(res.space.objectives)} objectives"
+    if not feas.any() and ok.any():
+        # no design meets the thresholds: show the front of those that evaluate in the two plotted objectives
+        # (with four objectives nearly every design is on the front), and say so
+        sense = {o.lstrip("-"): o for o in res.space.objectives}
+        F = objective_matrix(df[ok], (sense.get(x, x), sense.get(y, "-" + y)))
+        good = np.all(np.isfinite(F), axis=1)
+        front = np.zeros(len(df), dtype=bool)
+        front[np.flatnonzero(ok)[good][pareto_mask(F[good])]] = True
+        feas = ok
+        front_label = f"front of ({x}, {y}) of the designs that evaluate; none meets the thresholds"
+    else:
+        ax.scatter(_col(df[ok & ~feas], x), _col(df[ok & ~feas], y), s=6, color="0.8", label="below the thresholds")
+    sc = ax.scatter(_col(df[feas], x), _col(df[feas], y), s=10, c=_col(df[feas], colour),
+                    cmap="viridis", label="feasible" if feas is res.feasible else "evaluated")
+    if feas.any():
         fig.colorbar(sc, ax=ax, label=_label(colour))
-    f = df[res.front]
+    f = df[front]
     order = np.argsort(_col(f, x))
-    ax.plot(_col(f, x)[order], _col(f, y)[order], "o", mfc="none", mec="crimson", ms=8,
-            label=f"Pareto front of {len(res.space.objectives)} objectives")
+    ax.plot(_col(f, x)[order], _col(f, y)[order], "o", mfc="none", mec="crimson", ms=8, label=front_label)
     paper = res.paper_row()
     if paper is not None:
         if paper["status"] == "ok":
-            ax.plot(paper[x] * _SHOW[x][0], paper[y] * _SHOW[y][0], "r*", ms=16, label="paper's design")
+            ax.plot(paper[x] * _SHOW[x][0], paper[y] * _SHOW[y][0], "r*", ms=16, zorder=5, label="paper's design")
         else:
             ax.annotate(f"paper's design: {paper['status']}\n({paper['reason'][:70]}…)", xy=(0.02, 0.02),
                         xycoords="axes fraction", fontsize=8, color="crimson")
     if reference is not None and reference.get("status") == "ok":
-        ax.plot(reference[x] * _SHOW[x][0], reference[y] * _SHOW[y][0], "*", mfc="none", mec="red", ms=16,
+        ax.plot(reference[x] * _SHOW[x][0], reference[y] * _SHOW[y][0], "*", mfc="none", mec="red", ms=18, mew=2, zorder=5,
                 label=reference_label or "reference")
     ax.set_xlabel(_label(x))
     ax.set_ylabel(_label(y))
     r = res.space.requirement
     ax.set_title(f"space '{res.space.name}': ±{r.rotation_deg:g}° at the tactor, ≥ {r.min_shear_N:g} N shear, "
-                 f"≥ {r.min_normal_N:g} N normal ({len(df):,} designs)", fontsize=9)
-    ax.legend(fontsize=8, loc="best", framealpha=0.6)
+                 f"≥ {r.min_normal_N:g} N normal{' (friction-aware)' if r.friction else ''}"
+                 + (f", ≥ {r.min_speed_mm_s:g} mm/s" if r.min_speed_mm_s > 0 else "") + f" ({len(df):,} designs)",
+                 fontsize=9)
+    ax.legend(fontsize=8, loc="upper left", framealpha=0.6)
     return fig
 
 

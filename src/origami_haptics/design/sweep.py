@@ -207,7 +207,9 @@ class SweepSummary:
     workers : int
         Dask workers (0 when every design ran on the client).
     chunk_size : int
-        Designs per task.
+        Designs per task (the largest).
+    unfinished : int
+        Designs left unevaluated because the run's time budget ran out (0 otherwise; re-running resumes them).
     """
 
     requested: int
@@ -216,6 +218,7 @@ class SweepSummary:
     seconds: float
     workers: int
     chunk_size: int
+    unfinished: int = 0
 
     @property
     def designs_per_second(self) -> float:
@@ -232,7 +235,7 @@ class SweepSummary:
         """
         return {"requested": self.requested, "skipped": self.skipped, "evaluated": self.evaluated,
                 "seconds": self.seconds, "workers": self.workers, "chunk_size": self.chunk_size,
-                "designs_per_second": self.designs_per_second}
+                "unfinished": self.unfinished, "designs_per_second": self.designs_per_second}
 
 
 class DesignRunner:
@@ -320,7 +323,8 @@ class DesignRunner:
         self._client = self._cluster = None
 
     # -- work
-    def evaluate(self, designs: Iterable[dict[str, float]], *, desc: str = "designs") -> tuple[list[dict[str, Any]], SweepSummary]:
+    def evaluate(self, designs: Iterable[dict[str, float]], *, desc: str = "designs",
+                 max_seconds: float | None = None) -> tuple[list[dict[str, Any]], SweepSummary]:
         """Rows for ``designs`` (in their order): stored ones read back, the others evaluated and stored.
 
         Parameters
@@ -329,20 +333,26 @@ class DesignRunner:
             {name: value} of each design's free parameters, in their SI units.
         desc : str
             Label of the progress bar.
+        max_seconds : float, optional
+            Time budget [s]: when it runs out the tasks not yet finished are cancelled (what finished is stored;
+            re-running resumes the rest) and ``summary.unfinished`` counts the designs left.
 
         Returns
         -------
         rows : list of dict
-            One result row per design, in order.
+            One result row per design, in order (only the evaluated ones when the budget ran out).
         summary : SweepSummary
             What the call did.
 
         Raises
         ------
         RuntimeError
-            A design has no stored row after the run.
+            A design has no stored row after a run that was not stopped by its time budget.
         """
         from distributed import as_completed
+
+        if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds > 0):
+            raise InputError(f"max_seconds must be a finite number > 0 s, got {max_seconds}")
         from tqdm import tqdm
 
         t0 = time.perf_counter()
@@ -385,23 +395,31 @@ class DesignRunner:
                 for c in chunks:
                     key = "design-chunk-" + hashlib.sha1("".join(design_id(v) for v in c).encode()).hexdigest()[:16]
                     futures.append(client.submit(evaluate_chunk, self._space_future, c, key=key, retries=3, pure=False))
-                for fut in as_completed(futures):
+                ac = as_completed(futures)
+                for fut in ac:
                     rows = fut.result()
                     self.store.write(rows, fut.key.split("-")[-1])
                     evaluated += len(rows)
                     bar.update(len(rows))
                     fut.release()
+                    if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
+                        pending = [f for f in futures if not f.done()]
+                        client.cancel(pending)
+                        ac.clear()
+                        break
         finally:
             bar.close()
         df = self.store.load()
         by_id = {r["design_id"]: r for r in df.to_dict("records")} if len(df) else {}
         workers = self.workers() if self._client is not None else 0
-        summary = SweepSummary(requested=len(designs), skipped=skipped, evaluated=evaluated,
-                               seconds=time.perf_counter() - t0, workers=workers, chunk_size=size)
         missing = [i for i in ids if i not in by_id]
-        if missing:
+        summary = SweepSummary(requested=len(designs), skipped=skipped, evaluated=evaluated,
+                               seconds=time.perf_counter() - t0, workers=workers, chunk_size=size,
+                               unfinished=len(set(missing)))
+        stopped = max_seconds is not None and summary.seconds > max_seconds
+        if missing and not stopped:
             raise RuntimeError(f"{len(missing)} design(s) have no stored row after the run (first: {missing[0]})")
-        return [by_id[i] for i in ids], summary
+        return [by_id[i] for i in ids if i in by_id], summary
 
 
 def run_sweep(space: "DesignSpace", out: str | Path, *, designs: list[dict[str, float]] | None = None,
