@@ -37,8 +37,8 @@ class Requirement:
     friction : bool
         Friction-aware forces and torques (default True): the current limits lose the dry friction N τ_c of motor
         and gearhead that the simulated plant applies (:func:`origami_haptics.mechanism.statics.force_capability`
-        with ``friction=True``; 1.41 mN·m at the paper's gearhead output, docs/device-facts.md §3 ``mot.n0``,
-        ``mot.stall``). False gives the frictionless upper bound that ``ohd workspace`` reports.
+        with ``friction=True``; 1.41 mN·m at the paper's gearhead output, from docs/device-facts.md §3 ``mot.kt``, ``mot.R``,
+        ``mot.n0``). False gives the frictionless upper bound that ``ohd workspace`` reports.
     """
 
     rotation_deg: float = 45.0

@@ -43,7 +43,7 @@ The ``[requirement]`` table sets the analysis every design gets (the constant-or
 rotation of ±``rotation_deg``, on a ``step_mm`` grid searched coarse-to-fine from ``coarse_step_mm``) and the
 thresholds a design must meet to count as feasible in ``optimise`` and ``show`` (``min_shear_N``,
 ``min_normal_N``, ``min_torque_Nmm``, ``min_speed_mm_s``). Forces are friction-aware unless ``friction = false`` (the dry friction of
-motor and gearhead comes off the current limits, as in ``ohd forces`` with friction; see
+motor and gearhead comes off the current limits, as in the friction-aware row of ``ohd forces``; see
 :class:`~origami_haptics.design.requirement.Requirement`).
 
 Example
