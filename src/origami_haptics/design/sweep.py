@@ -9,7 +9,10 @@ interrupted sweep resumes where it stopped.
 :class:`DesignRunner` owns the Dask client: a ``dask.distributed.LocalCluster`` on this machine (one
 single-threaded worker process per core, bound to 127.0.0.1, no dashboard) unless a scheduler address is given.
 Chunks are sized to about ``chunk_seconds`` of work from the time of the first design, which is evaluated on the
-client (it warms the compiled kernels there too, and its row is kept).
+client (it warms the compiled kernels there too, and its row is kept), and shrink towards the end of a run
+(:func:`guided_chunks`) so that the workers finish together. LocalCluster workers run with one thread per numeric
+library (``_WORKER_ENV``) and load the compiled kernels when the runner starts (``_warm_worker``), not in their
+first task.
 """
 
 from __future__ import annotations
@@ -34,7 +37,54 @@ if TYPE_CHECKING:
 
     from origami_haptics.design.space import DesignSpace
 
-__all__ = ["ResultStore", "DesignRunner", "SweepSummary", "run_sweep"]
+__all__ = ["ResultStore", "DesignRunner", "SweepSummary", "run_sweep", "guided_chunks"]
+
+#: Environment of LocalCluster worker processes: one thread per library in each (single-threaded) worker, so that
+#: n workers on n cores never oversubscribe them (the kernels are serial; BLAS or numba thread pools would only
+#: compete with the other workers).
+_WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _warm_worker() -> bool:
+    """Load every compiled kernel a design evaluation uses (from numba's cache) by evaluating the paper's design
+    on a tiny grid; run once per worker when the runner starts."""
+    import dataclasses
+
+    from origami_haptics.design.requirement import Requirement
+    from origami_haptics.design.space import DesignSpace
+
+    req = Requirement(rotation_deg=30.0, step_mm=4.0, coarse_step_mm=8.0, theta_step_deg=15.0, verify_faces=2,
+                      bounds_mm=((-16.0, 16.0), (-16.0, 16.0), (-40.0, -8.0)))
+    sp = dataclasses.replace(DesignSpace.default(), requirement=req)
+    evaluate_chunk(sp, [sp.paper_values()])
+    return True
+
+
+def guided_chunks(items: list[Any], size: int, workers: int) -> list[list[Any]]:
+    """Split ``items`` into tasks of at most ``size``, shrinking towards the end (guided self-scheduling: each task
+    takes 1/(2 workers) of what is left, capped at ``size``), so that the last tasks are short and no worker idles
+    long while another finishes a big one.
+
+    Parameters
+    ----------
+    items : list
+        The work, in order.
+    size : int
+        Largest task (≥ 1).
+    workers : int
+        Workers that share the tasks (≥ 1).
+
+    Returns
+    -------
+    list of list
+        The tasks, in order; their concatenation is ``items``.
+    """
+    out, k, n = [], 0, len(items)
+    while k < n:
+        m = max(1, min(size, math.ceil((n - k) / (2 * max(workers, 1)))))
+        out.append(items[k:k + m])
+        k += m
+    return out
 
 
 class ResultStore:
@@ -157,7 +207,9 @@ class SweepSummary:
     workers : int
         Dask workers (0 when every design ran on the client).
     chunk_size : int
-        Designs per task.
+        Designs per task (the largest).
+    unfinished : int
+        Designs left unevaluated because the run's time budget ran out (0 otherwise; re-running resumes them).
     """
 
     requested: int
@@ -166,6 +218,7 @@ class SweepSummary:
     seconds: float
     workers: int
     chunk_size: int
+    unfinished: int = 0
 
     @property
     def designs_per_second(self) -> float:
@@ -182,7 +235,7 @@ class SweepSummary:
         """
         return {"requested": self.requested, "skipped": self.skipped, "evaluated": self.evaluated,
                 "seconds": self.seconds, "workers": self.workers, "chunk_size": self.chunk_size,
-                "designs_per_second": self.designs_per_second}
+                "unfinished": self.unfinished, "designs_per_second": self.designs_per_second}
 
 
 class DesignRunner:
@@ -203,7 +256,8 @@ class DesignRunner:
     chunk_seconds : float
         Target duration of one task [s].
     chunk_size : int, optional
-        Designs per task (overrides ``chunk_seconds``).
+        Designs per task (overrides ``chunk_seconds``); the last tasks of a run are smaller
+        (:func:`guided_chunks`).
     progress : bool
         Show a progress bar (designs and designs/s) on standard error.
     """
@@ -241,10 +295,13 @@ class DesignRunner:
                 self._client = Client(self.scheduler, timeout="30s")
             else:
                 n = self.n_workers or os.cpu_count() or 1
+                kw = {"env": dict(_WORKER_ENV)} if self.processes else {}
                 self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=self.processes,
-                                             host="127.0.0.1", dashboard_address=None, silence_logs=40)
+                                             host="127.0.0.1", dashboard_address=None, silence_logs=40, **kw)
                 self._client = Client(self._cluster)
             self._space_future = self._client.scatter(self.space, broadcast=True)
+            # every worker loads the compiled kernels (numba's disk cache) now, in parallel, not in its first task
+            self._client.run(_warm_worker)
         return self._client
 
     def workers(self) -> int:
@@ -266,7 +323,8 @@ class DesignRunner:
         self._client = self._cluster = None
 
     # -- work
-    def evaluate(self, designs: Iterable[dict[str, float]], *, desc: str = "designs") -> tuple[list[dict[str, Any]], SweepSummary]:
+    def evaluate(self, designs: Iterable[dict[str, float]], *, desc: str = "designs",
+                 max_seconds: float | None = None) -> tuple[list[dict[str, Any]], SweepSummary]:
         """Rows for ``designs`` (in their order): stored ones read back, the others evaluated and stored.
 
         Parameters
@@ -275,20 +333,26 @@ class DesignRunner:
             {name: value} of each design's free parameters, in their SI units.
         desc : str
             Label of the progress bar.
+        max_seconds : float, optional
+            Time budget [s]: when it runs out the tasks not yet finished are cancelled (what finished is stored;
+            re-running resumes the rest) and ``summary.unfinished`` counts the designs left.
 
         Returns
         -------
         rows : list of dict
-            One result row per design, in order.
+            One result row per design, in order (only the evaluated ones when the budget ran out).
         summary : SweepSummary
             What the call did.
 
         Raises
         ------
         RuntimeError
-            A design has no stored row after the run.
+            A design has no stored row after a run that was not stopped by its time budget.
         """
         from distributed import as_completed
+
+        if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds > 0):
+            raise InputError(f"max_seconds must be a finite number > 0 s, got {max_seconds}")
         from tqdm import tqdm
 
         t0 = time.perf_counter()
@@ -326,28 +390,36 @@ class DesignRunner:
                 size = self._auto_size = max(1, min(500, int(round(self.chunk_seconds / per))))
             if todo:
                 client = self.client
-                chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
+                chunks = guided_chunks(todo, size, self.workers())
                 futures = []
                 for c in chunks:
                     key = "design-chunk-" + hashlib.sha1("".join(design_id(v) for v in c).encode()).hexdigest()[:16]
                     futures.append(client.submit(evaluate_chunk, self._space_future, c, key=key, retries=3, pure=False))
-                for fut in as_completed(futures):
+                ac = as_completed(futures)
+                for fut in ac:
                     rows = fut.result()
                     self.store.write(rows, fut.key.split("-")[-1])
                     evaluated += len(rows)
                     bar.update(len(rows))
                     fut.release()
+                    if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
+                        pending = [f for f in futures if not f.done()]
+                        client.cancel(pending)
+                        ac.clear()
+                        break
         finally:
             bar.close()
         df = self.store.load()
         by_id = {r["design_id"]: r for r in df.to_dict("records")} if len(df) else {}
         workers = self.workers() if self._client is not None else 0
-        summary = SweepSummary(requested=len(designs), skipped=skipped, evaluated=evaluated,
-                               seconds=time.perf_counter() - t0, workers=workers, chunk_size=size)
         missing = [i for i in ids if i not in by_id]
-        if missing:
+        summary = SweepSummary(requested=len(designs), skipped=skipped, evaluated=evaluated,
+                               seconds=time.perf_counter() - t0, workers=workers, chunk_size=size,
+                               unfinished=len(set(missing)))
+        stopped = max_seconds is not None and summary.seconds > max_seconds
+        if missing and not stopped:
             raise RuntimeError(f"{len(missing)} design(s) have no stored row after the run (first: {missing[0]})")
-        return [by_id[i] for i in ids], summary
+        return [by_id[i] for i in ids if i in by_id], summary
 
 
 def run_sweep(space: "DesignSpace", out: str | Path, *, designs: list[dict[str, float]] | None = None,
