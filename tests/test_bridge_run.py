@@ -188,11 +188,11 @@ def test_the_application_scene_replaces_the_runs_own_with_the_finger_from_the_tr
 
 @pytest.mark.parametrize("argv, says", [
     (["--listen", "127.0.0.1:0"], "add --bridge"),
-    (["--token", "x" * 16], "add --bridge"),
+    (["--bridge-token", "x" * 16], "add --bridge"),
     (["--bridge", "--clock", "sim"], "--clock wall"),
     (["--bridge", "--listen", "0.0.0.0:8765"], "shared token"),
     (["--bridge", "--fingers", "9"], "--fingers"),
-    (["--bridge", "--token", "short"], "at least 16 characters"),
+    (["--bridge", "--bridge-token", "short"], "at least 16 characters"),
 ])
 def test_bridge_options_of_ohd_run_are_checked_before_any_work(tmp_path, capsys, monkeypatch, argv, says):
     monkeypatch.delenv("OHD_BRIDGE_TOKEN", raising=False)

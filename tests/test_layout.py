@@ -137,3 +137,44 @@ def test_result_objects_have_to_dict(where, name):
 
     cls = getattr(importlib.import_module(where), name)
     assert callable(getattr(cls, "to_dict", None)), f"{name} has no to_dict()"
+
+
+#: Imports of another subpackage's private module or name, each with its reason; nothing else may do it.
+_PRIVATE_CROSSINGS = {
+    ("origami_haptics.sim.plant", "origami_haptics.mechanism._kernels"): "compiled plant calls compiled kinematics",
+    ("origami_haptics.sim.closed_loop", "origami_haptics.control.pid._A"): "compiled loop reads the packed PID",
+    ("origami_haptics.sim.closed_loop", "origami_haptics.control.pid._ILIM"): "compiled loop reads the packed PID",
+    ("origami_haptics.sim.closed_loop", "origami_haptics.control.pid._TORQUE_TO_CURRENT"): "packed PID",
+    ("origami_haptics.workspace.poses", "origami_haptics.mechanism._kernels"): "batched kernels over 1e6 poses",
+    ("origami_haptics.design.evaluate", "origami_haptics.mechanism._kernels"): "batched evaluation of designs",
+    ("origami_haptics.design.evaluate", "origami_haptics.mechanism._batch_ik"): "one call for many designs",
+}
+
+
+def _private_crossings() -> set[tuple[str, str]]:
+    import ast
+
+    found = set()
+    for f in PKG.rglob("*.py"):
+        parts = f.relative_to(PKG.parent).with_suffix("").parts
+        mod, own = ".".join(parts), (parts[1] if len(parts) > 2 else None)
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("origami_haptics."):
+                top = node.module.split(".")[1]
+                if top in (own, "_util", "errors"):
+                    continue
+                for a in node.names:
+                    path = node.module.split(".")[1:] + [a.name]
+                    if any(p.startswith("_") and not p.startswith("__") for p in path):
+                        found.add((mod, node.module if node.module.split(".")[-1].startswith("_")
+                                   else f"{node.module}.{a.name}"))
+    return found
+
+
+def test_no_subpackage_reaches_into_anothers_private_code_but_the_listed_ones():
+    """Kernels and private names stay in their subpackage; the listed crossings are compiled or batched callers
+    that cannot go through the checked functions (each says why)."""
+    extra = _private_crossings() - set(_PRIVATE_CROSSINGS)
+    assert not extra, f"new imports of another subpackage's private code: {sorted(extra)}"
+    stale = set(_PRIVATE_CROSSINGS) - _private_crossings()
+    assert not stale, f"listed crossings that no longer exist (remove them): {sorted(stale)}"

@@ -225,3 +225,31 @@ def clip_pipe(model):
     pipe = simulated_pipeline(model, None)
     cap = oh.force_capability(model, model.limits.neutral_pose, friction=True).leg_torque_limit[-1]
     return pipe, cap
+
+
+def test_a_moved_box_is_extrapolated_with_its_twist_as_scipy_composes_it(model):
+    """Between updates a box turns by exp(ω dt) after its last rotation (checked against scipy's composition),
+    for at most object_lifetime."""
+    from scipy.spatial.transform import Rotation
+
+    from origami_haptics.haptics.rendering import Box, Material, Scene
+    from origami_haptics.sim import simulated_pipeline
+
+    pipe = simulated_pipeline(model, Scene((Box((0.0, 0.05, 0.0), (0.01, 0.01, 0.01), material=Material()),)),
+                              object_lifetime=0.02)
+    q0 = Rotation.from_rotvec([0.1, -0.2, 0.3])
+    x, y, z, w = q0.as_quat()
+    omega = np.array([1.0, 2.0, -3.0])
+    far = np.array([[0.0, -0.05, 0.0, 1.0, 0.0, 0.0, 0.0]])  # a finger nowhere near the box
+    pipe.step(far)
+    t0 = pipe.t
+    pipe.set_object_pose(0, [0.0, 0.05, 0.0, w, x, y, z], velocity=[0.0, 0.0, 0.0, *omega])
+    for _ in range(19):
+        pipe.step(far)
+    dt = min(pipe.t - t0, 0.02)
+    want = (Rotation.from_rotvec(omega * dt) * q0).as_matrix()
+    np.testing.assert_allclose(pipe.world._P[0][6:15].reshape(3, 3), want, atol=1e-12)  # noqa: SLF001
+    for _ in range(60):  # past the lifetime: held
+        pipe.step(far)
+    want = (Rotation.from_rotvec(omega * 0.02) * q0).as_matrix()
+    np.testing.assert_allclose(pipe.world._P[0][6:15].reshape(3, 3), want, atol=1e-12)  # noqa: SLF001

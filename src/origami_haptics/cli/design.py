@@ -74,7 +74,7 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
 
 
 def _fmt(row: dict, name: str) -> str:
-    from origami_haptics.design.plots import _SHOW
+    from origami_haptics.design.objectives import DISPLAY as _SHOW
 
     v = row.get(name, math.nan)
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v * _SHOW[name][0]:.4g}"
@@ -116,7 +116,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(data, indent=2, default=str))
         return 0
-    from origami_haptics.design.plots import _SHOW
+    from origami_haptics.design.objectives import DISPLAY as _SHOW
 
     s = res.summary()
     r = res.space.requirement

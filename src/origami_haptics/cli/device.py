@@ -295,9 +295,9 @@ def _run(args: argparse.Namespace, out: Path) -> int:
 def _check_bridge_args(args: argparse.Namespace) -> None:
     """The --bridge options, checked before any work."""
     if not args.bridge:
-        for opt in ("listen", "token"):
+        for opt in ("listen", "bridge_token"):
             if getattr(args, opt):
-                raise OrigamiHapticsError(f"--{opt} is an option of the bridge: add --bridge")
+                raise OrigamiHapticsError(f"--{opt.replace('_', '-')} is an option of the bridge: add --bridge")
         return
     if args.clock == "sim":
         raise OrigamiHapticsError("--bridge needs --clock wall: an application's messages arrive in real time")
@@ -306,9 +306,9 @@ def _check_bridge_args(args: argparse.Namespace) -> None:
     from origami_haptics.cli.bridge import _LOOPBACK, _host_port
 
     host, _ = _host_port(args.listen) if args.listen else ("127.0.0.1", 8765)
-    args.bridge_token = args.token or os.environ.get("OHD_BRIDGE_TOKEN") or None
+    args.bridge_token = args.bridge_token or os.environ.get("OHD_BRIDGE_TOKEN") or None
     if host not in _LOOPBACK and not args.bridge_token:
-        raise OrigamiHapticsError(f"--listen {host} serves on a network: give a shared token with --token or "
+        raise OrigamiHapticsError(f"--listen {host} serves on a network: give a shared token with --bridge-token or "
                                   "$OHD_BRIDGE_TOKEN (at least 16 characters)")
     if args.bridge_token is not None and len(args.bridge_token) < 16:
         raise OrigamiHapticsError(f"the bridge token must have at least 16 characters, it has {len(args.bridge_token)}")
@@ -442,9 +442,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "moves its objects and gets fingers and wrenches back (docs/bridge.md); the fingers come "
                          "from --tracker, or else from the application")
     pn.add_argument("--listen", metavar="HOST:PORT", help="with --bridge: the address to serve (default "
-                    "127.0.0.1:8765; a network address needs --token)")
-    pn.add_argument("--token", metavar="SECRET", help="with --bridge: shared token the application's hello must "
-                    "carry (default $OHD_BRIDGE_TOKEN)")
+                    "127.0.0.1:8765; a network address needs --bridge-token)")
+    pn.add_argument("--bridge-token", metavar="SECRET", help="with --bridge: shared token the application's hello "
+                    "must carry (default $OHD_BRIDGE_TOKEN; --token is the live view's)")
     pn.add_argument("--fingers", type=int, default=1, help="with --bridge: fingers the application reports "
                                                            "(finger 0 wears the device; default 1)")
     from origami_haptics.cli.view import view_opts

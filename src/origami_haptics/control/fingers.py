@@ -15,9 +15,8 @@ import math
 
 import numpy as np
 
-from origami_haptics._util.rotations import quat_to_matrix
+from origami_haptics._util.rotations import qexp, qmul, quat_to_matrix
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
-from origami_haptics.haptics import _kernels as RK
 from origami_haptics.errors import InputError
 
 __all__ = ["FingerScene"]
@@ -147,45 +146,15 @@ class FingerScene:
         return age
 
     def _place(self, index: int, t: float) -> None:
-        """Write moved object ``index``'s pose at time ``t`` (extrapolated with its twist) into the world, and carry
-        the fingers in contact with it along, as the world's tick does for its dynamic bodies: each contact's proxy
-        moves with the surface (rotated about the object's old centre, then translated to the new one) and its
-        torsional proxy turns with the object's twist about the contact normal, so a surface moved under a
-        sticking finger drags it (friction) instead of sliding under a proxy that stays put."""
+        """Write moved object ``index``'s pose at time ``t`` (extrapolated with its twist) into the world; the world
+        carries the fingers touching it (:meth:`haptics.bodies.World.move_object`)."""
         p, v, t0, is_box = self._objects[index]
         dt = min(max(t - t0, 0.0), self.object_lifetime)
-        w = self.world
-        row = w._P[index]
-        touching = self._touching(index)
-        if touching:
-            c_old, R_old = row[0:3].copy(), row[6:15].reshape(3, 3).copy() if is_box else None
-        row[0:3] = p[0:3] + v[0:3] * dt
         R = None
-        if is_box:
-            R = quat_to_matrix(p[3:])
-            wdt = v[3:] * dt
-            a = float(np.linalg.norm(wdt))
-            if a > 0:  # Rodrigues: the rotation by the twist over dt
-                k = wdt / a
-                Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-                R = (np.eye(3) + math.sin(a) * Kx + (1 - math.cos(a)) * Kx @ Kx) @ R
-            row[6:15] = R.ravel()
-        if touching and not ((row[0:3] == c_old).all() and (R is None or (row[6:15] == R_old.ravel()).all())):
-            # the kernels' own carry (the one the world's tick applies to the contacts on its dynamic bodies)
-            R_delta = np.eye(3) if R is None else np.ascontiguousarray(R @ R_old.T)
-            c_new = row[0:3].copy()
-            for f in touching:
-                n = w.out[f, RK.O_NORMAL:RK.O_NORMAL + 3]
-                RK.carry_state(w.fingers[f]._state, c_old, c_new, R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
-
-    def _touching(self, index: int) -> list:
-        """The fingers whose last tick touched object ``index`` (plain scalar reads: this runs every tick)."""
-        w = self.world
-        out = getattr(w, "out", None)
-        if out is None:
-            return []
-        return [f for f in range(min(len(w.fingers), out.shape[0])) if out[f, RK.O_CONTACT] != 0.0
-                and int(out[f, RK.O_OBJECT]) == index]
+        if is_box:  # the rotation by the twist over dt, then the last pose's: exp(ω dt / 2) ⊗ q
+            w = v[3:] * dt
+            R = quat_to_matrix(np.array(qmul(qexp(float(w[0]), float(w[1]), float(w[2])), tuple(map(float, p[3:])))))
+        self.world.move_object(index, p[0:3] + v[0:3] * dt, R)
 
     def record(self) -> tuple:
         """The fingers, proxies, contacts, wrenches and bodies of the last tick, copies.

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["DesignStatus", "OBJECTIVES"]
+__all__ = ["DesignStatus", "OBJECTIVES", "DISPLAY"]
 
 
 class DesignStatus(str, enum.Enum):
@@ -37,4 +37,12 @@ OBJECTIVES = {
     "height": ("m", "depth of the box's lowest face below the base plane"),
     "reflected_mass": ("kg", "largest translational effective mass at the box centre (task-space inertia)"),
     "reflected_inertia": ("kg·m²", "rotational inertia the tactor sees at the box centre (Λ_θθ / r²)"),
+}
+
+#: Objective name → (scale, unit) in which tables and figures show it (SI value × scale, the paper's units).
+DISPLAY = {
+    "box_volume": (1e6, "cm³"), "box_x": (1e3, "mm"), "box_y": (1e3, "mm"), "box_z": (1e3, "mm"),
+    "min_shear": (1.0, "N"), "min_normal": (1.0, "N"), "min_force_any": (1.0, "N"), "min_torque": (1e3, "N·mm"),
+    "worst_condition": (1.0, "-"), "min_speed": (1e3, "mm/s"), "base_size": (1e3, "mm"), "height": (1e3, "mm"),
+    "reflected_mass": (1e3, "g"), "reflected_inertia": (1e7, "g·cm²"),
 }

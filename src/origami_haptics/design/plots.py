@@ -13,17 +13,12 @@ from typing import Any
 import numpy as np
 
 from origami_haptics._util import figures as _fig
+from origami_haptics.design.objectives import DISPLAY
 from origami_haptics.design.results import Results, best_model, objective_matrix, pareto_mask
 
 __all__ = ["plot_pareto", "plot_parallel", "best_workspace_result", "save_design_figures"]
 
-#: Display scale and unit of each objective.
-_SHOW = {
-    "box_volume": (1e6, "cm³"), "box_x": (1e3, "mm"), "box_y": (1e3, "mm"), "box_z": (1e3, "mm"),
-    "min_shear": (1.0, "N"), "min_normal": (1.0, "N"), "min_force_any": (1.0, "N"), "min_torque": (1e3, "N·mm"),
-    "worst_condition": (1.0, "-"), "min_speed": (1e3, "mm/s"), "base_size": (1e3, "mm"), "height": (1e3, "mm"), "reflected_mass": (1e3, "g"),
-    "reflected_inertia": (1e7, "g·cm²"),
-}
+_SHOW = DISPLAY  # scale and unit of each objective (design.objectives owns the table)
 
 
 def _label(name: str) -> str:

@@ -321,6 +321,44 @@ class World:
                    self._has_r[:0], self._fpar[:0], z, self._bpar, self._bstate, self._planes, len(self.grounded),
                    self.gravity, dt)
 
+    def move_object(self, index: int, centre: np.ndarray, rotation: np.ndarray | None = None) -> None:
+        """Move grounded object ``index`` to ``centre`` (and a box to ``rotation``), carrying the fingers in contact
+        with it along, as :meth:`tick` does for the contacts on its dynamic bodies: each contact's proxy moves with
+        the surface (rotated about the old centre, then translated to the new one) and its torsional proxy turns with
+        the object's rotation about the contact normal, so a surface moved under a sticking finger drags it
+        (friction) instead of sliding under a proxy that stays put.
+
+        Parameters
+        ----------
+        index : int
+            A grounded box or sphere (the caller checks it).
+        centre : numpy.ndarray, shape (3,)
+            New centre [m].
+        rotation : numpy.ndarray, shape (3, 3), optional
+            New rotation of a box (dimensionless); None: unchanged (a sphere has none).
+        """
+        row = self._P[index]
+        touching = self._touching(index)
+        c_old, R_old = row[0:3].copy(), row[6:15].reshape(3, 3).copy()
+        row[0:3] = centre
+        if rotation is not None:
+            row[6:15] = np.asarray(rotation, dtype=float).ravel()
+        if not touching or ((row[0:3] == c_old).all() and (rotation is None or (row[6:15] == R_old.ravel()).all())):
+            return
+        R_delta = np.eye(3) if rotation is None else np.ascontiguousarray(row[6:15].reshape(3, 3) @ R_old.T)
+        c_new = row[0:3].copy()
+        for f in touching:  # the kernels' own carry, the one the world's tick applies on dynamic bodies
+            n = self.out[f, RK.O_NORMAL:RK.O_NORMAL + 3]
+            RK.carry_state(self.fingers[f]._state, c_old, c_new, R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
+
+    def _touching(self, index: int) -> list:
+        """The fingers whose last tick touched object ``index`` (plain scalar reads: this runs every tick)."""
+        out = getattr(self, "out", None)
+        if out is None:
+            return []
+        return [f for f in range(min(len(self.fingers), out.shape[0])) if out[f, RK.O_CONTACT] != 0.0
+                and int(out[f, RK.O_OBJECT]) == index]
+
     def output(self, finger: int) -> RenderOutput:
         """The last tick's result for finger ``finger`` (in the order they were added).
 
