@@ -38,9 +38,11 @@ def test_the_c_client_sends_a_scene_and_prints_the_rendered_wrench(c_client, mod
     fz = [float(m) for m in re.findall(r"Fz (-?\d+\.\d+) N", r.stdout)]
     assert len(fz) >= 3 and fz[0] == 0.0  # the box starts 5 mm below the fingertip: no force
     # the box rises 5 mm into the fingertip: 500 N/m × 5 mm = 2.5 N rendered, less only by the device's clip
-    from origami_haptics.control.haptic import wrench_limits
+    # (along +z alone: the most the four motors hold against their own friction, from statics)
+    import origami_haptics as oh
 
-    assert max(fz) == pytest.approx(min(2.5, wrench_limits(model)[2]), rel=1e-3)
+    cap = oh.force_capability(model, model.limits.neutral_pose, friction=True).row("combined")["F+z"]
+    assert max(fz) == pytest.approx(min(2.5, cap), rel=1e-3)
     assert "error reply" not in r.stderr
 
 
@@ -70,7 +72,8 @@ def test_the_csharp_client_compiles_and_runs(tmp_path, model):
     finally:
         srv.stop()
     assert r.returncode == 0, r.stdout + r.stderr
-    from origami_haptics.control.haptic import wrench_limits
+    import origami_haptics as oh
 
     fz = [float(m) for m in re.findall(r"Fz (-?\d+\.\d+) N", r.stdout)]
-    assert max(fz) == pytest.approx(min(2.5, wrench_limits(model)[2]), rel=1e-3)
+    cap = oh.force_capability(model, model.limits.neutral_pose, friction=True).row("combined")["F+z"]
+    assert max(fz) == pytest.approx(min(2.5, cap), rel=1e-3)

@@ -57,7 +57,7 @@ def test_watchdog_zeroes_the_currents(model):
 
 def test_specifications_come_from_the_model(model):
     s = specifications(model)
-    cap = oh.force_capability(model, np.array(model.limits.neutral_pose)).row("combined")
+    cap = oh.force_capability(model, np.array(model.limits.neutral_pose), friction=True).row("combined")
     assert s.max_normal_force == cap["F+z"] and s.loop_rate == model.controller.rate
     assert s.max_shear_force == pytest.approx(min(cap["F+x"], cap["F+y"]))
     assert s.max_torque == pytest.approx(cap["Mz+"])
@@ -217,7 +217,7 @@ def test_counts_to_pose_matches_fk(model):
 
 def test_pose_fallback_starts_from_the_last_good_pose(model, monkeypatch):
     """When Newton fails, the fallback (polynomial FK nearest the last good pose) still reports the right pose."""
-    import origami_haptics.control.haptic as hw
+    import origami_haptics.mechanism.realtime as hw  # the pipeline senses through it
 
     be = SimulatedBackend(model)
     dev = Device(model, be).open()
@@ -228,13 +228,13 @@ def test_pose_fallback_starts_from_the_last_good_pose(model, monkeypatch):
         dev.command_pose(target)
         dev.step()
     good = dev.pose.copy()
-    real = hw.K.counts_to_pose
+    real = hw.FB.counts_to_pose
 
     def newton_fails(*args):
         real(*args)
         return 0
 
-    monkeypatch.setattr(hw.K, "counts_to_pose", newton_fails)
+    monkeypatch.setattr(hw.FB, "counts_to_pose", newton_fails)
     pose = dev.read_pose()
     assert np.allclose(pose, good, atol=1e-6)
     dev.close()

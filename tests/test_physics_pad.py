@@ -183,9 +183,9 @@ def test_the_surface_demo_never_pulls_the_finger(surface_replay):
 def test_the_surface_demo_delivers_the_rendered_torsion(surface_replay):
     model, res, run = surface_replay
     twist = (res.t >= 6.0) & (res.t < 10.0)
-    want = np.max(np.abs(res.desired[twist, 3]))
+    want = np.max(np.abs(res.rendered[twist, 3]))
     got = np.max(np.abs(run.fingerpad_wrench[twist, 3]))
-    assert want > 5e-3  # the rendering asks for about 5.9 N·mm
+    assert want > 5e-3  # the rendering asks for about 5.9 N·mm (the clip rule commands less: the normal force too)
     # with the 10× too soft pad the device delivered 0.99 N·mm; now the twist reaches 0.26 of the 0.30 rad target
     # and the torque is capped by the skin's friction limit at the normal force the sagging position loop achieves
     assert got > 3e-3

@@ -156,8 +156,17 @@ def test_surface_demo_shows_the_phases(surface, model):
     r = surface
     t = r.t
     fz = r.desired[:, 2]
-    assert np.all(fz[t < 0.4] == 0) and np.all(fz[(t > 1.2) & (t < 3.8)] > 0.8)  # touch
-    assert np.max(np.abs(r.desired[(t > 1) & (t < 4), 1])) > 1.0  # shear along y ...
+    # touch: 1 N rendered; while the finger slides (2 N of friction rendered beside it) the device cannot hold both,
+    # so the command keeps the clipped wrench's direction at a smaller size (the clip rule's second half)
+    assert np.all(fz[t < 0.4] == 0) and np.all(r.rendered[(t > 1.2) & (t < 3.8), 2] > 0.8)
+    assert np.all(fz[(t > 1.2) & (t < 3.8)] > 0.3)
+    lim = device_wrench_limits(model)
+    for k in np.flatnonzero((t > 1.2) & (t < 3.8))[::50]:
+        c = np.clip(r.rendered[k], -lim, lim)
+        cos = r.desired[k] @ c / (np.linalg.norm(r.desired[k]) * np.linalg.norm(c))
+        assert cos == pytest.approx(1.0, abs=1e-9)
+    assert np.max(np.abs(r.rendered[(t > 1) & (t < 4), 1])) > 1.0  # shear along y rendered ...
+    assert np.max(np.abs(r.desired[(t > 1) & (t < 4), 1])) > 0.5  # ... and commanded
     assert np.max(np.abs(r.desired[(t > 1) & (t < 4), 1])) > 2 * np.max(np.abs(r.desired[(t > 1) & (t < 4), 0]))
     assert np.all(fz[(t > 4.7) & (t < 5.0)] == 0)  # lifted
     mz = r.desired[:, 3]
@@ -197,7 +206,7 @@ def test_pick_demo_phases(pick, model):
     first = t[np.argmax(fz > 0.05)]
     assert 0.8 < first < 2.1  # contact begins around 1-2 s
     hold = (t > 4.0) & (t < 6.4)
-    assert np.all(fz[hold] > 1.0)  # steady normal force while held
+    assert np.all(r.rendered[hold, 2] > 1.0) and np.all(fz[hold] > 0.8)  # steady normal force while held
     assert np.all(r.desired[hold, 1] < -0.1)  # −y shear: the block's weight on the finger
     assert np.all(np.abs(r.desired[hold, 3]) > 5e-4)  # torsion: the block has turned in the grasp
     turned = np.degrees(r.block_pose[hold, 3])
@@ -281,7 +290,8 @@ def test_recorded_tracker_file_drives_the_demo(model, tmp_path):
     traj = load_finger_trajectory(f, model.controller.rate)
     assert traj[1].shape[0] == pytest.approx(1.9875 * model.controller.rate, abs=2)
     res = run_surface_demo(model, trajectory=traj)
-    assert res.desired[-1, 2] > 0.5 and np.all(np.isfinite(res.achieved))
+    # sliding at the end: 1 N normal rendered, its friction beside it, scaled into what the motors hold together
+    assert res.rendered[-1, 2] > 0.9 and res.desired[-1, 2] > 0.3 and np.all(np.isfinite(res.achieved))
     # no spike: per tick the rendered force changes by at most stiffness × finger step, plus the drop from the
     # static to the dynamic cone when the contact starts to slip, (μs − μd) F_n
     step = np.max(np.linalg.norm(np.diff(traj[1], axis=0), axis=1))

@@ -154,8 +154,10 @@ class TickRecord:
 
 
 def wrench_limits(model: "DeviceModel") -> np.ndarray:
-    """The one clip rule: largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose (combined
-    continuous limits, each component alone, the smaller of the two directions), from the model's force capability.
+    """The one clip rule, first half: largest |Fx|, |Fy|, |Fz|, |Mz| [N, N·m] the device can apply at its neutral pose
+    (combined continuous limits less the motors' own dry friction, each component alone, the smaller of the two
+    directions), from the model's friction-aware force capability: the measured device's figures (paper Table II:
+    +z 1.39 N) are of this kind, and a command the motors cannot hold against their friction saturates the PID.
 
     Parameters
     ----------
@@ -169,7 +171,7 @@ def wrench_limits(model: "DeviceModel") -> np.ndarray:
     """
     from origami_haptics.mechanism.statics import force_capability
 
-    cap = force_capability(model, np.array(model.limits.neutral_pose)).row("combined")
+    cap = force_capability(model, np.array(model.limits.neutral_pose), friction=True).row("combined")
     return np.array([min(cap["F+x"], cap["F-x"]), min(cap["F+y"], cap["F-y"]), min(cap["F+z"], cap["F-z"]),
                      min(cap["Mz+"], cap["Mz-"])])
 

@@ -45,7 +45,8 @@ class Specifications:
     Attributes
     ----------
     max_normal_force, max_shear_force : float [N]
-        Largest +z force, and the smaller of the largest ±x, ±y forces (combined continuous limits).
+        Largest +z force, and the smaller of the largest ±x, ±y forces (combined continuous limits less the motors'
+        dry friction: the most the pipeline commands, :func:`control.tick.wrench_limits`).
     max_torque : float [N·m]
     workspace_low, workspace_high : tuple [m, rad]
         The task box that commands are projected into.
@@ -83,7 +84,7 @@ def specifications(model: "DeviceModel", box: TaskBox | None = None) -> Specific
     from origami_haptics.mechanism.kinematics import jacobian_motor
 
     neutral = np.array(model.limits.neutral_pose)
-    cap = force_capability(model, neutral).row("combined")
+    cap = force_capability(model, neutral, friction=True).row("combined")  # what the clip rule lets through
     box = box or PoseCommander(model).box
     # derivative gain Kd on each motor angle acts on the tactor as damping Jψ⁻ᵀ Kd Jψ⁻¹; along z:
     Jpsi = jacobian_motor(model, neutral)
