@@ -52,7 +52,7 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
         The figure.
     """
     df = res.table
-    fig, ax = _fig.subplots(figsize=(8, 6))
+    fig, ax = _fig.subplots(figsize=(9, 6.5))
     ok = (df["status"] == "ok").to_numpy()
     feas, front = res.feasible, res.front
     front_label = f"Pareto front of {len(res.space.objectives)} objectives"
@@ -80,8 +80,9 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
         if paper["status"] == "ok":
             ax.plot(paper[x] * _SHOW[x][0], paper[y] * _SHOW[y][0], "r*", ms=16, zorder=5, label="paper's design")
         else:
-            ax.annotate(f"paper's design: {paper['status']}\n({paper['reason'][:70]}…)", xy=(0.02, 0.02),
-                        xycoords="axes fraction", fontsize=8, color="crimson")
+            # below the axes, where no point can hide it
+            fig.text(0.01, 0.01, f"paper's design here: {paper['status']} ({paper['reason'][:110]}…)", fontsize=7,
+                     color="crimson", ha="left", va="bottom")
     if reference is not None and reference.get("status") == "ok":
         ax.plot(reference[x] * _SHOW[x][0], reference[y] * _SHOW[y][0], "*", mfc="none", mec="red", ms=18, mew=2, zorder=5,
                 label=reference_label or "reference")
