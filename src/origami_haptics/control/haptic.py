@@ -124,7 +124,8 @@ class HapticPipeline(_Lifecycle):
         self._dmin = -self._dmax
         self._goal, self._step, self._cur = np.zeros(4), np.zeros(4), np.zeros(4)
         self.limits = wrench_limits(model)
-        self._JT, self._tau_max = holding_torques(model)
+        JT, tau_max = holding_torques(model)
+        self._JT_scaled = np.ascontiguousarray(JT / tau_max[:, None])
         self._tau = np.zeros(4)
         fp = model.fingerpad
         self._k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
@@ -391,9 +392,8 @@ class HapticPipeline(_Lifecycle):
         np.minimum(out, self.limits, out=out)
         # the components together: a wrench the four motors cannot hold at once is scaled back along its direction
         # (else the PID saturates against the finger and the jam rule cannot tell it from a fault)
-        tau, tmax = self._tau, self._tau_max
-        np.dot(self._JT, out, out=tau)
-        over = max(abs(tau[0]) / tmax[0], abs(tau[1]) / tmax[1], abs(tau[2]) / tmax[2], abs(tau[3]) / tmax[3])
+        np.dot(self._JT_scaled, out, out=self._tau)  # each leg's holding torque as a fraction of its limit
+        over = max(map(abs, self._tau.tolist()))  # four Python floats: cheaper than numpy scalars one by one
         if over > 1.0:
             out /= over
 
