@@ -7,7 +7,8 @@ import pkgutil
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import origami_haptics as oh
 import origami_haptics.errors as errors
@@ -220,3 +221,34 @@ def test_real_time_forms_give_the_checked_results_and_status_codes(model):
     last = enc.pose.copy()
     assert enc.step((zc + 1.7 / per).astype(np.int64)) == -1  # ψ ≈ 180°: no four-bar there
     np.testing.assert_array_equal(enc.pose, last)
+
+
+def _reference_projection(model, low, high, neutral, poses):
+    """The projection written out with the checked batched IK (independent of the compiled kernel)."""
+    p = np.clip(poses, low, high)
+    ok = oh.solve_ik(model, p).reachable
+    seg = p[~ok] - neutral
+    lo, hi = np.zeros(len(seg)), np.ones(len(seg))
+    for _ in range(40):
+        mid = (lo + hi) / 2
+        reach = oh.solve_ik(model, neutral + mid[:, None] * seg).reachable
+        lo, hi = np.where(reach, mid, lo), np.where(reach, hi, mid)
+    out = p.copy()
+    out[~ok] = neutral + lo[:, None] * seg
+    return out
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_the_one_projection_equals_bisection_with_the_checked_ik(model, seed):
+    rng = np.random.default_rng(seed)
+    neutral = np.array(model.limits.neutral_pose)
+    half = np.array([0.0035, 0.0045, 0.0035, np.radians(30)])
+    poses = neutral + rng.uniform(-3, 3, (64, 4)) * half  # most outside the box, some outside the workspace
+    mt = mech.MotorTargets(model, neutral - half, neutral + half)
+    got = mt.project(poses)
+    np.testing.assert_allclose(got, _reference_projection(model, neutral - half, neutral + half, neutral, poses),
+                               atol=1e-9)
+    assert np.all(oh.solve_ik(model, got).reachable)
+    inside = neutral + rng.uniform(-0.5, 0.5, (8, 4)) * half
+    np.testing.assert_array_equal(mt.project(inside), inside)  # an allowed pose is not moved

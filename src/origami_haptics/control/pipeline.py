@@ -106,24 +106,7 @@ class PoseCommander:
         numpy.ndarray, shape (..., 4)
             The allowed poses [m, rad].
         """
-        from origami_haptics.mechanism.kinematics import solve_ik
-
-        p = self.box.clip(as_vectors(pose, "pose"))
-        ok = solve_ik(self.model, p).reachable
-        if np.all(ok):
-            return p
-        bad = ~ok
-        seg = p[bad] - self.neutral
-        lo = np.zeros(seg.shape[0])
-        hi = np.ones(seg.shape[0])
-        for _ in range(40):
-            mid = (lo + hi) / 2
-            reach = solve_ik(self.model, self.neutral + mid[:, None] * seg).reachable
-            lo = np.where(reach, mid, lo)
-            hi = np.where(reach, hi, mid)
-        out = p.copy()
-        out[bad] = self.neutral + lo[:, None] * seg
-        return out
+        return self.fast.project(as_vectors(pose, "pose"))
 
     def motor_targets(self, pose: object) -> np.ndarray:
         """Motor-angle targets [rad] for a pose target [m, rad] (projected first if needed).

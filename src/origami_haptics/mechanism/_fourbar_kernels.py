@@ -125,18 +125,10 @@ def _reachable(gp, opts, pose, q, status, cq, sq, f, A, B) -> bool:
 
 
 @_jit
-def motor_targets_one(gp, fbp, opts, lo, hi, neutral, pose, psi) -> int:
-    """Pose target → motor-angle targets ψ (into ``psi``) on the allowed set: clip to the task box [lo, hi], and
+def _project_into(gp, opts, lo, hi, neutral, pose, p, q, status, cq, sq, f, A, B) -> int:
+    """The allowed pose for ``pose`` into ``p`` (and its leg angles into ``q``): clip to the task box [lo, hi], and
     where still unreachable bisect (40 halvings) on the segment from the neutral pose, which the reachable set is
-    star-shaped about. Returns 0 (as commanded), 1 (projected) or −1 (a four-bar cannot close)."""
-    q = np.empty(4)
-    status = np.empty(4, dtype=np.int64)
-    cq = np.empty(4)
-    sq = np.empty(4)
-    f = np.empty(4)
-    A = np.empty((4, 4))
-    B = np.empty(4)
-    p = np.empty(4)
+    star-shaped about. Returns 1 if the pose was moved, else 0. The one projection of the package."""
     projected = 0
     for i in range(4):
         p[i] = min(max(pose[i], lo[i]), hi[i])
@@ -157,6 +149,41 @@ def motor_targets_one(gp, fbp, opts, lo, hi, neutral, pose, psi) -> int:
         for i in range(4):
             p[i] = neutral[i] + a * seg[i]
         _reachable(gp, opts, p, q, status, cq, sq, f, A, B)
+    return projected
+
+
+@_jit
+def project_many(gp, opts, lo, hi, neutral, poses, out) -> int:
+    """:func:`_project_into` for each row of ``poses`` (n, 4) into ``out`` (n, 4); returns how many were moved."""
+    q = np.empty(4)
+    status = np.empty(4, dtype=np.int64)
+    cq = np.empty(4)
+    sq = np.empty(4)
+    f = np.empty(4)
+    A = np.empty((4, 4))
+    B = np.empty(4)
+    p = np.empty(4)
+    moved = 0
+    for k in range(poses.shape[0]):
+        moved += _project_into(gp, opts, lo, hi, neutral, poses[k], p, q, status, cq, sq, f, A, B)
+        for i in range(4):
+            out[k, i] = p[i]
+    return moved
+
+
+@_jit
+def motor_targets_one(gp, fbp, opts, lo, hi, neutral, pose, psi) -> int:
+    """Pose target → motor-angle targets ψ (into ``psi``) on the allowed set (:func:`_project_into`), then the
+    four-bar. Returns 0 (as commanded), 1 (projected) or −1 (a four-bar cannot close)."""
+    q = np.empty(4)
+    status = np.empty(4, dtype=np.int64)
+    cq = np.empty(4)
+    sq = np.empty(4)
+    f = np.empty(4)
+    A = np.empty((4, 4))
+    B = np.empty(4)
+    p = np.empty(4)
+    projected = _project_into(gp, opts, lo, hi, neutral, pose, p, q, status, cq, sq, f, A, B)
     for i in range(4):
         v, _, ok = fb_motor(fbp, q[i])
         if not ok:

@@ -98,6 +98,32 @@ class MotorTargets:
             raise TransmissionError(f"a four-bar cannot be assembled at the leg angles of the target {p.tolist()}")
         return self._psi.copy()
 
+    def project(self, poses: object) -> np.ndarray:
+        """The allowed poses for targets (the projection alone, without the four-bar): clipped to the task box, and
+        where still unreachable moved towards ``neutral`` to the farthest reachable point (the same compiled
+        projection as :meth:`into`).
+
+        Parameters
+        ----------
+        poses : array_like, shape (4,) or (..., 4)
+            Targets (x, y, z, θ) [m, m, m, rad].
+
+        Returns
+        -------
+        numpy.ndarray, same shape
+            The allowed poses [m, m, m, rad].
+
+        Raises
+        ------
+        InputError
+            Not plausible poses (a unit slip) or not finite.
+        """
+        p = _args.poses(poses)
+        flat = np.ascontiguousarray(p.reshape(-1, 4), dtype=float)
+        out = np.empty_like(flat)
+        self.projected += FB.project_many(self._c.geometry, self._opts, self._lo, self._hi, self._neutral, flat, out)
+        return out.reshape(p.shape)
+
     def into(self, pose: np.ndarray, out: np.ndarray) -> int:
         """The unchecked real-time form: ψ for ``pose`` written into ``out``, no allocation, no argument check.
 
