@@ -125,6 +125,13 @@ def _reachable(gp, opts, pose, q, status, cq, sq, f, A, B) -> bool:
 
 
 @_jit
+def _scratch():
+    """Work arrays of one projection: leg angles, IK status, cos/sin of q, residual, Newton matrix and step, pose."""
+    return (np.empty(4), np.empty(4, dtype=np.int64), np.empty(4), np.empty(4), np.empty(4), np.empty((4, 4)),
+            np.empty(4), np.empty(4))
+
+
+@_jit
 def _project_into(gp, opts, lo, hi, neutral, pose, p, q, status, cq, sq, f, A, B) -> int:
     """The allowed pose for ``pose`` into ``p`` (and its leg angles into ``q``): clip to the task box [lo, hi], and
     where still unreachable bisect (40 halvings) on the segment from the neutral pose, which the reachable set is
@@ -155,14 +162,7 @@ def _project_into(gp, opts, lo, hi, neutral, pose, p, q, status, cq, sq, f, A, B
 @_jit
 def project_many(gp, opts, lo, hi, neutral, poses, out) -> int:
     """:func:`_project_into` for each row of ``poses`` (n, 4) into ``out`` (n, 4); returns how many were moved."""
-    q = np.empty(4)
-    status = np.empty(4, dtype=np.int64)
-    cq = np.empty(4)
-    sq = np.empty(4)
-    f = np.empty(4)
-    A = np.empty((4, 4))
-    B = np.empty(4)
-    p = np.empty(4)
+    q, status, cq, sq, f, A, B, p = _scratch()
     moved = 0
     for k in range(poses.shape[0]):
         moved += _project_into(gp, opts, lo, hi, neutral, poses[k], p, q, status, cq, sq, f, A, B)
@@ -175,14 +175,7 @@ def project_many(gp, opts, lo, hi, neutral, poses, out) -> int:
 def motor_targets_one(gp, fbp, opts, lo, hi, neutral, pose, psi) -> int:
     """Pose target → motor-angle targets ψ (into ``psi``) on the allowed set (:func:`_project_into`), then the
     four-bar. Returns 0 (as commanded), 1 (projected) or −1 (a four-bar cannot close)."""
-    q = np.empty(4)
-    status = np.empty(4, dtype=np.int64)
-    cq = np.empty(4)
-    sq = np.empty(4)
-    f = np.empty(4)
-    A = np.empty((4, 4))
-    B = np.empty(4)
-    p = np.empty(4)
+    q, status, cq, sq, f, A, B, p = _scratch()
     projected = _project_into(gp, opts, lo, hi, neutral, pose, p, q, status, cq, sq, f, A, B)
     for i in range(4):
         v, _, ok = fb_motor(fbp, q[i])
