@@ -309,3 +309,22 @@ def test_guided_chunks_cover_every_design_once_and_shrink(n, size, workers):
     assert sizes == sorted(sizes, reverse=True)
     if n >= 2 * workers:
         assert sizes[-1] == 1  # the last task is one design: the workers finish together
+
+
+def test_results_plot_and_summarise_themselves(tmp_path, paper_row):
+    """Results: .to_dict() is the summary, .plot() the two figures, .save_figures() writes them."""
+    from matplotlib.figure import Figure
+
+    from origami_haptics.design.results import load_results
+    from origami_haptics.design.sweep import ResultStore
+
+    sp = paper_space()
+    store = ResultStore(tmp_path / "res", sp)
+    other = de.evaluate_design(sp, {**sp.paper_values(), "geometry.rod_length": 0.017, "geometry.arm_length": 0.0195})
+    store.write([paper_row, other])
+    res = load_results(tmp_path / "res")
+    assert json.loads(json.dumps(res.to_dict(), default=str)) == json.loads(json.dumps(res.summary(), default=str))
+    figs = res.plot()
+    assert set(figs) == {"pareto", "parallel"} and all(isinstance(f, Figure) and f.axes for f in figs.values())
+    paths = res.save_figures(tmp_path / "show", k=1, workspaces=False)
+    assert {p.name for p in paths} >= {"pareto.png", "parallel.png"}

@@ -131,12 +131,29 @@ def test_public_api_is_unchanged():
     ("origami_haptics.mechanism.fk", "FKSolutions"), ("origami_haptics.mechanism.statics", "ForceCapability"),
     ("origami_haptics.paper.reproduce", "Reproduction"), ("origami_haptics.sim.closed_loop", "ClosedLoopResult"),
     ("origami_haptics.workspace.analysis", "WorkspaceResult"), ("origami_haptics.workspace.convergence", "Convergence"),
+    ("origami_haptics.workspace.force_map", "ForceMap"), ("origami_haptics.device.runlog", "RunLog"),
+    ("origami_haptics.design.results", "Results"),
 ])
 def test_result_objects_have_to_dict(where, name):
     import importlib
 
     cls = getattr(importlib.import_module(where), name)
     assert callable(getattr(cls, "to_dict", None)), f"{name} has no to_dict()"
+
+
+@pytest.mark.parametrize("where, name", [
+    ("origami_haptics.experiments.frequency", "BandwidthResult"), ("origami_haptics.experiments.demos", "DemoResult"),
+    ("origami_haptics.experiments.bandwidth", "SensitivityStudy"), ("origami_haptics.sim.closed_loop", "ClosedLoopResult"),
+    ("origami_haptics.workspace.analysis", "WorkspaceResult"), ("origami_haptics.workspace.force_map", "ForceMap"),
+    ("origami_haptics.device.runlog", "RunLog"), ("origami_haptics.design.results", "Results"),
+])
+def test_result_objects_with_figures_have_plot(where, name):
+    """Every result whose figures the package draws is plotted through its own .plot() (the plotting modules are
+    reached only that way; the CLI and the reports call it)."""
+    import importlib
+
+    cls = getattr(importlib.import_module(where), name)
+    assert callable(getattr(cls, "plot", None)), f"{name} has no plot()"
 
 
 #: Imports of another subpackage's private module or name, each with its reason; nothing else may do it.

@@ -73,3 +73,4 @@ def test_force_map_result_indexes_x_then_y_and_converts_to_paper_units(model):
     for bad in ({"n": 1}, {"half_extent": 0.0}, {"theta": float("nan")}):
         with pytest.raises(InputError):
             force_map(model, z, **bad)
+

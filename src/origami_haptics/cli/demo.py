@@ -36,7 +36,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         raise OrigamiHapticsError("--tracker drives the surface demo (the pick demo needs two fingers)")
     traj = _load_tracker(args.tracker, model.controller.rate, args.allow_gaps) if args.tracker else None
 
-    from origami_haptics.experiments.demo_plots import save_demo_figures
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
 
     if traj is not None:
@@ -44,7 +43,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     else:
         run = {"surface": run_surface_demo, "pick": run_pick_demo}[args.which]
         res = run(model, feedforward=args.feedforward)
-    figs = save_demo_figures(res, out)
+    figs = res.save_figures(out)
     log = write_log(res, out / f"demo_{res.name}.csv")
     data = {**res.to_dict(), "files": [str(p) for p in (*figs, log)]}
     (out / f"demo_{res.name}.json").write_text(json.dumps(data, indent=2), encoding="utf-8")

@@ -104,10 +104,8 @@ def _cmd_show(args: argparse.Namespace) -> int:
         ref = evaluate_design(sp, sp.paper_values())
         ref_label = f"paper's design at its own ±{own:g}°"
     if not args.no_plots:
-        from origami_haptics.design.plots import save_design_figures
-
-        figures = save_design_figures(res, out, args.top, workspaces=not args.no_workspaces, reference=ref,
-                                      reference_label=ref_label)
+        figures = res.save_figures(out, args.top, workspaces=not args.no_workspaces, reference=ref,
+                                   reference_label=ref_label)
     shown = ["box_volume", "box_x", "box_y", "box_z", "min_shear", "min_normal", "min_torque", "min_speed",
              "worst_condition", "base_size", "height", "reflected_mass"]
     best = res.best(args.top)

@@ -14,7 +14,7 @@ import numpy as np
 
 from origami_haptics._util import figures as _fig
 from origami_haptics.design.objectives import DISPLAY
-from origami_haptics.design.results import Results, best_model, objective_matrix, pareto_mask
+from origami_haptics.design.front import best_model, objective_matrix, pareto_mask
 
 __all__ = ["plot_pareto", "plot_parallel", "best_workspace_result", "save_design_figures"]
 
@@ -29,7 +29,7 @@ def _col(df: Any, name: str) -> np.ndarray:
     return df[name].to_numpy(dtype=float) * _SHOW[name][0]
 
 
-def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colour: str = "min_shear",
+def plot_pareto(res: Any, x: str = "base_size", y: str = "box_volume", colour: str = "min_shear",
                 reference: dict | None = None, reference_label: str = "") -> _fig.Figure:
     """Feasible designs and the Pareto front (of all the space's objectives) in the ``x``–``y`` plane; the paper's
     design is marked (or named as infeasible, with its reason). ``reference``: a further result row drawn as a
@@ -97,7 +97,7 @@ def plot_pareto(res: Results, x: str = "base_size", y: str = "box_volume", colou
     return fig
 
 
-def plot_parallel(res: Results, max_lines: int = 2000) -> _fig.Figure:
+def plot_parallel(res: Any, max_lines: int = 2000) -> _fig.Figure:
     """Parallel coordinates of the free parameters and the objectives: evaluated designs grey, the front coloured,
     the paper's design red (each axis scaled to its range over the shown designs).
 
@@ -152,7 +152,7 @@ def plot_parallel(res: Results, max_lines: int = 2000) -> _fig.Figure:
     return fig
 
 
-def best_workspace_result(res: Results, row: dict[str, Any]):  # noqa: ANN201 - a WorkspaceResult
+def best_workspace_result(res: Any, row: dict[str, Any]):  # noqa: ANN201 - a WorkspaceResult
     """Full workspace analysis of one design on its requirement's grid (the figures of ``ohd workspace``).
 
     Parameters
@@ -182,7 +182,7 @@ def best_workspace_result(res: Results, row: dict[str, Any]):  # noqa: ANN201 - 
     return analyse_workspace(model, grid, cfg["constraints"], cfg["rotation"])
 
 
-def save_design_figures(res: Results, out: str | Path, k: int = 3, workspaces: bool = True,
+def save_design_figures(res: Any, out: str | Path, k: int = 3, workspaces: bool = True,
                         reference: dict | None = None, reference_label: str = "") -> list[Path]:
     """Write pareto.png, parallel.png and, for the ``k`` best designs, their workspace figures into ``out``.
 
@@ -204,13 +204,11 @@ def save_design_figures(res: Results, out: str | Path, k: int = 3, workspaces: b
     list of Path
         The files written.
     """
-    from origami_haptics.workspace.plots import save_figures
-
     o = Path(out)
     o.mkdir(parents=True, exist_ok=True)
     paths = [_fig.save(plot_pareto(res, reference=reference, reference_label=reference_label), o / "pareto.png"),
              _fig.save(plot_parallel(res), o / "parallel.png")]
     if workspaces:
         for row in res.best(k):
-            paths += save_figures(best_workspace_result(res, row), o / f"best-{row['design_id']}")
+            paths += best_workspace_result(res, row).save_figures(o / f"best-{row['design_id']}")
     return paths

@@ -19,6 +19,7 @@ from origami_haptics.design.space import (
     Requirement,
     Sampling,
 )
+from origami_haptics.design.front import best_model, objective_matrix, pareto_mask  # noqa: F401 - re-exported
 from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
@@ -58,28 +59,6 @@ def space_from_dict(data: dict[str, Any], base: "DeviceModel | None" = None) -> 
                        base=base or default_model())
 
 
-def objective_matrix(df: "pd.DataFrame", objectives: tuple[str, ...]) -> np.ndarray:
-    """Objectives as a matrix to minimise (a "-" prefix flips the sign), shape (rows, objectives).
-
-    Parameters
-    ----------
-    df : pandas.DataFrame
-        Result rows (columns of :func:`~origami_haptics.design.evaluate.evaluate_design`).
-    objectives : tuple of str
-        Objective names, "-" prefixed to maximise.
-
-    Returns
-    -------
-    numpy.ndarray, shape (len(df), len(objectives))
-        Values in the units of ``OBJECTIVES`` (SI), negated for a "-" objective.
-    """
-    cols = []
-    for o in objectives:
-        v = df[o.lstrip("-")].to_numpy(dtype=float)
-        cols.append(-v if o.startswith("-") else v)
-    return np.column_stack(cols) if cols else np.zeros((len(df), 0))
-
-
 def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
     """Designs that evaluated and meet the requirement's force and torque thresholds.
 
@@ -105,27 +84,6 @@ def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
             speed = df["min_speed"].to_numpy(dtype=float) if "min_speed" in df else np.full(len(df), np.nan)
             ok &= speed * 1e3 >= req.min_speed_mm_s
     return ok
-
-
-def pareto_mask(F: np.ndarray) -> np.ndarray:
-    """Rows of ``F`` (to minimise) that no other row dominates (pymoo's non-dominated sorting).
-
-    Parameters
-    ----------
-    F : numpy.ndarray, shape (n, m)
-        Objectives to minimise (any unit per column).
-
-    Returns
-    -------
-    numpy.ndarray of bool, shape (n,)
-        True on the first non-dominated front.
-    """
-    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
-
-    mask = np.zeros(F.shape[0], dtype=bool)
-    if F.shape[0]:
-        mask[NonDominatedSorting().do(F, only_non_dominated_front=True)] = True
-    return mask
 
 
 @dataclass(frozen=True)
@@ -154,6 +112,56 @@ class Results:
     feasible: np.ndarray
     front: np.ndarray
     paper_id: str
+
+    def plot(self) -> dict:
+        """The Pareto front and the parallel coordinates (:mod:`design.plots`).
+
+        Returns
+        -------
+        dict of str to matplotlib.figure.Figure
+            ``"pareto"`` and ``"parallel"``.
+        """
+        from origami_haptics.design.plots import plot_parallel, plot_pareto
+
+        return {"pareto": plot_pareto(self), "parallel": plot_parallel(self)}
+
+    def save_figures(self, out: str | Path, k: int = 3, workspaces: bool = True, reference: dict | None = None,
+                     reference_label: str = "") -> list[Path]:
+        """Write the figures, and the ``k`` best designs' workspace figures, into ``out``
+        (:func:`design.plots.save_design_figures`).
+
+        Parameters
+        ----------
+        out : str or Path
+            Output folder (created if missing).
+        k : int
+            Number of best designs.
+        workspaces : bool
+            Also run each best design's workspace analysis and save its figures.
+        reference : dict, optional
+            A further result row marked on the Pareto plot.
+        reference_label : str
+            Its legend label.
+
+        Returns
+        -------
+        list of Path
+            The files written.
+        """
+        from origami_haptics.design.plots import save_design_figures
+
+        return save_design_figures(self, out, k, workspaces=workspaces, reference=reference,
+                                   reference_label=reference_label)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The same as :meth:`summary` (JSON-ready).
+
+        Returns
+        -------
+        dict
+            Designs, status counts, feasible and front counts, the best designs.
+        """
+        return self.summary()
 
     def best(self, k: int = 3) -> list[dict[str, Any]]:
         """Up to ``k`` front designs: the best of each objective in turn (no repeats), then the rest of the front.
@@ -246,41 +254,6 @@ def load_results(path: str | Path) -> Results:
     if feas.any():
         front[np.flatnonzero(feas)[pareto_mask(objective_matrix(df[feas], space.objectives))]] = True
     return Results(path=p, space=space, table=df, feasible=feas, front=front, paper_id=design_id(space.paper_values()))
-
-
-def best_model(space: DesignSpace, row: dict[str, Any]) -> tuple["DeviceModel", dict[str, float]]:
-    """The device model of a result row, with the home pose placed as in the evaluation and the neutral pose at
-    the centre of its box (θ = 0); and the design-only values (amplification, θ limit).
-
-    Parameters
-    ----------
-    space : DesignSpace
-        The space of the row.
-    row : dict
-        A result row: ``p:`` parameter columns [SI], ``status`` and the box corners ``box_low_x`` … [m].
-
-    Returns
-    -------
-    model : DeviceModel
-        The checked model.
-    extra : dict of str to float
-        Design-only values: rotation amplification (dimensionless), θ limit [rad], joint offset [m].
-    """
-    import dataclasses
-
-    from origami_haptics.design.evaluate import _place_home, compile_design
-    from origami_haptics.design.space import apply_design
-    from origami_haptics.mechanism.compiled import check_model
-
-    values = {k[2:]: float(v) for k, v in row.items() if k.startswith("p:") and not (isinstance(v, float) and math.isnan(v))}
-    model, extra = apply_design(space, values)
-    if space.home == "auto":
-        model = _place_home(model)
-    model = compile_design(model)
-    if row.get("status") == DesignStatus.OK.value:
-        centre = tuple((row[f"box_low_{a}"] + row[f"box_high_{a}"]) / 2 for a in "xyz")
-        model = dataclasses.replace(model, limits=dataclasses.replace(model.limits, neutral_pose=(*centre, 0.0)))
-    return check_model(model), extra
 
 
 def write_best_models(results: Results, out: str | Path, k: int = 3) -> list[Path]:

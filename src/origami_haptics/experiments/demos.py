@@ -111,6 +111,25 @@ class DemoResult:
 
         return plot_demo(self)
 
+    def save_figures(self, out_dir: object) -> list:
+        """Write the wrench figure and the snapshots as PNG files (:func:`experiments.demo_plots.save_demo_figures`).
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            Output folder (created if missing).
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written.
+        """
+        from pathlib import Path
+
+        from origami_haptics.experiments.demo_plots import save_demo_figures
+
+        return save_demo_figures(self, Path(out_dir))
+
     def to_dict(self) -> dict:
         """The run's summary, JSON-ready, in the paper's units (the one summary ``ohd demo`` and ``ohd reproduce``
         print).

@@ -236,9 +236,7 @@ def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> tupl
                                           "of the reproduction and any other processes shared the machine; not an "
                                           "isolated benchmark (see benchmarks/)"}
         if out_dir is not None:
-            from origami_haptics.experiments.demo_plots import save_demo_figures
-
-            figures.extend(str(p.resolve()) for p in save_demo_figures(res, out_dir / "demos"))
+            figures.extend(str(p.resolve()) for p in res.save_figures(out_dir / "demos"))
             write_log(res, out_dir / "demos" / f"demo_{res.name}.csv")
     return out, comparisons
 
