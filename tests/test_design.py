@@ -223,16 +223,23 @@ def test_cli_template_and_errors(tmp_path, capsys):
     assert "cannot read design space" in capsys.readouterr().err
 
 
-def test_best_design_models_load(tmp_path, paper_row):
-    # write_best_models on a hand-made results folder: the files load and the neutral pose is the box centre
-    from origami_haptics.design.results import load_results, write_best_models
+def _two_designs(tmp_path, paper_row):
+    """A hand-made results folder: the paper's design and one with longer rods and arms."""
+    from origami_haptics.design.results import load_results
     from origami_haptics.design.sweep import ResultStore
 
     sp = paper_space()
     store = ResultStore(tmp_path / "res", sp)
     other = de.evaluate_design(sp, {**sp.paper_values(), "geometry.rod_length": 0.017, "geometry.arm_length": 0.0195})
     store.write([paper_row, other])
-    res = load_results(tmp_path / "res")
+    return load_results(tmp_path / "res")
+
+
+def test_best_design_models_load(tmp_path, paper_row):
+    # write_best_models on a hand-made results folder: the files load and the neutral pose is the box centre
+    from origami_haptics.design.results import write_best_models
+
+    res = _two_designs(tmp_path, paper_row)
     assert res.feasible.sum() == 2 and res.paper_row()["design_id"] == paper_row["design_id"]
     paths = write_best_models(res, tmp_path / "models", k=2)
     assert paths
@@ -315,14 +322,7 @@ def test_results_plot_and_summarise_themselves(tmp_path, paper_row):
     """Results: .to_dict() is the summary, .plot() the two figures, .save_figures() writes them."""
     from matplotlib.figure import Figure
 
-    from origami_haptics.design.results import load_results
-    from origami_haptics.design.sweep import ResultStore
-
-    sp = paper_space()
-    store = ResultStore(tmp_path / "res", sp)
-    other = de.evaluate_design(sp, {**sp.paper_values(), "geometry.rod_length": 0.017, "geometry.arm_length": 0.0195})
-    store.write([paper_row, other])
-    res = load_results(tmp_path / "res")
+    res = _two_designs(tmp_path, paper_row)
     assert json.loads(json.dumps(res.to_dict(), default=str)) == json.loads(json.dumps(res.summary(), default=str))
     figs = res.plot()
     assert set(figs) == {"pareto", "parallel"} and all(isinstance(f, Figure) and f.axes for f in figs.values())
