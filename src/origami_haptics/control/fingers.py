@@ -48,6 +48,11 @@ class FingerScene:
         self._goals = np.zeros((0, 3))
         self._Rs: list[np.ndarray] = []
         self._objects: dict[int, tuple] = {}
+        self._held: set[int] = set()  # moved objects whose extrapolation has ended and that are placed there
+        from origami_haptics.haptics.rendering import Box, Sphere
+
+        # what each grounded object is, once: the bridge moves objects every tick
+        self._kind = [1 if isinstance(o, Box) else (2 if isinstance(o, Sphere) else 0) for o in world.grounded]
 
     def warm_up(self) -> None:
         """Run the rendering kernels once on a throwaway world of the same grounded objects (the first call
@@ -75,20 +80,20 @@ class FingerScene:
         t : float
             Time of the pose [s] (pipeline time).
         """
-        from origami_haptics.haptics.rendering import Box, Sphere
-
         w = self.world
         if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(w.grounded):
             raise InputError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
-        if not isinstance(w.grounded[index], (Box, Sphere)):
+        if not self._kind[index]:
             raise InputError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
-        p = np.asarray(pose, dtype=float).reshape(7)
-        v = np.zeros(6) if velocity is None else np.asarray(velocity, dtype=float).reshape(6)
-        n = float(np.linalg.norm(p[3:]))
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and n > 1e-9):
+        p = np.array(pose, dtype=float).reshape(7)  # a copy: the caller's array is not kept
+        v = np.zeros(6) if velocity is None else np.array(velocity, dtype=float).reshape(6)
+        vals = p.tolist() + v.tolist()  # plain floats: this runs every tick for a streamed object
+        n = math.sqrt(vals[3] * vals[3] + vals[4] * vals[4] + vals[5] * vals[5] + vals[6] * vals[6])
+        if not (all(map(math.isfinite, vals)) and n > 1e-9):
             raise InputError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
         p[3:] /= n
-        self._objects[index] = (p, v, t, isinstance(w.grounded[index], Box))
+        self._objects[index] = (p, v, t, self._kind[index] == 1)
+        self._held.discard(index)
         self._place(index, t)
 
     def render(self, fingers: object, t: float, wrench: np.ndarray) -> float:
@@ -148,8 +153,12 @@ class FingerScene:
     def _place(self, index: int, t: float) -> None:
         """Write moved object ``index``'s pose at time ``t`` (extrapolated with its twist) into the world; the world
         carries the fingers touching it (:meth:`haptics.bodies.World.move_object`)."""
+        if index in self._held:
+            return  # extrapolated to its end and placed there: nothing moves until the next update
         p, v, t0, is_box = self._objects[index]
         dt = min(max(t - t0, 0.0), self.object_lifetime)
+        if dt >= self.object_lifetime or not v.any():
+            self._held.add(index)
         R = None
         if is_box:  # the rotation by the twist over dt, then the last pose's: exp(ω dt / 2) ⊗ q
             w = v[3:] * dt
