@@ -198,23 +198,23 @@ _w = st.floats(-3.0, 3.0, allow_nan=False)
 @settings(max_examples=60, deadline=None)
 @given(st.tuples(_w, _w, _w, st.floats(-0.03, 0.03, allow_nan=False)))
 def test_the_clip_rule_keeps_every_command_holdable_by_the_four_motors(clip_pipe, wrench):
-    """Wrenches of any size: what is commanded never exceeds a component limit, lies inside the
-    friction-aware capability polytope at the neutral pose (leg torques from statics, not the pipeline's matrix),
-    points the same way as the clipped request, and a wrench already inside is passed unchanged."""
-    import origami_haptics as oh
-
-    pipe, cap = clip_pipe
+    """Wrenches of any size: what is commanded never exceeds a component limit, lies inside the friction-aware
+    capability polytope at the neutral pose (leg torques and limits derived in the fixture, not taken from the
+    pipeline or statics), on its surface when it had to be scaled (not shrunk further), points the same way as the
+    clipped request, and a wrench already inside is passed unchanged."""
+    pipe, cap, leg_torques = clip_pipe
     w = np.array(wrench)
     c = pipe.clip_wrench(w)
     assert np.all(np.abs(c) <= pipe.limits * (1 + 1e-12))
-    tau = oh.joint_torques(pipe.model, pipe.model.limits.neutral_pose, c)
-    assert np.all(np.abs(tau) <= cap * (1 + 1e-9))
+    assert np.all(np.abs(leg_torques(c)) <= cap * (1 + 1e-6))
     clipped = np.clip(w, -pipe.limits, pipe.limits)
     if np.linalg.norm(clipped) > 1e-9:
         cos = c @ clipped / (np.linalg.norm(c) * np.linalg.norm(clipped))
         assert cos == pytest.approx(1.0, abs=1e-12)  # scaled along its own direction, not bent
-    if np.all(np.abs(oh.joint_torques(pipe.model, pipe.model.limits.neutral_pose, clipped)) <= cap):
+    if np.all(np.abs(leg_torques(clipped)) <= cap * (1 - 1e-6)):
         np.testing.assert_allclose(c, clipped, rtol=1e-12, atol=1e-15)
+    elif np.any(np.abs(leg_torques(clipped)) > cap * (1 + 1e-6)):
+        assert np.max(np.abs(leg_torques(c)) / cap) == pytest.approx(1.0, abs=1e-6)  # on the polytope's surface
 
 
 @pytest.fixture(scope="module")
@@ -223,8 +223,22 @@ def clip_pipe(model):
     from origami_haptics.sim import simulated_pipeline
 
     pipe = simulated_pipeline(model, None)
-    cap = oh.force_capability(model, model.limits.neutral_pose, friction=True).leg_torque_limit[-1]
-    return pipe, cap
+    # derived here, not from the pipeline or statics: the leg torques of a wrench by virtual work (w·dp = τ·dq, so
+    # τ = Jᵀ w with J = dp/dq), and each leg's friction-aware continuous limit from the data-sheet figures: the output
+    # torque N η k_t i − N τ_c for the amplifier's and the motor's current limits and the gearhead's rating, the
+    # smallest, times the four-bar ratio |dψ/dq| (finite differences of the four-bar)
+    n = np.array(model.limits.neutral_pose)
+    q = oh.ik(model, n)
+    h = 1e-7
+    rate = np.array([(oh.motor_angles(model, q + h * e) - oh.motor_angles(model, q - h * e))[k] / (2 * h)
+                     for k, e in enumerate(np.eye(4))])
+    gear, fr = model.gearhead.ratio * model.gearhead.efficiency * model.motor.torque_constant, \
+        model.gearhead.ratio * model.motor.coulomb_friction
+    out = min(gear * model.amplifier.current_limit - fr, gear * model.motor.max_continuous_current - fr,
+              model.gearhead.max_continuous_torque)
+    cap = out * np.abs(rate)
+    J = oh.jacobian(model, n)
+    return pipe, cap, (lambda w: J.T @ w)
 
 
 def test_a_moved_box_is_extrapolated_with_its_twist_as_scipy_composes_it(model):
