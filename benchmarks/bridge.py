@@ -205,15 +205,26 @@ def _phase(server, seconds: float) -> dict:  # noqa: ANN001
     t0, o0 = st.ticks, st.overruns
     st.max_gap = 0.0
     st.reset_compute()
-    start, cpu0 = time.perf_counter(), time.process_time()
+    start, cpu0, net0 = time.perf_counter(), time.process_time(), _cpu_seconds(server.network_pid)
     time.sleep(seconds)
     dt = time.perf_counter() - start
     cpu = (time.process_time() - cpu0) / dt
+    net = (_cpu_seconds(server.network_pid) - net0) / dt
     ticks, over = st.ticks - t0, st.overruns - o0
     c = st.compute_percentiles()
     return {"seconds": dt, "ticks_per_s": ticks / dt, "overruns": over, "overrun_percent": 100.0 * over / max(ticks, 1),
             "max_gap_ms": st.max_gap * 1e3, "tick_compute_p50_us": c[0] * 1e6, "tick_compute_p99_us": c[1] * 1e6,
-            "server_cpu_percent": 100.0 * cpu}
+            "server_cpu_percent": 100.0 * cpu, "network_cpu_percent": 100.0 * net}
+
+
+def _cpu_seconds(pid: int | None) -> float:
+    """CPU time (user + system) of a process so far [s], from /proc (Linux); NaN elsewhere."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, TypeError):
+        return float("nan")
 
 
 def _pcts(v: list) -> dict:
@@ -259,14 +270,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         # first, before any scene: the loop ticks without stepping a pipeline, so it holds the GIL ~20 µs a tick
         # instead of ~0.3 ms: the round trip's difference to the one below is what the loop's tick costs it
-        server.trace = []
+        server.trace(True)
         p = ctx.Process(target=_pinger, args=(server.address, args.pings, q), daemon=True)
         p.start()
         rtt0, stamps0 = q.get(timeout=600)
         p.join(10)
         out["round_trip_no_pipeline_ms"] = _pcts(rtt0)
-        out["round_trip_no_pipeline_parts_ms"] = _parts(stamps0, server.trace)
-        server.trace = None
+        out["round_trip_no_pipeline_parts_ms"] = _parts(stamps0, server.trace(False))
         time.sleep(0.3)
 
         stop, ready = ctx.Event(), ctx.Event()
@@ -283,14 +293,13 @@ def main(argv: list[str] | None = None) -> int:
         app = ctx.Process(target=_app_90hz, args=(server.address, stop, ready, args.pings, q), daemon=True)
         app.start()
         procs.append(app)
-        server.trace = []  # stamps of every ping through the server (perf_counter: one clock for all processes)
+        server.trace(True)  # stamps of every ping through the server (perf_counter: one clock for all processes)
         ready.wait(120)
         out["client_90hz"] = _phase(server, args.seconds)
         kind, rtt = q.get(timeout=600)
         out["round_trip_ms"] = _pcts(rtt)
         kind, stamps = q.get(timeout=600)
-        out["round_trip_parts_ms"] = _parts(stamps, server.trace)
-        server.trace = None
+        out["round_trip_parts_ms"] = _parts(stamps, server.trace(False))
 
         fstop = ctx.Event()
         fl = ctx.Process(target=_flooder, args=(server.address, fstop, args.flood_rate, q), daemon=True)
@@ -334,11 +343,12 @@ def main(argv: list[str] | None = None) -> int:
         if v["n"]:
             print(f"  {k.replace('_', ' '):<26} p50 {v['p50']:.3f} ms, p99 {v['p99']:.3f} ms, max {v['max']:.3f} ms")
     print(f"{'phase':<24}{'ticks/s':>9}{'overruns':>10}{'%':>7}{'max gap ms':>12}{'tick p50 µs':>13}{'p99 µs':>9}"
-          f"{'server CPU %':>14}")
+          f"{'loop proc CPU %':>17}{'net proc CPU %':>16}")
     for k in ("idle", "client_90hz", "client_90hz_plus_flood"):
         p = out[k]
         print(f"{k:<24}{p['ticks_per_s']:>9.0f}{p['overruns']:>10d}{p['overrun_percent']:>7.2f}{p['max_gap_ms']:>12.2f}"
-              f"{p['tick_compute_p50_us']:>13.0f}{p['tick_compute_p99_us']:>9.0f}{p['server_cpu_percent']:>14.0f}")
+              f"{p['tick_compute_p50_us']:>13.0f}{p['tick_compute_p99_us']:>9.0f}{p['server_cpu_percent']:>17.0f}"
+              f"{p['network_cpu_percent']:>16.0f}")
     f = out["client_90hz_plus_flood"]
     print(f"flood: {f['flood_sent_per_s']:.0f} messages/s sent, {f['flood_dropped']} dropped unparsed by the rate limit")
     for r in out.get("ohd_run_bridge", []):

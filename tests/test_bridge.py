@@ -257,7 +257,8 @@ def test_state_and_welcome_messages_follow_the_schema_file(model):
     jsonschema = pytest.importorskip("jsonschema")
     from pathlib import Path
 
-    from origami_haptics.bridge.server import BridgeServer, _Conn
+    from origami_haptics.bridge.netproc import NetServer, _Conn
+    from origami_haptics.bridge.server import BridgeServer
 
     doc = json.loads((Path(__file__).resolve().parent.parent / "docs" / "bridge-schema.json").read_text())
     out = {**doc, "oneOf": [{"$ref": "#/$defs/device_to_app"}]}
@@ -265,7 +266,7 @@ def test_state_and_welcome_messages_follow_the_schema_file(model):
     state = json.loads(schema.encode(d.core.state_message(d.records[-1], 7, {"malformed": 1})))
     jsonschema.validate(state, out)
     assert state["device"]["state"] == "running" and state["contact"] == [1]
-    srv = BridgeServer(d.core)
+    srv = NetServer(BridgeServer(d.core).net_config())
     c = _Conn(1, hello=schema.Hello(1))
     jsonschema.validate(json.loads(schema.encode(srv._welcome(c, True))), out)
     jsonschema.validate(schema.error_message("malformed", "x", 1), out)

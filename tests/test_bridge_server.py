@@ -141,16 +141,17 @@ def test_a_flood_is_rate_limited_and_the_loop_runs_on(server):
 
 def test_token_buckets_limit_messages_and_error_replies():
     # the limiter on a clock of its own: 1000 messages at one instant, then a second later
-    from origami_haptics.bridge.server import BridgeServer, _Conn
+    from origami_haptics.bridge.netproc import NetConfig, NetServer, _Conn
 
-    srv = BridgeServer(object(), limits=Limits(max_rate=100.0, burst=20))
+    srv = NetServer(NetConfig("127.0.0.1", 0, None, Limits(max_rate=100.0, burst=20), (), {}))
     c = _Conn(1, tokens=20.0, refill_t=0.0)
-    admitted = sum(srv._admit(c, 0.0) for _ in range(1000))
+    admitted = sum(srv.admit(c, 0.0) for _ in range(1000))
     assert admitted == 20  # the burst
-    replies = sum(srv._refuse(c, "rate_limited", "x") is not None for _ in range(980))
+    replies = sum(srv.refuse(c, "rate_limited", "x") is not None for _ in range(980))
     assert replies == 10 and c.refused == 980  # every refusal counted, only the error bucket's worth answered
-    assert sum(srv._admit(c, 1.0) for _ in range(1000)) == 20  # a second later: refilled up to the burst again
-    assert sum(srv._admit(c, 1.05) for _ in range(1000)) == 5  # 50 ms at 100/s
+    assert srv.counts["rate_limited"] == 980
+    assert sum(srv.admit(c, 1.0) for _ in range(1000)) == 20  # a second later: refilled up to the burst again
+    assert sum(srv.admit(c, 1.05) for _ in range(1000)) == 5  # 50 ms at 100/s
 
 
 def test_scenes_are_limited_to_a_few_per_second(server):
