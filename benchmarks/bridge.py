@@ -3,22 +3,23 @@ with a 90 Hz client and with a client flooding at 10 kHz, in one run, on the sim
 
     PYTHONPATH=src python benchmarks/bridge.py [--seconds 5] [--ohd-run] [--json]
 
-The server (loop thread + network thread) runs in this process; every client runs in its own process, as an
-application would, so that the clients' Python does not compete for the server's GIL.
+The server runs in this process (the loop thread, with the receiver and sender threads that join it to the network
+process) and its network process (WebSockets, limits, checks, state stream); every client runs in its own process,
+as an application would.
 
-Round trip: a ``ping`` that the network thread hands to the loop, the loop sees on its next tick and answers
-through the network thread (``pong``), timed by the client: what an application waits between sending a command and
-knowing the loop has it. Overruns: ticks that ended after the next tick's deadline (the loop then starts late, it
-does not catch up); also the ticks per second achieved, the longest gap between tick starts, the tick's own
-compute time (wall time from its start to its end, so it includes preemption by other processes) and the server
-process's CPU use (loop + network threads), so that a machine busy with other work can be told from a slow tick. Every phase renders the same
-scene: a finger pressing 1 mm into a kinematic box.
+Round trip: a ``ping`` that the network process hands to the loop, the loop sees on its next tick and answers
+through the network process (``pong``), timed by the client: what an application waits between sending a command
+and knowing the loop has it. Overruns: ticks that ended after the next tick's deadline (the loop then starts late,
+it does not catch up); also the ticks per second achieved, the longest gap between tick starts, the tick's own
+compute time (wall time from its start to its end, so it includes preemption by other processes) and the CPU use of
+the loop's process and of the network process, so that a machine busy with other work can be told from a slow tick.
+Every phase renders the same scene: a finger pressing 1 mm into a kinematic box.
 
-Where the time goes: the server stamps every ping (received by the network thread, seen by the loop, pong task
+Where the time goes: the server stamps every ping (received by the network process, seen by the loop, pong task
 started, pong written) and the client its send and its pong's arrival, all on time.perf_counter (CLOCK_MONOTONIC,
 one clock for every process on Linux); the parts are printed. The round trip is also timed first with no scene, when
-the loop ticks without stepping a pipeline (~20 µs a tick instead of ~0.3 ms holding the GIL): the difference is
-what sharing the GIL with the 1900 Hz tick costs the network thread.
+the loop ticks without stepping a pipeline (~20 µs a tick instead of ~0.3 ms): the difference is what the tick
+itself adds (on average half a period of waiting for the next tick, then the tick).
 
 ``--ohd-run``: also ``ohd run --bridge``'s loop (device.loop.RealTimeLoop driving the run's device with the bridge's
 tick hook, no log), with the same 90 Hz application, alternately with RealTimeLoop's default spin (the last 1 ms
@@ -238,7 +239,7 @@ def _parts(stamps: list, trace: list) -> dict:
     received, seen by the loop, pong task started, pong written); time.perf_counter is CLOCK_MONOTONIC, one clock
     for every process on Linux."""
     srv = {row[0]: row[1:] for row in trace}
-    parts: dict = {k: [] for k in ("client_to_server", "waiting_for_the_loop", "loop_to_network_thread",
+    parts: dict = {k: [] for k in ("client_to_server", "waiting_for_the_loop", "loop_to_network_process",
                                    "writing_the_pong", "server_to_client")}
     for pid, sent, back in stamps:
         if pid not in srv:
@@ -268,8 +269,8 @@ def main(argv: list[str] | None = None) -> int:
     q = ctx.Queue()
     procs = []
     try:
-        # first, before any scene: the loop ticks without stepping a pipeline, so it holds the GIL ~20 µs a tick
-        # instead of ~0.3 ms: the round trip's difference to the one below is what the loop's tick costs it
+        # first, before any scene: the loop ticks without stepping a pipeline (~20 µs a tick instead of ~0.3 ms):
+        # the round trip's difference to the one below is what the loop's tick adds to it
         server.trace(True)
         p = ctx.Process(target=_pinger, args=(server.address, args.pings, q), daemon=True)
         p.start()

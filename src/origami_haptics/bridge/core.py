@@ -3,7 +3,7 @@
 :class:`BridgeCore` owns the :class:`~origami_haptics.control.haptic.HapticPipeline` (made by a factory for each
 scene, e.g. :func:`origami_haptics.sim.simulated_pipeline`) and is driven by two kinds of calls:
 
-* :meth:`prepare` (network thread): checks a message against the present scene and builds what is heavy (a new
+* :meth:`prepare` (the server's receiver thread, off the loop thread): checks a message against the present scene and builds what is heavy (a new
   scene and its pipeline, a frame transform), so the loop only swaps references;
 * :meth:`apply` and :meth:`tick` (loop thread): apply the prepared messages, then run one pipeline step and
   publish a :class:`Snapshot`.
@@ -107,10 +107,10 @@ class BridgeCore:
         self.ticks = 0
         self.snapshot: Snapshot | None = None
 
-    # ------------------------------------------------------------------------------------------- network thread
+    # ------------------------------------------------------------------------------------------- receiver thread
 
     def prepare(self, msg: object) -> object:
-        """Check a message against the present scene and build what is heavy (network thread).
+        """Check a message against the present scene and build what is heavy (receiver thread, not the loop's).
 
         Parameters
         ----------
@@ -161,7 +161,7 @@ class BridgeCore:
         return msg
 
     def prepare_scene(self, msg: SceneMsg) -> _Prepared:
-        """Build a scene and the pipeline that renders it (network thread).
+        """Build a scene and the pipeline that renders it (receiver thread).
 
         Parameters
         ----------
@@ -391,7 +391,7 @@ class BridgeCore:
         Returns
         -------
         Snapshot
-            Also published as :attr:`snapshot` (one reference assignment: the network thread reads it whole).
+            Also published as :attr:`snapshot` (one reference assignment: the receiver thread reads it whole).
         """
         p = self.pipeline
         state = DeviceState.IDLE

@@ -8,7 +8,7 @@ Streams (type, channels; SI units, as their channel labels say):
 * ``ohd_device`` (``Position``): the tactor pose x, y, z [m], θ [rad] and the four motor currents [A];
 * ``ohd_events`` (``Markers``, irregular): device state changes ("running", "fading", "idle", "fault: …").
 
-Samples are stamped with LSL's clock at the moment they are pushed (from the network thread, at ``lsl_rate``),
+Samples are stamped with LSL's clock at the moment they are pushed (from a thread of the loop's process, at ``lsl_rate``),
 not with the haptic tick's time; the tick number is not carried.
 """
 

@@ -10,15 +10,15 @@ tick, in the loop thread, between two pipeline steps.
 How the application's messages reach the pipeline — two ways, each for a reason:
 
 * **Everything but a scene** (poses of kinematic objects, fingers, the frame, heartbeats, pings, departures) is
-  checked in the network thread and queued; the loop thread drains at most ``inbox_per_tick`` of them at the start
+  checked by the network process and, in the server's receiver thread, against the scene, and queued; the loop thread drains at most ``inbox_per_tick`` of them at the start
   of its tick hook, between two steps, and only the loop thread touches the pipeline's objects
   (``set_object_pose``) and the fingers it steps with. The pipeline is not thread-safe and these are cheap (µs).
-* **A scene** is built in the network thread (:func:`~origami_haptics.bridge.scene.build_scene`), then handed to
+* **A scene** is built in the receiver thread (:func:`~origami_haptics.bridge.scene.build_scene`), then handed to
   :meth:`HapticPipeline.set_world` there too, which builds and warms the new rendered scene (milliseconds: far
   longer than a tick, so it must not run in the loop thread, where it would be an overrun, or trip the gap rule on
   the real device) and swaps it in with one reference assignment, so a step sees the old scene or the new one.
   Only then is the scene's map of object ids queued for the loop. Two guards keep the loop from placing an object of
-  one scene in another: the hook places objects only while the network thread is not swapping (a lock the hook
+  one scene in another: the hook places objects only while the receiver thread is not swapping (a lock the hook
   tries without waiting: it skips the placements of a tick rather than wait), and only when the pipeline renders the
   world its object map belongs to (identity), so between the swap and the map's arrival nothing is placed.
 
@@ -72,7 +72,7 @@ class LoopCore(BridgeCore):
         self.swap_lock = threading.Lock()
         self._rendered: object | None = None  # the pipeline's world for the scene of self.built
 
-    # ------------------------------------------------------------------------------------------- network thread
+    # ------------------------------------------------------------------------------------------- receiver thread
 
     def prepare(self, msg: object) -> object:
         """As :meth:`BridgeCore.prepare`; a scene is swapped into the pipeline here; no direct wrench mode; with a
@@ -104,7 +104,7 @@ class LoopCore(BridgeCore):
         return super().prepare(msg)
 
     def prepare_scene(self, msg: SceneMsg) -> _Prepared:
-        """Build the scene and swap it into the pipeline (network thread; see the module docstring).
+        """Build the scene and swap it into the pipeline (receiver thread; see the module docstring).
 
         Parameters
         ----------
@@ -179,7 +179,7 @@ class LoopCore(BridgeCore):
         if self.built is None:
             return fingers
         if not self.swap_lock.acquire(blocking=False):
-            # the network thread is swapping a scene in: the object map may be the old scene's
+            # the receiver thread is swapping a scene in: the object map may be the old scene's
             return fingers if self.alive(now) else self._nan
         try:
             return super().inputs(p, now, fingers)
@@ -234,7 +234,7 @@ class RunBridge:
         return self.server.address
 
     def start(self) -> str:
-        """Listen (the network thread).
+        """Listen (the network process).
 
         Returns
         -------
@@ -244,7 +244,7 @@ class RunBridge:
         return self.server.start()
 
     def close(self) -> None:
-        """Close every connection and stop the network thread (the run's device is the run's to close)."""
+        """Close every connection and stop the network process (the run's device is the run's to close)."""
         self.server.stop()
 
     def wrap(self, source: object | None = None) -> object:
@@ -272,7 +272,7 @@ class RunBridge:
 
         1. apply the waiting messages (between the last step and the next);
         2. publish the last step's record for the state stream when one is due (``record_rate``) or a ping waits
-           (its pong then leaves at once, from the network thread);
+           (its pong then leaves at once, through the network process);
         3. move the kinematic objects and choose the fingers (the heartbeat rule).
 
         Parameters

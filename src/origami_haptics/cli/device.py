@@ -244,8 +244,9 @@ def _run(args: argparse.Namespace, out: Path) -> int:
             if args.clock == "wall" and args.realtime:
                 rt = realtime(args.priority, args.cpu)
             # with the bridge the loop sleeps to each deadline instead of spinning its last millisecond (at 1900 Hz
-            # that is every moment between ticks): a spinning loop holds the GIL, so the network thread would get
-            # it only by forced switches, each delaying the loop (benchmarks/bridge.py --ohd-run compares the two)
+            # that is every moment between ticks): a spinning loop holds the GIL, so the bridge's receiver and
+            # sender threads (the network itself is a process of its own) would get it only by forced switches,
+            # each delaying the loop (benchmarks/bridge.py --ohd-run compares the two)
             loop = RealTimeLoop(dev, loop_source, logger=logger, rate=args.rate, clock=args.clock,
                                 max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True,
                                 spin=0.0 if bridge is not None else 1e-3)
