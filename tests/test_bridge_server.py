@@ -255,3 +255,19 @@ def test_bridge_command_refuses_a_network_address_without_a_token(capsys):
 
     assert main(["bridge", "--listen", "0.0.0.0:8765"]) == 1
     assert "serves on a network: give a shared token" in capsys.readouterr().err
+
+
+def test_a_pong_means_the_loop_has_applied_every_message_sent_before_the_ping(server):
+    # the pong is sent at the start of the tick that applied the ping: every earlier message of the connection (in
+    # order on one WebSocket) has been applied by then, so the loop's track of the box has seen each update
+    with Client(server.address, timeout=WAIT) as app:
+        app.send_scene([{"id": "ground", "type": "plane"},
+                        {"id": "box", "type": "box", "motion": "kinematic", "centre": [0.0, 0.0, 0.0],
+                         "half_extents": [0.02, 0.02, 0.02]}])
+        app.ping()
+        tr = wait_for(lambda: server.core.tracks.get("box"), "the scene's track")
+        n0 = tr.updates
+        for k in range(1, 16):
+            app.send_pose("box", [0.0, 0.0, 0.0005 * k, 1, 0, 0, 0])
+            app.ping()
+            assert server.core.tracks["box"] is tr and tr.updates == n0 + k

@@ -370,7 +370,7 @@ class Client:
                 self._cv.wait(left)
 
     def ping(self, timeout: float | None = None) -> float:
-        """Time a round trip: ping → the haptic loop sees it on its next tick → pong.
+        """Time a round trip: ping → the haptic loop applies it at the start of its next tick → pong.
 
         Parameters
         ----------

@@ -402,11 +402,24 @@ class BridgeCore:
                 self._halt()
             gain = float(getattr(p, "gain", 1.0))
             state = self.device_state(now, gain)
-        pings, self._pings = tuple(self._pings), []
+        pings = self.take_pings()
         snap = Snapshot(self.ticks, now, rec, fingers, state.value, self.mode, gain, pings,
                         self.built.dynamic if self.built is not None else (), self.stats)
         self.snapshot = snap
         return snap
+
+    def take_pings(self) -> tuple:
+        """The pings applied since the last call (loop thread). The server's loop answers them at the start of the
+        tick, after applying the messages that came before them and before stepping the pipeline: a pong then
+        says the loop has everything the application sent before its ping; the step that renders with it follows.
+
+        Returns
+        -------
+        tuple
+            (client id, ping id) pairs, oldest first.
+        """
+        pings, self._pings = tuple(self._pings), []
+        return pings
 
     def device_state(self, now: float, gain: float) -> DeviceState:
         """What the device is doing (the ``device.state`` of a state message).

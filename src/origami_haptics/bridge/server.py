@@ -416,9 +416,10 @@ class BridgeServer:
                         break
                     cid, msg, t_arr = inbox.popleft()
                     core.apply(cid, msg, t_arr - t0)
-                snap = core.tick(now - t0, late=now - deadline)
-                if snap.pings:
-                    self.answer(snap)
+                pings = core.take_pings()
+                if pings:  # answered before the step: the loop has what came before them (BridgeCore.take_pings)
+                    self._out.put(("pongs", pings, now - t0, core.ticks + 1, time.perf_counter()))
+                core.tick(now - t0, late=now - deadline)
                 deadline += period
                 done = time.perf_counter()
                 core.stats.compute(done - now)
