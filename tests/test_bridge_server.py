@@ -271,3 +271,21 @@ def test_a_pong_means_the_loop_has_applied_every_message_sent_before_the_ping(se
             app.send_pose("box", [0.0, 0.0, 0.0005 * k, 1, 0, 0, 0])
             app.ping()
             assert server.core.tracks["box"] is tr and tr.updates == n0 + k
+
+
+def test_messages_right_behind_a_scene_are_checked_against_that_scene(server):
+    # a scene is built off the loop (the builder thread); the poses sent right behind it name its new objects and
+    # must be checked after it, in order, not refused as unknown ids
+    with Client(server.address, timeout=WAIT) as app:
+        for round_ in range(3):
+            oid = f"crate{round_}"
+            n = len(app.errors)
+            app.send_scene([{"id": "ground", "type": "plane"},
+                            {"id": oid, "type": "box", "motion": "kinematic", "centre": [0.0, 0.0, 0.0],
+                             "half_extents": [0.02, 0.02, 0.02]}])
+            for k in range(1, 6):
+                app.send_pose(oid, [0.0, 0.0, 0.0005 * k, 1, 0, 0, 0])
+            app.ping()
+            assert list(app.errors)[n:] == []
+            assert server.core.tracks[oid].updates == 5
+            time.sleep(0.25)  # scenes are limited to 5 per second

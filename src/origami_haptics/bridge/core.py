@@ -3,7 +3,7 @@
 :class:`BridgeCore` owns the :class:`~origami_haptics.control.haptic.HapticPipeline` (made by a factory for each
 scene, e.g. :func:`origami_haptics.sim.simulated_pipeline`) and is driven by two kinds of calls:
 
-* :meth:`prepare` (the server's receiver thread, off the loop thread): checks a message against the present scene and builds what is heavy (a new
+* :meth:`prepare` (the server, as a message comes in; a scene or mode switch off the loop thread): checks a message against the present scene and builds what is heavy (a new
   scene and its pipeline, a frame transform), so the loop only swaps references;
 * :meth:`apply` and :meth:`tick` (loop thread): apply the prepared messages, then run one pipeline step and
   publish a :class:`Snapshot`.
@@ -107,10 +107,10 @@ class BridgeCore:
         self.ticks = 0
         self.snapshot: Snapshot | None = None
 
-    # ------------------------------------------------------------------------------------------- receiver thread
+    # ------------------------------------------------------------------------------------------- as messages come
 
     def prepare(self, msg: object) -> object:
-        """Check a message against the present scene and build what is heavy (receiver thread, not the loop's).
+        """Check a message against the present scene and build what is heavy (scenes and mode switches: the server's builder thread, never the loop's).
 
         Parameters
         ----------
@@ -161,7 +161,7 @@ class BridgeCore:
         return msg
 
     def prepare_scene(self, msg: SceneMsg) -> _Prepared:
-        """Build a scene and the pipeline that renders it (receiver thread).
+        """Build a scene and the pipeline that renders it (the server's builder thread).
 
         Parameters
         ----------
@@ -391,7 +391,7 @@ class BridgeCore:
         Returns
         -------
         Snapshot
-            Also published as :attr:`snapshot` (one reference assignment: the receiver thread reads it whole).
+            Also published as :attr:`snapshot` (one reference assignment: the sender thread reads it whole).
         """
         p = self.pipeline
         state = DeviceState.IDLE

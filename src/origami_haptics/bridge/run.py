@@ -10,15 +10,15 @@ tick, in the loop thread, between two pipeline steps.
 How the application's messages reach the pipeline — two ways, each for a reason:
 
 * **Everything but a scene** (poses of kinematic objects, fingers, the frame, heartbeats, pings, departures) is
-  checked by the network process and, in the server's receiver thread, against the scene, and queued; the loop thread drains at most ``inbox_per_tick`` of them at the start
+  checked by the network process, read from its pipe by the loop thread at the start of its tick hook (:meth:`BridgeServer.pump`) and checked against the scene; the loop thread drains at most ``inbox_per_tick`` of them at the start
   of its tick hook, between two steps, and only the loop thread touches the pipeline's objects
   (``set_object_pose``) and the fingers it steps with. The pipeline is not thread-safe and these are cheap (µs).
-* **A scene** is built in the receiver thread (:func:`~origami_haptics.bridge.scene.build_scene`), then handed to
+* **A scene** is built in the server's builder thread (:func:`~origami_haptics.bridge.scene.build_scene`), then handed to
   :meth:`HapticPipeline.set_world` there too, which builds and warms the new rendered scene (milliseconds: far
   longer than a tick, so it must not run in the loop thread, where it would be an overrun, or trip the gap rule on
   the real device) and swaps it in with one reference assignment, so a step sees the old scene or the new one.
   Only then is the scene's map of object ids queued for the loop. Two guards keep the loop from placing an object of
-  one scene in another: the hook places objects only while the receiver thread is not swapping (a lock the hook
+  one scene in another: the hook places objects only while the builder thread is not swapping (a lock the hook
   tries without waiting: it skips the placements of a tick rather than wait), and only when the pipeline renders the
   world its object map belongs to (identity), so between the swap and the map's arrival nothing is placed.
 
@@ -72,7 +72,7 @@ class LoopCore(BridgeCore):
         self.swap_lock = threading.Lock()
         self._rendered: object | None = None  # the pipeline's world for the scene of self.built
 
-    # ------------------------------------------------------------------------------------------- receiver thread
+    # ------------------------------------------------------------------------------------------- builder thread
 
     def prepare(self, msg: object) -> object:
         """As :meth:`BridgeCore.prepare`; a scene is swapped into the pipeline here; no direct wrench mode; with a
@@ -104,7 +104,7 @@ class LoopCore(BridgeCore):
         return super().prepare(msg)
 
     def prepare_scene(self, msg: SceneMsg) -> _Prepared:
-        """Build the scene and swap it into the pipeline (receiver thread; see the module docstring).
+        """Build the scene and swap it into the pipeline (the server's builder thread; see the module docstring).
 
         Parameters
         ----------
@@ -179,7 +179,7 @@ class LoopCore(BridgeCore):
         if self.built is None:
             return fingers
         if not self.swap_lock.acquire(blocking=False):
-            # the receiver thread is swapping a scene in: the object map may be the old scene's
+            # the builder thread is swapping a scene in: the object map may be the old scene's
             return fingers if self.alive(now) else self._nan
         try:
             return super().inputs(p, now, fingers)
@@ -295,6 +295,7 @@ class RunBridge:
         if now - self._last_t > 2.0 * period and self._last_t > -math.inf:
             core.stats.overrun(now - self._last_t - period)  # a tick that started more than one period late
         self._last_t = now
+        server.pump()
         for _ in range(server.inbox_per_tick):
             item = server.take()
             if item is None:

@@ -4,24 +4,26 @@ frames, :mod:`schema`) in a process of its own (:mod:`netproc`), the two joined 
 Why two processes: Python threads share one GIL, so a network thread parsing frames and encoding states makes the
 1900 Hz loop wait for it. With the network in its own process, this process runs only what the loop needs:
 
-* the **loop thread** paces :meth:`BridgeCore.tick` at the pipeline's rate against absolute deadlines; each tick it
-  takes at most ``inbox_per_tick`` prepared messages from a lock-free deque, steps the pipeline and publishes the
-  tick's snapshot by assigning one reference; the pings it saw go to the sender's queue (one C call, never a
-  blocking write);
-* the **receiver thread** reads the pipe from the network process (blocking reads release the GIL), checks each
-  message against the scene and builds what is heavy (:meth:`BridgeCore.prepare`: scenes and their pipelines),
-  appends it to the deque, answers state requests from the latest snapshot and passes the refusals back;
-* the **sender thread** writes the pongs, states and refusals to the pipe (a write that blocks, because the network
-  process is busy, holds up neither the loop nor the receiver).
+* the **loop thread** paces :meth:`BridgeCore.tick` at the pipeline's rate against absolute deadlines. At the start
+  of each tick it reads what the network process has sent, without blocking (:meth:`pump`: one ``select`` when
+  nothing came), checks each message against the scene (:meth:`BridgeCore.prepare`, microseconds), applies at
+  most ``inbox_per_tick`` of them, answers the pings among them (a pong says the loop has everything sent before
+  it), steps the pipeline and publishes the tick's snapshot by assigning one reference. Nothing else needs the GIL
+  while it ticks: no message waits for a thread to be scheduled;
+* the **builder thread** prepares what is heavy, off the loop: a scene and its pipeline, a mode switch (milliseconds,
+  an overrun in the loop); while one is pending, the messages after it go the same way, in order;
+* the **sender thread** writes pongs, states (built from the latest snapshot when the network process asks) and
+  refusals to the pipe, so the loop never waits for a write (a write that blocks because the network process is
+  busy holds up neither the loop nor the builder).
 
 The loop thread sets the interpreter's switch interval to 0.1 ms before it sleeps, so that when it wakes it gets
-the GIL back within 0.1 ms, and to 5 ms while it ticks, so that the receiver cannot force it out mid-tick.
+the GIL back within 0.1 ms, and to 5 ms while it ticks, so that no other thread forces it out mid-tick.
 
 Everything that reaches this process is bounded: the network process drops floods unparsed (rate limit), refuses
 oversized and malformed frames and passes on only checked messages, at most the rate limit's worth per second.
-When the network process ends (crash, killed), the receiver reads the pipe as closed: the controlling application
-is treated as gone (the force fades to zero) and :meth:`serve_forever` returns with the error. When this process
-ends, the network process reads its pipe as closed and ends too.
+When the network process ends (crash, killed), the pipe reads as closed: the controlling application is treated as
+gone (the force fades to zero) and :meth:`serve_forever` returns with the error. When this process ends, the network
+process reads its pipe as closed and ends too.
 
 Security: binds 127.0.0.1 unless given another host, which needs a token (:class:`BridgeServer`); see
 :mod:`netproc` for the rest.
@@ -39,7 +41,7 @@ import threading
 import time
 
 from origami_haptics.bridge.netproc import NetConfig
-from origami_haptics.bridge.schema import Hello, Limits
+from origami_haptics.bridge.schema import Hello, Limits, ModeMsg, SceneMsg
 from origami_haptics.errors import BridgeProtocolError, InputError, OrigamiHapticsError
 
 __all__ = ["BridgeServer", "LOOPBACK"]
@@ -49,6 +51,7 @@ _WAKE_SWITCH = 1e-4   # s: the interpreter's switch interval while the loop slee
 _TICK_SWITCH = 5e-3   # s: ... and while it ticks (see BridgeServer._run_loop)
 _START_TIMEOUT = 60.0  # s: for the network process to import and listen (a loaded CI machine is slow)
 _QUERY_TIMEOUT = 10.0  # s: for the network process to answer a query (counts, trace)
+_HEAVY = (SceneMsg, ModeMsg)  # prepared by the builder thread (they build pipelines: milliseconds)
 
 
 class BridgeServer:
@@ -107,7 +110,13 @@ class BridgeServer:
         self._rx = self._tx = None
         self._switch: float | None = None
         self._error: BaseException | None = None
-        self._controller: int | None = None  # as the network process last said (receiver thread)
+        self._controller: int | None = None  # as the network process last said (whoever pumps)
+        self._pump_lock = threading.Lock()  # one reader of the pipe at a time (the loop, or a query with no loop)
+        self._pump_most = max(32, 2 * inbox_per_tick)
+        self._rx_closed = False
+        self._build_q: queue.SimpleQueue = queue.SimpleQueue()
+        self._routed = 0  # messages handed to the builder (written by whoever pumps, under the pump lock) ...
+        self._built = 0   # ... and done by it (written by the builder only): equal, nothing is pending
         self._answers: dict = {}
         self._answered = threading.Condition()
         self._rids = itertools.count(1)
@@ -189,7 +198,7 @@ class BridgeServer:
             self._kill()
             raise OrigamiHapticsError(f"the bridge could not listen on {self.host}:{self.port}: {why}")
         self.port = int(first[1])
-        self._threads = [threading.Thread(target=self._receive, name="ohd-bridge-receiver", daemon=True),
+        self._threads = [threading.Thread(target=self._build, name="ohd-bridge-builder", daemon=True),
                          threading.Thread(target=self._send, name="ohd-bridge-sender", daemon=True)]
         if self.lsl is not None:
             self._threads.append(threading.Thread(target=self._lsl_feed, name="ohd-bridge-lsl", daemon=True))
@@ -201,8 +210,30 @@ class BridgeServer:
             t.start()
         return self.address
 
+    def pump(self) -> None:
+        """Read what the network process has sent, without blocking (the loop thread, at the start of a tick; with
+        ``loop=False`` the caller's loop calls it before :meth:`take`). Checked messages are prepared here (µs) or,
+        if heavy, by the builder thread, and queued for :meth:`take`; state requests go to the sender thread.
+        """
+        if self._rx_closed or not self._pump_lock.acquire(blocking=False):
+            return
+        try:
+            rx = self._rx
+            for _ in range(self._pump_most):
+                if not rx.poll():
+                    break
+                self._dispatch(rx.recv())
+        except (EOFError, OSError):
+            self._lost()
+        except Exception as exc:  # noqa: BLE001 - a failure here must not pass silently
+            self._error = exc
+            self._lost()
+        finally:
+            self._pump_lock.release()
+
     def take(self) -> tuple | None:
-        """The oldest message waiting for the loop (with ``loop=False``: the caller's loop thread, between ticks).
+        """The oldest message waiting for the loop (with ``loop=False``: the caller's loop thread, between ticks,
+        after :meth:`pump`).
 
         Returns
         -------
@@ -240,6 +271,7 @@ class BridgeServer:
                 pass
         self._out.put(("stop",))
         self._out.put(None)
+        self._build_q.put(None)
         if self._proc is not None:
             try:
                 self._proc.wait(5.0)
@@ -263,6 +295,7 @@ class BridgeServer:
                 self._proc.kill()
                 self._proc.wait(5.0)
         self._out.put(None)
+        self._build_q.put(None)
         for t in self._threads:
             if t.is_alive() and t is not threading.current_thread():
                 t.join(5.0)
@@ -326,64 +359,94 @@ class BridgeServer:
     def _query(self, kind: str, *args: object, timeout: float = _QUERY_TIMEOUT) -> object:
         rid = next(self._rids)
         self._out.put((kind, rid, *args))
-        with self._answered:
-            if not self._answered.wait_for(lambda: rid in self._answers, timeout):
+        end = time.monotonic() + timeout
+        while True:
+            self.pump()  # the answer comes down the pipe: read it here if no loop is reading (a run that ended)
+            with self._answered:
+                if self._answered.wait_for(lambda: rid in self._answers, 0.01):
+                    return self._answers.pop(rid)
+            if time.monotonic() > end or self._rx_closed:
                 raise OrigamiHapticsError(f"the bridge's network process did not answer a {kind!r} query "
                                           f"within {timeout:g} s")
-            return self._answers.pop(rid)
 
     # ------------------------------------------------------------------------------------------- the threads
 
     def _send(self) -> None:
-        """Sender thread: the queue to the pipe (a blocking write here holds up no other thread)."""
+        """Sender thread: the queue to the pipe (a blocking write here holds up no other thread); a state request
+        is answered from the latest snapshot here (building a state takes ~60 µs: not the loop's time)."""
+        core = self.core
         while True:
             item = self._out.get()
             if item is None:
                 return
+            if item[0] == "want":
+                snap = core.snapshot
+                item = ("state", item[1], None if snap is None else core.state_message(snap, 0, {}))
             try:
                 self._tx.send(item)
             except (OSError, ValueError):
                 return
 
-    def _receive(self) -> None:  # noqa: C901 - one branch per kind
-        """Receiver thread: prepare what the network process sends, for the loop."""
-        core, inbox, out = self.core, self._inbox, self._out
+    def _dispatch(self, item: tuple) -> None:
+        """One item from the network process (under the pump lock)."""
+        kind = item[0]
+        if kind == "msg" or kind == "bye":
+            if kind == "msg" and isinstance(item[2], Hello):
+                self._controller = item[1]
+            elif kind == "bye" and self._controller == item[1]:
+                self._controller = None
+            if self._routed != self._built or (kind == "msg" and isinstance(item[2], _HEAVY)):
+                self._routed += 1  # heavy, or behind a heavy one: the builder keeps the order
+                self._build_q.put(item)
+            else:
+                self._prepare(item)
+        elif kind == "want":
+            self._out.put(item)
+        elif kind in ("counts", "trace"):
+            with self._answered:
+                self._answers[item[1]] = item[2]
+                self._answered.notify_all()
+
+    def _prepare(self, item: tuple) -> None:
+        """Check a message against the scene and build what it needs, then queue it for the loop (a departure as
+        None)."""
+        if item[0] == "bye":
+            self._inbox.append((item[1], None, item[2]))
+            return
+        _, cid, msg, t_arr = item
         try:
-            while True:
-                item = self._rx.recv()
-                kind = item[0]
-                if kind == "msg":
-                    _, cid, msg, t_arr = item
-                    if isinstance(msg, Hello):
-                        self._controller = cid
-                    try:
-                        prepared = core.prepare(msg)  # checked and built here, not in the loop thread
-                    except BridgeProtocolError as exc:
-                        out.put(("error", cid, exc.code, str(exc)))
-                        continue
-                    inbox.append((cid, prepared, t_arr))
-                elif kind == "bye":
-                    _, cid, t = item
-                    if self._controller == cid:
-                        self._controller = None
-                    inbox.append((cid, None, t))
-                elif kind == "want":
-                    snap = core.snapshot
-                    state = None if snap is None else core.state_message(snap, 0, {})
-                    out.put(("state", item[1], state))
-                elif kind in ("counts", "trace"):
-                    with self._answered:
-                        self._answers[item[1]] = item[2]
-                        self._answered.notify_all()
-        except (EOFError, OSError):
-            if not self._stop.is_set():
-                self._error = OrigamiHapticsError("the bridge's network process ended")
-        except BaseException as exc:  # noqa: BLE001 - a failure here must not pass silently
-            self._error = exc
-        # whatever ended this thread, no application reaches the device any more: a disconnect (fade to zero)
-        if self._controller is not None:
-            inbox.append((self._controller, None, time.perf_counter()))
+            prepared = self.core.prepare(msg)
+        except BridgeProtocolError as exc:
+            self._out.put(("error", cid, exc.code, str(exc)))
+            return
+        self._inbox.append((cid, prepared, t_arr))
+
+    def _build(self) -> None:
+        """Builder thread: the heavy messages, and those queued behind them, in order."""
+        while True:
+            item = self._build_q.get()
+            if item is None:
+                return
+            try:
+                self._prepare(item)
+            except Exception as exc:  # noqa: BLE001 - a bug in a build must not pass silently, nor stall the rest
+                self._error = exc
+            finally:
+                self._built += 1
+
+    def _lost(self) -> None:
+        """The pipe from the network process reads as closed: no application reaches the device any more."""
+        self._rx_closed = True
+        if not self._stop.is_set() and self._error is None:
+            self._error = OrigamiHapticsError("the bridge's network process ended")
+        if self._controller is not None:  # as a disconnect: the force fades to zero at once
+            item = ("bye", self._controller, time.perf_counter())
             self._controller = None
+            if self._routed != self._built:
+                self._routed += 1
+                self._build_q.put(item)
+            else:
+                self._prepare(item)
 
     def _lsl_feed(self) -> None:
         period = 1.0 / self.lsl_rate
@@ -408,9 +471,10 @@ class BridgeServer:
                     setsw(_WAKE_SWITCH)
                     time.sleep(deadline - now)
                     now = time.perf_counter()
-                # long while it ticks: the receiver thread cannot force it out mid-tick (it waits at most one tick,
-                # ~0.3 ms, since the loop releases the GIL when it sleeps again)
+                # long while it ticks: no other thread (builder, sender) forces it out mid-tick (they wait at most
+                # one tick, ~0.3 ms, since the loop releases the GIL when it sleeps again)
                 setsw(_TICK_SWITCH)
+                self.pump()
                 for _ in range(most):
                     if not inbox:
                         break

@@ -55,7 +55,7 @@ def simulated_core(model: "DeviceModel | None" = None, *, n_fingers: int = 1, **
 
 def warm_up(core: BridgeCore) -> None:
     """Compile the rendering and control kernels before serving (numba compiles on first use: seconds that would
-    otherwise stall the first scene's ticks and, holding the GIL, the server's receiver thread too).
+    otherwise stall the first scene's ticks and, holding the GIL, the server's builder and sender threads too).
 
     Parameters
     ----------

@@ -24,7 +24,7 @@ class DeviceState(str, Enum):
 
 @dataclass
 class LoopStats:
-    """Timing of the haptic loop (written by the loop thread; read by the server's receiver thread for the state stream).
+    """Timing of the haptic loop (written by the loop thread; read by the server's sender thread for the state stream).
 
     Attributes
     ----------

@@ -244,7 +244,7 @@ def _run(args: argparse.Namespace, out: Path) -> int:
             if args.clock == "wall" and args.realtime:
                 rt = realtime(args.priority, args.cpu)
             # with the bridge the loop sleeps to each deadline instead of spinning its last millisecond (at 1900 Hz
-            # that is every moment between ticks): a spinning loop holds the GIL, so the bridge's receiver and
+            # that is every moment between ticks): a spinning loop holds the GIL, so the bridge's builder and
             # sender threads (the network itself is a process of its own) would get it only by forced switches,
             # each delaying the loop (benchmarks/bridge.py --ohd-run compares the two)
             loop = RealTimeLoop(dev, loop_source, logger=logger, rate=args.rate, clock=args.clock,
