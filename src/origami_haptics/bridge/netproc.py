@@ -16,10 +16,11 @@ The process talks to the loop's process over two one-way pipes, one tuple a mess
   without ``seq`` and ``errors``, which are this side's), ``("error", cid, code, text)`` (a message the loop's
   side refused), ``("counts?", rid)``, ``("trace?", rid, on)``, ``("stop",)``.
 
-Nothing here blocks the event loop on the loop's process: what goes to the loop is written by a writer thread
-from a bounded queue (full: the message is refused, ``rate_limited``, and counted), and the loop's pipe is read when
-it has data (:meth:`asyncio.AbstractEventLoop.add_reader`). When the loop's process ends, its pipe reads as closed
-and this process ends too.
+Nothing here blocks the event loop on the loop's process: both pipes are non-blocking (framing: :mod:`pipe`); what
+goes to the loop is written at once while the pipe has room, else kept in a bounded buffer written as room appears
+(:meth:`asyncio.AbstractEventLoop.add_writer`; full: the message is refused, ``rate_limited``, and counted), and the
+loop's pipe is read when it has data (``add_reader``). When the loop's process ends, its pipe reads as closed and
+this process ends too.
 
 Security: binds 127.0.0.1 unless told another host, which needs a token (checked by the server before it starts
 this process); the token is compared in constant time; only the first authenticated application controls the
@@ -31,12 +32,13 @@ from __future__ import annotations
 import asyncio
 import collections
 import hmac
-import queue
+import os
+import select
 import signal
-import threading
 import time
 from dataclasses import dataclass, field
 
+from origami_haptics.bridge.pipe import AsyncWriter, FrameReader, frame, write_all
 from origami_haptics.bridge.schema import (SCHEMA_VERSION, Bye, ErrorCode, Heartbeat, Hello, Limits, Ping, SceneMsg,
                                            decode, encode, error_message)
 from origami_haptics.errors import BridgeProtocolError
@@ -49,7 +51,7 @@ _SCENES_PER_S = 5.0          # a scene builds a pipeline (milliseconds of work):
 _HELLO_TIMEOUT = 5.0         # s: a connection that says nothing holds no client slot for longer
 _STATE_FRESH = 5e-4          # s: a state this young serves every stream that asks (one request for all of them)
 _STATE_WAIT = 0.25           # s: a state request the loop's side has not answered by then is skipped
-_TO_LOOP = 4096              # messages waiting for the pipe to the loop at most (then refused)
+_TO_LOOP = 16 << 20          # bytes waiting for the pipe to the loop at most (then messages are refused)
 
 
 @dataclass(frozen=True)
@@ -102,21 +104,22 @@ class NetServer:
     Parameters
     ----------
     config : NetConfig
-    to_loop : multiprocessing.connection.Connection or None
-        Writable end of the pipe to the loop's process (None: limiter tests only, nothing is sent).
-    from_loop : multiprocessing.connection.Connection or None
-        Readable end of the pipe from the loop's process.
+    to_loop : int, optional
+        Non-blocking write end of the pipe to the loop's process (None: limiter tests only, nothing is sent).
+    from_loop : int, optional
+        Non-blocking read end of the pipe from the loop's process.
     """
 
-    def __init__(self, config: NetConfig, to_loop: object | None = None, from_loop: object | None = None) -> None:
+    def __init__(self, config: NetConfig, to_loop: int | None = None, from_loop: int | None = None) -> None:
         self.config = config
         self.limits = config.limits
         self.to_loop, self.from_loop = to_loop, from_loop
+        self._reader = FrameReader(from_loop) if from_loop is not None else None
+        self._writer: AsyncWriter | None = None  # made once the event loop runs
         self._conns: dict[int, _Conn] = {}
         self._next_cid = 1
         self._controller: int | None = None
         self.counts: collections.Counter = collections.Counter()  # refused messages by code, all connections
-        self._outq: queue.Queue = queue.Queue(maxsize=_TO_LOOP)
         self._aloop: asyncio.AbstractEventLoop | None = None
         self._done: asyncio.Event | None = None
         self._state: dict | None = None
@@ -182,30 +185,21 @@ class NetServer:
     # ------------------------------------------------------------------------------------------- the pipes
 
     def _send(self, item: tuple) -> bool:
-        """Queue a tuple for the loop's process; False when the queue is full (the loop's side is not reading)."""
-        try:
-            self._outq.put_nowait(item)
-            return True
-        except queue.Full:
-            return False
-
-    def _writer(self) -> None:
-        """Thread: the queue to the pipe (a write may block while the loop's process is busy; the event loop not)."""
-        while True:
-            item = self._outq.get()
-            if item is None:
-                return
-            try:
-                self.to_loop.send(item)
-            except (OSError, ValueError):
-                return
+        """Send a tuple to the loop's process without blocking; False when too much already waits for the pipe
+        (the loop's side is not reading) or it is closed."""
+        return self._writer is not None and self._writer.send(item)
 
     def _readable(self) -> None:
         """Event loop callback: everything the loop's process has sent."""
         try:
-            while self.from_loop.poll():
-                self._from_loop(self.from_loop.recv())
+            while True:
+                items = self._reader.read()
+                if not items:
+                    return
+                for item in items:
+                    self._from_loop(item)
         except (EOFError, OSError):
+            self._aloop.remove_reader(self.from_loop)
             self._done.set()  # the loop's process has ended: so does this one
 
     def _from_loop(self, item: tuple) -> None:  # noqa: C901 - one branch per kind
@@ -297,16 +291,15 @@ class NetServer:
                                  origins=origins, ping_interval=5.0, ping_timeout=5.0, close_timeout=1.0,
                                  server_header=None)
         except OSError as exc:
-            self.to_loop.send(("failed", f"{type(exc).__name__}: {exc}"))
+            write_all(self.to_loop, frame(("failed", f"{type(exc).__name__}: {exc}")))
             return
         async with server:
-            self.to_loop.send(("ready", server.sockets[0].getsockname()[1]))
-            threading.Thread(target=self._writer, name="ohd-bridge-net-writer", daemon=True).start()
-            self._aloop.add_reader(self.from_loop.fileno(), self._readable)
+            write_all(self.to_loop, frame(("ready", server.sockets[0].getsockname()[1])))
+            self._writer = AsyncWriter(self.to_loop, self._aloop, _TO_LOOP, self._done.set)
+            self._aloop.add_reader(self.from_loop, self._readable)
             await self._done.wait()
-            self._aloop.remove_reader(self.from_loop.fileno())
             server.close()
-        self._outq.put(None)
+        self._writer.drain(0.5)  # what waits for the loop still goes (a departure among it), for a moment
 
     async def _reply(self, c: _Conn, ws: object, code: str, text: str) -> None:
         reply = self.refuse(c, code, text)
@@ -404,7 +397,7 @@ class NetServer:
                 # a disconnect never leaves force on: the loop fades to zero at once, whatever the heartbeat; this
                 # one must reach the loop, so it waits for room rather than be dropped
                 item = ("bye", c.cid, time.perf_counter())
-                while not self._send(item):
+                while not self._send(item) and not self._done.is_set():
                     await asyncio.sleep(0.001)
 
     def _welcome(self, c: _Conn, controls: bool) -> dict:
@@ -435,14 +428,14 @@ class NetServer:
             await ws.close(1011, f"bridge state stream failed: {type(exc).__name__}: {exc}")
 
 
-def main(config: NetConfig, to_loop: object, from_loop: object) -> None:
+def main(config: NetConfig, to_loop: int, from_loop: int) -> None:
     """Serve until the loop's process says stop or ends.
 
     Parameters
     ----------
     config : NetConfig
-    to_loop, from_loop : multiprocessing.connection.Connection
-        The pipes to and from the loop's process.
+    to_loop, from_loop : int
+        The pipes' non-blocking file descriptors, to and from the loop's process.
     """
     # Ctrl-C reaches every process of the terminal's group: the loop's process stops this one (through "stop" or
     # by ending, which closes the pipe), so that the loop decides the order: zero current first
@@ -452,17 +445,22 @@ def main(config: NetConfig, to_loop: object, from_loop: object) -> None:
 
 def _entry(argv: list) -> int:
     """``python -m origami_haptics.bridge.netproc FD_FROM_LOOP FD_TO_LOOP``: the pipes' file descriptors, inherited;
-    the first message on the pipe from the loop is the :class:`NetConfig` (not the command line: the token is a
-    secret, and the command line of a process is visible to every user of the machine)."""
-    from multiprocessing.connection import Connection
-
-    from_loop, to_loop = Connection(int(argv[0]), writable=False), Connection(int(argv[1]), readable=False)
+    the first frame from the loop is the :class:`NetConfig` (not the command line: the token is a secret, and the
+    command line of a process is visible to every user of the machine)."""
+    from_loop, to_loop = int(argv[0]), int(argv[1])
+    os.set_blocking(from_loop, False)
+    os.set_blocking(to_loop, False)
+    reader = FrameReader(from_loop)
+    config = None
     try:
-        config = from_loop.recv()
+        while config is None:
+            select.select([from_loop], [], [], 1.0)
+            got = reader.read()
+            config = got[0] if got else None
     except EOFError:
         return 1
     if not isinstance(config, NetConfig):
-        to_loop.send(("failed", f"expected the configuration first, got {type(config).__name__}"))
+        write_all(to_loop, frame(("failed", f"expected the configuration first, got {type(config).__name__}")))
         return 2
     main(config, to_loop, from_loop)
     return 0

@@ -41,6 +41,7 @@ import threading
 import time
 
 from origami_haptics.bridge.netproc import NetConfig
+from origami_haptics.bridge.pipe import FrameReader, frame, spawn, try_write, write_all
 from origami_haptics.bridge.schema import Hello, Limits, ModeMsg, SceneMsg
 from origami_haptics.errors import BridgeProtocolError, InputError, OrigamiHapticsError
 
@@ -107,7 +108,10 @@ class BridgeServer:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._proc: object | None = None
-        self._rx = self._tx = None
+        self._rx = self._tx = None  # the pipes' file descriptors (non-blocking): from and to the network process
+        self._reader: FrameReader | None = None
+        self._backlog: collections.deque = collections.deque()  # frames read but not yet dispatched
+        self._wlock = threading.Lock()  # one writer of a frame at a time (the sender, or the loop's direct pongs)
         self._switch: float | None = None
         self._error: BaseException | None = None
         self._controller: int | None = None  # as the network process last said (whoever pumps)
@@ -165,34 +169,8 @@ class BridgeServer:
         OrigamiHapticsError
             It could not listen (port in use, bad host) or did not start.
         """
-        from multiprocessing.connection import Connection
-        from pathlib import Path
-
-        import origami_haptics
-
-        cfg = self.net_config()
-        # a fresh interpreter of its own (not multiprocessing's fork, unsafe in a process with threads, nor its
-        # spawn, which would import the caller's main script again), joined by two pipes it inherits
-        to_net, net_in = os.pipe()[::-1]
-        net_out, from_net = os.pipe()[::-1]
-        env = dict(os.environ)
-        here = str(Path(origami_haptics.__file__).resolve().parents[1])  # the package wherever this one came from
-        env["PYTHONPATH"] = os.pathsep.join([here, *filter(None, [env.get("PYTHONPATH")])])
-        try:
-            self._proc = subprocess.Popen([sys.executable, "-m", "origami_haptics.bridge.netproc", str(net_in),
-                                           str(net_out)], pass_fds=(net_in, net_out), stdin=subprocess.DEVNULL,
-                                          env=env)
-        finally:
-            os.close(net_in)  # this process keeps only its own ends: a dead network process then reads as closed
-            os.close(net_out)
-        self._tx, self._rx = Connection(to_net, readable=False), Connection(from_net, writable=False)
-        self._tx.send(cfg)
-        first = None
-        try:
-            if self._rx.poll(_START_TIMEOUT):
-                first = self._rx.recv()
-        except (EOFError, OSError) as exc:
-            first = ("failed", f"the network process ended while starting ({exc or type(exc).__name__})")
+        self._proc, self._tx, self._rx, self._reader, first = spawn("origami_haptics.bridge.netproc",
+                                                                    self.net_config(), _START_TIMEOUT)
         if first is None or first[0] != "ready":
             why = first[1] if first else f"no answer within {_START_TIMEOUT:g} s"
             self._kill()
@@ -215,14 +193,18 @@ class BridgeServer:
         ``loop=False`` the caller's loop calls it before :meth:`take`). Checked messages are prepared here (µs) or,
         if heavy, by the builder thread, and queued for :meth:`take`; state requests go to the sender thread.
         """
-        if self._rx_closed or not self._pump_lock.acquire(blocking=False):
+        if self._rx_closed or self._reader is None or not self._pump_lock.acquire(blocking=False):
             return
+        backlog = self._backlog
         try:
-            rx = self._rx
-            for _ in range(self._pump_most):
-                if not rx.poll():
-                    break
-                self._dispatch(rx.recv())
+            try:
+                if len(backlog) < self._pump_most:
+                    backlog.extend(self._reader.read())  # one read() syscall: whatever has come, never waiting
+            except (EOFError, OSError):
+                if not backlog:
+                    raise
+            for _ in range(min(len(backlog), self._pump_most)):
+                self._dispatch(backlog.popleft())
         except (EOFError, OSError):
             self._lost()
         except Exception as exc:  # noqa: BLE001 - a failure here must not pass silently
@@ -254,7 +236,21 @@ class BridgeServer:
             Its ``pings`` get their pongs.
         """
         if snap.pings:
-            self._out.put(("pongs", list(snap.pings), snap.t, snap.tick, time.perf_counter()))
+            self._post(("pongs", list(snap.pings), snap.t, snap.tick, time.perf_counter()))
+
+    def _post(self, item: tuple) -> None:
+        """From the loop thread: write a small frame straight into the pipe if it fits now and no other thread is
+        writing (no wake-up of the sender, which would wait for the GIL until the tick ends); else queue it for the
+        sender. Never blocks."""
+        if self._tx is not None and self._wlock.acquire(blocking=False):
+            try:
+                if try_write(self._tx, frame(item)):
+                    return
+            except OSError:
+                return  # the network process has gone: the pump sees its pipe closed
+            finally:
+                self._wlock.release()
+        self._out.put(item)
 
     def stop(self) -> None:
         """Stop the loop at zero current (:meth:`BridgeCore.close`), then the network process and the threads."""
@@ -299,10 +295,12 @@ class BridgeServer:
         for t in self._threads:
             if t.is_alive() and t is not threading.current_thread():
                 t.join(5.0)
-        for c in (self._rx, self._tx):
-            if c is not None:
-                c.close()
-        self._rx = self._tx = None
+        with self._pump_lock, self._wlock:
+            for fd in (self._rx, self._tx):
+                if fd is not None:
+                    os.close(fd)
+            self._rx = self._tx = None
+            self._rx_closed = True
 
     def __enter__(self) -> "BridgeServer":
         self.start()
@@ -382,9 +380,13 @@ class BridgeServer:
             if item[0] == "want":
                 snap = core.snapshot
                 item = ("state", item[1], None if snap is None else core.state_message(snap, 0, {}))
+            data = frame(item)
             try:
-                self._tx.send(item)
-            except (OSError, ValueError):
+                with self._wlock:
+                    if self._tx is None:
+                        return
+                    write_all(self._tx, data, stop=self._stop)
+            except OSError:
                 return
 
     def _dispatch(self, item: tuple) -> None:
@@ -482,7 +484,7 @@ class BridgeServer:
                     core.apply(cid, msg, t_arr - t0)
                 pings = core.take_pings()
                 if pings:  # answered before the step: the loop has what came before them (BridgeCore.take_pings)
-                    self._out.put(("pongs", pings, now - t0, core.ticks + 1, time.perf_counter()))
+                    self._post(("pongs", pings, now - t0, core.ticks + 1, time.perf_counter()))
                 core.tick(now - t0, late=now - deadline)
                 deadline += period
                 done = time.perf_counter()
