@@ -84,11 +84,17 @@ class BridgeServer:
         Web origins (``"https://lab.example"``) whose pages may connect. By default none: a connection that carries
         an ``Origin`` header (every browser sends one, native clients do not) is refused with HTTP 403, so that a
         web page open in the user's browser cannot reach the device through loopback.
+    loop_setup : callable, optional
+        Called first in the loop thread, e.g. to ask for real-time scheduling for that thread alone
+        (``origami_haptics.device.loop.realtime``: on Linux SCHED_FIFO and CPU affinity are per thread, so the
+        builder and sender threads and the network process stay on the normal scheduler); what it returns is
+        :attr:`loop_report` once :meth:`start` returns.
     """
 
     def __init__(self, core: object, *, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
                  limits: Limits = Limits(), lsl: object | None = None, lsl_rate: float = 250.0,
-                 inbox_per_tick: int = 16, allow_origins: tuple = (), loop: bool = True) -> None:
+                 inbox_per_tick: int = 16, allow_origins: tuple = (), loop: bool = True,
+                 loop_setup: object | None = None) -> None:
         if host not in LOOPBACK and not token:
             raise OrigamiHapticsError(f"serving on {host!r} (not loopback) needs a shared token (--token)")
         if token is not None and len(token) < 16:
@@ -103,6 +109,10 @@ class BridgeServer:
         self.inbox_per_tick = inbox_per_tick
         self.allow_origins = tuple(str(o) for o in allow_origins)
         self.loop = bool(loop)
+        self.loop_setup = loop_setup
+        #: what ``loop_setup`` returned (None without one)
+        self.loop_report: object | None = None
+        self._loop_started = threading.Event()
         self._inbox: collections.deque = collections.deque()
         self._out: queue.SimpleQueue = queue.SimpleQueue()  # to the sender thread (put: one C call, never blocks)
         self._stop = threading.Event()
@@ -186,6 +196,12 @@ class BridgeServer:
             self._threads.append(threading.Thread(target=self._run_loop, name="ohd-bridge-haptic-loop", daemon=True))
         for t in self._threads:
             t.start()
+        if self.loop and self.loop_setup is not None:
+            self._loop_started.wait(10.0)
+            if self._error is not None:
+                exc = self._error
+                self.stop()
+                raise OrigamiHapticsError(f"the bridge's loop setup failed: {type(exc).__name__}: {exc}") from exc
         return self.address
 
     def pump(self) -> None:
@@ -460,6 +476,15 @@ class BridgeServer:
                 self.lsl.push(snap)
 
     def _run_loop(self) -> None:
+        try:
+            if self.loop_setup is not None:
+                self.loop_report = self.loop_setup()
+        except BaseException as exc:  # noqa: BLE001 - reported by start(); no loop runs, at zero current
+            self._error = exc
+            self.core.close()
+            return
+        finally:
+            self._loop_started.set()
         core, inbox, most = self.core, self._inbox, self.inbox_per_tick
         period = 1.0 / core.rate
         t0 = time.perf_counter()

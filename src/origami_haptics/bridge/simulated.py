@@ -96,7 +96,8 @@ def warm_up(core: BridgeCore) -> None:
 
 def serve_simulated(model: "DeviceModel | None" = None, *, host: str = "127.0.0.1", port: int = 8765,
                     token: str | None = None, limits: Limits = Limits(), n_fingers: int = 1, lsl: bool = False,
-                    warm: bool = True, allow_origins: tuple = (), **pipeline_kw: object) -> "BridgeServer":
+                    warm: bool = True, allow_origins: tuple = (), loop_setup: object | None = None,
+                    **pipeline_kw: object) -> "BridgeServer":
     """A started bridge server on the simulated device.
 
     Parameters
@@ -111,6 +112,8 @@ def serve_simulated(model: "DeviceModel | None" = None, *, host: str = "127.0.0.
         Lab Streaming Layer outlets (need the ``[lab]`` extra).
     warm : bool
         Compile the kernels before listening (:func:`warm_up`).
+    loop_setup : callable, optional
+        Called first in the loop thread (real-time scheduling: :class:`~origami_haptics.bridge.server.BridgeServer`).
     **pipeline_kw
         To :func:`origami_haptics.sim.simulated_pipeline`.
 
@@ -130,6 +133,6 @@ def serve_simulated(model: "DeviceModel | None" = None, *, host: str = "127.0.0.
 
         outlets = LabStreams(n_fingers=n_fingers)
     server = BridgeServer(core, host=host, port=port, token=token, limits=limits, lsl=outlets,
-                          allow_origins=allow_origins)
+                          allow_origins=allow_origins, loop_setup=loop_setup)
     server.start()
     return server

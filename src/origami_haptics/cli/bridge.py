@@ -47,10 +47,22 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         except (ImportError, RuntimeError) as exc:
             raise OrigamiHapticsError(f"--lsl needs pylsl with its liblsl (pip install 'origami-haptics[lab]'): "
                                       f"{exc}") from None
+    setup = None
+    if args.realtime:
+        from origami_haptics.device.loop import realtime
+
+        def setup() -> object:  # in the loop thread: SCHED_FIFO and the CPU are that thread's alone
+            return realtime(args.priority, args.cpu)
+
     server = serve_simulated(_load(args), host=host, port=port, token=token, limits=limits,
-                             n_fingers=args.fingers, lsl=args.lsl, allow_origins=tuple(args.allow_origin or ()))
+                             n_fingers=args.fingers, lsl=args.lsl, allow_origins=tuple(args.allow_origin or ()),
+                             loop_setup=setup)
+    rt = server.loop_report
+    rt_text = "" if rt is None else (
+        f"; loop thread: {'SCHED_FIFO ' + str(rt.priority) if rt.fifo else 'normal scheduler'}"
+        f"{f', CPU {rt.cpu}' if rt.cpu is not None else ''}{''.join('; ' + n for n in rt.notes)}")
     print(f"ohd bridge: serving the simulated device on {server.address} (loop {server.core.rate:g} Hz"
-          f"{', token required' if token else ''}{', LSL outlets on' if args.lsl else ''}); Ctrl-C to stop",
+          f"{', token required' if token else ''}{', LSL outlets on' if args.lsl else ''}{rt_text}); Ctrl-C to stop",
           file=sys.stderr, flush=True)
     import signal
 
@@ -99,6 +111,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     pb.add_argument("--allow-origin", action="append", metavar="ORIGIN",
                     help="a web origin whose pages may connect (browsers send one; default: none may)")
     pb.add_argument("--lsl", action="store_true", help="Lab Streaming Layer outlets (needs the [lab] extra)")
+    pb.add_argument("--realtime", action="store_true",
+                    help="ask for SCHED_FIFO and a CPU of its own for the haptic loop's thread, and lock memory "
+                         "(reports what was granted; the network process stays on the normal scheduler)")
+    pb.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority with --realtime (default 80)")
+    pb.add_argument("--cpu", type=int, default=-1, help="CPU for the loop thread with --realtime (default the last)")
     common(pb, json_opt=False)
     pb.set_defaults(func=_cmd_serve)
     bsub = pb.add_subparsers(dest="bridge_command", metavar="SUBCOMMAND")
