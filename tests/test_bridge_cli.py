@@ -21,6 +21,8 @@ WAIT = 60.0
 def _serve(*extra: str) -> tuple[subprocess.Popen, str, str]:
     proc = subprocess.Popen([sys.executable, "-m", "origami_haptics.cli.main", "bridge", "--port", "0", *extra],
                             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    first = proc.stderr.readline()
+    assert "preparing the simulated device" in first, first
     line = proc.stderr.readline()
     m = re.search(r"on (ws://127\.0\.0\.1:\d+)", line)
     if m is None:

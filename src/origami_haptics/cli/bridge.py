@@ -54,6 +54,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         def setup() -> object:  # in the loop thread: SCHED_FIFO and the CPU are that thread's alone
             return realtime(args.priority, args.cpu)
 
+    print("ohd bridge: preparing the simulated device (compiling its kernels takes up to a minute on a first run)",
+          file=sys.stderr, flush=True)
     server = serve_simulated(_load(args), host=host, port=port, token=token, limits=limits,
                              n_fingers=args.fingers, lsl=args.lsl, allow_origins=tuple(args.allow_origin or ()),
                              loop_setup=setup)
