@@ -1,7 +1,7 @@
 """Bridge benchmark (short): round trip app → haptic loop → app on loopback, and the 1900 Hz loop's overruns idle,
 with a 90 Hz client and with a client flooding at 10 kHz, in one run, on the simulated device.
 
-    PYTHONPATH=src python benchmarks/bridge.py [--seconds 5] [--ohd-run] [--json]
+    PYTHONPATH=src python benchmarks/bridge.py [--seconds 5] [--realtime] [--ohd-run] [--json]
 
 The server runs in this process (the loop thread, with the receiver and sender threads that join it to the network
 process) and its network process (WebSockets, limits, checks, state stream); every client runs in its own process,
@@ -20,6 +20,9 @@ started, pong written) and the client its send and its pong's arrival, all on ti
 one clock for every process on Linux); the parts are printed. The round trip is also timed first with no scene, when
 the loop ticks without stepping a pipeline (~20 µs a tick instead of ~0.3 ms): the difference is what the tick
 itself adds (on average half a period of waiting for the next tick, then the tick).
+
+``--realtime``: the loop thread asks for SCHED_FIFO 80 on a CPU of its own (``ohd bridge --realtime``); the
+network process, the clients and anything else on the machine stay on the normal scheduler.
 
 ``--ohd-run``: also ``ohd run --bridge``'s loop (device.loop.RealTimeLoop driving the run's device with the bridge's
 tick hook, no log), with the same 90 Hz application, alternately with RealTimeLoop's default spin (the last 1 ms
@@ -257,15 +260,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--flood-rate", type=float, default=10_000.0, help="messages/s of the flooding client")
     ap.add_argument("--ohd-run", action="store_true",
                     help="also ohd run --bridge's loop with a 90 Hz client, spinning (1 ms) vs sleeping to deadlines")
+    ap.add_argument("--realtime", action="store_true",
+                    help="the loop thread on SCHED_FIFO 80 with a CPU of its own (ohd bridge --realtime)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
     from origami_haptics.bridge.simulated import serve_simulated
 
     ctx = mp.get_context("spawn")  # no fork of a process whose threads hold locks
-    server = serve_simulated(port=0)
+    setup = None
+    if args.realtime:
+        from origami_haptics.device.loop import realtime
+
+        def setup() -> object:
+            return realtime(80, -1)
+
+    server = serve_simulated(port=0, loop_setup=setup)
     out: dict = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
-                 "loop_rate_hz": server.core.rate}
+                 "loop_rate_hz": server.core.rate,
+                 "loop_thread": server.loop_report.to_dict() if server.loop_report is not None else "normal scheduler"}
     q = ctx.Queue()
     procs = []
     try:
@@ -330,7 +343,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(out, indent=2))
         return 0
     rt, rf, r0 = out["round_trip_ms"], out["round_trip_during_flood_ms"], out["round_trip_no_pipeline_ms"]
-    print(f"machine: {out['machine']}; load average {out['load_average_1min']:.1f} (1 min)")
+    print(f"machine: {out['machine']}; load average {out['load_average_1min']:.1f} (1 min); loop thread: "
+          f"{out['loop_thread']}")
     print(f"round trip app → loop → app on loopback ({rt['n']} pings): p50 {rt['p50']:.2f} ms, p99 {rt['p99']:.2f} ms, "
           f"max {rt['max']:.2f} ms")
     if rf["n"]:
