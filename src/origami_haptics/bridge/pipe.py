@@ -299,11 +299,20 @@ def spawn(module: str, first: object, timeout: float) -> tuple:
         On ``from_child``.
     answer : tuple or None
         The child's first frame; ``("failed", why)`` if it ended first; None if it did not answer in time.
+
+    Raises
+    ------
+    OrigamiHapticsError
+        Not a POSIX system.
     """
     from pathlib import Path
 
     import origami_haptics
 
+    if os.name != "posix":
+        raise OrigamiHapticsError("the bridge server needs a POSIX system (Linux, macOS: non-blocking pipes handed to "
+                                  "a child process); run it there and let the application connect over the network "
+                                  "(--listen with a token)")
     child_in, to_child = os.pipe()
     from_child, child_out = os.pipe()
     env = dict(os.environ)
