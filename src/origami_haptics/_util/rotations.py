@@ -18,7 +18,7 @@ import numpy as np
 
 from origami_haptics.errors import InputError
 
-__all__ = ["quat_to_matrix", "matrix_to_quat", "quat_multiply", "quat_conjugate", "quat_from_rotvec",
+__all__ = ["quat_to_matrix", "matrix_rows", "matrix_to_quat", "quat_multiply", "quat_conjugate", "quat_from_rotvec",
            "rotvec_from_quat", "qmul", "qexp"]
 
 
@@ -52,19 +52,41 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """
     q = np.asarray(q, dtype=float)
     if q.shape == (4,):  # the per-tick case: plain floats beat numpy's per-call overhead tenfold
-        w, x, y, z = (float(v) for v in q)
-        n = math.sqrt(w * w + x * x + y * y + z * z)
-        if not n >= 1e-9 or not math.isfinite(n):
-            raise InputError(f"quaternion must be finite and non-zero (norm ≥ 1e-9), got {q.tolist()}")
-        w, x, y, z = w / n, x / n, y / n, z / n
-        return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        r = matrix_rows(*q.tolist())
+        return np.array([r[0:3], r[3:6], r[6:9]])
     from scipy.spatial.transform import Rotation
 
     u = _unit(q)
     flat = u.reshape(-1, 4)[:, [1, 2, 3, 0]]
     return Rotation.from_quat(flat).as_matrix().reshape(*u.shape[:-1], 3, 3)
+
+
+def matrix_rows(w: float, x: float, y: float, z: float) -> list:
+    """The rotation matrix of the quaternion (w, x, y, z), normalised first, as nine plain floats row by row (the
+    real-time form, the one formula :func:`quat_to_matrix` uses for one quaternion).
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        The quaternion (dimensionless, any non-zero norm).
+
+    Returns
+    -------
+    list of float
+        R00, R01, R02, R10, ..., R22 (dimensionless).
+
+    Raises
+    ------
+    InputError
+        If the quaternion is zero (norm < 1e-9) or not finite.
+    """
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not n >= 1e-9 or not math.isfinite(n):
+        raise InputError(f"quaternion must be finite and non-zero (norm ≥ 1e-9), got {[w, x, y, z]}")
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:

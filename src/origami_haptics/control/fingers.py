@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from origami_haptics._util.rotations import qexp, qmul, quat_to_matrix
+from origami_haptics._util.rotations import matrix_rows, qexp, qmul
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
 from origami_haptics.errors import InputError
 
@@ -43,10 +43,16 @@ class FingerScene:
         self.radius, self.rate, self.period = float(radius), float(rate), 1.0 / float(rate)
         self.object_lifetime = float(object_lifetime)
         self._R_fd = np.ascontiguousarray(device_rotation, dtype=float)
+        if self._R_fd.shape != (3, 3):
+            raise InputError(f"device_rotation must be a 3 × 3 rotation matrix, got shape {self._R_fd.shape}")
+        self._fd = self._R_fd.ravel().tolist()  # row by row, plain floats for the per-tick wrench
         self._seen_at: list[float] = []
         self._finger_map: list[int] = []  # world finger index of each input finger (−1: not yet seen)
         self._goals = np.zeros((0, 3))
-        self._Rs: list[np.ndarray] = []
+        self._Rs = np.zeros((0, 3, 3))  # each world finger's orientation, the last one seen
+        self._Rflat = self._Rs.reshape(0, 9)  # the same memory, one row of nine per finger
+        self._rows: list[list] = []  # the same, as nine floats row by row
+        self._rows_goal: list[list] = []  # each world finger's last centre seen, three floats
         self._objects: dict[int, tuple] = {}
         self._held: set[int] = set()  # moved objects whose extrapolation has ended and that are placed there
         from origami_haptics.haptics.rendering import Box, Sphere
@@ -85,14 +91,12 @@ class FingerScene:
             raise InputError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
         if not self._kind[index]:
             raise InputError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
-        p = np.array(pose, dtype=float).reshape(7)  # a copy: the caller's array is not kept
-        v = np.zeros(6) if velocity is None else np.array(velocity, dtype=float).reshape(6)
-        vals = p.tolist() + v.tolist()  # plain floats: this runs every tick for a streamed object
-        n = math.sqrt(vals[3] * vals[3] + vals[4] * vals[4] + vals[5] * vals[5] + vals[6] * vals[6])
-        if not (all(map(math.isfinite, vals)) and n > 1e-9):
+        p = np.array(pose, dtype=float).reshape(7).tolist()  # plain floats (a copy): this runs every tick
+        v = [0.0] * 6 if velocity is None else np.array(velocity, dtype=float).reshape(6).tolist()
+        n = math.sqrt(p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6])
+        if not (all(map(math.isfinite, p)) and all(map(math.isfinite, v)) and n > 1e-9):
             raise InputError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
-        p[3:] /= n
-        self._objects[index] = (p, v, t, self._kind[index] == 1)
+        self._objects[index] = (p[0:3], (p[3] / n, p[4] / n, p[5] / n, p[6] / n), v, t, self._kind[index] == 1)
         self._held.discard(index)
         self._place(index, t)
 
@@ -116,38 +120,54 @@ class FingerScene:
         w = self.world
         f = np.asarray(fingers, dtype=float).reshape(-1, 7)
         n = f.shape[0]
-        while len(self._finger_map) < n:
-            self._finger_map.append(-1)
+        fmap = self._finger_map
+        while len(fmap) < n:
+            fmap.append(-1)
             self._seen_at.append(-math.inf)
         for i in self._objects:
             self._place(i, t)
-        for i in range(n):
-            row = f[i]
-            if not np.all(np.isfinite(row)):
+        isfinite = math.isfinite
+        for i, row in enumerate(f.tolist()):  # plain floats: a handful of numbers per finger, every tick
+            if not all(map(isfinite, row)):
                 continue
-            k = self._finger_map[i]
+            k = fmap[i]
             if k < 0:
                 try:
-                    w.add_finger(row[:3], radius=self.radius, rate=self.rate)
+                    w.add_finger(f[i, :3], radius=self.radius, rate=self.rate)
                 except ValueError:  # it starts inside an object: no proxy yet, no force, until it comes out
                     continue
-                k = self._finger_map[i] = len(w.fingers) - 1
-                self._goals = np.vstack([self._goals, row[None, :3]])
-                self._Rs.append(np.eye(3))
-            self._goals[k] = row[:3]
-            self._Rs[k] = quat_to_matrix(row[3:])
+                k = fmap[i] = len(w.fingers) - 1
+                self._goals = np.vstack([self._goals, f[i, None, :3]])
+                self._Rs = np.concatenate([self._Rs, np.eye(3)[None]])
+                self._Rflat = self._Rs.reshape(-1, 9)
+                self._rows.append([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+                self._rows_goal.append(None)
+            g = self._rows_goal[k] = row[0:3]
+            self._goals[k] = g
+            r = self._rows[k] = matrix_rows(row[3], row[4], row[5], row[6])
+            self._Rflat[k] = r
             self._seen_at[i] = t
         age = t - self._seen_at[0] if n else math.inf
-        wrench[:] = 0.0
         if not w.fingers:
+            wrench[:] = 0.0
             return age
         out = w.tick(self._goals, self._Rs, dt=self.period)
-        k0 = self._finger_map[0] if n else -1
-        if k0 >= 0:
-            o = out[k0]
-            Rd = self._Rs[k0] @ self._R_fd  # world_R_device
-            wrench[0:3] = Rd.T @ o[0:3]
-            wrench[3] = (Rd.T @ (o[3] * o[4:7]))[2]
+        k0 = fmap[0] if n else -1
+        if k0 < 0:
+            wrench[:] = 0.0
+            return age
+        # the wrench into the device frame: Rdᵀ o with Rd = R0 R_fd (world_R_device), as (R_fdᵀ (R0ᵀ o)) in floats
+        o = out[k0].tolist()
+        r, a = self._rows[k0], self._fd
+        fx, fy, fz, tn, nx, ny, nz = o[0], o[1], o[2], o[3], o[4], o[5], o[6]
+        gx = r[0] * fx + r[3] * fy + r[6] * fz
+        gy = r[1] * fx + r[4] * fy + r[7] * fz
+        gz = r[2] * fx + r[5] * fy + r[8] * fz
+        hx = r[0] * nx + r[3] * ny + r[6] * nz  # R0ᵀ n: the torque is tn n, only its device-z part is rendered
+        hy = r[1] * nx + r[4] * ny + r[7] * nz
+        hz = r[2] * nx + r[5] * ny + r[8] * nz
+        wrench[:] = (a[0] * gx + a[3] * gy + a[6] * gz, a[1] * gx + a[4] * gy + a[7] * gz,
+                     a[2] * gx + a[5] * gy + a[8] * gz, tn * (a[2] * hx + a[5] * hy + a[8] * hz))
         return age
 
     def _place(self, index: int, t: float) -> None:
@@ -155,15 +175,14 @@ class FingerScene:
         carries the fingers touching it (:meth:`haptics.bodies.World.move_object`)."""
         if index in self._held:
             return  # extrapolated to its end and placed there: nothing moves until the next update
-        p, v, t0, is_box = self._objects[index]
+        c, q, v, t0, is_box = self._objects[index]
         dt = min(max(t - t0, 0.0), self.object_lifetime)
-        if dt >= self.object_lifetime or not v.any():
+        if dt >= self.object_lifetime or not any(v):
             self._held.add(index)
         R = None
         if is_box:  # the rotation by the twist over dt, then the last pose's: exp(ω dt / 2) ⊗ q
-            w = v[3:] * dt
-            R = quat_to_matrix(np.array(qmul(qexp(float(w[0]), float(w[1]), float(w[2])), tuple(map(float, p[3:])))))
-        self.world.move_object(index, p[0:3] + v[0:3] * dt, R)
+            R = matrix_rows(*qmul(qexp(v[3] * dt, v[4] * dt, v[5] * dt), q))
+        self.world.move_object(index, [c[0] + v[0] * dt, c[1] + v[1] * dt, c[2] + v[2] * dt], R)
 
     def record(self) -> tuple:
         """The fingers, proxies, contacts, wrenches and bodies of the last tick, copies.
@@ -178,19 +197,26 @@ class FingerScene:
             (x, y, z [m], qw, qx, qy, qz).
         """
         w = self.world
-        n = len(self._finger_map)
-        finger = np.full((n, 3), np.nan)
-        proxy = np.full((n, 3), np.nan)
-        contact = np.zeros(n, dtype=np.int64)
-        twist = np.zeros(n, dtype=bool)
-        wrench = np.zeros((n, 6))
-        for i, k in enumerate(self._finger_map):
-            if k >= 0:
-                o = w.output(k)
-                finger[i] = self._goals[k]
-                proxy[i] = o.proxy
-                contact[i] = CONTACT_FREE if not o.in_contact else (CONTACT_SLIP if o.sliding else CONTACT_STICK)
-                twist[i] = o.in_contact and o.twist_sliding
-                wrench[i, 0:3], wrench[i, 3:6] = o.force, o.torque_normal * o.normal
-        bodies = np.array([b.state[0:7] for b in w.bodies]).reshape(-1, 7)
-        return finger, proxy, contact, twist, wrench, bodies
+        fmap = self._finger_map
+        res = iter(w.outputs([k for k in fmap if k >= 0]))  # plain numbers, one row per finger in the world
+        nan3 = [math.nan] * 3
+        finger, proxy, contact, twist, wrench = [], [], [], [], []
+        for k in fmap:
+            if k < 0:
+                finger.append(nan3)
+                proxy.append(nan3)
+                contact.append(CONTACT_FREE)
+                twist.append(False)
+                wrench.append([0.0] * 6)
+                continue
+            p, force, torque, touching, sliding, twisting = next(res)
+            finger.append(self._rows_goal[k])
+            proxy.append(p)
+            contact.append(CONTACT_FREE if not touching else (CONTACT_SLIP if sliding else CONTACT_STICK))
+            twist.append(touching and twisting)
+            wrench.append(force + torque)
+        n = len(fmap)
+        bodies = np.array([b.state[0:7] for b in w.bodies]).reshape(-1, 7) if w.bodies else np.zeros((0, 7))
+        return (np.array(finger, dtype=float).reshape(n, 3), np.array(proxy, dtype=float).reshape(n, 3),
+                np.array(contact, dtype=np.int64), np.array(twist, dtype=bool),
+                np.array(wrench, dtype=float).reshape(n, 6), bodies)

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from origami_haptics.control import _kernels as CK
 from origami_haptics.control.pid import PID, pid_step
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.control.fingers import FingerScene
@@ -122,14 +123,20 @@ class HapticPipeline(_Lifecycle):
         self.hold, self.fade, self.radius, self.object_lifetime = float(hold), float(fade), float(radius), float(object_lifetime)
         self._dmax = vmax * self.period
         self._dmin = -self._dmax
-        self._goal, self._step, self._cur = np.zeros(4), np.zeros(4), np.zeros(4)
+        self._cur = np.zeros(4)
         self.limits = wrench_limits(model)
+        self.limits.setflags(write=False)  # packed for the command kernel below: fixed for the pipeline's life
         JT, tau_max = holding_torques(model)
         self._JT_scaled = np.ascontiguousarray(JT / tau_max[:, None])
         self._tau = np.zeros(4)
         fp = model.fingerpad
         self._k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
         self.neutral = np.array(model.limits.neutral_pose)
+        self._neutral_f, self._k_pad_f = self.neutral.tolist(), self._k_pad.tolist()
+        self._cpar = np.zeros((CK.NC_ROWS, 4))  # the command path's constants, packed for its kernel
+        for row, v in ((CK.C_LIMITS, self.limits), (CK.C_KPAD, self._k_pad), (CK.C_NEUTRAL, self.neutral),
+                       (CK.C_LO, self._lo), (CK.C_HI, self._hi), (CK.C_DMIN, self._dmin), (CK.C_DMAX, self._dmax)):
+            self._cpar[row] = v
         if frames is None:
             from origami_haptics.haptics.frames import FingerFrames
 
@@ -331,23 +338,10 @@ class HapticPipeline(_Lifecycle):
     def _command(self, t: float) -> np.ndarray:
         """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start;
         in place on preallocated arrays, straight into the compiled kernels: the hot path keeps nothing per tick."""
-        goal, step = self._goal, self._step
-        self._clip_into(self._w_des, self._w_cmd)
-        self._w_cmd *= self.gain
-        if self.world is None and self._cmd_pose is not None:
-            np.subtract(self._cmd_pose, self.neutral, out=goal)
-            goal *= self.gain
-        else:  # the authors' skin model (PoseCommander.pose_for_wrench): displacement = wrench / pad stiffness
-            np.divide(self._w_cmd, self._k_pad, out=goal)
-        goal += self.neutral
-        np.maximum(goal, self._lo, out=goal)
-        np.minimum(goal, self._hi, out=goal)
-        np.subtract(goal, self._target, out=step)
-        np.maximum(step, self._dmin, out=step)
-        np.minimum(step, self._dmax, out=step)
-        self._target += step
-        tg, lo, hi = self._target, self._lo, self._hi
-        inside = lo[0] <= tg[0] <= hi[0] and lo[1] <= tg[1] <= hi[1] and lo[2] <= tg[2] <= hi[2] and lo[3] <= tg[3] <= hi[3]
+        use_pose = self.world is None and self._cmd_pose is not None
+        tg = self._target
+        inside = CK.command_target(self._w_des, self._cpar, self._JT_scaled, self.gain,
+                                   self._cmd_pose if use_pose else self._zero, use_pose, self._w_cmd, tg, self._tau)
         c = self.commander if inside else self._approach
         r = c.fast.into(tg, self._motor_target)
         if r < 0:  # a four-bar cannot close on the fast path: the general one (projection by bisection)
@@ -387,15 +381,9 @@ class HapticPipeline(_Lifecycle):
         return out
 
     def _clip_into(self, w: np.ndarray, out: np.ndarray) -> None:
-        np.negative(self.limits, out=out)
-        np.maximum(w, out, out=out)
-        np.minimum(out, self.limits, out=out)
         # the components together: a wrench the four motors cannot hold at once is scaled back along its direction
         # (else the PID saturates against the finger and the jam rule cannot tell it from a fault)
-        np.dot(self._JT_scaled, out, out=self._tau)  # each leg's holding torque as a fraction of its limit
-        over = max(map(abs, self._tau.tolist()))  # four Python floats: cheaper than numpy scalars one by one
-        if over > 1.0:
-            out /= over
+        CK.clip_into(w, self.limits, self._JT_scaled, out, self._tau)
 
     def _render(self, scene: FingerScene, fingers: object, t: float) -> None:
         age = scene.render(fingers, t, self._w_des)
@@ -423,10 +411,9 @@ class HapticPipeline(_Lifecycle):
         else:
             finger = proxy = np.zeros((0, 3))
             contact, twist, wrench, bodies = np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, 6)), np.zeros((0, 7))
-        d = self.pose - self.neutral
-        d[3] = math.remainder(d[3], 2 * math.pi)
-        return TickRecord(t=t, finger=finger, proxy=proxy, wrench_desired=self._w_des.copy(),
-                          wrench_command=self._w_cmd.copy(), pose_target=self._target.copy(),
-                          pose_measured=self.pose.copy(), wrench_achieved=self._k_pad * d,
-                          currents=np.asarray(self.backend.currents, dtype=float).copy(), contact=contact,
-                          bodies=bodies, fault=self.fault, torsion_slip=twist, finger_wrench=wrench)
+        p, n, k = self.pose.tolist(), self._neutral_f, self._k_pad_f  # the skin model's wrench, in plain floats
+        achieved = np.array([k[0] * (p[0] - n[0]), k[1] * (p[1] - n[1]), k[2] * (p[2] - n[2]),
+                             k[3] * math.remainder(p[3] - n[3], 2 * math.pi)])
+        return TickRecord.of(t, finger, proxy, self._w_des.copy(), self._w_cmd.copy(), self._target.copy(),
+                             self.pose.copy(), achieved, np.array(self.backend.currents, dtype=float), contact, bodies,
+                             self.fault, twist, wrench)

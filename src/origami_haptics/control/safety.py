@@ -111,6 +111,12 @@ class SafetyLimits:
                 raise InputError(f"SafetyLimits.{name} must be four numbers > 0 (m, m, m, rad), got {getattr(self, name)!r}")
 
 
+def _finite_sum(v: list) -> bool:
+    """Whether the sum of four floats is finite, summed left to right as numpy sums four numbers: a NaN or an
+    infinity anywhere (or finite values whose sum overflows, as the rule always treated them) makes it False."""
+    return math.isfinite(v[0] + v[1] + v[2] + v[3])
+
+
 class SafetySupervisor:
     """The rules of the module docstring for one device; :meth:`check` returns None or the reason to stop.
 
@@ -144,22 +150,24 @@ class SafetySupervisor:
         m = np.asarray(lim.box_margin, dtype=float)
         self._lo = np.asarray(box_low, dtype=float) - m
         self._hi = np.asarray(box_high, dtype=float) + m
-        self._last = np.zeros(4)
-        self._sat_start = np.zeros(4)
-        self._sat_mid = np.zeros(4)
-        self._sat_sign = np.zeros(4)
-        self._sat_n = np.zeros(4, dtype=np.int64)
+        self._lo_f, self._hi_f, self._track_f = self._lo.tolist(), self._hi.tolist(), self._track.tolist()
+        # the per-tick state in plain Python floats: check runs every tick on four numbers, where one numpy call
+        # costs more than the arithmetic (the rules and their order are those of the module docstring, unchanged)
+        self._last = [0.0] * 4
+        self._sat_start = [0.0] * 4
+        self._sat_mid = [0.0] * 4
+        self._sat_sign = [0.0] * 4
+        self._sat_n = [0] * 4
         #: callable () -> (4,) currents [A] that hold the load the finger puts on the tactor at the measured pose
         self.load = None
-        self._scratch = np.zeros(4)
         self.reset()
 
     def reset(self) -> None:
         """Forget the history (at enable): the first tick after it has nothing to compare with."""
         self._has_last = False
         self._t_last = math.nan
-        self._sat_n[:] = 0
-        self._sat_sign[:] = 0.0
+        self._sat_n[:] = [0] * 4
+        self._sat_sign[:] = [0.0] * 4
         self._track_n = 0
         self._in_box = False
         self.rule: Rule | None = None
@@ -221,76 +229,79 @@ class SafetySupervisor:
         if gap > self.limits.max_gap:  # NaN on the first tick compares False
             return self.trip(Rule.GAP, f"{gap * 1e3:.1f} ms since the last write (limit {self.limits.max_gap * 1e3:.1f} ms): "
                                        "the loop was starved or blocked")
-        if not (math.isfinite(angles.sum()) and math.isfinite(pose.sum()) and math.isfinite(target.sum())
-                and math.isfinite(candidate.sum())):
+        a, p, g, c = angles.tolist(), pose.tolist(), target.tolist(), candidate.tolist()
+        if not (_finite_sum(a) and _finite_sum(p) and _finite_sum(g) and _finite_sum(c)):
             return self.trip(Rule.NON_FINITE, "non-finite value in encoder angles, pose, target or candidate currents")
         if not assembled:
             return self.trip(Rule.ASSEMBLY, f"the encoders read motor angles {np.degrees(angles).round(2)}° at which "
                                             "the mechanism cannot be assembled (encoder fault or wrong calibration)")
-        d = self._scratch
         if self._has_last:
-            np.subtract(angles, self._last, out=d)
-            np.abs(d, out=d)
-            k = int(np.argmax(d))
-            if d[k] > self.max_step:
+            d = [abs(x - y) for x, y in zip(a, self._last)]
+            m = max(d)
+            if m > self.max_step:
+                k = d.index(m)  # the first largest, as numpy's argmax
                 return self.trip(Rule.SPEED, (
                     f"leg {k + 1}'s encoder moved {math.degrees(d[k]):.3g}° in one tick, faster than the motor can "
                     f"turn (limit {math.degrees(self.max_step):.3g}°): lost counts, a glitch or a runaway"))
-        self._last[:] = angles
+        self._last = a
         self._has_last = True
         if backend_fault:
             return self.trip(Rule.BACKEND, f"hardware fault: {backend_fault}")
-        np.abs(candidate, out=d)
-        k = int(np.argmax(d))
-        if d[k] > self._i_max:
-            return self.trip(Rule.CURRENT, f"candidate current {candidate[k]:.4g} A on leg {k + 1} beyond the limit "
+        d = [abs(x) for x in c]
+        m = max(d)
+        if m > self._i_max:
+            k = d.index(m)
+            return self.trip(Rule.CURRENT, f"candidate current {c[k]:.4g} A on leg {k + 1} beyond the limit "
                                            f"{self.current_limit:.4g} A")
-        r = self._stall(angles, candidate)
+        r = self._stall(a, c)
         if r is not None:
             return r
-        np.subtract(pose, target, out=d)
-        np.abs(d, out=d)
-        if not ramping and np.any(d > self._track):
+        d = [abs(x - y) for x, y in zip(p, g)]
+        tr = self._track_f
+        if not ramping and (d[0] > tr[0] or d[1] > tr[1] or d[2] > tr[2] or d[3] > tr[3]):
             self._track_n += 1
             if self._track_n >= self._track_ticks:
-                k = int(np.argmax(d / self._track))
+                ratio = [x / y for x, y in zip(d, tr)]
+                k = ratio.index(max(ratio))
                 unit, f = ("°", math.degrees(1)) if k == 3 else ("mm", 1e3)
                 return self.trip(Rule.TRACKING, (
                     f"the pose has been off its target by {d[k] * f:.3g} {unit} along {'xyzθ'[k]} for "
-                    f"{self._track_n * self.period * 1e3:.1f} ms (limit {self._track[k] * f:.3g} {unit} for "
+                    f"{self._track_n * self.period * 1e3:.1f} ms (limit {tr[k] * f:.3g} {unit} for "
                     f"{self.limits.tracking_window * 1e3:.1f} ms)"))
         else:
             self._track_n = 0
-        inside = bool(np.all(pose >= self._lo) and np.all(pose <= self._hi))
-        if inside:
+        lo, hi = self._lo_f, self._hi_f
+        if (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]
+                and lo[3] <= p[3] <= hi[3]):
             self._in_box = True
         elif self._in_box:
             return self.trip(Rule.BOX, f"the pose {np.round(pose[:3] * 1e3, 2)} mm, {math.degrees(pose[3]):.2f}° left "
                                        "the task box and its margin")
         return None
 
-    def _stall(self, angles: np.ndarray, candidate: np.ndarray) -> str | None:
+    def _stall(self, angles: list, candidate: list) -> str | None:
         """A saturated motor must move along its current, unless a load holds it (a finger pressing harder than the
         device can push is a legitimate stall). It trips when its encoder moves against its current (a flipped sign),
         or stays still although the load the skin model gives at the measured pose needs far less current (a frozen
-        encoder: the real motor turns, its reading does not)."""
+        encoder: the real motor turns, its reading does not). ``angles`` [rad] and ``candidate`` [A]: four floats each."""
+        sign, n_sat, start, mid = self._sat_sign, self._sat_n, self._sat_start, self._sat_mid
         for i in range(4):
             c = candidate[i]
             s = 1.0 if c >= self._i_sat else (-1.0 if c <= -self._i_sat else 0.0)
-            if s == 0.0 or s != self._sat_sign[i]:
-                self._sat_sign[i] = s
-                self._sat_n[i] = 0
-                self._sat_start[i] = angles[i]
+            if s == 0.0 or s != sign[i]:
+                sign[i] = s
+                n_sat[i] = 0
+                start[i] = angles[i]
                 if s == 0.0:
                     continue
-            self._sat_n[i] += 1
-            if self._sat_n[i] == (self._stall_ticks + 1) // 2:
-                self._sat_mid[i] = angles[i]
-            if self._sat_n[i] >= self._stall_ticks:
-                moved = s * (angles[i] - self._sat_start[i])
+            n_sat[i] += 1
+            if n_sat[i] == (self._stall_ticks + 1) // 2:
+                mid[i] = angles[i]
+            if n_sat[i] >= self._stall_ticks:
+                moved = s * (angles[i] - start[i])
                 # against the current AND not slowing down: a flipped sign accelerates the wrong way, while a motor
                 # braking a fast move (full current against its speed, legitimately) slows down over the window
-                first, second = s * (self._sat_mid[i] - self._sat_start[i]), s * (angles[i] - self._sat_mid[i])
+                first, second = s * (mid[i] - start[i]), s * (angles[i] - mid[i])
                 wrong_way = moved <= -self._stall_move and second <= first + self._count
                 frozen = False
                 if not wrong_way and abs(moved) < self._stall_move:  # still: braking moves, a frozen one does not
@@ -302,9 +313,9 @@ class SafetySupervisor:
                     why = "moves against it (flipped encoder or motor sign)" if wrong_way else \
                         "stays still with no load at the measured pose that would hold it (frozen encoder or jam)"
                     return self.trip(Rule.STALL, (
-                        f"leg {i + 1}: current saturated at {c:+.3g} A for {self._sat_n[i] * self.period * 1e3:.1f} ms "
+                        f"leg {i + 1}: current saturated at {c:+.3g} A for {n_sat[i] * self.period * 1e3:.1f} ms "
                         f"and its encoder moved {counts:+.0f} counts along it: it {why}"))
-                self._sat_n[i] = 0  # judge the next window from here
-                self._sat_start[i] = angles[i]
-                self._sat_mid[i] = angles[i]
+                n_sat[i] = 0  # judge the next window from here
+                start[i] = angles[i]
+                mid[i] = angles[i]
         return None

@@ -3,7 +3,7 @@ protocol, the lifecycle states, the per-tick record, and the one clip rule."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from enum import Enum
 from typing import TYPE_CHECKING, Protocol
 
@@ -142,6 +142,27 @@ class TickRecord:
     torsion_slip: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     finger_wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
 
+    @classmethod
+    def of(cls, *values: object) -> "TickRecord":
+        """The record of ``values`` in the order of the fields: the same object as ``TickRecord(*values)``, made
+        without the frozen dataclass's one ``object.__setattr__`` per field (the pipeline makes one every tick).
+
+        Parameters
+        ----------
+        *values : object
+            One value per field, all fourteen, in the order of the class's attributes.
+
+        Returns
+        -------
+        TickRecord
+            The record (frozen as any other).
+        """
+        if len(values) != len(_TICK_FIELDS):
+            raise InputError(f"a TickRecord has {len(_TICK_FIELDS)} fields, got {len(values)} values")
+        rec = object.__new__(cls)
+        rec.__dict__.update(zip(_TICK_FIELDS, values))
+        return rec
+
     def to_dict(self) -> dict:
         """Plain lists and numbers (for JSON).
 
@@ -151,6 +172,9 @@ class TickRecord:
             Field name → list, float or str (units as the attributes).
         """
         return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()}
+
+
+_TICK_FIELDS = tuple(f.name for f in fields(TickRecord))
 
 
 def wrench_limits(model: "DeviceModel") -> np.ndarray:

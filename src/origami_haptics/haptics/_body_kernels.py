@@ -215,3 +215,48 @@ def world_tick(kinds, P, M, T, fstate, goals, Rs, has_r, fpar, out, bpar, bstate
             for i in range(3):
                 for j in range(3):
                     row[6 + 3 * i + j] = R_new[i, j]
+
+
+@_jit
+def move_grounded(P, index, pose, has_rotation, out, fstate):
+    """Move grounded object ``index`` (row ``index`` of the packed scene P) to the centre ``pose[0:3]`` [m] and,
+    with ``has_rotation``, a box to the rotation ``pose[3:12]`` (row by row), carrying the fingers whose last tick
+    touched it as :func:`world_tick` carries those on a body (proxy rotated by R_new R_oldᵀ about the old centre,
+    then translated to the new one; torsional proxy turned by the twist about the contact normal). Returns the
+    number of fingers carried (0 when none touches it or it did not move)."""
+    row = P[index]
+    nf = min(fstate.shape[0], out.shape[0])
+    touching = False
+    for f in range(nf):
+        if out[f, RK.O_CONTACT] != 0.0 and int(out[f, RK.O_OBJECT]) == index:
+            touching = True
+    c_old = np.empty(3)
+    R_old = np.empty((3, 3))
+    changed = False
+    for i in range(3):
+        c_old[i] = row[i]
+        changed |= pose[i] != row[i]
+        row[i] = pose[i]
+    for i in range(3):
+        for j in range(3):
+            R_old[i, j] = row[6 + 3 * i + j]
+    if has_rotation:
+        for i in range(9):
+            changed |= pose[3 + i] != row[6 + i]
+            row[6 + i] = pose[3 + i]
+    if not touching or not changed:
+        return 0
+    R_delta = np.eye(3)
+    if has_rotation:
+        for i in range(3):
+            for j in range(3):
+                R_delta[i, j] = (row[6 + 3 * i] * R_old[j, 0] + row[7 + 3 * i] * R_old[j, 1]
+                                 + row[8 + 3 * i] * R_old[j, 2])
+    c_new = row[0:3].copy()
+    carried = 0
+    for f in range(nf):
+        if out[f, RK.O_CONTACT] != 0.0 and int(out[f, RK.O_OBJECT]) == index:
+            n = out[f, RK.O_NORMAL:RK.O_NORMAL + 3]
+            RK.carry_state(fstate[f], c_old, c_new, R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
+            carried += 1
+    return carried

@@ -33,7 +33,7 @@ import numpy as np
 
 from origami_haptics.haptics import _kernels as RK
 from origami_haptics.haptics._body_kernels import (_CD, _CG, _DANG, _I, _KG, _KIND, _MASS, _MUG, _SIZE,  # noqa: F401
-                                                  NB_PAR, NB_STATE, body_step, world_tick)
+                                                  NB_PAR, NB_STATE, body_step, move_grounded, world_tick)
 from origami_haptics.haptics.rendering import FingerContact, RenderOutput, _output
 from origami_haptics.haptics.shapes import Box, Plane, Scene, Sphere
 from origami_haptics.errors import InputError
@@ -206,6 +206,8 @@ class World:
         self._Rs = np.zeros((0, 3, 3))
         self._goals = np.zeros((0, 3))
         self.out = np.zeros((0, RK.NOUT))
+        self._move = np.zeros(12)  # move_object's centre and rotation for the kernel (it runs every tick)
+        self._all_r = False  # whether every finger's _has_r is set (tick with an array of rotations sets them once)
         self._sync_rows()
 
     def _sync_rows(self) -> None:
@@ -266,6 +268,7 @@ class World:
         r, a, kt, slip, passive, hertz = fc.params
         self._fpar = np.vstack([self._fpar, [[r, a, kt, float(slip), float(passive), hertz]]])
         self._has_r = np.append(self._has_r, False)
+        self._all_r = False
         self._Rs = np.concatenate([self._Rs, np.eye(3)[None]])
         self._goals = np.vstack([self._goals, fc._state[None, 0:3]])
         self.out = np.zeros((len(self.fingers), RK.NOUT))
@@ -280,7 +283,7 @@ class World:
         ----------
         goals : array_like, shape (n, 3)
             Fingertip centres, one per finger in the order added [m].
-        rotations : list of (array_like, shape (3, 3), or None), optional
+        rotations : list of (array_like, shape (3, 3), or None), or numpy.ndarray, shape (n, 3, 3), optional
             Their orientations (dimensionless); None: no torsion from twisting.
         dt : float
             Time step [s], > 0.
@@ -293,15 +296,23 @@ class World:
         """
         if not (math.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a finite number > 0 s, got {dt!r}")
-        g = np.asarray(goals, dtype=float).reshape(len(self.fingers), 3)
-        if not np.all(np.isfinite(g)):
+        n = len(self.fingers)
+        g = np.asarray(goals, dtype=float).reshape(n, 3)
+        if not all(map(math.isfinite, g.ravel().tolist())):  # plain floats: a few numbers, every tick
             raise InputError("finger positions must be finite")
         self._goals[:] = g
-        for i in range(len(self.fingers)):
-            R = None if rotations is None else rotations[i]
-            self._has_r[i] = R is not None
-            if R is not None:
-                self._Rs[i] = R
+        if isinstance(rotations, np.ndarray):  # every finger's, at once (the haptic pipeline's per-tick form)
+            self._Rs[:] = rotations.reshape(n, 3, 3)
+            if not self._all_r:
+                self._has_r[:] = True
+                self._all_r = True
+        else:
+            self._all_r = False
+            for i in range(n):
+                R = None if rotations is None else rotations[i]
+                self._has_r[i] = R is not None
+                if R is not None:
+                    self._Rs[i] = R
         world_tick(self._kinds, self._P, self._M, self._T, self._fstate, self._goals, self._Rs, self._has_r,
                    self._fpar, self.out, self._bpar, self._bstate, self._planes, len(self.grounded), self.gravity, dt)
         return self.out
@@ -334,30 +345,40 @@ class World:
             A grounded box or sphere (the caller checks it).
         centre : numpy.ndarray, shape (3,)
             New centre [m].
-        rotation : numpy.ndarray, shape (3, 3), optional
+        rotation : numpy.ndarray, shape (3, 3), or list of 9 floats (row by row), optional
             New rotation of a box (dimensionless); None: unchanged (a sphere has none).
         """
-        row = self._P[index]
-        touching = self._touching(index)
-        c_old, R_old = row[0:3].copy(), row[6:15].reshape(3, 3).copy()
-        row[0:3] = centre
+        buf = self._move  # one compiled call (:func:`_body_kernels.move_grounded`): this runs every tick
+        buf[0:3] = centre
         if rotation is not None:
-            row[6:15] = np.asarray(rotation, dtype=float).ravel()
-        if not touching or ((row[0:3] == c_old).all() and (rotation is None or (row[6:15] == R_old.ravel()).all())):
-            return
-        R_delta = np.eye(3) if rotation is None else np.ascontiguousarray(row[6:15].reshape(3, 3) @ R_old.T)
-        c_new = row[0:3].copy()
-        for f in touching:  # the kernels' own carry, the one the world's tick applies on dynamic bodies
-            n = self.out[f, RK.O_NORMAL:RK.O_NORMAL + 3]
-            RK.carry_state(self.fingers[f]._state, c_old, c_new, R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
+            buf[3:12] = rotation if isinstance(rotation, list) else np.asarray(rotation, dtype=float).reshape(9)
+        move_grounded(self._P, index, buf, rotation is not None, self.out, self._fstate)
 
-    def _touching(self, index: int) -> list:
-        """The fingers whose last tick touched object ``index`` (plain scalar reads: this runs every tick)."""
-        out = getattr(self, "out", None)
-        if out is None:
-            return []
-        return [f for f in range(min(len(self.fingers), out.shape[0])) if out[f, RK.O_CONTACT] != 0.0
-                and int(out[f, RK.O_OBJECT]) == index]
+    def outputs(self, fingers: list) -> list:
+        """The last tick's results of several fingers at once, in plain Python numbers: the fields of
+        :meth:`output` that a tick's record keeps (no per-finger objects, no small arrays: this runs every tick).
+
+        Parameters
+        ----------
+        fingers : list of int
+            The fingers' indices (in the order they were added).
+
+        Returns
+        -------
+        list of tuple
+            Per finger: proxy [m] (3 floats), force on the finger [N] (3 floats), torque about the contact normal as a
+            vector (``torque_normal * normal``) [N·m] (3 floats), in contact, sliding (shear), twist sliding (bool),
+            world frame.
+        """
+        rows = self.out.tolist()
+        res = []
+        for f in fingers:
+            o = rows[f]
+            tn = o[RK.O_TORQUE]
+            res.append((o[RK.O_PROXY:RK.O_PROXY + 3], o[RK.O_FORCE:RK.O_FORCE + 3],
+                        [tn * o[RK.O_NORMAL], tn * o[RK.O_NORMAL + 1], tn * o[RK.O_NORMAL + 2]],
+                        o[RK.O_CONTACT] != 0.0, o[RK.O_SLIDING] != 0.0, o[RK.O_TWIST_SLIDING] != 0.0))
+        return res
 
     def output(self, finger: int) -> RenderOutput:
         """The last tick's result for finger ``finger`` (in the order they were added).

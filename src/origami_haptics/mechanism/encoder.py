@@ -12,7 +12,7 @@ import math
 
 from origami_haptics._util.jit import jit as _jit
 
-__all__ = ["encoder_counts", "counts_to_output_angle"]
+__all__ = ["encoder_counts", "encoder_counts_into", "counts_to_output_angle"]
 
 
 @_jit
@@ -32,6 +32,26 @@ def encoder_counts(motor_angle: float, counts_per_turn: int) -> int:
         Encoder counts (dimensionless).
     """
     return int(math.floor(motor_angle / (2.0 * math.pi) * counts_per_turn))
+
+
+@_jit
+def encoder_counts_into(output_angles, zero_angles, ratio: float, counts_per_turn: int, out) -> None:
+    """:func:`encoder_counts` of several motors at once, from gearhead output angles: motor-shaft angle = ratio ×
+    (output angle − its zero); one compiled call for the four motors of a tick.
+
+    Parameters
+    ----------
+    output_angles, zero_angles : numpy.ndarray, shape (n,)
+        Gearhead output angles and the angles at the encoders' zero [rad].
+    ratio : float
+        Gear ratio N (dimensionless).
+    counts_per_turn : int
+        Encoder counts per motor turn (dimensionless).
+    out : numpy.ndarray of int64, shape (n,)
+        Receives the counts (dimensionless).
+    """
+    for i in range(output_angles.shape[0]):
+        out[i] = encoder_counts((output_angles[i] - zero_angles[i]) * ratio, counts_per_turn)
 
 
 @_jit

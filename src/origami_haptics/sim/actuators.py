@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 __all__ = [
     "gear_output_torque",
     "dac_current",
+    "dac_currents",
     "encoder_counts",
     "counts_to_output_angle",
     "MotorStepResponse",
@@ -97,6 +98,26 @@ def dac_current(command: float, limit: float, transconductance: float, dac_range
     elif volts * transconductance < -limit:
         volts += lsb
     return volts * transconductance
+
+
+@_jit
+def dac_currents(commands, out, limit, transconductance, dac_range, dac_bits) -> None:
+    """:func:`dac_current` of each commanded current [A] in ``commands``, written into ``out`` (one compiled call
+    for the four motors of a tick: the per-tick form of the simulated backend).
+
+    Parameters
+    ----------
+    commands : numpy.ndarray, shape (n,)
+        Commanded currents [A].
+    out : numpy.ndarray, shape (n,)
+        Receives the delivered currents [A].
+    limit, transconductance, dac_range : float
+        Software current limit [A], amplifier gain [A/V], DAC range ±[V].
+    dac_bits : int
+        DAC resolution [bits].
+    """
+    for i in range(commands.shape[0]):
+        out[i] = dac_current(commands[i], limit, transconductance, dac_range, dac_bits)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.errors import DeviceStateError, InputError
-from origami_haptics.sim.actuators import dac_current
+from origami_haptics.sim.actuators import dac_currents
 from origami_haptics.sim.plant import SimulatedPlant
 
 if TYPE_CHECKING:
@@ -140,8 +140,7 @@ class SimulatedBackend:
         if len(currents) != 4:
             raise InputError(f"four currents expected, got {len(currents)}")
         lim, tc, rng, bits = self._dac
-        for i in range(4):
-            self._cur[i] = dac_current(float(currents[i]), lim, tc, rng, bits)
+        dac_currents(np.asarray(currents, dtype=float).reshape(4), self._cur, lim, tc, rng, bits)
         j = self._seq % LOG_CAPACITY
         self._wring[j] = self._cur
         self._wseq[j] = self._seq

@@ -30,7 +30,7 @@ import numpy as np
 
 from origami_haptics.errors import DeviceStateError, InputError, ModelError
 from origami_haptics.mechanism.compiled import compiled
-from origami_haptics.mechanism.encoder import encoder_counts
+from origami_haptics.mechanism.encoder import encoder_counts_into
 from origami_haptics.mechanism import _kernels as K
 from origami_haptics.sim.actuators import gear_output_torque
 
@@ -453,9 +453,9 @@ class SimulatedPlant:
         -------
         numpy.ndarray of int64, shape (4,)
             Encoder counts (dimensionless)."""
-        n, cpt = self.model.gearhead.ratio, self.model.encoder.counts_per_turn
-        d = self.state[_PM : _PM + 4] - self.zero_angle
-        return np.array([encoder_counts(float(d[i]) * n, cpt) for i in range(4)], dtype=np.int64)
+        out, m = np.empty(4, dtype=np.int64), self.model
+        encoder_counts_into(self.state[_PM : _PM + 4], self.zero_angle, m.gearhead.ratio, m.encoder.counts_per_turn, out)
+        return out
 
     def snapshot(self) -> PlantState:
         """A copy of the present state.
