@@ -1,0 +1,193 @@
+"""The numpy forms of the per-tick code before it was rewritten in plain floats and compiled kernels (commit 086c5a2),
+kept as references: tests/test_tick_equivalence.py holds the new forms to them (identical where only the
+arithmetic's packaging changed, equal to rounding where a 3 × 3 or 4 × 4 product moved out of BLAS)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from origami_haptics.control.safety import Rule, SafetySupervisor
+from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
+from origami_haptics.haptics import _kernels as RK
+
+
+class NumpySupervisor(SafetySupervisor):
+    """The supervisor's rules as they were written on numpy arrays (the reference for the float form)."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self._last = np.zeros(4)
+        self._sat_start = np.zeros(4)
+        self._sat_mid = np.zeros(4)
+        self._sat_sign = np.zeros(4)
+        self._sat_n = np.zeros(4, dtype=np.int64)
+        self._scratch = np.zeros(4)
+        self.reset()
+
+    def reset(self):
+        super().reset()
+        if isinstance(self._sat_n, np.ndarray):
+            self._sat_n[:] = 0
+            self._sat_sign[:] = 0.0
+
+    def check(self, t, angles, pose, target, candidate, backend_fault, assembled=True, ramping=False):
+        if self.reason is not None:
+            return self.reason
+        gap = t - self._t_last
+        self._t_last = t
+        if gap > self.limits.max_gap:
+            return self.trip(Rule.GAP, f"{gap * 1e3:.1f} ms since the last write (limit {self.limits.max_gap * 1e3:.1f} ms): "
+                                       "the loop was starved or blocked")
+        if not (math.isfinite(angles.sum()) and math.isfinite(pose.sum()) and math.isfinite(target.sum())
+                and math.isfinite(candidate.sum())):
+            return self.trip(Rule.NON_FINITE, "non-finite value in encoder angles, pose, target or candidate currents")
+        if not assembled:
+            return self.trip(Rule.ASSEMBLY, f"the encoders read motor angles {np.degrees(angles).round(2)}° at which "
+                                            "the mechanism cannot be assembled (encoder fault or wrong calibration)")
+        d = self._scratch
+        if self._has_last:
+            np.subtract(angles, self._last, out=d)
+            np.abs(d, out=d)
+            k = int(np.argmax(d))
+            if d[k] > self.max_step:
+                return self.trip(Rule.SPEED, (
+                    f"leg {k + 1}'s encoder moved {math.degrees(d[k]):.3g}° in one tick, faster than the motor can "
+                    f"turn (limit {math.degrees(self.max_step):.3g}°): lost counts, a glitch or a runaway"))
+        self._last[:] = angles
+        self._has_last = True
+        if backend_fault:
+            return self.trip(Rule.BACKEND, f"hardware fault: {backend_fault}")
+        np.abs(candidate, out=d)
+        k = int(np.argmax(d))
+        if d[k] > self._i_max:
+            return self.trip(Rule.CURRENT, f"candidate current {candidate[k]:.4g} A on leg {k + 1} beyond the limit "
+                                           f"{self.current_limit:.4g} A")
+        r = self._stall(angles, candidate)
+        if r is not None:
+            return r
+        np.subtract(pose, target, out=d)
+        np.abs(d, out=d)
+        if not ramping and np.any(d > self._track):
+            self._track_n += 1
+            if self._track_n >= self._track_ticks:
+                k = int(np.argmax(d / self._track))
+                unit, f = ("°", math.degrees(1)) if k == 3 else ("mm", 1e3)
+                return self.trip(Rule.TRACKING, (
+                    f"the pose has been off its target by {d[k] * f:.3g} {unit} along {'xyzθ'[k]} for "
+                    f"{self._track_n * self.period * 1e3:.1f} ms (limit {self._track[k] * f:.3g} {unit} for "
+                    f"{self.limits.tracking_window * 1e3:.1f} ms)"))
+        else:
+            self._track_n = 0
+        inside = bool(np.all(pose >= self._lo) and np.all(pose <= self._hi))
+        if inside:
+            self._in_box = True
+        elif self._in_box:
+            return self.trip(Rule.BOX, f"the pose {np.round(pose[:3] * 1e3, 2)} mm, {math.degrees(pose[3]):.2f}° left "
+                                       "the task box and its margin")
+        return None
+
+    def _stall(self, angles, candidate):
+        for i in range(4):
+            c = candidate[i]
+            s = 1.0 if c >= self._i_sat else (-1.0 if c <= -self._i_sat else 0.0)
+            if s == 0.0 or s != self._sat_sign[i]:
+                self._sat_sign[i] = s
+                self._sat_n[i] = 0
+                self._sat_start[i] = angles[i]
+                if s == 0.0:
+                    continue
+            self._sat_n[i] += 1
+            if self._sat_n[i] == (self._stall_ticks + 1) // 2:
+                self._sat_mid[i] = angles[i]
+            if self._sat_n[i] >= self._stall_ticks:
+                moved = s * (angles[i] - self._sat_start[i])
+                first, second = s * (self._sat_mid[i] - self._sat_start[i]), s * (angles[i] - self._sat_mid[i])
+                wrong_way = moved <= -self._stall_move and second <= first + self._count
+                frozen = False
+                if not wrong_way and abs(moved) < self._stall_move:
+                    hold = 0.0 if self.load is None else float(self.load()[i])
+                    frozen = s * hold < self.limits.load_fraction * abs(c)
+                if wrong_way or frozen:
+                    counts = moved / self._stall_move * self.limits.stall_counts
+                    why = "moves against it (flipped encoder or motor sign)" if wrong_way else \
+                        "stays still with no load at the measured pose that would hold it (frozen encoder or jam)"
+                    return self.trip(Rule.STALL, (
+                        f"leg {i + 1}: current saturated at {c:+.3g} A for {self._sat_n[i] * self.period * 1e3:.1f} ms "
+                        f"and its encoder moved {counts:+.0f} counts along it: it {why}"))
+                self._sat_n[i] = 0
+                self._sat_start[i] = angles[i]
+                self._sat_mid[i] = angles[i]
+        return None
+
+
+def numpy_command(pipe, w_des, gain, cmd_pose, target):
+    """The pipeline's clip → skin model (or direct pose) → box → rate limit on numpy arrays; returns
+    (w_cmd, new target, inside)."""
+    out = np.empty(4)
+    np.negative(pipe.limits, out=out)
+    np.maximum(w_des, out, out=out)
+    np.minimum(out, pipe.limits, out=out)
+    tau = np.dot(pipe._JT_scaled, out)
+    over = max(map(abs, tau.tolist()))
+    if over > 1.0:
+        out /= over
+    out *= gain
+    if cmd_pose is not None:
+        goal = (cmd_pose - pipe.neutral) * gain
+    else:
+        goal = out / pipe._k_pad
+    goal += pipe.neutral
+    goal = np.minimum(np.maximum(goal, pipe._lo), pipe._hi)
+    step = np.minimum(np.maximum(goal - target, pipe._dmin), pipe._dmax)
+    tg = target + step
+    lo, hi = pipe._lo, pipe._hi
+    inside = bool(all(lo[i] <= tg[i] <= hi[i] for i in range(4)))
+    return out, tg, inside, over
+
+
+def numpy_device_wrench(R0, R_fd, o):
+    """Finger 0's wrench in the device frame from its output row ``o`` and orientation ``R0``."""
+    Rd = R0 @ R_fd
+    return np.array([*(Rd.T @ o[0:3]), (Rd.T @ (o[3] * o[4:7]))[2]])
+
+
+def numpy_move_object(world, index, centre, rotation=None):
+    """World.move_object as it was (numpy rows, one jitted call per finger carried)."""
+    row = world._P[index]
+    out = world.out
+    touching = [f for f in range(min(len(world.fingers), out.shape[0])) if out[f, RK.O_CONTACT] != 0.0
+                and int(out[f, RK.O_OBJECT]) == index]
+    c_old, R_old = row[0:3].copy(), row[6:15].reshape(3, 3).copy()
+    row[0:3] = centre
+    if rotation is not None:
+        row[6:15] = np.asarray(rotation, dtype=float).ravel()
+    if not touching or ((row[0:3] == c_old).all() and (rotation is None or (row[6:15] == R_old.ravel()).all())):
+        return
+    R_delta = np.eye(3) if rotation is None else np.ascontiguousarray(row[6:15].reshape(3, 3) @ R_old.T)
+    c_new = row[0:3].copy()
+    for f in touching:
+        n = out[f, RK.O_NORMAL:RK.O_NORMAL + 3]
+        RK.carry_state(world.fingers[f]._state, c_old, c_new, R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
+
+
+def numpy_record(scene):
+    """FingerScene.record as it was: one RenderOutput per finger (World.output)."""
+    w = scene.world
+    n = len(scene._finger_map)
+    finger = np.full((n, 3), np.nan)
+    proxy = np.full((n, 3), np.nan)
+    contact = np.zeros(n, dtype=np.int64)
+    twist = np.zeros(n, dtype=bool)
+    wrench = np.zeros((n, 6))
+    for i, k in enumerate(scene._finger_map):
+        if k >= 0:
+            o = w.output(k)
+            finger[i] = scene._goals[k]
+            proxy[i] = o.proxy
+            contact[i] = CONTACT_FREE if not o.in_contact else (CONTACT_SLIP if o.sliding else CONTACT_STICK)
+            twist[i] = o.in_contact and o.twist_sliding
+            wrench[i, 0:3], wrench[i, 3:6] = o.force, o.torque_normal * o.normal
+    bodies = np.array([b.state[0:7] for b in w.bodies]).reshape(-1, 7)
+    return finger, proxy, contact, twist, wrench, bodies
