@@ -96,6 +96,44 @@ def kinematics(m, rep: int, quick: bool) -> None:
     print(f"{'fk_all batched (' + str(n_fk) + ' q)':<34}{n_fk / t_fk:>13.3g} /s    ≥ 5e+04 /s")
 
 
+def scene_ticks(m, n: int) -> None:
+    """The whole rendering tick with a scene, as the bridge runs it: one ``HapticPipeline.step`` with its record (sense,
+    render a plane and a kinematic box the finger presses 1 mm into, clip, command, PID, safety, write, the simulated
+    device), the box at rest, then moved every tick (a 90 Hz stream interpolated: a new pose each tick). Each tick
+    timed alone: median and 99th percentile."""
+    import time
+
+    from origami_haptics.haptics.bodies import World
+    from origami_haptics.haptics.rendering import Box, Material, Plane
+    from origami_haptics.sim import simulated_pipeline
+
+    box = Box((0.0, 0.0, 0.0), (0.02, 0.02, 0.02), material=Material(stiffness=500.0))
+    pipe = simulated_pipeline(m, World([Plane(), box]))
+    finger = np.array([[0.0, 0.0, 0.04, 1.0, 0.0, 0.0, 0.0]])
+    pose = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    pipe.set_object_pose(1, pose, None)
+    for z in np.linspace(0.04, 0.027, 200):  # down to 1 mm into the box (fingertip radius 8 mm), then settle
+        finger[0, 2] = z
+        pipe.step(finger)
+    for _ in range(1500):
+        pipe.step(finger)
+    for label, moving in (("static box", False), ("box moved each tick", True)):
+        ts = np.empty(n)
+        for i in range(n):
+            if moving:
+                pose[2] = 0.0005 * np.sin(2 * np.pi * 0.5 * pipe.t)
+            a = time.perf_counter()
+            if moving:
+                pipe.set_object_pose(1, pose, None)
+            pipe.step(finger)
+            ts[i] = time.perf_counter() - a
+        assert pipe.fault is None, pipe.fault
+        p50, p99 = np.percentile(ts, [50, 99]) * 1e6
+        print(f"{'pipeline tick, scene, ' + label:<48}{p50:>8.1f} µs   p99 {p99:.1f} µs (the period is "
+              f"{1e6 / pipe.rate:.0f} µs)")
+    pipe.close()
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke run)")
@@ -145,6 +183,7 @@ def main() -> int:
     res = run_pick_demo(m)
     print(f"{'rendering tick, pick demo':<34}{res.render_seconds / res.t.size * 1e6:>13.1f} µs    ≤ 100 µs "
           "(two fingers + the dynamic block, frames)")
+    scene_ticks(m, 2000 if args.quick else 10000)
     import trimesh
 
     from origami_haptics.haptics.rendering import FingerContact, Material, Mesh, Scene

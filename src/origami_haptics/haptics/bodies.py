@@ -349,9 +349,13 @@ class World:
             New rotation of a box (dimensionless); None: unchanged (a sphere has none).
         """
         buf = self._move  # one compiled call (:func:`_body_kernels.move_grounded`): this runs every tick
-        buf[0:3] = centre
-        if rotation is not None:
-            buf[3:12] = rotation if isinstance(rotation, list) else np.asarray(rotation, dtype=float).reshape(9)
+        if rotation is None:
+            buf[0:3] = centre
+        elif isinstance(rotation, list) and isinstance(centre, list):  # plain floats: one write
+            buf[:] = centre + rotation
+        else:
+            buf[0:3] = centre
+            buf[3:12] = np.asarray(rotation, dtype=float).reshape(9)
         move_grounded(self._P, index, buf, rotation is not None, self.out, self._fstate)
 
     def outputs(self, fingers: list) -> list:
