@@ -151,7 +151,11 @@ class FingerScene:
         if not w.fingers:
             wrench[:] = 0.0
             return age
-        out = w.tick(self._goals, self._Rs, dt=self.period)
+        try:
+            out = w.tick(self._goals, self._Rs, dt=self.period)
+        except BaseException:  # as before the tick: no wrench from a world that failed to step
+            wrench[:] = 0.0
+            raise
         k0 = fmap[0] if n else -1
         if k0 < 0:
             wrench[:] = 0.0
