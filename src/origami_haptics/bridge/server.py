@@ -40,10 +40,11 @@ import sys
 import threading
 import time
 
+from origami_haptics.bridge.inbound import Inbound
 from origami_haptics.bridge.netproc import NetConfig
-from origami_haptics.bridge.pipe import FrameReader, frame, spawn, try_write, write_all
-from origami_haptics.bridge.schema import Hello, Limits, ModeMsg, SceneMsg
-from origami_haptics.errors import BridgeProtocolError, InputError, OrigamiHapticsError
+from origami_haptics.bridge.pipe import frame, spawn, try_write, write_all
+from origami_haptics.bridge.schema import Limits
+from origami_haptics.errors import InputError, OrigamiHapticsError
 
 __all__ = ["BridgeServer", "LOOPBACK"]
 
@@ -52,7 +53,6 @@ _WAKE_SWITCH = 1e-4   # s: the interpreter's switch interval while the loop slee
 _TICK_SWITCH = 5e-3   # s: ... and while it ticks (see BridgeServer._run_loop)
 _START_TIMEOUT = 60.0  # s: for the network process to import and listen (a loaded CI machine is slow)
 _QUERY_TIMEOUT = 10.0  # s: for the network process to answer a query (counts, trace)
-_HEAVY = (SceneMsg, ModeMsg)  # prepared by the builder thread (they build pipelines: milliseconds)
 
 
 class BridgeServer:
@@ -113,26 +113,15 @@ class BridgeServer:
         #: what ``loop_setup`` returned (None without one)
         self.loop_report: object | None = None
         self._loop_started = threading.Event()
-        self._inbox: collections.deque = collections.deque()
         self._out: queue.SimpleQueue = queue.SimpleQueue()  # to the sender thread (put: one C call, never blocks)
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._proc: object | None = None
         self._rx = self._tx = None  # the pipes' file descriptors (non-blocking): from and to the network process
-        self._reader: FrameReader | None = None
-        self._backlog: collections.deque = collections.deque()  # frames read but not yet dispatched
+        self._in: Inbound | None = None  # the loop's side of the pipe from the network process
         self._wlock = threading.Lock()  # one writer of a frame at a time (the sender, or the loop's direct pongs)
         self._switch: float | None = None
         self._error: BaseException | None = None
-        self._controller: int | None = None  # as the network process last said (whoever pumps)
-        self._pump_lock = threading.Lock()  # one reader of the pipe at a time (the loop, or a query with no loop)
-        self._pump_most = max(32, 2 * inbox_per_tick)
-        self._rx_closed = False
-        self._build_q: queue.SimpleQueue = queue.SimpleQueue()
-        self._routed = 0  # messages handed to the builder (written by whoever pumps, under the pump lock) ...
-        self._built = 0   # ... and done by it (written by the builder only): equal, nothing is pending
-        self._answers: dict = {}
-        self._answered = threading.Condition()
         self._rids = itertools.count(1)
         self._counts: collections.Counter = collections.Counter()
 
@@ -179,15 +168,15 @@ class BridgeServer:
         OrigamiHapticsError
             It could not listen (port in use, bad host) or did not start.
         """
-        self._proc, self._tx, self._rx, self._reader, first = spawn("origami_haptics.bridge.netproc",
-                                                                    self.net_config(), _START_TIMEOUT)
+        self._proc, self._tx, self._rx, reader, first = spawn("origami_haptics.bridge.netproc", self.net_config(),
+                                                              _START_TIMEOUT)
+        self._in = Inbound(self.core, reader, self._out, max(32, 2 * self.inbox_per_tick), self._failed)
         if first is None or first[0] != "ready":
             why = first[1] if first else f"no answer within {_START_TIMEOUT:g} s"
             self._kill()
             raise OrigamiHapticsError(f"the bridge could not listen on {self.host}:{self.port}: {why}")
         self.port = int(first[1])
-        self._threads = [threading.Thread(target=self._build, name="ohd-bridge-builder", daemon=True),
-                         threading.Thread(target=self._send, name="ohd-bridge-sender", daemon=True)]
+        self._threads = [self._in.builder, threading.Thread(target=self._send, name="ohd-bridge-sender", daemon=True)]
         if self.lsl is not None:
             self._threads.append(threading.Thread(target=self._lsl_feed, name="ohd-bridge-lsl", daemon=True))
         if self.loop:  # the caller's loop sets its own switch interval (device.loop.RealTimeLoop does)
@@ -206,28 +195,9 @@ class BridgeServer:
 
     def pump(self) -> None:
         """Read what the network process has sent, without blocking (the loop thread, at the start of a tick; with
-        ``loop=False`` the caller's loop calls it before :meth:`take`). Checked messages are prepared here (µs) or,
-        if heavy, by the builder thread, and queued for :meth:`take`; state requests go to the sender thread.
-        """
-        if self._rx_closed or self._reader is None or not self._pump_lock.acquire(blocking=False):
-            return
-        backlog = self._backlog
-        try:
-            try:
-                if len(backlog) < self._pump_most:
-                    backlog.extend(self._reader.read())  # one read() syscall: whatever has come, never waiting
-            except (EOFError, OSError):
-                if not backlog:
-                    raise
-            for _ in range(min(len(backlog), self._pump_most)):
-                self._dispatch(backlog.popleft())
-        except (EOFError, OSError):
-            self._lost()
-        except Exception as exc:  # noqa: BLE001 - a failure here must not pass silently
-            self._error = exc
-            self._lost()
-        finally:
-            self._pump_lock.release()
+        ``loop=False`` the caller's loop calls it before :meth:`take`): :meth:`Inbound.pump`."""
+        if self._in is not None:
+            self._in.pump()
 
     def take(self) -> tuple | None:
         """The oldest message waiting for the loop (with ``loop=False``: the caller's loop thread, between ticks,
@@ -238,10 +208,12 @@ class BridgeServer:
         tuple or None
             (client id, prepared message or None for a departure, arrival [s, time.perf_counter]); None: none waits.
         """
-        try:
-            return self._inbox.popleft()
-        except IndexError:
-            return None
+        return None if self._in is None else self._in.take()
+
+    def _failed(self, exc: BaseException) -> None:
+        """From :class:`Inbound`: a build failed or the network process ended (not news while stopping)."""
+        if self._error is None and not self._stop.is_set():
+            self._error = exc
 
     def answer(self, snap: object) -> None:
         """Hand the pings a published snapshot has seen to the network process (from the loop thread; never blocks).
@@ -283,7 +255,6 @@ class BridgeServer:
                 pass
         self._out.put(("stop",))
         self._out.put(None)
-        self._build_q.put(None)
         if self._proc is not None:
             try:
                 self._proc.wait(5.0)
@@ -307,16 +278,16 @@ class BridgeServer:
                 self._proc.kill()
                 self._proc.wait(5.0)
         self._out.put(None)
-        self._build_q.put(None)
+        if self._in is not None:
+            self._in.close()
         for t in self._threads:
             if t.is_alive() and t is not threading.current_thread():
                 t.join(5.0)
-        with self._pump_lock, self._wlock:
+        with self._wlock:
             for fd in (self._rx, self._tx):
                 if fd is not None:
                     os.close(fd)
             self._rx = self._tx = None
-            self._rx_closed = True
 
     def __enter__(self) -> "BridgeServer":
         self.start()
@@ -371,17 +342,11 @@ class BridgeServer:
         return self._query("trace?", on)
 
     def _query(self, kind: str, *args: object, timeout: float = _QUERY_TIMEOUT) -> object:
+        if self._in is None:
+            raise OrigamiHapticsError("the bridge is not started")
         rid = next(self._rids)
         self._out.put((kind, rid, *args))
-        end = time.monotonic() + timeout
-        while True:
-            self.pump()  # the answer comes down the pipe: read it here if no loop is reading (a run that ended)
-            with self._answered:
-                if self._answered.wait_for(lambda: rid in self._answers, 0.01):
-                    return self._answers.pop(rid)
-            if time.monotonic() > end or self._rx_closed:
-                raise OrigamiHapticsError(f"the bridge's network process did not answer a {kind!r} query "
-                                          f"within {timeout:g} s")
+        return self._in.answer(rid, timeout)  # read here if no loop is reading (a run that ended)
 
     # ------------------------------------------------------------------------------------------- the threads
 
@@ -405,67 +370,6 @@ class BridgeServer:
             except OSError:
                 return
 
-    def _dispatch(self, item: tuple) -> None:
-        """One item from the network process (under the pump lock)."""
-        kind = item[0]
-        if kind == "msg" or kind == "bye":
-            if kind == "msg" and isinstance(item[2], Hello):
-                self._controller = item[1]
-            elif kind == "bye" and self._controller == item[1]:
-                self._controller = None
-            if self._routed != self._built or (kind == "msg" and isinstance(item[2], _HEAVY)):
-                self._routed += 1  # heavy, or behind a heavy one: the builder keeps the order
-                self._build_q.put(item)
-            else:
-                self._prepare(item)
-        elif kind == "want":
-            self._out.put(item)
-        elif kind in ("counts", "trace"):
-            with self._answered:
-                self._answers[item[1]] = item[2]
-                self._answered.notify_all()
-
-    def _prepare(self, item: tuple) -> None:
-        """Check a message against the scene and build what it needs, then queue it for the loop (a departure as
-        None)."""
-        if item[0] == "bye":
-            self._inbox.append((item[1], None, item[2]))
-            return
-        _, cid, msg, t_arr = item
-        try:
-            prepared = self.core.prepare(msg)
-        except BridgeProtocolError as exc:
-            self._out.put(("error", cid, exc.code, str(exc)))
-            return
-        self._inbox.append((cid, prepared, t_arr))
-
-    def _build(self) -> None:
-        """Builder thread: the heavy messages, and those queued behind them, in order."""
-        while True:
-            item = self._build_q.get()
-            if item is None:
-                return
-            try:
-                self._prepare(item)
-            except Exception as exc:  # noqa: BLE001 - a bug in a build must not pass silently, nor stall the rest
-                self._error = exc
-            finally:
-                self._built += 1
-
-    def _lost(self) -> None:
-        """The pipe from the network process reads as closed: no application reaches the device any more."""
-        self._rx_closed = True
-        if not self._stop.is_set() and self._error is None:
-            self._error = OrigamiHapticsError("the bridge's network process ended")
-        if self._controller is not None:  # as a disconnect: the force fades to zero at once
-            item = ("bye", self._controller, time.perf_counter())
-            self._controller = None
-            if self._routed != self._built:
-                self._routed += 1
-                self._build_q.put(item)
-            else:
-                self._prepare(item)
-
     def _lsl_feed(self) -> None:
         period = 1.0 / self.lsl_rate
         last = -1
@@ -485,7 +389,7 @@ class BridgeServer:
             return
         finally:
             self._loop_started.set()
-        core, inbox, most = self.core, self._inbox, self.inbox_per_tick
+        core, inbound, most = self.core, self._in, self.inbox_per_tick
         period = 1.0 / core.rate
         t0 = time.perf_counter()
         deadline = t0
@@ -501,12 +405,12 @@ class BridgeServer:
                 # long while it ticks: no other thread (builder, sender) forces it out mid-tick (they wait at most
                 # one tick, ~0.3 ms, since the loop releases the GIL when it sleeps again)
                 setsw(_TICK_SWITCH)
-                self.pump()
+                inbound.pump()
                 for _ in range(most):
-                    if not inbox:
+                    item = inbound.take()
+                    if item is None:
                         break
-                    cid, msg, t_arr = inbox.popleft()
-                    core.apply(cid, msg, t_arr - t0)
+                    core.apply(item[0], item[1], item[2] - t0)
                 pings = core.take_pings()
                 if pings:  # answered before the step: the loop has what came before them (BridgeCore.take_pings)
                     self._post(("pongs", pings, now - t0, core.ticks + 1, time.perf_counter()))
