@@ -1,15 +1,25 @@
-"""The one numba decorator of the package.
+"""The package's two numba decorators.
 
-Every compiled kernel uses it, so that all of them share one set of options: on-disk cache (keyed on every source
-file of the package, see ``origami_haptics.__init__``), the GIL released while they run (the real-time loop's
-writer and view threads keep running), and numpy's error model (a division by zero gives inf/nan, which the checked
-callers test for, instead of raising inside a kernel).
+Both share one set of options: on-disk cache (keyed on every source file of the package, see
+``origami_haptics.__init__``) and numpy's error model (a division by zero gives inf/nan, which the checked callers
+test for, instead of raising inside a kernel). They differ in the GIL:
+
+* :data:`jit` keeps it. The kernels of the haptic tick (rendering, bodies, PID, plant, encoders, the pose
+  projection) run microseconds each; releasing the GIL at each of them would hand it to any other thread that waits
+  for it (a bridge's sender or builder, the live view, a log writer), and the loop would then wait for that thread
+  to give it back (up to the interpreter's switch interval) ~20 times a tick. Measured on the bridge with a 90 Hz
+  client: the tick's median 235–247 µs and p99 534–674 µs with every kernel releasing the GIL, against 140 µs /
+  245 µs alone. Holding it, the tick runs through and the other threads run while the loop sleeps.
+* :data:`jit_batch` releases it, for the array-level kernels that run long over many poses or designs (IK, Jacobian,
+  FK and capability over grids, the workspace box search, the closed-loop simulation of a whole run, the batched
+  design evaluation), so that threads (e.g. a design sweep on thread workers) run them in parallel.
 """
 
 from __future__ import annotations
 
 import numba as nb
 
-__all__ = ["jit"]
+__all__ = ["jit", "jit_batch"]
 
-jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+jit = nb.njit(cache=True, nogil=False, error_model="numpy")
+jit_batch = nb.njit(cache=True, nogil=True, error_model="numpy")

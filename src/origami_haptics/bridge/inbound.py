@@ -7,7 +7,8 @@ the scene, built off the loop when heavy, queued in order.
   (:meth:`BridgeCore.prepare`, microseconds) and queued for :meth:`Inbound.take`; a scene or a mode switch (each
   builds a pipeline: milliseconds, an overrun in the loop) goes to the **builder thread**, and while one is pending
   every message behind it goes the same way, so that each is checked against the scene before it, in order;
-* state requests and refusals go to the sender's queue; answers to the server's queries (counts, trace) are kept
+* state requests wait for :meth:`Inbound.release_wants` (the loop calls it after its step, so that the sender
+  thread wakes to build the state while the loop sleeps, not mid-tick); refusals go to the sender's queue; answers to the server's queries (counts, trace) are kept
   for :meth:`Inbound.answer`;
 * the pipe read as closed (the network process ended) counts as the controlling application leaving: the force
   fades to zero at once.
@@ -59,12 +60,14 @@ class Inbound:
         self._controller: int | None = None  # the controlling client, as the network process last said
         self._answers: dict = {}
         self._answered = threading.Condition()
+        self._wants: list = []  # state requests held until the loop's step is done
         self.builder = threading.Thread(target=self._build, name="ohd-bridge-builder", daemon=True)
 
     def pump(self) -> None:
         """Read and dispatch what has come, without blocking (see the module docstring)."""
         if self.closed or not self.lock.acquire(blocking=False):
             return
+        self.release_wants()  # any a caller's loop did not release after its step (ohd run's tick hook)
         backlog = self._backlog
         try:
             try:
@@ -81,6 +84,12 @@ class Inbound:
             self._lost(exc)
         finally:
             self.lock.release()
+
+    def release_wants(self) -> None:
+        """Hand the state requests read so far to the sender thread (the loop thread, after its step)."""
+        wants = self._wants
+        while wants:
+            self.out.put(wants.pop(0))
 
     def take(self) -> tuple | None:
         """The oldest prepared message.
@@ -139,7 +148,7 @@ class Inbound:
                 self._controller = None
             self._route(item, kind == "msg" and isinstance(item[2], _HEAVY))
         elif kind == "want":
-            self.out.put(item)
+            self._wants.append(item)
         elif kind in ("counts", "trace"):
             with self._answered:
                 self._answers[item[1]] = item[2]

@@ -84,6 +84,11 @@ class BridgeServer:
         Web origins (``"https://lab.example"``) whose pages may connect. By default none: a connection that carries
         an ``Origin`` header (every browser sends one, native clients do not) is refused with HTTP 403, so that a
         web page open in the user's browser cannot reach the device through loopback.
+    spin : float
+        The last part of each wait for the next tick [s] that the loop busy-waits instead of sleeping, so that the
+        tick starts on time rather than when the scheduler wakes the thread (50–150 µs late on this project's VM).
+        The GIL is held meanwhile (the builder and sender threads run in the rest of the wait). Measured with a
+        90 Hz client: overruns 4–6 % with 0, 2.5 % with 0.1 ms.
     loop_setup : callable, optional
         Called first in the loop thread, e.g. to ask for real-time scheduling for that thread alone
         (``origami_haptics.device.loop.realtime``: on Linux SCHED_FIFO and CPU affinity are per thread, so the
@@ -93,7 +98,7 @@ class BridgeServer:
 
     def __init__(self, core: object, *, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
                  limits: Limits = Limits(), lsl: object | None = None, lsl_rate: float = 250.0,
-                 inbox_per_tick: int = 16, allow_origins: tuple = (), loop: bool = True,
+                 inbox_per_tick: int = 16, allow_origins: tuple = (), loop: bool = True, spin: float = 1e-4,
                  loop_setup: object | None = None) -> None:
         if host not in LOOPBACK and not token:
             raise OrigamiHapticsError(f"serving on {host!r} (not loopback) needs a shared token (--token)")
@@ -103,6 +108,8 @@ class BridgeServer:
             raise InputError(f"port must be an integer in [0, 65535], got {port!r}")
         if not (isinstance(inbox_per_tick, int) and inbox_per_tick >= 1):
             raise InputError(f"inbox_per_tick must be an integer >= 1, got {inbox_per_tick!r}")
+        if not (isinstance(spin, (int, float)) and 0.0 <= spin <= 1e-3):
+            raise InputError(f"spin must be a number of seconds in [0, 0.001], got {spin!r}")
         self.core = core
         self.host, self.port, self.token, self.limits = host, port, token, limits
         self.lsl, self.lsl_rate = lsl, float(lsl_rate)
@@ -110,6 +117,7 @@ class BridgeServer:
         self.allow_origins = tuple(str(o) for o in allow_origins)
         self.loop = bool(loop)
         self.loop_setup = loop_setup
+        self.spin = float(spin)
         #: what ``loop_setup`` returned (None without one)
         self.loop_report: object | None = None
         self._loop_started = threading.Event()
@@ -389,7 +397,7 @@ class BridgeServer:
             return
         finally:
             self._loop_started.set()
-        core, inbound, most = self.core, self._in, self.inbox_per_tick
+        core, inbound, most, spin = self.core, self._in, self.inbox_per_tick, self.spin
         period = 1.0 / core.rate
         t0 = time.perf_counter()
         deadline = t0
@@ -400,11 +408,13 @@ class BridgeServer:
                 if now < deadline:
                     # short while it waits: woken, it gets the GIL back within 0.1 ms of asking for it
                     setsw(_WAKE_SWITCH)
-                    time.sleep(deadline - now)
+                    if deadline - now > spin:
+                        time.sleep(deadline - now - spin)
+                    while time.perf_counter() < deadline:  # the last `spin` seconds: start on time
+                        pass
                     now = time.perf_counter()
-                # long while it ticks: no other thread (builder, sender) forces it out mid-tick (they wait at most
-                # one tick, ~0.3 ms, since the loop releases the GIL when it sleeps again)
-                setsw(_TICK_SWITCH)
+                # the pipe's read and the pongs' write release the GIL (system calls): a thread that takes it then
+                # is forced out within the short interval
                 inbound.pump()
                 for _ in range(most):
                     item = inbound.take()
@@ -414,7 +424,11 @@ class BridgeServer:
                 pings = core.take_pings()
                 if pings:  # answered before the step: the loop has what came before them (BridgeCore.take_pings)
                     self._post(("pongs", pings, now - t0, core.ticks + 1, time.perf_counter()))
+                # long while it steps: no other thread (builder, sender) forces it out mid-tick (they wait at most
+                # one tick, ~0.2 ms, since the loop releases the GIL when it sleeps again)
+                setsw(_TICK_SWITCH)
                 core.tick(now - t0, late=now - deadline)
+                inbound.release_wants()  # the sender builds the states asked for while the loop sleeps
                 deadline += period
                 done = time.perf_counter()
                 core.stats.compute(done - now)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from origami_haptics._util.jit import jit as _jit
+from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 from origami_haptics.errors import InputError
 from origami_haptics.mechanism._fourbar_kernels import _reachable, fb_motor
 from origami_haptics.mechanism._kin_kernels import ik_into
@@ -33,7 +33,7 @@ __all__ = ["pack_many", "ik_many", "reach_many"]
 _THETA_EPS = 1e-9
 
 
-@_jit
+@_jit_batch
 def ik_many_into(gps, opts, poses, q, status) -> int:
     """IK of poses (n_designs, n, 4) of each design d with geometry gps[d] and options opts[d] into q and status
     (n_designs, n, 4); returns the number of poses not reachable over all designs."""
@@ -43,7 +43,7 @@ def ik_many_into(gps, opts, poses, q, status) -> int:
     return bad
 
 
-@_jit
+@_jit_batch
 def reach_many_into(gps, fbps, opts, theta_limits, positions, thetas, n_theta, ok):
     """ok[d, p, t] = pose (positions[p], thetas[d, t]) of design d passes reach, mode, leg limits, four-bar and θ
     limits (t < n_theta[d]; the rest is left False). opts[d] = IK options with limits and mode checked (opts[d, 2]

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from origami_haptics._util.jit import jit as _jit
+from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 from origami_haptics.mechanism._fk_coefficients import fk_coefficients as _fk_coefficients_py
 from origami_haptics.mechanism._kin_kernels import (
     _AU, _C, _HH, _L, _LR, _P, _RL, _SY, FK_RESIDUAL_TOL, det4, newton, residual, same_sign, system, wrap,
@@ -312,7 +312,7 @@ def fk_all_one(gp, q, out, out_res, out_det) -> int:
     return count
 
 
-@_jit
+@_jit_batch
 def fk_all_batch(gp, qs):
     n = qs.shape[0]
     out = np.full((n, MAX_SOL, 4), np.nan)
@@ -324,7 +324,7 @@ def fk_all_batch(gp, qs):
     return out, res, dets, count
 
 
-@_jit
+@_jit_batch
 def fk_pick_into(gp, qs, refs, mode_sign, use_mode, out) -> int:
     """For each q, into out (n, 4): the FK solution nearest refs[k]; with use_mode only those whose det A has
     mode_sign. Returns the index of the first q without such a solution, or −1."""

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from origami_haptics._util.jit import jit as _jit
+from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 from origami_haptics.mechanism._kin_kernels import OK, ik_one, jacobian_one, same_sign, track, wrap
 
 __all__ = ["pack_fourbar"]
@@ -97,14 +97,14 @@ def fb_leg(fbp, psi):
     return best_q, found
 
 
-@_jit
+@_jit_batch
 def fb_motor_into(fbp, q, psi, rate, ok):
     """:func:`fb_motor` for every entry of q (flat) into psi, rate, ok."""
     for k in range(q.size):
         psi[k], rate[k], ok[k] = fb_motor(fbp, q[k])
 
 
-@_jit
+@_jit_batch
 def fb_leg_into(fbp, psi, q, ok):
     """:func:`fb_leg` for every entry of ψ (flat) into q, ok."""
     for k in range(psi.size):
@@ -159,7 +159,7 @@ def _project_into(gp, opts, lo, hi, neutral, pose, p, q, status, cq, sq, f, A, B
     return projected
 
 
-@_jit
+@_jit_batch
 def project_many(gp, opts, lo, hi, neutral, poses, out) -> int:
     """:func:`_project_into` for each row of ``poses`` (n, 4) into ``out`` (n, 4); returns how many were moved."""
     q, status, cq, sq, f, A, B, p = _scratch()
@@ -199,7 +199,7 @@ def counts_to_pose(gp, fbp, zero_angle, zero_counts, rad_per_count, counts, prev
     return 1 if track(gp, q, previous, 8, 1e-13, out) else 0
 
 
-@_jit
+@_jit_batch
 def jacobian_rate_into(gp, fbp, poses, qs, J, rate) -> int:
     """J = dp/dq (:func:`jacobian_one`) into J (n, 4, 4) and dψ/dq (:func:`fb_motor`) into rate (n, 4) for each pose
     and its leg angles: what the statics need, in one call. Returns 1 if some A is singular, plus 2 if some

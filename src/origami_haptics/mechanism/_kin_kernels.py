@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 # error_model="numpy" (in the one decorator): a division by zero gives inf/NaN, which the kernels test for.
-from origami_haptics._util.jit import jit as _jit
+from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 
 __all__ = ["pack_geometry"]
 
@@ -238,7 +238,7 @@ def ik_one(gp, pose, qmin, qmax, check_limits, check_mode, mode_sign, q, status,
     return same_sign(det4(A), mode_sign)
 
 
-@_jit
+@_jit_batch
 def ik_into(gp, poses, opts, q, status) -> int:
     """IK of every pose into q (n, 4) and status (n, 4); returns the number of poses not reachable.
 
@@ -269,7 +269,7 @@ def ik_into(gp, poses, opts, q, status) -> int:
 # ----------------------------------------------------------------------------------------------- Jacobians
 
 
-@_jit
+@_jit_batch
 def system_into(gp, poses, qs, f, A, B):
     """f (n, 4), A (n, 4, 4), B (n, 4) for each pose and its leg angles."""
     for k in range(poses.shape[0]):
@@ -296,7 +296,7 @@ def jacobian_one(gp, pose, q, J) -> float:
     return d
 
 
-@_jit
+@_jit_batch
 def jacobian_into(gp, poses, qs, J, dets) -> int:
     """:func:`jacobian_one` for each pose into J (n, 4, 4) and dets (n); returns how many A are singular."""
     singular = 0
@@ -336,7 +336,7 @@ def newton(gp, pose, q, max_iter, tol) -> bool:
     return False
 
 
-@_jit
+@_jit_batch
 def newton_batch(gp, poses, qs, max_iter, tol):
     n = poses.shape[0]
     out = poses.copy()
@@ -399,7 +399,7 @@ def _sym_eig_extremes(N) -> tuple[float, float]:
     return lo, hi
 
 
-@_jit
+@_jit_batch
 def condition_into(J, scale, out):
     """2-norm condition number of diag(scale)·J for each J (n, 4, 4) into out (n): √(λmax/λmin) of (SJ)ᵀ(SJ)."""
     N = np.empty((4, 4))
@@ -414,7 +414,7 @@ def condition_into(J, scale, out):
         out[k] = math.sqrt(hi / lo) if lo > 0.0 and math.isfinite(hi) else np.inf
 
 
-@_jit
+@_jit_batch
 def capability_into(J, tau, directional, torque, isotropic):
     """Force capability from dp/dq and per-leg torque limits (statics.force_capability).
 

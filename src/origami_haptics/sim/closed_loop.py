@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics._util.checks import as_vectors
-from origami_haptics._util.jit import jit as _jit
+from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 from origami_haptics.control.pid import _A, _ILIM, _TORQUE_TO_CURRENT, PIDGains, pid_step
 from origami_haptics.control.pipeline import PoseCommander
 from origami_haptics.mechanism.encoder import counts_to_output_angle, encoder_counts
@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 __all__ = ["closed_loop", "ClosedLoopResult", "step_response", "tracking_response"]
 
 
-@_jit
+@_jit_batch
 def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, ratio, transc, drange, dbits,
                  pose_log, meas_log, cur_log, motor_log, pad_log):
     n = targets.shape[0]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from origami_haptics._util.jit import jit as _jit
+from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 from origami_haptics.workspace.grid import Constraints, GridSpec, RotationRequirement
 from origami_haptics.workspace.poses import evaluate_poses
 from origami_haptics.errors import InputError
@@ -112,7 +112,7 @@ class Box:
         }
 
 
-@_jit
+@_jit_batch
 def _largest_boxes(mask, dx, dy, dz):  # pragma: no cover - compiled
     """Largest-volume box and largest cube of True cells in a 3-D mask (index bounds, inclusive).
 
