@@ -15,6 +15,10 @@ compute time (wall time from its start to its end, so it includes preemption by 
 the loop's process and of the network process, so that a machine busy with other work can be told from a slow tick.
 Every phase renders the same scene: a finger pressing 1 mm into a kinematic box.
 
+The round trip is timed again with the C client of examples/bridge/ (plain sockets, one thread, no Python on the
+application's side), against a fresh server, pinging every 3 ms while it streams a box's pose at 90 Hz: what a
+native application (Unity, C++) waits, without the Python client's own threads.
+
 Where the time goes: the server stamps every ping (received by the network process, seen by the loop, pong task
 started, pong written) and the client its send and its pong's arrival, all on time.perf_counter (CLOCK_MONOTONIC,
 one clock for every process on Linux); the parts are printed. The round trip is also timed first with no scene, when
@@ -221,6 +225,37 @@ def _phase(server, seconds: float) -> dict:  # noqa: ANN001
             "server_cpu_percent": 100.0 * cpu, "network_cpu_percent": 100.0 * net}
 
 
+def _c_client_round_trip(pings: int) -> dict:
+    """The round trip as a native application sees it: examples/bridge/bridge_client.c (plain sockets, one thread,
+    TCP_NODELAY) against a fresh server, pinging every 3 ms while it streams a box's pose at 90 Hz; {} without a C
+    compiler."""
+    import re
+    import shutil
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from origami_haptics.bridge.simulated import serve_simulated
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        return {}
+    src = Path(__file__).resolve().parent.parent / "examples" / "bridge" / "bridge_client.c"
+    with tempfile.TemporaryDirectory() as d:
+        exe = str(Path(d) / "bridge_client")
+        subprocess.run([cc, "-std=c99", "-O2", "-o", exe, str(src)], check=True)
+        server = serve_simulated(port=0)
+        try:
+            host, port = server.address.removeprefix("ws://").rsplit(":", 1)
+            r = subprocess.run([exe, host, port, str(pings)], capture_output=True, text=True, timeout=600)
+        finally:
+            server.stop()
+    m = re.search(r"round trip: n (\d+) p50 ([\d.]+) ms p99 ([\d.]+) ms max ([\d.]+) ms", r.stdout)
+    if m is None:
+        return {"error": (r.stdout + r.stderr)[-400:]}
+    return {"n": int(m.group(1)), "p50": float(m.group(2)), "p99": float(m.group(3)), "max": float(m.group(4))}
+
+
 def _cpu_seconds(pid: int | None) -> float:
     """CPU time (user + system) of a process so far [s], from /proc (Linux); NaN elsewhere."""
     try:
@@ -333,6 +368,7 @@ def main(argv: list[str] | None = None) -> int:
         for p in procs:
             p.join(10)
         server.stop()
+    out["round_trip_c_client_ms"] = _c_client_round_trip(args.pings)
     if args.ohd_run:
         from origami_haptics.bridge.simulated import simulated_core, warm_up
 
@@ -349,6 +385,10 @@ def main(argv: list[str] | None = None) -> int:
           f"max {rt['max']:.2f} ms")
     if rf["n"]:
         print(f"  during the flood ({rf['n']} pongs): p50 {rf['p50']:.2f} ms, p99 {rf['p99']:.2f} ms")
+    rc = out["round_trip_c_client_ms"]
+    if rc.get("n"):
+        print(f"  with the C client (examples/bridge/bridge_client.c, {rc['n']} pings): p50 {rc['p50']:.2f} ms, "
+              f"p99 {rc['p99']:.2f} ms, max {rc['max']:.2f} ms")
     for k, v in out["round_trip_parts_ms"].items():
         if v["n"]:
             print(f"  {k.replace('_', ' '):<26} p50 {v['p50']:.3f} ms, p99 {v['p99']:.3f} ms, max {v['max']:.3f} ms")

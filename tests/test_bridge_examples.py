@@ -31,7 +31,7 @@ def test_the_c_client_sends_a_scene_and_prints_the_rendered_wrench(c_client, mod
     srv = serve_simulated(model, port=0)
     try:
         host, port = srv.address.removeprefix("ws://").rsplit(":", 1)
-        r = subprocess.run([str(c_client), host, port], capture_output=True, text=True, timeout=120)
+        r = subprocess.run([str(c_client), host, port, "20"], capture_output=True, text=True, timeout=120)
     finally:
         srv.stop()
     assert r.returncode == 0, r.stdout + r.stderr
@@ -44,6 +44,11 @@ def test_the_c_client_sends_a_scene_and_prints_the_rendered_wrench(c_client, mod
     cap = oh.force_capability(model, model.limits.neutral_pose, friction=True).row("combined")["F+z"]
     assert max(fz) == pytest.approx(min(2.5, cap), rel=1e-3)
     assert "error reply" not in r.stderr
+    # then 20 round trips, each pong matched to its ping by id: ordered percentiles, every pong back
+    m = re.search(r"round trip: n (\d+) p50 ([\d.]+) ms p99 ([\d.]+) ms max ([\d.]+) ms", r.stdout)
+    assert m is not None, r.stdout
+    n, p50, p99, top = int(m.group(1)), *map(float, m.group(2, 3, 4))
+    assert n == 20 and 0.0 < p50 <= p99 <= top
 
 
 def test_the_c_client_also_compiles_as_cpp(tmp_path):

@@ -4,11 +4,14 @@
  * It speaks the bridge's transport, WebSocket text frames holding JSON (RFC 6455), as a client must: it sends the
  * opening handshake, masks every frame it sends and answers the server's pings. It sends a hello, a scene (a ground
  * plane and a kinematic box), a finger above the box, then moves the box up into the finger at 90 Hz for 1.5 s
- * with its velocity, printing the wrench of every 10th state message.
+ * with its velocity, printing the wrench of every 10th state message. Given a third argument N, it then times N
+ * round trips (a ping every 3 ms, answered once the haptic loop has applied it) while it goes on streaming the box's
+ * pose at 90 Hz, and prints their median, 99th percentile and maximum: the bridge's latency as a native
+ * application sees it (benchmarks/bridge.py runs it).
  *
  *   cc -std=c99 -Wall -Wextra -o bridge_client bridge_client.c
  *   ohd bridge &            # the simulated device on ws://127.0.0.1:8765
- *   ./bridge_client 127.0.0.1 8765
+ *   ./bridge_client 127.0.0.1 8765 [N]
  *
  * For brevity it does not verify the server's Sec-WebSocket-Accept (it connects to loopback, or to a host that
  * checks the token it sends from $OHD_BRIDGE_TOKEN), does not reassemble fragmented frames (the bridge sends each
@@ -17,6 +20,8 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <poll.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -111,6 +116,9 @@ static int ws_connect(const char *host, const char *port) {
         return -1;
     }
     freeaddrinfo(res);
+    /* no Nagle: a small frame (a ping behind a pose) would otherwise wait for the ACK of the one before it */
+    int one = 1;
+    setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
     /* the key is any 16 bytes in base64; a fixed one is allowed for a client that does not check the accept */
     char req[512];
     snprintf(req, sizeof req,
@@ -159,6 +167,67 @@ static double now_s(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+static int by_value(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* Time n round trips: a ping every 3 ms, each waited for (states that come meanwhile are read and dropped), the box
+ * going up and down 0.5 mm at 1 mm/s (a triangle wave), its pose sent at 90 Hz. Prints the median, p99 and maximum; returns how many came back. */
+static int time_round_trips(int fd, int n) {
+    double *rtt = (double *)malloc(sizeof(double) * (size_t)(n > 0 ? n : 1));
+    if (!rtt) return 0;
+    char msg[256];
+    double t0 = now_s(), next_pose = t0;
+    int got = 0;
+    for (int i = 0; i < n; i++) {
+        double t = now_s() - t0;
+        if (now_s() >= next_pose) {
+            double phase = t - 1.0 * (int)(t / 1.0);                 /* 0..1 s */
+            double v = phase < 0.5 ? 0.001 : -0.001;                  /* up for 0.5 s, then down */
+            double z = 0.0205 + (phase < 0.5 ? 0.001 * phase : 0.001 * (1.0 - phase)) - 0.00025;
+            snprintf(msg, sizeof msg, "{\"type\":\"pose\",\"t\":%.6f,\"objects\":[{\"id\":\"box\","
+                     "\"pose\":[0,0,%.6f,1,0,0,0],\"velocity\":[0,0,%.6f,0,0,0]}]}", t, z, v);
+            ws_text(fd, msg);
+            next_pose += 1.0 / 90.0;
+        }
+        snprintf(msg, sizeof msg, "{\"type\":\"ping\",\"id\":%d}", i + 1);
+        char want[32];
+        snprintf(want, sizeof want, "\"id\":%d,", i + 1);
+        double sent = now_s();
+        ws_text(fd, msg);
+        for (;;) { /* until this ping's pong, or 1 s */
+            struct pollfd pfd = {fd, POLLIN, 0};
+            int wait_ms = (int)((sent + 1.0 - now_s()) * 1e3);
+            if (wait_ms <= 0 || poll(&pfd, 1, wait_ms) <= 0) break;
+            char *data = NULL;
+            size_t len = 0;
+            int op = ws_recv(fd, &data, &len);
+            if (op < 0 || op == 8) {
+                free(data);
+                free(rtt);
+                return got;
+            }
+            if (op == 9) ws_send(fd, 10, data, len);
+            int pong = op == 1 && strstr(data, "\"type\":\"pong\"") && strstr(data, want);
+            free(data);
+            if (pong) {
+                rtt[got++] = now_s() - sent;
+                break;
+            }
+        }
+        struct timespec gap = {0, 3000000}; /* 3 ms between pings */
+        nanosleep(&gap, NULL);
+    }
+    if (got > 0) {
+        qsort(rtt, (size_t)got, sizeof(double), by_value);
+        printf("round trip: n %d p50 %.3f ms p99 %.3f ms max %.3f ms\n", got, 1e3 * rtt[got / 2],
+               1e3 * rtt[(int)(0.99 * (got - 1))], 1e3 * rtt[got - 1]);
+    }
+    free(rtt);
+    return got;
 }
 
 int main(int argc, char **argv) {
@@ -220,6 +289,8 @@ int main(int argc, char **argv) {
         free(data);
     }
     printf("max Fz %.4f N over %d state messages\n", fz_max, states);
+    int pings = argc > 3 ? atoi(argv[3]) : 0;
+    if (pings > 0 && time_round_trips(fd, pings) < pings) fprintf(stderr, "some pings had no pong within 1 s\n");
     ws_text(fd, "{\"type\":\"bye\"}");
     ws_send(fd, 8, "\x03\xe8", 2); /* close, 1000 normal */
     close(fd);
