@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from origami_haptics.experiments.demos import device_wrench_limits, run_surface_demo, write_log
@@ -44,6 +44,12 @@ def _fuzzed_path(seed, n=400):
 
 
 @given(st.integers(0, 10_000))
+# Seeds 6016, 8669, 8702 broke the dynamic cone (F_t/F_n 1.8129, 1.8084, 1.8022 > 1.8): the friction target lay
+# 0.32, 0.16, 0.05 mm inside the small box's rounded vertical edge, the box's entry test (sphere tracing) missed a
+# grazing entry, and push_out moved the proxy off sideways. The entry test now uses Newton steps (_geometry.enter).
+@example(6016)
+@example(8669)
+@example(8702)
 @settings(max_examples=30)
 def test_proxy_never_enters_an_object_and_friction_holds(seed):
     scene = Scene((

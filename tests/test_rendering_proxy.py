@@ -165,3 +165,39 @@ def test_frictionless_sphere_proxy_is_the_nearest_surface_point(seed, radius):
             assert np.linalg.norm(o.force) == pytest.approx(K * (rho - dist), abs=1e-5)
         else:
             assert np.all(o.force == 0.0)
+
+
+@given(seed=st.integers(0, 2**31 - 1), cosine=st.floats(0.02, 0.6), corner=st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_segment_grazing_into_a_box_edge_or_corner_is_stopped_at_the_entry(seed, cosine, corner):
+    # Seeds 6016, 8669 and 8702 of test_rendering's walk: a friction target 0.16-0.32 mm inside a box's rounded
+    # vertical edge, reached at n·u ≈ −0.28, was not found by the entry test (sphere tracing, 40 steps of a factor
+    # 1 − |n·u|, stopped short of its 1e-10 m tolerance), and push_out then moved the proxy sideways out of the
+    # cone. Here the entry point is built on a rounded edge or corner and approached at a chosen grazing cosine.
+    from origami_haptics.haptics._geometry import first_hit
+
+    rng = np.random.default_rng(seed)
+    half = rng.uniform(0.004, 0.03, 3)
+    R = _rot(*rng.uniform(-math.pi, math.pi, 3))
+    box = Box(tuple(rng.uniform(-0.01, 0.01, 3)), tuple(half), material=GRIPPY, rotation=tuple(map(tuple, R)))
+    sign = rng.choice([-1.0, 1.0], 3)
+    q = rng.uniform(-1.0, 1.0, 3) * half  # a point on an edge (two coordinates at a face) or a corner (three)
+    rounded = [0, 1, 2] if corner else list(rng.choice(3, 2, replace=False))
+    q[rounded] = sign[rounded] * half[rounded]
+    nb = np.zeros(3)
+    nb[rounded] = sign[rounded] * rng.uniform(0.05, 1.0, len(rounded))  # outward, inside that edge's or corner's cone
+    nb /= np.linalg.norm(nb)
+    n = R @ nb
+    entry = np.array(box.centre) + R @ (q + R8 * nb)  # on the grown box, where its normal is n
+    w = np.cross(n, rng.normal(size=3))
+    w /= np.linalg.norm(w)
+    u = -cosine * n + math.sqrt(1.0 - cosine * cosine) * w  # heading in at n·u = −cosine
+    start = entry - rng.uniform(0.001, 0.02) * u
+    end = entry + rng.uniform(1e-5, 0.003) * u
+    assert _independent_distance(box, start) > R8  # (a convex shape: before its entry the line is outside)
+    kinds, P, _, T = Scene((box,)).packed
+    x, hit_normal = np.empty(3), np.empty(3)
+    assert first_hit(kinds, P, T, start, end, R8, x, hit_normal), "the segment enters the box and was let through"
+    gap = _independent_distance(box, x) - R8
+    assert -1e-12 <= gap <= 1e-9  # stopped on the surface, from outside
+    assert np.linalg.norm(x - entry) <= 1e-9 / cosine + 1e-12  # at the entry (along the segment: gap / cosine)

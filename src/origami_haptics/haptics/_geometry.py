@@ -27,6 +27,12 @@ NO_HIT = -1.0
 ON_SURFACE = 1e-9
 #: ... and enters at its start only if n·u is below −HEADING_IN (a tangent move has |n·u| at rounding level).
 HEADING_IN = 1e-9
+#: A box's rounded edge or corner is entered where the grown surface is within this [m] (Newton's method on the
+#: distance, from outside: the point reported is at most this far outside the surface, never inside).
+ENTRY_TOL = 1e-10
+#: Newton steps for that entry: quadratic convergence needs a handful; at a tangent entry (a double root) the
+#: rate is 1/2 per step, and 60 steps take a 1 m gap below ENTRY_TOL.
+MAX_NEWTON = 60
 
 
 # ----------------------------------------------------------------------------------------------- triangles
@@ -247,7 +253,7 @@ def enter(kinds, P, T, i, a0, a1, a2, u0, u1, u2, length, r):
         return t if 0.0 <= t <= length else NO_HIT  # (the start is outside: t < 0 means moving away)
     if kind == BOX:
         # slab test on the box grown by r along its axes; in an edge or corner region (where the grown box is
-        # rounded) sphere tracing on the exact distance from there
+        # rounded) Newton's method on the exact distance from there (see below)
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14]
         d0, d1, d2 = a0 - p[0], a1 - p[1], a2 - p[2]
         pa0 = r00 * d0 + r10 * d1 + r20 * d2
@@ -276,16 +282,28 @@ def enter(kinds, P, T, i, a0, a1, a2, u0, u1, u2, length, r):
         if outside <= 1:
             d, n0, n1, n2 = sdf(kinds, P, T, i, a0 + t0 * u0, a1 + t0 * u1, a2 + t0 * u2)
             return t0 if (n0 * u0 + n1 * u1 + n2 * u2) < 0.0 or d - r < -1e-12 else NO_HIT
+        # f(t) = sdf − r along the segment is convex (the grown box is convex) and, outside the box, smooth with
+        # f' = n·u. f lies above its tangent, so from a point outside (f > 0) heading in (f' < 0) the tangent's
+        # zero t − f/f' never passes the entry, and f' ≥ 0 means f never falls again: no entry. Newton converges
+        # quadratically; sphere tracing (t += f) only by a factor 1 − |n·u| per step, and at a grazing entry
+        # (|n·u| ≈ 0.3 at an edge) 40 steps left it short of the tolerance and the entry was missed: the proxy was
+        # then carried inside the box and push_out moved it off sideways, out of the friction cone.
         t = t0
-        for _ in range(40):
+        for _ in range(MAX_NEWTON):
             d, n0, n1, n2 = sdf(kinds, P, T, i, a0 + t * u0, a1 + t * u1, a2 + t * u2)
             gap = d - r
-            if gap <= 1e-10:
-                return t if (n0 * u0 + n1 * u1 + n2 * u2) < 0.0 else NO_HIT
-            t += gap
+            slope = n0 * u0 + n1 * u1 + n2 * u2
+            if gap <= ENTRY_TOL:
+                return t if slope < 0.0 else NO_HIT
+            if slope >= 0.0:
+                return NO_HIT
+            t -= gap / slope
             if t > t1:
                 return NO_HIT
-        return NO_HIT
+        # not converged (an entry all but tangent, where Newton's rate falls to 1/2 per step): t is still outside
+        # and before the entry, which exists if the segment's end of the slab interval is inside
+        d, _, _, _ = sdf(kinds, P, T, i, a0 + t1 * u0, a1 + t1 * u1, a2 + t1 * u2)
+        return t if d - r < 0.0 else NO_HIT
     return _mesh_enter(T, int(p[0]), int(p[1]), a0, a1, a2, u0, u1, u2, length, r)[0]
 
 
