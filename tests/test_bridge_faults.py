@@ -136,3 +136,35 @@ def test_a_script_without_a_main_guard_can_serve(tmp_path):
     out = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.count("listening True") == 1
+
+
+def test_a_sender_stuck_writing_a_state_does_not_hold_back_the_loops_pongs(server, monkeypatch):
+    # the sender thread writes states; if it is held up mid-write (here: blocked until released; in life, waiting
+    # for the GIL behind a loop that spins), the loop must still answer pings: it writes pongs into the pipe itself
+    import threading
+
+    import origami_haptics.bridge.server as srv_mod
+
+    entered, release = threading.Event(), threading.Event()
+    real = srv_mod.write_all
+
+    def stuck(fd, data, timeout=0.1, stop=None):  # noqa: ANN001, ANN202
+        if not release.is_set():
+            entered.set()
+            release.wait(WAIT)
+        return real(fd, data, timeout, stop)
+
+    app = Client(server.address, rate=90.0, heartbeat=2.0, timeout=WAIT).connect()
+    try:
+        _pressing(app)
+        monkeypatch.setattr(srv_mod, "write_all", stuck)
+        wait_for(entered.is_set, "the sender to be stuck in a write")
+        try:
+            rtts = [app.ping(timeout=WAIT) for _ in range(5)]  # answered while the sender is still stuck
+            assert not release.is_set() and all(r > 0 for r in rtts)
+        finally:
+            release.set()
+        app.wait_state(lambda s: s["device"]["state"] == "running", WAIT)  # states flow again
+    finally:
+        release.set()
+        app.close()

@@ -42,7 +42,7 @@ import time
 
 from origami_haptics.bridge.inbound import Inbound
 from origami_haptics.bridge.netproc import NetConfig
-from origami_haptics.bridge.pipe import frame, spawn, try_write, write_all
+from origami_haptics.bridge.pipe import ATOMIC, frame, spawn, try_write, write_all
 from origami_haptics.bridge.schema import Limits
 from origami_haptics.errors import InputError, OrigamiHapticsError
 
@@ -370,11 +370,18 @@ class BridgeServer:
                 snap = core.snapshot
                 item = ("state", item[1], None if snap is None else core.state_message(snap, 0, {}))
             data = frame(item)
+            tx = self._tx
+            if tx is None:
+                return
             try:
-                with self._wlock:
-                    if self._tx is None:
-                        return
-                    write_all(self._tx, data, stop=self._stop)
+                if len(data) <= ATOMIC:
+                    # one atomic write (all or nothing, retried while the pipe is full): it cannot interleave with
+                    # the loop's pongs, so no lock; a lock held here while this thread waits for the GIL (a loop
+                    # that spins holds it for seconds) would hold every pong back
+                    write_all(tx, data, stop=self._stop)
+                else:
+                    with self._wlock:  # a large frame goes in parts: the loop's pongs wait in the queue meanwhile
+                        write_all(tx, data, stop=self._stop)
             except OSError:
                 return
 
