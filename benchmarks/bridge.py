@@ -31,7 +31,8 @@ network process, the clients and anything else on the machine stay on the normal
 ``--ohd-run``: also ``ohd run --bridge``'s loop (device.loop.RealTimeLoop driving the run's device with the bridge's
 tick hook, no log), with the same 90 Hz application, alternately with RealTimeLoop's default spin (the last 1 ms
 before each deadline busy-waited, holding the GIL) and with the loop sleeping to each deadline (what ``ohd run
---bridge`` does), twice each.
+--bridge`` does), twice each; also the state messages per second the application got (it asks for 90): a loop that
+never sleeps starves the sender thread, which builds the states, of the GIL.
 
 Phases: idle = the loop rendering, the network all but silent (a 1 Hz state stream, a heartbeat every 0.67 s);
 client_90hz = an application streaming the box's pose at 90 Hz and receiving states at 90 Hz; + flood = and a
@@ -165,11 +166,16 @@ def _run_app(address: str, q, seconds: float) -> None:  # noqa: ANN001
         halt, th = _bobbing(c)
         time.sleep(0.5)
         rtt, end = [], time.perf_counter() + seconds
+        seq0, t0 = c.state()["seq"], time.perf_counter()
         while time.perf_counter() < end:
-            rtt.append(c.ping())
+            try:
+                rtt.append(c.ping())
+            except Exception:  # noqa: BLE001 - a lost pong: counted by its absence
+                pass
             time.sleep(0.003)
+        states_per_s = (c.state()["seq"] - seq0) / (time.perf_counter() - t0)
         halt.set()
-        q.put(rtt)
+        q.put((rtt, states_per_s))
 
 
 def _ohd_run(ctx, spin: float, seconds: float) -> dict:  # noqa: ANN001
@@ -199,13 +205,13 @@ def _ohd_run(ctx, spin: float, seconds: float) -> dict:  # noqa: ANN001
             app = ctx.Process(target=_run_app, args=(br.address, q, seconds), daemon=True)
             app.start()
             st = RealTimeLoop(dev, br.wrap(None), spin=spin, max_missed=10 ** 9).run(seconds + 3.0)
-            rtt = q.get(timeout=600)
+            rtt, states_per_s = q.get(timeout=600)
             app.join(10)
         finally:
             br.close()
     return {"spin_ms": spin * 1e3, "ticks_per_s": st.rate, "overruns": st.overruns,
             "overrun_percent": 100.0 * st.overruns / max(st.ticks, 1), "max_gap_ms": st.max_gap * 1e3,
-            "round_trip_ms": _pcts(rtt)}
+            "round_trip_ms": _pcts(rtt), "states_per_s": states_per_s}
 
 
 def _phase(server, seconds: float) -> dict:  # noqa: ANN001
@@ -410,7 +416,8 @@ def main(argv: list[str] | None = None) -> int:
         rt = r["round_trip_ms"]
         print(f"ohd run --bridge, 90 Hz client, spin {r['spin_ms']:.0f} ms: {r['ticks_per_s']:.0f} ticks/s, "
               f"{r['overrun_percent']:.1f} % overruns, max gap {r['max_gap_ms']:.1f} ms; round trip p50 "
-              f"{rt['p50']:.2f} ms, p99 {rt['p99']:.2f} ms ({rt['n']} pings)")
+              f"{rt.get('p50', float('nan')):.2f} ms, p99 {rt.get('p99', float('nan')):.2f} ms ({rt['n']} pings); "
+              f"states {r['states_per_s']:.0f}/s (asked for 90)")
     return 0
 
 
