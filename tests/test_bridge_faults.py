@@ -14,20 +14,11 @@ import time
 import numpy as np
 import pytest
 
+from tests.waiting import wait_for
 from origami_haptics.bridge.client import Client
 from origami_haptics.bridge.simulated import serve_simulated
 
 WAIT = 30.0
-
-
-def wait_for(cond, what, wait=WAIT):
-    end = time.monotonic() + wait
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.01)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _pressing(app: Client) -> None:

@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 
+from tests.waiting import wait_for
 from origami_haptics.bridge.client import BridgeClientError, Client
 from origami_haptics.bridge.schema import Limits
 from origami_haptics.bridge.simulated import serve_simulated
@@ -22,16 +23,6 @@ def server(model):
     srv = serve_simulated(model, port=0, limits=Limits(max_message_bytes=64 * 1024, max_rate=500.0, burst=50))
     yield srv
     srv.stop()
-
-
-def wait_for(cond, what):
-    end = time.monotonic() + WAIT
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.01)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 # The pick demo (experiments.demos.run_pick_demo): ground and a 40 × 30 × 40 mm block, 500 N/m, friction 2.0 / 1.8;
