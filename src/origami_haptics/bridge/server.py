@@ -4,20 +4,23 @@ frames, :mod:`schema`) in a process of its own (:mod:`netproc`), the two joined 
 Why two processes: Python threads share one GIL, so a network thread parsing frames and encoding states makes the
 1900 Hz loop wait for it. With the network in its own process, this process runs only what the loop needs:
 
-* the **loop thread** paces :meth:`BridgeCore.tick` at the pipeline's rate against absolute deadlines. At the start
-  of each tick it reads what the network process has sent, without blocking (:meth:`pump`: one ``select`` when
-  nothing came), checks each message against the scene (:meth:`BridgeCore.prepare`, microseconds), applies at
-  most ``inbox_per_tick`` of them, answers the pings among them (a pong says the loop has everything sent before
-  it), steps the pipeline and publishes the tick's snapshot by assigning one reference. Nothing else needs the GIL
-  while it ticks: no message waits for a thread to be scheduled;
+* the **loop thread** paces :meth:`BridgeCore.tick` at the pipeline's rate against absolute deadlines (sleeping
+  to the last 0.1 ms, then busy-waiting, so that a tick starts on time). At the start of each tick it reads what
+  the network process has sent, without blocking (:meth:`pump`: one ``read`` call), checks each message against the
+  scene (:meth:`BridgeCore.prepare`, microseconds), applies at most ``inbox_per_tick`` of them, answers the pings
+  among them by writing the pong straight into the pipe (a pong says the loop has everything sent before it; if
+  the frame does not fit at once, the sender writes it), steps the pipeline and publishes the tick's snapshot by
+  assigning one reference. No message waits for a thread to be scheduled;
 * the **builder thread** prepares what is heavy, off the loop: a scene and its pipeline, a mode switch (milliseconds,
   an overrun in the loop); while one is pending, the messages after it go the same way, in order;
-* the **sender thread** writes pongs, states (built from the latest snapshot when the network process asks) and
-  refusals to the pipe, so the loop never waits for a write (a write that blocks because the network process is
-  busy holds up neither the loop nor the builder).
+* the **sender thread** builds the states the network process asks for (from the latest snapshot, woken after the
+  loop's step so that it runs while the loop sleeps) and writes them and the refusals to the pipe, so the loop never
+  waits for a write. Small frames go in one atomic write without a lock, so a sender that waits for the GIL never
+  holds a pong back.
 
-The loop thread sets the interpreter's switch interval to 0.1 ms before it sleeps, so that when it wakes it gets
-the GIL back within 0.1 ms, and to 5 ms while it ticks, so that no other thread forces it out mid-tick.
+The loop thread sets the interpreter's switch interval to 0.1 ms while it waits and reads the pipe (a thread that
+takes the GIL during a system call is forced out within 0.1 ms), and to 5 ms while it steps, so that no other thread
+forces it out mid-tick. The compiled kernels of the step keep the GIL (``origami_haptics._util.jit``).
 
 Everything that reaches this process is bounded: the network process drops floods unparsed (rate limit), refuses
 oversized and malformed frames and passes on only checked messages, at most the rate limit's worth per second.
