@@ -328,7 +328,7 @@ class NetServer:
 
         deadline = asyncio.create_task(hello_deadline())
         try:
-            async for frame in ws:
+            async for text in ws:
                 now = time.perf_counter()
                 c.received += 1
                 if not self.admit(c, now):
@@ -339,7 +339,7 @@ class NetServer:
                     await asyncio.sleep(0.5 * lim.burst / lim.max_rate)
                     continue
                 try:
-                    msg = decode(frame, lim)
+                    msg = decode(text, lim)
                 except BridgeProtocolError as exc:
                     await self._reply(c, ws, exc.code, str(exc))
                     continue
