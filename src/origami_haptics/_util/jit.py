@@ -19,7 +19,43 @@ from __future__ import annotations
 
 import numba as nb
 
-__all__ = ["jit", "jit_batch"]
+__all__ = ["jit", "jit_batch", "dispatchers", "signature_counts"]
 
-jit = nb.njit(cache=True, nogil=False, error_model="numpy")
-jit_batch = nb.njit(cache=True, nogil=True, error_model="numpy")
+_DISPATCHERS: list = []  # every kernel made by the two decorators, in the order their modules were imported
+
+
+def _decorator(**options: object):  # noqa: ANN202
+    njit = nb.njit(**options)
+
+    def wrap(fn):  # noqa: ANN001, ANN202
+        d = njit(fn)
+        _DISPATCHERS.append(d)
+        return d
+
+    return wrap
+
+
+jit = _decorator(cache=True, nogil=False, error_model="numpy")
+jit_batch = _decorator(cache=True, nogil=True, error_model="numpy")
+
+
+def dispatchers() -> tuple:
+    """Every compiled kernel of the package imported so far (numba dispatchers).
+
+    Returns
+    -------
+    tuple of numba.core.registry.CPUDispatcher
+    """
+    return tuple(_DISPATCHERS)
+
+
+def signature_counts() -> dict:
+    """How many compiled signatures each imported kernel holds now (compiled, or loaded from the disk cache): a
+    real-time loop whose ticks change this after its warm-up compiled or loaded code inside a tick.
+
+    Returns
+    -------
+    dict
+        ``module.qualname`` → number of signatures; kernels not yet imported are absent.
+    """
+    return {f"{d.py_func.__module__}.{d.py_func.__qualname__}": len(d.signatures) for d in _DISPATCHERS}

@@ -60,17 +60,69 @@ class FingerScene:
         # what each grounded object is, once: the bridge moves objects every tick
         self._kind = [1 if isinstance(o, Box) else (2 if isinstance(o, Sphere) else 0) for o in world.grounded]
 
-    def warm_up(self) -> None:
-        """Run the rendering kernels once on a throwaway world of the same grounded objects (the first call
-        compiles or loads them, far longer than a tick: it must not happen inside the real-time loop)."""
-        from origami_haptics.haptics.bodies import World
+    def warm_up(self, n_fingers: int = 2) -> int:
+        """Run every rendering path a tick can reach once, on a deep copy of this scene (the first call of a
+        compiled kernel compiles it or loads it from the disk cache: milliseconds to seconds, far longer than a
+        tick, so it must happen before the loop starts; the real scene is not touched).
 
-        try:
-            w = World(self.world.grounded)
-            w.add_finger([0.0, 0.0, 1e3], radius=self.radius, rate=self.rate)
-            w.tick(np.array([[0.0, 0.0, 1e3]]), [np.eye(3)], dt=self.period)
-        except ValueError:  # a scene that fills the space: nothing to warm up with
-            pass
+        Each object of the world (grounded ones and dynamic bodies) is pressed by finger 0 from outside along its
+        normal (a plane's, else +z), sheared, twisted and lifted off; boxes and spheres are moved with a twist while
+        touched (the carried contact and the extrapolation); the other fingers are first unseen, then seen far
+        away; then the records are taken as the loop's hooks take them.
+
+        Parameters
+        ----------
+        n_fingers : int
+            Fingers to render (≥ 1): the arrays of every finger count share one compiled signature, so two cover
+            any number.
+
+        Returns
+        -------
+        int
+            Ticks rendered on the copy.
+        """
+        import copy
+
+        from origami_haptics.haptics.rendering import Plane
+
+        scene = copy.deepcopy(self)
+        w = scene.world
+        objs = list(w.grounded) + [b.shape_now() for b in w.bodies]
+        if not objs:
+            return 0
+        r = self.radius
+        eye = [1.0, 0.0, 0.0, 0.0]
+        wrench = np.zeros(4)
+        ticks = 0
+        far = [math.nan] * 7
+        nf = max(1, int(n_fingers))
+        for index, obj in enumerate(objs):
+            if isinstance(obj, Plane):
+                a, u = np.asarray(obj.point, float), np.asarray(obj.normal, float)
+            else:
+                a = np.asarray(getattr(obj, "centre", None) if hasattr(obj, "centre")
+                               else np.asarray(obj.vertices, float).mean(axis=0), float)
+                u = np.array([0.0, 0.0, 1.0])
+            touch = _touch_point(w.scene, a, u, r)
+            if touch is None:
+                continue
+            path = [touch + u * s for s in np.linspace(0.002, -0.002, 12)]  # in from 2 mm out, 2 mm deep
+            path += [path[-1] + np.array([dx, 0.0, 0.0]) for dx in np.linspace(0.0, 0.004, 8)]  # shear: stick, slip
+            path += [path[-1]] * 8  # twist in place (below)
+            path += [touch + u * s for s in np.linspace(-0.002, 0.004, 6)]  # lift off
+            for k, x in enumerate(path):
+                ang = 0.0 if not 20 <= k < 28 else 0.15 * (k - 19)
+                qrow = [x[0], x[1], x[2], math.cos(ang / 2), 0.0, 0.0, math.sin(ang / 2)]
+                fingers = [qrow] + [far if k < 6 else [x[0] + 1.0, x[1] + 1.0, x[2] + 1.0, *eye]] * (nf - 1)
+                t = ticks * self.period
+                if k == 14 and index < len(w.grounded) and scene._kind[index]:
+                    c = np.asarray(obj.centre, float)
+                    scene.set_object_pose(index, np.array([*c, 1.0, 0.0, 0.0, 0.0]),
+                                          np.array([1e-3, 0.0, 0.0, 0.0, 0.0, 0.1]), t)
+                scene.render(np.array(fingers, dtype=float), t, wrench)
+                ticks += 1
+            scene.record()
+        return ticks
 
     def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None, t: float) -> None:
         """Grounded object ``index`` to ``pose`` at time ``t``, with an optional twist.
@@ -224,3 +276,21 @@ class FingerScene:
         return (np.array(finger, dtype=float).reshape(n, 3), np.array(proxy, dtype=float).reshape(n, 3),
                 np.array(contact, dtype=np.int64), np.array(twist, dtype=bool),
                 np.array(wrench, dtype=float).reshape(n, 6), bodies)
+
+
+def _touch_point(scene: object, anchor: np.ndarray, u: np.ndarray, radius: float) -> np.ndarray | None:
+    """The fingertip centre on the line ``anchor + s u`` (s > 0) where it first touches the scene coming from
+    outside (signed distance = ``radius``), by bisection; None if the line never leaves the scene within 1 m."""
+    lo, hi = 0.0, 1e-3
+    while scene.nearest(anchor + u * hi)[0] < radius + 1e-4:
+        lo, hi = hi, hi * 2.0
+        if hi > 1.0:
+            return None
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if scene.nearest(anchor + u * mid)[0] < radius:
+            lo = mid
+        else:
+            hi = mid
+    return anchor + u * hi
+

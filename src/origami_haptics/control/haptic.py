@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.control import _kernels as CK
-from origami_haptics.control.pid import PID, pid_step
+from origami_haptics.control.pid import PID
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.control.fingers import FingerScene
 from origami_haptics.control.lifecycle import _Lifecycle
@@ -351,8 +351,7 @@ class HapticPipeline(_Lifecycle):
         if self.feedforward:
             self._ff[:] = self.commander.feedforward_current(tg, self._w_cmd)
         cur = self._cur
-        if not pid_step(self.pid._par, self.pid._st, self._motor_target, self.last_angles, self._ff, cur):
-            self.pid.faults += 1
+        self.pid.step_into(self._motor_target, self.last_angles, self._ff, cur)
         if self._enabled_ticks < self.soft_start_ticks:
             self._enabled_ticks += 1
             cur *= self._enabled_ticks / self.soft_start_ticks

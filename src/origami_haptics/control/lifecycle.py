@@ -52,8 +52,53 @@ class _Lifecycle:
         PID(self.model, self.pid.gains).update(psi, psi)
         EncoderPose(self.model, psi, np.zeros(4), n).step(np.zeros(4, dtype=np.int64))
         self._load_current_at(n)
+        self._warm_tick()
         if self._scene is not None:
             self._scene.warm_up()
+        self.snapshot()  # the record the loop's hooks take (a live view, a bridge)
+        warm = getattr(self.backend, "warm_up", None)
+        if warm is not None:  # a backend's own per-tick kernels (the simulated plant's step, the DAC model)
+            warm()
+
+    def _warm_tick(self) -> None:
+        """Run the tick's command path (:meth:`_command`: the command kernel, the fast projection and IK, the
+        general projection, the feed-forward, the PID kernel) and the supervisor's check exactly as a tick calls
+        them, each branch once, then put back every piece of state they wrote: warming leaves no trace."""
+        saved = [a.copy() for a in (self._target, self._motor_target, self._ff, self._w_des, self._w_cmd, self._tau,
+                                    self._cur)]
+        pid_state = self.pid.state_copy()
+        keep = (self.gain, self._enabled_ticks, self.feedforward, self._cmd_pose, self.commander.projected,
+                self._approach.projected, self.pid.faults)
+        n = self.neutral
+        try:
+            self.gain = 1.0
+            self._enabled_ticks = 0
+            angles = np.asarray(self.last_angles, dtype=float)
+            if not np.all(np.isfinite(angles)):
+                from origami_haptics.mechanism.fourbar import motor_angles
+                from origami_haptics.mechanism.kinematics import ik
+
+                angles = motor_angles(self.model, ik(self.model, n))
+            self.last_angles[:] = angles
+            for ff in (False, True):
+                self.feedforward = ff
+                for w, target in ((np.zeros(4), n), (np.array([0.3, -0.3, 1.0, 2e-3]), n),
+                                  (np.zeros(4), n + np.array([0.006, 0.0, 0.0, 0.0]))):  # outside the box: the approach
+                    self._w_des[:] = w
+                    self._target[:] = target
+                    self._cmd_pose = target.copy() if self.world is None else None
+                    cur = self._command(0.0)
+                    self.supervisor.check(0.0, angles, n, self._target, np.clip(cur, -1e-3, 1e-3), None, True,
+                                          ramping=True)
+                    self.supervisor.reset()
+        finally:
+            for a, b in zip((self._target, self._motor_target, self._ff, self._w_des, self._w_cmd, self._tau,
+                             self._cur), saved):
+                a[:] = b
+            self.pid.restore(pid_state)
+            (self.gain, self._enabled_ticks, self.feedforward, self._cmd_pose, self.commander.projected,
+             self._approach.projected, self.pid.faults) = keep
+            self.supervisor.reset()
 
     def home(self, pose: object | None = None, *, leg_offsets: object | None = None, settle: float = 0.1,
              tolerance: int = 2) -> None:

@@ -112,6 +112,11 @@ class PIDGains:
         ])
 
 
+#: Size of the PID's state vector (:func:`pid_step`): integral (4), previous measurement (4), filtered derivative (4),
+#: started flag (1).
+STATE_SIZE = 13
+
+
 @_jit
 def pid_step(par, st, target, measured, feedforward, out) -> bool:
     """One PID tick for the four motors; writes the current command [A] into ``out``.
@@ -120,7 +125,7 @@ def pid_step(par, st, target, measured, feedforward, out) -> bool:
     ----------
     par : numpy.ndarray, shape (8,)
         Packed parameters (:meth:`PIDGains.packed`).
-    st : numpy.ndarray, shape (13,)
+    st : numpy.ndarray, shape (STATE_SIZE,)
         State, updated in place: integral (4) [rad·s], previous measurement (4) [rad], filtered derivative (4)
         [rad/s], initialised flag (0 or 1).
     target, measured : numpy.ndarray, shape (4,)
@@ -183,8 +188,43 @@ class PID:
         self.model = model
         self.gains = gains or PIDGains.from_model(model)
         self._par = self.gains.packed(model)
-        self._st = np.zeros(13)
+        self._st = np.zeros(STATE_SIZE)
         self.faults = 0
+
+    def step_into(self, target: np.ndarray, measured: np.ndarray, feedforward: np.ndarray, out: np.ndarray) -> None:
+        """The unchecked per-tick form of :meth:`update`: contiguous float64 arrays of 4 in, the current command [A]
+        written into ``out``; a non-finite input gives zero current and counts in ``faults``.
+
+        Parameters
+        ----------
+        target, measured : numpy.ndarray, shape (4,)
+            Target and measured gearhead output angles [rad].
+        feedforward : numpy.ndarray, shape (4,)
+            Feed-forward current [A].
+        out : numpy.ndarray, shape (4,)
+            Receives the current command [A].
+        """
+        if not pid_step(self._par, self._st, target, measured, feedforward, out):
+            self.faults += 1
+
+    def state_copy(self) -> np.ndarray:
+        """A copy of the controller's state (integral, previous measurement, filtered derivative, started flag),
+        for :meth:`restore` (a warm-up that must leave no trace).
+
+        Returns
+        -------
+        numpy.ndarray, shape (STATE_SIZE,)
+        """
+        return self._st.copy()
+
+    def restore(self, state: np.ndarray) -> None:
+        """Put back a state taken with :meth:`state_copy`.
+
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (STATE_SIZE,)
+        """
+        self._st[:] = state
 
     def reset(self) -> None:
         """Zero the integral, the derivative filter and the previous measurement."""

@@ -159,6 +159,24 @@ class SimulatedBackend:
         c = self.plant.encoder_counts() + self._offset
         return c if self.count_fault is None else self.count_fault(c)
 
+    def warm_up(self) -> None:
+        """Run the per-tick kernels (DAC model, encoder counts, the plant's substeps with and without the finger on
+        the pad) once on a copy of the plant, so that the first tick of a loop compiles or loads nothing; the
+        backend's own state is untouched."""
+        import copy
+
+        if self.plant is None:
+            raise DeviceStateError("backend is not open")
+        plant = copy.deepcopy(self.plant)
+        cur = np.zeros(4)
+        lim, tc, rng, bits = self._dac
+        dac_currents(np.zeros(4), cur, lim, tc, rng, bits)
+        for pad in ((False, True) if self._pad is not None else (False,)):
+            if self._pad is not None:
+                plant.set_fingerpad(pad)
+            plant.step(cur)
+            plant.encoder_counts()
+
     def feed_watchdog(self) -> None:
         """Kick the watchdog (restart its tick count)."""
         self._since_feed = 0

@@ -10,11 +10,11 @@ import numpy as np
 
 from origami_haptics._util.checks import as_vectors
 from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
-from origami_haptics.control.pid import _A, _ILIM, _TORQUE_TO_CURRENT, PIDGains, pid_step
+from origami_haptics.control.pid import _A, _ILIM, _TORQUE_TO_CURRENT, STATE_SIZE, PIDGains, pid_step
 from origami_haptics.control.pipeline import PoseCommander
 from origami_haptics.mechanism.encoder import counts_to_output_angle, encoder_counts
 from origami_haptics.sim.actuators import dac_current
-from origami_haptics.sim.plant import _ANC, _FON, _PM, SimulatedPlant, jacobian_rate, pad_wrench, plant_substeps
+from origami_haptics.sim.plant import _ANC, _FON, _PM, _POSE, SimulatedPlant, jacobian_rate, pad_wrench, plant_substeps
 from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
@@ -28,7 +28,7 @@ def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, rat
                  pose_log, meas_log, cur_log, motor_log, pad_log):
     n = targets.shape[0]
     wpad = np.zeros(4)
-    pst = np.zeros(13)
+    pst = np.zeros(STATE_SIZE)
     meas = np.empty(4)
     cmd = np.empty(4)
     cur = np.empty(4)
@@ -41,13 +41,13 @@ def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, rat
         if not plant_substeps(pp, fbp, gp, state, cur, n_sub, dt):
             return k
         for i in range(4):
-            pose_log[k, i] = state[16 + i]
+            pose_log[k, i] = state[_POSE + i]
             meas_log[k, i] = meas[i]
             cur_log[k, i] = cur[i]
             motor_log[k, i] = state[_PM + i]
         if pp[_FON] != 0.0:
             # the wrench the finger feels (a copy of the anchor: logging must not make the contact slip)
-            pad_wrench(pp, state[16:20].copy(), jacobian_rate(pp, fbp, gp, state), state[_ANC : _ANC + 3].copy(), wpad)
+            pad_wrench(pp, state[_POSE:_POSE + 4].copy(), jacobian_rate(pp, fbp, gp, state), state[_ANC : _ANC + 3].copy(), wpad)
             for i in range(4):
                 pad_log[k, i] = wpad[i]
         else:
