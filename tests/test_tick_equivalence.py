@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from origami_haptics._util.rotations import quat_to_matrix
@@ -196,6 +196,8 @@ def _box_world(n_ticks=40):
 
 
 @settings(max_examples=60)
+@example(moves=[((0, 0, 0), (0, 0.03125, 0)), ((0, 0, 0), (0, 0.02734375, 0)), ((0, 0, 0), None)])  # issue 22: a
+# stopped finger left on the dynamic cone by the slide stuck in the kernel and slid in the reference by 4e-15
 @given(moves=st.lists(st.tuples(st.tuples(*[st.floats(-2e-4, 2e-4)] * 3),
                                 st.one_of(st.none(), st.tuples(*[st.floats(-0.05, 0.05)] * 3))), min_size=1, max_size=8))
 def test_move_object_kernel_is_the_numpy_carry(moves):
@@ -261,3 +263,25 @@ def test_tick_record_of_is_the_dataclass_and_the_snapshot_is_the_old_formula(dir
     d[3] = math.remainder(d[3], 2 * math.pi)
     assert np.array_equal(rec.wrench_achieved, p._k_pad * d)
     assert np.array_equal(rec.currents, p.backend.currents)
+
+
+@given(speed=st.floats(0.02, 0.5), depth=st.floats(2e-4, 2e-3), ticks=st.integers(5, 60))
+def test_a_finger_that_stops_after_sliding_sticks(speed, depth, ticks):
+    """Regression (issue 22): after a slide the proxy sits on the dynamic cone; a finger that then stops is on that
+    boundary to within rounding and must stick on the next tick, in every form of the kernel, not slide on."""
+    w = World([Box((0.0, 0.0, 0.0), (0.05, 0.05, 0.02))])
+    w.add_finger([0.0, 0.0, 0.04], rate=RATE)
+    z = 0.02 + 0.008 - depth
+    for zz in np.linspace(0.04, z, 20):
+        w.tick([[0.0, 0.0, zz]], [np.eye(3)], dt=1 / RATE)
+    x = 0.0
+    step = speed / RATE
+    for _ in range(int(math.ceil(3 * 2.0 * depth / step)) + ticks):  # past the static cone's stretch (μs = 2)
+        x += step
+        w.tick([[x, 0.0, z]], [np.eye(3)], dt=1 / RATE)
+    assert w.out[0, 11] == 1.0  # sliding
+    w.tick([[x, 0.0, z]], [np.eye(3)], dt=1 / RATE)
+    assert w.out[0, 11] == 0.0, "a finger that stopped keeps sliding"
+    F, n = w.out[0, 0:3], w.out[0, 4:7]
+    fn = F @ n
+    assert np.linalg.norm(F - fn * n) <= 1.8 * fn * (1 + 1e-9)  # and stays within the dynamic cone

@@ -225,7 +225,10 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     ca = HERTZ_TORSION * a_fric
     size2 = (k * t_len) ** 2 + ((kt * diff / ca) ** 2 if coupled else 0.0)
     lim2 = fn * fn
-    if state[S_SLIDING] != 0.0 and size2 <= mud * mud * lim2:
+    # a sliding proxy is left exactly on the dynamic cone: a finger that then stops lies on that boundary to within
+    # rounding, and the contact must stick (it did in one form and slid in another by 4e-15: issue 22), so the
+    # boundary counts as inside by a relative 1e-9 (far below the ~1e-4 a moving finger puts between them per tick)
+    if state[S_SLIDING] != 0.0 and size2 <= mud * mud * lim2 * (1.0 + 1e-9):
         state[S_SLIDING] = 0.0
     elif state[S_SLIDING] == 0.0 and size2 > mus * mus * lim2:
         state[S_SLIDING] = 1.0
