@@ -93,10 +93,7 @@ class Browser:
 
 def _block(session, seconds: float) -> dict:  # noqa: ANN001
     """One block of ``seconds`` of the loop; its overruns, jitter, work and the view's cost per tick."""
-    from origami_haptics.view.session import LoopClock
-
-    n = int(session.clock.rate * seconds) + 16
-    session.clock = LoopClock(session.clock.rate, window=n)
+    n = int(session.rate * seconds) + 16  # the paced loop keeps every period of a finite run
     session.view_cost = np.zeros(n)
     r = session.spec.finger_radius
     t0 = time.perf_counter()
@@ -110,8 +107,8 @@ def _block(session, seconds: float) -> dict:  # noqa: ANN001
     rec = session.records[-1] if session.records else None
     return {"fault": getattr(rec, "fault", None), "ticks": st.ticks, "overruns": st.overruns,
             "overrun_pct": 100.0 * st.overruns / max(st.ticks, 1),
-            "jitter_p99_us": float(np.percentile(session.clock.jitter[:max(k - 1, 1)], 99)) * 1e6,
-            "work": session.clock.work[:k].copy(), "cost": session.view_cost[:k].copy()}
+            "jitter_p99_us": float(np.percentile(session.meter.jitter(), 99)) * 1e6,
+            "work": session.meter.compute_times()[:k], "cost": session.view_cost[:k].copy()}
 
 
 def _mean_ci(d: np.ndarray, rng: np.random.Generator) -> dict:

@@ -13,7 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from origami_haptics.view.channel import FrameChannel, FrameLayout, InputChannel, LoopStats, SeqSlot
+from origami_haptics.control.loopstats import LoopStats
+from origami_haptics.view.channel import FrameChannel, FrameLayout, InputChannel, SeqSlot
 from origami_haptics.view.guard import HandleGuard, twist_quaternion
 
 viser = pytest.importorskip("viser", reason="viser (a dependency of the view) is not installed")
@@ -40,7 +41,7 @@ def test_frame_pack_unpack_round_trip(nf: int, nb: int, seed: int, fault: str | 
     lay = FrameLayout(nf, nb)
     rec = _Rec(rng, nf, nb, fault)
     q = rng.normal(size=(nf, 4))
-    stats = LoopStats(1900.0, 12, 3, 1e-5, 2e-4)
+    stats = LoopStats(rate=1900.0, ticks=12, overruns=3, jitter_p99=1e-5, compute_mean=2e-4)
     f = lay.unpack(lay.pack(rec, q, stats, np.zeros(lay.size)), 7)
     for k in ("finger", "proxy", "wrench_desired", "wrench_command", "wrench_achieved", "pose_target",
               "pose_measured", "currents", "bodies"):

@@ -56,7 +56,8 @@ def screenshot(user_dir: Path, timeout: float = 30.0) -> bytes:
 def _feed(view: object, stop: threading.Event) -> None:
     """Frames of a finger pressed 2 mm into the block, sliding and twisted past the torsional friction bound (drawn as
     the pipeline would report them)."""
-    from origami_haptics.view.channel import FrameLayout, LoopStats
+    from origami_haptics.control.loopstats import LoopStats
+    from origami_haptics.view.channel import FrameLayout
 
     lay = FrameLayout(1, 0)
     out = np.zeros(lay.size)
@@ -71,7 +72,7 @@ def _feed(view: object, stop: threading.Event) -> None:
             currents=np.array([0.05, -0.03, 0.06, 0.02]), contact=np.array([2]), bodies=np.zeros((0, 7)),
             fault=None, torsion_slip=np.array([True])))()  # twisted past the torsional bound: the picture shows it
         view.show(lay.unpack(lay.pack(rec, np.array([[np.cos(0.15), 0, 0, np.sin(0.15)]]),
-                                      LoopStats(1900.0, k * 63, 0, 4e-5, 1.1e-4), out), k))
+                                      LoopStats(rate=1900.0, ticks=k * 63, overruns=0, jitter_p99=4e-5, compute_mean=1.1e-4), out), k))
         k += 1
         time.sleep(1 / 30)
 

@@ -30,13 +30,14 @@ import numpy as np
 
 from origami_haptics._util.rotations import matrix_to_quat, quat_multiply
 from origami_haptics.bridge.interp import KinematicTrack
-from origami_haptics.bridge.snapshot import DeviceState, LoopStats, Snapshot, state_message
+from origami_haptics.bridge.snapshot import DeviceState, Snapshot, state_message
+from origami_haptics.control.loopstats import LoopMeter
 from origami_haptics.bridge.scene import BuiltScene, build_scene
 from origami_haptics.bridge.schema import (ErrorCode, FingersMsg, FrameMsg, Heartbeat, Hello, ModeMsg, Ping, PoseMsg,
                                            SceneMsg, WrenchMsg)
 from origami_haptics.errors import BridgeProtocolError, InputError
 
-__all__ = ["BridgeCore", "Snapshot", "LoopStats", "DeviceState"]
+__all__ = ["BridgeCore", "Snapshot", "DeviceState"]
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ class BridgeCore:
         self._pings: list = []
         self._fault: str | None = None
         self._stopped = True
-        self.stats = LoopStats()
+        self.stats = LoopMeter(rate)  # the paced loop's statistics (control.loop), read live by the sender
         self.ticks = 0
         self.snapshot: Snapshot | None = None
 
@@ -302,8 +303,7 @@ class BridgeCore:
         Snapshot
             Also published as :attr:`snapshot`.
         """
-        self.ticks += 1
-        self.stats.tick(now, late)
+        self.ticks += 1  # (the paced loop counts the tick in self.stats, its meter)
         p = self.pipeline
         if p is None:
             return self.publish(now, None, self._nan)

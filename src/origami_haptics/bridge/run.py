@@ -289,12 +289,7 @@ class RunBridge:
         """
         core, server = self.core, self.server
         now = time.perf_counter() - self._t0
-        core.ticks += 1
-        period = 1.0 / core.rate
-        core.stats.tick(now, max(0.0, now - self._last_t - period) if self._last_t > -math.inf else 0.0)
-        if now - self._last_t > 2.0 * period and self._last_t > -math.inf:
-            core.stats.overrun(now - self._last_t - period)  # a tick that started more than one period late
-        self._last_t = now
+        core.ticks += 1  # (the run's paced loop counts the tick in core.stats, its meter: cli passes it on)
         server.pump()
         for _ in range(server.inbox_per_tick):
             item = server.take()

@@ -47,6 +47,7 @@ from origami_haptics.bridge.inbound import Inbound
 from origami_haptics.bridge.netproc import NetConfig
 from origami_haptics.bridge.pipe import ATOMIC, frame, spawn, try_write, write_all
 from origami_haptics.bridge.schema import Limits
+from origami_haptics.control.loop import PacedLoop
 from origami_haptics.errors import InputError, OrigamiHapticsError
 
 __all__ = ["BridgeServer", "LOOPBACK"]
@@ -130,6 +131,7 @@ class BridgeServer:
         self._proc: object | None = None
         self._rx = self._tx = None  # the pipes' file descriptors (non-blocking): from and to the network process
         self._in: Inbound | None = None  # the loop's side of the pipe from the network process
+        self._paced: PacedLoop | None = None  # the one paced loop, while it runs
         self._wlock = threading.Lock()  # one writer of a frame at a time (the sender, or the loop's direct pongs)
         self._switch: float | None = None
         self._error: BaseException | None = None
@@ -254,6 +256,9 @@ class BridgeServer:
     def stop(self) -> None:
         """Stop the loop at zero current (:meth:`BridgeCore.close`), then the network process and the threads."""
         self._stop.set()
+        paced = self._paced
+        if paced is not None:
+            paced.stop("bridge stopped")
         loop_t = [t for t in self._threads if t.name == "ohd-bridge-haptic-loop"]
         for t in loop_t:
             if t.is_alive() and t is not threading.current_thread():
@@ -407,46 +412,59 @@ class BridgeServer:
             return
         finally:
             self._loop_started.set()
-        core, inbound, most, spin = self.core, self._in, self.inbox_per_tick, self.spin
-        period = 1.0 / core.rate
-        t0 = time.perf_counter()
-        deadline = t0
-        setsw = sys.setswitchinterval
+        core = self.core
+
+        def step(t: float, late: float) -> None:
+            core.tick(t, late=late)
+
+        # the pipe is read under the short switch interval (a thread that takes the GIL during the read's system
+        # call is forced out within 0.1 ms), the step under the long one (no thread forces the loop out mid-tick;
+        # they wait at most one tick, ~0.2 ms, since the loop releases the GIL when it sleeps again)
+        loop = PacedLoop(core.rate, step, hooks=(_Inbound(self),), spin=self.spin, switch_wait=_WAKE_SWITCH,
+                         switch_tick=_TICK_SWITCH, meter=core.stats)
+        self._paced = loop
         try:
-            while not self._stop.is_set():
-                now = time.perf_counter()
-                if now < deadline:
-                    # short while it waits: woken, it gets the GIL back within 0.1 ms of asking for it
-                    setsw(_WAKE_SWITCH)
-                    if deadline - now > spin:
-                        time.sleep(deadline - now - spin)
-                    while time.perf_counter() < deadline:  # the last `spin` seconds: start on time
-                        pass
-                    now = time.perf_counter()
-                # the pipe's read and the pongs' write release the GIL (system calls): a thread that takes it then
-                # is forced out within the short interval
-                inbound.pump()
-                for _ in range(most):
-                    item = inbound.take()
-                    if item is None:
-                        break
-                    core.apply(item[0], item[1], item[2] - t0)
-                pings = core.take_pings()
-                if pings:  # answered before the step: the loop has what came before them (BridgeCore.take_pings)
-                    self._post(("pongs", pings, now - t0, core.ticks + 1, time.perf_counter()))
-                # long while it steps: no other thread (builder, sender) forces it out mid-tick (they wait at most
-                # one tick, ~0.2 ms, since the loop releases the GIL when it sleeps again)
-                setsw(_TICK_SWITCH)
-                core.tick(now - t0, late=now - deadline)
-                inbound.release_wants()  # the sender builds the states asked for while the loop sleeps
-                deadline += period
-                done = time.perf_counter()
-                core.stats.compute(done - now)
-                if done > deadline:  # this tick ran into the next one's slot: an overrun; do not try to catch up
-                    core.stats.overrun(done - deadline)
-                    deadline = done
+            if self._stop.is_set():
+                return
+            loop.run()
         except BaseException as exc:  # noqa: BLE001 - any failure of the loop ends at zero current
             self._error = exc
             core.fault(f"bridge loop error: {type(exc).__name__}: {exc}")
         finally:
             core.close()
+
+
+class _Inbound:
+    """The bridge's hook on the one paced loop (:mod:`control.loop`), in the loop thread.
+
+    ``before``: read what the network process has sent, without blocking (one ``read``; a system call, so the GIL
+    is released and a thread that takes it is forced out within the short wait interval), apply at most
+    ``inbox_per_tick`` messages, and answer the pings among them before the step (a pong says the loop has everything
+    sent before it; written straight into the pipe when it fits). ``after``: let the sender build the states asked
+    for while the loop sleeps.
+    """
+
+    name = "bridge inbound"
+    budget = 100e-6  # s: a pump, a few checked messages and a pong
+
+    def __init__(self, server: "BridgeServer") -> None:
+        self.server, self.core, self.inbound = server, server.core, server._in
+        self.most = server.inbox_per_tick
+        self.t0: float | None = None  # the loop's start on time.perf_counter (arrivals are put on the loop's clock)
+
+    def before(self, t: float) -> None:
+        core, inbound = self.core, self.inbound
+        if self.t0 is None:
+            self.t0 = time.perf_counter() - t
+        inbound.pump()
+        for _ in range(self.most):
+            item = inbound.take()
+            if item is None:
+                break
+            core.apply(item[0], item[1], item[2] - self.t0)
+        pings = core.take_pings()
+        if pings:  # answered before the step: the loop has what came before them (BridgeCore.take_pings)
+            self.server._post(("pongs", pings, time.perf_counter() - self.t0, core.ticks + 1, time.perf_counter()))
+
+    def after(self, t: float) -> None:
+        self.inbound.release_wants()  # the sender builds the states asked for while the loop sleeps

@@ -10,7 +10,7 @@ from enum import Enum
 
 import numpy as np
 
-__all__ = ["DeviceState", "LoopStats", "Snapshot", "state_message"]
+__all__ = ["DeviceState", "Snapshot", "state_message"]
 
 
 class DeviceState(str, Enum):
@@ -20,100 +20,6 @@ class DeviceState(str, Enum):
     RUNNING = "running"      # rendering / commanding for a live application
     FADING = "fading"        # the heartbeat lapsed or the application left: force fading to zero
     FAULT = "fault"          # a safety rule tripped: zero current until a new hello
-
-
-@dataclass
-class LoopStats:
-    """Timing of the haptic loop (written by the loop thread; read by the server's sender thread for the state stream).
-
-    Attributes
-    ----------
-    ticks : int
-    overruns : int
-        Ticks that ended after the next tick's deadline.
-    worst_overrun : float
-        By how much the worst one did [s].
-    max_gap : float
-        Longest time between two tick starts [s].
-    late_mean, late_max : float
-        How late ticks started: exponential average and the worst [s].
-    """
-
-    ticks: int = 0
-    overruns: int = 0
-    worst_overrun: float = 0.0
-    max_gap: float = 0.0
-    late_mean: float = 0.0
-    late_max: float = 0.0
-    _last: float = field(default=-math.inf, repr=False)
-    _compute: np.ndarray = field(default_factory=lambda: np.full(8192, np.nan), repr=False)  # ring of tick times [s]
-    _n_compute: int = field(default=0, repr=False)
-
-    def compute(self, seconds: float) -> None:
-        """Record one tick's compute time (the last 8192 are kept).
-
-        Parameters
-        ----------
-        seconds : float
-            From the tick's start to its end [s].
-        """
-        self._compute[self._n_compute % self._compute.size] = seconds
-        self._n_compute += 1
-
-    def reset_compute(self) -> None:
-        """Forget the recorded compute times."""
-        self._compute[:] = np.nan
-        self._n_compute = 0
-
-    def compute_percentiles(self) -> tuple[float, float]:
-        """The median and 99th percentile of the recorded tick compute times.
-
-        Returns
-        -------
-        p50, p99 : float
-            [s]; NaN before any tick.
-        """
-        a = self._compute[np.isfinite(self._compute)]
-        return (float(np.percentile(a, 50)), float(np.percentile(a, 99))) if a.size else (math.nan, math.nan)
-
-    def tick(self, now: float, late: float) -> None:
-        """Count one tick.
-
-        Parameters
-        ----------
-        now : float
-            Its start [s].
-        late : float
-            How late it started against its deadline [s].
-        """
-        self.ticks += 1
-        if self._last > -math.inf:
-            self.max_gap = max(self.max_gap, now - self._last)
-        self._last = now
-        self.late_mean += 0.01 * (late - self.late_mean)
-        self.late_max = max(self.late_max, late)
-
-    def overrun(self, by: float) -> None:
-        """Count one overrun.
-
-        Parameters
-        ----------
-        by : float
-            How far past the next deadline the tick ended [s].
-        """
-        self.overruns += 1
-        self.worst_overrun = max(self.worst_overrun, by)
-
-    def to_dict(self) -> dict:
-        """The statistics in milliseconds (the ``loop`` of a state message).
-
-        Returns
-        -------
-        dict
-        """
-        return {"ticks": self.ticks, "overruns": self.overruns, "worst_overrun_ms": self.worst_overrun * 1e3,
-                "max_gap_ms": self.max_gap * 1e3, "late_mean_ms": self.late_mean * 1e3,
-                "late_max_ms": self.late_max * 1e3}
 
 
 @dataclass(frozen=True)
@@ -140,7 +46,7 @@ class Snapshot:
         (client id, ping id) seen this tick.
     bodies : tuple of str
         Ids of the dynamic bodies, in the order of ``record.bodies``.
-    loop : LoopStats
+    loop : control.loopstats.LoopMeter
         The loop's statistics (live: read them with ``to_dict()``).
     """
 
@@ -153,7 +59,7 @@ class Snapshot:
     gain: float
     pings: tuple                   # (client id, ping id) seen this tick
     bodies: tuple                  # ids of the dynamic bodies, in the order of record.bodies
-    loop: LoopStats                # the loop's statistics (live: read them with .to_dict())
+    loop: object                   # the loop's LoopMeter (live: read it with .to_dict())
 
 
 def state_message(snap: Snapshot, seq: int, errors: dict, fault: str | None = None) -> dict:

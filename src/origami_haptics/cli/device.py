@@ -249,7 +249,8 @@ def _run(args: argparse.Namespace, out: Path) -> int:
             # each delaying the loop (benchmarks/bridge.py --ohd-run compares the two)
             loop = RealTimeLoop(dev, loop_source, logger=logger, rate=args.rate, clock=args.clock,
                                 max_missed=args.max_missed, fifo=rt is not None and rt.fifo, handle_signals=True,
-                                spin=0.0 if bridge is not None else 1e-3)
+                                spin=0.0 if bridge is not None else 1e-3,
+                                meter=None if bridge is None else bridge.core.stats)
             stats = loop.run(args.duration)
     finally:
         if bridge is not None:

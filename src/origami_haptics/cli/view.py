@@ -119,12 +119,13 @@ def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
     try:
         stats = session.run(getattr(args, "duration", None))
     except KeyboardInterrupt:
-        stats = session.clock.stats()
+        stats = session.stats()
     finally:
         pipe.stop()
         view.close()
     c = view.inputs.counters
-    print(f"{stats.ticks} ticks at {stats.rate:.0f} Hz: {stats.overruns} overruns, p99 jitter "
+    print(f"{stats.ticks} ticks at {stats.nominal_rate:.0f} Hz ({stats.rate:.0f} Hz achieved): {stats.overruns} "
+          "overruns, p99 jitter "
           f"{stats.jitter_p99 * 1e6:.0f} µs; view frames {view.frames.sent}; page input {c.get('accepted', 0)} "
           f"accepted, {c.get('nonfinite', 0)} non-finite refused, {c.get('clipped', 0)} clipped, "
           f"{c.get('flooded', 0)} dropped as flood")

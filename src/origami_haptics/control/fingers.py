@@ -18,6 +18,7 @@ import numpy as np
 from origami_haptics._util.rotations import matrix_rows, qexp, qmul
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
 from origami_haptics.errors import InputError
+from origami_haptics.haptics.kinds import MOVABLE, ShapeKind
 
 __all__ = ["FingerScene"]
 
@@ -55,10 +56,8 @@ class FingerScene:
         self._rows_goal: list[list] = []  # each world finger's last centre seen, three floats
         self._objects: dict[int, tuple] = {}
         self._held: set[int] = set()  # moved objects whose extrapolation has ended and that are placed there
-        from origami_haptics.haptics.rendering import Box, Sphere
-
-        # what each grounded object is, once: the bridge moves objects every tick
-        self._kind = [1 if isinstance(o, Box) else (2 if isinstance(o, Sphere) else 0) for o in world.grounded]
+        # what each grounded object is, once (the bridge moves objects every tick): its kind if it can move, else None
+        self._kind = [k if (k := ShapeKind.of(o)) in MOVABLE else None for o in world.grounded]
 
     def warm_up(self, n_fingers: int = 2) -> int:
         """Run every rendering path a tick can reach once, on a deep copy of this scene (the first call of a
@@ -115,7 +114,7 @@ class FingerScene:
                 qrow = [x[0], x[1], x[2], math.cos(ang / 2), 0.0, 0.0, math.sin(ang / 2)]
                 fingers = [qrow] + [far if k < 6 else [x[0] + 1.0, x[1] + 1.0, x[2] + 1.0, *eye]] * (nf - 1)
                 t = ticks * self.period
-                if k == 14 and index < len(w.grounded) and scene._kind[index]:
+                if k == 14 and index < len(w.grounded) and scene._kind[index] is not None:
                     c = np.asarray(obj.centre, float)
                     scene.set_object_pose(index, np.array([*c, 1.0, 0.0, 0.0, 0.0]),
                                           np.array([1e-3, 0.0, 0.0, 0.0, 0.0, 0.1]), t)
@@ -141,14 +140,14 @@ class FingerScene:
         w = self.world
         if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(w.grounded):
             raise InputError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
-        if not self._kind[index]:
+        if self._kind[index] is None:
             raise InputError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
         p = np.array(pose, dtype=float).reshape(7).tolist()  # plain floats (a copy): this runs every tick
         v = [0.0] * 6 if velocity is None else np.array(velocity, dtype=float).reshape(6).tolist()
         n = math.sqrt(p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6])
         if not (all(map(math.isfinite, p)) and all(map(math.isfinite, v)) and n > 1e-9):
             raise InputError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
-        self._objects[index] = (p[0:3], (p[3] / n, p[4] / n, p[5] / n, p[6] / n), v, t, self._kind[index] == 1)
+        self._objects[index] = (p[0:3], (p[3] / n, p[4] / n, p[5] / n, p[6] / n), v, t, self._kind[index] == ShapeKind.BOX)
         self._held.discard(index)
         self._place(index, t)
 

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from origami_haptics._util.jit import jit as _jit
+from origami_haptics.haptics.kinds import ShapeKind
 from origami_haptics.haptics import _kernels as RK
 
 __all__: list[str] = []  # private kernels, imported by name
@@ -17,6 +18,7 @@ NB_STATE = 13
 # parameters: mass, principal inertia (1:4), kind (0 box, 1 sphere), half extents / radius (5:8),
 # ground stiffness, damping, friction, angular damping, damping of the fingertips' stuck contacts
 _MASS, _I, _KIND, _SIZE, _KG, _CG, _MUG, _DANG, _CD = 0, 1, 4, 5, 8, 9, 10, 11, 12
+_BOX = float(ShapeKind.BOX)  # par[_KIND] of a box (else a sphere), the project's one shape-kind code
 NB_PAR = 13
 
 
@@ -40,7 +42,7 @@ def _ground(par, planes, st, R, dt, F, tau):
     m = par[_MASS]
     pts = np.empty((8, 3))
     npts = 0
-    if par[_KIND] == 0.0:
+    if par[_KIND] == _BOX:
         for sx in (-1.0, 1.0):
             for sy in (-1.0, 1.0):
                 for sz in (-1.0, 1.0):
@@ -50,8 +52,8 @@ def _ground(par, planes, st, R, dt, F, tau):
                     npts += 1
     n_in = 0
     for j in range(planes.shape[0]):
-        for i in range(npts if par[_KIND] == 0.0 else 1):
-            if par[_KIND] == 0.0:
+        for i in range(npts if par[_KIND] == _BOX else 1):
+            if par[_KIND] == _BOX:
                 h = pts[i, 0] * planes[j, 0] + pts[i, 1] * planes[j, 1] + pts[i, 2] * planes[j, 2]
             else:
                 h = st[0] * planes[j, 0] + st[1] * planes[j, 1] + st[2] * planes[j, 2] - par[_SIZE]
@@ -61,7 +63,7 @@ def _ground(par, planes, st, R, dt, F, tau):
         return
     for j in range(planes.shape[0]):
         n0, n1, n2, d = planes[j, 0], planes[j, 1], planes[j, 2], planes[j, 3]
-        if par[_KIND] != 0.0:  # sphere: its point nearest the plane
+        if par[_KIND] != _BOX:  # sphere: its point nearest the plane
             npts = 1
             rad = par[_SIZE]
             pts[0, 0], pts[0, 1], pts[0, 2] = st[0] - rad * n0, st[1] - rad * n1, st[2] - rad * n2
@@ -211,7 +213,7 @@ def world_tick(kinds, P, M, T, fstate, goals, Rs, has_r, fpar, out, bpar, bstate
                 RK.carry_state(fstate[f], c_old, st[0:3], R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
         row = P[first_body + b]
         row[0:3] = st[0:3]
-        if bpar[b, _KIND] == 0.0:  # a box: its rotation too (a sphere's row is centre and radius)
+        if bpar[b, _KIND] == _BOX:  # a box: its rotation too (a sphere's row is centre and radius)
             for i in range(3):
                 for j in range(3):
                     row[6 + 3 * i + j] = R_new[i, j]

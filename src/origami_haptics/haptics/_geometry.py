@@ -18,10 +18,11 @@ import math
 import numpy as np
 
 from origami_haptics._util.jit import jit as _jit
+from origami_haptics.haptics.kinds import ShapeKind
 
 __all__: list[str] = []  # private kernels, imported by name
 
-PLANE, SPHERE, BOX, MESH = 0, 1, 2, 3
+PLANE, SPHERE, BOX, MESH = int(ShapeKind.PLANE), int(ShapeKind.SPHERE), int(ShapeKind.BOX), int(ShapeKind.MESH)
 NO_HIT = -1.0
 #: A segment starting this close to a grown surface [m] (or inside it) counts as starting on it.
 ON_SURFACE = 1e-9

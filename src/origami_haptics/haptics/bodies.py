@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from origami_haptics.haptics import _kernels as RK
+from origami_haptics.haptics.kinds import ShapeKind
 from origami_haptics.haptics._body_kernels import (_CD, _CG, _DANG, _I, _KG, _KIND, _MASS, _MUG, _SIZE,  # noqa: F401
                                                   NB_PAR, NB_STATE, body_step, move_grounded, world_tick)
 from origami_haptics.haptics.rendering import FingerContact, RenderOutput, _output
@@ -92,13 +93,13 @@ class RigidBody:
         if isinstance(self.shape, Box):
             a, b, c = self.shape.half_extents
             par[_I: _I + 3] = (m * (b * b + c * c) / 3.0, m * (a * a + c * c) / 3.0, m * (a * a + b * b) / 3.0)
-            par[_KIND] = 0.0
+            par[_KIND] = float(ShapeKind.BOX)
             par[_SIZE: _SIZE + 3] = (a, b, c)
             R0 = self.shape.R
         else:
             r = self.shape.radius
             par[_I: _I + 3] = 0.4 * m * r * r
-            par[_KIND] = 1.0
+            par[_KIND] = float(ShapeKind.SPHERE)
             par[_SIZE] = r
             R0 = np.eye(3)
         par[_KG], par[_CG], par[_MUG], par[_DANG], par[_CD] = (self.ground_stiffness, self.ground_damping,
@@ -215,7 +216,7 @@ class World:
         for b, st in enumerate(self._bstate):
             row = self._P[first + b]
             row[0:3] = st[0:3]
-            if self._bpar[b, _KIND] == 0.0:
+            if self._bpar[b, _KIND] == ShapeKind.BOX:
                 row[6:15] = quat_to_matrix(st[3:7]).ravel()
 
     @property

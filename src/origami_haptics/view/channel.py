@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from multiprocessing import shared_memory
 
 import numpy as np
+from origami_haptics.control.loopstats import LoopStats
 from origami_haptics.errors import InputError
 
 __all__ = ["SeqSlot", "FrameLayout", "ViewFrame", "LoopStats", "FrameChannel", "InputChannel", "ContactState",
@@ -141,36 +142,6 @@ class SeqSlot:
                 self._shm.unlink()
         except (FileNotFoundError, BufferError):
             pass
-
-
-@dataclass(frozen=True)
-class LoopStats:
-    """Statistics of the haptic loop shown in the view.
-
-    Attributes
-    ----------
-    rate : float [Hz] nominal loop rate
-    ticks : int
-    overruns : int — ticks whose work ended after the next tick was due
-    jitter_p99 : float [s] 99th percentile of the lateness of tick starts over the recent window
-    compute_mean : float [s] mean work per tick over the recent window
-    """
-
-    rate: float = 0.0
-    ticks: int = 0
-    overruns: int = 0
-    jitter_p99: float = 0.0
-    compute_mean: float = 0.0
-
-    def as_array(self) -> np.ndarray:
-        """The statistics as a vector.
-
-        Returns
-        -------
-        numpy.ndarray, shape (5,)
-            rate [Hz], ticks, overruns, jitter_p99 [s], compute_mean [s].
-        """
-        return np.array([self.rate, self.ticks, self.overruns, self.jitter_p99, self.compute_mean])
 
 
 @dataclass(frozen=True)
@@ -313,7 +284,7 @@ class FrameLayout:
         bodies = vec[i:i + 7 * nb].reshape(nb, 7).copy()
         i += 7 * nb
         s = vec[i:i + 5]
-        stats = LoopStats(float(s[0]), int(s[1]), int(s[2]), float(s[3]), float(s[4]))
+        stats = LoopStats.from_array(s)
         i += 5
         codes = vec[i:i + FAULT_CHARS].astype(np.uint8)
         text = bytes(codes[codes > 0]).decode("utf-8", "replace") or None

@@ -14,7 +14,8 @@ import time
 
 import numpy as np
 
-from origami_haptics.view.channel import LoopStats, ViewFrame
+from origami_haptics.control.loopstats import LoopStats
+from origami_haptics.view.channel import ViewFrame
 from origami_haptics.view.spec import SceneSpec
 from origami_haptics.errors import InputError
 

@@ -29,6 +29,7 @@ from typing import Callable
 
 import numpy as np
 
+from origami_haptics.haptics.kinds import ShapeKind
 from origami_haptics._util.rotations import quat_to_matrix
 from origami_haptics.view.channel import ContactState, ViewFrame
 from origami_haptics.view.guard import HandleGuard
@@ -202,11 +203,11 @@ class ViewServer:
 
     def _shape(self, name: str, s: dict, colour: tuple) -> object:
         sc = self.server.scene
-        if s["kind"] == "box":
+        if s["kind"] == ShapeKind.BOX.label:
             return sc.add_box(name, dimensions=tuple(2 * s["half"]), color=colour, position=s["centre"], wxyz=s["wxyz"])
-        if s["kind"] == "sphere":
+        if s["kind"] == ShapeKind.SPHERE.label:
             return sc.add_icosphere(name, radius=s["radius"], color=colour, position=s["centre"])
-        if s["kind"] == "plane":
+        if s["kind"] == ShapeKind.PLANE.label:
             # a thin square slab whose top face is the plane (the renderer's half space has no edge)
             n = s["normal"] / np.linalg.norm(s["normal"])
             return sc.add_box(name, dimensions=(0.3, 0.3, 0.001), color=(205, 205, 210),

@@ -13,9 +13,7 @@ dynamic 1.8) and :func:`pick_spec` (the pick demo's block on the ground, gripped
 
 from __future__ import annotations
 
-import gc
 import math
-import threading
 import time
 from collections import deque
 from typing import Callable
@@ -23,11 +21,11 @@ from typing import Callable
 import numpy as np
 
 from origami_haptics._util.rotations import matrix_to_quat
-from origami_haptics.view.channel import LoopStats
+from origami_haptics.control.loop import LoopMeter, LoopStats, PacedLoop
 from origami_haptics.view.spec import SceneSpec, spec_from_world
 from origami_haptics.errors import InputError
 
-__all__ = ["LoopClock", "InteractiveSession", "surface_world", "surface_spec", "pick_world", "pick_spec",
+__all__ = ["InteractiveSession", "surface_world", "surface_spec", "pick_world", "pick_spec",
            "finger_rows"]
 
 # the pick demo's finger orientations (pads toward the block; as experiments.demos.run_pick_demo)
@@ -133,89 +131,6 @@ def finger_rows(spec: SceneSpec, pose: np.ndarray, grip: float) -> np.ndarray:
     return np.stack([np.concatenate([c + off, spec.finger_quat[0]]), np.concatenate([c - off, spec.finger_quat[1]])])
 
 
-class LoopClock:
-    """Pacing and statistics of a loop at ``rate`` Hz, with the scheduling of ``device.loop.RealTimeLoop`` (which
-    this row may not import): absolute deadlines, sleep until ``spin`` before each and busy-wait the rest (sleep's
-    wake-up on a loaded 2-core machine is late by milliseconds), re-anchor after an overrun instead of bursting.
-
-    Jitter is |period − T| of each tick (as RealTimeLoop reports it); an overrun is a tick whose work ended after
-    its deadline. The last ``window`` periods are kept for the p99.
-
-    Parameters
-    ----------
-    rate : float
-        Loop rate [Hz].
-    window : int
-        Periods kept for the statistics.
-    spin : float
-        Busy-wait time before each deadline [s].
-    """
-
-    def __init__(self, rate: float, window: int = 4096, spin: float = 1e-3) -> None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise InputError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
-        self.rate = float(rate)
-        self.period = 1.0 / self.rate
-        self.spin = spin
-        self.jitter = np.zeros(window)
-        self.work = np.zeros(window)
-        self.ticks = 0
-        self.overruns = 0
-        self._deadline: float | None = None
-        self._last: float | None = None
-
-    def start(self) -> float:
-        """Wait for this tick's deadline.
-
-        Returns
-        -------
-        float
-            The tick's start time [s] (``time.perf_counter``).
-        """
-        if self._deadline is None:
-            self._deadline = time.perf_counter()
-        slack = self._deadline - time.perf_counter() - self.spin
-        if slack > 0:
-            time.sleep(slack)
-        while time.perf_counter() < self._deadline:
-            pass
-        now = time.perf_counter()
-        if self._last is not None:
-            self.jitter[(self.ticks - 1) % self.jitter.size] = abs(now - self._last - self.period)
-        self._last = now
-        return now
-
-    def end(self, started: float) -> None:
-        """Close the tick begun at ``started``: an overrun if its work ended after the next deadline.
-
-        Parameters
-        ----------
-        started : float
-            What :meth:`start` returned [s].
-        """
-        now = time.perf_counter()
-        self.work[self.ticks % self.work.size] = now - started
-        self.ticks += 1
-        self._deadline += self.period
-        if now > self._deadline:
-            self.overruns += 1
-            self._deadline = now + self.period  # re-anchor: no burst of catch-up ticks
-
-    def stats(self) -> LoopStats:
-        """Statistics over the recent window.
-
-        Returns
-        -------
-        LoopStats
-        """
-        n = min(max(self.ticks - 1, 0), self.jitter.size)
-        if n == 0:
-            return LoopStats(self.rate, self.ticks, self.overruns)
-        k = int(0.99 * (n - 1))  # a partition, not np.percentile: this runs inside the loop (~30 µs, not ~150)
-        return LoopStats(self.rate, self.ticks, self.overruns, float(np.partition(self.jitter[:n], k)[k]),
-                         float(self.work[:min(self.ticks, self.work.size)].mean()))
-
-
 class InteractiveSession:
     """The haptic loop of an interactive demo (see the module docstring).
 
@@ -233,25 +148,32 @@ class InteractiveSession:
         tick number modulo its size; zero where no view was attached)
     """
 
-    def __init__(self, pipeline: object, spec: SceneSpec, view: object | None, *, rate: float, keep: int = 20000) -> None:
+    def __init__(self, pipeline: object, spec: SceneSpec, view: object | None, *, rate: float, keep: int = 20000,
+                 window: int = 4096) -> None:
         self.pipeline = pipeline
         self.spec = spec
         self.view = view
-        self.clock = LoopClock(rate)
+        # the one paced loop's statistics (control.loop), over the last `window` ticks
+        self.meter = LoopMeter(rate, capacity=window)
+        self.rate = float(rate)
         self.records: deque = deque(maxlen=keep)
         self.target = np.concatenate([spec.start, [1.0, 0.0, 0.0, 0.0]])  # no twist yet
         self.grip = float(spec.grip_start)
         self.fingers = finger_rows(spec, self.target, self.grip)
-        self._stop = threading.Event()
+        self._loop: PacedLoop | None = None
+        self._stopped = False
         # the statistics (a partition of the jitter window, ~25 µs) at 2 Hz: often enough to read, rare in the loop
         self._stats_every = max(1, int(rate / 2))
         # what the view costs the loop's thread, per tick [s] (reading the page's target, the statistics, offering
         # the frame): the direct part of the view's interference, apart from the scheduler's
-        self.view_cost = np.zeros(self.clock.jitter.size)
+        self.view_cost = np.zeros(window)
 
     def stop(self) -> None:
         """Ask :meth:`run` to end after the current tick."""
-        self._stop.set()
+        self._stopped = True
+        loop = self._loop
+        if loop is not None:
+            loop.stop("stopped")
 
     def _fingers_from_view(self) -> bool:
         got = self.view.inputs.latest()
@@ -278,41 +200,61 @@ class InteractiveSession:
         """
         if duration is not None and not (math.isfinite(duration) and duration > 0):
             raise InputError(f"duration must be a finite number > 0 s, got {duration!r}")
-        end = math.inf if duration is None else time.perf_counter() + duration
-        stats = self.clock.stats()
-        # as RealTimeLoop: no collection pauses inside the loop
-        gc_was = gc.isenabled()
-        gc.disable()
-        try:
-            return self._run(end, on_tick, stats)
-        finally:
-            if gc_was:
-                gc.enable()
+        hook = _ViewHook(self) if self.view is not None else None
 
-    def _run(self, end: float, on_tick: Callable[[object], None] | None, stats: LoopStats) -> LoopStats:
-        quats = self.fingers[:, 3:7]
-        clock = time.perf_counter
-        cost = self.view_cost
-        while not self._stop.is_set():
-            started = self.clock.start()
-            if started >= end:
-                break
-            if self.view is not None:
-                v0 = clock()
-                if self._fingers_from_view():
-                    quats = self.fingers[:, 3:7]
-                v1 = clock()
+        def step(t: float, late: float) -> str | None:
             rec = self.pipeline.step(self.fingers)
             self.records.append(rec)
-            if self.view is not None:
-                v2 = clock()
-                if self.clock.ticks % self._stats_every == 0:
-                    stats = self.clock.stats()
-                self.view.frames.offer(rec, quats, stats)
-                cost[self.clock.ticks % cost.size] = (v1 - v0) + (clock() - v2)
+            if hook is not None:
+                hook.rec = rec
             if on_tick is not None:
                 on_tick(rec)
-            self.clock.end(started)
-            if rec is not None and rec.fault is not None:
-                break
-        return self.clock.stats()
+            return rec.fault if rec is not None and rec.fault is not None else None
+
+        self._loop = loop = PacedLoop(self.rate, step, hooks=() if hook is None else (hook,), meter=self.meter)
+        if self._stopped:
+            loop.stop("stopped")
+        try:
+            return loop.run(duration)
+        finally:
+            self._loop = None
+
+    def stats(self) -> LoopStats:
+        """The loop's statistics over the recent window (cheap enough to call while it runs).
+
+        Returns
+        -------
+        LoopStats
+        """
+        return self.meter.live()
+
+
+class _ViewHook:
+    """The view's hook on the paced loop (:mod:`control.loop`): before the step the page's newest target (a
+    shared-memory read), after it the frame offered to the view (a clock read; at 30–60 Hz a pack into shared
+    memory) and the statistics at 2 Hz. Its own time per tick goes into the session's ``view_cost``."""
+
+    name = "live view"
+    budget = 50e-6
+
+    def __init__(self, session: InteractiveSession) -> None:
+        self.s = session
+        self.rec = None
+        self.quats = session.fingers[:, 3:7]
+        self.stats = session.meter.live()
+        self.cost = 0.0
+
+    def before(self, t: float) -> None:
+        c0 = time.perf_counter()
+        if self.s._fingers_from_view():
+            self.quats = self.s.fingers[:, 3:7]
+        self.cost = time.perf_counter() - c0
+
+    def after(self, t: float) -> None:
+        c0 = time.perf_counter()
+        s = self.s
+        n = s.meter.ticks
+        if n % s._stats_every == 0:
+            self.stats = s.meter.live()
+        s.view.frames.offer(self.rec, self.quats, self.stats)
+        s.view_cost[n % s.view_cost.size] = self.cost + (time.perf_counter() - c0)

@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from origami_haptics.haptics.kinds import ShapeKind
+
 from origami_haptics._util.rotations import matrix_to_quat
 from origami_haptics.haptics.bodies import World
 from origami_haptics.haptics.rendering import Box, Mesh, Plane, Scene, Sphere
@@ -31,15 +33,15 @@ def shape_spec(obj: object) -> dict:
         (box); ``centre`` [m], ``radius`` [m] (sphere); ``vertices`` [m], ``faces`` (mesh).
     """
     if isinstance(obj, Plane):
-        return {"kind": "plane", "name": obj.name, "point": np.asarray(obj.point, float),
+        return {"kind": ShapeKind.PLANE.label, "name": obj.name, "point": np.asarray(obj.point, float),
                 "normal": np.asarray(obj.normal, float)}
     if isinstance(obj, Box):
-        return {"kind": "box", "name": obj.name, "centre": np.asarray(obj.centre, float),
+        return {"kind": ShapeKind.BOX.label, "name": obj.name, "centre": np.asarray(obj.centre, float),
                 "half": np.asarray(obj.half_extents, float), "wxyz": matrix_to_quat(obj.R)}
     if isinstance(obj, Sphere):
-        return {"kind": "sphere", "name": obj.name, "centre": np.asarray(obj.centre, float), "radius": float(obj.radius)}
+        return {"kind": ShapeKind.SPHERE.label, "name": obj.name, "centre": np.asarray(obj.centre, float), "radius": float(obj.radius)}
     if isinstance(obj, Mesh):
-        return {"kind": "mesh", "name": obj.name, "vertices": np.asarray(obj.vertices, float),
+        return {"kind": ShapeKind.MESH.label, "name": obj.name, "vertices": np.asarray(obj.vertices, float),
                 "faces": np.asarray(obj.faces, np.int32)}
     raise InputError(f"the view cannot draw a {type(obj).__name__}")
 
