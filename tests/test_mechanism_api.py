@@ -76,7 +76,8 @@ def test_old_exception_imports_keep_working():
     assert CalibrationError is errors.CalibrationError and HomingError is errors.HomingError
     assert DeviceStateError is errors.DeviceStateError and TrackerError is errors.TrackerError
     assert VendorLibraryError is errors.VendorLibraryError and DaqError is errors.DaqError
-    assert "S826_ERR_BOARD" in str(DaqError("S826_SystemOpen", (), -1)) and S826_ERRORS is errors.S826_ERRORS
+    assert "S826_ERR_BOARD" in str(DaqError("S826_SystemOpen", (), -1)) and DaqError.code_tables["S826_"] is S826_ERRORS
+    assert not hasattr(errors, "S826_ERRORS")  # the board's table lives beside its driver, not in the bottom layer
 
 
 @given(working_poses)

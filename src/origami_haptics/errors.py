@@ -28,7 +28,6 @@ __all__ = [
     "HomingError",
     "DeviceStateError",
     "DaqError",
-    "S826_ERRORS",
     "TrackerError",
     "VendorLibraryError",
     "LogError",
@@ -120,36 +119,20 @@ class DeviceStateError(OrigamiHapticsError, RuntimeError):
     """A call in the wrong state (e.g. a command before ``enable``)."""
 
 
-#: Error codes of the Sensoray 826 API (826api.h): code → (name, meaning). Used by :class:`DaqError`'s message.
-S826_ERRORS = {
-    0: ("S826_ERR_OK", "no error"),
-    -1: ("S826_ERR_BOARD", "illegal board number"),
-    -2: ("S826_ERR_VALUE", "illegal argument value"),
-    -3: ("S826_ERR_NOTREADY", "device not ready or timeout waiting for device"),
-    -4: ("S826_ERR_CANCELLED", "wait cancelled"),
-    -5: ("S826_ERR_DRIVER", "driver call failed"),
-    -6: ("S826_ERR_MISSEDTRIG", "missed ADC trigger"),
-    -9: ("S826_ERR_DUPADDR", "two boards set to the same board number"),
-    -10: ("S826_ERR_BOARDCLOSED", "board is not open"),
-    -11: ("S826_ERR_CREATEMUTEX", "cannot create mutex"),
-    -12: ("S826_ERR_MEMORYMAP", "cannot map the board to memory"),
-    -13: ("S826_ERR_MALLOC", "cannot allocate memory"),
-    -15: ("S826_ERR_FIFOOVERFLOW", "counter snapshot FIFO overflowed"),
-    -16: ("S826_ERR_LOCALBUS", "cannot read the local bus"),
-}
-
-
 class DaqError(OrigamiHapticsError, RuntimeError):
-    """A Sensoray 826 call returned an error code.
+    """A DAQ board's API call returned an error code (the message names the code from the driver's own table).
+
+    Each driver registers its table of codes in :attr:`code_tables` under the prefix of its functions' names
+    (:mod:`device.s826` registers ``"S826_"``), so this class knows no board.
 
     Parameters
     ----------
     function : str
-        The 826 API function called.
+        The API function called.
     args : tuple
         Its arguments, for the message.
     code : int
-        The code it returned (negative; see :data:`S826_ERRORS`).
+        The code it returned (see the driver's table in :attr:`code_tables`).
     detail : str, optional
         A message to use instead of the one built from the code.
 
@@ -159,10 +142,14 @@ class DaqError(OrigamiHapticsError, RuntimeError):
     code : int
     """
 
+    #: function-name prefix → {code: (name, meaning)}, filled by the drivers
+    code_tables: dict = {}
+
     def __init__(self, function: str, args: tuple, code: int, *, detail: str | None = None) -> None:
         self.function = function
         self.code = code
-        name, meaning = S826_ERRORS.get(code, ("unknown error", "not in 826api.h"))
+        table = next((t for prefix, t in self.code_tables.items() if function.startswith(prefix)), {})
+        name, meaning = table.get(code, ("unknown error", "not in the driver's table of codes"))
         super().__init__(detail or f"{function}{tuple(args)} returned {code} ({name}: {meaning})")
 
 

@@ -154,16 +154,16 @@ def common(sp: argparse.ArgumentParser, json_opt: bool = True) -> None:
 
 
 def hardware_opts(sp: argparse.ArgumentParser) -> None:
-    """The options of the commands that drive the device: --backend, --board, --s826-lib, --device-id, --yes.
+    """The options of the commands that drive the device: --backend and each backend's own (the registry,
+    :mod:`device.backends`), --device-id, --yes.
 
     Parameters
     ----------
     sp : argparse.ArgumentParser
     """
-    sp.add_argument("--backend", choices=("sim", "s826"), default="sim",
-                    help="sim: the simulated device (default); s826: the real device on a Sensoray 826 board")
-    sp.add_argument("--board", type=int, default=0, help="826 board number (its ID switches; default 0)")
-    sp.add_argument("--s826-lib", metavar="PATH", help="the 826 library (default $OHD_S826_LIB, then lib826_64.so)")
+    from origami_haptics.device.backends import add_backend_options  # the registry (light: no driver imported)
+
+    add_backend_options(sp)
     sp.add_argument("--device-id", metavar="ID", help="the physical device's label; must match the calibration")
     sp.add_argument("--yes", action="store_true", help="do not wait for the operator at the fixture steps")
 

@@ -22,20 +22,28 @@ __all__ = ["register"]
 
 
 def _open_backend(args: argparse.Namespace, model: DeviceModel, cal, **sim_kw):  # noqa: ANN001, ANN202
-    """The backend --backend names, with the calibration's wiring for the 826."""
-    from origami_haptics.device.device import make_backend
+    """The backend --backend names (the registry, :mod:`device.backends`), with its options and, for hardware, the
+    calibration's wiring; the simulated device takes ``sim_kw`` (its start pose, the pad's rest)."""
+    from origami_haptics.device.backends import backend_kwargs, backend_spec, make_backend
 
-    if args.backend == "s826":
-        return make_backend("s826", model, calibration=cal, board=args.board, library=args.s826_lib)
-    return make_backend("sim", model, **sim_kw)
+    spec = backend_spec(args.backend)
+    kw = backend_kwargs(args) if spec.hardware else {**backend_kwargs(args), **sim_kw}
+    return make_backend(args.backend, model, calibration=cal if spec.hardware else None, **kw)
+
+
+def _hardware(args: argparse.Namespace) -> bool:
+    """Whether --backend names real hardware (the registry says; the simulated device does not)."""
+    from origami_haptics.device.backends import backend_spec
+
+    return backend_spec(args.backend).hardware
 
 
 def _calibration(args: argparse.Namespace, model: DeviceModel):  # noqa: ANN202
     from origami_haptics.device.calibration import CalibrationError, load_calibration
 
     if not args.calibration:
-        if args.backend == "s826":
-            raise OrigamiHapticsError("--backend s826 needs --calibration FILE (make one with ohd calibrate)")
+        if _hardware(args):
+            raise OrigamiHapticsError(f"--backend {args.backend} needs --calibration FILE (make one with ohd calibrate)")
         return None
     try:
         return load_calibration(args.calibration, model=model, device_id=args.device_id)
@@ -45,7 +53,7 @@ def _calibration(args: argparse.Namespace, model: DeviceModel):  # noqa: ANN202
 
 def _confirm(args: argparse.Namespace, what: str) -> None:
     """On real hardware, wait for the operator (skipped with --yes and on the simulated device)."""
-    if args.backend == "sim" or args.yes:
+    if not _hardware(args) or args.yes:
         return
     try:
         input(f"{what} — then press Enter (Ctrl-C aborts) ")
@@ -215,7 +223,7 @@ def _run(args: argparse.Namespace, out: Path) -> int:
         with dev:
             _confirm(args, "Seat the tactor in the homing fixture and let go of the device")
             try:
-                dev.home(start if args.backend == "sim" else None)
+                dev.home(None if _hardware(args) else start)
             except OrigamiHapticsError as exc:
                 raise OrigamiHapticsError(str(exc)) from None
             # from homing on the watchdog is armed: keep kicking it (at zero current) while the operator reads

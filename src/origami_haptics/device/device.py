@@ -200,33 +200,4 @@ class Device(HapticPipeline):
         return rec if record else self.pose.copy()
 
 
-def make_backend(name: str, model: "DeviceModel", *, calibration: Calibration | None = None, **kw: object) -> Backend:
-    """The backend called ``name`` ("sim" or "s826") for ``model``; the 826 takes its wiring signs and DAC trims
-    from ``calibration``.
-
-    Parameters
-    ----------
-    name : str
-        ``"sim"`` (the simulated device) or ``"s826"`` (Sensoray 826).
-    model : DeviceModel
-        The device model.
-    calibration : Calibration, optional
-        For ``"s826"``: current and encoder signs (±1) and DAC offsets [V].
-    **kw : object
-        Passed to the backend's constructor.
-
-    Returns
-    -------
-    Backend
-    """
-    if name == "sim":
-        return SimulatedBackend(model, **kw)
-    if name == "s826":
-        from origami_haptics.device.s826 import S826Backend
-
-        if calibration is not None:
-            kw.setdefault("current_signs", calibration.current_signs)
-            kw.setdefault("encoder_signs", calibration.encoder_signs)
-            kw.setdefault("dac_offsets", calibration.dac_offsets)
-        return S826Backend(model, **kw)
-    raise InputError(f"unknown backend {name!r}: choose 'sim' (the simulated device) or 's826' (Sensoray 826)")
+from origami_haptics.device.backends import make_backend  # noqa: E402, F401 - the registry's, re-exported here

@@ -35,12 +35,34 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics._util.vendor import VendorLibraryError, load_vendor_library
-from origami_haptics.errors import DaqError, InputError, OrigamiHapticsError, S826_ERRORS  # noqa: F401 - re-exported
+from origami_haptics.errors import DaqError, InputError, OrigamiHapticsError  # noqa: F401 - re-exported
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
 __all__ = ["S826Backend", "DaqError", "VendorLibraryError", "S826_ERRORS"]
+
+#: Error codes of the Sensoray 826 API (826api.h): code → (name, meaning). Registered with :class:`DaqError` for
+#: its messages (the board's table beside its driver, not in the package's bottom layer).
+S826_ERRORS = {
+    0: ("S826_ERR_OK", "no error"),
+    -1: ("S826_ERR_BOARD", "illegal board number"),
+    -2: ("S826_ERR_VALUE", "illegal argument value"),
+    -3: ("S826_ERR_NOTREADY", "device not ready or timeout waiting for device"),
+    -4: ("S826_ERR_CANCELLED", "wait cancelled"),
+    -5: ("S826_ERR_DRIVER", "driver call failed"),
+    -6: ("S826_ERR_MISSEDTRIG", "missed ADC trigger"),
+    -9: ("S826_ERR_DUPADDR", "two boards set to the same board number"),
+    -10: ("S826_ERR_BOARDCLOSED", "board is not open"),
+    -11: ("S826_ERR_CREATEMUTEX", "cannot create mutex"),
+    -12: ("S826_ERR_MEMORYMAP", "cannot map the board to memory"),
+    -13: ("S826_ERR_MALLOC", "cannot allocate memory"),
+    -15: ("S826_ERR_FIFOOVERFLOW", "counter snapshot FIFO overflowed"),
+    -16: ("S826_ERR_LOCALBUS", "cannot read the local bus"),
+}
+
+
+DaqError.code_tables["S826_"] = S826_ERRORS
 
 _U = ctypes.c_uint
 _PU = ctypes.POINTER(ctypes.c_uint)
