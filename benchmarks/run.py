@@ -140,7 +140,8 @@ def main() -> int:
     ap.add_argument("--kinematics", action="store_true", help="only the kinematics figures")
     ap.add_argument("--all", action="store_true",
                     help="then every other benchmark of this folder, in turn: rendering, real-time loop (idle and "
-                         "with two CPU hogs), live view, bridge, design exploration")
+                         "with two CPU hogs), the README's real-time example's first 200 ticks, live view, bridge, "
+                         "design exploration")
     args = ap.parse_args()
     rep = 3 if args.quick else 7
     m = oh.default_model()
@@ -290,6 +291,7 @@ def main() -> int:
 OTHERS = {
     "rendering.py": (["--quick"], []),
     "realtime.py": (["--seconds", "2"], ["--seconds", "5"]),
+    "first_ticks.py": (["--runs", "2"], ["--runs", "5"]),
     "view.py": (["--seconds", "2", "--rounds", "1", "--fifo"], ["--fifo"]),
     "bridge.py": (["--quick"], []),
     "design.py": (["--quick"], []),
