@@ -121,3 +121,18 @@ def test_warm_up_leaves_the_pipeline_state_untouched() -> None:
         assert a.gain == gain0 and a.fault is None and a.supervisor.reason is None
     finally:
         a.close()
+
+
+def test_a_world_rendered_by_another_pipeline_is_refused_up_front() -> None:
+    """Regression: a second pipeline on the same World crashed with an IndexError at its finger's first sight."""
+    from origami_haptics.errors import InputError
+
+    w = WORLDS["box"][0]()
+    world = World(w.objects)
+    a = simulated_pipeline(oh.default_model(), world)
+    try:
+        a.step(_fingers(0, (0.0, 0.0, 0.02), 1), record=False)  # its finger is now in the world
+        with pytest.raises(InputError, match="World of its own"):
+            simulated_pipeline(oh.default_model(), world)
+    finally:
+        a.close()

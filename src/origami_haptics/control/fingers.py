@@ -40,6 +40,10 @@ class FingerScene:
 
     def __init__(self, world: object, *, radius: float, rate: float, device_rotation: object,
                  object_lifetime: float) -> None:
+        if getattr(world, "fingers", None):
+            # the scene maps its input fingers onto the world's fingertips by the order it adds them
+            raise InputError(f"this World already has {len(world.fingers)} fingertip(s) (is another pipeline rendering "
+                             "it?): give each pipeline a World of its own")
         self.world = world
         self.radius, self.rate, self.period = float(radius), float(rate), 1.0 / float(rate)
         self.object_lifetime = float(object_lifetime)
