@@ -38,6 +38,7 @@ __all__ = [
     "format_pose",
     "ViewError",
     "BridgeProtocolError",
+    "StudyFileError",
     "BridgeClientError",
 ]
 
@@ -211,3 +212,9 @@ class BridgeProtocolError(OrigamiHapticsError, ValueError):
 class BridgeClientError(OrigamiHapticsError, RuntimeError):
     """A bridge client could not connect, was refused (wrong version or token), got no answer in time, or found the
     connection closed."""
+
+
+class StudyFileError(OrigamiHapticsError, ValueError):
+    """A user-study file (``ohd study``, docs/study.md) that breaks its schema, asks for more force or torque than
+    the device (or the participant's limit) allows, or does not match the data folder it resumes; the message names
+    the file, the key, the value and the rule."""

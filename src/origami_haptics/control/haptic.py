@@ -89,13 +89,18 @@ class HapticPipeline(_Lifecycle):
     radius : float [m]
         Fingertip radius for the rendering.
     object_lifetime : float [s] (how long a moved object is extrapolated with its twist, module docstring)
+    mask : sequence of 4 bools, optional
+        DoF mask of the rendered wrench (Fx, Fy, Fz, Mz), device frame: a False component is set to exactly zero
+        after rendering and BEFORE the clip rule, so it is zero in the commanded wrench (a user study's condition).
     """
 
     def __init__(self, model: "DeviceModel", world: object, backend: Backend, *, frames: object | None = None,
                  box: TaskBox | None = None, safety: SafetyLimits | None = None, feedforward: bool = False,
                  rate: float | None = None, soft_start: float = 0.5, hold: float = 0.05, fade: float = 0.1,
                  max_speed: object = (0.05, 0.05, 0.05, 2.0), radius: float = 0.008,
-                 object_lifetime: float = 0.1) -> None:
+                 object_lifetime: float = 0.1, mask: object | None = None) -> None:
+        # DoF mask (study conditions): indices of the rendered wrench's components forced to zero before the clip
+        self._masked = None if mask is None else np.flatnonzero(~np.asarray(mask, dtype=bool).reshape(4))
         r = model.controller.rate if rate is None else rate
         for name, v in (("loop rate", r), ("radius", radius)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -297,6 +302,8 @@ class HapticPipeline(_Lifecycle):
                 self.render_seconds += time.perf_counter() - t0
             else:
                 self._direct(t)
+            if self._masked is not None:
+                self._w_des[self._masked] = 0.0
             cur = self._command(t) if enabled else self._zero
         except (ValueError, FloatingPointError, ArithmeticError) as exc:
             self.supervisor.trip(Rule.ERROR, f"error in the tick: {type(exc).__name__}: {exc}")

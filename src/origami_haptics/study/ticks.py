@@ -1,0 +1,110 @@
+"""One study trial's ticks through the one haptic pipeline, their log, and the run's safety rules.
+
+Every tick is :meth:`control.haptic.HapticPipeline.step` (the pipeline applies the condition's DoF mask to the
+rendered wrench before its clip rule); the log keeps, per tick, the rendered (masked) and commanded wrench, the pose
+target and measured pose, the wrench the simulated fingerpad receives and the currents written. Before the next tick
+the run checks, in this order: the participant's stop button (zero current at once), the participant's heartbeat
+(the force is no longer refreshed, so the pipeline's own heartbeat fades it out; after ``hold + fade`` the run
+stops), and the participant's force and torque limits on the commanded wrench (zero current at once).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from origami_haptics.errors import OrigamiHapticsError
+
+__all__ = ["Responder", "StudyStopped", "TickLog", "TICK_COLUMNS", "Guard"]
+
+_W = ("fx", "fy", "fz", "mz")
+_P = ("x", "y", "z", "theta")
+#: Columns of the tick log (SI units: N, N·m, m, rad, A, s).
+TICK_COLUMNS = (("t",) + tuple(f"rendered_{c}" for c in _W) + tuple(f"command_{c}" for c in _W)
+                + tuple(f"target_{c}" for c in _P) + tuple(f"pose_{c}" for c in _P)
+                + tuple(f"pad_{c}" for c in _W) + tuple(f"current_{i}" for i in range(1, 5)))
+
+
+class StudyStopped(OrigamiHapticsError, RuntimeError):
+    """The session stopped before its end (stop button, a lapsed heartbeat, a limit, a fault); force is zero. The
+    trials done are saved: ``ohd study run`` with the same participant resumes at the next trial."""
+
+
+class Responder(Protocol):
+    """The participant's side: a page, a terminal, or the simulated participant."""
+
+    def alive(self, t: float) -> bool:
+        """Whether the participant's heartbeat is fresh at pipeline time ``t`` [s] (a page open and answering)."""
+
+    def stop_requested(self, t: float) -> bool:
+        """Whether the participant pressed stop."""
+
+
+@dataclass
+class TickLog:
+    """Rows of one trial's ticks (:data:`TICK_COLUMNS`), appended by :meth:`add`."""
+
+    rows: list = field(default_factory=list)
+
+    def add(self, rec: object, pad: np.ndarray) -> None:
+        """Append one tick from its :class:`control.tick.TickRecord` and the fingerpad's wrench [N, N·m]."""
+        self.rows.append(np.concatenate([[rec.t], rec.wrench_desired, rec.wrench_command, rec.pose_target,
+                                         rec.pose_measured, pad, rec.currents]))
+
+    def frame(self, trial: int):  # noqa: ANN201 - pandas.DataFrame
+        """The rows as a table with a ``trial`` column."""
+        import pandas as pd
+
+        a = np.array(self.rows).reshape(-1, len(TICK_COLUMNS))
+        df = pd.DataFrame(a, columns=list(TICK_COLUMNS))
+        df.insert(0, "trial", np.int64(trial))
+        return df
+
+
+class Guard:
+    """The run's safety rules between ticks (module docstring), for one pipeline.
+
+    Parameters
+    ----------
+    pipe : control.haptic.HapticPipeline
+    responder : Responder
+    limits : numpy.ndarray (4,) [N, N, N, N·m]
+        The participant's limits on |commanded wrench|.
+    """
+
+    def __init__(self, pipe: object, responder: Responder, limits: np.ndarray) -> None:
+        self.pipe, self.responder = pipe, responder
+        self.limits = np.asarray(limits, dtype=float) * (1.0 + 1e-9)
+        self.lapsed_since: float | None = None
+
+    def fresh(self, t: float) -> bool:
+        """Check the stop button and the heartbeat before the tick at ``t``; returns whether the force may be
+        refreshed. Raises StudyStopped (after zeroing the current) on stop, or when the heartbeat has been gone
+        for longer than the pipeline's hold + fade (by then the force has faded to zero)."""
+        pipe = self.pipe
+        if self.responder.stop_requested(t):
+            pipe.stop("participant pressed stop")
+            raise StudyStopped(f"the participant pressed stop at t = {t:.3f} s; force is off")
+        if self.responder.alive(t):
+            self.lapsed_since = None
+            return True
+        if self.lapsed_since is None:
+            self.lapsed_since = t
+        if t - self.lapsed_since > pipe.hold + pipe.fade:
+            pipe.stop("participant heartbeat lapsed")
+            raise StudyStopped(f"the participant's page stopped answering at t = {self.lapsed_since:.3f} s; the "
+                               "force faded out and the run stopped")
+        return False
+
+    def check(self, rec: object) -> None:
+        """After a tick: a commanded wrench above the participant's limits, or a pipeline fault, stops the run."""
+        if rec.fault is not None:
+            raise StudyStopped(f"the pipeline stopped at t = {rec.t:.3f} s: {rec.fault}")
+        over = np.abs(rec.wrench_command) > self.limits
+        if over.any():
+            k = int(np.flatnonzero(over)[0])
+            self.pipe.stop("participant limit exceeded")
+            raise StudyStopped(f"commanded {_W[k]} = {rec.wrench_command[k]:.4g} (SI) exceeded the participant's "
+                               f"limit {self.limits[k]:.4g} at t = {rec.t:.3f} s; force is off")
