@@ -370,8 +370,15 @@ def check_against_device(study: Study, model: "DeviceModel", *, where: str = "st
                 k = int(over[0])
                 raise StudyFileError(f"{where}: task.levels / task.base_wrench: condition {c.name!r} asks for "
                                      f"{DOFS[k]} = {w[k]:g} (SI), above the participant's limit {lim.vector[k]:g}")
-            # the worst sign combination of the components: the legs' holding torques must stay within their limits
-            load = float(np.max(np.abs(JT) @ w / tau_max))
+            # the clip rule's second half on both signs of the strongest cue: the legs' holding torques must stay
+            # within their limits, else the pipeline scales the wrench back and the participant feels less
+            k = DOFS.index(task.cue)
+            load = 0.0
+            for sign in (1.0, -1.0):
+                ws = np.array(task.base_wrench, dtype=float)
+                ws[k] += sign * max(task.levels)
+                ws *= np.array(c.mask, dtype=float)
+                load = max(load, float(np.max(np.abs(JT @ ws) / tau_max)))
             if load > 1.0:
                 raise StudyFileError(
                     f"{where}: task.levels / task.base_wrench: condition {c.name!r}'s strongest stimulus needs "

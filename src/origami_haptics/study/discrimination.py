@@ -1,0 +1,88 @@
+"""One trial of the discrimination task on the one haptic pipeline (direct wrench commands, no world).
+
+The wrench of a trial: the base wrench ramps in over ``ramp`` (raised cosine), ``settle`` seconds pass, the cue
+(``level`` × sign on the cue's component) ramps in over ``ramp``, stays ``duration``, ramps out over ``ramp``,
+``settle`` seconds pass and the base ramps out. The pipeline masks the condition's DoFs before its clip rule. The
+DELIVERED cue, which the simulated observer judges, is the cue component of the wrench the simulated fingerpad
+receives averaged over the plateau, less its average over the settle before the cue: what reached the finger, after
+the mask, the clip, the skin model, the PID and the plant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from origami_haptics.study.spec import DOFS, Discrimination
+from origami_haptics.study.ticks import Guard, TickLog
+
+__all__ = ["trial_profile", "run_discrimination_trial"]
+
+
+def _rise(u: np.ndarray) -> np.ndarray:
+    """Raised cosine 0 → 1 over u in [0, 1]."""
+    u = np.clip(u, 0.0, 1.0)
+    return 0.5 - 0.5 * np.cos(math.pi * u)
+
+
+def trial_profile(task: Discrimination, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The base gain, the cue gain (0..1) per tick, and the plateau and baseline masks of a trial at ``rate`` [Hz].
+
+    Returns
+    -------
+    base, cue : numpy.ndarray, shape (n,)
+    plateau, baseline : numpy.ndarray of bool, shape (n,)
+    """
+    r, s, d = task.ramp, task.settle, task.duration
+    total = 4 * r + 2 * s + d
+    t = np.arange(1, int(math.ceil(total * rate)) + 1) / rate
+    c0 = r + s
+    if r > 0:
+        base = _rise(t / r) * (1.0 - _rise((t - (total - r)) / r))
+        cue = _rise((t - c0) / r) * (1.0 - _rise((t - (c0 + r + d)) / r))
+    else:
+        base = ((t > 0) & (t <= total)).astype(float)
+        cue = ((t > c0) & (t <= c0 + d)).astype(float)
+    plateau = (t > c0 + r) & (t <= c0 + r + d)
+    baseline = (t > r) & (t <= c0)
+    return base, cue, plateau, baseline
+
+
+def run_discrimination_trial(pipe: object, task: Discrimination, level: float, sign: int, guard: Guard,
+                             log: TickLog) -> float:
+    """Run one trial on ``pipe`` (enabled, its mask the condition's) and return the delivered signed cue.
+
+    Parameters
+    ----------
+    pipe : control.haptic.HapticPipeline
+        On a simulated backend (the delivered cue is its fingerpad's).
+    task : Discrimination
+    level : float
+        Cue magnitude [N or N·m].
+    sign : int
+        +1 or −1.
+    guard : Guard
+        The stop button, the heartbeat and the participant's limits, checked every tick.
+    log : TickLog
+
+    Returns
+    -------
+    float
+        Delivered signed cue [N or N·m] (module docstring).
+    """
+    base_g, cue_g, plateau, baseline = trial_profile(task, pipe.rate)
+    k = DOFS.index(task.cue)
+    base = np.array(task.base_wrench, dtype=float)
+    e = np.zeros(4)
+    e[k] = sign * level
+    pad = np.zeros((base_g.size, 4))
+    plant = pipe.backend.plant
+    for i in range(base_g.size):
+        if guard.fresh(pipe.t + pipe.period):  # a lapsed heartbeat: no refresh, the pipeline fades the force out
+            pipe.command_wrench(base * base_g[i] + e * cue_g[i], lifetime=pipe.hold)
+        rec = pipe.step()
+        guard.check(rec)
+        pad[i] = plant.fingerpad_wrench()
+        log.add(rec, pad[i])
+    return float(pad[plateau, k].mean() - pad[baseline, k].mean())

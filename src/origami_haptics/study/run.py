@@ -1,0 +1,328 @@
+"""Running a session of a study: ``ohd study run STUDY.toml --participant P01|sim:…``.
+
+The data folder is BIDS-like, one per participant and session (``OUT/sub-P01/ses-1/``):
+
+- ``sub-P01_ses-1_task-NAME_trials.csv`` and ``.parquet``: one row per trial, every stimulus parameter, the
+  condition and its DoFs, the response and the times (columns in docs/study.md; SI units);
+- ``sub-P01_ses-1_task-NAME_ticks/trial-0001.parquet``…: the run log of each trial, every tick (study.ticks);
+- ``study.toml`` (the study file as run) and ``session.json`` (software version, the study file's SHA-256,
+  the participant code, the condition order, the backend, the status and its events).
+
+A session interrupted (stop, closed page, Ctrl-C, a fault) keeps every finished trial; the same command resumes at
+the next trial. The random stream of a trial depends only on the study's seed, the participant, the session and
+the trial number, and the QUEST+ state is rebuilt from the saved answers, so a resumed session is the session an
+uninterrupted one would have been. Only the simulated backend runs here (in simulated time, no wall clock).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from origami_haptics.errors import StudyFileError
+from origami_haptics.study.discrimination import run_discrimination_trial
+from origami_haptics.study.observer import ConstantLevels, QuestPlusLevels, SimulatedObserver, parse_participant
+from origami_haptics.study.schedule import orders, schedule, trial_rng
+from origami_haptics.study.spec import Discrimination, Study
+from origami_haptics.study.ticks import Guard, StudyStopped, TickLog
+
+if TYPE_CHECKING:
+    from origami_haptics.model.params import DeviceModel
+
+__all__ = ["SimulatedParticipant", "SessionResult", "session_folder", "run_session"]
+
+
+class SimulatedParticipant:
+    """The simulated participant (``--participant sim:…``): the observer of a discrimination study, the grasp
+    controller of a manipulation study; ``lapse_at`` / ``stop_at`` [s of pipeline time] inject a heartbeat lapse
+    (a closed page) or a press of the stop button, for the safety tests."""
+
+    def __init__(self, observer: SimulatedObserver | None, *, lapse_at: float = math.inf,
+                 stop_at: float = math.inf) -> None:
+        self.observer, self.lapse_at, self.stop_at = observer, lapse_at, stop_at
+
+    def alive(self, t: float) -> bool:
+        """Heartbeat: fresh until ``lapse_at``."""
+        return t < self.lapse_at
+
+    def stop_requested(self, t: float) -> bool:
+        """The stop button, pressed at ``stop_at``."""
+        return t >= self.stop_at
+
+    def answer(self, condition: str, delivered: float, rng: np.random.Generator) -> tuple[int, float]:
+        """The answer (+1/−1) to a delivered cue and the response time [s] (NaN: simulated)."""
+        return self.observer.respond(condition, delivered, rng), math.nan
+
+    def rest(self, seconds: float) -> None:
+        """A break: nothing to wait for in simulated time."""
+
+
+@dataclass(frozen=True)
+class SessionResult:
+    """What a run did: the folder, trials done of the session's total, and whether it is complete."""
+
+    folder: Path
+    done: int
+    total: int
+    complete: bool
+    stopped: str | None = None
+
+
+def session_folder(out: object, code: str, session: int) -> Path:
+    """``OUT/sub-CODE/ses-N`` (BIDS-like)."""
+    return Path(out) / f"sub-{code}" / f"ses-{int(session)}"
+
+
+def _stem(study: Study, code: str, session: int) -> str:
+    return f"sub-{code}_ses-{int(session)}_task-{study.name}"
+
+
+def _read_meta(folder: Path) -> dict | None:
+    f = folder / "session.json"
+    return json.loads(f.read_text(encoding="utf-8")) if f.exists() else None
+
+
+def _write_meta(folder: Path, meta: dict) -> None:
+    tmp = folder / "session.json.tmp"
+    tmp.write_text(json.dumps(meta, indent=2), encoding="utf-8")
+    tmp.replace(folder / "session.json")  # atomic: a crash leaves the old file or the new one
+
+
+def _save_trials(rows: list[dict], folder: Path, stem: str) -> None:
+    import pandas as pd
+
+    df = pd.DataFrame(rows)
+    df.to_csv(folder / f"{stem}_trials.csv", index=False)
+    df.to_parquet(folder / f"{stem}_trials.parquet", index=False)
+
+
+def _level_rules(study: Study, code: str, session: int, done: list[dict]) -> dict:
+    """Per condition, the level rule with the saved answers replayed (resume)."""
+    task = study.task
+    rules = {}
+    for c in study.conditions:
+        if task.method == "quest+":
+            rules[c.name] = QuestPlusLevels(task.levels)
+        else:
+            rules[c.name] = ConstantLevels(task.levels, study.design.trials_per_condition,
+                                           trial_rng(study.seed, code, session, -1 - study.conditions.index(c)))
+    for r in done:
+        if not r["practice"]:
+            rules[r["condition"]].update(r["level"], bool(r["correct"]))
+    return rules
+
+
+def run_session(study: Study, participant: str, out: object, *, model: "DeviceModel | None" = None,
+                session: int = 1, max_trials: int | None = None, responder: object | None = None,
+                lsl: bool = False, progress: bool = False) -> SessionResult:
+    """Run (or resume) one session of ``study`` for ``participant`` on the simulated device.
+
+    Parameters
+    ----------
+    study : Study
+    participant : str
+        ``sim``, ``sim:N[,key=value…]`` (observer.parse_participant) or a participant code (needs ``responder``).
+    out : str or pathlib.Path
+        The study's data folder (``sub-…/ses-…`` is made inside).
+    model : DeviceModel, optional
+        Default the paper's device.
+    session : int
+    max_trials : int, optional
+        Stop after this many trials of this call (an interruption, for tests and pilots).
+    responder : object, optional
+        The participant's side (study.ticks.Responder plus ``answer`` and ``rest``); default the simulated one.
+    lsl : bool
+        Send trial events as LSL markers (stream ``ohd-study-markers``; needs pylsl, the [lab] extra).
+    progress : bool
+        A tqdm bar over the trials.
+
+    Returns
+    -------
+    SessionResult
+
+    Raises
+    ------
+    StudyFileError
+        The folder holds a session of another study file or participant.
+    """
+    from origami_haptics import __version__
+    from origami_haptics.model import default_model
+
+    model = default_model() if model is None else model
+    code, index, overrides = parse_participant(participant)
+    if responder is None:
+        if overrides is None:
+            raise StudyFileError(f"participant {code!r} needs a participant interface; only the simulated "
+                                 "participant (--participant sim[:N]) runs here (docs/study.md: running a real study)")
+        ob = SimulatedObserver.of(study, index, overrides) if isinstance(study.task, Discrimination) else None
+        responder = SimulatedParticipant(ob)
+    rows_order = orders(len(study.conditions), study.design.counterbalance)
+    order = rows_order[index % len(rows_order)]
+    names = [c.name for c in study.conditions]
+    plan = schedule(names, order, study.design.trials_per_condition, study.design.practice_trials,
+                    study.design.break_every)
+    folder = session_folder(out, code, session)
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = _stem(study, code, session)
+    meta = _read_meta(folder)
+    done: list[dict] = []
+    if meta is not None:
+        if meta.get("study_sha256") != study.digest:
+            raise StudyFileError(f"{folder} holds a session of another version of study {meta.get('study')!r} "
+                                 "(the study file changed): use a new --out or --session")
+        import pandas as pd
+
+        csv = folder / f"{stem}_trials.csv"
+        done = pd.read_csv(csv).to_dict("records") if csv.exists() else []
+    else:
+        meta = {"study": study.name, "study_sha256": study.digest, "participant": code, "session": int(session),
+                "order": [names[i] for i in order], "design_row": index % len(rows_order), "backend": "sim",
+                "software": f"origami-haptics {__version__}", "model": model.name, "status": "started",
+                "events": []}
+        (folder / "study.toml").write_text(study.source, encoding="utf-8")
+    meta["events"].append({"wall": _now(), "event": "start" if not done else f"resume at trial {len(done) + 1}"})
+    _write_meta(folder, meta)
+    ticks_dir = folder / f"{stem}_ticks"
+    ticks_dir.mkdir(exist_ok=True)
+    markers = _lsl_outlet() if lsl else None
+    rules = _level_rules(study, code, session, done) if isinstance(study.task, Discrimination) else {}
+    todo = plan[len(done):]
+    if max_trials is not None:
+        todo = todo[:max_trials]
+    stopped = None
+    pipe = block_key = world_block = None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(plan), initial=len(done), unit="trial", desc=f"{study.name} sub-{code}")
+    try:
+        for trial in todo:
+            cond = study.condition(trial.condition)
+            rng = trial_rng(study.seed, code, session, trial.number)
+            if trial.break_before:
+                meta["events"].append({"wall": _now(), "event": f"break before trial {trial.number}"})
+                responder.rest(study.design.break_seconds)
+            if isinstance(study.task, Discrimination):
+                if block_key != trial.block:  # a pipeline per block: the mask is the condition's
+                    if pipe is not None:
+                        pipe.close()
+                    pipe, block_key = _pipeline(model, None, cond.mask), trial.block
+                row = _discrimination_row(study, cond, trial, pipe, responder, rules, rng, ticks_dir, markers)
+            else:
+                from origami_haptics.study.manipulation import manipulation_world
+
+                world, world_block = manipulation_world(study.task)
+                pipe = _pipeline(model, world, cond.mask)
+                row = _manipulation_row(study, cond, trial, pipe, world_block, responder, ticks_dir, markers)
+                pipe.close()
+                pipe = None
+            done.append(row)
+            _save_trials(done, folder, stem)
+            if bar is not None:
+                bar.update(1)
+    except StudyStopped as exc:
+        stopped = str(exc)
+    except KeyboardInterrupt:
+        stopped = "interrupted (Ctrl-C)"
+        raise
+    finally:
+        if pipe is not None:
+            pipe.stop()
+            pipe.close()
+        if bar is not None:
+            bar.close()
+        complete = len(done) == len(plan)
+        meta["status"] = "complete" if complete else "interrupted"
+        meta["events"].append({"wall": _now(), "event": stopped or ("complete" if complete else
+                                                                    f"paused after trial {len(done)}")})
+        _write_meta(folder, meta)
+    return SessionResult(folder, len(done), len(plan), len(done) == len(plan), stopped)
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def _pipeline(model: "DeviceModel", world: object, mask: tuple) -> object:
+    from origami_haptics.sim.backend import simulated_pipeline
+
+    kw = {}
+    if world is not None:
+        from origami_haptics.haptics.frames import FingerFrames
+
+        kw["frames"] = FingerFrames()
+    return simulated_pipeline(model, world, mask=mask, **kw)
+
+
+def _lsl_outlet():  # noqa: ANN202 - pylsl.StreamOutlet
+    try:
+        import pylsl
+    except ImportError:
+        raise StudyFileError("--lsl needs pylsl (pip install 'origami-haptics[lab]')") from None
+    info = pylsl.StreamInfo("ohd-study-markers", "Markers", 1, 0, "string", "ohd-study")
+    return pylsl.StreamOutlet(info)
+
+
+def _mark(markers: object, text: str) -> None:
+    if markers is not None:
+        markers.push_sample([text])
+
+
+@contextmanager
+def _kept(log: TickLog, trial: object, ticks_dir: Path):  # noqa: ANN202
+    """Keep the ticks of a trial that was stopped (``trial-0007-stopped.parquet``): the record of the stop."""
+    try:
+        yield
+    except StudyStopped:
+        log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}-stopped.parquet", index=False)
+        raise
+
+
+def _base_row(study: Study, cond: object, trial: object, t0: float) -> dict:
+    return {"trial": trial.number, "block": trial.block, "condition": cond.name, "dofs": "+".join(cond.dofs),
+            "practice": trial.practice, "index": trial.index, "t_start": t0, "wall_time": _now()}
+
+
+def _discrimination_row(study, cond, trial, pipe, responder, rules, rng, ticks_dir, markers) -> dict:  # noqa: ANN001
+    task = study.task
+    rule = rules[cond.name]
+    level = float(max(task.levels)) if trial.practice else rule.next(rng)
+    sign = 1 if rng.random() < 0.5 else -1
+    log = TickLog()
+    row = _base_row(study, cond, trial, pipe.t)
+    _mark(markers, f"trial_start {trial.number} {cond.name} level={level:.6g} sign={sign}")
+    with _kept(log, trial, ticks_dir):
+        delivered = run_discrimination_trial(pipe, task, level, sign, Guard(pipe, responder, study.limits.vector), log)
+    answer, rt = responder.answer(cond.name, delivered, rng)
+    correct = int(answer == sign)
+    _mark(markers, f"response {trial.number} answer={answer} correct={correct}")
+    if not trial.practice:
+        rule.update(level, bool(correct))
+    log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}.parquet", index=False)
+    row.update({"cue": task.cue, "method": task.method, "level": level, "sign": sign, "delivered": delivered,
+                "response": answer, "correct": correct, "rt": rt, "ticks": len(log.rows)})
+    return row
+
+
+def _manipulation_row(study, cond, trial, pipe, block, responder, ticks_dir, markers) -> dict:  # noqa: ANN001
+    from origami_haptics.study.manipulation import run_manipulation_trial
+
+    log = TickLog()
+    row = _base_row(study, cond, trial, pipe.t)
+    _mark(markers, f"trial_start {trial.number} {cond.name}")
+    with _kept(log, trial, ticks_dir):
+        m = run_manipulation_trial(pipe, block, study.task, study.grasp, cond.mask,
+                                   Guard(pipe, responder, study.limits.vector), log)
+    _mark(markers, f"trial_end {trial.number}")
+    log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}.parquet", index=False)
+    row.update(m.to_dict())
+    row["ticks"] = len(log.rows)
+    return row
