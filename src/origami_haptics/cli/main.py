@@ -13,14 +13,14 @@ import sys
 from typing import Sequence
 
 from origami_haptics.cli import (
-    bandwidth, bridge, characterise, demo, design, device, kinematics, model, reproduce, workspace,
+    bandwidth, bridge, characterise, demo, design, device, kinematics, model, reproduce, study, workspace,
 )
 from origami_haptics.cli._common import Parser
 from origami_haptics.errors import OrigamiHapticsError
 
 __all__ = ["main", "build_parser"]
 
-_GROUPS = (model, kinematics, workspace, bandwidth, demo, characterise, device, reproduce, design, bridge)
+_GROUPS = (model, kinematics, workspace, bandwidth, demo, characterise, device, reproduce, design, bridge, study)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -92,13 +92,17 @@ class HapticPipeline(_Lifecycle):
     mask : sequence of 4 bools, optional
         DoF mask of the rendered wrench (Fx, Fy, Fz, Mz), device frame: a False component is set to exactly zero
         after rendering and BEFORE the clip rule, so it is zero in the commanded wrench (a user study's condition).
+    limits : sequence of 4 floats [N, N, N, N·m], optional
+        Lower per-component limits for the clip rule's first half (a participant's): the smaller of these and the
+        device's (:func:`wrench_limits`) is used.
     """
 
     def __init__(self, model: "DeviceModel", world: object, backend: Backend, *, frames: object | None = None,
                  box: TaskBox | None = None, safety: SafetyLimits | None = None, feedforward: bool = False,
                  rate: float | None = None, soft_start: float = 0.5, hold: float = 0.05, fade: float = 0.1,
                  max_speed: object = (0.05, 0.05, 0.05, 2.0), radius: float = 0.008,
-                 object_lifetime: float = 0.1, mask: object | None = None) -> None:
+                 object_lifetime: float = 0.1, mask: object | None = None,
+                 limits: object | None = None) -> None:
         # DoF mask (study conditions): indices of the rendered wrench's components forced to zero before the clip
         self._masked = None if mask is None else np.flatnonzero(~np.asarray(mask, dtype=bool).reshape(4))
         r = model.controller.rate if rate is None else rate
@@ -130,6 +134,8 @@ class HapticPipeline(_Lifecycle):
         self._dmin = -self._dmax
         self._cur = np.zeros(4)
         self.limits = wrench_limits(model)
+        if limits is not None:  # a participant's limits (user studies): never above the device's
+            self.limits = np.minimum(self.limits, np.abs(np.asarray(limits, dtype=float).reshape(4)))
         self.limits.setflags(write=False)  # packed for the command kernel below: fixed for the pipeline's life
         JT, tau_max = holding_torques(model)
         self._JT_scaled = np.ascontiguousarray(JT / tau_max[:, None])

@@ -82,7 +82,7 @@ def run_discrimination_trial(pipe: object, task: Discrimination, level: float, s
         if guard.fresh(pipe.t + pipe.period):  # a lapsed heartbeat: no refresh, the pipeline fades the force out
             pipe.command_wrench(base * base_g[i] + e * cue_g[i], lifetime=pipe.hold)
         rec = pipe.step()
-        guard.check(rec)
         pad[i] = plant.fingerpad_wrench()
-        log.add(rec, pad[i])
+        log.add(rec, pad[i])  # logged first: the record of a tick that stops the run is kept
+        guard.check(rec)
     return float(pad[plateau, k].mean() - pad[baseline, k].mean())

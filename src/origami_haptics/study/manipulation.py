@@ -153,8 +153,8 @@ def run_manipulation_trial(pipe: object, block: object, task: Manipulation, gras
         fingers[1, :3] = (GRASP_OFFSET, -yy, z)
         fresh = guard.fresh(pipe.t + dt)
         rec = pipe.step(fingers if fresh else np.full((2, 7), np.nan))
+        log.add(rec, pipe.backend.plant.fingerpad_wrench())  # first: the record of a tick that stops the run is kept
         guard.check(rec)
-        log.add(rec, pipe.backend.plant.fingerpad_wrench())
         lift = float(block.state[2]) - block_z0
         if phase in ("lift", "hold"):
             lifted_max = max(lifted_max, lift)

@@ -214,13 +214,13 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
                 if block_key != trial.block:  # a pipeline per block: the mask is the condition's
                     if pipe is not None:
                         pipe.close()
-                    pipe, block_key = _pipeline(model, None, cond.mask), trial.block
+                    pipe, block_key = _pipeline(model, None, cond.mask, study.limits.vector), trial.block
                 row = _discrimination_row(study, cond, trial, pipe, responder, rules, rng, ticks_dir, markers)
             else:
                 from origami_haptics.study.manipulation import manipulation_world
 
                 world, world_block = manipulation_world(study.task)
-                pipe = _pipeline(model, world, cond.mask)
+                pipe = _pipeline(model, world, cond.mask, study.limits.vector)
                 row = _manipulation_row(study, cond, trial, pipe, world_block, responder, ticks_dir, markers)
                 pipe.close()
                 pipe = None
@@ -251,7 +251,7 @@ def _now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
-def _pipeline(model: "DeviceModel", world: object, mask: tuple) -> object:
+def _pipeline(model: "DeviceModel", world: object, mask: tuple, limits: np.ndarray) -> object:
     from origami_haptics.sim.backend import simulated_pipeline
 
     kw = {}
@@ -259,7 +259,15 @@ def _pipeline(model: "DeviceModel", world: object, mask: tuple) -> object:
         from origami_haptics.haptics.frames import FingerFrames
 
         kw["frames"] = FingerFrames()
-    return simulated_pipeline(model, world, mask=mask, **kw)
+    # the participant's limits go into the pipeline's clip rule (never more, before any write); the run's Guard
+    # checks the commanded wrench against them again after each tick
+    pipe = simulated_pipeline(model, world, mask=mask, limits=limits, **kw)
+    # past the soft start (currents ramp in over it after enable) before the first trial, so every trial of a block
+    # gets the full current: no command (a direct pipeline) or no finger seen (a world) meanwhile
+    nan = np.full((2, 7), np.nan)
+    for _ in range(pipe.soft_start_ticks + int(0.05 * pipe.rate)):
+        pipe.step(nan if world is not None else None, record=False)
+    return pipe
 
 
 def _lsl_outlet():  # noqa: ANN202 - pylsl.StreamOutlet

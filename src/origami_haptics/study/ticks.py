@@ -5,7 +5,8 @@ rendered wrench before its clip rule); the log keeps, per tick, the rendered (ma
 target and measured pose, the wrench the simulated fingerpad receives and the currents written. Before the next tick
 the run checks, in this order: the participant's stop button (zero current at once), the participant's heartbeat
 (the force is no longer refreshed, so the pipeline's own heartbeat fades it out; after ``hold + fade`` the run
-stops), and the participant's force and torque limits on the commanded wrench (zero current at once).
+stops), and the participant's force and torque limits on the commanded wrench (zero current at once): a second line
+behind the pipeline's clip rule, which already holds every component to the participant's limit before any write.
 """
 
 from __future__ import annotations

@@ -1,0 +1,128 @@
+"""``ohd study``: user studies of which DoFs matter (docs/study.md).
+
+``ohd study check STUDY.toml`` validates a study file against the device and prints its plan; ``ohd study run
+STUDY.toml --participant sim:1-6`` runs (or resumes) sessions into BIDS-like folders; ``ohd study analyse FOLDER…``
+fits the psychometric functions, tests the conditions and writes the report. Heavy modules load in the handlers."""
+
+from __future__ import annotations
+
+import argparse
+import re
+
+from origami_haptics.cli._common import _emit, _load, check_out_dir, common, count
+from origami_haptics.errors import OrigamiHapticsError
+
+__all__ = ["register", "expand_participants"]
+
+
+def expand_participants(values: list[str]) -> list[str]:
+    """``--participant`` values with ``sim:A-B[,key=value…]`` expanded to ``sim:A``, …, ``sim:B``."""
+    out = []
+    for v in values:
+        m = re.fullmatch(r"sim:(\d+)-(\d+)((?:,[^,]+)*)", v)
+        if m:
+            a, b = int(m.group(1)), int(m.group(2))
+            if not 1 <= a <= b <= 999:
+                raise OrigamiHapticsError(f"--participant {v!r}: the range must be 1 ≤ A ≤ B ≤ 999")
+            out += [f"sim:{k}{m.group(3)}" for k in range(a, b + 1)]
+        else:
+            out.append(v)
+    return out
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from origami_haptics.study.schedule import orders
+    from origami_haptics.study.spec import Discrimination, load_study
+
+    model = _load(args)
+    s = load_study(args.study, model)
+    rows = orders(len(s.conditions), s.design.counterbalance)
+    per = len(s.conditions) * (s.design.trials_per_condition + s.design.practice_trials)
+    kind = (f"discrimination of {s.task.cue} ({s.task.method}, {len(s.task.levels)} levels)"
+            if isinstance(s.task, Discrimination) else "manipulation (pick, lift, hold, place)")
+    data = {"study": s.name, "task": kind, "conditions": {c.name: list(c.dofs) for c in s.conditions},
+            "trials_per_session": per, "design_rows": len(rows),
+            "orders": [[s.conditions[i].name for i in r] for r in rows], "sha256": s.digest}
+    text = [f"study {s.name!r}: {kind}; ok against the device model {model.name!r}",
+            *(f"  condition {c.name}: {', '.join(c.dofs)}" for c in s.conditions),
+            f"  {per} trials per session; {s.design.counterbalance} design with {len(rows)} orders (a complete set of "
+            f"participants is a multiple of {len(rows)}):",
+            *(f"    P{i + 1:02d}: {' → '.join(o)}" for i, o in enumerate(data["orders"]))]
+    _emit(args, data, "\n".join(text))
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    if args.backend != "sim":
+        raise OrigamiHapticsError(f"--backend {args.backend}: not built yet. A study runs on the simulated device "
+                                  "only; the participant page and the paced loop on real hardware are still to come "
+                                  "(docs/study.md: running a real study)")
+    from origami_haptics.study.run import run_session
+    from origami_haptics.study.spec import load_study
+
+    model = _load(args)
+    s = load_study(args.study, model)
+    out = check_out_dir(args.out)
+    results = []
+    for p in expand_participants(args.participant):
+        r = run_session(s, p, out, model=model, session=args.session, max_trials=args.max_trials, lsl=args.lsl,
+                        progress=not args.json)
+        results.append({"participant": p, "folder": str(r.folder.resolve()), "done": r.done, "total": r.total,
+                        "complete": r.complete, "stopped": r.stopped})
+    text = [f"{d['participant']}: {d['done']}/{d['total']} trials" + (" (complete)" if d["complete"] else
+            f" (stopped: {d['stopped']}; the same command resumes)" if d["stopped"] else " (paused; run again to resume)")
+            + f" in {d['folder']}" for d in results]
+    _emit(args, {"sessions": results}, "\n".join(text))
+    return 0 if all(d["stopped"] is None for d in results) else 1
+
+
+def _cmd_analyse(args: argparse.Namespace) -> int:
+    out = check_out_dir(args.out)
+    from origami_haptics.study.analysis import analyse
+    from origami_haptics.study.report import report_text
+
+    a = analyse(args.folders, overdispersion=args.overdispersion, progress=not args.json)
+    paths = a.write(out)
+    _emit(args, {**a.to_dict(), "files": [str(p) for p in paths]},
+          report_text(a) + "wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``ohd study`` and its subcommands to the ``ohd`` parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+    """
+    ps = sub.add_parser("study", help="user studies: which DoFs matter (run with participants or simulated ones, "
+                        "analyse to thresholds and statistics)", description=__doc__)
+    ss = ps.add_subparsers(dest="study_command", required=True, metavar="SUBCOMMAND")
+
+    pc = ss.add_parser("check", help="validate a study file against the device and print its plan")
+    pc.add_argument("study", metavar="STUDY.toml", help="the study file (docs/study.md)")
+    common(pc)
+    pc.set_defaults(func=_cmd_check)
+
+    pr = ss.add_parser("run", help="run or resume sessions of a study (simulated device, simulated time)",
+                       description="Run one session per participant into OUT/sub-CODE/ses-N/ (trials CSV and "
+                       "Parquet, per-trial tick logs, the study file, session.json). An interrupted session resumes "
+                       "at its next trial when run again.")
+    pr.add_argument("study", metavar="STUDY.toml", help="the study file (docs/study.md)")
+    pr.add_argument("--participant", action="append", required=True, metavar="CODE",
+                    help="sim, sim:N or sim:A-B (simulated participants N or A..B; ',lapse=0.05' etc. override the "
+                    "observer) or a participant code such as P01 (never a name); repeatable")
+    pr.add_argument("--session", type=count, default=1, help="session number (default 1)")
+    pr.add_argument("--out", default="ohd-out/study", metavar="DIR", help="the study's data folder")
+    pr.add_argument("--backend", choices=("sim", "s826"), default="sim", help="sim (default); s826 is not built yet")
+    pr.add_argument("--max-trials", type=count, metavar="N", help="stop after N trials of this run (resume later)")
+    pr.add_argument("--lsl", action="store_true", help="send trial events as LSL markers (stream ohd-study-markers)")
+    common(pr)
+    pr.set_defaults(func=_cmd_run)
+
+    pa = ss.add_parser("analyse", aliases=["analyze"], help="fit, test and report the sessions under FOLDER…")
+    pa.add_argument("folders", nargs="+", metavar="FOLDER", help="sub-…/ses-… folders or folders above them")
+    pa.add_argument("--out", default="ohd-out/study-report", metavar="DIR", help="report folder")
+    pa.add_argument("--overdispersion", action="store_true", help="let psignifit fit overdispersion (η)")
+    pa.add_argument("--json", action="store_true", help="machine-readable output")
+    pa.set_defaults(func=_cmd_analyse)
