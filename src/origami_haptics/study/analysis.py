@@ -22,17 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from origami_haptics.errors import StudyFileError
-from origami_haptics.study.spec import CUE_UNITS
+from origami_haptics.study.manipulation import MANIPULATION_METRICS
+from origami_haptics.study.spec import cue_unit
 
 __all__ = ["PsychometricFit", "GroupTest", "StudyAnalysis", "fit_psychometric", "load_trials", "analyse",
-           "MANIPULATION_METRICS"]
-
-#: Manipulation metrics: column, label with the report's unit, factor from SI.
-MANIPULATION_METRICS = (("completion_time", "completion time [s]", 1.0), ("peak_grip", "peak grip force [N]", 1.0),
-                        ("mean_grip", "mean grip force [N]", 1.0), ("slips", "slips per trial", 1.0),
-                        ("dropped", "drops per trial", 1.0), ("orientation_error", "orientation error [deg]",
-                                                              180.0 / math.pi))
-
+           "MANIPULATION_METRICS", "cue_unit"]
 
 @dataclass(frozen=True)
 class PsychometricFit:
@@ -245,7 +239,3 @@ def analyse(folders: list, *, overdispersion: bool = False, progress: bool = Fal
     return StudyAnalysis(study, "manipulation", "", tuple(conditions), (), json.loads(agg.to_json(orient="records")),
                          tests, tuple(found))
 
-
-def cue_unit(cue: str) -> tuple[str, float]:
-    """The report's unit of a cue and the factor from SI (N·mm for torsion)."""
-    return CUE_UNITS.get(cue, ("N", 1.0))

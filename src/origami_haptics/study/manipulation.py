@@ -22,15 +22,23 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from origami_haptics.control.tick import CONTACT_SLIP
 from origami_haptics.study.spec import Grasp, Manipulation
 from origami_haptics.study.ticks import Guard, TickLog
 
-__all__ = ["ManipulationMetrics", "manipulation_world", "run_manipulation_trial", "GRASP_OFFSET"]
+__all__ = ["MANIPULATION_METRICS", "ManipulationMetrics", "manipulation_world", "run_manipulation_trial",
+           "GRASP_OFFSET"]
 
 #: x offset of the grasp from the block's centre of mass [m] (the paper's demo: the block turns in the grasp).
 GRASP_OFFSET = 0.008
 _R_FINGER = 0.008  # fingertip radius [m] (the pipeline's default)
-_SLIP = 2  # control.tick.CONTACT_SLIP
+
+#: Manipulation metrics: column, label with the report's unit, factor from SI.
+MANIPULATION_METRICS = (("completion_time", "completion time [s]", 1.0), ("peak_grip", "peak grip force [N]", 1.0),
+                        ("mean_grip", "mean grip force [N]", 1.0), ("slips", "slips per trial", 1.0),
+                        ("dropped", "drops per trial", 1.0), ("orientation_error", "orientation error [deg]",
+                                                              180.0 / math.pi))
+
 
 
 @dataclass(frozen=True)
@@ -166,7 +174,7 @@ def run_manipulation_trial(pipe: object, block: object, task: Manipulation, gras
                 g = float(np.linalg.norm(rec.finger_wrench[0, :3]))
                 grips.append(g)
                 peak = max(peak, g)
-                slip = int(rec.contact[0]) == _SLIP
+                slip = int(rec.contact[0]) == CONTACT_SLIP
                 slips += int(slip and not was_slip)
                 was_slip = slip
     return ManipulationMetrics(t_done, peak if grips else math.nan, float(np.mean(grips)) if grips else math.nan,

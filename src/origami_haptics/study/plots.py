@@ -18,7 +18,7 @@ def plot_analysis(a: object) -> list:
 
 
 def _unit(a: object) -> tuple[str, float]:
-    from origami_haptics.study.analysis import cue_unit
+    from origami_haptics.study.spec import cue_unit
 
     return cue_unit(a.cue)
 
@@ -68,7 +68,7 @@ def plot_thresholds(a: object):  # noqa: ANN201 - Figure
 
 def plot_manipulation(a: object):  # noqa: ANN201 - Figure
     """Each manipulation metric per condition: participant means and their mean."""
-    from origami_haptics.study.analysis import MANIPULATION_METRICS
+    from origami_haptics.study.manipulation import MANIPULATION_METRICS
 
     fig, axes = subplots(2, 3, figsize=(11, 6), constrained_layout=True)
     for ax, (col, label, k) in zip(axes.ravel(), MANIPULATION_METRICS):

@@ -28,7 +28,8 @@ def _anova_lines(t: object) -> list[str]:
 
 def report_text(a: object) -> str:
     """The report as text (units: N, N·mm, s, deg)."""
-    from origami_haptics.study.analysis import MANIPULATION_METRICS, cue_unit
+    from origami_haptics.study.manipulation import MANIPULATION_METRICS
+    from origami_haptics.study.spec import cue_unit
 
     lines = [f"study {a.study!r} ({a.kind}), {len(a.folders)} sessions", ""]
     if a.kind == "discrimination":

@@ -25,12 +25,19 @@ if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
 __all__ = ["DOFS", "Condition", "Limits", "Design", "Discrimination", "Manipulation", "Observer", "Grasp", "Study",
-           "load_study", "study_from_dict", "check_against_device", "CUE_UNITS"]
+           "load_study", "study_from_dict", "check_against_device", "CUE_UNITS", "cue_unit"]
 
 #: The wrench components a condition can keep, in the pipeline's order (device frame, ON the finger).
 DOFS = ("fx", "fy", "fz", "mz")
 #: Unit of a stimulus level on each component (SI, as the study file) and the factor to the report's unit.
 CUE_UNITS = {"fx": ("N", 1.0), "fy": ("N", 1.0), "fz": ("N", 1.0), "mz": ("N·mm", 1e3)}
+
+
+def cue_unit(cue: str) -> tuple[str, float]:
+    """The report's unit of a cue and the factor from SI (N·mm for torsion)."""
+    return CUE_UNITS.get(cue, ("N", 1.0))
+
+
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")
 
 
