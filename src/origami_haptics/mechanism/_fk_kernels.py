@@ -15,7 +15,7 @@ import numpy as np
 from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 from origami_haptics.mechanism._fk_coefficients import fk_coefficients as _fk_coefficients_py
 from origami_haptics.mechanism._kin_kernels import (
-    _AU, _C, _HH, _L, _LR, _P, _RL, _SY, FK_RESIDUAL_TOL, det4, newton, residual, same_sign, system, wrap,
+    _AU, _C, _HH, _IR, _L, _LR, _P, _RL, _SY, FK_RESIDUAL_TOL, det4, newton, residual, same_sign, system, wrap,
 )
 
 __all__: list[str] = []
@@ -279,7 +279,7 @@ def fk_all_one(gp, q, out, out_res, out_det) -> int:
             pair[sgn_i, 0] = (Q1[0] + xp0 + sgn * lam * nrm[0]) * L
             pair[sgn_i, 1] = (Q1[1] + xp1 + sgn * lam * nrm[1]) * L
             pair[sgn_i, 2] = (Q1[2] + xp2 + sgn * lam * nrm[2]) * L
-            pair[sgn_i, 3] = th
+            pair[sgn_i, 3] = th / gp[_IR]  # the polynomial's root is the plate's θ; poses carry the tactor's (r θ)
             pres[sgn_i] = residual(gp, pair[sgn_i], q)
         floor = min(pres[0], pres[1])
         for sgn_i in range(2):
@@ -290,7 +290,7 @@ def fk_all_one(gp, q, out, out_res, out_det) -> int:
             res = residual(gp, cand, q)
             if not res <= FK_RESIDUAL_TOL:
                 continue
-            cand[3] = wrap(cand[3])
+            cand[3] = wrap(cand[3] * gp[_IR]) / gp[_IR]  # wrapped as a plate angle (exact when r = 1)
             dup = False
             for s in range(count):
                 if _pose_dist(rl, cand, out[s]) <= FK_DEDUP_TOL:

@@ -9,7 +9,7 @@ Geometry is passed packed in one float array (see :func:`pack_geometry`) so that
 
 Chain (paper eqs. 1-5, Appendix A; docs/device-facts.md §1):
     A_i = P_i + L (cos φ_i cos q_i, sin φ_i cos q_i, −sin q_i)
-    B_i = D + C_i + σy_i (h/2) (−sin θ, cos θ, 0)
+    B_i = D + C_i + σy_i (h/2) (−sin(θ/r), cos(θ/r), 0)   (θ of the tactor; θ/r of the plate, r = 1 on the paper's device)
     f_i = |B_i − A_i|² − l²
 """
 
@@ -27,7 +27,8 @@ __all__ = ["pack_geometry"]
 # Packed geometry layout.
 _L, _LR, _HH, _RL = 0, 1, 2, 3  # arm length, rod length, h/2, rotation length (h/2)
 _P, _AU, _C, _SY = 4, 16, 24, 36  # P (4×3), (cos φ, sin φ) (4×2), C (4×3), σy (4)
-_NPACK = 40
+_IR = 40  # 1/r: pose θ is the tactor's, the plate turns θ/r (Geometry.rotation_amplification)
+_NPACK = 41
 
 # Leg status codes (kinematics.LegStatus). BEYOND_SINGULARITY marks every leg of a pose whose legs are all fine
 # but whose det A has the wrong sign (the pose belongs to another assembly mode).
@@ -47,8 +48,9 @@ def pack_geometry(geom) -> np.ndarray:  # noqa: ANN001 - a model.Geometry
 
     Returns
     -------
-    numpy.ndarray, shape (40,)
-        L, l, h/2, h/2 [m], then P (4×3) [m], (cos φ, sin φ) (4×2), C (4×3) [m], σy (4).
+    numpy.ndarray, shape (41,)
+        L, l, h/2, h/2 [m], then P (4×3) [m], (cos φ, sin φ) (4×2), C (4×3) [m], σy (4), 1/r (the rotation
+        amplification's inverse: kernels take the tactor's θ and turn the plate by θ/r).
     """
     gp = np.zeros(_NPACK)
     gp[_L] = geom.arm_length
@@ -65,6 +67,7 @@ def pack_geometry(geom) -> np.ndarray:  # noqa: ANN001 - a model.Geometry
     gp[_AU : _AU + 8] = np.stack([np.cos(phi), np.sin(phi)], axis=-1).ravel()
     gp[_C : _C + 12] = c.ravel()
     gp[_SY : _SY + 4] = sigma[:, 1]
+    gp[_IR] = 1.0 / geom.rotation_amplification
     return gp
 
 
@@ -90,7 +93,8 @@ def system_cs(gp, pose, cq, sq, f, A, B):
     """
     L, hh = gp[_L], gp[_HH]
     l2 = gp[_LR] * gp[_LR]
-    st, ct = math.sin(pose[3]), math.cos(pose[3])
+    ir = gp[_IR]
+    st, ct = math.sin(pose[3] * ir), math.cos(pose[3] * ir)
     for i in range(4):
         cphi, sphi, sy = gp[_AU + 2 * i], gp[_AU + 2 * i + 1], gp[_SY + i]
         rx = pose[0] + gp[_C + 3 * i] - sy * hh * st - (gp[_P + 3 * i] + L * cphi * cq[i])
@@ -100,7 +104,7 @@ def system_cs(gp, pose, cq, sq, f, A, B):
         A[i, 0] = 2.0 * rx
         A[i, 1] = 2.0 * ry
         A[i, 2] = 2.0 * rz
-        A[i, 3] = -2.0 * sy * hh * (rx * ct + ry * st)
+        A[i, 3] = -2.0 * sy * hh * (rx * ct + ry * st) * ir  # ∂/∂θ_tactor = (1/r) ∂/∂θ_plate
         B[i] = -2.0 * L * ((rx * cphi + ry * sphi) * sq[i] + rz * cq[i])
 
 
@@ -203,7 +207,7 @@ def ik_one(gp, pose, qmin, qmax, check_limits, check_mode, mode_sign, q, status,
     cq, sq, f, A, B are scratch.
     """
     L, l, hh = gp[_L], gp[_LR], gp[_HH]
-    st, ct = math.sin(pose[3]), math.cos(pose[3])
+    st, ct = math.sin(pose[3] * gp[_IR]), math.cos(pose[3] * gp[_IR])
     all_reach = True
     for i in range(4):
         sy = gp[_SY + i]

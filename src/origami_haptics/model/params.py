@@ -127,6 +127,8 @@ class Geometry(_Validated):
         "actuated joint centres P_1..P_4 in the base frame",
         rule="none",
     )
+    rotation_amplification: float = _f(1.0, "-", "issue 24: design parameter; the paper's device has no stage (1)",
+                                       "r = θ_tactor / θ_plate of a lossless stage plate → tactor; pose θ is the tactor's")
     arm_directions: tuple = _f(
         (45 * _DEG, 135 * _DEG, 225 * _DEG, 315 * _DEG),
         "rad",

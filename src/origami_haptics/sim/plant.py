@@ -84,7 +84,7 @@ def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, b
     pp[_TC] = model.motor.coulomb_friction
     pp[_BV] = model.motor.viscous_friction
     mech = model.mechanism
-    pp[_MP], pp[_IP], pp[_JLEG] = mech.plate_mass, mech.plate_inertia, mech.leg_inertia
+    pp[_MP], pp[_IP], pp[_JLEG] = mech.plate_mass, mech.plate_inertia / model.geometry.rotation_amplification ** 2, mech.leg_inertia  # θ is the tactor's: I/r² (issue 24)
     pp[_KS], pp[_CS], pp[_G] = mech.series_stiffness, mech.series_damping, mech.gravity
     if fingerpad_rest is not None:
         fp = model.fingerpad

@@ -141,7 +141,8 @@ def evaluate_poses(
         if constraints.theta_limits is not None:
             t0, t1 = constraints.theta_limits
             eps = 1e-9  # grid values computed by linspace land a rounding error either side of a round limit
-            fl[(p[:, 3] < t0 - eps) | (p[:, 3] > t1 + eps)] |= _BIT["theta"]
+            th = p[:, 3] / model.geometry.rotation_amplification  # the limits are the plate's; pose θ the tactor's
+            fl[(th < t0 - eps) | (th > t1 + eps)] |= _BIT["theta"]
         # Jacobian, conditioning and forces where the legs reach and the four-bar closes (rate defined).
         good = reach & ~fb_bad if constraints.fourbar else reach & np.all(closes, axis=1)
         idx = np.flatnonzero(good)
