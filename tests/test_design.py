@@ -164,12 +164,12 @@ def test_space_round_trip_and_errors(tmp_path):
     f = tmp_path / "space.toml"
     f.write_text(ds.space_toml(sp), encoding="utf-8")
     back = ds.load_space(f)
-    assert back.to_dict() == {**sp.to_dict(), "name": sp.name}
+    assert back.to_dict() == {**sp.to_dict(), "name": sp.name, "source": str(f)}
     bad = [
         ('[parameters]\n"geometry.nope" = { low = 1, high = 2 }\n', "unknown design parameter"),
         ('[parameters]\n"geometry.rod_length" = { low = 0.02, high = 0.01 }\n', "must be below high"),
         ('objectives = ["-wingspan"]\n[parameters]\n"geometry.rod_length" = { low = 0.01, high = 0.02 }\n', "unknown objective"),
-        ('[sampling]\nmethod = "sobol"\n[parameters]\n"geometry.rod_length" = { low = 0.01, high = 0.02 }\n', "'lhs' or 'grid'"),
+        ('[sampling]\nmethod = "halton"\n[parameters]\n"geometry.rod_length" = { low = 0.01, high = 0.02 }\n', "'lhs' or 'grid'"),
         ('[requirement]\nstep_mm = 1.0\ncoarse_step_mm = 3.0\n[parameters]\n"geometry.rod_length" = { low = 0.01, high = 0.02 }\n', "× 2^k"),
         ('[parameters]\n"geometry.rod_length" = { value = 0.015 }\n', "no free parameter"),
         ("not toml [", "not valid TOML"),

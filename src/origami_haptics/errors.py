@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "OrigamiHapticsError",
+    "ClusterError",
     "ModelError",
     "UnreachableError",
     "TransmissionError",
@@ -211,3 +212,7 @@ class BridgeProtocolError(OrigamiHapticsError, ValueError):
 class BridgeClientError(OrigamiHapticsError, RuntimeError):
     """A bridge client could not connect, was refused (wrong version or token), got no answer in time, or found the
     connection closed."""
+
+
+class ClusterError(OrigamiHapticsError, RuntimeError):
+    """The Dask scheduler of a design run was lost or could not be reached (what finished is stored)."""

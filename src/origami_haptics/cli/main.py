@@ -83,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             pass
         return 1
     except (OrigamiHapticsError, ValueError, OSError) as exc:
-        if os.environ.get("OHD_DEBUG"):
+        if os.environ.get("OHD_DEBUG", "").strip().lower() not in ("", "0", "false", "no", "off"):  # "0" is off
             raise
         text = _oserror_text(exc) if isinstance(exc, OSError) else str(exc)
         print(f"ohd: error: {text}", file=sys.stderr)

@@ -284,7 +284,12 @@ def _min_speed(model: "DeviceModel", poses: np.ndarray) -> float:
     direction ω0/N / max_k ‖Jψ⁻¹[k, :3]‖ (the kinematic dual of the isotropic force min_k τ_k / ‖J[:3, k]‖)."""
     from origami_haptics.mechanism.kinematics import jacobian_motor
 
-    inv = np.linalg.inv(jacobian_motor(model, poses))
+    try:
+        inv = np.linalg.inv(jacobian_motor(model, poses))
+    except np.linalg.LinAlgError:
+        return 0.0  # dp/dψ singular at some pose of the box: a direction the tactor cannot move in at all
+    if not np.all(np.isfinite(inv)):
+        return 0.0
     w_out = model.motor.no_load_speed / model.gearhead.ratio
     return float(w_out / np.max(np.linalg.norm(inv[:, :, :3], axis=2)))
 
@@ -330,19 +335,47 @@ def evaluate_chunk(space: "DesignSpace", designs: list[dict[str, float]], *, bat
         One row of :func:`evaluate_design` per design, in order (``seconds``: the design's own wall-clock plus its
         share of the batched call).
     """
-    from origami_haptics.mechanism._batch_ik import reach_many
-    from origami_haptics.workspace.convergence import theta_axis_for
-
     rows, live = [], []
     for v in designs:
         t0 = time.perf_counter()
-        row, prep = _prepare(space, v)
+        try:
+            row, prep = _prepare(space, v)
+        except Exception as exc:  # noqa: BLE001 - a design that cannot be evaluated is a result, not a failed task
+            row, prep = _failed(_blank_row(v), exc), None
         row["seconds"] = time.perf_counter() - t0
         rows.append(row)
         if prep is not None:
             live.append((row, *prep, _fused_ok(prep[1]) and batched))
     fused = [x for x in live if x[3]]
     coarse: dict[int, np.ndarray] = {}
+    try:
+        _coarse_level(fused, coarse)
+    except Exception:  # noqa: BLE001 - one design broke the batched call: each design searches its own grid below
+        coarse.clear()
+    for row, model, cfg, fast in live:
+        t0 = time.perf_counter()
+        try:
+            _finish(space, row, model, cfg, coarse.get(id(row)), fast)
+        except Exception as exc:  # noqa: BLE001 - as above: the row says what raised, the sweep goes on
+            _failed(row, exc)
+        row["seconds"] += time.perf_counter() - t0
+    return rows
+
+
+def _failed(row: dict[str, Any], exc: BaseException) -> dict[str, Any]:
+    """Mark ``row`` infeasible because its evaluation raised ``exc`` (objectives back to NaN)."""
+    row.update({k: math.nan for k in OBJECTIVES})
+    row.update({f"box_{s}_{a}": math.nan for s in ("low", "high") for a in "xyz"})
+    row["status"] = DesignStatus.ERROR.value
+    row["reason"] = f"evaluation raised {type(exc).__name__}: {exc}"[:500]
+    return row
+
+
+def _coarse_level(fused: list, coarse: dict[int, np.ndarray]) -> None:
+    """The first, full-grid level of every fused design's box search in one batched call (into ``coarse``)."""
+    from origami_haptics.mechanism._batch_ik import reach_many
+    from origami_haptics.workspace.convergence import theta_axis_for
+
     if fused:
         t0 = time.perf_counter()
         pts, shape = _coarse_axes(fused[0][2])  # the requirement (bounds, coarse step) is the space's: one grid
@@ -352,8 +385,3 @@ def evaluate_chunk(space: "DesignSpace", designs: list[dict[str, float]], *, bat
         for (row, _, _, _), o, th in zip(fused, ok, ths):
             coarse[id(row)] = o[:, : th.size].reshape(shape + (th.size,))
             row["seconds"] += share
-    for row, model, cfg, fast in live:
-        t0 = time.perf_counter()
-        _finish(space, row, model, cfg, coarse.get(id(row)), fast)
-        row["seconds"] += time.perf_counter() - t0
-    return rows

@@ -18,6 +18,7 @@ class DesignStatus(str, enum.Enum):
     HOME = "home_unreachable"  # the home (or neutral) pose cannot be reached
     ROTATION = "rotation"  # the required rotation exceeds the plate's θ limit times the amplification
     NO_BOX = "no_box"  # no position reaches every required tactor θ
+    ERROR = "evaluation_error"  # the evaluation raised: the design is kept as infeasible, with the exception
 
 
 #: Objective name → (unit, meaning). Prefix "-" in a space's objective list to maximise.

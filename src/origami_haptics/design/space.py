@@ -7,12 +7,14 @@ A space is read from TOML (:func:`load_space`). Parameters are named ``section.f
 name                                   meaning
 =====================================  ========================================================================
 ``transmission.rotation_amplification``  r = θ_tactor / θ_plate of a belt-and-pulley stage between the travelling
-                                       plate and the tactor (issue 17; Pierrot's Par4). Default 1 (the paper's
-                                       device). It is kept here and applied by the evaluation, not stored in the
-                                       model: ``model/`` belongs to the physics room, and the kinematics of the
-                                       plate are unchanged by the stage; only the rotation the tactor sees (×r),
-                                       the torque it receives (÷r, lossless) and the θ row of the condition
-                                       number (×r) change.
+                                       plate and the tactor (issue 17; Pierrot's Par4). Default: the base
+                                       model's ``geometry.rotation_amplification`` (1 on the paper's device). The
+                                       evaluation analyses the plate (its model with r = 1) and applies r
+                                       itself: the rotation the tactor sees (×r), the torque it receives (÷r,
+                                       lossless) and the θ row of the condition number (×r). An exported design
+                                       carries r in ``geometry.rotation_amplification`` (issue 24), which
+                                       kinematics, statics and the simulated device honour (pose θ is the
+                                       tactor's).
 ``constraints.theta_limit``            half-range of the plate's own rotation [rad] (the ±30° the paper reports
                                        for the origami plate; an input of the workspace analysis, default 30°).
 ``geometry.joint_offset``              half-side a of the square of actuated joints: P_i = (±a, ±a, 0) [m]
@@ -68,7 +70,7 @@ from typing import Any
 import numpy as np
 
 from origami_haptics.design.objectives import OBJECTIVES
-from origami_haptics.design.requirement import Requirement, Sampling
+from origami_haptics.design.requirement import Requirement, Sampling, check_parameter_value
 from origami_haptics.errors import InputError, ModelError
 from origami_haptics.model.params import DeviceModel, default_model
 
@@ -84,6 +86,8 @@ PSEUDO_PARAMETERS = {
     "constraints.theta_limit": 30 * _DEG,
     "geometry.joint_offset": 0.01485,
 }
+_PSEUDO_UNITS = {"transmission.rotation_amplification": "-", "constraints.theta_limit": "rad",
+                 "geometry.joint_offset": "m"}
 
 
 def _model_scalars(model: DeviceModel) -> dict[str, float]:
@@ -92,9 +96,22 @@ def _model_scalars(model: DeviceModel) -> dict[str, float]:
         obj = getattr(model, sec)
         for f in dataclasses.fields(obj):
             v = getattr(obj, f.name)
-            if isinstance(v, float):
+            if isinstance(v, float) and f.name != "rotation_amplification":  # named transmission.* here
                 out[f"{sec}.{f.name}"] = v
     return out
+
+
+def _unit(name: str, base: DeviceModel) -> str:
+    """SI unit of a design parameter (the model field's, or the design-only name's)."""
+    if name in _PSEUDO_UNITS:
+        return _PSEUDO_UNITS[name]
+    sec, key = name.split(".", 1)
+    for f in dataclasses.fields(getattr(base, sec)):
+        if f.name == key:
+            return str(f.metadata.get("unit", ""))
+    return ""
+
+
 
 
 @dataclass(frozen=True)
@@ -149,6 +166,8 @@ class DesignSpace:
     objectives : tuple of str
         Names of :data:`~origami_haptics.design.objectives.OBJECTIVES` to minimise; a "-" prefix maximises.
     base : DeviceModel
+    source : str
+        Where the space came from (its TOML file, or "default"); the provenance of exported designs.
     """
 
     name: str
@@ -158,6 +177,7 @@ class DesignSpace:
     home: str = "auto"
     objectives: tuple[str, ...] = ("-box_volume", "base_size", "-min_torque", "-min_speed")
     base: DeviceModel = field(default_factory=default_model)
+    source: str = ""
 
     def __post_init__(self) -> None:
         known = set(_model_scalars(self.base)) | set(PSEUDO_PARAMETERS)
@@ -168,6 +188,9 @@ class DesignSpace:
             if p.name in seen:
                 raise InputError(f"design parameter {p.name!r} given twice")
             seen.add(p.name)
+            for key in ("low", "high", "value"):
+                if getattr(p, key) is not None:
+                    check_parameter_value(p.name, key, getattr(p, key), _unit(p.name, self.base))
         if self.home not in ("auto", "model"):
             raise InputError(f"home must be 'auto' or 'model', got {self.home!r}")
         for o in self.objectives:
@@ -195,6 +218,7 @@ class DesignSpace:
         """
         scal = {**_model_scalars(self.base), **PSEUDO_PARAMETERS}
         scal["geometry.joint_offset"] = float(abs(self.base.geometry.joint_centres[0][0]))
+        scal["transmission.rotation_amplification"] = self.base.geometry.rotation_amplification
         return {p.name: float(scal[p.name]) for p in self.free}
 
     def values(self, x: np.ndarray) -> dict[str, float]:
@@ -241,6 +265,16 @@ class DesignSpace:
         if s.method == "grid":
             axes = [np.linspace(a, b, s.levels) for a, b in zip(lo, hi)]
             pts = np.array(list(itertools.product(*axes)))
+        elif s.method == "sobol":
+            import warnings
+
+            from scipy.stats import qmc
+
+            # the first n points of one scrambled sequence: a larger n keeps the smaller n's designs (a grown sweep
+            # re-uses them); n need not be a power of two (scipy warns that the balance is then not exact)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                pts = lo + qmc.Sobol(d=lo.size, scramble=True, seed=s.seed).random(s.n) * (hi - lo)
         else:
             from scipy.stats import qmc
 
@@ -263,6 +297,7 @@ class DesignSpace:
         m = default_model().geometry
         return cls(
             name="default",
+            source="default",
             parameters=(
                 Parameter("geometry.rod_length", 0.010, 0.024),
                 Parameter("geometry.arm_length", 0.012, 0.026),
@@ -291,6 +326,7 @@ class DesignSpace:
             "sampling": dataclasses.asdict(self.sampling),
             "parameters": {p.name: ({"value": p.value} if not p.free else {"low": p.low, "high": p.high})
                            for p in self.parameters},
+            "source": self.source,
         }
 
 
@@ -310,6 +346,7 @@ def space_toml(space: DesignSpace) -> str:
     import tomli_w
 
     d = space.to_dict()
+    d.pop("source")
     d["requirement"]["bounds_mm"] = {a: list(b) for a, b in zip("xyz", d["requirement"]["bounds_mm"])}
     d["parameters"] = {k: {kk: vv for kk, vv in v.items() if vv is not None} for k, v in d["parameters"].items()}
     head = ("# origami-haptics design space (ohd design sweep|optimise FILE). Parameters in the model's SI units\n"
@@ -355,8 +392,16 @@ def load_space(path: str | Path) -> DesignSpace:
         for name, spec in data.get("parameters", {}).items():
             if not isinstance(spec, dict) or set(spec) - {"low", "high", "value"}:
                 raise InputError(f"parameter {name} must be a table with low/high or value, got {spec!r}")
-            params.append(Parameter(name, **{k: float(v) for k, v in spec.items()}))
+            unit = _unit(name, base) if name in PSEUDO_PARAMETERS or name in _model_scalars(base) else ""
+            params.append(Parameter(name, **{k: check_parameter_value(name, k, v, unit) for k, v in spec.items()}))
         req = data.get("requirement", {})
+        for table, cls in (("requirement", Requirement), ("sampling", Sampling)):
+            given = data.get(table, {})
+            if not isinstance(given, dict):
+                raise InputError(f"[{table}] must be a table, got {given!r}")
+            bad = sorted(set(given) - set(cls.__dataclass_fields__))
+            if bad:
+                raise InputError(f"unknown key(s) {bad} in [{table}]; known: {sorted(cls.__dataclass_fields__)}")
         if "bounds_mm" in req:
             b = req["bounds_mm"]
             req = {**req, "bounds_mm": tuple(tuple(b[a]) for a in ("x", "y", "z")) if isinstance(b, dict) else tuple(map(tuple, b))}
@@ -368,6 +413,7 @@ def load_space(path: str | Path) -> DesignSpace:
             home=data.get("home", "auto"),
             objectives=tuple(data.get("objectives", DesignSpace.__dataclass_fields__["objectives"].default)),
             base=base,
+            source=str(p),
         )
     except (TypeError, ValueError, KeyError, ModelError) as exc:
         raise InputError(f"{p}: {exc}") from None
@@ -415,6 +461,8 @@ def apply_design(space: DesignSpace, values: dict[str, float]) -> tuple[DeviceMo
     """
     allv = {**space.fixed, **values}
     extra = {k: float(allv.get(k, d)) for k, d in PSEUDO_PARAMETERS.items()}
+    if "transmission.rotation_amplification" not in allv:
+        extra["transmission.rotation_amplification"] = space.base.geometry.rotation_amplification
     sections: dict[str, dict[str, float]] = {}
     for name, v in allv.items():
         if name in PSEUDO_PARAMETERS:
@@ -429,5 +477,7 @@ def apply_design(space: DesignSpace, values: dict[str, float]) -> tuple[DeviceMo
         a = extra["geometry.joint_offset"]
         g = kw.get("geometry", m.geometry)
         kw["geometry"] = dataclasses.replace(g, joint_centres=((a, a, 0.0), (-a, a, 0.0), (-a, -a, 0.0), (a, -a, 0.0)))
+    # the evaluation analyses the plate (θ of the plate in every pose) and applies r itself (module docstring)
+    kw["geometry"] = dataclasses.replace(kw.get("geometry", m.geometry), rotation_amplification=1.0)
     model = dataclasses.replace(m, name=f"{space.name}-{design_id(values)}", **kw)
     return model, extra

@@ -1,7 +1,7 @@
 """Running many design evaluations on Dask, with results streamed to Parquet.
 
-:class:`ResultStore` is a folder of Parquet part files, one per finished chunk, each written to a temporary name
-and renamed into place (a reader never sees half a part). The client writes a part when the chunk's future
+:class:`~origami_haptics.design.store.ResultStore` (re-exported here) is a folder of Parquet part files, one per
+finished chunk, each written to a temporary name, flushed and renamed into place (a reader never sees half a part). The client writes a part when the chunk's future
 completes, so a worker that dies mid-chunk loses nothing: the scheduler re-runs the chunk elsewhere and its rows
 are written once. Re-running a sweep reads the design ids already in the store and submits only the others, so an
 interrupted sweep resumes where it stopped.
@@ -18,31 +18,66 @@ first task.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import os
 import sys
 import time
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable
 
 from origami_haptics.design.evaluate import evaluate_chunk, evaluate_design
 from origami_haptics.design.space import design_id
-from origami_haptics.errors import InputError
+from origami_haptics.design.store import ResultStore, computed_keys
+from origami_haptics.errors import ClusterError, InputError
 
 if TYPE_CHECKING:
-    import pandas as pd
-
     from origami_haptics.design.space import DesignSpace
 
-__all__ = ["ResultStore", "DesignRunner", "SweepSummary", "run_sweep", "guided_chunks"]
+__all__ = ["ResultStore", "DesignRunner", "SweepSummary", "run_sweep", "guided_chunks", "computed_keys",
+           "check_scheduler"]
 
 #: Environment of LocalCluster worker processes: one thread per library in each (single-threaded) worker, so that
 #: n workers on n cores never oversubscribe them (the kernels are serial; BLAS or numba thread pools would only
 #: compete with the other workers).
 _WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def check_scheduler(address: str) -> str:
+    """A scheduler address ``[tcp://]HOST:PORT`` checked (port an integer in 1..65535); returned with ``tcp://``.
+
+    Parameters
+    ----------
+    address : str
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    InputError
+        Naming the address and what is wrong with it.
+    """
+    a = str(address).strip()
+    rest = a.split("://", 1)[1] if "://" in a else a
+    scheme = a.split("://", 1)[0] if "://" in a else "tcp"
+    host, sep, port = rest.rpartition(":")
+    if scheme not in ("tcp", "tls", "inproc", "ucx", "ws", "wss"):
+        raise InputError(f"scheduler address {address!r}: unknown protocol {scheme!r} (give tcp://HOST:PORT)")
+    if scheme == "inproc":
+        return a
+    if not sep or not host:
+        raise InputError(f"scheduler address {address!r} must be HOST:PORT (e.g. tcp://127.0.0.1:8786)")
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise InputError(f"scheduler address {address!r}: port {port!r} must be an integer in 1..65535")
+    return f"{scheme}://{rest}"
+
+
+def _lost(exc: BaseException, where: str, store: "ResultStore") -> ClusterError:
+    n = len(store.done_ids())
+    return ClusterError(f"lost the Dask scheduler {where} ({type(exc).__name__}: {str(exc)[:100] or 'no message'}); "
+                        f"{n:,} designs are stored in {store.path}: re-run the same command to resume")
 
 
 def _warm_worker() -> bool:
@@ -87,113 +122,6 @@ def guided_chunks(items: list[Any], size: int, workers: int) -> list[list[Any]]:
     return out
 
 
-class ResultStore:
-    """A results folder: ``space.json`` (the space it belongs to) and ``part-*.parquet`` (rows of finished chunks).
-
-    Parameters
-    ----------
-    path : str or Path
-        The folder (created if missing).
-    space : DesignSpace, optional
-        When given, the folder must be new or belong to the same space (same parameters, requirement, home).
-
-    Raises
-    ------
-    ValueError
-        The folder holds the results of a different space.
-    """
-
-    def __init__(self, path: str | Path, space: "DesignSpace | None" = None) -> None:
-        self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=True)
-        if space is not None:
-            meta = self.path / "space.json"
-            mine = {k: v for k, v in space.to_dict().items() if k in ("parameters", "requirement", "home")}
-            if meta.exists():
-                theirs = json.loads(meta.read_text(encoding="utf-8"))
-                theirs = {k: v for k, v in theirs.items() if k in ("parameters", "requirement", "home")}
-                if json.loads(json.dumps(mine)) != theirs:
-                    raise InputError(f"{self.path} holds results of a different design space (parameters, requirement "
-                                     "or home differ): use another --out folder")
-            else:
-                from origami_haptics.model.io import save_model
-
-                save_model(space.base, self.path / "base_model.toml")
-                meta.write_text(json.dumps(space.to_dict(), indent=2), encoding="utf-8")
-        self._ids: set[str] | None = None
-
-    def parts(self) -> list[Path]:
-        """The part files, in the order they were written.
-
-        Returns
-        -------
-        list of Path
-            ``part-*.parquet`` files of the folder, sorted by name (the name starts with the time written).
-        """
-        return sorted(self.path.glob("part-*.parquet"))
-
-    def done_ids(self) -> set[str]:
-        """Ids of the designs already in the store.
-
-        Returns
-        -------
-        set of str
-            The ``design_id`` of every stored row (read once, then kept up to date by :meth:`write`).
-        """
-        if self._ids is None:
-            import pyarrow.parquet as pq
-
-            ids: set[str] = set()
-            for p in self.parts():
-                ids.update(pq.read_table(p, columns=["design_id"]).column("design_id").to_pylist())
-            self._ids = ids
-        return self._ids
-
-    def write(self, rows: list[dict[str, Any]], tag: str = "") -> Path | None:
-        """Write rows as one part (atomically); rows whose design is already stored are left out.
-
-        Parameters
-        ----------
-        rows : list of dict
-            Result rows (each with a ``design_id``).
-        tag : str
-            End of the part's file name (default: random hexadecimal digits).
-
-        Returns
-        -------
-        Path or None
-            The part written, or None when every row was already stored.
-        """
-        import pandas as pd
-
-        done = self.done_ids()
-        rows = [r for r in rows if r["design_id"] not in done]
-        if not rows:
-            return None
-        name = f"part-{time.time_ns():020d}-{tag or uuid.uuid4().hex[:8]}.parquet"
-        tmp = self.path / f".{name}.tmp"
-        pd.DataFrame(rows).to_parquet(tmp, index=False)
-        os.replace(tmp, self.path / name)
-        done.update(r["design_id"] for r in rows)
-        return self.path / name
-
-    def load(self) -> "pd.DataFrame":
-        """Every stored row (one per design; a part re-written by a crash between write and rename is dropped).
-
-        Returns
-        -------
-        pandas.DataFrame
-            One row per design (empty when the store has no part).
-        """
-        import pandas as pd
-
-        parts = self.parts()
-        if not parts:
-            return pd.DataFrame()
-        df = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
-        return df.drop_duplicates("design_id", keep="first").reset_index(drop=True)
-
-
 @dataclass(frozen=True)
 class SweepSummary:
     """What a run did: designs asked for, skipped (already stored), evaluated now, wall-clock [s], rate [1/s].
@@ -205,11 +133,13 @@ class SweepSummary:
     seconds : float
         Wall-clock time of the run [s].
     workers : int
-        Dask workers (0 when every design ran on the client).
+        The most Dask workers seen during the run (0 when every design ran on the client).
     chunk_size : int
         Designs per task (the largest).
     unfinished : int
         Designs left unevaluated because the run's time budget ran out (0 otherwise; re-running resumes them).
+    workers_at_end : int or None
+        Workers left when the run ended (fewer than ``workers``, the most seen, when some were lost).
     """
 
     requested: int
@@ -219,6 +149,7 @@ class SweepSummary:
     workers: int
     chunk_size: int
     unfinished: int = 0
+    workers_at_end: int | None = None
 
     @property
     def designs_per_second(self) -> float:
@@ -235,7 +166,8 @@ class SweepSummary:
         """
         return {"requested": self.requested, "skipped": self.skipped, "evaluated": self.evaluated,
                 "seconds": self.seconds, "workers": self.workers, "chunk_size": self.chunk_size,
-                "unfinished": self.unfinished, "designs_per_second": self.designs_per_second}
+                "unfinished": self.unfinished, "designs_per_second": self.designs_per_second,
+                "workers_at_end": self.workers_at_end}
 
 
 class DesignRunner:
@@ -270,13 +202,17 @@ class DesignRunner:
         if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1):
             raise InputError(f"chunk_size must be a positive integer, got {chunk_size!r}")
         if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
-            raise InputError(f"n_workers must be a positive integer, got {n_workers!r}")
+            raise InputError(f"workers must be an integer >= 1, got {n_workers!r}")
+        if scheduler is not None:
+            scheduler = check_scheduler(scheduler)
         self.space, self.store = space, store
         self.scheduler, self.n_workers, self.processes = scheduler, n_workers, processes
         self.chunk_seconds, self.chunk_size, self.progress = chunk_seconds, chunk_size, progress
         self._client = self._cluster = None
         self._space_future = None
         self._auto_size: int | None = None  # designs per task, from the first timed design (then kept)
+        self.sizing_seconds: float | None = None  # wall-clock of the design that sized the tasks [s], kernels loaded
+        self._most_workers = 0  # the most workers seen during a run (a worker lost mid-run is still counted)
 
     # -- cluster
     def __enter__(self) -> "DesignRunner":
@@ -292,7 +228,11 @@ class DesignRunner:
             from distributed import Client, LocalCluster
 
             if self.scheduler:
-                self._client = Client(self.scheduler, timeout="30s")
+                try:
+                    self._client = Client(self.scheduler, timeout="30s")
+                except (OSError, TimeoutError) as exc:
+                    raise ClusterError(f"cannot reach the Dask scheduler {self.scheduler} "
+                                       f"({type(exc).__name__}: {str(exc)[:100]})") from None
             else:
                 n = self.n_workers or os.cpu_count() or 1
                 kw = {"env": dict(_WORKER_ENV)} if self.processes else {}
@@ -312,7 +252,9 @@ class DesignRunner:
         int
             Workers the scheduler knows.
         """
-        return len(self.client.scheduler_info()["workers"])
+        n = len(self.client.scheduler_info()["workers"])
+        self._most_workers = max(self._most_workers, n)
+        return n
 
     def close(self) -> None:
         """Close the client and the LocalCluster this runner started (a later use starts them again)."""
@@ -349,8 +291,6 @@ class DesignRunner:
         RuntimeError
             A design has no stored row after a run that was not stopped by its time budget.
         """
-        from distributed import as_completed
-
         if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds > 0):
             raise InputError(f"max_seconds must be a finite number > 0 s, got {max_seconds}")
         from tqdm import tqdm
@@ -370,11 +310,13 @@ class DesignRunner:
         evaluated = 0
         try:
             if todo and self.chunk_size is None and self._auto_size is None:
-                # designs on the client time one for the chunk size: the first also loads the compiled kernels
-                # and an infeasible one is refused in microseconds, so the time kept is that of the first feasible
-                # design after the first (up to 5 designs); their rows are kept
+                # designs on the client time one for the chunk size. The compiled kernels are loaded first (as
+                # every worker does when the runner starts), so that no timed design includes that one-off cost;
+                # an infeasible design is refused in microseconds, so the time kept is that of the first feasible
+                # one (of up to 5 tried); their rows are kept
+                _warm_worker()
                 per = None
-                for k in range(min(5, len(todo))):
+                for _ in range(min(5, len(todo))):
                     t1 = time.perf_counter()
                     first = evaluate_design(self.space, todo[0])
                     dt = max(time.perf_counter() - t1, 1e-3)
@@ -382,44 +324,66 @@ class DesignRunner:
                     todo = todo[1:]
                     evaluated += 1
                     bar.update(1)
-                    if first["status"] == "ok" and (k > 0 or per is None):
+                    if first["status"] == "ok":
                         per = dt
-                        if k > 0:
-                            break
-                per = per or 1.0
-                size = self._auto_size = max(1, min(500, int(round(self.chunk_seconds / per))))
-            if todo:
-                client = self.client
-                chunks = guided_chunks(todo, size, self.workers())
-                futures = []
-                for c in chunks:
-                    key = "design-chunk-" + hashlib.sha1("".join(design_id(v) for v in c).encode()).hexdigest()[:16]
-                    futures.append(client.submit(evaluate_chunk, self._space_future, c, key=key, retries=3, pure=False))
-                ac = as_completed(futures)
-                for fut in ac:
-                    rows = fut.result()
-                    self.store.write(rows, fut.key.split("-")[-1])
-                    evaluated += len(rows)
-                    bar.update(len(rows))
-                    fut.release()
-                    if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
-                        pending = [f for f in futures if not f.done()]
-                        client.cancel(pending)
-                        ac.clear()
                         break
+                self.sizing_seconds = per
+                size = self._auto_size = max(1, min(500, int(round(self.chunk_seconds / (per or 1.0)))))
+            if todo:
+                evaluated += self._submit(todo, size, bar, t0, max_seconds)
         finally:
             bar.close()
         df = self.store.load()
         by_id = {r["design_id"]: r for r in df.to_dict("records")} if len(df) else {}
-        workers = self.workers() if self._client is not None else 0
+        try:
+            now = self.workers() if self._client is not None else 0
+        except (OSError, TimeoutError):
+            now = 0
         missing = [i for i in ids if i not in by_id]
         summary = SweepSummary(requested=len(designs), skipped=skipped, evaluated=evaluated,
-                               seconds=time.perf_counter() - t0, workers=workers, chunk_size=size,
-                               unfinished=len(set(missing)))
+                               seconds=time.perf_counter() - t0, workers=max(self._most_workers, now), chunk_size=size,
+                               unfinished=len(set(missing)), workers_at_end=now)
         stopped = max_seconds is not None and summary.seconds > max_seconds
         if missing and not stopped:
             raise RuntimeError(f"{len(missing)} design(s) have no stored row after the run (first: {missing[0]})")
         return [by_id[i] for i in ids if i in by_id], summary
+
+    def _submit(self, todo: list[dict[str, float]], size: int, bar: Any, t0: float, max_seconds: float | None) -> int:
+        """Run ``todo`` on the cluster in guided chunks, storing each finished chunk; returns the designs evaluated.
+        A lost scheduler raises :class:`~origami_haptics.errors.ClusterError` (one line; what finished is stored)."""
+        from distributed import as_completed
+
+        evaluated = 0
+        where = f"at {self.scheduler}" if self.scheduler else "of the local cluster"
+        try:
+            client = self.client
+            chunks = guided_chunks(todo, size, self.workers())
+            futures = []
+            for c in chunks:
+                key = "design-chunk-" + hashlib.sha1("".join(design_id(v) for v in c).encode()).hexdigest()[:16]
+                futures.append(client.submit(evaluate_chunk, self._space_future, c, key=key, retries=3, pure=False))
+            ac = as_completed(futures)
+            for fut in ac:
+                rows = fut.result()
+                self.store.write(rows, fut.key.split("-")[-1])
+                evaluated += len(rows)
+                bar.update(len(rows))
+                fut.release()
+                if evaluated % 8 == 0:
+                    self.workers()  # the most workers seen, for a truthful summary after one is lost
+                if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
+                    client.cancel([f for f in futures if not f.done()])
+                    ac.clear()
+                    break
+        except ClusterError:
+            raise
+        except (OSError, TimeoutError) as exc:  # CommClosedError is an OSError
+            raise _lost(exc, where, self.store) from None
+        except Exception as exc:  # noqa: BLE001 - a cancelled future after the scheduler went away
+            if type(exc).__name__ in ("CancelledError", "FutureCancelledError"):
+                raise _lost(exc, where, self.store) from None
+            raise
+        return evaluated
 
 
 def run_sweep(space: "DesignSpace", out: str | Path, *, designs: list[dict[str, float]] | None = None,
@@ -445,7 +409,8 @@ def run_sweep(space: "DesignSpace", out: str | Path, *, designs: list[dict[str, 
     SweepSummary
         What the sweep did.
     """
-    store = ResultStore(out, space)
-    with DesignRunner(space, store, **runner_kw) as runner:
+    runner = DesignRunner(space, None, **runner_kw)  # type: ignore[arg-type] - checks the options before any file
+    runner.store = ResultStore(out, space)
+    with runner:
         _, summary = runner.evaluate(space.sample() if designs is None else designs, desc="sweep")
     return summary
