@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 __all__ = ["OptimiseSummary", "run_optimise", "objectives_and_constraints"]
 
 _BIG = 1e30
+_NG = 7  # constraints: shear, normal, torque, speed, box side, footprint, height
 
 
 def objectives_and_constraints(space: "DesignSpace", rows: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
@@ -44,20 +45,24 @@ def objectives_and_constraints(space: "DesignSpace", rows: list[dict[str, Any]])
     F : numpy.ndarray, shape (n, len(space.objectives))
         Objectives in the units of ``OBJECTIVES`` (SI), negated for a "-" objective; 1e30 where the design did not
         evaluate or the value is not finite.
-    G : numpy.ndarray, shape (n, 4)
+    G : numpy.ndarray, shape (n, 7)
         Threshold minus value for shear [N], normal force [N], torque [N·mm] and speed [mm/s] (the speed only when
-        the requirement sets one); 1e3 where not evaluated.
+        the requirement sets one), the box's least side [mm]; value minus limit of the footprint and the height
+        [mm] (0 where no limit is set); 1e3 where not evaluated.
     """
     req = space.requirement
     F = np.full((len(rows), len(space.objectives)), _BIG)
-    G = np.full((len(rows), 4), 1e3)
+    G = np.full((len(rows), _NG), 1e3)
     for i, r in enumerate(rows):
         if r["status"] != DesignStatus.OK.value:
             continue
         F[i] = [(-r[o[1:]] if o.startswith("-") else r[o]) for o in space.objectives]
         speed = req.min_speed_mm_s - r.get("min_speed", np.nan) * 1e3 if req.min_speed_mm_s > 0 else 0.0
+        side = req.min_box_side_mm - min(r["box_x"], r["box_y"], r["box_z"]) * 1e3 if req.min_box_side_mm > 0 else 0.0
+        base = r["base_size"] * 1e3 - req.max_base_mm if np.isfinite(req.max_base_mm) else 0.0
+        height = r["height"] * 1e3 - req.max_height_mm if np.isfinite(req.max_height_mm) else 0.0
         G[i] = [req.min_shear_N - r["min_shear"], req.min_normal_N - r["min_normal"],
-                req.min_torque_Nmm - r["min_torque"] * 1e3, speed]
+                req.min_torque_Nmm - r["min_torque"] * 1e3, speed, side, base, height]
     F[~np.isfinite(F)] = _BIG
     G[~np.isfinite(G)] = 1e3
     return F, G
@@ -138,7 +143,7 @@ def run_optimise(space: "DesignSpace", out: str | Path, *, generations: int = 20
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
     lo, hi = space.bounds()
-    problem = Problem(n_var=lo.size, n_obj=len(space.objectives), n_ieq_constr=4, xl=lo, xu=hi)
+    problem = Problem(n_var=lo.size, n_obj=len(space.objectives), n_ieq_constr=_NG, xl=lo, xu=hi)
     algorithm = NSGA2(pop_size=population)
     algorithm.setup(problem, termination=("n_gen", generations), seed=seed, verbose=False)
     store = ResultStore(out, space)

@@ -29,6 +29,22 @@ def _col(df: Any, name: str) -> np.ndarray:
     return df[name].to_numpy(dtype=float) * _SHOW[name][0]
 
 
+def _sense(res: Any, name: str) -> int:
+    """+1 where a larger value is better (a "-" objective), −1 where smaller is, 0 where ``name`` is no objective."""
+    for o in res.space.objectives:
+        if o.lstrip("-") == name:
+            return 1 if o.startswith("-") else -1
+    return 0
+
+
+def _param_display(res: Any, name: str) -> tuple[float, str]:
+    """Scale and unit in which a design parameter is shown (m → mm, rad → °)."""
+    from origami_haptics.design.space import _unit
+
+    unit = _unit(name, res.space.base)
+    return {"m": (1e3, "mm"), "rad": (180 / math.pi, "°")}.get(unit, (1.0, unit))
+
+
 def plot_pareto(res: Any, x: str = "base_size", y: str = "box_volume", colour: str = "min_shear",
                 reference: dict | None = None, reference_label: str = "") -> _fig.Figure:
     """Feasible designs and the Pareto front (of all the space's objectives) in the ``x``–``y`` plane; the paper's
@@ -86,8 +102,9 @@ def plot_pareto(res: Any, x: str = "base_size", y: str = "box_volume", colour: s
     if reference is not None and reference.get("status") == "ok":
         ax.plot(reference[x] * _SHOW[x][0], reference[y] * _SHOW[y][0], "*", mfc="none", mec="red", ms=18, mew=2, zorder=5,
                 label=reference_label or "reference")
-    ax.set_xlabel(_label(x))
-    ax.set_ylabel(_label(y))
+    arrow = {(1, "x"): "  → better", (-1, "x"): "  ← better", (1, "y"): "  ↑ better", (-1, "y"): "  ↓ better"}
+    ax.set_xlabel(_label(x) + arrow.get((_sense(res, x), "x"), ""))
+    ax.set_ylabel(_label(y) + arrow.get((_sense(res, y), "y"), ""))
     r = res.space.requirement
     ax.set_title(f"space '{res.space.name}': ±{r.rotation_deg:g}° at the tactor, ≥ {r.min_shear_N:g} N shear, "
                  f"≥ {r.min_normal_N:g} N normal{' (friction-aware)' if r.friction else ''}"
@@ -98,8 +115,10 @@ def plot_pareto(res: Any, x: str = "base_size", y: str = "box_volume", colour: s
 
 
 def plot_parallel(res: Any, max_lines: int = 2000) -> _fig.Figure:
-    """Parallel coordinates of the free parameters and the objectives: evaluated designs grey, the front coloured,
-    the paper's design red (each axis scaled to its range over the shown designs).
+    """Parallel coordinates of the free parameters and the objectives in display units (mm, °, cm³, N, N·mm, ...):
+    evaluated designs grey, the front blue, the paper's design red. Every objective axis is turned so that up is
+    better (marked "↑ better"; a minimised objective's axis runs downwards), and every axis spans the shown designs
+    and the paper's design, so that the paper's line is always inside the axes.
 
     Parameters
     ----------
@@ -111,43 +130,56 @@ def plot_parallel(res: Any, max_lines: int = 2000) -> _fig.Figure:
     Returns
     -------
     matplotlib.figure.Figure
-        The figure (values in SI units).
+        The figure.
     """
     df = res.table
-    names = [f"p:{p.name}" for p in res.space.free] + [o.lstrip("-") for o in res.space.objectives]
+    params = [f"p:{p.name}" for p in res.space.free]
+    objs = [o.lstrip("-") for o in res.space.objectives]
+    names = params + objs
+    scale = np.array([_param_display(res, n[2:])[0] for n in params] + [_SHOW[n][0] for n in objs])
+    units = [_param_display(res, n[2:])[1] for n in params] + [_SHOW[n][1] for n in objs]
+    up = np.array([1] * len(params) + [(_sense(res, n) or 1) for n in objs], dtype=float)
     ok = (df["status"] == "ok").to_numpy()
     sub = df[ok]
     if len(sub) > max_lines:
         sub = sub.sample(max_lines, random_state=0)
     fig, ax = _fig.subplots(figsize=(max(8, 1.6 * len(names)), 5))
-    data = sub[names].to_numpy(dtype=float)
-    lo, hi = np.nanmin(data, axis=0) if len(sub) else np.zeros(len(names)), np.nanmax(data, axis=0) if len(sub) else np.ones(len(names))
+    data = sub[names].to_numpy(dtype=float) * scale
+    paper = res.paper_row()
+    pv = None if paper is None else np.array([paper.get(n, math.nan) for n in names], dtype=float) * scale
+    every = data if pv is None else np.vstack([data, pv[None, :]])
+    with np.errstate(all="ignore"):
+        lo = np.nanmin(every, axis=0) if len(every) else np.zeros(len(names))
+        hi = np.nanmax(every, axis=0) if len(every) else np.ones(len(names))
+    lo, hi = np.nan_to_num(lo, nan=0.0), np.nan_to_num(hi, nan=1.0)
     span = np.where(hi > lo, hi - lo, 1.0)
 
     def norm(v: np.ndarray) -> np.ndarray:
-        return (v - lo) / span
+        t = (v - lo) / span
+        return np.where(up > 0, t, 1.0 - t)
 
     xs = np.arange(len(names))
     for row in norm(data):
         ax.plot(xs, row, color="0.75", lw=0.4, alpha=0.5)
-    front = df[res.front]
-    for row in norm(front[names].to_numpy(dtype=float)):
+    for row in norm(df[res.front][names].to_numpy(dtype=float) * scale):
         ax.plot(xs, row, color="tab:blue", lw=1.2, alpha=0.8)
-    paper = res.paper_row()
-    if paper is not None:
-        pv = np.array([paper.get(n, math.nan) for n in names], dtype=float)
-        ax.plot(xs, norm(pv), color="crimson", lw=2.5, label="paper's design")
+    if pv is not None:
+        ax.plot(xs, norm(pv), color="crimson", lw=2.5, label="paper's design"
+                + ("" if paper["status"] == "ok" else f" ({paper['status']}: objectives missing)"))
         ax.legend(fontsize=8)
+    short = [n.replace("p:", "").split(".", 1)[-1] for n in names]
     ax.set_xticks(xs)
-    ax.set_xticklabels([n.replace("p:", "").replace("geometry.", "").replace("transmission.", "") for n in names],
-                       rotation=30, ha="right", fontsize=8)
+    ax.set_xticklabels([f"{n} [{u}]" + ("\n↑ better" if k >= len(params) else "") for k, (n, u) in
+                        enumerate(zip(short, units))], rotation=30, ha="right", fontsize=8)
     for k in xs:
         ax.axvline(k, color="k", lw=0.5)
-        ax.text(k, -0.06, f"{lo[k]:.3g}", ha="center", va="top", fontsize=6)
-        ax.text(k, 1.03, f"{hi[k]:.3g}", ha="center", va="bottom", fontsize=6)
+        bottom, top = (lo[k], hi[k]) if up[k] > 0 else (hi[k], lo[k])
+        ax.text(k, -0.06, f"{bottom:.3g}", ha="center", va="top", fontsize=6)
+        ax.text(k, 1.03, f"{top:.3g}", ha="center", va="bottom", fontsize=6)
     ax.set_ylim(-0.12, 1.1)
     ax.set_yticks([])
-    ax.set_title("parallel coordinates (SI units; grey: evaluated, blue: Pareto front)", fontsize=9)
+    ax.set_title("parallel coordinates (display units; grey: evaluated, blue: Pareto front, red: the paper's design; "
+                 "objectives: up is better)", fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -165,15 +197,23 @@ def best_workspace_result(res: Any, row: dict[str, Any]):  # noqa: ANN201 - a Wo
     Returns
     -------
     WorkspaceResult
-        The analysis at the plate's θ range of the requirement.
+        The analysis of the design's model with its rotation amplification r (θ of the tactor, the plate's θ limit
+        kept) over the requirement's tactor θ range.
     """
+    import dataclasses
+
     from origami_haptics.design.evaluate import design_analysis_settings
     from origami_haptics.workspace.analysis import analyse_workspace
     from origami_haptics.workspace.convergence import theta_axis_for
-    from origami_haptics.workspace.grid import GridSpec
+    from origami_haptics.workspace.grid import GridSpec, RotationRequirement
 
-    model, extra = best_model(res.space, row)
+    plate, extra = best_model(res.space, row)
+    r = extra["transmission.rotation_amplification"]
+    model = dataclasses.replace(plate, geometry=dataclasses.replace(plate.geometry, rotation_amplification=r))
     cfg = design_analysis_settings(res.space, extra)
+    half = res.space.requirement.rotation_deg * math.pi / 180
+    cfg["rotation"] = RotationRequirement(mode="range", low=-half, high=half)  # the tactor's, as pose θ now is
+    cfg["theta_step"] = cfg["theta_step"] * r
     tg = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"])
     s = cfg["step"]
     axes = {a: (lo, lo + int(round((hi - lo) / s)) * s, int(round((hi - lo) / s)) + 1)
@@ -183,7 +223,8 @@ def best_workspace_result(res: Any, row: dict[str, Any]):  # noqa: ANN201 - a Wo
 
 
 def save_design_figures(res: Any, out: str | Path, k: int = 3, workspaces: bool = True,
-                        reference: dict | None = None, reference_label: str = "") -> list[Path]:
+                        reference: dict | None = None, reference_label: str = "",
+                        axes: tuple[str, str] = ("base_size", "box_volume")) -> list[Path]:
     """Write pareto.png, parallel.png and, for the ``k`` best designs, their workspace figures into ``out``.
 
     Parameters
@@ -198,6 +239,8 @@ def save_design_figures(res: Any, out: str | Path, k: int = 3, workspaces: bool 
         Also run each best design's full workspace analysis and save its figures.
     reference, reference_label
         As in :func:`plot_pareto`.
+    axes : (str, str)
+        The Pareto plot's x and y objectives.
 
     Returns
     -------
@@ -206,9 +249,11 @@ def save_design_figures(res: Any, out: str | Path, k: int = 3, workspaces: bool 
     """
     o = Path(out)
     o.mkdir(parents=True, exist_ok=True)
-    paths = [_fig.save(plot_pareto(res, reference=reference, reference_label=reference_label), o / "pareto.png"),
+    paths = [_fig.save(plot_pareto(res, x=axes[0], y=axes[1], reference=reference, reference_label=reference_label),
+                       o / "pareto.png"),
              _fig.save(plot_parallel(res), o / "parallel.png")]
     if workspaces:
         for row in res.best(k):
-            paths += best_workspace_result(res, row).save_figures(o / f"best-{row['design_id']}")
+            if row["status"] == "ok":
+                paths += best_workspace_result(res, row).save_figures(o / f"best-{row['design_id']}")
     return paths

@@ -35,6 +35,9 @@ class Requirement:
         Least tactor speed over the box reachable in every direction with the motors at their no-load speed
         (objective ``min_speed``) [mm/s] of a feasible design; 0 (default) sets no threshold. It is what a higher
         gear ratio costs: the speed falls as 1/N while the current-limited forces grow as N.
+    min_box_side_mm, max_base_mm, max_height_mm : float
+        Size constraints of a feasible design: least side of its box [mm] (0: none), largest footprint side
+        ``base_size`` [mm] and largest depth of the box's lowest face ``height`` [mm] (inf: none).
     verify_faces : int
         n of the n × n sample of each box face checked off the grid (as in the full analysis); a count ≥ 2.
     friction : bool
@@ -54,12 +57,15 @@ class Requirement:
     min_normal_N: float = 1.5
     min_torque_Nmm: float = 0.0
     min_speed_mm_s: float = 0.0
+    min_box_side_mm: float = 0.0
+    max_base_mm: float = math.inf
+    max_height_mm: float = math.inf
     verify_faces: int = 12
     friction: bool = True
 
     def __post_init__(self) -> None:
         for name in ("rotation_deg", "step_mm", "coarse_step_mm", "theta_step_deg", "min_shear_N", "min_normal_N",
-                     "min_torque_Nmm", "min_speed_mm_s"):
+                     "min_torque_Nmm", "min_speed_mm_s", "min_box_side_mm", "max_base_mm", "max_height_mm"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise InputError(f"requirement {name} must be a number, got {v!r} ({type(v).__name__}); write it "
@@ -74,10 +80,14 @@ class Requirement:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"requirement {name} must be a finite number > 0, got {v}")
-        for name in ("min_shear_N", "min_normal_N", "min_torque_Nmm", "min_speed_mm_s"):
+        for name in ("min_shear_N", "min_normal_N", "min_torque_Nmm", "min_speed_mm_s", "min_box_side_mm"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"requirement {name} must be a finite number >= 0, got {v}")
+        for name in ("max_base_mm", "max_height_mm"):
+            v = getattr(self, name)
+            if not v > 0:  # inf (the default) sets no limit
+                raise InputError(f"requirement {name} must be a number > 0 [mm] (inf for no limit), got {v}")
         if self.coarse_step_mm < self.step_mm:
             raise InputError(f"requirement coarse_step_mm ({self.coarse_step_mm}) must be >= step_mm ({self.step_mm})")
         k = math.log2(self.coarse_step_mm / self.step_mm)

@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
 __all__ = ["Results", "load_results", "space_from_dict", "pareto_mask", "objective_matrix", "feasible_mask", "best_model",
-           "write_best_models"]
+           "write_best_models", "shortfall"]
 
 
 def space_from_dict(data: dict[str, Any], base: "DeviceModel | None" = None) -> DesignSpace:
@@ -56,7 +56,7 @@ def space_from_dict(data: dict[str, Any], base: "DeviceModel | None" = None) -> 
                    for k, v in data["parameters"].items())
     return DesignSpace(name=data["name"], parameters=params, requirement=Requirement(**req),
                        sampling=Sampling(**data["sampling"]), home=data["home"], objectives=tuple(data["objectives"]),
-                       base=base or default_model())
+                       base=base or default_model(), source=data.get("source", ""))
 
 
 def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
@@ -83,7 +83,48 @@ def feasible_mask(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
         if req.min_speed_mm_s > 0:  # folders written before the speed objective have no such column: none passes
             speed = df["min_speed"].to_numpy(dtype=float) if "min_speed" in df else np.full(len(df), np.nan)
             ok &= speed * 1e3 >= req.min_speed_mm_s
+        if req.min_box_side_mm > 0:
+            side = np.min(df[["box_x", "box_y", "box_z"]].to_numpy(dtype=float), axis=1)
+            ok &= side * 1e3 >= req.min_box_side_mm
+        if math.isfinite(req.max_base_mm):
+            ok &= df["base_size"].to_numpy(dtype=float) * 1e3 <= req.max_base_mm
+        if math.isfinite(req.max_height_mm):
+            ok &= df["height"].to_numpy(dtype=float) * 1e3 <= req.max_height_mm
     return ok
+
+
+def shortfall(df: "pd.DataFrame", req: Requirement) -> np.ndarray:
+    """How far each design misses the thresholds: the largest relative shortfall over them (0 when feasible, inf
+    when it did not evaluate), to rank designs when none is feasible.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Result rows.
+    req : Requirement
+        The thresholds.
+
+    Returns
+    -------
+    numpy.ndarray, shape (len(df),)
+        max over the thresholds of (threshold − value) / threshold, clipped at 0 (dimensionless).
+    """
+    pairs = [("min_shear", 1.0, req.min_shear_N, 1), ("min_normal", 1.0, req.min_normal_N, 1),
+             ("min_torque", 1e3, req.min_torque_Nmm, 1), ("min_speed", 1e3, req.min_speed_mm_s, 1),
+             ("base_size", 1e3, req.max_base_mm, -1), ("height", 1e3, req.max_height_mm, -1)]
+    worst = np.zeros(len(df))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for col, scale, lim, sense in pairs:
+            if col not in df or lim <= 0 or not math.isfinite(lim):
+                continue
+            v = df[col].to_numpy(dtype=float) * scale
+            miss = (lim - v) / lim if sense > 0 else (v - lim) / lim
+            worst = np.maximum(worst, np.where(np.isfinite(miss), miss, np.inf))
+        if req.min_box_side_mm > 0:
+            side = np.min(df[["box_x", "box_y", "box_z"]].to_numpy(dtype=float), axis=1) * 1e3
+            worst = np.maximum(worst, np.nan_to_num((req.min_box_side_mm - side) / req.min_box_side_mm, nan=np.inf))
+    worst[(df["status"] != DesignStatus.OK.value).to_numpy()] = np.inf
+    return np.clip(worst, 0.0, None)
 
 
 @dataclass(frozen=True)
@@ -104,6 +145,9 @@ class Results:
         On the Pareto front of the feasible designs in the space's objectives.
     paper_id : str
         ``design_id`` of the paper's design in this space.
+    asked : int or None
+        Designs the latest sweep into the folder asked for (None when not a sweep's folder): more than the rows
+        means the results are partial.
     """
 
     path: Path
@@ -112,6 +156,7 @@ class Results:
     feasible: np.ndarray
     front: np.ndarray
     paper_id: str
+    asked: int | None = None
 
     def plot(self) -> dict:
         """The Pareto front and the parallel coordinates (:mod:`design.plots`).
@@ -126,7 +171,7 @@ class Results:
         return {"pareto": plot_pareto(self), "parallel": plot_parallel(self)}
 
     def save_figures(self, out: str | Path, k: int = 3, workspaces: bool = True, reference: dict | None = None,
-                     reference_label: str = "") -> list[Path]:
+                     reference_label: str = "", axes: tuple[str, str] = ("base_size", "box_volume")) -> list[Path]:
         """Write the figures, and the ``k`` best designs' workspace figures, into ``out``
         (:func:`design.plots.save_design_figures`).
 
@@ -142,6 +187,8 @@ class Results:
             A further result row marked on the Pareto plot.
         reference_label : str
             Its legend label.
+        axes : (str, str)
+            Objectives of the Pareto plot's x and y axes.
 
         Returns
         -------
@@ -151,7 +198,7 @@ class Results:
         from origami_haptics.design.plots import save_design_figures
 
         return save_design_figures(self, out, k, workspaces=workspaces, reference=reference,
-                                   reference_label=reference_label)
+                                   reference_label=reference_label, axes=axes)
 
     def to_dict(self) -> dict[str, Any]:
         """The same as :meth:`summary` (JSON-ready).
@@ -180,7 +227,7 @@ class Results:
             raise InputError(f"number of best designs must be a positive integer, got {k!r}")
         idx = np.flatnonzero(self.front)
         if idx.size == 0:
-            return []
+            return self.nearest(k)
         F = objective_matrix(self.table.iloc[idx], self.space.objectives)
         order: list[int] = []
         for j in range(F.shape[1]):
@@ -190,6 +237,23 @@ class Results:
                     break
         order += [int(i) for i in idx if int(i) not in order]
         return [self.table.iloc[i].to_dict() for i in order[:k]]
+
+    def nearest(self, k: int = 3) -> list[dict[str, Any]]:
+        """When no design is feasible: the ``k`` evaluated designs that miss the thresholds least
+        (:func:`shortfall`), each with ``shortfall`` added; empty when none evaluated.
+
+        Parameters
+        ----------
+        k : int
+            Most designs returned.
+
+        Returns
+        -------
+        list of dict
+        """
+        miss = shortfall(self.table, self.space.requirement)
+        order = [int(i) for i in np.argsort(miss, kind="stable") if np.isfinite(miss[i])][:k]
+        return [{**self.table.iloc[i].to_dict(), "shortfall": float(miss[i])} for i in order]
 
     def paper_row(self) -> dict[str, Any] | None:
         """The row of the paper's design.
@@ -212,18 +276,26 @@ class Results:
             (names).
         """
         st = self.table["status"].value_counts().to_dict() if len(self.table) else {}
+        asked = self.asked
         return {"designs": int(len(self.table)), "status": {str(k): int(v) for k, v in st.items()},
                 "feasible": int(self.feasible.sum()), "pareto_front": int(self.front.sum()),
-                "objectives": list(self.space.objectives)}
+                "objectives": list(self.space.objectives), "asked": asked,
+                "partial": asked is not None and len(self.table) < asked}
 
 
-def load_results(path: str | Path) -> Results:
-    """Read a results folder written by ``ohd design sweep`` or ``optimise``.
+def load_results(path: str | Path, *, thresholds: dict[str, float] | None = None,
+                 objectives: tuple[str, ...] | None = None) -> Results:
+    """Read a results folder written by ``ohd design sweep`` or ``optimise``; thresholds and objectives are a view
+    over the stored numbers, so other ones can be applied here without evaluating anything again.
 
     Parameters
     ----------
     path : str or Path
         The results folder.
+    thresholds : dict of str to float, optional
+        Requirement fields to replace (``min_shear_N``, ``max_base_mm``, ...; their units in the names).
+    objectives : tuple of str, optional
+        Objectives of the Pareto front instead of the folder's ("-" prefix to maximise).
 
     Returns
     -------
@@ -244,8 +316,18 @@ def load_results(path: str | Path) -> Results:
     if not meta.is_file():
         raise InputError(f"{p} is not a design results folder (no space.json)")
     base_file = p / "base_model.toml"
-    space = space_from_dict(json.loads(meta.read_text(encoding="utf-8")),
-                            load_model(base_file) if base_file.is_file() else None)
+    meta_data = json.loads(meta.read_text(encoding="utf-8"))
+    space = space_from_dict(meta_data, load_model(base_file) if base_file.is_file() else None)
+    import dataclasses
+
+    bad = sorted(k for k in (thresholds or {}) if not k.startswith(("min_", "max_")))
+    if bad:
+        raise InputError(f"only thresholds (min_*, max_*) can be changed when reading results, not {bad}")
+    try:
+        space = dataclasses.replace(space, requirement=dataclasses.replace(space.requirement, **(thresholds or {})),
+                                    objectives=tuple(objectives) if objectives else space.objectives)
+    except TypeError as exc:
+        raise InputError(f"unknown threshold: {exc}") from None
     df = ResultStore(p).load()
     if df.empty:
         raise InputError(f"{p} holds no results yet")
@@ -253,14 +335,13 @@ def load_results(path: str | Path) -> Results:
     front = np.zeros(len(df), dtype=bool)
     if feas.any():
         front[np.flatnonzero(feas)[pareto_mask(objective_matrix(df[feas], space.objectives))]] = True
-    return Results(path=p, space=space, table=df, feasible=feas, front=front, paper_id=design_id(space.paper_values()))
+    return Results(path=p, space=space, table=df, feasible=feas, front=front, paper_id=design_id(space.paper_values()),
+                   asked=meta_data.get("asked"))
 
 
 def write_best_models(results: Results, out: str | Path, k: int = 3) -> list[Path]:
-    """Write the ``k`` best designs as model TOML files (``<design_id>.toml``) into ``out``; returns the paths.
-
-    The rotation amplification is not a model field (module :mod:`origami_haptics.design.space`): it is written as
-    a comment at the end of the file and in ``<design_id>.design.json`` with the objectives.
+    """Write the ``k`` best designs (:meth:`Results.best`; the nearest to the thresholds when none is feasible) as
+    rounded model TOML files with their provenance (:func:`origami_haptics.design.export.export_design`).
 
     Parameters
     ----------
@@ -269,28 +350,13 @@ def write_best_models(results: Results, out: str | Path, k: int = 3) -> list[Pat
     out : str or Path
         Output folder (created if missing).
     k : int
-        Number of best designs (:meth:`Results.best`).
+        Number of best designs.
 
     Returns
     -------
     list of Path
         The model TOML files written.
     """
-    from origami_haptics.model.io import save_model
+    from origami_haptics.design.export import export_design
 
-    o = Path(out)
-    o.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for row in results.best(k):
-        model, extra = best_model(results.space, row)
-        f = o / f"{row['design_id']}.toml"
-        save_model(model, f)
-        with f.open("a", encoding="utf-8") as fh:
-            fh.write(f"# design {row['design_id']} of space '{results.space.name}': rotation amplification "
-                     f"r = {extra['transmission.rotation_amplification']:.6g} (θ_tactor = r θ_plate; not a model field), "
-                     f"plate θ limit ±{math.degrees(extra['constraints.theta_limit']):.6g}°\n")
-        info = {"design_id": row["design_id"], **{k2: extra[k2] for k2 in extra},
-                "objectives": {name: row[name] for name in OBJECTIVES}}
-        (o / f"{row['design_id']}.design.json").write_text(json.dumps(info, indent=2, default=float), encoding="utf-8")
-        paths.append(f)
-    return paths
+    return [export_design(results, row, out) for row in results.best(k) if row["status"] == DesignStatus.OK.value]

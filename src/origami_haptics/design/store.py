@@ -37,9 +37,9 @@ def computed_keys(space_dict: dict[str, Any]) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``parameters``, ``home`` and ``requirement`` (without its ``min_*`` thresholds).
+        ``parameters``, ``home`` and ``requirement`` (without its ``min_*`` and ``max_*`` thresholds).
     """
-    req = {k: v for k, v in space_dict["requirement"].items() if not k.startswith("min_")}
+    req = {k: v for k, v in space_dict["requirement"].items() if not k.startswith(("min_", "max_"))}
     return {"parameters": space_dict["parameters"], "home": space_dict["home"], "requirement": req}
 
 
@@ -106,6 +106,11 @@ class ResultStore:
                 save_model(space.base, self.path / "base_model.toml")
                 _atomic_text(meta, json.dumps(space.to_dict(), indent=2))
         self._ids: set[str] | None = None
+
+    def note(self, **items: Any) -> None:
+        """Add ``items`` to ``space.json`` (e.g. ``asked``: the designs the latest sweep asked for)."""
+        meta = self.path / "space.json"
+        _atomic_text(meta, json.dumps({**json.loads(meta.read_text(encoding="utf-8")), **items}, indent=2))
 
     def parts(self) -> list[Path]:
         """The part files, in the order they were written.

@@ -236,8 +236,12 @@ class DesignRunner:
             else:
                 n = self.n_workers or os.cpu_count() or 1
                 kw = {"env": dict(_WORKER_ENV)} if self.processes else {}
-                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=self.processes,
-                                             host="127.0.0.1", dashboard_address=None, silence_logs=40, **kw)
+                try:  # tcp on loopback also for thread workers (whose default, inproc, refuses a host)
+                    self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=self.processes,
+                                                 host="127.0.0.1", protocol="tcp", dashboard_address=None,
+                                                 silence_logs=40, **kw)
+                except (RuntimeError, OSError, TimeoutError) as exc:
+                    raise ClusterError(f"cannot start a local Dask cluster of {n} workers ({exc})") from None
                 self._client = Client(self._cluster)
             self._space_future = self._client.scatter(self.space, broadcast=True)
             # every worker loads the compiled kernels (numba's disk cache) now, in parallel, not in its first task
@@ -411,6 +415,8 @@ def run_sweep(space: "DesignSpace", out: str | Path, *, designs: list[dict[str, 
     """
     runner = DesignRunner(space, None, **runner_kw)  # type: ignore[arg-type] - checks the options before any file
     runner.store = ResultStore(out, space)
+    todo = space.sample() if designs is None else designs
+    runner.store.note(asked=len({design_id(v) for v in todo}))
     with runner:
-        _, summary = runner.evaluate(space.sample() if designs is None else designs, desc="sweep")
+        _, summary = runner.evaluate(todo, desc="sweep")
     return summary

@@ -133,7 +133,8 @@ def read_model(path: str | Path) -> DeviceModel:
     return parse_model(data, source=str(p))
 
 
-def save_model(model: DeviceModel, path: str | Path) -> None:
+def save_model(model: DeviceModel, path: str | Path, *, sources: dict[str, str] | None = None,
+               header: tuple[str, ...] = ()) -> None:
     """Write the complete model as TOML, every value annotated with its unit and source.
 
     Parameters
@@ -142,10 +143,17 @@ def save_model(model: DeviceModel, path: str | Path) -> None:
         The device.
     path : str or Path
         The TOML file to write (it loads back identical).
+    sources : dict of str to str, optional
+        ``"section.field"`` → source written instead of the field's own (the paper's) for values that changed
+        (e.g. "design sweep <id>, <space file>").
+    header : tuple of str
+        Further comment lines at the top (without the "# ").
     """
+    sources = sources or {}
     lines = [
         "# origami-haptics device model. SI units (m, rad, N, N·m, s, A, V).",
         "# Load with origami_haptics.load_model(); any key left out keeps the paper's value.",
+        *(f"# {h}" for h in header),
         tomli_w.dumps({"name": model.name}).rstrip(),
     ]
     for key in _SECTIONS:
@@ -156,7 +164,8 @@ def save_model(model: DeviceModel, path: str | Path) -> None:
             value = [list(r) if isinstance(r, tuple) else r for r in v] if isinstance(v, tuple) else v
             text = tomli_w.dumps({f.name: value}).strip().replace("\n", " ")
             text = " ".join(text.split())
-            lines.append(f"{text}  # [{f.metadata['unit']}] {f.metadata['doc']}; {f.metadata['source']}")
+            src = sources.get(f"{key}.{f.name}", f.metadata["source"])
+            lines.append(f"{text}  # [{f.metadata['unit']}] {f.metadata['doc']}; {src}")
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 

@@ -80,7 +80,8 @@ def write_html(rep: Any, path: Path) -> Path:
     parts.append("<h2>Kinematics checks (docs/device-facts.md §7)</h2><table><tr><th class='l'>pose (mm, deg)</th>"
                  "<th>max q error [deg]</th><th>real FK solutions</th><th>FK∘IK error [m]</th><th>condition</th></tr>")
     for k in rep.kinematics:
-        parts.append(f"<tr><td class='l'>{e(str(tuple(k['pose_mm_deg'])))}</td><td>{k['max_q_error_deg']:.2e}</td>"
+        qe = "-" if k["max_q_error_deg"] is None else f"{k['max_q_error_deg']:.2e}"
+        parts.append(f"<tr><td class='l'>{e(str(tuple(k['pose_mm_deg'])))}</td><td>{qe}</td>"
                      f"<td>{k['fk_real_solutions']}</td><td>{k['fk_round_trip_error_m']:.1e}</td><td>{k['condition_number']:.3g}</td></tr>")
     parts.append("</table>")
     for name, d in rep.demos.items():

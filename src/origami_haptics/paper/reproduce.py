@@ -63,6 +63,8 @@ class Reproduction:
         Absolute paths of the figures written.
     pending : dict of str to str
         Sections not yet regenerated, with their issue.
+    failed : dict of str to str
+        Sections that raised, with the error (the others are complete and written).
     """
 
     model_name: str
@@ -76,6 +78,7 @@ class Reproduction:
     sensitivity: dict[str, Any] = field(default_factory=dict)
     figures: list[str] = field(default_factory=list)
     pending: dict[str, str] = field(default_factory=dict)
+    failed: dict[str, str] = field(default_factory=dict)
 
     def comparisons(self) -> list[dict[str, Any]]:
         """Every number that has a counterpart in the paper: model, paper, difference, unit, explanation.
@@ -144,7 +147,8 @@ class Reproduction:
         return {"comparisons": self.comparisons(), "model": self.model_name, "specification": self.specification,
                 "kinematics": self.kinematics, "forces": self.forces, "workspace": self.workspace,
                 "bandwidth": self.bandwidth, "demos": self.demos, "demo_comparisons": self.demo_comparisons,
-                "bandwidth_sensitivity": self.sensitivity, "figures": self.figures, "pending": self.pending}
+                "bandwidth_sensitivity": self.sensitivity, "figures": self.figures, "pending": self.pending,
+                "failed": self.failed}
 
     def to_json(self) -> str:
         """The run as ``results.json`` text (:meth:`to_dict`).
@@ -164,9 +168,46 @@ def _spec(model: DeviceModel) -> list[dict[str, Any]]:
     return [{"item": k, "model": v, "paper": TABLE_I[k][0], "unit": TABLE_I[k][1]} for k, v in values.items()]
 
 
+def reference_poses(model: DeviceModel) -> list[tuple[tuple[float, ...], tuple[float, ...] | None, str]]:
+    """The poses of the kinematics checks, inside ``model``'s workspace: the paper's reference poses (with their
+    leg angles, docs/device-facts.md §7) for the paper's geometry; for any other model its home and neutral poses
+    and the paper's offsets from its home pose ((0, 0, +10 mm, 0), (+2, −1.5, +10 mm, +10°), (−4, +5, +6 mm, −20°)),
+    each halved until the pose is reachable within the leg-angle limits (up to four times; a pose never reached is
+    left out).
+
+    Parameters
+    ----------
+    model : DeviceModel
+
+    Returns
+    -------
+    list of (pose [mm, mm, mm, °], reference leg angles [°] or None, where the pose comes from)
+    """
+    from origami_haptics.model.params import default_model
+
+    g0, g = default_model().geometry, model.geometry
+    if g == g0:
+        return [(p, q, "paper's reference pose (docs/device-facts.md §7)") for p, q in _REFERENCE]
+    lim = model.limits
+    out: list[tuple[tuple[float, ...], tuple[float, ...] | None, str]] = []
+    for label, base in (("home pose", lim.home_pose), ("neutral pose", lim.neutral_pose)):
+        out.append((tuple(round(v * 1e3, 6) for v in base[:3]) + (round(math.degrees(base[3]), 6),), None,
+                    f"this model's {label}"))
+    home = np.array(lim.home_pose, dtype=float)
+    for off in ((0.0, 0.0, 10.0, 0.0), (2.0, -1.5, 10.0, 10.0), (-4.0, 5.0, 6.0, -20.0)):
+        for k in range(5):
+            o = np.array(off) / 2 ** k
+            pose = home + np.array([o[0] / 1e3, o[1] / 1e3, o[2] / 1e3, math.radians(o[3])])
+            if kin.solve_ik(model, pose).reachable.all():
+                out.append((tuple(round(float(v), 6) for v in (*(pose[:3] * 1e3), math.degrees(pose[3]))), None,
+                            f"this model's home pose + {tuple(float(f'{v:g}') for v in o)} (mm, °), inside its workspace"))
+                break
+    return out
+
+
 def _kinematics(model: DeviceModel) -> list[dict[str, Any]]:
     rows = []
-    for pose_p, q_ref in _REFERENCE:
+    for pose_p, q_ref, source in reference_poses(model):
         pose = np.array([pose_p[0] / 1e3, pose_p[1] / 1e3, pose_p[2] / 1e3, math.radians(pose_p[3])])
         q = kin.ik(model, pose)
         sols = kin.fk_all(model, q)
@@ -174,9 +215,10 @@ def _kinematics(model: DeviceModel) -> list[dict[str, Any]]:
         rows.append(
             {
                 "pose_mm_deg": list(pose_p),
+                "pose_source": source,
                 "q_deg": np.degrees(q).tolist(),
-                "q_reference_deg": list(q_ref),
-                "max_q_error_deg": float(np.max(np.abs(np.degrees(q) - q_ref))),
+                "q_reference_deg": None if q_ref is None else list(q_ref),
+                "max_q_error_deg": None if q_ref is None else float(np.max(np.abs(np.degrees(q) - q_ref))),
                 "psi_deg": np.degrees(motor_angles(model, q)).tolist(),
                 "dpsi_dq": motor_angle_rate(model, q).tolist(),
                 "fk_real_solutions": int(sols.shape[0]),
@@ -377,28 +419,28 @@ def reproduce(
     Reproduction
         Every number, in the paper's units.
     """
-    from origami_haptics.workspace import analysis as ws
-
-    result = ws.analyse_workspace(model, workspace_grid(quick), progress=progress)
-    summary = result.summary()
-    summary["paper_comparison"] = paper_comparison(result)
-    summary["convergence"] = _box_convergence(model, quick)
+    failed: dict[str, str] = {}
     figures: list[str] = []
-    if out_dir is not None:
-        from origami_haptics.workspace.force_map import force_map
-        # the workspace's own force maps sit on its grid's nearest z; the report draws them at the neutral pose
-        figures = [str(p.resolve()) for p in result.save_figures(out_dir / "workspace") if p.name != "force_maps.png"]
-        fm = force_map(model, model.limits.neutral_pose[2], n=13 if quick else 25)
-        path = out_dir / "workspace" / "force_maps_neutral.png"
-        fm.plot().savefig(path, dpi=110)
-        figures.append(str(path.resolve()))
-    bandwidth, sens = _bandwidth(model, quick, out_dir, figures, bandwidth_progress)
-    demos, comparisons = _demos(model, out_dir, figures)
+
+    def section(name: str, fn: Any, default: Any) -> Any:
+        # one section that raises must not lose the others: it is reported as failed, the rest is written
+        try:
+            return fn()
+        except Exception as exc:  # noqa: BLE001 - every error, named in the report
+            failed[name] = f"{type(exc).__name__}: {exc}"
+            return default
+
+    kinematics = section("kinematics", lambda: _kinematics(model), [])
+    forces = section("forces", lambda: _forces(model), {})
+    summary = section("workspace", lambda: _workspace(model, quick, out_dir, figures, progress), {})
+    bandwidth, sens = section("bandwidth", lambda: _bandwidth(model, quick, out_dir, figures, bandwidth_progress),
+                              ({}, {}))
+    demos, comparisons = section("demos", lambda: _demos(model, out_dir, figures), ({}, {}))
     return Reproduction(
         model_name=model.name,
         specification=_spec(model),
-        kinematics=_kinematics(model),
-        forces=_forces(model),
+        kinematics=kinematics,
+        forces=forces,
         workspace=summary,
         bandwidth=bandwidth,
         demos=demos,
@@ -406,7 +448,27 @@ def reproduce(
         sensitivity=sens,
         figures=figures,
         pending=dict(PENDING),
+        failed=failed,
     )
+
+
+def _workspace(model: DeviceModel, quick: bool, out_dir: Path | None, figures: list[str], progress: Any
+               ) -> dict[str, Any]:
+    from origami_haptics.workspace import analysis as ws
+
+    result = ws.analyse_workspace(model, workspace_grid(quick), progress=progress)
+    summary = result.summary()
+    summary["paper_comparison"] = paper_comparison(result)
+    summary["convergence"] = _box_convergence(model, quick)
+    if out_dir is not None:
+        from origami_haptics.workspace.force_map import force_map
+        # the workspace's own force maps sit on its grid's nearest z; the report draws them at the neutral pose
+        figures += [str(p.resolve()) for p in result.save_figures(out_dir / "workspace") if p.name != "force_maps.png"]
+        fm = force_map(model, model.limits.neutral_pose[2], n=13 if quick else 25)
+        path = out_dir / "workspace" / "force_maps_neutral.png"
+        fm.plot().savefig(path, dpi=110)
+        figures.append(str(path.resolve()))
+    return summary
 
 
 def save(rep: Reproduction, out_dir: Path) -> list[Path]:

@@ -33,16 +33,18 @@ def write_text_report(rep: Any) -> str:
     lines.append("Table I (specification) — model vs paper")
     for r in rep.specification:
         lines.append(f"  {r['item']:<32} model {r['model']:>10.6g}   paper {r['paper']:>10.6g} {r['unit']}")
-    lines += ["", "Kinematics — docs/device-facts.md §7 reference poses (mm, deg)"]
+    lines += ["", "Kinematics — reference poses (mm, deg): " + ", ".join(sorted({r.get("pose_source", "") for r in rep.kinematics}))]
     for r in rep.kinematics:
+        err = "no reference leg angles" if r["max_q_error_deg"] is None else f"q error {r['max_q_error_deg']:.1e}°"
         lines.append(
-            f"  pose {tuple(r['pose_mm_deg'])}: q error {r['max_q_error_deg']:.1e}°, {r['fk_real_solutions']} real FK "
+            f"  pose {tuple(r['pose_mm_deg'])}: {err}, {r['fk_real_solutions']} real FK "
             f"solutions, FK∘IK error {r['fk_round_trip_error_m']:.1e} m, cond {r['condition_number']:.3g}"
         )
     lines += ["", "Table II (maximum forces) — model prediction (continuous actuator limits) vs paper measurement"]
-    lines.append(f"  {rep.forces['note']}")
-    lines.append(f"  dry friction at each gearhead output {rep.forces['friction_output_torque_mNm']:.2f} mN·m; "
-                 f"backdrive efficiency: {rep.forces['backdrive_efficiency']}")
+    lines.append(f"  {rep.forces.get('note', 'not computed (see the failed sections)')}")
+    if rep.forces:
+        lines.append(f"  dry friction at each gearhead output {rep.forces['friction_output_torque_mNm']:.2f} mN·m; "
+                     f"backdrive efficiency: {rep.forces['backdrive_efficiency']}")
     for label, table in rep.forces.items():
         if label in _FORCE_META:
             continue
@@ -118,6 +120,9 @@ def write_text_report(rep: Any) -> str:
             from origami_haptics.paper.demo_compare import text_lines
 
             lines += text_lines(name, rep.demo_comparisons[name])
+    if getattr(rep, "failed", None):
+        lines += ["", "FAILED sections (the others above are complete):"]
+        lines += [f"  - {k}: {v}" for k, v in rep.failed.items()]
     if rep.pending:
         lines += ["", "Not yet regenerated (no numbers shown until the analysis exists):"]
         lines += [f"  - {k}: {v}" for k, v in rep.pending.items()]
