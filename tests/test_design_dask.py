@@ -103,6 +103,7 @@ def test_killed_worker_loses_nothing(cluster, tmp_path):
     ids = raw_ids(out)
     assert killed[0] < len(list(out.glob("part-*.parquet"))), "the kill came after the sweep had finished"
     assert s.evaluated == 401 and len(ids) == len(set(ids)) == 401
+    assert s.workers == 2  # the most workers of the run, not the count after the kill (issue 24: "on 1 workers")
     # the nanny restarted the worker: the cluster is whole again for the next test
     client.wait_for_workers(2, timeout=60)
     client.close()

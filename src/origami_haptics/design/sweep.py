@@ -312,6 +312,8 @@ class DesignRunner:
         bar = tqdm(total=len(designs), initial=skipped, unit="design", desc=desc, file=sys.stderr,
                    disable=not self.progress, smoothing=0.1)
         evaluated = 0
+        if todo and self.scheduler:
+            self.client  # noqa: B018 - an unreachable scheduler is said before any design is evaluated
         try:
             if todo and self.chunk_size is None and self._auto_size is None:
                 # designs on the client time one for the chunk size. The compiled kernels are loaded first (as

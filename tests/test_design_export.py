@@ -1,0 +1,85 @@
+"""Issue 24's round trip: sweep → show → export → ``ohd reproduce --model`` → ``ohd run --model`` for a design with
+r ≠ 1, on a test-sized space; and the exported file's rounding and provenance."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from origami_haptics.cli.main import main
+from origami_haptics.mechanism.compiled import load_model
+
+pytest.importorskip("distributed")
+
+SPACE = """name = "rt"
+[requirement]
+rotation_deg = 40.0
+step_mm = 4.0
+coarse_step_mm = 8.0
+theta_step_deg = 10.0
+verify_faces = 4
+min_shear_N = 0.05
+min_normal_N = 0.05
+bounds_mm = { x = [-24, 24], y = [-24, 24], z = [-48, -4] }
+[sampling]
+n = 2
+[parameters]
+"geometry.rod_length" = { low = 0.014, high = 0.016 }
+"transmission.rotation_amplification" = { value = 1.8 }
+"""
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rt")
+    (d / "space.toml").write_text(SPACE, encoding="utf-8")
+    assert main(["design", "sweep", str(d / "space.toml"), "--out", str(d / "res"), "--workers", "1", "--threads",
+                 "--quiet"]) == 0
+    return d
+
+
+def test_show_and_export_write_a_rounded_model_with_r_and_provenance(swept, capsys):
+    d = swept
+    capsys.readouterr()
+    assert main(["design", "show", str(d / "res"), "--no-workspaces", "--top", "1", "--json"]) == 0
+    best = json.loads(capsys.readouterr().out)["best"][0]
+    assert main(["design", "export", str(d / "res"), best["design_id"][:8], "--out", str(d / "export")]) == 0
+    f = d / "export" / f"{best['design_id']}.toml"
+    text = f.read_text(encoding="utf-8")
+    m = load_model(f)
+    assert m.geometry.rotation_amplification == 1.8
+    assert m.name == f"rt-{best['design_id']}"
+    where = f"design sweep {best['design_id']}, {d / 'space.toml'}"
+    rod = next(line for line in text.splitlines() if line.startswith("rod_length"))
+    # rounded to 0.01 mm: at most 5 decimals in metres, and the design's provenance instead of the paper's
+    assert re.match(r"rod_length = 0\.\d{1,5}  #", rod) and where in rod and "paper" not in rod.split("#")[1]
+    assert abs(m.geometry.rod_length - best["p:geometry.rod_length"]) <= 0.5e-5 + 1e-12
+    neutral = next(line for line in text.splitlines() if line.startswith("neutral_pose"))
+    assert where in neutral and "e-1" not in neutral.split("#")[0]
+    # values the design did not change keep their own source
+    assert "paper Table I, L" in next(line for line in text.splitlines() if line.startswith("arm_length"))
+    info = json.loads((d / "export" / f"{best['design_id']}.design.json").read_text(encoding="utf-8"))
+    assert info["status_rounded_design"] == "ok" and info["space_file"] == str(d / "space.toml")
+
+
+def test_reproduce_and_run_accept_the_exported_design(swept, capsys):
+    d = swept
+    models = sorted((d / "res" / "show" / "models").glob("*.toml")) or None
+    if models is None:
+        assert main(["design", "show", str(d / "res"), "--no-workspaces", "--no-plots", "--top", "1"]) == 0
+        models = sorted((d / "res" / "show" / "models").glob("*.toml"))
+    f = models[0]
+    assert load_model(f).geometry.rotation_amplification == 1.8
+    out = d / "repro"
+    assert main(["reproduce", "--model", str(f), "--quick", "--quiet", "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert res["failed"] == {}
+    kin = res["kinematics"]
+    assert kin and all(k["fk_round_trip_error_m"] < 1e-9 for k in kin)
+    assert all("this model's" in k["pose_source"] and k["max_q_error_deg"] is None for k in kin)
+    assert "this model's" in (out / "report.txt").read_text(encoding="utf-8")
+    capsys.readouterr()
+    assert main(["run", "--model", str(f), "--backend", "sim", "--clock", "sim", "--duration", "0.2",
+                 "--out", str(d / "run")]) == 0
