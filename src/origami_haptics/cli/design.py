@@ -303,9 +303,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     lines = [f"{'':<34}" + "".join(f"{r['design_id'][:16]:>{width}}" for r in rows)]
     for n in names:
         if n.startswith("p:"):
-            from origami_haptics.design.space import _unit
+            from origami_haptics.design.space import parameter_unit
 
-            unit = _unit(n[2:], res.space.base)
+            unit = parameter_unit(n[2:], res.space.base)
             scale, shown = {"m": (1e3, "mm"), "rad": (180 / math.pi, "°")}.get(unit, (1.0, unit))
             cells = [f"{r.get(n, math.nan) * scale:.4g}" for r in rows]
             label = f"{n[2:].split('.', 1)[1]} [{shown}]"

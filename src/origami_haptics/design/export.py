@@ -21,8 +21,7 @@ from typing import TYPE_CHECKING, Any
 from origami_haptics.design.objectives import OBJECTIVES, DesignStatus
 from origami_haptics.errors import InputError
 
-if TYPE_CHECKING:
-    from origami_haptics.design.results import Results
+if TYPE_CHECKING:  # Results (design.results) is not imported: it imports this module (write_best_models)
     from origami_haptics.design.space import DesignSpace
     from origami_haptics.model.params import DeviceModel
 
@@ -70,12 +69,12 @@ def rounded_values(space: "DesignSpace", values: dict[str, float]) -> dict[str, 
     -------
     dict of str to float
     """
-    from origami_haptics.design.space import _unit
+    from origami_haptics.design.space import parameter_unit
 
-    return {k: round_value(float(v), _unit(k, space.base)) for k, v in values.items()}
+    return {k: round_value(float(v), parameter_unit(k, space.base)) for k, v in values.items()}
 
 
-def find_rows(results: "Results", ids: list[str]) -> list[dict[str, Any]]:
+def find_rows(results: Any, ids: list[str]) -> list[dict[str, Any]]:
     """Rows of ``results`` by design id (a unique prefix of at least 4 digits will do; "paper" is the paper's).
 
     Parameters
@@ -167,7 +166,7 @@ def exported_model(space: "DesignSpace", row: dict[str, Any]) -> tuple["DeviceMo
     return model, sources, values
 
 
-def export_design(results: "Results", row: dict[str, Any], out: str | Path, *, reevaluate: bool = True) -> Path:
+def export_design(results: Any, row: dict[str, Any], out: str | Path, *, reevaluate: bool = True) -> Path:
     """Write ``row``'s rounded design as ``<out>/<design_id>.toml`` and ``<design_id>.design.json``.
 
     Parameters

@@ -39,9 +39,9 @@ def _sense(res: Any, name: str) -> int:
 
 def _param_display(res: Any, name: str) -> tuple[float, str]:
     """Scale and unit in which a design parameter is shown (m → mm, rad → °)."""
-    from origami_haptics.design.space import _unit
+    from origami_haptics.design.space import parameter_unit
 
-    unit = _unit(name, res.space.base)
+    unit = parameter_unit(name, res.space.base)
     return {"m": (1e3, "mm"), "rad": (180 / math.pi, "°")}.get(unit, (1.0, unit))
 
 

@@ -75,7 +75,7 @@ from origami_haptics.errors import InputError, ModelError
 from origami_haptics.model.params import DeviceModel, default_model
 
 __all__ = ["Parameter", "Requirement", "Sampling", "DesignSpace", "load_space", "space_toml", "design_id", "apply_design",
-           "PSEUDO_PARAMETERS", "PAPER_HOME_LEG_ANGLE"]
+           "PSEUDO_PARAMETERS", "PAPER_HOME_LEG_ANGLE", "parameter_unit"]
 
 _DEG = math.pi / 180
 #: Leg angle at the paper's home pose [rad] (docs/device-facts.md §2: ψ = 83.2° at q = 74.43°).
@@ -101,8 +101,21 @@ def _model_scalars(model: DeviceModel) -> dict[str, float]:
     return out
 
 
-def _unit(name: str, base: DeviceModel) -> str:
-    """SI unit of a design parameter (the model field's, or the design-only name's)."""
+def parameter_unit(name: str, base: DeviceModel) -> str:
+    """SI unit of a design parameter (the model field's, or the design-only name's).
+
+    Parameters
+    ----------
+    name : str
+        ``section.field`` or a name of :data:`PSEUDO_PARAMETERS`.
+    base : DeviceModel
+        The model whose field metadata gives the unit.
+
+    Returns
+    -------
+    str
+        "m", "rad", "-", ... (empty when unknown).
+    """
     if name in _PSEUDO_UNITS:
         return _PSEUDO_UNITS[name]
     sec, key = name.split(".", 1)
@@ -190,7 +203,7 @@ class DesignSpace:
             seen.add(p.name)
             for key in ("low", "high", "value"):
                 if getattr(p, key) is not None:
-                    check_parameter_value(p.name, key, getattr(p, key), _unit(p.name, self.base))
+                    check_parameter_value(p.name, key, getattr(p, key), parameter_unit(p.name, self.base))
         if self.home not in ("auto", "model"):
             raise InputError(f"home must be 'auto' or 'model', got {self.home!r}")
         for o in self.objectives:
@@ -392,7 +405,7 @@ def load_space(path: str | Path) -> DesignSpace:
         for name, spec in data.get("parameters", {}).items():
             if not isinstance(spec, dict) or set(spec) - {"low", "high", "value"}:
                 raise InputError(f"parameter {name} must be a table with low/high or value, got {spec!r}")
-            unit = _unit(name, base) if name in PSEUDO_PARAMETERS or name in _model_scalars(base) else ""
+            unit = parameter_unit(name, base) if name in PSEUDO_PARAMETERS or name in _model_scalars(base) else ""
             params.append(Parameter(name, **{k: check_parameter_value(name, k, v, unit) for k, v in spec.items()}))
         req = data.get("requirement", {})
         for table, cls in (("requirement", Requirement), ("sampling", Sampling)):

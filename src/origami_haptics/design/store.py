@@ -108,7 +108,13 @@ class ResultStore:
         self._ids: set[str] | None = None
 
     def note(self, **items: Any) -> None:
-        """Add ``items`` to ``space.json`` (e.g. ``asked``: the designs the latest sweep asked for)."""
+        """Add ``items`` to ``space.json``.
+
+        Parameters
+        ----------
+        **items
+            Keys and JSON-ready values (e.g. ``asked``: the designs the latest sweep asked for, a count).
+        """
         meta = self.path / "space.json"
         _atomic_text(meta, json.dumps({**json.loads(meta.read_text(encoding="utf-8")), **items}, indent=2))
 

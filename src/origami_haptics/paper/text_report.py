@@ -33,12 +33,13 @@ def write_text_report(rep: Any) -> str:
     lines.append("Table I (specification) — model vs paper")
     for r in rep.specification:
         lines.append(f"  {r['item']:<32} model {r['model']:>10.6g}   paper {r['paper']:>10.6g} {r['unit']}")
-    lines += ["", "Kinematics — reference poses (mm, deg): " + ", ".join(sorted({r.get("pose_source", "") for r in rep.kinematics}))]
+    lines += ["", "Kinematics — reference poses (mm, deg), each with where it comes from"]
     for r in rep.kinematics:
         err = "no reference leg angles" if r["max_q_error_deg"] is None else f"q error {r['max_q_error_deg']:.1e}°"
         lines.append(
             f"  pose {tuple(r['pose_mm_deg'])}: {err}, {r['fk_real_solutions']} real FK "
             f"solutions, FK∘IK error {r['fk_round_trip_error_m']:.1e} m, cond {r['condition_number']:.3g}"
+            f" [{r.get('pose_source', '')}]"
         )
     lines += ["", "Table II (maximum forces) — model prediction (continuous actuator limits) vs paper measurement"]
     lines.append(f"  {rep.forces.get('note', 'not computed (see the failed sections)')}")
