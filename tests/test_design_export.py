@@ -9,6 +9,7 @@ import re
 import pytest
 
 from origami_haptics.cli.main import main
+from origami_haptics.design.results import load_results
 from origami_haptics.mechanism.compiled import load_model
 
 pytest.importorskip("distributed")
@@ -44,7 +45,10 @@ def test_show_and_export_write_a_rounded_model_with_r_and_provenance(swept, caps
     d = swept
     capsys.readouterr()
     assert main(["design", "show", str(d / "res"), "--no-workspaces", "--top", "1", "--json"]) == 0
-    best = json.loads(capsys.readouterr().out)["best"][0]
+    assert json.loads(capsys.readouterr().out)["models"]
+    res = load_results(d / "res")
+    other = res.table[(res.table["status"] == "ok") & (res.table["design_id"] != res.paper_id)]
+    best = other.iloc[0].to_dict()  # a design that changes the rod length (the paper's keeps 15 mm)
     assert main(["design", "export", str(d / "res"), best["design_id"][:8], "--out", str(d / "export")]) == 0
     f = d / "export" / f"{best['design_id']}.toml"
     text = f.read_text(encoding="utf-8")

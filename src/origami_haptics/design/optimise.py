@@ -146,12 +146,13 @@ def run_optimise(space: "DesignSpace", out: str | Path, *, generations: int = 20
     problem = Problem(n_var=lo.size, n_obj=len(space.objectives), n_ieq_constr=_NG, xl=lo, xu=hi)
     algorithm = NSGA2(pop_size=population)
     algorithm.setup(problem, termination=("n_gen", generations), seed=seed, verbose=False)
-    store = ResultStore(out, space)
+    runner = DesignRunner(space, None, **runner_kw)  # type: ignore[arg-type] - checks the options before any file
+    runner.store = ResultStore(out, space)
     evaluated = skipped = gens = 0
     import time
 
     t0 = time.perf_counter()
-    with DesignRunner(space, store, **runner_kw) as runner:
+    with runner:
         _, s0 = runner.evaluate([space.paper_values()], desc="paper design")
         evaluated += s0.evaluated
         skipped += s0.skipped
