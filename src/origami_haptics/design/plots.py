@@ -114,7 +114,8 @@ def plot_pareto(res: Any, x: str = "base_size", y: str = "box_volume", colour: s
     return fig
 
 
-def plot_parallel(res: Any, max_lines: int = 2000) -> _fig.Figure:
+def plot_parallel(res: Any, max_lines: int = 2000, reference: dict | None = None,
+                  reference_label: str = "") -> _fig.Figure:
     """Parallel coordinates of the free parameters and the objectives in display units (mm, °, cm³, N, N·mm, ...):
     evaluated designs grey, the front blue, the paper's design red. Every objective axis is turned so that up is
     better (marked "↑ better"; a minimised objective's axis runs downwards), and every axis spans the shown designs
@@ -126,6 +127,11 @@ def plot_parallel(res: Any, max_lines: int = 2000) -> _fig.Figure:
         The results folder read back.
     max_lines : int
         Most evaluated designs drawn (a random sample beyond).
+    reference : dict, optional
+        A further result row drawn dashed (e.g. the paper's design at its own ±30° when it cannot reach the
+        space's rotation, so that its objectives show too).
+    reference_label : str
+        Its legend label.
 
     Returns
     -------
@@ -147,7 +153,9 @@ def plot_parallel(res: Any, max_lines: int = 2000) -> _fig.Figure:
     data = sub[names].to_numpy(dtype=float) * scale
     paper = res.paper_row()
     pv = None if paper is None else np.array([paper.get(n, math.nan) for n in names], dtype=float) * scale
-    every = data if pv is None else np.vstack([data, pv[None, :]])
+    rv = None if reference is None or reference.get("status") != "ok" else \
+        np.array([reference.get(n, math.nan) for n in names], dtype=float) * scale
+    every = np.vstack([data] + [v[None, :] for v in (pv, rv) if v is not None])
     with np.errstate(all="ignore"):
         lo = np.nanmin(every, axis=0) if len(every) else np.zeros(len(names))
         hi = np.nanmax(every, axis=0) if len(every) else np.ones(len(names))
@@ -166,8 +174,12 @@ def plot_parallel(res: Any, max_lines: int = 2000) -> _fig.Figure:
     if pv is not None:
         ax.plot(xs, norm(pv), color="crimson", lw=2.5, label="paper's design"
                 + ("" if paper["status"] == "ok" else f" ({paper['status']}: objectives missing)"))
-        ax.legend(fontsize=8)
-    short = [n.replace("p:", "").split(".", 1)[-1] for n in names]
+    if rv is not None:
+        ax.plot(xs, norm(rv), color="crimson", lw=1.8, ls="--", label=reference_label or "reference")
+    if pv is not None or rv is not None:
+        ax.legend(fontsize=8, loc="upper right", framealpha=0.9)
+    short = [{"ratio": "gear ratio N", "rotation_amplification": "r = θ_tactor/θ_plate"}.get(k, k)
+             for k in (n.replace("p:", "").split(".", 1)[-1] for n in names)]
     ax.set_xticks(xs)
     ax.set_xticklabels([f"{n} [{u}]" + ("\n↑ better" if k >= len(params) else "") for k, (n, u) in
                         enumerate(zip(short, units))], rotation=30, ha="right", fontsize=8)
@@ -251,7 +263,7 @@ def save_design_figures(res: Any, out: str | Path, k: int = 3, workspaces: bool 
     o.mkdir(parents=True, exist_ok=True)
     paths = [_fig.save(plot_pareto(res, x=axes[0], y=axes[1], reference=reference, reference_label=reference_label),
                        o / "pareto.png"),
-             _fig.save(plot_parallel(res), o / "parallel.png")]
+             _fig.save(plot_parallel(res, reference=reference, reference_label=reference_label), o / "parallel.png")]
     if workspaces:
         for row in res.best(k):
             if row["status"] == "ok":

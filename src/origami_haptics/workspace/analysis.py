@@ -267,7 +267,8 @@ def analyse_workspace(
         )
     _oriented(np.zeros((1, grid.theta[2]), dtype=bool), grid, rotation)  # validates the θ axis before the work
     if constraints.theta_limits is not None:
-        t0, t1 = constraints.theta_limits
+        r = model.geometry.rotation_amplification  # the limits are the plate's; grid θ is the tactor's (r θ_plate)
+        t0, t1 = (v * r for v in constraints.theta_limits)
         if t1 < grid.theta[0] or t0 > grid.theta[1]:
             raise InputError(
                 f"contradictory settings: θ limits [{math.degrees(t0):g}°, {math.degrees(t1):g}°] lie outside the grid's "
