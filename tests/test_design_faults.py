@@ -220,3 +220,22 @@ def test_sobol_samples_nest():
     lhs_big = SPACE.sample(ds.Sampling(method="lhs", n=400, seed=4))
     assert lhs_big[1:301] != lhs_small[1:]  # why the default moved from the Latin hypercube
     assert json.dumps(ds.DesignSpace.default().sampling.method) == '"sobol"'
+
+
+def test_rows_equal_those_of_the_code_before_issue_24():
+    # 12 designs of the default space (the paper's, 11 others: 10 ok, one without a box, one beyond the plate's
+    # θ limit) evaluated by the code at commit 17a7f6f, before the rotation amplification entered the kernels
+    # (tests/design_reference_rows.json): every stored number is the same, bit for bit
+    from pathlib import Path
+
+    ref = json.loads((Path(__file__).parent / "design_reference_rows.json").read_text(encoding="utf-8"))
+    req = ds.Requirement(rotation_deg=40.0, step_mm=2.0, coarse_step_mm=4.0, theta_step_deg=5.0, verify_faces=6)
+    sp = dataclasses.replace(ds.DesignSpace.default(), requirement=req)
+    rows = ev.evaluate_chunk(sp, ref["designs"])
+    for want, got in zip(ref["rows"], rows):
+        for k, v in want.items():
+            g = got[k]
+            if isinstance(v, float) and np.isnan(v):
+                assert isinstance(g, float) and np.isnan(g), (want["design_id"], k)
+            else:
+                assert g == v, (want["design_id"], k, g, v)
