@@ -87,3 +87,16 @@ def test_reproduce_and_run_accept_the_exported_design(swept, capsys):
     capsys.readouterr()
     assert main(["run", "--model", str(f), "--backend", "sim", "--clock", "sim", "--duration", "0.2",
                  "--out", str(d / "run")]) == 0
+
+
+def test_the_r_model_workspace_has_the_box_the_sweep_found(swept):
+    # the exported model carries r: its own workspace analysis (tactor θ over ±40°, the plate's θ limit ±30° taken
+    # ×r) must find the box the sweep found by analysing the plate (±40°/r) — two independent paths to one box
+    from origami_haptics.design.plots import best_workspace_result
+
+    res = load_results(swept / "res")
+    for row in res.table[res.table["status"] == "ok"].to_dict("records"):
+        box = best_workspace_result(res, row).box
+        assert box is not None
+        assert list(box.low) == pytest.approx([row[f"box_low_{a}"] for a in "xyz"], abs=1e-9)
+        assert list(box.high) == pytest.approx([row[f"box_high_{a}"] for a in "xyz"], abs=1e-9)

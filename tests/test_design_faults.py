@@ -239,3 +239,16 @@ def test_rows_equal_those_of_the_code_before_issue_24():
                 assert isinstance(g, float) and np.isnan(g), (want["design_id"], k)
             else:
                 assert g == v, (want["design_id"], k, g, v)
+
+
+def test_refine_evaluates_picked_designs_on_a_finer_grid(store, tmp_path, capsys):
+    res = load_results(store)
+    pick = res.table[res.table["status"] == "ok"]["design_id"].iloc[0]
+    out = tmp_path / "fine"
+    assert main(["design", "refine", str(store), pick, "--step", "2", "--out", str(out)]) == 0
+    fine = load_results(out)
+    assert fine.space.requirement.step_mm == 2.0 and list(fine.table["design_id"]) == [pick]
+    row = fine.table.iloc[0]
+    # the refined box is a box of the finer grid: each side a whole number of 2 mm steps
+    for a in "xyz":
+        assert (row[f"box_{a}"] * 1e3 / 2.0) == pytest.approx(round(row[f"box_{a}"] * 1e3 / 2.0), abs=1e-9)

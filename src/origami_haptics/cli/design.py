@@ -328,6 +328,39 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_refine(args: argparse.Namespace) -> int:
+    import dataclasses
+    import math as m
+
+    from origami_haptics.design.evaluate import evaluate_chunk
+    from origami_haptics.design.export import find_rows
+    from origami_haptics.design.store import ResultStore
+
+    res = _results(args)
+    try:
+        rows = find_rows(res, args.ids)
+        req = res.space.requirement
+        k = max(0, round(m.log2(max(req.coarse_step_mm / args.step, 1.0))))  # the same coarse level where it can
+        fine = dataclasses.replace(req, step_mm=args.step, coarse_step_mm=args.step * 2 ** k)
+        space = dataclasses.replace(res.space, requirement=fine)
+        out = Path(args.out or f"{args.results}-refined-{args.step:g}mm")
+        store = ResultStore(out, space)
+    except ValueError as exc:
+        raise OrigamiHapticsError(str(exc)) from None
+    values = [{k2[2:]: float(v) for k2, v in r.items() if k2.startswith("p:") and not (isinstance(v, float) and m.isnan(v))}
+              for r in rows]
+    new = evaluate_chunk(space, values)  # a few designs: on this process, no cluster
+    store.write(new)
+    store.note(asked=len(new))
+    print(f"refined {len(new)} designs at {args.step:g} mm (searched from {fine.coarse_step_mm:g} mm) into {out} "
+          f"(ohd design show|export {out} ...)")
+    for old, r in zip(rows, new):
+        print(f"  {old['design_id']}: box {_fmt(old, 'box_volume')} → {_fmt(r, 'box_volume')} cm³, min shear "
+              f"{_fmt(old, 'min_shear')} → {_fmt(r, 'min_shear')} N, status {r['status']}"
+              + (f" ({r['reason']})" if r["status"] != "ok" else ""))
+    return 0
+
+
 def _threshold_opts(sp: argparse.ArgumentParser) -> None:
     from origami_haptics.cli._common import number
 
@@ -418,6 +451,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     cp.add_argument("--json", action="store_true", help="machine-readable output")
     _threshold_opts(cp)
     cp.set_defaults(func=_cmd_compare)
+    rf = dsub.add_parser("refine", help="evaluate picked designs again on a finer grid (into a new results folder)")
+    rf.add_argument("results", metavar="RESULTS", help="results folder of a sweep or optimisation")
+    rf.add_argument("ids", nargs="+", metavar="ID", help="design ids (4 or more of the 16 digits; 'paper')")
+    rf.add_argument("--step", type=float, default=1.0, metavar="MM", help="finest grid step [mm] (default 1)")
+    rf.add_argument("--out", metavar="DIR", help="new results folder (default RESULTS-refined-<step>mm)")
+    rf.set_defaults(func=_cmd_refine)
     tp = dsub.add_parser("template", help="print (or write) the default design space as an editable TOML")
     tp.add_argument("--output", metavar="FILE", help="write to FILE instead of standard output")
     tp.set_defaults(func=_cmd_template)
