@@ -100,3 +100,22 @@ def test_the_r_model_workspace_has_the_box_the_sweep_found(swept):
         assert box is not None
         assert list(box.low) == pytest.approx([row[f"box_low_{a}"] for a in "xyz"], abs=1e-9)
         assert list(box.high) == pytest.approx([row[f"box_high_{a}"] for a in "xyz"], abs=1e-9)
+
+
+def test_reproduce_writes_what_finished_when_a_section_fails(tmp_path, monkeypatch, capsys):
+    from origami_haptics.paper import reproduce as rp
+
+    def broken(*a, **k):
+        raise RuntimeError("pose (x=2 mm, y=-1.5 mm, z=-21 mm, θ=10°) is unreachable")
+
+    for name in ("_workspace", "_bandwidth", "_demos"):
+        monkeypatch.setattr(rp, name, broken)
+    monkeypatch.setattr(rp, "bandwidth_runs", lambda quick: 1)
+    assert main(["reproduce", "--quick", "--quiet", "--out", str(tmp_path)]) == 1
+    assert "3 section(s) failed" in capsys.readouterr().err
+    data = json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))
+    assert set(data["failed"]) == {"workspace", "bandwidth", "demos"}
+    assert len(data["kinematics"]) == 4 and data["forces"]  # what finished is written
+    assert all(k["max_q_error_deg"] < 1e-5 for k in data["kinematics"])  # the paper's geometry: its §7 poses
+    assert "FAILED sections" in (tmp_path / "report.txt").read_text(encoding="utf-8")
+    assert (tmp_path / "report.html").is_file()
