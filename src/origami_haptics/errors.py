@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "OrigamiHapticsError",
+    "ClusterError",
     "ModelError",
     "UnreachableError",
     "TransmissionError",
@@ -205,3 +206,6 @@ class StudyFileError(OrigamiHapticsError, ValueError):
     """A user-study file (``ohd study``, docs/study.md) that breaks its schema, asks for more force or torque than
     the device (or the participant's limit) allows, or does not match the data folder it resumes; the message names
     the file, the key, the value and the rule."""
+
+class ClusterError(OrigamiHapticsError, RuntimeError):
+    """The Dask scheduler of a design run was lost or could not be reached (what finished is stored)."""
