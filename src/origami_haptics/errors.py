@@ -207,5 +207,6 @@ class StudyFileError(OrigamiHapticsError, ValueError):
     the device (or the participant's limit) allows, or does not match the data folder it resumes; the message names
     the file, the key, the value and the rule."""
 
+
 class ClusterError(OrigamiHapticsError, RuntimeError):
     """The Dask scheduler of a design run was lost or could not be reached (what finished is stored)."""
