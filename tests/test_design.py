@@ -79,9 +79,9 @@ def test_friction_aware_forces_equal_statics_on_the_same_grid(model, paper_row):
     assert row["min_torque"] == pytest.approx(min(min(r["Mz+"], r["Mz-"]) for r in rows), rel=1e-5)
     assert row["min_force_any"] == pytest.approx(min(r["isotropic"] for r in rows), rel=1e-5)
     # the 0.1 A current limit binds on every leg (6.09 mN·m < 10 mN·m rating, docs/device-facts.md tq.at_Ilim), so
-    # friction scales every limit, and so every minimum, by (N η k_t i − N τ_c) / (N η k_t i)
-    amp = model.gearhead.ratio * model.gearhead.efficiency * model.motor.torque_constant * model.amplifier.current_limit
-    ratio = (amp - model.gearhead.ratio * model.motor.coulomb_friction) / amp
+    # friction (on the motor shaft, before the gear) scales every limit, and so every minimum, by
+    # N η (k_t i − τ_c) / (N η k_t i) = 1 − τ_c / (k_t i)
+    ratio = 1.0 - model.motor.coulomb_friction / (model.motor.torque_constant * model.amplifier.current_limit)
     for k in ("min_shear", "min_normal", "min_torque", "min_force_any"):
         assert row[k] == pytest.approx(paper_row[k] * ratio, rel=1e-5)
 

@@ -28,11 +28,12 @@ def _motor_torque_per_unit(model, pose, direction):
 def test_friction_aware_capability_from_first_principles(model, label):
     pose = np.array(getattr(model.limits, label))
     m, g = model.motor, model.gearhead
-    # maxon/authors' figures (docs/device-facts.md §3), written out here: η N k_t i_max and N τ_c at the output
+    # maxon/authors' figures (docs/device-facts.md §3), written out here: η N k_t i_max, and the dry friction on the
+    # motor shaft, before the gear, so η N (k_t i_max − τ_c) at the output (issue 26 item 11)
     out_free = 0.68 * 57.385 * 1.56e-3 * 0.1
     tau_c = 1.56e-3 * (3.0 - 1.56e-3 * 17500 * 2 * math.pi / 60) / 8.92
-    out_fric = out_free - 57.385 * tau_c
-    assert 0.22 < 57.385 * tau_c / out_free < 0.24  # the 23 % of the issue
+    out_fric = 0.68 * 57.385 * (1.56e-3 * 0.1 - tau_c)
+    assert 0.15 < 0.68 * 57.385 * tau_c / out_free < 0.17  # 16 % of the 0.1 A torque
     free = force_capability(model, pose).row("combined")
     fric = force_capability(model, pose, friction=True).row("combined")
     for j, key in ((0, "F+x"), (1, "F+y"), (2, "F+z"), (3, "Mz+")):
@@ -45,11 +46,14 @@ def test_friction_aware_capability_from_first_principles(model, label):
 
 def test_friction_aware_neutral_capability_is_near_table_ii(model):
     fric = force_capability(model, np.array(model.limits.neutral_pose), friction=True).row("combined")
-    # paper Table II: x 1.05, y 1.25/1.61, z 1.39 N, Mz 5.6/8.2 N·mm: friction-aware within the spread
-    assert 0.9 < fric["F+x"] < 1.1 and 1.2 < fric["F+y"] < 1.65 and 1.3 < fric["F+z"] < 1.5
-    assert 5.0e-3 < fric["Mz+"] < 9.0e-3
+    # paper Table II: x 1.05, y 1.25/1.61, z 1.39 N, Mz 5.6/8.2 N·mm. With the friction before the gearhead
+    # (η N (k_t i − τ_c)) the model gives 1.06 / 1.40 / 1.55 N, 9.26 N·mm: x and y within the spread, z 12 % and
+    # Mz 13 % above the largest measured value (the model has no origami compliance or leg-finger contact)
+    assert 0.9 < fric["F+x"] < 1.1 and 1.2 < fric["F+y"] < 1.65 and 1.3 < fric["F+z"] < 1.6
+    assert 5.0e-3 < fric["Mz+"] < 9.5e-3
     free = force_capability(model, np.array(model.limits.neutral_pose)).row("combined")
-    assert free["F+z"] > 1.25 * fric["F+z"]  # the frictionless figure overshoots by about 30 %
+    # the frictionless figure overshoots by k_t i / (k_t i − τ_c) − 1 = 19 %
+    assert free["F+z"] > 1.15 * fric["F+z"]
 
 
 def test_backdriven_friction_helps_holding(model):

@@ -42,7 +42,7 @@ def test_motor_dry_friction_is_the_no_load_loss():
     w0 = 17500 * 2 * math.pi / 60
     i0 = (3.0 - 1.56e-3 * w0) / 8.92
     assert math.isclose(m.coulomb_friction, 1.56e-3 * i0, rel_tol=1e-12)
-    assert 0.015 < i0 < 0.017  # 15.8 mA: at the output 57.385 × k_t I0 = 1.41 mN·m, 23 % of η N k_t 0.1 A
+    assert 0.015 < i0 < 0.017  # 15.8 mA: before the gear, so η N k_t I0 = 0.96 mN·m at the output, 16 % of η N k_t 0.1 A
 
 
 def test_plate_and_leg_inertia_from_their_stated_mass_distribution():

@@ -225,7 +225,7 @@ def clip_pipe(model):
     pipe = simulated_pipeline(model, None)
     # derived here, not from the pipeline or statics: the leg torques of a wrench by virtual work (w·dp = τ·dq, so
     # τ = Jᵀ w with J = dp/dq), and each leg's friction-aware continuous limit from the data-sheet figures: the output
-    # torque N η k_t i − N τ_c for the amplifier's and the motor's current limits and the gearhead's rating, the
+    # torque N η (k_t i − τ_c) (the dry friction acts before the gear) for the amplifier's and the motor's current limits and the gearhead's rating, the
     # smallest, times the four-bar ratio |dψ/dq| (finite differences of the four-bar)
     n = np.array(model.limits.neutral_pose)
     q = oh.ik(model, n)
@@ -233,7 +233,7 @@ def clip_pipe(model):
     rate = np.array([(oh.motor_angles(model, q + h * e) - oh.motor_angles(model, q - h * e))[k] / (2 * h)
                      for k, e in enumerate(np.eye(4))])
     gear, fr = model.gearhead.ratio * model.gearhead.efficiency * model.motor.torque_constant, \
-        model.gearhead.ratio * model.motor.coulomb_friction
+        model.gearhead.ratio * model.gearhead.efficiency * model.motor.coulomb_friction
     out = min(gear * model.amplifier.current_limit - fr, gear * model.motor.max_continuous_current - fr,
               model.gearhead.max_continuous_torque)
     cap = out * np.abs(rate)

@@ -120,7 +120,8 @@ def test_constant_current_accelerates_as_predicted(model):
     # M ω̇ = τ: rotors N² J, legs J_leg/(dψ/dq)², plate Jψᵀ diag(m, m, m, I) Jψ; gravity on the plate Jψᵀ (0, 0, −m g, 0)
     M = np.diag(n * n * model.motor.rotor_inertia + mech.leg_inertia / rate**2)
     M += Jpsi.T @ np.diag([mech.plate_mass] * 3 + [mech.plate_inertia]) @ Jpsi
-    torque = eta * n * kt * i - n * model.motor.coulomb_friction + Jpsi.T @ np.array([0, 0, -mech.plate_mass * mech.gravity, 0])
+    # the dry friction acts on the motor shaft, before the gear: η N (k_t i − τ_c) at the output (motoring)
+    torque = eta * n * (kt * i - model.motor.coulomb_friction) + Jpsi.T @ np.array([0, 0, -mech.plate_mass * mech.gravity, 0])
     w = plant.snapshot().motor_speed
     assert np.allclose(w, np.linalg.solve(M, torque) * t, rtol=0.01)
 

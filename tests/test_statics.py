@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 
 import origami_haptics as oh
-from origami_haptics.mechanism.statics import DIRECTIONS, LIMIT_NAMES, leg_torque_limits
+from origami_haptics.mechanism.statics import DIRECTIONS, LIMIT_NAMES, friction_output_torque, leg_torque_limits
 
 from .conftest import mm_deg, working_poses
 
@@ -83,3 +83,33 @@ def test_symmetric_pose_capability_is_symmetric(model):
     assert f[0] == pytest.approx(f[1]) and f[2] == pytest.approx(f[3])
     # y force is larger than x force: the plate is a rectangle (paper Section V)
     assert f[2] > f[0]
+
+
+def test_dry_friction_acts_before_the_gearhead(model):
+    """Issue 26 item 11, derived here from the data-sheet figures and finite differences, not from statics: the
+    motor's dry friction τ_c is the no-load current's torque on the motor shaft, τ_c = k_t (U − k_t ω₀)/R, and it
+    passes through the gear with the motor torque, so the friction-aware output torque at the 0.1 A limit is
+    η N (k_t i − τ_c) (not η N k_t i − N τ_c). With the current limit binding on every leg at the neutral pose the
+    capability along each axis is min_k τ_k / |J[:, k]·u| with τ_k that output torque times |dψ_k/dq_k|."""
+    m = model
+    kt, n, eta, i = m.motor.torque_constant, m.gearhead.ratio, m.gearhead.efficiency, m.amplifier.current_limit
+    w0 = 17500 * 2 * np.pi / 60  # no-load speed, 17 500 rpm (docs/device-facts.md §3)
+    tau_c = kt * (3.0 - kt * w0) / 8.92  # 3 V nominal, 8.92 Ω
+    pose = np.array(m.limits.neutral_pose)
+    q = oh.ik(m, pose)
+    h = 1e-7
+    dq_dp = np.array([(oh.ik(m, pose + h * e) - oh.ik(m, pose - h * e)) / (2 * h) for e in np.eye(4)]).T
+    J = np.linalg.inv(dq_dp)  # dp/dq
+    rate = np.array([(oh.motor_angles(m, q + h * e) - oh.motor_angles(m, q - h * e))[k] / (2 * h)
+                     for k, e in enumerate(np.eye(4))])
+    tau = eta * n * (kt * i - tau_c) * np.abs(rate)
+    assert np.all(eta * n * (kt * i - tau_c) < m.gearhead.max_continuous_torque)  # the current limit binds
+    row = oh.force_capability(m, pose, friction=True).row("combined")
+    for j, (key, axis) in enumerate((("F+x", 0), ("F+y", 1), ("F+z", 2))):
+        assert row[key] == pytest.approx(np.min(tau / np.abs(J[axis, :])), rel=1e-5)
+    assert row["Mz+"] == pytest.approx(np.min(tau / np.abs(J[3, :])), rel=1e-5)
+    # the issue's figures (recomputed by hand from first principles): 1.058 / 1.399 / 1.553 N, 9.26 N·mm
+    assert [round(row[k], 3) for k in ("F+x", "F+y", "F+z")] == [1.058, 1.399, 1.553]
+    assert round(row["Mz+"] * 1e3, 2) == 9.26
+    # backdriven, the load turns the motor against its friction through the gear's losses: N τ_c / η
+    assert friction_output_torque(m, "backdriving") == pytest.approx(n * tau_c / eta, rel=1e-3)

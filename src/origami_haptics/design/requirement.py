@@ -35,9 +35,9 @@ class Requirement:
     verify_faces : int
         n of the n × n sample of each box face checked off the grid (as in the full analysis); a count ≥ 2.
     friction : bool
-        Friction-aware forces and torques (default True): the current limits lose the dry friction N τ_c of motor
+        Friction-aware forces and torques (default True): the current limits lose the dry friction η N τ_c of motor
         and gearhead that the simulated plant applies (:func:`origami_haptics.mechanism.statics.force_capability`
-        with ``friction=True``; 1.41 mN·m at the paper's gearhead output, from docs/device-facts.md §3 ``mot.kt``, ``mot.R``,
+        with ``friction=True``; 0.96 mN·m at the paper's gearhead output, from docs/device-facts.md §3 ``mot.kt``, ``mot.R``,
         ``mot.n0``). False gives the frictionless upper bound that ``ohd workspace`` reports.
     """
 

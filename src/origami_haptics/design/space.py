@@ -29,11 +29,11 @@ infeasible, with that reason).
 
 Gear ratio (``gearhead.ratio``, free in the default space): N is treated as continuous and the rest of the gearhead
 is kept for every N -- efficiency 0.68 and the output torque ratings 10 / 20 mN·m of the paper's three-stage 57:1
-GPX06 A (docs/device-facts.md ``gh.eta``, ``gh.tau``), and the dry friction at the motor shaft, reflected as N τ_c.
+GPX06 A (docs/device-facts.md ``gh.eta``, ``gh.tau``), and the dry friction at the motor shaft, before the gear, reflected as η N τ_c.
 That is an assumption (the fact sheet has no ratings for other ratios), but within the default bounds (30 to 100)
-it does not move the forces: the friction-aware limit is the 0.1 A current limit, N (η k_t · 0.1 A − τ_c) =
-N × 0.0814 mN·m (``amp.Ilim``, ``mot.kt``, ``gh.eta``; τ_c from ``mot.n0`` and ``mot.R``), which reaches the
-10 mN·m continuous rating only at N ≈ 123. What a larger N costs is speed and inertia: a gearhead output turns at
+it does not move the forces: the friction-aware limit is the 0.1 A current limit, η N (k_t · 0.1 A − τ_c) =
+N × 0.0893 mN·m (``amp.Ilim``, ``mot.kt``, ``gh.eta``; τ_c from ``mot.n0`` and ``mot.R``), which reaches the
+10 mN·m continuous rating only at N ≈ 112. What a larger N costs is speed and inertia: a gearhead output turns at
 most at ω0/N (``mot.n0``: 1833 rad/s at the motor), so the objective ``min_speed`` falls as 1/N while forces and
 torques grow as N, and the rotor's reflected inertia (``reflected_mass``, ``reflected_inertia``) grows as N². The
 default objectives include ``-min_speed`` (and a space may require ``min_speed_mm_s``), so the Pareto front shows

@@ -16,11 +16,14 @@ an **assumption**: maxon states η = 0.68 for the motor driving the load only; u
 project's choice, not a data-sheet figure.
 The four-bar is treated as lossless: τ_q = τ_ψ dψ/dq (docs/device-facts.md §2).
 
-Dry friction (``friction=True``): the simulated plant applies the motor's dry friction τ_c (the no-load loss,
-:attr:`Motor.coulomb_friction`) reflected through the gear, N τ_c = 1.41 mN·m at the output, 23 % of the
-6.09 mN·m that 0.1 A gives. A device pushing into a sensor arrives there moving, so the friction opposes the push:
-a friction-aware current limit allows N η k_t i_max − N τ_c at the output (motoring). When backdriven the friction
-resists the load too (+ N τ_c). The torque ratings of the gearhead are output torques and do not change.
+Dry friction (``friction=True``): the motor's dry friction τ_c (the no-load loss, :attr:`Motor.coulomb_friction`)
+acts on the motor shaft, before the gearhead, so it passes through the gear with the motor torque: the output torque
+is η N (k_t i − τ_c) when motoring and N (k_t i + τ_c) / η when backdriven (the friction opposes the motion, which
+the load drives). At the output that is η N τ_c = 0.96 mN·m motoring (16 % of the 6.09 mN·m that 0.1 A gives) and
+N τ_c / η = 2.07 mN·m backdriven (:func:`friction_output_torque`, the one owner, also used by the simulated plant).
+A device pushing into a sensor arrives there moving, so the friction opposes the push: a friction-aware current
+limit allows η N (k_t i_max − τ_c) at the output (motoring). The torque ratings of the gearhead are output torques
+and do not change.
 """
 
 from __future__ import annotations
@@ -323,32 +326,35 @@ def leg_torque_limits(model: "DeviceModel", q: np.ndarray, power_flow: PowerFlow
     return leg_torque_limits_from_rate(model, motor_angle_rate(model, q), power_flow, friction=friction)
 
 
-def friction_output_torque(model: "DeviceModel") -> float:
-    """Dry friction of motor and gearhead at the gearhead output: N τ_c, as the simulated plant applies it.
+def friction_output_torque(model: "DeviceModel", power_flow: PowerFlow = "motoring") -> float:
+    """Dry friction of the motor seen at the gearhead output: it acts on the motor shaft, before the gear, so it
+    passes through it like the motor torque, η N τ_c when motoring and N τ_c / η when backdriven.
 
     Parameters
     ----------
     model : DeviceModel
+    power_flow : {"motoring", "backdriving"}
+        Direction of power flow through the gearhead (module docstring).
 
     Returns
     -------
     float
         The friction torque at the gearhead output [N·m].
     """
-    return model.gearhead.ratio * model.motor.coulomb_friction
+    return _gear_factor(model, power_flow) * model.motor.coulomb_friction
 
 
 def leg_torque_limits_from_rate(model: "DeviceModel", rate: np.ndarray, power_flow: PowerFlow = "motoring", *,
                                 friction: bool = False) -> np.ndarray:
     """:func:`leg_torque_limits` from the four-bar ratio dψ/dq (..., 4): τ_q,max = τ_ψ,max · |dψ/dq| where the
     output torque limit τ_ψ,max is N η k_t i_max for a current limit and the gearhead's rating for a torque one.
-    With ``friction`` the current limits lose (motoring) or gain (backdriving) the dry friction N τ_c (module
-    docstring), never below zero."""
+    With ``friction`` the current limits lose (motoring) or gain (backdriving) the dry friction reflected through
+    the gear, :func:`friction_output_torque` (module docstring), never below zero."""
     rate = np.abs(rate)
     gear = _gear_factor(model, power_flow) * model.motor.torque_constant
     fr = 0.0
     if friction:
-        fr = friction_output_torque(model) * (-1.0 if power_flow == "motoring" else 1.0)
+        fr = friction_output_torque(model, power_flow) * (-1.0 if power_flow == "motoring" else 1.0)
     out_limits = np.array(
         [
             max(gear * model.amplifier.current_limit + fr, 0.0),

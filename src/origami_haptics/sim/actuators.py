@@ -5,7 +5,8 @@ around them are for analysis and tests.
 
 * DC motor: L di/dt = U − R i − k_e ω, J ω̇ = k_t i − τ_friction − τ_load, with k_e = k_t in SI units.
 * Gearhead: ratio N, efficiency η by direction of power flow: τ_out = η N τ_m when the motor drives the load
-  (τ_m ω ≥ 0), N τ_m / η when the load drives the motor (statics module docstring).
+  (τ_m ω ≥ 0), N τ_m / η when the load drives the motor (statics module docstring). τ_m is the net shaft torque,
+  k_t i minus the motor's dry friction, which acts before the gear (:func:`gear_factor`).
 * Encoder: 128 lines × 4 edges = 512 counts per motor turn; the controller sees floor-quantised angles.
 * Amplifier: a voltage-controlled current source (0.1 A/V) fed by a ±5 V 16-bit DAC; the software limit clips the
   command (0.1 A). The winding's electrical time constant L/R = 3.6 µs is 145 times shorter than the 526 µs
@@ -26,6 +27,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "gear_output_torque",
+    "gear_factor",
     "dac_current",
     "dac_currents",
     "encoder_counts",
@@ -37,6 +39,16 @@ __all__ = [
 from origami_haptics._util.jit import jit as _jit  # noqa: E402
 from origami_haptics.errors import InputError
 from origami_haptics.mechanism.encoder import counts_to_output_angle, encoder_counts  # noqa: F401 - the encoder, re-exported
+
+
+@_jit
+def gear_factor(ratio: float, efficiency: float, tau_motor: float, omega: float) -> float:
+    """τ_out / τ_motor of the gearhead [dimensionless]: η N when motoring (τ_m ω ≥ 0, at rest too), N / η when
+    backdriven. ``tau_motor`` is the net torque on the motor shaft [N·m] (drive minus the motor's dry friction,
+    which acts before the gear), ``omega`` the speed [rad/s]; only their signs matter."""
+    if tau_motor * omega >= 0.0:  # motoring (or at rest): losses reduce the output
+        return efficiency * ratio
+    return ratio / efficiency  # backdriven: the load must overcome the losses too
 
 
 @_jit
@@ -59,9 +71,7 @@ def gear_output_torque(ratio: float, efficiency: float, tau_motor: float, omega:
     float
         Output torque [N·m]: η N τ_m when motoring, N τ_m / η when backdriven.
     """
-    if tau_motor * omega >= 0.0:  # motoring (or at rest): losses reduce the output
-        return efficiency * ratio * tau_motor
-    return ratio * tau_motor / efficiency  # backdriven: the load must overcome the losses too
+    return gear_factor(ratio, efficiency, tau_motor, omega) * tau_motor
 
 
 @_jit

@@ -2,8 +2,10 @@
 fingerpad, integrated at a fine fixed step.
 
 Coordinates are the gearhead output angles. Per leg, the motor side carries the reflected rotor inertia N² J_rotor,
-the motor torque through the gearhead (efficiency by power flow, :func:`actuators.gear_output_torque`) and the
-motor's dry and viscous friction reflected through the gear (N τ_c, N² b). The mechanism side carries the legs'
+the net motor torque through the gearhead: the motor's dry friction acts on its shaft, before the gear, so the
+output gets η N (k_t i − τ_c sgn ω) when motoring and N (k_t i − τ_c sgn ω) / η when backdriven
+(:func:`actuators.gear_factor`; the statics' :func:`~origami_haptics.mechanism.statics.friction_output_torque`);
+the viscous friction N² b is reflected without the gear's losses. The mechanism side carries the legs'
 inertia (J_leg / (dψ/dq)²) and the plate's mass and inertia mapped through dp/dψ (Jψᵀ M_plate Jψ), gravity on the
 plate and the fingerpad, whose wrench reaches the legs as Jψᵀ w. The fingerpad is unilateral and friction-limited
 (:func:`pad_wrench`; assumptions in :class:`origami_haptics.model.params.Fingerpad`): it pushes but never pulls,
@@ -32,7 +34,7 @@ from origami_haptics.errors import DeviceStateError, InputError, ModelError
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.encoder import encoder_counts_into
 from origami_haptics.mechanism import _kernels as K
-from origami_haptics.sim.actuators import gear_output_torque
+from origami_haptics.sim.actuators import gear_factor
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -219,7 +221,7 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
         False (the state left at the last good step) if the mechanism leaves the set where it can be assembled."""
     N, eta, kt = pp[_N], pp[_ETA], pp[_KT]
     jm = N * N * pp[_JROT]
-    tc_out = N * pp[_TC]  # dry friction at the output
+    tc = pp[_TC]  # dry friction on the motor shaft, before the gear
     bv_out = N * N * pp[_BV]
     rigid = pp[_KS] == 0.0
     Jpsi = np.empty((4, 4))
@@ -243,7 +245,8 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
         if rigid:
             for i in range(4):
                 w = st[_WM + i]
-                rhs[i] = gear_output_torque(N, eta, kt * current[i], w) - bv_out * w + tau_load[i]
+                sw = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+                rhs[i] = gear_factor(N, eta, kt * current[i] - tc * sw, w) * kt * current[i] - bv_out * w + tau_load[i]
                 for j in range(4):
                     Mtot[i, j] = Ml[i, j]
                 Mtot[i, i] += jm
@@ -254,7 +257,8 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
             for i in range(4):
                 w_free = st[_WM + i] + dt * acc[i]
                 wfree[i] = w_free
-                fr[i] = tc_out * (1.0 if w_free > 0.0 else (-1.0 if w_free < 0.0 else 0.0))
+                sf = 1.0 if w_free > 0.0 else (-1.0 if w_free < 0.0 else 0.0)
+                fr[i] = gear_factor(N, eta, kt * current[i] - tc * sf, w_free) * tc * sf
             if not K.solve4(Mtot, fr, dwf, Msc):
                 return False
             for i in range(4):
@@ -277,9 +281,11 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
                 spring = ks * d + cs * (st[_WM + i] - st[_WL + i]) * (d != 0.0 or half_play == 0.0)
                 rhs[i] = spring + tau_load[i]
                 w = st[_WM + i]
-                tm = gear_output_torque(N, eta, kt * current[i], w) - bv_out * w - spring
+                sw = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+                tm = gear_factor(N, eta, kt * current[i] - tc * sw, w) * kt * current[i] - bv_out * w - spring
                 w_free = w + dt * tm / jm
-                dw = dt * tc_out / jm
+                sf = 1.0 if w_free > 0.0 else -1.0
+                dw = dt * gear_factor(N, eta, kt * current[i] - tc * sf, w_free) * tc / jm
                 if abs(w_free) <= dw:
                     w_new = 0.0
                 else:

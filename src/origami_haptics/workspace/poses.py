@@ -89,7 +89,7 @@ def evaluate_poses(
         diag(1, 1, 1, rotation_scale·h/2)·J. 1 for the travelling plate; r for a tactor driven through a rotation
         amplification of ratio r (θ_tactor = r θ_plate).
     friction : bool
-        Friction-aware forces: the current limits lose the dry friction N τ_c the plant applies
+        Friction-aware forces: the current limits lose the dry friction η N τ_c the plant applies
         (:func:`origami_haptics.mechanism.statics.force_capability` with ``friction=True``). Default False.
     chunk : int
         Poses per batch (bounds the temporary memory).
