@@ -113,7 +113,7 @@ def test_pad_pushes_never_pulls_and_stays_in_its_limit_surface(d, v, anc, contac
         assert np.all(anchor == a0)  # a bonded pad never slips
     else:
         mu, fn = fp.friction, out[2]
-        m_max = 3 * math.pi / 16 * mu * fp.contact_radius * fn
+        m_max = 2 / 3 * mu * fp.contact_radius * fn
         s2 = (out[0] ** 2 + out[1] ** 2) / (mu * fn) ** 2 + out[3] ** 2 / m_max**2
         assert s2 <= 1 + 1e-9
         if np.any(anchor != a0):  # it slid: then exactly on the limit surface, springs carrying that load
@@ -127,7 +127,7 @@ def test_pad_torsion_is_k_a2_over_2_times_the_twist():
     pp = _pp(model)
     out = np.empty(4)
     alpha = math.radians(5)
-    pose = REST + np.array([0.0, 0.0, 0.002, alpha])  # 2 mm in: F_n = 3.16 N, M_max = 18.6 N·mm, sticking
+    pose = REST + np.array([0.0, 0.0, 0.002, alpha])  # 2 mm in: F_n = 3.16 N, M_max = 21.1 N·mm, sticking
     pad_wrench(pp, pose, np.zeros(4), np.array([REST[0], REST[1], REST[3]]), out)
     assert math.isclose(out[3], 1580.0 * 0.005**2 / 2 * alpha, rel_tol=1e-12)  # 1.72 N·mm at 5°
     assert math.isclose(out[2], 1580.0 * 0.002, rel_tol=1e-12)
@@ -185,7 +185,9 @@ def test_the_surface_demo_delivers_the_rendered_torsion(surface_replay):
     twist = (res.t >= 6.0) & (res.t < 10.0)
     want = np.max(np.abs(res.rendered[twist, 3]))
     got = np.max(np.abs(run.fingerpad_wrench[twist, 3]))
-    assert want > 5e-3  # the rendering asks for about 5.9 N·mm (the clip rule commands less: the normal force too)
+    # the rendering asks for k a²/2 × 40° = 4.4 N·mm (500 N/m, a = 5 mm, the uniform disc; below its friction bound
+    # (2/3) μ a F_n; the clip rule commands less: the normal force too)
+    assert want > 4e-3
     # with the 10× too soft pad the device delivered 0.99 N·mm; now the twist reaches 0.26 of the 0.30 rad target
     # and the torque is capped by the skin's friction limit at the normal force the sagging position loop achieves
     assert got > 3e-3

@@ -185,7 +185,7 @@ def test_record_has_every_fingers_wrench_and_torsional_slip(model):
     Rd = quat_to_matrix(fingers(0.006, 0.0)[0, 3:]) @ pipe.frames.fingertip_from_device.R
     np.testing.assert_allclose(Rd.T @ r.finger_wrench[0, :3], r.wrench_desired[:3], atol=1e-12)
     slipped = False
-    for a in np.linspace(0.0, 1.5, 400):  # twist finger 0 by 1.5 rad: far past (3π/16) μ a F_n / k_twist
+    for a in np.linspace(0.0, 1.5, 400):  # twist finger 0 by 1.5 rad: far past (2/3) μ a F_n / k_twist
         r = pipe.step(fingers(0.006, a))
         slipped |= bool(r.torsion_slip[0])
     assert slipped and not r.torsion_slip[1]

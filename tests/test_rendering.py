@@ -99,18 +99,18 @@ def test_torsion_sticks_below_its_bound_and_slips_above():
     a = 0.005
     # (twist steps of one tick: the friction law alone, without the passivity controller that would scale them)
     fc = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, passivity=False)
-    depth = 0.002
+    depth = 0.0005  # light enough that 3 × the bound's twist (0.8 rad) stays below π
     for z in np.linspace(0.02, R8 - depth, 20):
         fc.update([0, 0, z], _rz(0.0))
     fn = 500.0 * depth
-    k = 500.0 * a * a
-    bound = 3 * math.pi / 16 * 2.0 * a * fn
+    k = 500.0 * a * a / 2  # k a²/2, the uniform disc
+    bound = 2 / 3 * 2.0 * a * fn
     small = 0.5 * bound / k
     out = fc.update([0, 0, R8 - depth], _rz(small))
     assert not out.twist_sliding and out.torque_normal == pytest.approx(-k * small, rel=1e-9)
     out = fc.update([0, 0, R8 - depth], _rz(3 * bound / k))
     assert out.twist_sliding
-    assert abs(out.torque_normal) == pytest.approx(3 * math.pi / 16 * 1.8 * a * fn, rel=1e-9)
+    assert abs(out.torque_normal) == pytest.approx(2 / 3 * 1.8 * a * fn, rel=1e-9)
     # without slip (as in the paper) the torque keeps growing
     fc2 = FingerContact(Scene((Plane(material=MAT),)), [0, 0, 0.02], contact_radius=a, torsion_slip=False,
                         passivity=False)

@@ -1,6 +1,6 @@
 """Coupled linear and torsional slip (issue 13, finding 5): the contact wrench stays inside the elliptical limit
-surface of a soft finger, (F_t/(μF_n))² + (τ/τ_max)² ≤ 1 with τ_max = (3π/16) μ a F_n (Howe & Cutkosky;
-docs/device-facts.md §4 soft.limit, soft.hertz), while the finger slides and twists together."""
+surface of a soft finger, (F_t/(μF_n))² + (τ/τ_max)² ≤ 1 with τ_max = (2/3) μ a F_n (uniform disc; Howe & Cutkosky;
+docs/device-facts.md §4 soft.limit, soft.uniform), while the finger slides and twists together."""
 
 import math
 
@@ -23,9 +23,9 @@ def _rz(a):
 
 
 def _limit_measure(out, mu):
-    """(F_t/(μF_n))² + (τ/τ_max)², from the rendered wrench alone (the Hertzian bound written out here)."""
+    """(F_t/(μF_n))² + (τ/τ_max)², from the rendered wrench alone (the uniform-disc bound written out here)."""
     fn = out.normal_force
-    tau_max = 3.0 * math.pi / 16.0 * mu * A * fn
+    tau_max = 2.0 / 3.0 * mu * A * fn
     return (out.tangential_force / (mu * fn)) ** 2 + (out.torque_normal / tau_max) ** 2
 
 
@@ -50,7 +50,7 @@ def test_regression_sliding_and_twisting_together_stay_on_the_ellipse():
     assert worst <= 1.0 + 1e-9
     # both parts share the limit: neither reaches its own bound alone
     assert out.tangential_force < MU_D * out.normal_force * 0.999
-    assert abs(out.torque_normal) < 3 * math.pi / 16 * MU_D * A * out.normal_force * 0.999
+    assert abs(out.torque_normal) < 2 / 3 * MU_D * A * out.normal_force * 0.999
 
 
 @given(seed=st.integers(0, 2**31 - 1), depth=st.floats(0.0005, 0.004), slide=st.floats(0.0, 4e-5),
@@ -85,8 +85,8 @@ def test_pure_shear_and_pure_torsion_keep_their_own_bounds():
     assert out.sliding and out.tangential_force == pytest.approx(MU_D * fn, rel=1e-9) and out.torque_normal == 0.0
     fc = _pressed(depth)
     for i in range(1, 300):
-        out = fc.update([0.0, 0.0, R8 - depth], _rz(0.003 * i))
-    assert out.twist_sliding and abs(out.torque_normal) == pytest.approx(3 * math.pi / 16 * MU_D * A * fn, rel=1e-9)
+        out = fc.update([0.0, 0.0, R8 - depth], _rz(0.006 * i))
+    assert out.twist_sliding and abs(out.torque_normal) == pytest.approx(2 / 3 * MU_D * A * fn, rel=1e-9)
     assert out.tangential_force == pytest.approx(0.0, abs=1e-12)
 
 
@@ -102,16 +102,16 @@ def test_without_torsional_slip_the_cone_alone_applies():
 
 
 def test_hertz_contact_radius_grows_with_the_cube_root_of_the_load():
-    # with hertz_load F0, the torsional slip torque is (3π/16) μ_d a0 (F_n/F0)^⅓ F_n: ∝ F_n^(4/3)
+    # with hertz_load F0, the torsional slip torque is (2/3) μ_d a0 (F_n/F0)^⅓ F_n: ∝ F_n^(4/3)
     f0 = 1.0
     torques = {}
     for depth in (0.001, 0.004):
         fc = _pressed(depth, hertz_load=f0)
         for i in range(1, 300):
-            out = fc.update([0.0, 0.0, R8 - depth], _rz(0.006 * i))
+            out = fc.update([0.0, 0.0, R8 - depth], _rz(0.01 * i))
         fn = 500.0 * depth
         assert out.twist_sliding
-        assert abs(out.torque_normal) == pytest.approx(3 * math.pi / 16 * MU_D * A * (fn / f0) ** (1 / 3) * fn,
+        assert abs(out.torque_normal) == pytest.approx(2 / 3 * MU_D * A * (fn / f0) ** (1 / 3) * fn,
                                                        rel=1e-9)
         torques[depth] = abs(out.torque_normal)
     assert torques[0.004] / torques[0.001] == pytest.approx(4 ** (4 / 3), rel=1e-9)

@@ -166,7 +166,7 @@ def test_twist_past_the_torsional_bound_shows_torsional_slip_on_the_page(live) -
 
     session, view, client = live
     r = session.spec.finger_radius
-    # pressed 1 mm (0.5 N): the torsional bound (3π/16) μ a F_n is then about 2.7 mN·m, which the device can render
+    # pressed 1 mm (0.5 N): the torsional bound (2/3) μ a F_n is then about 3.1 mN·m, which the device can render
     # (pressed deeper, the torque past the bound asks for more twist than the tactor's range)
     z = r - 0.001
     for z_k in np.linspace(0.014, z, 12):
@@ -178,7 +178,7 @@ def test_twist_past_the_torsional_bound_shows_torsional_slip_on_the_page(live) -
         a = np.radians(deg)
         client.drag((0.0, 0.0, z), (np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)))
 
-    twist(5.0)  # a small twist: the torsional proxy holds (torque k a² θ, well below (3π/16) μ a F_n)
+    twist(5.0)  # a small twist: the torsional proxy holds (torque k a²/2 θ, well below (2/3) μ a F_n)
     assert _wait(lambda: abs(session.records[-1].wrench_desired[3]) > 0 and not session.records[-1].torsion_slip[0], 20)
     assert _wait(lambda: client.prop("/contact/0", "text") == "stick", 20), client.prop("/contact/0", "text")
     small = abs(session.records[-1].wrench_desired[3])

@@ -15,6 +15,7 @@ import numpy as np
 from origami_haptics._util.jit import jit as _jit
 from origami_haptics.haptics._geometry import BOX, MESH, NO_HIT, PLANE, SPHERE, enter, first_hit, nearest, sdf  # noqa: F401
 from origami_haptics.haptics._godobject import god_object, push_out
+from origami_haptics.haptics.contact import disc_torsion, disc_torsion_arm
 
 __all__: list[str] = []  # private kernels, imported by name
 
@@ -34,8 +35,6 @@ NSTATE = 34
 O_FORCE, O_TORQUE, O_NORMAL, O_PROXY, O_DEPTH, O_SLIDING, O_TWIST_SLIDING, O_CONTACT, O_OBJECT = 0, 3, 4, 7, 10, 11, 12, 13, 14
 O_VE_FORCE, O_VE_TORQUE, O_PC_SCALE, O_ENERGY = 15, 18, 19, 20
 NOUT = 21
-#: (3π/16): torsional friction of a Hertzian pressure over a disc, τ_max = (3π/16) μ a F_n (device-facts §4 soft.hertz)
-HERTZ_TORSION = 3.0 * math.pi / 16.0
 
 
 @_jit
@@ -94,7 +93,8 @@ def _observe(state, goal, R, has_rotation):
 @_jit
 def _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, spin_f, sv, sw, c, a, a_fric, limit, coupled):
     """Damping of a stuck contact's relative motion (finger against the object it touches): −c v_rel, and
-    −c a² (ω_f − ω_o)·n about the normal (the torsional counterpart, as k_θ = k a²), added into ``out``'s force;
+    −(c a²/2) (ω_f − ω_o)·n about the normal (the torsional counterpart of a uniform disc, :mod:`contact`, as
+    k_θ = k a²/2), added into ``out``'s force;
     returns the torque. The normal part never pulls the finger in, and the tangential and torsional parts are
     scaled back (by β ≤ 1) so the wrench stays inside the static cone or limit surface ``limit`` = μ_s F_n (with
     the torsional bound of a contact disc of radius ``a_fric``).
@@ -106,9 +106,9 @@ def _damp_stuck(out, torque, n0, n1, n2, v0, v1, v2, spin_f, sv, sw, c, a, a_fri
     fs = out[0] * n0 + out[1] * n1 + out[2] * n2
     fdn = max(-c * rn, -fs)
     b0, b1, b2 = -c * (r0 - rn * n0), -c * (r1 - rn * n1), -c * (r2 - rn * n2)
-    tau_d = -c * a * a * (spin_f - (sw[0] * n0 + sw[1] * n1 + sw[2] * n2))
+    tau_d = -disc_torsion(c, a) * (spin_f - (sw[0] * n0 + sw[1] * n1 + sw[2] * n2))
     # β: the largest step along the damping that stays inside |(F_t, τ/ca)| ≤ limit (quadratic in β)
-    ca = HERTZ_TORSION * a_fric
+    ca = disc_torsion_arm(a_fric)
     t0, t1, t2 = out[0] - fs * n0, out[1] - fs * n1, out[2] - fs * n2
     wa = torque / ca if coupled else 0.0
     wb = tau_d / ca if coupled else 0.0
@@ -136,10 +136,11 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     pull k·|stuck − free| stays within μ_s k·depth, slides at the dynamic cone's edge μ_d once it breaks away, and
     sticks again when the pull falls within the dynamic cone (hysteresis). With torsion the linear and torsional
     proxies slip together on the elliptical limit surface of a soft finger (Howe & Cutkosky 1996; device-facts §4
-    soft.limit): (F_t/(μF_n))² + (τ/τ_max)² ≤ 1 with τ_max = (3π/16) μ a F_n (soft.hertz); a trial wrench outside
+    soft.limit): (F_t/(μF_n))² + (τ/τ_max)² ≤ 1 with τ_max = (2/3) μ a F_n (uniform disc, :mod:`contact`); a trial wrench outside
     the static ellipse starts the slip, and while sliding both proxies are pulled back radially onto the dynamic
     ellipse (the return keeps the ratio of shear to torsion: the sliding direction follows the trial's). The
-    torsional proxy is the soft-finger model (Barbagli et al. 2004). ``k_twist`` < 0 means the default k a².
+    torsional proxy is the soft-finger model (Barbagli et al. 2004). ``k_twist`` < 0 means the default k a²/2
+    (:func:`contact.disc_torsion`).
 
     The material's damping b adds −b v_n along the normal, v_n the finger's velocity into the surface over the tick
     ``dt`` [s], limited so that the normal force never pulls the finger in. F_n for the friction bounds is the
@@ -157,7 +158,7 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
 
     ``hertz_load`` [N] > 0 lets the contact radius for the friction bounds grow with the load as Hertz contact of
     a sphere does, a = ``contact_radius`` (F_n / ``hertz_load``)^⅓ (so τ_max ∝ F_n^(4/3)); ≤ 0 keeps it constant.
-    k_θ stays k a² at the nominal radius (a load-dependent stiffness would make the torsional spring
+    k_θ stays k a²/2 at the nominal radius (a load-dependent stiffness would make the torsional spring
     non-conservative).
 
     ``coupling_damping`` c [N·s/m] > 0 (a dynamic body's contact, see :func:`_damp_stuck`) damps a stuck contact's
@@ -216,13 +217,13 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     st0, st1, st2 = state[0] - s * n0, state[1] - s * n1, state[2] - s * n2
     t0, t1, t2 = st0 - free[0], st1 - free[1], st2 - free[2]
     t_len = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-    kt = k_twist if k_twist >= 0.0 else k * contact_radius * contact_radius
+    kt = k_twist if k_twist >= 0.0 else disc_torsion(k, contact_radius)
     diff = _wrap(state[S_TWIST] - phi_f) if has_rotation else 0.0
     fn = k * depth
     coupled = has_rotation and torsion_slip
     # squared size of the trial wrench in units of the friction limit for μ = 1: the cone alone, or the ellipse
     a_fric = contact_radius * (fn / hertz_load) ** (1.0 / 3.0) if hertz_load > 0.0 else contact_radius
-    ca = HERTZ_TORSION * a_fric
+    ca = disc_torsion_arm(a_fric)
     size2 = (k * t_len) ** 2 + ((kt * diff / ca) ** 2 if coupled else 0.0)
     lim2 = fn * fn
     if state[S_SLIDING] != 0.0 and size2 <= mud * mud * lim2:

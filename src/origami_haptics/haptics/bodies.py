@@ -59,8 +59,8 @@ class RigidBody:
     angular_damping : float
         Damping of the spin [1/s].
     contact_damping : float
-        Damping c of a fingertip's stuck contact with this body, on their relative velocity (c a² on the relative
-        spin about the normal). Default 3 N·s/m: a damping ratio of about 0.4 for a 50 g block held between two
+        Damping c of a fingertip's stuck contact with this body, on their relative velocity (c a²/2 on the relative
+        spin about the normal, :func:`contact.disc_torsion`). Default 3 N·s/m: a damping ratio of about 0.4 for a 50 g block held between two
         fingertips on 500 N/m contacts (c / (2 √(k_total m)) = 6 / (2 √(1000 × 0.05))); fingertip pulp is
         strongly damped, of the order of 1–5 N·s/m. 0 restores the lossless stuck contact, which rings at
         √(2k/m) / 2π (22.5 Hz for the pick demo's block).

@@ -17,8 +17,9 @@ friction; the rendered proxy sticks while the tangential spring force stays insi
 the force falls inside the dynamic cone: |F_t| ≤ μ F_n at every tick.
 
 Torsion (soft-finger proxy, Barbagli, Frisoli, Salisbury & Bergamasco 2004): a torsional proxy angle about the
-contact normal; torque = k_θ (proxy twist − finger twist). Its friction bound for a Hertzian pressure over a
-contact disc of radius a is τ_max = (3π/16) μ a F_n (docs/device-facts.md §4 soft.hertz). Shear and torsion share
+contact normal; torque = k_θ (proxy twist − finger twist), k_θ = k a²/2 by default. Its friction bound for a uniform
+pressure over a contact disc of radius a is τ_max = (2/3) μ a F_n (:mod:`contact` owns both and says why uniform,
+docs/device-facts.md §4 soft.uniform). Shear and torsion share
 one contact, so they slip together on the elliptical limit surface of Howe & Cutkosky (§4 soft.limit):
 (F_t/(μF_n))² + (τ/τ_max)² ≤ 1, static μ_s to start slipping, dynamic μ_d while sliding, the trial wrench pulled
 back radially onto the ellipse. The paper did not model torsional slip; ``torsion_slip=False`` reproduces that
@@ -166,9 +167,9 @@ class FingerContact:
     radius : float
         Fingertip radius [m] (default 8 mm, as the paper's CHAI3D tool).
     contact_radius : float
-        Radius a of the contact disc for the torsional friction bound (3π/16) μ a [m].
+        Radius a of the contact disc for the torsional friction bound (2/3) μ a F_n and the default k_θ [m].
     torsional_stiffness : float
-        k_θ [N·m/rad]; default k a² with the object's stiffness.
+        k_θ [N·m/rad]; default k a²/2 with the object's stiffness (:func:`contact.disc_torsion`).
     torsion_slip : bool
         Let the torsional proxy slip at the friction bound (False: as in the paper, no slip).
     rate : float

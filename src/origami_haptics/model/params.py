@@ -371,7 +371,8 @@ class Fingerpad(_Validated):
     * **Shear and torsion need normal load.** With ``contact = "frictional"`` (default) the tactor sticks to the
       skin at an anchor point set where it touched down; the tangential spring k (p − anchor) and the torsional
       spring k_θ (θ − anchor_θ) are bounded by the elliptical limit surface of a soft finger (Howe & Cutkosky):
-      (|F_t| / (μ F_n))² + (|M_z| / M_max)² ≤ 1 with M_max = (3π/16) μ a F_n (Hertzian pressure, soft.hertz). On
+      (|F_t| / (μ F_n))² + (|M_z| / M_max)² ≤ 1 with M_max = (2/3) μ a F_n (uniform pressure, soft.uniform, as the stiffness below; owned by
+      :mod:`origami_haptics.haptics.contact`). On
       the boundary the anchor slides (the contact slips). With ``contact = "bonded"`` the pad is glued at the rest
       pose: no slip, but still no shear or torsion once it has lifted off (F_n = 0).
     * Torsional stiffness and damping of a uniform contact disc of radius a: k a²/2 and c a²/2 (docs §4 derivation).

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from origami_haptics.haptics.contact import disc_torsion_arm
 from origami_haptics.paper.numbers import FIG6, FIG7
 
 if TYPE_CHECKING:
@@ -66,7 +67,7 @@ def _on_limit_surface(model: "DeviceModel", w: np.ndarray) -> np.ndarray:
     fn = np.maximum(w[:, 2], 1e-12)
     if fp.contact == "bonded":
         return np.zeros(w.shape[0], dtype=bool)
-    mmax = 3 * math.pi / 16 * fp.friction * fp.contact_radius * fn
+    mmax = fp.friction * disc_torsion_arm(fp.contact_radius) * fn
     s2 = (w[:, 0] ** 2 + w[:, 1] ** 2) / (fp.friction * fn) ** 2 + w[:, 3] ** 2 / mmax**2
     return (w[:, 2] > 1e-6) & (s2 > 0.98)
 

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.errors import DeviceStateError, InputError, ModelError
+from origami_haptics.haptics.contact import disc_torsion_arm
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.encoder import encoder_counts_into
 from origami_haptics.mechanism import _kernels as K
@@ -39,7 +40,7 @@ from origami_haptics.sim.actuators import gear_factor
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps", "pad_wrench", "HERTZ_TORQUE"]
+__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps", "pad_wrench"]
 
 from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
@@ -55,8 +56,6 @@ _NPP = 25
 # state layout: ψ_motor (4), ω_motor (4), ψ_link (4), ω_link (4), pose (4), q (4), pad anchor (x, y, θ) (3)
 _PM, _WM, _PL, _WL, _POSE, _Q, _ANC = 0, 4, 8, 12, 16, 20, 24
 NSTATE = 27
-#: 3π/16: largest friction torque of a Hertzian contact disc per μ a F_n (docs/device-facts.md §4 soft.hertz)
-HERTZ_TORQUE = 3.0 * math.pi / 16.0
 
 
 def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, backlash: bool = False) -> np.ndarray:
@@ -103,7 +102,8 @@ def pad_wrench(pp, pose, pdot, anchor, out) -> bool:
 
     Unilateral normal force F_n = max(0, k δ + c δ̇), δ = z − z_rest the tactor's travel into the pad. Tangential
     springs k (p − anchor) (+ damping) and k_θ (θ − anchor_θ) act only while F_n > 0 and, for a frictional pad,
-    stay inside the elliptical limit surface (|F_t|/(μ F_n))² + (M_z/M_max)² ≤ 1, M_max = (3π/16) μ a F_n; on the
+    stay inside the elliptical limit surface (|F_t|/(μ F_n))² + (M_z/M_max)² ≤ 1, M_max = (2/3) μ a F_n (the uniform disc of
+    :mod:`origami_haptics.haptics.contact`, as the renderer's); on the
     boundary ``anchor`` slides (updated in place). Out of contact the anchor of a frictional pad follows the tactor
     (a new touch-down sticks where it lands); a bonded pad's anchor stays at the rest pose.
 
@@ -135,7 +135,7 @@ def pad_wrench(pp, pose, pdot, anchor, out) -> bool:
     mz = pp[_KFR] * K.wrap(pose[3] - anchor[2]) + pp[_CFR] * pdot[3]
     if not bonded:
         ft_max = pp[_MU] * fn
-        m_max = HERTZ_TORQUE * pp[_MU] * pp[_RAD] * fn
+        m_max = pp[_MU] * disc_torsion_arm(pp[_RAD]) * fn
         s2 = (fx * fx + fy * fy) / (ft_max * ft_max) + mz * mz / (m_max * m_max)
         if s2 > 1.0:
             # slip: scale onto the limit surface (same direction in (F_t, M_z)) and move the anchor so the springs

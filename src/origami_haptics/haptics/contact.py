@@ -1,0 +1,68 @@
+"""The soft-finger contact disc: the one owner of its torsional stiffness, torsional damping and torsional friction
+bound, for the renderer (:mod:`origami_haptics.haptics.rendering`, :mod:`bodies`) and the simulated fingerpad
+(:mod:`origami_haptics.sim.plant`), so the two cannot disagree.
+
+Pressure model: **uniform** over a disc of radius a, for the stiffness and the friction bound alike.
+
+* Stiffness. A uniform shear stiffness per unit area κ = k / (π a²) (the translational k spread over the disc):
+  a twist φ moves the skin at radius r by r φ, so the torque is ∫ κ r φ · r dA = κ φ · 2π a⁴/4 = (k a²/2) φ.
+  Damping c spreads the same way: c a²/2 (docs/device-facts.md §4 ``skin.kt``).
+* Friction bound. Uniform pressure p = F_n / (π a²): τ_max = ∫ μ p r dA = μ F_n/(π a²) · 2π a³/3 = (2/3) μ a F_n
+  (§4 ``soft.uniform``).
+
+Why uniform rather than Hertzian (p ∝ √(1 − r²/a²), τ_max = (3π/16) μ a F_n, 11.6 % lower): the model's contact
+is a flat disc of fixed radius on a linear spring, F_n = k δ -- a bed of independent springs under a flat tactor,
+whose pressure is uniform. Hertzian pressure belongs to a sphere on an elastic half-space, with F_n ∝ δ^{3/2} and a
+radius growing with the load, which neither the fingerpad nor the renderer's spring has. And the stiffness k a²/2
+already assumes a uniform distribution: a bound from a different distribution would let the torsional spring and its
+own friction limit describe two different contacts (the stick-slip transition at a twist that neither would give).
+``FingerContact(hertz_load=...)`` grows only the radius with the load (a ∝ F_n^⅓); the distribution over it stays
+uniform.
+
+The functions are compiled (numba) so that the kernels call them; they are cheap and exact for floats too.
+"""
+
+from __future__ import annotations
+
+from origami_haptics._util.jit import jit as _jit
+
+__all__ = ["UNIFORM_DISC_TORSION", "disc_torsion", "disc_torsion_arm"]
+
+#: 2/3: the largest friction torque of a uniformly loaded contact disc per μ a F_n.
+UNIFORM_DISC_TORSION = 2.0 / 3.0
+
+
+@_jit
+def disc_torsion(translational: float, radius: float) -> float:
+    """Torsional stiffness (or damping) of a contact disc of ``radius`` a [m] from its translational one: k a²/2.
+
+    Parameters
+    ----------
+    translational : float
+        Translational stiffness k [N/m] (or damping c [N·s/m]) of the contact.
+    radius : float
+        Contact radius a [m].
+
+    Returns
+    -------
+    float
+        k a²/2 [N·m/rad] (or c a²/2 [N·m·s/rad]).
+    """
+    return 0.5 * translational * radius * radius
+
+
+@_jit
+def disc_torsion_arm(radius: float) -> float:
+    """Lever arm of the torsional friction bound of a uniformly loaded disc: τ_max = μ F_n · (2/3) a.
+
+    Parameters
+    ----------
+    radius : float
+        Contact radius a [m].
+
+    Returns
+    -------
+    float
+        (2/3) a [m]: τ_max / (μ F_n).
+    """
+    return UNIFORM_DISC_TORSION * radius
