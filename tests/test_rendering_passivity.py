@@ -102,12 +102,16 @@ def test_random_finger_paths_never_get_energy_from_the_port(seed, vmax, kind):
     fc = FingerContact(Scene((obj,)), xs[0], rate=RATE)
     w, outs = _work(fc, xs, Rs)
     assert any(o.in_contact for o in outs)
-    # The controller predicts one tick ahead, so the first tick of each contact cannot be corrected: it may give at
-    # most ½ k (v T)² (the spring reached within one tick at speed v, held over it; README "Passive at the loop
-    # rate"). Everything else must be passive. Without the controller the same paths gain ~k·D·v·T per contact, 10³
-    # times more (the test above), so this bound still catches a controller that does not work.
+    # The controller predicts one tick ahead, so the first tick of each contact cannot be corrected. Derived: the
+    # finger was outside at tick k−1, so at the onset tick k it is at most |x_k − x_{k−1}| ≤ v T deep (the proxy
+    # stops where the segment enters the grown object), and the wrench displayed is the spring's K d along the
+    # normal alone (the friction and torsional proxies start where the finger is). Held over the next tick, while
+    # the finger moves at most v T, it does at most K d v T ≤ K (v T)² of work: not ½ K (v T)², which
+    # test_one_tick_escape_is_k_v_t_squared reaches exactly. Everything else must be passive. Without the controller
+    # the same paths gain ~k·D·v·T per contact, 10² to 10³ times more (the test above), so this still catches a
+    # controller that does not work.
     onsets = sum(1 for a, b in zip(outs, outs[1:]) if b.in_contact and not a.in_contact) + int(outs[0].in_contact)
-    bound = onsets * 0.5 * K * (vmax * T) ** 2
+    bound = onsets * K * (vmax * T) ** 2
     assert w <= bound + 1e-12, f"the port gave {w:.3g} J over {onsets} contact onsets (bound {bound:.3g} J)"
 
 
@@ -118,3 +122,48 @@ def test_observer_counts_the_energy_a_contact_takes_in():
     w, outs = _work(fc, xs)
     assert outs[-1].port_energy == pytest.approx(-w, rel=1e-9)
     assert outs[-1].port_energy > 0 and outs[-1].passivity_scale == 1.0
+
+
+@pytest.mark.parametrize("speed", [0.1, 1.0])
+def test_one_tick_escape_is_k_v_t_squared(speed):
+    # issue 26 item 9: the finger touches the plane and reverses within one tick. Tick k−1 exactly on the surface,
+    # tick k v T deep, then back out at the same speed. The port displays K v T at tick k (no history to predict
+    # from) and the finger takes it over v T on the way out: W = K (v T)² = 1385 nJ at 0.1 m/s, twice the ½ K (v T)²
+    # the README used to state. Integrated here from the positions, not the kernel's observer.
+    step = speed * T
+    xs = np.array([[0, 0, R8 + 3 * step], [0, 0, R8 + 2 * step], [0, 0, R8 + step], [0, 0, R8], [0, 0, R8 - step],
+                   [0, 0, R8], [0, 0, R8 + step], [0, 0, R8 + 2 * step]])
+    fc = FingerContact(Scene((Plane(material=Material(K, 0.0, 0.0)),)), xs[0], rate=RATE)
+    w, outs = _work(fc, xs)
+    assert w == pytest.approx(K * step**2, rel=1e-9)
+    assert w > 1.9 * 0.5 * K * step**2  # the old statement's bound does not hold
+    if speed == 0.1:
+        assert w == pytest.approx(1385e-9, rel=1e-3)
+    # the observer has counted the escape: a debt of exactly that energy
+    assert outs[5].port_energy == pytest.approx(-w, rel=1e-9)
+
+
+def test_through_the_simulated_device_the_pad_is_not_passive():
+    """Issue 26 item 9: "passive" holds at the virtual port, not at the fingerpad. A finger pressing 2 mm into the
+    surface demo's block and withdrawing, three times at 0.1 m/s, through the whole pipeline on the simulated
+    device: the commanded wrench does ≤ 0 work on the finger, but the pad's, which lags the command (the position
+    loop), gives the finger energy (2.6 mJ at the version that reported it). Integrated here from the logged
+    wrenches and the finger's positions (zero-order hold), and cross-checked against experiments.finger_work."""
+    import origami_haptics as oh
+    from origami_haptics.experiments.demos import finger_work, run_surface_demo
+
+    model = oh.default_model()
+    rate = model.controller.rate
+    step = 0.1 / rate
+    down = np.arange(R8 + 0.003, R8 - 0.002, -step)
+    z = np.concatenate([np.full(300, down[0])] + [down, down[::-1]] * 3 + [np.full(300, down[0])])
+    pos = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
+    res = run_surface_demo(model, trajectory=(np.arange(z.size) / rate, pos, np.tile(np.eye(3), (z.size, 1, 1))))
+    dz = np.diff(res.finger[:, 2])
+    virtual = float(np.sum(res.desired[:-1, 2] * dz))  # the finger moves along z only, untwisted
+    pad = float(np.sum(res.achieved[:-1, 2] * dz))
+    assert res.desired[:, 2].max() > 0.5 and res.achieved[:, 2].max() > 0.3  # it was pressed, three times
+    assert virtual <= 1e-12
+    assert pad > 1e-4  # the device lags: the pad is active by the order of mJ
+    fw = finger_work(res)
+    assert fw["virtual"] == pytest.approx(virtual, abs=1e-12) and fw["pad"] == pytest.approx(pad, rel=1e-9)

@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
 __all__ = ["DemoResult", "surface_script", "run_surface_demo", "pick_script", "run_pick_demo",
-           "device_wrench_limits", "write_log", "load_finger_trajectory"]
+           "device_wrench_limits", "write_log", "load_finger_trajectory", "finger_work"]
 
 
 @dataclass(frozen=True)
@@ -335,6 +335,41 @@ def run_surface_demo(model: "DeviceModel", *, frames: FingerFrames | None = None
     scene = Scene((Box((0.0, 0.0, -0.02), (0.06, 0.06, 0.02), material=material, name="block"),))
     fingers = np.concatenate([pos, matrix_to_quat(rot)], axis=1)[:, None, :]
     return _run(model, "surface", scene, fingers, t, phases, snaps, scene, feedforward, substeps, frames=frames)
+
+
+def finger_work(result: DemoResult, device_rotation: np.ndarray | None = None) -> dict[str, float]:
+    """Work [J] done ON the fed-back finger along its tracked motion, with each tick's wrench held over the tick
+    (zero-order hold): Σ_k R_k F_k · (x_{k+1} − x_k) + M_k Δφ_k, R_k the device frame in the world (the finger's
+    rotation times ``device_rotation``, the frames' ``fingertip_from_device``; default identity) and Δφ_k the
+    finger's twist about the device's z axis over the tick.
+
+    ``"virtual"`` is the wrench the pipeline commands (the rendering port after its passivity controller and the
+    clip rule), ``"pad"`` the wrench the simulated fingerpad really delivers. Over closed cycles the first is ≤ 0
+    (passive at the virtual port); the second need not be: the device's force lags the command, so a finger that
+    presses and withdraws gets more back on the way out than it put in on the way in.
+
+    Parameters
+    ----------
+    result : DemoResult
+        A run (its ``finger_poses`` give the rotations).
+    device_rotation : numpy.ndarray, shape (3, 3), optional
+        The device frame in the fingertip frame (dimensionless).
+
+    Returns
+    -------
+    dict
+        ``"virtual"`` and ``"pad"`` [J].
+    """
+    from origami_haptics._util.rotations import quat_to_matrix
+
+    Rf = quat_to_matrix(result.finger_poses[:, 0, 3:]) @ (np.eye(3) if device_rotation is None else device_rotation)
+    dx = np.diff(result.finger, axis=0)
+    dphi = np.array([twist_about(Rf[k + 1] @ Rf[k].T, Rf[k][:, 2]) for k in range(dx.shape[0])])
+    out = {}
+    for key, w in (("virtual", result.desired), ("pad", result.achieved)):
+        f_world = np.einsum("kij,kj->ki", Rf[:-1], w[:-1, :3])
+        out[key] = float(np.sum(f_world * dx) + np.sum(w[:-1, 3] * dphi))
+    return out
 
 
 def write_log(result: DemoResult, path: Path) -> Path:
