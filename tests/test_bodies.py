@@ -30,8 +30,68 @@ def test_free_body_conserves_momentum(spin, vel):
     for _ in range(400):
         w.step(DT)
     assert np.allclose(b.mass * b.linear_velocity, p0, atol=1e-12)
-    assert np.linalg.norm(L() - L0) <= 2e-3 * max(np.linalg.norm(L0), 1e-9) + 1e-12  # first-order integrator
-    assert abs(b.energy(0.0) - e0) <= 5e-3 * max(e0, 1e-12) + 1e-15
+    # torque-free, undamped: L is a constant of the motion (the splitting keeps it to rounding) and the energy too
+    # (the symplectic step keeps it to O(Δt²) without drift; explicit Euler gained 0.82 % in 2 s)
+    assert np.linalg.norm(L() - L0) <= 1e-11 * max(np.linalg.norm(L0), 1e-9) + 1e-15
+    assert abs(b.energy(0.0) - e0) <= 1e-6 * max(e0, 1e-12) + 1e-15
+
+
+def test_free_rotation_follows_eulers_equations_and_keeps_its_invariants():
+    """Issue 26 item 12. Independent: Euler's equations I ω̇_b = (I ω_b) × ω_b integrated by scipy (rtol 1e-12) for
+    an asymmetric box spinning near its intermediate axis (the tumbling case, the hardest for a step), against the
+    body's spin in body axes after 2 s; and the two invariants, L in the world and ½ ω·I ω, over 2 s and 20 s."""
+    from scipy.integrate import solve_ivp
+
+    b = RigidBody(Box((0, 0, 1.0), (0.03, 0.02, 0.01)), mass=0.1, angular_velocity=np.array([0.05, 4.0, 0.1]),
+                  angular_damping=0.0)
+    w = World([], [b], gravity=0.0)
+    I = b.par[1:4]
+    R0 = b.rotation
+    wb0 = R0.T @ b.spin
+
+    def rhs(t, x):
+        return np.cross(I * x, x) / I
+
+    L0, e0 = b.rotation @ (I * (b.rotation.T @ b.spin)), b.energy(0.0)
+    n = int(round(2.0 / DT))
+    for _ in range(n):
+        w.step(DT)
+    ref = solve_ivp(rhs, (0.0, n * DT), wb0, rtol=1e-12, atol=1e-12).y[:, -1]
+    got = b.rotation.T @ b.spin
+    assert np.linalg.norm(got - ref) <= 2e-3 * np.linalg.norm(ref)
+    L = b.rotation @ (I * got)
+    assert np.linalg.norm(L - L0) <= 1e-11 * np.linalg.norm(L0)
+    assert abs(b.energy(0.0) - e0) <= 1e-6 * e0
+    for _ in range(9 * n):  # 20 s: no drift
+        w.step(DT)
+    assert abs(b.energy(0.0) - e0) <= 1e-6 * e0
+    assert np.linalg.norm(b.rotation @ (I * (b.rotation.T @ b.spin)) - L0) <= 1e-10 * np.linalg.norm(L0)
+
+
+@pytest.mark.parametrize("kind", ["box", "sphere"])
+@pytest.mark.parametrize("friction", [0.0, 0.8])
+def test_bounces_never_end_above_the_start_energy_without_ground_damping(kind, friction):
+    # issue 26 item 12: the explicit penalty contact gained up to 1.9 % of the start energy per bounce; with no
+    # ground damping the energy (kinetic + potential, measured at every tick, in contact too) may only fall
+    shape = Box((0, 0, 0.05), (0.02, 0.015, 0.01)) if kind == "box" else Sphere((0, 0, 0.05), 0.01)
+    b = RigidBody(shape, mass=0.05, ground_damping=0.0, ground_friction=friction, angular_damping=0.0,
+                  angular_velocity=np.array([4.0, 2.0, 1.0]) if kind == "box" else np.zeros(3))
+    w = World([Plane()], [b])
+    e0 = b.energy()
+    worst = -np.inf
+    for _ in range(int(3.0 / DT)):
+        w.step(DT)
+        worst = max(worst, b.energy() - e0)
+    assert worst <= 1e-12 * e0
+
+
+def test_default_angular_damping_is_air_like():
+    # 0.05 1/s: a free spin keeps e^(−0.05) = 95 % of its angular momentum after 1 s (the former 2.0 kept 14 %)
+    b = RigidBody(Sphere((0, 0, 1.0), 0.02), mass=0.05, angular_velocity=np.array([0.0, 0.0, 5.0]))
+    w = World([], [b], gravity=0.0)
+    for _ in range(1900):
+        w.step(DT)
+    assert b.spin[2] == pytest.approx(5.0 * math.exp(-0.05 * 1900 * DT), rel=1e-9)
 
 
 def test_sphere_dropped_on_the_ground_settles_at_its_radius():

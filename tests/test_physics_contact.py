@@ -102,3 +102,58 @@ def test_one_owner():
     w = np.empty(4)
     pad_wrench(pp, np.array([0.0, 0.0, -0.0215, 1.5]), np.zeros(4), np.zeros(3), w)
     assert abs(w[3]) == pytest.approx(_friction_torque(wide.fingerpad.friction, 0.003, w[2]), rel=1e-9)
+
+
+# ------------------------------------------------------------------ slip along the limit surface's normal (item 12)
+
+
+def _closest_on_ellipse(ft, mz, fmax, mmax, k, kth):
+    """Brute force: the point of the ellipse (F/fmax)² + (M/mmax)² = 1 nearest the trial in the compliance metric
+    ½ ΔF²/k + ½ ΔM²/k_θ, i.e. the wrench whose slip (ΔF/k, ΔM/k_θ) dissipates the most (maximum dissipation);
+    dense sampling refined by a bounded scalar search."""
+    from scipy.optimize import minimize_scalar
+
+    def dist(a):
+        return (ft - fmax * math.cos(a)) ** 2 / k + (mz - mmax * math.sin(a)) ** 2 / kth
+
+    grid = np.linspace(-math.pi, math.pi, 20001)
+    a0 = grid[np.argmin([dist(a) for a in grid])]
+    a = minimize_scalar(dist, bounds=(a0 - 1e-3, a0 + 1e-3), method="bounded", options={"xatol": 1e-13}).x
+    return fmax * math.cos(a), mmax * math.sin(a)
+
+
+@pytest.mark.parametrize("ft, mz", [(3.0, 0.02), (1.0, 0.05), (5.0, 0.001), (2.5, -0.03)])
+def test_slip_is_the_maximum_dissipation_return_in_the_plant(ft, mz):
+    model = oh.default_model()
+    fp = model.fingerpad
+    rest = np.array([0.0, 0.0, -0.0235, 0.0])
+    pp = pack_plant(model, rest)
+    k, kth = fp.stiffness, fp.torsional_stiffness
+    depth = 0.001
+    fn = k * depth
+    anchor = np.zeros(3)
+    pose = rest + np.array([ft / k, 0.0, depth, mz / kth])  # the trial wrench (ft, 0, fn, mz), no velocity
+    w = np.empty(4)
+    pad_wrench(pp, pose, np.zeros(4), anchor, w)
+    fmax, mmax = fp.friction * fn, _friction_torque(fp.friction, fp.contact_radius, fn)
+    assert (ft / fmax) ** 2 + (mz / mmax) ** 2 > 1.0  # outside: it slips
+    want = _closest_on_ellipse(ft, mz, fmax, mmax, k, kth)
+    assert w[0] == pytest.approx(want[0], rel=1e-6, abs=1e-9) and w[3] == pytest.approx(want[1], rel=1e-6, abs=1e-12)
+    assert w[1] == 0.0
+    # the springs carry the returned wrench: the anchor slid by the slip, which is normal to the ellipse there
+    slip = np.array([anchor[0], anchor[2]])
+    normal = np.array([w[0] / fmax**2, w[3] / mmax**2])
+    assert abs(slip[0] * normal[1] - slip[1] * normal[0]) <= 1e-9 * np.linalg.norm(slip) * np.linalg.norm(normal)
+
+
+def test_slip_is_the_maximum_dissipation_return_in_the_renderer():
+    k, a, depth, mus, mud = 500.0, 0.005, 0.002, 2.0, 1.8
+    kth = k * a * a / 2
+    fn = k * depth
+    for du, phi in ((0.02, 0.9), (0.01, 2.0), (0.03, 0.3)):
+        fc = _pressed(k, depth, a)
+        out = fc.update([0.0, du, R8 - depth], _rz(phi))  # one tick far outside the static ellipse
+        assert out.sliding and out.twist_sliding
+        want = _closest_on_ellipse(k * du, kth * phi, mud * fn, _friction_torque(mud, a, fn), k, kth)
+        assert out.tangential_force == pytest.approx(want[0], rel=1e-6)
+        assert -out.torque_normal == pytest.approx(want[1], rel=1e-6)

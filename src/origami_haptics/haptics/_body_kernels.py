@@ -1,4 +1,5 @@
-"""Compiled rigid-body dynamics of :mod:`bodies`: the ground contact, the semi-implicit Euler step, the fingertips'
+"""Compiled rigid-body dynamics of :mod:`bodies`: the ground contact, the step (semi-implicit Euler for the centre,
+a symplectic splitting of the free rotation), the fingertips'
 reactions, and one world tick (render every fingertip, step every body, carry the stuck fingers along)."""
 
 from __future__ import annotations
@@ -39,15 +40,7 @@ def _ground(par, planes, st, R, dt, F, tau):
     """
     m = par[_MASS]
     pts = np.empty((8, 3))
-    npts = 0
-    if par[_KIND] == 0.0:
-        for sx in (-1.0, 1.0):
-            for sy in (-1.0, 1.0):
-                for sz in (-1.0, 1.0):
-                    lx, ly, lz = sx * par[_SIZE], sy * par[_SIZE + 1], sz * par[_SIZE + 2]
-                    for k in range(3):
-                        pts[npts, k] = st[k] + R[k, 0] * lx + R[k, 1] * ly + R[k, 2] * lz
-                    npts += 1
+    npts = _corners(par, st, R, pts)
     n_in = 0
     for j in range(planes.shape[0]):
         for i in range(npts if par[_KIND] == 0.0 else 1):
@@ -99,11 +92,92 @@ def _ground(par, planes, st, R, dt, F, tau):
 
 
 @_jit
-def body_step(par, planes, st, force, torque, gravity, dt):
-    """Advance body state ``st`` by dt [s] under an external force [N] (at the centre) and torque [N·m]."""
+def _corners(par, st, R, pts):
+    """A box's eight corners (world) into ``pts``; returns how many points (0 for a sphere)."""
+    if par[_KIND] != 0.0:
+        return 0
+    n = 0
+    for sx in (-1.0, 1.0):
+        for sy in (-1.0, 1.0):
+            for sz in (-1.0, 1.0):
+                lx, ly, lz = sx * par[_SIZE], sy * par[_SIZE + 1], sz * par[_SIZE + 2]
+                for k in range(3):
+                    pts[n, k] = st[k] + R[k, 0] * lx + R[k, 1] * ly + R[k, 2] * lz
+                n += 1
+    return n
+
+
+@_jit
+def _mechanical_energy(par, planes, st, gravity):
+    """Kinetic + gravitational (m g z) + elastic energy of the ground's penalty springs [J]; and whether any
+    point touches the ground."""
     R = np.empty((3, 3))
     _quat_matrix(st[3:7], R)
     m = par[_MASS]
+    e = 0.5 * m * (st[7] * st[7] + st[8] * st[8] + st[9] * st[9]) + m * gravity * st[2]
+    for a in range(3):
+        wb = R[0, a] * st[10] + R[1, a] * st[11] + R[2, a] * st[12]
+        e += 0.5 * par[_I + a] * wb * wb
+    pts = np.empty((8, 3))
+    n = _corners(par, st, R, pts)
+    touching = False
+    for j in range(planes.shape[0]):
+        n0, n1, n2, d = planes[j, 0], planes[j, 1], planes[j, 2], planes[j, 3]
+        if n == 0:
+            pen = d - (st[0] * n0 + st[1] * n1 + st[2] * n2 - par[_SIZE])
+            if pen > 0.0:
+                e += 0.5 * par[_KG] * pen * pen
+                touching = True
+        for i in range(n):
+            pen = d - (pts[i, 0] * n0 + pts[i, 1] * n1 + pts[i, 2] * n2)
+            if pen > 0.0:
+                e += 0.5 * par[_KG] * pen * pen
+                touching = True
+    return e, touching
+
+
+@_jit
+def _rotate_free(par, q, Lb, dt):
+    """Torque-free rotation over dt by the symmetric splitting of H = Σ L_i²/(2 I_i) into its three axes
+    (McLachlan 1993; Touma & Wisdom 1994): each part turns the body about one principal axis by θ = L_i h / I_i
+    (exactly: q ← q ⊗ (cos θ/2, sin θ/2 e_i)) and the body-frame momentum the other way (L_b ← Rot(e_i, −θ) L_b),
+    in the order 1 2 3 2 1 with half, half, full, half, half steps. Each part conserves the world's angular
+    momentum R L_b exactly and |L_b|; the composition is symplectic and second order, so the energy error stays
+    bounded (no drift), unlike explicit Euler on Euler's equations (+0.82 % in 2 s)."""
+    for step in range(5):
+        i = (0, 1, 2, 1, 0)[step]
+        h = dt if step == 2 else 0.5 * dt
+        th = h * Lb[i] / par[_I + i]
+        c, s = math.cos(th), math.sin(th)
+        j, k = (i + 1) % 3, (i + 2) % 3
+        lj, lk = Lb[j], Lb[k]
+        Lb[j], Lb[k] = c * lj + s * lk, -s * lj + c * lk  # Rot(e_i, −θ) on the body-frame momentum
+        ch, sh = math.cos(0.5 * th), math.sin(0.5 * th)
+        r = np.zeros(4)
+        r[0], r[1 + i] = ch, sh
+        qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+        q[0] = qw * r[0] - qx * r[1] - qy * r[2] - qz * r[3]
+        q[1] = qw * r[1] + qx * r[0] + qy * r[3] - qz * r[2]
+        q[2] = qw * r[2] - qx * r[3] + qy * r[0] + qz * r[1]
+        q[3] = qw * r[3] + qx * r[2] - qy * r[1] + qz * r[0]
+    s = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for a in range(4):
+        q[a] *= s
+
+
+@_jit
+def body_step(par, planes, st, force, torque, gravity, dt):
+    """Advance body state ``st`` by dt [s] under an external force [N] (at the centre) and torque [N·m].
+
+    Kick then drift (semi-implicit Euler for the centre; for the rotation the world angular momentum L = R I ω
+    takes the torque's impulse, then :func:`_rotate_free`). Angular damping c [1/s] scales L by exp(−c dt), the
+    exact solution of L̇ = −c L. While the body touches the ground, the step may not add energy beyond the
+    external (fingers') work: entering and leaving a penalty spring between samples can gain energy (up to 1.9 %
+    of a bounce); any such gain is taken off the kinetic energy."""
+    R = np.empty((3, 3))
+    _quat_matrix(st[3:7], R)
+    m = par[_MASS]
+    e0, touch0 = _mechanical_energy(par, planes, st, gravity)
     F = np.empty(3)
     tau = np.empty(3)
     for k in range(3):
@@ -111,35 +185,40 @@ def body_step(par, planes, st, force, torque, gravity, dt):
         tau[k] = torque[k]
     F[2] -= m * gravity
     _ground(par, planes, st, R, dt, F, tau)
+    w_old = st[10:13].copy()
     for k in range(3):
         st[7 + k] += dt * F[k] / m
         st[k] += dt * st[7 + k]
-    # Euler's equations in the world frame: I ω̇ = τ − ω × (I ω), I = R diag(I_b) Rᵀ
-    w = st[10:13]
-    wb = np.empty(3)  # ω in body axes
+    # L in the world takes the impulse; then into body axes (I_b L_b = ω_b)
+    Lw = np.empty(3)
     for k in range(3):
-        wb[k] = R[0, k] * w[0] + R[1, k] * w[1] + R[2, k] * w[2]
-    Iw = np.empty(3)
+        Lw[k] = 0.0
+        for a in range(3):
+            wb = R[0, a] * st[10] + R[1, a] * st[11] + R[2, a] * st[12]
+            Lw[k] += R[k, a] * par[_I + a] * wb
+        Lw[k] += dt * tau[k]
+    damp = math.exp(-dt * par[_DANG])
+    Lb = np.empty(3)
+    for a in range(3):
+        Lb[a] = (R[0, a] * Lw[0] + R[1, a] * Lw[1] + R[2, a] * Lw[2]) * damp
+    _rotate_free(par, st[3:7], Lb, dt)
+    _quat_matrix(st[3:7], R)
     for k in range(3):
-        Iw[k] = R[k, 0] * par[_I] * wb[0] + R[k, 1] * par[_I + 1] * wb[1] + R[k, 2] * par[_I + 2] * wb[2]
-    rhs0 = tau[0] - (w[1] * Iw[2] - w[2] * Iw[1])
-    rhs1 = tau[1] - (w[2] * Iw[0] - w[0] * Iw[2])
-    rhs2 = tau[2] - (w[0] * Iw[1] - w[1] * Iw[0])
-    ab = np.empty(3)  # I⁻¹ rhs, through the body axes
-    for k in range(3):
-        ab[k] = (R[0, k] * rhs0 + R[1, k] * rhs1 + R[2, k] * rhs2) / par[_I + k]
-    damp = 1.0 - min(dt * par[_DANG], 0.5)
-    for k in range(3):
-        st[10 + k] = (w[k] + dt * (R[k, 0] * ab[0] + R[k, 1] * ab[1] + R[k, 2] * ab[2])) * damp
-    # q̇ = ½ (0, ω) ⊗ q
-    qw, qx, qy, qz = st[3], st[4], st[5], st[6]
-    w0, w1, w2 = st[10], st[11], st[12]
-    nw = qw + 0.5 * dt * (-w0 * qx - w1 * qy - w2 * qz)
-    nx = qx + 0.5 * dt * (w0 * qw + w1 * qz - w2 * qy)
-    ny = qy + 0.5 * dt * (w1 * qw + w2 * qx - w0 * qz)
-    nz = qz + 0.5 * dt * (w2 * qw + w0 * qy - w1 * qx)
-    s = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-    st[3], st[4], st[5], st[6] = nw * s, nx * s, ny * s, nz * s
+        st[10 + k] = R[k, 0] * Lb[0] / par[_I] + R[k, 1] * Lb[1] / par[_I + 1] + R[k, 2] * Lb[2] / par[_I + 2]
+    e1, touch1 = _mechanical_energy(par, planes, st, gravity)
+    if touch0 or touch1:
+        work = dt * (force[0] * st[7] + force[1] * st[8] + force[2] * st[9])
+        for k in range(3):
+            work += dt * torque[k] * 0.5 * (w_old[k] + st[10 + k])
+        excess = e1 - (e0 + work)
+        if excess > 0.0:
+            ke = 0.5 * m * (st[7] * st[7] + st[8] * st[8] + st[9] * st[9])
+            for a in range(3):
+                ke += 0.5 * Lb[a] * Lb[a] / par[_I + a]
+            sc = math.sqrt(max(ke - excess, 0.0) / ke) if ke > 0.0 else 0.0
+            for k in range(3):
+                st[7 + k] *= sc
+                st[10 + k] *= sc
 
 
 @_jit

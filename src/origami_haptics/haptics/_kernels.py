@@ -15,7 +15,7 @@ import numpy as np
 from origami_haptics._util.jit import jit as _jit
 from origami_haptics.haptics._geometry import BOX, MESH, NO_HIT, PLANE, SPHERE, enter, first_hit, nearest, sdf  # noqa: F401
 from origami_haptics.haptics._godobject import god_object, push_out
-from origami_haptics.haptics.contact import disc_torsion, disc_torsion_arm
+from origami_haptics.haptics.contact import disc_torsion, disc_torsion_arm, limit_surface_return
 
 __all__: list[str] = []  # private kernels, imported by name
 
@@ -137,8 +137,8 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     sticks again when the pull falls within the dynamic cone (hysteresis). With torsion the linear and torsional
     proxies slip together on the elliptical limit surface of a soft finger (Howe & Cutkosky 1996; device-facts §4
     soft.limit): (F_t/(μF_n))² + (τ/τ_max)² ≤ 1 with τ_max = (2/3) μ a F_n (uniform disc, :mod:`contact`); a trial wrench outside
-    the static ellipse starts the slip, and while sliding both proxies are pulled back radially onto the dynamic
-    ellipse (the return keeps the ratio of shear to torsion: the sliding direction follows the trial's). The
+    the static ellipse starts the slip, and while sliding both proxies return onto the dynamic ellipse along its
+    normal (maximum dissipation: the slip is normal to the limit surface at the returned wrench). The
     torsional proxy is the soft-finger model (Barbagli et al. 2004). ``k_twist`` < 0 means the default k a²/2
     (:func:`contact.disc_torsion`).
 
@@ -234,11 +234,13 @@ def render_tick(kinds, P, M, T, state, goal, R, has_rotation, radius, contact_ra
     if state[S_SLIDING] == 0.0:
         target[0], target[1], target[2] = st0, st1, st2
     else:
-        f = mud * fn / math.sqrt(size2)  # back onto the dynamic cone or ellipse, radially
-        target[0], target[1], target[2] = free[0] + f * t0, free[1] + f * t1, free[2] + f * t2
-        if coupled:
-            diff *= f
+        if coupled:  # onto the dynamic ellipse along its normal (maximum dissipation, contact.limit_surface_return)
+            f, fth = limit_surface_return(k * t_len, kt * diff, mud * fn, mud * ca * fn, k, kt)
+            diff *= fth
             state[S_TWIST] = phi_f + diff
+        else:  # onto the dynamic cone, radially (the same thing for the cone alone)
+            f = mud * fn / math.sqrt(size2)
+        target[0], target[1], target[2] = free[0] + f * t0, free[1] + f * t1, free[2] + f * t2
     # move from the frictionless proxy toward the friction target without entering anything
     x = np.empty(3)
     nn = np.empty(3)

@@ -12,8 +12,12 @@ A :class:`World` holds the grounded objects (any shape of :mod:`rendering`) and 
    a penalty spring-damper along the plane's normal and Coulomb friction opposing the point's sliding, capped at
    what would stop that sliding within the step, with the point's effective mass (the explicit step would
    otherwise overshoot and chatter);
-3. integrates by semi-implicit Euler — v, then x; ω from the Euler equations with the world inertia R I Rᵀ
-   (gyroscopic term included), then the quaternion, renormalised — with a little angular damping (air, skin);
+3. integrates the centre by semi-implicit Euler (v, then x) and the rotation by a kick of the world angular
+   momentum with the torque's impulse followed by a symplectic splitting of the free rotation
+   (:func:`_body_kernels._rotate_free`): torque-free, undamped, it keeps the angular momentum to rounding and the
+   energy to O(Δt²) without drift (explicit Euler on Euler's equations gained 0.82 % in 2 s); while a body touches
+   the ground a step may not add energy beyond the fingers' work (the penalty spring sampled across its switching
+   instants did, up to 1.9 % a bounce). A little angular damping, of the order of air drag, slows a free spin;
 4. carries each finger that sticks to a body along with it (proxy and torsional proxy), so a held object does not
    slide out of a grasp because it moved; a stuck contact is damped on the relative motion of finger and body
    (:attr:`RigidBody.contact_damping`), or a held body would ring on the contacts' tangential springs.
@@ -57,7 +61,11 @@ class RigidBody:
     ground_stiffness, ground_damping, ground_friction : float
         Per contact point with a grounded plane: stiffness [N/m], damping [N·s/m], friction (dimensionless).
     angular_damping : float
-        Damping of the spin [1/s].
+        Damping c of the spin [1/s]: L̇ = −c L. Default 0.05 1/s, the order of air drag on a 4 cm block spinning at
+        a few rad/s (quadratic drag ~ ½ ρ C_d ω² r⁵ against I ω, linearised: 1.2 kg/m³, r ≈ 2 cm, I ≈ 1e-5 kg·m²),
+        5 % of a free spin in 1 s. It is not what settles a held or resting body (``contact_damping`` and the
+        ground's damping and friction do: the pick demo's block ends at rest with 0 too), so it stays small; the
+        former 2.0 1/s removed 86 % of a free spin in 1 s. 0 conserves a free body's spin.
     contact_damping : float
         Damping c of a fingertip's stuck contact with this body, on their relative velocity (c a²/2 on the relative
         spin about the normal, :func:`contact.disc_torsion`). Default 3 N·s/m: a damping ratio of about 0.4 for a 50 g block held between two
@@ -73,7 +81,7 @@ class RigidBody:
     ground_stiffness: float = 5000.0
     ground_damping: float = 4.0
     ground_friction: float = 0.8
-    angular_damping: float = 2.0
+    angular_damping: float = 0.05
     contact_damping: float = 3.0
 
     def __post_init__(self) -> None:

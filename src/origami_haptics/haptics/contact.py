@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from origami_haptics._util.jit import jit as _jit
 
-__all__ = ["UNIFORM_DISC_TORSION", "disc_torsion", "disc_torsion_arm"]
+__all__ = ["UNIFORM_DISC_TORSION", "disc_torsion", "disc_torsion_arm", "limit_surface_return"]
 
 #: 2/3: the largest friction torque of a uniformly loaded contact disc per μ a F_n.
 UNIFORM_DISC_TORSION = 2.0 / 3.0
@@ -66,3 +66,49 @@ def disc_torsion_arm(radius: float) -> float:
         (2/3) a [m]: τ_max / (μ F_n).
     """
     return UNIFORM_DISC_TORSION * radius
+
+
+@_jit
+def limit_surface_return(ft: float, mz: float, ft_max: float, m_max: float, k: float, k_theta: float):
+    """Where a trial wrench outside the elliptical limit surface slides to: the maximum-dissipation return.
+
+    The surface is f(F_t, M) = (F_t/F_max)² + (M/M_max)² = 1 (Howe & Cutkosky). An elastic trial (F_t, M) =
+    (k u, k_θ φ) outside it slips by (Δu, Δφ) along the surface's normal at the returned wrench (maximum dissipation:
+    the slip is normal to the limit surface), so w = w_trial − λ K ∇f(w), i.e. F = F_t / (1 + 2λk/F_max²),
+    M = M_t / (1 + 2λk_θ/M_max²), with λ ≥ 0 the root of f(w) = 1 (f decreases and is convex in λ: Newton from
+    0 converges monotonically). Pulling the trial back radially is the same only when k/F_max² = k_θ/M_max².
+
+    Parameters
+    ----------
+    ft, mz : float
+        Trial tangential force magnitude [N] and torque [N·m].
+    ft_max, m_max : float
+        The surface's semi-axes [N, N·m] (μ F_n and the torsional bound), > 0.
+    k, k_theta : float
+        Tangential [N/m] and torsional [N·m/rad] stiffness of the contact, > 0.
+
+    Returns
+    -------
+    tuple of float
+        Factors (s_t, s_θ) ∈ (0, 1] on the trial force and torque (1, 1 inside the surface).
+    """
+    if ft_max <= 0.0 or m_max <= 0.0:  # no friction (μ = 0 or no load): nothing is transmitted
+        return 0.0, 0.0
+    x2 = (ft / ft_max) ** 2
+    y2 = (mz / m_max) ** 2
+    if x2 + y2 <= 1.0:
+        return 1.0, 1.0
+    a = 2.0 * k / (ft_max * ft_max)
+    b = 2.0 * k_theta / (m_max * m_max)
+    lam = 0.0
+    for _ in range(60):
+        pa, pb = 1.0 + a * lam, 1.0 + b * lam
+        g = x2 / (pa * pa) + y2 / (pb * pb) - 1.0
+        dg = -2.0 * a * x2 / (pa * pa * pa) - 2.0 * b * y2 / (pb * pb * pb)
+        if dg == 0.0:  # both stiffnesses zero: nothing to slide
+            break
+        step = -g / dg
+        lam += step
+        if abs(step) <= 1e-15 * max(lam, 1e-300):
+            break
+    return 1.0 / (1.0 + a * lam), 1.0 / (1.0 + b * lam)

@@ -6,7 +6,8 @@ Contact (god-object, Zilles & Salisbury 1995): the fingertip is a sphere of radi
 object; it is found by moving it from where it was toward the finger, stopping at the first surface crossed
 (exact segment entry tests per shape, so nothing is popped through at any speed), adding that surface's tangent
 plane as a constraint and repeating with up to three planes (edges and corners). A segment that starts on (or a
-rounding error inside) a grown surface enters it only if it heads deeper: every grown shape is convex, so one that
+rounding error inside) a grown surface enters it only if it heads deeper: every grown primitive is convex, and a mesh is tested
+triangle by triangle, each grown triangle convex (the grown mesh is not, unless the mesh is), so one that
 does not head in never gets deeper, and a proxy resting on a sphere or an edge slides instead of stalling. On a
 curved surface the search re-linearises until a round no longer moves the proxy (then on a frictionless sphere
 the proxy is the nearest surface point to 1e-10 m, |F| = k·depth).
@@ -21,8 +22,8 @@ contact normal; torque = k_θ (proxy twist − finger twist), k_θ = k a²/2 by 
 pressure over a contact disc of radius a is τ_max = (2/3) μ a F_n (:mod:`contact` owns both and says why uniform,
 docs/device-facts.md §4 soft.uniform). Shear and torsion share
 one contact, so they slip together on the elliptical limit surface of Howe & Cutkosky (§4 soft.limit):
-(F_t/(μF_n))² + (τ/τ_max)² ≤ 1, static μ_s to start slipping, dynamic μ_d while sliding, the trial wrench pulled
-back radially onto the ellipse. The paper did not model torsional slip; ``torsion_slip=False`` reproduces that
+(F_t/(μF_n))² + (τ/τ_max)² ≤ 1, static μ_s to start slipping, dynamic μ_d while sliding, the trial wrench returned
+onto the ellipse along its normal (maximum dissipation). The paper did not model torsional slip; ``torsion_slip=False`` reproduces that
 (the linear cone alone then applies). The contact radius is a constant, or with ``hertz_load`` grows with the
 load as Hertz's a ∝ F_n^⅓ (then τ_max ∝ F_n^(4/3)).
 

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.errors import DeviceStateError, InputError, ModelError
-from origami_haptics.haptics.contact import disc_torsion_arm
+from origami_haptics.haptics.contact import disc_torsion_arm, limit_surface_return
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.encoder import encoder_counts_into
 from origami_haptics.mechanism import _kernels as K
@@ -138,10 +138,10 @@ def pad_wrench(pp, pose, pdot, anchor, out) -> bool:
         m_max = pp[_MU] * disc_torsion_arm(pp[_RAD]) * fn
         s2 = (fx * fx + fy * fy) / (ft_max * ft_max) + mz * mz / (m_max * m_max)
         if s2 > 1.0:
-            # slip: scale onto the limit surface (same direction in (F_t, M_z)) and move the anchor so the springs
-            # carry exactly that; the work of the slip is dissipated (no energy is stored in a sliding contact)
-            sc = 1.0 / math.sqrt(s2)
-            fx, fy, mz = fx * sc, fy * sc, mz * sc
+            # slip along the limit surface's normal (maximum dissipation, :func:`limit_surface_return`) and move the
+            # anchor so the springs carry exactly that; the work of the slip is dissipated
+            sc, sth = limit_surface_return(math.sqrt(fx * fx + fy * fy), mz, ft_max, m_max, pp[_KF], pp[_KFR])
+            fx, fy, mz = fx * sc, fy * sc, mz * sth
             anchor[0] = pose[0] - fx / pp[_KF]
             anchor[1] = pose[1] - fy / pp[_KF]
             anchor[2] = pose[3] - mz / pp[_KFR]
