@@ -42,7 +42,7 @@ def test_motor_dry_friction_is_the_no_load_loss():
     w0 = 17500 * 2 * math.pi / 60
     i0 = (3.0 - 1.56e-3 * w0) / 8.92
     assert math.isclose(m.coulomb_friction, 1.56e-3 * i0, rel_tol=1e-12)
-    assert 0.015 < i0 < 0.017  # 15.8 mA: at the output 57.385 × k_t I0 = 1.41 mN·m, 23 % of η N k_t 0.1 A
+    assert 0.015 < i0 < 0.017  # 15.8 mA: before the gear, so η N k_t I0 = 0.96 mN·m at the output, 16 % of η N k_t 0.1 A
 
 
 def test_plate_and_leg_inertia_from_their_stated_mass_distribution():
@@ -113,7 +113,7 @@ def test_pad_pushes_never_pulls_and_stays_in_its_limit_surface(d, v, anc, contac
         assert np.all(anchor == a0)  # a bonded pad never slips
     else:
         mu, fn = fp.friction, out[2]
-        m_max = 3 * math.pi / 16 * mu * fp.contact_radius * fn
+        m_max = 2 / 3 * mu * fp.contact_radius * fn
         s2 = (out[0] ** 2 + out[1] ** 2) / (mu * fn) ** 2 + out[3] ** 2 / m_max**2
         assert s2 <= 1 + 1e-9
         if np.any(anchor != a0):  # it slid: then exactly on the limit surface, springs carrying that load
@@ -127,7 +127,7 @@ def test_pad_torsion_is_k_a2_over_2_times_the_twist():
     pp = _pp(model)
     out = np.empty(4)
     alpha = math.radians(5)
-    pose = REST + np.array([0.0, 0.0, 0.002, alpha])  # 2 mm in: F_n = 3.16 N, M_max = 18.6 N·mm, sticking
+    pose = REST + np.array([0.0, 0.0, 0.002, alpha])  # 2 mm in: F_n = 3.16 N, M_max = 21.1 N·mm, sticking
     pad_wrench(pp, pose, np.zeros(4), np.array([REST[0], REST[1], REST[3]]), out)
     assert math.isclose(out[3], 1580.0 * 0.005**2 / 2 * alpha, rel_tol=1e-12)  # 1.72 N·mm at 5°
     assert math.isclose(out[2], 1580.0 * 0.002, rel_tol=1e-12)
@@ -185,7 +185,9 @@ def test_the_surface_demo_delivers_the_rendered_torsion(surface_replay):
     twist = (res.t >= 6.0) & (res.t < 10.0)
     want = np.max(np.abs(res.rendered[twist, 3]))
     got = np.max(np.abs(run.fingerpad_wrench[twist, 3]))
-    assert want > 5e-3  # the rendering asks for about 5.9 N·mm (the clip rule commands less: the normal force too)
+    # the rendering asks for k a²/2 × 40° = 4.4 N·mm (500 N/m, a = 5 mm, the uniform disc; below its friction bound
+    # (2/3) μ a F_n; the clip rule commands less: the normal force too)
+    assert want > 4e-3
     # with the 10× too soft pad the device delivered 0.99 N·mm; now the twist reaches 0.26 of the 0.30 rad target
     # and the torque is capped by the skin's friction limit at the normal force the sagging position loop achieves
     assert got > 3e-3

@@ -2,8 +2,10 @@
 fingerpad, integrated at a fine fixed step.
 
 Coordinates are the gearhead output angles. Per leg, the motor side carries the reflected rotor inertia N² J_rotor,
-the motor torque through the gearhead (efficiency by power flow, :func:`actuators.gear_output_torque`) and the
-motor's dry and viscous friction reflected through the gear (N τ_c, N² b). The mechanism side carries the legs'
+the net motor torque through the gearhead: the motor's dry friction acts on its shaft, before the gear, so the
+output gets η N (k_t i − τ_c sgn ω) when motoring and N (k_t i − τ_c sgn ω) / η when backdriven
+(:func:`actuators.gear_factor`; the statics' :func:`~origami_haptics.mechanism.statics.friction_output_torque`);
+the viscous friction N² b is reflected without the gear's losses. The mechanism side carries the legs'
 inertia (J_leg / (dψ/dq)²) and the plate's mass and inertia mapped through dp/dψ (Jψᵀ M_plate Jψ), gravity on the
 plate and the fingerpad, whose wrench reaches the legs as Jψᵀ w. The fingerpad is unilateral and friction-limited
 (:func:`pad_wrench`; assumptions in :class:`origami_haptics.model.params.Fingerpad`): it pushes but never pulls,
@@ -29,15 +31,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.errors import DeviceStateError, InputError, ModelError
+from origami_haptics.haptics.contact import disc_torsion_arm, limit_surface_return
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.encoder import encoder_counts_into
 from origami_haptics.mechanism import _kernels as K
-from origami_haptics.sim.actuators import gear_output_torque
+from origami_haptics.sim.actuators import gear_factor
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps", "pad_wrench", "HERTZ_TORQUE"]
+__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps", "pad_wrench"]
 
 from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
@@ -53,8 +56,6 @@ _NPP = 25
 # state layout: ψ_motor (4), ω_motor (4), ψ_link (4), ω_link (4), pose (4), q (4), pad anchor (x, y, θ) (3)
 _PM, _WM, _PL, _WL, _POSE, _Q, _ANC = 0, 4, 8, 12, 16, 20, 24
 NSTATE = 27
-#: 3π/16: largest friction torque of a Hertzian contact disc per μ a F_n (docs/device-facts.md §4 soft.hertz)
-HERTZ_TORQUE = 3.0 * math.pi / 16.0
 
 
 def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, backlash: bool = False) -> np.ndarray:
@@ -101,7 +102,8 @@ def pad_wrench(pp, pose, pdot, anchor, out) -> bool:
 
     Unilateral normal force F_n = max(0, k δ + c δ̇), δ = z − z_rest the tactor's travel into the pad. Tangential
     springs k (p − anchor) (+ damping) and k_θ (θ − anchor_θ) act only while F_n > 0 and, for a frictional pad,
-    stay inside the elliptical limit surface (|F_t|/(μ F_n))² + (M_z/M_max)² ≤ 1, M_max = (3π/16) μ a F_n; on the
+    stay inside the elliptical limit surface (|F_t|/(μ F_n))² + (M_z/M_max)² ≤ 1, M_max = (2/3) μ a F_n (the uniform disc of
+    :mod:`origami_haptics.haptics.contact`, as the renderer's); on the
     boundary ``anchor`` slides (updated in place). Out of contact the anchor of a frictional pad follows the tactor
     (a new touch-down sticks where it lands); a bonded pad's anchor stays at the rest pose.
 
@@ -133,13 +135,13 @@ def pad_wrench(pp, pose, pdot, anchor, out) -> bool:
     mz = pp[_KFR] * K.wrap(pose[3] - anchor[2]) + pp[_CFR] * pdot[3]
     if not bonded:
         ft_max = pp[_MU] * fn
-        m_max = HERTZ_TORQUE * pp[_MU] * pp[_RAD] * fn
+        m_max = pp[_MU] * disc_torsion_arm(pp[_RAD]) * fn
         s2 = (fx * fx + fy * fy) / (ft_max * ft_max) + mz * mz / (m_max * m_max)
         if s2 > 1.0:
-            # slip: scale onto the limit surface (same direction in (F_t, M_z)) and move the anchor so the springs
-            # carry exactly that; the work of the slip is dissipated (no energy is stored in a sliding contact)
-            sc = 1.0 / math.sqrt(s2)
-            fx, fy, mz = fx * sc, fy * sc, mz * sc
+            # slip along the limit surface's normal (maximum dissipation, :func:`limit_surface_return`) and move the
+            # anchor so the springs carry exactly that; the work of the slip is dissipated
+            sc, sth = limit_surface_return(math.sqrt(fx * fx + fy * fy), mz, ft_max, m_max, pp[_KF], pp[_KFR])
+            fx, fy, mz = fx * sc, fy * sc, mz * sth
             anchor[0] = pose[0] - fx / pp[_KF]
             anchor[1] = pose[1] - fy / pp[_KF]
             anchor[2] = pose[3] - mz / pp[_KFR]
@@ -219,7 +221,7 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
         False (the state left at the last good step) if the mechanism leaves the set where it can be assembled."""
     N, eta, kt = pp[_N], pp[_ETA], pp[_KT]
     jm = N * N * pp[_JROT]
-    tc_out = N * pp[_TC]  # dry friction at the output
+    tc = pp[_TC]  # dry friction on the motor shaft, before the gear
     bv_out = N * N * pp[_BV]
     rigid = pp[_KS] == 0.0
     Jpsi = np.empty((4, 4))
@@ -243,7 +245,8 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
         if rigid:
             for i in range(4):
                 w = st[_WM + i]
-                rhs[i] = gear_output_torque(N, eta, kt * current[i], w) - bv_out * w + tau_load[i]
+                sw = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+                rhs[i] = gear_factor(N, eta, kt * current[i] - tc * sw, w) * kt * current[i] - bv_out * w + tau_load[i]
                 for j in range(4):
                     Mtot[i, j] = Ml[i, j]
                 Mtot[i, i] += jm
@@ -254,7 +257,8 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
             for i in range(4):
                 w_free = st[_WM + i] + dt * acc[i]
                 wfree[i] = w_free
-                fr[i] = tc_out * (1.0 if w_free > 0.0 else (-1.0 if w_free < 0.0 else 0.0))
+                sf = 1.0 if w_free > 0.0 else (-1.0 if w_free < 0.0 else 0.0)
+                fr[i] = gear_factor(N, eta, kt * current[i] - tc * sf, w_free) * tc * sf
             if not K.solve4(Mtot, fr, dwf, Msc):
                 return False
             for i in range(4):
@@ -277,9 +281,11 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
                 spring = ks * d + cs * (st[_WM + i] - st[_WL + i]) * (d != 0.0 or half_play == 0.0)
                 rhs[i] = spring + tau_load[i]
                 w = st[_WM + i]
-                tm = gear_output_torque(N, eta, kt * current[i], w) - bv_out * w - spring
+                sw = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
+                tm = gear_factor(N, eta, kt * current[i] - tc * sw, w) * kt * current[i] - bv_out * w - spring
                 w_free = w + dt * tm / jm
-                dw = dt * tc_out / jm
+                sf = 1.0 if w_free > 0.0 else -1.0
+                dw = dt * gear_factor(N, eta, kt * current[i] - tc * sf, w_free) * tc / jm
                 if abs(w_free) <= dw:
                     w_new = 0.0
                 else:
