@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 from origami_haptics.cli._common import RUN_LOG_HINT, check_out_dir, check_out_file, common, hardware_opts  # noqa: F401
 from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
+from origami_haptics.cli._runowner import claim_log, proc_identity, write_pid_file
 from origami_haptics.errors import OrigamiHapticsError
 
 if TYPE_CHECKING:
@@ -81,29 +82,8 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _proc_identity(pid: int) -> tuple[str, list[str]] | None:
-    """(start time in clock ticks since boot, command line) of process ``pid`` from /proc, or None if it is gone."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-    except OSError:
-        return None
-    fields = stat[stat.rindex(")") + 2:].split()
-    return fields[19], [c.decode(errors="replace") for c in cmd if c]
-
-
 class _Terminated(BaseException):
     """SIGTERM before the loop runs (at a prompt, while homing): ends the run at zero current."""
-
-
-def _write_pid_file(path: Path) -> None:
-    import json
-
-    ident = _proc_identity(os.getpid())
-    start, cmd = ident if ident is not None else ("", [])
-    tmp = path.with_name("." + path.name + ".tmp")
-    tmp.write_text(json.dumps({"pid": os.getpid(), "start": start, "cmdline": cmd}) + "\n")
-    os.replace(tmp, path)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -120,12 +100,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # `ohd stop` works from here on: the pid file is written before the first prompt, and SIGTERM ends the run
     out = check_out_dir(args.out)  # before any work: a bad location is one line, not a traceback after homing
     pid_file = out / "run.pid"
+    claim_log(out, pid_file, overwrite=args.overwrite)
 
     def _term(*_: object) -> None:
         raise _Terminated()
 
     old = signal.signal(signal.SIGTERM, _term)
-    _write_pid_file(pid_file)
+    write_pid_file(pid_file)
     try:
         return _run(args, out)
     except _Terminated:
@@ -341,7 +322,7 @@ def _cmd_stop(args: argparse.Namespace) -> int:
         pid = int(info["pid"])
     except (OSError, ValueError, KeyError, TypeError):
         raise OrigamiHapticsError(f"no running ohd run writes into {args.out} (no readable {pid_file})") from None
-    ident = _proc_identity(pid)
+    ident = proc_identity(pid)
     if ident is None or ident[0] != info.get("start") or ident[1] != info.get("cmdline"):
         pid_file.unlink(missing_ok=True)
         why = "is no longer running" if ident is None else "is another program now (its process id was reused)"
@@ -436,7 +417,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     pn.add_argument("--hold", type=float, default=0.05, metavar="S",
                     help="tracker dropout: hold the last pose this long, then fade the force out (default 0.05)")
     pn.add_argument("--fade", type=float, default=0.1, metavar="S", help="force fade-out/in time on dropouts")
-    pn.add_argument("--out", default="ohd-out/run", metavar="DIR", help="output folder (the log goes in DIR/log)")
+    pn.add_argument("--out", default="ohd-out/run", metavar="DIR",
+                    help="output folder (the log goes in DIR/log; one that holds an earlier log is refused)")
+    pn.add_argument("--overwrite", action="store_true", help="delete an earlier run's log in DIR/log first")
     pn.add_argument("--view", action="store_true", help="watch the run in the live browser view")
     pn.add_argument("--bridge", action="store_true",
                     help="serve the bridge: a VR application sends the scene (replacing --scene, without re-homing), "

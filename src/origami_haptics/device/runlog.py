@@ -20,11 +20,61 @@ import numpy as np
 
 from origami_haptics.errors import InputError, LogError  # re-exported: every exception class lives in errors
 
-__all__ = ["RunLog", "RunLogger", "read_log", "LogError", "prepare_log_folder"]
+__all__ = ["RunLog", "RunLogger", "read_log", "LogError", "prepare_log_folder", "clear_log_folder", "log_parts"]
+
+
+def log_parts(folder: str | Path) -> list[Path]:
+    """The part files (whole, then temporary) a log folder holds.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The log folder.
+
+    Returns
+    -------
+    list of Path
+        ``part-*.parquet`` then ``.part-*.parquet.tmp``, each sorted; empty if there are none or no folder.
+    """
+    path = Path(folder)
+    return sorted(path.glob("part-*.parquet")) + sorted(path.glob(".part-*.parquet.tmp"))
+
+
+def clear_log_folder(folder: str | Path) -> int:
+    """Delete an earlier log's parts from ``folder`` (and nothing else), so that a new log can be written there.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The log folder; need not exist.
+
+    Returns
+    -------
+    int
+        The number of part files removed.
+
+    Raises
+    ------
+    LogError
+        A part cannot be removed (names it and the reason).
+    """
+    parts = log_parts(Path(folder))
+    for p in parts:
+        try:
+            p.unlink()
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            raise LogError(f"cannot remove the earlier log part {p}: {exc.strerror or exc}") from None
+    return len(parts)
 
 
 def prepare_log_folder(folder: str | Path, columns: object) -> Path:
     """Create the log folder and prove it can be written, before the run starts (both log writers use it).
+
+    A folder that already holds a log's parts is refused: a new log numbers its parts from 1, so it would
+    interleave with the old one's higher-numbered parts and :func:`read_log` would find time running backwards
+    (remove them first with :func:`clear_log_folder`, or choose another folder).
 
     Parameters
     ----------
@@ -41,9 +91,14 @@ def prepare_log_folder(folder: str | Path, columns: object) -> Path:
     Raises
     ------
     LogError
-        The folder cannot be created or written (names it and the reason).
+        The folder cannot be created or written, or already holds a log (names it and the reason).
     """
     path = Path(folder)
+    old = log_parts(path)
+    if old:
+        raise LogError(f"log folder {path} already holds a log ({len(old)} part files, e.g. {old[0].name}): a new "
+                       "log there would mix with it; choose another folder or remove the old parts first "
+                       "(ohd run --overwrite; in Python runlog.clear_log_folder)")
     try:
         path.mkdir(parents=True, exist_ok=True)
         probe = path / ".write-test"
