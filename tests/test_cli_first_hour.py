@@ -57,3 +57,71 @@ def test_the_library_refuses_a_log_folder_that_holds_a_log(tmp_path):
     with RunLogger(tmp_path, ["t_s", "v"]) as lg:
         lg.log((0.5, 1.0))
     assert read_log(tmp_path).num_rows == 1
+
+
+# ------------------------------------------------------------- 2: errors in the units the user typed
+
+
+@pytest.mark.parametrize("argv, says, not_says", [
+    (("ik", "0", "0", "-210", "0"), "z = -210 mm is beyond ±200 mm", ("-0.21 m", "did you pass millimetres")),
+    (("ik", "0", "0", "-21", "400"), "θ = 400° is beyond ±360°", ("rad", "did you pass degrees")),
+    (("jacobian", "0", "0", "-21", "-400"), "θ = -400° is beyond ±360°", ("rad",)),
+    (("forces", "0", "300", "-21", "0"), "y = 300 mm is beyond ±200 mm", (" m,", "0.3")),
+    (("fk", "45", "45", "45", "400", "--no-limits"), "q4 = 400° is beyond ±360°", ("rad",)),
+])
+def test_errors_speak_the_units_typed(capsys, argv, says, not_says):
+    code, _, err = run(capsys, *argv)
+    assert code == 1 and says in err, err
+    for bad in not_says:
+        assert bad not in err, err
+
+
+@pytest.mark.parametrize("cmd", ["ik", "jacobian", "forces"])
+def test_metres_at_the_command_line_get_a_hint(capsys, cmd):
+    code, _, err = run(capsys, cmd, "0.002", "-0.0015", "-0.021", "10")
+    assert code == 1 and "unreachable" in err and "did you pass metres?" in err and "2 -1.5 -21" in err, err
+    # the same pose in millimetres is fine, and an unreachable pose in mm gets no metres hint
+    assert run(capsys, cmd, "2", "-1.5", "-21", "10")[0] == 0
+    code, _, err = run(capsys, cmd, "0", "0", "-60", "0")
+    assert code == 1 and "metres" not in err
+
+
+def test_batch_rows_speak_the_files_units(capsys, tmp_path):
+    poses = tmp_path / "p.csv"
+    poses.write_text("x_mm,y_mm,z_mm,theta_deg\n0,0,-210,0\n0.002,-0.0015,-0.021,10\n2,-1.5,-21,10\n0,0,-21,400\n")
+    out = tmp_path / "q.csv"
+    code, _, _ = run(capsys, "ik", "--input", str(poses), "--output", str(out))
+    rows = out.read_text().splitlines()[1:]
+    assert code == 1 and len(rows) == 4
+    assert "-210 mm is beyond ±200 mm" in rows[0] and "did you pass metres?" in rows[1]
+    assert rows[2].split(",")[4] == "1" and "400° is beyond ±360°" in rows[3]
+
+
+def test_the_library_keeps_its_si_messages():
+    from origami_haptics.errors import OrigamiHapticsError
+    from origami_haptics.mechanism import kinematics as kin
+    from origami_haptics.model.params import default_model
+
+    with pytest.raises(OrigamiHapticsError, match=r"z = -0.21 m .*did you pass millimetres"):
+        kin.ik(default_model(), np.array([0.0, 0.0, -0.21, 0.0]))
+
+
+# -------------------------------------------------------------------- 3: the README and the commands agree
+
+
+def test_forces_prints_the_friction_aware_table_too(capsys):
+    from origami_haptics.mechanism.statics import force_capability
+    from origami_haptics.model.params import default_model
+
+    code, out, _ = run(capsys, "forces", "--json")
+    data = json.loads(out)
+    m = default_model()
+    aware = force_capability(m, np.array(m.limits.neutral_pose), friction=True).row("combined")
+    free = force_capability(m, np.array(m.limits.neutral_pose)).row("combined")
+    assert code == 0 and aware["F+z"] < free["F+z"]
+    assert data["limits_friction_aware"]["combined"]["F+z_N"] == pytest.approx(aware["F+z"])
+    assert data["limits"]["combined"]["F+z_N"] == pytest.approx(free["F+z"])
+    # Table II is compared with the friction-aware figure, as ohd reproduce does
+    assert data["paper_table_II"]["+z"]["model"] == pytest.approx(aware["F+z"])
+    code, out, _ = run(capsys, "forces")
+    assert "friction-aware" in out and "frictionless" in out and f"{aware['F+z']:10.3f}" in out

@@ -500,9 +500,9 @@ def test_a_row_the_api_refuses_fails_alone(capsys, tmp_path, monkeypatch):
     f.write_text("2,-1.5,-21,10\n500,0,-21,0\n")
     code, out, err = run(capsys, "ik", "--input", str(f), "--json")
     rows = json.loads(out)["rows"]
-    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "0.2 m" in rows[1]["reason"]
+    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "500 mm is beyond ±200 mm" in rows[1]["reason"]
     g = tmp_path / "q.csv"
     g.write_text("45.7,45.7,45.7,45.7\n400,45,45,45\n")
     code, out, err = run(capsys, "fk", "--input", str(g), "--no-limits", "--json")
     rows = json.loads(out)["rows"]
-    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "2π" in rows[1]["reason"]
+    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "400° is beyond ±360°" in rows[1]["reason"]

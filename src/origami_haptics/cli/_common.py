@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence, TextIO
 from origami_haptics.cli._batch import (  # noqa: F401 - re-exported for the command modules
     BATCH_RULE, _emit, _emit_rows, _read_csv, _write_csv, emit_batch, read_batch,
 )
+from origami_haptics.cli._units import _MM, _pose_paper, _pose_si, metre_hint, pose_problem  # noqa: F401 - re-exported
 from origami_haptics.errors import OrigamiHapticsError
 
 if TYPE_CHECKING:
@@ -166,23 +167,6 @@ def hardware_opts(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--s826-lib", metavar="PATH", help="the 826 library (default $OHD_S826_LIB, then lib826_64.so)")
     sp.add_argument("--device-id", metavar="ID", help="the physical device's label; must match the calibration")
     sp.add_argument("--yes", action="store_true", help="do not wait for the operator at the fixture steps")
-
-
-# --------------------------------------------------------------------------------------------------- units
-
-_MM = 1e3
-
-
-def _pose_si(x: float, y: float, z: float, th: float) -> np.ndarray:
-    import numpy as np
-
-    return np.array([x / _MM, y / _MM, z / _MM, math.radians(th)])
-
-
-def _pose_paper(p: np.ndarray) -> list[float]:
-    import numpy as np
-
-    return [float(p[0] * _MM), float(p[1] * _MM), float(p[2] * _MM), float(np.degrees(p[3]))]
 
 
 # ---------------------------------------------------------------------------------------------------- model

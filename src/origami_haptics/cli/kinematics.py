@@ -9,7 +9,8 @@ import math
 from typing import Any
 
 from origami_haptics.cli._common import BATCH_RULE, PoseArgs, check_out_file, common, emit_batch, number, read_batch
-from origami_haptics.cli._common import _MM, _emit, _load, _pose_paper, _pose_si
+from origami_haptics.cli._common import _MM, _emit, _load, _pose_paper, _pose_si, metre_hint, pose_problem
+from origami_haptics.cli._units import angles_problem, metres_hint
 from origami_haptics.errors import OrigamiHapticsError
 
 __all__ = ["register"]
@@ -38,25 +39,32 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     model = _load(args)
     if args.input:
         data = read_batch(args.input, _POSE_COLUMNS)
+        # implausible rows are refused here, in the file's units (mm, degrees), not by the library in m and rad
+        whys = [pose_problem(row) for row in data.tolist()]
         poses = np.column_stack([data[:, :3] / _MM, np.radians(data[:, 3])])
         n, lim = poses.shape[0], not args.no_limits
+        good_rows = [i for i in range(n) if not whys[i]]
+        rows: list = [(None, 0, whys[i]) for i in range(n)]
         try:
-            whole = kin.solve_ik(model, poses, limits=lim)
-            rows = [(whole, i, "") for i in range(n)]
+            if good_rows:
+                whole = kin.solve_ik(model, poses[good_rows], limits=lim)
+                for j, i in enumerate(good_rows):
+                    rows[i] = (whole, j, "")
         except ValueError:
-            # the batch as a whole was refused (a row the API rejects outright, e.g. an implausible value):
-            # solve row by row so that only the offending rows fail
-            rows = []
-            for i in range(n):
+            # the batch as a whole was refused: solve row by row so that only the offending rows fail
+            for i in good_rows:
                 try:
-                    rows.append((kin.solve_ik(model, poses[i:i + 1], limits=lim), 0, ""))
+                    rows[i] = (kin.solve_ik(model, poses[i:i + 1], limits=lim), 0, "")
                 except ValueError as exc:
-                    rows.append((None, 0, str(exc)))
+                    rows[i] = (None, 0, str(exc))
         out, ok = [], []
-        for sol, k, err in rows:
+        for (sol, k, err), typed in zip(rows, data.tolist()):
             good = sol is not None and bool(sol.reachable[k])
+            why = "" if good else (err or sol.explain((k,)))
+            if not good and not err and metres_hint(typed):
+                why += f"; {metres_hint(typed)}"
             out.append([float(v) for v in np.degrees(sol.q[k])] + [1, ""] if good
-                       else [None, None, None, None, 0, err or sol.explain((k,))])
+                       else [None, None, None, None, 0, why])
             ok.append(good)
         header = ["q1_deg", "q2_deg", "q3_deg", "q4_deg", "ok", "reason"]
         return emit_batch(args, header, out, ok, "poses")
@@ -65,7 +73,8 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     if args.pose is None:
         raise OrigamiHapticsError("give a pose X Y Z THETA (mm, mm, mm, degrees) or --input FILE")
     pose = _pose_si(*args.pose)
-    q = kin.ik(model, pose, limits=not args.no_limits)
+    with metre_hint(args.pose):
+        q = kin.ik(model, pose, limits=not args.no_limits)
     from origami_haptics.mechanism.fourbar import motor_angles
 
     psi = motor_angles(model, q)
@@ -91,7 +100,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
     if args.input:
         data = read_batch(args.input, _Q_COLUMNS)
         q = np.radians(data)
-        whys = ["" if args.no_limits else _outside_limits(model, row) for row in data]
+        whys = [angles_problem(row) or ("" if args.no_limits else _outside_limits(model, row)) for row in data.tolist()]
         # only rows inside the limits go to the solver: one bad row must not fail the batch
         inside = np.array([not w for w in whys])
         counts: list[int | None] = [None] * q.shape[0]  # not solved: empty
@@ -124,6 +133,8 @@ def _cmd_fk(args: argparse.Namespace) -> int:
         raise OrigamiHapticsError("--output writes a batch: use it with --input FILE")
     if args.q is None:
         raise OrigamiHapticsError("give leg angles Q1 Q2 Q3 Q4 (degrees) or --input FILE")
+    if angles_problem(args.q):
+        raise OrigamiHapticsError(f"leg angles: {angles_problem(args.q)}")
     outside = _outside_limits(model, args.q)
     if outside and not args.no_limits:
         raise OrigamiHapticsError(f"leg angles ({', '.join(f'{v:g}' for v in args.q)})°: {outside}; the device "
@@ -158,7 +169,8 @@ def _cmd_jacobian(args: argparse.Namespace) -> int:
 
     model = _load(args)
     pose = _pose_si(*args.pose)
-    q = kin.ik(model, pose, limits=not args.no_limits)
+    with metre_hint(args.pose):
+        q = kin.ik(model, pose, limits=not args.no_limits)
     J = kin.jacobian(model, pose, q)
     sm = kin.singularity_measures(model, pose, q)
     sd = kin.distance_to_singularity(model, pose)
@@ -189,38 +201,45 @@ def _cmd_jacobian(args: argparse.Namespace) -> int:
 
 
 def _cmd_forces(args: argparse.Namespace) -> int:
-    from origami_haptics.mechanism.statics import DIRECTIONS
-    from origami_haptics.mechanism.statics import force_capability
+    from origami_haptics.mechanism.statics import DIRECTIONS, force_capability, friction_output_torque
     import numpy as np
 
     from origami_haptics.paper.reproduce import force_table
 
     model = _load(args)
     pose = _pose_si(*args.pose) if args.pose else np.array(model.limits.neutral_pose)
-    cap = force_capability(model, pose)
-    names = list(cap.limit_names)
-    data: dict[str, Any] = {"pose_mm_deg": _pose_paper(pose), "limits": {}}
+    with metre_hint(args.pose):
+        caps = {False: force_capability(model, pose), True: force_capability(model, pose, friction=True)}
+    data: dict[str, Any] = {"pose_mm_deg": _pose_paper(pose), "limits": {}, "limits_friction_aware": {},
+                            "friction_output_torque_mNm": friction_output_torque(model) * 1e3}
     head = f"{'limit':<30}" + "".join(f"{'F' + d + ' [N]':>10}" for d in DIRECTIONS) + f"{'Mz+ [N·mm]':>12}{'Mz- [N·mm]':>12}{'any dir [N]':>12}{'peak [N]':>10}"
     where = "" if args.pose else " (the model's neutral pose)"
-    lines = [f"force capability at pose ({', '.join(f'{v:g}' for v in _pose_paper(pose))}) (mm, deg){where}", head]
-    for k, n in enumerate(names):
-        r = cap.row(n)
-        data["limits"][n] = {
-            **{f"F{d}_N": r[f"F{d}"] for d in DIRECTIONS},
-            "Mz+_Nmm": r["Mz+"] * 1e3,
-            "Mz-_Nmm": r["Mz-"] * 1e3,
-            "isotropic_N": r["isotropic"],
-            "peak_N": r["peak"],
-            "leg_torque_limit_mNm": (cap.leg_torque_limit[k] * 1e3).tolist(),
-        }
-        lines.append(
-            f"{n:<30}" + "".join(f"{r['F' + d]:10.3f}" for d in DIRECTIONS)
-            + f"{r['Mz+'] * 1e3:12.3f}{r['Mz-'] * 1e3:12.3f}{r['isotropic']:12.3f}{r['peak']:10.3f}"
-        )
+    lines = [f"force capability at pose ({', '.join(f'{v:g}' for v in _pose_paper(pose))}) (mm, deg){where}"]
+    titles = {False: "frictionless (an upper bound):",
+              True: f"friction-aware (each limit less the plant's dry friction, {data['friction_output_torque_mNm']:.2f} "
+                    "mN·m at each gearhead output; what ohd reproduce compares with Table II):"}
+    for friction, cap in caps.items():
+        key = "limits_friction_aware" if friction else "limits"
+        lines += ["", titles[friction], head]
+        for k, n in enumerate(cap.limit_names):
+            r = cap.row(n)
+            data[key][n] = {
+                **{f"F{d}_N": r[f"F{d}"] for d in DIRECTIONS},
+                "Mz+_Nmm": r["Mz+"] * 1e3,
+                "Mz-_Nmm": r["Mz-"] * 1e3,
+                "isotropic_N": r["isotropic"],
+                "peak_N": r["peak"],
+                "leg_torque_limit_mNm": (cap.leg_torque_limit[k] * 1e3).tolist(),
+            }
+            lines.append(
+                f"{n:<30}" + "".join(f"{r['F' + d]:10.3f}" for d in DIRECTIONS)
+                + f"{r['Mz+'] * 1e3:12.3f}{r['Mz-'] * 1e3:12.3f}{r['isotropic']:12.3f}{r['peak']:10.3f}"
+            )
     lines.append("combined = the tightest continuous limit per leg (amplifier, motor current, gearhead continuous)")
-    table = force_table(model, pose)
+    table = force_table(model, pose, friction=True)
     data["paper_table_II"] = table
-    lines += ["", "paper Table II (measured, ATI Nano-17) next to the model (combined limits):",
+    data["paper_table_II_frictionless"] = force_table(model, pose)
+    lines += ["", "paper Table II (measured, ATI Nano-17) next to the model (combined limits, friction-aware):",
               f"  {'direction':<10}{'model':>10}{'paper':>16}{'diff':>10}"]
     for k, v in table.items():
         lines.append(f"  {k:<10}{v['model']:>10.3f}{v['paper_mean']:>9.2f} ± {v['paper_std']:<4.2f}{v['difference']:>+10.3f} {v['unit']}")
