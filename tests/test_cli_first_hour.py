@@ -4,6 +4,7 @@ issue describes."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,3 +126,29 @@ def test_forces_prints_the_friction_aware_table_too(capsys):
     assert data["paper_table_II"]["+z"]["model"] == pytest.approx(aware["F+z"])
     code, out, _ = run(capsys, "forces")
     assert "friction-aware" in out and "frictionless" in out and f"{aware['F+z']:10.3f}" in out
+
+
+def test_bandwidth_runs_to_50_hz_as_the_readme_says():
+    from origami_haptics.cli.bandwidth import _protocol
+    from origami_haptics.cli.main import build_parser
+    from origami_haptics.experiments.bandwidth import PAPER_FREQUENCIES
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    assert "ohd bandwidth                         # 4 DoF × the paper's frequencies (extended to 50 Hz)" in readme
+    f = _protocol(build_parser().parse_args(["bandwidth"])).frequencies
+    assert set(PAPER_FREQUENCIES) <= set(f) and max(f) == 50.0 and list(f) == sorted(f)
+    # the paper's own range is still one option away
+    f = _protocol(build_parser().parse_args(["bandwidth", "--frequencies", "1", "15"])).frequencies
+    assert f == (1.0, 15.0)
+
+
+@pytest.mark.parametrize("cmd", ["optimise", "sweep"])
+def test_a_missing_design_space_says_to_write_the_template(capsys, tmp_path, monkeypatch, cmd):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, "design", cmd, "space.toml", "--out", "opt")
+    assert code == 1 and "ohd design template --output space.toml" in err, err
+    # and the advice works: the template written there is a space the command accepts
+    assert run(capsys, "design", "template", "--output", "space.toml")[0] == 0
+    from origami_haptics.cli.design import _space
+
+    assert _space("space.toml").name == "default"

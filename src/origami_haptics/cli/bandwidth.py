@@ -16,23 +16,30 @@ __all__ = ["register"]
 
 
 
+def _protocol(args: argparse.Namespace):  # noqa: ANN202 - experiments.BandwidthProtocol
+    """The protocol the options ask for: by default the paper's 18 frequencies and 6 more up to 50 Hz, so that
+    x, y and θ, whose cut-offs lie just above the paper's 15 Hz, get a measured cut-off rather than "> 15 Hz"."""
+    from origami_haptics.experiments.bandwidth import EXTENDED_FREQUENCIES, BandwidthProtocol
+
+    D = math.pi / 180
+    return BandwidthProtocol(
+        frequencies=tuple(args.frequencies) if args.frequencies else EXTENDED_FREQUENCIES,
+        amplitudes=(args.amplitude / _MM,) * 3 + (args.theta_amplitude * D,),
+        dofs=tuple("xyz".index(d) if d in "xyz" else 3 for d in args.dof),
+        sweeps=args.sweeps,
+        tracker_rate=args.tracker_rate,
+        tracker_noise=(args.noise[0] / _MM, args.noise[1] * D),
+    )
+
+
 def _cmd_bandwidth(args: argparse.Namespace) -> int:
     out = check_out_dir(args.out)  # before any work
-    from origami_haptics.experiments.bandwidth import BandwidthProtocol, run_bandwidth
+    from origami_haptics.experiments.bandwidth import run_bandwidth
     from origami_haptics.paper.numbers import BANDWIDTH
 
     model = _load(args)
-    D = math.pi / 180
-    dofs = tuple("xyz".index(d) if d in "xyz" else 3 for d in args.dof)
     try:
-        proto = BandwidthProtocol(
-            frequencies=tuple(args.frequencies) if args.frequencies else BandwidthProtocol().frequencies,
-            amplitudes=(args.amplitude / _MM,) * 3 + (args.theta_amplitude * D,),
-            dofs=dofs,
-            sweeps=args.sweeps,
-            tracker_rate=args.tracker_rate,
-            tracker_noise=(args.noise[0] / _MM, args.noise[1] * D),
-        )
+        proto = _protocol(args)
         total = len(proto.dofs) * proto.sweeps * len(proto.frequencies)
         with Progress(enabled=not args.quiet) as progress:
             res = run_bandwidth(model, proto, progress=progress.stage("bandwidth", total, "run"))
@@ -70,12 +77,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     pb = sub.add_parser(
         "bandwidth",
         help="the paper's bandwidth experiment (Fig. 4) on the simulated device: Bode plots, -3 dB cut-offs",
-        description="Sinusoids of 2 mm (x, y, z) and 14° (θ) about the neutral pose at 0.1, 0.25, 0.5 and 1..15 Hz, "
+        description="Sinusoids of 2 mm (x, y, z) and 14° (θ) about the neutral pose at the paper's 0.1, 0.25, 0.5 "
+        "and 1..15 Hz and past them at 17.5, 20, 25, 30, 40 and 50 Hz (so that every DoF gets a measured cut-off), "
         "three sweeps, on the simulated device with the PID at the model's loop rate; gain and phase by sine fits. "
         "Writes bandwidth.json and bode.png into --out.",
     )
     pb.add_argument("--dof", nargs="+", choices=("x", "y", "z", "theta"), default=["x", "y", "z", "theta"])
-    pb.add_argument("--frequencies", type=number, nargs="+", metavar="HZ", help="frequencies (default: the paper's 18)")
+    pb.add_argument("--frequencies", type=number, nargs="+", metavar="HZ", help="frequencies (default: the paper's 18 and 6 more up to 50 Hz)")
     pb.add_argument("--amplitude", type=number, default=2.0, metavar="MM", help="x, y, z amplitude (default 2 mm)")
     pb.add_argument("--theta-amplitude", type=number, default=14.0, metavar="DEG", help="θ amplitude (default 14°)")
     pb.add_argument("--sweeps", type=count, default=3, help="sweeps averaged (default 3)")

@@ -19,6 +19,9 @@ def _space(arg: str):  # noqa: ANN202 - a DesignSpace
 
     if arg == "default":
         return DesignSpace.default()
+    if not __import__("os").path.exists(arg):  # the newcomer's first try: say how to get a space file
+        raise OrigamiHapticsError(f"no design space {arg}: write the default one with 'ohd design template --output {arg}' "
+                                  "and edit it, or pass 'default'")
     try:
         return load_space(arg)
     except ValueError as exc:

@@ -24,7 +24,7 @@ from origami_haptics.mechanism.fourbar import motor_angle_rate, motor_angles
 from origami_haptics.mechanism.statics import friction_output_torque
 from origami_haptics.paper.numbers import BANDWIDTH, TABLE_I, TABLE_II, WORKSPACE
 from origami_haptics.paper.workspace_compare import paper_comparison
-from origami_haptics.paper.text_report import _FORCE_META, _ROW_NAME, write_text_report
+from origami_haptics.paper.text_report import _FORCE_META, _ROW_NAME, force_note, spec_note, write_text_report
 
 __all__ = ["Reproduction", "reproduce", "PAPER_FORCES", "PENDING", "workspace_grid", "bandwidth_runs"]
 
@@ -92,9 +92,7 @@ class Reproduction:
                          "difference": float(model) - float(paper), "unit": unit, "explanation": why})
 
         for s in self.specification:
-            add("Table I", s["item"], s["model"], s["paper"], s["unit"],
-                f"the model uses the exact gear ratio {s['model']:g}; the paper rounds to {s['paper']:g}" if "ratio" in s["item"]
-                else "the model is built from these numbers")
+            add("Table I", s["item"], s["model"], s["paper"], s["unit"], spec_note(s) or "the model is built from these numbers")
         limit = self.forces.get("current_limit_A")
         for label, table in self.forces.items():
             if label in _FORCE_META:
@@ -105,7 +103,9 @@ class Reproduction:
                        f"({self.forces['friction_output_torque_mNm']:.2f} mN·m at each gearhead output); the paper does "
                        "not give its pose" if aware else
                        "upper bound: the same without the dry friction the simulated plant applies (not the comparison)")
-                add("Table II", f"{_ROW_NAME[k]} at the {label}", v["model"], v["paper_mean"], v["unit"], why)
+                note = force_note(table, k)
+                add("Table II", f"{_ROW_NAME[k]} at the {label}", v["model"], v["paper_mean"], v["unit"],
+                    why + (f"; {note}" if note else ""))
         for c in self.workspace.get("paper_comparison", []):
             why = c["note"] or "constraints and grid of the paper unstated; no leg-finger collisions or compliance in the model"
             add("Fig. 5 workspace", c["quantity"], c["model"], c["paper"], c["unit"], why)
