@@ -152,3 +152,52 @@ def test_a_missing_design_space_says_to_write_the_template(capsys, tmp_path, mon
     from origami_haptics.cli.design import _space
 
     assert _space("space.toml").name == "default"
+
+
+def test_model_show_names_the_file_as_the_source_of_what_it_changed(capsys):
+    ex = str(Path(__file__).parents[1] / "examples" / "long_rods.toml")
+    code, out, _ = run(capsys, "model", "show", "--model", ex, "--json")
+    fields = {(f["section"], f["field"]): f for f in json.loads(out)["fields"]}
+    rod = fields[("geometry", "rod_length")]
+    assert code == 0 and rod["value"] == "18" and "Table I" not in rod["source"]
+    assert rod["source"].startswith(f"set in {ex}") and "15 mm" in rod["source"]
+    # what the file leaves alone keeps the paper's source
+    assert "Table I" in fields[("geometry", "arm_length")]["source"]
+
+
+# ------------------------------------------------------------------------------ 4: the report's progress
+
+
+def test_the_progress_display_names_the_demos_while_they_run(monkeypatch, tmp_path):
+    import io
+
+    import origami_haptics.experiments.demos as demos
+    import origami_haptics.paper.demo_compare as dc
+    from origami_haptics.cli._common import Progress
+    from origami_haptics.paper import reproduce as rep
+
+    stream = io.StringIO()
+    progress = Progress(stream=stream)
+    bw = progress.stage("bandwidth", 2, "run")
+    bw(2)  # the bandwidth stage has finished: "bandwidth: 100%" is the last line so far
+    seen = []
+
+    class Res:
+        def __init__(self, name):
+            self.name = name
+
+        def to_dict(self):
+            return {}
+
+    def fake(name):
+        def run(model, **kw):
+            seen.append(stream.getvalue().splitlines()[-1])  # what the display shows while this demo runs
+            return Res(name)
+        return run
+
+    monkeypatch.setattr(demos, "run_surface_demo", fake("surface"))
+    monkeypatch.setattr(demos, "run_pick_demo", fake("pick"))
+    monkeypatch.setattr(dc, "compare_demo", lambda model, res: {})
+    rep._demos(None, None, [], progress.stage("VR demos (surface, pick)", 2, "demo"))
+    assert len(seen) == 2 and all(s.startswith("VR demos") for s in seen), seen
+    assert "bandwidth: 100%" not in seen[0]

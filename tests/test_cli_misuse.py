@@ -373,7 +373,7 @@ def test_ohd_run_checks_its_folder_before_homing(capsys, tmp_path):
 def test_reproduce_lists_every_file_with_absolute_paths(capsys, tmp_path, monkeypatch):
     import origami_haptics.paper.reproduce as rep
 
-    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress):
+    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress, demo_progress=None):
         for sub, name in (("workspace", "slice.png"), ("demos", "demo_surface.csv"), ("bandwidth", "bode.png")):
             (out_dir / sub).mkdir(parents=True, exist_ok=True)
             (out_dir / sub / name).write_text("x")
@@ -445,7 +445,7 @@ def test_reproduce_progress_on_a_terminal_has_no_stacked_bars(capsys, tmp_path, 
 
     import origami_haptics.paper.reproduce as rep
 
-    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress):
+    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress, demo_progress=None):
         for _ in range(5):
             progress(10)
         for _ in range(3):
@@ -465,7 +465,7 @@ def test_reproduce_progress_on_a_terminal_has_no_stacked_bars(capsys, tmp_path, 
 def test_reproduce_progress_in_a_log_has_no_escape_codes(capsys, tmp_path, monkeypatch):
     import origami_haptics.paper.reproduce as rep
 
-    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress):
+    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress, demo_progress=None):
         progress(1)
         bandwidth_progress(1)
         return "REP"

@@ -80,3 +80,47 @@ def test_reproduce_writes_every_number(tmp_path, capsys):
     assert page.count("data:image/png;base64,") >= 5
     assert "http://" not in page and "https://" not in page  # opens offline: nothing fetched
     assert (tmp_path / "report.txt").read_text().startswith("origami-haptics reproduction")
+    _report_lines_explain_themselves(tmp_path, data)
+
+
+def _report_lines_explain_themselves(out, data):
+    """Issue 26 item 4: the report's surprising lines carry their reason, and the README's demo numbers are the
+    report's (same run of ohd reproduce --quick as above)."""
+    import re
+    from pathlib import Path
+
+    text = (out / "report.txt").read_text(encoding="utf-8").splitlines()
+
+    def line(start, after=None):
+        lines = text[text.index(after):] if after else text
+        return next(ln for ln in lines if ln.strip().startswith(start))
+
+    spec = {r["item"]: r for r in data["specification"]}["gear ratio"]
+    if spec["model"] != spec["paper"]:
+        assert "exact ratio" in line("gear ratio") and "nominal" in line("gear ratio")
+    aware = next(k for k in data["forces"] if k.startswith("neutral") and "friction-aware" in k)
+    table = data["forces"][aware]
+    head = next(ln for ln in text if ln.strip().startswith(f"at the {aware}"))
+    for key, name in (("-y", "max force −y"), ("theta+", "max torque θ+")):
+        v, o = table[key], table[{"-y": "+y", "theta+": "theta-"}[key]]
+        if abs(v["model"] - v["paper_mean"]) > 2 * v["paper_std"] and abs(abs(v["model"]) - abs(o["model"])) < 1e-6:
+            assert "symmetric" in line(name, head), line(name, head)
+    joined = "\n".join(text)
+    assert "within the paper's 0.1–15 Hz: above 15 Hz" not in joined and "within 1 Hz of the paper's 9 Hz:" not in joined
+    assert all(f"{d:<6} −3 dB" in joined for d in ("x", "y", "z", "theta"))
+    if all(r["peak_db"] <= 0.005 for r in data["bandwidth_sensitivity"]["rows"]):
+        assert "peak [dB]" not in joined and "no variant has a resonance peak" in joined
+    for name in ("surface", "pick"):  # an achieved peak above the desired one always says why
+        for ph in data["demo_comparisons"][name]["phases"]:
+            if ph["achieved_over_desired"] is not None and ph["achieved_over_desired"] > 1.0:
+                assert any(r.startswith("above desired") for r in ph["reasons"]), ph
+    # the README's surface-demo torque numbers are this run's
+    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    m = re.search(r"twist renders up to ([\d.]+) N·mm,\s+which the device's capability at the neutral pose clips to a "
+                  r"desired ([\d.]+) N·mm, of which it delivers ([\d.]+)", readme)
+    assert m, "README: the surface demo's torque sentence"
+    twist = next(p for p in data["demo_comparisons"]["surface"]["phases"]
+                 if p["phase"].startswith("twist") and p["component"] == "Mz")
+    rendered = float(re.search(r"rendered up to ([\d.]+)", " ".join(twist["reasons"])).group(1))
+    assert float(m.group(1)) == round(rendered, 1)
+    assert float(m.group(2)) == round(twist["desired_peak"], 1) and float(m.group(3)) == round(twist["achieved_peak"], 1)

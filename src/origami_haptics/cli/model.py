@@ -19,6 +19,14 @@ def _cmd_model_show(args: argparse.Namespace) -> int:
 
     model = _load(args)
     rows = describe(model)
+    if args.model:
+        # a value the file changed does not come from the paper's device's source: say where it comes from
+        from origami_haptics.model.params import default_model
+
+        paper = {(r[0], r[1]): r[2] for r in describe(default_model())}
+        rows = [(sec, name, value, unit, source if paper.get((sec, name)) == value else
+                 f"set in {args.model} (the paper's device: {paper.get((sec, name), '-')} {unit})")
+                for sec, name, value, unit, source in rows]
     if args.json:
         print(json.dumps({"name": model.name, "fields": [dict(zip(("section", "field", "value", "unit", "source"), r)) for r in rows]}, indent=2))
         return 0

@@ -29,7 +29,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     with Progress(enabled=not args.quiet) as progress:  # one bar at a time; plain lines when not a terminal
         rep = report.reproduce(model, quick=args.quick, out_dir=out,
                                progress=progress.stage("workspace", grid.size, "pose"),
-                               bandwidth_progress=progress.stage("bandwidth", runs, "run"))
+                               bandwidth_progress=progress.stage("bandwidth", runs, "run"),
+                               demo_progress=progress.stage("VR demos (surface, pick)", 2, "demo"))
     report.save(rep, out)
     written = sorted(f for f, t in _files(out).items() if before.get(f) != t)
     print(report.write_text_report(rep))

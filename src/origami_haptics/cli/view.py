@@ -8,7 +8,8 @@ import sys
 
 from origami_haptics.errors import OrigamiHapticsError
 
-__all__ = ["view_opts", "view_access", "run_interactive_demo", "replay_in_view", "attach_run_view", "TOKEN_ENV"]
+__all__ = ["view_opts", "view_access", "run_interactive_demo", "replay_in_view", "attach_run_view", "SimPacer",
+           "TOKEN_ENV"]
 
 _LOOPBACK = ("127.0.0.1", "localhost", "::1")
 TOKEN_ENV = "OHD_VIEW_TOKEN"
@@ -174,6 +175,39 @@ def replay_in_view(args: argparse.Namespace, columns: dict) -> int:
     return 0
 
 
+class SimPacer:
+    """Holds simulated time to the wall clock: ``ohd run --clock sim --view`` would otherwise run its whole
+    duration in a few seconds, over before a browser opens the page. Called with the simulated time t [s] of
+    each tick, it sleeps while t is ahead of the wall time since its first call (by more than ``slack``);
+    behind, it returns at once (simulated time needs no deadlines, so nothing is missed).
+
+    Parameters
+    ----------
+    clock : callable
+        Wall clock [s] (default time.monotonic).
+    sleep : callable
+        Sleeps for a duration [s] (default time.sleep).
+    slack : float
+        Lead [s] allowed before it sleeps (default 2 ms: one sleep per few ticks, not per tick).
+    """
+
+    def __init__(self, clock=None, sleep=None, slack: float = 2e-3) -> None:  # noqa: ANN001
+        import time
+
+        self.clock = clock or time.monotonic
+        self.sleep = sleep or time.sleep
+        self.slack = slack
+        self._t0: float | None = None
+
+    def __call__(self, t: float) -> None:
+        now = self.clock()
+        if self._t0 is None:
+            self._t0 = now - t
+        ahead = t - (now - self._t0)
+        if ahead > self.slack:
+            self.sleep(ahead)
+
+
 def attach_run_view(args: argparse.Namespace, world: object, frames: object, source: object):  # noqa: ANN201
     """``ohd run --view``: start the view of the run's world (or of the device alone) in its own process and wrap
     the loop's finger source so that, at the view's frame rate, it offers the pipeline's state to the view.
@@ -212,12 +246,17 @@ def attach_run_view(args: argparse.Namespace, world: object, frames: object, sou
         kw["fingertip_from_device"] = np.asarray(frames.fingertip_from_device.R, dtype=float)
     spec = spec_from_world(world, **kw) if world is not None else SceneSpec((), **kw)
     view = ViewProcess(spec, host=host, port=args.port, token=token)
-    print(f"ohd run --view: open {view.url}", flush=True)
+    pace = SimPacer() if getattr(args, "clock", "wall") == "sim" else None
+    print(f"ohd run --view: open {view.url}" + ("" if pace is None else
+          f" (--clock sim: simulated time is held to the wall clock, so the {args.duration:g} s run takes "
+          f"{args.duration:g} s)"), flush=True)
     ch = view.frames
     ident = np.array([[1.0, 0.0, 0.0, 0.0]])
     last = {"q": ident}
 
     def with_view(pipe, t):  # noqa: ANN001, ANN202 - RealTimeLoop's source signature
+        if pace is not None:
+            pace(t)
         fingers = source(pipe, t) if source is not None else None
         if ch.due():
             # in the loop's thread, before this tick's step: the previous tick's state. The loop steps without

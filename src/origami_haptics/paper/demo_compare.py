@@ -97,6 +97,8 @@ def _phase_rows(model: "DeviceModel", res: Any, box_moved: np.ndarray) -> list[d
             got = pa / pd if pd >= _FLOOR[j] else math.nan
             if pd >= _FLOOR[j] and got < 1.0:
                 reasons.append(f"position loop in series with the skin: static prediction {ratio[j]:.2f} of desired")
+            if pd >= _FLOOR[j] and got > 1.0:
+                reasons.append(_above_desired(res, sel, j))
             if pd >= _FLOOR[j] and got > 1.15:
                 reasons.append("above desired: dry friction holds the tactor off its target (dead band N τ_c / Kp of "
                                "the position loop) and the other components couple in through the Jacobian")
@@ -115,6 +117,25 @@ def _phase_rows(model: "DeviceModel", res: Any, box_moved: np.ndarray) -> list[d
                          "achieved_over_desired": None if math.isnan(got) else got,
                          "reasons": reasons})
     return rows
+
+
+def _above_desired(res: Any, sel: np.ndarray, j: int) -> str:
+    """Where an achieved peak above the desired one comes from, measured on the run: when it comes and what the
+    desired was then, and how far the achieved was already above the desired just before the phase (an excess
+    carried in from the previous phase, as in the surface demo's release, where the desired falls to zero and the
+    achieved follows it late)."""
+    idx = np.flatnonzero(sel)
+    d, a = np.abs(res.desired[:, j]), np.abs(res.achieved[:, j])
+    ia, i_d = idx[np.argmax(a[idx])], idx[np.argmax(d[idx])]
+    before = (res.t >= res.t[idx[0]] - 0.1) & (res.t < res.t[idx[0]])
+    carry = float(np.mean(a[before] - d[before])) * _SCALE[j] if before.any() else math.nan
+    unit = "N·mm" if j == 3 else "N"
+    text = (f"above desired: the achieved peak comes at {res.t[ia]:.3f} s, {(res.t[ia] - res.t[i_d]) * 1e3:+.0f} ms from "
+            f"the desired's, when the desired was {d[ia] * _SCALE[j]:.2f} {unit}")
+    if math.isfinite(carry):
+        text += (f"; over the 0.1 s before the phase the achieved was already {carry:+.2f} {unit} off the desired"
+                 + (" (carried in from the phase before, not made in this one)" if carry > 0 else ""))
+    return text
 
 
 def _window(t: np.ndarray, mask: np.ndarray) -> tuple[float | None, float | None]:

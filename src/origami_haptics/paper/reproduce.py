@@ -220,16 +220,22 @@ def _forces(model: DeviceModel) -> dict[str, Any]:
     return out
 
 
-def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str], progress: Any = None
+           ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run both VR demos; per demo the peak desired and achieved wrench and the time of first contact, and the
-    measured comparison with Figs. 6 and 7 (:mod:`origami_haptics.paper.demo_compare`)."""
+    measured comparison with Figs. 6 and 7 (:mod:`origami_haptics.paper.demo_compare`). ``progress(n)`` is called
+    with 0 before the first (so that a display names this stage while it runs) and with 1 after each."""
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
     from origami_haptics.paper.demo_compare import compare_demo
 
     out: dict[str, Any] = {}
     comparisons: dict[str, Any] = {}
+    if progress is not None:
+        progress(0)
     for run in (run_surface_demo, run_pick_demo):
         res = run(model)
+        if progress is not None:
+            progress(1)
         comparisons[res.name] = compare_demo(model, res)
         out[res.name] = {**res.to_dict(),
                          "render_timing": "wall clock of the rendering loop inside this run, measured while the rest "
@@ -352,14 +358,15 @@ def _box_convergence(model: DeviceModel, quick: bool) -> dict[str, Any]:
 
 def reproduce(
     model: DeviceModel, *, quick: bool = False, out_dir: Path | None = None, progress: Any = None,
-    bandwidth_progress: Any = None,
+    bandwidth_progress: Any = None, demo_progress: Any = None,
 ) -> Reproduction:
     """Compute every available section of the paper's results for ``model``.
 
     ``quick`` uses a coarse workspace grid (2 mm, 5°) instead of the default (1 mm, 2.5°), a short bandwidth
     protocol and a reduced sensitivity study. With ``out_dir`` the figures are written there. ``progress`` is a
     callable taking a count of poses (a progress bar's update); ``bandwidth_progress`` one taking a count of
-    closed-loop runs (:func:`bandwidth_runs` of them: the bandwidth protocol and the sensitivity study).
+    closed-loop runs (:func:`bandwidth_runs` of them: the bandwidth protocol and the sensitivity study);
+    ``demo_progress`` one taking a count of the two VR demos (called with 0 as they start).
 
     Parameters
     ----------
@@ -369,8 +376,8 @@ def reproduce(
         Coarse grid and short protocols.
     out_dir : pathlib.Path, optional
         Folder for the figures (none written without it).
-    progress, bandwidth_progress : callable, optional
-        ``update(n)`` for workspace poses and for closed-loop runs (dimensionless counts).
+    progress, bandwidth_progress, demo_progress : callable, optional
+        ``update(n)`` for workspace poses, closed-loop runs and demos (dimensionless counts).
 
     Returns
     -------
@@ -393,7 +400,7 @@ def reproduce(
         fm.plot().savefig(path, dpi=110)
         figures.append(str(path.resolve()))
     bandwidth, sens = _bandwidth(model, quick, out_dir, figures, bandwidth_progress)
-    demos, comparisons = _demos(model, out_dir, figures)
+    demos, comparisons = _demos(model, out_dir, figures, demo_progress)
     return Reproduction(
         model_name=model.name,
         specification=_spec(model),

@@ -31,7 +31,7 @@ from urllib.parse import parse_qs, urlsplit
 
 from origami_haptics.errors import InputError, ViewError
 
-__all__ = ["AuthProxy", "serve_view", "check_token", "new_token", "COOKIE", "TOKEN_MIN"]
+__all__ = ["AuthProxy", "serve_view", "check_token", "new_token", "COOKIE", "TOKEN_MIN", "reachable_host"]
 
 COOKIE = "ohd_view_token"
 TOKEN_MIN = 16  # characters: secrets.token_urlsafe(32) gives 43
@@ -126,8 +126,10 @@ class AuthProxy:
 
     @property
     def url(self) -> str:
-        """The address to open, token included (print it once; it is the key)."""
-        host = f"[{self.host}]" if ":" in self.host else self.host
+        """The address to open, token included (print it once; it is the key). Bound to every interface
+        (0.0.0.0, ::), the address is this machine's on the network, which another machine can open."""
+        h = reachable_host(self.host)
+        host = f"[{h}]" if ":" in h else h
         return f"http://{host}:{self._port}/?token={self._token.decode()}"
 
     # ------------------------------------------------------------------------------------------------ serving
@@ -236,6 +238,37 @@ class AuthProxy:
         if self._thread.is_alive() and self._loop.is_running():
             asyncio.run_coroutine_threadsafe(stop(), self._loop)
         self._thread.join(self.timeout)
+
+
+def reachable_host(host: str) -> str:
+    """The address another machine uses to reach a server bound to ``host``: ``host`` itself, except for the
+    wildcards 0.0.0.0 and :: (every interface), which no client can open: then this machine's address on the
+    route to the outside (a UDP socket's connect picks the interface and sends nothing), else its host name.
+
+    Parameters
+    ----------
+    host : str
+        The bound address.
+
+    Returns
+    -------
+    str
+        An address or host name to put in the URL.
+    """
+    import socket
+
+    if host not in ("0.0.0.0", "::", ""):
+        return host
+    fam, probe = (socket.AF_INET6, "2001:db8::1") if host == "::" else (socket.AF_INET, "192.0.2.1")  # documentation nets
+    try:
+        with socket.socket(fam, socket.SOCK_DGRAM) as s:
+            s.connect((probe, 9))
+            addr = s.getsockname()[0]
+        if addr and not addr.startswith("127.") and addr != "::1":
+            return addr
+    except OSError:
+        pass
+    return socket.gethostname()
 
 
 def serve_view(spec: object, *, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
