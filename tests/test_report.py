@@ -106,7 +106,7 @@ def _report_lines_explain_themselves(out, data):
         if abs(v["model"] - v["paper_mean"]) > 2 * v["paper_std"] and abs(abs(v["model"]) - abs(o["model"])) < 1e-6:
             assert "symmetric" in line(name, head), line(name, head)
     joined = "\n".join(text)
-    assert "within the paper's 0.1–15 Hz: above 15 Hz" not in joined and "within 1 Hz of the paper's 9 Hz:" not in joined
+    assert "within the paper's 0.1–15 Hz: above 15 Hz" not in joined and "\n  within 1 Hz of the paper's" not in joined
     assert all(f"{d:<6} −3 dB" in joined for d in ("x", "y", "z", "theta"))
     if all(r["peak_db"] <= 0.005 for r in data["bandwidth_sensitivity"]["rows"]):
         assert "peak [dB]" not in joined and "no variant has a resonance peak" in joined

@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from typing import Iterator
 
 from origami_haptics.errors import OrigamiHapticsError
 
@@ -13,6 +15,32 @@ __all__ = ["view_opts", "view_access", "run_interactive_demo", "replay_in_view",
 
 _LOOPBACK = ("127.0.0.1", "localhost", "::1")
 TOKEN_ENV = "OHD_VIEW_TOKEN"
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM while a view is served: handled as Ctrl-C, so that the view process and its shared memory are
+    closed (killed by the default action, the process leaves semaphores and shared memory behind)."""
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Within: SIGTERM raises :class:`_Terminated` (a KeyboardInterrupt) in the main thread; restored after."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(*_: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: a second SIGTERM must not cut the clean-up short
+        raise _Terminated()
+
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def view_opts(sp: argparse.ArgumentParser, *, duration: bool = True) -> None:
@@ -110,20 +138,22 @@ def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
     pipe = simulated_pipeline(model, world, feedforward=args.feedforward)
     session = InteractiveSession(pipe, spec, None, rate=pipe.rate)
     pipe.step(session.fingers)  # the first calls compile: before the clock starts
-    view = ViewProcess(spec, host=host, port=args.port, token=token)
-    session.view = view
-    print(f"ohd demo {args.which} --interactive: open {view.url} in a browser\n"
-          "  drag the handle: its arrows and squares move the finger, "
-          + ("the grip slider opens and closes index finger and thumb" if spec.grip else
-             "its rings twist it (only the turn about the finger axis counts)") +
-          "; keys W/S/A/D/R/F move 1 mm" + ("" if spec.grip else ", Q/E twist 5°") + ". Ctrl-C ends.", flush=True)
-    try:
-        stats = session.run(getattr(args, "duration", None))
-    except KeyboardInterrupt:
-        stats = session.clock.stats()
-    finally:
-        pipe.stop()
-        view.close()
+    with _sigterm_as_interrupt():  # from before the view exists: a SIGTERM at any moment frees it
+        view = ViewProcess(spec, host=host, port=args.port, token=token)
+        try:
+            session.view = view
+            print(f"ohd demo {args.which} --interactive: open {view.url} in a browser\n"
+                  "  drag the handle: its arrows and squares move the finger, "
+                  + ("the grip slider opens and closes index finger and thumb" if spec.grip else
+                     "its rings twist it (only the turn about the finger axis counts)") +
+                  "; keys W/S/A/D/R/F move 1 mm" + ("" if spec.grip else ", Q/E twist 5°") + ". Ctrl-C ends.",
+                  flush=True)
+            stats = session.run(getattr(args, "duration", None))
+        except KeyboardInterrupt:
+            stats = session.clock.stats()
+        finally:
+            pipe.stop()
+            view.close()
     c = view.inputs.counters
     print(f"{stats.ticks} ticks at {stats.rate:.0f} Hz: {stats.overruns} overruns, p99 jitter "
           f"{stats.jitter_p99 * 1e6:.0f} µs; view frames {view.frames.sent}; page input {c.get('accepted', 0)} "
@@ -167,7 +197,8 @@ def replay_in_view(args: argparse.Namespace, columns: dict) -> int:
           + (f"the log has no {', '.join(missing)}: shown as not seen / zero. " if missing else "") + "Ctrl-C ends.",
           flush=True)
     try:
-        rv.serve(getattr(args, "duration", None))
+        with _sigterm_as_interrupt():
+            rv.serve(getattr(args, "duration", None))
     except KeyboardInterrupt:
         pass
     finally:

@@ -137,10 +137,13 @@ class SeqSlot:
             self._seq = None
         try:
             self._shm.close()
-            if self._owner:
-                self._shm.unlink()
-        except (FileNotFoundError, BufferError):
+        except BufferError:  # a view of it is still alive: the mapping goes with the process, the name must not wait
             pass
+        if self._owner:
+            try:
+                self._shm.unlink()
+            except FileNotFoundError:
+                pass
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,15 @@ def _serve(spec: SceneSpec, frame_name: str, input_name: str, host: str, port: i
            conn: object, stop: object) -> None:
     """Body of the view process: build the server (and the token's proxy), then redraw the newest frame at ``rate``
     until told to stop."""
+    import signal
+
     from origami_haptics.view.proxy import serve_view
 
+    # SIGTERM (to the process group: `kill -- -PGID`, a service manager) ends the loop below, so that the finally
+    # block frees the channels: killed by the default action, the child would leave them to the resource tracker
+    # (a plain flag: the handler runs between two bytecodes of this thread, which may hold the Event's lock)
+    term = [False]
+    signal.signal(signal.SIGTERM, lambda *_: term.__setitem__(0, True))
     layout = FrameLayout(spec.n_fingers, len(spec.bodies))
     frames = FrameChannel(layout, rate, name=frame_name)
     inputs = InputChannel(input_name)
@@ -35,7 +42,7 @@ def _serve(spec: SceneSpec, frame_name: str, input_name: str, host: str, port: i
     parent = os.getppid()
     period = 1.0 / rate
     try:
-        while not stop.is_set() and os.getppid() == parent:  # type: ignore[attr-defined]
+        while not term[0] and not stop.is_set() and os.getppid() == parent:  # type: ignore[attr-defined]
             f = frames.poll()
             if f is not None:
                 server.show(f)
@@ -79,18 +86,24 @@ class ViewProcess:
         self._proc = ctx.Process(target=_serve, name="ohd-view", daemon=True,
                                  args=(spec, self.frames.slot.name, self.inputs.slot.name, host, port, token,
                                        rate, child_conn, self._stop))
+        try:
+            self._start(parent_conn, timeout)
+        except BaseException:  # a SIGTERM or Ctrl-C while it starts: free the channels and the child
+            self.close()
+            raise
+
+    def _start(self, parent_conn: object, timeout: float) -> None:
+        """Start the child and wait for its address (or its error)."""
         self._proc.start()
         deadline = time.monotonic() + timeout
-        while not parent_conn.poll(0.05):
+        while not parent_conn.poll(0.05):  # type: ignore[attr-defined]
             if not self._proc.is_alive() or time.monotonic() > deadline:
                 code = self._proc.exitcode
-                self.close()
                 raise ViewError(f"the view process did not start within {timeout:g} s" if code is None else
                                 f"the view process ended at start (exit code {code}); scripts that start a view "
                                 "need the `if __name__ == \"__main__\":` guard (the view process is spawned)")
-        msg = parent_conn.recv()
+        msg = parent_conn.recv()  # type: ignore[attr-defined]
         if msg[0] != "ok":
-            self.close()
             raise ViewError(f"the view could not start: {msg[1]}")
         self.url, self.port = msg[1], int(msg[2])
 
@@ -108,10 +121,11 @@ class ViewProcess:
             How long to wait for the process at each step (join, then after terminate) [s].
         """
         self._stop.set()
-        self._proc.join(timeout)
-        if self._proc.is_alive():
-            self._proc.terminate()
+        if self._proc.pid is not None:  # started (a start cut short by a signal may not have)
             self._proc.join(timeout)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(timeout)
         self.frames.close()
         self.inputs.close()
 

@@ -35,7 +35,7 @@ from origami_haptics.view.guard import HandleGuard
 from origami_haptics.view.spec import SceneSpec
 from origami_haptics.errors import InputError
 
-__all__ = ["ViewServer", "LOOPBACK", "LOOPBACK_NAMES", "state_colour", "state_text"]
+__all__ = ["ViewServer", "LOOPBACK", "LOOPBACK_NAMES", "state_colour", "state_text", "chart_range", "CHART_MIN_SPAN"]
 
 LOOPBACK = "127.0.0.1"
 LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
@@ -98,6 +98,41 @@ def _twist(f: ViewFrame, i: int) -> bool:
     """Finger i's torsional slip (frames of replayed logs carry none)."""
     return bool(f.torsion_slip[i]) if i < f.torsion_slip.shape[0] else False
 
+
+
+#: Smallest y span of each strip chart (Fx, Fy, Fz [N], Mz [N·mm]): flat data (no contact yet) would otherwise get
+#: uPlot's default 0-100, and a span of a few 1e-9 ticks labelled "0" and "-0".
+CHART_MIN_SPAN = (0.2, 0.2, 0.2, 2.0)
+
+
+def chart_range(values: np.ndarray, min_span: float) -> tuple[float, float]:
+    """A strip chart's y range: holds every finite value and zero, at least ``min_span`` wide, with ends on a
+    1-2-5 step (so the ticks are round numbers, and never a negative zero).
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The values shown (in the chart's unit); non-finite ones are ignored.
+    min_span : float
+        Smallest span (> 0), in the chart's unit.
+
+    Returns
+    -------
+    (float, float)
+        Low and high end.
+    """
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    lo, hi = (min(0.0, float(v.min())), max(0.0, float(v.max()))) if v.size else (0.0, 0.0)
+    if hi - lo < min_span:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid - 0.5 * min_span, mid + 0.5 * min_span) if lo < 0.0 < hi or lo == hi else \
+            ((0.0, min_span) if lo >= 0.0 else (-min_span, 0.0))
+    raw = (hi - lo) / 4.0
+    mag = 10.0 ** math.floor(math.log10(raw))
+    step = next(m * mag for m in (1.0, 2.0, 5.0, 10.0) if m * mag >= raw * (1 - 1e-9))
+    # ends on the step (a value on a step stays its own end); rounded off float noise; + 0.0 turns -0.0 into 0.0
+    return (round(math.floor(lo / step + 1e-9) * step, 12) + 0.0, round(math.ceil(hi / step - 1e-9) * step, 12) + 0.0)
 
 
 def _z_to(n: np.ndarray) -> np.ndarray:
@@ -239,7 +274,13 @@ class ViewServer:
                 (t, t.copy(), t.copy()),
                 (up.Series(label="t [s]"), up.Series(label="desired", stroke="#dc3c32", width=2),
                  up.Series(label="achieved", stroke="#28aa50", width=2)),
-                scales={"x": {"time": False}}, title=lab, aspect=2.5))
+                scales=self._scales((0.0, 0.0), k), title=lab, aspect=2.5))
+
+    @staticmethod
+    def _scales(values: object, k: int) -> dict:
+        """uPlot scales of chart ``k``: x is time [s], y a fixed :func:`chart_range` (not uPlot's auto-range)."""
+        lo, hi = chart_range(np.asarray(values, dtype=float), CHART_MIN_SPAN[k])
+        return {"x": {"time": False}, "y": {"auto": False, "range": (lo, hi)}}
 
     def _build_controls(self) -> None:
         sc, gui, sp = self.server.scene, self.server.gui, self.spec
@@ -403,6 +444,9 @@ class ViewServer:
         a = np.array([h[2] for h in self._hist])
         for k, ch in enumerate(self.charts):
             s = 1e3 if k == 3 else 1.0
+            scales = self._scales(np.concatenate([d[:, k], a[:, k]]) * s, k)
+            if scales != ch.scales:  # sent only when the range changes
+                ch.scales = scales
             ch.data = (t, d[:, k] * s, a[:, k] * s)
 
     def close(self) -> None:
