@@ -373,7 +373,7 @@ def test_ohd_run_checks_its_folder_before_homing(capsys, tmp_path):
 def test_reproduce_lists_every_file_with_absolute_paths(capsys, tmp_path, monkeypatch):
     import origami_haptics.paper.reproduce as rep
 
-    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress):
+    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress, demo_progress=None):
         for sub, name in (("workspace", "slice.png"), ("demos", "demo_surface.csv"), ("bandwidth", "bode.png")):
             (out_dir / sub).mkdir(parents=True, exist_ok=True)
             (out_dir / sub / name).write_text("x")
@@ -445,7 +445,7 @@ def test_reproduce_progress_on_a_terminal_has_no_stacked_bars(capsys, tmp_path, 
 
     import origami_haptics.paper.reproduce as rep
 
-    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress):
+    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress, demo_progress=None):
         for _ in range(5):
             progress(10)
         for _ in range(3):
@@ -465,7 +465,7 @@ def test_reproduce_progress_on_a_terminal_has_no_stacked_bars(capsys, tmp_path, 
 def test_reproduce_progress_in_a_log_has_no_escape_codes(capsys, tmp_path, monkeypatch):
     import origami_haptics.paper.reproduce as rep
 
-    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress):
+    def fake_reproduce(model, *, quick, out_dir, progress, bandwidth_progress, demo_progress=None):
         progress(1)
         bandwidth_progress(1)
         return "REP"
@@ -500,9 +500,9 @@ def test_a_row_the_api_refuses_fails_alone(capsys, tmp_path, monkeypatch):
     f.write_text("2,-1.5,-21,10\n500,0,-21,0\n")
     code, out, err = run(capsys, "ik", "--input", str(f), "--json")
     rows = json.loads(out)["rows"]
-    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "0.2 m" in rows[1]["reason"]
+    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "500 mm is beyond ±200 mm" in rows[1]["reason"]
     g = tmp_path / "q.csv"
     g.write_text("45.7,45.7,45.7,45.7\n400,45,45,45\n")
     code, out, err = run(capsys, "fk", "--input", str(g), "--no-limits", "--json")
     rows = json.loads(out)["rows"]
-    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "2π" in rows[1]["reason"]
+    assert code == 1 and [r["ok"] for r in rows] == [1, 0] and "400° is beyond ±360°" in rows[1]["reason"]

@@ -4,14 +4,43 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from typing import Iterator
 
 from origami_haptics.errors import OrigamiHapticsError
 
-__all__ = ["view_opts", "view_access", "run_interactive_demo", "replay_in_view", "attach_run_view", "TOKEN_ENV"]
+__all__ = ["view_opts", "view_access", "run_interactive_demo", "replay_in_view", "attach_run_view", "SimPacer",
+           "TOKEN_ENV"]
 
 _LOOPBACK = ("127.0.0.1", "localhost", "::1")
 TOKEN_ENV = "OHD_VIEW_TOKEN"
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM while a view is served: handled as Ctrl-C, so that the view process and its shared memory are
+    closed (killed by the default action, the process leaves semaphores and shared memory behind)."""
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Within: SIGTERM raises :class:`_Terminated` (a KeyboardInterrupt) in the main thread; restored after."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(*_: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: a second SIGTERM must not cut the clean-up short
+        raise _Terminated()
+
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def view_opts(sp: argparse.ArgumentParser, *, duration: bool = True) -> None:
@@ -109,20 +138,22 @@ def run_interactive_demo(args: argparse.Namespace, model: object) -> int:
     pipe = simulated_pipeline(model, world, feedforward=args.feedforward)
     session = InteractiveSession(pipe, spec, None, rate=pipe.rate)
     pipe.step(session.fingers)  # the first calls compile: before the clock starts
-    view = ViewProcess(spec, host=host, port=args.port, token=token)
-    session.view = view
-    print(f"ohd demo {args.which} --interactive: open {view.url} in a browser\n"
-          "  drag the handle: its arrows and squares move the finger, "
-          + ("the grip slider opens and closes index finger and thumb" if spec.grip else
-             "its rings twist it (only the turn about the finger axis counts)") +
-          "; keys W/S/A/D/R/F move 1 mm" + ("" if spec.grip else ", Q/E twist 5°") + ". Ctrl-C ends.", flush=True)
-    try:
-        stats = session.run(getattr(args, "duration", None))
-    except KeyboardInterrupt:
-        stats = session.stats()
-    finally:
-        pipe.stop()
-        view.close()
+    with _sigterm_as_interrupt():  # from before the view exists: a SIGTERM at any moment frees it
+        view = ViewProcess(spec, host=host, port=args.port, token=token)
+        try:
+            session.view = view
+            print(f"ohd demo {args.which} --interactive: open {view.url} in a browser\n"
+                  "  drag the handle: its arrows and squares move the finger, "
+                  + ("the grip slider opens and closes index finger and thumb" if spec.grip else
+                     "its rings twist it (only the turn about the finger axis counts)") +
+                  "; keys W/S/A/D/R/F move 1 mm" + ("" if spec.grip else ", Q/E twist 5°") + ". Ctrl-C ends.",
+                  flush=True)
+            stats = session.run(getattr(args, "duration", None))
+        except KeyboardInterrupt:
+            stats = session.stats()
+        finally:
+            pipe.stop()
+            view.close()
     c = view.inputs.counters
     print(f"{stats.ticks} ticks at {stats.nominal_rate:.0f} Hz ({stats.rate:.0f} Hz achieved): {stats.overruns} "
           "overruns, p99 jitter "
@@ -167,12 +198,46 @@ def replay_in_view(args: argparse.Namespace, columns: dict) -> int:
           + (f"the log has no {', '.join(missing)}: shown as not seen / zero. " if missing else "") + "Ctrl-C ends.",
           flush=True)
     try:
-        rv.serve(getattr(args, "duration", None))
+        with _sigterm_as_interrupt():
+            rv.serve(getattr(args, "duration", None))
     except KeyboardInterrupt:
         pass
     finally:
         rv.close()
     return 0
+
+
+class SimPacer:
+    """Holds simulated time to the wall clock: ``ohd run --clock sim --view`` would otherwise run its whole
+    duration in a few seconds, over before a browser opens the page. Called with the simulated time t [s] of
+    each tick, it sleeps while t is ahead of the wall time since its first call (by more than ``slack``);
+    behind, it returns at once (simulated time needs no deadlines, so nothing is missed).
+
+    Parameters
+    ----------
+    clock : callable
+        Wall clock [s] (default time.monotonic).
+    sleep : callable
+        Sleeps for a duration [s] (default time.sleep).
+    slack : float
+        Lead [s] allowed before it sleeps (default 2 ms: one sleep per few ticks, not per tick).
+    """
+
+    def __init__(self, clock=None, sleep=None, slack: float = 2e-3) -> None:  # noqa: ANN001
+        import time
+
+        self.clock = clock or time.monotonic
+        self.sleep = sleep or time.sleep
+        self.slack = slack
+        self._t0: float | None = None
+
+    def __call__(self, t: float) -> None:
+        now = self.clock()
+        if self._t0 is None:
+            self._t0 = now - t
+        ahead = t - (now - self._t0)
+        if ahead > self.slack:
+            self.sleep(ahead)
 
 
 def attach_run_view(args: argparse.Namespace, world: object, frames: object, source: object):  # noqa: ANN201
@@ -213,12 +278,17 @@ def attach_run_view(args: argparse.Namespace, world: object, frames: object, sou
         kw["fingertip_from_device"] = np.asarray(frames.fingertip_from_device.R, dtype=float)
     spec = spec_from_world(world, **kw) if world is not None else SceneSpec((), **kw)
     view = ViewProcess(spec, host=host, port=args.port, token=token)
-    print(f"ohd run --view: open {view.url}", flush=True)
+    pace = SimPacer() if getattr(args, "clock", "wall") == "sim" else None
+    print(f"ohd run --view: open {view.url}" + ("" if pace is None else
+          f" (--clock sim: simulated time is held to the wall clock, so the {args.duration:g} s run takes "
+          f"{args.duration:g} s)"), flush=True)
     ch = view.frames
     ident = np.array([[1.0, 0.0, 0.0, 0.0]])
     last = {"q": ident}
 
     def with_view(pipe, t):  # noqa: ANN001, ANN202 - RealTimeLoop's source signature
+        if pace is not None:
+            pace(t)
         fingers = source(pipe, t) if source is not None else None
         if ch.due():
             # in the loop's thread, before this tick's step: the previous tick's state. The loop steps without

@@ -24,7 +24,7 @@ from origami_haptics.mechanism.fourbar import motor_angle_rate, motor_angles
 from origami_haptics.mechanism.statics import friction_output_torque
 from origami_haptics.paper.numbers import BANDWIDTH, TABLE_I, TABLE_II, WORKSPACE
 from origami_haptics.paper.workspace_compare import paper_comparison
-from origami_haptics.paper.text_report import _FORCE_META, _ROW_NAME, write_text_report
+from origami_haptics.paper.text_report import _FORCE_META, _ROW_NAME, force_note, spec_note, write_text_report
 
 __all__ = ["Reproduction", "reproduce", "PAPER_FORCES", "PENDING", "workspace_grid", "bandwidth_runs"]
 
@@ -95,9 +95,7 @@ class Reproduction:
                          "difference": float(model) - float(paper), "unit": unit, "explanation": why})
 
         for s in self.specification:
-            add("Table I", s["item"], s["model"], s["paper"], s["unit"],
-                f"the model uses the exact gear ratio {s['model']:g}; the paper rounds to {s['paper']:g}" if "ratio" in s["item"]
-                else "the model is built from these numbers")
+            add("Table I", s["item"], s["model"], s["paper"], s["unit"], spec_note(s) or "the model is built from these numbers")
         limit = self.forces.get("current_limit_A")
         for label, table in self.forces.items():
             if label in _FORCE_META:
@@ -108,7 +106,9 @@ class Reproduction:
                        f"({self.forces['friction_output_torque_mNm']:.2f} mN·m at each gearhead output); the paper does "
                        "not give its pose" if aware else
                        "upper bound: the same without the dry friction the simulated plant applies (not the comparison)")
-                add("Table II", f"{_ROW_NAME[k]} at the {label}", v["model"], v["paper_mean"], v["unit"], why)
+                note = force_note(table, k)
+                add("Table II", f"{_ROW_NAME[k]} at the {label}", v["model"], v["paper_mean"], v["unit"],
+                    why + (f"; {note}" if note else ""))
         for c in self.workspace.get("paper_comparison", []):
             why = c["note"] or "constraints and grid of the paper unstated; no leg-finger collisions or compliance in the model"
             add("Fig. 5 workspace", c["quantity"], c["model"], c["paper"], c["unit"], why)
@@ -262,16 +262,22 @@ def _forces(model: DeviceModel) -> dict[str, Any]:
     return out
 
 
-def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str], progress: Any = None
+           ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run both VR demos; per demo the peak desired and achieved wrench and the time of first contact, and the
-    measured comparison with Figs. 6 and 7 (:mod:`origami_haptics.paper.demo_compare`)."""
+    measured comparison with Figs. 6 and 7 (:mod:`origami_haptics.paper.demo_compare`). ``progress(n)`` is called
+    with 0 before the first (so that a display names this stage while it runs) and with 1 after each."""
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
     from origami_haptics.paper.demo_compare import compare_demo
 
     out: dict[str, Any] = {}
     comparisons: dict[str, Any] = {}
+    if progress is not None:
+        progress(0)
     for run in (run_surface_demo, run_pick_demo):
         res = run(model)
+        if progress is not None:
+            progress(1)
         comparisons[res.name] = compare_demo(model, res)
         out[res.name] = {**res.to_dict(),
                          "render_timing": "wall clock of the rendering loop inside this run, measured while the rest "
@@ -394,14 +400,15 @@ def _box_convergence(model: DeviceModel, quick: bool) -> dict[str, Any]:
 
 def reproduce(
     model: DeviceModel, *, quick: bool = False, out_dir: Path | None = None, progress: Any = None,
-    bandwidth_progress: Any = None,
+    bandwidth_progress: Any = None, demo_progress: Any = None,
 ) -> Reproduction:
     """Compute every available section of the paper's results for ``model``.
 
     ``quick`` uses a coarse workspace grid (2 mm, 5°) instead of the default (1 mm, 2.5°), a short bandwidth
     protocol and a reduced sensitivity study. With ``out_dir`` the figures are written there. ``progress`` is a
     callable taking a count of poses (a progress bar's update); ``bandwidth_progress`` one taking a count of
-    closed-loop runs (:func:`bandwidth_runs` of them: the bandwidth protocol and the sensitivity study).
+    closed-loop runs (:func:`bandwidth_runs` of them: the bandwidth protocol and the sensitivity study);
+    ``demo_progress`` one taking a count of the two VR demos (called with 0 as they start).
 
     Parameters
     ----------
@@ -411,8 +418,8 @@ def reproduce(
         Coarse grid and short protocols.
     out_dir : pathlib.Path, optional
         Folder for the figures (none written without it).
-    progress, bandwidth_progress : callable, optional
-        ``update(n)`` for workspace poses and for closed-loop runs (dimensionless counts).
+    progress, bandwidth_progress, demo_progress : callable, optional
+        ``update(n)`` for workspace poses, closed-loop runs and demos (dimensionless counts).
 
     Returns
     -------
@@ -435,7 +442,7 @@ def reproduce(
     summary = section("workspace", lambda: _workspace(model, quick, out_dir, figures, progress), {})
     bandwidth, sens = section("bandwidth", lambda: _bandwidth(model, quick, out_dir, figures, bandwidth_progress),
                               ({}, {}))
-    demos, comparisons = section("demos", lambda: _demos(model, out_dir, figures), ({}, {}))
+    demos, comparisons = section("demos", lambda: _demos(model, out_dir, figures, demo_progress), ({}, {}))
     return Reproduction(
         model_name=model.name,
         specification=_spec(model),
