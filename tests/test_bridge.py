@@ -122,8 +122,8 @@ def test_without_interpolation_the_same_stream_would_step_the_force(model):
     p = simulated_pipeline(model, built.world)
     f = []
     for k in range(1, int(0.16 * RATE)):
-        if k % 32 == 0:
-            p.set_object_pose(0, np.array(box_pose(0.012 + 0.1 * k / RATE)), None)
+        if k % 32 == 0:  # the world's own move, bypassing the pipeline's KinematicTrack
+            p.world.move_object(0, np.array([0.0, 0.0, 0.012 + 0.1 * k / RATE]))
         f.append(p.step(np.array([FINGER_UP])).wrench_desired[2])
     assert max_step(np.array(f)) > 20 * 500.0 * 0.1 / RATE
 
@@ -171,10 +171,14 @@ def test_a_disconnect_fades_at_once_whatever_the_heartbeat(model):
     d = press_plane(model, heartbeat=2.0)
     d.core.apply(CID, None, d.now)
     fade_checks(d, d.now, 0.0)
-    # and a new application gets the device back (soft start from zero, no jump)
+    # a new application starts from an empty world (tests/test_bridge_sessions.py), and gets the device back
+    # with its own scene (soft start from zero, no jump)
     d.send({"type": "hello", "version": 1})
+    d.send({"type": "scene", "objects": [{"id": "ground", "type": "plane", "stiffness": 500.0}]})
+    d.send({"type": "fingers", "fingers": [[0.0, 0.0, 0.012, 1, 0, 0, 0]]})
+    d.tick(10)
     d.send({"type": "fingers", "fingers": [[0.0, 0.0, 0.006, 1, 0, 0, 0]]})
-    d.tick(200)
+    d.tick(1000)
     assert d.records[-1].state == "running" and d.records[-1].record.wrench_command[2] > 0.5
 
 

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from origami_haptics.bridge import schema
 from origami_haptics._util.rotations import quat_from_rotvec, quat_multiply, rotvec_from_quat
-from origami_haptics.bridge.interp import KinematicTrack
+from origami_haptics.control.fingers import KinematicTrack
 from origami_haptics.bridge.scene import build_scene
 from origami_haptics.errors import BridgeProtocolError
 

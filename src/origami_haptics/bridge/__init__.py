@@ -3,7 +3,8 @@ local WebSocket; the haptic loop renders the touch at the device's rate and stre
 the device's state back (docs/bridge.md; schema docs/bridge-schema.json).
 
 Modules: :mod:`messages` (the checked messages, error codes, limits), :mod:`schema` (the checks), :mod:`scene`
-(scene messages → haptics Scene / World), :mod:`interp` (kinematic objects between updates), :mod:`snapshot` and
+(scene messages → haptics Scene / World; kinematic objects move by the pipeline's
+:class:`~origami_haptics.control.fingers.KinematicTrack`), :mod:`snapshot` and
 :mod:`core` (the loop side), :mod:`server` (threads and transport), :mod:`simulated` (on the simulated device),
 :mod:`run` (inside ``ohd run``: the run's own pipeline and loop),
 :mod:`client` (the Python client), :mod:`selftest` (conformance test), :mod:`lsl` (lab streams).

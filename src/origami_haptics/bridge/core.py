@@ -16,8 +16,21 @@ within ``heartbeat`` seconds, or the application disconnects, the fingers are ha
 the pipeline's own rule (hold, then fade: :class:`HapticPipeline` ``hold`` and ``fade``) brings the force to zero
 without a step; after that fade the pipeline is stopped (zero current). The controlling application's next message
 enables it again (soft start and finger fade-in: no step either); after a disconnect, a new hello. In direct
-wrench mode each wrench lives one heartbeat lifetime (then the pipeline fades it). Kinematic objects are moved every tick to the pose their
-:class:`~origami_haptics.bridge.interp.KinematicTrack` shows, so the rendered force follows a continuous motion.
+wrench mode each wrench lives one heartbeat lifetime (then the pipeline fades it).
+
+Sessions: a session is one controlling application's time, from its hello to its bye, disconnect or (the
+connection's) end; its world, fingers, tracker frame, mode and commands end with it. A hello starts a new session
+from an empty world at zero force (no scene, no fingers, identity frame, render mode): nothing of the application
+before is felt, and a scene it sent just before leaving is dropped. Each state message says its ``session``.
+
+Kinematic objects: each pose update goes to the pipeline (:meth:`HapticPipeline.set_object_pose`), whose
+:class:`~origami_haptics.control.fingers.KinematicTrack` is the one owner of the motion between updates and of
+teleports (an update marked ``teleport``, or farther than ``control.fingers.TELEPORT_DISTANCE`` from where the
+object is shown, releases every contact with it).
+
+Scene acknowledgement: when a scene is swapped in (the loop renders it from that tick), the next snapshot carries
+``(client, seq, session, scene number, fade_in)`` in ``acks``; ``fade_in`` [s] is how long the force takes from then
+to full strength for a finger seen throughout (the new pipeline's soft start, or its fade-in from zero).
 """
 
 from __future__ import annotations
@@ -29,7 +42,6 @@ from typing import Callable
 import numpy as np
 
 from origami_haptics._util.rotations import matrix_to_quat, quat_multiply
-from origami_haptics.bridge.interp import KinematicTrack
 from origami_haptics.bridge.snapshot import DeviceState, LoopStats, Snapshot, state_message
 from origami_haptics.bridge.scene import BuiltScene, build_scene
 from origami_haptics.bridge.schema import (ErrorCode, FingersMsg, FrameMsg, Heartbeat, Hello, ModeMsg, Ping, PoseMsg,
@@ -87,7 +99,12 @@ class BridgeCore:
         self._next_mode = "render"              # the mode once the messages prepared so far are applied
         self._fade_total = self.fade
         self.mode = "render"
-        self.tracks: dict[str, KinematicTrack] = {}
+        self.session = 0                        # the present session's number (a hello starts the next one)
+        self.scenes = 0                         # scenes swapped in so far (the ``scene`` of an acknowledgement)
+        self._poses: list = []  # pose updates applied since the last step (loop thread): set at the next tick
+        self._acks: list = []
+        #: ``on_ack(acks, t)``: called from the loop thread with a tick's scene acknowledgements (the server sends them)
+        self.on_ack: Callable[[tuple, float], None] | None = None
         self.heartbeat = 0.25
         self.last_seen = -math.inf
         self.controller: int | None = None
@@ -99,7 +116,6 @@ class BridgeCore:
         self._fingers = np.full((n_fingers, 7), np.nan)
         self._nan = np.full((n_fingers, 7), np.nan)
         self._wrench = np.zeros(4)
-        self._placed: dict[str, int] = {}  # kinematic id → track update count when last placed at rest (−1: moving)
         self._pings: list = []
         self._fault: str | None = None
         self._stopped = True
@@ -127,6 +143,9 @@ class BridgeCore:
         BridgeProtocolError
             An unknown or non-kinematic object id, a bad frame rotation, a scene the renderer refuses.
         """
+        if isinstance(msg, Hello):  # a new session: what follows refers to its (empty) world, not the last one's
+            self._latest, self._next_mode = None, "render"
+            return msg
         if isinstance(msg, SceneMsg):
             return self.prepare_scene(msg)
         if isinstance(msg, ModeMsg):
@@ -137,7 +156,7 @@ class BridgeCore:
             self._next_mode = msg.mode
             if msg.mode == "wrench":
                 return _Prepared(None, self.make_pipeline(None), "wrench")
-            built = build_scene(self._latest.source)  # a fresh world: the last one was rendered (and moved) before
+            built = build_scene(self._latest.source, self.rate)  # a fresh world: the last one was rendered (and moved) before
             self._latest = built
             return _Prepared(built, self.make_pipeline(built.world), "render")
         if isinstance(msg, WrenchMsg) and self._next_mode != "wrench":
@@ -177,7 +196,7 @@ class BridgeCore:
         BridgeProtocolError
             ``bad_value`` (the haptics loaders refuse an object) or ``scene`` (the pipeline refuses the scene).
         """
-        built = build_scene(msg)
+        built = build_scene(msg, self.rate)
         try:
             pipe = self.make_pipeline(built.world)
         except ValueError as exc:
@@ -217,16 +236,18 @@ class BridgeCore:
         if cid == self.controller and self._stopped and self._fault is None and self.pipeline is not None:
             self._enable()  # back after a lapsed heartbeat: the pipeline's soft start and finger fade bring it in
         if isinstance(msg, Hello):
+            self.new_session()
             self.controller, self.heartbeat, self._left_at = cid, msg.heartbeat, None
-            if self._fault is None:  # a safety trip is cleared only by a new scene (a fresh pipeline)
-                self._enable()
+        elif cid != self.controller:
+            return  # a message of an application whose session has ended (queued behind its departure)
         elif isinstance(msg, _Prepared):
-            self._swap(msg, now)
+            self._swap(msg, now, cid)
         elif isinstance(msg, PoseMsg):
-            for u in msg.updates:
-                tr = self.tracks.get(u.id)
-                if tr is not None:
-                    tr.update(u.pose, u.velocity, now, msg.t)
+            if self.built is not None:
+                for u in msg.updates:
+                    i = self.built.index.get(u.id)
+                    if i is not None and u.id in self.built.kinematic:
+                        self._poses.append((i, u.pose, u.velocity, msg.t, u.teleport))
         elif isinstance(msg, FingersMsg):
             for i in range(self.n_fingers):
                 p = msg.fingers[i] if i < len(msg.fingers) else None
@@ -244,7 +265,24 @@ class BridgeCore:
         elif not isinstance(msg, Heartbeat):
             raise TypeError(f"the bridge core cannot apply a {type(msg).__name__}")
 
-    def _swap(self, prepared: _Prepared, now: float) -> None:
+    def new_session(self) -> None:
+        """End the present session and start the next from an empty world at zero current (loop thread, at a
+        hello): no pipeline, no scene, no fingers, identity tracker frame, render mode, zero wrench; a safety trip
+        is cleared with the pipeline that tripped (a new scene builds a fresh one)."""
+        self.drop_pipeline()
+        self.session += 1
+        self.built, self.mode, self._fault = None, "render", None
+        self._poses, self._acks = [], []
+        self._tracker_q, self._tracker_R, self._tracker_t = np.array([1.0, 0.0, 0.0, 0.0]), np.eye(3), np.zeros(3)
+        self._fingers_tracker = np.full((self.n_fingers, 7), np.nan)
+        self._fingers = self._nan
+        self._wrench = np.zeros(4)
+
+    def drop_pipeline(self) -> None:
+        """At a new session: close the last session's pipeline (zero current; each scene gets a fresh one)."""
+        self.close()
+
+    def _swap(self, prepared: _Prepared, now: float, cid: int | None = None) -> None:
         old = self.pipeline
         if old is not None:
             old.stop()
@@ -255,13 +293,29 @@ class BridgeCore:
         self._fault = None
         self._fade_total = float(getattr(self.pipeline, "hold", 0.0)) + float(getattr(self.pipeline, "fade", 0.0)) \
             + 2.0 / self.rate
+        self._poses = []  # they referred to the scene before
         if prepared.built is not None:
             self.built = prepared.built
-            self.tracks = {oid: KinematicTrack(pose, now, horizon=max(self.heartbeat, 0.05))
-                           for oid, pose in prepared.built.initial.items()}
-            self._placed = {}
+            self.scenes += 1
+            self._acks.append((cid, prepared.built.source.seq, self.session, self.scenes, self.fade_in()))
         if self.controller is None or self._fault is not None:
             self._halt()
+
+    def fade_in(self) -> float:
+        """How long the force takes from now to full strength for a finger seen throughout [s]: what is left of the
+        pipeline's soft start, or of its fade-in from zero gain (one ``fade``), whichever is longer.
+
+        Returns
+        -------
+        float
+            [s]; 0 without a pipeline.
+        """
+        p = self.pipeline
+        if p is None:
+            return 0.0
+        rate = float(getattr(p, "rate", self.rate))
+        soft = max(0, int(getattr(p, "soft_start_ticks", 0)) - int(getattr(p, "_enabled_ticks", 0))) / rate
+        return max(soft, float(getattr(p, "fade", 0.0)) * (1.0 - float(getattr(p, "gain", 0.0)))) + 1.0 / rate
 
     def _enable(self) -> None:
         p = self.pipeline
@@ -350,16 +404,17 @@ class BridgeCore:
             gone_since = self._left_at if self._left_at is not None else self.last_seen + self.heartbeat
             if now - gone_since > min(self.fade, self._fade_total) or getattr(p, "gain", 1.0) <= 0.0:
                 self._halt()  # faded: zero current, until the application's next message
+                # the lapsed commands end with the fade: back, the application sends its fingers anew
+                if self._fingers is not self._nan:
+                    self._fingers_tracker = np.full((self.n_fingers, 7), np.nan)
+                    self._fingers, self._wrench = self._nan, np.zeros(4)
         if self.mode != "render" or self.built is None:
             return self._nan
-        if self.placeable(p):
-            for oid, tr in self.tracks.items():
-                if self._placed.get(oid) == tr.updates and tr.resting(now):
-                    continue  # at rest where it was last placed: nothing to move
-                pose, _ = tr.sample(now)
-                # the track owns the motion between updates: the pipeline gets the pose of this instant
-                p.set_object_pose(self.built.index[oid], pose, None)
-                self._placed[oid] = tr.updates if tr.resting(now) else -1
+        if self._poses and self.placeable(p):
+            poses, self._poses = self._poses, []
+            for i, pose, velocity, stamp, teleport in poses:
+                # the pipeline's track owns the motion between updates (and the teleports)
+                p.set_object_pose(i, pose, velocity, stamp=stamp, teleport=teleport)
         return fingers if alive else self._nan
 
     def placeable(self, p: object) -> bool:
@@ -403,8 +458,11 @@ class BridgeCore:
             gain = float(getattr(p, "gain", 1.0))
             state = self.device_state(now, gain)
         pings = self.take_pings()
+        acks, self._acks = (tuple(self._acks), []) if self._acks else ((), self._acks)
+        if acks and self.on_ack is not None:
+            self.on_ack(acks, now)
         snap = Snapshot(self.ticks, now, rec, fingers, state.value, self.mode, gain, pings,
-                        self.built.dynamic if self.built is not None else (), self.stats)
+                        self.built.dynamic if self.built is not None else (), self.stats, acks, self.session)
         self.snapshot = snap
         return snap
 

@@ -27,7 +27,9 @@ from origami_haptics.errors import BridgeProtocolError, OrigamiHapticsError
 
 __all__ = ["Inbound"]
 
-_HEAVY = (SceneMsg, ModeMsg)  # prepared by the builder thread (they build pipelines: milliseconds)
+# prepared by the builder thread (they build pipelines or set worlds: milliseconds); a hello starts a session, which
+# in a run sets the run's own world back
+_HEAVY = (SceneMsg, ModeMsg, Hello)
 
 
 class Inbound:

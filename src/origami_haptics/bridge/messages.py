@@ -119,10 +119,13 @@ class SceneMsg:
         plus ``id`` and ``motion`` (meshes with their ``vertices`` [m] and ``faces``).
     gravity : float
         Gravity along −z for the dynamic bodies [m/s²].
+    seq : int or None
+        The message's ``seq`` (an integer in [0, 2^53)), echoed by its ``scene_ack``.
     """
 
     objects: tuple
     gravity: float = 9.81
+    seq: int | None = None  # the message's ``seq``, echoed by the ``scene_ack`` when the scene is live
 
 
 @dataclass(frozen=True)
@@ -137,11 +140,15 @@ class PoseUpdate:
         x, y, z [m], qw, qx, qy, qz (unit quaternion), world frame.
     velocity : tuple of 6 float or None
         vx, vy, vz [m/s], wx, wy, wz [rad/s], world frame; None: estimated from successive poses.
+    teleport : bool
+        A jump (a reset, a respawn): the object is placed there at once and every contact with it ends
+        (also without the flag when the jump is beyond ``control.fingers.TELEPORT_DISTANCE`` / ``TELEPORT_ANGLE``).
     """
 
     id: str
     pose: tuple
     velocity: tuple | None = None
+    teleport: bool = False
 
 
 @dataclass(frozen=True)

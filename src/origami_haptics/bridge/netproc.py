@@ -38,6 +38,7 @@ import signal
 import time
 from dataclasses import dataclass, field
 
+from origami_haptics.bridge.netlog import clip as _clip, log_line as _log_line, one_line_logger as _one_line_logger
 from origami_haptics.bridge.pipe import AsyncWriter, FrameReader, frame, write_all
 from origami_haptics.bridge.schema import (SCHEMA_VERSION, Bye, ErrorCode, Heartbeat, Hello, Limits, Ping, SceneMsg,
                                            decode, encode, error_message)
@@ -210,6 +211,11 @@ class NetServer:
                 c = self._conns.get(cid)
                 if c is not None and c.ws is not None:
                     self._aloop.create_task(self._pong(c, pid, t, tick, seen))
+        elif kind == "acks":
+            for cid, msg in item[1]:
+                c = self._conns.get(cid)
+                if c is not None and c.ws is not None:
+                    self._aloop.create_task(self._send_ws(c.ws, encode(msg)))
         elif kind == "state":
             _, rid, state = item
             self._state, self._state_t = state, time.perf_counter()
@@ -289,7 +295,7 @@ class NetServer:
         try:
             server = await serve(self._handle, cfg.host, cfg.port, max_size=cap, compression=None, max_queue=64,
                                  origins=origins, ping_interval=5.0, ping_timeout=5.0, close_timeout=1.0,
-                                 server_header=None)
+                                 server_header=None, logger=_one_line_logger(self.counts))
         except OSError as exc:
             write_all(self.to_loop, frame(("failed", f"{type(exc).__name__}: {exc}")))
             return
@@ -311,9 +317,12 @@ class NetServer:
 
         lim = self.limits
         if len(self._conns) >= lim.max_clients:
-            await ws.send(encode(error_message(ErrorCode.BAD_VALUE.value,
-                                               f"the bridge has {lim.max_clients} clients already", 1)))
-            await ws.close(1013, "too many clients")
+            # one answer, always the same: the close code (an error message before it could be lost in the race
+            # with the close, so a client would see one or the other)
+            self.counts["too_many_clients"] += 1
+            _log_line(f"refused a connection: {lim.max_clients} clients already ({self.counts['too_many_clients']} "
+                      "so far)")
+            await ws.close(1013, f"too many clients: the bridge takes {lim.max_clients} at once")
             return
         c = _Conn(self._next_cid, tokens=float(lim.burst), refill_t=time.perf_counter())
         self._next_cid += 1
@@ -343,6 +352,10 @@ class NetServer:
                 except BridgeProtocolError as exc:
                     await self._reply(c, ws, exc.code, str(exc))
                     continue
+                except Exception as exc:  # noqa: BLE001 - a frame the checks did not foresee: refused, not a 1011
+                    _log_line(f"client {c.cid}: unforeseen frame refused ({type(exc).__name__}: {_clip(exc)})")
+                    await self._reply(c, ws, ErrorCode.MALFORMED.value, f"message refused: {type(exc).__name__}")
+                    continue
                 if c.hello is None:
                     if not isinstance(msg, Hello):
                         await self._reply(c, ws, ErrorCode.UNAUTHORISED.value, "the first message must be a hello")
@@ -363,6 +376,8 @@ class NetServer:
                     continue
                 if isinstance(msg, Bye):
                     break
+                if isinstance(msg, Hello):
+                    continue  # a second hello: the session is the first one's (docs/bridge.md)
                 if isinstance(msg, Ping):
                     if self._trace is not None:
                         self._ping_recv[(c.cid, msg.id)] = now

@@ -41,7 +41,8 @@ import numpy as np
 
 from origami_haptics.bridge.core import BridgeCore, _Prepared
 from origami_haptics.bridge.scene import build_scene
-from origami_haptics.bridge.schema import ErrorCode, FingersMsg, FrameMsg, Heartbeat, Limits, ModeMsg, SceneMsg
+from origami_haptics.bridge.schema import (ErrorCode, FingersMsg, FrameMsg, Heartbeat, Hello, Limits, ModeMsg,
+                                           SceneMsg)
 from origami_haptics.errors import BridgeProtocolError, InputError
 
 __all__ = ["LoopCore", "RunBridge"]
@@ -71,6 +72,7 @@ class LoopCore(BridgeCore):
         self.finger_source = "tracker" if tracked else "application"
         self.swap_lock = threading.Lock()
         self._rendered: object | None = None  # the pipeline's world for the scene of self.built
+        self._own_world = pipeline.world  # what the run renders outside an application's session
 
     # ------------------------------------------------------------------------------------------- builder thread
 
@@ -93,6 +95,16 @@ class LoopCore(BridgeCore):
         BridgeProtocolError
             As :meth:`BridgeCore.prepare`, and ``bad_value`` for what a run does not take.
         """
+        if isinstance(msg, Hello) and self._latest is not None:
+            # a new session starts from the run's own world, not the last application's (the builder thread:
+            # hellos are heavy, :mod:`inbound`)
+            from dataclasses import replace
+
+            from origami_haptics.haptics.bodies import World
+
+            w = self._own_world  # afresh: a rendered world holds its fingers and its bodies' motion
+            with self.swap_lock:
+                self.pipeline.set_world(World(w.grounded, [replace(b) for b in w.bodies], gravity=w.gravity))
         if isinstance(msg, ModeMsg):
             if msg.mode == "wrench":
                 raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, "direct wrench mode is not available in ohd run: "
@@ -120,7 +132,7 @@ class LoopCore(BridgeCore):
         BridgeProtocolError
             ``bad_value`` (the haptics loaders refuse an object) or ``scene`` (the pipeline refuses the scene).
         """
-        built = build_scene(msg)
+        built = build_scene(msg, self.rate)
         p = self.pipeline
         with self.swap_lock:
             try:
@@ -133,13 +145,15 @@ class LoopCore(BridgeCore):
 
     # ------------------------------------------------------------------------------------------- loop thread
 
-    def _swap(self, prepared: _Prepared, now: float) -> None:
-        from origami_haptics.bridge.interp import KinematicTrack
+    def _swap(self, prepared: _Prepared, now: float, cid: int | None = None) -> None:
+        self.built, self._rendered, self.mode, self._poses = prepared.built, prepared.rendered, "render", []
+        self.scenes += 1
+        self._acks.append((cid, prepared.built.source.seq, self.session, self.scenes, self.fade_in()))
 
-        self.built, self._rendered, self.mode = prepared.built, prepared.rendered, "render"
-        self.tracks = {oid: KinematicTrack(pose, now, horizon=max(self.heartbeat, 0.05))
-                       for oid, pose in prepared.built.initial.items()}
-        self._placed = {}
+    def drop_pipeline(self) -> None:
+        """At a new session: the pipeline is the run's and stays; the world it renders was set back to the run's own
+        in :meth:`prepare` (the hello's, off the loop thread)."""
+        self._rendered = None
 
     def _enable(self) -> None:
         pass  # the run enabled the device, with its soft start; the pipeline fades fingers back in by itself

@@ -19,7 +19,7 @@ from origami_haptics.errors import BridgeProtocolError
 from origami_haptics.haptics.bodies import World
 from origami_haptics.haptics.rendering import Material, Mesh, Scene, objects_from_dict
 
-__all__ = ["BuiltScene", "build_scene", "object_pose"]
+__all__ = ["BuiltScene", "build_scene", "object_pose", "min_mass", "check_mesh"]
 
 _MATERIAL = ("stiffness", "static_friction", "dynamic_friction", "damping")
 
@@ -69,14 +69,77 @@ def object_pose(shape: object) -> np.ndarray:
     return np.concatenate([np.asarray(shape.centre, dtype=float), q])
 
 
-def build_scene(msg: SceneMsg) -> BuiltScene:
+def min_mass(kind: str, rate: float) -> float:
+    """The lightest dynamic body of ``kind`` ("box" or "sphere") the bridge simulates stably at ``rate`` [Hz] [kg].
+
+    Why: a body's ground contact is integrated explicitly, one step a tick (dt = 1 / rate), with the default
+    stiffness k = 5000 N/m and damping c = 4 N·s/m per contact point (:class:`haptics.bodies.RigidBody`); with n
+    points in contact the step is stable only while n c dt / (2 m_e) < 1 and n k dt² / (4 m_e) < 1, m_e being the
+    mass for a translation and I / r² for a rocking (m / 3 for a box of any size, whose corners are at r from the
+    axis; a sphere touches at one point under its centre: no rocking). Box: n = 4, m_e = m / 3; sphere: n = 1,
+    m_e = m; with a margin of 1.5. At 1900 Hz: 18.9 g for a box, 1.6 g for a sphere (measured: a 10 g box dropped
+    rocking gains spin without bound, a 20 g one settles; a 1 g box resting on the ground launches to 1.4 m).
+
+    Parameters
+    ----------
+    kind : str
+    rate : float
+        The loop rate [Hz].
+
+    Returns
+    -------
+    float
+        [kg]
+    """
+    n, frac = (4, 1.0 / 3.0) if kind == "box" else (1, 1.0)
+    dt = 1.0 / rate
+    return 1.5 * max(n * 4.0 * dt / 2.0, n * 5000.0 * dt * dt / 4.0) / frac
+
+
+def check_mesh(vertices: np.ndarray, faces: np.ndarray, where: str) -> None:
+    """Refuse a mesh that is not closed or not wound outward (the renderer's inside test needs both).
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray (n, 3)
+        [m]
+    faces : numpy.ndarray (m, 3)
+        Vertex indices.
+    where : str
+        The object, for the message.
+
+    Raises
+    ------
+    BridgeProtocolError
+        ``bad_value``: open (an edge not shared by exactly two faces), inconsistently wound, or wound inward
+        (negative enclosed volume).
+    """
+    import trimesh
+
+    m = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    if not m.is_watertight:
+        raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"{where}: the mesh is open (an edge not shared by "
+                                                             "exactly two triangles): it must be closed")
+    if not m.is_winding_consistent:
+        raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"{where}: the mesh's triangles are wound "
+                                                             "inconsistently: wind every one counter-clockwise seen "
+                                                             "from outside")
+    if m.volume <= 0.0:
+        raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"{where}: the mesh is wound inward (enclosed volume "
+                                                             f"{m.volume:.3g} m³): wind its triangles "
+                                                             "counter-clockwise seen from outside")
+
+
+def build_scene(msg: SceneMsg, rate: float = 1900.0) -> BuiltScene:
     """Build the rendered scene of a checked scene message.
 
     Parameters
     ----------
     msg : SceneMsg
         Checked by :func:`schema.decode` (every value's kind and range); the haptics loaders check the geometry
-        and the materials.
+        and the materials; meshes are checked closed and outward (:func:`check_mesh`).
+    rate : float
+        The loop rate [Hz], for the dynamic bodies' mass bound (:func:`min_mass`).
 
     Returns
     -------
@@ -85,11 +148,19 @@ def build_scene(msg: SceneMsg) -> BuiltScene:
     Raises
     ------
     BridgeProtocolError
-        ``bad_value``, naming the object, for a spec the haptics loaders refuse.
+        ``bad_value``, naming the object, for a spec the haptics loaders refuse, an open or inward mesh, a dynamic
+        body lighter than :func:`min_mass`.
     """
     grounded_specs, body_specs, meshes = [], [], {}
     for i, o in enumerate(msg.objects):
+        if o["motion"] == "dynamic" and not o["mass"] >= min_mass(o["type"], rate):
+            raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, (
+                f"scene object {i} ('{o['id']}'): mass {o['mass']:g} kg is below {min_mass(o['type'], rate):.3g} kg, "
+                f"the lightest {o['type']} simulated stably at {rate:g} Hz (its explicit ground contact would "
+                "gain energy: docs/bridge.md, Limits)"))
         if o["type"] == "mesh":
+            check_mesh(np.array(o["vertices"], dtype=float), np.array(o["faces"], dtype=np.int64),
+                       f"scene object {i} ('{o['id']}')")
             try:
                 mat = Material(**{k: o[k] for k in _MATERIAL if k in o})
                 meshes[len(grounded_specs)] = Mesh(np.array(o["vertices"], dtype=float),

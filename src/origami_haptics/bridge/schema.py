@@ -33,6 +33,8 @@ def _fail(code: ErrorCode, text: str) -> BridgeProtocolError:
 
 
 def _number(v: object, where: str, lo: float = -math.inf, hi: float = math.inf) -> float:
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 1e300:
+        raise _fail(ErrorCode.BAD_VALUE, f"{where} must be in [{lo:g}, {hi:g}], got {_short(v)}")
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise _fail(ErrorCode.BAD_VALUE, f"{where} must be a finite number, got {_short(v)}")
     if not lo <= v <= hi:
@@ -72,6 +74,8 @@ def _string(v: object, where: str, longest: int = 64) -> str:
 
 
 def _short(v: object) -> str:
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10 ** 60:
+        return f"an integer of {len(str(abs(v))) if abs(v) < 10 ** 4000 else 'over 4000'} digits"
     s = repr(v)
     return s if len(s) <= 60 else s[:57] + "..."
 
@@ -174,7 +178,9 @@ def _check(d: dict, limits: Limits) -> object:  # noqa: C901 - one branch per me
         ids = [o["id"] for o in checked]
         if len(set(ids)) != len(ids):
             raise _fail(ErrorCode.BAD_VALUE, "scene object ids must be unique")
-        return SceneMsg(checked, _number(d.get("gravity", 9.81), "scene gravity [m/s²]", 0.0, 100.0))
+        seq = d.get("seq")
+        seq = seq if isinstance(seq, int) and not isinstance(seq, bool) and 0 <= seq < 2 ** 53 else None
+        return SceneMsg(checked, _number(d.get("gravity", 9.81), "scene gravity [m/s²]", 0.0, 100.0), seq)
     if kind == "pose":
         _keys(d, "pose", {"type", "objects"}, _COMMON | {"t"})
         ups = d["objects"]
@@ -184,10 +190,13 @@ def _check(d: dict, limits: Limits) -> object:  # noqa: C901 - one branch per me
         for i, u in enumerate(ups):
             if not isinstance(u, dict):
                 raise _fail(ErrorCode.MALFORMED, f"pose update {i} must be an object")
-            _keys(u, f"pose update {i}", {"id", "pose"}, {"velocity"})
+            _keys(u, f"pose update {i}", {"id", "pose"}, {"velocity", "teleport"})
             vel = _numbers(u["velocity"], f"pose update {i} velocity", 6) if "velocity" in u else None
+            jump = u.get("teleport", False)
+            if not isinstance(jump, bool):
+                raise _fail(ErrorCode.BAD_VALUE, f"pose update {i} teleport must be true or false, got {_short(jump)}")
             out.append(PoseUpdate(_string(u["id"], f"pose update {i} id"), _pose(u["pose"], f"pose update {i} pose"),
-                                  vel))
+                                  vel, jump))
         return PoseMsg(tuple(out), _number(d["t"], "pose t [s]") if "t" in d else None)
     if kind == "frame":
         _keys(d, "frame", {"type"}, _COMMON | {"rotation", "translation"})
@@ -270,6 +279,8 @@ def decode(frame: str | bytes, limits: Limits = Limits()) -> object:
         raise _fail(ErrorCode.MALFORMED, f"message is not JSON: {exc.msg} at character {exc.pos}") from None
     except RecursionError:
         raise _fail(ErrorCode.MALFORMED, "message nests too deeply") from None
+    except ValueError as exc:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
+        raise _fail(ErrorCode.BAD_VALUE, f"message has a number too long to read: {exc}") from None
     if not isinstance(d, dict):
         raise _fail(ErrorCode.MALFORMED, f"a message must be a JSON object, got {type(d).__name__}")
     return _check(d, limits)

@@ -114,6 +114,7 @@ class BridgeServer:
         if not (isinstance(spin, (int, float)) and 0.0 <= spin <= 1e-3):
             raise InputError(f"spin must be a number of seconds in [0, 0.001], got {spin!r}")
         self.core = core
+        core.on_ack = self.post_acks  # scene acknowledgements go out as the tick that swapped the scene in publishes
         self.host, self.port, self.token, self.limits = host, port, token, limits
         self.lsl, self.lsl_rate = lsl, float(lsl_rate)
         self.inbox_per_tick = inbox_per_tick
@@ -236,6 +237,21 @@ class BridgeServer:
         """
         if snap.pings:
             self._post(("pongs", list(snap.pings), snap.t, snap.tick, time.perf_counter()))
+
+    def post_acks(self, acks: tuple, t: float) -> None:
+        """Hand the scene acknowledgements of a tick to the network process (the core's ``on_ack``, from the loop
+        thread; never blocks).
+
+        Parameters
+        ----------
+        acks : tuple
+            :attr:`Snapshot.acks`.
+        t : float
+            The loop's clock at the swap [s].
+        """
+        from origami_haptics.bridge.snapshot import ack_message
+
+        self._post(("acks", [(a[0], ack_message(a, t)) for a in acks]))
 
     def _post(self, item: tuple) -> None:
         """From the loop thread: write a small frame straight into the pipe if it fits now and no other thread is

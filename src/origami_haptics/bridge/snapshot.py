@@ -10,7 +10,7 @@ from enum import Enum
 
 import numpy as np
 
-__all__ = ["DeviceState", "LoopStats", "Snapshot", "state_message"]
+__all__ = ["DeviceState", "LoopStats", "Snapshot", "state_message", "ack_message"]
 
 
 class DeviceState(str, Enum):
@@ -142,6 +142,11 @@ class Snapshot:
         Ids of the dynamic bodies, in the order of ``record.bodies``.
     loop : LoopStats
         The loop's statistics (live: read them with ``to_dict()``).
+    acks : tuple
+        Scenes swapped in this tick: (client id, the scene message's ``seq`` or None, session, scene number,
+        fade-in [s]) (:class:`~origami_haptics.bridge.core.BridgeCore`).
+    session : int
+        The session the tick belongs to (a hello starts the next).
     """
 
     tick: int
@@ -154,6 +159,8 @@ class Snapshot:
     pings: tuple                   # (client id, ping id) seen this tick
     bodies: tuple                  # ids of the dynamic bodies, in the order of record.bodies
     loop: LoopStats                # the loop's statistics (live: read them with .to_dict())
+    acks: tuple = ()               # scenes swapped in this tick (client, seq, session, scene, fade-in [s])
+    session: int = 0               # the session of this tick
 
 
 def state_message(snap: Snapshot, seq: int, errors: dict, fault: str | None = None) -> dict:
@@ -175,7 +182,7 @@ def state_message(snap: Snapshot, seq: int, errors: dict, fault: str | None = No
         Plain data, non-finite numbers as None.
     """
     rec = snap.record
-    msg = {"type": "state", "seq": seq, "t": snap.t, "tick": snap.tick, "mode": snap.mode,
+    msg = {"type": "state", "seq": seq, "t": snap.t, "tick": snap.tick, "session": snap.session, "mode": snap.mode,
            "fingers": _rows(snap.fingers), "loop": snap.loop.to_dict(), "errors": errors,
            "device": {"state": snap.state, "gain": snap.gain}}
     if rec is not None:
@@ -209,3 +216,23 @@ def _row(a: np.ndarray) -> list:
 
 def _rows(a: np.ndarray) -> list:
     return [None if not np.all(np.isfinite(r)) else [float(x) for x in r] for r in np.asarray(a, dtype=float)]
+
+
+def ack_message(ack: tuple, t: float) -> dict:
+    """The ``scene_ack`` message of one acknowledgement of :attr:`Snapshot.acks` (schema: docs/bridge-schema.json).
+
+    Parameters
+    ----------
+    ack : tuple
+        (client id, seq or None, session, scene number, fade-in [s]).
+    t : float
+        The loop's clock at the swap [s].
+
+    Returns
+    -------
+    dict
+        ``seq`` echoes the scene message's; ``fade_in`` [s] from ``t`` to full force for a finger seen throughout.
+    """
+    _, seq, session, scene, fade_in = ack
+    return {"type": "scene_ack", "seq": seq, "session": session, "scene": scene, "t": t, "fade_in": fade_in,
+            "full_at": t + fade_in}

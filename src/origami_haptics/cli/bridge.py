@@ -31,15 +31,44 @@ def _host_port(text: str, default_port: int = 8765) -> tuple[str, int]:
     return host, p
 
 
+def bridge_token(value: str | None, path: str | None) -> str | None:
+    """The bridge's shared token: ``--token`` (visible in ``ps``: prefer the others), else the first line of
+    ``--token-file``, else ``$OHD_BRIDGE_TOKEN``; None when none is given.
+
+    Parameters
+    ----------
+    value : str or None
+        ``--token``.
+    path : str or None
+        ``--token-file``.
+
+    Returns
+    -------
+    str or None
+    """
+    if value:
+        return value
+    if path:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                line = fh.readline().strip()
+        except OSError as exc:
+            raise OrigamiHapticsError(f"--token-file {path}: {exc.strerror}") from None
+        if not line:
+            raise OrigamiHapticsError(f"--token-file {path}: the first line is empty")
+        return line
+    return os.environ.get("OHD_BRIDGE_TOKEN") or None
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     from origami_haptics.bridge.schema import Limits
     from origami_haptics.bridge.simulated import serve_simulated
 
     host, port = _host_port(args.listen) if args.listen else ("127.0.0.1", args.port)
-    token = args.token or os.environ.get("OHD_BRIDGE_TOKEN") or None
+    token = bridge_token(args.token, args.token_file)
     if host not in _LOOPBACK and not token:
-        raise OrigamiHapticsError(f"--listen {host} serves on a network: give a shared token with --token or "
-                                  "$OHD_BRIDGE_TOKEN (at least 16 characters)")
+        raise OrigamiHapticsError(f"--listen {host} serves on a network: give a shared token in $OHD_BRIDGE_TOKEN or "
+                                  "--token-file (at least 16 characters)")
     limits = Limits(max_message_bytes=args.max_message_kib * 1024, max_rate=args.max_rate)
     if args.lsl:
         try:
@@ -84,7 +113,7 @@ def _cmd_selftest(args: argparse.Namespace) -> int:
     from origami_haptics.bridge.selftest import selftest
 
     address = args.address if "://" in args.address else f"ws://{args.address}"
-    res = selftest(address, token=args.token or os.environ.get("OHD_BRIDGE_TOKEN") or None, timeout=args.timeout)
+    res = selftest(address, token=bridge_token(args.token, args.token_file), timeout=args.timeout)
     lines = [f"{'PASS' if c.passed else 'FAIL'}  {c.name}: {c.detail}" for c in res.checks]
     lines.append(f"{sum(c.passed for c in res.checks)} passed, {sum(not c.passed for c in res.checks)} failed "
                  f"against {res.address}")
@@ -104,8 +133,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                        "(WebSocket + JSON; docs/bridge.md), or test a bridge: 'ohd bridge selftest'")
     pb.add_argument("--port", type=int, default=8765, help="loopback port (default 8765)")
     pb.add_argument("--listen", metavar="HOST:PORT", help="serve on a network address instead (needs --token)")
-    pb.add_argument("--token", metavar="SECRET", help="shared token the application's hello must carry "
-                                                      "(default $OHD_BRIDGE_TOKEN)")
+    pb.add_argument("--token", metavar="SECRET", help="shared token the application's hello must carry (visible to "
+                                                      "every user in ps: prefer $OHD_BRIDGE_TOKEN or --token-file)")
+    pb.add_argument("--token-file", metavar="PATH", help="read the shared token from the first line of PATH")
     pb.add_argument("--fingers", type=int, default=1, help="fingers the application reports (finger 0 wears the device)")
     pb.add_argument("--max-message-kib", type=int, default=1024, help="largest message [KiB] (default 1024)")
     pb.add_argument("--max-rate", type=float, default=1000.0,
@@ -124,6 +154,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ps = bsub.add_parser("selftest", help="conformance test of the bridge at ADDRESS")
     ps.add_argument("address", metavar="ADDRESS", help="ws://host:port (or host:port)")
     ps.add_argument("--token", metavar="SECRET", help="shared token (default $OHD_BRIDGE_TOKEN)")
+    ps.add_argument("--token-file", metavar="PATH", help="read the shared token from the first line of PATH")
     ps.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for each answer")
     ps.add_argument("--json", action="store_true", help="machine-readable output")
     ps.set_defaults(func=_cmd_selftest)

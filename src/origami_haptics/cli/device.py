@@ -304,10 +304,10 @@ def _check_bridge_args(args: argparse.Namespace) -> None:
         raise OrigamiHapticsError("--bridge needs --clock wall: an application's messages arrive in real time")
     if not 1 <= args.fingers <= 8:
         raise OrigamiHapticsError(f"--fingers must be in [1, 8], got {args.fingers}")
-    from origami_haptics.cli.bridge import _LOOPBACK, _host_port
+    from origami_haptics.cli.bridge import _LOOPBACK, _host_port, bridge_token
 
     host, _ = _host_port(args.listen) if args.listen else ("127.0.0.1", 8765)
-    args.bridge_token = args.bridge_token or os.environ.get("OHD_BRIDGE_TOKEN") or None
+    args.bridge_token = bridge_token(args.bridge_token, args.bridge_token_file)
     if host not in _LOOPBACK and not args.bridge_token:
         raise OrigamiHapticsError(f"--listen {host} serves on a network: give a shared token with --bridge-token or "
                                   "$OHD_BRIDGE_TOKEN (at least 16 characters)")
@@ -444,6 +444,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "from --tracker, or else from the application")
     pn.add_argument("--listen", metavar="HOST:PORT", help="with --bridge: the address to serve (default "
                     "127.0.0.1:8765; a network address needs --bridge-token)")
+    pn.add_argument("--bridge-token-file", metavar="PATH", help="with --bridge: read the shared token from the first "
+                    "line of PATH (else $OHD_BRIDGE_TOKEN)")
     pn.add_argument("--bridge-token", metavar="SECRET", help="with --bridge: shared token the application's hello "
                     "must carry (default $OHD_BRIDGE_TOKEN; --token is the live view's)")
     pn.add_argument("--fingers", type=int, default=1, help="with --bridge: fingers the application reports "

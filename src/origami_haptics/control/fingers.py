@@ -1,12 +1,20 @@
 """The rendered side of the haptic pipeline: finger poses in, the wrench on the device's finger out, and the
-kinematic objects an application moves (:class:`FingerScene`).
+kinematic objects an application moves (:class:`FingerScene`, :class:`KinematicTrack`).
 
 Input finger ``i`` (a row of world-frame poses x, y, z [m], qw, qx, qy, qz) becomes a fingertip contact of the world
 the first time it is seen outside every object (a finger that appears inside one gets no proxy and no force until it
 has come out); a NaN row keeps its last pose. Finger 0 is the one in the device: its wrench goes to the device frame
-through the frames' ``fingertip_from_device`` rotation. Moved grounded objects (boxes, spheres) are extrapolated with
-their twist for up to ``object_lifetime`` seconds after each update, then held; the fingers in contact with a moved
-object are carried along with it (a kinematic surface drags a sticking finger, as a dynamic body does).
+through the frames' ``fingertip_from_device`` rotation.
+
+Moved grounded objects (boxes, spheres) have one owner of their motion between updates, :class:`KinematicTrack` (the
+bridge's pose stream and the pipeline's own callers alike): an object moves on with its twist (given, or estimated
+from its last two updates) for up to ``object_lifetime`` seconds, then holds; an update is not jumped to but reached
+by a correction that decays over one update interval, so a 60-90 Hz stream never steps the force rendered at
+1900 Hz. The fingers in contact with a moved object are carried along with it (a kinematic surface drags a sticking
+finger, as a dynamic body does). A teleport is an update marked as one, or one farther than
+:data:`TELEPORT_DISTANCE` (or turned more than :data:`TELEPORT_ANGLE`) from where the object is shown: no
+continuous motion explains it, so the object jumps, every contact with it ends and its fingers' proxies restart
+where the fingers are (:meth:`haptics.bodies.World.teleport_object`): the force never follows the object away.
 """
 
 from __future__ import annotations
@@ -15,11 +23,18 @@ import math
 
 import numpy as np
 
-from origami_haptics._util.rotations import matrix_rows, qexp, qmul
+from origami_haptics._util.rotations import (matrix_rows, matrix_to_quat, qexp, qmul, quat_conjugate, quat_multiply,
+                                             rotvec_from_quat)
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
 from origami_haptics.errors import InputError
 
-__all__ = ["FingerScene"]
+__all__ = ["FingerScene", "KinematicTrack", "TELEPORT_DISTANCE", "TELEPORT_ANGLE"]
+
+#: m: an update this far from the shown pose is a teleport (more than a fingertip diameter, 16 mm: no contact can
+#: be carried across it; 25 mm in one 90 Hz update is 2.2 m/s above the motion the track already extrapolates)
+TELEPORT_DISTANCE = 0.025
+#: rad: an update turned this far from the shown orientation is a teleport (30°)
+TELEPORT_ANGLE = math.radians(30.0)
 
 
 class FingerScene:
@@ -53,8 +68,9 @@ class FingerScene:
         self._Rflat = self._Rs.reshape(0, 9)  # the same memory, one row of nine per finger
         self._rows: list[list] = []  # the same, as nine floats row by row
         self._rows_goal: list[list] = []  # each world finger's last centre seen, three floats
-        self._objects: dict[int, tuple] = {}
-        self._held: set[int] = set()  # moved objects whose extrapolation has ended and that are placed there
+        self._tracks: dict[int, KinematicTrack] = {}  # each moved object's motion between updates
+        self._held: set[int] = set()  # moved objects at rest and placed there: nothing to write until an update
+        self._parked: set[int] = set()  # world fingers released by a teleport while inside an object
         from origami_haptics.haptics.rendering import Box, Sphere
 
         # what each grounded object is, once: the bridge moves objects every tick
@@ -72,8 +88,10 @@ class FingerScene:
         except ValueError:  # a scene that fills the space: nothing to warm up with
             pass
 
-    def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None, t: float) -> None:
-        """Grounded object ``index`` to ``pose`` at time ``t``, with an optional twist.
+    def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None, t: float, *,
+                        stamp: float | None = None, teleport: bool = False) -> bool:
+        """Grounded object ``index`` to ``pose`` at time ``t``, with an optional twist (module docstring: the
+        object is reached smoothly, or jumps and releases its contacts when this is a teleport).
 
         Parameters
         ----------
@@ -82,23 +100,47 @@ class FingerScene:
         pose : array_like, shape (7,)
             x, y, z [m], qw, qx, qy, qz (dimensionless; normalised here).
         velocity : array_like, shape (6,) or None
-            Twist vx, vy, vz [m/s], wx, wy, wz [rad/s]; None: at rest.
+            Twist vx, vy, vz [m/s], wx, wy, wz [rad/s]; None: estimated from this update and the one before
+            (at rest for the first).
         t : float
             Time of the pose [s] (pipeline time).
+        stamp : float, optional
+            The sender's own time of the pose [s], for the twist estimate (arrival times jitter).
+        teleport : bool
+            Jump there and release every contact with the object, whatever the distance.
+
+        Returns
+        -------
+        bool
+            Whether the update was taken as a teleport (marked, or beyond :data:`TELEPORT_DISTANCE` /
+            :data:`TELEPORT_ANGLE`).
         """
         w = self.world
         if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(w.grounded):
             raise InputError(f"object index must be an integer 0..{len(w.grounded) - 1} (a grounded object), got {index!r}")
         if not self._kind[index]:
             raise InputError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
-        p = np.array(pose, dtype=float).reshape(7).tolist()  # plain floats (a copy): this runs every tick
-        v = [0.0] * 6 if velocity is None else np.array(velocity, dtype=float).reshape(6).tolist()
-        n = math.sqrt(p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6])
-        if not (all(map(math.isfinite, p)) and all(map(math.isfinite, v)) and n > 1e-9):
+        p = np.array(pose, dtype=float).reshape(7)
+        v = None if velocity is None else np.array(velocity, dtype=float).reshape(6)
+        n = float(np.linalg.norm(p[3:]))
+        if not (np.all(np.isfinite(p)) and (v is None or np.all(np.isfinite(v))) and n > 1e-9):
             raise InputError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
-        self._objects[index] = (p[0:3], (p[3] / n, p[4] / n, p[5] / n, p[6] / n), v, t, self._kind[index] == 1)
+        p[3:] /= n
+        tr = self._tracks.get(index)
+        if tr is None:  # from where the object stands now: the first update is reached at once (nothing streams yet)
+            o = w.grounded[index]
+            q0 = matrix_to_quat(o.R) if self._kind[index] == 1 else np.array([1.0, 0.0, 0.0, 0.0])
+            tr = self._tracks[index] = KinematicTrack(np.concatenate([o.centre, q0]), t,
+                                                      horizon=max(self.object_lifetime, 1e-9))
+            jump = True
+        else:
+            jump = False
+        dist, angle = tr.offset(p, t)
+        teleport = bool(teleport) or dist > TELEPORT_DISTANCE or angle > TELEPORT_ANGLE
+        tr.update(p, v, t, stamp, jump=jump or teleport)
         self._held.discard(index)
-        self._place(index, t)
+        self._place(index, t, teleport)
+        return teleport
 
     def render(self, fingers: object, t: float, wrench: np.ndarray) -> float:
         """Render the fingers at time ``t`` and step the world; write finger 0's wrench into ``wrench``.
@@ -124,7 +166,7 @@ class FingerScene:
         while len(fmap) < n:
             fmap.append(-1)
             self._seen_at.append(-math.inf)
-        for i in self._objects:
+        for i in self._tracks:
             self._place(i, t)
         isfinite = math.isfinite
         for i, row in enumerate(f.tolist()):  # plain floats: a handful of numbers per finger, every tick
@@ -143,6 +185,11 @@ class FingerScene:
                 self._rows.append([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
                 self._rows_goal.append(None)
             g = self._rows_goal[k] = row[0:3]
+            if k in self._parked:  # released inside an object by a teleport: held clear until the finger is out
+                if not w.restart_finger(k, g):
+                    g = w.fingers[k].state.proxy.tolist()
+                else:
+                    self._parked.discard(k)
             self._goals[k] = g
             r = self._rows[k] = matrix_rows(row[3], row[4], row[5], row[6])
             self._Rflat[k] = r
@@ -174,19 +221,21 @@ class FingerScene:
                      a[2] * gx + a[5] * gy + a[8] * gz, tn * (a[2] * hx + a[5] * hy + a[8] * hz))
         return age
 
-    def _place(self, index: int, t: float) -> None:
-        """Write moved object ``index``'s pose at time ``t`` (extrapolated with its twist) into the world; the world
-        carries the fingers touching it (:meth:`haptics.bodies.World.move_object`)."""
+    def _place(self, index: int, t: float, teleport: bool = False) -> None:
+        """Write moved object ``index``'s pose at time ``t`` (its track's) into the world; the world carries the
+        fingers touching it (:meth:`haptics.bodies.World.move_object`), or releases them after a teleport."""
         if index in self._held:
-            return  # extrapolated to its end and placed there: nothing moves until the next update
-        c, q, v, t0, is_box = self._objects[index]
-        dt = min(max(t - t0, 0.0), self.object_lifetime)
-        if dt >= self.object_lifetime or not any(v):
+            return  # at rest and placed there: nothing moves until the next update
+        tr = self._tracks[index]
+        pose, _ = tr.sample(t)
+        if tr.resting(t):
             self._held.add(index)
-        R = None
-        if is_box:  # the rotation by the twist over dt, then the last pose's: exp(ω dt / 2) ⊗ q
-            R = matrix_rows(*qmul(qexp(v[3] * dt, v[4] * dt, v[5] * dt), q))
-        self.world.move_object(index, [c[0] + v[0] * dt, c[1] + v[1] * dt, c[2] + v[2] * dt], R)
+        c = pose[0:3].tolist()
+        R = matrix_rows(*pose[3:7].tolist()) if self._kind[index] == 1 else None
+        if teleport:
+            self._parked.update(self.world.teleport_object(index, c, R))
+        else:
+            self.world.move_object(index, c, R)
 
     def record(self) -> tuple:
         """The fingers, proxies, contacts, wrenches and bodies of the last tick, copies.
@@ -224,3 +273,120 @@ class FingerScene:
         return (np.array(finger, dtype=float).reshape(n, 3), np.array(proxy, dtype=float).reshape(n, 3),
                 np.array(contact, dtype=np.int64), np.array(twist, dtype=bool),
                 np.array(wrench, dtype=float).reshape(n, 6), bodies)
+
+
+class KinematicTrack:
+    """The shown pose of one moved object between its updates (module docstring): its twist carries it on for up to
+    ``horizon`` seconds after an update, and an update's difference from the shown pose is a correction that decays
+    linearly to zero over one update interval (an exponential average of the measured intervals), so the shown pose
+    is continuous; for an object that moves as its updates say the correction is zero.
+
+    Parameters
+    ----------
+    pose : array_like (7,)
+        Starting pose (x, y, z [m], qw, qx, qy, qz).
+    t : float
+        Its time [s] (the clock :meth:`sample` is called with).
+    horizon : float
+        Longest extrapolation [s] after the last update.
+    interval : float
+        Expected update interval [s] until one is measured (default 1/60 s).
+    """
+
+    def __init__(self, pose: object, t: float, *, horizon: float = 0.25, interval: float = 1.0 / 60.0) -> None:
+        p = np.asarray(pose, dtype=float)
+        if p.shape != (7,) or not np.all(np.isfinite(p)):
+            raise InputError(f"a pose is 7 finite numbers (x, y, z, qw, qx, qy, qz), got {pose!r}")
+        if not (math.isfinite(horizon) and horizon > 0):
+            raise InputError(f"extrapolation horizon must be > 0 s, got {horizon!r}")
+        if not (math.isfinite(interval) and interval > 0):
+            raise InputError(f"update interval must be > 0 s, got {interval!r}")
+        self.horizon, self.interval = float(horizon), float(interval)
+        self._p, self._q = p[:3].copy(), p[3:] / np.linalg.norm(p[3:])
+        self._v, self._w = np.zeros(3), np.zeros(3)
+        self._t = self._arrival = float(t)
+        self._dp, self._dr = np.zeros(3), np.zeros(3)  # correction (shown − new; rotation vector), decaying to 0
+        self._last: tuple | None = None  # the last update's stamp, position, quaternion (for the twist estimate)
+        self.updates = 0
+        self._cache()
+
+    def resting(self, t: float) -> bool:
+        """Whether the shown pose no longer changes from time ``t`` [s] until the next update (no twist and the
+        correction done, or the extrapolation over)."""
+        return (t - self._t >= self.interval and not (self._v.any() or self._w.any())) or t - self._t >= max(
+            self.horizon, self.interval)
+
+    def sample(self, t: float, correction: bool = True) -> tuple:
+        """The shown pose at time ``t`` [s]: pose (7,) (x, y, z [m], qw, qx, qy, qz) and the object's own twist (6,)
+        [m/s, rad/s] (zero once the extrapolation is over); ``correction=False``: the plain extrapolation."""
+        # plain floats: this runs every haptic tick for every moving object (numpy's per-call cost would dominate)
+        dt = min(max(t - self._t, 0.0), self.horizon)
+        px, py, pz = self._pf
+        vx, vy, vz = self._vf
+        wx, wy, wz = self._wf
+        px, py, pz = px + vx * dt, py + vy * dt, pz + vz * dt
+        q = qmul(qexp(wx * dt, wy * dt, wz * dt), self._qf)
+        s = max(0.0, 1.0 - (t - self._t) / self.interval) if correction else 0.0  # what is left of the correction
+        if s > 0.0:
+            dx, dy, dz = self._dpf
+            px, py, pz = px + s * dx, py + s * dy, pz + s * dz
+            rx, ry, rz = self._drf
+            q = qmul(qexp(s * rx, s * ry, s * rz), q)
+        twist = np.array([vx, vy, vz, wx, wy, wz]) if (t - self._t) < self.horizon else np.zeros(6)
+        return np.array([px, py, pz, *q]), twist
+
+    def offset(self, pose: object, t: float) -> tuple:
+        """How far ``pose`` is from the pose shown at ``t``: distance [m] and angle [rad]."""
+        p = np.asarray(pose, dtype=float)
+        shown, _ = self.sample(t)
+        dq = quat_multiply(p[3:] / np.linalg.norm(p[3:]), quat_conjugate(shown[3:]))
+        return float(np.linalg.norm(p[:3] - shown[:3])), float(2.0 * math.acos(min(1.0, abs(float(dq[0])))))
+
+    def _cache(self) -> None:
+        self._pf, self._qf = tuple(map(float, self._p)), tuple(map(float, self._q))
+        self._vf, self._wf = tuple(map(float, self._v)), tuple(map(float, self._w))
+        self._dpf, self._drf = tuple(map(float, self._dp)), tuple(map(float, self._dr))
+
+    def update(self, pose: object, velocity: object | None, t: float, stamp: float | None = None, *,
+               jump: bool = False) -> None:
+        """Take a new pose.
+
+        Parameters
+        ----------
+        pose : array_like (7,)
+            x, y, z [m], qw, qx, qy, qz (unit quaternion).
+        velocity : array_like (6,) or None
+            vx, vy, vz [m/s], wx, wy, wz [rad/s]; None: estimated from this pose and the previous update's.
+        t : float
+            Its arrival [s] on the track's clock.
+        stamp : float, optional
+            The sender's own time [s], used for the estimate when given (arrival times jitter).
+        jump : bool
+            Show the pose at once, with no correction and no estimate from before (a first update, a teleport).
+        """
+        p = np.asarray(pose, dtype=float)
+        shown, _ = self.sample(t)
+        stamp = float(t if stamp is None else stamp)
+        if jump:
+            self._last = None
+        if velocity is not None:
+            tw = np.asarray(velocity, dtype=float)
+            v, w = tw[:3].copy(), tw[3:].copy()
+        elif self._last is not None and stamp > self._last[0]:
+            t0, p0, q0 = self._last
+            v = (p[:3] - p0) / (stamp - t0)
+            w = rotvec_from_quat(quat_multiply(p[3:], quat_conjugate(q0))) / (stamp - t0)
+        else:
+            v, w = np.zeros(3), np.zeros(3)
+        if self.updates and not jump and 0.0 < t - self._arrival < self.horizon:
+            self.interval = 0.8 * self.interval + 0.2 * (t - self._arrival)  # exponential average of the interval
+        self._arrival = float(t)
+        self._last = (stamp, p[:3].copy(), p[3:].copy())
+        self._p, self._q, self._v, self._w, self._t = p[:3].copy(), p[3:].copy(), v, w, float(t)
+        if jump:
+            self._dp, self._dr = np.zeros(3), np.zeros(3)
+        else:
+            self._dp = shown[:3] - self._p
+            self._dr = rotvec_from_quat(quat_multiply(shown[3:], quat_conjugate(self._q)))
+        self.updates += 1
+        self._cache()

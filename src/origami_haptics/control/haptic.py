@@ -207,18 +207,27 @@ class HapticPipeline(_Lifecycle):
         self._cmd_until = self.t + lifetime
         self.gain = 1.0
 
-    def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
-        """Move grounded object ``index`` (:meth:`control.fingers.FingerScene.set_object_pose`).
+    def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None = None, *,
+                        stamp: float | None = None, teleport: bool = False) -> bool:
+        """Move grounded object ``index`` (:meth:`control.fingers.FingerScene.set_object_pose`: smoothly, or as a
+        teleport that releases its contacts).
 
         Parameters
         ----------
         index : int
         pose : array_like (7,) (x, y, z [m], qw, qx, qy, qz dimensionless)
         velocity : array_like (6,) (vx, vy, vz [m/s], wx, wy, wz [rad/s]), optional; extrapolated ≤ object_lifetime
+        stamp : float, optional (the sender's time of the pose [s], for the twist estimate)
+        teleport : bool (jump and release every contact with the object)
+
+        Returns
+        -------
+        bool
+            Whether it was taken as a teleport.
         """
         if self._scene is None:
             raise DeviceStateError("this pipeline renders no world")
-        self._scene.set_object_pose(index, pose, velocity, self.t)
+        return self._scene.set_object_pose(index, pose, velocity, self.t, stamp=stamp, teleport=teleport)
 
     def set_world(self, world: object) -> None:
         """Render ``world`` from the next tick on, without re-homing (an application sending a new scene).

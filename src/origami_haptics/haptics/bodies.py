@@ -32,6 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from origami_haptics.haptics import _kernels as RK
+from origami_haptics.haptics._geometry import nearest
+from origami_haptics.haptics._godobject import push_out
 from origami_haptics.haptics._body_kernels import (_CD, _CG, _DANG, _I, _KG, _KIND, _MASS, _MUG, _SIZE,  # noqa: F401
                                                   NB_PAR, NB_STATE, body_step, move_grounded, world_tick)
 from origami_haptics.haptics.rendering import FingerContact, RenderOutput, _output
@@ -357,6 +359,32 @@ class World:
             buf[0:3] = centre
             buf[3:12] = np.asarray(rotation, dtype=float).reshape(9)
         move_grounded(self._P, index, buf, rotation is not None, self.out, self._fstate)
+
+    def restart_finger(self, finger: int, centre: object) -> bool:
+        """Forget finger ``finger``'s contact (proxy, friction and torsion history, port energy) and restart its proxy
+        at ``centre`` [m] if that is clear of every object, else at the nearest clear point. Returns whether
+        ``centre`` was clear (False: the caller keeps the finger out of contact until it is)."""
+        c = np.array(centre, dtype=float).reshape(3)
+        st, r = self._fstate[finger], float(self._fpar[finger, 0])
+        st[:] = 0.0
+        clear = bool(nearest(self._kinds, self._P, self._T, c[0], c[1], c[2])[0] >= r)
+        if not clear:
+            push_out(self._kinds, self._P, self._T, c, r)
+        st[0:3] = c
+        self.out[finger, :] = 0.0
+        return clear
+
+    def teleport_object(self, index: int, centre: np.ndarray, rotation: np.ndarray | None = None) -> list:
+        """:meth:`move_object` for a jump no continuous motion explains: no finger is carried along; every contact
+        with the object ends and its finger restarts (:meth:`restart_finger`) at its last goal, so no force follows
+        the object away. Returns the released fingers whose goal is inside an object (proxies pushed out)."""
+        out = self.out
+        released = [f for f in range(min(len(self.fingers), out.shape[0]))
+                    if out[f, RK.O_CONTACT] != 0.0 and int(out[f, RK.O_OBJECT]) == index]
+        for f in released:
+            self._fstate[f, RK.S_CONTACT] = 0.0  # not carried by the move
+        self.move_object(index, centre, rotation)
+        return [f for f in released if not self.restart_finger(f, self._goals[f])]
 
     def outputs(self, fingers: list) -> list:
         """The last tick's results of several fingers at once, in plain Python numbers: the fields of
