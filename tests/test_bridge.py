@@ -173,7 +173,7 @@ def test_a_disconnect_fades_at_once_whatever_the_heartbeat(model):
     fade_checks(d, d.now, 0.0)
     # a new application starts from an empty world (tests/test_bridge_sessions.py), and gets the device back
     # with its own scene (soft start from zero, no jump)
-    d.send({"type": "hello", "version": 1})
+    d.send({"type": "hello", "version": 1, "heartbeat": 2.0})
     d.send({"type": "scene", "objects": [{"id": "ground", "type": "plane", "stiffness": 500.0}]})
     d.send({"type": "fingers", "fingers": [[0.0, 0.0, 0.012, 1, 0, 0, 0]]})
     d.tick(10)

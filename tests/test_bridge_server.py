@@ -256,12 +256,12 @@ def test_a_pong_means_the_loop_has_applied_every_message_sent_before_the_ping(se
                         {"id": "box", "type": "box", "motion": "kinematic", "centre": [0.0, 0.0, 0.0],
                          "half_extents": [0.02, 0.02, 0.02]}])
         app.ping()
-        tr = wait_for(lambda: server.core.tracks.get("box"), "the scene's track")
-        n0 = tr.updates
+        wait_for(lambda: server.core.built is not None and "box" in server.core.built.index, "the scene")
+        n0 = server.core.poses_applied.get("box", 0)
         for k in range(1, 16):
             app.send_pose("box", [0.0, 0.0, 0.0005 * k, 1, 0, 0, 0])
             app.ping()
-            assert server.core.tracks["box"] is tr and tr.updates == n0 + k
+            assert server.core.poses_applied["box"] == n0 + k
 
 
 def test_messages_right_behind_a_scene_are_checked_against_that_scene(server):
@@ -278,5 +278,5 @@ def test_messages_right_behind_a_scene_are_checked_against_that_scene(server):
                 app.send_pose(oid, [0.0, 0.0, 0.0005 * k, 1, 0, 0, 0])
             app.ping()
             assert list(app.errors)[n:] == []
-            assert server.core.tracks[oid].updates == 5
+            assert server.core.poses_applied[oid] == 5
             time.sleep(0.25)  # scenes are limited to 5 per second

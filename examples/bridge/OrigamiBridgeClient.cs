@@ -26,8 +26,33 @@ namespace OrigamiHaptics
         string lastState;
         public string Welcome { get; private set; }
         public string LastError { get; private set; }
+        /// <summary>The last scene_ack: the scene is live (docs/bridge.md, item 9); null before.</summary>
+        public string LastSceneAck { get; private set; }
 
         static string F(double v) => v.ToString("R", CultureInfo.InvariantCulture);
+
+        /// <summary>A JSON string literal: quotes, backslashes and control characters escaped (RFC 8259).</summary>
+        public static string Str(string s)
+        {
+            var sb = new StringBuilder(s.Length + 2);
+            sb.Append('"');
+            foreach (char ch in s)
+            {
+                switch (ch)
+                {
+                    case '"': sb.Append("\\\""); break;
+                    case '\\': sb.Append("\\\\"); break;
+                    case '\n': sb.Append("\\n"); break;
+                    case '\r': sb.Append("\\r"); break;
+                    case '\t': sb.Append("\\t"); break;
+                    default:
+                        if (ch < 0x20) sb.Append("\\u").Append(((int)ch).ToString("x4", CultureInfo.InvariantCulture));
+                        else sb.Append(ch);
+                        break;
+                }
+            }
+            return sb.Append('"').ToString();
+        }
 
         public static async Task<BridgeClient> Connect(string address, double rate = 90, double heartbeat = 0.25,
                                                        string token = null)
@@ -35,7 +60,7 @@ namespace OrigamiHaptics
             var c = new BridgeClient();
             await c.ws.ConnectAsync(new Uri(address), c.cts.Token);
             var hello = "{\"type\":\"hello\",\"version\":1,\"client\":\"csharp\",\"rate\":" + F(rate) +
-                        ",\"heartbeat\":" + F(heartbeat) + (token != null ? ",\"token\":\"" + token + "\"" : "") + "}";
+                        ",\"heartbeat\":" + F(heartbeat) + (string.IsNullOrEmpty(token) ? "" : ",\"token\":" + Str(token)) + "}";
             await c.Send(hello);
             _ = Task.Run(c.ReceiveLoop);
             for (int i = 0; i < 500 && c.Welcome == null && c.LastError == null; i++) await Task.Delay(10);
@@ -67,6 +92,7 @@ namespace OrigamiHaptics
                     sb.Clear();
                     if (m.Contains("\"type\":\"state\"")) lock (stateLock) lastState = m;
                     else if (m.Contains("\"type\":\"welcome\"")) Welcome = m;
+                    else if (m.Contains("\"type\":\"scene_ack\"")) LastSceneAck = m;
                     else if (m.Contains("\"type\":\"error\"")) LastError = m;
                 }
             }
@@ -79,14 +105,14 @@ namespace OrigamiHaptics
             Send("{\"type\":\"scene\",\"objects\":[" + string.Join(",", objects) + "]}");
 
         public static string Box(string id, string motion, double[] centre, double[] halfExtents, double stiffness = 500) =>
-            "{\"id\":\"" + id + "\",\"type\":\"box\",\"motion\":\"" + motion + "\",\"centre\":" + Arr(centre) +
+            "{\"id\":" + Str(id) + ",\"type\":\"box\",\"motion\":" + Str(motion) + ",\"centre\":" + Arr(centre) +
             ",\"half_extents\":" + Arr(halfExtents) + ",\"stiffness\":" + F(stiffness) + "}";
 
-        public static string Plane(string id) => "{\"id\":\"" + id + "\",\"type\":\"plane\"}";
+        public static string Plane(string id) => "{\"id\":" + Str(id) + ",\"type\":\"plane\"}";
 
         /// <summary>Pose x, y, z [m], qw, qx, qy, qz and twist vx, vy, vz [m/s], wx, wy, wz [rad/s], bridge frame.</summary>
         public Task SendPose(string id, double[] pose, double[] twist, double t) =>
-            Send("{\"type\":\"pose\",\"t\":" + F(t) + ",\"objects\":[{\"id\":\"" + id + "\",\"pose\":" + Arr(pose) +
+            Send("{\"type\":\"pose\",\"t\":" + F(t) + ",\"objects\":[{\"id\":" + Str(id) + ",\"pose\":" + Arr(pose) +
                  (twist != null ? ",\"velocity\":" + Arr(twist) : "") + "}]}");
 
         /// <summary>Finger poses in the tracker frame (the simulated device's tracker).</summary>
@@ -126,17 +152,28 @@ namespace OrigamiHaptics
 
         public static double[] ToBridge(double x, double y, double z) => new[] { x, z, y };
 
-        public void Dispose()
+        /// <summary>Say bye and close, without blocking the caller (Unity's main thread must not wait on the
+        /// network): await it where you can; the bye goes out before the close.</summary>
+        public async Task CloseAsync()
         {
             try
             {
-                Send("{\"type\":\"bye\"}").Wait(500);
-                ws.CloseAsync(WebSocketCloseStatus.NormalClosure, "bye", CancellationToken.None).Wait(500);
+                using (var timeout = new CancellationTokenSource(1000))
+                {
+                    await Send("{\"type\":\"bye\"}");
+                    await ws.CloseOutputAsync(WebSocketCloseStatus.NormalClosure, "bye", timeout.Token);
+                }
             }
-            catch (Exception) { }
-            cts.Cancel();
-            ws.Dispose();
+            catch (Exception) { }  // already closed: the server treats it as a disconnect and fades the force
+            finally
+            {
+                cts.Cancel();
+                ws.Dispose();
+            }
         }
+
+        /// <summary>Non-blocking: starts <see cref="CloseAsync"/> and returns at once.</summary>
+        public void Dispose() => _ = CloseAsync();
     }
 
 #if !UNITY_5_3_OR_NEWER
@@ -148,7 +185,8 @@ namespace OrigamiHaptics
         static async Task<int> Run(string[] args)
         {
             var address = args.Length > 0 ? args[0] : "ws://127.0.0.1:8765";
-            using (var c = await BridgeClient.Connect(address, token: Environment.GetEnvironmentVariable("OHD_BRIDGE_TOKEN")))
+            var c = await BridgeClient.Connect(address, token: Environment.GetEnvironmentVariable("OHD_BRIDGE_TOKEN"));
+            try
             {
                 await c.SendScene(BridgeClient.Plane("ground"),
                                   BridgeClient.Box("box", "kinematic", new[] { 0, 0, 0.01 }, new[] { 0.02, 0.02, 0.02 }));
@@ -173,6 +211,7 @@ namespace OrigamiHaptics
                 Console.WriteLine(string.Format(CultureInfo.InvariantCulture, "max Fz {0:F4} N", fzMax));
                 return fzMax > 0 ? 0 : 1;
             }
+            finally { await c.CloseAsync(); }  // a console program awaits the bye before it exits
         }
     }
 #else
@@ -180,13 +219,16 @@ namespace OrigamiHaptics
     public class BridgeBehaviour : UnityEngine.MonoBehaviour
     {
         public string address = "ws://127.0.0.1:8765";
+        // the shared token of a server on a network (--listen); empty: $OHD_BRIDGE_TOKEN, or none on loopback
+        public string token = "";
         public UnityEngine.Transform finger;   // the tracked fingertip (the simulated device takes it from here)
         BridgeClient client;
         UnityEngine.Vector3 lastPos;
 
         async void Start()
         {
-            client = await BridgeClient.Connect(address);
+            var t = string.IsNullOrEmpty(token) ? Environment.GetEnvironmentVariable("OHD_BRIDGE_TOKEN") : token;
+            client = await BridgeClient.Connect(address, token: t);
             var p = transform.position;
             var s = transform.lossyScale * 0.5f;
             await client.SendScene(BridgeClient.Plane("ground"),
@@ -213,7 +255,7 @@ namespace OrigamiHaptics
             if (w != null) UnityEngine.Debug.Log($"wrench Fz {w[2]:F3} N");
         }
 
-        void OnDestroy() => client?.Dispose();  // a disconnect fades the force to zero
+        void OnDestroy() => client?.Dispose();  // non-blocking: bye, then close; the force fades to zero
     }
 #endif
 }

@@ -102,6 +102,7 @@ class BridgeCore:
         self.session = 0                        # the present session's number (a hello starts the next one)
         self.scenes = 0                         # scenes swapped in so far (the ``scene`` of an acknowledgement)
         self._poses: list = []  # pose updates applied since the last step (loop thread): set at the next tick
+        self.poses_applied: dict[str, int] = {}  # pose updates applied in this scene, by object id
         self._acks: list = []
         #: ``on_ack(acks, t)``: called from the loop thread with a tick's scene acknowledgements (the server sends them)
         self.on_ack: Callable[[tuple, float], None] | None = None
@@ -248,6 +249,7 @@ class BridgeCore:
                     i = self.built.index.get(u.id)
                     if i is not None and u.id in self.built.kinematic:
                         self._poses.append((i, u.pose, u.velocity, msg.t, u.teleport))
+                        self.poses_applied[u.id] = self.poses_applied.get(u.id, 0) + 1
         elif isinstance(msg, FingersMsg):
             for i in range(self.n_fingers):
                 p = msg.fingers[i] if i < len(msg.fingers) else None
@@ -272,7 +274,7 @@ class BridgeCore:
         self.drop_pipeline()
         self.session += 1
         self.built, self.mode, self._fault = None, "render", None
-        self._poses, self._acks = [], []
+        self._poses, self._acks, self.poses_applied = [], [], {}
         self._tracker_q, self._tracker_R, self._tracker_t = np.array([1.0, 0.0, 0.0, 0.0]), np.eye(3), np.zeros(3)
         self._fingers_tracker = np.full((self.n_fingers, 7), np.nan)
         self._fingers = self._nan
@@ -295,6 +297,7 @@ class BridgeCore:
             + 2.0 / self.rate
         self._poses = []  # they referred to the scene before
         if prepared.built is not None:
+            self.poses_applied = {}
             self.built = prepared.built
             self.scenes += 1
             self._acks.append((cid, prepared.built.source.seq, self.session, self.scenes, self.fade_in()))

@@ -147,6 +147,7 @@ class LoopCore(BridgeCore):
 
     def _swap(self, prepared: _Prepared, now: float, cid: int | None = None) -> None:
         self.built, self._rendered, self.mode, self._poses = prepared.built, prepared.rendered, "render", []
+        self.poses_applied = {}
         self.scenes += 1
         self._acks.append((cid, prepared.built.source.seq, self.session, self.scenes, self.fade_in()))
 

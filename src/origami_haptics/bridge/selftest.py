@@ -36,11 +36,14 @@ class Check:
     passed : bool
     detail : str
         What was seen (and, for forces, what Hooke's law gives).
+    skipped : bool
+        Not run, and why is in ``detail`` (``passed`` is then False).
     """
 
     name: str
     passed: bool
     detail: str
+    skipped: bool = False  # not run (e.g. another application controls the device): neither passed nor failed
 
 
 @dataclass(frozen=True)
@@ -58,8 +61,8 @@ class SelftestResult:
 
     @property
     def passed(self) -> bool:
-        """Whether every check passed."""
-        return all(c.passed for c in self.checks)
+        """Whether every check that ran passed (and at least one ran)."""
+        return any(c.passed for c in self.checks) and all(c.passed or c.skipped for c in self.checks)
 
     def to_dict(self) -> dict:
         """Plain data (for ``--json``).
@@ -69,7 +72,8 @@ class SelftestResult:
         dict
         """
         return {"address": self.address, "passed": self.passed,
-                "checks": [{"name": c.name, "passed": c.passed, "detail": c.detail} for c in self.checks]}
+                "checks": [{"name": c.name, "passed": c.passed, "skipped": c.skipped, "detail": c.detail}
+                           for c in self.checks]}
 
 
 _K = 500.0        # N/m, the test box's stiffness
@@ -99,21 +103,33 @@ def selftest(address: str, *, token: str | None = None, timeout: float = 10.0) -
         checks.append(Check(name, bool(ok), detail))
         return bool(ok)
 
+    if not isinstance(address, str) or not address.startswith(("ws://", "wss://")):
+        check("address", False, f"a bridge address is ws://host:port (or wss://), got {address!r}")
+        return SelftestResult(str(address), tuple(checks))
     try:
         app = Client(address, token=token, rate=90.0, heartbeat=_HB, name="ohd-selftest", timeout=timeout,
                      auto_heartbeat=False).connect()
-    except BridgeClientError as exc:
-        check("hello → welcome", False, str(exc))
+    except Exception as exc:  # noqa: BLE001 - any failure to connect is this check's result, one line
+        check("hello → welcome", False, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
         return SelftestResult(address, tuple(checks))
     try:
         w = app.welcome
-        check("hello → welcome", w.get("version") == SCHEMA_VERSION and w.get("controls") is True,
+        check("hello → welcome", w.get("version") == SCHEMA_VERSION,
               f"version {w.get('version')}, controls {w.get('controls')}, loop {w.get('loop_rate')} Hz")
+        if w.get("controls") is not True:
+            # a watcher's commands are refused: the checks that need them are not run (never passed falsely)
+            why = "skipped: another application controls the device (this connection only watches)"
+            for name in ("state stream at the asked rate", "scene accepted", "force checks",
+                         "round trip through the haptic loop", "bad input checks"):
+                checks.append(Check(name, False, why, skipped=True))
+            return SelftestResult(address, tuple(checks))
         n0, t0 = app.states, time.perf_counter()
         time.sleep(1.0)
         app.heartbeat()
         rate = (app.states - n0) / (time.perf_counter() - t0)
-        check("state stream at the asked rate", rate >= 0.8 * 90.0, f"{rate:.0f} state messages/s (asked 90)")
+        granted = float(w.get("rate") or 90.0)
+        check("state stream at the granted rate", rate >= 0.8 * granted,
+              f"{rate:.0f} state messages/s (asked 90, granted {granted:g})")
         # a box 40 mm wide whose top is at z = 0.02 m; the finger 10 mm above it
         app.send_scene([{"id": "ground", "type": "plane", "point": [0, 0, -0.1]},
                         {"id": "box", "type": "box", "motion": "kinematic", "centre": [0.0, 0.0, 0.0],
@@ -123,17 +139,21 @@ def selftest(address: str, *, token: str | None = None, timeout: float = 10.0) -
         if w.get("finger_source") == "application":
             _force_checks(app, check, timeout)
         else:
-            check("force checks", True, "skipped: the server reads its fingers from a tracker")
+            checks.append(Check("force checks", False, "skipped: the server reads its fingers from a tracker",
+                                skipped=True))
         rtt = []
         for _ in range(50):
             rtt.append(app.ping())
         p50, p99 = np.percentile(rtt, 50) * 1e3, np.percentile(rtt, 99) * 1e3
         check("round trip through the haptic loop", p99 < 20.0, f"p50 {p50:.2f} ms, p99 {p99:.2f} ms")
         _bad_input_checks(app, check, timeout)
-    except BridgeClientError as exc:
-        check("connection", False, str(exc))
+    except Exception as exc:  # noqa: BLE001 - the connection failing mid-test is a result, one line
+        check("connection", False, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
     finally:
-        app.close()
+        try:
+            app.close()
+        except Exception:  # noqa: BLE001, S110 - already gone
+            pass
     _version_check(address, token, timeout, check)
     return SelftestResult(address, tuple(checks))
 

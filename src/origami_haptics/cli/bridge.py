@@ -114,9 +114,10 @@ def _cmd_selftest(args: argparse.Namespace) -> int:
 
     address = args.address if "://" in args.address else f"ws://{args.address}"
     res = selftest(address, token=bridge_token(args.token, args.token_file), timeout=args.timeout)
-    lines = [f"{'PASS' if c.passed else 'FAIL'}  {c.name}: {c.detail}" for c in res.checks]
-    lines.append(f"{sum(c.passed for c in res.checks)} passed, {sum(not c.passed for c in res.checks)} failed "
-                 f"against {res.address}")
+    lines = [f"{'SKIP' if c.skipped else 'PASS' if c.passed else 'FAIL'}  {c.name}: {c.detail}" for c in res.checks]
+    lines.append(f"{sum(c.passed for c in res.checks)} passed, "
+                 f"{sum(not c.passed and not c.skipped for c in res.checks)} failed, "
+                 f"{sum(c.skipped for c in res.checks)} skipped against {res.address}")
     _emit(args, res.to_dict(), "\n".join(lines))
     return 0 if res.passed else 1
 
