@@ -274,6 +274,10 @@ def test_state_and_welcome_messages_follow_the_schema_file(model):
     c = _Conn(1, hello=schema.Hello(1))
     jsonschema.validate(json.loads(schema.encode(srv._welcome(c, True))), out)
     jsonschema.validate(schema.error_message("malformed", "x", 1), out)
+    from origami_haptics.bridge.snapshot import ack_message
+
+    jsonschema.validate(ack_message((1, 3, 1, 1, 0.5), 2.0), out)
+    jsonschema.validate(ack_message((1, None, 1, 1, 0.5), 2.0), out)
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({**state, "device": {"state": "exploded"}}, out)
 

@@ -120,3 +120,23 @@ def test_selftest_refuses_an_http_address_cleanly_and_skips_what_a_watcher_canno
     skipped = [c for c in res.checks if c.skipped]
     assert skipped and all(not c.passed for c in skipped)
     assert not any("fade" in c.name and c.passed for c in res.checks)  # no false "fade 0 ms" pass
+
+
+def test_the_welcome_says_the_state_rate_granted(server):
+    from origami_haptics.bridge.netproc import MAX_STATE_RATE
+
+    with connect(server.address) as ws:
+        w = _hello(ws, rate=1000)
+        assert w["rate"] == MAX_STATE_RATE < 1000 and w["rate_asked"] == 1000
+    with connect(server.address) as ws:
+        w = _hello(ws, rate=60)
+        assert w["rate"] == w["rate_asked"] == 60
+
+
+def test_the_python_client_waits_for_its_scene_to_be_live(server):
+    from origami_haptics.bridge.client import Client
+
+    with Client(server.address, timeout=WAIT) as app:
+        seq = app.send_scene([{"id": "ground", "type": "plane"}])
+        ack = app.wait_scene(seq)
+        assert ack["seq"] == seq and ack["fade_in"] > 0

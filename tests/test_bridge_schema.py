@@ -24,6 +24,7 @@ VALID = [
     {"type": "scene", "objects": [{"id": "ground", "type": "plane"},
                                   {"id": "block", "type": "box", "motion": "kinematic", "centre": [0, 0, 0.02],
                                    "half_extents": [0.02, 0.015, 0.02], "stiffness": 500}]},
+    {"type": "pose", "objects": [{"id": "block", "pose": [0, 0, 0.3, 1, 0, 0, 0], "teleport": True}]},
     {"type": "pose", "t": 1.5, "objects": [{"id": "block", "pose": [0, 0, 0.02, 1, 0, 0, 0],
                                             "velocity": [0, 0.1, 0, 0, 0, 0]}]},
     {"type": "fingers", "fingers": [[0, 0, 0.05, 1, 0, 0, 0], None]},
@@ -55,7 +56,7 @@ def test_schema_file_names_the_version_and_every_message_type():
     assert doc["x-schema-version"] == schema.SCHEMA_VERSION
     text = json.dumps(doc)
     for kind in ("hello", "scene", "pose", "fingers", "frame", "mode", "wrench", "heartbeat", "ping", "bye",
-                 "welcome", "state", "error", "pong"):
+                 "welcome", "state", "error", "pong", "scene_ack"):
         assert f'"const": "{kind}"' in text, kind
     for code in schema.ErrorCode:
         assert code.value in text, code

@@ -62,6 +62,8 @@ class Client:
         self.origin = origin
         self.welcome: dict | None = None
         self.errors: collections.deque = collections.deque(maxlen=1000)
+        self.acks: collections.deque = collections.deque(maxlen=100)  # scene_ack messages (a scene is live)
+        self._scene_seq = 0
         self.states = 0
         self._state: dict | None = None
         self._cv = threading.Condition()
@@ -89,13 +91,13 @@ class Client:
         BridgeClientError
             No connection, or the server refused the hello (its error message is quoted).
         """
-        from websockets.exceptions import InvalidHandshake
+        from websockets.exceptions import InvalidHandshake, InvalidURI
         from websockets.sync.client import connect
 
         try:
             self._ws = connect(self.address, open_timeout=self.timeout, compression=None, max_size=None,
                                close_timeout=1.0, origin=self.origin)
-        except (OSError, TimeoutError, InvalidHandshake) as exc:
+        except (OSError, TimeoutError, InvalidHandshake, InvalidURI) as exc:
             raise BridgeClientError(f"cannot connect to the bridge at {self.address}: {exc}") from None
         hello = {"type": "hello", "version": self.version, "client": self.name, "rate": self.rate,
                  "heartbeat": self.heartbeat_s}
@@ -161,6 +163,8 @@ class Client:
                         self.welcome = m
                     elif kind == "error":
                         self.errors.append(m)
+                    elif kind == "scene_ack":
+                        self.acks.append(m)
                     self._cv.notify_all()
         except ConnectionClosed as exc:
             self.close_code = exc.rcvd.code if exc.rcvd is not None else None
@@ -209,7 +213,7 @@ class Client:
         except ConnectionClosed:
             raise BridgeClientError("the bridge closed the connection") from None
 
-    def send_scene(self, objects: list, gravity: float = 9.81) -> None:
+    def send_scene(self, objects: list, gravity: float = 9.81) -> int:
         """Send the whole scene, replacing the one before.
 
         Parameters
@@ -218,8 +222,47 @@ class Client:
             Object specs (docs/bridge.md: id, type, motion, geometry [m], materials).
         gravity : float
             Along −z [m/s²], for dynamic bodies.
+
+        Returns
+        -------
+        int
+            The scene's ``seq``: :meth:`wait_scene` waits for its ``scene_ack``.
         """
-        self.send({"type": "scene", "objects": list(objects), "gravity": gravity})
+        self._scene_seq += 1
+        self.send({"type": "scene", "seq": self._scene_seq, "objects": list(objects), "gravity": gravity})
+        return self._scene_seq
+
+    def wait_scene(self, seq: int, timeout: float | None = None) -> dict:
+        """Wait until the scene sent with ``seq`` is live.
+
+        Parameters
+        ----------
+        seq : int
+            From :meth:`send_scene`.
+        timeout : float, optional
+            [s]; default the client's.
+
+        Returns
+        -------
+        dict
+            Its ``scene_ack`` (``fade_in`` [s]: to full force for a finger seen throughout).
+
+        Raises
+        ------
+        BridgeClientError
+            None in time (the scene was refused: see :attr:`errors`), or the connection closed.
+        """
+        end = time.perf_counter() + (self.timeout if timeout is None else float(timeout))
+        with self._cv:
+            while True:
+                for a in self.acks:
+                    if a.get("seq") == seq:
+                        return a
+                left = end - time.perf_counter()
+                if left <= 0 or self._closed.is_set():
+                    raise BridgeClientError(f"scene {seq} was not acknowledged: last error "
+                                            f"{self.errors[-1] if self.errors else None}")
+                self._cv.wait(left)
 
     def send_pose(self, oid: str, pose: object, velocity: object | None = None, t: float | None = None) -> None:
         """Move a kinematic object.

@@ -44,7 +44,7 @@ from origami_haptics.bridge.schema import (SCHEMA_VERSION, Bye, ErrorCode, Heart
                                            decode, encode, error_message)
 from origami_haptics.errors import BridgeProtocolError
 
-__all__ = ["NetConfig", "NetServer", "main"]
+__all__ = ["NetConfig", "NetServer", "main", "MAX_STATE_RATE"]
 
 _HARD_CAP = 4  # frames over this × the size limit close the connection (1009) instead of being buffered
 _ERROR_REPLIES_PER_S = 50.0  # error replies are themselves limited: a flood must not make the server flood back
@@ -53,6 +53,9 @@ _HELLO_TIMEOUT = 5.0         # s: a connection that says nothing holds no client
 _STATE_FRESH = 5e-4          # s: a state this young serves every stream that asks (one request for all of them)
 _STATE_WAIT = 0.25           # s: a state request the loop's side has not answered by then is skipped
 _TO_LOOP = 16 << 20          # bytes waiting for the pipe to the loop at most (then messages are refused)
+#: Hz: the most state messages per second a connection is granted (the welcome's ``rate``; a hello may ask 1-1000):
+#: each costs the network process an encode and a write, and more than this shows nothing an application can use
+MAX_STATE_RATE = 250.0
 
 
 @dataclass(frozen=True)
@@ -366,7 +369,7 @@ class NetServer:
                         await ws.send(encode(error_message(ErrorCode.UNAUTHORISED.value, "wrong token", c.refused)))
                         await ws.close(1008, "wrong token")
                         return
-                    c.hello, c.rate = msg, msg.rate
+                    c.hello, c.rate = msg, min(msg.rate, MAX_STATE_RATE)  # the welcome says the rate granted
                     controls = self._controller is None
                     if controls:
                         self._controller = c.cid
@@ -417,7 +420,8 @@ class NetServer:
 
     def _welcome(self, c: _Conn, controls: bool) -> dict:
         return {"type": "welcome", "version": SCHEMA_VERSION, "server": "origami-haptics bridge",
-                "client_id": c.cid, "controls": controls, "rate": c.rate, **self.config.welcome,
+                "client_id": c.cid, "controls": controls, "rate": c.rate,
+                "rate_asked": c.hello.rate if c.hello else None, **self.config.welcome,
                 "heartbeat": c.hello.heartbeat if c.hello else None, "limits": self.limits.to_dict()}
 
     async def _stream(self, ws: object, c: _Conn) -> None:
