@@ -90,6 +90,7 @@ def test_a_scene_is_acknowledged_over_the_wire_and_a_second_hello_is_ignored(ser
         assert ack["seq"] == 42 and ack["fade_in"] > 0 and ack["full_at"] == pytest.approx(ack["t"] + ack["fade_in"])
         s = _next(ws, "state")
         assert s["session"] == ack["session"] and s["errors"] == {}
+        assert isinstance(s["stream_rate"], int) and 1 <= s["stream_rate"] <= w["rate"] + 1
 
 
 def test_the_token_comes_from_a_file_or_the_environment(tmp_path, monkeypatch):

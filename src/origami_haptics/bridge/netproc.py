@@ -431,13 +431,19 @@ class NetServer:
         period = 1.0 / c.rate
         nxt = time.perf_counter()
         seq = 0
+        sent: collections.deque = collections.deque()  # send times of the last second: the rate delivered
         try:
             while True:
                 await asyncio.sleep(max(0.0, nxt - time.perf_counter()))
                 state = await self.latest_state()
                 if state is not None:
                     seq += 1
-                    await ws.send(encode({**state, "seq": seq, "errors": dict(c.errors)}))
+                    now = time.perf_counter()
+                    sent.append(now)
+                    while now - sent[0] > 1.0:
+                        sent.popleft()
+                    # what this stream delivers (a loaded machine sends fewer than granted: said, not hidden)
+                    await ws.send(encode({**state, "seq": seq, "errors": dict(c.errors), "stream_rate": len(sent)}))
                 nxt += period
                 if nxt < time.perf_counter():
                     nxt = time.perf_counter() + period
