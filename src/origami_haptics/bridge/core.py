@@ -16,41 +16,42 @@ within ``heartbeat`` seconds, or the application disconnects, the fingers are ha
 the pipeline's own rule (hold, then fade: :class:`HapticPipeline` ``hold`` and ``fade``) brings the force to zero
 without a step; after that fade the pipeline is stopped (zero current). The controlling application's next message
 enables it again (soft start and finger fade-in: no step either); after a disconnect, a new hello. In direct
-wrench mode each wrench lives one heartbeat lifetime (then the pipeline fades it). Kinematic objects are moved every tick to the pose their
-:class:`~origami_haptics.bridge.interp.KinematicTrack` shows, so the rendered force follows a continuous motion.
+wrench mode each wrench lives one heartbeat lifetime (then the pipeline fades it).
+
+Sessions: a session is one controlling application's time, from its hello to its bye, disconnect or (the
+connection's) end; its world, fingers, tracker frame, mode and commands end with it. A hello starts a new session
+from an empty world at zero force (no scene, no fingers, identity frame, render mode): nothing of the application
+before is felt, and a scene it sent just before leaving is dropped. Each state message says its ``session``.
+
+Kinematic objects: each pose update goes to the pipeline (:meth:`HapticPipeline.set_object_pose`), whose
+:class:`~origami_haptics.control.fingers.KinematicTrack` is the one owner of the motion between updates and of
+teleports (an update marked ``teleport``, or farther than ``control.fingers.TELEPORT_DISTANCE`` from where the
+object is shown, releases every contact with it).
+
+Scene acknowledgement: when a scene is swapped in (the loop renders it from that tick), the next snapshot carries
+``(client, seq, session, scene number, fade_in)`` in ``acks``; ``fade_in`` [s] is how long the force takes from then
+to full strength for a finger seen throughout (the new pipeline's soft start, or its fade-in from zero).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from origami_haptics._util.rotations import matrix_to_quat, quat_multiply
-from origami_haptics.bridge.interp import KinematicTrack
+from origami_haptics.bridge.prepare import Preparer, _Prepared
+from origami_haptics.bridge.scene import BuiltScene
+from origami_haptics.bridge.schema import FingersMsg, FrameMsg, Heartbeat, Hello, Ping, PoseMsg, WrenchMsg
 from origami_haptics.bridge.snapshot import DeviceState, Snapshot, state_message
 from origami_haptics.control.loopstats import LoopMeter
-from origami_haptics.bridge.scene import BuiltScene, build_scene
-from origami_haptics.bridge.schema import (ErrorCode, FingersMsg, FrameMsg, Heartbeat, Hello, ModeMsg, Ping, PoseMsg,
-                                           SceneMsg, WrenchMsg)
-from origami_haptics.errors import BridgeProtocolError, InputError
+from origami_haptics.errors import InputError
 
 __all__ = ["BridgeCore", "Snapshot", "DeviceState"]
 
 
-@dataclass(frozen=True)
-class _Prepared:
-    """A scene with its pipeline, or a switch to direct wrench mode, built off the loop thread."""
-
-    built: BuiltScene | None
-    pipeline: object
-    mode: str
-    rendered: object = None  # the world the pipeline renders for this scene (a core that swaps worlds in one pipeline)
-
-
-class BridgeCore:
+class BridgeCore(Preparer):
     """See the module docstring.
 
     Parameters
@@ -88,7 +89,13 @@ class BridgeCore:
         self._next_mode = "render"              # the mode once the messages prepared so far are applied
         self._fade_total = self.fade
         self.mode = "render"
-        self.tracks: dict[str, KinematicTrack] = {}
+        self.session = 0                        # the present session's number (a hello starts the next one)
+        self.scenes = 0                         # scenes swapped in so far (the ``scene`` of an acknowledgement)
+        self._poses: list = []  # pose updates applied since the last step (loop thread): set at the next tick
+        self.poses_applied: dict[str, int] = {}  # pose updates applied in this scene, by object id
+        self._acks: list = []
+        #: ``on_ack(acks, t)``: called from the loop thread with a tick's scene acknowledgements (the server sends them)
+        self.on_ack: Callable[[tuple, float], None] | None = None
         self.heartbeat = 0.25
         self.last_seen = -math.inf
         self.controller: int | None = None
@@ -100,92 +107,12 @@ class BridgeCore:
         self._fingers = np.full((n_fingers, 7), np.nan)
         self._nan = np.full((n_fingers, 7), np.nan)
         self._wrench = np.zeros(4)
-        self._placed: dict[str, int] = {}  # kinematic id → track update count when last placed at rest (−1: moving)
         self._pings: list = []
         self._fault: str | None = None
         self._stopped = True
         self.stats = LoopMeter(rate)  # the paced loop's statistics (control.loop), read live by the sender
         self.ticks = 0
         self.snapshot: Snapshot | None = None
-
-    # ------------------------------------------------------------------------------------------- as messages come
-
-    def prepare(self, msg: object) -> object:
-        """Check a message against the present scene and build what is heavy (scenes and mode switches: the server's builder thread, never the loop's).
-
-        Parameters
-        ----------
-        msg : object
-            A message from :func:`schema.decode`.
-
-        Returns
-        -------
-        object
-            What :meth:`apply` takes: the message, or a prepared scene or mode switch with its pipeline.
-
-        Raises
-        ------
-        BridgeProtocolError
-            An unknown or non-kinematic object id, a bad frame rotation, a scene the renderer refuses.
-        """
-        if isinstance(msg, SceneMsg):
-            return self.prepare_scene(msg)
-        if isinstance(msg, ModeMsg):
-            if msg.mode == self._next_mode:
-                return Heartbeat()  # nothing to switch
-            if msg.mode == "render" and self._latest is None:
-                raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, "mode render needs a scene first")
-            self._next_mode = msg.mode
-            if msg.mode == "wrench":
-                return _Prepared(None, self.make_pipeline(None), "wrench")
-            built = build_scene(self._latest.source)  # a fresh world: the last one was rendered (and moved) before
-            self._latest = built
-            return _Prepared(built, self.make_pipeline(built.world), "render")
-        if isinstance(msg, WrenchMsg) and self._next_mode != "wrench":
-            raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, "a wrench needs direct mode: send "
-                                                                 "{\"type\": \"mode\", \"mode\": \"wrench\"} first")
-        if isinstance(msg, PoseMsg):
-            b = self._latest
-            for u in msg.updates:
-                if b is None or u.id not in b.index:
-                    raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"pose update for unknown object id {u.id!r}")
-                if u.id not in b.kinematic:
-                    raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"object {u.id!r} is not kinematic: "
-                                                                         "only kinematic objects take pose updates")
-        if isinstance(msg, FrameMsg):
-            from origami_haptics.haptics.frames import Transform
-
-            try:
-                Transform(np.array(msg.rotation), np.array(msg.translation))
-            except ValueError as exc:
-                raise BridgeProtocolError(ErrorCode.BAD_VALUE.value, f"frame: {exc}") from None
-        return msg
-
-    def prepare_scene(self, msg: SceneMsg) -> _Prepared:
-        """Build a scene and the pipeline that renders it (the server's builder thread).
-
-        Parameters
-        ----------
-        msg : SceneMsg
-
-        Returns
-        -------
-        object
-            The prepared scene, for :meth:`apply`.
-
-        Raises
-        ------
-        BridgeProtocolError
-            ``bad_value`` (the haptics loaders refuse an object) or ``scene`` (the pipeline refuses the scene).
-        """
-        built = build_scene(msg)
-        try:
-            pipe = self.make_pipeline(built.world)
-        except ValueError as exc:
-            raise BridgeProtocolError(ErrorCode.SCENE.value, f"the renderer refuses the scene: {exc}") from None
-        self._latest = built
-        self._next_mode = "render"
-        return _Prepared(built, pipe, "render")
 
     # ------------------------------------------------------------------------------------------- loop thread
 
@@ -218,16 +145,19 @@ class BridgeCore:
         if cid == self.controller and self._stopped and self._fault is None and self.pipeline is not None:
             self._enable()  # back after a lapsed heartbeat: the pipeline's soft start and finger fade bring it in
         if isinstance(msg, Hello):
+            self.new_session()
             self.controller, self.heartbeat, self._left_at = cid, msg.heartbeat, None
-            if self._fault is None:  # a safety trip is cleared only by a new scene (a fresh pipeline)
-                self._enable()
+        elif cid != self.controller:
+            return  # a message of an application whose session has ended (queued behind its departure)
         elif isinstance(msg, _Prepared):
-            self._swap(msg, now)
+            self._swap(msg, now, cid)
         elif isinstance(msg, PoseMsg):
-            for u in msg.updates:
-                tr = self.tracks.get(u.id)
-                if tr is not None:
-                    tr.update(u.pose, u.velocity, now, msg.t)
+            if self.built is not None:
+                for u in msg.updates:
+                    i = self.built.index.get(u.id)
+                    if i is not None and u.id in self.built.kinematic:
+                        self._poses.append((i, u.pose, u.velocity, msg.t, u.teleport))
+                        self.poses_applied[u.id] = self.poses_applied.get(u.id, 0) + 1
         elif isinstance(msg, FingersMsg):
             for i in range(self.n_fingers):
                 p = msg.fingers[i] if i < len(msg.fingers) else None
@@ -245,7 +175,24 @@ class BridgeCore:
         elif not isinstance(msg, Heartbeat):
             raise TypeError(f"the bridge core cannot apply a {type(msg).__name__}")
 
-    def _swap(self, prepared: _Prepared, now: float) -> None:
+    def new_session(self) -> None:
+        """End the present session and start the next from an empty world at zero current (loop thread, at a
+        hello): no pipeline, no scene, no fingers, identity tracker frame, render mode, zero wrench; a safety trip
+        is cleared with the pipeline that tripped (a new scene builds a fresh one)."""
+        self.drop_pipeline()
+        self.session += 1
+        self.built, self.mode, self._fault = None, "render", None
+        self._poses, self._acks, self.poses_applied = [], [], {}
+        self._tracker_q, self._tracker_R, self._tracker_t = np.array([1.0, 0.0, 0.0, 0.0]), np.eye(3), np.zeros(3)
+        self._fingers_tracker = np.full((self.n_fingers, 7), np.nan)
+        self._fingers = self._nan
+        self._wrench = np.zeros(4)
+
+    def drop_pipeline(self) -> None:
+        """At a new session: close the last session's pipeline (zero current; each scene gets a fresh one)."""
+        self.close()
+
+    def _swap(self, prepared: _Prepared, now: float, cid: int | None = None) -> None:
         old = self.pipeline
         if old is not None:
             old.stop()
@@ -256,13 +203,30 @@ class BridgeCore:
         self._fault = None
         self._fade_total = float(getattr(self.pipeline, "hold", 0.0)) + float(getattr(self.pipeline, "fade", 0.0)) \
             + 2.0 / self.rate
+        self._poses = []  # they referred to the scene before
         if prepared.built is not None:
+            self.poses_applied = {}
             self.built = prepared.built
-            self.tracks = {oid: KinematicTrack(pose, now, horizon=max(self.heartbeat, 0.05))
-                           for oid, pose in prepared.built.initial.items()}
-            self._placed = {}
+            self.scenes += 1
+            self._acks.append((cid, prepared.built.source.seq, self.session, self.scenes, self.fade_in()))
         if self.controller is None or self._fault is not None:
             self._halt()
+
+    def fade_in(self) -> float:
+        """How long the force takes from now to full strength for a finger seen throughout [s]: what is left of the
+        pipeline's soft start, or of its fade-in from zero gain (one ``fade``), whichever is longer.
+
+        Returns
+        -------
+        float
+            [s]; 0 without a pipeline.
+        """
+        p = self.pipeline
+        if p is None:
+            return 0.0
+        rate = float(getattr(p, "rate", self.rate))
+        soft = max(0, int(getattr(p, "soft_start_ticks", 0)) - int(getattr(p, "_enabled_ticks", 0))) / rate
+        return max(soft, float(getattr(p, "fade", 0.0)) * (1.0 - float(getattr(p, "gain", 0.0)))) + 1.0 / rate
 
     def _enable(self) -> None:
         p = self.pipeline
@@ -350,16 +314,17 @@ class BridgeCore:
             gone_since = self._left_at if self._left_at is not None else self.last_seen + self.heartbeat
             if now - gone_since > min(self.fade, self._fade_total) or getattr(p, "gain", 1.0) <= 0.0:
                 self._halt()  # faded: zero current, until the application's next message
+                # the lapsed commands end with the fade: back, the application sends its fingers anew
+                if self._fingers is not self._nan:
+                    self._fingers_tracker = np.full((self.n_fingers, 7), np.nan)
+                    self._fingers, self._wrench = self._nan, np.zeros(4)
         if self.mode != "render" or self.built is None:
             return self._nan
-        if self.placeable(p):
-            for oid, tr in self.tracks.items():
-                if self._placed.get(oid) == tr.updates and tr.resting(now):
-                    continue  # at rest where it was last placed: nothing to move
-                pose, _ = tr.sample(now)
-                # the track owns the motion between updates: the pipeline gets the pose of this instant
-                p.set_object_pose(self.built.index[oid], pose, None)
-                self._placed[oid] = tr.updates if tr.resting(now) else -1
+        if self._poses and self.placeable(p):
+            poses, self._poses = self._poses, []
+            for i, pose, velocity, stamp, teleport in poses:
+                # the pipeline's track owns the motion between updates (and the teleports)
+                p.set_object_pose(i, pose, velocity, stamp=stamp, teleport=teleport)
         return fingers if alive else self._nan
 
     def placeable(self, p: object) -> bool:
@@ -403,8 +368,11 @@ class BridgeCore:
             gain = float(getattr(p, "gain", 1.0))
             state = self.device_state(now, gain)
         pings = self.take_pings()
+        acks, self._acks = (tuple(self._acks), []) if self._acks else ((), self._acks)
+        if acks and self.on_ack is not None:
+            self.on_ack(acks, now)
         snap = Snapshot(self.ticks, now, rec, fingers, state.value, self.mode, gain, pings,
-                        self.built.dynamic if self.built is not None else (), self.stats)
+                        self.built.dynamic if self.built is not None else (), self.stats, acks, self.session)
         self.snapshot = snap
         return snap
 

@@ -38,12 +38,13 @@ import signal
 import time
 from dataclasses import dataclass, field
 
+from origami_haptics.bridge.netlog import clip as _clip, log_line as _log_line, one_line_logger as _one_line_logger
 from origami_haptics.bridge.pipe import AsyncWriter, FrameReader, frame, write_all
 from origami_haptics.bridge.schema import (SCHEMA_VERSION, Bye, ErrorCode, Heartbeat, Hello, Limits, Ping, SceneMsg,
                                            decode, encode, error_message)
 from origami_haptics.errors import BridgeProtocolError
 
-__all__ = ["NetConfig", "NetServer", "main"]
+__all__ = ["NetConfig", "NetServer", "main", "MAX_STATE_RATE"]
 
 _HARD_CAP = 4  # frames over this × the size limit close the connection (1009) instead of being buffered
 _ERROR_REPLIES_PER_S = 50.0  # error replies are themselves limited: a flood must not make the server flood back
@@ -52,6 +53,9 @@ _HELLO_TIMEOUT = 5.0         # s: a connection that says nothing holds no client
 _STATE_FRESH = 5e-4          # s: a state this young serves every stream that asks (one request for all of them)
 _STATE_WAIT = 0.25           # s: a state request the loop's side has not answered by then is skipped
 _TO_LOOP = 16 << 20          # bytes waiting for the pipe to the loop at most (then messages are refused)
+#: Hz: the most state messages per second a connection is granted (the welcome's ``rate``; a hello may ask 1-1000):
+#: each costs the network process an encode and a write, and more than this shows nothing an application can use
+MAX_STATE_RATE = 250.0
 
 
 @dataclass(frozen=True)
@@ -210,6 +214,11 @@ class NetServer:
                 c = self._conns.get(cid)
                 if c is not None and c.ws is not None:
                     self._aloop.create_task(self._pong(c, pid, t, tick, seen))
+        elif kind == "acks":
+            for cid, msg in item[1]:
+                c = self._conns.get(cid)
+                if c is not None and c.ws is not None:
+                    self._aloop.create_task(self._send_ws(c.ws, encode(msg)))
         elif kind == "state":
             _, rid, state = item
             self._state, self._state_t = state, time.perf_counter()
@@ -289,7 +298,7 @@ class NetServer:
         try:
             server = await serve(self._handle, cfg.host, cfg.port, max_size=cap, compression=None, max_queue=64,
                                  origins=origins, ping_interval=5.0, ping_timeout=5.0, close_timeout=1.0,
-                                 server_header=None)
+                                 server_header=None, logger=_one_line_logger(self.counts))
         except OSError as exc:
             write_all(self.to_loop, frame(("failed", f"{type(exc).__name__}: {exc}")))
             return
@@ -311,9 +320,12 @@ class NetServer:
 
         lim = self.limits
         if len(self._conns) >= lim.max_clients:
-            await ws.send(encode(error_message(ErrorCode.BAD_VALUE.value,
-                                               f"the bridge has {lim.max_clients} clients already", 1)))
-            await ws.close(1013, "too many clients")
+            # one answer, always the same: the close code (an error message before it could be lost in the race
+            # with the close, so a client would see one or the other)
+            self.counts["too_many_clients"] += 1
+            _log_line(f"refused a connection: {lim.max_clients} clients already ({self.counts['too_many_clients']} "
+                      "so far)")
+            await ws.close(1013, f"too many clients: the bridge takes {lim.max_clients} at once")
             return
         c = _Conn(self._next_cid, tokens=float(lim.burst), refill_t=time.perf_counter())
         self._next_cid += 1
@@ -343,6 +355,10 @@ class NetServer:
                 except BridgeProtocolError as exc:
                     await self._reply(c, ws, exc.code, str(exc))
                     continue
+                except Exception as exc:  # noqa: BLE001 - a frame the checks did not foresee: refused, not a 1011
+                    _log_line(f"client {c.cid}: unforeseen frame refused ({type(exc).__name__}: {_clip(exc)})")
+                    await self._reply(c, ws, ErrorCode.MALFORMED.value, f"message refused: {type(exc).__name__}")
+                    continue
                 if c.hello is None:
                     if not isinstance(msg, Hello):
                         await self._reply(c, ws, ErrorCode.UNAUTHORISED.value, "the first message must be a hello")
@@ -353,7 +369,7 @@ class NetServer:
                         await ws.send(encode(error_message(ErrorCode.UNAUTHORISED.value, "wrong token", c.refused)))
                         await ws.close(1008, "wrong token")
                         return
-                    c.hello, c.rate = msg, msg.rate
+                    c.hello, c.rate = msg, min(msg.rate, MAX_STATE_RATE)  # the welcome says the rate granted
                     controls = self._controller is None
                     if controls:
                         self._controller = c.cid
@@ -363,6 +379,8 @@ class NetServer:
                     continue
                 if isinstance(msg, Bye):
                     break
+                if isinstance(msg, Hello):
+                    continue  # a second hello: the session is the first one's (docs/bridge.md)
                 if isinstance(msg, Ping):
                     if self._trace is not None:
                         self._ping_recv[(c.cid, msg.id)] = now
@@ -402,7 +420,8 @@ class NetServer:
 
     def _welcome(self, c: _Conn, controls: bool) -> dict:
         return {"type": "welcome", "version": SCHEMA_VERSION, "server": "origami-haptics bridge",
-                "client_id": c.cid, "controls": controls, "rate": c.rate, **self.config.welcome,
+                "client_id": c.cid, "controls": controls, "rate": c.rate,
+                "rate_asked": c.hello.rate if c.hello else None, **self.config.welcome,
                 "heartbeat": c.hello.heartbeat if c.hello else None, "limits": self.limits.to_dict()}
 
     async def _stream(self, ws: object, c: _Conn) -> None:
@@ -412,13 +431,19 @@ class NetServer:
         period = 1.0 / c.rate
         nxt = time.perf_counter()
         seq = 0
+        sent: collections.deque = collections.deque()  # send times of the last second: the rate delivered
         try:
             while True:
                 await asyncio.sleep(max(0.0, nxt - time.perf_counter()))
                 state = await self.latest_state()
                 if state is not None:
                     seq += 1
-                    await ws.send(encode({**state, "seq": seq, "errors": dict(c.errors)}))
+                    now = time.perf_counter()
+                    sent.append(now)
+                    while now - sent[0] > 1.0:
+                        sent.popleft()
+                    # what this stream delivers (a loaded machine sends fewer than granted: said, not hidden)
+                    await ws.send(encode({**state, "seq": seq, "errors": dict(c.errors), "stream_rate": len(sent)}))
                 nxt += period
                 if nxt < time.perf_counter():
                     nxt = time.perf_counter() + period
