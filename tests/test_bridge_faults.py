@@ -27,7 +27,9 @@ def _pressing(app: Client) -> None:
                     {"id": "box", "type": "box", "motion": "kinematic", "centre": [0, 0, 0.0],
                      "half_extents": [0.02, 0.02, 0.02], "stiffness": 500.0}])
     app.send_fingers([[0.0, 0.0, 0.04, 1, 0, 0, 0]])
-    time.sleep(0.05)
+    # pressed only once the finger is in the scene outside the box (a proxy): on a loaded machine both poses could
+    # otherwise be applied in one tick behind the scene's build, and a finger first seen inside gets no force
+    app.wait_state(lambda s: s.get("proxy") and s["proxy"][0] is not None, WAIT)
     app.send_fingers([[0.0, 0.0, 0.027, 1, 0, 0, 0]])
     app.wait_state(lambda s: s["device"]["state"] == "running" and s.get("wrench") and s["wrench"][2] > 0.3, WAIT)
 
