@@ -421,7 +421,8 @@ class BridgeServer:
         # call is forced out within 0.1 ms), the step under the long one (no thread forces the loop out mid-tick;
         # they wait at most one tick, ~0.2 ms, since the loop releases the GIL when it sleeps again)
         loop = PacedLoop(core.rate, step, hooks=(_Inbound(self),), spin=self.spin, switch_wait=_WAKE_SWITCH,
-                         switch_tick=_TICK_SWITCH, meter=core.stats)
+                         switch_tick=_TICK_SWITCH, meter=core.stats, gc_off=False)  # it runs without end while
+        # the builder makes a pipeline (reference cycles) per scene: collection stays on, as it always was here
         self._paced = loop
         try:
             if self._stop.is_set():

@@ -24,7 +24,7 @@ is really starved). A hook that raises ends the loop like a failing step: ``safe
 
 Every exit of :meth:`PacedLoop.run` — duration reached, a step's stop reason, :meth:`PacedLoop.stop` from any thread,
 SIGTERM (with ``handle_signals``), Ctrl-C, an exception anywhere — calls ``safe`` (zero current) before it returns or
-raises. While the loop runs, garbage collection is off and the interpreter's switch interval is ``switch_tick``
+raises. While the loop runs, garbage collection is off (unless ``gc_off=False``) and the interpreter's switch interval is ``switch_tick``
 during the step (no other thread forces the loop out mid-tick) and ``switch_wait`` while it waits.
 """
 
@@ -127,12 +127,17 @@ class PacedLoop:
         Turn SIGTERM into :meth:`stop` while :meth:`run` runs (main thread only).
     meter : LoopMeter, optional
         Where the statistics go (others may read it live); default a new one.
+    gc_off : bool
+        Garbage collection off while the loop runs (no collection pause inside a tick). A loop that runs without end
+        beside threads that build objects (the bridge's scenes, each a pipeline with reference cycles) keeps it on,
+        or the cycles would never be freed.
     """
 
     def __init__(self, rate: float, step: Callable[[float, float], str | None], *, hooks: tuple | list = (),
                  safe: Callable[[str | None], None] | None = None, clock: str = "wall", fifo: bool = False,
                  spin: float = 1e-3, max_missed: int | None = None, switch_wait: float = 5e-4,
-                 switch_tick: float = 5e-4, handle_signals: bool = False, meter: LoopMeter | None = None) -> None:
+                 switch_tick: float = 5e-4, handle_signals: bool = False, meter: LoopMeter | None = None,
+                 gc_off: bool = True) -> None:
         if not (isinstance(rate, (int, float)) and not isinstance(rate, bool) and math.isfinite(rate) and rate > 0):
             raise InputError(f"loop rate must be a finite number > 0 Hz, got {rate!r}")
         if clock not in ("wall", "sim"):
@@ -142,7 +147,7 @@ class PacedLoop:
         self.rate, self.period = float(rate), 1.0 / float(rate)
         self.step, self.safe, self.clock, self.fifo, self.spin = step, safe, clock, bool(fifo), float(spin)
         self.max_missed, self.switch_wait, self.switch_tick = max_missed, switch_wait, switch_tick
-        self.handle_signals = handle_signals
+        self.handle_signals, self.gc_off = handle_signals, bool(gc_off)
         self.meter = meter if meter is not None else LoopMeter(self.rate)
         self._hooks = []
         for h in hooks:
@@ -214,7 +219,8 @@ class PacedLoop:
         deadline = start  # the start of the next tick
         failed = None
         try:
-            gc.disable()
+            if self.gc_off:
+                gc.disable()
             while k < n_cap:
                 if self._stop.is_set():
                     reason = self._stop_reason
