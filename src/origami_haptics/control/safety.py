@@ -4,27 +4,10 @@ Every tick :meth:`SafetySupervisor.check` gets what the tick measured (motor ang
 FK, the pipeline time) and what it is about to write (the candidate currents, the pose target). Any rule that fires
 latches: the pipeline writes zero instead of the candidate on that same tick and on every later one, so the time to
 zero current of a rule is its detection time (no tick with a current computed from a bad reading reaches the
-backend). The rules, with the limits of :class:`SafetyLimits`:
+backend). The rules, in the order :meth:`SafetySupervisor.check` applies them (the first that fires is the
+reason), with the limits of :class:`SafetyLimits` (:data:`RULES`, from which this table is made):
 
-======================  =====================================================================  ======================
-rule                    fires when                                                             detected within
-======================  =====================================================================  ======================
-non-finite              an encoder angle, the pose, the target or a candidate current is NaN    the tick
-assembly                the encoders read a pose at which the mechanism cannot be assembled     the tick
-speed                   a gearhead output moved faster than ``speed_margin`` × its no-load     the tick
-                        speed (a counter glitch, lost counts, a runaway)
-backend fault           the backend reports one (quadrature error, board watchdog tripped)     the tick
-current limit           a candidate beyond the amplifier's limit (a bug upstream)               the tick
-stall / wrong sign      a motor at ≥ ``stall_fraction`` of the current limit for               ``stall_window``
-                        ``stall_window`` whose encoder moved ``stall_counts`` against the
-                        current (flipped sign), or fewer than that along it while the load at
-                        the measured pose needs < ``load_fraction`` of its current (frozen)
-tracking                the pose is off the target by more than ``tracking_error`` for         ``tracking_window``
-                        ``tracking_window`` (not during the soft start)
-box                     the pose leaves the task box grown by ``box_margin`` (after it has     the tick
-                        once been inside it: the device starts outside, in its fixture)
-gap                     more than ``max_gap`` of pipeline time since the last write            the next tick
-======================  =====================================================================  ======================
+{rules}
 
 The limits for the speed and stall rules come from the model (docs/device-facts.md §3: no-load speed, gear ratio,
 encoder resolution, current limit).
@@ -44,7 +27,7 @@ from origami_haptics.mechanism.compiled import compiled
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["SafetyLimits", "SafetySupervisor", "Rule"]
+__all__ = ["SafetyLimits", "SafetySupervisor", "Rule", "RuleSpec", "RULES", "rules_table"]
 
 
 class Rule(str, Enum):
@@ -61,6 +44,77 @@ class Rule(str, Enum):
     GAP = "gap"
     STOP = "stop"
     ERROR = "error"
+
+
+@dataclass(frozen=True)
+class RuleSpec:
+    """One safety rule as data: what it watches, when it fires, which limits it uses, how fast it detects.
+
+    Attributes
+    ----------
+    rule : Rule
+    fires_when : str
+        The condition, in words (limits named by their :class:`SafetyLimits` field).
+    limits : tuple of str
+        The :class:`SafetyLimits` fields (or model values) it uses.
+    detection : str
+        Its detection time: the time to zero current, since a trip writes zero on the same tick.
+    """
+
+    rule: Rule
+    fires_when: str
+    limits: tuple
+    detection: str
+
+
+#: Every rule, in the order :meth:`SafetySupervisor.check` applies them (tests/test_safety_rules.py injects faults
+#: in every combination and checks that the first of them here is the reason). Adding a rule: a record here, its
+#: branch in ``check`` at the same place, a fault-injection test.
+RULES = (
+    RuleSpec(Rule.GAP, "more than ``max_gap`` of pipeline time since the last write", ("max_gap",), "the next tick"),
+    RuleSpec(Rule.NON_FINITE, "an encoder angle, the pose, the target or a candidate current is NaN or infinite", (),
+             "the tick"),
+    RuleSpec(Rule.ASSEMBLY, "the encoders read a pose at which the mechanism cannot be assembled", (), "the tick"),
+    RuleSpec(Rule.SPEED, "a gearhead output moved faster than ``speed_margin`` × its no-load speed (a counter "
+             "glitch, lost counts, a runaway)", ("speed_margin", "motor.no_load_speed", "gearhead.ratio"), "the tick"),
+    RuleSpec(Rule.BACKEND, "the backend reports a fault (quadrature error, board watchdog tripped)", (), "the tick"),
+    RuleSpec(Rule.CURRENT, "a candidate beyond the amplifier's limit (a bug upstream)", ("amplifier.current_limit",),
+             "the tick"),
+    RuleSpec(Rule.STALL, "a motor at ≥ ``stall_fraction`` of the current limit for ``stall_window`` whose encoder "
+             "moved ``stall_counts`` against the current (flipped sign), or fewer than that along it while the load "
+             "at the measured pose needs < ``load_fraction`` of its current (frozen)",
+             ("stall_fraction", "stall_window", "stall_counts", "load_fraction"), "``stall_window``"),
+    RuleSpec(Rule.TRACKING, "the pose is off the target by more than ``tracking_error`` for ``tracking_window`` "
+             "(not during the soft start)", ("tracking_error", "tracking_window"), "``tracking_window``"),
+    RuleSpec(Rule.BOX, "the pose leaves the task box grown by ``box_margin`` (after it has once been inside it: the "
+             "device starts outside, in its fixture)", ("box_margin",), "the tick"),
+)
+
+
+def rules_table() -> str:
+    """:data:`RULES` as a reStructuredText table (the module docstring's).
+
+    Returns
+    -------
+    str
+    """
+    import textwrap
+
+    w0, w1, w2 = 16, 76, 20
+    rows = [("rule", "fires when", "detected within")] + [(r.rule.value, r.fires_when, r.detection) for r in RULES]
+    bar = f"{'=' * w0}  {'=' * w1}  {'=' * w2}"
+    out = [bar]
+    for k, (a, b, c) in enumerate(rows):
+        lines = textwrap.wrap(b, w1) or [""]
+        for j, line in enumerate(lines):
+            out.append(f"{a if j == 0 else '':<{w0}}  {line:<{w1}}  {c if j == 0 else '':<{w2}}".rstrip())
+        if k == 0:
+            out.append(bar)
+    out.append(bar)
+    return "\n".join(out)
+
+
+__doc__ = __doc__.replace("{rules}", rules_table())
 
 
 @dataclass(frozen=True)
