@@ -136,3 +136,26 @@ def test_a_world_rendered_by_another_pipeline_is_refused_up_front() -> None:
             simulated_pipeline(oh.default_model(), world)
     finally:
         a.close()
+
+
+def test_a_finger_that_starts_inside_is_tested_without_making_a_contact_each_tick(monkeypatch) -> None:
+    """Regression: a finger first seen inside an object made (and had refused) a new fingertip contact on every
+    tick it stayed there (~170 µs a tick: the loop ran at a fraction of its rate while a tracked finger rested
+    in the table). Now only the clearance is tested; the contact is made once, when the finger comes out."""
+    made = []
+    real = World.add_finger
+    monkeypatch.setattr(World, "add_finger", lambda self, *a, **k: made.append(1) or real(self, *a, **k))
+    pipe = simulated_pipeline(oh.default_model(), Scene((Plane(),)))
+    made.clear()  # (the warm-up's fingers, on its copy of the world)
+    try:
+        inside = np.array([[0.0, 0.0, R - 0.001, 1.0, 0.0, 0.0, 0.0]])
+        for _ in range(50):
+            pipe.step(inside, record=False)
+        assert made == [] and not pipe.snapshot().contact.any()
+        pipe.step(np.array([[0.0, 0.0, R + 0.002, 1.0, 0.0, 0.0, 0.0]]), record=False)  # out: now it is added
+        assert made == [1]
+        for _ in range(50):  # and pressed in again from outside: it touches
+            pipe.step(inside, record=False)
+        assert made == [1] and pipe.snapshot().contact[0] != 0
+    finally:
+        pipe.close()

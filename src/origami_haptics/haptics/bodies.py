@@ -229,6 +229,25 @@ class World:
         object.__setattr__(sc, "_packed", (self._kinds, self._P.copy(), self._M, self._T))
         return sc
 
+    def clearance(self, x: float, y: float, z: float) -> float:
+        """Signed distance [m] from the point (x, y, z) [m] to the nearest object of the world as it is now (grounded
+        objects and bodies; negative inside): what a new fingertip's start is tested against, without building the
+        scene.
+
+        Parameters
+        ----------
+        x, y, z : float
+            The point [m].
+
+        Returns
+        -------
+        float
+            Signed distance [m].
+        """
+        from origami_haptics.haptics import _geometry as G
+
+        return G.nearest(self._kinds, self._P, self._T, float(x), float(y), float(z))[0]
+
     def body_index(self, scene_index: int) -> int | None:
         """The body whose shape is scene object ``scene_index``, or None for a grounded object.
 
