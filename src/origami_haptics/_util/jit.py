@@ -24,7 +24,7 @@ __all__ = ["jit", "jit_batch", "dispatchers", "signature_counts"]
 _DISPATCHERS: list = []  # every kernel made by the two decorators, in the order their modules were imported
 
 
-def _decorator(**options: object):  # noqa: ANN202
+def _decorator(doc: str, **options: object):  # noqa: ANN202
     njit = nb.njit(**options)
 
     def wrap(fn):  # noqa: ANN001, ANN202
@@ -32,11 +32,34 @@ def _decorator(**options: object):  # noqa: ANN202
         _DISPATCHERS.append(d)
         return d
 
+    wrap.__doc__ = doc
     return wrap
 
 
-jit = _decorator(cache=True, nogil=False, error_model="numpy")
-jit_batch = _decorator(cache=True, nogil=True, error_model="numpy")
+jit = _decorator("""Compile a per-tick kernel (numba, disk cache, numpy's error model, keeps the GIL; module docstring).
+
+Parameters
+----------
+fn : callable
+    The kernel's Python source.
+
+Returns
+-------
+numba dispatcher
+    Registered for :func:`signature_counts`.
+""", cache=True, nogil=False, error_model="numpy")
+jit_batch = _decorator("""Compile a batch kernel (numba, disk cache, numpy's error model, releases the GIL; module docstring).
+
+Parameters
+----------
+fn : callable
+    The kernel's Python source.
+
+Returns
+-------
+numba dispatcher
+    Registered for :func:`signature_counts`.
+""", cache=True, nogil=True, error_model="numpy")
 
 
 def dispatchers() -> tuple:

@@ -104,7 +104,13 @@ class _Timespec(ctypes.Structure):
 
 
 def abs_sleeper() -> Callable[[float], None] | None:
-    """``sleep_until(t)`` on CLOCK_MONOTONIC (the clock of time.perf_counter on Linux) with TIMER_ABSTIME, or None."""
+    """``sleep_until(t)`` on CLOCK_MONOTONIC (the clock of time.perf_counter on Linux) with TIMER_ABSTIME.
+
+    Returns
+    -------
+    callable or None
+        ``sleep_until(t)``, t [s] on time.perf_counter's clock; None where clock_nanosleep is not available.
+    """
     if not sys.platform.startswith("linux"):
         return None
     try:

@@ -61,6 +61,11 @@ class Hook(Protocol):
     name : str
     budget : float
         Time budget of one call [s] (:data:`HOOK_BUDGET` if absent).
+
+    Parameters
+    ----------
+    *args, **kwargs
+        A protocol is not instantiated; each hook documents its own constructor.
     """
 
     name: str

@@ -78,7 +78,13 @@ class BackendSpec:
     calibration: Callable | None = None
 
     def load(self) -> Callable:
-        """The factory itself (imports its module)."""
+        """The factory itself (imports its module).
+
+        Returns
+        -------
+        callable
+            ``factory(model, **kw) -> Backend``.
+        """
         mod, _, attr = self.factory.partition(":")
         return getattr(importlib.import_module(mod), attr)
 

@@ -141,6 +141,7 @@ class InteractiveSession:
     view : object with ``frames`` (FrameChannel) and ``inputs`` (InputChannel), e.g. a ViewProcess; or None
     rate : float [Hz] — loop rate (the pipeline's)
     keep : int — how many recent TickRecords to keep in :attr:`records` (the session's log)
+    window : int — ticks kept for the loop's statistics and :attr:`view_cost`
 
     Attributes
     ----------
