@@ -261,6 +261,10 @@ class PacedLoop:
                 k += 1
                 if r is not None:
                     reason = r
+                    # the loop was away from its clock for the whole of this last tick (a blocked source, a gap
+                    # the rule caught): no next tick starts to measure it, so it counts as a gap here
+                    if done - now > meter.max_gap:
+                        meter.max_gap = done - now
                     break
                 if sim:
                     if duration is not None and k * T >= duration - 1e-12:

@@ -60,7 +60,7 @@ class LoopStats:
     stop_reason : str
         Why the run ended (``"duration reached"``, a safety trip, a stop...; empty while running).
     max_gap : float
-        Longest time between two tick starts [s].
+        Longest time between two tick starts, or from the start of the tick that stopped the loop to its end [s].
     compute_mean : float
         Mean tick compute [s].
     nominal_rate : float
