@@ -182,13 +182,30 @@ def _group(df: object, dv: str, conditions: list) -> GroupTest | None:
 
     wide = df.pivot_table(index="participant", columns="condition", values=dv, aggfunc="mean")
     wide = wide.reindex(columns=conditions).dropna()
-    if len(wide) < 2 or len(conditions) < 2 or np.allclose(wide.to_numpy().std(), 0.0):
+    if len(wide) < 2 or len(conditions) < 2:
+        return None
+    # the additive model's residuals (participant + condition): none at all makes F infinite, not meaningful
+    w = wide.to_numpy()
+    resid = w - w.mean(axis=1, keepdims=True) - w.mean(axis=0, keepdims=True) + w.mean()
+    if np.abs(resid).max() <= 1e-9 * max(1.0, np.abs(w).max()):
         return None
     long = wide.reset_index().melt(id_vars="participant", var_name="condition", value_name=dv)
-    aov = pg.rm_anova(data=long, dv=dv, within="condition", subject="participant", correction=True, detailed=True)
-    pw = pg.pairwise_tests(data=long, dv=dv, within="condition", subject="participant", padjust="holm")
+    # Mauchly's test needs more participants than conditions; with fewer, sphericity is assumed, not tested
+    testable = len(wide) > len(conditions)
     clean = lambda t: json.loads(t.to_json(orient="records"))  # noqa: E731 - NaN → null, numpy → float
-    return GroupTest(dv, len(wide), clean(aov), clean(pw))
+    if testable:
+        aov = clean(pg.rm_anova(data=long, dv=dv, within="condition", subject="participant", correction=True,
+                                detailed=True))
+    else:  # pingouin always runs Mauchly's test (it divides by zero here): statsmodels' AnovaRM, the same F test
+        from statsmodels.stats.anova import AnovaRM
+
+        t = AnovaRM(long, dv, "participant", within=["condition"]).fit().anova_table.iloc[0]
+        aov = [{"Source": "condition", "DF": int(t["Num DF"]), "F": float(t["F Value"]), "p_unc": float(t["Pr > F"])}]
+    pw = pg.pairwise_tests(data=long, dv=dv, within="condition", subject="participant", padjust="holm")
+    design = GroupTest.design if testable else (
+        "one within-participant factor (condition), one value per participant and condition; normal residuals; "
+        f"sphericity ASSUMED (not testable with {len(wide)} participants for {len(conditions)} conditions)")
+    return GroupTest(dv, len(wide), aov, clean(pw), design)
 
 
 def analyse(folders: list, *, overdispersion: bool = False, progress: bool = False) -> StudyAnalysis:

@@ -55,7 +55,9 @@ class SimulatedObserver:
             raise StudyFileError(f"study {study.name!r} has no [simulated] table: a simulated observer needs its "
                                  "threshold and width")
         ob = replace(study.observer, **(overrides or {}))
-        z = float(np.random.default_rng([int(study.seed), 7919, int(index)]).standard_normal())
+        from origami_haptics.study.schedule import participant_z
+
+        z = participant_z(study.seed, index)
         th = {c.name: ob.threshold * ob.condition_scale.get(c.name, 1.0) * math.exp(ob.spread * z)
               for c in study.conditions}
         return cls(index, ob, th)

@@ -43,7 +43,7 @@ def plot_psychometric(a: object):  # noqa: ANN201 - Figure
         ax.set_xlabel(f"commanded {a.cue} cue [{unit}]")
         ax.set_ylim(0.3, 1.02)
     axes[0][0].set_ylabel("proportion correct")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
+    axes[0][0].legend(fontsize=7, loc="lower right")
     return fig
 
 

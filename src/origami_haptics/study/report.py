@@ -11,18 +11,24 @@ from origami_haptics._util.figures import save
 __all__ = ["report_text", "write_report"]
 
 
+def _g(v: object) -> str:
+    """A number to 3 significant digits; "n/a" where the test had none (NaN, no variation)."""
+    return "n/a" if v is None else f"{v:.3g}"
+
+
 def _anova_lines(t: object) -> list[str]:
     out = [f"  repeated-measures ANOVA of {t.dv} over conditions, {t.n_participants} participants "
            f"(design assumed: {t.design})"]
     for r in t.anova:
         if r.get("Source") == "condition":
             gg = r.get("p_GG_corr")
-            out.append(f"    F({r['DF']}, {r['DF'] * (t.n_participants - 1)}) = {r['F']:.3g}, p = {r['p_unc']:.3g}"
-                       + (f", Greenhouse-Geisser p = {gg:.3g} (ε = {r.get('eps', float('nan')):.3g})" if gg is not None else "")
-                       + (f", sphericity W = {r['W_spher']:.3g} (p = {r['p_spher']:.3g})"
-                          if r.get("W_spher") is not None else "") + f", partial η² = {r.get('ng2', float('nan')):.3g}")
+            out.append(f"    F({r['DF']}, {r['DF'] * (t.n_participants - 1)}) = {_g(r.get('F'))}, p = {_g(r.get('p_unc'))}"
+                       + (f", Greenhouse-Geisser p = {gg:.3g} (ε = {_g(r.get('eps'))})" if gg is not None else "")
+                       + (f", sphericity W = {r['W_spher']:.3g} (p = {_g(r.get('p_spher'))})"
+                          if r.get("W_spher") is not None else "")
+                       + (f", generalised η² = {r['ng2']:.3g}" if r.get("ng2") is not None else ""))
     for r in t.pairwise:
-        out.append(f"    {r['A']} vs {r['B']}: T = {r['T']:.3g}, p(Holm) = {r.get('p_corr', r['p_unc']):.3g}")
+        out.append(f"    {r['A']} vs {r['B']}: T = {_g(r.get('T'))}, p(Holm) = {_g(r.get('p_corr', r.get('p_unc')))}")
     return out
 
 
@@ -51,7 +57,8 @@ def report_text(a: object) -> str:
             lines.append(f"  {label}: " + ", ".join(vals))
     lines.append("")
     if not a.tests:
-        lines.append("group statistics: not computed (fewer than two complete participants, or no variation)")
+        lines.append("group statistics: not computed (fewer than two complete participants, or no variation left once participant "
+                     "and condition are accounted for)")
     for t in a.tests:
         lines += _anova_lines(t)
     return "\n".join(lines) + "\n"

@@ -29,7 +29,7 @@ import numpy as np
 from origami_haptics.errors import StudyFileError
 from origami_haptics.study.discrimination import run_discrimination_trial
 from origami_haptics.study.observer import ConstantLevels, QuestPlusLevels, SimulatedObserver, parse_participant
-from origami_haptics.study.schedule import orders, schedule, trial_rng
+from origami_haptics.study.schedule import orders, participant_z, schedule, trial_rng
 from origami_haptics.study.spec import Discrimination, Study
 from origami_haptics.study.ticks import Guard, StudyStopped, TickLog
 
@@ -112,7 +112,7 @@ def _level_rules(study: Study, code: str, session: int, done: list[dict]) -> dic
             rules[c.name] = QuestPlusLevels(task.levels)
         else:
             rules[c.name] = ConstantLevels(task.levels, study.design.trials_per_condition,
-                                           trial_rng(study.seed, code, session, -1 - study.conditions.index(c)))
+                                           trial_rng(study.seed, code, session, 1_000_000 + study.conditions.index(c)))
     for r in done:
         if not r["practice"]:
             rules[r["condition"]].update(r["level"], bool(r["correct"]))
@@ -221,7 +221,8 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
 
                 world, world_block = manipulation_world(study.task)
                 pipe = _pipeline(model, world, cond.mask, study.limits.vector)
-                row = _manipulation_row(study, cond, trial, pipe, world_block, responder, ticks_dir, markers)
+                row = _manipulation_row(study, cond, trial, pipe, world_block, responder, ticks_dir, markers,
+                                        _grip(study, index, rng))
                 pipe.close()
                 pipe = None
             done.append(row)
@@ -320,17 +321,26 @@ def _discrimination_row(study, cond, trial, pipe, responder, rules, rng, ticks_d
     return row
 
 
-def _manipulation_row(study, cond, trial, pipe, block, responder, ticks_dir, markers) -> dict:  # noqa: ANN001
+def _grip(study: Study, index: int, rng: np.random.Generator) -> object:
+    """The simulated participant's grasp on this trial (spec.Grasp: its own target grip, jittered per trial)."""
+    from dataclasses import replace
+
+    z = participant_z(study.seed, index)
+    g = study.grasp
+    return replace(g, target_grip=g.target_grip * math.exp(g.spread * z + 0.05 * float(rng.standard_normal())))
+
+
+def _manipulation_row(study, cond, trial, pipe, block, responder, ticks_dir, markers, grasp) -> dict:  # noqa: ANN001
     from origami_haptics.study.manipulation import run_manipulation_trial
 
     log = TickLog()
     row = _base_row(study, cond, trial, pipe.t)
     _mark(markers, f"trial_start {trial.number} {cond.name}")
     with _kept(log, trial, ticks_dir):
-        m = run_manipulation_trial(pipe, block, study.task, study.grasp, cond.mask,
+        m = run_manipulation_trial(pipe, block, study.task, grasp, cond.mask,
                                    Guard(pipe, responder, study.limits.vector), log)
     _mark(markers, f"trial_end {trial.number}")
     log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}.parquet", index=False)
     row.update(m.to_dict())
-    row["ticks"] = len(log.rows)
+    row.update({"target_grip": grasp.target_grip, "ticks": len(log.rows)})
     return row

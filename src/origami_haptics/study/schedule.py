@@ -15,7 +15,7 @@ import numpy as np
 
 from origami_haptics.errors import StudyFileError
 
-__all__ = ["williams", "latin_square", "orders", "participant_index", "Trial", "schedule", "trial_rng"]
+__all__ = ["williams", "latin_square", "orders", "participant_index", "Trial", "schedule", "trial_rng", "participant_z"]
 
 
 def latin_square(n: int) -> list[list[int]]:
@@ -100,3 +100,9 @@ def trial_rng(seed: int, participant: str, session: int, number: int) -> np.rand
     resumed session draws exactly what an uninterrupted one would."""
     key = zlib.crc32(f"{participant}/{session}".encode())
     return np.random.default_rng([int(seed), key, int(session), int(number)])
+
+
+def participant_z(seed: int, index: int) -> float:
+    """The standard-normal draw that makes simulated participant ``index`` (0-based) differ from the others (its
+    threshold or its grip), from the study's seed and the index alone."""
+    return float(np.random.default_rng([int(seed), 7919, int(index)]).standard_normal())

@@ -138,11 +138,13 @@ class Observer:
 class Grasp:
     """The simulated participant's grasp: squeeze until the normal force FELT at the device reaches ``target_grip``
     [N] (at most ``max_squeeze`` [m] into the block); without that feedback (Fz masked) it squeezes to
-    ``max_squeeze`` and waits ``wait`` [s] before lifting."""
+    ``max_squeeze`` and waits ``wait`` [s] before lifting. Participant k's target is ``target_grip`` ·
+    exp(``spread`` · z_k), z_k standard normal from the seed and k, with a trial-to-trial jitter of 5 % (log sd)."""
 
     target_grip: float = 0.6
     max_squeeze: float = 0.004
     wait: float = 1.0
+    spread: float = 0.15
 
 
 @dataclass(frozen=True)
@@ -332,7 +334,8 @@ def study_from_dict(doc: dict, *, where: str = "study", source: str = "") -> Stu
                                 {k: float(v) for k, v in scale.items()})
         else:
             grasp = Grasp(sr.num("target_grip", 0.6, unit="N", hi=20.0), sr.num("max_squeeze", 0.004, unit="m", hi=0.02),
-                          sr.num("wait", 1.0, lo=0.0, lo_open=False, unit="s", hi=10.0))
+                          sr.num("wait", 1.0, lo=0.0, lo_open=False, unit="s", hi=10.0),
+                          sr.num("spread", 0.15, lo=0.0, lo_open=False, hi=2.0))
         sr.done()
     top.done()
     return Study(name, tuple(conditions), task, design, limits, observer, grasp, seed, description, source,
