@@ -30,6 +30,15 @@ def expand_participants(values: list[str]) -> list[str]:
     return out
 
 
+def _need_extra(*modules: str) -> None:
+    """One line instead of a traceback when the [study] extra is not installed."""
+    import importlib.util
+
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        raise OrigamiHapticsError(f"ohd study needs {', '.join(missing)}: pip install 'origami-haptics[study]'")
+
+
 def _cmd_check(args: argparse.Namespace) -> int:
     from origami_haptics.study.schedule import orders
     from origami_haptics.study.spec import Discrimination, load_study
@@ -58,10 +67,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                   "only; the participant page and the paced loop on real hardware are still to come "
                                   "(docs/study.md: running a real study)")
     from origami_haptics.study.run import run_session
-    from origami_haptics.study.spec import load_study
+    from origami_haptics.study.spec import Discrimination, load_study
 
     model = _load(args)
     s = load_study(args.study, model)
+    if isinstance(s.task, Discrimination) and s.task.method == "quest+":
+        _need_extra("questplus")
     out = check_out_dir(args.out)
     results = []
     for p in expand_participants(args.participant):
@@ -77,6 +88,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
+    _need_extra("psignifit", "pingouin")
     out = check_out_dir(args.out)
     from origami_haptics.study.analysis import analyse
     from origami_haptics.study.report import report_text
