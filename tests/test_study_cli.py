@@ -35,7 +35,6 @@ def test_a_bad_study_file_is_one_line_naming_the_key(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, match", [
     (["--participant", "sim", "--backend", "s826"], "not built yet"),
-    (["--participant", "P01"], "needs a participant interface"),
     (["--participant", "Jane Doe"], "never a name"),
     (["--participant", "sim:5-2"], "1 ≤ A ≤ B"),
 ])

@@ -61,6 +61,28 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _page(s: object, port: int) -> object:
+    """The participant's page for a real participant (printed address with its token)."""
+    import sys
+
+    from origami_haptics.study.page import PageResponder, labels_for
+    from origami_haptics.study.spec import Discrimination
+
+    if not isinstance(s.task, Discrimination):
+        raise OrigamiHapticsError("a real participant of a manipulation study needs a tracked finger: not built yet "
+                                  "(run it with --participant sim)")
+    page = PageResponder(s.name, s.description or "Feel the cue, then answer which way it went.",
+                         labels_for(s.task.cue), port=port)
+    print(f"participant page: {page.url}  (open it on this machine; the run starts when it answers)",
+          file=sys.stderr, flush=True)
+    try:
+        page.wait_ready(600.0)
+    except BaseException:
+        page.close()
+        raise
+    return page
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.backend != "sim":
         raise OrigamiHapticsError(f"--backend {args.backend}: not built yet. A study runs on the simulated device "
@@ -76,8 +98,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = check_out_dir(args.out)
     results = []
     for p in expand_participants(args.participant):
-        r = run_session(s, p, out, model=model, session=args.session, max_trials=args.max_trials, lsl=args.lsl,
-                        progress=not args.json)
+        page = None
+        if not p.startswith("sim"):
+            page = _page(s, args.page_port)
+        try:
+            r = run_session(s, p, out, model=model, session=args.session, max_trials=args.max_trials, lsl=args.lsl,
+                            progress=not args.json, responder=page)
+        finally:
+            if page is not None:
+                page.close()
         results.append({"participant": p, "folder": str(r.folder.resolve()), "done": r.done, "total": r.total,
                         "complete": r.complete, "stopped": r.stopped})
     text = [f"{d['participant']}: {d['done']}/{d['total']} trials" + (" (complete)" if d["complete"] else
@@ -123,11 +152,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("study", metavar="STUDY.toml", help="the study file (docs/study.md)")
     pr.add_argument("--participant", action="append", required=True, metavar="CODE",
                     help="sim, sim:N or sim:A-B (simulated participants N or A..B; ',lapse=0.05' etc. override the "
-                    "observer) or a participant code such as P01 (never a name); repeatable")
+                    "observer) or a participant code such as P01 (never a name), who answers in the participant's "
+                    "page; repeatable")
     pr.add_argument("--session", type=count, default=1, help="session number (default 1)")
     pr.add_argument("--out", default="ohd-out/study", metavar="DIR", help="the study's data folder")
     pr.add_argument("--backend", choices=("sim", "s826"), default="sim", help="sim (default); s826 is not built yet")
     pr.add_argument("--max-trials", type=count, metavar="N", help="stop after N trials of this run (resume later)")
+    pr.add_argument("--page-port", type=int, default=0, metavar="PORT",
+                    help="port of the participant's page for a participant code (127.0.0.1 only; default any free)")
     pr.add_argument("--lsl", action="store_true", help="send trial events as LSL markers (stream ohd-study-markers)")
     common(pr)
     pr.set_defaults(func=_cmd_run)

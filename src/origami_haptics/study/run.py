@@ -227,6 +227,8 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
                 pipe = None
             done.append(row)
             _save_trials(done, folder, stem)
+            if hasattr(responder, "progress"):
+                responder.progress(len(done), len(plan))
             if bar is not None:
                 bar.update(1)
     except StudyStopped as exc:
