@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import time
 import tomllib
 from pathlib import Path
 
@@ -218,3 +219,24 @@ def test_a_manipulation_trial_masks_normal_force_and_grips_harder_without_it(mod
     assert tr.loc["nonormal", "peak_grip"] == pytest.approx(2.0, abs=0.15)
     assert tr.loc["all", "mean_grip"] < 1.2
     assert math.isfinite(tr.loc["all", "orientation_error"])
+
+
+def test_trial_events_go_out_as_lsl_markers(model, tmp_path):
+    pylsl = pytest.importorskip("pylsl")
+    from origami_haptics.study.run import lsl_outlet
+
+    s = _small(TORSION, trials_per_condition=1, practice_trials=0)
+    outlet = lsl_outlet()
+    found = pylsl.resolve_byprop("name", "ohd-study-markers", timeout=10.0)
+    assert found, "the marker outlet is not visible to a local resolver"
+    inlet = pylsl.StreamInlet(found[0])
+    inlet.open_stream(timeout=10.0)
+    r = run_session(s, "sim:1", tmp_path, model=model, lsl=outlet)
+    assert r.complete
+    got, t_end = [], time.monotonic() + 10.0
+    while len(got) < 6 and time.monotonic() < t_end:
+        sample, _ = inlet.pull_sample(timeout=0.5)
+        if sample:
+            got.append(sample[0])
+    assert [g.split()[0:2] for g in got] == [["trial_start", "1"], ["response", "1"], ["trial_start", "2"],
+                                              ["response", "2"], ["trial_start", "3"], ["response", "3"]]

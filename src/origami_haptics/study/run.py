@@ -36,7 +36,7 @@ from origami_haptics.study.ticks import Guard, StudyStopped, TickLog
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["SimulatedParticipant", "SessionResult", "session_folder", "run_session"]
+__all__ = ["SimulatedParticipant", "SessionResult", "session_folder", "run_session", "lsl_outlet"]
 
 
 class SimulatedParticipant:
@@ -121,7 +121,7 @@ def _level_rules(study: Study, code: str, session: int, done: list[dict]) -> dic
 
 def run_session(study: Study, participant: str, out: object, *, model: "DeviceModel | None" = None,
                 session: int = 1, max_trials: int | None = None, responder: object | None = None,
-                lsl: bool = False, progress: bool = False) -> SessionResult:
+                lsl: object = False, progress: bool = False) -> SessionResult:
     """Run (or resume) one session of ``study`` for ``participant`` on the simulated device.
 
     Parameters
@@ -138,8 +138,9 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
         Stop after this many trials of this call (an interruption, for tests and pilots).
     responder : object, optional
         The participant's side (study.ticks.Responder plus ``answer`` and ``rest``); default the simulated one.
-    lsl : bool
-        Send trial events as LSL markers (stream ``ohd-study-markers``; needs pylsl, the [lab] extra).
+    lsl : bool or pylsl.StreamOutlet
+        Send trial events as LSL markers (stream ``ohd-study-markers``, :func:`lsl_outlet`; needs pylsl, the [lab]
+        extra), or into this outlet.
     progress : bool
         A tqdm bar over the trials.
 
@@ -191,7 +192,7 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
     _write_meta(folder, meta)
     ticks_dir = folder / f"{stem}_ticks"
     ticks_dir.mkdir(exist_ok=True)
-    markers = _lsl_outlet() if lsl else None
+    markers = (lsl_outlet() if lsl is True else lsl) if lsl else None
     rules = _level_rules(study, code, session, done) if isinstance(study.task, Discrimination) else {}
     todo = plan[len(done):]
     if max_trials is not None:
@@ -273,7 +274,8 @@ def _pipeline(model: "DeviceModel", world: object, mask: tuple, limits: np.ndarr
     return pipe
 
 
-def _lsl_outlet():  # noqa: ANN202 - pylsl.StreamOutlet
+def lsl_outlet():  # noqa: ANN201 - pylsl.StreamOutlet
+    """The study's LSL marker outlet: stream ``ohd-study-markers`` (type Markers, one string per event)."""
     try:
         import pylsl
     except ImportError:
