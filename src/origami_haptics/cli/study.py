@@ -88,6 +88,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise OrigamiHapticsError(f"--backend {args.backend}: not built yet. A study runs on the simulated device "
                                   "only; the participant page and the paced loop on real hardware are still to come "
                                   "(docs/study.md: running a real study)")
+    from origami_haptics.study.observer import parse_participant
     from origami_haptics.study.run import run_session
     from origami_haptics.study.spec import Discrimination, load_study
 
@@ -99,7 +100,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     results = []
     for p in expand_participants(args.participant):
         page = None
-        if not p.startswith("sim"):
+        if parse_participant(p)[2] is None:  # a participant code (checked before a page is served): the page
             page = _page(s, args.page_port)
         try:
             r = run_session(s, p, out, model=model, session=args.session, max_trials=args.max_trials, lsl=args.lsl,
