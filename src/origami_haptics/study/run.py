@@ -29,14 +29,14 @@ import numpy as np
 from origami_haptics.errors import StudyFileError
 from origami_haptics.study.discrimination import run_discrimination_trial
 from origami_haptics.study.observer import ConstantLevels, QuestPlusLevels, SimulatedObserver, parse_participant
-from origami_haptics.study.schedule import orders, schedule, trial_rng
+from origami_haptics.study.schedule import orders, participant_z, schedule, trial_rng
 from origami_haptics.study.spec import Discrimination, Study
 from origami_haptics.study.ticks import Guard, StudyStopped, TickLog
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["SimulatedParticipant", "SessionResult", "session_folder", "run_session"]
+__all__ = ["SimulatedParticipant", "SessionResult", "session_folder", "run_session", "lsl_outlet"]
 
 
 class SimulatedParticipant:
@@ -112,7 +112,7 @@ def _level_rules(study: Study, code: str, session: int, done: list[dict]) -> dic
             rules[c.name] = QuestPlusLevels(task.levels)
         else:
             rules[c.name] = ConstantLevels(task.levels, study.design.trials_per_condition,
-                                           trial_rng(study.seed, code, session, -1 - study.conditions.index(c)))
+                                           trial_rng(study.seed, code, session, 1_000_000 + study.conditions.index(c)))
     for r in done:
         if not r["practice"]:
             rules[r["condition"]].update(r["level"], bool(r["correct"]))
@@ -121,7 +121,7 @@ def _level_rules(study: Study, code: str, session: int, done: list[dict]) -> dic
 
 def run_session(study: Study, participant: str, out: object, *, model: "DeviceModel | None" = None,
                 session: int = 1, max_trials: int | None = None, responder: object | None = None,
-                lsl: bool = False, progress: bool = False) -> SessionResult:
+                lsl: object = False, progress: bool = False) -> SessionResult:
     """Run (or resume) one session of ``study`` for ``participant`` on the simulated device.
 
     Parameters
@@ -138,8 +138,9 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
         Stop after this many trials of this call (an interruption, for tests and pilots).
     responder : object, optional
         The participant's side (study.ticks.Responder plus ``answer`` and ``rest``); default the simulated one.
-    lsl : bool
-        Send trial events as LSL markers (stream ``ohd-study-markers``; needs pylsl, the [lab] extra).
+    lsl : bool or pylsl.StreamOutlet
+        Send trial events as LSL markers (stream ``ohd-study-markers``, :func:`lsl_outlet`; needs pylsl, the [lab]
+        extra), or into this outlet.
     progress : bool
         A tqdm bar over the trials.
 
@@ -191,7 +192,7 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
     _write_meta(folder, meta)
     ticks_dir = folder / f"{stem}_ticks"
     ticks_dir.mkdir(exist_ok=True)
-    markers = _lsl_outlet() if lsl else None
+    markers = (lsl_outlet() if lsl is True else lsl) if lsl else None
     rules = _level_rules(study, code, session, done) if isinstance(study.task, Discrimination) else {}
     todo = plan[len(done):]
     if max_trials is not None:
@@ -221,11 +222,14 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
 
                 world, world_block = manipulation_world(study.task)
                 pipe = _pipeline(model, world, cond.mask, study.limits.vector)
-                row = _manipulation_row(study, cond, trial, pipe, world_block, responder, ticks_dir, markers)
+                row = _manipulation_row(study, cond, trial, pipe, world_block, responder, ticks_dir, markers,
+                                        _grip(study, index, rng))
                 pipe.close()
                 pipe = None
             done.append(row)
             _save_trials(done, folder, stem)
+            if hasattr(responder, "progress"):
+                responder.progress(len(done), len(plan))
             if bar is not None:
                 bar.update(1)
     except StudyStopped as exc:
@@ -270,7 +274,8 @@ def _pipeline(model: "DeviceModel", world: object, mask: tuple, limits: np.ndarr
     return pipe
 
 
-def _lsl_outlet():  # noqa: ANN202 - pylsl.StreamOutlet
+def lsl_outlet():  # noqa: ANN201 - pylsl.StreamOutlet
+    """The study's LSL marker outlet: stream ``ohd-study-markers`` (type Markers, one string per event)."""
     try:
         import pylsl
     except ImportError:
@@ -320,17 +325,26 @@ def _discrimination_row(study, cond, trial, pipe, responder, rules, rng, ticks_d
     return row
 
 
-def _manipulation_row(study, cond, trial, pipe, block, responder, ticks_dir, markers) -> dict:  # noqa: ANN001
+def _grip(study: Study, index: int, rng: np.random.Generator) -> object:
+    """The simulated participant's grasp on this trial (spec.Grasp: its own target grip, jittered per trial)."""
+    from dataclasses import replace
+
+    z = participant_z(study.seed, index)
+    g = study.grasp
+    return replace(g, target_grip=g.target_grip * math.exp(g.spread * z + 0.05 * float(rng.standard_normal())))
+
+
+def _manipulation_row(study, cond, trial, pipe, block, responder, ticks_dir, markers, grasp) -> dict:  # noqa: ANN001
     from origami_haptics.study.manipulation import run_manipulation_trial
 
     log = TickLog()
     row = _base_row(study, cond, trial, pipe.t)
     _mark(markers, f"trial_start {trial.number} {cond.name}")
     with _kept(log, trial, ticks_dir):
-        m = run_manipulation_trial(pipe, block, study.task, study.grasp, cond.mask,
+        m = run_manipulation_trial(pipe, block, study.task, grasp, cond.mask,
                                    Guard(pipe, responder, study.limits.vector), log)
     _mark(markers, f"trial_end {trial.number}")
     log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}.parquet", index=False)
     row.update(m.to_dict())
-    row["ticks"] = len(log.rows)
+    row.update({"target_grip": grasp.target_grip, "ticks": len(log.rows)})
     return row
