@@ -26,7 +26,7 @@ def _levels(text: str) -> int:
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        return count(text)  # raises its "is not a whole number"
     if v < 2:
         raise argparse.ArgumentTypeError(f"must be at least 2 (values per free parameter), got {v}")
     return v
@@ -264,14 +264,20 @@ def _size_text(r) -> str:  # noqa: ANN001 - a Requirement
     return (", " + ", ".join(parts)) if parts else ""
 
 
-def _cmd_export(args: argparse.Namespace) -> int:
-    from origami_haptics.design.export import PRECISION, export_design, find_rows
+def _picked(args: argparse.Namespace):  # noqa: ANN202 - (Results, list of result rows)
+    from origami_haptics.design.export import find_rows
 
     res = _results(args)
     try:
-        rows = find_rows(res, args.ids)
+        return res, find_rows(res, args.ids)
     except ValueError as exc:
         raise OrigamiHapticsError(str(exc)) from None
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from origami_haptics.design.export import PRECISION, export_design
+
+    res, rows = _picked(args)
     out = Path(args.out or Path(args.results) / "export")
     for row in rows:
         if row["status"] != "ok":
@@ -286,14 +292,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from origami_haptics.design.export import find_rows
     from origami_haptics.design.objectives import DISPLAY
 
-    res = _results(args)
-    try:
-        rows = find_rows(res, args.ids)
-    except ValueError as exc:
-        raise OrigamiHapticsError(str(exc)) from None
+    res, rows = _picked(args)
     names = [f"p:{p.name}" for p in res.space.free] + list(DISPLAY)
     feas = dict(zip(res.table["design_id"], res.feasible))
     if args.json:
@@ -333,12 +334,10 @@ def _cmd_refine(args: argparse.Namespace) -> int:
     import math as m
 
     from origami_haptics.design.evaluate import evaluate_chunk
-    from origami_haptics.design.export import find_rows
     from origami_haptics.design.store import ResultStore
 
-    res = _results(args)
+    res, rows = _picked(args)
     try:
-        rows = find_rows(res, args.ids)
         req = res.space.requirement
         k = max(0, round(m.log2(max(req.coarse_step_mm / args.step, 1.0))))  # the same coarse level where it can
         fine = dataclasses.replace(req, step_mm=args.step, coarse_step_mm=args.step * 2 ** k)
@@ -359,6 +358,11 @@ def _cmd_refine(args: argparse.Namespace) -> int:
               f"{_fmt(old, 'min_shear')} → {_fmt(r, 'min_shear')} N, status {r['status']}"
               + (f" ({r['reason']})" if r["status"] != "ok" else ""))
     return 0
+
+
+def _picked_opts(sp: argparse.ArgumentParser) -> None:
+    sp.add_argument("results", metavar="RESULTS", help="results folder of a sweep or optimisation")
+    sp.add_argument("ids", nargs="+", metavar="ID", help="design ids (4 or more of the 16 digits; 'paper')")
 
 
 def _threshold_opts(sp: argparse.ArgumentParser) -> None:
@@ -407,8 +411,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     pd = sub.add_parser("design", help="design-space exploration: sweep, optimise (NSGA-II), show the Pareto front",
                         description="Explore re-dimensioned devices: a design space (TOML: parameters with bounds, "
                         "a required tactor rotation, force thresholds) is swept or optimised on Dask; results "
-                        "stream to Parquet; 'show' draws the Pareto front and writes the best designs as model "
-                        "TOML files. SPACE may be 'default'; 'ohd design template' prints an editable space.")
+                        "stream to Parquet; 'show' draws the Pareto front (thresholds re-applied to the stored numbers) "
+                        "and writes the best designs as model TOML files; 'export', 'compare' and 'refine' act on picked "
+                        "designs. SPACE may be 'default'; 'ohd design template' prints an editable space.")
     dsub = pd.add_subparsers(dest="design_command", required=True, metavar="ACTION")
     sw = dsub.add_parser("sweep", help="evaluate a grid or Latin hypercube of designs (the paper's design first)")
     sw.add_argument("space", metavar="SPACE", help="design space TOML, or 'default'")
@@ -439,21 +444,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     _threshold_opts(sh)
     sh.set_defaults(func=_cmd_show)
     ex = dsub.add_parser("export", help="write designs as rounded model TOMLs (ohd run/reproduce --model)")
-    ex.add_argument("results", metavar="RESULTS", help="results folder of a sweep or optimisation")
-    ex.add_argument("ids", nargs="+", metavar="ID", help="design ids (4 or more of the 16 digits; 'paper')")
+    _picked_opts(ex)
     ex.add_argument("--out", metavar="DIR", help="output folder (default RESULTS/export)")
     ex.set_defaults(func=_cmd_export)
     cp = dsub.add_parser("compare", help="designs side by side: parameters, objectives and their workspaces")
-    cp.add_argument("results", metavar="RESULTS", help="results folder of a sweep or optimisation")
-    cp.add_argument("ids", nargs="+", metavar="ID", help="design ids (4 or more of the 16 digits; 'paper')")
+    _picked_opts(cp)
     cp.add_argument("--out", metavar="DIR", help="folder of the workspace figures (default RESULTS/compare)")
     cp.add_argument("--no-workspaces", action="store_true", help="the table only")
     cp.add_argument("--json", action="store_true", help="machine-readable output")
     _threshold_opts(cp)
     cp.set_defaults(func=_cmd_compare)
     rf = dsub.add_parser("refine", help="evaluate picked designs again on a finer grid (into a new results folder)")
-    rf.add_argument("results", metavar="RESULTS", help="results folder of a sweep or optimisation")
-    rf.add_argument("ids", nargs="+", metavar="ID", help="design ids (4 or more of the 16 digits; 'paper')")
+    _picked_opts(rf)
     rf.add_argument("--step", type=float, default=1.0, metavar="MM", help="finest grid step [mm] (default 1)")
     rf.add_argument("--out", metavar="DIR", help="new results folder (default RESULTS-refined-<step>mm)")
     rf.set_defaults(func=_cmd_refine)
