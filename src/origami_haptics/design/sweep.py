@@ -76,7 +76,8 @@ def check_scheduler(address: str) -> str:
 
 def _lost(exc: BaseException, where: str, store: "ResultStore") -> ClusterError:
     n = len(store.done_ids())
-    return ClusterError(f"lost the Dask scheduler {where} ({type(exc).__name__}: {str(exc)[:100] or 'no message'}); "
+    why = " ".join(str(exc).split())[:100] or "no message"
+    return ClusterError(f"lost the Dask scheduler {where} ({type(exc).__name__}: {why}); "
                         f"{n:,} designs are stored in {store.path}: re-run the same command to resume")
 
 
@@ -228,11 +229,17 @@ class DesignRunner:
             from distributed import Client, LocalCluster
 
             if self.scheduler:
+                import logging
+
+                # a lost scheduler is said in one line (ClusterError); distributed's own "failed to reconnect" log
+                # line would be a second, less clear one
+                for name in ("distributed.client", "distributed.batched"):
+                    logging.getLogger(name).setLevel(logging.CRITICAL)
                 try:
                     self._client = Client(self.scheduler, timeout="30s")
                 except (OSError, TimeoutError) as exc:
                     raise ClusterError(f"cannot reach the Dask scheduler {self.scheduler} "
-                                       f"({type(exc).__name__}: {str(exc)[:100]})") from None
+                                       f"({type(exc).__name__}: {' '.join(str(exc).split())[:100]})") from None
             else:
                 n = self.n_workers or os.cpu_count() or 1
                 kw = {"env": dict(_WORKER_ENV)} if self.processes else {}
@@ -262,10 +269,13 @@ class DesignRunner:
 
     def close(self) -> None:
         """Close the client and the LocalCluster this runner started (a later use starts them again)."""
-        if self._client is not None:
-            self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        try:
+            if self._client is not None:
+                self._client.close(timeout=10)
+            if self._cluster is not None:
+                self._cluster.close(timeout=10)
+        except (OSError, TimeoutError, RuntimeError):  # a scheduler already gone: nothing left to close
+            pass
         self._client = self._cluster = None
 
     # -- work
@@ -313,7 +323,10 @@ class DesignRunner:
                    disable=not self.progress, smoothing=0.1)
         evaluated = 0
         if todo and self.scheduler:
-            self.client  # noqa: B018 - an unreachable scheduler is said before any design is evaluated
+            try:
+                self.client  # noqa: B018 - an unreachable scheduler is said before any design is evaluated
+            except (OSError, TimeoutError) as exc:  # lost while the workers loaded the kernels
+                raise _lost(exc, f"at {self.scheduler}", self.store) from None
         try:
             if todo and self.chunk_size is None and self._auto_size is None:
                 # designs on the client time one for the chunk size. The compiled kernels are loaded first (as
