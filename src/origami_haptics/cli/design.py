@@ -372,8 +372,8 @@ def _threshold_opts(sp: argparse.ArgumentParser) -> None:
     for opt, unit in (("min-shear", "N"), ("min-normal", "N"), ("min-torque", "N·mm"), ("min-speed", "mm/s"),
                       ("min-box-side", "mm"), ("max-base", "mm"), ("max-height", "mm")):
         g.add_argument(f"--{opt}", type=number, metavar=unit, help=f"instead of the folder's ({unit})")
-    g.add_argument("--objectives", metavar="A,B,..", help="objectives of the Pareto front ('-' prefix maximises; "
-                   "e.g. -box_volume,base_size)")
+    g.add_argument("--objectives", metavar="A,B,..", help="objectives of the Pareto front, a leading - maximises "
+                   "(e.g. -box_volume,base_size)")
 
 
 def _cmd_template(args: argparse.Namespace) -> int:

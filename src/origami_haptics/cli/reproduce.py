@@ -35,7 +35,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     print(report.write_text_report(rep))
     print(f"\nwrote {len(written)} files into {out}:")
     print("\n".join(f"  {f}" for f in written))
-    if rep.failed:  # what finished is written above; the exit status says that something did not
+    if getattr(rep, "failed", None):  # what finished is written above; the exit status says that something did not
         import sys
 
         print(f"ohd: error: {len(rep.failed)} section(s) failed: " + "; ".join(f"{k}: {v}" for k, v in rep.failed.items()),

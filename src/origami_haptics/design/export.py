@@ -201,7 +201,7 @@ def export_design(results: Any, row: dict[str, Any], out: str | Path, *, reevalu
     info: dict[str, Any] = {"design_id": row["design_id"], "space": space.name, "space_file": space.source,
                             "results": str(results.path), "status": row["status"], "reason": row.get("reason", ""),
                             "parameters_rounded": values,
-                            "objectives_stored": {n: row.get(n) for n in OBJECTIVES}}
+                            "objectives": {n: row.get(n) for n in OBJECTIVES}}  # as stored (unrounded design)
     if reevaluate:
         from origami_haptics.design.evaluate import evaluate_design
 
