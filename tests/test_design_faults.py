@@ -71,6 +71,8 @@ def test_thresholds_are_a_view_over_the_stored_numbers(store, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "≥ 1000 N shear" in text and "miss them least" in text and "shortfall" in text
     assert list((out / "models").glob("*.toml")) and (out / "pareto.png").is_file()
+    page = (out / "explore.html").read_text(encoding="utf-8")
+    assert '"type":"parcoords"' in page and "box_volume [cm³] ↑ better" in page and "min_shear [N]" in page
     # size constraints
     tight = load_results(store, thresholds={"max_base_mm": 1.0})
     assert not tight.feasible.any()

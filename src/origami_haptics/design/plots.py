@@ -237,7 +237,8 @@ def best_workspace_result(res: Any, row: dict[str, Any]):  # noqa: ANN201 - a Wo
 def save_design_figures(res: Any, out: str | Path, k: int = 3, workspaces: bool = True,
                         reference: dict | None = None, reference_label: str = "",
                         axes: tuple[str, str] = ("base_size", "box_volume")) -> list[Path]:
-    """Write pareto.png, parallel.png and, for the ``k`` best designs, their workspace figures into ``out``.
+    """Write pareto.png, parallel.png, the interactive explore.html and, for the ``k`` best designs, their workspace
+    figures into ``out``.
 
     Parameters
     ----------
@@ -264,6 +265,9 @@ def save_design_figures(res: Any, out: str | Path, k: int = 3, workspaces: bool 
     paths = [_fig.save(plot_pareto(res, x=axes[0], y=axes[1], reference=reference, reference_label=reference_label),
                        o / "pareto.png"),
              _fig.save(plot_parallel(res, reference=reference, reference_label=reference_label), o / "parallel.png")]
+    from origami_haptics.design.interactive import write_interactive
+
+    paths.append(write_interactive(res, o / "explore.html", axes))
     if workspaces:
         for row in res.best(k):
             if row["status"] == "ok":
