@@ -8,8 +8,9 @@ interrupted sweep resumes where it stopped.
 
 :class:`DesignRunner` owns the Dask client: a ``dask.distributed.LocalCluster`` on this machine (one
 single-threaded worker process per core, bound to 127.0.0.1, no dashboard) unless a scheduler address is given.
-Chunks are sized to about ``chunk_seconds`` of work from the time of the first design, which is evaluated on the
-client (it warms the compiled kernels there too, and its row is kept), and shrink towards the end of a run
+Chunks are sized to about ``chunk_seconds`` of work from the time of the first feasible design, evaluated on the
+client after the compiled kernels are loaded there (so that the one-off load is not timed; its row is kept), and
+shrink towards the end of a run
 (:func:`guided_chunks`) so that the workers finish together. LocalCluster workers run with one thread per numeric
 library (``_WORKER_ENV``) and load the compiled kernels when the runner starts (``_warm_worker``), not in their
 first task.
