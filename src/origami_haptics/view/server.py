@@ -46,6 +46,8 @@ _CONTACT_COLOURS = {ContactState.FREE: (150, 150, 150), ContactState.STICK: (40,
 _TORSION_SLIP = (200, 40, 200)  # magenta: neither a shear state's colour nor an arrow's
 _FINGER_FORCE = (235, 120, 110)
 _HISTORY_S = 6.0
+#: Order of the panel's items (see ViewServer._build_gui); charts by component Fx, Fy, Fz, Mz.
+_ORDER = {"grip": 1.0, "status": 2.0, "charts": (5.0, 6.0, 3.0, 4.0), "counters": 7.0}
 
 
 def _shear(code: object) -> ContactState:
@@ -265,16 +267,18 @@ class ViewServer:
         import viser.uplot as up
 
         gui = self.server.gui
-        self.status = gui.add_markdown("**loop**: waiting for frames")
-        self.counters_md = gui.add_markdown("")
+        # the panel's order (a 1280×800 window shows its first ~580 px): the grip slider (pick), the loop's status,
+        # then Fz and Mz, the wrench the device renders most, then Fx, Fy and the page-input counters
+        self.status = gui.add_markdown("**loop**: waiting for frames", order=_ORDER["status"])
+        self.counters_md = gui.add_markdown("", order=_ORDER["counters"])
         self.charts = []
-        t = np.zeros(2)
+        t, y = np.array([0.0, _HISTORY_S]), np.zeros(2)  # x spans the history's window before the first frame
         for k, lab in enumerate(("Fx [N]", "Fy [N]", "Fz [N]", "Mz [N·mm]")):
             self.charts.append(gui.add_uplot(
-                (t, t.copy(), t.copy()),
+                (t, y.copy(), y.copy()),
                 (up.Series(label="t [s]"), up.Series(label="desired", stroke="#dc3c32", width=2),
                  up.Series(label="achieved", stroke="#28aa50", width=2)),
-                scales=self._scales((0.0, 0.0), k), title=lab, aspect=2.5))
+                scales=self._scales((0.0, 0.0), k), title=lab, aspect=2.8, order=_ORDER["charts"][k]))
 
     @staticmethod
     def _scales(values: object, k: int) -> dict:
@@ -303,7 +307,7 @@ class ViewServer:
             cmd.on_trigger(lambda _e, d=d, tw=tw: self._publish(self.guard.nudge(d, tw, time.monotonic()), True))
         if sp.grip:
             g = gui.add_slider("grip [mm]", min=sp.grip_range[0] * 1e3, max=sp.grip_range[1] * 1e3, step=0.5,
-                               initial_value=self.guard.grip * 1e3)
+                               initial_value=self.guard.grip * 1e3, order=_ORDER["grip"])
 
             @g.on_update
             def _(_event: object) -> None:
@@ -334,11 +338,16 @@ class ViewServer:
                 n[f"/bodies/{b}"].position, n[f"/bodies/{b}"].wxyz = f.bodies[b, :3], f.bodies[b, 3:7]
             for i in range(sp.n_fingers):
                 seen = bool(np.all(np.isfinite(f.finger[i])))
-                n[f"/finger/{i}"].visible = n[f"/proxy/{i}"].visible = seen
+                n[f"/finger/{i}"].visible = seen
+                # a free finger's proxy sits on the finger: two equal spheres in one place z-fight (flicker), so the
+                # proxy is drawn only where it stands apart (held on a surface the finger presses into)
+                apart = seen and bool(np.all(np.isfinite(f.proxy[i]))) and \
+                    float(np.linalg.norm(f.proxy[i] - f.finger[i])) > 0.02 * sp.finger_radius
+                n[f"/proxy/{i}"].visible = apart
                 if seen:
                     n[f"/finger/{i}"].position = f.finger[i]
                     n[f"/finger/{i}"].wxyz = f.finger_quat[i]
-                    if np.all(np.isfinite(f.proxy[i])):
+                    if apart:
                         n[f"/proxy/{i}"].position = f.proxy[i]
                     tw = _twist(f, i)
                     n[f"/contact/{i}"].text = state_text(f.contact[i], tw)
