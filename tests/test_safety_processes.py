@@ -52,6 +52,13 @@ def _wait(pred, seconds=240.0):
 
 
 def test_sigkilled_run_reaches_zero_current_by_the_board_watchdog(model, board, tmp_path):
+    """A run killed with current on leaves it on (nothing of the dead process can zero it) until the board's
+    watchdog, at the last kick + the timeout the driver configured, takes every output to 0 A.
+
+    The stand-in's watchdog timer (a process of its own, as the board's counter) starts when the watchdog is
+    armed: with it running from the start, a loaded machine that stalls the run for more than 20 ms trips the
+    watchdog during start-up (as it must) and ends the run before it can be killed. So the run starts without the
+    timer and the timer is started once the run is dead; nothing asserted then depends on the machine's load."""
     d, lib, ctl = board
     cal = _calibration(model, tmp_path / "cal.toml")
     out = tmp_path / "run"
@@ -59,34 +66,41 @@ def test_sigkilled_run_reaches_zero_current_by_the_board_watchdog(model, board, 
     argv = [sys.executable, "-m", "origami_haptics.cli.main", "run", "--backend", "s826", "--s826-lib", str(lib),
             "--calibration", str(cal), "--device-id", "lab-01", "--yes", "--duration", "120", "--soft-start", "60",
             "--max-gap", "100000", "--max-missed", "1000000000", "--out", str(out)]
-    for attempt in range(3):  # a loaded machine may stall the run past the watchdog before the kill: retry
-        st = tmp_path / f"board{attempt}.state"
-        run = subprocess.Popen(argv, env=_env(OHD_FAKE826_STATE=str(st), OHD_FAKE826_TIMER="1"),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        try:
-            assert _wait(st.exists)
-            ctl.fn("attach")(str(st).encode())
-            # the loop runs and drives current
-            assert _wait(lambda: any(ctl.fn("output")(ch) != ZERO for ch in range(4)) or run.poll() is not None)
-            before = [ctl.fn("output")(ch) for ch in range(4)]
-            if run.poll() is not None:
-                continue
-            os.kill(run.pid, signal.SIGKILL)
-            run.wait()
-            assert _wait(lambda: ctl.fn("safe_mode")() == 1, 10.0)
-            break
-        finally:
-            run.kill()
-            run.wait()
-    else:
-        pytest.fail(f"the run never stayed up long enough to be killed: {run.communicate()}")
+    st = tmp_path / "board.state"
+    env = _env(OHD_FAKE826_STATE=str(st))
+    env.pop("OHD_FAKE826_TIMER", None)
+    run = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert _wait(st.exists)
+        ctl.fn("attach")(str(st).encode())
+        # the loop runs and drives current
+        on = _wait(lambda: any(ctl.fn("output")(ch) != ZERO for ch in range(4)) or run.poll() is not None)
+        assert on and run.poll() is None, run.communicate()
+        os.kill(run.pid, signal.SIGKILL)
+        run.wait()
+    finally:
+        run.kill()
+        run.wait()
+    before = [ctl.fn("output")(ch) for ch in range(4)]
+    assert any(c != ZERO for c in before) and ctl.fn("safe_mode")() == 0  # current was on when the process died ...
+    ctl.fn("timer")(1)
+    try:
+        # the board's timer runs on (armed as the run left it; safe-mode registers are write-protected again)
+        assert ctl.lib.S826_SafeWrenWrite(0, 2) == 0 and ctl.lib.S826_WatchdogEnableWrite(0, 1) == 0
+        assert _wait(lambda: ctl.fn("safe_mode")() == 1, 10.0)
+    finally:
+        ctl.fn("timer")(0)
+        ctl.lib.S826_WatchdogEnableWrite(0, 0)  # disarmed: the timer process ends
+        ctl.lib.S826_SafeWrenWrite(0, 1)
     after = [ctl.fn("output")(ch) for ch in range(4)]
     fired, due, kick = ctypes.c_longlong(), ctypes.c_longlong(), ctypes.c_longlong()
     ctl.fn("trip_times")(ctypes.byref(fired), ctypes.byref(due), ctypes.byref(kick))
-    assert any(c != ZERO for c in before)  # current was on when the process died ...
     assert after == [ZERO] * 4  # ... and the board's watchdog took every output to 0 A
-    # the board switched at the last kick + its 20 ms timeout (the stand-in's timer notes when it noticed)
-    assert due.value - kick.value == 20_000_000 and fired.value >= due.value
+    # the board switched at the last kick + the timeout the driver configured (20 ms), not before
+    unsigned = ctypes.c_uint
+    config, timer0 = unsigned(), unsigned()
+    ctl.fn("watchdog")(ctypes.byref(config), ctypes.byref(timer0))
+    assert timer0.value * 20 == 20_000_000 and due.value - kick.value == 20_000_000 and fired.value >= due.value
     print(f"\nSIGKILL: last kick → safe mode {(fired.value - kick.value) / 1e6:.2f} ms (timeout 20 ms)")
 
 
