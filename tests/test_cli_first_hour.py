@@ -137,6 +137,9 @@ def test_bandwidth_runs_to_50_hz_as_the_readme_says():
     assert "ohd bandwidth                         # 4 DoF × the paper's frequencies (extended to 50 Hz)" in readme
     f = _protocol(build_parser().parse_args(["bandwidth"])).frequencies
     assert set(PAPER_FREQUENCIES) <= set(f) and max(f) == 50.0 and list(f) == sorted(f)
+    # a sampled tracker: the default list stops below its Nyquist rate (the README's --tracker-rate 100 example)
+    f = _protocol(build_parser().parse_args(["bandwidth", "--tracker-rate", "100"])).frequencies
+    assert max(f) < 50.0 and max(f) >= 40.0 and set(PAPER_FREQUENCIES) <= set(f)
     # the paper's own range is still one option away
     f = _protocol(build_parser().parse_args(["bandwidth", "--frequencies", "1", "15"])).frequencies
     assert f == (1.0, 15.0)

@@ -18,12 +18,17 @@ __all__ = ["register"]
 
 def _protocol(args: argparse.Namespace):  # noqa: ANN202 - experiments.BandwidthProtocol
     """The protocol the options ask for: by default the paper's 18 frequencies and 6 more up to 50 Hz, so that
-    x, y and θ, whose cut-offs lie just above the paper's 15 Hz, get a measured cut-off rather than "> 15 Hz"."""
+    x, y and θ, whose cut-offs lie just above the paper's 15 Hz, get a measured cut-off rather than "> 15 Hz"
+    (with ``--tracker-rate``, only those below the tracker's Nyquist rate)."""
     from origami_haptics.experiments.bandwidth import EXTENDED_FREQUENCIES, BandwidthProtocol
 
     D = math.pi / 180
+    freqs = tuple(args.frequencies) if args.frequencies else EXTENDED_FREQUENCIES
+    if not args.frequencies and args.tracker_rate:
+        # a sampled tracker cannot carry a sinusoid at or above its Nyquist rate: the default list stops below it
+        freqs = tuple(f for f in freqs if f < 0.5 * args.tracker_rate) or freqs
     return BandwidthProtocol(
-        frequencies=tuple(args.frequencies) if args.frequencies else EXTENDED_FREQUENCIES,
+        frequencies=freqs,
         amplitudes=(args.amplitude / _MM,) * 3 + (args.theta_amplitude * D,),
         dofs=tuple("xyz".index(d) if d in "xyz" else 3 for d in args.dof),
         sweeps=args.sweeps,
@@ -83,7 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "Writes bandwidth.json and bode.png into --out.",
     )
     pb.add_argument("--dof", nargs="+", choices=("x", "y", "z", "theta"), default=["x", "y", "z", "theta"])
-    pb.add_argument("--frequencies", type=number, nargs="+", metavar="HZ", help="frequencies (default: the paper's 18 and 6 more up to 50 Hz)")
+    pb.add_argument("--frequencies", type=number, nargs="+", metavar="HZ", help="frequencies (default: the paper's 18 and 6 more up to 50 Hz, below the tracker's Nyquist rate)")
     pb.add_argument("--amplitude", type=number, default=2.0, metavar="MM", help="x, y, z amplitude (default 2 mm)")
     pb.add_argument("--theta-amplitude", type=number, default=14.0, metavar="DEG", help="θ amplitude (default 14°)")
     pb.add_argument("--sweeps", type=count, default=3, help="sweeps averaged (default 3)")
