@@ -18,7 +18,17 @@ __all__ = ["proc_identity", "write_pid_file", "live_run", "claim_log"]
 
 
 def proc_identity(pid: int) -> tuple[str, list[str]] | None:
-    """(start time in clock ticks since boot, command line) of process ``pid`` from /proc, or None if it is gone."""
+    """(start time in clock ticks since boot, command line) of process ``pid`` from /proc.
+
+    Parameters
+    ----------
+    pid : int
+
+    Returns
+    -------
+    tuple (str, list of str) or None
+        None if the process is gone.
+    """
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
@@ -29,7 +39,12 @@ def proc_identity(pid: int) -> tuple[str, list[str]] | None:
 
 
 def write_pid_file(path: Path) -> None:
-    """Write this process's id, start time and command line to ``path`` (atomically: ``ohd stop`` reads it)."""
+    """Write this process's id, start time and command line to ``path`` (atomically: ``ohd stop`` reads it).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+    """
     ident = proc_identity(os.getpid())
     start, cmd = ident if ident is not None else ("", [])
     tmp = path.with_name("." + path.name + ".tmp")
@@ -39,7 +54,17 @@ def write_pid_file(path: Path) -> None:
 
 def live_run(pid_file: Path) -> int | None:
     """The process id of the run that wrote ``pid_file`` if that very process still runs (same start time and
-    command line: a reused process id does not count), else None."""
+    command line: a reused process id does not count).
+
+    Parameters
+    ----------
+    pid_file : pathlib.Path
+
+    Returns
+    -------
+    int or None
+        None if no such run is alive.
+    """
     try:
         info = json.loads(pid_file.read_text())
         pid = int(info["pid"])

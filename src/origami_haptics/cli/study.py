@@ -16,7 +16,16 @@ __all__ = ["register", "expand_participants"]
 
 
 def expand_participants(values: list[str]) -> list[str]:
-    """``--participant`` values with ``sim:A-B[,key=value…]`` expanded to ``sim:A``, …, ``sim:B``."""
+    """``--participant`` values with ``sim:A-B[,key=value…]`` expanded to ``sim:A``, …, ``sim:B``.
+
+    Parameters
+    ----------
+    values : list of str
+
+    Returns
+    -------
+    list of str
+    """
     out = []
     for v in values:
         m = re.fullmatch(r"sim:(\d+)-(\d+)((?:,[^,]+)*)", v)
