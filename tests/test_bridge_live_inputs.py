@@ -61,7 +61,7 @@ def test_the_client_limit_has_one_answer_a_close_1013(server):
             c.close()
 
 
-def test_a_failed_handshake_is_one_counted_line_not_a_traceback(model, capfd):
+def test_failed_handshakes_and_refused_messages_are_counted_one_line_log_entries(model, capfd):
     srv = serve_simulated(model, port=0)  # started here: its network process inherits the captured stderr
     try:
         host, port = srv.address.removeprefix("ws://").rsplit(":", 1)
@@ -69,14 +69,28 @@ def test_a_failed_handshake_is_one_counted_line_not_a_traceback(model, capfd):
             with socket.create_connection((host, int(port)), timeout=WAIT) as s:
                 s.sendall(b"GET / HTTP/1.1\r\nHost: x\r\n\r\n")  # a plain HTTP request: no WebSocket upgrade
                 s.recv(4096)
+        with connect(srv.address) as ws:
+            _hello(ws)
+            ws.send('{"type": "ping", "id": ' + "7" * 5000 + "}")
+            ws.send("not json")
+            ws.send(json.dumps({"type": "scene", "objects": [{"id": "b", "type": "box", "motion": "dynamic",
+                                                              "mass": 0.001, "centre": [0, 0, 0.01],
+                                                              "half_extents": [0.01, 0.01, 0.01]}]}))
+            for _ in range(3):
+                _next(ws, "error")
         got = []
-        wait_for(lambda: got.append(capfd.readouterr().err) or "".join(got).count("handshake failed") >= 2,
-                 "two log lines")
+        wait_for(lambda: got.append(capfd.readouterr().err) or "".join(got).count("ohd bridge:") >= 5,
+                 "five log lines")
     finally:
         srv.stop()
     err = "".join(got) + capfd.readouterr().err
     lines = [ln for ln in err.splitlines() if "handshake failed" in ln]
     assert len(lines) == 2 and "(1 so far)" in lines[0] and "(2 so far)" in lines[1], err
+    refused = [ln for ln in err.splitlines() if "refused" in ln]
+    assert len(refused) == 3, err
+    assert "refused bad_value (1 so far" in refused[0] and "refused malformed (1 so far" in refused[1]
+    assert "refused bad_value (2 so far" in refused[2] and "mass" in refused[2]
+    assert {"bad_value", "malformed"} <= {w for ln in refused for w in ln.split()}
     assert "Traceback" not in err
 
 

@@ -53,9 +53,7 @@ _HELLO_TIMEOUT = 5.0         # s: a connection that says nothing holds no client
 _STATE_FRESH = 5e-4          # s: a state this young serves every stream that asks (one request for all of them)
 _STATE_WAIT = 0.25           # s: a state request the loop's side has not answered by then is skipped
 _TO_LOOP = 16 << 20          # bytes waiting for the pipe to the loop at most (then messages are refused)
-#: Hz: the most state messages per second a connection is granted (the welcome's ``rate``; a hello may ask 1-1000):
-#: each costs the network process an encode and a write, and more than this shows nothing an application can use
-MAX_STATE_RATE = 250.0
+MAX_STATE_RATE = 250.0  #: Hz: most states a second granted (the welcome's ``rate``): more shows an application nothing
 
 
 @dataclass(frozen=True)
@@ -181,6 +179,9 @@ class NetServer:
         c.errors[code] += 1
         c.refused += 1
         self.counts[code] += 1
+        n = c.errors[code]
+        if n & (n - 1) == 0:  # one line at the 1st, 2nd, 4th, 8th... of a kind: counted, and a flood stays a few lines
+            _log_line(f"client {c.cid}: refused {code} ({n} so far on this connection): {text[:160]}")
         if c.err_tokens >= 1.0:
             c.err_tokens -= 1.0
             return encode(error_message(code, text, c.refused, seq))
@@ -440,9 +441,8 @@ class NetServer:
                     seq += 1
                     now = time.perf_counter()
                     sent.append(now)
-                    while now - sent[0] > 1.0:
+                    while now - sent[0] > 1.0:  # what this stream delivers: fewer than granted when loaded
                         sent.popleft()
-                    # what this stream delivers (a loaded machine sends fewer than granted: said, not hidden)
                     await ws.send(encode({**state, "seq": seq, "errors": dict(c.errors), "stream_rate": len(sent)}))
                 nxt += period
                 if nxt < time.perf_counter():

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import sys
 
 from origami_haptics.bridge.messages import (MOTIONS, SCHEMA_VERSION, Bye, ErrorCode, FingersMsg, FrameMsg, Heartbeat,
                                              Hello, Limits, ModeMsg, Ping, PoseMsg, PoseUpdate, SceneMsg, WrenchMsg)
@@ -279,8 +280,9 @@ def decode(frame: str | bytes, limits: Limits = Limits()) -> object:
         raise _fail(ErrorCode.MALFORMED, f"message is not JSON: {exc.msg} at character {exc.pos}") from None
     except RecursionError:
         raise _fail(ErrorCode.MALFORMED, "message nests too deeply") from None
-    except ValueError as exc:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
-        raise _fail(ErrorCode.BAD_VALUE, f"message has a number too long to read: {exc}") from None
+    except ValueError:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
+        raise _fail(ErrorCode.BAD_VALUE, f"message has an integer of more than {sys.get_int_max_str_digits()} "
+                                         "digits: no value of the schema is that long") from None
     if not isinstance(d, dict):
         raise _fail(ErrorCode.MALFORMED, f"a message must be a JSON object, got {type(d).__name__}")
     return _check(d, limits)
