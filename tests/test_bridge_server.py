@@ -205,7 +205,7 @@ def test_selftest_passes_against_the_simulated_device(server, capsys):
 
     rc = main(["bridge", "selftest", server.address, "--json", "--timeout", str(WAIT)])
     res = json.loads(capsys.readouterr().out)
-    timing = {"state stream at the asked rate", "round trip through the haptic loop"}  # judged on wall time
+    timing = {"state stream at the granted rate", "round trip through the haptic loop"}  # judged on wall time
     failed = [c for c in res["checks"] if not c["passed"] and c["name"] not in timing]
     assert not failed, failed
     names = {c["name"] for c in res["checks"]}

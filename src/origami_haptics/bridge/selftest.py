@@ -119,7 +119,7 @@ def selftest(address: str, *, token: str | None = None, timeout: float = 10.0) -
         if w.get("controls") is not True:
             # a watcher's commands are refused: the checks that need them are not run (never passed falsely)
             why = "skipped: another application controls the device (this connection only watches)"
-            for name in ("state stream at the asked rate", "scene accepted", "force checks",
+            for name in ("state stream at the granted rate", "scene accepted", "force checks",
                          "round trip through the haptic loop", "bad input checks"):
                 checks.append(Check(name, False, why, skipped=True))
             return SelftestResult(address, tuple(checks))

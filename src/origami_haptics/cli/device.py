@@ -296,7 +296,7 @@ def _run(args: argparse.Namespace, out: Path) -> int:
 def _check_bridge_args(args: argparse.Namespace) -> None:
     """The --bridge options, checked before any work."""
     if not args.bridge:
-        for opt in ("listen", "bridge_token"):
+        for opt in ("listen", "bridge_token", "bridge_token_file"):
             if getattr(args, opt):
                 raise OrigamiHapticsError(f"--{opt.replace('_', '-')} is an option of the bridge: add --bridge")
         return
