@@ -257,3 +257,19 @@ def test_open_or_inward_meshes_are_refused(model, faces, why):
         d.core.prepare(msg(_mesh(faces)))
     assert e.value.code == "bad_value"
     d.core.prepare(msg(_mesh([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])))  # the closed, outward one builds
+
+
+def test_a_box_teleported_onto_the_finger_is_felt_only_after_the_finger_came_out(model):
+    d = _touched_box(model)
+    # the box jumps 5 mm up, marked: the finger (centre 36 mm, box top now 35 mm) is 9 mm deep inside it
+    d.send({"type": "pose", "objects": [{"id": "box", "pose": [0.0, 0.0, 0.025, 1, 0, 0, 0], "teleport": True}]})
+    for k in range(300):
+        d.tick(1)
+        if k % 19 == 0:
+            d.send({"type": "heartbeat"})
+        assert d.records[-1].record.wrench_desired[2] == 0.0  # no contact carried, none started inside
+    d.send({"type": "fingers", "fingers": [[0.0, 0.0, 0.050, 1, 0, 0, 0]]})  # out (top 35 + r 8 = 43 mm)
+    _hold(d, CID, 100)
+    d.send({"type": "fingers", "fingers": [[0.0, 0.0, 0.041, 1, 0, 0, 0]]})  # and 2 mm in again
+    _hold(d, CID, 1200)
+    assert d.records[-1].record.wrench_desired[2] == pytest.approx(500.0 * 0.002, rel=0.05)
