@@ -175,7 +175,9 @@ def test_the_application_scene_replaces_the_runs_own_with_the_finger_from_the_tr
             assert "tracker" in a.wait_error("bad_value", WAIT)["message"]
             # the application's scene replaces it (no re-homing: the same run, its ticks go on)
             a.send_scene(_scene(FINGER[2] - R - 0.01))
-            seen["replaced"] = _wait_beating(a, lambda s: s["finger_wrench"][0] == [0.0] * 6 and s["contact"] == [0])
+            # (a state taken between the swap and the new world's first step has no finger yet: an empty list)
+            seen["replaced"] = _wait_beating(a, lambda s: s["finger_wrench"] and s["finger_wrench"][0] == [0.0] * 6
+                                             and s["contact"] == [0])
             seen["pressed"] = _press_and_check(a, 0.002)
             # silence: the tracker still sees the finger, the force fades to zero all the same
             seen["silent"] = a.wait_state(lambda s: s["device"]["state"] == "idle" and s["wrench"] == [0.0] * 4, WAIT)
