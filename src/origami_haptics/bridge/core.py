@@ -212,8 +212,9 @@ class BridgeCore(Preparer):
             self._halt()
 
     def fade_in(self) -> float:
-        """How long the force takes from now to full strength for a finger seen throughout [s]: what is left of the
-        pipeline's soft start, or of its fade-in from zero gain (one ``fade``), whichever is longer.
+        """How long the force takes from a scene's swap to full strength for a finger seen throughout [s]: each
+        scene has a fresh pipeline here, so its whole soft start, or its fade-in from zero gain (one ``fade``),
+        whichever is longer, plus a tick.
 
         Returns
         -------
@@ -224,8 +225,8 @@ class BridgeCore(Preparer):
         if p is None:
             return 0.0
         rate = float(getattr(p, "rate", self.rate))
-        soft = max(0, int(getattr(p, "soft_start_ticks", 0)) - int(getattr(p, "_enabled_ticks", 0))) / rate
-        return max(soft, float(getattr(p, "fade", 0.0)) * (1.0 - float(getattr(p, "gain", 0.0)))) + 1.0 / rate
+        soft = int(getattr(p, "soft_start_ticks", 0)) / rate
+        return max(soft, float(getattr(p, "fade", 0.0))) + 1.0 / rate
 
     def _enable(self) -> None:
         p = self.pipeline

@@ -151,6 +151,17 @@ class LoopCore(BridgeCore):
         self.scenes += 1
         self._acks.append((cid, prepared.built.source.seq, self.session, self.scenes, self.fade_in()))
 
+    def fade_in(self) -> float:
+        """A scene swapped into the run's pipeline fades in from zero over its ``fade`` (the run's soft start is
+        long over) [s], plus a tick.
+
+        Returns
+        -------
+        float
+        """
+        p = self.pipeline
+        return float(p.fade) + 1.0 / float(p.rate)
+
     def drop_pipeline(self) -> None:
         """At a new session: the pipeline is the run's and stays; the world it renders was set back to the run's own
         in :meth:`prepare` (the hello's, off the loop thread)."""
