@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     import numpy as np
 
 __all__ = [
+    "StudyStopped",
     "OrigamiHapticsError",
     "ClusterError",
     "ModelError",
@@ -210,3 +211,8 @@ class StudyFileError(OrigamiHapticsError, ValueError):
 
 class ClusterError(OrigamiHapticsError, RuntimeError):
     """The Dask scheduler of a design run was lost or could not be reached (what finished is stored)."""
+
+
+class StudyStopped(OrigamiHapticsError, RuntimeError):
+    """The session stopped before its end (stop button, a lapsed heartbeat, a limit, a fault); force is zero. The
+    trials done are saved: ``ohd study run`` with the same participant resumes at the next trial."""

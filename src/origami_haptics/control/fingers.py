@@ -100,48 +100,9 @@ class FingerScene:
         int
             Ticks rendered on the copy.
         """
-        import copy
+        from origami_haptics.control._warmup import warm_scene
 
-        from origami_haptics.haptics.rendering import Plane
-
-        scene = copy.deepcopy(self)
-        w = scene.world
-        objs = list(w.grounded) + [b.shape_now() for b in w.bodies]
-        if not objs:
-            return 0
-        r = self.radius
-        eye = [1.0, 0.0, 0.0, 0.0]
-        wrench = np.zeros(4)
-        ticks = 0
-        far = [math.nan] * 7
-        nf = max(1, int(n_fingers))
-        for index, obj in enumerate(objs):
-            if isinstance(obj, Plane):
-                a, u = np.asarray(obj.point, float), np.asarray(obj.normal, float)
-            else:
-                a = np.asarray(getattr(obj, "centre", None) if hasattr(obj, "centre")
-                               else np.asarray(obj.vertices, float).mean(axis=0), float)
-                u = np.array([0.0, 0.0, 1.0])
-            touch = _touch_point(w.scene, a, u, r)
-            if touch is None:
-                continue
-            path = [touch + u * s for s in np.linspace(0.002, -0.002, 12)]  # in from 2 mm out, 2 mm deep
-            path += [path[-1] + np.array([dx, 0.0, 0.0]) for dx in np.linspace(0.0, 0.004, 8)]  # shear: stick, slip
-            path += [path[-1]] * 8  # twist in place (below)
-            path += [touch + u * s for s in np.linspace(-0.002, 0.004, 6)]  # lift off
-            for k, x in enumerate(path):
-                ang = 0.0 if not 20 <= k < 28 else 0.15 * (k - 19)
-                qrow = [x[0], x[1], x[2], math.cos(ang / 2), 0.0, 0.0, math.sin(ang / 2)]
-                fingers = [qrow] + [far if k < 6 else [x[0] + 1.0, x[1] + 1.0, x[2] + 1.0, *eye]] * (nf - 1)
-                t = ticks * self.period
-                if k == 14 and index < len(w.grounded) and scene._kind[index] is not None:
-                    c = np.asarray(obj.centre, float)
-                    scene.set_object_pose(index, np.array([*c, 1.0, 0.0, 0.0, 0.0]),
-                                          np.array([1e-3, 0.0, 0.0, 0.0, 0.0, 0.1]), t)
-                scene.render(np.array(fingers, dtype=float), t, wrench)
-                ticks += 1
-            scene.record()
-        return ticks
+        return warm_scene(self, n_fingers)
 
     def set_object_pose(self, index: int, pose: np.ndarray, velocity: np.ndarray | None, t: float, *,
                         stamp: float | None = None, teleport: bool = False) -> bool:
@@ -371,13 +332,37 @@ class KinematicTrack:
 
     def resting(self, t: float) -> bool:
         """Whether the shown pose no longer changes from time ``t`` [s] until the next update (no twist and the
-        correction done, or the extrapolation over)."""
+        correction done, or the extrapolation over).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        bool
+        """
         return (t - self._t >= self.interval and not (self._v.any() or self._w.any())) or t - self._t >= max(
             self.horizon, self.interval)
 
     def sample(self, t: float, correction: bool = True) -> tuple:
-        """The shown pose at time ``t`` [s]: pose (7,) (x, y, z [m], qw, qx, qy, qz) and the object's own twist (6,)
-        [m/s, rad/s] (zero once the extrapolation is over); ``correction=False``: the plain extrapolation."""
+        """The shown pose at time ``t`` [s] and the object's own twist.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        correction : bool
+            Include what is left of the last update's correction (False: the plain extrapolation).
+
+        Returns
+        -------
+        pose : list of 7 floats
+            x, y, z [m], qw, qx, qy, qz.
+        twist : list of 6 floats
+            [m/s, rad/s]; zero once the extrapolation is over.
+        """
         # plain floats: this runs every haptic tick for every moving object (numpy's per-call cost would dominate)
         dt = min(max(t - self._t, 0.0), self.horizon)
         px, py, pz = self._pf
@@ -395,7 +380,22 @@ class KinematicTrack:
         return np.array([px, py, pz, *q]), twist
 
     def offset(self, pose: object, t: float) -> tuple:
-        """How far ``pose`` is from the pose shown at ``t``: distance [m] and angle [rad]."""
+        """How far ``pose`` is from the pose shown at ``t``.
+
+        Parameters
+        ----------
+        pose : array_like, shape (7,)
+            x, y, z [m], qw, qx, qy, qz.
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        distance : float
+            [m].
+        angle : float
+            [rad].
+        """
         p = np.asarray(pose, dtype=float)
         shown, _ = self.sample(t)
         dq = quat_multiply(p[3:] / np.linalg.norm(p[3:]), quat_conjugate(shown[3:]))
@@ -449,21 +449,4 @@ class KinematicTrack:
             self._dr = rotvec_from_quat(quat_multiply(shown[3:], quat_conjugate(self._q)))
         self.updates += 1
         self._cache()
-
-
-def _touch_point(scene: object, anchor: np.ndarray, u: np.ndarray, radius: float) -> np.ndarray | None:
-    """The fingertip centre on the line ``anchor + s u`` (s > 0) where it first touches the scene coming from
-    outside (signed distance = ``radius``), by bisection; None if the line never leaves the scene within 1 m."""
-    lo, hi = 0.0, 1e-3
-    while scene.nearest(anchor + u * hi)[0] < radius + 1e-4:
-        lo, hi = hi, hi * 2.0
-        if hi > 1.0:
-            return None
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        if scene.nearest(anchor + u * mid)[0] < radius:
-            lo = mid
-        else:
-            hi = mid
-    return anchor + u * hi
 

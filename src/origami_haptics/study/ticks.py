@@ -16,7 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
-from origami_haptics.errors import OrigamiHapticsError
+from origami_haptics.errors import OrigamiHapticsError, StudyStopped  # noqa: F401 - re-exported
 
 __all__ = ["Responder", "StudyStopped", "TickLog", "TICK_COLUMNS", "Guard"]
 
@@ -26,11 +26,6 @@ _P = ("x", "y", "z", "theta")
 TICK_COLUMNS = (("t",) + tuple(f"rendered_{c}" for c in _W) + tuple(f"command_{c}" for c in _W)
                 + tuple(f"target_{c}" for c in _P) + tuple(f"pose_{c}" for c in _P)
                 + tuple(f"pad_{c}" for c in _W) + tuple(f"current_{i}" for i in range(1, 5)))
-
-
-class StudyStopped(OrigamiHapticsError, RuntimeError):
-    """The session stopped before its end (stop button, a lapsed heartbeat, a limit, a fault); force is zero. The
-    trials done are saved: ``ohd study run`` with the same participant resumes at the next trial."""
 
 
 class Responder(Protocol):
