@@ -220,7 +220,10 @@ def test_cli_template_and_errors(tmp_path, capsys):
     assert main(["design", "show", str(tmp_path)]) == 1
     assert "not a design results folder" in capsys.readouterr().err
     assert main(["design", "sweep", str(tmp_path / "missing.toml")]) == 1
-    assert "cannot read design space" in capsys.readouterr().err
+    assert "ohd design template --output" in capsys.readouterr().err  # a missing file: how to write one
+    f.write_bytes(b"\xff\xfe not toml")
+    assert main(["design", "sweep", str(f)]) == 1
+    assert str(f) in capsys.readouterr().err  # an unreadable one is named
 
 
 def _two_designs(tmp_path, paper_row):

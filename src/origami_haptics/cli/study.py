@@ -174,7 +174,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     common(pr)
     pr.set_defaults(func=_cmd_run)
 
-    pa = ss.add_parser("analyse", aliases=["analyze"], help="fit, test and report the sessions under FOLDER…")
+    pa = ss.add_parser("analyse", help="fit, test and report the sessions under FOLDER…")
     pa.add_argument("folders", nargs="+", metavar="FOLDER", help="sub-…/ses-… folders or folders above them")
     pa.add_argument("--out", default="ohd-out/study-report", metavar="DIR", help="report folder")
     pa.add_argument("--overdispersion", action="store_true", help="let psignifit fit overdispersion (η)")
