@@ -1,9 +1,11 @@
 """Compiled kernels (numba) of the forward kinematics by the degree-8 polynomial: every real solution of one q.
 
 Private to the ``mechanism`` subpackage; :func:`origami_haptics.mechanism.fk.fk_all` and friends are the checked
-entry points. The polynomial (paper eq. 12) comes from ``tools/derive_fk_coefficients.py``; its real roots are found
-on the unit circle by Aberth–Ehrlich (:func:`circle_roots`), each candidate pose is polished by Newton on the leg
-constraints (:mod:`._kin_kernels`).
+entry points. The polynomial (paper eq. 12) comes from ``tools/derive_fk_coefficients.py``. Only its real roots are
+wanted, so they are isolated on the real line directly (:func:`real_thetas`): two charts, t = tan(θ/2) for
+|θ| ≤ 90° and s = 1/t for |θ| ≥ 90°, each cut by a fixed grid into cells that a Taylor bound either proves empty,
+proves to hold exactly one root (then found by bracketed Newton), or splits. Each root gives D by back-substitution
+and every candidate pose is polished by Newton on the four leg constraints (``_kin_kernels.system_cs``).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 from origami_haptics.mechanism._fk_coefficients import fk_coefficients as _fk_coefficients_py
 from origami_haptics.mechanism._kin_kernels import (
-    _AU, _C, _HH, _L, _LR, _P, _RL, _SY, FK_RESIDUAL_TOL, det4, newton, residual, same_sign, system, wrap,
+    _AU, _C, _HH, _L, _LR, _P, _RL, _SY, FK_RESIDUAL_TOL, det4, same_sign, solve4, system_cs, wrap,
 )
 
 __all__: list[str] = []
@@ -28,177 +30,248 @@ _fkc = _jit(_fk_coefficients_py)
 
 
 @_jit
-def fk_polynomial(gp, q, G, coef):
-    """The degree-8 polynomial in t = tan(θ/2) (paper eq. 12) for leg angles q: fills G_i = (A_i − C_i)/L (4×3)
-    and coef (9, ascending). Lengths are divided by L so that the coefficients are of order one. The
-    coefficients of wΔ and w²N come from the sympy-generated code (tools/derive_fk_coefficients.py), the
-    products P = |w²N|² − l² (wΔ)² w² are exact polynomial arithmetic."""
+def fk_polynomial_cs(gp, cq, sq, G, coef):
+    """The degree-8 polynomial in t = tan(θ/2) (paper eq. 12) from the cosines and sines of the leg angles: fills
+    G_i = (A_i − C_i)/L (4×3) and coef (9, ascending). Lengths are divided by L so that the coefficients are of
+    order one. The coefficients of wΔ and w²N come from the sympy-generated code (tools/derive_fk_coefficients.py),
+    the products P = |w²N|² − l² (wΔ)² w² are exact polynomial arithmetic (no allocation)."""
     L = gp[_L]
     for i in range(4):
-        cq, sq = math.cos(q[i]), math.sin(q[i])
-        G[i, 0] = (gp[_P + 3 * i] + L * gp[_AU + 2 * i] * cq - gp[_C + 3 * i]) / L
-        G[i, 1] = (gp[_P + 3 * i + 1] + L * gp[_AU + 2 * i + 1] * cq - gp[_C + 3 * i + 1]) / L
-        G[i, 2] = (gp[_P + 3 * i + 2] - L * sq - gp[_C + 3 * i + 2]) / L
-    res = _fkc(
+        G[i, 0] = (gp[_P + 3 * i] + L * gp[_AU + 2 * i] * cq[i] - gp[_C + 3 * i]) / L
+        G[i, 1] = (gp[_P + 3 * i + 1] + L * gp[_AU + 2 * i + 1] * cq[i] - gp[_C + 3 * i + 1]) / L
+        G[i, 2] = (gp[_P + 3 * i + 2] - L * sq[i] - gp[_C + 3 * i + 2]) / L
+    c = _fkc(
         G[1, 0] - G[0, 0], G[1, 1] - G[0, 1], G[1, 2] - G[0, 2],
         G[2, 0] - G[0, 0], G[2, 1] - G[0, 1], G[2, 2] - G[0, 2],
         G[3, 0] - G[0, 0], G[3, 1] - G[0, 1], G[3, 2] - G[0, 2],
         2.0 * gp[_HH] / L,
     )
-    c = np.empty(18)
-    for k in range(18):
-        c[k] = res[k]
     lt2 = (gp[_LR] / L) ** 2
-    dd = np.zeros(5)
+    for k in range(9):
+        coef[k] = 0.0
+    # − l² (wΔ)² (1 + t²)²: (wΔ)² has degree 4, (1 + t²)² = 1 + 2t² + t⁴
     for i in range(3):
         for j in range(3):
-            dd[i + j] += c[i] * c[j]
-    w2 = np.array([1.0, 0.0, 2.0, 0.0, 1.0])  # (1 + t²)²
-    coef[:] = 0.0
-    for i in range(5):
-        for j in range(5):
-            coef[i + j] -= lt2 * dd[i] * w2[j]
+            dd = lt2 * c[i] * c[j]
+            coef[i + j] -= dd
+            coef[i + j + 2] -= 2.0 * dd
+            coef[i + j + 4] -= dd
     for k in range(3):
         for i in range(5):
             for j in range(5):
                 coef[i + j] += c[3 + 5 * k + i] * c[3 + 5 * k + j]
 
 
-def _half_angle_to_circle() -> np.ndarray:
-    """The 9×9 complex matrix that maps a polynomial in t = tan(θ/2) to one in z = e^{iθ}.
-
-    t = −i (z − 1)/(z + 1) and 1 + t² = 4z/(z + 1)², so P(t)/(1 + t²)⁴ = Z(z)/(256 z⁴) with
-    Z(z) = Σ_k c_k (−i)^k (z − 1)^k (z + 1)^{8−k}: real θ are the roots of Z on the unit circle, and θ = ±π
-    (z = −1, t = ∞) is an ordinary root, as well conditioned as any other.
-    """
-    P = np.polynomial.polynomial
-    M = np.zeros((9, 9), dtype=np.complex128)
-    for k in range(9):
-        col = P.polymul(P.polypow([-1.0, 1.0], k), P.polypow([1.0, 1.0], 8 - k)) * (-1j) ** k
-        M[: col.size, k] = col
-    return M
+@_jit
+def fk_polynomial(gp, q, G, coef):
+    """:func:`fk_polynomial_cs` from the leg angles themselves."""
+    cq = np.empty(4)
+    sq = np.empty(4)
+    for i in range(4):
+        cq[i], sq[i] = math.cos(q[i]), math.sin(q[i])
+    fk_polynomial_cs(gp, cq, sq, G, coef)
 
 
-_T_TO_Z = _half_angle_to_circle()
-_T_TO_Z_RE = np.ascontiguousarray(_T_TO_Z.real)
-_T_TO_Z_IM = np.ascontiguousarray(_T_TO_Z.imag)
+# ----------------------------------------------------------------------------------------------- real roots
+# Each chart is cut into cells uniform in θ (5.6°). Per cell, with f, f', f'' at its ends and M3 ≥ |f'''| on it
+# (from Σ k(k−1)(k−2)|c_k| R^(k−3), R the cell's largest |t|), the Taylor quadratic from each end, within
+# M3 δ³/6, either stays away from zero over half the cell (no root), or f' keeps one sign (monotone: with a sign
+# change, exactly one root). Otherwise the cell is halved. Rounding is covered by a margin of 1e-14 Σ|c_k||t|^k.
+_NCELL = 32
+_GRID = np.tan(np.linspace(-np.pi / 4, np.pi / 4, _NCELL + 1))
+_GRID[0], _GRID[_NCELL // 2], _GRID[_NCELL] = -1.0, 0.0, 1.0  # exact ends, shared by the two charts
+_KK = np.arange(9)[:, None]
+_POW = _GRID[None, :] ** _KK  # (9, N+1): t_j^k
+_D1 = np.zeros_like(_POW)
+_D1[1:] = _KK[1:] * _GRID[None, :] ** (_KK[1:] - 1)
+_D2 = np.zeros_like(_POW)
+_D2[2:] = _KK[2:] * (_KK[2:] - 1) * _GRID[None, :] ** (_KK[2:] - 2)
+_APOW = np.abs(_POW)
+_RMAX = np.maximum(np.abs(_GRID[:-1]), np.abs(_GRID[1:]))
+_D3B = np.zeros((9, _NCELL))
+_D3B[3:] = _KK[3:] * (_KK[3:] - 1) * (_KK[3:] - 2) * _RMAX[None, :] ** (_KK[3:] - 3)
+_ROUND = 1e-14
+#: Width [in t] below which a cell that is neither empty nor monotone is taken as a double root (the symmetric
+#: pose) or a pair of roots the arithmetic cannot separate; its point is polished like any other candidate.
+_TINY = 1e-9
+_NSTACK = 48
+_NROOT = 24
 
 
 @_jit
-def circle_roots(coef, thetas) -> int:
-    """Real roots θ of the trigonometric polynomial whose half-angle form has coefficients ``coef`` (9,
-    ascending in tan(θ/2)); fills ``thetas`` (8) and returns how many were found.
+def _eval(c, x):
+    """p(x), p'(x), p''(x) and Σ|c_k||x|^k of the degree-8 polynomial c (ascending)."""
+    p = c[8]
+    dp = 0.0
+    d2 = 0.0
+    s = abs(c[8])
+    ax = abs(x)
+    for j in range(7, -1, -1):
+        d2 = d2 * x + dp
+        dp = dp * x + p
+        p = p * x + c[j]
+        s = s * ax + abs(c[j])
+    return p, dp, 2.0 * d2, s
 
-    The roots are those of Z(z) (see :func:`_half_angle_to_circle`) on the unit circle, found by the
-    Aberth–Ehrlich simultaneous iteration (all roots at once, cubic convergence for simple roots, linear for the
-    double roots of the symmetric pose); a root counts as real when | |z| − 1 | ≤ 1e-4. The roots need only be
-    good starting points: every candidate is polished on the full kinematics afterwards.
-    """
-    ar = np.zeros(9)
-    ai = np.zeros(9)
-    amax = 0.0
-    for j in range(9):
-        for k in range(9):
-            ar[j] += _T_TO_Z_RE[j, k] * coef[k]
-            ai[j] += _T_TO_Z_IM[j, k] * coef[k]
-        amax = max(amax, math.sqrt(ar[j] ** 2 + ai[j] ** 2))
-    if amax == 0.0:
-        return 0
-    hi = 8
-    while hi > 0 and math.sqrt(ar[hi] ** 2 + ai[hi] ** 2) < 1e-13 * amax:
-        hi -= 1
-    lo = 0
-    while lo < hi and math.sqrt(ar[lo] ** 2 + ai[lo] ** 2) < 1e-13 * amax:
-        lo += 1  # roots at z = 0 are not on the circle
-    deg = hi - lo
-    if deg == 0:
-        return 0
-    cr = np.empty(deg + 1)
-    ci = np.empty(deg + 1)
-    for k in range(deg + 1):
-        cr[k], ci[k] = ar[lo + k] / amax, ai[lo + k] / amax
-    zr = np.empty(deg)
-    zi = np.empty(deg)
-    _aberth_start(cr, ci, deg, zr, zi)
-    for _ in range(300):
-        worst = 0.0
-        for k in range(deg):
-            # Horner for p and p' at z_k, in real arithmetic (complex division is the costly operation)
-            pr, pi_ = cr[deg], ci[deg]
-            dr, di = 0.0, 0.0
-            xr, xi = zr[k], zi[k]
-            for j in range(deg - 1, -1, -1):
-                dr, di = dr * xr - di * xi + pr, dr * xi + di * xr + pi_
-                pr, pi_ = pr * xr - pi_ * xi + cr[j], pr * xi + pi_ * xr + ci[j]
-            if pr == 0.0 and pi_ == 0.0:
-                continue
-            den = dr * dr + di * di
-            if den == 0.0:
-                continue
-            rr = (pr * dr + pi_ * di) / den  # ratio = p / p'
-            ri = (pi_ * dr - pr * di) / den
-            sr, si = 0.0, 0.0
-            for j in range(deg):
-                if j != k:
-                    ur, ui = xr - zr[j], xi - zi[j]
-                    un = ur * ur + ui * ui
-                    if un > 0.0:
-                        sr += ur / un
-                        si -= ui / un
-            # w = ratio / (1 − ratio · s): the Aberth correction
-            er, ei = 1.0 - (rr * sr - ri * si), -(rr * si + ri * sr)
-            en = er * er + ei * ei
-            if en > 0.0:
-                wr, wi = (rr * er + ri * ei) / en, (ri * er - rr * ei) / en
-            else:
-                wr, wi = rr, ri
-            if not (math.isfinite(wr) and math.isfinite(wi)):
-                wr, wi = rr, ri
-            zr[k] -= wr
-            zi[k] -= wi
-            worst = max(worst, math.sqrt(wr * wr + wi * wi) / (1.0 + math.sqrt(zr[k] ** 2 + zi[k] ** 2)))
-        # 1e-7 is plenty for starting points (simple roots converge cubically, so they are exact by then), and
-        # double roots, which converge only linearly and jitter at √eps, stop in a few dozen iterations.
-        if worst < 1e-7:
-            break
+
+@_jit
+def _newton_in(c, a, b, fa, fb, da, db):
+    """The root of c in [a, b], where c is monotone and fa, fb have opposite signs: Newton from the end with the
+    smaller Newton step, bisection whenever a step would leave the bracket."""
+    if abs(fa) * abs(db) <= abs(fb) * abs(da):
+        x, fx, dx = a, fa, da
+    else:
+        x, fx, dx = b, fb, db
+    lo, hi, flo = a, b, fa
+    for _ in range(100):
+        xn = x - fx / dx if dx != 0.0 else 0.5 * (lo + hi)
+        if not (lo <= xn <= hi):
+            xn = 0.5 * (lo + hi)
+        if abs(xn - x) <= 1e-12 * (1.0 + abs(x)):  # quadratic convergence: the error is now far below this step
+            return xn
+        x = xn
+        fx, dx, _e, _s = _eval(c, x)
+        if fx == 0.0:
+            return x
+        if (fx > 0.0) == (flo > 0.0):
+            lo, flo = x, fx
+        else:
+            hi = x
+    return x
+
+
+@_jit
+def _empty_half(f, d, e, s, H, m3) -> bool:
+    """True if p has no zero within H of a point where p = f, p' = d (along the direction of travel), p'' = e."""
+    if f < 0.0:
+        f, d, e = -f, -d, -e
+    low = min(f, f + d * H + 0.5 * e * H * H)
+    if e > 0.0:
+        v = -d / e
+        if 0.0 < v < H:
+            low = min(low, f + 0.5 * d * v)
+    return low > m3 * H * H * H / 6.0 + _ROUND * s
+
+
+@_jit
+def _monotone_half(d, e, H, m3) -> bool:
+    """True if p' has no zero within H of a point where p' = d, p'' = e (along the direction of travel)."""
+    d2 = d + e * H
+    if (d > 0.0) != (d2 > 0.0):
+        return False
+    return min(abs(d), abs(d2)) > 0.5 * m3 * H * H
+
+
+@_jit
+def _tables(c, vals, m3):
+    """p, p', p'' and Σ|c_k||t|^k at the grid (rows of vals) and the bound on |p'''| per cell."""
+    for j in range(_NCELL + 1):
+        vals[0, j] = 0.0
+        vals[1, j] = 0.0
+        vals[2, j] = 0.0
+        vals[3, j] = 0.0
+    for j in range(_NCELL):
+        m3[j] = 0.0
+    for k in range(9):
+        ck = c[k]
+        ak = abs(ck)
+        for j in range(_NCELL + 1):
+            vals[0, j] += ck * _POW[k, j]
+            vals[1, j] += ck * _D1[k, j]
+            vals[2, j] += ck * _D2[k, j]
+            vals[3, j] += ak * _APOW[k, j]
+        if k >= 3:
+            for j in range(_NCELL):
+                m3[j] += ak * _D3B[k, j]
+
+
+@_jit
+def _chart_roots(c, vals, m3, stack, out) -> int:
+    """Real roots in [−1, 1] of the degree-8 polynomial c, into out; the chart's end 1 is included, −1 too."""
     n = 0
-    for k in range(deg):
-        if abs(math.sqrt(zr[k] ** 2 + zi[k] ** 2) - 1.0) <= 1e-4:
-            thetas[n] = math.atan2(zi[k], zr[k])
-            n += 1
+    for j in range(_NCELL):
+        for r in range(4):
+            stack[0, r] = vals[r, j]
+            stack[0, 5 + r] = vals[r, j + 1]
+        stack[0, 4], stack[0, 9] = _GRID[j], _GRID[j + 1]
+        ns = 1
+        while ns > 0 and n < out.shape[0]:
+            ns -= 1
+            fa, da, ea, sa, a = stack[ns, 0], stack[ns, 1], stack[ns, 2], stack[ns, 3], stack[ns, 4]
+            fb, db, eb, sb, b = stack[ns, 5], stack[ns, 6], stack[ns, 7], stack[ns, 8], stack[ns, 9]
+            H = 0.5 * (b - a)
+            if fa == 0.0:
+                out[n] = a
+                n += 1
+                continue
+            if fb == 0.0:
+                if b == 1.0:  # a zero at an interior end is the next cell's left end
+                    out[n] = b
+                    n += 1
+                continue
+            if (fa > 0.0) != (fb > 0.0):
+                if _monotone_half(da, ea, H, m3[j]) and _monotone_half(-db, eb, H, m3[j]):
+                    out[n] = _newton_in(c, a, b, fa, fb, da, db)
+                    n += 1
+                    continue
+            elif _empty_half(fa, da, ea, sa, H, m3[j]) and _empty_half(fb, -db, eb, sb, H, m3[j]):
+                continue
+            if 2.0 * H <= _TINY or ns + 2 > stack.shape[0]:
+                out[n] = a if abs(fa) <= abs(fb) else b
+                n += 1
+                continue
+            mid = a + H
+            fm, dm, em, sm = _eval(c, mid)
+            # the right half [mid, b] keeps slot ns (its right end is already there), the left half goes on top
+            stack[ns, 0], stack[ns, 1], stack[ns, 2], stack[ns, 3], stack[ns, 4] = fm, dm, em, sm, mid
+            stack[ns + 1, 0], stack[ns + 1, 1], stack[ns + 1, 2], stack[ns + 1, 3], stack[ns + 1, 4] = fa, da, ea, sa, a
+            stack[ns + 1, 5], stack[ns + 1, 6], stack[ns + 1, 7], stack[ns + 1, 8], stack[ns + 1, 9] = fm, dm, em, sm, mid
+            ns += 2
     return n
 
 
 @_jit
-def _aberth_start(cr, ci, deg, zr, zi):
-    """Starting points from the Newton polygon of |coefficients| (Bini 1996): roots are put on circles whose
-    radii follow the upper convex hull of (k, log|c_k|), which cuts the Aberth iterations several-fold."""
-    lg = np.empty(deg + 1)
-    for k in range(deg + 1):
-        m = math.sqrt(cr[k] ** 2 + ci[k] ** 2)
-        lg[k] = math.log(m) if m > 0.0 else -1e300
-    hull = np.empty(deg + 1, dtype=np.int64)
-    nh = 0
-    for k in range(deg + 1):
-        while nh >= 2:
-            i, j = hull[nh - 2], hull[nh - 1]
-            # drop j if it lies on or below the chord from i to k
-            if (lg[j] - lg[i]) * (k - i) <= (lg[k] - lg[i]) * (j - i):
-                nh -= 1
-            else:
-                break
-        hull[nh] = k
-        nh += 1
-    idx = 0
-    for h in range(nh - 1):
-        i, j = hull[h], hull[h + 1]
-        radius = math.exp((lg[i] - lg[j]) / (j - i))
-        cnt = j - i
-        for m in range(cnt):
-            ang = 2.0 * math.pi * m / cnt + 2.0 * math.pi * h / deg + 0.4
-            zr[idx] = radius * math.cos(ang)
-            zi[idx] = radius * math.sin(ang)
-            idx += 1
+def real_thetas(coef, thetas, ws) -> int:
+    """Every real root θ ∈ (−π, π] of P(tan(θ/2)) = 0, P of degree 8 with ascending coefficients ``coef``, into
+    ``thetas`` (≥ 2·_NROOT); returns their number. ``ws`` is scratch (≥ _WS_ROOTS floats).
+
+    The t-chart |t| ≤ 1 holds |θ| ≤ 90°, the chart s = 1/t, |s| ≤ 1 (polynomial s⁸ P(1/s): the coefficients
+    reversed) the rest, θ = ±180° included as s = 0. Both charts share the values at t = s = ±1, so a root at
+    θ = ±90° is found once (or twice, then merged), never lost between them.
+    """
+    nv = _NCELL + 1
+    vals = ws[: 4 * nv].reshape((4, nv))
+    o = 4 * nv
+    m3 = ws[o : o + _NCELL]
+    o += _NCELL
+    stack = ws[o : o + 10 * _NSTACK].reshape((_NSTACK, 10))
+    o += 10 * _NSTACK
+    rev = ws[o : o + 9]
+    o += 9
+    roots = ws[o : o + _NROOT]
+    _tables(coef, vals, m3)
+    nt = _chart_roots(coef, vals, m3, stack, roots)
+    for i in range(nt):
+        thetas[i] = 2.0 * math.atan(roots[i])
+    p_lo, p_hi = vals[0, 0], vals[0, _NCELL]
+    for k in range(9):
+        rev[k] = coef[8 - k]
+    _tables(rev, vals, m3)
+    vals[0, 0], vals[0, _NCELL] = p_lo, p_hi
+    n = nt
+    for i in range(_chart_roots(rev, vals, m3, stack, roots)):
+        th = 2.0 * math.atan2(1.0, roots[i])
+        th = th - 2.0 * math.pi if th > math.pi else th
+        dup = False
+        for r in range(nt):
+            dup = dup or abs(th - thetas[r]) < 1e-12
+        if not dup:
+            thetas[n] = th
+            n += 1
+    return n
+
+
+_WS_ROOTS = 4 * (_NCELL + 1) + _NCELL + 10 * _NSTACK + 9 + _NROOT
 
 
 @_jit
@@ -208,33 +281,80 @@ def _pose_dist(rl, a, b) -> float:
 
 
 @_jit
-def fk_all_one(gp, q, out, out_res, out_det) -> int:
-    """Every real FK solution of one q into out (8, 4), sorted by z; returns their number.
+def _worst(f, l) -> float:
+    """Largest | |B_i − A_i| − l | [m] from f_i = |B_i − A_i|² − l² (the measure of ``_kin_kernels.residual``,
+    here from constraint values already computed, so without the trigonometry of q again)."""
+    worst = 0.0
+    for i in range(4):
+        d2 = f[i] + l * l
+        if not (d2 >= 0.0):  # NaN anywhere in the pose must never pass as a small residual
+            return math.inf
+        worst = max(worst, abs(math.sqrt(d2) - l))
+    return worst
 
-    Real roots θ of the degree-8 polynomial (:func:`circle_roots`); per root, D from U X = b: X in the plane of
+
+@_jit
+def _polish(gp, pose, cq, sq, f, A, B, step, M):
+    """Newton on the four leg constraints in place on ``pose`` until its step is below 1e-15 (at most 15 steps);
+    returns the residual [m] and det A at the final pose, both from one last evaluation."""
+    rl = gp[_RL]
+    for _ in range(15):
+        system_cs(gp, pose, cq, sq, f, A, B)
+        if not solve4(A, f, step, M):
+            break
+        ok = True
+        for j in range(4):
+            ok = ok and math.isfinite(step[j])
+        if not ok:
+            break
+        for j in range(4):
+            pose[j] -= step[j]
+        if max(abs(step[0]), abs(step[1]), abs(step[2])) + rl * abs(step[3]) < 1e-15:
+            break
+    system_cs(gp, pose, cq, sq, f, A, B)
+    return _worst(f, gp[_LR]), det4(A)
+
+
+_WS = _WS_ROOTS + 2 * _NROOT + 12 + 9 + 9 + 4 + 4 + 4 + 16 + 4 + 4 + 20 + 9 + 3 + 3 + 3 + 8 + 2 * MAX_SOL
+
+
+@_jit
+def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
+    """Every real FK solution of one q into out (8, 4), sorted by z; returns their number. ``ws``: _WS floats.
+
+    Real roots θ of the degree-8 polynomial (:func:`real_thetas`); per root, D from U X = b: X in the plane of
     the two rows of U whose cross product is largest (solved exactly there), plus ±√(l² − |X_p|²) along that
     cross product, which is the third row's direction only in the degenerate case. One of the two signs is the
     solution; where det U ≡ 0 (the symmetric pose) both are, the mirror-image pair. Each candidate is polished
     by Newton on the four constraints, kept if every residual ≤ FK_RESIDUAL_TOL, and de-duplicated.
     """
     L, hh, rl = gp[_L], gp[_HH], gp[_RL]
-    G = np.empty((4, 3))
-    coef = np.empty(9)
-    fk_polynomial(gp, q, G, coef)
-    thetas = np.empty(8)
-    nroot = circle_roots(coef, thetas)
+    o = _WS_ROOTS
+    thetas = ws[o : o + 2 * _NROOT]
+    o += 2 * _NROOT
+    G = ws[o : o + 12].reshape((4, 3))
+    o += 12
+    coef = ws[o : o + 9]
+    o += 9
+    U = ws[o : o + 9].reshape((3, 3))
+    o += 9
+    cq, sq, cand, f = ws[o : o + 4], ws[o + 4 : o + 8], ws[o + 8 : o + 12], ws[o + 12 : o + 16]
+    o += 16
+    A = ws[o : o + 16].reshape((4, 4))
+    o += 16
+    B, step = ws[o : o + 4], ws[o + 4 : o + 8]
+    o += 8
+    M = ws[o : o + 20].reshape((4, 5))
+    o += 20
+    b, Q1, nrm = ws[o : o + 3], ws[o + 3 : o + 6], ws[o + 6 : o + 9]
+    o += 9
+    pair = ws[o : o + 8].reshape((2, 4))
+    for i in range(4):
+        cq[i], sq[i] = math.cos(q[i]), math.sin(q[i])
+    fk_polynomial_cs(gp, cq, sq, G, coef)
+    nroot = real_thetas(coef, thetas, ws)
     lt2 = (gp[_LR] / L) ** 2
     count = 0
-    cand = np.empty(4)
-    f = np.empty(4)
-    A = np.empty((4, 4))
-    B = np.empty(4)
-    U = np.empty((3, 3))
-    b = np.empty(3)
-    Q1 = np.empty(3)
-    nrm = np.empty(3)
-    pair = np.empty((2, 4))
-    pres = np.empty(2)
     for r in range(nroot):
         th = thetas[r]
         st, ct = math.sin(th), math.cos(th)
@@ -274,20 +394,26 @@ def fk_all_one(gp, q, out, out_res, out_det) -> int:
         # Of the two signs, the solution satisfies all four constraints at once; the other misses the third row
         # of U unless U is (nearly) singular. Polish only the candidates within a factor of the better one, so
         # that Newton does not wander from a start that is no solution at all.
+        res0 = math.inf
+        res1 = math.inf
         for sgn_i in range(2):
             sgn = 1.0 - 2.0 * sgn_i
             pair[sgn_i, 0] = (Q1[0] + xp0 + sgn * lam * nrm[0]) * L
             pair[sgn_i, 1] = (Q1[1] + xp1 + sgn * lam * nrm[1]) * L
             pair[sgn_i, 2] = (Q1[2] + xp2 + sgn * lam * nrm[2]) * L
             pair[sgn_i, 3] = th
-            pres[sgn_i] = residual(gp, pair[sgn_i], q)
-        floor = min(pres[0], pres[1])
+            system_cs(gp, pair[sgn_i], cq, sq, f, A, B)
+            if sgn_i == 0:
+                res0 = _worst(f, gp[_LR])
+            else:
+                res1 = _worst(f, gp[_LR])
+        floor = min(res0, res1)
         for sgn_i in range(2):
-            if pres[sgn_i] > 10.0 * floor + 1e-6 * gp[_LR]:
+            if (res0 if sgn_i == 0 else res1) > 10.0 * floor + 1e-6 * gp[_LR]:
                 continue
-            cand[:] = pair[sgn_i]
-            newton(gp, cand, q, 15, 1e-15)
-            res = residual(gp, cand, q)
+            for j in range(4):
+                cand[j] = pair[sgn_i, j]
+            res, det = _polish(gp, cand, cq, sq, f, A, B, step, M)
             if not res <= FK_RESIDUAL_TOL:
                 continue
             cand[3] = wrap(cand[3])
@@ -306,10 +432,26 @@ def fk_all_one(gp, q, out, out_res, out_det) -> int:
                 pos -= 1
             out[pos] = cand
             out_res[pos] = res
-            system(gp, cand, q, f, A, B)
-            out_det[pos] = det4(A)
+            out_det[pos] = det
             count += 1
     return count
+
+
+@_jit
+def fk_all_one(gp, q, out, out_res, out_det) -> int:
+    """:func:`fk_all_ws` with its own scratch."""
+    return fk_all_ws(gp, q, out, out_res, out_det, np.empty(_WS))
+
+
+@_jit
+def fk_all_checked(gp, lo, hi, q, out) -> int:
+    """The fast path of ``fk.fk_all``: −1 if a leg angle is outside [lo, hi] or not finite (the caller then
+    raises the checked error), else :func:`fk_all_ws` into out (8, 4)."""
+    for i in range(4):
+        if not (lo <= q[i] <= hi):
+            return -1
+    ws = np.empty(_WS)
+    return fk_all_ws(gp, q, out, ws[_WS - 2 * MAX_SOL : _WS - MAX_SOL], ws[_WS - MAX_SOL :], ws)
 
 
 @_jit_batch
@@ -319,8 +461,9 @@ def fk_all_batch(gp, qs):
     res = np.full((n, MAX_SOL), np.nan)
     dets = np.full((n, MAX_SOL), np.nan)
     count = np.zeros(n, dtype=np.int64)
+    ws = np.empty(_WS)
     for k in range(n):
-        count[k] = fk_all_one(gp, qs[k], out[k], res[k], dets[k])
+        count[k] = fk_all_ws(gp, qs[k], out[k], res[k], dets[k], ws)
     return out, res, dets, count
 
 
@@ -332,9 +475,10 @@ def fk_pick_into(gp, qs, refs, mode_sign, use_mode, out) -> int:
     sols = np.empty((MAX_SOL, 4))
     res = np.empty(MAX_SOL)
     dets = np.empty(MAX_SOL)
+    ws = np.empty(_WS)
     rl = gp[_RL]
     for k in range(qs.shape[0]):
-        cnt = fk_all_one(gp, qs[k], sols, res, dets)
+        cnt = fk_all_ws(gp, qs[k], sols, res, dets, ws)
         best = np.inf
         for s in range(cnt):
             if use_mode and not same_sign(dets[s], mode_sign):

@@ -27,18 +27,13 @@ from origami_haptics.mechanism._fk_coefficients import fk_coefficients as _fk_co
 from origami_haptics.mechanism._fk_kernels import (  # noqa: F401
     FK_DEDUP_TOL,
     MAX_SOL,
-    _T_TO_Z,
-    _T_TO_Z_IM,
-    _T_TO_Z_RE,
-    _aberth_start,
     _fkc,
-    _half_angle_to_circle,
     _pose_dist,
-    circle_roots,
     fk_all_batch,
     fk_all_one,
     fk_pick_into,
     fk_polynomial,
+    real_thetas,
 )
 from origami_haptics.mechanism._fourbar_kernels import (  # noqa: F401
     _reachable,

@@ -28,6 +28,7 @@ __all__ = ["FKSolutions", "FK_RESIDUAL_TOL", "fk", "fk_all", "fk_all_batch", "fk
 #: Residual [m] a forward-kinematics solution must meet on every leg constraint.
 FK_RESIDUAL_TOL = K.FK_RESIDUAL_TOL
 _MAX_SOL = FK.MAX_SOL
+_F64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -200,12 +201,20 @@ def fk_all(model: "DeviceModel", q: object) -> np.ndarray:
     InputError
         Not one vector of 4, non-finite, or a leg angle outside the mechanism's geometric range.
     """
+    c = compiled(model)
+    out = np.empty((_MAX_SOL, 4))
+    if type(q) is np.ndarray and q.shape == (4,) and q.dtype == _F64:
+        # Fast path (the real-time case): the kernel checks finiteness and the leg range itself and answers −1
+        # on a bad value, which then goes through the full check below for its message.
+        lo, hi = c.leg_range
+        n = FK.fk_all_checked(c.geometry, lo, hi, q, out)
+        if n >= 0:
+            return out[:n]
     qa = _args.leg_angles(model, q)
     if qa.ndim != 1:
         raise InputError(f"fk_all takes one leg-angle vector of shape (4,), got {qa.shape}; use fk_all_batch")
-    out = np.empty((_MAX_SOL, 4))
-    n = FK.fk_all_one(compiled(model).geometry, qa, out, np.empty(_MAX_SOL), np.empty(_MAX_SOL))
-    return out[:n].copy()
+    n = FK.fk_all_checked(c.geometry, -np.inf, np.inf, np.ascontiguousarray(qa), out)
+    return out[:n]
 
 
 def fk(model: "DeviceModel", q: object, guess: object | None = None) -> np.ndarray:
