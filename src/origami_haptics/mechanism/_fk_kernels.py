@@ -91,11 +91,15 @@ _RMAX = np.maximum(np.abs(_GRID[:-1]), np.abs(_GRID[1:]))
 _D3B = np.zeros((9, _NCELL))
 _D3B[3:] = _KK[3:] * (_KK[3:] - 1) * (_KK[3:] - 2) * _RMAX[None, :] ** (_KK[3:] - 3)
 _ROUND = 1e-14
+_HALF = 0.5 * np.diff(_GRID)
 #: Width [in t] below which a cell that is neither empty nor monotone is taken as a double root (the symmetric
-#: pose) or a pair of roots the arithmetic cannot separate; its point is polished like any other candidate.
+#: pose) or a pair of roots the arithmetic cannot separate; its point is polished like any other candidate. Below
+#: _NEAR already when both ends are within _FLAT (relative) of zero, and candidates closer than _NEAR are one.
 _TINY = 1e-9
+_NEAR = 1e-6
+_FLAT = 1e-11
 _NSTACK = 48
-_NROOT = 24
+_NROOT = 32
 
 
 @_jit
@@ -163,8 +167,9 @@ def _monotone_half(d, e, H, m3) -> bool:
 
 
 @_jit
-def _tables(c, vals, m3):
-    """p, p', p'' and Σ|c_k||t|^k at the grid (rows of vals) and the bound on |p'''| per cell."""
+def _tables(c, vals, m3, easy):
+    """p, p', p'' and Σ|c_k||t|^k at the grid (rows of vals), the bound on |p‴| per cell, and easy[j] > 0 where
+    the first-order bound from both ends already proves cell j empty (most cells: one vectorised pass)."""
     for j in range(_NCELL + 1):
         vals[0, j] = 0.0
         vals[1, j] = 0.0
@@ -183,13 +188,22 @@ def _tables(c, vals, m3):
         if k >= 3:
             for j in range(_NCELL):
                 m3[j] += ak * _D3B[k, j]
+    for j in range(_NCELL):
+        H = _HALF[j]
+        r3 = m3[j] * H * H * H / 6.0
+        left = abs(vals[0, j]) - (abs(vals[1, j]) + 0.5 * abs(vals[2, j]) * H) * H - r3 - _ROUND * vals[3, j]
+        right = abs(vals[0, j + 1]) - (abs(vals[1, j + 1]) + 0.5 * abs(vals[2, j + 1]) * H) * H - r3
+        easy[j] = min(left, right - _ROUND * vals[3, j + 1])
 
 
 @_jit
-def _chart_roots(c, vals, m3, stack, out) -> int:
+def _chart_roots(c, vals, m3, easy, stack, out) -> int:
     """Real roots in [−1, 1] of the degree-8 polynomial c, into out; the chart's end 1 is included, −1 too."""
     n = 0
+    last_leaf = -3.0  # the last candidate from an unresolved cell (none yet)
     for j in range(_NCELL):
+        if easy[j] > 0.0:
+            continue
         for r in range(4):
             stack[0, r] = vals[r, j]
             stack[0, 5 + r] = vals[r, j + 1]
@@ -216,9 +230,15 @@ def _chart_roots(c, vals, m3, stack, out) -> int:
                     continue
             elif _empty_half(fa, da, ea, sa, H, m3[j]) and _empty_half(fb, -db, eb, sb, H, m3[j]):
                 continue
-            if 2.0 * H <= _TINY or ns + 2 > stack.shape[0]:
-                out[n] = a if abs(fa) <= abs(fb) else b
-                n += 1
+            flat = 2.0 * H <= _NEAR and max(abs(fa) / sa, abs(fb) / sb) <= _FLAT
+            if flat or 2.0 * H <= _TINY or ns + 2 > stack.shape[0]:
+                # One candidate per run of such cells: around a double root the polynomial stays within rounding
+                # of zero over ~√(rounding) in t, which would otherwise give a hundred candidates of one pose.
+                x = a if abs(fa) <= abs(fb) else b
+                if not (last_leaf > -2.0 and x - last_leaf <= _NEAR):
+                    out[n] = x
+                    n += 1
+                last_leaf = x
                 continue
             mid = a + H
             fm, dm, em, sm = _eval(c, mid)
@@ -249,29 +269,35 @@ def real_thetas(coef, thetas, ws) -> int:
     rev = ws[o : o + 9]
     o += 9
     roots = ws[o : o + _NROOT]
-    _tables(coef, vals, m3)
-    nt = _chart_roots(coef, vals, m3, stack, roots)
-    for i in range(nt):
-        thetas[i] = 2.0 * math.atan(roots[i])
+    o += _NROOT
+    easy = ws[o : o + _NCELL]
+    _tables(coef, vals, m3, easy)
+    n = 0
+    for i in range(_chart_roots(coef, vals, m3, easy, stack, roots)):
+        n = _add_theta(thetas, n, 2.0 * math.atan(roots[i]))
     p_lo, p_hi = vals[0, 0], vals[0, _NCELL]
     for k in range(9):
         rev[k] = coef[8 - k]
-    _tables(rev, vals, m3)
-    vals[0, 0], vals[0, _NCELL] = p_lo, p_hi
-    n = nt
-    for i in range(_chart_roots(rev, vals, m3, stack, roots)):
+    _tables(rev, vals, m3, easy)
+    vals[0, 0], vals[0, _NCELL] = p_lo, p_hi  # the same numbers up to rounding, which easy[] allows for
+    for i in range(_chart_roots(rev, vals, m3, easy, stack, roots)):
         th = 2.0 * math.atan2(1.0, roots[i])
-        th = th - 2.0 * math.pi if th > math.pi else th
-        dup = False
-        for r in range(nt):
-            dup = dup or abs(th - thetas[r]) < 1e-12
-        if not dup:
-            thetas[n] = th
-            n += 1
+        n = _add_theta(thetas, n, th - 2.0 * math.pi if th > math.pi else th)
     return n
 
 
-_WS_ROOTS = 4 * (_NCELL + 1) + _NCELL + 10 * _NSTACK + 9 + _NROOT
+@_jit
+def _add_theta(thetas, n, th) -> int:
+    """Append θ unless it is within 1e-9 rad of one already there (the same root seen from both sides of a grid
+    point or of the seam between the charts; two distinct roots that close are one pose to 1e-11 m)."""
+    for r in range(n):
+        if abs(wrap(th - thetas[r])) < 1e-9:
+            return n
+    thetas[n] = th
+    return n + 1
+
+
+_WS_ROOTS = 4 * (_NCELL + 1) + 2 * _NCELL + 10 * _NSTACK + 9 + _NROOT
 
 
 @_jit
@@ -295,8 +321,9 @@ def _worst(f, l) -> float:
 
 @_jit
 def _polish(gp, pose, cq, sq, f, A, B, step, M):
-    """Newton on the four leg constraints in place on ``pose`` until its step is below 1e-15 (at most 15 steps);
-    returns the residual [m] and det A at the final pose, both from one last evaluation."""
+    """Newton on the four leg constraints in place on ``pose`` until a step is below 1e-12 m (θ weighted by h/2;
+    at most 15 steps): convergence is quadratic, so the error left after such a step is ~1e-20 m and one more step
+    would change nothing. Returns the residual [m] and det A at the final pose, both from one last evaluation."""
     rl = gp[_RL]
     for _ in range(15):
         system_cs(gp, pose, cq, sq, f, A, B)
@@ -309,7 +336,7 @@ def _polish(gp, pose, cq, sq, f, A, B, step, M):
             break
         for j in range(4):
             pose[j] -= step[j]
-        if max(abs(step[0]), abs(step[1]), abs(step[2])) + rl * abs(step[3]) < 1e-15:
+        if max(abs(step[0]), abs(step[1]), abs(step[2])) + rl * abs(step[3]) < 1e-12:
             break
     system_cs(gp, pose, cq, sq, f, A, B)
     return _worst(f, gp[_LR]), det4(A)
