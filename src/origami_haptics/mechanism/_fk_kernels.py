@@ -86,36 +86,34 @@ _D1 = np.zeros_like(_POW)
 _D1[1:] = _KK[1:] * _GRID[None, :] ** (_KK[1:] - 1)
 _D2 = np.zeros_like(_POW)
 _D2[2:] = _KK[2:] * (_KK[2:] - 1) * _GRID[None, :] ** (_KK[2:] - 2)
-_APOW = np.abs(_POW)
 _RMAX = np.maximum(np.abs(_GRID[:-1]), np.abs(_GRID[1:]))
 _D3B = np.zeros((9, _NCELL))
 _D3B[3:] = _KK[3:] * (_KK[3:] - 1) * (_KK[3:] - 2) * _RMAX[None, :] ** (_KK[3:] - 3)
-_ROUND = 1e-14
+# Noise of a computed value of p at |t| ≤ 1: Horner's rounding (≤ 16 u Σ|c_k| ≤ 2e-14 max|c_k|) plus that of the
+# coefficients themselves (~1e-13 max|c_k|): where the polynomial has a double root, e.g. at the symmetric pose,
+# the computed coefficients may miss it by that much, and a cell within the noise of zero is never declared empty.
+_NOISE = 2e-13
 _HALF = 0.5 * np.diff(_GRID)
 #: Width [in t] below which a cell that is neither empty nor monotone is taken as a double root (the symmetric
 #: pose) or a pair of roots the arithmetic cannot separate; its point is polished like any other candidate. Below
-#: _NEAR already when both ends are within _FLAT (relative) of zero, and candidates closer than _NEAR are one.
+#: _NEAR already when both ends are within ten times the noise of zero, and candidates closer than _NEAR are one.
 _TINY = 1e-9
 _NEAR = 1e-6
-_FLAT = 1e-11
-_NSTACK = 48
+_NSTACK = 40
 _NROOT = 32
 
 
 @_jit
-def _eval(c, x):
-    """p(x), p'(x), p''(x) and Σ|c_k||x|^k of the degree-8 polynomial c (ascending)."""
+def _eval(c, x, noise):
+    """p(x), p'(x), p''(x) of the degree-8 polynomial c (ascending), and ``noise`` (the stack's layout)."""
     p = c[8]
     dp = 0.0
     d2 = 0.0
-    s = abs(c[8])
-    ax = abs(x)
     for j in range(7, -1, -1):
         d2 = d2 * x + dp
         dp = dp * x + p
         p = p * x + c[j]
-        s = s * ax + abs(c[j])
-    return p, dp, 2.0 * d2, s
+    return p, dp, 2.0 * d2, noise
 
 
 @_jit
@@ -134,7 +132,7 @@ def _newton_in(c, a, b, fa, fb, da, db):
         if abs(xn - x) <= 1e-12 * (1.0 + abs(x)):  # quadratic convergence: the error is now far below this step
             return xn
         x = xn
-        fx, dx, _e, _s = _eval(c, x)
+        fx, dx, _e, _s = _eval(c, x, 0.0)
         if fx == 0.0:
             return x
         if (fx > 0.0) == (flo > 0.0):
@@ -145,7 +143,22 @@ def _newton_in(c, a, b, fa, fb, da, db):
 
 
 @_jit
-def _empty_half(f, d, e, s, H, m3) -> bool:
+def _extremum(c, x, lo, hi) -> float:
+    """Newton on p' from x, kept in [lo, hi]: the double root itself (a simple root of p'), not a point of the
+    band around it where p is within rounding of zero (so that both mirror-image poses come out of one θ)."""
+    for _ in range(20):
+        _f, d, e, _n = _eval(c, x, 0.0)
+        if e == 0.0:
+            return x
+        xn = min(max(x - d / e, lo), hi)
+        if abs(xn - x) <= 1e-15 * (1.0 + abs(x)):
+            return xn
+        x = xn
+    return x
+
+
+@_jit
+def _empty_half(f, d, e, noise, H, m3) -> bool:
     """True if p has no zero within H of a point where p = f, p' = d (along the direction of travel), p'' = e."""
     if f < 0.0:
         f, d, e = -f, -d, -e
@@ -154,7 +167,7 @@ def _empty_half(f, d, e, s, H, m3) -> bool:
         v = -d / e
         if 0.0 < v < H:
             low = min(low, f + 0.5 * d * v)
-    return low > m3 * H * H * H / 6.0 + _ROUND * s
+    return low > m3 * H * H * H / 6.0 + noise
 
 
 @_jit
@@ -167,37 +180,34 @@ def _monotone_half(d, e, H, m3) -> bool:
 
 
 @_jit
-def _tables(c, vals, m3, easy):
-    """p, p', p'' and Σ|c_k||t|^k at the grid (rows of vals), the bound on |p‴| per cell, and easy[j] > 0 where
+def _tables(c, noise, vals, m3, easy):
+    """p, p', p'' and the noise of p at the grid (rows of vals), the bound on |p‴| per cell, and easy[j] > 0 where
     the first-order bound from both ends already proves cell j empty (most cells: one vectorised pass)."""
+    f, d, e = vals[0], vals[1], vals[2]
+    c0, c1, c2, c3, c4, c5, c6, c7, c8 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]
+    # point by point with the sums in registers (independent products: the table's point, not Horner's chain)
     for j in range(_NCELL + 1):
-        vals[0, j] = 0.0
-        vals[1, j] = 0.0
-        vals[2, j] = 0.0
-        vals[3, j] = 0.0
+        f[j] = (c0 + c1 * _POW[1, j] + c2 * _POW[2, j] + c3 * _POW[3, j] + c4 * _POW[4, j] + c5 * _POW[5, j]
+                + c6 * _POW[6, j] + c7 * _POW[7, j] + c8 * _POW[8, j])
+        d[j] = (c1 + c2 * _D1[2, j] + c3 * _D1[3, j] + c4 * _D1[4, j] + c5 * _D1[5, j] + c6 * _D1[6, j]
+                + c7 * _D1[7, j] + c8 * _D1[8, j])
+        e[j] = (2.0 * c2 + c3 * _D2[3, j] + c4 * _D2[4, j] + c5 * _D2[5, j] + c6 * _D2[6, j] + c7 * _D2[7, j]
+                + c8 * _D2[8, j])
+        vals[3, j] = noise
+    a3, a4, a5, a6, a7, a8 = abs(c3), abs(c4), abs(c5), abs(c6), abs(c7), abs(c8)
     for j in range(_NCELL):
-        m3[j] = 0.0
-    for k in range(9):
-        ck = c[k]
-        ak = abs(ck)
-        for j in range(_NCELL + 1):
-            vals[0, j] += ck * _POW[k, j]
-            vals[1, j] += ck * _D1[k, j]
-            vals[2, j] += ck * _D2[k, j]
-            vals[3, j] += ak * _APOW[k, j]
-        if k >= 3:
-            for j in range(_NCELL):
-                m3[j] += ak * _D3B[k, j]
+        m3[j] = (a3 * _D3B[3, j] + a4 * _D3B[4, j] + a5 * _D3B[5, j] + a6 * _D3B[6, j] + a7 * _D3B[7, j]
+                 + a8 * _D3B[8, j])
     for j in range(_NCELL):
         H = _HALF[j]
-        r3 = m3[j] * H * H * H / 6.0
-        left = abs(vals[0, j]) - (abs(vals[1, j]) + 0.5 * abs(vals[2, j]) * H) * H - r3 - _ROUND * vals[3, j]
-        right = abs(vals[0, j + 1]) - (abs(vals[1, j + 1]) + 0.5 * abs(vals[2, j + 1]) * H) * H - r3
-        easy[j] = min(left, right - _ROUND * vals[3, j + 1])
+        r3 = m3[j] * H * H * H / 6.0 + noise
+        left = abs(f[j]) - (abs(d[j]) + 0.5 * abs(e[j]) * H) * H
+        right = abs(f[j + 1]) - (abs(d[j + 1]) + 0.5 * abs(e[j + 1]) * H) * H
+        easy[j] = min(left, right) - r3
 
 
 @_jit
-def _chart_roots(c, vals, m3, easy, stack, out) -> int:
+def _chart_roots(c, noise, vals, m3, easy, stack, out) -> int:
     """Real roots in [−1, 1] of the degree-8 polynomial c, into out; the chart's end 1 is included, −1 too."""
     n = 0
     last_leaf = -3.0  # the last candidate from an unresolved cell (none yet)
@@ -230,18 +240,18 @@ def _chart_roots(c, vals, m3, easy, stack, out) -> int:
                     continue
             elif _empty_half(fa, da, ea, sa, H, m3[j]) and _empty_half(fb, -db, eb, sb, H, m3[j]):
                 continue
-            flat = 2.0 * H <= _NEAR and max(abs(fa) / sa, abs(fb) / sb) <= _FLAT
+            flat = 2.0 * H <= _NEAR and abs(fa) <= 10.0 * sa and abs(fb) <= 10.0 * sb
             if flat or 2.0 * H <= _TINY or ns + 2 > stack.shape[0]:
                 # One candidate per run of such cells: around a double root the polynomial stays within rounding
                 # of zero over ~√(rounding) in t, which would otherwise give a hundred candidates of one pose.
-                x = a if abs(fa) <= abs(fb) else b
-                if not (last_leaf > -2.0 and x - last_leaf <= _NEAR):
+                x = _extremum(c, a if abs(fa) <= abs(fb) else b, _GRID[j], _GRID[j + 1])
+                if not (last_leaf > -2.0 and abs(x - last_leaf) <= _NEAR):
                     out[n] = x
                     n += 1
                 last_leaf = x
                 continue
             mid = a + H
-            fm, dm, em, sm = _eval(c, mid)
+            fm, dm, em, sm = _eval(c, mid, noise)
             # the right half [mid, b] keeps slot ns (its right end is already there), the left half goes on top
             stack[ns, 0], stack[ns, 1], stack[ns, 2], stack[ns, 3], stack[ns, 4] = fm, dm, em, sm, mid
             stack[ns + 1, 0], stack[ns + 1, 1], stack[ns + 1, 2], stack[ns + 1, 3], stack[ns + 1, 4] = fa, da, ea, sa, a
@@ -271,16 +281,20 @@ def real_thetas(coef, thetas, ws) -> int:
     roots = ws[o : o + _NROOT]
     o += _NROOT
     easy = ws[o : o + _NCELL]
-    _tables(coef, vals, m3, easy)
+    cmax = 0.0
+    for k in range(9):
+        cmax = max(cmax, abs(coef[k]))
+    noise = _NOISE * cmax
+    _tables(coef, noise, vals, m3, easy)
     n = 0
-    for i in range(_chart_roots(coef, vals, m3, easy, stack, roots)):
+    for i in range(_chart_roots(coef, noise, vals, m3, easy, stack, roots)):
         n = _add_theta(thetas, n, 2.0 * math.atan(roots[i]))
     p_lo, p_hi = vals[0, 0], vals[0, _NCELL]
     for k in range(9):
         rev[k] = coef[8 - k]
-    _tables(rev, vals, m3, easy)
-    vals[0, 0], vals[0, _NCELL] = p_lo, p_hi  # the same numbers up to rounding, which easy[] allows for
-    for i in range(_chart_roots(rev, vals, m3, easy, stack, roots)):
+    _tables(rev, noise, vals, m3, easy)
+    vals[0, 0], vals[0, _NCELL] = p_lo, p_hi  # the same numbers up to rounding, which the noise allows for
+    for i in range(_chart_roots(rev, noise, vals, m3, easy, stack, roots)):
         th = 2.0 * math.atan2(1.0, roots[i])
         n = _add_theta(thetas, n, th - 2.0 * math.pi if th > math.pi else th)
     return n
@@ -374,8 +388,6 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
     M = ws[o : o + 20].reshape((4, 5))
     o += 20
     b, Q1, nrm = ws[o : o + 3], ws[o + 3 : o + 6], ws[o + 6 : o + 9]
-    o += 9
-    pair = ws[o : o + 8].reshape((2, 4))
     for i in range(4):
         cq[i], sq[i] = math.cos(q[i]), math.sin(q[i])
     fk_polynomial_cs(gp, cq, sq, G, coef)
@@ -421,25 +433,24 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
         # Of the two signs, the solution satisfies all four constraints at once; the other misses the third row
         # of U unless U is (nearly) singular. Polish only the candidates within a factor of the better one, so
         # that Newton does not wander from a start that is no solution at all.
-        res0 = math.inf
-        res1 = math.inf
-        for sgn_i in range(2):
-            sgn = 1.0 - 2.0 * sgn_i
-            pair[sgn_i, 0] = (Q1[0] + xp0 + sgn * lam * nrm[0]) * L
-            pair[sgn_i, 1] = (Q1[1] + xp1 + sgn * lam * nrm[1]) * L
-            pair[sgn_i, 2] = (Q1[2] + xp2 + sgn * lam * nrm[2]) * L
-            pair[sgn_i, 3] = th
-            system_cs(gp, pair[sgn_i], cq, sq, f, A, B)
-            if sgn_i == 0:
-                res0 = _worst(f, gp[_LR])
-            else:
-                res1 = _worst(f, gp[_LR])
+        # Rows bi, bj of U X = b hold by construction and |X| = l by the choice of λ (unless clamped), so the
+        # leg left over, row k3, measures each sign's miss: u·X − b = (l² − |X − u|²)/2 ≈ −l ΔL (normalised).
+        k3 = 3 - bi - bj
+        base = U[k3, 0] * xp0 + U[k3, 1] * xp1 + U[k3, 2] * xp2 - b[k3]
+        along = lam * (U[k3, 0] * nrm[0] + U[k3, 1] * nrm[1] + U[k3, 2] * nrm[2])
+        lt = math.sqrt(lt2)
+        leg1 = max(math.sqrt(xp0 * xp0 + xp1 * xp1 + xp2 * xp2) - lt, 0.0)  # > 0 only where λ was clamped
+        res0 = max(abs(base + along) / lt, leg1) * L
+        res1 = max(abs(base - along) / lt, leg1) * L
         floor = min(res0, res1)
         for sgn_i in range(2):
             if (res0 if sgn_i == 0 else res1) > 10.0 * floor + 1e-6 * gp[_LR]:
                 continue
-            for j in range(4):
-                cand[j] = pair[sgn_i, j]
+            sgn = 1.0 - 2.0 * sgn_i
+            cand[0] = (Q1[0] + xp0 + sgn * lam * nrm[0]) * L
+            cand[1] = (Q1[1] + xp1 + sgn * lam * nrm[1]) * L
+            cand[2] = (Q1[2] + xp2 + sgn * lam * nrm[2]) * L
+            cand[3] = th
             res, det = _polish(gp, cand, cq, sq, f, A, B, step, M)
             if not res <= FK_RESIDUAL_TOL:
                 continue
