@@ -68,8 +68,10 @@ def test_real_roots_match_numpy_roots(model, q):
     if np.max(np.abs(coef)) < 1e-12:
         return  # the identically vanishing polynomial of level arms
     r = np.roots(coef[::-1])
-    real = r[np.abs(r.imag) <= 1e-9 * (1 + np.abs(r))].real
-    ref = np.sort(_wrap(2 * np.arctan(real)))
+    rel = np.abs(r.imag) / (1 + np.abs(r))
+    if np.any((rel > 1e-9) & (rel < 1e-4)):
+        return  # a double root (numpy splits it into a pair off the real line by ~√eps): see the other tests
+    ref = np.sort(_wrap(2 * np.arctan(r[rel <= 1e-9].real)))
     ours = _kernel_thetas(coef)
     # simple, well separated roots (the generic case): the same set
     if ref.size > 1 and np.min(np.diff(ref)) < 1e-4:
