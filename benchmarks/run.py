@@ -62,6 +62,7 @@ def kinematics(m, rep: int, quick: bool) -> None:
     qs = qs[ok]
     n_fk = 2000 if quick else 20000
     tracker = oh.FKTracker(m, pose)
+    q_home = oh.ik(m, np.array(m.limits.home_pose))  # q1 = q2 = q3 = q4: double roots
     from origami_haptics.mechanism import EncoderPose, MotorTargets
 
     neutral = np.array(m.limits.neutral_pose)
@@ -76,7 +77,8 @@ def kinematics(m, rep: int, quick: bool) -> None:
         ("ik, one pose", per_call(lambda: oh.ik(m, pose), 2000, rep), "µs", 10.0, "≤"),
         ("fk_track (Newton), one q", per_call(lambda: oh.fk_track(m, q, prev), 1000, rep), "µs", 30.0, "≤"),
         ("FKTracker.update, one q", per_call(lambda: tracker.update(q), 1000, rep), "µs", None, ""),
-        ("fk_all, one q", per_call(lambda: oh.fk_all(m, q), 200, rep), "µs", 50.0, "≤"),
+        ("fk_all, one q", per_call(lambda: oh.fk_all(m, q), 2000, rep), "µs", 3.0, "≤"),  # issue 22
+        ("fk_all, symmetric home pose", per_call(lambda: oh.fk_all(m, q_home), 500, rep), "µs", None, ""),
         ("fk (device mode), one q", per_call(lambda: oh.fk(m, q), 200, rep), "µs", None, ""),
         ("jacobian, one pose", t_jac, "µs", None, ""),
         ("motor_currents, one pose", t_cur, "µs", 2e6 * t_jac, "≤ 2 × jacobian ="),
@@ -88,12 +90,14 @@ def kinematics(m, rep: int, quick: bool) -> None:
     t_ik = per_call(lambda: oh.ik(m, poses, return_mask=True), 1, rep)
     t_fk = per_call(lambda: oh.fk_all_batch(m, qs[:n_fk]), 1, max(2, rep // 2))
     print(f"machine: {machine()}")
+    print(f"load average (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"{'benchmark':<34}{'measured':>16}   goal")
     for name, t, unit, goal, rel in rows:
         g = f"{rel} {goal:.3g} {unit}" if goal else ""
         print(f"{name:<34}{t * 1e6:>13.2f} {unit}   {g}")
     print(f"{'ik batched (' + str(n_batch) + ' poses)':<34}{n_batch / t_ik:>13.3g} /s    ≥ 2e+06 /s")
     print(f"{'fk_all batched (' + str(n_fk) + ' q)':<34}{n_fk / t_fk:>13.3g} /s    ≥ 5e+04 /s")
+    print(f"{'fk_all_batch, per q':<34}{t_fk / n_fk * 1e6:>13.2f} µs   ≤ 2 µs")  # issue 22
 
 
 def scene_ticks(m, n: int) -> None:

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 import origami_haptics as oh
 from origami_haptics.mechanism import _fk_kernels as FK
+from origami_haptics.mechanism import _fk_roots as FR
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.kinematics import FK_RESIDUAL_TOL, constraint_residuals, fk_polynomial, pose_distance
 
@@ -25,8 +26,8 @@ def _wrap(a):
 
 
 def _kernel_thetas(coef):
-    th = np.empty(2 * FK._NROOT)
-    n = FK.real_thetas(np.ascontiguousarray(coef, dtype=float), th, np.empty(FK._WS))
+    th = np.empty(2 * FR._NROOT)
+    n = FR.real_thetas(np.ascontiguousarray(coef, dtype=float), th, np.empty(FK._WS))
     return np.sort(th[:n])
 
 

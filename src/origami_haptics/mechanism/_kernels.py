@@ -33,8 +33,8 @@ from origami_haptics.mechanism._fk_kernels import (  # noqa: F401
     fk_all_one,
     fk_pick_into,
     fk_polynomial,
-    real_thetas,
 )
+from origami_haptics.mechanism._fk_roots import real_thetas  # noqa: F401
 from origami_haptics.mechanism._fourbar_kernels import (  # noqa: F401
     _reachable,
     counts_to_pose,

@@ -203,7 +203,7 @@ def fk_all(model: "DeviceModel", q: object) -> np.ndarray:
     """
     c = compiled(model)
     out = np.empty((_MAX_SOL, 4))
-    if type(q) is np.ndarray and q.shape == (4,) and q.dtype == _F64:
+    if type(q) is np.ndarray and q.ndim == 1 and q.dtype is _F64 and q.size == 4:
         # Fast path (the real-time case): the kernel checks finiteness and the leg range itself and answers −1
         # on a bad value, which then goes through the full check below for its message.
         lo, hi = c.leg_range

@@ -1,0 +1,259 @@
+"""Compiled kernel (numba) of the real roots of the degree-8 FK polynomial: :func:`real_thetas`.
+
+Private to the ``mechanism`` subpackage (used by :mod:`._fk_kernels`). Only real roots are wanted, so they are
+isolated on the real line directly instead of finding all eight complex roots: two charts, t = tan(θ/2) for
+|θ| ≤ 90° and s = 1/t for |θ| ≥ 90°, each cut by a fixed grid into cells that a Taylor bound proves empty, proves
+to hold exactly one root (then found by bracketed Newton), or splits; double roots (the symmetric pose) come out
+as the extremum of a band of cells within rounding of zero.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from origami_haptics._util.jit import jit as _jit
+from origami_haptics.mechanism._kin_kernels import wrap
+
+__all__: list[str] = []
+
+# Each chart is cut into cells uniform in θ (5.6°). Per cell, with f, f', f'' at its ends and M3 ≥ |f'''| on it
+# (from Σ k(k−1)(k−2)|c_k| R^(k−3), R the cell's largest |t|), the Taylor quadratic from each end, within
+# M3 δ³/6, either stays away from zero over half the cell (no root), or f' keeps one sign (monotone: with a sign
+# change, exactly one root). Otherwise the cell is halved. Rounding is covered by the margin _NOISE below.
+_NCELL = 32
+_GRID = np.tan(np.linspace(-np.pi / 4, np.pi / 4, _NCELL + 1))
+_GRID[0], _GRID[_NCELL // 2], _GRID[_NCELL] = -1.0, 0.0, 1.0  # exact ends, shared by the two charts
+_KK = np.arange(9)[:, None]
+_POW = _GRID[None, :] ** _KK  # (9, N+1): t_j^k
+_D1 = np.zeros_like(_POW)
+_D1[1:] = _KK[1:] * _GRID[None, :] ** (_KK[1:] - 1)
+_D2 = np.zeros_like(_POW)
+_D2[2:] = _KK[2:] * (_KK[2:] - 1) * _GRID[None, :] ** (_KK[2:] - 2)
+_RMAX = np.maximum(np.abs(_GRID[:-1]), np.abs(_GRID[1:]))
+_D3B = np.zeros((9, _NCELL))
+_D3B[3:] = _KK[3:] * (_KK[3:] - 1) * (_KK[3:] - 2) * _RMAX[None, :] ** (_KK[3:] - 3)
+# Noise of a computed value of p at |t| ≤ 1: Horner's rounding (≤ 16 u Σ|c_k| ≤ 2e-14 max|c_k|) plus that of the
+# coefficients themselves (~1e-13 max|c_k|): where the polynomial has a double root, e.g. at the symmetric pose,
+# the computed coefficients may miss it by that much, and a cell within the noise of zero is never declared empty.
+_NOISE = 2e-13
+_HALF = 0.5 * np.diff(_GRID)
+#: Width [in t] below which a cell that is neither empty nor monotone is taken as a double root (the symmetric
+#: pose) or a pair of roots the arithmetic cannot separate; its point is polished like any other candidate. Below
+#: _NEAR already when both ends are within ten times the noise of zero, and candidates closer than _NEAR are one.
+_TINY = 1e-9
+_NEAR = 1e-6
+_NSTACK = 40
+_NROOT = 32
+
+
+@_jit
+def _eval(c, x, noise):
+    """p(x), p'(x), p''(x) of the degree-8 polynomial c (ascending), and ``noise`` (the stack's layout)."""
+    p = c[8]
+    dp = 0.0
+    d2 = 0.0
+    for j in range(7, -1, -1):
+        d2 = d2 * x + dp
+        dp = dp * x + p
+        p = p * x + c[j]
+    return p, dp, 2.0 * d2, noise
+
+
+@_jit
+def _newton_in(c, a, b, fa, fb, da, db):
+    """The root of c in [a, b], where c is monotone and fa, fb have opposite signs: Newton from the end with the
+    smaller Newton step, bisection whenever a step would leave the bracket."""
+    if abs(fa) * abs(db) <= abs(fb) * abs(da):
+        x, fx, dx = a, fa, da
+    else:
+        x, fx, dx = b, fb, db
+    lo, hi, flo = a, b, fa
+    for _ in range(100):
+        xn = x - fx / dx if dx != 0.0 else 0.5 * (lo + hi)
+        if not (lo <= xn <= hi):
+            xn = 0.5 * (lo + hi)
+        if abs(xn - x) <= 1e-12 * (1.0 + abs(x)):  # quadratic convergence: the error is now far below this step
+            return xn
+        x = xn
+        fx, dx, _e, _s = _eval(c, x, 0.0)
+        if fx == 0.0:
+            return x
+        if (fx > 0.0) == (flo > 0.0):
+            lo, flo = x, fx
+        else:
+            hi = x
+    return x
+
+
+@_jit
+def _extremum(c, x, lo, hi) -> float:
+    """Newton on p' from x, kept in [lo, hi]: the double root itself (a simple root of p'), not a point of the
+    band around it where p is within rounding of zero (so that both mirror-image poses come out of one θ)."""
+    for _ in range(20):
+        _f, d, e, _n = _eval(c, x, 0.0)
+        if e == 0.0:
+            return x
+        xn = min(max(x - d / e, lo), hi)
+        if abs(xn - x) <= 1e-15 * (1.0 + abs(x)):
+            return xn
+        x = xn
+    return x
+
+
+@_jit
+def _empty_half(f, d, e, noise, H, m3) -> bool:
+    """True if p has no zero within H of a point where p = f, p' = d (along the direction of travel), p'' = e."""
+    if f < 0.0:
+        f, d, e = -f, -d, -e
+    low = min(f, f + d * H + 0.5 * e * H * H)
+    if e > 0.0:
+        v = -d / e
+        if 0.0 < v < H:
+            low = min(low, f + 0.5 * d * v)
+    return low > m3 * H * H * H / 6.0 + noise
+
+
+@_jit
+def _monotone_half(d, e, H, m3) -> bool:
+    """True if p' has no zero within H of a point where p' = d, p'' = e (along the direction of travel)."""
+    d2 = d + e * H
+    if (d > 0.0) != (d2 > 0.0):
+        return False
+    return min(abs(d), abs(d2)) > 0.5 * m3 * H * H
+
+
+@_jit
+def _tables(c, noise, vals, m3, easy):
+    """p, p', p'' and the noise of p at the grid (rows of vals), the bound on |p‴| per cell, and easy[j] > 0 where
+    the first-order bound from both ends already proves cell j empty (most cells: one vectorised pass)."""
+    f, d, e = vals[0], vals[1], vals[2]
+    c0, c1, c2, c3, c4, c5, c6, c7, c8 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]
+    # point by point with the sums in registers (independent products: the table's point, not Horner's chain)
+    for j in range(_NCELL + 1):
+        f[j] = (c0 + c1 * _POW[1, j] + c2 * _POW[2, j] + c3 * _POW[3, j] + c4 * _POW[4, j] + c5 * _POW[5, j]
+                + c6 * _POW[6, j] + c7 * _POW[7, j] + c8 * _POW[8, j])
+        d[j] = (c1 + c2 * _D1[2, j] + c3 * _D1[3, j] + c4 * _D1[4, j] + c5 * _D1[5, j] + c6 * _D1[6, j]
+                + c7 * _D1[7, j] + c8 * _D1[8, j])
+        e[j] = (2.0 * c2 + c3 * _D2[3, j] + c4 * _D2[4, j] + c5 * _D2[5, j] + c6 * _D2[6, j] + c7 * _D2[7, j]
+                + c8 * _D2[8, j])
+        vals[3, j] = noise
+    a3, a4, a5, a6, a7, a8 = abs(c3), abs(c4), abs(c5), abs(c6), abs(c7), abs(c8)
+    for j in range(_NCELL):
+        m3[j] = (a3 * _D3B[3, j] + a4 * _D3B[4, j] + a5 * _D3B[5, j] + a6 * _D3B[6, j] + a7 * _D3B[7, j]
+                 + a8 * _D3B[8, j])
+    for j in range(_NCELL):
+        H = _HALF[j]
+        r3 = m3[j] * H * H * H / 6.0 + noise
+        left = abs(f[j]) - (abs(d[j]) + 0.5 * abs(e[j]) * H) * H
+        right = abs(f[j + 1]) - (abs(d[j + 1]) + 0.5 * abs(e[j + 1]) * H) * H
+        easy[j] = min(left, right) - r3
+
+
+@_jit
+def _chart_roots(c, noise, vals, m3, easy, stack, out) -> int:
+    """Real roots in [−1, 1] of the degree-8 polynomial c, into out; the chart's end 1 is included, −1 too."""
+    n = 0
+    last_leaf = -3.0  # the last candidate from an unresolved cell (none yet)
+    for j in range(_NCELL):
+        if easy[j] > 0.0:
+            continue
+        for r in range(4):
+            stack[0, r] = vals[r, j]
+            stack[0, 5 + r] = vals[r, j + 1]
+        stack[0, 4], stack[0, 9] = _GRID[j], _GRID[j + 1]
+        ns = 1
+        while ns > 0 and n < out.shape[0]:
+            ns -= 1
+            fa, da, ea, sa, a = stack[ns, 0], stack[ns, 1], stack[ns, 2], stack[ns, 3], stack[ns, 4]
+            fb, db, eb, sb, b = stack[ns, 5], stack[ns, 6], stack[ns, 7], stack[ns, 8], stack[ns, 9]
+            H = 0.5 * (b - a)
+            if fa == 0.0:
+                out[n] = a
+                n += 1
+                continue
+            if fb == 0.0:
+                if b == 1.0:  # a zero at an interior end is the next cell's left end
+                    out[n] = b
+                    n += 1
+                continue
+            if (fa > 0.0) != (fb > 0.0):
+                if _monotone_half(da, ea, H, m3[j]) and _monotone_half(-db, eb, H, m3[j]):
+                    out[n] = _newton_in(c, a, b, fa, fb, da, db)
+                    n += 1
+                    continue
+            elif _empty_half(fa, da, ea, sa, H, m3[j]) and _empty_half(fb, -db, eb, sb, H, m3[j]):
+                continue
+            flat = 2.0 * H <= _NEAR and abs(fa) <= 10.0 * sa and abs(fb) <= 10.0 * sb
+            if flat or 2.0 * H <= _TINY or ns + 2 > stack.shape[0]:
+                # One candidate per run of such cells: around a double root the polynomial stays within rounding
+                # of zero over ~√(rounding) in t, which would otherwise give a hundred candidates of one pose.
+                x = _extremum(c, a if abs(fa) <= abs(fb) else b, _GRID[j], _GRID[j + 1])
+                if not (last_leaf > -2.0 and abs(x - last_leaf) <= _NEAR):
+                    out[n] = x
+                    n += 1
+                last_leaf = x
+                continue
+            mid = a + H
+            fm, dm, em, sm = _eval(c, mid, noise)
+            # the right half [mid, b] keeps slot ns (its right end is already there), the left half goes on top
+            stack[ns, 0], stack[ns, 1], stack[ns, 2], stack[ns, 3], stack[ns, 4] = fm, dm, em, sm, mid
+            stack[ns + 1, 0], stack[ns + 1, 1], stack[ns + 1, 2], stack[ns + 1, 3], stack[ns + 1, 4] = fa, da, ea, sa, a
+            stack[ns + 1, 5], stack[ns + 1, 6], stack[ns + 1, 7], stack[ns + 1, 8], stack[ns + 1, 9] = fm, dm, em, sm, mid
+            ns += 2
+    return n
+
+
+@_jit
+def real_thetas(coef, thetas, ws) -> int:
+    """Every real root θ ∈ (−π, π] of P(tan(θ/2)) = 0, P of degree 8 with ascending coefficients ``coef``, into
+    ``thetas`` (≥ 2·_NROOT); returns their number. ``ws`` is scratch (≥ _WS_ROOTS floats).
+
+    The t-chart |t| ≤ 1 holds |θ| ≤ 90°, the chart s = 1/t, |s| ≤ 1 (polynomial s⁸ P(1/s): the coefficients
+    reversed) the rest, θ = ±180° included as s = 0. Both charts share the values at t = s = ±1, so a root at
+    θ = ±90° is found once (or twice, then merged), never lost between them.
+    """
+    nv = _NCELL + 1
+    vals = ws[: 4 * nv].reshape((4, nv))
+    o = 4 * nv
+    m3 = ws[o : o + _NCELL]
+    o += _NCELL
+    stack = ws[o : o + 10 * _NSTACK].reshape((_NSTACK, 10))
+    o += 10 * _NSTACK
+    rev = ws[o : o + 9]
+    o += 9
+    roots = ws[o : o + _NROOT]
+    o += _NROOT
+    easy = ws[o : o + _NCELL]
+    cmax = 0.0
+    for k in range(9):
+        cmax = max(cmax, abs(coef[k]))
+    noise = _NOISE * cmax
+    _tables(coef, noise, vals, m3, easy)
+    n = 0
+    for i in range(_chart_roots(coef, noise, vals, m3, easy, stack, roots)):
+        n = _add_theta(thetas, n, 2.0 * math.atan(roots[i]))
+    p_lo, p_hi = vals[0, 0], vals[0, _NCELL]
+    for k in range(9):
+        rev[k] = coef[8 - k]
+    _tables(rev, noise, vals, m3, easy)
+    vals[0, 0], vals[0, _NCELL] = p_lo, p_hi  # the same numbers up to rounding, which the noise allows for
+    for i in range(_chart_roots(rev, noise, vals, m3, easy, stack, roots)):
+        th = 2.0 * math.atan2(1.0, roots[i])
+        n = _add_theta(thetas, n, th - 2.0 * math.pi if th > math.pi else th)
+    return n
+
+
+@_jit
+def _add_theta(thetas, n, th) -> int:
+    """Append θ unless it is within 1e-9 rad of one already there (the same root seen from both sides of a grid
+    point or of the seam between the charts; two distinct roots that close are one pose to 1e-11 m)."""
+    for r in range(n):
+        if abs(wrap(th - thetas[r])) < 1e-9:
+            return n
+    thetas[n] = th
+    return n + 1
+
+
+_WS_ROOTS = 4 * (_NCELL + 1) + 2 * _NCELL + 10 * _NSTACK + 9 + _NROOT
