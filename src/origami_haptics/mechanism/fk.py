@@ -148,11 +148,12 @@ def fk_all_batch(model: "DeviceModel", q: object) -> FKSolutions:
     """Every real forward-kinematics solution for each leg-angle vector of a batch.
 
     Method: the degree-8 polynomial in tan(θ/2) (paper eq. 12, derived without dividing by det U, see
-    ``tools/derive_fk_coefficients.py``), mapped by z = e^{iθ} to a polynomial whose real solutions are its roots
-    on the unit circle (θ = ±180° is then an ordinary root, as well conditioned as θ = 0); those roots are found by
-    the Aberth–Ehrlich simultaneous iteration. For each root, D comes from the linear system U X = b along its two
-    well-determined directions plus the two points of the sphere |X| = l along the third (which is how the
-    mirror-image pair of the symmetric pose q1 = q2 = q3 = q4, where det U ≡ 0, is recovered); each candidate is
+    ``tools/derive_fk_coefficients.py``), whose real roots are isolated directly on the real line: t = tan(θ/2)
+    for |θ| ≤ 90° and s = 1/t for the rest (θ = ±180° is then s = 0, an ordinary root), each cut into cells that a
+    Taylor bound proves empty or proves to hold one root, found by bracketed Newton; double roots (the symmetric
+    pose) are taken at their extremum (see ``_fk_roots.py``). For each root, D comes from the linear system U X = b
+    along its two well-determined directions plus the two points of the sphere |X| = l along the third (which is how
+    the mirror-image pair of the symmetric pose q1 = q2 = q3 = q4, where det U ≡ 0, is recovered); each candidate is
     polished by Newton on the four leg constraints, kept if every residual is ≤ ``FK_RESIDUAL_TOL`` (1e-9 m), and
     de-duplicated.
 
