@@ -36,30 +36,43 @@ def fk_polynomial_cs(gp, cq, sq, G, coef):
     order one. The coefficients of wΔ and w²N come from the sympy-generated code (tools/derive_fk_coefficients.py),
     the products P = |w²N|² − l² (wΔ)² w² are exact polynomial arithmetic (no allocation)."""
     L = gp[_L]
+    iL = 1.0 / L
     for i in range(4):
-        G[i, 0] = (gp[_P + 3 * i] + L * gp[_AU + 2 * i] * cq[i] - gp[_C + 3 * i]) / L
-        G[i, 1] = (gp[_P + 3 * i + 1] + L * gp[_AU + 2 * i + 1] * cq[i] - gp[_C + 3 * i + 1]) / L
-        G[i, 2] = (gp[_P + 3 * i + 2] - L * sq[i] - gp[_C + 3 * i + 2]) / L
+        G[i, 0] = (gp[_P + 3 * i] + L * gp[_AU + 2 * i] * cq[i] - gp[_C + 3 * i]) * iL
+        G[i, 1] = (gp[_P + 3 * i + 1] + L * gp[_AU + 2 * i + 1] * cq[i] - gp[_C + 3 * i + 1]) * iL
+        G[i, 2] = (gp[_P + 3 * i + 2] - L * sq[i] - gp[_C + 3 * i + 2]) * iL
     c = _fkc(
         G[1, 0] - G[0, 0], G[1, 1] - G[0, 1], G[1, 2] - G[0, 2],
         G[2, 0] - G[0, 0], G[2, 1] - G[0, 1], G[2, 2] - G[0, 2],
         G[3, 0] - G[0, 0], G[3, 1] - G[0, 1], G[3, 2] - G[0, 2],
-        2.0 * gp[_HH] / L,
+        2.0 * gp[_HH] * iL,
     )
-    lt2 = (gp[_LR] / L) ** 2
-    for k in range(9):
-        coef[k] = 0.0
-    # − l² (wΔ)² (1 + t²)²: (wΔ)² has degree 4, (1 + t²)² = 1 + 2t² + t⁴
-    for i in range(3):
-        for j in range(3):
-            dd = lt2 * c[i] * c[j]
-            coef[i + j] -= dd
-            coef[i + j + 2] -= 2.0 * dd
-            coef[i + j + 4] -= dd
+    # The products in local sums (not accumulated in memory, whose read-modify-write chains cost more than the
+    # arithmetic): |w²N|² = Σ_k (Σ a_i t^i)², and (wΔ)² (1 + t²)² with (1 + t²)² = 1 + 2t² + t⁴.
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = 0.0
     for k in range(3):
-        for i in range(5):
-            for j in range(5):
-                coef[i + j] += c[3 + 5 * k + i] * c[3 + 5 * k + j]
+        a0, a1, a2, a3, a4 = c[3 + 5 * k], c[4 + 5 * k], c[5 + 5 * k], c[6 + 5 * k], c[7 + 5 * k]
+        s0 += a0 * a0
+        s1 += 2.0 * a0 * a1
+        s2 += 2.0 * a0 * a2 + a1 * a1
+        s3 += 2.0 * (a0 * a3 + a1 * a2)
+        s4 += 2.0 * (a0 * a4 + a1 * a3) + a2 * a2
+        s5 += 2.0 * (a1 * a4 + a2 * a3)
+        s6 += 2.0 * a2 * a4 + a3 * a3
+        s7 += 2.0 * a3 * a4
+        s8 += a4 * a4
+    lt2 = (gp[_LR] * iL) ** 2
+    d0, d1, d2 = c[0], c[1], c[2]
+    e0, e1, e2, e3, e4 = d0 * d0, 2.0 * d0 * d1, 2.0 * d0 * d2 + d1 * d1, 2.0 * d1 * d2, d2 * d2
+    coef[0] = s0 - lt2 * e0
+    coef[1] = s1 - lt2 * e1
+    coef[2] = s2 - lt2 * (e2 + 2.0 * e0)
+    coef[3] = s3 - lt2 * (e3 + 2.0 * e1)
+    coef[4] = s4 - lt2 * (e4 + 2.0 * e2 + e0)
+    coef[5] = s5 - lt2 * (2.0 * e3 + e1)
+    coef[6] = s6 - lt2 * (2.0 * e4 + e2)
+    coef[7] = s7 - lt2 * e3
+    coef[8] = s8 - lt2 * e4
 
 
 @_jit
