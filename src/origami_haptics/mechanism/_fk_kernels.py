@@ -89,7 +89,9 @@ def fk_polynomial(gp, q, G, coef):
 
 @_jit
 def _pose_dist(rl, a, b) -> float:
-    dth = wrap(a[3] - b[3])
+    dth = a[3] - b[3]
+    if abs(dth) > math.pi:  # (the modulo in wrap costs more than the rest of this function)
+        dth = wrap(dth)
     return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2 + (rl * dth) ** 2)
 
 
@@ -231,7 +233,8 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
             res, det = _polish(gp, cand, cq, sq, f, A, B, step, M)
             if not res <= FK_RESIDUAL_TOL:
                 continue
-            cand[3] = wrap(cand[3])
+            if abs(cand[3]) > math.pi:  # θ came from atan in (−π, π]; a polish step may cross ±π
+                cand[3] = wrap(cand[3])
             dup = False
             for s in range(count):
                 if _pose_dist(rl, cand, out[s]) <= FK_DEDUP_TOL:

@@ -14,7 +14,6 @@ import math
 import numpy as np
 
 from origami_haptics._util.jit import jit as _jit
-from origami_haptics.mechanism._kin_kernels import wrap
 
 __all__: list[str] = []
 
@@ -250,7 +249,8 @@ def _add_theta(thetas, n, th) -> int:
     """Append θ unless it is within 1e-9 rad of one already there (the same root seen from both sides of a grid
     point or of the seam between the charts; two distinct roots that close are one pose to 1e-11 m)."""
     for r in range(n):
-        if abs(wrap(th - thetas[r])) < 1e-9:
+        d = abs(th - thetas[r])
+        if min(d, 2.0 * math.pi - d) < 1e-9:  # both in (−π, π]
             return n
     thetas[n] = th
     return n + 1
