@@ -219,3 +219,22 @@ def test_fast_path_refuses_what_the_checks_refuse(model):
         oh.fk_all(model, np.zeros(5))
     with pytest.raises(oh.InputError, match="fk_all_batch"):
         oh.fk_all(model, np.full((2, 4), 0.8))
+
+
+@settings(max_examples=150, deadline=None)
+@given(working_poses)
+def test_fk_all_has_one_pose_per_real_root_of_numpy_roots(model, pose):
+    # Over the working region the real roots of the polynomial are simple and U is regular: each is one pose.
+    q, ok = oh.ik(model, pose, return_mask=True)
+    if not ok:
+        return
+    r = np.roots(fk_polynomial(model, q)[::-1])
+    ref = _wrap(2 * np.arctan(r[np.abs(r.imag) <= 1e-9 * (1 + np.abs(r))].real))
+    gaps = np.abs(_wrap(ref[:, None] - ref[None, :])) + np.eye(ref.size)
+    if np.any(gaps < 1e-4) or np.any(np.abs(r.imag[np.abs(r.imag) > 1e-9 * (1 + np.abs(r))]) < 1e-4):
+        return  # a double root (the symmetric pose, q1 = q2 = q3 = q4): test_near_symmetric_pose_... covers it
+    sols = oh.fk_all(model, q)
+    assert sols.shape[0] == ref.size
+    for th in ref:
+        assert np.min(np.abs(_wrap(sols[:, 3] - th))) < 1e-7
+    assert np.min(pose_distance(model.geometry, sols, pose)) < 1e-12
