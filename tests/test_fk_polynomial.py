@@ -26,16 +26,23 @@ def test_generated_code_is_up_to_date():
     assert fresh == committed, "run: python tools/derive_fk_coefficients.py"
 
 
-def _phi_direct(model, q, theta):
-    """|adj(U) b|² − l² det(U)², straight from numpy at one θ (no polynomial), lengths / L."""
+def chain(model, q):
+    """A_i (4×3) [m], the attachment signs σ (4×2) and the θ-free part C_i of DB_i (4×3) [m], written out here
+    independently of the library (docs/device-facts.md §1.2)."""
     g = model.geometry
-    Ls = g.arm_length
-    # A_i and DB_i written out here independently of the library (docs/device-facts.md §1.2)
     P = np.array(g.joint_centres)
     phi = np.array(g.arm_directions)
     A = P + g.arm_length * np.column_stack([np.cos(phi) * np.cos(q), np.sin(phi) * np.cos(q), -np.sin(q)])
     sigma = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
     C = np.column_stack([sigma[:, 0] * (g.plate_length / 2 + g.plate_offset_x), sigma[:, 1] * g.plate_offset_y, np.zeros(4)])
+    return A, sigma, C
+
+
+def _phi_direct(model, q, theta):
+    """|adj(U) b|² − l² det(U)², straight from numpy at one θ (no polynomial), lengths / L."""
+    g = model.geometry
+    Ls = g.arm_length
+    A, sigma, C = chain(model, q)
     G = (A - C) / Ls
     e = np.array([-np.sin(theta), np.cos(theta), 0.0])
     Q = G - (sigma[:, 1, None] * g.plate_bar_length / 2 / Ls) * e

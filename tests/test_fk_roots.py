@@ -17,6 +17,7 @@ from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.kinematics import FK_RESIDUAL_TOL, constraint_residuals, fk_polynomial, pose_distance
 
 from .conftest import mm_deg, working_poses
+from .test_fk_polynomial import chain
 
 P = np.polynomial.polynomial
 
@@ -82,14 +83,11 @@ def test_real_roots_match_numpy_roots(model, q):
 
 
 def _slow_fk_all(model, q, n=1441):
-    """Every real pose by a dense θ scan of the leg residual: for each θ the position D that fits the four leg
-    spheres best (Gauss–Newton from the plate's two mirror seeds), then the local minima of the misfit refined."""
+    """Every real pose by a dense θ scan of the leg residual: for each θ, D on the least-squares line of the three
+    sphere differences (numpy.linalg.lstsq and its SVD null direction) at its two intersections with sphere 1, the
+    largest leg misfit of each branch; then the local minima of the misfit in θ refined by golden section."""
     g = model.geometry
-    P_ = np.array(g.joint_centres)
-    phi = np.array(g.arm_directions)
-    A = P_ + g.arm_length * np.column_stack([np.cos(phi) * np.cos(q), np.sin(phi) * np.cos(q), -np.sin(q)])
-    sig = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-    C = np.column_stack([sig[:, 0] * (g.plate_length / 2 + g.plate_offset_x), sig[:, 1] * g.plate_offset_y, np.zeros(4)])
+    A, sig, C = chain(model, q)
 
     def centres(th):  # D lies at distance l from A_i − DB_i(θ)
         db = C + (sig[:, 1, None] * g.plate_bar_length / 2) * np.array([-np.sin(th), np.cos(th), 0.0])
