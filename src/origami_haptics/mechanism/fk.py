@@ -28,6 +28,7 @@ __all__ = ["FKSolutions", "FK_RESIDUAL_TOL", "fk", "fk_all", "fk_all_batch", "fk
 #: Residual [m] a forward-kinematics solution must meet on every leg constraint.
 FK_RESIDUAL_TOL = K.FK_RESIDUAL_TOL
 _MAX_SOL = FK.MAX_SOL
+_F64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -147,11 +148,12 @@ def fk_all_batch(model: "DeviceModel", q: object) -> FKSolutions:
     """Every real forward-kinematics solution for each leg-angle vector of a batch.
 
     Method: the degree-8 polynomial in tan(θ/2) (paper eq. 12, derived without dividing by det U, see
-    ``tools/derive_fk_coefficients.py``), mapped by z = e^{iθ} to a polynomial whose real solutions are its roots
-    on the unit circle (θ = ±180° is then an ordinary root, as well conditioned as θ = 0); those roots are found by
-    the Aberth–Ehrlich simultaneous iteration. For each root, D comes from the linear system U X = b along its two
-    well-determined directions plus the two points of the sphere |X| = l along the third (which is how the
-    mirror-image pair of the symmetric pose q1 = q2 = q3 = q4, where det U ≡ 0, is recovered); each candidate is
+    ``tools/derive_fk_coefficients.py``), whose real roots are isolated directly on the real line: t = tan(θ/2)
+    for |θ| ≤ 90° and s = 1/t for the rest (θ = ±180° is then s = 0, an ordinary root), each cut into cells that a
+    Taylor bound proves empty or proves to hold one root, found by bracketed Newton; double roots (the symmetric
+    pose) are taken at their extremum (see ``_fk_roots.py``). For each root, D comes from the linear system U X = b
+    along its two well-determined directions plus the two points of the sphere |X| = l along the third (which is how
+    the mirror-image pair of the symmetric pose q1 = q2 = q3 = q4, where det U ≡ 0, is recovered); each candidate is
     polished by Newton on the four leg constraints, kept if every residual is ≤ ``FK_RESIDUAL_TOL`` (1e-9 m), and
     de-duplicated.
 
@@ -200,12 +202,20 @@ def fk_all(model: "DeviceModel", q: object) -> np.ndarray:
     InputError
         Not one vector of 4, non-finite, or a leg angle outside the mechanism's geometric range.
     """
+    c = compiled(model)
+    out = np.empty((_MAX_SOL, 4))
+    if type(q) is np.ndarray and q.ndim == 1 and q.dtype is _F64 and q.size == 4:
+        # Fast path (the real-time case): the kernel checks finiteness and the leg range itself and answers −1
+        # on a bad value, which then goes through the full check below for its message.
+        lo, hi = c.leg_range
+        n = FK.fk_all_checked(c.geometry, lo, hi, q, out)
+        if n >= 0:
+            return out[:n]
     qa = _args.leg_angles(model, q)
     if qa.ndim != 1:
         raise InputError(f"fk_all takes one leg-angle vector of shape (4,), got {qa.shape}; use fk_all_batch")
-    out = np.empty((_MAX_SOL, 4))
-    n = FK.fk_all_one(compiled(model).geometry, qa, out, np.empty(_MAX_SOL), np.empty(_MAX_SOL))
-    return out[:n].copy()
+    n = FK.fk_all_checked(c.geometry, -np.inf, np.inf, np.ascontiguousarray(qa), out)
+    return out[:n]
 
 
 def fk(model: "DeviceModel", q: object, guess: object | None = None) -> np.ndarray:
