@@ -390,7 +390,7 @@ def load_space(path: str | Path) -> DesignSpace:
             data = tomllib.load(fh)
     except OSError as exc:
         raise InputError(f"cannot read design space {p}: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"design space {p} is not valid TOML: {exc}") from None
     unknown = set(data) - {"name", "home", "objectives", "requirement", "sampling", "parameters", "model"}
     if unknown:
