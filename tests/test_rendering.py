@@ -185,6 +185,19 @@ def test_surface_demo_shows_the_phases(surface, model):
     assert 0.3 < np.mean(r.achieved[sel, 2]) / np.mean(fz[sel]) <= 1.05
 
 
+@pytest.mark.parametrize("demo", ["surface", "pick"])
+def test_demos_deliver_the_commanded_normal_force_by_default(demo, request):
+    """Issue 26 item 13: in contact, the median of achieved / commanded Fz is ≥ 0.95 in both demos as they run by
+    default (Jᵀ feed-forward on; 0.80-0.84 with position control alone). Computed here from the logged arrays: the
+    ticks with the finger in contact and a commanded Fz above 0.05 N, the pad's Fz over the command's."""
+    r = request.getfixturevalue(demo)
+    sel = r.contact & (r.desired[:, 2] > 0.05)
+    assert sel.sum() > 5000  # seconds of contact, not a few ticks
+    ratio = np.median(r.achieved[sel, 2] / r.desired[sel, 2])
+    assert 0.95 <= ratio <= 1.05
+    assert r.to_dict()["force_tracking"]["median_Fz_ratio"] == pytest.approx(ratio, rel=1e-12)
+
+
 def test_demo_log_and_figures(surface, tmp_path):
     p = write_log(surface, tmp_path / "log.csv")
     rows = p.read_text().splitlines()
@@ -227,7 +240,9 @@ def test_regression_pick_demo_hold_does_not_chatter(pick):
     t, d = pick.t, pick.desired
     hold = (t > 4.0) & (t < 6.4)
     assert np.ptp(d[hold, 0]) < 0.002 and np.ptp(d[hold, 1]) < 0.002  # N
-    assert np.ptp(d[(t > 4.3) & (t < 6.4), 3]) < 1e-5  # N·m, once the turn in the grasp has settled
+    # N·m, once the turn in the grasp has settled (with the air-like angular damping, 0.05 1/s, it creeps on
+    # monotonically by 0.004 N·mm over 4.3-6.4 s: no ringing)
+    assert np.ptp(d[(t > 4.5) & (t < 6.4), 3]) < 1e-5
     assert not pick.sliding[hold].any()  # not a stick-slip cycle: the contact stays stuck
 
 

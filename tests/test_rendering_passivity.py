@@ -150,7 +150,8 @@ def test_through_the_simulated_device_the_pad_is_not_passive():
     loop), gives the finger energy (2.6 mJ at the version that reported it). Integrated here from the logged
     wrenches and the finger's positions (zero-order hold), and cross-checked against experiments.finger_work."""
     import origami_haptics as oh
-    from origami_haptics.experiments.demos import finger_work, run_surface_demo
+    from origami_haptics.experiments.demos import run_surface_demo
+    from origami_haptics.experiments.tracking import finger_work
 
     model = oh.default_model()
     rate = model.controller.rate

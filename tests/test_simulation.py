@@ -375,3 +375,26 @@ def test_plant_misuse_raises_the_package_errors(model):
         SimulatedPlant(stiff0, neutral, backlash=True)
     with pytest.raises(DeviceStateError, match="without a fingerpad"):
         SimulatedPlant(model, neutral).set_fingerpad(True)
+
+
+def test_position_loop_margins_agree_with_the_closed_loop_poles(model):
+    """Issue 26 item 13: the stated margins of the position loop (linearised at the neutral pose, pad in contact).
+    Cross-checked two ways that share only the plant matrices: the gain margin from the frequency response must be
+    where the closed loop's discrete poles (state space, PID as pid_step runs it) leave the unit circle."""
+    import dataclasses
+
+    from origami_haptics.experiments import tracking as T
+
+    r = T.position_loop_margins(model)
+    assert r.spectral_radius < 1.0  # stable
+    assert np.all(r.gain_margin_db > 10.0) and np.all(r.phase_margin_deg > 30.0)
+    assert r.coupled_gain_margin_db > 10.0
+    M, C, K = T._leg_matrices(model, True)
+    g = 10 ** (r.gain_margin_db[0] / 20)
+    c = model.controller
+
+    def rho(f):
+        m2 = dataclasses.replace(model, controller=dataclasses.replace(c, kp=c.kp * f, kd=c.kd * f, ki=c.ki * f))
+        return T._spectral_radius(m2, M[:1, :1], C[:1, :1], K[:1, :1])
+
+    assert rho(0.98 * g) < 1.0 < rho(1.02 * g)

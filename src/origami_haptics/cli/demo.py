@@ -67,7 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     """
     pd = sub.add_parser("demo", help="the paper's VR demos (Figs. 6 and 7) through the whole stack on the simulated device")
     pd.add_argument("which", choices=("surface", "pick"), help="surface: touch, shear, twist; pick: pick up and release a block")
-    pd.add_argument("--feedforward", action="store_true", help="add Jᵀ feed-forward currents to the position control")
+    pd.add_argument("--feedforward", action=argparse.BooleanOptionalAction, default=True,
+                    help="add Jᵀ feed-forward currents to the position control (default on; --no-feedforward: the "
+                         "authors' position control only)")
     pd.add_argument("--tracker", metavar="CSV", help="recorded fingertip: t, x, y, z [m], qw, qx, qy, qz (surface demo)")
     pd.add_argument("--allow-gaps", action="store_true", help="bridge tracker gaps longer than 50 ms by interpolation")
     pd.add_argument("--out", default="ohd-out/demos", metavar="DIR", help="output folder")

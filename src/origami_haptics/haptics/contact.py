@@ -24,6 +24,8 @@ The functions are compiled (numba) so that the kernels call them; they are cheap
 
 from __future__ import annotations
 
+import math
+
 from origami_haptics._util.jit import jit as _jit
 
 __all__ = ["UNIFORM_DISC_TORSION", "disc_torsion", "disc_torsion_arm", "limit_surface_return"]
@@ -76,7 +78,7 @@ def limit_surface_return(ft: float, mz: float, ft_max: float, m_max: float, k: f
     (k u, k_θ φ) outside it slips by (Δu, Δφ) along the surface's normal at the returned wrench (maximum dissipation:
     the slip is normal to the limit surface), so w = w_trial − λ K ∇f(w), i.e. F = F_t / (1 + 2λk/F_max²),
     M = M_t / (1 + 2λk_θ/M_max²), with λ ≥ 0 the root of f(w) = 1 (f decreases and is convex in λ: Newton from
-    0 converges monotonically). Pulling the trial back radially is the same only when k/F_max² = k_θ/M_max².
+    the left converges monotonically). Pulling the trial back radially is the same only when k/F_max² = k_θ/M_max².
 
     Parameters
     ----------
@@ -100,8 +102,10 @@ def limit_surface_return(ft: float, mz: float, ft_max: float, m_max: float, k: f
         return 1.0, 1.0
     a = 2.0 * k / (ft_max * ft_max)
     b = 2.0 * k_theta / (m_max * m_max)
-    lam = 0.0
-    for _ in range(60):
+    # start at the radial return's λ for the stiffer axis: there 1 + aλ, 1 + bλ ≤ √(x² + y²), so f ≥ 1 (left of the
+    # root, where Newton on the convex, decreasing f converges monotonically), within a factor max(a,b)/min(a,b)
+    lam = (math.sqrt(x2 + y2) - 1.0) / max(a, b)
+    for _ in range(100):
         pa, pb = 1.0 + a * lam, 1.0 + b * lam
         g = x2 / (pa * pa) + y2 / (pb * pb) - 1.0
         dg = -2.0 * a * x2 / (pa * pa * pa) - 2.0 * b * y2 / (pb * pb * pb)

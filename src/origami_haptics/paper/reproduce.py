@@ -226,12 +226,15 @@ def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str]) -> tupl
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
     from origami_haptics.paper.demo_compare import compare_demo
 
+    from origami_haptics.experiments.tracking import position_loop_margins
+
     out: dict[str, Any] = {}
     comparisons: dict[str, Any] = {}
+    margins = position_loop_margins(model).to_dict()  # the loop both demos run through (feed-forward: no feedback)
     for run in (run_surface_demo, run_pick_demo):
         res = run(model)
         comparisons[res.name] = compare_demo(model, res)
-        out[res.name] = {**res.to_dict(),
+        out[res.name] = {**res.to_dict(), "position_loop_margins": margins,
                          "render_timing": "wall clock of the rendering loop inside this run, measured while the rest "
                                           "of the reproduction and any other processes shared the machine; not an "
                                           "isolated benchmark (see benchmarks/)"}

@@ -114,6 +114,16 @@ def write_text_report(rep: Any) -> str:
         lines.append(f"  first contact at {d['first_contact_s']:.2f} s; phases: " + "; ".join(f"{a:g}-{b:g} s {lab}" for a, b, lab in d["phases"]))
         lines.append("  peak |desired| / |achieved|: " + ", ".join(
             f"{k} {pd_[k]:.2f}/{pa[k]:.2f}" for k in ("Fx_N", "Fy_N", "Fz_N", "Mz_Nmm")))
+        ft = d.get("force_tracking", {})
+        if ft.get("median_Fz_ratio") is not None:
+            lines.append(f"  force tracking: median achieved / commanded Fz in contact {ft['median_Fz_ratio']:.3f} "
+                         f"over {ft['ticks']} ticks (commanded Fz > {ft['threshold_N']:g} N; Jᵀ feed-forward on)")
+        mg = d.get("position_loop_margins")
+        if mg:
+            lines.append(f"  position loop (linearised at the neutral pose, pad in contact): gain margin "
+                         f"{min(mg['gain_margin_dB']):.1f} dB per leg ({mg['coupled_gain_margin_dB']:.1f} dB coupled), "
+                         f"phase margin {min(mg['phase_margin_deg']):.1f}° at {mg['crossover_Hz'][0]:.1f} Hz; the "
+                         "feed-forward adds no feedback path")
         if name in rep.demo_comparisons:
             from origami_haptics.paper.demo_compare import text_lines
 
