@@ -2,10 +2,9 @@
 fingerpad, integrated at a fine fixed step.
 
 Coordinates are the gearhead output angles. Per leg, the motor side carries the reflected rotor inertia N² J_rotor,
-the net motor torque through the gearhead: the motor's dry friction acts on its shaft, before the gear, so the
-output gets η N (k_t i − τ_c sgn ω) when motoring and N (k_t i − τ_c sgn ω) / η when backdriven
-(:func:`actuators.gear_factor`; the statics' :func:`~origami_haptics.mechanism.statics.friction_output_torque`);
-the viscous friction N² b is reflected without the gear's losses. The mechanism side carries the legs'
+the net motor torque through the gearhead (the dry friction acts on the motor shaft, before the gear: η N (k_t i −
+τ_c sgn ω) motoring, N (k_t i − τ_c sgn ω) / η backdriven; :func:`actuators.gear_factor`, as the statics'
+:func:`~origami_haptics.mechanism.statics.friction_output_torque`) and the viscous N² b. The mechanism side: legs'
 inertia (J_leg / (dψ/dq)²) and the plate's mass and inertia mapped through dp/dψ (Jψᵀ M_plate Jψ), gravity on the
 plate and the fingerpad, whose wrench reaches the legs as Jψᵀ w. The fingerpad is unilateral and friction-limited
 (:func:`pad_wrench`; assumptions in :class:`origami_haptics.model.params.Fingerpad`): it pushes but never pulls,
@@ -17,9 +16,8 @@ Integrator: semi-implicit (symplectic) Euler at ``substeps`` per control tick. I
 energy of the undamped oscillator bounded (no spurious gain, which matters for the passivity test), and the step
 (131 µs at 1900 Hz × 4) is about 10 times shorter than the fastest closed-loop pole of the rigid model (86 Hz with
 the paper's gains); with a series spring the caller must give enough substeps for it (checked: ω_n Δt ≤ 0.3). Dry
-friction is applied as an impulse through the mass matrix that may stop a joint but never reverse it, which removes
-kinetic energy. The velocity-product (Coriolis) terms of the plate are left out: the plate's mapped inertia is about
-1 % of the rotors'.
+friction is an impulse through the mass matrix that may stop a joint but never reverse it (it removes kinetic
+energy). The plate's velocity-product (Coriolis) terms are left out: its mapped inertia is about 1 % of the rotors'.
 """
 
 from __future__ import annotations
@@ -102,9 +100,9 @@ def pad_wrench(pp, pose, pdot, anchor, out) -> bool:
 
     Unilateral normal force F_n = max(0, k δ + c δ̇), δ = z − z_rest the tactor's travel into the pad. Tangential
     springs k (p − anchor) (+ damping) and k_θ (θ − anchor_θ) act only while F_n > 0 and, for a frictional pad,
-    stay inside the elliptical limit surface (|F_t|/(μ F_n))² + (M_z/M_max)² ≤ 1, M_max = (2/3) μ a F_n (the uniform disc of
-    :mod:`origami_haptics.haptics.contact`, as the renderer's); on the
-    boundary ``anchor`` slides (updated in place). Out of contact the anchor of a frictional pad follows the tactor
+    stay inside the elliptical limit surface (|F_t|/(μ F_n))² + (M_z/M_max)² ≤ 1, M_max = (2/3) μ a F_n (the
+    renderer's uniform disc, :mod:`origami_haptics.haptics.contact`); on the boundary ``anchor`` slides (updated in
+    place) along the surface's normal (maximum dissipation). Out of contact the anchor of a frictional pad follows the tactor
     (a new touch-down sticks where it lands); a bonded pad's anchor stays at the rest pose.
 
     Parameters
@@ -245,8 +243,7 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
         if rigid:
             for i in range(4):
                 w = st[_WM + i]
-                sw = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
-                rhs[i] = gear_factor(N, eta, kt * current[i] - tc * sw, w) * kt * current[i] - bv_out * w + tau_load[i]
+                rhs[i] = gear_factor(N, eta, kt * current[i] - tc * np.sign(w), w) * kt * current[i] - bv_out * w + tau_load[i]
                 for j in range(4):
                     Mtot[i, j] = Ml[i, j]
                 Mtot[i, i] += jm
@@ -257,8 +254,7 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
             for i in range(4):
                 w_free = st[_WM + i] + dt * acc[i]
                 wfree[i] = w_free
-                sf = 1.0 if w_free > 0.0 else (-1.0 if w_free < 0.0 else 0.0)
-                fr[i] = gear_factor(N, eta, kt * current[i] - tc * sf, w_free) * tc * sf
+                fr[i] = gear_factor(N, eta, kt * current[i] - tc * np.sign(w_free), w_free) * tc * np.sign(w_free)
             if not K.solve4(Mtot, fr, dwf, Msc):
                 return False
             for i in range(4):
@@ -281,11 +277,9 @@ def plant_substeps(pp, fbp, gp, st, current, n_sub, dt) -> bool:
                 spring = ks * d + cs * (st[_WM + i] - st[_WL + i]) * (d != 0.0 or half_play == 0.0)
                 rhs[i] = spring + tau_load[i]
                 w = st[_WM + i]
-                sw = 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
-                tm = gear_factor(N, eta, kt * current[i] - tc * sw, w) * kt * current[i] - bv_out * w - spring
+                tm = gear_factor(N, eta, kt * current[i] - tc * np.sign(w), w) * kt * current[i] - bv_out * w - spring
                 w_free = w + dt * tm / jm
-                sf = 1.0 if w_free > 0.0 else -1.0
-                dw = dt * gear_factor(N, eta, kt * current[i] - tc * sf, w_free) * tc / jm
+                dw = dt * gear_factor(N, eta, kt * current[i] - tc * np.sign(w_free), w_free) * tc / jm
                 if abs(w_free) <= dw:
                     w_new = 0.0
                 else:
