@@ -43,9 +43,24 @@ from origami_haptics.mechanism.encoder import counts_to_output_angle, encoder_co
 
 @_jit
 def gear_factor(ratio: float, efficiency: float, tau_motor: float, omega: float) -> float:
-    """τ_out / τ_motor of the gearhead [dimensionless]: η N when motoring (τ_m ω ≥ 0, at rest too), N / η when
-    backdriven. ``tau_motor`` is the net torque on the motor shaft [N·m] (drive minus the motor's dry friction,
-    which acts before the gear), ``omega`` the speed [rad/s]; only their signs matter."""
+    """τ_out / τ_motor of the gearhead: η N when motoring (τ_m ω ≥ 0, at rest too), N / η when backdriven.
+
+    Parameters
+    ----------
+    ratio : float
+        Gear ratio N (dimensionless).
+    efficiency : float
+        Gearhead efficiency η (dimensionless, 0 < η ≤ 1).
+    tau_motor : float
+        Net torque on the motor shaft [N·m]: the drive minus the motor's dry friction, which acts before the gear.
+    omega : float
+        Speed [rad/s]; only its sign (with that of ``tau_motor``) matters.
+
+    Returns
+    -------
+    float
+        τ_out / τ_motor (dimensionless).
+    """
     if tau_motor * omega >= 0.0:  # motoring (or at rest): losses reduce the output
         return efficiency * ratio
     return ratio / efficiency  # backdriven: the load must overcome the losses too
