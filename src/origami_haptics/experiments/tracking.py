@@ -3,9 +3,9 @@ the position loop that turns the commanded wrench into the pad's.
 
 * :func:`finger_work`: work done on the finger by the commanded wrench (the virtual port, which the passivity
   controller keeps ≤ 0 over closed cycles) and by the wrench the simulated pad really delivers (which lags it).
-* :func:`position_loop_margins`: gain and phase margins of each leg's PID loop, linearised at the neutral pose with
-  the fingerpad in contact, in discrete time at the loop rate (zero-order hold, the PID's filtered derivative on
-  the measurement), and the spectral radius of the whole closed 4-leg loop. The Jᵀ feed-forward of the demos is
+* :func:`position_loop_margins`: gain and phase margins of each leg's PID loop (python-control), linearised at the
+  neutral pose with the fingerpad in contact, in discrete time at the loop rate (zero-order hold, the PID's
+  filtered derivative), and the stability of the whole closed 4-leg loop. The Jᵀ feed-forward of the demos is
   computed from the commanded wrench, which comes from the tracked finger, not from the device's state: it adds no
   feedback path and does not move these margins.
 """
@@ -121,60 +121,49 @@ def _leg_matrices(model: "DeviceModel", pad: bool) -> tuple[np.ndarray, np.ndarr
     return M, C, K
 
 
-def _pid_tf(model: "DeviceModel", z: np.ndarray) -> np.ndarray:
-    """The PID's output torque per rad of measured angle (sign: the feedback), as :func:`control.pid.pid_step`
-    computes it: K_p + K_i T z⁻¹/(1 − z⁻¹) + K_d (1 − a)(1 − z⁻¹)/(T (1 − a z⁻¹))."""
+def _pid_tf(model: "DeviceModel"):  # noqa: ANN202 - control.TransferFunction
+    """The PID as :func:`control.pid.pid_step` runs it, output torque per rad of error, in z: K_p + K_i T/(z − 1)
+    + K_d (1 − a)(z − 1)/(T (z − a)), a = exp(−2π f_c T) (the derivative acts on the measurement; for the loop
+    gain the sign is the same)."""
+    import control as ct
+
     c = model.controller
     T = 1.0 / c.rate
     a = math.exp(-2 * math.pi * c.derivative_cutoff * T)
-    zi = 1.0 / z
-    return c.kp + c.ki * T * zi / (1 - zi) + c.kd * (1 - a) * (1 - zi) / (T * (1 - a * zi))
+    return (ct.tf([c.kp], [1.0], T) + ct.tf([c.ki * T], [1.0, -1.0], T)
+            + ct.tf([c.kd * (1 - a) / T, -c.kd * (1 - a) / T], [1.0, -a], T))
 
 
-def position_loop_margins(model: "DeviceModel", *, pad: bool = True, n: int = 40_000) -> LoopMargins:
+def position_loop_margins(model: "DeviceModel", *, pad: bool = True) -> LoopMargins:
     """Gain and phase margins of each leg's position loop and the stability of the whole, linearised at the
     neutral pose (dry friction, the encoder's quantisation and the current limit left out).
 
     Each leg: output inertia M_jj (rotor N² J + leg + plate mapped), the pad's stiffness and damping mapped onto
-    it (Jψᵀ K Jψ)_jj, discretised with a zero-order hold at the loop rate, in series with the PID as it runs. The
-    whole: the coupled 4-leg state space with the same PID on each leg.
+    it (Jψᵀ K Jψ)_jj, discretised with a zero-order hold at the loop rate, in series with the PID as it runs
+    (python-control's ``stability_margins``). The whole: the coupled 4-leg state space with the same PID on each
+    leg, and the common gain factor at which it loses stability.
 
     Parameters
     ----------
     model : DeviceModel
     pad : bool
         With the fingerpad in contact (default) or free.
-    n : int
-        Frequencies sampled up to Nyquist (dimensionless).
 
     Returns
     -------
     LoopMargins
     """
-    from scipy.signal import cont2discrete
+    import control as ct
 
-    c = model.controller
-    T = 1.0 / c.rate
+    T = 1.0 / model.controller.rate
     M, C, K = _leg_matrices(model, pad)
-    w = np.linspace(1e-3, math.pi / T, n)  # rad/s up to Nyquist
-    z = np.exp(1j * w * T)
+    pid = _pid_tf(model)
     gm, pm, wc = np.empty(4), np.empty(4), np.empty(4)
     for j in range(4):
-        A = np.array([[0.0, 1.0], [-K[j, j] / M[j, j], -C[j, j] / M[j, j]]])
-        B = np.array([[0.0], [1.0 / M[j, j]]])
-        Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, np.array([[1.0, 0.0]]), np.zeros((1, 1))), T, method="zoh")
-        G = np.array([(Cd @ np.linalg.solve(zk * np.eye(2) - Ad, Bd))[0, 0] for zk in z])
-        L = _pid_tf(model, z) * G
-        mag = np.abs(L)
-        k = np.nonzero((mag[:-1] >= 1.0) & (mag[1:] < 1.0))[0]
-        i = k[-1] if k.size else 0  # the last crossing down through |L| = 1
-        wc[j] = w[i] / (2 * math.pi)
-        pm[j] = math.degrees(np.angle(-L[i]))  # 180° + ∠L, wrapped to (−180°, 180°]
-        # phase crossings of −180° (mod 360°): Im L changes sign with Re L < 0; the margin is the smallest gain
-        # increase that puts one on the critical point
-        cross = np.nonzero((np.sign(L.imag[:-1]) != np.sign(L.imag[1:])) & (L.real[:-1] < 0))[0]
-        small = mag[cross][mag[cross] < 1.0]
-        gm[j] = -20 * math.log10(small.max()) if small.size else math.inf
+        G = ct.c2d(ct.tf([1.0], [M[j, j], C[j, j], K[j, j]]), T, method="zoh")
+        g, p, _, _, w_gc, _ = ct.stability_margins(pid * G)
+        gm[j] = 20 * math.log10(g) if math.isfinite(g) else math.inf
+        pm[j], wc[j] = p, w_gc / (2 * math.pi)
     lo, hi = 1.0, 100.0  # gain factors: stable at lo (checked), unstable at hi
     rho = _spectral_radius(model, M, C, K)
     if rho >= 1.0:
