@@ -72,14 +72,8 @@ def gear_output_torque(ratio: float, efficiency: float, tau_motor: float, omega:
 
     Parameters
     ----------
-    ratio : float
-        Gear ratio N (dimensionless).
-    efficiency : float
-        Gearhead efficiency η (dimensionless, 0 < η ≤ 1).
-    tau_motor : float
-        Motor torque [N·m].
-    omega : float
-        Speed [rad/s]; only its sign (with that of ``tau_motor``) matters: it picks the direction of power flow.
+    ratio, efficiency, tau_motor, omega : float
+        As for :func:`gear_factor`: N, η (dimensionless), the net motor torque [N·m] and the speed [rad/s].
 
     Returns
     -------
