@@ -80,11 +80,13 @@ def test_pd_loop_explains_the_cutoff_order(model):
     assert 18 < pd["pd_cutoff_hz"] < 19.5 and pd["pd_filtered_cutoff_hz"] < pd["pd_cutoff_hz"]
 
 
-def test_the_extended_range_measures_a_cutoff_above_15_hz(model):
+def test_the_extended_range_measures_the_cutoff_near_15_hz(model):
     assert EXTENDED_FREQUENCIES[: len(PAPER_FREQUENCIES)] == PAPER_FREQUENCIES and EXTENDED_FREQUENCIES[-1] >= 40
     proto = BandwidthProtocol(frequencies=(1.0, 10.0, 15.0, 25.0, 40.0), dofs=(0,), sweeps=1, tracker_noise=(0.0, 0.0))
     res = run_bandwidth(model, proto)
-    assert 15.0 < res.cutoff_hz[0] < 40.0  # x: above the paper's range, but measured
+    # x: at the edge of the paper's 0.1-15 Hz (15.3 Hz with the dry friction after the gearhead, 14.9 Hz with it
+    # before, issue 26 item 11); measured either way, not reported as "above the range"
+    assert 14.0 < res.cutoff_hz[0] < 40.0  # finite: measured, not "above the range"
 
 
 def test_reduced_sensitivity_study(model):

@@ -18,7 +18,9 @@ def test_demo_and_ohd_run_give_bit_identical_currents(model, tmp_path, capsys):
     rate = model.controller.rate
     t, pos, rot, *_ = surface_script(rate)
     n = int(1.5 * rate)  # touch and the start of the shear
-    res = run_surface_demo(model, trajectory=(t[:n], pos[:n], rot[:n]))
+    # ohd run has no feed-forward (the pipeline's default, safe on hardware without a finger in the device); the
+    # demo's default has it since issue 26 item 13
+    res = run_surface_demo(model, trajectory=(t[:n], pos[:n], rot[:n]), feedforward=False)
     f = res.finger_poses[:, 0, :]
     track = tmp_path / "finger.csv"
     track.write_text("t,x,y,z,qw,qx,qy,qz\n" + "\n".join(",".join(repr(float(v)) for v in (tk, *row))
