@@ -102,7 +102,8 @@ class Reproduction:
             aware = "friction-aware" in label
             for k, v in table.items():
                 why = (f"rigid model at the amplifier's {limit:g} A limit less the plant's dry friction "
-                       f"({self.forces['friction_output_torque_mNm']:.2f} mN·m at each gearhead output); the paper does "
+                       f"(on the motor shaft, before the gear: {self.forces['friction_output_torque_mNm']:.2f} mN·m at each "
+                       "gearhead output when motoring); the paper does "
                        "not give its pose" if aware else
                        "upper bound: the same without the dry friction the simulated plant applies (not the comparison)")
                 add("Table II", f"{_ROW_NAME[k]} at the {label}", v["model"], v["paper_mean"], v["unit"], why)

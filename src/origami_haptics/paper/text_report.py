@@ -41,7 +41,8 @@ def write_text_report(rep: Any) -> str:
         )
     lines += ["", "Table II (maximum forces) — model prediction (continuous actuator limits) vs paper measurement"]
     lines.append(f"  {rep.forces['note']}")
-    lines.append(f"  dry friction at each gearhead output {rep.forces['friction_output_torque_mNm']:.2f} mN·m; "
+    lines.append(f"  dry friction (on the motor shaft, before the gear) at each gearhead output, motoring "
+                 f"{rep.forces['friction_output_torque_mNm']:.2f} mN·m; "
                  f"backdrive efficiency: {rep.forces['backdrive_efficiency']}")
     for label, table in rep.forces.items():
         if label in _FORCE_META:
