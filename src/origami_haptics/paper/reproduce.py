@@ -103,7 +103,8 @@ class Reproduction:
             aware = "friction-aware" in label
             for k, v in table.items():
                 why = (f"rigid model at the amplifier's {limit:g} A limit less the plant's dry friction "
-                       f"({self.forces['friction_output_torque_mNm']:.2f} mN·m at each gearhead output); the paper does "
+                       f"(on the motor shaft, before the gear: {self.forces['friction_output_torque_mNm']:.2f} mN·m at each "
+                       "gearhead output when motoring); the paper does "
                        "not give its pose" if aware else
                        "upper bound: the same without the dry friction the simulated plant applies (not the comparison)")
                 note = force_note(table, k)
@@ -270,16 +271,19 @@ def _demos(model: DeviceModel, out_dir: Path | None, figures: list[str], progres
     from origami_haptics.experiments.demos import run_pick_demo, run_surface_demo, write_log
     from origami_haptics.paper.demo_compare import compare_demo
 
+    from origami_haptics.experiments.tracking import position_loop_margins
+
     out: dict[str, Any] = {}
     comparisons: dict[str, Any] = {}
     if progress is not None:
         progress(0)
+    margins = position_loop_margins(model).to_dict()  # the loop both demos run through (feed-forward: no feedback)
     for run in (run_surface_demo, run_pick_demo):
         res = run(model)
         if progress is not None:
             progress(1)
         comparisons[res.name] = compare_demo(model, res)
-        out[res.name] = {**res.to_dict(),
+        out[res.name] = {**res.to_dict(), "position_loop_margins": margins,
                          "render_timing": "wall clock of the rendering loop inside this run, measured while the rest "
                                           "of the reproduction and any other processes shared the machine; not an "
                                           "isolated benchmark (see benchmarks/)"}
