@@ -227,7 +227,10 @@ def test_sobol_samples_nest():
 def test_rows_equal_those_of_the_code_before_issue_24():
     # 12 designs of the default space (the paper's, 11 others: 10 ok, one without a box, one beyond the plate's
     # θ limit) evaluated by the code at commit 17a7f6f, before the rotation amplification entered the kernels
-    # (tests/design_reference_rows.json): every stored number is the same, bit for bit
+    # (tests/design_reference_rows.json): every stored number is the same, bit for bit. Changed once, with reason:
+    # issue 26 item 11 moved the motors' dry friction before the gearhead, which changes the friction-aware force
+    # objectives (min_force_any, min_normal, min_shear, min_torque) and nothing else; those four were regenerated
+    # then, every other field is still 17a7f6f's
     from pathlib import Path
 
     ref = json.loads((Path(__file__).parent / "design_reference_rows.json").read_text(encoding="utf-8"))
