@@ -237,7 +237,9 @@ def test_a_dynamic_box_at_the_bound_rests_and_one_below_it_would_launch():
 
     m0 = min_mass("box", 1900.0)
     assert run(m0, [3.0, 2.0, 1.0]) < 0.02  # settles (it starts 0.5 mm up; a launch goes metres)
-    assert run(m0 / 10, [0.0, 0.0, 0.0]) > 0.1
+    # at a tenth of it a box at rest leaves the ground (it rests at 10.5 mm): centimetres since the bodies'
+    # integrator takes back the energy a ground step adds (metres before), still the instability the bound avoids
+    assert run(m0 / 10, [0.0, 0.0, 0.0]) > 0.03
 
 
 def _mesh(faces):

@@ -77,8 +77,11 @@ def min_mass(kind: str, rate: float) -> float:
     points in contact the step is stable only while n c dt / (2 m_e) < 1 and n k dt² / (4 m_e) < 1, m_e being the
     mass for a translation and I / r² for a rocking (m / 3 for a box of any size, whose corners are at r from the
     axis; a sphere touches at one point under its centre: no rocking). Box: n = 4, m_e = m / 3; sphere: n = 1,
-    m_e = m; with a margin of 1.5. At 1900 Hz: 18.9 g for a box, 1.6 g for a sphere (measured: a 10 g box dropped
-    rocking gains spin without bound, a 20 g one settles; a 1 g box resting on the ground launches to 1.4 m).
+    m_e = m; with a margin of 1.5. At 1900 Hz: 18.9 g for a box, 1.6 g for a sphere. Measured with the bodies'
+    integrator of issue 26 (which takes back any energy a ground step adds): a box at 0.2 × the bound rests, also
+    dropped rocking; at 0.1 × (1.9 g) it leaves the ground to 5 cm, a 1 g box to 5.4 cm (before that integrator,
+    a 10 g box dropped rocking gained spin without bound and a 1 g one launched to 1.4 m). The bound keeps the
+    margin of the stability condition above, which the energy correction does not remove, only tames.
 
     Parameters
     ----------
