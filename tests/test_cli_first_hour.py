@@ -21,8 +21,12 @@ def run(capsys, *argv):
 # ------------------------------------------------------------------------- 1: a run owns its log folder
 
 
-def test_a_second_run_cannot_damage_the_first_runs_log(capsys, tmp_path):
-    from origami_haptics.device.runlog import RunLog
+def test_a_second_run_cannot_damage_the_first_runs_log(capsys, tmp_path, monkeypatch):
+    from origami_haptics.device.runlog import RunLog, RunLogger
+
+    # parts every 5 ms of wall time: the 1 s simulated run writes several however fast the machine runs it
+    monkeypatch.setattr(RunLogger.__init__, "__kwdefaults__",
+                        {**RunLogger.__init__.__kwdefaults__, "flush_interval": 0.005})
 
     out = str(tmp_path / "r")
     base = ("run", "--clock", "sim", "--yes", "--log-writer", "thread", "--out", out)
@@ -201,6 +205,13 @@ def test_the_progress_display_names_the_demos_while_they_run(monkeypatch, tmp_pa
     monkeypatch.setattr(demos, "run_surface_demo", fake("surface"))
     monkeypatch.setattr(demos, "run_pick_demo", fake("pick"))
     monkeypatch.setattr(dc, "compare_demo", lambda model, res: {})
+    import origami_haptics.experiments.tracking as tracking
+
+    class Margins:  # the loop's margins are computed once before the demos: not what this test is about
+        def to_dict(self):
+            return {}
+
+    monkeypatch.setattr(tracking, "position_loop_margins", lambda model: Margins())
     rep._demos(None, None, [], progress.stage("VR demos (surface, pick)", 2, "demo"))
     assert len(seen) == 2 and all(s.startswith("VR demos") for s in seen), seen
     assert "bandwidth: 100%" not in seen[0]

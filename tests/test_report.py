@@ -116,8 +116,8 @@ def _report_lines_explain_themselves(out, data):
                 assert any(r.startswith("above desired") for r in ph["reasons"]), ph
     # the README's surface-demo torque numbers are this run's
     readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
-    m = re.search(r"twist the rendering asks for ([\d.]+) N·mm .*?the clip rule commands ([\d.]+) N·mm\s+and the pad "
-                  r"receives ([\d.]+) N·mm", readme, re.S)
+    m = re.search(r"twist the rendering asks for\s+([\d.]+)\s+N·mm\s.*?the clip rule commands\s+([\d.]+)\s+N·mm\s+and\s+"
+                  r"the\s+pad\s+receives\s+([\d.]+)\s+N·mm", readme, re.S)
     assert m, "README: the surface demo's torque sentence"
     twist = next(p for p in data["demo_comparisons"]["surface"]["phases"]
                  if p["phase"].startswith("twist") and p["component"] == "Mz")
