@@ -95,16 +95,19 @@ def test_ticks_keep_no_memory_after_warm_up(name: str) -> None:
         _ticks(pipe, top, moving, 600, 0, 2)  # the fingers are seen, in contact, their arrays grown
         tracemalloc.start()
         try:
+            # both pictures taken while tracing: state the ticks replace like for like (a moved object's track)
+            # is then counted in both, and only what grows with the number of ticks remains
+            _ticks(pipe, top, moving, 300, 600, 2)
             first = tracemalloc.take_snapshot()
-            _ticks(pipe, top, moving, 2000, 600, 2)
+            _ticks(pipe, top, moving, 2000, 900, 2)
             second = tracemalloc.take_snapshot()
         finally:
             tracemalloc.stop()
         kept = [s for s in second.compare_to(first, "lineno") if s.size_diff > 0]
         grown = sum(s.size_diff for s in kept)
-        # 2000 ticks: a byte kept per tick would already be 2 kB; what remains is interpreter noise (caches of a
-        # few hundred bytes, independent of the tick count)
-        assert grown < 2048, "memory kept by the ticks:\n" + "\n".join(str(s) for s in kept[:10])
+        # anything kept per tick is an object of ≥ 16 B: 2000 ticks would keep ≥ 32 kB. What remains is noise
+        # independent of the tick count (small objects alive at the moment of the picture, interpreter caches)
+        assert grown < 8192, "memory kept by the ticks:\n" + "\n".join(str(s) for s in kept[:10])
     finally:
         pipe.close()
 
