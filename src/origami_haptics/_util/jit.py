@@ -36,7 +36,7 @@ def _decorator(doc: str, **options: object):  # noqa: ANN202
     return wrap
 
 
-jit = _decorator("""Compile a per-tick kernel (numba, disk cache, numpy's error model, keeps the GIL; module docstring).
+_DOC = """Compile a {what} (numba, disk cache, numpy's error model, {gil}; module docstring).
 
 Parameters
 ----------
@@ -47,19 +47,11 @@ Returns
 -------
 numba dispatcher
     Registered for :func:`signature_counts`.
-""", cache=True, nogil=False, error_model="numpy")
-jit_batch = _decorator("""Compile a batch kernel (numba, disk cache, numpy's error model, releases the GIL; module docstring).
-
-Parameters
-----------
-fn : callable
-    The kernel's Python source.
-
-Returns
--------
-numba dispatcher
-    Registered for :func:`signature_counts`.
-""", cache=True, nogil=True, error_model="numpy")
+"""
+jit = _decorator(_DOC.format(what="per-tick kernel", gil="keeps the GIL"), cache=True, nogil=False,
+                 error_model="numpy")
+jit_batch = _decorator(_DOC.format(what="batch kernel", gil="releases the GIL"), cache=True, nogil=True,
+                       error_model="numpy")
 
 
 def dispatchers() -> tuple:
