@@ -147,7 +147,7 @@ def test_interrupted_sweep_says_how_to_resume(tmp_path, capsys, monkeypatch):
 
 def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
     assert main(["design", "sweep", "default", "--n", "1", "--out", str(tmp_path / "u"), "--quiet",
-                 "--scheduler", "127.0.0.1:9"]) == 1
+                 "--scheduler", "127.0.0.1:9", "--scheduler-timeout", "2"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("ohd: error:") and len(err.splitlines()) == 1 and "scheduler" in err
 

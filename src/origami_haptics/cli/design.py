@@ -69,7 +69,8 @@ def _space(arg: str):  # noqa: ANN202 - a DesignSpace
 
 def _runner_kw(args: argparse.Namespace) -> dict:
     return {"scheduler": args.scheduler, "n_workers": args.workers, "processes": not args.threads,
-            "chunk_seconds": args.chunk_seconds, "progress": not args.quiet}
+            "chunk_seconds": args.chunk_seconds, "progress": not args.quiet,
+            "connect_timeout": args.scheduler_timeout}
 
 
 _RESUME = "re-run the same command to resume (finished designs are kept and skipped)"
@@ -396,6 +397,8 @@ def _cluster_opts(sp: argparse.ArgumentParser) -> None:
                     help="results folder (Parquet parts; re-running resumes, skipping done designs)")
     sp.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
                     help="a running Dask scheduler, [tcp://]HOST:PORT (default: a LocalCluster here)")
+    sp.add_argument("--scheduler-timeout", type=float, default=30.0, metavar="S",
+                    help="how long to try to reach --scheduler before giving up (default 30 s)")
     sp.add_argument("--workers", type=count, metavar="N", help="LocalCluster workers, >= 1 (default: every core)")
     sp.add_argument("--threads", action="store_true", help="LocalCluster workers as threads, not processes")
     sp.add_argument("--chunk-seconds", type=float, default=3.0, metavar="S", help="target duration of a task (3 s)")

@@ -194,11 +194,16 @@ class DesignRunner:
         (:func:`guided_chunks`).
     progress : bool
         Show a progress bar (designs and designs/s) on standard error.
+    connect_timeout : float
+        How long to try to reach ``scheduler`` [s] before the run fails with a ClusterError.
     """
 
     def __init__(self, space: "DesignSpace", store: ResultStore, *, scheduler: str | None = None,
                  n_workers: int | None = None, processes: bool = True, chunk_seconds: float = 3.0,
-                 chunk_size: int | None = None, progress: bool = True) -> None:
+                 chunk_size: int | None = None, progress: bool = True, connect_timeout: float = 30.0) -> None:
+        if not (math.isfinite(connect_timeout) and connect_timeout > 0):
+            raise InputError(f"connect_timeout must be a finite number > 0 s, got {connect_timeout}")
+        self.connect_timeout = float(connect_timeout)
         if not (math.isfinite(chunk_seconds) and chunk_seconds > 0):
             raise InputError(f"chunk_seconds must be a finite number > 0 s, got {chunk_seconds}")
         if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1):
@@ -237,7 +242,7 @@ class DesignRunner:
                 for name in ("distributed.client", "distributed.batched"):
                     logging.getLogger(name).setLevel(logging.CRITICAL)
                 try:
-                    self._client = Client(self.scheduler, timeout="30s")
+                    self._client = Client(self.scheduler, timeout=f"{self.connect_timeout}s")
                 except (OSError, TimeoutError) as exc:
                     raise ClusterError(f"cannot reach the Dask scheduler {self.scheduler} "
                                        f"({type(exc).__name__}: {' '.join(str(exc).split())[:100]})") from None
