@@ -62,13 +62,36 @@ class PsychometricFit:
     censored: bool = False
 
     def covers(self, value: float) -> bool:
-        """Whether the 95 % interval covers ``value``."""
+        """Whether the 95 % interval covers ``value``.
+
+        Parameters
+        ----------
+        value : float
+            A threshold [cue's SI unit, N or N·m], e.g. the simulated one.
+
+        Returns
+        -------
+        bool
+        """
         return self.ci[0] <= value <= self.ci[1]
 
 
 @dataclass(frozen=True)
 class GroupTest:
-    """A repeated-measures ANOVA over conditions (module docstring) and its pairwise tests, as plain records."""
+    """A repeated-measures ANOVA over conditions (module docstring) and its pairwise tests, as plain records.
+
+    Attributes
+    ----------
+    dv : str
+        The dependent variable: ``threshold`` or a manipulation metric's column.
+    n_participants : int
+        Participants with every condition (the ones tested).
+    anova, pairwise : list of dict
+        The ANOVA table (pingouin's, with Mauchly's test and the Greenhouse–Geisser p; statsmodels' F test when
+        sphericity is not testable) and pingouin's Holm-corrected paired t-tests, as records.
+    design : str
+        The design and the test's assumptions, in words.
+    """
 
     dv: str
     n_participants: int
@@ -80,7 +103,25 @@ class GroupTest:
 
 @dataclass(frozen=True)
 class StudyAnalysis:
-    """Everything ``ohd study analyse`` computes; ``.plot()`` draws it, ``.write()`` writes the report."""
+    """Everything ``ohd study analyse`` computes; ``.plot()`` draws it, ``.write()`` writes the report.
+
+    Attributes
+    ----------
+    study : str
+        The study's name.
+    kind : {"discrimination", "manipulation"}
+    cue : str
+        The discrimination cue (spec.DOFS); "" for manipulation.
+    conditions : tuple of str
+        Condition names.
+    fits : tuple of PsychometricFit
+        Per participant × condition (discrimination; else empty).
+    metrics : list of dict
+        Participant × condition means of the manipulation metrics (SI units; else empty).
+    tests : tuple of GroupTest
+    folders : tuple of pathlib.Path
+        The session folders analysed.
+    """
 
     study: str
     kind: str
@@ -92,19 +133,42 @@ class StudyAnalysis:
     folders: tuple = ()
 
     def to_dict(self) -> dict:
-        """Plain numbers for JSON (SI units; the report converts)."""
+        """Plain numbers for JSON (SI units; the report converts).
+
+        Returns
+        -------
+        dict
+            study, kind, cue, conditions, fits, manipulation (the metrics), tests and folders (as str).
+        """
         return {"study": self.study, "kind": self.kind, "cue": self.cue, "conditions": list(self.conditions),
                 "fits": [asdict(f) for f in self.fits], "manipulation": self.metrics,
                 "tests": [asdict(t) for t in self.tests], "folders": [str(f) for f in self.folders]}
 
     def plot(self) -> list:
-        """The figures (:mod:`study.plots`): [(name, matplotlib Figure)]."""
+        """The figures (:mod:`study.plots`).
+
+        Returns
+        -------
+        list of (str, matplotlib.figure.Figure)
+            File stem and figure.
+        """
         from origami_haptics.study.plots import plot_analysis
 
         return plot_analysis(self)
 
     def write(self, out: object) -> list[Path]:
-        """Write ``results.json``, ``report.txt`` and the figures (PNG) into ``out``; returns the paths."""
+        """Write ``results.json``, ``report.txt`` and the figures (PNG) into ``out``.
+
+        Parameters
+        ----------
+        out : str or pathlib.Path
+            The report's folder (made if missing).
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written (absolute).
+        """
         from origami_haptics.study.report import write_report
 
         return write_report(self, Path(out))
@@ -142,6 +206,10 @@ def fit_psychometric(levels: np.ndarray, correct: np.ndarray, *, overdispersion:
 
 def load_trials(folders: list) -> tuple:
     """The trials of every session under ``folders`` (each a ``sub-…/ses-…`` folder or a folder above them).
+
+    Parameters
+    ----------
+    folders : list of str or pathlib.Path
 
     Returns
     -------

@@ -29,6 +29,13 @@ def _rise(u: np.ndarray) -> np.ndarray:
 def trial_profile(task: Discrimination, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The base gain, the cue gain (0..1) per tick, and the plateau and baseline masks of a trial at ``rate`` [Hz].
 
+    Parameters
+    ----------
+    task : spec.Discrimination
+        Its ``ramp``, ``settle`` and ``duration`` [s] set the profile.
+    rate : float [Hz]
+        The pipeline's tick rate; n = ceil((4 ramp + 2 settle + duration) · rate) ticks.
+
     Returns
     -------
     base, cue : numpy.ndarray, shape (n,)

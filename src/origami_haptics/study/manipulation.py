@@ -44,7 +44,21 @@ MANIPULATION_METRICS = (("completion_time", "completion time [s]", 1.0), ("peak_
 @dataclass(frozen=True)
 class ManipulationMetrics:
     """One manipulation trial (module docstring). Times [s], forces [N], height error [m], angle [rad]; NaN where
-    the trial never got there (completion time of a block never lifted)."""
+    the trial never got there (completion time of a block never lifted).
+
+    Attributes
+    ----------
+    completion_time : float [s]
+        From the trial's start to the block at 90 % of the target height.
+    peak_grip, mean_grip : float [N]
+        Of the rendered force on the index finger while lifted.
+    slips : int
+        Onsets of sliding contact of the index finger while lifted.
+    dropped : bool
+    height_error : float [m]
+    orientation_error : float [rad]
+        Both at the end of the hold; the latter the block's twist about the world y axis.
+    """
 
     completion_time: float
     peak_grip: float
@@ -55,12 +69,28 @@ class ManipulationMetrics:
     orientation_error: float
 
     def to_dict(self) -> dict:
-        """Field → value (SI units as the attributes)."""
+        """Field → value (SI units as the attributes).
+
+        Returns
+        -------
+        dict
+        """
         return asdict(self)
 
 
 def manipulation_world(task: Manipulation):  # noqa: ANN201 - (World, RigidBody)
-    """The ground and the block of ``task`` (a new world per trial, so every trial starts from rest)."""
+    """The ground and the block of ``task`` (a new world per trial, so every trial starts from rest).
+
+    Parameters
+    ----------
+    task : spec.Manipulation
+        Block mass and size, friction and stiffness.
+
+    Returns
+    -------
+    (haptics.bodies.World, haptics.bodies.RigidBody)
+        The world and its block, resting on the ground plane (z = 0) at the origin.
+    """
     from origami_haptics.haptics.bodies import RigidBody, World
     from origami_haptics.haptics.rendering import Box, Material, Plane
 

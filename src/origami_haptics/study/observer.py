@@ -30,19 +30,55 @@ _CODE = re.compile(r"^[A-Za-z]{0,3}[0-9]{1,4}$")
 
 
 def width_to_sd(width: float) -> float:
-    """σ of the cumulative normal whose 5 %–95 % range is ``width`` (same unit)."""
+    """σ of the cumulative normal whose 5 %–95 % range is ``width`` (same unit).
+
+    Parameters
+    ----------
+    width : float
+        5 %–95 % range [cue unit, N or N·m].
+
+    Returns
+    -------
+    float
+        σ = width / (2 Φ⁻¹(0.95)), in the unit of ``width``.
+    """
     return width / (2.0 * _Z95)
 
 
 def p_correct(x: object, threshold: float, width: float, lapse: float) -> np.ndarray:
-    """P(correct) of a two-alternative judgement at cue magnitude ``x`` (module docstring; units of the cue)."""
+    """P(correct) of a two-alternative judgement at cue magnitude ``x`` (module docstring; units of the cue).
+
+    Parameters
+    ----------
+    x : float or array_like
+        Cue magnitude(s) [cue unit, N or N·m].
+    threshold, width : float
+        α and w [cue unit].
+    lapse : float
+        λ.
+
+    Returns
+    -------
+    numpy.ndarray
+        P(correct), in [1/2, 1 − λ], of the shape of ``x``.
+    """
     return GUESS + (1.0 - GUESS - lapse) * norm.cdf(np.asarray(x, dtype=float), threshold, width_to_sd(width))
 
 
 @dataclass(frozen=True)
 class SimulatedObserver:
     """A simulated participant of a discrimination study: number ``index`` (0-based), its observer function and its
-    own thresholds per condition (spec.Observer's rule, drawn once from ``seed`` and ``index``)."""
+    own thresholds per condition (spec.Observer's rule, drawn once from ``seed`` and ``index``).
+
+    Attributes
+    ----------
+    index : int
+        0-based participant number.
+    observer : spec.Observer
+        The study's observer with the participant's overrides.
+    thresholds : dict of str to float
+        Threshold α per condition name [cue unit, N or N·m].
+    """
 
     index: int
     observer: Observer
@@ -50,7 +86,26 @@ class SimulatedObserver:
 
     @classmethod
     def of(cls, study: Study, index: int, overrides: dict | None = None) -> "SimulatedObserver":
-        """The simulated participant ``index`` of ``study`` (``overrides``: Observer fields from ``sim:…``)."""
+        """The simulated participant ``index`` of ``study`` (``overrides``: Observer fields from ``sim:…``).
+
+        Parameters
+        ----------
+        study : spec.Study
+            A study with a ``[simulated]`` table.
+        index : int
+            0-based participant number.
+        overrides : dict, optional
+            spec.Observer field → value (threshold, width, lapse, spread), as :func:`parse_participant` gives.
+
+        Returns
+        -------
+        SimulatedObserver
+
+        Raises
+        ------
+        StudyFileError
+            The study has no simulated observer.
+        """
         if study.observer is None:
             raise StudyFileError(f"study {study.name!r} has no [simulated] table: a simulated observer needs its "
                                  "threshold and width")
@@ -64,7 +119,22 @@ class SimulatedObserver:
 
     def respond(self, condition: str, delivered: float, rng: np.random.Generator) -> int:
         """The answer (+1 or −1) to a cue whose DELIVERED signed magnitude is ``delivered`` (cue unit): the right
-        sign with P(correct | |delivered|), so a cue that did not reach the finger is answered at chance."""
+        sign with P(correct | |delivered|), so a cue that did not reach the finger is answered at chance.
+
+        Parameters
+        ----------
+        condition : str
+            The condition's name (picks the threshold).
+        delivered : float
+            Signed delivered cue [cue unit, N or N·m].
+        rng : numpy.random.Generator
+            The trial's random stream.
+
+        Returns
+        -------
+        int
+            +1 or −1.
+        """
         s = 1 if delivered >= 0 else -1
         p = float(p_correct(abs(delivered), self.thresholds[condition], self.observer.width, self.observer.lapse))
         return s if rng.random() < p else -s
@@ -74,6 +144,17 @@ def parse_participant(text: str) -> tuple[str, int, dict | None]:
     """``P01`` → (``P01``, 0, None); ``sim``, ``sim:7`` or ``sim:7,lapse=0.05`` → (``sim07``, 6, overrides).
 
     A code is at most three letters and up to four digits (BIDS-safe; never a name): the folder is ``sub-CODE``.
+
+    Parameters
+    ----------
+    text : str
+        The ``--participant`` value.
+
+    Returns
+    -------
+    (str, int, dict or None)
+        The code, the 0-based participant number, and the Observer overrides (a dict, maybe empty, for ``sim``;
+        None for a real participant).
 
     Raises
     ------
@@ -113,6 +194,11 @@ class QuestPlusLevels:
 
     The parameter grid: thresholds at 25 points across the levels, widths on 10 log-spaced points from 1/20 to the
     whole level range, lapse 0, 0.02 or 0.05; uniform prior.
+
+    Parameters
+    ----------
+    levels : tuple of float
+        The study's levels [cue unit, N or N·m], increasing: the stimuli QUEST+ chooses from.
     """
 
     def __init__(self, levels: tuple[float, ...]) -> None:
@@ -129,21 +215,56 @@ class QuestPlusLevels:
             func="norm_cdf", stim_scale="linear", stim_selection_method="min_entropy")
 
     def next(self, rng: np.random.Generator) -> float:  # noqa: ARG002 - the rule is deterministic
-        """The next level (cue unit)."""
+        """The next level.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused: the rule is deterministic (same call as :meth:`ConstantLevels.next`).
+
+        Returns
+        -------
+        float
+            The level of minimum expected entropy [cue unit, N or N·m].
+        """
         return float(self.qp.next_stim["intensity"])
 
     def update(self, level: float, correct: bool) -> None:
-        """Add one answer."""
+        """Add one answer to the posterior.
+
+        Parameters
+        ----------
+        level : float
+            The level presented [cue unit].
+        correct : bool
+            Whether the answer was right.
+        """
         self.qp.update(stim={"intensity": float(level)}, outcome={"response": "Correct" if correct else "Incorrect"})
 
     def estimate(self) -> tuple[float, float]:
-        """Posterior-mean threshold and width (cue unit)."""
+        """Posterior-mean threshold and width.
+
+        Returns
+        -------
+        (float, float)
+            Threshold α and width w (5 %–95 %) [cue unit, N or N·m].
+        """
         e = self.qp.param_estimate
         return float(e["mean"]), float(e["sd"]) * 2.0 * _Z95
 
 
 class ConstantLevels:
-    """Constant stimuli: each level equally often, in an order shuffled once per participant and condition."""
+    """Constant stimuli: each level equally often, in an order shuffled once per participant and condition.
+
+    Parameters
+    ----------
+    levels : tuple of float
+        The study's levels [cue unit, N or N·m].
+    trials : int
+        Main trials of the condition (a multiple of the number of levels; each level trials / len(levels) times).
+    rng : numpy.random.Generator
+        Draws the shuffle.
+    """
 
     def __init__(self, levels: tuple[float, ...], trials: int, rng: np.random.Generator) -> None:
         seq = np.repeat(np.asarray(levels, dtype=float), trials // len(levels))
@@ -151,9 +272,28 @@ class ConstantLevels:
         self.k = 0
 
     def next(self, rng: np.random.Generator) -> float:  # noqa: ARG002
-        """The next level (cue unit)."""
+        """The next level of the shuffled sequence.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused (the sequence is drawn in the constructor).
+
+        Returns
+        -------
+        float
+            The level [cue unit, N or N·m].
+        """
         return float(self.seq[self.k % self.seq.size])
 
     def update(self, level: float, correct: bool) -> None:  # noqa: ARG002
-        """Count one trial."""
+        """Count one trial (the answer does not change the sequence).
+
+        Parameters
+        ----------
+        level : float
+            The level presented [cue unit] (unused).
+        correct : bool
+            Whether the answer was right (unused).
+        """
         self.k += 1

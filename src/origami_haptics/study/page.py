@@ -84,6 +84,11 @@ class PageResponder:
     def wait_ready(self, timeout: float) -> None:
         """Wait until the page sends its first heartbeat (at most ``timeout`` seconds).
 
+        Parameters
+        ----------
+        timeout : float [s]
+            Wall-clock time to wait.
+
         Raises
         ------
         StudyFileError
@@ -104,19 +109,51 @@ class PageResponder:
     # -- Responder ------------------------------------------------------------------------------------------------
 
     def alive(self, t: float) -> bool:  # noqa: ARG002 - the page's heartbeat is wall-clock
-        """Whether the page's last heartbeat is younger than ``timeout``."""
+        """Whether the page's last heartbeat is younger than ``timeout`` (wall clock).
+
+        Parameters
+        ----------
+        t : float [s]
+            Pipeline time (unused: the page's heartbeat is wall-clock).
+
+        Returns
+        -------
+        bool
+        """
         return time.monotonic() - self._beat < self.timeout
 
     def stop_requested(self, t: float) -> bool:  # noqa: ARG002
-        """Whether the participant pressed stop."""
+        """Whether the participant pressed stop (at any time since the page opened).
+
+        Parameters
+        ----------
+        t : float [s]
+            Pipeline time (unused).
+
+        Returns
+        -------
+        bool
+        """
         return self._stop
 
     def answer(self, condition: str, delivered: float, rng: np.random.Generator) -> tuple[int, float]:  # noqa: ARG002
-        """Wait for the participant's answer to the trial just presented; returns (±1, response time [s]).
+        """Wait for the participant's answer to the trial just presented.
+
+        Parameters
+        ----------
+        condition : str
+        delivered : float
+        rng : numpy.random.Generator
+            Unused: the participant answers (same call as the simulated participant's).
+
+        Returns
+        -------
+        (int, float)
+            The answer (−1 or +1, the labels' order) and the response time [s] (wall clock, from the question).
 
         Raises
         ------
-        StudyFileError
+        StudyStopped
             Stop pressed, the page gone for longer than ``timeout``, or no answer within ``answer_timeout``.
         """
         from origami_haptics.study.ticks import StudyStopped
@@ -139,7 +176,13 @@ class PageResponder:
         return a, t1 - t0
 
     def rest(self, seconds: float) -> None:
-        """A break: the page shows it; it ends after ``seconds`` or when the participant presses continue."""
+        """A break: the page shows it; it ends after ``seconds`` or when the participant presses continue.
+
+        Parameters
+        ----------
+        seconds : float [s]
+            Longest break (wall clock).
+        """
         with self._lock:
             self._continue = False
             self.state.update(resting=True, text=f"Break: rest for up to {seconds:g} s, then press continue.")
@@ -149,7 +192,13 @@ class PageResponder:
             self.state.update(resting=False, text="")
 
     def progress(self, done: int, total: int) -> None:
-        """Show the progress."""
+        """Show the progress ("trial ``done`` of ``total``").
+
+        Parameters
+        ----------
+        done, total : int
+            Trials finished and the session's trials.
+        """
         self.state["progress"] = f"trial {done} of {total}"
 
     # -- HTTP -----------------------------------------------------------------------------------------------------
@@ -215,7 +264,22 @@ class PageResponder:
 
 
 def labels_for(cue: str) -> tuple[str, str]:
-    """The two answers of a direction judgement on ``cue`` (the experimenter says which way is which)."""
+    """The two answers of a direction judgement on ``cue`` (the experimenter says which way is which).
+
+    Parameters
+    ----------
+    cue : {"fx", "fy", "fz", "mz"}
+
+    Returns
+    -------
+    (str, str)
+        The labels of the answers −1 and +1.
+
+    Raises
+    ------
+    StudyFileError
+        Another cue.
+    """
     if cue not in ("fx", "fy", "fz", "mz"):
         raise StudyFileError(f"no answer labels for cue {cue!r}")
     return {"mz": ("turn −", "turn +"), "fz": ("less", "more")}.get(cue, (f"−{cue[1]}", f"+{cue[1]}"))

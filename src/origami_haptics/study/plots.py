@@ -11,7 +11,17 @@ __all__ = ["plot_analysis", "plot_psychometric", "plot_thresholds", "plot_manipu
 
 
 def plot_analysis(a: object) -> list:
-    """[(file stem, Figure)] of everything that applies to ``a``."""
+    """Every figure that applies to ``a``: psychometric curves and thresholds, or the manipulation metrics.
+
+    Parameters
+    ----------
+    a : study.analysis.StudyAnalysis
+
+    Returns
+    -------
+    list of (str, matplotlib.figure.Figure)
+        File stem and figure.
+    """
     if a.kind == "discrimination":
         return [("psychometric", plot_psychometric(a)), ("thresholds", plot_thresholds(a))]
     return [("manipulation", plot_manipulation(a))]
@@ -24,7 +34,17 @@ def _unit(a: object) -> tuple[str, float]:
 
 
 def plot_psychometric(a: object):  # noqa: ANN201 - Figure
-    """Proportion correct against the commanded cue, one panel per condition, each participant's data and fit."""
+    """Proportion correct against the commanded cue, one panel per condition, each participant's data and fit.
+
+    Parameters
+    ----------
+    a : study.analysis.StudyAnalysis
+        A discrimination analysis (its fits); the cue in the report's unit (N or N·mm).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     from origami_haptics.study.observer import p_correct
 
     unit, k = _unit(a)
@@ -48,7 +68,17 @@ def plot_psychometric(a: object):  # noqa: ANN201 - Figure
 
 
 def plot_thresholds(a: object):  # noqa: ANN201 - Figure
-    """Threshold per condition: each participant's with its 95 % interval, and the mean over participants."""
+    """Threshold per condition: each participant's with its 95 % interval, and the mean over participants.
+
+    Parameters
+    ----------
+    a : study.analysis.StudyAnalysis
+        A discrimination analysis; thresholds in the report's unit (N or N·mm).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     unit, k = _unit(a)
     fig, ax = subplots(figsize=(1.6 + 1.5 * len(a.conditions), 3.6), constrained_layout=True)
     parts = sorted({f.participant for f in a.fits})
@@ -67,7 +97,18 @@ def plot_thresholds(a: object):  # noqa: ANN201 - Figure
 
 
 def plot_manipulation(a: object):  # noqa: ANN201 - Figure
-    """Each manipulation metric per condition: participant means and their mean."""
+    """Each manipulation metric per condition: participant means and their mean.
+
+    Parameters
+    ----------
+    a : study.analysis.StudyAnalysis
+        A manipulation analysis (its metrics; shown in the report's units, s, N, deg).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        2 × 3 panels, one per metric of :data:`study.manipulation.MANIPULATION_METRICS`.
+    """
     from origami_haptics.study.manipulation import MANIPULATION_METRICS
 
     fig, axes = subplots(2, 3, figsize=(11, 6), constrained_layout=True)

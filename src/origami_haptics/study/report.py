@@ -33,7 +33,17 @@ def _anova_lines(t: object) -> list[str]:
 
 
 def report_text(a: object) -> str:
-    """The report as text (units: N, N·mm, s, deg)."""
+    """The report as text (units: N, N·mm, s, deg).
+
+    Parameters
+    ----------
+    a : study.analysis.StudyAnalysis
+
+    Returns
+    -------
+    str
+        The report, lines ending in a newline.
+    """
     from origami_haptics.study.manipulation import MANIPULATION_METRICS
     from origami_haptics.study.spec import cue_unit
 
@@ -65,7 +75,19 @@ def report_text(a: object) -> str:
 
 
 def write_report(a: object, out: Path) -> list[Path]:
-    """Write results.json, report.txt and the figures into ``out``; returns the paths written."""
+    """Write results.json, report.txt and the figures into ``out``.
+
+    Parameters
+    ----------
+    a : study.analysis.StudyAnalysis
+    out : pathlib.Path
+        The report's folder (made if missing).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written (absolute): results.json, report.txt, then one PNG per figure.
+    """
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "results.json", out / "report.txt"]
     paths[0].write_text(json.dumps(a.to_dict(), indent=1, default=float), encoding="utf-8")

@@ -42,31 +42,90 @@ __all__ = ["SimulatedParticipant", "SessionResult", "session_folder", "run_sessi
 class SimulatedParticipant:
     """The simulated participant (``--participant sim:…``): the observer of a discrimination study, the grasp
     controller of a manipulation study; ``lapse_at`` / ``stop_at`` [s of pipeline time] inject a heartbeat lapse
-    (a closed page) or a press of the stop button, for the safety tests."""
+    (a closed page) or a press of the stop button, for the safety tests.
+
+    Parameters
+    ----------
+    observer : study.observer.SimulatedObserver or None
+        Answers the discrimination trials; None for a manipulation study (the grasp controller runs in the trial).
+    lapse_at, stop_at : float [s]
+        Pipeline time of the heartbeat lapse and of the stop press (inf: never).
+    """
 
     def __init__(self, observer: SimulatedObserver | None, *, lapse_at: float = math.inf,
                  stop_at: float = math.inf) -> None:
         self.observer, self.lapse_at, self.stop_at = observer, lapse_at, stop_at
 
     def alive(self, t: float) -> bool:
-        """Heartbeat: fresh until ``lapse_at``."""
+        """Heartbeat: fresh until ``lapse_at``.
+
+        Parameters
+        ----------
+        t : float [s]
+            Pipeline time.
+
+        Returns
+        -------
+        bool
+        """
         return t < self.lapse_at
 
     def stop_requested(self, t: float) -> bool:
-        """The stop button, pressed at ``stop_at``."""
+        """The stop button, pressed at ``stop_at``.
+
+        Parameters
+        ----------
+        t : float [s]
+            Pipeline time.
+
+        Returns
+        -------
+        bool
+        """
         return t >= self.stop_at
 
     def answer(self, condition: str, delivered: float, rng: np.random.Generator) -> tuple[int, float]:
-        """The answer (+1/−1) to a delivered cue and the response time [s] (NaN: simulated)."""
+        """The simulated observer's answer to a delivered cue (:meth:`SimulatedObserver.respond`).
+
+        Parameters
+        ----------
+        condition : str
+        delivered : float
+            Signed delivered cue [N or N·m].
+        rng : numpy.random.Generator
+            The trial's random stream.
+
+        Returns
+        -------
+        (int, float)
+            The answer (+1 or −1) and the response time [s], NaN (simulated).
+        """
         return self.observer.respond(condition, delivered, rng), math.nan
 
     def rest(self, seconds: float) -> None:
-        """A break: nothing to wait for in simulated time."""
+        """A break: nothing to wait for in simulated time.
+
+        Parameters
+        ----------
+        seconds : float [s]
+            The break's length (ignored).
+        """
 
 
 @dataclass(frozen=True)
 class SessionResult:
-    """What a run did: the folder, trials done of the session's total, and whether it is complete."""
+    """What a run did: the folder, trials done of the session's total, and whether it is complete.
+
+    Attributes
+    ----------
+    folder : pathlib.Path
+        The session's folder.
+    done, total : int
+        Trials saved (over every call) and the session's trials.
+    complete : bool
+    stopped : str or None
+        Why the run stopped early (stop, lapsed heartbeat, limit, fault); None otherwise.
+    """
 
     folder: Path
     done: int
@@ -76,7 +135,20 @@ class SessionResult:
 
 
 def session_folder(out: object, code: str, session: int) -> Path:
-    """``OUT/sub-CODE/ses-N`` (BIDS-like)."""
+    """``OUT/sub-CODE/ses-N`` (BIDS-like).
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The study's data folder.
+    code : str
+        The participant code.
+    session : int
+
+    Returns
+    -------
+    pathlib.Path
+    """
     return Path(out) / f"sub-{code}" / f"ses-{int(session)}"
 
 
@@ -275,7 +347,17 @@ def _pipeline(model: "DeviceModel", world: object, mask: tuple, limits: np.ndarr
 
 
 def lsl_outlet():  # noqa: ANN201 - pylsl.StreamOutlet
-    """The study's LSL marker outlet: stream ``ohd-study-markers`` (type Markers, one string per event)."""
+    """The study's LSL marker outlet: stream ``ohd-study-markers`` (type Markers, one string per event).
+
+    Returns
+    -------
+    pylsl.StreamOutlet
+
+    Raises
+    ------
+    StudyFileError
+        pylsl is not installed.
+    """
     try:
         import pylsl
     except ImportError:

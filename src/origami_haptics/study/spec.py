@@ -34,7 +34,16 @@ CUE_UNITS = {"fx": ("N", 1.0), "fy": ("N", 1.0), "fz": ("N", 1.0), "mz": ("N·mm
 
 
 def cue_unit(cue: str) -> tuple[str, float]:
-    """The report's unit of a cue and the factor from SI (N·mm for torsion)."""
+    """The report's unit of ``cue`` (one of :data:`DOFS`; another gets N) and the factor from SI (N·mm for mz).
+
+    Parameters
+    ----------
+    cue : str
+
+    Returns
+    -------
+    (str, float)
+    """
     return CUE_UNITS.get(cue, ("N", 1.0))
 
 
@@ -44,7 +53,14 @@ _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")
 @dataclass(frozen=True)
 class Condition:
     """One condition: the DoFs of the rendered wrench that reach the device (the others are set to exactly zero
-    before the clip rule)."""
+    before the clip rule).
+
+    Attributes
+    ----------
+    name : str
+    dofs : tuple of str
+        The kept components, out of :data:`DOFS` and in its order.
+    """
 
     name: str
     dofs: tuple[str, ...]
@@ -58,7 +74,13 @@ class Condition:
 @dataclass(frozen=True)
 class Limits:
     """The participant's limits, below the device's: |Fx|, |Fy| ≤ ``shear_force`` [N], |Fz| ≤ ``normal_force``
-    [N], |Mz| ≤ ``torque`` [N·m]. A tick whose commanded wrench exceeds them stops the run (zero current)."""
+    [N], |Mz| ≤ ``torque`` [N·m]. A tick whose commanded wrench exceeds them stops the run (zero current).
+
+    Attributes
+    ----------
+    normal_force, shear_force : float [N]
+    torque : float [N·m]
+    """
 
     normal_force: float
     shear_force: float
@@ -73,7 +95,14 @@ class Limits:
 @dataclass(frozen=True)
 class Design:
     """Trials per condition, practice trials before each condition's block, a break every ``break_every`` trials
-    (0: none) of ``break_seconds``, and the counterbalancing of the condition order across participants."""
+    (0: none) of ``break_seconds``, and the counterbalancing of the condition order across participants.
+
+    Attributes
+    ----------
+    trials_per_condition, practice_trials, break_every : int
+    break_seconds : float [s]
+    counterbalance : {"williams", "latin", "none"}
+    """
 
     trials_per_condition: int
     practice_trials: int = 0
@@ -86,7 +115,18 @@ class Design:
 class Discrimination:
     """Two-alternative direction judgement of a cue on one wrench component: the cue is ``level`` × a random sign
     on ``cue``, added to ``base_wrench`` for ``duration`` seconds between raised-cosine ramps of ``ramp`` seconds;
-    the answer is the sign. Levels [cue's SI unit] by QUEST+ (``method = "quest+"``) or constant stimuli."""
+    the answer is the sign. Levels [cue's SI unit] by QUEST+ (``method = "quest+"``) or constant stimuli.
+
+    Attributes
+    ----------
+    cue : {"fx", "fy", "fz", "mz"}
+    levels : tuple of float [N, or N·m for mz]
+    method : {"quest+", "constant"}
+    base_wrench : tuple of 4 float [N, N, N, N·m]
+    duration, ramp, settle : float [s]
+        Cue plateau, each ramp, pause between the base's and the cue's ramps.
+    kind : str, "discrimination"
+    """
 
     cue: str
     levels: tuple[float, ...]
@@ -108,7 +148,19 @@ class Discrimination:
 @dataclass(frozen=True)
 class Manipulation:
     """Pick a block up with index finger (in the device) and thumb, lift it to ``target_height`` [m], hold it for
-    ``hold`` [s] and put it back down; a trial ends after ``timeout`` [s] at most."""
+    ``hold`` [s] and put it back down; a trial ends after ``timeout`` [s] at most.
+
+    Attributes
+    ----------
+    target_height : float [m]
+    hold, timeout : float [s]
+    block_mass : float [kg]
+    block_size : tuple of 3 float [m] (full extents x, y, z)
+    friction : float
+        Static friction coefficient of the contacts (dimensionless; dynamic 0.9 × it).
+    stiffness : float [N/m]
+    kind : str, "manipulation"
+    """
 
     target_height: float = 0.03
     hold: float = 1.5
@@ -125,7 +177,15 @@ class Observer:
     """The simulated observer's psychometric function of the DELIVERED cue (what the fingerpad receives):
     P(correct) = 1/2 + (1/2 − λ) Φ((x − α) / σ) with σ = ``width`` / (2 · 1.645) (psignifit's "norm" sigmoid:
     ``threshold`` α at half its range, ``width`` from 5 % to 95 %), ``lapse`` λ; participant k's threshold is α ·
-    ``condition_scale[condition]`` · exp(``spread`` · z_k), z_k standard normal from the participant's seed."""
+    ``condition_scale[condition]`` · exp(``spread`` · z_k), z_k standard normal from the participant's seed.
+
+    Attributes
+    ----------
+    threshold, width : float [cue's SI unit, N or N·m]
+    lapse, spread : float
+    condition_scale : dict of str to float
+        Threshold factor per condition name (1 for a condition not named).
+    """
 
     threshold: float
     width: float
@@ -139,7 +199,15 @@ class Grasp:
     """The simulated participant's grasp: squeeze until the normal force FELT at the device reaches ``target_grip``
     [N] (at most ``max_squeeze`` [m] into the block); without that feedback (Fz masked) it squeezes to
     ``max_squeeze`` and waits ``wait`` [s] before lifting. Participant k's target is ``target_grip`` ·
-    exp(``spread`` · z_k), z_k standard normal from the seed and k, with a trial-to-trial jitter of 5 % (log sd)."""
+    exp(``spread`` · z_k), z_k standard normal from the seed and k, with a trial-to-trial jitter of 5 % (log sd).
+
+    Attributes
+    ----------
+    target_grip : float [N]
+    max_squeeze : float [m]
+    wait : float [s]
+    spread : float
+    """
 
     target_grip: float = 0.6
     max_squeeze: float = 0.004
@@ -149,7 +217,21 @@ class Grasp:
 
 @dataclass(frozen=True)
 class Study:
-    """A validated study file (see the module docstring); ``digest`` is the SHA-256 of the file's text."""
+    """A validated study file (module docstring); ``source`` is the file's text, ``digest`` its SHA-256 (hex).
+
+    Attributes
+    ----------
+    name, description : str
+    conditions : tuple of Condition
+    task : Discrimination or Manipulation
+    design : Design
+    limits : Limits
+    observer : Observer or None
+        The ``[simulated]`` observer of a discrimination study; None without one.
+    grasp : Grasp
+    seed : int
+    source, digest : str
+    """
 
     name: str
     conditions: tuple[Condition, ...]
@@ -164,7 +246,16 @@ class Study:
     digest: str = ""
 
     def condition(self, name: str) -> Condition:
-        """The condition called ``name``."""
+        """The condition called ``name`` (StudyFileError if there is none).
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        Condition
+        """
         for c in self.conditions:
             if c.name == name:
                 return c
@@ -255,7 +346,20 @@ def load_study(path: object, model: "DeviceModel | None" = None) -> Study:
 
 
 def study_from_dict(doc: dict, *, where: str = "study", source: str = "") -> Study:
-    """Validate a parsed study file (:func:`load_study` reads it). Parameters and errors as there."""
+    """Validate a parsed study file (:func:`load_study` reads it); errors as there.
+
+    Parameters
+    ----------
+    doc : dict
+    where : str
+        The file, for the messages.
+    source : str
+        The file's text (kept in the Study and hashed into its digest).
+
+    Returns
+    -------
+    Study
+    """
     top = _Reader(where, doc, "")
     name = top.str("name")
     if not _NAME.match(name):

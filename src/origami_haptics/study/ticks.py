@@ -29,28 +29,79 @@ TICK_COLUMNS = (("t",) + tuple(f"rendered_{c}" for c in _W) + tuple(f"command_{c
 
 
 class Responder(Protocol):
-    """The participant's side: a page, a terminal, or the simulated participant."""
+    """The participant's side: a page, a terminal, or the simulated participant.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        A protocol is not instantiated; each implementation documents its own constructor.
+    """
 
     def alive(self, t: float) -> bool:
-        """Whether the participant's heartbeat is fresh at pipeline time ``t`` [s] (a page open and answering)."""
+        """Whether the participant's heartbeat is fresh at pipeline time ``t`` (a page open and answering).
+
+        Parameters
+        ----------
+        t : float [s]
+            Pipeline time.
+
+        Returns
+        -------
+        bool
+        """
 
     def stop_requested(self, t: float) -> bool:
-        """Whether the participant pressed stop."""
+        """Whether the participant pressed stop (checked before the tick at pipeline time ``t``).
+
+        Parameters
+        ----------
+        t : float [s]
+            Pipeline time.
+
+        Returns
+        -------
+        bool
+        """
 
 
 @dataclass
 class TickLog:
-    """Rows of one trial's ticks (:data:`TICK_COLUMNS`), appended by :meth:`add`."""
+    """Rows of one trial's ticks (:data:`TICK_COLUMNS`), appended by :meth:`add`.
+
+    Attributes
+    ----------
+    rows : list of numpy.ndarray
+        One array per tick, of len(TICK_COLUMNS) values in that order (SI units).
+    """
 
     rows: list = field(default_factory=list)
 
     def add(self, rec: object, pad: np.ndarray) -> None:
-        """Append one tick from its :class:`control.tick.TickRecord` and the fingerpad's wrench [N, N·m]."""
+        """Append one tick from its :class:`control.tick.TickRecord` and the fingerpad's wrench.
+
+        Parameters
+        ----------
+        rec : control.tick.TickRecord
+            The tick's record (time, rendered and commanded wrench, pose target and measured pose, currents).
+        pad : numpy.ndarray (4,) [N, N, N, N·m]
+            (Fx, Fy, Fz, Mz) the simulated fingerpad receives.
+        """
         self.rows.append(np.concatenate([[rec.t], rec.wrench_desired, rec.wrench_command, rec.pose_target,
                                          rec.pose_measured, pad, rec.currents]))
 
     def frame(self, trial: int):  # noqa: ANN201 - pandas.DataFrame
-        """The rows as a table with a ``trial`` column."""
+        """The rows as a table with a ``trial`` column.
+
+        Parameters
+        ----------
+        trial : int
+            The trial number, put in every row.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``trial`` then :data:`TICK_COLUMNS`; one row per tick.
+        """
         import pandas as pd
 
         a = np.array(self.rows).reshape(-1, len(TICK_COLUMNS))
@@ -78,7 +129,18 @@ class Guard:
     def fresh(self, t: float) -> bool:
         """Check the stop button and the heartbeat before the tick at ``t``; returns whether the force may be
         refreshed. Raises StudyStopped (after zeroing the current) on stop, or when the heartbeat has been gone
-        for longer than the pipeline's hold + fade (by then the force has faded to zero)."""
+        for longer than the pipeline's hold + fade (by then the force has faded to zero).
+
+        Parameters
+        ----------
+        t : float [s]
+            Pipeline time of the coming tick.
+
+        Returns
+        -------
+        bool
+            True while the heartbeat is fresh; False while it has lapsed (the force fades out).
+        """
         pipe = self.pipe
         if self.responder.stop_requested(t):
             pipe.stop("participant pressed stop")
@@ -95,7 +157,18 @@ class Guard:
         return False
 
     def check(self, rec: object) -> None:
-        """After a tick: a commanded wrench above the participant's limits, or a pipeline fault, stops the run."""
+        """After a tick: a commanded wrench above the participant's limits, or a pipeline fault, stops the run.
+
+        Parameters
+        ----------
+        rec : control.tick.TickRecord
+            The tick's record (its ``fault`` and ``wrench_command`` [N, N, N, N·m]).
+
+        Raises
+        ------
+        StudyStopped
+            A fault, or a component of the commanded wrench above its limit (the current is zeroed first).
+        """
         if rec.fault is not None:
             raise StudyStopped(f"the pipeline stopped at t = {rec.t:.3f} s: {rec.fault}")
         over = np.abs(rec.wrench_command) > self.limits
