@@ -165,6 +165,10 @@ _PRIVATE_CROSSINGS = {
     ("origami_haptics.workspace.poses", "origami_haptics.mechanism._kernels"): "batched kernels over 1e6 poses",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._kernels"): "batched evaluation of designs",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._batch_ik"): "one call for many designs",
+    ("origami_haptics.control._tick_kernels", "origami_haptics.mechanism._fourbar_kernels"): "the one compiled tick",
+    ("origami_haptics.control._tick_kernels", "origami_haptics.mechanism._fk_kernels"): "the one compiled tick",
+    ("origami_haptics.control._tick_kernels", "origami_haptics.mechanism._kin_kernels"): "the one compiled tick",
+    ("origami_haptics.control.tickdata", "origami_haptics.mechanism._kin_kernels"): "the packed geometry's size",
 }
 
 

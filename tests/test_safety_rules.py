@@ -59,11 +59,21 @@ def test_each_injected_fault_alone_trips_its_rule() -> None:
 
 
 def test_every_rule_the_supervisor_checks_is_in_the_table_once() -> None:
-    src = open(oh.__file__.replace("__init__.py", "control/safety.py"), encoding="utf-8").read()
-    body = src[src.index("    def check("):]
-    tripped = {r for r in Rule if f"Rule.{r.name}" in body}
+    # the compiled check dispatches on the codes of ORDER, which is made from the table: each rule once, in order
+    import inspect
+    import re
+
+    from origami_haptics.control import _safety_kernels as SK
+    from origami_haptics.control.safety import ORDER, RULE_CODES
+
     listed = [r.rule for r in RULES]
-    assert len(listed) == len(set(listed)) and tripped == set(listed), (tripped, listed)
+    assert len(listed) == len(set(listed))
+    assert ORDER.tolist() == [RULE_CODES[r] for r in listed]
+    dispatched = re.findall(r"code == (\w+)", inspect.getsource(SK.check_rules.py_func))
+    assert sorted(dispatched) == sorted(r.name for r in listed), (dispatched, listed)
+    assert {getattr(SK, r.name) for r in listed} == set(ORDER.tolist())
+    # the two rules Python latches (a stop, an exception in the tick) are not checked by the compiled rules
+    assert set(RULE_CODES) - set(listed) == {Rule.STOP, Rule.ERROR}
 
 
 def test_the_limits_each_rule_names_exist() -> None:

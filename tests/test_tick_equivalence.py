@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 from origami_haptics._util.rotations import quat_to_matrix
 from origami_haptics.control import _kernels as CK
 from origami_haptics.control.fingers import FingerScene
-from origami_haptics.control.safety import SafetyLimits, SafetySupervisor, _finite_sum
+from origami_haptics.control._safety_kernels import _finite4
+from origami_haptics.control.safety import SafetyLimits, SafetySupervisor
 from origami_haptics.control.tick import TickRecord
 from origami_haptics.errors import InputError
 from origami_haptics.haptics.bodies import World
@@ -32,9 +33,9 @@ unit_quat = st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda q: sum(x * x fo
 
 @given(st.lists(any_float, min_size=4, max_size=4))
 def test_finite_sum_is_numpys_sum_of_four(v):
-    # the non-finite rule summed with numpy: a NaN, an infinity or an overflow of finite values trips it
+    # the compiled non-finite rule sums as numpy does: a NaN, an infinity or an overflow of finite values trips it
     with np.errstate(over="ignore", invalid="ignore"):
-        assert _finite_sum(v) == math.isfinite(np.array(v).sum())
+        assert _finite4(np.array(v, dtype=float)) == math.isfinite(np.array(v).sum())
 
 
 FAULTS = ["jump", "nan angle", "huge angle", "nan current", "over current", "backend", "unassembled",

@@ -27,10 +27,21 @@ class NumpySupervisor(SafetySupervisor):
         self.reset()
 
     def reset(self):
+        # the supervisor's own history moved into the compiled check's TickData record (issue 22): the reference
+        # keeps its history here, as the float form before it did; the rules below are unchanged
         super().reset()
-        if isinstance(self._sat_n, np.ndarray):
+        self._has_last = False
+        self._t_last = math.nan
+        self._track_n = 0
+        self._in_box = False
+        if isinstance(getattr(self, "_sat_n", None), np.ndarray):
             self._sat_n[:] = 0
             self._sat_sign[:] = 0.0
+
+    def trip(self, rule, reason):
+        if self.reason is None:
+            self.rule, self.reason = rule, reason
+        return self.reason
 
     def check(self, t, angles, pose, target, candidate, backend_fault, assembled=True, ramping=False):
         if self.reason is not None:
@@ -191,3 +202,44 @@ def numpy_record(scene):
             wrench[i, 0:3], wrench[i, 3:6] = o.force, o.torque_normal * o.normal
     bodies = np.array([b.state[0:7] for b in w.bodies]).reshape(-1, 7)
     return finger, proxy, contact, twist, wrench, bodies
+
+
+def python_step(pipe, enc, fingers=None):
+    """The pipeline's tick as it was before it became one compiled call over its TickData (commit 7f9b4a8): sense
+    through mechanism's checked EncoderPose, then the rendering, the command path (``HapticPipeline._command``, the
+    general path the compiled tick hands back to) and the supervisor's check, each its own call. ``enc`` is an
+    EncoderPose made at the pipeline's encoder zero. Returns the currents written."""
+    from origami_haptics.control.haptic import PipelineState
+
+    pipe.t = t = pipe.t + pipe.period
+    pipe.ticks += 1
+    r = enc.step(pipe.backend.read_counts())
+    pipe.last_angles[:] = enc.psi
+    pipe.pose[:] = enc.pose
+    assembled = r >= 0
+    enabled = pipe.state == PipelineState.ENABLED
+    try:
+        scene = pipe._scene
+        if scene is not None:
+            pipe._render(scene, fingers, t)
+        else:
+            pipe._direct(t)
+        if pipe._masked is not None:
+            pipe._w_des[pipe._masked] = 0.0
+        cur = pipe._command(t) if enabled else pipe._zero
+    except (ValueError, FloatingPointError, ArithmeticError) as exc:
+        pipe.supervisor.trip(Rule.ERROR, f"error in the tick: {type(exc).__name__}: {exc}")
+        cur = pipe._zero
+    if enabled:
+        reason = pipe.supervisor.check(t, pipe.last_angles, pipe.pose, pipe._target, cur,
+                                       getattr(pipe.backend, "fault", None), assembled,
+                                       ramping=pipe._enabled_ticks < pipe.soft_start_ticks)
+        if reason is not None:
+            cur = pipe._zero
+            pipe.fault = reason
+            pipe.state = PipelineState.HOMED
+    out = np.array(cur)
+    pipe.backend.write_currents(cur)
+    pipe.backend.feed_watchdog()
+    pipe.backend.tick()
+    return out

@@ -21,6 +21,14 @@ One :meth:`HapticPipeline.step`:
    zero is written on this tick and on every later one;
 9. backend: write the currents, kick its watchdog, let it advance one period (the simulated plant).
 
+Every per-tick number lives in one preallocated :class:`~origami_haptics.control.tickdata.TickData` record
+(``pipeline.data``; ``pose``, ``last_angles`` and the command arrays are views into it, the PID's state and the
+supervisor's history are its fields). Steps 1 and 4–8 are ONE compiled call over that record
+(:func:`origami_haptics.control._tick_kernels.tick`): Python renders (3), hands the counts in and writes the
+currents out (9); the rare tick the compiled call cannot finish (a four-bar that does not close on the fast
+projection, a feed-forward pose out of reach, an exception while rendering) goes through the same stages as
+checked Python functions, and a trip is put into words in Python.
+
 Moving objects (:meth:`HapticPipeline.set_object_pose`) are the pipeline's to interpolate: between updates a moved
 object is extrapolated with its twist for at most ``object_lifetime`` seconds, then held.
 """
@@ -34,13 +42,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.control import _kernels as CK
+from origami_haptics.control import _tick_kernels as TK
 from origami_haptics.control.pid import PID
 from origami_haptics.control.pipeline import PoseCommander, TaskBox
 from origami_haptics.control.fingers import FingerScene
+from origami_haptics.control._general import _GeneralPath
 from origami_haptics.control.lifecycle import _Lifecycle
-from origami_haptics.control.safety import Rule, SafetyLimits, SafetySupervisor
+from origami_haptics.control.safety import ORDER, Rule, SafetyLimits, SafetySupervisor
+from origami_haptics.control.tickdata import TickData
 from origami_haptics.errors import DeviceStateError, InputError
-from origami_haptics.mechanism.realtime import EncoderPose
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
@@ -62,7 +72,7 @@ from origami_haptics.control.tick import (  # noqa: E402 - the contract's types,
 )
 
 
-class HapticPipeline(_Lifecycle):
+class HapticPipeline(_Lifecycle, _GeneralPath):
     """The haptic pipeline on one backend (see the module docstring for the tick).
 
     Parameters
@@ -124,22 +134,25 @@ class HapticPipeline(_Lifecycle):
         # the way in from the fixture (outside the box) to the box: reachability only, no box
         self._approach = PoseCommander(model, TaskBox((-math.inf,) * 4, (math.inf,) * 4))
         self._lo, self._hi = np.array(self.box.low), np.array(self.box.high)
-        self.pid = PID(model) if rate is None or r == model.controller.rate else PID(model, _gains(model, r))
-        self.supervisor = SafetySupervisor(model, self.box.low, self.box.high, safety, rate=r)
+        #: every per-tick number, in one record (control.tickdata); the arrays below are views into it
+        self.data = d = TickData()
+        gains = None if rate is None or r == model.controller.rate else _gains(model, r)
+        self.pid = PID(model, gains, state=d.pid)
+        self.supervisor = SafetySupervisor(model, self.box.low, self.box.high, safety, rate=r, data=d)
         self.supervisor.load = self._load_current
-        self.feedforward = bool(feedforward)
+        self._feedforward = bool(feedforward)
         self.soft_start_ticks = int(round(soft_start * self.rate))
         self.hold, self.fade, self.radius, self.object_lifetime = float(hold), float(fade), float(radius), float(object_lifetime)
         self._dmax = vmax * self.period
         self._dmin = -self._dmax
-        self._cur = np.zeros(4)
+        self._cur = d.current
         self.limits = wrench_limits(model)
         if limits is not None:  # a participant's limits (user studies): never above the device's
             self.limits = np.minimum(self.limits, np.abs(np.asarray(limits, dtype=float).reshape(4)))
         self.limits.setflags(write=False)  # packed for the command kernel below: fixed for the pipeline's life
         JT, tau_max = holding_torques(model)
         self._JT_scaled = np.ascontiguousarray(JT / tau_max[:, None])
-        self._tau = np.zeros(4)
+        self._tau = d.tau
         fp = model.fingerpad
         self._k_pad = np.array([fp.stiffness] * 3 + [fp.torsional_stiffness])
         self.neutral = np.array(model.limits.neutral_pose)
@@ -163,17 +176,14 @@ class HapticPipeline(_Lifecycle):
         self.t = 0.0
         self.ticks = 0
         self.render_seconds = 0.0
-        self._encoder: EncoderPose | None = None  # sensing, made at homing (it holds the encoder zero)
         self._zero_counts: np.ndarray | None = None
-        self.pose = np.array(model.limits.home_pose, dtype=float)
-        self.last_angles = np.full(4, np.nan)
-        self._target = self.neutral.copy()  # command path, preallocated (the hot path allocates nothing it keeps)
-        self._motor_target = np.zeros(4)
-        self._ff = np.zeros(4)
-        self._w_des = np.zeros(4)
-        self._w_cmd = np.zeros(4)
+        self.pose, self.last_angles, self._target = d.pose, d.psi, d.target  # views into the record
+        self._motor_target, self._ff, self._w_des, self._w_cmd = d.motor_target, d.feedforward, d.w_des, d.w_cmd
+        self.pose[:] = model.limits.home_pose
+        self.last_angles[:] = np.nan
+        self._target[:] = self.neutral
         self._zero = np.zeros(4)
-        self._enabled_ticks = 0
+        self._par = self._tick_params()
         self._cmd_pose: np.ndarray | None = None
         self._cmd_wrench = np.zeros(4)
         self._cmd_until = math.inf
@@ -197,6 +207,7 @@ class HapticPipeline(_Lifecycle):
         if not np.all(np.isfinite(p)):
             raise InputError(f"pose command must be finite, got {p}")
         self._cmd_pose = p.copy()
+        self.data.cmd_pose = p
         self._cmd_until = self.t + lifetime
         self.gain = 1.0
 
@@ -282,13 +293,11 @@ class HapticPipeline(_Lifecycle):
         return self.pose.copy()
 
     def _sense(self) -> bool:
-        enc = self._encoder
-        if enc is None:
+        if self._zero_counts is None:
             raise DeviceStateError("the device is not homed")
-        r = enc.step(self.backend.read_counts())  # Newton from the last pose; the polynomial FK if it fails
-        self.last_angles[:] = enc.psi
-        self.pose[:] = enc.pose
-        return r >= 0  # −1, −2: no assembly at the angles read (the supervisor stops; the pose keeps its last value)
+        # Newton from the last pose; the polynomial FK if it fails; −1, −2: no assembly at the angles read (the
+        # supervisor stops; the pose keeps its last value)
+        return TK.sense_into(self.data.rec, self._par, self.backend.read_counts()) >= 0
 
     def step(self, fingers: object | None = None, t: float | None = None, *, record: bool = True) -> TickRecord | None:
         """One tick (module docstring); a NaN row of ``fingers`` is a finger not seen.
@@ -307,7 +316,6 @@ class HapticPipeline(_Lifecycle):
             raise DeviceStateError("the device is not homed")
         self.t = t = self.t + self.period if t is None else float(t)
         self.ticks += 1
-        assembled = self._sense()
         enabled = self.state == PipelineState.ENABLED
         try:
             scene = self._scene  # one read: set_world may swap it from another thread
@@ -319,22 +327,27 @@ class HapticPipeline(_Lifecycle):
                 self._direct(t)
             if self._masked is not None:
                 self._w_des[self._masked] = 0.0
-            cur = self._command(t) if enabled else self._zero
+            render_error = None
         except (ValueError, FloatingPointError, ArithmeticError) as exc:
-            self.supervisor.trip(Rule.ERROR, f"error in the tick: {type(exc).__name__}: {exc}")
-            cur = self._zero
-        if enabled:
-            reason = self.supervisor.check(t, self.last_angles, self.pose, self._target, cur,
-                                           getattr(self.backend, "fault", None), assembled,
-                                           ramping=self._enabled_ticks < self.soft_start_ticks)
-            if reason is not None:  # checked BEFORE the write: the candidate never reaches the backend
-                cur = self._zero
-                self.fault = reason
-                self.state = PipelineState.HOMED
-        self.backend.write_currents(cur)
-        self.backend.feed_watchdog()
-        self.backend.tick()
+            render_error = exc
+        backend = self.backend
+        fault = getattr(backend, "fault", None)
+        # sense → command → PID → soft start → safety verdict: one compiled call over self.data (control._tick_kernels)
+        code = TK.tick(self.data.rec, self._par, self.supervisor.params, ORDER, backend.read_counts(), t,
+                       enabled and render_error is None, self.world is None and self._cmd_pose is not None,
+                       bool(fault))
+        if render_error is not None or code == TK.GENERAL:
+            self._finish_general(t, enabled, fault, render_error)
+        elif code != 0:  # checked BEFORE the write: the kernel zeroed the candidate
+            self._tripped(self.supervisor.latched(fault))
+        backend.write_currents(self._cur)
+        backend.feed_watchdog()
+        backend.tick()
         return self.snapshot() if record else None
+
+    def _tripped(self, reason: str) -> None:
+        self.fault = reason
+        self.state = PipelineState.HOMED
 
     def _load_current(self) -> np.ndarray:
         """Motor currents [A] that hold the finger's load at the measured pose (skin model, through Jᵀ)."""
@@ -357,27 +370,32 @@ class HapticPipeline(_Lifecycle):
             return
         self._w_des[:] = self._cmd_wrench
 
-    def _command(self, t: float) -> np.ndarray:
-        """Clip → skin model (or the direct pose) → rate limit → projection, IK, four-bar → PID → soft start;
-        in place on preallocated arrays, straight into the compiled kernels: the hot path keeps nothing per tick."""
-        use_pose = self.world is None and self._cmd_pose is not None
-        tg = self._target
-        inside = CK.command_target(self._w_des, self._cpar, self._JT_scaled, self.gain,
-                                   self._cmd_pose if use_pose else self._zero, use_pose, self._w_cmd, tg, self._tau)
-        c = self.commander if inside else self._approach
-        r = c.fast.into(tg, self._motor_target)
-        if r < 0:  # a four-bar cannot close on the fast path: the general one (projection by bisection)
-            self._motor_target[:] = c.motor_targets(tg)
-        else:
-            c.projected += r
-        if self.feedforward:
-            self._ff[:] = self.commander.feedforward_current(tg, self._w_cmd)
-        cur = self._cur
-        self.pid.step_into(self._motor_target, self.last_angles, self._ff, cur)
-        if self._enabled_ticks < self.soft_start_ticks:
-            self._enabled_ticks += 1
-            cur *= self._enabled_ticks / self.soft_start_ticks
-        return cur
+    @property
+    def gain(self) -> float:
+        """The heartbeat gain (1 while commands or a finger are fresh, fading to 0), in the tick's record."""
+        return self.data.rec[0]["gain"]
+
+    @gain.setter
+    def gain(self, value: float) -> None:
+        self.data.rec[0]["gain"] = value
+
+    @property
+    def feedforward(self) -> bool:
+        """Whether the Jᵀ feed-forward current of the commanded wrench is added to the PID's."""
+        return self._feedforward
+
+    @feedforward.setter
+    def feedforward(self, on: bool) -> None:
+        self._feedforward = bool(on)
+        self._par[0]["feedforward"] = int(self._feedforward)
+
+    @property
+    def _enabled_ticks(self) -> int:
+        return int(self.data.rec[0]["enabled_ticks"])
+
+    @_enabled_ticks.setter
+    def _enabled_ticks(self, value: int) -> None:
+        self.data.rec[0]["enabled_ticks"] = value
 
     def clip_wrench(self, wrench: object) -> np.ndarray:
         """The one clip rule on a desired wrench (what :meth:`step` commands at full heartbeat gain).

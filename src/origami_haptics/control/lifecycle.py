@@ -11,11 +11,11 @@ from typing import Self
 
 import numpy as np
 
-from origami_haptics.control.pid import PID
-from origami_haptics.control.safety import Rule
+from origami_haptics.control import _tick_kernels as TK
+from origami_haptics.control.safety import ORDER, Rule
+from origami_haptics.control.tickdata import PARAM_DTYPE
 from origami_haptics.control.tick import PipelineState
 from origami_haptics.errors import DeviceStateError, HomingError
-from origami_haptics.mechanism.realtime import EncoderPose
 
 __all__: list[str] = []  # a mixin of HapticPipeline; its methods are documented there
 
@@ -39,18 +39,33 @@ class _Lifecycle:
         self._warm_up()
         return self
 
-    def _warm_up(self) -> None:
-        from origami_haptics.mechanism.fourbar import motor_angles
-        from origami_haptics.mechanism.kinematics import ik
+    def _tick_params(self) -> np.ndarray:
+        """The compiled tick's constants (control._tick_kernels.PARAM_FIELDS), one record; the encoder zero is
+        written at homing."""
+        from origami_haptics.mechanism.compiled import compiled
 
+        m, c = self.model, compiled(self.model)
+        g = m.gearhead
+        par = np.zeros(1, dtype=PARAM_DTYPE)
+        for name, v in (("cpar", self._cpar), ("JT_scaled", self._JT_scaled), ("pid", self.pid.gains.packed(m)),
+                        ("geometry", c.geometry), ("fourbar", c.fourbar), ("assembly_sign", c.assembly_sign),
+                        ("rad_per_count", c.rad_per_count), ("box_opts", c.ik_opts(True, True)),
+                        ("box_lo", self.box.low), ("box_hi", self.box.high), ("free_lo", -np.inf),
+                        ("free_hi", np.inf), ("neutral", self.neutral), ("statics_opts", c.ik_opts(False, False)),
+                        ("k_pad", self._k_pad), ("torque_scale", g.ratio * g.efficiency * m.motor.torque_constant),
+                        ("current_limit", m.amplifier.current_limit), ("soft_start_ticks", self.soft_start_ticks),
+                        ("feedforward", int(self._feedforward))):
+            if np.shape(v) not in ((), par[0][name].shape):  # mechanism's packing changed: say so, not garble
+                raise DeviceStateError(f"the tick's {name} holds {par[0][name].shape}, got {np.shape(v)}")
+            par[0][name] = v
+        return par
+
+    def _warm_up(self) -> None:
         n = self.neutral
-        psi = motor_angles(self.model, ik(self.model, n))
-        for c in (self.commander, self._approach):
+        for c in (self.commander, self._approach):  # the general path's kernels (the compiled tick's fallback)
             c.motor_targets(n)
             c.projected = 0
         self.commander.feedforward_current(n, self._zero)
-        PID(self.model, self.pid.gains).update(psi, psi)
-        EncoderPose(self.model, psi, np.zeros(4), n).step(np.zeros(4, dtype=np.int64))
         self._load_current_at(n)
         self._warm_tick()
         if self._scene is not None:
@@ -61,43 +76,43 @@ class _Lifecycle:
             warm()
 
     def _warm_tick(self) -> None:
-        """Run the tick's command path (:meth:`_command`: the command kernel, the fast projection and IK, the
-        general projection, the feed-forward, the PID kernel) and the supervisor's check exactly as a tick calls
-        them, each branch once, then put back every piece of state they wrote: warming leaves no trace."""
-        saved = [a.copy() for a in (self._target, self._motor_target, self._ff, self._w_des, self._w_cmd, self._tau,
-                                    self._cur)]
-        pid_state = self.pid.state_copy()
-        keep = (self.gain, self._enabled_ticks, self.feedforward, self._cmd_pose, self.commander.projected,
-                self._approach.projected, self.pid.faults)
-        n = self.neutral
-        try:
-            self.gain = 1.0
-            self._enabled_ticks = 0
-            angles = np.asarray(self.last_angles, dtype=float)
-            if not np.all(np.isfinite(angles)):
-                from origami_haptics.mechanism.fourbar import motor_angles
-                from origami_haptics.mechanism.kinematics import ik
+        """Run the compiled tick (control._tick_kernels.tick) and its Python general path exactly as a tick calls
+        them, on every branch a tick can take (enabled or not, direct pose or wrench, feed-forward on and off,
+        inside and outside the task box; numba compiles every branch of a call at once), then put back every number they wrote: the whole
+        record, the constants and the PID's fault count. Warming leaves no trace."""
+        from origami_haptics.mechanism.fourbar import motor_angles
+        from origami_haptics.mechanism.kinematics import ik
 
-                angles = motor_angles(self.model, ik(self.model, n))
-            self.last_angles[:] = angles
+        d = self.data
+        saved, par = d.copy_record(), self._par.copy()
+        keep = (self.feedforward, self._cmd_pose, self.pid.faults, self.commander.projected, self._approach.projected)
+        n = self.neutral
+        psi = motor_angles(self.model, ik(self.model, n))
+        try:
+            self._par[0]["zero_angle"], self._par[0]["zero_counts"] = psi, 0.0
+            counts = np.zeros(4, dtype=np.int64)
+            sp, order = self.supervisor.params, ORDER
             for ff in (False, True):
                 self.feedforward = ff
-                for w, target in ((np.zeros(4), n), (np.array([0.3, -0.3, 1.0, 2e-3]), n),
-                                  (np.zeros(4), n + np.array([0.006, 0.0, 0.0, 0.0]))):  # outside the box: the approach
-                    self._w_des[:] = w
-                    self._target[:] = target
-                    self._cmd_pose = target.copy() if self.world is None else None
-                    cur = self._command(0.0)
-                    self.supervisor.check(0.0, angles, n, self._target, np.clip(cur, -1e-3, 1e-3), None, True,
-                                          ramping=True)
-                    self.supervisor.reset()
+                for w, target, use_pose in ((np.zeros(4), n, False), (np.array([0.3, -0.3, 1.0, 2e-3]), n, False),
+                                            (np.zeros(4), n + np.array([0.006, 0.0, 0.0, 0.0]), True)):  # the approach
+                    for enabled in (True, False):
+                        d.rec[...] = saved
+                        d.pose, d.target, d.w_des, d.cmd_pose, d.gain = n, target, w, target, 1.0
+                        d.enabled_ticks = 0
+                        TK.tick(d.rec, self._par, sp, order, counts, 0.0, enabled, use_pose, False)
+                        self._cmd_pose = target.copy() if use_pose else None
+                        d.pose, d.psi, d.target, d.w_des = n, psi, target, w
+                        self._command(0.0)
+                        self.supervisor.check(0.0, d.psi, n, d.target, np.clip(d.current, -1e-3, 1e-3), None, True,
+                                              ramping=True)
+                        self.supervisor.reset()
+            TK.sense_into(d.rec, self._par, counts)  # a pose read outside a tick (enable reads one)
         finally:
-            for a, b in zip((self._target, self._motor_target, self._ff, self._w_des, self._w_cmd, self._tau,
-                             self._cur), saved):
-                a[:] = b
-            self.pid.restore(pid_state)
-            (self.gain, self._enabled_ticks, self.feedforward, self._cmd_pose, self.commander.projected,
-             self._approach.projected, self.pid.faults) = keep
+            d.restore_record(saved)
+            self._par[...] = par
+            (self.feedforward, self._cmd_pose, self.pid.faults, self.commander.projected,
+             self._approach.projected) = keep
             self.supervisor.reset()
 
     def home(self, pose: object | None = None, *, leg_offsets: object | None = None, settle: float = 0.1,
@@ -139,8 +154,8 @@ class _Lifecycle:
                 f"the device moved while homing: leg {leg + 1}'s encoder changed by {int(spread[leg])} counts in "
                 f"{settle:g} s (tolerance {tolerance}); seat the tactor in the homing fixture and let go")
         self._zero_counts = c.astype(np.float64)
-        self._encoder = EncoderPose(self.model, motor_angles(self.model, q), self._zero_counts, p)
-        self.pose = p.copy()
+        self._par[0]["zero_angle"], self._par[0]["zero_counts"] = motor_angles(self.model, q), self._zero_counts
+        self.pose[:] = p
         arm = getattr(self.backend, "arm", None)
         if arm is not None:
             arm()

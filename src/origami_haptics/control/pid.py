@@ -182,13 +182,20 @@ class PID:
         The device model (gearhead, motor, amplifier; the controller section for the default gains).
     gains : PIDGains, optional
         Default: :meth:`PIDGains.from_model`.
+    state : numpy.ndarray, shape (STATE_SIZE,), float64, optional
+        The buffer that holds the state (zeroed here; default: a new one).
     """
 
-    def __init__(self, model: "DeviceModel", gains: PIDGains | None = None) -> None:
+    def __init__(self, model: "DeviceModel", gains: PIDGains | None = None, *, state: np.ndarray | None = None) -> None:
         self.model = model
         self.gains = gains or PIDGains.from_model(model)
         self._par = self.gains.packed(model)
-        self._st = np.zeros(STATE_SIZE)
+        if state is not None and (state.shape != (STATE_SIZE,) or state.dtype != np.float64):
+            raise InputError(f"PID state must be a float64 array of shape ({STATE_SIZE},), got {state.dtype} "
+                             f"{state.shape}")
+        # a caller's buffer (the pipeline's TickData field, which the compiled tick updates) or its own
+        self._st = np.zeros(STATE_SIZE) if state is None else state
+        self._st[:] = 0.0
         self.faults = 0
 
     def step_into(self, target: np.ndarray, measured: np.ndarray, feedforward: np.ndarray, out: np.ndarray) -> None:

@@ -21,13 +21,15 @@ from enum import Enum
 from typing import TYPE_CHECKING
 
 import numpy as np
+from origami_haptics.control import _safety_kernels as SK
+from origami_haptics.control.tickdata import TickData, safety_params
 from origami_haptics.errors import InputError
 from origami_haptics.mechanism.compiled import compiled
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["SafetyLimits", "SafetySupervisor", "Rule", "RuleSpec", "RULES", "rules_table"]
+__all__ = ["SafetyLimits", "SafetySupervisor", "Rule", "RuleSpec", "RULES", "RULE_CODES", "ORDER", "rules_table"]
 
 
 class Rule(str, Enum):
@@ -68,8 +70,10 @@ class RuleSpec:
 
 
 #: Every rule, in the order :meth:`SafetySupervisor.check` applies them (tests/test_safety_rules.py injects faults
-#: in every combination and checks that the first of them here is the reason). Adding a rule: a record here, its
-#: branch in ``check`` at the same place, a fault-injection test.
+#: in every combination and checks that the first of them here is the reason). The compiled check applies them in
+#: this order (:data:`ORDER`). Adding a rule: a record here, its code in :data:`RULE_CODES`, its function in
+#: ``_safety_kernels`` (dispatched by ``check_rules``), its words in :meth:`SafetySupervisor.explain`, and a
+#: fault-injection test.
 RULES = (
     RuleSpec(Rule.GAP, "more than ``max_gap`` of pipeline time since the last write", ("max_gap",), "the next tick"),
     RuleSpec(Rule.NON_FINITE, "an encoder angle, the pose, the target or a candidate current is NaN or infinite", (),
@@ -165,14 +169,23 @@ class SafetyLimits:
                 raise InputError(f"SafetyLimits.{name} must be four numbers > 0 (m, m, m, rad), got {getattr(self, name)!r}")
 
 
-def _finite_sum(v: list) -> bool:
-    """Whether the sum of four floats is finite, summed left to right as numpy sums four numbers: a NaN or an
-    infinity anywhere (or finite values whose sum overflows, as the rule always treated them) makes it False."""
-    return math.isfinite(v[0] + v[1] + v[2] + v[3])
+#: Each rule's code in the compiled check (0 is "none"); STOP and ERROR are latched by Python (:meth:`trip`).
+RULE_CODES = {Rule.GAP: SK.GAP, Rule.NON_FINITE: SK.NON_FINITE, Rule.ASSEMBLY: SK.ASSEMBLY, Rule.SPEED: SK.SPEED,
+              Rule.BACKEND: SK.BACKEND, Rule.CURRENT: SK.CURRENT, Rule.STALL: SK.STALL, Rule.TRACKING: SK.TRACKING,
+              Rule.BOX: SK.BOX, Rule.STOP: SK.STOP, Rule.ERROR: SK.ERROR}
+_RULE_OF_CODE = {v: k for k, v in RULE_CODES.items()}
+
+#: The order the compiled check applies the rules in: the table's (tests/test_safety_rules.py).
+ORDER = np.array([RULE_CODES[r.rule] for r in RULES], dtype=np.int64)
+ORDER.setflags(write=False)
 
 
 class SafetySupervisor:
     """The rules of the module docstring for one device; :meth:`check` returns None or the reason to stop.
+
+    The rules run compiled (:mod:`origami_haptics.control._safety_kernels`) on the supervisor's fields of a
+    :class:`~origami_haptics.control.tickdata.TickData` (the pipeline's own, so its tick checks in the same
+    compiled call that computes the candidate) in the order of :data:`RULES`; Python only words the reason.
 
     Parameters
     ----------
@@ -182,10 +195,12 @@ class SafetySupervisor:
     limits : SafetyLimits, optional
     rate : float, optional
         Control rate [Hz] (default the model's).
+    data : TickData, optional
+        The record that holds the supervisor's history (default: its own).
     """
 
     def __init__(self, model: "DeviceModel", box_low: object, box_high: object, limits: SafetyLimits | None = None,
-                 *, rate: float | None = None) -> None:
+                 *, rate: float | None = None, data: TickData | None = None) -> None:
         self.limits = lim = limits or SafetyLimits()
         rate = model.controller.rate if rate is None else float(rate)
         T = 1.0 / rate
@@ -204,26 +219,20 @@ class SafetySupervisor:
         m = np.asarray(lim.box_margin, dtype=float)
         self._lo = np.asarray(box_low, dtype=float) - m
         self._hi = np.asarray(box_high, dtype=float) + m
-        self._lo_f, self._hi_f, self._track_f = self._lo.tolist(), self._hi.tolist(), self._track.tolist()
-        # the per-tick state in plain Python floats: check runs every tick on four numbers, where one numpy call
-        # costs more than the arithmetic (the rules and their order are those of the module docstring, unchanged)
-        self._last = [0.0] * 4
-        self._sat_start = [0.0] * 4
-        self._sat_mid = [0.0] * 4
-        self._sat_sign = [0.0] * 4
-        self._sat_n = [0] * 4
+        self.params = safety_params(max_gap=lim.max_gap, max_step=self.max_step, i_max=self._i_max,
+                                    i_sat=self._i_sat, stall_move=self._stall_move, count=self._count,
+                                    stall_ticks=self._stall_ticks, track_ticks=self._track_ticks, track=self._track,
+                                    lo=self._lo, hi=self._hi, load_fraction=lim.load_fraction)
+        self.data = TickData() if data is None else data
         #: callable () -> (4,) currents [A] that hold the load the finger puts on the tactor at the measured pose
         self.load = None
+        self._no_load = np.zeros(4)
+        self._fault: str | None = None
         self.reset()
 
     def reset(self) -> None:
         """Forget the history (at enable): the first tick after it has nothing to compare with."""
-        self._has_last = False
-        self._t_last = math.nan
-        self._sat_n[:] = [0] * 4
-        self._sat_sign[:] = [0.0] * 4
-        self._track_n = 0
-        self._in_box = False
+        self.data.reset_safety()
         self.rule: Rule | None = None
         self.reason: str | None = None
 
@@ -242,8 +251,10 @@ class SafetySupervisor:
         str
             The latched reason (the first trip's, if one was already latched).
         """
+        self.latched()  # a rule the compiled check latched comes first
         if self.reason is None:
             self.rule, self.reason = rule, reason
+            self.data.rule = RULE_CODES[rule]
         return self.reason
 
     def check(self, t: float, angles: np.ndarray, pose: np.ndarray, target: np.ndarray, candidate: np.ndarray,
@@ -278,98 +289,75 @@ class SafetySupervisor:
         """
         if self.reason is not None:
             return self.reason
-        gap = t - self._t_last
-        self._t_last = t
-        if gap > self.limits.max_gap:  # NaN on the first tick compares False
-            return self.trip(Rule.GAP, f"{gap * 1e3:.1f} ms since the last write (limit {self.limits.max_gap * 1e3:.1f} ms): "
-                                       "the loop was starved or blocked")
-        a, p, g, c = angles.tolist(), pose.tolist(), target.tolist(), candidate.tolist()
-        if not (_finite_sum(a) and _finite_sum(p) and _finite_sum(g) and _finite_sum(c)):
-            return self.trip(Rule.NON_FINITE, "non-finite value in encoder angles, pose, target or candidate currents")
-        if not assembled:
-            return self.trip(Rule.ASSEMBLY, f"the encoders read motor angles {np.degrees(angles).round(2)}° at which "
-                                            "the mechanism cannot be assembled (encoder fault or wrong calibration)")
-        if self._has_last:
-            d = [abs(x - y) for x, y in zip(a, self._last)]
-            m = max(d)
-            if m > self.max_step:
-                k = d.index(m)  # the first largest, as numpy's argmax
-                return self.trip(Rule.SPEED, (
-                    f"leg {k + 1}'s encoder moved {math.degrees(d[k]):.3g}° in one tick, faster than the motor can "
-                    f"turn (limit {math.degrees(self.max_step):.3g}°): lost counts, a glitch or a runaway"))
-        self._last = a
-        self._has_last = True
-        if backend_fault:
-            return self.trip(Rule.BACKEND, f"hardware fault: {backend_fault}")
-        d = [abs(x) for x in c]
-        m = max(d)
-        if m > self._i_max:
-            k = d.index(m)
-            return self.trip(Rule.CURRENT, f"candidate current {c[k]:.4g} A on leg {k + 1} beyond the limit "
-                                           f"{self.current_limit:.4g} A")
-        r = self._stall(a, c)
-        if r is not None:
-            return r
-        d = [abs(x - y) for x, y in zip(p, g)]
-        tr = self._track_f
-        if not ramping and (d[0] > tr[0] or d[1] > tr[1] or d[2] > tr[2] or d[3] > tr[3]):
-            self._track_n += 1
-            if self._track_n >= self._track_ticks:
-                ratio = [x / y for x, y in zip(d, tr)]
-                k = ratio.index(max(ratio))
-                unit, f = ("°", math.degrees(1)) if k == 3 else ("mm", 1e3)
-                return self.trip(Rule.TRACKING, (
-                    f"the pose has been off its target by {d[k] * f:.3g} {unit} along {'xyzθ'[k]} for "
-                    f"{self._track_n * self.period * 1e3:.1f} ms (limit {tr[k] * f:.3g} {unit} for "
-                    f"{self.limits.tracking_window * 1e3:.1f} ms)"))
-        else:
-            self._track_n = 0
-        lo, hi = self._lo_f, self._hi_f
-        if (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]
-                and lo[3] <= p[3] <= hi[3]):
-            self._in_box = True
-        elif self._in_box:
-            return self.trip(Rule.BOX, f"the pose {np.round(pose[:3] * 1e3, 2)} mm, {math.degrees(pose[3]):.2f}° left "
-                                       "the task box and its margin")
-        return None
+        d, c = self.data.rec, self.params
+        a, p, g, i = (np.ascontiguousarray(v, dtype=float) for v in (angles, pose, target, candidate))
+        load = self._no_load
+        if self.load is not None and SK.stall_needs_load(d[0], c[0], a, i):
+            load = np.asarray(self.load(), dtype=float).reshape(4)
+        code = SK.check_rules(d, c, ORDER, float(t), a, p, g, i, bool(backend_fault), bool(assembled), bool(ramping),
+                              load)
+        return None if code == 0 else self.latched(backend_fault)
 
-    def _stall(self, angles: list, candidate: list) -> str | None:
-        """A saturated motor must move along its current, unless a load holds it (a finger pressing harder than the
-        device can push is a legitimate stall). It trips when its encoder moves against its current (a flipped sign),
-        or stays still although the load the skin model gives at the measured pose needs far less current (a frozen
-        encoder: the real motor turns, its reading does not). ``angles`` [rad] and ``candidate`` [A]: four floats each."""
-        sign, n_sat, start, mid = self._sat_sign, self._sat_n, self._sat_start, self._sat_mid
-        for i in range(4):
-            c = candidate[i]
-            s = 1.0 if c >= self._i_sat else (-1.0 if c <= -self._i_sat else 0.0)
-            if s == 0.0 or s != sign[i]:
-                sign[i] = s
-                n_sat[i] = 0
-                start[i] = angles[i]
-                if s == 0.0:
-                    continue
-            n_sat[i] += 1
-            if n_sat[i] == (self._stall_ticks + 1) // 2:
-                mid[i] = angles[i]
-            if n_sat[i] >= self._stall_ticks:
-                moved = s * (angles[i] - start[i])
-                # against the current AND not slowing down: a flipped sign accelerates the wrong way, while a motor
-                # braking a fast move (full current against its speed, legitimately) slows down over the window
-                first, second = s * (mid[i] - start[i]), s * (angles[i] - mid[i])
-                wrong_way = moved <= -self._stall_move and second <= first + self._count
-                frozen = False
-                if not wrong_way and abs(moved) < self._stall_move:  # still: braking moves, a frozen one does not
-                    # still at full current: only a load that needs that current explains it
-                    hold = 0.0 if self.load is None else float(self.load()[i])
-                    frozen = s * hold < self.limits.load_fraction * abs(c)
-                if wrong_way or frozen:
-                    counts = moved / self._stall_move * self.limits.stall_counts
-                    why = "moves against it (flipped encoder or motor sign)" if wrong_way else \
-                        "stays still with no load at the measured pose that would hold it (frozen encoder or jam)"
-                    return self.trip(Rule.STALL, (
-                        f"leg {i + 1}: current saturated at {c:+.3g} A for {n_sat[i] * self.period * 1e3:.1f} ms "
-                        f"and its encoder moved {counts:+.0f} counts along it: it {why}"))
-                n_sat[i] = 0  # judge the next window from here
-                start[i] = angles[i]
-                mid[i] = angles[i]
-        return None
+    def latched(self, backend_fault: str | None = None) -> str | None:
+        """The reason of the rule the compiled check latched in the record (worded once, then kept), or None.
+
+        Parameters
+        ----------
+        backend_fault : str, optional
+            The backend's fault text (the backend rule quotes it).
+
+        Returns
+        -------
+        str or None
+        """
+        if self.reason is None and self.data.rule != 0:
+            rule = _RULE_OF_CODE[self.data.rule]
+            self.rule, self.reason = rule, self.explain(rule, backend_fault)
+        return self.reason
+
+    def explain(self, rule: Rule, backend_fault: str | None = None) -> str:
+        """The reason in words for a trip of ``rule`` that the compiled check recorded (its leg or axis and the
+        numbers it quotes are in the record's ``trip_*`` fields).
+
+        Parameters
+        ----------
+        rule : Rule
+        backend_fault : str, optional
+
+        Returns
+        -------
+        str
+        """
+        d, lim = self.data, self.limits
+        k, v, vec = d.trip_leg, d.trip_value, d.trip_vec
+        if rule is Rule.GAP:
+            return (f"{v[0] * 1e3:.1f} ms since the last write (limit {lim.max_gap * 1e3:.1f} ms): "
+                    "the loop was starved or blocked")
+        if rule is Rule.NON_FINITE:
+            return "non-finite value in encoder angles, pose, target or candidate currents"
+        if rule is Rule.ASSEMBLY:
+            return (f"the encoders read motor angles {np.degrees(vec).round(2)}° at which the mechanism cannot be "
+                    "assembled (encoder fault or wrong calibration)")
+        if rule is Rule.SPEED:
+            return (f"leg {k + 1}'s encoder moved {math.degrees(v[0]):.3g}° in one tick, faster than the motor can "
+                    f"turn (limit {math.degrees(self.max_step):.3g}°): lost counts, a glitch or a runaway")
+        if rule is Rule.BACKEND:
+            return f"hardware fault: {backend_fault}"
+        if rule is Rule.CURRENT:
+            return f"candidate current {v[0]:.4g} A on leg {k + 1} beyond the limit {self.current_limit:.4g} A"
+        if rule is Rule.STALL:
+            counts = v[2] / self._stall_move * lim.stall_counts
+            why = "moves against it (flipped encoder or motor sign)" if vec[0] == 1.0 else \
+                "stays still with no load at the measured pose that would hold it (frozen encoder or jam)"
+            return (f"leg {k + 1}: current saturated at {v[0]:+.3g} A for {int(v[1]) * self.period * 1e3:.1f} ms "
+                    f"and its encoder moved {counts:+.0f} counts along it: it {why}")
+        if rule is Rule.TRACKING:
+            tr = self._track.tolist()
+            unit, f = ("°", math.degrees(1)) if k == 3 else ("mm", 1e3)
+            return (f"the pose has been off its target by {v[0] * f:.3g} {unit} along {'xyzθ'[k]} for "
+                    f"{int(v[1]) * self.period * 1e3:.1f} ms (limit {tr[k] * f:.3g} {unit} for "
+                    f"{lim.tracking_window * 1e3:.1f} ms)")
+        if rule is Rule.BOX:
+            return (f"the pose {np.round(vec[:3] * 1e3, 2)} mm, {math.degrees(vec[3]):.2f}° left the task box and "
+                    "its margin")
+        return rule.value
