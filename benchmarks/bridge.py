@@ -16,8 +16,10 @@ the loop's process and of the network process, so that a machine busy with other
 Every phase renders the same scene: a finger pressing 1 mm into a kinematic box.
 
 The round trip is timed again with the C client of examples/bridge/ (plain sockets, one thread, no Python on the
-application's side), against a fresh server, pinging every 3 ms while it streams a box's pose at 90 Hz: what a
-native application (Unity, C++) waits, without the Python client's own threads.
+application's side) and with its C# client (the Unity one, on Mono; where mcs or csc and mono are installed), each
+against a fresh server, pinging every 3 ms while it streams a box's pose at 90 Hz: what a native application
+(Unity, C++) waits, without the Python client's own threads; with the state messages per second each client got
+(all three ask for 90) and the loop's overruns while it ran.
 
 Where the time goes: the server stamps every ping (received by the network process, seen by the loop, pong task
 started, pong written) and the client its send and its pong's arrival, all on time.perf_counter (CLOCK_MONOTONIC,
@@ -117,9 +119,11 @@ def _app_90hz(address: str, stop, ready, pings: int, out) -> None:  # noqa: ANN0
         halt, th = _bobbing(c)
         time.sleep(0.7)
         ready.set()
+        seq0, t0 = c.state()["seq"], time.perf_counter()  # the connection's state count: states it was sent
         rtt, stamps = _pings(c, pings)
         out.put(("rtt", rtt))
         out.put(("stamps", stamps))
+        out.put(("states_per_s", (c.state()["seq"] - seq0) / (time.perf_counter() - t0)))
         stop.wait(600)
         rtt = []
         for _ in range(min(pings, 200)):  # again, while the flood runs
@@ -231,10 +235,14 @@ def _phase(server, seconds: float) -> dict:  # noqa: ANN001
             "server_cpu_percent": 100.0 * cpu, "network_cpu_percent": 100.0 * net}
 
 
-def _c_client_round_trip(pings: int) -> dict:
-    """The round trip as a native application sees it: examples/bridge/bridge_client.c (plain sockets, one thread,
-    TCP_NODELAY) against a fresh server, pinging every 3 ms while it streams a box's pose at 90 Hz; {} without a C
-    compiler."""
+def _example_client_round_trip(lang: str, pings: int) -> dict:
+    """The round trip as a native application sees it: an example client of examples/bridge/ against a fresh
+    server, pinging every 3 ms while it streams a box's pose at 90 Hz; {} without its compiler.
+
+    ``lang`` "c": bridge_client.c (plain sockets, one thread, TCP_NODELAY), built with cc. "csharp":
+    OrigamiBridgeClient.cs (the Unity client; WebSocket.CreateFromStream on a TCP_NODELAY socket, async receive
+    loop on the thread pool), built with mcs (or csc) and run on Mono. Also the state messages per second the
+    client got while it streamed (it asks for 90) and the loop's overruns during the client's run."""
     import re
     import shutil
     import subprocess
@@ -243,23 +251,40 @@ def _c_client_round_trip(pings: int) -> dict:
 
     from origami_haptics.bridge.simulated import serve_simulated
 
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        return {}
-    src = Path(__file__).resolve().parent.parent / "examples" / "bridge" / "bridge_client.c"
+    src = Path(__file__).resolve().parent.parent / "examples" / "bridge"
     with tempfile.TemporaryDirectory() as d:
-        exe = str(Path(d) / "bridge_client")
-        subprocess.run([cc, "-std=c99", "-O2", "-o", exe, str(src)], check=True)
+        if lang == "c":
+            cc = shutil.which("cc") or shutil.which("gcc")
+            if cc is None:
+                return {}
+            exe = str(Path(d) / "bridge_client")
+            build = [cc, "-std=c99", "-O2", "-o", exe, str(src / "bridge_client.c")]
+        else:
+            csc, mono = shutil.which("mcs") or shutil.which("csc"), shutil.which("mono")
+            if csc is None or mono is None:
+                return {}
+            exe = str(Path(d) / "OrigamiBridgeClient.exe")
+            build = [csc, "-optimize+", f"-out:{exe}", str(src / "OrigamiBridgeClient.cs")]
+        subprocess.run(build, check=True, capture_output=True)
         server = serve_simulated(port=0)
         try:
             host, port = server.address.removeprefix("ws://").rsplit(":", 1)
-            r = subprocess.run([exe, host, port, str(pings)], capture_output=True, text=True, timeout=600)
+            cmd = [exe, host, port, str(pings)] if lang == "c" else [mono, exe, server.address, str(pings)]
+            st = server.core.stats
+            t0, o0 = st.ticks, st.overruns
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+            ticks, over = st.ticks - t0, st.overruns - o0
         finally:
             server.stop()
     m = re.search(r"round trip: n (\d+) p50 ([\d.]+) ms p99 ([\d.]+) ms max ([\d.]+) ms", r.stdout)
     if m is None:
         return {"error": (r.stdout + r.stderr)[-400:]}
-    return {"n": int(m.group(1)), "p50": float(m.group(2)), "p99": float(m.group(3)), "max": float(m.group(4))}
+    out = {"n": int(m.group(1)), "p50": float(m.group(2)), "p99": float(m.group(3)), "max": float(m.group(4)),
+           "overruns": over, "overrun_percent": 100.0 * over / max(ticks, 1)}
+    s = re.search(r"states: \d+ in [\d.]+ s: ([\d.]+)/s \(asked for (\d+)\)", r.stdout)
+    if s is not None:
+        out["states_per_s"], out["states_asked"] = float(s.group(1)), int(s.group(2))
+    return out
 
 
 def _cpu_seconds(pid: int | None) -> float:
@@ -355,6 +380,7 @@ def main(argv: list[str] | None = None) -> int:
         out["round_trip_ms"] = _pcts(rtt)
         kind, stamps = q.get(timeout=600)
         out["round_trip_parts_ms"] = _parts(stamps, server.trace(False))
+        kind, out["client_90hz"]["states_per_s"] = q.get(timeout=600)
 
         fstop = ctx.Event()
         fl = ctx.Process(target=_flooder, args=(server.address, fstop, args.flood_rate, q), daemon=True)
@@ -374,7 +400,8 @@ def main(argv: list[str] | None = None) -> int:
         for p in procs:
             p.join(10)
         server.stop()
-    out["round_trip_c_client_ms"] = _c_client_round_trip(args.pings)
+    out["round_trip_c_client_ms"] = _example_client_round_trip("c", args.pings)
+    out["round_trip_csharp_client_ms"] = _example_client_round_trip("csharp", args.pings)
     if args.ohd_run:
         from origami_haptics.bridge.simulated import simulated_core, warm_up
 
@@ -388,13 +415,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {out['machine']}; load average {out['load_average_1min']:.1f} (1 min); loop thread: "
           f"{out['loop_thread']}")
     print(f"round trip app → loop → app on loopback ({rt['n']} pings): p50 {rt['p50']:.2f} ms, p99 {rt['p99']:.2f} ms, "
-          f"max {rt['max']:.2f} ms")
+          f"max {rt['max']:.2f} ms; states {out['client_90hz']['states_per_s']:.0f}/s (asked for 90)")
     if rf["n"]:
         print(f"  during the flood ({rf['n']} pongs): p50 {rf['p50']:.2f} ms, p99 {rf['p99']:.2f} ms")
-    rc = out["round_trip_c_client_ms"]
-    if rc.get("n"):
-        print(f"  with the C client (examples/bridge/bridge_client.c, {rc['n']} pings): p50 {rc['p50']:.2f} ms, "
-              f"p99 {rc['p99']:.2f} ms, max {rc['max']:.2f} ms")
+    for key, name in (("round_trip_c_client_ms", "the C client (examples/bridge/bridge_client.c"),
+                      ("round_trip_csharp_client_ms", "the C# client (examples/bridge/OrigamiBridgeClient.cs, Mono")):
+        rc = out[key]
+        if rc.get("n"):
+            print(f"  with {name}, {rc['n']} pings): p50 {rc['p50']:.2f} ms, p99 {rc['p99']:.2f} ms, "
+                  f"max {rc['max']:.2f} ms; states {rc.get('states_per_s', float('nan')):.0f}/s (asked for "
+                  f"{rc.get('states_asked', 90)}); overruns {rc['overrun_percent']:.2f} % during its run")
+        elif rc:
+            print(f"  with {name}): failed: {rc.get('error')}")
     for k, v in out["round_trip_parts_ms"].items():
         if v["n"]:
             print(f"  {k.replace('_', ' '):<26} p50 {v['p50']:.3f} ms, p99 {v['p99']:.3f} ms, max {v['max']:.3f} ms")

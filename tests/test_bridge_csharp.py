@@ -131,6 +131,9 @@ def test_the_csharp_client_presses_a_finger_reads_states_and_says_bye(csharp_cli
     assert all(s[2] == "1" for s, f in zip(states, fz) if f > 0.0)  # a force only in contact
     m = re.search(r"^max Fz ([\d.]+) N over (\d+) state messages$", out, re.M)
     assert m is not None and float(m.group(1)) == max(fz), out
+    st = re.search(r"^states: (\d+) in ([\d.]+) s: ([\d.]+)/s \(asked for 90\)$", out, re.M)
+    assert st is not None and st.group(1) == m.group(2), out
+    assert float(st.group(3)) == pytest.approx(int(st.group(1)) / float(st.group(2)), rel=0.01)  # printed rounded
     rt = re.search(r"^round trip: n (\d+) p50 ([\d.]+) ms p99 ([\d.]+) ms max ([\d.]+) ms$", out, re.M)
     assert rt is not None, out
     n, p50, p99, top = int(rt.group(1)), *map(float, rt.group(2, 3, 4))

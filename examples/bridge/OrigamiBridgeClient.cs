@@ -408,7 +408,8 @@ namespace OrigamiHaptics
             var address = args.Length > 0 ? args[0] : "ws://127.0.0.1:8765";
             int pings = args.Length > 1 ? int.Parse(args[1], CultureInfo.InvariantCulture) : 0;
             BridgeClient c;
-            try { c = await BridgeClient.Connect(address, token: Environment.GetEnvironmentVariable("OHD_BRIDGE_TOKEN")); }
+            const double rate = 90;  // states per second asked for: one a frame
+            try { c = await BridgeClient.Connect(address, rate, token: Environment.GetEnvironmentVariable("OHD_BRIDGE_TOKEN")); }
             catch (Exception e) when (e is InvalidOperationException || e is TimeoutException || e is SocketException ||
                                       e is IOException || e is WebSocketException)
             {
@@ -436,7 +437,7 @@ namespace OrigamiHaptics
                                       BridgeClient.Number(ack, "session"), BridgeClient.Number(ack, "fade_in")));
                 var clock = Stopwatch.StartNew();
                 double fzMax = 0;
-                int printed = -1;
+                int printed = -1, states0 = c.States;
                 // the frame loop, 90 Hz: 10 mm/s for 1 s, then held for 0.6 s (the fade-in, 0.5 s, is over by then)
                 for (long frame = 0; clock.Elapsed.TotalSeconds < 1.6; frame++)
                 {
@@ -461,9 +462,13 @@ namespace OrigamiHaptics
                     }
                     await Task.Delay(TimeSpan.FromSeconds(Math.Max(0, (frame + 1) / 90.0 - clock.Elapsed.TotalSeconds)));
                 }
-                Console.WriteLine(Fmt("max Fz {0:F4} N over {1} state messages", fzMax, c.States));
-                int got = pings > 0 ? await RoundTrips(c, pings) : 0;
-                status = fzMax > 0 && got == pings ? 0 : 1;
+                int got = c.States - states0;
+                double span = clock.Elapsed.TotalSeconds;
+                Console.WriteLine(Fmt("max Fz {0:F4} N over {1} state messages", fzMax, got));
+                // the stream is paced, not queued: on a loaded machine fewer states come than asked (docs/bridge.md)
+                Console.WriteLine(Fmt("states: {0} in {1:F2} s: {2:F1}/s (asked for {3})", got, span, got / span, rate));
+                int pongs = pings > 0 ? await RoundTrips(c, pings) : 0;
+                status = fzMax > 0 && pongs == pings ? 0 : 1;
                 return status;
             }
             finally

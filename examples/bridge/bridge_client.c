@@ -4,10 +4,10 @@
  * It speaks the bridge's transport, WebSocket text frames holding JSON (RFC 6455), as a client must: it sends the
  * opening handshake, masks every frame it sends and answers the server's pings. It sends a hello, a scene (a ground
  * plane and a kinematic box), a finger above the box, then moves the box up into the finger at 90 Hz for 1.5 s
- * with its velocity, printing the wrench of every 10th state message. Given a third argument N, it then times N
- * round trips (a ping every 3 ms, answered once the haptic loop has applied it) while it goes on streaming the box's
- * pose at 90 Hz, and prints their median, 99th percentile and maximum: the bridge's latency as a native
- * application sees it (benchmarks/bridge.py runs it).
+ * with its velocity, printing the wrench of every 10th state message and the states per second it got. Given a
+ * third argument N, it then times N round trips (a ping every 3 ms, answered once the haptic loop has applied it)
+ * while it goes on streaming the box's pose at 90 Hz, and prints their median, 99th percentile and maximum: the
+ * bridge's latency as a native application sees it (benchmarks/bridge.py runs it).
  *
  *   cc -std=c99 -Wall -Wextra -o bridge_client bridge_client.c
  *   ohd bridge &            # the simulated device on ws://127.0.0.1:8765
@@ -289,6 +289,8 @@ int main(int argc, char **argv) {
         free(data);
     }
     printf("max Fz %.4f N over %d state messages\n", fz_max, states);
+    /* the stream is paced, not queued: on a loaded machine fewer states come than asked (docs/bridge.md) */
+    printf("states: %d in %.2f s: %.1f/s (asked for 90)\n", states, now_s() - t0, states / (now_s() - t0));
     int pings = argc > 3 ? atoi(argv[3]) : 0;
     if (pings > 0 && time_round_trips(fd, pings) < pings) fprintf(stderr, "some pings had no pong within 1 s\n");
     ws_text(fd, "{\"type\":\"bye\"}");
