@@ -163,3 +163,50 @@ def test_the_csharp_client_refused_for_a_wrong_token_says_so(csharp_client, mode
     assert r.returncode == 1
     assert "cannot connect" in r.stderr and "unauthorised" in r.stderr, r.stdout + r.stderr
     assert "welcome" not in r.stdout
+
+
+# The members of Unity's API that BridgeBehaviour uses, declared with their signatures in Unity's scripting reference
+# (UnityEngine.Object.name, Component.transform, Transform.position / rotation / lossyScale, Vector3's operators,
+# Mathf.Max, Time.deltaTime / timeAsDouble (2020.2+), Debug.Log): enough to compile the #if UNITY_5_3_OR_NEWER part
+# without Unity, so that its syntax, its language version and its calls into the client are checked. It does not
+# check Unity's behaviour (no engine runs here).
+UNITY_DECLARATIONS = """
+namespace UnityEngine
+{
+    public class Object { public string name { get; set; } }
+    public class Component : Object { public Transform transform { get { return null; } } }
+    public class Behaviour : Component { }
+    public class MonoBehaviour : Behaviour { }
+    public class Transform : Component
+    {
+        public Vector3 position { get; set; }
+        public Quaternion rotation { get; set; }
+        public Vector3 lossyScale { get { return new Vector3(); } }
+    }
+    public struct Vector3
+    {
+        public float x, y, z;
+        public static Vector3 operator -(Vector3 a, Vector3 b) { return a; }
+        public static Vector3 operator *(Vector3 a, float d) { return a; }
+        public static Vector3 operator /(Vector3 a, float d) { return a; }
+    }
+    public struct Quaternion { public float x, y, z, w; }
+    public static class Mathf { public static float Max(float a, float b) { return a > b ? a : b; } }
+    public static class Time
+    {
+        public static float deltaTime { get { return 0f; } }
+        public static double timeAsDouble { get { return 0.0; } }
+    }
+    public static class Debug { public static void Log(object message) { } }
+}
+"""
+
+
+def test_the_unity_part_compiles_against_unitys_declarations(csharp_client, tmp_path):
+    compiler = shutil.which("mcs") or shutil.which("csc")
+    unity = tmp_path / "UnityEngine.cs"
+    unity.write_text(UNITY_DECLARATIONS)
+    r = subprocess.run([compiler, "-target:library", "-define:UNITY_5_3_OR_NEWER", "-langversion:7.2", "-warn:4",
+                        "-warnaserror+", f"-out:{tmp_path / 'Bridge.dll'}", str(SOURCE), str(unity)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
