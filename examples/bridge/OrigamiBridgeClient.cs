@@ -121,14 +121,15 @@ namespace OrigamiHaptics
                     throw new TimeoutException("no connection to " + address + " within " + timeoutMs + " ms");
                 await connecting;
                 Stream stream = tcp.GetStream();
-                if (uri.Scheme == "wss")
+                if (uri.Scheme == "wss")  // a TLS proxy in front of the bridge (untested: the tests use ws)
                 {
                     var tls = new SslStream(stream);
                     await tls.AuthenticateAsClientAsync(uri.Host);
                     stream = tls;
                 }
                 await Handshake(stream, uri);
-                c = new BridgeClient(tcp, WebSocket.CreateFromStream(stream, false, null, WebSocket.DefaultKeepAliveInterval));
+                var ws = WebSocket.CreateFromStream(stream, false, null, WebSocket.DefaultKeepAliveInterval);
+                c = new BridgeClient(tcp, ws);
                 c.receiving = Task.Run(c.ReceiveLoop);
                 await c.Send("{\"type\":\"hello\",\"version\":1,\"client\":\"csharp\",\"rate\":" + F(rate) +
                              ",\"heartbeat\":" + F(heartbeat) +
@@ -170,7 +171,8 @@ namespace OrigamiHaptics
             var one = new byte[1];
             while (!head.ToString().EndsWith("\r\n\r\n", StringComparison.Ordinal))
             {
-                if (head.Length > 8192) throw new InvalidOperationException("the bridge's handshake response is over 8 KiB");
+                if (head.Length > 8192)
+                    throw new InvalidOperationException("the bridge's handshake response is over 8 KiB");
                 if (await stream.ReadAsync(one, 0, 1) != 1)
                     throw new InvalidOperationException("the bridge closed the connection during the handshake");
                 head.Append((char)one[0]);
@@ -190,7 +192,8 @@ namespace OrigamiHaptics
                                                StringComparison.OrdinalIgnoreCase))
                     accepted = line.Substring(colon + 1).Trim() == accept;
             }
-            if (!accepted) throw new InvalidOperationException("the server's Sec-WebSocket-Accept does not match our key");
+            if (!accepted)
+                throw new InvalidOperationException("the server's Sec-WebSocket-Accept does not match our key");
         }
 
         /// <summary>Send one message (a JSON object) as a text frame; sends are serialised.</summary>
@@ -341,7 +344,8 @@ namespace OrigamiHaptics
             for (int k = 0; k < n; k++)
             {
                 double x;
-                v[k] = double.TryParse(parts[k], NumberStyles.Float, CultureInfo.InvariantCulture, out x) ? x : double.NaN;
+                bool ok = double.TryParse(parts[k], NumberStyles.Float, CultureInfo.InvariantCulture, out x);
+                v[k] = ok ? x : double.NaN;
             }
             return v;
         }
@@ -401,7 +405,8 @@ namespace OrigamiHaptics
     {
         static int Main(string[] args) => Run(args).GetAwaiter().GetResult();
 
-        static string Fmt(string format, params object[] values) => string.Format(CultureInfo.InvariantCulture, format, values);
+        static string Fmt(string format, params object[] values) =>
+            string.Format(CultureInfo.InvariantCulture, format, values);
 
         static async Task<int> Run(string[] args)
         {
@@ -409,7 +414,8 @@ namespace OrigamiHaptics
             int pings = args.Length > 1 ? int.Parse(args[1], CultureInfo.InvariantCulture) : 0;
             BridgeClient c;
             const double rate = 90;  // states per second asked for: one a frame
-            try { c = await BridgeClient.Connect(address, rate, token: Environment.GetEnvironmentVariable("OHD_BRIDGE_TOKEN")); }
+            var token = Environment.GetEnvironmentVariable("OHD_BRIDGE_TOKEN");
+            try { c = await BridgeClient.Connect(address, rate, token: token); }
             catch (Exception e) when (e is InvalidOperationException || e is TimeoutException || e is SocketException ||
                                       e is IOException || e is WebSocketException)
             {
@@ -417,7 +423,8 @@ namespace OrigamiHaptics
                 return 1;
             }
             var w0 = c.Welcome;
-            Console.WriteLine(Fmt("welcome: client_id {0}, controls {1}, rate {2} Hz", BridgeClient.Number(w0, "client_id"),
+            Console.WriteLine(Fmt("welcome: client_id {0}, controls {1}, rate {2} Hz",
+                                  BridgeClient.Number(w0, "client_id"),
                                   w0.Contains("\"controls\":true") ? "true" : "false", BridgeClient.Number(w0, "rate")));
             int status = 1;
             try
