@@ -7,6 +7,7 @@ fits the psychometric functions, tests the conditions and writes the report. Hea
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 
 from origami_haptics.cli._common import _emit, _load, check_out_dir, common, count
@@ -70,26 +71,48 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
-def _page(s: object, port: int) -> object:
-    """The participant's page for a real participant (printed address with its token)."""
+def _participant_side(s: object, code: str, args: argparse.Namespace, stack: contextlib.ExitStack) -> tuple:
+    """A real participant's side: the study's page responder, served by the view's participant panel (with the 3-D
+    scene beside it unless ``--page plain``) and the experimenter's page; returns (responder, on_tick). Everything
+    it starts is closed by ``stack``."""
     import sys
 
+    from origami_haptics.cli.view import SimPacer, _sigterm_as_interrupt
     from origami_haptics.study.page import PageResponder, labels_for
     from origami_haptics.study.spec import Discrimination
+    from origami_haptics.view.panel import PanelServer
 
     if not isinstance(s.task, Discrimination):
         raise OrigamiHapticsError("a real participant of a manipulation study needs a tracked finger: not built yet "
                                   "(run it with --participant sim)")
-    page = PageResponder(s.name, s.description or "Feel the cue, then answer which way it went.",
-                         labels_for(s.task.cue), port=port)
-    print(f"participant page: {page.url}  (open it on this machine; the run starts when it answers)",
-          file=sys.stderr, flush=True)
-    try:
-        page.wait_ready(600.0)
-    except BaseException:
-        page.close()
-        raise
-    return page
+    desk = PageResponder(s.name, s.description or "Feel the cue, then answer which way it went.",
+                         labels_for(s.task.cue), participant=code)
+    stack.enter_context(_sigterm_as_interrupt())  # a SIGTERM frees the view process and its shared memory
+    scene = None
+    if args.page == "view":
+        from origami_haptics.view.process import ViewProcess
+        from origami_haptics.view.spec import SceneSpec
+
+        # the participant feels the stimulus and must not see it: no arrows, device view or charts (forces=False)
+        scene = stack.enter_context(ViewProcess(SceneSpec((), title=f"ohd study {s.name}", forces=False)))
+    panel = PanelServer(desk, scene_url=None if scene is None else scene.url, port=args.page_port)
+    stack.callback(panel.close)
+    print(f"participant's page ({code}): {panel.url}\nexperimenter's page: {panel.experimenter_url}\n"
+          "(127.0.0.1 only; each address carries its own token: give the participant only theirs. The run starts "
+          "when the participant's page answers.)", file=sys.stderr, flush=True)
+    desk.wait_ready(600.0, panel.url)
+    if scene is None:
+        return desk, desk.observe
+    # simulated time held to the wall clock, so the scene moves as the trial runs; re-anchored after each wait
+    # for an answer or a break (a pause of the ticks over 50 ms)
+    pace, frames = SimPacer(gap=0.05), scene.frames
+
+    def on_tick(rec: object) -> None:
+        pace(rec.t)
+        frames.offer(rec)
+        desk.observe(rec)
+
+    return desk, on_tick
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -108,15 +131,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = check_out_dir(args.out)
     results = []
     for p in expand_participants(args.participant):
-        page = None
-        if parse_participant(p)[2] is None:  # a participant code (checked before a page is served): the page
-            page = _page(s, args.page_port)
-        try:
+        with contextlib.ExitStack() as stack:
+            responder = on_tick = None
+            code, _, overrides = parse_participant(p)  # a code is checked before anything is served
+            if overrides is None:
+                responder, on_tick = _participant_side(s, code, args, stack)
             r = run_session(s, p, out, model=model, session=args.session, max_trials=args.max_trials, lsl=args.lsl,
-                            progress=not args.json, responder=page)
-        finally:
-            if page is not None:
-                page.close()
+                            progress=not args.json, responder=responder, on_tick=on_tick)
         results.append({"participant": p, "folder": str(r.folder.resolve()), "done": r.done, "total": r.total,
                         "complete": r.complete, "stopped": r.stopped})
     text = [f"{d['participant']}: {d['done']}/{d['total']} trials" + (" (complete)" if d["complete"] else
@@ -158,7 +179,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr = ss.add_parser("run", help="run or resume sessions of a study (simulated device, simulated time)",
                        description="Run one session per participant into OUT/sub-CODE/ses-N/ (trials CSV and "
                        "Parquet, per-trial tick logs, the study file, session.json). An interrupted session resumes "
-                       "at its next trial when run again.")
+                       "at its next trial when run again. A participant code (P01) answers in the live view's "
+                       "participant page while the experimenter watches a second page; both addresses, each with "
+                       "its own token, are printed (docs/study.md: the participant's and the experimenter's pages).")
     pr.add_argument("study", metavar="STUDY.toml", help="the study file (docs/study.md)")
     pr.add_argument("--participant", action="append", required=True, metavar="CODE",
                     help="sim, sim:N or sim:A-B (simulated participants N or A..B; ',lapse=0.05' etc. override the "
@@ -168,8 +191,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("--out", default="ohd-out/study", metavar="DIR", help="the study's data folder")
     pr.add_argument("--backend", choices=("sim", "s826"), default="sim", help="sim (default); s826 is not built yet")
     pr.add_argument("--max-trials", type=count, metavar="N", help="stop after N trials of this run (resume later)")
+    pr.add_argument("--page", choices=("view", "plain"), default="view",
+                    help="for a participant code: 'view' (default) serves the live 3-D view's participant mode (the "
+                    "scene beside instructions, answer buttons and the arrow keys, progress, breaks, STOP and the "
+                    "space bar; trials run at wall-clock pace), 'plain' the answers alone (trials in simulated time). "
+                    "Either way an experimenter's page at a second address with its own token shows the trial, its "
+                    "stimulus, recent responses, the live force and a STOP button; both on 127.0.0.1 only")
     pr.add_argument("--page-port", type=int, default=0, metavar="PORT",
-                    help="port of the participant's page for a participant code (127.0.0.1 only; default any free)")
+                    help="port of both pages for a participant code (127.0.0.1 only; default any free)")
     pr.add_argument("--lsl", action="store_true", help="send trial events as LSL markers (stream ohd-study-markers)")
     common(pr)
     pr.set_defaults(func=_cmd_run)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import sys
 from typing import Iterator
 
@@ -221,23 +222,30 @@ class SimPacer:
         Sleeps for a duration [s] (default time.sleep).
     slack : float
         Lead [s] allowed before it sleeps (default 2 ms: one sleep per few ticks, not per tick).
+    gap : float or None
+        A pause between two calls longer than this [s of wall time] re-anchors simulated time to the wall clock:
+        a study waits for an answer between trials with its simulated time standing still, and without it the
+        next trial would run at once to catch up. None (default): never re-anchor.
     """
 
-    def __init__(self, clock=None, sleep=None, slack: float = 2e-3) -> None:  # noqa: ANN001
+    def __init__(self, clock=None, sleep=None, slack: float = 2e-3, gap: float | None = None) -> None:  # noqa: ANN001
         import time
 
         self.clock = clock or time.monotonic
         self.sleep = sleep or time.sleep
-        self.slack = slack
+        self.slack, self.gap = slack, gap
         self._t0: float | None = None
+        self._last = -math.inf
 
     def __call__(self, t: float) -> None:
         now = self.clock()
-        if self._t0 is None:
+        if self._t0 is None or (self.gap is not None and now - self._last > self.gap):
             self._t0 = now - t
         ahead = t - (now - self._t0)
         if ahead > self.slack:
             self.sleep(ahead)
+            now += ahead
+        self._last = now
 
 
 def attach_run_view(args: argparse.Namespace, world: object, frames: object, source: object):  # noqa: ANN201

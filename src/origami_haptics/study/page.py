@@ -1,93 +1,87 @@
-"""The participant's page: a small web page on the loopback address, behind a token, through which a participant
-answers (buttons or the arrow keys), sees instructions, progress and breaks, and can press stop.
+"""The participant's side of a run through a page: what the participant's page and the experimenter's page show,
+and what their buttons do to the run.
 
-It is a standalone page of ``ohd study run --participant P01`` (not the live 3-D view's participant mode, and
-there is no experimenter page yet). The page sends a heartbeat every 100 ms; :meth:`PageResponder.alive` is true
-while the last one is younger than ``timeout`` (wall clock), so a closed or frozen page is a lapsed heartbeat and
-the run fades the force out and stops (study.ticks.Guard). The stop button sets a flag that the run checks before
-every tick. Only 127.0.0.1 is served; every request must carry the token.
+:class:`PageResponder` is the run's responder (study.ticks.Responder, plus ``answer``, ``rest``, ``progress``,
+``trial_started``, ``trial_done``) and, on the other side, the object that the live view's participant panel
+(``view.panel.PanelServer``, which serves both pages on 127.0.0.1 behind their tokens) reads and calls: its
+``participant_state``, ``experimenter_state``, ``on_beat``, ``on_answer``, ``on_continue``, ``on_stop`` and
+``on_close`` are the panel's protocol (``view.panel.PanelProtocol``). The study does not import the view, nor the
+view the study: ``ohd study run`` (cli) hands this object to the panel.
+
+The page sends a heartbeat every 100 ms; :meth:`PageResponder.alive` is true while the last one is younger than
+``timeout`` on ``clock`` (the wall clock; a test passes the simulated one), so a frozen page is a lapsed heartbeat
+and a closed page (``on_close``, sent as it unloads) one at once: the run then no longer refreshes the force, the
+pipeline's own heartbeat fades it out, and the run stops (study.ticks.Guard). A stop from either page sets a flag
+that the run checks before every tick (zero current at once). The participant's state never holds the stimulus
+(the level, the sign, the right answer): only the experimenter's does.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import secrets
 import threading
 import time
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from urllib.parse import parse_qs, urlparse
+from collections import deque
+from typing import Callable
 
 import numpy as np
 
-from origami_haptics.errors import StudyFileError
+from origami_haptics.errors import InputError, StudyFileError
 
-__all__ = ["PageResponder", "PAGE", "labels_for"]
+__all__ = ["PageResponder", "labels_for", "RECENT"]
 
-PAGE = """<!doctype html><html><head><meta charset="utf-8"><title>study</title><style>
-body{font-family:sans-serif;max-width:40em;margin:3em auto;text-align:center}
-button{font-size:1.6em;margin:.5em;padding:.6em 1.2em}#stop{background:#c00;color:#fff}
-</style></head><body><h2 id="title">study</h2><p id="text">connecting…</p><p id="progress"></p>
-<div id="answer" hidden><button onclick="send(-1)">&larr; <span id="neg"></span></button>
-<button onclick="send(1)"><span id="pos"></span> &rarr;</button></div>
-<div id="rest" hidden><button onclick="post('continue',{})">continue</button></div>
-<p><button id="stop" onclick="post('stop',{})">STOP (space)</button></p><script>
-const tok=new URLSearchParams(location.search).get('token');let st={};
-function post(p,b){return fetch('/'+p+'?token='+tok,{method:'POST',body:JSON.stringify(b)})}
-function send(a){if(st.asking!==null&&st.asking!==undefined)post('answer',{trial:st.asking,answer:a})}
-document.onkeydown=e=>{if(e.key==' ')post('stop',{});if(e.key=='ArrowLeft')send(-1);if(e.key=='ArrowRight')send(1)};
-setInterval(()=>post('beat',{}),100);
-setInterval(async()=>{const r=await fetch('/state?token='+tok);st=await r.json();
-title.textContent=st.title;text.textContent=st.text;progress.textContent=st.progress;neg.textContent=st.neg;
-pos.textContent=st.pos;answer.hidden=st.asking===null;rest.hidden=!st.resting},150);
-</script></body></html>"""
+#: Responses the experimenter's page lists (the newest first).
+RECENT = 10
 
 
 class PageResponder:
-    """The participant's side through the page (study.ticks.Responder, plus ``answer`` and ``rest``).
+    """The participant's side through the participant's and the experimenter's pages (module docstring).
 
     Parameters
     ----------
     title, instructions : str
     labels : (str, str)
         The two answers' labels (−1, +1), e.g. ("counter-clockwise", "clockwise").
-    port : int
-        0: any free port.
+    participant : str
+        The participant code, shown on the experimenter's page.
     timeout : float [s]
-        Heartbeat age after which the page counts as gone (wall clock).
+        Heartbeat age after which the page counts as gone (on ``clock``).
     answer_timeout : float [s]
         How long :meth:`answer` waits.
+    clock : callable
+        Seconds, monotonic: the heartbeat's and the response time's clock (default the wall clock,
+        time.monotonic; a test passes the pipeline's simulated time).
     """
 
-    def __init__(self, title: str, instructions: str, labels: tuple[str, str], *, port: int = 0,
-                 timeout: float = 0.5, answer_timeout: float = 600.0) -> None:
-        self.token = secrets.token_urlsafe(16)
-        self.timeout, self.answer_timeout = float(timeout), float(answer_timeout)
+    def __init__(self, title: str, instructions: str, labels: tuple[str, str], *, participant: str = "",
+                 timeout: float = 0.5, answer_timeout: float = 600.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        if not (math.isfinite(timeout) and timeout > 0 and math.isfinite(answer_timeout) and answer_timeout > 0):
+            raise InputError(f"timeout and answer_timeout must be finite and > 0 s, got {timeout!r}, "
+                                 f"{answer_timeout!r}")
+        self.timeout, self.answer_timeout, self.clock = float(timeout), float(answer_timeout), clock
         self._lock = threading.Condition()
         self._beat = -math.inf
-        self._stop = False
+        self.stopped_by: str | None = None
         self._answer: tuple[int, int, float] | None = None
         self._continue = False
         self.state = {"title": title, "text": instructions, "progress": "", "neg": labels[0], "pos": labels[1],
                       "asking": None, "resting": False}
         self.trial = 0
-        self.server = ThreadingHTTPServer(("127.0.0.1", int(port)), self._handler())
-        self.server.daemon_threads = True
-        self._thread = threading.Thread(target=self.server.serve_forever, name="study-page", daemon=True)
-        self._thread.start()
+        self.participant = participant
+        self.current: dict = {}
+        self.recent: deque = deque(maxlen=RECENT)
+        self._rec = None
 
-    @property
-    def url(self) -> str:
-        """The page's address with its token."""
-        return f"http://127.0.0.1:{self.server.server_address[1]}/?token={self.token}"
-
-    def wait_ready(self, timeout: float) -> None:
-        """Wait until the page sends its first heartbeat (at most ``timeout`` seconds).
+    def wait_ready(self, timeout: float, url: str = "") -> None:
+        """Wait until the page sends its first heartbeat (at most ``timeout`` seconds of wall time).
 
         Parameters
         ----------
         timeout : float [s]
             Wall-clock time to wait.
+        url : str
+            The page's address, for the error.
 
         Raises
         ------
@@ -98,32 +92,27 @@ class PageResponder:
         with self._lock:
             while not self.alive(0.0):
                 if time.monotonic() > end:
-                    raise StudyFileError(f"the participant's page did not open within {timeout:g} s ({self.url})")
+                    raise StudyFileError(f"the participant's page did not open within {timeout:g} s ({url})")
                 self._lock.wait(0.05)
 
-    def close(self) -> None:
-        """Stop serving."""
-        self.server.shutdown()
-        self.server.server_close()
+    # -- Responder (the run's thread) -----------------------------------------------------------------------------
 
-    # -- Responder ------------------------------------------------------------------------------------------------
-
-    def alive(self, t: float) -> bool:  # noqa: ARG002 - the page's heartbeat is wall-clock
-        """Whether the page's last heartbeat is younger than ``timeout`` (wall clock).
+    def alive(self, t: float) -> bool:  # noqa: ARG002 - the page's heartbeat is on its own clock
+        """Whether the page's last heartbeat is younger than ``timeout`` (on ``clock``).
 
         Parameters
         ----------
         t : float [s]
-            Pipeline time (unused: the page's heartbeat is wall-clock).
+            Pipeline time (unused: the page's heartbeat is on ``clock``).
 
         Returns
         -------
         bool
         """
-        return time.monotonic() - self._beat < self.timeout
+        return self.clock() - self._beat < self.timeout
 
     def stop_requested(self, t: float) -> bool:  # noqa: ARG002
-        """Whether the participant pressed stop (at any time since the page opened).
+        """Whether stop was pressed on either page (at any time since they opened); :attr:`stopped_by` says whose.
 
         Parameters
         ----------
@@ -134,7 +123,7 @@ class PageResponder:
         -------
         bool
         """
-        return self._stop
+        return self.stopped_by is not None
 
     def answer(self, condition: str, delivered: float, rng: np.random.Generator) -> tuple[int, float]:  # noqa: ARG002
         """Wait for the participant's answer to the trial just presented.
@@ -149,7 +138,7 @@ class PageResponder:
         Returns
         -------
         (int, float)
-            The answer (−1 or +1, the labels' order) and the response time [s] (wall clock, from the question).
+            The answer (−1 or +1, the labels' order) and the response time [s] (on ``clock``, from the question).
 
         Raises
         ------
@@ -159,16 +148,16 @@ class PageResponder:
         from origami_haptics.study.ticks import StudyStopped
 
         self.trial += 1
-        t0 = time.monotonic()
+        t0, w0 = self.clock(), time.monotonic()
         with self._lock:
             self._answer = None
             self.state.update(asking=self.trial, text="Which way? Answer with the buttons or the arrow keys.")
-            while self._answer is None or self._answer[0] != self.trial:
-                if self._stop:
-                    raise StudyStopped("the participant pressed stop")
-                if not self.alive(0.0) and time.monotonic() - t0 > self.timeout:
+            while self._answer is None:
+                if self.stopped_by is not None:
+                    raise StudyStopped(f"{self.stopped_by} pressed stop")
+                if not self.alive(0.0) and self.clock() - t0 > self.timeout:
                     raise StudyStopped("the participant's page stopped answering")
-                if time.monotonic() - t0 > self.answer_timeout:
+                if time.monotonic() - w0 > self.answer_timeout:
                     raise StudyStopped(f"no answer within {self.answer_timeout:g} s")
                 self._lock.wait(0.05)
             _, a, t1 = self._answer
@@ -187,7 +176,7 @@ class PageResponder:
             self._continue = False
             self.state.update(resting=True, text=f"Break: rest for up to {seconds:g} s, then press continue.")
             end = time.monotonic() + seconds
-            while not self._continue and not self._stop and time.monotonic() < end:
+            while not self._continue and self.stopped_by is None and time.monotonic() < end:
                 self._lock.wait(0.1)
             self.state.update(resting=False, text="")
 
@@ -201,66 +190,137 @@ class PageResponder:
         """
         self.state["progress"] = f"trial {done} of {total}"
 
-    # -- HTTP -----------------------------------------------------------------------------------------------------
+    def trial_started(self, info: dict) -> None:
+        """The trial now presented (for the experimenter's page: its number, condition and stimulus).
 
-    def _handler(self) -> type:
-        page = self
+        Parameters
+        ----------
+        info : dict
+            The trial's row so far (``trial``, ``block``, ``condition``, ``practice``; ``cue``, ``level`` [N or
+            N·m], ``sign`` in a discrimination).
+        """
+        self.current = {k: _plain(v) for k, v in info.items()}
 
-        class Handler(BaseHTTPRequestHandler):
-            def log_message(self, *a: object) -> None:  # quiet: the run's terminal is the experimenter's
-                pass
+    def trial_done(self, row: dict) -> None:
+        """A finished trial's row (for the experimenter's list of recent responses).
 
-            def _ok(self) -> bool:
-                q = parse_qs(urlparse(self.path).query)
-                if not secrets.compare_digest(q.get("token", [""])[0], page.token):
-                    self.send_error(403, "token required")
-                    return False
-                return True
+        Parameters
+        ----------
+        row : dict
+            The trial's saved row (units as the trials file's).
+        """
+        keep = ("trial", "condition", "practice", "level", "sign", "response", "correct", "rt", "completion_time")
+        self.recent.appendleft({k: _plain(row[k]) for k in keep if k in row})
 
-            def _send(self, body: bytes, kind: str) -> None:
-                self.send_response(200)
-                self.send_header("Content-Type", kind)
-                self.send_header("Content-Length", str(len(body)))
-                self.end_headers()
-                self.wfile.write(body)
+    def observe(self, rec: object) -> None:
+        """Every tick (study.ticks.Guard's ``on_tick``): keep the newest record for the live force. One reference
+        assigned, nothing computed: it runs between ticks.
 
-            def do_GET(self) -> None:  # noqa: N802 - http.server's name
-                if not self._ok():
-                    return
-                path = urlparse(self.path).path
-                if path == "/":
-                    self._send(PAGE.encode(), "text/html; charset=utf-8")
-                elif path == "/state":
-                    self._send(json.dumps(page.state).encode(), "application/json")
-                else:
-                    self.send_error(404)
+        Parameters
+        ----------
+        rec : control.tick.TickRecord
+        """
+        self._rec = rec
 
-            def do_POST(self) -> None:  # noqa: N802
-                if not self._ok():
-                    return
-                n = min(int(self.headers.get("Content-Length") or 0), 4096)
-                try:
-                    body = json.loads(self.rfile.read(n) or b"{}")
-                except ValueError:
-                    self.send_error(400, "bad JSON")
-                    return
-                path = urlparse(self.path).path
-                with page._lock:
-                    if path == "/beat":
-                        page._beat = time.monotonic()
-                    elif path == "/stop":
-                        page._stop = True
-                    elif path == "/continue":
-                        page._continue = True
-                    elif path == "/answer" and body.get("answer") in (-1, 1) and isinstance(body.get("trial"), int):
-                        page._answer = (body["trial"], body["answer"], time.monotonic())
-                    else:
-                        self.send_error(404)
-                        return
-                    page._lock.notify_all()
-                self._send(b"{}", "application/json")
+    # -- PanelProtocol (the pages' threads) -----------------------------------------------------------------------
 
-        return Handler
+    def participant_state(self) -> dict:
+        """What the participant's page shows (no stimulus in it).
+
+        Returns
+        -------
+        dict
+            ``title``, ``text``, ``progress``, ``neg`` and ``pos`` (the answers' labels), ``asking`` (the trial
+            number asked, or None), ``resting`` (a break), ``stopped`` (bool).
+        """
+        return {**self.state, "stopped": self.stopped_by is not None}
+
+    def experimenter_state(self) -> dict:
+        """What the experimenter's page shows.
+
+        Returns
+        -------
+        dict
+            ``participant``, ``progress``, ``trial`` (the current trial's number, condition and stimulus),
+            ``asking``, ``resting``, ``recent`` (the last :data:`RECENT` responses, newest first), ``page_alive``,
+            ``stopped_by``, and ``live``: pipeline time ``t`` [s], commanded wrench ``command`` and skin-model
+            wrench ``achieved`` (Fx, Fy, Fz [N], Mz [N·mm]), ``currents`` [mA] of the newest tick (None before one).
+        """
+        rec = self._rec
+        live = None if rec is None else {
+            "t": float(rec.t), "command": _newton_mm(rec.wrench_command), "achieved": _newton_mm(rec.wrench_achieved),
+            "currents": [float(c) * 1e3 for c in rec.currents]}
+        return {"participant": self.participant, "progress": self.state["progress"], "trial": dict(self.current),
+                "asking": self.state["asking"], "resting": self.state["resting"], "recent": list(self.recent),
+                "page_alive": self.alive(0.0), "stopped_by": self.stopped_by, "live": live}
+
+    def on_beat(self) -> None:
+        """The participant's page is open (a heartbeat)."""
+        with self._lock:
+            self._beat = self.clock()
+            self._lock.notify_all()
+
+    def on_close(self) -> None:
+        """The participant's page is closing: its heartbeat lapses now, not after ``timeout``."""
+        with self._lock:
+            self._beat = -math.inf
+            self._lock.notify_all()
+
+    def on_stop(self, who: str) -> None:
+        """Stop pressed on a page: the run zeroes the current before its next tick.
+
+        Parameters
+        ----------
+        who : str
+            Whose page, e.g. "the participant", "the experimenter" (the first press is kept).
+        """
+        with self._lock:
+            self.stopped_by = self.stopped_by or who
+            self._lock.notify_all()
+
+    def on_continue(self) -> None:
+        """Continue pressed: a break ends."""
+        with self._lock:
+            self._continue = True
+            self._lock.notify_all()
+
+    def on_answer(self, trial: int, answer: int) -> None:
+        """An answer from the participant's page.
+
+        Parameters
+        ----------
+        trial : int
+            The trial it answers (the page's ``asking``).
+        answer : int
+            −1 or +1 (the labels' order).
+
+        Raises
+        ------
+        ValueError
+            An answer other than −1 or +1, or to a trial that is not being asked (late, early, or twice): refused.
+        """
+        if answer not in (-1, 1) or isinstance(answer, bool):
+            raise ValueError(f"answer must be -1 or +1, got {answer!r}")
+        with self._lock:
+            asking = self.state["asking"]
+            if asking is None or trial != asking or self._answer is not None:
+                raise ValueError(f"trial {trial!r} is not being asked (now: {asking if asking else 'none'})")
+            self._answer = (trial, answer, self.clock())
+            self._lock.notify_all()
+
+
+def _plain(v: object) -> object:
+    """A JSON value of a row's entry (numpy scalars to Python ones, NaN to None)."""
+    if isinstance(v, (np.generic,)):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _newton_mm(w: np.ndarray) -> list[float]:
+    """(Fx, Fy, Fz [N], Mz [N·m]) to the pages' units (N, N, N, N·mm)."""
+    return [float(w[0]), float(w[1]), float(w[2]), float(w[3]) * 1e3]
 
 
 def labels_for(cue: str) -> tuple[str, str]:

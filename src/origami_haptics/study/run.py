@@ -22,7 +22,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -193,7 +193,8 @@ def _level_rules(study: Study, code: str, session: int, done: list[dict]) -> dic
 
 def run_session(study: Study, participant: str, out: object, *, model: "DeviceModel | None" = None,
                 session: int = 1, max_trials: int | None = None, responder: object | None = None,
-                lsl: object = False, progress: bool = False) -> SessionResult:
+                lsl: object = False, progress: bool = False,
+                on_tick: Callable[[object], None] | None = None) -> SessionResult:
     """Run (or resume) one session of ``study`` for ``participant`` on the simulated device.
 
     Parameters
@@ -209,12 +210,17 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
     max_trials : int, optional
         Stop after this many trials of this call (an interruption, for tests and pilots).
     responder : object, optional
-        The participant's side (study.ticks.Responder plus ``answer`` and ``rest``); default the simulated one.
+        The participant's side (study.ticks.Responder plus ``answer`` and ``rest``; and, if it has them,
+        ``progress(done, total)``, ``trial_started(info)`` and ``trial_done(row)``, which a page shows); default the
+        simulated one.
     lsl : bool or pylsl.StreamOutlet
         Send trial events as LSL markers (stream ``ohd-study-markers``, :func:`lsl_outlet`; needs pylsl, the [lab]
         extra), or into this outlet.
     progress : bool
         A tqdm bar over the trials.
+    on_tick : callable, optional
+        ``on_tick(record)`` with every tick's control.tick.TickRecord, in the run's thread (study.ticks.Guard): the
+        live view's frames, the experimenter's live force.
 
     Returns
     -------
@@ -288,20 +294,21 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
                     if pipe is not None:
                         pipe.close()
                     pipe, block_key = _pipeline(model, None, cond.mask, study.limits.vector), trial.block
-                row = _discrimination_row(study, cond, trial, pipe, responder, rules, rng, ticks_dir, markers)
+                row = _discrimination_row(study, cond, trial, Guard(pipe, responder, study.limits.vector, on_tick),
+                                          rules, rng, ticks_dir, markers)
             else:
                 from origami_haptics.study.manipulation import manipulation_world
 
                 world, world_block = manipulation_world(study.task)
                 pipe = _pipeline(model, world, cond.mask, study.limits.vector)
-                row = _manipulation_row(study, cond, trial, pipe, world_block, responder, ticks_dir, markers,
-                                        _grip(study, index, rng))
+                row = _manipulation_row(study, cond, trial, Guard(pipe, responder, study.limits.vector, on_tick),
+                                        world_block, ticks_dir, markers, _grip(study, index, rng))
                 pipe.close()
                 pipe = None
             done.append(row)
             _save_trials(done, folder, stem)
-            if hasattr(responder, "progress"):
-                responder.progress(len(done), len(plan))
+            _tell(responder, "trial_done", row)
+            _tell(responder, "progress", len(done), len(plan))
             if bar is not None:
                 bar.update(1)
     except StudyStopped as exc:
@@ -321,6 +328,13 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
                                                                     f"paused after trial {len(done)}")})
         _write_meta(folder, meta)
     return SessionResult(folder, len(done), len(plan), len(done) == len(plan), stopped)
+
+
+def _tell(responder: object, what: str, *args: object) -> None:
+    """Call the responder's optional ``what`` (a page shows it; the simulated participant has none)."""
+    fn = getattr(responder, what, None)
+    if fn is not None:
+        fn(*args)
 
 
 def _now() -> str:
@@ -386,16 +400,17 @@ def _base_row(study: Study, cond: object, trial: object, t0: float) -> dict:
             "practice": trial.practice, "index": trial.index, "t_start": t0, "wall_time": _now()}
 
 
-def _discrimination_row(study, cond, trial, pipe, responder, rules, rng, ticks_dir, markers) -> dict:  # noqa: ANN001
-    task = study.task
+def _discrimination_row(study, cond, trial, guard, rules, rng, ticks_dir, markers) -> dict:  # noqa: ANN001
+    task, pipe, responder = study.task, guard.pipe, guard.responder
     rule = rules[cond.name]
     level = float(max(task.levels)) if trial.practice else rule.next(rng)
     sign = 1 if rng.random() < 0.5 else -1
     log = TickLog()
     row = _base_row(study, cond, trial, pipe.t)
     _mark(markers, f"trial_start {trial.number} {cond.name} level={level:.6g} sign={sign}")
+    _tell(responder, "trial_started", {**row, "cue": task.cue, "level": level, "sign": sign})
     with _kept(log, trial, ticks_dir):
-        delivered = run_discrimination_trial(pipe, task, level, sign, Guard(pipe, responder, study.limits.vector), log)
+        delivered = run_discrimination_trial(pipe, task, level, sign, guard, log)
     answer, rt = responder.answer(cond.name, delivered, rng)
     correct = int(answer == sign)
     _mark(markers, f"response {trial.number} answer={answer} correct={correct}")
@@ -416,15 +431,16 @@ def _grip(study: Study, index: int, rng: np.random.Generator) -> object:
     return replace(g, target_grip=g.target_grip * math.exp(g.spread * z + 0.05 * float(rng.standard_normal())))
 
 
-def _manipulation_row(study, cond, trial, pipe, block, responder, ticks_dir, markers, grasp) -> dict:  # noqa: ANN001
+def _manipulation_row(study, cond, trial, guard, block, ticks_dir, markers, grasp) -> dict:  # noqa: ANN001
     from origami_haptics.study.manipulation import run_manipulation_trial
 
+    pipe = guard.pipe
     log = TickLog()
     row = _base_row(study, cond, trial, pipe.t)
     _mark(markers, f"trial_start {trial.number} {cond.name}")
+    _tell(guard.responder, "trial_started", dict(row))
     with _kept(log, trial, ticks_dir):
-        m = run_manipulation_trial(pipe, block, study.task, grasp, cond.mask,
-                                   Guard(pipe, responder, study.limits.vector), log)
+        m = run_manipulation_trial(pipe, block, study.task, grasp, cond.mask, guard, log)
     _mark(markers, f"trial_end {trial.number}")
     log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}.parquet", index=False)
     row.update(m.to_dict())

@@ -12,7 +12,7 @@ behind the pipeline's clip rule, which already holds every component to the part
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -119,10 +119,15 @@ class Guard:
     responder : Responder
     limits : numpy.ndarray (4,) [N, N, N, N·m]
         The participant's limits on |commanded wrench|.
+    on_tick : callable or None
+        ``on_tick(record)`` after every tick, before the checks (so the tick that stops a run is seen too): the
+        live view's frames, the experimenter's live force, holding simulated time to the wall clock. It runs in
+        the run's thread between ticks and must not wait (a reference assigned, a frame offered).
     """
 
-    def __init__(self, pipe: object, responder: Responder, limits: np.ndarray) -> None:
-        self.pipe, self.responder = pipe, responder
+    def __init__(self, pipe: object, responder: Responder, limits: np.ndarray,
+                 on_tick: Callable[[object], None] | None = None) -> None:
+        self.pipe, self.responder, self.on_tick = pipe, responder, on_tick
         self.limits = np.asarray(limits, dtype=float) * (1.0 + 1e-9)
         self.lapsed_since: float | None = None
 
@@ -143,8 +148,10 @@ class Guard:
         """
         pipe = self.pipe
         if self.responder.stop_requested(t):
-            pipe.stop("participant pressed stop")
-            raise StudyStopped(f"the participant pressed stop at t = {t:.3f} s; force is off")
+            # a page's stop may be the experimenter's: the responder says whose it was
+            who = getattr(self.responder, "stopped_by", None) or "the participant"
+            pipe.stop(f"{who} pressed stop")
+            raise StudyStopped(f"{who} pressed stop at t = {t:.3f} s; force is off")
         if self.responder.alive(t):
             self.lapsed_since = None
             return True
@@ -169,6 +176,8 @@ class Guard:
         StudyStopped
             A fault, or a component of the commanded wrench above its limit (the current is zeroed first).
         """
+        if self.on_tick is not None:
+            self.on_tick(rec)
         if rec.fault is not None:
             raise StudyStopped(f"the pipeline stopped at t = {rec.t:.3f} s: {rec.fault}")
         over = np.abs(rec.wrench_command) > self.limits

@@ -14,7 +14,9 @@ Node names (the scene graph the tests check): ``/objects/<i>_<name>``, ``/bodies
 torsional proxy slips), ``/state/<i>`` (a marker coloured by :func:`state_colour`), ``/finger_wrench/<i>`` (the
 force on each finger other than finger 0, world frame, e.g. the thumb in the pick demo; finger 0's is
 ``/wrench/desired``), ``/device/base``, ``/device/tactor``, ``/device/target``, ``/device/label``,
-``/handle`` (interactive).
+``/handle`` (interactive). With ``spec.forces`` false (a study's participant, view.panel) the ``/wrench/…``,
+``/finger_wrench/…`` and ``/device/…`` nodes and the charts are not built: the participant sees the scene, not the
+stimulus.
 """
 
 from __future__ import annotations
@@ -222,21 +224,27 @@ class ViewServer:
             self._add(f"/contact/{i}", sc.add_label(f"/contact/{i}", "free", position=sp.start + [0, 0, 1.6 * r]))
             self._add(f"/state/{i}", sc.add_icosphere(f"/state/{i}", radius=0.25 * r, color=_CONTACT_COLOURS[0],
                                                       position=sp.start + [0, 0, 1.3 * r]))
-            if i > 0:
-                self._add(f"/finger_wrench/{i}", sc.add_arrows(f"/finger_wrench/{i}", np.zeros((1, 2, 3), np.float32),
-                                                               _FINGER_FORCE, shaft_radius=0.0008, head_radius=0.0025,
-                                                               head_length=0.004))
+        if sp.forces:  # a study's participant feels the stimulus and must not see it: no arrows, device, charts
+            self._build_forces()
+            self._build_device()
+        self._build_gui()
+        if sp.interactive:
+            self._build_controls()
+
+    def _build_forces(self) -> None:
+        """The wrench arrows of finger 0 (desired, achieved; force and torque), their values, the other fingers'."""
+        sc, sp = self.server.scene, self.spec
         zero = np.zeros((1, 2, 3), dtype=np.float32)
+        for i in range(1, sp.n_fingers):
+            self._add(f"/finger_wrench/{i}", sc.add_arrows(f"/finger_wrench/{i}", zero, _FINGER_FORCE,
+                                                           shaft_radius=0.0008, head_radius=0.0025, head_length=0.004))
         for name, col in (("desired", _DESIRED), ("achieved", _ACHIEVED)):
             for kind in ("", "torque_"):
                 n = f"/wrench/{kind}{name}"
                 self._add(n, sc.add_arrows(n, zero, col, shaft_radius=0.0012 if kind else 0.0008,
                                            head_radius=0.0025, head_length=0.004))
-        self._add("/wrench/label", sc.add_label("/wrench/label", "", position=sp.start + [0.0, 0.0, -2.5 * r]))
-        self._build_device()
-        self._build_gui()
-        if sp.interactive:
-            self._build_controls()
+        self._add("/wrench/label", sc.add_label("/wrench/label", "", position=sp.start +
+                                                [0.0, 0.0, -2.5 * sp.finger_radius]))
 
     def _shape(self, name: str, s: dict, colour: tuple) -> object:
         sc = self.server.scene
@@ -274,7 +282,7 @@ class ViewServer:
         self.counters_md = gui.add_markdown("", order=_ORDER["counters"])
         self.charts = []
         t, y = np.array([0.0, _HISTORY_S]), np.zeros(2)  # x spans the history's window before the first frame
-        for k, lab in enumerate(("Fx [N]", "Fy [N]", "Fz [N]", "Mz [N·mm]")):
+        for k, lab in enumerate(("Fx [N]", "Fy [N]", "Fz [N]", "Mz [N·mm]") if self.spec.forces else ()):
             self.charts.append(gui.add_uplot(
                 (t, y.copy(), y.copy()),
                 (up.Series(label="t [s]"), up.Series(label="desired", stroke="#dc3c32", width=2),
@@ -356,12 +364,15 @@ class ViewServer:
                     n[f"/state/{i}"].color = state_colour(f.contact[i], tw)
                     n[f"/state/{i}"].position = f.finger[i] + [0, 0, 1.3 * sp.finger_radius]
                 n[f"/state/{i}"].visible = seen
-                if i > 0:
+                if i > 0 and sp.forces:
                     self._show_finger_force(f, i, seen)
-            self._show_wrench(f)
-            self._show_device(f)
+            if sp.forces:
+                self._show_wrench(f)
+                self._show_device(f)
             self._show_status(f)
             self.frames_shown += 1
+        if not sp.forces:
+            return
         self._hist.append((f.t, f.wrench_desired.copy(), f.wrench_achieved.copy()))
         now = time.monotonic()
         if now - self._last_chart > 0.1:  # the charts at 10 Hz: each redraw sends the whole window

@@ -70,6 +70,8 @@ class SceneSpec:
     device_offset : (3,) [m] where the small device view sits in the world
     interactive : bool — add the transform handle, keys and grip slider
     title : str
+    forces : bool — draw the wrench (arrows and values), the device view and the strip charts; False for a study's
+        participant, who feels the stimulus and must not see it (view.panel: the participant mode)
     """
 
     shapes: tuple
@@ -90,6 +92,7 @@ class SceneSpec:
     device_offset: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.11, 0.03]))
     interactive: bool = False
     title: str = "origami-haptics"
+    forces: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_fingers, int) and 1 <= self.n_fingers <= 4):
