@@ -472,4 +472,5 @@ class ViewServer:
 
     def close(self) -> None:
         """Stop the server."""
-        self.server.stop()
+        with contextlib.redirect_stdout(io.StringIO()):  # viser says "Server stopped" on stdout: not a command's output
+            self.server.stop()
