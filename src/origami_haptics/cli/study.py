@@ -1,8 +1,10 @@
 """``ohd study``: user studies of which DoFs matter (docs/study.md).
 
 ``ohd study check STUDY.toml`` validates a study file against the device and prints its plan; ``ohd study run
-STUDY.toml --participant sim:1-6`` runs (or resumes) sessions into BIDS-like folders; ``ohd study analyse FOLDER…``
-fits the psychometric functions, tests the conditions and writes the report. Heavy modules load in the handlers."""
+STUDY.toml --participant sim:1-6`` runs (or resumes) sessions into BIDS-like folders (``--participant P01``: a
+person, who answers in the live view's participant page while the experimenter watches a second page); ``ohd study
+analyse FOLDER…`` fits the psychometric functions, tests the conditions and writes the report. Heavy modules load in
+the handlers."""
 
 from __future__ import annotations
 
@@ -118,7 +120,7 @@ def _participant_side(s: object, code: str, args: argparse.Namespace, stack: con
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.backend != "sim":
         raise OrigamiHapticsError(f"--backend {args.backend}: not built yet. A study runs on the simulated device "
-                                  "only; the participant page and the paced loop on real hardware are still to come "
+                                  "only; the paced loop on real hardware is still to come "
                                   "(docs/study.md: running a real study)")
     from origami_haptics.study.observer import parse_participant
     from origami_haptics.study.run import run_session
