@@ -190,14 +190,23 @@ def test_a_closed_page_stops_the_run(study, tmp_path):
 
 
 # ------------------------------------------------------------- force ends within the fade (ticks, simulated time)
-def _trial(model, panel, desk, at, action, study):
-    """One discrimination trial whose tick hook sends ``action`` over HTTP at pipeline time ``at`` (from the run's
-    thread, so it lands between two known ticks); the page's clock is the pipeline's."""
+def _trial(at, action, study, timeout=0.5):
+    """One discrimination trial whose tick hook sends ``action(panel)`` (a URL) over HTTP at pipeline time ``at``
+    (from the run's thread, so it lands between two known ticks); the page's clock is the pipeline's."""
+    desk = PageResponder("t", "x", ("a", "b"), timeout=timeout)
+    panel = PanelServer(desk)
+    try:
+        return _trial_on(panel, desk, at, action(panel), study)
+    finally:
+        panel.close()
+
+
+def _trial_on(panel, desk, at, action, study):
     from origami_haptics.sim.backend import simulated_pipeline
     from origami_haptics.study.discrimination import run_discrimination_trial
     from origami_haptics.study.ticks import Guard, StudyStopped, TickLog
 
-    pipe = simulated_pipeline(model, None, mask=(True, True, True, True))
+    pipe = simulated_pipeline(oh.default_model(), None, mask=(True, True, True, True))
     desk.clock = lambda: pipe.t
     t0 = pipe.t
     sent, ticks = {}, [0]
@@ -220,15 +229,8 @@ def _trial(model, panel, desk, at, action, study):
 
 @pytest.mark.parametrize("who", ["participant", "experimenter"])
 def test_a_stop_from_a_page_ends_force_before_the_next_tick(who):
-    model = oh.default_model()
-    study = _study()
-    desk = PageResponder("t", "x", ("a", "b"))
-    panel = PanelServer(desk)
-    try:
-        url = p_url(panel, "stop") if who == "participant" else e_url(panel, "stop")
-        pipe, ticks, pressed, why, t0 = _trial(model, panel, desk, 0.1, url, study)
-    finally:
-        panel.close()
+    url = (lambda p: p_url(p, "stop")) if who == "participant" else (lambda p: e_url(p, "stop"))
+    pipe, ticks, pressed, why, t0 = _trial(0.1, url, _study())
     assert f"the {who} pressed stop" in why
     # the tick whose hook sent the stop is the last one: force on up to it, none written after it
     assert ticks["t"].iloc[-1] - t0 == pytest.approx(pressed) and abs(ticks["command_fz"].iloc[-1]) > 0.1
@@ -238,17 +240,10 @@ def test_a_stop_from_a_page_ends_force_before_the_next_tick(who):
 
 @pytest.mark.parametrize("how", ["closed", "lapsed"])
 def test_a_closed_page_or_a_lapsed_heartbeat_fades_the_force_within_the_pipelines_fade(how):
-    model = oh.default_model()
-    study = _study(duration=0.8)
     timeout = 0.1
-    desk = PageResponder("t", "x", ("a", "b"), timeout=timeout)
-    panel = PanelServer(desk)
-    try:
-        # closed: the page's last message; lapsed: the beats just stop (a frozen page), the last one at `at`
-        url = p_url(panel, "bye") if how == "closed" else p_url(panel, "beat")
-        pipe, t, at, why, t0 = _trial(model, panel, desk, 0.2, url, study)
-    finally:
-        panel.close()
+    # closed: the page's last message; lapsed: the beats just stop (a frozen page), the last one at `at`
+    pipe, t, at, why, t0 = _trial(0.2, lambda p: p_url(p, "bye" if how == "closed" else "beat"), _study(duration=0.8),
+                                  timeout)
     assert "stopped answering" in why
     hold, fade, period = pipe.hold, pipe.fade, pipe.period
     gone = at + (0.0 if how == "closed" else timeout)  # when the heartbeat counts as lapsed
