@@ -126,8 +126,8 @@ setInterval(async()=>{let s;try{s=await(await fetch('/experimenter/state?token='
  status.textContent=s.stopped_by?('STOPPED by '+s.stopped_by+': force off'):(s.resting?'break':
   (s.asking!==null?'waiting for the answer to trial '+s.asking:'trial running'))+(s.page_alive?'':' · participant page GONE');
  trial.textContent=Object.entries(s.trial).map(([k,v])=>k+' '+f(v)).join(' · ');
- live.textContent=s.live?('t '+s.live.t.toFixed(3)+' s · command Fx '+s.live.command.slice(0,3).map(f).join(', ')+
-  ' N, Mz '+f(s.live.command[3])+' N·mm · achieved Fz '+f(s.live.achieved[2])+' N, Mz '+f(s.live.achieved[3])+
+ live.textContent=s.live?('t '+s.live.t.toFixed(3)+' s · command F ('+s.live.command.slice(0,3).map(f).join(', ')+
+  ') N, Mz '+f(s.live.command[3])+' N·mm · achieved Fz '+f(s.live.achieved[2])+' N, Mz '+f(s.live.achieved[3])+
   ' N·mm · currents '+s.live.currents.map(v=>v.toFixed(0)).join(', ')+' mA'):'no tick yet';
  const keys=s.recent.length?Object.keys(s.recent[0]):[];
  recent.innerHTML='';const h=recent.insertRow();for(const k of keys){const c=document.createElement('th');
