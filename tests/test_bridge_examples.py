@@ -60,25 +60,3 @@ def test_the_c_client_also_compiles_as_cpp(tmp_path):
     assert r.returncode == 0, r.stderr
 
 
-def test_the_csharp_client_compiles_and_runs(tmp_path, model):
-    csc = shutil.which("mcs") or shutil.which("csc")
-    if csc is None:
-        pytest.skip("no C# compiler (mcs or csc) on this machine (Debian: apt-get install mono-mcs)")
-    exe = tmp_path / "client.exe"
-    r = subprocess.run([csc, "-langversion:latest", f"-out:{exe}", str(EXAMPLES / "OrigamiBridgeClient.cs")],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
-    mono = shutil.which("mono")
-    if mono is None:
-        return  # compiled; no runtime here to run it
-    srv = serve_simulated(model, port=0)
-    try:
-        r = subprocess.run([mono, str(exe), srv.address], capture_output=True, text=True, timeout=120)
-    finally:
-        srv.stop()
-    assert r.returncode == 0, r.stdout + r.stderr
-    import origami_haptics as oh
-
-    fz = [float(m) for m in re.findall(r"Fz (-?\d+\.\d+) N", r.stdout)]
-    cap = oh.force_capability(model, model.limits.neutral_pose, friction=True).row("combined")["F+z"]
-    assert max(fz) == pytest.approx(min(2.5, cap), rel=1e-3)

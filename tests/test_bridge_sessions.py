@@ -275,3 +275,21 @@ def test_a_box_teleported_onto_the_finger_is_felt_only_after_the_finger_came_out
     d.send({"type": "fingers", "fingers": [[0.0, 0.0, 0.041, 1, 0, 0, 0]]})  # and 2 mm in again
     _hold(d, CID, 1200)
     assert d.records[-1].record.wrench_desired[2] == pytest.approx(500.0 * 0.002, rel=0.05)
+
+
+def test_pings_alone_keep_the_applications_heartbeat_alive(model):
+    # docs/bridge.md: any accepted message refreshes the lifetime; pings used to be answered without it, so an
+    # application timing round trips with pings alone saw its session go idle after one heartbeat
+    d = Driver(model)
+    _send(d, CID, {"type": "scene", "objects": [{"id": "ground", "type": "plane", "stiffness": 500.0}]})
+    _send(d, CID, {"type": "fingers", "fingers": [[0.0, 0.0, 0.012, 1, 0, 0, 0]]})  # above, then pressing in
+    d.tick(10)
+    _send(d, CID, {"type": "fingers", "fingers": [PRESS]})
+    _hold(d, CID, 1500)
+    assert _force(d.records[-1]) > 0.1
+    for i in range(100):  # 1 s of pings only, every 10 ms: four heartbeats long
+        d.tick(19)
+        _send(d, CID, {"type": "ping", "id": i})
+    assert d.core.alive(d.now) and d.records[-1].state == "running" and _force(d.records[-1]) > 0.1
+    d.tick(int(0.6 * d.rate))  # then silence: the heartbeat lapses as before
+    assert not d.core.alive(d.now) and _force(d.records[-1]) == 0.0

@@ -140,10 +140,13 @@ class BridgeCore(Preparer):
             return
         if isinstance(msg, Ping):
             self._pings.append((cid, msg.id))
-            return
-        self.last_seen = now
+            if cid != self.controller:  # an observer's ping is answered; it keeps nobody's session alive
+                return
+        self.last_seen = now  # any accepted message of the application refreshes its heartbeat (docs/bridge.md)
         if cid == self.controller and self._stopped and self._fault is None and self.pipeline is not None:
             self._enable()  # back after a lapsed heartbeat: the pipeline's soft start and finger fade bring it in
+        if isinstance(msg, Ping):
+            return
         if isinstance(msg, Hello):
             self.new_session()
             self.controller, self.heartbeat, self._left_at = cid, msg.heartbeat, None
