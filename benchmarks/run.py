@@ -121,8 +121,18 @@ def scene_ticks(m, n: int) -> None:
         pipe.step(finger)
     for _ in range(1500):
         pipe.step(finger)
+    # the simulated plant's own step timed inside each tick, so the tick is also reported without it (on the
+    # device the plant is the hardware: the goal is for the tick without it)
+    plant_tick, spent = pipe.backend.tick, [0.0]
+
+    def timed_plant():
+        a = time.perf_counter()
+        plant_tick()
+        spent[0] = time.perf_counter() - a
+
+    pipe.backend.tick = timed_plant
     for label, moving in (("static box", False), ("box moved each tick", True)):
-        ts = np.empty(n)
+        ts, plant = np.empty(n), np.empty(n)
         for i in range(n):
             if moving:
                 pose[2] = 0.0005 * np.sin(2 * np.pi * 0.5 * pipe.t)
@@ -131,10 +141,13 @@ def scene_ticks(m, n: int) -> None:
                 pipe.set_object_pose(1, pose, None)
             pipe.step(finger)
             ts[i] = time.perf_counter() - a
+            plant[i] = spent[0]
         assert pipe.fault is None, pipe.fault
         p50, p99 = np.percentile(ts, [50, 99]) * 1e6
+        q50, q99 = np.percentile(ts - plant, [50, 99]) * 1e6
         print(f"{'pipeline tick, scene, ' + label:<48}{p50:>8.1f} µs   p99 {p99:.1f} µs (the period is "
               f"{1e6 / pipe.rate:.0f} µs)")
+        print(f"{'  the same without the simulated plant':<48}{q50:>8.1f} µs   p99 {q99:.1f} µs (goal p99 ≤ 40 µs)")
     pipe.close()
 
 

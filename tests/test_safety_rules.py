@@ -93,3 +93,12 @@ def test_the_docstring_table_is_made_from_the_rules() -> None:
     for r in RULES:
         assert r.rule.value in S.__doc__
     assert "{rules}" not in S.__doc__
+
+
+def test_the_readme_rules_table_is_made_from_the_rules() -> None:
+    from pathlib import Path
+
+    from origami_haptics.control.safety import rules_table
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert rules_table("markdown") in readme, "README's safety-rules table differs from control.safety.RULES"

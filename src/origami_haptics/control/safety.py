@@ -95,8 +95,13 @@ RULES = (
 )
 
 
-def rules_table() -> str:
-    """:data:`RULES` as a reStructuredText table (the module docstring's).
+def rules_table(fmt: str = "rst") -> str:
+    """:data:`RULES` as a table: reStructuredText (the module docstring's) or Markdown (the README's, which
+    tests/test_safety_rules.py holds equal to this).
+
+    Parameters
+    ----------
+    fmt : {"rst", "markdown"}
 
     Returns
     -------
@@ -104,6 +109,13 @@ def rules_table() -> str:
     """
     import textwrap
 
+    if fmt == "markdown":
+        rows = ["| order | rule | fires when | detected within |", "|---|---|---|---|"]
+        rows += [f"| {k} | {r.rule.value} | {r.fires_when.replace('``', '`')} | {r.detection.replace('``', '`')} |"
+                 for k, r in enumerate(RULES, 1)]
+        return "\n".join(rows)
+    if fmt != "rst":
+        raise InputError(f"fmt must be 'rst' or 'markdown', got {fmt!r}")
     w0, w1, w2 = 16, 76, 20
     rows = [("rule", "fires when", "detected within")] + [(r.rule.value, r.fires_when, r.detection) for r in RULES]
     bar = f"{'=' * w0}  {'=' * w1}  {'=' * w2}"
