@@ -181,6 +181,15 @@ def test_twist_past_the_torsional_bound_shows_torsional_slip_on_the_page(live) -
     twist(5.0)  # a small twist: the torsional proxy holds (torque k a²/2 θ, well below (2/3) μ a F_n)
     assert _wait(lambda: abs(session.records[-1].wrench_desired[3]) > 0 and not session.records[-1].torsion_slip[0], 20)
     assert _wait(lambda: client.prop("/contact/0", "text") == "stick", 20), client.prop("/contact/0", "text")
+    # the 5° torque once settled (read while the twist still ramps in, it is low and the bound below too tight: a
+    # busy machine failed it at 6.1 ×): two readings 0.1 s apart within 2 %
+    def settled() -> bool:
+        a = abs(session.records[-1].wrench_desired[3])
+        time.sleep(0.1)
+        b = abs(session.records[-1].wrench_desired[3])
+        return a > 0 and abs(a - b) <= 0.02 * b
+
+    assert _wait(settled, 20)
     small = abs(session.records[-1].wrench_desired[3])
     # torsional slip lasts while the twist goes on past the bound (the proxy sticks again where it stopped): keep
     # twisting back and forth between ±40°, 2° per mouse event, while the page is watched

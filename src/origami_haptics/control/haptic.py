@@ -136,6 +136,7 @@ class HapticPipeline(_Lifecycle, _GeneralPath):
         self._lo, self._hi = np.array(self.box.low), np.array(self.box.high)
         #: every per-tick number, in one record (control.tickdata); the arrays below are views into it
         self.data = d = TickData()
+        self._gain, self._ticks_on = d.rec["gain"], d.rec["enabled_ticks"]  # (1,) views: a scalar field in place
         gains = None if rate is None or r == model.controller.rate else _gains(model, r)
         self.pid = PID(model, gains, state=d.pid)
         self.supervisor = SafetySupervisor(model, self.box.low, self.box.high, safety, rate=r, data=d)
@@ -373,11 +374,11 @@ class HapticPipeline(_Lifecycle, _GeneralPath):
     @property
     def gain(self) -> float:
         """The heartbeat gain (1 while commands or a finger are fresh, fading to 0), in the tick's record."""
-        return self.data.rec[0]["gain"]
+        return float(self._gain[0])
 
     @gain.setter
     def gain(self, value: float) -> None:
-        self.data.rec[0]["gain"] = value
+        self._gain[0] = value
 
     @property
     def feedforward(self) -> bool:
@@ -391,11 +392,11 @@ class HapticPipeline(_Lifecycle, _GeneralPath):
 
     @property
     def _enabled_ticks(self) -> int:
-        return int(self.data.rec[0]["enabled_ticks"])
+        return int(self._ticks_on[0])
 
     @_enabled_ticks.setter
     def _enabled_ticks(self, value: int) -> None:
-        self.data.rec[0]["enabled_ticks"] = value
+        self._ticks_on[0] = value
 
     def clip_wrench(self, wrench: object) -> np.ndarray:
         """The one clip rule on a desired wrench (what :meth:`step` commands at full heartbeat gain).
@@ -426,11 +427,13 @@ class HapticPipeline(_Lifecycle, _GeneralPath):
 
     def _render(self, scene: FingerScene, fingers: object, t: float) -> None:
         age = scene.render(fingers, t, self._w_des)
+        g = self._gain
         if self._refade:  # a new scene (set_world): fade in from zero
-            self._refade, self.gain = False, 0.0
+            self._refade, g[0] = False, 0.0
         target = 1.0 if age <= self.hold else 0.0  # heartbeat of finger 0 (the one in the device): hold, then fade
         step = 1.0 if self.fade == 0 else self.period / self.fade
-        self.gain = min(target, self.gain + step) if target > self.gain else max(target, self.gain - step)
+        gain = float(g[0])
+        g[0] = min(target, gain + step) if target > gain else max(target, gain - step)
 
     def snapshot(self) -> TickRecord:
         """The record of the last tick (what :meth:`step` returns with ``record=True``), made now.
