@@ -158,14 +158,32 @@ def test_result_objects_with_figures_have_plot(where, name):
 
 #: Imports of another subpackage's private module or name, each with its reason; nothing else may do it.
 _PRIVATE_CROSSINGS = {
-    ("origami_haptics.sim.plant", "origami_haptics.mechanism._kernels"): "compiled plant calls compiled kinematics",
+    ("origami_haptics.sim.plant", "origami_haptics.mechanism._chain_kernels"): "compiled plant: compiled kinematics",
+    ("origami_haptics.sim.plant", "origami_haptics.mechanism._fourbar_kernels"): "compiled plant: the four-bar",
+    ("origami_haptics.sim.plant", "origami_haptics.mechanism._jacobian_kernels"): "compiled plant: dp/dq",
     ("origami_haptics.sim.closed_loop", "origami_haptics.control.pid._A"): "compiled loop reads the packed PID",
     ("origami_haptics.sim.closed_loop", "origami_haptics.control.pid._ILIM"): "compiled loop reads the packed PID",
     ("origami_haptics.sim.closed_loop", "origami_haptics.control.pid._TORQUE_TO_CURRENT"): "packed PID",
-    ("origami_haptics.workspace.poses", "origami_haptics.mechanism._kernels"): "batched kernels over 1e6 poses",
-    ("origami_haptics.design.evaluate", "origami_haptics.mechanism._kernels"): "batched evaluation of designs",
+    ("origami_haptics.workspace.poses", "origami_haptics.mechanism._ik_kernels"): "batched kernels over 1e6 poses",
+    ("origami_haptics.workspace.poses", "origami_haptics.mechanism._jacobian_kernels"): "batched kernels, 1e6 poses",
+    ("origami_haptics.workspace.poses", "origami_haptics.mechanism._singularity_kernels"): "batched conditioning",
+    # capability_into has no batched checked equivalent
+    ("origami_haptics.workspace.poses", "origami_haptics.mechanism._statics_kernels"): "batched force capability",
+    ("origami_haptics.design.evaluate", "origami_haptics.mechanism._chain_kernels"): "batched evaluation of designs",
+    ("origami_haptics.design.evaluate", "origami_haptics.mechanism._ik_kernels"): "batched evaluation of designs",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._batch_ik"): "one call for many designs",
 }
+#: Private modules that any module of a subpackage may import, without having to (not reported as stale).
+_ALLOWED_FOR_SUBPACKAGE = {
+    # the compiled tick (issue 22 item 3)
+    "origami_haptics.mechanism._realtime_kernels": "origami_haptics.control",
+}
+
+
+def _allowed_for_subpackage(crossing: tuple[str, str]) -> bool:
+    importer, imported = crossing
+    sub = _ALLOWED_FOR_SUBPACKAGE.get(imported)
+    return sub is not None and (importer == sub or importer.startswith(sub + "."))
 
 
 def _private_crossings() -> set[tuple[str, str]]:
@@ -191,7 +209,112 @@ def _private_crossings() -> set[tuple[str, str]]:
 def test_no_subpackage_reaches_into_anothers_private_code_but_the_listed_ones():
     """Kernels and private names stay in their subpackage; the listed crossings are compiled or batched callers
     that cannot go through the checked functions (each says why)."""
-    extra = _private_crossings() - set(_PRIVATE_CROSSINGS)
+    extra = {c for c in _private_crossings() - set(_PRIVATE_CROSSINGS) if not _allowed_for_subpackage(c)}
     assert not extra, f"new imports of another subpackage's private code: {sorted(extra)}"
     stale = set(_PRIVATE_CROSSINGS) - _private_crossings()
     assert not stale, f"listed crossings that no longer exist (remove them): {sorted(stale)}"
+
+
+def test_the_subpackage_allowance_covers_only_its_subpackage():
+    assert _allowed_for_subpackage(("origami_haptics.control.haptic", "origami_haptics.mechanism._realtime_kernels"))
+    assert not _allowed_for_subpackage(("origami_haptics.controlx", "origami_haptics.mechanism._realtime_kernels"))
+    assert not _allowed_for_subpackage(("origami_haptics.control.haptic", "origami_haptics.mechanism._ik_kernels"))
+    assert not _allowed_for_subpackage(("origami_haptics.view.app", "origami_haptics.mechanism._realtime_kernels"))
+
+
+#: The compiled kernels of ``mechanism``: one module per topic beside the public module that calls it (issue 22
+#: item 4; the map is in mechanism/__init__.py). A new kernel module must be added here with its public module, so
+#: that neither a grab-bag of kernels nor a compatibility shim re-exporting them can appear unnoticed.
+MECHANISM_KERNELS = {
+    "_chain_kernels": None,  # the base every topic imports: packed geometry, the chain, 4×4 algebra, Newton
+    "_ik_kernels": "ik",
+    "_fk_kernels": "fk",
+    "_fk_roots": "fk",  # the real roots of the FK polynomial
+    "_jacobian_kernels": "jacobian",
+    "_singularity_kernels": "singularity",
+    "_statics_kernels": "statics",
+    "_tracking_kernels": "tracking",
+    "_fourbar_kernels": "fourbar",
+    "_realtime_kernels": "realtime",
+    "_batch_ik": None,  # for the design room: its checked functions are in the module itself
+}
+_MECH = PKG / "mechanism"
+
+
+def _tree(path: Path):  # noqa: ANN202
+    import ast
+
+    return ast.parse(path.read_text(encoding="utf-8"))
+
+
+def _compiles(path: Path) -> bool:
+    """True if the module makes compiled kernels (imports the package's numba decorators, or numba itself)."""
+    import ast
+
+    for node in ast.walk(_tree(path)):
+        if isinstance(node, ast.ImportFrom) and node.module in ("origami_haptics._util.jit", "numba"):
+            return True
+        if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "numba" for a in node.names):
+            return True
+    return False
+
+
+def _kernel_modules() -> set[str]:
+    return {p.stem for p in _MECH.glob("_*.py") if p.stem != "__init__" and (_compiles(p) or "kernel" in p.stem)}
+
+
+def test_mechanism_has_no_kernel_shim_and_its_kernels_are_the_topic_modules():
+    assert not (_MECH / "_kernels.py").exists(), "mechanism/_kernels.py is back: import each kernel from its topic"
+    assert not (_MECH / "_kin_kernels.py").exists(), "mechanism/_kin_kernels.py is back: kernels go by topic"
+    found = _kernel_modules()
+    assert found == set(MECHANISM_KERNELS), (
+        f"kernel modules not in MECHANISM_KERNELS: {sorted(found - set(MECHANISM_KERNELS))}; "
+        f"listed but gone: {sorted(set(MECHANISM_KERNELS) - found)}")
+    for kernels, public in MECHANISM_KERNELS.items():
+        assert public is None or (_MECH / f"{public}.py").exists(), f"{kernels}: no public module {public}.py"
+
+
+def _defined(path: Path) -> set[str]:
+    import ast
+
+    return {n.name for n in _tree(path).body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+
+
+def test_each_mechanism_kernel_has_one_home():
+    # one owner per formula: no function is defined in two kernel modules
+    seen: dict[str, str] = {}
+    for mod in sorted(MECHANISM_KERNELS):
+        for name in _defined(_MECH / f"{mod}.py"):
+            assert name not in seen, f"{name} is defined in both {seen[name]} and {mod}"
+            seen[name] = mod
+
+
+def _reexports(path: Path) -> list[str]:
+    """Names the module imports from a mechanism kernel module and never uses: a re-export (a shim)."""
+    import ast
+
+    tree = _tree(path)
+    imported: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            if node.module.split(".")[-1] in MECHANISM_KERNELS:
+                imported.update(a.asname or a.name for a in node.names)
+            elif node.module == "origami_haptics.mechanism":
+                imported.update(a.asname or a.name for a in node.names if a.name in MECHANISM_KERNELS)
+    used = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    return sorted(imported - used)
+
+
+@pytest.mark.parametrize("path", sorted(PKG.rglob("*.py")), ids=lambda p: p.relative_to(PKG).as_posix())
+def test_no_module_reexports_mechanism_kernels(path):
+    assert _reexports(path) == [], f"{path.relative_to(PKG)} imports kernels it does not use (a shim?)"
+
+
+def test_reexport_finder_finds_a_shim(tmp_path):
+    shim = tmp_path / "shim.py"
+    shim.write_text("from origami_haptics.mechanism._ik_kernels import ik_into  # noqa: F401\n"
+                    "from origami_haptics.mechanism import _fourbar_kernels as FB\n")
+    assert _reexports(shim) == ["FB", "ik_into"]
+    user = tmp_path / "user.py"
+    user.write_text("from origami_haptics.mechanism import _fourbar_kernels as FB\nFB.fb_motor\n")
+    assert _reexports(user) == []

@@ -1,5 +1,5 @@
-"""The mechanism's public API after the split, the kernel shim, the exception module, and the statics chain that
-passes q and J on instead of re-solving."""
+"""The mechanism's public API after the split, the exception module, and the statics chain that passes q and J on
+instead of re-solving. (The kernels' layout by topic is checked in tests/test_layout.py.)"""
 
 import importlib
 import inspect
@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 import origami_haptics as oh
 import origami_haptics.errors as errors
 import origami_haptics.mechanism as mech
-from origami_haptics.mechanism import _fk_kernels, _fourbar_kernels, _kernels, _kin_kernels, kinematics
+from origami_haptics.mechanism import kinematics
 
 from .conftest import mm_deg, working_poses
 
@@ -30,21 +30,6 @@ def test_mechanism_exports_its_api_and_kinematics_reexports_the_same_objects():
         assert getattr(kinematics, name) is getattr(mech, name), name
     for name in ("ik", "fk", "fk_all", "jacobian", "FKTracker", "motor_currents", "current_demand"):
         assert getattr(oh, name) is getattr(mech, name)
-
-
-# every kernel name that other subpackages import from mechanism._kernels today (control, sim, workspace, device)
-USED_ELSEWHERE = [
-    "ik_into", "OUT_OF_REACH", "BEYOND_SINGULARITY", "jacobian_into", "condition_into", "capability_into",
-    "motor_targets_one", "counts_to_pose", "fb_leg", "fb_motor", "newton", "residual", "jacobian_one", "wrap",
-    "solve4", "pack_fourbar", "pack_geometry",
-]
-
-
-@pytest.mark.parametrize("name", USED_ELSEWHERE)
-def test_kernel_shim_keeps_the_old_names(name):
-    homes = [m for m in (_kin_kernels, _fk_kernels, _fourbar_kernels) if hasattr(m, name)]
-    assert homes, f"{name} is defined nowhere"
-    assert getattr(_kernels, name) is getattr(homes[0], name)
 
 
 def _package_classes():

@@ -89,9 +89,10 @@ def _place_home(model: "DeviceModel") -> "DeviceModel":
     import dataclasses
 
     from origami_haptics.design.space import PAPER_HOME_LEG_ANGLE
-    from origami_haptics.mechanism import _kernels as K
+    from origami_haptics.mechanism import _chain_kernels as CH
+    from origami_haptics.mechanism import _ik_kernels as K
 
-    gp = K.pack_geometry(model.geometry)
+    gp = CH.pack_geometry(model.geometry)
     lim = model.limits
     opts = np.array([lim.leg_angle_min, lim.leg_angle_max, 1.0, 0.0, 1.0])
 

@@ -3,8 +3,29 @@
 
 Modules: :mod:`.ik`, :mod:`.fk`, :mod:`.tracking` (real-time FK), :mod:`.jacobian`, :mod:`.singularity`,
 :mod:`.fourbar`, :mod:`.statics`, :mod:`.currents` (currents flagged against the amplifier limit),
-:mod:`.realtime` (checked entry points to the fused per-tick kernels), :mod:`.compiled`; :mod:`.kinematics` gathers the kinematic names. The compiled kernels (``_kin_kernels``,
-``_fk_kernels``, ``_fourbar_kernels``) are private: code in other subpackages calls the checked functions below.
+:mod:`.realtime` (checked entry points to the fused per-tick kernels), :mod:`.compiled`; :mod:`.kinematics` gathers
+the kinematic names.
+
+The compiled kernels are private, one module per topic beside the public module that checks arguments for it:
+
+=============================  ===================  ==========================================================
+kernel module                  public module        owns
+=============================  ===================  ==========================================================
+``_chain_kernels``             (all of them)        packed geometry, the chain's constraints, 4×4 algebra, Newton
+``_ik_kernels``                :mod:`.ik`           closed-form IK, leg status codes, the reach test
+``_fk_kernels``                :mod:`.fk`           every FK solution (roots: ``_fk_roots``; coefficients:
+                                                    ``_fk_coefficients``), the batched Newton polish
+``_jacobian_kernels``          :mod:`.jacobian`     constraint Jacobians, J = dp/dq
+``_singularity_kernels``       :mod:`.singularity`  condition number
+``_statics_kernels``           :mod:`.statics`      force-capability bound
+``_tracking_kernels``          :mod:`.tracking`     Newton FK from the previous pose
+``_fourbar_kernels``           :mod:`.fourbar`      the four-bar transmission
+``_realtime_kernels``          :mod:`.realtime`     the fused per-tick paths, J and dψ/dq in one call
+``_batch_ik``                  (``design``)         IK and the reach test over many designs in one call
+=============================  ===================  ==========================================================
+
+Code in other subpackages calls the checked functions below; the few compiled or batched callers that cannot are
+listed, each with its reason, in ``tests/test_layout.py``, which also keeps this list of kernel modules.
 
 Every function checks its arguments up front: poses (x, y, z, θ) [m, m, m, rad] with a position beyond 0.2 m or
 an angle beyond ±2π, and leg angles outside the mechanism's geometric range, are refused with an

@@ -3,8 +3,8 @@
 A design sweep evaluates the same coarse grid of positions for every design of a chunk; calling the kernels once
 per design costs a Python round trip, packing and a few numpy temporaries per design and per constraint. Here the
 designs' packed geometries, four-bars and IK options are stacked ((n_designs, ...) arrays, :func:`pack_many`) and
-one kernel runs over designs × poses. No new formula: the loops call the one IK (:func:`._kin_kernels.ik_into`,
-:func:`._fourbar_kernels._reachable`) and the one four-bar (:func:`._fourbar_kernels.fb_motor`).
+one kernel runs over designs × poses. No new formula: the loops call the one IK (:func:`._ik_kernels.ik_into`,
+:func:`._ik_kernels.reachable`) and the one four-bar (:func:`._fourbar_kernels.fb_motor`).
 
 :func:`reach_many` is the pass/fail test of a workspace grid (reach, assembly mode, leg-angle limits, four-bar
 closes, θ limits: the ``forces=False`` path of :func:`origami_haptics.workspace.poses.evaluate_poses` with those
@@ -20,8 +20,8 @@ import numpy as np
 
 from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
 from origami_haptics.errors import InputError
-from origami_haptics.mechanism._fourbar_kernels import _reachable, fb_motor
-from origami_haptics.mechanism._kin_kernels import ik_into
+from origami_haptics.mechanism._fourbar_kernels import fb_motor
+from origami_haptics.mechanism._ik_kernels import ik_into, reachable
 from origami_haptics.mechanism.compiled import compiled
 
 if TYPE_CHECKING:
@@ -69,7 +69,7 @@ def reach_many_into(gps, fbps, opts, theta_limits, positions, thetas, n_theta, o
                 if th < t_lo or th > t_hi:
                     continue
                 pose[3] = th
-                if not _reachable(gp, o, pose, q, status, cq, sq, f, A, B):  # o checks limits and mode
+                if not reachable(gp, o, pose, q, status, cq, sq, f, A, B):  # o checks limits and mode
                     continue
                 fine = True
                 for i in range(4):

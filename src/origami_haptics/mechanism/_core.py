@@ -14,7 +14,9 @@ import numpy as np
 
 from origami_haptics.mechanism import _fk_kernels as FK
 from origami_haptics.mechanism import _fourbar_kernels as FB
-from origami_haptics.mechanism import _kin_kernels as K
+from origami_haptics.mechanism import _ik_kernels as IK
+from origami_haptics.mechanism import _jacobian_kernels as JK
+from origami_haptics.mechanism import _realtime_kernels as RT
 from origami_haptics.mechanism import _args
 from origami_haptics.mechanism._args import flat
 from origami_haptics.mechanism._status import IKSolution
@@ -63,7 +65,7 @@ def ik_raw(model: "DeviceModel", pose: np.ndarray, limits: bool, mode: bool) -> 
     fp = flat(pose)
     q = np.empty(fp.shape)
     status = np.empty(fp.shape, dtype=np.int8)
-    bad = K.ik_into(c.geometry, fp, c.ik_opts(limits, mode), q, status)
+    bad = IK.ik_into(c.geometry, fp, c.ik_opts(limits, mode), q, status)
     return q.reshape(pose.shape), status.reshape(pose.shape), bad
 
 
@@ -142,7 +144,7 @@ def jacobian_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple
     """
     fp = flat(pose)
     J = np.empty((fp.shape[0], 4, 4))
-    singular = K.jacobian_into(compiled(model).geometry, fp, flat(q), J, np.empty(fp.shape[0]))
+    singular = JK.jacobian_into(compiled(model).geometry, fp, flat(q), J, np.empty(fp.shape[0]))
     return J.reshape(pose.shape + (4,)), singular
 
 
@@ -171,7 +173,7 @@ def jacobian_rate_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> 
     fp = flat(pose)
     J = np.empty((fp.shape[0], 4, 4))
     rate = np.empty(fp.shape)
-    flags = FB.jacobian_rate_into(c.geometry, c.fourbar, fp, flat(q), J, rate)
+    flags = RT.jacobian_rate_into(c.geometry, c.fourbar, fp, flat(q), J, rate)
     return J.reshape(pose.shape + (4,)), rate.reshape(pose.shape), flags
 
 
@@ -199,7 +201,7 @@ def system_raw(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> tuple[n
     shape = pose.shape
     n = pose.size // 4
     f, A, B = np.empty((n, 4)), np.empty((n, 4, 4)), np.empty((n, 4))
-    K.system_into(compiled(model).geometry, flat(pose), flat(q), f, A, B)
+    JK.system_into(compiled(model).geometry, flat(pose), flat(q), f, A, B)
     return f.reshape(shape), A.reshape(shape + (4,)), B.reshape(shape)
 
 

@@ -3,8 +3,9 @@
 Private to the ``mechanism`` subpackage; :func:`origami_haptics.mechanism.fk.fk_all` and friends are the checked
 entry points. The polynomial (paper eq. 12) comes from ``tools/derive_fk_coefficients.py``, its real roots from
 :func:`._fk_roots.real_thetas`. Each root gives D by back-substitution and every candidate pose is polished by
-Newton on the four leg constraints (``_kin_kernels.system_cs``). All scratch lives in one buffer per call (or per
-batch), and the trigonometry of q is done once per q.
+Newton on the four leg constraints (:func:`._chain_kernels.system_cs`). All scratch lives in one buffer per call
+(or per batch), and the trigonometry of q is done once per q. :func:`newton_batch` is the polish of given poses
+(``fk.newton_polish``).
 """
 
 from __future__ import annotations
@@ -14,11 +15,12 @@ import math
 import numpy as np
 
 from origami_haptics._util.jit import jit as _jit, jit_batch as _jit_batch
+from origami_haptics.mechanism._chain_kernels import (
+    _AU, _C, _HH, _IR, _L, _LR, _P, _RL, _SY, FK_RESIDUAL_TOL, det4, newton, residual, same_sign, solve4, system_cs,
+    worst_error, wrap,
+)
 from origami_haptics.mechanism._fk_coefficients import fk_coefficients as _fk_coefficients_py
 from origami_haptics.mechanism._fk_roots import _NROOT, _WS_ROOTS, real_thetas
-from origami_haptics.mechanism._kin_kernels import (
-    _AU, _C, _HH, _IR, _L, _LR, _P, _RL, _SY, FK_RESIDUAL_TOL, det4, same_sign, solve4, system_cs, wrap,
-)
 
 __all__: list[str] = []
 
@@ -85,27 +87,12 @@ def fk_polynomial(gp, q, G, coef):
     fk_polynomial_cs(gp, cq, sq, G, coef)
 
 
-
-
 @_jit
 def _pose_dist(rl, a, b) -> float:
     dth = a[3] - b[3]
     if abs(dth) > math.pi:  # (the modulo in wrap costs more than the rest of this function)
         dth = wrap(dth)
     return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2 + (rl * dth) ** 2)
-
-
-@_jit
-def _worst(f, l) -> float:
-    """Largest | |B_i − A_i| − l | [m] from f_i = |B_i − A_i|² − l² (the measure of ``_kin_kernels.residual``,
-    here from constraint values already computed, so without the trigonometry of q again)."""
-    worst = 0.0
-    for i in range(4):
-        d2 = f[i] + l * l
-        if not (d2 >= 0.0):  # NaN anywhere in the pose must never pass as a small residual
-            return math.inf
-        worst = max(worst, abs(math.sqrt(d2) - l))
-    return worst
 
 
 @_jit
@@ -129,10 +116,10 @@ def _polish(gp, pose, cq, sq, f, A, B, step, M):
         size = max(abs(step[0]), abs(step[1]), abs(step[2])) + rl * abs(step[3])
         if size < 1e-12:
             if size < 1e-16:  # a step at rounding level: the pose is where f and A were just evaluated
-                return _worst(f, gp[_LR]), det4(A)
+                return worst_error(f, gp[_LR]), det4(A)
             break
     system_cs(gp, pose, cq, sq, f, A, B)
-    return _worst(f, gp[_LR]), det4(A)
+    return worst_error(f, gp[_LR]), det4(A)
 
 
 _WS = _WS_ROOTS + 2 * _NROOT + 12 + 9 + 9 + 4 + 4 + 4 + 16 + 4 + 4 + 20 + 9 + 3 + 3 + 3 + 8 + 2 * MAX_SOL
@@ -311,3 +298,16 @@ def fk_pick_into(gp, qs, refs, mode_sign, use_mode, out) -> int:
             if first_missing < 0:
                 first_missing = k
     return first_missing
+
+
+@_jit_batch
+def newton_batch(gp, poses, qs, max_iter, tol):
+    """:func:`._chain_kernels.newton` from each pose (n, 4) with its leg angles; returns the polished poses and
+    their residuals [m] (:func:`._chain_kernels.residual`)."""
+    n = poses.shape[0]
+    out = poses.copy()
+    res = np.empty(n)
+    for k in range(n):
+        newton(gp, out[k], qs[k], max_iter, tol)
+        res[k] = residual(gp, out[k], qs[k])
+    return out, res

@@ -19,8 +19,10 @@ from typing import Any
 import numpy as np
 
 from origami_haptics.errors import ModelError
+from origami_haptics.mechanism import _chain_kernels as CH
 from origami_haptics.mechanism import _fourbar_kernels as FB
-from origami_haptics.mechanism import _kin_kernels as K
+from origami_haptics.mechanism import _ik_kernels as IK
+from origami_haptics.mechanism import _jacobian_kernels as JK
 from origami_haptics.mechanism.encoder import counts_to_output_angle
 from origami_haptics.mechanism._status import IKSolution
 from origami_haptics.model import io as _io
@@ -38,9 +40,9 @@ class CompiledModel:
     model : DeviceModel
         The model it was derived from.
     geometry : numpy.ndarray
-        Packed geometry (``_kernels.pack_geometry``), lengths in m.
+        Packed geometry (``_chain_kernels.pack_geometry``), lengths in m.
     fourbar : numpy.ndarray
-        Packed four-bar (``_kernels.pack_fourbar``), lengths in m, angles in rad.
+        Packed four-bar (``_fourbar_kernels.pack_fourbar``), lengths in m, angles in rad.
     assembly_sign : float
         Sign of det A at the home pose (+1 or −1): the device's assembly mode.
     home_pose : numpy.ndarray, shape (4,)
@@ -129,7 +131,7 @@ def _ik(gp: np.ndarray, opts: np.ndarray, pose: np.ndarray) -> IKSolution:
     flat = np.ascontiguousarray(np.asarray(pose, dtype=float).reshape(-1, 4))
     q = np.empty(flat.shape)
     status = np.empty(flat.shape, dtype=np.int8)
-    K.ik_into(gp, flat, opts, q, status)
+    IK.ik_into(gp, flat, opts, q, status)
     shape = np.shape(pose)
     return IKSolution(pose=np.asarray(pose, dtype=float), q=q.reshape(shape), status=status.reshape(shape),
                       limits_checked=bool(opts[2]))
@@ -137,7 +139,7 @@ def _ik(gp: np.ndarray, opts: np.ndarray, pose: np.ndarray) -> IKSolution:
 
 def _build(model: DeviceModel) -> CompiledModel:
     """Pack the model and check the cross-section rules (docs/device-facts.md §1, §2)."""
-    gp = K.pack_geometry(model.geometry)
+    gp = CH.pack_geometry(model.geometry)
     fbp = FB.pack_fourbar(model.fourbar)
     no_sign = _opts(model, 1.0)
     home = np.array(model.limits.home_pose, dtype=float)
@@ -156,7 +158,7 @@ def _build(model: DeviceModel) -> CompiledModel:
         leg = int(np.argmax(sol.status != 0)) + 1
         raise ModelError(f"Limits.home_pose {tuple(home.tolist())} is not reachable: leg {leg} {sol.reason(leg - 1)}")
     f, A, B = np.empty((1, 4)), np.empty((1, 4, 4)), np.empty((1, 4, 4))
-    K.system_into(gp, home.reshape(1, 4), np.ascontiguousarray(sol.q.reshape(1, 4)), f, A, B)
+    JK.system_into(gp, home.reshape(1, 4), np.ascontiguousarray(sol.q.reshape(1, 4)), f, A, B)
     sign = float(np.sign(np.linalg.det(A[0])))
     if sign == 0:
         raise ModelError(f"Limits.home_pose {tuple(home.tolist())} is exactly at a parallel singularity (det A = 0)")

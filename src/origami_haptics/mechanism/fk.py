@@ -14,8 +14,8 @@ import numpy as np
 
 from origami_haptics.errors import InputError
 from origami_haptics.mechanism import _args
+from origami_haptics.mechanism import _chain_kernels as CH
 from origami_haptics.mechanism import _fk_kernels as FK
-from origami_haptics.mechanism import _kin_kernels as K
 from origami_haptics.mechanism._args import flat
 from origami_haptics.mechanism._core import fk_pick
 from origami_haptics.mechanism.compiled import compiled
@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 __all__ = ["FKSolutions", "FK_RESIDUAL_TOL", "fk", "fk_all", "fk_all_batch", "fk_polynomial", "newton_polish"]
 
 #: Residual [m] a forward-kinematics solution must meet on every leg constraint.
-FK_RESIDUAL_TOL = K.FK_RESIDUAL_TOL
+FK_RESIDUAL_TOL = CH.FK_RESIDUAL_TOL
 _MAX_SOL = FK.MAX_SOL
 _F64 = np.dtype(np.float64)
 
@@ -140,7 +140,7 @@ def newton_polish(
     """
     pose = _args.poses(pose)
     q = np.broadcast_to(_args.leg_angles(model, q), pose.shape)
-    out, res = K.newton_batch(compiled(model).geometry, flat(pose), flat(q), int(max_iter), float(tol))
+    out, res = FK.newton_batch(compiled(model).geometry, flat(pose), flat(q), int(max_iter), float(tol))
     return out.reshape(pose.shape), res.reshape(pose.shape[:-1])
 
 

@@ -11,8 +11,9 @@ Kinematic chain (paper eqs. 1-5, Appendix A; docs/device-facts.md §1):
     B_i = D + C_i + σy_i (h/2) (−sin θ, cos θ, 0)
     f_i(p, q) = |B_i − A_i|² − l² = 0
 
-Every function takes any leading batch shape; the formulas themselves live once, in the compiled kernels
-(``_kin_kernels``, ``_fk_kernels``), which these functions check arguments for and call.
+Every function takes any leading batch shape; the formulas themselves live once, in the compiled kernels by topic
+(``_chain_kernels``, ``_ik_kernels``, ``_fk_kernels``, ... : the map is in :mod:`origami_haptics.mechanism`), which
+these functions check arguments for and call.
 
 Examples
 --------

@@ -17,7 +17,7 @@ import numpy as np
 from origami_haptics._util.checks import as_vectors
 from origami_haptics.errors import ForwardKinematicsError, InputError, TransmissionError
 from origami_haptics.mechanism import _args
-from origami_haptics.mechanism import _fourbar_kernels as FB
+from origami_haptics.mechanism import _realtime_kernels as RT
 from origami_haptics.mechanism._core import fk_pick
 from origami_haptics.mechanism.compiled import compiled
 
@@ -121,7 +121,7 @@ class MotorTargets:
         p = _args.poses(poses)
         flat = np.ascontiguousarray(p.reshape(-1, 4), dtype=float)
         out = np.empty_like(flat)
-        self.projected += FB.project_many(self._c.geometry, self._opts, self._lo, self._hi, self._neutral, flat, out)
+        self.projected += RT.project_many(self._c.geometry, self._opts, self._lo, self._hi, self._neutral, flat, out)
         return out.reshape(p.shape)
 
     def into(self, pose: np.ndarray, out: np.ndarray) -> int:
@@ -140,7 +140,7 @@ class MotorTargets:
             0: the target was allowed as it is; 1: it was moved (clipped or projected); −1: a four-bar cannot close
             there (``out`` is then not valid; the caller falls back or stops).
         """
-        r = FB.motor_targets_one(self._c.geometry, self._c.fourbar, self._opts, self._lo, self._hi, self._neutral,
+        r = RT.motor_targets_one(self._c.geometry, self._c.fourbar, self._opts, self._lo, self._hi, self._neutral,
                                  pose, out)
         if r > 0:
             self.projected += r
@@ -203,7 +203,7 @@ class EncoderPose:
             Newton failed and the polynomial found no pose.
         """
         c = as_vectors(counts, "counts").reshape(4)
-        r = FB.counts_to_pose(self._c.geometry, self._c.fourbar, self._zero_angle, self._zero_counts,
+        r = RT.counts_to_pose(self._c.geometry, self._c.fourbar, self._zero_angle, self._zero_counts,
                               self._rad_per_count, c, self.pose, self.psi, self.q, self._buf)
         if r < 0:
             raise TransmissionError(f"the encoders read motor angles {np.degrees(self.psi).round(2).tolist()}° at "
@@ -230,7 +230,7 @@ class EncoderPose:
             taken; −1: a four-bar cannot be assembled at the motor angles read; −2: no pose for the leg angles.
             On −1 or −2 ``pose`` keeps the last good value (``psi`` holds the angles read).
         """
-        r = FB.counts_to_pose(self._c.geometry, self._c.fourbar, self._zero_angle, self._zero_counts,
+        r = RT.counts_to_pose(self._c.geometry, self._c.fourbar, self._zero_angle, self._zero_counts,
                               self._rad_per_count, counts, self.pose, self.psi, self.q, self._buf)
         if r == 1:
             self.pose[:] = self._buf

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.mechanism import _args
-from origami_haptics.mechanism import _kin_kernels as K
+from origami_haptics.mechanism import _singularity_kernels as SK
 from origami_haptics.mechanism._core import ik_raw, jacobian_raw, pose_q, system_raw
 from origami_haptics.mechanism._status import LegStatus
 from origami_haptics.mechanism.compiled import compiled
@@ -73,7 +73,7 @@ def _condition(model: "DeviceModel", pose: np.ndarray, q: np.ndarray) -> np.ndar
     J, _ = jacobian_raw(model, pose, q)
     Jf = np.ascontiguousarray(J.reshape(-1, 4, 4))
     out = np.empty(Jf.shape[0])
-    K.condition_into(Jf, np.array([1.0, 1.0, 1.0, model.geometry.rotation_length]), out)
+    SK.condition_into(Jf, np.array([1.0, 1.0, 1.0, model.geometry.rotation_length]), out)
     return np.where(np.isfinite(out), out, np.inf).reshape(pose.shape[:-1])
 
 

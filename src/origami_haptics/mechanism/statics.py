@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from origami_haptics.mechanism import _kin_kernels as K
+from origami_haptics.mechanism import _statics_kernels as SK
 from origami_haptics._util.checks import as_vectors
 from origami_haptics.mechanism._core import jacobian_rate_raw, pose_q, raise_fourbar_open
 from origami_haptics.mechanism.fourbar import motor_angle_rate
@@ -401,7 +401,7 @@ def force_capability(
     n = limits.shape[0]
     a = J[:3, :].T  # a[k] = J[:3, k]: leg k's torque per unit force
     directional, torque, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
-    K.capability_into(np.ascontiguousarray(np.broadcast_to(J, (n, 4, 4))), limits, directional, torque, iso)
+    SK.capability_into(np.ascontiguousarray(np.broadcast_to(J, (n, 4, 4))), limits, directional, torque, iso)
     dirs = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
     with np.errstate(divide="ignore"):
         binding = np.argmin(limits[:, None, :] / np.abs(dirs @ a.T)[None, :, :], axis=-1) + 1

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from origami_haptics.mechanism import _args
-from origami_haptics.mechanism import _kin_kernels as K
+from origami_haptics.mechanism import _tracking_kernels as TK
 from origami_haptics.mechanism._core import fk_pick
 from origami_haptics.mechanism.compiled import compiled
 
@@ -28,7 +28,7 @@ class TrackStatus(enum.IntEnum):
 
 def _track(model: "DeviceModel", q: np.ndarray, p0: np.ndarray, max_iter: int, tol: float) -> tuple[np.ndarray, TrackStatus]:
     out = np.empty(4)
-    if K.track(compiled(model).geometry, q, p0, int(max_iter), float(tol), out):
+    if TK.track(compiled(model).geometry, q, p0, int(max_iter), float(tol), out):
         return out, TrackStatus.NEWTON
     return fk_pick(model, q, p0, False), TrackStatus.FALLBACK
 

@@ -32,7 +32,7 @@ from origami_haptics.errors import DeviceStateError, InputError, ModelError
 from origami_haptics.haptics.contact import disc_torsion_arm, limit_surface_return
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.encoder import encoder_counts_into
-from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism import _chain_kernels as K, _fourbar_kernels as FB, _jacobian_kernels as JK
 from origami_haptics.sim.actuators import gear_factor
 
 if TYPE_CHECKING:
@@ -153,11 +153,11 @@ def _mechanism(pp, fbp, gp, st, Jpsi, Ml, tau_load, rate) -> bool:
     matrix on the ψ coordinates and the load torques (fingerpad, gravity). False if the mechanism cannot be
     assembled there (a four-bar or the FK fails)."""
     for i in range(4):
-        q, ok = K.fb_leg(fbp, st[_PL + i])
+        q, ok = FB.fb_leg(fbp, st[_PL + i])
         if not ok:
             return False
         st[_Q + i] = q
-        _, r, ok2 = K.fb_motor(fbp, q)
+        _, r, ok2 = FB.fb_motor(fbp, q)
         if not ok2:
             return False
         rate[i] = r
@@ -166,7 +166,7 @@ def _mechanism(pp, fbp, gp, st, Jpsi, Ml, tau_load, rate) -> bool:
     if not K.newton(gp, pose, qv, 6, 1e-13):
         if K.residual(gp, pose, qv) > 1e-9:
             return False
-    if K.jacobian_one(gp, pose, qv, Jpsi) == 0.0:
+    if JK.jacobian_one(gp, pose, qv, Jpsi) == 0.0:
         return False
     for j in range(4):
         for i in range(4):
@@ -395,7 +395,7 @@ class SimulatedPlant:
         q0 = ik(model, p0)
         psi0 = motor_angles(model, q0)
         self.pp = pack_plant(model, None if fingerpad_rest is None else np.asarray(fingerpad_rest, dtype=float), backlash)
-        self.fbp = K.pack_fourbar(model.fourbar)
+        self.fbp = FB.pack_fourbar(model.fourbar)
         self.gp = compiled(model).geometry
         self._check_stiffness()
         self.state = np.zeros(NSTATE)

@@ -11,7 +11,10 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from origami_haptics._util.checks import as_vectors
-from origami_haptics.mechanism import _kernels as K
+from origami_haptics.mechanism import _ik_kernels as K
+from origami_haptics.mechanism import _jacobian_kernels as JK
+from origami_haptics.mechanism import _singularity_kernels as SK
+from origami_haptics.mechanism import _statics_kernels as STK
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.fourbar import fourbar_state
 from origami_haptics.mechanism.statics import LIMIT_NAMES, leg_torque_limits_from_rate
@@ -148,13 +151,13 @@ def evaluate_poses(
         idx = np.flatnonzero(good)
         if idx.size and need_j:
             J = np.empty((idx.size, 4, 4))
-            K.jacobian_into(gp, np.ascontiguousarray(p[idx]), np.ascontiguousarray(qz[idx]), J, np.empty(idx.size))
+            JK.jacobian_into(gp, np.ascontiguousarray(p[idx]), np.ascontiguousarray(qz[idx]), J, np.empty(idx.size))
             c = np.empty(idx.size)
-            K.condition_into(J, scale, c)
+            SK.condition_into(J, scale, c)
             cond[start + idx] = c
             tau = np.ascontiguousarray(leg_torque_limits_from_rate(model, rate[idx], friction=friction)[lim_k])
             dirs, tq, iso = np.empty((idx.size, 6)), np.empty((idx.size, 2)), np.empty(idx.size)
-            K.capability_into(J, tau, dirs, tq, iso)
+            STK.capability_into(J, tau, dirs, tq, iso)
             force_out[start + idx] = np.column_stack([dirs, tq, iso])
             if constraints.max_condition is not None:
                 fl[idx[~(c <= constraints.max_condition)]] |= _BIT["condition"]
