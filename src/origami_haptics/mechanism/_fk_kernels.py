@@ -95,39 +95,26 @@ def _pose_dist(rl, a, b) -> float:
     return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2 + (rl * dth) ** 2)
 
 
-@_jit
-def _polish(gp, pose, cq, sq, f, A, B, step, M):
-    """Newton on the four leg constraints in place on ``pose`` until a step is below 1e-12 m (θ weighted by h/2;
-    at most 15 steps): convergence is quadratic, so the error left after such a step is ~1e-20 m and one more step
-    would change nothing. Returns the residual [m] and det A at the final pose, both from one last evaluation
-    (the evaluation before the step if that step was below 1e-16 m: the same pose to rounding)."""
-    rl = gp[_RL]
-    for _ in range(15):
-        system_cs(gp, pose, cq, sq, f, A, B)
-        if not solve4(A, f, step, M):
-            break
-        ok = True
-        for j in range(4):
-            ok = ok and math.isfinite(step[j])
-        if not ok:
-            break
-        for j in range(4):
-            pose[j] -= step[j]
-        size = max(abs(step[0]), abs(step[1]), abs(step[2])) + rl * abs(step[3])
-        if size < 1e-12:
-            if size < 1e-16:  # a step at rounding level: the pose is where f and A were just evaluated
-                return worst_error(f, gp[_LR]), det4(A)
-            break
-    system_cs(gp, pose, cq, sq, f, A, B)
-    return worst_error(f, gp[_LR]), det4(A)
-
-
 _WS = _WS_ROOTS + 2 * _NROOT + 12 + 9 + 9 + 4 + 4 + 4 + 16 + 4 + 4 + 20 + 9 + 3 + 3 + 3 + 8 + 2 * MAX_SOL
 
 
 @_jit
-def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
-    """Every real FK solution of one q into out (8, 4), sorted by z; returns their number. ``ws``: _WS floats.
+def _matrices(ws):
+    """The 2-D scratch of :func:`fk_all_ws` (G 4×3, A 4×4, M 4×5) as views of ``ws``, made once per call or per
+    batch: a reshape is a call into numba's runtime (~15 ns), too slow to repeat for every q."""
+    o = _WS_ROOTS + 2 * _NROOT
+    G = ws[o : o + 12].reshape((4, 3))
+    o += 12 + 9 + 9 + 16
+    A = ws[o : o + 16].reshape((4, 4))
+    o += 16 + 8
+    M = ws[o : o + 20].reshape((4, 5))
+    return G, A, M
+
+
+@_jit
+def fk_all_ws(gp, q, out, out_res, out_det, ws, G, A, M) -> int:
+    """Every real FK solution of one q into out (8, 4), sorted by z; returns their number. ``ws``: _WS floats;
+    G, A, M: its 2-D views (:func:`_matrices`).
 
     Real roots θ of the degree-8 polynomial (:func:`real_thetas`); per root, D from U X = b: X in the plane of
     the two rows of U whose cross product is largest (solved exactly there), plus ±√(l² − |X_p|²) along that
@@ -139,20 +126,16 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
     o = _WS_ROOTS
     thetas = ws[o : o + 2 * _NROOT]
     o += 2 * _NROOT
-    G = ws[o : o + 12].reshape((4, 3))
-    o += 12
+    o += 12  # G
     coef = ws[o : o + 9]
     o += 9
-    U = ws[o : o + 9].reshape((3, 3))
+    U = ws[o : o + 9]  # 3×3, row-major (a reshape per q would cost more than the products with it)
     o += 9
     cq, sq, cand, f = ws[o : o + 4], ws[o + 4 : o + 8], ws[o + 8 : o + 12], ws[o + 12 : o + 16]
     o += 16
-    A = ws[o : o + 16].reshape((4, 4))
-    o += 16
+    o += 16  # A
     B, step = ws[o : o + 4], ws[o + 4 : o + 8]
-    o += 8
-    M = ws[o : o + 20].reshape((4, 5))
-    o += 20
+    o += 8 + 20  # M
     b, Q1, nrm = ws[o : o + 3], ws[o + 3 : o + 6], ws[o + 6 : o + 9]
     for i in range(4):
         cq[i], sq[i] = math.cos(q[i]), math.sin(q[i])
@@ -170,15 +153,16 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
             if i == 0:
                 Q1[0], Q1[1], Q1[2] = qx, qy, qz
             else:
-                U[i - 1, 0], U[i - 1, 1], U[i - 1, 2] = qx - Q1[0], qy - Q1[1], qz - Q1[2]
+                U[3 * i - 3], U[3 * i - 2], U[3 * i - 1] = qx - Q1[0], qy - Q1[1], qz - Q1[2]
         for i in range(3):
-            b[i] = 0.5 * (U[i, 0] ** 2 + U[i, 1] ** 2 + U[i, 2] ** 2)
+            b[i] = 0.5 * (U[3 * i] ** 2 + U[3 * i + 1] ** 2 + U[3 * i + 2] ** 2)
         best, bi, bj = -1.0, 0, 1
         for i in range(3):
             for j in range(i + 1, 3):
-                cx = U[i, 1] * U[j, 2] - U[i, 2] * U[j, 1]
-                cy = U[i, 2] * U[j, 0] - U[i, 0] * U[j, 2]
-                cz = U[i, 0] * U[j, 1] - U[i, 1] * U[j, 0]
+                ri, rj = 3 * i, 3 * j
+                cx = U[ri + 1] * U[rj + 2] - U[ri + 2] * U[rj + 1]
+                cy = U[ri + 2] * U[rj] - U[ri] * U[rj + 2]
+                cz = U[ri] * U[rj + 1] - U[ri + 1] * U[rj]
                 n2 = cx * cx + cy * cy + cz * cz
                 if n2 > best:
                     best, bi, bj = n2, i, j
@@ -186,15 +170,16 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
         if not best > 0.0:
             continue
         nn = math.sqrt(best)
-        gii = U[bi, 0] ** 2 + U[bi, 1] ** 2 + U[bi, 2] ** 2
-        gjj = U[bj, 0] ** 2 + U[bj, 1] ** 2 + U[bj, 2] ** 2
-        gij = U[bi, 0] * U[bj, 0] + U[bi, 1] * U[bj, 1] + U[bi, 2] * U[bj, 2]
+        ri, rj = 3 * bi, 3 * bj
+        gii = U[ri] ** 2 + U[ri + 1] ** 2 + U[ri + 2] ** 2
+        gjj = U[rj] ** 2 + U[rj + 1] ** 2 + U[rj + 2] ** 2
+        gij = U[ri] * U[rj] + U[ri + 1] * U[rj + 1] + U[ri + 2] * U[rj + 2]
         gdet = gii * gjj - gij * gij  # = |u_i × u_j|² > 0
         al = (gjj * b[bi] - gij * b[bj]) / gdet
         be = (gii * b[bj] - gij * b[bi]) / gdet
-        xp0 = al * U[bi, 0] + be * U[bj, 0]
-        xp1 = al * U[bi, 1] + be * U[bj, 1]
-        xp2 = al * U[bi, 2] + be * U[bj, 2]
+        xp0 = al * U[ri] + be * U[rj]
+        xp1 = al * U[ri + 1] + be * U[rj + 1]
+        xp2 = al * U[ri + 2] + be * U[rj + 2]
         lam = math.sqrt(max(lt2 - (xp0 * xp0 + xp1 * xp1 + xp2 * xp2), 0.0)) / nn
         # Of the two signs, the solution satisfies all four constraints at once; the other misses the third row
         # of U unless U is (nearly) singular. Polish only the candidates within a factor of the better one, so
@@ -202,8 +187,9 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
         # Rows bi, bj of U X = b hold by construction and |X| = l by the choice of λ (unless clamped), so the
         # leg left over, row k3, measures each sign's miss: u·X − b = (l² − |X − u|²)/2 ≈ −l ΔL (normalised).
         k3 = 3 - bi - bj
-        base = U[k3, 0] * xp0 + U[k3, 1] * xp1 + U[k3, 2] * xp2 - b[k3]
-        along = lam * (U[k3, 0] * nrm[0] + U[k3, 1] * nrm[1] + U[k3, 2] * nrm[2])
+        rk = 3 * k3
+        base = U[rk] * xp0 + U[rk + 1] * xp1 + U[rk + 2] * xp2 - b[k3]
+        along = lam * (U[rk] * nrm[0] + U[rk + 1] * nrm[1] + U[rk + 2] * nrm[2])
         lt = math.sqrt(lt2)
         leg1 = max(math.sqrt(xp0 * xp0 + xp1 * xp1 + xp2 * xp2) - lt, 0.0)  # > 0 only where λ was clamped
         res0 = max(abs(base + along) / lt, leg1) * L
@@ -217,7 +203,30 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
             cand[1] = (Q1[1] + xp1 + sgn * lam * nrm[1]) * L
             cand[2] = (Q1[2] + xp2 + sgn * lam * nrm[2]) * L
             cand[3] = th / gp[_IR]  # the polynomial's root is the plate's θ; poses carry the tactor's (r θ)
-            res, det = _polish(gp, cand, cq, sq, f, A, B, step, M)
+            # The polish: Newton on the four leg constraints in place on cand until a step is below 1e-12 m (θ
+            # weighted by h/2; at most 15 steps): convergence is quadratic, so the error left after such a step is
+            # ~1e-20 m and one more step would change nothing. The residual and det A are those of one last
+            # evaluation (the one before the step if that step was below 1e-16 m: the same pose to rounding).
+            # Written out here, not a function: its nine array arguments would cost more than its arithmetic.
+            polished = False
+            for _ in range(15):
+                system_cs(gp, cand, cq, sq, f, A, B)
+                if not solve4(A, f, step, M):
+                    break
+                ok = True
+                for j in range(4):
+                    ok = ok and math.isfinite(step[j])
+                if not ok:
+                    break
+                for j in range(4):
+                    cand[j] -= step[j]
+                size = max(abs(step[0]), abs(step[1]), abs(step[2])) + rl * abs(step[3])
+                if size < 1e-12:
+                    polished = size < 1e-16  # a step at rounding level: cand is where f and A were just evaluated
+                    break
+            if not polished:
+                system_cs(gp, cand, cq, sq, f, A, B)
+            res, det = worst_error(f, gp[_LR]), det4(A)
             if not res <= FK_RESIDUAL_TOL:
                 continue
             pl = cand[3] * gp[_IR]  # the plate's angle (the pose carries the tactor's, r times it)
@@ -231,12 +240,15 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
             if dup or count >= MAX_SOL:
                 continue
             pos = count  # insertion by z, lowest first
+            # (element by element: a row assignment between rows of one array goes through a temporary copy)
             while pos > 0 and out[pos - 1, 2] > cand[2]:
-                out[pos] = out[pos - 1]
+                for j in range(4):
+                    out[pos, j] = out[pos - 1, j]
                 out_res[pos] = out_res[pos - 1]
                 out_det[pos] = out_det[pos - 1]
                 pos -= 1
-            out[pos] = cand
+            for j in range(4):
+                out[pos, j] = cand[j]
             out_res[pos] = res
             out_det[pos] = det
             count += 1
@@ -246,7 +258,9 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws) -> int:
 @_jit
 def fk_all_one(gp, q, out, out_res, out_det) -> int:
     """:func:`fk_all_ws` with its own scratch."""
-    return fk_all_ws(gp, q, out, out_res, out_det, np.empty(_WS))
+    ws = np.empty(_WS)
+    G, A, M = _matrices(ws)
+    return fk_all_ws(gp, q, out, out_res, out_det, ws, G, A, M)
 
 
 @_jit
@@ -257,7 +271,8 @@ def fk_all_checked(gp, lo, hi, q, out) -> int:
         if not (lo <= q[i] <= hi):
             return -1
     ws = np.empty(_WS)
-    return fk_all_ws(gp, q, out, ws[_WS - 2 * MAX_SOL : _WS - MAX_SOL], ws[_WS - MAX_SOL :], ws)
+    G, A, M = _matrices(ws)
+    return fk_all_ws(gp, q, out, ws[_WS - 2 * MAX_SOL : _WS - MAX_SOL], ws[_WS - MAX_SOL :], ws, G, A, M)
 
 
 @_jit_batch
@@ -268,8 +283,9 @@ def fk_all_batch(gp, qs):
     dets = np.full((n, MAX_SOL), np.nan)
     count = np.zeros(n, dtype=np.int64)
     ws = np.empty(_WS)
+    G, A, M = _matrices(ws)
     for k in range(n):
-        count[k] = fk_all_ws(gp, qs[k], out[k], res[k], dets[k], ws)
+        count[k] = fk_all_ws(gp, qs[k], out[k], res[k], dets[k], ws, G, A, M)
     return out, res, dets, count
 
 
@@ -282,9 +298,10 @@ def fk_pick_into(gp, qs, refs, mode_sign, use_mode, out) -> int:
     res = np.empty(MAX_SOL)
     dets = np.empty(MAX_SOL)
     ws = np.empty(_WS)
+    G, A, M = _matrices(ws)
     rl = gp[_RL]
     for k in range(qs.shape[0]):
-        cnt = fk_all_ws(gp, qs[k], sols, res, dets, ws)
+        cnt = fk_all_ws(gp, qs[k], sols, res, dets, ws, G, A, M)
         best = np.inf
         for s in range(cnt):
             if use_mode and not same_sign(dets[s], mode_sign):

@@ -44,7 +44,17 @@ _HALF = 0.5 * np.diff(_GRID)
 _TINY = 1e-9
 _NEAR = 1e-6
 _NSTACK = 40
+_NV = _NCELL + 1  # grid points per chart
 _NROOT = 32
+# Layout of the scratch of real_thetas (flat, so that each helper takes one array, not five: every array passed to
+# a compiled function costs a reference count up and down, ~10 ns): p, p', p'', noise at the grid points (row r at
+# r·_NV), the bound on |p‴| per cell, the bisection stack (_NSTACK cells of 10: f, p', p'', noise, x at each end),
+# the reversed coefficients, the chart's roots, the cells that the first-order bound proves empty.
+_O_M3 = 4 * _NV
+_O_STACK = _O_M3 + _NCELL
+_O_REV = _O_STACK + 10 * _NSTACK
+_O_ROOTS = _O_REV + 9
+_O_EASY = _O_ROOTS + _NROOT
 
 
 @_jit
@@ -61,22 +71,42 @@ def _eval(c, x, noise):
 
 
 @_jit
-def _newton_in(c, a, b, fa, fb, da, db):
-    """The root of c in [a, b], where c is monotone and fa, fb have opposite signs: Newton from the end with the
-    smaller Newton step, bisection whenever a step would leave the bracket."""
+def _newton_in(c, a, b, fa, fb, da, db, ea, eb):
+    """The root of c in [a, b], where c is monotone and fa, fb have opposite signs.
+
+    From the end with the smaller Newton step, a first step to the root of the Taylor quadratic there (p'' is known
+    at the ends, so its error is third order in the step), then Newton, bisection whenever a step would leave the
+    bracket. Newton's error after a step s is about |p''/(2p')| s², so the last step is taken without evaluating p
+    again once that is below 1e-14 (1 + |x|): each root costs two evaluations of p instead of four or five, and the
+    FK polish (Newton on the pose) takes any rounding left.
+    """
     if abs(fa) * abs(db) <= abs(fb) * abs(da):
-        x, fx, dx = a, fa, da
+        x, fx, dx, ex = a, fa, da, ea
     else:
-        x, fx, dx = b, fb, db
+        x, fx, dx, ex = b, fb, db, eb
     lo, hi, flo = a, b, fa
+    disc = dx * dx - 2.0 * fx * ex
+    if disc >= 0.0 and dx != 0.0:
+        sq = math.sqrt(disc)
+        xn = x - 2.0 * fx / (dx + sq if dx > 0.0 else dx - sq)  # the quadratic's root nearer x (stable form)
+        if lo < xn < hi:
+            x = xn
+            fx, dx, ex, _s = _eval(c, x, 0.0)
+            if fx == 0.0:
+                return x
+            if (fx > 0.0) == (flo > 0.0):
+                lo, flo = x, fx
+            else:
+                hi = x
     for _ in range(100):
         xn = x - fx / dx if dx != 0.0 else 0.5 * (lo + hi)
         if not (lo <= xn <= hi):
             xn = 0.5 * (lo + hi)
-        if abs(xn - x) <= 1e-12 * (1.0 + abs(x)):  # quadratic convergence: the error is now far below this step
+        step = abs(xn - x)
+        if step <= 1e-12 * (1.0 + abs(x)) or abs(ex) * step * step <= 2e-14 * abs(dx) * (1.0 + abs(x)):
             return xn
         x = xn
-        fx, dx, _e, _s = _eval(c, x, 0.0)
+        fx, dx, ex, _s = _eval(c, x, 0.0)
         if fx == 0.0:
             return x
         if (fx > 0.0) == (flo > 0.0):
@@ -124,10 +154,12 @@ def _monotone_half(d, e, H, m3) -> bool:
 
 
 @_jit
-def _tables(c, noise, vals, m3, easy):
+def _tables(c, noise, ws):
     """p, p', p'' and the noise of p at the grid (rows of vals), the bound on |p‴| per cell, and easy[j] > 0 where
-    the first-order bound from both ends already proves cell j empty (most cells: one vectorised pass)."""
-    f, d, e = vals[0], vals[1], vals[2]
+    the first-order bound from both ends already proves cell j empty (most cells: one vectorised pass); all in
+    ``ws`` (the layout above)."""
+    vals, m3, easy = ws[:_O_M3], ws[_O_M3 : _O_M3 + _NCELL], ws[_O_EASY : _O_EASY + _NCELL]
+    f, d, e = vals[0:_NV], vals[_NV : 2 * _NV], vals[2 * _NV : 3 * _NV]
     c0, c1, c2, c3, c4, c5, c6, c7, c8 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]
     # point by point with the sums in registers (independent products: the table's point, not Horner's chain)
     for j in range(_NCELL + 1):
@@ -137,7 +169,7 @@ def _tables(c, noise, vals, m3, easy):
                 + c7 * _D1[7, j] + c8 * _D1[8, j])
         e[j] = (2.0 * c2 + c3 * _D2[3, j] + c4 * _D2[4, j] + c5 * _D2[5, j] + c6 * _D2[6, j] + c7 * _D2[7, j]
                 + c8 * _D2[8, j])
-        vals[3, j] = noise
+        vals[3 * _NV + j] = noise
     a3, a4, a5, a6, a7, a8 = abs(c3), abs(c4), abs(c5), abs(c6), abs(c7), abs(c8)
     for j in range(_NCELL):
         m3[j] = (a3 * _D3B[3, j] + a4 * _D3B[4, j] + a5 * _D3B[5, j] + a6 * _D3B[6, j] + a7 * _D3B[7, j]
@@ -151,22 +183,26 @@ def _tables(c, noise, vals, m3, easy):
 
 
 @_jit
-def _chart_roots(c, noise, vals, m3, easy, stack, out) -> int:
-    """Real roots in [−1, 1] of the degree-8 polynomial c, into out; the chart's end 1 is included, −1 too."""
+def _chart_roots(c, noise, ws) -> int:
+    """Real roots in [−1, 1] of the degree-8 polynomial c, from the tables of :func:`_tables` in ``ws``, into the
+    roots of ``ws`` (the layout above); returns their number. The chart's end 1 is included, −1 too."""
+    vals, m3, easy = ws[:_O_M3], ws[_O_M3 : _O_M3 + _NCELL], ws[_O_EASY : _O_EASY + _NCELL]
+    stack, out = ws[_O_STACK : _O_STACK + 10 * _NSTACK], ws[_O_ROOTS : _O_ROOTS + _NROOT]
     n = 0
     last_leaf = -3.0  # the last candidate from an unresolved cell (none yet)
     for j in range(_NCELL):
         if easy[j] > 0.0:
             continue
         for r in range(4):
-            stack[0, r] = vals[r, j]
-            stack[0, 5 + r] = vals[r, j + 1]
-        stack[0, 4], stack[0, 9] = _GRID[j], _GRID[j + 1]
+            stack[r] = vals[r * _NV + j]
+            stack[5 + r] = vals[r * _NV + j + 1]
+        stack[4], stack[9] = _GRID[j], _GRID[j + 1]
         ns = 1
         while ns > 0 and n < out.shape[0]:
             ns -= 1
-            fa, da, ea, sa, a = stack[ns, 0], stack[ns, 1], stack[ns, 2], stack[ns, 3], stack[ns, 4]
-            fb, db, eb, sb, b = stack[ns, 5], stack[ns, 6], stack[ns, 7], stack[ns, 8], stack[ns, 9]
+            k = 10 * ns
+            fa, da, ea, sa, a = stack[k], stack[k + 1], stack[k + 2], stack[k + 3], stack[k + 4]
+            fb, db, eb, sb, b = stack[k + 5], stack[k + 6], stack[k + 7], stack[k + 8], stack[k + 9]
             H = 0.5 * (b - a)
             if fa == 0.0:
                 out[n] = a
@@ -179,13 +215,13 @@ def _chart_roots(c, noise, vals, m3, easy, stack, out) -> int:
                 continue
             if (fa > 0.0) != (fb > 0.0):
                 if _monotone_half(da, ea, H, m3[j]) and _monotone_half(-db, eb, H, m3[j]):
-                    out[n] = _newton_in(c, a, b, fa, fb, da, db)
+                    out[n] = _newton_in(c, a, b, fa, fb, da, db, ea, eb)
                     n += 1
                     continue
             elif _empty_half(fa, da, ea, sa, H, m3[j]) and _empty_half(fb, -db, eb, sb, H, m3[j]):
                 continue
             flat = 2.0 * H <= _NEAR and abs(fa) <= 10.0 * sa and abs(fb) <= 10.0 * sb
-            if flat or 2.0 * H <= _TINY or ns + 2 > stack.shape[0]:
+            if flat or 2.0 * H <= _TINY or ns + 2 > _NSTACK:
                 # One candidate per run of such cells: around a double root the polynomial stays within rounding
                 # of zero over ~√(rounding) in t, which would otherwise give a hundred candidates of one pose.
                 x = _extremum(c, a if abs(fa) <= abs(fb) else b, _GRID[j], _GRID[j + 1])
@@ -197,9 +233,9 @@ def _chart_roots(c, noise, vals, m3, easy, stack, out) -> int:
             mid = a + H
             fm, dm, em, sm = _eval(c, mid, noise)
             # the right half [mid, b] keeps slot ns (its right end is already there), the left half goes on top
-            stack[ns, 0], stack[ns, 1], stack[ns, 2], stack[ns, 3], stack[ns, 4] = fm, dm, em, sm, mid
-            stack[ns + 1, 0], stack[ns + 1, 1], stack[ns + 1, 2], stack[ns + 1, 3], stack[ns + 1, 4] = fa, da, ea, sa, a
-            stack[ns + 1, 5], stack[ns + 1, 6], stack[ns + 1, 7], stack[ns + 1, 8], stack[ns + 1, 9] = fm, dm, em, sm, mid
+            stack[k], stack[k + 1], stack[k + 2], stack[k + 3], stack[k + 4] = fm, dm, em, sm, mid
+            stack[k + 10], stack[k + 11], stack[k + 12], stack[k + 13], stack[k + 14] = fa, da, ea, sa, a
+            stack[k + 15], stack[k + 16], stack[k + 17], stack[k + 18], stack[k + 19] = fm, dm, em, sm, mid
             ns += 2
     return n
 
@@ -213,32 +249,21 @@ def real_thetas(coef, thetas, ws) -> int:
     reversed) the rest, θ = ±180° included as s = 0. Both charts share the values at t = s = ±1, so a root at
     θ = ±90° is found once (or twice, then merged), never lost between them.
     """
-    nv = _NCELL + 1
-    vals = ws[: 4 * nv].reshape((4, nv))
-    o = 4 * nv
-    m3 = ws[o : o + _NCELL]
-    o += _NCELL
-    stack = ws[o : o + 10 * _NSTACK].reshape((_NSTACK, 10))
-    o += 10 * _NSTACK
-    rev = ws[o : o + 9]
-    o += 9
-    roots = ws[o : o + _NROOT]
-    o += _NROOT
-    easy = ws[o : o + _NCELL]
+    vals, rev, roots = ws[:_O_M3], ws[_O_REV : _O_REV + 9], ws[_O_ROOTS : _O_ROOTS + _NROOT]
     cmax = 0.0
     for k in range(9):
         cmax = max(cmax, abs(coef[k]))
     noise = _NOISE * cmax
-    _tables(coef, noise, vals, m3, easy)
+    _tables(coef, noise, ws)
     n = 0
-    for i in range(_chart_roots(coef, noise, vals, m3, easy, stack, roots)):
+    for i in range(_chart_roots(coef, noise, ws)):
         n = _add_theta(thetas, n, 2.0 * math.atan(roots[i]))
-    p_lo, p_hi = vals[0, 0], vals[0, _NCELL]
+    p_lo, p_hi = vals[0], vals[_NCELL]
     for k in range(9):
         rev[k] = coef[8 - k]
-    _tables(rev, noise, vals, m3, easy)
-    vals[0, 0], vals[0, _NCELL] = p_lo, p_hi  # the same numbers up to rounding, which the noise allows for
-    for i in range(_chart_roots(rev, noise, vals, m3, easy, stack, roots)):
+    _tables(rev, noise, ws)
+    vals[0], vals[_NCELL] = p_lo, p_hi  # the same numbers up to rounding, which the noise allows for
+    for i in range(_chart_roots(rev, noise, ws)):
         th = 2.0 * math.atan2(1.0, roots[i])
         n = _add_theta(thetas, n, th - 2.0 * math.pi if th > math.pi else th)
     return n
@@ -256,4 +281,4 @@ def _add_theta(thetas, n, th) -> int:
     return n + 1
 
 
-_WS_ROOTS = 4 * (_NCELL + 1) + 2 * _NCELL + 10 * _NSTACK + 9 + _NROOT
+_WS_ROOTS = _O_EASY + _NCELL
