@@ -34,19 +34,19 @@ _fkc = _jit(_fk_coefficients_py)
 @_jit
 def fk_polynomial_cs(gp, cq, sq, G, coef):
     """The degree-8 polynomial in t = tan(θ/2) (paper eq. 12) from the cosines and sines of the leg angles: fills
-    G_i = (A_i − C_i)/L (4×3) and coef (9, ascending). Lengths are divided by L so that the coefficients are of
+    G_i = (A_i − C_i)/L (4×3, flat: row i at 3i) and coef (9, ascending). Lengths are divided by L so that the coefficients are of
     order one. The coefficients of wΔ and w²N come from the sympy-generated code (tools/derive_fk_coefficients.py),
     the products P = |w²N|² − l² (wΔ)² w² are exact polynomial arithmetic (no allocation)."""
     L = gp[_L]
     iL = 1.0 / L
     for i in range(4):
-        G[i, 0] = (gp[_P + 3 * i] + L * gp[_AU + 2 * i] * cq[i] - gp[_C + 3 * i]) * iL
-        G[i, 1] = (gp[_P + 3 * i + 1] + L * gp[_AU + 2 * i + 1] * cq[i] - gp[_C + 3 * i + 1]) * iL
-        G[i, 2] = (gp[_P + 3 * i + 2] - L * sq[i] - gp[_C + 3 * i + 2]) * iL
+        G[3 * i] = (gp[_P + 3 * i] + L * gp[_AU + 2 * i] * cq[i] - gp[_C + 3 * i]) * iL
+        G[3 * i + 1] = (gp[_P + 3 * i + 1] + L * gp[_AU + 2 * i + 1] * cq[i] - gp[_C + 3 * i + 1]) * iL
+        G[3 * i + 2] = (gp[_P + 3 * i + 2] - L * sq[i] - gp[_C + 3 * i + 2]) * iL
     c = _fkc(
-        G[1, 0] - G[0, 0], G[1, 1] - G[0, 1], G[1, 2] - G[0, 2],
-        G[2, 0] - G[0, 0], G[2, 1] - G[0, 1], G[2, 2] - G[0, 2],
-        G[3, 0] - G[0, 0], G[3, 1] - G[0, 1], G[3, 2] - G[0, 2],
+        G[3] - G[0], G[4] - G[1], G[5] - G[2],
+        G[6] - G[0], G[7] - G[1], G[8] - G[2],
+        G[9] - G[0], G[10] - G[1], G[11] - G[2],
         2.0 * gp[_HH] * iL,
     )
     # The products in local sums (not accumulated in memory, whose read-modify-write chains cost more than the
@@ -79,12 +79,12 @@ def fk_polynomial_cs(gp, cq, sq, G, coef):
 
 @_jit
 def fk_polynomial(gp, q, G, coef):
-    """:func:`fk_polynomial_cs` from the leg angles themselves."""
+    """:func:`fk_polynomial_cs` from the leg angles themselves; G is scratch of 12 floats, of any contiguous shape."""
     cq = np.empty(4)
     sq = np.empty(4)
     for i in range(4):
         cq[i], sq[i] = math.cos(q[i]), math.sin(q[i])
-    fk_polynomial_cs(gp, cq, sq, G, coef)
+    fk_polynomial_cs(gp, cq, sq, G.reshape(12), coef)
 
 
 @_jit
@@ -96,25 +96,25 @@ def _pose_dist(rl, a, b) -> float:
 
 
 _WS = _WS_ROOTS + 2 * _NROOT + 12 + 9 + 9 + 4 + 4 + 4 + 16 + 4 + 4 + 20 + 9 + 3 + 3 + 3 + 8 + 2 * MAX_SOL
+_O_RES, _O_DET = _WS - 2 * MAX_SOL, _WS - MAX_SOL  # where fk_all_ws leaves the solutions' residuals and det A
 
 
 @_jit
 def _matrices(ws):
-    """The 2-D scratch of :func:`fk_all_ws` (G 4×3, A 4×4, M 4×5) as views of ``ws``, made once per call or per
-    batch: a reshape is a call into numba's runtime (~15 ns), too slow to repeat for every q."""
-    o = _WS_ROOTS + 2 * _NROOT
-    G = ws[o : o + 12].reshape((4, 3))
-    o += 12 + 9 + 9 + 16
+    """The 2-D scratch of :func:`fk_all_ws` (A 4×4, M 4×5) as views of ``ws``, made once per call or per batch: a
+    reshape is a call into numba's runtime (~15 ns), too slow to repeat for every q."""
+    o = _WS_ROOTS + 2 * _NROOT + 12 + 9 + 9 + 16
     A = ws[o : o + 16].reshape((4, 4))
     o += 16 + 8
     M = ws[o : o + 20].reshape((4, 5))
-    return G, A, M
+    return A, M
 
 
 @_jit
-def fk_all_ws(gp, q, out, out_res, out_det, ws, G, A, M) -> int:
-    """Every real FK solution of one q into out (8, 4), sorted by z; returns their number. ``ws``: _WS floats;
-    G, A, M: its 2-D views (:func:`_matrices`).
+def fk_all_ws(gp, q, out, ws, A, M) -> int:
+    """Every real FK solution of one q into out (8, 4), sorted by z; returns their number. ``ws``: _WS floats, which
+    also receives each solution's residual [m] and det A (at _O_RES, _O_DET); A, M: its 2-D views (:func:`_matrices`).
+    (Each array argument of a compiled call costs a reference count up and down, so the scratch is one array.)
 
     Real roots θ of the degree-8 polynomial (:func:`real_thetas`); per root, D from U X = b: X in the plane of
     the two rows of U whose cross product is largest (solved exactly there), plus ±√(l² − |X_p|²) along that
@@ -126,7 +126,8 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws, G, A, M) -> int:
     o = _WS_ROOTS
     thetas = ws[o : o + 2 * _NROOT]
     o += 2 * _NROOT
-    o += 12  # G
+    G = ws[o : o + 12]  # 4×3, row-major
+    o += 12
     coef = ws[o : o + 9]
     o += 9
     U = ws[o : o + 9]  # 3×3, row-major (a reshape per q would cost more than the products with it)
@@ -137,6 +138,7 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws, G, A, M) -> int:
     B, step = ws[o : o + 4], ws[o + 4 : o + 8]
     o += 8 + 20  # M
     b, Q1, nrm = ws[o : o + 3], ws[o + 3 : o + 6], ws[o + 6 : o + 9]
+    out_res, out_det = ws[_O_RES : _O_RES + MAX_SOL], ws[_O_DET : _O_DET + MAX_SOL]
     for i in range(4):
         cq[i], sq[i] = math.cos(q[i]), math.sin(q[i])
     fk_polynomial_cs(gp, cq, sq, G, coef)
@@ -149,7 +151,7 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws, G, A, M) -> int:
         # Q_i = G_i − σy_i (h/2) e(θ), e = (−sin θ, cos θ, 0), lengths / L; X = D − Q_1; u_k = Q_k − Q_1
         for i in range(4):
             sy = gp[_SY + i] * hh / L
-            qx, qy, qz = G[i, 0] + sy * st, G[i, 1] - sy * ct, G[i, 2]
+            qx, qy, qz = G[3 * i] + sy * st, G[3 * i + 1] - sy * ct, G[3 * i + 2]
             if i == 0:
                 Q1[0], Q1[1], Q1[2] = qx, qy, qz
             else:
@@ -257,10 +259,13 @@ def fk_all_ws(gp, q, out, out_res, out_det, ws, G, A, M) -> int:
 
 @_jit
 def fk_all_one(gp, q, out, out_res, out_det) -> int:
-    """:func:`fk_all_ws` with its own scratch."""
+    """:func:`fk_all_ws` with its own scratch; the residuals and det A into out_res, out_det."""
     ws = np.empty(_WS)
-    G, A, M = _matrices(ws)
-    return fk_all_ws(gp, q, out, out_res, out_det, ws, G, A, M)
+    A, M = _matrices(ws)
+    n = fk_all_ws(gp, q, out, ws, A, M)
+    for s in range(n):
+        out_res[s], out_det[s] = ws[_O_RES + s], ws[_O_DET + s]
+    return n
 
 
 @_jit
@@ -271,8 +276,8 @@ def fk_all_checked(gp, lo, hi, q, out) -> int:
         if not (lo <= q[i] <= hi):
             return -1
     ws = np.empty(_WS)
-    G, A, M = _matrices(ws)
-    return fk_all_ws(gp, q, out, ws[_WS - 2 * MAX_SOL : _WS - MAX_SOL], ws[_WS - MAX_SOL :], ws, G, A, M)
+    A, M = _matrices(ws)
+    return fk_all_ws(gp, q, out, ws, A, M)
 
 
 @_jit_batch
@@ -283,9 +288,12 @@ def fk_all_batch(gp, qs):
     dets = np.full((n, MAX_SOL), np.nan)
     count = np.zeros(n, dtype=np.int64)
     ws = np.empty(_WS)
-    G, A, M = _matrices(ws)
+    A, M = _matrices(ws)
     for k in range(n):
-        count[k] = fk_all_ws(gp, qs[k], out[k], res[k], dets[k], ws, G, A, M)
+        c = fk_all_ws(gp, qs[k], out[k], ws, A, M)
+        for s in range(c):
+            res[k, s], dets[k, s] = ws[_O_RES + s], ws[_O_DET + s]
+        count[k] = c
     return out, res, dets, count
 
 
@@ -295,16 +303,14 @@ def fk_pick_into(gp, qs, refs, mode_sign, use_mode, out) -> int:
     mode_sign. Returns the index of the first q without such a solution, or −1."""
     first_missing = -1
     sols = np.empty((MAX_SOL, 4))
-    res = np.empty(MAX_SOL)
-    dets = np.empty(MAX_SOL)
     ws = np.empty(_WS)
-    G, A, M = _matrices(ws)
+    A, M = _matrices(ws)
     rl = gp[_RL]
     for k in range(qs.shape[0]):
-        cnt = fk_all_ws(gp, qs[k], sols, res, dets, ws, G, A, M)
+        cnt = fk_all_ws(gp, qs[k], sols, ws, A, M)
         best = np.inf
         for s in range(cnt):
-            if use_mode and not same_sign(dets[s], mode_sign):
+            if use_mode and not same_sign(ws[_O_DET + s], mode_sign):
                 continue
             dist = _pose_dist(rl, sols[s], refs[k])
             if dist < best:

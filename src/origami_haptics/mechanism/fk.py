@@ -29,6 +29,8 @@ __all__ = ["FKSolutions", "FK_RESIDUAL_TOL", "fk", "fk_all", "fk_all_batch", "fk
 FK_RESIDUAL_TOL = CH.FK_RESIDUAL_TOL
 _MAX_SOL = FK.MAX_SOL
 _F64 = np.dtype(np.float64)
+# fk_all's fast path runs per tick in real-time callers; names bound here save a module lookup each (~20 ns)
+_ndarray, _empty, _fk_all_checked = np.ndarray, np.empty, FK.fk_all_checked
 
 
 @dataclass(frozen=True)
@@ -203,14 +205,15 @@ def fk_all(model: "DeviceModel", q: object) -> np.ndarray:
         Not one vector of 4, non-finite, or a leg angle outside the mechanism's geometric range.
     """
     c = compiled(model)
-    out = np.empty((_MAX_SOL, 4))
-    if type(q) is np.ndarray and q.ndim == 1 and q.dtype is _F64 and q.size == 4:
+    if type(q) is _ndarray and q.dtype is _F64 and q.shape == (4,):
         # Fast path (the real-time case): the kernel checks finiteness and the leg range itself and answers −1
         # on a bad value, which then goes through the full check below for its message.
+        out = _empty((_MAX_SOL, 4))
         lo, hi = c.leg_range
-        n = FK.fk_all_checked(c.geometry, lo, hi, q, out)
+        n = _fk_all_checked(c.geometry, lo, hi, q, out)
         if n >= 0:
             return out[:n]
+    out = np.empty((_MAX_SOL, 4))
     qa = _args.leg_angles(model, q)
     if qa.ndim != 1:
         raise InputError(f"fk_all takes one leg-angle vector of shape (4,), got {qa.shape}; use fk_all_batch")
