@@ -85,6 +85,7 @@ class CompiledModel:
 
 # Keyed on the model object's identity: hashing a model's fields on every call would cost more than the kernels.
 _CACHE: dict[int, CompiledModel] = {}
+_LAST: tuple = (None, None)
 
 
 def compiled(model: DeviceModel) -> CompiledModel:
@@ -105,15 +106,25 @@ def compiled(model: DeviceModel) -> CompiledModel:
     ModelError
         The geometry does not assemble, the home or neutral pose is unreachable, or the four-bar fails.
     """
+    last = _LAST  # the model of the last call, checked first: most callers use one model (~30 ns, not ~150)
+    if last[0] is model:
+        return last[1]
     c = _CACHE.get(id(model))
     if c is not None and c.model is model:
+        _set_last(model, c)
         return c
     if not isinstance(model, DeviceModel):
         raise TypeError(f"model must be a DeviceModel, got {type(model).__name__}")
     c = _build(model)
     _CACHE[id(model)] = c
     weakref.finalize(model, _CACHE.pop, id(model), None)
+    _set_last(model, c)
     return c
+
+
+def _set_last(model: DeviceModel, c: CompiledModel) -> None:
+    global _LAST
+    _LAST = (model, c)  # one tuple, replaced whole: a thread reading it never pairs a model with another's form
 
 
 def _opts(model: DeviceModel, sign: float) -> dict[tuple[bool, bool], np.ndarray]:
