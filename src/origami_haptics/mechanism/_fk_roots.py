@@ -86,20 +86,13 @@ def _newton_in(c, a, b, fa, fb, da, db, ea, eb):
         x, fx, dx, ex = b, fb, db, eb
     lo, hi, flo = a, b, fa
     disc = dx * dx - 2.0 * fx * ex
-    if disc >= 0.0 and dx != 0.0:
-        sq = math.sqrt(disc)
-        xn = x - 2.0 * fx / (dx + sq if dx > 0.0 else dx - sq)  # the quadratic's root nearer x (stable form)
-        if lo < xn < hi:
-            x = xn
-            fx, dx, ex, _s = _eval(c, x, 0.0)
-            if fx == 0.0:
-                return x
-            if (fx > 0.0) == (flo > 0.0):
-                lo, flo = x, fx
-            else:
-                hi = x
-    for _ in range(100):
-        xn = x - fx / dx if dx != 0.0 else 0.5 * (lo + hi)
+    quadratic = disc >= 0.0 and dx != 0.0
+    for it in range(100):
+        if it == 0 and quadratic:
+            sq = math.sqrt(disc)
+            xn = x - 2.0 * fx / (dx + sq if dx > 0.0 else dx - sq)  # the quadratic's root nearer x (stable form)
+        else:
+            xn = x - fx / dx if dx != 0.0 else 0.5 * (lo + hi)
         if not (lo <= xn <= hi):
             xn = 0.5 * (lo + hi)
         step = abs(xn - x)
