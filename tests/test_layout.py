@@ -172,10 +172,9 @@ _PRIVATE_CROSSINGS = {
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._chain_kernels"): "batched evaluation of designs",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._ik_kernels"): "batched evaluation of designs",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._batch_ik"): "one call for many designs",
-    ("origami_haptics.control._tick_kernels", "origami_haptics.mechanism._fourbar_kernels"): "the one compiled tick",
-    ("origami_haptics.control._tick_kernels", "origami_haptics.mechanism._fk_kernels"): "the one compiled tick",
-    ("origami_haptics.control._tick_kernels", "origami_haptics.mechanism._kin_kernels"): "the one compiled tick",
-    ("origami_haptics.control.tickdata", "origami_haptics.mechanism._kin_kernels"): "the packed geometry's size",
+    ("origami_haptics.control._tick_kernels", "origami_haptics.mechanism._fk_kernels"): "the tick's FK fallback",
+    ("origami_haptics.control._tick_kernels", "origami_haptics.mechanism._ik_kernels"): "the tick's statics IK",
+    ("origami_haptics.control.tickdata", "origami_haptics.mechanism._chain_kernels"): "the packed geometry's size",
 }
 #: Private modules that any module of a subpackage may import, without having to (not reported as stale).
 _ALLOWED_FOR_SUBPACKAGE = {

@@ -18,8 +18,8 @@ from origami_haptics.control import _kernels as CK
 from origami_haptics.control import _safety_kernels as SK
 from origami_haptics.control.pid import pid_step
 from origami_haptics.mechanism._fk_kernels import fk_pick_into
-from origami_haptics.mechanism._fourbar_kernels import counts_to_pose, jacobian_rate_into, motor_targets_one
-from origami_haptics.mechanism._kin_kernels import ik_into
+from origami_haptics.mechanism._ik_kernels import ik_into
+from origami_haptics.mechanism._realtime_kernels import counts_to_pose, jacobian_rate_into, motor_targets_one
 
 __all__: list[str] = []  # private kernels, imported by name
 

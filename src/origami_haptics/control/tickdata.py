@@ -22,7 +22,7 @@ import numpy as np
 
 from origami_haptics.control._kernels import NC_ROWS
 from origami_haptics.control.pid import STATE_SIZE
-from origami_haptics.mechanism._kin_kernels import _NPACK
+from origami_haptics.mechanism._chain_kernels import _NPACK
 
 __all__ = ["TickData", "TICK_FIELDS", "PARAM_FIELDS", "SAFETY_FIELDS", "TICK_DTYPE", "PARAM_DTYPE", "SAFETY_DTYPE",
            "safety_params"]
