@@ -228,13 +228,13 @@ def test_pose_fallback_starts_from_the_last_good_pose(model, monkeypatch):
         dev.command_pose(target)
         dev.step()
     good = dev.pose.copy()
-    real = hw.FB.counts_to_pose
+    real = hw.RT.counts_to_pose
 
     def newton_fails(*args):
         real(*args)
         return 0
 
-    monkeypatch.setattr(hw.FB, "counts_to_pose", newton_fails)
+    monkeypatch.setattr(hw.RT, "counts_to_pose", newton_fails)
     pose = dev.read_pose()
     assert np.allclose(pose, good, atol=1e-6)
     dev.close()
