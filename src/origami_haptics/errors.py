@@ -41,6 +41,7 @@ __all__ = [
     "BridgeProtocolError",
     "StudyFileError",
     "BridgeClientError",
+    "PanelRequestError",
 ]
 
 
@@ -195,6 +196,15 @@ class BridgeProtocolError(OrigamiHapticsError, ValueError):
 
     def __init__(self, code: str, message: str) -> None:
         self.code = str(code)
+        super().__init__(message)
+
+
+class PanelRequestError(OrigamiHapticsError):
+    """A request to the live view's participant or experimenter page that is refused (bad token, bad JSON, a body
+    too large, an answer to a trial not being asked). ``status`` is the HTTP status sent back with the message."""
+
+    def __init__(self, status: int, message: str) -> None:
+        self.status = int(status)
         super().__init__(message)
 
 

@@ -27,7 +27,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Protocol
 from urllib.parse import parse_qs, urlsplit
 
-from origami_haptics.errors import InputError
+from origami_haptics.errors import InputError, PanelRequestError
 
 __all__ = ["PanelProtocol", "PanelServer", "participant_page", "experimenter_page", "MAX_BODY"]
 
@@ -235,21 +235,15 @@ _ROUTES = {("GET", "/"): ("p", "page"), ("GET", "/state"): ("p", "state"), ("POS
            ("POST", "/experimenter/stop"): ("e", "stop")}
 
 
-class _Refused(Exception):
-    def __init__(self, status: int, message: str) -> None:
-        super().__init__(message)
-        self.status = status
-
-
 def _answer_of(body: object) -> tuple[int, int]:
     """The (trial, answer) of an answer's body, or why not."""
     if not isinstance(body, dict):
-        raise _Refused(400, f"an answer is a JSON object {{\"trial\": N, \"answer\": -1 or 1}}, got {body!r:.80}")
+        raise PanelRequestError(400, f"an answer is a JSON object {{\"trial\": N, \"answer\": -1 or 1}}, got {body!r:.80}")
     trial, answer = body.get("trial"), body.get("answer")
     if not isinstance(trial, int) or isinstance(trial, bool) or trial < 1:
-        raise _Refused(400, f"trial must be an integer ≥ 1, got {trial!r:.40}")
+        raise PanelRequestError(400, f"trial must be an integer ≥ 1, got {trial!r:.40}")
     if not isinstance(answer, int) or isinstance(answer, bool) or answer not in (-1, 1):
-        raise _Refused(400, f"answer must be -1 or 1, got {answer!r:.40}")
+        raise PanelRequestError(400, f"answer must be -1 or 1, got {answer!r:.40}")
     return trial, answer
 
 
@@ -277,24 +271,24 @@ def _handler(panel: PanelServer) -> type:
             parts = urlsplit(self.path)
             route = _ROUTES.get((method, parts.path))
             if route is None:
-                raise _Refused(404, f"no {method} {parts.path} here")
+                raise PanelRequestError(404, f"no {method} {parts.path} here")
             want = panel.token if route[0] == "p" else panel.experimenter_token
             got = parse_qs(parts.query).get("token", [""])[0]
             if not secrets.compare_digest(got.encode("utf-8", "replace"), want.encode()):
-                raise _Refused(403, "token required: open the address ohd study run printed (with ?token=)")
+                raise PanelRequestError(403, "token required: open the address ohd study run printed (with ?token=)")
             return route
 
         def _body(self) -> object:
             try:
                 n = int(self.headers.get("Content-Length") or 0)
             except ValueError:
-                raise _Refused(400, "Content-Length must be an integer") from None
+                raise PanelRequestError(400, "Content-Length must be an integer") from None
             if not 0 <= n <= MAX_BODY:
-                raise _Refused(413, f"a body of {n} bytes is over the limit of {MAX_BODY}")
+                raise PanelRequestError(413, f"a body of {n} bytes is over the limit of {MAX_BODY}")
             try:
                 return json.loads(self.rfile.read(n) or b"{}")
             except ValueError:
-                raise _Refused(400, "the body must be JSON") from None
+                raise PanelRequestError(400, "the body must be JSON") from None
 
         def _serve(self, method: str) -> None:
             try:
@@ -310,12 +304,12 @@ def _handler(panel: PanelServer) -> type:
                     try:
                         desk.on_answer(*_answer_of(body))
                     except ValueError as exc:
-                        raise _Refused(409, str(exc)) from None
+                        raise PanelRequestError(409, str(exc)) from None
                 else:
                     {"beat": desk.on_beat, "bye": desk.on_close, "continue": desk.on_continue,
                      "stop": lambda: desk.on_stop("the participant" if who == "p" else "the experimenter")}[action]()
                 self._reply(200, b"{}")
-            except _Refused as exc:
+            except PanelRequestError as exc:
                 panel.refused += 1
                 self._reply(exc.status, json.dumps({"error": str(exc)}).encode())
 
