@@ -141,10 +141,15 @@ def compile_design(model: "DeviceModel") -> "DeviceModel":
     return model
 
 
-def _box_poses(box, step: float, thetas: np.ndarray) -> np.ndarray:  # noqa: ANN001
+def _box_points(box, step: float) -> np.ndarray:  # noqa: ANN001
+    """The grid positions inside ``box`` at ``step``, shape (n, 3) [m]."""
     axes = [np.arange(lo, hi + step * 1e-6, step) for lo, hi in zip(box.low, box.high)]
     X, Y, Z = np.meshgrid(*axes, indexing="ij")
-    pts = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+    return np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
+
+
+def _grid_poses(pts: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+    """Every position × every θ, position-major (the order of reach_many's (position, θ) result raveled)."""
     return np.concatenate([np.repeat(pts, thetas.size, axis=0), np.tile(thetas, pts.shape[0])[:, None]], axis=1)
 
 
@@ -224,21 +229,17 @@ def _coarse_axes(cfg: dict[str, Any]) -> tuple[np.ndarray, tuple[int, ...]]:
 def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg: dict[str, Any],
             coarse_ok: np.ndarray | None, fused: bool) -> dict[str, Any]:
     """Box search from the coarse level on, then the objectives over the box (fills ``row``)."""
-    from origami_haptics.mechanism._batch_ik import reach_many
     from origami_haptics.workspace.convergence import coarse_to_fine, theta_axis_for
-    from origami_haptics.workspace.poses import evaluate_poses
 
     r = cfg["amplification"]
     tl = cfg["constraints"].theta_limits
-
-    def pose_test(pts: np.ndarray, th: np.ndarray) -> np.ndarray:
-        return reach_many([model], pts, [th], [tl])[0, :, : th.size]
-
+    if fused and coarse_ok is None:  # the batched call failed: this design's own full-grid level, all θ tested
+        coarse_ok = _coarse_ok([model], [cfg])[0]
     level = None
     for level in coarse_to_fine(model, cfg["step"], coarse_step=cfg["coarse_step"], theta_step=cfg["theta_step"],
                                 bounds=cfg["bounds"], constraints=cfg["constraints"], rotation=cfg["rotation"],
                                 verify_all=False, verify_faces=space.requirement.verify_faces,
-                                pose_test=pose_test if fused else None, coarse_ok=coarse_ok):
+                                pose_test=_until_first_failure(model, tl) if fused else None, coarse_ok=coarse_ok):
         pass
     box = None if level is None else level.box
     if box is None:
@@ -250,21 +251,20 @@ def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg
         row["reason"] = (f"the constant-orientation set is thinner than one {level.step * 1e3:g} mm grid step along "
                          "some axis (a box of zero volume)")
         return row
-    tgrid = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"])
-    ev = evaluate_poses(model, _box_poses(box, level.step, tgrid.axis("theta")), cfg["constraints"], rotation_scale=r,
-                        friction=space.requirement.friction)
-    f = ev.forces[ev.ok].astype(float)
-    if f.shape[0] == 0:
+    th = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"]).axis("theta")
+    over_box = _box_objectives_fused if fused else _box_objectives
+    obj = over_box(model, _box_points(box, level.step), th, cfg, space.requirement.friction)
+    if obj is None:
         row["status"] = DesignStatus.NO_BOX.value
         row["reason"] = "the box's grid poses do not pass (box shrunk off the grid)"
         return row
+    f, worst, speed = obj
     d = box.dims
     row.update({
         "box_volume": box.volume, "box_x": d[0], "box_y": d[1], "box_z": d[2],
         "min_shear": float(np.min(f[:, 0:4])), "min_normal": float(np.min(f[:, 4:6])),
         "min_force_any": float(np.min(f[:, 8])), "min_torque": float(np.min(f[:, 6:8])) / r,
-        "worst_condition": float(np.max(ev.condition[ev.ok])),
-        "min_speed": _min_speed(model, ev.poses[ev.ok]),
+        "worst_condition": worst, "min_speed": speed,
     })
     row.update({f"box_{s}_{a}": float(v) for s, c in (("low", box.low), ("high", box.high)) for a, v in zip("xyz", c)})
     jc = np.abs(np.array(model.geometry.joint_centres)[:, :2])
@@ -275,6 +275,102 @@ def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg
     except Exception as exc:  # noqa: BLE001 - a singular Jacobian at the centre is a result, not a crash
         row["reason"] = f"reflected inertia not available at the box centre: {exc}"
     return row
+
+
+def _until_first_failure(model: "DeviceModel", theta_limits: tuple[float, float]) -> Any:
+    """The fine levels' pose test with early exits: a position's θ samples are tested a few at a time and a position
+    that fails one is not tested further (its later samples are left False, not evaluated).
+
+    coarse_to_fine reduces this test over θ with ``all`` at its fine levels for a ``mode="range"`` requirement (the
+    only mode of a design requirement), so a sample past a position's first failure cannot change the box; the first
+    and last samples go first because the extreme rotations are where a position near the boundary fails (measured:
+    3 of 4 of the tested positions fail, most at the first sample, so the test costs half the poses). It is passed
+    only with ``coarse_ok``: the full-grid level, whose 4-D connectivity needs every sample, is never tested here.
+    """
+    from origami_haptics.mechanism._batch_ik import reach_many
+
+    def test(pts: np.ndarray, th: np.ndarray) -> np.ndarray:
+        out = np.zeros((pts.shape[0], th.size), dtype=bool)
+        alive = np.arange(pts.shape[0])
+        order = np.r_[0, th.size - 1, 1:th.size - 1] if th.size > 2 else np.arange(th.size)
+        for cols in (order[:1], order[1:2], order[2:]):
+            if not (alive.size and cols.size):
+                continue
+            ok = reach_many([model], pts[alive], [th[cols]], [theta_limits])[0, :, : cols.size]
+            out[np.ix_(alive, cols)] = ok
+            alive = alive[np.all(ok, axis=1)]
+        return out
+
+    return test
+
+
+def _box_objectives(model: "DeviceModel", pts: np.ndarray, th: np.ndarray, cfg: dict[str, Any],
+                    friction: bool) -> tuple[np.ndarray, float, float] | None:
+    """Forces (FORCE_COLUMNS, float32 values as float), the worst condition number and the least speed [m/s] over
+    the passing poses of positions ``pts`` × ``th`` (the reference path, through evaluate_poses); None if none
+    passes."""
+    from origami_haptics.workspace.poses import evaluate_poses
+
+    ev = evaluate_poses(model, _grid_poses(pts, th), cfg["constraints"], rotation_scale=cfg["amplification"],
+                        friction=friction)
+    if not ev.ok.any():
+        return None
+    return ev.forces[ev.ok].astype(float), float(np.max(ev.condition[ev.ok])), _min_speed(model, ev.poses[ev.ok])
+
+
+#: Relative slack on the estimates of design/_bounds.py: far above their rounding (about κ · 1e-16 relative) and the
+#: cyclic Jacobi's own error (about κ² · 1e-16); beyond _MAX_ESTIMATED_CONDITION every pose gets the exact value.
+_ESTIMATE_SLACK = 1e-6
+_MAX_ESTIMATED_CONDITION = 1e5
+
+
+def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray, cfg: dict[str, Any],
+                          friction: bool) -> tuple[np.ndarray, float, float] | None:
+    """:func:`_box_objectives` with the same numbers, for a design whose constraints the fused kernel tests.
+
+    Which poses pass: the fused reach kernel (equal to evaluate_poses' ``ok``, tests/test_design_batch.py). For them
+    the same kernels as evaluate_poses (IK, four-bar, dp/dq, capability) are called once, on the passing poses only,
+    and dp/dq is shared by the three objectives. The worst condition number and the least speed are computed exactly
+    (the reference's kernels) only at the poses whose bound or estimate (:mod:`origami_haptics.design._bounds`) can
+    be the worst; an estimate that is not finite (a singular dp/dq) or a huge κ sends both to every pose.
+    """
+    from origami_haptics.design._bounds import estimate_condition_and_rate_norm
+    from origami_haptics.mechanism import _kernels as K
+    from origami_haptics.mechanism._batch_ik import reach_many
+    from origami_haptics.mechanism.compiled import compiled
+    from origami_haptics.mechanism.fourbar import fourbar_state
+    from origami_haptics.mechanism.statics import LIMIT_NAMES, leg_torque_limits_from_rate
+
+    c = cfg["constraints"]
+    ok = reach_many([model], pts, [th], [c.theta_limits])[0, :, : th.size].ravel()
+    if not ok.any():
+        return None
+    poses = np.ascontiguousarray(_grid_poses(pts, th)[ok])
+    n = poses.shape[0]
+    cm = compiled(model)
+    q, st = np.empty((n, 4)), np.empty((n, 4), dtype=np.int8)
+    K.ik_into(cm.geometry, poses, cm.ik_opts(False, True), q, st)
+    _, rate, _ = fourbar_state(model, q)
+    J = np.empty((n, 4, 4))
+    K.jacobian_into(cm.geometry, poses, q, J, np.empty(n))
+    tau = np.ascontiguousarray(leg_torque_limits_from_rate(model, rate, friction=friction)[
+        (LIMIT_NAMES + ("combined",)).index(c.force_limit)])
+    dirs, tq, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
+    K.capability_into(J, tau, dirs, tq, iso)
+    f = np.column_stack([dirs, tq, iso]).astype(np.float32).astype(float)  # evaluate_poses stores float32
+    scale = np.array([1.0, 1.0, 1.0, cfg["amplification"] * model.geometry.rotation_length])
+    bound, est_n = np.empty(n), np.empty(n)
+    estimate_condition_and_rate_norm(J, scale, rate, bound, est_n)
+    sure = bool(np.all(np.isfinite(bound)) and np.all(np.isfinite(est_n)) and bound.max() < _MAX_ESTIMATED_CONDITION)
+    cond = np.empty(1)
+    if sure:  # the exact κ where its bound is largest is a lower bound of the worst: skip every pose bounded below it
+        K.condition_into(np.ascontiguousarray(J[[int(np.argmax(bound))]]), scale, cond)
+    sel = np.flatnonzero(bound * (1 + _ESTIMATE_SLACK) >= cond[0]) if sure else np.arange(n)
+    cond = np.empty(sel.size)
+    K.condition_into(np.ascontiguousarray(J[sel]), scale, cond)
+    worst = float(np.max(cond.astype(np.float32)))
+    speed = _min_speed(model, poses[est_n >= est_n.max() * (1 - _ESTIMATE_SLACK * 100)] if sure else poses)
+    return f, worst, speed
 
 
 def _min_speed(model: "DeviceModel", poses: np.ndarray) -> float:
@@ -373,15 +469,21 @@ def _failed(row: dict[str, Any], exc: BaseException) -> dict[str, Any]:
 
 def _coarse_level(fused: list, coarse: dict[int, np.ndarray]) -> None:
     """The first, full-grid level of every fused design's box search in one batched call (into ``coarse``)."""
+    if fused:
+        t0 = time.perf_counter()
+        oks = _coarse_ok([m for _, m, _, _ in fused], [c for _, _, c, _ in fused])
+        share = (time.perf_counter() - t0) / len(fused)
+        for (row, _, _, _), o in zip(fused, oks):
+            coarse[id(row)] = o
+            row["seconds"] += share
+
+
+def _coarse_ok(models: list, cfgs: list[dict[str, Any]]) -> list[np.ndarray]:
+    """The fused reach test on the first level's full grid for each design (one call), each (nx, ny, nz, nθ)."""
     from origami_haptics.mechanism._batch_ik import reach_many
     from origami_haptics.workspace.convergence import theta_axis_for
 
-    if fused:
-        t0 = time.perf_counter()
-        pts, shape = _coarse_axes(fused[0][2])  # the requirement (bounds, coarse step) is the space's: one grid
-        ths = [theta_axis_for(c["rotation"], c["constraints"], c["theta_step"]).axis("theta") for _, _, c, _ in fused]
-        ok = reach_many([m for _, m, _, _ in fused], pts, ths, [c["constraints"].theta_limits for _, _, c, _ in fused])
-        share = (time.perf_counter() - t0) / len(fused)
-        for (row, _, _, _), o, th in zip(fused, ok, ths):
-            coarse[id(row)] = o[:, : th.size].reshape(shape + (th.size,))
-            row["seconds"] += share
+    pts, shape = _coarse_axes(cfgs[0])  # the requirement (bounds, coarse step) is the space's: one grid
+    ths = [theta_axis_for(c["rotation"], c["constraints"], c["theta_step"]).axis("theta") for c in cfgs]
+    ok = reach_many(models, pts, ths, [c["constraints"].theta_limits for c in cfgs])
+    return [o[:, : th.size].reshape(shape + (th.size,)) for o, th in zip(ok, ths)]
