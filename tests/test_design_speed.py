@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from origami_haptics.design import evaluate as de
 from origami_haptics.design import space as ds
-from origami_haptics.design._bounds import estimate_condition_and_rate_norm
+from origami_haptics.design._bounds import estimate_from_system
 from origami_haptics.mechanism._batch_ik import reach_many
 
 SPACE = ds.DesignSpace.default()
@@ -45,7 +45,7 @@ def test_rows_at_1mm_equal_those_of_the_code_before_the_fast_path():
 COARSE = dataclasses.replace(SPACE.requirement, step_mm=2.0, coarse_step_mm=4.0, theta_step_deg=5.0, verify_faces=4)
 
 
-@settings(max_examples=5, deadline=None)
+@settings(max_examples=8, deadline=None)
 @given(unit=st.lists(st.lists(st.floats(0.0, 1.0), min_size=len(LO), max_size=len(LO)), min_size=1, max_size=3),
        rotation=st.sampled_from([30.0, 45.0, 60.0]))
 def test_fast_path_equals_reference_path_on_random_designs(unit, rotation):
@@ -75,22 +75,27 @@ def test_early_exit_reach_test_decides_every_position_as_the_full_test():
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), spread=st.floats(0.0, 3.0))
-def test_condition_bound_and_speed_norm_estimate(seed, spread):
+def test_condition_bound_and_estimates_from_the_loop_closure_system(seed, spread):
     from origami_haptics.mechanism import _kernels as K
 
     rng = np.random.default_rng(seed)
     n = 64
-    J = rng.normal(size=(n, 4, 4)) * 10.0 ** rng.uniform(-spread, 0.0, size=(n, 1, 4)) * 0.02
-    J[0, :, 1] = 0.0  # singular: inf in both
+    A = rng.normal(size=(n, 4, 4)) * 10.0 ** rng.uniform(-spread, 0.0, size=(n, 1, 4))
+    B = rng.uniform(0.2, 2.0, size=(n, 4)) * rng.choice([-1.0, 1.0], size=(n, 4)) * 0.02
+    B[0, 1] = 0.0  # a leg at a serial singularity: inf, not a bound
+    A[1, :, 2] = 0.0  # A singular (a parallel singularity)
     scale = np.array([1.0, 1.0, 1.0, 0.012])
     rate = rng.uniform(0.2, 3.0, size=(n, 4))
-    bound, norm = np.empty(n), np.empty(n)
-    estimate_condition_and_rate_norm(J, scale, rate, bound, norm)
-    assert bound[0] == np.inf and norm[0] == np.inf
-    kappa = np.empty(n)
-    K.condition_into(J, scale, kappa)
-    ok = kappa[1:] < 1e5  # where the Jacobi κ itself is accurate (the fast path's limit)
-    r = bound[1:][ok] / kappa[1:][ok]
-    assert np.all(r >= 1 - 1e-9) and np.all(r <= 2 + 1e-9)
-    want = np.max(np.linalg.norm(np.linalg.inv(J[1:] / rate[1:, None, :])[:, :, :3], axis=2), axis=1)
-    np.testing.assert_allclose(norm[1:][ok], want[ok], rtol=1e-9)
+    J, bound, norm = np.zeros((n, 4, 4)), np.empty(n), np.empty(n)
+    estimate_from_system(A, B, scale, rate, J, bound, norm)
+    assert np.all(np.isinf(bound[:2])) and np.all(np.isinf(norm[:2]))
+    Jx = np.linalg.solve(A[2:], B[2:, :, None] * np.eye(4))  # dp/dq = A⁻¹ diag(B)
+    kappa = np.empty(n - 2)
+    K.condition_into(Jx, scale, kappa)
+    ok = bound[2:] < de._MAX_ESTIMATED_CONDITION  # where the fast path uses the bound
+    r = bound[2:][ok] / kappa[ok]
+    # the fast path's rule: no pose whose bound, with the slack, is below its κ (as the Jacobi computes it) is skipped
+    assert np.all(r * (1 + de._ESTIMATE_SLACK) >= 1) and np.all(r <= 2 * (1 + 1e-9))
+    np.testing.assert_allclose(J[2:][ok], Jx[ok], rtol=1e-9, atol=1e-12 * np.abs(Jx[ok]).max())
+    want = np.max(np.linalg.norm(np.linalg.inv(Jx / rate[2:, None, :])[:, :, :3], axis=2), axis=1)
+    np.testing.assert_allclose(norm[2:][ok], want[ok], rtol=1e-9)

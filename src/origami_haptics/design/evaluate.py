@@ -3,11 +3,18 @@ the objectives over that box. An infeasible design is returned with its status a
 
 The box is searched coarse-to-fine (:func:`origami_haptics.workspace.convergence.coarse_to_fine`: the full grid at
 ``coarse_step_mm``, then only the positions near the boundary at each halving; a θ subset first), so that one design at
-the 1 mm grid over the default bounds costs about half a million poses instead of the full grid's 5.2 million
-(0.4 s per design on one core of the 2-core test machine, benchmarks/design.py). The objectives are
-computed from every grid pose inside the box at every θ sample of the requirement, with the same kernels and
-settings as :func:`origami_haptics.workspace.analysis.analyse_workspace` (a test checks the paper's design against
-it on the same grid).
+the 1 mm grid over the default bounds costs about half a million poses instead of the full grid's 5.2 million. The
+objectives are computed from every grid pose inside the box at every θ sample of the requirement, with the same
+kernels and settings as :func:`origami_haptics.workspace.analysis.analyse_workspace` (a test checks the paper's design
+against it on the same grid).
+
+Speed (issue 24, item 8; README "Re-dimension the device", benchmarks/design.py): the default (batched) path gives
+the rows of the reference path (``batched=False``, design by design through evaluate_poses) bit for bit, with less
+work: the fine levels' reach test stops at a position's first failing θ (:func:`_until_first_failure`), and the
+objectives over the box are worst values that are computed exactly only at the poses where a cheap bound or
+estimate says they can be the worst (:func:`_box_objectives_fused`, :mod:`origami_haptics.design._bounds`). Tests:
+tests/test_design_speed.py (1 mm rows of 33 designs as the code before wrote them; fast = reference on random
+designs).
 
 Rotation amplification r (``transmission.rotation_amplification``, see :mod:`origami_haptics.design.space`):
 the tactor turns r θ when the plate turns θ. The requirement ±R at the tactor is ±R/r at the plate, sampled so
@@ -23,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from origami_haptics.design._box_reference import _box_objectives, _box_points, _grid_poses, _min_speed, _reflected
 from origami_haptics.design.objectives import OBJECTIVES, DesignStatus
 from origami_haptics.errors import ModelError
 
@@ -139,34 +147,6 @@ def compile_design(model: "DeviceModel") -> "DeviceModel":
     model = dataclasses.replace(model, limits=dataclasses.replace(model.limits, neutral_pose=model.limits.home_pose))
     compiled(model)
     return model
-
-
-def _box_points(box, step: float) -> np.ndarray:  # noqa: ANN001
-    """The grid positions inside ``box`` at ``step``, shape (n, 3) [m]."""
-    axes = [np.arange(lo, hi + step * 1e-6, step) for lo, hi in zip(box.low, box.high)]
-    X, Y, Z = np.meshgrid(*axes, indexing="ij")
-    return np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
-
-
-def _grid_poses(pts: np.ndarray, thetas: np.ndarray) -> np.ndarray:
-    """Every position × every θ, position-major (the order of reach_many's (position, θ) result raveled)."""
-    return np.concatenate([np.repeat(pts, thetas.size, axis=0), np.tile(thetas, pts.shape[0])[:, None]], axis=1)
-
-
-def _reflected(model: "DeviceModel", pose: np.ndarray, r: float) -> tuple[float, float]:
-    """Task-space inertia at ``pose`` with the mass model of :mod:`origami_haptics.sim.plant` (legs, rotor through
-    the gearhead, plate): Λ = Jψ⁻ᵀ diag(J_leg/(dψ/dq)² + N² J_rotor) Jψ⁻¹ + diag(m, m, m, I)."""
-    from origami_haptics.mechanism.fourbar import motor_angle_rate
-    from origami_haptics.mechanism.kinematics import ik, jacobian_motor
-
-    q = ik(model, pose)
-    Jpsi = jacobian_motor(model, pose, q)
-    rate = motor_angle_rate(model, q)
-    m_psi = np.diag(model.mechanism.leg_inertia / rate**2 + model.gearhead.ratio**2 * model.motor.rotor_inertia)
-    Jinv = np.linalg.inv(Jpsi)
-    lam = Jinv.T @ m_psi @ Jinv
-    lam += np.diag([model.mechanism.plate_mass] * 3 + [model.mechanism.plate_inertia])
-    return float(np.linalg.eigvalsh(lam[:3, :3])[-1]), float(lam[3, 3] / r**2)
 
 
 def _blank_row(values: dict[str, float]) -> dict[str, Any]:
@@ -304,37 +284,27 @@ def _until_first_failure(model: "DeviceModel", theta_limits: tuple[float, float]
     return test
 
 
-def _box_objectives(model: "DeviceModel", pts: np.ndarray, th: np.ndarray, cfg: dict[str, Any],
-                    friction: bool) -> tuple[np.ndarray, float, float] | None:
-    """Forces (FORCE_COLUMNS, float32 values as float), the worst condition number and the least speed [m/s] over
-    the passing poses of positions ``pts`` × ``th`` (the reference path, through evaluate_poses); None if none
-    passes."""
-    from origami_haptics.workspace.poses import evaluate_poses
-
-    ev = evaluate_poses(model, _grid_poses(pts, th), cfg["constraints"], rotation_scale=cfg["amplification"],
-                        friction=friction)
-    if not ev.ok.any():
-        return None
-    return ev.forces[ev.ok].astype(float), float(np.max(ev.condition[ev.ok])), _min_speed(model, ev.poses[ev.ok])
-
-
 #: Relative slack on the estimates of design/_bounds.py: far above their rounding (about κ · 1e-16 relative) and the
-#: cyclic Jacobi's own error (about κ² · 1e-16); beyond _MAX_ESTIMATED_CONDITION every pose gets the exact value.
+#: cyclic Jacobi's own error (up to about κ² · 1e-16, 1e-8 at κ = 1e4, measured: 6e-8 at κ = 8e4); boxes with a
+#: bound of κ beyond _MAX_ESTIMATED_CONDITION take the reference path (the designs' boxes measured reach 1.3e3).
 _ESTIMATE_SLACK = 1e-6
-_MAX_ESTIMATED_CONDITION = 1e5
+_MAX_ESTIMATED_CONDITION = 1e4
 
 
 def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray, cfg: dict[str, Any],
                           friction: bool) -> tuple[np.ndarray, float, float] | None:
-    """:func:`_box_objectives` with the same numbers, for a design whose constraints the fused kernel tests.
+    """:func:`_box_objectives` with the same numbers (its rows of forces: only those of the poses that can hold a
+    least force), for a design whose constraints the fused kernel tests.
 
-    Which poses pass: the fused reach kernel (equal to evaluate_poses' ``ok``, tests/test_design_batch.py). For them
-    the same kernels as evaluate_poses (IK, four-bar, dp/dq, capability) are called once, on the passing poses only,
-    and dp/dq is shared by the three objectives. The worst condition number and the least speed are computed exactly
-    (the reference's kernels) only at the poses whose bound or estimate (:mod:`origami_haptics.design._bounds`) can
-    be the worst; an estimate that is not finite (a singular dp/dq) or a huge κ sends both to every pose.
+    Every objective over the box is a worst value over its poses. Which poses pass: the fused reach kernel (equal to
+    evaluate_poses' ``ok``, tests/test_design_batch.py). At every passing pose, the loop-closure system (A, B) and
+    the four-bar ratio give cheap estimates of dp/dq, of the forces (the capability kernel on that estimate), of a
+    bound of κ and of the speed's row norm (:mod:`origami_haptics.design._bounds`); the exact values, from the
+    kernels evaluate_poses calls (dp/dq, capability, κ) and from :func:`_min_speed`, are then computed only at the
+    poses whose estimate can be the worst. An estimate that is not finite (a singular pose) or a huge κ sends the
+    box to the reference path.
     """
-    from origami_haptics.design._bounds import estimate_condition_and_rate_norm
+    from origami_haptics.design._bounds import estimate_from_system
     from origami_haptics.mechanism import _kernels as K
     from origami_haptics.mechanism._batch_ik import reach_many
     from origami_haptics.mechanism.compiled import compiled
@@ -351,43 +321,48 @@ def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray,
     q, st = np.empty((n, 4)), np.empty((n, 4), dtype=np.int8)
     K.ik_into(cm.geometry, poses, cm.ik_opts(False, True), q, st)
     _, rate, _ = fourbar_state(model, q)
-    J = np.empty((n, 4, 4))
-    K.jacobian_into(cm.geometry, poses, q, J, np.empty(n))
+    A, B = np.empty((n, 4, 4)), np.empty((n, 4))
+    K.system_into(cm.geometry, poses, q, np.empty((n, 4)), A, B)
+    scale = np.array([1.0, 1.0, 1.0, cfg["amplification"] * model.geometry.rotation_length])
+    J, bound, est_n = np.empty((n, 4, 4)), np.empty(n), np.empty(n)
+    estimate_from_system(A, B, scale, rate, J, bound, est_n)
+    if not (np.all(np.isfinite(bound)) and np.all(np.isfinite(est_n)) and bound.max() < _MAX_ESTIMATED_CONDITION):
+        return _box_objectives(model, pts, th, cfg, friction)
     tau = np.ascontiguousarray(leg_torque_limits_from_rate(model, rate, friction=friction)[
         (LIMIT_NAMES + ("combined",)).index(c.force_limit)])
+
+    def exact(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """dp/dq, forces (float32 values, as evaluate_poses stores them) and κ at the poses ``sel``."""
+        m = sel.size
+        Je = np.empty((m, 4, 4))
+        K.jacobian_into(cm.geometry, np.ascontiguousarray(poses[sel]), np.ascontiguousarray(q[sel]), Je, np.empty(m))
+        return Je, _forces(K, Je, np.ascontiguousarray(tau[sel])), _condition(K, Je, scale)
+
+    est = _forces(K, J, tau)  # the least of each objective's columns is the least over the box
+    least = [np.min(est[:, cols], axis=1) for cols in (slice(0, 4), slice(4, 6), slice(8, 9), slice(6, 8))]
+    top = np.array([int(np.argmax(bound))])
+    _, _, k_top = exact(top)  # κ where its bound is largest: no worse than the worst, so any pose bounded below it
+    sel = np.flatnonzero(np.any([v <= v.min() * (1 + _ESTIMATE_SLACK) for v in least], axis=0)
+                         | (bound * (1 + _ESTIMATE_SLACK) >= k_top[0]))
+    _, f, k = exact(sel)
+    speed = _min_speed(model, poses[est_n >= est_n.max() * (1 - _ESTIMATE_SLACK)])
+    return f, float(np.max(k.astype(np.float32))), speed
+
+
+def _forces(K: Any, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """FORCE_COLUMNS from dp/dq and the legs' torque limits (the capability kernel), rounded to float32 as
+    evaluate_poses stores them, as float."""
+    n = J.shape[0]
     dirs, tq, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
     K.capability_into(J, tau, dirs, tq, iso)
-    f = np.column_stack([dirs, tq, iso]).astype(np.float32).astype(float)  # evaluate_poses stores float32
-    scale = np.array([1.0, 1.0, 1.0, cfg["amplification"] * model.geometry.rotation_length])
-    bound, est_n = np.empty(n), np.empty(n)
-    estimate_condition_and_rate_norm(J, scale, rate, bound, est_n)
-    sure = bool(np.all(np.isfinite(bound)) and np.all(np.isfinite(est_n)) and bound.max() < _MAX_ESTIMATED_CONDITION)
-    cond = np.empty(1)
-    if sure:  # the exact κ where its bound is largest is a lower bound of the worst: skip every pose bounded below it
-        K.condition_into(np.ascontiguousarray(J[[int(np.argmax(bound))]]), scale, cond)
-    sel = np.flatnonzero(bound * (1 + _ESTIMATE_SLACK) >= cond[0]) if sure else np.arange(n)
-    cond = np.empty(sel.size)
-    K.condition_into(np.ascontiguousarray(J[sel]), scale, cond)
-    worst = float(np.max(cond.astype(np.float32)))
-    speed = _min_speed(model, poses[est_n >= est_n.max() * (1 - _ESTIMATE_SLACK * 100)] if sure else poses)
-    return f, worst, speed
+    return np.column_stack([dirs, tq, iso]).astype(np.float32).astype(float)
 
 
-def _min_speed(model: "DeviceModel", poses: np.ndarray) -> float:
-    """Smallest over ``poses`` of the translational tactor speed reachable in every direction [m/s] with each
-    gearhead output at most ω0/N (the motor's no-load speed through the gear, docs/device-facts.md ``mot.n0``,
-    ``gh.N``): ψ̇ = Jψ⁻¹ ṗ, so along a unit u with θ̇ = 0 the speed is ω0/N / max_k |Jψ⁻¹[k, :3]·u|, and in every
-    direction ω0/N / max_k ‖Jψ⁻¹[k, :3]‖ (the kinematic dual of the isotropic force min_k τ_k / ‖J[:3, k]‖)."""
-    from origami_haptics.mechanism.kinematics import jacobian_motor
-
-    try:
-        inv = np.linalg.inv(jacobian_motor(model, poses))
-    except np.linalg.LinAlgError:
-        return 0.0  # dp/dψ singular at some pose of the box: a direction the tactor cannot move in at all
-    if not np.all(np.isfinite(inv)):
-        return 0.0
-    w_out = model.motor.no_load_speed / model.gearhead.ratio
-    return float(w_out / np.max(np.linalg.norm(inv[:, :, :3], axis=2)))
+def _condition(K: Any, J: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """κ of diag(scale)·J for each J (the kernel evaluate_poses calls)."""
+    out = np.empty(J.shape[0])
+    K.condition_into(np.ascontiguousarray(J), scale, out)
+    return out
 
 
 def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str, Any]:
