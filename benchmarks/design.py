@@ -1,9 +1,12 @@
 """Design-exploration benchmark (issue 17), one command: ``python benchmarks/design.py`` (``--quick`` for a smoke run).
 
 1. designs/s per core at the 1 mm grid: designs of the default space (±45° at the tactor) that evaluate (an
-   infeasible design is refused in microseconds) evaluated in one process, before (design by design through
-   ``workspace.poses.evaluate_poses``, ``evaluate_chunk(batched=False)``) and after (the coarse level of 8 designs
-   per call and the fine levels through the fused kernel of ``mechanism/_batch_ik.py``), in the same run.
+   infeasible design is refused in microseconds) evaluated in one process, warm (kernels compiled before the clock),
+   by the reference path (design by design through ``workspace.poses.evaluate_poses``,
+   ``evaluate_chunk(batched=False)``) and by the fast path (the coarse level of 8 designs per call, the fine levels
+   through the fused kernel of ``mechanism/_batch_ik.py`` stopping at a position's first failing θ, the objectives
+   over the box computed exactly only where they can be the worst, issue 24 item 8), in the same run, with a check
+   that both give the same rows.
 2. the speed-up of 2 Dask workers over 1 in the same run: the same designs swept on a LocalCluster of 1 and of 2
    single-threaded worker processes (clusters started and warmed before the clock starts; at most 8 designs per
    task, the last tasks smaller), three alternated pairs, medians.
@@ -69,7 +72,15 @@ def serial_rate(space: ds.DesignSpace, designs: list[dict], *, batched: bool, ch
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     ok = sum(r["status"] == "ok" for r in rows)
     return {"designs": len(designs), "feasible": ok, "per_s": len(designs) / wall, "per_cpu_s": len(designs) / cpu,
-            "s_per_design": wall / len(designs), "batched": batched, "chunk": chunk}
+            "s_per_design": wall / len(designs), "batched": batched, "chunk": chunk,
+            "rows": [{k: v for k, v in r.items() if k != "seconds"} for r in rows]}
+
+
+def same_rows(a: list[dict], b: list[dict]) -> bool:
+    """Every field of every row equal (NaN = NaN): the fast path's numbers are the reference path's."""
+    def eq(x: object, y: object) -> bool:
+        return (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y)) or x == y
+    return len(a) == len(b) and all(ra.keys() == rb.keys() and all(eq(ra[k], rb[k]) for k in ra) for ra, rb in zip(a, b))
 
 
 def cluster_rate(space: ds.DesignSpace, designs: list[dict], workers: int, chunk: int) -> tuple[float, dict]:
@@ -168,12 +179,14 @@ def main() -> int:
         before = serial_rate(space, feas_designs, batched=False, chunk=1)
         after = serial_rate(space, feas_designs, batched=True, chunk=chunk)
         print(f"1. one process, 1 mm grid (searched from 4 mm), ±45°, {len(feas_designs)} designs that evaluate (load "
-              f"average {load()}):\n   before (design by design through evaluate_poses): {before['per_s']:.2f} designs/s "
-              f"wall-clock, {before['per_cpu_s']:.2f} per CPU-second ({before['s_per_design']:.3f} s each)\n   after "
-              f"(batched coarse level over {chunk} designs per call, fused reach kernel): {after['per_s']:.2f} designs/s "
-              f"wall-clock, {after['per_cpu_s']:.2f} per CPU-second ({after['s_per_design']:.3f} s each): "
-              f"{after['per_cpu_s'] / before['per_cpu_s']:.2f}× per CPU-second")
-        ser = {"before": before, "after": after}
+              f"average {load()}):\n   reference path (design by design through evaluate_poses): {before['per_s']:.2f} "
+              f"designs/s wall-clock, {before['per_cpu_s']:.2f} per CPU-second ({before['s_per_design']:.3f} s each)\n"
+              f"   fast path (batched coarse level over {chunk} designs per call, fused reach kernel stopping at a "
+              f"position's first failing θ, objectives exact only where they can be the worst): {after['per_s']:.2f} "
+              f"designs/s wall-clock, {after['per_cpu_s']:.2f} per CPU-second ({after['s_per_design']:.3f} s each): "
+              f"{after['per_cpu_s'] / before['per_cpu_s']:.2f}× per CPU-second; the same rows: "
+              f"{'yes' if same_rows(before['rows'], after['rows']) else 'NO'}")
+        ser = {k: {kk: vv for kk, vv in v.items() if kk != "rows"} for k, v in (("before", before), ("after", after))}
         # alternate 1 and 2 workers so that a change of the machine's load hits both alike; median of the pairs
         pairs = []
         for _ in range(1 if args.quick else 3):

@@ -338,8 +338,8 @@ def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray,
         K.jacobian_into(cm.geometry, np.ascontiguousarray(poses[sel]), np.ascontiguousarray(q[sel]), Je, np.empty(m))
         return Je, _forces(K, Je, np.ascontiguousarray(tau[sel])), _condition(K, Je, scale)
 
-    est = _forces(K, J, tau)  # the least of each objective's columns is the least over the box
-    least = [np.min(est[:, cols], axis=1) for cols in (slice(0, 4), slice(4, 6), slice(8, 9), slice(6, 8))]
+    est = np.ascontiguousarray(_forces(K, J, tau).T)  # columns as rows: the minima below run over whole rows
+    least = [np.min(est[rows], axis=0) for rows in (slice(0, 4), slice(4, 6), slice(8, 9), slice(6, 8))]
     top = np.array([int(np.argmax(bound))])
     _, _, k_top = exact(top)  # κ where its bound is largest: no worse than the worst, so any pose bounded below it
     sel = np.flatnonzero(np.any([v <= v.min() * (1 + _ESTIMATE_SLACK) for v in least], axis=0)
