@@ -99,3 +99,18 @@ def test_condition_bound_and_estimates_from_the_loop_closure_system(seed, spread
     np.testing.assert_allclose(J[2:][ok], Jx[ok], rtol=1e-9, atol=1e-12 * np.abs(Jx[ok]).max())
     want = np.max(np.linalg.norm(np.linalg.inv(Jx / rate[2:, None, :])[:, :, :3], axis=2), axis=1)
     np.testing.assert_allclose(norm[2:][ok], want[ok], rtol=1e-9)
+
+
+def test_a_box_beyond_the_estimates_limit_takes_the_reference_path(monkeypatch):
+    # the fallback of the fast path (a singular pose or a huge κ in the box): forced for every box, the same rows
+    sp = dataclasses.replace(SPACE, requirement=COARSE)
+    designs = [REF["designs"][i] for i in (1, 3, 4)]
+    fast = de.evaluate_chunk(sp, designs)
+    calls = []
+    reference = de._box_objectives
+    monkeypatch.setattr(de, "_box_objectives", lambda *a: calls.append(1) or reference(*a))
+    monkeypatch.setattr(de, "_MAX_ESTIMATED_CONDITION", 0.0)
+    forced = de.evaluate_chunk(sp, designs)
+    assert len(calls) == sum(r["status"] == "ok" for r in fast) >= 2
+    for a, b in zip(fast, forced):
+        assert all(same(v, b[k]) for k, v in a.items() if k != "seconds"), a["design_id"]

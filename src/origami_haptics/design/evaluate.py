@@ -342,8 +342,10 @@ def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray,
     least = [np.min(est[rows], axis=0) for rows in (slice(0, 4), slice(4, 6), slice(8, 9), slice(6, 8))]
     top = np.array([int(np.argmax(bound))])
     _, _, k_top = exact(top)  # κ where its bound is largest: no worse than the worst, so any pose bounded below it
-    sel = np.flatnonzero(np.any([v <= v.min() * (1 + _ESTIMATE_SLACK) for v in least], axis=0)
-                         | (bound * (1 + _ESTIMATE_SLACK) >= k_top[0]))
+    near = np.any([v <= v.min() * (1 + _ESTIMATE_SLACK) for v in least], axis=0) | (
+        bound * (1 + _ESTIMATE_SLACK) >= k_top[0])
+    near[top] = True  # in the κ candidates even if its own κ came out above its bound (it cannot, but it costs nothing)
+    sel = np.flatnonzero(near)
     _, f, k = exact(sel)
     speed = _min_speed(model, poses[est_n >= est_n.max() * (1 - _ESTIMATE_SLACK)])
     return f, float(np.max(k.astype(np.float32))), speed
