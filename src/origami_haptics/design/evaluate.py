@@ -3,11 +3,18 @@ the objectives over that box. An infeasible design is returned with its status a
 
 The box is searched coarse-to-fine (:func:`origami_haptics.workspace.convergence.coarse_to_fine`: the full grid at
 ``coarse_step_mm``, then only the positions near the boundary at each halving; a θ subset first), so that one design at
-the 1 mm grid over the default bounds costs about half a million poses instead of the full grid's 5.2 million
-(0.4 s per design on one core of the 2-core test machine, benchmarks/design.py). The objectives are
-computed from every grid pose inside the box at every θ sample of the requirement, with the same kernels and
-settings as :func:`origami_haptics.workspace.analysis.analyse_workspace` (a test checks the paper's design against
-it on the same grid).
+the 1 mm grid over the default bounds costs about half a million poses instead of the full grid's 5.2 million. The
+objectives are computed from every grid pose inside the box at every θ sample of the requirement, with the same
+kernels and settings as :func:`origami_haptics.workspace.analysis.analyse_workspace` (a test checks the paper's design
+against it on the same grid).
+
+Speed (issue 24, item 8; README "Re-dimension the device", benchmarks/design.py): the default (batched) path gives
+the rows of the reference path (``batched=False``, design by design through evaluate_poses) bit for bit, with less
+work: the fine levels' reach test stops at a position's first failing θ (:func:`_until_first_failure`), and the
+objectives over the box are worst values that are computed exactly only at the poses where a cheap bound or
+estimate says they can be the worst (:func:`_box_objectives_fused`, :mod:`origami_haptics.design._bounds`). Tests:
+tests/test_design_speed.py (1 mm rows of 33 designs as the code before wrote them; fast = reference on random
+designs).
 
 Rotation amplification r (``transmission.rotation_amplification``, see :mod:`origami_haptics.design.space`):
 the tactor turns r θ when the plate turns θ. The requirement ±R at the tactor is ±R/r at the plate, sampled so
@@ -23,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from origami_haptics.design._box_reference import _box_objectives, _box_points, _grid_poses, _min_speed, _reflected
 from origami_haptics.design.objectives import OBJECTIVES, DesignStatus
 from origami_haptics.errors import ModelError
 
@@ -142,29 +150,6 @@ def compile_design(model: "DeviceModel") -> "DeviceModel":
     return model
 
 
-def _box_poses(box, step: float, thetas: np.ndarray) -> np.ndarray:  # noqa: ANN001
-    axes = [np.arange(lo, hi + step * 1e-6, step) for lo, hi in zip(box.low, box.high)]
-    X, Y, Z = np.meshgrid(*axes, indexing="ij")
-    pts = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
-    return np.concatenate([np.repeat(pts, thetas.size, axis=0), np.tile(thetas, pts.shape[0])[:, None]], axis=1)
-
-
-def _reflected(model: "DeviceModel", pose: np.ndarray, r: float) -> tuple[float, float]:
-    """Task-space inertia at ``pose`` with the mass model of :mod:`origami_haptics.sim.plant` (legs, rotor through
-    the gearhead, plate): Λ = Jψ⁻ᵀ diag(J_leg/(dψ/dq)² + N² J_rotor) Jψ⁻¹ + diag(m, m, m, I)."""
-    from origami_haptics.mechanism.fourbar import motor_angle_rate
-    from origami_haptics.mechanism.kinematics import ik, jacobian_motor
-
-    q = ik(model, pose)
-    Jpsi = jacobian_motor(model, pose, q)
-    rate = motor_angle_rate(model, q)
-    m_psi = np.diag(model.mechanism.leg_inertia / rate**2 + model.gearhead.ratio**2 * model.motor.rotor_inertia)
-    Jinv = np.linalg.inv(Jpsi)
-    lam = Jinv.T @ m_psi @ Jinv
-    lam += np.diag([model.mechanism.plate_mass] * 3 + [model.mechanism.plate_inertia])
-    return float(np.linalg.eigvalsh(lam[:3, :3])[-1]), float(lam[3, 3] / r**2)
-
-
 def _blank_row(values: dict[str, float]) -> dict[str, Any]:
     from origami_haptics.design.space import design_id
 
@@ -225,21 +210,17 @@ def _coarse_axes(cfg: dict[str, Any]) -> tuple[np.ndarray, tuple[int, ...]]:
 def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg: dict[str, Any],
             coarse_ok: np.ndarray | None, fused: bool) -> dict[str, Any]:
     """Box search from the coarse level on, then the objectives over the box (fills ``row``)."""
-    from origami_haptics.mechanism._batch_ik import reach_many
     from origami_haptics.workspace.convergence import coarse_to_fine, theta_axis_for
-    from origami_haptics.workspace.poses import evaluate_poses
 
     r = cfg["amplification"]
     tl = cfg["constraints"].theta_limits
-
-    def pose_test(pts: np.ndarray, th: np.ndarray) -> np.ndarray:
-        return reach_many([model], pts, [th], [tl])[0, :, : th.size]
-
+    if fused and coarse_ok is None:  # the batched call failed: this design's own full-grid level, all θ tested
+        coarse_ok = _coarse_ok([model], [cfg])[0]
     level = None
     for level in coarse_to_fine(model, cfg["step"], coarse_step=cfg["coarse_step"], theta_step=cfg["theta_step"],
                                 bounds=cfg["bounds"], constraints=cfg["constraints"], rotation=cfg["rotation"],
                                 verify_all=False, verify_faces=space.requirement.verify_faces,
-                                pose_test=pose_test if fused else None, coarse_ok=coarse_ok):
+                                pose_test=_until_first_failure(model, tl) if fused else None, coarse_ok=coarse_ok):
         pass
     box = None if level is None else level.box
     if box is None:
@@ -251,21 +232,20 @@ def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg
         row["reason"] = (f"the constant-orientation set is thinner than one {level.step * 1e3:g} mm grid step along "
                          "some axis (a box of zero volume)")
         return row
-    tgrid = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"])
-    ev = evaluate_poses(model, _box_poses(box, level.step, tgrid.axis("theta")), cfg["constraints"], rotation_scale=r,
-                        friction=space.requirement.friction)
-    f = ev.forces[ev.ok].astype(float)
-    if f.shape[0] == 0:
+    th = theta_axis_for(cfg["rotation"], cfg["constraints"], cfg["theta_step"]).axis("theta")
+    over_box = _box_objectives_fused if fused else _box_objectives
+    obj = over_box(model, _box_points(box, level.step), th, cfg, space.requirement.friction)
+    if obj is None:
         row["status"] = DesignStatus.NO_BOX.value
         row["reason"] = "the box's grid poses do not pass (box shrunk off the grid)"
         return row
+    f, worst, speed = obj
     d = box.dims
     row.update({
         "box_volume": box.volume, "box_x": d[0], "box_y": d[1], "box_z": d[2],
         "min_shear": float(np.min(f[:, 0:4])), "min_normal": float(np.min(f[:, 4:6])),
         "min_force_any": float(np.min(f[:, 8])), "min_torque": float(np.min(f[:, 6:8])) / r,
-        "worst_condition": float(np.max(ev.condition[ev.ok])),
-        "min_speed": _min_speed(model, ev.poses[ev.ok]),
+        "worst_condition": worst, "min_speed": speed,
     })
     row.update({f"box_{s}_{a}": float(v) for s, c in (("low", box.low), ("high", box.high)) for a, v in zip("xyz", c)})
     jc = np.abs(np.array(model.geometry.joint_centres)[:, :2])
@@ -278,21 +258,114 @@ def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg
     return row
 
 
-def _min_speed(model: "DeviceModel", poses: np.ndarray) -> float:
-    """Smallest over ``poses`` of the translational tactor speed reachable in every direction [m/s] with each
-    gearhead output at most ω0/N (the motor's no-load speed through the gear, docs/device-facts.md ``mot.n0``,
-    ``gh.N``): ψ̇ = Jψ⁻¹ ṗ, so along a unit u with θ̇ = 0 the speed is ω0/N / max_k |Jψ⁻¹[k, :3]·u|, and in every
-    direction ω0/N / max_k ‖Jψ⁻¹[k, :3]‖ (the kinematic dual of the isotropic force min_k τ_k / ‖J[:3, k]‖)."""
-    from origami_haptics.mechanism.kinematics import jacobian_motor
+def _until_first_failure(model: "DeviceModel", theta_limits: tuple[float, float]) -> Any:
+    """The fine levels' pose test with early exits: a position's θ samples are tested a few at a time and a position
+    that fails one is not tested further (its later samples are left False, not evaluated).
 
-    try:
-        inv = np.linalg.inv(jacobian_motor(model, poses))
-    except np.linalg.LinAlgError:
-        return 0.0  # dp/dψ singular at some pose of the box: a direction the tactor cannot move in at all
-    if not np.all(np.isfinite(inv)):
-        return 0.0
-    w_out = model.motor.no_load_speed / model.gearhead.ratio
-    return float(w_out / np.max(np.linalg.norm(inv[:, :, :3], axis=2)))
+    coarse_to_fine reduces this test over θ with ``all`` at its fine levels for a ``mode="range"`` requirement (the
+    only mode of a design requirement), so a sample past a position's first failure cannot change the box; the first
+    and last samples go first because the extreme rotations are where a position near the boundary fails (measured:
+    3 of 4 of the tested positions fail, most at the first sample, so the test costs half the poses). It is passed
+    only with ``coarse_ok``: the full-grid level, whose 4-D connectivity needs every sample, is never tested here.
+    """
+    from origami_haptics.mechanism._batch_ik import reach_many
+
+    def test(pts: np.ndarray, th: np.ndarray) -> np.ndarray:
+        out = np.zeros((pts.shape[0], th.size), dtype=bool)
+        alive = np.arange(pts.shape[0])
+        order = np.r_[0, th.size - 1, 1:th.size - 1] if th.size > 2 else np.arange(th.size)
+        for cols in (order[:1], order[1:2], order[2:]):
+            if not (alive.size and cols.size):
+                continue
+            ok = reach_many([model], pts[alive], [th[cols]], [theta_limits])[0, :, : cols.size]
+            out[np.ix_(alive, cols)] = ok
+            alive = alive[np.all(ok, axis=1)]
+        return out
+
+    return test
+
+
+#: Relative slack on the estimates of design/_bounds.py: far above their rounding (about κ · 1e-16 relative) and the
+#: cyclic Jacobi's own error (up to about κ² · 1e-16, 1e-8 at κ = 1e4, measured: 6e-8 at κ = 8e4); boxes with a
+#: bound of κ beyond _MAX_ESTIMATED_CONDITION take the reference path (the designs' boxes measured reach 1.3e3).
+_ESTIMATE_SLACK = 1e-6
+_MAX_ESTIMATED_CONDITION = 1e4
+
+
+def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray, cfg: dict[str, Any],
+                          friction: bool) -> tuple[np.ndarray, float, float] | None:
+    """:func:`_box_objectives` with the same numbers (its rows of forces: only those of the poses that can hold a
+    least force), for a design whose constraints the fused kernel tests.
+
+    Every objective over the box is a worst value over its poses. Which poses pass: the fused reach kernel (equal to
+    evaluate_poses' ``ok``, tests/test_design_batch.py). At every passing pose, the loop-closure system (A, B) and
+    the four-bar ratio give cheap estimates of dp/dq, of the forces (the capability kernel on that estimate), of a
+    bound of κ and of the speed's row norm (:mod:`origami_haptics.design._bounds`); the exact values, from the
+    kernels evaluate_poses calls (dp/dq, capability, κ) and from :func:`_min_speed`, are then computed only at the
+    poses whose estimate can be the worst. An estimate that is not finite (a singular pose) or a huge κ sends the
+    box to the reference path.
+    """
+    from origami_haptics.design._bounds import estimate_from_system
+    from origami_haptics.mechanism import _kernels as K
+    from origami_haptics.mechanism._batch_ik import reach_many
+    from origami_haptics.mechanism.compiled import compiled
+    from origami_haptics.mechanism.fourbar import fourbar_state
+    from origami_haptics.mechanism.statics import LIMIT_NAMES, leg_torque_limits_from_rate
+
+    c = cfg["constraints"]
+    ok = reach_many([model], pts, [th], [c.theta_limits])[0, :, : th.size].ravel()
+    if not ok.any():
+        return None
+    poses = np.ascontiguousarray(_grid_poses(pts, th)[ok])
+    n = poses.shape[0]
+    cm = compiled(model)
+    q, st = np.empty((n, 4)), np.empty((n, 4), dtype=np.int8)
+    K.ik_into(cm.geometry, poses, cm.ik_opts(False, True), q, st)
+    _, rate, _ = fourbar_state(model, q)
+    A, B = np.empty((n, 4, 4)), np.empty((n, 4))
+    K.system_into(cm.geometry, poses, q, np.empty((n, 4)), A, B)
+    scale = np.array([1.0, 1.0, 1.0, cfg["amplification"] * model.geometry.rotation_length])
+    J, bound, est_n = np.empty((n, 4, 4)), np.empty(n), np.empty(n)
+    estimate_from_system(A, B, scale, rate, J, bound, est_n)
+    if not (np.all(np.isfinite(bound)) and np.all(np.isfinite(est_n)) and bound.max() < _MAX_ESTIMATED_CONDITION):
+        return _box_objectives(model, pts, th, cfg, friction)
+    tau = np.ascontiguousarray(leg_torque_limits_from_rate(model, rate, friction=friction)[
+        (LIMIT_NAMES + ("combined",)).index(c.force_limit)])
+
+    def exact(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """dp/dq, forces (float32 values, as evaluate_poses stores them) and κ at the poses ``sel``."""
+        m = sel.size
+        Je = np.empty((m, 4, 4))
+        K.jacobian_into(cm.geometry, np.ascontiguousarray(poses[sel]), np.ascontiguousarray(q[sel]), Je, np.empty(m))
+        return Je, _forces(K, Je, np.ascontiguousarray(tau[sel])), _condition(K, Je, scale)
+
+    est = np.ascontiguousarray(_forces(K, J, tau).T)  # columns as rows: the minima below run over whole rows
+    least = [np.min(est[rows], axis=0) for rows in (slice(0, 4), slice(4, 6), slice(8, 9), slice(6, 8))]
+    top = np.array([int(np.argmax(bound))])
+    _, _, k_top = exact(top)  # κ where its bound is largest: no worse than the worst, so any pose bounded below it
+    near = np.any([v <= v.min() * (1 + _ESTIMATE_SLACK) for v in least], axis=0) | (
+        bound * (1 + _ESTIMATE_SLACK) >= k_top[0])
+    near[top] = True  # in the κ candidates even if its own κ came out above its bound (it cannot, but it costs nothing)
+    sel = np.flatnonzero(near)
+    _, f, k = exact(sel)
+    speed = _min_speed(model, poses[est_n >= est_n.max() * (1 - _ESTIMATE_SLACK)])
+    return f, float(np.max(k.astype(np.float32))), speed
+
+
+def _forces(K: Any, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """FORCE_COLUMNS from dp/dq and the legs' torque limits (the capability kernel), rounded to float32 as
+    evaluate_poses stores them, as float."""
+    n = J.shape[0]
+    dirs, tq, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
+    K.capability_into(J, tau, dirs, tq, iso)
+    return np.column_stack([dirs, tq, iso]).astype(np.float32).astype(float)
+
+
+def _condition(K: Any, J: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """κ of diag(scale)·J for each J (the kernel evaluate_poses calls)."""
+    out = np.empty(J.shape[0])
+    K.condition_into(np.ascontiguousarray(J), scale, out)
+    return out
 
 
 def evaluate_design(space: "DesignSpace", values: dict[str, float]) -> dict[str, Any]:
@@ -374,15 +447,21 @@ def _failed(row: dict[str, Any], exc: BaseException) -> dict[str, Any]:
 
 def _coarse_level(fused: list, coarse: dict[int, np.ndarray]) -> None:
     """The first, full-grid level of every fused design's box search in one batched call (into ``coarse``)."""
+    if fused:
+        t0 = time.perf_counter()
+        oks = _coarse_ok([m for _, m, _, _ in fused], [c for _, _, c, _ in fused])
+        share = (time.perf_counter() - t0) / len(fused)
+        for (row, _, _, _), o in zip(fused, oks):
+            coarse[id(row)] = o
+            row["seconds"] += share
+
+
+def _coarse_ok(models: list, cfgs: list[dict[str, Any]]) -> list[np.ndarray]:
+    """The fused reach test on the first level's full grid for each design (one call), each (nx, ny, nz, nθ)."""
     from origami_haptics.mechanism._batch_ik import reach_many
     from origami_haptics.workspace.convergence import theta_axis_for
 
-    if fused:
-        t0 = time.perf_counter()
-        pts, shape = _coarse_axes(fused[0][2])  # the requirement (bounds, coarse step) is the space's: one grid
-        ths = [theta_axis_for(c["rotation"], c["constraints"], c["theta_step"]).axis("theta") for _, _, c, _ in fused]
-        ok = reach_many([m for _, m, _, _ in fused], pts, ths, [c["constraints"].theta_limits for _, _, c, _ in fused])
-        share = (time.perf_counter() - t0) / len(fused)
-        for (row, _, _, _), o, th in zip(fused, ok, ths):
-            coarse[id(row)] = o[:, : th.size].reshape(shape + (th.size,))
-            row["seconds"] += share
+    pts, shape = _coarse_axes(cfgs[0])  # the requirement (bounds, coarse step) is the space's: one grid
+    ths = [theta_axis_for(c["rotation"], c["constraints"], c["theta_step"]).axis("theta") for c in cfgs]
+    ok = reach_many(models, pts, ths, [c["constraints"].theta_limits for c in cfgs])
+    return [o[:, : th.size].reshape(shape + (th.size,)) for o, th in zip(ok, ths)]
