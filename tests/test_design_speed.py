@@ -76,7 +76,7 @@ def test_early_exit_reach_test_decides_every_position_as_the_full_test():
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), spread=st.floats(0.0, 3.0))
 def test_condition_bound_and_estimates_from_the_loop_closure_system(seed, spread):
-    from origami_haptics.mechanism import _kernels as K
+    from origami_haptics.mechanism import _singularity_kernels as K
 
     rng = np.random.default_rng(seed)
     n = 64

@@ -306,7 +306,10 @@ def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray,
     box to the reference path.
     """
     from origami_haptics.design._bounds import estimate_from_system
-    from origami_haptics.mechanism import _kernels as K
+    from origami_haptics.mechanism._ik_kernels import ik_into
+    from origami_haptics.mechanism._jacobian_kernels import jacobian_into, system_into
+    from origami_haptics.mechanism._singularity_kernels import condition_into
+    from origami_haptics.mechanism._statics_kernels import capability_into
     from origami_haptics.mechanism._batch_ik import reach_many
     from origami_haptics.mechanism.compiled import compiled
     from origami_haptics.mechanism.fourbar import fourbar_state
@@ -320,10 +323,10 @@ def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray,
     n = poses.shape[0]
     cm = compiled(model)
     q, st = np.empty((n, 4)), np.empty((n, 4), dtype=np.int8)
-    K.ik_into(cm.geometry, poses, cm.ik_opts(False, True), q, st)
+    ik_into(cm.geometry, poses, cm.ik_opts(False, True), q, st)
     _, rate, _ = fourbar_state(model, q)
     A, B = np.empty((n, 4, 4)), np.empty((n, 4))
-    K.system_into(cm.geometry, poses, q, np.empty((n, 4)), A, B)
+    system_into(cm.geometry, poses, q, np.empty((n, 4)), A, B)
     scale = np.array([1.0, 1.0, 1.0, cfg["amplification"] * model.geometry.rotation_length])
     J, bound, est_n = np.empty((n, 4, 4)), np.empty(n), np.empty(n)
     estimate_from_system(A, B, scale, rate, J, bound, est_n)
@@ -336,10 +339,10 @@ def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray,
         """dp/dq, forces (float32 values, as evaluate_poses stores them) and κ at the poses ``sel``."""
         m = sel.size
         Je = np.empty((m, 4, 4))
-        K.jacobian_into(cm.geometry, np.ascontiguousarray(poses[sel]), np.ascontiguousarray(q[sel]), Je, np.empty(m))
-        return Je, _forces(K, Je, np.ascontiguousarray(tau[sel])), _condition(K, Je, scale)
+        jacobian_into(cm.geometry, np.ascontiguousarray(poses[sel]), np.ascontiguousarray(q[sel]), Je, np.empty(m))
+        return Je, _forces(Je, np.ascontiguousarray(tau[sel])), _condition(Je, scale)
 
-    est = np.ascontiguousarray(_forces(K, J, tau).T)  # columns as rows: the minima below run over whole rows
+    est = np.ascontiguousarray(_forces(J, tau).T)  # columns as rows: the minima below run over whole rows
     least = [np.min(est[rows], axis=0) for rows in (slice(0, 4), slice(4, 6), slice(8, 9), slice(6, 8))]
     top = np.array([int(np.argmax(bound))])
     _, _, k_top = exact(top)  # κ where its bound is largest: no worse than the worst, so any pose bounded below it
@@ -352,19 +355,23 @@ def _box_objectives_fused(model: "DeviceModel", pts: np.ndarray, th: np.ndarray,
     return f, float(np.max(k.astype(np.float32))), speed
 
 
-def _forces(K: Any, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
+def _forces(J: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """FORCE_COLUMNS from dp/dq and the legs' torque limits (the capability kernel), rounded to float32 as
     evaluate_poses stores them, as float."""
+    from origami_haptics.mechanism._statics_kernels import capability_into
+
     n = J.shape[0]
     dirs, tq, iso = np.empty((n, 6)), np.empty((n, 2)), np.empty(n)
-    K.capability_into(J, tau, dirs, tq, iso)
+    capability_into(J, tau, dirs, tq, iso)
     return np.column_stack([dirs, tq, iso]).astype(np.float32).astype(float)
 
 
-def _condition(K: Any, J: np.ndarray, scale: np.ndarray) -> np.ndarray:
+def _condition(J: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """κ of diag(scale)·J for each J (the kernel evaluate_poses calls)."""
+    from origami_haptics.mechanism._singularity_kernels import condition_into
+
     out = np.empty(J.shape[0])
-    K.condition_into(np.ascontiguousarray(J), scale, out)
+    condition_into(np.ascontiguousarray(J), scale, out)
     return out
 
 
