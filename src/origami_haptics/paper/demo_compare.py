@@ -12,7 +12,12 @@ Reasons are diagnosed, not assumed, from the run and the model:
 * ``skin friction``: the pad sat on its limit surface (the contact slipped) for part of the phase;
 * ``unilateral pad``: the desired normal force was negative (a pad cannot pull);
 * ``dynamics``: what remains when the achieved level is below the static prediction by more than 15 %
-  (lag of the loop, dry friction).
+  (lag of the loop, dry friction);
+* ``carried in``: an achieved peak at the very start of a phase whose desired is (near) zero comes from the phase
+  before: the tactor follows its target late (the time lag is measured over the 0.3 s before the phase), as in the
+  surface demo's release, where the twist's command has unwound to zero but the tactor has not yet;
+* ``dry friction``: the motors' dry friction, before the gearhead, lets the position loop hold the tactor anywhere
+  within a dead band about its target (:func:`friction_dead_band`, given in the component's unit).
 """
 
 from __future__ import annotations
@@ -28,11 +33,22 @@ from origami_haptics.paper.numbers import FIG6, FIG7
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["compare_demo", "loop_skin_ratio"]
+__all__ = ["compare_demo", "loop_skin_ratio", "friction_dead_band"]
 
 _COMP = ("Fx", "Fy", "Fz", "Mz")
 _SCALE = np.array([1.0, 1.0, 1.0, 1e3])  # N, N, N, N·mm for display
 _FLOOR = np.array([0.02, 0.02, 0.02, 0.2e-3])  # below this a component counts as absent [N, N·m]
+
+
+def _loop_and_pad(model: "DeviceModel") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """dψ/dp, the position loop's task-space stiffness K_loop = Jψ⁻ᵀ diag(Kp) Jψ⁻¹ and the fingerpad's diag(k, k,
+    k, k_θ), at the neutral pose (SI units)."""
+    from origami_haptics.mechanism.kinematics import jacobian_motor
+
+    Jinv = np.linalg.inv(jacobian_motor(model, np.array(model.limits.neutral_pose)))  # dψ/dp
+    K_loop = Jinv.T @ (model.controller.kp * np.eye(4)) @ Jinv
+    fp = model.fingerpad
+    return Jinv, K_loop, np.diag([fp.stiffness] * 3 + [fp.torsional_stiffness])
 
 
 def loop_skin_ratio(model: "DeviceModel") -> np.ndarray:
@@ -50,16 +66,37 @@ def loop_skin_ratio(model: "DeviceModel") -> np.ndarray:
     numpy.ndarray, shape (4,)
         Achieved over desired for Fx, Fy, Fz, Mz (dimensionless).
     """
-    from origami_haptics.mechanism.kinematics import jacobian_motor
-
-    p = np.array(model.limits.neutral_pose)
-    Jpsi = jacobian_motor(model, p)  # dp/dψ
-    Jinv = np.linalg.inv(Jpsi)
-    K_loop = Jinv.T @ (model.controller.kp * np.eye(4)) @ Jinv
-    fp = model.fingerpad
-    k = np.diag([fp.stiffness] * 3 + [fp.torsional_stiffness])
+    _, K_loop, k = _loop_and_pad(model)
     M = k @ np.linalg.solve(K_loop + k, K_loop)  # achieved wrench per commanded displacement... per k: /k
     return np.diag(M) / np.diag(k)
+
+
+def friction_dead_band(model: "DeviceModel") -> np.ndarray:
+    """How far from its target the position loop can leave the tactor at rest, per pose component, because of the
+    motors' dry friction (before the gearhead, so η N τ_c at the output when motoring and N τ_c / η when
+    backdriven, :func:`mechanism.statics.friction_output_torque`): along component j each leg's friction opposes
+    the legs' motion dψ/dp_j, and the loop and the pad, in parallel at the neutral pose, resist with K_loop + k:
+    Δp = (K_loop + k)⁻¹ Jψ⁻ᵀ τ_f, its j-th entry.
+
+    Parameters
+    ----------
+    model : DeviceModel
+        The device (motor friction, gearhead, PID gain, fingerpad stiffness).
+
+    Returns
+    -------
+    numpy.ndarray, shape (2, 4)
+        Half-width of the dead band in x, y, z [m] and θ [rad]; row 0 with the friction motoring, row 1
+        backdriven (the two bounds). Times diag(k, k, k, k_θ) it is the wrench the pad receives [N, N, N, N·m].
+    """
+    from origami_haptics.mechanism.statics import friction_output_torque
+
+    Jinv, K_loop, k = _loop_and_pad(model)
+    out = np.zeros((2, 4))
+    for row, flow in enumerate(("motoring", "backdriving")):
+        tau = friction_output_torque(model, flow) * np.sign(Jinv)  # column j: the friction against motion along p_j
+        out[row] = np.diag(np.linalg.solve(K_loop + k, Jinv.T @ tau))
+    return out
 
 
 def _on_limit_surface(model: "DeviceModel", w: np.ndarray) -> np.ndarray:
@@ -74,6 +111,8 @@ def _on_limit_surface(model: "DeviceModel", w: np.ndarray) -> np.ndarray:
 
 def _phase_rows(model: "DeviceModel", res: Any, box_moved: np.ndarray) -> list[dict]:
     ratio = loop_skin_ratio(model)
+    k_pad = np.diag(_loop_and_pad(model)[2])
+    band = friction_dead_band(model) * k_pad * _SCALE  # (2, 4) in the display units
     slip = _on_limit_surface(model, res.achieved)
     rows = []
     for a, b, label in res.phases:
@@ -100,18 +139,19 @@ def _phase_rows(model: "DeviceModel", res: Any, box_moved: np.ndarray) -> list[d
                 reasons.append(f"position loop in series with the skin: static prediction {ratio[j]:.2f} of desired")
             if pd >= _FLOOR[j] and got > 1.0:
                 reasons.append(_above_desired(res, sel, j))
+            unit = "N·mm" if name == "Mz" else "N"
+            dead = (f"dry friction alone leaves the tactor anywhere within {band[0, j]:.2f}–{band[1, j]:.2f} {unit} of "
+                    "its target (dead band N τ_c / Kp through the loop and the pad)")
             if pd >= _FLOOR[j] and got > 1.15:
-                reasons.append("above desired: dry friction holds the tactor off its target (dead band N τ_c / Kp of "
-                               "the position loop) and the other components couple in through the Jacobian")
+                reasons.append(f"above desired: {dead}, and the other components couple in through the Jacobian")
             if slip[sel].any() and name != "Fz":
                 reasons.append(f"skin friction: the pad slipped (on its limit surface) in {slip[sel].mean():.0%} of the phase")
             if pd >= _FLOOR[j] and got < 0.85 * ratio[j] and not slip[sel].any():
                 reasons.append("dynamics: below the static prediction (loop lag and dry friction)")
             if pd < _FLOOR[j] <= pa:
-                reasons.append("achieved without a desired value: dry friction holds the tactor off its target "
-                               "(dead band N τ_c / Kp of the position loop)")
-            rows.append({"phase": label, "window_s": [a, b], "component": name,
-                         "unit": "N·mm" if name == "Mz" else "N",
+                carried = _carried_in(res, sel, j, k_pad[j])
+                reasons.append("achieved without a desired value: " + (f"{carried}; {dead}" if carried else dead))
+            rows.append({"phase": label, "window_s": [a, b], "component": name, "unit": unit,
                          "desired_peak": pd * _SCALE[j], "achieved_peak": pa * _SCALE[j],
                          "desired_mean_abs": float(np.mean(np.abs(d))) * _SCALE[j],
                          "achieved_mean_abs": float(np.mean(np.abs(ach))) * _SCALE[j],
@@ -136,6 +176,32 @@ def _above_desired(res: Any, sel: np.ndarray, j: int) -> str:
     if math.isfinite(carry):
         text += (f"; over the 0.1 s before the phase the achieved was already {carry:+.2f} {unit} off the desired"
                  + (" (carried in from the phase before, not made in this one)" if carry > 0 else ""))
+    return text
+
+
+def _carried_in(res: Any, sel: np.ndarray, j: int, k: float, window: float = 0.3, max_lag: float = 0.15) -> str:
+    """Why a phase starts with an achieved value its desired does not have, measured on the run ("" if its peak is
+    not at the start): the achieved then, the pad's displacement it means (``k`` the pad's stiffness of component
+    j, N/m or N·m/rad), the time lag with which the achieved followed the desired over the ``window`` [s] before the
+    phase (the shift up to ``max_lag`` [s] that matches them best) and when it falls below the floor."""
+    idx = np.flatnonzero(sel)
+    a, d, t = res.achieved[:, j], res.desired[:, j], res.t
+    ia = idx[np.argmax(np.abs(a[idx]))]
+    if t[ia] - t[idx[0]] > 0.01:
+        return ""
+    dt = float(np.median(np.diff(t)))
+    before = np.flatnonzero((t >= t[idx[0]] - window) & (t < t[idx[0]]))
+    unit, off = ("N·mm", f"{math.degrees(a[ia] / k):+.2f}°") if j == 3 else ("N", f"{a[ia] / k * 1e3:+.3f} mm")
+    text = (f"carried in from the phase before: at its start ({t[idx[0]]:.3f} s) the desired is {d[idx[0]] * _SCALE[j]:+.2f} "
+            f"{unit} but the achieved still {a[ia] * _SCALE[j]:+.2f} {unit} (the tactor {off} off the pad's rest)")
+    if before.size > 1 and np.ptp(d[before]) >= _FLOOR[j]:
+        lags = np.arange(min(int(round(max_lag / dt)), before[0]) + 1)
+        err = [float(np.mean(np.abs(a[before] - d[before - n]))) for n in lags]
+        text += (f", having followed the desired {lags[int(np.argmin(err))] * dt * 1e3:.0f} ms late over the "
+                 f"{window:.1f} s before (the position loop's lag, with its dry friction)")
+    below = idx[(idx > ia) & (np.abs(a[idx]) < _FLOOR[j])]
+    if below.size:
+        text += f"; below {_FLOOR[j] * _SCALE[j]:.2f} {unit} {(t[below[0]] - t[ia]) * 1e3:.0f} ms later"
     return text
 
 
