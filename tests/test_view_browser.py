@@ -113,6 +113,15 @@ _VISIBLE = """(() => {
   return out; })()"""
 
 
+#: Each strip chart as uPlot drew it (viser's page registers its charts in window.__viserTestpoints): the x and y
+#: scales and the tick labels of the y axis.
+_CHARTS = """(() => { const out = {}; for (const v of Object.values(((window.__viserTestpoints || {}).uplots) || {})) {
+  const c = v.chart; out[(c.root.querySelector('.u-title') || {}).textContent] =
+    {x: [c.scales.x.min, c.scales.x.max], last: c.data[0][c.data[0].length - 1], y: [c.scales.y.min, c.scales.y.max],
+     labels: c.axes[1]._values}; }
+  return out; })()"""
+
+
 def _looks_drawn(img: np.ndarray) -> bool:
     """The screenshot shows the page, drawn: many colours and real contrast (a blank or failed WebGL page is one
     flat colour), and the 3-D canvas left of the panel is drawn, not just the GUI (its centre is not uniform)."""
@@ -137,7 +146,7 @@ def test_headless_chromium_renders_the_view_through_the_token_proxy(tmp_path: Pa
     feeder = threading.Thread(target=_feed, args=(view, stop), daemon=True)
     feeder.start()
     proc = chromium(url, tmp_path / "profile")
-    img, shown = None, {}
+    img, shown, charts = None, {}, {}
     try:
         end = time.monotonic() + 60
         while not view.server.get_clients() and time.monotonic() < end:
@@ -153,9 +162,11 @@ def test_headless_chromium_renders_the_view_through_the_token_proxy(tmp_path: Pa
                 png = screenshot(tmp_path / "profile")
                 img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
                 shown = evaluate(tmp_path / "profile", _VISIBLE) or {}
+                charts = evaluate(tmp_path / "profile", _CHARTS) or {}
             except TimeoutError:  # the page's main thread busy drawing: look again
                 continue
-            if _looks_drawn(img) and all(shown.get(k) for k in ("Fz [N]", "Mz [N·mm]", "slider")):
+            if _looks_drawn(img) and all(shown.get(k) for k in ("Fz [N]", "Mz [N·mm]", "slider")) and \
+                    len(charts) == 4 and all(c["labels"] for c in charts.values()):
                 break
             time.sleep(1.0)
     finally:
@@ -170,6 +181,14 @@ def test_headless_chromium_renders_the_view_through_the_token_proxy(tmp_path: Pa
     assert _looks_drawn(img), (img.std(), len(np.unique(img.reshape(-1, 3), axis=0)))
     # a 1280×800 window shows the normal force and torsion charts and the grip slider without scrolling
     assert shown.get("Fz [N]") and shown.get("Mz [N·mm]") and shown.get("slider"), shown
+    # the strip charts as drawn (issue 26 item 5): the 6 s window ending at the newest sample (it was left ~1 s
+    # wide at the history's start after a y-range change), y ticks on round numbers with no "-0" label (and not
+    # uPlot's 0..100 for flat data), at least two labels on each, flat charts too
+    assert len(charts) == 4, charts
+    for name, c in charts.items():
+        assert c["x"][1] - c["x"][0] == pytest.approx(6.0) and abs(c["x"][1] - c["last"]) < 1.0, (name, c)
+        assert len(c["labels"]) >= 2 and not {"-0", "−0"} & set(c["labels"]), (name, c)
+        assert c["y"][0] <= 0 <= c["y"][1] and c["y"][1] - c["y"][0] <= 10, (name, c)
     if os.environ.get("OHD_WRITE_VIEW_PNG"):
         docs = Path(__file__).resolve().parents[1] / "docs"
         docs.mkdir(exist_ok=True)

@@ -125,6 +125,38 @@ def test_charts_before_contact_and_after_have_a_sensible_y_range():
         v.close()
 
 
+def test_charts_x_window_is_given_and_follows_the_newest_frame():
+    """The x scale is never uPlot's auto (viser's page moved an auto x window at each y-range change: Mz was drawn
+    over 0.1-1.2 s of a 0.1-9.2 s history) but the window (t − 6 s, t) of the newest frame, sent with every update,
+    and the data is that window's frames."""
+    from origami_haptics.view.channel import FrameLayout, LoopStats
+    from origami_haptics.view.server import _HISTORY_S, ViewServer
+    from origami_haptics.view.session import surface_spec
+
+    v = ViewServer(surface_spec(interactive=False), port=0)
+    try:
+        assert all(ch.scales["x"] == {"time": False, "auto": False, "range": (0.0, _HISTORY_S)} for ch in v.charts)
+        lay = FrameLayout(1, 0)
+        q = np.array([[1.0, 0, 0, 0]])
+        ranges = set()
+        for k in range(300):  # 15 s at 20 frames per second, the torsion growing: the y range changes many times
+            t = 0.05 * k
+            rec = _frame(lay, 1, [[0, 0, 0.006]], [[0, 0, 0.008]], [0, 0, 1.0, -4e-4 * t], [0, 0, 0.9, -3.6e-4 * t])
+            rec.t = t
+            v.show(lay.unpack(lay.pack(rec, q, LoopStats(), np.zeros(lay.size)), k))
+            if k == 0:
+                continue
+            v._show_charts()
+            ranges.add(tuple(v.charts[3].scales["y"]["range"]))
+            x = np.asarray(v.charts[3].data[0])
+            for ch in v.charts:
+                assert ch.scales["x"]["auto"] is False and ch.scales["x"]["range"] == pytest.approx((t - _HISTORY_S, t))
+            assert x[-1] == t and x[0] >= t - _HISTORY_S - 1e-9 and np.all(np.diff(x) > 0)
+        assert len(ranges) > 2 and x[0] == pytest.approx(t - _HISTORY_S)  # a full window once 6 s have passed
+    finally:
+        v.close()
+
+
 def test_a_free_fingers_proxy_is_not_drawn_on_top_of_it():
     from origami_haptics.view.channel import FrameLayout, LoopStats
     from origami_haptics.view.server import ViewServer

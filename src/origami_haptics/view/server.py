@@ -282,18 +282,29 @@ class ViewServer:
         self.counters_md = gui.add_markdown("", order=_ORDER["counters"])
         self.charts = []
         t, y = np.array([0.0, _HISTORY_S]), np.zeros(2)  # x spans the history's window before the first frame
+        # y ticks at least 15 px apart (uPlot's 30 px left one label, "0", on these ~50 px high plots)
+        axes = (up.Axis(), up.Axis(space=15.0))
         for k, lab in enumerate(("Fx [N]", "Fy [N]", "Fz [N]", "Mz [N·mm]") if self.spec.forces else ()):
             self.charts.append(gui.add_uplot(
                 (t, y.copy(), y.copy()),
                 (up.Series(label="t [s]"), up.Series(label="desired", stroke="#dc3c32", width=2),
                  up.Series(label="achieved", stroke="#28aa50", width=2)),
-                scales=self._scales((0.0, 0.0), k), title=lab, aspect=2.8, order=_ORDER["charts"][k]))
+                scales=self._scales((0.0, 0.0), k, _HISTORY_S), axes=axes, title=lab, aspect=2.8, order=_ORDER["charts"][k],
+                padding=(8, 24, 0, 0)))  # 8 px on top: the top tick's label is not cut in half
 
     @staticmethod
-    def _scales(values: object, k: int) -> dict:
-        """uPlot scales of chart ``k``: x is time [s], y a fixed :func:`chart_range` (not uPlot's auto-range)."""
+    def _scales(values: object, k: int, t_end: float) -> dict:
+        """uPlot scales of chart ``k``: x the history's window (t_end − history, t_end) [s], given, not auto; y a fixed
+        :func:`chart_range` (not uPlot's auto-range).
+
+        x is given because viser's page keeps an auto x scale's bounds relative to the data's extent across updates,
+        and a y-range change reset them: the x window then stuck about 1 s wide at the history's start (seen in
+        headless Chromium: Mz drawn over 0.1–1.2 s while the data spanned 0.1–9.2 s). It moves with every update
+        (a window fixed for good left uPlot's axes undrawn on a chart whose y range never changed after the page
+        connected)."""
         lo, hi = chart_range(np.asarray(values, dtype=float), CHART_MIN_SPAN[k])
-        return {"x": {"time": False}, "y": {"auto": False, "range": (lo, hi)}}
+        return {"x": {"time": False, "auto": False, "range": (float(t_end) - _HISTORY_S, float(t_end))},
+                "y": {"auto": False, "range": (lo, hi)}}
 
     def _build_controls(self) -> None:
         sc, gui, sp = self.server.scene, self.server.gui, self.spec
@@ -461,13 +472,13 @@ class ViewServer:
         if len(self._hist) < 2:
             return
         t = np.array([h[0] for h in self._hist])
-        d = np.array([h[1] for h in self._hist])
-        a = np.array([h[2] for h in self._hist])
+        keep = t >= t[-1] - _HISTORY_S  # the x window (frames come slower than 60 Hz on a busy machine)
+        t = t[keep]
+        d = np.array([h[1] for h in self._hist])[keep]
+        a = np.array([h[2] for h in self._hist])[keep]
         for k, ch in enumerate(self.charts):
             s = 1e3 if k == 3 else 1.0
-            scales = self._scales(np.concatenate([d[:, k], a[:, k]]) * s, k)
-            if scales != ch.scales:  # sent only when the range changes
-                ch.scales = scales
+            ch.scales = self._scales(np.concatenate([d[:, k], a[:, k]]) * s, k, t[-1])
             ch.data = (t, d[:, k] * s, a[:, k] * s)
 
     def close(self) -> None:
