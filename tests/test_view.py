@@ -188,6 +188,29 @@ def test_arrows_are_the_device_wrench_rotated_into_the_world() -> None:
         v.close()
 
 
+def test_a_finger_lost_from_the_tracker_keeps_its_last_orientation_for_the_arrows() -> None:
+    # the README's `ohd run … --view --tracker examples/finger.csv` killed the view when the recording ended: a NaN
+    # finger row reached quat_to_matrix while its proxy (held by the pipeline) was still finite
+    from origami_haptics._util.rotations import matrix_to_quat as quat_from_matrix
+    from origami_haptics.view.server import ViewServer
+
+    v = ViewServer(_surface_spec(interactive=False), port=0)
+    try:
+        lay = FrameLayout(1, 0)
+        rec = _Rec(np.random.default_rng(3), 1, 0)
+        rec.wrench_desired = np.array([1.0, 0.0, 0.0, 0.002])
+        R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+        seen = v.arrow_vectors(lay.unpack(lay.pack(rec, quat_from_matrix(R)[None], LoopStats(), np.zeros(lay.size))))
+        lost = lay.unpack(lay.pack(rec, np.full((1, 4), np.nan), LoopStats(), np.zeros(lay.size)))
+        assert not np.all(np.isfinite(lost.finger_quat[0]))
+        got = v.arrow_vectors(lost)
+        for k in seen:
+            np.testing.assert_allclose(got[k], seen[k], atol=1e-12)
+        v.show(lost)  # and the frame is drawn, not an exception
+    finally:
+        v.close()
+
+
 def test_bad_ports_and_scenes_are_refused() -> None:
     from origami_haptics.view.server import ViewServer
     from origami_haptics.view.spec import SceneSpec, spec_from_world

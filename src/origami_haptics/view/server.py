@@ -402,8 +402,19 @@ class ViewServer:
         -------
         dict of str to numpy.ndarray
             ``desired``, ``achieved``: force (3,) [N]; ``torque_desired``, ``torque_achieved``: torque (3,) [N·m].
+
+        Notes
+        -----
+        A finger not seen this frame (a NaN row: a tracker recording ended, a lost marker) keeps the orientation it
+        was last seen with, as the pipeline holds its last pose while the force fades; before it was ever seen, the
+        identity.
         """
-        Rd = quat_to_matrix(f.finger_quat[0]) @ self.spec.fingertip_from_device
+        q = f.finger_quat[0]
+        if np.all(np.isfinite(q)):
+            self._last_quat = np.array(q, dtype=float)
+        else:
+            q = getattr(self, "_last_quat", np.array([1.0, 0.0, 0.0, 0.0]))
+        Rd = quat_to_matrix(q) @ self.spec.fingertip_from_device
         out = {}
         for name, w in (("desired", f.wrench_desired), ("achieved", f.wrench_achieved)):
             out[name] = Rd @ w[:3]
