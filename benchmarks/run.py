@@ -91,6 +91,7 @@ def kinematics(m, rep: int, quick: bool) -> None:
     t_fk = per_call(lambda: oh.fk_all_batch(m, qs[:n_fk]), 1, max(2, rep // 2))
     print(f"machine: {machine()}")
     print(f"load average (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"interpreter speed: {speed_reference():.1f} µs for sum(range(1000)) (best of 5; compare machines by it)")
     print(f"{'benchmark':<34}{'measured':>16}   goal")
     for name, t, unit, goal, rel in rows:
         g = f"{rel} {goal:.3g} {unit}" if goal else ""
@@ -100,11 +101,19 @@ def kinematics(m, rep: int, quick: bool) -> None:
     print(f"{'fk_all_batch, per q':<34}{t_fk / n_fk * 1e6:>13.2f} µs   ≤ 2 µs")  # issue 22
 
 
+def speed_reference() -> float:
+    """The interpreter's speed on this machine [µs]: ``sum(range(1000))``, best of 5 (the virtual CPUs this
+    project's figures come from differ by 2-3× between machines of one kind: a figure is comparable with one taken
+    on another machine only beside this number)."""
+    return min(timeit.repeat("sum(range(1000))", number=2000, repeat=5)) / 2000 * 1e6
+
+
 def scene_ticks(m, n: int) -> None:
     """The whole rendering tick with a scene, as the bridge runs it: one ``HapticPipeline.step`` with its record (sense,
     render a plane and a kinematic box the finger presses 1 mm into, clip, command, PID, safety, write, the simulated
-    device), the box at rest, then moved every tick (a 90 Hz stream interpolated: a new pose each tick). Each tick
-    timed alone: median and 99th percentile."""
+    device), the box at rest, then streamed at 90 Hz (an update every 21st tick, extrapolated between: the bridge's
+    case), then given a new pose every tick (the worst case). Each tick timed alone, the update included: median and
+    99th percentile."""
     import time
 
     from origami_haptics.haptics.bodies import World
@@ -131,9 +140,12 @@ def scene_ticks(m, n: int) -> None:
         spent[0] = time.perf_counter() - a
 
     pipe.backend.tick = timed_plant
-    for label, moving in (("static box", False), ("box moved each tick", True)):
+    # the bridge's case is a 90 Hz pose stream (an update every 21st tick, the track extrapolating between); an
+    # update on every tick is the worst case
+    for label, every in (("static box", 0), ("box streamed at 90 Hz", 21), ("box moved each tick", 1)):
         ts, plant = np.empty(n), np.empty(n)
         for i in range(n):
+            moving = every and i % every == 0
             if moving:
                 pose[2] = 0.0005 * np.sin(2 * np.pi * 0.5 * pipe.t)
             a = time.perf_counter()

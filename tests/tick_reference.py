@@ -8,8 +8,10 @@ import math
 
 import numpy as np
 
+from origami_haptics._util.rotations import qexp, qmul, quat_conjugate, quat_multiply, rotvec_from_quat
 from origami_haptics.control.safety import Rule, SafetySupervisor
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
+from origami_haptics.errors import InputError
 from origami_haptics.haptics import _kernels as RK
 
 
@@ -243,3 +245,163 @@ def python_step(pipe, enc, fingers=None):
     pipe.backend.feed_watchdog()
     pipe.backend.tick()
     return out
+
+
+class PythonKinematicTrack:
+    """The Python form of ``control.fingers.KinematicTrack`` before its formulas were compiled (issue 22: an update
+    cost 220-310 µs of the 526 µs period on the project's VM): kept as the reference the compiled track is held
+    equal to (to rounding: the norms moved from numpy to plain sums). The shown pose of one moved object between its
+    updates: its twist carries it on for up to
+    ``horizon`` seconds after an update, and an update's difference from the shown pose is a correction that decays
+    linearly to zero over one update interval (an exponential average of the measured intervals), so the shown pose
+    is continuous; for an object that moves as its updates say the correction is zero.
+
+    Parameters
+    ----------
+    pose : array_like (7,)
+        Starting pose (x, y, z [m], qw, qx, qy, qz).
+    t : float
+        Its time [s] (the clock :meth:`sample` is called with).
+    horizon : float
+        Longest extrapolation [s] after the last update.
+    interval : float
+        Expected update interval [s] until one is measured (default 1/60 s).
+    """
+
+    def __init__(self, pose: object, t: float, *, horizon: float = 0.25, interval: float = 1.0 / 60.0) -> None:
+        p = np.asarray(pose, dtype=float)
+        if p.shape != (7,) or not np.all(np.isfinite(p)):
+            raise InputError(f"a pose is 7 finite numbers (x, y, z, qw, qx, qy, qz), got {pose!r}")
+        if not (math.isfinite(horizon) and horizon > 0):
+            raise InputError(f"extrapolation horizon must be > 0 s, got {horizon!r}")
+        if not (math.isfinite(interval) and interval > 0):
+            raise InputError(f"update interval must be > 0 s, got {interval!r}")
+        self.horizon, self.interval = float(horizon), float(interval)
+        self._p, self._q = p[:3].copy(), p[3:] / np.linalg.norm(p[3:])
+        self._v, self._w = np.zeros(3), np.zeros(3)
+        self._t = self._arrival = float(t)
+        self._dp, self._dr = np.zeros(3), np.zeros(3)  # correction (shown − new; rotation vector), decaying to 0
+        self._last: tuple | None = None  # the last update's stamp, position, quaternion (for the twist estimate)
+        self.updates = 0
+        self._cache()
+
+    def resting(self, t: float) -> bool:
+        """Whether the shown pose no longer changes from time ``t`` [s] until the next update (no twist and the
+        correction done, or the extrapolation over).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        bool
+        """
+        return (t - self._t >= self.interval and not (self._v.any() or self._w.any())) or t - self._t >= max(
+            self.horizon, self.interval)
+
+    def sample(self, t: float, correction: bool = True) -> tuple:
+        """The shown pose at time ``t`` [s] and the object's own twist.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        correction : bool
+            Include what is left of the last update's correction (False: the plain extrapolation).
+
+        Returns
+        -------
+        pose : list of 7 floats
+            x, y, z [m], qw, qx, qy, qz.
+        twist : list of 6 floats
+            [m/s, rad/s]; zero once the extrapolation is over.
+        """
+        # plain floats: this runs every haptic tick for every moving object (numpy's per-call cost would dominate)
+        dt = min(max(t - self._t, 0.0), self.horizon)
+        px, py, pz = self._pf
+        vx, vy, vz = self._vf
+        wx, wy, wz = self._wf
+        px, py, pz = px + vx * dt, py + vy * dt, pz + vz * dt
+        q = qmul(qexp(wx * dt, wy * dt, wz * dt), self._qf)
+        s = max(0.0, 1.0 - (t - self._t) / self.interval) if correction else 0.0  # what is left of the correction
+        if s > 0.0:
+            dx, dy, dz = self._dpf
+            px, py, pz = px + s * dx, py + s * dy, pz + s * dz
+            rx, ry, rz = self._drf
+            q = qmul(qexp(s * rx, s * ry, s * rz), q)
+        twist = np.array([vx, vy, vz, wx, wy, wz]) if (t - self._t) < self.horizon else np.zeros(6)
+        return np.array([px, py, pz, *q]), twist
+
+    def offset(self, pose: object, t: float) -> tuple:
+        """How far ``pose`` is from the pose shown at ``t``.
+
+        Parameters
+        ----------
+        pose : array_like, shape (7,)
+            x, y, z [m], qw, qx, qy, qz.
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        distance : float
+            [m].
+        angle : float
+            [rad].
+        """
+        p = np.asarray(pose, dtype=float)
+        shown, _ = self.sample(t)
+        dq = quat_multiply(p[3:] / np.linalg.norm(p[3:]), quat_conjugate(shown[3:]))
+        return float(np.linalg.norm(p[:3] - shown[:3])), float(2.0 * math.acos(min(1.0, abs(float(dq[0])))))
+
+    def _cache(self) -> None:
+        self._pf, self._qf = tuple(map(float, self._p)), tuple(map(float, self._q))
+        self._vf, self._wf = tuple(map(float, self._v)), tuple(map(float, self._w))
+        self._dpf, self._drf = tuple(map(float, self._dp)), tuple(map(float, self._dr))
+
+    def update(self, pose: object, velocity: object | None, t: float, stamp: float | None = None, *,
+               jump: bool = False) -> None:
+        """Take a new pose.
+
+        Parameters
+        ----------
+        pose : array_like (7,)
+            x, y, z [m], qw, qx, qy, qz (unit quaternion).
+        velocity : array_like (6,) or None
+            vx, vy, vz [m/s], wx, wy, wz [rad/s]; None: estimated from this pose and the previous update's.
+        t : float
+            Its arrival [s] on the track's clock.
+        stamp : float, optional
+            The sender's own time [s], used for the estimate when given (arrival times jitter).
+        jump : bool
+            Show the pose at once, with no correction and no estimate from before (a first update, a teleport).
+        """
+        p = np.asarray(pose, dtype=float)
+        shown, _ = self.sample(t)
+        stamp = float(t if stamp is None else stamp)
+        if jump:
+            self._last = None
+        if velocity is not None:
+            tw = np.asarray(velocity, dtype=float)
+            v, w = tw[:3].copy(), tw[3:].copy()
+        elif self._last is not None and stamp > self._last[0]:
+            t0, p0, q0 = self._last
+            v = (p[:3] - p0) / (stamp - t0)
+            w = rotvec_from_quat(quat_multiply(p[3:], quat_conjugate(q0))) / (stamp - t0)
+        else:
+            v, w = np.zeros(3), np.zeros(3)
+        if self.updates and not jump and 0.0 < t - self._arrival < self.horizon:
+            self.interval = 0.8 * self.interval + 0.2 * (t - self._arrival)  # exponential average of the interval
+        self._arrival = float(t)
+        self._last = (stamp, p[:3].copy(), p[3:].copy())
+        self._p, self._q, self._v, self._w, self._t = p[:3].copy(), p[3:].copy(), v, w, float(t)
+        if jump:
+            self._dp, self._dr = np.zeros(3), np.zeros(3)
+        else:
+            self._dp = shown[:3] - self._p
+            self._dr = rotvec_from_quat(quat_multiply(shown[3:], quat_conjugate(self._q)))
+        self.updates += 1
+        self._cache()
+

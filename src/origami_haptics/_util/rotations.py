@@ -19,7 +19,7 @@ import numpy as np
 from origami_haptics.errors import InputError
 
 __all__ = ["quat_to_matrix", "matrix_rows", "matrix_to_quat", "quat_multiply", "quat_conjugate", "quat_from_rotvec",
-           "rotvec_from_quat", "qmul", "qexp"]
+           "rotvec_from_quat", "qmul", "qexp", "qlog", "unit_rows"]
 
 
 def _unit(q: np.ndarray, what: str = "quaternion") -> np.ndarray:
@@ -83,10 +83,26 @@ def matrix_rows(w: float, x: float, y: float, z: float) -> list:
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if not n >= 1e-9 or not math.isfinite(n):
         raise InputError(f"quaternion must be finite and non-zero (norm ≥ 1e-9), got {[w, x, y, z]}")
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+    return list(unit_rows(w / n, x / n, y / n, z / n))
+
+
+def unit_rows(w: float, x: float, y: float, z: float) -> tuple:
+    """The rotation matrix of a unit quaternion, nine floats row by row, unchecked (the formula of
+    :func:`matrix_rows`; the compiled object tracks call it too, so it is plain arithmetic numba can compile).
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        A unit quaternion (dimensionless).
+
+    Returns
+    -------
+    tuple of float
+        R00, R01, R02, R10, ..., R22 (dimensionless).
+    """
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
             2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
@@ -218,11 +234,27 @@ def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
     numpy.ndarray, shape (3,)
         Axis × angle [rad], angle in [0, π].
     """
-    w = float(q[0])
-    v = np.asarray(q[1:4], dtype=float)
+    return np.array(qlog(float(q[0]), float(q[1]), float(q[2]), float(q[3])))
+
+
+def qlog(w: float, x: float, y: float, z: float) -> tuple:
+    """The rotation vector of the unit quaternion (w, x, y, z), the shorter way round, as a 3-tuple of floats (the
+    real-time form of :func:`rotvec_from_quat`; plain arithmetic, so the compiled object tracks call it too).
+
+    Parameters
+    ----------
+    w, x, y, z : float
+        A unit quaternion (dimensionless).
+
+    Returns
+    -------
+    tuple of float
+        Axis × angle [rad], angle in [0, π]; below a vector part of 1e-12 the first-order form 2 (x, y, z).
+    """
     if w < 0:  # q and −q are one rotation; w ≥ 0 is the one with angle ≤ π
-        w, v = -w, -v
-    s = float(np.linalg.norm(v))
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
     if s < 1e-12:
-        return 2.0 * v
-    return 2.0 * math.atan2(s, w) / s * v
+        return (2.0 * x, 2.0 * y, 2.0 * z)
+    k = 2.0 * math.atan2(s, w) / s
+    return (k * x, k * y, k * z)

@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from origami_haptics._util.rotations import (matrix_rows, matrix_to_quat, qexp, qmul, quat_conjugate, quat_multiply,
-                                             rotvec_from_quat)
+from origami_haptics._util.rotations import matrix_rows, matrix_to_quat
+from origami_haptics.control import _track_kernels as TK
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
 from origami_haptics.errors import InputError
 from origami_haptics.haptics.kinds import MOVABLE, ShapeKind
@@ -73,11 +73,20 @@ class FingerScene:
         self._Rflat = self._Rs.reshape(0, 9)  # the same memory, one row of nine per finger
         self._rows: list[list] = []  # the same, as nine floats row by row
         self._rows_goal: list[list] = []  # each world finger's last centre seen, three floats
-        self._tracks: dict[int, KinematicTrack] = {}  # each moved object's motion between updates
-        self._held: set[int] = set()  # moved objects at rest and placed there: nothing to write until an update
         self._parked: set[int] = set()  # world fingers released by a teleport while inside an object
         # what each grounded object is, once (the bridge moves objects every tick): its kind if it can move, else None
         self._kind = [k if (k := ShapeKind.of(o)) in MOVABLE else None for o in world.grounded]
+        # each moved object's motion between updates: one track row per grounded object (row = object index), all
+        # sampled and written into the world in two compiled calls a tick; an object never moved, or at rest and
+        # placed there, is "held" (nothing to write until its next update)
+        ng = len(world.grounded)
+        self._tracks: dict[int, KinematicTrack] = {}
+        self._track_store = np.zeros((ng, TK.N_TRACK))
+        self._track_objects = np.arange(ng, dtype=np.int64)
+        self._track_boxes = np.array([k == ShapeKind.BOX for k in self._kind], dtype=bool).reshape(ng)
+        self._track_held = np.ones(ng, dtype=bool)
+        self._track_moved = np.zeros(ng, dtype=bool)
+        self._track_rows = np.zeros((ng, 12))
 
     def warm_up(self, n_fingers: int = 2) -> int:
         """Run every rendering path a tick can reach once, on a deep copy of this scene (the first call of a
@@ -138,8 +147,11 @@ class FingerScene:
             raise InputError(f"object {index} is a {type(w.grounded[index]).__name__}: only boxes and spheres move")
         p = np.array(pose, dtype=float).reshape(7)
         v = None if velocity is None else np.array(velocity, dtype=float).reshape(6)
-        n = float(np.linalg.norm(p[3:]))
-        if not (np.all(np.isfinite(p)) and (v is None or np.all(np.isfinite(v))) and n > 1e-9):
+        # plain floats: this runs for every update of every moved object (60-90 Hz each), in the loop's thread
+        isfinite = math.isfinite
+        qw, qx, qy, qz = p[3:].tolist()
+        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        if not (all(map(isfinite, p.tolist())) and (v is None or all(map(isfinite, v.tolist()))) and n > 1e-9):
             raise InputError(f"object pose must be finite with a non-zero quaternion, got {pose!r} / {velocity!r}")
         p[3:] /= n
         tr = self._tracks.get(index)
@@ -147,14 +159,15 @@ class FingerScene:
             o = w.grounded[index]
             q0 = matrix_to_quat(o.R) if self._kind[index] == ShapeKind.BOX else np.array([1.0, 0.0, 0.0, 0.0])
             tr = self._tracks[index] = KinematicTrack(np.concatenate([o.centre, q0]), t,
-                                                      horizon=max(self.object_lifetime, 1e-9))
+                                                      horizon=max(self.object_lifetime, 1e-9),
+                                                      store=self._track_store, row=index)
             jump = True
         else:
             jump = False
         dist, angle = tr.offset(p, t)
         teleport = bool(teleport) or dist > TELEPORT_DISTANCE or angle > TELEPORT_ANGLE
         tr.update(p, v, t, stamp, jump=jump or teleport)
-        self._held.discard(index)
+        self._track_held[index] = False
         self._place(index, t, teleport)
         return teleport
 
@@ -182,8 +195,9 @@ class FingerScene:
         while len(fmap) < n:
             fmap.append(-1)
             self._seen_at.append(-math.inf)
-        for i in self._tracks:
-            self._place(i, t)
+        if self._tracks and TK.place_all(self._track_store, self._track_boxes, self._track_held, t, self._track_rows,
+                                         self._track_moved):
+            w.move_objects(self._track_objects, self._track_rows, self._track_boxes, self._track_moved)
         isfinite = math.isfinite
         for i, row in enumerate(f.tolist()):  # plain floats: a handful of numbers per finger, every tick
             if not all(map(isfinite, row)):
@@ -244,18 +258,17 @@ class FingerScene:
     def _place(self, index: int, t: float, teleport: bool = False) -> None:
         """Write moved object ``index``'s pose at time ``t`` (its track's) into the world; the world carries the
         fingers touching it (:meth:`haptics.bodies.World.move_object`), or releases them after a teleport."""
-        if index in self._held:
+        if self._track_held[index]:
             return  # at rest and placed there: nothing moves until the next update
-        tr = self._tracks[index]
-        pose, _ = tr.sample(t)
-        if tr.resting(t):
-            self._held.add(index)
-        c = pose[0:3].tolist()
-        R = matrix_rows(*pose[3:7].tolist()) if self._kind[index] == ShapeKind.BOX else None
+        box = bool(self._track_boxes[index])
+        row = self._track_rows[index]
+        if TK.placement(self._track_store[index], t, box, row):
+            self._track_held[index] = True
         if teleport:
-            self._parked.update(self.world.teleport_object(index, c, R))
+            self._parked.update(self.world.teleport_object(index, row[0:3].tolist(),
+                                                           row[3:12].tolist() if box else None))
         else:
-            self.world.move_object(index, c, R)
+            self.world.move_object(index, row[0:3], row[3:12] if box else None)
 
     def record(self) -> tuple:
         """The fingers, proxies, contacts, wrenches and bodies of the last tick, copies.
@@ -301,6 +314,9 @@ class KinematicTrack:
     linearly to zero over one update interval (an exponential average of the measured intervals), so the shown pose
     is continuous; for an object that moves as its updates say the correction is zero.
 
+    The state is one row of floats (:mod:`._track_kernels`, which holds the formulas, compiled): a scene keeps the
+    rows of all its objects in one array (``store``) and samples them all in one compiled call per tick.
+
     Parameters
     ----------
     pose : array_like (7,)
@@ -311,9 +327,14 @@ class KinematicTrack:
         Longest extrapolation [s] after the last update.
     interval : float
         Expected update interval [s] until one is measured (default 1/60 s).
+    store : numpy.ndarray, shape (n, 33), optional
+        The array that holds the track's row (a scene's); default: a row of its own.
+    row : int
+        The track's row in ``store``.
     """
 
-    def __init__(self, pose: object, t: float, *, horizon: float = 0.25, interval: float = 1.0 / 60.0) -> None:
+    def __init__(self, pose: object, t: float, *, horizon: float = 0.25, interval: float = 1.0 / 60.0,
+                 store: np.ndarray | None = None, row: int = 0) -> None:
         p = np.asarray(pose, dtype=float)
         if p.shape != (7,) or not np.all(np.isfinite(p)):
             raise InputError(f"a pose is 7 finite numbers (x, y, z, qw, qx, qy, qz), got {pose!r}")
@@ -321,14 +342,36 @@ class KinematicTrack:
             raise InputError(f"extrapolation horizon must be > 0 s, got {horizon!r}")
         if not (math.isfinite(interval) and interval > 0):
             raise InputError(f"update interval must be > 0 s, got {interval!r}")
-        self.horizon, self.interval = float(horizon), float(interval)
-        self._p, self._q = p[:3].copy(), p[3:] / np.linalg.norm(p[3:])
-        self._v, self._w = np.zeros(3), np.zeros(3)
-        self._t = self._arrival = float(t)
-        self._dp, self._dr = np.zeros(3), np.zeros(3)  # correction (shown − new; rotation vector), decaying to 0
-        self._last: tuple | None = None  # the last update's stamp, position, quaternion (for the twist estimate)
-        self.updates = 0
-        self._cache()
+        n = float(np.linalg.norm(p[3:]))
+        if not n > 1e-9:
+            raise InputError(f"a pose's quaternion must be non-zero, got {pose!r}")
+        # the store itself is kept, not a view of its row: a deep copy of a scene copies the store once and its
+        # tracks keep pointing into that copy
+        self._store = np.zeros((1, TK.N_TRACK)) if store is None else store
+        self._row = int(row)
+        self._store[self._row] = TK.new_track(np.concatenate([p[:3], p[3:] / n]), float(t), float(horizon),
+                                              float(interval))
+        self._shown, self._twist = np.empty(7), np.empty(6)  # the kernels' scratch
+
+    @property
+    def state(self) -> np.ndarray:
+        """The track's row (:mod:`._track_kernels` fields), a view."""
+        return self._store[self._row]
+
+    @property
+    def horizon(self) -> float:
+        """Longest extrapolation after an update [s]."""
+        return float(self._store[self._row, TK.T_HORIZON])
+
+    @property
+    def interval(self) -> float:
+        """The update interval's running average [s] (the correction's decay time)."""
+        return float(self._store[self._row, TK.T_INTERVAL])
+
+    @property
+    def updates(self) -> int:
+        """Updates taken."""
+        return int(self._store[self._row, TK.T_UPDATES])
 
     def resting(self, t: float) -> bool:
         """Whether the shown pose no longer changes from time ``t`` [s] until the next update (no twist and the
@@ -343,8 +386,7 @@ class KinematicTrack:
         -------
         bool
         """
-        return (t - self._t >= self.interval and not (self._v.any() or self._w.any())) or t - self._t >= max(
-            self.horizon, self.interval)
+        return bool(TK.resting(self._store[self._row], float(t)))
 
     def sample(self, t: float, correction: bool = True) -> tuple:
         """The shown pose at time ``t`` [s] and the object's own twist.
@@ -358,26 +400,14 @@ class KinematicTrack:
 
         Returns
         -------
-        pose : list of 7 floats
+        pose : numpy.ndarray, shape (7,)
             x, y, z [m], qw, qx, qy, qz.
-        twist : list of 6 floats
+        twist : numpy.ndarray, shape (6,)
             [m/s, rad/s]; zero once the extrapolation is over.
         """
-        # plain floats: this runs every haptic tick for every moving object (numpy's per-call cost would dominate)
-        dt = min(max(t - self._t, 0.0), self.horizon)
-        px, py, pz = self._pf
-        vx, vy, vz = self._vf
-        wx, wy, wz = self._wf
-        px, py, pz = px + vx * dt, py + vy * dt, pz + vz * dt
-        q = qmul(qexp(wx * dt, wy * dt, wz * dt), self._qf)
-        s = max(0.0, 1.0 - (t - self._t) / self.interval) if correction else 0.0  # what is left of the correction
-        if s > 0.0:
-            dx, dy, dz = self._dpf
-            px, py, pz = px + s * dx, py + s * dy, pz + s * dz
-            rx, ry, rz = self._drf
-            q = qmul(qexp(s * rx, s * ry, s * rz), q)
-        twist = np.array([vx, vy, vz, wx, wy, wz]) if (t - self._t) < self.horizon else np.zeros(6)
-        return np.array([px, py, pz, *q]), twist
+        pose, twist = np.empty(7), np.empty(6)
+        TK.sample(self._store[self._row], float(t), bool(correction), pose, twist)
+        return pose, twist
 
     def offset(self, pose: object, t: float) -> tuple:
         """How far ``pose`` is from the pose shown at ``t``.
@@ -396,15 +426,9 @@ class KinematicTrack:
         angle : float
             [rad].
         """
-        p = np.asarray(pose, dtype=float)
-        shown, _ = self.sample(t)
-        dq = quat_multiply(p[3:] / np.linalg.norm(p[3:]), quat_conjugate(shown[3:]))
-        return float(np.linalg.norm(p[:3] - shown[:3])), float(2.0 * math.acos(min(1.0, abs(float(dq[0])))))
-
-    def _cache(self) -> None:
-        self._pf, self._qf = tuple(map(float, self._p)), tuple(map(float, self._q))
-        self._vf, self._wf = tuple(map(float, self._v)), tuple(map(float, self._w))
-        self._dpf, self._drf = tuple(map(float, self._dp)), tuple(map(float, self._dr))
+        p = np.asarray(pose, dtype=float).reshape(7)
+        d, a = TK.offset(self._store[self._row], p, float(t), self._shown, self._twist)
+        return float(d), float(a)
 
     def update(self, pose: object, velocity: object | None, t: float, stamp: float | None = None, *,
                jump: bool = False) -> None:
@@ -423,30 +447,11 @@ class KinematicTrack:
         jump : bool
             Show the pose at once, with no correction and no estimate from before (a first update, a teleport).
         """
-        p = np.asarray(pose, dtype=float)
-        shown, _ = self.sample(t)
-        stamp = float(t if stamp is None else stamp)
-        if jump:
-            self._last = None
-        if velocity is not None:
-            tw = np.asarray(velocity, dtype=float)
-            v, w = tw[:3].copy(), tw[3:].copy()
-        elif self._last is not None and stamp > self._last[0]:
-            t0, p0, q0 = self._last
-            v = (p[:3] - p0) / (stamp - t0)
-            w = rotvec_from_quat(quat_multiply(p[3:], quat_conjugate(q0))) / (stamp - t0)
-        else:
-            v, w = np.zeros(3), np.zeros(3)
-        if self.updates and not jump and 0.0 < t - self._arrival < self.horizon:
-            self.interval = 0.8 * self.interval + 0.2 * (t - self._arrival)  # exponential average of the interval
-        self._arrival = float(t)
-        self._last = (stamp, p[:3].copy(), p[3:].copy())
-        self._p, self._q, self._v, self._w, self._t = p[:3].copy(), p[3:].copy(), v, w, float(t)
-        if jump:
-            self._dp, self._dr = np.zeros(3), np.zeros(3)
-        else:
-            self._dp = shown[:3] - self._p
-            self._dr = rotvec_from_quat(quat_multiply(shown[3:], quat_conjugate(self._q)))
-        self.updates += 1
-        self._cache()
+        p = np.asarray(pose, dtype=float).reshape(7)
+        v = _NO_TWIST if velocity is None else np.asarray(velocity, dtype=float).reshape(6)
+        t = float(t)
+        TK.update(self._store[self._row], p, v, velocity is not None, t, t if stamp is None else float(stamp),
+                  bool(jump), self._shown, self._twist)
 
+
+_NO_TWIST = np.zeros(6)  # the kernel's twist argument when none is given (read only)

@@ -341,3 +341,15 @@ def move_grounded(P, index, pose, has_rotation, out, fstate):
             RK.carry_state(fstate[f], c_old, c_new, R_delta, RK.twist_about(R_delta, n[0], n[1], n[2]))
             carried += 1
     return carried
+
+
+@_jit
+def move_grounded_rows(P, objects, rows, has_rotation, moved, out, fstate):
+    """:func:`move_grounded` for each object ``objects[k]`` with ``moved[k]``, to ``rows[k]`` (centre, then its
+    rotation row by row when ``has_rotation[k]``): the moved objects of one tick in one call. Returns the number of
+    fingers carried."""
+    carried = 0
+    for k in range(objects.shape[0]):
+        if moved[k]:
+            carried += move_grounded(P, objects[k], rows[k], has_rotation[k], out, fstate)
+    return carried

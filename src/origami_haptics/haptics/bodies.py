@@ -39,7 +39,8 @@ from origami_haptics.haptics.kinds import ShapeKind
 from origami_haptics.haptics._geometry import nearest
 from origami_haptics.haptics._godobject import push_out
 from origami_haptics.haptics._body_kernels import (_CD, _CG, _DANG, _I, _KG, _KIND, _MASS, _MUG, _SIZE,  # noqa: F401
-                                                  NB_PAR, NB_STATE, body_step, move_grounded, world_tick)
+                                                  NB_PAR, NB_STATE, body_step, move_grounded,
+                                                  move_grounded_rows, world_tick)
 from origami_haptics.haptics.rendering import FingerContact, RenderOutput, _output
 from origami_haptics.haptics.rigid import RigidBody
 from origami_haptics.haptics.shapes import Box, Plane, Scene, Sphere
@@ -261,6 +262,28 @@ class World:
             buf[0:3] = centre
             buf[3:12] = np.asarray(rotation, dtype=float).reshape(9)
         move_grounded(self._P, index, buf, rotation is not None, self.out, self._fstate)
+
+    def move_objects(self, objects: np.ndarray, rows: np.ndarray, has_rotation: np.ndarray,
+                     moved: np.ndarray) -> int:
+        """:meth:`move_object` for several grounded objects at once, one compiled call (the moved objects of one
+        tick).
+
+        Parameters
+        ----------
+        objects : numpy.ndarray of int64, shape (n,)
+            Grounded boxes or spheres (the caller checks them).
+        rows : numpy.ndarray, shape (n, 12)
+            Each one's new centre [m], then (when ``has_rotation``) a box's rotation row by row (dimensionless).
+        has_rotation : numpy.ndarray of bool, shape (n,)
+        moved : numpy.ndarray of bool, shape (n,)
+            Which rows to apply.
+
+        Returns
+        -------
+        int
+            Fingers carried along.
+        """
+        return move_grounded_rows(self._P, objects, rows, has_rotation, moved, self.out, self._fstate)
 
     def restart_finger(self, finger: int, centre: object) -> bool:
         """Forget finger ``finger``'s contact (proxy, friction and torsion history, port energy) and restart its proxy
