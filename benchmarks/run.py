@@ -109,7 +109,7 @@ def speed_reference() -> float:
 
 
 def scene_ticks(m, n: int) -> None:
-    """The whole rendering tick with a scene, as the bridge runs it: one ``HapticPipeline.step`` with its record (sense,
+    """The whole rendering tick with a scene, as the real-time loop runs it: one ``HapticPipeline.step`` (sense,
     render a plane and a kinematic box the finger presses 1 mm into, clip, command, PID, safety, write, the simulated
     device), the box at rest, then streamed at 90 Hz (an update every 21st tick, extrapolated between: the bridge's
     case), then given a new pose every tick (the worst case). Each tick timed alone, the update included: median and
@@ -151,7 +151,7 @@ def scene_ticks(m, n: int) -> None:
             a = time.perf_counter()
             if moving:
                 pipe.set_object_pose(1, pose, None)
-            pipe.step(finger)
+            pipe.step(finger, record=False)  # as the real-time loop steps (device/loop.py); a record: below
             ts[i] = time.perf_counter() - a
             plant[i] = spent[0]
         assert pipe.fault is None, pipe.fault
@@ -160,6 +160,14 @@ def scene_ticks(m, n: int) -> None:
         print(f"{'pipeline tick, scene, ' + label:<48}{p50:>8.1f} µs   p99 {p99:.1f} µs (the period is "
               f"{1e6 / pipe.rate:.0f} µs)")
         print(f"{'  the same without the simulated plant':<48}{q50:>8.1f} µs   p99 {q99:.1f} µs (goal p99 ≤ 40 µs)")
+    # the record a hook takes now and then (the view at 30-60 Hz, the bridge's state stream at its rate)
+    ts = np.empty(2000)
+    for i in range(ts.size):
+        a = time.perf_counter()
+        pipe.snapshot()
+        ts[i] = time.perf_counter() - a
+    print(f"{'  a record of the tick (snapshot), when taken':<48}{np.median(ts) * 1e6:>8.1f} µs   p99 "
+          f"{np.percentile(ts, 99) * 1e6:.1f} µs")
     pipe.close()
 
 

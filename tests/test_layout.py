@@ -158,6 +158,8 @@ def test_result_objects_with_figures_have_plot(where, name):
 
 #: Imports of another subpackage's private module or name, each with its reason; nothing else may do it.
 _PRIVATE_CROSSINGS = {
+    ("origami_haptics.control._scene_kernels", "origami_haptics.haptics._body_kernels"):
+        "the rendering tick steps the world inside its one compiled call (World.kernel_arrays hands it the arrays)",
     ("origami_haptics.sim.plant", "origami_haptics.mechanism._chain_kernels"): "compiled plant: compiled kinematics",
     ("origami_haptics.sim.plant", "origami_haptics.mechanism._fourbar_kernels"): "compiled plant: the four-bar",
     ("origami_haptics.sim.plant", "origami_haptics.mechanism._jacobian_kernels"): "compiled plant: dp/dq",

@@ -188,13 +188,13 @@ def numpy_move_object(world, index, centre, rotation=None):
 def numpy_record(scene):
     """FingerScene.record as it was: one RenderOutput per finger (World.output)."""
     w = scene.world
-    n = len(scene._finger_map)
+    n = len(scene._fmap)  # (the scene's finger map became an array, _fmap, when its tick was compiled)
     finger = np.full((n, 3), np.nan)
     proxy = np.full((n, 3), np.nan)
     contact = np.zeros(n, dtype=np.int64)
     twist = np.zeros(n, dtype=bool)
     wrench = np.zeros((n, 6))
-    for i, k in enumerate(scene._finger_map):
+    for i, k in enumerate(scene._fmap.tolist()):
         if k >= 0:
             o = w.output(k)
             finger[i] = scene._goals[k]

@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from origami_haptics._util.rotations import matrix_rows, matrix_to_quat
+from origami_haptics.control import _scene_kernels as SK
 from origami_haptics.control import _track_kernels as TK
 from origami_haptics.control.tick import CONTACT_FREE, CONTACT_SLIP, CONTACT_STICK
 from origami_haptics.errors import InputError
@@ -65,15 +66,15 @@ class FingerScene:
         self._R_fd = np.ascontiguousarray(device_rotation, dtype=float)
         if self._R_fd.shape != (3, 3):
             raise InputError(f"device_rotation must be a 3 × 3 rotation matrix, got shape {self._R_fd.shape}")
-        self._fd = self._R_fd.ravel().tolist()  # row by row, plain floats for the per-tick wrench
-        self._seen_at: list[float] = []
-        self._finger_map: list[int] = []  # world finger index of each input finger (−1: not yet seen)
-        self._goals = np.zeros((0, 3))
+        self._fd_a = np.ascontiguousarray(self._R_fd.ravel())  # row by row, for the per-tick wrench
+        self._seen = np.zeros(0)  # when each input finger was last seen [s] (−inf: never)
+        self._fmap = np.zeros(0, dtype=np.int64)  # world finger index of each input finger (−1: not yet seen)
+        self._goals = np.zeros((0, 3))  # each world finger's goal (its centre, or its proxy while parked)
+        self._centres = np.zeros((0, 3))  # each world finger's last centre seen
         self._Rs = np.zeros((0, 3, 3))  # each world finger's orientation, the last one seen
         self._Rflat = self._Rs.reshape(0, 9)  # the same memory, one row of nine per finger
-        self._rows: list[list] = []  # the same, as nine floats row by row
-        self._rows_goal: list[list] = []  # each world finger's last centre seen, three floats
         self._parked: set[int] = set()  # world fingers released by a teleport while inside an object
+        self._compiled = True  # the common tick in one compiled call (False: always the Python form; for the tests)
         # what each grounded object is, once (the bridge moves objects every tick): its kind if it can move, else None
         self._kind = [k if (k := ShapeKind.of(o)) in MOVABLE else None for o in world.grounded]
         # each moved object's motion between updates: one track row per grounded object (row = object index), all
@@ -190,19 +191,39 @@ class FingerScene:
         """
         w = self.world
         f = np.asarray(fingers, dtype=float).reshape(-1, 7)
+        if not (f.flags.c_contiguous and f.flags.writeable):  # the compiled tick's one array type (no new signature)
+            f = np.array(f, dtype=float, order="C")
         n = f.shape[0]
-        fmap = self._finger_map
-        while len(fmap) < n:
-            fmap.append(-1)
-            self._seen_at.append(-math.inf)
+        if self._fmap.shape[0] < n:  # input fingers never seen before: not yet in the world
+            grow = n - self._fmap.shape[0]
+            self._fmap = np.concatenate([self._fmap, np.full(grow, -1, dtype=np.int64)])
+            self._seen = np.concatenate([self._seen, np.full(grow, -math.inf)])
         if self._tracks and TK.place_all(self._track_store, self._track_boxes, self._track_held, t, self._track_rows,
                                          self._track_moved):
             w.move_objects(self._track_objects, self._track_rows, self._track_boxes, self._track_moved)
+        if w.fingers and not self._parked and self._compiled:
+            # the common tick in one compiled call (control._scene_kernels); PYTHON: nothing stepped, do it below
+            try:
+                code = SK.render_tick(f, self._fmap, self._centres, self._seen, t, self._goals, self._Rflat, self._fd_a,
+                                      wrench, *w.kernel_arrays(), self.period)
+            except BaseException:  # as before the tick: no wrench from a world that failed to step
+                wrench[:] = 0.0
+                raise
+            if code != SK.PYTHON:
+                return t - self._seen[0] if n else math.inf
+        self._render_python(w, f, t, wrench)
+        return t - self._seen[0] if n else math.inf
+
+    def _render_python(self, w: object, f: np.ndarray, t: float, wrench: np.ndarray) -> None:
+        """:meth:`render`'s tick when the compiled one cannot take it: a finger seen for the first time (tested clear
+        of every object, then added), a finger parked inside an object after a teleport, a zero quaternion (which
+        raises here)."""
+        fmap = self._fmap
         isfinite = math.isfinite
-        for i, row in enumerate(f.tolist()):  # plain floats: a handful of numbers per finger, every tick
+        for i, row in enumerate(f.tolist()):  # plain floats: a handful of numbers per finger
             if not all(map(isfinite, row)):
                 continue
-            k = fmap[i]
+            k = int(fmap[i])
             if k < 0:
                 if w.clearance(row[0], row[1], row[2]) < self.radius:
                     # it starts inside an object: no proxy yet, no force, until it comes out (tested here with one
@@ -212,48 +233,37 @@ class FingerScene:
                     w.add_finger(f[i, :3], radius=self.radius, rate=self.rate)
                 except ValueError:  # it starts inside an object: no proxy yet, no force, until it comes out
                     continue
-                k = fmap[i] = len(w.fingers) - 1
+                k = len(w.fingers) - 1
+                fmap[i] = k
                 self._goals = np.vstack([self._goals, f[i, None, :3]])
+                self._centres = np.vstack([self._centres, f[i, None, :3]])
                 self._Rs = np.concatenate([self._Rs, np.eye(3)[None]])
                 self._Rflat = self._Rs.reshape(-1, 9)
-                self._rows.append([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
-                self._rows_goal.append(None)
-            g = self._rows_goal[k] = row[0:3]
+            g = row[0:3]
+            self._centres[k] = g
             if k in self._parked:  # released inside an object by a teleport: held clear until the finger is out
                 if not w.restart_finger(k, g):
                     g = w.fingers[k].state.proxy.tolist()
                 else:
                     self._parked.discard(k)
             self._goals[k] = g
-            r = self._rows[k] = matrix_rows(row[3], row[4], row[5], row[6])
-            self._Rflat[k] = r
-            self._seen_at[i] = t
-        age = t - self._seen_at[0] if n else math.inf
+            self._Rflat[k] = matrix_rows(row[3], row[4], row[5], row[6])
+            self._seen[i] = t
+        n = f.shape[0]
         if not w.fingers:
             wrench[:] = 0.0
-            return age
+            return
         try:
             out = w.tick(self._goals, self._Rs, dt=self.period)
         except BaseException:  # as before the tick: no wrench from a world that failed to step
             wrench[:] = 0.0
             raise
-        k0 = fmap[0] if n else -1
+        k0 = int(fmap[0]) if n else -1
         if k0 < 0:
             wrench[:] = 0.0
-            return age
-        # the wrench into the device frame: Rdᵀ o with Rd = R0 R_fd (world_R_device), as (R_fdᵀ (R0ᵀ o)) in floats
-        o = out[k0].tolist()
-        r, a = self._rows[k0], self._fd
-        fx, fy, fz, tn, nx, ny, nz = o[0], o[1], o[2], o[3], o[4], o[5], o[6]
-        gx = r[0] * fx + r[3] * fy + r[6] * fz
-        gy = r[1] * fx + r[4] * fy + r[7] * fz
-        gz = r[2] * fx + r[5] * fy + r[8] * fz
-        hx = r[0] * nx + r[3] * ny + r[6] * nz  # R0ᵀ n: the torque is tn n, only its device-z part is rendered
-        hy = r[1] * nx + r[4] * ny + r[7] * nz
-        hz = r[2] * nx + r[5] * ny + r[8] * nz
-        wrench[:] = (a[0] * gx + a[3] * gy + a[6] * gz, a[1] * gx + a[4] * gy + a[7] * gz,
-                     a[2] * gx + a[5] * gy + a[8] * gz, tn * (a[2] * hx + a[5] * hy + a[8] * hz))
-        return age
+            return
+        # the wrench into the device frame: Rdᵀ o with Rd = R0 R_fd (world_R_device), as (R_fdᵀ (R0ᵀ o))
+        SK.device_wrench(out[k0], self._Rflat[k0], self._fd_a, wrench)
 
     def _place(self, index: int, t: float, teleport: bool = False) -> None:
         """Write moved object ``index``'s pose at time ``t`` (its track's) into the world; the world carries the
@@ -283,7 +293,8 @@ class FingerScene:
             (x, y, z [m], qw, qx, qy, qz).
         """
         w = self.world
-        fmap = self._finger_map
+        fmap = self._fmap.tolist()
+        centres = self._centres.tolist()
         res = iter(w.outputs([k for k in fmap if k >= 0]))  # plain numbers, one row per finger in the world
         nan3 = [math.nan] * 3
         finger, proxy, contact, twist, wrench = [], [], [], [], []
@@ -296,7 +307,7 @@ class FingerScene:
                 wrench.append([0.0] * 6)
                 continue
             p, force, torque, touching, sliding, twisting = next(res)
-            finger.append(self._rows_goal[k])
+            finger.append(centres[k])
             proxy.append(p)
             contact.append(CONTACT_FREE if not touching else (CONTACT_SLIP if sliding else CONTACT_STICK))
             twist.append(touching and twisting)

@@ -96,6 +96,7 @@ class World:
         self.out = np.zeros((0, RK.NOUT))
         self._move = np.zeros(12)  # move_object's centre and rotation for the kernel (it runs every tick)
         self._all_r = False  # whether every finger's _has_r is set (tick with an array of rotations sets them once)
+        self._kernel_args: tuple | None = None  # kernel_arrays()'s tuple, until a finger is added
         self._sync_rows()
 
     def _sync_rows(self) -> None:
@@ -177,6 +178,7 @@ class World:
         self._Rs = np.concatenate([self._Rs, np.eye(3)[None]])
         self._goals = np.vstack([self._goals, fc._state[None, 0:3]])
         self.out = np.zeros((len(self.fingers), RK.NOUT))
+        self._kernel_args = None  # its arrays were replaced
         return fc
 
     def tick(self, goals: object, rotations: list | None = None, *, dt: float) -> np.ndarray:
@@ -221,6 +223,24 @@ class World:
         world_tick(self._kinds, self._P, self._M, self._T, self._fstate, self._goals, self._Rs, self._has_r,
                    self._fpar, self.out, self._bpar, self._bstate, self._planes, len(self.grounded), self.gravity, dt)
         return self.out
+
+    def kernel_arrays(self) -> tuple:
+        """The arrays :func:`_body_kernels.world_tick` steps, in its argument order up to ``dt`` (kinds, packed
+        scene rows, meshes, fingertip states, goals, rotations, rotation flags, fingertip parameters, output rows,
+        body parameters, body states, planes, number of grounded objects, gravity), for a compiled caller that
+        steps the world inside its own kernel (the haptic pipeline's rendering tick, ``control._scene_kernels``),
+        writing the goals and rotations and setting every rotation flag itself. The same tuple until a finger is
+        added (which replaces the arrays).
+
+        Returns
+        -------
+        tuple
+        """
+        if self._kernel_args is None:
+            self._kernel_args = (self._kinds, self._P, self._M, self._T, self._fstate, self._goals, self._Rs,
+                                 self._has_r, self._fpar, self.out, self._bpar, self._bstate, self._planes,
+                                 len(self.grounded), self.gravity)
+        return self._kernel_args
 
     def step(self, dt: float) -> None:
         """Advance the bodies by ``dt`` [s] with no fingers rendered (they keep their state).
