@@ -72,6 +72,9 @@ def test_every_rule_the_supervisor_checks_is_in_the_table_once() -> None:
     dispatched = re.findall(r"code == (\w+)", inspect.getsource(SK.check_rules.py_func))
     assert sorted(dispatched) == sorted(r.name for r in listed), (dispatched, listed)
     assert {getattr(SK, r.name) for r in listed} == set(ORDER.tolist())
+    # each record carries its own code (the branch above runs it) and its own words
+    assert [r.code for r in RULES] == [getattr(SK, r.rule.name) for r in RULES]
+    assert len({r.code for r in RULES}) == len(RULES) and all(callable(r.words) for r in RULES)
     # the two rules Python latches (a stop, an exception in the tick) are not checked by the compiled rules
     assert set(RULE_CODES) - set(listed) == {Rule.STOP, Rule.ERROR}
 

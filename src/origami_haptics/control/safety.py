@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 from origami_haptics.control import _safety_kernels as SK
@@ -50,7 +50,8 @@ class Rule(str, Enum):
 
 @dataclass(frozen=True)
 class RuleSpec:
-    """One safety rule as data: what it watches, when it fires, which limits it uses, how fast it detects.
+    """One safety rule as data: what it watches, when it fires, which limits it uses, how fast it detects, its
+    code in the compiled check and how a trip of it is worded.
 
     Attributes
     ----------
@@ -61,38 +62,109 @@ class RuleSpec:
         The :class:`SafetyLimits` fields (or model values) it uses.
     detection : str
         Its detection time: the time to zero current, since a trip writes zero on the same tick.
+    code : int
+        Its code in the compiled check (``_safety_kernels``: ``check_rules`` runs its function for this code).
+    words : callable
+        ``words(supervisor, backend_fault) -> str``: the reason of a trip, from the numbers the compiled check left
+        in the record's ``trip_*`` fields.
     """
 
     rule: Rule
     fires_when: str
     limits: tuple
     detection: str
+    code: int
+    words: Callable[["SafetySupervisor", "str | None"], str]
+
+
+# the reasons in words, one per rule (the compiled check leaves the leg or axis in trip_leg and the numbers it
+# quotes in trip_value / trip_vec)
+def _say_gap(s: "SafetySupervisor", fault: str | None) -> str:
+    return (f"{s.data.trip_value[0] * 1e3:.1f} ms since the last write (limit {s.limits.max_gap * 1e3:.1f} ms): "
+            "the loop was starved or blocked")
+
+
+def _say_non_finite(s: "SafetySupervisor", fault: str | None) -> str:
+    return "non-finite value in encoder angles, pose, target or candidate currents"
+
+
+def _say_assembly(s: "SafetySupervisor", fault: str | None) -> str:
+    return (f"the encoders read motor angles {np.degrees(s.data.trip_vec).round(2)}° at which the mechanism cannot "
+            "be assembled (encoder fault or wrong calibration)")
+
+
+def _say_speed(s: "SafetySupervisor", fault: str | None) -> str:
+    d = s.data
+    return (f"leg {d.trip_leg + 1}'s encoder moved {math.degrees(d.trip_value[0]):.3g}° in one tick, faster than the "
+            f"motor can turn (limit {math.degrees(s.max_step):.3g}°): lost counts, a glitch or a runaway")
+
+
+def _say_backend(s: "SafetySupervisor", fault: str | None) -> str:
+    return f"hardware fault: {fault}"
+
+
+def _say_current(s: "SafetySupervisor", fault: str | None) -> str:
+    d = s.data
+    return (f"candidate current {d.trip_value[0]:.4g} A on leg {d.trip_leg + 1} beyond the limit "
+            f"{s.current_limit:.4g} A")
+
+
+def _say_stall(s: "SafetySupervisor", fault: str | None) -> str:
+    d, lim = s.data, s.limits
+    v = d.trip_value
+    counts = v[2] / s._stall_move * lim.stall_counts
+    why = "moves against it (flipped encoder or motor sign)" if d.trip_vec[0] == 1.0 else \
+        "stays still with no load at the measured pose that would hold it (frozen encoder or jam)"
+    return (f"leg {d.trip_leg + 1}: current saturated at {v[0]:+.3g} A for {int(v[1]) * s.period * 1e3:.1f} ms "
+            f"and its encoder moved {counts:+.0f} counts along it: it {why}")
+
+
+def _say_tracking(s: "SafetySupervisor", fault: str | None) -> str:
+    d, k = s.data, s.data.trip_leg
+    v, tr = d.trip_value, s._track.tolist()
+    unit, f = ("°", math.degrees(1)) if k == 3 else ("mm", 1e3)
+    return (f"the pose has been off its target by {v[0] * f:.3g} {unit} along {'xyzθ'[k]} for "
+            f"{int(v[1]) * s.period * 1e3:.1f} ms (limit {tr[k] * f:.3g} {unit} for "
+            f"{s.limits.tracking_window * 1e3:.1f} ms)")
+
+
+def _say_box(s: "SafetySupervisor", fault: str | None) -> str:
+    vec = s.data.trip_vec
+    return (f"the pose {np.round(vec[:3] * 1e3, 2)} mm, {math.degrees(vec[3]):.2f}° left the task box and its "
+            "margin")
 
 
 #: Every rule, in the order :meth:`SafetySupervisor.check` applies them (tests/test_safety_rules.py injects faults
 #: in every combination and checks that the first of them here is the reason). The compiled check applies them in
-#: this order (:data:`ORDER`). Adding a rule: a record here, its code in :data:`RULE_CODES`, its function in
-#: ``_safety_kernels`` (dispatched by ``check_rules``), its words in :meth:`SafetySupervisor.explain`, and a
-#: fault-injection test.
+#: this order (:data:`ORDER`) and the README's fault table is made from it. Adding a rule: its record here (with
+#: its code and its words), its function in ``_safety_kernels`` (one branch of ``check_rules`` runs it for its
+#: code; tests/test_safety_rules.py fails if a record's code has none), and a fault-injection test.
 RULES = (
-    RuleSpec(Rule.GAP, "more than ``max_gap`` of pipeline time since the last write", ("max_gap",), "the next tick"),
+    RuleSpec(Rule.GAP, "more than ``max_gap`` of pipeline time since the last write", ("max_gap",), "the next tick",
+             SK.GAP, _say_gap),
     RuleSpec(Rule.NON_FINITE, "an encoder angle, the pose, the target or a candidate current is NaN or infinite", (),
-             "the tick"),
-    RuleSpec(Rule.ASSEMBLY, "the encoders read a pose at which the mechanism cannot be assembled", (), "the tick"),
+             "the tick", SK.NON_FINITE, _say_non_finite),
+    RuleSpec(Rule.ASSEMBLY, "the encoders read a pose at which the mechanism cannot be assembled", (), "the tick",
+             SK.ASSEMBLY, _say_assembly),
     RuleSpec(Rule.SPEED, "a gearhead output moved faster than ``speed_margin`` × its no-load speed (a counter "
-             "glitch, lost counts, a runaway)", ("speed_margin", "motor.no_load_speed", "gearhead.ratio"), "the tick"),
-    RuleSpec(Rule.BACKEND, "the backend reports a fault (quadrature error, board watchdog tripped)", (), "the tick"),
+             "glitch, lost counts, a runaway)", ("speed_margin", "motor.no_load_speed", "gearhead.ratio"), "the tick",
+             SK.SPEED, _say_speed),
+    RuleSpec(Rule.BACKEND, "the backend reports a fault (quadrature error, board watchdog tripped)", (), "the tick",
+             SK.BACKEND, _say_backend),
     RuleSpec(Rule.CURRENT, "a candidate beyond the amplifier's limit (a bug upstream)", ("amplifier.current_limit",),
-             "the tick"),
+             "the tick", SK.CURRENT, _say_current),
     RuleSpec(Rule.STALL, "a motor at ≥ ``stall_fraction`` of the current limit for ``stall_window`` whose encoder "
              "moved ``stall_counts`` against the current (flipped sign), or fewer than that along it while the load "
              "at the measured pose needs < ``load_fraction`` of its current (frozen)",
-             ("stall_fraction", "stall_window", "stall_counts", "load_fraction"), "``stall_window``"),
+             ("stall_fraction", "stall_window", "stall_counts", "load_fraction"), "``stall_window``", SK.STALL,
+             _say_stall),
     RuleSpec(Rule.TRACKING, "the pose is off the target by more than ``tracking_error`` for ``tracking_window`` "
-             "(not during the soft start)", ("tracking_error", "tracking_window"), "``tracking_window``"),
+             "(not during the soft start)", ("tracking_error", "tracking_window"), "``tracking_window``",
+             SK.TRACKING, _say_tracking),
     RuleSpec(Rule.BOX, "the pose leaves the task box grown by ``box_margin`` (after it has once been inside it: the "
-             "device starts outside, in its fixture)", ("box_margin",), "the tick"),
+             "device starts outside, in its fixture)", ("box_margin",), "the tick", SK.BOX, _say_box),
 )
+_SPEC_OF = {r.rule: r for r in RULES}
 
 
 def rules_table(fmt: str = "rst") -> str:
@@ -182,9 +254,7 @@ class SafetyLimits:
 
 
 #: Each rule's code in the compiled check (0 is "none"); STOP and ERROR are latched by Python (:meth:`trip`).
-RULE_CODES = {Rule.GAP: SK.GAP, Rule.NON_FINITE: SK.NON_FINITE, Rule.ASSEMBLY: SK.ASSEMBLY, Rule.SPEED: SK.SPEED,
-              Rule.BACKEND: SK.BACKEND, Rule.CURRENT: SK.CURRENT, Rule.STALL: SK.STALL, Rule.TRACKING: SK.TRACKING,
-              Rule.BOX: SK.BOX, Rule.STOP: SK.STOP, Rule.ERROR: SK.ERROR}
+RULE_CODES = {**{r.rule: r.code for r in RULES}, Rule.STOP: SK.STOP, Rule.ERROR: SK.ERROR}
 _RULE_OF_CODE = {v: k for k, v in RULE_CODES.items()}
 
 #: The order the compiled check applies the rules in: the table's (tests/test_safety_rules.py).
@@ -340,36 +410,7 @@ class SafetySupervisor:
         -------
         str
         """
-        d, lim = self.data, self.limits
-        k, v, vec = d.trip_leg, d.trip_value, d.trip_vec
-        if rule is Rule.GAP:
-            return (f"{v[0] * 1e3:.1f} ms since the last write (limit {lim.max_gap * 1e3:.1f} ms): "
-                    "the loop was starved or blocked")
-        if rule is Rule.NON_FINITE:
-            return "non-finite value in encoder angles, pose, target or candidate currents"
-        if rule is Rule.ASSEMBLY:
-            return (f"the encoders read motor angles {np.degrees(vec).round(2)}° at which the mechanism cannot be "
-                    "assembled (encoder fault or wrong calibration)")
-        if rule is Rule.SPEED:
-            return (f"leg {k + 1}'s encoder moved {math.degrees(v[0]):.3g}° in one tick, faster than the motor can "
-                    f"turn (limit {math.degrees(self.max_step):.3g}°): lost counts, a glitch or a runaway")
-        if rule is Rule.BACKEND:
-            return f"hardware fault: {backend_fault}"
-        if rule is Rule.CURRENT:
-            return f"candidate current {v[0]:.4g} A on leg {k + 1} beyond the limit {self.current_limit:.4g} A"
-        if rule is Rule.STALL:
-            counts = v[2] / self._stall_move * lim.stall_counts
-            why = "moves against it (flipped encoder or motor sign)" if vec[0] == 1.0 else \
-                "stays still with no load at the measured pose that would hold it (frozen encoder or jam)"
-            return (f"leg {k + 1}: current saturated at {v[0]:+.3g} A for {int(v[1]) * self.period * 1e3:.1f} ms "
-                    f"and its encoder moved {counts:+.0f} counts along it: it {why}")
-        if rule is Rule.TRACKING:
-            tr = self._track.tolist()
-            unit, f = ("°", math.degrees(1)) if k == 3 else ("mm", 1e3)
-            return (f"the pose has been off its target by {v[0] * f:.3g} {unit} along {'xyzθ'[k]} for "
-                    f"{int(v[1]) * self.period * 1e3:.1f} ms (limit {tr[k] * f:.3g} {unit} for "
-                    f"{lim.tracking_window * 1e3:.1f} ms)")
-        if rule is Rule.BOX:
-            return (f"the pose {np.round(vec[:3] * 1e3, 2)} mm, {math.degrees(vec[3]):.2f}° left the task box and "
-                    "its margin")
+        spec = _SPEC_OF.get(rule)
+        if spec is not None:
+            return spec.words(self, backend_fault)
         return rule.value
