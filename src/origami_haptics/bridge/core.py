@@ -113,6 +113,12 @@ class BridgeCore(Preparer):
         self.stats = LoopMeter(rate)  # the paced loop's statistics (control.loop), read live by the sender
         self.ticks = 0
         self.snapshot: Snapshot | None = None
+        #: a record (and a new snapshot) every this many ticks, and on every tick that has a ping to answer or a
+        #: scene to acknowledge (1: every tick). A record costs 28-45 µs of a 526 µs tick on the project's VM; a
+        #: server sets it from its record rate (the state stream is at most 250 Hz), so a state is at most one
+        #: record period old (its ``t`` says when)
+        self.record_every = 1
+        self._last_record = -1
 
     # ------------------------------------------------------------------------------------------- loop thread
 
@@ -276,7 +282,15 @@ class BridgeCore(Preparer):
         if p is None:
             return self.publish(now, None, self._nan)
         fingers = self.inputs(p, now, self._fingers)
-        rec = p.step(fingers)  # the pipeline keeps its own time (simulated time on the sim backend)
+        want = (self.record_every <= 1 or self._pings or self._acks or self.snapshot is None
+                or self.snapshot.session != self.session or self.ticks - self._last_record >= self.record_every)
+        rec = p.step(fingers, record=bool(want))  # the pipeline keeps its own time (simulated time on the sim backend)
+        if not want:
+            if p.fault is not None and self._fault is None:  # latched on its tick, published with the next record
+                self._fault = p.fault
+                self._halt()
+            return self.snapshot
+        self._last_record = self.ticks
         return self.publish(now, rec, fingers)
 
     def alive(self, now: float) -> bool:

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import collections
 import itertools
+import math
 import os
 import queue
 import subprocess
@@ -93,6 +94,10 @@ class BridgeServer:
         tick starts on time rather than when the scheduler wakes the thread (50–150 µs late on this project's VM).
         The GIL is held meanwhile (the builder and sender threads run in the rest of the wait). Measured with a
         90 Hz client: overruns 4–6 % with 0, 2.5 % with 0.1 ms.
+    record_rate : float
+        Records of the tick (the snapshot the states are built from) per second [Hz], besides every tick that
+        answers a ping or acknowledges a scene (``BridgeCore.record_every``); at least the fastest state stream
+        (250 Hz).
     loop_setup : callable, optional
         Called first in the loop thread, e.g. to ask for real-time scheduling for that thread alone
         (``origami_haptics.device.loop.realtime``: on Linux SCHED_FIFO and CPU affinity are per thread, so the
@@ -103,7 +108,9 @@ class BridgeServer:
     def __init__(self, core: object, *, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
                  limits: Limits = Limits(), lsl: object | None = None, lsl_rate: float = 250.0,
                  inbox_per_tick: int = 16, allow_origins: tuple = (), loop: bool = True, spin: float = 1e-4,
-                 loop_setup: object | None = None) -> None:
+                 loop_setup: object | None = None, record_rate: float = 250.0) -> None:
+        if not (isinstance(record_rate, (int, float)) and math.isfinite(record_rate) and record_rate > 0):
+            raise InputError(f"record_rate must be a finite number > 0 Hz, got {record_rate!r}")
         if host not in LOOPBACK and not token:
             raise OrigamiHapticsError(f"serving on {host!r} (not loopback) needs a shared token (--token)")
         if token is not None and len(token) < 16:
@@ -115,6 +122,7 @@ class BridgeServer:
         if not (isinstance(spin, (int, float)) and 0.0 <= spin <= 1e-3):
             raise InputError(f"spin must be a number of seconds in [0, 0.001], got {spin!r}")
         self.core = core
+        core.record_every = max(1, int(core.rate // record_rate))
         core.on_ack = self.post_acks  # scene acknowledgements go out as the tick that swapped the scene in publishes
         self.host, self.port, self.token, self.limits = host, port, token, limits
         self.lsl, self.lsl_rate = lsl, float(lsl_rate)
