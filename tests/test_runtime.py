@@ -207,7 +207,7 @@ def test_ohd_stop_from_another_terminal_ends_the_run_at_zero_current(tmp_path):
         stop = subprocess.run([sys.executable, "-m", "origami_haptics.cli.main", "stop", "--out", str(out)],
                               capture_output=True, text=True)
         assert stop.returncode == 0, stop.stderr
-        stdout, _ = run.communicate(timeout=240)
+        stdout, _ = run.communicate(timeout=900)  # a hang guard, not a speed limit: a cold cache compiles first
     finally:
         run.kill()
     data = json.loads(stdout)
