@@ -72,7 +72,7 @@ def test_sigkilled_run_reaches_zero_current_by_the_board_watchdog(model, board, 
     run = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert _wait(st.exists)
-        ctl.fn("attach")(str(st).encode())
+        assert _wait(lambda: ctl.fn("attach")(str(st).encode()) == 0)  # once the program has sized and filled it
         # the loop runs and drives current
         on = _wait(lambda: any(ctl.fn("output")(ch) != ZERO for ch in range(4)) or run.poll() is not None)
         assert on and run.poll() is None, run.communicate()

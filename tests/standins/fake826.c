@@ -117,7 +117,19 @@ void fake826_reset(int boards) {
     dac_stuck = -1;
 }
 /* the test process: map the same state file as the program under test */
-void fake826_attach(const char *path) { map_state(path); }
+/* (never initialises the file: a file the program has created but not yet sized and filled is refused, -1, and the
+ * test retries; mapping it as fresh would overwrite the program's state with this process's blank board) */
+int fake826_attach(const char *path) {
+    int fd = open(path, O_RDWR);
+    if (fd < 0) return -1;
+    off_t size = lseek(fd, 0, SEEK_END);
+    if (size < (off_t)sizeof(struct board)) { close(fd); return -1; }
+    void *m = mmap(NULL, sizeof(struct board), PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+    close(fd);
+    if (m == MAP_FAILED) return -1;
+    st = (struct board *)m;
+    return 0;
+}
 void fake826_timer(int on) { st->timer_on = on; }
 /* (time the timer fired, time it should have: last kick + timeout, last kick) [ns, CLOCK_MONOTONIC] */
 void fake826_trip_times(long long *fired, long long *due, long long *last_kick) {
