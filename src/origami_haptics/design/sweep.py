@@ -23,6 +23,7 @@ import math
 import os
 import sys
 import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable
@@ -384,8 +385,12 @@ class DesignRunner:
             client = self.client
             chunks = guided_chunks(todo, size, self.workers())
             futures = []
+            # the keys carry this submission's own token: a run resumed on an external scheduler right after a
+            # stopped one would otherwise submit the same keys as the cancelled tasks still being released there,
+            # and the scheduler cancelled the new ones with the old ones' lost dependencies (the old client's space)
+            run = uuid.uuid4().hex[:8]
             for c in chunks:
-                key = "design-chunk-" + hashlib.sha1("".join(design_id(v) for v in c).encode()).hexdigest()[:16]
+                key = f"design-chunk-{run}-" + hashlib.sha1("".join(design_id(v) for v in c).encode()).hexdigest()[:16]
                 futures.append(client.submit(evaluate_chunk, self._space_future, c, key=key, retries=3, pure=False))
             ac = as_completed(futures)
             for fut in ac:
