@@ -454,8 +454,12 @@ class HapticPipeline(_Lifecycle, _GeneralPath):
             finger = proxy = np.zeros((0, 3))
             contact, twist, wrench, bodies = np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, 6)), np.zeros((0, 7))
         p, n, k = self.pose.tolist(), self._neutral_f, self._k_pad_f  # the skin model's wrench, in plain floats
-        achieved = np.array([k[0] * (p[0] - n[0]), k[1] * (p[1] - n[1]), k[2] * (p[2] - n[2]),
-                             k[3] * math.remainder(p[3] - n[3], 2 * math.pi)])
+        if p[2] > n[2]:  # pressed into the pad: the bonded skin spring about the neutral (contact) pose
+            achieved = np.array([k[0] * (p[0] - n[0]), k[1] * (p[1] - n[1]), k[2] * (p[2] - n[2]),
+                                 k[3] * math.remainder(p[3] - n[3], 2 * math.pi)])
+        else:  # at or below the pad's rest height the tactor has left the skin: it only pushes (skin.unilateral),
+            # and with no normal load it holds no shear or torsion either (homing, the retracted home pose)
+            achieved = np.zeros(4)
         return TickRecord.of(t, finger, proxy, self._w_des.copy(), self._w_cmd.copy(), self._target.copy(),
                              self.pose.copy(), achieved, np.array(self.backend.currents, dtype=float), contact, bodies,
                              self.fault, twist, wrench)

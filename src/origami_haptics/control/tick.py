@@ -112,7 +112,11 @@ class TickRecord:
     pose_target, pose_measured : numpy.ndarray, shape (4,)
         Rate-limited pose target and pose from the encoders (x, y, z [m], θ [rad]).
     wrench_achieved : numpy.ndarray, shape (4,)
-        Skin-model wrench of the measured displacement from neutral [N, N, N, N·m].
+        Skin-model estimate of the wrench on the finger from the measured pose [N, N, N, N·m]: the pad's spring
+        k (pose − neutral) (torsion k_θ) while the tactor is above its neutral height (pressed into the pad), and zero
+        at or below it (the pad only pushes, and holds no shear or torsion without a normal load; Fingerpad's
+        skin.unilateral). So a device in its homing fixture, or retracted at the home pose, reads zero, not the
+        −15 N a two-sided spring would give 10 mm below neutral.
     currents : numpy.ndarray, shape (4,)
         Currents the backend applied [A].
     contact : numpy.ndarray, shape (n_fingers,), int
