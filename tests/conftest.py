@@ -30,3 +30,10 @@ def mm_deg(x, y, z, th):
 working_poses = st.tuples(
     st.floats(-4.0, 4.0), st.floats(-5.0, 5.0), st.floats(-29.0, -14.0), st.floats(-20.0, 20.0)
 ).map(lambda t: mm_deg(*t))
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest tests first (``@pytest.mark.heavy``, stable order otherwise): with ``-n auto`` each worker takes
+    the next test when it finishes one, so long ones started early share the cores and the run does not end with one
+    worker still busy on a 60 s test while the other is idle (longest processing time first)."""
+    items.sort(key=lambda it: it.get_closest_marker("heavy") is None)

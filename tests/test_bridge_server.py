@@ -215,6 +215,7 @@ def test_selftest_passes_against_the_simulated_device(server, capsys):
     assert rc == (0 if res["passed"] else 1)
 
 
+@pytest.mark.heavy
 def test_selftest_fails_against_a_server_that_renders_wrong(model):
     # the conformance test must be able to fail: a bridge whose device renders half the stiffness
     from origami_haptics.bridge import selftest as st

@@ -54,6 +54,7 @@ def _release_mz(model, res) -> dict:
     return next(r for r in compare_demo(model, res)["phases"] if r["phase"] == "release" and r["component"] == "Mz")
 
 
+@pytest.mark.heavy
 def test_surface_release_torsion_is_carried_in_from_the_twist(model):
     res = run_surface_demo(model)
     row = _release_mz(model, res)

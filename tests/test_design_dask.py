@@ -19,6 +19,8 @@ from origami_haptics.design.optimise import run_optimise
 from origami_haptics.design.results import load_results
 from origami_haptics.design.sweep import ResultStore, run_sweep
 
+pytestmark = pytest.mark.heavy  # a cluster per module: its tests stay together, started first (conftest.py)
+
 distributed = pytest.importorskip("distributed")
 
 # A test-sized evaluation: 4 mm grid searched from 8 mm, 10° rotation steps, a coarse off-grid check.

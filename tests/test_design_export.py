@@ -12,6 +12,8 @@ from origami_haptics.cli.main import main
 from origami_haptics.design.results import load_results
 from origami_haptics.mechanism.compiled import load_model
 
+pytestmark = pytest.mark.heavy  # one sweep for the module: its tests stay together, started first (conftest.py)
+
 pytest.importorskip("distributed")
 
 SPACE = """name = "rt"

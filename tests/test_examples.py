@@ -41,6 +41,11 @@ def readme_commands() -> list[list[str]]:
 
 COMMANDS = readme_commands()
 
+# The commands share one working folder (a module fixture) and later ones read what earlier ones wrote (``study
+# analyse`` the ``study run`` data): with -n auto they all run on one worker, in order (--dist loadgroup), and first
+# (heavy, conftest.py), since together they are the suite's longest unit.
+pytestmark = [pytest.mark.xdist_group("readme"), pytest.mark.heavy]
+
 
 def _needs_hardware(argv: list[str]) -> bool:
     return "s826" in argv or "trakstar" in argv

@@ -3,9 +3,12 @@
 import json
 import math
 
+import pytest
+
 from origami_haptics.cli.main import main
 
 
+@pytest.mark.heavy
 def test_reproduce_writes_every_number(tmp_path, capsys):
     assert main(["reproduce", "--quick", "--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "results.json").read_text())

@@ -34,6 +34,7 @@ def _equal(a, b, what):
     assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=True), what
 
 
+@pytest.mark.heavy
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), n_fingers=st.integers(1, 3))
 def test_the_compiled_render_is_the_python_render_bit_for_bit(seed, n_fingers):

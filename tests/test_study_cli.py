@@ -53,6 +53,7 @@ def test_analyse_without_sessions_is_refused(tmp_path, capsys):
     assert "no study session" in capsys.readouterr().err
 
 
+@pytest.mark.heavy
 def test_run_and_analyse_a_short_study(tmp_path, capsys):
     doc = tomllib.loads((EXAMPLES / "study_torsion.toml").read_text(encoding="utf-8"))
     doc["design"].update(trials_per_condition=10, practice_trials=0)

@@ -31,6 +31,7 @@ def _session(rule: object, threshold: float, n: int, rng: np.random.Generator) -
     return lv, ok
 
 
+@pytest.mark.heavy
 def test_the_95_percent_interval_covers_the_true_threshold_in_about_95_percent_of_50_observers():
     n_obs, trials = 50, 80  # constant stimuli: 10 levels × 8
     truth = _observers(n_obs, 1)
@@ -48,6 +49,7 @@ def test_the_95_percent_interval_covers_the_true_threshold_in_about_95_percent_o
     assert k >= binom.ppf(0.005, n_obs, 0.95)
 
 
+@pytest.mark.heavy
 def test_quest_plus_converges_within_the_trials_the_docs_state():
     # docs/study.md: after 24 QUEST+ trials the fitted threshold of most observers is within ±25 % of the truth
     # (measured: 6 of these 8, median error 15 %) and its interval covers it (7 of 8)

@@ -42,6 +42,7 @@ FAULTS = ["jump", "nan angle", "huge angle", "nan current", "over current", "bac
                          "gap", "leave box", "nan pose"]
 
 
+@pytest.mark.heavy
 @settings(max_examples=300)
 @given(data=st.data())
 def test_supervisor_gives_the_numpy_rules_verdict_and_reason_on_every_tick(model, data):

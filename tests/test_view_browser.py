@@ -130,6 +130,7 @@ def _looks_drawn(img: np.ndarray) -> bool:
     return bool(img.std() > 20.0 and len(np.unique(img.reshape(-1, 3), axis=0)) > 500 and centre.std() > 10.0)
 
 
+@pytest.mark.heavy
 def test_headless_chromium_renders_the_view_through_the_token_proxy(tmp_path: Path) -> None:
     import io
 

@@ -103,6 +103,7 @@ def _until(what, timeout: float = 60.0, every: float = 0.1):  # noqa: ANN001
     raise AssertionError(f"timed out waiting for {what.__doc__ or what}")
 
 
+@pytest.mark.heavy
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium (apt-get install -y chromium; .ci/run does)")
 def test_chromium_answers_a_trial_with_an_arrow_key_and_stops_with_the_space_bar(tmp_path):
     doc = tomllib.loads((ROOT / "examples" / "study_torsion.toml").read_text(encoding="utf-8"))
