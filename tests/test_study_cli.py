@@ -34,7 +34,8 @@ def test_a_bad_study_file_is_one_line_naming_the_key(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--participant", "sim", "--backend", "s826"], "not built yet"),
+    (["--participant", "sim", "--backend", "s826"], "needs --calibration FILE"),
+    (["--participant", "sim", "--backend", "s826", "--clock", "sim"], "--clock sim runs in simulated time"),
     (["--participant", "Jane Doe"], "never a name"),
     (["--participant", "sim:5-2"], "1 ≤ A ≤ B"),
 ])

@@ -9,7 +9,7 @@ import dataclasses
 import math
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 from origami_haptics.cli._common import RUN_LOG_HINT, check_out_dir, check_out_file, common, hardware_opts  # noqa: F401
 from origami_haptics.cli._common import _MM, _emit, _emit_rows, _load, _pose_paper, _pose_si, _read_csv, _write_csv  # noqa: F401
@@ -60,6 +60,52 @@ def _confirm(args: argparse.Namespace, what: str) -> None:
         input(f"{what} — then press Enter (Ctrl-C aborts) ")
     except EOFError:
         raise OrigamiHapticsError(f"no operator to confirm: {what!r} (pass --yes to skip the prompts)") from None
+
+
+def home_and_enable(args: argparse.Namespace, dev: object, start: np.ndarray,
+                    before_enable: Callable[[], None] | None = None) -> None:
+    """Home an opened device in its fixture and enable it, with the operator's two steps on real hardware.
+
+    From homing on the board's watchdog is armed: while the operator removes the fixture (and ``before_enable``
+    runs: opening a tracker), a thread keeps kicking it at zero current, so the wait is never a trip.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``--backend`` and ``--yes`` (:func:`_confirm`).
+    dev : device.Device
+        Opened.
+    start : numpy.ndarray, shape (4,)
+        The simulated device's homing pose [m, rad] (hardware homes at its calibration's fixture pose).
+    before_enable : callable, optional
+        Called after the operator's second step, before enable.
+    """
+    import threading
+
+    import numpy as np
+
+    _confirm(args, "Seat the tactor in the homing fixture and let go of the device")
+    try:
+        dev.home(None if _hardware(args) else start)
+    except OrigamiHapticsError as exc:
+        raise OrigamiHapticsError(str(exc)) from None
+    alive = threading.Event()
+
+    def keepalive() -> None:
+        while not alive.wait(0.004):
+            dev.backend.write_currents(np.zeros(4))
+            dev.backend.feed_watchdog()
+
+    kicker = threading.Thread(target=keepalive, name="ohd-watchdog-keepalive", daemon=True)
+    kicker.start()
+    try:
+        _confirm(args, "Remove the fixture and put the finger in the device")
+        if before_enable is not None:
+            before_enable()
+    finally:
+        alive.set()
+        kicker.join()
+    dev.enable()
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
@@ -127,8 +173,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, out: Path) -> int:
-    import threading
-
     import numpy as np
 
     from origami_haptics.control.safety import SafetyLimits
@@ -202,29 +246,7 @@ def _run(args: argparse.Namespace, out: Path) -> int:
 
             view, loop_source = attach_run_view(args, world, frames, source)
         with dev:
-            _confirm(args, "Seat the tactor in the homing fixture and let go of the device")
-            try:
-                dev.home(None if _hardware(args) else start)
-            except OrigamiHapticsError as exc:
-                raise OrigamiHapticsError(str(exc)) from None
-            # from homing on the watchdog is armed: keep kicking it (at zero current) while the operator reads
-            alive = threading.Event()
-
-            def keepalive() -> None:
-                while not alive.wait(0.004):
-                    dev.backend.write_currents(np.zeros(4))
-                    dev.backend.feed_watchdog()
-
-            kicker = threading.Thread(target=keepalive, name="ohd-watchdog-keepalive", daemon=True)
-            kicker.start()
-            try:
-                _confirm(args, "Remove the fixture and put the finger in the device")
-                if source is not None:
-                    source.tracker.open()
-            finally:
-                alive.set()
-                kicker.join()
-            dev.enable()
+            home_and_enable(args, dev, start, before_enable=None if source is None else source.tracker.open)
             if source is None and world is None:
                 dev.command_pose(neutral)  # without a scene: hold the neutral pose
             if args.bridge:

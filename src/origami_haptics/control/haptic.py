@@ -252,6 +252,23 @@ class HapticPipeline(_Lifecycle, _GeneralPath):
             raise DeviceStateError("this pipeline renders no world")
         return self._scene.set_object_pose(index, pose, velocity, self.t, stamp=stamp, teleport=teleport)
 
+    def set_mask(self, mask: object | None) -> None:
+        """Set the DoF mask of the rendered wrench from the next tick on (a study's next block on the same device).
+
+        Parameters
+        ----------
+        mask : sequence of 4 bools or None
+            (Fx, Fy, Fz, Mz): a False component is set to exactly zero before the clip rule; None: all kept.
+        """
+        if mask is None:
+            self._masked = None
+            return
+        m = np.asarray(mask)
+        if m.shape != (4,) or m.dtype != bool:
+            raise InputError(f"mask must be four booleans (Fx, Fy, Fz, Mz), got {mask!r}")
+        masked = np.flatnonzero(~m)
+        self._masked = masked if masked.size else None  # one reference: the ticking thread reads it once a tick
+
     def set_world(self, world: object) -> None:
         """Render ``world`` from the next tick on, without re-homing (an application sending a new scene).
 

@@ -5,7 +5,9 @@ The wrench of a trial: the base wrench ramps in over ``ramp`` (raised cosine), `
 ``settle`` seconds pass and the base ramps out. The pipeline masks the condition's DoFs before its clip rule. The
 DELIVERED cue, which the simulated observer judges, is the cue component of the wrench the simulated fingerpad
 receives averaged over the plateau, less its average over the settle before the cue: what reached the finger, after
-the mask, the clip, the skin model, the PID and the plant.
+the mask, the clip, the skin model, the PID and the plant. On a device ticked in real time (:mod:`study.live`) the
+same profile (:func:`trial_wrench`) is played by the device's loop, and the finger's wrench is the skin model's
+estimate from the encoders (a real device has no force sensor).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 from origami_haptics.study.spec import DOFS, Discrimination
 from origami_haptics.study.ticks import Guard, TickLog
 
-__all__ = ["trial_profile", "run_discrimination_trial"]
+__all__ = ["trial_profile", "trial_wrench", "delivered_cue", "run_discrimination_trial"]
 
 
 def _rise(u: np.ndarray) -> np.ndarray:
@@ -56,9 +58,56 @@ def trial_profile(task: Discrimination, rate: float) -> tuple[np.ndarray, np.nda
     return base, cue, plateau, baseline
 
 
+def trial_wrench(task: Discrimination, level: float, sign: int, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The wrench commanded on each tick of a trial: the base wrench on its gain plus the signed cue on its gain.
+
+    Parameters
+    ----------
+    task : Discrimination
+    level : float
+        Cue magnitude [N or N·m].
+    sign : int
+        +1 or −1.
+    rate : float [Hz]
+        The pipeline's tick rate.
+
+    Returns
+    -------
+    wrench : numpy.ndarray, shape (n, 4)
+        [N, N, N, N·m] per tick.
+    plateau, baseline : numpy.ndarray of bool, shape (n,)
+        The cue's plateau and the settle before it (:func:`trial_profile`).
+    """
+    base_g, cue_g, plateau, baseline = trial_profile(task, rate)
+    e = np.zeros(4)
+    e[DOFS.index(task.cue)] = sign * level
+    return np.outer(base_g, np.array(task.base_wrench, dtype=float)) + np.outer(cue_g, e), plateau, baseline
+
+
+def delivered_cue(task: Discrimination, pad: np.ndarray, plateau: np.ndarray, baseline: np.ndarray) -> float:
+    """The delivered signed cue (module docstring): the cue component of the finger's wrench averaged over the
+    plateau, less its average over the settle before the cue.
+
+    Parameters
+    ----------
+    task : Discrimination
+    pad : numpy.ndarray, shape (n, 4)
+        Wrench on the finger per tick [N, N, N, N·m].
+    plateau, baseline : numpy.ndarray of bool, shape (n,)
+
+    Returns
+    -------
+    float
+        [N or N·m].
+    """
+    k = DOFS.index(task.cue)
+    return float(pad[plateau, k].mean() - pad[baseline, k].mean())
+
+
 def run_discrimination_trial(pipe: object, task: Discrimination, level: float, sign: int, guard: Guard,
                              log: TickLog) -> float:
-    """Run one trial on ``pipe`` (enabled, its mask the condition's) and return the delivered signed cue.
+    """Run one trial on ``pipe`` (enabled, its mask the condition's) in simulated time and return the delivered
+    signed cue.
 
     Parameters
     ----------
@@ -78,18 +127,14 @@ def run_discrimination_trial(pipe: object, task: Discrimination, level: float, s
     float
         Delivered signed cue [N or N·m] (module docstring).
     """
-    base_g, cue_g, plateau, baseline = trial_profile(task, pipe.rate)
-    k = DOFS.index(task.cue)
-    base = np.array(task.base_wrench, dtype=float)
-    e = np.zeros(4)
-    e[k] = sign * level
-    pad = np.zeros((base_g.size, 4))
+    wrench, plateau, baseline = trial_wrench(task, level, sign, pipe.rate)
+    pad = np.zeros((wrench.shape[0], 4))
     plant = pipe.backend.plant
-    for i in range(base_g.size):
+    for i in range(wrench.shape[0]):
         if guard.fresh(pipe.t + pipe.period):  # a lapsed heartbeat: no refresh, the pipeline fades the force out
-            pipe.command_wrench(base * base_g[i] + e * cue_g[i], lifetime=pipe.hold)
+            pipe.command_wrench(wrench[i], lifetime=pipe.hold)
         rec = pipe.step()
         pad[i] = plant.fingerpad_wrench()
         log.add(rec, pad[i])  # logged first: the record of a tick that stops the run is kept
         guard.check(rec)
-    return float(pad[plateau, k].mean() - pad[baseline, k].mean())
+    return delivered_cue(task, pad, plateau, baseline)

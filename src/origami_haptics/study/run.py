@@ -11,7 +11,9 @@ The data folder is BIDS-like, one per participant and session (``OUT/sub-P01/ses
 A session interrupted (stop, closed page, Ctrl-C, a fault) keeps every finished trial; the same command resumes at
 the next trial. The random stream of a trial depends only on the study's seed, the participant, the session and
 the trial number, and the QUEST+ state is rebuilt from the saved answers, so a resumed session is the session an
-uninterrupted one would have been. Only the simulated backend runs here (in simulated time, no wall clock).
+uninterrupted one would have been. On the simulated device the session steps the pipeline in simulated time (no
+wall clock); on a device ticked in real time (``live``, :mod:`study.live`: a real board, or the simulated device
+rehearsing on the wall clock) the one paced loop ticks it and the session plays each trial's wrench profile on it.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from origami_haptics.errors import StudyFileError
-from origami_haptics.study.discrimination import run_discrimination_trial
+from origami_haptics.study.discrimination import delivered_cue, run_discrimination_trial, trial_wrench
 from origami_haptics.study.observer import ConstantLevels, QuestPlusLevels, SimulatedObserver, parse_participant
 from origami_haptics.study.schedule import orders, participant_z, schedule, trial_rng
 from origami_haptics.study.spec import Discrimination, Study
@@ -194,8 +196,9 @@ def _level_rules(study: Study, code: str, session: int, done: list[dict]) -> dic
 def run_session(study: Study, participant: str, out: object, *, model: "DeviceModel | None" = None,
                 session: int = 1, max_trials: int | None = None, responder: object | None = None,
                 lsl: object = False, progress: bool = False,
-                on_tick: Callable[[object], None] | None = None) -> SessionResult:
-    """Run (or resume) one session of ``study`` for ``participant`` on the simulated device.
+                on_tick: Callable[[object], None] | None = None, live: object | None = None,
+                backend: str = "sim") -> SessionResult:
+    """Run (or resume) one session of ``study`` for ``participant`` on the simulated device, or on ``live``.
 
     Parameters
     ----------
@@ -219,8 +222,13 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
     progress : bool
         A tqdm bar over the trials.
     on_tick : callable, optional
-        ``on_tick(record)`` with every tick's control.tick.TickRecord, in the run's thread (study.ticks.Guard): the
-        live view's frames, the experimenter's live force.
+        ``on_tick(record)`` with every trial tick's control.tick.TickRecord (study.ticks.Guard), in the thread that
+        ticks (the run's, or ``live``'s loop): the live view's frames, the experimenter's live force.
+    live : study.live.LiveSession, optional
+        Play the trials on this device ticked in real time (discrimination studies; call from ``live.run``), its
+        pipeline built with the study's limits; default: a simulated device per block, in simulated time.
+    backend : str
+        The backend's name, for ``session.json`` (with ``live``).
 
     Returns
     -------
@@ -239,9 +247,15 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
     if responder is None:
         if overrides is None:
             raise StudyFileError(f"participant {code!r} needs a participant interface; only the simulated "
-                                 "participant (--participant sim[:N]) runs here (docs/study.md: running a real study)")
+                                 "participant (--participant sim[:N]) runs without one (docs/study.md: running a real study)")
         ob = SimulatedObserver.of(study, index, overrides) if isinstance(study.task, Discrimination) else None
         responder = SimulatedParticipant(ob)
+    if live is not None and not isinstance(study.task, Discrimination):
+        raise StudyFileError(f"study {study.name!r} is a manipulation study: on a device in real time it needs a "
+                             "tracked finger and a grasp the participant makes, which is not built yet (run it on "
+                             "the simulated device in simulated time: --backend sim)")
+    if live is not None:
+        live.responder = responder  # its stop button ends the session between trials too
     rows_order = orders(len(study.conditions), study.design.counterbalance)
     order = rows_order[index % len(rows_order)]
     names = [c.name for c in study.conditions]
@@ -262,7 +276,8 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
         done = pd.read_csv(csv).to_dict("records") if csv.exists() else []
     else:
         meta = {"study": study.name, "study_sha256": study.digest, "participant": code, "session": int(session),
-                "order": [names[i] for i in order], "design_row": index % len(rows_order), "backend": "sim",
+                "order": [names[i] for i in order], "design_row": index % len(rows_order),
+                "backend": backend if live is not None else "sim", "clock": "wall" if live is not None else "sim",
                 "software": f"origami-haptics {__version__}", "model": model.name, "status": "started",
                 "events": []}
         (folder / "study.toml").write_text(study.source, encoding="utf-8")
@@ -283,13 +298,22 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
 
         bar = tqdm(total=len(plan), initial=len(done), unit="trial", desc=f"{study.name} sub-{code}")
     try:
+        if live is not None and todo:  # past the soft start (the currents ramp in over it) before the first trial
+            live.settle(live.pipe.soft_start_ticks / live.pipe.rate + 0.05)
         for trial in todo:
             cond = study.condition(trial.condition)
             rng = trial_rng(study.seed, code, session, trial.number)
             if trial.break_before:
                 meta["events"].append({"wall": _now(), "event": f"break before trial {trial.number}"})
                 responder.rest(study.design.break_seconds)
-            if isinstance(study.task, Discrimination):
+            if live is not None:  # one device for the session: the block's mask is set between its trials
+                if block_key != trial.block:
+                    live.pipe.set_mask(cond.mask)
+                    block_key = trial.block
+                row = _discrimination_row(study, cond, trial,
+                                          Guard(live.pipe, responder, study.limits.vector, on_tick), rules, rng,
+                                          ticks_dir, markers, live)
+            elif isinstance(study.task, Discrimination):
                 if block_key != trial.block:  # a pipeline per block: the mask is the condition's
                     if pipe is not None:
                         pipe.close()
@@ -400,7 +424,7 @@ def _base_row(study: Study, cond: object, trial: object, t0: float) -> dict:
             "practice": trial.practice, "index": trial.index, "t_start": t0, "wall_time": _now()}
 
 
-def _discrimination_row(study, cond, trial, guard, rules, rng, ticks_dir, markers) -> dict:  # noqa: ANN001
+def _discrimination_row(study, cond, trial, guard, rules, rng, ticks_dir, markers, live=None) -> dict:  # noqa: ANN001
     task, pipe, responder = study.task, guard.pipe, guard.responder
     rule = rules[cond.name]
     level = float(max(task.levels)) if trial.practice else rule.next(rng)
@@ -410,7 +434,11 @@ def _discrimination_row(study, cond, trial, guard, rules, rng, ticks_dir, marker
     _mark(markers, f"trial_start {trial.number} {cond.name} level={level:.6g} sign={sign}")
     _tell(responder, "trial_started", {**row, "cue": task.cue, "level": level, "sign": sign})
     with _kept(log, trial, ticks_dir):
-        delivered = run_discrimination_trial(pipe, task, level, sign, guard, log)
+        if live is None:
+            delivered = run_discrimination_trial(pipe, task, level, sign, guard, log)
+        else:  # played by the device's loop; what reached the finger is the skin model's estimate (study.live)
+            wrench, plateau, baseline = trial_wrench(task, level, sign, pipe.rate)
+            delivered = delivered_cue(task, live.play(wrench, guard, log), plateau, baseline)
     answer, rt = responder.answer(cond.name, delivered, rng)
     correct = int(answer == sign)
     _mark(markers, f"response {trial.number} answer={answer} correct={correct}")
