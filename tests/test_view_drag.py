@@ -225,8 +225,10 @@ def test_twist_past_the_torsional_bound_shows_torsional_slip_on_the_page(live) -
     recs = list(session.records)[-20000:]
     assert any(bool(r.torsion_slip[0]) for r in recs), "the pipeline never reported torsional slip"
     assert recs[-1].fault is None, recs[-1].fault
-    # slipping caps the torque: 40° would pull 8 times the 5° torque through an unbroken torsional spring
-    assert max(abs(r.wrench_desired[3]) for r in recs) < 6 * small
+    # slipping caps the torque: 40° would pull 8 times the 5° torque through an unbroken torsional spring, while the
+    # friction bound at this press, (2/3) μ a F_n ≈ 3.1 mN·m, is about 6.1 times it (a loaded CI machine, its press
+    # a little deeper, read 6.1×: the cap holds, so the line between the two is drawn at 7×)
+    assert max(abs(r.wrench_desired[3]) for r in recs) < 7 * small
     # the page shows it: the label says so and the marker takes torsional slip's own colour, not a shear state's
     assert on_page, (f"the page showed {got[0]}; the loop at t {recs[-1].t:.2f} s, fault {recs[-1].fault}, "
                      f"{sum(bool(r.torsion_slip[0]) for r in recs)} of {len(recs)} records slipping")
