@@ -155,6 +155,23 @@ def test_cli_sweep_show_and_the_paper_design(cluster, tmp_path, capsys):
         ResultStore(out, other)
 
 
+def test_each_runner_scatters_the_space_under_a_key_of_its_own(cluster, tmp_path):
+    """Two runners of one space on one scheduler, one after the other: the second's space must not take the key the
+    scheduler may still be releasing for the first (with the content hash as key it did, and a fresh-clone CI run
+    had the resumed sweep's tasks cancelled for 'lost dependencies' in the test below)."""
+    from origami_haptics.design.sweep import DesignRunner
+
+    sp = tiny_space(20)
+    keys = []
+    for i in range(2):
+        with DesignRunner(sp, ResultStore(tmp_path / f"k{i}", sp), scheduler=cluster.scheduler_address, chunk_size=4,
+                          progress=False) as run:
+            rows, _ = run.evaluate(sp.sample()[:4])
+            assert len(rows) == 4
+            keys.append(run._space_future.key)  # noqa: SLF001 - read while the runner is open
+    assert keys[0] != keys[1]
+
+
 def test_time_budget_stops_and_the_rerun_resumes(cluster, tmp_path):
     from origami_haptics.design.sweep import DesignRunner
 

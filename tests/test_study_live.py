@@ -209,3 +209,35 @@ def test_on_the_826_a_session_homes_ticks_and_stops_at_zero_current(model, tmp_p
     assert [ctl.fn("output")(ch) for ch in range(4)] == [0x8000] * 4  # every output at 0 A
     meta = json.loads((Path(d["folder"]) / "session.json").read_text())
     assert meta["backend"] == "s826" and meta["status"] == "interrupted"
+
+
+@pytest.mark.parametrize("stop_after", [None, 2])
+def test_a_participant_answers_through_the_page_while_the_device_ticks(model, tmp_path, stop_after):
+    """The page's scripted participant (tests/test_study_page.py) answers each trial of a session on the device ticked
+    in real time; the experimenter sees the live force from the loop's thread; a stop pressed on the page after two
+    answers ends the session at zero current. The page's heartbeat timeout is long (5 s), so that a loaded machine
+    answering its HTTP late is not a lapse."""
+    from origami_haptics.study.page import PageResponder
+    from origami_haptics.view.panel import PanelServer
+    from tests.test_study_page import Client, _study
+
+    study = _study()  # 3 conditions × 2 trials, no practice
+    desk = PageResponder(study.name, "x", ("turn −", "turn +"), participant="P01", timeout=5.0)
+    panel = PanelServer(desk)
+    c = Client(panel, **({} if stop_after is None else {"stop_after": stop_after}))
+    c.start()
+    live = _live(model, study)
+    try:
+        desk.wait_ready(30.0, panel.url)
+        r = live.run(lambda lv: run_session(study, "P01", tmp_path, model=model, responder=desk,
+                                            on_tick=desk.observe, live=lv, backend="sim"))
+    finally:
+        c.done.set()
+        panel.close()
+    assert np.array_equal(live.pipe.backend.currents, np.zeros(4)) and live.pipe.state == PipelineState.HOMED
+    tr = pd.read_csv(next(r.folder.glob("*_trials.csv")))
+    if stop_after is None:
+        assert r.complete and r.done == 6 and list(tr["response"]) == [1] * 6 and (tr["rt"] > 0).all()
+        assert desk.experimenter_state()["live"]["t"] > 0  # the loop's records reached the experimenter's page
+    else:
+        assert r.done == stop_after and "pressed stop" in r.stopped

@@ -257,7 +257,11 @@ class DesignRunner:
                 except (RuntimeError, OSError, TimeoutError) as exc:
                     raise ClusterError(f"cannot start a local Dask cluster of {n} workers ({exc})") from None
                 self._client = Client(self._cluster)
-            self._space_future = self._client.scatter(self.space, broadcast=True)
+            # hash=False: a key of its own, not the space's content hash. With the content hash a runner started
+            # right after a stopped one (the same space, a new client) scattered under the key the scheduler was
+            # still releasing for the old client, and its tasks were cancelled for "lost dependencies" (fresh-clone
+            # CI: test_time_budget_stops_and_the_rerun_resumes, twice)
+            self._space_future = self._client.scatter(self.space, broadcast=True, hash=False)
             # every worker loads the compiled kernels (numba's disk cache) now, in parallel, not in its first task
             self._client.run(_warm_worker)
         return self._client
