@@ -241,3 +241,60 @@ def test_a_participant_answers_through_the_page_while_the_device_ticks(model, tm
         assert desk.experimenter_state()["live"]["t"] > 0  # the loop's records reached the experimenter's page
     else:
         assert r.done == stop_after and "pressed stop" in r.stopped
+
+
+def _fails(x):
+    raise ValueError(f"bad {x}")
+
+
+def test_the_helper_process_runs_quest_plus_as_this_thread_does_and_writes_the_same_tables(tmp_path):
+    from origami_haptics.study.run import SessionHelper
+    from origami_haptics.study.ticks import TICK_COLUMNS, TickLog
+
+    levels = tuple(np.round(np.linspace(0.4, 4.0, 10), 6))
+    here, there = SessionHelper(), SessionHelper(process=True)
+    try:
+        a, b = here.quest_plus(levels), there.quest_plus(levels)
+        b2 = there.quest_plus(levels)  # a second rule in the child keeps its own state
+        rng = np.random.default_rng(5)
+        for k in range(8):
+            la, lb = a.next(None), b.next(None)
+            assert la == lb
+            ok = bool(rng.random() < 0.7)
+            a.update(la, ok)
+            b.update(lb, ok)
+        assert b2.next(None) == SessionHelper().quest_plus(levels).next(None)  # untouched by b's answers
+        log = TickLog([np.arange(len(TICK_COLUMNS), dtype=float) + k for k in range(5)])
+        here.ticks(log, 3, tmp_path / "a.parquet")
+        there.ticks(log, 3, tmp_path / "b.parquet")
+        pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "a.parquet"), pd.read_parquet(tmp_path / "b.parquet"))
+        rows = [{"trial": 1, "level": 0.5, "correct": 1}, {"trial": 2, "level": 0.25, "correct": 0}]
+        here.trials(rows, tmp_path, "h")
+        there.trials(rows, tmp_path, "t")
+        assert (tmp_path / "h_trials.csv").read_text() == (tmp_path / "t_trials.csv").read_text()
+        with pytest.raises(ValueError, match="bad 7"):  # an error in the child is raised in the session
+            there._call(_fails, 7)  # noqa: SLF001
+    finally:
+        there.close()
+    assert there._child is None  # noqa: SLF001 - closed
+
+
+def test_a_rehearsal_with_the_helper_process(model, study, tmp_path):
+    from origami_haptics.study.run import SessionHelper
+
+    helper = SessionHelper(process=True)
+    try:
+        live = _live(model, study)
+        r = live.run(lambda lv: run_session(study, "sim:1", tmp_path, model=model, max_trials=3, live=lv,
+                                            files=helper))
+    finally:
+        helper.close()
+    ref = run_session(study, "sim:1", tmp_path / "ref", model=model, max_trials=3)  # simulated time, this thread
+    got = pd.read_csv(next(r.folder.glob("*_trials.csv")))
+    want = pd.read_csv(next(ref.folder.glob("*_trials.csv")))
+    # QUEST+ in the child: the first level is the prior's (the same), the others follow the answers (which may
+    # differ: here the delivered cue is the skin model's estimate, there the simulated pad's); the per-trial random
+    # stream (the cue's sign) and the schedule do not depend on where the rule runs
+    assert r.done == 3 and got["level"].iloc[0] == want["level"].iloc[0]
+    assert set(got["level"]) <= set(study.task.levels)
+    assert list(got["sign"]) == list(want["sign"]) and list(got["condition"]) == list(want["condition"])

@@ -218,8 +218,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                       progress=not args.json, responder=responder, on_tick=on_tick)
             loop = None
             if live_clock:
+                from origami_haptics.study.run import SessionHelper
+
+                files = SessionHelper(process=True)  # tables and QUEST+ in a child: never holding the loop's GIL
+                stack.callback(files.close)
                 live = stack.enter_context(_live_device(args, model, s))
-                r = live.run(lambda lv: run_session(s, p, out, live=lv, backend=args.backend, **kw))
+                r = live.run(lambda lv: run_session(s, p, out, live=lv, backend=args.backend, files=files, **kw))
                 st = live.stats
                 loop = {"ticks": st.ticks, "rate_hz": st.rate, "overruns": st.overruns,
                         "max_gap_us": st.max_gap * 1e6, "stop_reason": st.stop_reason}

@@ -95,8 +95,11 @@ class LiveSession:
         self._t0 = float(pipe.t)
         self._ended = threading.Event()
         self._end_reason: str | None = None
+        # switch_wait 0.1 ms: while the loop sleeps the session's thread has the GIL, and the loop, woken at its
+        # deadline, waits for it at most that long before it is handed over (0.5 ms, the loop's default, let two
+        # or three such waits pile up into gaps of 3-5 ms between trials on the project's VM)
         self.loop = PacedLoop(pipe.rate, self._step, safe=self._safe, clock="wall", fifo=fifo, spin=spin,
-                              max_missed=max_missed, handle_signals=True)
+                              max_missed=max_missed, handle_signals=True, switch_wait=1e-4)
         self.stats = None
 
     # -- the session's side (its own thread) -----------------------------------------------------------------

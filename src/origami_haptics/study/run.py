@@ -30,15 +30,16 @@ import numpy as np
 
 from origami_haptics.errors import StudyFileError
 from origami_haptics.study.discrimination import delivered_cue, run_discrimination_trial, trial_wrench
-from origami_haptics.study.observer import ConstantLevels, QuestPlusLevels, SimulatedObserver, parse_participant
+from origami_haptics.study.observer import ConstantLevels, SimulatedObserver, parse_participant
 from origami_haptics.study.schedule import orders, participant_z, schedule, trial_rng
 from origami_haptics.study.spec import Discrimination, Study
+from origami_haptics.study.helper import SessionHelper
 from origami_haptics.study.ticks import Guard, StudyStopped, TickLog
 
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["SimulatedParticipant", "SessionResult", "session_folder", "run_session", "lsl_outlet"]
+__all__ = ["SimulatedParticipant", "SessionResult", "SessionHelper", "session_folder", "run_session", "lsl_outlet"]  # SessionHelper: study.helper's
 
 
 class SimulatedParticipant:
@@ -169,21 +170,13 @@ def _write_meta(folder: Path, meta: dict) -> None:
     tmp.replace(folder / "session.json")  # atomic: a crash leaves the old file or the new one
 
 
-def _save_trials(rows: list[dict], folder: Path, stem: str) -> None:
-    import pandas as pd
-
-    df = pd.DataFrame(rows)
-    df.to_csv(folder / f"{stem}_trials.csv", index=False)
-    df.to_parquet(folder / f"{stem}_trials.parquet", index=False)
-
-
-def _level_rules(study: Study, code: str, session: int, done: list[dict]) -> dict:
+def _level_rules(study: Study, code: str, session: int, done: list[dict], helper: "SessionHelper") -> dict:
     """Per condition, the level rule with the saved answers replayed (resume)."""
     task = study.task
     rules = {}
     for c in study.conditions:
         if task.method == "quest+":
-            rules[c.name] = QuestPlusLevels(task.levels)
+            rules[c.name] = helper.quest_plus(task.levels)
         else:
             rules[c.name] = ConstantLevels(task.levels, study.design.trials_per_condition,
                                            trial_rng(study.seed, code, session, 1_000_000 + study.conditions.index(c)))
@@ -197,7 +190,7 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
                 session: int = 1, max_trials: int | None = None, responder: object | None = None,
                 lsl: object = False, progress: bool = False,
                 on_tick: Callable[[object], None] | None = None, live: object | None = None,
-                backend: str = "sim") -> SessionResult:
+                backend: str = "sim", files: "SessionHelper | None" = None) -> SessionResult:
     """Run (or resume) one session of ``study`` for ``participant`` on the simulated device, or on ``live``.
 
     Parameters
@@ -229,6 +222,9 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
         pipeline built with the study's limits; default: a simulated device per block, in simulated time.
     backend : str
         The backend's name, for ``session.json`` (with ``live``).
+    files : SessionHelper, optional
+        Who writes the tables and runs QUEST+ (default: this thread; beside a live device's loop, pass
+        ``SessionHelper(process=True)``).
 
     Returns
     -------
@@ -286,7 +282,8 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
     ticks_dir = folder / f"{stem}_ticks"
     ticks_dir.mkdir(exist_ok=True)
     markers = (lsl_outlet() if lsl is True else lsl) if lsl else None
-    rules = _level_rules(study, code, session, done) if isinstance(study.task, Discrimination) else {}
+    files = SessionHelper() if files is None else files
+    rules = _level_rules(study, code, session, done, files) if isinstance(study.task, Discrimination) else {}
     todo = plan[len(done):]
     if max_trials is not None:
         todo = todo[:max_trials]
@@ -312,25 +309,25 @@ def run_session(study: Study, participant: str, out: object, *, model: "DeviceMo
                     block_key = trial.block
                 row = _discrimination_row(study, cond, trial,
                                           Guard(live.pipe, responder, study.limits.vector, on_tick), rules, rng,
-                                          ticks_dir, markers, live)
+                                          ticks_dir, markers, files, live)
             elif isinstance(study.task, Discrimination):
                 if block_key != trial.block:  # a pipeline per block: the mask is the condition's
                     if pipe is not None:
                         pipe.close()
                     pipe, block_key = _pipeline(model, None, cond.mask, study.limits.vector), trial.block
                 row = _discrimination_row(study, cond, trial, Guard(pipe, responder, study.limits.vector, on_tick),
-                                          rules, rng, ticks_dir, markers)
+                                          rules, rng, ticks_dir, markers, files)
             else:
                 from origami_haptics.study.manipulation import manipulation_world
 
                 world, world_block = manipulation_world(study.task)
                 pipe = _pipeline(model, world, cond.mask, study.limits.vector)
                 row = _manipulation_row(study, cond, trial, Guard(pipe, responder, study.limits.vector, on_tick),
-                                        world_block, ticks_dir, markers, _grip(study, index, rng))
+                                        world_block, ticks_dir, markers, _grip(study, index, rng), files)
                 pipe.close()
                 pipe = None
             done.append(row)
-            _save_trials(done, folder, stem)
+            files.trials(done, folder, stem)
             _tell(responder, "trial_done", row)
             _tell(responder, "progress", len(done), len(plan))
             if bar is not None:
@@ -410,12 +407,12 @@ def _mark(markers: object, text: str) -> None:
 
 
 @contextmanager
-def _kept(log: TickLog, trial: object, ticks_dir: Path):  # noqa: ANN202
+def _kept(log: TickLog, trial: object, ticks_dir: Path, files: SessionHelper):  # noqa: ANN202
     """Keep the ticks of a trial that was stopped (``trial-0007-stopped.parquet``): the record of the stop."""
     try:
         yield
     except StudyStopped:
-        log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}-stopped.parquet", index=False)
+        files.ticks(log, trial.number, ticks_dir / f"trial-{trial.number:04d}-stopped.parquet")
         raise
 
 
@@ -424,7 +421,7 @@ def _base_row(study: Study, cond: object, trial: object, t0: float) -> dict:
             "practice": trial.practice, "index": trial.index, "t_start": t0, "wall_time": _now()}
 
 
-def _discrimination_row(study, cond, trial, guard, rules, rng, ticks_dir, markers, live=None) -> dict:  # noqa: ANN001
+def _discrimination_row(study, cond, trial, guard, rules, rng, ticks_dir, markers, files, live=None) -> dict:  # noqa: ANN001
     task, pipe, responder = study.task, guard.pipe, guard.responder
     rule = rules[cond.name]
     level = float(max(task.levels)) if trial.practice else rule.next(rng)
@@ -433,7 +430,7 @@ def _discrimination_row(study, cond, trial, guard, rules, rng, ticks_dir, marker
     row = _base_row(study, cond, trial, pipe.t)
     _mark(markers, f"trial_start {trial.number} {cond.name} level={level:.6g} sign={sign}")
     _tell(responder, "trial_started", {**row, "cue": task.cue, "level": level, "sign": sign})
-    with _kept(log, trial, ticks_dir):
+    with _kept(log, trial, ticks_dir, files):
         if live is None:
             delivered = run_discrimination_trial(pipe, task, level, sign, guard, log)
         else:  # played by the device's loop; what reached the finger is the skin model's estimate (study.live)
@@ -444,7 +441,7 @@ def _discrimination_row(study, cond, trial, guard, rules, rng, ticks_dir, marker
     _mark(markers, f"response {trial.number} answer={answer} correct={correct}")
     if not trial.practice:
         rule.update(level, bool(correct))
-    log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}.parquet", index=False)
+    files.ticks(log, trial.number, ticks_dir / f"trial-{trial.number:04d}.parquet")
     row.update({"cue": task.cue, "method": task.method, "level": level, "sign": sign, "delivered": delivered,
                 "response": answer, "correct": correct, "rt": rt, "ticks": len(log.rows)})
     return row
@@ -459,7 +456,7 @@ def _grip(study: Study, index: int, rng: np.random.Generator) -> object:
     return replace(g, target_grip=g.target_grip * math.exp(g.spread * z + 0.05 * float(rng.standard_normal())))
 
 
-def _manipulation_row(study, cond, trial, guard, block, ticks_dir, markers, grasp) -> dict:  # noqa: ANN001
+def _manipulation_row(study, cond, trial, guard, block, ticks_dir, markers, grasp, files) -> dict:  # noqa: ANN001
     from origami_haptics.study.manipulation import run_manipulation_trial
 
     pipe = guard.pipe
@@ -467,10 +464,10 @@ def _manipulation_row(study, cond, trial, guard, block, ticks_dir, markers, gras
     row = _base_row(study, cond, trial, pipe.t)
     _mark(markers, f"trial_start {trial.number} {cond.name}")
     _tell(guard.responder, "trial_started", dict(row))
-    with _kept(log, trial, ticks_dir):
+    with _kept(log, trial, ticks_dir, files):
         m = run_manipulation_trial(pipe, block, study.task, grasp, cond.mask, guard, log)
     _mark(markers, f"trial_end {trial.number}")
-    log.frame(trial.number).to_parquet(ticks_dir / f"trial-{trial.number:04d}.parquet", index=False)
+    files.ticks(log, trial.number, ticks_dir / f"trial-{trial.number:04d}.parquet")
     row.update(m.to_dict())
     row.update({"target_grip": grasp.target_grip, "ticks": len(log.rows)})
     return row

@@ -18,7 +18,7 @@ import numpy as np
 
 from origami_haptics.errors import OrigamiHapticsError, StudyStopped  # noqa: F401 - re-exported
 
-__all__ = ["Responder", "StudyStopped", "TickLog", "TICK_COLUMNS", "Guard"]
+__all__ = ["Responder", "StudyStopped", "TickLog", "TICK_COLUMNS", "Guard", "tick_frame"]
 
 _W = ("fx", "fy", "fz", "mz")
 _P = ("x", "y", "z", "theta")
@@ -89,8 +89,18 @@ class TickLog:
         self.rows.append(np.concatenate([[rec.t], rec.wrench_desired, rec.wrench_command, rec.pose_target,
                                          rec.pose_measured, pad, rec.currents]))
 
+    def array(self) -> np.ndarray:
+        """The rows as one array.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_ticks, len(TICK_COLUMNS))
+            SI units, the columns of :data:`TICK_COLUMNS`.
+        """
+        return np.array(self.rows).reshape(-1, len(TICK_COLUMNS))
+
     def frame(self, trial: int):  # noqa: ANN201 - pandas.DataFrame
-        """The rows as a table with a ``trial`` column.
+        """The rows as a table with a ``trial`` column (:func:`tick_frame`).
 
         Parameters
         ----------
@@ -102,12 +112,28 @@ class TickLog:
         pandas.DataFrame
             Columns ``trial`` then :data:`TICK_COLUMNS`; one row per tick.
         """
-        import pandas as pd
+        return tick_frame(self.array(), trial)
 
-        a = np.array(self.rows).reshape(-1, len(TICK_COLUMNS))
-        df = pd.DataFrame(a, columns=list(TICK_COLUMNS))
-        df.insert(0, "trial", np.int64(trial))
-        return df
+
+def tick_frame(a: np.ndarray, trial: int):  # noqa: ANN201 - pandas.DataFrame
+    """A trial's tick log as a table: a ``trial`` column, then :data:`TICK_COLUMNS`.
+
+    Parameters
+    ----------
+    a : numpy.ndarray, shape (n_ticks, len(TICK_COLUMNS))
+        :meth:`TickLog.array`.
+    trial : int
+        The trial number, put in every row.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
+    import pandas as pd
+
+    df = pd.DataFrame(np.asarray(a, dtype=float).reshape(-1, len(TICK_COLUMNS)), columns=list(TICK_COLUMNS))
+    df.insert(0, "trial", np.int64(trial))
+    return df
 
 
 class Guard:
