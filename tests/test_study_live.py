@@ -233,6 +233,7 @@ def test_a_participant_answers_through_the_page_while_the_device_ticks(model, tm
                                             on_tick=desk.observe, live=lv, backend="sim"))
     finally:
         c.done.set()
+        c.join(10)  # its last call answered before the page's server goes away
         panel.close()
     assert np.array_equal(live.pipe.backend.currents, np.zeros(4)) and live.pipe.state == PipelineState.HOMED
     tr = pd.read_csv(next(r.folder.glob("*_trials.csv")))
