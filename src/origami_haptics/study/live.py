@@ -31,7 +31,7 @@ import numpy as np
 
 from origami_haptics.control.loop import PacedLoop
 from origami_haptics.errors import InputError
-from origami_haptics.study.ticks import Guard, StudyStopped, TickLog
+from origami_haptics.study.ticks import Guard, StudyStopped, TickLog, who_stopped
 
 __all__ = ["LiveSession", "LiveTrial"]
 
@@ -218,7 +218,7 @@ class LiveSession:
             # button and the pipeline's rules still end the session at once
             responder = self.responder
             if responder is not None and responder.stop_requested(tp):
-                who = getattr(responder, "stopped_by", None) or "the participant"
+                who = who_stopped(responder)
                 pipe.stop(f"{who} pressed stop")
                 return f"{who} pressed stop between trials; force is off"
             pipe.step(None, tp, record=False)

@@ -18,7 +18,7 @@ import numpy as np
 
 from origami_haptics.errors import OrigamiHapticsError, StudyStopped  # noqa: F401 - re-exported
 
-__all__ = ["Responder", "StudyStopped", "TickLog", "TICK_COLUMNS", "Guard", "tick_frame"]
+__all__ = ["Responder", "StudyStopped", "TickLog", "TICK_COLUMNS", "Guard", "tick_frame", "who_stopped"]
 
 _W = ("fx", "fy", "fz", "mz")
 _P = ("x", "y", "z", "theta")
@@ -136,6 +136,21 @@ def tick_frame(a: np.ndarray, trial: int):  # noqa: ANN201 - pandas.DataFrame
     return df
 
 
+def who_stopped(responder: object) -> str:
+    """Whose stop it was: a page's stop may be the experimenter's, and the responder says so (``stopped_by``).
+
+    Parameters
+    ----------
+    responder : Responder
+
+    Returns
+    -------
+    str
+        E.g. "the participant", "the experimenter".
+    """
+    return getattr(responder, "stopped_by", None) or "the participant"
+
+
 class Guard:
     """The run's safety rules between ticks (module docstring), for one pipeline.
 
@@ -174,8 +189,7 @@ class Guard:
         """
         pipe = self.pipe
         if self.responder.stop_requested(t):
-            # a page's stop may be the experimenter's: the responder says whose it was
-            who = getattr(self.responder, "stopped_by", None) or "the participant"
+            who = who_stopped(self.responder)
             pipe.stop(f"{who} pressed stop")
             raise StudyStopped(f"{who} pressed stop at t = {t:.3f} s; force is off")
         if self.responder.alive(t):
