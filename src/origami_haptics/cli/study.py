@@ -172,21 +172,13 @@ def _live_device(args: argparse.Namespace, model: object, study: object):  # noq
         yield LiveSession(dev, fifo=rt is not None and rt.fifo, max_missed=args.max_missed)
 
 
-def _warm_session_code(study: object) -> None:
-    """Import and run once, before the device is ticked, what a session's thread runs beside the loop: a module's
-    first import holds the GIL in long stretches (an extension's initialisation), which a ticking loop would feel as
-    a gap of milliseconds; afterwards the session's work between trials is short Python and small arrays."""
-    import numpy as np
-    import pandas  # noqa: F401 - the trials table
-    import pyarrow.parquet  # noqa: F401 - the tick logs
+def _warm_session_code(study: object) -> None:  # noqa: ARG001 - the study's own rules run in the helper child
+    """Import, before the device is ticked, what a session's thread uses beside the loop: a module's first import
+    holds the GIL in long stretches (an extension's initialisation), which a ticking loop would feel as a gap of
+    milliseconds. The QUEST+ rules and the table writes run in the session's helper process (study.helper), which
+    imports its own."""
+    import pandas  # noqa: F401 - a resumed session reads its trials table
     import tqdm  # noqa: F401 - the progress bar
-
-    from origami_haptics.study.observer import ConstantLevels, QuestPlusLevels
-
-    rng = np.random.default_rng(0)
-    rule = QuestPlusLevels(study.task.levels) if study.task.method == "quest+" else \
-        ConstantLevels(study.task.levels, len(study.task.levels), rng)
-    rule.update(rule.next(rng), True)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -157,11 +157,6 @@ class LiveSession:
             if self._ended.wait(0.01):
                 raise StudyStopped(f"the device loop ended: {self._end_reason}")
 
-    @property
-    def t(self) -> float:
-        """Pipeline time [s] (the wall clock since the loop started, plus the pipeline's time before it)."""
-        return float(self.pipe.t)
-
     # -- the loop's side (the caller's thread) ----------------------------------------------------------------
 
     def run(self, session: Callable[["LiveSession"], object]) -> object:
