@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.stats import binom
 
 from origami_haptics.study.analysis import fit_psychometric
@@ -76,3 +78,35 @@ def test_the_fit_finds_the_threshold_of_noise_free_data():
     ok = np.concatenate([np.arange(1000) < round(1000 * q) for q in p])
     f = fit_psychometric(lv, ok)
     assert f["threshold"] == pytest.approx(2.0, rel=0.03) and f["width"] == pytest.approx(WIDTH, rel=0.1)
+
+
+@settings(max_examples=3)  # psignifit's own sigmoid takes 1.5-3 s a fit
+@given(seed=st.integers(0, 2**32 - 1), th=st.floats(0.6, 3.5), n_per=st.integers(3, 12),
+       overdispersion=st.booleans())
+def test_the_fast_sigmoid_fits_exactly_what_psignifits_own_norm_fits(seed, th, n_per, overdispersion):
+    # fit_psychometric's default sigmoid skips scipy.stats' overhead; the fit it gives must be psignifit's own
+    # "norm" fit, number for number, or the speed-up has changed the analysis
+    rng = np.random.default_rng(seed)
+    lv = np.repeat(LEVELS, n_per)
+    ok = rng.random(lv.size) < p_correct(lv, th, WIDTH, LAPSE)
+    fast = fit_psychometric(lv, ok, overdispersion=overdispersion)
+    slow = fit_psychometric(lv, ok, overdispersion=overdispersion, sigmoid="norm")
+    assert fast == slow
+
+
+def test_the_fast_sigmoid_is_scipys_normal_off_the_grid_too():
+    # the three functions psignifit calls, against scipy.stats.norm itself, at the edges as well: q at 0 and 1,
+    # a zero or negative scale (NaN), infinite levels
+    from scipy.stats import norm
+
+    from origami_haptics.study.analysis import _normal_sigmoid_class
+
+    s = _normal_sigmoid_class()()
+    q = np.array([0.0, 1e-300, 0.05, 0.5, 0.95, 1.0 - 1e-16, 1.0, 1.5, -0.1])
+    x = np.array([-np.inf, -3.0, 0.0, 0.7, 2.5, np.inf])
+    with np.errstate(all="ignore"):  # both divide by a zero scale before masking it
+        for loc, scale in [(0.0, 1.0), (1.8, 0.36), (-2.0, 7.0), (0.5, 0.0), (0.5, -1.0)]:
+            np.testing.assert_array_equal(s._ppf(q, loc, scale), norm.ppf(q, loc=loc, scale=scale))
+            np.testing.assert_array_equal(s._cdf(x, loc, scale), norm.cdf(x, loc=loc, scale=scale))
+            np.testing.assert_array_equal(s._pdf(x, loc, scale), norm.pdf(x, loc=loc, scale=scale))
+    assert s._ppf(0.75, 1.8, 0.36) == norm.ppf(0.75, loc=1.8, scale=0.36)  # scalars stay scalars

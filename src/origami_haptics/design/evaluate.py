@@ -192,9 +192,9 @@ def _prepare(space: "DesignSpace", values: dict[str, float]) -> tuple[dict[str, 
 def _fused_ok(cfg: dict[str, Any]) -> bool:
     """The fused reach kernel tests reach, mode, leg limits, four-bar and θ limits: usable when these are the
     enabled constraints and the leg limits are the model's (the design settings are)."""
-    c = cfg["constraints"]
-    return (c.leg_limits and c.fourbar and c.leg_angle_range is None and c.motor_angle_window is None
-            and c.max_condition is None and c.min_force is None and c.min_torque is None)
+    from origami_haptics.workspace.convergence import fused_constraints
+
+    return fused_constraints(cfg["constraints"])
 
 
 def _coarse_axes(cfg: dict[str, Any]) -> tuple[np.ndarray, tuple[int, ...]]:
@@ -259,30 +259,11 @@ def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg
 
 
 def _until_first_failure(model: "DeviceModel", theta_limits: tuple[float, float]) -> Any:
-    """The fine levels' pose test with early exits: a position's θ samples are tested a few at a time and a position
-    that fails one is not tested further (its later samples are left False, not evaluated).
+    """The fine levels' pose test with early exits (:class:`workspace.convergence.FusedReachTest`), passed only with
+    ``coarse_ok``: the full-grid level, whose 4-D connectivity needs every sample, is never tested here."""
+    from origami_haptics.workspace.convergence import FusedReachTest
 
-    coarse_to_fine reduces this test over θ with ``all`` at its fine levels for a ``mode="range"`` requirement (the
-    only mode of a design requirement), so a sample past a position's first failure cannot change the box; the first
-    and last samples go first because the extreme rotations are where a position near the boundary fails (measured:
-    3 of 4 of the tested positions fail, most at the first sample, so the test costs half the poses). It is passed
-    only with ``coarse_ok``: the full-grid level, whose 4-D connectivity needs every sample, is never tested here.
-    """
-    from origami_haptics.mechanism._batch_ik import reach_many
-
-    def test(pts: np.ndarray, th: np.ndarray) -> np.ndarray:
-        out = np.zeros((pts.shape[0], th.size), dtype=bool)
-        alive = np.arange(pts.shape[0])
-        order = np.r_[0, th.size - 1, 1:th.size - 1] if th.size > 2 else np.arange(th.size)
-        for cols in (order[:1], order[1:2], order[2:]):
-            if not (alive.size and cols.size):
-                continue
-            ok = reach_many([model], pts[alive], [th[cols]], [theta_limits])[0, :, : cols.size]
-            out[np.ix_(alive, cols)] = ok
-            alive = alive[np.all(ok, axis=1)]
-        return out
-
-    return test
+    return FusedReachTest(model, theta_limits, early_exit=True)
 
 
 #: Relative slack on the estimates of design/_bounds.py: far above their rounding (about κ · 1e-16 relative) and the

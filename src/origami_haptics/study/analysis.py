@@ -14,6 +14,7 @@ t-tests between conditions. The same for each manipulation metric (participant m
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -174,7 +175,39 @@ class StudyAnalysis:
         return write_report(self, Path(out))
 
 
-def fit_psychometric(levels: np.ndarray, correct: np.ndarray, *, overdispersion: bool = False) -> dict:
+@functools.cache
+def _normal_sigmoid_class() -> type:
+    """psignifit's "norm" sigmoid with its normal CDF, PDF and quantile taken from :mod:`scipy.special` directly.
+
+    psignifit's own Gaussian goes through ``scipy.stats.norm``, whose argument checks and broadcasting cost ~0.3 ms a
+    call; a fit makes thousands of scalar calls in its Nelder–Mead search, so a 10-level fit took 1.4 s on the CI
+    machine and 0.45 s with this class. The arithmetic is the one ``scipy.stats.norm`` does (``ndtri(q)·scale + loc``,
+    ``ndtr((x − loc)/scale)``, ``exp(−z²/2)/√(2π)/scale``; NaN where scale ≤ 0), so the fits are bit-identical
+    (tests/test_study_recovery.py). Subclassing :class:`psignifit.sigmoids.Sigmoid` is psignifit's documented way
+    to give it a sigmoid.
+    """
+    from psignifit import sigmoids
+    from scipy import special
+
+    class NormalSigmoid(sigmoids.Gaussian):
+        def _ppf(self, x, loc=0, scale=1):
+            scale = np.asarray(scale, dtype=float)
+            return np.where(scale > 0, special.ndtri(np.asarray(x, dtype=float)) * scale + loc, np.nan)[()]
+
+        def _cdf(self, x, loc=0, scale=1):
+            scale = np.asarray(scale, dtype=float)
+            return np.where(scale > 0, special.ndtr((np.asarray(x, dtype=float) - loc) / scale), np.nan)[()]
+
+        def _pdf(self, x, loc=0, scale=1):
+            scale = np.asarray(scale, dtype=float)
+            z = (np.asarray(x, dtype=float) - loc) / scale
+            return np.where(scale > 0, np.exp(-z**2 / 2.0) / np.sqrt(2 * np.pi) / scale, np.nan)[()]
+
+    return NormalSigmoid
+
+
+def fit_psychometric(levels: np.ndarray, correct: np.ndarray, *, overdispersion: bool = False,
+                     sigmoid: object = None) -> dict:
     """Fit :mod:`study.observer`'s psychometric function to trials with psignifit.
 
     Parameters
@@ -184,6 +217,9 @@ def fit_psychometric(levels: np.ndarray, correct: np.ndarray, *, overdispersion:
     correct : numpy.ndarray (n,) of bool
     overdispersion : bool
         Let psignifit fit η (else fixed at 0).
+    sigmoid : str or psignifit.sigmoids.Sigmoid, optional
+        What psignifit fits; by default psignifit's "norm" sigmoid computed without ``scipy.stats``' overhead
+        (:func:`_normal_sigmoid_class`, the same numbers). Pass ``"norm"`` for psignifit's own.
 
     Returns
     -------
@@ -197,7 +233,9 @@ def fit_psychometric(levels: np.ndarray, correct: np.ndarray, *, overdispersion:
     u = np.unique(lv)
     data = np.array([[v, ok[lv == v].sum(), (lv == v).sum()] for v in u], dtype=float)
     kw = {} if overdispersion else {"fixed_parameters": {"eta": 0.0}}
-    res = psignifit.psignifit(data, sigmoid="norm", experiment_type="2AFC", verbose=False, **kw)
+    if sigmoid is None:
+        sigmoid = _normal_sigmoid_class()()  # a new one per fit: psignifit sets its PC and alpha in place
+    res = psignifit.psignifit(data, sigmoid=sigmoid, experiment_type="2AFC", verbose=False, **kw)
     est = res.parameter_estimate_MAP
     lo, hi = res.confidence_intervals["threshold"]["0.95"]
     return {"threshold": float(est["threshold"]), "ci": (float(lo), float(hi)), "width": float(est["width"]),

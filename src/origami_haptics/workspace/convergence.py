@@ -33,7 +33,8 @@ from origami_haptics.errors import InputError
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["BoxLevel", "Convergence", "coarse_to_fine", "convergence_study", "theta_axis_for"]
+__all__ = ["BoxLevel", "Convergence", "FusedReachTest", "coarse_to_fine", "convergence_study", "fused_constraints",
+           "fused_reach_applies", "theta_axis_for"]
 
 _DEFAULT_BOUNDS = ((-0.020, 0.020), (-0.020, 0.020), (-0.040, -0.004))
 
@@ -138,6 +139,94 @@ def _positions(axes: list[np.ndarray]) -> np.ndarray:
     return np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
 
 
+def fused_constraints(constraints: Constraints) -> bool:
+    """Whether ``constraints`` are the ones the fused reach kernel (:func:`mechanism._batch_ik.reach_many`) tests:
+    reach, assembly mode, the model's leg limits, the four-bar and θ limits, and nothing else.
+
+    Parameters
+    ----------
+    constraints : Constraints
+
+    Returns
+    -------
+    bool
+    """
+    c = constraints
+    return (c.leg_limits and c.fourbar and c.leg_angle_range is None and c.motor_angle_window is None
+            and c.max_condition is None and c.min_force is None and c.min_torque is None)
+
+
+def fused_reach_applies(model: "DeviceModel", constraints: Constraints) -> bool:
+    """Whether the fused reach kernel decides ``constraints`` exactly as
+    :func:`~origami_haptics.workspace.poses.evaluate_poses` does: :func:`fused_constraints`, and a rotation
+    amplification r = 1 (the kernel compares the pose's θ with the limits directly, evaluate_poses θ / r).
+
+    Parameters
+    ----------
+    model : DeviceModel
+    constraints : Constraints
+
+    Returns
+    -------
+    bool
+    """
+    return fused_constraints(constraints) and model.geometry.rotation_amplification == 1.0
+
+
+class FusedReachTest:
+    """The pass/fail test of :func:`coarse_to_fine` with the fused reach kernel (:func:`mechanism._batch_ik.reach_many`:
+    one compiled loop over poses, about 1.6× faster than :func:`~origami_haptics.workspace.poses.evaluate_poses`
+    with the same verdicts, tests/test_workspace.py). Use only where :func:`fused_reach_applies`.
+
+    With ``early_exit`` (for the fine levels of a ``mode="range"`` requirement, where every θ sample must pass) a
+    position's θ samples are tested a few at a time and a position that fails one is not tested further: its later
+    samples are left False, not evaluated. coarse_to_fine reduces such a test over θ with ``all``, so a sample past
+    a position's first failure cannot change the box. The first and last samples go first because the extreme
+    rotations are where a position near the boundary fails (measured on design sweeps: 3 of 4 of the tested
+    positions fail, most at the first sample, so the test costs half the poses). Never with ``early_exit`` on the
+    full-grid first level, whose 4-D connectivity needs every sample.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    theta_limits : (float, float) or None
+        The plate's θ limits [rad] (None: none).
+    early_exit : bool
+
+    Attributes
+    ----------
+    evaluated : int
+        Poses actually evaluated so far (what a level reports as its work).
+    """
+
+    def __init__(self, model: "DeviceModel", theta_limits: tuple[float, float] | None, *,
+                 early_exit: bool = False) -> None:
+        self.model = model
+        self.theta_limits = (-math.inf, math.inf) if theta_limits is None else tuple(theta_limits)
+        self.early_exit = early_exit
+        self.evaluated = 0
+
+    def _test(self, pts: np.ndarray, th: np.ndarray) -> np.ndarray:
+        from origami_haptics.mechanism._batch_ik import reach_many
+
+        self.evaluated += pts.shape[0] * th.size
+        return reach_many([self.model], pts, [th], [self.theta_limits])[0, :, : th.size]
+
+    def __call__(self, pts: np.ndarray, th: np.ndarray) -> np.ndarray:
+        if not self.early_exit:
+            return self._test(pts, th)
+        out = np.zeros((pts.shape[0], th.size), dtype=bool)
+        alive = np.arange(pts.shape[0])
+        order = np.r_[0, th.size - 1, 1:th.size - 1] if th.size > 2 else np.arange(th.size)
+        for cols in (order[:1], order[1:2], order[2:]):
+            if not (alive.size and cols.size):
+                continue
+            ok = self._test(pts[alive], th[cols])
+            out[np.ix_(alive, cols)] = ok
+            alive = alive[np.all(ok, axis=1)]
+        return out
+
+
 def _oriented_at(model: "DeviceModel", pts: np.ndarray, tgrid: GridSpec, constraints: Constraints,
                  rotation: RotationRequirement, stride: int = 4,
                  pose_test: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, int]:
@@ -154,17 +243,21 @@ def _oriented_at(model: "DeviceModel", pts: np.ndarray, tgrid: GridSpec, constra
         poses = np.concatenate([np.repeat(p, t.size, axis=0), np.tile(t, p.shape[0])[:, None]], axis=1)
         return evaluate_poses(model, poses, constraints, forces=False).ok.reshape(p.shape[0], t.size)
 
+    counted = getattr(pose_test, "evaluated", None)  # a test that counts its own work (FusedReachTest)
     if rotation.mode != "range" or th.size <= 2 * stride:
-        return _oriented(ok_at(pts, th), tgrid, rotation), pts.shape[0] * th.size
-    first = np.zeros(th.size, dtype=bool)
-    first[::stride] = True
-    first[-1] = True
-    out = np.all(ok_at(pts, th[first]), axis=1)
-    n = pts.shape[0] * int(first.sum())
-    if out.any():
-        rest = ok_at(pts[out], th[~first])
-        n += rest.size
-        out[out] = np.all(rest, axis=1)
+        out, n = _oriented(ok_at(pts, th), tgrid, rotation), pts.shape[0] * th.size
+    else:
+        first = np.zeros(th.size, dtype=bool)
+        first[::stride] = True
+        first[-1] = True
+        out = np.all(ok_at(pts, th[first]), axis=1)
+        n = pts.shape[0] * int(first.sum())
+        if out.any():
+            rest = ok_at(pts[out], th[~first])
+            n += rest.size
+            out[out] = np.all(rest, axis=1)
+    if counted is not None:
+        n = pose_test.evaluated - counted
     return out, n
 
 
@@ -225,8 +318,12 @@ def coarse_to_fine(
     pose_test : callable, optional
         ``pose_test(positions (n, 3) [m], thetas (m,) [rad])`` → bool (n, m): a faster path for the pass/fail test
         of ``constraints`` at every position × θ (it must equal
-        ``evaluate_poses(model, poses, constraints, forces=False).ok``; the design sweep's fused kernel). Default:
-        :func:`~origami_haptics.workspace.poses.evaluate_poses`. The off-grid box check keeps evaluate_poses.
+        ``evaluate_poses(model, poses, constraints, forces=False).ok``, or at the fine levels of a ``mode="range"``
+        requirement decide every position as ``all`` over it does, as :class:`FusedReachTest` with ``early_exit``).
+        A test given here is used at the first level too unless ``coarse_ok`` is given. Default:
+        :class:`FusedReachTest` where :func:`fused_reach_applies` (with ``early_exit`` at the fine levels of a
+        ``mode="range"`` requirement), else :func:`~origami_haptics.workspace.poses.evaluate_poses`. The off-grid
+        box check keeps evaluate_poses.
     coarse_ok : numpy.ndarray of bool, shape (nx, ny, nz, nθ), optional
         That test already done on the first level's full grid (the ``coarse_step`` grid from each low bound, the θ
         axis of :func:`theta_axis_for`), e.g. for many designs in one call.
@@ -245,6 +342,12 @@ def coarse_to_fine(
         raise InputError(f"margin must be a non-negative integer, got {margin!r}")
     levels = max(int(round(math.log2(coarse_step / step))), 0)
     tgrid = theta_axis_for(rotation, constraints, theta_step)
+    # the default test: the fused kernel where it decides exactly as evaluate_poses, with early exits at the fine
+    # levels of a "range" requirement (the same boxes, less work); the first level needs every sample
+    fine_test = pose_test
+    if pose_test is None and fused_reach_applies(model, constraints):
+        pose_test = FusedReachTest(model, constraints.theta_limits)
+        fine_test = FusedReachTest(model, constraints.theta_limits, early_exit=rotation.mode == "range")
     nth = tgrid.theta[2]
     t0 = time.perf_counter()
     lo = np.array([b[0] for b in bounds], dtype=float)
@@ -298,7 +401,7 @@ def coarse_to_fine(
             sel = np.argwhere(unsure)
             if sel.size:
                 fpts = np.column_stack([faxes[k][sel[:, k]] for k in range(3)])
-                o, n_ev = _oriented_at(model, fpts, tgrid, constraints, rotation, pose_test=pose_test)
+                o, n_ev = _oriented_at(model, fpts, tgrid, constraints, rotation, pose_test=fine_test)
                 fine[unsure] = o
                 evaluated = n_ev
             else:
