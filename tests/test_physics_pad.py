@@ -207,3 +207,24 @@ def test_no_force_after_release(model):
     assert w[n - 1, 2] > 1.0 and abs(w[n - 1, 3]) > 5e-4 and np.hypot(*w[n - 1, :2]) > 0.3
     assert np.all(w[-int(0.1 * model.controller.rate):] == 0.0)
     assert np.all(plant.fingerpad_wrench() == 0.0)
+
+
+def test_the_pad_wrench_now_is_the_pad_law_at_the_state_and_moves_nothing(model):
+    """Plant.fingerpad_wrench (one compiled call) = pad_wrench at the tactor's pose and velocity ṗ = (dp/dψ) ω_link,
+    on copies: the state, the anchor included, is the same after the call (a study logs it every tick)."""
+    from origami_haptics.sim import plant as P
+
+    neutral = np.array(model.limits.neutral_pose)
+    plant = SimulatedPlant(model, neutral, fingerpad_rest=neutral + np.array([0.0003, -0.0002, -0.001, 0.05]))
+    plant.state[P._WM : P._WM + 4] = plant.state[P._WL : P._WL + 4] = [3.0, -2.0, 1.0, 2.5]  # moving, so ṗ ≠ 0
+    before = plant.state.copy()
+    got = plant.fingerpad_wrench()
+    np.testing.assert_array_equal(plant.state, before)
+    pose, anchor, want = before[P._POSE : P._POSE + 4].copy(), before[P._ANC : P._ANC + 3].copy(), np.zeros(4)
+    pdot = P.jacobian_rate(plant.pp, plant.fbp, plant.gp, before)
+    assert np.all(np.isfinite(pdot)) and np.any(np.abs(pdot) > 1e-4)
+    assert pad_wrench(plant.pp, pose, pdot, anchor, want)
+    np.testing.assert_array_equal(got, want)
+    assert got[2] > 1.0
+    plant.set_fingerpad(False)
+    assert np.all(plant.fingerpad_wrench() == 0.0)

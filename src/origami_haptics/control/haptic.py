@@ -71,6 +71,11 @@ from origami_haptics.control.tick import (  # noqa: E402 - the contract's types,
     wrench_limits,
 )
 
+# a record's scene fields without a world (TickRecord: fingers, proxies, contact states, torsional slip, finger
+# wrenches, bodies), made once
+_EMPTY3, _EMPTY6, _EMPTY7 = np.zeros((0, 3)), np.zeros((0, 6)), np.zeros((0, 7))
+_EMPTY_CONTACT, _EMPTY_TWIST = np.zeros(0, np.int64), np.zeros(0, bool)
+
 
 class HapticPipeline(_Lifecycle, _GeneralPath):
     """The haptic pipeline on one backend (see the module docstring for the tick).
@@ -223,7 +228,7 @@ class HapticPipeline(_Lifecycle, _GeneralPath):
         """
         self._require_enabled()
         w = np.asarray(wrench, dtype=float).reshape(4)
-        if not np.all(np.isfinite(w)):
+        if not np.isfinite(w).all():  # the method, not np.all: a study refreshes its command every tick
             raise InputError(f"wrench command must be finite, got {w}")
         self._cmd_wrench[:] = w
         self._cmd_pose = None
@@ -467,9 +472,9 @@ class HapticPipeline(_Lifecycle, _GeneralPath):
         scene = self._scene
         if scene is not None:
             finger, proxy, contact, twist, wrench, bodies = scene.record()
-        else:
-            finger = proxy = np.zeros((0, 3))
-            contact, twist, wrench, bodies = np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, 6)), np.zeros((0, 7))
+        else:  # no world: the empty fields (shared: an array with no element cannot be changed)
+            finger = proxy = _EMPTY3
+            contact, twist, wrench, bodies = _EMPTY_CONTACT, _EMPTY_TWIST, _EMPTY6, _EMPTY7
         p, n, k = self.pose.tolist(), self._neutral_f, self._k_pad_f  # the skin model's wrench, in plain floats
         if p[2] > n[2]:  # pressed into the pad: the bonded skin spring about the neutral (contact) pose
             achieved = np.array([k[0] * (p[0] - n[0]), k[1] * (p[1] - n[1]), k[2] * (p[2] - n[2]),

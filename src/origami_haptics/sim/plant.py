@@ -317,6 +317,20 @@ def jacobian_rate(pp, fbp, gp, st) -> np.ndarray:
 
 
 @_jit
+def fingerpad_wrench_into(pp, fbp, gp, st, out) -> None:
+    """``out`` = the wrench the fingerpad receives at the state ``st`` [N, N, N, N·m] (zero without a finger), as
+    :func:`pad_wrench` at the tactor's pose and velocity, on copies: the anchor does not move. One compiled call
+    (:meth:`Plant.fingerpad_wrench`: a study logs it every tick)."""
+    for i in range(4):
+        out[i] = 0.0
+    if pp[_FON] == 0.0:
+        return
+    pose = st[_POSE : _POSE + 4].copy()
+    anchor = st[_ANC : _ANC + 3].copy()
+    pad_wrench(pp, pose, jacobian_rate(pp, fbp, gp, st), anchor, out)
+
+
+@_jit
 def _energy(pp, fbp, gp, st) -> float:
     Jpsi = np.empty((4, 4))
     Ml = np.empty((4, 4))
@@ -482,12 +496,8 @@ class SimulatedPlant:
         -------
         numpy.ndarray, shape (4,)
             (fx, fy, fz [N], τz [N·m]); zero without a finger."""
-        out = np.zeros(4)
-        if self.pp[_FON] == 0.0:
-            return out
-        pose = self.state[_POSE : _POSE + 4].copy()
-        pdot = jacobian_rate(self.pp, self.fbp, self.gp, self.state)
-        pad_wrench(self.pp, pose, pdot, self.state[_ANC : _ANC + 3].copy(), out)
+        out = np.empty(4)
+        fingerpad_wrench_into(self.pp, self.fbp, self.gp, self.state, out)
         return out
 
     def energy(self) -> float:
