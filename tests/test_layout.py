@@ -174,6 +174,8 @@ _PRIVATE_CROSSINGS = {
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._chain_kernels"): "batched evaluation of designs",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._ik_kernels"): "batched evaluation of designs",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._batch_ik"): "one call for many designs",
+    ("origami_haptics.workspace.fused", "origami_haptics.mechanism._batch_ik"):
+        "the box search's one-loop reach test (held to evaluate_poses by tests/test_workspace_fused.py)",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._jacobian_kernels"): "batched design objectives",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._singularity_kernels"): "batched design objectives",
     ("origami_haptics.design.evaluate", "origami_haptics.mechanism._statics_kernels"): "batched design objectives",
@@ -244,7 +246,7 @@ MECHANISM_KERNELS = {
     "_tracking_kernels": "tracking",
     "_fourbar_kernels": "fourbar",
     "_realtime_kernels": "realtime",
-    "_batch_ik": None,  # for the design room: its checked functions are in the module itself
+    "_batch_ik": None,  # for the design room and the box search: its checked functions are in the module itself
 }
 _MECH = PKG / "mechanism"
 

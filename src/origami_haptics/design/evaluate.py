@@ -192,7 +192,7 @@ def _prepare(space: "DesignSpace", values: dict[str, float]) -> tuple[dict[str, 
 def _fused_ok(cfg: dict[str, Any]) -> bool:
     """The fused reach kernel tests reach, mode, leg limits, four-bar and θ limits: usable when these are the
     enabled constraints and the leg limits are the model's (the design settings are)."""
-    from origami_haptics.workspace.convergence import fused_constraints
+    from origami_haptics.workspace.fused import fused_constraints
 
     return fused_constraints(cfg["constraints"])
 
@@ -261,7 +261,7 @@ def _finish(space: "DesignSpace", row: dict[str, Any], model: "DeviceModel", cfg
 def _until_first_failure(model: "DeviceModel", theta_limits: tuple[float, float]) -> Any:
     """The fine levels' pose test with early exits (:class:`workspace.convergence.FusedReachTest`), passed only with
     ``coarse_ok``: the full-grid level, whose 4-D connectivity needs every sample, is never tested here."""
-    from origami_haptics.workspace.convergence import FusedReachTest
+    from origami_haptics.workspace.fused import FusedReachTest
 
     return FusedReachTest(model, theta_limits, early_exit=True)
 

@@ -21,7 +21,8 @@ kernel module                  public module        owns
 ``_tracking_kernels``          :mod:`.tracking`     Newton FK from the previous pose
 ``_fourbar_kernels``           :mod:`.fourbar`      the four-bar transmission
 ``_realtime_kernels``          :mod:`.realtime`     the fused per-tick paths, J and dψ/dq in one call
-``_batch_ik``                  (``design``)         IK and the reach test over many designs in one call
+``_batch_ik``                  (``design``,         IK and the reach test over many designs in one call
+                               ``workspace``)       (the box search's fused test)
 =============================  ===================  ==========================================================
 
 Code in other subpackages calls the checked functions below; the few compiled or batched callers that cannot are

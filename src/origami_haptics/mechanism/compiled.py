@@ -37,8 +37,9 @@ class CompiledModel:
 
     Attributes
     ----------
-    model : DeviceModel
-        The model it was derived from.
+    model : DeviceModel or None
+        The model it was derived from, held weakly (None once that model is gone): the cache of :func:`compiled`
+        must not keep every model a session made alive (a design sweep makes thousands).
     geometry : numpy.ndarray
         Packed geometry (``_chain_kernels.pack_geometry``), lengths in m.
     fourbar : numpy.ndarray
@@ -56,7 +57,7 @@ class CompiledModel:
         (docs/device-facts.md §3); the one owner of that formula in Python code.
     """
 
-    model: DeviceModel
+    _model: "weakref.ref[DeviceModel]"
     geometry: np.ndarray
     fourbar: np.ndarray
     assembly_sign: float
@@ -64,6 +65,11 @@ class CompiledModel:
     leg_range: tuple[float, float]
     rad_per_count: float
     _opts: dict[tuple[bool, bool], np.ndarray]
+
+    @property
+    def model(self) -> DeviceModel | None:
+        """The model it was derived from (None once it is gone)."""
+        return self._model()
 
     def ik_opts(self, limits: bool, mode: bool) -> np.ndarray:
         """The IK kernel's options as one array.
@@ -84,6 +90,8 @@ class CompiledModel:
 
 
 # Keyed on the model object's identity: hashing a model's fields on every call would cost more than the kernels.
+# An entry goes when its model is collected (weakref.finalize below; the entry holds the model weakly); only the
+# last model used stays alive through _LAST.
 _CACHE: dict[int, CompiledModel] = {}
 _LAST: tuple = (None, None)
 
@@ -189,7 +197,7 @@ def _build(model: DeviceModel) -> CompiledModel:
     if not (np.all(rate > 0) or np.all(rate < 0)):
         raise ModelError("four-bar passes a singularity (dψ/dq changes sign) inside the leg-angle limits")
     home.flags.writeable = False
-    return CompiledModel(model=model, geometry=gp, fourbar=fbp, assembly_sign=sign, home_pose=home,
+    return CompiledModel(_model=weakref.ref(model), geometry=gp, fourbar=fbp, assembly_sign=sign, home_pose=home,
                          leg_range=_leg_range(fbp, model.limits.leg_angle_min, model.limits.leg_angle_max),
                          rad_per_count=counts_to_output_angle(1, model.encoder.counts_per_turn, model.gearhead.ratio),
                          _opts=opts)

@@ -14,7 +14,7 @@ from origami_haptics.control.pid import _A, _ILIM, _TORQUE_TO_CURRENT, STATE_SIZ
 from origami_haptics.control.pipeline import PoseCommander
 from origami_haptics.mechanism.encoder import counts_to_output_angle, encoder_counts
 from origami_haptics.sim.actuators import dac_current
-from origami_haptics.sim.plant import _ANC, _FON, _PM, _POSE, SimulatedPlant, jacobian_rate, pad_wrench, plant_substeps
+from origami_haptics.sim.plant import _PM, _POSE, SimulatedPlant, fingerpad_wrench_into, plant_substeps
 from origami_haptics.errors import InputError
 
 if TYPE_CHECKING:
@@ -45,14 +45,9 @@ def _closed_loop(pp, fbp, gp, par, state, zero, targets, ff, n_sub, dt, cpt, rat
             meas_log[k, i] = meas[i]
             cur_log[k, i] = cur[i]
             motor_log[k, i] = state[_PM + i]
-        if pp[_FON] != 0.0:
-            # the wrench the finger feels (a copy of the anchor: logging must not make the contact slip)
-            pad_wrench(pp, state[_POSE:_POSE + 4].copy(), jacobian_rate(pp, fbp, gp, state), state[_ANC : _ANC + 3].copy(), wpad)
-            for i in range(4):
-                pad_log[k, i] = wpad[i]
-        else:
-            for i in range(4):
-                pad_log[k, i] = 0.0
+        fingerpad_wrench_into(pp, fbp, gp, state, wpad)  # the wrench the finger feels (logging moves no anchor)
+        for i in range(4):
+            pad_log[k, i] = wpad[i]
     return n
 
 

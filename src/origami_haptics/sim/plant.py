@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from origami_haptics.errors import DeviceStateError, InputError, ModelError
+from origami_haptics.errors import DeviceStateError, InputError
 from origami_haptics.haptics.contact import disc_torsion_arm, limit_surface_return
 from origami_haptics.mechanism.compiled import compiled
 from origami_haptics.mechanism.encoder import encoder_counts_into
@@ -38,60 +38,15 @@ from origami_haptics.sim.actuators import gear_factor
 if TYPE_CHECKING:
     from origami_haptics.model.params import DeviceModel
 
-__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps", "pad_wrench"]
+__all__ = ["pack_plant", "PlantState", "SimulatedPlant", "plant_substeps", "pad_wrench", "fingerpad_wrench_into"]
 
 from origami_haptics._util.jit import jit as _jit  # noqa: E402
 
-# packed plant parameters
-(_N, _ETA, _KT, _JROT, _TC, _BV, _MP, _IP, _JLEG, _KS, _CS, _G, _FON, _KF, _KFR, _CF, _CFR) = range(17)
-_REST = 17  # 4 entries: fingerpad rest pose (x, y, z, θ)
-_BL = 21  # backlash (total play at the gearhead output) [rad]
-_MU = 22  # tactor-skin friction coefficient
-_RAD = 23  # contact radius a [m]
-_BOND = 24  # 1 = bonded pad (never slips), 0 = frictional
-_NPP = 25
-
-# state layout: ψ_motor (4), ω_motor (4), ψ_link (4), ω_link (4), pose (4), q (4), pad anchor (x, y, θ) (3)
-_PM, _WM, _PL, _WL, _POSE, _Q, _ANC = 0, 4, 8, 12, 16, 20, 24
-NSTATE = 27
-
-
-def pack_plant(model: "DeviceModel", fingerpad_rest: np.ndarray | None = None, backlash: bool = False) -> np.ndarray:
-    """Plant parameters for the kernels.
-
-    Parameters
-    ----------
-    model : DeviceModel
-    fingerpad_rest : numpy.ndarray, shape (4,), optional
-        Pose where the pad is unloaded (x, y, z [m], θ [rad]); given, it switches the pad on.
-    backlash : bool
-        Put the gearhead's play (``gearhead.backlash`` [rad]) into the series spring as a dead zone.
-
-    Returns
-    -------
-    numpy.ndarray, shape (25,)
-        Packed parameters, each in its SI unit (layout: the ``_N`` ... ``_BOND`` indices of this module)."""
-    pp = np.zeros(_NPP)
-    if backlash:
-        if model.mechanism.series_stiffness == 0:
-            raise ModelError("backlash needs a series stiffness (mechanism.series_stiffness > 0) to act through")
-        pp[_BL] = model.gearhead.backlash
-    pp[_N] = model.gearhead.ratio
-    pp[_ETA] = model.gearhead.efficiency
-    pp[_KT] = model.motor.torque_constant
-    pp[_JROT] = model.motor.rotor_inertia
-    pp[_TC] = model.motor.coulomb_friction
-    pp[_BV] = model.motor.viscous_friction
-    mech = model.mechanism
-    pp[_MP], pp[_IP], pp[_JLEG] = mech.plate_mass, mech.plate_inertia / model.geometry.rotation_amplification ** 2, mech.leg_inertia  # θ is the tactor's: I/r² (issue 24)
-    pp[_KS], pp[_CS], pp[_G] = mech.series_stiffness, mech.series_damping, mech.gravity
-    if fingerpad_rest is not None:
-        fp = model.fingerpad
-        pp[_FON] = 1.0
-        pp[_KF], pp[_KFR], pp[_CF], pp[_CFR] = fp.stiffness, fp.torsional_stiffness, fp.damping, fp.torsional_damping
-        pp[_REST : _REST + 4] = np.asarray(fingerpad_rest, dtype=float)
-        pp[_MU], pp[_RAD], pp[_BOND] = fp.friction, fp.contact_radius, 1.0 if fp.contact == "bonded" else 0.0
-    return pp
+# the packed parameters' and the state's layout, and pack_plant (sim/_plant_layout.py)
+from origami_haptics.sim._plant_layout import (  # noqa: E402
+    _ANC, _BL, _BOND, _BV, _CF, _CFR, _CS, _ETA, _FON, _G, _IP, _JLEG, _JROT, _KF, _KFR, _KS, _KT, _MP, _MU, _N,
+    _NPP, _PL, _PM, _POSE, _Q, _RAD, _REST, _TC, _WL, _WM, NSTATE, pack_plant,
+)
 
 
 @_jit
