@@ -162,6 +162,7 @@ def _run(study, tmp_path, **client):
         return r, c, desk
     finally:
         c.done.set()
+        c.join(10.0)  # its last call answered before the page's server goes (else it raises in its own thread)
         panel.close()
 
 

@@ -273,9 +273,18 @@ def jacobian_rate(pp, fbp, gp, st) -> np.ndarray:
 
 @_jit
 def fingerpad_wrench_into(pp, fbp, gp, st, out) -> None:
-    """``out`` = the wrench the fingerpad receives at the state ``st`` [N, N, N, N·m] (zero without a finger), as
-    :func:`pad_wrench` at the tactor's pose and velocity, on copies: the anchor does not move. One compiled call
-    (:meth:`Plant.fingerpad_wrench`: a study logs it every tick)."""
+    """``out`` = the wrench the fingerpad receives at the state ``st`` (zero without a finger), as :func:`pad_wrench`
+    at the tactor's pose and velocity, on copies: the anchor does not move. One compiled call
+    (:meth:`SimulatedPlant.fingerpad_wrench`: a study logs it every tick; the closed loop's log).
+
+    Parameters
+    ----------
+    pp, fbp, gp : numpy.ndarray
+        Packed plant (:func:`pack_plant`), four-bar and geometry parameters (SI units).
+    st : numpy.ndarray, shape (27,)
+        Plant state (layout in :mod:`origami_haptics.sim._plant_layout`), not changed.
+    out : numpy.ndarray, shape (4,)
+        Receives (fx, fy, fz [N], τz [N·m]) on the finger."""
     for i in range(4):
         out[i] = 0.0
     if pp[_FON] == 0.0:
